@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# The main job: set up what is missing, then run a scenario (default: the interfaces demo until
+# the simulation scenarios land). Usage: ./run.sh [stewart-sim arguments]
+set -euo pipefail
+root=$(cd "$(dirname "$0")" && pwd)
+"$root/tools/bootstrap.sh"
+# shellcheck disable=SC1091
+source "$root/tools/env.sh"
+if [ $# -eq 0 ]; then set -- demo; fi
+exec stewart-sim "$@"

@@ -1,0 +1,24 @@
+cmake_minimum_required(VERSION 3.16)
+project(stewart_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/PlatformMotion.msg"
+  "msg/LegState.msg"
+  "msg/ActuatorCurrents.msg"
+  "msg/PoseEstimate.msg"
+  "msg/PlantStatus.msg"
+  "msg/ControllerStatus.msg"
+  "msg/TrajectoryStatus.msg"
+  "srv/ResetPlant.srv"
+  "srv/SetFeedforwardModel.srv"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,33 @@
+"""Install stewart_sim as an ament_python package."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'stewart_sim'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={PACKAGE: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+        # `stewart-sim` on PATH (colcon's setup.bash adds install/<pkg>/bin); the same entry
+        # point is also installed under lib/stewart_sim for `ros2 run stewart_sim stewart-sim`.
+        ('bin', ['scripts/stewart-sim']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='stewart developers',
+    maintainer_email='dev@stewart.local',
+    description='Plant simulator, trajectory, bag tools and the stewart-sim orchestrator.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'stewart-sim = stewart_sim.cli:main',
+            'interfaces_demo = stewart_sim.interfaces_demo:main',
+        ],
+    },
+)

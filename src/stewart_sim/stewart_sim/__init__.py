@@ -1,0 +1,1 @@
+"""stewart_sim: plant simulator, trajectory, bag tools and the `stewart-sim` orchestrator."""

@@ -1,0 +1,95 @@
+#!/usr/bin/env bash
+# Set up everything the workspace needs, inside the repository only, and skip what is current:
+#   1. .venv/ (CPython 3.11) with uv, then the exact wheel set of requirements.lock;
+#   2. the repair of the ROS message wheels' exported CMake targets (build-machine paths);
+#   3. colcon build of src/ into build/ install/ log/.
+# Each step leaves a stamp; a second run with nothing changed only compares stamps (~1 s).
+# Usage: tools/bootstrap.sh [--venv-only] [--force]
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+venv="$root/.venv"
+uv_version=0.13.15
+venv_only=0; force=0
+for arg in "$@"; do
+    case "$arg" in
+        --venv-only) venv_only=1 ;;
+        --force) force=1 ;;
+        *) echo "bootstrap: unknown option '$arg' (valid: --venv-only --force)" >&2; exit 2 ;;
+    esac
+done
+say() { printf '[bootstrap] %s\n' "$*"; }
+t0=$EPOCHREALTIME
+
+# --- 1. virtual environment -------------------------------------------------------------
+python=${STEWART_PYTHON:-}
+if [ -z "$python" ]; then
+    for candidate in python3.11 python3; do
+        if command -v "$candidate" >/dev/null 2>&1 &&
+           "$candidate" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null; then
+            python=$(command -v "$candidate"); break
+        fi
+    done
+fi
+if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c 'import sys' >/dev/null 2>&1; then
+    [ -n "$python" ] || { echo "bootstrap: CPython 3.11 not found (the ROS 2 Jazzy wheels are cp311 here); set STEWART_PYTHON" >&2; exit 1; }
+    say "creating .venv with $python"
+    rm -rf "$venv"
+    "$python" -m venv "$venv"
+fi
+if [ "$("$venv/bin/uv" --version 2>/dev/null | cut -d' ' -f2)" != "$uv_version" ]; then
+    say "installing uv $uv_version into .venv"
+    "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "uv==$uv_version"
+fi
+[ "$venv_only" = 1 ] && exit 0
+
+lock_hash=$(sha256sum requirements.lock | cut -d' ' -f1)
+if [ "$force" = 1 ] || [ "$(cat "$venv/.stewart-lock" 2>/dev/null)" != "$lock_hash" ]; then
+    say "installing the locked wheel set (ROS 2 Jazzy, numerics, colcon; $(grep -c '==' requirements.lock) pins)"
+    # Install into a clean site-packages: syncing one ROS wheel set over another can drop modules
+    # that two wheels ship (seen with rosidl_adapter), so a changed lock means a fresh venv.
+    if [ -f "$venv/.stewart-lock" ]; then
+        say "lock changed: recreating .venv"
+        rm -rf "$venv" && "${python:-python3.11}" -m venv "$venv"
+        "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "uv==$uv_version"
+    fi
+    VIRTUAL_ENV="$venv" "$venv/bin/uv" pip sync --require-hashes --python "$venv/bin/python" requirements.lock
+    "$venv/bin/python" -c 'import rclpy, rosidl_adapter, rosidl_generator_py, catkin_pkg, em, numpy, scipy, rosbags, mcap' \
+        || { echo "bootstrap: the installed wheel set is incomplete (see above)" >&2; exit 1; }
+    # 2. The message wheels' CMake exports name the wheel builder's interpreter paths; point them at
+    #    this interpreter's include dir and numpy's, inside .venv only (idempotent: re-run after sync).
+    py_inc=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
+    np_inc=$("$venv/bin/python" -c 'import numpy; print(numpy.get_include())')
+    n=0
+    for f in "$venv"/share/*/cmake/export_*__rosidl_generator_pyExport.cmake; do
+        if grep -q '/opt/python/cp311-cp311' "$f"; then
+            sed -i -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g" \
+                   -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_inc#g" "$f"
+            n=$((n + 1))
+        fi
+    done
+    if grep -lq '/opt/python/cp311-cp311' "$venv"/share/*/cmake/export_*__rosidl_generator_pyExport.cmake 2>/dev/null; then
+        echo "bootstrap: unrepaired build-machine path left in the CMake exports:" >&2
+        grep -l '/opt/python/cp311-cp311' "$venv"/share/*/cmake/export_*__rosidl_generator_pyExport.cmake >&2
+        exit 1
+    fi
+    say "repaired build-machine paths in $n CMake export files"
+    echo "$lock_hash" > "$venv/.stewart-lock"
+    force=1  # a new wheel set invalidates the build
+fi
+
+# --- 3. colcon build --------------------------------------------------------------------
+src_hash=$( { find src -type f -not -path '*/__pycache__/*' -printf '%P %s %T@\n' | sort; cat colcon.meta; echo "$lock_hash"; } | sha256sum | cut -d' ' -f1)
+if [ "$force" = 1 ] || [ ! -f install/setup.bash ] || [ "$(cat install/.stewart-src 2>/dev/null)" != "$src_hash" ]; then
+    say "colcon build (src/ changed)"
+    (
+        export PATH="$venv/bin:$PATH" VIRTUAL_ENV="$venv"
+        export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+        export CMAKE_PREFIX_PATH="$venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+        export PYTHONNOUSERSITE=1
+        "$venv/bin/colcon" --log-base log build --base-paths src --build-base build --install-base install \
+            --metas colcon.meta --event-handlers console_direct- console_cohesion- status- summary+ console_start_end+
+    )
+    echo "$src_hash" > install/.stewart-src
+fi
+say "ready in $(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN{printf "%.1f", b-a}') s"
