@@ -1,0 +1,61 @@
+"""stewart_model: pure numpy/scipy model of a 6-SBU Stewart platform.
+
+Kinematics (paper eqs 1-24), top-assembly mass properties (eqs 12-14),
+forward kinematics, and (from the dynamics modules) the inverse dynamics and
+plant of Halder, Saha and Sanyal. No ROS imports: nodes wrap this package.
+
+Conventions are stated once in ``docs/MODEL.md``: world frame at the base
+centre, z up; ``pose = (x, y, z, roll, pitch, yaw)`` with ``z`` the heave from
+the neutral height; twists and accelerations in the world frame.
+"""
+
+from .errors import (ConvergenceError, InvalidInputError, ParameterError,
+                     SingularConfigurationError, StewartError, StrokeLimitError,
+                     UnreachablePoseError)
+from .forward_kinematics import (FK_INVALID_INPUT, FK_NOT_CONVERGED, FK_OK, FK_OUTSIDE_STROKE,
+                                 FK_SINGULAR, SINGULAR_CONDITION_THRESHOLD, FKResult,
+                                 forward_kinematics)
+from .geometry import Platform, build_platform, joint_angles_rad, joint_positions
+from .inertia import (MassProperties, frame_layout, frame_mass_properties, paper_frame_inertia,
+                      top_assembly_components, top_assembly_mass_properties)
+from .kinematics import (LegKinematics, WorkspaceReport, accel_to_pose_accels,
+                         check_workspace, inverse_kinematics, jacobian_condition_number,
+                         leg_jacobian, leg_lengths, pose_accels_to_accel, pose_rates_to_twist,
+                         require_in_workspace, twist_to_pose_rates)
+from .params import (PlatformParams, default_params, default_params_path, load_params,
+                     params_from_dict, params_to_dict)
+from .rotations import (angular_velocity_to_euler_rates, euler_rate_matrix,
+                        euler_rates_to_angular_velocity, matrix_from_quaternion,
+                        quaternion_from_matrix, quaternion_from_rpy, rotation_matrix,
+                        rpy_from_matrix, rpy_from_quaternion)
+
+__all__ = [
+    # errors
+    'StewartError', 'ParameterError', 'InvalidInputError', 'UnreachablePoseError',
+    'StrokeLimitError', 'SingularConfigurationError', 'ConvergenceError',
+    # params
+    'PlatformParams', 'load_params', 'params_from_dict', 'params_to_dict',
+    'default_params_path', 'default_params', 'default_platform',
+    # geometry and mass properties
+    'Platform', 'build_platform', 'joint_angles_rad', 'joint_positions',
+    'MassProperties', 'frame_layout', 'frame_mass_properties', 'paper_frame_inertia',
+    'top_assembly_components', 'top_assembly_mass_properties',
+    # rotations
+    'rotation_matrix', 'rpy_from_matrix', 'euler_rate_matrix',
+    'euler_rates_to_angular_velocity', 'angular_velocity_to_euler_rates',
+    'quaternion_from_rpy', 'rpy_from_quaternion', 'matrix_from_quaternion',
+    'quaternion_from_matrix',
+    # kinematics
+    'LegKinematics', 'WorkspaceReport', 'inverse_kinematics', 'leg_lengths', 'leg_jacobian',
+    'jacobian_condition_number', 'check_workspace', 'require_in_workspace',
+    'pose_rates_to_twist', 'twist_to_pose_rates', 'pose_accels_to_accel',
+    'accel_to_pose_accels',
+    # forward kinematics
+    'FKResult', 'forward_kinematics', 'SINGULAR_CONDITION_THRESHOLD', 'FK_OK',
+    'FK_NOT_CONVERGED', 'FK_SINGULAR', 'FK_INVALID_INPUT', 'FK_OUTSIDE_STROKE',
+]
+
+
+def default_platform() -> Platform:
+    """Build the :class:`Platform` from the default parameter file."""
+    return build_platform(default_params())

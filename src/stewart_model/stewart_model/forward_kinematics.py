@@ -1,0 +1,258 @@
+"""Forward kinematics: platform pose from the six actuated leg lengths.
+
+Newton-Raphson on ``f(pose) = l_a(pose) - lengths`` with the analytic Jacobian.
+The leg Jacobian ``J`` maps the world twist to ``l_a'``; the pose derivative is
+``d l_a / d pose = J diag(I_3, E(rpy))`` with ``E`` the Euler-rate map of
+:mod:`stewart_model.rotations`. Steps are limited (``max_step_m``,
+``max_step_rad``) and halved while they do not reduce the residual, so the
+iteration is robust from the neutral pose anywhere in the workspace; a warm start
+(the previous solution at 1 kHz) converges in 1-3 iterations.
+
+Failure is explicit. Each sample gets a status code (:data:`FK_OK`,
+:data:`FK_NOT_CONVERGED`, :data:`FK_SINGULAR`, :data:`FK_INVALID_INPUT`,
+:data:`FK_OUTSIDE_STROKE`); with ``raise_on_failure`` the first failure raises
+:class:`~stewart_model.errors.ConvergenceError`,
+:class:`~stewart_model.errors.SingularConfigurationError`,
+:class:`~stewart_model.errors.InvalidInputError` or
+:class:`~stewart_model.errors.StrokeLimitError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import (ConvergenceError, InvalidInputError, SingularConfigurationError,
+                     StrokeLimitError)
+from .geometry import Platform
+from .kinematics import _jacobian_flat
+from .rotations import euler_rate_matrix
+
+__all__ = [
+    'FKResult',
+    'forward_kinematics',
+    'SINGULAR_CONDITION_THRESHOLD',
+    'FK_OK',
+    'FK_NOT_CONVERGED',
+    'FK_SINGULAR',
+    'FK_INVALID_INPUT',
+    'FK_OUTSIDE_STROKE',
+]
+
+#: Condition number of the leg Jacobian above which a solution is declared singular.
+SINGULAR_CONDITION_THRESHOLD = 1.0e6
+
+FK_OK = 0
+FK_NOT_CONVERGED = 1
+FK_SINGULAR = 2
+FK_INVALID_INPUT = 3
+FK_OUTSIDE_STROKE = 4
+
+_STATUS_TEXT = {FK_OK: 'converged', FK_NOT_CONVERGED: 'did not converge',
+                FK_SINGULAR: 'singular configuration', FK_INVALID_INPUT: 'non-finite input',
+                FK_OUTSIDE_STROKE: 'lengths outside the stroke'}
+
+
+@dataclass(frozen=True, eq=False)
+class FKResult:
+    """Result of :func:`forward_kinematics`; leading shape ``S`` of the input lengths.
+
+    Attributes
+    ----------
+    pose : ndarray, S + (6,)
+        Solved pose ``(x, y, z, roll, pitch, yaw)`` [m, rad] (last iterate on failure).
+    iterations : ndarray of int, S
+        Newton iterations used.
+    residual_m : ndarray, S
+        ``max_i |l_a,i(pose) - lengths_i|`` [m].
+    converged : ndarray of bool, S
+        True where the status is :data:`FK_OK`.
+    jacobian_condition : ndarray, S
+        Condition number of the leg Jacobian at ``pose``.
+    status : ndarray of int, S
+        Status code per sample (``FK_*`` constants).
+    message : str
+        Human-readable summary (names the first failing sample).
+    """
+
+    pose: NDArray[np.float64]
+    iterations: NDArray[np.int64]
+    residual_m: NDArray[np.float64]
+    converged: NDArray[np.bool_]
+    jacobian_condition: NDArray[np.float64]
+    status: NDArray[np.int64]
+    message: str
+
+
+def _solve(Jp: NDArray[np.float64], f: NDArray[np.float64]):
+    """Solve ``Jp dx = -f`` per sample; rows that are singular give NaN."""
+    try:
+        return np.linalg.solve(Jp, -f[..., None])[..., 0], np.zeros(len(f), bool)
+    except np.linalg.LinAlgError:
+        out = np.full_like(f, np.nan)
+        bad = np.zeros(len(f), bool)
+        for k in range(len(f)):
+            try:
+                out[k] = np.linalg.solve(Jp[k], -f[k])
+            except np.linalg.LinAlgError:
+                bad[k] = True
+        return out, bad
+
+
+def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
+                       initial_pose: Optional[ArrayLike] = None, tol_m: float = 1e-12,
+                       max_iterations: int = 30, raise_on_failure: bool = True,
+                       check_stroke: bool = True, max_step_m: float = 0.1,
+                       max_step_rad: float = 0.2) -> FKResult:
+    """Solve the platform pose for given actuated leg lengths (Newton-Raphson).
+
+    Parameters
+    ----------
+    platform : Platform
+    lengths_m : array_like, shape (6,) or (..., 6)
+        Actuated lengths ``l_a`` [m].
+    initial_pose : array_like, shape (6,) or matching, optional
+        Warm start; default the neutral pose.
+    tol_m : float
+        Convergence tolerance on ``max |l_a(pose) - lengths|`` [m].
+    max_iterations : int
+        Newton iterations before giving up.
+    raise_on_failure : bool
+        Raise on the first failing sample (default) instead of flagging it.
+    check_stroke : bool
+        Reject lengths outside ``[min_length_m, max_length_m]`` before solving.
+    max_step_m, max_step_rad : float
+        Largest translation / rotation change per iteration [m, rad].
+
+    Returns
+    -------
+    FKResult
+
+    Raises
+    ------
+    InvalidInputError
+        Bad shape, or non-finite lengths or initial pose (when raising).
+    StrokeLimitError
+        A length is outside the stroke (``check_stroke``; when raising).
+    ConvergenceError
+        No convergence within ``max_iterations`` (e.g. non-assemblable lengths).
+    SingularConfigurationError
+        Jacobian singular, or condition number above
+        :data:`SINGULAR_CONDITION_THRESHOLD` at the solution.
+
+    Notes
+    -----
+    Inverse of eq 24. Newton step ``dpose = -(J diag(I, E))^{-1} f``.
+    """
+    L = np.asarray(lengths_m, dtype=float)
+    if L.ndim == 0 or L.shape[-1] != 6:
+        raise InvalidInputError(f'lengths_m: expected shape (..., 6), got {L.shape}.')
+    lead = L.shape[:-1]
+    L = L.reshape(-1, 6)
+    N = L.shape[0]
+    if initial_pose is None:
+        P = np.zeros((N, 6))
+    else:
+        P0 = np.asarray(initial_pose, dtype=float)
+        if P0.ndim == 0 or P0.shape[-1] != 6:
+            raise InvalidInputError(f'initial_pose: expected shape (..., 6), got {P0.shape}.')
+        P = np.broadcast_to(P0.reshape(-1, 6), (N, 6)).copy()
+    status = np.zeros(N, dtype=np.int64)
+    bad_in = ~np.isfinite(L).all(axis=-1) | ~np.isfinite(P).all(axis=-1)
+    status[bad_in] = FK_INVALID_INPUT
+    P[bad_in] = 0.0
+    if check_stroke:
+        with np.errstate(invalid='ignore'):
+            out = ((L < platform.min_length_m) | (L > platform.max_length_m)).any(axis=-1)
+        status[out & ~bad_in] = FK_OUTSIDE_STROKE
+    iters = np.zeros(N, dtype=np.int64)
+    residual = np.full(N, np.inf)
+    Lsafe = np.where(np.isfinite(L), L, 1.0)
+
+    # J_all holds the twist Jacobian at the current iterate of every sample, so each
+    # new point is evaluated once (residual, next Newton step and final condition).
+    J_all = np.full((N, 6, 6), np.nan)
+    active = np.flatnonzero(status == FK_OK)
+    if active.size:
+        J_all[active], l_now = _jacobian_flat(platform, P[active])
+    else:
+        l_now = np.zeros((0, 6))
+    f = l_now - Lsafe[active]
+    res = np.abs(f).max(axis=-1) if active.size else np.zeros(0)
+    residual[active] = res
+    done = res <= tol_m
+    active, f, res = active[~done], f[~done], res[~done]
+    for it in range(1, max_iterations + 1):
+        if active.size == 0:
+            break
+        Pa = P[active]
+        Jp = J_all[active]
+        Jp[:, :, 3:] = np.matmul(Jp[:, :, 3:], euler_rate_matrix(Pa[:, 3:]))
+        step, sing = _solve(Jp, f)
+        if sing.any():
+            status[active[sing]] = FK_SINGULAR
+            keep = ~sing
+            active, Pa, step, f, res = active[keep], Pa[keep], step[keep], f[keep], res[keep]
+        # Step limiting: scale the whole step so neither part exceeds its cap.
+        scale = np.minimum(1.0, np.minimum(
+            max_step_m / np.maximum(np.abs(step[:, :3]).max(axis=-1), 1e-300),
+            max_step_rad / np.maximum(np.abs(step[:, 3:]).max(axis=-1), 1e-300)))
+        step = step * scale[:, None]
+        # Backtracking: halve while the residual does not decrease (at most 8 times).
+        trial = Pa + step
+        J_try, l_try = _jacobian_flat(platform, trial)
+        f_try = l_try - Lsafe[active]
+        res_try = np.abs(f_try).max(axis=-1)
+        for _ in range(8):
+            worse = ~(res_try < res) & (res_try > tol_m)
+            if not worse.any():
+                break
+            step[worse] *= 0.5
+            trial[worse] = Pa[worse] + step[worse]
+            J_try[worse], l_w = _jacobian_flat(platform, trial[worse])
+            f_try[worse] = l_w - Lsafe[active[worse]]
+            res_try[worse] = np.abs(f_try[worse]).max(axis=-1)
+        P[active] = trial
+        J_all[active] = J_try
+        iters[active] = it
+        residual[active] = res_try
+        done = res_try <= tol_m
+        stalled = ~done & ~(res_try < res)
+        # A step that cannot reduce the residual at all means no nearby solution.
+        status[active[stalled]] = FK_NOT_CONVERGED
+        keep = ~done & ~stalled
+        active, f, res = active[keep], f_try[keep], res_try[keep]
+    status[active] = FK_NOT_CONVERGED
+
+    cond = np.full(N, np.nan)
+    good = np.flatnonzero(np.isfinite(J_all).all(axis=(-1, -2)))
+    if good.size:
+        cond[good] = np.linalg.cond(J_all[good])
+    status[(status == FK_OK) & ~(cond <= SINGULAR_CONDITION_THRESHOLD)] = FK_SINGULAR
+
+    failed = np.flatnonzero(status != FK_OK)
+    if failed.size:
+        k = int(failed[0])
+        code = int(status[k])
+        msg = (f'forward kinematics failed for {failed.size} of {N} samples; first: sample {k} '
+               f'({_STATUS_TEXT[code]}): lengths {L[k].tolist()} m, residual '
+               f'{residual[k]:.3g} m after {int(iters[k])} iterations (tol {tol_m:.3g} m), '
+               f'Jacobian condition {cond[k]:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
+               f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
+        if raise_on_failure:
+            exc = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
+                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}[code]
+            raise exc(msg)
+    else:
+        msg = (f'forward kinematics converged for all {N} samples '
+               f'(max residual {residual.max():.3g} m, max {int(iters.max())} iterations).')
+
+    def sh(a):
+        return a.reshape(lead + a.shape[1:])
+
+    return FKResult(pose=sh(P), iterations=sh(iters), residual_m=sh(residual),
+                    converged=sh(status == FK_OK), jacobian_condition=sh(cond),
+                    status=sh(status), message=msg)

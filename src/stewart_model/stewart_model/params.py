@@ -1,0 +1,473 @@
+"""Platform parameters: frozen dataclasses loaded from YAML and validated.
+
+All values are SI; the unit is in each field name. A parameter file is a nested
+mapping whose groups mirror the dataclasses below (see
+``src/stewart_model/config/platform.yaml`` for the default, with reasons).
+
+Validation on load rejects, with a :class:`~stewart_model.errors.ParameterError`
+naming the dotted field path and the bad value:
+
+* a missing required field or an unknown key,
+* a non-numeric or non-finite value, a negative value where only ``>= 0`` makes
+  sense, or zero where ``> 0`` is needed,
+* inconsistent values (stroke ``min >= max``, neutral leg length outside the
+  stroke, stubs longer than the neutral leg, a centre of mass outside its leg
+  segment, ...).
+
+Optional leg inertia fields default to the uniform slender rod the paper assumes
+(eqs 26 and 29): centre of mass at half length, transverse inertia ``m L^2 / 12``
+about the centre of mass, no axial inertia.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Optional, Tuple, get_type_hints
+
+from .errors import ParameterError
+
+__all__ = [
+    'GeometryParams',
+    'StrokeParams',
+    'DiscParams',
+    'FrameParams',
+    'PayloadParams',
+    'InertiaOverrideParams',
+    'TopAssemblyParams',
+    'LowerLegParams',
+    'UpperLegParams',
+    'LegParams',
+    'JointFrictionParams',
+    'ActuatorParams',
+    'ControlParams',
+    'PlatformParams',
+    'load_params',
+    'params_from_dict',
+    'params_to_dict',
+    'default_params_path',
+    'default_params',
+]
+
+Vec3 = Tuple[float, float, float]
+Mat63 = Tuple[Vec3, Vec3, Vec3, Vec3, Vec3, Vec3]
+Mat33 = Tuple[Vec3, Vec3, Vec3]
+
+
+def _f(doc: str, check: str = 'positive', default: Any = dataclasses.MISSING) -> Any:
+    """Declare a documented field; ``check`` is 'positive', 'nonnegative' or 'finite'."""
+    meta = {'doc': doc, 'check': check}
+    if default is dataclasses.MISSING:
+        return field(metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class GeometryParams:
+    """Joint layout (paper eqs 1-11).
+
+    Either the parametric form (radii, pair angle, stubs) or measured joint
+    coordinates (``base_joints_in_world_m`` and ``top_joints_in_platform_m``
+    together) define the joints; measured coordinates win when given. The radii
+    and pair angle are always required: they also lay out the top frame
+    (eqs 12-14).
+    """
+
+    base_radius_m: float = _f('r_b: radius of the circle through the base stub ends b_i [m]')
+    top_radius_m: float = _f('r_t: radius of the circle through the top stub ends t_i, '
+                             'also the top disc radius [m]')
+    half_pair_angle_deg: float = _f('theta_s: half the angle between the two joints of a '
+                                    'pair, eq 1 [deg]')
+    neutral_height_m: float = _f('z_p0: height of the plate centroid p above o at the '
+                                 'neutral pose [m]')
+    base_stub_m: Optional[float] = _f('l^b: base stub length b_i -> B_i [m]', default=None)
+    top_stub_m: Optional[float] = _f('l^t: top stub length T_i -> t_i [m]', default=None)
+    base_joints_in_world_m: Optional[Mat63] = _f(
+        'measured spherical-joint centres B_i in the world frame, 6x3 [m]', 'finite', None)
+    top_joints_in_platform_m: Optional[Mat63] = _f(
+        'measured universal-joint centres T_i in the platform frame, 6x3 [m]', 'finite', None)
+    ujoint_platform_axes_in_platform: Optional[Mat63] = _f(
+        'axis of each universal joint fixed in the platform, platform frame, 6x3 '
+        '[unit vectors; normalised on use]; default unit(n0 x z)', 'finite', None)
+
+
+@dataclass(frozen=True)
+class StrokeParams:
+    """Limits of the actuated length l_a = |T_i - B_i| (eq 24)."""
+
+    min_actuated_length_m: float = _f('shortest allowed actuated length l_a [m]')
+    max_actuated_length_m: float = _f('longest allowed actuated length l_a [m]')
+
+
+@dataclass(frozen=True)
+class DiscParams:
+    """Top disc of radius r_t (paper section 2); its centroid is p."""
+
+    density_kg_m3: float = _f('material density [kg/m^3]')
+    thickness_m: float = _f('t_p: disc thickness [m]')
+
+
+@dataclass(frozen=True)
+class FrameParams:
+    """Semi-regular hexagonal frame under the payload (paper section 2, eqs 12-14).
+
+    Its plan layout (bar lengths L_l, L_s, end-prism length b) is derived from
+    r_t and theta_s, see :func:`stewart_model.inertia.frame_layout`. The frame
+    sits on top of the disc.
+    """
+
+    density_kg_m3: float = _f('rho: material density [kg/m^3]')
+    thickness_m: float = _f('a: frame thickness (vertical) [m]')
+    width_m: float = _f('c: bar width (in plan) [m]')
+
+
+@dataclass(frozen=True)
+class PayloadParams:
+    """Payload box, centroid on the platform z axis, sides parallel to x and y."""
+
+    mass_kg: float = _f('payload mass [kg]', 'nonnegative')
+    size_x_m: float = _f('box side along platform x [m]', 'nonnegative')
+    size_y_m: float = _f('box side along platform y [m]', 'nonnegative')
+    size_z_m: float = _f('box height [m]', 'nonnegative')
+    centroid_height_m: float = _f('height of the box centroid above p, platform z [m]',
+                                  'finite')
+
+
+@dataclass(frozen=True)
+class InertiaOverrideParams:
+    """Measured mass properties of the whole top assembly (replace the computed ones)."""
+
+    mass_kg: float = _f('total mass of the top assembly with payload [kg]')
+    com_in_platform_m: Vec3 = _f('centre of mass in the platform frame [m]', 'finite')
+    inertia_about_com_kg_m2: Mat33 = _f(
+        'inertia tensor about the centre of mass, platform axes, 3x3 [kg m^2]', 'finite')
+
+
+@dataclass(frozen=True)
+class TopAssemblyParams:
+    """Rigid top assembly: disc + frame + payload (or a measured override)."""
+
+    disc: DiscParams
+    frame: FrameParams
+    payload: PayloadParams
+    inertia_override: Optional[InertiaOverrideParams] = None
+
+
+@dataclass(frozen=True)
+class LowerLegParams:
+    """Lower leg (motor, screw housing, cylinder): a body hinged at B_i (eq 26)."""
+
+    mass_kg: float = _f('m^l: lower leg mass [kg]', 'nonnegative')
+    length_m: float = _f('l^l: lower leg length from B_i along the leg [m]')
+    com_from_base_joint_m: float = _f('distance of its centre of mass from B_i along n '
+                                      '[m]; default l^l/2', 'nonnegative', None)
+    inertia_transverse_kg_m2: float = _f('inertia about a transverse axis through its '
+                                         'centre of mass [kg m^2]; default m l^2/12',
+                                         'nonnegative', None)
+    inertia_axial_kg_m2: float = _f('inertia about the leg axis [kg m^2]; default 0',
+                                    'nonnegative', None)
+
+
+@dataclass(frozen=True)
+class UpperLegParams:
+    """Upper leg (nut, tube, rod end): a body ending at T_i (eq 29)."""
+
+    mass_kg: float = _f('m^u: upper leg mass [kg]', 'nonnegative')
+    length_m: float = _f('l^u: upper leg length, ending at T_i [m]')
+    com_from_top_joint_m: float = _f('distance of its centre of mass from T_i along -n '
+                                     '[m]; default l^u/2', 'nonnegative', None)
+    inertia_transverse_kg_m2: float = _f('inertia about a transverse axis through its '
+                                         'centre of mass [kg m^2]; default m l^2/12',
+                                         'nonnegative', None)
+    inertia_axial_kg_m2: float = _f('inertia about the leg axis [kg m^2]; default 0',
+                                    'nonnegative', None)
+
+
+@dataclass(frozen=True)
+class LegParams:
+    """The two bodies of each (identical) leg."""
+
+    lower: LowerLegParams
+    upper: UpperLegParams
+
+
+@dataclass(frozen=True)
+class JointFrictionParams:
+    """Coulomb joint friction as a lever arm (paper eqs 26, 27, 30)."""
+
+    spherical_m: float = _f('c^Sl: friction length of the spherical joint B_i [m]',
+                            'nonnegative')
+    universal_m: float = _f('c^Ul: friction length of the universal joint T_i [m]',
+                            'nonnegative')
+    regularisation_velocity_rad_s: float = _f(
+        'angular speed scale of the smooth sign (tanh(w / w0)) replacing sgn [rad/s]')
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """Ball screw and motor of each leg (paper eqs 34-37)."""
+
+    screw_lead_m: float = _f('p^b: screw lead, advance per revolution [m/rev]')
+    screw_radius_m: float = _f('r^b: screw (pitch) radius [m]')
+    screw_friction_coefficient: float = _f('mu^b: ball-screw friction coefficient [-]',
+                                           'nonnegative')
+    torque_constant_nm_per_a: float = _f('K_t: motor torque constant [N m/A]')
+    rotor_inertia_kg_m2: float = _f('I^m: motor rotor inertia about the screw axis '
+                                    '[kg m^2]', 'nonnegative')
+    screw_inertia_kg_m2: float = _f('screw inertia about its axis [kg m^2]', 'nonnegative')
+    current_limit_a: float = _f('peak motor current, symmetric [A]')
+    regularisation_velocity_m_s: float = _f(
+        'leg speed scale of the smooth sign replacing sgn(v) in eq 35 [m/s]')
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Per-leg PID on the actuated length (paper eq 33)."""
+
+    kp_a_per_m: float = _f('k_p: proportional gain [A/m]', 'nonnegative')
+    ki_a_per_m_s: float = _f('k_i: integral gain [A/(m s)]', 'nonnegative')
+    kd_a_s_per_m: float = _f('k_D: derivative gain [A s/m]', 'nonnegative')
+    rate_hz: float = _f('control loop rate [Hz]')
+
+
+@dataclass(frozen=True)
+class PlatformParams:
+    """All parameters of the platform, SI units."""
+
+    geometry: GeometryParams
+    stroke: StrokeParams
+    top_assembly: TopAssemblyParams
+    legs: LegParams
+    joint_friction: JointFrictionParams
+    actuator: ActuatorParams
+    control: ControlParams
+    gravity_m_s2: float = _f('g: gravitational acceleration, along -z [m/s^2]',
+                             'nonnegative', 9.81)
+
+
+# --------------------------------------------------------------------------- loading
+
+def _check_number(value: Any, path: str, check: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f'{path}: expected a number, got {value!r}.')
+    x = float(value)
+    if not math.isfinite(x):
+        raise ParameterError(f'{path}: must be finite, got {value!r}.')
+    if check == 'positive' and not x > 0.0:
+        raise ParameterError(f'{path}: must be > 0, got {value!r}.')
+    if check == 'nonnegative' and x < 0.0:
+        raise ParameterError(f'{path}: must be >= 0, got {value!r}.')
+    return x
+
+
+def _check_matrix(value: Any, path: str, shape: Tuple[int, ...]) -> Any:
+    """Turn a nested list into nested tuples of floats of the given shape."""
+    if len(shape) == 0:
+        return _check_number(value, path, 'finite')
+    if not isinstance(value, (list, tuple)) or len(value) != shape[0]:
+        raise ParameterError(f'{path}: expected a list of {shape[0]} items '
+                             f'(shape {shape}), got {value!r}.')
+    return tuple(_check_matrix(v, f'{path}[{k}]', shape[1:]) for k, v in enumerate(value))
+
+
+_SHAPES = {Vec3: (3,), Mat33: (3, 3), Mat63: (6, 3),
+           Optional[Vec3]: (3,), Optional[Mat33]: (3, 3), Optional[Mat63]: (6, 3)}
+
+
+def _build(cls: Any, data: Any, path: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ParameterError(f'{path or "<root>"}: expected a mapping, got {data!r}.')
+    hints = get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        where = f'{path}.{unknown[0]}' if path else str(unknown[0])
+        raise ParameterError(f'{where}: unknown key; valid keys here are {sorted(names)}.')
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        sub = f'{path}.{f.name}' if path else f.name
+        hint = hints[f.name]
+        has_default = (f.default is not dataclasses.MISSING)
+        if f.name not in data or data[f.name] is None:
+            if not has_default:
+                raise ParameterError(f'{sub}: missing required field.')
+            kwargs[f.name] = f.default
+            continue
+        value = data[f.name]
+        target = hint
+        args = getattr(hint, '__args__', ())
+        if dataclasses.is_dataclass(hint) or any(dataclasses.is_dataclass(a) for a in args):
+            target = hint if dataclasses.is_dataclass(hint) else next(
+                a for a in args if dataclasses.is_dataclass(a))
+            kwargs[f.name] = _build(target, value, sub)
+        elif hint in _SHAPES:
+            kwargs[f.name] = _check_matrix(value, sub, _SHAPES[hint])
+        else:
+            kwargs[f.name] = _check_number(value, sub, f.metadata.get('check', 'positive'))
+    return cls(**kwargs)
+
+
+def _fill_leg_defaults(legs: LegParams) -> LegParams:
+    """Uniform slender rods where inertia fields are omitted (paper eqs 26, 29)."""
+    lo, up = legs.lower, legs.upper
+    lo = dataclasses.replace(
+        lo,
+        com_from_base_joint_m=(lo.length_m / 2.0 if lo.com_from_base_joint_m is None
+                               else lo.com_from_base_joint_m),
+        inertia_transverse_kg_m2=(lo.mass_kg * lo.length_m ** 2 / 12.0
+                                  if lo.inertia_transverse_kg_m2 is None
+                                  else lo.inertia_transverse_kg_m2),
+        inertia_axial_kg_m2=(0.0 if lo.inertia_axial_kg_m2 is None
+                             else lo.inertia_axial_kg_m2))
+    up = dataclasses.replace(
+        up,
+        com_from_top_joint_m=(up.length_m / 2.0 if up.com_from_top_joint_m is None
+                              else up.com_from_top_joint_m),
+        inertia_transverse_kg_m2=(up.mass_kg * up.length_m ** 2 / 12.0
+                                  if up.inertia_transverse_kg_m2 is None
+                                  else up.inertia_transverse_kg_m2),
+        inertia_axial_kg_m2=(0.0 if up.inertia_axial_kg_m2 is None
+                             else up.inertia_axial_kg_m2))
+    return LegParams(lower=lo, upper=up)
+
+
+def _validate_consistency(p: PlatformParams) -> None:
+    """Cross-field checks; each names the field and the valid range."""
+    g = p.geometry
+    measured = (g.base_joints_in_world_m is not None, g.top_joints_in_platform_m is not None)
+    if measured[0] != measured[1]:
+        raise ParameterError('geometry.base_joints_in_world_m / top_joints_in_platform_m: '
+                             'give both measured joint arrays or neither.')
+    if not measured[0]:
+        for name in ('base_stub_m', 'top_stub_m'):
+            if getattr(g, name) is None:
+                raise ParameterError(f'geometry.{name}: missing required field '
+                                     '(needed unless measured joints are given).')
+    if not 0.0 < g.half_pair_angle_deg < 30.0:
+        raise ParameterError(f'geometry.half_pair_angle_deg: must be in (0, 30) deg so the '
+                             f'joint pairs do not overlap, got {g.half_pair_angle_deg!r}.')
+    s = p.stroke
+    if not s.min_actuated_length_m < s.max_actuated_length_m:
+        raise ParameterError(
+            f'stroke.min_actuated_length_m: must be < stroke.max_actuated_length_m '
+            f'({s.max_actuated_length_m!r}), got {s.min_actuated_length_m!r}.')
+    lo, up = p.legs.lower, p.legs.upper
+    if lo.com_from_base_joint_m > lo.length_m:
+        raise ParameterError(f'legs.lower.com_from_base_joint_m: must be in [0, '
+                             f'{lo.length_m}] m, got {lo.com_from_base_joint_m!r}.')
+    if up.com_from_top_joint_m > up.length_m:
+        raise ParameterError(f'legs.upper.com_from_top_joint_m: must be in [0, '
+                             f'{up.length_m}] m, got {up.com_from_top_joint_m!r}.')
+    if not s.min_actuated_length_m > up.length_m:
+        raise ParameterError(
+            f'stroke.min_actuated_length_m: must exceed legs.upper.length_m '
+            f'({up.length_m!r} m; eq 26 divides by l_a - l^u), got {s.min_actuated_length_m!r}.')
+    if s.max_actuated_length_m > lo.length_m + up.length_m:
+        raise ParameterError(
+            f'stroke.max_actuated_length_m: must be <= legs.lower.length_m + '
+            f'legs.upper.length_m ({lo.length_m + up.length_m!r} m, the tubes must overlap), '
+            f'got {s.max_actuated_length_m!r}.')
+    if p.top_assembly.inertia_override is not None:
+        import numpy as np
+        inertia = np.asarray(p.top_assembly.inertia_override.inertia_about_com_kg_m2)
+        if not np.allclose(inertia, inertia.T, atol=1e-9 * max(1.0, abs(inertia).max())) or \
+                np.linalg.eigvalsh(0.5 * (inertia + inertia.T)).min() < 0.0:
+            raise ParameterError('top_assembly.inertia_override.inertia_about_com_kg_m2: '
+                                 f'must be symmetric positive semi-definite, got {inertia.tolist()}.')
+    # Geometry-dependent checks (neutral legs inside the stroke, stubs shorter than
+    # the legs, U-joint axes not along the legs) need the joint construction.
+    from .geometry import _check_geometry_consistency  # lazy: geometry imports params
+    _check_geometry_consistency(p)
+
+
+def params_from_dict(data: Mapping[str, Any]) -> PlatformParams:
+    """Build and validate :class:`PlatformParams` from a nested mapping.
+
+    Parameters
+    ----------
+    data : Mapping
+        Nested mapping with the groups of :class:`PlatformParams` (as read from YAML).
+
+    Returns
+    -------
+    PlatformParams
+        Validated parameters; optional leg inertia fields filled with the
+        slender-rod defaults.
+
+    Raises
+    ------
+    ParameterError
+        Missing, unknown, non-finite, negative or inconsistent field; the message
+        names the dotted field path and the bad value.
+    """
+    params = _build(PlatformParams, data, '')
+    params = dataclasses.replace(params, legs=_fill_leg_defaults(params.legs))
+    _validate_consistency(params)
+    return params
+
+
+def params_to_dict(params: PlatformParams) -> dict:
+    """Return the parameters as a nested dict of plain Python values (YAML-ready)."""
+    def conv(v: Any) -> Any:
+        if isinstance(v, tuple):
+            return [conv(x) for x in v]
+        return v
+    return {k: (params_to_dict(v) if dataclasses.is_dataclass(v) else conv(v))
+            for k, v in ((f.name, getattr(params, f.name))
+                         for f in dataclasses.fields(params))}
+
+
+def load_params(path: 'str | os.PathLike[str]') -> PlatformParams:
+    """Load and validate a YAML parameter file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        YAML file; see ``config/platform.yaml``.
+
+    Raises
+    ------
+    ParameterError
+        File unreadable, not YAML, or any field invalid (see :func:`params_from_dict`).
+    """
+    import yaml  # local: only needed when loading from file
+    path = Path(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as err:
+        raise ParameterError(f'Could not read parameter file {path}: {err}.') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ParameterError(f'Could not parse parameter file {path}: {err}.') from None
+    try:
+        return params_from_dict(data if data is not None else {})
+    except ParameterError as err:
+        raise ParameterError(f'{path}: {err}') from None
+
+
+def default_params_path() -> Path:
+    """Path of the default ``platform.yaml``.
+
+    The installed copy ``share/stewart_model/config/platform.yaml`` is preferred
+    when ``ament_index_python`` is importable and the package is installed;
+    otherwise the in-tree file next to the package source
+    (``src/stewart_model/config/platform.yaml``).
+    """
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = Path(get_package_share_directory('stewart_model'))
+        candidate = share / 'config' / 'platform.yaml'
+        if candidate.is_file():
+            return candidate
+    except Exception:  # noqa: BLE001 - ament missing or package not installed: fall back
+        pass
+    return Path(__file__).resolve().parent.parent / 'config' / 'platform.yaml'
+
+
+def default_params() -> PlatformParams:
+    """Load the default parameter file (:func:`default_params_path`)."""
+    return load_params(default_params_path())
