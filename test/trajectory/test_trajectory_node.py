@@ -1,0 +1,249 @@
+"""In-process tests of the trajectory node: private context, a test node playing the plant."""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, List
+
+import numpy as np
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from stewart_control import topics
+from stewart_control.convert import motion_from_msg, ns_from_stamp
+from stewart_interfaces.msg import PlatformMotion, TrajectoryStatus
+from stewart_model import default_platform
+from stewart_sim.profiles import ProfileError, make_profile
+from stewart_sim.trajectory_node import TrajectoryNode
+
+DT_NS = 1_000_000  # 1 ms ticks
+# A short heave so a whole profile runs in a few hundred ticks.
+SHORT_HEAVE = [Parameter('profile', value='heave_300mm'), Parameter('amplitude_m', value=0.1),
+               Parameter('rise_s', value=0.05), Parameter('hold_s', value=0.02),
+               Parameter('start_delay_s', value=0.01), Parameter('final_hold_s', value=0.02),
+               Parameter('status_period_s', value=0.02),
+               Parameter('velocity_limits', value=[10.0] * 6),
+               Parameter('acceleration_limits', value=[1000.0] * 6)]
+SHORT_HEAVE_DURATION_S = 0.01 + 0.05 + 0.02 + 0.05 + 0.02
+STATUS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class Harness:
+    """A test node that publishes /clock and records demands and statuses."""
+
+    def __init__(self, ctx: Context, overrides: List[Parameter]) -> None:
+        self.ctx = ctx
+        self.node = TrajectoryNode(context=ctx, parameter_overrides=overrides)
+        self.test = Node('trajectory_test', context=ctx)
+        self.clock_pub = self.test.create_publisher(Clock, topics.TOPIC_CLOCK, topics.QOS_CLOCK)
+        self.demands: List[PlatformMotion] = []
+        self.statuses: List[TrajectoryStatus] = []
+        self.test.create_subscription(PlatformMotion, topics.TOPIC_DEMAND, self.demands.append,
+                                      topics.QOS_STREAM)
+        self.test.create_subscription(TrajectoryStatus, topics.TOPIC_TRAJECTORY_STATUS,
+                                      self.statuses.append, STATUS_QOS)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.test)
+
+    def spin_until(self, cond: Callable[[], bool], timeout_s: float = 10.0) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return cond()
+
+    def wait_matched(self) -> None:
+        assert self.spin_until(lambda: self.clock_pub.get_subscription_count() >= 1
+                               and self.node._demand_pub.get_subscription_count() >= 1
+                               and len(self.statuses) >= 1), 'discovery did not complete'
+
+    def tick(self, stamp_ns: int, expect_demand: bool = True) -> None:
+        n = len(self.demands)
+        self.clock_pub.publish(Clock(clock=Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9)))
+        if expect_demand:
+            assert self.spin_until(lambda: len(self.demands) > n, 5.0), f'no demand for {stamp_ns}'
+        else:
+            self.spin_until(lambda: False, 0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.test.destroy_node()
+
+
+@pytest.fixture
+def ctx():
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def harness(ctx, request):
+    h = Harness(ctx, getattr(request, 'param', SHORT_HEAVE))
+    yield h
+    h.close()
+
+
+def test_one_demand_per_tick_with_matching_stamps_then_done(harness):
+    h = harness
+    h.wait_matched()
+    assert h.statuses[-1].state == TrajectoryStatus.STATE_WAITING
+    assert h.statuses[-1].duration_s == pytest.approx(SHORT_HEAVE_DURATION_S)
+    t0_ns = 5 * 10**9 + 123  # profile time is relative to the first tick
+    n_ticks = int(round(SHORT_HEAVE_DURATION_S * 1e9 / DT_NS)) + 20
+    stamps = [t0_ns + k * DT_NS for k in range(n_ticks)]
+    for s in stamps:
+        h.tick(s)
+    got = [ns_from_stamp(m.header.stamp) for m in h.demands]
+    assert got == stamps                                  # exactly one per tick, in order
+    assert all(m.header.frame_id == topics.WORLD_FRAME for m in h.demands)
+    # content equals the profile sampled at the tick's profile time
+    prof = make_profile('heave_300mm', amplitude_m=0.1, rise_s=0.05, hold_s=0.02,
+                        start_delay_s=0.01, final_hold_s=0.02)
+    z0 = default_platform().neutral_height_m
+    for k in (0, 15, 35, 70, 110, n_ticks - 1):
+        pose, twist, accel = motion_from_msg(h.demands[k], z0)
+        p_ref, t_ref, a_ref = prof.sample(min(k * DT_NS * 1e-9, prof.duration_s))
+        np.testing.assert_allclose(pose, p_ref, atol=1e-12)
+        np.testing.assert_allclose(twist, t_ref, atol=1e-12)
+        np.testing.assert_allclose(accel, a_ref, atol=1e-12)
+    assert max(motion_from_msg(m, z0)[0][2] for m in h.demands) == pytest.approx(0.1, abs=1e-9)
+    # statuses: WAITING, RUNNING..., DONE (exactly once, at the end of the profile)
+    h.spin_until(lambda: h.statuses[-1].state == TrajectoryStatus.STATE_DONE, 2.0)
+    states = [s.state for s in h.statuses]
+    assert states[0] == TrajectoryStatus.STATE_WAITING
+    assert TrajectoryStatus.STATE_RUNNING in states
+    assert states.count(TrajectoryStatus.STATE_DONE) == 1 and states[-1] == \
+        TrajectoryStatus.STATE_DONE
+    done = h.statuses[-1]
+    assert done.elapsed_s == pytest.approx(SHORT_HEAVE_DURATION_S)
+    assert ns_from_stamp(done.header.stamp) == t0_ns + int(round(SHORT_HEAVE_DURATION_S * 1e9))
+    assert h.node.state == TrajectoryStatus.STATE_DONE
+    # after DONE the final demand is held and still published (lockstep continues)
+    h.tick(stamps[-1] + DT_NS)
+    pose, twist, _ = motion_from_msg(h.demands[-1], z0)
+    np.testing.assert_allclose(pose, 0.0, atol=1e-12)
+    np.testing.assert_allclose(twist, 0.0, atol=1e-12)
+
+
+def test_repeated_tick_resends_the_same_demand(harness):
+    h = harness
+    h.wait_matched()
+    h.tick(0)
+    h.tick(20 * DT_NS)
+    h.tick(20 * DT_NS)  # the plant re-publishes the same step while it waits
+    assert len(h.demands) == 3
+    a, b = h.demands[1], h.demands[2]
+    assert ns_from_stamp(a.header.stamp) == ns_from_stamp(b.header.stamp) == 20 * DT_NS
+    assert a.pose == b.pose and a.twist == b.twist and a.accel == b.accel
+    h.tick(21 * DT_NS)
+    assert ns_from_stamp(h.demands[-1].header.stamp) == 21 * DT_NS
+
+
+def test_clock_going_back_restarts_the_profile(harness):
+    h = harness
+    h.wait_matched()
+    h.tick(1_000 * DT_NS)
+    h.tick(1_040 * DT_NS)
+    z_mid = h.demands[-1].pose.position.z
+    h.tick(0)                   # plant reset: new episode, profile time 0 again
+    h.tick(40 * DT_NS)
+    assert h.demands[-1].pose.position.z == z_mid
+    assert h.demands[2].pose.position.z == h.demands[0].pose.position.z
+
+
+@pytest.mark.parametrize('harness', [[Parameter('profile', value='heave_300mm'),
+                                      Parameter('amplitude_m', value=0.8)]], indirect=True)
+def test_out_of_workspace_profile_is_refused_and_streams_nothing(harness):
+    h = harness
+    assert h.spin_until(lambda: len(h.statuses) >= 1
+                        and h.clock_pub.get_subscription_count() >= 0)
+    st = h.statuses[-1]
+    assert st.state == TrajectoryStatus.STATE_REFUSED
+    assert st.profile == 'heave_300mm'
+    assert 'leaves the workspace at t = ' in st.message and 'leg_' in st.message
+    assert h.node.state == TrajectoryStatus.STATE_REFUSED
+    # wait until the demand topic is matched, so that a demand would have arrived
+    assert h.spin_until(lambda: h.node._demand_pub.get_subscription_count() >= 1)
+    for k in range(5):
+        h.tick(k * DT_NS, expect_demand=False)
+    assert h.demands == []
+
+
+def test_realtime_mode_publishes_on_a_timer(ctx):
+    over = SHORT_HEAVE + [Parameter('timing_mode', value='realtime'),
+                          Parameter('publish_rate_hz', value=200.0)]
+    h = Harness(ctx, over)
+    try:
+        assert h.node.config.timing_mode == 'realtime'
+        assert h.spin_until(lambda: len(h.demands) >= 5, 10.0)
+        stamps = [ns_from_stamp(m.header.stamp) for m in h.demands]
+        assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    finally:
+        h.close()
+
+
+def test_unknown_profile_name_lists_the_valid_ones(ctx):
+    with pytest.raises(ProfileError, match='heave_300mm, roll_13deg, sine, waypoints'):
+        TrajectoryNode(context=ctx, parameter_overrides=[Parameter('profile', value='bogus')])
+
+
+@pytest.mark.parametrize('overrides,match', [
+    ([Parameter('timing_mode', value='fast')], 'timing_mode.*lockstep, realtime'),
+    ([Parameter('limit_policy', value='clip')], 'limit_policy.*scale, refuse'),
+    ([Parameter('velocity_limits', value=[1.0, 2.0])], 'velocity_limits: expected 6'),
+    ([Parameter('profile', value='sine'), Parameter('dof', value='heave')], 'dof'),
+    ([Parameter('profile', value='sine'), Parameter('components_dof', value=['z', 'roll']),
+      Parameter('components_amplitude', value=[0.01]),
+      Parameter('components_frequency_hz', value=[0.5, 0.5])], 'components_amplitude'),
+    ([Parameter('profile', value='waypoints')], 'waypoint_file'),
+])
+def test_bad_parameters_are_rejected_at_start(ctx, overrides, match):
+    with pytest.raises(ProfileError, match=match):
+        TrajectoryNode(context=ctx, parameter_overrides=overrides)
+
+
+def test_out_of_range_parameter_is_rejected_by_its_descriptor(ctx):
+    with pytest.raises(ParameterException, match='start_delay_s'):
+        TrajectoryNode(context=ctx, parameter_overrides=[Parameter('start_delay_s', value=-1.0)])
+
+
+def test_parameters_cannot_change_at_runtime(ctx):
+    node = TrajectoryNode(context=ctx, parameter_overrides=SHORT_HEAVE)
+    try:
+        result = node.set_parameters([Parameter('amplitude_m', value=0.2)])[0]
+        assert not result.successful
+        assert node.get_parameter('amplitude_m').value == 0.1
+        desc = node.describe_parameter('amplitude_m')
+        assert desc.read_only and '[m]' in desc.description
+    finally:
+        node.destroy_node()
+
+
+def test_sum_of_sines_from_parameters(ctx):
+    over = [Parameter('profile', value='sine'),
+            Parameter('components_dof', value=['z', 'roll']),
+            Parameter('components_amplitude', value=[0.02, math.radians(3.0)]),
+            Parameter('components_frequency_hz', value=[1.0, 0.5]),
+            Parameter('cycles', value=3.0)]
+    node = TrajectoryNode(context=ctx, parameter_overrides=over)
+    try:
+        assert node.state == TrajectoryStatus.STATE_WAITING
+        assert node.profile.motion_duration_s == pytest.approx(6.0)  # 3 cycles of 0.5 Hz
+        comps = node.profile.motion.components
+        assert [c.dof for c in comps] == [2, 3]
+    finally:
+        node.destroy_node()
