@@ -28,6 +28,11 @@ setup(
         'console_scripts': [
             'stewart-sim = stewart_sim.cli:main',
             'interfaces_demo = stewart_sim.interfaces_demo:main',
+            'plant = stewart_sim.plant_node:main',
+            'trajectory = stewart_sim.trajectory_node:main',
+            'recorder = stewart_sim.recorder_node:main',
+            'replay = stewart_sim.replay_node:main',
+            'analyse = stewart_sim.analysis:main',
         ],
     },
 )

@@ -1,17 +1,246 @@
 """`stewart-sim`: the suite's orchestrator command line.
 
-``stewart-sim demo`` starts an interfaces talker and listener as two processes (resolved as
-``ros2 run`` does) and reports whether every message and service crossed DDS intact.
+``stewart-sim run SCENARIO`` starts the plant, controller and trajectory nodes and the bag recorder
+as separate processes (resolved as ``ros2 run`` does, DDS on loopback, a free ROS_DOMAIN_ID), shows
+progress, stops when the trajectory reports completion, then writes the bag, the metrics table and
+the figures into one run folder and prints where they are.
+
+``stewart-sim demo`` exchanges every project message and service between two processes.
 """
 from __future__ import annotations
 
 import argparse
+import datetime as _dt
+import json
+import os
 import sys
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
-from stewart_sim.procs import allocate_domain_id, ros_environment, start_node
+import yaml
 
-__all__ = ['main']
+from stewart_sim.procs import NodeProcess, allocate_domain_id, ros_environment, start_node
+
+__all__ = ['main', 'load_scenarios', 'RunResult', 'run_scenario']
+
+FEEDFORWARD_MODELS = ('none', 'rigid', 'enhanced', 'exact')
+# (package, executable, parameter section of the scenario file)
+NODES = (('stewart_sim', 'plant', 'plant'), ('stewart_control', 'controller', 'controller'),
+         ('stewart_sim', 'trajectory', 'trajectory'))
+
+
+class RunError(RuntimeError):
+    """A run could not complete; the message says which node and why."""
+
+
+def _share(package: str) -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(package))
+
+
+def load_scenarios(path: Path | None = None) -> dict[str, dict[str, Any]]:
+    """Read the scenario table (default: the installed ``config/scenarios.yaml``)."""
+    path = path or _share('stewart_sim') / 'config' / 'scenarios.yaml'
+    with open(path, encoding='utf-8') as stream:
+        data = yaml.safe_load(stream)
+    if not isinstance(data, dict) or not data:
+        raise RunError(f'{path}: no scenarios defined')
+    return data
+
+
+def _param_args(params: dict[str, Any]) -> list[str]:
+    args: list[str] = []
+    for key, value in params.items():
+        if isinstance(value, bool):
+            text = 'true' if value else 'false'
+        elif isinstance(value, (list, tuple)):
+            text = '[' + ','.join(str(v) for v in value) + ']'
+        else:
+            text = str(value)
+        args += ['-p', f'{key}:={text}']
+    return ['--ros-args', *args] if args else []
+
+
+def _apply_overrides(sections: dict[str, dict[str, Any]], overrides: list[str]) -> None:
+    for item in overrides:
+        key, sep, raw = item.partition('=')
+        node, dot, name = key.partition('.')
+        if not sep or not dot or node not in sections:
+            raise RunError(f"--set {item!r}: expected NODE.PARAM=VALUE with NODE one of "
+                           f"{', '.join(sections)}")
+        sections[node][name] = yaml.safe_load(raw)
+
+
+@dataclass
+class RunResult:
+    """Where a finished run put its products."""
+
+    folder: Path
+    bag: Path
+    metrics_json: Path | None = None
+    figures: list[Path] = field(default_factory=list)
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+
+
+def run_scenario(scenario: str, out: Path, *, feedforward_model: str | None = None,
+                 compensation: bool | None = None, realtime: bool = False,
+                 overrides: list[str] | None = None, timeout_s: float = 600.0,
+                 analyse: bool = True, quiet: bool = False) -> RunResult:
+    """Run one scenario end to end (see module docstring); raise RunError on any failure."""
+    scenarios = load_scenarios()
+    if scenario not in scenarios:
+        raise RunError(f"unknown scenario '{scenario}'; valid: {', '.join(scenarios)}")
+    spec = scenarios[scenario]
+    mode = 'realtime' if realtime else 'lockstep'
+    sections = {name: dict(spec.get(name) or {}) for _, _, name in NODES}
+    sections['recorder'] = dict(spec.get('recorder') or {})
+    for name in ('plant', 'controller', 'trajectory'):
+        sections[name].setdefault('timing_mode', mode)
+    for name in ('controller', 'trajectory', 'recorder'):
+        sections[name].setdefault('use_sim_time', True)
+    if feedforward_model is not None:
+        if feedforward_model not in FEEDFORWARD_MODELS:
+            raise RunError(f"unknown feedforward model '{feedforward_model}'; valid: "
+                           f"{', '.join(FEEDFORWARD_MODELS)}")
+        sections['controller']['feedforward_model'] = feedforward_model
+    if compensation is not None:
+        sections['controller']['coupling_compensation'] = compensation
+    _apply_overrides(sections, overrides or [])
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'logs').mkdir(exist_ok=True)
+    bag = out / 'bag'
+    sections['recorder'].setdefault('output', str(bag))
+    domain, hold = allocate_domain_id() if 'ROS_DOMAIN_ID_FIXED' not in os.environ else (
+        int(os.environ['ROS_DOMAIN_ID_FIXED']), None)
+    env = ros_environment(domain_id=domain)
+    # This process's own monitor node must be on the same (loopback) domain.
+    os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+    (out / 'run.yaml').write_text(yaml.safe_dump(
+        {'scenario': scenario, 'timing_mode': mode, 'ros_domain_id': domain,
+         'parameters': sections}, sort_keys=False))
+
+    def say(text: str) -> None:
+        if not quiet:
+            print(f'[stewart-sim] {text}', flush=True)
+
+    say(f"scenario '{scenario}' ({spec.get('description', '')}), {mode}, "
+        f'ROS_DOMAIN_ID={domain}, output {out}')
+    procs: list[NodeProcess] = []
+    wall0 = time.monotonic()
+    result = RunResult(out, bag)
+    try:
+        procs.append(start_node('stewart_sim', 'recorder', _param_args(sections['recorder']),
+                                env=env, log_path=out / 'logs' / 'recorder.log', name='recorder'))
+        for package, exe, name in NODES:
+            procs.append(start_node(package, exe, _param_args(sections[name]), env=env,
+                                    log_path=out / 'logs' / f'{name}.log', name=name))
+        result.sim_time_s = _monitor(procs, timeout_s, say)
+    finally:
+        # Stop the producers first, the recorder last, so the bag gets every message sent.
+        for proc in reversed(procs[1:]):
+            proc.stop()
+        if procs:
+            code = procs[0].stop(timeout_s=15.0)
+            if code not in (0, -2, 130) and bag.exists():
+                say(f'recorder exited with {code}; the bag may be incomplete')
+        del hold
+    result.wall_time_s = time.monotonic() - wall0
+    say(f'simulated {result.sim_time_s:.2f} s in {result.wall_time_s:.1f} s wall; bag {bag}')
+    if analyse:
+        _analyse(result, say)
+    return result
+
+
+def _monitor(procs: list[NodeProcess], timeout_s: float, say: Any) -> float:
+    """Spin a small status node until the trajectory is done; return the simulated time (s)."""
+    import rclpy
+    from rclpy.node import Node
+
+    from stewart_control.topics import QOS_STATUS, TOPIC_PLANT_STATUS, TOPIC_TRAJECTORY_STATUS
+    from stewart_interfaces.msg import PlantStatus, TrajectoryStatus
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node('stewart_sim_orchestrator', context=context)
+    state: dict[str, Any] = {'traj': None, 'plant': None}
+    node.create_subscription(TrajectoryStatus, TOPIC_TRAJECTORY_STATUS,
+                             lambda m: state.__setitem__('traj', m), QOS_STATUS)
+    node.create_subscription(PlantStatus, TOPIC_PLANT_STATUS,
+                             lambda m: state.__setitem__('plant', m), QOS_STATUS)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    deadline = time.monotonic() + timeout_s
+    last_print = 0.0
+    try:
+        while True:
+            executor.spin_once(timeout_sec=0.05)
+            for proc in procs:
+                code = proc.poll()
+                if code is not None:
+                    raise RunError(f"node '{proc.name}' exited with code {code} during the run; "
+                                   f'last log lines ({proc.log_path}):\n{proc.log_tail()}')
+            traj: TrajectoryStatus | None = state['traj']
+            plant: PlantStatus | None = state['plant']
+            if traj is not None and traj.state == TrajectoryStatus.STATE_REFUSED:
+                raise RunError(f'trajectory refused the profile: {traj.message}')
+            if traj is not None and traj.state == TrajectoryStatus.STATE_DONE:
+                return float(plant.sim_time_s) if plant is not None else float(traj.elapsed_s)
+            now = time.monotonic()
+            if now - last_print > 2.0:
+                last_print = now
+                if traj is not None and traj.duration_s > 0:
+                    pct = 100.0 * traj.elapsed_s / traj.duration_s
+                    rate = f', plant {plant.achieved_rate_hz:.0f} steps/s' if plant else ''
+                    say(f'{traj.profile}: t = {traj.elapsed_s:.2f} / {traj.duration_s:.2f} s '
+                        f'({pct:.0f} %){rate}')
+                else:
+                    say('waiting for the nodes to connect ...')
+            if now > deadline:
+                raise RunError(f'run did not finish within {timeout_s:.0f} s (wall)')
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def _analyse(result: RunResult, say: Any) -> None:
+    from stewart_sim import analysis
+
+    metrics = result.folder / 'metrics.json'
+    figures = result.folder / 'figures'
+    code = analysis.main([str(result.bag), '--json', str(metrics), '--csv',
+                          str(result.folder / 'metrics.csv'), '--figures', str(figures)])
+    if code:
+        raise RunError(f'analysis of {result.bag} failed with code {code}')
+    result.metrics_json = metrics
+    result.figures = sorted(figures.glob('*.png'))
+    say(f'metrics: {metrics}')
+    say(f'figures: {figures} ({len(result.figures)} PNG)')
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
+    out = Path(args.out) if args.out else Path('runs') / f'{stamp}_{args.scenario}'
+    compensation = None if args.compensation is None else args.compensation == 'on'
+    try:
+        result = run_scenario(args.scenario, out, feedforward_model=args.feedforward_model,
+                              compensation=compensation, realtime=args.realtime,
+                              overrides=args.set, timeout_s=args.timeout,
+                              analyse=not args.no_analysis)
+    except RunError as err:
+        print(f'stewart-sim run: {err}', file=sys.stderr)
+        return 1
+    print(f'run folder: {result.folder.resolve()}')
+    if result.metrics_json and result.metrics_json.exists():
+        print(json.dumps(json.loads(result.metrics_json.read_text()).get('summary', {}),
+                         indent=2))
+    return 0
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -38,6 +267,21 @@ def main(argv: list[str] | None = None) -> int:
     """Parse the command line and run the chosen sub-command."""
     parser = argparse.ArgumentParser(prog='stewart-sim', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True)
+    run = sub.add_parser('run', help='run a scenario: plant + controller + trajectory + recorder')
+    run.add_argument('scenario', nargs='?', default='heave_300mm',
+                     help='scenario name from config/scenarios.yaml (default heave_300mm)')
+    run.add_argument('--out', help='run folder (default runs/<time>_<scenario>)')
+    run.add_argument('--feedforward-model', choices=FEEDFORWARD_MODELS,
+                     help='controller feedforward model (default: the controller default)')
+    run.add_argument('--compensation', choices=('on', 'off'),
+                     help='coupling compensation (default: the controller default)')
+    run.add_argument('--realtime', action='store_true',
+                     help='wall-clock timing instead of lockstep (not reproducible)')
+    run.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                     help='override a node parameter, e.g. --set trajectory.cycles=2')
+    run.add_argument('--timeout', type=float, default=900.0, help='wall-time limit (s)')
+    run.add_argument('--no-analysis', action='store_true', help='skip metrics and figures')
+    run.set_defaults(func=_cmd_run)
     demo = sub.add_parser('demo', help='exchange every project message between two processes')
     demo.add_argument('--timeout', type=float, default=20.0, help='seconds to wait (s)')
     demo.set_defaults(func=_demo)

@@ -1,0 +1,139 @@
+"""Conversions between stewart_interfaces / standard messages and the model's numpy arrays.
+
+The one place where the ROS boundary meets the model's conventions (docs/MODEL.md): messages
+carry absolute positions and unit quaternions (REP 103), the model uses
+``pose = (x, y, z_heave, roll, pitch, yaw)`` with heave measured from the neutral height ``z_p0``,
+and world-frame twists/accelerations ``(linear, angular)``.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Accel, Pose, Twist
+from numpy.typing import NDArray
+from sensor_msgs.msg import JointState
+
+from stewart_control.topics import LEG_JOINT_NAMES, WORLD_FRAME
+from stewart_interfaces.msg import LegState, PlatformMotion
+from stewart_model.rotations import quaternion_from_rpy, rpy_from_quaternion
+
+__all__ = [
+    'pose_to_msg', 'pose_from_msg', 'vec6_to_twist', 'twist_to_vec6', 'vec6_to_accel',
+    'accel_to_vec6', 'motion_to_msg', 'motion_from_msg', 'legs_to_msg', 'legs_from_msg',
+    'legs_to_joint_state', 'stamp_from_ns', 'ns_from_stamp', 'all_finite',
+]
+
+Array = NDArray[np.float64]
+
+
+def stamp_from_ns(stamp_ns: int) -> Time:
+    """Integer nanoseconds → builtin_interfaces/Time."""
+    return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+
+
+def ns_from_stamp(stamp: Time) -> int:
+    """builtin_interfaces/Time → integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def pose_to_msg(pose: Sequence[float], neutral_height_m: float) -> Pose:
+    """Model pose (x, y, heave, roll, pitch, yaw) → geometry_msgs/Pose (absolute z, quaternion)."""
+    msg = Pose()
+    msg.position.x, msg.position.y = float(pose[0]), float(pose[1])
+    msg.position.z = float(pose[2]) + neutral_height_m
+    qx, qy, qz, qw = quaternion_from_rpy(np.asarray(pose[3:6], dtype=float))
+    msg.orientation.x, msg.orientation.y = float(qx), float(qy)
+    msg.orientation.z, msg.orientation.w = float(qz), float(qw)
+    return msg
+
+
+def pose_from_msg(msg: Pose, neutral_height_m: float) -> Array:
+    """geometry_msgs/Pose → model pose (x, y, heave, roll, pitch, yaw); quaternion normalised."""
+    q = np.array([msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w])
+    norm = float(np.linalg.norm(q))
+    if not np.isfinite(norm) or norm < 1e-9:
+        rpy = np.full(3, np.nan)  # an invalid orientation stays visibly invalid
+    else:
+        rpy = rpy_from_quaternion(q / norm)
+    return np.array([msg.position.x, msg.position.y, msg.position.z - neutral_height_m, *rpy])
+
+
+def vec6_to_twist(v: Sequence[float]) -> Twist:
+    """(v_x, v_y, v_z, ω_x, ω_y, ω_z) world frame → geometry_msgs/Twist."""
+    msg = Twist()
+    msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in v[:3])
+    msg.angular.x, msg.angular.y, msg.angular.z = (float(x) for x in v[3:6])
+    return msg
+
+
+def twist_to_vec6(msg: Twist | Accel) -> Array:
+    """geometry_msgs/Twist or Accel → (linear, angular) 6-vector."""
+    return np.array([msg.linear.x, msg.linear.y, msg.linear.z,
+                     msg.angular.x, msg.angular.y, msg.angular.z])
+
+
+def vec6_to_accel(a: Sequence[float]) -> Accel:
+    """(a_x, a_y, a_z, α_x, α_y, α_z) world frame → geometry_msgs/Accel."""
+    msg = Accel()
+    msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in a[:3])
+    msg.angular.x, msg.angular.y, msg.angular.z = (float(x) for x in a[3:6])
+    return msg
+
+
+accel_to_vec6 = twist_to_vec6
+
+
+def motion_to_msg(stamp_ns: int, pose: Sequence[float], twist: Sequence[float],
+                  accel: Sequence[float], neutral_height_m: float) -> PlatformMotion:
+    """Model (pose, twist, accel) → stewart_interfaces/PlatformMotion."""
+    msg = PlatformMotion()
+    msg.header.stamp = stamp_from_ns(stamp_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.pose = pose_to_msg(pose, neutral_height_m)
+    msg.twist = vec6_to_twist(twist)
+    msg.accel = vec6_to_accel(accel)
+    return msg
+
+
+def motion_from_msg(msg: PlatformMotion, neutral_height_m: float) -> tuple[Array, Array, Array]:
+    """stewart_interfaces/PlatformMotion → (pose, twist, accel) model arrays."""
+    return (pose_from_msg(msg.pose, neutral_height_m), twist_to_vec6(msg.twist),
+            accel_to_vec6(msg.accel))
+
+
+def legs_to_msg(stamp_ns: int, length_m: Sequence[float], velocity_m_s: Sequence[float],
+                force_n: Sequence[float]) -> LegState:
+    """Six leg lengths, rates and forces → stewart_interfaces/LegState."""
+    msg = LegState()
+    msg.header.stamp = stamp_from_ns(stamp_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.length_m = [float(x) for x in length_m]
+    msg.velocity_m_s = [float(x) for x in velocity_m_s]
+    msg.force_n = [float(x) for x in force_n]
+    return msg
+
+
+def legs_from_msg(msg: LegState) -> tuple[Array, Array, Array]:
+    """stewart_interfaces/LegState → (length_m, velocity_m_s, force_n) arrays."""
+    return (np.asarray(msg.length_m, dtype=float), np.asarray(msg.velocity_m_s, dtype=float),
+            np.asarray(msg.force_n, dtype=float))
+
+
+def legs_to_joint_state(stamp_ns: int, length_m: Sequence[float], velocity_m_s: Sequence[float],
+                        force_n: Sequence[float]) -> JointState:
+    """Six legs → sensor_msgs/JointState (prismatic joints leg_1..leg_6: m, m/s, N)."""
+    msg = JointState()
+    msg.header.stamp = stamp_from_ns(stamp_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.name = list(LEG_JOINT_NAMES)
+    msg.position = [float(x) for x in length_m]
+    msg.velocity = [float(x) for x in velocity_m_s]
+    msg.effort = [float(x) for x in force_n]
+    return msg
+
+
+def all_finite(*arrays: Sequence[float]) -> bool:
+    """True when every value of every array is finite."""
+    return all(bool(np.all(np.isfinite(np.asarray(a, dtype=float)))) for a in arrays)

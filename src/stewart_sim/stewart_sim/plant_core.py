@@ -1,0 +1,222 @@
+"""The plant simulator without ROS: the exact model, its sensors, its safety logic.
+
+:class:`PlantCore` wraps :class:`stewart_model.plant_dynamics.PlantModel` (the forward dynamics of
+the exact multibody model) with what a real machine adds around its mechanics:
+
+* sensors: motor encoders (leg length quantised to ``lead / counts``, velocity from the encoder
+  difference over a step, as a drive computes it), axial load cells, optional Gaussian noise,
+  all from one seeded generator so runs are reproducible;
+* command validation: wrong size, non-finite, or beyond ``max_command_current_a`` is rejected with
+  a reason and never integrated;
+* a safe action for the watchdog: ``hold`` (the drive holds the leg lengths it had at the trip with
+  a gravity-compensating current plus a PD on length, within the current limit) or ``zero`` (zero
+  current: the platform sinks and back-drives the screws onto the lower end stops).
+
+The node (:mod:`stewart_sim.plant_node`) only decides *when* to step and publishes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from stewart_model.actuator import motor_current
+from stewart_model.dynamics import inverse_dynamics
+from stewart_model.geometry import Platform
+from stewart_model.kinematics import inverse_kinematics, require_in_workspace
+from stewart_model.plant_dynamics import PlantConfig, PlantModel, PlantOutputs
+
+__all__ = ['SensorConfig', 'SafetyConfig', 'Measurement', 'PlantCore', 'SAFE_ACTIONS']
+
+Array = NDArray[np.float64]
+SAFE_ACTIONS = ('hold', 'zero')
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Leg sensors.
+
+    Attributes
+    ----------
+    encoder_counts_per_rev : int
+        Motor encoder resolution (counts per screw revolution); 0 = ideal length sensor.
+        Length resolution = screw lead / counts (17 bit and 10 mm lead: 76 nm).
+    length_noise_m, velocity_noise_m_s, force_noise_n : float
+        Standard deviation of additive Gaussian noise (m, m/s, N); 0 = none.
+    seed : int
+        Seed of the noise generator (same seed, same run).
+    """
+
+    encoder_counts_per_rev: int = 131072
+    length_noise_m: float = 0.0
+    velocity_noise_m_s: float = 0.0
+    force_noise_n: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Command validation and the watchdog's safe action.
+
+    Attributes
+    ----------
+    max_command_current_a : float
+        Commands beyond this magnitude (A) are rejected (out of range), not clipped.
+    safe_action : str
+        ``hold`` or ``zero`` (see module docstring).
+    hold_kp_a_per_m, hold_kd_a_s_per_m : float
+        PD gains of the ``hold`` action on leg length (A/m, A·s/m).
+    """
+
+    max_command_current_a: float = 1000.0
+    safe_action: str = 'hold'
+    hold_kp_a_per_m: float = 870.0
+    hold_kd_a_s_per_m: float = 44.0
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the sensors report at a step (all (6,))."""
+
+    time_s: float
+    length_m: Array
+    velocity_m_s: Array
+    force_n: Array
+
+
+class PlantCore:
+    """Exact-model plant with sensors, command validation and a safe action.
+
+    Parameters
+    ----------
+    platform : Platform
+        Built from the platform parameter file.
+    dt_s : float
+        Step (s).
+    substeps : int
+        RK4 substeps per step.
+    sensor, safety : SensorConfig, SafetyConfig
+    initial_pose : array_like (6,)
+        Start pose (x, y, heave, roll, pitch, yaw), at rest.
+    """
+
+    def __init__(self, platform: Platform, dt_s: float = 1e-3, substeps: int = 1,
+                 sensor: SensorConfig | None = None, safety: SafetyConfig | None = None,
+                 initial_pose: ArrayLike = (0.0,) * 6) -> None:
+        self.platform = platform
+        self.dt_s = float(dt_s)
+        self.sensor = sensor or SensorConfig()
+        self.safety = safety or SafetyConfig()
+        if self.safety.safe_action not in SAFE_ACTIONS:
+            raise ValueError(f"safe_action '{self.safety.safe_action}' is not one of "
+                             f"{', '.join(SAFE_ACTIONS)}")
+        self.model = PlantModel(platform, config=PlantConfig(dt_s=self.dt_s, substeps=substeps))
+        a = platform.params.actuator
+        self._length_quantum_m = (a.screw_lead_m / self.sensor.encoder_counts_per_rev
+                                  if self.sensor.encoder_counts_per_rev > 0 else 0.0)
+        self.step_index = 0
+        self.reset(initial_pose)
+
+    # -- state -----------------------------------------------------------------------------
+    def reset(self, pose: ArrayLike = (0.0,) * 6) -> None:
+        """Put the platform at rest at ``pose``; raises StrokeLimitError outside the strokes."""
+        p = np.asarray(pose, dtype=float).reshape(6)
+        require_in_workspace(self.platform, p)
+        self.model.reset(p, np.zeros(6), 0.0)
+        self.step_index = 0
+        self._rng = np.random.default_rng(self.sensor.seed)
+        self._hold_lengths_m: Array | None = None
+        self._last_counts = self._encoder(self.model.outputs().lengths_m)
+        self._measurement = self._measure(first=True)
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time (s): step index × dt, so stamps never accumulate rounding."""
+        return self.step_index * self.dt_s
+
+    @property
+    def outputs(self) -> PlantOutputs:
+        """True outputs of the model at the current state."""
+        return self.model.outputs()
+
+    @property
+    def measurement(self) -> Measurement:
+        """Sensor readings at the current step."""
+        return self._measurement
+
+    # -- input -----------------------------------------------------------------------------
+    def check_command(self, currents_a: ArrayLike) -> str | None:
+        """Return why a current command is unacceptable, or None if it may be integrated."""
+        values = np.asarray(currents_a, dtype=float)
+        if values.shape != (6,):
+            return f'expected 6 currents, got shape {values.shape}'
+        if not np.all(np.isfinite(values)):
+            bad = [i + 1 for i in range(6) if not math.isfinite(values[i])]
+            return f'non-finite current on leg(s) {bad}'
+        limit = self.safety.max_command_current_a
+        if np.any(np.abs(values) > limit):
+            i = int(np.argmax(np.abs(values)))
+            return f'current {values[i]:.3g} A on leg {i + 1} beyond the accepted +-{limit:g} A'
+        return None
+
+    def safe_currents(self) -> Array:
+        """Currents of the safe action at the current state (A)."""
+        if self.safety.safe_action == 'zero':
+            return np.zeros(6)
+        out = self.model.outputs()
+        if self._hold_lengths_m is None:
+            self._hold_lengths_m = out.lengths_m.copy()
+        # Gravity compensation from the exact model at the present pose, plus a PD on the
+        # lengths held at the trip: the drive's own position hold, not the controller's.
+        static = inverse_dynamics(self.platform, out.pose, np.zeros(6), np.zeros(6), 'exact')
+        i0 = motor_current(self.platform.params.actuator, static.axial_force_n, 0.0).current_a
+        pd = (self.safety.hold_kp_a_per_m * (self._hold_lengths_m - out.lengths_m)
+              - self.safety.hold_kd_a_s_per_m * out.length_rates_m_s)
+        return np.asarray(i0 + pd, dtype=float)
+
+    def clear_hold(self) -> None:
+        """Forget the held lengths (leaving the safe state)."""
+        self._hold_lengths_m = None
+
+    def step(self, currents_a: ArrayLike) -> Measurement:
+        """Integrate one step with the (validated) currents held; return the new measurement."""
+        reason = self.check_command(currents_a)
+        if reason is not None:
+            raise ValueError(reason)
+        self.model.step(np.asarray(currents_a, dtype=float))
+        self.step_index += 1
+        self._measurement = self._measure()
+        return self._measurement
+
+    # -- sensors ---------------------------------------------------------------------------
+    def _encoder(self, lengths_m: Array) -> Array:
+        if self._length_quantum_m == 0.0:
+            return lengths_m.copy()
+        return np.round(lengths_m / self._length_quantum_m)
+
+    def _measure(self, first: bool = False) -> Measurement:
+        out = self.model.outputs()
+        counts = self._encoder(out.lengths_m)
+        if self._length_quantum_m > 0.0:
+            length = counts * self._length_quantum_m
+            velocity = (np.zeros(6) if first else
+                        (counts - self._last_counts) * self._length_quantum_m / self.dt_s)
+        else:
+            length, velocity = out.lengths_m.copy(), out.length_rates_m_s.copy()
+        self._last_counts = counts
+        force = out.screw_force_n + out.end_stop_force_n
+        s = self.sensor
+        if s.length_noise_m > 0:
+            length = length + self._rng.normal(0.0, s.length_noise_m, 6)
+        if s.velocity_noise_m_s > 0:
+            velocity = velocity + self._rng.normal(0.0, s.velocity_noise_m_s, 6)
+        if s.force_noise_n > 0:
+            force = force + self._rng.normal(0.0, s.force_noise_n, 6)
+        return Measurement(out.time_s, length, velocity, np.asarray(force, dtype=float))
+
+    def leg_endpoints(self) -> tuple[Array, Array]:
+        """World positions of the base joints B_i and top joints T_i (6, 3) for display."""
+        kin = inverse_kinematics(self.platform, self.model.state.pose)
+        return self.platform.base_joints_world, kin.top_joints_world
