@@ -111,6 +111,7 @@ class PlantNode(Node):
         self._lock = threading.RLock()
         self._mode = PlantStatus.MODE_WAITING
         self._safe = False
+        self._safe_entry_step = 0
         self._rejected = 0
         self._trips = 0
         self._episode_logged: set[str] = set()
@@ -244,6 +245,7 @@ class PlantNode(Node):
     def _enter_safe(self, why: str) -> None:
         if not self._safe:
             self._safe = True
+            self._safe_entry_step = self.core.step_index
             self._trips += 1
             self._mode = PlantStatus.MODE_SAFE_STATE
             self._event('safe', f'entering safe state ({self.cfg.safe_action}): {why}', True)
@@ -271,6 +273,13 @@ class PlantNode(Node):
                 return
             if self.cfg.timing_mode == 'realtime':
                 self._latest_cmd, self._last_cmd_wall = currents, time.monotonic()
+                return
+            if self._safe and self._safe_entry_step <= msg.step <= self.core.step_index:
+                # The plant kept stepping in the safe state while this command travelled: a
+                # command computed after the trip is fresh; apply it now and resume lockstep.
+                self._last_cmd_wall = time.monotonic()
+                self._leave_safe()
+                self._step(currents)
                 return
             if msg.step < self.core.step_index:
                 return  # a repeat of a command already applied (controller re-sent it)

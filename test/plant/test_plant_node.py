@@ -1,0 +1,181 @@
+"""Plant node in-process: lockstep protocol, rejection, watchdog, reset, realtime, markers."""
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
+
+from stewart_control import convert
+from stewart_control.topics import (QOS_CLOCK, QOS_DISPLAY, QOS_STATUS, QOS_STREAM,
+                                    SERVICE_RESET_PLANT, TOPIC_CLOCK, TOPIC_CURRENTS,
+                                    TOPIC_JOINT_STATES, TOPIC_LEG_STATE, TOPIC_MARKERS,
+                                    TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
+from stewart_interfaces.msg import ActuatorCurrents, LegState, PlantStatus, PlatformMotion
+from stewart_interfaces.srv import ResetPlant
+from stewart_model import default_platform
+from stewart_model.actuator import motor_current
+from stewart_model.dynamics import inverse_dynamics
+from stewart_sim.plant_node import PlantNode
+from stewart_sim.procs import start_node
+
+STATIC = None
+
+
+def static_currents() -> list[float]:
+    global STATIC
+    if STATIC is None:
+        p = default_platform()
+        f = inverse_dynamics(p, np.zeros(6), np.zeros(6), np.zeros(6), 'exact').axial_force_n
+        STATIC = motor_current(p.params.actuator, f, 0.0).current_a.tolist()
+    return STATIC
+
+
+class Probe(Node):
+    """Records what the plant publishes and sends commands."""
+
+    def __init__(self, context) -> None:  # noqa: ANN001
+        super().__init__('probe', context=context)
+        self.legs: list[LegState] = []
+        self.clock: list[Clock] = []
+        self.motion: list[PlatformMotion] = []
+        self.status: list[PlantStatus] = []
+        self.markers: list[MarkerArray] = []
+        self.joints: list = []
+        self.create_subscription(LegState, TOPIC_LEG_STATE, self.legs.append, QOS_STREAM)
+        self.create_subscription(Clock, TOPIC_CLOCK, self.clock.append, QOS_CLOCK)
+        self.create_subscription(PlatformMotion, TOPIC_TRUE_MOTION, self.motion.append,
+                                 QOS_STREAM)
+        self.create_subscription(PlantStatus, TOPIC_PLANT_STATUS, self.status.append,
+                                 QOS_STATUS)
+        self.create_subscription(MarkerArray, TOPIC_MARKERS, self.markers.append, QOS_DISPLAY)
+        self.create_subscription(convert.JointState, TOPIC_JOINT_STATES, self.joints.append,
+                                 QOS_STREAM)
+        self.pub = self.create_publisher(ActuatorCurrents, TOPIC_CURRENTS, QOS_STREAM)
+        self.reset = self.create_client(ResetPlant, SERVICE_RESET_PLANT)
+
+    def send(self, step: int, currents: list[float] | None = None) -> None:
+        msg = ActuatorCurrents()
+        msg.step = step
+        msg.total_a = list(static_currents() if currents is None else currents)
+        self.pub.publish(msg)
+
+    def last_stamp_ns(self) -> int:
+        return convert.ns_from_stamp(self.legs[-1].header.stamp) if self.legs else -1
+
+
+def make_plant(harness, **overrides) -> PlantNode:  # noqa: ANN001
+    params = {'rate_hz': 1000.0, 'republish_period_s': 0.05, 'watchdog_timeout_s': 5.0,
+              **overrides}
+    node = PlantNode(context=harness.context, parameter_overrides=[
+        Parameter(k, value=v) for k, v in params.items()])
+    return harness.add(node)
+
+
+def test_lockstep_steps_exactly_once_per_matching_command(harness) -> None:
+    plant = make_plant(harness)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    assert probe.last_stamp_ns() == 0
+    for k in range(5):
+        probe.send(k)
+        assert harness.spin_until(lambda k=k: probe.last_stamp_ns() == (k + 1) * 1_000_000)
+    # A repeat of an applied command, and a command for a future step, do not step the plant.
+    probe.send(2)
+    probe.send(9)
+    assert harness.spin_until(lambda: plant._rejected == 1)
+    harness.spin_for(0.2)
+    assert plant.core.step_index == 5
+    assert probe.last_stamp_ns() == 5_000_000  # re-published, not advanced
+    assert convert.ns_from_stamp(probe.clock[-1].clock) == 5_000_000
+    # Static equilibrium currents: the platform stays where it is.
+    assert np.max(np.abs(plant.core.outputs.pose)) < 1e-6
+    js = probe.joints[-1]
+    assert list(js.name) == [f'leg_{i}' for i in range(1, 7)]
+    np.testing.assert_allclose(js.position, probe.legs[-1].length_m)
+
+
+@pytest.mark.parametrize('bad', [[float('nan')] + [0.0] * 5, [0.0] * 5, [0.0] * 5 + [1e3]])
+def test_invalid_commands_are_rejected_not_integrated(harness, bad) -> None:
+    plant = make_plant(harness)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    msg = ActuatorCurrents()
+    msg.step = 0
+    msg.total_a = bad
+    if len(bad) == 6:
+        probe.pub.publish(msg)
+    else:
+        # rclpy accepts a short list on assignment; whatever reaches the callback is checked.
+        plant._on_currents(msg)
+    assert harness.spin_until(lambda: plant._rejected >= 1)
+    assert plant.core.step_index == 0
+    assert harness.spin_until(lambda: any(s.rejected_commands >= 1 for s in probe.status))
+    assert 'rejected command step 0' in plant._message
+
+
+def test_watchdog_enters_safe_state_and_recovers(harness) -> None:
+    plant = make_plant(harness, watchdog_timeout_s=0.2, rate_hz=200.0)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    probe.send(0)
+    assert harness.spin_until(lambda: plant.core.step_index == 1)
+    # No further command: after the timeout the plant holds in the safe state, time advances.
+    assert harness.spin_until(lambda: any(s.mode == PlantStatus.MODE_SAFE_STATE
+                                          for s in probe.status), timeout_s=5.0)
+    assert harness.spin_until(lambda: plant.core.step_index > 20, timeout_s=5.0)
+    assert plant._trips == 1
+    held = plant.core.outputs.pose.copy()
+    assert np.max(np.abs(held[:3])) < 5e-3  # the hold action keeps the platform in place
+    # A fresh valid command for the current step ends the safe state.
+    k = plant.core.step_index
+    probe.send(k)
+    assert harness.spin_until(lambda: not plant._safe)
+    assert plant.core.step_index >= k + 1
+
+
+def test_reset_service(harness) -> None:
+    plant = make_plant(harness)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.reset.service_is_ready())
+    req = ResetPlant.Request(pose=[0.0, 0.0, 0.9, 0.0, 0.0, 0.0], neutral=False)
+    future = probe.reset.call_async(req)
+    assert harness.spin_until(future.done)
+    assert not future.result().success and 'reset refused' in future.result().message
+    req = ResetPlant.Request(pose=[0.01, 0.0, 0.05, 0.0, 0.02, 0.0], neutral=False)
+    future = probe.reset.call_async(req)
+    assert harness.spin_until(future.done)
+    assert future.result().success
+    np.testing.assert_allclose(plant.core.outputs.pose, req.pose, atol=1e-12)
+    assert plant.core.step_index == 0
+
+
+def test_realtime_mode_steps_on_the_wall_clock_and_reports_rate(harness) -> None:
+    plant = make_plant(harness, timing_mode='realtime', rate_hz=200.0, status_rate_hz=5.0)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: plant.core.step_index > 40, timeout_s=10.0)
+    assert harness.spin_until(lambda: any(s.achieved_rate_hz > 0 and s.timing_mode == 'realtime'
+                                          for s in probe.status), timeout_s=5.0)
+    assert probe.markers and len(probe.markers[-1].markers) == 4
+
+
+def test_bad_parameter_is_a_clear_error(harness) -> None:
+    with pytest.raises(ValueError, match="timing_mode: 'bogus' is not one of lockstep, realtime"):
+        make_plant(harness, timing_mode='bogus')
+
+
+@pytest.mark.graph
+def test_installed_plant_exits_with_a_message_on_bad_parameters(graph_env, tmp_path) -> None:
+    proc = start_node('stewart_sim', 'plant', ['--ros-args', '-p', 'safe_action:=brake'],
+                      env=graph_env, log_path=tmp_path / 'plant.log')
+    try:
+        code = proc.popen.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.stop()
+        raise
+    assert code == 2
+    assert "safe_action: 'brake' is not one of hold, zero" in proc.log_tail()
