@@ -1,0 +1,285 @@
+"""`replay`: publish a bag's messages at their recorded timing (like ``ros2 bag play``).
+
+Messages are republished as the CDR bytes stored in the bag (no deserialisation, so content is
+bit-identical), in log-time order, at ``rate`` times the recorded speed, from ``start_offset_s``
+into the bag, optionally looping. Each topic is published with the QoS its publishers offered
+when recording (the first recorded profile; history depth raised to ``min_queue_depth``), or
+with the suite's stream QoS when the bag holds none.
+
+With ``publish_clock`` the player publishes ``/clock`` with the bag time every
+``1 / clock_rate_hz`` of bag time, interleaved in time order with the messages, so nodes with
+``use_sim_time`` follow the replay; the recorded ``/clock`` is then not republished.
+
+Playback runs in a worker thread (the executor keeps serving parameter services); when the
+bag is finished and ``loop`` is false the node exits with code 0 (``exit_when_done``).
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from stewart_control.topics import QOS_CLOCK, QOS_STREAM, TOPIC_CLOCK
+from stewart_model.errors import ParameterError
+from stewart_sim.bag_io import BagError, bag_topics, qos_to_values, read_messages
+from stewart_sim.recorder_node import message_class
+
+__all__ = ['ReplayConfig', 'Replay', 'qos_profile_for', 'main']
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """Replay parameters, read once (see the descriptors for units)."""
+
+    bag: Path
+    rate: float
+    start_offset_s: float
+    loop: bool
+    publish_clock: bool
+    clock_rate_hz: float
+    topics: tuple[str, ...]
+    wait_for_subscribers: int
+    wait_timeout_s: float
+    start_delay_s: float
+    min_queue_depth: int
+    exit_when_done: bool
+
+
+def qos_profile_for(offered: tuple[Any, ...], min_depth: int) -> QoSProfile:
+    """rclpy QoS from the recorded offered profiles (rosbags ``Qos``); QOS_STREAM if none.
+
+    Several publishers: reliable only if all were, transient-local only if all were (what a
+    subscriber of the recording could rely on).
+    """
+    if not offered:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                          depth=max(QOS_STREAM.depth, min_depth),
+                          reliability=QOS_STREAM.reliability, durability=QOS_STREAM.durability)
+    values = [qos_to_values(q) for q in offered]
+    reliable = all(v['reliability'] == ReliabilityPolicy.RELIABLE.value for v in values)
+    latched = all(v['durability'] == DurabilityPolicy.TRANSIENT_LOCAL.value for v in values)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max([v['depth'] for v in values] + [min_depth]),
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def _d(description: str, *, fmin: float | None = None, fmax: float | None = None,
+       imin: int | None = None, imax: int | None = None) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=description, read_only=True)
+    if fmin is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=fmin, to_value=fmax, step=0.0)]
+    if imin is not None:
+        d.integer_range = [IntegerRange(from_value=imin, to_value=imax, step=1)]
+    return d
+
+
+class Replay(Node):
+    """Publish a bag's messages at their recorded timing; see the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('replay', **kwargs)
+        self.declare_parameter('bag', '', _d('Bag directory to play (required)'))
+        self.declare_parameter('rate', 1.0, _d('Playback speed factor (1: recorded speed)',
+                                               fmin=1e-3, fmax=1e3))
+        self.declare_parameter('start_offset_s', 0.0, _d(
+            'Start this far into the bag (s of bag time)', fmin=0.0, fmax=1e9))
+        self.declare_parameter('loop', False, _d('Play the bag again and again'))
+        self.declare_parameter('publish_clock', False, _d(
+            'Publish /clock with the bag time (and skip the recorded /clock)'))
+        self.declare_parameter('clock_rate_hz', 100.0, _d(
+            '/clock publication rate in bag time (Hz) when publish_clock', fmin=1.0,
+            fmax=10000.0))
+        self.declare_parameter('topics', [''], ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+            description='Topics to play (default: all in the bag)'))
+        self.declare_parameter('wait_for_subscribers', 0, _d(
+            'Before playing, wait until every publisher has this many subscribers (0: no wait)',
+            imin=0, imax=1000))
+        self.declare_parameter('wait_timeout_s', 10.0, _d(
+            'Longest wait for subscribers (s, wall clock); then play anyway', fmin=0.0,
+            fmax=3600.0))
+        self.declare_parameter('start_delay_s', 0.0, _d(
+            'Wall-clock delay before playing (s), e.g. for discovery', fmin=0.0, fmax=3600.0))
+        self.declare_parameter('min_queue_depth', 100, _d(
+            'Publisher history depth at least this (messages)', imin=1, imax=1_000_000))
+        self.declare_parameter('exit_when_done', True, _d(
+            'Exit (code 0) when the bag is finished and loop is false'))
+        self.config = self._read_config()
+        try:
+            self._topics = bag_topics(self.config.bag)
+        except BagError as err:
+            raise ParameterError(f'bag: {err}') from None
+        wanted = self.config.topics or tuple(self._topics)
+        missing = [t for t in wanted if t not in self._topics]
+        if missing:
+            raise ParameterError(f'topics: {missing} not in {self.config.bag} '
+                                 f'(it has {sorted(self._topics)})')
+        if self.config.publish_clock:
+            wanted = tuple(t for t in wanted if t != TOPIC_CLOCK)
+        self._play_topics = wanted
+        self._pubs: dict[str, Any] = {}
+        for topic in wanted:
+            info = self._topics[topic]
+            self._pubs[topic] = self.create_publisher(
+                message_class(info.msgtype), topic,
+                qos_profile_for(info.offered_qos, self.config.min_queue_depth))
+        self._clock_pub = None
+        if self.config.publish_clock:
+            from rosgraph_msgs.msg import Clock
+
+            self._clock_pub = self.create_publisher(Clock, TOPIC_CLOCK, QOS_CLOCK)
+        self.published: dict[str, int] = {t: 0 for t in wanted}
+        self.done = threading.Event()
+        self._stop = threading.Event()
+        self.error: str = ''
+        self._thread = threading.Thread(target=self._run, name='replay', daemon=True)
+        self._thread.start()
+
+    def _read_config(self) -> ReplayConfig:
+        g = self.get_parameter
+        bag = g('bag').value
+        if not bag:
+            raise ParameterError('bag: no bag given (ros-args -p bag:=PATH)')
+        if not Path(bag).is_dir():
+            raise ParameterError(f'bag: {bag} is not a bag directory')
+        return ReplayConfig(
+            bag=Path(bag), rate=float(g('rate').value),
+            start_offset_s=float(g('start_offset_s').value), loop=bool(g('loop').value),
+            publish_clock=bool(g('publish_clock').value),
+            clock_rate_hz=float(g('clock_rate_hz').value),
+            topics=tuple(t for t in g('topics').value if t),
+            wait_for_subscribers=int(g('wait_for_subscribers').value),
+            wait_timeout_s=float(g('wait_timeout_s').value),
+            start_delay_s=float(g('start_delay_s').value),
+            min_queue_depth=int(g('min_queue_depth').value),
+            exit_when_done=bool(g('exit_when_done').value))
+
+    # playback --------------------------------------------------------------------------------
+    def stop(self) -> None:
+        """Stop playback (the worker thread ends at its next wait)."""
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+
+    def _wait_subscribers(self) -> None:
+        need = self.config.wait_for_subscribers
+        if need <= 0:
+            return
+        deadline = time.monotonic() + self.config.wait_timeout_s
+        pubs = list(self._pubs.values()) + ([self._clock_pub] if self._clock_pub else [])
+        while time.monotonic() < deadline and not self._stop.is_set():
+            if all(p.get_subscription_count() >= need for p in pubs):
+                return
+            time.sleep(0.02)
+        self.get_logger().warning(f'Not every topic has {need} subscriber(s) after '
+                                  f'{self.config.wait_timeout_s} s; playing anyway')
+
+    def _sleep_until(self, wall_s: float) -> bool:
+        """Sleep until the monotonic time ``wall_s``; False if stopped meanwhile."""
+        while True:
+            remaining = wall_s - time.monotonic()
+            if self._stop.is_set():
+                return False
+            if remaining <= 0:
+                return True
+            self._stop.wait(min(remaining, 0.1))
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(int(bag_ns), 1_000_000_000)
+        assert self._clock_pub is not None
+        self._clock_pub.publish(msg)
+
+    def _events(self, start_ns: int) -> Iterator[tuple[int, str | None, bytes | None]]:
+        clock_period_ns = int(1e9 / self.config.clock_rate_hz)
+        next_clock = start_ns
+        for m in read_messages(self.config.bag, self._play_topics, raw=True, start_ns=start_ns):
+            while self._clock_pub is not None and next_clock <= m.log_time_ns:
+                yield next_clock, None, None
+                next_clock += clock_period_ns
+            yield m.log_time_ns, m.topic, bytes(m.raw) if m.raw is not None else b''
+
+    def _run(self) -> None:
+        try:
+            if self.config.start_delay_s > 0:
+                self._sleep_until(time.monotonic() + self.config.start_delay_s)
+            self._wait_subscribers()
+            messages = read_messages(self.config.bag, self._play_topics, raw=True)
+            first = next(messages, None)  # log-time order: the first is the earliest
+            messages.close()
+            if first is None:
+                self.get_logger().warning(f'No messages to play in {self.config.bag}')
+                return
+            start_ns = first.log_time_ns + int(round(self.config.start_offset_s * 1e9))
+            while not self._stop.is_set():
+                wall0 = time.monotonic()
+                for bag_ns, topic, data in self._events(start_ns):
+                    if not self._sleep_until(wall0 + (bag_ns - start_ns) * 1e-9 /
+                                             self.config.rate):
+                        return
+                    if topic is None:
+                        self._publish_clock(bag_ns)
+                    else:
+                        self._pubs[topic].publish(data)
+                        self.published[topic] += 1
+                if not self.config.loop:
+                    break
+            if self.context.ok():
+                self.get_logger().info(f'Finished {self.config.bag}: '
+                                       f'{sum(self.published.values())} messages')
+        except Exception as err:  # a damaged bag must not hang the process silently
+            self.error = f'{type(err).__name__}: {err}'
+            self.get_logger().error(f'Replay of {self.config.bag} failed: {self.error}')
+        finally:
+            self.done.set()
+
+    def destroy_node(self) -> None:
+        """Stop playback, then destroy the node."""
+        self.stop()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Play the bag; exit 0 when done (unless loop), 1 on bad parameters or a failed replay."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = Replay()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+            if node.done.is_set() and node.config.exit_when_done and not node.config.loop:
+                # Let reliable messages still in flight reach their subscribers.
+                end = time.monotonic() + 0.5
+                while time.monotonic() < end:
+                    executor.spin_once(timeout_sec=0.05)
+                code = 1 if node.error else 0
+                break
+    except ParameterError as err:
+        print(f'replay: {err}', file=sys.stderr)
+        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

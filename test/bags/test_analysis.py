@@ -1,0 +1,210 @@
+"""Analysis numbers on synthetic bags against their closed-form values (see conftest.py)."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from synth_bags import (AMP_M, ERR_M, N, NEUTRAL_M, ROLL_AMP_RAD, ROLL_PER_HEAVE_RAD,
+                        SAT_STEPS, SURGE_RATIO, SWAY_M_PER_DEG)
+from stewart_sim import analysis as A
+
+
+def test_topic_names_match_stewart_control() -> None:
+    from stewart_control import topics as T
+
+    assert A.TOPIC_DEMAND == T.TOPIC_DEMAND
+    assert A.TOPIC_TRUE_MOTION == T.TOPIC_TRUE_MOTION
+    assert A.TOPIC_CURRENTS == T.TOPIC_CURRENTS
+    assert A.TOPIC_LEG_STATE == T.TOPIC_LEG_STATE
+    assert A.TOPIC_PLANT_STATUS == T.TOPIC_PLANT_STATUS
+    assert A.TOPIC_CONTROLLER_STATUS == T.TOPIC_CONTROLLER_STATUS
+
+
+def test_load_run_reads_and_dedupes(synth_bag) -> None:
+    run = A.load_run(synth_bag())
+    assert run.neutral_height_m == NEUTRAL_M  # from the bag's custom_data
+    # the LegState re-published at k = 10 (same header stamp) is counted once
+    assert len(run.demand) == len(run.true) == len(run.currents) == len(run.legs) == N
+    k = 500
+    np.testing.assert_allclose(run.demand.pose[k, 2], AMP_M, atol=1e-12)  # heave from z_p0
+    np.testing.assert_allclose(run.true.pose[k, 3], ROLL_PER_HEAVE_RAD * AMP_M, atol=1e-12)
+
+
+def test_tracking_error_closed_form(synth_bag) -> None:
+    m = A.compute_metrics(A.load_run(synth_bag()))
+    z = m['tracking']['z']
+    assert z['unit'] == 'm'
+    np.testing.assert_allclose(z['rms_error'], ERR_M / math.sqrt(2), rtol=1e-9)
+    np.testing.assert_allclose(z['max_abs_error'], ERR_M, rtol=1e-9)
+    np.testing.assert_allclose(z['rms_error_mm'], 1e3 * ERR_M / math.sqrt(2), rtol=1e-9)
+    # x error is the coupling itself: 2 % of the raised cosine; RMS of a raised cosine of
+    # amplitude B over whole periods = B sqrt(3/8).
+    np.testing.assert_allclose(m['tracking']['x']['rms_error'],
+                               SURGE_RATIO * AMP_M * math.sqrt(3 / 8), rtol=1e-9)
+    np.testing.assert_allclose(m['tracking']['roll']['max_abs_error_deg'], 0.1, rtol=1e-9)
+    assert m['tracking']['y']['max_abs_error'] < 1e-12
+
+
+def test_coupling_percent_heave(synth_bag) -> None:
+    m = A.compute_metrics(A.load_run(synth_bag()))
+    assert m['demanded_dofs'] == ['z'] and m['main_dof'] == 'z'
+    np.testing.assert_allclose(m['amplitudes']['z']['value'], AMP_M, rtol=1e-12)
+    x = m['coupling']['x']
+    np.testing.assert_allclose(x['percent'], 100 * SURGE_RATIO, rtol=1e-9)
+    assert x['reference_dof'] == 'z' and 'per_main' not in x
+    roll = m['coupling']['roll']
+    assert roll['percent'] is None  # no angular DOF demanded: no same-kind reference
+    np.testing.assert_allclose(roll['per_main'], 0.1 / (AMP_M * 1e3), rtol=1e-9)
+    assert roll['per_main_unit'] == 'deg/mm'
+    assert 'z' not in m['coupling']
+
+
+def test_coupling_roll_sway_mm_per_deg(synth_bag) -> None:
+    m = A.compute_metrics(A.load_run(synth_bag(kind='roll')))
+    assert m['demanded_dofs'] == ['roll'] and m['main_dof'] == 'roll'
+    np.testing.assert_allclose(m['amplitudes']['roll']['value'], ROLL_AMP_RAD, rtol=1e-12)
+    y = m['coupling']['y']
+    np.testing.assert_allclose(y['per_main'], SWAY_M_PER_DEG * 1e3, rtol=1e-9)  # 2 mm/deg
+    assert y['per_main_unit'] == 'mm/deg' and y['percent'] is None
+    np.testing.assert_allclose(m['tracking']['roll']['max_abs_error'], 0.0, atol=1e-12)
+
+
+def test_currents_forces_and_events(synth_bag) -> None:
+    m = A.compute_metrics(A.load_run(synth_bag()))
+    for i in range(6):
+        leg = m['legs'][f'leg_{i + 1}']
+        np.testing.assert_allclose(leg['feedforward_rms_a'], (i + 1) / math.sqrt(2), rtol=1e-9)
+        np.testing.assert_allclose(leg['feedback_rms_a'], 0.5, rtol=1e-12)
+        # total = ff + 0.5: RMS^2 = ff_rms^2 + 0.25 (the sine averages to 0 over whole periods)
+        np.testing.assert_allclose(leg['total_rms_a'], math.sqrt((i + 1) ** 2 / 2 + 0.25),
+                                   rtol=1e-9)
+        np.testing.assert_allclose(leg['peak_total_a'], (i + 1) + 0.5, rtol=1e-9)
+        np.testing.assert_allclose(leg['peak_force_n'], 1000 + 100 * (i + 1), rtol=1e-12)
+        np.testing.assert_allclose(leg['peak_demanded_force_n'], 10.0 * (i + 1))
+    assert m['legs']['leg_1']['saturation_events'] == 2
+    assert m['legs']['leg_1']['saturated_steps'] == len(SAT_STEPS)
+    assert m['legs']['leg_2']['saturation_events'] == 0
+    assert m['saturation'] == {'steps': len(SAT_STEPS), 'events': 2,
+                               'first_time_s': pytest.approx(100 * 0.002)}
+    assert m['watchdog']['trips'] == 2
+    assert m['watchdog']['event_times_s'] == [pytest.approx(1.0), pytest.approx(1.6)]
+    assert m['watchdog']['safe_state_samples'] == 2
+    assert m['controller']['saturation_events'] == 2
+    assert m['feedforward_models'] == ['rigid']
+    np.testing.assert_allclose(m['duration_s'], (N - 1) * 0.002, rtol=1e-12)
+
+
+def test_align_interpolates_when_stamps_differ() -> None:
+    a_ns = np.arange(0, 1000, 10, dtype=np.int64)
+    b_ns = a_ns + 5
+    a = np.column_stack([a_ns * 1.0])
+    b = np.column_stack([b_ns * 2.0])
+    t, xa, xb = A.align(a_ns, a, b_ns, b)
+    assert t[0] == 10 and t[-1] == 990  # inside b's span only
+    np.testing.assert_allclose(xb[:, 0], 2.0 * t)  # linear signal: interpolation is exact
+
+
+def test_json_csv_table_outputs(synth_bag, tmp_path) -> None:
+    bag = synth_bag()
+    metrics = A.compute_metrics(A.load_run(bag))
+    jpath = A.write_json(metrics, tmp_path / 'out' / 'm.json')
+    cpath = A.write_csv(metrics, tmp_path / 'out' / 'm.csv')
+    loaded = json.loads(jpath.read_text())
+    assert loaded['coupling']['x']['percent'] == pytest.approx(2.0)
+    rows = list(csv.DictReader(cpath.open()))
+    row = next(r for r in rows if r['section'] == 'coupling' and r['item'] == 'x'
+               and r['metric'] == 'percent')
+    assert float(row['value']) == pytest.approx(2.0) and row['unit'] == '%'
+    table = A.format_table(metrics)
+    assert 'z' in table and 'leg_6' in table and 'watchdog trips: 2' in table
+
+
+def test_figures_are_written(synth_bag, tmp_path) -> None:
+    run = A.load_run(synth_bag())
+    paths = A.write_figures(run, tmp_path / 'figs')
+    assert [p.name for p in paths] == ['fig_a_pose.png', 'fig_b_velocity.png',
+                                       'fig_c_leg_forces.png', 'fig_d_currents.png']
+    for p in paths:
+        assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 10_000
+
+
+def test_compare_figure(synth_bag, tmp_path) -> None:
+    bags = [synth_bag('a'), synth_bag('b', perturb=0.3)]
+    out = A.compare_figure(bags, ['rigid', 'enhanced'], tmp_path / 'cmp' / 'compare.png')
+    assert out.read_bytes()[:4] == b'\x89PNG'
+    with pytest.raises(ValueError, match='labels'):
+        A.compare_figure(bags, ['one'], tmp_path / 'x.png')
+
+
+def test_regression_identical_bags_pass(synth_bag) -> None:
+    report = A.compare_bags(synth_bag('a'), synth_bag('b'), tolerance=0.0)
+    assert report.passed, report.format()
+    names = {(d.topic, d.field) for d in report.diffs}
+    assert ('/legs/currents', 'total_a[2]') in names
+    assert ('/platform/true_motion', 'pose.position.x') in names
+
+
+def test_regression_detects_difference_and_tolerance(synth_bag) -> None:
+    a, b = synth_bag('a'), synth_bag('b', perturb=1e-6)
+    failed = A.compare_bags(a, b, tolerance=1e-9)
+    assert not failed.passed
+    bad = [d for d in failed.diffs if not d.passed]
+    assert [(d.topic, d.field) for d in bad] == [('/legs/currents', 'total_a[2]')]
+    assert bad[0].max_abs_diff == pytest.approx(1e-6, rel=1e-6)
+    assert A.compare_bags(a, b, tolerance=1e-5).passed
+    per_field = A.compare_bags(a, b, tolerance=1e-9,
+                               field_tolerances={'/legs/currents/total_a': 1e-5})
+    assert per_field.passed
+
+
+def test_regression_missing_topic_fails(synth_bag, tmp_path) -> None:
+    from stewart_sim.bag_io import BagWriter, read_messages
+
+    a = synth_bag('a')
+    partial = tmp_path / 'partial'
+    with BagWriter(partial) as w:
+        for m in read_messages(a, raw=True):
+            if m.topic == '/plant/status':
+                continue
+            if not w.has_topic(m.topic):
+                w.add_topic(m.topic, m.msgtype)
+            w.write(m.topic, m.log_time_ns, m.raw)
+    report = A.compare_bags(a, partial)
+    assert not report.passed and report.only_in_a == ['/plant/status']
+
+
+def test_cli_main(synth_bag, tmp_path, capsys) -> None:
+    bag = synth_bag('a')
+    code = A.main([str(bag), '--json', str(tmp_path / 'm.json'), '--csv',
+                   str(tmp_path / 'm.csv'), '--figures', str(tmp_path / 'f')])
+    assert code == 0
+    assert json.loads((tmp_path / 'm.json').read_text())['main_dof'] == 'z'
+    assert (tmp_path / 'f' / 'fig_d_currents.png').exists()
+    assert 'RMS error' in capsys.readouterr().out
+    other = synth_bag('b', perturb=1e-3)
+    assert A.main([str(bag), '--quiet', '--compare', str(other)]) == 1
+    assert A.main([str(bag), '--quiet', '--compare', str(other), '--tolerance', '1e-2']) == 0
+    assert A.main([str(tmp_path / 'nope'), '--quiet']) == 2
+
+
+def test_analyse_executable(synth_bag, tmp_path) -> None:
+    from stewart_sim.procs import resolve_executable
+
+    exe = resolve_executable('stewart_sim', 'analyse')
+    out = subprocess.run([str(exe), str(synth_bag()), '--json', str(tmp_path / 'm.json')],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads((tmp_path / 'm.json').read_text())['coupling']['x']['percent'] == \
+        pytest.approx(2.0)
+
+
+def test_write_report(synth_bag, tmp_path) -> None:
+    m = A.write_report(synth_bag(), tmp_path / 'run')
+    assert (tmp_path / 'run' / 'metrics.json').exists()
+    assert (tmp_path / 'run' / 'metrics.csv').exists()
+    assert len(m['figures']) == 4

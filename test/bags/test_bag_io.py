@@ -1,0 +1,265 @@
+"""bag_io: the bags are real rosbag2/MCAP bags, readable by rosbags, mcap and rclpy; recovery."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import yaml
+
+from stewart_sim import bag_io as B
+
+LEG = 'stewart_interfaces/msg/LegState'
+CUR = 'stewart_interfaces/msg/ActuatorCurrents'
+
+
+def _leg_msg(k: int):
+    from stewart_control.convert import legs_to_msg
+
+    return legs_to_msg(k * 1_000_000, [1.0 + k * 1e-3] * 6, [0.01 * k] * 6,
+                       [100.0 + i + k for i in range(6)])
+
+
+def _write_sample(path: Path, n: int = 50, **kw) -> Path:
+    from stewart_interfaces.msg import ActuatorCurrents
+
+    with B.BagWriter(path, **kw) as w:
+        w.add_topic('/legs/state', LEG, [B.qos_from_values(1, 10, 1, 2)])
+        w.add_topic('/legs/currents', CUR, [B.qos_from_values(1, 1, 1, 1)])
+        for k in range(n):
+            w.write_message('/legs/state', k * 1_000_000, _leg_msg(k))
+            cur = ActuatorCurrents()
+            cur.step = k
+            cur.total_a = [0.5 * i + k for i in range(6)]
+            cur.saturated = [i == k % 6 for i in range(6)]
+            cur.feedforward_model = 'enhanced'
+            w.write_message('/legs/currents', k * 1_000_000 + 1, cur)
+    return path
+
+
+def test_custom_types_registered_with_rosidl_hashes() -> None:
+    from ament_index_python.packages import get_package_share_directory
+
+    store = B.make_typestore()
+    share = Path(get_package_share_directory('stewart_interfaces'))
+    for msg_file in B.interface_msg_files('stewart_interfaces'):
+        name = f'stewart_interfaces/msg/{msg_file.stem}'
+        assert name in store.fielddefs
+        rosidl = json.loads((share / 'msg' / f'{msg_file.stem}.json').read_text())
+        assert store.hash_rihs01(name) == rosidl['type_hashes'][0]['hash_string']
+
+
+def test_missing_interface_package_is_named() -> None:
+    with pytest.raises(B.BagError, match="'no_such_pkg' not found"):
+        B.interface_msg_files('no_such_pkg')
+
+
+def test_metadata_is_jazzy_mcap_v9(tmp_path) -> None:
+    bag = _write_sample(tmp_path / 'bag', custom_data={'stewart/run': 'unit'})
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    assert info['relative_file_paths'] == ['bag.mcap'] and info['message_count'] == 100
+    topics = {t['topic_metadata']['name']: t for t in info['topics_with_message_count']}
+    leg = topics['/legs/state']['topic_metadata']
+    assert leg['type'] == LEG and leg['serialization_format'] == 'cdr'
+    assert leg['type_description_hash'].startswith('RIHS01_')
+    assert leg['offered_qos_profiles'][0]['reliability'] == 'reliable'
+    assert topics['/legs/currents']['topic_metadata']['offered_qos_profiles'][0][
+        'durability'] == 'transient_local'
+    assert info['custom_data'] == {'stewart/run': 'unit'}
+    assert B.bag_custom_data(bag) == {'stewart/run': 'unit'}
+
+
+def test_rosbags_anyreader_without_type_registration(tmp_path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    bag = _write_sample(tmp_path / 'bag')
+    with AnyReader([bag]) as reader:  # types come from the bag's embedded definitions only
+        conns = [c for c in reader.connections if c.topic == '/legs/currents']
+        msgs = [reader.deserialize(d, c.msgtype) for c, _, d in reader.messages(conns)]
+    assert len(msgs) == 50
+    assert list(msgs[7].total_a) == [0.5 * i + 7 for i in range(6)]
+    assert msgs[7].feedforward_model == 'enhanced' and bool(msgs[7].saturated[1])
+
+
+def test_mcap_reader_with_ros2_decoder(tmp_path) -> None:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag = _write_sample(tmp_path / 'bag')
+    with open(bag / 'bag.mcap', 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        assert header.profile == 'ros2'
+        summary = reader.get_summary()
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert schemas[LEG].encoding == 'ros2msg'
+        assert b'std_msgs/Header' in schemas[LEG].data  # dependencies embedded
+        assert all(c.message_encoding == 'cdr' for c in summary.channels.values())
+        decoded = [(ch.topic, m) for _, ch, _, m in reader.iter_decoded_messages()]
+    legs = [m for t, m in decoded if t == '/legs/state']
+    assert len(legs) == 50
+    assert list(legs[3].force_n) == [103.0 + i for i in range(6)]
+    assert legs[3].header.stamp.nanosec == 3_000_000
+
+
+def test_rclpy_deserialises_bag_bytes(tmp_path) -> None:
+    from rclpy.serialization import deserialize_message
+
+    from stewart_interfaces.msg import LegState
+
+    bag = _write_sample(tmp_path / 'bag')
+    raw = [m for m in B.read_messages(bag, ['/legs/state'], raw=True)]
+    assert deserialize_message(bytes(raw[9].raw), LegState) == _leg_msg(9)
+
+
+def test_stamp_from_cdr_matches_header() -> None:
+    from rclpy.serialization import serialize_message
+
+    msg = _leg_msg(0)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345_678_901
+    assert B.stamp_ns_from_cdr(serialize_message(msg)) == 12_345_678_901
+    assert B.stamp_ns_from_cdr(b'\x00\x00' + bytes(10)) is None  # big-endian CDR: not parsed
+    store = B.make_typestore()
+    assert B.has_leading_stamp(store, LEG)
+    assert B.has_leading_stamp(store, 'rosgraph_msgs/msg/Clock')
+    assert not B.has_leading_stamp(store, 'std_msgs/msg/String')
+
+
+def test_writer_errors_name_the_cause(tmp_path) -> None:
+    _write_sample(tmp_path / 'bag')
+    with pytest.raises(B.BagError, match='exists'):
+        B.BagWriter(tmp_path / 'bag').open()
+    with B.BagWriter(tmp_path / 'b2') as w:
+        with pytest.raises(B.BagError, match="Unknown message type 'nope/msg/X'"):
+            w.add_topic('/t', 'nope/msg/X')
+        with pytest.raises(B.BagError, match='not added'):
+            w.write('/t', 0, b'')
+    with pytest.raises(B.BagError, match='no metadata.yaml'):
+        (tmp_path / 'empty').mkdir()
+        list(B.read_messages(tmp_path / 'empty'))
+
+
+def test_writer_closes_bag_after_exception(tmp_path) -> None:
+    with pytest.raises(RuntimeError):
+        with B.BagWriter(tmp_path / 'bag') as w:
+            w.add_topic('/legs/state', LEG)
+            w.write_message('/legs/state', 5, _leg_msg(1))
+            raise RuntimeError('boom')
+    assert [m.log_time_ns for m in B.read_messages(tmp_path / 'bag')] == [5]
+
+
+def test_chunk_size_controls_chunks(tmp_path) -> None:
+    from mcap.reader import make_reader
+
+    _write_sample(tmp_path / 'small', n=200, chunk_size_bytes=2048)
+    _write_sample(tmp_path / 'big', n=200)
+    counts = []
+    for name in ('small', 'big'):
+        with open(tmp_path / name / f'{name}.mcap', 'rb') as f:
+            counts.append(len(make_reader(f).get_summary().chunk_indexes))
+    assert counts[1] == 1 and counts[0] > 10
+
+
+def test_rate_limiter_decimates_1khz_to_100hz() -> None:
+    lim = B.RateLimiter(100.0)
+    kept = [k for k in range(1000) if lim.accept(k * 1_000_000)]
+    assert kept == list(range(0, 1000, 10))
+    assert B.RateLimiter(0.0).accept(0) and B.RateLimiter(0.0).accept(0)
+    lim.set_rate(0.0)
+    assert all(lim.accept(1) for _ in range(3))
+    back = B.RateLimiter(1.0)
+    assert back.accept(5_000_000_000) and back.accept(0)  # time going back re-arms
+    with pytest.raises(ValueError, match='>= 0'):
+        B.RateLimiter(-1.0)
+
+
+def test_qos_roundtrip_values() -> None:
+    q = B.qos_from_values(1, 7, 2, 1, deadline_ns=2**63 - 1, lifespan_ns=1_500_000_000)
+    assert B.qos_to_values(q) == {'history': 1, 'depth': 7, 'reliability': 2, 'durability': 1}
+    assert q.deadline == B.INFINITE_DURATION and q.lifespan == (1, 500_000_000)
+
+
+_KILLED_WRITER = textwrap.dedent('''
+    import sys, time
+    from stewart_sim.bag_io import BagWriter
+    from stewart_control.convert import legs_to_msg
+    w = BagWriter(sys.argv[1], chunk_size_bytes=4096).open()
+    w.add_topic('/legs/state', 'stewart_interfaces/msg/LegState')
+    for k in range(int(sys.argv[2])):
+        w.write_message('/legs/state', k * 1_000_000,
+                        legs_to_msg(k * 1_000_000, [float(k)] * 6, [0.0] * 6, [0.0] * 6))
+    print(len(w._writer.storage.chunks), len(w._writer.storage.chunk.msgs.get(1, [])),
+          flush=True)
+    time.sleep(60)   # killed here, with a pending, unwritten chunk
+''')
+
+
+def _killed_bag(tmp_path: Path, n: int = 1000) -> tuple[Path, int, int]:
+    bag = tmp_path / 'killed'
+    proc = subprocess.Popen([sys.executable, '-c', _KILLED_WRITER, str(bag), str(n)],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        chunks, pending = (int(x) for x in line.split())
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    assert proc.returncode == -signal.SIGKILL
+    return bag, chunks, pending
+
+
+def test_killed_writer_readable_up_to_last_chunk(tmp_path) -> None:
+    from mcap.exceptions import EndOfFile
+    from mcap.reader import NonSeekingReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    bag, chunks, pending = _killed_bag(tmp_path)
+    assert not (bag / 'metadata.yaml').exists() and chunks > 5 and 0 < pending < 1000
+    decoded = []
+    with open(bag / 'killed.mcap', 'rb') as f:
+        reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
+        with pytest.raises(EndOfFile):  # no footer: the stream just ends
+            for _, _, _, msg in reader.iter_decoded_messages(log_time_order=False):
+                decoded.append(msg)
+    assert len(decoded) == 1000 - pending  # every message of the complete chunks
+    assert [m.length_m[0] for m in decoded] == [float(k) for k in range(len(decoded))]
+
+
+def test_recover_killed_bag(tmp_path) -> None:
+    from rosbags.highlevel import AnyReader
+
+    bag, _, pending = _killed_bag(tmp_path)
+    report = B.recover_bag(bag)
+    assert report.method == 'rewrite' and report.message_count == 1000 - pending
+    assert report.topics == {'/legs/state': 1000 - pending}
+    assert report.original is not None and report.original.exists()
+    with AnyReader([bag]) as reader:
+        assert reader.message_count == 1000 - pending
+        conn = reader.connections[0]
+        assert conn.msgtype == LEG
+        assert conn.digest == B.make_typestore().hash_rihs01(LEG)
+    last = list(B.read_messages(bag))[-1]
+    assert last.msg.length_m[0] == float(1000 - pending - 1)
+
+
+def test_recover_complete_mcap_without_metadata(tmp_path) -> None:
+    bag = _write_sample(tmp_path / 'bag')
+    original = yaml.safe_load((bag / 'metadata.yaml').read_text())
+    (bag / 'metadata.yaml').unlink()
+    report = B.recover_bag(bag)
+    assert report.method == 'summary' and report.message_count == 100
+    assert yaml.safe_load((bag / 'metadata.yaml').read_text()) == original
+
+
+def test_recover_nothing_raises(tmp_path) -> None:
+    bag = tmp_path / 'bad'
+    bag.mkdir()
+    (bag / 'bad.mcap').write_bytes(b'\x89MCAP0\r\n')
+    with pytest.raises(B.BagError, match='Nothing to recover'):
+        B.recover_bag(bag)
