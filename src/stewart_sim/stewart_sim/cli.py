@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
 import os
 import sys
 import time
@@ -114,7 +113,15 @@ def run_scenario(scenario: str, out: Path, *, feedforward_model: str | None = No
     out.mkdir(parents=True, exist_ok=True)
     (out / 'logs').mkdir(exist_ok=True)
     bag = out / 'bag'
-    sections['recorder'].setdefault('output', str(bag))
+    rec = sections['recorder']
+    rec.setdefault('output', str(bag))
+    rec.setdefault('log_time', 'header')  # bag log times = sim stamps: reproducible bags
+    rec.setdefault('custom_data', [f'stewart/scenario={scenario}', f'stewart/timing_mode={mode}',
+                                   f'stewart/neutral_height_m={_neutral_height_m()}'])
+    # Lockstep: the plant integrates only once the controller and the recorder listen, so the
+    # bag holds every step from t = 0.
+    if mode == 'lockstep':
+        sections['plant'].setdefault('wait_for_subscribers', 2)
     domain, hold = allocate_domain_id() if 'ROS_DOMAIN_ID_FIXED' not in os.environ else (
         int(os.environ['ROS_DOMAIN_ID_FIXED']), None)
     env = ros_environment(domain_id=domain)
@@ -209,19 +216,24 @@ def _monitor(procs: list[NodeProcess], timeout_s: float, say: Any) -> float:
         rclpy.try_shutdown(context=context)
 
 
+def _neutral_height_m() -> float:
+    from stewart_model import default_platform
+
+    return float(default_platform().neutral_height_m)
+
+
 def _analyse(result: RunResult, say: Any) -> None:
     from stewart_sim import analysis
 
-    metrics = result.folder / 'metrics.json'
-    figures = result.folder / 'figures'
-    code = analysis.main([str(result.bag), '--json', str(metrics), '--csv',
-                          str(result.folder / 'metrics.csv'), '--figures', str(figures)])
-    if code:
-        raise RunError(f'analysis of {result.bag} failed with code {code}')
-    result.metrics_json = metrics
-    result.figures = sorted(figures.glob('*.png'))
-    say(f'metrics: {metrics}')
-    say(f'figures: {figures} ({len(result.figures)} PNG)')
+    try:
+        metrics = analysis.write_report(result.bag, result.folder)
+    except Exception as err:  # noqa: BLE001 - any analysis failure ends the run with its cause
+        raise RunError(f'analysis of {result.bag} failed: {err}') from err
+    result.metrics_json = result.folder / 'metrics.json'
+    result.figures = [Path(p) for p in metrics.get('figures', [])]
+    say(f'metrics: {result.metrics_json}')
+    say(f'figures: {len(result.figures)} PNG in {result.folder}')
+    print(analysis.format_table(metrics), flush=True)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -237,10 +249,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f'stewart-sim run: {err}', file=sys.stderr)
         return 1
     print(f'run folder: {result.folder.resolve()}')
-    if result.metrics_json and result.metrics_json.exists():
-        print(json.dumps(json.loads(result.metrics_json.read_text()).get('summary', {}),
-                         indent=2))
     return 0
+
+
+def _cmd_analyse(args: argparse.Namespace) -> int:
+    from stewart_sim import analysis
+
+    return int(analysis.main(args.analyse_args))
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -282,6 +297,10 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument('--timeout', type=float, default=900.0, help='wall-time limit (s)')
     run.add_argument('--no-analysis', action='store_true', help='skip metrics and figures')
     run.set_defaults(func=_cmd_run)
+    ana = sub.add_parser('analyse', help='analyse a bag (same as `ros2 run stewart_sim analyse`)',
+                         add_help=False)
+    ana.add_argument('analyse_args', nargs=argparse.REMAINDER)
+    ana.set_defaults(func=_cmd_analyse)
     demo = sub.add_parser('demo', help='exchange every project message between two processes')
     demo.add_argument('--timeout', type=float, default=20.0, help='seconds to wait (s)')
     demo.set_defaults(func=_demo)

@@ -74,6 +74,7 @@ class PlantNodeConfig:
     marker_rate_hz: float
     status_rate_hz: float
     republish_period_s: float
+    wait_for_subscribers: int
 
 
 def _descriptor(text: str, *, read_only: bool = True, lo: float | None = None,
@@ -189,6 +190,10 @@ class PlantNode(Node):
                                                          lo=0.1, hi=1000.0))
         self.declare_parameter('status_rate_hz', 10.0, d('PlantStatus rate (Hz, wall clock)',
                                                          lo=0.1, hi=100.0))
+        self.declare_parameter('wait_for_subscribers', 0, d(
+            'lockstep: integrate only once LegState and true motion have this many subscribers '
+            '(e.g. 2 = controller + recorder) so nothing from t = 0 is lost (1)',
+            lo=0, hi=100, integer=True))
         self.declare_parameter('republish_period_s', 0.2, d(
             'lockstep: re-publish the current step while waiting this long (s, wall)',
             lo=0.01, hi=10.0))
@@ -206,7 +211,8 @@ class PlantNode(Node):
             max_command_current_a=float(g('max_command_current_a').value),
             marker_rate_hz=float(g('marker_rate_hz').value),
             status_rate_hz=float(g('status_rate_hz').value),
-            republish_period_s=float(g('republish_period_s').value))
+            republish_period_s=float(g('republish_period_s').value),
+            wait_for_subscribers=int(g('wait_for_subscribers').value))
         if cfg.timing_mode not in TIMING_MODES:
             raise ValueError(f"parameter timing_mode: '{cfg.timing_mode}' is not one of "
                              f"{', '.join(TIMING_MODES)}")
@@ -283,6 +289,8 @@ class PlantNode(Node):
                 return
             if msg.step < self.core.step_index:
                 return  # a repeat of a command already applied (controller re-sent it)
+            if not self._listeners_ready():
+                return  # the controller re-sends on the next re-publication
             if msg.step > self.core.step_index:
                 self._rejected += 1
                 self._event('future', f'rejected command for step {msg.step}: the plant is at '
@@ -291,6 +299,17 @@ class PlantNode(Node):
             self._last_cmd_wall = time.monotonic()
             self._leave_safe()
             self._step(currents)
+
+    def _listeners_ready(self) -> bool:
+        n = self.cfg.wait_for_subscribers
+        if n <= 0 or self.core.step_index > 0:
+            return True
+        if (self.pub_legs.get_subscription_count() >= n
+                and self.pub_motion.get_subscription_count() >= n - 1):
+            return True
+        self._event('listeners', f'waiting for {n} subscribers on {TOPIC_LEG_STATE} before '
+                    'the first step')
+        return False
 
     def _on_republish(self) -> None:
         with self._lock:
