@@ -1,0 +1,189 @@
+"""Per-leg PID on the actuated length (paper eq 33), with conditional-integration anti-windup.
+
+Pure numpy, no ROS: the controller core (:mod:`stewart_control.controller`) owns one instance
+for the six legs; :mod:`stewart_control.controller_node` binds its gains to ROS parameters.
+
+Discrete law, for each leg at control step ``k`` with step ``dt_s``:
+
+.. math::
+
+    e_k = l^{a(d)}_k - l^a_k, \\qquad \\dot e_k = v^{(d)}_k - v_k,
+
+    \\Delta_k = k_i\\, e_k\\, dt_k, \\qquad
+    \\tilde I_k = \\operatorname{clip}(I_{k-1} + \\Delta_k, \\pm I_{max}),
+
+    \\tilde u_k = c^{(f)}_k + k_p e_k + \\tilde I_k + k_D \\dot e_k,
+
+    I_k = \\begin{cases} I_{k-1} & |\\tilde u_k| > c_{max} \\text{ and }
+          \\operatorname{sgn}\\Delta_k = \\operatorname{sgn}\\tilde u_k \\\\
+          \\tilde I_k & \\text{otherwise} \\end{cases}
+
+    c^{(b)}_k = k_p e_k + I_k + k_D \\dot e_k .
+
+The integral is accumulated as a current ``I`` [A] (the sum of ``k_i e dt``), so a change of
+``k_i`` at run time does not make the output jump (bumpless, as ros-controls' ``Pid`` does).
+It is the backward-Euler (implicit) rectangle rule: the error of step ``k`` enters the output
+of step ``k``. The derivative term acts on the velocity error ``v^(d) - v`` as eq 33 writes it
+(not on a differentiated length error), so it needs no filter.
+
+Anti-windup is *conditional integration* (clamping): the integral is not updated in a step
+where the total current including the feedforward ``c^(f)`` would be beyond the motor limit
+``c_max`` and the update would push it further out. ``|I| <= I_max`` (``integral_limit_a``)
+bounds it in addition, whatever the saturation state.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from stewart_model.errors import InvalidInputError, ParameterError
+
+__all__ = ['PIDGains', 'PIDOutput', 'PID']
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Gains of the per-leg PID (paper eq 33; the paper prints ``k_p`` for its integral gain).
+
+    Attributes
+    ----------
+    kp_a_per_m : float
+        ``k_p``, proportional gain on the length error [A/m], >= 0.
+    ki_a_per_m_s : float
+        ``k_i``, integral gain [A/(m s)], >= 0.
+    kd_a_s_per_m : float
+        ``k_D``, gain on the velocity error [A s/m], >= 0.
+    integral_limit_a : float
+        Bound on the integral term ``|I|`` [A], > 0 (``inf`` for none).
+    """
+
+    kp_a_per_m: float
+    ki_a_per_m_s: float
+    kd_a_s_per_m: float
+    integral_limit_a: float = math.inf
+
+    def __post_init__(self) -> None:
+        """Reject negative or non-finite gains, naming the field."""
+        for name in ('kp_a_per_m', 'ki_a_per_m_s', 'kd_a_s_per_m'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or value < 0.0:
+                raise ParameterError(f'{name}: must be a finite number >= 0, got {value!r}.')
+        lim = self.integral_limit_a
+        if isinstance(lim, bool) or not isinstance(lim, (int, float)) or math.isnan(lim) \
+                or not lim > 0.0:
+            raise ParameterError(f'integral_limit_a: must be > 0 (inf for no limit), '
+                                 f'got {lim!r}.')
+
+
+@dataclass(frozen=True, eq=False)
+class PIDOutput:
+    """One PID update for all legs (arrays of shape (n,)).
+
+    Attributes
+    ----------
+    output_a : ndarray
+        ``c^(b)`` [A], not saturated.
+    proportional_a, integral_a, derivative_a : ndarray
+        The three terms [A]; ``output_a`` is their sum.
+    integrating : ndarray of bool
+        False where conditional integration held the integral this step.
+    """
+
+    output_a: Array
+    proportional_a: Array
+    integral_a: Array
+    derivative_a: Array
+    integrating: NDArray[np.bool_]
+
+
+class PID:
+    """Vectorised PID over ``n`` independent legs (module docstring for the law).
+
+    Parameters
+    ----------
+    gains : PIDGains
+    n : int
+        Number of channels (6 legs).
+    """
+
+    def __init__(self, gains: PIDGains, n: int = 6) -> None:
+        self._gains = gains
+        self._n = int(n)
+        self._integral_a = np.zeros(self._n)
+
+    @property
+    def gains(self) -> PIDGains:
+        """Current gains."""
+        return self._gains
+
+    @property
+    def integral_a(self) -> Array:
+        """Integral term ``I`` per channel [A] (a copy)."""
+        return self._integral_a.copy()
+
+    def set_gains(self, gains: PIDGains) -> None:
+        """Change the gains; the integral current is kept (bumpless), clipped to the new limit."""
+        self._gains = gains
+        lim = gains.integral_limit_a
+        np.clip(self._integral_a, -lim, lim, out=self._integral_a)
+
+    def reset(self) -> None:
+        """Zero the integral."""
+        self._integral_a[:] = 0.0
+
+    def _vec(self, x: ArrayLike, name: str) -> Array:
+        a = np.broadcast_to(np.asarray(x, dtype=float), (self._n,))
+        if not np.all(np.isfinite(a)):
+            raise InvalidInputError(f'{name}: must be finite, got {a.tolist()}.')
+        return a
+
+    def update(self, error_m: ArrayLike, error_rate_m_s: ArrayLike, dt_s: float,
+               offset_a: ArrayLike = 0.0, limit_a: float = math.inf) -> PIDOutput:
+        """Advance one control step.
+
+        Parameters
+        ----------
+        error_m : array_like, (n,)
+            Length error ``l^(d) - l`` [m].
+        error_rate_m_s : array_like, (n,)
+            Velocity error ``v^(d) - v`` [m/s].
+        dt_s : float
+            Step since the previous update [s], >= 0 (0 leaves the integral unchanged).
+        offset_a : array_like, (n,)
+            Current added to the output before saturation (the feedforward ``c^(f)``) [A];
+            used only to decide conditional integration.
+        limit_a : float
+            Symmetric saturation of the total current [A].
+
+        Returns
+        -------
+        PIDOutput
+
+        Raises
+        ------
+        InvalidInputError
+            Non-finite error, rate or offset, or negative / non-finite ``dt_s``.
+        """
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise InvalidInputError(f'dt_s: must be finite and >= 0, got {dt_s!r}.')
+        e = self._vec(error_m, 'error_m')
+        ed = self._vec(error_rate_m_s, 'error_rate_m_s')
+        off = self._vec(offset_a, 'offset_a')
+        g = self._gains
+        p = g.kp_a_per_m * e
+        d = g.kd_a_s_per_m * ed
+        delta = g.ki_a_per_m_s * e * dt_s
+        trial = np.clip(self._integral_a + delta, -g.integral_limit_a, g.integral_limit_a)
+        u_trial = off + p + trial + d
+        winding = (np.abs(u_trial) > limit_a) & (np.sign(delta) == np.sign(u_trial)) \
+            & (delta != 0.0)
+        self._integral_a = np.where(winding, self._integral_a, trial)
+        i = self._integral_a.copy()
+        return PIDOutput(output_a=p + i + d, proportional_a=p, integral_a=i, derivative_a=d,
+                         integrating=~winding)

@@ -1,0 +1,273 @@
+"""Controller node in-process: lockstep, idempotency, parameters, service, bad input."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from stewart_control import convert
+from stewart_control.controller_node import ControllerNode
+from stewart_control.topics import (QOS_STATUS, QOS_STREAM, SERVICE_SET_FEEDFORWARD_MODEL,
+                                    TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
+                                    TOPIC_DEMAND_JOINT_STATES, TOPIC_LEG_STATE,
+                                    TOPIC_POSE_ESTIMATE)
+from stewart_interfaces.msg import (ActuatorCurrents, ControllerStatus, LegState,
+                                    PlatformMotion, PoseEstimate)
+from stewart_interfaces.srv import SetFeedforwardModel
+from stewart_model.errors import ParameterError
+from sensor_msgs.msg import JointState
+
+DT_NS = 1_000_000
+
+
+class Harness:
+    """A test node publishing demands and legs, recording the controller's outputs."""
+
+    def __init__(self, context, overrides):
+        self.controller = ControllerNode(context=context, parameter_overrides=overrides)
+        self.node = Node('controller_test', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.controller)
+        self.executor.add_node(self.node)
+        self.pub_demand = self.node.create_publisher(PlatformMotion, TOPIC_DEMAND, QOS_STREAM)
+        self.pub_legs = self.node.create_publisher(LegState, TOPIC_LEG_STATE, QOS_STREAM)
+        self.currents: list = []
+        self.status: list = []
+        self.estimates: list = []
+        self.joints: list = []
+        self.node.create_subscription(ActuatorCurrents, TOPIC_CURRENTS, self.currents.append,
+                                      QOS_STREAM)
+        self.node.create_subscription(ControllerStatus, TOPIC_CONTROLLER_STATUS,
+                                      self.status.append, QOS_STATUS)
+        self.node.create_subscription(PoseEstimate, TOPIC_POSE_ESTIMATE, self.estimates.append,
+                                      QOS_STREAM)
+        self.node.create_subscription(JointState, TOPIC_DEMAND_JOINT_STATES, self.joints.append,
+                                      QOS_STREAM)
+        self.z0 = self.controller.platform.neutral_height_m
+        self.spin_until(lambda: self.pub_legs.get_subscription_count() > 0
+                        and self.pub_demand.get_subscription_count() > 0
+                        and self.node.count_publishers(TOPIC_CURRENTS) > 0
+                        and len(self.status) > 0)
+
+    def spin_until(self, condition, limit_s=10.0):
+        """Spin until ``condition()`` holds or ``limit_s`` of wall time passed (a bound only)."""
+        deadline = time.monotonic() + limit_s
+        while time.monotonic() < deadline:
+            if condition():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return condition()
+
+    def send_demand(self, k, pose=np.zeros(6)):
+        self.pub_demand.publish(convert.motion_to_msg(k * DT_NS, pose, np.zeros(6), np.zeros(6),
+                                                      self.z0))
+
+    def send_legs(self, k, lengths):
+        self.pub_legs.publish(convert.legs_to_msg(k * DT_NS, lengths, np.zeros(6), np.zeros(6)))
+
+    def destroy(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.controller.destroy_node()
+
+
+@pytest.fixture
+def context():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def harness(context):
+    h = Harness(context, [Parameter('demand_wait_timeout_s', value=5.0)])
+    yield h
+    h.destroy()
+
+
+def _short_legs(harness, offset_m=-0.001):
+    return harness.controller.platform.neutral_lengths_m + offset_m
+
+
+def test_lockstep_one_command_per_step_and_idempotent_repeats(harness):
+    legs = _short_legs(harness)
+    harness.send_legs(0, legs)
+    harness.spin_until(lambda: False, limit_s=0.2)
+    assert harness.currents == []                          # waits for the demand of step 0
+    harness.send_demand(0)
+    assert harness.spin_until(lambda: len(harness.currents) == 1)
+    first = harness.currents[0]
+    assert first.step == 0 and convert.ns_from_stamp(first.header.stamp) == 0
+    assert first.feedforward_model == 'enhanced'
+    integral = harness.controller.core._pid.integral_a
+    assert np.all(integral > 0)
+
+    harness.send_legs(0, legs)                             # the plant re-publishing step 0
+    assert harness.spin_until(lambda: len(harness.currents) == 2)
+    again = harness.currents[1]
+    assert again.step == 0 and list(again.total_a) == list(first.total_a)
+    np.testing.assert_array_equal(harness.controller.core._pid.integral_a, integral)
+
+    harness.send_demand(1)                                 # demand first this time
+    harness.send_legs(1, legs)
+    assert harness.spin_until(lambda: len(harness.currents) == 3)
+    second = harness.currents[2]
+    assert second.step == 1 and convert.ns_from_stamp(second.header.stamp) == DT_NS
+    assert np.all(harness.controller.core._pid.integral_a > integral)
+    # Feedback grows by exactly one integral increment k_i e dt (dt from the stamps).
+    np.testing.assert_allclose(np.subtract(second.feedback_a, first.feedback_a),
+                               2700.0 * 0.001 * 1e-3, rtol=1e-9)
+    assert harness.spin_until(lambda: len(harness.estimates) >= 3 and len(harness.joints) >= 3)
+    assert harness.estimates[-1].converged
+    assert list(harness.joints[-1].name) == [f'leg_{i}' for i in range(1, 7)]
+    np.testing.assert_allclose(harness.joints[-1].position,
+                               harness.controller.platform.neutral_lengths_m)
+
+
+def test_step_number_comes_from_the_stamp(harness):
+    legs = _short_legs(harness)
+    harness.send_demand(42)
+    harness.send_legs(42, legs)
+    assert harness.spin_until(lambda: len(harness.currents) == 1)
+    assert harness.currents[0].step == 42
+
+
+def test_nan_demand_is_held_and_reported(harness):
+    legs = _short_legs(harness)
+    pose = np.array([0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+    harness.send_demand(0, pose)
+    harness.send_legs(0, legs)
+    assert harness.spin_until(lambda: len(harness.currents) == 1)
+    harness.send_demand(1, np.array([0.0, 0.0, math.nan, 0.0, 0.0, 0.0]))
+    harness.send_legs(1, legs)
+    assert harness.spin_until(lambda: len(harness.currents) == 2)
+    cmd = harness.currents[1]
+    assert all(math.isfinite(x) for x in cmd.total_a)
+    np.testing.assert_allclose(cmd.demanded_length_m, harness.currents[0].demanded_length_m)
+    assert harness.spin_until(lambda: any(not s.demand_valid for s in harness.status))
+    bad = [s for s in harness.status if not s.demand_valid][-1]
+    assert bad.rejected_demands == 1 and 'holding the last valid demand' in bad.message
+
+
+def test_missing_demand_falls_back_to_the_latest_after_the_timeout(context):
+    h = Harness(context, [Parameter('demand_wait_timeout_s', value=0.05)])
+    try:
+        legs = _short_legs(h)
+        h.send_legs(0, legs)                                # no demand ever: wait for it
+        assert h.spin_until(lambda: any('waiting for a first demand' in s.message
+                                        for s in h.status))
+        assert h.currents == []
+        pose = np.array([0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+        h.send_demand(0, pose)
+        assert h.spin_until(lambda: len(h.currents) == 1)
+        h.send_legs(1, legs)                                # no demand for step 1
+        assert h.spin_until(lambda: len(h.currents) == 2)
+        assert h.currents[1].step == 1
+        np.testing.assert_allclose(h.currents[1].demanded_length_m,
+                                   h.currents[0].demanded_length_m)
+        assert h.spin_until(lambda: any('no demand stamped 0.001000 s' in s.message
+                                        for s in h.status))
+    finally:
+        h.destroy()
+
+
+def test_without_wait_for_first_demand_neutral_after_the_timeout(context):
+    h = Harness(context, [Parameter('demand_wait_timeout_s', value=0.05),
+                          Parameter('wait_for_first_demand', value=False)])
+    try:
+        h.send_legs(0, _short_legs(h))
+        assert h.spin_until(lambda: len(h.currents) == 1)
+        np.testing.assert_allclose(h.currents[0].demanded_length_m,
+                                   h.controller.platform.neutral_lengths_m)
+        assert h.spin_until(lambda: any('none yet: neutral pose' in s.message
+                                        for s in h.status))
+    finally:
+        h.destroy()
+
+
+def test_parameters_validated_and_switched_at_run_time(harness):
+    ctrl = harness.controller
+    bad_model = ctrl.set_parameters([Parameter('feedforward_model', value='magic')])[0]
+    assert not bad_model.successful and "'none', 'rigid', 'enhanced', 'exact'" in bad_model.reason
+    negative = ctrl.set_parameters([Parameter('kp_a_per_m', value=-5.0)])[0]
+    assert not negative.successful
+    read_only = ctrl.set_parameters([Parameter('timing_mode', value='realtime')])[0]
+    assert not read_only.successful
+    assert ctrl.core.config.kp_a_per_m == 870.0
+    ok = ctrl.set_parameters([Parameter('kp_a_per_m', value=100.0),
+                              Parameter('coupling_compensation', value=True)])[0]
+    assert ok.successful
+    assert ctrl.core.config.kp_a_per_m == 100.0 and ctrl.core.config.coupling_compensation
+
+
+def test_set_feedforward_model_service(harness):
+    client = harness.node.create_client(SetFeedforwardModel, SERVICE_SET_FEEDFORWARD_MODEL)
+    assert harness.spin_until(lambda: client.service_is_ready())
+    results = {}
+    for model in ('rigid', 'bogus'):
+        future = client.call_async(SetFeedforwardModel.Request(model=model))
+        assert harness.spin_until(future.done)
+        results[model] = future.result()
+    assert results['rigid'].success and harness.controller.core.config.feedforward_model == 'rigid'
+    assert harness.controller.get_parameter('feedforward_model').value == 'rigid'
+    assert not results['bogus'].success and "'exact'" in results['bogus'].message
+    harness.send_demand(0)
+    harness.send_legs(0, _short_legs(harness))
+    assert harness.spin_until(lambda: len(harness.currents) == 1)
+    assert harness.currents[0].feedforward_model == 'rigid'
+
+
+def test_invalid_start_parameter_names_it(context):
+    with pytest.raises(ParameterError, match="feedforward_model: 'magic' is not valid"):
+        ControllerNode(context=context,
+                       parameter_overrides=[Parameter('feedforward_model', value='magic')])
+
+
+def test_realtime_stale_legs_stop_feedback(context):
+    h = Harness(context, [Parameter('timing_mode', value='realtime'),
+                          Parameter('legstate_timeout_s', value=0.05),
+                          Parameter('control_rate_hz', value=100.0)])
+    try:
+        h.send_demand(0)
+        assert h.spin_until(lambda: h.controller._latest_demand is not None)
+        h.send_legs(0, _short_legs(h))
+        assert h.spin_until(lambda: len(h.currents) >= 1)
+        assert all(x > 0 for x in h.currents[0].feedback_a)
+        # No more LegState: after the timeout the node keeps commanding, without feedback.
+        assert h.spin_until(lambda: any(all(x == 0.0 for x in c.feedback_a)
+                                        for c in h.currents))
+        stale = [c for c in h.currents if all(x == 0.0 for x in c.feedback_a)][-1]
+        np.testing.assert_allclose(stale.total_a, stale.feedforward_a)
+        assert h.spin_until(lambda: any(not s.legs_fresh and 'feedback stopped' in s.message
+                                        for s in h.status))
+    finally:
+        h.destroy()
+
+
+def test_lockstep_reports_missing_legstate_once_and_its_return(context):
+    h = Harness(context, [Parameter('legstate_timeout_s', value=0.05),
+                          Parameter('demand_wait_timeout_s', value=5.0)])
+    try:
+        h.send_demand(0)
+        h.send_legs(0, _short_legs(h))
+        assert h.spin_until(lambda: len(h.currents) == 1)
+        # Lockstep tolerates the plant's re-publish rhythm: reported beyond 1 s (wall).
+        assert h.spin_until(lambda: any(not s.legs_fresh and 'no LegState' in s.message
+                                        for s in h.status))
+        assert sum('no LegState' in s.message and not s.legs_fresh for s in h.status) >= 1
+        assert len(h.currents) == 1                 # lockstep publishes only on a LegState
+        h.send_demand(1)
+        h.send_legs(1, _short_legs(h))
+        assert h.spin_until(lambda: any('LegState arriving again' in s.message
+                                        for s in h.status))
+        assert h.spin_until(lambda: h.status[-1].legs_fresh)
+    finally:
+        h.destroy()
