@@ -87,8 +87,18 @@ if [ "$force" = 1 ] || [ ! -f install/setup.bash ] || [ "$(cat install/.stewart-
         export AMENT_PREFIX_PATH="$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
         export CMAKE_PREFIX_PATH="$venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
         export PYTHONNOUSERSITE=1
-        "$venv/bin/colcon" --log-base log build --base-paths src --build-base build --install-base install \
-            --metas colcon.meta --event-handlers console_direct- console_cohesion- status- summary+ console_start_end+
+        mkdir -p log
+        # Progress lines on the terminal, everything in log/bootstrap-colcon.txt; the tail of it
+        # is shown if the build fails.
+        if ! "$venv/bin/colcon" --log-base log build --base-paths src --build-base build \
+                --install-base install --metas colcon.meta \
+                --event-handlers console_direct- console_cohesion+ status- summary+ console_start_end+ \
+                > log/bootstrap-colcon.txt 2>&1; then
+            tail -n 40 log/bootstrap-colcon.txt >&2
+            echo "bootstrap: colcon build failed (full output: log/bootstrap-colcon.txt)" >&2
+            exit 1
+        fi
+        grep -E '^(Finished|Summary)' log/bootstrap-colcon.txt | sed 's/^/[bootstrap]   /'
     )
     echo "$src_hash" > install/.stewart-src
 fi

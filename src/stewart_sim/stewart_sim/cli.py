@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import json
 import os
 import sys
 import time
@@ -110,9 +111,12 @@ def run_scenario(scenario: str, out: Path, *, feedforward_model: str | None = No
         sections['controller']['coupling_compensation'] = compensation
     _apply_overrides(sections, overrides or [])
 
+    bag = out / 'bag'
+    if bag.exists():
+        raise RunError(f'{bag} exists already (bags are never overwritten): choose another '
+                       '--out')
     out.mkdir(parents=True, exist_ok=True)
     (out / 'logs').mkdir(exist_ok=True)
-    bag = out / 'bag'
     rec = sections['recorder']
     rec.setdefault('output', str(bag))
     rec.setdefault('log_time', 'header')  # bag log times = sim stamps: reproducible bags
@@ -233,7 +237,7 @@ def _analyse(result: RunResult, say: Any) -> None:
     result.figures = [Path(p) for p in metrics.get('figures', [])]
     say(f'metrics: {result.metrics_json}')
     say(f'figures: {len(result.figures)} PNG in {result.folder}')
-    print(analysis.format_table(metrics), flush=True)
+    say('metrics table:\n' + analysis.format_table(metrics))
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -249,6 +253,63 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f'stewart-sim run: {err}', file=sys.stderr)
         return 1
     print(f'run folder: {result.folder.resolve()}')
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import shutil
+
+    from stewart_sim import analysis, results
+
+    stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
+    root = Path(args.out) if args.out else Path('runs') / f'sweep-{stamp}'
+    models = args.models.split(',')
+    comps = args.compensation.split(',')
+    for model in models:
+        if model not in FEEDFORWARD_MODELS:
+            print(f"stewart-sim sweep: unknown model '{model}'; valid: "
+                  f"{', '.join(FEEDFORWARD_MODELS)}", file=sys.stderr)
+            return 1
+    rows: list[dict[str, Any]] = []
+    for scenario in args.scenarios:
+        bags, labels = [], []
+        for model in models:
+            for comp in comps:
+                folder = root / scenario / f'{model}_comp-{comp}'
+                print(f'[stewart-sim] sweep: {scenario}, feedforward {model}, compensation '
+                      f'{comp}', flush=True)
+                try:
+                    result = run_scenario(scenario, folder, feedforward_model=model,
+                                          compensation=comp == 'on', overrides=args.set,
+                                          timeout_s=args.timeout, quiet=True)
+                except RunError as err:
+                    print(f'stewart-sim sweep: {scenario}/{model}/{comp}: {err}',
+                          file=sys.stderr)
+                    return 1
+                metrics = json.loads((folder / 'metrics.json').read_text())
+                rows.append(results.summarise(metrics, {
+                    'scenario': scenario, 'feedforward_model': model, 'compensation': comp,
+                    'wall_time_s': result.wall_time_s}))
+                bags.append(result.bag)
+                labels.append(f'{model}, comp {comp}')
+        analysis.compare_figure(bags, labels, root / f'compare_{scenario}.png')
+    table = results.markdown_table(rows)
+    (root / 'results.md').write_text(table + '\n')
+    (root / 'results.json').write_text(json.dumps(rows, indent=2))
+    print(table)
+    print(f'sweep folder: {root.resolve()}')
+    if args.update_docs:
+        docs = Path(args.update_docs)
+        docs.mkdir(parents=True, exist_ok=True)
+        for png in root.glob('compare_*.png'):
+            shutil.copy(png, docs / png.name)
+        for scenario in args.scenarios:
+            ref = root / scenario / f'enhanced_comp-{comps[0]}'
+            for png in ref.glob('fig_*.png'):
+                shutil.copy(png, docs / f'{scenario}_{png.name}')
+        (docs / 'results.md').write_text(table + '\n')
+        (docs / 'results.json').write_text(json.dumps(rows, indent=2))
+        print(f'copied figures and tables to {docs}')
     return 0
 
 
@@ -297,6 +358,18 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument('--timeout', type=float, default=900.0, help='wall-time limit (s)')
     run.add_argument('--no-analysis', action='store_true', help='skip metrics and figures')
     run.set_defaults(func=_cmd_run)
+    sweep = sub.add_parser('sweep', help='run scenarios for each feedforward model and '
+                           'compensation setting; write the comparison table and figures')
+    sweep.add_argument('scenarios', nargs='*', default=['heave_300mm', 'roll_13deg'])
+    sweep.add_argument('--models', default=','.join(FEEDFORWARD_MODELS),
+                       help='comma-separated feedforward models')
+    sweep.add_argument('--compensation', default='off,on', help='comma-separated on/off')
+    sweep.add_argument('--out', help='sweep folder (default runs/sweep-<time>)')
+    sweep.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE')
+    sweep.add_argument('--timeout', type=float, default=1800.0, help='per-run wall limit (s)')
+    sweep.add_argument('--update-docs', metavar='DIR',
+                       help='also copy the table and figures into DIR (e.g. docs/results)')
+    sweep.set_defaults(func=_cmd_sweep)
     ana = sub.add_parser('analyse', help='analyse a bag (same as `ros2 run stewart_sim analyse`)',
                          add_help=False)
     ana.add_argument('analyse_args', nargs=argparse.REMAINDER)

@@ -1,0 +1,105 @@
+"""Results tables across runs: the paper's claims, measured (pure, no rclpy).
+
+A sweep runs each scenario for each feedforward model with coupling compensation off and on;
+:func:`summarise` reduces one run's ``metrics.json`` (see :mod:`stewart_sim.analysis`) to the
+figures the paper argues about, and :func:`markdown_table` / :func:`update_readme` put them
+into the README between the ``<!-- results:begin -->`` and ``<!-- results:end -->`` markers, so
+the README's Results section is always the tool's output, never hand-pasted.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+__all__ = ['summarise', 'markdown_table', 'update_readme', 'BEGIN_MARK', 'END_MARK']
+
+BEGIN_MARK = '<!-- results:begin -->'
+END_MARK = '<!-- results:end -->'
+_ANGULAR = ('roll', 'pitch', 'yaw')
+
+
+def _mean(values: Sequence[float]) -> float:
+    return sum(values) / len(values) if values else math.nan
+
+
+def summarise(metrics: Mapping[str, Any], label: Mapping[str, Any]) -> dict[str, Any]:
+    """Reduce one run's metrics to one table row.
+
+    Returns main DOF, its RMS/max tracking error (mm or deg), the largest coupled motion in an
+    undemanded DOF (as % of the demanded amplitude for the same kind of DOF, plus mm per degree
+    of the main DOF when that is angular), feedforward/feedback current RMS (mean over legs, A),
+    peak current (A) and saturation events.
+    """
+    main = metrics['main_dof']
+    scale, unit = (180.0 / math.pi, 'deg') if main in _ANGULAR else (1000.0, 'mm')
+    tr = metrics['tracking'][main]
+    coupled = [(k, v) for k, v in metrics['coupling'].items() if k not in metrics['demanded_dofs']]
+    same_kind = [(k, v) for k, v in coupled if v.get('percent') is not None]
+    worst = max(same_kind, key=lambda kv: kv[1]['percent'], default=None)
+    linear = [(k, v) for k, v in coupled if k not in _ANGULAR]
+    worst_lin = max(linear, key=lambda kv: kv[1]['peak_excursion'], default=None)
+    legs = list(metrics['legs'].values())
+    row = {
+        **label,
+        'main_dof': main,
+        'tracking_unit': unit,
+        'rms_error': tr['rms_error'] * scale,
+        'max_error': tr['max_abs_error'] * scale,
+        'worst_coupled_dof': worst[0] if worst else None,
+        'worst_coupled_percent': worst[1]['percent'] if worst else None,
+        'worst_linear_dof': worst_lin[0] if worst_lin else None,
+        'worst_linear_mm': worst_lin[1]['peak_excursion'] * 1000.0 if worst_lin else None,
+        'ff_rms_a': _mean([leg['feedforward_rms_a'] for leg in legs]),
+        'fb_rms_a': _mean([leg['feedback_rms_a'] for leg in legs]),
+        'peak_current_a': max(leg['peak_total_a'] for leg in legs),
+        'saturation_events': metrics['saturation']['events'],
+    }
+    if main in _ANGULAR and worst_lin:
+        amp_deg = metrics['amplitudes'][main]['value'] * 180.0 / math.pi
+        row['linear_mm_per_deg'] = row['worst_linear_mm'] / amp_deg
+    return row
+
+
+def _fmt(value: Any, digits: int = 3) -> str:
+    if value is None:
+        return '–'
+    if isinstance(value, float):
+        if math.isnan(value):
+            return '–'
+        return f'{value:.{digits}g}'
+    return str(value)
+
+
+def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """One Markdown table of summarised rows (scenario × model × compensation)."""
+    head = ('| scenario | feedforward | compensation | RMS error | max error | '
+            'worst coupled DOF: peak (% of demand) | I_ff RMS (A) | I_fb RMS (A) | '
+            'I_fb / I_ff | peak I (A) | sat. events |')
+    lines = [head, '|' + '---|' * 11]
+    for r in rows:
+        unit = r['tracking_unit']
+        coupled = (f"{r['worst_linear_dof']}: {_fmt(r['worst_linear_mm'])} mm"
+                   if r.get('worst_linear_dof') else '–')
+        if r.get('worst_coupled_percent') is not None:
+            coupled += f" ({r['worst_coupled_dof']} {_fmt(r['worst_coupled_percent'])} %)"
+        if r.get('linear_mm_per_deg') is not None:
+            coupled += f", {_fmt(r['linear_mm_per_deg'])} mm/deg"
+        ratio = r['fb_rms_a'] / r['ff_rms_a'] if r['ff_rms_a'] else math.nan
+        lines.append(
+            f"| {r['scenario']} | {r['feedforward_model']} | {r['compensation']} | "
+            f"{_fmt(r['rms_error'])} {unit} ({r['main_dof']}) | {_fmt(r['max_error'])} {unit} | "
+            f"{coupled} | {_fmt(r['ff_rms_a'])} | {_fmt(r['fb_rms_a'])} | {_fmt(ratio)} | "
+            f"{_fmt(r['peak_current_a'])} | {r['saturation_events']} |")
+    return '\n'.join(lines)
+
+
+def update_readme(readme: Path, section: str) -> bool:
+    """Replace the text between the results markers of ``readme``; False if markers missing."""
+    text = readme.read_text(encoding='utf-8')
+    start, end = text.find(BEGIN_MARK), text.find(END_MARK)
+    if start < 0 or end < start:
+        return False
+    new = text[:start + len(BEGIN_MARK)] + '\n' + section.strip() + '\n' + text[end:]
+    readme.write_text(new, encoding='utf-8')
+    return True
