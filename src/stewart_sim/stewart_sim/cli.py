@@ -240,6 +240,10 @@ def _analyse(result: RunResult, say: Any) -> None:
     say('metrics table:\n' + analysis.format_table(metrics))
 
 
+def _record_rate(rate_hz: float) -> list[str]:
+    return [f'recorder.max_rate_hz={rate_hz}'] if rate_hz > 0 else []
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = Path(args.out) if args.out else Path('runs') / f'{stamp}_{args.scenario}'
@@ -247,8 +251,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         result = run_scenario(args.scenario, out, feedforward_model=args.feedforward_model,
                               compensation=compensation, realtime=args.realtime,
-                              overrides=args.set, timeout_s=args.timeout,
-                              analyse=not args.no_analysis)
+                              overrides=args.set + _record_rate(args.record_rate_hz),
+                              timeout_s=args.timeout, analyse=not args.no_analysis)
     except RunError as err:
         print(f'stewart-sim run: {err}', file=sys.stderr)
         return 1
@@ -310,6 +314,25 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         (docs / 'results.md').write_text(table + '\n')
         (docs / 'results.json').write_text(json.dumps(rows, indent=2))
         print(f'copied figures and tables to {docs}')
+        if args.update_readme:
+            section = [table, '']
+            rel = os.path.relpath(docs, Path(args.update_readme).parent)
+            for scenario in args.scenarios:
+                section.append(f'**{scenario}** — paper Fig. {"3" if "heave" in scenario else "4"}'
+                               ' a–d (enhanced feedforward, demanded dotted) and the comparison '
+                               'across feedforward models:')
+                section.append('')
+                figs = [f'{scenario}_fig_{x}.png' for x in
+                        ('a_pose', 'b_velocity', 'c_leg_forces', 'd_currents')]
+                section.append(' '.join(f'![{f}]({rel}/{f})' for f in figs
+                                        if (docs / f).exists()))
+                section.append(f'![compare {scenario}]({rel}/compare_{scenario}.png)')
+                section.append('')
+            if not results.update_readme(Path(args.update_readme), '\n'.join(section)):
+                print(f'stewart-sim sweep: no results markers in {args.update_readme}',
+                      file=sys.stderr)
+                return 1
+            print(f'updated the Results section of {args.update_readme}')
     return 0
 
 
@@ -356,6 +379,9 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                      help='override a node parameter, e.g. --set trajectory.cycles=2')
     run.add_argument('--timeout', type=float, default=900.0, help='wall-time limit (s)')
+    run.add_argument('--record-rate-hz', type=float, default=0.0,
+                     help='decimate every recorded topic to at most this rate (Hz, sim time); '
+                          '0 = record everything (the reference bags use 100)')
     run.add_argument('--no-analysis', action='store_true', help='skip metrics and figures')
     run.set_defaults(func=_cmd_run)
     sweep = sub.add_parser('sweep', help='run scenarios for each feedforward model and '
@@ -369,6 +395,8 @@ def main(argv: list[str] | None = None) -> int:
     sweep.add_argument('--timeout', type=float, default=1800.0, help='per-run wall limit (s)')
     sweep.add_argument('--update-docs', metavar='DIR',
                        help='also copy the table and figures into DIR (e.g. docs/results)')
+    sweep.add_argument('--update-readme', metavar='README',
+                       help='with --update-docs: rewrite the Results section of README')
     sweep.set_defaults(func=_cmd_sweep)
     ana = sub.add_parser('analyse', help='analyse a bag (same as `ros2 run stewart_sim analyse`)',
                          add_help=False)
