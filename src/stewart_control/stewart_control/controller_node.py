@@ -45,6 +45,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from stewart_control import convert
+from stewart_control.spin import spin
 from stewart_control.controller import (COMPENSATION_DOFS, FEEDFORWARD_MODELS, STALE_ACTIONS,
                                         Command, Controller, ControllerConfig, Demand,
                                         LegMeasurement)
@@ -470,7 +471,7 @@ def main(args: Optional[List[str]] = None) -> None:
     code = 0
     try:
         node = ControllerNode()
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ParameterError, ParameterException) as err:

@@ -36,6 +36,7 @@ from geometry_msgs.msg import Point
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
+from stewart_control.spin import spin
 from stewart_control import convert
 from stewart_control.topics import (QOS_CLOCK, QOS_DISPLAY, QOS_STATUS, QOS_STREAM,
                                     SERVICE_RESET_PLANT, TOPIC_CLOCK, TOPIC_CURRENTS,
@@ -483,7 +484,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -119,6 +119,17 @@ class NodeProcess:
         return '\n'.join(self.log_path.read_text(errors='replace').splitlines()[-lines:])
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: get SIGTERM when the parent dies (Linux prctl), so a killed
+    orchestrator or test never leaves node processes running."""
+    try:
+        import ctypes
+
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def start_node(package: str, executable: str, args: Sequence[str] = (), *,
                env: Mapping[str, str] | None = None, log_path: Path | None = None,
                name: str | None = None) -> NodeProcess:
@@ -134,7 +145,7 @@ def start_node(package: str, executable: str, args: Sequence[str] = (), *,
     try:
         popen = subprocess.Popen([str(path), *args], env=child_env, stdout=out,
                                  stderr=subprocess.STDOUT if out else None,
-                                 stdin=subprocess.DEVNULL)
+                                 stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
     finally:
         if out is not None:
             out.close()

@@ -33,6 +33,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from stewart_control.spin import spin
 from stewart_control import topics as T
 from stewart_model.errors import ParameterError
 from stewart_sim.bag_io import (DEFAULT_CHUNK_SIZE_BYTES, BagError, BagWriter, RateLimiter,
@@ -350,7 +351,7 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         node = Recorder()
-        rclpy.spin(node)
+        spin(node)
     except (ParameterError, BagError) as err:
         print(f'recorder: {err}', file=sys.stderr)
         return 1

@@ -34,6 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
+from stewart_control.spin import spin
 from stewart_control import topics
 from stewart_control.convert import motion_to_msg, ns_from_stamp, stamp_from_ns
 from stewart_interfaces.msg import PlatformMotion, TrajectoryStatus
@@ -373,7 +374,7 @@ def main(args: Optional[List[str]] = None) -> None:
         except (StewartError, ParameterException) as err:
             get_logger(NODE_NAME).error(f'invalid parameters: {err}')
             sys.exit(EXIT_BAD_PARAMETERS)
-        rclpy.spin(node)
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
