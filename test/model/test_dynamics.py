@@ -44,7 +44,8 @@ def _power_and_energy_rate(plat, model, t, h=1e-3):
 # ------------------------------------------------------------------------- interface
 
 def test_unknown_model_lists_valid_ones(platform):
-    with pytest.raises(InvalidInputError, match="'rigid', 'enhanced', 'exact'"):
+    with pytest.raises(InvalidInputError,
+                       match="'rigid', 'enhanced', 'enhanced_paper', 'exact'"):
         inverse_dynamics(platform, np.zeros(6), np.zeros(6), np.zeros(6), model='full')
 
 
@@ -254,35 +255,138 @@ def test_mass_matrix_is_symmetric_positive_definite(platform):
 
 # ----------------------------------------------------- enhanced vs exact (reported)
 
-def enhanced_vs_exact_report(platform, dt_s=0.01):
-    """RMS and max |F_enhanced - F_exact| over the two paper demands [N]."""
+def enhanced_vs_exact_report(platform, model='enhanced', dt_s=0.01):
+    """RMS and max |F_model - F_exact| over the two paper demands [N]."""
     out = {}
     for name, demand, t_end in (('heave', heave_demand, 2.0), ('roll', roll_demand, 8.0)):
         t = np.arange(0.0, t_end + 1e-9, dt_s)
         pose, twist, accel = demand(t)
-        fe = inverse_dynamics(platform, pose, twist, accel, 'enhanced')
+        fe = inverse_dynamics(platform, pose, twist, accel, model)
         fx = inverse_dynamics(platform, pose, twist, accel, 'exact')
         fr = inverse_dynamics(platform, pose, twist, accel, 'rigid')
         d = fe.axial_force_n - fx.axial_force_n
+        dr = fr.axial_force_n - fx.axial_force_n
         out[name] = {
             'rms_n': float(np.sqrt(np.mean(d ** 2))), 'max_n': float(np.abs(d).max()),
             'peak_exact_n': float(np.abs(fx.axial_force_n).max()),
-            'rigid_vs_exact_max_n': float(np.abs(fr.axial_force_n - fx.axial_force_n).max()),
-            'legs_enh_max_n': float(np.abs(fe.legs_n).max()),
+            'rigid_vs_exact_rms_n': float(np.sqrt(np.mean(dr ** 2))),
+            'rigid_vs_exact_max_n': float(np.abs(dr).max()),
+            'legs_model_max_n': float(np.abs(fe.legs_n).max()),
             'legs_exact_max_n': float(np.abs(fx.legs_n).max()),
-            'friction_enh_max_n': float(np.abs(fe.friction_n).max()),
+            'friction_model_max_n': float(np.abs(fe.friction_n).max()),
             'friction_exact_max_n': float(np.abs(fx.friction_n).max()),
         }
     return out
 
 
 def test_enhanced_vs_exact_difference_is_reported_and_bounded(platform, capsys):
+    """D-E2: with the lever arm l_a (and D-E10, D-E11) enhanced is closer to exact than
+    rigid on both paper demands; the printed lever l_a - l^u (enhanced_paper) is not."""
     report = enhanced_vs_exact_report(platform)
+    paper = enhanced_vs_exact_report(platform, 'enhanced_paper')
     with capsys.disabled():
-        for name, r in report.items():
-            print(f'\n[enhanced vs exact] {name}: ' + ', '.join(f'{k}={v:.4g}'
-                                                              for k, v in r.items()))
-    for r in report.values():
-        # Both models carry the same platform; the leg models differ (lever arm
-        # l_a - l^u vs l_a, slender rod vs given CoM/inertia): within 15 % of peak.
-        assert 0.0 < r['max_n'] < 0.15 * r['peak_exact_n']
+        for label, rep in (('enhanced', report), ('enhanced_paper', paper)):
+            for name, r in rep.items():
+                print(f'\n[{label} vs exact] {name}: ' + ', '.join(f'{k}={v:.4g}'
+                                                               for k, v in r.items()))
+    for name, r in report.items():
+        assert 0.0 < r['max_n'] < r['rigid_vs_exact_max_n'], name
+        assert r['rms_n'] < r['rigid_vs_exact_rms_n'], name
+        assert r['max_n'] < 0.01 * r['peak_exact_n'], name        # measured 0.002 % / 0.27 %
+    for name, r in paper.items():
+        # as printed the leg loads come out ~2-3x too large: worse than the rigid model
+        assert r['max_n'] > r['rigid_vs_exact_max_n'] * 0.5, name
+        assert r['max_n'] > 5.0 * report[name]['max_n'], name
+
+
+# ----------------------------------------------- fast paths (docs/PERFORMANCE.md)
+
+def _random_demand(n, seed=7):
+    rng = np.random.default_rng(seed)
+    pose = rng.uniform(-1, 1, (n, 6)) * [0.05, 0.05, 0.1, 0.1, 0.1, 0.15] + [0, 0, 0.05, 0, 0, 0]
+    twist = rng.uniform(-1, 1, (n, 6)) * [0.2, 0.2, 0.2, 0.3, 0.3, 0.3]
+    accel = rng.uniform(-1, 1, (n, 6)) * [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]
+    return pose, twist, accel
+
+
+_FIELDS = ('axial_force_n', 'platform_n', 'legs_n', 'friction_n', 'top_joint_axial_force_n',
+           'top_joint_force_on_platform_n', 'base_joint_force_on_leg_n')
+
+
+def _assert_same_breakdown(a, b, rtol, atol):
+    for f in _FIELDS:
+        x, y = getattr(a, f), getattr(b, f)
+        if x is None:
+            assert y is None
+            continue
+        np.testing.assert_allclose(x, y, rtol=rtol, atol=atol, err_msg=f)
+
+
+@pytest.mark.parametrize('model', MODELS)
+def test_single_sample_floats_equal_batch_arrays(platform, model):
+    """One sample runs the per-leg kernels on floats, a batch on arrays: same forces."""
+    pose, twist, accel = _random_demand(6)
+    batch = inverse_dynamics(platform, pose, twist, accel, model)
+    for i in range(6):
+        one = inverse_dynamics(platform, pose[i], twist[i], accel[i], model)
+        for f in _FIELDS:
+            x = getattr(one, f)
+            if x is not None:
+                np.testing.assert_allclose(x, getattr(batch, f)[i], rtol=1e-12, atol=1e-9,
+                                           err_msg=f)
+
+
+@pytest.mark.parametrize('model', MODELS)
+def test_blocked_batch_equals_one_block(platform, model, monkeypatch):
+    from stewart_model import dynamics as dyn_mod
+    from stewart_model import kinematics as kin_mod
+    pose, twist, accel = _random_demand(17)
+    whole = inverse_dynamics(platform, pose, twist, accel, model)
+    monkeypatch.setattr(kin_mod, 'CHUNK_SAMPLES', 4)
+    monkeypatch.setattr(dyn_mod, 'CHUNK_SAMPLES', 4)
+    blocked = inverse_dynamics(platform, pose, twist, accel, model)
+    _assert_same_breakdown(blocked, whole, 1e-13, 1e-10)
+
+
+@pytest.mark.parametrize('shape', [(), (5,)])
+def test_reused_kinematics_give_the_same_forces(platform, shape):
+    pose, twist, accel = (x[0] if shape == () else x for x in _random_demand(5))
+    kin = inverse_kinematics(platform, pose, twist, accel)
+    kin.length_rates_m_s                      # partly computed already: still consistent
+    for model in ('rigid', 'enhanced', 'enhanced_paper'):
+        _assert_same_breakdown(inverse_dynamics(platform, pose, twist, accel, model,
+                                                kinematics=kin),
+                               inverse_dynamics(platform, pose, twist, accel, model), 0, 0)
+    with pytest.raises(InvalidInputError, match='different accel'):
+        inverse_dynamics(platform, pose, twist, np.asarray(accel) * 2.0, kinematics=kin)
+    other = make_platform()
+    with pytest.raises(InvalidInputError, match='this platform'):
+        inverse_dynamics(other, pose, twist, accel, kinematics=kin)
+
+
+def test_platform_matrix_form_equals_wrench(platform):
+    """W = M_p accel + h_p (plant, exact) and the direct product (rigid, enhanced) agree."""
+    from stewart_model.dynamics import _dyn_constants, _platform_kernel, _platform_matrix
+    from stewart_model.kinematics import _rotation_entries
+    dc = _dyn_constants(platform)
+    for pose, twist, accel in zip(*_random_demand(5)):
+        R = _rotation_entries(*pose[3:].tolist())
+        M, h = _platform_matrix(*_platform_kernel(R, *twist[3:].tolist(), dc))
+        W = np.array(_platform_kernel(R, *twist[3:].tolist(), dc, accel.tolist()))
+        np.testing.assert_allclose(M @ accel + h, W, rtol=1e-13, atol=1e-9)
+        np.testing.assert_allclose(W, platform_wrench(platform, pose, twist, accel), rtol=1e-14)
+        np.testing.assert_allclose(M, M.T, atol=1e-12)
+
+
+def test_enhanced_rod_moment_is_spin_free(platform):
+    """Slender rod with zero axial inertia: I_B alpha + w x I_B w = I_B n x n'' (the spin
+    terms cancel), the identity the enhanced kernel uses."""
+    pose, twist, accel = _random_demand(10, seed=3)
+    k = inverse_kinematics(platform, pose, twist, accel)
+    n, a, w = k.unit_vectors, k.leg_angular_accel_world, k.leg_angular_velocity_world
+    assert np.abs(k.leg_spin_rates_rad_s).max() > 1e-3
+
+    def i_b(x):
+        return x - np.sum(n * x, -1)[..., None] * n
+    np.testing.assert_allclose(i_b(a) + np.cross(w, i_b(w)), np.cross(n, k.unit_accels),
+                               atol=1e-12)

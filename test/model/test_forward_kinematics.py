@@ -120,3 +120,25 @@ def test_fk_iteration_cap(platform):
 def test_fk_bad_shape(platform):
     with pytest.raises(InvalidInputError, match='lengths_m'):
         forward_kinematics(platform, np.ones(5))
+
+
+def test_fk_single_sample_path_equals_batch_path(platform):
+    """One sample takes a lean path without masks; it mirrors the batch iteration."""
+    rng = np.random.default_rng(4)
+    poses = rng.uniform([-0.1, -0.1, -0.1, -0.15, -0.15, -0.2],
+                        [0.1, 0.1, 0.2, 0.15, 0.15, 0.2], (40, 6))
+    for pose in poses:
+        lengths = leg_lengths(platform, pose)
+        for start in (None, pose + 1e-3):
+            one = forward_kinematics(platform, lengths, initial_pose=start,
+                                     raise_on_failure=False)
+            batch = forward_kinematics(platform, lengths[None],
+                                       initial_pose=None if start is None else start[None],
+                                       raise_on_failure=False)
+            assert int(one.status) == int(batch.status[0])
+            assert int(one.iterations) == int(batch.iterations[0])
+            np.testing.assert_allclose(one.pose, batch.pose[0], rtol=0, atol=1e-13)
+            np.testing.assert_allclose(one.jacobian_condition, batch.jacobian_condition[0],
+                                       rtol=1e-12)
+            np.testing.assert_allclose(one.residual_m, batch.residual_m[0], rtol=0, atol=1e-13)
+            assert one.message.split('(')[0] == batch.message.split('(')[0]

@@ -270,3 +270,83 @@ def test_roll_demand_lengths_symmetric(platform):
     k_m = inverse_kinematics(platform, [0, 0, 0, -math.radians(13), 0, 0])
     mirror = [1, 0, 5, 4, 3, 2]
     np.testing.assert_allclose(k_p.lengths_m[mirror], k_m.lengths_m, rtol=1e-13)
+
+
+# ------------------------------------------- fast paths (docs/PERFORMANCE.md)
+
+def _random_motion(n, seed=5):
+    rng = np.random.default_rng(seed)
+    pose = rng.uniform(-1, 1, (n, 6)) * [0.05, 0.05, 0.1, 0.15, 0.15, 0.2] + [0, 0, 0.05, 0, 0, 0]
+    twist = rng.uniform(-1, 1, (n, 6)) * [0.3, 0.3, 0.3, 0.5, 0.5, 0.5]
+    accel = rng.uniform(-1, 1, (n, 6)) * [1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
+    return pose, twist, accel
+
+
+def test_rotation_entries_equal_rotation_matrix():
+    from stewart_model.kinematics import _rotation_entries
+    for rpy in np.random.default_rng(2).uniform(-3, 3, (20, 3)):
+        np.testing.assert_allclose(np.reshape(_rotation_entries(*rpy.tolist()), (3, 3)),
+                                   rotation_matrix(rpy), rtol=0, atol=1e-15)
+
+
+def test_single_sample_floats_equal_batch_arrays_for_every_field(platform):
+    """One sample runs the kernels on floats per leg, a batch on arrays: same numbers."""
+    pose, twist, accel = _random_motion(8)
+    batch = inverse_kinematics(platform, pose, twist, accel)
+    for i in range(8):
+        one = inverse_kinematics(platform, pose[i], twist[i], accel[i])
+        for name in one.FIELDS:
+            np.testing.assert_allclose(getattr(one, name), getattr(batch, name)[i],
+                                       rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_blocked_batch_equals_one_block(platform, monkeypatch):
+    """Batches are processed in blocks of CHUNK_SAMPLES; the blocks join seamlessly."""
+    from stewart_model import kinematics as kin_mod
+    pose, twist, accel = _random_motion(23)
+    whole = inverse_kinematics(platform, pose, twist, accel)
+    monkeypatch.setattr(kin_mod, 'CHUNK_SAMPLES', 5)
+    blocked = inverse_kinematics(platform, pose, twist, accel)
+    for name in whole.FIELDS:
+        np.testing.assert_allclose(getattr(blocked, name), getattr(whole, name), rtol=1e-14,
+                                   atol=1e-14, err_msg=name)
+    np.testing.assert_allclose(leg_lengths(platform, pose), whole.lengths_m, rtol=1e-15)
+    np.testing.assert_allclose(leg_jacobian(platform, pose)[:, :, :3], whole.unit_vectors,
+                               rtol=1e-15)
+
+
+def test_spin_rate_identity_equals_direct_derivative_of_m(platform):
+    """omega_s' uses (omega_rel . m') in the orthonormal frame (u1, y, m); check it
+    against the direct m' = (w x u1) x y + u1 x (omega_leg x y)."""
+    pose, twist, accel = _random_motion(12, seed=9)
+    k = inverse_kinematics(platform, pose, twist, accel)
+    n, u1, y = k.unit_vectors, k.ujoint_axes_world, k.leg_frames[..., 1]
+    w = np.broadcast_to(twist[:, None, 3:], n.shape)
+    wd = np.broadcast_to(accel[:, None, 3:], n.shape)
+    w_leg, spin = k.leg_angular_velocity_world, k.leg_spin_rates_rad_s[..., None]
+    m = np.cross(u1, y)
+    m_dot = np.cross(np.cross(w, u1), y) + np.cross(u1, np.cross(w_leg, y))
+    a_perp = np.cross(n, k.unit_accels)
+    sigma = np.sum(m * n, -1)
+    direct = (np.sum((wd - a_perp - spin * k.unit_rates) * m, -1)
+              - np.sum((w_leg - w) * m_dot, -1)) / sigma
+    np.testing.assert_allclose(k.leg_spin_accels_rad_s2, direct, rtol=1e-12, atol=1e-12)
+
+
+def test_fields_are_lazy_and_read_only(platform):
+    k = inverse_kinematics(platform, np.zeros(6), np.ones(6) * 0.1, np.ones(6) * 0.2)
+    assert 'none' in repr(k)
+    k.lengths_m
+    assert 'velocity' not in repr(k)               # lengths need only the pose level
+    with pytest.raises(ValueError):
+        k.lengths_m[0] = 1.0
+    k.length_accels_m_s2
+    assert 'accel' in repr(k) and 'angular' not in repr(k)
+
+
+def test_caller_arrays_are_copied(platform):
+    """Lazy fields are computed from a copy: changing the input later changes nothing."""
+    pose = np.array([0.01, 0.0, 0.05, 0.0, 0.02, 0.0])
+    k = inverse_kinematics(platform, pose)
+    pose[2] = 0.2
+    np.testing.assert_allclose(k.lengths_m, leg_lengths(platform, [0.01, 0, 0.05, 0, 0.02, 0]))

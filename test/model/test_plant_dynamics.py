@@ -179,3 +179,57 @@ def test_step_cost_is_measured(platform):
     us = (time.perf_counter() - t0) / n * 1e6
     print(f'\n[plant] cost: {us:.0f} us per 1 ms RK4 step (4 derivative evaluations)')
     assert us > 0.0
+
+
+# ----------------------------------------------- fast paths (docs/PERFORMANCE.md)
+
+def test_pose_rates_equal_twist_to_pose_rates():
+    from stewart_model.kinematics import twist_to_pose_rates
+    from stewart_model.plant_dynamics import _pose_rates
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        pose, twist = rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6)
+        np.testing.assert_allclose(_pose_rates(pose, twist), twist_to_pose_rates(pose, twist),
+                                   rtol=1e-14, atol=1e-15)
+
+
+def test_single_state_equals_batch_of_states(platform):
+    rng = np.random.default_rng(6)
+    pose = rng.uniform(-1, 1, (4, 6)) * [0.05, 0.05, 0.1, 0.1, 0.1, 0.1]
+    twist = rng.uniform(-1, 1, (4, 6)) * [0.1, 0.1, 0.1, 0.2, 0.2, 0.2]
+    cur = rng.uniform(-5, 25, (4, 6))
+    batch = plant_acceleration(platform, pose, twist, cur)
+    for i in range(4):
+        one = plant_acceleration(platform, pose[i], twist[i], cur[i])
+        for key in ('accel', 'screw_force_n', 'lengths_m', 'length_rates_m_s'):
+            np.testing.assert_allclose(one[key], batch[key][i], rtol=1e-11, atol=1e-9,
+                                       err_msg=key)
+
+
+def test_kept_state_terms_do_not_change_the_trajectory(platform):
+    """outputs() and the next step's first stage share the state terms: bitwise the same."""
+    cur = _static_currents(platform) + np.array([1.0, -0.5, 0.3, 0.0, 0.2, -0.4])
+    a, b = PlantModel(platform), PlantModel(platform)
+    for _ in range(20):
+        a.outputs()
+        a.step(cur)
+        b.step(cur)
+    np.testing.assert_array_equal(a.state_vector, b.state_vector)
+    np.testing.assert_array_equal(a.outputs().accel,
+                                  plant_acceleration(platform, a.state.pose, a.state.twist,
+                                                     cur)['accel'])
+
+
+def test_friction_passes_consistency_is_reported(platform, capsys):
+    """Fixed-point passes of joint friction / screw sign: 3 (default) vs 2 vs 8."""
+    pose, twist, accel = heave_demand(np.array([0.5]))
+    twist = twist + np.array([0.02, -0.03, 0.0, 0.05, 0.04, -0.03])
+    cur = _feedforward_currents(platform, pose, twist, accel)
+    acc = {p: plant_acceleration(platform, pose[0], twist[0], cur[0],
+                                 PlantConfig(friction_passes=p))['accel'] for p in (2, 3, 8)}
+    e2 = np.abs(acc[2] - acc[8]).max()
+    e3 = np.abs(acc[3] - acc[8]).max()
+    with capsys.disabled():
+        print(f'\n[plant] friction passes: |accel(2) - accel(8)| = {e2:.3g}, '
+              f'|accel(3) - accel(8)| = {e3:.3g} (m/s^2, rad/s^2)')
+    assert e3 < 1e-6 and e3 <= e2

@@ -9,6 +9,8 @@ centre, z up; ``pose = (x, y, z, roll, pitch, yaw)`` with ``z`` the heave from
 the neutral height; twists and accelerations in the world frame.
 """
 
+from .actuator import ActuatorDemand, axial_force_from_current_n, motor_current, motor_torque_nm
+from .dynamics import MODELS, ForceBreakdown, inverse_dynamics, platform_wrench
 from .errors import (ConvergenceError, InvalidInputError, ParameterError,
                      SingularConfigurationError, StewartError, StrokeLimitError,
                      UnreachablePoseError)
@@ -18,10 +20,11 @@ from .forward_kinematics import (FK_INVALID_INPUT, FK_NOT_CONVERGED, FK_OK, FK_O
 from .geometry import Platform, build_platform, joint_angles_rad, joint_positions
 from .inertia import (MassProperties, frame_layout, frame_mass_properties, paper_frame_inertia,
                       top_assembly_components, top_assembly_mass_properties)
-from .kinematics import (LegKinematics, WorkspaceReport, accel_to_pose_accels,
+from .kinematics import (CHUNK_SAMPLES, LegKinematics, WorkspaceReport, accel_to_pose_accels,
                          check_workspace, inverse_kinematics, jacobian_condition_number,
                          leg_jacobian, leg_lengths, pose_accels_to_accel, pose_rates_to_twist,
                          require_in_workspace, twist_to_pose_rates)
+from .plant_dynamics import PlantConfig, PlantModel, PlantOutputs, PlantState, plant_acceleration
 from .params import (PlatformParams, default_params, default_params_path, load_params,
                      params_from_dict, params_to_dict)
 from .rotations import (angular_velocity_to_euler_rates, euler_rate_matrix,
@@ -50,9 +53,15 @@ __all__ = [
     'jacobian_condition_number', 'check_workspace', 'require_in_workspace',
     'pose_rates_to_twist', 'twist_to_pose_rates', 'pose_accels_to_accel',
     'accel_to_pose_accels',
+    'CHUNK_SAMPLES',
     # forward kinematics
     'FKResult', 'forward_kinematics', 'SINGULAR_CONDITION_THRESHOLD', 'FK_OK',
     'FK_NOT_CONVERGED', 'FK_SINGULAR', 'FK_INVALID_INPUT', 'FK_OUTSIDE_STROKE',
+    # inverse dynamics and actuator
+    'MODELS', 'ForceBreakdown', 'inverse_dynamics', 'platform_wrench',
+    'ActuatorDemand', 'motor_current', 'motor_torque_nm', 'axial_force_from_current_n',
+    # plant
+    'PlantConfig', 'PlantModel', 'PlantOutputs', 'PlantState', 'plant_acceleration',
 ]
 
 

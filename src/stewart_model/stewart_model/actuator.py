@@ -77,9 +77,21 @@ def _actuator(source: ActuatorSource) -> ActuatorParams:
 
 def _finite(name: str, value: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
+    # One sum detects NaN/inf (an overflow of the sum only costs the exact check).
+    if not math.isfinite(np.add.reduce(arr, axis=None)) and not np.all(np.isfinite(arr)):
         raise InvalidInputError(f'{name}: must be finite, got {arr!r}.')
     return arr
+
+
+def _torque(a: ActuatorParams, force: NDArray[np.float64], vel: NDArray[np.float64],
+            acc: NDArray[np.float64], spin: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Eqs 35-37 on checked arrays: ``J (2 pi/p l'' + w_spin') + F r tan(lambda + sigma phi)``."""
+    lam = math.atan(a.screw_lead_m / (2.0 * math.pi * a.screw_radius_m))
+    phi = math.atan(a.screw_friction_coefficient)
+    sigma = np.sign(force) * np.tanh(vel / a.regularisation_velocity_m_s)
+    return ((a.rotor_inertia_kg_m2 + a.screw_inertia_kg_m2)
+            * (2.0 * math.pi / a.screw_lead_m * acc + spin)
+            + force * a.screw_radius_m * np.tan(lam + sigma * phi))
 
 
 def lead_angle_rad(source: ActuatorSource) -> float:
@@ -181,12 +193,9 @@ def motor_torque_nm(source: ActuatorSource, force_n: ArrayLike, velocity_m_s: Ar
     ``T_m = J (2 pi / p^b l'' + w_spin') + F r^b tan(lambda + sigma phi)``.
     """
     a = _actuator(source)
-    force = _finite('force_n', force_n)
-    vel = _finite('velocity_m_s', velocity_m_s)
-    acc = _finite('accel_m_s2', accel_m_s2)
-    spin = _finite('spin_accel_rad_s2', spin_accel_rad_s2)
-    sigma = screw_power_sign(a, force, vel)
-    return rotor_inertia_torque_nm(a, acc, spin) + force * screw_torque_arm_m(a, sigma)
+    return _torque(a, _finite('force_n', force_n), _finite('velocity_m_s', velocity_m_s),
+                   _finite('accel_m_s2', accel_m_s2),
+                   _finite('spin_accel_rad_s2', spin_accel_rad_s2))
 
 
 @dataclass(frozen=True)
@@ -231,11 +240,13 @@ def motor_current(source: ActuatorSource, force_n: ArrayLike, velocity_m_s: Arra
     Eq 34: ``c_i = T_m / K_t``.
     """
     a = _actuator(source)
-    torque = motor_torque_nm(a, force_n, velocity_m_s, accel_m_s2, spin_accel_rad_s2)
+    torque = _torque(a, _finite('force_n', force_n), _finite('velocity_m_s', velocity_m_s),
+                     _finite('accel_m_s2', accel_m_s2),
+                     _finite('spin_accel_rad_s2', spin_accel_rad_s2))
     current = torque / a.torque_constant_nm_per_a
     limit = a.current_limit_a
     return ActuatorDemand(torque_nm=torque, current_a=current,
-                          current_limited_a=np.clip(current, -limit, limit),
+                          current_limited_a=np.minimum(np.maximum(current, -limit), limit),
                           saturated=np.abs(current) > limit)
 
 

@@ -19,16 +19,20 @@ Failure is explicit. Each sample gets a status code (:data:`FK_OK`,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import lapack
 
 from .errors import (ConvergenceError, InvalidInputError, SingularConfigurationError,
                      StrokeLimitError)
 from .geometry import Platform
 from .kinematics import _jacobian_flat
+
+Array = NDArray[np.float64]
 from .rotations import euler_rate_matrix
 
 __all__ = [
@@ -150,6 +154,9 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     L = np.asarray(lengths_m, dtype=float)
     if L.ndim == 0 or L.shape[-1] != 6:
         raise InvalidInputError(f'lengths_m: expected shape (..., 6), got {L.shape}.')
+    if L.ndim == 1 and (initial_pose is None or np.ndim(initial_pose) == 1):
+        return _forward_one(platform, L, initial_pose, tol_m, max_iterations, raise_on_failure,
+                            check_stroke, max_step_m, max_step_rad)
     lead = L.shape[:-1]
     L = L.reshape(-1, 6)
     N = L.shape[0]
@@ -256,3 +263,92 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     return FKResult(pose=sh(P), iterations=sh(iters), residual_m=sh(residual),
                     converged=sh(status == FK_OK), jacobian_condition=sh(cond),
                     status=sh(status), message=msg)
+
+
+def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J: Array,
+            code: int, tol_m: float, raise_on_failure: bool) -> FKResult:
+    """Condition check, message and result of one sample (as the batch path does)."""
+    cond = math.nan
+    if np.isfinite(J).all():
+        sv = np.linalg.svd(J, compute_uv=False)
+        with np.errstate(all='ignore'):
+            cond = float(sv[0] / sv[-1])
+    if code == FK_OK and not cond <= SINGULAR_CONDITION_THRESHOLD:
+        code = FK_SINGULAR
+    if code != FK_OK:
+        msg = (f'forward kinematics failed for 1 of 1 samples; first: sample 0 '
+               f'({_STATUS_TEXT[code]}): lengths {L.tolist()} m, residual '
+               f'{residual:.3g} m after {it} iterations (tol {tol_m:.3g} m), '
+               f'Jacobian condition {cond:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
+               f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
+        if raise_on_failure:
+            exc = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
+                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}[code]
+            raise exc(msg)
+    else:
+        msg = (f'forward kinematics converged for all 1 samples '
+               f'(max residual {residual:.3g} m, max {it} iterations).')
+    return FKResult(pose=P, iterations=np.array(it, dtype=np.int64),
+                    residual_m=np.array(residual), converged=np.array(code == FK_OK),
+                    jacobian_condition=np.array(cond), status=np.array(code, dtype=np.int64),
+                    message=msg)
+
+
+def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike], tol_m: float,
+                 max_iterations: int, raise_on_failure: bool, check_stroke: bool,
+                 max_step_m: float, max_step_rad: float) -> FKResult:
+    """:func:`forward_kinematics` for one sample (6,): the same iteration, without masks.
+
+    Every step of the batch path is mirrored (status codes, step limiting,
+    backtracking, stall detection), so both give the same result; a test
+    compares them.
+    """
+    P = np.zeros(6) if initial_pose is None else np.array(initial_pose, dtype=float)
+    if P.shape != (6,):
+        raise InvalidInputError(f'initial_pose: expected shape (..., 6), got {P.shape}.')
+    J = np.full((6, 6), np.nan)
+    finite_l = bool(np.isfinite(L).all())
+    if not (finite_l and np.isfinite(P).all()):
+        return _finish(platform, L, np.zeros(6), 0, math.inf, J, FK_INVALID_INPUT, tol_m,
+                       raise_on_failure)
+    if check_stroke and ((L < platform.min_length_m) | (L > platform.max_length_m)).any():
+        return _finish(platform, L, P, 0, math.inf, J, FK_OUTSIDE_STROKE, tol_m,
+                       raise_on_failure)
+    Jb, lb = _jacobian_flat(platform, P[None])
+    J = Jb[0]
+    f = lb[0] - L
+    res = float(np.abs(f).max())
+    residual, it_done, code = res, 0, FK_OK
+    if res > tol_m:
+        for it in range(1, max_iterations + 1):
+            Jp = J.copy()
+            Jp[:, 3:] = np.matmul(Jp[:, 3:], euler_rate_matrix(P[3:]))
+            _, _, step, info = lapack.dgesv(Jp, -f)
+            if info != 0:
+                code = FK_SINGULAR
+                break
+            scale = min(1.0, min(max_step_m / max(float(np.abs(step[:3]).max()), 1e-300),
+                                 max_step_rad / max(float(np.abs(step[3:]).max()), 1e-300)))
+            step = step * scale
+            trial = P + step
+            Jb, lb = _jacobian_flat(platform, trial[None])
+            f_try = lb[0] - L
+            res_try = float(np.abs(f_try).max())
+            for _ in range(8):
+                if res_try < res or not res_try > tol_m:
+                    break
+                step = step * 0.5
+                trial = P + step
+                Jb, lb = _jacobian_flat(platform, trial[None])
+                f_try = lb[0] - L
+                res_try = float(np.abs(f_try).max())
+            P, J, it_done, residual = trial, Jb[0], it, res_try
+            if res_try <= tol_m:
+                break
+            if not res_try < res:                   # cannot reduce the residual: no solution
+                code = FK_NOT_CONVERGED
+                break
+            f, res = f_try, res_try
+        else:
+            code = FK_NOT_CONVERGED
+    return _finish(platform, L, P, it_done, residual, J, code, tol_m, raise_on_failure)

@@ -17,12 +17,33 @@ Conventions
 Every input accepts shape (6,) or (..., 6); outputs keep the leading shape.
 Velocity outputs are exactly linear in ``twist``; acceleration outputs are
 affine in ``accel`` with velocity-product terms.
+
+Implementation (docs/PERFORMANCE.md)
+------------------------------------
+The leg equations are written once, in the per-leg *kernels*
+:func:`_pose_kernel`, :func:`_velocity_kernel`, :func:`_accel_kernel` and
+:func:`_angular_kernel`. A kernel takes and returns vector components as
+"scalars" and runs unchanged on
+
+* Python floats, once per leg: one sample (the 1 kHz path), where plain float
+  arithmetic is about 4x faster than numpy calls on 6-element arrays;
+* numpy arrays: legs ``(6,)``, samples x legs ``(N, 6)``, or stacks of twists
+  ``(7, 6)`` / ``(N, 7, 6)`` (the exact model's partial velocities). Batches are
+  processed in blocks of :data:`CHUNK_SAMPLES` samples so temporaries stay in
+  the CPU cache.
+
+The dynamics modules call the same kernels. :class:`LegKinematics` computes
+each level (pose, velocity, acceleration, leg angular acceleration) on first
+access to one of its fields, so a caller that needs only lengths pays only for
+the pose level.
 """
 
 from __future__ import annotations
 
+import math
+import weakref
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,6 +55,8 @@ from .rotations import (angular_accel_to_euler_accels, angular_velocity_to_euler
                         rotation_matrix)
 
 __all__ = [
+    'CHUNK_SAMPLES',
+    'LEVELS',
     'LegKinematics',
     'WorkspaceReport',
     'inverse_kinematics',
@@ -49,22 +72,62 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+Scalar = Any            # a Python float or a numpy array (duck-typed kernels)
+
+#: Samples per block in the batch paths. Blocks of ~2k samples keep each
+#: temporary (~100 kB) in the CPU cache: about 4x faster than whole-batch
+#: arrays at 1e5 samples; results do not depend on it beyond rounding.
+CHUNK_SAMPLES = 2048
+
+
+# ----------------------------------------------------------------- input checks
+
+def _finite_or_raise(a: Array, name: str) -> None:
+    """Raise naming the first non-finite entry of ``a`` ((w,) or (N, w))."""
+    flat = a.reshape(-1, a.shape[-1])
+    finite = np.isfinite(flat)
+    if not finite.all():
+        k, j = np.argwhere(~finite)[0]
+        raise InvalidInputError(f'{name}: non-finite value {float(flat[k, j])!r} at sample '
+                                f'{int(k)}, component {int(j)}; all values must be finite.')
+
+
+def _as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
+                width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
+    """Own copy of ``x`` as (width,) for one sample or (N, width), plus the lead shape.
+
+    With ``like`` (the checked pose) the sample count must match and the result
+    takes its shape. The copy makes lazily computed results immune to later
+    changes of the caller's array.
+    """
+    a = np.array(x, dtype=float)
+    if a.ndim == 1 and a.shape[0] == width:            # one sample: the 1 kHz path
+        # One sum detects NaN/inf (an overflow of the sum only costs the exact check).
+        if not math.isfinite(sum(a.tolist())):
+            _finite_or_raise(a, name)
+        lead: Tuple[int, ...] = ()
+    else:
+        if a.ndim == 0 or a.shape[-1] != width:
+            raise InvalidInputError(f'{name}: expected shape (..., {width}), got {a.shape}.')
+        lead = a.shape[:-1]
+        a = a.reshape(-1, width)
+        if not math.isfinite(np.add.reduce(a, axis=None)):
+            _finite_or_raise(a, name)
+    if like is not None and a.shape != like.shape:
+        got, want = a.size // width, like.size // width
+        if got != want:
+            raise InvalidInputError(f'{name}: expected {want} samples like pose, got {got}.')
+        a = a.reshape(like.shape)
+    return a, lead
 
 
 def _batch(x: ArrayLike, name: str, width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
     """Flatten ``x`` (..., width) to (N, width), checking shape and finiteness."""
-    a = np.asarray(x, dtype=float)
-    if a.ndim == 0 or a.shape[-1] != width:
-        raise InvalidInputError(f'{name}: expected shape (..., {width}), got {a.shape}.')
-    lead = a.shape[:-1]
-    a = a.reshape(-1, width)
-    finite = np.isfinite(a)
-    if not finite.all():
-        k, j = np.argwhere(~finite)[0]
-        raise InvalidInputError(f'{name}: non-finite value {float(a[k, j])!r} at sample {int(k)}, '
-                                f'component {int(j)}; all values must be finite.')
-    return a, lead
+    a, lead = _as_samples(x, name, None, width)
+    return a.reshape(-1, width), lead
 
+
+# ---------------------------------------------------------------- array helpers
 
 def _cross(a: Array, b: Array) -> Array:
     """Cross product over the last axis with broadcasting (cheaper than np.cross)."""
@@ -87,32 +150,305 @@ def _dot(a: Array, b: Array) -> Array:
     return (a * b).sum(axis=-1)
 
 
-def _cc(a: Array, b: Array) -> Array:
-    """Cross product of component-first arrays (3, ...), with broadcasting."""
-    c0 = a[1] * b[2]
-    c0 -= a[2] * b[1]
-    c1 = a[2] * b[0]
-    c1 -= a[0] * b[2]
-    c2 = a[0] * b[1]
-    c2 -= a[1] * b[0]
-    out = np.empty((3,) + c0.shape)
-    out[0] = c0
-    out[1] = c1
-    out[2] = c2
+class _Ops:
+    """The few non-arithmetic functions a kernel needs, for floats or for arrays."""
+
+    __slots__ = ('sqrt', 'tanh', 'tan', 'maximum', 'sign')
+
+    def __init__(self, sqrt: Callable, tanh: Callable, tan: Callable, maximum: Callable,
+                 sign: Callable) -> None:
+        self.sqrt, self.tanh, self.tan, self.maximum, self.sign = sqrt, tanh, tan, maximum, sign
+
+
+def _sign_float(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+_FLOAT = _Ops(math.sqrt, math.tanh, math.tan, max, _sign_float)
+_ARRAY = _Ops(np.sqrt, np.tanh, np.tan, np.maximum, np.sign)
+
+
+def _rotation_entries(roll: Scalar, pitch: Scalar, yaw: Scalar, ops: _Ops = _FLOAT
+                     ) -> Tuple[Scalar, ...]:
+    """The nine entries of :func:`~stewart_model.rotations.rotation_matrix`, row by row.
+
+    The same formula for one sample as floats (no array overhead); a test
+    holds it equal to ``rotation_matrix``.
+    """
+    if ops is _FLOAT:
+        ca, sa, cb, sb = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        cg, sg = math.cos(yaw), math.sin(yaw)
+    else:
+        ca, sa, cb, sb = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
+        cg, sg = np.cos(yaw), np.sin(yaw)
+    return (cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa,
+            sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa,
+            -sb, cb * sa, cb * ca)
+
+
+# -------------------------------------------------------- per-platform constants
+
+class _KinConstants:
+    """Platform geometry laid out for the kernels (built once per platform).
+
+    ``legs[i]`` = ``(T_i^p, B_i, u1_i^p)`` as nine floats (per-leg loop);
+    ``leg_arrays`` = the same nine quantities as (6,) arrays (vectorised kernels).
+    """
+
+    __slots__ = ('legs', 'leg_arrays', 'neutral_height_m', '__weakref__')
+
+    def __init__(self, platform: Platform) -> None:
+        table = np.concatenate([platform.top_joints_platform, platform.base_joints_world,
+                                platform.ujoint_axes_platform], axis=1)          # (6, 9)
+        self.legs: List[Tuple[float, ...]] = [tuple(row) for row in table.tolist()]
+        cols = np.ascontiguousarray(table.T)
+        cols.flags.writeable = False
+        self.leg_arrays: Tuple[Array, ...] = tuple(cols)
+        self.neutral_height_m = float(platform.neutral_height_m)
+
+
+# Derived, immutable data keyed weakly by the (immutable) platform: a memo, not state.
+_KIN_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, _KinConstants]' = (
+    weakref.WeakKeyDictionary())
+
+
+def _kin_constants(platform: Platform) -> _KinConstants:
+    try:
+        return _KIN_CONSTANTS[platform]
+    except KeyError:
+        const = _KIN_CONSTANTS[platform] = _KinConstants(platform)
+        return const
+
+
+# ------------------------------------------------------------------- kernels
+#
+# A kernel maps a list of *leg groups* to a list of output tuples. In float
+# mode (one sample) there are six groups, one per leg, of Python floats; in
+# array mode one group whose entries are arrays with the leg as the last axis
+# ((6,), (N, 6), (7, 6), ...). Per-sample inputs are floats or columns that
+# broadcast against those arrays. Tuple layouts:
+#   pose:     r(0-2) = R T^p, d(3-5) = T - B, l(6), 1/l(7), n(8-10), u1(11-13),
+#             y_leg(14-16), m(17-19) = u1 x y_leg, 1/|n x u1|(20)
+#   velocity: w x r(0-2), v_T(3-5), l'(6), n'(7-9), omega_s(10), omega_leg(11-13)
+#   accel:    a_T(0-2), l''(3), n''(4-6)
+#   angular:  omega_s'(0), omega_leg'(1-3)
+
+PR, PD, PL, PIL, PN, PU, PY, PM, PIS = 0, 3, 6, 7, 8, 11, 14, 17, 20
+VWR, VT, VLD, VND, VSP, VWL = 0, 3, 6, 7, 10, 11
+AT, ALDD, ANDD = 0, 3, 4
+GSPD, GAL = 0, 1
+
+Groups = List[Tuple[Scalar, ...]]
+
+
+def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+                 legs: Sequence[Sequence[Scalar]], sqrt: Callable) -> Groups:
+    """Eqs 17-20, 24 and the U-joint axes; ``legs`` holds ``(T^p, B, u1^p)`` per group.
+
+    ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``; ``u1 = R u1^p``,
+    ``s = n x u1``, ``y = s/|s|``, ``m = u1 x y`` (unit: ``u1``, ``y`` orthonormal)
+    and ``n . m = |s|``.
+    """
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
+    out = []
+    for t0, t1, t2, b0, b1, b2, u0, u1, u2 in legs:
+        r0 = R00 * t0 + R01 * t1 + R02 * t2
+        r1 = R10 * t0 + R11 * t1 + R12 * t2
+        r2 = R20 * t0 + R21 * t1 + R22 * t2
+        d0 = r0 + px - b0
+        d1 = r1 + py - b1
+        d2 = r2 + pz - b2
+        l = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        il = 1.0 / l
+        n0 = d0 * il
+        n1 = d1 * il
+        n2 = d2 * il
+        q0 = R00 * u0 + R01 * u1 + R02 * u2
+        q1 = R10 * u0 + R11 * u1 + R12 * u2
+        q2 = R20 * u0 + R21 * u1 + R22 * u2
+        s0 = n1 * q2 - n2 * q1
+        s1 = n2 * q0 - n0 * q2
+        s2 = n0 * q1 - n1 * q0
+        isg = 1.0 / sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+        y0 = s0 * isg
+        y1 = s1 * isg
+        y2 = s2 * isg
+        out.append((r0, r1, r2, d0, d1, d2, l, il, n0, n1, n2, q0, q1, q2, y0, y1, y2,
+                    q1 * y2 - q2 * y1, q2 * y0 - q0 * y2, q0 * y1 - q1 * y0, isg))
     return out
 
 
-def _cd(a: Array, b: Array) -> Array:
-    """Dot product of component-first arrays (3, ...) -> (...)."""
-    out = a[0] * b[0]
-    out += a[1] * b[1]
-    out += a[2] * b[2]
+def _velocity_kernel(pose: Groups, v0: Scalar, v1: Scalar, v2: Scalar,
+                     w0: Scalar, w1: Scalar, w2: Scalar) -> Groups:
+    """Eq 22 and the U-joint spin for the twist ``(v, w)``.
+
+    ``v_T = v + w x r``, ``l' = n . v_T``, ``n' = (v_T - l' n)/l``. The leg may
+    rotate relative to the platform only about ``u1`` and ``y``, so
+    ``(omega_leg - w) . m = 0`` with ``omega_leg = n x n' + omega_s n`` and
+    ``n . m = |s|``: ``omega_s = (w - n x n') . m / |s|``.
+    """
+    out = []
+    for (r0, r1, r2, _, _, _, _, il, n0, n1, n2, _, _, _, _, _, _,
+         m0, m1, m2, isg) in pose:
+        wr0 = w1 * r2 - w2 * r1
+        wr1 = w2 * r0 - w0 * r2
+        wr2 = w0 * r1 - w1 * r0
+        vt0 = v0 + wr0
+        vt1 = v1 + wr1
+        vt2 = v2 + wr2
+        ld = n0 * vt0 + n1 * vt1 + n2 * vt2
+        nd0 = (vt0 - ld * n0) * il
+        nd1 = (vt1 - ld * n1) * il
+        nd2 = (vt2 - ld * n2) * il
+        p0 = n1 * nd2 - n2 * nd1
+        p1 = n2 * nd0 - n0 * nd2
+        p2 = n0 * nd1 - n1 * nd0
+        sp = ((w0 - p0) * m0 + (w1 - p1) * m1 + (w2 - p2) * m2) * isg
+        out.append((wr0, wr1, wr2, vt0, vt1, vt2, ld, nd0, nd1, nd2, sp,
+                    p0 + sp * n0, p1 + sp * n1, p2 + sp * n2))
     return out
 
 
-@dataclass(frozen=True, eq=False)
+def _accel_kernel(pose: Groups, vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar,
+                  a0: Scalar, a1: Scalar, a2: Scalar,
+                  wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+    """Leg length and direction accelerations for the platform acceleration ``(a, wd)``.
+
+    Corrected eq 23 ``a_T = a + wd x r + w x (w x r)``;
+    ``l'' = n . a_T + (|v_T|^2 - l'^2)/l``, ``n'' = (a_T - l'' n - 2 l' n')/l``.
+    """
+    out = []
+    for pg, vg in zip(pose, vel):
+        r0, r1, r2, _, _, _, _, il, n0, n1, n2 = pg[:11]
+        wr0, wr1, wr2, vt0, vt1, vt2, ld, nd0, nd1, nd2 = vg[:10]
+        at0 = a0 + (wd1 * r2 - wd2 * r1) + (w1 * wr2 - w2 * wr1)
+        at1 = a1 + (wd2 * r0 - wd0 * r2) + (w2 * wr0 - w0 * wr2)
+        at2 = a2 + (wd0 * r1 - wd1 * r0) + (w0 * wr1 - w1 * wr0)
+        ldd = (n0 * at0 + n1 * at1 + n2 * at2
+               + (vt0 * vt0 + vt1 * vt1 + vt2 * vt2 - ld * ld) * il)
+        c = 2.0 * ld
+        out.append((at0, at1, at2, ldd, (at0 - ldd * n0 - c * nd0) * il,
+                    (at1 - ldd * n1 - c * nd1) * il, (at2 - ldd * n2 - c * nd2) * il))
+    return out
+
+
+def _angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
+                    w2: Scalar, wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+    """Leg angular acceleration ``n x n'' + omega_s' n + omega_s n'`` and ``omega_s'``.
+
+    Differentiating ``(omega_leg - w) . m = 0``:
+    ``omega_s' |s| = (wd - n x n'' - omega_s n') . m - (omega_leg - w) . m'``.
+    ``(u1, y, m)`` is orthonormal with ``u1' = w x u1`` and ``y' = omega_leg x y``,
+    and ``omega_rel = omega_leg - w`` has no ``m`` component, so
+    ``omega_rel . m' = (omega_rel . u1)(w . y) - (omega_rel . y)(omega_leg . u1)``
+    (a test checks it against the direct ``m' = u1' x y + u1 x y'``).
+    """
+    out = []
+    for pg, vg, ag in zip(pose, vel, acc):
+        n0, n1, n2, q0, q1, q2, y0, y1, y2, m0, m1, m2, isg = pg[8:]
+        nd0, nd1, nd2, sp, wl0, wl1, wl2 = vg[7:]
+        ndd0, ndd1, ndd2 = ag[4:]
+        ai0 = n1 * ndd2 - n2 * ndd1 + sp * nd0
+        ai1 = n2 * ndd0 - n0 * ndd2 + sp * nd1
+        ai2 = n0 * ndd1 - n1 * ndd0 + sp * nd2
+        leg_u = wl0 * q0 + wl1 * q1 + wl2 * q2
+        leg_y = wl0 * y0 + wl1 * y1 + wl2 * y2
+        plat_y = w0 * y0 + w1 * y1 + w2 * y2
+        rel = (leg_u - (w0 * q0 + w1 * q1 + w2 * q2)) * plat_y - (leg_y - plat_y) * leg_u
+        spd = ((wd0 - ai0) * m0 + (wd1 - ai1) * m1 + (wd2 - ai2) * m2 - rel) * isg
+        out.append((spd, ai0 + spd * n0, ai1 + spd * n1, ai2 + spd * n2))
+    return out
+
+
+def _frame_kernel(pose: Groups) -> Groups:
+    """``x_leg = y_leg x n``, the first column of the leg frame."""
+    out = []
+    for pg in pose:
+        n0, n1, n2 = pg[8:11]
+        y0, y1, y2 = pg[14:17]
+        out.append((y1 * n2 - y2 * n1, y2 * n0 - y0 * n2, y0 * n1 - y1 * n0))
+    return out
+
+
+# ------------------------------------------------------------ level drivers
+
+def _sample_parts(X: Array) -> Tuple[Scalar, ...]:
+    """The six components of per-sample 6-vectors: floats for (6,), (N, 1) columns for (N, 6)."""
+    if X.ndim == 1:
+        return tuple(X.tolist())
+    return tuple(X[:, k:k + 1] for k in range(6))
+
+
+def _rotation_parts(P: Array) -> Tuple[Scalar, ...]:
+    """Rotation entries of poses (6,) (floats) or (N, 6) ((N, 1) columns)."""
+    if P.ndim == 1:
+        roll, pitch, yaw = P[3:].tolist()
+        return _rotation_entries(roll, pitch, yaw)
+    R = rotation_matrix(P[:, 3:]).reshape(-1, 9)
+    return tuple(R[:, k:k + 1] for k in range(9))
+
+
+def _pose_float(kc: _KinConstants, P: Array) -> Tuple[Tuple[float, ...], Groups]:
+    """One sample (6,), per leg as floats: rotation entries and the pose groups."""
+    x, y, z, roll, pitch, yaw = P.tolist()
+    R = _rotation_entries(roll, pitch, yaw)
+    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, kc.legs, math.sqrt)
+
+
+def _pose_array(kc: _KinConstants, P: Array) -> Tuple[Tuple[Scalar, ...], Groups]:
+    """Poses (6,) or (N, 6), vectorised over legs: rotation entries and the pose group."""
+    R = _rotation_parts(P)
+    x, y, z = _sample_parts(P)[:3]
+    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, (kc.leg_arrays,), np.sqrt)
+
+
+def _blocked(n: int, fn: Callable[[int, int], Sequence[Array]]) -> Tuple[Array, ...]:
+    """Run ``fn(i, j)`` (arrays with samples first) over sample blocks and join them."""
+    if n <= CHUNK_SAMPLES:
+        return tuple(fn(0, n))
+    out: List[Array] = []
+    for i in range(0, n, CHUNK_SAMPLES):
+        j = min(i + CHUNK_SAMPLES, n)
+        part = fn(i, j)
+        if i == 0:
+            out = [np.empty((n,) + np.shape(a)[1:]) for a in part]
+        for o, a in zip(out, part):
+            o[i:j] = a
+    return tuple(out)
+
+
+def _rows(group: Sequence[Array], i: int, j: int) -> Groups:
+    """Samples ``i:j`` of an array-mode level (a one-group list)."""
+    return [tuple(a[i:j] for a in group)]
+
+
+# ------------------------------------------------------------------- results
+
+def _legs_scalar(level: Groups, k: int) -> Array:
+    """Per-leg scalar ``k`` of a level: (6,) or (N, 6)."""
+    if len(level) == 1:
+        return level[0][k]
+    return np.array([g[k] for g in level])
+
+
+def _legs_vector(level: Groups, k: int) -> Array:
+    """Per-leg vector at ``k..k+2`` of a level: (6, 3) or (N, 6, 3)."""
+    if len(level) == 1:
+        g = level[0]
+        return np.stack((g[k], g[k + 1], g[k + 2]), axis=-1)
+    return np.array([g[k:k + 3] for g in level])
+
+
+#: Names of the levels a :class:`LegKinematics` computes on demand.
+LEVELS = ('rotation', 'pose', 'velocity', 'accel', 'angular', 'frame')
+
+
 class LegKinematics:
     """Leg kinematics for a batch of poses; leading shape ``S`` as the input pose.
+
+    Returned by :func:`inverse_kinematics`. Each attribute is computed on first
+    access (with the rest of its level: pose, velocity, acceleration, leg
+    angular acceleration) and then kept; the arrays are read-only.
 
     Attributes
     ----------
@@ -153,40 +489,172 @@ class LegKinematics:
         The same in leg-frame components ``(x_leg, y_leg, n)``.
     """
 
-    pose: Array
-    twist: Array
-    accel: Array
-    rotation: Array
-    platform_position_world: Array
-    top_joints_world: Array
-    top_joints_rel_world: Array
-    leg_vectors: Array
-    lengths_m: Array
-    unit_vectors: Array
-    top_joint_velocity_world: Array
-    top_joint_accel_world: Array
-    length_rates_m_s: Array
-    length_accels_m_s2: Array
-    unit_rates: Array
-    unit_accels: Array
-    ujoint_axes_world: Array
-    leg_frames: Array
-    leg_spin_rates_rad_s: Array
-    leg_spin_accels_rad_s2: Array
-    leg_angular_velocity_world: Array
-    leg_angular_accel_world: Array
-    leg_angular_velocity_leg: Array
-    leg_angular_accel_leg: Array
+    __slots__ = ('platform', '_kc', '_P', '_V', '_A', '_lead', '_levels', '_cache')
+
+    FIELDS: Tuple[str, ...] = ()
+    """Names of the public attributes (set below)."""
+
+    def __init__(self, platform: Platform, pose: Array, twist: Array,
+                 accel: Optional[Array], lead: Tuple[int, ...]) -> None:
+        self.platform = platform
+        self._kc = _kin_constants(platform)
+        self._P, self._V, self._A = pose, twist, accel     # accel None: zero (not given)
+        self._lead = lead
+        self._levels: Dict[str, Any] = {}
+        self._cache: Dict[str, Array] = {}
+
+    def __repr__(self) -> str:
+        return (f'LegKinematics(sample shape {self._lead}, levels computed: '
+                f'{", ".join(sorted(self._levels)) or "none"})')
+
+    def level(self, name: str) -> Any:
+        """Kernel outputs of one of :data:`LEVELS`, computed on first use.
+
+        A list of six per-leg tuples of floats for one sample, else a list of one
+        tuple of (N, 6) arrays (tuple layouts in the module source). Used by the
+        dynamics modules; not needed for the public attributes.
+        """
+        lv = self._levels.get(name)
+        if lv is None:
+            lv = self._levels[name] = self._compute(name)
+        return lv
+
+    def _compute(self, name: str) -> Any:
+        P, V, A, kc = self._P, self._V, self._A, self._kc
+        if P.ndim == 1:                                   # one sample: floats per leg
+            if name in ('rotation', 'pose'):
+                R, pose = _pose_float(kc, P)
+                self._levels['rotation'] = R
+                return R if name == 'rotation' else pose
+            pose = self.level('pose')
+            w = V[3:].tolist()
+            if name == 'velocity':
+                return _velocity_kernel(pose, *V.tolist())
+            if name == 'accel':
+                return _accel_kernel(pose, self.level('velocity'), *w,
+                                     *((0.0,) * 6 if A is None else A.tolist()))
+            if name == 'angular':
+                return _angular_kernel(pose, self.level('velocity'), self.level('accel'), *w,
+                                       *((0.0,) * 3 if A is None else A[3:].tolist()))
+        else:                                             # batch: arrays, sample blocks
+            N = P.shape[0]
+            if name in ('rotation', 'pose'):
+                res = _blocked(N, lambda i, j: (lambda r: r[0] + r[1][0])(
+                    _pose_array(kc, P[i:j])))
+                self._levels['rotation'] = res[:9]
+                return res[:9] if name == 'rotation' else [res[9:]]
+            pose = self.level('pose')[0]
+            if name == 'velocity':
+                return [_blocked(N, lambda i, j: _velocity_kernel(
+                    _rows(pose, i, j), *_sample_parts(V[i:j]))[0])]
+            if name == 'accel':
+                vel = self.level('velocity')[0]
+                return [_blocked(N, lambda i, j: _accel_kernel(
+                    _rows(pose, i, j), _rows(vel, i, j), *_sample_parts(V[i:j])[3:],
+                    *((0.0,) * 6 if A is None else _sample_parts(A[i:j])))[0])]
+            if name == 'angular':
+                vel, acc = self.level('velocity')[0], self.level('accel')[0]
+                return [_blocked(N, lambda i, j: _angular_kernel(
+                    _rows(pose, i, j), _rows(vel, i, j), _rows(acc, i, j),
+                    *_sample_parts(V[i:j])[3:],
+                    *((0.0,) * 3 if A is None else _sample_parts(A[i:j])[3:]))[0])]
+        if name == 'frame':
+            return _frame_kernel(self.level('pose'))
+        raise KeyError(f'LegKinematics.level: unknown level {name!r}; valid levels are '
+                       f'{", ".join(repr(x) for x in LEVELS)}.')
+
+    def _field(self, name: str) -> Array:
+        value = _FIELD_GETTERS[name](self)
+        if self._P.ndim == 2 and self._lead != (self._P.shape[0],):
+            value = value.reshape(self._lead + value.shape[1:])
+        value.flags.writeable = False          # internal or fresh: never written again
+        self._cache[name] = value
+        return value
 
 
-def _pose_core(platform: Platform, pose: Array) -> Tuple[Array, Array, Array, Array]:
-    """R, p_world, r_i and T_i for a flat (N, 6) pose batch."""
-    R = rotation_matrix(pose[:, 3:])
-    p = pose[:, :3].copy()
-    p[:, 2] += platform.neutral_height_m
-    r = np.matmul(platform.top_joints_platform, R.transpose(0, 2, 1))  # (N,6,3) = R T^p
-    T = r + p[:, None, :]
-    return R, p, r, T
+def _get_rotation(k: LegKinematics) -> Array:
+    R = k.level('rotation')
+    if k._P.ndim == 1:
+        return np.array(R).reshape(3, 3)
+    return np.concatenate(R, axis=1).reshape(-1, 3, 3)
+
+
+def _get_position(k: LegKinematics) -> Array:
+    p = k._P[..., :3].copy()
+    p[..., 2] += k._kc.neutral_height_m
+    return p
+
+
+def _get_top_joints(k: LegKinematics) -> Array:
+    return _legs_vector(k.level('pose'), PR) + _get_position(k)[..., None, :]
+
+
+def _frames(k: LegKinematics) -> Array:
+    pose = k.level('pose')
+    x = _legs_vector(k.level('frame'), 0)
+    return np.stack([x, _legs_vector(pose, PY), _legs_vector(pose, PN)], axis=-1)
+
+
+def _leg_frame_components(k: LegKinematics, vec: Array) -> Array:
+    return np.einsum('...ji,...j->...i', _frames(k), vec)
+
+
+def _input(attr: str) -> Callable[[LegKinematics], Array]:
+    def get(k: LegKinematics) -> Array:
+        value = getattr(k, attr)
+        return np.zeros_like(k._P) if value is None else value
+    return get
+
+
+def _scalar(level: str, k: int) -> Callable[[LegKinematics], Array]:
+    return lambda kin: _legs_scalar(kin.level(level), k)
+
+
+def _vector(level: str, k: int) -> Callable[[LegKinematics], Array]:
+    return lambda kin: _legs_vector(kin.level(level), k)
+
+
+_FIELD_GETTERS: Dict[str, Callable[[LegKinematics], Array]] = {
+    'pose': _input('_P'),
+    'twist': _input('_V'),
+    'accel': _input('_A'),
+    'rotation': _get_rotation,
+    'platform_position_world': _get_position,
+    'top_joints_world': _get_top_joints,
+    'top_joints_rel_world': _vector('pose', PR),
+    'leg_vectors': _vector('pose', PD),
+    'lengths_m': _scalar('pose', PL),
+    'unit_vectors': _vector('pose', PN),
+    'top_joint_velocity_world': _vector('velocity', VT),
+    'top_joint_accel_world': _vector('accel', AT),
+    'length_rates_m_s': _scalar('velocity', VLD),
+    'length_accels_m_s2': _scalar('accel', ALDD),
+    'unit_rates': _vector('velocity', VND),
+    'unit_accels': _vector('accel', ANDD),
+    'ujoint_axes_world': _vector('pose', PU),
+    'leg_frames': _frames,
+    'leg_spin_rates_rad_s': _scalar('velocity', VSP),
+    'leg_spin_accels_rad_s2': _scalar('angular', GSPD),
+    'leg_angular_velocity_world': _vector('velocity', VWL),
+    'leg_angular_accel_world': _vector('angular', GAL),
+    'leg_angular_velocity_leg': lambda k: _leg_frame_components(
+        k, _legs_vector(k.level('velocity'), VWL)),
+    'leg_angular_accel_leg': lambda k: _leg_frame_components(
+        k, _legs_vector(k.level('angular'), GAL)),
+}
+
+
+def _make_property(name: str) -> property:
+    def get(self: LegKinematics) -> Array:
+        value = self._cache.get(name)
+        return self._field(name) if value is None else value
+    return property(get, doc=f'See :class:`LegKinematics` ({name}).')
+
+
+for _name in _FIELD_GETTERS:
+    setattr(LegKinematics, _name, _make_property(_name))
+LegKinematics.FIELDS = tuple(_FIELD_GETTERS)
+del _name
 
 
 def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[ArrayLike] = None,
@@ -206,6 +674,8 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
     Returns
     -------
     LegKinematics
+        Its fields are computed on first access (per level), so asking only for
+        ``lengths_m`` costs only the pose level.
 
     Raises
     ------
@@ -230,91 +700,20 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
     ``(omega_leg - omega_p) . m = 0``, hence
     ``omega_s = (omega_p - n x n') . m / |s|``; equivalently
     ``omega_s = y' . (n x y)`` from differentiating the leg frame (the tests
-    check both). ``omega_s'`` follows from differentiating the constraint.
+    check both). ``omega_s'`` follows from differentiating the constraint
+    (:func:`_angular_kernel`).
     """
-    P, lead = _batch(pose, 'pose')
-    N = P.shape[0]
-    if twist is None:
-        V = np.zeros_like(P)
-    else:
-        V, _ = _batch(twist, 'twist')
-        if V.shape[0] != N:
-            raise InvalidInputError(f'twist: expected {N} samples like pose, got {V.shape[0]}.')
-    if accel is None:
-        A = np.zeros_like(P)
-    else:
-        A, _ = _batch(accel, 'accel')
-        if A.shape[0] != N:
-            raise InvalidInputError(f'accel: expected {N} samples like pose, got {A.shape[0]}.')
+    P, lead = _as_samples(pose, 'pose')
+    V = np.zeros_like(P) if twist is None else _as_samples(twist, 'twist', P)[0]
+    A = None if accel is None else _as_samples(accel, 'accel', P)[0]
+    return LegKinematics(platform, P, V, A, lead)
 
-    # Internally component-first (3, N, 6): contiguous per component, so the many
-    # small vector operations stay cheap for one sample and fast for big batches.
-    R = rotation_matrix(P[:, 3:])
-    p = P[:, :3].copy()
-    p[:, 2] += platform.neutral_height_m
-    r = np.matmul(R, platform.top_joints_platform.T).transpose(1, 0, 2)       # (3,N,6)
-    T = r + p.T[:, :, None]
-    d = T - platform.base_joints_world.T[:, None, :]
-    l = np.sqrt(_cd(d, d))
-    inv_l = 1.0 / l
-    n = d * inv_l
 
-    v = V[:, :3].T[:, :, None]
-    w = V[:, 3:].T[:, :, None]
-    a = A[:, :3].T[:, :, None]
-    wd = A[:, 3:].T[:, :, None]
-
-    wxr = _cc(w, r)
-    vT = v + wxr
-    ldot = _cd(n, vT)
-    ndot = (vT - ldot * n) * inv_l
-    aT = a + _cc(wd, r) + _cc(w, wxr)
-    lddot = _cd(n, aT) + (_cd(vT, vT) - ldot * ldot) * inv_l
-    nddot = (aT - lddot * n - 2.0 * ldot * ndot) * inv_l
-
-    # U-joint: u1 fixed in the platform; the second axis, fixed in the leg, is
-    # perpendicular to both u1 and n, so it is y = unit(s), s = n x u1.
-    u1 = np.matmul(R, platform.ujoint_axes_platform.T).transpose(1, 0, 2)
-    s = _cc(n, u1)
-    inv_sig = 1.0 / np.sqrt(_cd(s, s))
-    y = s * inv_sig
-    # The leg may rotate relative to the platform only about u1 and y, so
-    # (omega_leg - omega_p) . m = 0 with m = u1 x y, and n . m = |s|. Solving for
-    # the spin omega_s in omega_leg = n x n' + omega_s n gives the closed form below;
-    # differentiating the constraint once more gives omega_s'.
-    m = _cc(u1, y)
-    w_perp = _cc(n, ndot)
-    spin = _cd(w - w_perp, m) * inv_sig
-    w_leg = w_perp + spin * n
-    # m' = u1' x y + u1 x y', with u1' = omega_p x u1 and y' = omega_leg x y.
-    m_dot = _cc(_cc(w, u1), y) + _cc(u1, _cc(w_leg, y))
-    a_perp = _cc(n, nddot)
-    spin_d = (_cd(wd - a_perp - spin * ndot, m) - _cd(w_leg - w, m_dot)) * inv_sig
-    a_leg = a_perp + spin_d * n + spin * ndot
-    x = _cc(y, n)
-
-    def vec(arr: Array) -> Array:
-        """(3, N, 6) -> lead + (6, 3)."""
-        return arr.transpose(1, 2, 0).reshape(lead + (6, 3))
-
-    frames = np.stack([x, y, n], axis=-1)             # (3,N,6,3): [row, n, leg, column]
-    frames = frames.transpose(1, 2, 0, 3).reshape(lead + (6, 3, 3))
-    w_leg_l = np.stack([_cd(x, w_leg), _cd(y, w_leg), spin], axis=-1)
-    a_leg_l = np.stack([_cd(x, a_leg), _cd(y, a_leg), _cd(n, a_leg)], axis=-1)
-
-    def sh(arr: Array) -> Array:
-        return arr.reshape(lead + arr.shape[1:])
-
-    return LegKinematics(
-        pose=sh(P), twist=sh(V), accel=sh(A), rotation=sh(R), platform_position_world=sh(p),
-        top_joints_world=vec(T), top_joints_rel_world=vec(r), leg_vectors=vec(d),
-        lengths_m=sh(l), unit_vectors=vec(n), top_joint_velocity_world=vec(vT),
-        top_joint_accel_world=vec(aT), length_rates_m_s=sh(ldot),
-        length_accels_m_s2=sh(lddot), unit_rates=vec(ndot), unit_accels=vec(nddot),
-        ujoint_axes_world=vec(u1), leg_frames=frames, leg_spin_rates_rad_s=sh(spin),
-        leg_spin_accels_rad_s2=sh(spin_d), leg_angular_velocity_world=vec(w_leg),
-        leg_angular_accel_world=vec(a_leg), leg_angular_velocity_leg=sh(w_leg_l),
-        leg_angular_accel_leg=sh(a_leg_l))
+def _lengths_flat(kc: _KinConstants, P: Array) -> Array:
+    """Actuated lengths for poses (6,) or (N, 6) (blockwise)."""
+    if P.ndim == 1:
+        return np.array([g[PL] for g in _pose_float(kc, P)[1]])
+    return _blocked(P.shape[0], lambda i, j: (_pose_array(kc, P[i:j])[1][0][PL],))[0]
 
 
 def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
@@ -322,19 +721,30 @@ def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
 
     The cheap path for callers that need no rates (e.g. a 1 kHz controller).
     """
-    P, lead = _batch(pose, 'pose')
-    _, _, _, T = _pose_core(platform, P)
-    d = T - platform.base_joints_world
-    return np.sqrt(_dot(d, d)).reshape(lead + (6,))
+    P, lead = _as_samples(pose, 'pose')
+    return _lengths_flat(_kin_constants(platform), P).reshape(lead + (6,))
+
+
+def _jacobian_rows(pose: Sequence[Scalar]) -> Tuple[Scalar, ...]:
+    """Row ``[n, r x n]`` of the leg Jacobian (eq 22) from a pose tuple."""
+    r0, r1, r2 = pose[0], pose[1], pose[2]
+    n0, n1, n2 = pose[8], pose[9], pose[10]
+    return (n0, n1, n2, r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0)
 
 
 def _jacobian_flat(platform: Platform, P: Array) -> Tuple[Array, Array]:
-    _, _, r, T = _pose_core(platform, P)
-    d = T - platform.base_joints_world
-    l = np.sqrt(_dot(d, d))
-    n = d / l[..., None]
-    J = np.concatenate([n, _cross(r, n)], axis=-1)
-    return J, l
+    """Leg Jacobian (N, 6, 6) and lengths (N, 6) for flat poses (N, 6)."""
+    kc = _kin_constants(platform)
+    if P.shape[0] == 1:                       # one sample: per-leg floats
+        _, legs = _pose_float(kc, P[0])
+        J = np.array([_jacobian_rows(leg) for leg in legs])[None]
+        return J, np.array([[leg[PL] for leg in legs]])
+
+    def block(i: int, j: int) -> Tuple[Array, ...]:
+        pose = _pose_array(kc, P[i:j])[1][0]
+        return (np.stack(_jacobian_rows(pose), axis=-1), pose[PL])
+    J, lengths = _blocked(P.shape[0], block)
+    return J, lengths
 
 
 def leg_jacobian(platform: Platform, pose: ArrayLike) -> Array:
@@ -412,9 +822,7 @@ def check_workspace(platform: Platform, pose: ArrayLike, margin_m: float = 0.0) 
     if not (np.isfinite(margin_m) and margin_m >= 0.0):
         raise InvalidInputError(f'margin_m: must be finite and >= 0, got {margin_m!r}.')
     P, lead = _batch(pose, 'pose')
-    _, _, _, T = _pose_core(platform, P)
-    d = T - platform.base_joints_world
-    l = np.sqrt(_dot(d, d))
+    l = _lengths_flat(_kin_constants(platform), P)
     lo = platform.min_length_m + margin_m
     hi = platform.max_length_m - margin_m
     below, above = l < lo, l > hi

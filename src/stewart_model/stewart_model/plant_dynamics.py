@@ -36,18 +36,19 @@ pose is propagated with the Euler-rate map (singular only at pitch = +-90 deg).
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import Any, Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import lapack
 
-from .actuator import screw_torque_arm_m, total_inertia_kg_m2
-from .dynamics import (exact_friction_generalised_force, exact_generalised_inertia_force,
-                       exact_joint_reactions, exact_terms, mechanical_energy)
+from .actuator import total_inertia_kg_m2
+from .dynamics import _exact_state, _ExactState, _friction_pass, _loads_at, mechanical_energy
 from .errors import InvalidInputError, ParameterError, SingularConfigurationError
 from .geometry import Platform
-from .kinematics import twist_to_pose_rates
+from .kinematics import _as_samples, twist_to_pose_rates
 
 __all__ = [
     'PlantConfig',
@@ -167,6 +168,100 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
     return f_hi + f_lo
 
 
+def _stop_forces(platform: Platform, l: Array, ldot: Array, cfg: PlantConfig) -> Array:
+    """:func:`end_stop_force_n`, with a shortcut while every leg is inside the stroke."""
+    if (l.ndim == 1 and min(l.tolist()) >= platform.min_length_m
+            and max(l.tolist()) <= platform.max_length_m):
+        return np.zeros(6)
+    return end_stop_force_n(platform, l, ldot, cfg)
+
+
+class _ActuatorConstants:
+    """Screw/motor constants of the plant's actuator law (once per platform)."""
+
+    __slots__ = ('k_t', 'm_r', 'v_reg', 'lam', 'phi', 'r_b', 'limit', 'screw_friction')
+
+    def __init__(self, platform: Platform) -> None:
+        act = platform.actuator
+        self.k_t = float(act.torque_constant_nm_per_a)
+        self.m_r = total_inertia_kg_m2(act) * 2.0 * math.pi / act.screw_lead_m  # torque per l''
+        self.v_reg = float(act.regularisation_velocity_m_s)
+        self.lam = math.atan(act.screw_lead_m / (2.0 * math.pi * act.screw_radius_m))
+        self.phi = math.atan(act.screw_friction_coefficient)
+        self.r_b = float(act.screw_radius_m)
+        self.limit = float(act.current_limit_a)
+        self.screw_friction = act.screw_friction_coefficient > 0.0
+
+
+def _plant_solve(platform: Platform, st: _ExactState, currents: Array, cfg: PlantConfig,
+                 ac: _ActuatorConstants) -> Tuple[Array, Array, Array]:
+    """Forward dynamics at one state (or a batch): accel, screw force, end-stop force.
+
+    ``currents`` are already limited. Solves
+    ``(M + J_l^T diag(k_sigma m_r) J_l) u' = J_l^T (k_sigma (K_t i - m_r l''_0) + F_stop)
+    - h + Q_fric`` with the screw's power-flow sign and the joint-friction torques
+    made consistent by ``cfg.friction_passes`` fixed-point passes started from
+    zero friction (so the result is a pure function of state and input).
+    """
+    dc = st.dc
+    Jt = st.Jt                                       # J_l^T: (..., 6 twists, 6 legs)
+    ldot, lddot0, l = st.ldot, st.lddot0, st.l
+    f_stop = _stop_forces(platform, l, ldot, cfg)
+    torque = ac.k_t * currents
+    M, h = st.M, st.h
+    joint_friction = dc.c_s > 0.0 or dc.c_u > 0.0
+    passes = cfg.friction_passes if (joint_friction or ac.screw_friction) else 1
+    single = Jt.ndim == 2
+    drive = torque - ac.m_r * lddot0
+    t_net = drive                                    # first guess of the power-flow sign
+    q_fric: Any = 0.0
+    torques = None
+    spin_sign = np.tanh(ldot / ac.v_reg)
+    sign_key = None
+    for k in range(passes):
+        sign = np.sign(t_net)
+        if single and sign.tobytes() == sign_key:
+            # Same power-flow signs as the last pass: same k_sigma, so the same
+            # matrix and its LU factors; only Q_fric changed (identical result).
+            accel = lapack.dgetrs(lu, piv, base + q_fric)[0]
+        else:
+            sign_key = sign.tobytes()
+            k_sigma = 1.0 / (ac.r_b * np.tan(ac.lam + sign * spin_sign * ac.phi))
+            if single:
+                m_tot = M + np.dot(Jt * (k_sigma * ac.m_r), Jt.T)
+                base = np.dot(Jt, k_sigma * drive + f_stop) - h
+            else:
+                m_tot = M + np.matmul(Jt * (k_sigma * ac.m_r)[..., None, :],
+                                      np.swapaxes(Jt, -1, -2))
+                base = np.matmul(Jt, (k_sigma * drive + f_stop)[..., None])[..., 0] - h
+            if single:
+                lu, piv, info = lapack.dgetrf(m_tot)
+                if info != 0:
+                    raise SingularConfigurationError('plant: singular mass matrix.')
+                accel = lapack.dgetrs(lu, piv, base + q_fric)[0]
+            else:
+                try:
+                    accel = np.linalg.solve(m_tot, (base + q_fric)[..., None])[..., 0]
+                except np.linalg.LinAlgError:
+                    raise SingularConfigurationError('plant: singular mass matrix.') from None
+        lddot = (np.dot(accel, Jt) if single
+                 else np.matmul(accel[..., None, :], Jt)[..., 0, :]) + lddot0
+        t_net = torque - ac.m_r * lddot
+        f_screw = k_sigma * t_net
+        if joint_friction and k < passes - 1:      # the last pass's friction would be unused
+            _, torques, q_fric = _friction_pass(st, _loads_at(st, accel), f_screw + f_stop,
+                                                torques)
+    return accel, f_screw, f_stop
+
+
+def _limited(platform: Platform, currents: Array, cfg: PlantConfig) -> Tuple[Array, Array]:
+    limit = platform.actuator.current_limit_a
+    saturated = np.abs(currents) > limit
+    if cfg.limit_current:
+        currents = np.minimum(np.maximum(currents, -limit), limit)
+    return currents, saturated
+
+
 def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
                        currents_a: ArrayLike, config: Optional[PlantConfig] = None
                        ) -> dict:
@@ -196,78 +291,49 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
         Jacobian singularity).
     """
     cfg = config or PlantConfig()
-    P = np.asarray(pose, float)
-    lead = P.shape[:-1]
-    P = P.reshape(-1, 6)
-    V = np.asarray(twist, float).reshape(-1, 6)
+    P, lead = _as_samples(pose, 'pose')
+    V = _as_samples(twist, 'twist', P)[0]
     I = np.asarray(currents_a, float)
     if I.shape[-1:] != (6,) or not np.all(np.isfinite(I)):
         raise InvalidInputError(f'currents_a: expected 6 finite currents per sample, got {I!r}.')
-    I = np.broadcast_to(I.reshape(-1, 6), P.shape)
-    if V.shape != P.shape:
-        raise InvalidInputError(f'twist: expected shape {P.shape} like pose, got {V.shape}.')
-    N = P.shape[0]
-
-    act = platform.actuator
-    limit = act.current_limit_a
-    saturated = np.abs(I) > limit
-    if cfg.limit_current:
-        I = np.clip(I, -limit, limit)
-    torque = act.torque_constant_nm_per_a * I
-
-    terms = exact_terms(platform, P, V)               # raises InvalidInputError on NaN
-    kin = terms.kin
-    probes = np.zeros((N, 7, 6))
-    probes[:, 1:, :] = np.eye(6)
-    q_plat, q_legs, bodies = exact_generalised_inertia_force(platform, terms, probes)
-    q = q_plat + q_legs
-    h = q[:, 0]
-    mass = np.swapaxes(q[:, 1:] - h[:, None], 1, 2)   # column k = Q(e_k) - Q(0)
-    body0 = {k: v[:, 0] for k, v in bodies.items()}
-    body_d = {k: v[:, 1:] - v[:, :1] for k, v in bodies.items()}
-
-    jl = terms.leg_jacobian
-    ldot = kin.length_rates_m_s
-    f_stop = end_stop_force_n(platform, kin.lengths_m, ldot, cfg)
-    m_r = total_inertia_kg_m2(act) * 2.0 * math.pi / act.screw_lead_m   # torque per l''
-    v_reg = act.regularisation_velocity_m_s
-    jf = platform.joint_friction
-    joint_friction = jf.spherical_m > 0.0 or jf.universal_m > 0.0
-    screw_friction = act.screw_friction_coefficient > 0.0
-    passes = cfg.friction_passes if (joint_friction or screw_friction) else 1
-
-    q_fric = np.zeros((N, 6))
-    tau_s = np.zeros((N, 1, 6, 3))
-    tau_u = np.zeros((N, 1, 6, 3))
-    t_net = torque - m_r * terms.lddot0                # first guess of the power-flow sign
-    for _ in range(passes):
-        sigma = np.sign(t_net) * np.tanh(ldot / v_reg)
-        k_sigma = 1.0 / screw_torque_arm_m(act, sigma)
-        m_tot = mass + np.einsum('nik,ni,nij->nkj', jl, k_sigma * m_r, jl)
-        rhs = (np.einsum('nik,ni->nk', jl, k_sigma * (torque - m_r * terms.lddot0) + f_stop)
-               - h + q_fric)
-        try:
-            accel = np.linalg.solve(m_tot, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            raise SingularConfigurationError('plant: singular mass matrix.') from None
-        lddot = np.einsum('nij,nj->ni', jl, accel) + terms.lddot0
-        t_net = torque - m_r * lddot
-        f_screw = k_sigma * t_net
-        if joint_friction:
-            b = {k: body0[k] + np.einsum('nk,nk...->n...', accel, body_d[k])
-                 for k in ('f_lower', 'f_upper', 'tau_lower', 'tau_upper')}
-            b = {k: v[:, None] for k, v in b.items()}
-            f_b, f_t = exact_joint_reactions(platform, terms, b, (f_screw + f_stop)[:, None],
-                                             tau_s, tau_u)
-            qf, tau_s, tau_u = exact_friction_generalised_force(platform, terms, f_b, f_t)
-            q_fric = qf[:, 0]
+    if P.ndim == 1:
+        I = I.reshape(6)
+    else:
+        I = np.broadcast_to(I.reshape(-1, 6), P.shape)
+    I, saturated = _limited(platform, I, cfg)
+    st = _exact_state(platform, P, V)
+    accel, f_screw, f_stop = _plant_solve(platform, st, I, cfg, _actuator_constants(platform))
 
     def sh(a: Array) -> Array:
-        return a.reshape(lead + a.shape[1:])
+        return a.reshape(lead + a.shape[1:]) if P.ndim == 2 else a
 
     return {'accel': sh(accel), 'screw_force_n': sh(f_screw), 'end_stop_force_n': sh(f_stop),
-            'lengths_m': sh(kin.lengths_m), 'length_rates_m_s': sh(ldot),
+            'lengths_m': sh(st.l), 'length_rates_m_s': sh(st.ldot),
             'currents_a': sh(I), 'current_saturated': sh(saturated)}
+
+
+_ACT_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, _ActuatorConstants]' = (
+    weakref.WeakKeyDictionary())
+
+
+def _actuator_constants(platform: Platform) -> _ActuatorConstants:
+    ac = _ACT_CONSTANTS.get(platform)
+    if ac is None:
+        ac = _ACT_CONSTANTS[platform] = _ActuatorConstants(platform)
+    return ac
+
+
+def _pose_rates(pose: Array, twist: Array) -> Array:
+    """:func:`~stewart_model.kinematics.twist_to_pose_rates` for one sample, from floats.
+
+    The inverse Euler-rate map of :mod:`stewart_model.rotations` (singular at
+    pitch = +-90 deg); a test holds the two equal.
+    """
+    _, pitch, yaw = pose[3:].tolist()
+    v0, v1, v2, w0, w1, w2 = twist.tolist()
+    cb, sb, cg, sg = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    roll_rate = (cg * w0 + sg * w1) / cb
+    return np.array((v0, v1, v2, roll_rate, -sg * w0 + cg * w1, w2 + sb * roll_rate))
 
 
 def plant_state_derivative(platform: Platform, state: ArrayLike, currents_a: ArrayLike,
@@ -301,6 +367,9 @@ class PlantModel:
     -----
     Deterministic and free of global state: the derivative is a pure function
     of state and input, the currents are held over each step (zero-order hold).
+    The state-dependent terms (kinematics, ``M``, ``h``, partial velocities) of
+    the current state are kept, so :meth:`outputs` and the first RK4 stage of
+    the next step share them.
     """
 
     platform: Platform
@@ -310,6 +379,8 @@ class PlantModel:
     time_s: float = 0.0
 
     def __post_init__(self) -> None:
+        self._ac = _actuator_constants(self.platform)
+        self._terms: Tuple[bytes, Optional[_ExactState]] = (b'', None)
         self.reset(np.zeros(6) if self.pose is None else self.pose,
                    np.zeros(6) if self.twist is None else self.twist, self.time_s)
 
@@ -335,9 +406,29 @@ class PlantModel:
         """Current state ``(pose, twist)`` as a (12,) copy."""
         return self._x.copy()
 
+    def _state_terms(self, x: Array) -> _ExactState:
+        """Exact-model terms at state ``x`` (12,), reused while the state is unchanged."""
+        key = x.tobytes()
+        if self._terms[0] != key:
+            self._terms = (key, _exact_state(self.platform, x[:6], x[6:]))
+        return self._terms[1]
+
+    def _derivative(self, x: Array, limited_currents: Array,
+                    keep: bool = False) -> Tuple[Array, Array, Array, _ExactState]:
+        """State derivative for a checked (12,) state and limited currents."""
+        st = self._state_terms(x) if keep else _exact_state(self.platform, x[:6], x[6:])
+        accel, f_screw, f_stop = _plant_solve(self.platform, st, limited_currents, self.config,
+                                              self._ac)
+        return np.concatenate((_pose_rates(x[:6], x[6:]), accel)), f_screw, f_stop, st
+
     def derivative(self, state: ArrayLike, currents_a: ArrayLike) -> Array:
         """State derivative (12,) at ``state`` for held ``currents_a``."""
-        return plant_state_derivative(self.platform, state, currents_a, self.config)
+        x = np.asarray(state, dtype=float).reshape(12)
+        i = np.asarray(currents_a, dtype=float).reshape(6)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(i))):
+            raise InvalidInputError(f'PlantModel.derivative: non-finite state {x} or currents '
+                                    f'{i}.')
+        return self._derivative(x, _limited(self.platform, i, self.config)[0])[0]
 
     def step(self, currents_a: ArrayLike, dt_s: Optional[float] = None) -> PlantState:
         """Advance by ``dt_s`` (default ``config.dt_s``) with currents held [A].
@@ -353,15 +444,19 @@ class PlantModel:
         dt = self.config.dt_s if dt_s is None else float(dt_s)
         if not (math.isfinite(dt) and dt > 0.0):
             raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
+        lim = _limited(self.platform, i, self.config)[0]
         h = dt / self.config.substeps
         x = self._x
-        f = self.derivative
-        for _ in range(self.config.substeps):
-            k1 = f(x, i)
-            k2 = f(x + 0.5 * h * k1, i)
-            k3 = f(x + 0.5 * h * k2, i)
-            k4 = f(x + h * k3, i)
+        f = self._derivative
+        for k in range(self.config.substeps):
+            k1 = f(x, lim, keep=k == 0)[0]
+            k2 = f(x + (0.5 * h) * k1, lim)[0]
+            k3 = f(x + (0.5 * h) * k2, lim)[0]
+            k4 = f(x + h * k3, lim)[0]
             x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            if not np.all(np.isfinite(x)):
+                raise InvalidInputError(f'PlantModel.step: non-finite state {x} after the step '
+                                        f'(dt {h:g} s too large for the end stops?).')
         self._x = x
         self._t += dt
         self._currents = i
@@ -371,14 +466,13 @@ class PlantModel:
     def outputs(self) -> PlantOutputs:
         """Outputs at the current state with the last applied currents (cached)."""
         if self._outputs is None:
-            res = plant_acceleration(self.platform, self._x[:6], self._x[6:], self._currents,
-                                     self.config)
+            cur, saturated = _limited(self.platform, self._currents, self.config)
+            dx, f_screw, f_stop, st = self._derivative(self._x, cur, keep=True)
             self._outputs = PlantOutputs(
                 time_s=self._t, pose=self._x[:6].copy(), twist=self._x[6:].copy(),
-                accel=res['accel'], lengths_m=res['lengths_m'],
-                length_rates_m_s=res['length_rates_m_s'], screw_force_n=res['screw_force_n'],
-                end_stop_force_n=res['end_stop_force_n'], currents_a=res['currents_a'],
-                current_saturated=res['current_saturated'])
+                accel=dx[6:], lengths_m=np.array(st.l),
+                length_rates_m_s=np.array(st.ldot), screw_force_n=f_screw,
+                end_stop_force_n=f_stop, currents_a=cur, current_saturated=saturated)
         return self._outputs
 
     def energy_j(self) -> float:
