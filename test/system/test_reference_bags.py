@@ -164,7 +164,7 @@ def test_replay_republishes_every_message_intact(tmp_path: Path) -> None:
     executor.add_node(node)
     proc = start_node('stewart_sim', 'replay', [
         '--ros-args', '-p', f'bag:={bag}', '-p', 'rate:=4.0', '-p', 'topics:=[/legs/currents]',
-        '-p', 'wait_for_subscribers:=1'], env=env, log_path=tmp_path / 'replay.log')
+        '-p', 'wait_for_subscribers:=1', '-p', 'start_delay_s:=1.0'], env=env, log_path=tmp_path / 'replay.log')
     try:
         deadline = time.monotonic() + 120
         while proc.poll() is None and time.monotonic() < deadline:

@@ -36,7 +36,8 @@ from dataclasses import dataclass
 from typing import Any, List, Optional, Tuple
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
@@ -153,6 +154,7 @@ class ControllerNode(Node):
         self._last_stale_pub = -math.inf
         self._last_sat_any = False
 
+        self._first_sent = False
         self.pub_currents = self.create_publisher(ActuatorCurrents, TOPIC_CURRENTS, QOS_STREAM)
         self.pub_estimate = self.create_publisher(PoseEstimate, TOPIC_POSE_ESTIMATE, QOS_STREAM)
         self.pub_joints = self.create_publisher(JointState, TOPIC_DEMAND_JOINT_STATES,
@@ -195,6 +197,10 @@ class ControllerNode(Node):
         self.declare_parameter('status_rate_hz', 10.0, _fp(
             'ControllerStatus publication rate (Hz), plus one on every event', 0.1, 1000.0,
             read_only=True))
+        self.declare_parameter('wait_for_subscribers', 0, ParameterDescriptor(
+            description='lockstep: publish the first command only once the currents topic has '
+            'this many subscribers (e.g. 2 = plant + recorder), so a bag holds it (1)',
+            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
         self.declare_parameter('wait_for_first_demand', True, _txt(
             'lockstep: until a first demand has ever arrived, wait for it without timeout (the '
             'plant arms its watchdog only after its first command), so the start is '
@@ -431,6 +437,11 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ publishing
     def _publish(self, stamp_ns: int, step: int, cmd: Command) -> None:
+        need = int(self.get_parameter('wait_for_subscribers').value)
+        if not self._first_sent and need > 0 and \
+                self.pub_currents.get_subscription_count() < need:
+            return  # the plant re-publishes this step; the repeat re-sends this command
+        self._first_sent = True
         stamp = convert.stamp_from_ns(stamp_ns)
         out = ActuatorCurrents()
         out.header.stamp = stamp

@@ -125,7 +125,9 @@ def run_scenario(scenario: str, out: Path, *, feedforward_model: str | None = No
     # Lockstep: the plant integrates only once the controller and the recorder listen, so the
     # bag holds every step from t = 0.
     if mode == 'lockstep':
-        sections['plant'].setdefault('wait_for_subscribers', 2)
+        sections['plant'].setdefault('wait_for_subscribers', 2)       # controller + recorder
+        sections['trajectory'].setdefault('wait_for_subscribers', 2)  # controller + recorder
+        sections['controller'].setdefault('wait_for_subscribers', 2)  # plant + recorder
     domain, hold = allocate_domain_id() if 'ROS_DOMAIN_ID_FIXED' not in os.environ else (
         int(os.environ['ROS_DOMAIN_ID_FIXED']), None)
     env = ros_environment(domain_id=domain)

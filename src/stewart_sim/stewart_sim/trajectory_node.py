@@ -86,6 +86,7 @@ class TrajectoryConfig:
     publish_rate_hz: float
     timing_mode: str
     status_period_s: float
+    wait_for_subscribers: int
 
     def validate(self) -> None:
         """Check choices and array shapes; raise :class:`ProfileError` naming the parameter."""
@@ -215,6 +216,10 @@ _PARAMETERS: Dict[str, Tuple] = {
     'timing_mode': _text('"lockstep": one demand per /clock tick; "realtime": timer.',
                          'lockstep'),
     'status_period_s': _float('Status period while RUNNING, profile time [s].', 0.1, 1e-3, 1e6),
+    'wait_for_subscribers': (0, ParameterType.PARAMETER_INTEGER,
+                             'lockstep: publish the first demand only once the demand topic has '
+                             'this many subscribers (e.g. 2 = controller + recorder) [1].',
+                             IntegerRange(from_value=0, to_value=100, step=1)),
 }
 
 
@@ -310,6 +315,9 @@ class TrajectoryNode(Node):
         """Publish the demand for ``stamp_ns`` (re-send it for a repeated stamp)."""
         if self.profile is None:
             return
+        if (self._last_demand is None and self.config.wait_for_subscribers > 0
+                and self._demand_pub.get_subscription_count() < self.config.wait_for_subscribers):
+            return  # not everyone listens yet: the plant re-publishes this tick, retry then
         if stamp_ns == self._last_stamp_ns and self._last_demand is not None:
             self._demand_pub.publish(self._last_demand)
             return
