@@ -390,3 +390,22 @@ def test_enhanced_rod_moment_is_spin_free(platform):
         return x - np.sum(n * x, -1)[..., None] * n
     np.testing.assert_allclose(i_b(a) + np.cross(w, i_b(w)), np.cross(n, k.unit_accels),
                                atol=1e-12)
+
+
+def test_enhanced_sign_resolve_under_tension(platform):
+    """Falling faster than g puts the legs in tension: the normal loads change sign and the
+    system is re-solved with |N| (D-E7), in the float and in the array path alike."""
+    pose = np.array([[0.0, 0.0, 0.05, 0.02, 0.0, 0.0], [0.01, 0.0, 0.0, 0.0, 0.03, 0.0]])
+    twist = np.array([[0.0, 0.0, -0.2, 0.1, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.2, 0.0]])
+    accel = np.array([[0.0, 0.0, -25.0, 0.0, 0.0, 0.0], [0.0, 0.0, -20.0, 0.5, 0.0, 0.0]])
+    batch = inverse_dynamics(platform, pose, twist, accel, 'enhanced')
+    assert batch.friction_iterations >= 2
+    assert (batch.axial_force_n < 0.0).all()
+    exact = inverse_dynamics(platform, pose, twist, accel, 'exact')
+    for i in range(2):
+        one = inverse_dynamics(platform, pose[i], twist[i], accel[i], 'enhanced')
+        assert one.friction_iterations >= 2
+        _assert_same_breakdown(one, type(one)(**{
+            f: (getattr(batch, f)[i] if isinstance(getattr(batch, f), np.ndarray)
+                else getattr(batch, f)) for f in one.__dataclass_fields__}), 1e-12, 1e-9)
+    np.testing.assert_allclose(batch.axial_force_n, exact.axial_force_n, rtol=0.02)

@@ -69,6 +69,9 @@ def test_lockstep_runs_are_bit_identical(short_runs) -> None:
     # Everything on simulated time; the status topics carry wall-clock rates and are left out.
     topics = ['/clock', '/platform/demand', '/platform/true_motion', '/legs/currents',
               '/legs/state', '/joint_states', '/controller/pose_estimate']
+    # After the trajectory reports DONE the plant keeps stepping until the orchestrator stops
+    # it, so the two bags' tails differ by a few steps (1 % allowed); every common stamp must
+    # agree to the bit.
     report = compare_bags(short_runs[0] / 'bag', short_runs[1] / 'bag', tolerance=0.0,
-                          field_tolerances={}, topics=topics, max_unmatched_fraction=0.0)
+                          field_tolerances={}, topics=topics, max_unmatched_fraction=0.01)
     assert report.passed, report

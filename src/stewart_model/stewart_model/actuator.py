@@ -26,7 +26,7 @@ With this choice the power lost in the screw,
 
 is never negative. The paper's eq 35 writes ``sgn(v)``; that makes ``P_loss < 0``
 (friction producing energy) whenever the load back-drives the screw, so we use
-the power-flow sign instead (deviation D-A1 in docs/MODEL-dynamics.md).
+the power-flow sign instead (deviation D-A1 in docs/MODEL.md).
 
 The same law is used by all three inverse-dynamics models and by the plant; it
 does not import any kinematics.

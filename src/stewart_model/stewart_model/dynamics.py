@@ -24,7 +24,7 @@ Models
     Eqs 26-27 as printed: the lower leg's moment about ``B_i`` divided by the
     lever arm ``l_a - l^u`` (``B_i`` to the nut), the upper leg's whole load
     passed to the platform at ``T_i``, U-joint friction only as a platform
-    torque. Kept for comparison with the paper (docs/MODEL-dynamics.md, D-E2).
+    torque. Kept for comparison with the paper (docs/MODEL.md, D-E2).
 ``exact``
     Multibody inverse dynamics by Kane's method with the platform twist as
     generalised speeds: platform + per leg a lower body (rotating about
@@ -62,7 +62,6 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import lapack
 
 from .errors import ConvergenceError, InvalidInputError, SingularConfigurationError
 from .geometry import Platform
@@ -99,7 +98,6 @@ FRICTION_ATOL_N = 1e-9
 #: Iteration cap of the friction loop (it contracts by ~c/l ~ 1e-3 per pass).
 FRICTION_MAX_ITERATIONS = 50
 
-_EZ = np.array([0.0, 0.0, 1.0])
 _chain = _chain_it.from_iterable
 _Z = 0.0            # the zero entries of the platform inertia (skipped in products)
 
@@ -192,18 +190,19 @@ def regularised_direction(v: ArrayLike, scale: float) -> Array:
 
 
 def _solve(A: Array, b: Array, what: str) -> Array:
-    """``A x = b``: A (6, 6) with b (6,) or (6, k), or batched A (..., 6, 6), b (..., 6)."""
-    if A.ndim == 2:
-        _, _, x, info = lapack.dgesv(A, b)
-        if info == 0:
-            return x
-    else:
-        try:
-            return np.linalg.solve(A, b[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            pass
-    raise SingularConfigurationError(
-        f'{what}: the 6x6 system is singular at this configuration.')
+    """``A x = b``: A (6, 6) with b (6,) or (6, k), or batched A (..., 6, 6), b (..., 6).
+
+    numpy's LAPACK only: scipy's brings a second OpenBLAS thread pool, and the two
+    pools' spinning threads made 6x6 solves take milliseconds on a loaded 2-core
+    machine (docs/PERFORMANCE.md).
+    """
+    try:
+        if A.ndim == 2:
+            return np.linalg.solve(A, b)
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        raise SingularConfigurationError(
+            f'{what}: the 6x6 system is singular at this configuration.') from None
 
 
 def _solve_columns(A: Array, B: Array, what: str) -> Array:
@@ -861,18 +860,11 @@ def _exact_solve(st: _ExactState, accel: Array, friction: bool = True) -> Dict[s
     what = 'exact inverse dynamics (J_l^T F = Q)'
     q_p = _matvec(st.M_p, accel) + st.h_p
     q_l = _matvec(st.M_l, accel) + st.h_l
+    def solve(b: Array) -> Array:
+        return _solve(Jt, b, what)
     if Jt.ndim == 2:
-        lu, piv, info = lapack.dgetrf(Jt)
-        if info != 0:
-            raise SingularConfigurationError(f'{what}: the 6x6 system is singular at this '
-                                             'configuration.')
-
-        def solve(b: Array) -> Array:
-            return lapack.dgetrs(lu, piv, b)[0]
         f_plat, f_legs = solve(np.stack([q_p, q_l], axis=-1)).T
     else:
-        def solve(b: Array) -> Array:
-            return _solve(Jt, b, what)
         f_plat, f_legs = solve(q_p), solve(q_l)
     F_nf = f_plat + f_legs
     F = F_nf
@@ -1133,13 +1125,13 @@ def _levels(platform: Platform, P: Array, V: Array, A: Array, motion: bool,
         return R, pose, kin.level('velocity'), kin.level('accel')
     kc = _kin_constants(platform)
     if P.ndim == 1:
-        R, pose = _pose_float(kc, P)
+        R, pose = _pose_float(kc, P, motion)
         if not motion:
             return R, pose, None, None
         vel = _velocity_kernel(pose, *V.tolist())
         return R, pose, vel, _accel_kernel(pose, vel, *V[3:].tolist(), *A.tolist())
     i, j = block if block is not None else (0, P.shape[0])
-    R, pose = _pose_array(kc, P[i:j])
+    R, pose = _pose_array(kc, P[i:j], motion)
     if not motion:
         return R, pose, None, None
     v = _sample_parts(V[i:j])
@@ -1223,7 +1215,7 @@ def inverse_dynamics(platform: Platform, pose: ArrayLike, twist: ArrayLike, acce
     Notes
     -----
     ``rigid``: ``J^T F = W`` (eqs 28, 30 without leg terms). ``enhanced``,
-    ``enhanced_paper``: eqs 25-31 as interpreted in docs/MODEL-dynamics.md
+    ``enhanced_paper``: eqs 25-31 as interpreted in docs/MODEL.md
     (:func:`_enhanced_kernel`). ``exact``: Kane's equations
     ``J_l^T F = Q_inertia - Q_friction``.
     """

@@ -25,7 +25,6 @@ from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import lapack
 
 from .errors import (ConvergenceError, InvalidInputError, SingularConfigurationError,
                      StrokeLimitError)
@@ -323,8 +322,9 @@ def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike]
         for it in range(1, max_iterations + 1):
             Jp = J.copy()
             Jp[:, 3:] = np.matmul(Jp[:, 3:], euler_rate_matrix(P[3:]))
-            _, _, step, info = lapack.dgesv(Jp, -f)
-            if info != 0:
+            try:
+                step = np.linalg.solve(Jp, -f)
+            except np.linalg.LinAlgError:
                 code = FK_SINGULAR
                 break
             scale = min(1.0, min(max_step_m / max(float(np.abs(step[:3]).max()), 1e-300),

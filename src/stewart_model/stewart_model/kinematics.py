@@ -153,34 +153,24 @@ def _dot(a: Array, b: Array) -> Array:
 class _Ops:
     """The few non-arithmetic functions a kernel needs, for floats or for arrays."""
 
-    __slots__ = ('sqrt', 'tanh', 'tan', 'maximum', 'sign')
+    __slots__ = ('sqrt', 'tanh', 'maximum')
 
-    def __init__(self, sqrt: Callable, tanh: Callable, tan: Callable, maximum: Callable,
-                 sign: Callable) -> None:
-        self.sqrt, self.tanh, self.tan, self.maximum, self.sign = sqrt, tanh, tan, maximum, sign
-
-
-def _sign_float(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+    def __init__(self, sqrt: Callable, tanh: Callable, maximum: Callable) -> None:
+        self.sqrt, self.tanh, self.maximum = sqrt, tanh, maximum
 
 
-_FLOAT = _Ops(math.sqrt, math.tanh, math.tan, max, _sign_float)
-_ARRAY = _Ops(np.sqrt, np.tanh, np.tan, np.maximum, np.sign)
+_FLOAT = _Ops(math.sqrt, math.tanh, max)
+_ARRAY = _Ops(np.sqrt, np.tanh, np.maximum)
 
 
-def _rotation_entries(roll: Scalar, pitch: Scalar, yaw: Scalar, ops: _Ops = _FLOAT
-                     ) -> Tuple[Scalar, ...]:
+def _rotation_entries(roll: float, pitch: float, yaw: float) -> Tuple[float, ...]:
     """The nine entries of :func:`~stewart_model.rotations.rotation_matrix`, row by row.
 
     The same formula for one sample as floats (no array overhead); a test
     holds it equal to ``rotation_matrix``.
     """
-    if ops is _FLOAT:
-        ca, sa, cb, sb = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-        cg, sg = math.cos(yaw), math.sin(yaw)
-    else:
-        ca, sa, cb, sb = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
-        cg, sg = np.cos(yaw), np.sin(yaw)
+    ca, sa, cb, sb = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cg, sg = math.cos(yaw), math.sin(yaw)
     return (cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa,
             sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa,
             -sb, cb * sa, cb * ca)
@@ -242,12 +232,13 @@ Groups = List[Tuple[Scalar, ...]]
 
 
 def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
-                 legs: Sequence[Sequence[Scalar]], sqrt: Callable) -> Groups:
+                 legs: Sequence[Sequence[Scalar]], sqrt: Callable,
+                 ujoint: bool = True) -> Groups:
     """Eqs 17-20, 24 and the U-joint axes; ``legs`` holds ``(T^p, B, u1^p)`` per group.
 
     ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``; ``u1 = R u1^p``,
     ``s = n x u1``, ``y = s/|s|``, ``m = u1 x y`` (unit: ``u1``, ``y`` orthonormal)
-    and ``n . m = |s|``.
+    and ``n . m = |s|``. ``ujoint=False`` stops after ``n`` (lengths, Jacobian).
     """
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
     out = []
@@ -263,6 +254,9 @@ def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
         n0 = d0 * il
         n1 = d1 * il
         n2 = d2 * il
+        if not ujoint:
+            out.append((r0, r1, r2, d0, d1, d2, l, il, n0, n1, n2))
+            continue
         q0 = R00 * u0 + R01 * u1 + R02 * u2
         q1 = R10 * u0 + R11 * u1 + R12 * u2
         q2 = R20 * u0 + R21 * u1 + R22 * u2
@@ -388,18 +382,21 @@ def _rotation_parts(P: Array) -> Tuple[Scalar, ...]:
     return tuple(R[:, k:k + 1] for k in range(9))
 
 
-def _pose_float(kc: _KinConstants, P: Array) -> Tuple[Tuple[float, ...], Groups]:
+def _pose_float(kc: _KinConstants, P: Array, ujoint: bool = True
+                ) -> Tuple[Tuple[float, ...], Groups]:
     """One sample (6,), per leg as floats: rotation entries and the pose groups."""
     x, y, z, roll, pitch, yaw = P.tolist()
     R = _rotation_entries(roll, pitch, yaw)
-    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, kc.legs, math.sqrt)
+    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, kc.legs, math.sqrt, ujoint)
 
 
-def _pose_array(kc: _KinConstants, P: Array) -> Tuple[Tuple[Scalar, ...], Groups]:
+def _pose_array(kc: _KinConstants, P: Array, ujoint: bool = True
+                ) -> Tuple[Tuple[Scalar, ...], Groups]:
     """Poses (6,) or (N, 6), vectorised over legs: rotation entries and the pose group."""
     R = _rotation_parts(P)
     x, y, z = _sample_parts(P)[:3]
-    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, (kc.leg_arrays,), np.sqrt)
+    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, (kc.leg_arrays,), np.sqrt,
+                           ujoint)
 
 
 def _blocked(n: int, fn: Callable[[int, int], Sequence[Array]]) -> Tuple[Array, ...]:
@@ -712,8 +709,8 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
 def _lengths_flat(kc: _KinConstants, P: Array) -> Array:
     """Actuated lengths for poses (6,) or (N, 6) (blockwise)."""
     if P.ndim == 1:
-        return np.array([g[PL] for g in _pose_float(kc, P)[1]])
-    return _blocked(P.shape[0], lambda i, j: (_pose_array(kc, P[i:j])[1][0][PL],))[0]
+        return np.array([g[PL] for g in _pose_float(kc, P, False)[1]])
+    return _blocked(P.shape[0], lambda i, j: (_pose_array(kc, P[i:j], False)[1][0][PL],))[0]
 
 
 def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
@@ -736,12 +733,12 @@ def _jacobian_flat(platform: Platform, P: Array) -> Tuple[Array, Array]:
     """Leg Jacobian (N, 6, 6) and lengths (N, 6) for flat poses (N, 6)."""
     kc = _kin_constants(platform)
     if P.shape[0] == 1:                       # one sample: per-leg floats
-        _, legs = _pose_float(kc, P[0])
+        _, legs = _pose_float(kc, P[0], False)
         J = np.array([_jacobian_rows(leg) for leg in legs])[None]
         return J, np.array([[leg[PL] for leg in legs]])
 
     def block(i: int, j: int) -> Tuple[Array, ...]:
-        pose = _pose_array(kc, P[i:j])[1][0]
+        pose = _pose_array(kc, P[i:j], False)[1][0]
         return (np.stack(_jacobian_rows(pose), axis=-1), pose[PL])
     J, lengths = _blocked(P.shape[0], block)
     return J, lengths

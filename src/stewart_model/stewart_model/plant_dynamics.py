@@ -42,7 +42,6 @@ from typing import Any, Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import lapack
 
 from .actuator import total_inertia_kg_m2
 from .dynamics import _exact_state, _ExactState, _friction_pass, _loads_at, mechanical_energy
@@ -222,28 +221,24 @@ def _plant_solve(platform: Platform, st: _ExactState, currents: Array, cfg: Plan
         sign = np.sign(t_net)
         if single and sign.tobytes() == sign_key:
             # Same power-flow signs as the last pass: same k_sigma, so the same
-            # matrix and its LU factors; only Q_fric changed (identical result).
-            accel = lapack.dgetrs(lu, piv, base + q_fric)[0]
+            # matrix; only Q_fric changed.
+            accel = np.dot(m_inv, base + q_fric)
         else:
             sign_key = sign.tobytes()
             k_sigma = 1.0 / (ac.r_b * np.tan(ac.lam + sign * spin_sign * ac.phi))
-            if single:
-                m_tot = M + np.dot(Jt * (k_sigma * ac.m_r), Jt.T)
-                base = np.dot(Jt, k_sigma * drive + f_stop) - h
-            else:
-                m_tot = M + np.matmul(Jt * (k_sigma * ac.m_r)[..., None, :],
-                                      np.swapaxes(Jt, -1, -2))
-                base = np.matmul(Jt, (k_sigma * drive + f_stop)[..., None])[..., 0] - h
-            if single:
-                lu, piv, info = lapack.dgetrf(m_tot)
-                if info != 0:
-                    raise SingularConfigurationError('plant: singular mass matrix.')
-                accel = lapack.dgetrs(lu, piv, base + q_fric)[0]
-            else:
-                try:
+            try:
+                if single:
+                    m_tot = M + np.dot(Jt * (k_sigma * ac.m_r), Jt.T)
+                    base = np.dot(Jt, k_sigma * drive + f_stop) - h
+                    m_inv = np.linalg.inv(m_tot)
+                    accel = np.dot(m_inv, base + q_fric)
+                else:
+                    m_tot = M + np.matmul(Jt * (k_sigma * ac.m_r)[..., None, :],
+                                          np.swapaxes(Jt, -1, -2))
+                    base = np.matmul(Jt, (k_sigma * drive + f_stop)[..., None])[..., 0] - h
                     accel = np.linalg.solve(m_tot, (base + q_fric)[..., None])[..., 0]
-                except np.linalg.LinAlgError:
-                    raise SingularConfigurationError('plant: singular mass matrix.') from None
+            except np.linalg.LinAlgError:
+                raise SingularConfigurationError('plant: singular mass matrix.') from None
         lddot = (np.dot(accel, Jt) if single
                  else np.matmul(accel[..., None, :], Jt)[..., 0, :]) + lddot0
         t_net = torque - ac.m_r * lddot

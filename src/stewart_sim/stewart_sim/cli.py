@@ -282,23 +282,27 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         for model in models:
             for comp in comps:
                 folder = root / scenario / f'{model}_comp-{comp}'
-                print(f'[stewart-sim] sweep: {scenario}, feedforward {model}, compensation '
-                      f'{comp}', flush=True)
-                try:
-                    result = run_scenario(scenario, folder, feedforward_model=model,
-                                          compensation=comp == 'on', overrides=args.set,
-                                          timeout_s=args.timeout, quiet=True)
-                except RunError as err:
-                    print(f'stewart-sim sweep: {scenario}/{model}/{comp}: {err}',
-                          file=sys.stderr)
+                if not args.table_only:
+                    print(f'[stewart-sim] sweep: {scenario}, feedforward {model}, '
+                          f'compensation {comp}', flush=True)
+                    try:
+                        run_scenario(scenario, folder, feedforward_model=model,
+                                     compensation=comp == 'on', overrides=args.set,
+                                     timeout_s=args.timeout, quiet=True)
+                    except RunError as err:
+                        print(f'stewart-sim sweep: {scenario}/{model}/{comp}: {err}',
+                              file=sys.stderr)
+                        return 1
+                if not (folder / 'metrics.json').is_file():
+                    print(f'stewart-sim sweep: no {folder / "metrics.json"}', file=sys.stderr)
                     return 1
                 metrics = json.loads((folder / 'metrics.json').read_text())
                 rows.append(results.summarise(metrics, {
-                    'scenario': scenario, 'feedforward_model': model, 'compensation': comp,
-                    'wall_time_s': result.wall_time_s}))
-                bags.append(result.bag)
+                    'scenario': scenario, 'feedforward_model': model, 'compensation': comp}))
+                bags.append(folder / 'bag')
                 labels.append(f'{model}, comp {comp}')
-        analysis.compare_figure(bags, labels, root / f'compare_{scenario}.png')
+        if not (args.table_only and (root / f'compare_{scenario}.png').is_file()):
+            analysis.compare_figure(bags, labels, root / f'compare_{scenario}.png')
     table = results.markdown_table(rows)
     (root / 'results.md').write_text(table + '\n')
     (root / 'results.json').write_text(json.dumps(rows, indent=2))
@@ -397,6 +401,8 @@ def main(argv: list[str] | None = None) -> int:
     sweep.add_argument('--timeout', type=float, default=1800.0, help='per-run wall limit (s)')
     sweep.add_argument('--update-docs', metavar='DIR',
                        help='also copy the table and figures into DIR (e.g. docs/results)')
+    sweep.add_argument('--table-only', action='store_true',
+                       help='do not run: rebuild the table (and docs) from the runs in --out')
     sweep.add_argument('--update-readme', metavar='README',
                        help='with --update-docs: rewrite the Results section of README')
     sweep.set_defaults(func=_cmd_sweep)

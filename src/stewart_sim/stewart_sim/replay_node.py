@@ -213,9 +213,11 @@ class Replay(Node):
 
     def _run(self) -> None:
         try:
+            self._wait_subscribers()
+            # After the match, not before: a subscriber the publisher already sees may not have
+            # matched the publisher yet, and reliable messages sent before that are lost.
             if self.config.start_delay_s > 0:
                 self._sleep_until(time.monotonic() + self.config.start_delay_s)
-            self._wait_subscribers()
             messages = read_messages(self.config.bag, self._play_topics, raw=True)
             first = next(messages, None)  # log-time order: the first is the earliest
             messages.close()

@@ -34,11 +34,11 @@ def summarise(metrics: Mapping[str, Any], label: Mapping[str, Any]) -> dict[str,
     main = metrics['main_dof']
     scale, unit = (180.0 / math.pi, 'deg') if main in _ANGULAR else (1000.0, 'mm')
     tr = metrics['tracking'][main]
-    coupled = [(k, v) for k, v in metrics['coupling'].items() if k not in metrics['demanded_dofs']]
-    same_kind = [(k, v) for k, v in coupled if v.get('percent') is not None]
-    worst = max(same_kind, key=lambda kv: kv[1]['percent'], default=None)
-    linear = [(k, v) for k, v in coupled if k not in _ANGULAR]
-    worst_lin = max(linear, key=lambda kv: kv[1]['peak_excursion'], default=None)
+    coupled = {k: v for k, v in metrics['coupling'].items() if k not in metrics['demanded_dofs']}
+    lin = max(((k, v) for k, v in coupled.items() if k not in _ANGULAR),
+              key=lambda kv: kv[1]['peak_excursion'], default=None)
+    ang = max(((k, v) for k, v in coupled.items() if k in _ANGULAR),
+              key=lambda kv: kv[1]['peak_excursion'], default=None)
     legs = list(metrics['legs'].values())
     row = {
         **label,
@@ -46,18 +46,20 @@ def summarise(metrics: Mapping[str, Any], label: Mapping[str, Any]) -> dict[str,
         'tracking_unit': unit,
         'rms_error': tr['rms_error'] * scale,
         'max_error': tr['max_abs_error'] * scale,
-        'worst_coupled_dof': worst[0] if worst else None,
-        'worst_coupled_percent': worst[1]['percent'] if worst else None,
-        'worst_linear_dof': worst_lin[0] if worst_lin else None,
-        'worst_linear_mm': worst_lin[1]['peak_excursion'] * 1000.0 if worst_lin else None,
+        'coupled_translation_dof': lin[0] if lin else None,
+        'coupled_translation_mm': lin[1]['peak_excursion'] * 1000.0 if lin else None,
+        'coupled_translation_percent': lin[1].get('percent') if lin else None,
+        'coupled_rotation_dof': ang[0] if ang else None,
+        'coupled_rotation_deg': math.degrees(ang[1]['peak_excursion']) if ang else None,
+        'coupled_rotation_percent': ang[1].get('percent') if ang else None,
         'ff_rms_a': _mean([leg['feedforward_rms_a'] for leg in legs]),
         'fb_rms_a': _mean([leg['feedback_rms_a'] for leg in legs]),
         'peak_current_a': max(leg['peak_total_a'] for leg in legs),
         'saturation_events': metrics['saturation']['events'],
     }
-    if main in _ANGULAR and worst_lin:
-        amp_deg = metrics['amplitudes'][main]['value'] * 180.0 / math.pi
-        row['linear_mm_per_deg'] = row['worst_linear_mm'] / amp_deg
+    if main in _ANGULAR and lin:
+        amp_deg = math.degrees(metrics['amplitudes'][main]['value'])
+        row['translation_mm_per_deg'] = row['coupled_translation_mm'] / amp_deg
     return row
 
 
@@ -74,22 +76,28 @@ def _fmt(value: Any, digits: int = 3) -> str:
 def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """One Markdown table of summarised rows (scenario × model × compensation)."""
     head = ('| scenario | feedforward | compensation | RMS error | max error | '
-            'worst coupled DOF: peak (% of demand) | I_ff RMS (A) | I_fb RMS (A) | '
-            'I_fb / I_ff | peak I (A) | sat. events |')
-    lines = [head, '|' + '---|' * 11]
+            'largest coupled translation | largest coupled rotation | I_ff RMS (A) | '
+            'I_fb RMS (A) | I_fb / I_ff | peak I (A) | sat. events |')
+    lines = [head, '|' + '---|' * 12]
     for r in rows:
         unit = r['tracking_unit']
-        coupled = (f"{r['worst_linear_dof']}: {_fmt(r['worst_linear_mm'])} mm"
-                   if r.get('worst_linear_dof') else '–')
-        if r.get('worst_coupled_percent') is not None:
-            coupled += f" ({r['worst_coupled_dof']} {_fmt(r['worst_coupled_percent'])} %)"
-        if r.get('linear_mm_per_deg') is not None:
-            coupled += f", {_fmt(r['linear_mm_per_deg'])} mm/deg"
+        lin = '–'
+        if r.get('coupled_translation_dof'):
+            lin = f"{r['coupled_translation_dof']} {_fmt(r['coupled_translation_mm'])} mm"
+            if r.get('coupled_translation_percent') is not None:
+                lin += f" ({_fmt(r['coupled_translation_percent'])} % of demand)"
+            if r.get('translation_mm_per_deg') is not None:
+                lin += f" ({_fmt(r['translation_mm_per_deg'])} mm/deg)"
+        ang = '–'
+        if r.get('coupled_rotation_dof'):
+            ang = f"{r['coupled_rotation_dof']} {_fmt(r['coupled_rotation_deg'])} deg"
+            if r.get('coupled_rotation_percent') is not None:
+                ang += f" ({_fmt(r['coupled_rotation_percent'])} % of demand)"
         ratio = r['fb_rms_a'] / r['ff_rms_a'] if r['ff_rms_a'] else math.nan
         lines.append(
             f"| {r['scenario']} | {r['feedforward_model']} | {r['compensation']} | "
             f"{_fmt(r['rms_error'])} {unit} ({r['main_dof']}) | {_fmt(r['max_error'])} {unit} | "
-            f"{coupled} | {_fmt(r['ff_rms_a'])} | {_fmt(r['fb_rms_a'])} | {_fmt(ratio)} | "
+            f"{lin} | {ang} | {_fmt(r['ff_rms_a'])} | {_fmt(r['fb_rms_a'])} | {_fmt(ratio)} | "
             f"{_fmt(r['peak_current_a'])} | {r['saturation_events']} |")
     return '\n'.join(lines)
 
