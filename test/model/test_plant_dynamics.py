@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -165,20 +164,6 @@ def test_bad_inputs_rejected(platform):
         plant.step(np.array([np.nan, 0, 0, 0, 0, 0]))
     with pytest.raises(ParameterError, match='substeps'):
         PlantConfig(substeps=0)
-
-
-def test_step_cost_is_measured(platform):
-    """Reported, not asserted (no wall-clock assertions)."""
-    plant = PlantModel(platform)
-    cur = _static_currents(platform)
-    plant.step(cur)
-    n = 200
-    t0 = time.perf_counter()
-    for _ in range(n):
-        plant.step(cur)
-    us = (time.perf_counter() - t0) / n * 1e6
-    print(f'\n[plant] cost: {us:.0f} us per 1 ms RK4 step (4 derivative evaluations)')
-    assert us > 0.0
 
 
 # ----------------------------------------------- fast paths (docs/PERFORMANCE.md)
