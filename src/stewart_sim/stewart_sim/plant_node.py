@@ -28,14 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from geometry_msgs.msg import Point
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
+from stewart_control.ros_params import descriptor
 from stewart_control.spin import spin
 from stewart_control import convert
 from stewart_control.topics import (QOS_CLOCK, QOS_DISPLAY, QOS_STATUS, QOS_STREAM,
@@ -80,13 +80,9 @@ class PlantNodeConfig:
 
 def _descriptor(text: str, *, read_only: bool = True, lo: float | None = None,
                 hi: float | None = None, integer: bool = False) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if lo is not None and hi is not None:
-        if integer:
-            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi))]
-    return d
+    if integer:
+        return descriptor(text, read_only=read_only, imin=lo, imax=hi)  # type: ignore[arg-type]
+    return descriptor(text, read_only=read_only, fmin=lo, fmax=hi)
 
 
 class PlantNode(Node):

@@ -26,13 +26,13 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from stewart_control.ros_params import descriptor
 from stewart_control.spin import spin
 from stewart_control import topics as T
 from stewart_model.errors import ParameterError
@@ -117,15 +117,7 @@ class RecorderConfig:
     custom_data: Mapping[str, str]
 
 
-def _descriptor(description: str, *, read_only: bool = True, fmin: float | None = None,
-                fmax: float | None = None, imin: int | None = None,
-                imax: int | None = None) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=description, read_only=read_only)
-    if fmin is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=fmin, to_value=fmax, step=0.0)]
-    if imin is not None:
-        d.integer_range = [IntegerRange(from_value=imin, to_value=imax, step=1)]
-    return d
+_descriptor = descriptor
 
 
 class Recorder(Node):

@@ -23,11 +23,12 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from stewart_control.ros_params import descriptor
 from stewart_control.topics import QOS_CLOCK, QOS_STREAM, TOPIC_CLOCK
 from stewart_model.errors import ParameterError
 from stewart_sim.bag_io import BagError, bag_topics, qos_to_values, read_messages
@@ -74,14 +75,7 @@ def qos_profile_for(offered: tuple[Any, ...], min_depth: int) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-def _d(description: str, *, fmin: float | None = None, fmax: float | None = None,
-       imin: int | None = None, imax: int | None = None) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=description, read_only=True)
-    if fmin is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=fmin, to_value=fmax, step=0.0)]
-    if imin is not None:
-        d.integer_range = [IntegerRange(from_value=imin, to_value=imax, step=1)]
-    return d
+_d = descriptor  # read-only by default: replay parameters are fixed at start
 
 
 class Replay(Node):
