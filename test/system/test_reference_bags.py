@@ -143,7 +143,8 @@ def test_replay_republishes_every_message_intact(tmp_path: Path) -> None:
     from rclpy.node import Node
     from rosbags.highlevel import AnyReader
 
-    from stewart_control.topics import QOS_STREAM
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
     from stewart_interfaces.msg import ActuatorCurrents
 
     bag = ref_bag('heave_300mm')
@@ -158,12 +159,15 @@ def test_replay_republishes_every_message_intact(tmp_path: Path) -> None:
     rclpy.init(context=context)
     node = Node('replay_checker', context=context)
     got: dict[tuple[int, int], list[float]] = {}
+    # A deep reader queue: the check is about what the replay sends, not about this test
+    # process keeping up with a depth-10 queue.
+    deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
     node.create_subscription(ActuatorCurrents, '/legs/currents', lambda m: got.__setitem__(
-        (m.header.stamp.sec, m.header.stamp.nanosec), list(m.total_a)), QOS_STREAM)
+        (m.header.stamp.sec, m.header.stamp.nanosec), list(m.total_a)), deep)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     proc = start_node('stewart_sim', 'replay', [
-        '--ros-args', '-p', f'bag:={bag}', '-p', 'rate:=4.0', '-p', 'topics:=[/legs/currents]',
+        '--ros-args', '-p', f'bag:={bag}', '-p', 'rate:=2.0', '-p', 'topics:=[/legs/currents]',
         '-p', 'wait_for_subscribers:=1', '-p', 'start_delay_s:=1.0'], env=env, log_path=tmp_path / 'replay.log')
     try:
         deadline = time.monotonic() + 120
