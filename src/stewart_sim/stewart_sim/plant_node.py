@@ -357,6 +357,10 @@ class PlantNode(Node):
                     self._step(currents)
                 except (StewartError, ValueError) as err:
                     self._event('step', f'step failed: {err}', True)
+                except Exception:  # noqa: BLE001 - publishing while the context shuts down
+                    if self._running and rclpy.ok(context=self.context):
+                        raise
+                    return
 
     # -- stepping and output ------------------------------------------------------------------
     def _step(self, currents: np.ndarray) -> None:
