@@ -44,6 +44,7 @@ def short_runs(tmp_path_factory) -> list[Path]:
 
 @pytest.mark.graph
 @pytest.mark.slow
+@pytest.mark.timeout(1200)  # includes the two runs of the module fixture
 def test_heave_is_tracked_through_three_processes(short_runs) -> None:
     folder = short_runs[0]
     metrics = json.loads((folder / 'metrics.json').read_text())
@@ -65,6 +66,7 @@ def test_heave_is_tracked_through_three_processes(short_runs) -> None:
 
 @pytest.mark.graph
 @pytest.mark.slow
+@pytest.mark.timeout(1200)  # includes the two runs of the module fixture
 def test_lockstep_runs_are_bit_identical(short_runs) -> None:
     # Everything on simulated time; the status topics carry wall-clock rates and are left out.
     topics = ['/clock', '/platform/demand', '/platform/true_motion', '/legs/currents',

@@ -122,6 +122,7 @@ def test_headline_metrics_agree_with_an_independent_computation(scenario: str) -
 
 @pytest.mark.graph
 @pytest.mark.slow
+@pytest.mark.timeout(1500)  # a full 17.5 s roll run takes ~100 s here; room for a loaded CI
 @pytest.mark.parametrize('scenario', SCENARIOS)
 def test_fresh_lockstep_run_matches_reference_bag(scenario: str, tmp_path: Path) -> None:
     env = ros_environment()
