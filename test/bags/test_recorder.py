@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import signal
-import time
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -18,6 +17,7 @@ from stewart_control.convert import legs_to_msg
 from stewart_control.topics import QOS_STATUS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
 from stewart_interfaces.msg import LegState, PlantStatus
 from stewart_model.errors import ParameterError
+from spin_helpers import spin_until
 from stewart_sim import bag_io as B
 from stewart_sim.recorder_node import (DEFAULT_TOPICS, Recorder, parse_key_values,
                                        parse_topic_rates)
@@ -27,12 +27,7 @@ TIMEOUT_S = 15.0
 
 def _spin_until(executor: SingleThreadedExecutor, cond: Callable[[], bool],
                 timeout_s: float = TIMEOUT_S) -> bool:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if cond():
-            return True
-        executor.spin_once(timeout_sec=0.02)
-    return cond()
+    return spin_until(executor, cond, timeout_s, period_s=0.02)
 
 
 @pytest.fixture

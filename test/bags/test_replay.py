@@ -1,7 +1,6 @@
 """replay: every message is republished intact, with the recorded QoS; /clock; loop."""
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -15,6 +14,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from stewart_model.errors import ParameterError
+from spin_helpers import spin_until
 from stewart_sim import bag_io as B
 from stewart_sim.recorder_node import message_class
 from stewart_sim.replay_node import Replay, qos_profile_for
@@ -25,12 +25,7 @@ N_STEPS = 200
 
 def _spin_until(executor: SingleThreadedExecutor, cond: Callable[[], bool],
                 timeout_s: float = TIMEOUT_S) -> bool:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if cond():
-            return True
-        executor.spin_once(timeout_sec=0.02)
-    return cond()
+    return spin_until(executor, cond, timeout_s, period_s=0.02)
 
 
 def _write_bag(path: Path, with_clock: bool = False) -> Path:

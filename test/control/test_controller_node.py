@@ -2,10 +2,10 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
+from spin_helpers import spin_until
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -58,12 +58,7 @@ class Harness:
 
     def spin_until(self, condition, limit_s=10.0):
         """Spin until ``condition()`` holds or ``limit_s`` of wall time passed (a bound only)."""
-        deadline = time.monotonic() + limit_s
-        while time.monotonic() < deadline:
-            if condition():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return condition()
+        return spin_until(self.executor, condition, limit_s)
 
     def send_demand(self, k, pose=np.zeros(6)):
         self.pub_demand.publish(convert.motion_to_msg(k * DT_NS, pose, np.zeros(6), np.zeros(6),

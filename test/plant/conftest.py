@@ -8,6 +8,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from spin_helpers import spin_until
 
 
 class Harness:
@@ -22,12 +23,7 @@ class Harness:
         return node
 
     def spin_until(self, condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
-            if condition():
-                return True
-        return condition()
+        return spin_until(self.executor, condition, timeout_s)
 
     def spin_for(self, duration_s: float) -> None:
         end = time.monotonic() + duration_s

@@ -2,11 +2,11 @@
 from __future__ import annotations
 
 import math
-import time
 from typing import Callable, List
 
 import numpy as np
 import pytest
+from spin_helpers import spin_until
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.context import Context
@@ -56,12 +56,7 @@ class Harness:
         self.executor.add_node(self.test)
 
     def spin_until(self, cond: Callable[[], bool], timeout_s: float = 10.0) -> bool:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if cond():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return cond()
+        return spin_until(self.executor, cond, timeout_s)
 
     def wait_matched(self) -> None:
         assert self.spin_until(lambda: self.clock_pub.get_subscription_count() >= 1
