@@ -100,6 +100,14 @@ if [ "$force" = 1 ] || [ ! -f install/setup.bash ] || [ "$(cat install/.stewart-
         fi
         grep -E '^(Finished|Summary)' log/bootstrap-colcon.txt | sed 's/^/[bootstrap]   /'
     )
+    # numba's machine-code cache lives next to the installed sources; an index written by an
+    # older build can name types that no longer exist, so start it afresh and fill it now, so
+    # that no node (or test) pays the compile time.
+    find install -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) -delete
+    # shellcheck disable=SC1091
+    secs=$(bash -c 'source tools/env.sh && python -c "from stewart_model import _plant_jit as j; print(f\"{j.warm_up():.1f}\")"') \
+        || { echo "bootstrap: compiling the plant step (numba) failed" >&2; exit 1; }
+    say "compiled the plant step (numba) in $secs s"
     echo "$src_hash" > install/.stewart-src
 fi
 say "ready in $(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN{printf "%.1f", b-a}') s"

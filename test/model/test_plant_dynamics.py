@@ -194,7 +194,8 @@ def test_single_state_equals_batch_of_states(platform):
 def test_kept_state_terms_do_not_change_the_trajectory(platform):
     """outputs() and the next step's first stage share the state terms: bitwise the same."""
     cur = _static_currents(platform) + np.array([1.0, -0.5, 0.3, 0.0, 0.2, -0.4])
-    a, b = PlantModel(platform), PlantModel(platform)
+    cfg = PlantConfig(backend='python')       # the state-term reuse is the interpreted path's
+    a, b = PlantModel(platform, config=cfg), PlantModel(platform, config=cfg)
     for _ in range(20):
         a.outputs()
         a.step(cur)

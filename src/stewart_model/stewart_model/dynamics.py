@@ -58,7 +58,7 @@ import math
 import weakref
 from itertools import chain as _chain_it
 from dataclasses import dataclass, field
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -170,11 +170,11 @@ def _flat6(x: Optional[ArrayLike], name: str, n: Optional[int]) -> Tuple[Array, 
     return a, lead
 
 
-def _regdir(v0: Scalar, v1: Scalar, v2: Scalar, inv_scale: float,
-            ops: _Ops) -> Tuple[Scalar, Scalar, Scalar]:
+def _regdir(v0: Scalar, v1: Scalar, v2: Scalar, inv_scale: float, sqrt: Callable,
+            tanh: Callable, maximum: Callable) -> Tuple[Scalar, Scalar, Scalar]:
     """``v/|v| tanh(|v|/scale)`` by components (-> ``v/scale`` as ``v -> 0``)."""
-    x = ops.maximum(ops.sqrt(v0 * v0 + v1 * v1 + v2 * v2) * inv_scale, 1e-12)
-    gain = ops.tanh(x) / x * inv_scale
+    x = maximum(sqrt(v0 * v0 + v1 * v1 + v2 * v2) * inv_scale, 1e-12)
+    gain = tanh(x) / x * inv_scale
     return v0 * gain, v1 * gain, v2 * gain
 
 
@@ -186,7 +186,8 @@ def regularised_sign(x: ArrayLike, scale: float) -> Array:
 def regularised_direction(v: ArrayLike, scale: float) -> Array:
     """Smooth unit direction ``v/|v| tanh(|v|/scale)`` (-> ``v/scale`` as ``v -> 0``)."""
     v = np.asarray(v, dtype=float)
-    return np.stack(_regdir(v[..., 0], v[..., 1], v[..., 2], 1.0 / scale, _ARRAY), axis=-1)
+    return np.stack(_regdir(v[..., 0], v[..., 1], v[..., 2], 1.0 / scale, np.sqrt, np.tanh, np.maximum),
+                    axis=-1)
 
 
 def _solve(A: Array, b: Array, what: str) -> Array:
@@ -447,6 +448,7 @@ def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Sca
     g, m_l, m_u = dc.g, dc.m_l, dc.m_u
     k, crod, hu, hl, l_u = dc.rod_k, dc.rod_c, 0.5 * dc.l_u, 0.5 * dc.l_l, dc.l_u
     cs, cu, inv_reg = dc.c_s, dc.c_u, dc.inv_reg
+    sqrt, tanh, maximum = ops.sqrt, ops.tanh, ops.maximum
     friction = cs > 0.0 or cu > 0.0
     if signs is None:
         signs = [(1.0, 1.0)] * len(pose)
@@ -476,8 +478,8 @@ def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Sca
         rn0, rn1, rn2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
         gm0, gm1, gm2 = r1 * g2 - r2 * g1, r2 * g0 - r0 * g2, r0 * g1 - r1 * g0
         if friction:
-            s0, s1, s2 = _regdir(wl0, wl1, wl2, inv_reg, ops)
-            u0, u1, u2 = _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, ops)
+            s0, s1, s2 = _regdir(wl0, wl1, wl2, inv_reg, sqrt, tanh, maximum)
+            u0, u1, u2 = _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, sqrt, tanh, maximum)
             ks = cs * s_b * inv                               # F coefficient of tau_S x n / l
             es0, es1, es2 = ks * (s1 * n2 - s2 * n1), ks * (s2 * n0 - s0 * n2), ks * (
                 s0 * n1 - s1 * n0)
@@ -674,8 +676,8 @@ def _dirs_kernel(vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar, inv_reg: float
     out = []
     for vg in vel:
         wl0, wl1, wl2 = vg[11], vg[12], vg[13]
-        out.append(_regdir(wl0, wl1, wl2, inv_reg, ops)
-                   + _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, ops))
+        out.append(_regdir(wl0, wl1, wl2, inv_reg, ops.sqrt, ops.tanh, ops.maximum)
+                   + _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, ops.sqrt, ops.tanh, ops.maximum))
     return out
 
 

@@ -236,13 +236,19 @@ def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
                  ujoint: bool = True) -> Groups:
     """Eqs 17-20, 24 and the U-joint axes; ``legs`` holds ``(T^p, B, u1^p)`` per group.
 
-    ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``; ``u1 = R u1^p``,
-    ``s = n x u1``, ``y = s/|s|``, ``m = u1 x y`` (unit: ``u1``, ``y`` orthonormal)
-    and ``n . m = |s|``. ``ujoint=False`` stops after ``n`` (lengths, Jacobian).
+    :func:`_length_kernel` then :func:`_ujoint_kernel`; ``ujoint=False`` stops
+    after the first (lengths, Jacobian).
     """
+    lengths = _length_kernel(R, px, py, pz, legs, sqrt)
+    return _ujoint_kernel(R, lengths, legs, sqrt) if ujoint else lengths
+
+
+def _length_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+                   legs: Sequence[Sequence[Scalar]], sqrt: Callable) -> Groups:
+    """Eqs 17-20: ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``."""
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
     out = []
-    for t0, t1, t2, b0, b1, b2, u0, u1, u2 in legs:
+    for t0, t1, t2, b0, b1, b2, _, _, _ in legs:
         r0 = R00 * t0 + R01 * t1 + R02 * t2
         r1 = R10 * t0 + R11 * t1 + R12 * t2
         r2 = R20 * t0 + R21 * t1 + R22 * t2
@@ -251,12 +257,21 @@ def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
         d2 = r2 + pz - b2
         l = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
         il = 1.0 / l
-        n0 = d0 * il
-        n1 = d1 * il
-        n2 = d2 * il
-        if not ujoint:
-            out.append((r0, r1, r2, d0, d1, d2, l, il, n0, n1, n2))
-            continue
+        out.append((r0, r1, r2, d0, d1, d2, l, il, d0 * il, d1 * il, d2 * il))
+    return out
+
+
+def _ujoint_kernel(R: Sequence[Scalar], lengths: Groups, legs: Sequence[Sequence[Scalar]],
+                   sqrt: Callable) -> Groups:
+    """Eq 24 and the U-joint axes, appended to the :func:`_length_kernel` groups.
+
+    ``u1 = R u1^p``, ``s = n x u1``, ``y = s/|s|``, ``m = u1 x y`` (unit: ``u1``,
+    ``y`` orthonormal) and ``n . m = |s|``.
+    """
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
+    out = []
+    for lg, (_, _, _, _, _, _, u0, u1, u2) in zip(lengths, legs):
+        n0, n1, n2 = lg[8], lg[9], lg[10]
         q0 = R00 * u0 + R01 * u1 + R02 * u2
         q1 = R10 * u0 + R11 * u1 + R12 * u2
         q2 = R20 * u0 + R21 * u1 + R22 * u2
@@ -267,8 +282,8 @@ def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
         y0 = s0 * isg
         y1 = s1 * isg
         y2 = s2 * isg
-        out.append((r0, r1, r2, d0, d1, d2, l, il, n0, n1, n2, q0, q1, q2, y0, y1, y2,
-                    q1 * y2 - q2 * y1, q2 * y0 - q0 * y2, q0 * y1 - q1 * y0, isg))
+        out.append(lg + (q0, q1, q2, y0, y1, y2,
+                         q1 * y2 - q2 * y1, q2 * y0 - q0 * y2, q0 * y1 - q1 * y0, isg))
     return out
 
 

@@ -31,6 +31,9 @@ Equations of motion (Kane, generalised speeds ``u``)::
 
 Integration: fixed-step classical RK4 (default 1 ms, optional substeps); the
 pose is propagated with the Euler-rate map (singular only at pitch = +-90 deg).
+:class:`PlantModel` runs one sample per step through the same kernels compiled
+by numba (:mod:`._plant_jit`); :func:`plant_acceleration` is the array path
+(batches, ``solve_ivp`` references) and the interpreted reference.
 """
 
 from __future__ import annotations
@@ -62,6 +65,9 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
+#: Ways :class:`PlantModel` can evaluate a step (:attr:`PlantConfig.backend`).
+BACKENDS = ('compiled', 'python')
+
 
 @dataclass(frozen=True)
 class PlantConfig:
@@ -85,6 +91,10 @@ class PlantConfig:
         ~c/l ~ 0.3 % of the load, so each pass gains ~3 decades; 3 is ample.
     limit_current : bool
         Clip the input to ``+-actuator.current_limit_a`` as the drive would.
+    backend : {'compiled', 'python'}
+        How :class:`PlantModel` evaluates one step: ``compiled`` runs the same
+        kernels compiled by numba (:mod:`._plant_jit`, ~25x faster), ``python``
+        the interpreted reference path. Results agree to rounding (a test).
     """
 
     dt_s: float = 1e-3
@@ -93,6 +103,7 @@ class PlantConfig:
     end_stop_damping_n_s_per_m: float = 1.4e5
     friction_passes: int = 3
     limit_current: bool = True
+    backend: str = 'compiled'
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
@@ -103,6 +114,9 @@ class PlantConfig:
         if int(self.friction_passes) != self.friction_passes or self.friction_passes < 1:
             raise ParameterError(f'PlantConfig.friction_passes: must be an integer >= 1, '
                                  f'got {self.friction_passes!r}.')
+        if self.backend not in BACKENDS:
+            raise ParameterError(f'PlantConfig.backend: must be one of {BACKENDS}, '
+                                 f'got {self.backend!r}.')
         for name in ('end_stop_stiffness_n_per_m', 'end_stop_damping_n_s_per_m'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
@@ -157,11 +171,16 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
     Beyond ``max_length_m``: ``min(0, -k d - c l')``; below ``min_length_m``:
     ``max(0, k d - c l')``, ``d`` the penetration; zero inside the stroke.
     """
-    l = np.asarray(lengths_m, float)
-    v = np.asarray(rates_m_s, float)
-    k, c = config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m
-    over = l - platform.max_length_m
-    under = platform.min_length_m - l
+    return _end_stop_kernel(np.asarray(lengths_m, float), np.asarray(rates_m_s, float),
+                            platform.min_length_m, platform.max_length_m,
+                            config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m)
+
+
+def _end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
+                     ) -> Array:
+    """:func:`end_stop_force_n` on arrays (also compiled by :mod:`._plant_jit`)."""
+    over = l - l_max
+    under = l_min - l
     f_hi = np.where(over > 0.0, np.minimum(0.0, -k * over - c * v), 0.0)
     f_lo = np.where(under > 0.0, np.maximum(0.0, k * under - c * v), 0.0)
     return f_hi + f_lo
@@ -326,9 +345,15 @@ def _pose_rates(pose: Array, twist: Array) -> Array:
     """
     _, pitch, yaw = pose[3:].tolist()
     v0, v1, v2, w0, w1, w2 = twist.tolist()
+    return np.array((v0, v1, v2) + _euler_rates_kernel(pitch, yaw, w0, w1, w2))
+
+
+def _euler_rates_kernel(pitch: float, yaw: float, w0: float, w1: float, w2: float
+                        ) -> Tuple[float, float, float]:
+    """Roll, pitch, yaw rates [rad/s] from the world angular velocity (floats)."""
     cb, sb, cg, sg = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
     roll_rate = (cg * w0 + sg * w1) / cb
-    return np.array((v0, v1, v2, roll_rate, -sg * w0 + cg * w1, w2 + sb * roll_rate))
+    return roll_rate, -sg * w0 + cg * w1, w2 + sb * roll_rate
 
 
 def plant_state_derivative(platform: Platform, state: ArrayLike, currents_a: ArrayLike,
@@ -376,6 +401,11 @@ class PlantModel:
     def __post_init__(self) -> None:
         self._ac = _actuator_constants(self.platform)
         self._terms: Tuple[bytes, Optional[_ExactState]] = (b'', None)
+        self._jit: Any = None
+        if self.config.backend == 'compiled':
+            from . import _plant_jit              # numba import and compile only when used
+            self._jit = _plant_jit
+            self._jit_constants = _plant_jit.pack_constants(self.platform, self.config)
         self.reset(np.zeros(6) if self.pose is None else self.pose,
                    np.zeros(6) if self.twist is None else self.twist, self.time_s)
 
@@ -441,7 +471,23 @@ class PlantModel:
             raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
         lim = _limited(self.platform, i, self.config)[0]
         h = dt / self.config.substeps
-        x = self._x
+        if self._jit is not None:
+            x, ok = self._jit.rk4(self._x, lim, h, self.config.substeps, *self._jit_constants)
+            if not ok:
+                raise SingularConfigurationError('plant: singular mass matrix.')
+        else:
+            x = self._rk4_python(self._x, lim, h)
+        if not np.all(np.isfinite(x)):
+            raise InvalidInputError(f'PlantModel.step: non-finite state {x} after the step '
+                                    f'(dt {h:g} s too large for the end stops?).')
+        self._x = x
+        self._t += dt
+        self._currents = i
+        self._outputs = None
+        return self.state
+
+    def _rk4_python(self, x: Array, lim: Array, h: float) -> Array:
+        """``substeps`` RK4 steps of ``h`` on the interpreted path (``backend='python'``)."""
         f = self._derivative
         for k in range(self.config.substeps):
             k1 = f(x, lim, keep=k == 0)[0]
@@ -449,24 +495,24 @@ class PlantModel:
             k3 = f(x + (0.5 * h) * k2, lim)[0]
             k4 = f(x + h * k3, lim)[0]
             x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            if not np.all(np.isfinite(x)):
-                raise InvalidInputError(f'PlantModel.step: non-finite state {x} after the step '
-                                        f'(dt {h:g} s too large for the end stops?).')
-        self._x = x
-        self._t += dt
-        self._currents = i
-        self._outputs = None
-        return self.state
+        return x
 
     def outputs(self) -> PlantOutputs:
         """Outputs at the current state with the last applied currents (cached)."""
         if self._outputs is None:
             cur, saturated = _limited(self.platform, self._currents, self.config)
-            dx, f_screw, f_stop, st = self._derivative(self._x, cur, keep=True)
+            if self._jit is not None:
+                dx, f_screw, f_stop, l, ldot, ok = self._jit.evaluate(self._x, cur,
+                                                                      *self._jit_constants)
+                if not ok:
+                    raise SingularConfigurationError('plant: singular mass matrix.')
+            else:
+                dx, f_screw, f_stop, st = self._derivative(self._x, cur, keep=True)
+                l, ldot = st.l, st.ldot
             self._outputs = PlantOutputs(
                 time_s=self._t, pose=self._x[:6].copy(), twist=self._x[6:].copy(),
-                accel=dx[6:], lengths_m=np.array(st.l),
-                length_rates_m_s=np.array(st.ldot), screw_force_n=f_screw,
+                accel=dx[6:], lengths_m=np.array(l),
+                length_rates_m_s=np.array(ldot), screw_force_n=f_screw,
                 end_stop_force_n=f_stop, currents_a=cur, current_saturated=saturated)
         return self._outputs
 

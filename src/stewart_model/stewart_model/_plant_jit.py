@@ -1,0 +1,336 @@
+"""The plant's single-sample step compiled with numba: the same kernels, no second copy.
+
+:class:`~stewart_model.plant_dynamics.PlantModel` spends its time in one place: four
+evaluations of the exact model's forward dynamics per RK4 step, each a few thousand float
+operations spread over a few hundred Python calls. CPython needs ~0.2 ms for one
+evaluation; compiled, it is a few microseconds. This module compiles, unchanged, the
+per-leg kernels that :mod:`~stewart_model.kinematics` and :mod:`~stewart_model.dynamics`
+already run on floats (one sample) and on arrays (batches), and composes them the way
+:func:`stewart_model.dynamics._exact_state` and
+:func:`stewart_model.plant_dynamics._plant_solve` do for one sample.
+
+What is written here rather than taken from a kernel is glue only: moving per-leg tuples
+into the 6x6 / 6x54 matrices of Kane's method, the plant's equation of motion assembled
+from them (the same lines as ``_plant_solve``, which remains the batch path and the
+reference), a 6x6 LU solve, and the RK4 combination. ``test/plant/test_plant_compiled.py``
+holds every output equal to the Python path to rounding.
+
+numba compiles on first use and caches the machine code next to this file
+(``__pycache__``), so only the first process after an install pays the compile time
+(measured in docs/PERFORMANCE.md). No ``fastmath``: IEEE arithmetic, deterministic results.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+from typing import Any, Tuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from . import dynamics as _dyn
+from . import kinematics as _kin
+from . import plant_dynamics as _plant
+
+Array = NDArray[np.float64]
+
+_JIT = {'cache': True, 'nogil': True}
+
+# ------------------------------------------------------------ compiled kernels (unchanged)
+
+_rotation_entries = njit(_kin._rotation_entries, **_JIT)
+_length_kernel = njit(_kin._length_kernel, **_JIT)
+_ujoint_kernel = njit(_kin._ujoint_kernel, **_JIT)
+_velocity_kernel = njit(_kin._velocity_kernel, **_JIT)
+_accel_kernel = njit(_kin._accel_kernel, **_JIT)
+_angular_kernel = njit(_kin._angular_kernel, **_JIT)
+_rest_accels_kernel = njit(_dyn._rest_accels_kernel, **_JIT)
+_loads_kernel = njit(_dyn._loads_kernel, **_JIT)
+_reactions_kernel = njit(_dyn._reactions_kernel, **_JIT)
+_friction_kernel = njit(_dyn._friction_kernel, **_JIT)
+_regdir = njit(_dyn._regdir, **_JIT)
+_platform_kernel = njit(_dyn._platform_kernel, **_JIT)
+_end_stop_kernel = njit(_plant._end_stop_kernel, **_JIT)
+_euler_rates_kernel = njit(_plant._euler_rates_kernel, **_JIT)
+
+
+@njit(**_JIT)
+def _maximum(a: float, b: float) -> float:
+    return max(a, b)
+
+
+# The platform constants ``_platform_kernel`` reads (duck-typed ``dynamics._DynConstants``).
+_PlatformConstants = namedtuple('_PlatformConstants', ('com', 'inertia', 'mass', 'g'))
+
+# ---------------------------------------------------------------- constants vector
+
+#: Layout of the constants vector :func:`pack_constants` builds (read by index below).
+CONSTANT_NAMES = (
+    'neutral_height_m', 'd_l', 'd_u', 'm_l', 'm_u', 'it', 'da', 'g', 'c_s', 'c_u', 'inv_reg',
+    'mass', 'com_x', 'com_y', 'com_z',
+    'I_xx', 'I_xy', 'I_xz', 'I_yx', 'I_yy', 'I_yz', 'I_zx', 'I_zy', 'I_zz',
+    'k_t', 'm_r', 'v_reg', 'lam', 'phi', 'r_b', 'screw_friction',
+    'l_min', 'l_max', 'k_stop', 'c_stop', 'friction_passes')
+
+
+def pack_constants(platform: _plant.Platform, config: _plant.PlantConfig
+                   ) -> Tuple[Array, Array]:
+    """Platform, actuator and plant settings as ``(legs (6, 9), constants)`` float arrays."""
+    kc = _kin._kin_constants(platform)
+    dc = _dyn._dyn_constants(platform)
+    ac = _plant._actuator_constants(platform)
+    values = (kc.neutral_height_m, dc.d_l, dc.d_u, dc.m_l, dc.m_u, dc.it, dc.da, dc.g,
+              dc.c_s, dc.c_u, dc.inv_reg, dc.mass) + dc.com + dc.inertia + (
+              ac.k_t, ac.m_r, ac.v_reg, ac.lam, ac.phi, ac.r_b, float(ac.screw_friction),
+              platform.min_length_m, platform.max_length_m,
+              config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m,
+              float(config.friction_passes))
+    assert len(values) == len(CONSTANT_NAMES)
+    return np.array(kc.legs, dtype=float), np.array(values, dtype=float)
+
+
+# ------------------------------------------------------------------------------ glue
+
+@njit(**_JIT)
+def _solve6(A: Array, b: Array) -> Tuple[Array, bool]:
+    """``A x = b`` for 6x6 ``A`` by LU with partial pivoting; ``ok`` False if singular."""
+    a = A.copy()
+    x = b.copy()
+    n = 6
+    for k in range(n):
+        p = k
+        big = abs(a[k, k])
+        for i in range(k + 1, n):
+            if abs(a[i, k]) > big:
+                big, p = abs(a[i, k]), i
+        if not big > 1e-300:
+            return x, False
+        if p != k:
+            for j in range(n):
+                a[k, j], a[p, j] = a[p, j], a[k, j]
+            x[k], x[p] = x[p], x[k]
+        piv = a[k, k]
+        for i in range(k + 1, n):
+            f = a[i, k] / piv
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    a[i, j] -= f * a[k, j]
+                x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for j in range(k + 1, n):
+            s -= a[k, j] * x[j]
+        x[k] = s / a[k, k]
+    return x, True
+
+
+@njit(**_JIT)
+def _gram(A: Array, w: Array) -> Array:
+    """``A diag(w) A^T`` (loops: no BLAS in the compiled path, so no second thread pool)."""
+    n, m = A.shape
+    out = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for k in range(m):
+                s += A[i, k] * w[k] * A[j, k]
+            out[i, j] = s
+            out[j, i] = s
+    return out
+
+
+@njit(**_JIT)
+def _mv(A: Array, x: Array) -> Array:
+    """``A x``."""
+    n, m = A.shape
+    out = np.zeros(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(m):
+            s += A[i, k] * x[k]
+        out[i] = s
+    return out
+
+
+@njit(**_JIT)
+def _vm(x: Array, A: Array) -> Array:
+    """``x^T A``."""
+    n, m = A.shape
+    out = np.zeros(m)
+    for k in range(n):
+        xk = x[k]
+        for j in range(m):
+            out[j] += xk * A[k, j]
+    return out
+
+
+@njit(**_JIT)
+def _sgn(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(**_JIT)
+def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
+              ) -> Tuple[Array, Array, Array, Array, Array, bool]:
+    """State derivative (12,) at ``x`` for limited ``currents``; screw, stop forces, l, l'.
+
+    One sample of ``dynamics._exact_state`` followed by ``plant_dynamics._plant_solve``.
+    """
+    zh, d_l, d_u, m_l, m_u, it, da, g = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]
+    c_s, c_u, inv_reg = c[8], c[9], c[10]
+    dc = _PlatformConstants((c[12], c[13], c[14]),
+                            (c[15], c[16], c[17], c[18], c[19], c[20], c[21], c[22], c[23]),
+                            c[11], g)
+    k_t, m_r, v_reg, lam, phi, r_b = c[24], c[25], c[26], c[27], c[28], c[29]
+    screw_friction = c[30] > 0.0
+    l_min, l_max, k_stop, c_stop = c[31], c[32], c[33], c[34]
+    passes = int(c[35])
+    legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
+
+    # --- kinematics at (pose, twist), zero platform acceleration
+    R = _rotation_entries(x[3], x[4], x[5])
+    pose = _ujoint_kernel(R, _length_kernel(R, x[0], x[1], x[2] + zh, legs, math.sqrt), legs,
+                          math.sqrt)
+    w0, w1, w2 = x[9], x[10], x[11]
+    vel = _velocity_kernel(pose, x[6], x[7], x[8], w0, w1, w2)
+    acc = _accel_kernel(pose, vel, w0, w1, w2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ang = _angular_kernel(pose, vel, acc, w0, w1, w2, 0.0, 0.0, 0.0)
+
+    # --- partial velocities: the velocity kernel at the six unit twists
+    Y = np.zeros((6, 54))            # rows: unit twists; [v_lower, v_upper, w_leg], 6 c + leg
+    Ysp = np.zeros((6, 6))           # leg spin
+    Jt = np.zeros((6, 6))            # J_l^T: l' per unit twist (rows) and leg (columns)
+    for k in range(6):
+        e = np.zeros(6)
+        e[k] = 1.0
+        vk = _velocity_kernel(pose, e[0], e[1], e[2], e[3], e[4], e[5])
+        for i in range(6):
+            v = vk[i]
+            Y[k, i], Y[k, 6 + i], Y[k, 12 + i] = d_l * v[7], d_l * v[8], d_l * v[9]
+            Y[k, 18 + i] = v[3] - d_u * v[7]
+            Y[k, 24 + i] = v[4] - d_u * v[8]
+            Y[k, 30 + i] = v[5] - d_u * v[9]
+            Y[k, 36 + i], Y[k, 42 + i], Y[k, 48 + i] = v[11], v[12], v[13]
+            Ysp[k, i] = v[10]
+            Jt[k, i] = v[6]
+
+    # --- mass matrix and bias of the legs and of the top assembly
+    weights = np.empty(54)
+    weights[:18], weights[18:36], weights[36:] = m_l, m_u, it
+    M = _gram(Y, weights) + _gram(Ysp, np.full(6, da))
+    acc0 = _rest_accels_kernel(pose, acc, ang, d_l, d_u)
+    loads0 = _loads_kernel(pose, vel, acc0, None, m_l, m_u, it, da, g)
+    G = np.empty(54)
+    for i in range(6):
+        for q in range(9):
+            G[6 * q + i] = loads0[i][q]
+    h = _mv(Y, G)
+    Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
+    for i in range(6):
+        h[i] += hp[i]
+        for j in range(6):
+            M[i, j] += Mp[i][j]
+    dirs = []
+    for i in range(6):
+        wl0, wl1, wl2 = vel[i][11], vel[i][12], vel[i][13]
+        dirs.append(_regdir(wl0, wl1, wl2, inv_reg, math.sqrt, math.tanh, _maximum)
+                    + _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, math.sqrt, math.tanh, _maximum))
+    l = np.empty(6)
+    ldot = np.empty(6)
+    lddot0 = np.empty(6)
+    for i in range(6):
+        l[i], ldot[i], lddot0[i] = pose[i][6], vel[i][6], acc[i][3]
+
+    # --- forward dynamics with the screw's power-flow sign and joint friction (_plant_solve)
+    f_stop = _end_stop_kernel(l, ldot, l_min, l_max, k_stop, c_stop)
+    torque = k_t * currents
+    joint_friction = c_s > 0.0 or c_u > 0.0
+    if not (joint_friction or screw_friction):
+        passes = 1
+    drive = torque - m_r * lddot0
+    t_net = drive.copy()
+    q_fric = np.zeros(6)
+    torques = [(0.0, 0.0, 0.0, 0.0, 0.0, 0.0) for _ in range(6)]
+    spin_sign = np.tanh(ldot / v_reg)
+    accel = np.zeros(6)
+    f_screw = np.zeros(6)
+    ok = True
+    for p in range(passes):
+        k_sigma = np.empty(6)
+        for i in range(6):
+            k_sigma[i] = 1.0 / (r_b * math.tan(lam + _sgn(t_net[i]) * spin_sign[i] * phi))
+        m_tot = M + _gram(Jt, k_sigma * m_r)
+        base = _mv(Jt, k_sigma * drive + f_stop) - h
+        accel, ok = _solve6(m_tot, base + q_fric)
+        if not ok:
+            break
+        lddot = _vm(accel, Jt) + lddot0
+        t_net = torque - m_r * lddot
+        f_screw = k_sigma * t_net
+        if joint_friction and p < passes - 1:
+            d = _vm(accel, Y)
+            delta = [(d[i], d[6 + i], d[12 + i], d[18 + i], d[24 + i], d[30 + i], d[36 + i],
+                      d[42 + i], d[48 + i]) for i in range(6)]
+            loads = _loads_kernel(pose, vel, acc0, delta, m_l, m_u, it, da, g)
+            reactions = _reactions_kernel(pose, loads, f_screw + f_stop, torques, d_l, d_u)
+            torques = _friction_kernel(reactions, dirs, c_s, c_u, math.sqrt)
+            # Q_fric = J_w^T (tau_S + tau_U) - [0; sum tau_U]  (dynamics._friction_q)
+            T = np.empty(18)
+            for i in range(6):
+                tq = torques[i]
+                T[i], T[6 + i], T[12 + i] = tq[0] + tq[3], tq[1] + tq[4], tq[2] + tq[5]
+            q_fric = _mv(Y[:, 36:54], T)
+            for i in range(6):
+                q_fric[3] -= torques[i][3]
+                q_fric[4] -= torques[i][4]
+                q_fric[5] -= torques[i][5]
+    xdot = np.empty(12)
+    xdot[0], xdot[1], xdot[2] = x[6], x[7], x[8]
+    xdot[3], xdot[4], xdot[5] = _euler_rates_kernel(x[4], x[5], w0, w1, w2)
+    xdot[6:] = accel
+    return xdot, f_screw, f_stop, l, ldot, ok
+
+
+@njit(**_JIT)
+def _rk4(x: Array, currents: Array, h: float, substeps: int, legs: Array, c: Array
+         ) -> Tuple[Array, bool]:
+    """``substeps`` classical RK4 steps of ``h`` with the currents held (PlantModel.step)."""
+    for _ in range(substeps):
+        k1, _, _, _, _, ok1 = _evaluate(x, currents, legs, c)
+        k2, _, _, _, _, ok2 = _evaluate(x + (0.5 * h) * k1, currents, legs, c)
+        k3, _, _, _, _, ok3 = _evaluate(x + (0.5 * h) * k2, currents, legs, c)
+        k4, _, _, _, _, ok4 = _evaluate(x + h * k3, currents, legs, c)
+        if not (ok1 and ok2 and ok3 and ok4):
+            return x, False
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x, True
+
+
+def evaluate(x: Array, currents: Array, legs: Array, constants: Array
+             ) -> Tuple[Array, Array, Array, Array, Array, bool]:
+    """``(xdot, screw force, end-stop force, l, l', ok)`` at state ``x`` (12,) [SI]."""
+    return _evaluate(x, currents, legs, constants)
+
+
+def rk4(x: Array, currents: Array, h_s: float, substeps: int, legs: Array, constants: Array
+        ) -> Tuple[Array, bool]:
+    """New state after ``substeps`` RK4 steps of ``h_s`` [s]; ``ok`` False if singular."""
+    return _rk4(x, currents, h_s, substeps, legs, constants)
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) the step functions; returns the seconds taken.
+
+    ``tools/bootstrap.sh`` calls it after a build, so no node pays the compile time.
+    """
+    import time
+
+    from . import default_platform
+    t0 = time.perf_counter()
+    legs, consts = pack_constants(default_platform(), _plant.PlantConfig())
+    x = np.zeros(12)
+    evaluate(x, np.zeros(6), legs, consts)
+    rk4(x, np.zeros(6), 1e-3, 1, legs, consts)
+    return time.perf_counter() - t0
