@@ -1,4 +1,4 @@
-"""The compiled plant step (stewart_model._plant_jit) against the interpreted reference path.
+"""The compiled plant step (stewart_model._compiled) against the interpreted reference path.
 
 Both paths run the same kernels; the compiled glue (matrix assembly, 6x6 LU, RK4) is written
 separately, so these tests hold it to the interpreted path to rounding on states that exercise
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from dynamics_fixtures import make_platform, roll_demand
-from stewart_model import _plant_jit
+from stewart_model import _compiled
 from stewart_model.errors import ParameterError
 from stewart_model.plant_dynamics import PlantConfig, PlantModel
 
@@ -35,11 +35,11 @@ def _states(rng, n, scale=1.0):
 def test_evaluate_equals_interpreted_derivative(overrides):
     plat = make_platform(**overrides)
     model = PlantModel(plat, config=PlantConfig(backend='python'))
-    legs, consts = _plant_jit.pack_constants(plat, model.config)
+    legs, consts = _compiled.pack_constants(plat, model.config)
     rng = np.random.default_rng(11)
     for x in _states(rng, 40):
         cur = rng.uniform(-30, 30, 6)
-        xdot, f_screw, f_stop, l, ldot, ok = _plant_jit.evaluate(x, cur, legs, consts)
+        xdot, f_screw, f_stop, l, ldot, ok = _compiled.evaluate(x, cur, legs, consts)
         ref_xdot, ref_screw, ref_stop, st = model._derivative(x, cur)
         assert ok
         np.testing.assert_allclose(xdot, ref_xdot, rtol=1e-12, atol=1e-12)
@@ -52,7 +52,7 @@ def test_evaluate_equals_interpreted_derivative(overrides):
 def test_end_stops_equal_when_legs_are_beyond_the_stroke(platform):
     """Poses far out so that some legs are past a stop: the stop forces agree and act."""
     model = PlantModel(platform, config=PlantConfig(backend='python'))
-    legs, consts = _plant_jit.pack_constants(platform, model.config)
+    legs, consts = _compiled.pack_constants(platform, model.config)
     rng = np.random.default_rng(12)
     active = 0
     for x in _states(rng, 60, scale=4.0):
@@ -60,7 +60,7 @@ def test_end_stops_equal_when_legs_are_beyond_the_stroke(platform):
             ref = model._derivative(x, np.zeros(6))
         except Exception:                  # past a singularity: nothing to compare
             continue
-        out = _plant_jit.evaluate(x, np.zeros(6), legs, consts)
+        out = _compiled.evaluate(x, np.zeros(6), legs, consts)
         np.testing.assert_allclose(out[2], ref[2], rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(out[0], ref[0], rtol=1e-10, atol=1e-9)
         active += int(np.any(ref[2] != 0.0))
@@ -100,18 +100,18 @@ def test_lu_solve_matches_numpy_and_flags_singular():
     for _ in range(50):
         A = rng.normal(size=(6, 6))
         b = rng.normal(size=6)
-        x, ok = _plant_jit._solve6(A, b)
+        x, ok = _compiled._solve6(A, b)
         assert ok
         np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9, atol=1e-11)
     A = rng.normal(size=(6, 6))
     A[3] = A[1] * 2.0
     A[:, 5] = 0.0
-    assert not _plant_jit._solve6(A, np.ones(6))[1]
+    assert not _compiled._solve6(A, np.ones(6))[1]
 
 
 def test_constants_layout_is_complete(platform):
-    legs, consts = _plant_jit.pack_constants(platform, PlantConfig())
-    assert legs.shape == (6, 9) and consts.shape == (len(_plant_jit.CONSTANT_NAMES),)
+    legs, consts = _compiled.pack_constants(platform, PlantConfig())
+    assert legs.shape == (6, 9) and consts.shape == (len(_compiled.CONSTANT_NAMES),)
     assert np.all(np.isfinite(consts))
 
 

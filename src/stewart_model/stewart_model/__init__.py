@@ -11,6 +11,7 @@ the neutral height; twists and accelerations in the world frame.
 
 from .actuator import ActuatorDemand, axial_force_from_current_n, motor_current, motor_torque_nm
 from .dynamics import MODELS, ForceBreakdown, inverse_dynamics, platform_wrench
+from .feedforward import FEEDFORWARD_MODELS, Feedforward, feedforward
 from .errors import (ConvergenceError, InvalidInputError, ParameterError,
                      SingularConfigurationError, StewartError, StrokeLimitError,
                      UnreachablePoseError)
@@ -33,6 +34,7 @@ from .rotations import (angular_velocity_to_euler_rates, euler_rate_matrix,
                         rpy_from_matrix, rpy_from_quaternion)
 
 __all__ = [
+    'FEEDFORWARD_MODELS', 'Feedforward', 'feedforward',
     # errors
     'StewartError', 'ParameterError', 'InvalidInputError', 'UnreachablePoseError',
     'StrokeLimitError', 'SingularConfigurationError', 'ConvergenceError',

@@ -417,7 +417,7 @@ class ForceBreakdown:
 
 def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
                      w2: Scalar, dc: _DynConstants, paper: bool,
-                     signs: Optional[Sequence[Tuple[Any, Any]]], ops: _Ops) -> Groups:
+                     signs: Optional[Sequence[Tuple[Any, Any]]], dirs: Groups) -> Groups:
     """Per-leg terms of eqs 25-31 (enhanced model) for normal-load signs ``s_b``, ``s_t``.
 
     Lower leg: uniform slender rod hinged at ``B`` with zero axial inertia, so its
@@ -442,18 +442,20 @@ def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Sca
     platform (D-E6). Per leg the force on the platform is
     ``F col_f + f_0`` and the moment about ``p`` ``F col_m + m_0``.
 
+    ``dirs``: per group the regularised directions of ``omega_leg`` and
+    ``omega_leg - w`` (:func:`_dirs_kernel`).
+
     Returns per group ``col_f, col_m, f_0, m_0`` (3 each), then the
     friction-free ``n, r x n, f_0, m_0`` (3 each), ``N_B - s_b F`` and ``B^u . n``.
     """
     g, m_l, m_u = dc.g, dc.m_l, dc.m_u
     k, crod, hu, hl, l_u = dc.rod_k, dc.rod_c, 0.5 * dc.l_u, 0.5 * dc.l_l, dc.l_u
-    cs, cu, inv_reg = dc.c_s, dc.c_u, dc.inv_reg
-    sqrt, tanh, maximum = ops.sqrt, ops.tanh, ops.maximum
+    cs, cu = dc.c_s, dc.c_u
     friction = cs > 0.0 or cu > 0.0
     if signs is None:
         signs = [(1.0, 1.0)] * len(pose)
     out = []
-    for pg, vg, ag, (s_b, s_t) in zip(pose, vel, acc, signs):
+    for pg, vg, ag, (s_b, s_t), dg in zip(pose, vel, acc, signs, dirs):
         r0, r1, r2, _, _, _, l, il, n0, n1, n2 = pg[:11]
         nd0, nd1, nd2, _, wl0, wl1, wl2 = vg[7:]
         at0, at1, at2, _, ndd0, ndd1, ndd2 = ag
@@ -478,8 +480,7 @@ def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Sca
         rn0, rn1, rn2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
         gm0, gm1, gm2 = r1 * g2 - r2 * g1, r2 * g0 - r0 * g2, r0 * g1 - r1 * g0
         if friction:
-            s0, s1, s2 = _regdir(wl0, wl1, wl2, inv_reg, sqrt, tanh, maximum)
-            u0, u1, u2 = _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, sqrt, tanh, maximum)
+            s0, s1, s2, u0, u1, u2 = dg
             ks = cs * s_b * inv                               # F coefficient of tau_S x n / l
             es0, es1, es2 = ks * (s1 * n2 - s2 * n1), ks * (s2 * n0 - s0 * n2), ks * (
                 s0 * n1 - s1 * n0)
@@ -518,7 +519,8 @@ def _enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar],
     """
     ops = _FLOAT if _is_float(pose) else _ARRAY
     friction = dc.c_s > 0.0 or dc.c_u > 0.0
-    legs = _enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, paper, None, ops)
+    dirs = _dirs_kernel(vel, w[0], w[1], w[2], dc.inv_reg, ops)
+    legs = _enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, paper, None, dirs)
     what = 'enhanced inverse dynamics (eqs 28, 30)'
     if ops is _FLOAT:
         L = _stack_legs(legs)                                # (6 legs, 26)
@@ -561,7 +563,7 @@ def _enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar],
             signs = (list(zip(s_b.tolist(), s_t.tolist())) if ops is _FLOAT
                      else [(s_b, s_t)])
             L = _stack_legs(_enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, paper,
-                                             signs, ops))
+                                             signs, dirs))
             F = _solve(np.swapaxes(L[..., 0:6], -1, -2), W - L[..., 6:12].sum(axis=-2), what)
             passes += 1
     return F, F_nf, F_rigid, F - bua, passes

@@ -298,9 +298,10 @@ def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike]
                  max_step_m: float, max_step_rad: float) -> FKResult:
     """:func:`forward_kinematics` for one sample (6,): the same iteration, without masks.
 
-    Every step of the batch path is mirrored (status codes, step limiting,
-    backtracking, stall detection), so both give the same result; a test
-    compares them.
+    The iteration runs compiled (:func:`stewart_model._compiled.fk_newton`, the
+    same length and Jacobian kernels); every step of the batch path is mirrored
+    (status codes, step limiting, backtracking, stall detection), so both give the
+    same result; a test compares them.
     """
     P = np.zeros(6) if initial_pose is None else np.array(initial_pose, dtype=float)
     if P.shape != (6,):
@@ -313,42 +314,9 @@ def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike]
     if check_stroke and ((L < platform.min_length_m) | (L > platform.max_length_m)).any():
         return _finish(platform, L, P, 0, math.inf, J, FK_OUTSIDE_STROKE, tol_m,
                        raise_on_failure)
-    Jb, lb = _jacobian_flat(platform, P[None])
-    J = Jb[0]
-    f = lb[0] - L
-    res = float(np.abs(f).max())
-    residual, it_done, code = res, 0, FK_OK
-    if res > tol_m:
-        for it in range(1, max_iterations + 1):
-            Jp = J.copy()
-            Jp[:, 3:] = np.matmul(Jp[:, 3:], euler_rate_matrix(P[3:]))
-            try:
-                step = np.linalg.solve(Jp, -f)
-            except np.linalg.LinAlgError:
-                code = FK_SINGULAR
-                break
-            scale = min(1.0, min(max_step_m / max(float(np.abs(step[:3]).max()), 1e-300),
-                                 max_step_rad / max(float(np.abs(step[3:]).max()), 1e-300)))
-            step = step * scale
-            trial = P + step
-            Jb, lb = _jacobian_flat(platform, trial[None])
-            f_try = lb[0] - L
-            res_try = float(np.abs(f_try).max())
-            for _ in range(8):
-                if res_try < res or not res_try > tol_m:
-                    break
-                step = step * 0.5
-                trial = P + step
-                Jb, lb = _jacobian_flat(platform, trial[None])
-                f_try = lb[0] - L
-                res_try = float(np.abs(f_try).max())
-            P, J, it_done, residual = trial, Jb[0], it, res_try
-            if res_try <= tol_m:
-                break
-            if not res_try < res:                   # cannot reduce the residual: no solution
-                code = FK_NOT_CONVERGED
-                break
-            f, res = f_try, res_try
-        else:
-            code = FK_NOT_CONVERGED
+    from . import _compiled                   # numba: imported (and loaded) when first used
+    legs = _compiled.leg_table(platform)
+    P, J, it_done, residual, code = _compiled.fk_newton(
+        np.ascontiguousarray(L, dtype=float), P, legs, platform.neutral_height_m, tol_m,
+        max_iterations, max_step_m, max_step_rad)
     return _finish(platform, L, P, it_done, residual, J, code, tol_m, raise_on_failure)

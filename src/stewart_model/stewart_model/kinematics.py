@@ -182,15 +182,18 @@ class _KinConstants:
     """Platform geometry laid out for the kernels (built once per platform).
 
     ``legs[i]`` = ``(T_i^p, B_i, u1_i^p)`` as nine floats (per-leg loop);
-    ``leg_arrays`` = the same nine quantities as (6,) arrays (vectorised kernels).
+    ``leg_arrays`` = the same nine quantities as (6,) arrays (vectorised kernels);
+    ``leg_table`` = the (6, 9) array (compiled code).
     """
 
-    __slots__ = ('legs', 'leg_arrays', 'neutral_height_m', '__weakref__')
+    __slots__ = ('legs', 'leg_arrays', 'leg_table', 'neutral_height_m', '__weakref__')
 
     def __init__(self, platform: Platform) -> None:
         table = np.concatenate([platform.top_joints_platform, platform.base_joints_world,
                                 platform.ujoint_axes_platform], axis=1)          # (6, 9)
         self.legs: List[Tuple[float, ...]] = [tuple(row) for row in table.tolist()]
+        self.leg_table = np.ascontiguousarray(table)          # (6, 9), for compiled code
+        self.leg_table.flags.writeable = False
         cols = np.ascontiguousarray(table.T)
         cols.flags.writeable = False
         self.leg_arrays: Tuple[Array, ...] = tuple(cols)

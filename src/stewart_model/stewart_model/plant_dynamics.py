@@ -32,7 +32,7 @@ Equations of motion (Kane, generalised speeds ``u``)::
 Integration: fixed-step classical RK4 (default 1 ms, optional substeps); the
 pose is propagated with the Euler-rate map (singular only at pitch = +-90 deg).
 :class:`PlantModel` runs one sample per step through the same kernels compiled
-by numba (:mod:`._plant_jit`); :func:`plant_acceleration` is the array path
+by numba (:mod:`._compiled`); :func:`plant_acceleration` is the array path
 (batches, ``solve_ivp`` references) and the interpreted reference.
 """
 
@@ -93,7 +93,7 @@ class PlantConfig:
         Clip the input to ``+-actuator.current_limit_a`` as the drive would.
     backend : {'compiled', 'python'}
         How :class:`PlantModel` evaluates one step: ``compiled`` runs the same
-        kernels compiled by numba (:mod:`._plant_jit`, ~25x faster), ``python``
+        kernels compiled by numba (:mod:`._compiled`, ~25x faster), ``python``
         the interpreted reference path. Results agree to rounding (a test).
     """
 
@@ -178,7 +178,7 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
 
 def _end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
                      ) -> Array:
-    """:func:`end_stop_force_n` on arrays (also compiled by :mod:`._plant_jit`)."""
+    """:func:`end_stop_force_n` on arrays (also compiled by :mod:`._compiled`)."""
     over = l - l_max
     under = l_min - l
     f_hi = np.where(over > 0.0, np.minimum(0.0, -k * over - c * v), 0.0)
@@ -403,9 +403,9 @@ class PlantModel:
         self._terms: Tuple[bytes, Optional[_ExactState]] = (b'', None)
         self._jit: Any = None
         if self.config.backend == 'compiled':
-            from . import _plant_jit              # numba import and compile only when used
-            self._jit = _plant_jit
-            self._jit_constants = _plant_jit.pack_constants(self.platform, self.config)
+            from . import _compiled              # numba import and compile only when used
+            self._jit = _compiled
+            self._jit_constants = _compiled.pack_constants(self.platform, self.config)
         self.reset(np.zeros(6) if self.pose is None else self.pose,
                    np.zeros(6) if self.twist is None else self.twist, self.time_s)
 

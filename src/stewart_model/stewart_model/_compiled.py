@@ -1,4 +1,7 @@
-"""The plant's single-sample step compiled with numba: the same kernels, no second copy.
+"""Single-sample paths compiled with numba: the same kernels, no second copy of an equation.
+
+Two paths run once per 1 ms step and dominate the suite's cost: the plant's RK4 step of the
+exact model, and the controller's forward kinematics of the measured leg lengths.
 
 :class:`~stewart_model.plant_dynamics.PlantModel` spends its time in one place: four
 evaluations of the exact model's forward dynamics per RK4 step, each a few thousand float
@@ -30,9 +33,11 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from . import actuator as _act
 from . import dynamics as _dyn
 from . import kinematics as _kin
 from . import plant_dynamics as _plant
+from .forward_kinematics import FK_NOT_CONVERGED, FK_OK, FK_SINGULAR
 
 Array = NDArray[np.float64]
 
@@ -54,6 +59,9 @@ _regdir = njit(_dyn._regdir, **_JIT)
 _platform_kernel = njit(_dyn._platform_kernel, **_JIT)
 _end_stop_kernel = njit(_plant._end_stop_kernel, **_JIT)
 _euler_rates_kernel = njit(_plant._euler_rates_kernel, **_JIT)
+_jacobian_rows = njit(_kin._jacobian_rows, **_JIT)
+_enhanced_kernel = njit(_dyn._enhanced_kernel, **_JIT)
+_torque = njit(_act._torque, **_JIT)
 
 
 @njit(**_JIT)
@@ -75,6 +83,11 @@ CONSTANT_NAMES = (
     'l_min', 'l_max', 'k_stop', 'c_stop', 'friction_passes')
 
 
+def leg_table(platform: _plant.Platform) -> Array:
+    """``(T^p, B, u1^p)`` of the six legs as a (6, 9) array (``kinematics._KinConstants``)."""
+    return _kin._kin_constants(platform).leg_table
+
+
 def pack_constants(platform: _plant.Platform, config: _plant.PlantConfig
                    ) -> Tuple[Array, Array]:
     """Platform, actuator and plant settings as ``(legs (6, 9), constants)`` float arrays."""
@@ -88,7 +101,7 @@ def pack_constants(platform: _plant.Platform, config: _plant.PlantConfig
               config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m,
               float(config.friction_passes))
     assert len(values) == len(CONSTANT_NAMES)
-    return np.array(kc.legs, dtype=float), np.array(values, dtype=float)
+    return kc.leg_table, np.array(values, dtype=float)
 
 
 # ------------------------------------------------------------------------------ glue
@@ -167,6 +180,18 @@ def _vm(x: Array, A: Array) -> Array:
 
 
 @njit(**_JIT)
+def _dirs(vel, w0: float, w1: float, w2: float, inv_reg: float):
+    """``dynamics._dirs_kernel`` for one sample (its ``_regdir`` calls, compiled)."""
+    out = []
+    for i in range(6):
+        wl0, wl1, wl2 = vel[i][11], vel[i][12], vel[i][13]
+        out.append(_regdir(wl0, wl1, wl2, inv_reg, math.sqrt, math.tanh, _maximum)
+                   + _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, math.sqrt, math.tanh,
+                             _maximum))
+    return out
+
+
+@njit(**_JIT)
 def _sgn(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
@@ -232,11 +257,7 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
         h[i] += hp[i]
         for j in range(6):
             M[i, j] += Mp[i][j]
-    dirs = []
-    for i in range(6):
-        wl0, wl1, wl2 = vel[i][11], vel[i][12], vel[i][13]
-        dirs.append(_regdir(wl0, wl1, wl2, inv_reg, math.sqrt, math.tanh, _maximum)
-                    + _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, math.sqrt, math.tanh, _maximum))
+    dirs = _dirs(vel, w0, w1, w2, inv_reg)
     l = np.empty(6)
     ldot = np.empty(6)
     lddot0 = np.empty(6)
@@ -320,6 +341,215 @@ def rk4(x: Array, currents: Array, h_s: float, substeps: int, legs: Array, const
     return _rk4(x, currents, h_s, substeps, legs, constants)
 
 
+# ------------------------------------------------------------------ forward kinematics
+
+_FK_OK, _FK_NOT_CONVERGED, _FK_SINGULAR = FK_OK, FK_NOT_CONVERGED, FK_SINGULAR
+
+
+@njit(**_JIT)
+def _jacobian_and_lengths(P: Array, legs: Array, zh: float) -> Tuple[Array, Array]:
+    """Leg Jacobian (6, 6) rows ``[n, r x n]`` and lengths (6,) at pose ``P`` (6,)."""
+    R = _rotation_entries(P[3], P[4], P[5])
+    rows = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs]
+    groups = _length_kernel(R, P[0], P[1], P[2] + zh, rows, math.sqrt)
+    J = np.empty((6, 6))
+    lengths = np.empty(6)
+    for i in range(6):
+        row = _jacobian_rows(groups[i])
+        for j in range(6):
+            J[i, j] = row[j]
+        lengths[i] = groups[i][6]
+    return J, lengths
+
+
+@njit(**_JIT)
+def _fk_newton(L: Array, P: Array, legs: Array, zh: float, tol_m: float, max_iterations: int,
+               max_step_m: float, max_step_rad: float
+               ) -> Tuple[Array, Array, int, float, int]:
+    """Newton-Raphson of ``forward_kinematics._forward_one``: ``(pose, J, iterations,
+    residual, status)``, the same step limiting, backtracking and stall detection."""
+    J, lb = _jacobian_and_lengths(P, legs, zh)
+    f = lb - L
+    res = np.max(np.abs(f))
+    residual, it_done, code = res, 0, _FK_OK
+    if res > tol_m:
+        converged_or_stopped = False
+        for it in range(1, max_iterations + 1):
+            # J in pose-rate coordinates: J[:, 3:] E(rpy), E = [Rz Ry e_x, Rz e_y, e_z]
+            cb, cg = math.cos(P[4]), math.cos(P[5])
+            sb, sg = math.sin(P[4]), math.sin(P[5])
+            Jp = J.copy()
+            for i in range(6):
+                a, b, c = J[i, 3], J[i, 4], J[i, 5]
+                Jp[i, 3] = a * (cg * cb) + b * (sg * cb) + c * -sb
+                Jp[i, 4] = a * -sg + b * cg
+                Jp[i, 5] = c
+            step, ok = _solve6(Jp, -f)
+            if not ok:
+                code = _FK_SINGULAR
+                converged_or_stopped = True
+                break
+            scale = min(1.0, min(max_step_m / max(np.max(np.abs(step[:3])), 1e-300),
+                                 max_step_rad / max(np.max(np.abs(step[3:])), 1e-300)))
+            step = step * scale
+            trial = P + step
+            Jt, lt = _jacobian_and_lengths(trial, legs, zh)
+            f_try = lt - L
+            res_try = np.max(np.abs(f_try))
+            for _ in range(8):
+                if res_try < res or not res_try > tol_m:
+                    break
+                step = step * 0.5
+                trial = P + step
+                Jt, lt = _jacobian_and_lengths(trial, legs, zh)
+                f_try = lt - L
+                res_try = np.max(np.abs(f_try))
+            P, J, it_done, residual = trial, Jt, it, res_try
+            if res_try <= tol_m:
+                converged_or_stopped = True
+                break
+            if not res_try < res:                   # cannot reduce the residual: no solution
+                code = _FK_NOT_CONVERGED
+                converged_or_stopped = True
+                break
+            f, res = f_try, res_try
+        if not converged_or_stopped:
+            code = _FK_NOT_CONVERGED
+    return P, J, it_done, residual, code
+
+
+def fk_newton(lengths_m: Array, initial_pose: Array, legs: Array, neutral_height_m: float,
+              tol_m: float, max_iterations: int, max_step_m: float, max_step_rad: float
+              ) -> Tuple[Array, Array, int, float, int]:
+    """Compiled forward-kinematics iteration for one sample (see :func:`_fk_newton`)."""
+    return _fk_newton(lengths_m, initial_pose, legs, neutral_height_m, tol_m,
+                      int(max_iterations), max_step_m, max_step_rad)
+
+
+# ------------------------------------------------------------------------- feedforward
+
+#: Models :func:`feedforward` computes compiled (``exact`` stays on the interpreted path).
+FEEDFORWARD_MODELS = ('none', 'rigid', 'enhanced', 'enhanced_paper')
+
+# Duck-typed stand-ins for ``dynamics._DynConstants`` (what ``_enhanced_kernel`` and
+# ``_platform_kernel`` read) and ``params.ActuatorParams`` (what ``actuator._torque`` reads).
+_DynamicsConstants = namedtuple('_DynamicsConstants', (
+    'g', 'm_l', 'm_u', 'rod_k', 'rod_c', 'l_l', 'l_u', 'c_s', 'c_u', 'inv_reg', 'com',
+    'inertia', 'mass'))
+_ActuatorConstants = namedtuple('_ActuatorConstants', (
+    'screw_lead_m', 'screw_radius_m', 'screw_friction_coefficient',
+    'regularisation_velocity_m_s', 'rotor_inertia_kg_m2', 'screw_inertia_kg_m2'))
+
+
+def pack_feedforward_constants(platform: _plant.Platform) -> Array:
+    """Constants of :func:`feedforward` as one float vector (order of the two tuples above)."""
+    dc = _dyn._dyn_constants(platform)
+    a = platform.actuator
+    return np.array((platform.neutral_height_m, dc.g, dc.m_l, dc.m_u, dc.rod_k, dc.rod_c,
+                     dc.l_l, dc.l_u, dc.c_s, dc.c_u, dc.inv_reg) + dc.com + dc.inertia
+                    + (dc.mass, a.screw_lead_m, a.screw_radius_m, a.screw_friction_coefficient,
+                       a.regularisation_velocity_m_s, a.rotor_inertia_kg_m2,
+                       a.screw_inertia_kg_m2, a.torque_constant_nm_per_a), dtype=float)
+
+
+@njit(**_JIT)
+def _enhanced_solve(pose, vel, acc, w0: float, w1: float, w2: float, W: Array, dc,
+                    paper: bool) -> Tuple[Array, bool]:
+    """One sample of ``dynamics._enhanced_solve``: ``F`` [N] and ``ok`` (False if singular)."""
+    friction = dc.c_s > 0.0 or dc.c_u > 0.0
+    dirs = _dirs(vel, w0, w1, w2, dc.inv_reg)
+    legs = _enhanced_kernel(pose, vel, acc, w0, w1, w2, dc, paper, None, dirs)
+    L = np.empty((6, 26))
+    for i in range(6):
+        for k in range(26):
+            L[i, k] = legs[i][k]
+    S = L.sum(axis=0)
+    lax, bua = L[:, 24].copy(), L[:, 25].copy()
+    F, ok = _solve6(L[:, 12:18].T.copy(), W - S[18:24])             # without friction
+    if not ok:
+        return F, False
+    if friction:
+        F, ok = _solve6(L[:, 0:6].T.copy(), W - S[6:12])
+        if not ok:
+            return F, False
+        compressive = np.min(F) >= max(np.max(-lax), np.max(bua))
+        if not compressive:
+            s_b = np.ones(6)
+            s_t = np.ones(6)
+            for _ in range(6):
+                nb = np.where(F + lax >= 0.0, 1.0, -1.0)
+                nt = np.where(F - bua >= 0.0, 1.0, -1.0)
+                if np.array_equal(nb, s_b) and np.array_equal(nt, s_t):
+                    break
+                s_b, s_t = nb, nt
+                signs = [(s_b[i], s_t[i]) for i in range(6)]
+                legs = _enhanced_kernel(pose, vel, acc, w0, w1, w2, dc, paper, signs, dirs)
+                for i in range(6):
+                    for k in range(12):
+                        L[i, k] = legs[i][k]
+                F, ok = _solve6(L[:, 0:6].T.copy(), W - L[:, 6:12].sum(axis=0))
+                if not ok:
+                    return F, False
+    return F, True
+
+
+@njit(**_JIT)
+def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model: int
+                 ) -> Tuple[Array, Array, Array, Array, Array, Array, Array, bool]:
+    """IK levels, Jacobian, axial force and motor current of one demanded sample.
+
+    ``model`` indexes :data:`FEEDFORWARD_MODELS`. Returns ``(lengths, rates, accels,
+    spin_accels, J, force, current, ok)``.
+    """
+    zh = c[0]
+    dc = _DynamicsConstants(c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10],
+                            (c[11], c[12], c[13]),
+                            (c[14], c[15], c[16], c[17], c[18], c[19], c[20], c[21], c[22]),
+                            c[23])
+    act = _ActuatorConstants(c[24], c[25], c[26], c[27], c[28], c[29])
+    k_t = c[30]
+    legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
+    R = _rotation_entries(P[3], P[4], P[5])
+    pose = _ujoint_kernel(R, _length_kernel(R, P[0], P[1], P[2] + zh, legs, math.sqrt), legs,
+                          math.sqrt)
+    w0, w1, w2 = V[3], V[4], V[5]
+    vel = _velocity_kernel(pose, V[0], V[1], V[2], w0, w1, w2)
+    acc = _accel_kernel(pose, vel, w0, w1, w2, A[0], A[1], A[2], A[3], A[4], A[5])
+    ang = _angular_kernel(pose, vel, acc, w0, w1, w2, A[3], A[4], A[5])
+    lengths, rates, accels, spin = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    J = np.empty((6, 6))
+    for i in range(6):
+        lengths[i], rates[i], accels[i], spin[i] = pose[i][6], vel[i][6], acc[i][3], ang[i][0]
+        row = _jacobian_rows(pose[i])
+        for j in range(6):
+            J[i, j] = row[j]
+    force = np.zeros(6)
+    ok = True
+    if model >= 1:
+        # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.platform_wrench)
+        Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
+        W = np.empty(6)
+        for i in range(6):
+            s = hp[i]
+            for j in range(6):
+                s += Mp[i][j] * A[j]
+            W[i] = s
+        if model == 1:
+            force, ok = _solve6(J.T.copy(), W)
+        else:
+            force, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, model == 3)
+    current = np.zeros(6)
+    if model >= 1:
+        current = _torque(act, force, rates, accels, spin) / k_t
+    return lengths, rates, accels, spin, J, force, current, ok
+
+
+def feedforward(pose: Array, twist: Array, accel: Array, legs: Array, constants: Array,
+                model: int) -> Tuple[Array, Array, Array, Array, Array, Array, Array, bool]:
+    """Compiled :func:`_feedforward` (checked float arrays (6,))."""
+    return _feedforward(pose, twist, accel, legs, constants, model)
+
+
 def warm_up() -> float:
     """Compile (or load from numba's cache) the step functions; returns the seconds taken.
 
@@ -333,4 +563,8 @@ def warm_up() -> float:
     x = np.zeros(12)
     evaluate(x, np.zeros(6), legs, consts)
     rk4(x, np.zeros(6), 1e-3, 1, legs, consts)
+    fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)
+    ffc = pack_feedforward_constants(default_platform())
+    for model in range(len(FEEDFORWARD_MODELS)):
+        feedforward(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model)
     return time.perf_counter() - t0

@@ -1,0 +1,64 @@
+"""stewart_model.feedforward (compiled) against inverse_kinematics + inverse_dynamics +
+motor_current (interpreted), the three calls it replaces on the controller's 1 kHz path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dynamics_fixtures import make_platform
+from stewart_model import (FEEDFORWARD_MODELS, feedforward, inverse_dynamics, inverse_kinematics,
+                           leg_jacobian, motor_current)
+from stewart_model.errors import InvalidInputError
+
+FRICTIONLESS = {'joint_friction.spherical_m': 0.0, 'joint_friction.universal_m': 0.0,
+                'actuator.screw_friction_coefficient': 0.0}
+
+
+def _samples(seed, n=30):
+    rng = np.random.default_rng(seed)
+    scale = np.array([0.04, 0.04, 0.15, 0.12, 0.12, 0.12])
+    return (rng.uniform(-1, 1, (n, 6)) * scale, rng.uniform(-1, 1, (n, 6)) * 3 * scale,
+            rng.uniform(-1, 1, (n, 6)) * 30 * scale)
+
+
+@pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
+@pytest.mark.parametrize('model', FEEDFORWARD_MODELS)
+def test_feedforward_equals_the_three_interpreted_calls(model, overrides):
+    plat = make_platform(**overrides)
+    for pose, twist, accel in zip(*_samples(21)):
+        ff = feedforward(plat, pose, twist, accel, model)
+        kin = inverse_kinematics(plat, pose, twist, accel)
+        np.testing.assert_allclose(ff.lengths_m, kin.lengths_m, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(ff.length_rates_m_s, kin.length_rates_m_s, atol=1e-14)
+        np.testing.assert_allclose(ff.length_accels_m_s2, kin.length_accels_m_s2, atol=1e-13)
+        np.testing.assert_allclose(ff.leg_spin_accels_rad_s2, kin.leg_spin_accels_rad_s2,
+                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(ff.jacobian, leg_jacobian(plat, pose), atol=1e-15)
+        if model == 'none':
+            assert not ff.axial_force_n.any() and not ff.current_a.any()
+            continue
+        force = inverse_dynamics(plat, pose, twist, accel, model).axial_force_n
+        cur = motor_current(plat, force, kin.length_rates_m_s, kin.length_accels_m_s2,
+                            kin.leg_spin_accels_rad_s2).current_a
+        np.testing.assert_allclose(ff.axial_force_n, force, rtol=1e-11, atol=1e-8)
+        np.testing.assert_allclose(ff.current_a, cur, rtol=1e-11, atol=1e-10)
+
+
+def test_tensile_legs_take_the_sign_re_solve(platform):
+    """Large downward accelerations make some legs tensile: the friction sign loop runs."""
+    pose, twist = np.zeros(6), np.zeros(6)
+    accel = np.array([0.0, 0.0, -12.0, 0.0, 0.0, 0.0])          # faster than free fall
+    ff = feedforward(platform, pose, twist, accel, 'enhanced')
+    ref = inverse_dynamics(platform, pose, twist, accel, 'enhanced')
+    assert (ff.axial_force_n < 0).any()
+    np.testing.assert_allclose(ff.axial_force_n, ref.axial_force_n, rtol=1e-11, atol=1e-8)
+
+
+def test_bad_input_rejected(platform):
+    with pytest.raises(InvalidInputError, match='model'):
+        feedforward(platform, np.zeros(6), np.zeros(6), np.zeros(6), 'quadratic')
+    with pytest.raises(InvalidInputError, match='twist'):
+        feedforward(platform, np.zeros(6), [0, 0, np.nan, 0, 0, 0], np.zeros(6))
+    with pytest.raises(InvalidInputError, match='pose'):
+        feedforward(platform, np.zeros(5), np.zeros(6), np.zeros(6))
