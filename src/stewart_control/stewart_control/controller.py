@@ -39,12 +39,11 @@ from typing import Any, Optional, Tuple
 import numpy as np
 from numpy.typing import NDArray
 
-from stewart_model.actuator import motor_current
-from stewart_model.dynamics import inverse_dynamics
 from stewart_model.errors import ParameterError, StewartError
+from stewart_model.feedforward import Feedforward, feedforward
 from stewart_model.forward_kinematics import forward_kinematics
 from stewart_model.geometry import Platform
-from stewart_model.kinematics import LegKinematics, inverse_kinematics, leg_jacobian
+from stewart_model.kinematics import leg_jacobian
 from stewart_model.params import PlatformParams
 from stewart_model.rotations import euler_rate_matrix
 
@@ -438,7 +437,7 @@ class Controller:
         self._task_integral = np.zeros(6)
         self._last_t: Optional[float] = None
         self._held_pose: Optional[Array] = None
-        self._held_kin: Optional[LegKinematics] = None
+        self._held_ff: Optional[Feedforward] = None
         self._ref_pose: Optional[Array] = None
         self._demanded_mask = np.zeros(6, dtype=bool)
         self._legs: Optional[Tuple[Array, Array, Array]] = None
@@ -459,43 +458,49 @@ class Controller:
             events.append(end)
         self._episodes[key] = active
 
-    def _check_demand(self, demand: Demand) -> Tuple[Optional[LegKinematics], str]:
-        """IK of the demand, or (None, reason) when it must not be passed on."""
+    def _check_demand(self, demand: Demand
+                      ) -> Tuple[Optional[Tuple[Array, Array, Array, Feedforward, str]], str]:
+        """``(pose, twist, accel, feedforward, model failure)`` of a valid demand, or
+        ``(None, reason)`` when it must not be passed on."""
         pose, twist, accel = _vec6(demand.pose), _vec6(demand.twist), _vec6(demand.accel)
         if pose is None or twist is None or accel is None:
             return None, (f'non-finite or malformed demand (pose {demand.pose!r}, twist '
                           f'{demand.twist!r}, accel {demand.accel!r})')
         p = self._platform
-        kin = inverse_kinematics(p, pose, twist, accel)
+        ff, ff_reason = self._feedforward(pose, twist, accel)
         margin = self._config.demand_stroke_margin_m
         lo, hi = p.min_length_m + margin, p.max_length_m - margin
-        lengths = kin.lengths_m
+        lengths = ff.lengths_m
         bad = (lengths < lo) | (lengths > hi)
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
             return None, (f'unreachable demand: leg {j + 1} length {lengths[j]:.4f} m outside '
                           f'[{lo:.4f}, {hi:.4f}] m at pose {pose.tolist()}')
-        cond = self._condition(kin)
+        cond = float(np.linalg.cond(ff.jacobian))
         if not cond <= self._config.demand_condition_limit:
             return None, (f'demand too close to a singularity: Jacobian condition {cond:.3g} '
                           f'> {self._config.demand_condition_limit:.3g} at pose {pose.tolist()}')
-        return kin, ''
+        return (pose, twist, accel, ff, ff_reason), ''
 
-    @staticmethod
-    def _jacobian(kin: LegKinematics) -> Array:
-        n = kin.unit_vectors
-        return np.concatenate([n, np.cross(kin.top_joints_rel_world, n)], axis=-1)
+    def _feedforward(self, pose: Array, twist: Array, accel: Array) -> Tuple[Feedforward, str]:
+        """Leg kinematics and the model's feedforward (eqs 34-37); if the model fails, its
+        kinematics with zero force and current, and the reason."""
+        try:
+            return feedforward(self._platform, pose, twist, accel,
+                               self._config.feedforward_model), ''
+        except StewartError as err:
+            return feedforward(self._platform, pose, twist, accel, 'none'), str(err)
 
-    def _condition(self, kin: LegKinematics) -> float:
-        return float(np.linalg.cond(self._jacobian(kin)))
-
-    def _held(self) -> LegKinematics:
-        """IK of the last valid pose at rest (neutral if there was none)."""
+    def _held(self) -> Tuple[Feedforward, str]:
+        """Feedforward of the last valid pose at rest (neutral if there was none)."""
         if self._held_pose is None:
             self._held_pose = np.zeros(6)
-        if self._held_kin is None:
-            self._held_kin = inverse_kinematics(self._platform, self._held_pose)
-        return self._held_kin
+        if self._held_ff is None or self._held_ff.model != self._config.feedforward_model:
+            ff, reason = self._feedforward(self._held_pose, np.zeros(6), np.zeros(6))
+            if reason:
+                return ff, reason
+            self._held_ff = ff
+        return self._held_ff, ''
 
     def _forward_kinematics(self, lengths: Array) -> PoseEstimateResult:
         c = self._config
@@ -545,22 +550,22 @@ class Controller:
 
         # ---- demand: validate, else hold the last valid pose at rest
         if demand is None:
-            kin, reason = None, ''
+            checked, reason = None, ''
         else:
-            kin, reason = self._check_demand(demand)
-        demand_valid = kin is not None
+            checked, reason = self._check_demand(demand)
+        demand_valid = checked is not None
         if demand is not None and not demand_valid:
             self.rejected_demands += 1
         self._episode('demand', demand is not None and not demand_valid,
                       f'{reason}; holding the last valid demand at rest',
                       'valid demands again', events)
-        if demand_valid:
-            pose_d = kin.pose.copy()
-            self._held_pose, self._held_kin = pose_d, None
-            used = Demand(pose_d, kin.twist.copy(), kin.accel.copy())
+        if checked is not None:
+            pose_d, twist_d, accel_d, ff_d, ff_reason = checked
+            self._held_pose, self._held_ff = pose_d.copy(), None
+            used = Demand(pose_d.copy(), twist_d.copy(), accel_d.copy())
         else:
-            kin = self._held()
-            pose_d = kin.pose.copy()
+            ff_d, ff_reason = self._held()
+            pose_d = self._held_pose.copy()
             used = Demand(pose_d, np.zeros(6), np.zeros(6))
         if self._ref_pose is None:
             self._ref_pose = pose_d.copy()
@@ -594,24 +599,11 @@ class Controller:
         else:
             fk = self._last_fk
 
-        # ---- feedforward (eqs 34-37 on the model's forces)
+        # ---- feedforward (eqs 34-37 on the model's forces; computed with the demand)
         model = c.feedforward_model
-        if model == 'none':
-            force = np.zeros(6)
-            ff = np.zeros(6)
-            ff_ok, ff_reason = True, ''
-        else:
-            try:
-                force = np.asarray(inverse_dynamics(p, pose_d, used.twist, used.accel,
-                                                    model=model).axial_force_n, dtype=float)
-                ff = np.asarray(motor_current(p, force, kin.length_rates_m_s,
-                                              kin.length_accels_m_s2,
-                                              kin.leg_spin_accels_rad_s2).current_a,
-                                dtype=float)
-                ff_ok, ff_reason = True, ''
-            except StewartError as err:
-                force, ff, ff_ok, ff_reason = np.zeros(6), np.zeros(6), False, str(err)
-        self._episode('ff', not ff_ok, f'feedforward model {model!r} failed ({ff_reason}); '
+        force = ff_d.axial_force_n
+        ff = ff_d.current_a
+        self._episode('ff', bool(ff_reason), f'feedforward model {model!r} failed ({ff_reason}); '
                       'feedforward zero',
                       'feedforward model working again', events)
 
@@ -640,7 +632,7 @@ class Controller:
                                               + c.k_task_i_per_s * err * dt_s, -limits, limits)
             self._task_integral = np.where(comp_dofs, self._task_integral, 0.0)
             delta = np.clip(c.k_task_p * err + self._task_integral, -limits, limits)
-            jac_d = self._jacobian(kin)
+            jac_d = ff_d.jacobian
             jac = jac_d.copy()
             jac[:, 3:] = jac[:, 3:] @ euler_rate_matrix(pose_d[3:])
             dl = jac @ delta
@@ -658,7 +650,7 @@ class Controller:
         # ---- feedback (eq 33) and saturation (eq 32)
         if fresh:
             l_m, v_m, _ = self._legs
-            out = self._pid.update(kin.lengths_m + dl - l_m, kin.length_rates_m_s + dv - v_m,
+            out = self._pid.update(ff_d.lengths_m + dl - l_m, ff_d.length_rates_m_s + dv - v_m,
                                    dt_s, offset_a=ff, limit_a=self._limit_a)
             fb = out.output_a
         else:
@@ -674,8 +666,8 @@ class Controller:
 
         return Command(
             t_s=float(t_s), total_a=total, feedforward_a=ff, feedback_a=fb, saturated=saturated,
-            demanded_length_m=kin.lengths_m.copy(), demanded_velocity_m_s=(
-                kin.length_rates_m_s.copy() if demand_valid else np.zeros(6)),
+            demanded_length_m=ff_d.lengths_m.copy(), demanded_velocity_m_s=(
+                ff_d.length_rates_m_s.copy() if demand_valid else np.zeros(6)),
             demanded_force_n=force, length_correction_m=dl, pose_correction=delta,
             compensated_dofs=comp_dofs, feedforward_model=model,
             coupling_compensation=c.coupling_compensation, demand=used,
