@@ -4,7 +4,8 @@ Starts the three processes (as `ros2 run` would, loopback DDS, a free domain), l
 step on the wall clock for ``--duration`` seconds at ``--rate`` Hz, and reports the achieved
 rate and the period jitter (p99 of |period - 1/rate|) from /plant/status, plus the watchdog
 trips (a controller that cannot keep up makes the plant fall back to its safe state).
-Run: ``source tools/env.sh && python bench/bench_realtime.py [--rate 1000] [--duration 10]``.
+Run: ``source tools/env.sh && python bench/bench_realtime.py [--rate 1000] [--duration 10]
+[--plant-only] [--monitor-rate 100]``.
 """
 from __future__ import annotations
 
@@ -26,12 +27,14 @@ def main() -> int:
     parser.add_argument('--rate', type=float, default=1000.0, help='plant rate (Hz)')
     parser.add_argument('--duration', type=float, default=10.0, help='measured time (s, wall)')
     parser.add_argument('--plant-only', action='store_true', help='no controller/trajectory')
+    parser.add_argument('--monitor-rate', type=float, default=0.0,
+                        help='monitor_rate_hz of plant and controller (Hz; 0 = every step)')
     args = parser.parse_args()
     domain, _hold = allocate_domain_id()
     env = ros_environment(domain_id=domain)
     os.environ.update(ROS_DOMAIN_ID=env['ROS_DOMAIN_ID'],
                       ROS_AUTOMATIC_DISCOVERY_RANGE=env['ROS_AUTOMATIC_DISCOVERY_RANGE'])
-    common = ['-p', 'timing_mode:=realtime']
+    common = ['-p', 'timing_mode:=realtime', '-p', f'monitor_rate_hz:={args.monitor_rate}']
     procs = [start_node('stewart_sim', 'plant', ['--ros-args', *common, '-p',
                                                  f'rate_hz:={args.rate}', '-p',
                                                  'status_rate_hz:=1.0'], env=env)]
@@ -40,7 +43,8 @@ def main() -> int:
             '--ros-args', *common, '-p', 'use_sim_time:=true', '-p',
             f'control_rate_hz:={args.rate}'], env=env))
         procs.append(start_node('stewart_sim', 'trajectory', [
-            '--ros-args', *common, '-p', 'use_sim_time:=true', '-p', 'profile:=roll_13deg'],
+            '--ros-args', '-p', 'timing_mode:=realtime', '-p', 'use_sim_time:=true', '-p',
+            'profile:=roll_13deg'],
             env=env))
     rclpy.init()
     node = Node('bench_realtime')
@@ -65,7 +69,8 @@ def main() -> int:
     rates = [s.achieved_rate_hz for s in statuses]
     jitter = [s.jitter_p99_s * 1e6 for s in statuses]
     print(f'realtime plant at {args.rate:g} Hz over {args.duration:g} s '
-          f'({"plant only" if args.plant_only else "with controller + trajectory"}):')
+          f'({"plant only" if args.plant_only else "with controller + trajectory"}, '
+          f'monitoring topics {"every step" if args.monitor_rate <= 0 else f"at {args.monitor_rate:g} Hz"}):')
     print(f'  achieved rate: median {statistics.median(rates):.0f} Hz '
           f'(min {min(rates):.0f}, max {max(rates):.0f})')
     print(f'  period jitter p99: median {statistics.median(jitter):.0f} us, '

@@ -99,6 +99,23 @@ def test_lockstep_steps_exactly_once_per_matching_command(harness) -> None:
     np.testing.assert_allclose(js.position, probe.legs[-1].length_m)
 
 
+def test_monitor_rate_decimates_only_the_monitoring_topics(harness) -> None:
+    """monitor_rate_hz 250 at 1 kHz: JointState and true motion every 4th step, LegState and
+    /clock every step (the control loop never loses a sample)."""
+    make_plant(harness, monitor_rate_hz=250.0, republish_period_s=5.0)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    for k in range(12):
+        probe.send(k)
+        assert harness.spin_until(lambda k=k: probe.last_stamp_ns() == (k + 1) * 1_000_000)
+    harness.spin_for(0.1)
+    leg_steps = {convert.ns_from_stamp(m.header.stamp) // 1_000_000 for m in probe.legs}
+    motion_steps = {convert.ns_from_stamp(m.header.stamp) // 1_000_000 for m in probe.motion}
+    joint_steps = {convert.ns_from_stamp(m.header.stamp) // 1_000_000 for m in probe.joints}
+    assert leg_steps == set(range(13))
+    assert motion_steps == joint_steps == {0, 4, 8, 12}
+
+
 @pytest.mark.parametrize('bad', [[float('nan')] + [0.0] * 5, [0.0] * 5, [0.0] * 5 + [1e3]])
 def test_invalid_commands_are_rejected_not_integrated(harness, bad) -> None:
     plant = make_plant(harness)

@@ -94,6 +94,8 @@ class NodeSettings:
         Lockstep: wall time to wait for the demand of a step before using the latest [s].
     status_rate_hz : float
         ControllerStatus rate [Hz].
+    monitor_rate_hz : float
+        Rate of PoseEstimate and the demanded-legs JointState [Hz, sim time]; 0 = every step.
     wait_for_first_demand : bool
         Lockstep: wait without timeout until a first demand has ever arrived.
     """
@@ -103,6 +105,7 @@ class NodeSettings:
     control_rate_hz: float
     demand_wait_timeout_s: float
     status_rate_hz: float
+    monitor_rate_hz: float
     wait_for_first_demand: bool = True
 
 
@@ -197,6 +200,10 @@ class ControllerNode(Node):
         self.declare_parameter('status_rate_hz', 10.0, _fp(
             'ControllerStatus publication rate (Hz), plus one on every event', 0.1, 1000.0,
             read_only=True))
+        self.declare_parameter('monitor_rate_hz', 0.0, _fp(
+            'rate of the monitoring topics PoseEstimate and the demanded-legs JointState (Hz, '
+            'sim time); 0 = every step. ActuatorCurrents is always published every step', 0.0,
+            1.0e5, read_only=True))
         self.declare_parameter('wait_for_subscribers', 0, ParameterDescriptor(
             description='lockstep: publish the first command only once the currents topic has '
             'this many subscribers (e.g. 2 = plant + recorder), so a bag holds it (1)',
@@ -211,6 +218,7 @@ class ControllerNode(Node):
             control_rate_hz=float(self.get_parameter('control_rate_hz').value),
             demand_wait_timeout_s=float(self.get_parameter('demand_wait_timeout_s').value),
             status_rate_hz=float(self.get_parameter('status_rate_hz').value),
+            monitor_rate_hz=float(self.get_parameter('monitor_rate_hz').value),
             wait_for_first_demand=bool(self.get_parameter('wait_for_first_demand').value))
         if s.timing_mode not in TIMING_MODES:
             raise ParameterError(f'timing_mode: {s.timing_mode!r} is not valid; valid values '
@@ -456,7 +464,17 @@ class ControllerNode(Node):
         out.demanded_force_n = [float(x) for x in cmd.demanded_force_n]
         out.feedforward_model = cmd.feedforward_model
         self.pub_currents.publish(out)
+        every = (1 if self.settings.monitor_rate_hz <= 0.0 else
+                 max(1, int(round(self.settings.control_rate_hz
+                                  / self.settings.monitor_rate_hz))))
+        if step % every == 0:
+            self._publish_monitoring(stamp, stamp_ns, cmd)
+        if cmd.saturated.any() != bool(self._last_sat_any):
+            self._last_sat_any = bool(cmd.saturated.any())
+            self._publish_status()
 
+    def _publish_monitoring(self, stamp: Any, stamp_ns: int, cmd: Command) -> None:
+        """PoseEstimate and the demanded legs as a JointState (at ``monitor_rate_hz``)."""
         est = PoseEstimate()
         est.header.stamp = stamp
         est.header.frame_id = WORLD_FRAME
@@ -470,9 +488,6 @@ class ControllerNode(Node):
 
         self.pub_joints.publish(convert.legs_to_joint_state(
             stamp_ns, cmd.demanded_length_m, cmd.demanded_velocity_m_s, cmd.demanded_force_n))
-        if cmd.saturated.any() != bool(self._last_sat_any):
-            self._last_sat_any = bool(cmd.saturated.any())
-            self._publish_status()
 
 
 def main(args: Optional[List[str]] = None) -> None:

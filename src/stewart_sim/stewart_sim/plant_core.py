@@ -128,6 +128,7 @@ class PlantCore:
         self.step_index = 0
         self._rng = np.random.default_rng(self.sensor.seed)
         self._hold_lengths_m: Array | None = None
+        self._hold_static_a = np.zeros(6)
         self._last_counts = self._encoder(self.model.outputs().lengths_m)
         self._measurement = self._measure(first=True)
 
@@ -167,14 +168,17 @@ class PlantCore:
             return np.zeros(6)
         out = self.model.outputs()
         if self._hold_lengths_m is None:
+            # Gravity compensation from the exact model at the pose of the trip, plus a PD on
+            # the lengths held there: the drive's own position hold, not the controller's.
+            # (Computed once: the PD keeps the pose at the trip pose.)
             self._hold_lengths_m = out.lengths_m.copy()
-        # Gravity compensation from the exact model at the present pose, plus a PD on the
-        # lengths held at the trip: the drive's own position hold, not the controller's.
-        static = inverse_dynamics(self.platform, out.pose, np.zeros(6), np.zeros(6), 'exact')
-        i0 = motor_current(self.platform.params.actuator, static.axial_force_n, 0.0).current_a
+            static = inverse_dynamics(self.platform, out.pose, np.zeros(6), np.zeros(6),
+                                      'exact')
+            self._hold_static_a = motor_current(self.platform.params.actuator,
+                                                static.axial_force_n, 0.0).current_a
         pd = (self.safety.hold_kp_a_per_m * (self._hold_lengths_m - out.lengths_m)
               - self.safety.hold_kd_a_s_per_m * out.length_rates_m_s)
-        return np.asarray(i0 + pd, dtype=float)
+        return np.asarray(self._hold_static_a + pd, dtype=float)
 
     def clear_hold(self) -> None:
         """Forget the held lengths (leaving the safe state)."""

@@ -73,6 +73,7 @@ class PlantNodeConfig:
     safe_action: str
     max_command_current_a: float
     marker_rate_hz: float
+    monitor_rate_hz: float
     status_rate_hz: float
     republish_period_s: float
     wait_for_subscribers: int
@@ -121,6 +122,8 @@ class PlantNode(Node):
         self._steps_at_status = 0
         self._wall_at_status = time.monotonic()
         self._marker_every = max(1, int(round(self.cfg.rate_hz / self.cfg.marker_rate_hz)))
+        self._monitor_every = (1 if self.cfg.monitor_rate_hz <= 0.0 else
+                               max(1, int(round(self.cfg.rate_hz / self.cfg.monitor_rate_hz))))
 
         self.pub_clock = self.create_publisher(Clock, TOPIC_CLOCK, QOS_CLOCK)
         self.pub_legs = self.create_publisher(convert.LegState, TOPIC_LEG_STATE, QOS_STREAM)
@@ -185,6 +188,10 @@ class PlantNode(Node):
             lo=0.0, hi=1e4))
         self.declare_parameter('marker_rate_hz', 30.0, d('MarkerArray rate (Hz, sim time)',
                                                          lo=0.1, hi=1000.0))
+        self.declare_parameter('monitor_rate_hz', 0.0, d(
+            'rate of the monitoring topics /joint_states and /plant/true_motion (Hz, sim time); '
+            '0 = every step. LegState and /clock are always published every step', lo=0.0,
+            hi=1e5))
         self.declare_parameter('status_rate_hz', 10.0, d('PlantStatus rate (Hz, wall clock)',
                                                          lo=0.1, hi=100.0))
         self.declare_parameter('wait_for_subscribers', 0, d(
@@ -207,6 +214,7 @@ class PlantNode(Node):
             safe_action=g('safe_action').value,
             max_command_current_a=float(g('max_command_current_a').value),
             marker_rate_hz=float(g('marker_rate_hz').value),
+            monitor_rate_hz=float(g('monitor_rate_hz').value),
             status_rate_hz=float(g('status_rate_hz').value),
             republish_period_s=float(g('republish_period_s').value),
             wait_for_subscribers=int(g('wait_for_subscribers').value))
@@ -379,11 +387,12 @@ class PlantNode(Node):
         m = self.core.measurement
         self.pub_legs.publish(convert.legs_to_msg(stamp_ns, m.length_m, m.velocity_m_s,
                                                   m.force_n))
-        self.pub_joints.publish(convert.legs_to_joint_state(stamp_ns, m.length_m,
-                                                            m.velocity_m_s, m.force_n))
-        out = self.core.outputs
-        self.pub_motion.publish(convert.motion_to_msg(stamp_ns, out.pose, out.twist, out.accel,
-                                                      self._z0))
+        if self.core.step_index % self._monitor_every == 0:
+            self.pub_joints.publish(convert.legs_to_joint_state(stamp_ns, m.length_m,
+                                                                m.velocity_m_s, m.force_n))
+            out = self.core.outputs
+            self.pub_motion.publish(convert.motion_to_msg(stamp_ns, out.pose, out.twist,
+                                                          out.accel, self._z0))
         if self.core.step_index % self._marker_every == 0:
             self.pub_markers.publish(self._markers(stamp))
 
