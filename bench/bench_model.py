@@ -4,8 +4,9 @@
 * single sample, the controller's 1 kHz path: IK + ID + actuator current, per model, as three
   separate calls and with the IK reused by the ID (``kinematics=``); latency distributions;
 * forward kinematics: warm start (the controller's estimate of the last step) and cold start;
-* the plant: one 1 ms RK4 step of the exact model, and a step plus ``outputs()`` (what the
-  simulator node does), with the real-time factor ``1 ms / step time``.
+* the plant: one 1 ms RK4 step of the exact model (compiled, and the interpreted backend),
+  and a step plus ``outputs()`` (what the simulator node does), with the real-time factor
+  ``1 ms / step time``.
 
 Every number is a distribution over repeated runs (median and p99 of per-call wall time, or
 median over repeats for batches); nothing here is asserted.
@@ -64,6 +65,7 @@ class Model:
         self.platform = pkg.default_platform()
         self.models = tuple(self.dyn.MODELS)
         self.reuse = 'kinematics' in self.dyn.inverse_dynamics.__code__.co_varnames
+        self.feedforward = getattr(pkg, 'feedforward', None)   # one compiled call (new tree)
 
     def chain(self, model: str, pose: np.ndarray, twist: np.ndarray, accel: np.ndarray,
               reuse: bool) -> None:
@@ -204,6 +206,9 @@ def main() -> int:
             if m.reuse:
                 fns[f'{v}|IK + {model} + current, IK reused'] = (
                     lambda m=m, model=model: m.chain(model, p1, v1, a1, reuse=True))
+            if m.feedforward is not None:
+                fns[f'{v}|feedforward() {model} (one call)'] = (
+                    lambda m=m, model=model: m.feedforward(m.platform, p1, v1, a1, model))
     results['single'] = _interleaved(fns, args.calls)
     _report('Single sample (the 1 kHz path), per call', results['single'], order)
 
@@ -234,18 +239,25 @@ def main() -> int:
             lambda v=v: plants[v][0].step(plants[v][2]))
         fns[f'{v}|plant step + outputs() (simulator node)'] = (
             lambda v=v: (plants[v][1].step(plants[v][2]), plants[v][1].outputs()))
+        if 'backend' in getattr(m.plant.PlantConfig, '__dataclass_fields__', {}):
+            interp = m.plant.PlantModel(m.platform, config=m.plant.PlantConfig(backend='python'))
+            plants[v + '-python'] = (interp, None, i0)
+            fns[f'{v}|plant step, interpreted backend'] = (
+                lambda v=v: plants[v + '-python'][0].step(plants[v][2]))
     results['plant'] = _interleaved(fns, args.plant_steps, warmup=5, block=20)
     _report('Plant, per 1 ms step', results['plant'], order)
     for key, s in results['plant'].items():
         print(f'  real-time factor {key}: {1000.0 / s["median_us"]:.2f}x')
     if 'new' in plants:
-        chain = results['single'].get('new|IK + enhanced + current, IK reused')
+        chain = (results['single'].get('new|feedforward() enhanced (one call)')
+                 or results['single'].get('new|IK + enhanced + current, IK reused'))
         fk = results['fk']['new|FK warm start (1 kHz estimate)']
         step = results['plant']['new|plant step + outputs() (simulator node)']
         if chain:
             total = chain['median_us'] + fk['median_us'] + step['median_us']
-            print(f'  plant + controller core (FK + IK + enhanced + current + step + outputs) '
-                  f'in one process: {total:.0f} us per 1 ms -> {1000.0 / total:.2f}x real time')
+            print(f'  plant + controller model calls (FK + feedforward + step + outputs) '
+                  f'in one process: {total:.0f} us per 1 ms -> {1000.0 / total:.2f}x real time'
+                  ' (bench/bench_loop.py measures the whole controller core)')
 
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as out:

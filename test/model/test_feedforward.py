@@ -62,3 +62,28 @@ def test_bad_input_rejected(platform):
         feedforward(platform, np.zeros(6), [0, 0, np.nan, 0, 0, 0], np.zeros(6))
     with pytest.raises(InvalidInputError, match='pose'):
         feedforward(platform, np.zeros(5), np.zeros(6), np.zeros(6))
+
+
+def test_condition_number_equals_numpy():
+    """The compiled one-sided Jacobi condition number vs LAPACK's SVD, well and ill posed."""
+    from stewart_model._compiled import condition6
+    rng = np.random.default_rng(22)
+    for k in range(60):
+        U, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+        V, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+        s = np.logspace(0, -(k % 10), 6)                     # condition 1 .. 1e9
+        A = U @ np.diag(s) @ V.T
+        ref = np.linalg.cond(A)
+        # Any backward-stable SVD has sigma_min to ~eps sigma_max: relative eps * cond.
+        assert condition6(A) == pytest.approx(ref, rel=max(1e-12, 100 * np.finfo(float).eps
+                                                           * ref))
+    singular = rng.normal(size=(6, 6))
+    singular[:, 4] = 0.0
+    assert condition6(singular) == np.inf
+
+
+def test_feedforward_reports_the_jacobian_condition(platform):
+    pose = np.array([0.01, -0.02, 0.05, 0.1, -0.05, 0.08])
+    ff = feedforward(platform, pose, np.zeros(6), np.zeros(6), 'enhanced')
+    assert ff.jacobian_condition == pytest.approx(np.linalg.cond(leg_jacobian(platform, pose)),
+                                                  rel=1e-12)

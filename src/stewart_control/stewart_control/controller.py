@@ -476,7 +476,7 @@ class Controller:
             j = int(np.flatnonzero(bad)[0])
             return None, (f'unreachable demand: leg {j + 1} length {lengths[j]:.4f} m outside '
                           f'[{lo:.4f}, {hi:.4f}] m at pose {pose.tolist()}')
-        cond = float(np.linalg.cond(ff.jacobian))
+        cond = ff.jacobian_condition
         if not cond <= self._config.demand_condition_limit:
             return None, (f'demand too close to a singularity: Jacobian condition {cond:.3g} '
                           f'> {self._config.demand_condition_limit:.3g} at pose {pose.tolist()}')

@@ -192,6 +192,53 @@ def _dirs(vel, w0: float, w1: float, w2: float, inv_reg: float):
 
 
 @njit(**_JIT)
+def _condition6(A: Array) -> float:
+    """2-norm condition number of a 6x6 matrix (``np.linalg.cond``), inf if singular.
+
+    One-sided Jacobi (Hestenes): plane rotations make the columns orthogonal; the singular
+    values are then their norms. No ``A^T A``, so small singular values keep full accuracy.
+    """
+    U = A.copy()
+    n = 6
+    for _ in range(60):
+        worst = 0.0
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                alpha = beta = gamma = 0.0
+                for i in range(n):
+                    alpha += U[i, p] * U[i, p]
+                    beta += U[i, q] * U[i, q]
+                    gamma += U[i, p] * U[i, q]
+                scale = math.sqrt(alpha * beta)
+                if scale == 0.0 or abs(gamma) <= 1e-16 * scale:
+                    continue
+                worst = max(worst, abs(gamma) / scale)
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(n):
+                    up, uq = U[i, p], U[i, q]
+                    U[i, p] = c * up - s * uq
+                    U[i, q] = s * up + c * uq
+        if worst <= 1e-15:
+            break
+    big, small = 0.0, math.inf
+    for j in range(n):
+        norm = 0.0
+        for i in range(n):
+            norm += U[i, j] * U[i, j]
+        norm = math.sqrt(norm)
+        big, small = max(big, norm), min(small, norm)
+    return big / small if small > 0.0 else math.inf
+
+
+def condition6(A: Array) -> float:
+    """Compiled :func:`_condition6` of a (6, 6) float array."""
+    return _condition6(np.array(A, dtype=float))
+
+
+@njit(**_JIT)
 def _sgn(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
@@ -495,11 +542,11 @@ def _enhanced_solve(pose, vel, acc, w0: float, w1: float, w2: float, W: Array, d
 
 @njit(**_JIT)
 def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model: int
-                 ) -> Tuple[Array, Array, Array, Array, Array, Array, Array, bool]:
+                 ) -> Tuple[Array, Array, Array, Array, Array, float, Array, Array, bool]:
     """IK levels, Jacobian, axial force and motor current of one demanded sample.
 
     ``model`` indexes :data:`FEEDFORWARD_MODELS`. Returns ``(lengths, rates, accels,
-    spin_accels, J, force, current, ok)``.
+    spin_accels, J, cond(J), force, current, ok)``.
     """
     zh = c[0]
     dc = _DynamicsConstants(c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10],
@@ -541,11 +588,12 @@ def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model:
     current = np.zeros(6)
     if model >= 1:
         current = _torque(act, force, rates, accels, spin) / k_t
-    return lengths, rates, accels, spin, J, force, current, ok
+    return lengths, rates, accels, spin, J, _condition6(J), force, current, ok
 
 
 def feedforward(pose: Array, twist: Array, accel: Array, legs: Array, constants: Array,
-                model: int) -> Tuple[Array, Array, Array, Array, Array, Array, Array, bool]:
+                model: int
+                ) -> Tuple[Array, Array, Array, Array, Array, float, Array, Array, bool]:
     """Compiled :func:`_feedforward` (checked float arrays (6,))."""
     return _feedforward(pose, twist, accel, legs, constants, model)
 
@@ -564,6 +612,7 @@ def warm_up() -> float:
     evaluate(x, np.zeros(6), legs, consts)
     rk4(x, np.zeros(6), 1e-3, 1, legs, consts)
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)
+    condition6(np.eye(6))
     ffc = pack_feedforward_constants(default_platform())
     for model in range(len(FEEDFORWARD_MODELS)):
         feedforward(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model)

@@ -42,6 +42,8 @@ class Feedforward:
         Angular acceleration of each lower leg about its axis [rad/s^2] (eq 36).
     jacobian : ndarray (6, 6)
         Leg Jacobian, rows ``[n_i, r_i x n_i]`` (``l' = J twist``).
+    jacobian_condition : float
+        Its 2-norm condition number (inf if singular).
     axial_force_n : ndarray (6,)
         Axial force of each screw on its nut [N] (zero for ``none``).
     current_a : ndarray (6,)
@@ -54,6 +56,7 @@ class Feedforward:
     length_accels_m_s2: Array
     leg_spin_accels_rad_s2: Array
     jacobian: Array
+    jacobian_condition: float
     axial_force_n: Array
     current_a: Array
     model: str
@@ -73,10 +76,12 @@ def _constants(platform: Platform) -> Tuple[Array, Array]:
 
 
 def _vec6(x: ArrayLike, name: str) -> Array:
-    a = np.asarray(x, dtype=float)
+    # A fresh writable copy: the compiled function has one signature (a read-only or strided
+    # array would make numba compile another one, seconds, in the caller's process).
+    a = np.array(x, dtype=float)
     if a.shape != (6,) or not np.all(np.isfinite(a)):
         raise InvalidInputError(f'{name}: expected 6 finite values, got {x!r}.')
-    return np.ascontiguousarray(a)
+    return a
 
 
 def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLike,
@@ -108,7 +113,7 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     from . import _compiled
     legs, consts = _constants(platform)
     code = _compiled.FEEDFORWARD_MODELS.index(model) if model != 'exact' else 0
-    lengths, rates, accels, spin, J, force, current, ok = _compiled.feedforward(
+    lengths, rates, accels, spin, J, cond, force, current, ok = _compiled.feedforward(
         P, V, A, legs, consts, code)
     if not ok:
         raise SingularConfigurationError(
@@ -117,5 +122,6 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
         force = np.asarray(inverse_dynamics(platform, P, V, A, 'exact').axial_force_n, float)
         current = motor_current(platform, force, rates, accels, spin).current_a
     return Feedforward(lengths_m=lengths, length_rates_m_s=rates, length_accels_m_s2=accels,
-                       leg_spin_accels_rad_s2=spin, jacobian=J, axial_force_n=force,
+                       leg_spin_accels_rad_s2=spin, jacobian=J,
+                       jacobian_condition=float(cond), axial_force_n=force,
                        current_a=current, model=model)

@@ -269,9 +269,8 @@ def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J:
     """Condition check, message and result of one sample (as the batch path does)."""
     cond = math.nan
     if np.isfinite(J).all():
-        sv = np.linalg.svd(J, compute_uv=False)
-        with np.errstate(all='ignore'):
-            cond = float(sv[0] / sv[-1])
+        from . import _compiled
+        cond = _compiled.condition6(J)
     if code == FK_OK and not cond <= SINGULAR_CONDITION_THRESHOLD:
         code = FK_SINGULAR
     if code != FK_OK:
@@ -317,6 +316,6 @@ def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike]
     from . import _compiled                   # numba: imported (and loaded) when first used
     legs = _compiled.leg_table(platform)
     P, J, it_done, residual, code = _compiled.fk_newton(
-        np.ascontiguousarray(L, dtype=float), P, legs, platform.neutral_height_m, tol_m,
+        np.array(L, dtype=float), P, legs, platform.neutral_height_m, tol_m,
         max_iterations, max_step_m, max_step_rad)
     return _finish(platform, L, P, it_done, residual, J, code, tol_m, raise_on_failure)
