@@ -10,11 +10,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 7500000000
-    message_count: 6883
+    message_count: 6652
     path: bag.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 6883
+  message_count: 6652
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
@@ -22,6 +22,29 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
+  - message_count: 284
+    topic_metadata:
+      name: /controller/status
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: stewart_interfaces/msg/ControllerStatus
+      type_description_hash: 
+        RIHS01_8a2d9db7bdba7ce8461dfd158fa82d5b3d5f195345236a27d7ccf11d69a4a926
   - message_count: 751
     topic_metadata:
       name: /clock
@@ -45,52 +68,6 @@ rosbag2_bagfile_information:
       type: rosgraph_msgs/msg/Clock
       type_description_hash: 
         RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-  - message_count: 400
-    topic_metadata:
-      name: /controller/status
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: transient_local
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: stewart_interfaces/msg/ControllerStatus
-      type_description_hash: 
-        RIHS01_8a2d9db7bdba7ce8461dfd158fa82d5b3d5f195345236a27d7ccf11d69a4a926
-  - message_count: 399
-    topic_metadata:
-      name: /plant/status
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: transient_local
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: stewart_interfaces/msg/PlantStatus
-      type_description_hash: 
-        RIHS01_881013fb201c8d2fe69573a5cf5bf7dd47762342dc193d117201a37613d21ac4
   - message_count: 751
     topic_metadata:
       name: /legs/state
@@ -160,6 +137,29 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 284
+    topic_metadata:
+      name: /plant/status
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: stewart_interfaces/msg/PlantStatus
+      type_description_hash: 
+        RIHS01_881013fb201c8d2fe69573a5cf5bf7dd47762342dc193d117201a37613d21ac4
   - message_count: 76
     topic_metadata:
       name: /trajectory/status

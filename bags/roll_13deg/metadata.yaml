@@ -6,15 +6,15 @@ rosbag2_bagfile_information:
     stewart/scenario: roll_13deg
     stewart/timing_mode: lockstep
   duration:
-    nanoseconds: 17501000000
+    nanoseconds: 17506000000
   files:
   - duration:
-      nanoseconds: 17501000000
-    message_count: 16014
+      nanoseconds: 17506000000
+    message_count: 15554
     path: bag.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 16014
+  message_count: 15554
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
@@ -22,7 +22,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 915
+  - message_count: 685
     topic_metadata:
       name: /controller/status
       offered_qos_profiles:
@@ -45,9 +45,9 @@ rosbag2_bagfile_information:
       type: stewart_interfaces/msg/ControllerStatus
       type_description_hash: 
         RIHS01_8a2d9db7bdba7ce8461dfd158fa82d5b3d5f195345236a27d7ccf11d69a4a926
-  - message_count: 915
+  - message_count: 176
     topic_metadata:
-      name: /plant/status
+      name: /trajectory/status
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
@@ -65,9 +65,9 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: reliable
       serialization_format: cdr
-      type: stewart_interfaces/msg/PlantStatus
+      type: stewart_interfaces/msg/TrajectoryStatus
       type_description_hash: 
-        RIHS01_881013fb201c8d2fe69573a5cf5bf7dd47762342dc193d117201a37613d21ac4
+        RIHS01_880c7f2814bb4b535c913bcfa2ceb4a3ec0c3116d48492d46190f258ff1dd65b
   - message_count: 1751
     topic_metadata:
       name: /clock
@@ -91,6 +91,29 @@ rosbag2_bagfile_information:
       type: rosgraph_msgs/msg/Clock
       type_description_hash: 
         RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+  - message_count: 1751
+    topic_metadata:
+      name: /platform/demand
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: stewart_interfaces/msg/PlatformMotion
+      type_description_hash: 
+        RIHS01_2c50fdcb5c16ada6e4801378a15c51b03f338dde086bfa1e168cfd5be2af2d3e
   - message_count: 1751
     topic_metadata:
       name: /platform/true_motion
@@ -160,9 +183,9 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-  - message_count: 176
+  - message_count: 685
     topic_metadata:
-      name: /trajectory/status
+      name: /plant/status
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
@@ -180,55 +203,9 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: reliable
       serialization_format: cdr
-      type: stewart_interfaces/msg/TrajectoryStatus
+      type: stewart_interfaces/msg/PlantStatus
       type_description_hash: 
-        RIHS01_880c7f2814bb4b535c913bcfa2ceb4a3ec0c3116d48492d46190f258ff1dd65b
-  - message_count: 1751
-    topic_metadata:
-      name: /platform/demand
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: stewart_interfaces/msg/PlatformMotion
-      type_description_hash: 
-        RIHS01_2c50fdcb5c16ada6e4801378a15c51b03f338dde086bfa1e168cfd5be2af2d3e
-  - message_count: 1751
-    topic_metadata:
-      name: /legs/demand_joint_states
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: sensor_msgs/msg/JointState
-      type_description_hash: 
-        RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+        RIHS01_881013fb201c8d2fe69573a5cf5bf7dd47762342dc193d117201a37613d21ac4
   - message_count: 1751
     topic_metadata:
       name: /legs/currents
@@ -252,6 +229,29 @@ rosbag2_bagfile_information:
       type: stewart_interfaces/msg/ActuatorCurrents
       type_description_hash: 
         RIHS01_e6f07b4e1821e268512454265bc3f44efc8f7b4b3f86f9a5afa86add44a4404c
+  - message_count: 1751
+    topic_metadata:
+      name: /legs/demand_joint_states
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: sensor_msgs/msg/JointState
+      type_description_hash: 
+        RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
   - message_count: 1751
     topic_metadata:
       name: /controller/pose_estimate
