@@ -27,6 +27,8 @@ def main() -> int:
     parser.add_argument('--rate', type=float, default=1000.0, help='plant rate (Hz)')
     parser.add_argument('--duration', type=float, default=10.0, help='measured time (s, wall)')
     parser.add_argument('--plant-only', action='store_true', help='no controller/trajectory')
+    parser.add_argument('--priority', type=int, default=0,
+                        help="plant realtime_priority (SCHED_FIFO 1-99; 0 = normal)")
     parser.add_argument('--monitor-rate', type=float, default=0.0,
                         help='monitor_rate_hz of plant and controller (Hz; 0 = every step)')
     args = parser.parse_args()
@@ -37,7 +39,9 @@ def main() -> int:
     common = ['-p', 'timing_mode:=realtime', '-p', f'monitor_rate_hz:={args.monitor_rate}']
     procs = [start_node('stewart_sim', 'plant', ['--ros-args', *common, '-p',
                                                  f'rate_hz:={args.rate}', '-p',
-                                                 'status_rate_hz:=1.0'], env=env)]
+                                                 'status_rate_hz:=1.0', '-p',
+                                                 f'realtime_priority:={args.priority}'],
+                        env=env)]
     if not args.plant_only:
         procs.append(start_node('stewart_control', 'controller', [
             '--ros-args', *common, '-p', 'use_sim_time:=true', '-p',
@@ -70,7 +74,8 @@ def main() -> int:
     jitter = [s.jitter_p99_s * 1e6 for s in statuses]
     print(f'realtime plant at {args.rate:g} Hz over {args.duration:g} s '
           f'({"plant only" if args.plant_only else "with controller + trajectory"}, '
-          f'monitoring topics {"every step" if args.monitor_rate <= 0 else f"at {args.monitor_rate:g} Hz"}):')
+          f'monitoring topics {"every step" if args.monitor_rate <= 0 else f"at {args.monitor_rate:g} Hz"}'
+          f', plant priority {args.priority or "normal"}):')
     print(f'  achieved rate: median {statistics.median(rates):.0f} Hz '
           f'(min {min(rates):.0f}, max {max(rates):.0f})')
     print(f'  period jitter p99: median {statistics.median(jitter):.0f} us, '

@@ -180,6 +180,33 @@ def test_realtime_mode_steps_on_the_wall_clock_and_reports_rate(harness) -> None
     assert probe.markers and len(probe.markers[-1].markers) == 4
 
 
+def test_realtime_priority_is_applied_to_the_stepping_thread_or_refused_cleanly(harness) -> None:
+    """SCHED_FIFO where permitted (the thread's policy says so); otherwise it still steps."""
+    import os
+    import sys
+    import threading
+
+    def try_fifo(result: list) -> None:        # may this process use SCHED_FIFO at all?
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            result.append(True)
+        except OSError:
+            result.append(False)
+    permitted: list = []
+    probe_thread = threading.Thread(target=try_fifo, args=(permitted,))
+    probe_thread.start()
+    probe_thread.join()
+    interval = sys.getswitchinterval()
+    try:
+        plant = make_plant(harness, timing_mode='realtime', rate_hz=200.0, realtime_priority=10)
+        assert harness.spin_until(lambda: plant.core.step_index > 20, timeout_s=10.0)
+        assert plant.realtime_priority_granted == permitted[0]
+        policy = os.sched_getscheduler(plant._thread.native_id)
+        assert (policy == os.SCHED_FIFO) == permitted[0]
+    finally:
+        sys.setswitchinterval(interval)
+
+
 def test_bad_parameter_is_a_clear_error(harness) -> None:
     with pytest.raises(ValueError, match="timing_mode: 'bogus' is not one of lockstep, realtime"):
         make_plant(harness, timing_mode='bogus')

@@ -124,6 +124,9 @@ def run_scenario(scenario: str, out: Path, *, feedforward_model: str | None = No
                                    f'stewart/neutral_height_m={_neutral_height_m()}'])
     # Lockstep: the plant integrates only once the controller and the recorder listen, so the
     # bag holds every step from t = 0.
+    if mode == 'realtime':
+        # The stepping thread at SCHED_FIFO 50 (as ros2_control's loop); refused -> a warning.
+        sections['plant'].setdefault('realtime_priority', 50)
     if mode == 'lockstep':
         sections['plant'].setdefault('wait_for_subscribers', 2)       # controller + recorder
         sections['trajectory'].setdefault('wait_for_subscribers', 2)  # controller + recorder
@@ -381,7 +384,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument('--compensation', choices=('on', 'off'),
                      help='coupling compensation (default: the controller default)')
     run.add_argument('--realtime', action='store_true',
-                     help='wall-clock timing instead of lockstep (not reproducible)')
+                     help='wall-clock timing instead of lockstep (not reproducible); the '
+                     'plant steps at SCHED_FIFO priority 50 where permitted')
     run.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                      help='override a node parameter, e.g. --set trajectory.cycles=2')
     run.add_argument('--timeout', type=float, default=900.0, help='wall-time limit (s)')

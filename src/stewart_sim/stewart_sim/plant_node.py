@@ -20,6 +20,7 @@ and reported, never integrated.
 """
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -74,6 +75,7 @@ class PlantNodeConfig:
     max_command_current_a: float
     marker_rate_hz: float
     monitor_rate_hz: float
+    realtime_priority: int
     status_rate_hz: float
     republish_period_s: float
     wait_for_subscribers: int
@@ -137,6 +139,7 @@ class PlantNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / self.cfg.status_rate_hz, self._publish_status)
         self._running = True
+        self.realtime_priority_granted = False     # set by the stepping thread if granted
         if self.cfg.timing_mode == 'lockstep':
             self.create_timer(self.cfg.republish_period_s, self._on_republish)
             self.create_timer(0.02, self._on_watchdog)
@@ -194,6 +197,10 @@ class PlantNode(Node):
             hi=1e5))
         self.declare_parameter('status_rate_hz', 10.0, d('PlantStatus rate (Hz, wall clock)',
                                                          lo=0.1, hi=100.0))
+        self.declare_parameter('realtime_priority', 0, d(
+            'realtime: SCHED_FIFO priority (1-99) of the stepping thread, as ros2_control '
+            'does for its loop; 0 = normal scheduling. Needs CAP_SYS_NICE or an rtprio limit; '
+            'if refused, the node logs it and runs normally', lo=0, hi=99, integer=True))
         self.declare_parameter('wait_for_subscribers', 0, d(
             'lockstep: integrate only once LegState and true motion have this many subscribers '
             '(e.g. 2 = controller + recorder) so nothing from t = 0 is lost (1)',
@@ -215,6 +222,7 @@ class PlantNode(Node):
             max_command_current_a=float(g('max_command_current_a').value),
             marker_rate_hz=float(g('marker_rate_hz').value),
             monitor_rate_hz=float(g('monitor_rate_hz').value),
+            realtime_priority=int(g('realtime_priority').value),
             status_rate_hz=float(g('status_rate_hz').value),
             republish_period_s=float(g('republish_period_s').value),
             wait_for_subscribers=int(g('wait_for_subscribers').value))
@@ -336,6 +344,8 @@ class PlantNode(Node):
 
     # -- realtime -----------------------------------------------------------------------------
     def _realtime_loop(self) -> None:
+        if self.cfg.realtime_priority > 0:
+            self._raise_priority(self.cfg.realtime_priority)
         period = 1.0 / self.cfg.rate_hz
         next_wall = time.monotonic()
         last_wall = next_wall
@@ -369,6 +379,20 @@ class PlantNode(Node):
                     if self._running and rclpy.ok(context=self.context):
                         raise
                     return
+
+    def _raise_priority(self, priority: int) -> None:
+        """SCHED_FIFO for this (the stepping) thread; the GIL is then handed over promptly."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            self.realtime_priority_granted = True
+        except (PermissionError, OSError, AttributeError) as err:
+            self.get_logger().warning(f'realtime_priority {priority}: not granted ({err}); '
+                                      'stepping with normal scheduling.')
+            return
+        # A FIFO thread waiting for the GIL would otherwise wait up to CPython's 5 ms switch
+        # interval for the executor thread to let go of it.
+        sys.setswitchinterval(min(sys.getswitchinterval(), 0.1 / self.cfg.rate_hz))
+        self.get_logger().info(f'stepping thread at SCHED_FIFO priority {priority}.')
 
     # -- stepping and output ------------------------------------------------------------------
     def _step(self, currents: np.ndarray) -> None:
