@@ -344,7 +344,9 @@ def _vec6(x: Any) -> Optional[Array]:
         a = np.asarray(x, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         return None
-    if a.shape != (6,) or not np.all(np.isfinite(a)):
+    # A finite sum implies finite entries (NaN and inf propagate): one reduction per call on
+    # the 1 kHz path, the exact check only when the sum is not finite.
+    if a.shape != (6,) or (not math.isfinite(a.sum()) and not np.isfinite(a).all()):
         return None
     return a
 

@@ -138,8 +138,11 @@ class PID:
         self._integral_a[:] = 0.0
 
     def _vec(self, x: ArrayLike, name: str) -> Array:
-        a = np.broadcast_to(np.asarray(x, dtype=float), (self._n,))
-        if not np.all(np.isfinite(a)):
+        a = np.asarray(x, dtype=float)
+        if a.shape != (self._n,):
+            a = np.broadcast_to(a, (self._n,))
+        # A finite sum implies finite entries; the exact check only when it is not.
+        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
             raise InvalidInputError(f'{name}: must be finite, got {a.tolist()}.')
         return a
 
