@@ -1,26 +1,25 @@
 """Single-sample paths compiled with numba: the same kernels, no second copy of an equation.
 
-Two paths run once per 1 ms step and dominate the suite's cost: the plant's RK4 step of the
-exact model, and the controller's forward kinematics of the measured leg lengths.
+Three things run once per 1 ms step and dominated the suite's cost in CPython: the plant's
+RK4 step of the exact model (four evaluations of ~0.2 ms), the controller's forward
+kinematics of the measured lengths, and its feedforward (IK + inverse dynamics + motor
+current). This module compiles, unchanged, the per-leg kernels that
+:mod:`~stewart_model.kinematics`, :mod:`~stewart_model.dynamics`,
+:mod:`~stewart_model.actuator` and :mod:`~stewart_model.plant_dynamics` already run on floats
+(one sample) and on arrays (batches), and composes them as the interpreted single-sample code
+does (``dynamics._exact_state``, ``plant_dynamics._plant_solve``,
+``forward_kinematics._forward_one``, ``dynamics._enhanced_solve``).
 
-:class:`~stewart_model.plant_dynamics.PlantModel` spends its time in one place: four
-evaluations of the exact model's forward dynamics per RK4 step, each a few thousand float
-operations spread over a few hundred Python calls. CPython needs ~0.2 ms for one
-evaluation; compiled, it is a few microseconds. This module compiles, unchanged, the
-per-leg kernels that :mod:`~stewart_model.kinematics` and :mod:`~stewart_model.dynamics`
-already run on floats (one sample) and on arrays (batches), and composes them the way
-:func:`stewart_model.dynamics._exact_state` and
-:func:`stewart_model.plant_dynamics._plant_solve` do for one sample.
+What is written here rather than taken from a kernel is glue only: per-leg tuples into the
+6x6 / 6x54 matrices of Kane's method, the plant's equation of motion assembled from them, the
+RK4 combination, the Newton iteration, the enhanced model's solves, a 6x6 LU solve and a
+condition number. No BLAS/LAPACK from compiled code (numba would bind scipy's second
+OpenBLAS; see docs/PERFORMANCE.md). ``test/model/test_plant_compiled.py`` and
+``test/model/test_feedforward.py`` hold every output to the interpreted path to rounding.
 
-What is written here rather than taken from a kernel is glue only: moving per-leg tuples
-into the 6x6 / 6x54 matrices of Kane's method, the plant's equation of motion assembled
-from them (the same lines as ``_plant_solve``, which remains the batch path and the
-reference), a 6x6 LU solve, and the RK4 combination. ``test/plant/test_plant_compiled.py``
-holds every output equal to the Python path to rounding.
-
-numba compiles on first use and caches the machine code next to this file
-(``__pycache__``), so only the first process after an install pays the compile time
-(measured in docs/PERFORMANCE.md). No ``fastmath``: IEEE arithmetic, deterministic results.
+numba caches the machine code next to this file (``__pycache__``); ``tools/bootstrap.sh``
+fills the cache after each build (:func:`warm_up`), so nodes only load it. No ``fastmath``:
+IEEE arithmetic, runs are bit-identical from run to run.
 """
 
 from __future__ import annotations
