@@ -39,6 +39,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 from numpy.typing import NDArray
 
+from stewart_model import _compiled
 from stewart_model.errors import ParameterError, StewartError
 from stewart_model.feedforward import Feedforward, feedforward
 from stewart_model.forward_kinematics import forward_kinematics
@@ -369,6 +370,8 @@ class Controller:
     """
 
     def __init__(self, platform: Platform, config: Optional[ControllerConfig] = None) -> None:
+        # Load the compiled FK and feedforward now, not on the first steps of a run.
+        _compiled.ensure_loaded(platform)
         self._platform = platform
         self._config = validate_config(config if config is not None
                                        else ControllerConfig.from_params(platform.params))

@@ -597,22 +597,38 @@ def feedforward(pose: Array, twist: Array, accel: Array, legs: Array, constants:
     return _feedforward(pose, twist, accel, legs, constants, model)
 
 
-def warm_up() -> float:
-    """Compile (or load from numba's cache) the step functions; returns the seconds taken.
+_LOADED = False
 
-    ``tools/bootstrap.sh`` calls it after a build, so no node pays the compile time.
+
+def warm_up(platform: _plant.Platform | None = None) -> float:
+    """Compile (or load from numba's cache) every compiled entry point; returns the seconds.
+
+    ``tools/bootstrap.sh`` calls it after a build (compiling), and :func:`ensure_loaded` at the
+    start of a plant or controller, so that loading the machine code (~0.5-1 s, each function
+    on its first call) never happens in the middle of a run, where a lockstep partner's
+    watchdog would see the pause.
     """
     import time
 
-    from . import default_platform
+    global _LOADED
+    if platform is None:
+        from . import default_platform
+        platform = default_platform()
     t0 = time.perf_counter()
-    legs, consts = pack_constants(default_platform(), _plant.PlantConfig())
+    legs, consts = pack_constants(platform, _plant.PlantConfig())
     x = np.zeros(12)
     evaluate(x, np.zeros(6), legs, consts)
     rk4(x, np.zeros(6), 1e-3, 1, legs, consts)
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)
     condition6(np.eye(6))
-    ffc = pack_feedforward_constants(default_platform())
+    ffc = pack_feedforward_constants(platform)
     for model in range(len(FEEDFORWARD_MODELS)):
         feedforward(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model)
+    _LOADED = True
     return time.perf_counter() - t0
+
+
+def ensure_loaded(platform: _plant.Platform) -> None:
+    """:func:`warm_up` once per process."""
+    if not _LOADED:
+        warm_up(platform)

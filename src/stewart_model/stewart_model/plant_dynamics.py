@@ -404,6 +404,7 @@ class PlantModel:
         self._jit: Any = None
         if self.config.backend == 'compiled':
             from . import _compiled              # numba import and compile only when used
+            _compiled.ensure_loaded(self.platform)
             self._jit = _compiled
             self._jit_constants = _compiled.pack_constants(self.platform, self.config)
         self.reset(np.zeros(6) if self.pose is None else self.pose,

@@ -158,8 +158,11 @@ def run_scenario(scenario: str, out: Path, *, feedforward_model: str | None = No
                                     log_path=out / 'logs' / f'{name}.log', name=name))
         result.sim_time_s = _monitor(procs, timeout_s, say)
     finally:
-        # Stop the producers first, the recorder last, so the bag gets every message sent.
-        for proc in reversed(procs[1:]):
+        # Stop the producers first, the recorder last, so the bag gets every message sent; of
+        # the producers the plant first: it owns the clock and the watchdog, so nothing after
+        # the end of the run can trip it (stopping the controller first left the plant
+        # waiting for a command while the recorder still listened).
+        for proc in procs[1:]:
             proc.stop()
         if procs:
             code = procs[0].stop(timeout_s=15.0)
