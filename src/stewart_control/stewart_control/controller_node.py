@@ -140,6 +140,8 @@ class ControllerNode(Node):
         config = self._declare_config(params)
         self.core = Controller(self.platform, config)
         self._dt_ns = int(round(1e9 / self.settings.control_rate_hz))
+        self._monitor_every = (1 if self.settings.monitor_rate_hz <= 0.0 else max(
+            1, int(round(self.settings.control_rate_hz / self.settings.monitor_rate_hz))))
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._demands: 'OrderedDict[int, Demand]' = OrderedDict()
@@ -464,10 +466,7 @@ class ControllerNode(Node):
         out.demanded_force_n = [float(x) for x in cmd.demanded_force_n]
         out.feedforward_model = cmd.feedforward_model
         self.pub_currents.publish(out)
-        every = (1 if self.settings.monitor_rate_hz <= 0.0 else
-                 max(1, int(round(self.settings.control_rate_hz
-                                  / self.settings.monitor_rate_hz))))
-        if step % every == 0:
+        if step % self._monitor_every == 0:
             self._publish_monitoring(stamp, stamp_ns, cmd)
         if cmd.saturated.any() != bool(self._last_sat_any):
             self._last_sat_any = bool(cmd.saturated.any())
