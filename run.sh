@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# The main job: set up what is missing, then run a scenario (default: the interfaces demo until
-# the simulation scenarios land). Usage: ./run.sh [stewart-sim arguments]
+# The main job: set up what is missing, then run a scenario (default: `stewart-sim run
+# heave_300mm`, the paper's Fig. 3 case). Usage: ./run.sh [stewart-sim arguments]
 set -euo pipefail
 root=$(cd "$(dirname "$0")" && pwd)
 "$root/tools/bootstrap.sh"
 # shellcheck disable=SC1091
 source "$root/tools/env.sh"
-if [ $# -eq 0 ]; then set -- demo; fi
+if [ $# -eq 0 ]; then set -- run heave_300mm; fi
 exec stewart-sim "$@"

@@ -17,7 +17,7 @@ import time
 import rclpy
 from rclpy.node import Node
 
-from stewart_control.topics import QOS_STATUS, TOPIC_PLANT_STATUS
+from stewart_ros.topics import QOS_STATUS, TOPIC_PLANT_STATUS
 from stewart_interfaces.msg import PlantStatus
 from stewart_sim.procs import allocate_domain_id, ros_environment, start_node
 

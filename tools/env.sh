@@ -22,7 +22,11 @@ if [ -f "$_stewart_root/install/setup.bash" ]; then
     [ -n "$_stewart_nounset" ] && set -u; unset _stewart_nounset
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
-# Interactive default domain; tests and `stewart-sim run` take a free one of their own.
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-73}
+# Interactive default domain for nodes started by hand. `stewart-sim run` honours a
+# ROS_DOMAIN_ID you exported yourself, but not this default (it takes a free domain instead, so
+# two runs never share one): STEWART_ENV_DOMAIN_ID marks the value set here.
+if [ -z "${ROS_DOMAIN_ID:-}" ]; then
+    export ROS_DOMAIN_ID=73 STEWART_ENV_DOMAIN_ID=73
+fi
 export STEWART_ROOT=$_stewart_root
 unset _stewart_root

@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PlantStatus.msg"
   "msg/ControllerStatus.msg"
   "msg/TrajectoryStatus.msg"
+  "msg/LockstepReport.msg"
   "srv/ResetPlant.srv"
   "srv/SetFeedforwardModel.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

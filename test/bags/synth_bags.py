@@ -40,7 +40,7 @@ def raised_cosine(k: np.ndarray | int, amp: float) -> np.ndarray:
 
 def write_synthetic_bag(path: Path, kind: str = 'heave', *, perturb: float = 0.0) -> Path:
     """Write a synthetic run bag; ``perturb`` (A) is added to leg 3's total current at k=400."""
-    from stewart_control.convert import legs_to_msg, motion_to_msg
+    from stewart_ros.convert import legs_to_msg, motion_to_msg
     from stewart_interfaces.msg import ActuatorCurrents, ControllerStatus, PlantStatus
     from stewart_sim.bag_io import BagWriter, qos_from_values
 

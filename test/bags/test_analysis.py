@@ -15,7 +15,7 @@ from stewart_sim import analysis as A
 
 
 def test_topic_names_match_stewart_control() -> None:
-    from stewart_control import topics as T
+    from stewart_ros import topics as T
 
     assert A.TOPIC_DEMAND == T.TOPIC_DEMAND
     assert A.TOPIC_TRUE_MOTION == T.TOPIC_TRUE_MOTION

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from stewart_ros.types import InterfaceError
 from stewart_sim import bag_io as B
 
 LEG = 'stewart_interfaces/msg/LegState'
@@ -19,7 +20,7 @@ CUR = 'stewart_interfaces/msg/ActuatorCurrents'
 
 
 def _leg_msg(k: int):
-    from stewart_control.convert import legs_to_msg
+    from stewart_ros.convert import legs_to_msg
 
     return legs_to_msg(k * 1_000_000, [1.0 + k * 1e-3] * 6, [0.01 * k] * 6,
                        [100.0 + i + k for i in range(6)])
@@ -55,7 +56,7 @@ def test_custom_types_registered_with_rosidl_hashes() -> None:
 
 
 def test_missing_interface_package_is_named() -> None:
-    with pytest.raises(B.BagError, match="'no_such_pkg' not found"):
+    with pytest.raises(InterfaceError, match="'no_such_pkg' not found"):
         B.interface_msg_files('no_such_pkg')
 
 
@@ -188,7 +189,7 @@ def test_qos_roundtrip_values() -> None:
 _KILLED_WRITER = textwrap.dedent('''
     import sys, time
     from stewart_sim.bag_io import BagWriter
-    from stewart_control.convert import legs_to_msg
+    from stewart_ros.convert import legs_to_msg
     w = BagWriter(sys.argv[1], chunk_size_bytes=4096).open()
     w.add_topic('/legs/state', 'stewart_interfaces/msg/LegState')
     for k in range(int(sys.argv[2])):

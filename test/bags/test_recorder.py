@@ -13,8 +13,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from stewart_control.convert import legs_to_msg
-from stewart_control.topics import QOS_STATUS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
+from stewart_ros.convert import legs_to_msg
+from stewart_ros.topics import QOS_STATUS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
 from stewart_interfaces.msg import LegState, PlantStatus
 from stewart_model.errors import ParameterError
 from spin_helpers import spin_until

@@ -33,7 +33,7 @@ def _write_bag(path: Path, with_clock: bool = False) -> Path:
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
-    from stewart_control.convert import legs_to_msg, motion_to_msg
+    from stewart_ros.convert import legs_to_msg, motion_to_msg
     from stewart_interfaces.msg import ActuatorCurrents, PlantStatus
 
     stream = [B.qos_from_values(1, 10, 1, 2)]
@@ -146,7 +146,7 @@ def test_replay_process_republishes_every_message_intact(graph_env, context: Con
 def test_publish_clock_and_loop_in_process(context: Context, tmp_path: Path) -> None:
     from rosgraph_msgs.msg import Clock
 
-    from stewart_control.topics import QOS_CLOCK
+    from stewart_ros.topics import QOS_CLOCK
 
     bag = _write_bag(tmp_path / 'src', with_clock=True)
     node = Node('replay_sink', context=context)

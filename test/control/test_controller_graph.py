@@ -12,7 +12,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from stewart_control import convert, topics
+from stewart_ros import convert, topics
 from stewart_interfaces.msg import ActuatorCurrents, LegState, PlatformMotion
 from stewart_model import default_platform
 from stewart_sim.procs import start_node

@@ -12,9 +12,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from stewart_control import convert
+from stewart_ros import convert
 from stewart_control.controller_node import ControllerNode
-from stewart_control.topics import (QOS_STATUS, QOS_STREAM, SERVICE_SET_FEEDFORWARD_MODEL,
+from stewart_ros.topics import (QOS_STATUS, QOS_STREAM, SERVICE_SET_FEEDFORWARD_MODEL,
                                     TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                     TOPIC_DEMAND_JOINT_STATES, TOPIC_LEG_STATE,
                                     TOPIC_POSE_ESTIMATE)

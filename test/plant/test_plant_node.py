@@ -10,8 +10,8 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
 
-from stewart_control import convert
-from stewart_control.topics import (QOS_CLOCK, QOS_DISPLAY, QOS_STATUS, QOS_STREAM,
+from stewart_ros import convert
+from stewart_ros.topics import (QOS_CLOCK, QOS_DISPLAY, QOS_STATUS, QOS_STREAM,
                                     SERVICE_RESET_PLANT, TOPIC_CLOCK, TOPIC_CURRENTS,
                                     TOPIC_JOINT_STATES, TOPIC_LEG_STATE, TOPIC_MARKERS,
                                     TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)

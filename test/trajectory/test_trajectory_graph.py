@@ -14,8 +14,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from stewart_control import topics
-from stewart_control.convert import ns_from_stamp
+from stewart_ros import topics
+from stewart_ros.convert import ns_from_stamp
 from stewart_interfaces.msg import PlatformMotion, TrajectoryStatus
 from stewart_sim.procs import start_node
 

@@ -17,8 +17,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from stewart_control import topics
-from stewart_control.convert import motion_from_msg, ns_from_stamp
+from stewart_ros import topics
+from stewart_ros.convert import motion_from_msg, ns_from_stamp
 from stewart_interfaces.msg import PlatformMotion, TrajectoryStatus
 from stewart_model import default_platform
 from stewart_sim.profiles import ProfileError, make_profile

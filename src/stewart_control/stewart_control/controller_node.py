@@ -1,68 +1,88 @@
-"""Controller node: the paper's section 4 on DDS, a thin adapter over :mod:`.controller`.
+"""Controller node: the paper's section 4 on DDS, a thin adapter.
 
+:class:`stewart_control.controller.Controller` computes (feedforward + PID + coupling
+compensation), :class:`stewart_control.controller_io.ControllerIO` turns each step into
+messages (the same bytes the in-process engine writes), this node decides when and publishes.
 Subscribes to the demand (PlatformMotion) and the measured legs (LegState); publishes the leg
-currents (ActuatorCurrents), the forward-kinematics pose estimate (PoseEstimate), the demanded
-legs as a JointState and a ControllerStatus (at ``status_rate_hz`` and on every event). The
-service ``set_feedforward_model`` switches the inverse-dynamics model at run time.
+currents (ActuatorCurrents), the forward-kinematics pose estimate (PoseEstimate) and the
+demanded legs as a JointState at ``monitor_rate_hz``, and a ControllerStatus. The service
+``set_feedforward_model`` switches the inverse-dynamics model at run time.
 
 Timing (``timing_mode``, read-only):
 
 ``lockstep`` (default)
-    Exactly one command per plant step. When the node holds a LegState stamped ``t_k`` *and* a
-    demand stamped ``t_k`` it computes the command once and publishes it stamped ``t_k`` with
-    ``step = k = round(t_k / dt)``, ``dt = 1 / control_rate_hz`` (the plant stamps step ``k``
-    with ``k * dt``, so the stamp is the truth and a restarted controller still agrees with
-    the plant; ``control_rate_hz`` must equal the plant's ``rate_hz``, a mismatch is reported).
-    A repeated LegState stamp (the plant re-publishing while it waits) re-publishes the same
-    command without a second PID update. If no demand with that stamp arrives within
-    ``demand_wait_timeout_s`` (wall clock), the latest demand is used (the last valid one at
-    rest), reported once per episode. Before any demand has ever arrived the node waits
-    without timeout (``wait_for_first_demand``, default true: deterministic start whatever the
-    launch order); with it false it commands the neutral pose after the timeout.
+    Exactly one command per plant step: once it holds the LegState stamped ``t_k`` *and* the
+    demand stamped ``t_k`` (the trajectory publishes ahead, so normally the demand is already
+    there) it computes the command and publishes it with ``step = k = round(t_k / dt)``,
+    ``dt = 1 / control_rate_hz`` (= the plant's step). A late demand is waited for, without
+    timeout and without fallback, and reported on ``/lockstep/report`` after
+    ``stall_warning_s``. Status: every ``status_period_s`` of simulated time and on events.
 ``realtime``
-    A command on every LegState with the latest demand (zero-order hold); ``step`` counts the
-    commands. While LegState is missing for more than ``legstate_timeout_s`` (wall clock) the
-    node keeps commanding at ``control_rate_hz`` without feedback (``stale_action``).
-
-The PID step is the difference of successive LegState stamps (simulated time in lockstep).
+    A command on every LegState with the latest demand (zero-order hold). While LegState is
+    missing for more than ``legstate_timeout_s`` (wall clock) the node keeps commanding at
+    ``control_rate_hz`` without feedback (``stale_action``).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 import sys
-from collections import OrderedDict
-from dataclasses import dataclass
 from typing import Any, List, Optional, Tuple
 
-import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
 
-from stewart_control import convert
-from stewart_control.spin import spin
 from stewart_control.controller import (COMPENSATION_DOFS, FEEDFORWARD_MODELS, STALE_ACTIONS,
-                                        Command, Controller, ControllerConfig, Demand,
-                                        LegMeasurement)
-from stewart_control.topics import (QOS_STATUS, QOS_STREAM, SERVICE_SET_FEEDFORWARD_MODEL,
-                                    TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
-                                    TOPIC_DEMAND_JOINT_STATES, TOPIC_LEG_STATE,
-                                    TOPIC_POSE_ESTIMATE, WORLD_FRAME)
-from stewart_interfaces.msg import (ActuatorCurrents, ControllerStatus, LegState,
-                                    PlatformMotion, PoseEstimate)
+                                        Controller, ControllerConfig)
+from stewart_control.controller_io import ControllerIO, ControllerIOConfig
+from stewart_interfaces.msg import LegState, LockstepReport, PlatformMotion
 from stewart_interfaces.srv import SetFeedforwardModel
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import ParameterError
+from stewart_model.geometry import Platform
+from stewart_ros.lockstep import LockstepReporter, StartGate, parse_subscriber_counts
+from stewart_ros.node import run_node
+from stewart_ros.params import (Param, declare_parameters, resolve_parameters, validate_changes,
+                                validate_value)
+from stewart_ros.topics import (QOS_STREAM_REALTIME_READER, SERVICE_SET_FEEDFORWARD_MODEL,
+                                SUITE_TOPICS, TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS,
+                                TOPIC_DEMAND, TOPIC_DEMAND_JOINT_STATES, TOPIC_LEG_STATE,
+                                TOPIC_POSE_ESTIMATE, message_class)
 
-__all__ = ['ControllerNode', 'NodeSettings', 'TIMING_MODES', 'CONFIG_PARAMETERS', 'main']
+__all__ = ['ControllerNode', 'NodeSettings', 'TIMING_MODES', 'NODE_PARAMETERS',
+           'CONFIG_PARAMETERS', 'config_parameters', 'make_controller_io', 'node_settings',
+           'resolve_controller', 'main']
 
 TIMING_MODES: Tuple[str, ...] = ('lockstep', 'realtime')
+PUBLISHED_TOPICS = (TOPIC_CURRENTS, TOPIC_POSE_ESTIMATE, TOPIC_DEMAND_JOINT_STATES,
+                    TOPIC_CONTROLLER_STATUS)
+_SUPERVISOR_PERIOD_S = 0.01
+
+#: Node-level parameters (the controller's own settings are :func:`config_parameters`).
+NODE_PARAMETERS = (
+    Param('params_file', '', '', 'platform parameter YAML the controller believes in (nominal '
+          'or calibrated); empty = the installed default'),
+    Param('timing_mode', 'lockstep', '', 'lockstep: one command per plant step; realtime: on '
+          'every LegState with the latest demand', choices=TIMING_MODES),
+    Param('control_rate_hz', 0.0, 'Hz', 'control rate, must equal the plant rate_hz; lockstep '
+          'step = round(t / dt); 0 = the platform file control.rate_hz', 0.0, 1.0e5),
+    Param('monitor_rate_hz', 100.0, 'Hz', 'rate of PoseEstimate and the demanded-legs '
+          'JointState in simulated time; 0 = every step (ActuatorCurrents is every step)',
+          0.0, 1.0e5),
+    Param('status_period_s', 0.1, 's', 'lockstep: ControllerStatus period in simulated time '
+          '(plus one on each event)', 1.0e-3, 3600.0),
+    Param('status_rate_hz', 10.0, 'Hz', 'realtime: ControllerStatus rate on the wall clock',
+          0.1, 1000.0),
+    Param('end_time_s', 0.0, 's', 'lockstep: the run ends after the step at this simulated '
+          'time (the controller then reports it has finished); 0 = no end', 0.0, 1.0e7),
+    Param('wait_for_subscribers', ['/legs/currents=1'], '1', "lockstep start gate: '/topic=N' "
+          'entries; no command is published before each topic has N subscribers',
+          kind='str[]'),
+    Param('stall_warning_s', 2.0, 's', 'lockstep: report a wait for a peer longer than this '
+          '(wall clock; reporting only)', 0.01, 3600.0),
+)
 
 #: ROS parameters that map one-to-one onto :class:`ControllerConfig` fields (run-time settable).
 CONFIG_PARAMETERS: Tuple[str, ...] = (
@@ -72,54 +92,118 @@ CONFIG_PARAMETERS: Tuple[str, ...] = (
     'task_correction_limit_rad', 'legstate_timeout_s', 'stale_action', 'demand_stroke_margin_m',
     'demand_condition_limit')
 
-_DEMAND_BUFFER = 64        # demands kept by stamp (lockstep look-up), ~64 ms at 1 kHz
-_SUPERVISOR_PERIOD_S = 0.01
-_LOCKSTEP_GAP_S = 1.0      # lockstep: a LegState gap reported only beyond this (wall)
+
+def config_parameters(defaults: ControllerConfig) -> Tuple[Param, ...]:
+    """The run-time settable controller parameters, defaults from ``defaults`` (gains from the
+    platform file's ``control`` group)."""
+    d = defaults
+    big = 1.0e6
+
+    def p(name: str, unit: str, text: str, low: float | None = None,
+          high: float | None = None, choices: Tuple[str, ...] = ()) -> Param:
+        return Param(name, getattr(d, name), unit, text, low, high, choices, read_only=False)
+
+    return (
+        p('feedforward_model', '', 'inverse-dynamics model of the feedforward current (none = '
+          'zero feedforward)', choices=FEEDFORWARD_MODELS),
+        p('kp_a_per_m', 'A/m', 'k_p, proportional gain on the leg length error (eq 33)', 0.0,
+          big),
+        p('ki_a_per_m_s', 'A/(m s)', 'k_i, integral gain on the leg length error', 0.0, big),
+        p('kd_a_s_per_m', 'A s/m', 'k_D, gain on the leg velocity error', 0.0, big),
+        p('integral_limit_a', 'A', 'bound on the PID integral current |I|', 1.0e-6, big),
+        p('coupling_compensation', '', 'task-space coupling compensation (FK pose error in the '
+          'undemanded DOFs -> leg length correction)'),
+        p('compensation_dofs', '', 'DOFs the compensation acts on', choices=COMPENSATION_DOFS),
+        p('demanded_threshold_m', 'm', 'a translation counts as demanded once the demand moves '
+          'it this far (or this fast, per second)', 1.0e-9, 1.0),
+        p('demanded_threshold_rad', 'rad', 'a rotation counts as demanded once the demand moves '
+          'it this far (or this fast, per second)', 1.0e-9, 1.0),
+        p('k_task_p', '1', 'task-space proportional gain of the compensation (also on the twist '
+          'error)', 0.0, 1.0e3),
+        p('k_task_i_per_s', '1/s', 'task-space integral gain of the compensation', 0.0, 1.0e4),
+        p('task_correction_limit_m', 'm', 'bound on each translational pose correction',
+          1.0e-9, 1.0),
+        p('task_correction_limit_rad', 'rad', 'bound on each rotational pose correction',
+          1.0e-9, 1.0),
+        p('legstate_timeout_s', 's', 'LegState older than this stops the feedback', 1.0e-6,
+          60.0),
+        p('stale_action', '', 'command while LegState is stale (feedforward only, or zero)',
+          choices=STALE_ACTIONS),
+        p('demand_stroke_margin_m', 'm', 'reject demands whose legs come closer than this to a '
+          'stroke end', 0.0, 1.0),
+        p('demand_condition_limit', '1', 'reject demands whose leg-Jacobian condition number '
+          'exceeds this', 1.0 + 1e-9, 1.0e12),
+    )
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class NodeSettings:
-    """Node-level settings (read once; the controller's own live in ControllerConfig).
-
-    Attributes
-    ----------
-    params_file : str
-        Platform YAML; empty for the installed default.
-    timing_mode : str
-        ``lockstep`` or ``realtime``.
-    control_rate_hz : float
-        Control (= plant) rate [Hz]: lockstep step numbering, first PID step, realtime stale
-        command rate.
-    demand_wait_timeout_s : float
-        Lockstep: wall time to wait for the demand of a step before using the latest [s].
-    status_rate_hz : float
-        ControllerStatus rate [Hz].
-    monitor_rate_hz : float
-        Rate of PoseEstimate and the demanded-legs JointState [Hz, sim time]; 0 = every step.
-    wait_for_first_demand : bool
-        Lockstep: wait without timeout until a first demand has ever arrived.
-    """
+    """Node-level settings, read once (units in :data:`NODE_PARAMETERS`)."""
 
     params_file: str
     timing_mode: str
     control_rate_hz: float
-    demand_wait_timeout_s: float
-    status_rate_hz: float
     monitor_rate_hz: float
-    wait_for_first_demand: bool = True
+    status_period_s: float
+    status_rate_hz: float
+    end_time_s: float
+    wait_for_subscribers: Tuple[str, ...]
+    stall_warning_s: float
 
 
-def _fp(text: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, read_only=read_only, floating_point_range=[
-        FloatingPointRange(from_value=float(lo), to_value=float(hi))])
+def node_settings(values: dict[str, Any], platform: Platform) -> NodeSettings:
+    """Settings from validated values; ``control_rate_hz`` 0 -> the platform file's rate."""
+    v = {k: values[k] for k in (f.name for f in dataclasses.fields(NodeSettings))}
+    v['params_file'] = v['params_file'] or str(default_params_path())
+    v['control_rate_hz'] = v['control_rate_hz'] or float(platform.params.control.rate_hz)
+    v['wait_for_subscribers'] = tuple(v['wait_for_subscribers'])
+    parse_subscriber_counts(v['wait_for_subscribers'])
+    return NodeSettings(**v)
 
 
-def _txt(text: str, read_only: bool = False) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, read_only=read_only)
+def _every(rate_hz: float, step_rate_hz: float) -> int:
+    return 1 if rate_hz <= 0.0 else max(1, int(round(step_rate_hz / rate_hz)))
+
+
+def make_controller_io(settings: NodeSettings, platform: Platform, config: ControllerConfig,
+                       log: Any) -> ControllerIO:
+    """Build the core and its messages (the one place both engines do it)."""
+    rate = settings.control_rate_hz
+    io_cfg = ControllerIOConfig(
+        dt_ns=int(round(1e9 / rate)), monitor_every=_every(settings.monitor_rate_hz, rate),
+        status_every=max(1, int(round(settings.status_period_s * rate))),
+        end_step=(int(round(settings.end_time_s * rate))
+                  if settings.timing_mode == 'lockstep' else 0))
+    return ControllerIO(Controller(platform, config), io_cfg, log)
+
+
+def resolve_controller(given: dict[str, Any]) -> Tuple[NodeSettings, ControllerConfig, Platform]:
+    """What a controller node started with the parameters ``given`` would run, without rclpy
+    (the in-process engine; the orchestrator's check before starting anything).
+
+    Raises
+    ------
+    ParameterError
+        Unknown parameter name or invalid value, named.
+    """
+    node_names = {p.name for p in NODE_PARAMETERS}
+    node_given = {k: v for k, v in given.items() if k in node_names}
+    rest = {k: v for k, v in given.items() if k not in node_names}
+    values = resolve_parameters(NODE_PARAMETERS, node_given, node='controller')
+    platform = load_platform(values['params_file'])
+    settings = node_settings(values, platform)
+    defaults = ControllerConfig.from_params(platform.params)
+    config_values = resolve_parameters(config_parameters(defaults), rest, node='controller')
+    return settings, defaults.replace(**config_values), platform
+
+
+def load_platform(values_or_path: Any) -> Platform:
+    """The controller's platform from its ``params_file`` (empty: the installed default)."""
+    return build_platform(load_params(values_or_path or default_params_path()))
 
 
 class ControllerNode(Node):
-    """ROS 2 node around :class:`stewart_control.controller.Controller` (module docstring).
+    """ROS 2 node around :class:`ControllerIO` (module docstring).
 
     Raises
     ------
@@ -129,169 +213,66 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('controller', **kwargs)
-        self.declare_parameter('params_file', '', _txt(
-            'platform parameter YAML (stewart_model format); empty = installed default',
-            read_only=True))
-        path = self.get_parameter('params_file').value or str(default_params_path())
-        params = load_params(path)
-        self.platform = build_platform(params)
-        self._z0 = self.platform.neutral_height_m
-        self.settings = self._declare_node_settings(params, path)
-        config = self._declare_config(params)
-        self.core = Controller(self.platform, config)
-        self._dt_ns = int(round(1e9 / self.settings.control_rate_hz))
-        self._monitor_every = (1 if self.settings.monitor_rate_hz <= 0.0 else max(
-            1, int(round(self.settings.control_rate_hz / self.settings.monitor_rate_hz))))
-
+        values = declare_parameters(self, NODE_PARAMETERS)
+        self.platform = load_platform(values['params_file'])
+        self.settings = node_settings(values, self.platform)
+        defaults = ControllerConfig.from_params(self.platform.params)
+        self._config_table = config_parameters(defaults)
+        config = defaults.replace(**declare_parameters(self, self._config_table))
+        self.io = make_controller_io(self.settings, self.platform, config, self._log)
+        self.core = self.io.core
+        self._dt_ns = self.io.config.dt_ns
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._demands: 'OrderedDict[int, Demand]' = OrderedDict()
-        self._latest_demand: Optional[Demand] = None
-        self._latest_demand_ns: Optional[int] = None
-        self._pending: Optional[Tuple[int, LegMeasurement, float]] = None
-        self._last_legs: Optional[LegMeasurement] = None
-        self._last_legs_ns: Optional[int] = None
-        self._last_legs_wall = -math.inf
-        self._last: Optional[Tuple[int, int, Command]] = None   # (stamp_ns, step, command)
-        self._step_counter = 0
-        self._episodes: set = set()
-        self._message = ''
-        self._wall_stale = False
-        self._last_stale_pub = -math.inf
-        self._last_sat_any = False
-
-        self._first_sent = False
-        self.pub_currents = self.create_publisher(ActuatorCurrents, TOPIC_CURRENTS, QOS_STREAM)
-        self.pub_estimate = self.create_publisher(PoseEstimate, TOPIC_POSE_ESTIMATE, QOS_STREAM)
-        self.pub_joints = self.create_publisher(JointState, TOPIC_DEMAND_JOINT_STATES,
-                                                QOS_STREAM)
-        self.pub_status = self.create_publisher(ControllerStatus, TOPIC_CONTROLLER_STATUS,
-                                                QOS_STATUS)
-        self.create_subscription(PlatformMotion, TOPIC_DEMAND, self._on_demand, QOS_STREAM)
-        self.create_subscription(LegState, TOPIC_LEG_STATE, self._on_legs, QOS_STREAM)
+        self._pubs = {t: self.create_publisher(message_class(SUITE_TOPICS[t].msgtype), t,
+                                               SUITE_TOPICS[t].qos) for t in PUBLISHED_TOPICS}
+        self.reporter = LockstepReporter(self, 'controller', PUBLISHED_TOPICS,
+                                         self.settings.stall_warning_s)
         self.create_service(SetFeedforwardModel, SERVICE_SET_FEEDFORWARD_MODEL,
                             self._on_set_model)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self.create_timer(1.0 / self.settings.status_rate_hz, self._publish_status,
-                          clock=self._steady)
-        period = _SUPERVISOR_PERIOD_S
-        if self.settings.timing_mode == 'realtime':
-            period = min(period, 1.0 / self.settings.control_rate_hz)
-        self.create_timer(period, self._supervise, clock=self._steady)
+        if self.settings.timing_mode == 'lockstep':
+            self._setup_lockstep()
+        else:
+            self._setup_realtime()
         c = self.core.config
         self.get_logger().info(
             f'controller ready: {self.settings.timing_mode}, {self.settings.control_rate_hz:g} '
             f'Hz, feedforward {c.feedforward_model}, gains kp={c.kp_a_per_m:g} A/m '
             f'ki={c.ki_a_per_m_s:g} A/(m s) kd={c.kd_a_s_per_m:g} A s/m, coupling compensation '
-            f'{"on" if c.coupling_compensation else "off"}, params {path}')
-        self._publish_status()
+            f'{"on" if c.coupling_compensation else "off"}, params {self.settings.params_file}')
+        self._publish([(TOPIC_CONTROLLER_STATUS, self.io.status())])
 
-    # ------------------------------------------------------------------ parameters
-    def _declare_node_settings(self, params: Any, path: str) -> NodeSettings:
-        self.declare_parameter('timing_mode', 'lockstep', _txt(
-            f'{" | ".join(TIMING_MODES)}: lockstep = one command per plant step (waits for the '
-            'demand of that step); realtime = on every LegState with the latest demand',
-            read_only=True))
-        self.declare_parameter('control_rate_hz', float(params.control.rate_hz), _fp(
-            'control rate (Hz), must equal the plant rate_hz; lockstep step = round(t / dt), '
-            'dt = 1/rate; default from the platform file control.rate_hz', 1.0, 1.0e5,
-            read_only=True))
-        self.declare_parameter('demand_wait_timeout_s', 0.2, _fp(
-            'lockstep: wall time (s) to wait for the demand stamped like the LegState before '
-            'using the latest demand; keep below the plant watchdog', 1.0e-3, 60.0))
-        self.declare_parameter('status_rate_hz', 10.0, _fp(
-            'ControllerStatus publication rate (Hz), plus one on every event', 0.1, 1000.0,
-            read_only=True))
-        self.declare_parameter('monitor_rate_hz', 0.0, _fp(
-            'rate of the monitoring topics PoseEstimate and the demanded-legs JointState (Hz, '
-            'sim time); 0 = every step. ActuatorCurrents is always published every step', 0.0,
-            1.0e5, read_only=True))
-        self.declare_parameter('wait_for_subscribers', 0, ParameterDescriptor(
-            description='lockstep: publish the first command only once the currents topic has '
-            'this many subscribers (e.g. 2 = plant + recorder), so a bag holds it (1)',
-            read_only=True, integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
-        self.declare_parameter('wait_for_first_demand', True, _txt(
-            'lockstep: until a first demand has ever arrived, wait for it without timeout (the '
-            'plant arms its watchdog only after its first command), so the start is '
-            'deterministic whatever the launch order; false: neutral after the timeout'))
-        s = NodeSettings(
-            params_file=path,
-            timing_mode=self.get_parameter('timing_mode').value,
-            control_rate_hz=float(self.get_parameter('control_rate_hz').value),
-            demand_wait_timeout_s=float(self.get_parameter('demand_wait_timeout_s').value),
-            status_rate_hz=float(self.get_parameter('status_rate_hz').value),
-            monitor_rate_hz=float(self.get_parameter('monitor_rate_hz').value),
-            wait_for_first_demand=bool(self.get_parameter('wait_for_first_demand').value))
-        if s.timing_mode not in TIMING_MODES:
-            raise ParameterError(f'timing_mode: {s.timing_mode!r} is not valid; valid values '
-                                 f'are {", ".join(repr(m) for m in TIMING_MODES)}.')
-        return s
+    # ------------------------------------------------------------------ shared
+    def _log(self, level: str, text: str) -> None:
+        logger = self.get_logger()
+        {'info': logger.info, 'warn': logger.warning, 'error': logger.error}[level](text)
 
-    def _declare_config(self, params: Any) -> ControllerConfig:
-        defaults = ControllerConfig.from_params(params)
-        big = 1.0e6
-        descriptors = {
-            'feedforward_model': _txt(
-                f'inverse-dynamics model of the feedforward current: '
-                f'{" | ".join(FEEDFORWARD_MODELS)} (none = zero feedforward)'),
-            'kp_a_per_m': _fp('k_p, proportional gain on the leg length error (A/m); default '
-                              'from the platform file control group', 0.0, big),
-            'ki_a_per_m_s': _fp('k_i, integral gain on the leg length error (A/(m s)); default '
-                                'from the platform file', 0.0, big),
-            'kd_a_s_per_m': _fp('k_D, gain on the leg velocity error (A s/m); default from the '
-                                'platform file', 0.0, big),
-            'integral_limit_a': _fp('bound on the PID integral current |I| (A)', 1.0e-6, big),
-            'coupling_compensation': _txt(
-                'task-space coupling compensation (FK pose error in the undemanded DOFs -> '
-                'leg length correction)'),
-            'compensation_dofs': _txt(
-                f'{" | ".join(COMPENSATION_DOFS)}: DOFs the compensation acts on'),
-            'demanded_threshold_m': _fp(
-                'a translation counts as demanded once the demand moves it this far (m) or '
-                'this fast (m/s)', 1.0e-9, 1.0),
-            'demanded_threshold_rad': _fp(
-                'a rotation counts as demanded once the demand moves it this far (rad) or '
-                'this fast (rad/s)', 1.0e-9, 1.0),
-            'k_task_p': _fp('task-space proportional gain of the compensation (1, pose '
-                            'correction per pose error; also on the twist error)', 0.0, 1.0e3),
-            'k_task_i_per_s': _fp('task-space integral gain of the compensation (1/s)',
-                                  0.0, 1.0e4),
-            'task_correction_limit_m': _fp('bound on each translational pose correction (m)',
-                                           1.0e-9, 1.0),
-            'task_correction_limit_rad': _fp('bound on each rotational pose correction (rad)',
-                                             1.0e-9, 1.0),
-            'legstate_timeout_s': _fp('LegState older than this (s) stops the feedback',
-                                      1.0e-6, 60.0),
-            'stale_action': _txt(f'{" | ".join(STALE_ACTIONS)}: command while LegState is '
-                                 'stale (feedforward only, or zero current)'),
-            'demand_stroke_margin_m': _fp('reject demands whose legs come closer than this to '
-                                          'a stroke end (m)', 0.0, 1.0),
-            'demand_condition_limit': _fp('reject demands whose leg-Jacobian condition number '
-                                          'exceeds this (1)', 1.0 + 1e-9, 1.0e12),
-        }
-        for name in CONFIG_PARAMETERS:
-            value = getattr(defaults, name)
-            self.declare_parameter(name, value, descriptors[name])
-        values = {name: self.get_parameter(name).value for name in CONFIG_PARAMETERS}
-        return defaults.replace(**values)   # ParameterError names a bad value
+    def _publish(self, outputs: List[Tuple[str, bytes]]) -> None:
+        for topic, data in outputs:
+            self._pubs[topic].publish(data)
+            self.reporter.count(topic)
 
     def _validate_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
+        result = validate_changes(self._config_table, parameters)
+        if not result.successful:
+            return result
         changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
         try:
             if changes:
                 self.core.config.replace(**changes)
-        except (ParameterError, ParameterException) as err:
+        except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters: List[Parameter]) -> None:
-        changes = {p.name: p.value for p in parameters if p.name in CONFIG_PARAMETERS}
+        by_name = {p.name: p for p in self._config_table}
+        changes = {p.name: validate_value(by_name[p.name], p.value) for p in parameters
+                   if p.name in CONFIG_PARAMETERS}
         if changes:
             self.core.reconfigure(**changes)
-            self._event(f'parameters changed: {changes}', warn=False)
-        for p in parameters:
-            if p.name in ('demand_wait_timeout_s', 'wait_for_first_demand'):
-                self.settings = dataclasses.replace(self.settings, **{p.name: p.value})
+            self._publish([(TOPIC_CONTROLLER_STATUS,
+                            self.io.event(f'parameters changed: {changes}', 'info'))])
 
     def _on_set_model(self, request: SetFeedforwardModel.Request,
                       response: SetFeedforwardModel.Response) -> SetFeedforwardModel.Response:
@@ -301,214 +282,112 @@ class ControllerNode(Node):
                             else result.reason)
         return response
 
-    # ------------------------------------------------------------------ events and status
-    def _event(self, text: str, warn: bool = True) -> None:
-        self._message = text
-        if warn:   # rclpy's logger wants one severity per call site
-            self.get_logger().warning(text)
+    # ------------------------------------------------------------------ lockstep
+    def _setup_lockstep(self) -> None:
+        self._gate = StartGate(self, parse_subscriber_counts(self.settings.wait_for_subscribers),
+                               inputs=(TOPIC_LEG_STATE, TOPIC_DEMAND))
+        self._held: List[Tuple[str, bytes]] = []   # inputs that arrived before the gate opened
+        qos = SUITE_TOPICS[TOPIC_LEG_STATE].qos
+        self.create_subscription(PlatformMotion, TOPIC_DEMAND,
+                                 lambda d: self._on_lockstep_input('demand', d), qos, raw=True)
+        self.create_subscription(LegState, TOPIC_LEG_STATE,
+                                 lambda d: self._on_lockstep_input('legs', d), qos, raw=True)
+        self._gate_timer = self.create_timer(0.05, self._on_gate, clock=self._steady)
+        self.reporter.waiting_for = 'peers (start gate)'
+
+    def _on_gate(self) -> None:
+        if self._gate.check(self._pubs):
+            self._gate_timer.cancel()
+            held, self._held = self._held, []
+            for kind, data in held:
+                self._on_lockstep_input(kind, data)
+            self._update_report()
+
+    def _on_lockstep_input(self, kind: str, data: bytes) -> None:
+        if not self._gate.is_open:
+            self._held.append((kind, data))
+            return
+        out = (self.io.on_lockstep_demand(data) if kind == 'demand'
+               else self.io.on_lockstep_legs(data))
+        if out:
+            self._publish(out)
+            self._update_report()
+        elif kind == 'legs':
+            self._update_report()
+
+    def _update_report(self) -> None:
+        r = self.reporter
+        waiting = self.io.waiting_for_demand_ns
+        if waiting is not None:
+            r.step, r.stamp_ns = int(round(waiting / self._dt_ns)), waiting
+            r.waiting_for, r.peer = (f'{TOPIC_DEMAND} stamped {waiting * 1e-9:.6f} s '
+                                     '(trajectory)'), 'trajectory'
+        elif self.io.finished:
+            if r.state != LockstepReport.STATE_FINISHED:
+                r.step = self.io.last_step
+                r.waiting_for, r.peer = '', ''
+                r.finish(f'command of the end step {self.io.last_step} sent')
         else:
-            self.get_logger().info(text)
-        self._publish_status()
+            nxt = self.io.last_step + 1
+            r.step, r.stamp_ns = nxt, nxt * self._dt_ns
+            r.waiting_for, r.peer = f'{TOPIC_LEG_STATE} step {nxt} (plant)', 'plant'
 
-    def _episode(self, key: str, active: bool, start: str, end: str) -> None:
-        if active and key not in self._episodes:
-            self._episodes.add(key)
-            self._event(start)
-        elif not active and key in self._episodes:
-            self._episodes.discard(key)
-            self._event(end, warn=False)
-
-    def _publish_status(self) -> None:
-        msg = ControllerStatus()
-        c = self.core.config
-        cmd = self._last[2] if self._last is not None else None
-        msg.header.frame_id = WORLD_FRAME
-        if cmd is not None:
-            msg.header.stamp = convert.stamp_from_ns(self._last[0])
-        msg.feedforward_model = c.feedforward_model
-        msg.coupling_compensation = bool(c.coupling_compensation)
-        msg.demand_valid = bool(cmd.demand_valid) if cmd is not None else True
-        msg.legs_fresh = bool(cmd is not None and cmd.legs_fresh and not self._wall_stale)
-        msg.saturated = ([bool(x) for x in cmd.saturated] if cmd is not None else [False] * 6)
-        msg.saturation_events = int(self.core.saturation_events)
-        msg.rejected_demands = int(self.core.rejected_demands)
-        msg.message = self._message
-        self.pub_status.publish(msg)
-
-    # ------------------------------------------------------------------ callbacks
-    def _on_demand(self, msg: PlatformMotion) -> None:
-        stamp_ns = convert.ns_from_stamp(msg.header.stamp)
-        pose, twist, accel = convert.motion_from_msg(msg, self._z0)
-        demand = Demand(pose, twist, accel)
-        self._demands[stamp_ns] = demand
-        self._demands.move_to_end(stamp_ns)
-        while len(self._demands) > _DEMAND_BUFFER:
-            self._demands.popitem(last=False)
-        self._latest_demand, self._latest_demand_ns = demand, stamp_ns
-        self._episode('first_demand', False, '', 'first demand arrived')
-        if self._pending is not None and self._pending[0] == stamp_ns:
-            self._try_compute()
-
-    def _on_legs(self, msg: LegState) -> None:
-        stamp_ns = convert.ns_from_stamp(msg.header.stamp)
-        length, velocity, force = convert.legs_from_msg(msg)
-        legs = LegMeasurement(length, velocity, force)
-        self._last_legs_wall = self._now_wall()
-        if self._wall_stale:
-            self._wall_stale = False
-            self._episode('wall_stale', False, '', 'LegState arriving again')
-        if self.settings.timing_mode == 'realtime':
-            self._last_legs, self._last_legs_ns = legs, stamp_ns
-            self._compute(stamp_ns, self._step_counter, self._latest_demand, legs)
-            return
-        if self._last is not None and stamp_ns == self._last[0]:
-            self._publish(*self._last)     # plant re-publishing while it waits: idempotent
-            return
-        if self._pending is not None and self._pending[0] == stamp_ns:
-            return                          # still waiting for this step's demand
-        self._last_legs, self._last_legs_ns = legs, stamp_ns
-        self._pending = (stamp_ns, legs, self._now_wall())
-        self._try_compute()
-
-    def _try_compute(self, use_latest: bool = False) -> None:
-        assert self._pending is not None
-        stamp_ns, legs, _ = self._pending
-        demand = self._demands.get(stamp_ns)
-        if demand is None and not use_latest:
-            return
-        self._episode('demand_wait', demand is None,
-                      f'no demand stamped {stamp_ns * 1e-9:.6f} s within '
-                      f'{self.settings.demand_wait_timeout_s:g} s: using the latest demand '
-                      + (f'(stamped {self._latest_demand_ns * 1e-9:.6f} s)'
-                         if self._latest_demand is not None else '(none yet: neutral pose)'),
-                      'demands arriving in step again')
-        if demand is None:
-            demand = self._latest_demand
-        self._pending = None
-        step = int(round(stamp_ns / self._dt_ns))
-        self._episode('step_grid', abs(stamp_ns - step * self._dt_ns) > self._dt_ns // 100,
-                      f'LegState stamp {stamp_ns} ns is not a multiple of 1/control_rate_hz '
-                      f'({self._dt_ns} ns): set control_rate_hz to the plant rate_hz',
-                      'LegState stamps on the control grid again')
-        self._compute(stamp_ns, step, demand, legs)
-
-    def _compute(self, stamp_ns: int, step: int, demand: Optional[Demand],
-                 legs: Optional[LegMeasurement]) -> None:
-        if self._last is not None and stamp_ns < self._last[0]:
-            self._event(f'LegState time went back ({self._last[0]} -> {stamp_ns} ns): plant '
-                        'reset, controller reset')
-            self.core.reset()
-            self._step_counter = 0
-            if self.settings.timing_mode == 'realtime':
-                step = 0
-        cmd = self.core.step(stamp_ns * 1e-9, demand, legs)
-        for text in cmd.events:
-            self._event(text)
-        self._last = (stamp_ns, step, cmd)
-        self._step_counter = step + 1
-        self._publish(stamp_ns, step, cmd)
-
-    def _supervise(self) -> None:
-        now = self._now_wall()
-        if self._pending is not None and \
-                now - self._pending[2] > self.settings.demand_wait_timeout_s:
-            if self._latest_demand is None and self.settings.wait_for_first_demand:
-                self._episode('first_demand', True, 'waiting for a first demand on '
-                              f'{TOPIC_DEMAND} (wait_for_first_demand)', 'first demand arrived')
-            else:
-                self._try_compute(use_latest=True)
-        # Only after a first LegState: before it, legs_fresh is simply false in the status.
-        timeout_s = self.core.config.legstate_timeout_s
-        if self.settings.timing_mode == 'lockstep':
-            # The plant waits for our command and re-publishes only every ~0.2 s: a gap while
-            # a step is pending here is ours, and shorter gaps are its normal re-publish rhythm.
-            timeout_s = max(timeout_s, _LOCKSTEP_GAP_S)
-        stale = math.isfinite(self._last_legs_wall) and self._pending is None and \
-            now - self._last_legs_wall > timeout_s
-        if stale and not self._wall_stale:
-            self._wall_stale = True
-            # Lockstep commands only on a LegState: nothing to publish, report it. Realtime
-            # keeps commanding below and the core reports the stopped feedback.
-            self._episode('wall_stale', True,
-                          f'no LegState for more than {timeout_s:g} s (wall)',
-                          'LegState arriving again')
-        if self.settings.timing_mode == 'realtime' and stale \
-                and now - self._last_stale_pub >= 1.0 / self.settings.control_rate_hz:
-            # Keep commanding (feedforward or zero) on the demand; the core sees the age grow.
-            self._last_stale_pub = now
-            base_ns = self._last_legs_ns if self._last_legs_ns is not None else 0
-            age_ns = int(min(now - self._last_legs_wall, 1e6) * 1e9)
-            stamp_ns = max(base_ns + age_ns,
-                           (self._last[0] + 1) if self._last is not None else 0)
-            self._compute(stamp_ns, self._step_counter, self._latest_demand, None)
+    # ------------------------------------------------------------------ realtime
+    def _setup_realtime(self) -> None:
+        self._gate = StartGate(self, {})
+        self._gate.is_open = True
+        self._step_counter = 0
+        self._last_legs_wall = -math.inf
+        self._last_stale_pub = -math.inf
+        self._wall_stale = False
+        self.create_subscription(PlatformMotion, TOPIC_DEMAND, self.io.on_realtime_demand,
+                                 QOS_STREAM_REALTIME_READER, raw=True)
+        self.create_subscription(LegState, TOPIC_LEG_STATE, self._on_realtime_legs,
+                                 QOS_STREAM_REALTIME_READER, raw=True)
+        self.create_timer(1.0 / self.settings.status_rate_hz,
+                          lambda: self._publish([(TOPIC_CONTROLLER_STATUS, self.io.status())]),
+                          clock=self._steady)
+        self.create_timer(min(_SUPERVISOR_PERIOD_S, 1.0 / self.settings.control_rate_hz),
+                          self._supervise, clock=self._steady)
 
     def _now_wall(self) -> float:
         return self._steady.now().nanoseconds * 1e-9
 
-    # ------------------------------------------------------------------ publishing
-    def _publish(self, stamp_ns: int, step: int, cmd: Command) -> None:
-        need = int(self.get_parameter('wait_for_subscribers').value)
-        if not self._first_sent and need > 0 and \
-                self.pub_currents.get_subscription_count() < need:
-            return  # the plant re-publishes this step; the repeat re-sends this command
-        self._first_sent = True
-        stamp = convert.stamp_from_ns(stamp_ns)
-        out = ActuatorCurrents()
-        out.header.stamp = stamp
-        out.header.frame_id = WORLD_FRAME
-        out.step = int(step)
-        out.total_a = [float(x) for x in cmd.total_a]
-        out.feedforward_a = [float(x) for x in cmd.feedforward_a]
-        out.feedback_a = [float(x) for x in cmd.feedback_a]
-        out.saturated = [bool(x) for x in cmd.saturated]
-        out.demanded_length_m = [float(x) for x in cmd.demanded_length_m]
-        out.demanded_velocity_m_s = [float(x) for x in cmd.demanded_velocity_m_s]
-        out.demanded_force_n = [float(x) for x in cmd.demanded_force_n]
-        out.feedforward_model = cmd.feedforward_model
-        self.pub_currents.publish(out)
-        if step % self._monitor_every == 0:
-            self._publish_monitoring(stamp, stamp_ns, cmd)
-        if cmd.saturated.any() != bool(self._last_sat_any):
-            self._last_sat_any = bool(cmd.saturated.any())
-            self._publish_status()
+    def _on_realtime_legs(self, data: bytes) -> None:
+        self._last_legs_wall = self._now_wall()
+        if self._wall_stale:
+            self._wall_stale = False
+            self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event('LegState arriving again',
+                                                                   'info'))])
+        out, _ = self.io.on_realtime_legs(data, self._step_counter)
+        if out:
+            self._step_counter = self.io.last_step + 1
+            self._publish(out)
 
-    def _publish_monitoring(self, stamp: Any, stamp_ns: int, cmd: Command) -> None:
-        """PoseEstimate and the demanded legs as a JointState (at ``monitor_rate_hz``)."""
-        est = PoseEstimate()
-        est.header.stamp = stamp
-        est.header.frame_id = WORLD_FRAME
-        fk = cmd.pose_estimate
-        est.pose = convert.pose_to_msg(fk.pose, self._z0)
-        est.converged = bool(fk.converged)
-        est.iterations = int(fk.iterations)
-        est.residual_m = float(fk.residual_m)
-        est.jacobian_condition = float(fk.jacobian_condition)
-        self.pub_estimate.publish(est)
-
-        self.pub_joints.publish(convert.legs_to_joint_state(
-            stamp_ns, cmd.demanded_length_m, cmd.demanded_velocity_m_s, cmd.demanded_force_n))
+    def _supervise(self) -> None:
+        now = self._now_wall()
+        timeout_s = self.core.config.legstate_timeout_s
+        stale = math.isfinite(self._last_legs_wall) and now - self._last_legs_wall > timeout_s
+        if stale and not self._wall_stale:
+            self._wall_stale = True
+            self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event(
+                f'no LegState for more than {timeout_s:g} s (wall)'))])
+        if stale and now - self._last_stale_pub >= 1.0 / self.settings.control_rate_hz:
+            # Keep commanding (feedforward or zero) on the demand; the core sees the age grow.
+            self._last_stale_pub = now
+            last = self.io.last
+            base_ns = last[0] if last is not None else 0
+            age_ns = int(min(now - self._last_legs_wall, 1e6) * 1e9)
+            stamp_ns = max(base_ns + age_ns, base_ns + 1)
+            self._publish(self.io.compute(stamp_ns, self._step_counter, self.io.latest_demand,
+                                          None, periodic=False))
+            self._step_counter += 1
 
 
-def main(args: Optional[List[str]] = None) -> None:
+def main(args: Optional[List[str]] = None) -> int:
     """Run the controller node (``ros2 run stewart_control controller``)."""
-    rclpy.init(args=args)
-    node: Optional[ControllerNode] = None
-    code = 0
-    try:
-        node = ControllerNode()
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ParameterError, ParameterException) as err:
-        print(f'controller: invalid parameter: {err}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if code:
-        sys.exit(code)
+    return run_node(ControllerNode, 'controller', args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

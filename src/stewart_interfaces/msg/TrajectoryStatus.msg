@@ -1,4 +1,4 @@
-# Status of the trajectory node (topic /trajectory/status); the orchestrator waits for STATE_DONE.
+# Status of the trajectory node (topic /trajectory/status).
 
 uint8 STATE_WAITING = 0            # waiting for /clock or subscribers
 uint8 STATE_RUNNING = 1            # streaming demands

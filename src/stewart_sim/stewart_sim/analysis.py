@@ -41,6 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stewart_sim.bag_io import BagError, bag_custom_data, read_messages
+from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
+                               TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
 
 __all__ = [
     'DOF_NAMES', 'LINEAR_DOFS', 'ANGULAR_DOFS', 'TOPIC_DEMAND', 'TOPIC_TRUE_MOTION',
@@ -53,14 +55,7 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-# Topic names as stewart_control.topics defines them (repeated here so the analysis runs
-# without rclpy; a test checks they agree).
-TOPIC_DEMAND = '/platform/demand'
-TOPIC_TRUE_MOTION = '/platform/true_motion'
-TOPIC_CURRENTS = '/legs/currents'
-TOPIC_LEG_STATE = '/legs/state'
-TOPIC_PLANT_STATUS = '/plant/status'
-TOPIC_CONTROLLER_STATUS = '/controller/status'
+# The topic names' one home (stewart_ros.names imports no rclpy, so analysis runs without ROS).
 ANALYSED_TOPICS = (TOPIC_DEMAND, TOPIC_TRUE_MOTION, TOPIC_CURRENTS, TOPIC_LEG_STATE,
                    TOPIC_PLANT_STATUS, TOPIC_CONTROLLER_STATUS)
 

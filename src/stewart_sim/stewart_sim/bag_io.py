@@ -22,7 +22,6 @@ import shutil
 import struct
 from collections import defaultdict
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Iterator, Mapping, Sequence
@@ -35,6 +34,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from stewart_model.errors import StewartError
+from stewart_ros.types import INTERFACE_PACKAGES, interface_msg_files, make_typestore
 
 __all__ = [
     'BAG_VERSION', 'STORAGE_PLUGIN', 'DEFAULT_CHUNK_SIZE_BYTES', 'INTERFACE_PACKAGES',
@@ -42,12 +42,12 @@ __all__ = [
     'interface_msg_files', 'make_typestore', 'qos_from_values', 'qos_to_values',
     'stamp_ns_from_cdr', 'has_leading_stamp', 'read_messages', 'bag_topics', 'bag_custom_data',
     'find_mcap_file', 'scan_mcap', 'recover_bag', 'RateLimiter', 'INFINITE_DURATION',
+    'BagDiff', 'compare_bags_exact', 'PROVENANCE_KEYS',
 ]
 
 BAG_VERSION = 9                      # rosbag2 metadata version Jazzy writes
 STORAGE_PLUGIN = StoragePlugin.MCAP  # Jazzy's default storage
 DEFAULT_CHUNK_SIZE_BYTES = 1 << 20   # rosbag2_storage_mcap's default chunk size (1 MiB)
-INTERFACE_PACKAGES = ('stewart_interfaces',)
 # RMW_DURATION_INFINITE as rosbag2 writes it (sec, nsec).
 INFINITE_DURATION = QosTime(9223372036, 854775807)
 _CDR_LE = b'\x00\x01'
@@ -61,52 +61,6 @@ class BagError(StewartError):
 # --------------------------------------------------------------------------------------------
 # Types
 # --------------------------------------------------------------------------------------------
-def interface_msg_files(package: str) -> list[Path]:
-    """Return the installed ``.msg`` files of an interface package (ament index share dir).
-
-    Raises
-    ------
-    BagError
-        If the package is not in the ament index or has no ``msg/*.msg``.
-    """
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-    try:
-        share = Path(get_package_share_directory(package))
-    except PackageNotFoundError:
-        raise BagError(f"Interface package '{package}' not found in the ament index "
-                       f"(AMENT_PREFIX_PATH={os.environ.get('AMENT_PREFIX_PATH', '')!r}); "
-                       'source tools/env.sh') from None
-    files = sorted((share / 'msg').glob('*.msg'))
-    if not files:
-        raise BagError(f'No .msg files in {share / "msg"}')
-    return files
-
-
-@lru_cache(maxsize=None)
-def make_typestore(packages: tuple[str, ...] = INTERFACE_PACKAGES) -> Any:
-    """Return rosbags' Jazzy typestore with ``packages``' messages registered from their .msg.
-
-    Parameters
-    ----------
-    packages
-        Interface packages to register (default: ``stewart_interfaces``).
-
-    Returns
-    -------
-    rosbags.typesys.store.Typestore
-        Cached per ``packages``; do not register further types on it.
-    """
-    store = get_typestore(Stores.ROS2_JAZZY)
-    types: dict[str, Any] = {}
-    for package in packages:
-        for path in interface_msg_files(package):
-            types.update(get_types_from_msg(path.read_text(encoding='utf-8'),
-                                            f'{package}/msg/{path.stem}'))
-    store.register(types)
-    return store
-
-
 def has_leading_stamp(typestore: Any, msgtype: str) -> bool:
     """True when the first field of ``msgtype`` is a ``std_msgs/Header`` or a ``Time``.
 
@@ -613,3 +567,79 @@ class RateLimiter:
             self._last_ns = time_ns
             return True
         return False
+
+
+# --------------------------------------------------------------------------------------------
+# Exact comparison
+# --------------------------------------------------------------------------------------------
+#: custom_data keys that say how a bag was made, not what it holds (ignored by default).
+PROVENANCE_KEYS = ('stewart/engine',)
+
+
+@dataclass
+class BagDiff:
+    """Result of :func:`compare_bags_exact`: empty ``differences`` means identical."""
+
+    topics: dict[str, int] = field(default_factory=dict)    # topic -> messages compared
+    differences: list[str] = field(default_factory=list)
+
+    @property
+    def identical(self) -> bool:
+        """True when every topic, type, QoS, custom datum and message is the same."""
+        return not self.differences
+
+    def __str__(self) -> str:
+        if self.identical:
+            return (f'identical: {sum(self.topics.values())} messages on '
+                    f'{len(self.topics)} topics')
+        return 'different:\n  ' + '\n  '.join(self.differences[:20])
+
+
+def compare_bags_exact(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[str], *,
+                       ignore_custom: Sequence[str] = PROVENANCE_KEYS) -> BagDiff:
+    """Compare two bags message for message: same topics, types, offered QoS, custom data
+    (but ``ignore_custom``), and per topic the same sequence of (log time, CDR bytes).
+
+    The interleaving of *different* topics at one log time is not compared: it is the order in
+    which a transport delivered them, not part of any topic's content (readers sort by time).
+    """
+    diff = BagDiff()
+    ta, tb = bag_topics(bag_a), bag_topics(bag_b)
+    if set(ta) != set(tb):
+        diff.differences.append(f'topics: only in A {sorted(set(ta) - set(tb))}, only in B '
+                                f'{sorted(set(tb) - set(ta))}')
+    for topic in sorted(set(ta) & set(tb)):
+        a, b = ta[topic], tb[topic]
+        if a.msgtype != b.msgtype:
+            diff.differences.append(f'{topic}: type {a.msgtype} vs {b.msgtype}')
+        if [qos_to_values(q) for q in a.offered_qos] != [qos_to_values(q) for q in b.offered_qos]:
+            diff.differences.append(f'{topic}: offered QoS {a.offered_qos} vs {b.offered_qos}')
+    ca = {k: v for k, v in bag_custom_data(bag_a).items() if k not in ignore_custom}
+    cb = {k: v for k, v in bag_custom_data(bag_b).items() if k not in ignore_custom}
+    if ca != cb:
+        keys = sorted(k for k in set(ca) | set(cb) if ca.get(k) != cb.get(k))
+        diff.differences.append(f'custom_data differs in {keys}')
+    common = sorted(set(ta) & set(tb))
+    seq_a: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
+    seq_b: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
+    for bag, seq in ((bag_a, seq_a), (bag_b, seq_b)):
+        for m in read_messages(bag, common, raw=True):
+            seq[m.topic].append((m.log_time_ns, bytes(m.raw or b'')))
+    for topic in common:
+        a_msgs, b_msgs = _sorted_stable(seq_a[topic]), _sorted_stable(seq_b[topic])
+        diff.topics[topic] = min(len(a_msgs), len(b_msgs))
+        if len(a_msgs) != len(b_msgs):
+            diff.differences.append(f'{topic}: {len(a_msgs)} vs {len(b_msgs)} messages')
+        for i, (x, y) in enumerate(zip(a_msgs, b_msgs)):
+            if x != y:
+                what = 'log time' if x[0] != y[0] else 'bytes'
+                diff.differences.append(f'{topic}: message {i} differs in {what} (log times '
+                                        f'{x[0]} / {y[0]} ns)')
+                break
+    return diff
+
+
+def _sorted_stable(messages: list[tuple[int, bytes]]) -> list[tuple[int, bytes]]:
+    """Messages in log-time order, keeping the written order of equal times (a reader merging
+    chunks may hand equal times of one topic back in either order)."""
+    return [m for _, m in sorted(enumerate(messages), key=lambda im: (im[1][0], im[0]))]

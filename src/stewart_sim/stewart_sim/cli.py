@@ -1,10 +1,15 @@
-"""`stewart-sim`: the suite's orchestrator command line.
+"""`stewart-sim`: the suite's command line — run scenarios, sweeps, analyses.
 
-``stewart-sim run SCENARIO`` starts the plant, controller and trajectory nodes and the bag recorder
-as separate processes (resolved as ``ros2 run`` does, DDS on loopback, a free ROS_DOMAIN_ID), shows
-progress, stops when the trajectory reports completion, then writes the bag, the metrics table and
-the figures into one run folder and prints where they are.
+``stewart-sim run SCENARIO`` runs plant, controller and trajectory in lockstep (or realtime)
+on one of two engines that write the same bag: ``--engine dds`` (the default: separate node
+processes on DDS, resolved as ``ros2 run`` does, loopback only, a domain of the run's own) or
+``--engine inprocess`` (the same cores stepped in this process, no DDS; for speed and studies).
+It writes the bag, ``run.yaml`` (what was run), ``metrics.json``/``.csv`` and the figures into
+one run folder and prints where they are.
 
+``stewart-sim sweep`` runs the scenarios for every feedforward model and compensation setting
+(in-process by default) and writes the comparison table and figures.
+``stewart-sim analyse BAG`` is the bag analysis (same as ``ros2 run stewart_sim analyse``).
 ``stewart-sim demo`` exchanges every project message and service between two processes.
 """
 from __future__ import annotations
@@ -17,61 +22,16 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
-import yaml
+from stewart_sim.procs import allocate_domain_id, ros_environment, start_node
+from stewart_sim.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, ENGINES, RunError,
+                                  build_run_spec, load_scenarios)
 
-from stewart_sim.procs import NodeProcess, allocate_domain_id, ros_environment, start_node
+__all__ = ['main', 'load_scenarios', 'RunResult', 'RunError', 'run_scenario',
+           'FEEDFORWARD_MODELS']
 
-__all__ = ['main', 'load_scenarios', 'RunResult', 'run_scenario']
-
-FEEDFORWARD_MODELS = ('none', 'rigid', 'enhanced', 'exact')
-# (package, executable, parameter section of the scenario file)
-NODES = (('stewart_sim', 'plant', 'plant'), ('stewart_control', 'controller', 'controller'),
-         ('stewart_sim', 'trajectory', 'trajectory'))
-
-
-class RunError(RuntimeError):
-    """A run could not complete; the message says which node and why."""
-
-
-def _share(package: str) -> Path:
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory(package))
-
-
-def load_scenarios(path: Path | None = None) -> dict[str, dict[str, Any]]:
-    """Read the scenario table (default: the installed ``config/scenarios.yaml``)."""
-    path = path or _share('stewart_sim') / 'config' / 'scenarios.yaml'
-    with open(path, encoding='utf-8') as stream:
-        data = yaml.safe_load(stream)
-    if not isinstance(data, dict) or not data:
-        raise RunError(f'{path}: no scenarios defined')
-    return data
-
-
-def _param_args(params: dict[str, Any]) -> list[str]:
-    args: list[str] = []
-    for key, value in params.items():
-        if isinstance(value, bool):
-            text = 'true' if value else 'false'
-        elif isinstance(value, (list, tuple)):
-            text = '[' + ','.join(str(v) for v in value) + ']'
-        else:
-            text = str(value)
-        args += ['-p', f'{key}:={text}']
-    return ['--ros-args', *args] if args else []
-
-
-def _apply_overrides(sections: dict[str, dict[str, Any]], overrides: list[str]) -> None:
-    for item in overrides:
-        key, sep, raw = item.partition('=')
-        node, dot, name = key.partition('.')
-        if not sep or not dot or node not in sections:
-            raise RunError(f"--set {item!r}: expected NODE.PARAM=VALUE with NODE one of "
-                           f"{', '.join(sections)}")
-        sections[node][name] = yaml.safe_load(raw)
+from stewart_control.controller import FEEDFORWARD_MODELS  # noqa: E402 - the one definition
 
 
 @dataclass
@@ -80,158 +40,70 @@ class RunResult:
 
     folder: Path
     bag: Path
+    engine: str = 'dds'
     metrics_json: Path | None = None
     figures: list[Path] = field(default_factory=list)
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
+    steps: int = 0
 
 
-def run_scenario(scenario: str, out: Path, *, feedforward_model: str | None = None,
-                 compensation: bool | None = None, realtime: bool = False,
-                 overrides: list[str] | None = None, timeout_s: float = 600.0,
+def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: bool = False,
+                 feedforward_model: str | None = None, compensation: bool | None = None,
+                 plant_params: str | None = None, controller_params: str | None = None,
+                 overrides: Sequence[str] = (), record_rate_hz: float = 0.0,
+                 record_topics: Sequence[str] | None = None,
+                 timeout_s: float = DEFAULT_TIMEOUT_S,
+                 stall_abort_s: float = DEFAULT_STALL_ABORT_S, domain_id: int | None = None,
                  analyse: bool = True, quiet: bool = False) -> RunResult:
-    """Run one scenario end to end (see module docstring); raise RunError on any failure."""
-    scenarios = load_scenarios()
-    if scenario not in scenarios:
-        raise RunError(f"unknown scenario '{scenario}'; valid: {', '.join(scenarios)}")
-    spec = scenarios[scenario]
-    mode = 'realtime' if realtime else 'lockstep'
-    sections = {name: dict(spec.get(name) or {}) for _, _, name in NODES}
-    sections['recorder'] = dict(spec.get('recorder') or {})
-    for name in ('plant', 'controller', 'trajectory'):
-        sections[name].setdefault('timing_mode', mode)
-    for name in ('controller', 'trajectory', 'recorder'):
-        sections[name].setdefault('use_sim_time', True)
-    if feedforward_model is not None:
-        if feedforward_model not in FEEDFORWARD_MODELS:
-            raise RunError(f"unknown feedforward model '{feedforward_model}'; valid: "
-                           f"{', '.join(FEEDFORWARD_MODELS)}")
-        sections['controller']['feedforward_model'] = feedforward_model
-    if compensation is not None:
-        sections['controller']['coupling_compensation'] = compensation
-    _apply_overrides(sections, overrides or [])
+    """Run one scenario end to end (see the module docstring); raise RunError on any failure."""
+    def say(text: str) -> None:
+        if not quiet:
+            print(f'[stewart-sim] {text}', flush=True)
 
+    spec = build_run_spec(scenario, engine=engine, realtime=realtime,
+                          feedforward_model=feedforward_model, compensation=compensation,
+                          plant_params=plant_params, controller_params=controller_params,
+                          overrides=overrides, record_rate_hz=record_rate_hz,
+                          record_topics=record_topics)
     bag = out / 'bag'
     if bag.exists():
         raise RunError(f'{bag} exists already (bags are never overwritten): choose another '
                        '--out')
     out.mkdir(parents=True, exist_ok=True)
-    (out / 'logs').mkdir(exist_ok=True)
-    rec = sections['recorder']
-    rec.setdefault('output', str(bag))
-    rec.setdefault('log_time', 'header')  # bag log times = sim stamps: reproducible bags
-    rec.setdefault('custom_data', [f'stewart/scenario={scenario}', f'stewart/timing_mode={mode}',
-                                   f'stewart/neutral_height_m={_neutral_height_m()}'])
-    # Lockstep: the plant integrates only once the controller and the recorder listen, so the
-    # bag holds every step from t = 0.
-    if mode == 'realtime':
-        # The stepping thread at SCHED_FIFO 50 (as ros2_control's loop); refused -> a warning.
-        sections['plant'].setdefault('realtime_priority', 50)
-    if mode == 'lockstep':
-        sections['plant'].setdefault('wait_for_subscribers', 2)       # controller + recorder
-        sections['trajectory'].setdefault('wait_for_subscribers', 2)  # controller + recorder
-        sections['controller'].setdefault('wait_for_subscribers', 2)  # plant + recorder
-    domain, hold = allocate_domain_id() if 'ROS_DOMAIN_ID_FIXED' not in os.environ else (
-        int(os.environ['ROS_DOMAIN_ID_FIXED']), None)
-    env = ros_environment(domain_id=domain)
-    # This process's own monitor node must be on the same (loopback) domain.
-    os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
-    (out / 'run.yaml').write_text(yaml.safe_dump(
-        {'scenario': scenario, 'timing_mode': mode, 'ros_domain_id': domain,
-         'parameters': sections}, sort_keys=False))
+    from stewart_sim.engine_dds import write_run_yaml
 
-    def say(text: str) -> None:
-        if not quiet:
-            print(f'[stewart-sim] {text}', flush=True)
+    write_run_yaml(spec, out, {})
+    result = RunResult(out, bag, engine)
+    if engine == 'dds':
+        from stewart_sim.engine_dds import run_dds
 
-    say(f"scenario '{scenario}' ({spec.get('description', '')}), {mode}, "
-        f'ROS_DOMAIN_ID={domain}, output {out}')
-    procs: list[NodeProcess] = []
-    wall0 = time.monotonic()
-    result = RunResult(out, bag)
-    try:
-        procs.append(start_node('stewart_sim', 'recorder', _param_args(sections['recorder']),
-                                env=env, log_path=out / 'logs' / 'recorder.log', name='recorder'))
-        for package, exe, name in NODES:
-            procs.append(start_node(package, exe, _param_args(sections[name]), env=env,
-                                    log_path=out / 'logs' / f'{name}.log', name=name))
-        result.sim_time_s = _monitor(procs, timeout_s, say)
-    finally:
-        # Stop the producers first, the recorder last, so the bag gets every message sent; of
-        # the producers the plant first: it owns the clock and the watchdog, so nothing after
-        # the end of the run can trip it (stopping the controller first left the plant
-        # waiting for a command while the recorder still listened).
-        for proc in procs[1:]:
-            proc.stop()
-        if procs:
-            code = procs[0].stop(timeout_s=15.0)
-            if code not in (0, -2, 130) and bag.exists():
-                say(f'recorder exited with {code}; the bag may be incomplete')
-        del hold
-    result.wall_time_s = time.monotonic() - wall0
-    say(f'simulated {result.sim_time_s:.2f} s in {result.wall_time_s:.1f} s wall; bag {bag}')
+        dds = run_dds(spec, out, say, timeout_s=timeout_s, stall_abort_s=stall_abort_s,
+                      domain_id=domain_id)
+        result.sim_time_s, result.wall_time_s, result.steps = (dds.sim_time_s, dds.wall_time_s,
+                                                                dds.steps)
+        write_run_yaml(spec, out, {'ros_domain_id': dds.domain_id, 'wall_time_s':
+                                   round(dds.wall_time_s, 3), 'stalls': dds.stalls})
+    else:
+        from stewart_sim.engine_inprocess import run_inprocess
+
+        say(f"scenario '{spec.scenario}' ({spec.description}), lockstep, engine inprocess, "
+            f'output {out}')
+        log_path = out / 'logs' / 'inprocess.log'
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(log_path, 'w', encoding='utf-8') as log:
+            ip = run_inprocess(spec, bag, lambda node, level, text: log.write(
+                f'[{level.upper()}] [{node}] {text}\n'))
+        result.sim_time_s, result.wall_time_s, result.steps = (ip.sim_time_s, ip.wall_time_s,
+                                                                ip.steps)
+        write_run_yaml(spec, out, {'wall_time_s': round(ip.wall_time_s, 3)})
+    rate = result.steps / result.wall_time_s if result.wall_time_s > 0 else 0.0
+    say(f'simulated {result.sim_time_s:.3f} s ({result.steps} steps) in '
+        f'{result.wall_time_s:.1f} s wall ({rate:.0f} steps/s, '
+        f'{result.sim_time_s / max(result.wall_time_s, 1e-9):.2f}x real time); bag {bag}')
     if analyse:
         _analyse(result, say)
     return result
-
-
-def _monitor(procs: list[NodeProcess], timeout_s: float, say: Any) -> float:
-    """Spin a small status node until the trajectory is done; return the simulated time (s)."""
-    import rclpy
-    from rclpy.node import Node
-
-    from stewart_control.topics import QOS_STATUS, TOPIC_PLANT_STATUS, TOPIC_TRAJECTORY_STATUS
-    from stewart_interfaces.msg import PlantStatus, TrajectoryStatus
-
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = Node('stewart_sim_orchestrator', context=context)
-    state: dict[str, Any] = {'traj': None, 'plant': None}
-    node.create_subscription(TrajectoryStatus, TOPIC_TRAJECTORY_STATUS,
-                             lambda m: state.__setitem__('traj', m), QOS_STATUS)
-    node.create_subscription(PlantStatus, TOPIC_PLANT_STATUS,
-                             lambda m: state.__setitem__('plant', m), QOS_STATUS)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    deadline = time.monotonic() + timeout_s
-    last_print = 0.0
-    try:
-        while True:
-            executor.spin_once(timeout_sec=0.05)
-            for proc in procs:
-                code = proc.poll()
-                if code is not None:
-                    raise RunError(f"node '{proc.name}' exited with code {code} during the run; "
-                                   f'last log lines ({proc.log_path}):\n{proc.log_tail()}')
-            traj: TrajectoryStatus | None = state['traj']
-            plant: PlantStatus | None = state['plant']
-            if traj is not None and traj.state == TrajectoryStatus.STATE_REFUSED:
-                raise RunError(f'trajectory refused the profile: {traj.message}')
-            if traj is not None and traj.state == TrajectoryStatus.STATE_DONE:
-                return float(plant.sim_time_s) if plant is not None else float(traj.elapsed_s)
-            now = time.monotonic()
-            if now - last_print > 2.0:
-                last_print = now
-                if traj is not None and traj.duration_s > 0:
-                    pct = 100.0 * traj.elapsed_s / traj.duration_s
-                    rate = f', plant {plant.achieved_rate_hz:.0f} steps/s' if plant else ''
-                    say(f'{traj.profile}: t = {traj.elapsed_s:.2f} / {traj.duration_s:.2f} s '
-                        f'({pct:.0f} %){rate}')
-                else:
-                    say('waiting for the nodes to connect ...')
-            if now > deadline:
-                raise RunError(f'run did not finish within {timeout_s:.0f} s (wall)')
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-
-
-def _neutral_height_m() -> float:
-    from stewart_model import default_platform
-
-    return float(default_platform().neutral_height_m)
 
 
 def _analyse(result: RunResult, say: Any) -> None:
@@ -248,19 +120,18 @@ def _analyse(result: RunResult, say: Any) -> None:
     say('metrics table:\n' + analysis.format_table(metrics))
 
 
-def _record_rate(rate_hz: float) -> list[str]:
-    return [f'recorder.max_rate_hz={rate_hz}'] if rate_hz > 0 else []
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     out = Path(args.out) if args.out else Path('runs') / f'{stamp}_{args.scenario}'
     compensation = None if args.compensation is None else args.compensation == 'on'
     try:
-        result = run_scenario(args.scenario, out, feedforward_model=args.feedforward_model,
-                              compensation=compensation, realtime=args.realtime,
-                              overrides=args.set + _record_rate(args.record_rate_hz),
-                              timeout_s=args.timeout, analyse=not args.no_analysis)
+        result = run_scenario(args.scenario, out, engine=args.engine, realtime=args.realtime,
+                              feedforward_model=args.feedforward_model,
+                              compensation=compensation, plant_params=args.plant_params,
+                              controller_params=args.controller_params, overrides=args.set,
+                              record_rate_hz=args.record_rate_hz, timeout_s=args.timeout,
+                              stall_abort_s=args.stall_abort, domain_id=args.domain_id,
+                              analyse=not args.no_analysis)
     except RunError as err:
         print(f'stewart-sim run: {err}', file=sys.stderr)
         return 1
@@ -276,7 +147,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     root = Path(args.out) if args.out else Path('runs') / f'sweep-{stamp}'
     models = args.models.split(',')
-    comps = args.compensation.split(',')
+    comps = args.compensations.split(',')
+    for comp in comps:
+        if comp not in ('off', 'on'):
+            print(f"stewart-sim sweep: --compensations takes off and/or on, got '{comp}'",
+                  file=sys.stderr)
+            return 1
     for model in models:
         if model not in FEEDFORWARD_MODELS:
             print(f"stewart-sim sweep: unknown model '{model}'; valid: "
@@ -292,8 +168,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                     print(f'[stewart-sim] sweep: {scenario}, feedforward {model}, '
                           f'compensation {comp}', flush=True)
                     try:
-                        run_scenario(scenario, folder, feedforward_model=model,
-                                     compensation=comp == 'on', overrides=args.set,
+                        run_scenario(scenario, folder, engine=args.engine,
+                                     feedforward_model=model, compensation=comp == 'on',
+                                     overrides=args.set, record_rate_hz=args.record_rate_hz,
                                      timeout_s=args.timeout, quiet=True)
                     except RunError as err:
                         print(f'stewart-sim sweep: {scenario}/{model}/{comp}: {err}',
@@ -348,12 +225,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_analyse(args: argparse.Namespace) -> int:
-    from stewart_sim import analysis
-
-    return int(analysis.main(args.analyse_args))
-
-
 def _demo(args: argparse.Namespace) -> int:
     domain, _hold = allocate_domain_id()
     env = ros_environment(domain_id=domain)
@@ -374,38 +245,79 @@ def _demo(args: argparse.Namespace) -> int:
         talker.stop()
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Parse the command line and run the chosen sub-command."""
-    parser = argparse.ArgumentParser(prog='stewart-sim', description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest='command', required=True)
-    run = sub.add_parser('run', help='run a scenario: plant + controller + trajectory + recorder')
-    run.add_argument('scenario', nargs='?', default='heave_300mm',
-                     help='scenario name from config/scenarios.yaml (default heave_300mm)')
+def _scenario_names() -> str:
+    try:
+        return ', '.join(load_scenarios())
+    except RunError:
+        return '(none installed)'
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults shown, descriptions kept as written."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``stewart-sim`` (every subcommand's ``--help`` shows defaults)."""
+    parser = argparse.ArgumentParser(prog='stewart-sim', description=__doc__,
+                                     formatter_class=_Formatter)
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+    names = _scenario_names()
+    run = sub.add_parser('run', help='run one scenario and analyse its bag',
+                         formatter_class=_Formatter,
+                         description=f'Run one scenario. Scenarios: {names}.')
+    run.add_argument('scenario', nargs='?', default='heave_300mm', metavar='SCENARIO',
+                     help=f'scenario from config/scenarios.yaml: {names}')
+    run.add_argument('--engine', choices=ENGINES, default='dds',
+                     help='dds: node processes on DDS (as users run them); inprocess: the '
+                     'same cores in this process, no DDS (same bag, faster)')
     run.add_argument('--out', help='run folder (default runs/<time>_<scenario>)')
     run.add_argument('--feedforward-model', choices=FEEDFORWARD_MODELS,
                      help='controller feedforward model (default: the controller default)')
     run.add_argument('--compensation', choices=('on', 'off'),
                      help='coupling compensation (default: the controller default)')
+    run.add_argument('--plant-params', metavar='YAML',
+                     help='platform file the plant simulates (e.g. an as-built platform; '
+                     'default: the installed platform.yaml)')
+    run.add_argument('--controller-params', metavar='YAML',
+                     help='platform file the controller believes in (nominal or calibrated; '
+                     'default: the installed platform.yaml)')
     run.add_argument('--realtime', action='store_true',
-                     help='wall-clock timing instead of lockstep (not reproducible); the '
-                     'plant steps at SCHED_FIFO priority 50 where permitted')
+                     help='wall-clock timing instead of lockstep (dds engine; not reproducible); '
+                     'the plant steps at SCHED_FIFO priority 50 where permitted')
     run.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
-                     help='override a node parameter, e.g. --set trajectory.cycles=2')
-    run.add_argument('--timeout', type=float, default=900.0, help='wall-time limit (s)')
+                     help='override a node parameter, e.g. --set trajectory.cycles=2 '
+                     '(NODE: plant, controller, trajectory, recorder)')
     run.add_argument('--record-rate-hz', type=float, default=0.0,
                      help='decimate every recorded topic to at most this rate (Hz, sim time); '
                           '0 = record everything (the reference bags use 100)')
+    run.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT_S,
+                     help='wall-time limit of the run (s)')
+    run.add_argument('--stall-abort', type=float, default=DEFAULT_STALL_ABORT_S,
+                     help='lockstep: end the run with an error when a peer is late this long '
+                     '(s, wall clock)')
+    run.add_argument('--domain-id', type=int, default=None,
+                     help='ROS_DOMAIN_ID of the run (dds engine); default: the ROS_DOMAIN_ID '
+                     'you exported, else a free one')
     run.add_argument('--no-analysis', action='store_true', help='skip metrics and figures')
     run.set_defaults(func=_cmd_run)
-    sweep = sub.add_parser('sweep', help='run scenarios for each feedforward model and '
-                           'compensation setting; write the comparison table and figures')
-    sweep.add_argument('scenarios', nargs='*', default=['heave_300mm', 'roll_13deg'])
+    sweep = sub.add_parser('sweep', formatter_class=_Formatter,
+                           help='run scenarios for each feedforward model and compensation '
+                           'setting; write the comparison table and figures')
+    sweep.add_argument('scenarios', nargs='*', default=['heave_300mm', 'roll_13deg'],
+                       metavar='SCENARIO', help=f'scenarios to run: {names}')
+    sweep.add_argument('--engine', choices=ENGINES, default='inprocess',
+                       help='engine of every run (inprocess: fast; dds: node processes)')
     sweep.add_argument('--models', default=','.join(FEEDFORWARD_MODELS),
                        help='comma-separated feedforward models')
-    sweep.add_argument('--compensation', default='off,on', help='comma-separated on/off')
+    sweep.add_argument('--compensations', default='off,on',
+                       help='comma-separated coupling-compensation settings (off, on)')
     sweep.add_argument('--out', help='sweep folder (default runs/sweep-<time>)')
-    sweep.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE')
-    sweep.add_argument('--timeout', type=float, default=1800.0, help='per-run wall limit (s)')
+    sweep.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                       help='override a node parameter in every run')
+    sweep.add_argument('--record-rate-hz', type=float, default=0.0,
+                       help='decimate every recorded topic to at most this rate (Hz)')
+    sweep.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT_S,
+                       help='wall-time limit of each run (s)')
     sweep.add_argument('--update-docs', metavar='DIR',
                        help='also copy the table and figures into DIR (e.g. docs/results)')
     sweep.add_argument('--table-only', action='store_true',
@@ -413,14 +325,23 @@ def main(argv: list[str] | None = None) -> int:
     sweep.add_argument('--update-readme', metavar='README',
                        help='with --update-docs: rewrite the Results section of README')
     sweep.set_defaults(func=_cmd_sweep)
-    ana = sub.add_parser('analyse', help='analyse a bag (same as `ros2 run stewart_sim analyse`)',
-                         add_help=False)
-    ana.add_argument('analyse_args', nargs=argparse.REMAINDER)
-    ana.set_defaults(func=_cmd_analyse)
-    demo = sub.add_parser('demo', help='exchange every project message between two processes')
+    sub.add_parser('analyse', help='analyse a bag (`stewart-sim analyse --help` for options; '
+                   'same as `ros2 run stewart_sim analyse`)', add_help=False)
+    demo = sub.add_parser('demo', formatter_class=_Formatter,
+                          help='exchange every project message between two processes')
     demo.add_argument('--timeout', type=float, default=20.0, help='seconds to wait (s)')
     demo.set_defaults(func=_demo)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the command line and run the chosen sub-command."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == 'analyse':
+        from stewart_sim import analysis
+
+        return int(analysis.main(argv[1:]))   # its own parser, its own --help
+    args = build_parser().parse_args(argv)
     return int(args.func(args))
 
 

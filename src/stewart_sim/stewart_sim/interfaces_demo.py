@@ -17,7 +17,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from stewart_control.topics import QOS_STREAM
+from stewart_ros.topics import QOS_STREAM
 from stewart_interfaces import msg as smsg
 from stewart_interfaces import srv as ssrv
 

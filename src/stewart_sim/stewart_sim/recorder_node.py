@@ -11,54 +11,43 @@ clock, i.e. simulated time when ``use_sim_time`` is true (``log_time:=receive``)
 which makes lockstep bags identical from run to run; types without a stamp fall back to the
 receive time. Analysis and regression align by header stamp either way.
 
-Suite topics (``stewart_control.topics``) are subscribed at once with the suite's QoS; other
+Suite topics (``stewart_ros.topics``) are subscribed at once with the suite's QoS; other
 topics are subscribed when a publisher appears, with a QoS adapted to it (as rosbag2 does).
 SIGINT and SIGTERM close the bag cleanly (last chunk, MCAP summary, ``metadata.yaml``); after a
 SIGKILL the complete chunks remain readable and ``bag_io.recover_bag`` restores the bag.
 """
 from __future__ import annotations
 
-import importlib
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
 
-from stewart_control.ros_params import descriptor
-from stewart_control.spin import spin
-from stewart_control import topics as T
+from stewart_ros import topics as T
+from stewart_ros.lockstep import LockstepReporter
+from stewart_ros.node import run_node
+from stewart_ros.params import Param, declare_parameters
+from stewart_ros.topics import message_class
+from stewart_ros.wire import encode_clock
 from stewart_model.errors import ParameterError
 from stewart_sim.bag_io import (DEFAULT_CHUNK_SIZE_BYTES, BagError, BagWriter, RateLimiter,
                                 has_leading_stamp, qos_from_values, stamp_ns_from_cdr)
 
 __all__ = ['SUITE_TOPICS', 'DEFAULT_TOPICS', 'RecorderConfig', 'Recorder', 'parse_key_values',
-           'parse_topic_rates', 'default_bag_path', 'message_class', 'main']
+           'parse_topic_rates', 'default_bag_path', 'recorder_config', 'offered_qos_of',
+           'PARAMETERS', 'main']
 
-# Suite topics: type and the QoS their publishers use (topics.py is the one source of names).
+# Suite topics: their type and the QoS their publishers offer (stewart_ros.topics: one home).
 SUITE_TOPICS: dict[str, tuple[str, QoSProfile]] = {
-    T.TOPIC_CLOCK: ('rosgraph_msgs/msg/Clock', T.QOS_CLOCK),
-    T.TOPIC_DEMAND: ('stewart_interfaces/msg/PlatformMotion', T.QOS_STREAM),
-    T.TOPIC_TRUE_MOTION: ('stewart_interfaces/msg/PlatformMotion', T.QOS_STREAM),
-    T.TOPIC_LEG_STATE: ('stewart_interfaces/msg/LegState', T.QOS_STREAM),
-    T.TOPIC_JOINT_STATES: ('sensor_msgs/msg/JointState', T.QOS_STREAM),
-    T.TOPIC_DEMAND_JOINT_STATES: ('sensor_msgs/msg/JointState', T.QOS_STREAM),
-    T.TOPIC_CURRENTS: ('stewart_interfaces/msg/ActuatorCurrents', T.QOS_STREAM),
-    T.TOPIC_POSE_ESTIMATE: ('stewart_interfaces/msg/PoseEstimate', T.QOS_STREAM),
-    T.TOPIC_CONTROLLER_STATUS: ('stewart_interfaces/msg/ControllerStatus', T.QOS_STATUS),
-    T.TOPIC_PLANT_STATUS: ('stewart_interfaces/msg/PlantStatus', T.QOS_STATUS),
-    T.TOPIC_TRAJECTORY_STATUS: ('stewart_interfaces/msg/TrajectoryStatus', T.QOS_STATUS),
-    T.TOPIC_MARKERS: ('visualization_msgs/msg/MarkerArray', T.QOS_DISPLAY),
-}
-# Markers are display-only and large: not recorded unless asked for.
-DEFAULT_TOPICS = tuple(t for t in SUITE_TOPICS if t != T.TOPIC_MARKERS)
+    t: (spec.msgtype, spec.qos) for t, spec in T.SUITE_TOPICS.items()}
+DEFAULT_TOPICS = T.DEFAULT_RECORDED_TOPICS
 LOG_TIME_CHOICES = ('receive', 'header')
 
 
@@ -95,15 +84,38 @@ def default_bag_path(now_s: float | None = None) -> Path:
     return Path(time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S', time.localtime(now_s)))
 
 
-def message_class(msgtype: str) -> Any:
-    """Import the rclpy message class of ``pkg/msg/Name``."""
-    pkg, kind, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+PARAMETERS = (
+    Param('output', '', '', 'bag directory to create (must not exist); empty: '
+          'rosbag2_<date>-<time> in the working directory'),
+    Param('topics', list(DEFAULT_TOPICS), '', 'absolute topic names to record (default: the '
+          'control loop, the monitors and the statuses of the suite)', kind='str[]'),
+    Param('max_rate_hz', 0.0, 'Hz', 'keep at most this many messages per second per topic, in '
+          'message time; 0 keeps all', 0.0, 1e6, read_only=False),
+    Param('topic_max_rate_hz', None, 'Hz', "per-topic overrides of max_rate_hz, entries "
+          "'/topic=RATE' (0 keeps all)", kind='str[]', read_only=False),
+    Param('chunk_size_bytes', DEFAULT_CHUNK_SIZE_BYTES, 'bytes', 'MCAP chunk size '
+          '(uncompressed); a chunk is written to disk when full', 1024, 1 << 30),
+    Param('flush_period_s', 1.0, 's', 'wall-clock period to write the pending chunk even when '
+          'not full; bounds what a SIGKILL loses; 0 disables', 0.0, 3600.0),
+    Param('queue_depth', 1000, '1', 'subscription queue depth so that bursts are not dropped',
+          1, 1_000_000),
+    Param('log_time', 'receive', '', "log time of each message: 'receive' (node clock at "
+          "reception, rosbag2's convention) or 'header' (header.stamp / Clock.clock; receive "
+          'time otherwise)', choices=LOG_TIME_CHOICES),
+    Param('discovery_period_s', 0.5, 's', 'period to look for publishers of non-suite topics',
+          0.01, 60.0),
+    Param('custom_data', None, '', "entries 'key=value' stored in metadata.yaml custom_data",
+          kind='str[]'),
+    Param('lockstep_ack_period_s', 0.0, 's', 'lockstep: acknowledge on /recorder/progress, '
+          'every this much simulated time, the newest step of which every recorded stream has '
+          'arrived (the plant waits for it, so nothing is lost under load); 0 = off', 0.0,
+          3600.0),
+)
 
 
 @dataclass(frozen=True)
 class RecorderConfig:
-    """Recorder parameters, read once (see the parameter descriptors for units)."""
+    """Recorder parameters, read once (units in :data:`PARAMETERS`)."""
 
     output: Path
     topics: tuple[str, ...]
@@ -115,9 +127,36 @@ class RecorderConfig:
     log_time: str
     discovery_period_s: float
     custom_data: Mapping[str, str]
+    lockstep_ack_period_s: float
 
 
-_descriptor = descriptor
+def recorder_config(values: Mapping[str, Any]) -> RecorderConfig:
+    """The config from validated parameter values; ParameterError names a bad one."""
+    output = values['output'] or str(default_bag_path())
+    topics = tuple(t for t in values['topics'] if t)
+    if not topics:
+        raise ParameterError('parameter topics: empty list; name at least one topic')
+    for topic in topics:
+        if not topic.startswith('/'):
+            raise ParameterError(f'parameter topics: {topic!r} is not an absolute topic name')
+    if Path(output).exists():
+        raise ParameterError(f'parameter output: {output} exists already; rosbag2 bags are '
+                             'never overwritten')
+    return RecorderConfig(
+        output=Path(output), topics=topics, max_rate_hz=float(values['max_rate_hz']),
+        topic_max_rate_hz=parse_topic_rates(values['topic_max_rate_hz']),
+        chunk_size_bytes=int(values['chunk_size_bytes']),
+        flush_period_s=float(values['flush_period_s']), queue_depth=int(values['queue_depth']),
+        log_time=values['log_time'], discovery_period_s=float(values['discovery_period_s']),
+        custom_data=parse_key_values(values['custom_data'], 'custom_data'),
+        lockstep_ack_period_s=float(values['lockstep_ack_period_s']))
+
+
+def offered_qos_of(topic: str) -> list[Any]:
+    """The offered-QoS metadata of a suite topic: its publisher's profile from the table."""
+    q = SUITE_TOPICS[topic][1]
+    return [qos_from_values(q.history.value, q.depth, q.reliability.value, q.durability.value,
+                            liveliness=q.liveliness.value)]
 
 
 class Recorder(Node):
@@ -125,36 +164,7 @@ class Recorder(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
-        sa = ParameterType.PARAMETER_STRING_ARRAY
-        self.declare_parameter('output', '', _descriptor(
-            'Bag directory to create (must not exist); empty: rosbag2_<date>-<time> in the '
-            'working directory'))
-        self.declare_parameter('topics', list(DEFAULT_TOPICS), _descriptor(
-            'Absolute topic names to record (default: every suite topic but the markers)'))
-        self.declare_parameter('max_rate_hz', 0.0, _descriptor(
-            'Keep at most this many messages per second per topic, in message time (Hz); '
-            '0 keeps all', read_only=False, fmin=0.0, fmax=1e6))
-        self.declare_parameter('topic_max_rate_hz', [''], ParameterDescriptor(
-            type=sa, description="Per-topic overrides of max_rate_hz, entries '/topic=RATE' "
-            '(Hz; 0 keeps all)', read_only=False))
-        self.declare_parameter('chunk_size_bytes', DEFAULT_CHUNK_SIZE_BYTES, _descriptor(
-            'MCAP chunk size (bytes, uncompressed); a chunk is written to disk when full',
-            imin=1024, imax=1 << 30))
-        self.declare_parameter('flush_period_s', 1.0, _descriptor(
-            'Wall-clock period to write the pending chunk even when not full (s); bounds what '
-            'a SIGKILL loses; 0 disables', fmin=0.0, fmax=3600.0))
-        self.declare_parameter('queue_depth', 1000, _descriptor(
-            'Subscription queue depth (messages) so that bursts are not dropped', imin=1,
-            imax=1_000_000))
-        self.declare_parameter('log_time', 'receive', _descriptor(
-            "Log time of each message: 'receive' (node clock at reception, rosbag2's "
-            "convention) or 'header' (header.stamp / Clock.clock; receive time otherwise)"))
-        self.declare_parameter('discovery_period_s', 0.5, _descriptor(
-            'Period to look for publishers of non-suite topics (s)', fmin=0.01, fmax=60.0))
-        self.declare_parameter('custom_data', [''], ParameterDescriptor(
-            type=sa, description="Entries 'key=value' stored in metadata.yaml custom_data",
-            read_only=True))
-        self.config = self._read_config()
+        self.config = recorder_config(declare_parameters(self, PARAMETERS))
 
         self._bag = BagWriter(self.config.output, chunk_size_bytes=self.config.chunk_size_bytes,
                               custom_data=self.config.custom_data).open()
@@ -165,6 +175,17 @@ class Recorder(Node):
         self._subs: dict[str, Any] = {}
         self._counts: dict[str, int] = {t: 0 for t in self.config.topics}
         self._warned: set[str] = set()
+        self.reporter = LockstepReporter(self, 'recorder', self.config.topics, 3600.0)
+        # Lockstep acknowledgements: the newest stamp every recorded stream has reached.
+        self._newest_keys = frozenset(
+            t for t in self.config.topics if t in T.SUITE_TOPICS
+            and T.SUITE_TOPICS[t].role in ('loop', 'monitor', 'clock'))
+        self._newest: dict[str, int] = {}
+        self._acked_ns = -1
+        self._ack_period_ns = int(round(self.config.lockstep_ack_period_s * 1e9))
+        if self._ack_period_ns:
+            self._ack_pub = self.create_publisher(ClockMsg, T.TOPIC_RECORDER_PROGRESS,
+                                                  T.QOS_PROGRESS)
         self._pending = [t for t in self.config.topics if t not in SUITE_TOPICS]
         for topic in self.config.topics:
             if topic in SUITE_TOPICS:
@@ -183,31 +204,6 @@ class Recorder(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(f'Recording {len(self.config.topics)} topics to '
                                f'{self.config.output} (log time: {self.config.log_time})')
-
-    # configuration ---------------------------------------------------------------------------
-    def _read_config(self) -> RecorderConfig:
-        g = self.get_parameter
-        output = g('output').value or str(default_bag_path())
-        topics = tuple(t for t in g('topics').value if t)
-        if not topics:
-            raise ParameterError('topics: empty list; name at least one topic')
-        for topic in topics:
-            if not topic.startswith('/'):
-                raise ParameterError(f'topics: {topic!r} is not an absolute topic name')
-        log_time = g('log_time').value
-        if log_time not in LOG_TIME_CHOICES:
-            raise ParameterError(f'log_time: {log_time!r} is not one of {LOG_TIME_CHOICES}')
-        if Path(output).exists():
-            raise ParameterError(f'output: {output} exists already; rosbag2 bags are never '
-                                 'overwritten')
-        return RecorderConfig(
-            output=Path(output), topics=topics, max_rate_hz=float(g('max_rate_hz').value),
-            topic_max_rate_hz=parse_topic_rates(g('topic_max_rate_hz').value),
-            chunk_size_bytes=int(g('chunk_size_bytes').value),
-            flush_period_s=float(g('flush_period_s').value),
-            queue_depth=int(g('queue_depth').value), log_time=log_time,
-            discovery_period_s=float(g('discovery_period_s').value),
-            custom_data=parse_key_values(g('custom_data').value, 'custom_data'))
 
     @staticmethod
     def _rate_for(topic: str, config: RecorderConfig) -> float:
@@ -274,6 +270,11 @@ class Recorder(Node):
             self._subscribe(topic, types[topic][0], qos)
 
     def _offered_qos(self, topic: str) -> list[Any]:
+        if topic in SUITE_TOPICS:
+            # The suite's publishers offer exactly the table's profile; taking it from the
+            # table makes the metadata the same whatever discovery reports, and the same as
+            # the in-process engine's.
+            return offered_qos_of(topic)
         out = []
         for info in self.get_publishers_info_by_topic(topic):
             q = info.qos_profile
@@ -283,18 +284,17 @@ class Recorder(Node):
                 liveliness=q.liveliness.value,
                 liveliness_lease_ns=q.liveliness_lease_duration.nanoseconds,
                 avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions))
-        if not out and topic in SUITE_TOPICS:  # publisher already gone: the suite's profile
-            q = SUITE_TOPICS[topic][1]
-            out.append(qos_from_values(q.history.value, q.depth, q.reliability.value,
-                                       q.durability.value, liveliness=q.liveliness.value))
         return out
 
     def _on_message(self, topic: str, data: bytes) -> None:
         if not self._bag.is_open:
             return
+        self.reporter.count(topic)        # received (the orchestrator compares with published)
         receive_ns = self.get_clock().now().nanoseconds
         stamp_ns = stamp_ns_from_cdr(data) if self._stamped.get(topic) else None
         message_ns = receive_ns if stamp_ns is None else stamp_ns
+        if self._ack_period_ns and stamp_ns is not None and topic in self._newest_keys:
+            self._acknowledge(topic, stamp_ns)
         if not self._limiters[topic].accept(message_ns):
             return
         log_ns = message_ns if self.config.log_time == 'header' else receive_ns
@@ -307,6 +307,16 @@ class Recorder(Node):
             if topic not in self._warned:  # once per topic, not per message
                 self._warned.add(topic)
                 self.get_logger().error(f'Cannot write {topic} to {self.config.output}: {err}')
+
+    def _acknowledge(self, topic: str, stamp_ns: int) -> None:
+        """Publish the newest stamp every recorded stream has reached, every ack period."""
+        self._newest[topic] = stamp_ns
+        if len(self._newest) < len(self._newest_keys):
+            return                       # some stream has not delivered anything yet
+        reached = min(self._newest.values())
+        if reached - self._acked_ns >= self._ack_period_ns:
+            self._acked_ns = reached
+            self._ack_pub.publish(encode_clock(reached))
 
     def _flush(self) -> None:
         if self._bag.is_open:
@@ -338,22 +348,8 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the recorder until SIGINT/SIGTERM, then close the bag; exit 1 on bad parameters."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = Recorder()
-        spin(node)
-    except (ParameterError, BagError) as err:
-        print(f'recorder: {err}', file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Run the recorder until SIGINT/SIGTERM, then close the bag; exit 2 on bad parameters."""
+    return run_node(Recorder, 'recorder', args)
 
 
 if __name__ == '__main__':

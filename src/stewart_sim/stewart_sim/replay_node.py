@@ -23,18 +23,17 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from stewart_control.ros_params import descriptor
-from stewart_control.topics import QOS_CLOCK, QOS_STREAM, TOPIC_CLOCK
+from stewart_ros.params import Param, declare_parameters
+from stewart_ros.topics import QOS_CLOCK, QOS_STREAM, TOPIC_CLOCK, message_class
 from stewart_model.errors import ParameterError
+from stewart_ros.node import CONFIGURATION_ERRORS, EXIT_BAD_CONFIGURATION
 from stewart_sim.bag_io import BagError, bag_topics, qos_to_values, read_messages
-from stewart_sim.recorder_node import message_class
 
-__all__ = ['ReplayConfig', 'Replay', 'qos_profile_for', 'main']
+__all__ = ['PARAMETERS', 'ReplayConfig', 'Replay', 'qos_profile_for', 'main']
 
 
 @dataclass(frozen=True)
@@ -75,7 +74,28 @@ def qos_profile_for(offered: tuple[Any, ...], min_depth: int) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-_d = descriptor  # read-only by default: replay parameters are fixed at start
+#: Every parameter of the node (read-only: replay parameters are fixed at start).
+PARAMETERS = (
+    Param('bag', '', '', 'bag directory to play (required)'),
+    Param('rate', 1.0, '1', 'playback speed factor (1: recorded speed)', 1e-3, 1e3),
+    Param('start_offset_s', 0.0, 's', 'start this far into the bag (bag time)', 0.0, 1e9),
+    Param('loop', False, '', 'play the bag again and again'),
+    Param('publish_clock', False, '', 'publish /clock with the bag time (and skip the recorded '
+          '/clock)'),
+    Param('clock_rate_hz', 100.0, 'Hz', '/clock publication rate in bag time when '
+          'publish_clock', 1.0, 10000.0),
+    Param('topics', None, '', 'topics to play (default: all in the bag)', kind='str[]'),
+    Param('wait_for_subscribers', 0, '1', 'before playing, wait until every publisher has this '
+          'many subscribers (0: no wait)', 0, 1000),
+    Param('wait_timeout_s', 10.0, 's', 'longest wait for subscribers (wall clock); then play '
+          'anyway', 0.0, 3600.0),
+    Param('start_delay_s', 0.0, 's', 'wall-clock delay before playing, e.g. for discovery', 0.0,
+          3600.0),
+    Param('min_queue_depth', 100, '1', 'publisher history depth at least this (messages)', 1,
+          1_000_000),
+    Param('exit_when_done', True, '', 'exit (code 0) when the bag is finished and loop is '
+          'false'),
+)
 
 
 class Replay(Node):
@@ -83,32 +103,7 @@ class Replay(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('replay', **kwargs)
-        self.declare_parameter('bag', '', _d('Bag directory to play (required)'))
-        self.declare_parameter('rate', 1.0, _d('Playback speed factor (1: recorded speed)',
-                                               fmin=1e-3, fmax=1e3))
-        self.declare_parameter('start_offset_s', 0.0, _d(
-            'Start this far into the bag (s of bag time)', fmin=0.0, fmax=1e9))
-        self.declare_parameter('loop', False, _d('Play the bag again and again'))
-        self.declare_parameter('publish_clock', False, _d(
-            'Publish /clock with the bag time (and skip the recorded /clock)'))
-        self.declare_parameter('clock_rate_hz', 100.0, _d(
-            '/clock publication rate in bag time (Hz) when publish_clock', fmin=1.0,
-            fmax=10000.0))
-        self.declare_parameter('topics', [''], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-            description='Topics to play (default: all in the bag)'))
-        self.declare_parameter('wait_for_subscribers', 0, _d(
-            'Before playing, wait until every publisher has this many subscribers (0: no wait)',
-            imin=0, imax=1000))
-        self.declare_parameter('wait_timeout_s', 10.0, _d(
-            'Longest wait for subscribers (s, wall clock); then play anyway', fmin=0.0,
-            fmax=3600.0))
-        self.declare_parameter('start_delay_s', 0.0, _d(
-            'Wall-clock delay before playing (s), e.g. for discovery', fmin=0.0, fmax=3600.0))
-        self.declare_parameter('min_queue_depth', 100, _d(
-            'Publisher history depth at least this (messages)', imin=1, imax=1_000_000))
-        self.declare_parameter('exit_when_done', True, _d(
-            'Exit (code 0) when the bag is finished and loop is false'))
+        self._values = declare_parameters(self, PARAMETERS)
         self.config = self._read_config()
         try:
             self._topics = bag_topics(self.config.bag)
@@ -141,23 +136,19 @@ class Replay(Node):
         self._thread.start()
 
     def _read_config(self) -> ReplayConfig:
-        g = self.get_parameter
-        bag = g('bag').value
+        v = self._values
+        bag = v['bag']
         if not bag:
             raise ParameterError('bag: no bag given (ros-args -p bag:=PATH)')
         if not Path(bag).is_dir():
             raise ParameterError(f'bag: {bag} is not a bag directory')
         return ReplayConfig(
-            bag=Path(bag), rate=float(g('rate').value),
-            start_offset_s=float(g('start_offset_s').value), loop=bool(g('loop').value),
-            publish_clock=bool(g('publish_clock').value),
-            clock_rate_hz=float(g('clock_rate_hz').value),
-            topics=tuple(t for t in g('topics').value if t),
-            wait_for_subscribers=int(g('wait_for_subscribers').value),
-            wait_timeout_s=float(g('wait_timeout_s').value),
-            start_delay_s=float(g('start_delay_s').value),
-            min_queue_depth=int(g('min_queue_depth').value),
-            exit_when_done=bool(g('exit_when_done').value))
+            bag=Path(bag), rate=v['rate'], start_offset_s=v['start_offset_s'], loop=v['loop'],
+            publish_clock=v['publish_clock'], clock_rate_hz=v['clock_rate_hz'],
+            topics=tuple(t for t in v['topics'] if t),
+            wait_for_subscribers=v['wait_for_subscribers'], wait_timeout_s=v['wait_timeout_s'],
+            start_delay_s=v['start_delay_s'], min_queue_depth=v['min_queue_depth'],
+            exit_when_done=v['exit_when_done'])
 
     # playback --------------------------------------------------------------------------------
     def stop(self) -> None:
@@ -248,7 +239,7 @@ class Replay(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Play the bag; exit 0 when done (unless loop), 1 on bad parameters or a failed replay."""
+    """Play the bag; exit 0 when done (unless loop), 2 on bad parameters, 1 on a failed replay."""
     rclpy.init(args=args)
     node = None
     code = 0
@@ -265,9 +256,9 @@ def main(args: list[str] | None = None) -> int:
                     executor.spin_once(timeout_sec=0.05)
                 code = 1 if node.error else 0
                 break
-    except ParameterError as err:
-        print(f'replay: {err}', file=sys.stderr)
-        code = 1
+    except CONFIGURATION_ERRORS as err:
+        print(f'replay: invalid configuration: {err}', file=sys.stderr)
+        code = EXIT_BAD_CONFIGURATION
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,20 +1,23 @@
 """Trajectory node: streams a checked demand profile on /platform/demand.
 
-Thin adapter around :mod:`stewart_sim.profiles`: parameters are read once into a frozen
-:class:`TrajectoryConfig`, the profile is built and checked (limits, leg strokes) before the first
-demand, and the node then publishes ``PlatformMotion`` demands:
+Thin adapter: parameters are read once into a frozen :class:`TrajectoryConfig`, the profile is
+built and checked (limits, leg strokes) before the first demand
+(:mod:`stewart_sim.profiles`), and :class:`stewart_sim.trajectory_io.TrajectoryIO` turns it
+into messages (the same bytes the in-process engine writes):
 
-* ``timing_mode: lockstep`` (default): exactly one demand per ``/clock`` tick, stamped with that
-  tick's time. A repeated tick (the plant re-publishes while it waits) re-sends the same demand;
-  a tick earlier than the last one starts a new episode (profile time restarts).
+* ``timing_mode: lockstep`` (default): on each ``/clock`` tick of step k, the demands of every
+  step up to ``k + lookahead_steps`` (never beyond ``end_time_s``), each stamped with its
+  step's time — the demand is a function of simulated time only, so it is published ahead and
+  the controller never waits for it on the critical path. A tick earlier than the last one
+  starts a new episode (profile time restarts).
 * ``timing_mode: realtime``: a timer at ``publish_rate_hz`` on the node clock (sim time when
   ``use_sim_time`` is true), stamped with the clock's time.
 
 Profile time ``t = 0`` is the first tick seen. After the profile (including ``final_hold_s``) the
-state is DONE and the final demand keeps being published so lockstep continues. A profile that
-fails its checks is REFUSED: the status names the first violating time and leg (or DOF), an error
-is logged, and no demand is ever published; the node stays alive. Invalid parameters (e.g. an
-unknown profile name) stop the node at start with exit code 2.
+state is DONE and the final demand keeps being published. A profile that fails its checks is
+REFUSED: the status names the first violating time and leg (or DOF), an error is logged, and no
+demand is ever published; the node stays alive. Invalid parameters (e.g. an unknown profile
+name) stop the node at start with exit code 2 and a one-line message.
 """
 from __future__ import annotations
 
@@ -22,38 +25,36 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
-import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
-from rclpy.exceptions import ParameterException, ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
-from rclpy.logging import get_logger
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-from stewart_control.spin import spin
-from stewart_control import topics
-from stewart_control.convert import motion_to_msg, ns_from_stamp, stamp_from_ns
-from stewart_interfaces.msg import PlatformMotion, TrajectoryStatus
-from stewart_model import StewartError, build_platform, default_params_path, load_params
+from stewart_interfaces.msg import LockstepReport, PlatformMotion, TrajectoryStatus
+from stewart_model import build_platform, default_params_path, load_params
+from stewart_ros import topics, wire
+from stewart_ros.lockstep import LockstepReporter, StartGate, parse_subscriber_counts
+from stewart_ros.node import run_node
+from stewart_ros.params import Param, declare_parameters
+from stewart_ros.topics import LOOKAHEAD_STEPS
 from stewart_sim.profiles import (DEFAULT_ACCELERATION_LIMITS, DEFAULT_VELOCITY_LIMITS,
                                   DOF_NAMES, HEAVE_SHAPES, LIMIT_POLICIES, PROFILE_NAMES, Limits,
-                                  Profile, ProfileError, ProfileRefusedError, dof_index,
-                                  prepare_profile)
+                                  ProfileError, ProfileRefusedError, dof_index, prepare_profile)
+from stewart_sim.trajectory_io import TrajectoryIO, TrajectoryIOConfig
 
-__all__ = ['TIMING_MODES', 'TrajectoryConfig', 'TrajectoryNode', 'profile_arguments', 'main']
+__all__ = ['TIMING_MODES', 'PARAMETERS', 'TrajectoryConfig', 'TrajectoryNode', 'profile_arguments',
+           'trajectory_config', 'make_trajectory_io', 'main']
 
 TIMING_MODES: Tuple[str, ...] = ('lockstep', 'realtime')
 NODE_NAME = 'trajectory'
-EXIT_BAD_PARAMETERS = 2
 
 
 @dataclass(frozen=True)
 class TrajectoryConfig:
-    """The node's parameters, read once (see the descriptors in :data:`_PARAMETERS`)."""
+    """The node's parameters, read once (units and ranges in :data:`PARAMETERS`)."""
 
     profile: str
     amplitude_m: float
@@ -85,8 +86,12 @@ class TrajectoryConfig:
     params_file: str
     publish_rate_hz: float
     timing_mode: str
+    step_rate_hz: float
+    lookahead_steps: int
+    end_time_s: float
     status_period_s: float
-    wait_for_subscribers: int
+    wait_for_subscribers: Tuple[str, ...]
+    stall_warning_s: float
 
     def validate(self) -> None:
         """Check choices and array shapes; raise :class:`ProfileError` naming the parameter."""
@@ -155,146 +160,152 @@ def profile_arguments(cfg: TrajectoryConfig) -> Tuple[str, Dict[str, Any]]:
 
 _BIG = 1.0e9
 
+#: Every parameter of the node (all read-only: the profile is checked once, before streaming).
+PARAMETERS: Tuple[Param, ...] = (
+    Param('profile', 'heave_300mm', '', 'profile name', choices=PROFILE_NAMES),
+    Param('amplitude_m', 0.30, 'm', 'heave_300mm peak heave; sine amplitude on x, y or z',
+          -_BIG, _BIG),
+    Param('amplitude_rad', math.radians(13.0), 'rad', 'roll_13deg amplitude; sine amplitude on '
+          'roll, pitch or yaw', -_BIG, _BIG),
+    Param('frequency_hz', 0.25, 'Hz', 'roll_13deg and single-sine frequency', 1e-6, 1e3),
+    Param('cycles', 4.0, '1', 'roll_13deg / sine duration: carrier cycles of the lowest '
+          'frequency, ramps included', 1e-6, 1e6),
+    Param('ramp_cycles', 1.0, '1', 'envelope ramp in and out, in cycles of the lowest '
+          'frequency', 0.0, 1e6),
+    Param('smooth_start', True, '', 'roll_13deg / sine: ramp the amplitude envelope in and out '
+          '(no step)'),
+    Param('dof', 'z', '', 'single-sine DOF', choices=DOF_NAMES),
+    Param('phase_rad', 0.0, 'rad', 'single-sine phase', -_BIG, _BIG),
+    Param('offset_m', 0.0, 'm', 'single-sine offset on x, y or z', -_BIG, _BIG),
+    Param('offset_rad', 0.0, 'rad', 'single-sine offset on roll, pitch or yaw', -_BIG, _BIG),
+    Param('rise_s', 2.0, 's', 'heave_300mm rise time and return time', 1e-3, 1e6),
+    Param('hold_s', 2.0, 's', 'heave_300mm hold time at the peak', 0.0, 1e6),
+    Param('heave_shape', 'quintic', '', 'heave_300mm smoothstep', choices=HEAVE_SHAPES),
+    Param('components_dof', None, '', 'sum of sines: DOF of each component (overrides the '
+          'single sine)', kind='str[]'),
+    Param('components_amplitude', None, 'm or rad', 'sum of sines: amplitudes (by DOF)',
+          kind='float[]'),
+    Param('components_frequency_hz', None, 'Hz', 'sum of sines: frequencies', kind='float[]'),
+    Param('components_phase_rad', None, 'rad', 'sum of sines: phases (omit for zeros)',
+          kind='float[]'),
+    Param('components_offset', None, 'm or rad', 'sum of sines: offsets (by DOF; omit for '
+          'zeros)', kind='float[]'),
+    Param('waypoint_file', '', '', 'waypoints: CSV or YAML file of t_s + pose '
+          '(docs/TRAJECTORY.md)'),
+    Param('velocity_limits', list(DEFAULT_VELOCITY_LIMITS), 'm/s, rad/s', 'per-DOF limits on '
+          '|twist| (x, y, z, roll, pitch, yaw)', 0.0, _BIG, length=6),
+    Param('acceleration_limits', list(DEFAULT_ACCELERATION_LIMITS), 'm/s^2, rad/s^2', 'per-DOF '
+          'limits on |accel| (x, y, z, roll, pitch, yaw)', 0.0, _BIG, length=6),
+    Param('limit_policy', 'scale', '', 'waypoints over a limit: scale (uniform time stretch) or '
+          'refuse', choices=LIMIT_POLICIES),
+    Param('workspace_margin_m', 0.0, 'm', 'required clearance from each stroke end', 0.0, 1.0),
+    Param('check_rate_hz', 1000.0, 'Hz', 'sampling rate of the limit and workspace checks',
+          1.0, 1e6),
+    Param('start_delay_s', 0.5, 's', 'initial hold at the neutral pose', 0.0, 1e6),
+    Param('final_hold_s', 1.0, 's', 'hold of the final pose after the motion', 0.0, 1e6),
+    Param('params_file', '', '', 'platform parameter YAML for the workspace check; empty = the '
+          'stewart_model default'),
+    Param('publish_rate_hz', 1000.0, 'Hz', 'realtime: demand rate', 1e-3, 1e5),
+    Param('timing_mode', 'lockstep', '', 'lockstep: demands for the /clock steps, published '
+          'ahead; realtime: on a timer', choices=TIMING_MODES),
+    Param('step_rate_hz', 0.0, 'Hz', 'lockstep: the plant step rate (demands are stamped '
+          'k / step_rate_hz); 0 = the platform file control.rate_hz', 0.0, 1e5),
+    Param('lookahead_steps', LOOKAHEAD_STEPS, '1', 'lockstep: publish demands this many steps '
+          'ahead of /clock (0 = only the tick\'s own)', 0, LOOKAHEAD_STEPS),
+    Param('end_time_s', 0.0, 's', 'lockstep: no demand after this simulated time (the end of '
+          'the run); 0 = no end', 0.0, 1e7),
+    Param('status_period_s', 0.1, 's', 'status period while RUNNING, profile time', 1e-3, 1e6),
+    Param('wait_for_subscribers', ['/platform/demand=1'], '1', "lockstep start gate: "
+          "'/topic=N' entries; no demand before each topic has N subscribers", kind='str[]'),
+    Param('stall_warning_s', 2.0, 's', 'lockstep: report a wait for /clock longer than this '
+          '(wall clock; reporting only)', 0.01, 3600.0),
+)
 
-def _float(description: str, default: float, lo: float = -_BIG, hi: float = _BIG) -> Tuple:
-    return (default, ParameterType.PARAMETER_DOUBLE, description,
-            FloatingPointRange(from_value=lo, to_value=hi, step=0.0))
+
+def trajectory_config(values: Dict[str, Any]) -> TrajectoryConfig:
+    """The config from validated parameter values (node or in-process engine)."""
+    v = {k: (tuple(x) if isinstance(x, list) else x) for k, x in values.items()}
+    parse_subscriber_counts(v['wait_for_subscribers'])
+    cfg = TrajectoryConfig(**v)
+    cfg.validate()
+    return cfg
 
 
-def _text(description: str, default: str) -> Tuple:
-    return (default, ParameterType.PARAMETER_STRING, description, None)
+def make_trajectory_io(cfg: TrajectoryConfig, log: Any) -> TrajectoryIO:
+    """Build and check the profile, and its demand stream (the one place both engines do it).
 
-
-def _array(description: str, kind: int, default: Optional[Sequence[Any]] = None) -> Tuple:
-    return (None if default is None else list(default), kind, description, None)
-
-
-_D_ARR, _S_ARR = ParameterType.PARAMETER_DOUBLE_ARRAY, ParameterType.PARAMETER_STRING_ARRAY
-
-#: name -> (default, type, description with unit, range or None); all read-only.
-_PARAMETERS: Dict[str, Tuple] = {
-    'profile': _text(f'Profile name, one of: {", ".join(PROFILE_NAMES)}.', 'heave_300mm'),
-    'amplitude_m': _float('heave_300mm peak heave; sine amplitude on x, y or z [m].', 0.30),
-    'amplitude_rad': _float('roll_13deg amplitude; sine amplitude on roll, pitch or yaw [rad].',
-                            math.radians(13.0)),
-    'frequency_hz': _float('roll_13deg and single-sine frequency [Hz].', 0.25, 1e-6, 1e3),
-    'cycles': _float('roll_13deg / sine duration: carrier cycles of the lowest frequency, ramps '
-                     'included [1].', 4.0, 1e-6, 1e6),
-    'ramp_cycles': _float('Envelope ramp in and out, in cycles of the lowest frequency [1].',
-                          1.0, 0.0, 1e6),
-    'smooth_start': (True, ParameterType.PARAMETER_BOOL,
-                     'roll_13deg / sine: ramp the amplitude envelope in and out (no step).', None),
-    'dof': _text(f'Single-sine DOF, one of: {", ".join(DOF_NAMES)}.', 'z'),
-    'phase_rad': _float('Single-sine phase [rad].', 0.0),
-    'offset_m': _float('Single-sine offset on x, y or z [m].', 0.0),
-    'offset_rad': _float('Single-sine offset on roll, pitch or yaw [rad].', 0.0),
-    'rise_s': _float('heave_300mm rise time and return time [s].', 2.0, 1e-3, 1e6),
-    'hold_s': _float('heave_300mm hold time at the peak [s].', 2.0, 0.0, 1e6),
-    'heave_shape': _text(f'heave_300mm smoothstep, one of: {", ".join(HEAVE_SHAPES)}.',
-                         'quintic'),
-    'components_dof': _array('Sum of sines: DOF of each component (overrides the single sine).',
-                             _S_ARR),
-    'components_amplitude': _array('Sum of sines: amplitudes [m or rad by DOF].', _D_ARR),
-    'components_frequency_hz': _array('Sum of sines: frequencies [Hz].', _D_ARR),
-    'components_phase_rad': _array('Sum of sines: phases [rad] (omit for zeros).', _D_ARR),
-    'components_offset': _array('Sum of sines: offsets [m or rad by DOF] (omit for zeros).',
-                                _D_ARR),
-    'waypoint_file': _text('waypoints: CSV or YAML file of t_s + pose (docs/TRAJECTORY.md).', ''),
-    'velocity_limits': _array('Per-DOF limits on |twist| (x, y, z [m/s], roll, pitch, yaw '
-                              '[rad/s]).', _D_ARR, DEFAULT_VELOCITY_LIMITS),
-    'acceleration_limits': _array('Per-DOF limits on |accel| (x, y, z [m/s^2], roll, pitch, yaw '
-                                  '[rad/s^2]).', _D_ARR, DEFAULT_ACCELERATION_LIMITS),
-    'limit_policy': _text('Waypoints over a limit: "scale" (uniform time stretch) or "refuse".',
-                          'scale'),
-    'workspace_margin_m': _float('Required clearance from each stroke end [m].', 0.0, 0.0, 1.0),
-    'check_rate_hz': _float('Sampling rate of the limit and workspace checks [Hz].', 1000.0,
-                            1.0, 1e6),
-    'start_delay_s': _float('Initial hold at the neutral pose [s].', 0.5, 0.0, 1e6),
-    'final_hold_s': _float('Hold of the final pose after the motion [s].', 1.0, 0.0, 1e6),
-    'params_file': _text('Platform parameter YAML; empty = stewart_model default.', ''),
-    'publish_rate_hz': _float('Demand rate in realtime mode [Hz].', 1000.0, 1e-3, 1e5),
-    'timing_mode': _text('"lockstep": one demand per /clock tick; "realtime": timer.',
-                         'lockstep'),
-    'status_period_s': _float('Status period while RUNNING, profile time [s].', 0.1, 1e-3, 1e6),
-    'wait_for_subscribers': (0, ParameterType.PARAMETER_INTEGER,
-                             'lockstep: publish the first demand only once the demand topic has '
-                             'this many subscribers (e.g. 2 = controller + recorder) [1].',
-                             IntegerRange(from_value=0, to_value=100, step=1)),
-}
+    A profile that fails its checks gives a REFUSED stream (no demand ever), reported.
+    """
+    params = load_params(cfg.params_file or default_params_path())
+    platform = build_platform(params)
+    rate = cfg.step_rate_hz or float(params.control.rate_hz)
+    io_cfg = TrajectoryIOConfig(
+        profile_name=cfg.profile, dt_ns=int(round(1e9 / rate)),
+        lookahead_steps=cfg.lookahead_steps if cfg.timing_mode == 'lockstep' else 0,
+        status_period_ns=int(round(cfg.status_period_s * 1e9)),
+        end_step=int(round(cfg.end_time_s * rate)) if cfg.timing_mode == 'lockstep' else 0)
+    name, args = profile_arguments(cfg)
+    try:
+        profile = prepare_profile(name, platform, **args)
+    except ProfileRefusedError as err:
+        log('error', f'REFUSED: {err}')
+        return TrajectoryIO(None, platform.neutral_height_m, io_cfg, log, str(err))
+    scale = (f', time-stretched x{profile.time_scale:.4g} to meet the limits'
+             if profile.time_scale != 1.0 else '')
+    log('info', f"profile '{name}' accepted: {profile.duration_s:.3f} s{scale}; timing "
+        f'{cfg.timing_mode}, params {cfg.params_file or default_params_path()}.')
+    return TrajectoryIO(profile, platform.neutral_height_m, io_cfg, log)
 
 
 class TrajectoryNode(Node):
-    """Publishes a checked demand profile, one sample per tick (see the module docstring).
+    """Publishes a checked demand profile (see the module docstring).
 
     Raises
     ------
-    ProfileError, StewartError, rclpy.exceptions.ParameterException
+    ProfileError, StewartError
         From the constructor, for invalid parameters (the message names the parameter).
     """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        for name, (default, kind, description, rng) in _PARAMETERS.items():
-            desc = ParameterDescriptor(name=name, type=kind, description=description,
-                                       read_only=True)
-            if isinstance(rng, FloatingPointRange):
-                desc.floating_point_range = [rng]
-            elif isinstance(rng, IntegerRange):
-                desc.integer_range = [rng]
-            value = Parameter.Type(kind) if default is None else default
-            self.declare_parameter(name, value, desc)
+        self.config = trajectory_config(declare_parameters(self, PARAMETERS))
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.config = self._read_config()
-        self.config.validate()
-        params_path = self.config.params_file or str(default_params_path())
-        self._platform = build_platform(load_params(params_path))
-        self._neutral_height_m = self._platform.neutral_height_m
-
+        self.io = make_trajectory_io(self.config, self._log)
+        self.profile = self.io.profile
         self._demand_pub = self.create_publisher(PlatformMotion, topics.TOPIC_DEMAND,
                                                  topics.QOS_STREAM)
         self._status_pub = self.create_publisher(TrajectoryStatus, topics.TOPIC_TRAJECTORY_STATUS,
                                                  topics.QOS_STATUS)
-        self._t0_ns: Optional[int] = None
-        self._last_stamp_ns: Optional[int] = None
-        self._last_demand: Optional[PlatformMotion] = None
-        self._next_status_ns = 0
-        self._state = TrajectoryStatus.STATE_WAITING
-        self.profile: Optional[Profile] = None
-        name, args = profile_arguments(self.config)
-        try:
-            self.profile = prepare_profile(name, self._platform, **args)
-        except ProfileRefusedError as err:
-            self._refuse(str(err))
+        self._pubs = {topics.TOPIC_DEMAND: self._demand_pub,
+                      topics.TOPIC_TRAJECTORY_STATUS: self._status_pub}
+        self.reporter = LockstepReporter(self, NODE_NAME, tuple(self._pubs),
+                                         self.config.stall_warning_s)
+        self._publish([(topics.TOPIC_TRAJECTORY_STATUS, self.io.status())])
+        if self.profile is None:
             return
-        self._duration_ns = int(round(self.profile.duration_s * 1e9))
-        self._status_period_ns = int(round(self.config.status_period_s * 1e9))
-        scale = (f', time-stretched x{self.profile.time_scale:.4g} to meet the limits'
-                 if self.profile.time_scale != 1.0 else '')
-        self.get_logger().info(
-            f"profile '{name}' accepted: {self.profile.duration_s:.3f} s{scale}; "
-            f'timing {self.config.timing_mode}, params {params_path}.')
-        self._publish_status(0, 0.0, '')
         if self.config.timing_mode == 'lockstep':
-            self._clock_sub = self.create_subscription(Clock, topics.TOPIC_CLOCK, self._on_clock,
-                                                       topics.QOS_CLOCK)
+            self._gate = StartGate(self, parse_subscriber_counts(self.config.wait_for_subscribers),
+                                   inputs=(topics.TOPIC_CLOCK,))
+            self._held: List[bytes] = []
+            self.create_subscription(Clock, topics.TOPIC_CLOCK, self._on_clock,
+                                     topics.QOS_CLOCK, raw=True)
+            self._gate_timer = self.create_timer(
+                0.05, self._on_gate, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+            self.reporter.waiting_for = 'peers (start gate)'
         else:
             self._timer = self.create_timer(1.0 / self.config.publish_rate_hz, self._on_timer)
 
-    # ---------------------------------------------------------------- parameters
-    def _read_config(self) -> TrajectoryConfig:
-        values: Dict[str, Any] = {}
-        for name, (default, kind, _, _) in _PARAMETERS.items():
-            try:
-                value = self.get_parameter(name).value
-            except ParameterUninitializedException:
-                value = []
-            if kind in (_D_ARR, _S_ARR):
-                value = tuple(value)
-            values[name] = value
-        return TrajectoryConfig(**values)
+    def _log(self, level: str, text: str) -> None:
+        logger = self.get_logger()
+        {'info': logger.info, 'warn': logger.warning, 'error': logger.error}[level](text)
+
+    def _publish(self, outputs: List[Tuple[str, bytes]]) -> None:
+        for topic, data in outputs:
+            self._pubs[topic].publish(data)
+            self.reporter.count(topic)
 
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
-        names = [p.name for p in params if p.name in _PARAMETERS]
+        names = [p.name for p in params if p.name in {q.name for q in PARAMETERS}]
         if names:
             return SetParametersResult(
                 successful=False,
@@ -303,93 +314,48 @@ class TrajectoryNode(Node):
         return SetParametersResult(successful=True)
 
     # ---------------------------------------------------------------- streaming
-    def _on_clock(self, msg: Clock) -> None:
-        self._on_time(ns_from_stamp(msg.clock))
+    def _on_gate(self) -> None:
+        if self._gate.check(self._pubs):
+            self._gate_timer.cancel()
+            held, self._held = self._held, []
+            for data in held:
+                self._on_clock(data)
+
+    def _on_clock(self, data: bytes) -> None:
+        if not self._gate.is_open:
+            self._held.append(data)
+            return
+        try:
+            stamp_ns = wire.decode_clock(data)
+        except wire.WireError as err:
+            self.get_logger().error(f'malformed /clock message ignored: {err}')
+            return
+        self._publish(self.io.on_tick(stamp_ns))
+        r = self.reporter
+        if self.io.finished:
+            if r.state != LockstepReport.STATE_FINISHED:
+                r.step, r.waiting_for, r.peer = self.io.last_step, '', ''
+                r.finish(f'demand of the end step {self.io.last_step} published')
+        else:
+            nxt = int(round(stamp_ns / self.io.config.dt_ns)) + 1
+            r.step, r.stamp_ns = nxt, nxt * self.io.config.dt_ns
+            r.waiting_for, r.peer = f'{topics.TOPIC_CLOCK} step {nxt} (plant)', 'plant'
 
     def _on_timer(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if now_ns > 0:  # sim time not yet received: keep WAITING
-            self._on_time(now_ns)
-
-    def _on_time(self, stamp_ns: int) -> None:
-        """Publish the demand for ``stamp_ns`` (re-send it for a repeated stamp)."""
-        if self.profile is None:
-            return
-        if (self._last_demand is None and self.config.wait_for_subscribers > 0
-                and self._demand_pub.get_subscription_count() < self.config.wait_for_subscribers):
-            return  # not everyone listens yet: the plant re-publishes this tick, retry then
-        if stamp_ns == self._last_stamp_ns and self._last_demand is not None:
-            self._demand_pub.publish(self._last_demand)
-            return
-        if self._t0_ns is None or (self._last_stamp_ns is not None
-                                   and stamp_ns < self._last_stamp_ns):
-            if self._t0_ns is not None:
-                self.get_logger().info(f'clock went back to {stamp_ns * 1e-9:.6f} s: the '
-                                       'profile restarts (new episode).')
-            self._t0_ns = stamp_ns
-            self._state = TrajectoryStatus.STATE_WAITING
-            self._next_status_ns = 0
-        self._last_stamp_ns = stamp_ns
-        elapsed_ns = stamp_ns - self._t0_ns
-        elapsed_s = elapsed_ns * 1e-9
-        pose, twist, accel = self.profile.sample(min(elapsed_s, self.profile.duration_s))
-        msg = motion_to_msg(stamp_ns, pose, twist, accel, self._neutral_height_m)
-        self._demand_pub.publish(msg)
-        self._last_demand = msg
-        state = (TrajectoryStatus.STATE_DONE if elapsed_ns >= self._duration_ns
-                 else TrajectoryStatus.STATE_RUNNING)
-        if state != self._state:
-            self._state = state
-            if state == TrajectoryStatus.STATE_DONE:
-                self.get_logger().info(f'profile done at t = {elapsed_s:.3f} s; holding the '
-                                       'final demand.')
-            self._publish_status(stamp_ns, elapsed_s, '')
-            self._next_status_ns = elapsed_ns + self._status_period_ns
-        elif state == TrajectoryStatus.STATE_RUNNING and elapsed_ns >= self._next_status_ns:
-            self._publish_status(stamp_ns, elapsed_s, '')
-            self._next_status_ns = elapsed_ns + self._status_period_ns
-
-    # ---------------------------------------------------------------- status
-    def _refuse(self, reason: str) -> None:
-        self._state = TrajectoryStatus.STATE_REFUSED
-        self.get_logger().error(f'REFUSED: {reason}')
-        self._publish_status(0, 0.0, reason)
-
-    def _publish_status(self, stamp_ns: int, elapsed_s: float, message: str) -> None:
-        msg = TrajectoryStatus()
-        msg.header.stamp = stamp_from_ns(stamp_ns)
-        msg.header.frame_id = topics.WORLD_FRAME
-        msg.profile = self.config.profile
-        msg.state = self._state
-        msg.elapsed_s = float(min(elapsed_s, self.profile.duration_s) if self.profile else 0.0)
-        msg.duration_s = float(self.profile.duration_s) if self.profile else 0.0
-        msg.message = message
-        self._status_pub.publish(msg)
+            self._publish(self.io.on_realtime_time(now_ns))
 
     @property
     def state(self) -> int:
         """Current ``TrajectoryStatus.STATE_*``."""
-        return self._state
+        return self.io.state
 
 
-def main(args: Optional[List[str]] = None) -> None:
+def main(args: Optional[List[str]] = None) -> int:
     """Entry point of ``ros2 run stewart_sim trajectory``."""
-    rclpy.init(args=args)
-    node: Optional[TrajectoryNode] = None
-    try:
-        try:
-            node = TrajectoryNode()
-        except (StewartError, ParameterException) as err:
-            get_logger(NODE_NAME).error(f'invalid parameters: {err}')
-            sys.exit(EXIT_BAD_PARAMETERS)
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_node(TrajectoryNode, NODE_NAME, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -1,19 +1,19 @@
-"""Topic and service names and QoS profiles of the stewart suite: the one place they are defined.
+"""Names of the stewart suite's topics, services and frames, and its lockstep windows.
 
-Every node, the orchestrator, the recorder and the tests import from here, so a name or a QoS
-choice changes in one line. Commands and states are RELIABLE so that lockstep never loses a step;
-status topics are TRANSIENT_LOCAL so a late subscriber (the orchestrator, rqt) sees the last one.
+Importable without rclpy (the analysis of bags runs where ROS is not installed);
+:mod:`stewart_ros.topics` re-exports every name here together with the QoS profiles and the
+topic table.
 """
 from __future__ import annotations
-
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = [
     'TOPIC_DEMAND', 'TOPIC_TRUE_MOTION', 'TOPIC_LEG_STATE', 'TOPIC_JOINT_STATES',
     'TOPIC_DEMAND_JOINT_STATES', 'TOPIC_CURRENTS', 'TOPIC_POSE_ESTIMATE', 'TOPIC_CONTROLLER_STATUS',
     'TOPIC_PLANT_STATUS', 'TOPIC_TRAJECTORY_STATUS', 'TOPIC_MARKERS', 'TOPIC_CLOCK',
+    'TOPIC_LOCKSTEP_REPORT', 'TOPIC_RECORDER_PROGRESS',
     'SERVICE_RESET_PLANT', 'SERVICE_SET_FEEDFORWARD_MODEL',
-    'QOS_STREAM', 'QOS_STATUS', 'QOS_CLOCK', 'QOS_DISPLAY', 'LEG_JOINT_NAMES', 'WORLD_FRAME',
+    'STREAM_DEPTH', 'STATUS_DEPTH', 'LOOKAHEAD_STEPS', 'RECORDER_WINDOW_STEPS',
+    'RECORDER_ACK_EVERY_STEPS', 'LEG_JOINT_NAMES', 'WORLD_FRAME',
 ]
 
 WORLD_FRAME = 'world'
@@ -31,23 +31,24 @@ TOPIC_PLANT_STATUS = '/plant/status'               # PlantStatus
 TOPIC_TRAJECTORY_STATUS = '/trajectory/status'     # TrajectoryStatus
 TOPIC_MARKERS = '/plant/markers'                   # visualization_msgs/MarkerArray
 TOPIC_CLOCK = '/clock'                             # rosgraph_msgs/Clock, plant
+TOPIC_LOCKSTEP_REPORT = '/lockstep/report'         # LockstepReport, every lockstep node (wall clock)
+TOPIC_RECORDER_PROGRESS = '/recorder/progress'     # rosgraph_msgs/Clock, recorder -> plant (acks)
 
 SERVICE_RESET_PLANT = '/plant/reset'                             # stewart_interfaces/srv/ResetPlant
 SERVICE_SET_FEEDFORWARD_MODEL = '/controller/set_feedforward_model'  # .../SetFeedforwardModel
 
-# Command and state streams at the control rate: reliable, a short queue (depth 10 = 10 ms at 1 kHz).
-QOS_STREAM = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-# Status: reliable and latched, the last one is what matters.
-QOS_STATUS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# /clock: reliable publisher, compatible with rclpy's best-effort clock subscription too.
-QOS_CLOCK = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-# Display (markers at ~30 Hz): only the newest matters.
-QOS_DISPLAY = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: Lockstep: the trajectory publishes demands up to this many steps ahead of /clock, so the
+#: demand is never on the plant <-> controller critical path.
+LOOKAHEAD_STEPS = 50
+#: Lockstep with a recorder: the plant publishes step k only once the recorder has taken every
+#: message of step k - RECORDER_WINDOW_STEPS, so no writer history can overflow under load.
+RECORDER_WINDOW_STEPS = 100
+#: The recorder acknowledges its progress every this many steps (fewer messages on the path).
+RECORDER_ACK_EVERY_STEPS = 10
+#: Writer history of the streams: look-ahead + recorder window + a margin (messages).
+STREAM_DEPTH = 256
+#: History of the status topics (messages): every status of a run's start reaches a late reader.
+STATUS_DEPTH = 64
+
+assert STREAM_DEPTH >= LOOKAHEAD_STEPS + RECORDER_WINDOW_STEPS + 2 * RECORDER_ACK_EVERY_STEPS
+

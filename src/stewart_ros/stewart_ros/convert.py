@@ -4,6 +4,11 @@ The one place where the ROS boundary meets the model's conventions (docs/MODEL.m
 carry absolute positions and unit quaternions (REP 103), the model uses
 ``pose = (x, y, z_heave, roll, pitch, yaw)`` with heave measured from the neutral height ``z_p0``,
 and world-frame twists/accelerations ``(linear, angular)``.
+
+These build and read message *objects* (for tools, services and tests). The per-step hot paths
+of the nodes and the in-process engine use the CDR byte codecs of :mod:`stewart_ros.wire`,
+which share the orientation conversion with this module and are tested byte for byte against
+``serialize_message`` of the objects built here.
 """
 from __future__ import annotations
 
@@ -15,9 +20,9 @@ from geometry_msgs.msg import Accel, Pose, Twist
 from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 
-from stewart_control.topics import LEG_JOINT_NAMES, WORLD_FRAME
+from .topics import LEG_JOINT_NAMES, WORLD_FRAME
+from .wire import quaternion_xyzw, rpy_of_quaternion
 from stewart_interfaces.msg import LegState, PlatformMotion
-from stewart_model.rotations import quaternion_from_rpy, rpy_from_quaternion
 
 __all__ = [
     'pose_to_msg', 'pose_from_msg', 'vec6_to_twist', 'twist_to_vec6', 'vec6_to_accel',
@@ -43,20 +48,20 @@ def pose_to_msg(pose: Sequence[float], neutral_height_m: float) -> Pose:
     msg = Pose()
     msg.position.x, msg.position.y = float(pose[0]), float(pose[1])
     msg.position.z = float(pose[2]) + neutral_height_m
-    qx, qy, qz, qw = quaternion_from_rpy(np.asarray(pose[3:6], dtype=float))
+    qx, qy, qz, qw = quaternion_xyzw(float(pose[3]), float(pose[4]), float(pose[5]))
     msg.orientation.x, msg.orientation.y = float(qx), float(qy)
     msg.orientation.z, msg.orientation.w = float(qz), float(qw)
     return msg
 
 
 def pose_from_msg(msg: Pose, neutral_height_m: float) -> Array:
-    """geometry_msgs/Pose → model pose (x, y, heave, roll, pitch, yaw); quaternion normalised."""
-    q = np.array([msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w])
-    norm = float(np.linalg.norm(q))
-    if not np.isfinite(norm) or norm < 1e-9:
-        rpy = np.full(3, np.nan)  # an invalid orientation stays visibly invalid
-    else:
-        rpy = rpy_from_quaternion(q / norm)
+    """geometry_msgs/Pose → model pose (x, y, heave, roll, pitch, yaw); quaternion normalised.
+
+    An invalid orientation (zero or non-finite quaternion) gives NaN angles, so it stays
+    visibly invalid.
+    """
+    o = msg.orientation
+    rpy = rpy_of_quaternion(o.x, o.y, o.z, o.w)
     return np.array([msg.position.x, msg.position.y, msg.position.z - neutral_height_m, *rpy])
 
 

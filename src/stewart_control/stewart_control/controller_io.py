@@ -1,0 +1,244 @@
+"""The controller's side of the ROS contract, without a node — shared by the controller node
+(DDS engine) and the in-process engine.
+
+:class:`ControllerIO` wraps :class:`stewart_control.controller.Controller`: it takes demand and
+LegState bytes, runs one control step when the step's inputs are there, and returns the
+messages to publish as ``(topic, CDR bytes)`` pairs in publication order:
+
+* every step: ``/legs/currents``;
+* every ``monitor_every`` steps: ``/controller/pose_estimate`` and ``/legs/demand_joint_states``;
+* ``/controller/status`` on events (episode starts and ends of the core, a change of the
+  saturated legs), and in lockstep every ``status_every`` steps of simulated time.
+
+Lockstep: the command of step k (LegState stamped ``t_k``) is computed once both the LegState
+and the demand stamped ``t_k`` are there, in whichever order they arrive — so the output is
+the same whatever the transport does. There is no timeout and no "latest demand" fallback:
+a late demand is waited for (:attr:`waiting_for_demand_ns` tells the node what to report).
+Realtime: a command on every LegState with the latest demand (zero-order hold).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, List, Optional, Tuple
+
+
+from stewart_interfaces.msg import ControllerStatus
+from stewart_ros import convert, wire
+from stewart_ros.types import canonical_cdr
+from stewart_ros.topics import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS,
+                                TOPIC_DEMAND_JOINT_STATES, TOPIC_POSE_ESTIMATE, WORLD_FRAME)
+
+from .controller import Command, Controller, Demand, LegMeasurement
+
+__all__ = ['ControllerIO', 'ControllerIOConfig', 'Outputs']
+
+Outputs = List[Tuple[str, bytes]]
+Log = Callable[[str, str], None]      # (level 'info' | 'warn' | 'error', text)
+
+
+@dataclass(frozen=True)
+class ControllerIOConfig:
+    """Step numbering and output rates, in control steps.
+
+    Attributes
+    ----------
+    dt_ns : int
+        Control step (ns) = the plant's step: lockstep step ``k = round(stamp / dt)``.
+    monitor_every, status_every : int
+        Monitoring topics and (lockstep) periodic status every this many steps (>= 1).
+    end_step : int
+        Lockstep: the step after which the run is over (0 = none).
+    """
+
+    dt_ns: int
+    monitor_every: int
+    status_every: int
+    end_step: int = 0
+
+
+class ControllerIO:
+    """Messages of the controller per control step (see the module docstring)."""
+
+    def __init__(self, core: Controller, config: ControllerIOConfig, log: Log) -> None:
+        self.core = core
+        self.config = config
+        self._log = log
+        self._z0 = core.platform.neutral_height_m
+        self._demands: dict[int, Demand] = {}
+        self._pending: Optional[Tuple[int, LegMeasurement]] = None
+        self.latest_demand: Optional[Demand] = None
+        self.latest_demand_ns: Optional[int] = None
+        self.last: Optional[Tuple[int, int, Command]] = None    # (stamp_ns, step, command)
+        self.message = ''
+        self._sat_any = False
+        self.rejected_inputs = 0
+        self._episodes: set[str] = set()
+
+    # -- state --------------------------------------------------------------------------------
+    @property
+    def waiting_for_demand_ns(self) -> Optional[int]:
+        """Stamp of the LegState that waits for its demand (lockstep), else None."""
+        return self._pending[0] if self._pending is not None else None
+
+    @property
+    def last_step(self) -> int:
+        """Step of the last command computed (-1 before the first)."""
+        return self.last[1] if self.last is not None else -1
+
+    @property
+    def finished(self) -> bool:
+        """Lockstep: the command of the end step has been computed."""
+        return bool(self.config.end_step) and self.last_step >= self.config.end_step
+
+    def _once(self, key: str, text: str, level: str = 'warn') -> bool:
+        self.message = text
+        if key in self._episodes:
+            return False
+        self._episodes.add(key)
+        self._log(level, text)
+        return True
+
+    # -- outputs ------------------------------------------------------------------------------
+    def status(self) -> bytes:
+        """``/controller/status`` now."""
+        msg = ControllerStatus()
+        c = self.core.config
+        cmd = self.last[2] if self.last is not None else None
+        msg.header.frame_id = WORLD_FRAME
+        if self.last is not None:
+            msg.header.stamp = convert.stamp_from_ns(self.last[0])
+        msg.feedforward_model = c.feedforward_model
+        msg.coupling_compensation = bool(c.coupling_compensation)
+        msg.demand_valid = bool(cmd.demand_valid) if cmd is not None else True
+        msg.legs_fresh = bool(cmd is not None and cmd.legs_fresh)
+        msg.saturated = ([bool(x) for x in cmd.saturated] if cmd is not None else [False] * 6)
+        msg.saturation_events = int(self.core.saturation_events)
+        msg.rejected_demands = int(self.core.rejected_demands)
+        msg.message = self.message
+        return canonical_cdr(msg)
+
+    def event(self, text: str, level: str = 'warn') -> bytes:
+        """Log an event and return the status message that reports it."""
+        self.message = text
+        self._log(level, text)
+        return self.status()
+
+    def _outputs(self, stamp_ns: int, step: int, cmd: Command, periodic: bool) -> Outputs:
+        out: Outputs = [(TOPIC_CURRENTS, wire.encode_currents(
+            stamp_ns, step, cmd.total_a, cmd.feedforward_a, cmd.feedback_a, cmd.saturated,
+            cmd.demanded_length_m, cmd.demanded_velocity_m_s, cmd.demanded_force_n,
+            cmd.feedforward_model))]
+        if step % self.config.monitor_every == 0:
+            fk = cmd.pose_estimate
+            out.append((TOPIC_POSE_ESTIMATE, wire.encode_pose_estimate(
+                stamp_ns, fk.pose, self._z0, fk.converged, fk.iterations, fk.residual_m,
+                fk.jacobian_condition)))
+            out.append((TOPIC_DEMAND_JOINT_STATES, wire.encode_joint_state(
+                stamp_ns, cmd.demanded_length_m, cmd.demanded_velocity_m_s,
+                cmd.demanded_force_n)))
+        status = False
+        for text in cmd.events:
+            self.message = text
+            self._log('warn', text)
+            status = True
+        sat_any = bool(cmd.saturated.any())
+        if sat_any != self._sat_any:
+            self._sat_any = sat_any
+            status = True
+        if status or (periodic and step % self.config.status_every == 0):
+            out.append((TOPIC_CONTROLLER_STATUS, self.status()))
+        return out
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _decode_demand(self, data: bytes) -> Optional[Tuple[int, Demand]]:
+        try:
+            m = wire.decode_motion(data, self._z0)
+        except wire.WireError as err:
+            self.rejected_inputs += 1
+            self._once('bad_demand', f'malformed demand ignored: {err}', 'error')
+            return None
+        return m.stamp_ns, Demand(m.pose, m.twist, m.accel)
+
+    def _decode_legs(self, data: bytes) -> Optional[Tuple[int, LegMeasurement]]:
+        try:
+            legs = wire.decode_leg_state(data)
+        except wire.WireError as err:
+            self.rejected_inputs += 1
+            self._once('bad_legs', f'malformed LegState ignored: {err}', 'error')
+            return None
+        return legs.stamp_ns, LegMeasurement(legs.length_m, legs.velocity_m_s, legs.force_n)
+
+    def compute(self, stamp_ns: int, step: int, demand: Optional[Demand],
+                legs: Optional[LegMeasurement], periodic: bool) -> Outputs:
+        """One control step: the core's command and the messages that carry it."""
+        pre: Outputs = []
+        if self.last is not None and stamp_ns < self.last[0]:
+            pre.append((TOPIC_CONTROLLER_STATUS, self.event(
+                f'LegState time went back ({self.last[0]} -> {stamp_ns} ns): plant reset, '
+                'controller reset')))
+            self.core.reset()
+        cmd = self.core.step(stamp_ns * 1e-9, demand, legs)
+        self.last = (stamp_ns, step, cmd)
+        return pre + self._outputs(stamp_ns, step, cmd, periodic)
+
+    # -- lockstep -----------------------------------------------------------------------------
+    def on_lockstep_demand(self, data: bytes) -> Outputs:
+        """Store a demand by stamp; compute the waiting step if it was this demand's."""
+        decoded = self._decode_demand(data)
+        if decoded is None:
+            return []
+        stamp_ns, demand = decoded
+        self._demands[stamp_ns] = demand
+        self.latest_demand, self.latest_demand_ns = demand, stamp_ns
+        if self._pending is not None and self._pending[0] == stamp_ns:
+            return self._run_pending()
+        return []
+
+    def on_lockstep_legs(self, data: bytes) -> Outputs:
+        """Take the LegState of a step; compute now if its demand is there, else wait."""
+        decoded = self._decode_legs(data)
+        if decoded is None:
+            return []
+        stamp_ns, legs = decoded
+        if self.last is not None and stamp_ns == self.last[0]:
+            self._once(f'repeat{stamp_ns}', f'LegState stamped {stamp_ns} ns arrived twice; '
+                       'its command was already sent', 'info')
+            return []
+        self._pending = (stamp_ns, legs)
+        if stamp_ns in self._demands:
+            return self._run_pending()
+        return []
+
+    def _run_pending(self) -> Outputs:
+        assert self._pending is not None
+        stamp_ns, legs = self._pending
+        self._pending = None
+        demand = self._demands.pop(stamp_ns)
+        for old in [s for s in self._demands if s < stamp_ns]:
+            del self._demands[old]                  # a demand that was never needed
+        dt = self.config.dt_ns
+        step = int(round(stamp_ns / dt))
+        out: Outputs = []
+        if abs(stamp_ns - step * dt) > dt // 100 and self._once(
+                'grid', f'LegState stamp {stamp_ns} ns is not a multiple of the control step '
+                f'({dt} ns): set control_rate_hz to the plant rate_hz'):
+            out.append((TOPIC_CONTROLLER_STATUS, self.status()))
+        return out + self.compute(stamp_ns, step, demand, legs, periodic=True)
+
+    # -- realtime -----------------------------------------------------------------------------
+    def on_realtime_demand(self, data: bytes) -> None:
+        """Keep the latest demand (zero-order hold)."""
+        decoded = self._decode_demand(data)
+        if decoded is not None:
+            self.latest_demand_ns, self.latest_demand = decoded
+
+    def on_realtime_legs(self, data: bytes, step: int) -> Tuple[Outputs, Optional[int]]:
+        """A command on this LegState with the latest demand; returns (outputs, stamp)."""
+        decoded = self._decode_legs(data)
+        if decoded is None:
+            return [], None
+        stamp_ns, legs = decoded
+        if self.last is not None and stamp_ns < self.last[0]:
+            step = 0
+        return self.compute(stamp_ns, step, self.latest_demand, legs, periodic=False), stamp_ns
+

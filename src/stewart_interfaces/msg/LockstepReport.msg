@@ -1,0 +1,20 @@
+# What a node of a lockstep run reports on the wall clock (topic /lockstep/report): whether it
+# waits for a late peer and, for each topic it publishes (or, for the recorder, records), how
+# many messages so far. Facts about the machine, not about the simulation: never recorded in
+# bags, so bags stay a function of the run's inputs.
+
+uint8 STATE_RUNNING = 0            # stepping normally
+uint8 STATE_WAITING = 1            # waiting for a peer for longer than stall_warning_s
+uint8 STATE_FINISHED = 2           # the run reached its end time; nothing more will be published
+uint8 STATE_FAILED = 3             # the node stopped the run (message says why)
+
+builtin_interfaces/Time stamp      # simulated time of the step concerned (the one waited on)
+string node                        # reporting node ("plant", "controller", "trajectory", "recorder")
+uint8 state                        # one of STATE_*
+uint64 step                        # step concerned (simulated time / dt)
+string waiting_for                 # while waiting: the topic and the peer node waited for, e.g. "/legs/currents step 1203 (controller)"
+string peer                        # while waiting: the node waited for ("" otherwise)
+float64 waited_s                   # while waiting: wall time waited so far (s)
+string[] topics                    # topics published (or, recorder: recorded), same order as counts
+uint64[] counts                    # messages published (recorder: written to the bag) on each topic so far
+string message                     # what happened, empty when nothing to report

@@ -1,0 +1,177 @@
+"""What every lockstep node shares beyond its step logic: the start gate and the stall report.
+
+Lockstep is a pure function of its inputs: no wall-clock timer may change what a node computes
+or publishes. The wall clock is used here only to *report*:
+
+* :class:`StartGate` — a node publishes its first message only once each of its output
+  topics has the subscribers it expects (``'topic=N'`` entries, e.g. ``/legs/state=2`` for
+  controller + recorder) and each of its input topics has a publisher. A message written
+  before the reader matched would be lost; waiting for the match is what makes the start
+  deterministic. Checked on a wall timer (when, never what).
+* :class:`LockstepReporter` — the node tells it, at no cost on the step path (two attribute
+  writes), which step it is at and what it waits for. A wall timer notices when the step has
+  not advanced for ``stall_warning_s``, logs a warning naming the topic and the peer node, and
+  publishes a :class:`stewart_interfaces.msg.LockstepReport` on ``/lockstep/report`` (also
+  periodically, with the node's per-topic message counts, so the orchestrator can check that
+  the recorder received everything). The node never gives up on its own: the orchestrator
+  ends a run whose stall exceeds ``stall_abort_s``.
+"""
+from __future__ import annotations
+
+import time
+from typing import Iterable, Sequence
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from stewart_interfaces.msg import LockstepReport
+from stewart_model.errors import ParameterError
+
+from . import convert
+from .topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
+
+__all__ = ['parse_subscriber_counts', 'StartGate', 'LockstepReporter', 'REPORT_PERIOD_S']
+
+REPORT_PERIOD_S = 0.5    # wall-clock period of the reports and of the stall check
+
+
+def parse_subscriber_counts(entries: Iterable[str], name: str = 'wait_for_subscribers'
+                            ) -> dict[str, int]:
+    """Parse ``['/topic=N', ...]`` into ``{topic: N}``; ParameterError names a bad entry."""
+    out: dict[str, int] = {}
+    for entry in entries:
+        if not entry:
+            continue
+        topic, sep, count = entry.partition('=')
+        try:
+            n = int(count)
+        except ValueError:
+            n = -1
+        if not sep or not topic.startswith('/') or n < 0:
+            raise ParameterError(f"parameter {name}: expected '/topic=N' with N >= 0, got "
+                                 f'{entry!r}')
+        out[topic] = n
+    return out
+
+
+class StartGate:
+    """Open once every output topic has its subscribers and every input its publisher."""
+
+    def __init__(self, node: Node, outputs: dict[str, int], inputs: Sequence[str] = ()) -> None:
+        self._node = node
+        self._outputs = dict(outputs)
+        self._inputs = tuple(inputs)
+        self.is_open = False
+        self._since = time.monotonic()
+        self._logged = 0.0
+
+    def check(self, publishers: dict[str, object]) -> bool:
+        """True once open (then it stays open); ``publishers`` maps topic -> Publisher."""
+        if self.is_open:
+            return True
+        missing = []
+        for topic, n in self._outputs.items():
+            pub = publishers.get(topic)
+            have = pub.get_subscription_count() if pub is not None else 0
+            if have < n:
+                missing.append(f'{topic} has {have} of {n} subscribers')
+        for topic in self._inputs:
+            if self._node.count_publishers(topic) < 1:
+                missing.append(f'{topic} has no publisher')
+        if not missing:
+            self.is_open = True
+            self._node.get_logger().info('start gate open: every peer is connected')
+            return True
+        waited = time.monotonic() - self._since
+        if waited - self._logged >= 5.0:
+            self._logged = waited
+            self._node.get_logger().info(f'waiting for peers ({waited:.0f} s): '
+                                         + '; '.join(missing))
+        return False
+
+
+class LockstepReporter:
+    """Stall detection and message counts of one lockstep node (module docstring).
+
+    The node calls :meth:`count` for each message it publishes (or records) and sets
+    :attr:`step`, :attr:`stamp_ns`, :attr:`waiting_for` and :attr:`peer` when it starts
+    waiting for a new input.
+    """
+
+    def __init__(self, node: Node, name: str, topics: Sequence[str],
+                 stall_warning_s: float) -> None:
+        self._node = node
+        self.name = name
+        self.topics = list(topics)
+        self.counts = dict.fromkeys(self.topics, 0)
+        self.step = 0
+        self.stamp_ns = 0
+        self.waiting_for = ''
+        self.peer = ''
+        self.state = LockstepReport.STATE_RUNNING
+        self.message = ''
+        self.stall_warning_s = float(stall_warning_s)
+        self._pub = node.create_publisher(LockstepReport, TOPIC_LOCKSTEP_REPORT, QOS_REPORT)
+        self._seen = (-1, '')
+        self._since = time.monotonic()
+        self._warned_at = 0.0
+        self._stalled = False
+        node.create_timer(REPORT_PERIOD_S, self._on_timer,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def count(self, topic: str) -> None:
+        """One more message published (recorded) on ``topic``."""
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def finish(self, message: str = '') -> None:
+        """The run reached its end: publish the final counts now."""
+        self.state = LockstepReport.STATE_FINISHED
+        self.message = message
+        self.publish()
+
+    def fail(self, message: str) -> None:
+        """The node cannot continue the run (e.g. an inconsistent peer): report it."""
+        self.state = LockstepReport.STATE_FAILED
+        self.message = message
+        self._node.get_logger().error(message)
+        self.publish()
+
+    def publish(self, waited_s: float = 0.0) -> None:
+        """Publish the report now."""
+        msg = LockstepReport()
+        msg.stamp = convert.stamp_from_ns(self.stamp_ns)
+        msg.node = self.name
+        msg.state = self.state
+        msg.step = int(self.step)
+        if self.state == LockstepReport.STATE_WAITING:
+            msg.waiting_for, msg.peer, msg.waited_s = self.waiting_for, self.peer, waited_s
+        topics = list(self.counts)
+        msg.topics = topics
+        msg.counts = [int(self.counts[t]) for t in topics]
+        msg.message = self.message
+        self._pub.publish(msg)
+
+    def _on_timer(self) -> None:
+        now = time.monotonic()
+        key = (self.step, self.waiting_for)
+        if key != self._seen:
+            self._seen, self._since = key, now
+            if self._stalled:
+                self._stalled = False
+                self._node.get_logger().info(f'{self.waiting_for or "peer"} arrived: '
+                                             'lockstep continues')
+                if self.state == LockstepReport.STATE_WAITING:
+                    self.state = LockstepReport.STATE_RUNNING
+            self.publish()
+            return
+        waited = now - self._since
+        if (self.state in (LockstepReport.STATE_RUNNING, LockstepReport.STATE_WAITING)
+                and self.waiting_for and waited >= self.stall_warning_s):
+            self.state = LockstepReport.STATE_WAITING
+            if not self._stalled or waited >= 2.0 * self._warned_at:
+                self._stalled = True
+                self._warned_at = waited
+                self._node.get_logger().warning(
+                    f'lockstep stalled for {waited:.1f} s (wall): waiting for '
+                    f'{self.waiting_for}; the run waits for it and does not change')
+        self.publish(waited if self.state == LockstepReport.STATE_WAITING else 0.0)

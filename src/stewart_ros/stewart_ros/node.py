@@ -1,0 +1,77 @@
+"""How every node of the suite starts, spins and stops: one ``main()`` for all of them.
+
+``ros2 run PKG EXE`` calls the executable's ``main()``; each node module's ``main`` is just
+``return run_node(NodeClass, 'name', args)``. What it guarantees:
+
+* bad configuration (:class:`~stewart_model.errors.StewartError`, rclpy's parameter
+  exceptions, a missing file) gives one line ``name: invalid configuration: ...`` on stderr
+  and exit code 2, no traceback;
+* SIGINT and SIGTERM (rclpy installs handlers for both) end the spin; the node is destroyed
+  and the context shut down, and the process exits with 0 within a bounded time even when the
+  signal arrives while a callback publishes (the publish then fails on the dying context,
+  which is the expected end, not an error);
+* the Jazzy idiom otherwise: ``rclpy.init()``, spin, ``destroy_node()``, ``try_shutdown()``.
+
+rclpy 7.1 also ships the C++ ``rclpy.experimental.EventsExecutor``; it stalled the lockstep
+plant after two steps when tried, so the nodes keep the ``SingleThreadedExecutor``.
+"""
+from __future__ import annotations
+
+import sys
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from stewart_model.errors import StewartError
+
+__all__ = ['spin', 'run_node', 'CONFIGURATION_ERRORS', 'EXIT_OK', 'EXIT_BAD_CONFIGURATION']
+
+EXIT_OK = 0
+EXIT_BAD_CONFIGURATION = 2
+#: Exceptions a node constructor raises for a bad parameter or file: reported in one line.
+CONFIGURATION_ERRORS = (StewartError, ParameterException, OSError, ValueError)
+
+
+def spin(node: Node) -> None:
+    """Spin ``node`` until shutdown, Ctrl-C or SIGTERM."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        # A callback that publishes while SIGINT/SIGTERM tears the context down fails with an
+        # RCLError or an invalid-handle error: that is the end of the run, not a fault.
+        if node.context.ok():
+            raise
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+
+
+def run_node(factory: Callable[[], Node], name: str,
+             args: Sequence[str] | None = None) -> int:
+    """Construct the node with ``factory``, spin it, stop cleanly; return the exit code."""
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except CONFIGURATION_ERRORS as err:
+        print(f'{name}: invalid configuration: {err}', file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return EXIT_BAD_CONFIGURATION
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rclpy.try_shutdown()
+        return EXIT_OK
+    try:
+        spin(node)
+    finally:
+        try:
+            node.destroy_node()
+        except Exception:  # noqa: BLE001 - destroying after the context died; nothing to keep
+            if node.context.ok():
+                raise
+        rclpy.try_shutdown()
+    return EXIT_OK

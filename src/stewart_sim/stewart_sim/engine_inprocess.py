@@ -1,0 +1,176 @@
+"""The in-process engine: plant, controller and trajectory stepped in one process, in lockstep,
+without DDS — for speed and for studies of many runs.
+
+It builds the three cores exactly as their nodes do (the same parameter tables, the same
+``make_*_io`` factories) and drives their message-level adapters (:mod:`stewart_sim.plant_io`,
+:mod:`stewart_control.controller_io`, :mod:`stewart_sim.trajectory_io`) in the order the
+lockstep protocol guarantees: the trajectory's look-ahead demands for each ``/clock`` tick, the
+controller's command for each LegState, the plant's next step for each command. What the
+adapters return is what the DDS nodes publish — the same CDR bytes — and what the recorder
+would keep (same topics, rate limits, header log times, QoS metadata, custom data) is written
+into a rosbag2 bag. So the two engines' bags are equal message for message
+(``test/system/test_engines.py``); only ``custom_data['stewart/engine']`` says which made it.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+from stewart_control.controller_node import make_controller_io, resolve_controller
+from stewart_model.errors import StewartError
+from stewart_ros.params import resolve_parameters
+from stewart_ros.topics import (SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CONTROLLER_STATUS,
+                                TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS,
+                                TOPIC_TRAJECTORY_STATUS)
+from stewart_ros.wire import stamp_of
+from stewart_sim import plant_node, recorder_node, trajectory_node
+from stewart_sim.bag_io import BagWriter, RateLimiter, has_leading_stamp
+from stewart_sim.scenario import RunSpec
+
+__all__ = ['InProcessResult', 'InProcessEngine', 'run_inprocess']
+
+Outputs = list[tuple[str, bytes]]
+
+
+@dataclass
+class InProcessResult:
+    """What an in-process run did."""
+
+    bag: Path | None
+    steps: int
+    sim_time_s: float
+    wall_time_s: float
+    messages: dict[str, int] = field(default_factory=dict)   # written to the bag per topic
+    log: list[tuple[str, str, str]] = field(default_factory=list)  # (node, level, text)
+
+
+class _Recorder:
+    """What the recorder node keeps of a stream of messages, written into a bag."""
+
+    def __init__(self, spec: RunSpec, bag: Path) -> None:
+        values = resolve_parameters(recorder_node.PARAMETERS,
+                                    {**spec.sections['recorder'], 'output': str(bag)},
+                                    node='recorder')
+        self.config = recorder_node.recorder_config(values)
+        if self.config.log_time != 'header':
+            raise StewartError("the in-process engine records with log_time 'header' (there is "
+                               'no receive time without a transport)')
+        self.writer = BagWriter(self.config.output,
+                                chunk_size_bytes=self.config.chunk_size_bytes,
+                                custom_data=self.config.custom_data).open()
+        self.topics = frozenset(self.config.topics)
+        self._limiters = {t: RateLimiter(self.config.topic_max_rate_hz.get(
+            t, self.config.max_rate_hz)) for t in self.topics}
+        self._stamped = {t: has_leading_stamp(self.writer.typestore, SUITE_TOPICS[t].msgtype)
+                         for t in self.topics if t in SUITE_TOPICS}
+        self.counts = dict.fromkeys(self.topics, 0)
+        self.now_ns = 0    # simulated time: the "receive time" of unstamped messages
+
+    def write(self, outputs: Iterable[tuple[str, bytes]]) -> None:
+        for topic, data in outputs:
+            if topic not in self.topics:
+                continue
+            stamp = stamp_of(data) if self._stamped.get(topic) else self.now_ns
+            if not self._limiters[topic].accept(stamp):
+                continue
+            if not self.writer.has_topic(topic):
+                self.writer.add_topic(topic, SUITE_TOPICS[topic].msgtype,
+                                      recorder_node.offered_qos_of(topic))
+            self.writer.write(topic, stamp, data)
+            self.counts[topic] += 1
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+class InProcessEngine:
+    """The three cores and their adapters, ready to step (see the module docstring).
+
+    Parameters
+    ----------
+    spec : RunSpec
+        A lockstep run (``build_run_spec(..., engine='inprocess')``).
+    log : callable, optional
+        ``log(node, level, text)`` for what the nodes would log.
+    """
+
+    def __init__(self, spec: RunSpec,
+                 log: Callable[[str, str, str], None] | None = None) -> None:
+        if spec.timing_mode != 'lockstep':
+            raise StewartError('the in-process engine runs lockstep scenarios only')
+        self.spec = spec
+        self.log_lines: list[tuple[str, str, str]] = []
+
+        def logger(node: str) -> Callable[[str, str], None]:
+            def emit(level: str, text: str) -> None:
+                self.log_lines.append((node, level, text))
+                if log is not None:
+                    log(node, level, text)
+            return emit
+
+        s = spec.sections
+        plant_cfg = plant_node.plant_config(resolve_parameters(
+            plant_node.PARAMETERS, s['plant'], node='plant'))
+        self.plant = plant_node.make_plant_io(plant_cfg, logger('plant'))
+        settings, config, platform = resolve_controller(s['controller'])
+        self.controller = make_controller_io(settings, platform, config, logger('controller'))
+        traj_cfg = trajectory_node.trajectory_config(resolve_parameters(
+            trajectory_node.PARAMETERS, s['trajectory'], node='trajectory'))
+        self.trajectory = trajectory_node.make_trajectory_io(traj_cfg, logger('trajectory'))
+        if self.trajectory.profile is None:
+            raise StewartError(f'trajectory refused the profile: {self.trajectory.message}')
+
+    def run(self, bag: Path | None) -> InProcessResult:
+        """Step to the end time; write the bag (None: record nothing, e.g. for benchmarks)."""
+        wall0 = time.perf_counter()
+        rec = _Recorder(self.spec, bag) if bag is not None else None
+        sink: Callable[[Outputs], None] = rec.write if rec is not None else (lambda out: None)
+        plant, ctrl, traj = self.plant, self.controller, self.trajectory
+        try:
+            # What each node publishes when it starts (statuses), then the plant's step 0.
+            sink([(TOPIC_PLANT_STATUS, plant.status()),
+                  (TOPIC_CONTROLLER_STATUS, ctrl.status()),
+                  (TOPIC_TRAJECTORY_STATUS, traj.status())])
+            outputs = plant.outputs()
+            while True:
+                if rec is not None:
+                    rec.now_ns = plant.stamp_ns
+                sink(outputs)
+                legs = clock = None
+                for topic, data in outputs:
+                    if topic == TOPIC_LEG_STATE:
+                        legs = data
+                    elif topic == TOPIC_CLOCK:
+                        clock = data
+                assert legs is not None and clock is not None
+                demands = traj.on_tick(stamp_of(clock))
+                sink(demands)
+                for topic, data in demands:
+                    if topic == TOPIC_DEMAND:
+                        ctrl.on_lockstep_demand(data)
+                control = ctrl.on_lockstep_legs(legs)
+                sink(control)
+                if plant.finished:
+                    break
+                command = next((d for t, d in control if t == TOPIC_CURRENTS), None)
+                if command is None:
+                    raise StewartError(f'no command for step {plant.step_index}: the controller '
+                                       f'waits for the demand stamped {plant.stamp_ns} ns')
+                applied, outputs = plant.on_lockstep_command(command)
+                if not applied:
+                    raise StewartError(f'the plant did not apply the command of step '
+                                       f'{plant.step_index}: {plant.message}')
+        finally:
+            if rec is not None:
+                rec.close()
+        return InProcessResult(bag, plant.step_index, plant.core.time_s,
+                               time.perf_counter() - wall0,
+                               dict(rec.counts) if rec is not None else {}, self.log_lines)
+
+
+def run_inprocess(spec: RunSpec, bag: Path | None,
+                  log: Callable[[str, str, str], None] | None = None) -> InProcessResult:
+    """Build the engine for ``spec`` and run it; see :class:`InProcessEngine`."""
+    return InProcessEngine(spec, log).run(bag)

@@ -1,0 +1,275 @@
+"""The plant's side of the ROS contract, without a node: what it publishes at each step and how
+it takes a command — shared by the plant node (DDS engine) and the in-process engine.
+
+:class:`PlantIO` wraps :class:`stewart_sim.plant_core.PlantCore`. Each method returns the
+messages to publish as ``(topic, CDR bytes)`` pairs, in publication order, so the DDS node
+publishes exactly what the in-process engine writes into its bag:
+
+* every step: ``/clock`` and ``/legs/state``;
+* every ``monitor_every`` steps: ``/joint_states`` and ``/platform/true_motion``;
+* every ``marker_every`` steps: ``/plant/markers``;
+* ``/plant/status`` at the status period of simulated time and on events (a rejected command,
+  entering or leaving an end stop, the end of the run) — in lockstep a function of the
+  simulation only; realtime adds its wall-clock rate and jitter.
+
+Lockstep (:meth:`on_lockstep_command`): the command for step ``k`` (``ActuatorCurrents.step ==
+k``) is validated and integrated over ``[t_k, t_k + dt]``; a command for another step, or an
+invalid one, is rejected (logged and reported once per episode, counted) and never integrated.
+When ``end_step`` is reached the plant is FINISHED: it publishes its last status and takes no
+further command.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, List, Tuple
+
+import numpy as np
+from geometry_msgs.msg import Point
+from visualization_msgs.msg import Marker, MarkerArray
+
+from stewart_interfaces.msg import PlantStatus
+from stewart_ros import convert, wire
+from stewart_ros.types import canonical_cdr
+from stewart_ros.topics import (TOPIC_CLOCK, TOPIC_JOINT_STATES, TOPIC_LEG_STATE,
+                                TOPIC_MARKERS, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION,
+                                WORLD_FRAME)
+from stewart_sim.plant_core import PlantCore
+
+__all__ = ['PlantIO', 'PlantIOConfig', 'Outputs', 'MODE_NAMES']
+
+Outputs = List[Tuple[str, bytes]]
+Log = Callable[[str, str], None]       # (level 'info' | 'warn' | 'error', text)
+
+MODE_NAMES = {PlantStatus.MODE_RUNNING: 'running', PlantStatus.MODE_WAITING: 'waiting',
+              PlantStatus.MODE_SAFE_STATE: 'safe_state', PlantStatus.MODE_END_STOP: 'end_stop',
+              PlantStatus.MODE_FINISHED: 'finished'}
+
+
+@dataclass(frozen=True)
+class PlantIOConfig:
+    """Output rates and the end of a run, in steps of the plant.
+
+    Attributes
+    ----------
+    timing_mode : str
+        ``lockstep`` or ``realtime`` (reported in the status).
+    monitor_every, marker_every, status_every : int
+        Publish the monitoring topics, the markers, the periodic status every this many
+        steps (>= 1).
+    end_step : int
+        Lockstep: the run ends once this step's outputs are published; 0 = no end.
+    """
+
+    timing_mode: str
+    monitor_every: int
+    marker_every: int
+    status_every: int
+    end_step: int = 0
+
+
+class PlantIO:
+    """Messages of the plant at each step (see the module docstring)."""
+
+    def __init__(self, core: PlantCore, config: PlantIOConfig, log: Log) -> None:
+        self.core = core
+        self.config = config
+        self._log = log
+        self._dt_ns = int(round(core.dt_s * 1e9))
+        self._z0 = core.platform.neutral_height_m
+        self.mode = PlantStatus.MODE_WAITING
+        self.rejected = 0
+        self.watchdog_trips = 0
+        self.message = ''
+        self._episodes: set[str] = set()
+        self._on_stop = False
+        self.new_rejection = False
+
+    # -- state ------------------------------------------------------------------------------
+    @property
+    def step_index(self) -> int:
+        """Index of the current step (its outputs are the latest published)."""
+        return self.core.step_index
+
+    @property
+    def stamp_ns(self) -> int:
+        """Simulated time of the current step (ns): ``step * dt`` exactly."""
+        return self.core.step_index * self._dt_ns
+
+    @property
+    def finished(self) -> bool:
+        """Lockstep: the end step is reached; no more steps."""
+        return self.mode == PlantStatus.MODE_FINISHED
+
+    # -- events -----------------------------------------------------------------------------
+    def event(self, key: str, text: str, level: str = 'warn') -> bool:
+        """Log an event once per episode and remember it for the status; True if new."""
+        self.message = text
+        if key in self._episodes:
+            return False
+        self._episodes.add(key)
+        self._log(level, text)
+        return True
+
+    def end_episodes(self) -> None:
+        """Normal operation resumed: the next event of any kind is logged again."""
+        self._episodes.clear()
+
+    # -- outputs ----------------------------------------------------------------------------
+    def status(self, rate_hz: float = 0.0, jitter_p99_s: float = 0.0) -> bytes:
+        """``/plant/status`` now (rates are wall-clock facts: 0 unless the caller measured)."""
+        out = self.core.outputs
+        msg = PlantStatus()
+        msg.header.stamp = convert.stamp_from_ns(self.stamp_ns)
+        msg.header.frame_id = WORLD_FRAME
+        msg.mode = self.mode
+        msg.mode_name = MODE_NAMES[self.mode]
+        msg.timing_mode = self.config.timing_mode
+        msg.step = self.core.step_index
+        msg.sim_time_s = self.core.time_s
+        msg.achieved_rate_hz = float(rate_hz)
+        msg.jitter_p99_s = float(jitter_p99_s)
+        msg.rejected_commands = self.rejected
+        msg.watchdog_trips = self.watchdog_trips
+        msg.on_end_stop = [bool(f != 0.0) for f in out.end_stop_force_n]
+        msg.message = self.message
+        return canonical_cdr(msg)
+
+    def outputs(self, status: bool = False) -> Outputs:
+        """The messages of the current step; ``status`` forces a status message."""
+        k = self.core.step_index
+        stamp = self.stamp_ns
+        m = self.core.measurement
+        msgs: Outputs = [
+            (TOPIC_CLOCK, wire.encode_clock(stamp)),
+            (TOPIC_LEG_STATE, wire.encode_leg_state(stamp, m.length_m, m.velocity_m_s,
+                                                    m.force_n)),
+        ]
+        cfg = self.config
+        if k % cfg.monitor_every == 0:
+            out = self.core.outputs
+            msgs.append((TOPIC_JOINT_STATES, wire.encode_joint_state(
+                stamp, m.length_m, m.velocity_m_s, m.force_n)))
+            msgs.append((TOPIC_TRUE_MOTION, wire.encode_motion(stamp, out.pose, out.twist,
+                                                               out.accel, self._z0)))
+        if k % cfg.marker_every == 0:
+            msgs.append((TOPIC_MARKERS, canonical_cdr(self.markers())))
+        on_stop = bool(np.any(self.core.outputs.end_stop_force_n != 0.0))
+        if on_stop != self._on_stop:
+            self._on_stop = on_stop
+            status = True
+            if self.mode in (PlantStatus.MODE_RUNNING, PlantStatus.MODE_END_STOP):
+                self.mode = PlantStatus.MODE_END_STOP if on_stop else PlantStatus.MODE_RUNNING
+            self.message = ('a leg reached a stroke end stop' if on_stop
+                            else 'all legs within their strokes again')
+        if cfg.end_step and k >= cfg.end_step and not self.finished:
+            self.mode = PlantStatus.MODE_FINISHED
+            self.message = f'run finished at step {k} (t = {self.core.time_s:.6f} s)'
+            self._log('info', self.message)
+            status = True
+        if status or (cfg.timing_mode == 'lockstep' and k % cfg.status_every == 0):
+            msgs.append((TOPIC_PLANT_STATUS, self.status()))
+        return msgs
+
+    def markers(self) -> MarkerArray:
+        """Base, platform, legs and joints for RViz/Foxglove at the current state."""
+        base, top = self.core.leg_endpoints()
+        out = self.core.outputs
+        stamp = convert.stamp_from_ns(self.stamp_ns)
+        array = MarkerArray()
+
+        def marker(mid: int, kind: int, ns: str) -> Marker:
+            mk = Marker()
+            mk.header.frame_id, mk.header.stamp = WORLD_FRAME, stamp
+            mk.ns, mk.id, mk.type, mk.action = ns, mid, kind, Marker.ADD
+            mk.pose.orientation.w = 1.0
+            mk.color.a = 1.0
+            return mk
+
+        b = marker(0, Marker.CYLINDER, 'base')
+        b.pose.position.z = -0.01
+        b.scale.x = b.scale.y = 2.0 * float(np.max(np.linalg.norm(base[:, :2], axis=1)))
+        b.scale.z = 0.02
+        b.color.r = b.color.g = b.color.b = 0.5
+        p = marker(1, Marker.CYLINDER, 'platform')
+        p.pose = convert.pose_to_msg(out.pose, self._z0)
+        p.scale.x = p.scale.y = 2.0 * self.core.platform.params.geometry.top_radius_m
+        p.scale.z = 0.02
+        p.color.r, p.color.g, p.color.b = 0.2, 0.4, 0.9
+        legs = marker(2, Marker.LINE_LIST, 'legs')
+        legs.scale.x = 0.03
+        legs.color.r, legs.color.g, legs.color.b = 0.9, 0.5, 0.1
+        joints = marker(3, Marker.SPHERE_LIST, 'joints')
+        joints.scale.x = joints.scale.y = joints.scale.z = 0.05
+        joints.color.r = joints.color.g = joints.color.b = 0.1
+        for i in range(6):
+            for pt in (base[i], top[i]):
+                q = Point(x=float(pt[0]), y=float(pt[1]), z=float(pt[2]))
+                legs.points.append(q)
+                joints.points.append(q)
+        array.markers = [b, p, legs, joints]
+        return array
+
+    # -- commands ---------------------------------------------------------------------------
+    def decode_command(self, data: bytes) -> wire.Currents | None:
+        """Decode and validate a command; on failure report it (once per episode) and return
+        None. The step number is not checked here."""
+        try:
+            cmd = wire.decode_currents(data)
+        except wire.WireError as err:
+            self._reject('malformed', f'rejected a malformed ActuatorCurrents message: {err}')
+            return None
+        reason = self.core.check_command(cmd.total_a)
+        if reason is not None:
+            self._reject('invalid', f'rejected the command for step {cmd.step}: {reason}')
+            return None
+        return cmd
+
+    def _reject(self, key: str, text: str) -> None:
+        """Count a rejected command; log it and flag a status only at the start of an
+        episode (an episode ends with the next applied command)."""
+        self.rejected += 1
+        self.new_rejection = self.event(key, text, 'error')
+
+    def rejection_status(self) -> Outputs:
+        """The status that reports a rejection, when it started a new episode."""
+        return [(TOPIC_PLANT_STATUS, self.status())] if self.new_rejection else []
+
+    def step(self, currents_a: np.ndarray) -> Outputs:
+        """Integrate one step with ``currents_a`` (validated) and return the new outputs."""
+        self.core.step(currents_a)
+        status = False
+        if self.mode == PlantStatus.MODE_WAITING:
+            self.mode = PlantStatus.MODE_RUNNING
+            self.message = 'first command applied: running'
+            status = True
+        return self.outputs(status=status)
+
+    def on_lockstep_command(self, data: bytes) -> Tuple[bool, Outputs]:
+        """Apply the command of the current step.
+
+        Returns
+        -------
+        applied, outputs
+            ``(True, the next step's outputs)``; or ``(False, [])`` for a command not applied
+            (another step, or after the end), with the status that reports a rejection when
+            the command was invalid.
+        """
+        if self.finished:
+            self.event('finished', 'command after the end of the run ignored', 'info')
+            return False, []
+        self.new_rejection = False
+        cmd = self.decode_command(data)
+        if cmd is None:
+            return False, self.rejection_status()
+        k = self.core.step_index
+        if cmd.step != k:
+            if cmd.step < k:
+                self.event(f'old{cmd.step}', f'ignored a repeated command for step {cmd.step} '
+                           f'(the plant is at step {k})', 'info')
+                return False, []
+            self._reject('future', f'rejected the command for step {cmd.step}: the plant is '
+                         f'at step {k}')
+            return False, self.rejection_status()
+        if self._episodes:
+            self.end_episodes()
+        return True, self.step(cmd.total_a)

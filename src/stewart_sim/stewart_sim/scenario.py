@@ -1,0 +1,271 @@
+"""A run, described once: the scenario, the parameters of every node, the end time, what is
+recorded — the one input both engines take, so they cannot be configured differently.
+
+``config/scenarios.yaml`` names the scenarios (per-node parameter sections, a description and
+a ``settle_s``); :func:`build_run_spec` applies the run's options (feedforward model,
+compensation, plant and controller parameter files, ``--set NODE.PARAM=VALUE`` overrides),
+adds the lockstep wiring (end time, start gates, recorder window), and validates every node
+parameter against the node's own table, so a bad value is refused before anything starts.
+
+End of a lockstep run: ``end_time_s = profile duration + settle_s`` (the profile's duration
+already holds ``start_delay_s`` and ``final_hold_s``), rounded to a whole step; every node
+knows it, so the last step — and every recorded message — is the same in every run.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+from stewart_model import build_platform, default_params_path, load_params
+from stewart_model.errors import ParameterError, StewartError
+from stewart_ros.params import resolve_parameters
+from stewart_ros.topics import (DEFAULT_RECORDED_TOPICS, RECORDER_ACK_EVERY_STEPS,
+                                RECORDER_WINDOW_STEPS, SUITE_TOPICS, TOPIC_CLOCK,
+                                TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_LEG_STATE)
+
+__all__ = ['ENGINES', 'TIMING_MODES', 'NODES', 'RunSpec', 'RunError', 'ScenarioError',
+           'DEFAULT_TIMEOUT_S', 'DEFAULT_STALL_ABORT_S', 'load_scenarios',
+           'build_run_spec', 'apply_overrides', 'parse_override']
+
+ENGINES = ('dds', 'inprocess')
+TIMING_MODES = ('lockstep', 'realtime')
+#: (package, executable, section) of the simulation's nodes.
+NODES = (('stewart_sim', 'plant', 'plant'), ('stewart_control', 'controller', 'controller'),
+         ('stewart_sim', 'trajectory', 'trajectory'))
+SECTIONS = ('plant', 'controller', 'trajectory', 'recorder')
+DEFAULT_SETTLE_S = 0.5
+#: Wall-clock limit of one run (s): a bound against hangs, far above any scenario's need.
+DEFAULT_TIMEOUT_S = 1800.0
+#: A lockstep stall longer than this (wall clock, s) ends the run with an error.
+DEFAULT_STALL_ABORT_S = 120.0
+
+
+class RunError(StewartError):
+    """A run could not complete; the message says which node and why."""
+
+
+class ScenarioError(RunError):
+    """A scenario or a run option is invalid; the message says which and why."""
+
+
+@dataclass
+class RunSpec:
+    """Everything a run is made of (both engines take this and nothing else).
+
+    Attributes
+    ----------
+    scenario : str
+        Scenario name.
+    description : str
+        Its one-line description.
+    timing_mode : str
+        ``lockstep`` or ``realtime`` (realtime only on the DDS engine).
+    engine : str
+        ``dds`` or ``inprocess``.
+    sections : dict
+        Parameters of each node (``plant``, ``controller``, ``trajectory``, ``recorder``),
+        ROS parameter names and values, validated.
+    end_time_s : float
+        Lockstep: simulated time of the last step (s); 0 in realtime.
+    step_rate_hz : float
+        The plant's step rate (Hz).
+    recorded_topics : tuple of str
+        What the bag holds.
+    """
+
+    scenario: str
+    description: str
+    timing_mode: str
+    engine: str
+    sections: dict[str, dict[str, Any]]
+    end_time_s: float
+    step_rate_hz: float
+    recorded_topics: tuple[str, ...]
+    custom_data: dict[str, str] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for run.yaml."""
+        return {'scenario': self.scenario, 'description': self.description,
+                'timing_mode': self.timing_mode, 'engine': self.engine,
+                'end_time_s': self.end_time_s, 'step_rate_hz': self.step_rate_hz,
+                'recorded_topics': list(self.recorded_topics),
+                'parameters': copy.deepcopy(self.sections)}
+
+
+def _share(package: str) -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(package))
+
+
+def load_scenarios(path: Path | None = None) -> dict[str, dict[str, Any]]:
+    """Read the scenario table (default: the installed ``config/scenarios.yaml``)."""
+    path = path or _share('stewart_sim') / 'config' / 'scenarios.yaml'
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream)
+    except (OSError, yaml.YAMLError) as err:
+        raise ScenarioError(f'{path}: cannot read the scenarios ({err})') from None
+    if not isinstance(data, dict) or not data:
+        raise ScenarioError(f'{path}: no scenarios defined')
+    return data
+
+
+def parse_override(item: str, sections: Sequence[str] = SECTIONS) -> tuple[str, str, Any]:
+    """``NODE.PARAM=VALUE`` -> (node, param, value); the value is read as YAML.
+
+    Raises
+    ------
+    ScenarioError
+        Malformed item or value, or an unknown node.
+    """
+    key, sep, raw = item.partition('=')
+    node, dot, name = key.partition('.')
+    if not sep or not dot or not name or node not in sections:
+        raise ScenarioError(f'--set {item!r}: expected NODE.PARAM=VALUE with NODE one of '
+                            f'{", ".join(sections)}')
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ''
+    except yaml.YAMLError as err:
+        first = str(err).splitlines()[0]
+        raise ScenarioError(f'--set {item!r}: {raw!r} is not a valid value ({first})') from None
+    return node, name, value
+
+
+def apply_overrides(sections: dict[str, dict[str, Any]], overrides: Sequence[str]) -> None:
+    """Apply ``--set`` items to the parameter sections."""
+    for item in overrides:
+        node, name, value = parse_override(item)
+        sections[node][name] = value
+
+
+def _validate(sections: dict[str, dict[str, Any]]) -> None:
+    """Validate every section against its node's parameter table (no node is started)."""
+    from stewart_control.controller_node import resolve_controller
+    from stewart_sim.plant_node import PARAMETERS as PLANT
+    from stewart_sim.recorder_node import PARAMETERS as RECORDER
+    from stewart_sim.trajectory_node import PARAMETERS as TRAJECTORY
+
+    try:
+        sections['plant'] = _typed(resolve_parameters(PLANT, sections['plant'], node='plant'),
+                                   sections['plant'])
+        sections['trajectory'] = _typed(resolve_parameters(
+            TRAJECTORY, sections['trajectory'], node='trajectory'), sections['trajectory'])
+        resolve_controller(sections['controller'])
+        rec = {k: v for k, v in sections['recorder'].items() if k != 'output'}
+        resolve_parameters(RECORDER, rec, node='recorder')
+    except ParameterError as err:
+        raise ScenarioError(str(err)) from None
+
+
+def _typed(values: Mapping[str, Any], given: Mapping[str, Any]) -> dict[str, Any]:
+    """The given parameters with their coerced values (e.g. 2 -> 2.0 for a double)."""
+    return {k: (values[k] if k in values else v) for k, v in given.items()}
+
+
+def _profile_duration_s(trajectory: Mapping[str, Any]) -> float:
+    from stewart_sim.trajectory_node import PARAMETERS, make_trajectory_io, trajectory_config
+
+    cfg = trajectory_config(resolve_parameters(PARAMETERS, trajectory, node='trajectory'))
+    io = make_trajectory_io(cfg, lambda level, text: None)
+    if io.profile is None:
+        raise ScenarioError(f'trajectory refused the profile: {io.message}')
+    return float(io.profile.duration_s)
+
+
+def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False,
+                   feedforward_model: str | None = None, compensation: bool | None = None,
+                   plant_params: str | None = None, controller_params: str | None = None,
+                   overrides: Sequence[str] = (), record_rate_hz: float = 0.0,
+                   record_topics: Sequence[str] | None = None,
+                   scenarios: Mapping[str, Any] | None = None) -> RunSpec:
+    """Resolve a scenario and the run's options into a :class:`RunSpec`.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown scenario or engine, invalid parameter (named), refused profile.
+    """
+    table = dict(scenarios) if scenarios is not None else load_scenarios()
+    if scenario not in table:
+        raise ScenarioError(f"unknown scenario '{scenario}'; valid: {', '.join(table)}")
+    if engine not in ENGINES:
+        raise ScenarioError(f"unknown engine '{engine}'; valid: {', '.join(ENGINES)}")
+    mode = 'realtime' if realtime else 'lockstep'
+    if realtime and engine == 'inprocess':
+        raise ScenarioError('the in-process engine steps in lockstep only; --realtime needs '
+                            '--engine dds')
+    spec = table[scenario] or {}
+    sections = {name: dict(spec.get(name) or {}) for name in SECTIONS}
+    for name in ('plant', 'controller', 'trajectory'):
+        sections[name].setdefault('timing_mode', mode)
+    for name in ('controller', 'trajectory', 'recorder'):
+        sections[name].setdefault('use_sim_time', True)
+    if feedforward_model is not None:
+        sections['controller']['feedforward_model'] = feedforward_model
+    if compensation is not None:
+        sections['controller']['coupling_compensation'] = bool(compensation)
+    if plant_params:
+        sections['plant']['params_file'] = str(Path(plant_params).resolve())
+    if controller_params:
+        sections['controller']['params_file'] = str(Path(controller_params).resolve())
+    apply_overrides(sections, overrides)
+    rec = sections['recorder']
+    if record_topics is not None:
+        rec['topics'] = list(record_topics)
+    rec.setdefault('topics', list(DEFAULT_RECORDED_TOPICS))
+    if record_rate_hz > 0:
+        rec['max_rate_hz'] = float(record_rate_hz)
+    rec.setdefault('log_time', 'header')  # bag log times = sim stamps: reproducible bags
+    _validate(sections)
+
+    plant_file = sections['plant'].get('params_file') or str(default_params_path())
+    ctrl_file = sections['controller'].get('params_file') or str(default_params_path())
+    rate = float(sections['plant'].get('rate_hz', 1000.0))
+    sections['trajectory'].setdefault('step_rate_hz', rate)
+    sections['controller'].setdefault('control_rate_hz', rate)
+    recorded = tuple(rec['topics'])
+    end_time_s = 0.0
+    if mode == 'lockstep':
+        settle = float(spec.get('settle_s', DEFAULT_SETTLE_S))
+        duration = _profile_duration_s(sections['trajectory'])
+        end_time_s = math.ceil(round((duration + settle) * rate, 6)) / rate
+        for name in ('plant', 'controller', 'trajectory'):
+            sections[name]['end_time_s'] = end_time_s
+        # Start gates: a topic's first message only once its readers (the peer, and the
+        # recorder when it records the topic) have matched; nothing is lost at t = 0.
+        def gate(topic: str, peers: int) -> str:
+            return f'{topic}={peers + (1 if topic in recorded else 0)}'
+        sections['plant']['wait_for_subscribers'] = [gate(TOPIC_LEG_STATE, 1),
+                                                     gate(TOPIC_CLOCK, 1)] + [
+            gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
+            and SUITE_TOPICS[t].publisher == 'plant' and t not in (TOPIC_LEG_STATE, TOPIC_CLOCK)]
+        sections['controller']['wait_for_subscribers'] = [gate(TOPIC_CURRENTS, 1)] + [
+            gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
+            and SUITE_TOPICS[t].publisher == 'controller' and t != TOPIC_CURRENTS]
+        sections['trajectory']['wait_for_subscribers'] = [gate(TOPIC_DEMAND, 1)] + [
+            gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
+            and SUITE_TOPICS[t].publisher == 'trajectory' and t != TOPIC_DEMAND]
+        sections['plant']['recorder_window_steps'] = RECORDER_WINDOW_STEPS
+        rec['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate
+    else:
+        sections['plant'].setdefault('realtime_priority', 50)   # as ros2_control's loop
+    custom = {
+        'stewart/scenario': scenario, 'stewart/timing_mode': mode, 'stewart/engine': engine,
+        'stewart/neutral_height_m': repr(float(
+            build_platform(load_params(plant_file)).neutral_height_m)),
+        'stewart/plant_params': plant_file, 'stewart/controller_params': ctrl_file,
+        'stewart/end_time_s': repr(end_time_s),
+        'stewart/feedforward_model': str(sections['controller'].get('feedforward_model',
+                                                                    'enhanced')),
+        'stewart/coupling_compensation': str(bool(sections['controller'].get(
+            'coupling_compensation', False))).lower(),
+    }
+    rec['custom_data'] = [f'{k}={v}' for k, v in custom.items()]
+    return RunSpec(scenario, str(spec.get('description', '')), mode, engine, sections,
+                   end_time_s, rate, recorded, custom)

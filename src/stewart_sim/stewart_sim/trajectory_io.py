@@ -1,0 +1,199 @@
+"""The trajectory's side of the ROS contract, without a node — shared by the trajectory node
+(DDS engine) and the in-process engine.
+
+The demand is a pure function of simulated time, so in lockstep :class:`TrajectoryIO`
+publishes it *ahead*: on the ``/clock`` tick of step k it publishes the demands of every step
+up to ``k + lookahead_steps`` (and never beyond ``end_step``), each stamped with its step's
+time. The controller then finds the demand of a step already there when the plant's LegState
+arrives, and the trajectory is off the plant <-> controller critical path.
+
+Demands are sampled from the profile in blocks of :data:`BLOCK_STEPS` steps aligned at the
+episode's first step, whichever engine asks and whenever: the bytes of a demand never depend
+on the timing of the request (a vectorised sample can round differently from a scalar one, so
+both engines use the same blocks).
+
+Profile time ``t = 0`` is the first tick of an episode; a tick earlier than the last one
+starts a new episode (a plant reset). ``/trajectory/status`` reports the profile time of the
+newest demand published: on every state change (WAITING -> RUNNING -> DONE) and every
+``status_period_s`` of profile time while RUNNING.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, List, Optional, Tuple
+
+import numpy as np
+
+from stewart_interfaces.msg import TrajectoryStatus
+from stewart_ros import convert, wire
+from stewart_ros.types import canonical_cdr
+from stewart_ros.topics import TOPIC_DEMAND, TOPIC_TRAJECTORY_STATUS, WORLD_FRAME
+from stewart_sim.profiles import Profile
+
+__all__ = ['TrajectoryIO', 'TrajectoryIOConfig', 'BLOCK_STEPS', 'Outputs']
+
+Outputs = List[Tuple[str, bytes]]
+Log = Callable[[str, str], None]
+BLOCK_STEPS = 100     # demands sampled per profile evaluation (0.1 s at 1 kHz)
+
+
+@dataclass(frozen=True)
+class TrajectoryIOConfig:
+    """Stepping of the stream.
+
+    Attributes
+    ----------
+    profile_name : str
+        Reported in the status.
+    dt_ns : int
+        Step of the plant (ns): demands are stamped ``k * dt``.
+    lookahead_steps : int
+        Lockstep: demands published ahead of the newest tick (>= 0).
+    status_period_ns : int
+        Status period in profile time while RUNNING (ns).
+    end_step : int
+        Lockstep: the last step a demand is published for (0 = none).
+    """
+
+    profile_name: str
+    dt_ns: int
+    lookahead_steps: int
+    status_period_ns: int
+    end_step: int = 0
+
+
+class TrajectoryIO:
+    """Demand messages of a checked profile (module docstring)."""
+
+    def __init__(self, profile: Optional[Profile], neutral_height_m: float,
+                 config: TrajectoryIOConfig, log: Log, refused_reason: str = '') -> None:
+        self.profile = profile
+        self.config = config
+        self._log = log
+        self._z0 = neutral_height_m
+        self.state = (TrajectoryStatus.STATE_WAITING if profile is not None
+                      else TrajectoryStatus.STATE_REFUSED)
+        self.message = refused_reason
+        self._duration_ns = (int(round(profile.duration_s * 1e9)) if profile is not None
+                             else 0)
+        self._start_step: Optional[int] = None      # first step of the episode
+        self._next_step = 0                         # next step without a published demand
+        self._last_tick: Optional[int] = None
+        self._next_status_ns = 0
+        self._block = -1
+        self._block_data: Tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.elapsed_ns = 0
+
+    # -- status -------------------------------------------------------------------------------
+    @property
+    def last_step(self) -> int:
+        """Step of the newest demand published (-1 before the first)."""
+        return self._next_step - 1
+
+    @property
+    def finished(self) -> bool:
+        """Lockstep: the demand of the end step has been published."""
+        return bool(self.config.end_step) and self.last_step >= self.config.end_step
+
+    def status(self, stamp_ns: int = 0) -> bytes:
+        """``/trajectory/status`` now."""
+        msg = TrajectoryStatus()
+        msg.header.stamp = convert.stamp_from_ns(stamp_ns)
+        msg.header.frame_id = WORLD_FRAME
+        msg.profile = self.config.profile_name
+        msg.state = self.state
+        p = self.profile
+        msg.elapsed_s = float(min(self.elapsed_ns * 1e-9, p.duration_s) if p else 0.0)
+        msg.duration_s = float(p.duration_s) if p else 0.0
+        msg.message = self.message
+        return canonical_cdr(msg)
+
+    # -- sampling -----------------------------------------------------------------------------
+    def _sample(self, step: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        assert self.profile is not None and self._start_step is not None
+        rel = step - self._start_step
+        block = rel // BLOCK_STEPS
+        if block != self._block:
+            first = block * BLOCK_STEPS
+            rel_ns = (np.arange(first, first + BLOCK_STEPS, dtype=np.int64)
+                      * self.config.dt_ns)
+            t_s = np.minimum(rel_ns * 1e-9, self.profile.duration_s)
+            self._block, self._block_data = block, self.profile.sample(t_s)
+        assert self._block_data is not None
+        i = rel - block * BLOCK_STEPS
+        pose, twist, accel = self._block_data
+        return pose[i], twist[i], accel[i]
+
+    def demand(self, step: int) -> Outputs:
+        """The demand of ``step`` (and a status if its state or period says so)."""
+        stamp_ns = step * self.config.dt_ns
+        pose, twist, accel = self._sample(step)
+        out: Outputs = [(TOPIC_DEMAND, wire.encode_motion(stamp_ns, pose, twist, accel,
+                                                          self._z0))]
+        assert self._start_step is not None
+        self.elapsed_ns = (step - self._start_step) * self.config.dt_ns
+        state = (TrajectoryStatus.STATE_DONE if self.elapsed_ns >= self._duration_ns
+                 else TrajectoryStatus.STATE_RUNNING)
+        if state != self.state:
+            self.state = state
+            if state == TrajectoryStatus.STATE_DONE:
+                self._log('info', f'profile done at t = {self.elapsed_ns * 1e-9:.3f} s; '
+                          'holding the final demand.')
+            out.append((TOPIC_TRAJECTORY_STATUS, self.status(stamp_ns)))
+            self._next_status_ns = self.elapsed_ns + self.config.status_period_ns
+        elif state == TrajectoryStatus.STATE_RUNNING and \
+                self.elapsed_ns >= self._next_status_ns:
+            out.append((TOPIC_TRAJECTORY_STATUS, self.status(stamp_ns)))
+            self._next_status_ns = self.elapsed_ns + self.config.status_period_ns
+        return out
+
+    # -- lockstep -----------------------------------------------------------------------------
+    def on_tick(self, stamp_ns: int) -> Outputs:
+        """A ``/clock`` tick: publish every demand up to the look-ahead horizon."""
+        if self.profile is None:
+            return []
+        dt = self.config.dt_ns
+        step = int(round(stamp_ns / dt))
+        if self._start_step is None or (self._last_tick is not None
+                                        and stamp_ns < self._last_tick):
+            if self._start_step is not None:
+                self._log('info', f'clock went back to {stamp_ns * 1e-9:.6f} s: the profile '
+                          'restarts (new episode).')
+            self._start_step, self._next_step, self._block = step, step, -1
+            self.state = TrajectoryStatus.STATE_WAITING
+            self._next_status_ns = 0
+        self._last_tick = stamp_ns
+        horizon = step + self.config.lookahead_steps
+        if self.config.end_step:
+            horizon = min(horizon, self.config.end_step)
+        out: Outputs = []
+        while self._next_step <= horizon:
+            out += self.demand(self._next_step)
+            self._next_step += 1
+        return out
+
+    # -- realtime -----------------------------------------------------------------------------
+    def on_realtime_time(self, stamp_ns: int) -> Outputs:
+        """A realtime timer tick at ``stamp_ns``: the demand for that time, sampled there."""
+        if self.profile is None:
+            return []
+        if self._start_step is None or (self._last_tick is not None
+                                        and stamp_ns < self._last_tick):
+            self._start_step = 0
+            self._t0_ns = stamp_ns
+            self.state = TrajectoryStatus.STATE_WAITING
+            self._next_status_ns = 0
+        self._last_tick = stamp_ns
+        elapsed_ns = stamp_ns - self._t0_ns
+        pose, twist, accel = self.profile.sample(min(elapsed_ns * 1e-9, self.profile.duration_s))
+        out: Outputs = [(TOPIC_DEMAND, wire.encode_motion(stamp_ns, pose, twist, accel,
+                                                          self._z0))]
+        self.elapsed_ns = elapsed_ns
+        state = (TrajectoryStatus.STATE_DONE if elapsed_ns >= self._duration_ns
+                 else TrajectoryStatus.STATE_RUNNING)
+        if state != self.state or (state == TrajectoryStatus.STATE_RUNNING
+                                   and elapsed_ns >= self._next_status_ns):
+            self.state = state
+            out.append((TOPIC_TRAJECTORY_STATUS, self.status(stamp_ns)))
+            self._next_status_ns = elapsed_ns + self.config.status_period_ns
+        return out

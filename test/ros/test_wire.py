@@ -1,0 +1,152 @@
+"""The CDR codecs of stewart_ros.wire, held byte for byte to rclpy's serialisation.
+
+The DDS nodes publish these bytes and the in-process engine writes them into its bags, so an
+encoder that differed from the serialisation of the message object would give bags that ROS
+tools read differently. ``serialize_message`` leaves padding bytes uninitialised, so the
+reference is :func:`stewart_ros.types.canonical_cdr` (the same bytes with zero padding), and
+rclpy's ``deserialize_message`` must read our bytes back to the same fields. Hypothesis draws
+the values.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+
+from stewart_interfaces.msg import ActuatorCurrents, LegState, PlatformMotion, PoseEstimate
+from stewart_model.rotations import quaternion_from_rpy
+from stewart_ros import convert, wire
+from stewart_ros.types import canonical_cdr
+
+
+def assert_same_fields(a, b) -> None:
+    """rclpy messages equal field by field (arrays compared exactly)."""
+    for name in a.get_fields_and_field_types():
+        x, y = getattr(a, name), getattr(b, name)
+        if hasattr(x, 'get_fields_and_field_types'):
+            assert_same_fields(x, y)
+        elif isinstance(x, (list, tuple, np.ndarray)) or hasattr(x, 'tolist'):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=name)
+        else:
+            assert x == y, name
+
+finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
+vec6 = st.lists(finite, min_size=6, max_size=6)
+angles = st.lists(st.floats(min_value=-3.0, max_value=3.0), min_size=6, max_size=6)
+stamps = st.integers(min_value=0, max_value=10**15)
+frames = st.sampled_from(['world', '', 'w', 'base_link', 'a_longer_frame_name'])
+
+
+@settings(max_examples=60, deadline=None)
+@given(stamps, vec6, vec6, vec6, frames)
+def test_leg_state_bytes_equal_rclpy(stamp, length, velocity, force, frame):
+    msg = convert.legs_to_msg(stamp, length, velocity, force)
+    msg.header.frame_id = frame
+    data = wire.encode_leg_state(stamp, length, velocity, force, frame_id=frame)
+    assert data == canonical_cdr(msg)
+    assert_same_fields(deserialize_message(data, type(msg)), msg)
+    back = wire.decode_leg_state(data)
+    assert back.stamp_ns == stamp
+    np.testing.assert_array_equal(back.length_m, length)
+    np.testing.assert_array_equal(back.velocity_m_s, velocity)
+    np.testing.assert_array_equal(back.force_n, force)
+
+
+@settings(max_examples=60, deadline=None)
+@given(stamps, angles, vec6, vec6, st.floats(min_value=0.0, max_value=2.0))
+def test_motion_bytes_equal_rclpy_and_round_trip(stamp, pose, twist, accel, z0):
+    msg = convert.motion_to_msg(stamp, pose, twist, accel, z0)
+    data = wire.encode_motion(stamp, pose, twist, accel, z0)
+    assert data == canonical_cdr(msg)
+    assert_same_fields(deserialize_message(data, type(msg)), msg)
+    back = wire.decode_motion(data, z0)
+    ref_pose, ref_twist, ref_accel = convert.motion_from_msg(
+        deserialize_message(data, PlatformMotion), z0)
+    np.testing.assert_array_equal(back.pose, ref_pose)
+    np.testing.assert_array_equal(back.twist, twist)
+    np.testing.assert_array_equal(back.accel, accel)
+    # The orientation itself round-trips (pitch within +-90 deg is unique).
+    if abs(pose[4]) < 1.5:
+        wrapped = (back.pose[3:] - np.asarray(pose[3:]) + np.pi) % (2 * np.pi) - np.pi
+        assert np.max(np.abs(wrapped)) < 1e-8
+
+
+@settings(max_examples=40, deadline=None)
+@given(stamps, st.integers(min_value=0, max_value=2**63), vec6, vec6, vec6,
+       st.lists(st.booleans(), min_size=6, max_size=6), vec6, vec6, vec6,
+       st.sampled_from(['none', 'rigid', 'enhanced', 'exact', '']))
+def test_currents_bytes_equal_rclpy(stamp, step, total, ff, fb, sat, dl, dv, df, model):
+    msg = ActuatorCurrents()
+    msg.header.stamp = convert.stamp_from_ns(stamp)
+    msg.header.frame_id = 'world'
+    msg.step = step
+    msg.total_a, msg.feedforward_a, msg.feedback_a = total, ff, fb
+    msg.saturated = sat
+    msg.demanded_length_m, msg.demanded_velocity_m_s, msg.demanded_force_n = dl, dv, df
+    msg.feedforward_model = model
+    data = wire.encode_currents(stamp, step, total, ff, fb, sat, dl, dv, df, model)
+    assert data == canonical_cdr(msg)
+    assert_same_fields(deserialize_message(data, type(msg)), msg)
+    back = wire.decode_currents(data)
+    assert (back.stamp_ns, back.step, back.feedforward_model) == (stamp, step, model)
+    np.testing.assert_array_equal(back.total_a, total)
+
+
+@settings(max_examples=30, deadline=None)
+@given(stamps, vec6, vec6, vec6)
+def test_joint_state_bytes_equal_rclpy(stamp, pos, vel, eff):
+    assert wire.encode_joint_state(stamp, pos, vel, eff) == canonical_cdr(
+        convert.legs_to_joint_state(stamp, pos, vel, eff))
+
+
+@settings(max_examples=30, deadline=None)
+@given(stamps, angles, st.booleans(), st.integers(min_value=0, max_value=2**32 - 1), finite,
+       finite)
+def test_pose_estimate_bytes_equal_rclpy(stamp, pose, converged, iterations, residual, cond):
+    msg = PoseEstimate()
+    msg.header.stamp = convert.stamp_from_ns(stamp)
+    msg.header.frame_id = 'world'
+    msg.pose = convert.pose_to_msg(pose, 1.0)
+    msg.converged, msg.iterations = converged, iterations
+    msg.residual_m, msg.jacobian_condition = residual, cond
+    assert wire.encode_pose_estimate(stamp, pose, 1.0, converged, iterations, residual,
+                                     cond) == canonical_cdr(msg)
+
+
+@given(stamps)
+def test_clock_bytes_equal_rclpy(stamp):
+    msg = Clock(clock=convert.stamp_from_ns(stamp))
+    assert wire.encode_clock(stamp) == canonical_cdr(msg)
+    assert wire.decode_clock(serialize_message(msg)) == stamp
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(min_value=-10.0, max_value=10.0), min_size=3, max_size=3))
+def test_boundary_quaternion_agrees_with_the_batch_model(rpy):
+    q = wire.quaternion_xyzw(*rpy)
+    np.testing.assert_allclose(q, quaternion_from_rpy(rpy), rtol=0, atol=4e-16)
+    assert math.isclose(sum(x * x for x in q), 1.0, rel_tol=1e-14)
+
+
+def test_decoders_reject_bad_bytes_with_a_reason():
+    good = wire.encode_leg_state(5, [1.0] * 6, [0.0] * 6, [0.0] * 6)
+    with pytest.raises(wire.WireError, match='bytes'):
+        wire.decode_leg_state(good[:40])
+    with pytest.raises(wire.WireError, match='little-endian'):
+        wire.decode_leg_state(b'\x00\x00' + good[2:])
+    with pytest.raises(wire.WireError):
+        wire.decode_currents(b'')
+    with pytest.raises(wire.WireError, match='frame_id length'):
+        wire.decode_motion(good[:12] + b'\xff\xff\xff\x7f' + good[16:], 1.0)
+
+
+def test_invalid_quaternion_decodes_to_nan_angles():
+    msg = PlatformMotion()
+    msg.pose.orientation.w = 0.0
+    out = wire.decode_motion(serialize_message(msg), 1.0)
+    assert np.all(np.isnan(out.pose[3:]))
