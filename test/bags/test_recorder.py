@@ -46,7 +46,10 @@ def test_pure_parsers() -> None:
         parse_topic_rates(['/a=-1'])
     with pytest.raises(ParameterError, match="custom_data: expected 'key=value'"):
         parse_key_values(['novalue'], 'custom_data')
-    assert '/plant/markers' not in DEFAULT_TOPICS and '/clock' in DEFAULT_TOPICS
+    # The loop, the monitors and the statuses; /clock repeats LegState's stamps, markers are
+    # display only: neither costs a callback per step unless asked for.
+    assert '/plant/markers' not in DEFAULT_TOPICS and '/clock' not in DEFAULT_TOPICS
+    assert {'/legs/state', '/legs/currents', '/platform/demand'} <= set(DEFAULT_TOPICS)
 
 
 def test_records_suite_and_discovered_topics(context: Context, tmp_path: Path) -> None:
@@ -119,7 +122,7 @@ def test_parameter_validation(context: Context, tmp_path: Path) -> None:
     with pytest.raises(ParameterError, match='output: .* exists already'):
         Recorder(context=context, parameter_overrides=[
             Parameter('output', value=str(tmp_path / 'exists'))])
-    with pytest.raises(ParameterError, match="log_time: 'wall' is not one of"):
+    with pytest.raises(ParameterError, match="parameter log_time: 'wall' is not valid; valid: one of 'receive', 'header'"):
         Recorder(context=context, parameter_overrides=[
             Parameter('output', value=str(tmp_path / 'a')), Parameter('log_time', value='wall')])
     with pytest.raises(ParameterError, match='not an absolute topic name'):
@@ -235,5 +238,5 @@ def test_recorder_bad_parameter_exits_nonzero(graph_env, tmp_path: Path) -> None
         code = proc.popen.wait(timeout=TIMEOUT_S)
     finally:
         proc.stop()
-    assert code == 1
+    assert code == 2                 # bad configuration: the exit code every node uses
     assert 'exists already' in proc.log_tail()

@@ -1,4 +1,5 @@
-"""Controller node in-process: lockstep, idempotency, parameters, service, bad input."""
+"""Controller node in-process: lockstep (no timeout, no fallback, stall report), parameters,
+service, bad input, realtime staleness."""
 from __future__ import annotations
 
 import math
@@ -83,7 +84,7 @@ def context():
 
 @pytest.fixture
 def harness(context):
-    h = Harness(context, [Parameter('demand_wait_timeout_s', value=5.0)])
+    h = Harness(context, [Parameter('monitor_rate_hz', value=0.0)])
     yield h
     h.destroy()
 
@@ -105,22 +106,21 @@ def test_lockstep_one_command_per_step_and_idempotent_repeats(harness):
     integral = harness.controller.core._pid.integral_a
     assert np.all(integral > 0)
 
-    harness.send_legs(0, legs)                             # the plant re-publishing step 0
-    assert harness.spin_until(lambda: len(harness.currents) == 2)
-    again = harness.currents[1]
-    assert again.step == 0 and list(again.total_a) == list(first.total_a)
+    harness.send_legs(0, legs)                             # a repeated LegState: ignored
+    harness.spin_until(lambda: False, limit_s=0.2)
+    assert len(harness.currents) == 1
     np.testing.assert_array_equal(harness.controller.core._pid.integral_a, integral)
 
     harness.send_demand(1)                                 # demand first this time
     harness.send_legs(1, legs)
-    assert harness.spin_until(lambda: len(harness.currents) == 3)
-    second = harness.currents[2]
+    assert harness.spin_until(lambda: len(harness.currents) == 2)
+    second = harness.currents[1]
     assert second.step == 1 and convert.ns_from_stamp(second.header.stamp) == DT_NS
     assert np.all(harness.controller.core._pid.integral_a > integral)
     # Feedback grows by exactly one integral increment k_i e dt (dt from the stamps).
     np.testing.assert_allclose(np.subtract(second.feedback_a, first.feedback_a),
                                2700.0 * 0.001 * 1e-3, rtol=1e-9)
-    assert harness.spin_until(lambda: len(harness.estimates) >= 3 and len(harness.joints) >= 3)
+    assert harness.spin_until(lambda: len(harness.estimates) >= 2 and len(harness.joints) >= 2)
     assert harness.estimates[-1].converged
     assert list(harness.joints[-1].name) == [f'leg_{i}' for i in range(1, 7)]
     np.testing.assert_allclose(harness.joints[-1].position,
@@ -152,38 +152,34 @@ def test_nan_demand_is_held_and_reported(harness):
     assert bad.rejected_demands == 1 and 'holding the last valid demand' in bad.message
 
 
-def test_missing_demand_falls_back_to_the_latest_after_the_timeout(context):
-    h = Harness(context, [Parameter('demand_wait_timeout_s', value=0.05)])
+def test_missing_demand_is_waited_for_and_reported_never_replaced(context):
+    """Lockstep: no timeout and no 'latest demand' fallback; the wait is reported (wall clock)
+    on /lockstep/report naming the trajectory, and the command uses the demand of its step."""
+    from stewart_interfaces.msg import LockstepReport
+    from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
+
+    h = Harness(context, [Parameter('stall_warning_s', value=0.2)])
+    reports = []
+    h.node.create_subscription(LockstepReport, TOPIC_LOCKSTEP_REPORT, reports.append,
+                               QOS_REPORT)
     try:
         legs = _short_legs(h)
-        h.send_legs(0, legs)                                # no demand ever: wait for it
-        assert h.spin_until(lambda: any('waiting for a first demand' in s.message
-                                        for s in h.status))
-        assert h.currents == []
-        pose = np.array([0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
-        h.send_demand(0, pose)
+        h.send_demand(0)
+        h.send_legs(0, legs)
         assert h.spin_until(lambda: len(h.currents) == 1)
-        h.send_legs(1, legs)                                # no demand for step 1
+        h.send_legs(1, legs)                                # its demand is late
+        assert h.spin_until(lambda: any(r.state == LockstepReport.STATE_WAITING
+                                        and r.peer == 'trajectory' for r in reports))
+        late = [r for r in reports if r.state == LockstepReport.STATE_WAITING][-1]
+        assert late.step == 1 and '/platform/demand stamped 0.001000 s' in late.waiting_for
+        assert len(h.currents) == 1                         # nothing computed meanwhile
+        pose = np.array([0.0, 0.0, 0.05, 0.0, 0.0, 0.0])
+        h.send_demand(1, pose)
         assert h.spin_until(lambda: len(h.currents) == 2)
         assert h.currents[1].step == 1
         np.testing.assert_allclose(h.currents[1].demanded_length_m,
-                                   h.currents[0].demanded_length_m)
-        assert h.spin_until(lambda: any('no demand stamped 0.001000 s' in s.message
-                                        for s in h.status))
-    finally:
-        h.destroy()
-
-
-def test_without_wait_for_first_demand_neutral_after_the_timeout(context):
-    h = Harness(context, [Parameter('demand_wait_timeout_s', value=0.05),
-                          Parameter('wait_for_first_demand', value=False)])
-    try:
-        h.send_legs(0, _short_legs(h))
-        assert h.spin_until(lambda: len(h.currents) == 1)
-        np.testing.assert_allclose(h.currents[0].demanded_length_m,
-                                   h.controller.platform.neutral_lengths_m)
-        assert h.spin_until(lambda: any('none yet: neutral pose' in s.message
-                                        for s in h.status))
+                                   h.controller.platform.neutral_lengths_m, atol=0.2)
+        assert not np.allclose(h.currents[1].demanded_length_m, h.currents[0].demanded_length_m)
     finally:
         h.destroy()
 
@@ -232,7 +228,7 @@ def test_realtime_stale_legs_stop_feedback(context):
                           Parameter('control_rate_hz', value=100.0)])
     try:
         h.send_demand(0)
-        assert h.spin_until(lambda: h.controller._latest_demand is not None)
+        assert h.spin_until(lambda: h.controller.io.latest_demand is not None)
         h.send_legs(0, _short_legs(h))
         assert h.spin_until(lambda: len(h.currents) >= 1)
         assert all(x > 0 for x in h.currents[0].feedback_a)
@@ -247,22 +243,32 @@ def test_realtime_stale_legs_stop_feedback(context):
         h.destroy()
 
 
-def test_lockstep_reports_missing_legstate_once_and_its_return(context):
+def test_lockstep_status_does_not_depend_on_the_wall_clock(context):
+    """A plant that is late does not change the controller's status (which is recorded): the
+    wait shows only on /lockstep/report, naming the plant."""
+    from stewart_interfaces.msg import LockstepReport
+    from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
+
     h = Harness(context, [Parameter('legstate_timeout_s', value=0.05),
-                          Parameter('demand_wait_timeout_s', value=5.0)])
+                          Parameter('stall_warning_s', value=0.2)])
+    reports = []
+    h.node.create_subscription(LockstepReport, TOPIC_LOCKSTEP_REPORT, reports.append,
+                               QOS_REPORT)
     try:
         h.send_demand(0)
         h.send_legs(0, _short_legs(h))
         assert h.spin_until(lambda: len(h.currents) == 1)
-        # Lockstep tolerates the plant's re-publish rhythm: reported beyond 1 s (wall).
-        assert h.spin_until(lambda: any(not s.legs_fresh and 'no LegState' in s.message
-                                        for s in h.status))
-        assert sum('no LegState' in s.message and not s.legs_fresh for s in h.status) >= 1
-        assert len(h.currents) == 1                 # lockstep publishes only on a LegState
+        # The statuses of step 0 (its periodic one) travel on their own writer: let them land.
+        assert h.spin_until(lambda: h.status[-1].header.stamp.nanosec == 0
+                            and len(h.status) >= 2)
+        h.spin_until(lambda: False, limit_s=0.1)
+        n_status = len(h.status)
+        assert h.spin_until(lambda: any(r.state == LockstepReport.STATE_WAITING
+                                        and r.peer == 'plant' for r in reports))
+        assert len(h.status) == n_status and h.status[-1].legs_fresh
         h.send_demand(1)
         h.send_legs(1, _short_legs(h))
-        assert h.spin_until(lambda: any('LegState arriving again' in s.message
-                                        for s in h.status))
-        assert h.spin_until(lambda: h.status[-1].legs_fresh)
+        assert h.spin_until(lambda: len(h.currents) == 2)
+        assert list(h.currents[1].feedback_a) != list(h.currents[0].feedback_a)
     finally:
         h.destroy()

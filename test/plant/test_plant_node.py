@@ -1,4 +1,5 @@
-"""Plant node in-process: lockstep protocol, rejection, watchdog, reset, realtime, markers."""
+"""Plant node in-process: lockstep protocol (start gate, no wall-clock fallback, end time,
+recorder window, stall report), rejection, realtime watchdog, reset, markers."""
 from __future__ import annotations
 
 import subprocess
@@ -69,7 +70,7 @@ class Probe(Node):
 
 
 def make_plant(harness, **overrides) -> PlantNode:  # noqa: ANN001
-    params = {'rate_hz': 1000.0, 'republish_period_s': 0.05, 'watchdog_timeout_s': 5.0,
+    params = {'rate_hz': 1000.0, 'watchdog_timeout_s': 5.0, 'monitor_rate_hz': 0.0,
               **overrides}
     node = PlantNode(context=harness.context, parameter_overrides=[
         Parameter(k, value=v) for k, v in params.items()])
@@ -87,10 +88,13 @@ def test_lockstep_steps_exactly_once_per_matching_command(harness) -> None:
     # A repeat of an applied command, and a command for a future step, do not step the plant.
     probe.send(2)
     probe.send(9)
-    assert harness.spin_until(lambda: plant._rejected == 1)
+    assert harness.spin_until(lambda: plant.io.rejected == 1)
     harness.spin_for(0.2)
     assert plant.core.step_index == 5
-    assert probe.last_stamp_ns() == 5_000_000  # re-published, not advanced
+    assert probe.last_stamp_ns() == 5_000_000  # not advanced
+    # Every step was published exactly once: no re-publication in lockstep.
+    stamps = [convert.ns_from_stamp(m.header.stamp) for m in probe.legs]
+    assert stamps == [k * 1_000_000 for k in range(6)]
     assert convert.ns_from_stamp(probe.clock[-1].clock) == 5_000_000
     # Static equilibrium currents: the platform stays where it is.
     assert np.max(np.abs(plant.core.outputs.pose)) < 1e-6
@@ -102,7 +106,7 @@ def test_lockstep_steps_exactly_once_per_matching_command(harness) -> None:
 def test_monitor_rate_decimates_only_the_monitoring_topics(harness) -> None:
     """monitor_rate_hz 250 at 1 kHz: JointState and true motion every 4th step, LegState and
     /clock every step (the control loop never loses a sample)."""
-    make_plant(harness, monitor_rate_hz=250.0, republish_period_s=5.0)
+    make_plant(harness, monitor_rate_hz=250.0)
     probe = harness.add(Probe(harness.context))
     assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
     for k in range(12):
@@ -123,36 +127,100 @@ def test_invalid_commands_are_rejected_not_integrated(harness, bad) -> None:
     assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
     msg = ActuatorCurrents()
     msg.step = 0
-    msg.total_a = bad
     if len(bad) == 6:
+        msg.total_a = bad
         probe.pub.publish(msg)
     else:
-        # rclpy accepts a short list on assignment; whatever reaches the callback is checked.
-        plant._on_currents(msg)
-    assert harness.spin_until(lambda: plant._rejected >= 1)
+        # A message that does not decode (truncated bytes) reaches the same check.
+        from rclpy.serialization import serialize_message
+        plant._on_lockstep_command(serialize_message(msg)[:60])
+    assert harness.spin_until(lambda: plant.io.rejected >= 1)
     assert plant.core.step_index == 0
     assert harness.spin_until(lambda: any(s.rejected_commands >= 1 for s in probe.status))
-    assert 'rejected command step 0' in plant._message
+    assert 'rejected' in plant.io.message
 
 
-def test_watchdog_enters_safe_state_and_recovers(harness) -> None:
-    plant = make_plant(harness, watchdog_timeout_s=0.2, rate_hz=200.0)
+def test_lockstep_waits_for_a_late_command_and_reports_it_never_trips(harness) -> None:
+    """No wall-clock fallback in lockstep: a missing command is waited for (the watchdog is a
+    realtime feature) and reported on /lockstep/report naming the topic and the peer."""
+    from stewart_interfaces.msg import LockstepReport
+    from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
+
+    plant = make_plant(harness, watchdog_timeout_s=0.05, stall_warning_s=0.3)
     probe = harness.add(Probe(harness.context))
+    reports: list = []
+    probe.create_subscription(LockstepReport, TOPIC_LOCKSTEP_REPORT, reports.append, QOS_REPORT)
     assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
     probe.send(0)
     assert harness.spin_until(lambda: plant.core.step_index == 1)
+    assert harness.spin_until(lambda: any(r.state == LockstepReport.STATE_WAITING
+                                          for r in reports), timeout_s=5.0)
+    waiting = [r for r in reports if r.state == LockstepReport.STATE_WAITING][-1]
+    assert waiting.peer == 'controller' and waiting.step == 1
+    assert '/legs/currents step 1' in waiting.waiting_for and waiting.waited_s >= 0.3
+    assert plant.core.step_index == 1 and plant.io.watchdog_trips == 0
+    assert all(s.mode != PlantStatus.MODE_SAFE_STATE for s in probe.status)
+    probe.send(1)                                        # the late command: the run goes on
+    assert harness.spin_until(lambda: plant.core.step_index == 2)
+    assert harness.spin_until(lambda: reports[-1].state == LockstepReport.STATE_RUNNING,
+                              timeout_s=5.0)
+
+
+def test_lockstep_run_ends_at_end_time(harness) -> None:
+    plant = make_plant(harness, end_time_s=0.003)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    for k in range(3):
+        probe.send(k)
+        assert harness.spin_until(lambda k=k: plant.core.step_index == k + 1)
+    assert harness.spin_until(lambda: any(s.mode == PlantStatus.MODE_FINISHED
+                                          for s in probe.status))
+    probe.send(3)                                        # after the end: not integrated
+    harness.spin_for(0.2)
+    assert plant.core.step_index == 3 and plant.io.finished and plant.io.rejected == 0
+
+
+def test_recorder_window_holds_the_plant_until_acknowledged(harness) -> None:
+    """With a recorder in the loop, step k is published only once step k - window is acked."""
+    from stewart_ros.topics import QOS_PROGRESS, TOPIC_RECORDER_PROGRESS
+
+    plant = make_plant(harness, recorder_window_steps=2)
+    probe = harness.add(Probe(harness.context))
+    ack = probe.create_publisher(Clock, TOPIC_RECORDER_PROGRESS, QOS_PROGRESS)
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0
+                              and ack.get_subscription_count() > 0)
+    probe.send(0)
+    assert harness.spin_until(lambda: probe.last_stamp_ns() == 1_000_000)
+    probe.send(1)                                        # step 2 needs the ack of step 0
+    assert harness.spin_until(lambda: plant.core.step_index == 2)
+    harness.spin_for(0.3)
+    assert probe.last_stamp_ns() == 1_000_000            # integrated, held back
+    ack.publish(Clock(clock=convert.stamp_from_ns(0)))
+    assert harness.spin_until(lambda: probe.last_stamp_ns() == 2_000_000)
+    probe.send(2)                                        # step 3 needs the ack of step 1
+    assert harness.spin_until(lambda: plant.core.step_index == 3)
+    harness.spin_for(0.2)
+    assert probe.last_stamp_ns() == 2_000_000
+    ack.publish(Clock(clock=convert.stamp_from_ns(1_000_000)))
+    assert harness.spin_until(lambda: probe.last_stamp_ns() == 3_000_000)
+
+
+def test_realtime_watchdog_enters_safe_state_and_recovers(harness) -> None:
+    plant = make_plant(harness, timing_mode='realtime', watchdog_timeout_s=0.2, rate_hz=200.0)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    probe.send(0)
     # No further command: after the timeout the plant holds in the safe state, time advances.
     assert harness.spin_until(lambda: any(s.mode == PlantStatus.MODE_SAFE_STATE
                                           for s in probe.status), timeout_s=5.0)
-    assert harness.spin_until(lambda: plant.core.step_index > 20, timeout_s=5.0)
-    assert plant._trips == 1
+    k = plant.core.step_index
+    assert harness.spin_until(lambda: plant.core.step_index > k + 20, timeout_s=5.0)
+    assert plant.io.watchdog_trips == 1
     held = plant.core.outputs.pose.copy()
     assert np.max(np.abs(held[:3])) < 5e-3  # the hold action keeps the platform in place
-    # A fresh valid command for the current step ends the safe state.
-    k = plant.core.step_index
-    probe.send(k)
+    # A fresh valid command ends the safe state.
+    probe.send(plant.core.step_index)
     assert harness.spin_until(lambda: not plant._safe)
-    assert plant.core.step_index >= k + 1
 
 
 def test_reset_service(harness) -> None:
@@ -208,8 +276,14 @@ def test_realtime_priority_is_applied_to_the_stepping_thread_or_refused_cleanly(
 
 
 def test_bad_parameter_is_a_clear_error(harness) -> None:
-    with pytest.raises(ValueError, match="timing_mode: 'bogus' is not one of lockstep, realtime"):
+    from stewart_model.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="parameter timing_mode: 'bogus' is not valid; "
+                       "valid: one of 'lockstep', 'realtime'"):
         make_plant(harness, timing_mode='bogus')
+    with pytest.raises(ParameterError, match=r'parameter rate_hz: -5.0 is out of range; valid: '
+                       r'\[10, 100000\] Hz'):
+        make_plant(harness, rate_hz=-5.0)
 
 
 @pytest.mark.graph
@@ -222,4 +296,6 @@ def test_installed_plant_exits_with_a_message_on_bad_parameters(graph_env, tmp_p
         proc.stop()
         raise
     assert code == 2
-    assert "safe_action: 'brake' is not one of hold, zero" in proc.log_tail()
+    assert "plant: invalid configuration: parameter safe_action: 'brake' is not valid; valid: " \
+        "one of 'hold', 'zero'" in proc.log_tail()
+    assert 'Traceback' not in proc.log_tail()

@@ -60,22 +60,17 @@ def test_installed_params_file_lockstep_stream(graph_env, tmp_path):
         assert statuses[-1].state == TrajectoryStatus.STATE_WAITING
         assert statuses[-1].profile == 'heave_300mm'
         assert statuses[-1].duration_s == pytest.approx(6.0)
-        # Until the node's publisher has matched us a demand may be lost: re-send the first tick
-        # as the plant does while it waits (the node re-sends the same demand).
-        first = Clock(clock=Time(sec=0, nanosec=0))
-        for _ in range(50):
-            pub.publish(first)
-            if spin_until(lambda: demands, 0.2):
-                break
-        assert demands and ns_from_stamp(demands[0].header.stamp) == 0
-        spin_until(lambda: False, 0.1)
-        demands.clear()
-        stamps = [k * 1_000_000 for k in range(1, 51)]
-        for s in stamps:
+        # The start gate holds the first demand until its reader (this node) has matched, so
+        # one tick is enough; the node publishes LOOKAHEAD_STEPS ahead of each tick.
+        ahead = topics.LOOKAHEAD_STEPS
+        pub.publish(Clock(clock=Time(sec=0, nanosec=0)))
+        assert spin_until(lambda: len(demands) == ahead + 1, 10.0), proc.log_tail()
+        for k in range(1, 51):
             n = len(demands)
-            pub.publish(Clock(clock=Time(sec=0, nanosec=s)))
-            assert spin_until(lambda: len(demands) > n, 5.0), f'no demand for {s}'
-        assert [ns_from_stamp(m.header.stamp) for m in demands] == stamps
+            pub.publish(Clock(clock=Time(sec=0, nanosec=k * 1_000_000)))
+            assert spin_until(lambda: len(demands) > n, 5.0), f'no demand after tick {k}'
+        assert [ns_from_stamp(m.header.stamp) for m in demands] == [
+            k * 1_000_000 for k in range(51 + ahead)]
         assert spin_until(lambda: statuses[-1].state == TrajectoryStatus.STATE_RUNNING, 5.0)
     finally:
         ex.shutdown()
@@ -93,4 +88,5 @@ def test_bad_profile_name_exits_non_zero(graph_env, tmp_path):
     finally:
         proc.stop()
     assert proc.popen.returncode == 2
-    assert 'heave_300mm, roll_13deg, sine, waypoints' in proc.log_tail()
+    assert "trajectory: invalid configuration: parameter profile: 'bogus' is not valid; " \
+        "valid: one of 'heave_300mm', 'roll_13deg', 'sine', 'waypoints'" in proc.log_tail()

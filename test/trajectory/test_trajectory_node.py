@@ -10,7 +10,6 @@ from spin_helpers import spin_until
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.context import Context
-from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -21,7 +20,8 @@ from stewart_ros import topics
 from stewart_ros.convert import motion_from_msg, ns_from_stamp
 from stewart_interfaces.msg import PlatformMotion, TrajectoryStatus
 from stewart_model import default_platform
-from stewart_sim.profiles import ProfileError, make_profile
+from stewart_model.errors import ParameterError
+from stewart_sim.profiles import make_profile
 from stewart_sim.trajectory_node import TrajectoryNode
 
 DT_NS = 1_000_000  # 1 ms ticks
@@ -31,7 +31,8 @@ SHORT_HEAVE = [Parameter('profile', value='heave_300mm'), Parameter('amplitude_m
                Parameter('start_delay_s', value=0.01), Parameter('final_hold_s', value=0.02),
                Parameter('status_period_s', value=0.02),
                Parameter('velocity_limits', value=[10.0] * 6),
-               Parameter('acceleration_limits', value=[1000.0] * 6)]
+               Parameter('acceleration_limits', value=[1000.0] * 6),
+               Parameter('lookahead_steps', value=0)]
 SHORT_HEAVE_DURATION_S = 0.01 + 0.05 + 0.02 + 0.05 + 0.02
 STATUS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -97,7 +98,7 @@ def test_one_demand_per_tick_with_matching_stamps_then_done(harness):
     h.wait_matched()
     assert h.statuses[-1].state == TrajectoryStatus.STATE_WAITING
     assert h.statuses[-1].duration_s == pytest.approx(SHORT_HEAVE_DURATION_S)
-    t0_ns = 5 * 10**9 + 123  # profile time is relative to the first tick
+    t0_ns = 5 * 10**9  # profile time is relative to the first tick
     n_ticks = int(round(SHORT_HEAVE_DURATION_S * 1e9 / DT_NS)) + 20
     stamps = [t0_ns + k * DT_NS for k in range(n_ticks)]
     for s in stamps:
@@ -134,18 +135,34 @@ def test_one_demand_per_tick_with_matching_stamps_then_done(harness):
     np.testing.assert_allclose(twist, 0.0, atol=1e-12)
 
 
-def test_repeated_tick_resends_the_same_demand(harness):
+def test_every_step_up_to_the_tick_once_and_repeats_ignored(harness):
     h = harness
     h.wait_matched()
     h.tick(0)
-    h.tick(20 * DT_NS)
-    h.tick(20 * DT_NS)  # the plant re-publishes the same step while it waits
-    assert len(h.demands) == 3
-    a, b = h.demands[1], h.demands[2]
-    assert ns_from_stamp(a.header.stamp) == ns_from_stamp(b.header.stamp) == 20 * DT_NS
-    assert a.pose == b.pose and a.twist == b.twist and a.accel == b.accel
+    h.tick(20 * DT_NS)          # a tick that skips steps: their demands are filled in
+    assert h.spin_until(lambda: len(h.demands) == 21)
+    h.tick(20 * DT_NS, expect_demand=False)   # a repeated tick: nothing new
+    assert [ns_from_stamp(m.header.stamp) for m in h.demands] == [k * DT_NS for k in range(21)]
     h.tick(21 * DT_NS)
     assert ns_from_stamp(h.demands[-1].header.stamp) == 21 * DT_NS
+
+
+@pytest.mark.parametrize('harness', [SHORT_HEAVE[:-1] + [
+    Parameter('lookahead_steps', value=5), Parameter('end_time_s', value=0.008)]],
+    indirect=True)
+def test_lockstep_publishes_ahead_and_never_beyond_the_end(harness):
+    """Look-ahead: the tick of step k brings the demands up to k + 5; none after end_time_s."""
+    h = harness
+    h.wait_matched()
+    h.tick(0)
+    assert h.spin_until(lambda: len(h.demands) == 6)
+    h.tick(DT_NS)
+    assert h.spin_until(lambda: len(h.demands) == 7)
+    for k in range(2, 12):
+        h.tick(k * DT_NS, expect_demand=False)
+    h.spin_until(lambda: False, 0.2)
+    stamps = [ns_from_stamp(m.header.stamp) for m in h.demands]
+    assert stamps == [k * DT_NS for k in range(9)]         # steps 0..8, the end step is 8
 
 
 def test_clock_going_back_restarts_the_profile(harness):
@@ -153,11 +170,14 @@ def test_clock_going_back_restarts_the_profile(harness):
     h.wait_matched()
     h.tick(1_000 * DT_NS)
     h.tick(1_040 * DT_NS)
+    assert h.spin_until(lambda: len(h.demands) == 41)
     z_mid = h.demands[-1].pose.position.z
     h.tick(0)                   # plant reset: new episode, profile time 0 again
     h.tick(40 * DT_NS)
+    assert h.spin_until(lambda: len(h.demands) == 82)
     assert h.demands[-1].pose.position.z == z_mid
-    assert h.demands[2].pose.position.z == h.demands[0].pose.position.z
+    assert h.demands[41].pose.position.z == h.demands[0].pose.position.z
+    assert ns_from_stamp(h.demands[41].header.stamp) == 0
 
 
 @pytest.mark.parametrize('harness', [[Parameter('profile', value='heave_300mm'),
@@ -173,6 +193,7 @@ def test_out_of_workspace_profile_is_refused_and_streams_nothing(harness):
     assert h.node.state == TrajectoryStatus.STATE_REFUSED
     # wait until the demand topic is matched, so that a demand would have arrived
     assert h.spin_until(lambda: h.node._demand_pub.get_subscription_count() >= 1)
+    assert h.node.io.profile is None
     for k in range(5):
         h.tick(k * DT_NS, expect_demand=False)
     assert h.demands == []
@@ -192,13 +213,13 @@ def test_realtime_mode_publishes_on_a_timer(ctx):
 
 
 def test_unknown_profile_name_lists_the_valid_ones(ctx):
-    with pytest.raises(ProfileError, match='heave_300mm, roll_13deg, sine, waypoints'):
+    with pytest.raises(ParameterError, match="'heave_300mm', 'roll_13deg', 'sine', 'waypoints'"):
         TrajectoryNode(context=ctx, parameter_overrides=[Parameter('profile', value='bogus')])
 
 
 @pytest.mark.parametrize('overrides,match', [
-    ([Parameter('timing_mode', value='fast')], 'timing_mode.*lockstep, realtime'),
-    ([Parameter('limit_policy', value='clip')], 'limit_policy.*scale, refuse'),
+    ([Parameter('timing_mode', value='fast')], "timing_mode.*'lockstep', 'realtime'"),
+    ([Parameter('limit_policy', value='clip')], "limit_policy.*'scale', 'refuse'"),
     ([Parameter('velocity_limits', value=[1.0, 2.0])], 'velocity_limits: expected 6'),
     ([Parameter('profile', value='sine'), Parameter('dof', value='heave')], 'dof'),
     ([Parameter('profile', value='sine'), Parameter('components_dof', value=['z', 'roll']),
@@ -207,12 +228,12 @@ def test_unknown_profile_name_lists_the_valid_ones(ctx):
     ([Parameter('profile', value='waypoints')], 'waypoint_file'),
 ])
 def test_bad_parameters_are_rejected_at_start(ctx, overrides, match):
-    with pytest.raises(ProfileError, match=match):
+    with pytest.raises(ParameterError, match=match):
         TrajectoryNode(context=ctx, parameter_overrides=overrides)
 
 
-def test_out_of_range_parameter_is_rejected_by_its_descriptor(ctx):
-    with pytest.raises(ParameterException, match='start_delay_s'):
+def test_out_of_range_parameter_is_rejected_naming_it(ctx):
+    with pytest.raises(ParameterError, match=r'start_delay_s: -1.0 is out of range; valid: \[0, '):
         TrajectoryNode(context=ctx, parameter_overrides=[Parameter('start_delay_s', value=-1.0)])
 
 

@@ -43,7 +43,7 @@ from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import ParameterError
 from stewart_model.geometry import Platform
 from stewart_ros.lockstep import LockstepReporter, StartGate, parse_subscriber_counts
-from stewart_ros.node import run_node
+from stewart_ros.node import log_to, run_node
 from stewart_ros.params import (Param, declare_parameters, resolve_parameters, validate_changes,
                                 validate_value)
 from stewart_ros.topics import (QOS_STREAM_REALTIME_READER, SERVICE_SET_FEEDFORWARD_MODEL,
@@ -245,8 +245,7 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ shared
     def _log(self, level: str, text: str) -> None:
-        logger = self.get_logger()
-        {'info': logger.info, 'warn': logger.warning, 'error': logger.error}[level](text)
+        log_to(self.get_logger(), level, text)
 
     def _publish(self, outputs: List[Tuple[str, bytes]]) -> None:
         for topic, data in outputs:

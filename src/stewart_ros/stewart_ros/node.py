@@ -27,12 +27,26 @@ from rclpy.node import Node
 
 from stewart_model.errors import StewartError
 
-__all__ = ['spin', 'run_node', 'CONFIGURATION_ERRORS', 'EXIT_OK', 'EXIT_BAD_CONFIGURATION']
+__all__ = ['spin', 'run_node', 'log_to', 'CONFIGURATION_ERRORS', 'EXIT_OK',
+           'EXIT_BAD_CONFIGURATION']
 
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
 #: Exceptions a node constructor raises for a bad parameter or file: reported in one line.
 CONFIGURATION_ERRORS = (StewartError, ParameterException, OSError, ValueError)
+
+
+def log_to(logger: object, level: str, text: str) -> None:
+    """Log ``text`` at ``level`` ('info' | 'warn' | 'error') — what the adapters report.
+
+    One call site per severity: rclpy refuses a call site that changes severity.
+    """
+    if level == 'error':
+        logger.error(text)          # type: ignore[attr-defined]
+    elif level == 'warn':
+        logger.warning(text)        # type: ignore[attr-defined]
+    else:
+        logger.info(text)           # type: ignore[attr-defined]
 
 
 def spin(node: Node) -> None:

@@ -45,7 +45,7 @@ from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import StewartError
 from stewart_ros import wire
 from stewart_ros.lockstep import LockstepReporter, StartGate, parse_subscriber_counts
-from stewart_ros.node import run_node
+from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters, validate_changes
 from stewart_ros.topics import (QOS_PROGRESS, message_class, QOS_STREAM_REALTIME_READER, SERVICE_RESET_PLANT,
                                 SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CURRENTS, TOPIC_JOINT_STATES,
@@ -205,8 +205,7 @@ class PlantNode(Node):
 
     # -- shared -------------------------------------------------------------------------------
     def _log(self, level: str, text: str) -> None:
-        logger = self.get_logger()
-        {'info': logger.info, 'warn': logger.warning, 'error': logger.error}[level](text)
+        log_to(self.get_logger(), level, text)
 
     def _publish(self, outputs: list[tuple[str, bytes]]) -> None:
         for topic, data in outputs:

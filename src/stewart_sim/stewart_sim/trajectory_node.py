@@ -37,7 +37,7 @@ from stewart_interfaces.msg import LockstepReport, PlatformMotion, TrajectorySta
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_ros import topics, wire
 from stewart_ros.lockstep import LockstepReporter, StartGate, parse_subscriber_counts
-from stewart_ros.node import run_node
+from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import LOOKAHEAD_STEPS
 from stewart_sim.profiles import (DEFAULT_ACCELERATION_LIMITS, DEFAULT_VELOCITY_LIMITS,
@@ -296,8 +296,7 @@ class TrajectoryNode(Node):
             self._timer = self.create_timer(1.0 / self.config.publish_rate_hz, self._on_timer)
 
     def _log(self, level: str, text: str) -> None:
-        logger = self.get_logger()
-        {'info': logger.info, 'warn': logger.warning, 'error': logger.error}[level](text)
+        log_to(self.get_logger(), level, text)
 
     def _publish(self, outputs: List[Tuple[str, bytes]]) -> None:
         for topic, data in outputs:
