@@ -57,10 +57,13 @@ Approximations and differences (why the comparison is made without friction):
 * Friction: the plant's joint friction is load dependent (``c |reaction| dir(w_rel)``) and
   the screw's is a power-flow-dependent efficiency; MuJoCo's ``frictionloss`` is a constant
   Coulomb bound per dof (a constraint row). With ``friction=True`` the model gets
-  ``frictionloss`` set from the static loads (spherical/U-joint: ``c |F_static|`` on each
-  hinge or ball dof; slide: the screw's static loss ``F_static (tan(lambda + phi)/tan(lambda)
-  - 1)``): the same size, not the same law. It is used for timing only; the accuracy
-  comparison runs both simulators without friction.
+  ``frictionloss`` sized from the mean static axial load ``F_static``: slide, the screw's
+  loss ``F_static (tan(lambda + phi) / tan(lambda) - 1)`` (80 N by default); each joint
+  that is a dof, ``c |F_static|`` (``'ujoint'``: the two U-joint hinges, ``c^Ul``, 3.2 N m;
+  the spherical joint is a ``connect`` there and has none; ``'spherical'``: the ball joint,
+  ``c^Sl``). The same size, not the same law; for timing only (friction rows make
+  MuJoCo's solve non-smooth). The accuracy comparison runs both simulators without
+  friction.
 * The rotor's coupling to the leg spin (paper eq 36) is neglected in both. End stops are
   not modelled (the benchmark stays inside the stroke).
 """
