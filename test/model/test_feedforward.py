@@ -87,3 +87,25 @@ def test_feedforward_reports_the_jacobian_condition(platform):
     ff = feedforward(platform, pose, np.zeros(6), np.zeros(6), 'enhanced')
     assert ff.jacobian_condition == pytest.approx(np.linalg.cond(leg_jacobian(platform, pose)),
                                                   rel=1e-12)
+
+
+@pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
+def test_feedforward_parts_equal_feedforward(overrides):
+    """The two-part form the controller step uses (no condition number, into the caller's
+    arrays) gives feedforward()'s numbers bit for bit, tensile legs included."""
+    from stewart_model import _compiled
+    plat = make_platform(**overrides)
+    legs, consts = _compiled.leg_table(plat), _compiled.pack_feedforward_constants(plat)
+    out, jac = np.empty((6, 6)), np.empty((6, 6))
+    poses, twists, accels = _samples(5)
+    accels[0] = [0.0, 0.0, -12.0, 0.0, 0.0, 0.0]
+    for model in ('none', 'rigid', 'enhanced', 'enhanced_paper'):
+        code = _compiled.FEEDFORWARD_MODELS.index(model)
+        for pose, twist, accel in zip(poses, twists, accels):
+            ff = feedforward(plat, pose, twist, accel, model)
+            assert _compiled.feedforward_into(pose, twist, accel, legs, consts, code, out, jac)
+            for row, field in enumerate((ff.lengths_m, ff.length_rates_m_s,
+                                         ff.length_accels_m_s2, ff.leg_spin_accels_rad_s2,
+                                         ff.axial_force_n, ff.current_a)):
+                np.testing.assert_array_equal(out[row], field)
+            np.testing.assert_array_equal(jac, ff.jacobian)

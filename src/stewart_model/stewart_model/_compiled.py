@@ -624,6 +624,8 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
     ffc = pack_feedforward_constants(platform)
     for model in range(len(FEEDFORWARD_MODELS)):
         feedforward(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model)
+        feedforward_into(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model,
+                         np.zeros((6, 6)), np.zeros((6, 6)))
     _LOADED = True
     return time.perf_counter() - t0
 
@@ -632,3 +634,94 @@ def ensure_loaded(platform: _plant.Platform) -> None:
     """:func:`warm_up` once per process."""
     if not _LOADED:
         warm_up(platform)
+
+
+# ------------------------------------------- feedforward in two parts (the controller step)
+#
+# ``_feedforward`` above is the kinematics, the forces and the condition number in one call
+# (the public ``feedforward()``, which returns them all). The controller's compiled step
+# (``stewart_control._compiled_step``) needs the parts: the kinematics first (the stroke check
+# rejects a demand before any dynamics), the forces only for the demand it uses, the
+# condition number only where it decides or is published. The two functions below are the same
+# kernel calls in the same order as ``_feedforward``, so the results are bit-identical
+# (``test_feedforward.py::test_feedforward_parts_equal_feedforward``); they write into the
+# caller's arrays instead of allocating the results.
+
+@njit(**_JIT)
+def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
+                   lengths: Array, rates: Array, accels: Array, spin: Array, J: Array):
+    """IK levels of one demanded sample into ``lengths, rates, accels, spin`` (6,) and the leg
+    Jacobian ``J`` (6, 6); returns the kernel groups ``(R, pose, vel, acc)`` for
+    :func:`_ff_forces`."""
+    legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
+    R = _rotation_entries(P[3], P[4], P[5])
+    pose = _ujoint_kernel(R, _length_kernel(R, P[0], P[1], P[2] + zh, legs, math.sqrt), legs,
+                          math.sqrt)
+    w0, w1, w2 = V[3], V[4], V[5]
+    vel = _velocity_kernel(pose, V[0], V[1], V[2], w0, w1, w2)
+    acc = _accel_kernel(pose, vel, w0, w1, w2, A[0], A[1], A[2], A[3], A[4], A[5])
+    ang = _angular_kernel(pose, vel, acc, w0, w1, w2, A[3], A[4], A[5])
+    for i in range(6):
+        lengths[i], rates[i], accels[i], spin[i] = pose[i][6], vel[i][6], acc[i][3], ang[i][0]
+        row = _jacobian_rows(pose[i])
+        for j in range(6):
+            J[i, j] = row[j]
+    return R, pose, vel, acc
+
+
+@njit(**_JIT)
+def _ff_forces(R, pose, vel, acc, V: Array, A: Array, c: Array, model: int, J: Array,
+               rates: Array, accels: Array, spin: Array, force: Array, current: Array) -> bool:
+    """Axial force and motor current of :func:`_feedforward` for the groups of
+    :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if a 6x6 system is
+    singular. ``model`` indexes :data:`FEEDFORWARD_MODELS` (0: zeros)."""
+    for i in range(6):
+        force[i] = 0.0
+        current[i] = 0.0
+    if model < 1:
+        return True
+    dc = _DynamicsConstants(c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10],
+                            (c[11], c[12], c[13]),
+                            (c[14], c[15], c[16], c[17], c[18], c[19], c[20], c[21], c[22]),
+                            c[23])
+    act = _ActuatorConstants(c[24], c[25], c[26], c[27], c[28], c[29])
+    k_t = c[30]
+    w0, w1, w2 = V[3], V[4], V[5]
+    Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
+    W = np.empty(6)
+    for i in range(6):
+        s = hp[i]
+        for j in range(6):
+            s += Mp[i][j] * A[j]
+        W[i] = s
+    if model == 1:
+        f, ok = _solve6(J.T.copy(), W)
+    else:
+        f, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, model == 3)
+    if not ok:
+        return False
+    cur = _torque(act, f, rates, accels, spin) / k_t
+    for i in range(6):
+        force[i] = f[i]
+        current[i] = cur[i]
+    return True
+
+
+@njit(**_JIT)
+def _feedforward_into(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
+                      out: Array, J: Array) -> bool:
+    R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[0], out[0], out[1], out[2],
+                                       out[3], J)
+    return _ff_forces(R, pose, vel, acc, V, A, c, model, J, out[1], out[2], out[3], out[4],
+                      out[5])
+
+
+def feedforward_into(pose: Array, twist: Array, accel: Array, legs: Array, constants: Array,
+                     model: int, out: Array, jacobian: Array) -> bool:
+    """:func:`feedforward` without the condition number, into preallocated arrays.
+
+    ``out`` (6, 6) float rows: lengths [m], rates [m/s], accelerations [m/s^2], leg spin
+    accelerations [rad/s^2], axial forces [N], motor currents [A]; ``jacobian`` (6, 6). Returns
+    False (forces and currents zero) if the model's 6x6 system is singular.
+    """
+    return _feedforward_into(pose, twist, accel, legs, constants, model, out, jacobian)
