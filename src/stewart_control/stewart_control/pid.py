@@ -30,18 +30,23 @@ Anti-windup is *conditional integration* (clamping): the integral is not updated
 where the total current including the feedforward ``c^(f)`` would be beyond the motor limit
 ``c_max`` and the update would push it further out. ``|I| <= I_max`` (``integral_limit_a``)
 bounds it in addition, whatever the saturation state.
+
+The law is written once, for one leg on floats (:func:`pid_leg`): :class:`PID` runs it per
+channel in CPython, and the controller's compiled step (:mod:`stewart_control._compiled_step`)
+compiles the same function with numba.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from stewart_model.errors import InvalidInputError, ParameterError
 
-__all__ = ['PIDGains', 'PIDOutput', 'PID']
+__all__ = ['PIDGains', 'PIDOutput', 'PID', 'pid_leg']
 
 Array = NDArray[np.float64]
 
@@ -100,6 +105,44 @@ class PIDOutput:
     integral_a: Array
     derivative_a: Array
     integrating: NDArray[np.bool_]
+
+
+def pid_leg(e_m: float, e_rate_m_s: float, offset_a: float, dt_s: float, integral_a: float,
+            kp: float, ki: float, kd: float, integral_limit_a: float, limit_a: float
+            ) -> Tuple[float, float, float, bool]:
+    """One leg of the discrete law (module docstring) on checked floats.
+
+    Parameters
+    ----------
+    e_m, e_rate_m_s : float
+        Length error [m] and velocity error [m/s].
+    offset_a : float
+        Feedforward current [A] (decides conditional integration only).
+    dt_s : float
+        Step [s], >= 0.
+    integral_a : float
+        ``I_{k-1}`` [A].
+    kp, ki, kd, integral_limit_a : float
+        Gains [A/m, A/(m s), A s/m] and the bound on ``|I|`` [A].
+    limit_a : float
+        Motor current limit ``c_max`` [A].
+
+    Returns
+    -------
+    proportional_a, integral_a, derivative_a : float
+        ``k_p e``, ``I_k`` and ``k_D e'`` [A]; ``c^(b)`` is ``(p + I) + d``.
+    integrating : bool
+        False where conditional integration held the integral.
+    """
+    p = kp * e_m
+    d = kd * e_rate_m_s
+    delta = ki * e_m * dt_s
+    # np.clip(x, -lim, lim) on finite x: the same number (sign of zero included).
+    trial = min(max(integral_a + delta, -integral_limit_a), integral_limit_a)
+    u_trial = offset_a + p + trial + d
+    # sgn(delta) = sgn(u_trial), delta != 0 (u_trial != 0 where |u_trial| > limit_a >= 0)
+    winding = abs(u_trial) > limit_a and delta != 0.0 and (delta > 0.0) == (u_trial > 0.0)
+    return p, (integral_a if winding else trial), d, not winding
 
 
 class PID:
@@ -179,14 +222,13 @@ class PID:
         ed = self._vec(error_rate_m_s, 'error_rate_m_s')
         off = self._vec(offset_a, 'offset_a')
         g = self._gains
-        p = g.kp_a_per_m * e
-        d = g.kd_a_s_per_m * ed
-        delta = g.ki_a_per_m_s * e * dt_s
-        trial = np.clip(self._integral_a + delta, -g.integral_limit_a, g.integral_limit_a)
-        u_trial = off + p + trial + d
-        winding = (np.abs(u_trial) > limit_a) & (np.sign(delta) == np.sign(u_trial)) \
-            & (delta != 0.0)
-        self._integral_a = np.where(winding, self._integral_a, trial)
-        i = self._integral_a.copy()
+        n = self._n
+        p, i, d = np.empty(n), np.empty(n), np.empty(n)
+        integrating = np.empty(n, dtype=bool)
+        for k in range(n):
+            p[k], i[k], d[k], integrating[k] = pid_leg(
+                float(e[k]), float(ed[k]), float(off[k]), float(dt_s), float(self._integral_a[k]),
+                g.kp_a_per_m, g.ki_a_per_m_s, g.kd_a_s_per_m, g.integral_limit_a, limit_a)
+        self._integral_a = i.copy()
         return PIDOutput(output_a=p + i + d, proportional_a=p, integral_a=i, derivative_a=d,
-                         integrating=~winding)
+                         integrating=integrating)
