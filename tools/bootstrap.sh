@@ -108,6 +108,10 @@ if [ "$force" = 1 ] || [ ! -f install/setup.bash ] || [ "$(cat install/.stewart-
     secs=$(bash -c 'source tools/env.sh && python -c "from stewart_model import _compiled as j; print(f\"{j.warm_up():.1f}\")"') \
         || { echo "bootstrap: compiling the plant step (numba) failed" >&2; exit 1; }
     say "compiled the plant step (numba) in $secs s"
+    # The controller step: its explicit signatures compile at import (timed here with it).
+    secs=$(bash -c 'source tools/env.sh && python -c "import time; t = time.perf_counter(); from stewart_control import _compiled_step as s; s.warm_up(); print(f\"{time.perf_counter() - t:.1f}\")"') \
+        || { echo "bootstrap: compiling the controller step (numba) failed" >&2; exit 1; }
+    say "compiled the controller step (numba) in $secs s"
     echo "$src_hash" > install/.stewart-src
 fi
 say "ready in $(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN{printf "%.1f", b-a}') s"

@@ -28,6 +28,11 @@ Example (plant and controller offline, one process)::
     ctrl = Controller(platform, ControllerConfig.from_params(platform.params))
     cmd = ctrl.step(t_s, Demand(pose, twist, accel), LegMeasurement(l, v, f))
     plant.apply(cmd.total_a)
+
+The law runs as one compiled function per step (:mod:`stewart_control._compiled_step`) on
+arrays allocated once per controller. :meth:`Controller.step_arrays` returns those arrays
+(:class:`StepOutput`, valid until the next call) without allocating anything, for loops that
+step the controller at 1 kHz; :meth:`Controller.step` copies them into a :class:`Command`.
 """
 from __future__ import annotations
 
@@ -40,20 +45,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stewart_model import _compiled
-from stewart_model.errors import ParameterError, StewartError
-from stewart_model.feedforward import Feedforward, feedforward
-from stewart_model.forward_kinematics import forward_kinematics
+from stewart_model.actuator import motor_current
+from stewart_model.dynamics import inverse_dynamics
+from stewart_model.errors import InvalidInputError, ParameterError, StewartError
+from stewart_model.forward_kinematics import SINGULAR_CONDITION_THRESHOLD
 from stewart_model.geometry import Platform
-from stewart_model.kinematics import leg_jacobian
 from stewart_model.params import PlatformParams
-from stewart_model.rotations import euler_rate_matrix
 
+from . import _compiled_step as _cs
 from .pid import PID, PIDGains
 
 __all__ = [
     'FEEDFORWARD_MODELS', 'COMPENSATION_DOFS', 'STALE_ACTIONS',
     'ControllerConfig', 'validate_config', 'Demand', 'LegMeasurement', 'PoseEstimateResult',
-    'Command', 'Controller',
+    'Command', 'StepOutput', 'Controller',
 ]
 
 Array = NDArray[np.float64]
@@ -335,21 +340,139 @@ class Command:
     events: Tuple[str, ...]
 
 
-def _wrap(angle: Array) -> Array:
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def _vec6(x: Any) -> Optional[Array]:
-    """(6,) float array, or None if the shape is wrong or a value is not finite."""
+def _as6(x: Any) -> Optional[Array]:
+    """(6,) float array (values not checked: the compiled step does it), None if malformed."""
     try:
         a = np.asarray(x, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         return None
-    # A finite sum implies finite entries (NaN and inf propagate): one reduction per call on
-    # the 1 kHz path, the exact check only when the sum is not finite.
-    if a.shape != (6,) or (not math.isfinite(a.sum()) and not np.isfinite(a).all()):
-        return None
-    return a
+    return a if a.shape == (6,) else None
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+_ZEROS6 = _readonly(np.zeros(6))
+_NAN6 = _readonly(np.full(6, math.nan))   # stands for a malformed input: rejected as non-finite
+_MODEL_CODES = {'none': 0, 'rigid': 1, 'enhanced': 2, 'exact': _cs.MODEL_EXACT}
+assert all(_compiled.FEEDFORWARD_MODELS[code] == name
+           for name, code in _MODEL_CODES.items() if name != 'exact')
+
+
+class StepOutput:
+    """Result of :meth:`Controller.step_arrays`: read-only views of the controller's arrays.
+
+    **Valid until the next call** of ``step_arrays``/``step`` (or ``reset``) on the same
+    controller, which overwrites them in place: copy what must be kept. One instance per
+    controller; no array is allocated per step.
+
+    Attributes
+    ----------
+    total_a : ndarray (6,)
+        Commanded current ``c_i`` after saturation [A] (eq 32).
+    feedforward_a, feedback_a : ndarray (6,)
+        ``c^(f)`` and ``c^(b)`` before saturation [A].
+    saturated : ndarray of bool (6,)
+        Where ``c^(f) + c^(b)`` was clipped at the current limit.
+    demanded_length_m, demanded_velocity_m_s : ndarray (6,)
+        Inverse kinematics of the demand used [m, m/s] (without the compensation; the
+        velocity is zero while a demand is held).
+    demanded_force_n : ndarray (6,)
+        Axial forces of the feedforward model [N].
+    length_correction_m, pose_correction : ndarray (6,)
+        Coupling compensation: ``dl`` [m] and the task-space correction ``delta`` [m, rad].
+    compensated_dofs : ndarray of bool (6,)
+    demand_pose, demand_twist, demand_accel : ndarray (6,)
+        The demand used (the held one, at rest, when the input was rejected).
+    estimate_pose : ndarray (6,)
+        Forward-kinematics pose estimate [m, rad] (the last converged one).
+    pid_integral_a : ndarray (6,)
+        PID integral current [A].
+    events : tuple of str
+        Episode starts/ends of this step; ``()`` on almost every step.
+
+    Scalars (properties, read from the arrays when asked): ``t_s``, ``demand_valid``,
+    ``legs_fresh``, ``estimate_converged``, ``estimate_iterations``, ``estimate_residual_m``,
+    ``estimate_jacobian_condition`` (exact on steps called with ``monitor=True``, NaN on the
+    others), ``estimate_valid``, ``saturation_events``, ``rejected_demands``.
+    """
+
+    __slots__ = ('_s', 'total_a', 'feedforward_a', 'feedback_a', 'saturated',
+                 'demanded_length_m', 'demanded_velocity_m_s', 'demanded_force_n',
+                 'length_correction_m', 'pose_correction', 'compensated_dofs', 'demand_pose',
+                 'demand_twist', 'demand_accel', 'estimate_pose', 'pid_integral_a', 'events')
+
+    def __init__(self, s: Array, r: Array, f: NDArray[np.bool_]) -> None:
+        self._s = s
+        self.total_a = _readonly(r[_cs.R_TOTAL])
+        self.feedforward_a = _readonly(r[_cs.R_FF])
+        self.feedback_a = _readonly(r[_cs.R_FB])
+        self.saturated = _readonly(f[_cs.F_SAT])
+        self.demanded_length_m = _readonly(r[_cs.R_DEM_L])
+        self.demanded_velocity_m_s = _readonly(r[_cs.R_DEM_V])
+        self.demanded_force_n = _readonly(r[_cs.R_DEM_F])
+        self.length_correction_m = _readonly(r[_cs.R_DL])
+        self.pose_correction = _readonly(r[_cs.R_DELTA])
+        self.compensated_dofs = _readonly(f[_cs.F_COMP])
+        self.demand_pose = _readonly(r[_cs.R_U_POSE])
+        self.demand_twist = _readonly(r[_cs.R_U_TWIST])
+        self.demand_accel = _readonly(r[_cs.R_U_ACCEL])
+        self.estimate_pose = _readonly(r[_cs.R_EST])
+        self.pid_integral_a = _readonly(r[_cs.R_INTEG])
+        self.events: Tuple[str, ...] = ()
+
+    @property
+    def t_s(self) -> float:
+        """Time of the step [s]."""
+        return float(self._s[_cs.S_T_S])
+
+    @property
+    def demand_valid(self) -> bool:
+        """The demand of this step was accepted."""
+        return bool(self._s[_cs.S_DEMAND_VALID])
+
+    @property
+    def legs_fresh(self) -> bool:
+        """Feedback was computed from a current measurement."""
+        return bool(self._s[_cs.S_FRESH])
+
+    @property
+    def estimate_converged(self) -> bool:
+        """The last forward-kinematics solve met its tolerance (and is not singular)."""
+        return bool(self._s[_cs.S_FK_CONV])
+
+    @property
+    def estimate_iterations(self) -> int:
+        """Newton iterations of the last solve."""
+        return int(self._s[_cs.S_FK_IT])
+
+    @property
+    def estimate_residual_m(self) -> float:
+        """Largest leg-length residual of the last solve [m]."""
+        return float(self._s[_cs.S_FK_RES])
+
+    @property
+    def estimate_jacobian_condition(self) -> float:
+        """Leg-Jacobian condition number at the last solve [-]; NaN unless ``monitor``."""
+        return float(self._s[_cs.S_COND_OUT])
+
+    @property
+    def estimate_valid(self) -> bool:
+        """A first estimate has converged since the last reset."""
+        return bool(self._s[_cs.S_EST_VALID])
+
+    @property
+    def saturation_events(self) -> int:
+        """Steps with a saturated leg since construction."""
+        return int(self._s[_cs.S_SAT_EVENTS])
+
+    @property
+    def rejected_demands(self) -> int:
+        """Rejected demands since construction."""
+        return int(self._s[_cs.S_REJECTED])
 
 
 class Controller:
@@ -367,24 +490,61 @@ class Controller:
     State: PID integral, task-space integral, last valid demand, last measurement and its time,
     forward-kinematics warm start, the demanded-DOF mask, episode flags. :meth:`reset` clears it.
     The core is deterministic: the same sequence of calls gives bit-identical commands.
+
+    The step runs as one compiled function (:mod:`stewart_control._compiled_step`) on state and
+    output arrays allocated here once; :meth:`step_arrays` is the allocation-free entry point
+    for loops that step the controller at 1 kHz, :meth:`step` a wrapper that copies the result
+    into a :class:`Command`.
     """
 
     def __init__(self, platform: Platform, config: Optional[ControllerConfig] = None) -> None:
-        # Load the compiled FK and feedforward now, not on the first steps of a run.
+        # Load the model's compiled code now, not on the first steps of a run.
         _compiled.ensure_loaded(platform)
         self._platform = platform
         self._config = validate_config(config if config is not None
                                        else ControllerConfig.from_params(platform.params))
         self._limit_a = float(platform.actuator.current_limit_a)
+        self._legs_table = _compiled.leg_table(platform)
+        self._ff_constants = _readonly(_compiled.pack_feedforward_constants(platform))
+        self._s, self._r, self._m, self._f = _cs.new_state()
+        # The PID's integral is the compiled step's integral row (set_gains clips it in place).
         self._pid = PID(self._gains(self._config))
-        self.saturation_events = 0
-        self.rejected_demands = 0
+        self._pid._integral_a = self._r[_cs.R_INTEG]
+        self._out = StepOutput(self._s, self._r, self._f)
+        self._ff_reason = ''
+        self._apply_config()
         self.reset()
 
     # ------------------------------------------------------------------ configuration
     @staticmethod
     def _gains(c: ControllerConfig) -> PIDGains:
         return PIDGains(c.kp_a_per_m, c.ki_a_per_m_s, c.kd_a_s_per_m, c.integral_limit_a)
+
+    def _apply_config(self) -> None:
+        """The configuration vector the compiled step reads (built once per change)."""
+        c, p = self._config, self._platform
+        v = np.zeros(_cs.N_CONFIG)
+        v[_cs.C_KP], v[_cs.C_KI], v[_cs.C_KD] = c.kp_a_per_m, c.ki_a_per_m_s, c.kd_a_s_per_m
+        v[_cs.C_ILIM] = c.integral_limit_a
+        v[_cs.C_COMP_ON] = float(c.coupling_compensation)
+        v[_cs.C_COMP_ALL] = float(c.compensation_dofs == 'all')
+        v[_cs.C_THR_M], v[_cs.C_THR_RAD] = c.demanded_threshold_m, c.demanded_threshold_rad
+        v[_cs.C_KTP], v[_cs.C_KTI] = c.k_task_p, c.k_task_i_per_s
+        v[_cs.C_LIM_M], v[_cs.C_LIM_RAD] = c.task_correction_limit_m, c.task_correction_limit_rad
+        v[_cs.C_TIMEOUT] = c.legstate_timeout_s
+        v[_cs.C_STALE_ZERO] = float(c.stale_action == 'zero')
+        v[_cs.C_NOMINAL_DT] = c.nominal_dt_s
+        v[_cs.C_LO] = p.min_length_m + c.demand_stroke_margin_m
+        v[_cs.C_HI] = p.max_length_m - c.demand_stroke_margin_m
+        v[_cs.C_COND_LIMIT] = c.demand_condition_limit
+        v[_cs.C_FK_TOL], v[_cs.C_FK_MAXIT] = c.fk_tolerance_m, c.fk_max_iterations
+        v[_cs.C_CURRENT_LIMIT] = self._limit_a
+        v[_cs.C_MODEL] = _MODEL_CODES[c.feedforward_model]
+        # forward_kinematics' defaults, and its singularity threshold
+        v[_cs.C_FK_STEP_M], v[_cs.C_FK_STEP_RAD] = 0.1, 0.2
+        v[_cs.C_FK_SINGULAR] = SINGULAR_CONDITION_THRESHOLD
+        self._c = _readonly(v)
+        self._exact = c.feedforward_model == 'exact'
 
     @property
     def config(self) -> ControllerConfig:
@@ -400,6 +560,16 @@ class Controller:
     def current_limit_a(self) -> float:
         """Symmetric motor current limit [A] (``actuator.current_limit_a``)."""
         return self._limit_a
+
+    @property
+    def saturation_events(self) -> int:
+        """Steps with at least one saturated leg since construction."""
+        return int(self._s[_cs.S_SAT_EVENTS])
+
+    @property
+    def rejected_demands(self) -> int:
+        """Rejected demands since construction."""
+        return int(self._s[_cs.S_REJECTED])
 
     def reconfigure(self, config: Optional[ControllerConfig] = None,
                     **changes: Any) -> ControllerConfig:
@@ -429,7 +599,8 @@ class Controller:
         self._config = new
         self._pid.set_gains(self._gains(new))
         if old.coupling_compensation and not new.coupling_compensation:
-            self._task_integral[:] = 0.0
+            self._r[_cs.R_TASK] = 0.0
+        self._apply_config()
         return new
 
     def set_feedforward_model(self, model: str) -> None:
@@ -438,91 +609,82 @@ class Controller:
 
     def reset(self) -> None:
         """Forget all state (integrals, held demand, measurements, estimate, episodes)."""
-        self._pid.reset()
-        self._task_integral = np.zeros(6)
-        self._last_t: Optional[float] = None
-        self._held_pose: Optional[Array] = None
-        self._held_ff: Optional[Feedforward] = None
-        self._ref_pose: Optional[Array] = None
-        self._demanded_mask = np.zeros(6, dtype=bool)
-        self._legs: Optional[Tuple[Array, Array, Array]] = None
-        self._legs_t: Optional[float] = None
-        self._estimate = np.zeros(6)
-        self._estimate_valid = False
-        self._last_fk = PoseEstimateResult(np.zeros(6), False, 0, math.nan, math.nan, False)
-        self._episodes: dict = {}
-        self._last_saturated = np.zeros(6, dtype=bool)
-
-    # ------------------------------------------------------------------ helpers
-    def _episode(self, key: str, active: bool, start: str, end: str, events: list) -> None:
-        """Report a condition once when it starts and once when it ends."""
-        was = self._episodes.get(key, False)
-        if active and not was:
-            events.append(start)
-        elif was and not active:
-            events.append(end)
-        self._episodes[key] = active
-
-    def _check_demand(self, demand: Demand
-                      ) -> Tuple[Optional[Tuple[Array, Array, Array, Feedforward, str]], str]:
-        """``(pose, twist, accel, feedforward, model failure)`` of a valid demand, or
-        ``(None, reason)`` when it must not be passed on."""
-        pose, twist, accel = _vec6(demand.pose), _vec6(demand.twist), _vec6(demand.accel)
-        if pose is None or twist is None or accel is None:
-            return None, (f'non-finite or malformed demand (pose {demand.pose!r}, twist '
-                          f'{demand.twist!r}, accel {demand.accel!r})')
-        p = self._platform
-        ff, ff_reason = self._feedforward(pose, twist, accel)
-        margin = self._config.demand_stroke_margin_m
-        lo, hi = p.min_length_m + margin, p.max_length_m - margin
-        lengths = ff.lengths_m
-        bad = (lengths < lo) | (lengths > hi)
-        if bad.any():
-            j = int(np.flatnonzero(bad)[0])
-            return None, (f'unreachable demand: leg {j + 1} length {lengths[j]:.4f} m outside '
-                          f'[{lo:.4f}, {hi:.4f}] m at pose {pose.tolist()}')
-        cond = ff.jacobian_condition
-        if not cond <= self._config.demand_condition_limit:
-            return None, (f'demand too close to a singularity: Jacobian condition {cond:.3g} '
-                          f'> {self._config.demand_condition_limit:.3g} at pose {pose.tolist()}')
-        return (pose, twist, accel, ff, ff_reason), ''
-
-    def _feedforward(self, pose: Array, twist: Array, accel: Array) -> Tuple[Feedforward, str]:
-        """Leg kinematics and the model's feedforward (eqs 34-37); if the model fails, its
-        kinematics with zero force and current, and the reason."""
-        try:
-            return feedforward(self._platform, pose, twist, accel,
-                               self._config.feedforward_model), ''
-        except StewartError as err:
-            return feedforward(self._platform, pose, twist, accel, 'none'), str(err)
-
-    def _held(self) -> Tuple[Feedforward, str]:
-        """Feedforward of the last valid pose at rest (neutral if there was none)."""
-        if self._held_pose is None:
-            self._held_pose = np.zeros(6)
-        if self._held_ff is None or self._held_ff.model != self._config.feedforward_model:
-            ff, reason = self._feedforward(self._held_pose, np.zeros(6), np.zeros(6))
-            if reason:
-                return ff, reason
-            self._held_ff = ff
-        return self._held_ff, ''
-
-    def _forward_kinematics(self, lengths: Array) -> PoseEstimateResult:
-        c = self._config
-        res = forward_kinematics(self._platform, lengths, initial_pose=self._estimate,
-                                 tol_m=c.fk_tolerance_m, max_iterations=c.fk_max_iterations,
-                                 raise_on_failure=False, check_stroke=False)
-        ok = bool(res.converged)
-        if ok:
-            self._estimate = np.asarray(res.pose, dtype=float).copy()
-            self._estimate_valid = True
-        return PoseEstimateResult(pose=self._estimate.copy(), converged=ok,
-                                  iterations=int(res.iterations),
-                                  residual_m=float(res.residual_m),
-                                  jacobian_condition=float(res.jacobian_condition),
-                                  valid=self._estimate_valid)
+        _cs.reset(self._s, self._r, self._m)
+        self._ff_reason = ''
 
     # ------------------------------------------------------------------ the step
+    def step_arrays(self, t_s: float, pose: Optional[Array], twist: Optional[Array] = None,
+                    accel: Optional[Array] = None, length_m: Optional[Array] = None,
+                    velocity_m_s: Optional[Array] = None, force_n: Optional[Array] = None,
+                    monitor: bool = True) -> StepOutput:
+        """One control step on arrays, without allocating: the 1 kHz entry point.
+
+        Parameters
+        ----------
+        t_s : float
+            Time of the step [s], as in :meth:`step`.
+        pose, twist, accel : ndarray (6,) of float64, or None
+            Demanded motion [m, rad], [m/s, rad/s], [m/s^2, rad/s^2]; ``pose=None``: no demand
+            this step (the last valid one is held at rest); ``twist``/``accel`` None: zero.
+        length_m, velocity_m_s : ndarray (6,) of float64, or None
+            Measured legs [m, m/s]; ``length_m=None``: no measurement this step.
+        force_n : ndarray (6,), optional
+            Measured axial forces [N]; not used by the law (accepted for symmetry).
+        monitor : bool
+            Compute the exact Jacobian condition number of the pose estimate this step (for
+            publishing it); False skips it (the demand check and the estimate's singularity
+            check stay exact, see docs/CONTROLLER.md).
+
+        Returns
+        -------
+        StepOutput
+            The controller's output arrays, **overwritten by the next call**.
+
+        Raises
+        ------
+        TypeError
+            An array is not a 1-D float64 array (no conversion is made on this path).
+        InvalidInputError
+            As :meth:`step`.
+
+        Notes
+        -----
+        Values are checked in the compiled step (a non-finite or wrongly sized demand is
+        rejected, a measurement ignored), as :meth:`step` does.
+        """
+        have_demand = pose is not None
+        if not have_demand:
+            pose = _ZEROS6
+        if twist is None:
+            twist = _ZEROS6
+        if accel is None:
+            accel = _ZEROS6
+        have_legs = length_m is not None
+        if not have_legs:
+            length_m = _ZEROS6
+        if velocity_m_s is None:
+            velocity_m_s = _NAN6 if have_legs else _ZEROS6
+        return self._run(t_s, pose, twist, accel, length_m, velocity_m_s, have_demand,
+                         have_legs, monitor, None)
+
+    def _run(self, t_s: float, pose: Array, twist: Array, accel: Array, length: Array,
+             velocity: Array, have_demand: bool, have_legs: bool, monitor: bool,
+             demand: Optional[Demand]) -> StepOutput:
+        s, r, m, f = self._s, self._r, self._m, self._f
+        if self._exact:
+            ev = _cs.demand_phase(t_s, pose, twist, accel, have_demand, self._legs_table,
+                                  self._ff_constants, self._c, s, r, m)
+            if s[_cs.S_NEED_FF]:
+                self._exact_feedforward()
+            ev |= _cs.feedback_phase(t_s, length, velocity, have_legs, monitor,
+                                     self._legs_table, self._ff_constants, self._c, s, r, m, f)
+        else:
+            ev = _cs.step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs,
+                          monitor, self._legs_table, self._ff_constants, self._c, s, r, m, f)
+        out = self._out
+        out.events = self._events(ev, t_s, pose, twist, accel, demand) if ev else ()
+        return out
+
     def step(self, t_s: float, demand: Optional[Demand],
              legs: Optional[LegMeasurement]) -> Command:
         """Compute the command of one control step.
@@ -542,146 +704,133 @@ class Controller:
         Returns
         -------
         Command
+            A copy of :meth:`step_arrays`' output (the estimate's condition number included).
         """
-        events: list = []
-        if self._last_t is not None and t_s < self._last_t:
-            events.append(f'time went back from {self._last_t:.6f} s to {t_s:.6f} s: '
-                          'controller reset')
-            self.reset()
-        c = self._config
-        dt_s = c.nominal_dt_s if self._last_t is None else t_s - self._last_t
-        self._last_t = t_s
-        p = self._platform
-
-        # ---- demand: validate, else hold the last valid pose at rest
         if demand is None:
-            checked, reason = None, ''
+            pose = twist = accel = _ZEROS6
         else:
-            checked, reason = self._check_demand(demand)
-        demand_valid = checked is not None
-        if demand is not None and not demand_valid:
-            self.rejected_demands += 1
-        self._episode('demand', demand is not None and not demand_valid,
-                      f'{reason}; holding the last valid demand at rest',
-                      'valid demands again', events)
-        if checked is not None:
-            pose_d, twist_d, accel_d, ff_d, ff_reason = checked
-            self._held_pose, self._held_ff = pose_d.copy(), None
-            used = Demand(pose_d.copy(), twist_d.copy(), accel_d.copy())
+            pose, twist, accel = _as6(demand.pose), _as6(demand.twist), _as6(demand.accel)
+            if pose is None or twist is None or accel is None:
+                pose = twist = accel = _NAN6
+        if legs is None:
+            length = velocity = _ZEROS6
         else:
-            ff_d, ff_reason = self._held()
-            pose_d = self._held_pose.copy()
-            used = Demand(pose_d, np.zeros(6), np.zeros(6))
-        if self._ref_pose is None:
-            self._ref_pose = pose_d.copy()
-
-        # ---- legs: accept a finite measurement; otherwise keep the last while fresh
-        if legs is not None:
-            meas = (_vec6(legs.length_m), _vec6(legs.velocity_m_s), _vec6(legs.force_n))
-            legs_ok = meas[0] is not None and meas[1] is not None
-            self._episode('legs_invalid', not legs_ok,
-                          'non-finite or malformed leg measurement ignored',
-                          'leg measurements valid again', events)
-            if legs_ok:
-                self._legs = (meas[0], meas[1], meas[2] if meas[2] is not None
-                              else np.zeros(6))
-                self._legs_t = t_s
-        fresh = (self._legs_t is not None and t_s - self._legs_t <= c.legstate_timeout_s)
-        action = ('feedforward only' if c.stale_action == 'feedforward' else 'zero current')
-        self._episode('stale', not fresh,
-                      f'no valid leg measurement for more than {c.legstate_timeout_s:g} s: '
-                      f'feedback stopped, {action}',
-                      'leg measurements fresh again: feedback resumed', events)
-
-        # ---- forward kinematics of the measured lengths (published; used by compensation)
-        if self._legs is not None and legs is not None and fresh:
-            fk = self._forward_kinematics(self._legs[0])
-            self._episode('fk', not fk.converged,
-                          f'forward kinematics did not converge (residual {fk.residual_m:.3g} m,'
-                          f' condition {fk.jacobian_condition:.3g}); holding the last estimate',
-                          'forward kinematics converging again', events)
-            self._last_fk = fk
-        else:
-            fk = self._last_fk
-
-        # ---- feedforward (eqs 34-37 on the model's forces; computed with the demand)
-        model = c.feedforward_model
-        force = ff_d.axial_force_n
-        ff = ff_d.current_a
-        self._episode('ff', bool(ff_reason), f'feedforward model {model!r} failed ({ff_reason}); '
-                      'feedforward zero',
-                      'feedforward model working again', events)
-
-        # ---- coupling compensation: task-space PI on the undemanded DOFs
-        thresholds = np.array([c.demanded_threshold_m] * 3 + [c.demanded_threshold_rad] * 3)
-        moved = np.abs(pose_d - self._ref_pose)
-        moved[3:] = np.abs(_wrap(moved[3:]))
-        # A DOF is demanded once the demand has moved it, or moves it (velocity beyond the
-        # same threshold per second), so a demand that starts with a velocity is caught at once.
-        self._demanded_mask |= (moved > thresholds) | (np.abs(used.twist) > thresholds)
-        delta = np.zeros(6)
-        dl = np.zeros(6)
-        dv = np.zeros(6)
-        comp_dofs = np.zeros(6, dtype=bool)
-        if c.coupling_compensation and fresh and fk.valid:
-            comp_dofs = (~self._demanded_mask if c.compensation_dofs == 'undemanded'
-                         else np.ones(6, dtype=bool))
-            err = pose_d - fk.pose
-            err[3:] = _wrap(err[3:])
-            err = np.where(comp_dofs, err, 0.0)
-            limits = np.array([c.task_correction_limit_m] * 3
-                              + [c.task_correction_limit_rad] * 3)
-            # Conditional integration again: hold while any leg saturated in the last step.
-            if fk.converged and not self._last_saturated.any():
-                self._task_integral = np.clip(self._task_integral
-                                              + c.k_task_i_per_s * err * dt_s, -limits, limits)
-            self._task_integral = np.where(comp_dofs, self._task_integral, 0.0)
-            delta = np.clip(c.k_task_p * err + self._task_integral, -limits, limits)
-            jac_d = ff_d.jacobian
-            jac = jac_d.copy()
-            jac[:, 3:] = jac[:, 3:] @ euler_rate_matrix(pose_d[3:])
-            dl = jac @ delta
-            # Same proportional gain on the twist error, so the PD ratio (damping) of the
-            # leg loop is kept in the compensated directions: nu = k_p,task (V_d - V_est).
-            try:
-                twist_est = np.linalg.solve(leg_jacobian(p, fk.pose), self._legs[1])
-            except np.linalg.LinAlgError:
-                twist_est = used.twist
-            nu = np.where(comp_dofs, c.k_task_p * (used.twist - twist_est), 0.0)
-            dv = jac_d @ nu
-        elif not c.coupling_compensation:
-            self._task_integral[:] = 0.0
-
-        # ---- feedback (eq 33) and saturation (eq 32)
-        if fresh:
-            l_m, v_m, _ = self._legs
-            out = self._pid.update(ff_d.lengths_m + dl - l_m, ff_d.length_rates_m_s + dv - v_m,
-                                   dt_s, offset_a=ff, limit_a=self._limit_a)
-            fb = out.output_a
-        else:
-            fb = np.zeros(6)
-            if c.stale_action == 'zero':
-                ff = np.zeros(6)
-        raw = ff + fb
-        total = np.clip(raw, -self._limit_a, self._limit_a)
-        saturated = np.abs(raw) > self._limit_a
-        self._last_saturated = saturated
-        if saturated.any():
-            self.saturation_events += 1
-
+            length, velocity = _as6(legs.length_m), _as6(legs.velocity_m_s)
+            if length is None or velocity is None:
+                length = velocity = _NAN6
+        out = self._run(float(t_s), pose, twist, accel, length, velocity, demand is not None,
+                        legs is not None, True, demand)
+        c = self._config
         return Command(
-            t_s=float(t_s), total_a=total, feedforward_a=ff, feedback_a=fb, saturated=saturated,
-            demanded_length_m=ff_d.lengths_m.copy(), demanded_velocity_m_s=(
-                ff_d.length_rates_m_s.copy() if demand_valid else np.zeros(6)),
-            demanded_force_n=force, length_correction_m=dl, pose_correction=delta,
-            compensated_dofs=comp_dofs, feedforward_model=model,
-            coupling_compensation=c.coupling_compensation, demand=used,
-            demand_valid=demand_valid, legs_fresh=fresh, pose_estimate=fk,
-            pid_integral_a=self._pid.integral_a, saturation_events=self.saturation_events,
-            rejected_demands=self.rejected_demands, events=tuple(events))
+            t_s=float(t_s), total_a=out.total_a.copy(), feedforward_a=out.feedforward_a.copy(),
+            feedback_a=out.feedback_a.copy(), saturated=out.saturated.copy(),
+            demanded_length_m=out.demanded_length_m.copy(),
+            demanded_velocity_m_s=out.demanded_velocity_m_s.copy(),
+            demanded_force_n=out.demanded_force_n.copy(),
+            length_correction_m=out.length_correction_m.copy(),
+            pose_correction=out.pose_correction.copy(),
+            compensated_dofs=out.compensated_dofs.copy(), feedforward_model=c.feedforward_model,
+            coupling_compensation=c.coupling_compensation,
+            demand=Demand(out.demand_pose.copy(), out.demand_twist.copy(),
+                          out.demand_accel.copy()),
+            demand_valid=out.demand_valid, legs_fresh=out.legs_fresh,
+            pose_estimate=PoseEstimateResult(
+                pose=out.estimate_pose.copy(), converged=out.estimate_converged,
+                iterations=out.estimate_iterations, residual_m=out.estimate_residual_m,
+                jacobian_condition=out.estimate_jacobian_condition, valid=out.estimate_valid),
+            pid_integral_a=out.pid_integral_a.copy(), saturation_events=out.saturation_events,
+            rejected_demands=out.rejected_demands, events=out.events)
+
+    # ------------------------------------------------------------------ rare paths
+    def _exact_feedforward(self) -> None:
+        """The ``exact`` model's forces and currents for the demand used (interpreted)."""
+        r, s = self._r, self._s
+        pose, twist, accel = (r[_cs.R_U_POSE].copy(), r[_cs.R_U_TWIST].copy(),
+                              r[_cs.R_U_ACCEL].copy())
+        try:
+            force = np.asarray(inverse_dynamics(self._platform, pose, twist, accel,
+                                                'exact').axial_force_n, dtype=float)
+            current = motor_current(self._platform, force, r[_cs.R_RATES].copy(),
+                                    r[_cs.R_ACC].copy(), r[_cs.R_SPIN].copy()).current_a
+        except StewartError as err:
+            r[_cs.R_DEM_F] = 0.0
+            r[_cs.R_FF] = 0.0
+            s[_cs.S_FF_FAIL] = 1.0
+            self._ff_reason = str(err)
+            return
+        r[_cs.R_DEM_F] = force
+        r[_cs.R_FF] = current
+
+    def _events(self, ev: int, t_s: float, pose: Array, twist: Array, accel: Array,
+                demand: Optional[Demand]) -> Tuple[str, ...]:
+        """The texts of the event bits (and the errors of the PID's input check)."""
+        s, r, c = self._s, self._r, self._config
+        if ev & _cs.ERRORS:
+            if ev & _cs.ERR_DT:
+                raise InvalidInputError(f'dt_s: must be finite and >= 0, got {s[_cs.S_DT]!r}.')
+            name, row = ((('error_m', _cs.R_E) if ev & _cs.ERR_E else
+                          ('error_rate_m_s', _cs.R_ED)) if ev & (_cs.ERR_E | _cs.ERR_ED)
+                         else ('offset_a', _cs.R_FF))
+            raise InvalidInputError(f'{name}: must be finite, got {r[row].tolist()}.')
+        events = []
+        if ev & _cs.EV_TIME_BACK:
+            events.append(f'time went back from {s[_cs.S_PREV_T]:.6f} s to {t_s:.6f} s: '
+                          'controller reset')
+        if ev & _cs.EV_DEMAND:
+            events.append(f'{self._demand_reason(pose, twist, accel, demand)}; holding the '
+                          'last valid demand at rest')
+        if ev & (_cs.EV_DEMAND << 1):
+            events.append('valid demands again')
+        if ev & _cs.EV_LEGS:
+            events.append('non-finite or malformed leg measurement ignored')
+        if ev & (_cs.EV_LEGS << 1):
+            events.append('leg measurements valid again')
+        if ev & _cs.EV_STALE:
+            action = 'feedforward only' if c.stale_action == 'feedforward' else 'zero current'
+            events.append(f'no valid leg measurement for more than {c.legstate_timeout_s:g} s: '
+                          f'feedback stopped, {action}')
+        if ev & (_cs.EV_STALE << 1):
+            events.append('leg measurements fresh again: feedback resumed')
+        if ev & _cs.EV_FK:
+            cond = float(s[_cs.S_FK_COND])
+            fk_j = self._m[_cs.M_FK_J]
+            if math.isnan(cond) and np.isfinite(fk_j).all():
+                cond = _compiled.condition6(fk_j)
+            events.append(f'forward kinematics did not converge (residual '
+                          f'{s[_cs.S_FK_RES]:.3g} m, condition {cond:.3g}); holding the last '
+                          'estimate')
+        if ev & (_cs.EV_FK << 1):
+            events.append('forward kinematics converging again')
+        if ev & _cs.EV_FF:
+            model = c.feedforward_model
+            reason = (self._ff_reason if self._exact else
+                      f'feedforward ({model}): the 6x6 system is singular at pose '
+                      f'{r[_cs.R_U_POSE].tolist()}.')
+            events.append(f'feedforward model {model!r} failed ({reason}); feedforward zero')
+        if ev & (_cs.EV_FF << 1):
+            events.append('feedforward model working again')
+        return tuple(events)
+
+    def _demand_reason(self, pose: Array, twist: Array, accel: Array,
+                       demand: Optional[Demand]) -> str:
+        s, c = self._s, self._config
+        code = int(s[_cs.S_REJ_CODE])
+        if code == _cs.REJ_NON_FINITE:
+            shown = ((demand.pose, demand.twist, demand.accel) if demand is not None
+                     else (pose, twist, accel))
+            return (f'non-finite or malformed demand (pose {shown[0]!r}, twist {shown[1]!r}, '
+                    f'accel {shown[2]!r})')
+        pose_list = np.asarray(pose, dtype=float).tolist()
+        if code == _cs.REJ_STROKE:
+            j = int(s[_cs.S_REJ_LEG])
+            lo, hi = self._c[_cs.C_LO], self._c[_cs.C_HI]
+            return (f'unreachable demand: leg {j + 1} length {s[_cs.S_REJ_VALUE]:.4f} m outside '
+                    f'[{lo:.4f}, {hi:.4f}] m at pose {pose_list}')
+        return (f'demand too close to a singularity: Jacobian condition '
+                f'{s[_cs.S_REJ_VALUE]:.3g} > {c.demand_condition_limit:.3g} at pose {pose_list}')
 
     # ------------------------------------------------------------------ reporting
     @property
     def demanded_dofs(self) -> Tuple[str, ...]:
         """Names of the DOFs the demand has moved since the last reset."""
-        return tuple(n for n, m in zip(_DOF_NAMES, self._demanded_mask) if m)
+        return tuple(n for n, m in zip(_DOF_NAMES, self._r[_cs.R_MASK]) if m)
