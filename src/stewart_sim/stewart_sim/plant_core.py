@@ -153,6 +153,13 @@ class PlantCore:
         values = np.asarray(currents_a, dtype=float)
         if values.shape != (6,):
             return f'expected 6 currents, got shape {values.shape}'
+        # Every step: one conversion to floats and builtins on six of them (~1 us instead of
+        # ~5 us of numpy reductions). A finite sum means finite values (NaN and inf
+        # propagate); anything else takes the checks below, which say what is wrong.
+        listed = values.tolist()
+        if math.isfinite(sum(listed)) and \
+                max(map(abs, listed)) <= self.safety.max_command_current_a:
+            return None
         if not np.all(np.isfinite(values)):
             bad = [i + 1 for i in range(6) if not math.isfinite(values[i])]
             return f'non-finite current on leg(s) {bad}'
