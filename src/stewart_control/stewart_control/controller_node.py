@@ -48,8 +48,8 @@ from sensor_msgs.msg import JointState
 from stewart_control import convert
 from stewart_control.spin import spin
 from stewart_control.controller import (COMPENSATION_DOFS, FEEDFORWARD_MODELS, STALE_ACTIONS,
-                                        Command, Controller, ControllerConfig, Demand,
-                                        LegMeasurement)
+                                        Controller, ControllerConfig, Demand, LegMeasurement,
+                                        StepOutput)
 from stewart_control.topics import (QOS_STATUS, QOS_STREAM, SERVICE_SET_FEEDFORWARD_MODEL,
                                     TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                     TOPIC_DEMAND_JOINT_STATES, TOPIC_LEG_STATE,
@@ -151,7 +151,8 @@ class ControllerNode(Node):
         self._last_legs: Optional[LegMeasurement] = None
         self._last_legs_ns: Optional[int] = None
         self._last_legs_wall = -math.inf
-        self._last: Optional[Tuple[int, int, Command]] = None   # (stamp_ns, step, command)
+        # (stamp_ns, step, output of that step, feedforward model it used)
+        self._last: Optional[Tuple[int, int, StepOutput, str]] = None
         self._step_counter = 0
         self._episodes: set = set()
         self._message = ''
@@ -401,12 +402,20 @@ class ControllerNode(Node):
             self._step_counter = 0
             if self.settings.timing_mode == 'realtime':
                 step = 0
-        cmd = self.core.step(stamp_ns * 1e-9, demand, legs)
+        # The allocation-free step: its output arrays stay valid until the next step, which
+        # is all the re-publishing of a repeated stamp needs. The exact condition number of
+        # the estimate only on the steps that publish it.
+        cmd = self.core.step_arrays(
+            stamp_ns * 1e-9, *((demand.pose, demand.twist, demand.accel)
+                               if demand is not None else (None, None, None)),
+            *((legs.length_m, legs.velocity_m_s, legs.force_n)
+              if legs is not None else (None, None, None)),
+            monitor=step % self._monitor_every == 0)
         for text in cmd.events:
             self._event(text)
-        self._last = (stamp_ns, step, cmd)
+        self._last = (stamp_ns, step, cmd, self.core.config.feedforward_model)
         self._step_counter = step + 1
-        self._publish(stamp_ns, step, cmd)
+        self._publish(*self._last)
 
     def _supervise(self) -> None:
         now = self._now_wall()
@@ -446,7 +455,7 @@ class ControllerNode(Node):
         return self._steady.now().nanoseconds * 1e-9
 
     # ------------------------------------------------------------------ publishing
-    def _publish(self, stamp_ns: int, step: int, cmd: Command) -> None:
+    def _publish(self, stamp_ns: int, step: int, cmd: StepOutput, model: str) -> None:
         need = int(self.get_parameter('wait_for_subscribers').value)
         if not self._first_sent and need > 0 and \
                 self.pub_currents.get_subscription_count() < need:
@@ -464,7 +473,7 @@ class ControllerNode(Node):
         out.demanded_length_m = [float(x) for x in cmd.demanded_length_m]
         out.demanded_velocity_m_s = [float(x) for x in cmd.demanded_velocity_m_s]
         out.demanded_force_n = [float(x) for x in cmd.demanded_force_n]
-        out.feedforward_model = cmd.feedforward_model
+        out.feedforward_model = model
         self.pub_currents.publish(out)
         if step % self._monitor_every == 0:
             self._publish_monitoring(stamp, stamp_ns, cmd)
@@ -472,17 +481,16 @@ class ControllerNode(Node):
             self._last_sat_any = bool(cmd.saturated.any())
             self._publish_status()
 
-    def _publish_monitoring(self, stamp: Any, stamp_ns: int, cmd: Command) -> None:
+    def _publish_monitoring(self, stamp: Any, stamp_ns: int, cmd: StepOutput) -> None:
         """PoseEstimate and the demanded legs as a JointState (at ``monitor_rate_hz``)."""
         est = PoseEstimate()
         est.header.stamp = stamp
         est.header.frame_id = WORLD_FRAME
-        fk = cmd.pose_estimate
-        est.pose = convert.pose_to_msg(fk.pose, self._z0)
-        est.converged = bool(fk.converged)
-        est.iterations = int(fk.iterations)
-        est.residual_m = float(fk.residual_m)
-        est.jacobian_condition = float(fk.jacobian_condition)
+        est.pose = convert.pose_to_msg(cmd.estimate_pose, self._z0)
+        est.converged = cmd.estimate_converged
+        est.iterations = cmd.estimate_iterations
+        est.residual_m = cmd.estimate_residual_m
+        est.jacobian_condition = cmd.estimate_jacobian_condition
         self.pub_estimate.publish(est)
 
         self.pub_joints.publish(convert.legs_to_joint_state(
