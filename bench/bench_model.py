@@ -2,7 +2,9 @@
 
 * batch: inverse kinematics + inverse dynamics (+ actuator current) for N samples, per model;
 * single sample, the controller's 1 kHz path: IK + ID + actuator current, per model, as three
-  separate calls and with the IK reused by the ID (``kinematics=``); latency distributions;
+  separate calls and with the IK reused by the ID (``kinematics=``), as one ``feedforward()``
+  call, and as ``_compiled.feedforward_into()`` (no condition number, into preallocated
+  arrays: what the compiled controller step runs); latency distributions;
 * forward kinematics: warm start (the controller's estimate of the last step) and cold start;
 * the plant: one 1 ms RK4 step of the exact model (compiled, and the interpreted backend),
   and a step plus ``outputs()`` (what the simulator node does), with the real-time factor
@@ -66,6 +68,18 @@ class Model:
         self.models = tuple(self.dyn.MODELS)
         self.reuse = 'kinematics' in self.dyn.inverse_dynamics.__code__.co_varnames
         self.feedforward = getattr(pkg, 'feedforward', None)   # one compiled call (new tree)
+        # The controller step's form: no condition number, into preallocated arrays.
+        self.ff_into = None
+        try:
+            jit = importlib.import_module(f'{sub}._compiled')
+        except ImportError:
+            jit = None
+        if jit is not None and hasattr(jit, 'feedforward_into'):
+            self.jit = jit
+            self.ff_into = jit.feedforward_into
+            self.ff_legs = jit.leg_table(self.platform)
+            self.ff_consts = jit.pack_feedforward_constants(self.platform)
+            self.ff_out, self.ff_jac = np.empty((6, 6)), np.empty((6, 6))
 
     def chain(self, model: str, pose: np.ndarray, twist: np.ndarray, accel: np.ndarray,
               reuse: bool) -> None:
@@ -209,6 +223,11 @@ def main() -> int:
             if m.feedforward is not None:
                 fns[f'{v}|feedforward() {model} (one call)'] = (
                     lambda m=m, model=model: m.feedforward(m.platform, p1, v1, a1, model))
+            if m.ff_into is not None and model in m.jit.FEEDFORWARD_MODELS:
+                code = m.jit.FEEDFORWARD_MODELS.index(model)
+                fns[f'{v}|feedforward_into() {model}'] = (
+                    lambda m=m, code=code: m.ff_into(p1, v1, a1, m.ff_legs, m.ff_consts, code,
+                                                     m.ff_out, m.ff_jac))
     results['single'] = _interleaved(fns, args.calls)
     _report('Single sample (the 1 kHz path), per call', results['single'], order)
 
@@ -255,9 +274,10 @@ def main() -> int:
         step = results['plant']['new|plant step + outputs() (simulator node)']
         if chain:
             total = chain['median_us'] + fk['median_us'] + step['median_us']
-            print(f'  plant + controller model calls (FK + feedforward + step + outputs) '
+            print(f'  plant + the public model calls (FK + feedforward() + step + outputs) '
                   f'in one process: {total:.0f} us per 1 ms -> {1000.0 / total:.2f}x real time'
-                  ' (bench/bench_loop.py measures the whole controller core)')
+                  ' (the controller runs them inside its compiled step, without their Python '
+                  'calls: bench/bench_loop.py measures the loop)')
 
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as out:
