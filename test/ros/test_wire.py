@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
 from stewart_interfaces.msg import ActuatorCurrents, LegState, PlatformMotion, PoseEstimate
-from stewart_model.rotations import quaternion_from_rpy
+from stewart_model.rotations import quaternion_from_rpy, rpy_from_quaternion
 from stewart_ros import convert, wire
 from stewart_ros.types import canonical_cdr
 
@@ -131,6 +131,14 @@ def test_boundary_quaternion_agrees_with_the_batch_model(rpy):
     q = wire.quaternion_xyzw(*rpy)
     np.testing.assert_allclose(q, quaternion_from_rpy(rpy), rtol=0, atol=4e-16)
     assert math.isclose(sum(x * x for x in q), 1.0, rel_tol=1e-14)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(min_value=-1.0, max_value=1.0), min_size=4, max_size=4).filter(
+    lambda q: sum(x * x for x in q) > 1e-6))
+def test_boundary_angles_agree_with_the_batch_model(q):
+    np.testing.assert_allclose(wire.rpy_of_quaternion(*q), rpy_from_quaternion(np.array(q)),
+                               rtol=0, atol=1e-14)
 
 
 def test_decoders_reject_bad_bytes_with_a_reason():

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from stewart_sim.analysis import compare_bags
-from stewart_sim.bag_io import bag_topics
+from stewart_sim.bag_io import bag_topics, compare_bags_exact
 from stewart_sim.procs import resolve_executable
 
 SHORT_HEAVE = ['--set', 'trajectory.rise_s=1.2', '--set', 'trajectory.hold_s=0.2',
@@ -56,11 +55,11 @@ def test_heave_is_tracked_through_three_processes(short_runs) -> None:
     # Feedforward dominates the feedback (the paper's third conclusion) with 'enhanced'.
     legs = metrics['legs'].values()
     assert all(leg['feedback_rms_a'] < 0.2 * leg['feedforward_rms_a'] for leg in legs)
-    # Every step is in the bag, one command per plant step.
+    # Every step is in the bag, one command per plant step, up to the defined end time.
     n = metrics['samples']
-    assert n['currents'] == n['leg_state'] - 1 or n['currents'] == n['leg_state']
+    assert n['currents'] == n['leg_state'] == 3401       # steps 0..3400 (2.9 s + 0.5 s settle)
     assert {'/platform/demand', '/platform/true_motion', '/legs/currents', '/legs/state',
-            '/joint_states', '/clock'} <= set(bag_topics(folder / 'bag'))
+            '/joint_states', '/plant/status'} <= set(bag_topics(folder / 'bag'))
     assert len(list(folder.glob('fig_*.png'))) == 4
 
 
@@ -68,12 +67,8 @@ def test_heave_is_tracked_through_three_processes(short_runs) -> None:
 @pytest.mark.slow
 @pytest.mark.timeout(1200)  # includes the two runs of the module fixture
 def test_lockstep_runs_are_bit_identical(short_runs) -> None:
-    # Everything on simulated time; the status topics carry wall-clock rates and are left out.
-    topics = ['/clock', '/platform/demand', '/platform/true_motion', '/legs/currents',
-              '/legs/state', '/joint_states', '/controller/pose_estimate']
-    # After the trajectory reports DONE the plant keeps stepping until the orchestrator stops
-    # it, so the two bags' tails differ by a few steps (1 % allowed); every common stamp must
-    # agree to the bit.
-    report = compare_bags(short_runs[0] / 'bag', short_runs[1] / 'bag', tolerance=0.0,
-                          field_tolerances={}, topics=topics, max_unmatched_fraction=0.01)
-    assert report.passed, report
+    """Two runs of one scenario: the same bag, every message of every recorded topic (statuses
+    included: in lockstep they are functions of simulated time too), same count, same bytes."""
+    diff = compare_bags_exact(short_runs[0] / 'bag', short_runs[1] / 'bag')
+    assert diff.identical, diff
+    assert len(diff.topics) == 10

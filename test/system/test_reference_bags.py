@@ -1,6 +1,8 @@
 """Tests through the reference bags of the two paper scenarios (bags/).
 
-(a) a fresh lockstep run of each scenario, recorded the same way, matches its reference bag;
+(a) a fresh lockstep run of each scenario, recorded the same way, equals its reference bag
+    message for message (exactly, on a machine with the recording's fingerprint; elsewhere
+    within stated rounding bounds, see below);
 (b) the analysis of each reference bag gives the documented metrics (bags/<scenario>.
     expected_metrics.json, written by tools/record_reference_bags.sh), and its headline numbers
     agree with an independent computation straight from the bag's messages;
@@ -20,16 +22,16 @@ import numpy as np
 import pytest
 
 from stewart_sim.analysis import compare_bags, compute_metrics, load_run
+from stewart_sim.bag_io import bag_custom_data, compare_bags_exact
 from stewart_sim.procs import resolve_executable, ros_environment, start_node
+from stewart_sim.scenario import machine_fingerprint
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ('heave_300mm', 'roll_13deg')
 RECORD_RATE_HZ = 100.0
-# On simulated time only: status topics carry wall-clock rates and are left out.
-DETERMINISTIC_TOPICS = ['/clock', '/platform/demand', '/platform/true_motion', '/legs/currents',
-                        '/legs/state', '/joint_states', '/controller/pose_estimate']
-# Lockstep runs are bit-identical on one machine; these bounds allow another machine's BLAS
-# to round differently (a closed loop keeps such differences at their own size).
+# Lockstep runs are bit-identical on one machine (same CPU, numpy and numba: the bag's
+# stewart/machine). On another machine libm and BLAS may round the last bits differently; a
+# closed loop keeps such differences at their own size, so these bounds apply only there.
 TOLERANCE = 1e-7
 FIELD_TOLERANCES = {'/legs/state/force_n': 1e-4, '/joint_states/effort': 1e-4,
                     '/legs/currents': 1e-6, '/controller/pose_estimate/jacobian_condition': 1e-6}
@@ -120,20 +122,29 @@ def test_headline_metrics_agree_with_an_independent_computation(scenario: str) -
         assert leg['feedback_rms_a'] == pytest.approx(np.sqrt(np.mean(fb[:, i] ** 2)), rel=1e-6)
 
 
-@pytest.mark.graph
 @pytest.mark.slow
-@pytest.mark.timeout(1500)  # a full 17.5 s roll run takes ~100 s here; room for a loaded CI
+@pytest.mark.timeout(1500)
 @pytest.mark.parametrize('scenario', SCENARIOS)
-def test_fresh_lockstep_run_matches_reference_bag(scenario: str, tmp_path: Path) -> None:
-    env = ros_environment()
+def test_fresh_lockstep_run_equals_reference_bag(scenario: str, tmp_path: Path) -> None:
+    """A fresh run (in-process engine: test_engines.py holds the DDS engine to it) equals the
+    reference bag message for message."""
     exe = resolve_executable('stewart_sim', 'stewart-sim')
-    out = subprocess.run([str(exe), 'run', scenario, '--out', str(tmp_path / 'run'),
-                          '--record-rate-hz', str(RECORD_RATE_HZ), '--no-analysis'],
-                         env=env, capture_output=True, text=True, timeout=1800)
+    out = subprocess.run([str(exe), 'run', scenario, '--engine', 'inprocess', '--out',
+                          str(tmp_path / 'run'), '--record-rate-hz', str(RECORD_RATE_HZ),
+                          '--no-analysis'], env=ros_environment(), capture_output=True,
+                         text=True, timeout=1800)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    report = compare_bags(ref_bag(scenario), tmp_path / 'run' / 'bag', tolerance=TOLERANCE,
-                          field_tolerances=FIELD_TOLERANCES, topics=DETERMINISTIC_TOPICS,
-                          max_unmatched_fraction=0.01)  # the tail after DONE (shutdown timing)
+    fresh, ref = tmp_path / 'run' / 'bag', ref_bag(scenario)
+    same_machine = bag_custom_data(ref).get('stewart/machine') == machine_fingerprint()
+    diff = compare_bags_exact(ref, fresh, ignore_custom=('stewart/engine', 'stewart/machine',
+                                                        'stewart/plant_params',
+                                                        'stewart/controller_params'))
+    if same_machine:
+        assert diff.identical, diff
+        return
+    # Another machine: the same messages (count, stamps), values within the bounds above.
+    report = compare_bags(ref, fresh, tolerance=TOLERANCE, field_tolerances=FIELD_TOLERANCES,
+                          max_unmatched_fraction=0.0)
     assert report.passed, report
 
 

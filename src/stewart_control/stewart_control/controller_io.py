@@ -28,7 +28,7 @@ from stewart_ros.types import canonical_cdr
 from stewart_ros.topics import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS,
                                 TOPIC_DEMAND_JOINT_STATES, TOPIC_POSE_ESTIMATE, WORLD_FRAME)
 
-from .controller import Command, Controller, Demand, LegMeasurement
+from .controller import Controller, StepOutput
 
 __all__ = ['ControllerIO', 'ControllerIOConfig', 'Outputs']
 
@@ -64,11 +64,13 @@ class ControllerIO:
         self.config = config
         self._log = log
         self._z0 = core.platform.neutral_height_m
-        self._demands: dict[int, Demand] = {}
-        self._pending: Optional[Tuple[int, LegMeasurement]] = None
-        self.latest_demand: Optional[Demand] = None
+        self._demands: dict[int, wire.Motion] = {}
+        self._pending: Optional[wire.Legs] = None
+        self.latest_demand: Optional[wire.Motion] = None
         self.latest_demand_ns: Optional[int] = None
-        self.last: Optional[Tuple[int, int, Command]] = None    # (stamp_ns, step, command)
+        # (stamp_ns, step, output of the core): the output's arrays are the core's, valid
+        # until its next step.
+        self.last: Optional[Tuple[int, int, StepOutput]] = None
         self.message = ''
         self._sat_any = False
         self.rejected_inputs = 0
@@ -78,7 +80,7 @@ class ControllerIO:
     @property
     def waiting_for_demand_ns(self) -> Optional[int]:
         """Stamp of the LegState that waits for its demand (lockstep), else None."""
-        return self._pending[0] if self._pending is not None else None
+        return self._pending.stamp_ns if self._pending is not None else None
 
     @property
     def last_step(self) -> int:
@@ -123,16 +125,17 @@ class ControllerIO:
         self._log(level, text)
         return self.status()
 
-    def _outputs(self, stamp_ns: int, step: int, cmd: Command, periodic: bool) -> Outputs:
+    def _outputs(self, stamp_ns: int, step: int, cmd: StepOutput, monitor: bool,
+                 periodic: bool) -> Outputs:
         out: Outputs = [(TOPIC_CURRENTS, wire.encode_currents(
             stamp_ns, step, cmd.total_a, cmd.feedforward_a, cmd.feedback_a, cmd.saturated,
             cmd.demanded_length_m, cmd.demanded_velocity_m_s, cmd.demanded_force_n,
-            cmd.feedforward_model))]
-        if step % self.config.monitor_every == 0:
-            fk = cmd.pose_estimate
+            self.core.config.feedforward_model))]
+        if monitor:
             out.append((TOPIC_POSE_ESTIMATE, wire.encode_pose_estimate(
-                stamp_ns, fk.pose, self._z0, fk.converged, fk.iterations, fk.residual_m,
-                fk.jacobian_condition)))
+                stamp_ns, cmd.estimate_pose, self._z0, cmd.estimate_converged,
+                cmd.estimate_iterations, cmd.estimate_residual_m,
+                cmd.estimate_jacobian_condition)))
             out.append((TOPIC_DEMAND_JOINT_STATES, wire.encode_joint_state(
                 stamp_ns, cmd.demanded_length_m, cmd.demanded_velocity_m_s,
                 cmd.demanded_force_n)))
@@ -150,26 +153,24 @@ class ControllerIO:
         return out
 
     # -- inputs -------------------------------------------------------------------------------
-    def _decode_demand(self, data: bytes) -> Optional[Tuple[int, Demand]]:
+    def _decode_demand(self, data: bytes) -> Optional[wire.Motion]:
         try:
-            m = wire.decode_motion(data, self._z0)
+            return wire.decode_motion(data, self._z0)
         except wire.WireError as err:
             self.rejected_inputs += 1
             self._once('bad_demand', f'malformed demand ignored: {err}', 'error')
             return None
-        return m.stamp_ns, Demand(m.pose, m.twist, m.accel)
 
-    def _decode_legs(self, data: bytes) -> Optional[Tuple[int, LegMeasurement]]:
+    def _decode_legs(self, data: bytes) -> Optional[wire.Legs]:
         try:
-            legs = wire.decode_leg_state(data)
+            return wire.decode_leg_state(data)
         except wire.WireError as err:
             self.rejected_inputs += 1
             self._once('bad_legs', f'malformed LegState ignored: {err}', 'error')
             return None
-        return legs.stamp_ns, LegMeasurement(legs.length_m, legs.velocity_m_s, legs.force_n)
 
-    def compute(self, stamp_ns: int, step: int, demand: Optional[Demand],
-                legs: Optional[LegMeasurement], periodic: bool) -> Outputs:
+    def compute(self, stamp_ns: int, step: int, demand: Optional[wire.Motion],
+                legs: Optional[wire.Legs], periodic: bool) -> Outputs:
         """One control step: the core's command and the messages that carry it."""
         pre: Outputs = []
         if self.last is not None and stamp_ns < self.last[0]:
@@ -177,41 +178,48 @@ class ControllerIO:
                 f'LegState time went back ({self.last[0]} -> {stamp_ns} ns): plant reset, '
                 'controller reset')))
             self.core.reset()
-        cmd = self.core.step(stamp_ns * 1e-9, demand, legs)
+        # The exact condition number of the estimate only on the steps that publish it.
+        monitor = step % self.config.monitor_every == 0
+        cmd = self.core.step_arrays(
+            stamp_ns * 1e-9, *((demand.pose, demand.twist, demand.accel) if demand is not None
+                               else (None, None, None)),
+            *((legs.length_m, legs.velocity_m_s, legs.force_n) if legs is not None
+              else (None, None, None)), monitor=monitor)
         self.last = (stamp_ns, step, cmd)
-        return pre + self._outputs(stamp_ns, step, cmd, periodic)
+        return pre + self._outputs(stamp_ns, step, cmd, monitor, periodic)
 
     # -- lockstep -----------------------------------------------------------------------------
     def on_lockstep_demand(self, data: bytes) -> Outputs:
         """Store a demand by stamp; compute the waiting step if it was this demand's."""
-        decoded = self._decode_demand(data)
-        if decoded is None:
+        demand = self._decode_demand(data)
+        if demand is None:
             return []
-        stamp_ns, demand = decoded
+        stamp_ns = demand.stamp_ns
         self._demands[stamp_ns] = demand
         self.latest_demand, self.latest_demand_ns = demand, stamp_ns
-        if self._pending is not None and self._pending[0] == stamp_ns:
+        if self._pending is not None and self._pending.stamp_ns == stamp_ns:
             return self._run_pending()
         return []
 
     def on_lockstep_legs(self, data: bytes) -> Outputs:
         """Take the LegState of a step; compute now if its demand is there, else wait."""
-        decoded = self._decode_legs(data)
-        if decoded is None:
+        legs = self._decode_legs(data)
+        if legs is None:
             return []
-        stamp_ns, legs = decoded
+        stamp_ns = legs.stamp_ns
         if self.last is not None and stamp_ns == self.last[0]:
             self._once(f'repeat{stamp_ns}', f'LegState stamped {stamp_ns} ns arrived twice; '
                        'its command was already sent', 'info')
             return []
-        self._pending = (stamp_ns, legs)
+        self._pending = legs
         if stamp_ns in self._demands:
             return self._run_pending()
         return []
 
     def _run_pending(self) -> Outputs:
         assert self._pending is not None
-        stamp_ns, legs = self._pending
+        legs = self._pending
+        stamp_ns = legs.stamp_ns
         self._pending = None
         demand = self._demands.pop(stamp_ns)
         for old in [s for s in self._demands if s < stamp_ns]:
@@ -228,16 +236,16 @@ class ControllerIO:
     # -- realtime -----------------------------------------------------------------------------
     def on_realtime_demand(self, data: bytes) -> None:
         """Keep the latest demand (zero-order hold)."""
-        decoded = self._decode_demand(data)
-        if decoded is not None:
-            self.latest_demand_ns, self.latest_demand = decoded
+        demand = self._decode_demand(data)
+        if demand is not None:
+            self.latest_demand_ns, self.latest_demand = demand.stamp_ns, demand
 
     def on_realtime_legs(self, data: bytes, step: int) -> Tuple[Outputs, Optional[int]]:
         """A command on this LegState with the latest demand; returns (outputs, stamp)."""
-        decoded = self._decode_legs(data)
-        if decoded is None:
+        legs = self._decode_legs(data)
+        if legs is None:
             return [], None
-        stamp_ns, legs = decoded
+        stamp_ns = legs.stamp_ns
         if self.last is not None and stamp_ns < self.last[0]:
             step = 0
         return self.compute(stamp_ns, step, self.latest_demand, legs, periodic=False), stamp_ns

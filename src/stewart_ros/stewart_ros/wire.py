@@ -109,16 +109,21 @@ def quaternion_xyzw(roll: float, pitch: float, yaw: float) -> tuple[float, float
 def rpy_of_quaternion(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, float]:
     """``(roll, pitch, yaw)`` of a quaternion, normalised first (NaNs for a zero/non-finite one).
 
-    Same convention and arithmetic as :func:`stewart_ros.convert.pose_from_msg`.
+    The scalar form of :func:`stewart_model.rotations.rpy_from_quaternion` (quaternion ->
+    matrix -> angles, the same formulas), the one conversion used at the ROS boundary by
+    :mod:`stewart_ros.convert` and the decoders here; agrees with the batch form to rounding
+    (``test_wire.py``).
     """
-    from stewart_model.rotations import rpy_from_quaternion
-
-    q = np.array([qx, qy, qz, qw])
-    norm = float(np.linalg.norm(q))
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     if not math.isfinite(norm) or norm < 1e-9:
         return (math.nan, math.nan, math.nan)
-    r = rpy_from_quaternion(q / norm)
-    return float(r[0]), float(r[1]), float(r[2])
+    x, y, z, w = qx / norm, qy / norm, qz / norm, qw / norm
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    r10 = 2.0 * (x * y + z * w)
+    r20 = 2.0 * (x * z - y * w)
+    r21 = 2.0 * (y * z + x * w)
+    r22 = 1.0 - 2.0 * (x * x + y * y)
+    return (math.atan2(r21, r22), math.atan2(-r20, math.hypot(r00, r10)), math.atan2(r10, r00))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -44,6 +44,7 @@ class DdsResult:
     domain_id: int
     stalls: list[dict[str, Any]] = field(default_factory=list)
     counts: dict[str, dict[str, int]] = field(default_factory=dict)
+    stepping_wall_s: float = 0.0    # from the plant's first step to the end (no start-up)
 
 
 def param_args(params: dict[str, Any]) -> list[str]:
@@ -171,12 +172,12 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
         # so it closes the bag with every message it was sent.
         for proc in procs[1:]:
             proc.stop()
-        if procs:
-            code = procs[0].stop(timeout_s=15.0)
-            if code not in (0, -2, 130) and bag.exists():
-                say(f'recorder exited with {code}; the bag may be incomplete')
+        recorder_code = procs[0].stop(timeout_s=30.0) if procs else None
         monitor.close()
         del hold
+    if not (bag / 'metadata.yaml').is_file():
+        raise RunError(f'the recorder did not close {bag} (exit code {recorder_code}); see '
+                       f"{out / 'logs' / 'recorder.log'}")
     result.wall_time_s = time.monotonic() - wall0
     return result
 
@@ -196,6 +197,8 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
     deadline = time.monotonic() + timeout_s
     last_print = last_stall_print = 0.0
     last_step = 0
+    last_late = ''
+    first_step_wall: tuple[float, int] | None = None
     producers = ('plant', 'controller', 'trajectory')
     dt = 1.0 / spec.step_rate_hz
     end_step = int(round(spec.end_time_s * spec.step_rate_hz))
@@ -215,8 +218,8 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
         if late is not None:
             node, what, waited = late
             stall_since.setdefault(node, now)
-            if now - last_stall_print > 5.0:
-                last_stall_print = now
+            if now - last_stall_print > 5.0 or node != last_late:
+                last_stall_print, last_late = now, node
                 say(f'lockstep stalled {waited:.1f} s (wall): {what}; late node: {node}')
             if waited > stall_abort_s:
                 result.stalls.append({'late_node': node, 'what': what, 'waited_s': waited})
@@ -225,11 +228,20 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
                                'stops rather than continue with different data.')
         else:
             for node, since in stall_since.items():
-                result.stalls.append({'late_node': node, 'waited_s': now - since})
+                result.stalls.append({'late_node': node, 'waited_s': round(now - since, 3)})
+                say(f'lockstep continues: {node} was late for {now - since:.1f} s (wall); '
+                    'nothing computed or recorded changed')
             stall_since.clear()
+            last_late = ''
         done = all(n in reports and reports[n].state == LockstepReport.STATE_FINISHED
                    for n in producers)
+        plant = reports.get('plant')
+        if first_step_wall is None and plant is not None and plant.step > 0:
+            first_step_wall = (now, plant.step)
         if done and _recorded_everything(spec, reports):
+            if first_step_wall is not None:
+                wall, step = first_step_wall
+                result.stepping_wall_s = (now - wall) * end_step / max(end_step - step, 1)
             result.steps = end_step
             result.sim_time_s = end_step * dt
             result.counts = {n: dict(zip(r.topics, r.counts)) for n, r in reports.items()}

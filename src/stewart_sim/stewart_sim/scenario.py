@@ -30,7 +30,7 @@ from stewart_ros.topics import (DEFAULT_RECORDED_TOPICS, RECORDER_ACK_EVERY_STEP
 
 __all__ = ['ENGINES', 'TIMING_MODES', 'NODES', 'RunSpec', 'RunError', 'ScenarioError',
            'DEFAULT_TIMEOUT_S', 'DEFAULT_STALL_ABORT_S', 'load_scenarios',
-           'build_run_spec', 'apply_overrides', 'parse_override']
+           'build_run_spec', 'apply_overrides', 'parse_override', 'machine_fingerprint']
 
 ENGINES = ('dds', 'inprocess')
 TIMING_MODES = ('lockstep', 'realtime')
@@ -95,6 +95,39 @@ class RunSpec:
                 'end_time_s': self.end_time_s, 'step_rate_hz': self.step_rate_hz,
                 'recorded_topics': list(self.recorded_topics),
                 'parameters': copy.deepcopy(self.sections)}
+
+
+def machine_fingerprint() -> str:
+    """CPU model and the numerics' versions: what may change a result's last bits.
+
+    Stored in every bag (``stewart/machine``): two lockstep runs on machines with the same
+    fingerprint give identical bags; elsewhere libm/BLAS may round differently.
+    """
+    import platform
+
+    import numpy
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        import numba
+        jit = f'numba {numba.__version__}'
+    except ImportError:
+        jit = 'no numba'
+    return f'{cpu}; numpy {numpy.__version__}; {jit}'
+
+
+def _sha256(path: str) -> str:
+    """Content hash of a parameter file: what the run used, wherever the file lives."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _share(package: str) -> Path:
@@ -260,7 +293,10 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
         'stewart/neutral_height_m': repr(float(
             build_platform(load_params(plant_file)).neutral_height_m)),
         'stewart/plant_params': plant_file, 'stewart/controller_params': ctrl_file,
+        'stewart/plant_params_sha256': _sha256(plant_file),
+        'stewart/controller_params_sha256': _sha256(ctrl_file),
         'stewart/end_time_s': repr(end_time_s),
+        'stewart/machine': machine_fingerprint(),
         'stewart/feedforward_model': str(sections['controller'].get('feedforward_model',
                                                                     'enhanced')),
         'stewart/coupling_compensation': str(bool(sections['controller'].get(

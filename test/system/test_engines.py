@@ -1,0 +1,163 @@
+"""Lockstep is a function of its inputs, and both engines write the same bag.
+
+* For both paper scenarios the DDS engine (plant, controller, trajectory, recorder as node
+  processes, started as ``ros2 run`` does) and the in-process engine write bags that are equal
+  message for message: the same topics, types and QoS metadata, and per topic the same
+  sequence of log times and CDR bytes (``bag_io.compare_bags_exact``; only the
+  ``stewart/engine`` custom datum says which engine made it).
+* A DDS lockstep run with two CPU hogs on this two-core machine, with first the controller and
+  then the trajectory frozen (SIGSTOP) for 3 s mid-run, writes the same bag as an undisturbed
+  run, and the orchestrator names the late node while it waits.
+* A stall longer than ``--stall-abort`` ends the run with an error naming the late node.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from stewart_sim.bag_io import bag_custom_data, compare_bags_exact
+from stewart_sim.procs import resolve_executable, ros_environment
+
+SHORT_HEAVE = ['--set', 'trajectory.rise_s=1.2', '--set', 'trajectory.hold_s=0.2',
+               '--set', 'trajectory.final_hold_s=0.2', '--set', 'trajectory.start_delay_s=0.1']
+
+
+def stewart_sim(args: list[str], timeout_s: float = 1500) -> subprocess.CompletedProcess:
+    exe = resolve_executable('stewart_sim', 'stewart-sim')
+    return subprocess.run([str(exe), *args], env=ros_environment(), capture_output=True,
+                          text=True, timeout=timeout_s)
+
+
+def _children(pid: int) -> list[int]:
+    """Every descendant process of ``pid`` (from /proc)."""
+    parents: dict[int, int] = {}
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / 'stat').read_text()
+            except OSError:
+                continue
+            parents[int(entry.name)] = int(stat.rsplit(')', 1)[1].split()[1])
+    out, frontier = [], [pid]
+    while frontier:
+        p = frontier.pop()
+        kids = [c for c, pp in parents.items() if pp == p]
+        out += kids
+        frontier += kids
+    return out
+
+
+def _node_pid(orchestrator: int, executable: str) -> int:
+    for pid in _children(orchestrator):
+        try:
+            cmd = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if any(part.endswith(f'/{executable}'.encode()) for part in cmd):
+            return pid
+    raise AssertionError(f'no {executable} process under {orchestrator}')
+
+
+@pytest.mark.graph
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+@pytest.mark.parametrize('scenario', ['heave_300mm', 'roll_13deg'])
+def test_dds_and_inprocess_engines_write_identical_bags(scenario: str, tmp_path: Path) -> None:
+    for engine in ('dds', 'inprocess'):
+        out = stewart_sim(['run', scenario, '--engine', engine, '--out', str(tmp_path / engine),
+                           '--no-analysis'])
+        assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    diff = compare_bags_exact(tmp_path / 'dds' / 'bag', tmp_path / 'inprocess' / 'bag')
+    assert diff.identical, diff
+    assert diff.topics['/legs/currents'] == diff.topics['/legs/state'] > 1000
+    assert bag_custom_data(tmp_path / 'dds' / 'bag')['stewart/engine'] == 'dds'
+    assert bag_custom_data(tmp_path / 'inprocess' / 'bag')['stewart/engine'] == 'inprocess'
+
+
+def _hog() -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+
+
+@pytest.mark.graph
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_lockstep_bag_is_the_same_under_load_and_frozen_peers(tmp_path: Path) -> None:
+    reference = stewart_sim(['run', 'heave_300mm', '--engine', 'inprocess', '--out',
+                             str(tmp_path / 'quiet'), '--no-analysis', *SHORT_HEAVE])
+    assert reference.returncode == 0, reference.stderr[-3000:]
+    exe = resolve_executable('stewart_sim', 'stewart-sim')
+    hogs = [_hog(), _hog()]
+    lines: list[str] = []
+    proc = subprocess.Popen([str(exe), 'run', 'heave_300mm', '--out', str(tmp_path / 'loaded'),
+                             '--no-analysis', *SHORT_HEAVE], env=ros_environment(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, '')),
+                              daemon=True)
+    reader.start()
+    frozen: list[str] = []
+    try:
+        for victim in ('controller', 'trajectory'):
+            # Wait until the run is well under way (progress lines name the simulated time).
+            deadline = time.monotonic() + 600
+            while sum('%)' in line for line in lines) < 2 * (len(frozen) + 1):
+                assert proc.poll() is None, ''.join(lines)[-3000:]
+                assert time.monotonic() < deadline, 'no progress'
+                time.sleep(0.05)
+            pid = _node_pid(proc.pid, victim)
+            os.kill(pid, signal.SIGSTOP)
+            time.sleep(3.0)
+            os.kill(pid, signal.SIGCONT)
+            frozen.append(victim)
+        assert proc.wait(timeout=900) == 0, ''.join(lines)[-3000:]
+    finally:
+        for h in hogs:
+            h.kill()
+        if proc.poll() is None:
+            proc.kill()
+        reader.join(timeout=5)
+    text = ''.join(lines)
+    assert frozen == ['controller', 'trajectory']
+    assert 'late node: controller' in text and 'late node: trajectory' in text, text[-3000:]
+    diff = compare_bags_exact(tmp_path / 'quiet' / 'bag', tmp_path / 'loaded' / 'bag')
+    assert diff.identical, diff
+
+
+@pytest.mark.graph
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_a_stall_beyond_stall_abort_ends_the_run_naming_the_late_node(tmp_path: Path) -> None:
+    exe = resolve_executable('stewart_sim', 'stewart-sim')
+    proc = subprocess.Popen([str(exe), 'run', 'heave_300mm', '--out', str(tmp_path / 'run'),
+                             '--no-analysis', '--stall-abort', '3', *SHORT_HEAVE],
+                            env=ros_environment(), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, '')),
+                              daemon=True)
+    reader.start()
+    try:
+        deadline = time.monotonic() + 300
+        while not any('%)' in line for line in lines):
+            assert proc.poll() is None and time.monotonic() < deadline, ''.join(lines)[-3000:]
+            time.sleep(0.05)
+        pid = _node_pid(proc.pid, 'controller')
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            code = proc.wait(timeout=120)
+        finally:
+            os.kill(pid, signal.SIGCONT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        reader.join(timeout=5)
+    text = ''.join(lines)
+    assert code == 1, text[-3000:]
+    assert 'lockstep stalled' in text and 'late node: controller' in text, text[-3000:]
+    assert 'stops rather than continue with different data' in text
