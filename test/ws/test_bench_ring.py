@@ -1,0 +1,26 @@
+"""Smoke test of bench/bench_ring.py, so the benchmark cannot silently rot (no timing asserted)."""
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+from pathlib import Path
+
+import pytest
+
+_BENCH = Path(__file__).resolve().parents[2] / 'bench' / 'bench_ring.py'
+
+
+@pytest.mark.graph
+def test_two_process_ring_runs_and_leaves_no_children(ros_domain_id: int) -> None:
+    spec = importlib.util.spec_from_file_location('bench_ring', _BENCH)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    result = bench.measure_ring(2, 0.5, raw=False, executor='single', extra_publishes=0,
+                                repeats=1, warmup_seconds=0.2, domain_id=ros_domain_id)
+    assert result['status'] == 'ok', result['message']
+    assert math.isfinite(result['rounds_per_s']) and result['rounds_per_s'] > 0
+    assert all(code is not None for code in result['child_exit_codes'])
+    for pid in result['child_pids']:
+        assert not os.path.exists(f'/proc/{pid}'), f'child {pid} still exists'
