@@ -408,20 +408,33 @@ def _breakdown_main(args: argparse.Namespace) -> int:
     costs['Clock_build_and_publish_unmatched_us'] = per_call_us(
         lambda: clock_pub.publish(Clock()))
     # One spin_once dispatch of a ready guard condition: the Python executor's cost per
-    # callback (wait-set rebuild + wait + dispatch), with and without the parameter services.
+    # callback (wait-set rebuild + wait + dispatch), with and without the parameter services;
+    # the two take turns in blocks, so a changing load hits both alike.
+    dispatchers: dict[str, Callable[[], None]] = {}
+    cleanup: list[Callable[[], None]] = []
     for label, lean in (('default_node', False), ('lean_node', True)):
         n = rclpy.create_node(f'bench_ring_breakdown_{label}', start_parameter_services=not lean)
         gc = n.create_guard_condition(lambda: None)
         ex = SingleThreadedExecutor(context=n.context)
         ex.add_node(n)
 
-        def dispatch() -> None:
+        def dispatch(gc: Any = gc, ex: SingleThreadedExecutor = ex) -> None:
             gc.trigger()
             ex.spin_once(timeout_sec=1.0)
 
-        costs[f'single_executor_dispatch_{label}_us'] = per_call_us(dispatch)
-        ex.shutdown()
-        n.destroy_node()
+        dispatchers[label] = dispatch
+        cleanup += [ex.shutdown, n.destroy_node]
+    samples: dict[str, list[float]] = {label: [] for label in dispatchers}
+    for _ in range(20):
+        for label, dispatch in dispatchers.items():
+            t = time.perf_counter_ns()
+            for _ in range(block):
+                dispatch()
+            samples[label].append((time.perf_counter_ns() - t) / block * 1e-3)
+    for label, values in samples.items():
+        costs[f'single_executor_dispatch_{label}_us'] = statistics.median(values)
+    for fn in cleanup:
+        fn()
     node.destroy_node()
     rclpy.try_shutdown()
     _emit('breakdown', costs=costs)
@@ -634,6 +647,26 @@ def _matrix(processes: Sequence[int]) -> list[dict[str, Any]]:
     return configs + [{'n_processes': processes[0], **base, 'executor': 'events'}]
 
 
+def _combine(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """One configuration measured in several passes: its windows pooled (one pass: as is)."""
+    if len(results) == 1:
+        return results[0]
+    ok = [r for r in results if r['status'] == 'ok']
+    windows = [w for r in ok for w in r['windows']]
+    combined: dict[str, Any] = {
+        'status': 'ok' if len(ok) == len(results) else results[-1]['status'],
+        'message': '; '.join(r['message'] for r in results if r['message']),
+        'n_processes': results[0]['n_processes'], 'passes': results, 'windows': windows,
+        'load_average_before': [statistics.median(r['load_average_before'][i] for r in results)
+                                for i in range(3)],
+        'rounds_per_s': statistics.median(w['rounds_per_s'] for w in windows) if ok else None}
+    if ok:
+        combined['round'] = {key: statistics.median(r['round'][key] for r in ok)
+                             for key in ('median_us', 'p90_us', 'p99_us', 'max_us')}
+        combined['hop_us'] = combined['round']['median_us'] / combined['n_processes']
+    return combined
+
+
 def _fmt(value: float | None, spec: str = '.0f') -> str:
     return '—' if value is None or not math.isfinite(value) else format(value, spec)
 
@@ -689,6 +722,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='nobody subscribes the extra topics')
     parser.add_argument('--lean-node', action='store_true', help='nodes without parameter services')
     parser.add_argument('--variants', action='store_true', help='run the whole variant matrix')
+    parser.add_argument('--passes', type=int, default=1,
+                        help='run all configurations this many times, alternating the order')
     parser.add_argument('--breakdown', action='store_true', help='add per-call costs')
     parser.add_argument('--json', type=Path, help='write the results here')
     args = parser.parse_args(argv)
@@ -705,21 +740,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     report: dict[str, Any] = {
         'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
         'machine': _machine(), 'load_average': list(os.getloadavg()),
-        'settings': {'seconds': args.seconds, 'repeats': args.repeats,
+        'settings': {'seconds': args.seconds, 'repeats': args.repeats, 'passes': args.passes,
                      'warmup_seconds': args.warmup_seconds}, 'variants': {}}
     print(f'ring over DDS: {args.repeats} x {args.seconds:g} s per configuration, '
           f'load average {" ".join(f"{x:.2f}" for x in os.getloadavg())}, '
           f'{os.cpu_count()} CPUs')
     print(f'{"configuration":34s} {"rounds/s":>8s} {"med µs":>8s} {"p99 µs":>8s} '
           f'{"hop µs":>7s} {"load":>5s}  [rounds/s per window]')
+    runs: dict[str, list[dict[str, Any]]] = {}
+    for k in range(args.passes):
+        # Later passes run the configurations in reverse order, so that a load that drifts
+        # during the run does not always favour the same ones.
+        for config in configs if k % 2 == 0 else configs[::-1]:
+            if k > 0 and config['executor'] == 'events':
+                continue  # its stall needs showing once
+            name = variant_name(**config)
+            result = measure_ring(seconds=args.seconds, repeats=args.repeats,
+                                  warmup_seconds=args.warmup_seconds, **config)
+            runs.setdefault(name, []).append(result)
+            _print_row(name if args.passes == 1 else f'{name} #{k + 1}', result)
     for config in configs:
         name = variant_name(**config)
-        result = measure_ring(seconds=args.seconds, repeats=args.repeats,
-                              warmup_seconds=args.warmup_seconds, **config)
-        report['variants'][name] = result
-        key = f'ring_{config["n_processes"]}proc_rounds_per_s'
-        report.setdefault(key, result['rounds_per_s'])  # the first (baseline) config per size
-        _print_row(name, result)
+        report['variants'][name] = combined = _combine(runs[name])
+        # Top-level figures: the first configuration of each size (the baseline with --variants).
+        report.setdefault(f'ring_{config["n_processes"]}proc_rounds_per_s',
+                          combined['rounds_per_s'])
+    if args.passes > 1:
+        print(f'\nover {args.passes} passes (median of all windows; median of the passes\' '
+              'per-round median and p99):')
+        for name, combined in report['variants'].items():
+            _print_row(name, combined)
     if args.breakdown:
         breakdown = measure_breakdown(args.calls)
         report['breakdown'] = breakdown
