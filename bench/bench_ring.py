@@ -130,12 +130,14 @@ def _builders(types: Sequence[type]) -> dict[type, Callable[[int], Any]]:
 
 
 def _die_with_parent() -> None:
-    """In the child before exec: SIGTERM when the parent dies (Linux prctl PR_SET_PDEATHSIG),
-    as stewart_sim.procs.start_node does, so a killed benchmark leaves no ring running."""
+    """In the child before exec: a signal when the parent dies (Linux prctl PR_SET_PDEATHSIG),
+    as stewart_sim.procs.start_node does, so a killed benchmark leaves no ring running.
+    SIGKILL rather than its SIGTERM: a ring child keeps nothing worth a clean exit, and one
+    stuck in EventsExecutor.spin() ignores SIGTERM."""
     try:
         import ctypes
 
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGTERM)
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(1, signal.SIGKILL)
     except (OSError, AttributeError):
         pass
 
@@ -178,7 +180,6 @@ class _Leader:
         self._warmup_rounds = 0
         self.stale = 0
         self.done = False
-        self._t_first_ns = 0
 
     def on_seq(self, seq: int) -> None:
         if seq != self.expected or self.done:
@@ -186,7 +187,6 @@ class _Leader:
             return
         now = time.perf_counter_ns()
         if not self.first_round.is_set():
-            self._t_first_ns = now
             self._phase_end_ns = now + self._warmup_ns
             self.first_round.set()
         elif now >= self._phase_end_ns:
