@@ -11,9 +11,12 @@ time the recorder stored it under (rosbag2's ``recv_timestamp``); see ``docs/BAG
 The suite's own types (``stewart_interfaces``) are registered in a rosbags typestore from the
 installed ``.msg`` files (found through the ament index), on top of rosbags' Jazzy store.
 
-This module relies on two internals of ``rosbags`` 0.11 (pinned in requirements.lock): the MCAP
+This module relies on internals of ``rosbags`` 0.11 (pinned in requirements.lock): the MCAP
 storage writer's pending chunk (``storage.chunk``) and ``close_chunk()``, used to choose the chunk
-size and to flush a chunk on demand, so that a killed writer loses at most its pending chunk.
+size and to flush a chunk on demand, so that a killed writer loses at most its pending chunk;
+and its message bookkeeping, which :meth:`BagWriter.write` does in one ``struct.pack`` instead of
+rosbags' dozen calls per message (the in-process engine writes thousands of messages per
+simulated second; ``test_bag_io.py`` holds the files to rosbags' own bytes).
 """
 from __future__ import annotations
 
@@ -30,6 +33,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
                                 QosReliability, QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -52,6 +57,8 @@ DEFAULT_CHUNK_SIZE_BYTES = 1 << 20   # rosbag2_storage_mcap's default chunk size
 INFINITE_DURATION = QosTime(9223372036, 854775807)
 _CDR_LE = b'\x00\x01'
 _STAMP_TYPES = ('std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
+# MCAP Message record: opcode, record length, channel id, sequence, log time, publish time.
+_MESSAGE_RECORD = struct.Struct('<BQHIQQ')
 
 
 class BagError(StewartError):
@@ -169,6 +176,7 @@ class BagWriter:
             self._writer.set_custom_data(str(key), str(value))
         self._connections: dict[str, Connection] = {}
         self._open = False
+        self.fast_writes = True     # False: through rosbags' public write (for the test)
         self.message_count = 0
 
     # context manager -------------------------------------------------------------------------
@@ -242,10 +250,32 @@ class BagWriter:
             conn = self._connections[topic]
         except KeyError:
             raise BagError(f'Topic {topic} not added to {self.path}') from None
-        self._writer.write(conn, int(log_time_ns), data)
-        self.message_count += 1
+        t = int(log_time_ns)
         storage = self._writer.storage
-        chunk = getattr(storage, 'chunk', None)
+        if self.fast_writes and type(storage) is McapWriter \
+                and self._writer.compression_mode != CompressionMode.MESSAGE:
+            # What rosbags' Writer.write + McapWriter.write do, in one pack: the same record
+            # bytes, chunk bookkeeping and counts (test_bag_io checks the files are equal).
+            chunk = storage.chunk
+            storage.message_start_time = min(t, storage.message_start_time)
+            storage.message_end_time = max(t, storage.message_end_time)
+            storage.channel_stats[conn.id] += 1
+            chunk.message_start_time = min(t, chunk.message_start_time)
+            chunk.message_end_time = max(t, chunk.message_end_time)
+            bio = chunk.bio
+            chunk.msgs[conn.id].append((t, bio.tell()))
+            bio.write(_MESSAGE_RECORD.pack(0x05, 22 + len(data), conn.id, 0, t, t))
+            bio.write(data)
+            writer = self._writer
+            writer.counts[conn.id] += 1
+            writer.min_timestamp = min(t, writer.min_timestamp)
+            writer.max_timestamp = max(t, writer.max_timestamp)
+            if bio.tell() > 2**20:
+                storage.close_chunk()
+        else:
+            self._writer.write(conn, t, data)
+            chunk = getattr(storage, 'chunk', None)
+        self.message_count += 1
         if chunk is not None and chunk.bio.tell() >= self.chunk_size_bytes:
             self.flush()
 
