@@ -8,14 +8,15 @@ on this machine. The ring does no work besides building, sending and receiving i
   ``ActuatorCurrents``, A answers that with the next ``LegState``, ...
 * 3 processes: ``LegState`` A→B, ``PlatformMotion`` B→C, ``ActuatorCurrents`` C→A.
 
-Every hop uses ``stewart_control.topics.QOS_STREAM`` (reliable, volatile, keep last 10), nodes
+Every hop uses ``stewart_ros.topics.QOS_STREAM`` (reliable, volatile, keep last), nodes
 with the default options (parameter services on, as the suite's nodes) and, by default, a
-``SingleThreadedExecutor`` with ``spin()`` (``stewart_control.spin.spin`` itself). Variants show
+``SingleThreadedExecutor`` through ``stewart_ros.node.spin`` (``STEWART_EXECUTOR=single``; the
+suite's nodes now default to the C++ executor, the ``events_until`` variant). Variants show
 where the time goes:
 
 * ``--raw``: publish pre-serialized bytes and subscribe with ``raw=True`` (no message objects, no
   (de)serialization in Python); the object mode builds each message as the suite's nodes do
-  (``stewart_control.convert``) and reads only the stamp of what it receives;
+  (``stewart_ros.convert``) and reads only the stamp of what it receives;
 * ``--executor events|events_until|events_once``: ``rclpy.experimental.EventsExecutor`` (C++)
   instead of the Python executor. In rclpy 7.1.5 its ``spin()`` (``events``) dispatches nothing,
   not even timers, busy on ~70 % of a core, and ignores SIGINT/SIGTERM: the ring never closes
@@ -97,7 +98,7 @@ def _builders(types: Sequence[type]) -> dict[type, Callable[[int], Any]]:
     controller), so the object mode pays what they pay."""
     import numpy as np
 
-    from stewart_control import convert
+    from stewart_ros import convert
     from stewart_interfaces.msg import ActuatorCurrents, LegState, PlatformMotion
 
     legs = np.linspace(0.60, 0.65, 6)
@@ -240,9 +241,9 @@ def _child_main(args: argparse.Namespace) -> int:
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
 
-    from stewart_control import convert
-    from stewart_control.spin import spin
-    from stewart_control.topics import QOS_STREAM
+    from stewart_ros import convert
+    from stewart_ros.node import spin
+    from stewart_ros.topics import QOS_STREAM
 
     i, n = args.index, args.processes
     types = _hop_types(n)
@@ -315,7 +316,8 @@ def _child_main(args: argparse.Namespace) -> int:
         threading.Thread(target=_kick, args=(leader, send), daemon=True).start()
     try:
         if args.executor == 'single':
-            spin(node)                                     # exactly as the suite's nodes
+            os.environ['STEWART_EXECUTOR'] = 'single'      # the suite's spin(), Python executor
+            spin(node)
         else:
             _spin_events(node, args.executor)
     finally:
@@ -374,7 +376,7 @@ def _breakdown_main(args: argparse.Namespace) -> int:
     from rclpy.serialization import deserialize_message, serialize_message
     from rosgraph_msgs.msg import Clock
 
-    from stewart_control.topics import QOS_STREAM
+    from stewart_ros.topics import QOS_STREAM
 
     types = _hop_types(3)
     builders = _builders(types)

@@ -12,11 +12,17 @@
   which is the expected end, not an error);
 * the Jazzy idiom otherwise: ``rclpy.init()``, spin, ``destroy_node()``, ``try_shutdown()``.
 
-rclpy 7.1 also ships the C++ ``rclpy.experimental.EventsExecutor``; it stalled the lockstep
-plant after two steps when tried, so the nodes keep the ``SingleThreadedExecutor``.
+Executor: rclpy 7.1's C++ ``rclpy.experimental.EventsExecutor`` by default (``events``): it
+dispatches a callback in a fraction of the Python ``SingleThreadedExecutor``'s ~75 µs, which
+takes lockstep over DDS from ~450 to ~750-950 steps per wall second here (docs/PERFORMANCE.md).
+``STEWART_EXECUTOR=single`` selects the Python executor. The C++ executor's ``spin()``
+dispatches nothing in rclpy 7.1 (bench/bench_ring.py found it: that is why an earlier attempt
+"stalled"), but its ``spin_until_future_complete`` works, so :func:`spin` waits that way on a
+future that the context's shutdown completes.
 """
 from __future__ import annotations
 
+import os
 import sys
 from typing import Callable, Sequence
 
@@ -27,7 +33,7 @@ from rclpy.node import Node
 
 from stewart_model.errors import StewartError
 
-__all__ = ['spin', 'run_node', 'log_to', 'CONFIGURATION_ERRORS', 'EXIT_OK',
+__all__ = ['spin', 'run_node', 'log_to', 'executor_kind', 'EXECUTORS', 'CONFIGURATION_ERRORS', 'EXIT_OK',
            'EXIT_BAD_CONFIGURATION']
 
 EXIT_OK = 0
@@ -49,12 +55,36 @@ def log_to(logger: object, level: str, text: str) -> None:
         logger.info(text)           # type: ignore[attr-defined]
 
 
+EXECUTORS = ('single', 'events')
+
+
+def executor_kind() -> str:
+    """The executor the nodes use (``STEWART_EXECUTOR``, default ``events``)."""
+    kind = os.environ.get('STEWART_EXECUTOR', 'events')
+    if kind not in EXECUTORS:
+        raise ValueError(f'STEWART_EXECUTOR={kind!r}: valid: {", ".join(EXECUTORS)}')
+    return kind
+
+
 def spin(node: Node) -> None:
     """Spin ``node`` until shutdown, Ctrl-C or SIGTERM."""
-    executor = SingleThreadedExecutor(context=node.context)
+    if executor_kind() == 'events':
+        from rclpy.experimental import EventsExecutor
+        from rclpy.task import Future
+
+        executor = EventsExecutor(context=node.context)
+        forever = Future()
+        node.context.on_shutdown(lambda: forever.set_result(None))
+
+        def run() -> None:
+            while node.context.ok() and not forever.done():
+                executor.spin_until_future_complete(forever, timeout_sec=3600.0)
+    else:
+        executor = SingleThreadedExecutor(context=node.context)
+        run = executor.spin
     executor.add_node(node)
     try:
-        executor.spin()
+        run()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:

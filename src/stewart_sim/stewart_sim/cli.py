@@ -83,7 +83,11 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
         result.sim_time_s, result.wall_time_s, result.steps = (dds.sim_time_s, dds.wall_time_s,
                                                                 dds.steps)
         write_run_yaml(spec, out, {'ros_domain_id': dds.domain_id, 'wall_time_s':
-                                   round(dds.wall_time_s, 3), 'stalls': dds.stalls})
+                                   round(dds.wall_time_s, 3), 'stepping_wall_s':
+                                   round(dds.stepping_wall_s, 3), 'stalls': dds.stalls})
+        if dds.stepping_wall_s > 0:
+            say(f'lockstep over DDS: {dds.steps / dds.stepping_wall_s:.0f} steps per wall second '
+                f'once stepping ({dds.stepping_wall_s:.1f} s of the {dds.wall_time_s:.1f} s run)')
     else:
         from stewart_sim.engine_inprocess import run_inprocess
 
