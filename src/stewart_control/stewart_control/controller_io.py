@@ -75,6 +75,8 @@ class ControllerIO:
         self._sat_any = False
         self.rejected_inputs = 0
         self._episodes: set[str] = set()
+        #: Topics not to build (the in-process engine skips what its bag does not record).
+        self.skip: frozenset[str] = frozenset()
 
     # -- state --------------------------------------------------------------------------------
     @property
@@ -131,11 +133,12 @@ class ControllerIO:
             stamp_ns, step, cmd.total_a, cmd.feedforward_a, cmd.feedback_a, cmd.saturated,
             cmd.demanded_length_m, cmd.demanded_velocity_m_s, cmd.demanded_force_n,
             self.core.config.feedforward_model))]
-        if monitor:
+        if monitor and TOPIC_POSE_ESTIMATE not in self.skip:
             out.append((TOPIC_POSE_ESTIMATE, wire.encode_pose_estimate(
                 stamp_ns, cmd.estimate_pose, self._z0, cmd.estimate_converged,
                 cmd.estimate_iterations, cmd.estimate_residual_m,
                 cmd.estimate_jacobian_condition)))
+        if monitor and TOPIC_DEMAND_JOINT_STATES not in self.skip:
             out.append((TOPIC_DEMAND_JOINT_STATES, wire.encode_joint_state(
                 stamp_ns, cmd.demanded_length_m, cmd.demanded_velocity_m_s,
                 cmd.demanded_force_n)))
@@ -148,7 +151,8 @@ class ControllerIO:
         if sat_any != self._sat_any:
             self._sat_any = sat_any
             status = True
-        if status or (periodic and step % self.config.status_every == 0):
+        if (status or (periodic and step % self.config.status_every == 0)) \
+                and TOPIC_CONTROLLER_STATUS not in self.skip:
             out.append((TOPIC_CONTROLLER_STATUS, self.status()))
         return out
 
@@ -178,13 +182,15 @@ class ControllerIO:
                 f'LegState time went back ({self.last[0]} -> {stamp_ns} ns): plant reset, '
                 'controller reset')))
             self.core.reset()
-        # The exact condition number of the estimate only on the steps that publish it.
+        # The exact condition number of the estimate only on the steps that publish it (it is
+        # in no other output).
         monitor = step % self.config.monitor_every == 0
         cmd = self.core.step_arrays(
             stamp_ns * 1e-9, *((demand.pose, demand.twist, demand.accel) if demand is not None
                                else (None, None, None)),
             *((legs.length_m, legs.velocity_m_s, legs.force_n) if legs is not None
-              else (None, None, None)), monitor=monitor)
+              else (None, None, None)),
+            monitor=monitor and TOPIC_POSE_ESTIMATE not in self.skip)
         self.last = (stamp_ns, step, cmd)
         return pre + self._outputs(stamp_ns, step, cmd, monitor, periodic)
 

@@ -123,9 +123,18 @@ class InProcessEngine:
             raise StewartError(f'trajectory refused the profile: {self.trajectory.message}')
 
     def run(self, bag: Path | None) -> InProcessResult:
-        """Step to the end time; write the bag (None: record nothing, e.g. for benchmarks)."""
+        """Step to the end time; write the bag (None: record nothing, e.g. for benchmarks).
+
+        Messages of topics the bag does not record are not built (the loop's own are).
+        """
         wall0 = time.perf_counter()
         rec = _Recorder(self.spec, bag) if bag is not None else None
+        needed = (set(rec.topics) if rec is not None else set()) | {TOPIC_CLOCK,
+                                                                    TOPIC_LEG_STATE,
+                                                                    TOPIC_DEMAND,
+                                                                    TOPIC_CURRENTS}
+        skip = frozenset(SUITE_TOPICS) - needed
+        self.plant.skip = self.controller.skip = self.trajectory.skip = skip
         sink: Callable[[Outputs], None] = rec.write if rec is not None else (lambda out: None)
         plant, ctrl, traj = self.plant, self.controller, self.trajectory
         try:

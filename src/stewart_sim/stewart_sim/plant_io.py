@@ -83,6 +83,9 @@ class PlantIO:
         self._episodes: set[str] = set()
         self._on_stop = False
         self.new_rejection = False
+        #: Topics not to build (the in-process engine skips what its bag does not record;
+        #: nothing else depends on them).
+        self.skip: frozenset[str] = frozenset()
 
     # -- state ------------------------------------------------------------------------------
     @property
@@ -145,13 +148,16 @@ class PlantIO:
                                                     m.force_n)),
         ]
         cfg = self.config
+        skip = self.skip
         if k % cfg.monitor_every == 0:
-            out = self.core.outputs
-            msgs.append((TOPIC_JOINT_STATES, wire.encode_joint_state(
-                stamp, m.length_m, m.velocity_m_s, m.force_n)))
-            msgs.append((TOPIC_TRUE_MOTION, wire.encode_motion(stamp, out.pose, out.twist,
-                                                               out.accel, self._z0)))
-        if k % cfg.marker_every == 0:
+            if TOPIC_JOINT_STATES not in skip:
+                msgs.append((TOPIC_JOINT_STATES, wire.encode_joint_state(
+                    stamp, m.length_m, m.velocity_m_s, m.force_n)))
+            if TOPIC_TRUE_MOTION not in skip:
+                out = self.core.outputs
+                msgs.append((TOPIC_TRUE_MOTION, wire.encode_motion(stamp, out.pose, out.twist,
+                                                                   out.accel, self._z0)))
+        if k % cfg.marker_every == 0 and TOPIC_MARKERS not in skip:
             msgs.append((TOPIC_MARKERS, canonical_cdr(self.markers())))
         on_stop = bool(np.any(self.core.outputs.end_stop_force_n != 0.0))
         if on_stop != self._on_stop:
@@ -166,7 +172,8 @@ class PlantIO:
             self.message = f'run finished at step {k} (t = {self.core.time_s:.6f} s)'
             self._log('info', self.message)
             status = True
-        if status or (cfg.timing_mode == 'lockstep' and k % cfg.status_every == 0):
+        if (status or (cfg.timing_mode == 'lockstep' and k % cfg.status_every == 0)) \
+                and TOPIC_PLANT_STATUS not in skip:
             msgs.append((TOPIC_PLANT_STATUS, self.status()))
         return msgs
 

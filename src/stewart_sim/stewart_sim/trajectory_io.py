@@ -83,6 +83,8 @@ class TrajectoryIO:
         self._block = -1
         self._block_data: Tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.elapsed_ns = 0
+        #: Topics not to build (the in-process engine skips what its bag does not record).
+        self.skip: frozenset[str] = frozenset()
 
     # -- status -------------------------------------------------------------------------------
     @property
@@ -139,11 +141,13 @@ class TrajectoryIO:
             if state == TrajectoryStatus.STATE_DONE:
                 self._log('info', f'profile done at t = {self.elapsed_ns * 1e-9:.3f} s; '
                           'holding the final demand.')
-            out.append((TOPIC_TRAJECTORY_STATUS, self.status(stamp_ns)))
+            if TOPIC_TRAJECTORY_STATUS not in self.skip:
+                out.append((TOPIC_TRAJECTORY_STATUS, self.status(stamp_ns)))
             self._next_status_ns = self.elapsed_ns + self.config.status_period_ns
         elif state == TrajectoryStatus.STATE_RUNNING and \
                 self.elapsed_ns >= self._next_status_ns:
-            out.append((TOPIC_TRAJECTORY_STATUS, self.status(stamp_ns)))
+            if TOPIC_TRAJECTORY_STATUS not in self.skip:
+                out.append((TOPIC_TRAJECTORY_STATUS, self.status(stamp_ns)))
             self._next_status_ns = self.elapsed_ns + self.config.status_period_ns
         return out
 
