@@ -10,7 +10,8 @@
   and the context shut down, and the process exits with 0 within a bounded time even when the
   signal arrives while a callback publishes (the publish then fails on the dying context,
   which is the expected end, not an error);
-* the Jazzy idiom otherwise: ``rclpy.init()``, spin, ``destroy_node()``, ``try_shutdown()``.
+* the Jazzy idiom otherwise: ``rclpy.init()``, spin, ``destroy_node()``, ``try_shutdown()``;
+* ``STEWART_PROFILE_DIR=DIR`` runs the spin under cProfile and writes ``DIR/<name>.prof``.
 
 Executor: rclpy 7.1's C++ ``rclpy.experimental.EventsExecutor`` by default (``events``): it
 dispatches a callback in a fraction of the Python ``SingleThreadedExecutor``'s ~75 µs, which
@@ -109,8 +110,20 @@ def run_node(factory: Callable[[], Node], name: str,
     except (KeyboardInterrupt, ExternalShutdownException):
         rclpy.try_shutdown()
         return EXIT_OK
+    profile_dir = os.environ.get('STEWART_PROFILE_DIR')
     try:
-        spin(node)
+        if profile_dir:
+            # Developer aid: the node's spin under cProfile, written at exit to DIR/NAME.prof.
+            import cProfile
+
+            profiler = cProfile.Profile()
+            try:
+                profiler.runcall(spin, node)
+            finally:
+                os.makedirs(profile_dir, exist_ok=True)
+                profiler.dump_stats(os.path.join(profile_dir, f'{name}.prof'))
+        else:
+            spin(node)
     finally:
         try:
             node.destroy_node()

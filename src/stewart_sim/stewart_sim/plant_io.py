@@ -5,7 +5,7 @@ it takes a command — shared by the plant node (DDS engine) and the in-process 
 messages to publish as ``(topic, CDR bytes)`` pairs, in publication order, so the DDS node
 publishes exactly what the in-process engine writes into its bag:
 
-* every step: ``/clock`` and ``/legs/state``;
+* every step: ``/legs/state`` and ``/clock``;
 * every ``monitor_every`` steps: ``/joint_states`` and ``/platform/true_motion``;
 * every ``marker_every`` steps: ``/plant/markers``;
 * ``/plant/status`` at the status period of simulated time and on events (a rejected command,
@@ -142,10 +142,11 @@ class PlantIO:
         k = self.core.step_index
         stamp = self.stamp_ns
         m = self.core.measurement
+        # LegState first: the controller waits for it (the critical path of lockstep).
         msgs: Outputs = [
-            (TOPIC_CLOCK, wire.encode_clock(stamp)),
             (TOPIC_LEG_STATE, wire.encode_leg_state(stamp, m.length_m, m.velocity_m_s,
                                                     m.force_n)),
+            (TOPIC_CLOCK, wire.encode_clock(stamp)),
         ]
         cfg = self.config
         skip = self.skip

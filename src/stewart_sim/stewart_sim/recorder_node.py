@@ -290,8 +290,11 @@ class Recorder(Node):
         if not self._bag.is_open:
             return
         self.reporter.count(topic)        # received (the orchestrator compares with published)
-        receive_ns = self.get_clock().now().nanoseconds
         stamp_ns = stamp_ns_from_cdr(data) if self._stamped.get(topic) else None
+        if stamp_ns is None or self.config.log_time != 'header':
+            receive_ns = self.get_clock().now().nanoseconds
+        else:
+            receive_ns = stamp_ns             # not needed: the stamp is the log time
         message_ns = receive_ns if stamp_ns is None else stamp_ns
         if self._ack_period_ns and stamp_ns is not None and topic in self._newest_keys:
             self._acknowledge(topic, stamp_ns)

@@ -237,8 +237,12 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     sections = {name: dict(spec.get(name) or {}) for name in SECTIONS}
     for name in ('plant', 'controller', 'trajectory'):
         sections[name].setdefault('timing_mode', mode)
-    for name in ('controller', 'trajectory', 'recorder'):
-        sections[name].setdefault('use_sim_time', True)
+    if realtime:
+        # Realtime: the trajectory's timer and the recorder's receive times run on /clock.
+        # Lockstep needs no node clock (stamps come with the messages), and every node with
+        # use_sim_time would add a /clock subscription: a callback per step.
+        for name in ('controller', 'trajectory', 'recorder'):
+            sections[name].setdefault('use_sim_time', True)
     if feedforward_model is not None:
         sections['controller']['feedforward_model'] = feedforward_model
     if compensation is not None:
