@@ -111,8 +111,11 @@ def test_lu_solve_matches_numpy_and_flags_singular():
 
 def test_constants_layout_is_complete(platform):
     legs, consts = _compiled.pack_constants(platform, PlantConfig())
-    assert legs.shape == (6, 9) and consts.shape == (len(_compiled.CONSTANT_NAMES),)
-    assert np.all(np.isfinite(consts))
+    assert legs.shape == (6, len(_compiled.LEG_COLUMN_NAMES))
+    assert consts.shape == (len(_compiled.CONSTANT_NAMES),)
+    assert np.all(np.isfinite(consts)) and np.all(np.isfinite(legs))
+    ff = _compiled.pack_feedforward_constants(platform)
+    assert ff.shape == (len(_compiled.FEEDFORWARD_CONSTANT_NAMES),)
 
 
 def test_unknown_backend_rejected():

@@ -73,34 +73,53 @@ _PlatformConstants = namedtuple('_PlatformConstants', ('com', 'inertia', 'mass',
 
 # ---------------------------------------------------------------- constants vector
 
+#: Columns of the per-leg table :func:`leg_table` builds (read by index below): the
+#: kinematics' ``(T^p, B, u1^p)``, the dynamics' leg constants (``dynamics.LC_*`` order) and
+#: the screw friction angle ``phi = atan mu^b`` [rad].
+LEG_COLUMN_NAMES = (
+    'T_x', 'T_y', 'T_z', 'B_x', 'B_y', 'B_z', 'u1_x', 'u1_y', 'u1_z',
+    'm_l', 'm_u', 'it', 'da', 'c_s', 'c_u', 'rod_k', 'rod_c', 'phi')
+
 #: Layout of the constants vector :func:`pack_constants` builds (read by index below).
 CONSTANT_NAMES = (
-    'neutral_height_m', 'd_l', 'd_u', 'm_l', 'm_u', 'it', 'da', 'g', 'c_s', 'c_u', 'inv_reg',
+    'neutral_height_m', 'd_l', 'd_u', 'g', 'joint_friction', 'inv_reg',
     'mass', 'com_x', 'com_y', 'com_z',
     'I_xx', 'I_xy', 'I_xz', 'I_yx', 'I_yy', 'I_yz', 'I_zx', 'I_zy', 'I_zz',
-    'k_t', 'm_r', 'v_reg', 'lam', 'phi', 'r_b', 'screw_friction',
+    'k_t', 'm_r', 'v_reg', 'lam', 'r_b', 'screw_friction',
     'l_min', 'l_max', 'k_stop', 'c_stop', 'friction_passes')
 
 
 def leg_table(platform: _plant.Platform) -> Array:
-    """``(T^p, B, u1^p)`` of the six legs as a (6, 9) array (``kinematics._KinConstants``)."""
-    return _kin._kin_constants(platform).leg_table
+    """Per-leg data of the six legs as a (6, 18) array (columns :data:`LEG_COLUMN_NAMES`).
+
+    Geometry ``(T^p, B, u1^p)`` (``kinematics._KinConstants``), then masses, inertias and
+    joint friction lengths (``dynamics._DynConstants.leg_table``), then ``atan mu^b``: every
+    per-leg parameter the compiled paths read, so an as-built platform with different legs
+    runs the same compiled code.
+    """
+    kc = _kin._kin_constants(platform)
+    dc = _dyn._dyn_constants(platform)
+    phi = np.broadcast_to(_plant._actuator_constants(platform).phi, (6,))
+    table = np.ascontiguousarray(
+        np.concatenate([kc.leg_table, dc.leg_table(), phi[:, None]], axis=1))
+    assert table.shape == (6, len(LEG_COLUMN_NAMES))
+    return table
 
 
 def pack_constants(platform: _plant.Platform, config: _plant.PlantConfig
                    ) -> Tuple[Array, Array]:
-    """Platform, actuator and plant settings as ``(legs (6, 9), constants)`` float arrays."""
+    """Platform, actuator and plant settings as ``(legs (6, 18), constants)`` float arrays."""
     kc = _kin._kin_constants(platform)
     dc = _dyn._dyn_constants(platform)
     ac = _plant._actuator_constants(platform)
-    values = (kc.neutral_height_m, dc.d_l, dc.d_u, dc.m_l, dc.m_u, dc.it, dc.da, dc.g,
-              dc.c_s, dc.c_u, dc.inv_reg, dc.mass) + dc.com + dc.inertia + (
-              ac.k_t, ac.m_r, ac.v_reg, ac.lam, ac.phi, ac.r_b, float(ac.screw_friction),
+    values = (kc.neutral_height_m, dc.d_l, dc.d_u, dc.g, float(dc.any_friction), dc.inv_reg,
+              dc.mass) + dc.com + dc.inertia + (
+              ac.k_t, ac.m_r, ac.v_reg, ac.lam, ac.r_b, float(ac.screw_friction),
               platform.min_length_m, platform.max_length_m,
               config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m,
               float(config.friction_passes))
     assert len(values) == len(CONSTANT_NAMES)
-    return kc.leg_table, np.array(values, dtype=float)
+    return leg_table(platform), np.array(values, dtype=float)
 
 
 # ------------------------------------------------------------------------------ glue
@@ -249,16 +268,19 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
 
     One sample of ``dynamics._exact_state`` followed by ``plant_dynamics._plant_solve``.
     """
-    zh, d_l, d_u, m_l, m_u, it, da, g = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]
-    c_s, c_u, inv_reg = c[8], c[9], c[10]
-    dc = _PlatformConstants((c[12], c[13], c[14]),
-                            (c[15], c[16], c[17], c[18], c[19], c[20], c[21], c[22], c[23]),
-                            c[11], g)
-    k_t, m_r, v_reg, lam, phi, r_b = c[24], c[25], c[26], c[27], c[28], c[29]
-    screw_friction = c[30] > 0.0
-    l_min, l_max, k_stop, c_stop = c[31], c[32], c[33], c[34]
-    passes = int(c[35])
+    zh, d_l, d_u, g = c[0], c[1], c[2], c[3]
+    joint_friction, inv_reg = c[4] > 0.0, c[5]
+    dc = _PlatformConstants((c[7], c[8], c[9]),
+                            (c[10], c[11], c[12], c[13], c[14], c[15], c[16], c[17], c[18]),
+                            c[6], g)
+    k_t, m_r, v_reg, lam, r_b = c[19], c[20], c[21], c[22], c[23]
+    screw_friction = c[24] > 0.0
+    l_min, l_max, k_stop, c_stop = c[25], c[26], c[27], c[28]
+    passes = int(c[29])
     legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
+    legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
+    da = legs_arr[:, 12].copy()
+    phi = legs_arr[:, 17].copy()
 
     # --- kinematics at (pose, twist), zero platform acceleration
     R = _rotation_entries(x[3], x[4], x[5])
@@ -288,11 +310,15 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
             Jt[k, i] = v[6]
 
     # --- mass matrix and bias of the legs and of the top assembly
-    weights = np.empty(54)
-    weights[:18], weights[18:36], weights[36:] = m_l, m_u, it
-    M = _gram(Y, weights) + _gram(Ysp, np.full(6, da))
+    weights = np.empty(54)           # dynamics._DynConstants.weights: per leg, 6 c + leg
+    for i in range(6):
+        for q in range(3):
+            weights[6 * q + i] = legs_arr[i, 9]
+            weights[18 + 6 * q + i] = legs_arr[i, 10]
+            weights[36 + 6 * q + i] = legs_arr[i, 11]
+    M = _gram(Y, weights) + _gram(Ysp, da)
     acc0 = _rest_accels_kernel(pose, acc, ang, d_l, d_u)
-    loads0 = _loads_kernel(pose, vel, acc0, None, m_l, m_u, it, da, g)
+    loads0 = _loads_kernel(pose, vel, acc0, None, legc, g)
     G = np.empty(54)
     for i in range(6):
         for q in range(9):
@@ -313,7 +339,6 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
     # --- forward dynamics with the screw's power-flow sign and joint friction (_plant_solve)
     f_stop = _end_stop_kernel(l, ldot, l_min, l_max, k_stop, c_stop)
     torque = k_t * currents
-    joint_friction = c_s > 0.0 or c_u > 0.0
     if not (joint_friction or screw_friction):
         passes = 1
     drive = torque - m_r * lddot0
@@ -327,7 +352,7 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
     for p in range(passes):
         k_sigma = np.empty(6)
         for i in range(6):
-            k_sigma[i] = 1.0 / (r_b * math.tan(lam + _sgn(t_net[i]) * spin_sign[i] * phi))
+            k_sigma[i] = 1.0 / (r_b * math.tan(lam + _sgn(t_net[i]) * spin_sign[i] * phi[i]))
         m_tot = M + _gram(Jt, k_sigma * m_r)
         base = _mv(Jt, k_sigma * drive + f_stop) - h
         accel, ok = _solve6(m_tot, base + q_fric)
@@ -340,9 +365,9 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
             d = _vm(accel, Y)
             delta = [(d[i], d[6 + i], d[12 + i], d[18 + i], d[24 + i], d[30 + i], d[36 + i],
                       d[42 + i], d[48 + i]) for i in range(6)]
-            loads = _loads_kernel(pose, vel, acc0, delta, m_l, m_u, it, da, g)
+            loads = _loads_kernel(pose, vel, acc0, delta, legc, g)
             reactions = _reactions_kernel(pose, loads, f_screw + f_stop, torques, d_l, d_u)
-            torques = _friction_kernel(reactions, dirs, c_s, c_u, math.sqrt)
+            torques = _friction_kernel(reactions, dirs, legc, math.sqrt)
             # Q_fric = J_w^T (tau_S + tau_U) - [0; sum tau_U]  (dynamics._friction_q)
             T = np.empty(18)
             for i in range(6):
@@ -479,32 +504,43 @@ FEEDFORWARD_MODELS = ('none', 'rigid', 'enhanced', 'enhanced_paper')
 
 # Duck-typed stand-ins for ``dynamics._DynConstants`` (what ``_enhanced_kernel`` and
 # ``_platform_kernel`` read) and ``params.ActuatorParams`` (what ``actuator._torque`` reads).
+# Per-leg values (masses, friction, screw friction angle) come from the leg table.
 _DynamicsConstants = namedtuple('_DynamicsConstants', (
-    'g', 'm_l', 'm_u', 'rod_k', 'rod_c', 'l_l', 'l_u', 'c_s', 'c_u', 'inv_reg', 'com',
-    'inertia', 'mass'))
+    'g', 'l_l', 'l_u', 'any_friction', 'inv_reg', 'com', 'inertia', 'mass'))
 _ActuatorConstants = namedtuple('_ActuatorConstants', (
-    'screw_lead_m', 'screw_radius_m', 'screw_friction_coefficient',
-    'regularisation_velocity_m_s', 'rotor_inertia_kg_m2', 'screw_inertia_kg_m2'))
+    'screw_lead_m', 'screw_radius_m', 'regularisation_velocity_m_s', 'rotor_inertia_kg_m2',
+    'screw_inertia_kg_m2'))
+
+#: Layout of the vector :func:`pack_feedforward_constants` builds (read by index below).
+FEEDFORWARD_CONSTANT_NAMES = (
+    'neutral_height_m', 'g', 'l_l', 'l_u', 'joint_friction', 'inv_reg', 'com_x', 'com_y',
+    'com_z', 'I_xx', 'I_xy', 'I_xz', 'I_yx', 'I_yy', 'I_yz', 'I_zx', 'I_zy', 'I_zz', 'mass',
+    'screw_lead_m', 'screw_radius_m', 'regularisation_velocity_m_s', 'rotor_inertia_kg_m2',
+    'screw_inertia_kg_m2', 'torque_constant_nm_per_a')
 
 
 def pack_feedforward_constants(platform: _plant.Platform) -> Array:
-    """Constants of :func:`feedforward` as one float vector (order of the two tuples above)."""
+    """Constants of :func:`feedforward` as one float vector (:data:`FEEDFORWARD_CONSTANT_NAMES`).
+
+    The per-leg ones are in :func:`leg_table`.
+    """
     dc = _dyn._dyn_constants(platform)
     a = platform.actuator
-    return np.array((platform.neutral_height_m, dc.g, dc.m_l, dc.m_u, dc.rod_k, dc.rod_c,
-                     dc.l_l, dc.l_u, dc.c_s, dc.c_u, dc.inv_reg) + dc.com + dc.inertia
-                    + (dc.mass, a.screw_lead_m, a.screw_radius_m, a.screw_friction_coefficient,
-                       a.regularisation_velocity_m_s, a.rotor_inertia_kg_m2,
-                       a.screw_inertia_kg_m2, a.torque_constant_nm_per_a), dtype=float)
+    values = ((platform.neutral_height_m, dc.g, dc.l_l, dc.l_u, float(dc.any_friction),
+               dc.inv_reg) + dc.com + dc.inertia
+              + (dc.mass, a.screw_lead_m, a.screw_radius_m, a.regularisation_velocity_m_s,
+                 a.rotor_inertia_kg_m2, a.screw_inertia_kg_m2, a.torque_constant_nm_per_a))
+    assert len(values) == len(FEEDFORWARD_CONSTANT_NAMES)
+    return np.array(values, dtype=float)
 
 
 @njit(**_JIT)
-def _enhanced_solve(pose, vel, acc, w0: float, w1: float, w2: float, W: Array, dc,
+def _enhanced_solve(pose, vel, acc, w0: float, w1: float, w2: float, W: Array, dc, legc,
                     paper: bool) -> Tuple[Array, bool]:
     """One sample of ``dynamics._enhanced_solve``: ``F`` [N] and ``ok`` (False if singular)."""
-    friction = dc.c_s > 0.0 or dc.c_u > 0.0
+    friction = dc.any_friction
     dirs = _dirs(vel, w0, w1, w2, dc.inv_reg)
-    legs = _enhanced_kernel(pose, vel, acc, w0, w1, w2, dc, paper, None, dirs)
+    legs = _enhanced_kernel(pose, vel, acc, w0, w1, w2, dc, legc, paper, None, dirs)
     L = np.empty((6, 26))
     for i in range(6):
         for k in range(26):
@@ -529,7 +565,8 @@ def _enhanced_solve(pose, vel, acc, w0: float, w1: float, w2: float, W: Array, d
                     break
                 s_b, s_t = nb, nt
                 signs = [(s_b[i], s_t[i]) for i in range(6)]
-                legs = _enhanced_kernel(pose, vel, acc, w0, w1, w2, dc, paper, signs, dirs)
+                legs = _enhanced_kernel(pose, vel, acc, w0, w1, w2, dc, legc, paper, signs,
+                                        dirs)
                 for i in range(6):
                     for k in range(12):
                         L[i, k] = legs[i][k]
@@ -548,13 +585,14 @@ def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model:
     spin_accels, J, cond(J), force, current, ok)``.
     """
     zh = c[0]
-    dc = _DynamicsConstants(c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10],
-                            (c[11], c[12], c[13]),
-                            (c[14], c[15], c[16], c[17], c[18], c[19], c[20], c[21], c[22]),
-                            c[23])
-    act = _ActuatorConstants(c[24], c[25], c[26], c[27], c[28], c[29])
-    k_t = c[30]
+    dc = _DynamicsConstants(c[1], c[2], c[3], c[4] > 0.0, c[5], (c[6], c[7], c[8]),
+                            (c[9], c[10], c[11], c[12], c[13], c[14], c[15], c[16], c[17]),
+                            c[18])
+    act = _ActuatorConstants(c[19], c[20], c[21], c[22], c[23])
+    k_t = c[24]
     legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
+    legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
+    phi = legs_arr[:, 17].copy()
     R = _rotation_entries(P[3], P[4], P[5])
     pose = _ujoint_kernel(R, _length_kernel(R, P[0], P[1], P[2] + zh, legs, math.sqrt), legs,
                           math.sqrt)
@@ -583,10 +621,10 @@ def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model:
         if model == 1:
             force, ok = _solve6(J.T.copy(), W)
         else:
-            force, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, model == 3)
+            force, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, legc, model == 3)
     current = np.zeros(6)
     if model >= 1:
-        current = _torque(act, force, rates, accels, spin) / k_t
+        current = _torque(act, phi, force, rates, accels, spin) / k_t
     return lengths, rates, accels, spin, J, _condition6(J), force, current, ok
 
 

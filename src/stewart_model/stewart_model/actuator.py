@@ -30,6 +30,11 @@ the power-flow sign instead (deviation D-A1 in docs/MODEL.md).
 
 The same law is used by all three inverse-dynamics models and by the plant; it
 does not import any kinematics.
+
+Per-leg screw friction: ``actuator.screw_friction_coefficient`` may be one value
+or six (one per leg). With six, ``phi`` is a (6,) array and every function here
+broadcasts it against the last axis of its inputs (the legs); with one, results
+are exactly those of the platform-wide coefficient.
 """
 
 from __future__ import annotations
@@ -83,11 +88,24 @@ def _finite(name: str, value: ArrayLike) -> NDArray[np.float64]:
     return arr
 
 
-def _torque(a: ActuatorParams, force: NDArray[np.float64], vel: NDArray[np.float64],
+def _friction_angle(mu: Any) -> Any:
+    """``atan(mu^b)``: a float for one coefficient, a (6,) array for six.
+
+    ``math.atan`` value by value, so six equal coefficients give exactly the angle
+    of the single one (numpy's vectorised ``arctan`` may round differently).
+    """
+    if isinstance(mu, (tuple, list, np.ndarray)):
+        return np.array([math.atan(float(m)) for m in mu])
+    return math.atan(mu)
+
+
+def _torque(a: ActuatorParams, phi: Any, force: NDArray[np.float64], vel: NDArray[np.float64],
             acc: NDArray[np.float64], spin: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Eqs 35-37 on checked arrays: ``J (2 pi/p l'' + w_spin') + F r tan(lambda + sigma phi)``."""
+    """Eqs 35-37 on checked arrays: ``J (2 pi/p l'' + w_spin') + F r tan(lambda + sigma phi)``.
+
+    ``phi`` = ``atan mu^b``, a float or per leg (6,) (also compiled, with a (6,) array).
+    """
     lam = math.atan(a.screw_lead_m / (2.0 * math.pi * a.screw_radius_m))
-    phi = math.atan(a.screw_friction_coefficient)
     sigma = np.sign(force) * np.tanh(vel / a.regularisation_velocity_m_s)
     return ((a.rotor_inertia_kg_m2 + a.screw_inertia_kg_m2)
             * (2.0 * math.pi / a.screw_lead_m * acc + spin)
@@ -100,9 +118,9 @@ def lead_angle_rad(source: ActuatorSource) -> float:
     return math.atan(a.screw_lead_m / (2.0 * math.pi * a.screw_radius_m))
 
 
-def friction_angle_rad(source: ActuatorSource) -> float:
-    """Friction angle ``phi = atan(mu^b)`` [rad] (eq 35)."""
-    return math.atan(_actuator(source).screw_friction_coefficient)
+def friction_angle_rad(source: ActuatorSource) -> Union[float, NDArray[np.float64]]:
+    """Friction angle ``phi = atan(mu^b)`` [rad] (eq 35); (6,) for per-leg ``mu^b``."""
+    return _friction_angle(_actuator(source).screw_friction_coefficient)
 
 
 def total_inertia_kg_m2(source: ActuatorSource) -> float:
@@ -154,7 +172,7 @@ def screw_torque_arm_m(source: ActuatorSource, sigma: ArrayLike) -> NDArray[np.f
     a = _actuator(source)
     sigma = np.asarray(sigma, dtype=float)
     lam = math.atan(a.screw_lead_m / (2.0 * math.pi * a.screw_radius_m))
-    phi = math.atan(a.screw_friction_coefficient)
+    phi = _friction_angle(a.screw_friction_coefficient)
     return a.screw_radius_m * np.tan(lam + sigma * phi)
 
 
@@ -193,7 +211,8 @@ def motor_torque_nm(source: ActuatorSource, force_n: ArrayLike, velocity_m_s: Ar
     ``T_m = J (2 pi / p^b l'' + w_spin') + F r^b tan(lambda + sigma phi)``.
     """
     a = _actuator(source)
-    return _torque(a, _finite('force_n', force_n), _finite('velocity_m_s', velocity_m_s),
+    return _torque(a, _friction_angle(a.screw_friction_coefficient), _finite('force_n', force_n),
+                   _finite('velocity_m_s', velocity_m_s),
                    _finite('accel_m_s2', accel_m_s2),
                    _finite('spin_accel_rad_s2', spin_accel_rad_s2))
 
@@ -240,7 +259,8 @@ def motor_current(source: ActuatorSource, force_n: ArrayLike, velocity_m_s: Arra
     Eq 34: ``c_i = T_m / K_t``.
     """
     a = _actuator(source)
-    torque = _torque(a, _finite('force_n', force_n), _finite('velocity_m_s', velocity_m_s),
+    torque = _torque(a, _friction_angle(a.screw_friction_coefficient), _finite('force_n', force_n),
+                     _finite('velocity_m_s', velocity_m_s),
                      _finite('accel_m_s2', accel_m_s2),
                      _finite('spin_accel_rad_s2', spin_accel_rad_s2))
     current = torque / a.torque_constant_nm_per_a
@@ -252,12 +272,14 @@ def motor_current(source: ActuatorSource, force_n: ArrayLike, velocity_m_s: Arra
 
 def _check_backdrivable(a: ActuatorParams) -> None:
     lam = math.atan(a.screw_lead_m / (2.0 * math.pi * a.screw_radius_m))
-    phi = math.atan(a.screw_friction_coefficient)
-    if not lam > phi:
-        raise ParameterError(
-            f'actuator.screw_friction_coefficient: the screw is self-locking (friction '
-            f'angle {phi:.4g} rad >= lead angle {lam:.4g} rad); the current -> force map '
-            'is not defined. Need mu^b < p^b / (2 pi r^b).')
+    phi = np.atleast_1d(_friction_angle(a.screw_friction_coefficient))
+    for k, ph in enumerate(phi.tolist()):
+        if not lam > ph:
+            where = f'[{k}]' if phi.shape[0] == 6 else ''
+            raise ParameterError(
+                f'actuator.screw_friction_coefficient{where}: the screw is self-locking '
+                f'(friction angle {ph:.4g} rad >= lead angle {lam:.4g} rad); the current -> '
+                'force map is not defined. Need mu^b < p^b / (2 pi r^b).')
 
 
 def axial_force_from_torque_n(source: ActuatorSource, torque_nm: ArrayLike,

@@ -104,35 +104,75 @@ _Z = 0.0            # the zero entries of the platform inertia (skipped in produ
 
 # ------------------------------------------------------------------- constants
 
+# Per-leg constants travel as *groups* like the kinematics levels (six per-leg tuples of
+# floats for one sample, one tuple of (6,) arrays otherwise), so a kernel reads leg i's
+# values where it reads leg i's kinematics. Layout of a leg-constants group:
+LC_M_L, LC_M_U, LC_IT, LC_DA, LC_C_S, LC_C_U, LC_ROD_K, LC_ROD_C = range(8)
+#: Number of entries of a leg-constants group (the compiled leg table carries them too).
+LC_SIZE = 8
+
+
 class _DynConstants:
-    """Mass properties and friction laws laid out for the kernels (once per platform)."""
+    """Mass properties and friction laws laid out for the kernels (once per platform).
 
-    __slots__ = ('g', 'mass', 'com', 'inertia', 'm_l', 'd_l', 'l_l', 'it_l', 'ia_l',
-                 'm_u', 'd_u', 'l_u', 'it_u', 'ia_u', 'it', 'da', 'c_s', 'c_u',
-                 'inv_reg', 'rod_k', 'rod_c', 'weights', '__weakref__')
+    Platform-wide scalars (gravity, top assembly, leg lengths and centre-of-mass
+    distances, regularisation) are attributes; the per-leg values (masses,
+    inertias, friction lengths) are (6,) arrays and, for the kernels, the groups
+    ``legs_f`` (six tuples of floats) and ``legs_a`` (one tuple of (6,) arrays)
+    with the layout ``LC_*``.
+    """
 
-    def __init__(self, platform: Platform) -> None:
+    __slots__ = ('g', 'mass', 'com', 'inertia', 'd_l', 'l_l', 'd_u', 'l_u', 'inv_reg',
+                 'm_l', 'm_u', 'it_l', 'ia_l', 'it_u', 'ia_u', 'it', 'da', 'c_s', 'c_u',
+                 'rod_k', 'rod_c', 'any_friction', 'da_uniform', 'weights', 'legs_f',
+                 'legs_a', '__weakref__')
+
+    def __init__(self, platform: Platform, g: Optional[float] = None) -> None:
         lo, up, jf = platform.lower_leg, platform.upper_leg, platform.joint_friction
-        self.g = float(platform.gravity_m_s2)
+        pl = platform.per_leg
+        self.g = float(platform.gravity_m_s2) if g is None else float(g)
         self.mass = float(platform.mass_kg)
         self.com = tuple(float(c) for c in platform.com_platform)
         self.inertia = tuple(float(x) for x in np.asarray(platform.inertia_com_platform).ravel())
-        self.m_l, self.d_l, self.l_l = (float(lo.mass_kg), float(lo.com_from_base_joint_m),
-                                        float(lo.length_m))
-        self.it_l, self.ia_l = float(lo.inertia_transverse_kg_m2), float(lo.inertia_axial_kg_m2)
-        self.m_u, self.d_u, self.l_u = (float(up.mass_kg), float(up.com_from_top_joint_m),
-                                        float(up.length_m))
-        self.it_u, self.ia_u = float(up.inertia_transverse_kg_m2), float(up.inertia_axial_kg_m2)
+        self.d_l, self.l_l = float(lo.com_from_base_joint_m), float(lo.length_m)
+        self.d_u, self.l_u = float(up.com_from_top_joint_m), float(up.length_m)
+        self.inv_reg = 1.0 / float(jf.regularisation_velocity_rad_s)
+        # Per leg, elementwise IEEE operations: six equal values give exactly the numbers
+        # one scalar gave.
+        self.m_l, self.m_u = np.array(pl.lower_mass_kg), np.array(pl.upper_mass_kg)
+        self.it_l, self.ia_l = (np.array(pl.lower_inertia_transverse_kg_m2),
+                                np.array(pl.lower_inertia_axial_kg_m2))
+        self.it_u, self.ia_u = (np.array(pl.upper_inertia_transverse_kg_m2),
+                                np.array(pl.upper_inertia_axial_kg_m2))
         # Lower and upper body turn together: their inertias add (axisymmetric about n).
         self.it = self.it_l + self.it_u
         self.da = (self.ia_l + self.ia_u) - self.it
-        self.c_s, self.c_u = float(jf.spherical_m), float(jf.universal_m)
-        self.inv_reg = 1.0 / float(jf.regularisation_velocity_rad_s)
+        self.c_s = np.array(pl.spherical_friction_m)
+        self.c_u = np.array(pl.universal_friction_m)
+        self.any_friction = bool((self.c_s > 0.0).any() or (self.c_u > 0.0).any())
         # enhanced: uniform slender rod hinged at B, I_B = m l^2/3 (eq 26)
         self.rod_k = self.m_l * self.l_l ** 2 / 3.0
         self.rod_c = self.m_l * self.l_l / 2.0 * self.g
-        # exact: weights of the Kane mass matrix over [v_lower, v_upper, w_leg] x 6 legs
-        self.weights = np.repeat([self.m_l, self.m_u, self.it], 18)
+        # exact: weights of the Kane mass matrix over [v_lower, v_upper, w_leg] x 6 legs,
+        # component-major (index 6 c + leg within each block of 18)
+        self.weights = np.concatenate([np.tile(self.m_l, 3), np.tile(self.m_u, 3),
+                                       np.tile(self.it, 3)])
+        # One axial-minus-transverse inertia for all legs: the mass matrix keeps its
+        # scalar product (the numbers of a platform-wide parameter, bit for bit).
+        self.da_uniform = float(self.da[0]) if (self.da == self.da[0]).all() else None
+        cols = (self.m_l, self.m_u, self.it, self.da, self.c_s, self.c_u, self.rod_k,
+                self.rod_c)
+        table = np.stack(cols, axis=-1)                                   # (6 legs, 8)
+        self.legs_f = [tuple(row) for row in table.tolist()]
+        self.legs_a = [tuple(np.ascontiguousarray(c) for c in cols)]
+
+    def legs(self, single: bool) -> Groups:
+        """The leg-constants groups for float mode (``single``) or array mode."""
+        return self.legs_f if single else self.legs_a
+
+    def leg_table(self) -> Array:
+        """The leg constants as a (6, :data:`LC_SIZE`) array (compiled code)."""
+        return np.stack([np.asarray(x) for x in self.legs_a[0]], axis=-1)
 
 
 _DYN_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, Dict[float, _DynConstants]]' = (
@@ -147,11 +187,7 @@ def _dyn_constants(platform: Platform, g: Optional[float] = None) -> _DynConstan
     key = platform.gravity_m_s2 if g is None else float(g)
     dc = per.get(key)
     if dc is None:
-        dc = _DynConstants(platform)
-        if key != dc.g:
-            dc.g = key
-            dc.rod_c = dc.m_l * dc.l_l / 2.0 * key
-        per[key] = dc
+        dc = per[key] = _DynConstants(platform, key)
     return dc
 
 
@@ -215,8 +251,11 @@ def _solve_columns(A: Array, B: Array, what: str) -> Array:
             f'{what}: the 6x6 system is singular at this configuration.') from None
 
 
-def _axisym_apply(n: Array, transverse: float, axial: float, x: Array) -> Array:
-    """``I x`` for an axisymmetric inertia about axis ``n``: ``I_t x + (I_a - I_t)(n.x) n``."""
+def _axisym_apply(n: Array, transverse: Any, axial: Any, x: Array) -> Array:
+    """``I x`` for an axisymmetric inertia about axis ``n``: ``I_t x + (I_a - I_t)(n.x) n``.
+
+    ``transverse``, ``axial``: floats, or per-leg (6, 1) arrays against ``(..., 6, 3)``.
+    """
     return transverse * x + (axial - transverse) * _dot(n, x)[..., None] * n
 
 
@@ -416,7 +455,7 @@ class ForceBreakdown:
 # --------------------------------------------------------------------------- enhanced
 
 def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
-                     w2: Scalar, dc: _DynConstants, paper: bool,
+                     w2: Scalar, dc: _DynConstants, legc: Groups, paper: bool,
                      signs: Optional[Sequence[Tuple[Any, Any]]], dirs: Groups) -> Groups:
     """Per-leg terms of eqs 25-31 (enhanced model) for normal-load signs ``s_b``, ``s_t``.
 
@@ -443,19 +482,21 @@ def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Sca
     ``F col_f + f_0`` and the moment about ``p`` ``F col_m + m_0``.
 
     ``dirs``: per group the regularised directions of ``omega_leg`` and
-    ``omega_leg - w`` (:func:`_dirs_kernel`).
+    ``omega_leg - w`` (:func:`_dirs_kernel`). ``legc``: per group the leg constants
+    (``LC_*``: ``m^l``, ``m^u``, ``c^Sl``, ``c^Ul``, ``I_B``, ``m^l (l^l/2) g``); ``dc``
+    the platform-wide ones (``g``, ``l^l``, ``l^u``, ``any_friction``).
 
     Returns per group ``col_f, col_m, f_0, m_0`` (3 each), then the
     friction-free ``n, r x n, f_0, m_0`` (3 each), ``N_B - s_b F`` and ``B^u . n``.
     """
-    g, m_l, m_u = dc.g, dc.m_l, dc.m_u
-    k, crod, hu, hl, l_u = dc.rod_k, dc.rod_c, 0.5 * dc.l_u, 0.5 * dc.l_l, dc.l_u
-    cs, cu = dc.c_s, dc.c_u
-    friction = cs > 0.0 or cu > 0.0
+    g, hu, hl, l_u = dc.g, 0.5 * dc.l_u, 0.5 * dc.l_l, dc.l_u
+    # One branch for all legs: a leg without friction gets zero friction terms.
+    friction = dc.any_friction
     if signs is None:
         signs = [(1.0, 1.0)] * len(pose)
     out = []
-    for pg, vg, ag, (s_b, s_t), dg in zip(pose, vel, acc, signs, dirs):
+    for pg, vg, ag, (s_b, s_t), dg, lc in zip(pose, vel, acc, signs, dirs, legc):
+        m_l, m_u, cs, cu, k, crod = lc[0], lc[1], lc[4], lc[5], lc[6], lc[7]
         r0, r1, r2, _, _, _, l, il, n0, n1, n2 = pg[:11]
         nd0, nd1, nd2, _, wl0, wl1, wl2 = vg[7:]
         at0, at1, at2, _, ndd0, ndd1, ndd2 = ag
@@ -518,9 +559,10 @@ def _enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar],
     found until it is stable (D-E7).
     """
     ops = _FLOAT if _is_float(pose) else _ARRAY
-    friction = dc.c_s > 0.0 or dc.c_u > 0.0
+    friction = dc.any_friction
+    legc = dc.legs(ops is _FLOAT)
     dirs = _dirs_kernel(vel, w[0], w[1], w[2], dc.inv_reg, ops)
-    legs = _enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, paper, None, dirs)
+    legs = _enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, legc, paper, None, dirs)
     what = 'enhanced inverse dynamics (eqs 28, 30)'
     if ops is _FLOAT:
         L = _stack_legs(legs)                                # (6 legs, 26)
@@ -562,8 +604,8 @@ def _enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar],
             s_b, s_t = nb, nt
             signs = (list(zip(s_b.tolist(), s_t.tolist())) if ops is _FLOAT
                      else [(s_b, s_t)])
-            L = _stack_legs(_enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, paper,
-                                             signs, dirs))
+            L = _stack_legs(_enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, legc,
+                                             paper, signs, dirs))
             F = _solve(np.swapaxes(L[..., 0:6], -1, -2), W - L[..., 6:12].sum(axis=-2), what)
             passes += 1
     return F, F_nf, F_rigid, F - bua, passes
@@ -597,15 +639,17 @@ def _rest_accels_kernel(pose: Groups, acc: Groups, ang: Groups, d_l: float,
 
 
 def _loads_kernel(pose: Groups, vel: Groups, accs: Groups, delta: Optional[Groups],
-                  m_l: float, m_u: float, it: float, da: float, g: float) -> Groups:
+                  legc: Groups, g: float) -> Groups:
     """Body loads for accelerations ``accs`` (+ ``delta``, the part due to ``u'``).
 
     ``f_l = m_l (a_l + g e_z)``, ``f_u = m_u (a_u + g e_z)``,
     ``tau = I alpha + w x I w`` with ``I = it E + da n n^T`` (axisymmetric about
     ``n``; lower + upper body, or one of them), ``w = w_leg``, ``n . w = omega_s``.
+    ``legc``: per group ``(m_l, m_u, it, da, ...)`` (``LC_*`` layout).
     """
     out = []
-    for k, (pg, vg, ac) in enumerate(zip(pose, vel, accs)):
+    for k, (pg, vg, ac, lc) in enumerate(zip(pose, vel, accs, legc)):
+        m_l, m_u, it, da = lc[0], lc[1], lc[2], lc[3]
         n0, n1, n2 = pg[8], pg[9], pg[10]
         sp, w0, w1, w2 = vg[10], vg[11], vg[12], vg[13]
         if delta is None:
@@ -661,11 +705,15 @@ def _reactions_kernel(pose: Groups, loads: Groups, forces: Sequence[Scalar],
     return out
 
 
-def _friction_kernel(reactions: Groups, dirs: Groups, c_s: float, c_u: float,
-                     sqrt: Any) -> Groups:
-    """Friction torques on the leg ``-c^Sl |f_B| dir(w_leg)``, ``-c^Ul |f_T| dir(w_leg - w_p)``."""
+def _friction_kernel(reactions: Groups, dirs: Groups, legc: Groups, sqrt: Any) -> Groups:
+    """Joint friction torques on the leg at ``B`` and ``T`` (per-leg ``c^Sl``, ``c^Ul``).
+
+    ``tau_S = -c^Sl |f_B| dir(w_leg)``, ``tau_U = -c^Ul |f_T| dir(w_leg - w_p)``; ``legc``:
+    per group the leg constants (``LC_C_S``, ``LC_C_U``).
+    """
     out = []
-    for (b0, b1, b2, t0, t1, t2), (s0, s1, s2, u0, u1, u2) in zip(reactions, dirs):
+    for (b0, b1, b2, t0, t1, t2), (s0, s1, s2, u0, u1, u2), lc in zip(reactions, dirs, legc):
+        c_s, c_u = lc[4], lc[5]
         kb = -c_s * sqrt(b0 * b0 + b1 * b1 + b2 * b2)
         kt = -c_u * sqrt(t0 * t0 + t1 * t1 + t2 * t2)
         out.append((kb * s0, kb * s1, kb * s2, kt * u0, kt * u1, kt * u2))
@@ -795,13 +843,17 @@ def _exact_state(platform: Platform, P: Array, V: Array,
     ang = _angular_kernel(pose, vel, acc, *w, 0.0, 0.0, 0.0)
     st.pose, st.vel, st.acc, st.ang = pose, vel, acc, ang
     st.Y, st.Ysp, st.Jt = Y, Ysp, Jt
+    da = dc.da_uniform
     if single:
-        st.M_l = np.dot(Y * dc.weights, Y.T) + dc.da * np.dot(Ysp, Ysp.T)
+        st.M_l = np.dot(Y * dc.weights, Y.T) + (
+            da * np.dot(Ysp, Ysp.T) if da is not None else np.dot(Ysp * dc.da, Ysp.T))
     else:
+        YspT = np.swapaxes(Ysp, -1, -2)
         st.M_l = (np.matmul(Y * dc.weights, np.swapaxes(Y, -1, -2))
-                  + dc.da * np.matmul(Ysp, np.swapaxes(Ysp, -1, -2)))
+                  + (da * np.matmul(Ysp, YspT) if da is not None
+                     else np.matmul(Ysp * dc.da, YspT)))
     st.acc0 = _rest_accels_kernel(pose, acc, ang, d_l, d_u)
-    st.loads0 = _loads_kernel(pose, vel, st.acc0, None, dc.m_l, dc.m_u, dc.it, dc.da, dc.g)
+    st.loads0 = _loads_kernel(pose, vel, st.acc0, None, dc.legs(single), dc.g)
     G = _component_major(st.loads0, 0, 9)
     st.h_l = np.dot(Y, G) if single else np.matmul(Y, G[..., None])[..., 0]
     Mp, hp = _platform_kernel(R, w[0], w[1], w[2], dc)
@@ -821,8 +873,8 @@ def _deltas(st: Any, accel: Array) -> Groups:
 def _loads_at(st: Any, accel: Array) -> Groups:
     """Body loads (lower + upper inertia) at platform acceleration ``accel`` (..., 6)."""
     dc = st.dc
-    return _loads_kernel(st.pose, st.vel, st.acc0, _deltas(st, accel), dc.m_l, dc.m_u, dc.it,
-                         dc.da, dc.g)
+    return _loads_kernel(st.pose, st.vel, st.acc0, _deltas(st, accel), dc.legs(st.single),
+                         dc.g)
 
 
 def _friction_q(st: Any, torques: Groups) -> Array:
@@ -849,7 +901,8 @@ def _friction_pass(st: Any, loads: Groups, F: Array, torques: Optional[Groups]
     dc = st.dc
     single = _is_float(loads)
     reactions = _reactions_kernel(st.pose, loads, _per_leg(F, single), torques, dc.d_l, dc.d_u)
-    new = _friction_kernel(reactions, st.dirs, dc.c_s, dc.c_u, math.sqrt if single else np.sqrt)
+    new = _friction_kernel(reactions, st.dirs, dc.legs(single),
+                           math.sqrt if single else np.sqrt)
     return reactions, new, _friction_q(st, new)
 
 
@@ -875,7 +928,7 @@ def _exact_solve(st: _ExactState, accel: Array, friction: bool = True) -> Dict[s
     loads = _loads_at(st, accel)
     torques = None
     iterations = 0
-    if friction and (dc.c_s > 0.0 or dc.c_u > 0.0):
+    if friction and dc.any_friction:
         for iterations in range(1, FRICTION_MAX_ITERATIONS + 1):
             _, torques, q_f = _friction_pass(st, loads, F, torques)
             F_new = F_nf - solve(q_f)
@@ -1030,10 +1083,11 @@ def exact_generalised_inertia_force(platform: Platform, terms: ExactTerms, accel
     d = _deltas(sub, acc)[0]
     a = [tuple(x + y for x, y in zip(sub.acc0[0], d))]
     dc = st.dc
-    lower = _loads_kernel(sub.pose, sub.vel, a, None, dc.m_l, dc.m_u, dc.it_l,
-                          dc.ia_l - dc.it_l, dc.g)[0]
-    upper = _loads_kernel(sub.pose, sub.vel, a, None, dc.m_l, dc.m_u, dc.it_u,
-                          dc.ia_u - dc.it_u, dc.g)[0]
+    # Each body's own inertia (lower: it_l, upper: it_u) in the LC_* layout
+    lower = _loads_kernel(sub.pose, sub.vel, a, None,
+                          [(dc.m_l, dc.m_u, dc.it_l, dc.ia_l - dc.it_l)], dc.g)[0]
+    upper = _loads_kernel(sub.pose, sub.vel, a, None,
+                          [(dc.m_l, dc.m_u, dc.it_u, dc.ia_u - dc.it_u)], dc.g)[0]
 
     def vec(t: Sequence[Array]) -> Array:
         return np.stack(t, axis=-1)
@@ -1105,7 +1159,7 @@ def exact_friction_generalised_force(platform: Platform, terms: ExactTerms, f_ba
     sub = _SubState(st)
     fb, ft = np.asarray(f_base, float), np.asarray(f_top, float)
     reactions = [(fb[..., 0], fb[..., 1], fb[..., 2], ft[..., 0], ft[..., 1], ft[..., 2])]
-    torques = _friction_kernel(reactions, sub.dirs, st.dc.c_s, st.dc.c_u, np.sqrt)
+    torques = _friction_kernel(reactions, sub.dirs, st.dc.legs_a, np.sqrt)
     t = torques[0]
     return (_friction_q(sub, torques), np.stack(t[0:3], axis=-1), np.stack(t[3:6], axis=-1))
 
@@ -1310,7 +1364,7 @@ def mechanical_energy(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     V, _ = _flat6(twist, 'twist', P.shape[0])
     kin = inverse_kinematics(platform, P, V)
     g = platform.gravity_m_s2
-    lo, up = platform.lower_leg, platform.upper_leg
+    lo, up, pl = platform.lower_leg, platform.upper_leg, platform.per_leg
     R = kin.rotation
     c = np.einsum('nij,j->ni', R, platform.com_platform)
     w_p = V[:, 3:]
@@ -1325,11 +1379,15 @@ def mechanical_energy(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     x_u = kin.top_joints_world - up.com_from_top_joint_m * n
     v_l = lo.com_from_base_joint_m * kin.unit_rates
     v_u = kin.top_joint_velocity_world - up.com_from_top_joint_m * kin.unit_rates
-    iw_l = _axisym_apply(n, lo.inertia_transverse_kg_m2, lo.inertia_axial_kg_m2, w)
-    iw_u = _axisym_apply(n, up.inertia_transverse_kg_m2, up.inertia_axial_kg_m2, w)
-    ke = ke + (0.5 * lo.mass_kg * _dot(v_l, v_l) + 0.5 * up.mass_kg * _dot(v_u, v_u)
+    # Per-leg masses and inertias, (6,) against the (N, 6) leg axis
+    iw_l = _axisym_apply(n, pl.lower_inertia_transverse_kg_m2[:, None],
+                         pl.lower_inertia_axial_kg_m2[:, None], w)
+    iw_u = _axisym_apply(n, pl.upper_inertia_transverse_kg_m2[:, None],
+                         pl.upper_inertia_axial_kg_m2[:, None], w)
+    m_l, m_u = pl.lower_mass_kg, pl.upper_mass_kg
+    ke = ke + (0.5 * m_l * _dot(v_l, v_l) + 0.5 * m_u * _dot(v_u, v_u)
                + 0.5 * _dot(w, iw_l + iw_u)).sum(axis=-1)
-    pe = pe + (g * (lo.mass_kg * x_l[..., 2] + up.mass_kg * x_u[..., 2])).sum(axis=-1)
+    pe = pe + (g * (m_l * x_l[..., 2] + m_u * x_u[..., 2])).sum(axis=-1)
     if include_actuator_inertia:
         from .actuator import reflected_inertia_kg  # local: actuator is optional here
         ke = ke + 0.5 * reflected_inertia_kg(platform.actuator) * (

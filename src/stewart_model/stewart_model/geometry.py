@@ -27,9 +27,10 @@ from numpy.typing import NDArray
 from .errors import ParameterError
 from .inertia import top_assembly_mass_properties
 from .params import (ActuatorParams, JointFrictionParams, LowerLegParams, PlatformParams,
-                     UpperLegParams)
+                     UpperLegParams, as_per_leg)
 
 __all__ = [
+    'LegProperties',
     'Platform',
     'build_platform',
     'joint_angles_rad',
@@ -107,6 +108,52 @@ def _ro(a: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True, eq=False)
+class LegProperties:
+    """The per-leg parameters as read-only (6,) arrays, leg 0..5 (paper 1..6).
+
+    Built from the per-leg fields of :class:`~stewart_model.params.PlatformParams`
+    (one number repeated, or six values). Every model reads these arrays, so all
+    legs alike and six equal values give the same numbers bit for bit.
+
+    Attributes
+    ----------
+    lower_mass_kg, upper_mass_kg : ndarray (6,)
+        ``m^l``, ``m^u`` [kg] (eqs 26, 29).
+    lower_inertia_transverse_kg_m2, lower_inertia_axial_kg_m2 : ndarray (6,)
+        Lower-leg inertia about its centre of mass, transverse and axial [kg m^2].
+    upper_inertia_transverse_kg_m2, upper_inertia_axial_kg_m2 : ndarray (6,)
+        Upper-leg inertia about its centre of mass [kg m^2].
+    spherical_friction_m, universal_friction_m : ndarray (6,)
+        ``c^Sl``, ``c^Ul`` [m] (eqs 26, 27, 30).
+    screw_friction_coefficient : ndarray (6,)
+        ``mu^b`` [-] (eq 35).
+    """
+
+    lower_mass_kg: NDArray[np.float64]
+    upper_mass_kg: NDArray[np.float64]
+    lower_inertia_transverse_kg_m2: NDArray[np.float64]
+    lower_inertia_axial_kg_m2: NDArray[np.float64]
+    upper_inertia_transverse_kg_m2: NDArray[np.float64]
+    upper_inertia_axial_kg_m2: NDArray[np.float64]
+    spherical_friction_m: NDArray[np.float64]
+    universal_friction_m: NDArray[np.float64]
+    screw_friction_coefficient: NDArray[np.float64]
+
+
+def _leg_properties(params: PlatformParams) -> LegProperties:
+    lo, up, jf = params.legs.lower, params.legs.upper, params.joint_friction
+    return LegProperties(
+        lower_mass_kg=_ro(as_per_leg(lo.mass_kg)), upper_mass_kg=_ro(as_per_leg(up.mass_kg)),
+        lower_inertia_transverse_kg_m2=_ro(as_per_leg(lo.inertia_transverse_kg_m2)),
+        lower_inertia_axial_kg_m2=_ro(as_per_leg(lo.inertia_axial_kg_m2)),
+        upper_inertia_transverse_kg_m2=_ro(as_per_leg(up.inertia_transverse_kg_m2)),
+        upper_inertia_axial_kg_m2=_ro(as_per_leg(up.inertia_axial_kg_m2)),
+        spherical_friction_m=_ro(as_per_leg(jf.spherical_m)),
+        universal_friction_m=_ro(as_per_leg(jf.universal_m)),
+        screw_friction_coefficient=_ro(as_per_leg(params.actuator.screw_friction_coefficient)))
+
+
+@dataclass(frozen=True, eq=False)
 class Platform:
     """Everything the kinematic and dynamic models need, derived once from parameters.
 
@@ -137,11 +184,19 @@ class Platform:
     inertia_com_platform, inertia_p_platform : ndarray, shape (3, 3)
         Its inertia about the centre of mass and about ``p``, platform axes [kg m^2].
     lower_leg, upper_leg : LowerLegParams, UpperLegParams
-        Leg bodies, defaults filled.
+        Leg bodies, defaults filled (masses and inertias may be per leg: use
+        ``per_leg`` for arrays).
     joint_friction : JointFrictionParams
     actuator : ActuatorParams
     gravity_m_s2 : float
         ``g`` [m/s^2], acting along ``-z``.
+    per_leg : LegProperties
+        Masses, inertias and friction coefficients as (6,) arrays.
+    encoder_offsets_m : ndarray, shape (6,)
+        Zero offsets of the leg-length encoders [m]: measured = true ``l_a`` +
+        offset (``sensors.encoder_offset_m``; zeros by default). The plant adds
+        them to its measurements; a controller built on a calibrated platform
+        subtracts them from the measured lengths.
     """
 
     params: PlatformParams
@@ -165,6 +220,8 @@ class Platform:
     joint_friction: JointFrictionParams
     actuator: ActuatorParams
     gravity_m_s2: float
+    per_leg: LegProperties
+    encoder_offsets_m: NDArray[np.float64]
 
     @property
     def neutral_pose(self) -> NDArray[np.float64]:
@@ -283,4 +340,6 @@ def build_platform(params: PlatformParams) -> Platform:
         joint_friction=params.joint_friction,
         actuator=params.actuator,
         gravity_m_s2=float(params.gravity_m_s2),
+        per_leg=_leg_properties(params),
+        encoder_offsets_m=_ro(as_per_leg(params.sensors.encoder_offset_m)),
     )

@@ -335,7 +335,7 @@ def top_assembly_components(params: PlatformParams) -> Dict[str, MassProperties]
         'frame': frame_mass_properties(layout, ta.frame.density_kg_m3, ta.frame.thickness_m,
                                        z_bottom_m=0.5 * tp),
         'payload': solid_box(pl.mass_kg, (pl.size_x_m, pl.size_y_m, pl.size_z_m),
-                             (0.0, 0.0, pl.centroid_height_m)),
+                             (pl.centroid_x_m, pl.centroid_y_m, pl.centroid_height_m)),
     }
 
 

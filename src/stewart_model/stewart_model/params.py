@@ -17,6 +17,16 @@ naming the dotted field path and the bad value:
 Optional leg inertia fields default to the uniform slender rod the paper assumes
 (eqs 26 and 29): centre of mass at half length, transverse inertia ``m L^2 / 12``
 about the centre of mass, no axial inertia.
+
+Per-leg values
+--------------
+Nominal, as-built and calibrated platforms share this one format. The leg masses
+and inertias, the joint friction lengths ``c^Sl``, ``c^Ul``, the ball-screw
+friction coefficient ``mu^b`` and the encoder zero offsets (``sensors``) are
+*per leg*: each is either one number (all six legs alike) or a list of six
+(leg 0..5 = paper 1..6). :func:`as_per_leg` turns either into a (6,) array; the
+models use those arrays, so a scalar and six equal values give the same numbers
+bit for bit (``test/model/test_asbuilt_params.py``).
 """
 
 from __future__ import annotations
@@ -26,7 +36,10 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Optional, Tuple, get_type_hints
+from typing import Any, Mapping, Optional, Sequence, Tuple, Union, get_type_hints
+
+import numpy as np
+from numpy.typing import NDArray
 
 from .errors import ParameterError
 
@@ -44,8 +57,13 @@ __all__ = [
     'JointFrictionParams',
     'ActuatorParams',
     'ControlParams',
+    'SensorParams',
     'PlatformParams',
+    'PerLeg',
+    'PER_LEG_FIELDS',
+    'as_per_leg',
     'load_params',
+    'save_params',
     'params_from_dict',
     'params_to_dict',
     'default_params_path',
@@ -55,14 +73,49 @@ __all__ = [
 Vec3 = Tuple[float, float, float]
 Mat63 = Tuple[Vec3, Vec3, Vec3, Vec3, Vec3, Vec3]
 Mat33 = Tuple[Vec3, Vec3, Vec3]
+#: A per-leg value: one number for all six legs, or six numbers (leg 0..5).
+PerLeg = Union[float, Tuple[float, float, float, float, float, float]]
+
+#: Dotted paths of the per-leg fields (scalar or list of 6).
+PER_LEG_FIELDS: Tuple[str, ...] = (
+    'legs.lower.mass_kg', 'legs.lower.inertia_transverse_kg_m2',
+    'legs.lower.inertia_axial_kg_m2', 'legs.upper.mass_kg',
+    'legs.upper.inertia_transverse_kg_m2', 'legs.upper.inertia_axial_kg_m2',
+    'joint_friction.spherical_m', 'joint_friction.universal_m',
+    'actuator.screw_friction_coefficient', 'sensors.encoder_offset_m')
 
 
-def _f(doc: str, check: str = 'positive', default: Any = dataclasses.MISSING) -> Any:
-    """Declare a documented field; ``check`` is 'positive', 'nonnegative' or 'finite'."""
-    meta = {'doc': doc, 'check': check}
+def _f(doc: str, check: str = 'positive', default: Any = dataclasses.MISSING,
+       per_leg: bool = False) -> Any:
+    """Declare a documented field; ``check`` is 'positive', 'nonnegative' or 'finite'.
+
+    ``per_leg``: the value may be one number or a list of six (one per leg).
+    """
+    meta = {'doc': doc, 'check': check, 'per_leg': per_leg}
     if default is dataclasses.MISSING:
         return field(metadata=meta)
     return field(default=default, metadata=meta)
+
+
+def as_per_leg(value: 'PerLeg') -> NDArray[np.float64]:
+    """A per-leg parameter value as a (6,) float array (a scalar is repeated).
+
+    Parameters
+    ----------
+    value : float or sequence of 6 floats
+        A per-leg field of :class:`PlatformParams` (see :data:`PER_LEG_FIELDS`).
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        A new array, leg 0..5 (paper 1..6).
+    """
+    if isinstance(value, (tuple, list, np.ndarray)):
+        out = np.array(value, dtype=float)
+        if out.shape != (6,):
+            raise ParameterError(f'per-leg value: expected 6 values, got {value!r}.')
+        return out
+    return np.full(6, float(value))
 
 
 @dataclass(frozen=True)
@@ -126,7 +179,13 @@ class FrameParams:
 
 @dataclass(frozen=True)
 class PayloadParams:
-    """Payload box, centroid on the platform z axis, sides parallel to x and y."""
+    """Payload box, sides parallel to the platform x and y axes.
+
+    Its centroid is at ``(centroid_x_m, centroid_y_m, centroid_height_m)`` in the
+    platform frame; the lateral offsets default to 0 (on the axis, as the paper
+    assumes). A lateral offset moves the top assembly's centre of mass off the
+    axis, which every model handles (docs/MODEL.md, D-R1).
+    """
 
     mass_kg: float = _f('payload mass [kg]', 'nonnegative')
     size_x_m: float = _f('box side along platform x [m]', 'nonnegative')
@@ -134,6 +193,10 @@ class PayloadParams:
     size_z_m: float = _f('box height [m]', 'nonnegative')
     centroid_height_m: float = _f('height of the box centroid above p, platform z [m]',
                                   'finite')
+    centroid_x_m: float = _f('box centroid offset along platform x from the axis [m]; '
+                             'default 0', 'finite', 0.0)
+    centroid_y_m: float = _f('box centroid offset along platform y from the axis [m]; '
+                             'default 0', 'finite', 0.0)
 
 
 @dataclass(frozen=True)
@@ -158,37 +221,49 @@ class TopAssemblyParams:
 
 @dataclass(frozen=True)
 class LowerLegParams:
-    """Lower leg (motor, screw housing, cylinder): a body hinged at B_i (eq 26)."""
+    """Lower leg (motor, screw housing, cylinder): a body hinged at B_i (eq 26).
 
-    mass_kg: float = _f('m^l: lower leg mass [kg]', 'nonnegative')
+    Mass and inertias are per leg (one number or six); length and centre-of-mass
+    distance are common to all legs.
+    """
+
+    mass_kg: PerLeg = _f('m^l: lower leg mass, one or 6 values [kg]', 'nonnegative',
+                         per_leg=True)
     length_m: float = _f('l^l: lower leg length from B_i along the leg [m]')
     com_from_base_joint_m: float = _f('distance of its centre of mass from B_i along n '
                                       '[m]; default l^l/2', 'nonnegative', None)
-    inertia_transverse_kg_m2: float = _f('inertia about a transverse axis through its '
-                                         'centre of mass [kg m^2]; default m l^2/12',
-                                         'nonnegative', None)
-    inertia_axial_kg_m2: float = _f('inertia about the leg axis [kg m^2]; default 0',
-                                    'nonnegative', None)
+    inertia_transverse_kg_m2: PerLeg = _f('inertia about a transverse axis through its '
+                                          'centre of mass, one or 6 values [kg m^2]; '
+                                          'default m l^2/12 per leg', 'nonnegative', None,
+                                          per_leg=True)
+    inertia_axial_kg_m2: PerLeg = _f('inertia about the leg axis, one or 6 values '
+                                     '[kg m^2]; default 0', 'nonnegative', None, per_leg=True)
 
 
 @dataclass(frozen=True)
 class UpperLegParams:
-    """Upper leg (nut, tube, rod end): a body ending at T_i (eq 29)."""
+    """Upper leg (nut, tube, rod end): a body ending at T_i (eq 29).
 
-    mass_kg: float = _f('m^u: upper leg mass [kg]', 'nonnegative')
+    Mass and inertias are per leg (one number or six); length and centre-of-mass
+    distance are common to all legs.
+    """
+
+    mass_kg: PerLeg = _f('m^u: upper leg mass, one or 6 values [kg]', 'nonnegative',
+                         per_leg=True)
     length_m: float = _f('l^u: upper leg length, ending at T_i [m]')
     com_from_top_joint_m: float = _f('distance of its centre of mass from T_i along -n '
                                      '[m]; default l^u/2', 'nonnegative', None)
-    inertia_transverse_kg_m2: float = _f('inertia about a transverse axis through its '
-                                         'centre of mass [kg m^2]; default m l^2/12',
-                                         'nonnegative', None)
-    inertia_axial_kg_m2: float = _f('inertia about the leg axis [kg m^2]; default 0',
-                                    'nonnegative', None)
+    inertia_transverse_kg_m2: PerLeg = _f('inertia about a transverse axis through its '
+                                          'centre of mass, one or 6 values [kg m^2]; '
+                                          'default m l^2/12 per leg', 'nonnegative', None,
+                                          per_leg=True)
+    inertia_axial_kg_m2: PerLeg = _f('inertia about the leg axis, one or 6 values '
+                                     '[kg m^2]; default 0', 'nonnegative', None, per_leg=True)
 
 
 @dataclass(frozen=True)
 class LegParams:
-    """The two bodies of each (identical) leg."""
+    """The two bodies of each leg (masses and inertias may differ from leg to leg)."""
 
     lower: LowerLegParams
     upper: UpperLegParams
@@ -198,10 +273,10 @@ class LegParams:
 class JointFrictionParams:
     """Coulomb joint friction as a lever arm (paper eqs 26, 27, 30)."""
 
-    spherical_m: float = _f('c^Sl: friction length of the spherical joint B_i [m]',
-                            'nonnegative')
-    universal_m: float = _f('c^Ul: friction length of the universal joint T_i [m]',
-                            'nonnegative')
+    spherical_m: PerLeg = _f('c^Sl: friction length of the spherical joint B_i, one or 6 '
+                             'values [m]', 'nonnegative', per_leg=True)
+    universal_m: PerLeg = _f('c^Ul: friction length of the universal joint T_i, one or 6 '
+                             'values [m]', 'nonnegative', per_leg=True)
     regularisation_velocity_rad_s: float = _f(
         'angular speed scale of the smooth sign (tanh(w / w0)) replacing sgn [rad/s]')
 
@@ -212,8 +287,8 @@ class ActuatorParams:
 
     screw_lead_m: float = _f('p^b: screw lead, advance per revolution [m/rev]')
     screw_radius_m: float = _f('r^b: screw (pitch) radius [m]')
-    screw_friction_coefficient: float = _f('mu^b: ball-screw friction coefficient [-]',
-                                           'nonnegative')
+    screw_friction_coefficient: PerLeg = _f('mu^b: ball-screw friction coefficient, one or '
+                                            '6 values [-]', 'nonnegative', per_leg=True)
     torque_constant_nm_per_a: float = _f('K_t: motor torque constant [N m/A]')
     rotor_inertia_kg_m2: float = _f('I^m: motor rotor inertia about the screw axis '
                                     '[kg m^2]', 'nonnegative')
@@ -234,8 +309,26 @@ class ControlParams:
 
 
 @dataclass(frozen=True)
+class SensorParams:
+    """Leg-length sensors (motor encoders): how their zero differs from the true length.
+
+    A motor encoder counts screw turns from the position where it was zeroed; zeroed at
+    the wrong place, it reports ``measured = true actuated length + offset``. The plant
+    adds the offsets of *its* parameters to what it measures; a controller subtracts
+    its own (calibrated) estimate (:attr:`stewart_model.geometry.Platform.encoder_offsets_m`).
+    """
+
+    encoder_offset_m: PerLeg = _f('zero offset of each leg-length encoder, measured = true '
+                                  '+ offset, one or 6 values [m]; default 0', 'finite', 0.0,
+                                  per_leg=True)
+
+
+@dataclass(frozen=True)
 class PlatformParams:
-    """All parameters of the platform, SI units."""
+    """All parameters of the platform, SI units.
+
+    ``sensors`` is optional in a file (default: ideal encoders, zero offsets).
+    """
 
     geometry: GeometryParams
     stroke: StrokeParams
@@ -246,6 +339,7 @@ class PlatformParams:
     control: ControlParams
     gravity_m_s2: float = _f('g: gravitational acceleration, along -z [m/s^2]',
                              'nonnegative', 9.81)
+    sensors: SensorParams = SensorParams()
 
 
 # --------------------------------------------------------------------------- loading
@@ -273,6 +367,19 @@ def _check_matrix(value: Any, path: str, shape: Tuple[int, ...]) -> Any:
     return tuple(_check_matrix(v, f'{path}[{k}]', shape[1:]) for k, v in enumerate(value))
 
 
+def _check_per_leg(value: Any, path: str, check: str) -> 'PerLeg':
+    """One number, or a list of six numbers (one per leg) -> float or tuple of 6 floats."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != 6:
+            raise ParameterError(f'{path}: expected one number or a list of 6 (one per leg, '
+                                 f'0..5), got a list of {len(value)}: {value!r}.')
+        return tuple(_check_number(v, f'{path}[{k}]', check) for k, v in enumerate(value))
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f'{path}: expected one number or a list of 6 (one per leg), '
+                             f'got {value!r}.')
+    return _check_number(value, path, check)
+
+
 _SHAPES = {Vec3: (3,), Mat33: (3, 3), Mat63: (6, 3),
            Optional[Vec3]: (3,), Optional[Mat33]: (3, 3), Optional[Mat63]: (6, 3)}
 
@@ -297,6 +404,9 @@ def _build(cls: Any, data: Any, path: str) -> Any:
             kwargs[f.name] = f.default
             continue
         value = data[f.name]
+        if f.metadata.get('per_leg'):
+            kwargs[f.name] = _check_per_leg(value, sub, f.metadata.get('check', 'positive'))
+            continue
         target = hint
         args = getattr(hint, '__args__', ())
         if dataclasses.is_dataclass(hint) or any(dataclasses.is_dataclass(a) for a in args):
@@ -310,6 +420,13 @@ def _build(cls: Any, data: Any, path: str) -> Any:
     return cls(**kwargs)
 
 
+def _rod_inertia(mass_kg: 'PerLeg', length_m: float) -> 'PerLeg':
+    """``m l^2 / 12`` of a uniform slender rod, per leg when the mass is per leg."""
+    if isinstance(mass_kg, tuple):
+        return tuple(m * length_m ** 2 / 12.0 for m in mass_kg)
+    return mass_kg * length_m ** 2 / 12.0
+
+
 def _fill_leg_defaults(legs: LegParams) -> LegParams:
     """Uniform slender rods where inertia fields are omitted (paper eqs 26, 29)."""
     lo, up = legs.lower, legs.upper
@@ -317,7 +434,7 @@ def _fill_leg_defaults(legs: LegParams) -> LegParams:
         lo,
         com_from_base_joint_m=(lo.length_m / 2.0 if lo.com_from_base_joint_m is None
                                else lo.com_from_base_joint_m),
-        inertia_transverse_kg_m2=(lo.mass_kg * lo.length_m ** 2 / 12.0
+        inertia_transverse_kg_m2=(_rod_inertia(lo.mass_kg, lo.length_m)
                                   if lo.inertia_transverse_kg_m2 is None
                                   else lo.inertia_transverse_kg_m2),
         inertia_axial_kg_m2=(0.0 if lo.inertia_axial_kg_m2 is None
@@ -326,7 +443,7 @@ def _fill_leg_defaults(legs: LegParams) -> LegParams:
         up,
         com_from_top_joint_m=(up.length_m / 2.0 if up.com_from_top_joint_m is None
                               else up.com_from_top_joint_m),
-        inertia_transverse_kg_m2=(up.mass_kg * up.length_m ** 2 / 12.0
+        inertia_transverse_kg_m2=(_rod_inertia(up.mass_kg, up.length_m)
                                   if up.inertia_transverse_kg_m2 is None
                                   else up.inertia_transverse_kg_m2),
         inertia_axial_kg_m2=(0.0 if up.inertia_axial_kg_m2 is None
@@ -370,8 +487,24 @@ def _validate_consistency(p: PlatformParams) -> None:
             f'stroke.max_actuated_length_m: must be <= legs.lower.length_m + '
             f'legs.upper.length_m ({lo.length_m + up.length_m!r} m, the tubes must overlap), '
             f'got {s.max_actuated_length_m!r}.')
+    half_stroke = 0.5 * (s.max_actuated_length_m - s.min_actuated_length_m)
+    offsets = as_per_leg(p.sensors.encoder_offset_m)
+    for k, off in enumerate(offsets.tolist()):
+        # Beyond half the stroke the measured lengths would not even overlap the true
+        # range: that is a mis-set encoder, not a zero offset to calibrate.
+        if not abs(off) < half_stroke:
+            where = 'sensors.encoder_offset_m' + (
+                f'[{k}]' if isinstance(p.sensors.encoder_offset_m, tuple) else '')
+            raise ParameterError(f'{where}: must lie in (-{half_stroke:.6g}, {half_stroke:.6g}) '
+                                 f'm (half the stroke), got {off!r}.')
+    pl = p.top_assembly.payload
+    lateral = math.hypot(pl.centroid_x_m, pl.centroid_y_m)
+    if not lateral <= p.geometry.top_radius_m:
+        raise ParameterError(
+            f'top_assembly.payload.centroid_x_m / centroid_y_m: the payload centroid must lie '
+            f'over the top disc, |(x, y)| <= geometry.top_radius_m = {p.geometry.top_radius_m!r} '
+            f'm, got ({pl.centroid_x_m!r}, {pl.centroid_y_m!r}) ({lateral:.6g} m).')
     if p.top_assembly.inertia_override is not None:
-        import numpy as np
         inertia = np.asarray(p.top_assembly.inertia_override.inertia_about_com_kg_m2)
         if not np.allclose(inertia, inertia.T, atol=1e-9 * max(1.0, abs(inertia).max())) or \
                 np.linalg.eigvalsh(0.5 * (inertia + inertia.T)).min() < 0.0:
@@ -418,6 +551,59 @@ def params_to_dict(params: PlatformParams) -> dict:
     return {k: (params_to_dict(v) if dataclasses.is_dataclass(v) else conv(v))
             for k, v in ((f.name, getattr(params, f.name))
                          for f in dataclasses.fields(params))}
+
+
+def save_params(params: PlatformParams, path: 'str | os.PathLike[str]',
+                header: Sequence[str] = ()) -> Path:
+    """Write parameters as a platform YAML file that :func:`load_params` reads back.
+
+    Parameters
+    ----------
+    params : PlatformParams
+    path : str or path-like
+        File to write (parent directories must exist).
+    header : sequence of str
+        Comment lines put at the top (``# `` is prepended), e.g. where the values
+        came from (nominal, as-built seed and tolerance spec, calibration data).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Notes
+    -----
+    Floats are written with ``repr`` (shortest round-trip form), so
+    ``load_params(save_params(p, f)) == p`` exactly (a test). Per-leg fields stay
+    scalars where they are scalars.
+    """
+    import yaml  # local: only needed when writing files
+
+    class _Dumper(yaml.SafeDumper):
+        """Groups as blocks, vectors and matrices as one flow list per row (readable)."""
+
+    def _list(dumper: yaml.SafeDumper, data: list) -> Any:
+        return dumper.represent_sequence('tag:yaml.org,2002:seq', data, flow_style=True)
+
+    def _dict(dumper: yaml.SafeDumper, data: dict) -> Any:
+        return dumper.represent_mapping('tag:yaml.org,2002:map', data.items(),
+                                        flow_style=False)
+    _Dumper.add_representer(list, _list)
+    _Dumper.add_representer(dict, _dict)
+
+    def drop_none(d: Any) -> Any:             # omitted optional fields load as their default
+        if isinstance(d, dict):
+            return {k: drop_none(v) for k, v in d.items() if v is not None}
+        return d
+    path = Path(path)
+    lines = [f'# {line}'.rstrip() for text in header for line in str(text).splitlines()]
+    body = yaml.dump(drop_none(params_to_dict(params)), Dumper=_Dumper, sort_keys=False,
+                     width=100)
+    try:
+        path.write_text('\n'.join(lines + [body]) if lines else body, encoding='utf-8')
+    except OSError as err:
+        raise ParameterError(f'Could not write parameter file {path}: {err}.') from None
+    return path
 
 
 def load_params(path: 'str | os.PathLike[str]') -> PlatformParams:

@@ -46,7 +46,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .actuator import total_inertia_kg_m2
+from .actuator import friction_angle_rad, total_inertia_kg_m2
 from .dynamics import _exact_state, _ExactState, _friction_pass, _loads_at, mechanical_energy
 from .errors import InvalidInputError, ParameterError, SingularConfigurationError
 from .geometry import Platform
@@ -195,7 +195,10 @@ def _stop_forces(platform: Platform, l: Array, ldot: Array, cfg: PlantConfig) ->
 
 
 class _ActuatorConstants:
-    """Screw/motor constants of the plant's actuator law (once per platform)."""
+    """Screw/motor constants of the plant's actuator law (once per platform).
+
+    ``phi`` (friction angle ``atan mu^b``) is per leg, (6,); the rest is common.
+    """
 
     __slots__ = ('k_t', 'm_r', 'v_reg', 'lam', 'phi', 'r_b', 'limit', 'screw_friction')
 
@@ -205,10 +208,10 @@ class _ActuatorConstants:
         self.m_r = total_inertia_kg_m2(act) * 2.0 * math.pi / act.screw_lead_m  # torque per l''
         self.v_reg = float(act.regularisation_velocity_m_s)
         self.lam = math.atan(act.screw_lead_m / (2.0 * math.pi * act.screw_radius_m))
-        self.phi = math.atan(act.screw_friction_coefficient)
+        self.phi = friction_angle_rad(platform)         # float, or (6,) per leg
         self.r_b = float(act.screw_radius_m)
         self.limit = float(act.current_limit_a)
-        self.screw_friction = act.screw_friction_coefficient > 0.0
+        self.screw_friction = bool((platform.per_leg.screw_friction_coefficient > 0.0).any())
 
 
 def _plant_solve(platform: Platform, st: _ExactState, currents: Array, cfg: PlantConfig,
@@ -227,7 +230,7 @@ def _plant_solve(platform: Platform, st: _ExactState, currents: Array, cfg: Plan
     f_stop = _stop_forces(platform, l, ldot, cfg)
     torque = ac.k_t * currents
     M, h = st.M, st.h
-    joint_friction = dc.c_s > 0.0 or dc.c_u > 0.0
+    joint_friction = dc.any_friction
     passes = cfg.friction_passes if (joint_friction or ac.screw_friction) else 1
     single = Jt.ndim == 2
     drive = torque - ac.m_r * lddot0
