@@ -36,6 +36,39 @@ def test_ideal_sensor_reports_true_state(platform) -> None:
     np.testing.assert_array_equal(core.measurement.velocity_m_s, core.outputs.length_rates_m_s)
 
 
+def _offset_platform(offsets):
+    import dataclasses
+
+    from stewart_model import build_platform, default_params
+    from stewart_model.params import SensorParams
+    return build_platform(dataclasses.replace(default_params(),
+                                              sensors=SensorParams(tuple(offsets))))
+
+
+def test_encoder_offsets_are_added_before_quantisation() -> None:
+    """An encoder zeroed at the wrong place: reading = quantise(true length + offset)."""
+    offsets = (0.0012345, -0.002, 0.0, 0.0031, -0.0004, 0.0007)
+    plat = _offset_platform(offsets)
+    np.testing.assert_array_equal(plat.encoder_offsets_m, offsets)
+    counts = 1000
+    quantum = plat.params.actuator.screw_lead_m / counts
+    core = PlantCore(plat, sensor=SensorConfig(encoder_counts_per_rev=counts))
+    for _ in range(3):
+        true = core.outputs.lengths_m
+        np.testing.assert_array_equal(core.measurement.length_m,
+                                      np.round((true + np.array(offsets)) / quantum) * quantum)
+        core.step(_static_currents(plat) + 2.0)
+    # the velocity is a count difference: the offset cancels (same counts as without it)
+    plain = PlantCore(default_platform(), sensor=SensorConfig(encoder_counts_per_rev=0))
+    ideal = PlantCore(plat, sensor=SensorConfig(encoder_counts_per_rev=0))
+    for core_ in (plain, ideal):
+        core_.step(np.full(6, 5.0))
+    np.testing.assert_array_equal(ideal.measurement.length_m,
+                                  plain.measurement.length_m + np.array(offsets))
+    np.testing.assert_array_equal(ideal.measurement.velocity_m_s, plain.measurement.velocity_m_s)
+    np.testing.assert_array_equal(ideal.outputs.lengths_m, plain.outputs.lengths_m)
+
+
 @pytest.mark.parametrize(('command', 'reason'), [
     ([1.0] * 5, 'expected 6 currents'),
     ([1.0, np.nan, 1.0, 1.0, np.inf, 1.0], r'non-finite current on leg\(s\) \[2, 5\]'),

@@ -5,7 +5,10 @@ the exact multibody model) with what a real machine adds around its mechanics:
 
 * sensors: motor encoders (leg length quantised to ``lead / counts``, velocity from the encoder
   difference over a step, as a drive computes it), axial load cells, optional Gaussian noise,
-  all from one seeded generator so runs are reproducible;
+  all from one seeded generator so runs are reproducible. Each encoder reads the true actuated
+  length plus the zero offset of the plant's parameters (``sensors.encoder_offset_m``,
+  :attr:`stewart_model.geometry.Platform.encoder_offsets_m`), added before quantisation as an
+  encoder zeroed at the wrong place would;
 * command validation: wrong size, non-finite, or beyond ``max_command_current_a`` is rejected with
   a reason and never integrated;
 * a safe action for the watchdog: ``hold`` (the drive holds the leg lengths it had at the trip with
@@ -117,6 +120,8 @@ class PlantCore:
         self._length_quantum_m = (a.screw_lead_m / self.sensor.encoder_counts_per_rev
                                   if self.sensor.encoder_counts_per_rev > 0 else 0.0)
         self.step_index = 0
+        # Encoder zero offsets of this (as-built) plant: measured = true + offset [m].
+        self._encoder_offsets_m = np.array(platform.encoder_offsets_m, dtype=float)
         self.reset(initial_pose)
 
     # -- state -----------------------------------------------------------------------------
@@ -129,7 +134,8 @@ class PlantCore:
         self._rng = np.random.default_rng(self.sensor.seed)
         self._hold_lengths_m: Array | None = None
         self._hold_static_a = np.zeros(6)
-        self._last_counts = self._encoder(self.model.outputs().lengths_m)
+        self._last_counts = self._encoder(self.model.outputs().lengths_m
+                                          + self._encoder_offsets_m)
         self._measurement = self._measure(first=True)
 
     @property
@@ -202,13 +208,16 @@ class PlantCore:
 
     def _measure(self, first: bool = False) -> Measurement:
         out = self.model.outputs()
-        counts = self._encoder(out.lengths_m)
+        # The encoder counts from its own (possibly wrong) zero: the offset is inside the
+        # quantisation, and cancels in the count difference that gives the velocity.
+        reading_m = out.lengths_m + self._encoder_offsets_m
+        counts = self._encoder(reading_m)
         if self._length_quantum_m > 0.0:
             length = counts * self._length_quantum_m
             velocity = (np.zeros(6) if first else
                         (counts - self._last_counts) * self._length_quantum_m / self.dt_s)
         else:
-            length, velocity = out.lengths_m.copy(), out.length_rates_m_s.copy()
+            length, velocity = reading_m, out.length_rates_m_s.copy()
         self._last_counts = counts
         force = out.screw_force_n + out.end_stop_force_n
         s = self.sensor
