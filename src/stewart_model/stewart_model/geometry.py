@@ -33,6 +33,7 @@ __all__ = [
     'LegProperties',
     'Platform',
     'build_platform',
+    'default_ujoint_axes',
     'joint_angles_rad',
     'joint_positions',
 ]
@@ -255,14 +256,28 @@ def _joints(params: PlatformParams) -> dict:
     if g.ujoint_platform_axes_in_platform is not None:
         u = np.asarray(g.ujoint_platform_axes_in_platform, dtype=float)
     else:
-        # Horizontal, perpendicular to the neutral leg: the U-joint cross is then
-        # farthest from its singular configuration (axis along the leg).
-        u = np.cross(n0, np.array([0.0, 0.0, 1.0]))
+        u = default_ujoint_axes(out['base_joints_world'], out['top_joints_platform'],
+                                g.neutral_height_m)
     norms = np.linalg.norm(u, axis=-1)
     out['ujoint_axes_platform'] = u / np.where(norms > 0, norms, 1.0)[:, None]
     out['_ujoint_norms'] = norms
     out['_n0'] = n0
     return out
+
+
+def default_ujoint_axes(base_joints_world: NDArray[np.float64],
+                        top_joints_platform: NDArray[np.float64],
+                        neutral_height_m: float) -> NDArray[np.float64]:
+    """Default U-joint axes fixed in the platform, ``n0 x e_z`` (not normalised), (6, 3).
+
+    Horizontal and perpendicular to the neutral leg ``n0``: the U-joint cross is then
+    farthest from its singular configuration (axis along the leg). Not normalised: a
+    file that stores these values explicitly (as-built and calibrated platforms keep the
+    nominal hardware's axes) normalises them on load exactly as the default does.
+    """
+    legs0 = top_joints_platform + np.array([0.0, 0.0, neutral_height_m]) - base_joints_world
+    n0 = legs0 / np.linalg.norm(legs0, axis=-1)[:, None]
+    return np.cross(n0, np.array([0.0, 0.0, 1.0]))
 
 
 def _check_geometry_consistency(params: PlatformParams) -> None:
