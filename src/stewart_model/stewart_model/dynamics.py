@@ -118,14 +118,14 @@ class _DynConstants:
     Platform-wide scalars (gravity, top assembly, leg lengths and centre-of-mass
     distances, regularisation) are attributes; the per-leg values (masses,
     inertias, friction lengths) are (6,) arrays and, for the kernels, the groups
-    ``legs_f`` (six tuples of floats) and ``legs_a`` (one tuple of (6,) arrays)
-    with the layout ``LC_*``.
+    ``legs_f`` (six tuples of floats) and ``legs_a`` (one tuple of (6,) arrays, or
+    floats where all legs agree) with the layout ``LC_*``.
     """
 
     __slots__ = ('g', 'mass', 'com', 'inertia', 'd_l', 'l_l', 'd_u', 'l_u', 'inv_reg',
                  'm_l', 'm_u', 'it_l', 'ia_l', 'it_u', 'ia_u', 'it', 'da', 'c_s', 'c_u',
                  'rod_k', 'rod_c', 'any_friction', 'da_uniform', 'weights', 'legs_f',
-                 'legs_a', '__weakref__')
+                 'legs_a', '_table', '__weakref__')
 
     def __init__(self, platform: Platform, g: Optional[float] = None) -> None:
         lo, up, jf = platform.lower_leg, platform.upper_leg, platform.joint_friction
@@ -162,9 +162,12 @@ class _DynConstants:
         self.da_uniform = float(self.da[0]) if (self.da == self.da[0]).all() else None
         cols = (self.m_l, self.m_u, self.it, self.da, self.c_s, self.c_u, self.rod_k,
                 self.rod_c)
-        table = np.stack(cols, axis=-1)                                   # (6 legs, 8)
-        self.legs_f = [tuple(row) for row in table.tolist()]
-        self.legs_a = [tuple(np.ascontiguousarray(c) for c in cols)]
+        self._table = np.stack(cols, axis=-1)                             # (6 legs, 8)
+        self.legs_f = [tuple(row) for row in self._table.tolist()]
+        # Array mode: a value the six legs share stays a Python float (a scalar operand is
+        # cheaper for numpy than a (6,) one; the numbers are the same either way).
+        self.legs_a = [tuple(float(c[0]) if (c == c[0]).all() else np.ascontiguousarray(c)
+                             for c in cols)]
 
     def legs(self, single: bool) -> Groups:
         """The leg-constants groups for float mode (``single``) or array mode."""
@@ -172,7 +175,7 @@ class _DynConstants:
 
     def leg_table(self) -> Array:
         """The leg constants as a (6, :data:`LC_SIZE`) array (compiled code)."""
-        return np.stack([np.asarray(x) for x in self.legs_a[0]], axis=-1)
+        return self._table.copy()
 
 
 _DYN_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, Dict[float, _DynConstants]]' = (
