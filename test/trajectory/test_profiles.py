@@ -323,3 +323,56 @@ def test_all_names_buildable():
         else:
             prof = make_profile(name)
         assert prof.duration_s > 0
+
+
+# ------------------------------------------------------------------ calibration excitation
+def _calibration_profile(**kw):
+    return make_profile('calibration', start_delay_s=0.5, final_hold_s=0.5, **kw)
+
+
+def test_calibration_rates_and_accels_are_analytic_derivatives():
+    prof = _calibration_profile()
+    t = np.linspace(0.0, prof.duration_s, 3001)
+    h = 1e-4
+    pose, rate, acc = prof.pose_derivatives(t)
+    p_plus, r_plus, _ = prof.pose_derivatives(t + h)
+    p_minus, r_minus, _ = prof.pose_derivatives(t - h)
+    np.testing.assert_allclose((p_plus - p_minus) / (2 * h), rate, atol=1e-7)
+    np.testing.assert_allclose((r_plus - r_minus) / (2 * h), acc, atol=1e-6)
+    _, twist, accel = prof.sample(t)
+    _, tw_p, _ = prof.sample(t + h)
+    _, tw_m, _ = prof.sample(t - h)
+    np.testing.assert_allclose((tw_p - tw_m) / (2 * h), accel, atol=1e-6)
+
+
+def test_calibration_starts_and_ends_at_rest_and_moves_every_dof():
+    prof = _calibration_profile()
+    assert prof.motion_duration_s == pytest.approx(60.0)
+    for t_join in (prof.start_delay_s, prof.start_delay_s + prof.motion_duration_s):
+        eps = 1e-6
+        pose, twist, accel = prof.sample(np.array([t_join - eps, t_join + eps]))
+        np.testing.assert_allclose(pose, 0.0, atol=1e-9)
+        np.testing.assert_allclose(twist, 0.0, atol=1e-9)
+        np.testing.assert_allclose(accel[1] - accel[0], 0.0, atol=1e-4)
+    pose, _, _ = prof.sample(sample_times(prof.duration_s, 100.0))
+    span = pose.max(axis=0) - pose.min(axis=0)
+    assert (span > [0.1] * 3 + [math.radians(9)] * 3).all()
+
+
+def test_calibration_is_the_model_excitation_between_the_ramps():
+    from stewart_model.calibration import excitation_trajectory
+    prof = make_profile('calibration', amplitude_scale=0.5)
+    t = np.linspace(6.0, 54.0, 200)
+    pose, rate, acc = prof.pose_derivatives(t)
+    ref = excitation_trajectory(t, 0.5)
+    for got, want in zip((pose, rate, acc), ref):
+        np.testing.assert_allclose(got, want, atol=1e-14)
+
+
+def test_calibration_meets_limits_and_strokes_of_the_default_platform(platform):
+    prof = prepare_profile('calibration', platform, workspace_margin_m=0.010)
+    assert prof.time_scale == 1.0
+    with pytest.raises(ProfileRefusedError, match='leaves the workspace'):
+        prepare_profile('calibration', platform, amplitude_scale=1.5)
+    with pytest.raises(ProfileError, match='amplitude_scale: must be finite and > 0'):
+        make_profile('calibration', amplitude_scale=0.0)

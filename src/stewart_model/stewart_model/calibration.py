@@ -91,7 +91,7 @@ EXCITATION_PERIOD_S = 60.0
 #: were chosen for the default platform by a random search maximising the smallest singular
 #: value of the identification Jacobian (the weak direction, see docs/MODEL.md) with every
 #: DOF moving at least 0.05 m or 5 deg and >= 10 mm from the stroke ends (a test checks it);
-#: peaks 0.13 m/s and 0.06 rad/s.
+#: peaks 0.13 m/s and 0.09 rad/s (5 deg/s).
 EXCITATION_SINES: Tuple[Tuple[int, float, int, float, float], ...] = (
     (0, 0.30, 4, 0.0, 0.0),
     (1, 0.08, 5, 1.13, 0.0),

@@ -31,6 +31,14 @@ Profiles (:data:`PROFILE_NAMES`):
     Sum of sines ``e(t) * sum_k (offset_k + A_k sin(2 pi f_k t + phase_k))`` on any DOFs, with
     the same envelope (``smooth_start``) or without it (a step at the start and end, as asked).
     Duration: ``cycles`` of the lowest frequency.
+``calibration``
+    The kinematic-calibration excitation of :mod:`stewart_model.calibration`: all six DOFs at
+    once, ``e(t) * sum_k (o_k + A_k sin(2 pi f_k t + phase_k))`` with the components of
+    :func:`stewart_model.calibration.excitation_sines` (distinct whole numbers of cycles in
+    its 60 s period, sized for the default platform with >= 10 mm stroke margin), times
+    ``amplitude_scale``, for ``periods`` periods; the envelope ``e`` rises and falls with a
+    quintic smoothstep over ``ramp_s`` at each end. Peaks ~0.13 m/s and 5 deg/s. A tracker
+    sampling the stream gives the calibration data.
 ``waypoints``
     Time + pose rows from a CSV or YAML file (:func:`load_waypoints`), interpolated by a quintic
     interpolating B-spline (C4, so C2) with zero velocity and zero acceleration at both ends
@@ -71,7 +79,8 @@ __all__ = [
 Array = NDArray[np.float64]
 Triple = Tuple[Array, Array, Array]
 
-PROFILE_NAMES: Tuple[str, ...] = ('heave_300mm', 'roll_13deg', 'sine', 'waypoints')
+PROFILE_NAMES: Tuple[str, ...] = ('heave_300mm', 'roll_13deg', 'sine', 'waypoints',
+                                  'calibration')
 DOF_NAMES: Tuple[str, ...] = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
 LIMIT_POLICIES: Tuple[str, ...] = ('scale', 'refuse')
 HEAVE_SHAPES: Tuple[str, ...] = ('quintic', 'septic')
@@ -618,6 +627,8 @@ def make_profile(name: str, *, start_delay_s: float = 0.0, final_hold_s: float =
         ``offset`` (0); plus ``cycles`` (4, of the lowest frequency), ``ramp_cycles`` (1),
         ``smooth_start`` (True).
         ``waypoints``: ``waypoint_file`` (path) or ``times_s`` and ``poses`` arrays.
+        ``calibration``: ``amplitude_scale`` (1.0), ``periods`` (1, of 60 s), ``ramp_s``
+        (5.0), ``smooth_start`` (True).
 
     Returns
     -------
@@ -629,7 +640,8 @@ def make_profile(name: str, *, start_delay_s: float = 0.0, final_hold_s: float =
         Unknown name (the message lists the valid ones), unknown or bad parameter.
     """
     builders: Mapping[str, Callable[..., Motion]] = {
-        'heave_300mm': _heave, 'roll_13deg': _roll, 'sine': _sine, 'waypoints': _waypoints}
+        'heave_300mm': _heave, 'roll_13deg': _roll, 'sine': _sine, 'waypoints': _waypoints,
+        'calibration': _calibration}
     if name not in builders:
         raise ProfileError(f'profile: {name!r} is not one of {", ".join(PROFILE_NAMES)}.')
     try:
@@ -686,6 +698,16 @@ def _sine(components: Optional[Sequence[Union[SineComponent, Mapping[str, Any]]]
             except TypeError as err:
                 raise ProfileError(f'components[{k}]: {err}.') from None
     return _sine_motion(comps, cycles, ramp_cycles, smooth_start)
+
+
+def _calibration(amplitude_scale: float = 1.0, periods: float = 1.0, ramp_s: float = 5.0,
+                 smooth_start: bool = True) -> Motion:
+    # The components come from the model (one design, used for poses and for this stream).
+    from stewart_model.calibration import EXCITATION_PERIOD_S, excitation_sines
+    scale = _positive(amplitude_scale, 'amplitude_scale')
+    comps = [SineComponent(dof, a, f, ph, o) for dof, a, f, ph, o in excitation_sines(scale)]
+    return SinesMotion(tuple(comps), _positive(periods, 'periods') * EXCITATION_PERIOD_S,
+                       _positive(ramp_s, 'ramp_s', allow_zero=True), bool(smooth_start))
 
 
 def _waypoints(waypoint_file: Optional[Union[str, Path]] = None,

@@ -148,6 +148,8 @@ def profile_arguments(cfg: TrajectoryConfig) -> Tuple[str, Dict[str, Any]]:
             args.update(dof=cfg.dof, frequency_hz=cfg.frequency_hz, phase_rad=cfg.phase_rad,
                         amplitude=cfg.amplitude_m if linear else cfg.amplitude_rad,
                         offset=cfg.offset_m if linear else cfg.offset_rad, **sines)
+    elif cfg.profile == 'calibration':
+        args.update(smooth_start=cfg.smooth_start)      # amplitudes and period: the model's
     else:
         args.update(waypoint_file=str(Path(cfg.waypoint_file).expanduser()))
     return cfg.profile, args
