@@ -1,6 +1,8 @@
 # Default parameters of the stewart platform (SI units; the unit is in each key).
-# Starting point: /work/shared/PARAMETERS.md; changes are justified in docs/MODEL.md.
-# Loaded and validated by stewart_model.params.load_params.
+# Starting point: the shared PARAMETERS.md; changes are justified in docs/MODEL.md.
+# Loaded and validated by stewart_model.params.load_params. Nominal, as-built and calibrated
+# platforms share this format; per-leg fields (leg masses and inertias, joint friction, screw
+# friction, encoder offsets) take one number (all legs alike) or a list of 6 (legs 1..6).
 
 geometry:
   base_radius_m: 1.00          # r_b: base joint circle; sized with r_t, z_p0 so both paper demands fit one stroke
@@ -37,6 +39,8 @@ top_assembly:
     size_y_m: 1.0              # box side along platform y
     size_z_m: 0.8              # box height
     centroid_height_m: 0.46    # above p: disc half-thickness 0.01 + frame 0.05 + half box 0.40
+    # centroid_x_m: 0.0        # lateral offsets of the box centroid from the axis [m];
+    # centroid_y_m: 0.0        #   default 0 (the paper's payload on the axis)
   # inertia_override:          # measured top assembly (replaces the computed one)
   #   mass_kg: 650.0
   #   com_in_platform_m: [0.0, 0.0, 0.3]
@@ -52,6 +56,8 @@ legs:
     mass_kg: 6.0               # m^u: nut, tube, rod end (assumed)
     length_m: 0.75             # l^u: ends at T_i
     # omitted inertia fields: uniform slender rod, as in paper eq 29
+  # An as-built platform lists masses (and inertias) per leg, e.g.
+  #   mass_kg: [16.0, 15.6, 16.3, 16.1, 15.8, 16.2]   # legs 1..6 [kg]
 
 joint_friction:
   spherical_m: 0.0025          # c^Sl: ~1/10 of a 25 mm joint contact radius (paper eq 26)
@@ -75,3 +81,6 @@ control:
   rate_hz: 1000.0              # servo-loop norm for hexapods
 
 gravity_m_s2: 9.81             # g along -z
+
+# sensors:                     # optional; default: encoders zeroed exactly
+#   encoder_offset_m: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # measured = true l_a + offset [m]

@@ -2,13 +2,18 @@
 
 Kinematics (paper eqs 1-24), top-assembly mass properties (eqs 12-14),
 forward kinematics, and (from the dynamics modules) the inverse dynamics and
-plant of Halder, Saha and Sanyal. No ROS imports: nodes wrap this package.
+plant of Halder, Saha and Sanyal; as-built platforms (:mod:`.asbuilt`) and their
+kinematic calibration (:mod:`.calibration`). No ROS imports: nodes wrap this package.
 
 Conventions are stated once in ``docs/MODEL.md``: world frame at the base
 centre, z up; ``pose = (x, y, z, roll, pitch, yaw)`` with ``z`` the heave from
 the neutral height; twists and accelerations in the world frame.
 """
 
+from .asbuilt import (ToleranceSpec, draw_as_built, load_tolerance_spec, static_pose_error,
+                      worst_case_as_built, write_as_built)
+from .calibration import (CalibrationData, CalibrationResult, calibrate, excitation_poses,
+                          simulate_measurements)
 from .actuator import ActuatorDemand, axial_force_from_current_n, motor_current, motor_torque_nm
 from .dynamics import MODELS, ForceBreakdown, inverse_dynamics, platform_wrench
 from .feedforward import FEEDFORWARD_MODELS, Feedforward, feedforward
@@ -18,7 +23,7 @@ from .errors import (ConvergenceError, InvalidInputError, ParameterError,
 from .forward_kinematics import (FK_INVALID_INPUT, FK_NOT_CONVERGED, FK_OK, FK_OUTSIDE_STROKE,
                                  FK_SINGULAR, SINGULAR_CONDITION_THRESHOLD, FKResult,
                                  forward_kinematics)
-from .geometry import Platform, build_platform, joint_angles_rad, joint_positions
+from .geometry import LegProperties, Platform, build_platform, joint_angles_rad, joint_positions
 from .inertia import (MassProperties, frame_layout, frame_mass_properties, paper_frame_inertia,
                       top_assembly_components, top_assembly_mass_properties)
 from .kinematics import (CHUNK_SAMPLES, LegKinematics, WorkspaceReport, accel_to_pose_accels,
@@ -26,8 +31,8 @@ from .kinematics import (CHUNK_SAMPLES, LegKinematics, WorkspaceReport, accel_to
                          leg_jacobian, leg_lengths, pose_accels_to_accel, pose_rates_to_twist,
                          require_in_workspace, twist_to_pose_rates)
 from .plant_dynamics import PlantConfig, PlantModel, PlantOutputs, PlantState, plant_acceleration
-from .params import (PlatformParams, default_params, default_params_path, load_params,
-                     params_from_dict, params_to_dict)
+from .params import (PlatformParams, as_per_leg, default_params, default_params_path,
+                     load_params, params_from_dict, params_to_dict, save_params)
 from .rotations import (angular_velocity_to_euler_rates, euler_rate_matrix,
                         euler_rates_to_angular_velocity, matrix_from_quaternion,
                         quaternion_from_matrix, quaternion_from_rpy, rotation_matrix,
@@ -40,9 +45,9 @@ __all__ = [
     'StrokeLimitError', 'SingularConfigurationError', 'ConvergenceError',
     # params
     'PlatformParams', 'load_params', 'params_from_dict', 'params_to_dict',
-    'default_params_path', 'default_params', 'default_platform',
+    'default_params_path', 'default_params', 'default_platform', 'save_params', 'as_per_leg',
     # geometry and mass properties
-    'Platform', 'build_platform', 'joint_angles_rad', 'joint_positions',
+    'Platform', 'LegProperties', 'build_platform', 'joint_angles_rad', 'joint_positions',
     'MassProperties', 'frame_layout', 'frame_mass_properties', 'paper_frame_inertia',
     'top_assembly_components', 'top_assembly_mass_properties',
     # rotations
@@ -64,6 +69,11 @@ __all__ = [
     'ActuatorDemand', 'motor_current', 'motor_torque_nm', 'axial_force_from_current_n',
     # plant
     'PlantConfig', 'PlantModel', 'PlantOutputs', 'PlantState', 'plant_acceleration',
+    # as-built platforms and kinematic calibration
+    'ToleranceSpec', 'load_tolerance_spec', 'draw_as_built', 'worst_case_as_built',
+    'write_as_built', 'static_pose_error',
+    'CalibrationData', 'CalibrationResult', 'calibrate', 'simulate_measurements',
+    'excitation_poses',
 ]
 
 

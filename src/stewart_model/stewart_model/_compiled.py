@@ -25,6 +25,7 @@ IEEE arithmetic, runs are bit-identical from run to run.
 from __future__ import annotations
 
 import math
+import weakref
 from collections import namedtuple
 from typing import Any, Tuple
 
@@ -89,20 +90,28 @@ CONSTANT_NAMES = (
     'l_min', 'l_max', 'k_stop', 'c_stop', 'friction_passes')
 
 
+_LEG_TABLES: 'weakref.WeakKeyDictionary[_plant.Platform, Array]' = weakref.WeakKeyDictionary()
+
+
 def leg_table(platform: _plant.Platform) -> Array:
     """Per-leg data of the six legs as a (6, 18) array (columns :data:`LEG_COLUMN_NAMES`).
 
     Geometry ``(T^p, B, u1^p)`` (``kinematics._KinConstants``), then masses, inertias and
     joint friction lengths (``dynamics._DynConstants.leg_table``), then ``atan mu^b``: every
     per-leg parameter the compiled paths read, so an as-built platform with different legs
-    runs the same compiled code.
+    runs the same compiled code. Built once per platform (the forward kinematics asks for it
+    on every call) and read-only, as the compiled functions' one signature expects.
     """
-    kc = _kin._kin_constants(platform)
-    dc = _dyn._dyn_constants(platform)
-    phi = np.broadcast_to(_plant._actuator_constants(platform).phi, (6,))
-    table = np.ascontiguousarray(
-        np.concatenate([kc.leg_table, dc.leg_table(), phi[:, None]], axis=1))
-    assert table.shape == (6, len(LEG_COLUMN_NAMES))
+    table = _LEG_TABLES.get(platform)
+    if table is None:
+        kc = _kin._kin_constants(platform)
+        dc = _dyn._dyn_constants(platform)
+        phi = np.broadcast_to(_plant._actuator_constants(platform).phi, (6,))
+        table = np.ascontiguousarray(
+            np.concatenate([kc.leg_table, dc.leg_table(), phi[:, None]], axis=1))
+        assert table.shape == (6, len(LEG_COLUMN_NAMES))
+        table.flags.writeable = False
+        _LEG_TABLES[platform] = table
     return table
 
 
@@ -280,7 +289,6 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
     legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
     legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
     da = legs_arr[:, 12].copy()
-    phi = legs_arr[:, 17].copy()
 
     # --- kinematics at (pose, twist), zero platform acceleration
     R = _rotation_entries(x[3], x[4], x[5])
@@ -352,7 +360,8 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
     for p in range(passes):
         k_sigma = np.empty(6)
         for i in range(6):
-            k_sigma[i] = 1.0 / (r_b * math.tan(lam + _sgn(t_net[i]) * spin_sign[i] * phi[i]))
+            k_sigma[i] = 1.0 / (r_b * math.tan(lam + _sgn(t_net[i]) * spin_sign[i]
+                                               * legs_arr[i, 17]))
         m_tot = M + _gram(Jt, k_sigma * m_r)
         base = _mv(Jt, k_sigma * drive + f_stop) - h
         accel, ok = _solve6(m_tot, base + q_fric)
