@@ -271,12 +271,36 @@ def _sgn(x: float) -> float:
 
 
 @njit(**_JIT)
+def _leg_parts(legs_arr: Array):
+    """The leg table as the kernels' groups: geometry and leg constants per leg, plus the
+    Kane mass-matrix weights (``dynamics._DynConstants.weights``: per leg, ``6 c + leg``) and
+    the spin-inertia differences. Built once per RK4 step, not per evaluation."""
+    legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
+    legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
+    weights = np.empty(54)
+    for i in range(6):
+        for q in range(3):
+            weights[6 * q + i] = legs_arr[i, 9]
+            weights[18 + 6 * q + i] = legs_arr[i, 10]
+            weights[36 + 6 * q + i] = legs_arr[i, 11]
+    return legs, legc, weights, legs_arr[:, 12].copy()
+
+
+@njit(**_JIT)
 def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
               ) -> Tuple[Array, Array, Array, Array, Array, bool]:
     """State derivative (12,) at ``x`` for limited ``currents``; screw, stop forces, l, l'.
 
     One sample of ``dynamics._exact_state`` followed by ``plant_dynamics._plant_solve``.
     """
+    legs, legc, weights, da = _leg_parts(legs_arr)
+    return _evaluate_parts(x, currents, legs_arr, legs, legc, weights, da, c)
+
+
+@njit(**_JIT)
+def _evaluate_parts(x: Array, currents: Array, legs_arr: Array, legs, legc, weights: Array,
+                    da: Array, c: Array) -> Tuple[Array, Array, Array, Array, Array, bool]:
+    """:func:`_evaluate` with the leg groups of :func:`_leg_parts` already built."""
     zh, d_l, d_u, g = c[0], c[1], c[2], c[3]
     joint_friction, inv_reg = c[4] > 0.0, c[5]
     dc = _PlatformConstants((c[7], c[8], c[9]),
@@ -286,9 +310,6 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
     screw_friction = c[24] > 0.0
     l_min, l_max, k_stop, c_stop = c[25], c[26], c[27], c[28]
     passes = int(c[29])
-    legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
-    legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
-    da = legs_arr[:, 12].copy()
 
     # --- kinematics at (pose, twist), zero platform acceleration
     R = _rotation_entries(x[3], x[4], x[5])
@@ -318,12 +339,6 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
             Jt[k, i] = v[6]
 
     # --- mass matrix and bias of the legs and of the top assembly
-    weights = np.empty(54)           # dynamics._DynConstants.weights: per leg, 6 c + leg
-    for i in range(6):
-        for q in range(3):
-            weights[6 * q + i] = legs_arr[i, 9]
-            weights[18 + 6 * q + i] = legs_arr[i, 10]
-            weights[36 + 6 * q + i] = legs_arr[i, 11]
     M = _gram(Y, weights) + _gram(Ysp, da)
     acc0 = _rest_accels_kernel(pose, acc, ang, d_l, d_u)
     loads0 = _loads_kernel(pose, vel, acc0, None, legc, g)
@@ -398,11 +413,15 @@ def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
 def _rk4(x: Array, currents: Array, h: float, substeps: int, legs: Array, c: Array
          ) -> Tuple[Array, bool]:
     """``substeps`` classical RK4 steps of ``h`` with the currents held (PlantModel.step)."""
+    p = _leg_parts(legs)              # (geometry groups, leg constants, weights, da)
     for _ in range(substeps):
-        k1, _, _, _, _, ok1 = _evaluate(x, currents, legs, c)
-        k2, _, _, _, _, ok2 = _evaluate(x + (0.5 * h) * k1, currents, legs, c)
-        k3, _, _, _, _, ok3 = _evaluate(x + (0.5 * h) * k2, currents, legs, c)
-        k4, _, _, _, _, ok4 = _evaluate(x + h * k3, currents, legs, c)
+        k1, _, _, _, _, ok1 = _evaluate_parts(x, currents, legs, p[0], p[1], p[2], p[3], c)
+        k2, _, _, _, _, ok2 = _evaluate_parts(x + (0.5 * h) * k1, currents, legs, p[0], p[1],
+                                              p[2], p[3], c)
+        k3, _, _, _, _, ok3 = _evaluate_parts(x + (0.5 * h) * k2, currents, legs, p[0], p[1],
+                                              p[2], p[3], c)
+        k4, _, _, _, _, ok4 = _evaluate_parts(x + h * k3, currents, legs, p[0], p[1], p[2],
+                                              p[3], c)
         if not (ok1 and ok2 and ok3 and ok4):
             return x, False
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

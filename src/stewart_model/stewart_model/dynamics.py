@@ -651,7 +651,8 @@ def _loads_kernel(pose: Groups, vel: Groups, accs: Groups, delta: Optional[Group
     ``legc``: per group ``(m_l, m_u, it, da, ...)`` (``LC_*`` layout).
     """
     out = []
-    for k, (pg, vg, ac, lc) in enumerate(zip(pose, vel, accs, legc)):
+    for k, (pg, vg, ac) in enumerate(zip(pose, vel, accs)):
+        lc = legc[k]
         m_l, m_u, it, da = lc[0], lc[1], lc[2], lc[3]
         n0, n1, n2 = pg[8], pg[9], pg[10]
         sp, w0, w1, w2 = vg[10], vg[11], vg[12], vg[13]
@@ -715,8 +716,9 @@ def _friction_kernel(reactions: Groups, dirs: Groups, legc: Groups, sqrt: Any) -
     per group the leg constants (``LC_C_S``, ``LC_C_U``).
     """
     out = []
-    for (b0, b1, b2, t0, t1, t2), (s0, s1, s2, u0, u1, u2), lc in zip(reactions, dirs, legc):
-        c_s, c_u = lc[4], lc[5]
+    for k, ((b0, b1, b2, t0, t1, t2), (s0, s1, s2, u0, u1, u2)) in enumerate(
+            zip(reactions, dirs)):
+        c_s, c_u = legc[k][4], legc[k][5]
         kb = -c_s * sqrt(b0 * b0 + b1 * b1 + b2 * b2)
         kt = -c_u * sqrt(t0 * t0 + t1 * t1 + t2 * t2)
         out.append((kb * s0, kb * s1, kb * s2, kt * u0, kt * u1, kt * u2))
