@@ -129,7 +129,7 @@ def test_noise_free_recovery_is_exact(truth, poses, nominal, nominal_platform):
     assert cmp['max_true_joint_deviation_m'] > 3e-3          # there was something to find
     print(f'\n[calibration] noise-free: max parameter error {np.abs(err).max():.2e} m, '
           f'condition number {rep.condition_number:.1f}, singular values '
-          f'{rep.singular_values_m[0]:.3f} .. {rep.singular_values_m[-1]:.4f}')
+          f'{rep.singular_values[0]:.3f} .. {rep.singular_values[-1]:.4f}')
 
 
 def test_noisy_recovery_within_the_noise_bounds(noisy, truth, nominal_platform):

@@ -333,9 +333,25 @@ def write_as_built(params: PlatformParams, path: 'str | os.PathLike[str]', *,
                    pattern: Optional[str] = None, note: Sequence[str] = ()) -> Path:
     """Write an as-built (or calibrated) platform as a platform YAML file.
 
-    The comment header records how it was made (seed and tolerance spec, or the named
-    worst-case pattern, plus any ``note`` lines) so the file can be regenerated;
-    :func:`stewart_model.params.load_params` reads it back exactly.
+    Parameters
+    ----------
+    params : PlatformParams
+        From :func:`draw_as_built`, :func:`worst_case_as_built` or
+        :func:`stewart_model.calibration.calibrate`.
+    path : str or path-like
+        File to write.
+    seed, spec : int, ToleranceSpec, optional
+        How a random draw was made (recorded in the header).
+    pattern : str, optional
+        The worst-case pattern's name and amplitude, e.g. ``'surge_under_heave, 5.3 mm'``.
+    note : sequence of str
+        More header lines (e.g. a calibration report's summary).
+
+    Returns
+    -------
+    Path
+        The file; :func:`stewart_model.params.load_params` reads it back exactly, and the
+        header says how to regenerate it.
     """
     header = ['As-built platform parameters (stewart_model format; load with load_params).']
     if seed is not None:

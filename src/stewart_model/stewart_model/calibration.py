@@ -226,7 +226,22 @@ def _pose_parts(poses: Array, neutral_height_m: float) -> Tuple[Array, Array]:
 
 
 def residuals_m(theta: ArrayLike, data: CalibrationData, neutral_height_m: float) -> Array:
-    """``r = |p_k + R_k T_i - B_i| + o_i - m_ki`` (6 N,), sample-major (index ``6 k + i``) [m]."""
+    """Calibration residuals, eq 24 with the encoder offset.
+
+    Parameters
+    ----------
+    theta : array_like (42,)
+        ``B`` (world, leg-major x, y, z), ``T`` (platform frame), offsets [m]
+        (:data:`PARAMETER_NAMES`).
+    data : CalibrationData
+    neutral_height_m : float
+        ``z_p0``: the poses' ``z`` is heave from it [m].
+
+    Returns
+    -------
+    ndarray (6 N,)
+        ``r_ki = |p_k + R_k T_i - B_i| + o_i - m_ki`` [m], sample-major (index ``6 k + i``).
+    """
     th = np.asarray(theta, dtype=float)
     p, R = _pose_parts(data.poses, neutral_height_m)
     _, length = _legs(th, p, R)
@@ -235,7 +250,15 @@ def residuals_m(theta: ArrayLike, data: CalibrationData, neutral_height_m: float
 
 def identification_jacobian(theta: ArrayLike, data: CalibrationData,
                             neutral_height_m: float) -> Array:
-    """``dr/dtheta`` (6 N, 42), analytic: ``-n`` (``B_i``), ``R^T n`` (``T_i``), 1 (``o_i``)."""
+    """Jacobian of :func:`residuals_m` with respect to ``theta``, analytic.
+
+    Returns
+    -------
+    ndarray (6 N, 42)
+        Row ``6 k + i``: ``-n_ki`` in the columns of ``B_i``, ``R_k^T n_ki`` in those of
+        ``T_i``, 1 in that of ``o_i``, zero elsewhere (block diagonal by leg), ``n_ki`` the
+        unit leg vector [m/m].
+    """
     th = np.asarray(theta, dtype=float)
     p, R = _pose_parts(data.poses, neutral_height_m)
     d, length = _legs(th, p, R)
@@ -264,8 +287,8 @@ class LegIdentifiability:
     ----------
     leg : int
         0..5 (paper 1..6).
-    singular_values_m : ndarray (7,)
-        Descending [m/m: residual per parameter change].
+    singular_values : ndarray (7,)
+        Descending, dimensionless (metres of residual per metre of parameter).
     rank : int
         Singular values above ``rank_rtol * max`` (of the whole Jacobian).
     unobservable : list of str
@@ -281,7 +304,7 @@ class LegIdentifiability:
     """
 
     leg: int
-    singular_values_m: Array
+    singular_values: Array
     rank: int
     unobservable: List[str]
     weakest: str
@@ -297,9 +320,10 @@ class CalibrationReport:
     residual_rms_m, residual_max_m : float
         RMS and max ``|r|`` at the solution [m].
     initial_residual_rms_m : float
-        RMS at the start (the nominal platform, zero offsets) [m].
-    singular_values_m : ndarray (42,)
-        Singular values of the identification Jacobian at the solution, descending.
+        RMS at the start (the nominal joints and offsets) [m].
+    singular_values : ndarray (42,)
+        Singular values of the identification Jacobian at the solution, descending,
+        dimensionless (m of residual per m of parameter; every parameter is a length).
     rank : int
         Number above ``rank_rtol * max`` (42 = every parameter identifiable).
     rank_rtol : float
@@ -322,7 +346,7 @@ class CalibrationReport:
     residual_rms_m: float
     residual_max_m: float
     initial_residual_rms_m: float
-    singular_values_m: Array
+    singular_values: Array
     rank: int
     rank_rtol: float
     condition_number: float
@@ -348,8 +372,8 @@ class CalibrationReport:
                  f'start {self.initial_residual_rms_m * 1e3:.3g} mm)',
                  f'identification Jacobian: rank {self.rank} of {len(PARAMETER_NAMES)} '
                  f'(rtol {self.rank_rtol:g}), condition number {self.condition_number:.4g}, '
-                 f'singular values {self.singular_values_m[0]:.4g} .. '
-                 f'{self.singular_values_m[-1]:.4g}']
+                 f'singular values {self.singular_values[0]:.4g} .. '
+                 f'{self.singular_values[-1]:.4g}']
         if self.unobservable:
             lines.append('unobservable: ' + '; '.join(self.unobservable))
         return '\n'.join(lines)
@@ -487,7 +511,7 @@ def _report(J: Array, r: Array, r0: Array, nfev: int, samples: int, rank_rtol: f
         samples=samples, residual_rms_m=float(np.sqrt(np.mean(r ** 2))),
         residual_max_m=float(np.abs(r).max()),
         initial_residual_rms_m=float(np.sqrt(np.mean(r0 ** 2))),
-        singular_values_m=s_all, rank=rank, rank_rtol=rank_rtol, condition_number=cond,
+        singular_values=s_all, rank=rank, rank_rtol=rank_rtol, condition_number=cond,
         legs=legs, parameter_std_m=noise * np.sqrt(cov_diag), noise_estimate_m=noise,
         iterations=nfev)
 
