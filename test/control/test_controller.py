@@ -216,3 +216,25 @@ def test_deterministic(params, platform):
             out.append(cmd.total_a)
         return np.array(out)
     np.testing.assert_array_equal(run(), run())
+
+
+def test_encoder_offsets_of_the_controllers_platform_are_removed_from_the_measurement(params):
+    """A calibrated platform file with encoder zero offsets: the controller corrects the
+    measured lengths, so it commands what a nominal controller commands from true lengths."""
+    from stewart_model import build_platform, params_from_dict, params_to_dict
+
+    offsets = [0.002, -0.001, 0.0005, 0.0, -0.003, 0.0015]
+    data = params_to_dict(params)
+    data['sensors'] = {'encoder_offset_m': offsets}
+    calibrated = build_platform(params_from_dict(data))
+    nominal = build_platform(params)
+    a = Controller(nominal, ControllerConfig.from_params(params))
+    b = Controller(calibrated, ControllerConfig.from_params(params))
+    pose = np.array([0.0, 0.0, 0.02, 0.01, 0.0, 0.0])
+    true_lengths = nominal.neutral_lengths_m + 0.001
+    for k in range(5):
+        t = k * 1e-3
+        ca = a.step(t, Demand(pose), LegMeasurement(true_lengths, np.zeros(6)))
+        cb = b.step(t, Demand(pose), LegMeasurement(true_lengths + offsets, np.zeros(6)))
+        np.testing.assert_array_equal(ca.total_a, cb.total_a)
+    assert np.any(ca.feedback_a != 0.0)

@@ -281,7 +281,8 @@ def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, f
                 s[S_HELD_MODEL] = -1.0
                 s[S_NEED_FF] = 1.0
                 if compute_forces:
-                    if not _mc._ff_forces(R, pg, vg, ag, twist, accel, ffc, model, m[M_JD],
+                    if not _mc._ff_forces(R, pg, vg, ag, twist, accel, legs_tab, ffc, model,
+                                          m[M_JD],
                                           r[R_RATES], r[R_ACC], r[R_SPIN], r[R_DEM_F],
                                           r[R_FF]):
                         s[S_FF_FAIL] = 1.0
@@ -315,7 +316,8 @@ def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, f
             R, pg, vg, ag = _mc._ff_kinematics(r[R_U_POSE], V, A, legs_tab, zh, r[R_DEM_L],
                                                r[R_RATES], r[R_ACC], r[R_SPIN], m[M_JD])
             if compute_forces:
-                if not _mc._ff_forces(R, pg, vg, ag, V, A, ffc, model, m[M_JD], r[R_RATES],
+                if not _mc._ff_forces(R, pg, vg, ag, V, A, legs_tab, ffc, model, m[M_JD],
+                                      r[R_RATES],
                                       r[R_ACC], r[R_SPIN], r[R_DEM_F], r[R_FF]):
                     s[S_FF_FAIL] = 1.0
     if s[S_REF] == 0.0:

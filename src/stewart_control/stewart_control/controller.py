@@ -505,6 +505,11 @@ class Controller:
                                        else ControllerConfig.from_params(platform.params))
         self._limit_a = float(platform.actuator.current_limit_a)
         self._legs_table = _compiled.leg_table(platform)
+        # Encoder zero offsets the controller believes in (a calibrated platform file): the
+        # measured lengths are corrected before any use (zeros: nothing to do).
+        self._encoder_offsets_m = np.asarray(platform.encoder_offsets_m, dtype=float)
+        self._has_offsets = bool(np.any(self._encoder_offsets_m != 0.0))
+        self._corrected_m = np.zeros(6)
         self._ff_constants = _readonly(_compiled.pack_feedforward_constants(platform))
         self._s, self._r, self._m, self._f = _cs.new_state()
         # The PID's integral is the compiled step's integral row (set_gains clips it in place).
@@ -671,6 +676,9 @@ class Controller:
              velocity: Array, have_demand: bool, have_legs: bool, monitor: bool,
              demand: Optional[Demand]) -> StepOutput:
         s, r, m, f = self._s, self._r, self._m, self._f
+        if self._has_offsets and have_legs and length.shape == (6,):
+            np.subtract(length, self._encoder_offsets_m, out=self._corrected_m)
+            length = self._corrected_m
         if self._exact:
             ev = _cs.demand_phase(t_s, pose, twist, accel, have_demand, self._legs_table,
                                   self._ff_constants, self._c, s, r, m)

@@ -610,49 +610,15 @@ def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model:
     """IK levels, Jacobian, axial force and motor current of one demanded sample.
 
     ``model`` indexes :data:`FEEDFORWARD_MODELS`. Returns ``(lengths, rates, accels,
-    spin_accels, J, cond(J), force, current, ok)``.
+    spin_accels, J, cond(J), force, current, ok)``: the two parts below (the controller's step
+    calls them separately) and the condition number.
     """
-    zh = c[0]
-    dc = _DynamicsConstants(c[1], c[2], c[3], c[4] > 0.0, c[5], (c[6], c[7], c[8]),
-                            (c[9], c[10], c[11], c[12], c[13], c[14], c[15], c[16], c[17]),
-                            c[18])
-    act = _ActuatorConstants(c[19], c[20], c[21], c[22], c[23])
-    k_t = c[24]
-    legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
-    legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
-    phi = legs_arr[:, 17].copy()
-    R = _rotation_entries(P[3], P[4], P[5])
-    pose = _ujoint_kernel(R, _length_kernel(R, P[0], P[1], P[2] + zh, legs, math.sqrt), legs,
-                          math.sqrt)
-    w0, w1, w2 = V[3], V[4], V[5]
-    vel = _velocity_kernel(pose, V[0], V[1], V[2], w0, w1, w2)
-    acc = _accel_kernel(pose, vel, w0, w1, w2, A[0], A[1], A[2], A[3], A[4], A[5])
-    ang = _angular_kernel(pose, vel, acc, w0, w1, w2, A[3], A[4], A[5])
     lengths, rates, accels, spin = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+    force, current = np.empty(6), np.empty(6)
     J = np.empty((6, 6))
-    for i in range(6):
-        lengths[i], rates[i], accels[i], spin[i] = pose[i][6], vel[i][6], acc[i][3], ang[i][0]
-        row = _jacobian_rows(pose[i])
-        for j in range(6):
-            J[i, j] = row[j]
-    force = np.zeros(6)
-    ok = True
-    if model >= 1:
-        # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.platform_wrench)
-        Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
-        W = np.empty(6)
-        for i in range(6):
-            s = hp[i]
-            for j in range(6):
-                s += Mp[i][j] * A[j]
-            W[i] = s
-        if model == 1:
-            force, ok = _solve6(J.T.copy(), W)
-        else:
-            force, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, legc, model == 3)
-    current = np.zeros(6)
-    if model >= 1:
-        current = _torque(act, phi, force, rates, accels, spin) / k_t
+    R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[0], lengths, rates, accels, spin, J)
+    ok = _ff_forces(R, pose, vel, acc, V, A, legs_arr, c, model, J, rates, accels, spin, force,
+                    current)
     return lengths, rates, accels, spin, J, _condition6(J), force, current, ok
 
 
@@ -736,23 +702,27 @@ def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
 
 
 @njit(**_JIT)
-def _ff_forces(R, pose, vel, acc, V: Array, A: Array, c: Array, model: int, J: Array,
-               rates: Array, accels: Array, spin: Array, force: Array, current: Array) -> bool:
-    """Axial force and motor current of :func:`_feedforward` for the groups of
+def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
+               J: Array, rates: Array, accels: Array, spin: Array, force: Array,
+               current: Array) -> bool:
+    """Axial force and motor current of one demanded sample for the groups of
     :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if a 6x6 system is
-    singular. ``model`` indexes :data:`FEEDFORWARD_MODELS` (0: zeros)."""
+    singular. ``model`` indexes :data:`FEEDFORWARD_MODELS` (0: zeros). Per-leg masses,
+    friction and screw friction angles come from the leg table."""
     for i in range(6):
         force[i] = 0.0
         current[i] = 0.0
     if model < 1:
         return True
-    dc = _DynamicsConstants(c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10],
-                            (c[11], c[12], c[13]),
-                            (c[14], c[15], c[16], c[17], c[18], c[19], c[20], c[21], c[22]),
-                            c[23])
-    act = _ActuatorConstants(c[24], c[25], c[26], c[27], c[28], c[29])
-    k_t = c[30]
+    dc = _DynamicsConstants(c[1], c[2], c[3], c[4] > 0.0, c[5], (c[6], c[7], c[8]),
+                            (c[9], c[10], c[11], c[12], c[13], c[14], c[15], c[16], c[17]),
+                            c[18])
+    act = _ActuatorConstants(c[19], c[20], c[21], c[22], c[23])
+    k_t = c[24]
+    legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
+    phi = legs_arr[:, 17].copy()
     w0, w1, w2 = V[3], V[4], V[5]
+    # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.platform_wrench)
     Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
     W = np.empty(6)
     for i in range(6):
@@ -763,10 +733,10 @@ def _ff_forces(R, pose, vel, acc, V: Array, A: Array, c: Array, model: int, J: A
     if model == 1:
         f, ok = _solve6(J.T.copy(), W)
     else:
-        f, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, model == 3)
+        f, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, legc, model == 3)
     if not ok:
         return False
-    cur = _torque(act, f, rates, accels, spin) / k_t
+    cur = _torque(act, phi, f, rates, accels, spin) / k_t
     for i in range(6):
         force[i] = f[i]
         current[i] = cur[i]
@@ -778,8 +748,8 @@ def _feedforward_into(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, m
                       out: Array, J: Array) -> bool:
     R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[0], out[0], out[1], out[2],
                                        out[3], J)
-    return _ff_forces(R, pose, vel, acc, V, A, c, model, J, out[1], out[2], out[3], out[4],
-                      out[5])
+    return _ff_forces(R, pose, vel, acc, V, A, legs_arr, c, model, J, out[1], out[2], out[3],
+                      out[4], out[5])
 
 
 def feedforward_into(pose: Array, twist: Array, accel: Array, legs: Array, constants: Array,
