@@ -25,10 +25,6 @@ import pytest
 from stewart_sim.bag_io import bag_custom_data, compare_bags_exact
 from stewart_sim.procs import resolve_executable, ros_environment
 
-SHORT_HEAVE = ['--set', 'trajectory.rise_s=1.2', '--set', 'trajectory.hold_s=0.2',
-               '--set', 'trajectory.final_hold_s=0.2', '--set', 'trajectory.start_delay_s=0.1']
-
-
 def stewart_sim(args: list[str], timeout_s: float = 1500) -> subprocess.CompletedProcess:
     exe = resolve_executable('stewart_sim', 'stewart-sim')
     return subprocess.run([str(exe), *args], env=ros_environment(), capture_output=True,
@@ -81,6 +77,15 @@ def test_dds_and_inprocess_engines_write_identical_bags(scenario: str, tmp_path:
     assert bag_custom_data(tmp_path / 'inprocess' / 'bag')['stewart/engine'] == 'inprocess'
 
 
+def _progress(lines: list[str]) -> list[float]:
+    """Simulated times of the orchestrator's progress lines ('... t = 1.23 / 8.00 s ...')."""
+    out = []
+    for line in lines:
+        if ' t = ' in line and '%)' in line:
+            out.append(float(line.split(' t = ')[1].split(' /')[0]))
+    return out
+
+
 def _hog() -> subprocess.Popen:
     return subprocess.Popen([sys.executable, '-c', 'while True: pass'])
 
@@ -89,14 +94,15 @@ def _hog() -> subprocess.Popen:
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
 def test_lockstep_bag_is_the_same_under_load_and_frozen_peers(tmp_path: Path) -> None:
+    # The full heave (8 s simulated): long enough for two 3 s freezes at any speed.
     reference = stewart_sim(['run', 'heave_300mm', '--engine', 'inprocess', '--out',
-                             str(tmp_path / 'quiet'), '--no-analysis', *SHORT_HEAVE])
+                             str(tmp_path / 'quiet'), '--no-analysis'])
     assert reference.returncode == 0, reference.stderr[-3000:]
     exe = resolve_executable('stewart_sim', 'stewart-sim')
     hogs = [_hog(), _hog()]
     lines: list[str] = []
     proc = subprocess.Popen([str(exe), 'run', 'heave_300mm', '--out', str(tmp_path / 'loaded'),
-                             '--no-analysis', *SHORT_HEAVE], env=ros_environment(),
+                             '--no-analysis'], env=ros_environment(),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, '')),
                               daemon=True)
@@ -104,9 +110,9 @@ def test_lockstep_bag_is_the_same_under_load_and_frozen_peers(tmp_path: Path) ->
     frozen: list[str] = []
     try:
         for victim in ('controller', 'trajectory'):
-            # Wait until the run is well under way (progress lines name the simulated time).
+            # Wait until the run is under way (progress lines, every 2 s, name the sim time).
             deadline = time.monotonic() + 600
-            while sum('%)' in line for line in lines) < 2 * (len(frozen) + 1):
+            while len([t for t in _progress(lines) if t > 0.3]) < len(frozen) + 1:
                 assert proc.poll() is None, ''.join(lines)[-3000:]
                 assert time.monotonic() < deadline, 'no progress'
                 time.sleep(0.05)
@@ -135,7 +141,7 @@ def test_lockstep_bag_is_the_same_under_load_and_frozen_peers(tmp_path: Path) ->
 def test_a_stall_beyond_stall_abort_ends_the_run_naming_the_late_node(tmp_path: Path) -> None:
     exe = resolve_executable('stewart_sim', 'stewart-sim')
     proc = subprocess.Popen([str(exe), 'run', 'heave_300mm', '--out', str(tmp_path / 'run'),
-                             '--no-analysis', '--stall-abort', '3', *SHORT_HEAVE],
+                             '--no-analysis', '--stall-abort', '3'],
                             env=ros_environment(), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []
@@ -144,7 +150,7 @@ def test_a_stall_beyond_stall_abort_ends_the_run_naming_the_late_node(tmp_path: 
     reader.start()
     try:
         deadline = time.monotonic() + 300
-        while not any('%)' in line for line in lines):
+        while not any(t > 0.3 for t in _progress(lines)):
             assert proc.poll() is None and time.monotonic() < deadline, ''.join(lines)[-3000:]
             time.sleep(0.05)
         pid = _node_pid(proc.pid, 'controller')
@@ -152,7 +158,10 @@ def test_a_stall_beyond_stall_abort_ends_the_run_naming_the_late_node(tmp_path: 
         try:
             code = proc.wait(timeout=120)
         finally:
-            os.kill(pid, signal.SIGCONT)
+            try:
+                os.kill(pid, signal.SIGCONT)
+            except ProcessLookupError:
+                pass                     # the orchestrator stopped it when it ended the run
     finally:
         if proc.poll() is None:
             proc.kill()

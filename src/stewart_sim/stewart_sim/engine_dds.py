@@ -101,14 +101,19 @@ class _Monitor:
                             durability=QOS_STATUS.durability)
         reports = QoSProfile(depth=16, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.node.create_subscription(LockstepReport, TOPIC_LOCKSTEP_REPORT,
-                                      lambda m: self.reports.__setitem__(m.node, m), reports)
+        self.seen: dict[str, float] = {}     # node -> wall time of its newest report
+        self.node.create_subscription(LockstepReport, TOPIC_LOCKSTEP_REPORT, self._on_report,
+                                      reports)
         self.node.create_subscription(PlantStatus, TOPIC_PLANT_STATUS,
                                       lambda m: setattr(self, 'plant', m), latest)
         self.node.create_subscription(TrajectoryStatus, TOPIC_TRAJECTORY_STATUS,
                                       lambda m: setattr(self, 'traj', m), latest)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+
+    def _on_report(self, msg: Any) -> None:
+        self.reports[msg.node] = msg
+        self.seen[msg.node] = time.monotonic()
 
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
@@ -121,18 +126,33 @@ class _Monitor:
         rclpy.try_shutdown(context=self.context)
 
 
-def _late_node(reports: dict[str, Any]) -> tuple[str, str, float] | None:
-    """(late node, what is waited for, seconds) of a stalled lockstep, or None."""
+#: A node whose report is older than this (wall, s) is not responding: it is itself the late
+#: one whatever its last report said (a frozen process keeps its last, transient-local report).
+REPORT_STALE_S = 4 * 0.5
+
+
+def _late_node(reports: dict[str, Any], seen: dict[str, float] | None = None,
+               now: float | None = None) -> tuple[str, str, float] | None:
+    """(late node, what is waited for, seconds) of a stalled lockstep, or None.
+
+    Follows the chain of waits from the longest waiter: a node waited for that itself waits
+    is followed; one that does not wait, or has stopped reporting, is the late node.
+    """
     from stewart_interfaces.msg import LockstepReport
 
-    waiting = {n: r for n, r in reports.items() if r.state == LockstepReport.STATE_WAITING}
+    def responsive(name: str) -> bool:
+        return seen is None or now is None or now - seen.get(name, now) <= REPORT_STALE_S
+
+    # A wait at the start gate (peer '') is start-up, bounded by the run's timeout, not a stall.
+    waiting = {n: r for n, r in reports.items()
+               if r.state == LockstepReport.STATE_WAITING and responsive(n) and r.peer}
     if not waiting:
         return None
     start = max(waiting.values(), key=lambda r: r.waited_s)
-    seen = {start.node}
+    visited = {start.node}
     current = start
-    while current.peer in waiting and current.peer not in seen:
-        seen.add(current.peer)
+    while current.peer in waiting and current.peer not in visited:
+        visited.add(current.peer)
         current = waiting[current.peer]
     late = current.peer or current.node
     return late, f'{current.node} waits for {current.waiting_for}', start.waited_s
@@ -214,7 +234,7 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
             if rep.state == LockstepReport.STATE_FAILED:
                 raise RunError(f'{name} stopped the run: {rep.message}')
         now = time.monotonic()
-        late = _late_node(reports)
+        late = _late_node(reports, monitor.seen, now)
         if late is not None:
             node, what, waited = late
             stall_since.setdefault(node, now)
