@@ -85,11 +85,13 @@ def test_lockstep_steps_exactly_once_per_matching_command(harness) -> None:
     for k in range(5):
         probe.send(k)
         assert harness.spin_until(lambda k=k: probe.last_stamp_ns() == (k + 1) * 1_000_000)
-    # A repeat of an applied command, and a command for a future step, do not step the plant.
+    # A repeat of an applied command, and a command for a future step, do not step the plant;
+    # the future step is a foreign step sequence (another commander), not a bad command.
     probe.send(2)
     probe.send(9)
-    assert harness.spin_until(lambda: plant.io.rejected == 1)
+    assert harness.spin_until(lambda: 'foreign step sequence' in plant.io.conflict)
     harness.spin_for(0.2)
+    assert plant.io.rejected == 0
     assert plant.core.step_index == 5
     assert probe.last_stamp_ns() == 5_000_000  # not advanced
     # Every step was published exactly once: no re-publication in lockstep.
@@ -267,6 +269,7 @@ def test_realtime_priority_is_applied_to_the_stepping_thread_or_refused_cleanly(
     interval = sys.getswitchinterval()
     try:
         plant = make_plant(harness, timing_mode='realtime', rate_hz=200.0, realtime_priority=10)
+        harness.add(Probe(harness.context))      # the start gate: a LegState subscriber
         assert harness.spin_until(lambda: plant.core.step_index > 20, timeout_s=10.0)
         assert plant.realtime_priority_granted == permitted[0]
         policy = os.sched_getscheduler(plant._thread.native_id)

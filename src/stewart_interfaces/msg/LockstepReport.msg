@@ -18,3 +18,5 @@ float64 waited_s                   # while waiting: wall time waited so far (s)
 string[] topics                    # topics published (or, recorder: recorded), same order as counts
 uint64[] counts                    # messages published (recorder: written to the bag) on each topic so far
 string message                     # what happened, empty when nothing to report
+string[] counters                  # named event counts of the node, same order as counter_values (e.g. "deadline_misses", "watchdog_trips", "conflicts"; realtime runs are judged on them)
+uint64[] counter_values            # value of each counter so far

@@ -1,4 +1,5 @@
-"""What every lockstep node shares beyond its step logic: the start gate and the stall report.
+"""What every node shares beyond its step logic: the start gate, the stall report, and the
+watch for a second publisher of a topic only this run may publish.
 
 Lockstep is a pure function of its inputs: no wall-clock timer may change what a node computes
 or publishes. The wall clock is used here only to *report*:
@@ -14,7 +15,17 @@ or publishes. The wall clock is used here only to *report*:
   publishes a :class:`stewart_interfaces.msg.LockstepReport` on ``/lockstep/report`` (also
   periodically, with the node's per-topic message counts, so the orchestrator can check that
   the recorder received everything). The node never gives up on its own: the orchestrator
-  ends a run whose stall exceeds ``stall_abort_s``.
+  ends a run whose stall exceeds ``stall_abort_s``. Named event counters (:attr:`counters`,
+  e.g. a realtime plant's deadline misses) travel in the same report.
+* :class:`ConflictWatch` — a node names the topics it must be the only publisher of (the
+  plant: ``/clock``, ``/legs/state``) or whose publisher must be unique (the plant reads
+  ``/legs/currents``: one controller); a graph query on the report timer finds a second one
+  (another run on the same ROS domain, a stray ``ros2 topic pub``) within about a second and
+  names its node. Both timing modes.
+
+The start gate and the reports are used in realtime too: a realtime plant starts stepping, a
+realtime controller commanding and a realtime trajectory moving only once their peers are
+connected.
 """
 from __future__ import annotations
 
@@ -30,7 +41,8 @@ from stewart_model.errors import ParameterError
 from . import convert
 from .topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
 
-__all__ = ['parse_subscriber_counts', 'StartGate', 'LockstepReporter', 'REPORT_PERIOD_S']
+__all__ = ['parse_subscriber_counts', 'StartGate', 'LockstepReporter', 'ConflictWatch',
+           'REPORT_PERIOD_S']
 
 REPORT_PERIOD_S = 0.5    # wall-clock period of the reports and of the stall check
 
@@ -104,6 +116,8 @@ class LockstepReporter:
         self.name = name
         self.topics = list(topics)
         self.counts = dict.fromkeys(self.topics, 0)
+        #: Named event counts reported with the message counts (name -> count).
+        self.counters: dict[str, int] = {}
         self.step = 0
         self.stamp_ns = 0
         self.waiting_for = ''
@@ -148,6 +162,9 @@ class LockstepReporter:
         topics = list(self.counts)
         msg.topics = topics
         msg.counts = [int(self.counts[t]) for t in topics]
+        names = list(self.counters)
+        msg.counters = names
+        msg.counter_values = [int(self.counters[n]) for n in names]
         msg.message = self.message
         self._pub.publish(msg)
 
@@ -175,3 +192,42 @@ class LockstepReporter:
                     f'lockstep stalled for {waited:.1f} s (wall): waiting for '
                     f'{self.waiting_for}; the run waits for it and does not change')
         self.publish(waited if self.state == LockstepReport.STATE_WAITING else 0.0)
+
+
+class ConflictWatch:
+    """Find a second publisher of topics that must have one (see the module docstring).
+
+    Parameters
+    ----------
+    node : Node
+        The node that asks the graph.
+    limits : dict
+        ``{topic: largest number of publishers allowed}`` (the node's own publisher counts).
+    """
+
+    def __init__(self, node: Node, limits: dict[str, int]) -> None:
+        self._node = node
+        self.limits = dict(limits)
+        #: The first conflict found ('' while none).
+        self.found = ''
+
+    def check(self) -> str:
+        """A graph query per topic; the conflict's description ('' when none)."""
+        if self.found:
+            return self.found
+        for topic, allowed in self.limits.items():
+            infos = self._node.get_publishers_info_by_topic(topic)
+            if len(infos) > allowed:
+                names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                                for i in infos})
+                self.found = (f'{len(infos)} publishers of {topic} (nodes {", ".join(names)}), '
+                              f'{allowed} expected: another run or node on ROS_DOMAIN_ID '
+                              f'{_domain()} publishes it')
+                return self.found
+        return ''
+
+
+def _domain() -> str:
+    import os
+
+    return os.environ.get('ROS_DOMAIN_ID', '0')

@@ -12,15 +12,23 @@ the exact multibody model) with what a real machine adds around its mechanics:
 * command validation: wrong size, non-finite, or beyond ``max_command_current_a`` is rejected with
   a reason and never integrated;
 * a safe action for the watchdog: ``hold`` (the drive holds the leg lengths it had at the trip with
-  a gravity-compensating current plus a PD on length, within the current limit) or ``zero`` (zero
-  current: the platform sinks and back-drives the screws onto the lower end stops).
+  a gravity-compensating current plus a PD on length, limited to the current limit and
+  slew-limited, so the plant can always apply it) or ``zero`` (the drive is disabled: zero
+  current, the platform sinks and back-drives the screws onto the lower end stops);
+* drive-side soft stroke limits (:func:`drive_soft_limit`): like a servo drive, the plant's drive
+  brakes a leg that approaches a stroke end faster than it can stop and holds it at the soft
+  limit (``SoftLimitConfig.margin_m`` inside the stroke), whatever the command; the mechanical end
+  stop is the last line, not the first. Inside the braking envelope the command passes unchanged
+  (bit for bit), so normal runs are not affected;
+* a bumpless transfer: after the safe state the currents move from the safe action's to the
+  commanded ones at no more than ``SafetyConfig.hold_slew_a_per_s``.
 
 The node (:mod:`stewart_sim.plant_node`) only decides *when* to step and publishes.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,7 +39,8 @@ from stewart_model.geometry import Platform
 from stewart_model.kinematics import inverse_kinematics, require_in_workspace
 from stewart_model.plant_dynamics import PlantConfig, PlantModel, PlantOutputs
 
-__all__ = ['SensorConfig', 'SafetyConfig', 'Measurement', 'PlantCore', 'SAFE_ACTIONS']
+__all__ = ['SensorConfig', 'SafetyConfig', 'SoftLimitConfig', 'Measurement', 'PlantCore',
+           'SAFE_ACTIONS', 'drive_soft_limit']
 
 Array = NDArray[np.float64]
 SAFE_ACTIONS = ('hold', 'zero')
@@ -60,8 +69,34 @@ class SensorConfig:
 
 
 @dataclass(frozen=True)
+class SoftLimitConfig:
+    """The drive's soft stroke limits (:func:`drive_soft_limit`).
+
+    Attributes
+    ----------
+    enabled : bool
+        Soft limits active (the drive is enabled; the ``zero`` safe action disables it).
+    margin_m : float
+        Soft limits this far inside each stroke end (m).
+    braking_m_s2 : float
+        Deceleration the drive plans with: a leg may approach its soft limit at no more than
+        ``sqrt(2 * braking_m_s2 * distance)`` (m/s^2).
+    velocity_gain_a_s_per_m : float
+        Current per unit of speed above that envelope (A s/m).
+    position_gain_a_per_m : float
+        Current per unit of length beyond the soft limit (A/m).
+    """
+
+    enabled: bool = True
+    margin_m: float = 0.003
+    braking_m_s2: float = 1.0
+    velocity_gain_a_s_per_m: float = 2000.0
+    position_gain_a_per_m: float = 2.0e4
+
+
+@dataclass(frozen=True)
 class SafetyConfig:
-    """Command validation and the watchdog's safe action.
+    """Command validation, the watchdog's safe action and the drive's own limits.
 
     Attributes
     ----------
@@ -71,12 +106,88 @@ class SafetyConfig:
         ``hold`` or ``zero`` (see module docstring).
     hold_kp_a_per_m, hold_kd_a_s_per_m : float
         PD gains of the ``hold`` action on leg length (A/m, A·s/m).
+    current_limit_a : float
+        The drive's current limit (A): the safe action never asks for more; 0 = the
+        actuator's limit from the platform parameters.
+    hold_slew_a_per_s : float
+        Largest change of the safe action's current per second, and of the current while
+        handing back from the safe action to fresh commands (A/s).
+    soft_limits : SoftLimitConfig
+        The drive's soft stroke limits.
     """
 
     max_command_current_a: float = 1000.0
     safe_action: str = 'hold'
     hold_kp_a_per_m: float = 870.0
     hold_kd_a_s_per_m: float = 44.0
+    current_limit_a: float = 0.0
+    hold_slew_a_per_s: float = 1000.0
+    soft_limits: SoftLimitConfig = SoftLimitConfig()
+
+
+def drive_soft_limit(currents_a: Array, lengths_m: Array, rates_m_s: Array, min_length_m: float,
+                     max_length_m: float, config: SoftLimitConfig) -> tuple[Array, Array | None]:
+    r"""The currents a servo drive with soft stroke limits lets through.
+
+    For each leg, with soft limits ``s_max = max_length_m - margin`` and ``s_min =
+    min_length_m + margin``, distances ``d_up = s_max - l`` and ``d_lo = l - s_min``, and the
+    braking envelope ``v_env(d) = sqrt(2 a max(d, 0))``, the drive bounds the current to
+
+    .. math::
+
+        -\bigl(k_v (v_{env}(d_{lo}) + \dot l) + k_p \min(d_{lo}, 0)\bigr) \le i \le
+        k_v (v_{env}(d_{up}) - \dot l) + k_p \min(d_{up}, 0),
+
+    i.e. it brakes a leg that moves towards a soft limit faster than it could stop with
+    deceleration ``a``, and pushes back in proportion to the length beyond it. A leg well
+    inside its envelope gets exactly the commanded current.
+
+    Parameters
+    ----------
+    currents_a : ndarray (6,)
+        Commanded currents (A).
+    lengths_m, rates_m_s : ndarray (6,)
+        Actuated lengths (m) and their rates (m/s) the drive measures.
+    min_length_m, max_length_m : float
+        Stroke ends (m).
+    config : SoftLimitConfig
+
+    Returns
+    -------
+    currents, engaged
+        The currents let through (the input array itself when no leg is limited) and a (6,)
+        bool mask of the legs the soft limits changed (None when none).
+    """
+    if not config.enabled:
+        return currents_a, None
+    a2 = 2.0 * config.braking_m_s2
+    kv = config.velocity_gain_a_s_per_m
+    s_max = max_length_m - config.margin_m
+    s_min = min_length_m + config.margin_m
+    cur = currents_a.tolist()
+    # Every step: the bound per leg in floats (a few µs); numpy only when a leg is limited.
+    near = False
+    for i, l, v in zip(cur, lengths_m.tolist(), rates_m_s.tolist()):
+        d_up, d_lo = s_max - l, l - s_min
+        if d_up <= 0.0 or d_lo <= 0.0:
+            near = True
+            break
+        if kv * (math.sqrt(a2 * d_up) - v) < i or -kv * (math.sqrt(a2 * d_lo) + v) > i:
+            near = True
+            break
+    if not near:
+        return currents_a, None
+    kp = config.position_gain_a_per_m
+    d_up = s_max - lengths_m
+    d_lo = lengths_m - s_min
+    high = kv * (np.sqrt(a2 * np.maximum(d_up, 0.0)) - rates_m_s) + kp * np.minimum(d_up, 0.0)
+    low = -(kv * (np.sqrt(a2 * np.maximum(d_lo, 0.0)) + rates_m_s)
+            + kp * np.minimum(d_lo, 0.0))
+    out = np.minimum(np.maximum(currents_a, low), high)
+    engaged = out != currents_a
+    if not engaged.any():
+        return currents_a, None
+    return np.where(engaged, out, currents_a), engaged
 
 
 @dataclass(frozen=True)
@@ -120,6 +231,9 @@ class PlantCore:
         self._length_quantum_m = (a.screw_lead_m / self.sensor.encoder_counts_per_rev
                                   if self.sensor.encoder_counts_per_rev > 0 else 0.0)
         self.step_index = 0
+        self._current_limit_a = float(self.safety.current_limit_a or a.current_limit_a)
+        #: Legs the drive's soft limits changed in the last step (None: none).
+        self.soft_limited: Array | None = None
         # Encoder zero offsets of this (as-built) plant: measured = true + offset [m].
         self._encoder_offsets_m = np.array(platform.encoder_offsets_m, dtype=float)
         self.reset(initial_pose)
@@ -134,6 +248,9 @@ class PlantCore:
         self._rng = np.random.default_rng(self.sensor.seed)
         self._hold_lengths_m: Array | None = None
         self._hold_static_a = np.zeros(6)
+        self._applied_a = np.zeros(6)         # currents of the last step (A)
+        self._transfer = False                # handing back from the safe action
+        self.soft_limited = None
         self._last_counts = self._encoder(self.model.outputs().lengths_m
                                           + self._encoder_offsets_m)
         self._measurement = self._measure(first=True)
@@ -175,8 +292,24 @@ class PlantCore:
             return f'current {values[i]:.3g} A on leg {i + 1} beyond the accepted +-{limit:g} A'
         return None
 
+    @property
+    def applied_currents_a(self) -> Array:
+        """Currents the drive applied over the last step (A), after its own limits."""
+        return self._applied_a
+
+    @property
+    def safe_limit_a(self) -> float:
+        """Largest current magnitude the safe action uses (A): the drive's limit, and never
+        beyond what a command may ask (so the plant cannot reject its own safe action)."""
+        return min(self._current_limit_a, self.safety.max_command_current_a)
+
     def safe_currents(self) -> Array:
-        """Currents of the safe action at the current state (A)."""
+        """Currents of the safe action at the current state (A).
+
+        ``hold``: gravity current at the trip pose plus a PD on the lengths held there, within
+        :attr:`safe_limit_a` and changing by at most ``hold_slew_a_per_s`` per second from the
+        currents of the last step. ``zero``: zeros.
+        """
         if self.safety.safe_action == 'zero':
             return np.zeros(6)
         out = self.model.outputs()
@@ -191,18 +324,54 @@ class PlantCore:
                                                 static.axial_force_n, 0.0).current_a
         pd = (self.safety.hold_kp_a_per_m * (self._hold_lengths_m - out.lengths_m)
               - self.safety.hold_kd_a_s_per_m * out.length_rates_m_s)
-        return np.asarray(self._hold_static_a + pd, dtype=float)
+        limit = self.safe_limit_a
+        wanted = np.clip(self._hold_static_a + pd, -limit, limit)
+        return self._slewed(wanted)
+
+    def _slewed(self, wanted: Array) -> Array:
+        """``wanted``, moved from the last applied currents by at most one step's slew."""
+        du = self.safety.hold_slew_a_per_s * self.dt_s
+        return np.asarray(np.clip(wanted, self._applied_a - du, self._applied_a + du),
+                          dtype=float)
 
     def clear_hold(self) -> None:
-        """Forget the held lengths (leaving the safe state)."""
+        """Forget the held lengths and hand back to commands with a bounded current slew
+        (leaving the safe state)."""
         self._hold_lengths_m = None
+        self._transfer = True
 
     def step(self, currents_a: ArrayLike) -> Measurement:
-        """Integrate one step with the (validated) currents held; return the new measurement."""
+        """Integrate one step with the (validated) currents held; return the new measurement.
+
+        The drive's soft limits (:func:`drive_soft_limit`) and, after the safe state, the
+        bounded hand-back slew apply on top of the command.
+        """
         reason = self.check_command(currents_a)
         if reason is not None:
             raise ValueError(reason)
-        self.model.step(np.asarray(currents_a, dtype=float))
+        currents = np.asarray(currents_a, dtype=float)
+        if self._transfer:
+            slewed = self._slewed(currents)
+            if np.array_equal(slewed, currents):
+                self._transfer = False
+            currents = slewed
+        return self._integrate(currents, self.safety.soft_limits)
+
+    def step_safe(self) -> Measurement:
+        """Integrate one step with the safe action (always applicable: within the drive's
+        limit, slew-limited; ``zero`` disables the drive, soft limits included)."""
+        soft = self.safety.soft_limits
+        if self.safety.safe_action == 'zero':
+            soft = replace(soft, enabled=False)
+        return self._integrate(self.safe_currents(), soft)
+
+    def _integrate(self, currents: Array, soft: SoftLimitConfig) -> Measurement:
+        out = self.model.outputs()
+        currents, self.soft_limited = drive_soft_limit(
+            currents, out.lengths_m, out.length_rates_m_s, self.platform.min_length_m,
+            self.platform.max_length_m, soft)
+        self.model.step(currents)
+        self._applied_a = currents
         self.step_index += 1
         self._measurement = self._measure()
         return self._measurement

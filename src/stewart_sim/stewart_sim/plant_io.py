@@ -9,14 +9,22 @@ publishes exactly what the in-process engine writes into its bag:
 * every ``monitor_every`` steps: ``/joint_states`` and ``/platform/true_motion``;
 * every ``marker_every`` steps: ``/plant/markers``;
 * ``/plant/status`` at the status period of simulated time and on events (a rejected command,
-  entering or leaving an end stop, the end of the run) — in lockstep a function of the
-  simulation only; realtime adds its wall-clock rate and jitter.
+  entering or leaving an end stop, the drive's soft limits acting, the end of the run) — in
+  lockstep a function of the simulation only; realtime adds its wall-clock rate and jitter.
 
 Lockstep (:meth:`on_lockstep_command`): the command for step ``k`` (``ActuatorCurrents.step ==
-k``) is validated and integrated over ``[t_k, t_k + dt]``; a command for another step, or an
-invalid one, is rejected (logged and reported once per episode, counted) and never integrated.
-When ``end_step`` is reached the plant is FINISHED: it publishes its last status and takes no
+k``) is validated and integrated over ``[t_k, t_k + dt]``; an invalid one is rejected (logged
+and reported once per episode, counted) and never integrated. A repeat of an applied command is
+ignored; a *different* command for a step already applied, or one for a step the plant has not
+reached, comes from another commander (a second controller, another run on the ROS domain):
+it is never integrated and :attr:`conflict` says what was seen (the node stops the run). After
+a reset, commands still in flight for the old steps are ignored, not rejected. When
+``end_step`` is reached the plant is FINISHED: it publishes its last status and takes no
 further command.
+
+Realtime (:meth:`realtime_step`): the node calls it on its wall-clock schedule with the latest
+fresh valid command, or None for the safe action; the status mode is ``waiting`` until the
+first command is applied.
 """
 from __future__ import annotations
 
@@ -39,6 +47,9 @@ __all__ = ['PlantIO', 'PlantIOConfig', 'Outputs', 'MODE_NAMES']
 
 Outputs = List[Tuple[str, bytes]]
 Log = Callable[[str, str], None]       # (level 'info' | 'warn' | 'error', text)
+
+#: Applied commands kept (by step) to tell a repeat from a second commander's command.
+_APPLIED_KEPT = 64
 
 MODE_NAMES = {PlantStatus.MODE_RUNNING: 'running', PlantStatus.MODE_WAITING: 'waiting',
               PlantStatus.MODE_SAFE_STATE: 'safe_state', PlantStatus.MODE_END_STOP: 'end_stop',
@@ -78,6 +89,13 @@ class PlantIO:
         self._z0 = core.platform.neutral_height_m
         self.mode = PlantStatus.MODE_WAITING
         self.rejected = 0
+        #: What showed another commander (empty while none): two different commands for one
+        #: step, or a command for a step the plant has not reached.
+        self.conflict = ''
+        self._applied: dict[int, bytes] = {}     # recent applied commands by step (lockstep)
+        self._after_reset = True                 # until the first applied command
+        self._last_realtime_step = -1
+        self._soft_legs: tuple[int, ...] = ()
         self.watchdog_trips = 0
         self.message = ''
         self._episodes: set[str] = set()
@@ -116,6 +134,20 @@ class PlantIO:
     def end_episodes(self) -> None:
         """Normal operation resumed: the next event of any kind is logged again."""
         self._episodes.clear()
+
+    def reset(self, pose: np.ndarray) -> None:
+        """Reset the core to rest at ``pose`` (raises like :meth:`PlantCore.reset`); waiting.
+
+        Commands in flight for the steps before the reset are then ignored, not rejected.
+        """
+        self.core.reset(pose)
+        self.mode = PlantStatus.MODE_WAITING
+        self.message = 'reset'
+        self._applied.clear()
+        self._after_reset = True
+        self._on_stop = False
+        self._soft_legs = ()
+        self.end_episodes()
 
     # -- outputs ----------------------------------------------------------------------------
     def status(self, rate_hz: float = 0.0, jitter_p99_s: float = 0.0) -> bytes:
@@ -160,6 +192,18 @@ class PlantIO:
                                                                    out.accel, self._z0)))
         if k % cfg.marker_every == 0 and TOPIC_MARKERS not in skip:
             msgs.append((TOPIC_MARKERS, canonical_cdr(self.markers())))
+        soft = self.core.soft_limited
+        legs = () if soft is None else tuple(int(i) + 1 for i in np.flatnonzero(soft))
+        if legs != self._soft_legs:
+            if legs and not self._soft_legs:
+                self.event('soft', f'drive soft stroke limit acting on leg(s) {list(legs)}: the '
+                           'command would drive past the stroke', 'warn')
+                status = True
+            elif not legs:
+                self.message = 'drive soft limits released'
+                self._episodes.discard('soft')
+                status = True
+            self._soft_legs = legs
         on_stop = bool(np.any(self.core.outputs.end_stop_force_n != 0.0))
         if on_stop != self._on_stop:
             self._on_stop = on_stop
@@ -252,6 +296,53 @@ class PlantIO:
             status = True
         return self.outputs(status=status)
 
+    def realtime_step(self, currents_a: np.ndarray | None) -> Outputs:
+        """Realtime: one step with the latest fresh valid command, or (None) the safe action.
+
+        The safe action is always applicable (limited and slew-limited by the core); the mode
+        stays ``waiting`` until a command is applied, whatever the plant steps before it.
+        """
+        if currents_a is None:
+            self.core.step_safe()
+            return self.outputs()
+        return self.step(currents_a)
+
+    def _conflict(self, text: str) -> Outputs:
+        """Report another commander: logged and published once (the first one seen)."""
+        if self.conflict:
+            return []
+        self.conflict = text
+        self.message = text
+        self._log('error', text)
+        return [(TOPIC_PLANT_STATUS, self.status())]
+
+    def on_realtime_command(self, data: bytes) -> Tuple[wire.Currents | None, Outputs]:
+        """Realtime: decode and validate a command; ``(command or None, status to publish)``.
+
+        Two different commands with the same step number among the recent ones show a second
+        commander (:attr:`conflict`); the node then keeps the drive in its safe action.
+        """
+        self.new_rejection = False
+        cmd = self.decode_command(data)
+        if cmd is None:
+            return None, self.rejection_status()
+        if cmd.step + _APPLIED_KEPT < self._last_realtime_step:
+            self._applied.clear()          # the steps started again: a restarted controller
+        self._last_realtime_step = cmd.step
+        before = self._applied.get(cmd.step)
+        raw = bytes(data)
+        if before is not None and before != raw:
+            return None, self._conflict(
+                f'two different commands for step {cmd.step}: another controller publishes '
+                '/legs/currents (another run on this ROS_DOMAIN_ID?)')
+        self._applied[cmd.step] = raw
+        self._applied.pop(cmd.step - _APPLIED_KEPT, None)
+        return cmd, []
+
+    def forget_commands(self) -> None:
+        """Forget the recent commands (a controller restart starts its steps again)."""
+        self._applied.clear()
+
     def on_lockstep_command(self, data: bytes) -> Tuple[bool, Outputs]:
         """Apply the command of the current step.
 
@@ -266,18 +357,40 @@ class PlantIO:
             self.event('finished', 'command after the end of the run ignored', 'info')
             return False, []
         self.new_rejection = False
-        cmd = self.decode_command(data)
-        if cmd is None:
-            return False, self.rejection_status()
         k = self.core.step_index
-        if cmd.step != k:
-            if cmd.step < k:
-                self.event(f'old{cmd.step}', f'ignored a repeated command for step {cmd.step} '
-                           f'(the plant is at step {k})', 'info')
-                return False, []
-            self._reject('future', f'rejected the command for step {cmd.step}: the plant is '
-                         f'at step {k}')
+        try:
+            cmd = wire.decode_currents(data)
+        except wire.WireError as err:
+            self._reject('malformed', f'rejected a malformed ActuatorCurrents message: {err}')
+            return False, self.rejection_status()
+        step = cmd.step
+        if step != k and self._after_reset:
+            # In flight before the reset (or before this plant started): neither applied nor
+            # an error.
+            self.event('stale', f'ignored a command for step {step} sent before the reset '
+                       f'(the plant is at step {k})', 'info')
+            return False, []
+        if step < k:
+            before = self._applied.get(step)
+            if before is not None and before != bytes(data):
+                return False, self._conflict(
+                    f'two different commands for step {step}: another controller publishes '
+                    '/legs/currents (another run on this ROS_DOMAIN_ID?)')
+            self.event(f'old{step}', f'ignored a repeated command for step {step} '
+                       f'(the plant is at step {k})', 'info')
+            return False, []
+        if step > k:
+            return False, self._conflict(
+                f'a command for step {step} while the plant is at step {k}: a foreign step '
+                'sequence (another plant or run on this ROS_DOMAIN_ID?)')
+        reason = self.core.check_command(cmd.total_a)
+        if reason is not None:
+            self._reject('invalid', f'rejected the command for step {step}: {reason}')
             return False, self.rejection_status()
         if self._episodes:
             self.end_episodes()
+        self._after_reset = False
+        applied = self._applied
+        applied[k] = bytes(data)
+        applied.pop(k - _APPLIED_KEPT, None)
         return True, self.step(cmd.total_a)

@@ -14,13 +14,22 @@ in-process engine writes), this node decides *when* to step and publishes. Two t
     acknowledgements so no message can be lost under load. At ``end_time_s`` the run is
     finished (status ``finished``); further commands are ignored.
 ``realtime``
-    Steps on the wall clock at ``rate_hz`` with a zero-order hold of the latest valid command,
-    like a real machine; a watchdog (wall clock) puts the plant in the safe state when no fresh
-    valid command has arrived within ``watchdog_timeout_s``; reports the achieved rate and the
-    period jitter.
+    Once its start gate is open (the same ``wait_for_subscribers`` entries) steps on the wall clock at ``rate_hz`` with a zero-order hold of the
+    latest valid command, like a real machine: until the first command arrives the drive holds
+    (status ``waiting``); a watchdog (wall clock) puts the plant in the safe state when no fresh
+    valid command has arrived within ``watchdog_timeout_s``. The safe action is always
+    applicable (within the current limit, slew-limited), so the plant never stops stepping; a
+    fresh valid command (a restarted controller) ends it with a bounded current slew. Reports
+    the achieved rate and the period jitter, and counts *deadline misses* (steps that started
+    more than one period after their slot) on ``/lockstep/report``. With ``end_time_s`` the
+    stepping ends at that simulated time (status ``finished``).
 
-Commands that are malformed, non-finite or beyond ``max_command_current_a`` are rejected,
-counted and reported once per episode, never integrated.
+Both modes: commands that are malformed, non-finite or beyond ``max_command_current_a`` are
+rejected, counted and reported once per episode, never integrated. The drive's soft stroke
+limits act on every command (``soft_limit_margin_m``). A second publisher of ``/clock``,
+``/legs/state`` or ``/legs/currents``, or two different commands for one step, is a conflict:
+logged, reported (``/plant/status`` message, ``/lockstep/report`` FAILED, which ends an
+orchestrated run) and, in realtime, the drive holds (safe action) from then on.
 """
 from __future__ import annotations
 
@@ -44,14 +53,16 @@ from stewart_interfaces.srv import ResetPlant
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import StewartError
 from stewart_ros import wire
-from stewart_ros.lockstep import LockstepReporter, StartGate, parse_subscriber_counts
+from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
+                                  parse_subscriber_counts)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters, validate_changes
 from stewart_ros.topics import (QOS_PROGRESS, message_class, QOS_STREAM_REALTIME_READER, SERVICE_RESET_PLANT,
                                 SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CURRENTS, TOPIC_JOINT_STATES,
                                 TOPIC_LEG_STATE, TOPIC_MARKERS, TOPIC_PLANT_STATUS,
                                 TOPIC_RECORDER_PROGRESS, TOPIC_TRUE_MOTION)
-from stewart_sim.plant_core import SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig
+from stewart_sim.plant_core import (SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig,
+                                    SoftLimitConfig)
 from stewart_sim.plant_io import PlantIO, PlantIOConfig
 
 __all__ = ['PlantNode', 'PlantNodeConfig', 'PARAMETERS', 'TIMING_MODES', 'make_plant_io',
@@ -86,11 +97,11 @@ PARAMETERS = (
     Param('marker_rate_hz', 30.0, 'Hz', 'MarkerArray rate in simulated time', 0.1, 1000.0),
     Param('status_period_s', 0.1, 's', 'lockstep: PlantStatus period in simulated time (plus '
           'one on each event)', 1.0e-3, 3600.0),
-    Param('end_time_s', 0.0, 's', 'lockstep: the run ends after the step at this simulated '
-          'time; 0 = run until stopped', 0.0, 1.0e7),
-    Param('wait_for_subscribers', ['/legs/state=1'], '1', "lockstep start gate: '/topic=N' "
-          'entries, publish step 0 only once each topic has N subscribers (the orchestrator '
-          'counts the controller and the recorder)', kind='str[]'),
+    Param('end_time_s', 0.0, 's', 'the run ends after the step at this simulated time (realtime: '
+          'stepping stops there); 0 = run until stopped', 0.0, 1.0e7),
+    Param('wait_for_subscribers', ['/legs/state=1'], '1', "start gate: '/topic=N' entries, "
+          'publish step 0 (realtime: start stepping) only once each topic has N subscribers '
+          '(the orchestrator counts the controller and the recorder)', kind='str[]'),
     Param('recorder_window_steps', 0, '1', 'lockstep: publish step k only once the recorder '
           'acknowledged step k - window on /recorder/progress, so nothing recorded is lost '
           'under load; 0 = no recorder in the loop', 0, 10**6),
@@ -105,6 +116,12 @@ PARAMETERS = (
     Param('realtime_priority', 0, '1', 'realtime: SCHED_FIFO priority (1-99) of the stepping '
           'thread, as ros2_control does for its loop; 0 = normal scheduling; refused -> a '
           'warning', 0, 99),
+    Param('soft_limits', True, '', "the drive's soft stroke limits: brake a leg that would "
+          'reach a stroke end and hold it at the soft limit, whatever the command'),
+    Param('soft_limit_margin_m', 0.003, 'm', 'soft limits this far inside each stroke end', 0.0,
+          0.1),
+    Param('hold_slew_a_per_s', 1000.0, 'A/s', 'realtime: largest current change per second of '
+          'the safe action, and while handing back to fresh commands after it', 1.0, 1.0e6),
 )
 
 
@@ -134,6 +151,9 @@ class PlantNodeConfig:
     safe_action: str
     status_rate_hz: float
     realtime_priority: int
+    soft_limits: bool
+    soft_limit_margin_m: float
+    hold_slew_a_per_s: float
 
 
 def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
@@ -161,14 +181,17 @@ def make_plant_io(cfg: PlantNodeConfig, log: Any) -> PlantIO:
         safety=SafetyConfig(max_command_current_a=limit * (1.0 + 1e-9),
                             safe_action=cfg.safe_action,
                             hold_kp_a_per_m=params.control.kp_a_per_m,
-                            hold_kd_a_s_per_m=params.control.kd_a_s_per_m),
+                            hold_kd_a_s_per_m=params.control.kd_a_s_per_m,
+                            current_limit_a=params.actuator.current_limit_a,
+                            hold_slew_a_per_s=cfg.hold_slew_a_per_s,
+                            soft_limits=SoftLimitConfig(enabled=cfg.soft_limits,
+                                                        margin_m=cfg.soft_limit_margin_m)),
         initial_pose=cfg.initial_pose)
     io_cfg = PlantIOConfig(
         timing_mode=cfg.timing_mode, monitor_every=_every(cfg.monitor_rate_hz, cfg.rate_hz),
         marker_every=_every(cfg.marker_rate_hz, cfg.rate_hz),
         status_every=max(1, int(round(cfg.status_period_s * cfg.rate_hz))),
-        end_step=int(round(cfg.end_time_s * cfg.rate_hz)) if cfg.timing_mode == 'lockstep'
-        else 0)
+        end_step=int(round(cfg.end_time_s * cfg.rate_hz)))
     return PlantIO(core, io_cfg, log)
 
 
@@ -187,6 +210,11 @@ class PlantNode(Node):
         self.pub_status = self._pubs[TOPIC_PLANT_STATUS]
         self.reporter = LockstepReporter(self, 'plant', PUBLISHED_TOPICS,
                                          self.cfg.stall_warning_s)
+        self.conflicts = ConflictWatch(self, {TOPIC_CLOCK: 1, TOPIC_LEG_STATE: 1,
+                                              TOPIC_CURRENTS: 1})
+        self._conflict_reported = False
+        self.create_timer(REPORT_PERIOD_S, self._check_conflicts,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(ResetPlant, SERVICE_RESET_PLANT, self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -212,6 +240,23 @@ class PlantNode(Node):
             self._pubs[topic].publish(data)
             self.reporter.count(topic)
 
+    def _check_conflicts(self) -> None:
+        """Graph and content checks for another commander or plant (module docstring)."""
+        text = self.conflicts.check() or self.io.conflict
+        if not text or self._conflict_reported:
+            return
+        self._conflict_reported = True
+        with self._lock:
+            self.reporter.counters['conflicts'] = 1
+            if not self.io.conflict:
+                self.io.conflict = text
+                self.io.message = text
+                self.get_logger().error(text)
+            if self.cfg.timing_mode == 'realtime' and not self._safe:
+                self._enter_safe(f'conflicting commanders: {text}')
+            self._publish([(TOPIC_PLANT_STATUS, self.io.status())])
+        self.reporter.fail(f'plant: {text}')
+
     def _on_set_parameters(self, params: list) -> SetParametersResult:
         result = validate_changes(PARAMETERS, params)
         if not result.successful:
@@ -229,19 +274,22 @@ class PlantNode(Node):
         pose = np.zeros(6) if request.neutral else np.asarray(request.pose, dtype=float)
         with self._lock:
             try:
-                self.core.reset(pose)
+                self.io.reset(pose)
             except (StewartError, ValueError) as err:
                 response.success, response.message = False, f'reset refused: {err}'
                 return response
-            self._leave_safe()
+            if getattr(self, '_safe', False):
+                self._safe = False
+                self.core.clear_hold()
             self._last_cmd_wall = None
-            self.io.mode = PlantStatus.MODE_WAITING
-            self.io.message = 'reset'
+            self._latest_cmd = None
             self._pending = None
-            if self.cfg.timing_mode == 'realtime' or self._gate.is_open:
+            self._steps_at_status, self._wall_at_status = 0, time.monotonic()
+            if self._gate.is_open:
                 self._publish(self.io.outputs(status=True))
         response.success = True
-        response.message = f'reset to pose {np.round(pose, 6).tolist()} at rest, t = 0'
+        response.message = (f'reset to pose {[round(float(x), 6) for x in pose]} at rest, '
+                            't = 0')
         self.get_logger().info(response.message)
         return response
 
@@ -311,47 +359,62 @@ class PlantNode(Node):
 
     # -- realtime -----------------------------------------------------------------------------
     def _setup_realtime(self) -> None:
-        self._gate = StartGate(self, {})
-        self._gate.is_open = True
+        # Outputs matched (the controller and the recorder get step 0); no command is needed to
+        # start: until the first one the drive holds.
+        self._gate = StartGate(self, parse_subscriber_counts(self.cfg.wait_for_subscribers))
         self._safe = False
         self._last_cmd_wall: float | None = None
         self._latest_cmd: np.ndarray | None = None
         self._periods: deque[float] = deque(maxlen=20000)
         self._steps_at_status = 0
         self._wall_at_status = time.monotonic()
+        self.deadline_misses = 0
+        self.reporter.counters.update(deadline_misses=0, watchdog_trips=0, rejected_commands=0)
         self.create_subscription(ActuatorCurrents, TOPIC_CURRENTS, self._on_realtime_command,
                                  QOS_STREAM_REALTIME_READER, raw=True)
         self.create_timer(1.0 / self.cfg.status_rate_hz, self._publish_realtime_status,
                           clock=self._steady)
         self._thread = threading.Thread(target=self._realtime_loop, daemon=True)
-        self._publish(self.io.outputs())
-        self._thread.start()
+        self._gate_timer = self.create_timer(0.05, self._on_realtime_gate, clock=self._steady)
+        self.reporter.waiting_for, self.reporter.peer = 'peers (start gate)', ''
+
+    def _on_realtime_gate(self) -> None:
+        if self._gate.check(self._pubs):
+            self._gate_timer.cancel()
+            self.reporter.waiting_for = ''
+            with self._lock:
+                self._publish(self.io.outputs())
+            self._thread.start()
 
     def _on_realtime_command(self, data: bytes) -> None:
         with self._lock:
-            self.io.new_rejection = False
-            cmd = self.io.decode_command(data)
-            if cmd is not None:
+            if self.io.finished:
+                return
+            cmd, outputs = self.io.on_realtime_command(data)
+            self._publish(outputs)
+            if cmd is not None and not self.io.conflict:
                 self._latest_cmd, self._last_cmd_wall = cmd.total_a, time.monotonic()
-            else:
-                self._publish(self.io.rejection_status())
+            self.reporter.counters['rejected_commands'] = self.io.rejected
 
     def _enter_safe(self, why: str) -> None:
         if not self._safe:
             self._safe = True
             self.io.watchdog_trips += 1
+            self.reporter.counters['watchdog_trips'] = self.io.watchdog_trips
             self.io.mode = PlantStatus.MODE_SAFE_STATE
+            self.io.forget_commands()
             self.io.event('safe', f'entering safe state ({self.cfg.safe_action}): {why}',
                           'error')
             self._publish([(TOPIC_PLANT_STATUS, self.io.status())])
 
     def _leave_safe(self) -> None:
-        if getattr(self, '_safe', False):
+        if self._safe:
             self._safe = False
-            self.core.clear_hold()
+            self.core.clear_hold()             # and hand back with a bounded current slew
             self.io.mode = PlantStatus.MODE_RUNNING
-            self.get_logger().info('fresh valid command: leaving the safe state')
-            self.io.message = 'left safe state'
+            self.io.message = 'fresh valid command: left the safe state'
+            self.get_logger().info(self.io.message)
+            self._publish([(TOPIC_PLANT_STATUS, self.io.status())])
         self.io.end_episodes()
 
     def _realtime_loop(self) -> None:
@@ -365,29 +428,49 @@ class PlantNode(Node):
             delay = next_wall - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            elif delay < -10 * period:
-                next_wall = time.monotonic()  # far behind: re-anchor instead of bursting
             now = time.monotonic()
+            late = now - next_wall
+            if late > period:
+                # This step started more than a period after its slot: a missed deadline.
+                # Far behind, re-anchor instead of bursting to catch up.
+                self.deadline_misses += 1
+                if late > 10 * period:
+                    next_wall = now
             with self._lock:
+                self.reporter.counters['deadline_misses'] = self.deadline_misses
                 self._periods.append(now - last_wall)
                 last_wall = now
-                fresh = (self._last_cmd_wall is not None
+                fresh = (self._last_cmd_wall is not None and not self.io.conflict
                          and now - self._last_cmd_wall <= self.cfg.watchdog_timeout_s)
                 if fresh:
                     self._leave_safe()
                     currents = self._latest_cmd
                 else:
-                    if self._last_cmd_wall is not None:
-                        self._enter_safe(f'no fresh valid command for '
+                    if self._last_cmd_wall is not None or self.io.conflict:
+                        self._enter_safe(self.io.conflict or
+                                         f'no fresh valid command for '
                                          f'{self.cfg.watchdog_timeout_s:g} s')
-                    currents = self.core.safe_currents()  # waiting: the drive holds
+                    currents = None             # the safe action (waiting: the drive holds)
                 try:
-                    self._publish(self.io.step(np.asarray(currents, dtype=float)))
+                    self._publish(self.io.realtime_step(currents))
                 except (StewartError, ValueError) as err:
-                    self.io.event('step', f'step failed: {err}', 'error')
+                    # Not expected (the safe action is always applicable): keep stepping with
+                    # the safe action and say why, never stop the clock.
+                    self.io.event('step', f'step failed: {err}; safe action', 'error')
+                    self._enter_safe(f'step failed: {err}')
+                    self._latest_cmd = None
+                    try:
+                        self._publish(self.io.realtime_step(None))
+                    except (StewartError, ValueError):
+                        pass
                 except Exception:  # noqa: BLE001 - publishing while the context shuts down
                     if self._running and rclpy.ok(context=self.context):
                         raise
+                    return
+                if self.io.finished:
+                    r = self.reporter
+                    r.step, r.stamp_ns = self.io.step_index, self.io.stamp_ns
+                    r.finish(self.io.message)
                     return
 
     def _raise_priority(self, priority: int) -> None:
@@ -406,6 +489,8 @@ class PlantNode(Node):
 
     def _publish_realtime_status(self) -> None:
         with self._lock:
+            if not self._gate.is_open or self.io.finished:
+                return
             now = time.monotonic()
             steps = self.core.step_index
             elapsed = max(now - self._wall_at_status, 1e-9)
@@ -416,6 +501,8 @@ class PlantNode(Node):
                 jitter = float(np.percentile(dev, 99))
                 self._periods.clear()
             self._steps_at_status, self._wall_at_status = steps, now
+            r = self.reporter
+            r.step, r.stamp_ns = steps, self.io.stamp_ns
             self._publish([(TOPIC_PLANT_STATUS, self.io.status(rate, jitter))])
 
     def destroy_node(self) -> None:
