@@ -219,7 +219,7 @@ def test_sigkilled_recorder_bag_is_recoverable(graph_env, pub_node: Node,
     finally:
         proc.stop()
     assert not (bag / 'metadata.yaml').exists()
-    with pytest.raises(B.BagError, match='recover_bag'):
+    with pytest.raises(B.BagError, match='stewart-sim bag recover'):
         list(B.read_messages(bag))
     report = B.recover_bag(bag)
     assert report.message_count == 25

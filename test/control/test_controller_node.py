@@ -227,6 +227,8 @@ def test_realtime_stale_legs_stop_feedback(context):
                           Parameter('legstate_timeout_s', value=0.05),
                           Parameter('control_rate_hz', value=100.0)])
     try:
+        # Realtime has a start gate too: no command before the peers are connected.
+        assert h.spin_until(lambda: h.controller._gate.is_open)
         h.send_demand(0)
         assert h.spin_until(lambda: h.controller.io.latest_demand is not None)
         h.send_legs(0, _short_legs(h))

@@ -242,8 +242,14 @@ def test_reset_service(harness) -> None:
 
 
 def test_realtime_mode_steps_on_the_wall_clock_and_reports_rate(harness) -> None:
-    plant = make_plant(harness, timing_mode='realtime', rate_hz=200.0, status_rate_hz=5.0)
+    plant = make_plant(harness, timing_mode='realtime', rate_hz=200.0, status_rate_hz=5.0,
+                       watchdog_timeout_s=0.5)
     probe = harness.add(Probe(harness.context))
+    # Simulated time starts with the first command (every node ready); before it, step 0.
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    harness.spin_for(0.2)
+    assert plant.core.step_index == 0 and plant.io.mode == PlantStatus.MODE_WAITING
+    probe.send(0)
     assert harness.spin_until(lambda: plant.core.step_index > 40, timeout_s=10.0)
     assert harness.spin_until(lambda: any(s.achieved_rate_hz > 0 and s.timing_mode == 'realtime'
                                           for s in probe.status), timeout_s=5.0)
@@ -269,7 +275,9 @@ def test_realtime_priority_is_applied_to_the_stepping_thread_or_refused_cleanly(
     interval = sys.getswitchinterval()
     try:
         plant = make_plant(harness, timing_mode='realtime', rate_hz=200.0, realtime_priority=10)
-        harness.add(Probe(harness.context))      # the start gate: a LegState subscriber
+        probe = harness.add(Probe(harness.context))   # the start gate: a LegState subscriber
+        assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+        probe.send(0)                                  # the first command starts the clock
         assert harness.spin_until(lambda: plant.core.step_index > 20, timeout_s=10.0)
         assert plant.realtime_priority_granted == permitted[0]
         policy = os.sched_getscheduler(plant._thread.native_id)

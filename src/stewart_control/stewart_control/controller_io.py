@@ -14,12 +14,22 @@ Lockstep: the command of step k (LegState stamped ``t_k``) is computed once both
 and the demand stamped ``t_k`` are there, in whichever order they arrive — so the output is
 the same whatever the transport does. There is no timeout and no "latest demand" fallback:
 a late demand is waited for (:attr:`waiting_for_demand_ns` tells the node what to report).
-Realtime: a command on every LegState with the latest demand (zero-order hold).
+Realtime: a command on every LegState with the latest demand (zero-order hold). While the
+LegState stream is stale the node asks for commands without feedback (:meth:`on_realtime_stale`)
+stamped with the estimated plant time; the core's clock is kept monotonic across such a gap
+(an offset), so a resumed LegState stream is not mistaken for a plant reset. A plant reset is a
+LegState stamp earlier than the previous *LegState's* (not the previous command's): then the
+core is reset (integrators, held demand, estimate) before the step. A demand older than the
+node's ``demand_timeout_s`` is replaced (:meth:`set_demand_source`) by the last demand at rest,
+or by a smooth return to the neutral pose.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, List, Optional, Tuple
+
+import numpy as np
 
 
 from stewart_interfaces.msg import ControllerStatus
@@ -47,13 +57,18 @@ class ControllerIOConfig:
     monitor_every, status_every : int
         Monitoring topics and (lockstep) periodic status every this many steps (>= 1).
     end_step : int
-        Lockstep: the step after which the run is over (0 = none).
+        The step after which the run is over (0 = none); realtime: the LegState stamped at
+        or after ``end_step * dt_ns`` is the last one commanded.
+    neutral_return_s : float
+        Realtime: duration of the smooth return to the neutral pose when the demand stream
+        stops and the node is configured to return (s).
     """
 
     dt_ns: int
     monitor_every: int
     status_every: int
     end_step: int = 0
+    neutral_return_s: float = 2.0
 
 
 class ControllerIO:
@@ -75,6 +90,15 @@ class ControllerIO:
         self._sat_any = False
         self.rejected_inputs = 0
         self._episodes: set[str] = set()
+        self._last_legs_ns: Optional[int] = None   # stamp of the newest LegState
+        self._core_offset_ns = 0                   # realtime: core clock - LegState clock
+        self._core_last_ns: Optional[int] = None   # time of the core's last step
+        self.realtime_finished = False
+        # Realtime demand source: 'stream' (the latest demand), 'hold' (the last one at
+        # rest) or 'neutral' (a smooth return to the neutral pose from the last one).
+        self.demand_source = 'stream'
+        self._return_from: Optional[np.ndarray] = None
+        self._return_t0_ns = 0
         #: Topics not to build (the in-process engine skips what its bag does not record).
         self.skip: frozenset[str] = frozenset()
 
@@ -174,20 +198,32 @@ class ControllerIO:
             return None
 
     def compute(self, stamp_ns: int, step: int, demand: Optional[wire.Motion],
-                legs: Optional[wire.Legs], periodic: bool) -> Outputs:
-        """One control step: the core's command and the messages that carry it."""
+                legs: Optional[wire.Legs], periodic: bool,
+                core_ns: Optional[int] = None) -> Outputs:
+        """One control step: the core's command and the messages that carry it.
+
+        ``core_ns`` is the time the core steps at (default ``stamp_ns``; realtime keeps it
+        monotonic across a stale gap).
+        """
         pre: Outputs = []
-        if self.last is not None and stamp_ns < self.last[0]:
-            pre.append((TOPIC_CONTROLLER_STATUS, self.event(
-                f'LegState time went back ({self.last[0]} -> {stamp_ns} ns): plant reset, '
-                'controller reset')))
-            self.core.reset()
+        if legs is not None:
+            if self._last_legs_ns is not None and stamp_ns < self._last_legs_ns:
+                pre.append((TOPIC_CONTROLLER_STATUS, self.event(
+                    f'LegState time went back ({self._last_legs_ns} -> {stamp_ns} ns): plant '
+                    'reset, controller reset')))
+                self.core.reset()
+                self._core_offset_ns, self._core_last_ns = 0, None
+                core_ns = stamp_ns
+            self._last_legs_ns = stamp_ns
+        if core_ns is None:
+            core_ns = stamp_ns
+        self._core_last_ns = core_ns
         # The exact condition number of the estimate only on the steps that publish it (it is
         # in no other output).
         monitor = step % self.config.monitor_every == 0
         cmd = self.core.step_arrays(
-            stamp_ns * 1e-9, *((demand.pose, demand.twist, demand.accel) if demand is not None
-                               else (None, None, None)),
+            core_ns * 1e-9, *((demand.pose, demand.twist, demand.accel) if demand is not None
+                              else (None, None, None)),
             *((legs.length_m, legs.velocity_m_s, legs.force_n) if legs is not None
               else (None, None, None)),
             monitor=monitor and TOPIC_POSE_ESTIMATE not in self.skip)
@@ -246,13 +282,75 @@ class ControllerIO:
         if demand is not None:
             self.latest_demand_ns, self.latest_demand = demand.stamp_ns, demand
 
+    def set_demand_source(self, source: str) -> Optional[bytes]:
+        """Realtime: where the demand comes from — ``stream``, ``hold`` (the last demand at
+        rest) or ``neutral`` (a smooth return from it to the neutral pose, starting now).
+        Returns the status that reports a change (None if none)."""
+        if source == self.demand_source:
+            return None
+        self.demand_source = source
+        if source == 'stream':
+            self._return_from = None
+            return self.event('demand stream back: following it again', 'info')
+        held = self.latest_demand.pose if self.latest_demand is not None else np.zeros(6)
+        self._return_from = np.array(held, dtype=float)
+        self._return_t0_ns = self._core_last_ns or 0
+        if source == 'hold':
+            return self.event('no demand within demand_timeout_s: holding the last demand at '
+                              'rest')
+        return self.event(f'no demand within demand_timeout_s: returning to the neutral pose '
+                          f'in {self.config.neutral_return_s:g} s')
+
+    def _realtime_demand(self, core_ns: int) -> Optional[wire.Motion]:
+        """The demand a realtime step uses (see :meth:`set_demand_source`)."""
+        if self.demand_source == 'stream':
+            return self.latest_demand
+        if self.demand_source == 'hold' or self._return_from is None:
+            return None                     # the core holds the last valid demand at rest
+        # Quintic smoothstep from the held pose to zero: zero rate and acceleration at both
+        # ends, so the return is smooth whatever the pose was.
+        duration = max(self.config.neutral_return_s, 1e-3)
+        u = min(max((core_ns - self._return_t0_ns) * 1e-9 / duration, 0.0), 1.0)
+        s = u ** 3 * (10.0 + u * (-15.0 + 6.0 * u))
+        ds = 30.0 * u ** 2 * (1.0 - u) ** 2 / duration
+        dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / duration ** 2
+        p0 = self._return_from
+        return wire.Motion(core_ns, p0 * (1.0 - s), -p0 * ds, -p0 * dds)
+
     def on_realtime_legs(self, data: bytes, step: int) -> Tuple[Outputs, Optional[int]]:
         """A command on this LegState with the latest demand; returns (outputs, stamp)."""
         legs = self._decode_legs(data)
-        if legs is None:
+        if legs is None or self.realtime_finished:
             return [], None
         stamp_ns = legs.stamp_ns
-        if self.last is not None and stamp_ns < self.last[0]:
+        if self._last_legs_ns is not None and stamp_ns < self._last_legs_ns:
             step = 0
-        return self.compute(stamp_ns, step, self.latest_demand, legs, periodic=False), stamp_ns
+            self._core_offset_ns, self._core_last_ns = 0, None
+        core_ns = stamp_ns + self._core_offset_ns
+        if self._core_last_ns is not None and core_ns <= self._core_last_ns:
+            # Commands without feedback ran ahead of this (late) LegState: move the core's
+            # clock on by one step from there instead of back (which would reset it).
+            self._core_offset_ns = self._core_last_ns + self.config.dt_ns - stamp_ns
+            core_ns = stamp_ns + self._core_offset_ns
+        out = self.compute(stamp_ns, step, self._realtime_demand(core_ns), legs,
+                           periodic=False, core_ns=core_ns)
+        end = self.config.end_step * self.config.dt_ns
+        if self.config.end_step and stamp_ns >= end:
+            self.realtime_finished = True
+        return out, stamp_ns
 
+    def on_realtime_stale(self, age_ns: int, step: int) -> Outputs:
+        """Realtime: a command without feedback, ``age_ns`` after the newest LegState.
+
+        Stamped with the estimated plant time (the newest LegState's stamp plus the age); the
+        core's time moves on monotonically, so it sees the measurement grow old.
+        """
+        if self.realtime_finished:
+            return []
+        base = self._last_legs_ns if self._last_legs_ns is not None else 0
+        stamp_ns = base + max(int(age_ns), 1)
+        core_ns = stamp_ns + self._core_offset_ns
+        if self._core_last_ns is not None and core_ns <= self._core_last_ns:
+            core_ns = self._core_last_ns + 1
+        return self.compute(stamp_ns, step, self._realtime_demand(core_ns), None,
+                            periodic=False, core_ns=core_ns)

@@ -18,9 +18,20 @@ Timing (``timing_mode``, read-only):
     timeout and without fallback, and reported on ``/lockstep/report`` after
     ``stall_warning_s``. Status: every ``status_period_s`` of simulated time and on events.
 ``realtime``
-    A command on every LegState with the latest demand (zero-order hold). While LegState is
-    missing for more than ``legstate_timeout_s`` (wall clock) the node keeps commanding at
-    ``control_rate_hz`` without feedback (``stale_action``).
+    Once its start gate is open (``wait_for_subscribers``, and publishers of LegState and the
+    demand), a command on every LegState with the latest demand (zero-order hold). While
+    LegState is missing for more than ``legstate_timeout_s`` (wall clock) the node keeps
+    commanding at ``control_rate_hz`` without feedback (``stale_action``), stamped with the
+    estimated plant time; a LegState stream that resumes is not a reset, a LegState stamp
+    earlier than the previous one is (the plant was reset or restarted: integrators, held
+    demand and estimate are reset, no wind-up). When no demand arrived for
+    ``demand_timeout_s`` (the trajectory stopped) the controller holds the last demand at rest
+    (``stale_demand_action: hold``) or returns smoothly to the neutral pose in
+    ``neutral_return_s`` (``neutral``), and reports it; a fresh demand resumes the stream. With
+    ``end_time_s`` the LegState stamped at that time gets the last command.
+
+Both modes: a second publisher of ``/legs/currents``, ``/legs/state`` or ``/platform/demand``
+is a conflict, logged and reported (``/lockstep/report`` FAILED).
 """
 from __future__ import annotations
 
@@ -42,7 +53,8 @@ from stewart_interfaces.srv import SetFeedforwardModel
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import ParameterError
 from stewart_model.geometry import Platform
-from stewart_ros.lockstep import LockstepReporter, StartGate, parse_subscriber_counts
+from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
+                                  parse_subscriber_counts)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import (Param, declare_parameters, resolve_parameters, validate_changes,
                                 validate_value)
@@ -59,6 +71,7 @@ TIMING_MODES: Tuple[str, ...] = ('lockstep', 'realtime')
 PUBLISHED_TOPICS = (TOPIC_CURRENTS, TOPIC_POSE_ESTIMATE, TOPIC_DEMAND_JOINT_STATES,
                     TOPIC_CONTROLLER_STATUS)
 _SUPERVISOR_PERIOD_S = 0.01
+STALE_DEMAND = ('hold', 'neutral')
 
 #: Node-level parameters (the controller's own settings are :func:`config_parameters`).
 NODE_PARAMETERS = (
@@ -75,13 +88,18 @@ NODE_PARAMETERS = (
           '(plus one on each event)', 1.0e-3, 3600.0),
     Param('status_rate_hz', 10.0, 'Hz', 'realtime: ControllerStatus rate on the wall clock',
           0.1, 1000.0),
-    Param('end_time_s', 0.0, 's', 'lockstep: the run ends after the step at this simulated '
-          'time (the controller then reports it has finished); 0 = no end', 0.0, 1.0e7),
-    Param('wait_for_subscribers', ['/legs/currents=1'], '1', "lockstep start gate: '/topic=N' "
-          'entries; no command is published before each topic has N subscribers',
-          kind='str[]'),
+    Param('end_time_s', 0.0, 's', 'the run ends after the step at this simulated time (the '
+          'controller then reports it has finished); 0 = no end', 0.0, 1.0e7),
+    Param('wait_for_subscribers', ['/legs/currents=1'], '1', "start gate: '/topic=N' entries; "
+          'no command is published before each topic has N subscribers', kind='str[]'),
     Param('stall_warning_s', 2.0, 's', 'lockstep: report a wait for a peer longer than this '
           '(wall clock; reporting only)', 0.01, 3600.0),
+    Param('demand_timeout_s', 0.25, 's', 'realtime: the demand stream counts as stopped when '
+          'no demand arrived for this long (wall clock)', 0.001, 60.0),
+    Param('stale_demand_action', 'hold', '', 'realtime, demand stream stopped: hold = the last '
+          'demand at rest; neutral = a smooth return to the neutral pose', choices=STALE_DEMAND),
+    Param('neutral_return_s', 2.0, 's', 'realtime: duration of the return to neutral', 0.01,
+          600.0),
 )
 
 #: ROS parameters that map one-to-one onto :class:`ControllerConfig` fields (run-time settable).
@@ -149,6 +167,9 @@ class NodeSettings:
     end_time_s: float
     wait_for_subscribers: Tuple[str, ...]
     stall_warning_s: float
+    demand_timeout_s: float
+    stale_demand_action: str
+    neutral_return_s: float
 
 
 def node_settings(values: dict[str, Any], platform: Platform) -> NodeSettings:
@@ -172,8 +193,8 @@ def make_controller_io(settings: NodeSettings, platform: Platform, config: Contr
     io_cfg = ControllerIOConfig(
         dt_ns=int(round(1e9 / rate)), monitor_every=_every(settings.monitor_rate_hz, rate),
         status_every=max(1, int(round(settings.status_period_s * rate))),
-        end_step=(int(round(settings.end_time_s * rate))
-                  if settings.timing_mode == 'lockstep' else 0))
+        end_step=int(round(settings.end_time_s * rate)),
+        neutral_return_s=settings.neutral_return_s)
     return ControllerIO(Controller(platform, config), io_cfg, log)
 
 
@@ -229,6 +250,9 @@ class ControllerNode(Node):
                                          self.settings.stall_warning_s)
         self.create_service(SetFeedforwardModel, SERVICE_SET_FEEDFORWARD_MODEL,
                             self._on_set_model)
+        self.conflicts = ConflictWatch(self, {TOPIC_CURRENTS: 1, TOPIC_LEG_STATE: 1,
+                                              TOPIC_DEMAND: 1})
+        self.create_timer(REPORT_PERIOD_S, self._check_conflicts, clock=self._steady)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         if self.settings.timing_mode == 'lockstep':
@@ -251,6 +275,15 @@ class ControllerNode(Node):
         for topic, data in outputs:
             self._pubs[topic].publish(data)
             self.reporter.count(topic)
+
+    def _check_conflicts(self) -> None:
+        if self.reporter.state == LockstepReport.STATE_FAILED:
+            return
+        text = self.conflicts.check()
+        if text:
+            self.reporter.counters['conflicts'] = 1
+            self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event(text, 'error'))])
+            self.reporter.fail(f'controller: {text}')
 
     def _validate_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
         result = validate_changes(self._config_table, parameters)
@@ -333,26 +366,58 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ realtime
     def _setup_realtime(self) -> None:
-        self._gate = StartGate(self, {})
-        self._gate.is_open = True
+        self._gate = StartGate(self, parse_subscriber_counts(self.settings.wait_for_subscribers),
+                               inputs=(TOPIC_LEG_STATE, TOPIC_DEMAND))
         self._step_counter = 0
         self._last_legs_wall = -math.inf
         self._last_stale_pub = -math.inf
+        self._last_demand_wall = -math.inf
         self._wall_stale = False
-        self.create_subscription(PlatformMotion, TOPIC_DEMAND, self.io.on_realtime_demand,
+        self._early_legs: Optional[bytes] = None
+        self.create_subscription(PlatformMotion, TOPIC_DEMAND, self._on_realtime_demand,
                                  QOS_STREAM_REALTIME_READER, raw=True)
         self.create_subscription(LegState, TOPIC_LEG_STATE, self._on_realtime_legs,
                                  QOS_STREAM_REALTIME_READER, raw=True)
-        self.create_timer(1.0 / self.settings.status_rate_hz,
-                          lambda: self._publish([(TOPIC_CONTROLLER_STATUS, self.io.status())]),
+        self.create_timer(1.0 / self.settings.status_rate_hz, self._realtime_status,
                           clock=self._steady)
         self.create_timer(min(_SUPERVISOR_PERIOD_S, 1.0 / self.settings.control_rate_hz),
                           self._supervise, clock=self._steady)
+        self._gate_timer = self.create_timer(0.05, self._on_realtime_gate, clock=self._steady)
+        self.reporter.waiting_for = 'peers (start gate)'
+
+    def _on_realtime_gate(self) -> None:
+        if self._gate.check(self._pubs):
+            self._gate_timer.cancel()
+            self.reporter.waiting_for = ''
+            early, self._early_legs = self._early_legs, None
+            if early is not None:
+                # The plant's step 0 came before this gate opened: command it now (the plant
+                # starts its clock with the first command).
+                self._on_realtime_legs(early)
+
+    def _realtime_status(self) -> None:
+        if self._gate.is_open and not self.io.realtime_finished:
+            r = self.reporter
+            r.step = self.io.last_step
+            self._publish([(TOPIC_CONTROLLER_STATUS, self.io.status())])
 
     def _now_wall(self) -> float:
         return self._steady.now().nanoseconds * 1e-9
 
+    def _on_realtime_demand(self, data: bytes) -> None:
+        self.io.on_realtime_demand(data)
+        self._last_demand_wall = self._now_wall()
+        if self.io.demand_source != 'stream':
+            status = self.io.set_demand_source('stream')
+            if status is not None:
+                self._publish([(TOPIC_CONTROLLER_STATUS, status)])
+
     def _on_realtime_legs(self, data: bytes) -> None:
+        if not self._gate.is_open:
+            self._early_legs = data          # the newest one, for when the gate opens
+            return
+        if self.io.realtime_finished:
+            return
         self._last_legs_wall = self._now_wall()
         if self._wall_stale:
             self._wall_stale = False
@@ -362,9 +427,21 @@ class ControllerNode(Node):
         if out:
             self._step_counter = self.io.last_step + 1
             self._publish(out)
+        if self.io.realtime_finished and self.reporter.state != LockstepReport.STATE_FINISHED:
+            r = self.reporter
+            r.step, r.stamp_ns = self.io.last_step, self.io.last[0] if self.io.last else 0
+            r.finish(f'command of the end time sent (step {self.io.last_step})')
 
     def _supervise(self) -> None:
+        if not self._gate.is_open or self.io.realtime_finished:
+            return
         now = self._now_wall()
+        # The demand stream: hold the last demand at rest (or return to neutral) once it stops.
+        if (math.isfinite(self._last_demand_wall) and self.io.demand_source == 'stream'
+                and now - self._last_demand_wall > self.settings.demand_timeout_s):
+            status = self.io.set_demand_source(self.settings.stale_demand_action)
+            if status is not None:
+                self._publish([(TOPIC_CONTROLLER_STATUS, status)])
         timeout_s = self.core.config.legstate_timeout_s
         stale = math.isfinite(self._last_legs_wall) and now - self._last_legs_wall > timeout_s
         if stale and not self._wall_stale:
@@ -374,13 +451,11 @@ class ControllerNode(Node):
         if stale and now - self._last_stale_pub >= 1.0 / self.settings.control_rate_hz:
             # Keep commanding (feedforward or zero) on the demand; the core sees the age grow.
             self._last_stale_pub = now
-            last = self.io.last
-            base_ns = last[0] if last is not None else 0
             age_ns = int(min(now - self._last_legs_wall, 1e6) * 1e9)
-            stamp_ns = max(base_ns + age_ns, base_ns + 1)
-            self._publish(self.io.compute(stamp_ns, self._step_counter, self.io.latest_demand,
-                                          None, periodic=False))
-            self._step_counter += 1
+            out = self.io.on_realtime_stale(age_ns, self._step_counter)
+            if out:
+                self._publish(out)
+                self._step_counter += 1
 
 
 def main(args: Optional[List[str]] = None) -> int:

@@ -904,7 +904,13 @@ def main(argv: list[str] | None = None) -> int:
                         help='peak-to-peak above which an angular DOF counts as demanded (deg)')
     parser.add_argument('--quiet', action='store_true', help='no table on stdout')
     args = parser.parse_args(argv)
+    from stewart_sim.bag_io import ensure_readable
+
     try:
+        # A killed recorder's bag (no metadata.yaml) is recovered first, with a notice.
+        ensure_readable(args.bag, notice=lambda text: print(text, file=sys.stderr))
+        if args.compare:
+            ensure_readable(args.compare, notice=lambda text: print(text, file=sys.stderr))
         run = load_run(args.bag, args.neutral_height_m)
         metrics = compute_metrics(run, threshold_m=args.threshold_m,
                                   threshold_rad=math.radians(args.threshold_deg))

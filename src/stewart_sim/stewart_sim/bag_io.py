@@ -47,7 +47,8 @@ __all__ = [
     'interface_msg_files', 'make_typestore', 'qos_from_values', 'qos_to_values',
     'stamp_ns_from_cdr', 'has_leading_stamp', 'read_messages', 'bag_topics', 'bag_custom_data',
     'find_mcap_file', 'scan_mcap', 'recover_bag', 'RateLimiter', 'INFINITE_DURATION',
-    'BagDiff', 'compare_bags_exact', 'PROVENANCE_KEYS',
+    'BagDiff', 'compare_bags_exact', 'PROVENANCE_KEYS', 'ensure_readable', 'PENDING_CUSTOM_DATA',
+    'mcap_is_complete',
 ]
 
 BAG_VERSION = 9                      # rosbag2 metadata version Jazzy writes
@@ -59,6 +60,11 @@ _CDR_LE = b'\x00\x01'
 _STAMP_TYPES = ('std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
 # MCAP Message record: opcode, record length, channel id, sequence, log time, publish time.
 _MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+#: While a bag is being written, its ``custom_data`` also sits in this file of the bag directory
+#: (removed by a clean close), so a bag whose writer was killed keeps its provenance: the run's
+#: parameters, its planned end time. :func:`recover_bag` puts it back into ``metadata.yaml``.
+PENDING_CUSTOM_DATA = 'custom_data.pending.yaml'
+_MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
 class BagError(StewartError):
@@ -172,8 +178,9 @@ class BagWriter:
             self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=STORAGE_PLUGIN)
         except Exception as err:  # rosbags' WriterError: the path exists
             raise BagError(f'Cannot create bag {self.path}: {err}') from None
-        for key, value in (custom_data or {}).items():
-            self._writer.set_custom_data(str(key), str(value))
+        self._custom = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        for key, value in self._custom.items():
+            self._writer.set_custom_data(key, value)
         self._connections: dict[str, Connection] = {}
         self._open = False
         self.fast_writes = True     # False: through rosbags' public write (for the test)
@@ -187,6 +194,11 @@ class BagWriter:
         except Exception as err:  # rosbags raises WriterError (exists) or OSError
             raise BagError(f'Cannot create bag {self.path}: {err}') from None
         self._open = True
+        if self._custom:
+            import yaml
+
+            (self.path / PENDING_CUSTOM_DATA).write_text(
+                yaml.safe_dump(self._custom, sort_keys=True), encoding='utf-8')
         return self
 
     def __enter__(self) -> BagWriter:
@@ -207,6 +219,7 @@ class BagWriter:
             return
         self._open = False
         self._writer.close()
+        (self.path / PENDING_CUSTOM_DATA).unlink(missing_ok=True)
 
     # topics ----------------------------------------------------------------------------------
     def add_topic(self, topic: str, msgtype: str, offered_qos: Sequence[Qos] = (), *,
@@ -302,6 +315,7 @@ class BagWriter:
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Set a ``custom_data`` entry of ``metadata.yaml`` (before :meth:`close`)."""
+        self._custom[str(key)] = str(value)
         self._writer.set_custom_data(str(key), str(value))
 
 
@@ -329,13 +343,36 @@ class BagMessage:
     raw: bytes | memoryview | None = None
 
 
+def _one_line(err: BaseException) -> str:
+    """The first line of an error's text (YAML and MCAP errors span several)."""
+    text = str(err).strip().splitlines()
+    return text[0] if text else type(err).__name__
+
+
+def mcap_is_complete(path: str | os.PathLike[str]) -> bool:
+    """True when the file ends with the MCAP magic (a writer closed it)."""
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if size < 2 * len(_MCAP_MAGIC):
+            return False
+        with open(p, 'rb') as stream:
+            stream.seek(size - len(_MCAP_MAGIC))
+            return stream.read() == _MCAP_MAGIC
+    except OSError:
+        return False
+
+
 def _open_reader(path: str | os.PathLike[str]) -> AnyReader:
     p = Path(path)
     if not p.exists():
         raise BagError(f'No bag at {p}')
     if p.is_dir() and not (p / 'metadata.yaml').exists():
-        raise BagError(f'{p} has no metadata.yaml (writer killed?): run '
-                       f'stewart_sim.bag_io.recover_bag({str(p)!r}) first')
+        raise BagError(f'{p} has no metadata.yaml (its recorder was killed?): run '
+                       f'`stewart-sim bag recover {p}` first')
+    if not p.is_dir():
+        raise BagError(f'{p} is not a bag directory (a rosbag2 bag is a directory holding '
+                       'metadata.yaml and the storage file)')
     return AnyReader([p], default_typestore=make_typestore())
 
 
@@ -354,7 +391,7 @@ def bag_topics(path: str | os.PathLike[str]) -> dict[str, TopicInfo]:
     except BagError:
         raise
     except Exception as err:
-        raise BagError(f'Could not read bag {path}: {err}') from None
+        raise BagError(f'Could not read bag {path}: {_one_line(err)}') from None
 
 
 def bag_custom_data(path: str | os.PathLike[str]) -> dict[str, str]:
@@ -365,7 +402,7 @@ def bag_custom_data(path: str | os.PathLike[str]) -> dict[str, str]:
     try:
         info = yaml.safe_load(meta.read_text(encoding='utf-8'))['rosbag2_bagfile_information']
     except (OSError, KeyError, TypeError, yaml.YAMLError) as err:
-        raise BagError(f'Could not read metadata at {meta}: {err}') from None
+        raise BagError(f'Could not read metadata at {meta}: {_one_line(err)}') from None
     return {str(k): str(v) for k, v in (info.get('custom_data') or {}).items()}
 
 
@@ -391,7 +428,7 @@ def read_messages(path: str | os.PathLike[str], topics: Sequence[str] | None = N
     except BagError:
         raise
     except Exception as err:
-        raise BagError(f'Could not read bag {path}: {err}') from None
+        raise BagError(f'Could not read bag {path}: {_one_line(err)}') from None
     try:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         if not conns:
@@ -419,6 +456,45 @@ class RecoveryReport:
     truncated_bytes: int = 0                  # bytes after the last complete record (dropped)
     original: Path | None = None              # the damaged MCAP, kept next to the new one
     error: str = ''                           # why the scan stopped ('' at a clean end)
+    first_ns: int = 0                         # log time of the first message recovered
+    last_ns: int = 0                          # log time of the last message recovered
+    planned_end_ns: int | None = None         # the run's planned end (custom_data), if known
+    custom_data_restored: bool = False        # provenance put back from the pending file
+
+    @property
+    def missing_s(self) -> float | None:
+        """Log time between the last message recovered and the run's planned end (s): what
+        the killed writer had not yet put on disk; None when the end is not known."""
+        if self.planned_end_ns is None or not self.message_count:
+            return None
+        return max(0.0, (self.planned_end_ns - self.last_ns) * 1e-9)
+
+    def describe(self) -> str:
+        """What was recovered and what was lost, for people."""
+        lines = [f'{self.path}: recovered {self.message_count} messages on '
+                 f'{len(self.topics)} topics ({self.method})']
+        if self.message_count:
+            lines.append(f'  log time {self.first_ns * 1e-9:.3f} .. {self.last_ns * 1e-9:.3f} s')
+        for topic, n in sorted(self.topics.items()):
+            lines.append(f'  {topic}: {n}')
+        if self.method == 'summary':
+            lines.append('  lost: nothing (the MCAP was complete; metadata.yaml rewritten)')
+        else:
+            lost = [f'{self.truncated_bytes} bytes after the last complete chunk dropped']
+            missing = self.missing_s
+            if missing is not None:
+                lost.append(f'{missing:.3f} s of log time before the planned end '
+                            f'({self.planned_end_ns * 1e-9:.3f} s) not on disk (the writer\'s '
+                            'pending chunk and what came after the kill)')
+            else:
+                lost.append("the writer's pending chunk (at most chunk_size_bytes or "
+                            'flush_period_s of data; the planned end is not known)')
+            lines.append('  lost: ' + '; '.join(lost))
+        if self.original is not None:
+            lines.append(f'  damaged file kept as {self.original}')
+        if self.custom_data_restored:
+            lines.append('  custom_data (provenance) restored')
+        return '\n'.join(lines)
 
 
 def find_mcap_file(path: str | os.PathLike[str]) -> Path:
@@ -505,9 +581,16 @@ def recover_bag(path: str | os.PathLike[str], *, keep_original: bool = True) -> 
         If there is no MCAP, or nothing could be read (no complete chunk).
     """
     bag = Path(path)
+    if not bag.exists():
+        raise BagError(f'No bag at {bag}')
     mcap_path = find_mcap_file(bag)
     if mcap_path.parent != bag:
         bag = mcap_path.parent
+    had_metadata = (bag / 'metadata.yaml').exists()
+    if had_metadata and mcap_is_complete(mcap_path) \
+            and not (bag / PENDING_CUSTOM_DATA).exists():
+        raise BagError(f'{bag} is complete (metadata.yaml and a closed MCAP): nothing to '
+                       'recover')
     scan = scan_mcap(mcap_path)
     size = mcap_path.stat().st_size
     topics: dict[str, int] = defaultdict(int)
@@ -517,6 +600,30 @@ def recover_bag(path: str | os.PathLike[str], *, keep_original: bool = True) -> 
     report = RecoveryReport(bag, 'summary' if scan.complete else 'rewrite',
                             len(scan.messages), dict(topics), size - scan.good_bytes,
                             error=scan.error)
+    if scan.messages:
+        report.first_ns = min(m[1] for m in scan.messages)
+        report.last_ns = max(m[1] for m in scan.messages)
+    pending: dict[str, str] = {}
+    pending_file = bag / PENDING_CUSTOM_DATA
+    if pending_file.is_file():
+        import yaml
+
+        try:
+            loaded = yaml.safe_load(pending_file.read_text(encoding='utf-8')) or {}
+            pending = {str(k): str(v) for k, v in loaded.items()}
+        except (OSError, yaml.YAMLError, AttributeError):
+            pending = {}
+    if not pending and had_metadata:
+        try:                      # a truncated MCAP whose metadata.yaml survived
+            pending = bag_custom_data(bag)
+        except BagError:
+            pending = {}
+    end = pending.get('stewart/end_time_s')
+    try:
+        if end is not None and float(end) > 0:
+            report.planned_end_ns = int(round(float(end) * 1e9))
+    except ValueError:
+        pass
 
     if scan.complete and 'serialized_metadata' in scan.metadata:
         import yaml
@@ -524,6 +631,7 @@ def recover_bag(path: str | os.PathLike[str], *, keep_original: bool = True) -> 
         info = yaml.safe_load(scan.metadata['serialized_metadata'])
         text = yaml.safe_dump({'rosbag2_bagfile_information': info}, default_flow_style=False)
         (bag / 'metadata.yaml').write_text(text, encoding='utf-8')
+        pending_file.unlink(missing_ok=True)
         return report
 
     if not scan.channels:
@@ -548,6 +656,9 @@ def recover_bag(path: str | os.PathLike[str], *, keep_original: bool = True) -> 
             qos = parse_qos(qos_text) if qos_text else []
             writer.add_topic(chan.topic, schema.name, qos, msgdef=msgdef,
                              rihs01=store.hash_rihs01(schema.name))
+        for key, value in pending.items():
+            writer.set_custom_data(key, value)
+        report.custom_data_restored = bool(pending)
         writer.set_custom_data('stewart/recovered_from', mcap_path.name)
         for cid, log_ns, data in sorted(scan.messages, key=lambda m: m[1]):
             chan = scan.channels.get(cid)
@@ -563,7 +674,36 @@ def recover_bag(path: str | os.PathLike[str], *, keep_original: bool = True) -> 
     shutil.move(str(new_mcap), str(target))
     shutil.move(str(new_bag / 'metadata.yaml'), str(bag / 'metadata.yaml'))
     shutil.rmtree(tmp, ignore_errors=True)
+    pending_file.unlink(missing_ok=True)
     return report
+
+
+def ensure_readable(path: str | os.PathLike[str], notice: Any = None) -> RecoveryReport | None:
+    """Recover a bag whose writer was killed before a tool reads it (with a notice).
+
+    Returns the :class:`RecoveryReport` when a recovery was needed, else None.
+
+    Raises
+    ------
+    BagError
+        No bag at ``path``, or nothing to recover.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f'No bag at {p}')
+    if not p.is_dir():
+        return None                   # the reader names what is wrong
+    files = sorted(p.glob('*.mcap'))
+    missing_meta = not (p / 'metadata.yaml').exists()
+    truncated = len(files) == 1 and not mcap_is_complete(files[0])
+    if files and (missing_meta or truncated):
+        report = recover_bag(p)
+        if notice is not None:
+            why = ('had no metadata.yaml (its recorder was killed?)' if missing_meta
+                   else 'has a truncated MCAP')
+            notice(f'notice: {p} {why}; recovered:\n' + report.describe())
+        return report
+    return None
 
 
 # --------------------------------------------------------------------------------------------

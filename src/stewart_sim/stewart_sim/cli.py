@@ -9,7 +9,16 @@ one run folder and prints where they are.
 
 ``stewart-sim sweep`` runs the scenarios for every feedforward model and compensation setting
 (in-process by default) and writes the comparison table and figures.
+Every run ends with a *verdict* (:mod:`stewart_sim.verdict`): saturation, watchdog trips,
+rejected commands, legs beyond their stroke and, on the DDS engine, realtime deadline misses and
+messages the recorder lost, against the scenario's bounds. Exit codes of ``run``: 0 = the run
+finished and passed its verdict; 1 = the run could not complete (the message says why);
+2 = bad command line; 3 = the run finished but its verdict failed (the summary says which
+bound; ``verdict.json`` in the run folder).
+
 ``stewart-sim analyse BAG`` is the bag analysis (same as ``ros2 run stewart_sim analyse``).
+``stewart-sim bag recover BAG`` makes the bag of a killed recorder readable again and reports
+what was lost; ``stewart-sim bag info BAG`` lists its topics and message counts.
 ``stewart-sim demo`` exchanges every project message and service between two processes.
 """
 from __future__ import annotations
@@ -46,6 +55,7 @@ class RunResult:
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
     steps: int = 0
+    verdict: Any = None          # stewart_sim.verdict.Verdict
 
 
 def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: bool = False,
@@ -82,9 +92,11 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
                       domain_id=domain_id)
         result.sim_time_s, result.wall_time_s, result.steps = (dds.sim_time_s, dds.wall_time_s,
                                                                 dds.steps)
+        live: dict[str, Any] | None = dds.live_facts()
         write_run_yaml(spec, out, {'ros_domain_id': dds.domain_id, 'wall_time_s':
                                    round(dds.wall_time_s, 3), 'stepping_wall_s':
-                                   round(dds.stepping_wall_s, 3), 'stalls': dds.stalls})
+                                   round(dds.stepping_wall_s, 3), 'stalls': dds.stalls,
+                                   'counters': dds.counters, 'dropped': dds.dropped})
         if dds.stepping_wall_s > 0:
             say(f'lockstep over DDS: {dds.steps / dds.stepping_wall_s:.0f} steps per wall second '
                 f'once stepping ({dds.stepping_wall_s:.1f} s of the {dds.wall_time_s:.1f} s run)')
@@ -100,6 +112,7 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
                 f'[{level.upper()}] [{node}] {text}\n'))
         result.sim_time_s, result.wall_time_s, result.steps = (ip.sim_time_s, ip.wall_time_s,
                                                                 ip.steps)
+        live = None
         write_run_yaml(spec, out, {'wall_time_s': round(ip.wall_time_s, 3)})
     rate = result.steps / result.wall_time_s if result.wall_time_s > 0 else 0.0
     say(f'simulated {result.sim_time_s:.3f} s ({result.steps} steps) in '
@@ -107,7 +120,21 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
         f'{result.sim_time_s / max(result.wall_time_s, 1e-9):.2f}x real time); bag {bag}')
     if analyse:
         _analyse(result, say)
+    result.verdict = _judge(spec, result, live)
+    say(result.verdict.summary())
     return result
+
+
+def _judge(spec: Any, result: RunResult, live: dict[str, Any] | None) -> Any:
+    from stewart_sim import verdict
+
+    try:
+        facts = verdict.bag_facts(result.bag, spec.custom_data['stewart/plant_params'])
+    except Exception as err:  # noqa: BLE001 - a bag the verdict cannot read fails the run
+        raise RunError(f'verdict: cannot read {result.bag}: {err}') from err
+    v = verdict.judge(spec.verdict, facts, live)
+    v.write(result.folder / 'verdict.json')
+    return v
 
 
 def _analyse(result: RunResult, say: Any) -> None:
@@ -140,6 +167,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f'stewart-sim run: {err}', file=sys.stderr)
         return 1
     print(f'run folder: {result.folder.resolve()}')
+    if result.verdict is not None and not result.verdict.passed:
+        from stewart_sim.verdict import EXIT_VERDICT_FAILED
+
+        failed = '; '.join(c.line().removeprefix('FAIL ') for c in result.verdict.failures)
+        print(f'stewart-sim run: the run finished but failed its verdict: {failed}',
+              file=sys.stderr)
+        return EXIT_VERDICT_FAILED
     return 0
 
 
@@ -172,10 +206,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                     print(f'[stewart-sim] sweep: {scenario}, feedforward {model}, '
                           f'compensation {comp}', flush=True)
                     try:
-                        run_scenario(scenario, folder, engine=args.engine,
-                                     feedforward_model=model, compensation=comp == 'on',
-                                     overrides=args.set, record_rate_hz=args.record_rate_hz,
-                                     timeout_s=args.timeout, quiet=True)
+                        run = run_scenario(scenario, folder, engine=args.engine,
+                                           feedforward_model=model, compensation=comp == 'on',
+                                           overrides=args.set,
+                                           record_rate_hz=args.record_rate_hz,
+                                           timeout_s=args.timeout, quiet=True)
+                        if run.verdict is not None and not run.verdict.passed:
+                            print(f'stewart-sim sweep: {scenario}/{model}/{comp}: '
+                                  + run.verdict.summary().splitlines()[0], file=sys.stderr)
                     except RunError as err:
                         print(f'stewart-sim sweep: {scenario}/{model}/{comp}: {err}',
                               file=sys.stderr)
@@ -247,6 +285,31 @@ def _demo(args: argparse.Namespace) -> int:
     finally:
         listener.stop()
         talker.stop()
+
+
+def _cmd_bag(args: argparse.Namespace) -> int:
+    from stewart_sim import bag_io
+
+    try:
+        if args.action == 'recover':
+            report = bag_io.recover_bag(args.bag, keep_original=not args.discard_damaged)
+            print(report.describe())
+        else:
+            path = Path(args.bag)
+            if path.is_dir() and not (path / 'metadata.yaml').exists():
+                print(f'{path}: no metadata.yaml (its recorder was killed?); run '
+                      f'`stewart-sim bag recover {path}` first', file=sys.stderr)
+                return 1
+            topics = bag_io.bag_topics(path)
+            width = max((len(t) for t in topics), default=5)
+            for topic, info in sorted(topics.items()):
+                print(f'{topic:<{width}}  {info.message_count:>8}  {info.msgtype}')
+            print(f'{sum(i.message_count for i in topics.values())} messages on '
+                  f'{len(topics)} topics')
+    except bag_io.BagError as err:
+        print(f'stewart-sim bag {args.action}: {err}', file=sys.stderr)
+        return 1
+    return 0
 
 
 def _scenario_names() -> str:
@@ -331,6 +394,16 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(func=_cmd_sweep)
     sub.add_parser('analyse', help='analyse a bag (`stewart-sim analyse --help` for options; '
                    'same as `ros2 run stewart_sim analyse`)', add_help=False)
+    bag = sub.add_parser('bag', formatter_class=_Formatter,
+                         help='bag tools: recover the bag of a killed recorder, list a bag')
+    bag.add_argument('action', choices=('recover', 'info'),
+                     help='recover: write a complete MCAP and metadata.yaml from what a killed '
+                     'recorder left, and report what was lost; info: topics and counts')
+    bag.add_argument('bag', metavar='BAG', help='bag directory')
+    bag.add_argument('--discard-damaged', action='store_true',
+                     help='recover: delete the damaged MCAP instead of keeping it as '
+                     '<name>.mcap.damaged')
+    bag.set_defaults(func=_cmd_bag)
     demo = sub.add_parser('demo', formatter_class=_Formatter,
                           help='exchange every project message between two processes')
     demo.add_argument('--timeout', type=float, default=20.0, help='seconds to wait (s)')

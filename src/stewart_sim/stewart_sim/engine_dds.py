@@ -10,7 +10,16 @@ is complete when plant, controller and trajectory have finished (their last step
 step) and the recorder has received every message they published on the recorded topics; then
 the producers are stopped (the plant first) and the recorder last, which closes the bag.
 
-Realtime: the plant steps on the wall clock; the run ends when the trajectory reports DONE.
+Realtime: the plant steps on the wall clock, from the moment its start gate opens; the
+profile starts once the controller's commands reach the plant; the run is complete when plant,
+controller and trajectory have reached the end time (FINISHED reports) and the recorder has
+received what they published, or stopped receiving: what it did not get is counted as dropped
+(the run's verdict bounds it) — a realtime run never waits for the recorder.
+
+Both modes: a second publisher of ``/clock``, ``/legs/state``, ``/legs/currents`` or
+``/platform/demand`` on the run's domain (another run, a stray node), or a node reporting
+FAILED (it saw conflicting commands), ends the run within seconds with an error naming the
+publishers.
 
 Domain: ``--domain-id``, else a ``ROS_DOMAIN_ID`` the user exported (not the default that
 ``tools/env.sh`` sets), else a free one from ``domain_coordinator``.
@@ -45,6 +54,17 @@ class DdsResult:
     stalls: list[dict[str, Any]] = field(default_factory=list)
     counts: dict[str, dict[str, int]] = field(default_factory=dict)
     stepping_wall_s: float = 0.0    # from the plant's first step to the end (no start-up)
+    counters: dict[str, dict[str, int]] = field(default_factory=dict)   # node -> name -> n
+    dropped: dict[str, int] = field(default_factory=dict)   # topic -> published - recorded
+    timing_mode: str = 'lockstep'
+
+    def live_facts(self) -> dict[str, Any]:
+        """What :func:`stewart_sim.verdict.judge` takes from the run's wall-clock facts."""
+        facts: dict[str, Any] = {'steps': self.steps, 'dropped': dict(self.dropped)}
+        if self.timing_mode == 'realtime':
+            facts['deadline_misses'] = int(self.counters.get('plant', {}).get(
+                'deadline_misses', 0))
+        return facts
 
 
 def param_args(params: dict[str, Any]) -> list[str]:
@@ -115,6 +135,18 @@ class _Monitor:
         self.reports[msg.node] = msg
         self.seen[msg.node] = time.monotonic()
 
+    def conflict(self) -> str:
+        """A second publisher of a topic only this run publishes ('' when none)."""
+        for topic in EXCLUSIVE_TOPICS:
+            infos = self.node.get_publishers_info_by_topic(topic)
+            if len(infos) > 1:
+                names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos)
+                return (f'{len(infos)} publishers of {topic} on ROS_DOMAIN_ID '
+                        f'{os.environ.get("ROS_DOMAIN_ID")} (nodes {", ".join(names)}): another '
+                        'run or node shares this domain; the run stops rather than mix its '
+                        'data (use --domain-id, or unset ROS_DOMAIN_ID for a free one)')
+        return ''
+
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
 
@@ -125,6 +157,14 @@ class _Monitor:
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
+
+#: Topics each run has exactly one publisher of (a second one is another run on the domain).
+EXCLUSIVE_TOPICS = ('/clock', '/legs/state', '/legs/currents', '/platform/demand')
+#: Realtime: how long to wait for the recorder after the producers finished (wall, s) while
+#: its counts still grow.
+REALTIME_DRAIN_S = 5.0
+#: Period of the orchestrator's graph check for a second publisher (wall, s).
+CONFLICT_CHECK_S = 1.0
 
 #: A node whose report is older than this (wall, s) is not responding: it is itself the late
 #: one whatever its last report said (a frozen process keeps its last, transient-local report).
@@ -176,7 +216,7 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
     procs: list[NodeProcess] = []
     wall0 = time.monotonic()
     monitor = _Monitor()
-    result = DdsResult(0.0, 0.0, 0, domain)
+    result = DdsResult(0.0, 0.0, 0, domain, timing_mode=spec.timing_mode)
     try:
         procs.append(start_node('stewart_sim', 'recorder', param_args(sections['recorder']),
                                 env=env, log_path=out / 'logs' / 'recorder.log', name='recorder'))
@@ -186,7 +226,7 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
         if spec.timing_mode == 'lockstep':
             _watch_lockstep(spec, procs, monitor, say, result, timeout_s, stall_abort_s)
         else:
-            _watch_realtime(procs, monitor, say, result, timeout_s)
+            _watch_realtime(spec, procs, monitor, say, result, timeout_s)
     finally:
         # The producers first, the plant (clock owner) before the others; the recorder last,
         # so it closes the bag with every message it was sent.
@@ -210,6 +250,36 @@ def _check_alive(procs: list[NodeProcess]) -> None:
                            f'log lines ({proc.log_path}):\n{proc.log_tail()}')
 
 
+class _Checks:
+    """What both watch loops check every turn: processes, FAILED reports, a refused profile,
+    and (every :data:`CONFLICT_CHECK_S`) a second publisher on the domain."""
+
+    def __init__(self, procs: list[NodeProcess], monitor: _Monitor) -> None:
+        self.procs, self.monitor = procs, monitor
+        self._next_graph = 0.0
+
+    def __call__(self, now: float) -> None:
+        from stewart_interfaces.msg import LockstepReport
+
+        _check_alive(self.procs)
+        traj = self.monitor.traj
+        if traj is not None and traj.state == traj.STATE_REFUSED:
+            raise RunError(f'trajectory refused the profile: {traj.message}')
+        for name, rep in self.monitor.reports.items():
+            if rep.state == LockstepReport.STATE_FAILED:
+                raise RunError(f'{name} stopped the run: {rep.message}')
+        if now >= self._next_graph:
+            self._next_graph = now + CONFLICT_CHECK_S
+            text = self.monitor.conflict()
+            if text:
+                raise RunError(text)
+
+
+def _counters(reports: dict[str, Any]) -> dict[str, dict[str, int]]:
+    return {n: dict(zip(r.counters, (int(v) for v in r.counter_values)))
+            for n, r in reports.items()}
+
+
 def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, say: Say,
                     result: DdsResult, timeout_s: float, stall_abort_s: float) -> None:
     from stewart_interfaces.msg import LockstepReport
@@ -223,17 +293,12 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
     dt = 1.0 / spec.step_rate_hz
     end_step = int(round(spec.end_time_s * spec.step_rate_hz))
     stall_since: dict[str, float] = {}
+    checks = _Checks(procs, monitor)
     while True:
         monitor.spin(0.05)
-        _check_alive(procs)
-        reports = monitor.reports
-        traj = monitor.traj
-        if traj is not None and traj.state == traj.STATE_REFUSED:
-            raise RunError(f'trajectory refused the profile: {traj.message}')
-        for name, rep in reports.items():
-            if rep.state == LockstepReport.STATE_FAILED:
-                raise RunError(f'{name} stopped the run: {rep.message}')
         now = time.monotonic()
+        checks(now)
+        reports = monitor.reports
         late = _late_node(reports, monitor.seen, now)
         if late is not None:
             node, what, waited = late
@@ -265,6 +330,7 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
             result.steps = end_step
             result.sim_time_s = end_step * dt
             result.counts = {n: dict(zip(r.topics, r.counts)) for n, r in reports.items()}
+            result.counters = _counters(reports)
             return
         if now - last_print > 2.0:
             plant = reports.get('plant')
@@ -295,27 +361,56 @@ def _recorded_everything(spec: RunSpec, reports: dict[str, Any]) -> bool:
     return True
 
 
-def _watch_realtime(procs: list[NodeProcess], monitor: _Monitor, say: Say, result: DdsResult,
-                    timeout_s: float) -> None:
+def _dropped(spec: RunSpec, reports: dict[str, Any]) -> dict[str, int]:
+    """Per recorded topic: messages published minus messages the recorder received."""
+    rec = reports.get('recorder')
+    received = dict(zip(rec.topics, rec.counts)) if rec is not None else {}
+    out = {}
+    for topic in spec.recorded_topics:
+        published = sum(dict(zip(r.topics, r.counts)).get(topic, 0)
+                        for n, r in reports.items() if n != 'recorder')
+        out[topic] = max(0, int(published) - int(received.get(topic, 0)))
+    return out
+
+
+def _watch_realtime(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, say: Say,
+                    result: DdsResult, timeout_s: float) -> None:
+    from stewart_interfaces.msg import LockstepReport
+
     deadline = time.monotonic() + timeout_s
     last_print = 0.0
+    producers = ('plant', 'controller', 'trajectory')
+    checks = _Checks(procs, monitor)
+    finished_at: float | None = None
+    last_received = -1
+    last_growth = 0.0
     while True:
         monitor.spin(0.05)
-        _check_alive(procs)
-        traj, plant = monitor.traj, monitor.plant
-        if traj is not None and traj.state == traj.STATE_REFUSED:
-            raise RunError(f'trajectory refused the profile: {traj.message}')
-        if traj is not None and traj.state == traj.STATE_DONE:
-            result.sim_time_s = float(plant.sim_time_s) if plant is not None else traj.elapsed_s
-            result.steps = int(plant.step) if plant is not None else 0
-            return
         now = time.monotonic()
-        if now - last_print > 2.0:
+        checks(now)
+        reports, plant, traj = monitor.reports, monitor.plant, monitor.traj
+        done = all(n in reports and reports[n].state == LockstepReport.STATE_FINISHED
+                   for n in producers)
+        if done:
+            if finished_at is None:
+                finished_at = last_growth = now
+            rec = reports.get('recorder')
+            received = sum(rec.counts) if rec is not None else 0
+            if received != last_received:
+                last_received, last_growth = received, now
+            if _recorded_everything(spec, reports) or now - last_growth > REALTIME_DRAIN_S:
+                result.steps = int(reports['plant'].step)
+                result.sim_time_s = result.steps / spec.step_rate_hz
+                result.counts = {n: dict(zip(r.topics, r.counts)) for n, r in reports.items()}
+                result.counters = _counters(reports)
+                result.dropped = _dropped(spec, reports)
+                return
+        elif now - last_print > 2.0:
             last_print = now
-            if traj is not None and traj.duration_s > 0:
-                rate = f', plant {plant.achieved_rate_hz:.0f} steps/s' if plant else ''
-                say(f'{traj.profile}: t = {traj.elapsed_s:.2f} / {traj.duration_s:.2f} s'
-                    f'{rate}')
+            if traj is not None and traj.duration_s > 0 and plant is not None:
+                rate = f', plant {plant.achieved_rate_hz:.0f} steps/s'
+                say(f'{traj.profile}: t = {plant.sim_time_s:.2f} / {spec.end_time_s:.2f} s '
+                    f'(profile {traj.elapsed_s:.2f} / {traj.duration_s:.2f} s){rate}')
             else:
                 say('waiting for the nodes to connect ...')
         if now > deadline:

@@ -15,9 +15,10 @@ in-process engine writes), this node decides *when* to step and publishes. Two t
     finished (status ``finished``); further commands are ignored.
 ``realtime``
     Once its start gate is open (the same ``wait_for_subscribers`` entries) steps on the wall clock at ``rate_hz`` with a zero-order hold of the
-    latest valid command, like a real machine: until the first command arrives the drive holds
-    (status ``waiting``); a watchdog (wall clock) puts the plant in the safe state when no fresh
-    valid command has arrived within ``watchdog_timeout_s``. The safe action is always
+    latest valid command, like a real machine; a watchdog (wall clock) puts the plant in the safe state when no fresh
+    valid command has arrived within ``watchdog_timeout_s``. Simulated time starts with the
+    first valid command (before it the plant holds step 0), so a run's ``end_time_s`` counts
+    from the moment every node is ready. The safe action is always
     applicable (within the current limit, slew-limited), so the plant never stops stepping; a
     fresh valid command (a restarted controller) ends it with a bounded current slew. Reports
     the achieved rate and the period jitter, and counts *deadline misses* (steps that started
@@ -381,19 +382,22 @@ class PlantNode(Node):
     def _on_realtime_gate(self) -> None:
         if self._gate.check(self._pubs):
             self._gate_timer.cancel()
-            self.reporter.waiting_for = ''
             with self._lock:
                 self._publish(self.io.outputs())
-            self._thread.start()
+            self.reporter.waiting_for = f'{TOPIC_CURRENTS}: the first command (controller)'
 
     def _on_realtime_command(self, data: bytes) -> None:
         with self._lock:
-            if self.io.finished:
+            if self.io.finished or not self._gate.is_open:
                 return
             cmd, outputs = self.io.on_realtime_command(data)
             self._publish(outputs)
             if cmd is not None and not self.io.conflict:
                 self._latest_cmd, self._last_cmd_wall = cmd.total_a, time.monotonic()
+                if not self._thread.is_alive() and self._running:
+                    # Simulated time starts with the first command: every node is ready.
+                    self.reporter.waiting_for = ''
+                    self._thread.start()
             self.reporter.counters['rejected_commands'] = self.io.rejected
 
     def _enter_safe(self, why: str) -> None:

@@ -12,6 +12,10 @@ With ``publish_clock`` the player publishes ``/clock`` with the bag time every
 
 Playback runs in a worker thread (the executor keeps serving parameter services); when the
 bag is finished and ``loop`` is false the node exits with code 0 (``exit_when_done``).
+
+A bag whose recorder was killed (no ``metadata.yaml``, or a truncated MCAP) is recovered
+before playing (:func:`stewart_sim.bag_io.ensure_readable`), with a warning saying what was
+lost; anything that is not a readable bag ends the node with exit code 2 and one line.
 """
 from __future__ import annotations
 
@@ -31,7 +35,8 @@ from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import QOS_CLOCK, QOS_STREAM, TOPIC_CLOCK, message_class
 from stewart_model.errors import ParameterError
 from stewart_ros.node import CONFIGURATION_ERRORS, EXIT_BAD_CONFIGURATION
-from stewart_sim.bag_io import BagError, bag_topics, qos_to_values, read_messages
+from stewart_sim.bag_io import (BagError, bag_topics, ensure_readable, qos_to_values,
+                                read_messages)
 
 __all__ = ['PARAMETERS', 'ReplayConfig', 'Replay', 'qos_profile_for', 'main']
 
@@ -106,6 +111,8 @@ class Replay(Node):
         self._values = declare_parameters(self, PARAMETERS)
         self.config = self._read_config()
         try:
+            # A killed recorder's bag is recovered first, with a notice (what was lost).
+            ensure_readable(self.config.bag, notice=self.get_logger().warning)
             self._topics = bag_topics(self.config.bag)
         except BagError as err:
             raise ParameterError(f'bag: {err}') from None

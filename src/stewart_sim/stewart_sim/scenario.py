@@ -7,9 +7,17 @@ compensation, plant and controller parameter files, ``--set NODE.PARAM=VALUE`` o
 adds the lockstep wiring (end time, start gates, recorder window), and validates every node
 parameter against the node's own table, so a bad value is refused before anything starts.
 
-End of a lockstep run: ``end_time_s = profile duration + settle_s`` (the profile's duration
-already holds ``start_delay_s`` and ``final_hold_s``), rounded to a whole step; every node
-knows it, so the last step — and every recorded message — is the same in every run.
+End of a run: ``end_time_s = profile duration + settle_s`` (the profile's duration already
+holds ``start_delay_s`` and ``final_hold_s``), rounded to a whole step; every node knows it, so
+the last step — and, in lockstep, every recorded message — is the same in every run. Realtime
+runs end at the same simulated time, with start gates too (the profile starts once plant,
+controller and recorder are connected and the commands reach the plant).
+
+Verdict: a scenario's ``verdict`` mapping (keys of :data:`DEFAULT_VERDICT`, documented in
+docs/RELIABILITY.md) bounds what a run may show — saturated control steps, watchdog trips,
+rejected commands, legs beyond their stroke, realtime deadline misses, messages the recorder
+lost; ``stewart-sim run`` exits non-zero with a summary when a bound is exceeded
+(:mod:`stewart_sim.verdict`). ``--set verdict.KEY=VALUE`` overrides one.
 """
 from __future__ import annotations
 
@@ -29,8 +37,9 @@ from stewart_ros.topics import (DEFAULT_RECORDED_TOPICS, RECORDER_ACK_EVERY_STEP
                                 TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_LEG_STATE)
 
 __all__ = ['ENGINES', 'TIMING_MODES', 'NODES', 'RunSpec', 'RunError', 'ScenarioError',
-           'DEFAULT_TIMEOUT_S', 'DEFAULT_STALL_ABORT_S', 'load_scenarios',
-           'build_run_spec', 'apply_overrides', 'parse_override', 'machine_fingerprint']
+           'DEFAULT_TIMEOUT_S', 'DEFAULT_STALL_ABORT_S', 'DEFAULT_VERDICT', 'load_scenarios',
+           'build_run_spec', 'apply_overrides', 'parse_override', 'machine_fingerprint',
+           'verdict_limits']
 
 ENGINES = ('dds', 'inprocess')
 TIMING_MODES = ('lockstep', 'realtime')
@@ -43,6 +52,16 @@ DEFAULT_SETTLE_S = 0.5
 DEFAULT_TIMEOUT_S = 1800.0
 #: A lockstep stall longer than this (wall clock, s) ends the run with an error.
 DEFAULT_STALL_ABORT_S = 120.0
+#: What a run may show and still pass (a scenario's ``verdict`` overrides keys): counts are
+#: over the whole run, lengths in metres beyond the stroke ends.
+DEFAULT_VERDICT: dict[str, float] = {
+    'max_saturated_steps': 0,          # control steps with at least one leg at the limit
+    'max_watchdog_trips': 0,           # plant safe-state entries
+    'max_rejected_commands': 0,        # commands the plant refused
+    'max_stroke_excess_m': 0.0,        # largest true length beyond a stroke end (m)
+    'max_deadline_miss_fraction': 0.01,  # realtime: steps started > 1 period late / steps
+    'max_dropped_messages': 0,         # published on a recorded topic, not in the bag
+}
 
 
 class RunError(StewartError):
@@ -71,11 +90,15 @@ class RunSpec:
         Parameters of each node (``plant``, ``controller``, ``trajectory``, ``recorder``),
         ROS parameter names and values, validated.
     end_time_s : float
-        Lockstep: simulated time of the last step (s); 0 in realtime.
+        Simulated time of the last step (s), both timing modes.
     step_rate_hz : float
         The plant's step rate (Hz).
     recorded_topics : tuple of str
         What the bag holds.
+    custom_data : dict
+        The bag's ``custom_data`` (provenance).
+    verdict : dict
+        Bounds the run must keep (:data:`DEFAULT_VERDICT` keys).
     """
 
     scenario: str
@@ -87,6 +110,7 @@ class RunSpec:
     step_rate_hz: float
     recorded_topics: tuple[str, ...]
     custom_data: dict[str, str] = field(default_factory=dict)
+    verdict: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_VERDICT))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data for run.yaml."""
@@ -94,6 +118,7 @@ class RunSpec:
                 'timing_mode': self.timing_mode, 'engine': self.engine,
                 'end_time_s': self.end_time_s, 'step_rate_hz': self.step_rate_hz,
                 'recorded_topics': list(self.recorded_topics),
+                'verdict': dict(self.verdict),
                 'parameters': copy.deepcopy(self.sections)}
 
 
@@ -149,6 +174,27 @@ def load_scenarios(path: Path | None = None) -> dict[str, dict[str, Any]]:
     return data
 
 
+def verdict_limits(given: Mapping[str, Any] | None, where: str = 'verdict') -> dict[str, float]:
+    """The verdict bounds: :data:`DEFAULT_VERDICT` with ``given`` applied and checked.
+
+    Raises
+    ------
+    ScenarioError
+        An unknown key (with the valid ones) or a value that is not a number >= 0.
+    """
+    out = dict(DEFAULT_VERDICT)
+    for key, value in (given or {}).items():
+        if key not in DEFAULT_VERDICT:
+            raise ScenarioError(f'{where}: unknown key {key!r}; valid: '
+                                f'{", ".join(DEFAULT_VERDICT)}')
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value) or value < 0:
+            raise ScenarioError(f'{where}.{key}: {value!r} is not a number >= 0')
+        integral = isinstance(DEFAULT_VERDICT[key], int) and float(value).is_integer()
+        out[key] = int(value) if integral else float(value)
+    return out
+
+
 def parse_override(item: str, sections: Sequence[str] = SECTIONS) -> tuple[str, str, Any]:
     """``NODE.PARAM=VALUE`` -> (node, param, value); the value is read as YAML.
 
@@ -171,9 +217,11 @@ def parse_override(item: str, sections: Sequence[str] = SECTIONS) -> tuple[str, 
 
 
 def apply_overrides(sections: dict[str, dict[str, Any]], overrides: Sequence[str]) -> None:
-    """Apply ``--set`` items to the parameter sections."""
+    """Apply ``--set`` items to the parameter sections (and ``verdict.KEY`` to the verdict
+    section, when ``sections`` has one)."""
+    names = tuple(sections)
     for item in overrides:
-        node, name, value = parse_override(item)
+        node, name, value = parse_override(item, names)
         sections[node][name] = value
 
 
@@ -234,7 +282,11 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
         raise ScenarioError('the in-process engine steps in lockstep only; --realtime needs '
                             '--engine dds')
     spec = table[scenario] or {}
+    if not isinstance(spec, dict):
+        raise ScenarioError(f"scenario '{scenario}': expected a mapping of node sections, got "
+                            f'{type(spec).__name__}')
     sections = {name: dict(spec.get(name) or {}) for name in SECTIONS}
+    sections['verdict'] = dict(spec.get('verdict') or {})
     for name in ('plant', 'controller', 'trajectory'):
         sections[name].setdefault('timing_mode', mode)
     if realtime:
@@ -252,6 +304,7 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     if controller_params:
         sections['controller']['params_file'] = str(Path(controller_params).resolve())
     apply_overrides(sections, overrides)
+    verdict = verdict_limits(sections.pop('verdict'), f"scenario '{scenario}' verdict")
     rec = sections['recorder']
     if record_topics is not None:
         rec['topics'] = list(record_topics)
@@ -267,31 +320,32 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     sections['trajectory'].setdefault('step_rate_hz', rate)
     sections['controller'].setdefault('control_rate_hz', rate)
     recorded = tuple(rec['topics'])
-    end_time_s = 0.0
+    settle = float(spec.get('settle_s', DEFAULT_SETTLE_S))
+    duration = _profile_duration_s(sections['trajectory'])
+    end_time_s = math.ceil(round((duration + settle) * rate, 6)) / rate
+    for name in ('plant', 'controller', 'trajectory'):
+        sections[name]['end_time_s'] = end_time_s
+    # Start gates (both modes): a topic's first message only once its readers (the peer, and
+    # the recorder when it records the topic) have matched; nothing is lost at t = 0.
+    def gate(topic: str, peers: int) -> str:
+        return f'{topic}={peers + (1 if topic in recorded else 0)}'
+    sections['plant']['wait_for_subscribers'] = [gate(TOPIC_LEG_STATE, 1),
+                                                 gate(TOPIC_CLOCK, 1)] + [
+        gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
+        and SUITE_TOPICS[t].publisher == 'plant' and t not in (TOPIC_LEG_STATE, TOPIC_CLOCK)]
+    sections['controller']['wait_for_subscribers'] = [gate(TOPIC_CURRENTS, 1)] + [
+        gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
+        and SUITE_TOPICS[t].publisher == 'controller' and t != TOPIC_CURRENTS]
+    sections['trajectory']['wait_for_subscribers'] = [gate(TOPIC_DEMAND, 1)] + [
+        gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
+        and SUITE_TOPICS[t].publisher == 'trajectory' and t != TOPIC_DEMAND]
     if mode == 'lockstep':
-        settle = float(spec.get('settle_s', DEFAULT_SETTLE_S))
-        duration = _profile_duration_s(sections['trajectory'])
-        end_time_s = math.ceil(round((duration + settle) * rate, 6)) / rate
-        for name in ('plant', 'controller', 'trajectory'):
-            sections[name]['end_time_s'] = end_time_s
-        # Start gates: a topic's first message only once its readers (the peer, and the
-        # recorder when it records the topic) have matched; nothing is lost at t = 0.
-        def gate(topic: str, peers: int) -> str:
-            return f'{topic}={peers + (1 if topic in recorded else 0)}'
-        sections['plant']['wait_for_subscribers'] = [gate(TOPIC_LEG_STATE, 1),
-                                                     gate(TOPIC_CLOCK, 1)] + [
-            gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
-            and SUITE_TOPICS[t].publisher == 'plant' and t not in (TOPIC_LEG_STATE, TOPIC_CLOCK)]
-        sections['controller']['wait_for_subscribers'] = [gate(TOPIC_CURRENTS, 1)] + [
-            gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
-            and SUITE_TOPICS[t].publisher == 'controller' and t != TOPIC_CURRENTS]
-        sections['trajectory']['wait_for_subscribers'] = [gate(TOPIC_DEMAND, 1)] + [
-            gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
-            and SUITE_TOPICS[t].publisher == 'trajectory' and t != TOPIC_DEMAND]
         sections['plant']['recorder_window_steps'] = RECORDER_WINDOW_STEPS
         rec['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate
     else:
         sections['plant'].setdefault('realtime_priority', 50)   # as ros2_control's loop
+        # The profile starts once the controller's commands reach the plant.
+        sections['trajectory'].setdefault('wait_for_plant_running', True)
     custom = {
         'stewart/scenario': scenario, 'stewart/timing_mode': mode, 'stewart/engine': engine,
         'stewart/neutral_height_m': repr(float(
@@ -308,4 +362,4 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     }
     rec['custom_data'] = [f'{k}={v}' for k, v in custom.items()]
     return RunSpec(scenario, str(spec.get('description', '')), mode, engine, sections,
-                   end_time_s, rate, recorded, custom)
+                   end_time_s, rate, recorded, custom, verdict)

@@ -11,7 +11,14 @@ into messages (the same bytes the in-process engine writes):
   the controller never waits for it on the critical path. A tick earlier than the last one
   starts a new episode (profile time restarts).
 * ``timing_mode: realtime``: a timer at ``publish_rate_hz`` on the node clock (sim time when
-  ``use_sim_time`` is true), stamped with the clock's time.
+  ``use_sim_time`` is true), stamped with the clock's time. Its start gate (the same
+  ``wait_for_subscribers``, a ``/clock`` publisher and, with ``wait_for_plant_running``, a
+  ``/plant/status`` saying ``running``: the controller's commands reach the plant) opens before
+  the first demand, so profile time 0 is when every node is ready. With ``end_time_s`` no demand
+  is published after that simulated time.
+
+Both modes: a second publisher of ``/platform/demand`` or ``/clock`` is a conflict, logged and
+reported (``/lockstep/report`` FAILED).
 
 Profile time ``t = 0`` is the first tick seen. After the profile (including ``final_hold_s``) the
 state is DONE and the final demand keeps being published. A profile that fails its checks is
@@ -33,10 +40,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-from stewart_interfaces.msg import LockstepReport, PlatformMotion, TrajectoryStatus
+from stewart_interfaces.msg import LockstepReport, PlantStatus, PlatformMotion, TrajectoryStatus
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_ros import topics, wire
-from stewart_ros.lockstep import LockstepReporter, StartGate, parse_subscriber_counts
+from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
+                                  parse_subscriber_counts)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import LOOKAHEAD_STEPS
@@ -92,6 +100,7 @@ class TrajectoryConfig:
     status_period_s: float
     wait_for_subscribers: Tuple[str, ...]
     stall_warning_s: float
+    wait_for_plant_running: bool
 
     def validate(self) -> None:
         """Check choices and array shapes; raise :class:`ProfileError` naming the parameter."""
@@ -214,11 +223,13 @@ PARAMETERS: Tuple[Param, ...] = (
           'k / step_rate_hz); 0 = the platform file control.rate_hz', 0.0, 1e5),
     Param('lookahead_steps', LOOKAHEAD_STEPS, '1', 'lockstep: publish demands this many steps '
           'ahead of /clock (0 = only the tick\'s own)', 0, LOOKAHEAD_STEPS),
-    Param('end_time_s', 0.0, 's', 'lockstep: no demand after this simulated time (the end of '
-          'the run); 0 = no end', 0.0, 1e7),
+    Param('end_time_s', 0.0, 's', 'no demand after this simulated time (the end of the run); '
+          '0 = no end', 0.0, 1e7),
     Param('status_period_s', 0.1, 's', 'status period while RUNNING, profile time', 1e-3, 1e6),
-    Param('wait_for_subscribers', ['/platform/demand=1'], '1', "lockstep start gate: "
-          "'/topic=N' entries; no demand before each topic has N subscribers", kind='str[]'),
+    Param('wait_for_subscribers', ['/platform/demand=1'], '1', "start gate: '/topic=N' "
+          'entries; no demand before each topic has N subscribers', kind='str[]'),
+    Param('wait_for_plant_running', False, '', 'realtime start gate: also wait until '
+          '/plant/status says running (the commands reach the plant)'),
     Param('stall_warning_s', 2.0, 's', 'lockstep: report a wait for /clock longer than this '
           '(wall clock; reporting only)', 0.01, 3600.0),
 )
@@ -282,6 +293,9 @@ class TrajectoryNode(Node):
                       topics.TOPIC_TRAJECTORY_STATUS: self._status_pub}
         self.reporter = LockstepReporter(self, NODE_NAME, tuple(self._pubs),
                                          self.config.stall_warning_s)
+        self.conflicts = ConflictWatch(self, {topics.TOPIC_DEMAND: 1, topics.TOPIC_CLOCK: 1})
+        self.create_timer(REPORT_PERIOD_S, self._check_conflicts,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._publish([(topics.TOPIC_TRAJECTORY_STATUS, self.io.status())])
         if self.profile is None:
             return
@@ -295,6 +309,17 @@ class TrajectoryNode(Node):
                 0.05, self._on_gate, clock=RosClock(clock_type=ClockType.STEADY_TIME))
             self.reporter.waiting_for = 'peers (start gate)'
         else:
+            self._gate = StartGate(self, parse_subscriber_counts(self.config.wait_for_subscribers),
+                                   inputs=(topics.TOPIC_CLOCK,))
+            self._plant_running = not self.config.wait_for_plant_running
+            if self.config.wait_for_plant_running:
+                self._plant_sub = self.create_subscription(
+                    PlantStatus, topics.TOPIC_PLANT_STATUS, self._on_plant_status,
+                    topics.QOS_STATUS)
+            self._end_ns = int(round(self.config.end_time_s * 1e9))
+            self._gate_timer = self.create_timer(
+                0.05, self._on_realtime_gate, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+            self.reporter.waiting_for = 'peers (start gate)'
             self._timer = self.create_timer(1.0 / self.config.publish_rate_hz, self._on_timer)
 
     def _log(self, level: str, text: str) -> None:
@@ -342,10 +367,41 @@ class TrajectoryNode(Node):
             r.step, r.stamp_ns = nxt, nxt * self.io.config.dt_ns
             r.waiting_for, r.peer = f'{topics.TOPIC_CLOCK} step {nxt} (plant)', 'plant'
 
+    def _check_conflicts(self) -> None:
+        if self.reporter.state == LockstepReport.STATE_FAILED:
+            return
+        text = self.conflicts.check()
+        if text:
+            self.reporter.counters['conflicts'] = 1
+            self.io.message = text
+            self._publish([(topics.TOPIC_TRAJECTORY_STATUS, self.io.status())])
+            self.reporter.fail(f'trajectory: {text}')
+
+    def _on_plant_status(self, msg: PlantStatus) -> None:
+        if msg.mode in (PlantStatus.MODE_RUNNING, PlantStatus.MODE_END_STOP):
+            self._plant_running = True
+
+    def _on_realtime_gate(self) -> None:
+        if self._gate.check(self._pubs) and self._plant_running:
+            self._gate_timer.cancel()
+            self.reporter.waiting_for = ''
+            self.get_logger().info('realtime start gate open: the profile starts at the next '
+                                   'tick')
+
     def _on_timer(self) -> None:
+        if not self._gate.is_open or not self._plant_running:
+            return
         now_ns = self.get_clock().now().nanoseconds
-        if now_ns > 0:  # sim time not yet received: keep WAITING
-            self._publish(self.io.on_realtime_time(now_ns))
+        if now_ns <= 0:  # sim time not yet received: keep WAITING
+            return
+        if self._end_ns and now_ns >= self._end_ns:
+            self._publish(self.io.on_realtime_time(self._end_ns))
+            r = self.reporter
+            self._timer.cancel()
+            r.step, r.stamp_ns = int(round(self._end_ns / self.io.config.dt_ns)), self._end_ns
+            r.finish('end time reached: the demand of the end time published')
+            return
+        self._publish(self.io.on_realtime_time(now_ns))
 
     @property
     def state(self) -> int:

@@ -1,0 +1,188 @@
+"""The verdict of a run: did it do what was asked, within the bounds its scenario allows?
+
+A run that finishes is not yet a good run: a realtime run can miss its deadlines, a watchdog can
+trip, currents can saturate, a leg can leave its stroke. :func:`judge` checks a finished run
+against the scenario's bounds (:data:`stewart_sim.scenario.DEFAULT_VERDICT`, overridden by the
+scenario's ``verdict`` mapping or ``--set verdict.KEY=VALUE``) and says, for each bound, what
+was seen. ``stewart-sim run`` prints the summary, writes ``verdict.json`` and exits with
+:data:`EXIT_VERDICT_FAILED` when a bound is exceeded.
+
+What is checked, and where it comes from:
+
+* from the bag (both engines, both timing modes; the same bag gives the same verdict):
+  ``max_saturated_steps`` (``/legs/currents`` steps with a saturated leg),
+  ``max_watchdog_trips`` and ``max_rejected_commands`` (the largest counts in
+  ``/plant/status``), ``max_stroke_excess_m`` (``/legs/state``: the measured lengths minus the
+  plant's encoder offsets, against the plant's stroke ends);
+* from the run's wall-clock facts (DDS engine, the nodes' final ``/lockstep/report``):
+  ``max_deadline_miss_fraction`` (realtime: plant steps started more than one period late,
+  per step) and ``max_dropped_messages`` (messages published on a recorded topic that the
+  recorder did not receive).
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ['Check', 'Verdict', 'judge', 'bag_facts', 'EXIT_VERDICT_FAILED']
+
+#: Exit code of ``stewart-sim run`` when the run finished but its verdict failed.
+EXIT_VERDICT_FAILED = 3
+
+
+@dataclass(frozen=True)
+class Check:
+    """One bound: what was seen against what is allowed."""
+
+    name: str
+    value: float
+    limit: float
+    unit: str
+    detail: str = ''
+
+    @property
+    def passed(self) -> bool:
+        """Within the bound."""
+        return self.value <= self.limit
+
+    def line(self) -> str:
+        """One line for the summary."""
+        unit = f' {self.unit}' if self.unit else ''
+        mark = 'ok  ' if self.passed else 'FAIL'
+        text = f'{mark} {self.name}: {_fmt(self.value)}{unit} (allowed {_fmt(self.limit)}{unit})'
+        return text + (f' — {self.detail}' if self.detail else '')
+
+
+def _fmt(x: float) -> str:
+    return f'{x:d}' if isinstance(x, int) else f'{x:.4g}'
+
+
+@dataclass
+class Verdict:
+    """Every check of a run; :attr:`passed` when all hold."""
+
+    checks: list[Check] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        """Every bound held."""
+        return all(c.passed for c in self.checks)
+
+    @property
+    def failures(self) -> list[Check]:
+        """The bounds that did not hold."""
+        return [c for c in self.checks if not c.passed]
+
+    def summary(self) -> str:
+        """A headline and one line per check."""
+        head = ('verdict: PASSED' if self.passed else
+                'verdict: FAILED (' + '; '.join(f'{c.name} {_fmt(c.value)} > {_fmt(c.limit)}'
+                                                for c in self.failures) + ')')
+        return '\n'.join([head] + ['  ' + c.line() for c in self.checks])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return {'passed': self.passed,
+                'checks': [{**asdict(c), 'passed': c.passed} for c in self.checks]}
+
+    def write(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``verdict.json``."""
+        out = Path(path)
+        out.write_text(json.dumps(self.to_dict(), indent=2) + '\n', encoding='utf-8')
+        return out
+
+
+def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
+              ) -> dict[str, Any]:
+    """What the verdict reads from a bag (see the module docstring).
+
+    Parameters
+    ----------
+    bag
+        Bag directory.
+    plant_params
+        The platform file the plant simulated (strokes and encoder offsets).
+
+    Returns
+    -------
+    dict
+        ``saturated_steps``, ``watchdog_trips``, ``rejected_commands``, ``stroke_excess_m``
+        (and the leg and time of the largest), ``legstate_messages``.
+    """
+    from stewart_model import build_platform, load_params
+    from stewart_ros import wire
+    from stewart_ros.topics import TOPIC_CURRENTS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
+    from stewart_sim.bag_io import read_messages
+
+    platform = build_platform(load_params(plant_params))
+    offsets = np.asarray(platform.encoder_offsets_m, dtype=float)
+    lo, hi = platform.min_length_m, platform.max_length_m
+    worst, worst_leg, worst_t = 0.0, 0, 0.0
+    n_legs = 0
+    sat = 0
+    trips = rejected = 0
+    for m in read_messages(bag, [TOPIC_LEG_STATE], raw=True):
+        legs = wire.decode_leg_state(bytes(m.raw))
+        n_legs += 1
+        true = legs.length_m - offsets
+        excess = np.maximum(true - hi, lo - true)
+        i = int(np.argmax(excess))
+        if excess[i] > worst:
+            worst, worst_leg, worst_t = float(excess[i]), i + 1, legs.stamp_ns * 1e-9
+    for m in read_messages(bag, [TOPIC_CURRENTS, TOPIC_PLANT_STATUS]):
+        if m.topic == TOPIC_CURRENTS:
+            sat += bool(np.any(np.asarray(m.msg.saturated)))
+        else:
+            trips = max(trips, int(m.msg.watchdog_trips))
+            rejected = max(rejected, int(m.msg.rejected_commands))
+    return {'saturated_steps': sat, 'watchdog_trips': trips, 'rejected_commands': rejected,
+            'stroke_excess_m': worst, 'stroke_excess_leg': worst_leg,
+            'stroke_excess_time_s': worst_t, 'legstate_messages': n_legs}
+
+
+def judge(limits: Mapping[str, float], facts: Mapping[str, Any],
+          live: Mapping[str, Any] | None = None) -> Verdict:
+    """Check the facts of a run against its bounds.
+
+    Parameters
+    ----------
+    limits
+        The run's verdict bounds (``RunSpec.verdict``).
+    facts
+        :func:`bag_facts` of its bag.
+    live
+        Wall-clock facts of a DDS run: ``steps``, ``deadline_misses`` (realtime),
+        ``dropped`` (``{topic: published - received}``); None for the in-process engine.
+    """
+    v = Verdict()
+    v.checks.append(Check('saturated_steps', int(facts['saturated_steps']),
+                          limits['max_saturated_steps'], '',
+                          'control steps with a leg at the current limit'))
+    v.checks.append(Check('watchdog_trips', int(facts['watchdog_trips']),
+                          limits['max_watchdog_trips'], ''))
+    v.checks.append(Check('rejected_commands', int(facts['rejected_commands']),
+                          limits['max_rejected_commands'], ''))
+    excess = float(facts['stroke_excess_m'])
+    v.checks.append(Check('stroke_excess_m', excess, limits['max_stroke_excess_m'], 'm',
+                          (f"leg {facts.get('stroke_excess_leg')} at "
+                           f"t = {facts.get('stroke_excess_time_s', 0.0):.3f} s")
+                          if excess > 0 else 'every leg within its stroke'))
+    if live is not None:
+        if 'deadline_misses' in live:
+            steps = max(int(live.get('steps') or 0), 1)
+            misses = int(live['deadline_misses'])
+            v.checks.append(Check('deadline_miss_fraction', misses / steps,
+                                  limits['max_deadline_miss_fraction'], '',
+                                  f'{misses} of {steps} plant steps started more than one '
+                                  'period late'))
+        dropped = {t: int(n) for t, n in (live.get('dropped') or {}).items() if n}
+        v.checks.append(Check('dropped_messages', sum(dropped.values()),
+                              limits['max_dropped_messages'], '',
+                              ', '.join(f'{t}: {n}' for t, n in sorted(dropped.items()))
+                              or 'the recorder received every message published'))
+    return v
