@@ -35,6 +35,8 @@ is a conflict, logged and reported (``/lockstep/report`` FAILED).
 """
 from __future__ import annotations
 
+import stewart_ros.startup  # noqa: F401 - first: a stop while importing is a clean exit
+
 import dataclasses
 import math
 import sys

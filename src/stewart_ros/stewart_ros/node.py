@@ -9,7 +9,9 @@
 * SIGINT and SIGTERM (rclpy installs handlers for both) end the spin; the node is destroyed
   and the context shut down, and the process exits with 0 within a bounded time even when the
   signal arrives while a callback publishes (the publish then fails on the dying context,
-  which is the expected end, not an error);
+  which is the expected end, not an error) or while the node is still being constructed (a
+  constructor that fails because the context went down is a stop, not a fault; a half-built
+  node's ``destroy_node`` still runs, so a recorder closes the bag it opened);
 * the Jazzy idiom otherwise: ``rclpy.init()``, spin, ``destroy_node()``, ``try_shutdown()``;
 * ``STEWART_PROFILE_DIR=DIR`` runs the spin under cProfile and writes ``DIR/<name>.prof``.
 
@@ -100,16 +102,27 @@ def spin(node: Node) -> None:
 def run_node(factory: Callable[[], Node], name: str,
              args: Sequence[str] | None = None) -> int:
     """Construct the node with ``factory``, spin it, stop cleanly; return the exit code."""
+    from . import startup
+
     rclpy.init(args=args)
+    startup.started()
+    context = rclpy.get_default_context()
     try:
         node = factory()
-    except CONFIGURATION_ERRORS as err:
-        print(f'{name}: invalid configuration: {err}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return EXIT_BAD_CONFIGURATION
     except (KeyboardInterrupt, ExternalShutdownException):
         rclpy.try_shutdown()
         return EXIT_OK
+    except Exception as err:
+        if not context.ok():
+            # SIGINT/SIGTERM during construction: rclpy shut the context down and the next
+            # rcl call failed. That is a stop.
+            rclpy.try_shutdown()
+            return EXIT_OK
+        if isinstance(err, CONFIGURATION_ERRORS):
+            print(f'{name}: invalid configuration: {err}', file=sys.stderr, flush=True)
+            rclpy.try_shutdown()
+            return EXIT_BAD_CONFIGURATION
+        raise
     profile_dir = os.environ.get('STEWART_PROFILE_DIR')
     try:
         if profile_dir:

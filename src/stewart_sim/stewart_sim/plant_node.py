@@ -34,6 +34,8 @@ orchestrated run) and, in realtime, the drive holds (safe action) from then on.
 """
 from __future__ import annotations
 
+import stewart_ros.startup  # noqa: F401 - first: a stop while importing is a clean exit
+
 import os
 import sys
 import threading

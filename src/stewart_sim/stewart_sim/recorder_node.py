@@ -18,6 +18,8 @@ SIGKILL the complete chunks remain readable and ``bag_io.recover_bag`` restores 
 """
 from __future__ import annotations
 
+import stewart_ros.startup  # noqa: F401 - first: a stop while importing is a clean exit
+
 import sys
 import time
 from dataclasses import dataclass
@@ -168,6 +170,15 @@ class Recorder(Node):
 
         self._bag = BagWriter(self.config.output, chunk_size_bytes=self.config.chunk_size_bytes,
                               custom_data=self.config.custom_data).open()
+        try:
+            self._setup()
+        except BaseException:
+            # A signal (or an error) while the node is still being built: the bag opened above
+            # is closed all the same, complete and readable.
+            self._bag.close()
+            raise
+
+    def _setup(self) -> None:
         self._limiters = {t: RateLimiter(self._rate_for(t, self.config)) for t in
                           self.config.topics}
         self._types: dict[str, str] = {}

@@ -19,6 +19,8 @@ lost; anything that is not a readable bag ends the node with exit code 2 and one
 """
 from __future__ import annotations
 
+import stewart_ros.startup  # noqa: F401 - first: a stop while importing is a clean exit
+
 import sys
 import threading
 import time
@@ -247,7 +249,10 @@ class Replay(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Play the bag; exit 0 when done (unless loop), 2 on bad parameters, 1 on a failed replay."""
+    import stewart_ros.startup
+
     rclpy.init(args=args)
+    stewart_ros.startup.started()
     node = None
     code = 0
     try:

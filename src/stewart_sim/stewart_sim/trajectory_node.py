@@ -28,6 +28,8 @@ name) stop the node at start with exit code 2 and a one-line message.
 """
 from __future__ import annotations
 
+import stewart_ros.startup  # noqa: F401 - first: a stop while importing is a clean exit
+
 import math
 import sys
 from dataclasses import dataclass
