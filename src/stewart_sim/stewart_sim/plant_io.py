@@ -95,7 +95,8 @@ class PlantIO:
         self._applied: dict[int, bytes] = {}     # recent applied commands by step (lockstep)
         self._after_reset = True                 # until the first applied command
         self._last_realtime_step = -1
-        self._soft_legs: tuple[int, ...] = ()
+        self._soft_reported = False
+        self._soft_quiet = 0
         self.watchdog_trips = 0
         self.message = ''
         self._episodes: set[str] = set()
@@ -146,7 +147,7 @@ class PlantIO:
         self._applied.clear()
         self._after_reset = True
         self._on_stop = False
-        self._soft_legs = ()
+        self._soft_reported, self._soft_quiet = False, 0
         self.end_episodes()
 
     # -- outputs ----------------------------------------------------------------------------
@@ -193,17 +194,23 @@ class PlantIO:
         if k % cfg.marker_every == 0 and TOPIC_MARKERS not in skip:
             msgs.append((TOPIC_MARKERS, canonical_cdr(self.markers())))
         soft = self.core.soft_limited
-        legs = () if soft is None else tuple(int(i) + 1 for i in np.flatnonzero(soft))
-        if legs != self._soft_legs:
-            if legs and not self._soft_legs:
-                self.event('soft', f'drive soft stroke limit acting on leg(s) {list(legs)}: the '
-                           'command would drive past the stroke', 'warn')
+        if soft is not None:
+            self._soft_quiet = 0
+            if not self._soft_reported:
+                self._soft_reported = True
+                legs = [int(i) + 1 for i in np.flatnonzero(soft)]
+                self.message = (f'drive soft stroke limit acting on leg(s) {legs}: the command '
+                                'would drive past the stroke')
+                self._log('warn', self.message)
                 status = True
-            elif not legs:
+        elif self._soft_reported:
+            # Released only after a quiet status period: a leg held at its soft limit
+            # alternates between limited and not from step to step.
+            self._soft_quiet += 1
+            if self._soft_quiet >= cfg.status_every:
+                self._soft_reported = False
                 self.message = 'drive soft limits released'
-                self._episodes.discard('soft')
                 status = True
-            self._soft_legs = legs
         on_stop = bool(np.any(self.core.outputs.end_stop_force_n != 0.0))
         if on_stop != self._on_stop:
             self._on_stop = on_stop

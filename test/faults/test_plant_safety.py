@@ -1,0 +1,156 @@
+"""The plant's own safety (no ROS): the safe action is always applicable, the drive's soft stroke
+limits keep every leg inside its stroke whatever the command, the hand-back after the safe state
+is slew-limited — and none of it changes a normal run (issue #13, defects 1 and 7)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from stewart_model import build_platform, default_params_path, load_params
+from stewart_model.dynamics import inverse_dynamics
+from stewart_model.actuator import motor_current
+from stewart_sim.plant_core import (PlantCore, SafetyConfig, SensorConfig, SoftLimitConfig,
+                                    drive_soft_limit)
+
+PARAMS = load_params(default_params_path())
+PLATFORM = build_platform(PARAMS)
+LIMIT_A = PARAMS.actuator.current_limit_a
+LO, HI = PLATFORM.min_length_m, PLATFORM.max_length_m
+
+
+def make_core(**safety) -> PlantCore:
+    cfg = dict(max_command_current_a=LIMIT_A * (1 + 1e-9), current_limit_a=LIMIT_A,
+               hold_kp_a_per_m=PARAMS.control.kp_a_per_m,
+               hold_kd_a_s_per_m=PARAMS.control.kd_a_s_per_m)
+    cfg.update(safety)
+    return PlantCore(PLATFORM, sensor=SensorConfig(encoder_counts_per_rev=0),
+                     safety=SafetyConfig(**cfg))
+
+
+def static_currents() -> np.ndarray:
+    static = inverse_dynamics(PLATFORM, np.zeros(6), np.zeros(6), np.zeros(6), 'exact')
+    return motor_current(PARAMS.actuator, static.axial_force_n, 0.0).current_a
+
+
+def test_safe_hold_from_fast_moving_legs_is_limited_slewed_and_never_rejected() -> None:
+    """The issue's case: the watchdog trips while the legs move; the unlimited hold law asked
+    for -63.5 A / 58.3 A and the plant rejected its own safe action. Now every safe current is
+    within the limit, changes by at most hold_slew_a_per_s * dt per step, and the platform is
+    brought to rest near where it was."""
+    core = make_core()
+    i0 = static_currents()
+    for _ in range(150):                       # drive the platform up fast (mid-stroke)
+        core.step(i0 + 12.0)
+    speed = float(np.max(np.abs(core.outputs.length_rates_m_s)))
+    assert speed > 0.2                         # really moving when the watchdog trips
+    # What the unlimited law would ask for at the trip, to show the case is the issue's.
+    unlimited = core.safety.hold_kd_a_s_per_m * speed
+    du = core.safety.hold_slew_a_per_s * core.dt_s
+    worst_step = 0.0
+    for _ in range(3000):
+        previous = core.applied_currents_a.copy()
+        safe = core.safe_currents()
+        assert core.check_command(safe) is None          # the plant accepts it
+        assert np.all(np.abs(safe) <= LIMIT_A + 1e-9)
+        worst_step = max(worst_step, float(np.max(np.abs(safe - previous))))
+        core.step_safe()       # (the drive's soft limits may brake harder near an end)
+        assert np.all(np.abs(core.applied_currents_a) <= LIMIT_A + 1e-9)
+    assert worst_step <= du + 1e-9
+    assert np.max(np.abs(core.outputs.length_rates_m_s)) < 1e-2     # at rest again
+    assert np.all(core.outputs.lengths_m < HI) and np.all(core.outputs.lengths_m > LO)
+    assert unlimited > 0.0
+
+
+def test_hand_back_after_the_safe_state_is_slew_limited() -> None:
+    core = make_core()
+    i0 = static_currents()
+    for _ in range(50):
+        core.step_safe()
+    core.clear_hold()                          # a fresh command: leave the safe state
+    target = np.clip(i0 + 20.0, -LIMIT_A, LIMIT_A)
+    previous = core.applied_currents_a.copy()
+    du = core.safety.hold_slew_a_per_s * core.dt_s
+    steps = 0
+    while not np.array_equal(core.applied_currents_a, target):
+        core.step(target)
+        assert np.max(np.abs(core.applied_currents_a - previous)) <= du + 1e-9
+        previous = core.applied_currents_a.copy()
+        steps += 1
+        assert steps < 1000
+    assert steps > 1                           # it really ramped
+    core.step(target)                          # and then passes commands through unchanged
+    np.testing.assert_array_equal(core.applied_currents_a, target)
+
+
+@pytest.mark.parametrize('name, command', [
+    ('all legs +29.9 A', np.full(6, 29.9)),
+    ('all legs -29.9 A', np.full(6, -29.9)),
+    ('alternating', np.array([29.9, -29.9] * 3)),
+    ('one leg out, others hold', None),
+])
+def test_in_range_full_current_never_drives_a_leg_past_its_end(name: str, command) -> None:
+    """Defect 7: +29.9 A (accepted: within the 30 A limit) drove a leg 11.7 mm past its end.
+    With the drive's soft limits no leg reaches its end stop at all."""
+    core = make_core()
+    if command is None:
+        command = static_currents()
+        command[0] = 29.9
+    worst = -np.inf
+    for _ in range(3000):
+        core.step(command)
+        lengths = core.outputs.lengths_m
+        worst = max(worst, float(np.max(lengths - HI)), float(np.max(LO - lengths)))
+        assert not np.any(core.outputs.end_stop_force_n)
+    assert worst < -1e-3, f'{name}: a leg came within 1 mm of its end ({worst * 1e3:.2f} mm)'
+    assert core.soft_limited is not None        # the drive is what held it
+
+
+def test_without_soft_limits_the_end_stop_is_hit_hard() -> None:
+    """The fault the soft limits remove (kept as a check that the test above can fail)."""
+    core = make_core(soft_limits=SoftLimitConfig(enabled=False))
+    worst = 0.0
+    for _ in range(3000):
+        core.step(np.full(6, 29.9))
+        worst = max(worst, float(np.max(core.outputs.lengths_m - HI)))
+    assert worst > 5e-3
+
+
+def test_soft_limits_pass_commands_unchanged_inside_the_envelope() -> None:
+    """Bit for bit: a leg well inside its stroke, at speed, gets exactly the commanded current
+    (the array itself), so lockstep runs and the reference bags are unchanged."""
+    rng = np.random.default_rng(4)
+    cfg = SoftLimitConfig()
+    for _ in range(2000):
+        lengths = PLATFORM.neutral_lengths_m + rng.uniform(-0.12, 0.25, 6)
+        rates = rng.uniform(-0.3, 0.3, 6)
+        cur = rng.uniform(-LIMIT_A, LIMIT_A, 6)
+        out, engaged = drive_soft_limit(cur, lengths, rates, LO, HI, cfg)
+        assert out is cur and engaged is None
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.lists(st.floats(-LIMIT_A, LIMIT_A), min_size=6, max_size=6),
+                          st.integers(1, 400)), min_size=1, max_size=6))
+def test_any_accepted_command_sequence_keeps_every_leg_in_its_stroke(segments) -> None:
+    """Property: whatever accepted currents are held, for however long, no leg leaves its
+    stroke and nothing becomes non-finite."""
+    core = make_core()
+    for currents, steps in segments:
+        c = np.array(currents)
+        for _ in range(steps):
+            core.step(c)
+        out = core.outputs
+        assert np.all(np.isfinite(out.pose)) and np.all(np.isfinite(out.twist))
+        assert np.all(out.lengths_m <= HI) and np.all(out.lengths_m >= LO)
+
+
+def test_zero_action_disables_the_drive_soft_limits_included() -> None:
+    """``zero`` is a disabled drive: the platform sinks onto the lower end stops (documented),
+    the soft limits do not act."""
+    core = make_core(safe_action='zero')
+    for _ in range(3000):
+        core.step_safe()
+        assert core.soft_limited is None
+    assert np.any(core.outputs.end_stop_force_n != 0.0)
