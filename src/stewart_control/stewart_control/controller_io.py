@@ -33,6 +33,7 @@ import numpy as np
 
 
 from stewart_interfaces.msg import ControllerStatus
+from stewart_model.errors import StewartError
 from stewart_ros import convert, wire
 from stewart_ros.types import canonical_cdr
 from stewart_ros.topics import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS,
@@ -44,6 +45,22 @@ __all__ = ['ControllerIO', 'ControllerIOConfig', 'Outputs']
 
 Outputs = List[Tuple[str, bytes]]
 Log = Callable[[str, str], None]      # (level 'info' | 'warn' | 'error', text)
+
+# Magnitudes no real measurement or demand reaches (lengths/poses, rates, forces/accelerations):
+# a finite value beyond them is refused at the boundary (non-finite ones go to the core, which
+# reports them). They are orders of magnitude beyond any platform of this kind.
+_LEGS_BOUNDS = (1.0e3, 1.0e3, 1.0e8)
+_DEMAND_BOUNDS = (1.0e3, 1.0e4, 1.0e6)
+
+
+def _plausible(bounds: Tuple[float, float, float], *arrays: np.ndarray) -> bool:
+    """No finite value of ``arrays[i]`` beyond ``bounds[i]`` (NaN and inf pass: the core
+    checks finiteness)."""
+    for bound, a in zip(bounds, arrays):
+        for x in a.tolist():          # floats: ~1 us for a step's 18 values
+            if bound < abs(x) < math.inf:
+                return False
+    return True
 
 
 @dataclass(frozen=True)
@@ -218,17 +235,52 @@ class ControllerIO:
         if core_ns is None:
             core_ns = stamp_ns
         self._core_last_ns = core_ns
+        if legs is not None and not _plausible(_LEGS_BOUNDS, legs.length_m, legs.velocity_m_s,
+                                                legs.force_n):
+            self.rejected_inputs += 1
+            if self._once('absurd_legs', f'LegState stamped {stamp_ns} ns holds physically '
+                          'absurd values (beyond 1e3 m, 1e3 m/s or 1e8 N): measurement ignored',
+                          'error'):
+                pre.append((TOPIC_CONTROLLER_STATUS, self.status()))
+            legs = None
+        if demand is not None and not _plausible(_DEMAND_BOUNDS, demand.pose, demand.twist,
+                                                  demand.accel):
+            self.rejected_inputs += 1
+            if self._once('absurd_demand', f'demand stamped {demand.stamp_ns} ns holds '
+                          'physically absurd values (beyond 1e3 m or rad, 1e4 m/s, 1e6 m/s^2): '
+                          'holding the last valid demand at rest', 'error'):
+                pre.append((TOPIC_CONTROLLER_STATUS, self.status()))
+            demand = None
         # The exact condition number of the estimate only on the steps that publish it (it is
         # in no other output).
         monitor = step % self.config.monitor_every == 0
-        cmd = self.core.step_arrays(
+        try:
+            cmd = self._step(core_ns, demand, legs, monitor)
+        except (StewartError, ArithmeticError) as err:
+            # A finite but absurd input (an acceleration of 1e308: the feedforward overflows)
+            # gets past the core's checks and fails the step. Never let it escape: the demand
+            # is refused (the held one is used), then the measurement (the last one is used).
+            self.rejected_inputs += 1
+            text = f'input refused at t = {stamp_ns * 1e-9:.6f} s: {err}'
+            try:
+                cmd = self._step(core_ns, None, legs, monitor)
+                text += '; holding the last valid demand at rest'
+            except (StewartError, ArithmeticError):
+                cmd = self._step(core_ns, None, None, monitor)
+                text += '; holding the last valid demand, without this measurement'
+            if self._once('absurd', text, 'error'):
+                pre.append((TOPIC_CONTROLLER_STATUS, self.status()))
+        self.last = (stamp_ns, step, cmd)
+        return pre + self._outputs(stamp_ns, step, cmd, monitor, periodic)
+
+    def _step(self, core_ns: int, demand: Optional[wire.Motion], legs: Optional[wire.Legs],
+              monitor: bool) -> StepOutput:
+        return self.core.step_arrays(
             core_ns * 1e-9, *((demand.pose, demand.twist, demand.accel) if demand is not None
                               else (None, None, None)),
             *((legs.length_m, legs.velocity_m_s, legs.force_n) if legs is not None
               else (None, None, None)),
             monitor=monitor and TOPIC_POSE_ESTIMATE not in self.skip)
-        self.last = (stamp_ns, step, cmd)
-        return pre + self._outputs(stamp_ns, step, cmd, monitor, periodic)
 
     # -- lockstep -----------------------------------------------------------------------------
     def on_lockstep_demand(self, data: bytes) -> Outputs:
