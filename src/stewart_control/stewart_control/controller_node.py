@@ -56,7 +56,7 @@ from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import ParameterError
 from stewart_model.geometry import Platform
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  parse_subscriber_counts)
+                                  conflict_grace_s, parse_subscriber_counts)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import (Param, declare_parameters, resolve_parameters, validate_changes,
                                 validate_value)
@@ -253,7 +253,8 @@ class ControllerNode(Node):
         self.create_service(SetFeedforwardModel, SERVICE_SET_FEEDFORWARD_MODEL,
                             self._on_set_model)
         self.conflicts = ConflictWatch(self, {TOPIC_CURRENTS: 1, TOPIC_LEG_STATE: 1,
-                                              TOPIC_DEMAND: 1})
+                                              TOPIC_DEMAND: 1},
+                                       grace_s=conflict_grace_s(self.settings.timing_mode))
         self.create_timer(REPORT_PERIOD_S, self._check_conflicts, clock=self._steady)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)

@@ -5,8 +5,10 @@ Lockstep is a pure function of its inputs: no wall-clock timer may change what a
 or publishes. The wall clock is used here only to *report*:
 
 * :class:`StartGate` — a node publishes its first message only once each of its output
-  topics has the subscribers it expects (``'topic=N'`` entries, e.g. ``/legs/state=2`` for
-  controller + recorder) and each of its input topics has a publisher. A message written
+  topics has the subscribers it expects and each of its input topics has a publisher. An
+  entry ``'/topic=N'`` asks for N subscribers; ``'/topic=controller+recorder'`` for those
+  nodes among the subscribers (what the orchestrator uses: a tool that subscribes too — rqt,
+  PlotJuggler, a test's observer — must not open the gate before the peer it is for). A message written
   before the reader matched would be lost; waiting for the match is what makes the start
   deterministic. Checked on a wall timer (when, never what).
 * :class:`LockstepReporter` — the node tells it, at no cost on the step path (two attribute
@@ -21,7 +23,11 @@ or publishes. The wall clock is used here only to *report*:
   plant: ``/clock``, ``/legs/state``) or whose publisher must be unique (the plant reads
   ``/legs/currents``: one controller); a graph query on the report timer finds a second one
   (another run on the same ROS domain, a stray ``ros2 topic pub``) within about a second and
-  names its node. Both timing modes.
+  names its node. Both timing modes. In realtime a peer may be restarted (a controller killed
+  and started again): the killed process's endpoints stay in the graph until its DDS lease
+  expires (Fast DDS: 20 s), so there an excess counts only once it has lasted
+  :data:`REALTIME_CONFLICT_GRACE_S`; two live commanders are found at once by content (the
+  plant's two commands for one step, a foreign step sequence).
 
 The start gate and the reports are used in realtime too: a realtime plant starts stepping, a
 realtime controller commanding and a realtime trajectory moving only once their peers are
@@ -45,31 +51,41 @@ __all__ = ['parse_subscriber_counts', 'StartGate', 'LockstepReporter', 'Conflict
            'REPORT_PERIOD_S']
 
 REPORT_PERIOD_S = 0.5    # wall-clock period of the reports and of the stall check
+#: Realtime: how long (wall, s) a second publisher must last to be a conflict; longer than
+#: the DDS lease (Fast DDS: 20 s) after which a killed peer's endpoints leave the graph.
+REALTIME_CONFLICT_GRACE_S = 25.0
 
 
 def parse_subscriber_counts(entries: Iterable[str], name: str = 'wait_for_subscribers'
-                            ) -> dict[str, int]:
-    """Parse ``['/topic=N', ...]`` into ``{topic: N}``; ParameterError names a bad entry."""
-    out: dict[str, int] = {}
+                            ) -> dict[str, int | frozenset[str]]:
+    """Parse ``['/topic=N' | '/topic=node+node', ...]`` into ``{topic: N or node names}``;
+    ParameterError names a bad entry."""
+    out: dict[str, int | frozenset[str]] = {}
     for entry in entries:
         if not entry:
             continue
-        topic, sep, count = entry.partition('=')
+        topic, sep, value = entry.partition('=')
+        want: int | frozenset[str]
         try:
-            n = int(count)
+            want = int(value)
+            ok = want >= 0
         except ValueError:
-            n = -1
-        if not sep or not topic.startswith('/') or n < 0:
-            raise ParameterError(f"parameter {name}: expected '/topic=N' with N >= 0, got "
-                                 f'{entry!r}')
-        out[topic] = n
+            names = [n.strip() for n in value.split('+')]
+            want = frozenset(names)
+            ok = all(n and (n[0].isalpha() or n[0] == '_')
+                     and all(c.isalnum() or c == '_' for c in n) for n in names)
+        if not sep or not topic.startswith('/') or not ok:
+            raise ParameterError(f"parameter {name}: expected '/topic=N' with N >= 0 or "
+                                 f"'/topic=node+node' (node names), got {entry!r}")
+        out[topic] = want
     return out
 
 
 class StartGate:
     """Open once every output topic has its subscribers and every input its publisher."""
 
-    def __init__(self, node: Node, outputs: dict[str, int], inputs: Sequence[str] = ()) -> None:
+    def __init__(self, node: Node, outputs: dict[str, int | frozenset[str]],
+                 inputs: Sequence[str] = ()) -> None:
         self._node = node
         self._outputs = dict(outputs)
         self._inputs = tuple(inputs)
@@ -82,11 +98,20 @@ class StartGate:
         if self.is_open:
             return True
         missing = []
-        for topic, n in self._outputs.items():
+        for topic, want in self._outputs.items():
             pub = publishers.get(topic)
+            if isinstance(want, frozenset):
+                # The publisher's (possibly remapped) topic name.
+                name = pub.topic_name if pub is not None else topic
+                have_names = {i.node_name for i in
+                              self._node.get_subscriptions_info_by_topic(name)}
+                absent = sorted(want - have_names)
+                if pub is None or absent:
+                    missing.append(f'{topic} not yet subscribed by {", ".join(absent)}')
+                continue
             have = pub.get_subscription_count() if pub is not None else 0
-            if have < n:
-                missing.append(f'{topic} has {have} of {n} subscribers')
+            if have < want:
+                missing.append(f'{topic} has {have} of {want} subscribers')
         for topic in self._inputs:
             if self._node.count_publishers(topic) < 1:
                 missing.append(f'{topic} has no publisher')
@@ -156,7 +181,7 @@ class LockstepReporter:
         msg.stamp = convert.stamp_from_ns(self.stamp_ns)
         msg.node = self.name
         msg.state = self.state
-        msg.step = int(self.step)
+        msg.step = max(0, int(self.step))
         if self.state == LockstepReport.STATE_WAITING:
             msg.waiting_for, msg.peer, msg.waited_s = self.waiting_for, self.peer, waited_s
         topics = list(self.counts)
@@ -205,26 +230,41 @@ class ConflictWatch:
         ``{topic: largest number of publishers allowed}`` (the node's own publisher counts).
     """
 
-    def __init__(self, node: Node, limits: dict[str, int]) -> None:
+    def __init__(self, node: Node, limits: dict[str, int], grace_s: float = 0.0) -> None:
         self._node = node
         self.limits = dict(limits)
+        #: How long (wall, s) an excess must last before it is a conflict (0: at once).
+        self.grace_s = float(grace_s)
+        self._excess_since: dict[str, float] = {}
         #: The first conflict found ('' while none).
         self.found = ''
 
-    def check(self) -> str:
+    def check(self, now_s: float | None = None) -> str:
         """A graph query per topic; the conflict's description ('' when none)."""
         if self.found:
             return self.found
+        now = time.monotonic() if now_s is None else now_s
         for topic, allowed in self.limits.items():
             infos = self._node.get_publishers_info_by_topic(topic)
-            if len(infos) > allowed:
-                names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                                for i in infos})
-                self.found = (f'{len(infos)} publishers of {topic} (nodes {", ".join(names)}), '
-                              f'{allowed} expected: another run or node on ROS_DOMAIN_ID '
-                              f'{_domain()} publishes it')
-                return self.found
+            if len(infos) <= allowed:
+                self._excess_since.pop(topic, None)
+                continue
+            since = self._excess_since.setdefault(topic, now)
+            if now - since < self.grace_s:
+                continue
+            names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos})
+            lasted = f' for {now - since:.0f} s' if self.grace_s > 0 else ''
+            self.found = (f'{len(infos)} publishers of {topic} (nodes {", ".join(names)})'
+                          f'{lasted}, {allowed} expected: another run or node on ROS_DOMAIN_ID '
+                          f'{_domain()} publishes it')
+            return self.found
         return ''
+
+
+def conflict_grace_s(timing_mode: str) -> float:
+    """How long a graph excess must last to be a conflict: at once in lockstep (a peer is not
+    restarted there), :data:`REALTIME_CONFLICT_GRACE_S` in realtime (see :class:`ConflictWatch`)."""
+    return REALTIME_CONFLICT_GRACE_S if timing_mode == 'realtime' else 0.0
 
 
 def _domain() -> str:

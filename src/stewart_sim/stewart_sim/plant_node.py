@@ -57,7 +57,7 @@ from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import StewartError
 from stewart_ros import wire
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  parse_subscriber_counts)
+                                  conflict_grace_s, parse_subscriber_counts)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters, validate_changes
 from stewart_ros.topics import (QOS_PROGRESS, message_class, QOS_STREAM_REALTIME_READER, SERVICE_RESET_PLANT,
@@ -214,7 +214,8 @@ class PlantNode(Node):
         self.reporter = LockstepReporter(self, 'plant', PUBLISHED_TOPICS,
                                          self.cfg.stall_warning_s)
         self.conflicts = ConflictWatch(self, {TOPIC_CLOCK: 1, TOPIC_LEG_STATE: 1,
-                                              TOPIC_CURRENTS: 1})
+                                              TOPIC_CURRENTS: 1}, grace_s=conflict_grace_s(
+                                                  self.cfg.timing_mode))
         self._conflict_reported = False
         self.create_timer(REPORT_PERIOD_S, self._check_conflicts,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -224,6 +225,7 @@ class PlantNode(Node):
         self._running = True
         self._thread: threading.Thread | None = None
         self.realtime_priority_granted = False     # set by the stepping thread if granted
+        self.late_commands = 0                     # realtime: commands older than the watchdog
         self._publish([(TOPIC_PLANT_STATUS, self.io.status())])
         if self.cfg.timing_mode == 'lockstep':
             self._setup_lockstep()
@@ -395,6 +397,14 @@ class PlantNode(Node):
             cmd, outputs = self.io.on_realtime_command(data)
             self._publish(outputs)
             if cmd is not None and not self.io.conflict:
+                if (self._thread.is_alive() and (self.io.stamp_ns - cmd.stamp_ns) * 1e-9
+                        > self.cfg.watchdog_timeout_s):
+                    # It answers a LegState older than the watchdog timeout: delivered late (a
+                    # starved executor, a dead controller's queue). Not fresh: it neither keeps
+                    # nor brings the plant out of the safe state.
+                    self.late_commands += 1
+                    self.reporter.counters['late_commands'] = self.late_commands
+                    return
                 self._latest_cmd, self._last_cmd_wall = cmd.total_a, time.monotonic()
                 if not self._thread.is_alive() and self._running:
                     # Simulated time starts with the first command: every node is ready.

@@ -326,19 +326,22 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     for name in ('plant', 'controller', 'trajectory'):
         sections[name]['end_time_s'] = end_time_s
     # Start gates (both modes): a topic's first message only once its readers (the peer, and
-    # the recorder when it records the topic) have matched; nothing is lost at t = 0.
-    def gate(topic: str, peers: int) -> str:
-        return f'{topic}={peers + (1 if topic in recorded else 0)}'
-    sections['plant']['wait_for_subscribers'] = [gate(TOPIC_LEG_STATE, 1),
-                                                 gate(TOPIC_CLOCK, 1)] + [
-        gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
-        and SUITE_TOPICS[t].publisher == 'plant' and t not in (TOPIC_LEG_STATE, TOPIC_CLOCK)]
-    sections['controller']['wait_for_subscribers'] = [gate(TOPIC_CURRENTS, 1)] + [
-        gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
-        and SUITE_TOPICS[t].publisher == 'controller' and t != TOPIC_CURRENTS]
-    sections['trajectory']['wait_for_subscribers'] = [gate(TOPIC_DEMAND, 1)] + [
-        gate(t, 0) for t in recorded if SUITE_TOPICS.get(t) is not None
-        and SUITE_TOPICS[t].publisher == 'trajectory' and t != TOPIC_DEMAND]
+    # the recorder when it records the topic) have matched; nothing is lost at t = 0. Readers
+    # are named, so a tool that subscribes as well cannot open a gate early.
+    def gate(topic: str, *peers: str) -> str:
+        names = [*peers, *(('recorder',) if topic in recorded else ())]
+        return f'{topic}={"+".join(names)}' if names else f'{topic}=0'
+
+    def monitors(publisher: str, own: tuple[str, ...]) -> list[str]:
+        return [gate(t) for t in recorded if SUITE_TOPICS.get(t) is not None
+                and SUITE_TOPICS[t].publisher == publisher and t not in own]
+    sections['plant']['wait_for_subscribers'] = [
+        gate(TOPIC_LEG_STATE, 'controller'), gate(TOPIC_CLOCK, 'trajectory')] + monitors(
+        'plant', (TOPIC_LEG_STATE, TOPIC_CLOCK))
+    sections['controller']['wait_for_subscribers'] = [gate(TOPIC_CURRENTS, 'plant')] + monitors(
+        'controller', (TOPIC_CURRENTS,))
+    sections['trajectory']['wait_for_subscribers'] = [gate(TOPIC_DEMAND, 'controller')] + \
+        monitors('trajectory', (TOPIC_DEMAND,))
     if mode == 'lockstep':
         sections['plant']['recorder_window_steps'] = RECORDER_WINDOW_STEPS
         rec['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate

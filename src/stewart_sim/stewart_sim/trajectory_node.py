@@ -46,7 +46,7 @@ from stewart_interfaces.msg import LockstepReport, PlantStatus, PlatformMotion, 
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_ros import topics, wire
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  parse_subscriber_counts)
+                                  conflict_grace_s, parse_subscriber_counts)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import LOOKAHEAD_STEPS
@@ -295,7 +295,8 @@ class TrajectoryNode(Node):
                       topics.TOPIC_TRAJECTORY_STATUS: self._status_pub}
         self.reporter = LockstepReporter(self, NODE_NAME, tuple(self._pubs),
                                          self.config.stall_warning_s)
-        self.conflicts = ConflictWatch(self, {topics.TOPIC_DEMAND: 1, topics.TOPIC_CLOCK: 1})
+        self.conflicts = ConflictWatch(self, {topics.TOPIC_DEMAND: 1, topics.TOPIC_CLOCK: 1},
+                                       grace_s=conflict_grace_s(self.config.timing_mode))
         self.create_timer(REPORT_PERIOD_S, self._check_conflicts,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self._publish([(topics.TOPIC_TRAJECTORY_STATUS, self.io.status())])

@@ -1,0 +1,120 @@
+"""The controller's adapter under realtime faults (no DDS): a LegState gap is not a plant reset,
+a plant reset is, the demand stream stopping holds or returns to neutral (issue #13, defect 2's
+spurious "LegState time went back ... controller reset", and the trajectory/plant faults)."""
+from __future__ import annotations
+
+import numpy as np
+
+from stewart_control.controller_node import make_controller_io, resolve_controller
+from stewart_model import build_platform, default_params_path, load_params
+from stewart_ros import wire
+from stewart_ros.topics import TOPIC_CURRENTS
+
+PLATFORM = build_platform(load_params(default_params_path()))
+MS = 1_000_000
+
+
+class Log:
+    def __init__(self) -> None:
+        self.lines: list[tuple[str, str]] = []
+
+    def __call__(self, level: str, text: str) -> None:
+        self.lines.append((level, text))
+
+    def count(self, word: str) -> int:
+        return sum(1 for _, t in self.lines if word in t)
+
+
+def make(**given):
+    log = Log()
+    s, c, p = resolve_controller({'timing_mode': 'realtime', **given})
+    return make_controller_io(s, p, c, log), log
+
+
+def legs(stamp_ns: int, offset_m: float = 0.0) -> bytes:
+    z = np.zeros(6)
+    return wire.encode_leg_state(stamp_ns, PLATFORM.neutral_lengths_m + offset_m, z, z)
+
+
+def demand(stamp_ns: int, z_m: float) -> bytes:
+    z = np.zeros(6)
+    return wire.encode_motion(stamp_ns, np.array([0, 0, z_m, 0, 0, 0.0]), z, z,
+                              PLATFORM.neutral_height_m)
+
+
+def stamps_of(outputs) -> list[int]:
+    return [wire.decode_currents(d).stamp_ns for t, d in outputs if t == TOPIC_CURRENTS]
+
+
+def test_a_legstate_gap_with_commands_without_feedback_is_not_a_reset() -> None:
+    """The cause of the spurious resets: while LegState was late (a starved controller), the
+    supervisor commanded without feedback stamped *ahead* of the LegStates still queued, and
+    each of those then looked like time going back. Now the resumed stream continues the core's
+    clock (an offset) and nothing is reset — integrators keep their value."""
+    io, log = make(ki_a_per_m_s=2700.0)
+    io.on_realtime_demand(demand(0, 0.01))
+    step = 0
+    for k in range(200):                       # a steady stream with a tracking error
+        io.on_realtime_legs(legs(k * MS), step)
+        step += 1
+    # 150 ms without LegState (wall): commands without feedback, stamped with the estimate.
+    stale = []
+    for age_ms in range(101, 251, 1):
+        out = io.on_realtime_stale(age_ms * MS, step)
+        stale += stamps_of(out)
+        step += 1
+    assert stale == sorted(stale) and stale[-1] == 199 * MS + 250 * MS   # no runaway stamps
+    # The LegStates of that time arrive late (queued), stamped before the stale commands.
+    for k in range(200, 260):
+        out, _ = io.on_realtime_legs(legs(k * MS), step)
+        assert stamps_of(out) == [k * MS]       # the command carries the LegState's stamp
+        step += 1
+    # Neither the adapter nor the core (its own "time went back ... controller reset" event)
+    # saw time go back.
+    assert log.count('went back') == 0 and log.count('controller reset') == 0
+
+
+def test_a_plant_reset_resets_the_controller_once() -> None:
+    io, log = make()
+    io.on_realtime_demand(demand(0, 0.0))
+    for k in range(100):
+        io.on_realtime_legs(legs(k * MS, 0.002), k)
+    io.on_realtime_legs(legs(0), 100)           # the plant restarted at t = 0
+    assert log.count('LegState time went back') == 1
+    for k in range(1, 50):
+        io.on_realtime_legs(legs(k * MS), 100 + k)
+    assert log.count('LegState time went back') == 1
+
+
+def test_stopped_demand_stream_holds_the_last_demand_at_rest() -> None:
+    io, log = make()
+    for k in range(50):
+        io.on_realtime_demand(demand(k * MS, 0.02 * k / 50))
+        io.on_realtime_legs(legs(k * MS), k)
+    status = io.set_demand_source('hold')
+    assert status is not None and log.count('holding the last demand at rest') == 1
+    last = io.last[2]
+    held = last.demanded_length_m.copy()
+    for k in range(50, 80):
+        out, _ = io.on_realtime_legs(legs(k * MS), k)
+        cmd = io.last[2]
+        np.testing.assert_allclose(cmd.demanded_length_m, held, atol=1e-9)
+        assert np.allclose(cmd.demanded_velocity_m_s, 0.0)
+    assert io.set_demand_source('stream') is not None        # a fresh demand resumes
+
+
+def test_stopped_demand_stream_returns_smoothly_to_neutral() -> None:
+    io, _ = make(neutral_return_s=0.2)
+    for k in range(20):
+        io.on_realtime_demand(demand(k * MS, 0.05))
+        io.on_realtime_legs(legs(k * MS), k)
+    io.set_demand_source('neutral')
+    lengths = []
+    for k in range(20, 320):
+        io.on_realtime_legs(legs(k * MS), k)
+        lengths.append(io.last[2].demanded_length_m.copy())
+    lengths = np.array(lengths)
+    np.testing.assert_allclose(lengths[-1], PLATFORM.neutral_lengths_m, atol=1e-9)
+    steps = np.abs(np.diff(lengths, axis=0)).max()
+    assert steps < 0.05 * 1.875 / 200 * 1.2      # quintic: peak rate 1.875 * 50 mm / 0.2 s
+    assert np.all(np.diff(lengths[:, 0]) <= 1e-12)             # monotonic, no overshoot

@@ -1,0 +1,318 @@
+"""Faults injected into running node processes (issue #13, defect 1 and "faults to cover"):
+a controller killed and restarted, a trajectory killed, a plant restarted, and a lossy or slow
+link between controller and plant — realtime keeps the machine safe and recovers, lockstep
+stalls and reports but never changes data.
+
+Each test starts the scenario's nodes as the orchestrator would (the parameters of the
+``RunSpec``), breaks one, and checks through an independent observer and the bag. Times are
+checked in *simulated* time (the plant's stamps), never as wall-clock assertions.
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from faults_graph import FaultRun, Observer, start_script
+from stewart_interfaces.msg import LockstepReport, PlantStatus, TrajectoryStatus
+from stewart_model import build_platform, default_params_path, load_params
+from stewart_sim import bag_io, verdict
+from stewart_sim.scenario import build_run_spec
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]
+
+PLATFORM = build_platform(load_params(default_params_path()))
+WAIT_S = 180.0       # bound against hangs only
+#: The bound of the moderate-loss test (10 % of the commands lost): heave error, m.
+MODERATE_LOSS_MAX_ERROR_M = 0.010
+
+
+def realtime_spec(*overrides: str, **kw):
+    return build_run_spec('heave_300mm', realtime=True, overrides=[
+        'trajectory.start_delay_s=0.5', 'trajectory.rise_s=1.2', 'trajectory.hold_s=2.0',
+        'trajectory.final_hold_s=3.0', 'plant.watchdog_timeout_s=0.3', *overrides], **kw)
+
+
+def mode(seen, *modes: int) -> bool:
+    return any(m.mode in modes for _, m in seen.plant)
+
+
+def profile_elapsed(seen) -> float:
+    return max((m.elapsed_s for _, m in seen.trajectory
+                if m.state == TrajectoryStatus.STATE_RUNNING), default=0.0)
+
+
+def newest_legs(seen) -> tuple[int, np.ndarray]:
+    _, stamp, lengths = seen.legs[-1]
+    return stamp, lengths
+
+
+def finished(seen, names=('plant', 'controller', 'trajectory')) -> bool:
+    last = {}
+    for _, r in seen.reports:
+        last[r.node] = r
+    return all(n in last and last[n].state == LockstepReport.STATE_FINISHED for n in names)
+
+
+def statuses_in_bag(bag: Path) -> list:
+    return [m.msg for m in bag_io.read_messages(bag, ['/plant/status'])]
+
+
+@pytest.fixture
+def observer():
+    obs = Observer(legs=True)
+    yield obs
+    obs.close()
+
+
+def test_killed_controller_safe_state_in_time_and_a_restart_resumes(graph_env, tmp_path,
+                                                                    observer) -> None:
+    """Killed while the legs rise; restarted while the plant holds. The new controller's
+    endpoints share the graph with the killed one's until its DDS lease expires: a restart, not
+    a second commander (the realtime grace of ConflictWatch). A long final hold leaves time for
+    the restart (a process start takes seconds under load)."""
+    spec = realtime_spec('trajectory.final_hold_s=20.0')
+    run = FaultRun(spec, tmp_path, graph_env)
+    try:
+        run.start_all()
+        assert observer.wait(lambda s: profile_elapsed(s) >= 1.8, WAIT_S), run.log('plant')
+        killed_at = observer.snapshot()
+        run.kill('controller')
+        stamp_at_kill, _ = newest_legs(observer.snapshot())
+        assert observer.wait(lambda s: mode(s, PlantStatus.MODE_SAFE_STATE), 30.0), \
+            run.log('plant')
+        seen = observer.snapshot()
+        safe = next(m for _, m in seen.plant if m.mode == PlantStatus.MODE_SAFE_STATE)
+        # Safe state within watchdog_timeout_s of simulated time after the last command (the
+        # plant's clock runs with the wall clock in realtime; 0.15 s for the kill to land and
+        # the in-flight commands).
+        assert safe.sim_time_s - stamp_at_kill * 1e-9 <= 0.3 + 0.15
+        assert safe.watchdog_trips == 1 and 'no fresh valid command' in safe.message
+        assert 'Traceback' not in run.log('plant')
+        # The plant keeps stepping in the safe state (it used to stop for good) and holds.
+        n = len(seen.legs)
+        assert observer.wait(lambda s: len(s.legs) > n + 300, 30.0)
+        held = np.array([l for _, _, l in observer.snapshot().legs[-200:]])
+        assert np.ptp(held, axis=0).max() < 2e-3
+        before_restart = len(observer.snapshot().plant)
+        run.start('controller')                     # a restarted controller resumes
+        assert observer.wait(lambda s: any(
+            m.mode == PlantStatus.MODE_RUNNING for _, m in s.plant[before_restart:]), WAIT_S), \
+            run.log('controller')
+        # Nothing left the safe state before the new controller's first command.
+        after_kill = observer.snapshot().plant[len(killed_at.plant):before_restart]
+        first_safe = next(i for i, (_, m) in enumerate(after_kill)
+                          if m.mode == PlantStatus.MODE_SAFE_STATE)
+        assert not any(m.mode == PlantStatus.MODE_RUNNING for _, m in after_kill[first_safe:])
+        assert observer.wait(lambda s: finished(s, ('plant', 'trajectory')), WAIT_S)
+    finally:
+        codes = run.stop()
+    assert codes['recorder'] == 0 and codes['plant'] == 0
+    bag = tmp_path / 'bag'
+    statuses = statuses_in_bag(bag)
+    assert any(s.mode == PlantStatus.MODE_SAFE_STATE for s in statuses)   # the event is kept
+    facts = verdict.bag_facts(bag, default_params_path())
+    # The kill's trip (more only if this machine starves the restarted 1 kHz loop: the plant
+    # then holds again, which is the safe outcome).
+    assert facts['stroke_excess_m'] == 0.0 and facts['watchdog_trips'] >= 1
+    # Back on the profile: the final pose is the demand's (neutral) again.
+    true = [m.msg for m in bag_io.read_messages(bag, ['/platform/true_motion'])]
+    assert abs(true[-1].pose.position.z - PLATFORM.neutral_height_m) < 2e-3
+
+
+@pytest.mark.parametrize('action', ['hold', 'neutral'])
+def test_killed_trajectory_the_controller_holds_or_returns_and_reports(graph_env, tmp_path,
+                                                                       observer, action) -> None:
+    spec = realtime_spec(f'controller.stale_demand_action={action}',
+                         'controller.neutral_return_s=1.0')
+    run = FaultRun(spec, tmp_path, graph_env)
+    try:
+        run.start_all()
+        assert observer.wait(lambda s: profile_elapsed(s) >= 2.0, WAIT_S), run.log('trajectory')
+        run.kill('trajectory')
+        word = 'holding the last demand at rest' if action == 'hold' else 'returning to the neutral'
+        assert observer.wait(lambda s: any(word in m.message for _, m in s.controller), 30.0), \
+            run.log('controller')
+        # Let it settle, then the legs stay put: at the held peak, or at neutral.
+        time.sleep(2.5)
+        legs = np.array([l for _, _, l in observer.snapshot().legs[-300:]])
+        assert np.ptp(legs, axis=0).max() < 1e-3
+        if action == 'neutral':
+            np.testing.assert_allclose(legs[-1], PLATFORM.neutral_lengths_m, atol=2e-3)
+        else:
+            assert np.all(legs[-1] > PLATFORM.neutral_lengths_m + 0.1)     # still up there
+        assert not mode(observer.snapshot(), PlantStatus.MODE_SAFE_STATE)
+    finally:
+        run.stop()
+
+
+def test_restarted_plant_resets_the_controller_no_wind_up(graph_env, tmp_path,
+                                                          observer) -> None:
+    """Killed in the final hold (demand at neutral, where a restarted plant starts): the
+    controller goes without feedback while the plant is away (no integration), sees the time
+    go back when it returns, resets once, and the loop runs on without saturating."""
+    spec = realtime_spec('trajectory.final_hold_s=6.0')
+    run = FaultRun(spec, tmp_path, graph_env, record=False)
+    # No recorder: the gates name the peers only (the observer subscribes to /legs/state as
+    # well; a count of 1 would let the plant's step 0 go out before the controller matched).
+    run.sections['plant']['wait_for_subscribers'] = ['/legs/state=controller',
+                                                     '/clock=trajectory']
+    run.sections['controller']['wait_for_subscribers'] = ['/legs/currents=plant']
+    run.sections['trajectory']['wait_for_subscribers'] = ['/platform/demand=controller']
+    try:
+        run.start_all()
+        assert observer.wait(lambda s: profile_elapsed(s) >= 5.2, WAIT_S), run.log('plant')
+        run.kill('plant')
+        assert observer.wait(lambda s: any('no LegState' in m.message
+                                           for _, m in s.controller), 30.0)
+        n_plant = len(observer.snapshot().plant)
+        run.start('plant')
+        assert observer.wait(lambda s: any('controller reset' in m.message
+                                           for _, m in s.controller), WAIT_S), \
+            run.log('controller')
+        assert observer.wait(lambda s: any(m.mode == PlantStatus.MODE_RUNNING
+                                           for _, m in s.plant[n_plant:]), WAIT_S)
+        n_legs = len(observer.snapshot().legs)
+        assert observer.wait(lambda s: len(s.legs) > n_legs + 500, 60.0)
+        seen = observer.snapshot()
+        resets = [m.message for _, m in seen.controller if 'controller reset' in m.message]
+        assert len(set(resets)) == 1
+        # The restarted plant holds neutral: no wind-up drove it away.
+        legs = np.array([l for _, _, l in seen.legs[-300:]])
+        np.testing.assert_allclose(legs[-1], PLATFORM.neutral_lengths_m, atol=2e-3)
+        sat = [m for _, m in seen.controller[len(resets):] if any(m.saturated)]
+        assert not sat
+    finally:
+        run.stop()
+
+
+def _relayed(spec, tmp_path, graph_env, relay_args: list[str]):
+    run = FaultRun(spec, tmp_path, graph_env,
+                   extra_args={'controller': ['-r', '/legs/currents:=/legs/currents_raw']})
+    gates = run.sections['controller']['wait_for_subscribers']
+    run.sections['controller']['wait_for_subscribers'] = [
+        g if not g.startswith('/legs/currents=') else '/legs/currents=relay' for g in gates]
+    relay = start_script('relay.py', relay_args, graph_env, tmp_path / 'logs' / 'relay.log')
+    return run, relay
+
+
+def _stop_relay(relay) -> str:
+    relay.send_signal(signal.SIGINT)
+    relay.wait(30)
+    return ''
+
+
+def test_realtime_moderate_loss_stays_stable(graph_env, tmp_path, observer) -> None:
+    """10 % of the commands lost between controller and plant: the plant holds the previous
+    one a step longer; no watchdog trip, no leg past its stroke, the heave error stays within
+    MODERATE_LOSS_MAX_ERROR_M (the 300 mm heave in 1.2 s)."""
+    spec = realtime_spec('trajectory.hold_s=0.5', 'trajectory.final_hold_s=0.5')
+    run, relay = _relayed(spec, tmp_path, graph_env, ['--drop', '0.1', '--seed', '3'])
+    try:
+        run.start_all()
+        assert observer.wait(lambda s: finished(s), WAIT_S), run.log('plant')
+    finally:
+        run.stop()
+        _stop_relay(relay)
+    log = (tmp_path / 'logs' / 'relay.log').read_text()
+    assert "'dropped': 0" not in log, log            # the relay really dropped commands
+    bag = tmp_path / 'bag'
+    facts = verdict.bag_facts(bag, default_params_path())
+    assert facts['stroke_excess_m'] == 0.0                     # safe whatever the load
+    from stewart_sim.analysis import compute_metrics, load_run
+
+    received = int(re.search(r"'received': (\d+)", log).group(1))
+    steps = round(spec.end_time_s * 1000)
+    if received < 0.9 * steps:
+        # The controller answered < 90 % of the plant's steps: this machine could not keep the
+        # 1 kHz loop (load average below); watchdog trips and tracking then say nothing about
+        # the lost commands.
+        pytest.skip(f'controller answered {received} of {steps} steps (load average '
+                    f'{os.getloadavg()[0]:.1f}): realtime tracking and watchdog not judged')
+    assert facts['watchdog_trips'] == 0
+    metrics = compute_metrics(load_run(bag))
+    assert metrics['samples']['aligned_motion'] > 500
+    assert metrics['tracking']['z']['max_abs_error'] < MODERATE_LOSS_MAX_ERROR_M
+
+
+def test_realtime_long_gap_trips_the_watchdog_and_recovers(graph_env, tmp_path,
+                                                           observer) -> None:
+    spec = realtime_spec('trajectory.hold_s=0.5', 'trajectory.final_hold_s=1.0')
+    run, relay = _relayed(spec, tmp_path, graph_env, ['--gap-after-s', '1.0', '--gap-s', '1.2'])
+    try:
+        run.start_all()
+        assert observer.wait(lambda s: mode(s, PlantStatus.MODE_SAFE_STATE), WAIT_S)
+        n = len(observer.snapshot().plant)
+        assert observer.wait(lambda s: any(m.mode == PlantStatus.MODE_RUNNING
+                                           for _, m in s.plant[n:]), 60.0)
+        assert observer.wait(lambda s: finished(s), WAIT_S)
+    finally:
+        run.stop()
+        _stop_relay(relay)
+    facts = verdict.bag_facts(tmp_path / 'bag', default_params_path())
+    assert facts['watchdog_trips'] == 1 and facts['stroke_excess_m'] == 0.0
+
+
+def lockstep_spec():
+    return build_run_spec('heave_300mm', overrides=[
+        'trajectory.rise_s=1.2', 'trajectory.hold_s=0.1', 'trajectory.final_hold_s=0.1',
+        'trajectory.start_delay_s=0.1', 'plant.stall_warning_s=0.5'])
+
+
+def test_lockstep_slow_link_changes_nothing(graph_env, tmp_path, observer) -> None:
+    """Every command delayed by 3 ms (wall): the run takes longer, the bag is the in-process
+    engine's, message for message."""
+    spec = lockstep_spec()
+    run, relay = _relayed(spec, tmp_path, graph_env, ['--delay-ms', '3'])
+    try:
+        run.start_all()
+        assert observer.wait(lambda s: finished(s), WAIT_S), run.log('plant')
+        # And the recorder has everything the producers published.
+        from stewart_sim.engine_dds import _recorded_everything
+
+        def complete(s) -> bool:
+            last = {}
+            for _, r in s.reports:
+                last[r.node] = r
+            return _recorded_everything(spec, last)
+        assert observer.wait(complete, 60.0)
+    finally:
+        run.stop()
+        _stop_relay(relay)
+    from stewart_sim.engine_inprocess import run_inprocess
+
+    run_inprocess(build_run_spec('heave_300mm', engine='inprocess', overrides=[
+        'trajectory.rise_s=1.2', 'trajectory.hold_s=0.1', 'trajectory.final_hold_s=0.1',
+        'trajectory.start_delay_s=0.1', 'plant.stall_warning_s=0.5']), tmp_path / 'ref',
+        lambda *a: None)
+    diff = bag_io.compare_bags_exact(tmp_path / 'bag', tmp_path / 'ref')
+    assert diff.identical, str(diff)
+
+
+def test_lockstep_lost_command_stalls_and_is_reported_never_replaced(graph_env, tmp_path,
+                                                                     observer) -> None:
+    spec = lockstep_spec()
+    run, relay = _relayed(spec, tmp_path, graph_env, ['--drop-step', '700'])
+    try:
+        run.start_all()
+
+        def plant_waits(s) -> bool:
+            return any(r.node == 'plant' and r.state == LockstepReport.STATE_WAITING
+                       and r.peer == 'controller' for _, r in s.reports)
+        assert observer.wait(plant_waits, WAIT_S), run.log('plant')
+        seen = observer.snapshot()
+        report = next(r for _, r in seen.reports if r.node == 'plant'
+                      and r.state == LockstepReport.STATE_WAITING)
+        assert report.step == 700 and '/legs/currents step 700' in report.waiting_for
+        time.sleep(1.0)
+        stamps = [stamp for _, stamp, _ in observer.snapshot().legs]
+        # Every step up to the lost command's exactly once, nothing after, nothing repeated.
+        assert stamps == [k * 1_000_000 for k in range(701)]
+    finally:
+        run.stop()
+        _stop_relay(relay)
