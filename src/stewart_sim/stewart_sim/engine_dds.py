@@ -29,7 +29,8 @@ from stewart_sim.procs import NodeProcess, allocate_domain_id, ros_environment, 
 from stewart_sim.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, NODES, RunError,
                                   RunSpec)
 
-__all__ = ['DdsResult', 'run_dds', 'param_args', 'choose_domain', 'write_run_yaml']
+__all__ = ['DdsResult', 'NodeLaunch', 'node_launches', 'run_dds', 'param_args', 'choose_domain',
+           'write_run_yaml']
 
 Say = Callable[[str], None]
 
@@ -67,6 +68,27 @@ def _scalar(value: Any) -> str:
     if isinstance(value, str) and (value == '' or any(c in value for c in ',[]:')):
         return "'" + value.replace("'", "\\'") + "'"
     return str(value)
+
+
+@dataclass(frozen=True)
+class NodeLaunch:
+    """One node process of a run: what ``ros2 run`` / a launch file starts."""
+
+    package: str
+    executable: str
+    name: str
+    parameters: dict[str, Any]
+
+
+def node_launches(spec: RunSpec, bag: Path | str) -> list[NodeLaunch]:
+    """The node processes of ``spec``, recorder first (the order they are started in).
+
+    The one list the DDS engine starts and ``launch/sim.launch.py`` describes, so a launch by
+    ``ros2 launch`` and ``stewart-sim run`` cannot drift apart.
+    """
+    rec = {**spec.sections['recorder'], 'output': str(bag)}
+    return [NodeLaunch('stewart_sim', 'recorder', 'recorder', rec)] + [
+        NodeLaunch(package, exe, name, dict(spec.sections[name])) for package, exe, name in NODES]
 
 
 def choose_domain(domain_id: int | None) -> tuple[int, object]:
@@ -169,8 +191,6 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
     # This process's monitor node must be on the same (loopback) domain.
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
-    sections = {name: dict(values) for name, values in spec.sections.items()}
-    sections['recorder']['output'] = str(bag)
     say(f"scenario '{spec.scenario}' ({spec.description}), {spec.timing_mode}, engine dds, "
         f'ROS_DOMAIN_ID={domain}, output {out}')
     procs: list[NodeProcess] = []
@@ -178,11 +198,10 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
     monitor = _Monitor()
     result = DdsResult(0.0, 0.0, 0, domain)
     try:
-        procs.append(start_node('stewart_sim', 'recorder', param_args(sections['recorder']),
-                                env=env, log_path=out / 'logs' / 'recorder.log', name='recorder'))
-        for package, exe, name in NODES:
-            procs.append(start_node(package, exe, param_args(sections[name]), env=env,
-                                    log_path=out / 'logs' / f'{name}.log', name=name))
+        for node in node_launches(spec, bag):
+            procs.append(start_node(node.package, node.executable, param_args(node.parameters),
+                                    env=env, log_path=out / 'logs' / f'{node.name}.log',
+                                    name=node.name))
         if spec.timing_mode == 'lockstep':
             _watch_lockstep(spec, procs, monitor, say, result, timeout_s, stall_abort_s)
         else:
