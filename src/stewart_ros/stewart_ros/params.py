@@ -111,8 +111,10 @@ class Param:
         if self.choices:
             parts.append('one of ' + ', '.join(repr(c) for c in self.choices))
         if self.low is not None or self.high is not None:
-            lo = '-inf' if self.low is None else f'{self.low:g}'
-            hi = 'inf' if self.high is None else f'{self.high:g}'
+            def fmt(x: float) -> str:
+                return str(int(x)) if self.type_name.startswith('int') else f'{x:g}'
+            lo = '-inf' if self.low is None else fmt(self.low)
+            hi = 'inf' if self.high is None else fmt(self.high)
             parts.append(f'[{lo}, {hi}]' + (f' {self.unit}' if self.unit not in ('', '1') else ''))
         if self.length is not None:
             parts.append(f'{self.length} values')
@@ -124,7 +126,8 @@ def descriptor(param: Param) -> ParameterDescriptor:
     range, read-only."""
     unit = f' [{param.unit}]' if param.unit else ''
     valid = f' Valid: {param.valid_text()}.' if (param.choices or param.low is not None
-                                                 or param.high is not None) else ''
+                                                 or param.high is not None
+                                                 or param.length is not None) else ''
     d = ParameterDescriptor(name=param.name, type=param.ros_type,
                             description=f'{param.description}{unit}.{valid}',
                             read_only=param.read_only)
@@ -269,7 +272,8 @@ def markdown_table(table: Sequence[Param]) -> str:
     for p in table:
         default = '' if p.default in (None, [], ()) else repr(p.default)
         rw = '' if p.read_only else ' (settable at run time)'
+        constrained = (p.choices or p.low is not None or p.high is not None
+                       or p.length is not None)
         rows.append(f'| `{p.name}` | {p.type_name} | {default} | {p.unit or "–"} | '
-                    f'{p.valid_text() if (p.choices or p.low is not None or p.high is not None) else "–"}'
-                    f' | {p.description}{rw} |')
+                    f'{p.valid_text() if constrained else "–"} | {p.description}{rw} |')
     return '\n'.join(rows)
