@@ -1,25 +1,27 @@
 """Single-sample paths compiled with numba: the same kernels, no second copy of an equation.
 
-Three things run once per 1 ms step and dominated the suite's cost in CPython: the plant's
-RK4 step of the exact model (four evaluations of ~0.2 ms), the controller's forward
-kinematics of the measured lengths, and its feedforward (IK + inverse dynamics + motor
-current). This module compiles, unchanged, the per-leg kernels that
-:mod:`~stewart_model.kinematics`, :mod:`~stewart_model.dynamics`,
-:mod:`~stewart_model.actuator` and :mod:`~stewart_model.plant_dynamics` already run on floats
-(one sample) and on arrays (batches), and composes them as the interpreted single-sample code
-does (``dynamics._exact_state``, ``plant_dynamics._plant_solve``,
-``forward_kinematics._forward_one``, ``dynamics._enhanced_solve``).
+Three things run once per 1 ms step: the plant's RK4 step of the exact model, the
+controller's forward kinematics of the measured lengths, and its feedforward (IK + inverse
+dynamics + motor current). This module compiles, unchanged, the per-leg kernels (the
+``*_leg`` functions) that :mod:`~stewart_model.kinematics`, :mod:`~stewart_model.dynamics`,
+:mod:`~stewart_model.actuator` and :mod:`~stewart_model.plant_dynamics` run on floats and
+on arrays, and calls them leg by leg: each leg's tuples stay in registers, and what later
+stages need is written into preallocated arrays. The plant step allocates nothing: its
+workspace (:func:`plant_workspace`) holds every intermediate.
 
 What is written here rather than taken from a kernel is glue only: per-leg tuples into the
 6x6 / 6x54 matrices of Kane's method, the plant's equation of motion assembled from them, the
 RK4 combination, the Newton iteration, the enhanced model's solves, a 6x6 LU solve and a
 condition number. No BLAS/LAPACK from compiled code (numba would bind scipy's second
 OpenBLAS; see docs/PERFORMANCE.md). ``test/model/test_plant_compiled.py`` and
-``test/model/test_feedforward.py`` hold every output to the interpreted path to rounding.
+``test/model/test_feedforward.py`` hold every output to the interpreted path to rounding, and
+the glue to itself run interpreted (``.py_func``).
 
 numba caches the machine code next to this file (``__pycache__``); ``tools/bootstrap.sh``
 fills the cache after each build (:func:`warm_up`), so nodes only load it. No ``fastmath``:
-IEEE arithmetic, runs are bit-identical from run to run.
+IEEE arithmetic, runs are bit-identical from run to run. Every sum is accumulated in the
+order of the interpreted code it replaced (sums over the 54 partial-velocity columns in
+column order), so rearranging loops for speed changed no bit of the results.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from __future__ import annotations
 import math
 import weakref
 from collections import namedtuple
-from typing import Any, Tuple
+from typing import Tuple
 
 import numpy as np
 from numba import njit
@@ -46,27 +48,45 @@ _JIT = {'cache': True, 'nogil': True}
 # ------------------------------------------------------------ compiled kernels (unchanged)
 
 _rotation_entries = njit(_kin._rotation_entries, **_JIT)
-_length_kernel = njit(_kin._length_kernel, **_JIT)
-_ujoint_kernel = njit(_kin._ujoint_kernel, **_JIT)
-_velocity_kernel = njit(_kin._velocity_kernel, **_JIT)
-_accel_kernel = njit(_kin._accel_kernel, **_JIT)
-_angular_kernel = njit(_kin._angular_kernel, **_JIT)
-_rest_accels_kernel = njit(_dyn._rest_accels_kernel, **_JIT)
-_loads_kernel = njit(_dyn._loads_kernel, **_JIT)
-_reactions_kernel = njit(_dyn._reactions_kernel, **_JIT)
-_friction_kernel = njit(_dyn._friction_kernel, **_JIT)
-_regdir = njit(_dyn._regdir, **_JIT)
-_platform_kernel = njit(_dyn._platform_kernel, **_JIT)
-_end_stop_kernel = njit(_plant._end_stop_kernel, **_JIT)
-_euler_rates_kernel = njit(_plant._euler_rates_kernel, **_JIT)
+_length_leg = njit(_kin._length_leg, **_JIT)
+_ujoint_leg = njit(_kin._ujoint_leg, **_JIT)
+_velocity_leg = njit(_kin._velocity_leg, **_JIT)
+_accel_leg = njit(_kin._accel_leg, **_JIT)
+_angular_leg = njit(_kin._angular_leg, **_JIT)
 _jacobian_rows = njit(_kin._jacobian_rows, **_JIT)
-_enhanced_kernel = njit(_dyn._enhanced_kernel, **_JIT)
+_rest_accels_leg = njit(_dyn._rest_accels_leg, **_JIT)
+_accel_sum_leg = njit(_dyn._accel_sum_leg, **_JIT)
+_loads_leg = njit(_dyn._loads_leg, **_JIT)
+_reactions_leg = njit(_dyn._reactions_leg, **_JIT)
+_friction_leg = njit(_dyn._friction_leg, **_JIT)
+_regdir = njit(_dyn._regdir, **_JIT)
+_dirs_leg = njit(_dyn._dirs_leg, **_JIT)
+_platform_kernel = njit(_dyn._platform_kernel, **_JIT)
+_enhanced_leg = njit(_dyn._enhanced_leg, **_JIT)
+_end_stop_leg = njit(_plant._end_stop_leg, **_JIT)
+_euler_rates_kernel = njit(_plant._euler_rates_kernel, **_JIT)
 _torque = njit(_act._torque, **_JIT)
 
 
+# Scalar forms of np.maximum / np.minimum / np.where, with their semantics (no NaN here).
 @njit(**_JIT)
 def _maximum(a: float, b: float) -> float:
-    return max(a, b)
+    return a if a >= b else b
+
+
+@njit(**_JIT)
+def _minimum(a: float, b: float) -> float:
+    return a if a <= b else b
+
+
+@njit(**_JIT)
+def _select(cond: bool, a: float, b: float) -> float:
+    return a if cond else b
+
+
+@njit(**_JIT)
+def _sgn(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 # The platform constants ``_platform_kernel`` reads (duck-typed ``dynamics._DynConstants``).
@@ -74,20 +94,32 @@ _PlatformConstants = namedtuple('_PlatformConstants', ('com', 'inertia', 'mass',
 
 # ---------------------------------------------------------------- constants vector
 
-#: Columns of the per-leg table :func:`leg_table` builds (read by index below): the
-#: kinematics' ``(T^p, B, u1^p)``, the dynamics' leg constants (``dynamics.LC_*`` order) and
-#: the screw friction angle ``phi = atan mu^b`` [rad].
+#: Columns of the per-leg table :func:`leg_table` builds: the kinematics' ``(T^p, B,
+#: u1^p)``, the dynamics' leg constants (``dynamics.LC_*`` order) and the screw friction
+#: angle ``phi = atan mu^b`` [rad].
 LEG_COLUMN_NAMES = (
     'T_x', 'T_y', 'T_z', 'B_x', 'B_y', 'B_z', 'u1_x', 'u1_y', 'u1_z',
     'm_l', 'm_u', 'it', 'da', 'c_s', 'c_u', 'rod_k', 'rod_c', 'phi')
+#: Column indices of :data:`LEG_COLUMN_NAMES`: the geometry (9 columns from ``L_GEOMETRY``),
+#: the leg constants (``dynamics.LC_SIZE`` columns from ``L_LEG_CONSTANTS``), ``phi``.
+L_GEOMETRY, L_LEG_CONSTANTS, L_PHI = 0, 9, 17
+L_M_L, L_M_U, L_IT, L_DA, L_C_S, L_C_U = 9, 10, 11, 12, 13, 14
 
-#: Layout of the constants vector :func:`pack_constants` builds (read by index below).
+#: Layout of the constants vector :func:`pack_constants` builds.
 CONSTANT_NAMES = (
     'neutral_height_m', 'd_l', 'd_u', 'g', 'joint_friction', 'inv_reg',
     'mass', 'com_x', 'com_y', 'com_z',
     'I_xx', 'I_xy', 'I_xz', 'I_yx', 'I_yy', 'I_yz', 'I_zx', 'I_zy', 'I_zz',
     'k_t', 'm_r', 'v_reg', 'lam', 'r_b', 'screw_friction',
-    'l_min', 'l_max', 'k_stop', 'c_stop', 'friction_passes')
+    'l_min', 'l_max', 'k_stop', 'c_stop', 'friction_passes',
+    'current_limit', 'limit_current')
+#: Indices of :data:`CONSTANT_NAMES` (``C_COM``, ``C_INERTIA``: the first of 3 and 9).
+(C_ZH, C_D_L, C_D_U, C_G, C_JOINT_FRICTION, C_INV_REG, C_MASS, C_COM) = range(8)
+C_INERTIA = 10
+(C_K_T, C_M_R, C_V_REG, C_LAM, C_R_B, C_SCREW_FRICTION, C_L_MIN, C_L_MAX, C_K_STOP,
+ C_C_STOP, C_PASSES, C_CURRENT_LIMIT, C_LIMIT_CURRENT) = range(19, 32)
+assert CONSTANT_NAMES[C_COM] == 'com_x' and CONSTANT_NAMES[C_INERTIA] == 'I_xx'
+assert CONSTANT_NAMES[C_K_T] == 'k_t' and CONSTANT_NAMES[C_LIMIT_CURRENT] == 'limit_current'
 
 
 _LEG_TABLES: 'weakref.WeakKeyDictionary[_plant.Platform, Array]' = weakref.WeakKeyDictionary()
@@ -126,18 +158,74 @@ def pack_constants(platform: _plant.Platform, config: _plant.PlantConfig
               ac.k_t, ac.m_r, ac.v_reg, ac.lam, ac.r_b, float(ac.screw_friction),
               platform.min_length_m, platform.max_length_m,
               config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m,
-              float(config.friction_passes))
+              float(config.friction_passes), ac.limit, float(config.limit_current))
     assert len(values) == len(CONSTANT_NAMES)
     return leg_table(platform), np.array(values, dtype=float)
 
 
-# ------------------------------------------------------------------------------ glue
+# --------------------------------------------------------------------- leg table rows
 
 @njit(**_JIT)
-def _solve6(A: Array, b: Array) -> Tuple[Array, bool]:
-    """``A x = b`` for 6x6 ``A`` by LU with partial pivoting; ``ok`` False if singular."""
-    a = A.copy()
-    x = b.copy()
+def _geometry_row(L: Array, i: int):
+    """``(T^p, B, u1^p)`` of leg ``i`` (the kinematics' leg group)."""
+    return (L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6], L[i, 7], L[i, 8])
+
+
+@njit(**_JIT)
+def _constants_row(L: Array, i: int):
+    """The leg constants of leg ``i`` (``dynamics.LC_*`` layout)."""
+    return (L[i, 9], L[i, 10], L[i, 11], L[i, 12], L[i, 13], L[i, 14], L[i, 15], L[i, 16])
+
+
+# Tuples in and out of rows of 2-D arrays (per-leg kernel results kept for a later stage).
+@njit(**_JIT)
+def _put(A: Array, i: int, t) -> None:
+    for k in range(len(t)):
+        A[i, k] = t[k]
+
+
+@njit(**_JIT)
+def _row21(A: Array, i: int):
+    a = A[i]
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12],
+            a[13], a[14], a[15], a[16], a[17], a[18], a[19], a[20])
+
+
+@njit(**_JIT)
+def _row14(A: Array, i: int):
+    a = A[i]
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12],
+            a[13])
+
+
+@njit(**_JIT)
+def _row9(A: Array, i: int):
+    a = A[i]
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8])
+
+
+@njit(**_JIT)
+def _row7(A: Array, i: int):
+    a = A[i]
+    return (a[0], a[1], a[2], a[3], a[4], a[5], a[6])
+
+
+@njit(**_JIT)
+def _row6(A: Array, i: int):
+    a = A[i]
+    return (a[0], a[1], a[2], a[3], a[4], a[5])
+
+
+# ------------------------------------------------------------------------- 6x6 algebra
+
+@njit(**_JIT)
+def _lu6(a: Array, piv: Array) -> bool:
+    """LU of the 6x6 ``a`` in place, partial pivoting; False if singular.
+
+    Row interchanges touch columns ``k..5`` only and the multipliers stay where they were
+    computed, so :func:`_lu_solve6` repeats on a right-hand side exactly the operations an
+    elimination carrying it along would do (bit for bit).
+    """
     n = 6
     for k in range(n):
         p = k
@@ -145,77 +233,52 @@ def _solve6(A: Array, b: Array) -> Tuple[Array, bool]:
         for i in range(k + 1, n):
             if abs(a[i, k]) > big:
                 big, p = abs(a[i, k]), i
+        piv[k] = p
         if not big > 1e-300:
-            return x, False
+            return False
         if p != k:
-            for j in range(n):
+            for j in range(k, n):
                 a[k, j], a[p, j] = a[p, j], a[k, j]
-            x[k], x[p] = x[p], x[k]
-        piv = a[k, k]
+        inv_piv = a[k, k]
         for i in range(k + 1, n):
-            f = a[i, k] / piv
+            f = a[i, k] / inv_piv
+            a[i, k] = f
             if f != 0.0:
                 for j in range(k + 1, n):
                     a[i, j] -= f * a[k, j]
-                x[i] -= f * x[k]
+    return True
+
+
+@njit(**_JIT)
+def _lu_solve6(a: Array, piv: Array, x: Array) -> None:
+    """Solve in place with the factors of :func:`_lu6`."""
+    n = 6
+    for k in range(n):
+        p = int(piv[k])
+        if p != k:
+            x[k], x[p] = x[p], x[k]
+        xk = x[k]
+        for i in range(k + 1, n):
+            f = a[i, k]
+            if f != 0.0:
+                x[i] -= f * xk
     for k in range(n - 1, -1, -1):
         s = x[k]
         for j in range(k + 1, n):
             s -= a[k, j] * x[j]
         x[k] = s / a[k, k]
+
+
+@njit(**_JIT)
+def _solve6(A: Array, b: Array) -> Tuple[Array, bool]:
+    """``A x = b`` for 6x6 ``A`` by LU with partial pivoting; ``ok`` False if singular."""
+    a = A.copy()
+    x = b.copy()
+    piv = np.empty(6)
+    if not _lu6(a, piv):
+        return x, False
+    _lu_solve6(a, piv, x)
     return x, True
-
-
-@njit(**_JIT)
-def _gram(A: Array, w: Array) -> Array:
-    """``A diag(w) A^T`` (loops: no BLAS in the compiled path, so no second thread pool)."""
-    n, m = A.shape
-    out = np.zeros((n, n))
-    for i in range(n):
-        for j in range(i, n):
-            s = 0.0
-            for k in range(m):
-                s += A[i, k] * w[k] * A[j, k]
-            out[i, j] = s
-            out[j, i] = s
-    return out
-
-
-@njit(**_JIT)
-def _mv(A: Array, x: Array) -> Array:
-    """``A x``."""
-    n, m = A.shape
-    out = np.zeros(n)
-    for i in range(n):
-        s = 0.0
-        for k in range(m):
-            s += A[i, k] * x[k]
-        out[i] = s
-    return out
-
-
-@njit(**_JIT)
-def _vm(x: Array, A: Array) -> Array:
-    """``x^T A``."""
-    n, m = A.shape
-    out = np.zeros(m)
-    for k in range(n):
-        xk = x[k]
-        for j in range(m):
-            out[j] += xk * A[k, j]
-    return out
-
-
-@njit(**_JIT)
-def _dirs(vel, w0: float, w1: float, w2: float, inv_reg: float):
-    """``dynamics._dirs_kernel`` for one sample (its ``_regdir`` calls, compiled)."""
-    out = []
-    for i in range(6):
-        wl0, wl1, wl2 = vel[i][11], vel[i][12], vel[i][13]
-        out.append(_regdir(wl0, wl1, wl2, inv_reg, math.sqrt, math.tanh, _maximum)
-                   + _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, math.sqrt, math.tanh,
-                             _maximum))
-    return out
 
 
 @njit(**_JIT)
@@ -265,178 +328,467 @@ def condition6(A: Array) -> float:
     return _condition6(np.array(A, dtype=float))
 
 
-@njit(**_JIT)
-def _sgn(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+# ------------------------------------------------------------ plant: workspace layout
+#
+# One float64 vector holds every intermediate of a plant step, as blocks (rows x columns,
+# C order) at fixed offsets; compiled code takes views of them. ``W_KEY``/``W_VALID``
+# remember the state the state-dependent blocks belong to, so the outputs at the end of a
+# step and the first RK4 stage of the next share them (bit for bit: the same computation).
+
+_WS_BLOCKS = (
+    ('Y', 6, 54),        # partial velocities: rows unit twists; [v_lower, v_upper, w_leg]
+    ('YSP', 6, 6),       # partial velocities of the leg spin
+    ('JT', 6, 6),        # J_l^T: l' per unit twist (rows) and leg (columns)
+    ('M', 6, 6),         # generalised mass matrix (legs + top assembly)
+    ('H', 1, 6),         # generalised bias
+    ('G', 1, 54),        # body loads at zero platform acceleration, 6 c + leg
+    ('POSE', 6, 21),     # kinematics groups per leg
+    ('VEL', 6, 14),
+    ('ACC0', 6, 9),      # body accelerations at zero platform acceleration
+    ('DIRS', 6, 6),      # regularised friction directions
+    ('LEN', 1, 6), ('LDOT', 1, 6), ('LDD0', 1, 6), ('SPIN', 1, 6), ('FSTOP', 1, 6),
+    ('KEY', 1, 12), ('VALID', 1, 1),
+    # forward dynamics (per evaluation)
+    ('LU', 6, 6), ('PIV', 1, 6), ('BASE', 1, 6), ('ACCEL', 1, 6), ('TQ', 6, 6),
+    ('KS', 1, 6), ('SGN', 1, 6), ('KSP', 1, 6), ('KSM', 1, 6), ('D', 1, 54), ('T', 1, 18),
+    ('QF', 1, 6), ('TORQUE', 1, 6), ('DRIVE', 1, 6), ('TNET', 1, 6), ('FSCREW', 1, 6),
+    ('WK', 1, 6),
+    # RK4
+    ('K1', 1, 12), ('K2', 1, 12), ('K3', 1, 12), ('K4', 1, 12), ('XS', 1, 12),
+    ('XNEW', 1, 12), ('CUR', 1, 6),
+)
+
+
+def _offsets():
+    out, o = {}, 0
+    for name, r, c in _WS_BLOCKS:
+        out[name] = o
+        o += r * c
+    return out, o
+
+
+_OFF, WORKSPACE_SIZE = _offsets()
+(W_Y, W_YSP, W_JT, W_M, W_H, W_G, W_POSE, W_VEL, W_ACC0, W_DIRS, W_LEN, W_LDOT, W_LDD0,
+ W_SPIN, W_FSTOP, W_KEY, W_VALID, W_LU, W_PIV, W_BASE, W_ACCEL, W_TQ, W_KS, W_SGN, W_KSP,
+ W_KSM, W_D, W_T, W_QF, W_TORQUE, W_DRIVE, W_TNET, W_FSCREW, W_WK, W_K1, W_K2, W_K3, W_K4,
+ W_XS, W_XNEW, W_CUR) = (_OFF[b[0]] for b in _WS_BLOCKS)
+
+
+def plant_workspace() -> Array:
+    """A fresh workspace for the compiled plant functions (:data:`WORKSPACE_SIZE` floats)."""
+    return np.zeros(WORKSPACE_SIZE)
 
 
 @njit(**_JIT)
-def _leg_parts(legs_arr: Array):
-    """The leg table as the kernels' groups: geometry and leg constants per leg, plus the
-    Kane mass-matrix weights (``dynamics._DynConstants.weights``: per leg, ``6 c + leg``) and
-    the spin-inertia differences. Built once per RK4 step, not per evaluation."""
-    legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
-    legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
-    weights = np.empty(54)
-    for i in range(6):
-        for q in range(3):
-            weights[6 * q + i] = legs_arr[i, 9]
-            weights[18 + 6 * q + i] = legs_arr[i, 10]
-            weights[36 + 6 * q + i] = legs_arr[i, 11]
-    return legs, legc, weights, legs_arr[:, 12].copy()
+def _blk(ws: Array, off: int, r: int, c: int) -> Array:
+    return ws[off:off + r * c].reshape((r, c))
 
 
 @njit(**_JIT)
-def _evaluate(x: Array, currents: Array, legs_arr: Array, c: Array
-              ) -> Tuple[Array, Array, Array, Array, Array, bool]:
-    """State derivative (12,) at ``x`` for limited ``currents``; screw, stop forces, l, l'.
+def _vec(ws: Array, off: int, n: int) -> Array:
+    return ws[off:off + n]
 
-    One sample of ``dynamics._exact_state`` followed by ``plant_dynamics._plant_solve``.
-    """
-    legs, legc, weights, da = _leg_parts(legs_arr)
-    return _evaluate_parts(x, currents, legs_arr, legs, legc, weights, da, c)
+
+# ------------------------------------------------------------------ plant: evaluation
+
+@njit(**_JIT)
+def _unit_column(Y: Array, Ysp: Array, Jt: Array, k: int, i: int, v, d_l: float,
+                 d_u: float) -> None:
+    """Partial velocities of leg ``i`` for unit twist ``k`` (its velocity group ``v``)."""
+    Y[k, i], Y[k, 6 + i], Y[k, 12 + i] = d_l * v[7], d_l * v[8], d_l * v[9]
+    Y[k, 18 + i] = v[3] - d_u * v[7]
+    Y[k, 24 + i] = v[4] - d_u * v[8]
+    Y[k, 30 + i] = v[5] - d_u * v[9]
+    Y[k, 36 + i], Y[k, 42 + i], Y[k, 48 + i] = v[11], v[12], v[13]
+    Ysp[k, i] = v[10]
+    Jt[k, i] = v[6]
 
 
 @njit(**_JIT)
-def _evaluate_parts(x: Array, currents: Array, legs_arr: Array, legs, legc, weights: Array,
-                    da: Array, c: Array) -> Tuple[Array, Array, Array, Array, Array, bool]:
-    """:func:`_evaluate` with the leg groups of :func:`_leg_parts` already built."""
-    zh, d_l, d_u, g = c[0], c[1], c[2], c[3]
-    joint_friction, inv_reg = c[4] > 0.0, c[5]
-    dc = _PlatformConstants((c[7], c[8], c[9]),
-                            (c[10], c[11], c[12], c[13], c[14], c[15], c[16], c[17], c[18]),
-                            c[6], g)
-    k_t, m_r, v_reg, lam, r_b = c[19], c[20], c[21], c[22], c[23]
-    screw_friction = c[24] > 0.0
-    l_min, l_max, k_stop, c_stop = c[25], c[26], c[27], c[28]
-    passes = int(c[29])
+def _same_state(x: Array, ws: Array) -> bool:
+    """The state-dependent blocks of ``ws`` belong to ``x`` (bit for bit)."""
+    if ws[W_VALID] == 0.0:
+        return False
+    key = ws[W_KEY:W_KEY + 12].view(np.int64)
+    xb = x.view(np.int64)
+    for j in range(12):
+        if key[j] != xb[j]:
+            return False
+    return True
 
-    # --- kinematics at (pose, twist), zero platform acceleration
+
+@njit(**_JIT)
+def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
+    """Kinematics, partial velocities, ``M``, ``h``, friction directions and end stops at
+    state ``x`` (12,) into ``ws``: one sample of ``dynamics._exact_state``."""
+    zh, d_l, d_u, g = c[C_ZH], c[C_D_L], c[C_D_U], c[C_G]
+    inv_reg, v_reg = c[C_INV_REG], c[C_V_REG]
+    Y = _blk(ws, W_Y, 6, 54)
+    Ysp = _blk(ws, W_YSP, 6, 6)
+    Jt = _blk(ws, W_JT, 6, 6)
+    M = _blk(ws, W_M, 6, 6)
+    H = _vec(ws, W_H, 6)
+    G = _vec(ws, W_G, 54)
+    POSE = _blk(ws, W_POSE, 6, 21)
+    VEL = _blk(ws, W_VEL, 6, 14)
+    ACC0 = _blk(ws, W_ACC0, 6, 9)
+    DIRS = _blk(ws, W_DIRS, 6, 6)
     R = _rotation_entries(x[3], x[4], x[5])
-    pose = _ujoint_kernel(R, _length_kernel(R, x[0], x[1], x[2] + zh, legs, math.sqrt), legs,
-                          math.sqrt)
-    w0, w1, w2 = x[9], x[10], x[11]
-    vel = _velocity_kernel(pose, x[6], x[7], x[8], w0, w1, w2)
-    acc = _accel_kernel(pose, vel, w0, w1, w2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    ang = _angular_kernel(pose, vel, acc, w0, w1, w2, 0.0, 0.0, 0.0)
-
-    # --- partial velocities: the velocity kernel at the six unit twists
-    Y = np.zeros((6, 54))            # rows: unit twists; [v_lower, v_upper, w_leg], 6 c + leg
-    Ysp = np.zeros((6, 6))           # leg spin
-    Jt = np.zeros((6, 6))            # J_l^T: l' per unit twist (rows) and leg (columns)
-    for k in range(6):
-        e = np.zeros(6)
-        e[k] = 1.0
-        vk = _velocity_kernel(pose, e[0], e[1], e[2], e[3], e[4], e[5])
-        for i in range(6):
-            v = vk[i]
-            Y[k, i], Y[k, 6 + i], Y[k, 12 + i] = d_l * v[7], d_l * v[8], d_l * v[9]
-            Y[k, 18 + i] = v[3] - d_u * v[7]
-            Y[k, 24 + i] = v[4] - d_u * v[8]
-            Y[k, 30 + i] = v[5] - d_u * v[9]
-            Y[k, 36 + i], Y[k, 42 + i], Y[k, 48 + i] = v[11], v[12], v[13]
-            Ysp[k, i] = v[10]
-            Jt[k, i] = v[6]
-
-    # --- mass matrix and bias of the legs and of the top assembly
-    M = _gram(Y, weights) + _gram(Ysp, da)
-    acc0 = _rest_accels_kernel(pose, acc, ang, d_l, d_u)
-    loads0 = _loads_kernel(pose, vel, acc0, None, legc, g)
-    G = np.empty(54)
+    px, py, pz = x[0], x[1], x[2] + zh
+    v0, v1, v2, w0, w1, w2 = x[6], x[7], x[8], x[9], x[10], x[11]
+    sqrt = math.sqrt
     for i in range(6):
+        geo = _geometry_row(L, i)
+        pg = _ujoint_leg(R, _length_leg(R, px, py, pz, geo, sqrt), geo, sqrt)
+        vg = _velocity_leg(pg, v0, v1, v2, w0, w1, w2)
+        ag = _accel_leg(pg, vg, w0, w1, w2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        gg = _angular_leg(pg, vg, ag, w0, w1, w2, 0.0, 0.0, 0.0)
+        # partial velocities: the velocity kernel at the six unit twists
+        _unit_column(Y, Ysp, Jt, 0, i, _velocity_leg(pg, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), d_l, d_u)
+        _unit_column(Y, Ysp, Jt, 1, i, _velocity_leg(pg, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0), d_l, d_u)
+        _unit_column(Y, Ysp, Jt, 2, i, _velocity_leg(pg, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0), d_l, d_u)
+        _unit_column(Y, Ysp, Jt, 3, i, _velocity_leg(pg, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0), d_l, d_u)
+        _unit_column(Y, Ysp, Jt, 4, i, _velocity_leg(pg, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), d_l, d_u)
+        _unit_column(Y, Ysp, Jt, 5, i, _velocity_leg(pg, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), d_l, d_u)
+        a0 = _rest_accels_leg(ag, gg, d_l, d_u)
+        ld0 = _loads_leg(pg, vg, a0, _constants_row(L, i), g)
         for q in range(9):
-            G[6 * q + i] = loads0[i][q]
-    h = _mv(Y, G)
-    Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
+            G[6 * q + i] = ld0[q]
+        _put(POSE, i, pg)
+        _put(VEL, i, vg)
+        _put(ACC0, i, a0)
+        _put(DIRS, i, _dirs_leg(vg, w0, w1, w2, inv_reg, sqrt, math.tanh, _maximum, _regdir))
+        ws[W_LEN + i], ws[W_LDOT + i], ws[W_LDD0 + i] = pg[6], vg[6], ag[3]
+        ws[W_SPIN + i] = math.tanh(vg[6] / v_reg)
+        ws[W_FSTOP + i] = _end_stop_leg(pg[6], vg[6], c[C_L_MIN], c[C_L_MAX], c[C_K_STOP],
+                                        c[C_C_STOP], _select, _minimum, _maximum)
+    # M = Y diag(weights) Y^T + Ysp diag(da) Ysp^T + M_p, each sum over columns in order.
+    # The weights: per column 6 q + leg, m_l (q < 3), m_u (q < 6) or it (the leg's table).
     for i in range(6):
-        h[i] += hp[i]
+        for j in range(i, 6):
+            s = 0.0
+            for q in range(9):
+                for leg in range(6):
+                    k = 6 * q + leg
+                    s += Y[i, k] * L[leg, L_M_L + q // 3] * Y[j, k]
+            t = 0.0
+            for k in range(6):
+                t += Ysp[i, k] * L[k, L_DA] * Ysp[j, k]
+            M[i, j] = s + t
+            M[j, i] = s + t
+    for i in range(6):
+        s = 0.0
+        for k in range(54):
+            s += Y[i, k] * G[k]
+        H[i] = s
+    Mp, hp = _platform_kernel(R, w0, w1, w2, _PlatformConstants(
+        (c[C_COM], c[C_COM + 1], c[C_COM + 2]),
+        (c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2], c[C_INERTIA + 3],
+         c[C_INERTIA + 4], c[C_INERTIA + 5], c[C_INERTIA + 6], c[C_INERTIA + 7],
+         c[C_INERTIA + 8]), c[C_MASS], g))
+    for i in range(6):
+        H[i] += hp[i]
         for j in range(6):
             M[i, j] += Mp[i][j]
-    dirs = _dirs(vel, w0, w1, w2, inv_reg)
-    l = np.empty(6)
-    ldot = np.empty(6)
-    lddot0 = np.empty(6)
-    for i in range(6):
-        l[i], ldot[i], lddot0[i] = pose[i][6], vel[i][6], acc[i][3]
-
-    # --- forward dynamics with the screw's power-flow sign and joint friction (_plant_solve)
-    f_stop = _end_stop_kernel(l, ldot, l_min, l_max, k_stop, c_stop)
-    torque = k_t * currents
-    if not (joint_friction or screw_friction):
-        passes = 1
-    drive = torque - m_r * lddot0
-    t_net = drive.copy()
-    q_fric = np.zeros(6)
-    torques = [(0.0, 0.0, 0.0, 0.0, 0.0, 0.0) for _ in range(6)]
-    spin_sign = np.tanh(ldot / v_reg)
-    accel = np.zeros(6)
-    f_screw = np.zeros(6)
-    ok = True
-    for p in range(passes):
-        k_sigma = np.empty(6)
-        for i in range(6):
-            k_sigma[i] = 1.0 / (r_b * math.tan(lam + _sgn(t_net[i]) * spin_sign[i]
-                                               * legs_arr[i, 17]))
-        m_tot = M + _gram(Jt, k_sigma * m_r)
-        base = _mv(Jt, k_sigma * drive + f_stop) - h
-        accel, ok = _solve6(m_tot, base + q_fric)
-        if not ok:
-            break
-        lddot = _vm(accel, Jt) + lddot0
-        t_net = torque - m_r * lddot
-        f_screw = k_sigma * t_net
-        if joint_friction and p < passes - 1:
-            d = _vm(accel, Y)
-            delta = [(d[i], d[6 + i], d[12 + i], d[18 + i], d[24 + i], d[30 + i], d[36 + i],
-                      d[42 + i], d[48 + i]) for i in range(6)]
-            loads = _loads_kernel(pose, vel, acc0, delta, legc, g)
-            reactions = _reactions_kernel(pose, loads, f_screw + f_stop, torques, d_l, d_u)
-            torques = _friction_kernel(reactions, dirs, legc, math.sqrt)
-            # Q_fric = J_w^T (tau_S + tau_U) - [0; sum tau_U]  (dynamics._friction_q)
-            T = np.empty(18)
-            for i in range(6):
-                tq = torques[i]
-                T[i], T[6 + i], T[12 + i] = tq[0] + tq[3], tq[1] + tq[4], tq[2] + tq[5]
-            q_fric = _mv(Y[:, 36:54], T)
-            for i in range(6):
-                q_fric[3] -= torques[i][3]
-                q_fric[4] -= torques[i][4]
-                q_fric[5] -= torques[i][5]
-    xdot = np.empty(12)
-    xdot[0], xdot[1], xdot[2] = x[6], x[7], x[8]
-    xdot[3], xdot[4], xdot[5] = _euler_rates_kernel(x[4], x[5], w0, w1, w2)
-    xdot[6:] = accel
-    return xdot, f_screw, f_stop, l, ldot, ok
+    for j in range(12):
+        ws[W_KEY + j] = x[j]
+    ws[W_VALID] = 1.0
 
 
 @njit(**_JIT)
-def _rk4(x: Array, currents: Array, h: float, substeps: int, legs: Array, c: Array
-         ) -> Tuple[Array, bool]:
-    """``substeps`` classical RK4 steps of ``h`` with the currents held (PlantModel.step)."""
-    p = _leg_parts(legs)              # (geometry groups, leg constants, weights, da)
+def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
+    """Forward dynamics at the state of ``ws`` for limited ``currents`` (the equation of
+    ``plant_dynamics._plant_solve``): accelerations into ``W_ACCEL``, screw forces into
+    ``W_FSCREW``; False if the mass matrix is singular.
+
+    ``(M + J_l^T diag(k_sigma m_r) J_l) u' = J_l^T (k_sigma (K_t i - m_r l''_0) + F_stop)
+    - h + Q_fric``, with the screws' power-flow signs and the joint-friction torques made
+    consistent by ``friction_passes`` fixed-point passes from zero friction. A pass whose
+    power-flow signs equal the last one's has the same ``k_sigma``, so the same matrix and
+    factors; ``tan`` is evaluated once per leg and sign.
+    """
+    d_l, d_u, g = c[C_D_L], c[C_D_U], c[C_G]
+    joint_friction = c[C_JOINT_FRICTION] > 0.0
+    k_t, m_r, lam, r_b = c[C_K_T], c[C_M_R], c[C_LAM], c[C_R_B]
+    passes = int(c[C_PASSES])
+    if not (joint_friction or c[C_SCREW_FRICTION] > 0.0):
+        passes = 1
+    Y = _blk(ws, W_Y, 6, 54)
+    Jt = _blk(ws, W_JT, 6, 6)
+    M = _blk(ws, W_M, 6, 6)
+    LU = _blk(ws, W_LU, 6, 6)
+    TQ = _blk(ws, W_TQ, 6, 6)
+    POSE = _blk(ws, W_POSE, 6, 21)
+    VEL = _blk(ws, W_VEL, 6, 14)
+    ACC0 = _blk(ws, W_ACC0, 6, 9)
+    DIRS = _blk(ws, W_DIRS, 6, 6)
+    piv = _vec(ws, W_PIV, 6)
+    base = _vec(ws, W_BASE, 6)
+    accel = _vec(ws, W_ACCEL, 6)
+    ks = _vec(ws, W_KS, 6)
+    sgn = _vec(ws, W_SGN, 6)
+    ksp = _vec(ws, W_KSP, 6)
+    ksm = _vec(ws, W_KSM, 6)
+    D = _vec(ws, W_D, 54)
+    T = _vec(ws, W_T, 18)
+    qf = _vec(ws, W_QF, 6)
+    torque = _vec(ws, W_TORQUE, 6)
+    drive = _vec(ws, W_DRIVE, 6)
+    t_net = _vec(ws, W_TNET, 6)
+    f_screw = _vec(ws, W_FSCREW, 6)
+    wk = _vec(ws, W_WK, 6)
+    for i in range(6):
+        torque[i] = k_t * currents[i]
+        drive[i] = torque[i] - m_r * ws[W_LDD0 + i]
+        t_net[i] = drive[i]
+        qf[i] = 0.0
+        sgn[i] = 2.0                          # no sign yet
+        ksp[i] = math.nan                     # k_sigma of sign +1 / -1, when computed
+        ksm[i] = math.nan
+        for k in range(6):
+            TQ[i, k] = 0.0
+    for p in range(passes):
+        same = True
+        for i in range(6):
+            s = _sgn(t_net[i])
+            if s != sgn[i]:
+                same = False
+                sgn[i] = s
+                if s > 0.0:
+                    if math.isnan(ksp[i]):
+                        ksp[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN + i] * L[i, L_PHI]))
+                    ks[i] = ksp[i]
+                elif s < 0.0:
+                    if math.isnan(ksm[i]):
+                        ksm[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN + i] * L[i, L_PHI]))
+                    ks[i] = ksm[i]
+                else:
+                    ks[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN + i] * L[i, L_PHI]))
+        if not same:
+            for k in range(6):
+                wk[k] = ks[k] * m_r
+            for i in range(6):
+                for j in range(i, 6):
+                    s = 0.0
+                    for k in range(6):
+                        s += Jt[i, k] * wk[k] * Jt[j, k]
+                    LU[i, j] = M[i, j] + s
+                    LU[j, i] = M[j, i] + s
+            for k in range(6):
+                wk[k] = ks[k] * drive[k] + ws[W_FSTOP + k]
+            for i in range(6):
+                s = 0.0
+                for k in range(6):
+                    s += Jt[i, k] * wk[k]
+                base[i] = s - ws[W_H + i]
+            if not _lu6(LU, piv):
+                return False
+        for i in range(6):
+            accel[i] = base[i] + qf[i]
+        _lu_solve6(LU, piv, accel)
+        for i in range(6):
+            s = 0.0
+            for k in range(6):
+                s += accel[k] * Jt[k, i]
+            t_net[i] = torque[i] - m_r * (s + ws[W_LDD0 + i])
+            f_screw[i] = ks[i] * t_net[i]
+        if joint_friction and p < passes - 1:
+            for j in range(54):
+                D[j] = 0.0
+            for k in range(6):
+                ak = accel[k]
+                for j in range(54):
+                    D[j] += ak * Y[k, j]
+            for i in range(6):
+                pg = _row21(POSE, i)
+                dd = (D[i], D[6 + i], D[12 + i], D[18 + i], D[24 + i], D[30 + i], D[36 + i],
+                      D[42 + i], D[48 + i])
+                ld = _loads_leg(pg, _row14(VEL, i), _accel_sum_leg(_row9(ACC0, i), dd),
+                                _constants_row(L, i), g)
+                rg = _reactions_leg(pg, ld, f_screw[i] + ws[W_FSTOP + i], _row6(TQ, i), d_l,
+                                    d_u)
+                tq = _friction_leg(rg, _row6(DIRS, i), L[i, L_C_S], L[i, L_C_U], math.sqrt)
+                _put(TQ, i, tq)
+                T[i], T[6 + i], T[12 + i] = tq[0] + tq[3], tq[1] + tq[4], tq[2] + tq[5]
+            # Q_fric = J_w^T (tau_S + tau_U) - [0; sum tau_U]  (dynamics._friction_q)
+            for i in range(6):
+                s = 0.0
+                for k in range(18):
+                    s += Y[i, 36 + k] * T[k]
+                qf[i] = s
+            for i in range(6):
+                qf[3] -= TQ[i, 3]
+                qf[4] -= TQ[i, 4]
+                qf[5] -= TQ[i, 5]
+    return True
+
+
+@njit(**_JIT)
+def _evaluate_into(x: Array, currents: Array, L: Array, c: Array, ws: Array,
+                   xdot: Array) -> bool:
+    """State derivative (12,) at ``x`` for limited ``currents`` into ``xdot``; reuses the
+    state terms of ``ws`` when they belong to ``x``."""
+    if not _same_state(x, ws):
+        _state_terms(x, L, c, ws)
+    ok = _forward(currents, L, c, ws)
+    xdot[0], xdot[1], xdot[2] = x[6], x[7], x[8]
+    xdot[3], xdot[4], xdot[5] = _euler_rates_kernel(x[4], x[5], x[9], x[10], x[11])
+    for j in range(6):
+        xdot[6 + j] = ws[W_ACCEL + j]
+    return ok
+
+
+@njit(**_JIT)
+def _rk4_into(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array,
+              ws: Array, out: Array) -> bool:
+    """``substeps`` classical RK4 steps of ``h`` from ``x`` with the currents held, into
+    ``out`` (may be ``x``); False (``out`` unspecified) if a mass matrix is singular."""
+    k1 = _vec(ws, W_K1, 12)
+    k2 = _vec(ws, W_K2, 12)
+    k3 = _vec(ws, W_K3, 12)
+    k4 = _vec(ws, W_K4, 12)
+    xs = _vec(ws, W_XS, 12)
+    xn = _vec(ws, W_XNEW, 12)
+    for j in range(12):
+        xn[j] = x[j]
     for _ in range(substeps):
-        k1, _, _, _, _, ok1 = _evaluate_parts(x, currents, legs, p[0], p[1], p[2], p[3], c)
-        k2, _, _, _, _, ok2 = _evaluate_parts(x + (0.5 * h) * k1, currents, legs, p[0], p[1],
-                                              p[2], p[3], c)
-        k3, _, _, _, _, ok3 = _evaluate_parts(x + (0.5 * h) * k2, currents, legs, p[0], p[1],
-                                              p[2], p[3], c)
-        k4, _, _, _, _, ok4 = _evaluate_parts(x + h * k3, currents, legs, p[0], p[1], p[2],
-                                              p[3], c)
-        if not (ok1 and ok2 and ok3 and ok4):
-            return x, False
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x, True
+        if not _evaluate_into(xn, currents, L, c, ws, k1):
+            return False
+        for j in range(12):
+            xs[j] = xn[j] + (0.5 * h) * k1[j]
+        if not _evaluate_into(xs, currents, L, c, ws, k2):
+            return False
+        for j in range(12):
+            xs[j] = xn[j] + (0.5 * h) * k2[j]
+        if not _evaluate_into(xs, currents, L, c, ws, k3):
+            return False
+        for j in range(12):
+            xs[j] = xn[j] + h * k3[j]
+        if not _evaluate_into(xs, currents, L, c, ws, k4):
+            return False
+        for j in range(12):
+            xn[j] = xn[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    for j in range(12):
+        out[j] = xn[j]
+    return True
+
+
+@njit(**_JIT)
+def _limit(currents: Array, c: Array, out: Array) -> bool:
+    """The drive's current limit (``PlantConfig.limit_current``) into ``out``; False if a
+    current is not finite."""
+    lim = c[C_CURRENT_LIMIT]
+    clip = c[C_LIMIT_CURRENT] > 0.0
+    for i in range(6):
+        v = currents[i]
+        if not math.isfinite(v):
+            return False
+        out[i] = _minimum(_maximum(v, -lim), lim) if clip else v
+    return True
+
+
+#: Status codes of :func:`plant_advance` and :func:`plant_outputs`.
+PLANT_OK, PLANT_BAD_CURRENTS, PLANT_SINGULAR, PLANT_NOT_FINITE = 0, 1, 2, 3
+
+
+@njit(**_JIT)
+def _advance(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array,
+             ws: Array) -> int:
+    cur = _vec(ws, W_CUR, 6)
+    if not _limit(currents, c, cur):
+        return PLANT_BAD_CURRENTS
+    xn = _vec(ws, W_XNEW, 12)
+    if not _rk4_into(x, cur, h, substeps, L, c, ws, xn):
+        return PLANT_SINGULAR
+    for j in range(12):
+        if not math.isfinite(xn[j]):
+            return PLANT_NOT_FINITE
+    for j in range(12):
+        x[j] = xn[j]
+    return PLANT_OK
+
+
+def plant_advance(x: Array, currents: Array, h_s: float, substeps: int, legs: Array,
+                  constants: Array, workspace: Array) -> int:
+    """One plant step in place: ``x`` (12,) advanced by ``substeps`` RK4 steps of ``h_s``
+    [s] with ``currents`` (6,) [A] held (limited as the constants say).
+
+    Returns :data:`PLANT_OK`, or a status (``x`` unchanged): :data:`PLANT_BAD_CURRENTS`
+    (not finite), :data:`PLANT_SINGULAR` (singular mass matrix), :data:`PLANT_NOT_FINITE`
+    (the new state is not finite: step too large for the end stops).
+    """
+    return _advance(x, currents, h_s, substeps, legs, constants, workspace)
+
+
+#: Rows of the (10, 6) array :func:`plant_outputs` fills.
+OUT_ROWS = ('accel', 'lengths_m', 'length_rates_m_s', 'screw_force_n', 'end_stop_force_n',
+            'currents_a', 'current_saturated', 'pose', 'twist', 'spare')
+(O_ACCEL, O_LENGTHS, O_RATES, O_SCREW, O_STOP, O_CURRENTS, O_SATURATED, O_POSE,
+ O_TWIST) = range(9)
+
+
+@njit(**_JIT)
+def _outputs(x: Array, currents: Array, L: Array, c: Array, ws: Array, out: Array) -> int:
+    cur = _vec(ws, W_CUR, 6)
+    if not _limit(currents, c, cur):
+        return PLANT_BAD_CURRENTS
+    lim = c[C_CURRENT_LIMIT]
+    if not _same_state(x, ws):
+        _state_terms(x, L, c, ws)
+    if not _forward(cur, L, c, ws):
+        return PLANT_SINGULAR
+    for i in range(6):
+        out[O_ACCEL, i] = ws[W_ACCEL + i]
+        out[O_LENGTHS, i] = ws[W_LEN + i]
+        out[O_RATES, i] = ws[W_LDOT + i]
+        out[O_SCREW, i] = ws[W_FSCREW + i]
+        out[O_STOP, i] = ws[W_FSTOP + i]
+        out[O_CURRENTS, i] = cur[i]
+        out[O_SATURATED, i] = 1.0 if abs(currents[i]) > lim else 0.0
+        out[O_POSE, i] = x[i]
+        out[O_TWIST, i] = x[6 + i]
+    return PLANT_OK
+
+
+def plant_outputs(x: Array, currents: Array, legs: Array, constants: Array, workspace: Array,
+                  out: Array) -> int:
+    """What the plant publishes at state ``x`` with ``currents`` applied, into ``out``
+    (10, 6), rows :data:`OUT_ROWS` (``current_saturated`` as 0/1); a status as
+    :func:`plant_advance`."""
+    return _outputs(x, currents, legs, constants, workspace, out)
+
+
+# Allocating forms (tests, tools; the plant model uses the two above)
+
+@njit(**_JIT)
+def _evaluate(x: Array, currents: Array, L: Array, c: Array):
+    ws = np.zeros(WORKSPACE_SIZE)
+    xdot = np.empty(12)
+    ok = _evaluate_into(x, currents, L, c, ws, xdot)
+    return (xdot, _vec(ws, W_FSCREW, 6).copy(), _vec(ws, W_FSTOP, 6).copy(),
+            _vec(ws, W_LEN, 6).copy(), _vec(ws, W_LDOT, 6).copy(), ok)
+
+
+@njit(**_JIT)
+def _rk4(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array):
+    ws = np.zeros(WORKSPACE_SIZE)
+    out = np.empty(12)
+    if not _rk4_into(x, currents, h, substeps, L, c, ws, out):
+        return x.copy(), False
+    return out, True
 
 
 def evaluate(x: Array, currents: Array, legs: Array, constants: Array
              ) -> Tuple[Array, Array, Array, Array, Array, bool]:
-    """``(xdot, screw force, end-stop force, l, l', ok)`` at state ``x`` (12,) [SI]."""
+    """``(xdot, screw force, end-stop force, l, l', ok)`` at state ``x`` (12,) for limited
+    ``currents`` [SI]."""
     return _evaluate(x, currents, legs, constants)
 
 
 def rk4(x: Array, currents: Array, h_s: float, substeps: int, legs: Array, constants: Array
         ) -> Tuple[Array, bool]:
-    """New state after ``substeps`` RK4 steps of ``h_s`` [s]; ``ok`` False if singular."""
+    """New state after ``substeps`` RK4 steps of ``h_s`` [s] with limited ``currents``;
+    ``ok`` False if singular."""
     return _rk4(x, currents, h_s, substeps, legs, constants)
 
 
@@ -446,18 +798,22 @@ _FK_OK, _FK_NOT_CONVERGED, _FK_SINGULAR = FK_OK, FK_NOT_CONVERGED, FK_SINGULAR
 
 
 @njit(**_JIT)
-def _jacobian_and_lengths(P: Array, legs: Array, zh: float) -> Tuple[Array, Array]:
+def _jacobian_lengths_into(P: Array, legs: Array, zh: float, J: Array, lengths: Array
+                           ) -> None:
     """Leg Jacobian (6, 6) rows ``[n, r x n]`` and lengths (6,) at pose ``P`` (6,)."""
     R = _rotation_entries(P[3], P[4], P[5])
-    rows = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs]
-    groups = _length_kernel(R, P[0], P[1], P[2] + zh, rows, math.sqrt)
+    for i in range(6):
+        lg = _length_leg(R, P[0], P[1], P[2] + zh, _geometry_row(legs, i), math.sqrt)
+        _put(J, i, _jacobian_rows(lg))
+        lengths[i] = lg[6]
+
+
+@njit(**_JIT)
+def _jacobian_and_lengths(P: Array, legs: Array, zh: float) -> Tuple[Array, Array]:
+    """Leg Jacobian (6, 6) rows ``[n, r x n]`` and lengths (6,) at pose ``P`` (6,)."""
     J = np.empty((6, 6))
     lengths = np.empty(6)
-    for i in range(6):
-        row = _jacobian_rows(groups[i])
-        for j in range(6):
-            J[i, j] = row[j]
-        lengths[i] = groups[i][6]
+    _jacobian_lengths_into(P, legs, zh, J, lengths)
     return J, lengths
 
 
@@ -530,7 +886,7 @@ def fk_newton(lengths_m: Array, initial_pose: Array, legs: Array, neutral_height
 #: Models :func:`feedforward` computes compiled (``exact`` stays on the interpreted path).
 FEEDFORWARD_MODELS = ('none', 'rigid', 'enhanced', 'enhanced_paper')
 
-# Duck-typed stand-ins for ``dynamics._DynConstants`` (what ``_enhanced_kernel`` and
+# Duck-typed stand-ins for ``dynamics._DynConstants`` (what ``_enhanced_leg`` and
 # ``_platform_kernel`` read) and ``params.ActuatorParams`` (what ``actuator._torque`` reads).
 # Per-leg values (masses, friction, screw friction angle) come from the leg table.
 _DynamicsConstants = namedtuple('_DynamicsConstants', (
@@ -539,12 +895,17 @@ _ActuatorConstants = namedtuple('_ActuatorConstants', (
     'screw_lead_m', 'screw_radius_m', 'regularisation_velocity_m_s', 'rotor_inertia_kg_m2',
     'screw_inertia_kg_m2'))
 
-#: Layout of the vector :func:`pack_feedforward_constants` builds (read by index below).
+#: Layout of the vector :func:`pack_feedforward_constants` builds.
 FEEDFORWARD_CONSTANT_NAMES = (
     'neutral_height_m', 'g', 'l_l', 'l_u', 'joint_friction', 'inv_reg', 'com_x', 'com_y',
     'com_z', 'I_xx', 'I_xy', 'I_xz', 'I_yx', 'I_yy', 'I_yz', 'I_zx', 'I_zy', 'I_zz', 'mass',
     'screw_lead_m', 'screw_radius_m', 'regularisation_velocity_m_s', 'rotor_inertia_kg_m2',
     'screw_inertia_kg_m2', 'torque_constant_nm_per_a')
+#: Indices of :data:`FEEDFORWARD_CONSTANT_NAMES` (``F_COM``, ``F_INERTIA``: the first of 3, 9).
+(F_ZH, F_G, F_L_L, F_L_U, F_JOINT_FRICTION, F_INV_REG, F_COM) = range(7)
+F_INERTIA, F_MASS, F_ACTUATOR, F_K_T = 9, 18, 19, 24
+assert FEEDFORWARD_CONSTANT_NAMES[F_MASS] == 'mass'
+assert FEEDFORWARD_CONSTANT_NAMES[F_K_T] == 'torque_constant_nm_per_a'
 
 
 def pack_feedforward_constants(platform: _plant.Platform) -> Array:
@@ -563,16 +924,29 @@ def pack_feedforward_constants(platform: _plant.Platform) -> Array:
 
 
 @njit(**_JIT)
-def _enhanced_solve(pose, vel, acc, w0: float, w1: float, w2: float, W: Array, dc, legc,
-                    paper: bool) -> Tuple[Array, bool]:
+def _enhanced_rows(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2: float,
+                   dc, L: Array, paper: bool, s_b: Array, s_t: Array, dirs: Array,
+                   out: Array, upto: int) -> None:
+    """Columns ``0:upto`` of :func:`_enhanced_leg` per leg into the rows of ``out``."""
+    for i in range(6):
+        t = _enhanced_leg(_row21(pose, i), _row14(vel, i), _row7(acc, i), w0, w1, w2, dc,
+                          _constants_row(L, i), paper, s_b[i], s_t[i], _row6(dirs, i))
+        for k in range(upto):
+            out[i, k] = t[k]
+
+
+@njit(**_JIT)
+def _enhanced_solve(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2: float,
+                    W: Array, dc, legs_arr: Array, paper: bool) -> Tuple[Array, bool]:
     """One sample of ``dynamics._enhanced_solve``: ``F`` [N] and ``ok`` (False if singular)."""
     friction = dc.any_friction
-    dirs = _dirs(vel, w0, w1, w2, dc.inv_reg)
-    legs = _enhanced_kernel(pose, vel, acc, w0, w1, w2, dc, legc, paper, None, dirs)
-    L = np.empty((6, 26))
+    dirs = np.empty((6, 6))
     for i in range(6):
-        for k in range(26):
-            L[i, k] = legs[i][k]
+        _put(dirs, i, _dirs_leg(_row14(vel, i), w0, w1, w2, dc.inv_reg, math.sqrt, math.tanh,
+                                _maximum, _regdir))
+    ones = np.ones(6)
+    L = np.empty((6, 26))
+    _enhanced_rows(pose, vel, acc, w0, w1, w2, dc, legs_arr, paper, ones, ones, dirs, L, 26)
     S = L.sum(axis=0)
     lax, bua = L[:, 24].copy(), L[:, 25].copy()
     F, ok = _solve6(L[:, 12:18].T.copy(), W - S[18:24])             # without friction
@@ -592,12 +966,8 @@ def _enhanced_solve(pose, vel, acc, w0: float, w1: float, w2: float, W: Array, d
                 if np.array_equal(nb, s_b) and np.array_equal(nt, s_t):
                     break
                 s_b, s_t = nb, nt
-                signs = [(s_b[i], s_t[i]) for i in range(6)]
-                legs = _enhanced_kernel(pose, vel, acc, w0, w1, w2, dc, legc, paper, signs,
-                                        dirs)
-                for i in range(6):
-                    for k in range(12):
-                        L[i, k] = legs[i][k]
+                _enhanced_rows(pose, vel, acc, w0, w1, w2, dc, legs_arr, paper, s_b, s_t,
+                               dirs, L, 12)
                 F, ok = _solve6(L[:, 0:6].T.copy(), W - L[:, 6:12].sum(axis=0))
                 if not ok:
                     return F, False
@@ -616,7 +986,8 @@ def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model:
     lengths, rates, accels, spin = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
     force, current = np.empty(6), np.empty(6)
     J = np.empty((6, 6))
-    R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[0], lengths, rates, accels, spin, J)
+    R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[F_ZH], lengths, rates, accels,
+                                       spin, J)
     ok = _ff_forces(R, pose, vel, acc, V, A, legs_arr, c, model, J, rates, accels, spin, force,
                     current)
     return lengths, rates, accels, spin, J, _condition6(J), force, current, ok
@@ -628,6 +999,110 @@ def feedforward(pose: Array, twist: Array, accel: Array, legs: Array, constants:
     """Compiled :func:`_feedforward` (checked float arrays (6,))."""
     return _feedforward(pose, twist, accel, legs, constants, model)
 
+
+# ------------------------------------------- feedforward in two parts (the controller step)
+#
+# ``_feedforward`` above is the kinematics, the forces and the condition number in one call
+# (the public ``feedforward()``, which returns them all). The controller's compiled step
+# (``stewart_control._compiled_step``) needs the parts: the kinematics first (the stroke check
+# rejects a demand before any dynamics), the forces only for the demand it uses, the
+# condition number only where it decides or is published. ``_feedforward`` is these two, so
+# the results are the same (``test_feedforward.py::test_feedforward_parts_equal_feedforward``);
+# they write into the caller's arrays. The kinematics groups travel between them as the rows
+# of three small arrays.
+
+@njit(**_JIT)
+def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
+                   lengths: Array, rates: Array, accels: Array, spin: Array, J: Array):
+    """IK levels of one demanded sample into ``lengths, rates, accels, spin`` (6,) and the leg
+    Jacobian ``J`` (6, 6); returns ``(R, pose, vel, acc)`` (the rotation entries and the
+    kernel groups as rows (6, 21), (6, 14), (6, 7)) for :func:`_ff_forces`."""
+    R = _rotation_entries(P[3], P[4], P[5])
+    pose = np.empty((6, 21))
+    vel = np.empty((6, 14))
+    acc = np.empty((6, 7))
+    w0, w1, w2 = V[3], V[4], V[5]
+    sqrt = math.sqrt
+    for i in range(6):
+        geo = _geometry_row(legs_arr, i)
+        pg = _ujoint_leg(R, _length_leg(R, P[0], P[1], P[2] + zh, geo, sqrt), geo, sqrt)
+        vg = _velocity_leg(pg, V[0], V[1], V[2], w0, w1, w2)
+        ag = _accel_leg(pg, vg, w0, w1, w2, A[0], A[1], A[2], A[3], A[4], A[5])
+        gg = _angular_leg(pg, vg, ag, w0, w1, w2, A[3], A[4], A[5])
+        lengths[i], rates[i], accels[i], spin[i] = pg[6], vg[6], ag[3], gg[0]
+        _put(J, i, _jacobian_rows(pg))
+        _put(pose, i, pg)
+        _put(vel, i, vg)
+        _put(acc, i, ag)
+    return R, pose, vel, acc
+
+
+@njit(**_JIT)
+def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
+               J: Array, rates: Array, accels: Array, spin: Array, force: Array,
+               current: Array) -> bool:
+    """Axial force and motor current of one demanded sample for the groups of
+    :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if a 6x6 system is
+    singular. ``model`` indexes :data:`FEEDFORWARD_MODELS` (0: zeros). Per-leg masses,
+    friction and screw friction angles come from the leg table."""
+    for i in range(6):
+        force[i] = 0.0
+        current[i] = 0.0
+    if model < 1:
+        return True
+    dc = _DynamicsConstants(
+        c[F_G], c[F_L_L], c[F_L_U], c[F_JOINT_FRICTION] > 0.0, c[F_INV_REG],
+        (c[F_COM], c[F_COM + 1], c[F_COM + 2]),
+        (c[F_INERTIA], c[F_INERTIA + 1], c[F_INERTIA + 2], c[F_INERTIA + 3],
+         c[F_INERTIA + 4], c[F_INERTIA + 5], c[F_INERTIA + 6], c[F_INERTIA + 7],
+         c[F_INERTIA + 8]), c[F_MASS])
+    act = _ActuatorConstants(c[F_ACTUATOR], c[F_ACTUATOR + 1], c[F_ACTUATOR + 2],
+                             c[F_ACTUATOR + 3], c[F_ACTUATOR + 4])
+    k_t = c[F_K_T]
+    phi = legs_arr[:, L_PHI].copy()
+    w0, w1, w2 = V[3], V[4], V[5]
+    # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.platform_wrench)
+    Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
+    W = np.empty(6)
+    for i in range(6):
+        s = hp[i]
+        for j in range(6):
+            s += Mp[i][j] * A[j]
+        W[i] = s
+    if model == 1:
+        f, ok = _solve6(J.T.copy(), W)
+    else:
+        f, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, legs_arr, model == 3)
+    if not ok:
+        return False
+    cur = _torque(act, phi, f, rates, accels, spin) / k_t
+    for i in range(6):
+        force[i] = f[i]
+        current[i] = cur[i]
+    return True
+
+
+@njit(**_JIT)
+def _feedforward_into(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
+                      out: Array, J: Array) -> bool:
+    R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[F_ZH], out[0], out[1], out[2],
+                                       out[3], J)
+    return _ff_forces(R, pose, vel, acc, V, A, legs_arr, c, model, J, out[1], out[2], out[3],
+                      out[4], out[5])
+
+
+def feedforward_into(pose: Array, twist: Array, accel: Array, legs: Array, constants: Array,
+                     model: int, out: Array, jacobian: Array) -> bool:
+    """:func:`feedforward` without the condition number, into preallocated arrays.
+
+    ``out`` (6, 6) float rows: lengths [m], rates [m/s], accelerations [m/s^2], leg spin
+    accelerations [rad/s^2], axial forces [N], motor currents [A]; ``jacobian`` (6, 6). Returns
+    False (forces and currents zero) if the model's 6x6 system is singular.
+    """
+    return _feedforward_into(pose, twist, accel, legs, constants, model, out, jacobian)
+
+
+# --------------------------------------------------------------------------- loading
 
 _LOADED = False
 
@@ -651,6 +1126,9 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
     x = np.zeros(12)
     evaluate(x, np.zeros(6), legs, consts)
     rk4(x, np.zeros(6), 1e-3, 1, legs, consts)
+    ws = plant_workspace()
+    plant_advance(x, np.zeros(6), 1e-3, 1, legs, consts, ws)
+    plant_outputs(x, np.zeros(6), legs, consts, ws, np.zeros((len(OUT_ROWS), 6)))
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)
     condition6(np.eye(6))
     ffc = pack_feedforward_constants(platform)
@@ -666,98 +1144,3 @@ def ensure_loaded(platform: _plant.Platform) -> None:
     """:func:`warm_up` once per process."""
     if not _LOADED:
         warm_up(platform)
-
-
-# ------------------------------------------- feedforward in two parts (the controller step)
-#
-# ``_feedforward`` above is the kinematics, the forces and the condition number in one call
-# (the public ``feedforward()``, which returns them all). The controller's compiled step
-# (``stewart_control._compiled_step``) needs the parts: the kinematics first (the stroke check
-# rejects a demand before any dynamics), the forces only for the demand it uses, the
-# condition number only where it decides or is published. The two functions below are the same
-# kernel calls in the same order as ``_feedforward``, so the results are bit-identical
-# (``test_feedforward.py::test_feedforward_parts_equal_feedforward``); they write into the
-# caller's arrays instead of allocating the results.
-
-@njit(**_JIT)
-def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
-                   lengths: Array, rates: Array, accels: Array, spin: Array, J: Array):
-    """IK levels of one demanded sample into ``lengths, rates, accels, spin`` (6,) and the leg
-    Jacobian ``J`` (6, 6); returns the kernel groups ``(R, pose, vel, acc)`` for
-    :func:`_ff_forces`."""
-    legs = [(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]) for r in legs_arr]
-    R = _rotation_entries(P[3], P[4], P[5])
-    pose = _ujoint_kernel(R, _length_kernel(R, P[0], P[1], P[2] + zh, legs, math.sqrt), legs,
-                          math.sqrt)
-    w0, w1, w2 = V[3], V[4], V[5]
-    vel = _velocity_kernel(pose, V[0], V[1], V[2], w0, w1, w2)
-    acc = _accel_kernel(pose, vel, w0, w1, w2, A[0], A[1], A[2], A[3], A[4], A[5])
-    ang = _angular_kernel(pose, vel, acc, w0, w1, w2, A[3], A[4], A[5])
-    for i in range(6):
-        lengths[i], rates[i], accels[i], spin[i] = pose[i][6], vel[i][6], acc[i][3], ang[i][0]
-        row = _jacobian_rows(pose[i])
-        for j in range(6):
-            J[i, j] = row[j]
-    return R, pose, vel, acc
-
-
-@njit(**_JIT)
-def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
-               J: Array, rates: Array, accels: Array, spin: Array, force: Array,
-               current: Array) -> bool:
-    """Axial force and motor current of one demanded sample for the groups of
-    :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if a 6x6 system is
-    singular. ``model`` indexes :data:`FEEDFORWARD_MODELS` (0: zeros). Per-leg masses,
-    friction and screw friction angles come from the leg table."""
-    for i in range(6):
-        force[i] = 0.0
-        current[i] = 0.0
-    if model < 1:
-        return True
-    dc = _DynamicsConstants(c[1], c[2], c[3], c[4] > 0.0, c[5], (c[6], c[7], c[8]),
-                            (c[9], c[10], c[11], c[12], c[13], c[14], c[15], c[16], c[17]),
-                            c[18])
-    act = _ActuatorConstants(c[19], c[20], c[21], c[22], c[23])
-    k_t = c[24]
-    legc = [(r[9], r[10], r[11], r[12], r[13], r[14], r[15], r[16]) for r in legs_arr]
-    phi = legs_arr[:, 17].copy()
-    w0, w1, w2 = V[3], V[4], V[5]
-    # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.platform_wrench)
-    Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
-    W = np.empty(6)
-    for i in range(6):
-        s = hp[i]
-        for j in range(6):
-            s += Mp[i][j] * A[j]
-        W[i] = s
-    if model == 1:
-        f, ok = _solve6(J.T.copy(), W)
-    else:
-        f, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, legc, model == 3)
-    if not ok:
-        return False
-    cur = _torque(act, phi, f, rates, accels, spin) / k_t
-    for i in range(6):
-        force[i] = f[i]
-        current[i] = cur[i]
-    return True
-
-
-@njit(**_JIT)
-def _feedforward_into(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
-                      out: Array, J: Array) -> bool:
-    R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[0], out[0], out[1], out[2],
-                                       out[3], J)
-    return _ff_forces(R, pose, vel, acc, V, A, legs_arr, c, model, J, out[1], out[2], out[3],
-                      out[4], out[5])
-
-
-def feedforward_into(pose: Array, twist: Array, accel: Array, legs: Array, constants: Array,
-                     model: int, out: Array, jacobian: Array) -> bool:
-    """:func:`feedforward` without the condition number, into preallocated arrays.
-
-    ``out`` (6, 6) float rows: lengths [m], rates [m/s], accelerations [m/s^2], leg spin
-    accelerations [rad/s^2], axial forces [N], motor currents [A]; ``jacobian`` (6, 6). Returns
-    False (forces and currents zero) if the model's 6x6 system is singular.
-    """
-    return _feedforward_into(pose, twist, accel, legs, constants, model, out, jacobian)

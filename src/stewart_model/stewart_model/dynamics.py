@@ -460,6 +460,19 @@ class ForceBreakdown:
 def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
                      w2: Scalar, dc: _DynConstants, legc: Groups, paper: bool,
                      signs: Optional[Sequence[Tuple[Any, Any]]], dirs: Groups) -> Groups:
+    """:func:`_enhanced_leg` of every group; ``signs``: per group ``(s_b, s_t)``, or None
+    for all compressive (``+1``)."""
+    if signs is None:
+        return [_enhanced_leg(pg, vg, ag, w0, w1, w2, dc, lc, paper, 1.0, 1.0, dg)
+                for pg, vg, ag, dg, lc in zip(pose, vel, acc, dirs, legc)]
+    return [_enhanced_leg(pg, vg, ag, w0, w1, w2, dc, lc, paper, sg[0], sg[1], dg)
+            for pg, vg, ag, sg, dg, lc in zip(pose, vel, acc, signs, dirs, legc)]
+
+
+def _enhanced_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar],
+                  w0: Scalar, w1: Scalar, w2: Scalar, dc: Any, lc: Sequence[Scalar],
+                  paper: bool, s_b: Scalar, s_t: Scalar, dg: Sequence[Scalar]
+                  ) -> Tuple[Scalar, ...]:
     """Per-leg terms of eqs 25-31 (enhanced model) for normal-load signs ``s_b``, ``s_t``.
 
     Lower leg: uniform slender rod hinged at ``B`` with zero axial inertia, so its
@@ -484,8 +497,8 @@ def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Sca
     platform (D-E6). Per leg the force on the platform is
     ``F col_f + f_0`` and the moment about ``p`` ``F col_m + m_0``.
 
-    ``dirs``: per group the regularised directions of ``omega_leg`` and
-    ``omega_leg - w`` (:func:`_dirs_kernel`). ``legc``: per group the leg constants
+    ``dg``: the regularised directions of ``omega_leg`` and
+    ``omega_leg - w`` (:func:`_dirs_leg`). ``lc``: the leg constants
     (``LC_*``: ``m^l``, ``m^u``, ``c^Sl``, ``c^Ul``, ``I_B``, ``m^l (l^l/2) g``); ``dc``
     the platform-wide ones (``g``, ``l^l``, ``l^u``, ``any_friction``).
 
@@ -495,62 +508,56 @@ def _enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Sca
     g, hu, hl, l_u = dc.g, 0.5 * dc.l_u, 0.5 * dc.l_l, dc.l_u
     # One branch for all legs: a leg without friction gets zero friction terms.
     friction = dc.any_friction
-    if signs is None:
-        signs = [(1.0, 1.0)] * len(pose)
-    out = []
-    for pg, vg, ag, (s_b, s_t), dg, lc in zip(pose, vel, acc, signs, dirs, legc):
-        m_l, m_u, cs, cu, k, crod = lc[0], lc[1], lc[4], lc[5], lc[6], lc[7]
-        r0, r1, r2, _, _, _, l, il, n0, n1, n2 = pg[:11]
-        nd0, nd1, nd2, _, wl0, wl1, wl2 = vg[7:]
-        at0, at1, at2, _, ndd0, ndd1, ndd2 = ag
-        X0, X1, X2 = k * ndd0, k * ndd1, k * ndd2 + crod
-        b0 = m_u * (at0 - hu * ndd0)
-        b1 = m_u * (at1 - hu * ndd1)
-        b2 = m_u * (at2 - hu * ndd2 + g)
-        bua = b0 * n0 + b1 * n1 + b2 * n2
-        lax = m_l * (g * n2 - hl * (nd0 * nd0 + nd1 * nd1 + nd2 * nd2))
-        if paper:
-            inv = 1.0 / (l - l_u)
-            d0, d1, d2 = b0, b1, b2
-        else:
-            arm = l - hu
-            X0, X1, X2 = X0 + arm * b0, X1 + arm * b1, X2 + arm * b2
-            inv = il
-            d0, d1, d2 = bua * n0, bua * n1, bua * n2
-        Xn = X0 * n0 + X1 * n1 + X2 * n2
-        g0 = (Xn * n0 - X0) * inv - d0                       # friction-free f_0
-        g1 = (Xn * n1 - X1) * inv - d1
-        g2 = (Xn * n2 - X2) * inv - d2
-        rn0, rn1, rn2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
-        gm0, gm1, gm2 = r1 * g2 - r2 * g1, r2 * g0 - r0 * g2, r0 * g1 - r1 * g0
-        if friction:
-            s0, s1, s2, u0, u1, u2 = dg
-            ks = cs * s_b * inv                               # F coefficient of tau_S x n / l
-            es0, es1, es2 = ks * (s1 * n2 - s2 * n1), ks * (s2 * n0 - s0 * n2), ks * (
-                s0 * n1 - s1 * n0)
-            kt = cu * s_t
-            if paper:
-                eu0 = eu1 = eu2 = 0.0
-            else:
-                ku = kt * inv
-                eu0, eu1, eu2 = ku * (u1 * n2 - u2 * n1), ku * (u2 * n0 - u0 * n2), ku * (
-                    u0 * n1 - u1 * n0)
-            cf0, cf1, cf2 = n0 - es0 - eu0, n1 - es1 - eu1, n2 - es2 - eu2
-            f0 = g0 - lax * es0 + bua * eu0
-            f1 = g1 - lax * es1 + bua * eu1
-            f2 = g2 - lax * es2 + bua * eu2
-            tm0, tm1, tm2 = kt * u0, kt * u1, kt * u2
-            out.append((cf0, cf1, cf2,
-                        r1 * cf2 - r2 * cf1 + tm0, r2 * cf0 - r0 * cf2 + tm1,
-                        r0 * cf1 - r1 * cf0 + tm2,
-                        f0, f1, f2,
-                        r1 * f2 - r2 * f1 - bua * tm0, r2 * f0 - r0 * f2 - bua * tm1,
-                        r0 * f1 - r1 * f0 - bua * tm2,
-                        n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua))
-        else:
-            out.append((n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2,
-                        n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua))
-    return out
+    m_l, m_u, cs, cu, k, crod = lc[0], lc[1], lc[4], lc[5], lc[6], lc[7]
+    r0, r1, r2, l, il, n0, n1, n2 = pg[0], pg[1], pg[2], pg[6], pg[7], pg[8], pg[9], pg[10]
+    nd0, nd1, nd2 = vg[7], vg[8], vg[9]
+    at0, at1, at2, ndd0, ndd1, ndd2 = ag[0], ag[1], ag[2], ag[4], ag[5], ag[6]
+    X0, X1, X2 = k * ndd0, k * ndd1, k * ndd2 + crod
+    b0 = m_u * (at0 - hu * ndd0)
+    b1 = m_u * (at1 - hu * ndd1)
+    b2 = m_u * (at2 - hu * ndd2 + g)
+    bua = b0 * n0 + b1 * n1 + b2 * n2
+    lax = m_l * (g * n2 - hl * (nd0 * nd0 + nd1 * nd1 + nd2 * nd2))
+    if paper:
+        inv = 1.0 / (l - l_u)
+        d0, d1, d2 = b0, b1, b2
+    else:
+        arm = l - hu
+        X0, X1, X2 = X0 + arm * b0, X1 + arm * b1, X2 + arm * b2
+        inv = il
+        d0, d1, d2 = bua * n0, bua * n1, bua * n2
+    Xn = X0 * n0 + X1 * n1 + X2 * n2
+    g0 = (Xn * n0 - X0) * inv - d0                       # friction-free f_0
+    g1 = (Xn * n1 - X1) * inv - d1
+    g2 = (Xn * n2 - X2) * inv - d2
+    rn0, rn1, rn2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
+    gm0, gm1, gm2 = r1 * g2 - r2 * g1, r2 * g0 - r0 * g2, r0 * g1 - r1 * g0
+    if not friction:
+        return (n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2,
+                n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua)
+    s0, s1, s2, u0, u1, u2 = dg[0], dg[1], dg[2], dg[3], dg[4], dg[5]
+    ks = cs * s_b * inv                               # F coefficient of tau_S x n / l
+    es0, es1, es2 = ks * (s1 * n2 - s2 * n1), ks * (s2 * n0 - s0 * n2), ks * (
+        s0 * n1 - s1 * n0)
+    kt = cu * s_t
+    if paper:
+        eu0 = eu1 = eu2 = 0.0
+    else:
+        ku = kt * inv
+        eu0, eu1, eu2 = ku * (u1 * n2 - u2 * n1), ku * (u2 * n0 - u0 * n2), ku * (
+            u0 * n1 - u1 * n0)
+    cf0, cf1, cf2 = n0 - es0 - eu0, n1 - es1 - eu1, n2 - es2 - eu2
+    f0 = g0 - lax * es0 + bua * eu0
+    f1 = g1 - lax * es1 + bua * eu1
+    f2 = g2 - lax * es2 + bua * eu2
+    tm0, tm1, tm2 = kt * u0, kt * u1, kt * u2
+    return (cf0, cf1, cf2,
+            r1 * cf2 - r2 * cf1 + tm0, r2 * cf0 - r0 * cf2 + tm1,
+            r0 * cf1 - r1 * cf0 + tm2,
+            f0, f1, f2,
+            r1 * f2 - r2 * f1 - bua * tm0, r2 * f0 - r0 * f2 - bua * tm1,
+            r0 * f1 - r1 * f0 - bua * tm2,
+            n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua)
 
 
 def _enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar], W: Array,
@@ -629,111 +636,141 @@ def _enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar],
 _UNIT_TWIST_GRID = tuple(np.repeat(np.eye(6)[:, k:k + 1], 6, axis=1) for k in range(6))
 
 
+def _rest_accels_leg(ag: Sequence[Scalar], gg: Sequence[Scalar], d_l: float,
+                     d_u: float) -> Tuple[Scalar, ...]:
+    """Body accelerations at zero platform acceleration: lower CoM ``d_l n''``, upper
+    CoM ``a_T - d_u n''``, leg ``omega_leg'`` (velocity-product terms), one group."""
+    at0, at1, at2, dd0, dd1, dd2 = ag[0], ag[1], ag[2], ag[4], ag[5], ag[6]
+    return (d_l * dd0, d_l * dd1, d_l * dd2,
+            at0 - d_u * dd0, at1 - d_u * dd1, at2 - d_u * dd2, gg[1], gg[2], gg[3])
+
+
 def _rest_accels_kernel(pose: Groups, acc: Groups, ang: Groups, d_l: float,
                         d_u: float) -> Groups:
-    """Body accelerations at zero platform acceleration: lower CoM ``d_l n''``, upper
-    CoM ``a_T - d_u n''``, leg ``omega_leg'`` (velocity-product terms)."""
-    out = []
-    for ag, gg in zip(acc, ang):
-        at0, at1, at2, _, dd0, dd1, dd2 = ag
-        out.append((d_l * dd0, d_l * dd1, d_l * dd2,
-                    at0 - d_u * dd0, at1 - d_u * dd1, at2 - d_u * dd2, gg[1], gg[2], gg[3]))
-    return out
+    """:func:`_rest_accels_leg` of every group."""
+    return [_rest_accels_leg(ag, gg, d_l, d_u) for ag, gg in zip(acc, ang)]
 
 
-def _loads_kernel(pose: Groups, vel: Groups, accs: Groups, delta: Optional[Groups],
-                  legc: Groups, g: float) -> Groups:
-    """Body loads for accelerations ``accs`` (+ ``delta``, the part due to ``u'``).
+def _accel_sum_leg(ac: Sequence[Scalar], dd: Sequence[Scalar]) -> Tuple[Scalar, ...]:
+    """Body accelerations (9) at rest plus the part ``dd`` due to the platform acceleration."""
+    return (ac[0] + dd[0], ac[1] + dd[1], ac[2] + dd[2], ac[3] + dd[3], ac[4] + dd[4],
+            ac[5] + dd[5], ac[6] + dd[6], ac[7] + dd[7], ac[8] + dd[8])
+
+
+def _loads_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ac: Sequence[Scalar],
+               lc: Sequence[Scalar], g: float) -> Tuple[Scalar, ...]:
+    """Body loads of one group for body accelerations ``ac`` (lower, upper, leg angular).
 
     ``f_l = m_l (a_l + g e_z)``, ``f_u = m_u (a_u + g e_z)``,
     ``tau = I alpha + w x I w`` with ``I = it E + da n n^T`` (axisymmetric about
     ``n``; lower + upper body, or one of them), ``w = w_leg``, ``n . w = omega_s``.
-    ``legc``: per group ``(m_l, m_u, it, da, ...)`` (``LC_*`` layout).
+    ``lc``: ``(m_l, m_u, it, da, ...)`` (``LC_*`` layout).
     """
-    out = []
-    for k, (pg, vg, ac) in enumerate(zip(pose, vel, accs)):
-        lc = legc[k]
-        m_l, m_u, it, da = lc[0], lc[1], lc[2], lc[3]
-        n0, n1, n2 = pg[8], pg[9], pg[10]
-        sp, w0, w1, w2 = vg[10], vg[11], vg[12], vg[13]
-        if delta is None:
-            l0, l1, l2, u0, u1, u2, al0, al1, al2 = ac
-        else:
-            dd = delta[k]
-            l0, l1, l2 = ac[0] + dd[0], ac[1] + dd[1], ac[2] + dd[2]
-            u0, u1, u2 = ac[3] + dd[3], ac[4] + dd[4], ac[5] + dd[5]
-            al0, al1, al2 = ac[6] + dd[6], ac[7] + dd[7], ac[8] + dd[8]
-        na = (n0 * al0 + n1 * al1 + n2 * al2) * da
-        ds = da * sp
-        iw0, iw1, iw2 = it * w0 + ds * n0, it * w1 + ds * n1, it * w2 + ds * n2
-        out.append((m_l * l0, m_l * l1, m_l * (l2 + g), m_u * u0, m_u * u1, m_u * (u2 + g),
-                    it * al0 + na * n0 + w1 * iw2 - w2 * iw1,
-                    it * al1 + na * n1 + w2 * iw0 - w0 * iw2,
-                    it * al2 + na * n2 + w0 * iw1 - w1 * iw0))
-    return out
+    m_l, m_u, it, da = lc[0], lc[1], lc[2], lc[3]
+    n0, n1, n2 = pg[8], pg[9], pg[10]
+    sp, w0, w1, w2 = vg[10], vg[11], vg[12], vg[13]
+    l0, l1, l2, u0, u1, u2, al0, al1, al2 = (ac[0], ac[1], ac[2], ac[3], ac[4], ac[5],
+                                             ac[6], ac[7], ac[8])
+    na = (n0 * al0 + n1 * al1 + n2 * al2) * da
+    ds = da * sp
+    iw0, iw1, iw2 = it * w0 + ds * n0, it * w1 + ds * n1, it * w2 + ds * n2
+    return (m_l * l0, m_l * l1, m_l * (l2 + g), m_u * u0, m_u * u1, m_u * (u2 + g),
+            it * al0 + na * n0 + w1 * iw2 - w2 * iw1,
+            it * al1 + na * n1 + w2 * iw0 - w0 * iw2,
+            it * al2 + na * n2 + w0 * iw1 - w1 * iw0)
 
 
-def _reactions_kernel(pose: Groups, loads: Groups, forces: Sequence[Scalar],
-                      torques: Optional[Groups], d_l: float, d_u: float) -> Groups:
-    """Per-leg Newton-Euler: base and top joint forces for axial forces ``F``.
+def _loads_kernel(pose: Groups, vel: Groups, accs: Groups, delta: Optional[Groups],
+                  legc: Groups, g: float) -> Groups:
+    """:func:`_loads_leg` of every group for accelerations ``accs`` (+ ``delta``, the
+    part due to ``u'``, :func:`_accel_sum_leg`)."""
+    if delta is None:
+        return [_loads_leg(pg, vg, ac, lc, g) for pg, vg, ac, lc in zip(pose, vel, accs, legc)]
+    return [_loads_leg(pg, vg, _accel_sum_leg(ac, dd), lc, g)
+            for pg, vg, ac, dd, lc in zip(pose, vel, accs, delta, legc)]
+
+
+def _reactions_leg(pg: Sequence[Scalar], ld: Sequence[Scalar], F: Scalar,
+                   tq: Optional[Sequence[Scalar]], d_l: float, d_u: float
+                   ) -> Tuple[Scalar, ...]:
+    """Per-leg Newton-Euler: base and top joint forces for the axial force ``F``.
 
     Moments of the whole leg about ``B``: ``l n x f_T + tau_w w = H_B - tau_S - tau_U``
     with ``H_B = n x (d_l f_l + (l - d_u) f_u) + tau`` and ``w = u1 x y_leg = m``
     the axis about which the U-joint transmits a constraint torque
     (``m . n = |s|``); the ``n`` component gives ``tau_w``, the rest ``f_T``
     transverse. Axial balance of the upper body: ``f_T . n = f_u . n - F``.
-    ``f_B = f_l + f_u - f_T``.
+    ``f_B = f_l + f_u - f_T``. ``tq``: the friction torques ``(tau_S, tau_U)``, or
+    None for none.
     """
-    out = []
-    for k, (pg, ld, F) in enumerate(zip(pose, loads, forces)):
-        l, il, n0, n1, n2 = pg[6:11]
-        m0, m1, m2, isg = pg[17:21]
-        fl0, fl1, fl2, fu0, fu1, fu2, t0, t1, t2 = ld
-        lu = l - d_u
-        x0, x1, x2 = d_l * fl0 + lu * fu0, d_l * fl1 + lu * fu1, d_l * fl2 + lu * fu2
-        h0 = n1 * x2 - n2 * x1 + t0
-        h1 = n2 * x0 - n0 * x2 + t1
-        h2 = n0 * x1 - n1 * x0 + t2
-        if torques is not None:
-            tq = torques[k]
-            h0 = h0 - tq[0] - tq[3]
-            h1 = h1 - tq[1] - tq[4]
-            h2 = h2 - tq[2] - tq[5]
-        tw = (h0 * n0 + h1 * n1 + h2 * n2) * isg
-        h0, h1, h2 = h0 - tw * m0, h1 - tw * m1, h2 - tw * m2
-        ax = fu0 * n0 + fu1 * n1 + fu2 * n2 - F
-        ft0 = (h1 * n2 - h2 * n1) * il + ax * n0
-        ft1 = (h2 * n0 - h0 * n2) * il + ax * n1
-        ft2 = (h0 * n1 - h1 * n0) * il + ax * n2
-        out.append((fl0 + fu0 - ft0, fl1 + fu1 - ft1, fl2 + fu2 - ft2, ft0, ft1, ft2))
-    return out
+    l, il, n0, n1, n2 = pg[6], pg[7], pg[8], pg[9], pg[10]
+    m0, m1, m2, isg = pg[17], pg[18], pg[19], pg[20]
+    fl0, fl1, fl2, fu0, fu1, fu2, t0, t1, t2 = (ld[0], ld[1], ld[2], ld[3], ld[4], ld[5],
+                                                ld[6], ld[7], ld[8])
+    lu = l - d_u
+    x0, x1, x2 = d_l * fl0 + lu * fu0, d_l * fl1 + lu * fu1, d_l * fl2 + lu * fu2
+    h0 = n1 * x2 - n2 * x1 + t0
+    h1 = n2 * x0 - n0 * x2 + t1
+    h2 = n0 * x1 - n1 * x0 + t2
+    if tq is not None:
+        h0 = h0 - tq[0] - tq[3]
+        h1 = h1 - tq[1] - tq[4]
+        h2 = h2 - tq[2] - tq[5]
+    tw = (h0 * n0 + h1 * n1 + h2 * n2) * isg
+    h0, h1, h2 = h0 - tw * m0, h1 - tw * m1, h2 - tw * m2
+    ax = fu0 * n0 + fu1 * n1 + fu2 * n2 - F
+    ft0 = (h1 * n2 - h2 * n1) * il + ax * n0
+    ft1 = (h2 * n0 - h0 * n2) * il + ax * n1
+    ft2 = (h0 * n1 - h1 * n0) * il + ax * n2
+    return (fl0 + fu0 - ft0, fl1 + fu1 - ft1, fl2 + fu2 - ft2, ft0, ft1, ft2)
+
+
+def _reactions_kernel(pose: Groups, loads: Groups, forces: Sequence[Scalar],
+                      torques: Optional[Groups], d_l: float, d_u: float) -> Groups:
+    """:func:`_reactions_leg` of every group (``forces``: per group ``F``)."""
+    if torques is None:
+        return [_reactions_leg(pg, ld, F, None, d_l, d_u)
+                for pg, ld, F in zip(pose, loads, forces)]
+    return [_reactions_leg(pg, ld, F, tq, d_l, d_u)
+            for pg, ld, F, tq in zip(pose, loads, forces, torques)]
+
+
+def _friction_leg(rg: Sequence[Scalar], dg: Sequence[Scalar], c_s: Scalar, c_u: Scalar,
+                  sqrt: Any) -> Tuple[Scalar, ...]:
+    """Joint friction torques on the leg at ``B`` and ``T``, one group.
+
+    ``tau_S = -c^Sl |f_B| dir(w_leg)``, ``tau_U = -c^Ul |f_T| dir(w_leg - w_p)``.
+    """
+    b0, b1, b2, t0, t1, t2 = rg[0], rg[1], rg[2], rg[3], rg[4], rg[5]
+    kb = -c_s * sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+    kt = -c_u * sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    return (kb * dg[0], kb * dg[1], kb * dg[2], kt * dg[3], kt * dg[4], kt * dg[5])
 
 
 def _friction_kernel(reactions: Groups, dirs: Groups, legc: Groups, sqrt: Any) -> Groups:
-    """Joint friction torques on the leg at ``B`` and ``T`` (per-leg ``c^Sl``, ``c^Ul``).
+    """:func:`_friction_leg` of every group (per-leg ``c^Sl``, ``c^Ul`` from ``legc``:
+    ``LC_C_S``, ``LC_C_U``)."""
+    return [_friction_leg(rg, dg, lc[4], lc[5], sqrt)
+            for rg, dg, lc in zip(reactions, dirs, legc)]
 
-    ``tau_S = -c^Sl |f_B| dir(w_leg)``, ``tau_U = -c^Ul |f_T| dir(w_leg - w_p)``; ``legc``:
-    per group the leg constants (``LC_C_S``, ``LC_C_U``).
+
+def _dirs_leg(vg: Sequence[Scalar], w0: Scalar, w1: Scalar, w2: Scalar, inv_reg: float,
+              sqrt: Callable, tanh: Callable, maximum: Callable, regdir: Callable
+              ) -> Tuple[Scalar, ...]:
+    """Regularised directions of ``w_leg`` (spherical joint) and ``w_leg - w_p`` (U-joint).
+
+    ``regdir`` is :func:`_regdir` (compiled code passes its compiled copy).
     """
-    out = []
-    for k, ((b0, b1, b2, t0, t1, t2), (s0, s1, s2, u0, u1, u2)) in enumerate(
-            zip(reactions, dirs)):
-        c_s, c_u = legc[k][4], legc[k][5]
-        kb = -c_s * sqrt(b0 * b0 + b1 * b1 + b2 * b2)
-        kt = -c_u * sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-        out.append((kb * s0, kb * s1, kb * s2, kt * u0, kt * u1, kt * u2))
-    return out
+    wl0, wl1, wl2 = vg[11], vg[12], vg[13]
+    return (regdir(wl0, wl1, wl2, inv_reg, sqrt, tanh, maximum)
+            + regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, sqrt, tanh, maximum))
 
 
 def _dirs_kernel(vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar, inv_reg: float,
                  ops: _Ops) -> Groups:
-    """Regularised directions of ``w_leg`` (spherical joint) and ``w_leg - w_p`` (U-joint)."""
-    out = []
-    for vg in vel:
-        wl0, wl1, wl2 = vg[11], vg[12], vg[13]
-        out.append(_regdir(wl0, wl1, wl2, inv_reg, ops.sqrt, ops.tanh, ops.maximum)
-                   + _regdir(wl0 - w0, wl1 - w1, wl2 - w2, inv_reg, ops.sqrt, ops.tanh, ops.maximum))
-    return out
+    """:func:`_dirs_leg` of every group."""
+    return [_dirs_leg(vg, w0, w1, w2, inv_reg, ops.sqrt, ops.tanh, ops.maximum, _regdir)
+            for vg in vel]
 
 
 def _component_major(groups: Groups, k0: int, k1: int) -> Array:

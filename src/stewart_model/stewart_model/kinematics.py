@@ -246,106 +246,130 @@ def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
     return _ujoint_kernel(R, lengths, legs, sqrt) if ujoint else lengths
 
 
+# Each leg equation is one ``*_leg`` function of one group (one leg's floats, or arrays over
+# legs and samples); the ``*_kernel`` functions map it over a list of groups. Compiled code
+# (:mod:`._compiled`) calls the ``*_leg`` functions directly, leg by leg, on floats held in
+# registers: no list is built there.
+
+def _length_leg(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+                leg: Sequence[Scalar], sqrt: Callable) -> Tuple[Scalar, ...]:
+    """Eqs 17-20 for one group: ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``."""
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
+    t0, t1, t2, b0, b1, b2 = leg[0], leg[1], leg[2], leg[3], leg[4], leg[5]
+    r0 = R00 * t0 + R01 * t1 + R02 * t2
+    r1 = R10 * t0 + R11 * t1 + R12 * t2
+    r2 = R20 * t0 + R21 * t1 + R22 * t2
+    d0 = r0 + px - b0
+    d1 = r1 + py - b1
+    d2 = r2 + pz - b2
+    l = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    il = 1.0 / l
+    return (r0, r1, r2, d0, d1, d2, l, il, d0 * il, d1 * il, d2 * il)
+
+
 def _length_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
                    legs: Sequence[Sequence[Scalar]], sqrt: Callable) -> Groups:
-    """Eqs 17-20: ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``."""
-    R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
-    out = []
-    for t0, t1, t2, b0, b1, b2, _, _, _ in legs:
-        r0 = R00 * t0 + R01 * t1 + R02 * t2
-        r1 = R10 * t0 + R11 * t1 + R12 * t2
-        r2 = R20 * t0 + R21 * t1 + R22 * t2
-        d0 = r0 + px - b0
-        d1 = r1 + py - b1
-        d2 = r2 + pz - b2
-        l = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        il = 1.0 / l
-        out.append((r0, r1, r2, d0, d1, d2, l, il, d0 * il, d1 * il, d2 * il))
-    return out
+    """:func:`_length_leg` of every group."""
+    return [_length_leg(R, px, py, pz, leg, sqrt) for leg in legs]
 
 
-def _ujoint_kernel(R: Sequence[Scalar], lengths: Groups, legs: Sequence[Sequence[Scalar]],
-                   sqrt: Callable) -> Groups:
-    """Eq 24 and the U-joint axes, appended to the :func:`_length_kernel` groups.
+def _ujoint_leg(R: Sequence[Scalar], lg: Tuple[Scalar, ...], leg: Sequence[Scalar],
+                sqrt: Callable) -> Tuple[Scalar, ...]:
+    """Eq 24 and the U-joint axes, appended to one :func:`_length_leg` group.
 
     ``u1 = R u1^p``, ``s = n x u1``, ``y = s/|s|``, ``m = u1 x y`` (unit: ``u1``,
     ``y`` orthonormal) and ``n . m = |s|``.
     """
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
-    out = []
-    for lg, (_, _, _, _, _, _, u0, u1, u2) in zip(lengths, legs):
-        n0, n1, n2 = lg[8], lg[9], lg[10]
-        q0 = R00 * u0 + R01 * u1 + R02 * u2
-        q1 = R10 * u0 + R11 * u1 + R12 * u2
-        q2 = R20 * u0 + R21 * u1 + R22 * u2
-        s0 = n1 * q2 - n2 * q1
-        s1 = n2 * q0 - n0 * q2
-        s2 = n0 * q1 - n1 * q0
-        isg = 1.0 / sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-        y0 = s0 * isg
-        y1 = s1 * isg
-        y2 = s2 * isg
-        out.append(lg + (q0, q1, q2, y0, y1, y2,
-                         q1 * y2 - q2 * y1, q2 * y0 - q0 * y2, q0 * y1 - q1 * y0, isg))
-    return out
+    u0, u1, u2 = leg[6], leg[7], leg[8]
+    n0, n1, n2 = lg[8], lg[9], lg[10]
+    q0 = R00 * u0 + R01 * u1 + R02 * u2
+    q1 = R10 * u0 + R11 * u1 + R12 * u2
+    q2 = R20 * u0 + R21 * u1 + R22 * u2
+    s0 = n1 * q2 - n2 * q1
+    s1 = n2 * q0 - n0 * q2
+    s2 = n0 * q1 - n1 * q0
+    isg = 1.0 / sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    y0 = s0 * isg
+    y1 = s1 * isg
+    y2 = s2 * isg
+    return lg + (q0, q1, q2, y0, y1, y2,
+                 q1 * y2 - q2 * y1, q2 * y0 - q0 * y2, q0 * y1 - q1 * y0, isg)
 
 
-def _velocity_kernel(pose: Groups, v0: Scalar, v1: Scalar, v2: Scalar,
-                     w0: Scalar, w1: Scalar, w2: Scalar) -> Groups:
-    """Eq 22 and the U-joint spin for the twist ``(v, w)``.
+def _ujoint_kernel(R: Sequence[Scalar], lengths: Groups, legs: Sequence[Sequence[Scalar]],
+                   sqrt: Callable) -> Groups:
+    """:func:`_ujoint_leg` of every group."""
+    return [_ujoint_leg(R, lg, leg, sqrt) for lg, leg in zip(lengths, legs)]
+
+
+def _velocity_leg(pg: Sequence[Scalar], v0: Scalar, v1: Scalar, v2: Scalar,
+                  w0: Scalar, w1: Scalar, w2: Scalar) -> Tuple[Scalar, ...]:
+    """Eq 22 and the U-joint spin for the twist ``(v, w)``, one group.
 
     ``v_T = v + w x r``, ``l' = n . v_T``, ``n' = (v_T - l' n)/l``. The leg may
     rotate relative to the platform only about ``u1`` and ``y``, so
     ``(omega_leg - w) . m = 0`` with ``omega_leg = n x n' + omega_s n`` and
     ``n . m = |s|``: ``omega_s = (w - n x n') . m / |s|``.
     """
-    out = []
-    for (r0, r1, r2, _, _, _, _, il, n0, n1, n2, _, _, _, _, _, _,
-         m0, m1, m2, isg) in pose:
-        wr0 = w1 * r2 - w2 * r1
-        wr1 = w2 * r0 - w0 * r2
-        wr2 = w0 * r1 - w1 * r0
-        vt0 = v0 + wr0
-        vt1 = v1 + wr1
-        vt2 = v2 + wr2
-        ld = n0 * vt0 + n1 * vt1 + n2 * vt2
-        nd0 = (vt0 - ld * n0) * il
-        nd1 = (vt1 - ld * n1) * il
-        nd2 = (vt2 - ld * n2) * il
-        p0 = n1 * nd2 - n2 * nd1
-        p1 = n2 * nd0 - n0 * nd2
-        p2 = n0 * nd1 - n1 * nd0
-        sp = ((w0 - p0) * m0 + (w1 - p1) * m1 + (w2 - p2) * m2) * isg
-        out.append((wr0, wr1, wr2, vt0, vt1, vt2, ld, nd0, nd1, nd2, sp,
-                    p0 + sp * n0, p1 + sp * n1, p2 + sp * n2))
-    return out
+    r0, r1, r2, il, n0, n1, n2 = pg[0], pg[1], pg[2], pg[7], pg[8], pg[9], pg[10]
+    m0, m1, m2, isg = pg[17], pg[18], pg[19], pg[20]
+    wr0 = w1 * r2 - w2 * r1
+    wr1 = w2 * r0 - w0 * r2
+    wr2 = w0 * r1 - w1 * r0
+    vt0 = v0 + wr0
+    vt1 = v1 + wr1
+    vt2 = v2 + wr2
+    ld = n0 * vt0 + n1 * vt1 + n2 * vt2
+    nd0 = (vt0 - ld * n0) * il
+    nd1 = (vt1 - ld * n1) * il
+    nd2 = (vt2 - ld * n2) * il
+    p0 = n1 * nd2 - n2 * nd1
+    p1 = n2 * nd0 - n0 * nd2
+    p2 = n0 * nd1 - n1 * nd0
+    sp = ((w0 - p0) * m0 + (w1 - p1) * m1 + (w2 - p2) * m2) * isg
+    return (wr0, wr1, wr2, vt0, vt1, vt2, ld, nd0, nd1, nd2, sp,
+            p0 + sp * n0, p1 + sp * n1, p2 + sp * n2)
 
 
-def _accel_kernel(pose: Groups, vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar,
-                  a0: Scalar, a1: Scalar, a2: Scalar,
-                  wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+def _velocity_kernel(pose: Groups, v0: Scalar, v1: Scalar, v2: Scalar,
+                     w0: Scalar, w1: Scalar, w2: Scalar) -> Groups:
+    """:func:`_velocity_leg` of every group."""
+    return [_velocity_leg(pg, v0, v1, v2, w0, w1, w2) for pg in pose]
+
+
+def _accel_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], w0: Scalar, w1: Scalar,
+               w2: Scalar, a0: Scalar, a1: Scalar, a2: Scalar,
+               wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Tuple[Scalar, ...]:
     """Leg length and direction accelerations for the platform acceleration ``(a, wd)``.
 
     Corrected eq 23 ``a_T = a + wd x r + w x (w x r)``;
     ``l'' = n . a_T + (|v_T|^2 - l'^2)/l``, ``n'' = (a_T - l'' n - 2 l' n')/l``.
     """
-    out = []
-    for pg, vg in zip(pose, vel):
-        r0, r1, r2, _, _, _, _, il, n0, n1, n2 = pg[:11]
-        wr0, wr1, wr2, vt0, vt1, vt2, ld, nd0, nd1, nd2 = vg[:10]
-        at0 = a0 + (wd1 * r2 - wd2 * r1) + (w1 * wr2 - w2 * wr1)
-        at1 = a1 + (wd2 * r0 - wd0 * r2) + (w2 * wr0 - w0 * wr2)
-        at2 = a2 + (wd0 * r1 - wd1 * r0) + (w0 * wr1 - w1 * wr0)
-        ldd = (n0 * at0 + n1 * at1 + n2 * at2
-               + (vt0 * vt0 + vt1 * vt1 + vt2 * vt2 - ld * ld) * il)
-        c = 2.0 * ld
-        out.append((at0, at1, at2, ldd, (at0 - ldd * n0 - c * nd0) * il,
-                    (at1 - ldd * n1 - c * nd1) * il, (at2 - ldd * n2 - c * nd2) * il))
-    return out
+    r0, r1, r2, il, n0, n1, n2 = pg[0], pg[1], pg[2], pg[7], pg[8], pg[9], pg[10]
+    wr0, wr1, wr2, vt0, vt1, vt2 = vg[0], vg[1], vg[2], vg[3], vg[4], vg[5]
+    ld, nd0, nd1, nd2 = vg[6], vg[7], vg[8], vg[9]
+    at0 = a0 + (wd1 * r2 - wd2 * r1) + (w1 * wr2 - w2 * wr1)
+    at1 = a1 + (wd2 * r0 - wd0 * r2) + (w2 * wr0 - w0 * wr2)
+    at2 = a2 + (wd0 * r1 - wd1 * r0) + (w0 * wr1 - w1 * wr0)
+    ldd = (n0 * at0 + n1 * at1 + n2 * at2
+           + (vt0 * vt0 + vt1 * vt1 + vt2 * vt2 - ld * ld) * il)
+    c = 2.0 * ld
+    return (at0, at1, at2, ldd, (at0 - ldd * n0 - c * nd0) * il,
+            (at1 - ldd * n1 - c * nd1) * il, (at2 - ldd * n2 - c * nd2) * il)
 
 
-def _angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
-                    w2: Scalar, wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+def _accel_kernel(pose: Groups, vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar,
+                  a0: Scalar, a1: Scalar, a2: Scalar,
+                  wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+    """:func:`_accel_leg` of every group."""
+    return [_accel_leg(pg, vg, w0, w1, w2, a0, a1, a2, wd0, wd1, wd2)
+            for pg, vg in zip(pose, vel)]
+
+
+def _angular_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar],
+                 w0: Scalar, w1: Scalar, w2: Scalar, wd0: Scalar, wd1: Scalar,
+                 wd2: Scalar) -> Tuple[Scalar, ...]:
     """Leg angular acceleration ``n x n'' + omega_s' n + omega_s n'`` and ``omega_s'``.
 
     Differentiating ``(omega_leg - w) . m = 0``:
@@ -355,21 +379,26 @@ def _angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scal
     ``omega_rel . m' = (omega_rel . u1)(w . y) - (omega_rel . y)(omega_leg . u1)``
     (a test checks it against the direct ``m' = u1' x y + u1 x y'``).
     """
-    out = []
-    for pg, vg, ag in zip(pose, vel, acc):
-        n0, n1, n2, q0, q1, q2, y0, y1, y2, m0, m1, m2, isg = pg[8:]
-        nd0, nd1, nd2, sp, wl0, wl1, wl2 = vg[7:]
-        ndd0, ndd1, ndd2 = ag[4:]
-        ai0 = n1 * ndd2 - n2 * ndd1 + sp * nd0
-        ai1 = n2 * ndd0 - n0 * ndd2 + sp * nd1
-        ai2 = n0 * ndd1 - n1 * ndd0 + sp * nd2
-        leg_u = wl0 * q0 + wl1 * q1 + wl2 * q2
-        leg_y = wl0 * y0 + wl1 * y1 + wl2 * y2
-        plat_y = w0 * y0 + w1 * y1 + w2 * y2
-        rel = (leg_u - (w0 * q0 + w1 * q1 + w2 * q2)) * plat_y - (leg_y - plat_y) * leg_u
-        spd = ((wd0 - ai0) * m0 + (wd1 - ai1) * m1 + (wd2 - ai2) * m2 - rel) * isg
-        out.append((spd, ai0 + spd * n0, ai1 + spd * n1, ai2 + spd * n2))
-    return out
+    n0, n1, n2, q0, q1, q2 = pg[8], pg[9], pg[10], pg[11], pg[12], pg[13]
+    y0, y1, y2, m0, m1, m2, isg = pg[14], pg[15], pg[16], pg[17], pg[18], pg[19], pg[20]
+    nd0, nd1, nd2, sp, wl0, wl1, wl2 = vg[7], vg[8], vg[9], vg[10], vg[11], vg[12], vg[13]
+    ndd0, ndd1, ndd2 = ag[4], ag[5], ag[6]
+    ai0 = n1 * ndd2 - n2 * ndd1 + sp * nd0
+    ai1 = n2 * ndd0 - n0 * ndd2 + sp * nd1
+    ai2 = n0 * ndd1 - n1 * ndd0 + sp * nd2
+    leg_u = wl0 * q0 + wl1 * q1 + wl2 * q2
+    leg_y = wl0 * y0 + wl1 * y1 + wl2 * y2
+    plat_y = w0 * y0 + w1 * y1 + w2 * y2
+    rel = (leg_u - (w0 * q0 + w1 * q1 + w2 * q2)) * plat_y - (leg_y - plat_y) * leg_u
+    spd = ((wd0 - ai0) * m0 + (wd1 - ai1) * m1 + (wd2 - ai2) * m2 - rel) * isg
+    return (spd, ai0 + spd * n0, ai1 + spd * n1, ai2 + spd * n2)
+
+
+def _angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
+                    w2: Scalar, wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+    """:func:`_angular_leg` of every group."""
+    return [_angular_leg(pg, vg, ag, w0, w1, w2, wd0, wd1, wd2)
+            for pg, vg, ag in zip(pose, vel, acc)]
 
 
 def _frame_kernel(pose: Groups) -> Groups:

@@ -176,14 +176,24 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
                             config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m)
 
 
-def _end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
-                     ) -> Array:
-    """:func:`end_stop_force_n` on arrays (also compiled by :mod:`._compiled`)."""
+def _end_stop_leg(l: Any, v: Any, l_min: float, l_max: float, k: float, c: float,
+                  select: Any, minimum: Any, maximum: Any) -> Any:
+    """The end-stop law of :func:`end_stop_force_n`, one leg (floats) or arrays.
+
+    ``select(cond, a, b)``, ``minimum``, ``maximum``: ``np.where``, ``np.minimum``,
+    ``np.maximum`` on arrays; compiled code passes the scalar equivalents.
+    """
     over = l - l_max
     under = l_min - l
-    f_hi = np.where(over > 0.0, np.minimum(0.0, -k * over - c * v), 0.0)
-    f_lo = np.where(under > 0.0, np.maximum(0.0, k * under - c * v), 0.0)
+    f_hi = select(over > 0.0, minimum(0.0, -k * over - c * v), 0.0)
+    f_lo = select(under > 0.0, maximum(0.0, k * under - c * v), 0.0)
     return f_hi + f_lo
+
+
+def _end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
+                     ) -> Array:
+    """:func:`end_stop_force_n` on arrays."""
+    return _end_stop_leg(l, v, l_min, l_max, k, c, np.where, np.minimum, np.maximum)
 
 
 def _stop_forces(platform: Platform, l: Array, ldot: Array, cfg: PlantConfig) -> Array:
@@ -405,11 +415,16 @@ class PlantModel:
         self._ac = _actuator_constants(self.platform)
         self._terms: Tuple[bytes, Optional[_ExactState]] = (b'', None)
         self._jit: Any = None
+        self._h = self.config.dt_s / self.config.substeps
         if self.config.backend == 'compiled':
             from . import _compiled              # numba import and compile only when used
             _compiled.ensure_loaded(self.platform)
             self._jit = _compiled
-            self._jit_constants = _compiled.pack_constants(self.platform, self.config)
+            self._legs, self._consts = _compiled.pack_constants(self.platform, self.config)
+            # Every intermediate of a step lives here (nothing is allocated per step); it
+            # also keeps the state terms of the last state, shared by outputs() and the
+            # next step's first RK4 stage.
+            self._ws = _compiled.plant_workspace()
         self.reset(np.zeros(6) if self.pose is None else self.pose,
                    np.zeros(6) if self.twist is None else self.twist, self.time_s)
 
@@ -467,28 +482,52 @@ class PlantModel:
         PlantState
             State at the end of the step.
         """
+        self.advance(currents_a, dt_s)
+        return self.state
+
+    def advance(self, currents_a: ArrayLike, dt_s: Optional[float] = None) -> None:
+        """:meth:`step` without building the returned :class:`PlantState`.
+
+        Raises
+        ------
+        InvalidInputError
+            Non-finite currents, a bad ``dt_s``, or a non-finite state after the step (the
+            state is then unchanged).
+        SingularConfigurationError
+            Singular mass matrix.
+        """
         i = np.array(currents_a, dtype=float).reshape(6)
-        if not np.all(np.isfinite(i)):
-            raise InvalidInputError(f'currents_a: must be finite, got {i}.')
-        dt = self.config.dt_s if dt_s is None else float(dt_s)
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
-        lim = _limited(self.platform, i, self.config)[0]
-        h = dt / self.config.substeps
-        if self._jit is not None:
-            x, ok = self._jit.rk4(self._x, lim, h, self.config.substeps, *self._jit_constants)
-            if not ok:
-                raise SingularConfigurationError('plant: singular mass matrix.')
+        if dt_s is None:
+            dt, h = self.config.dt_s, self._h
         else:
-            x = self._rk4_python(self._x, lim, h)
-        if not np.all(np.isfinite(x)):
-            raise InvalidInputError(f'PlantModel.step: non-finite state {x} after the step '
-                                    f'(dt {h:g} s too large for the end stops?).')
-        self._x = x
+            dt = float(dt_s)
+            if not (math.isfinite(dt) and dt > 0.0):
+                raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
+            h = dt / self.config.substeps
+        if self._jit is not None:
+            status = self._jit.plant_advance(self._x, i, h, self.config.substeps, self._legs,
+                                             self._consts, self._ws)
+            if status != 0:
+                self._raise(status, i, h)
+        else:
+            if not np.all(np.isfinite(i)):
+                raise InvalidInputError(f'currents_a: must be finite, got {i}.')
+            x = self._rk4_python(self._x, _limited(self.platform, i, self.config)[0], h)
+            if not np.all(np.isfinite(x)):
+                self._raise(3, i, h)
+            self._x = x
         self._t += dt
         self._currents = i
         self._outputs = None
-        return self.state
+
+    def _raise(self, status: int, currents: Array, h: float) -> None:
+        """The error of a compiled status code (``_compiled.PLANT_*``)."""
+        if status == 1:
+            raise InvalidInputError(f'currents_a: must be finite, got {currents}.')
+        if status == 2:
+            raise SingularConfigurationError('plant: singular mass matrix.')
+        raise InvalidInputError(f'PlantModel.step: non-finite state after the step from '
+                                f'{self._x} (dt {h:g} s too large for the end stops?).')
 
     def _rk4_python(self, x: Array, lim: Array, h: float) -> Array:
         """``substeps`` RK4 steps of ``h`` on the interpreted path (``backend='python'``)."""
@@ -504,20 +543,25 @@ class PlantModel:
     def outputs(self) -> PlantOutputs:
         """Outputs at the current state with the last applied currents (cached)."""
         if self._outputs is None:
-            cur, saturated = _limited(self.platform, self._currents, self.config)
             if self._jit is not None:
-                dx, f_screw, f_stop, l, ldot, ok = self._jit.evaluate(self._x, cur,
-                                                                      *self._jit_constants)
-                if not ok:
-                    raise SingularConfigurationError('plant: singular mass matrix.')
+                out = np.empty((len(self._jit.OUT_ROWS), 6))
+                status = self._jit.plant_outputs(self._x, self._currents, self._legs,
+                                                 self._consts, self._ws, out)
+                if status != 0:
+                    self._raise(status, self._currents, self._h)
+                accel, lengths, rates, screw, stop, cur, saturated, pose, twist, _ = out
+                self._outputs = PlantOutputs(
+                    time_s=self._t, pose=pose, twist=twist, accel=accel, lengths_m=lengths,
+                    length_rates_m_s=rates, screw_force_n=screw, end_stop_force_n=stop,
+                    currents_a=cur, current_saturated=saturated != 0.0)
             else:
+                cur, saturated = _limited(self.platform, self._currents, self.config)
                 dx, f_screw, f_stop, st = self._derivative(self._x, cur, keep=True)
-                l, ldot = st.l, st.ldot
-            self._outputs = PlantOutputs(
-                time_s=self._t, pose=self._x[:6].copy(), twist=self._x[6:].copy(),
-                accel=dx[6:], lengths_m=np.array(l),
-                length_rates_m_s=np.array(ldot), screw_force_n=f_screw,
-                end_stop_force_n=f_stop, currents_a=cur, current_saturated=saturated)
+                self._outputs = PlantOutputs(
+                    time_s=self._t, pose=self._x[:6].copy(), twist=self._x[6:].copy(),
+                    accel=dx[6:], lengths_m=np.array(st.l),
+                    length_rates_m_s=np.array(st.ldot), screw_force_n=f_screw,
+                    end_stop_force_n=f_stop, currents_a=cur, current_saturated=saturated)
         return self._outputs
 
     def energy_j(self) -> float:
