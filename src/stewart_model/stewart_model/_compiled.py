@@ -330,63 +330,53 @@ def condition6(A: Array) -> float:
 
 # ------------------------------------------------------------ plant: workspace layout
 #
-# One float64 vector holds every intermediate of a plant step, as blocks (rows x columns,
-# C order) at fixed offsets; compiled code takes views of them. ``W_KEY``/``W_VALID``
-# remember the state the state-dependent blocks belong to, so the outputs at the end of a
-# step and the first RK4 stage of the next share them (bit for bit: the same computation).
+# One (rows, 54) float64 array holds every intermediate of a plant step: each block starts at
+# a row (``W_*``), a matrix of r rows takes r rows (its columns from 0), a vector one row.
+# Row slices of a C array are C arrays, so compiled code takes its views for free.
+# ``W_KEY``/``W_VALID`` remember the state the state-dependent blocks belong to, so the
+# outputs at the end of a step and the first RK4 stage of the next share them (bit for bit:
+# the same computation).
 
+WORKSPACE_COLUMNS = 54
 _WS_BLOCKS = (
-    ('Y', 6, 54),        # partial velocities: rows unit twists; [v_lower, v_upper, w_leg]
-    ('YSP', 6, 6),       # partial velocities of the leg spin
-    ('JT', 6, 6),        # J_l^T: l' per unit twist (rows) and leg (columns)
-    ('M', 6, 6),         # generalised mass matrix (legs + top assembly)
-    ('H', 1, 6),         # generalised bias
-    ('G', 1, 54),        # body loads at zero platform acceleration, 6 c + leg
-    ('POSE', 6, 21),     # kinematics groups per leg
-    ('VEL', 6, 14),
-    ('ACC0', 6, 9),      # body accelerations at zero platform acceleration
-    ('DIRS', 6, 6),      # regularised friction directions
-    ('LEN', 1, 6), ('LDOT', 1, 6), ('LDD0', 1, 6), ('SPIN', 1, 6), ('FSTOP', 1, 6),
-    ('KEY', 1, 12), ('VALID', 1, 1),
-    # forward dynamics (per evaluation)
-    ('LU', 6, 6), ('PIV', 1, 6), ('BASE', 1, 6), ('ACCEL', 1, 6), ('TQ', 6, 6),
-    ('KS', 1, 6), ('SGN', 1, 6), ('KSP', 1, 6), ('KSM', 1, 6), ('D', 1, 54), ('T', 1, 18),
-    ('QF', 1, 6), ('TORQUE', 1, 6), ('DRIVE', 1, 6), ('TNET', 1, 6), ('FSCREW', 1, 6),
-    ('WK', 1, 6),
-    # RK4
-    ('K1', 1, 12), ('K2', 1, 12), ('K3', 1, 12), ('K4', 1, 12), ('XS', 1, 12),
-    ('XNEW', 1, 12), ('CUR', 1, 6),
+    ('Y', 6),        # partial velocities: rows unit twists; [v_lower, v_upper, w_leg] 6 c + leg
+    ('YSP', 6),      # partial velocities of the leg spin (6, 6)
+    ('JT', 6),       # J_l^T: l' per unit twist (rows) and leg (columns) (6, 6)
+    ('M', 6),        # generalised mass matrix, legs + top assembly (6, 6)
+    ('POSE', 6),     # kinematics groups per leg (6, 21)
+    ('VEL', 6),      # (6, 14)
+    ('ACC0', 6),     # body accelerations at zero platform acceleration (6, 9)
+    ('DIRS', 6),     # regularised friction directions (6, 6)
+    ('LU', 6),       # factors of the forward-dynamics matrix (6, 6)
+    ('TQ', 6),       # joint friction torques (6, 6)
+    ('H', 1), ('G', 1), ('LEN', 1), ('LDOT', 1), ('LDD0', 1), ('SPIN', 1), ('FSTOP', 1),
+    ('KEY', 1), ('VALID', 1),
+    ('PIV', 1), ('BASE', 1), ('ACCEL', 1), ('KS', 1), ('SGN', 1), ('KSP', 1), ('KSM', 1),
+    ('D', 1), ('T', 1), ('QF', 1), ('TORQUE', 1), ('DRIVE', 1), ('TNET', 1), ('FSCREW', 1),
+    ('WK', 1),
+    ('K1', 1), ('K2', 1), ('K3', 1), ('K4', 1), ('XS', 1), ('XNEW', 1), ('CUR', 1),
 )
 
 
-def _offsets():
-    out, o = {}, 0
-    for name, r, c in _WS_BLOCKS:
-        out[name] = o
-        o += r * c
-    return out, o
+def _rows():
+    out, r = {}, 0
+    for name, n in _WS_BLOCKS:
+        out[name] = r
+        r += n
+    return out, r
 
 
-_OFF, WORKSPACE_SIZE = _offsets()
-(W_Y, W_YSP, W_JT, W_M, W_H, W_G, W_POSE, W_VEL, W_ACC0, W_DIRS, W_LEN, W_LDOT, W_LDD0,
- W_SPIN, W_FSTOP, W_KEY, W_VALID, W_LU, W_PIV, W_BASE, W_ACCEL, W_TQ, W_KS, W_SGN, W_KSP,
- W_KSM, W_D, W_T, W_QF, W_TORQUE, W_DRIVE, W_TNET, W_FSCREW, W_WK, W_K1, W_K2, W_K3, W_K4,
- W_XS, W_XNEW, W_CUR) = (_OFF[b[0]] for b in _WS_BLOCKS)
+_ROW, WORKSPACE_ROWS = _rows()
+(W_Y, W_YSP, W_JT, W_M, W_POSE, W_VEL, W_ACC0, W_DIRS, W_LU, W_TQ, W_H, W_G, W_LEN, W_LDOT,
+ W_LDD0, W_SPIN, W_FSTOP, W_KEY, W_VALID, W_PIV, W_BASE, W_ACCEL, W_KS, W_SGN, W_KSP, W_KSM,
+ W_D, W_T, W_QF, W_TORQUE, W_DRIVE, W_TNET, W_FSCREW, W_WK, W_K1, W_K2, W_K3, W_K4, W_XS,
+ W_XNEW, W_CUR) = (_ROW[b[0]] for b in _WS_BLOCKS)
 
 
 def plant_workspace() -> Array:
-    """A fresh workspace for the compiled plant functions (:data:`WORKSPACE_SIZE` floats)."""
-    return np.zeros(WORKSPACE_SIZE)
-
-
-@njit(**_JIT)
-def _blk(ws: Array, off: int, r: int, c: int) -> Array:
-    return ws[off:off + r * c].reshape((r, c))
-
-
-@njit(**_JIT)
-def _vec(ws: Array, off: int, n: int) -> Array:
-    return ws[off:off + n]
+    """A fresh workspace for the compiled plant functions, (:data:`WORKSPACE_ROWS`,
+    :data:`WORKSPACE_COLUMNS`) floats."""
+    return np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
 
 
 # ------------------------------------------------------------------ plant: evaluation
@@ -405,14 +395,56 @@ def _unit_column(Y: Array, Ysp: Array, Jt: Array, k: int, i: int, v, d_l: float,
 
 
 @njit(**_JIT)
+def _kane_mass(Y: Array, L: Array, M: Array) -> None:
+    """``M = Y diag(w) Y^T`` (upper triangle mirrored), ``w`` the weights of the partial
+    velocity columns: per column ``6 q + leg`` the leg's ``m_l`` (``q < 3``), ``m_u``
+    (``q < 6``) or ``it``. Each entry sums its 54 terms ``(Y_ik w_k) Y_jk`` in column order;
+    the 21 entries accumulate side by side (independent chains, in registers)."""
+    s00 = s01 = s02 = s03 = s04 = s05 = s11 = s12 = s13 = s14 = s15 = 0.0
+    s22 = s23 = s24 = s25 = s33 = s34 = s35 = s44 = s45 = s55 = 0.0
+    for q in range(9):
+        col = L_M_L + q // 3
+        for leg in range(6):
+            k = 6 * q + leg
+            w = L[leg, col]
+            b0, b1, b2, b3, b4, b5 = Y[0, k], Y[1, k], Y[2, k], Y[3, k], Y[4, k], Y[5, k]
+            a0, a1, a2, a3, a4, a5 = b0 * w, b1 * w, b2 * w, b3 * w, b4 * w, b5 * w
+            s00 += a0 * b0
+            s01 += a0 * b1
+            s02 += a0 * b2
+            s03 += a0 * b3
+            s04 += a0 * b4
+            s05 += a0 * b5
+            s11 += a1 * b1
+            s12 += a1 * b2
+            s13 += a1 * b3
+            s14 += a1 * b4
+            s15 += a1 * b5
+            s22 += a2 * b2
+            s23 += a2 * b3
+            s24 += a2 * b4
+            s25 += a2 * b5
+            s33 += a3 * b3
+            s34 += a3 * b4
+            s35 += a3 * b5
+            s44 += a4 * b4
+            s45 += a4 * b5
+            s55 += a5 * b5
+    M[0, 0], M[0, 1], M[0, 2], M[0, 3], M[0, 4], M[0, 5] = s00, s01, s02, s03, s04, s05
+    M[1, 1], M[1, 2], M[1, 3], M[1, 4], M[1, 5] = s11, s12, s13, s14, s15
+    M[2, 2], M[2, 3], M[2, 4], M[2, 5] = s22, s23, s24, s25
+    M[3, 3], M[3, 4], M[3, 5], M[4, 4], M[4, 5], M[5, 5] = s33, s34, s35, s44, s45, s55
+
+
+@njit(**_JIT)
 def _same_state(x: Array, ws: Array) -> bool:
     """The state-dependent blocks of ``ws`` belong to ``x`` (bit for bit)."""
-    if ws[W_VALID] == 0.0:
+    if ws[W_VALID, 0] == 0.0:
         return False
-    key = ws[W_KEY:W_KEY + 12].view(np.int64)
-    xb = x.view(np.int64)
+    key = ws[W_KEY]
     for j in range(12):
-        if key[j] != xb[j]:
+        a, b = key[j], x[j]                   # equal, and zeros of the same sign
+        if a != b or math.copysign(1.0, a) != math.copysign(1.0, b):
             return False
     return True
 
@@ -423,16 +455,16 @@ def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
     state ``x`` (12,) into ``ws``: one sample of ``dynamics._exact_state``."""
     zh, d_l, d_u, g = c[C_ZH], c[C_D_L], c[C_D_U], c[C_G]
     inv_reg, v_reg = c[C_INV_REG], c[C_V_REG]
-    Y = _blk(ws, W_Y, 6, 54)
-    Ysp = _blk(ws, W_YSP, 6, 6)
-    Jt = _blk(ws, W_JT, 6, 6)
-    M = _blk(ws, W_M, 6, 6)
-    H = _vec(ws, W_H, 6)
-    G = _vec(ws, W_G, 54)
-    POSE = _blk(ws, W_POSE, 6, 21)
-    VEL = _blk(ws, W_VEL, 6, 14)
-    ACC0 = _blk(ws, W_ACC0, 6, 9)
-    DIRS = _blk(ws, W_DIRS, 6, 6)
+    Y = ws[W_Y:W_Y + 6]
+    Ysp = ws[W_YSP:W_YSP + 6]
+    Jt = ws[W_JT:W_JT + 6]
+    M = ws[W_M:W_M + 6]
+    H = ws[W_H]
+    G = ws[W_G]
+    POSE = ws[W_POSE:W_POSE + 6]
+    VEL = ws[W_VEL:W_VEL + 6]
+    ACC0 = ws[W_ACC0:W_ACC0 + 6]
+    DIRS = ws[W_DIRS:W_DIRS + 6]
     R = _rotation_entries(x[3], x[4], x[5])
     px, py, pz = x[0], x[1], x[2] + zh
     v0, v1, v2, w0, w1, w2 = x[6], x[7], x[8], x[9], x[10], x[11]
@@ -458,29 +490,29 @@ def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
         _put(VEL, i, vg)
         _put(ACC0, i, a0)
         _put(DIRS, i, _dirs_leg(vg, w0, w1, w2, inv_reg, sqrt, math.tanh, _maximum, _regdir))
-        ws[W_LEN + i], ws[W_LDOT + i], ws[W_LDD0 + i] = pg[6], vg[6], ag[3]
-        ws[W_SPIN + i] = math.tanh(vg[6] / v_reg)
-        ws[W_FSTOP + i] = _end_stop_leg(pg[6], vg[6], c[C_L_MIN], c[C_L_MAX], c[C_K_STOP],
+        ws[W_LEN, i], ws[W_LDOT, i], ws[W_LDD0, i] = pg[6], vg[6], ag[3]
+        ws[W_SPIN, i] = math.tanh(vg[6] / v_reg)
+        ws[W_FSTOP, i] = _end_stop_leg(pg[6], vg[6], c[C_L_MIN], c[C_L_MAX], c[C_K_STOP],
                                         c[C_C_STOP], _select, _minimum, _maximum)
     # M = Y diag(weights) Y^T + Ysp diag(da) Ysp^T + M_p, each sum over columns in order.
-    # The weights: per column 6 q + leg, m_l (q < 3), m_u (q < 6) or it (the leg's table).
+    _kane_mass(Y, L, M)
     for i in range(6):
         for j in range(i, 6):
-            s = 0.0
-            for q in range(9):
-                for leg in range(6):
-                    k = 6 * q + leg
-                    s += Y[i, k] * L[leg, L_M_L + q // 3] * Y[j, k]
             t = 0.0
             for k in range(6):
                 t += Ysp[i, k] * L[k, L_DA] * Ysp[j, k]
-            M[i, j] = s + t
-            M[j, i] = s + t
-    for i in range(6):
-        s = 0.0
-        for k in range(54):
-            s += Y[i, k] * G[k]
-        H[i] = s
+            M[i, j] += t
+            M[j, i] = M[i, j]
+    h0 = h1 = h2 = h3 = h4 = h5 = 0.0               # H = Y G, six chains side by side
+    for k in range(54):
+        gk = G[k]
+        h0 += Y[0, k] * gk
+        h1 += Y[1, k] * gk
+        h2 += Y[2, k] * gk
+        h3 += Y[3, k] * gk
+        h4 += Y[4, k] * gk
+        h5 += Y[5, k] * gk
+    H[0], H[1], H[2], H[3], H[4], H[5] = h0, h1, h2, h3, h4, h5
     Mp, hp = _platform_kernel(R, w0, w1, w2, _PlatformConstants(
         (c[C_COM], c[C_COM + 1], c[C_COM + 2]),
         (c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2], c[C_INERTIA + 3],
@@ -491,8 +523,8 @@ def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
         for j in range(6):
             M[i, j] += Mp[i][j]
     for j in range(12):
-        ws[W_KEY + j] = x[j]
-    ws[W_VALID] = 1.0
+        ws[W_KEY, j] = x[j]
+    ws[W_VALID, 0] = 1.0
 
 
 @njit(**_JIT)
@@ -513,33 +545,33 @@ def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
     passes = int(c[C_PASSES])
     if not (joint_friction or c[C_SCREW_FRICTION] > 0.0):
         passes = 1
-    Y = _blk(ws, W_Y, 6, 54)
-    Jt = _blk(ws, W_JT, 6, 6)
-    M = _blk(ws, W_M, 6, 6)
-    LU = _blk(ws, W_LU, 6, 6)
-    TQ = _blk(ws, W_TQ, 6, 6)
-    POSE = _blk(ws, W_POSE, 6, 21)
-    VEL = _blk(ws, W_VEL, 6, 14)
-    ACC0 = _blk(ws, W_ACC0, 6, 9)
-    DIRS = _blk(ws, W_DIRS, 6, 6)
-    piv = _vec(ws, W_PIV, 6)
-    base = _vec(ws, W_BASE, 6)
-    accel = _vec(ws, W_ACCEL, 6)
-    ks = _vec(ws, W_KS, 6)
-    sgn = _vec(ws, W_SGN, 6)
-    ksp = _vec(ws, W_KSP, 6)
-    ksm = _vec(ws, W_KSM, 6)
-    D = _vec(ws, W_D, 54)
-    T = _vec(ws, W_T, 18)
-    qf = _vec(ws, W_QF, 6)
-    torque = _vec(ws, W_TORQUE, 6)
-    drive = _vec(ws, W_DRIVE, 6)
-    t_net = _vec(ws, W_TNET, 6)
-    f_screw = _vec(ws, W_FSCREW, 6)
-    wk = _vec(ws, W_WK, 6)
+    Y = ws[W_Y:W_Y + 6]
+    Jt = ws[W_JT:W_JT + 6]
+    M = ws[W_M:W_M + 6]
+    LU = ws[W_LU:W_LU + 6]
+    TQ = ws[W_TQ:W_TQ + 6]
+    POSE = ws[W_POSE:W_POSE + 6]
+    VEL = ws[W_VEL:W_VEL + 6]
+    ACC0 = ws[W_ACC0:W_ACC0 + 6]
+    DIRS = ws[W_DIRS:W_DIRS + 6]
+    piv = ws[W_PIV]
+    base = ws[W_BASE]
+    accel = ws[W_ACCEL]
+    ks = ws[W_KS]
+    sgn = ws[W_SGN]
+    ksp = ws[W_KSP]
+    ksm = ws[W_KSM]
+    D = ws[W_D]
+    T = ws[W_T]
+    qf = ws[W_QF]
+    torque = ws[W_TORQUE]
+    drive = ws[W_DRIVE]
+    t_net = ws[W_TNET]
+    f_screw = ws[W_FSCREW]
+    wk = ws[W_WK]
     for i in range(6):
         torque[i] = k_t * currents[i]
-        drive[i] = torque[i] - m_r * ws[W_LDD0 + i]
+        drive[i] = torque[i] - m_r * ws[W_LDD0, i]
         t_net[i] = drive[i]
         qf[i] = 0.0
         sgn[i] = 2.0                          # no sign yet
@@ -556,14 +588,14 @@ def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
                 sgn[i] = s
                 if s > 0.0:
                     if math.isnan(ksp[i]):
-                        ksp[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN + i] * L[i, L_PHI]))
+                        ksp[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN, i] * L[i, L_PHI]))
                     ks[i] = ksp[i]
                 elif s < 0.0:
                     if math.isnan(ksm[i]):
-                        ksm[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN + i] * L[i, L_PHI]))
+                        ksm[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN, i] * L[i, L_PHI]))
                     ks[i] = ksm[i]
                 else:
-                    ks[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN + i] * L[i, L_PHI]))
+                    ks[i] = 1.0 / (r_b * math.tan(lam + s * ws[W_SPIN, i] * L[i, L_PHI]))
         if not same:
             for k in range(6):
                 wk[k] = ks[k] * m_r
@@ -575,12 +607,12 @@ def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
                     LU[i, j] = M[i, j] + s
                     LU[j, i] = M[j, i] + s
             for k in range(6):
-                wk[k] = ks[k] * drive[k] + ws[W_FSTOP + k]
+                wk[k] = ks[k] * drive[k] + ws[W_FSTOP, k]
             for i in range(6):
                 s = 0.0
                 for k in range(6):
                     s += Jt[i, k] * wk[k]
-                base[i] = s - ws[W_H + i]
+                base[i] = s - ws[W_H, i]
             if not _lu6(LU, piv):
                 return False
         for i in range(6):
@@ -590,7 +622,7 @@ def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
             s = 0.0
             for k in range(6):
                 s += accel[k] * Jt[k, i]
-            t_net[i] = torque[i] - m_r * (s + ws[W_LDD0 + i])
+            t_net[i] = torque[i] - m_r * (s + ws[W_LDD0, i])
             f_screw[i] = ks[i] * t_net[i]
         if joint_friction and p < passes - 1:
             for j in range(54):
@@ -605,7 +637,7 @@ def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
                       D[42 + i], D[48 + i])
                 ld = _loads_leg(pg, _row14(VEL, i), _accel_sum_leg(_row9(ACC0, i), dd),
                                 _constants_row(L, i), g)
-                rg = _reactions_leg(pg, ld, f_screw[i] + ws[W_FSTOP + i], _row6(TQ, i), d_l,
+                rg = _reactions_leg(pg, ld, f_screw[i] + ws[W_FSTOP, i], _row6(TQ, i), d_l,
                                     d_u)
                 tq = _friction_leg(rg, _row6(DIRS, i), L[i, L_C_S], L[i, L_C_U], math.sqrt)
                 _put(TQ, i, tq)
@@ -634,7 +666,7 @@ def _evaluate_into(x: Array, currents: Array, L: Array, c: Array, ws: Array,
     xdot[0], xdot[1], xdot[2] = x[6], x[7], x[8]
     xdot[3], xdot[4], xdot[5] = _euler_rates_kernel(x[4], x[5], x[9], x[10], x[11])
     for j in range(6):
-        xdot[6 + j] = ws[W_ACCEL + j]
+        xdot[6 + j] = ws[W_ACCEL, j]
     return ok
 
 
@@ -643,12 +675,12 @@ def _rk4_into(x: Array, currents: Array, h: float, substeps: int, L: Array, c: A
               ws: Array, out: Array) -> bool:
     """``substeps`` classical RK4 steps of ``h`` from ``x`` with the currents held, into
     ``out`` (may be ``x``); False (``out`` unspecified) if a mass matrix is singular."""
-    k1 = _vec(ws, W_K1, 12)
-    k2 = _vec(ws, W_K2, 12)
-    k3 = _vec(ws, W_K3, 12)
-    k4 = _vec(ws, W_K4, 12)
-    xs = _vec(ws, W_XS, 12)
-    xn = _vec(ws, W_XNEW, 12)
+    k1 = ws[W_K1]
+    k2 = ws[W_K2]
+    k3 = ws[W_K3]
+    k4 = ws[W_K4]
+    xs = ws[W_XS]
+    xn = ws[W_XNEW]
     for j in range(12):
         xn[j] = x[j]
     for _ in range(substeps):
@@ -694,10 +726,10 @@ PLANT_OK, PLANT_BAD_CURRENTS, PLANT_SINGULAR, PLANT_NOT_FINITE = 0, 1, 2, 3
 @njit(**_JIT)
 def _advance(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array,
              ws: Array) -> int:
-    cur = _vec(ws, W_CUR, 6)
+    cur = ws[W_CUR]
     if not _limit(currents, c, cur):
         return PLANT_BAD_CURRENTS
-    xn = _vec(ws, W_XNEW, 12)
+    xn = ws[W_XNEW]
     if not _rk4_into(x, cur, h, substeps, L, c, ws, xn):
         return PLANT_SINGULAR
     for j in range(12):
@@ -729,7 +761,7 @@ OUT_ROWS = ('accel', 'lengths_m', 'length_rates_m_s', 'screw_force_n', 'end_stop
 
 @njit(**_JIT)
 def _outputs(x: Array, currents: Array, L: Array, c: Array, ws: Array, out: Array) -> int:
-    cur = _vec(ws, W_CUR, 6)
+    cur = ws[W_CUR]
     if not _limit(currents, c, cur):
         return PLANT_BAD_CURRENTS
     lim = c[C_CURRENT_LIMIT]
@@ -738,11 +770,11 @@ def _outputs(x: Array, currents: Array, L: Array, c: Array, ws: Array, out: Arra
     if not _forward(cur, L, c, ws):
         return PLANT_SINGULAR
     for i in range(6):
-        out[O_ACCEL, i] = ws[W_ACCEL + i]
-        out[O_LENGTHS, i] = ws[W_LEN + i]
-        out[O_RATES, i] = ws[W_LDOT + i]
-        out[O_SCREW, i] = ws[W_FSCREW + i]
-        out[O_STOP, i] = ws[W_FSTOP + i]
+        out[O_ACCEL, i] = ws[W_ACCEL, i]
+        out[O_LENGTHS, i] = ws[W_LEN, i]
+        out[O_RATES, i] = ws[W_LDOT, i]
+        out[O_SCREW, i] = ws[W_FSCREW, i]
+        out[O_STOP, i] = ws[W_FSTOP, i]
         out[O_CURRENTS, i] = cur[i]
         out[O_SATURATED, i] = 1.0 if abs(currents[i]) > lim else 0.0
         out[O_POSE, i] = x[i]
@@ -762,16 +794,16 @@ def plant_outputs(x: Array, currents: Array, legs: Array, constants: Array, work
 
 @njit(**_JIT)
 def _evaluate(x: Array, currents: Array, L: Array, c: Array):
-    ws = np.zeros(WORKSPACE_SIZE)
+    ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
     xdot = np.empty(12)
     ok = _evaluate_into(x, currents, L, c, ws, xdot)
-    return (xdot, _vec(ws, W_FSCREW, 6).copy(), _vec(ws, W_FSTOP, 6).copy(),
-            _vec(ws, W_LEN, 6).copy(), _vec(ws, W_LDOT, 6).copy(), ok)
+    return (xdot, ws[W_FSCREW, :6].copy(), ws[W_FSTOP, :6].copy(),
+            ws[W_LEN, :6].copy(), ws[W_LDOT, :6].copy(), ok)
 
 
 @njit(**_JIT)
 def _rk4(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array):
-    ws = np.zeros(WORKSPACE_SIZE)
+    ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
     out = np.empty(12)
     if not _rk4_into(x, currents, h, substeps, L, c, ws, out):
         return x.copy(), False
@@ -1126,7 +1158,7 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
     x = np.zeros(12)
     evaluate(x, np.zeros(6), legs, consts)
     rk4(x, np.zeros(6), 1e-3, 1, legs, consts)
-    ws = plant_workspace()
+    ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
     plant_advance(x, np.zeros(6), 1e-3, 1, legs, consts, ws)
     plant_outputs(x, np.zeros(6), legs, consts, ws, np.zeros((len(OUT_ROWS), 6)))
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)
