@@ -752,11 +752,11 @@ def plant_advance(x: Array, currents: Array, h_s: float, substeps: int, legs: Ar
     return _advance(x, currents, h_s, substeps, legs, constants, workspace)
 
 
-#: Rows of the (10, 6) array :func:`plant_outputs` fills.
-OUT_ROWS = ('accel', 'lengths_m', 'length_rates_m_s', 'screw_force_n', 'end_stop_force_n',
-            'currents_a', 'current_saturated', 'pose', 'twist', 'spare')
+#: Rows of the (10, 6) array :func:`plant_outputs` fills (``plant_dynamics.OUTPUT_ROWS``).
+OUT_ROWS = _plant.OUTPUT_ROWS
 (O_ACCEL, O_LENGTHS, O_RATES, O_SCREW, O_STOP, O_CURRENTS, O_SATURATED, O_POSE,
  O_TWIST) = range(9)
+assert OUT_ROWS[O_SATURATED] == 'current_saturated' and OUT_ROWS[O_TWIST] == 'twist'
 
 
 @njit(**_JIT)
@@ -788,6 +788,50 @@ def plant_outputs(x: Array, currents: Array, legs: Array, constants: Array, work
     (10, 6), rows :data:`OUT_ROWS` (``current_saturated`` as 0/1); a status as
     :func:`plant_advance`."""
     return _outputs(x, currents, legs, constants, workspace, out)
+
+
+@njit(**_JIT)
+def _advance_outputs(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array,
+                     ws: Array, out: Array) -> int:
+    status = _advance(x, currents, h, substeps, L, c, ws)
+    if status != PLANT_OK:
+        return status
+    return _outputs(x, currents, L, c, ws, out)
+
+
+def plant_advance_outputs(x: Array, currents: Array, h_s: float, substeps: int, legs: Array,
+                          constants: Array, workspace: Array, out: Array) -> int:
+    """:func:`plant_advance` then :func:`plant_outputs` at the new state, in one call."""
+    return _advance_outputs(x, currents, h_s, substeps, legs, constants, workspace, out)
+
+
+@njit(**_JIT)
+def _encoder_readings(out: Array, offsets: Array, quantum: float, dt: float,
+                      last_counts: Array, first: bool, meas: Array) -> None:
+    """Leg sensors from a :func:`plant_outputs` array: ``meas`` (3, 6) rows length [m],
+    velocity [m/s], force [N]; ``last_counts`` (6,) updated in place.
+
+    The encoder reads the true length plus its zero offset, quantised to ``quantum``
+    (counts rounded half to even, as ``np.round``; 0: ideal, the true rate); the velocity is
+    the count difference over ``dt`` (0 on the ``first`` reading); the load cell reads the
+    screw plus end-stop force (``stewart_sim.plant_core`` documents the sensor model).
+    """
+    for i in range(6):
+        reading = out[O_LENGTHS, i] + offsets[i]
+        if quantum > 0.0:
+            counts = np.rint(reading / quantum)
+            meas[0, i] = counts * quantum
+            meas[1, i] = 0.0 if first else (counts - last_counts[i]) * quantum / dt
+        else:
+            counts = reading
+            meas[0, i] = reading
+            meas[1, i] = out[O_RATES, i]
+        last_counts[i] = counts
+        meas[2, i] = out[O_SCREW, i] + out[O_STOP, i]
+
+
+#: Leg sensors from a :func:`plant_outputs` array (``plant_dynamics.encoder_readings``).
+encoder_readings = _encoder_readings
 
 
 # Allocating forms (tests, tools; the plant model uses the two above)
@@ -1160,7 +1204,11 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
     rk4(x, np.zeros(6), 1e-3, 1, legs, consts)
     ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
     plant_advance(x, np.zeros(6), 1e-3, 1, legs, consts, ws)
-    plant_outputs(x, np.zeros(6), legs, consts, ws, np.zeros((len(OUT_ROWS), 6)))
+    out = np.zeros((len(OUT_ROWS), 6))
+    plant_outputs(x, np.zeros(6), legs, consts, ws, out)
+    plant_advance_outputs(x, np.zeros(6), 1e-3, 1, legs, consts, ws, out)
+    for quantum in (0.0, 1e-7):
+        encoder_readings(out, np.zeros(6), quantum, 1e-3, np.zeros(6), False, np.zeros((3, 6)))
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)
     condition6(np.eye(6))
     ffc = pack_feedforward_constants(platform)

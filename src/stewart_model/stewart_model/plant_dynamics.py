@@ -61,12 +61,19 @@ __all__ = [
     'plant_state_derivative',
     'plant_energy',
     'end_stop_force_n',
+    'encoder_readings',
+    'OUTPUT_ROWS',
 ]
 
 Array = NDArray[np.float64]
 
 #: Ways :class:`PlantModel` can evaluate a step (:attr:`PlantConfig.backend`).
 BACKENDS = ('compiled', 'python')
+
+#: Rows of :meth:`PlantModel.output_array` (the :class:`PlantOutputs` fields; the last row
+#: is unused).
+OUTPUT_ROWS = ('accel', 'lengths_m', 'length_rates_m_s', 'screw_force_n', 'end_stop_force_n',
+               'currents_a', 'current_saturated', 'pose', 'twist', 'spare')
 
 
 @dataclass(frozen=True)
@@ -378,6 +385,42 @@ def plant_state_derivative(platform: Platform, state: ArrayLike, currents_a: Arr
     return np.concatenate([twist_to_pose_rates(pose, twist), acc], axis=-1)
 
 
+def encoder_readings(output_array: Array, offsets_m: Array, quantum_m: float, dt_s: float,
+                     last_counts: Array, first: bool, readings: Array) -> None:
+    """Leg sensor readings from :meth:`PlantModel.output_array`, compiled, into ``readings``.
+
+    Parameters
+    ----------
+    output_array : ndarray (10, 6)
+        Rows :data:`OUTPUT_ROWS`.
+    offsets_m : ndarray (6,)
+        Encoder zero offsets [m], added to the true length before quantisation.
+    quantum_m : float
+        Length per encoder count [m]; 0 for an ideal length sensor (and the true rate).
+    dt_s : float
+        Time between two readings [s] (the velocity is the count difference over it).
+    last_counts : ndarray (6,)
+        Counts of the last reading, updated in place (lengths for ``quantum_m = 0``).
+    first : bool
+        First reading: velocity 0.
+    readings : ndarray (3, 6)
+        Written: length [m], velocity [m/s], force [N] (screw + end stop: the load cell).
+
+    Notes
+    -----
+    Counts round half to even, as ``np.round``. ``stewart_sim.plant_core`` documents the
+    sensor model and adds the optional noise.
+    """
+    global _ENCODER
+    if _ENCODER is None:
+        from . import _compiled              # numba: imported (and loaded) when first used
+        _ENCODER = _compiled.encoder_readings
+    _ENCODER(output_array, offsets_m, quantum_m, dt_s, last_counts, first, readings)
+
+
+_ENCODER: Any = None
+
+
 def plant_energy(platform: Platform, pose: ArrayLike, twist: ArrayLike) -> Array:
     """Mechanical energy of the plant incl. rotor + screw spin [J] (no end-stop springs)."""
     return mechanical_energy(platform, pose, twist, include_actuator_inertia=True)
@@ -439,11 +482,17 @@ class PlantModel:
         self._t = float(time_s)
         self._currents = np.zeros(6)
         self._outputs: Optional[PlantOutputs] = None
+        self._rows: Optional[Array] = None
 
     @property
     def state(self) -> PlantState:
         """Current :class:`PlantState` (copies)."""
         return PlantState(time_s=self._t, pose=self._x[:6].copy(), twist=self._x[6:].copy())
+
+    @property
+    def current_time_s(self) -> float:
+        """Time of the current state [s] (``time_s`` is the initial time)."""
+        return self._t
 
     @property
     def state_vector(self) -> Array:
@@ -485,8 +534,12 @@ class PlantModel:
         self.advance(currents_a, dt_s)
         return self.state
 
-    def advance(self, currents_a: ArrayLike, dt_s: Optional[float] = None) -> None:
+    def advance(self, currents_a: ArrayLike, dt_s: Optional[float] = None,
+                outputs: bool = False) -> None:
         """:meth:`step` without building the returned :class:`PlantState`.
+
+        With ``outputs`` the outputs at the new state are evaluated in the same compiled
+        call (what :meth:`output_array` and :meth:`outputs` then return).
 
         Raises
         ------
@@ -504,9 +557,16 @@ class PlantModel:
             if not (math.isfinite(dt) and dt > 0.0):
                 raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
             h = dt / self.config.substeps
+        rows = None
         if self._jit is not None:
-            status = self._jit.plant_advance(self._x, i, h, self.config.substeps, self._legs,
-                                             self._consts, self._ws)
+            if outputs:
+                rows = np.empty((len(OUTPUT_ROWS), 6))
+                status = self._jit.plant_advance_outputs(
+                    self._x, i, h, self.config.substeps, self._legs, self._consts, self._ws,
+                    rows)
+            else:
+                status = self._jit.plant_advance(self._x, i, h, self.config.substeps,
+                                                 self._legs, self._consts, self._ws)
             if status != 0:
                 self._raise(status, i, h)
         else:
@@ -519,6 +579,7 @@ class PlantModel:
         self._t += dt
         self._currents = i
         self._outputs = None
+        self._rows = rows
 
     def _raise(self, status: int, currents: Array, h: float) -> None:
         """The error of a compiled status code (``_compiled.PLANT_*``)."""
@@ -540,28 +601,39 @@ class PlantModel:
             x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         return x
 
-    def outputs(self) -> PlantOutputs:
-        """Outputs at the current state with the last applied currents (cached)."""
-        if self._outputs is None:
+    def output_array(self) -> Array:
+        """The outputs at the current state as one (10, 6) array, rows :data:`OUTPUT_ROWS`
+        (``current_saturated`` as 0/1, the last row unused); fresh after every step, never
+        written again (cached)."""
+        if self._rows is None:
+            rows = np.empty((len(OUTPUT_ROWS), 6))
             if self._jit is not None:
-                out = np.empty((len(self._jit.OUT_ROWS), 6))
                 status = self._jit.plant_outputs(self._x, self._currents, self._legs,
-                                                 self._consts, self._ws, out)
+                                                 self._consts, self._ws, rows)
                 if status != 0:
                     self._raise(status, self._currents, self._h)
-                accel, lengths, rates, screw, stop, cur, saturated, pose, twist, _ = out
-                self._outputs = PlantOutputs(
-                    time_s=self._t, pose=pose, twist=twist, accel=accel, lengths_m=lengths,
-                    length_rates_m_s=rates, screw_force_n=screw, end_stop_force_n=stop,
-                    currents_a=cur, current_saturated=saturated != 0.0)
             else:
                 cur, saturated = _limited(self.platform, self._currents, self.config)
                 dx, f_screw, f_stop, st = self._derivative(self._x, cur, keep=True)
-                self._outputs = PlantOutputs(
-                    time_s=self._t, pose=self._x[:6].copy(), twist=self._x[6:].copy(),
-                    accel=dx[6:], lengths_m=np.array(st.l),
-                    length_rates_m_s=np.array(st.ldot), screw_force_n=f_screw,
-                    end_stop_force_n=f_stop, currents_a=cur, current_saturated=saturated)
+                rows[:] = (dx[6:], st.l, st.ldot, f_screw, f_stop, cur, saturated,
+                           self._x[:6], self._x[6:], np.zeros(6))
+            self._rows = rows
+        return self._rows
+
+    def outputs(self) -> PlantOutputs:
+        """Outputs at the current state with the last applied currents (cached)."""
+        if self._outputs is None:
+            rows = self.output_array()
+            # The fields are rows of one fresh array. Built as the frozen dataclass's
+            # __init__ would set them (it has no __post_init__), without its per-field
+            # object.__setattr__: this runs once per step of a simulation.
+            out = object.__new__(PlantOutputs)
+            out.__dict__.update(
+                time_s=self._t, pose=rows[7], twist=rows[8], accel=rows[0],
+                lengths_m=rows[1], length_rates_m_s=rows[2], screw_force_n=rows[3],
+                end_stop_force_n=rows[4], currents_a=rows[5],
+                current_saturated=rows[6] != 0.0)
+            self._outputs = out
         return self._outputs
 
     def energy_j(self) -> float:

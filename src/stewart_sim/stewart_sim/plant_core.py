@@ -29,7 +29,7 @@ from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.geometry import Platform
 from stewart_model.kinematics import inverse_kinematics, require_in_workspace
-from stewart_model.plant_dynamics import PlantConfig, PlantModel, PlantOutputs
+from stewart_model.plant_dynamics import PlantConfig, PlantModel, PlantOutputs, encoder_readings
 
 __all__ = ['SensorConfig', 'SafetyConfig', 'Measurement', 'PlantCore', 'SAFE_ACTIONS']
 
@@ -134,8 +134,7 @@ class PlantCore:
         self._rng = np.random.default_rng(self.sensor.seed)
         self._hold_lengths_m: Array | None = None
         self._hold_static_a = np.zeros(6)
-        self._last_counts = self._encoder(self.model.outputs().lengths_m
-                                          + self._encoder_offsets_m)
+        self._last_counts = np.zeros(6)          # the encoders' counts, set by _measure
         self._measurement = self._measure(first=True)
 
     @property
@@ -202,31 +201,22 @@ class PlantCore:
         reason = self.check_command(currents_a)
         if reason is not None:
             raise ValueError(reason)
-        self.model.step(np.asarray(currents_a, dtype=float))
+        # One compiled call: the RK4 step and the outputs at the new state (the sensors'
+        # input; the next step's first RK4 stage reuses its state terms).
+        self.model.advance(currents_a, outputs=True)
         self.step_index += 1
         self._measurement = self._measure()
         return self._measurement
 
     # -- sensors ---------------------------------------------------------------------------
-    def _encoder(self, lengths_m: Array) -> Array:
-        if self._length_quantum_m == 0.0:
-            return lengths_m.copy()
-        return np.round(lengths_m / self._length_quantum_m)
-
     def _measure(self, first: bool = False) -> Measurement:
-        out = self.model.outputs()
+        # Encoders and load cells (module docstring), compiled on the outputs' one array.
         # The encoder counts from its own (possibly wrong) zero: the offset is inside the
         # quantisation, and cancels in the count difference that gives the velocity.
-        reading_m = out.lengths_m + self._encoder_offsets_m
-        counts = self._encoder(reading_m)
-        if self._length_quantum_m > 0.0:
-            length = counts * self._length_quantum_m
-            velocity = (np.zeros(6) if first else
-                        (counts - self._last_counts) * self._length_quantum_m / self.dt_s)
-        else:
-            length, velocity = reading_m, out.length_rates_m_s.copy()
-        self._last_counts = counts
-        force = out.screw_force_n + out.end_stop_force_n
+        readings = np.empty((3, 6))
+        encoder_readings(self.model.output_array(), self._encoder_offsets_m,
+                         self._length_quantum_m, self.dt_s, self._last_counts, first, readings)
+        length, velocity, force = readings[0], readings[1], readings[2]
         s = self.sensor
         if s.length_noise_m > 0:
             length = length + self._rng.normal(0.0, s.length_noise_m, 6)
@@ -234,7 +224,12 @@ class PlantCore:
             velocity = velocity + self._rng.normal(0.0, s.velocity_noise_m_s, 6)
         if s.force_noise_n > 0:
             force = force + self._rng.normal(0.0, s.force_noise_n, 6)
-        return Measurement(out.time_s, length, velocity, np.asarray(force, dtype=float))
+        # As the frozen dataclass's __init__ would set the fields, without its per-field
+        # object.__setattr__ (once per step).
+        m = object.__new__(Measurement)
+        m.__dict__.update(time_s=self.model.current_time_s, length_m=length,
+                          velocity_m_s=velocity, force_n=force)
+        return m
 
     def leg_endpoints(self) -> tuple[Array, Array]:
         """World positions of the base joints B_i and top joints T_i (6, 3) for display."""
