@@ -30,7 +30,8 @@ from .kinematics import (CHUNK_SAMPLES, LegKinematics, WorkspaceReport, accel_to
                          check_workspace, inverse_kinematics, jacobian_condition_number,
                          leg_jacobian, leg_lengths, pose_accels_to_accel, pose_rates_to_twist,
                          require_in_workspace, twist_to_pose_rates)
-from .plant_dynamics import PlantConfig, PlantModel, PlantOutputs, PlantState, plant_acceleration
+from .plant_dynamics import (PlantBatch, PlantConfig, PlantModel, PlantOutputs, PlantState,
+                             plant_acceleration)
 from .params import (PlatformParams, as_per_leg, default_params, default_params_path,
                      load_params, params_from_dict, params_to_dict, save_params)
 from .rotations import (angular_velocity_to_euler_rates, euler_rate_matrix,
@@ -68,7 +69,7 @@ __all__ = [
     'MODELS', 'ForceBreakdown', 'inverse_dynamics', 'platform_wrench',
     'ActuatorDemand', 'motor_current', 'motor_torque_nm', 'axial_force_from_current_n',
     # plant
-    'PlantConfig', 'PlantModel', 'PlantOutputs', 'PlantState', 'plant_acceleration',
+    'PlantConfig', 'PlantModel', 'PlantBatch', 'PlantOutputs', 'PlantState', 'plant_acceleration',
     # as-built platforms and kinematic calibration
     'ToleranceSpec', 'load_tolerance_spec', 'draw_as_built', 'worst_case_as_built',
     'write_as_built', 'static_pose_error',

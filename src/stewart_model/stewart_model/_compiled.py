@@ -779,6 +779,7 @@ def _outputs(x: Array, currents: Array, L: Array, c: Array, ws: Array, out: Arra
         out[O_SATURATED, i] = 1.0 if abs(currents[i]) > lim else 0.0
         out[O_POSE, i] = x[i]
         out[O_TWIST, i] = x[6 + i]
+        out[O_TWIST + 1, i] = 0.0
     return PLANT_OK
 
 
@@ -832,6 +833,60 @@ def _encoder_readings(out: Array, offsets: Array, quantum: float, dt: float,
 
 #: Leg sensors from a :func:`plant_outputs` array (``plant_dynamics.encoder_readings``).
 encoder_readings = _encoder_readings
+
+
+# ----------------------------------------------------------------- plant: N plants
+
+@njit(**_JIT)
+def _advance_batch(X: Array, currents: Array, h: float, substeps: int, Ls: Array, Cs: Array,
+                   ws: Array, status: Array, out: Array, with_outputs: bool) -> int:
+    """Plant ``n`` of ``X`` (N, 12) advanced in place by :func:`_advance` with its own leg
+    table ``Ls[n]`` (6, 18) and constants ``Cs[n]``; ``status[n]`` its code (a failed plant
+    keeps its state); outputs into ``out[n]`` (N, 10, 6) if asked. Returns the failures.
+
+    One workspace serves every plant in turn (its state terms are marked stale before each
+    plant: they belong to the last plant's leg table), so the arithmetic of each plant is
+    that of a single :class:`PlantModel` step, bit for bit.
+    """
+    bad = 0
+    for n in range(X.shape[0]):
+        ws[W_VALID, 0] = 0.0
+        x = X[n]
+        st = _advance(x, currents[n], h, substeps, Ls[n], Cs[n], ws)
+        if st == PLANT_OK and with_outputs:
+            st = _outputs(x, currents[n], Ls[n], Cs[n], ws, out[n])
+        status[n] = st
+        if st != PLANT_OK:
+            bad += 1
+    return bad
+
+
+def plant_advance_batch(states: Array, currents: Array, h_s: float, substeps: int,
+                        legs: Array, constants: Array, workspace: Array, status: Array,
+                        out: Array, with_outputs: bool) -> int:
+    """N plants, one :func:`plant_advance` each (see :func:`_advance_batch`): ``states``
+    (N, 12), ``currents`` (N, 6), ``legs`` (N, 6, 18), ``constants`` (N, C), ``status``
+    (N,) int64, ``out`` (N, 10, 6); returns the number of plants that failed."""
+    return _advance_batch(states, currents, h_s, substeps, legs, constants, workspace, status,
+                          out, with_outputs)
+
+
+@njit(**_JIT)
+def _outputs_batch(X: Array, currents: Array, Ls: Array, Cs: Array, ws: Array,
+                   status: Array, out: Array) -> int:
+    bad = 0
+    for n in range(X.shape[0]):
+        ws[W_VALID, 0] = 0.0
+        status[n] = _outputs(X[n], currents[n], Ls[n], Cs[n], ws, out[n])
+        if status[n] != PLANT_OK:
+            bad += 1
+    return bad
+
+
+def plant_outputs_batch(states: Array, currents: Array, legs: Array, constants: Array,
+                        workspace: Array, status: Array, out: Array) -> int:
+    """:func:`plant_outputs` of N plants into ``out`` (N, 10, 6)."""
+    return _outputs_batch(states, currents, legs, constants, workspace, status, out)
 
 
 # Allocating forms (tests, tools; the plant model uses the two above)
@@ -1207,6 +1262,15 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
     out = np.zeros((len(OUT_ROWS), 6))
     plant_outputs(x, np.zeros(6), legs, consts, ws, out)
     plant_advance_outputs(x, np.zeros(6), 1e-3, 1, legs, consts, ws, out)
+    X = np.zeros((2, 12))
+    I2 = np.zeros((2, 6))
+    L2 = np.ascontiguousarray(np.stack([legs, legs]))
+    C2 = np.stack([consts, consts])
+    status = np.zeros(2, dtype=np.int64)
+    out2 = np.zeros((2, len(OUT_ROWS), 6))
+    for with_outputs in (False, True):
+        plant_advance_batch(X, I2, 1e-3, 1, L2, C2, ws, status, out2, with_outputs)
+    plant_outputs_batch(X, I2, L2, C2, ws, status, out2)
     for quantum in (0.0, 1e-7):
         encoder_readings(out, np.zeros(6), quantum, 1e-3, np.zeros(6), False, np.zeros((3, 6)))
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)

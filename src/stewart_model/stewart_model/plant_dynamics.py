@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass, field
-from typing import Any, Optional, Tuple
+from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -57,6 +57,7 @@ __all__ = [
     'PlantState',
     'PlantOutputs',
     'PlantModel',
+    'PlantBatch',
     'plant_acceleration',
     'plant_state_derivative',
     'plant_energy',
@@ -71,7 +72,7 @@ Array = NDArray[np.float64]
 BACKENDS = ('compiled', 'python')
 
 #: Rows of :meth:`PlantModel.output_array` (the :class:`PlantOutputs` fields; the last row
-#: is unused).
+#: is zeros, unused).
 OUTPUT_ROWS = ('accel', 'lengths_m', 'length_rates_m_s', 'screw_force_n', 'end_stop_force_n',
                'currents_a', 'current_saturated', 'pose', 'twist', 'spare')
 
@@ -603,7 +604,7 @@ class PlantModel:
 
     def output_array(self) -> Array:
         """The outputs at the current state as one (10, 6) array, rows :data:`OUTPUT_ROWS`
-        (``current_saturated`` as 0/1, the last row unused); fresh after every step, never
+        (``current_saturated`` as 0/1, the last row zeros); fresh after every step, never
         written again (cached)."""
         if self._rows is None:
             rows = np.empty((len(OUTPUT_ROWS), 6))
@@ -639,3 +640,138 @@ class PlantModel:
     def energy_j(self) -> float:
         """Mechanical energy incl. rotor spin at the current state [J]."""
         return float(plant_energy(self.platform, self._x[:6], self._x[6:]))
+
+
+class PlantBatch:
+    """``N`` plants, each with its own platform (as-built legs), stepped as one batch.
+
+    Parameters
+    ----------
+    platforms : sequence of Platform
+        One per plant (e.g. draws of :func:`stewart_model.asbuilt.draw_as_built`); every
+        per-leg and platform parameter may differ.
+    config : PlantConfig, optional
+        Shared numerical settings (``backend`` must be ``compiled``).
+    poses, twists : array_like (N, 6) or (6,), optional
+        Initial states (default: neutral pose, at rest).
+
+    Notes
+    -----
+    One compiled call steps all plants in turn, each with the arithmetic of a single
+    :class:`PlantModel` step (its leg table and constants, the same compiled functions), so
+    plant ``n`` of a batch follows ``PlantModel(platforms[n], ...)`` bit for bit (a test).
+    What a batch saves is the per-step Python of ``N`` models: the per-plant cost falls
+    towards the compiled step's. A step is atomic: if any plant fails (non-finite current,
+    singular mass matrix, non-finite state) no plant advances and the error names them.
+    """
+
+    def __init__(self, platforms: Sequence[Platform], config: Optional[PlantConfig] = None,
+                 poses: Optional[ArrayLike] = None, twists: Optional[ArrayLike] = None
+                 ) -> None:
+        from . import _compiled              # numba import and compile only when used
+        self.platforms = tuple(platforms)
+        if not self.platforms:
+            raise ParameterError('PlantBatch: needs at least one platform, got none.')
+        self.config = config or PlantConfig()
+        if self.config.backend != 'compiled':
+            raise ParameterError(f'PlantBatch: runs compiled only; PlantConfig.backend is '
+                                 f'{self.config.backend!r} (valid: \'compiled\').')
+        self._jit = _compiled
+        _compiled.ensure_loaded(self.platforms[0])
+        packed = [_compiled.pack_constants(p, self.config) for p in self.platforms]
+        self._legs = np.ascontiguousarray(np.stack([lt for lt, _ in packed]))
+        self._consts = np.ascontiguousarray(np.stack([c for _, c in packed]))
+        self._ws = _compiled.plant_workspace()
+        self._status = np.zeros(len(self.platforms), dtype=np.int64)
+        self.reset(np.zeros(6) if poses is None else poses, twists)
+
+    @property
+    def size(self) -> int:
+        """Number of plants ``N``."""
+        return len(self.platforms)
+
+    def reset(self, poses: ArrayLike, twists: Optional[ArrayLike] = None,
+              time_s: float = 0.0) -> None:
+        """Set every state: poses and twists (N, 6) or (6,) for all; the time [s]."""
+        n = self.size
+        p = np.broadcast_to(np.asarray(poses, dtype=float), (n, 6))
+        v = (np.zeros((n, 6)) if twists is None
+             else np.broadcast_to(np.asarray(twists, dtype=float), (n, 6)))
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+            raise InvalidInputError('PlantBatch.reset: non-finite poses or twists.')
+        self._x = np.ascontiguousarray(np.concatenate([p, v], axis=1))
+        self._t = float(time_s)
+        self._currents = np.zeros((n, 6))
+        self._rows: Optional[Array] = None
+
+    @property
+    def time_s(self) -> float:
+        """Time of the current states [s]."""
+        return self._t
+
+    @property
+    def states(self) -> Array:
+        """States ``(pose, twist)`` (N, 12) (a copy)."""
+        return self._x.copy()
+
+    def _check(self, bad: int, what: str) -> None:
+        if bad:
+            which = np.flatnonzero(self._status).tolist()
+            codes = {1: 'non-finite current', 2: 'singular mass matrix',
+                     3: 'non-finite state (dt too large for the end stops?)'}
+            detail = '; '.join(f'plant {k}: {codes.get(int(self._status[k]), "?")}'
+                               for k in which[:5])
+            exc = (SingularConfigurationError if all(self._status[k] == 2 for k in which)
+                   else InvalidInputError)
+            raise exc(f'PlantBatch.{what}: {len(which)} of {self.size} plants failed '
+                      f'({detail}{"; ..." if len(which) > 5 else ""}); no plant advanced.')
+
+    def step(self, currents_a: ArrayLike, dt_s: Optional[float] = None,
+             outputs: bool = False) -> None:
+        """Advance every plant by ``dt_s`` (default ``config.dt_s``) with its currents held.
+
+        Parameters
+        ----------
+        currents_a : array_like (N, 6)
+            Motor currents [A] per plant (limited as ``config.limit_current`` says).
+        dt_s : float, optional
+        outputs : bool
+            Also evaluate the outputs at the new states in the same call (then
+            :meth:`outputs` only returns them).
+        """
+        i = np.array(currents_a, dtype=float)
+        if i.shape != (self.size, 6):
+            raise InvalidInputError(f'PlantBatch.step: currents_a must have shape '
+                                    f'({self.size}, 6), got {i.shape}.')
+        dt = self.config.dt_s if dt_s is None else float(dt_s)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
+        x = self._x.copy()
+        rows = np.empty((self.size, len(OUTPUT_ROWS), 6)) if outputs else np.empty((1, 1, 1))
+        bad = self._jit.plant_advance_batch(x, i, dt / self.config.substeps,
+                                            self.config.substeps, self._legs, self._consts,
+                                            self._ws, self._status, rows, outputs)
+        self._check(bad, 'step')
+        self._x = x
+        self._t += dt
+        self._currents = i
+        self._rows = rows if outputs else None
+
+    def output_array(self) -> Array:
+        """The outputs of every plant at the current states, (N, 10, 6), rows
+        :data:`OUTPUT_ROWS` (as :meth:`PlantModel.output_array`; cached)."""
+        if self._rows is None:
+            rows = np.empty((self.size, len(OUTPUT_ROWS), 6))
+            bad = self._jit.plant_outputs_batch(self._x, self._currents, self._legs,
+                                                self._consts, self._ws, self._status, rows)
+            self._check(bad, 'output_array')
+            self._rows = rows
+        return self._rows
+
+    def outputs(self) -> PlantOutputs:
+        """:class:`PlantOutputs` of all plants: every array field with a leading (N,)."""
+        r = self.output_array()
+        return PlantOutputs(time_s=self._t, pose=r[:, 7], twist=r[:, 8], accel=r[:, 0],
+                            lengths_m=r[:, 1], length_rates_m_s=r[:, 2],
+                            screw_force_n=r[:, 3], end_stop_force_n=r[:, 4],
+                            currents_a=r[:, 5], current_saturated=r[:, 6] != 0.0)
