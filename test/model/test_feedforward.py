@@ -109,3 +109,59 @@ def test_feedforward_parts_equal_feedforward(overrides):
                                          ff.axial_force_n, ff.current_a)):
                 np.testing.assert_array_equal(out[row], field)
             np.testing.assert_array_equal(jac, ff.jacobian)
+
+
+# ------------------------------------------------------------------- batches (N, 6)
+
+@pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
+@pytest.mark.parametrize('model', FEEDFORWARD_MODELS)
+def test_batch_equals_the_numpy_batch_path(model, overrides):
+    """The compiled loop over samples against the three public calls on (N, 6) arrays (the
+    numpy batch path), on samples with tensile legs (sign re-solves) among them."""
+    plat = make_platform(**overrides)
+    pose, twist, accel = _samples(22, n=200)
+    ff = feedforward(plat, pose, twist, accel, model)
+    kin = inverse_kinematics(plat, pose, twist, accel)
+    np.testing.assert_allclose(ff.lengths_m, kin.lengths_m, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ff.length_rates_m_s, kin.length_rates_m_s, atol=1e-14)
+    np.testing.assert_allclose(ff.length_accels_m_s2, kin.length_accels_m_s2, atol=1e-13)
+    np.testing.assert_allclose(ff.leg_spin_accels_rad_s2, kin.leg_spin_accels_rad_s2,
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ff.jacobian, leg_jacobian(plat, pose), atol=1e-15)
+    np.testing.assert_allclose(ff.jacobian_condition, np.linalg.cond(ff.jacobian), rtol=1e-10)
+    if model == 'none':
+        assert not ff.axial_force_n.any() and not ff.current_a.any()
+        return
+    ref = inverse_dynamics(plat, pose, twist, accel, model)
+    if model == 'enhanced' and not overrides:
+        assert ref.friction_iterations > 1           # the sign re-solve ran
+    cur = motor_current(plat, ref.axial_force_n, kin.length_rates_m_s, kin.length_accels_m_s2,
+                        kin.leg_spin_accels_rad_s2).current_a
+    np.testing.assert_allclose(ff.axial_force_n, ref.axial_force_n, rtol=1e-11, atol=1e-8)
+    np.testing.assert_allclose(ff.current_a, cur, rtol=1e-11, atol=1e-10)
+
+
+def test_batch_sample_equals_the_single_sample_call(platform):
+    """Sample k of a batch is the single-sample call of sample k, bit for bit."""
+    pose, twist, accel = _samples(23, n=20)
+    for model in FEEDFORWARD_MODELS:
+        batch = feedforward(platform, pose, twist, accel, model)
+        for k in range(len(pose)):
+            one = feedforward(platform, pose[k], twist[k], accel[k], model)
+            for name in ('lengths_m', 'length_rates_m_s', 'length_accels_m_s2',
+                         'leg_spin_accels_rad_s2', 'jacobian', 'axial_force_n', 'current_a'):
+                assert getattr(one, name).tobytes() == getattr(batch, name)[k].tobytes(), (
+                    model, k, name)
+            assert one.jacobian_condition == batch.jacobian_condition[k]
+
+
+def test_batch_without_condition_and_bad_input(platform):
+    pose, twist, accel = _samples(24, n=5)
+    ff = feedforward(platform, pose, twist, accel, 'enhanced', condition=False)
+    assert np.isnan(ff.jacobian_condition).all() and ff.axial_force_n.shape == (5, 6)
+    bad = accel.copy()
+    bad[3, 2] = np.inf
+    with pytest.raises(InvalidInputError, match='first bad sample 3'):
+        feedforward(platform, pose, twist, bad, 'enhanced')
+    with pytest.raises(InvalidInputError, match=r'\(5, 6\)'):
+        feedforward(platform, pose, twist[:4], accel, 'enhanced')

@@ -177,11 +177,61 @@ def _constants_row(L: Array, i: int):
     return (L[i, 9], L[i, 10], L[i, 11], L[i, 12], L[i, 13], L[i, 14], L[i, 15], L[i, 16])
 
 
-# Tuples in and out of rows of 2-D arrays (per-leg kernel results kept for a later stage).
+# Tuples in and out of rows of 2-D arrays (per-leg kernel results kept for a later stage),
+# one statement per entry: a loop over a tuple indexes it at run time, far slower.
 @njit(**_JIT)
-def _put(A: Array, i: int, t) -> None:
-    for k in range(len(t)):
-        A[i, k] = t[k]
+def _put6(A: Array, i: int, t) -> None:
+    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
+    A[i, 4] = t[4]; A[i, 5] = t[5]
+
+
+@njit(**_JIT)
+def _put7(A: Array, i: int, t) -> None:
+    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
+    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]
+
+
+@njit(**_JIT)
+def _put9(A: Array, i: int, t) -> None:
+    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
+    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
+    A[i, 8] = t[8]
+
+
+@njit(**_JIT)
+def _put12(A: Array, i: int, t) -> None:
+    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
+    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
+    A[i, 8] = t[8]; A[i, 9] = t[9]; A[i, 10] = t[10]; A[i, 11] = t[11]
+
+
+@njit(**_JIT)
+def _put14(A: Array, i: int, t) -> None:
+    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
+    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
+    A[i, 8] = t[8]; A[i, 9] = t[9]; A[i, 10] = t[10]; A[i, 11] = t[11]
+    A[i, 12] = t[12]; A[i, 13] = t[13]
+
+
+@njit(**_JIT)
+def _put21(A: Array, i: int, t) -> None:
+    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
+    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
+    A[i, 8] = t[8]; A[i, 9] = t[9]; A[i, 10] = t[10]; A[i, 11] = t[11]
+    A[i, 12] = t[12]; A[i, 13] = t[13]; A[i, 14] = t[14]; A[i, 15] = t[15]
+    A[i, 16] = t[16]; A[i, 17] = t[17]; A[i, 18] = t[18]; A[i, 19] = t[19]
+    A[i, 20] = t[20]
+
+
+@njit(**_JIT)
+def _put26(A: Array, i: int, t) -> None:
+    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
+    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
+    A[i, 8] = t[8]; A[i, 9] = t[9]; A[i, 10] = t[10]; A[i, 11] = t[11]
+    A[i, 12] = t[12]; A[i, 13] = t[13]; A[i, 14] = t[14]; A[i, 15] = t[15]
+    A[i, 16] = t[16]; A[i, 17] = t[17]; A[i, 18] = t[18]; A[i, 19] = t[19]
+    A[i, 20] = t[20]; A[i, 21] = t[21]; A[i, 22] = t[22]; A[i, 23] = t[23]
+    A[i, 24] = t[24]; A[i, 25] = t[25]
 
 
 @njit(**_JIT)
@@ -349,6 +399,7 @@ _WS_BLOCKS = (
     ('DIRS', 6),     # regularised friction directions (6, 6)
     ('LU', 6),       # factors of the forward-dynamics matrix (6, 6)
     ('TQ', 6),       # joint friction torques (6, 6)
+    ('LOADS', 6),    # body loads (exact inverse dynamics) (6, 9)
     ('H', 1), ('G', 1), ('LEN', 1), ('LDOT', 1), ('LDD0', 1), ('SPIN', 1), ('FSTOP', 1),
     ('KEY', 1), ('VALID', 1),
     ('PIV', 1), ('BASE', 1), ('ACCEL', 1), ('KS', 1), ('SGN', 1), ('KSP', 1), ('KSM', 1),
@@ -367,7 +418,8 @@ def _rows():
 
 
 _ROW, WORKSPACE_ROWS = _rows()
-(W_Y, W_YSP, W_JT, W_M, W_POSE, W_VEL, W_ACC0, W_DIRS, W_LU, W_TQ, W_H, W_G, W_LEN, W_LDOT,
+(W_Y, W_YSP, W_JT, W_M, W_POSE, W_VEL, W_ACC0, W_DIRS, W_LU, W_TQ, W_LOADS, W_H, W_G, W_LEN,
+ W_LDOT,
  W_LDD0, W_SPIN, W_FSTOP, W_KEY, W_VALID, W_PIV, W_BASE, W_ACCEL, W_KS, W_SGN, W_KSP, W_KSM,
  W_D, W_T, W_QF, W_TORQUE, W_DRIVE, W_TNET, W_FSCREW, W_WK, W_K1, W_K2, W_K3, W_K4, W_XS,
  W_XNEW, W_CUR) = (_ROW[b[0]] for b in _WS_BLOCKS)
@@ -484,12 +536,12 @@ def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
         _unit_column(Y, Ysp, Jt, 5, i, _velocity_leg(pg, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), d_l, d_u)
         a0 = _rest_accels_leg(ag, gg, d_l, d_u)
         ld0 = _loads_leg(pg, vg, a0, _constants_row(L, i), g)
-        for q in range(9):
-            G[6 * q + i] = ld0[q]
-        _put(POSE, i, pg)
-        _put(VEL, i, vg)
-        _put(ACC0, i, a0)
-        _put(DIRS, i, _dirs_leg(vg, w0, w1, w2, inv_reg, sqrt, math.tanh, _maximum, _regdir))
+        G[i], G[6 + i], G[12 + i], G[18 + i], G[24 + i] = ld0[0], ld0[1], ld0[2], ld0[3], ld0[4]
+        G[30 + i], G[36 + i], G[42 + i], G[48 + i] = ld0[5], ld0[6], ld0[7], ld0[8]
+        _put21(POSE, i, pg)
+        _put14(VEL, i, vg)
+        _put9(ACC0, i, a0)
+        _put6(DIRS, i, _dirs_leg(vg, w0, w1, w2, inv_reg, sqrt, math.tanh, _maximum, _regdir))
         ws[W_LEN, i], ws[W_LDOT, i], ws[W_LDD0, i] = pg[6], vg[6], ag[3]
         ws[W_SPIN, i] = math.tanh(vg[6] / v_reg)
         ws[W_FSTOP, i] = _end_stop_leg(pg[6], vg[6], c[C_L_MIN], c[C_L_MAX], c[C_K_STOP],
@@ -640,7 +692,7 @@ def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
                 rg = _reactions_leg(pg, ld, f_screw[i] + ws[W_FSTOP, i], _row6(TQ, i), d_l,
                                     d_u)
                 tq = _friction_leg(rg, _row6(DIRS, i), L[i, L_C_S], L[i, L_C_U], math.sqrt)
-                _put(TQ, i, tq)
+                _put6(TQ, i, tq)
                 T[i], T[6 + i], T[12 + i] = tq[0] + tq[3], tq[1] + tq[4], tq[2] + tq[5]
             # Q_fric = J_w^T (tau_S + tau_U) - [0; sum tau_U]  (dynamics._friction_q)
             for i in range(6):
@@ -935,7 +987,7 @@ def _jacobian_lengths_into(P: Array, legs: Array, zh: float, J: Array, lengths: 
     R = _rotation_entries(P[3], P[4], P[5])
     for i in range(6):
         lg = _length_leg(R, P[0], P[1], P[2] + zh, _geometry_row(legs, i), math.sqrt)
-        _put(J, i, _jacobian_rows(lg))
+        _put6(J, i, _jacobian_rows(lg))
         lengths[i] = lg[6]
 
 
@@ -1057,52 +1109,102 @@ def pack_feedforward_constants(platform: _plant.Platform) -> Array:
 @njit(**_JIT)
 def _enhanced_rows(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2: float,
                    dc, L: Array, paper: bool, s_b: Array, s_t: Array, dirs: Array,
-                   out: Array, upto: int) -> None:
-    """Columns ``0:upto`` of :func:`_enhanced_leg` per leg into the rows of ``out``."""
+                   out: Array, all_columns: bool) -> None:
+    """:func:`_enhanced_leg` per leg into the rows of ``out``: all 26 columns, or the first
+    12 (what depends on the normal-load signs)."""
     for i in range(6):
         t = _enhanced_leg(_row21(pose, i), _row14(vel, i), _row7(acc, i), w0, w1, w2, dc,
                           _constants_row(L, i), paper, s_b[i], s_t[i], _row6(dirs, i))
-        for k in range(upto):
-            out[i, k] = t[k]
+        if all_columns:
+            _put26(out, i, t)
+        else:
+            _put12(out, i, t)
+
+
+@njit(**_JIT)
+def _legs_system(E: Array, c0: int, W: Array, c1: int, a: Array, b: Array) -> None:
+    """``a = E[:, c0:c0 + 6]^T`` and ``b = W - (sum over legs of E[:, c1:c1 + 6])`` (the sums
+    leg by leg from zero, as ``E.sum(axis=0)``)."""
+    for j in range(6):
+        s = 0.0
+        for i in range(6):
+            a[j, i] = E[i, c0 + j]
+            s += E[i, c1 + j]
+        b[j] = W[j] - s
+
+
+@njit(**_JIT)
+def _enhanced_solve_into(pose: Array, vel: Array, acc: Array, w0: float, w1: float,
+                         w2: float, W: Array, dc, legs_arr: Array, paper: bool,
+                         S: Array, F: Array) -> bool:
+    """One sample of ``dynamics._enhanced_solve``: ``F`` [N] into ``F``; False if singular.
+
+    Only ``F`` is computed (with friction, the friction-free solution is not needed).
+
+    ``S`` (>= 22, 26) scratch: rows 0-5 the legs' terms, 6-11 the directions, 12-17 the 6x6
+    system, 18 the right-hand side, 19-20 the normal-load signs, 21 pivots.
+    """
+    friction = dc.any_friction
+    E = S[0:6]
+    dirs = S[6:12]
+    a = S[12:18]
+    b = S[18]
+    s_b, s_t, piv = S[19], S[20], S[21]
+    for i in range(6):
+        _put6(dirs, i, _dirs_leg(_row14(vel, i), w0, w1, w2, dc.inv_reg, math.sqrt, math.tanh,
+                                _maximum, _regdir))
+        s_b[i] = 1.0
+        s_t[i] = 1.0
+    _enhanced_rows(pose, vel, acc, w0, w1, w2, dc, legs_arr, paper, s_b, s_t, dirs, E, True)
+    if not friction:                                  # the friction-free system is the one
+        _legs_system(E, 12, W, 18, a, b)
+        if not _lu6(a, piv):
+            return False
+        _lu_solve6(a, piv, b)
+        for i in range(6):
+            F[i] = b[i]
+        return True
+    _legs_system(E, 0, W, 6, a, b)
+    if not _lu6(a, piv):
+        return False
+    _lu_solve6(a, piv, b)
+    lo, hi, big = math.inf, -math.inf, -math.inf
+    for i in range(6):
+        F[i] = b[i]
+        lo = min(lo, F[i])
+        hi = max(hi, -E[i, 24])
+        big = max(big, E[i, 25])
+    if lo >= max(hi, big):                         # every joint load compressive
+        return True
+    for _ in range(6):
+        same = True
+        for i in range(6):
+            nb = 1.0 if F[i] + E[i, 24] >= 0.0 else -1.0
+            nt = 1.0 if F[i] - E[i, 25] >= 0.0 else -1.0
+            if nb != s_b[i] or nt != s_t[i]:
+                same = False
+            s_b[i], s_t[i] = nb, nt
+        if same:
+            break
+        _enhanced_rows(pose, vel, acc, w0, w1, w2, dc, legs_arr, paper, s_b, s_t, dirs, E,
+                       False)
+        _legs_system(E, 0, W, 6, a, b)
+        if not _lu6(a, piv):
+            return False
+        _lu_solve6(a, piv, b)
+        for i in range(6):
+            F[i] = b[i]
+    return True
 
 
 @njit(**_JIT)
 def _enhanced_solve(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2: float,
                     W: Array, dc, legs_arr: Array, paper: bool) -> Tuple[Array, bool]:
-    """One sample of ``dynamics._enhanced_solve``: ``F`` [N] and ``ok`` (False if singular)."""
-    friction = dc.any_friction
-    dirs = np.empty((6, 6))
-    for i in range(6):
-        _put(dirs, i, _dirs_leg(_row14(vel, i), w0, w1, w2, dc.inv_reg, math.sqrt, math.tanh,
-                                _maximum, _regdir))
-    ones = np.ones(6)
-    L = np.empty((6, 26))
-    _enhanced_rows(pose, vel, acc, w0, w1, w2, dc, legs_arr, paper, ones, ones, dirs, L, 26)
-    S = L.sum(axis=0)
-    lax, bua = L[:, 24].copy(), L[:, 25].copy()
-    F, ok = _solve6(L[:, 12:18].T.copy(), W - S[18:24])             # without friction
-    if not ok:
-        return F, False
-    if friction:
-        F, ok = _solve6(L[:, 0:6].T.copy(), W - S[6:12])
-        if not ok:
-            return F, False
-        compressive = np.min(F) >= max(np.max(-lax), np.max(bua))
-        if not compressive:
-            s_b = np.ones(6)
-            s_t = np.ones(6)
-            for _ in range(6):
-                nb = np.where(F + lax >= 0.0, 1.0, -1.0)
-                nt = np.where(F - bua >= 0.0, 1.0, -1.0)
-                if np.array_equal(nb, s_b) and np.array_equal(nt, s_t):
-                    break
-                s_b, s_t = nb, nt
-                _enhanced_rows(pose, vel, acc, w0, w1, w2, dc, legs_arr, paper, s_b, s_t,
-                               dirs, L, 12)
-                F, ok = _solve6(L[:, 0:6].T.copy(), W - L[:, 6:12].sum(axis=0))
-                if not ok:
-                    return F, False
-    return F, True
+    """:func:`_enhanced_solve_into` with its own scratch: ``(F, ok)``."""
+    F = np.zeros(6)
+    ok = _enhanced_solve_into(pose, vel, acc, w0, w1, w2, W, dc, legs_arr, paper,
+                              np.empty((22, 26)), F)
+    return F, ok
 
 
 @njit(**_JIT)
@@ -1143,15 +1245,13 @@ def feedforward(pose: Array, twist: Array, accel: Array, legs: Array, constants:
 # of three small arrays.
 
 @njit(**_JIT)
-def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
-                   lengths: Array, rates: Array, accels: Array, spin: Array, J: Array):
-    """IK levels of one demanded sample into ``lengths, rates, accels, spin`` (6,) and the leg
-    Jacobian ``J`` (6, 6); returns ``(R, pose, vel, acc)`` (the rotation entries and the
-    kernel groups as rows (6, 21), (6, 14), (6, 7)) for :func:`_ff_forces`."""
+def _ff_kinematics_into(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
+                        lengths: Array, rates: Array, accels: Array, spin: Array, J: Array,
+                        pose: Array, vel: Array, acc: Array):
+    """IK levels of one demanded sample into ``lengths, rates, accels, spin`` (6,), the leg
+    Jacobian ``J`` (6, 6) and the kernel groups as rows of ``pose``, ``vel``, ``acc`` (6, >=
+    21 / 14 / 7); returns the rotation entries."""
     R = _rotation_entries(P[3], P[4], P[5])
-    pose = np.empty((6, 21))
-    vel = np.empty((6, 14))
-    acc = np.empty((6, 7))
     w0, w1, w2 = V[3], V[4], V[5]
     sqrt = math.sqrt
     for i in range(6):
@@ -1161,21 +1261,46 @@ def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
         ag = _accel_leg(pg, vg, w0, w1, w2, A[0], A[1], A[2], A[3], A[4], A[5])
         gg = _angular_leg(pg, vg, ag, w0, w1, w2, A[3], A[4], A[5])
         lengths[i], rates[i], accels[i], spin[i] = pg[6], vg[6], ag[3], gg[0]
-        _put(J, i, _jacobian_rows(pg))
-        _put(pose, i, pg)
-        _put(vel, i, vg)
-        _put(acc, i, ag)
+        _put6(J, i, _jacobian_rows(pg))
+        _put21(pose, i, pg)
+        _put14(vel, i, vg)
+        _put7(acc, i, ag)
+    return R
+
+
+@njit(**_JIT)
+def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
+                   lengths: Array, rates: Array, accels: Array, spin: Array, J: Array):
+    """IK levels of one demanded sample into ``lengths, rates, accels, spin`` (6,) and the leg
+    Jacobian ``J`` (6, 6); returns ``(R, pose, vel, acc)`` (the rotation entries and the
+    kernel groups as rows (6, 21), (6, 14), (6, 7)) for :func:`_ff_forces`."""
+    pose = np.empty((6, 21))
+    vel = np.empty((6, 14))
+    acc = np.empty((6, 7))
+    R = _ff_kinematics_into(P, V, A, legs_arr, zh, lengths, rates, accels, spin, J, pose, vel,
+                            acc)
     return R, pose, vel, acc
 
 
 @njit(**_JIT)
-def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
-               J: Array, rates: Array, accels: Array, spin: Array, force: Array,
-               current: Array) -> bool:
-    """Axial force and motor current of one demanded sample for the groups of
-    :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if a 6x6 system is
-    singular. ``model`` indexes :data:`FEEDFORWARD_MODELS` (0: zeros). Per-leg masses,
-    friction and screw friction angles come from the leg table."""
+def _ff_currents(c: Array, legs_arr: Array, force: Array, rates: Array, accels: Array,
+                 spin: Array, current: Array) -> None:
+    """Motor currents (``actuator._torque``, leg by leg) for the axial forces ``force``."""
+    act = _ActuatorConstants(c[F_ACTUATOR], c[F_ACTUATOR + 1], c[F_ACTUATOR + 2],
+                             c[F_ACTUATOR + 3], c[F_ACTUATOR + 4])
+    k_t = c[F_K_T]
+    for i in range(6):
+        current[i] = _torque(act, legs_arr[i, L_PHI], force[i], rates[i], accels[i],
+                             spin[i]) / k_t
+
+
+@njit(**_JIT)
+def _ff_forces_into(R, pose: Array, vel: Array, acc: Array, V: Array, A: Array,
+                    legs_arr: Array, c: Array, model: int, J: Array, rates: Array,
+                    accels: Array, spin: Array, force: Array, current: Array,
+                    S: Array) -> bool:
+    """:func:`_ff_forces` with the scratch ``S`` (>= 22, 26) of
+    :func:`_enhanced_solve_into`."""
     for i in range(6):
         force[i] = 0.0
         current[i] = 0.0
@@ -1187,30 +1312,49 @@ def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array,
         (c[F_INERTIA], c[F_INERTIA + 1], c[F_INERTIA + 2], c[F_INERTIA + 3],
          c[F_INERTIA + 4], c[F_INERTIA + 5], c[F_INERTIA + 6], c[F_INERTIA + 7],
          c[F_INERTIA + 8]), c[F_MASS])
-    act = _ActuatorConstants(c[F_ACTUATOR], c[F_ACTUATOR + 1], c[F_ACTUATOR + 2],
-                             c[F_ACTUATOR + 3], c[F_ACTUATOR + 4])
-    k_t = c[F_K_T]
-    phi = legs_arr[:, L_PHI].copy()
     w0, w1, w2 = V[3], V[4], V[5]
     # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.platform_wrench)
     Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
-    W = np.empty(6)
+    W = S[22]
     for i in range(6):
         s = hp[i]
         for j in range(6):
             s += Mp[i][j] * A[j]
         W[i] = s
+    f = S[23]
     if model == 1:
-        f, ok = _solve6(J.T.copy(), W)
-    else:
-        f, ok = _enhanced_solve(pose, vel, acc, w0, w1, w2, W, dc, legs_arr, model == 3)
-    if not ok:
+        a, piv = S[12:18], S[21]
+        for i in range(6):
+            for j in range(6):
+                a[i, j] = J[j, i]
+            f[i] = W[i]
+        if not _lu6(a, piv):
+            return False
+        _lu_solve6(a, piv, f)
+    elif not _enhanced_solve_into(pose, vel, acc, w0, w1, w2, W, dc, legs_arr, model == 3, S,
+                                  f):
         return False
-    cur = _torque(act, phi, f, rates, accels, spin) / k_t
     for i in range(6):
         force[i] = f[i]
-        current[i] = cur[i]
+    _ff_currents(c, legs_arr, force, rates, accels, spin, current)
     return True
+
+
+@njit(**_JIT)
+def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
+               J: Array, rates: Array, accels: Array, spin: Array, force: Array,
+               current: Array) -> bool:
+    """Axial force and motor current of one demanded sample for the groups of
+    :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if a 6x6 system is
+    singular. ``model`` indexes :data:`FEEDFORWARD_MODELS` (0: zeros). Per-leg masses,
+    friction and screw friction angles come from the leg table."""
+    ok = _ff_forces_into(R, pose, vel, acc, V, A, legs_arr, c, model, J, rates, accels, spin,
+                         force, current, np.empty((24, 26)))
+    if not ok:
+        for i in range(6):
+            force[i] = 0.0
+            current[i] = 0.0
+    return ok
 
 
 @njit(**_JIT)
@@ -1231,6 +1375,154 @@ def feedforward_into(pose: Array, twist: Array, accel: Array, legs: Array, const
     False (forces and currents zero) if the model's 6x6 system is singular.
     """
     return _feedforward_into(pose, twist, accel, legs, constants, model, out, jacobian)
+
+
+# ------------------------------------------------------------ exact inverse dynamics
+
+#: Status codes of the compiled inverse dynamics and the batch feedforward.
+ID_OK, ID_SINGULAR, ID_NOT_CONVERGED = 0, 2, 4
+
+_FRICTION_RTOL = _dyn.FRICTION_RTOL
+_FRICTION_ATOL_N = _dyn.FRICTION_ATOL_N
+_FRICTION_MAX_ITERATIONS = _dyn.FRICTION_MAX_ITERATIONS
+
+
+@njit(**_JIT)
+def _exact_into(P: Array, V: Array, A: Array, L: Array, c: Array, ws: Array, F: Array) -> int:
+    """Exact inverse dynamics of one sample (``dynamics._exact_solve``): the axial forces
+    into ``F``; :data:`ID_OK`, :data:`ID_SINGULAR` or :data:`ID_NOT_CONVERGED`.
+
+    Kane's equations ``J_l^T F + Q_fric = M accel + h`` with the state terms of the plant
+    (:func:`_state_terms`, plant constants ``c``), the joint-friction magnitudes iterated to
+    the fixed point with the tolerances of ``dynamics.FRICTION_*``. The numpy batch path
+    iterates each block of samples until all converged; this one each sample: the two agree
+    to the tolerance.
+    """
+    x = ws[W_XS]
+    for j in range(6):
+        x[j] = P[j]
+        x[6 + j] = V[j]
+    if not _same_state(x, ws):
+        _state_terms(x, L, c, ws)
+    Y = ws[W_Y:W_Y + 6]
+    Jt = ws[W_JT:W_JT + 6]
+    M = ws[W_M:W_M + 6]
+    LU = ws[W_LU:W_LU + 6]
+    TQ = ws[W_TQ:W_TQ + 6]
+    LOADS = ws[W_LOADS:W_LOADS + 6]
+    POSE = ws[W_POSE:W_POSE + 6]
+    DIRS = ws[W_DIRS:W_DIRS + 6]
+    piv, q, qf, D, T = ws[W_PIV], ws[W_BASE], ws[W_QF], ws[W_D], ws[W_T]
+    for i in range(6):
+        for j in range(6):
+            LU[i, j] = Jt[i, j]
+    if not _lu6(LU, piv):
+        return ID_SINGULAR
+    for i in range(6):                                # M accel + h
+        s = ws[W_H, i]
+        for j in range(6):
+            s += M[i, j] * A[j]
+        q[i] = s
+    _lu_solve6(LU, piv, q)                            # F without friction
+    for i in range(6):
+        F[i] = q[i]
+    if not c[C_JOINT_FRICTION] > 0.0:
+        return ID_OK
+    d_l, d_u, g = c[C_D_L], c[C_D_U], c[C_G]
+    for j in range(54):                               # body loads at accel: J_b accel
+        D[j] = 0.0
+    for k in range(6):
+        ak = A[k]
+        for j in range(54):
+            D[j] += ak * Y[k, j]
+    for i in range(6):
+        dd = (D[i], D[6 + i], D[12 + i], D[18 + i], D[24 + i], D[30 + i], D[36 + i],
+              D[42 + i], D[48 + i])
+        _put9(LOADS, i, _loads_leg(_row21(POSE, i), _row14(ws[W_VEL:W_VEL + 6], i),
+                                  _accel_sum_leg(_row9(ws[W_ACC0:W_ACC0 + 6], i), dd),
+                                  _constants_row(L, i), g))
+        for k in range(6):
+            TQ[i, k] = 0.0
+    for _ in range(_FRICTION_MAX_ITERATIONS):
+        for i in range(6):
+            rg = _reactions_leg(_row21(POSE, i), _row9(LOADS, i), F[i], _row6(TQ, i), d_l, d_u)
+            tq = _friction_leg(rg, _row6(DIRS, i), L[i, L_C_S], L[i, L_C_U], math.sqrt)
+            _put6(TQ, i, tq)
+            T[i], T[6 + i], T[12 + i] = tq[0] + tq[3], tq[1] + tq[4], tq[2] + tq[5]
+        for i in range(6):                            # Q_fric (dynamics._friction_q)
+            s = 0.0
+            for k in range(18):
+                s += Y[i, 36 + k] * T[k]
+            qf[i] = s
+        for i in range(6):
+            qf[3] -= TQ[i, 3]
+            qf[4] -= TQ[i, 4]
+            qf[5] -= TQ[i, 5]
+        _lu_solve6(LU, piv, qf)
+        change, big = 0.0, 0.0
+        for i in range(6):
+            f = q[i] - qf[i]
+            change = max(change, abs(f - F[i]))
+            big = max(big, abs(f))
+            F[i] = f
+        if change <= _FRICTION_RTOL * big + _FRICTION_ATOL_N:
+            return ID_OK
+    return ID_NOT_CONVERGED
+
+
+# ------------------------------------------------------------------ batch feedforward
+
+#: Models of :func:`feedforward_batch`: :data:`FEEDFORWARD_MODELS` and ``exact``.
+BATCH_MODELS = FEEDFORWARD_MODELS + ('exact',)
+_EXACT = len(FEEDFORWARD_MODELS)
+
+
+@njit(**_JIT)
+def _feedforward_batch(P: Array, V: Array, A: Array, L: Array, ffc: Array, pc: Array,
+                       model: int, with_condition: bool, rows: Array, J: Array, cond: Array,
+                       status: Array) -> int:
+    N = P.shape[0]
+    S = np.empty((24, 26))
+    buf = np.empty((6, 6))
+    pose, vel, acc = np.empty((6, 21)), np.empty((6, 14)), np.empty((6, 7))
+    ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
+    bad = 0
+    for n in range(N):
+        p, v, a, Jn = P[n], V[n], A[n], J[n]
+        R = _ff_kinematics_into(p, v, a, L, ffc[F_ZH], buf[0], buf[1], buf[2], buf[3], Jn,
+                                pose, vel, acc)
+        if model == _EXACT:
+            st = _exact_into(p, v, a, L, pc, ws, buf[4])
+            if st == ID_OK:
+                _ff_currents(ffc, L, buf[4], buf[1], buf[2], buf[3], buf[5])
+        else:
+            ok = _ff_forces_into(R, pose, vel, acc, v, a, L, ffc, model, Jn, buf[1], buf[2],
+                                 buf[3], buf[4], buf[5], S)
+            st = ID_OK if ok else ID_SINGULAR
+        if st != ID_OK:
+            bad += 1
+            for i in range(6):
+                buf[4, i] = math.nan
+                buf[5, i] = math.nan
+        status[n] = st
+        for k in range(6):
+            for i in range(6):
+                rows[k, n, i] = buf[k, i]
+        cond[n] = _condition6(Jn) if with_condition else math.nan
+    return bad
+
+
+def feedforward_batch(pose: Array, twist: Array, accel: Array, legs: Array,
+                      ff_constants: Array, plant_constants: Array, model: int,
+                      with_condition: bool, rows: Array, jacobian: Array, condition: Array,
+                      status: Array) -> int:
+    """The single-sample feedforward of :data:`BATCH_MODELS` ``[model]`` for N samples
+    ((N, 6) float arrays): ``rows`` (6, N, 6) lengths, rates, accelerations, spin
+    accelerations, forces, currents (NaN forces and currents where ``status`` is not
+    :data:`ID_OK`); ``jacobian`` (N, 6, 6); ``condition`` (N,) (NaN unless
+    ``with_condition``); returns the number of failed samples."""
+    return _feedforward_batch(pose, twist, accel, legs, ff_constants, plant_constants, model,
+                              with_condition, rows, jacobian, condition, status)
 
 
 # --------------------------------------------------------------------------- loading
@@ -1276,6 +1568,12 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)
     condition6(np.eye(6))
     ffc = pack_feedforward_constants(platform)
+    z2 = np.zeros((2, 6))
+    for model in range(len(BATCH_MODELS)):
+        for cond in (False, True):
+            feedforward_batch(z2, z2, z2, legs, ffc, consts, model, cond,
+                              np.zeros((6, 2, 6)), np.zeros((2, 6, 6)), np.zeros(2),
+                              np.zeros(2, dtype=np.int64))
     for model in range(len(FEEDFORWARD_MODELS)):
         feedforward(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model)
         feedforward_into(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model,

@@ -1,11 +1,12 @@
-"""Feedforward of one demanded sample in one call: IK, axial forces and motor currents.
+"""Feedforward in one call: IK, axial forces and motor currents, one sample or a batch.
 
 What a 1 kHz controller needs per step, ``inverse_kinematics`` + ``inverse_dynamics`` +
 ``motor_current`` (eqs 15-37), computed by the same kernels compiled
 (:mod:`stewart_model._compiled`) instead of through three interpreted calls: a few
-microseconds instead of ~0.2 ms. ``exact`` takes the interpreted inverse dynamics (its
-friction fixed point is not compiled). ``test/model/test_feedforward.py`` holds every field
-equal to the three public calls.
+microseconds instead of ~0.2 ms. A batch (N, 6) runs the same compiled single-sample code in
+a compiled loop over the samples (about 1 us per sample for ``enhanced``); the numpy batch
+path of the three public calls is the second path it is held to
+(``test/model/test_feedforward.py``, to rounding; ``exact``: to its fixed-point tolerance).
 """
 
 from __future__ import annotations
@@ -17,9 +18,8 @@ from typing import Tuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .actuator import motor_current
-from .dynamics import MODELS, inverse_dynamics
-from .errors import InvalidInputError, SingularConfigurationError
+from .dynamics import FRICTION_MAX_ITERATIONS, MODELS
+from .errors import ConvergenceError, InvalidInputError, SingularConfigurationError
 from .geometry import Platform
 
 __all__ = ['Feedforward', 'FEEDFORWARD_MODELS', 'feedforward']
@@ -32,21 +32,22 @@ FEEDFORWARD_MODELS = ('none',) + tuple(MODELS)
 
 @dataclass(frozen=True, eq=False)
 class Feedforward:
-    """Demanded leg motion, forces and currents of one sample (arrays (6,), SI).
+    """Demanded leg motion, forces and currents (SI); ``S`` is ``()`` for one sample and
+    ``(N,)`` for a batch.
 
     Attributes
     ----------
-    lengths_m, length_rates_m_s, length_accels_m_s2 : ndarray (6,)
+    lengths_m, length_rates_m_s, length_accels_m_s2 : ndarray S + (6,)
         Actuated leg lengths [m], rates [m/s] and accelerations [m/s^2].
-    leg_spin_accels_rad_s2 : ndarray (6,)
+    leg_spin_accels_rad_s2 : ndarray S + (6,)
         Angular acceleration of each lower leg about its axis [rad/s^2] (eq 36).
-    jacobian : ndarray (6, 6)
+    jacobian : ndarray S + (6, 6)
         Leg Jacobian, rows ``[n_i, r_i x n_i]`` (``l' = J twist``).
-    jacobian_condition : float
-        Its 2-norm condition number (inf if singular).
-    axial_force_n : ndarray (6,)
+    jacobian_condition : float, or ndarray (N,) for a batch
+        Its 2-norm condition number (inf if singular; NaN if not asked for).
+    axial_force_n : ndarray S + (6,)
         Axial force of each screw on its nut [N] (zero for ``none``).
-    current_a : ndarray (6,)
+    current_a : ndarray S + (6,)
         Motor current for that force and motion [A], not limited (zero for ``none``).
     model : str
     """
@@ -62,16 +63,19 @@ class Feedforward:
     model: str
 
 
-_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, Tuple[Array, Array]]' = (
+_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, Tuple[Array, Array, Array]]' = (
     weakref.WeakKeyDictionary())
 
 
-def _constants(platform: Platform) -> Tuple[Array, Array]:
+def _constants(platform: Platform) -> Tuple[Array, Array, Array]:
+    """Leg table, feedforward constants and plant constants (the exact model's terms)."""
     c = _CONSTANTS.get(platform)
     if c is None:
         from . import _compiled
+        from .plant_dynamics import PlantConfig
         c = _CONSTANTS[platform] = (_compiled.leg_table(platform),
-                                    _compiled.pack_feedforward_constants(platform))
+                                    _compiled.pack_feedforward_constants(platform),
+                                    _compiled.pack_constants(platform, PlantConfig())[1])
     return c
 
 
@@ -84,17 +88,30 @@ def _vec6(x: ArrayLike, name: str) -> Array:
     return a
 
 
+def _batch6(x: ArrayLike, name: str, n: int) -> Array:
+    a = np.ascontiguousarray(x, dtype=float)
+    if a.shape != (n, 6) or not np.all(np.isfinite(a)):
+        where = '' if a.shape != (n, 6) else (
+            f'; first bad sample {int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])}')
+        raise InvalidInputError(f'{name}: expected ({n}, 6) finite values like pose, got '
+                                f'shape {a.shape}{where}.')
+    return a
+
+
 def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLike,
-                model: str = 'enhanced') -> Feedforward:
-    """Leg kinematics, axial forces and motor currents for one demanded sample.
+                model: str = 'enhanced', condition: bool = True) -> Feedforward:
+    """Leg kinematics, axial forces and motor currents for demanded samples.
 
     Parameters
     ----------
     platform : Platform
-    pose, twist, accel : array_like, shape (6,)
+    pose, twist, accel : array_like, shape (6,) or (N, 6)
         Demanded ``(x, y, z, roll, pitch, yaw)`` [m, rad] (``z`` heave from ``z_p0``),
         world twist [m/s, rad/s] and acceleration [m/s^2, rad/s^2].
     model : {'none', 'rigid', 'enhanced', 'enhanced_paper', 'exact'}
+    condition : bool
+        Compute the Jacobian condition number (about as much work as ``enhanced``);
+        ``False``: NaN.
 
     Returns
     -------
@@ -105,23 +122,67 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     InvalidInputError
         Unknown model, bad shape or non-finite input.
     SingularConfigurationError
-        A 6x6 system of the model is singular at the pose.
+        A 6x6 system of the model is singular at a pose.
+    ConvergenceError
+        ``exact``: the friction fixed point did not converge.
     """
     if model not in FEEDFORWARD_MODELS:
         raise InvalidInputError(f'model: {model!r} is not one of {FEEDFORWARD_MODELS}.')
-    P, V, A = _vec6(pose, 'pose'), _vec6(twist, 'twist'), _vec6(accel, 'accel')
     from . import _compiled
-    legs, consts = _constants(platform)
-    code = _compiled.FEEDFORWARD_MODELS.index(model) if model != 'exact' else 0
+    legs, consts, plant_consts = _constants(platform)
+    if np.ndim(pose) != 1 or model == 'exact':
+        return _batch(platform, pose, twist, accel, model, condition)
+    P, V, A = _vec6(pose, 'pose'), _vec6(twist, 'twist'), _vec6(accel, 'accel')
+    code = _compiled.FEEDFORWARD_MODELS.index(model)
     lengths, rates, accels, spin, J, cond, force, current, ok = _compiled.feedforward(
         P, V, A, legs, consts, code)
     if not ok:
         raise SingularConfigurationError(
             f'feedforward ({model}): the 6x6 system is singular at pose {P.tolist()}.')
-    if model == 'exact':
-        force = np.asarray(inverse_dynamics(platform, P, V, A, 'exact').axial_force_n, float)
-        current = motor_current(platform, force, rates, accels, spin).current_a
     return Feedforward(lengths_m=lengths, length_rates_m_s=rates, length_accels_m_s2=accels,
                        leg_spin_accels_rad_s2=spin, jacobian=J,
-                       jacobian_condition=float(cond), axial_force_n=force,
-                       current_a=current, model=model)
+                       jacobian_condition=float(cond) if condition else float('nan'),
+                       axial_force_n=force, current_a=current, model=model)
+
+
+def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLike,
+           model: str, condition: bool) -> Feedforward:
+    """:func:`feedforward` of (N, 6) samples (or one sample of ``exact``), compiled loop."""
+    from . import _compiled
+    legs, consts, plant_consts = _constants(platform)
+    single = np.ndim(pose) == 1
+    if single:                                     # one sample as a batch of one
+        P, V, A = (_vec6(x, name)[None] for x, name in ((pose, 'pose'), (twist, 'twist'),
+                                                        (accel, 'accel')))
+        n = 1
+    else:
+        P0 = np.asarray(pose, dtype=float)
+        if P0.ndim != 2:
+            raise InvalidInputError(f'pose: expected shape (6,) or (N, 6), got {P0.shape}.')
+        n = P0.shape[0]
+        P, V, A = _batch6(P0, 'pose', n), _batch6(twist, 'twist', n), _batch6(accel, 'accel', n)
+    rows = np.empty((6, n, 6))
+    J = np.empty((n, 6, 6))
+    cond = np.empty(n)
+    status = np.zeros(n, dtype=np.int64)
+    bad = _compiled.feedforward_batch(P, V, A, legs, consts, plant_consts,
+                                      _compiled.BATCH_MODELS.index(model), condition, rows, J,
+                                      cond, status)
+    if bad:
+        k = int(np.flatnonzero(status)[0])
+        if status[k] == _compiled.ID_NOT_CONVERGED:
+            raise ConvergenceError(
+                f'feedforward (exact): friction fixed point did not converge in '
+                f'{FRICTION_MAX_ITERATIONS} iterations for {bad} of {n} samples; first: '
+                f'sample {k}, pose {P[k].tolist()}.')
+        raise SingularConfigurationError(
+            f'feedforward ({model}): the 6x6 system is singular for {bad} of {n} samples; '
+            f'first: sample {k}, pose {P[k].tolist()}.')
+    if single:
+        return Feedforward(lengths_m=rows[0, 0], length_rates_m_s=rows[1, 0],
+                           length_accels_m_s2=rows[2, 0], leg_spin_accels_rad_s2=rows[3, 0],
+                           jacobian=J[0], jacobian_condition=float(cond[0]),
+                           axial_force_n=rows[4, 0], current_a=rows[5, 0], model=model)
+    return Feedforward(lengths_m=rows[0], length_rates_m_s=rows[1], length_accels_m_s2=rows[2],
+                       leg_spin_accels_rad_s2=rows[3], jacobian=J, jacobian_condition=cond,
+                       axial_force_n=rows[4], current_a=rows[5], model=model)
