@@ -283,9 +283,9 @@ def _random_motion(n, seed=5):
 
 
 def test_rotation_entries_equal_rotation_matrix():
-    from stewart_model.kinematics import _rotation_entries
+    from stewart_model.kinematics import rotation_entries
     for rpy in np.random.default_rng(2).uniform(-3, 3, (20, 3)):
-        np.testing.assert_allclose(np.reshape(_rotation_entries(*rpy.tolist()), (3, 3)),
+        np.testing.assert_allclose(np.reshape(rotation_entries(*rpy.tolist()), (3, 3)),
                                    rotation_matrix(rpy), rtol=0, atol=1e-15)
 
 

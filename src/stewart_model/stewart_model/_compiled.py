@@ -36,7 +36,9 @@ from numba import njit
 from numpy.typing import NDArray
 
 from . import actuator as _act
-from . import dynamics as _dyn
+from .dynamics import common as _dyc
+from .dynamics import enhanced as _dye
+from .dynamics import exact as _dyx
 from . import kinematics as _kin
 from . import plant_dynamics as _plant
 from .forward_kinematics import FK_NOT_CONVERGED, FK_OK, FK_SINGULAR
@@ -47,25 +49,25 @@ _JIT = {'cache': True, 'nogil': True}
 
 # ------------------------------------------------------------ compiled kernels (unchanged)
 
-_rotation_entries = njit(_kin._rotation_entries, **_JIT)
-_length_leg = njit(_kin._length_leg, **_JIT)
-_ujoint_leg = njit(_kin._ujoint_leg, **_JIT)
-_velocity_leg = njit(_kin._velocity_leg, **_JIT)
-_accel_leg = njit(_kin._accel_leg, **_JIT)
-_angular_leg = njit(_kin._angular_leg, **_JIT)
-_jacobian_rows = njit(_kin._jacobian_rows, **_JIT)
-_rest_accels_leg = njit(_dyn._rest_accels_leg, **_JIT)
-_accel_sum_leg = njit(_dyn._accel_sum_leg, **_JIT)
-_loads_leg = njit(_dyn._loads_leg, **_JIT)
-_reactions_leg = njit(_dyn._reactions_leg, **_JIT)
-_friction_leg = njit(_dyn._friction_leg, **_JIT)
-_regdir = njit(_dyn._regdir, **_JIT)
-_dirs_leg = njit(_dyn._dirs_leg, **_JIT)
-_platform_kernel = njit(_dyn._platform_kernel, **_JIT)
-_enhanced_leg = njit(_dyn._enhanced_leg, **_JIT)
-_end_stop_leg = njit(_plant._end_stop_leg, **_JIT)
-_euler_rates_kernel = njit(_plant._euler_rates_kernel, **_JIT)
-_torque = njit(_act._torque, **_JIT)
+_rotation_entries = njit(_kin.rotation_entries, **_JIT)
+_length_leg = njit(_kin.length_leg, **_JIT)
+_ujoint_leg = njit(_kin.ujoint_leg, **_JIT)
+_velocity_leg = njit(_kin.velocity_leg, **_JIT)
+_accel_leg = njit(_kin.accel_leg, **_JIT)
+_angular_leg = njit(_kin.angular_leg, **_JIT)
+_jacobian_rows = njit(_kin.jacobian_rows, **_JIT)
+_rest_accels_leg = njit(_dyx.rest_accels_leg, **_JIT)
+_accel_sum_leg = njit(_dyx.accel_sum_leg, **_JIT)
+_loads_leg = njit(_dyx.loads_leg, **_JIT)
+_reactions_leg = njit(_dyx.reactions_leg, **_JIT)
+_friction_leg = njit(_dyx.friction_leg, **_JIT)
+_regdir = njit(_dyc.regdir, **_JIT)
+_dirs_leg = njit(_dyc.dirs_leg, **_JIT)
+_platform_kernel = njit(_dyc.platform_kernel, **_JIT)
+_enhanced_leg = njit(_dye.enhanced_leg, **_JIT)
+_end_stop_leg = njit(_plant.end_stop_leg, **_JIT)
+_euler_rates_kernel = njit(_plant.euler_rates_kernel, **_JIT)
+_torque = njit(_act.torque_kernel, **_JIT)
 
 
 # Scalar forms of np.maximum / np.minimum / np.where, with their semantics (no NaN here).
@@ -89,19 +91,19 @@ def _sgn(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
-# The platform constants ``_platform_kernel`` reads (duck-typed ``dynamics._DynConstants``).
+# The platform constants ``_platform_kernel`` reads (duck-typed ``dynamics.common.DynConstants``).
 _PlatformConstants = namedtuple('_PlatformConstants', ('com', 'inertia', 'mass', 'g'))
 
 # ---------------------------------------------------------------- constants vector
 
 #: Columns of the per-leg table :func:`leg_table` builds: the kinematics' ``(T^p, B,
-#: u1^p)``, the dynamics' leg constants (``dynamics.LC_*`` order) and the screw friction
+#: u1^p)``, the dynamics' leg constants (``dynamics.common.LC_*`` order) and the screw friction
 #: angle ``phi = atan mu^b`` [rad].
 LEG_COLUMN_NAMES = (
     'T_x', 'T_y', 'T_z', 'B_x', 'B_y', 'B_z', 'u1_x', 'u1_y', 'u1_z',
     'm_l', 'm_u', 'it', 'da', 'c_s', 'c_u', 'rod_k', 'rod_c', 'phi')
 #: Column indices of :data:`LEG_COLUMN_NAMES`: the geometry (9 columns from ``L_GEOMETRY``),
-#: the leg constants (``dynamics.LC_SIZE`` columns from ``L_LEG_CONSTANTS``), ``phi``.
+#: the leg constants (``dynamics.common.LC_SIZE`` columns from ``L_LEG_CONSTANTS``), ``phi``.
 L_GEOMETRY, L_LEG_CONSTANTS, L_PHI = 0, 9, 17
 L_M_L, L_M_U, L_IT, L_DA, L_C_S, L_C_U = 9, 10, 11, 12, 13, 14
 
@@ -129,16 +131,16 @@ def leg_table(platform: _plant.Platform) -> Array:
     """Per-leg data of the six legs as a (6, 18) array (columns :data:`LEG_COLUMN_NAMES`).
 
     Geometry ``(T^p, B, u1^p)`` (``kinematics._KinConstants``), then masses, inertias and
-    joint friction lengths (``dynamics._DynConstants.leg_table``), then ``atan mu^b``: every
+    joint friction lengths (``dynamics.common.DynConstants.leg_table``), then ``atan mu^b``: every
     per-leg parameter the compiled paths read, so an as-built platform with different legs
     runs the same compiled code. Built once per platform (the forward kinematics asks for it
     on every call) and read-only, as the compiled functions' one signature expects.
     """
     table = _LEG_TABLES.get(platform)
     if table is None:
-        kc = _kin._kin_constants(platform)
-        dc = _dyn._dyn_constants(platform)
-        phi = np.broadcast_to(_plant._actuator_constants(platform).phi, (6,))
+        kc = _kin.kin_constants(platform)
+        dc = _dyc.dyn_constants(platform)
+        phi = np.broadcast_to(_plant.actuator_constants(platform).phi, (6,))
         table = np.ascontiguousarray(
             np.concatenate([kc.leg_table, dc.leg_table(), phi[:, None]], axis=1))
         assert table.shape == (6, len(LEG_COLUMN_NAMES))
@@ -150,9 +152,9 @@ def leg_table(platform: _plant.Platform) -> Array:
 def pack_constants(platform: _plant.Platform, config: _plant.PlantConfig
                    ) -> Tuple[Array, Array]:
     """Platform, actuator and plant settings as ``(legs (6, 18), constants)`` float arrays."""
-    kc = _kin._kin_constants(platform)
-    dc = _dyn._dyn_constants(platform)
-    ac = _plant._actuator_constants(platform)
+    kc = _kin.kin_constants(platform)
+    dc = _dyc.dyn_constants(platform)
+    ac = _plant.actuator_constants(platform)
     values = (kc.neutral_height_m, dc.d_l, dc.d_u, dc.g, float(dc.any_friction), dc.inv_reg,
               dc.mass) + dc.com + dc.inertia + (
               ac.k_t, ac.m_r, ac.v_reg, ac.lam, ac.r_b, float(ac.screw_friction),
@@ -173,7 +175,7 @@ def _geometry_row(L: Array, i: int):
 
 @njit(**_JIT)
 def _constants_row(L: Array, i: int):
-    """The leg constants of leg ``i`` (``dynamics.LC_*`` layout)."""
+    """The leg constants of leg ``i`` (``dynamics.common.LC_*`` layout)."""
     return (L[i, 9], L[i, 10], L[i, 11], L[i, 12], L[i, 13], L[i, 14], L[i, 15], L[i, 16])
 
 
@@ -504,7 +506,7 @@ def _same_state(x: Array, ws: Array) -> bool:
 @njit(**_JIT)
 def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
     """Kinematics, partial velocities, ``M``, ``h``, friction directions and end stops at
-    state ``x`` (12,) into ``ws``: one sample of ``dynamics._exact_state``."""
+    state ``x`` (12,) into ``ws``: one sample of ``dynamics.exact.exact_state``."""
     zh, d_l, d_u, g = c[C_ZH], c[C_D_L], c[C_D_U], c[C_G]
     inv_reg, v_reg = c[C_INV_REG], c[C_V_REG]
     Y = ws[W_Y:W_Y + 6]
@@ -545,7 +547,7 @@ def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
         ws[W_LEN, i], ws[W_LDOT, i], ws[W_LDD0, i] = pg[6], vg[6], ag[3]
         ws[W_SPIN, i] = math.tanh(vg[6] / v_reg)
         ws[W_FSTOP, i] = _end_stop_leg(pg[6], vg[6], c[C_L_MIN], c[C_L_MAX], c[C_K_STOP],
-                                        c[C_C_STOP], _select, _minimum, _maximum)
+                                       c[C_C_STOP], _select, _minimum, _maximum)
     # M = Y diag(weights) Y^T + Ysp diag(da) Ysp^T + M_p, each sum over columns in order.
     _kane_mass(Y, L, M)
     for i in range(6):
@@ -694,7 +696,7 @@ def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
                 tq = _friction_leg(rg, _row6(DIRS, i), L[i, L_C_S], L[i, L_C_U], math.sqrt)
                 _put6(TQ, i, tq)
                 T[i], T[6 + i], T[12 + i] = tq[0] + tq[3], tq[1] + tq[4], tq[2] + tq[5]
-            # Q_fric = J_w^T (tau_S + tau_U) - [0; sum tau_U]  (dynamics._friction_q)
+            # Q_fric = J_w^T (tau_S + tau_U) - [0; sum tau_U]  (dynamics.exact.friction_q)
             for i in range(6):
                 s = 0.0
                 for k in range(18):
@@ -1069,7 +1071,7 @@ def fk_newton(lengths_m: Array, initial_pose: Array, legs: Array, neutral_height
 #: Models :func:`feedforward` computes compiled (``exact`` stays on the interpreted path).
 FEEDFORWARD_MODELS = ('none', 'rigid', 'enhanced', 'enhanced_paper')
 
-# Duck-typed stand-ins for ``dynamics._DynConstants`` (what ``_enhanced_leg`` and
+# Duck-typed stand-ins for ``dynamics.common.DynConstants`` (what ``_enhanced_leg`` and
 # ``_platform_kernel`` read) and ``params.ActuatorParams`` (what ``actuator._torque`` reads).
 # Per-leg values (masses, friction, screw friction angle) come from the leg table.
 _DynamicsConstants = namedtuple('_DynamicsConstants', (
@@ -1096,7 +1098,7 @@ def pack_feedforward_constants(platform: _plant.Platform) -> Array:
 
     The per-leg ones are in :func:`leg_table`.
     """
-    dc = _dyn._dyn_constants(platform)
+    dc = _dyc.dyn_constants(platform)
     a = platform.actuator
     values = ((platform.neutral_height_m, dc.g, dc.l_l, dc.l_u, float(dc.any_friction),
                dc.inv_reg) + dc.com + dc.inertia
@@ -1137,7 +1139,7 @@ def _legs_system(E: Array, c0: int, W: Array, c1: int, a: Array, b: Array) -> No
 def _enhanced_solve_into(pose: Array, vel: Array, acc: Array, w0: float, w1: float,
                          w2: float, W: Array, dc, legs_arr: Array, paper: bool,
                          S: Array, F: Array) -> bool:
-    """One sample of ``dynamics._enhanced_solve``: ``F`` [N] into ``F``; False if singular.
+    """One sample of ``dynamics.enhanced.enhanced_solve``: ``F`` [N] into ``F``; False if singular.
 
     Only ``F`` is computed (with friction, the friction-free solution is not needed).
 
@@ -1152,7 +1154,7 @@ def _enhanced_solve_into(pose: Array, vel: Array, acc: Array, w0: float, w1: flo
     s_b, s_t, piv = S[19], S[20], S[21]
     for i in range(6):
         _put6(dirs, i, _dirs_leg(_row14(vel, i), w0, w1, w2, dc.inv_reg, math.sqrt, math.tanh,
-                                _maximum, _regdir))
+                                 _maximum, _regdir))
         s_b[i] = 1.0
         s_t[i] = 1.0
     _enhanced_rows(pose, vel, acc, w0, w1, w2, dc, legs_arr, paper, s_b, s_t, dirs, E, True)
@@ -1313,7 +1315,7 @@ def _ff_forces_into(R, pose: Array, vel: Array, acc: Array, V: Array, A: Array,
          c[F_INERTIA + 4], c[F_INERTIA + 5], c[F_INERTIA + 6], c[F_INERTIA + 7],
          c[F_INERTIA + 8]), c[F_MASS])
     w0, w1, w2 = V[3], V[4], V[5]
-    # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.platform_wrench)
+    # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.common.platform_wrench)
     Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
     W = S[22]
     for i in range(6):
@@ -1382,19 +1384,19 @@ def feedforward_into(pose: Array, twist: Array, accel: Array, legs: Array, const
 #: Status codes of the compiled inverse dynamics and the batch feedforward.
 ID_OK, ID_SINGULAR, ID_NOT_CONVERGED = 0, 2, 4
 
-_FRICTION_RTOL = _dyn.FRICTION_RTOL
-_FRICTION_ATOL_N = _dyn.FRICTION_ATOL_N
-_FRICTION_MAX_ITERATIONS = _dyn.FRICTION_MAX_ITERATIONS
+_FRICTION_RTOL = _dyx.FRICTION_RTOL
+_FRICTION_ATOL_N = _dyx.FRICTION_ATOL_N
+_FRICTION_MAX_ITERATIONS = _dyx.FRICTION_MAX_ITERATIONS
 
 
 @njit(**_JIT)
 def _exact_into(P: Array, V: Array, A: Array, L: Array, c: Array, ws: Array, F: Array) -> int:
-    """Exact inverse dynamics of one sample (``dynamics._exact_solve``): the axial forces
+    """Exact inverse dynamics of one sample (``dynamics.exact.exact_solve``): the axial forces
     into ``F``; :data:`ID_OK`, :data:`ID_SINGULAR` or :data:`ID_NOT_CONVERGED`.
 
     Kane's equations ``J_l^T F + Q_fric = M accel + h`` with the state terms of the plant
     (:func:`_state_terms`, plant constants ``c``), the joint-friction magnitudes iterated to
-    the fixed point with the tolerances of ``dynamics.FRICTION_*``. The numpy batch path
+    the fixed point with the tolerances of ``dynamics.exact.FRICTION_*``. The numpy batch path
     iterates each block of samples until all converged; this one each sample: the two agree
     to the tolerance.
     """
@@ -1439,8 +1441,8 @@ def _exact_into(P: Array, V: Array, A: Array, L: Array, c: Array, ws: Array, F: 
         dd = (D[i], D[6 + i], D[12 + i], D[18 + i], D[24 + i], D[30 + i], D[36 + i],
               D[42 + i], D[48 + i])
         _put9(LOADS, i, _loads_leg(_row21(POSE, i), _row14(ws[W_VEL:W_VEL + 6], i),
-                                  _accel_sum_leg(_row9(ws[W_ACC0:W_ACC0 + 6], i), dd),
-                                  _constants_row(L, i), g))
+                                   _accel_sum_leg(_row9(ws[W_ACC0:W_ACC0 + 6], i), dd),
+                                   _constants_row(L, i), g))
         for k in range(6):
             TQ[i, k] = 0.0
     for _ in range(_FRICTION_MAX_ITERATIONS):
@@ -1449,7 +1451,7 @@ def _exact_into(P: Array, V: Array, A: Array, L: Array, c: Array, ws: Array, F: 
             tq = _friction_leg(rg, _row6(DIRS, i), L[i, L_C_S], L[i, L_C_U], math.sqrt)
             _put6(TQ, i, tq)
             T[i], T[6 + i], T[12 + i] = tq[0] + tq[3], tq[1] + tq[4], tq[2] + tq[5]
-        for i in range(6):                            # Q_fric (dynamics._friction_q)
+        for i in range(6):                            # Q_fric (dynamics.exact.friction_q)
             s = 0.0
             for k in range(18):
                 s += Y[i, 36 + k] * T[k]

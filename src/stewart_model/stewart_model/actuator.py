@@ -99,8 +99,9 @@ def _friction_angle(mu: Any) -> Any:
     return math.atan(mu)
 
 
-def _torque(a: ActuatorParams, phi: Any, force: NDArray[np.float64], vel: NDArray[np.float64],
-            acc: NDArray[np.float64], spin: NDArray[np.float64]) -> NDArray[np.float64]:
+def torque_kernel(a: ActuatorParams, phi: Any, force: NDArray[np.float64],
+                  vel: NDArray[np.float64], acc: NDArray[np.float64],
+                  spin: NDArray[np.float64]) -> NDArray[np.float64]:
     """Eqs 35-37 on checked arrays: ``J (2 pi/p l'' + w_spin') + F r tan(lambda + sigma phi)``.
 
     ``phi`` = ``atan mu^b``, a float or per leg (6,) (also compiled, with a (6,) array).
@@ -211,10 +212,10 @@ def motor_torque_nm(source: ActuatorSource, force_n: ArrayLike, velocity_m_s: Ar
     ``T_m = J (2 pi / p^b l'' + w_spin') + F r^b tan(lambda + sigma phi)``.
     """
     a = _actuator(source)
-    return _torque(a, _friction_angle(a.screw_friction_coefficient), _finite('force_n', force_n),
-                   _finite('velocity_m_s', velocity_m_s),
-                   _finite('accel_m_s2', accel_m_s2),
-                   _finite('spin_accel_rad_s2', spin_accel_rad_s2))
+    return torque_kernel(a, _friction_angle(a.screw_friction_coefficient),
+                         _finite('force_n', force_n), _finite('velocity_m_s', velocity_m_s),
+                         _finite('accel_m_s2', accel_m_s2),
+                         _finite('spin_accel_rad_s2', spin_accel_rad_s2))
 
 
 @dataclass(frozen=True)
@@ -259,10 +260,10 @@ def motor_current(source: ActuatorSource, force_n: ArrayLike, velocity_m_s: Arra
     Eq 34: ``c_i = T_m / K_t``.
     """
     a = _actuator(source)
-    torque = _torque(a, _friction_angle(a.screw_friction_coefficient), _finite('force_n', force_n),
-                     _finite('velocity_m_s', velocity_m_s),
-                     _finite('accel_m_s2', accel_m_s2),
-                     _finite('spin_accel_rad_s2', spin_accel_rad_s2))
+    torque = torque_kernel(a, _friction_angle(a.screw_friction_coefficient),
+                           _finite('force_n', force_n), _finite('velocity_m_s', velocity_m_s),
+                           _finite('accel_m_s2', accel_m_s2),
+                           _finite('spin_accel_rad_s2', spin_accel_rad_s2))
     current = torque / a.torque_constant_nm_per_a
     limit = a.current_limit_a
     return ActuatorDemand(torque_nm=torque, current_a=current,

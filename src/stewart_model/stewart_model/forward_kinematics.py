@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import (ConvergenceError, InvalidInputError, SingularConfigurationError,
                      StrokeLimitError)
 from .geometry import Platform
-from .kinematics import _jacobian_flat
+from .kinematics import jacobian_flat
 
 Array = NDArray[np.float64]
 from .rotations import euler_rate_matrix
@@ -183,7 +183,7 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     J_all = np.full((N, 6, 6), np.nan)
     active = np.flatnonzero(status == FK_OK)
     if active.size:
-        J_all[active], l_now = _jacobian_flat(platform, P[active])
+        J_all[active], l_now = jacobian_flat(platform, P[active])
     else:
         l_now = np.zeros((0, 6))
     f = l_now - Lsafe[active]
@@ -209,7 +209,7 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
         step = step * scale[:, None]
         # Backtracking: halve while the residual does not decrease (at most 8 times).
         trial = Pa + step
-        J_try, l_try = _jacobian_flat(platform, trial)
+        J_try, l_try = jacobian_flat(platform, trial)
         f_try = l_try - Lsafe[active]
         res_try = np.abs(f_try).max(axis=-1)
         for _ in range(8):
@@ -218,7 +218,7 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
                 break
             step[worse] *= 0.5
             trial[worse] = Pa[worse] + step[worse]
-            J_try[worse], l_w = _jacobian_flat(platform, trial[worse])
+            J_try[worse], l_w = jacobian_flat(platform, trial[worse])
             f_try[worse] = l_w - Lsafe[active[worse]]
             res_try[worse] = np.abs(f_try[worse]).max(axis=-1)
         P[active] = trial

@@ -21,8 +21,8 @@ affine in ``accel`` with velocity-product terms.
 Implementation (docs/PERFORMANCE.md)
 ------------------------------------
 The leg equations are written once, in the per-leg *kernels*
-:func:`_pose_kernel`, :func:`_velocity_kernel`, :func:`_accel_kernel` and
-:func:`_angular_kernel`. A kernel takes and returns vector components as
+:func:`pose_kernel`, :func:`velocity_kernel`, :func:`accel_kernel` and
+:func:`angular_kernel`. A kernel takes and returns vector components as
 "scalars" and runs unchanged on
 
 * Python floats, once per leg: one sample (the 1 kHz path), where plain float
@@ -92,8 +92,8 @@ def _finite_or_raise(a: Array, name: str) -> None:
                                 f'{int(k)}, component {int(j)}; all values must be finite.')
 
 
-def _as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
-                width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
+def as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
+               width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
     """Own copy of ``x`` as (width,) for one sample or (N, width), plus the lead shape.
 
     With ``like`` (the checked pose) the sample count must match and the result
@@ -123,13 +123,13 @@ def _as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
 
 def _batch(x: ArrayLike, name: str, width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
     """Flatten ``x`` (..., width) to (N, width), checking shape and finiteness."""
-    a, lead = _as_samples(x, name, None, width)
+    a, lead = as_samples(x, name, None, width)
     return a.reshape(-1, width), lead
 
 
 # ---------------------------------------------------------------- array helpers
 
-def _cross(a: Array, b: Array) -> Array:
+def cross3(a: Array, b: Array) -> Array:
     """Cross product over the last axis with broadcasting (cheaper than np.cross)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
@@ -146,11 +146,11 @@ def _cross(a: Array, b: Array) -> Array:
     return out
 
 
-def _dot(a: Array, b: Array) -> Array:
+def dot3(a: Array, b: Array) -> Array:
     return (a * b).sum(axis=-1)
 
 
-class _Ops:
+class Ops:
     """The few non-arithmetic functions a kernel needs, for floats or for arrays."""
 
     __slots__ = ('sqrt', 'tanh', 'maximum')
@@ -159,11 +159,11 @@ class _Ops:
         self.sqrt, self.tanh, self.maximum = sqrt, tanh, maximum
 
 
-_FLOAT = _Ops(math.sqrt, math.tanh, max)
-_ARRAY = _Ops(np.sqrt, np.tanh, np.maximum)
+FLOAT_OPS = Ops(math.sqrt, math.tanh, max)
+ARRAY_OPS = Ops(np.sqrt, np.tanh, np.maximum)
 
 
-def _rotation_entries(roll: float, pitch: float, yaw: float) -> Tuple[float, ...]:
+def rotation_entries(roll: float, pitch: float, yaw: float) -> Tuple[float, ...]:
     """The nine entries of :func:`~stewart_model.rotations.rotation_matrix`, row by row.
 
     The same formula for one sample as floats (no array overhead); a test
@@ -178,7 +178,7 @@ def _rotation_entries(roll: float, pitch: float, yaw: float) -> Tuple[float, ...
 
 # -------------------------------------------------------- per-platform constants
 
-class _KinConstants:
+class KinConstants:
     """Platform geometry laid out for the kernels (built once per platform).
 
     ``legs[i]`` = ``(T_i^p, B_i, u1_i^p)`` as nine floats (per-leg loop);
@@ -201,15 +201,15 @@ class _KinConstants:
 
 
 # Derived, immutable data keyed weakly by the (immutable) platform: a memo, not state.
-_KIN_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, _KinConstants]' = (
+_KIN_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, KinConstants]' = (
     weakref.WeakKeyDictionary())
 
 
-def _kin_constants(platform: Platform) -> _KinConstants:
+def kin_constants(platform: Platform) -> KinConstants:
     try:
         return _KIN_CONSTANTS[platform]
     except KeyError:
-        const = _KIN_CONSTANTS[platform] = _KinConstants(platform)
+        const = _KIN_CONSTANTS[platform] = KinConstants(platform)
         return const
 
 
@@ -234,16 +234,16 @@ GSPD, GAL = 0, 1
 Groups = List[Tuple[Scalar, ...]]
 
 
-def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
-                 legs: Sequence[Sequence[Scalar]], sqrt: Callable,
-                 ujoint: bool = True) -> Groups:
+def pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+                legs: Sequence[Sequence[Scalar]], sqrt: Callable,
+                ujoint: bool = True) -> Groups:
     """Eqs 17-20, 24 and the U-joint axes; ``legs`` holds ``(T^p, B, u1^p)`` per group.
 
-    :func:`_length_kernel` then :func:`_ujoint_kernel`; ``ujoint=False`` stops
+    :func:`length_kernel` then :func:`ujoint_kernel`; ``ujoint=False`` stops
     after the first (lengths, Jacobian).
     """
-    lengths = _length_kernel(R, px, py, pz, legs, sqrt)
-    return _ujoint_kernel(R, lengths, legs, sqrt) if ujoint else lengths
+    lengths = length_kernel(R, px, py, pz, legs, sqrt)
+    return ujoint_kernel(R, lengths, legs, sqrt) if ujoint else lengths
 
 
 # Each leg equation is one ``*_leg`` function of one group (one leg's floats, or arrays over
@@ -251,8 +251,8 @@ def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
 # (:mod:`._compiled`) calls the ``*_leg`` functions directly, leg by leg, on floats held in
 # registers: no list is built there.
 
-def _length_leg(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
-                leg: Sequence[Scalar], sqrt: Callable) -> Tuple[Scalar, ...]:
+def length_leg(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+               leg: Sequence[Scalar], sqrt: Callable) -> Tuple[Scalar, ...]:
     """Eqs 17-20 for one group: ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``."""
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
     t0, t1, t2, b0, b1, b2 = leg[0], leg[1], leg[2], leg[3], leg[4], leg[5]
@@ -267,15 +267,15 @@ def _length_leg(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
     return (r0, r1, r2, d0, d1, d2, l, il, d0 * il, d1 * il, d2 * il)
 
 
-def _length_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
-                   legs: Sequence[Sequence[Scalar]], sqrt: Callable) -> Groups:
-    """:func:`_length_leg` of every group."""
-    return [_length_leg(R, px, py, pz, leg, sqrt) for leg in legs]
+def length_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+                  legs: Sequence[Sequence[Scalar]], sqrt: Callable) -> Groups:
+    """:func:`length_leg` of every group."""
+    return [length_leg(R, px, py, pz, leg, sqrt) for leg in legs]
 
 
-def _ujoint_leg(R: Sequence[Scalar], lg: Tuple[Scalar, ...], leg: Sequence[Scalar],
-                sqrt: Callable) -> Tuple[Scalar, ...]:
-    """Eq 24 and the U-joint axes, appended to one :func:`_length_leg` group.
+def ujoint_leg(R: Sequence[Scalar], lg: Tuple[Scalar, ...], leg: Sequence[Scalar],
+               sqrt: Callable) -> Tuple[Scalar, ...]:
+    """Eq 24 and the U-joint axes, appended to one :func:`length_leg` group.
 
     ``u1 = R u1^p``, ``s = n x u1``, ``y = s/|s|``, ``m = u1 x y`` (unit: ``u1``,
     ``y`` orthonormal) and ``n . m = |s|``.
@@ -297,14 +297,14 @@ def _ujoint_leg(R: Sequence[Scalar], lg: Tuple[Scalar, ...], leg: Sequence[Scala
                  q1 * y2 - q2 * y1, q2 * y0 - q0 * y2, q0 * y1 - q1 * y0, isg)
 
 
-def _ujoint_kernel(R: Sequence[Scalar], lengths: Groups, legs: Sequence[Sequence[Scalar]],
-                   sqrt: Callable) -> Groups:
-    """:func:`_ujoint_leg` of every group."""
-    return [_ujoint_leg(R, lg, leg, sqrt) for lg, leg in zip(lengths, legs)]
+def ujoint_kernel(R: Sequence[Scalar], lengths: Groups, legs: Sequence[Sequence[Scalar]],
+                  sqrt: Callable) -> Groups:
+    """:func:`ujoint_leg` of every group."""
+    return [ujoint_leg(R, lg, leg, sqrt) for lg, leg in zip(lengths, legs)]
 
 
-def _velocity_leg(pg: Sequence[Scalar], v0: Scalar, v1: Scalar, v2: Scalar,
-                  w0: Scalar, w1: Scalar, w2: Scalar) -> Tuple[Scalar, ...]:
+def velocity_leg(pg: Sequence[Scalar], v0: Scalar, v1: Scalar, v2: Scalar,
+                 w0: Scalar, w1: Scalar, w2: Scalar) -> Tuple[Scalar, ...]:
     """Eq 22 and the U-joint spin for the twist ``(v, w)``, one group.
 
     ``v_T = v + w x r``, ``l' = n . v_T``, ``n' = (v_T - l' n)/l``. The leg may
@@ -332,15 +332,15 @@ def _velocity_leg(pg: Sequence[Scalar], v0: Scalar, v1: Scalar, v2: Scalar,
             p0 + sp * n0, p1 + sp * n1, p2 + sp * n2)
 
 
-def _velocity_kernel(pose: Groups, v0: Scalar, v1: Scalar, v2: Scalar,
-                     w0: Scalar, w1: Scalar, w2: Scalar) -> Groups:
-    """:func:`_velocity_leg` of every group."""
-    return [_velocity_leg(pg, v0, v1, v2, w0, w1, w2) for pg in pose]
+def velocity_kernel(pose: Groups, v0: Scalar, v1: Scalar, v2: Scalar,
+                    w0: Scalar, w1: Scalar, w2: Scalar) -> Groups:
+    """:func:`velocity_leg` of every group."""
+    return [velocity_leg(pg, v0, v1, v2, w0, w1, w2) for pg in pose]
 
 
-def _accel_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], w0: Scalar, w1: Scalar,
-               w2: Scalar, a0: Scalar, a1: Scalar, a2: Scalar,
-               wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Tuple[Scalar, ...]:
+def accel_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], w0: Scalar, w1: Scalar,
+              w2: Scalar, a0: Scalar, a1: Scalar, a2: Scalar,
+              wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Tuple[Scalar, ...]:
     """Leg length and direction accelerations for the platform acceleration ``(a, wd)``.
 
     Corrected eq 23 ``a_T = a + wd x r + w x (w x r)``;
@@ -359,17 +359,17 @@ def _accel_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], w0: Scalar, w1: Scala
             (at1 - ldd * n1 - c * nd1) * il, (at2 - ldd * n2 - c * nd2) * il)
 
 
-def _accel_kernel(pose: Groups, vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar,
-                  a0: Scalar, a1: Scalar, a2: Scalar,
-                  wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
-    """:func:`_accel_leg` of every group."""
-    return [_accel_leg(pg, vg, w0, w1, w2, a0, a1, a2, wd0, wd1, wd2)
+def accel_kernel(pose: Groups, vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar,
+                 a0: Scalar, a1: Scalar, a2: Scalar,
+                 wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+    """:func:`accel_leg` of every group."""
+    return [accel_leg(pg, vg, w0, w1, w2, a0, a1, a2, wd0, wd1, wd2)
             for pg, vg in zip(pose, vel)]
 
 
-def _angular_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar],
-                 w0: Scalar, w1: Scalar, w2: Scalar, wd0: Scalar, wd1: Scalar,
-                 wd2: Scalar) -> Tuple[Scalar, ...]:
+def angular_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar],
+                w0: Scalar, w1: Scalar, w2: Scalar, wd0: Scalar, wd1: Scalar,
+                wd2: Scalar) -> Tuple[Scalar, ...]:
     """Leg angular acceleration ``n x n'' + omega_s' n + omega_s n'`` and ``omega_s'``.
 
     Differentiating ``(omega_leg - w) . m = 0``:
@@ -394,14 +394,14 @@ def _angular_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar
     return (spd, ai0 + spd * n0, ai1 + spd * n1, ai2 + spd * n2)
 
 
-def _angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
-                    w2: Scalar, wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
-    """:func:`_angular_leg` of every group."""
-    return [_angular_leg(pg, vg, ag, w0, w1, w2, wd0, wd1, wd2)
+def angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
+                   w2: Scalar, wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+    """:func:`angular_leg` of every group."""
+    return [angular_leg(pg, vg, ag, w0, w1, w2, wd0, wd1, wd2)
             for pg, vg, ag in zip(pose, vel, acc)]
 
 
-def _frame_kernel(pose: Groups) -> Groups:
+def frame_kernel(pose: Groups) -> Groups:
     """``x_leg = y_leg x n``, the first column of the leg frame."""
     out = []
     for pg in pose:
@@ -413,37 +413,37 @@ def _frame_kernel(pose: Groups) -> Groups:
 
 # ------------------------------------------------------------ level drivers
 
-def _sample_parts(X: Array) -> Tuple[Scalar, ...]:
+def sample_parts(X: Array) -> Tuple[Scalar, ...]:
     """The six components of per-sample 6-vectors: floats for (6,), (N, 1) columns for (N, 6)."""
     if X.ndim == 1:
         return tuple(X.tolist())
     return tuple(X[:, k:k + 1] for k in range(6))
 
 
-def _rotation_parts(P: Array) -> Tuple[Scalar, ...]:
+def rotation_parts(P: Array) -> Tuple[Scalar, ...]:
     """Rotation entries of poses (6,) (floats) or (N, 6) ((N, 1) columns)."""
     if P.ndim == 1:
         roll, pitch, yaw = P[3:].tolist()
-        return _rotation_entries(roll, pitch, yaw)
+        return rotation_entries(roll, pitch, yaw)
     R = rotation_matrix(P[:, 3:]).reshape(-1, 9)
     return tuple(R[:, k:k + 1] for k in range(9))
 
 
-def _pose_float(kc: _KinConstants, P: Array, ujoint: bool = True
+def pose_float(kc: KinConstants, P: Array, ujoint: bool = True
                 ) -> Tuple[Tuple[float, ...], Groups]:
     """One sample (6,), per leg as floats: rotation entries and the pose groups."""
     x, y, z, roll, pitch, yaw = P.tolist()
-    R = _rotation_entries(roll, pitch, yaw)
-    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, kc.legs, math.sqrt, ujoint)
+    R = rotation_entries(roll, pitch, yaw)
+    return R, pose_kernel(R, x, y, z + kc.neutral_height_m, kc.legs, math.sqrt, ujoint)
 
 
-def _pose_array(kc: _KinConstants, P: Array, ujoint: bool = True
+def pose_array(kc: KinConstants, P: Array, ujoint: bool = True
                 ) -> Tuple[Tuple[Scalar, ...], Groups]:
     """Poses (6,) or (N, 6), vectorised over legs: rotation entries and the pose group."""
-    R = _rotation_parts(P)
-    x, y, z = _sample_parts(P)[:3]
-    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, (kc.leg_arrays,), np.sqrt,
-                           ujoint)
+    R = rotation_parts(P)
+    x, y, z = sample_parts(P)[:3]
+    return R, pose_kernel(R, x, y, z + kc.neutral_height_m, (kc.leg_arrays,), np.sqrt,
+                          ujoint)
 
 
 def _blocked(n: int, fn: Callable[[int, int], Sequence[Array]]) -> Tuple[Array, ...]:
@@ -541,7 +541,7 @@ class LegKinematics:
     def __init__(self, platform: Platform, pose: Array, twist: Array,
                  accel: Optional[Array], lead: Tuple[int, ...]) -> None:
         self.platform = platform
-        self._kc = _kin_constants(platform)
+        self._kc = kin_constants(platform)
         self._P, self._V, self._A = pose, twist, accel     # accel None: zero (not given)
         self._lead = lead
         self._levels: Dict[str, Any] = {}
@@ -567,43 +567,43 @@ class LegKinematics:
         P, V, A, kc = self._P, self._V, self._A, self._kc
         if P.ndim == 1:                                   # one sample: floats per leg
             if name in ('rotation', 'pose'):
-                R, pose = _pose_float(kc, P)
+                R, pose = pose_float(kc, P)
                 self._levels['rotation'] = R
                 return R if name == 'rotation' else pose
             pose = self.level('pose')
             w = V[3:].tolist()
             if name == 'velocity':
-                return _velocity_kernel(pose, *V.tolist())
+                return velocity_kernel(pose, *V.tolist())
             if name == 'accel':
-                return _accel_kernel(pose, self.level('velocity'), *w,
-                                     *((0.0,) * 6 if A is None else A.tolist()))
+                return accel_kernel(pose, self.level('velocity'), *w,
+                                    *((0.0,) * 6 if A is None else A.tolist()))
             if name == 'angular':
-                return _angular_kernel(pose, self.level('velocity'), self.level('accel'), *w,
-                                       *((0.0,) * 3 if A is None else A[3:].tolist()))
+                return angular_kernel(pose, self.level('velocity'), self.level('accel'), *w,
+                                      *((0.0,) * 3 if A is None else A[3:].tolist()))
         else:                                             # batch: arrays, sample blocks
             N = P.shape[0]
             if name in ('rotation', 'pose'):
                 res = _blocked(N, lambda i, j: (lambda r: r[0] + r[1][0])(
-                    _pose_array(kc, P[i:j])))
+                    pose_array(kc, P[i:j])))
                 self._levels['rotation'] = res[:9]
                 return res[:9] if name == 'rotation' else [res[9:]]
             pose = self.level('pose')[0]
             if name == 'velocity':
-                return [_blocked(N, lambda i, j: _velocity_kernel(
-                    _rows(pose, i, j), *_sample_parts(V[i:j]))[0])]
+                return [_blocked(N, lambda i, j: velocity_kernel(
+                    _rows(pose, i, j), *sample_parts(V[i:j]))[0])]
             if name == 'accel':
                 vel = self.level('velocity')[0]
-                return [_blocked(N, lambda i, j: _accel_kernel(
-                    _rows(pose, i, j), _rows(vel, i, j), *_sample_parts(V[i:j])[3:],
-                    *((0.0,) * 6 if A is None else _sample_parts(A[i:j])))[0])]
+                return [_blocked(N, lambda i, j: accel_kernel(
+                    _rows(pose, i, j), _rows(vel, i, j), *sample_parts(V[i:j])[3:],
+                    *((0.0,) * 6 if A is None else sample_parts(A[i:j])))[0])]
             if name == 'angular':
                 vel, acc = self.level('velocity')[0], self.level('accel')[0]
-                return [_blocked(N, lambda i, j: _angular_kernel(
+                return [_blocked(N, lambda i, j: angular_kernel(
                     _rows(pose, i, j), _rows(vel, i, j), _rows(acc, i, j),
-                    *_sample_parts(V[i:j])[3:],
-                    *((0.0,) * 3 if A is None else _sample_parts(A[i:j])[3:]))[0])]
+                    *sample_parts(V[i:j])[3:],
+                    *((0.0,) * 3 if A is None else sample_parts(A[i:j])[3:]))[0])]
         if name == 'frame':
-            return _frame_kernel(self.level('pose'))
+            return frame_kernel(self.level('pose'))
         raise KeyError(f'LegKinematics.level: unknown level {name!r}; valid levels are '
                        f'{", ".join(repr(x) for x in LEVELS)}.')
 
@@ -745,19 +745,19 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
     ``omega_s = (omega_p - n x n') . m / |s|``; equivalently
     ``omega_s = y' . (n x y)`` from differentiating the leg frame (the tests
     check both). ``omega_s'`` follows from differentiating the constraint
-    (:func:`_angular_kernel`).
+    (:func:`angular_kernel`).
     """
-    P, lead = _as_samples(pose, 'pose')
-    V = np.zeros_like(P) if twist is None else _as_samples(twist, 'twist', P)[0]
-    A = None if accel is None else _as_samples(accel, 'accel', P)[0]
+    P, lead = as_samples(pose, 'pose')
+    V = np.zeros_like(P) if twist is None else as_samples(twist, 'twist', P)[0]
+    A = None if accel is None else as_samples(accel, 'accel', P)[0]
     return LegKinematics(platform, P, V, A, lead)
 
 
-def _lengths_flat(kc: _KinConstants, P: Array) -> Array:
+def _lengths_flat(kc: KinConstants, P: Array) -> Array:
     """Actuated lengths for poses (6,) or (N, 6) (blockwise)."""
     if P.ndim == 1:
-        return np.array([g[PL] for g in _pose_float(kc, P, False)[1]])
-    return _blocked(P.shape[0], lambda i, j: (_pose_array(kc, P[i:j], False)[1][0][PL],))[0]
+        return np.array([g[PL] for g in pose_float(kc, P, False)[1]])
+    return _blocked(P.shape[0], lambda i, j: (pose_array(kc, P[i:j], False)[1][0][PL],))[0]
 
 
 def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
@@ -765,28 +765,28 @@ def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
 
     The cheap path for callers that need no rates (e.g. a 1 kHz controller).
     """
-    P, lead = _as_samples(pose, 'pose')
-    return _lengths_flat(_kin_constants(platform), P).reshape(lead + (6,))
+    P, lead = as_samples(pose, 'pose')
+    return _lengths_flat(kin_constants(platform), P).reshape(lead + (6,))
 
 
-def _jacobian_rows(pose: Sequence[Scalar]) -> Tuple[Scalar, ...]:
+def jacobian_rows(pose: Sequence[Scalar]) -> Tuple[Scalar, ...]:
     """Row ``[n, r x n]`` of the leg Jacobian (eq 22) from a pose tuple."""
     r0, r1, r2 = pose[0], pose[1], pose[2]
     n0, n1, n2 = pose[8], pose[9], pose[10]
     return (n0, n1, n2, r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0)
 
 
-def _jacobian_flat(platform: Platform, P: Array) -> Tuple[Array, Array]:
+def jacobian_flat(platform: Platform, P: Array) -> Tuple[Array, Array]:
     """Leg Jacobian (N, 6, 6) and lengths (N, 6) for flat poses (N, 6)."""
-    kc = _kin_constants(platform)
+    kc = kin_constants(platform)
     if P.shape[0] == 1:                       # one sample: per-leg floats
-        _, legs = _pose_float(kc, P[0], False)
-        J = np.array([_jacobian_rows(leg) for leg in legs])[None]
+        _, legs = pose_float(kc, P[0], False)
+        J = np.array([jacobian_rows(leg) for leg in legs])[None]
         return J, np.array([[leg[PL] for leg in legs]])
 
     def block(i: int, j: int) -> Tuple[Array, ...]:
-        pose = _pose_array(kc, P[i:j], False)[1][0]
-        return (np.stack(_jacobian_rows(pose), axis=-1), pose[PL])
+        pose = pose_array(kc, P[i:j], False)[1][0]
+        return (np.stack(jacobian_rows(pose), axis=-1), pose[PL])
     J, lengths = _blocked(P.shape[0], block)
     return J, lengths
 
@@ -799,7 +799,7 @@ def leg_jacobian(platform: Platform, pose: ArrayLike) -> Array:
     Row ``i`` is ``[n_i, r_i x n_i]`` (from eq 22: ``l' = n . (v + omega x r)``).
     """
     P, lead = _batch(pose, 'pose')
-    J, _ = _jacobian_flat(platform, P)
+    J, _ = jacobian_flat(platform, P)
     return J.reshape(lead + (6, 6))
 
 
@@ -810,7 +810,7 @@ def jacobian_condition_number(platform: Platform, pose: ArrayLike) -> Array:
     here as a relative measure of closeness to a singularity.
     """
     P, lead = _batch(pose, 'pose')
-    J, _ = _jacobian_flat(platform, P)
+    J, _ = jacobian_flat(platform, P)
     return np.linalg.cond(J).reshape(lead)
 
 
@@ -866,7 +866,7 @@ def check_workspace(platform: Platform, pose: ArrayLike, margin_m: float = 0.0) 
     if not (np.isfinite(margin_m) and margin_m >= 0.0):
         raise InvalidInputError(f'margin_m: must be finite and >= 0, got {margin_m!r}.')
     P, lead = _batch(pose, 'pose')
-    l = _lengths_flat(_kin_constants(platform), P)
+    l = _lengths_flat(kin_constants(platform), P)
     lo = platform.min_length_m + margin_m
     hi = platform.max_length_m - margin_m
     below, above = l < lo, l > hi

@@ -47,10 +47,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .actuator import friction_angle_rad, total_inertia_kg_m2
-from .dynamics import _exact_state, _ExactState, _friction_pass, _loads_at, mechanical_energy
+from .dynamics.energy import mechanical_energy
+from .dynamics.exact import ExactState, exact_state, friction_pass, loads_at
 from .errors import InvalidInputError, ParameterError, SingularConfigurationError
 from .geometry import Platform
-from .kinematics import _as_samples, twist_to_pose_rates
+from .kinematics import as_samples, twist_to_pose_rates
 
 __all__ = [
     'PlantConfig',
@@ -179,13 +180,13 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
     Beyond ``max_length_m``: ``min(0, -k d - c l')``; below ``min_length_m``:
     ``max(0, k d - c l')``, ``d`` the penetration; zero inside the stroke.
     """
-    return _end_stop_kernel(np.asarray(lengths_m, float), np.asarray(rates_m_s, float),
-                            platform.min_length_m, platform.max_length_m,
-                            config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m)
+    return end_stop_kernel(np.asarray(lengths_m, float), np.asarray(rates_m_s, float),
+                           platform.min_length_m, platform.max_length_m,
+                           config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m)
 
 
-def _end_stop_leg(l: Any, v: Any, l_min: float, l_max: float, k: float, c: float,
-                  select: Any, minimum: Any, maximum: Any) -> Any:
+def end_stop_leg(l: Any, v: Any, l_min: float, l_max: float, k: float, c: float,
+                 select: Any, minimum: Any, maximum: Any) -> Any:
     """The end-stop law of :func:`end_stop_force_n`, one leg (floats) or arrays.
 
     ``select(cond, a, b)``, ``minimum``, ``maximum``: ``np.where``, ``np.minimum``,
@@ -198,10 +199,10 @@ def _end_stop_leg(l: Any, v: Any, l_min: float, l_max: float, k: float, c: float
     return f_hi + f_lo
 
 
-def _end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
+def end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
                      ) -> Array:
     """:func:`end_stop_force_n` on arrays."""
-    return _end_stop_leg(l, v, l_min, l_max, k, c, np.where, np.minimum, np.maximum)
+    return end_stop_leg(l, v, l_min, l_max, k, c, np.where, np.minimum, np.maximum)
 
 
 def _stop_forces(platform: Platform, l: Array, ldot: Array, cfg: PlantConfig) -> Array:
@@ -212,7 +213,7 @@ def _stop_forces(platform: Platform, l: Array, ldot: Array, cfg: PlantConfig) ->
     return end_stop_force_n(platform, l, ldot, cfg)
 
 
-class _ActuatorConstants:
+class ActuatorConstants:
     """Screw/motor constants of the plant's actuator law (once per platform).
 
     ``phi`` (friction angle ``atan mu^b``) is per leg, (6,); the rest is common.
@@ -232,8 +233,8 @@ class _ActuatorConstants:
         self.screw_friction = bool((platform.per_leg.screw_friction_coefficient > 0.0).any())
 
 
-def _plant_solve(platform: Platform, st: _ExactState, currents: Array, cfg: PlantConfig,
-                 ac: _ActuatorConstants) -> Tuple[Array, Array, Array]:
+def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: PlantConfig,
+                 ac: ActuatorConstants) -> Tuple[Array, Array, Array]:
     """Forward dynamics at one state (or a batch): accel, screw force, end-stop force.
 
     ``currents`` are already limited. Solves
@@ -284,8 +285,8 @@ def _plant_solve(platform: Platform, st: _ExactState, currents: Array, cfg: Plan
         t_net = torque - ac.m_r * lddot
         f_screw = k_sigma * t_net
         if joint_friction and k < passes - 1:      # the last pass's friction would be unused
-            _, torques, q_fric = _friction_pass(st, _loads_at(st, accel), f_screw + f_stop,
-                                                torques)
+            _, torques, q_fric = friction_pass(st, loads_at(st, accel), f_screw + f_stop,
+                                               torques)
     return accel, f_screw, f_stop
 
 
@@ -326,8 +327,8 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
         Jacobian singularity).
     """
     cfg = config or PlantConfig()
-    P, lead = _as_samples(pose, 'pose')
-    V = _as_samples(twist, 'twist', P)[0]
+    P, lead = as_samples(pose, 'pose')
+    V = as_samples(twist, 'twist', P)[0]
     I = np.asarray(currents_a, float)
     if I.shape[-1:] != (6,) or not np.all(np.isfinite(I)):
         raise InvalidInputError(f'currents_a: expected 6 finite currents per sample, got {I!r}.')
@@ -336,8 +337,8 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     else:
         I = np.broadcast_to(I.reshape(-1, 6), P.shape)
     I, saturated = _limited(platform, I, cfg)
-    st = _exact_state(platform, P, V)
-    accel, f_screw, f_stop = _plant_solve(platform, st, I, cfg, _actuator_constants(platform))
+    st = exact_state(platform, P, V)
+    accel, f_screw, f_stop = _plant_solve(platform, st, I, cfg, actuator_constants(platform))
 
     def sh(a: Array) -> Array:
         return a.reshape(lead + a.shape[1:]) if P.ndim == 2 else a
@@ -347,14 +348,14 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
             'currents_a': sh(I), 'current_saturated': sh(saturated)}
 
 
-_ACT_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, _ActuatorConstants]' = (
+_ACT_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, ActuatorConstants]' = (
     weakref.WeakKeyDictionary())
 
 
-def _actuator_constants(platform: Platform) -> _ActuatorConstants:
+def actuator_constants(platform: Platform) -> ActuatorConstants:
     ac = _ACT_CONSTANTS.get(platform)
     if ac is None:
-        ac = _ACT_CONSTANTS[platform] = _ActuatorConstants(platform)
+        ac = _ACT_CONSTANTS[platform] = ActuatorConstants(platform)
     return ac
 
 
@@ -366,10 +367,10 @@ def _pose_rates(pose: Array, twist: Array) -> Array:
     """
     _, pitch, yaw = pose[3:].tolist()
     v0, v1, v2, w0, w1, w2 = twist.tolist()
-    return np.array((v0, v1, v2) + _euler_rates_kernel(pitch, yaw, w0, w1, w2))
+    return np.array((v0, v1, v2) + euler_rates_kernel(pitch, yaw, w0, w1, w2))
 
 
-def _euler_rates_kernel(pitch: float, yaw: float, w0: float, w1: float, w2: float
+def euler_rates_kernel(pitch: float, yaw: float, w0: float, w1: float, w2: float
                         ) -> Tuple[float, float, float]:
     """Roll, pitch, yaw rates [rad/s] from the world angular velocity (floats)."""
     cb, sb, cg, sg = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
@@ -456,8 +457,8 @@ class PlantModel:
     time_s: float = 0.0
 
     def __post_init__(self) -> None:
-        self._ac = _actuator_constants(self.platform)
-        self._terms: Tuple[bytes, Optional[_ExactState]] = (b'', None)
+        self._ac = actuator_constants(self.platform)
+        self._terms: Tuple[bytes, Optional[ExactState]] = (b'', None)
         self._jit: Any = None
         self._h = self.config.dt_s / self.config.substeps
         if self.config.backend == 'compiled':
@@ -500,17 +501,17 @@ class PlantModel:
         """Current state ``(pose, twist)`` as a (12,) copy."""
         return self._x.copy()
 
-    def _state_terms(self, x: Array) -> _ExactState:
+    def _state_terms(self, x: Array) -> ExactState:
         """Exact-model terms at state ``x`` (12,), reused while the state is unchanged."""
         key = x.tobytes()
         if self._terms[0] != key:
-            self._terms = (key, _exact_state(self.platform, x[:6], x[6:]))
+            self._terms = (key, exact_state(self.platform, x[:6], x[6:]))
         return self._terms[1]
 
     def _derivative(self, x: Array, limited_currents: Array,
-                    keep: bool = False) -> Tuple[Array, Array, Array, _ExactState]:
+                    keep: bool = False) -> Tuple[Array, Array, Array, ExactState]:
         """State derivative for a checked (12,) state and limited currents."""
-        st = self._state_terms(x) if keep else _exact_state(self.platform, x[:6], x[6:])
+        st = self._state_terms(x) if keep else exact_state(self.platform, x[:6], x[6:])
         accel, f_screw, f_stop = _plant_solve(self.platform, st, limited_currents, self.config,
                                               self._ac)
         return np.concatenate((_pose_rates(x[:6], x[6:]), accel)), f_screw, f_stop, st
