@@ -361,19 +361,18 @@ def test_per_leg_screw_friction_is_eq35_leg_by_leg():
 
 # ------------------------------------------------------- compiled == interpreted, per leg
 
-def test_compiled_plant_equals_interpreted_with_per_leg_parameters():
+def test_compiled_plant_equals_the_numpy_path_with_per_leg_parameters():
     plat = make_platform(**PER_LEG)
-    model = PlantModel(plat, config=PlantConfig(backend='python'))
-    legs, consts = _compiled.pack_constants(plat, model.config)
+    legs, consts = _compiled.pack_constants(plat, PlantConfig())
     rng = np.random.default_rng(21)
     pose, twist, _ = _states(rng, 40)
     for x in np.concatenate([pose, twist], axis=1):
         cur = rng.uniform(-30, 30, 6)
         xdot, f_screw, f_stop, l, ldot, ok = _compiled.evaluate(x, cur, legs, consts)
-        ref_xdot, ref_screw, ref_stop, _ = model._derivative(x, cur)
+        ref = plant_acceleration(plat, x[:6], x[6:], cur, PlantConfig(limit_current=False))
         assert ok
-        np.testing.assert_allclose(xdot, ref_xdot, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(f_screw, ref_screw, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(xdot[6:], ref['accel'], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f_screw, ref['screw_force_n'], rtol=1e-12, atol=1e-9)
 
 
 @pytest.mark.parametrize('model', FEEDFORWARD_MODELS)

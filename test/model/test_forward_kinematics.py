@@ -122,23 +122,43 @@ def test_fk_bad_shape(platform):
         forward_kinematics(platform, np.ones(5))
 
 
-def test_fk_single_sample_path_equals_batch_path(platform):
-    """One sample takes a lean path without masks; it mirrors the batch iteration."""
+def test_fk_single_sample_equals_its_batch_sample(platform):
+    """A sample of a batch gets exactly the result of the same sample alone."""
     rng = np.random.default_rng(4)
     poses = rng.uniform([-0.1, -0.1, -0.1, -0.15, -0.15, -0.2],
                         [0.1, 0.1, 0.2, 0.15, 0.15, 0.2], (40, 6))
+    lengths = leg_lengths(platform, poses)
+    for start in (None, poses + 1e-3):
+        batch = forward_kinematics(platform, lengths, initial_pose=start,
+                                   raise_on_failure=False)
+        for k in range(len(poses)):
+            one = forward_kinematics(platform, lengths[k],
+                                     initial_pose=None if start is None else start[k],
+                                     raise_on_failure=False)
+            assert int(one.status) == int(batch.status[k])
+            assert int(one.iterations) == int(batch.iterations[k])
+            assert one.pose.tobytes() == batch.pose[k].tobytes()
+            for name in ('jacobian_condition', 'residual_m'):     # NaN/inf when rejected
+                assert (np.float64(getattr(one, name)).tobytes()
+                        == np.float64(getattr(batch, name)[k]).tobytes()), name
+
+
+def test_fk_compiled_iteration_equals_interpreted(platform):
+    """The compiled Newton iteration against the same source run by CPython, bit for bit,
+    from cold and warm starts, converged and capped."""
+    from stewart_model import _compiled
+    ref = _compiled.interpreted()
+    legs = _compiled.leg_table(platform)
+    rng = np.random.default_rng(5)
+    poses = rng.uniform([-0.1, -0.1, -0.1, -0.15, -0.15, -0.2],
+                        [0.1, 0.1, 0.2, 0.15, 0.15, 0.2], (15, 6))
     for pose in poses:
         lengths = leg_lengths(platform, pose)
-        for start in (None, pose + 1e-3):
-            one = forward_kinematics(platform, lengths, initial_pose=start,
-                                     raise_on_failure=False)
-            batch = forward_kinematics(platform, lengths[None],
-                                       initial_pose=None if start is None else start[None],
-                                       raise_on_failure=False)
-            assert int(one.status) == int(batch.status[0])
-            assert int(one.iterations) == int(batch.iterations[0])
-            np.testing.assert_allclose(one.pose, batch.pose[0], rtol=0, atol=1e-13)
-            np.testing.assert_allclose(one.jacobian_condition, batch.jacobian_condition[0],
-                                       rtol=1e-12)
-            np.testing.assert_allclose(one.residual_m, batch.residual_m[0], rtol=0, atol=1e-13)
-            assert one.message.split('(')[0] == batch.message.split('(')[0]
+        for start, cap in ((np.zeros(6), 30), (pose + 1e-3, 30), (np.zeros(6), 1)):
+            a = _compiled.fk_newton(lengths, start.copy(), legs, platform.neutral_height_m,
+                                    1e-12, cap, 0.1, 0.2)
+            b = ref.fk_newton(lengths, start.copy(), legs, platform.neutral_height_m, 1e-12,
+                              cap, 0.1, 0.2)
+            for x, y in zip(a, b):
+                assert np.asarray(x).tobytes() == np.asarray(y).tobytes()
+            assert _compiled.condition6(a[1]) == ref.condition6(b[1])

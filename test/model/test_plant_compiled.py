@@ -1,9 +1,12 @@
-"""The compiled plant step (stewart_model._compiled) against the interpreted reference path.
+"""The compiled plant step (stewart_model._compiled) against the numpy path and itself
+interpreted.
 
-Both paths run the same kernels; the compiled glue (matrix assembly, 6x6 LU, RK4) is written
-separately, so these tests hold it to the interpreted path to rounding on states that exercise
-every term: general poses and twists, friction on and off, currents at and beyond the limit,
-legs beyond the stroke (end stops), several substeps.
+The compiled step composes the kernels with its own glue (matrix assembly, the friction fixed
+point, 6x6 LU, RK4): these tests hold it to the numpy path (``plant_acceleration``, written
+separately, numpy's LAPACK) to rounding, and to the same source run by CPython
+(``backend='python'``) bit for bit, on states that exercise every term: general poses and
+twists, friction on and off, currents at and beyond the limit, legs beyond the stroke (end
+stops), several substeps.
 """
 
 from __future__ import annotations
@@ -14,10 +17,12 @@ import pytest
 from dynamics_fixtures import make_platform, roll_demand
 from stewart_model import _compiled
 from stewart_model.errors import ParameterError
-from stewart_model.plant_dynamics import PlantConfig, PlantModel
+from stewart_model.plant_dynamics import (PlantConfig, PlantModel, plant_acceleration,
+                                          plant_state_derivative)
 
 FRICTIONLESS = {'joint_friction.spherical_m': 0.0, 'joint_friction.universal_m': 0.0,
                 'actuator.screw_friction_coefficient': 0.0}
+NO_LIMIT = PlantConfig(limit_current=False)    # evaluate() takes limited currents
 
 
 @pytest.fixture(scope='module')
@@ -32,67 +37,96 @@ def _states(rng, n, scale=1.0):
 
 
 @pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
-def test_evaluate_equals_interpreted_derivative(overrides):
+def test_evaluate_equals_the_numpy_path(overrides):
     plat = make_platform(**overrides)
-    model = PlantModel(plat, config=PlantConfig(backend='python'))
-    legs, consts = _compiled.pack_constants(plat, model.config)
+    legs, consts = _compiled.pack_constants(plat, PlantConfig())
     rng = np.random.default_rng(11)
     for x in _states(rng, 40):
         cur = rng.uniform(-30, 30, 6)
         xdot, f_screw, f_stop, l, ldot, ok = _compiled.evaluate(x, cur, legs, consts)
-        ref_xdot, ref_screw, ref_stop, st = model._derivative(x, cur)
+        ref = plant_acceleration(plat, x[:6], x[6:], cur, NO_LIMIT)
         assert ok
-        np.testing.assert_allclose(xdot, ref_xdot, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(f_screw, ref_screw, rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(f_stop, ref_stop, rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(l, st.l, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(ldot, st.ldot, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(xdot, plant_state_derivative(plat, x, cur, NO_LIMIT),
+                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f_screw, ref['screw_force_n'], rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(f_stop, ref['end_stop_force_n'], rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(l, ref['lengths_m'], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(ldot, ref['length_rates_m_s'], rtol=0, atol=1e-15)
 
 
 def test_end_stops_equal_when_legs_are_beyond_the_stroke(platform):
     """Poses far out so that some legs are past a stop: the stop forces agree and act."""
-    model = PlantModel(platform, config=PlantConfig(backend='python'))
-    legs, consts = _compiled.pack_constants(platform, model.config)
+    legs, consts = _compiled.pack_constants(platform, PlantConfig())
     rng = np.random.default_rng(12)
     active = 0
     for x in _states(rng, 60, scale=4.0):
         try:
-            ref = model._derivative(x, np.zeros(6))
+            ref = plant_acceleration(platform, x[:6], x[6:], np.zeros(6))
         except Exception:                  # past a singularity: nothing to compare
             continue
         out = _compiled.evaluate(x, np.zeros(6), legs, consts)
-        np.testing.assert_allclose(out[2], ref[2], rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(out[0], ref[0], rtol=1e-10, atol=1e-9)
-        active += int(np.any(ref[2] != 0.0))
+        np.testing.assert_allclose(out[2], ref['end_stop_force_n'], rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(out[0][6:], ref['accel'], rtol=1e-10, atol=1e-9)
+        active += int(np.any(ref['end_stop_force_n'] != 0.0))
     assert active >= 5
 
 
-@pytest.mark.parametrize('substeps', [1, 3])
-def test_compiled_trajectory_equals_interpreted(platform, substeps):
-    """0.3 s of a +-13 deg roll under (inexact) feedforward currents, both backends."""
+def _roll_currents(platform, n, scale=1.0):
     from stewart_model.actuator import motor_current
     from stewart_model.dynamics import inverse_dynamics
     from stewart_model.kinematics import inverse_kinematics
-    t = np.arange(300) * 1e-3
+    t = np.arange(n) * 1e-3
     pose, twist, accel = roll_demand(t)
     force = inverse_dynamics(platform, pose, twist, accel, 'enhanced').axial_force_n
     kin = inverse_kinematics(platform, pose, twist, accel)
     cur = motor_current(platform, force, kin.length_rates_m_s, kin.length_accels_m_s2).current_a
-    a = PlantModel(platform, pose[0], twist[0], config=PlantConfig(substeps=substeps))
-    b = PlantModel(platform, pose[0], twist[0],
-                   config=PlantConfig(substeps=substeps, backend='python'))
-    worst = 0.0
-    for k in range(len(t)):
+    return pose[0], twist[0], cur * scale
+
+
+@pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
+@pytest.mark.parametrize('substeps', [1, 3])
+def test_compiled_trajectory_equals_interpreted(overrides, substeps):
+    """A +-13 deg roll under (inexact) feedforward currents, started 8 mm below the upper
+    stroke end and rising (into the end stops), the last steps 12x stronger (beyond the
+    current limit): compiled and interpreted, bit for bit."""
+    plat = make_platform(**overrides)
+    p0, v0, cur = _roll_currents(plat, 40)
+    p0 = p0 + np.array([0.0, 0.0, 0.36, 0.0, 0.0, 0.0])
+    v0 = v0 + np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])
+    cur[-15:] *= 12.0
+    a = PlantModel(plat, p0, v0, config=PlantConfig(substeps=substeps))
+    b = PlantModel(plat, p0, v0, config=PlantConfig(substeps=substeps, backend='python'))
+    stops = 0
+    for k in range(len(cur)):
         a.step(cur[k])
         b.step(cur[k])
-        worst = max(worst, float(np.abs(a.state_vector - b.state_vector).max()))
-    oa, ob = a.outputs(), b.outputs()
-    print(f'\n[plant] compiled vs interpreted over 0.3 s roll ({substeps} substeps): '
-          f'max state difference {worst:.3g}')
+        assert a.state_vector.tobytes() == b.state_vector.tobytes(), k
+        if k % 4 == 0:
+            assert a.output_array().tobytes() == b.output_array().tobytes(), k
+            stops += int(np.any(a.outputs().end_stop_force_n != 0.0))
+    assert a.outputs().current_saturated.any()
+    assert stops > 0
+
+
+def test_compiled_trajectory_follows_the_numpy_path(platform):
+    """0.3 s of the roll: the compiled step against RK4 on the numpy path's derivative."""
+    p0, v0, cur = _roll_currents(platform, 300)
+    a = PlantModel(platform, p0, v0)
+    x = a.state_vector
+    h = 1e-3
+    worst = 0.0
+    for k in range(len(cur)):
+        a.step(cur[k])
+        f = lambda y: plant_state_derivative(platform, y, cur[k])      # noqa: E731
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        worst = max(worst, float(np.abs(a.state_vector - x).max()))
+    print(f'\n[plant] compiled vs numpy-path RK4 over 0.3 s roll: max state difference '
+          f'{worst:.3g}')
     assert worst < 1e-12
-    np.testing.assert_allclose(oa.accel, ob.accel, rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(oa.screw_force_n, ob.screw_force_n, rtol=1e-12, atol=1e-8)
-    np.testing.assert_allclose(oa.lengths_m, ob.lengths_m, rtol=0, atol=1e-13)
 
 
 def test_lu_solve_matches_numpy_and_flags_singular():

@@ -32,7 +32,6 @@ from collections import namedtuple
 from typing import Tuple
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from . import actuator as _act
@@ -46,6 +45,15 @@ from .forward_kinematics import FK_NOT_CONVERGED, FK_OK, FK_SINGULAR
 Array = NDArray[np.float64]
 
 _JIT = {'cache': True, 'nogil': True}
+
+# :func:`interpreted` loads this source a second time with ``_INTERPRETED`` set: every
+# ``njit`` is then the identity and CPython runs the same code (the reference of the tests).
+_INTERPRETED = globals().get('_INTERPRETED', False)
+if _INTERPRETED:
+    def njit(*args, **kwargs):          # noqa: D103  (the identity decorator)
+        return args[0] if args and callable(args[0]) else (lambda f: f)
+else:
+    from numba import njit
 
 # ------------------------------------------------------------ compiled kernels (unchanged)
 
@@ -1066,6 +1074,35 @@ def fk_newton(lengths_m: Array, initial_pose: Array, legs: Array, neutral_height
                       int(max_iterations), max_step_m, max_step_rad)
 
 
+@njit(**_JIT)
+def _fk_batch(L: Array, P0: Array, legs: Array, zh: float, tol_m: float, max_iterations: int,
+              max_step_m: float, max_step_rad: float, P: Array, J: Array, it: Array,
+              residual: Array, code: Array, cond: Array) -> None:
+    for n in range(L.shape[0]):
+        Pn, Jn, itn, rn, cn = _fk_newton(L[n], P0[n].copy(), legs, zh, tol_m, max_iterations,
+                                         max_step_m, max_step_rad)
+        finite = True
+        for i in range(6):
+            P[n, i] = Pn[i]
+            for k in range(6):
+                J[n, i, k] = Jn[i, k]
+                finite = finite and math.isfinite(Jn[i, k])
+        it[n], residual[n], code[n] = itn, rn, cn
+        cond[n] = _condition6(Jn) if finite else math.nan
+
+
+def fk_batch(lengths_m: Array, initial_poses: Array, legs: Array, neutral_height_m: float,
+             tol_m: float, max_iterations: int, max_step_m: float, max_step_rad: float,
+             poses: Array, jacobians: Array, iterations: Array, residuals: Array,
+             status: Array, conditions: Array) -> None:
+    """:func:`fk_newton` of N samples ((N, 6) float arrays) into the output arrays (poses
+    (N, 6), Jacobians (N, 6, 6), iterations and status (N,) int64, residuals (N,)), with the
+    condition number of each final Jacobian (NaN if not finite)."""
+    _fk_batch(lengths_m, initial_poses, legs, neutral_height_m, tol_m, int(max_iterations),
+              max_step_m, max_step_rad, poses, jacobians, iterations, residuals, status,
+              conditions)
+
+
 # ------------------------------------------------------------------------- feedforward
 
 #: Models :func:`feedforward` computes compiled (``exact`` stays on the interpreted path).
@@ -1529,7 +1566,31 @@ def feedforward_batch(pose: Array, twist: Array, accel: Array, legs: Array,
 
 # --------------------------------------------------------------------------- loading
 
-_LOADED = False
+_INTERPRETED_MODULE = None
+
+
+def interpreted():
+    """This module's source run by CPython: the same functions, every ``njit`` the identity.
+
+    The reference the tests hold the compiled functions to (IEEE arithmetic in the same
+    order and the same libm: bit for bit), and ``PlantConfig(backend='python')``. About
+    1000x slower than compiled. Loaded once, as ``stewart_model._compiled_interpreted``.
+    """
+    global _INTERPRETED_MODULE
+    if _INTERPRETED_MODULE is None:
+        import importlib.util
+        import sys
+        name = __package__ + '._compiled_interpreted'
+        spec = importlib.util.spec_from_file_location(name, __file__)
+        module = importlib.util.module_from_spec(spec)
+        module.__dict__['_INTERPRETED'] = True
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        _INTERPRETED_MODULE = module
+    return _INTERPRETED_MODULE
+
+
+_LOADED = _INTERPRETED            # interpreted: nothing to compile or load
 
 
 def warm_up(platform: _plant.Platform | None = None) -> float:
@@ -1568,6 +1629,9 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
     for quantum in (0.0, 1e-7):
         encoder_readings(out, np.zeros(6), quantum, 1e-3, np.zeros(6), False, np.zeros((3, 6)))
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, consts[0], 1e-12, 30, 0.1, 0.2)
+    fk_batch(np.full((1, 6), 1.0), np.zeros((1, 6)), legs, consts[0], 1e-12, 30, 0.1, 0.2,
+             np.zeros((1, 6)), np.zeros((1, 6, 6)), np.zeros(1, dtype=np.int64), np.zeros(1),
+             np.zeros(1, dtype=np.int64), np.zeros(1))
     condition6(np.eye(6))
     ffc = pack_feedforward_constants(platform)
     z2 = np.zeros((2, 6))

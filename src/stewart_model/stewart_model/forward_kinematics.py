@@ -19,7 +19,6 @@ Failure is explicit. Each sample gets a status code (:data:`FK_OK`,
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -29,10 +28,8 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import (ConvergenceError, InvalidInputError, SingularConfigurationError,
                      StrokeLimitError)
 from .geometry import Platform
-from .kinematics import jacobian_flat
 
 Array = NDArray[np.float64]
-from .rotations import euler_rate_matrix
 
 __all__ = [
     'FKResult',
@@ -90,21 +87,6 @@ class FKResult:
     message: str
 
 
-def _solve(Jp: NDArray[np.float64], f: NDArray[np.float64]):
-    """Solve ``Jp dx = -f`` per sample; rows that are singular give NaN."""
-    try:
-        return np.linalg.solve(Jp, -f[..., None])[..., 0], np.zeros(len(f), bool)
-    except np.linalg.LinAlgError:
-        out = np.full_like(f, np.nan)
-        bad = np.zeros(len(f), bool)
-        for k in range(len(f)):
-            try:
-                out[k] = np.linalg.solve(Jp[k], -f[k])
-            except np.linalg.LinAlgError:
-                bad[k] = True
-        return out, bad
-
-
 def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
                        initial_pose: Optional[ArrayLike] = None, tol_m: float = 1e-12,
                        max_iterations: int = 30, raise_on_failure: bool = True,
@@ -148,14 +130,13 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
 
     Notes
     -----
-    Inverse of eq 24. Newton step ``dpose = -(J diag(I, E))^{-1} f``.
+    Inverse of eq 24. Newton step ``dpose = -(J diag(I, E))^{-1} f``. Every sample runs
+    the compiled iteration of :func:`stewart_model._compiled.fk_newton` (the one the
+    controller's estimate runs), a batch in a compiled loop over its samples.
     """
     L = np.asarray(lengths_m, dtype=float)
     if L.ndim == 0 or L.shape[-1] != 6:
         raise InvalidInputError(f'lengths_m: expected shape (..., 6), got {L.shape}.')
-    if L.ndim == 1 and (initial_pose is None or np.ndim(initial_pose) == 1):
-        return _forward_one(platform, L, initial_pose, tol_m, max_iterations, raise_on_failure,
-                            check_stroke, max_step_m, max_step_rad)
     lead = L.shape[:-1]
     L = L.reshape(-1, 6)
     N = L.shape[0]
@@ -176,67 +157,22 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
         status[out & ~bad_in] = FK_OUTSIDE_STROKE
     iters = np.zeros(N, dtype=np.int64)
     residual = np.full(N, np.inf)
-    Lsafe = np.where(np.isfinite(L), L, 1.0)
-
-    # J_all holds the twist Jacobian at the current iterate of every sample, so each
-    # new point is evaluated once (residual, next Newton step and final condition).
     J_all = np.full((N, 6, 6), np.nan)
+    cond = np.full(N, np.nan)
     active = np.flatnonzero(status == FK_OK)
     if active.size:
-        J_all[active], l_now = jacobian_flat(platform, P[active])
-    else:
-        l_now = np.zeros((0, 6))
-    f = l_now - Lsafe[active]
-    res = np.abs(f).max(axis=-1) if active.size else np.zeros(0)
-    residual[active] = res
-    done = res <= tol_m
-    active, f, res = active[~done], f[~done], res[~done]
-    for it in range(1, max_iterations + 1):
-        if active.size == 0:
-            break
-        Pa = P[active]
-        Jp = J_all[active]
-        Jp[:, :, 3:] = np.matmul(Jp[:, :, 3:], euler_rate_matrix(Pa[:, 3:]))
-        step, sing = _solve(Jp, f)
-        if sing.any():
-            status[active[sing]] = FK_SINGULAR
-            keep = ~sing
-            active, Pa, step, f, res = active[keep], Pa[keep], step[keep], f[keep], res[keep]
-        # Step limiting: scale the whole step so neither part exceeds its cap.
-        scale = np.minimum(1.0, np.minimum(
-            max_step_m / np.maximum(np.abs(step[:, :3]).max(axis=-1), 1e-300),
-            max_step_rad / np.maximum(np.abs(step[:, 3:]).max(axis=-1), 1e-300)))
-        step = step * scale[:, None]
-        # Backtracking: halve while the residual does not decrease (at most 8 times).
-        trial = Pa + step
-        J_try, l_try = jacobian_flat(platform, trial)
-        f_try = l_try - Lsafe[active]
-        res_try = np.abs(f_try).max(axis=-1)
-        for _ in range(8):
-            worse = ~(res_try < res) & (res_try > tol_m)
-            if not worse.any():
-                break
-            step[worse] *= 0.5
-            trial[worse] = Pa[worse] + step[worse]
-            J_try[worse], l_w = jacobian_flat(platform, trial[worse])
-            f_try[worse] = l_w - Lsafe[active[worse]]
-            res_try[worse] = np.abs(f_try[worse]).max(axis=-1)
-        P[active] = trial
-        J_all[active] = J_try
-        iters[active] = it
-        residual[active] = res_try
-        done = res_try <= tol_m
-        stalled = ~done & ~(res_try < res)
-        # A step that cannot reduce the residual at all means no nearby solution.
-        status[active[stalled]] = FK_NOT_CONVERGED
-        keep = ~done & ~stalled
-        active, f, res = active[keep], f_try[keep], res_try[keep]
-    status[active] = FK_NOT_CONVERGED
+        # One Newton iteration for every sample: the compiled one (stewart_model._compiled),
+        # also the controller's estimate, here in a compiled loop over the samples.
+        from . import _compiled               # numba: imported (and loaded) when first used
+        n = active.size
+        Pa, Ja, ita = np.empty((n, 6)), np.empty((n, 6, 6)), np.empty(n, dtype=np.int64)
+        ra, ca, conda = np.empty(n), np.empty(n, dtype=np.int64), np.empty(n)
+        _compiled.fk_batch(np.ascontiguousarray(L[active]), np.ascontiguousarray(P[active]),
+                           _compiled.leg_table(platform), platform.neutral_height_m, tol_m,
+                           max_iterations, max_step_m, max_step_rad, Pa, Ja, ita, ra, ca, conda)
+        P[active], J_all[active], iters[active] = Pa, Ja, ita
+        residual[active], status[active], cond[active] = ra, ca, conda
 
-    cond = np.full(N, np.nan)
-    good = np.flatnonzero(np.isfinite(J_all).all(axis=(-1, -2)))
-    if good.size:
-        cond[good] = np.linalg.cond(J_all[good])
     status[(status == FK_OK) & ~(cond <= SINGULAR_CONDITION_THRESHOLD)] = FK_SINGULAR
 
     failed = np.flatnonzero(status != FK_OK)
@@ -262,60 +198,3 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     return FKResult(pose=sh(P), iterations=sh(iters), residual_m=sh(residual),
                     converged=sh(status == FK_OK), jacobian_condition=sh(cond),
                     status=sh(status), message=msg)
-
-
-def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J: Array,
-            code: int, tol_m: float, raise_on_failure: bool) -> FKResult:
-    """Condition check, message and result of one sample (as the batch path does)."""
-    cond = math.nan
-    if np.isfinite(J).all():
-        from . import _compiled
-        cond = _compiled.condition6(J)
-    if code == FK_OK and not cond <= SINGULAR_CONDITION_THRESHOLD:
-        code = FK_SINGULAR
-    if code != FK_OK:
-        msg = (f'forward kinematics failed for 1 of 1 samples; first: sample 0 '
-               f'({_STATUS_TEXT[code]}): lengths {L.tolist()} m, residual '
-               f'{residual:.3g} m after {it} iterations (tol {tol_m:.3g} m), '
-               f'Jacobian condition {cond:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
-               f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
-        if raise_on_failure:
-            exc = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
-                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}[code]
-            raise exc(msg)
-    else:
-        msg = (f'forward kinematics converged for all 1 samples '
-               f'(max residual {residual:.3g} m, max {it} iterations).')
-    return FKResult(pose=P, iterations=np.array(it, dtype=np.int64),
-                    residual_m=np.array(residual), converged=np.array(code == FK_OK),
-                    jacobian_condition=np.array(cond), status=np.array(code, dtype=np.int64),
-                    message=msg)
-
-
-def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike], tol_m: float,
-                 max_iterations: int, raise_on_failure: bool, check_stroke: bool,
-                 max_step_m: float, max_step_rad: float) -> FKResult:
-    """:func:`forward_kinematics` for one sample (6,): the same iteration, without masks.
-
-    The iteration runs compiled (:func:`stewart_model._compiled.fk_newton`, the
-    same length and Jacobian kernels); every step of the batch path is mirrored
-    (status codes, step limiting, backtracking, stall detection), so both give the
-    same result; a test compares them.
-    """
-    P = np.zeros(6) if initial_pose is None else np.array(initial_pose, dtype=float)
-    if P.shape != (6,):
-        raise InvalidInputError(f'initial_pose: expected shape (..., 6), got {P.shape}.')
-    J = np.full((6, 6), np.nan)
-    finite_l = bool(np.isfinite(L).all())
-    if not (finite_l and np.isfinite(P).all()):
-        return _finish(platform, L, np.zeros(6), 0, math.inf, J, FK_INVALID_INPUT, tol_m,
-                       raise_on_failure)
-    if check_stroke and ((L < platform.min_length_m) | (L > platform.max_length_m)).any():
-        return _finish(platform, L, P, 0, math.inf, J, FK_OUTSIDE_STROKE, tol_m,
-                       raise_on_failure)
-    from . import _compiled                   # numba: imported (and loaded) when first used
-    legs = _compiled.leg_table(platform)
-    P, J, it_done, residual, code = _compiled.fk_newton(
-        np.array(L, dtype=float), P, legs, platform.neutral_height_m, tol_m,
-        max_iterations, max_step_m, max_step_rad)
-    return _finish(platform, L, P, it_done, residual, J, code, tol_m, raise_on_failure)

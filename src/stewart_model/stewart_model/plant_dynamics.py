@@ -31,9 +31,10 @@ Equations of motion (Kane, generalised speeds ``u``)::
 
 Integration: fixed-step classical RK4 (default 1 ms, optional substeps); the
 pose is propagated with the Euler-rate map (singular only at pitch = +-90 deg).
-:class:`PlantModel` runs one sample per step through the same kernels compiled
-by numba (:mod:`._compiled`); :func:`plant_acceleration` is the array path
-(batches, ``solve_ivp`` references) and the interpreted reference.
+:class:`PlantModel` (and :class:`PlantBatch`, many plants at once) runs one
+sample per step through the same kernels compiled by numba (:mod:`._compiled`);
+:func:`plant_acceleration` is the numpy path (batches of states, ``solve_ivp``
+references), written separately and held to the compiled one by the tests.
 """
 
 from __future__ import annotations
@@ -101,9 +102,9 @@ class PlantConfig:
     limit_current : bool
         Clip the input to ``+-actuator.current_limit_a`` as the drive would.
     backend : {'compiled', 'python'}
-        How :class:`PlantModel` evaluates one step: ``compiled`` runs the same
-        kernels compiled by numba (:mod:`._compiled`, ~25x faster), ``python``
-        the interpreted reference path. Results agree to rounding (a test).
+        How :class:`PlantModel` runs a step: ``compiled`` with numba
+        (:mod:`._compiled`), ``python`` the same functions run by CPython (the
+        reference, ~1000x slower). Results are bit-identical (a test).
     """
 
     dt_s: float = 1e-3
@@ -359,17 +360,6 @@ def actuator_constants(platform: Platform) -> ActuatorConstants:
     return ac
 
 
-def _pose_rates(pose: Array, twist: Array) -> Array:
-    """:func:`~stewart_model.kinematics.twist_to_pose_rates` for one sample, from floats.
-
-    The inverse Euler-rate map of :mod:`stewart_model.rotations` (singular at
-    pitch = +-90 deg); a test holds the two equal.
-    """
-    _, pitch, yaw = pose[3:].tolist()
-    v0, v1, v2, w0, w1, w2 = twist.tolist()
-    return np.array((v0, v1, v2) + euler_rates_kernel(pitch, yaw, w0, w1, w2))
-
-
 def euler_rates_kernel(pitch: float, yaw: float, w0: float, w1: float, w2: float
                         ) -> Tuple[float, float, float]:
     """Roll, pitch, yaw rates [rad/s] from the world angular velocity (floats)."""
@@ -445,9 +435,10 @@ class PlantModel:
     -----
     Deterministic and free of global state: the derivative is a pure function
     of state and input, the currents are held over each step (zero-order hold).
-    The state-dependent terms (kinematics, ``M``, ``h``, partial velocities) of
-    the current state are kept, so :meth:`outputs` and the first RK4 stage of
-    the next step share them.
+    A step is one compiled call on a workspace allocated once; the state-dependent
+    terms (kinematics, ``M``, ``h``, partial velocities) of the current state are
+    kept there, so :meth:`outputs` and the first RK4 stage of the next step share
+    them (the same numbers either way).
     """
 
     platform: Platform
@@ -457,19 +448,18 @@ class PlantModel:
     time_s: float = 0.0
 
     def __post_init__(self) -> None:
-        self._ac = actuator_constants(self.platform)
-        self._terms: Tuple[bytes, Optional[ExactState]] = (b'', None)
-        self._jit: Any = None
         self._h = self.config.dt_s / self.config.substeps
+        from . import _compiled              # numba import and compile only when used
         if self.config.backend == 'compiled':
-            from . import _compiled              # numba import and compile only when used
             _compiled.ensure_loaded(self.platform)
             self._jit = _compiled
-            self._legs, self._consts = _compiled.pack_constants(self.platform, self.config)
-            # Every intermediate of a step lives here (nothing is allocated per step); it
-            # also keeps the state terms of the last state, shared by outputs() and the
-            # next step's first RK4 stage.
-            self._ws = _compiled.plant_workspace()
+        else:                                # the same functions, run by CPython
+            self._jit = _compiled.interpreted()
+        self._legs, self._consts = self._jit.pack_constants(self.platform, self.config)
+        # Every intermediate of a step lives here (nothing is allocated per step); it also
+        # keeps the state terms of the last state, shared by outputs() and the next step's
+        # first RK4 stage.
+        self._ws = self._jit.plant_workspace()
         self.reset(np.zeros(6) if self.pose is None else self.pose,
                    np.zeros(6) if self.twist is None else self.twist, self.time_s)
 
@@ -501,29 +491,19 @@ class PlantModel:
         """Current state ``(pose, twist)`` as a (12,) copy."""
         return self._x.copy()
 
-    def _state_terms(self, x: Array) -> ExactState:
-        """Exact-model terms at state ``x`` (12,), reused while the state is unchanged."""
-        key = x.tobytes()
-        if self._terms[0] != key:
-            self._terms = (key, exact_state(self.platform, x[:6], x[6:]))
-        return self._terms[1]
-
-    def _derivative(self, x: Array, limited_currents: Array,
-                    keep: bool = False) -> Tuple[Array, Array, Array, ExactState]:
-        """State derivative for a checked (12,) state and limited currents."""
-        st = self._state_terms(x) if keep else exact_state(self.platform, x[:6], x[6:])
-        accel, f_screw, f_stop = _plant_solve(self.platform, st, limited_currents, self.config,
-                                              self._ac)
-        return np.concatenate((_pose_rates(x[:6], x[6:]), accel)), f_screw, f_stop, st
-
     def derivative(self, state: ArrayLike, currents_a: ArrayLike) -> Array:
-        """State derivative (12,) at ``state`` for held ``currents_a``."""
+        """State derivative (12,) at ``state`` for held ``currents_a``.
+
+        Evaluated on the numpy path (:func:`plant_state_derivative`), independently of the
+        step's compiled functions: the reference an integrator such as ``solve_ivp`` can
+        hold the RK4 step to.
+        """
         x = np.asarray(state, dtype=float).reshape(12)
         i = np.asarray(currents_a, dtype=float).reshape(6)
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(i))):
             raise InvalidInputError(f'PlantModel.derivative: non-finite state {x} or currents '
                                     f'{i}.')
-        return self._derivative(x, _limited(self.platform, i, self.config)[0])[0]
+        return plant_state_derivative(self.platform, x, i, self.config)
 
     def step(self, currents_a: ArrayLike, dt_s: Optional[float] = None) -> PlantState:
         """Advance by ``dt_s`` (default ``config.dt_s``) with currents held [A].
@@ -560,24 +540,15 @@ class PlantModel:
                 raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
             h = dt / self.config.substeps
         rows = None
-        if self._jit is not None:
-            if outputs:
-                rows = np.empty((len(OUTPUT_ROWS), 6))
-                status = self._jit.plant_advance_outputs(
-                    self._x, i, h, self.config.substeps, self._legs, self._consts, self._ws,
-                    rows)
-            else:
-                status = self._jit.plant_advance(self._x, i, h, self.config.substeps,
-                                                 self._legs, self._consts, self._ws)
-            if status != 0:
-                self._raise(status, i, h)
+        if outputs:
+            rows = np.empty((len(OUTPUT_ROWS), 6))
+            status = self._jit.plant_advance_outputs(
+                self._x, i, h, self.config.substeps, self._legs, self._consts, self._ws, rows)
         else:
-            if not np.all(np.isfinite(i)):
-                raise InvalidInputError(f'currents_a: must be finite, got {i}.')
-            x = self._rk4_python(self._x, _limited(self.platform, i, self.config)[0], h)
-            if not np.all(np.isfinite(x)):
-                self._raise(3, i, h)
-            self._x = x
+            status = self._jit.plant_advance(self._x, i, h, self.config.substeps, self._legs,
+                                             self._consts, self._ws)
+        if status != 0:
+            self._raise(status, i, h)
         self._t += dt
         self._currents = i
         self._outputs = None
@@ -592,33 +563,16 @@ class PlantModel:
         raise InvalidInputError(f'PlantModel.step: non-finite state after the step from '
                                 f'{self._x} (dt {h:g} s too large for the end stops?).')
 
-    def _rk4_python(self, x: Array, lim: Array, h: float) -> Array:
-        """``substeps`` RK4 steps of ``h`` on the interpreted path (``backend='python'``)."""
-        f = self._derivative
-        for k in range(self.config.substeps):
-            k1 = f(x, lim, keep=k == 0)[0]
-            k2 = f(x + (0.5 * h) * k1, lim)[0]
-            k3 = f(x + (0.5 * h) * k2, lim)[0]
-            k4 = f(x + h * k3, lim)[0]
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return x
-
     def output_array(self) -> Array:
         """The outputs at the current state as one (10, 6) array, rows :data:`OUTPUT_ROWS`
         (``current_saturated`` as 0/1, the last row zeros); fresh after every step, never
         written again (cached)."""
         if self._rows is None:
             rows = np.empty((len(OUTPUT_ROWS), 6))
-            if self._jit is not None:
-                status = self._jit.plant_outputs(self._x, self._currents, self._legs,
-                                                 self._consts, self._ws, rows)
-                if status != 0:
-                    self._raise(status, self._currents, self._h)
-            else:
-                cur, saturated = _limited(self.platform, self._currents, self.config)
-                dx, f_screw, f_stop, st = self._derivative(self._x, cur, keep=True)
-                rows[:] = (dx[6:], st.l, st.ldot, f_screw, f_stop, cur, saturated,
-                           self._x[:6], self._x[6:], np.zeros(6))
+            status = self._jit.plant_outputs(self._x, self._currents, self._legs,
+                                             self._consts, self._ws, rows)
+            if status != 0:
+                self._raise(status, self._currents, self._h)
             self._rows = rows
         return self._rows
 
