@@ -13,7 +13,8 @@ What is measured
   the legs stay inside the stroke). Each trajectory is compared every 1 ms against
 
   - our exact model integrated by ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10, atol
-    1e-12, one call per held-current interval) on the *interpreted* derivative, as
+    1e-12, one call per held-current interval) on the numpy path's derivative
+    (``plant_state_derivative``, written separately from the compiled step), as
     ``test/model/test_plant_dynamics.py::test_rk4_matches_solve_ivp`` does, and
   - MuJoCo's own reference: RK4 at 10 us with the same constraint softness.
 
@@ -52,7 +53,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import mujoco_model as mm  # noqa: E402  (bench-local module)
 
 import stewart_model as sm  # noqa: E402
-from stewart_model.plant_dynamics import PlantConfig, PlantModel  # noqa: E402
+from stewart_model.plant_dynamics import PlantModel, plant_state_derivative  # noqa: E402
 from stewart_model.rotations import rotation_matrix  # noqa: E402
 
 #: Goal of the issue: our step / MuJoCo RK4 step.
@@ -100,13 +101,14 @@ def _ours(platform: sm.Platform, currents: np.ndarray) -> np.ndarray:
 
 
 def _dop853(platform: sm.Platform, currents: np.ndarray, dt_s: float) -> np.ndarray:
+    """The reference: DOP853 on the numpy path's derivative (separate from the compiled
+    step's glue)."""
     from scipy.integrate import solve_ivp
-    plant = PlantModel(platform, config=PlantConfig(backend='python'))
-    x = plant.state_vector
+    x = np.zeros(12)
     out = [x[:6]]
     for c in currents:
-        r = solve_ivp(lambda _t, xx, c=c: plant.derivative(xx, c), (0.0, dt_s), x,
-                      method='DOP853', rtol=1e-10, atol=1e-12)
+        r = solve_ivp(lambda _t, xx, c=c: plant_state_derivative(platform, xx, c), (0.0, dt_s),
+                      x, method='DOP853', rtol=1e-10, atol=1e-12)
         x = r.y[:, -1]
         out.append(x[:6])
     return np.array(out)

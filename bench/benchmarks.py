@@ -1,0 +1,419 @@
+"""All speed figures of the cores in one run: writes bench/results/benchmarks.json and
+docs/BENCHMARKS.md (generated from the JSON).
+
+Sections, each in this one process (where two things are compared they take turns in short
+blocks, so a busy shared machine slows both alike):
+
+* **plant vs MuJoCo** -- ``bench_mujoco.measure``: our plant step (``PlantModel.step``,
+  exact model, compiled RK4 at 1 ms, friction on and off) and MuJoCo's ``mj_step`` (RK4 at
+  1 ms) on the same mechanism, in alternating blocks of 20 steps; open-loop accuracy of both
+  against DOP853 on our model;
+* **the 1 kHz model calls** -- per-call latency (median of 2000 calls, blocks of 50 taking
+  turns) of the controller's feedforward (``_compiled.feedforward_into``, IK + enhanced +
+  current, no condition number), the public ``feedforward()``, the forward kinematics warm
+  start, and the plant step with its outputs;
+* **batches** -- ``feedforward(..., condition=False)`` on N = 1e5 (enhanced) and 1e4 (exact)
+  samples, the compiled loop over samples, against the numpy batch path of the three public
+  calls (``inverse_kinematics`` + ``inverse_dynamics`` + ``motor_current``); median of
+  repeats taking turns;
+* **offline closed loop** -- ``bench_loop.Loop``: plant core + compiled controller step +
+  trajectory (sampled per block), roll and heave, 1 kHz, real-time factor;
+* **N plants as one batch** -- ``bench_plants.measure``: plant-steps per second of a
+  ``PlantBatch`` of N = 1, 10, 100, 1000 as-built platforms;
+* **in-process engine** (``--engines``) -- ``bench_engines.inprocess``: a whole scenario
+  through the message adapters, with and without writing the bag.
+
+Run: ``source tools/env.sh && python bench/benchmarks.py [--quick] [--engines]``;
+``--markdown-only`` regenerates docs/BENCHMARKS.md from the JSON. Nothing is asserted; the
+goals (issue #11) are reported as met or not.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform as _host
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Dict, List
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+
+RESULTS = HERE / 'results' / 'benchmarks.json'
+MARKDOWN = ROOT / 'docs' / 'BENCHMARKS.md'
+
+#: Goals of issue #11 (measured, never asserted).
+GOALS = {
+    'ratio_plant_over_mujoco_rk4': ('<=', 0.5, 'plant step / MuJoCo RK4 step (friction on)'),
+    'feedforward_us': ('<=', 5.0, 'feedforward on the 1 kHz path [us]'),
+    'offline_realtime_factor': ('>=', 50.0, 'offline closed loop, real-time factor'),
+    'batch_enhanced_samples_per_s': ('>=', 1e6, 'batch enhanced, N = 1e5 [samples/s]'),
+    'batch_exact_samples_per_s': ('>=', 2e5, 'batch exact, N = 1e4 [samples/s]'),
+}
+
+
+def _machine() -> Dict[str, Any]:
+    cpu = ''
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numba
+    out = {'node': _host.node(), 'cpu': cpu, 'cpus': os.cpu_count(),
+           'python': _host.python_version(), 'numpy': np.__version__,
+           'numba': numba.__version__}
+    try:
+        import mujoco
+        out['mujoco'] = mujoco.__version__
+    except ImportError:
+        out['mujoco'] = None
+    return out
+
+
+def _interleaved(fns: Dict[str, Callable[[], Any]], calls: int, block: int = 50,
+                 warmup: int = 20) -> Dict[str, Dict[str, float]]:
+    for fn in fns.values():
+        for _ in range(warmup):
+            fn()
+    samples: Dict[str, List[float]] = {k: [] for k in fns}
+    clock = time.perf_counter_ns
+    done = 0
+    while done < calls:
+        n = min(block, calls - done)
+        for key, fn in fns.items():
+            out = samples[key]
+            for _ in range(n):
+                t0 = clock()
+                fn()
+                out.append((clock() - t0) / 1e3)
+        done += n
+    return {k: {'median_us': float(np.median(v)), 'p99_us': float(np.percentile(v, 99))}
+            for k, v in samples.items()}
+
+
+def _demands(n: int, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    pose = rng.uniform(-1, 1, (n, 6)) * [0.05, 0.05, 0.1, 0.1, 0.1, 0.1] + [0, 0, 0.1, 0, 0, 0]
+    twist = rng.uniform(-1, 1, (n, 6)) * [0.2, 0.2, 0.2, 0.3, 0.3, 0.3]
+    accel = rng.uniform(-1, 1, (n, 6)) * [0.5, 0.5, 0.5, 1.0, 1.0, 1.0]
+    return pose, twist, accel
+
+
+# ----------------------------------------------------------------------------- sections
+
+def model_calls(calls: int) -> Dict[str, Any]:
+    """Per-call latency of the single-sample model calls of the 1 kHz paths."""
+    import stewart_model as sm
+    from stewart_model import _compiled
+    from stewart_model.plant_dynamics import PlantModel
+    p = sm.default_platform()
+    pose, twist, accel = (x[0] for x in _demands(1))
+    legs, ffc = _compiled.leg_table(p), _compiled.pack_feedforward_constants(p)
+    out, jac = np.empty((6, 6)), np.empty((6, 6))
+    code = _compiled.FEEDFORWARD_MODELS.index('enhanced')
+    lengths = sm.leg_lengths(p, pose)
+    near = pose + np.array([1e-5, -1e-5, 2e-5, 1e-5, 1e-5, -2e-5])
+    f0 = sm.inverse_dynamics(p, np.zeros(6), np.zeros(6), np.zeros(6), 'exact')
+    i0 = sm.motor_current(p, f0.axial_force_n, np.zeros(6), np.zeros(6)).current_a
+    i0 = i0 + np.array([0.2, -0.1, 0.15, -0.2, 0.1, -0.15])
+    plant = PlantModel(p)
+    fns = {
+        'feedforward_into enhanced (1 kHz path)':
+            lambda: _compiled.feedforward_into(pose, twist, accel, legs, ffc, code, out, jac),
+        'feedforward() enhanced (public call)':
+            lambda: sm.feedforward(p, pose, twist, accel, 'enhanced'),
+        'forward kinematics, warm start (public call)':
+            lambda: sm.forward_kinematics(p, lengths, initial_pose=near,
+                                          raise_on_failure=False, check_stroke=False),
+        'plant step + outputs()': lambda: (plant.step(i0), plant.outputs()),
+    }
+    res = _interleaved(fns, calls)
+    return {'per_call': res,
+            'feedforward_us': res['feedforward_into enhanced (1 kHz path)']['median_us'],
+            'feedforward_call_us': res['feedforward() enhanced (public call)']['median_us']}
+
+
+def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
+    """Samples per second: the compiled batch feedforward and the numpy batch path."""
+    import stewart_model as sm
+    p = sm.default_platform()
+    pose, twist, accel = _demands(n_enhanced)
+
+    def numpy_chain(model: str, n: int) -> None:
+        kin = sm.inverse_kinematics(p, pose[:n], twist[:n], accel[:n])
+        f = sm.inverse_dynamics(p, pose[:n], twist[:n], accel[:n], model)
+        sm.motor_current(p, f.axial_force_n, kin.length_rates_m_s, kin.length_accels_m_s2,
+                         kin.leg_spin_accels_rad_s2)
+
+    cases = {
+        'enhanced compiled': (n_enhanced, lambda: sm.feedforward(
+            p, pose, twist, accel, 'enhanced', condition=False)),
+        'enhanced numpy': (n_enhanced, lambda: numpy_chain('enhanced', n_enhanced)),
+        'exact compiled': (n_exact, lambda: sm.feedforward(
+            p, pose[:n_exact], twist[:n_exact], accel[:n_exact], 'exact', condition=False)),
+        'exact numpy': (n_exact, lambda: numpy_chain('exact', n_exact)),
+        'enhanced compiled, with condition number': (n_enhanced, lambda: sm.feedforward(
+            p, pose, twist, accel, 'enhanced', condition=True)),
+    }
+    for _, fn in cases.values():
+        fn()                                           # warm (first calls, caches)
+    wall: Dict[str, List[float]] = {k: [] for k in cases}
+    for _ in range(repeats):
+        for k, (_, fn) in cases.items():
+            t0 = time.perf_counter()
+            fn()
+            wall[k].append(time.perf_counter() - t0)
+    rates = {k: cases[k][0] / statistics.median(v) for k, v in wall.items()}
+    return {'samples_per_s': rates, 'n': {k: v[0] for k, v in cases.items()},
+            'repeats': repeats,
+            'batch_enhanced_samples_per_s': rates['enhanced compiled'],
+            'batch_exact_samples_per_s': rates['exact compiled']}
+
+
+def loop(steps: int, block: int = 250) -> Dict[str, Any]:
+    """The offline closed loop of bench_loop, roll and heave taking turns in blocks."""
+    import bench_loop as bl
+    from stewart_model import default_platform
+    from stewart_sim import plant_core
+    from stewart_sim.profiles import make_profile
+    p = default_platform()
+    loops = {name: bl.Loop(name, p, make_profile(name), 'enhanced', plant_core, None, 0, True)
+             for name in ('roll_13deg', 'heave_300mm')}
+    for lp in loops.values():
+        lp.run(20)
+        lp.k = 0
+        lp.plant.reset()
+        lp.ctrl.reset()
+        lp.t = dict.fromkeys(lp.t, 0.0)
+    done = 0
+    while done < steps:
+        n = min(block, steps - done)
+        for lp in loops.values():
+            lp.run(n)
+        done += n
+    rep = {name: lp.report() for name, lp in loops.items()}
+    return {'profiles': rep, 'steps': steps,
+            'offline_realtime_factor': min(r['rtf'] for r in rep.values())}
+
+
+def engines(scenario: str, repeats: int) -> Dict[str, Any]:
+    """The in-process engine on a whole scenario (bench_engines.inprocess)."""
+    import bench_engines as be
+    rows: Dict[str, List[float]] = {'inprocess_realtime_factor_no_bag': [],
+                                    'inprocess_realtime_factor_bag': []}
+    for _ in range(repeats):
+        rows['inprocess_realtime_factor_no_bag'].append(
+            be.inprocess(scenario, [], False)['realtime_factor'])
+        rows['inprocess_realtime_factor_bag'].append(
+            be.inprocess(scenario, [], True)['realtime_factor'])
+    return {'scenario': scenario, 'samples': rows,
+            **{k: statistics.median(v) for k, v in rows.items()}}
+
+
+# ------------------------------------------------------------------------------ report
+
+def _fmt(x: float, digits: int = 3) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return 'n/a'
+    if abs(x) >= 1e5:
+        return f'{x:,.0f}'
+    return f'{x:.{digits}g}'
+
+
+def goals(res: Dict[str, Any]) -> Dict[str, Any]:
+    out = {}
+    for key, (op, target, text) in GOALS.items():
+        value = res.get(key)
+        met = None if value is None else (value <= target if op == '<=' else value >= target)
+        out[key] = {'value': value, 'goal': f'{op} {target:g}', 'met': met, 'what': text}
+    return out
+
+
+def _rst_to_markdown(text: str) -> str:
+    """A docstring's reST bits as markdown: underlined headings bold, ``code`` as `code`."""
+    out: List[str] = []
+    for line in text.replace('``', '`').splitlines():
+        if out and line.strip() and set(line.strip()) == {'-'}:
+            out[-1] = f'**{out[-1].strip()}**'
+            continue
+        out.append(line)
+    return '\n'.join(out)
+
+
+def markdown(res: Dict[str, Any]) -> str:
+    """docs/BENCHMARKS.md from the results (tables and the method)."""
+    import bench_mujoco
+    m = res['machine']
+    la = res['load_average']
+    lines = [
+        '# Benchmarks of the cores',
+        '',
+        '<!-- Generated by `python bench/benchmarks.py` from bench/results/benchmarks.json;'
+        ' do not edit by hand. -->',
+        '',
+        f'Run {res["date"]} on {m["cpu"]} ({m["cpus"]} CPUs, shared with other work), Python '
+        f'{m["python"]}, numpy {m["numpy"]}, numba {m["numba"]}, MuJoCo {m["mujoco"]}; load '
+        f'average (1 min) {la["before"][0]:.2f} before, {la["after"][0]:.2f} after, '
+        f'{res["wall_s"]:.0f} s in all. Compare figures within one run: the machine is shared, '
+        'so absolute numbers move with its load; the ratios of things measured side by side '
+        'hold.',
+        '',
+        '## Goals (issue #11)',
+        '',
+        '| figure | measured | goal | met |',
+        '|---|---|---|---|',
+    ]
+    for g in res['goals'].values():
+        met = {True: 'yes', False: '**no**', None: 'n/a'}[g['met']]
+        lines.append(f'| {g["what"]} | {_fmt(g["value"])} | {g["goal"]} | {met} |')
+    mj = res.get('mujoco')
+    if mj:
+        t = mj['timing']
+        lines += ['', '## Plant step vs MuJoCo', '',
+                  '| simulator, per 1 ms step | median us | p99 us |', '|---|---|---|']
+        for k, s in t.items():
+            lines.append(f'| `{k}` | {s["median_us"]:.1f} | {s["p99_us"]:.1f} |')
+        lines += ['', f'Ratio ours (friction on) / MuJoCo RK4: '
+                      f'**{mj["ratio_plant_over_mujoco_rk4"]:.2f}** (friction off: '
+                      f'{mj["ratio_plant_friction_off_over_mujoco_rk4"]:.2f}).', '']
+        acc = mj.get('accuracy')
+        if acc:
+            lines += [f'Open-loop accuracy over {acc["duration_s"]:g} s, friction off, the same '
+                      'current history (max pose error against DOP853 on our model):', '',
+                      '| trajectory | position m | rotation rad |', '|---|---|---|',
+                      f'| ours, RK4 1 ms | {_fmt(acc["ours_rk4_vs_dop853"]["pos_m"])} | '
+                      f'{_fmt(acc["ours_rk4_vs_dop853"]["rot_rad"])} |']
+            if 'ours_rk4_vs_dop853_friction_on' in acc:
+                a = acc['ours_rk4_vs_dop853_friction_on']
+                lines.append(f'| ours, RK4 1 ms, friction on | {_fmt(a["pos_m"])} | '
+                             f'{_fmt(a["rot_rad"])} |')
+            for key, val in acc.items():
+                if key.startswith('mujoco_') and isinstance(val, dict) and 'vs_dop853' in val:
+                    _, variant, integ = key.split('_', 2)
+                    lines.append(f'| MuJoCo {integ} 1 ms ({variant}) | '
+                                 f'{_fmt(val["vs_dop853"]["pos_m"])} | '
+                                 f'{_fmt(val["vs_dop853"]["rot_rad"])} |')
+        doc = bench_mujoco.__doc__.split('\n', 1)[1].split('\nRun:')[0].strip()
+        lines += ['', '### Method (bench/bench_mujoco.py)', '', _rst_to_markdown(doc)]
+    mc = res.get('model_calls')
+    if mc:
+        lines += ['', '## Single-sample model calls (the 1 kHz paths)', '',
+                  '| call | median us | p99 us |', '|---|---|---|']
+        for k, s in mc['per_call'].items():
+            lines.append(f'| {k} | {s["median_us"]:.1f} | {s["p99_us"]:.1f} |')
+        lines += ['', 'Median of 2000 calls per row, the rows taking turns in blocks of 50.']
+    b = res.get('batches')
+    if b:
+        lines += ['', '## Batches', '', '| path | samples | samples/s |', '|---|---|---|']
+        for k, v in b['samples_per_s'].items():
+            lines.append(f'| {k} | {b["n"][k]:,} | {_fmt(v)} |')
+        lines += ['', '"compiled": `feedforward(platform, pose (N, 6), ...)`, the compiled '
+                  'single-sample code in a compiled loop over the samples (IK, forces, motor '
+                  'currents); "numpy": `inverse_kinematics` + `inverse_dynamics` + '
+                  '`motor_current` on (N, 6) arrays. Median of '
+                  f'{b["repeats"]} whole calls each, taking turns.']
+    lp = res.get('loop')
+    if lp:
+        lines += ['', '## Offline closed loop (bench/bench_loop.py)', '',
+                  '| profile | plant us | controller us | trajectory us | total us | '
+                  'real-time factor |', '|---|---|---|---|---|---|']
+        for name, r in lp['profiles'].items():
+            lines.append(f'| {name} | {r["plant"]:.1f} | {r["controller"]:.1f} | '
+                         f'{r["trajectory"]:.1f} | {r["total"]:.1f} | {r["rtf"]:.1f}x |')
+        lines += ['', f'{lp["steps"]} steps of 1 ms per profile, the two taking turns in '
+                  'blocks of 250: plant core (`PlantCore.step`: command check, RK4, outputs, '
+                  'encoders), compiled controller step (`step_arrays`, enhanced '
+                  'feedforward), trajectory sampled per block.']
+    bp = res.get('batched_plants_detail')
+    if bp:
+        lines += ['', '## N plants as one batch (bench/bench_plants.py)', '',
+                  '| N | plant-steps/s | us per plant-step |', '|---|---|---|']
+        for n, v in bp['plant_steps_per_s'].items():
+            lines.append(f'| {n} | {v:,.0f} | {1e6 / v:.2f} |')
+        s = bp['single_plant_model_steps_per_s']
+        lines += ['', f'One `PlantModel.step` per step for comparison: {s:,.0f} steps/s '
+                  f'({1e6 / s:.2f} us). As-built platforms (every per-leg parameter drawn), '
+                  f'median of {bp["rounds"]} rounds, the sizes taking turns.']
+    en = res.get('engines')
+    if en:
+        lines += ['', '## In-process engine (bench/bench_engines.py)', '',
+                  f'`{en["scenario"]}` through the message adapters in one process: real-time '
+                  f'factor {en["inprocess_realtime_factor_no_bag"]:.1f}x without the bag, '
+                  f'{en["inprocess_realtime_factor_bag"]:.1f}x writing it (median of '
+                  f'{len(en["samples"]["inprocess_realtime_factor_bag"])}).']
+    return '\n'.join(lines) + '\n'
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='fewer samples (a smoke run)')
+    parser.add_argument('--engines', action='store_true',
+                        help='also the in-process engine on a whole scenario')
+    parser.add_argument('--scenario', default='heave_300mm')
+    parser.add_argument('--json', default=str(RESULTS))
+    parser.add_argument('--markdown', default=str(MARKDOWN))
+    parser.add_argument('--markdown-only', action='store_true',
+                        help='regenerate the markdown from the JSON')
+    args = parser.parse_args()
+    if args.markdown_only:
+        res = json.loads(Path(args.json).read_text())
+        Path(args.markdown).write_text(markdown(res))
+        print(f'written {args.markdown}')
+        return 0
+    q = args.quick
+    import bench_mujoco
+    import bench_plants
+    load0 = os.getloadavg()
+    t0 = time.perf_counter()
+    res: Dict[str, Any] = {'date': datetime.datetime.now().astimezone().isoformat(
+        timespec='seconds'), 'machine': _machine()}
+    print('plant vs MuJoCo ...', flush=True)
+    mj = bench_mujoco.measure(steps=2000 if q else 10_000, accuracy_steps=200 if q else 1000)
+    res['mujoco'] = {k: v for k, v in mj.items() if k not in ('machine', 'date')}
+    for k in ('plant_step_us', 'plant_step_friction_off_us', 'mujoco_rk4_step_us',
+              'ratio_plant_over_mujoco_rk4'):
+        res[k] = mj[k]
+    print('model calls ...', flush=True)
+    res['model_calls'] = model_calls(300 if q else 2000)
+    res['feedforward_us'] = res['model_calls']['feedforward_us']
+    print('batches ...', flush=True)
+    res['batches'] = batches(10_000 if q else 100_000, 2000 if q else 10_000, 2 if q else 5)
+    res['batch_enhanced_samples_per_s'] = res['batches']['batch_enhanced_samples_per_s']
+    res['batch_exact_samples_per_s'] = res['batches']['batch_exact_samples_per_s']
+    print('offline loop ...', flush=True)
+    res['loop'] = loop(1000 if q else 5000)
+    res['offline_realtime_factor'] = res['loop']['offline_realtime_factor']
+    print('N plants ...', flush=True)
+    bp = bench_plants.measure(plant_steps=2000 if q else 20_000, rounds=2 if q else 5)
+    res['batched_plants'] = bp['plant_steps_per_s']
+    res['batched_plants_detail'] = bp
+    if args.engines:
+        print('in-process engine ...', flush=True)
+        res['engines'] = engines(args.scenario, 1 if q else 3)
+        res['inprocess_realtime_factor'] = res['engines']['inprocess_realtime_factor_bag']
+    res['load_average'] = {'before': list(load0), 'after': list(os.getloadavg())}
+    res['wall_s'] = time.perf_counter() - t0
+    res['goals'] = goals(res)
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(res, indent=2) + '\n')
+    Path(args.markdown).write_text(markdown(res))
+    for g in res['goals'].values():
+        print(f'  {g["what"]:48s} {_fmt(g["value"]):>12s}  goal {g["goal"]:>10s}  '
+              f'{"met" if g["met"] else "NOT met"}')
+    print(f'written {args.json} and {args.markdown}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
