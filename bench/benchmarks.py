@@ -196,14 +196,28 @@ def loop(steps: int, block: int = 250) -> Dict[str, Any]:
         lp.plant.reset()
         lp.ctrl.reset()
         lp.t = dict.fromkeys(lp.t, 0.0)
+    # Per block and part the us per step; the figure is the median over blocks (a burst of
+    # other work on the shared machine spoils a block, not the figure).
+    parts = ('plant', 'controller', 'trajectory')
+    blocks: Dict[str, Dict[str, List[float]]] = {name: {p: [] for p in parts}
+                                                 for name in loops}
     done = 0
     while done < steps:
         n = min(block, steps - done)
-        for lp in loops.values():
+        for name, lp in loops.items():
+            before = dict(lp.t)
             lp.run(n)
+            for p in parts:
+                blocks[name][p].append((lp.t[p] - before[p]) / n * 1e6)
         done += n
-    rep = {name: lp.report() for name, lp in loops.items()}
-    return {'profiles': rep, 'steps': steps,
+    rep = {}
+    for name, b in blocks.items():
+        r = {p: statistics.median(b[p]) for p in parts}
+        r['total'] = sum(r.values())
+        r['rtf'] = 1e3 / r['total']
+        r['mean_total'] = loops[name].report()['total']
+        rep[name] = r
+    return {'profiles': rep, 'steps': steps, 'block_steps': block,
             'offline_realtime_factor': min(r['rtf'] for r in rep.values())}
 
 
@@ -332,9 +346,13 @@ def markdown(res: Dict[str, Any]) -> str:
             lines.append(f'| {name} | {r["plant"]:.1f} | {r["controller"]:.1f} | '
                          f'{r["trajectory"]:.1f} | {r["total"]:.1f} | {r["rtf"]:.1f}x |')
         lines += ['', f'{lp["steps"]} steps of 1 ms per profile, the two taking turns in '
-                  'blocks of 250: plant core (`PlantCore.step`: command check, RK4, outputs, '
-                  'encoders), compiled controller step (`step_arrays`, enhanced '
-                  'feedforward), trajectory sampled per block.']
+                  f'blocks of {lp["block_steps"]}; per part the median over blocks of the us '
+                  'per step (the mean over all steps, with the bursts of other work on the '
+                  'machine: ' + ', '.join(f'{n} {r["mean_total"]:.1f} us'
+                                          for n, r in lp['profiles'].items()) + '). Plant '
+                  'core: `PlantCore.step` (command check, RK4, outputs, encoders); '
+                  'controller: the compiled `step_arrays` with the enhanced feedforward; '
+                  'trajectory: `Profile.sample` once per block.']
     bp = res.get('batched_plants_detail')
     if bp:
         lines += ['', '## N plants as one batch (bench/bench_plants.py)', '',

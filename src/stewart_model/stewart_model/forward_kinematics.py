@@ -19,6 +19,7 @@ Failure is explicit. Each sample gets a status code (:data:`FK_OK`,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -137,6 +138,9 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     L = np.asarray(lengths_m, dtype=float)
     if L.ndim == 0 or L.shape[-1] != 6:
         raise InvalidInputError(f'lengths_m: expected shape (..., 6), got {L.shape}.')
+    if L.ndim == 1 and (initial_pose is None or np.ndim(initial_pose) == 1):
+        return _forward_one(platform, L, initial_pose, tol_m, max_iterations, raise_on_failure,
+                            check_stroke, max_step_m, max_step_rad)
     lead = L.shape[:-1]
     L = L.reshape(-1, 6)
     N = L.shape[0]
@@ -198,3 +202,56 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     return FKResult(pose=sh(P), iterations=sh(iters), residual_m=sh(residual),
                     converged=sh(status == FK_OK), jacobian_condition=sh(cond),
                     status=sh(status), message=msg)
+
+
+def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J: Array,
+            code: int, tol_m: float, raise_on_failure: bool) -> FKResult:
+    """Condition check, message and result of one sample (as the batch path does)."""
+    cond = math.nan
+    if np.isfinite(J).all():
+        from . import _compiled
+        cond = _compiled.condition6(J)
+    if code == FK_OK and not cond <= SINGULAR_CONDITION_THRESHOLD:
+        code = FK_SINGULAR
+    if code != FK_OK:
+        msg = (f'forward kinematics failed for 1 of 1 samples; first: sample 0 '
+               f'({_STATUS_TEXT[code]}): lengths {L.tolist()} m, residual '
+               f'{residual:.3g} m after {it} iterations (tol {tol_m:.3g} m), '
+               f'Jacobian condition {cond:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
+               f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
+        if raise_on_failure:
+            exc = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
+                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}[code]
+            raise exc(msg)
+    else:
+        msg = (f'forward kinematics converged for all 1 samples '
+               f'(max residual {residual:.3g} m, max {it} iterations).')
+    return FKResult(pose=P, iterations=np.array(it, dtype=np.int64),
+                    residual_m=np.array(residual), converged=np.array(code == FK_OK),
+                    jacobian_condition=np.array(cond), status=np.array(code, dtype=np.int64),
+                    message=msg)
+
+
+def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike], tol_m: float,
+                 max_iterations: int, raise_on_failure: bool, check_stroke: bool,
+                 max_step_m: float, max_step_rad: float) -> FKResult:
+    """:func:`forward_kinematics` for one sample (6,): the same compiled iteration as a
+    batch sample (:func:`stewart_model._compiled.fk_newton`), the bookkeeping on scalars;
+    a test holds the two to the same bits."""
+    P = np.zeros(6) if initial_pose is None else np.array(initial_pose, dtype=float)
+    if P.shape != (6,):
+        raise InvalidInputError(f'initial_pose: expected shape (..., 6), got {P.shape}.')
+    J = np.full((6, 6), np.nan)
+    finite_l = bool(np.isfinite(L).all())
+    if not (finite_l and np.isfinite(P).all()):
+        return _finish(platform, L, np.zeros(6), 0, math.inf, J, FK_INVALID_INPUT, tol_m,
+                       raise_on_failure)
+    if check_stroke and ((L < platform.min_length_m) | (L > platform.max_length_m)).any():
+        return _finish(platform, L, P, 0, math.inf, J, FK_OUTSIDE_STROKE, tol_m,
+                       raise_on_failure)
+    from . import _compiled                   # numba: imported (and loaded) when first used
+    legs = _compiled.leg_table(platform)
+    P, J, it_done, residual, code = _compiled.fk_newton(
+        np.array(L, dtype=float), P, legs, platform.neutral_height_m, tol_m,
+        max_iterations, max_step_m, max_step_rad)
+    return _finish(platform, L, P, it_done, residual, J, code, tol_m, raise_on_failure)
