@@ -220,3 +220,19 @@ def test_friction_passes_consistency_is_reported(platform, capsys):
         print(f'\n[plant] friction passes: |accel(2) - accel(8)| = {e2:.3g}, '
               f'|accel(3) - accel(8)| = {e3:.3g} (m/s^2, rad/s^2)')
     assert e3 < 1e-6 and e3 <= e2
+
+
+def test_advance_with_outputs_equals_step_then_outputs(platform):
+    """The step and the outputs at the new state in one compiled call (what the plant core
+    runs) give the numbers of step() followed by outputs(), bit for bit."""
+    cur = _static_currents(platform) + np.array([1.0, -0.5, 0.3, 0.0, 0.2, -0.4])
+    a, b = PlantModel(platform), PlantModel(platform)
+    for k in range(30):
+        c = cur * (1.0 + 0.01 * k)
+        a.advance(c, outputs=True)
+        b.step(c)
+        assert a.state_vector.tobytes() == b.state_vector.tobytes()
+        assert a.output_array().tobytes() == b.output_array().tobytes()
+        oa, ob = a.outputs(), b.outputs()
+        assert oa.time_s == ob.time_s and oa.current_saturated.dtype == bool
+        np.testing.assert_array_equal(oa.screw_force_n, ob.screw_force_n)

@@ -7,21 +7,24 @@ dynamics + motor current). This module compiles, unchanged, the per-leg kernels 
 :mod:`~stewart_model.actuator` and :mod:`~stewart_model.plant_dynamics` run on floats and
 on arrays, and calls them leg by leg: each leg's tuples stay in registers, and what later
 stages need is written into preallocated arrays. The plant step allocates nothing: its
-workspace (:func:`plant_workspace`) holds every intermediate.
+workspace (:func:`plant_workspace`) holds every intermediate. Batches (many demands, many
+plants, many FK samples) run the same single-sample functions in a compiled loop.
 
 What is written here rather than taken from a kernel is glue only: per-leg tuples into the
 6x6 / 6x54 matrices of Kane's method, the plant's equation of motion assembled from them, the
-RK4 combination, the Newton iteration, the enhanced model's solves, a 6x6 LU solve and a
-condition number. No BLAS/LAPACK from compiled code (numba would bind scipy's second
-OpenBLAS; see docs/PERFORMANCE.md). ``test/model/test_plant_compiled.py`` and
-``test/model/test_feedforward.py`` hold every output to the interpreted path to rounding, and
-the glue to itself run interpreted (``.py_func``).
+RK4 combination, the Newton iteration, the enhanced and exact models' solves, a 6x6 LU solve
+and a condition number. No BLAS/LAPACK from compiled code (numba would bind scipy's second
+OpenBLAS; see docs/PERFORMANCE.md). The tests hold every output to the numpy paths (written
+separately) to rounding, and every function to this same source run by CPython
+(:func:`interpreted`, also ``PlantConfig(backend='python')``) bit for bit.
 
 numba caches the machine code next to this file (``__pycache__``); ``tools/bootstrap.sh``
 fills the cache after each build (:func:`warm_up`), so nodes only load it. No ``fastmath``:
 IEEE arithmetic, runs are bit-identical from run to run. Every sum is accumulated in the
-order of the interpreted code it replaced (sums over the 54 partial-velocity columns in
-column order), so rearranging loops for speed changed no bit of the results.
+order of the code it replaced (sums over the 54 partial-velocity columns in column order), so
+rearranging loops for speed changed no bit of the results. Indices into the packed arrays
+are named: ``C_*`` (plant constants), ``F_*`` (feedforward constants), ``L_*`` (leg table
+columns), ``W_*`` (workspace rows), ``O_*`` (output rows).
 """
 
 from __future__ import annotations

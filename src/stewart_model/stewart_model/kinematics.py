@@ -20,13 +20,16 @@ affine in ``accel`` with velocity-product terms.
 
 Implementation (docs/PERFORMANCE.md)
 ------------------------------------
-The leg equations are written once, in the per-leg *kernels*
-:func:`pose_kernel`, :func:`velocity_kernel`, :func:`accel_kernel` and
-:func:`angular_kernel`. A kernel takes and returns vector components as
+The leg equations are written once, each in a per-leg *kernel*
+(:func:`length_leg`, :func:`ujoint_leg`, :func:`velocity_leg`, :func:`accel_leg`,
+:func:`angular_leg`); :func:`pose_kernel`, :func:`velocity_kernel`, ... map one
+over a list of leg groups. A kernel takes and returns vector components as
 "scalars" and runs unchanged on
 
-* Python floats, once per leg: one sample (the 1 kHz path), where plain float
-  arithmetic is about 4x faster than numpy calls on 6-element arrays;
+* Python floats, once per leg: one sample, where plain float arithmetic is about
+  4x faster than numpy calls on 6-element arrays;
+* compiled by numba (:mod:`stewart_model._compiled`), leg by leg: the 1 kHz paths
+  and the compiled batch loops;
 * numpy arrays: legs ``(6,)``, samples x legs ``(N, 6)``, or stacks of twists
   ``(7, 6)`` / ``(N, 7, 6)`` (the exact model's partial velocities). Batches are
   processed in blocks of :data:`CHUNK_SAMPLES` samples so temporaries stay in
