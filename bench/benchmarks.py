@@ -240,7 +240,7 @@ def engines(scenario: str, repeats: int) -> Dict[str, Any]:
 def _fmt(x: float, digits: int = 3) -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return 'n/a'
-    if abs(x) >= 1e5:
+    if abs(x) >= 1000:
         return f'{x:,.0f}'
     return f'{x:.{digits}g}'
 
