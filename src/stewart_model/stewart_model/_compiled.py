@@ -1577,7 +1577,7 @@ def interpreted():
 
     The reference the tests hold the compiled functions to (IEEE arithmetic in the same
     order and the same libm: bit for bit), and ``PlantConfig(backend='python')``. About
-    1000x slower than compiled. Loaded once, as ``stewart_model._compiled_interpreted``.
+    400x slower than compiled. Loaded once, as ``stewart_model._compiled_interpreted``.
     """
     global _INTERPRETED_MODULE
     if _INTERPRETED_MODULE is None:

@@ -104,7 +104,7 @@ class PlantConfig:
     backend : {'compiled', 'python'}
         How :class:`PlantModel` runs a step: ``compiled`` with numba
         (:mod:`._compiled`), ``python`` the same functions run by CPython (the
-        reference, ~1000x slower). Results are bit-identical (a test).
+        reference, ~400x slower). Results are bit-identical (a test).
     """
 
     dt_s: float = 1e-3
