@@ -1240,16 +1240,6 @@ def _enhanced_solve_into(pose: Array, vel: Array, acc: Array, w0: float, w1: flo
 
 
 @njit(**_JIT)
-def _enhanced_solve(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2: float,
-                    W: Array, dc, legs_arr: Array, paper: bool) -> Tuple[Array, bool]:
-    """:func:`_enhanced_solve_into` with its own scratch: ``(F, ok)``."""
-    F = np.zeros(6)
-    ok = _enhanced_solve_into(pose, vel, acc, w0, w1, w2, W, dc, legs_arr, paper,
-                              np.empty((22, 26)), F)
-    return F, ok
-
-
-@njit(**_JIT)
 def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model: int
                  ) -> Tuple[Array, Array, Array, Array, Array, float, Array, Array, bool]:
     """IK levels, Jacobian, axial force and motor current of one demanded sample.
