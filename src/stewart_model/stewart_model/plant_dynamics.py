@@ -31,9 +31,10 @@ Equations of motion (Kane, generalised speeds ``u``)::
 
 Integration: fixed-step classical RK4 (default 1 ms, optional substeps); the
 pose is propagated with the Euler-rate map (singular only at pitch = +-90 deg).
-:class:`PlantModel` runs one sample per step through the same kernels compiled
-by numba (:mod:`._compiled`); :func:`plant_acceleration` is the array path
-(batches, ``solve_ivp`` references) and the interpreted reference.
+:class:`PlantModel` (and :class:`PlantBatch`, many plants at once) runs one
+sample per step through the same kernels compiled by numba (:mod:`._compiled`);
+:func:`plant_acceleration` is the numpy path (batches of states, ``solve_ivp``
+references), written separately and held to the compiled one by the tests.
 """
 
 from __future__ import annotations
@@ -41,32 +42,41 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass, field
-from typing import Any, Optional, Tuple
+from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .actuator import friction_angle_rad, total_inertia_kg_m2
-from .dynamics import _exact_state, _ExactState, _friction_pass, _loads_at, mechanical_energy
+from .dynamics.energy import mechanical_energy
+from .dynamics.exact import ExactState, exact_state, friction_pass, loads_at
 from .errors import InvalidInputError, ParameterError, SingularConfigurationError
 from .geometry import Platform
-from .kinematics import _as_samples, twist_to_pose_rates
+from .kinematics import as_samples, twist_to_pose_rates
 
 __all__ = [
     'PlantConfig',
     'PlantState',
     'PlantOutputs',
     'PlantModel',
+    'PlantBatch',
     'plant_acceleration',
     'plant_state_derivative',
     'plant_energy',
     'end_stop_force_n',
+    'encoder_readings',
+    'OUTPUT_ROWS',
 ]
 
 Array = NDArray[np.float64]
 
 #: Ways :class:`PlantModel` can evaluate a step (:attr:`PlantConfig.backend`).
 BACKENDS = ('compiled', 'python')
+
+#: Rows of :meth:`PlantModel.output_array` (the :class:`PlantOutputs` fields; the last row
+#: is zeros, unused).
+OUTPUT_ROWS = ('accel', 'lengths_m', 'length_rates_m_s', 'screw_force_n', 'end_stop_force_n',
+               'currents_a', 'current_saturated', 'pose', 'twist', 'spare')
 
 
 @dataclass(frozen=True)
@@ -92,9 +102,9 @@ class PlantConfig:
     limit_current : bool
         Clip the input to ``+-actuator.current_limit_a`` as the drive would.
     backend : {'compiled', 'python'}
-        How :class:`PlantModel` evaluates one step: ``compiled`` runs the same
-        kernels compiled by numba (:mod:`._compiled`, ~25x faster), ``python``
-        the interpreted reference path. Results agree to rounding (a test).
+        How :class:`PlantModel` runs a step: ``compiled`` with numba
+        (:mod:`._compiled`), ``python`` the same functions run by CPython (the
+        reference, ~400x slower). Results are bit-identical (a test).
     """
 
     dt_s: float = 1e-3
@@ -171,19 +181,29 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
     Beyond ``max_length_m``: ``min(0, -k d - c l')``; below ``min_length_m``:
     ``max(0, k d - c l')``, ``d`` the penetration; zero inside the stroke.
     """
-    return _end_stop_kernel(np.asarray(lengths_m, float), np.asarray(rates_m_s, float),
-                            platform.min_length_m, platform.max_length_m,
-                            config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m)
+    return end_stop_kernel(np.asarray(lengths_m, float), np.asarray(rates_m_s, float),
+                           platform.min_length_m, platform.max_length_m,
+                           config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m)
 
 
-def _end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
-                     ) -> Array:
-    """:func:`end_stop_force_n` on arrays (also compiled by :mod:`._compiled`)."""
+def end_stop_leg(l: Any, v: Any, l_min: float, l_max: float, k: float, c: float,
+                 select: Any, minimum: Any, maximum: Any) -> Any:
+    """The end-stop law of :func:`end_stop_force_n`, one leg (floats) or arrays.
+
+    ``select(cond, a, b)``, ``minimum``, ``maximum``: ``np.where``, ``np.minimum``,
+    ``np.maximum`` on arrays; compiled code passes the scalar equivalents.
+    """
     over = l - l_max
     under = l_min - l
-    f_hi = np.where(over > 0.0, np.minimum(0.0, -k * over - c * v), 0.0)
-    f_lo = np.where(under > 0.0, np.maximum(0.0, k * under - c * v), 0.0)
+    f_hi = select(over > 0.0, minimum(0.0, -k * over - c * v), 0.0)
+    f_lo = select(under > 0.0, maximum(0.0, k * under - c * v), 0.0)
     return f_hi + f_lo
+
+
+def end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
+                     ) -> Array:
+    """:func:`end_stop_force_n` on arrays."""
+    return end_stop_leg(l, v, l_min, l_max, k, c, np.where, np.minimum, np.maximum)
 
 
 def _stop_forces(platform: Platform, l: Array, ldot: Array, cfg: PlantConfig) -> Array:
@@ -194,7 +214,7 @@ def _stop_forces(platform: Platform, l: Array, ldot: Array, cfg: PlantConfig) ->
     return end_stop_force_n(platform, l, ldot, cfg)
 
 
-class _ActuatorConstants:
+class ActuatorConstants:
     """Screw/motor constants of the plant's actuator law (once per platform).
 
     ``phi`` (friction angle ``atan mu^b``) is per leg, (6,); the rest is common.
@@ -214,8 +234,8 @@ class _ActuatorConstants:
         self.screw_friction = bool((platform.per_leg.screw_friction_coefficient > 0.0).any())
 
 
-def _plant_solve(platform: Platform, st: _ExactState, currents: Array, cfg: PlantConfig,
-                 ac: _ActuatorConstants) -> Tuple[Array, Array, Array]:
+def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: PlantConfig,
+                 ac: ActuatorConstants) -> Tuple[Array, Array, Array]:
     """Forward dynamics at one state (or a batch): accel, screw force, end-stop force.
 
     ``currents`` are already limited. Solves
@@ -266,8 +286,8 @@ def _plant_solve(platform: Platform, st: _ExactState, currents: Array, cfg: Plan
         t_net = torque - ac.m_r * lddot
         f_screw = k_sigma * t_net
         if joint_friction and k < passes - 1:      # the last pass's friction would be unused
-            _, torques, q_fric = _friction_pass(st, _loads_at(st, accel), f_screw + f_stop,
-                                                torques)
+            _, torques, q_fric = friction_pass(st, loads_at(st, accel), f_screw + f_stop,
+                                               torques)
     return accel, f_screw, f_stop
 
 
@@ -308,8 +328,8 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
         Jacobian singularity).
     """
     cfg = config or PlantConfig()
-    P, lead = _as_samples(pose, 'pose')
-    V = _as_samples(twist, 'twist', P)[0]
+    P, lead = as_samples(pose, 'pose')
+    V = as_samples(twist, 'twist', P)[0]
     I = np.asarray(currents_a, float)
     if I.shape[-1:] != (6,) or not np.all(np.isfinite(I)):
         raise InvalidInputError(f'currents_a: expected 6 finite currents per sample, got {I!r}.')
@@ -318,8 +338,8 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     else:
         I = np.broadcast_to(I.reshape(-1, 6), P.shape)
     I, saturated = _limited(platform, I, cfg)
-    st = _exact_state(platform, P, V)
-    accel, f_screw, f_stop = _plant_solve(platform, st, I, cfg, _actuator_constants(platform))
+    st = exact_state(platform, P, V)
+    accel, f_screw, f_stop = _plant_solve(platform, st, I, cfg, actuator_constants(platform))
 
     def sh(a: Array) -> Array:
         return a.reshape(lead + a.shape[1:]) if P.ndim == 2 else a
@@ -329,29 +349,18 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
             'currents_a': sh(I), 'current_saturated': sh(saturated)}
 
 
-_ACT_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, _ActuatorConstants]' = (
+_ACT_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, ActuatorConstants]' = (
     weakref.WeakKeyDictionary())
 
 
-def _actuator_constants(platform: Platform) -> _ActuatorConstants:
+def actuator_constants(platform: Platform) -> ActuatorConstants:
     ac = _ACT_CONSTANTS.get(platform)
     if ac is None:
-        ac = _ACT_CONSTANTS[platform] = _ActuatorConstants(platform)
+        ac = _ACT_CONSTANTS[platform] = ActuatorConstants(platform)
     return ac
 
 
-def _pose_rates(pose: Array, twist: Array) -> Array:
-    """:func:`~stewart_model.kinematics.twist_to_pose_rates` for one sample, from floats.
-
-    The inverse Euler-rate map of :mod:`stewart_model.rotations` (singular at
-    pitch = +-90 deg); a test holds the two equal.
-    """
-    _, pitch, yaw = pose[3:].tolist()
-    v0, v1, v2, w0, w1, w2 = twist.tolist()
-    return np.array((v0, v1, v2) + _euler_rates_kernel(pitch, yaw, w0, w1, w2))
-
-
-def _euler_rates_kernel(pitch: float, yaw: float, w0: float, w1: float, w2: float
+def euler_rates_kernel(pitch: float, yaw: float, w0: float, w1: float, w2: float
                         ) -> Tuple[float, float, float]:
     """Roll, pitch, yaw rates [rad/s] from the world angular velocity (floats)."""
     cb, sb, cg, sg = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
@@ -366,6 +375,42 @@ def plant_state_derivative(platform: Platform, state: ArrayLike, currents_a: Arr
     pose, twist = x[..., :6], x[..., 6:]
     acc = plant_acceleration(platform, pose, twist, currents_a, config)['accel']
     return np.concatenate([twist_to_pose_rates(pose, twist), acc], axis=-1)
+
+
+def encoder_readings(output_array: Array, offsets_m: Array, quantum_m: float, dt_s: float,
+                     last_counts: Array, first: bool, readings: Array) -> None:
+    """Leg sensor readings from :meth:`PlantModel.output_array`, compiled, into ``readings``.
+
+    Parameters
+    ----------
+    output_array : ndarray (10, 6)
+        Rows :data:`OUTPUT_ROWS`.
+    offsets_m : ndarray (6,)
+        Encoder zero offsets [m], added to the true length before quantisation.
+    quantum_m : float
+        Length per encoder count [m]; 0 for an ideal length sensor (and the true rate).
+    dt_s : float
+        Time between two readings [s] (the velocity is the count difference over it).
+    last_counts : ndarray (6,)
+        Counts of the last reading, updated in place (lengths for ``quantum_m = 0``).
+    first : bool
+        First reading: velocity 0.
+    readings : ndarray (3, 6)
+        Written: length [m], velocity [m/s], force [N] (screw + end stop: the load cell).
+
+    Notes
+    -----
+    Counts round half to even, as ``np.round``. ``stewart_sim.plant_core`` documents the
+    sensor model and adds the optional noise.
+    """
+    global _ENCODER
+    if _ENCODER is None:
+        from . import _compiled              # numba: imported (and loaded) when first used
+        _ENCODER = _compiled.encoder_readings
+    _ENCODER(output_array, offsets_m, quantum_m, dt_s, last_counts, first, readings)
+
+
+_ENCODER: Any = None
 
 
 def plant_energy(platform: Platform, pose: ArrayLike, twist: ArrayLike) -> Array:
@@ -390,9 +435,10 @@ class PlantModel:
     -----
     Deterministic and free of global state: the derivative is a pure function
     of state and input, the currents are held over each step (zero-order hold).
-    The state-dependent terms (kinematics, ``M``, ``h``, partial velocities) of
-    the current state are kept, so :meth:`outputs` and the first RK4 stage of
-    the next step share them.
+    A step is one compiled call on a workspace allocated once; the state-dependent
+    terms (kinematics, ``M``, ``h``, partial velocities) of the current state are
+    kept there, so :meth:`outputs` and the first RK4 stage of the next step share
+    them (the same numbers either way).
     """
 
     platform: Platform
@@ -402,14 +448,18 @@ class PlantModel:
     time_s: float = 0.0
 
     def __post_init__(self) -> None:
-        self._ac = _actuator_constants(self.platform)
-        self._terms: Tuple[bytes, Optional[_ExactState]] = (b'', None)
-        self._jit: Any = None
+        self._h = self.config.dt_s / self.config.substeps
+        from . import _compiled              # numba import and compile only when used
         if self.config.backend == 'compiled':
-            from . import _compiled              # numba import and compile only when used
             _compiled.ensure_loaded(self.platform)
             self._jit = _compiled
-            self._jit_constants = _compiled.pack_constants(self.platform, self.config)
+        else:                                # the same functions, run by CPython
+            self._jit = _compiled.interpreted()
+        self._legs, self._consts = self._jit.pack_constants(self.platform, self.config)
+        # Every intermediate of a step lives here (nothing is allocated per step); it also
+        # keeps the state terms of the last state, shared by outputs() and the next step's
+        # first RK4 stage.
+        self._ws = self._jit.plant_workspace()
         self.reset(np.zeros(6) if self.pose is None else self.pose,
                    np.zeros(6) if self.twist is None else self.twist, self.time_s)
 
@@ -424,6 +474,7 @@ class PlantModel:
         self._t = float(time_s)
         self._currents = np.zeros(6)
         self._outputs: Optional[PlantOutputs] = None
+        self._rows: Optional[Array] = None
 
     @property
     def state(self) -> PlantState:
@@ -431,33 +482,28 @@ class PlantModel:
         return PlantState(time_s=self._t, pose=self._x[:6].copy(), twist=self._x[6:].copy())
 
     @property
+    def current_time_s(self) -> float:
+        """Time of the current state [s] (``time_s`` is the initial time)."""
+        return self._t
+
+    @property
     def state_vector(self) -> Array:
         """Current state ``(pose, twist)`` as a (12,) copy."""
         return self._x.copy()
 
-    def _state_terms(self, x: Array) -> _ExactState:
-        """Exact-model terms at state ``x`` (12,), reused while the state is unchanged."""
-        key = x.tobytes()
-        if self._terms[0] != key:
-            self._terms = (key, _exact_state(self.platform, x[:6], x[6:]))
-        return self._terms[1]
-
-    def _derivative(self, x: Array, limited_currents: Array,
-                    keep: bool = False) -> Tuple[Array, Array, Array, _ExactState]:
-        """State derivative for a checked (12,) state and limited currents."""
-        st = self._state_terms(x) if keep else _exact_state(self.platform, x[:6], x[6:])
-        accel, f_screw, f_stop = _plant_solve(self.platform, st, limited_currents, self.config,
-                                              self._ac)
-        return np.concatenate((_pose_rates(x[:6], x[6:]), accel)), f_screw, f_stop, st
-
     def derivative(self, state: ArrayLike, currents_a: ArrayLike) -> Array:
-        """State derivative (12,) at ``state`` for held ``currents_a``."""
+        """State derivative (12,) at ``state`` for held ``currents_a``.
+
+        Evaluated on the numpy path (:func:`plant_state_derivative`), independently of the
+        step's compiled functions: the reference an integrator such as ``solve_ivp`` can
+        hold the RK4 step to.
+        """
         x = np.asarray(state, dtype=float).reshape(12)
         i = np.asarray(currents_a, dtype=float).reshape(6)
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(i))):
             raise InvalidInputError(f'PlantModel.derivative: non-finite state {x} or currents '
                                     f'{i}.')
-        return self._derivative(x, _limited(self.platform, i, self.config)[0])[0]
+        return plant_state_derivative(self.platform, x, i, self.config)
 
     def step(self, currents_a: ArrayLike, dt_s: Optional[float] = None) -> PlantState:
         """Advance by ``dt_s`` (default ``config.dt_s``) with currents held [A].
@@ -467,59 +513,220 @@ class PlantModel:
         PlantState
             State at the end of the step.
         """
+        self.advance(currents_a, dt_s)
+        return self.state
+
+    def advance(self, currents_a: ArrayLike, dt_s: Optional[float] = None,
+                outputs: bool = False) -> None:
+        """:meth:`step` without building the returned :class:`PlantState`.
+
+        With ``outputs`` the outputs at the new state are evaluated in the same compiled
+        call (what :meth:`output_array` and :meth:`outputs` then return).
+
+        Raises
+        ------
+        InvalidInputError
+            Non-finite currents, a bad ``dt_s``, or a non-finite state after the step (the
+            state is then unchanged).
+        SingularConfigurationError
+            Singular mass matrix.
+        """
         i = np.array(currents_a, dtype=float).reshape(6)
-        if not np.all(np.isfinite(i)):
-            raise InvalidInputError(f'currents_a: must be finite, got {i}.')
-        dt = self.config.dt_s if dt_s is None else float(dt_s)
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
-        lim = _limited(self.platform, i, self.config)[0]
-        h = dt / self.config.substeps
-        if self._jit is not None:
-            x, ok = self._jit.rk4(self._x, lim, h, self.config.substeps, *self._jit_constants)
-            if not ok:
-                raise SingularConfigurationError('plant: singular mass matrix.')
+        if dt_s is None:
+            dt, h = self.config.dt_s, self._h
         else:
-            x = self._rk4_python(self._x, lim, h)
-        if not np.all(np.isfinite(x)):
-            raise InvalidInputError(f'PlantModel.step: non-finite state {x} after the step '
-                                    f'(dt {h:g} s too large for the end stops?).')
-        self._x = x
+            dt = float(dt_s)
+            if not (math.isfinite(dt) and dt > 0.0):
+                raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
+            h = dt / self.config.substeps
+        rows = None
+        if outputs:
+            rows = np.empty((len(OUTPUT_ROWS), 6))
+            status = self._jit.plant_advance_outputs(
+                self._x, i, h, self.config.substeps, self._legs, self._consts, self._ws, rows)
+        else:
+            status = self._jit.plant_advance(self._x, i, h, self.config.substeps, self._legs,
+                                             self._consts, self._ws)
+        if status != 0:
+            self._raise(status, i, h)
         self._t += dt
         self._currents = i
         self._outputs = None
-        return self.state
+        self._rows = rows
 
-    def _rk4_python(self, x: Array, lim: Array, h: float) -> Array:
-        """``substeps`` RK4 steps of ``h`` on the interpreted path (``backend='python'``)."""
-        f = self._derivative
-        for k in range(self.config.substeps):
-            k1 = f(x, lim, keep=k == 0)[0]
-            k2 = f(x + (0.5 * h) * k1, lim)[0]
-            k3 = f(x + (0.5 * h) * k2, lim)[0]
-            k4 = f(x + h * k3, lim)[0]
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return x
+    def _raise(self, status: int, currents: Array, h: float) -> None:
+        """The error of a compiled status code (``_compiled.PLANT_*``)."""
+        if status == 1:
+            raise InvalidInputError(f'currents_a: must be finite, got {currents}.')
+        if status == 2:
+            raise SingularConfigurationError('plant: singular mass matrix.')
+        raise InvalidInputError(f'PlantModel.step: non-finite state after the step from '
+                                f'{self._x} (dt {h:g} s too large for the end stops?).')
+
+    def output_array(self) -> Array:
+        """The outputs at the current state as one (10, 6) array, rows :data:`OUTPUT_ROWS`
+        (``current_saturated`` as 0/1, the last row zeros); fresh after every step, never
+        written again (cached)."""
+        if self._rows is None:
+            rows = np.empty((len(OUTPUT_ROWS), 6))
+            status = self._jit.plant_outputs(self._x, self._currents, self._legs,
+                                             self._consts, self._ws, rows)
+            if status != 0:
+                self._raise(status, self._currents, self._h)
+            self._rows = rows
+        return self._rows
 
     def outputs(self) -> PlantOutputs:
         """Outputs at the current state with the last applied currents (cached)."""
         if self._outputs is None:
-            cur, saturated = _limited(self.platform, self._currents, self.config)
-            if self._jit is not None:
-                dx, f_screw, f_stop, l, ldot, ok = self._jit.evaluate(self._x, cur,
-                                                                      *self._jit_constants)
-                if not ok:
-                    raise SingularConfigurationError('plant: singular mass matrix.')
-            else:
-                dx, f_screw, f_stop, st = self._derivative(self._x, cur, keep=True)
-                l, ldot = st.l, st.ldot
-            self._outputs = PlantOutputs(
-                time_s=self._t, pose=self._x[:6].copy(), twist=self._x[6:].copy(),
-                accel=dx[6:], lengths_m=np.array(l),
-                length_rates_m_s=np.array(ldot), screw_force_n=f_screw,
-                end_stop_force_n=f_stop, currents_a=cur, current_saturated=saturated)
+            rows = self.output_array()
+            # The fields are rows of one fresh array. Built as the frozen dataclass's
+            # __init__ would set them (it has no __post_init__), without its per-field
+            # object.__setattr__: this runs once per step of a simulation.
+            out = object.__new__(PlantOutputs)
+            out.__dict__.update(
+                time_s=self._t, pose=rows[7], twist=rows[8], accel=rows[0],
+                lengths_m=rows[1], length_rates_m_s=rows[2], screw_force_n=rows[3],
+                end_stop_force_n=rows[4], currents_a=rows[5],
+                current_saturated=rows[6] != 0.0)
+            self._outputs = out
         return self._outputs
 
     def energy_j(self) -> float:
         """Mechanical energy incl. rotor spin at the current state [J]."""
         return float(plant_energy(self.platform, self._x[:6], self._x[6:]))
+
+
+class PlantBatch:
+    """``N`` plants, each with its own platform (as-built legs), stepped as one batch.
+
+    Parameters
+    ----------
+    platforms : sequence of Platform
+        One per plant (e.g. draws of :func:`stewart_model.asbuilt.draw_as_built`); every
+        per-leg and platform parameter may differ.
+    config : PlantConfig, optional
+        Shared numerical settings (``backend`` must be ``compiled``).
+    poses, twists : array_like (N, 6) or (6,), optional
+        Initial states (default: neutral pose, at rest).
+
+    Notes
+    -----
+    One compiled call steps all plants in turn, each with the arithmetic of a single
+    :class:`PlantModel` step (its leg table and constants, the same compiled functions), so
+    plant ``n`` of a batch follows ``PlantModel(platforms[n], ...)`` bit for bit (a test).
+    What a batch saves is the per-step Python of ``N`` models: the per-plant cost falls
+    towards the compiled step's. A step is atomic: if any plant fails (non-finite current,
+    singular mass matrix, non-finite state) no plant advances and the error names them.
+    """
+
+    def __init__(self, platforms: Sequence[Platform], config: Optional[PlantConfig] = None,
+                 poses: Optional[ArrayLike] = None, twists: Optional[ArrayLike] = None
+                 ) -> None:
+        from . import _compiled              # numba import and compile only when used
+        self.platforms = tuple(platforms)
+        if not self.platforms:
+            raise ParameterError('PlantBatch: needs at least one platform, got none.')
+        self.config = config or PlantConfig()
+        if self.config.backend != 'compiled':
+            raise ParameterError(f'PlantBatch: runs compiled only; PlantConfig.backend is '
+                                 f'{self.config.backend!r} (valid: \'compiled\').')
+        self._jit = _compiled
+        _compiled.ensure_loaded(self.platforms[0])
+        packed = [_compiled.pack_constants(p, self.config) for p in self.platforms]
+        self._legs = np.ascontiguousarray(np.stack([lt for lt, _ in packed]))
+        self._consts = np.ascontiguousarray(np.stack([c for _, c in packed]))
+        self._ws = _compiled.plant_workspace()
+        self._status = np.zeros(len(self.platforms), dtype=np.int64)
+        self.reset(np.zeros(6) if poses is None else poses, twists)
+
+    @property
+    def size(self) -> int:
+        """Number of plants ``N``."""
+        return len(self.platforms)
+
+    def reset(self, poses: ArrayLike, twists: Optional[ArrayLike] = None,
+              time_s: float = 0.0) -> None:
+        """Set every state: poses and twists (N, 6) or (6,) for all; the time [s]."""
+        n = self.size
+        p = np.broadcast_to(np.asarray(poses, dtype=float), (n, 6))
+        v = (np.zeros((n, 6)) if twists is None
+             else np.broadcast_to(np.asarray(twists, dtype=float), (n, 6)))
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+            raise InvalidInputError('PlantBatch.reset: non-finite poses or twists.')
+        self._x = np.ascontiguousarray(np.concatenate([p, v], axis=1))
+        self._t = float(time_s)
+        self._currents = np.zeros((n, 6))
+        self._rows: Optional[Array] = None
+
+    @property
+    def time_s(self) -> float:
+        """Time of the current states [s]."""
+        return self._t
+
+    @property
+    def states(self) -> Array:
+        """States ``(pose, twist)`` (N, 12) (a copy)."""
+        return self._x.copy()
+
+    def _check(self, bad: int, what: str) -> None:
+        if bad:
+            which = np.flatnonzero(self._status).tolist()
+            codes = {1: 'non-finite current', 2: 'singular mass matrix',
+                     3: 'non-finite state (dt too large for the end stops?)'}
+            detail = '; '.join(f'plant {k}: {codes.get(int(self._status[k]), "?")}'
+                               for k in which[:5])
+            exc = (SingularConfigurationError if all(self._status[k] == 2 for k in which)
+                   else InvalidInputError)
+            raise exc(f'PlantBatch.{what}: {len(which)} of {self.size} plants failed '
+                      f'({detail}{"; ..." if len(which) > 5 else ""}); no plant advanced.')
+
+    def step(self, currents_a: ArrayLike, dt_s: Optional[float] = None,
+             outputs: bool = False) -> None:
+        """Advance every plant by ``dt_s`` (default ``config.dt_s``) with its currents held.
+
+        Parameters
+        ----------
+        currents_a : array_like (N, 6)
+            Motor currents [A] per plant (limited as ``config.limit_current`` says).
+        dt_s : float, optional
+        outputs : bool
+            Also evaluate the outputs at the new states in the same call (then
+            :meth:`outputs` only returns them).
+        """
+        i = np.array(currents_a, dtype=float)
+        if i.shape != (self.size, 6):
+            raise InvalidInputError(f'PlantBatch.step: currents_a must have shape '
+                                    f'({self.size}, 6), got {i.shape}.')
+        dt = self.config.dt_s if dt_s is None else float(dt_s)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
+        x = self._x.copy()
+        rows = np.empty((self.size, len(OUTPUT_ROWS), 6)) if outputs else np.empty((1, 1, 1))
+        bad = self._jit.plant_advance_batch(x, i, dt / self.config.substeps,
+                                            self.config.substeps, self._legs, self._consts,
+                                            self._ws, self._status, rows, outputs)
+        self._check(bad, 'step')
+        self._x = x
+        self._t += dt
+        self._currents = i
+        self._rows = rows if outputs else None
+
+    def output_array(self) -> Array:
+        """The outputs of every plant at the current states, (N, 10, 6), rows
+        :data:`OUTPUT_ROWS` (as :meth:`PlantModel.output_array`; cached)."""
+        if self._rows is None:
+            rows = np.empty((self.size, len(OUTPUT_ROWS), 6))
+            bad = self._jit.plant_outputs_batch(self._x, self._currents, self._legs,
+                                                self._consts, self._ws, self._status, rows)
+            self._check(bad, 'output_array')
+            self._rows = rows
+        return self._rows
+
+    def outputs(self) -> PlantOutputs:
+        """:class:`PlantOutputs` of all plants: every array field with a leading (N,)."""
+        r = self.output_array()
+        return PlantOutputs(time_s=self._t, pose=r[:, 7], twist=r[:, 8], accel=r[:, 0],
+                            lengths_m=r[:, 1], length_rates_m_s=r[:, 2],
+                            screw_force_n=r[:, 3], end_stop_force_n=r[:, 4],
+                            currents_a=r[:, 5], current_saturated=r[:, 6] != 0.0)
