@@ -223,8 +223,10 @@ def main() -> int:
             if m.feedforward is not None:
                 fns[f'{v}|feedforward() {model} (one call)'] = (
                     lambda m=m, model=model: m.feedforward(m.platform, p1, v1, a1, model))
-            if m.ff_into is not None and model in m.jit.FEEDFORWARD_MODELS:
-                code = m.jit.FEEDFORWARD_MODELS.index(model)
+            # COMPILED_MODELS: the name since the tree was compared against (--compare).
+            codes = getattr(m.jit, 'COMPILED_MODELS', None) or getattr(m.jit, 'FEEDFORWARD_MODELS', ())
+            if m.ff_into is not None and model in codes:
+                code = codes.index(model)
                 fns[f'{v}|feedforward_into() {model}'] = (
                     lambda m=m, code=code: m.ff_into(p1, v1, a1, m.ff_legs, m.ff_consts, code,
                                                      m.ff_out, m.ff_jac))

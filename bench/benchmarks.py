@@ -121,7 +121,7 @@ def model_calls(calls: int) -> Dict[str, Any]:
     pose, twist, accel = (x[0] for x in _demands(1))
     legs, ffc = _compiled.leg_table(p), _compiled.pack_feedforward_constants(p)
     out, jac = np.empty((6, 6)), np.empty((6, 6))
-    code = _compiled.FEEDFORWARD_MODELS.index('enhanced')
+    code = _compiled.COMPILED_MODELS.index('enhanced')
     lengths = sm.leg_lengths(p, pose)
     near = pose + np.array([1e-5, -1e-5, 2e-5, 1e-5, 1e-5, -2e-5])
     f0 = sm.inverse_dynamics(p, np.zeros(6), np.zeros(6), np.zeros(6), 'exact')

@@ -42,7 +42,7 @@ def test_none_model_gives_zero_feedforward(params, platform):
     np.testing.assert_array_equal(cmd.demanded_force_n, np.zeros(6))
 
 
-@pytest.mark.parametrize('model', ['rigid', 'enhanced', 'exact'])
+@pytest.mark.parametrize('model', [m for m in FEEDFORWARD_MODELS if m != 'none'])
 def test_feedforward_is_the_model_force_through_the_actuator(params, platform, model):
     cmd = _ctrl(platform, params, feedforward_model=model).step(
         0.0, Demand(POSE, TWIST, ACCEL), _legs_at(platform, POSE, TWIST))
@@ -67,6 +67,11 @@ def test_models_differ_the_way_the_model_says(params, platform):
     assert np.all(ff['rigid'] > 0.0)                   # carries the weight
     assert np.all(ff['enhanced'] > ff['rigid'])         # plus the legs' weight
     assert np.all(np.abs(ff['exact'] - ff['enhanced']) < 0.2 * ff['rigid'])
+    from stewart_model import feedforward
+    for model in FEEDFORWARD_MODELS:    # every model of the model's one list, as the model says
+        np.testing.assert_allclose(
+            ff[model], feedforward(platform, np.zeros(6), np.zeros(6), np.zeros(6),
+                                   model).current_a, rtol=1e-12, atol=1e-12)
 
 
 def test_feedback_is_eq_33_on_the_first_step(params, platform):
@@ -179,7 +184,7 @@ def test_stale_zero_action_and_non_finite_legs(params, platform):
 
 def test_configuration_is_validated(params, platform):
     ctrl = _ctrl(platform, params)
-    with pytest.raises(ParameterError, match="'none', 'rigid', 'enhanced', 'exact'"):
+    with pytest.raises(ParameterError, match="'none', 'rigid', 'enhanced', 'enhanced_paper', 'exact'"):
         ctrl.set_feedforward_model('magic')
     with pytest.raises(ParameterError, match='kp_a_per_m'):
         ctrl.reconfigure(kp_a_per_m=-1.0)

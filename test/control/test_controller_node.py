@@ -187,7 +187,7 @@ def test_missing_demand_is_waited_for_and_reported_never_replaced(context):
 def test_parameters_validated_and_switched_at_run_time(harness):
     ctrl = harness.controller
     bad_model = ctrl.set_parameters([Parameter('feedforward_model', value='magic')])[0]
-    assert not bad_model.successful and "'none', 'rigid', 'enhanced', 'exact'" in bad_model.reason
+    assert not bad_model.successful and "'none', 'rigid', 'enhanced', 'enhanced_paper', 'exact'" in bad_model.reason
     negative = ctrl.set_parameters([Parameter('kp_a_per_m', value=-5.0)])[0]
     assert not negative.successful
     read_only = ctrl.set_parameters([Parameter('timing_mode', value='realtime')])[0]

@@ -100,7 +100,7 @@ def test_feedforward_parts_equal_feedforward(overrides):
     poses, twists, accels = _samples(5)
     accels[0] = [0.0, 0.0, -12.0, 0.0, 0.0, 0.0]
     for model in ('none', 'rigid', 'enhanced', 'enhanced_paper'):
-        code = _compiled.FEEDFORWARD_MODELS.index(model)
+        code = _compiled.COMPILED_MODELS.index(model)
         for pose, twist, accel in zip(poses, twists, accels):
             ff = feedforward(plat, pose, twist, accel, model)
             assert _compiled.feedforward_into(pose, twist, accel, legs, consts, code, out, jac)

@@ -79,3 +79,16 @@ def test_batched_shapes():
     assert rotation_matrix(rpy).shape == (4, 5, 3, 3)
     assert quaternion_from_rpy(rpy).shape == (4, 5, 4)
     assert quaternion_from_matrix(rotation_matrix(rpy)).shape == (4, 5, 4)
+
+
+def test_wrap_angle_range_and_compiled_twin():
+    """One wrap: [-pi, pi), a shift by 2 pi k, the controller's compiled copy bit-identical."""
+    from stewart_control._compiled_step import _wrap
+    from stewart_model.rotations import wrap_angle
+    a = np.concatenate([np.linspace(-20.0, 20.0, 4001), [np.pi, -np.pi, 0.0, 1e-300]])
+    w = wrap_angle(a)
+    assert np.all((w >= -np.pi) & (w < np.pi))
+    k = (a - w) / (2 * np.pi)
+    np.testing.assert_allclose(k, np.round(k), atol=1e-12)
+    assert wrap_angle(np.pi) == -np.pi
+    assert [_wrap(float(x)) for x in a] == w.tolist()

@@ -29,7 +29,7 @@ def test_help_of_every_subcommand(command: str, capsys: pytest.CaptureFixture[st
     if command in ('run', 'sweep'):
         assert '(default: ' in text and 'heave_300mm' in text and 'roll_13deg' in text
     if command == 'run':
-        assert '{dds,inprocess}' in text and '{none,rigid,enhanced,exact}' in text
+        assert '{dds,inprocess}' in text and '{none,rigid,enhanced,enhanced_paper,exact}' in text
 
 
 def test_top_level_help_through_the_installed_executable() -> None:

@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit, types
 
 from stewart_model import _compiled as _mc
+from stewart_model.rotations import wrap_angle
 
 from .pid import pid_leg
 
@@ -65,7 +66,7 @@ F_SAT, F_COMP, N_FLAGS = range(3)
  C_FK_MAXIT, C_CURRENT_LIMIT, C_MODEL, C_FK_STEP_M, C_FK_STEP_RAD, C_FK_SINGULAR,
  N_CONFIG) = range(26)
 #: Model code of the ``exact`` feedforward (computed by the caller, between the phases).
-MODEL_EXACT = len(_mc.FEEDFORWARD_MODELS)
+MODEL_EXACT = len(_mc.COMPILED_MODELS)
 
 # Event bits of the return value: episode start = bit, episode end = bit << 1.
 EV_TIME_BACK = 1
@@ -99,10 +100,8 @@ def _finite6(x) -> bool:
     return True
 
 
-@njit(**_JIT)
-def _wrap(angle: float) -> float:
-    """``(a + pi) % 2 pi - pi`` (Python's float modulo, as numpy's)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+# The one wrap (stewart_model.rotations), compiled for the step.
+_wrap = njit(**_JIT)(wrap_angle)
 
 
 @njit(**_JIT)

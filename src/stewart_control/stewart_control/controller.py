@@ -8,7 +8,8 @@ the demanded motion and the measured legs, and get a :class:`Command`:
     c_i = \\operatorname{clip}(c_i^{(f)} + c_i^{(b)}, \\pm c_{max}) \\qquad \\text{(eq 32)}
 
 * ``c^(f)``: inverse kinematics of the demand (eqs 15-24), inverse dynamics of the selected
-  model (``none`` = zero, ``rigid``, ``enhanced`` = the paper's eqs 25-31, ``exact``) and the
+  model (``none`` = zero, ``rigid``, ``enhanced`` = the paper's eqs 25-31, ``enhanced_paper`` =
+  eqs 26-27 as printed, ``exact``) and the
   ball-screw actuator (eqs 34-37, :func:`stewart_model.actuator.motor_current`).
 * ``c^(b)``: per-leg PID on the length error, derivative on the velocity error (eq 33), see
   :mod:`stewart_control.pid` for the discrete law and the anti-windup.
@@ -47,6 +48,7 @@ from numpy.typing import NDArray
 from stewart_model import _compiled
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
+from stewart_model.feedforward import FEEDFORWARD_MODELS as _feedforward_models
 from stewart_model.errors import InvalidInputError, ParameterError, StewartError
 from stewart_model.forward_kinematics import SINGULAR_CONDITION_THRESHOLD
 from stewart_model.geometry import Platform
@@ -63,8 +65,8 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Valid feedforward models; ``none`` gives zero feedforward current.
-FEEDFORWARD_MODELS: Tuple[str, ...] = ('none', 'rigid', 'enhanced', 'exact')
+#: Valid feedforward models (the model's one list; ``none`` gives zero feedforward current).
+FEEDFORWARD_MODELS: Tuple[str, ...] = _feedforward_models
 #: Which pose-error components the coupling compensation acts on.
 COMPENSATION_DOFS: Tuple[str, ...] = ('undemanded', 'all')
 #: What the controller commands while the leg measurements are stale.
@@ -357,9 +359,10 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 
 _ZEROS6 = _readonly(np.zeros(6))
 _NAN6 = _readonly(np.full(6, math.nan))   # stands for a malformed input: rejected as non-finite
-_MODEL_CODES = {'none': 0, 'rigid': 1, 'enhanced': 2, 'exact': _cs.MODEL_EXACT}
-assert all(_compiled.FEEDFORWARD_MODELS[code] == name
-           for name, code in _MODEL_CODES.items() if name != 'exact')
+# Compiled model code of each feedforward model (``exact`` runs on its own path).
+_MODEL_CODES = {name: (_compiled.COMPILED_MODELS.index(name) if name in _compiled.COMPILED_MODELS
+                       else _cs.MODEL_EXACT) for name in FEEDFORWARD_MODELS}
+assert set(FEEDFORWARD_MODELS) - set(_compiled.COMPILED_MODELS) == {'exact'}
 
 
 class StepOutput:

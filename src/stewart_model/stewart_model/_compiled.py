@@ -1108,8 +1108,10 @@ def fk_batch(lengths_m: Array, initial_poses: Array, legs: Array, neutral_height
 
 # ------------------------------------------------------------------------- feedforward
 
-#: Models :func:`feedforward` computes compiled (``exact`` stays on the interpreted path).
-FEEDFORWARD_MODELS = ('none', 'rigid', 'enhanced', 'enhanced_paper')
+#: The compiled model codes: ``model`` arguments index this tuple (``exact`` is computed on
+#: the interpreted path, or by the batch kernel with code ``len(COMPILED_MODELS)``). The
+#: user-facing list is :data:`stewart_model.feedforward.FEEDFORWARD_MODELS`.
+COMPILED_MODELS = ('none', 'rigid', 'enhanced', 'enhanced_paper')
 
 # Duck-typed stand-ins for ``dynamics.common.DynConstants`` (what ``_enhanced_leg`` and
 # ``_platform_kernel`` read) and ``params.ActuatorParams`` (what ``actuator._torque`` reads).
@@ -1244,7 +1246,7 @@ def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model:
                  ) -> Tuple[Array, Array, Array, Array, Array, float, Array, Array, bool]:
     """IK levels, Jacobian, axial force and motor current of one demanded sample.
 
-    ``model`` indexes :data:`FEEDFORWARD_MODELS`. Returns ``(lengths, rates, accels,
+    ``model`` indexes :data:`COMPILED_MODELS`. Returns ``(lengths, rates, accels,
     spin_accels, J, cond(J), force, current, ok)``: the two parts below (the controller's step
     calls them separately) and the condition number.
     """
@@ -1378,7 +1380,7 @@ def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array,
                current: Array) -> bool:
     """Axial force and motor current of one demanded sample for the groups of
     :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if a 6x6 system is
-    singular. ``model`` indexes :data:`FEEDFORWARD_MODELS` (0: zeros). Per-leg masses,
+    singular. ``model`` indexes :data:`COMPILED_MODELS` (0: zeros). Per-leg masses,
     friction and screw friction angles come from the leg table."""
     ok = _ff_forces_into(R, pose, vel, acc, V, A, legs_arr, c, model, J, rates, accels, spin,
                          force, current, np.empty((24, 26)))
@@ -1504,9 +1506,9 @@ def _exact_into(P: Array, V: Array, A: Array, L: Array, c: Array, ws: Array, F: 
 
 # ------------------------------------------------------------------ batch feedforward
 
-#: Models of :func:`feedforward_batch`: :data:`FEEDFORWARD_MODELS` and ``exact``.
-BATCH_MODELS = FEEDFORWARD_MODELS + ('exact',)
-_EXACT = len(FEEDFORWARD_MODELS)
+#: Models of :func:`feedforward_batch`: :data:`COMPILED_MODELS` and ``exact``.
+BATCH_MODELS = COMPILED_MODELS + ('exact',)
+_EXACT = len(COMPILED_MODELS)
 
 
 @njit(**_JIT)
@@ -1633,7 +1635,7 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
             feedforward_batch(z2, z2, z2, legs, ffc, consts, model, cond,
                               np.zeros((6, 2, 6)), np.zeros((2, 6, 6)), np.zeros(2),
                               np.zeros(2, dtype=np.int64))
-    for model in range(len(FEEDFORWARD_MODELS)):
+    for model in range(len(COMPILED_MODELS)):
         feedforward(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model)
         feedforward_into(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model,
                          np.zeros((6, 6)), np.zeros((6, 6)))

@@ -133,7 +133,7 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     if np.ndim(pose) != 1 or model == 'exact':
         return _batch(platform, pose, twist, accel, model, condition)
     P, V, A = _vec6(pose, 'pose'), _vec6(twist, 'twist'), _vec6(accel, 'accel')
-    code = _compiled.FEEDFORWARD_MODELS.index(model)
+    code = _compiled.COMPILED_MODELS.index(model)
     lengths, rates, accels, spin, J, cond, force, current, ok = _compiled.feedforward(
         P, V, A, legs, consts, code)
     if not ok:

@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -490,6 +490,29 @@ def _legs_vector(level: Groups, k: int) -> Array:
 LEVELS = ('rotation', 'pose', 'velocity', 'accel', 'angular', 'frame')
 
 
+class _Field:
+    """A public :class:`LegKinematics` array, computed on first access and then kept.
+
+    A typed descriptor, so IDEs and type checkers see each field as an ndarray attribute;
+    the getter of each lives in ``_FIELD_GETTERS`` (below the class: it uses the kernels).
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    @overload
+    def __get__(self, obj: None, owner: Optional[type] = None) -> '_Field': ...
+
+    @overload
+    def __get__(self, obj: 'LegKinematics', owner: Optional[type] = None) -> Array: ...
+
+    def __get__(self, obj: Optional['LegKinematics'], owner: Optional[type] = None) -> Any:
+        if obj is None:
+            return self
+        value = obj._cache.get(self.name)
+        return obj._field(self.name) if value is None else value
+
+
 class LegKinematics:
     """Leg kinematics for a batch of poses; leading shape ``S`` as the input pose.
 
@@ -538,8 +561,35 @@ class LegKinematics:
 
     __slots__ = ('platform', '_kc', '_P', '_V', '_A', '_lead', '_levels', '_cache')
 
-    FIELDS: Tuple[str, ...] = ()
-    """Names of the public attributes (set below)."""
+
+    # The public fields (documented above; computed lazily, read-only arrays).
+    pose = _Field()
+    twist = _Field()
+    accel = _Field()
+    rotation = _Field()
+    platform_position_world = _Field()
+    top_joints_world = _Field()
+    top_joints_rel_world = _Field()
+    leg_vectors = _Field()
+    lengths_m = _Field()
+    unit_vectors = _Field()
+    top_joint_velocity_world = _Field()
+    top_joint_accel_world = _Field()
+    length_rates_m_s = _Field()
+    length_accels_m_s2 = _Field()
+    unit_rates = _Field()
+    unit_accels = _Field()
+    ujoint_axes_world = _Field()
+    leg_frames = _Field()
+    leg_spin_rates_rad_s = _Field()
+    leg_spin_accels_rad_s2 = _Field()
+    leg_angular_velocity_world = _Field()
+    leg_angular_accel_world = _Field()
+    leg_angular_velocity_leg = _Field()
+    leg_angular_accel_leg = _Field()
+
+    FIELDS: Tuple[str, ...] = tuple(n for n, v in list(locals().items()) if isinstance(v, _Field))
+    """Names of the public attributes."""
 
     def __init__(self, platform: Platform, pose: Array, twist: Array,
                  accel: Optional[Array], lead: Tuple[int, ...]) -> None:
@@ -691,17 +741,8 @@ _FIELD_GETTERS: Dict[str, Callable[[LegKinematics], Array]] = {
 }
 
 
-def _make_property(name: str) -> property:
-    def get(self: LegKinematics) -> Array:
-        value = self._cache.get(name)
-        return self._field(name) if value is None else value
-    return property(get, doc=f'See :class:`LegKinematics` ({name}).')
-
-
-for _name in _FIELD_GETTERS:
-    setattr(LegKinematics, _name, _make_property(_name))
-LegKinematics.FIELDS = tuple(_FIELD_GETTERS)
-del _name
+# One getter per declared field, and no other.
+assert tuple(_FIELD_GETTERS) == LegKinematics.FIELDS
 
 
 def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[ArrayLike] = None,

@@ -21,6 +21,8 @@ leading shapes.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -38,7 +40,18 @@ __all__ = [
     'matrix_from_quaternion',
     'quaternion_from_matrix',
     'skew',
+    'wrap_angle',
 ]
+
+
+def wrap_angle(angle_rad: Any) -> Any:
+    """An angle (float or array, rad) wrapped to ``[-pi, pi)``: ``(a + pi) mod 2 pi - pi``.
+
+    Plain arithmetic on purpose: numpy arrays and floats take it as it is, and compiled
+    kernels compile this same function (``numba.njit(wrap_angle)``), so there is one
+    definition of the wrap (Python's float modulo equals numpy's for finite values).
+    """
+    return (angle_rad + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def rotation_matrix(rpy: ArrayLike) -> NDArray[np.float64]:

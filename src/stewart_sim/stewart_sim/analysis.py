@@ -10,7 +10,7 @@ neutral height) and ``roll, pitch, yaw`` (rad, ``R = Rz Ry Rx``), of the platfor
 Demanded and true motion are aligned by header stamp (exact matches; linear interpolation of
 the true motion onto the demand stamps when stamps differ, as in realtime mode).
 
-* tracking error ``e_j = true_j - demand_j`` (angles wrapped to (-pi, pi]); RMS and max |e_j|.
+* tracking error ``e_j = true_j - demand_j`` (angles wrapped to [-pi, pi)); RMS and max |e_j|.
 * excursion of a signal: its value minus its first value.
 * demanded DOFs: those whose demanded peak-to-peak exceeds a threshold (1 mm, 0.1 deg).
 * amplitude ``A_j`` of a demanded DOF: peak |demanded excursion|; the main demanded DOF is the
@@ -40,6 +40,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from stewart_model.rotations import wrap_angle
 from stewart_sim.bag_io import BagError, bag_custom_data, read_messages
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
@@ -264,10 +265,6 @@ def load_run(bag: str | os.PathLike[str], neutral_height_m: float | None = None)
 # --------------------------------------------------------------------------------------------
 # Metrics
 # --------------------------------------------------------------------------------------------
-def _wrap(angle: Array) -> Array:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 def align(a_ns: NDArray[np.int64], a: Array, b_ns: NDArray[np.int64],
           b: Array) -> tuple[NDArray[np.int64], Array, Array]:
     """Align two sampled signals by stamp.
@@ -342,7 +339,7 @@ def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
                              run.true.pose)
     out['samples']['aligned_motion'] = len(stamps)
     err = tru - dem
-    err[:, 3:] = _wrap(err[:, 3:])
+    err[:, 3:] = wrap_angle(err[:, 3:])
     tracking: dict[str, Any] = {}
     rms, peak = _rms(err), _peak(err)
     for j, name in enumerate(DOF_NAMES):
@@ -360,8 +357,8 @@ def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
     if len(dem):
         dem_exc = dem - dem[0]
         tru_exc = tru - tru[0]
-        tru_exc[:, 3:] = _wrap(tru_exc[:, 3:])
-        dem_exc[:, 3:] = _wrap(dem_exc[:, 3:])
+        tru_exc[:, 3:] = wrap_angle(tru_exc[:, 3:])
+        dem_exc[:, 3:] = wrap_angle(dem_exc[:, 3:])
         ptp = np.ptp(dem, axis=0)
         amp = _peak(dem_exc)
         true_peak = _peak(tru_exc)
@@ -664,7 +661,7 @@ def compare_figure(bags: Sequence[str | os.PathLike[str] | RunData], labels: Seq
                                  run.true.pose)
         e = tru[:, j] - dem[:, j]
         if j in ANGULAR_DOFS:
-            e = _wrap(e)
+            e = wrap_angle(e)
         ax_err.plot(_time_s(stamps, t0), e * scale, color=c, label=label)
         width = 0.8 / len(runs)
         undemanded = [d for d in DOF_NAMES if d in metrics[k]['coupling']]

@@ -33,6 +33,10 @@ __all__ = ['main', 'load_scenarios', 'RunResult', 'RunError', 'run_scenario',
 
 from stewart_control.controller import FEEDFORWARD_MODELS  # noqa: E402 - the one definition
 
+#: The sweep's default ladder (the README's results table); ``enhanced_paper`` (the paper's
+#: eqs 26-27 as printed, docs/MODEL.md) on request with ``--models``.
+SWEEP_MODELS = tuple(m for m in FEEDFORWARD_MODELS if m != 'enhanced_paper')
+
 
 @dataclass
 class RunResult:
@@ -311,8 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
                        metavar='SCENARIO', help=f'scenarios to run: {names}')
     sweep.add_argument('--engine', choices=ENGINES, default='inprocess',
                        help='engine of every run (inprocess: fast; dds: node processes)')
-    sweep.add_argument('--models', default=','.join(FEEDFORWARD_MODELS),
-                       help='comma-separated feedforward models')
+    sweep.add_argument('--models', default=','.join(SWEEP_MODELS),
+                       help='comma-separated feedforward models, of: '
+                       + ', '.join(FEEDFORWARD_MODELS))
     sweep.add_argument('--compensations', default='off,on',
                        help='comma-separated coupling-compensation settings (off, on)')
     sweep.add_argument('--out', help='sweep folder (default runs/sweep-<time>)')
