@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""Write each node's parameter table (from its `Param` table) into the docs between markers.
+"""Write each node's parameter and topic tables into the docs between markers.
 
-    <!-- params:NODE:begin --> ... <!-- params:NODE:end -->
+    <!-- params:NODE:begin --> ... <!-- params:NODE:end -->    (the node's `Param` table)
+    <!-- topics:NODE:begin --> ... <!-- topics:NODE:end -->    (stewart_ros.topics.SUITE_TOPICS)
 
 Run after changing a node's parameters (`source tools/env.sh && python
 tools/update_param_tables.py`); `test/ws/test_docs_params.py` fails while a table is stale.
@@ -14,8 +15,32 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _qos_summary(qos: object) -> str:
+    """``reliable, transient local, keep last 64`` from a QoSProfile."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+    rel = {ReliabilityPolicy.RELIABLE: 'reliable',
+           ReliabilityPolicy.BEST_EFFORT: 'best effort'}.get(qos.reliability, str(qos.reliability))
+    dur = {DurabilityPolicy.VOLATILE: 'volatile',
+           DurabilityPolicy.TRANSIENT_LOCAL: 'transient local'}.get(qos.durability,
+                                                                     str(qos.durability))
+    hist = (f'keep last {qos.depth}' if qos.history == HistoryPolicy.KEEP_LAST
+            else 'keep all')
+    return f'{rel}, {dur}, {hist}'
+
+
+def topic_table(publisher: str) -> str:
+    """Markdown table of the suite topics ``publisher`` publishes."""
+    from stewart_ros.topics import SUITE_TOPICS
+    rows = ['| topic | type | QoS offered | role |', '|---|---|---|---|']
+    for name, spec in SUITE_TOPICS.items():
+        if spec.publisher == publisher:
+            rows.append(f'| `{name}` | `{spec.msgtype}` | {_qos_summary(spec.qos)} | '
+                        f'{spec.role} |')
+    return '\n'.join(rows)
+
+
 def tables() -> dict[str, str]:
-    """NODE -> its Markdown parameter table."""
+    """Marker name (``params:NODE``, ``topics:NODE``) -> its Markdown table."""
     from stewart_control.controller import ControllerConfig
     from stewart_control.controller_node import NODE_PARAMETERS, config_parameters
     from stewart_model import default_params
@@ -24,17 +49,20 @@ def tables() -> dict[str, str]:
 
     controller = NODE_PARAMETERS + config_parameters(
         ControllerConfig.from_params(default_params()))
-    return {'plant': markdown_table(plant_node.PARAMETERS),
-            'controller': markdown_table(controller),
-            'trajectory': markdown_table(trajectory_node.PARAMETERS),
-            'recorder': markdown_table(recorder_node.PARAMETERS),
-            'replay': markdown_table(replay_node.PARAMETERS)}
+    generated = {'params:plant': markdown_table(plant_node.PARAMETERS),
+                 'params:controller': markdown_table(controller),
+                 'params:trajectory': markdown_table(trajectory_node.PARAMETERS),
+                 'params:recorder': markdown_table(recorder_node.PARAMETERS),
+                 'params:replay': markdown_table(replay_node.PARAMETERS)}
+    for node in ('plant', 'controller', 'trajectory'):
+        generated[f'topics:{node}'] = topic_table(node)
+    return generated
 
 
 def render(text: str, generated: dict[str, str]) -> str:
     """``text`` with every marked table replaced by the generated one."""
-    for node, table in generated.items():
-        begin, end = f'<!-- params:{node}:begin -->', f'<!-- params:{node}:end -->'
+    for marker, table in generated.items():
+        begin, end = f'<!-- {marker}:begin -->', f'<!-- {marker}:end -->'
         if begin in text and end in text:
             head, rest = text.split(begin, 1)
             _, tail = rest.split(end, 1)

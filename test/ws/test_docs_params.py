@@ -1,4 +1,4 @@
-"""The parameter tables in the docs are the nodes' own tables (tools/update_param_tables.py)."""
+"""The parameter and topic tables in the docs are generated (tools/update_param_tables.py)."""
 from __future__ import annotations
 
 import importlib.util
@@ -16,10 +16,10 @@ def test_every_marked_parameter_table_is_current() -> None:
     seen = set()
     for path in sorted((ROOT / 'docs').glob('*.md')) + sorted(ROOT.glob('src/*/README.md')):
         text = path.read_text(encoding='utf-8')
-        for node in generated:
-            if f'<!-- params:{node}:begin -->' in text:
-                seen.add(node)
+        for marker in generated:
+            if f'<!-- {marker}:begin -->' in text:
+                seen.add(marker)
         assert tool.render(text, generated) == text, (
-            f'{path.relative_to(ROOT)}: a parameter table is stale; run '
+            f'{path.relative_to(ROOT)}: a generated table is stale; run '
             'python tools/update_param_tables.py')
-    assert seen == set(generated)          # every node's table is documented somewhere
+    assert seen == set(generated)          # every table is documented somewhere
