@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -159,42 +159,19 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
         with np.errstate(invalid='ignore'):
             out = ((L < platform.min_length_m) | (L > platform.max_length_m)).any(axis=-1)
         status[out & ~bad_in] = FK_OUTSIDE_STROKE
-    iters = np.zeros(N, dtype=np.int64)
-    residual = np.full(N, np.inf)
-    J_all = np.full((N, 6, 6), np.nan)
-    cond = np.full(N, np.nan)
-    active = np.flatnonzero(status == FK_OK)
-    if active.size:
-        # One Newton iteration for every sample: the compiled one (stewart_model._compiled),
-        # also the controller's estimate, here in a compiled loop over the samples.
-        from . import _compiled               # numba: imported (and loaded) when first used
-        n = active.size
-        Pa, Ja, ita = np.empty((n, 6)), np.empty((n, 6, 6)), np.empty(n, dtype=np.int64)
-        ra, ca, conda = np.empty(n), np.empty(n, dtype=np.int64), np.empty(n)
-        _compiled.fk_batch(np.ascontiguousarray(L[active]), np.ascontiguousarray(P[active]),
-                           _compiled.leg_table(platform), platform.neutral_height_m, tol_m,
-                           max_iterations, max_step_m, max_step_rad, Pa, Ja, ita, ra, ca, conda)
-        P[active], J_all[active], iters[active] = Pa, Ja, ita
-        residual[active], status[active], cond[active] = ra, ca, conda
-
+    iters, residual, cond = _solve_batch(platform, L, P, status, tol_m, max_iterations,
+                                                max_step_m, max_step_rad)
     status[(status == FK_OK) & ~(cond <= SINGULAR_CONDITION_THRESHOLD)] = FK_SINGULAR
 
     failed = np.flatnonzero(status != FK_OK)
     if failed.size:
         k = int(failed[0])
-        code = int(status[k])
-        msg = (f'forward kinematics failed for {failed.size} of {N} samples; first: sample {k} '
-               f'({_STATUS_TEXT[code]}): lengths {L[k].tolist()} m, residual '
-               f'{residual[k]:.3g} m after {int(iters[k])} iterations (tol {tol_m:.3g} m), '
-               f'Jacobian condition {cond[k]:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
-               f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
-        if raise_on_failure:
-            exc = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
-                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}[code]
-            raise exc(msg)
+        msg = _outcome_message(platform, failed.size, N, k, int(status[k]), L[k],
+                               float(residual[k]), int(iters[k]), float(cond[k]), tol_m,
+                               raise_on_failure)
     else:
-        msg = (f'forward kinematics converged for all {N} samples '
-               f'(max residual {residual.max():.3g} m, max {int(iters.max())} iterations).')
+        msg = _outcome_message(platform, 0, N, 0, FK_OK, L[0], float(residual.max()),
+                               int(iters.max()), math.nan, tol_m, raise_on_failure)
 
     def sh(a):
         return a.reshape(lead + a.shape[1:])
@@ -202,6 +179,53 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     return FKResult(pose=sh(P), iterations=sh(iters), residual_m=sh(residual),
                     converged=sh(status == FK_OK), jacobian_condition=sh(cond),
                     status=sh(status), message=msg)
+
+
+_FAILURE_ERRORS = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
+                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}
+
+
+def _outcome_message(platform: Platform, n_failed: int, n: int, k: int, code: int, lengths: Array,
+                     residual: float, iterations: int, cond: float, tol_m: float,
+                     raise_on_failure: bool) -> str:
+    """The result message of a solve (``k``: the first failed sample, or for success the
+    largest residual and iteration count), raising the failure's error when asked: one
+    builder for the single-sample and the batch path."""
+    if n_failed == 0:
+        return (f'forward kinematics converged for all {n} samples '
+                f'(max residual {residual:.3g} m, max {iterations} iterations).')
+    msg = (f'forward kinematics failed for {n_failed} of {n} samples; first: sample {k} '
+           f'({_STATUS_TEXT[code]}): lengths {lengths.tolist()} m, residual '
+           f'{residual:.3g} m after {iterations} iterations (tol {tol_m:.3g} m), '
+           f'Jacobian condition {cond:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
+           f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
+    if raise_on_failure:
+        raise _FAILURE_ERRORS[code](msg)
+    return msg
+
+
+def _solve_batch(platform: Platform, L: Array, P: Array, status: Array, tol_m: float,
+                 max_iterations: int, max_step_m: float, max_step_rad: float
+                 ) -> Tuple[Array, Array, Array]:
+    """Newton for the samples still ``FK_OK`` in ``status`` (updated in place, as ``P``):
+    the compiled iteration (also the controller's estimate) in a compiled loop over the
+    samples. Returns iterations, residuals [m] and condition numbers."""
+    N = L.shape[0]
+    iters = np.zeros(N, dtype=np.int64)
+    residual = np.full(N, np.inf)
+    cond = np.full(N, np.nan)
+    active = np.flatnonzero(status == FK_OK)
+    if active.size:
+        from . import _compiled               # numba: imported (and loaded) when first used
+        n = active.size
+        Pa, Ja, ita = np.empty((n, 6)), np.empty((n, 6, 6)), np.empty(n, dtype=np.int64)
+        ra, ca, conda = np.empty(n), np.empty(n, dtype=np.int64), np.empty(n)
+        _compiled.fk_batch(np.ascontiguousarray(L[active]), np.ascontiguousarray(P[active]),
+                           _compiled.leg_table(platform), platform.neutral_height_m, tol_m,
+                           max_iterations, max_step_m, max_step_rad, Pa, Ja, ita, ra, ca, conda)
+        P[active], iters[active] = Pa, ita
+        residual[active], status[active], cond[active] = ra, ca, conda
+    return iters, residual, cond
 
 
 def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J: Array,
@@ -213,19 +237,8 @@ def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J:
         cond = _compiled.condition6(J)
     if code == FK_OK and not cond <= SINGULAR_CONDITION_THRESHOLD:
         code = FK_SINGULAR
-    if code != FK_OK:
-        msg = (f'forward kinematics failed for 1 of 1 samples; first: sample 0 '
-               f'({_STATUS_TEXT[code]}): lengths {L.tolist()} m, residual '
-               f'{residual:.3g} m after {it} iterations (tol {tol_m:.3g} m), '
-               f'Jacobian condition {cond:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
-               f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
-        if raise_on_failure:
-            exc = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
-                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}[code]
-            raise exc(msg)
-    else:
-        msg = (f'forward kinematics converged for all 1 samples '
-               f'(max residual {residual:.3g} m, max {it} iterations).')
+    msg = _outcome_message(platform, int(code != FK_OK), 1, 0, code, L, residual, it, cond,
+                           tol_m, raise_on_failure)
     return FKResult(pose=P, iterations=np.array(it, dtype=np.int64),
                     residual_m=np.array(residual), converged=np.array(code == FK_OK),
                     jacobian_condition=np.array(cond), status=np.array(code, dtype=np.int64),
