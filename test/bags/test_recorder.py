@@ -17,7 +17,7 @@ from stewart_ros.convert import legs_to_msg
 from stewart_ros.topics import QOS_STATUS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
 from stewart_interfaces.msg import LegState, PlantStatus
 from stewart_model.errors import ParameterError
-from spin_helpers import spin_until
+from support.spin import spin_until
 from stewart_sim import bag_io as B
 from stewart_sim.recorder_node import (DEFAULT_TOPICS, Recorder, parse_key_values,
                                        parse_topic_rates)

@@ -14,7 +14,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from stewart_model.errors import ParameterError
-from spin_helpers import spin_until
+from support.spin import spin_until
 from stewart_sim import bag_io as B
 from stewart_sim.recorder_node import message_class
 from stewart_sim.replay_node import Replay, qos_profile_for

@@ -7,15 +7,11 @@ closures), and a short open-loop run follows our plant.
 """
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 mujoco = pytest.importorskip('mujoco')
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / 'bench'))
 import mujoco_model as mm  # noqa: E402
 from bench_mujoco import current_history, frictionless  # noqa: E402
 

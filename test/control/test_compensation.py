@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from simple_plant import SimplePlant
+from support.simple_plant import SimplePlant
 from stewart_control.controller import Controller, ControllerConfig, Demand, LegMeasurement
 from stewart_model import build_platform, params_from_dict, params_to_dict
 from stewart_model.kinematics import pose_accels_to_accel, pose_rates_to_twist

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import closed_loop_scenario
+from support import closed_loop_scenario
 from stewart_control import _compiled_step as cs
 from stewart_control import controller as controller_module
 from stewart_control.controller import Controller, ControllerConfig, Demand, LegMeasurement
@@ -18,7 +18,7 @@ from stewart_model import _compiled
 from stewart_model.errors import InvalidInputError, SingularConfigurationError
 from stewart_model.kinematics import inverse_kinematics, leg_jacobian
 
-HERE = Path(__file__).resolve().parent
+TEST_ROOT = Path(__file__).resolve().parents[1]   # where the support package is
 
 
 def _ctrl(platform, params, **kw):
@@ -49,8 +49,8 @@ def test_compiled_step_equals_interpreted(compiled_run, tmp_path):
     """The same functions in CPython (NUMBA_DISABLE_JIT=1) give the same closed loop."""
     out = tmp_path / 'interpreted.npz'
     env = dict(os.environ, NUMBA_DISABLE_JIT='1')
-    subprocess.run([sys.executable, str(HERE / 'closed_loop_scenario.py'), str(out)],
-                   check=True, env=env, cwd=HERE, timeout=600)
+    subprocess.run([sys.executable, '-m', 'support.closed_loop_scenario', str(out)],
+                   check=True, env=env, cwd=TEST_ROOT, timeout=600)
     interp = np.load(out)
     assert list(interp['events']) == list(compiled_run['events'])
     for name in ('saturated', 'compensated_dofs'):

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from spin_helpers import spin_until
+from support.spin import spin_until
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor

@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from dynamics_fixtures import make_platform, smooth_demand
+from support.dynamics_fixtures import make_platform, smooth_demand
 from stewart_model import _compiled
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import MODELS, inverse_dynamics, mechanical_energy

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dynamics_fixtures import heave_demand, make_platform, roll_demand, smooth_demand
+from support.dynamics_fixtures import heave_demand, make_platform, roll_demand, smooth_demand
 from stewart_model.dynamics import (MODELS, exact_generalised_inertia_force, exact_terms,
                                     inverse_dynamics, mechanical_energy, platform_wrench)
 from stewart_model.errors import InvalidInputError

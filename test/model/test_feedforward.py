@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dynamics_fixtures import make_platform
+from support.dynamics_fixtures import make_platform
 from stewart_model import (FEEDFORWARD_MODELS, feedforward, inverse_dynamics, inverse_kinematics,
                            leg_jacobian, motor_current)
 from stewart_model.errors import InvalidInputError

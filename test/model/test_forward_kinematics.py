@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 
-from conftest import in_workspace, pose_strategy
+from support.strategies import in_workspace, pose_strategy
 from stewart_model import (FK_INVALID_INPUT, FK_NOT_CONVERGED, FK_OK, FK_OUTSIDE_STROKE,
                            FK_SINGULAR, SINGULAR_CONDITION_THRESHOLD, ConvergenceError,
                            InvalidInputError, SingularConfigurationError, StrokeLimitError,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 
-from conftest import in_workspace, pose_strategy, twist_strategy
+from support.strategies import in_workspace, pose_strategy, twist_strategy
 from stewart_model import (InvalidInputError, StewartError, StrokeLimitError, check_workspace,
                            inverse_kinematics, leg_jacobian, leg_lengths, pose_accels_to_accel,
                            pose_rates_to_twist, require_in_workspace, rotation_matrix)

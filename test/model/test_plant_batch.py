@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dynamics_fixtures import make_platform, roll_demand
+from support.dynamics_fixtures import make_platform, roll_demand
 from stewart_model import build_platform, default_params
 from stewart_model.asbuilt import ToleranceSpec, draw_as_built
 from stewart_model.errors import InvalidInputError, ParameterError

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dynamics_fixtures import make_platform, roll_demand
+from support.dynamics_fixtures import make_platform, roll_demand
 from stewart_model import _compiled
 from stewart_model.errors import ParameterError
 from stewart_model.plant_dynamics import (PlantConfig, PlantModel, plant_acceleration,

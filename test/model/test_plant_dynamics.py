@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from dynamics_fixtures import heave_demand, make_platform, roll_demand
+from support.dynamics_fixtures import heave_demand, make_platform, roll_demand
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.errors import InvalidInputError, ParameterError

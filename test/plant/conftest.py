@@ -8,7 +8,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from spin_helpers import spin_until
+from support.spin import spin_until
 
 
 class Harness:

@@ -6,7 +6,7 @@ from typing import Callable, List
 
 import numpy as np
 import pytest
-from spin_helpers import spin_until
+from support.spin import spin_until
 import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.context import Context

@@ -1,4 +1,4 @@
-"""The bounded spin loop the in-process node tests share (test/ is on sys.path via conftest)."""
+"""The bounded spin loop the in-process node tests share (``support.spin``)."""
 from __future__ import annotations
 
 import time

@@ -17,7 +17,7 @@ from typing import Callable, Dict, List
 
 import numpy as np
 
-from simple_plant import SimplePlant
+from support.simple_plant import SimplePlant
 
 DT_S = 1.0e-3
 STEPS = 900
@@ -112,7 +112,7 @@ def run(platform, params, controller_cls, config_cls, demand_cls, legs_cls,
 
 
 def main() -> int:
-    """``python closed_loop_scenario.py out.npz``: run with the installed controller."""
+    """``python -m support.closed_loop_scenario out.npz (from test/)``: run with the installed controller."""
     from stewart_control.controller import Controller, ControllerConfig, Demand, LegMeasurement
     from stewart_model import default_params, build_platform
     params = default_params()
