@@ -1,1 +1,1 @@
-"""stewart_control: the controller node and the ROS-side conventions shared by the suite's nodes."""
+"""stewart_control: the controller core, its message adapter and its node."""

@@ -194,57 +194,125 @@ def _constants_row(L: Array, i: int):
 # one statement per entry: a loop over a tuple indexes it at run time, far slower.
 @njit(**_JIT)
 def _put6(A: Array, i: int, t) -> None:
-    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
-    A[i, 4] = t[4]; A[i, 5] = t[5]
+    A[i, 0] = t[0]
+    A[i, 1] = t[1]
+    A[i, 2] = t[2]
+    A[i, 3] = t[3]
+    A[i, 4] = t[4]
+    A[i, 5] = t[5]
 
 
 @njit(**_JIT)
 def _put7(A: Array, i: int, t) -> None:
-    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
-    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]
+    A[i, 0] = t[0]
+    A[i, 1] = t[1]
+    A[i, 2] = t[2]
+    A[i, 3] = t[3]
+    A[i, 4] = t[4]
+    A[i, 5] = t[5]
+    A[i, 6] = t[6]
 
 
 @njit(**_JIT)
 def _put9(A: Array, i: int, t) -> None:
-    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
-    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
+    A[i, 0] = t[0]
+    A[i, 1] = t[1]
+    A[i, 2] = t[2]
+    A[i, 3] = t[3]
+    A[i, 4] = t[4]
+    A[i, 5] = t[5]
+    A[i, 6] = t[6]
+    A[i, 7] = t[7]
     A[i, 8] = t[8]
 
 
 @njit(**_JIT)
 def _put12(A: Array, i: int, t) -> None:
-    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
-    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
-    A[i, 8] = t[8]; A[i, 9] = t[9]; A[i, 10] = t[10]; A[i, 11] = t[11]
+    A[i, 0] = t[0]
+    A[i, 1] = t[1]
+    A[i, 2] = t[2]
+    A[i, 3] = t[3]
+    A[i, 4] = t[4]
+    A[i, 5] = t[5]
+    A[i, 6] = t[6]
+    A[i, 7] = t[7]
+    A[i, 8] = t[8]
+    A[i, 9] = t[9]
+    A[i, 10] = t[10]
+    A[i, 11] = t[11]
 
 
 @njit(**_JIT)
 def _put14(A: Array, i: int, t) -> None:
-    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
-    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
-    A[i, 8] = t[8]; A[i, 9] = t[9]; A[i, 10] = t[10]; A[i, 11] = t[11]
-    A[i, 12] = t[12]; A[i, 13] = t[13]
+    A[i, 0] = t[0]
+    A[i, 1] = t[1]
+    A[i, 2] = t[2]
+    A[i, 3] = t[3]
+    A[i, 4] = t[4]
+    A[i, 5] = t[5]
+    A[i, 6] = t[6]
+    A[i, 7] = t[7]
+    A[i, 8] = t[8]
+    A[i, 9] = t[9]
+    A[i, 10] = t[10]
+    A[i, 11] = t[11]
+    A[i, 12] = t[12]
+    A[i, 13] = t[13]
 
 
 @njit(**_JIT)
 def _put21(A: Array, i: int, t) -> None:
-    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
-    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
-    A[i, 8] = t[8]; A[i, 9] = t[9]; A[i, 10] = t[10]; A[i, 11] = t[11]
-    A[i, 12] = t[12]; A[i, 13] = t[13]; A[i, 14] = t[14]; A[i, 15] = t[15]
-    A[i, 16] = t[16]; A[i, 17] = t[17]; A[i, 18] = t[18]; A[i, 19] = t[19]
+    A[i, 0] = t[0]
+    A[i, 1] = t[1]
+    A[i, 2] = t[2]
+    A[i, 3] = t[3]
+    A[i, 4] = t[4]
+    A[i, 5] = t[5]
+    A[i, 6] = t[6]
+    A[i, 7] = t[7]
+    A[i, 8] = t[8]
+    A[i, 9] = t[9]
+    A[i, 10] = t[10]
+    A[i, 11] = t[11]
+    A[i, 12] = t[12]
+    A[i, 13] = t[13]
+    A[i, 14] = t[14]
+    A[i, 15] = t[15]
+    A[i, 16] = t[16]
+    A[i, 17] = t[17]
+    A[i, 18] = t[18]
+    A[i, 19] = t[19]
     A[i, 20] = t[20]
 
 
 @njit(**_JIT)
 def _put26(A: Array, i: int, t) -> None:
-    A[i, 0] = t[0]; A[i, 1] = t[1]; A[i, 2] = t[2]; A[i, 3] = t[3]
-    A[i, 4] = t[4]; A[i, 5] = t[5]; A[i, 6] = t[6]; A[i, 7] = t[7]
-    A[i, 8] = t[8]; A[i, 9] = t[9]; A[i, 10] = t[10]; A[i, 11] = t[11]
-    A[i, 12] = t[12]; A[i, 13] = t[13]; A[i, 14] = t[14]; A[i, 15] = t[15]
-    A[i, 16] = t[16]; A[i, 17] = t[17]; A[i, 18] = t[18]; A[i, 19] = t[19]
-    A[i, 20] = t[20]; A[i, 21] = t[21]; A[i, 22] = t[22]; A[i, 23] = t[23]
-    A[i, 24] = t[24]; A[i, 25] = t[25]
+    A[i, 0] = t[0]
+    A[i, 1] = t[1]
+    A[i, 2] = t[2]
+    A[i, 3] = t[3]
+    A[i, 4] = t[4]
+    A[i, 5] = t[5]
+    A[i, 6] = t[6]
+    A[i, 7] = t[7]
+    A[i, 8] = t[8]
+    A[i, 9] = t[9]
+    A[i, 10] = t[10]
+    A[i, 11] = t[11]
+    A[i, 12] = t[12]
+    A[i, 13] = t[13]
+    A[i, 14] = t[14]
+    A[i, 15] = t[15]
+    A[i, 16] = t[16]
+    A[i, 17] = t[17]
+    A[i, 18] = t[18]
+    A[i, 19] = t[19]
+    A[i, 20] = t[20]
+    A[i, 21] = t[21]
+    A[i, 22] = t[22]
+    A[i, 23] = t[23]
+    A[i, 24] = t[24]
+    A[i, 25] = t[25]
 
 
 @njit(**_JIT)

@@ -265,9 +265,9 @@ def length_leg(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
     d0 = r0 + px - b0
     d1 = r1 + py - b1
     d2 = r2 + pz - b2
-    l = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    il = 1.0 / l
-    return (r0, r1, r2, d0, d1, d2, l, il, d0 * il, d1 * il, d2 * il)
+    length = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    il = 1.0 / length
+    return (r0, r1, r2, d0, d1, d2, length, il, d0 * il, d1 * il, d2 * il)
 
 
 def length_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
@@ -910,19 +910,19 @@ def check_workspace(platform: Platform, pose: ArrayLike, margin_m: float = 0.0) 
     if not (np.isfinite(margin_m) and margin_m >= 0.0):
         raise InvalidInputError(f'margin_m: must be finite and >= 0, got {margin_m!r}.')
     P, lead = _batch(pose, 'pose')
-    l = _lengths_flat(kin_constants(platform), P)
+    length = _lengths_flat(kin_constants(platform), P)
     lo = platform.min_length_m + margin_m
     hi = platform.max_length_m - margin_m
-    below, above = l < lo, l > hi
+    below, above = length < lo, length > hi
     bad = below | above
     ok = ~bad.any(axis=-1)
-    margin = np.minimum(l - platform.min_length_m, platform.max_length_m - l)
+    margin = np.minimum(length - platform.min_length_m, platform.max_length_m - length)
     first = None
     if not ok.all():
         k, j = np.argwhere(bad)[0]
         first = (int(k), int(j))
     return WorkspaceReport(
-        lengths_m=l.reshape(lead + (6,)), lower_limit_m=lo, upper_limit_m=hi,
+        lengths_m=length.reshape(lead + (6,)), lower_limit_m=lo, upper_limit_m=hi,
         below_min=below.reshape(lead + (6,)), above_max=above.reshape(lead + (6,)),
         margin_m=margin.reshape(lead + (6,)), in_workspace=ok.reshape(lead),
         all_in_workspace=bool(ok.all()), first_violation=first,

@@ -509,7 +509,8 @@ def _validate_consistency(p: PlatformParams) -> None:
         if not np.allclose(inertia, inertia.T, atol=1e-9 * max(1.0, abs(inertia).max())) or \
                 np.linalg.eigvalsh(0.5 * (inertia + inertia.T)).min() < 0.0:
             raise ParameterError('top_assembly.inertia_override.inertia_about_com_kg_m2: '
-                                 f'must be symmetric positive semi-definite, got {inertia.tolist()}.')
+                                 'must be symmetric positive semi-definite, got '
+                                 f'{inertia.tolist()}.')
     # Geometry-dependent checks (neutral legs inside the stroke, stubs shorter than
     # the legs, U-joint axes not along the legs) need the joint construction.
     from .geometry import _check_geometry_consistency  # lazy: geometry imports params

@@ -186,32 +186,32 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
                            config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m)
 
 
-def end_stop_leg(l: Any, v: Any, l_min: float, l_max: float, k: float, c: float,
+def end_stop_leg(length: Any, v: Any, l_min: float, l_max: float, k: float, c: float,
                  select: Any, minimum: Any, maximum: Any) -> Any:
     """The end-stop law of :func:`end_stop_force_n`, one leg (floats) or arrays.
 
     ``select(cond, a, b)``, ``minimum``, ``maximum``: ``np.where``, ``np.minimum``,
     ``np.maximum`` on arrays; compiled code passes the scalar equivalents.
     """
-    over = l - l_max
-    under = l_min - l
+    over = length - l_max
+    under = l_min - length
     f_hi = select(over > 0.0, minimum(0.0, -k * over - c * v), 0.0)
     f_lo = select(under > 0.0, maximum(0.0, k * under - c * v), 0.0)
     return f_hi + f_lo
 
 
-def end_stop_kernel(l: Array, v: Array, l_min: float, l_max: float, k: float, c: float
+def end_stop_kernel(length: Array, v: Array, l_min: float, l_max: float, k: float, c: float
                      ) -> Array:
     """:func:`end_stop_force_n` on arrays."""
-    return end_stop_leg(l, v, l_min, l_max, k, c, np.where, np.minimum, np.maximum)
+    return end_stop_leg(length, v, l_min, l_max, k, c, np.where, np.minimum, np.maximum)
 
 
-def _stop_forces(platform: Platform, l: Array, ldot: Array, cfg: PlantConfig) -> Array:
+def _stop_forces(platform: Platform, length: Array, ldot: Array, cfg: PlantConfig) -> Array:
     """:func:`end_stop_force_n`, with a shortcut while every leg is inside the stroke."""
-    if (l.ndim == 1 and min(l.tolist()) >= platform.min_length_m
-            and max(l.tolist()) <= platform.max_length_m):
+    if (length.ndim == 1 and min(length.tolist()) >= platform.min_length_m
+            and max(length.tolist()) <= platform.max_length_m):
         return np.zeros(6)
-    return end_stop_force_n(platform, l, ldot, cfg)
+    return end_stop_force_n(platform, length, ldot, cfg)
 
 
 class ActuatorConstants:
@@ -246,8 +246,8 @@ def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: Plant
     """
     dc = st.dc
     Jt = st.Jt                                       # J_l^T: (..., 6 twists, 6 legs)
-    ldot, lddot0, l = st.ldot, st.lddot0, st.l
-    f_stop = _stop_forces(platform, l, ldot, cfg)
+    ldot, lddot0, length = st.ldot, st.lddot0, st.l
+    f_stop = _stop_forces(platform, length, ldot, cfg)
     torque = ac.k_t * currents
     M, h = st.M, st.h
     joint_friction = dc.any_friction
@@ -259,6 +259,8 @@ def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: Plant
     torques = None
     spin_sign = np.tanh(ldot / ac.v_reg)
     sign_key = None
+    m_inv: Any = None                                # set by the first pass (sign_key None)
+    base: Any = None
     for k in range(passes):
         sign = np.sign(t_net)
         if single and sign.tobytes() == sign_key:
@@ -330,23 +332,24 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     cfg = config or PlantConfig()
     P, lead = as_samples(pose, 'pose')
     V = as_samples(twist, 'twist', P)[0]
-    I = np.asarray(currents_a, float)
-    if I.shape[-1:] != (6,) or not np.all(np.isfinite(I)):
-        raise InvalidInputError(f'currents_a: expected 6 finite currents per sample, got {I!r}.')
+    current = np.asarray(currents_a, float)
+    if current.shape[-1:] != (6,) or not np.all(np.isfinite(current)):
+        raise InvalidInputError(
+            f'currents_a: expected 6 finite currents per sample, got {current!r}.')
     if P.ndim == 1:
-        I = I.reshape(6)
+        current = current.reshape(6)
     else:
-        I = np.broadcast_to(I.reshape(-1, 6), P.shape)
-    I, saturated = _limited(platform, I, cfg)
+        current = np.broadcast_to(current.reshape(-1, 6), P.shape)
+    current, saturated = _limited(platform, current, cfg)
     st = exact_state(platform, P, V)
-    accel, f_screw, f_stop = _plant_solve(platform, st, I, cfg, actuator_constants(platform))
+    accel, f_screw, f_stop = _plant_solve(platform, st, current, cfg, actuator_constants(platform))
 
     def sh(a: Array) -> Array:
         return a.reshape(lead + a.shape[1:]) if P.ndim == 2 else a
 
     return {'accel': sh(accel), 'screw_force_n': sh(f_screw), 'end_stop_force_n': sh(f_stop),
             'lengths_m': sh(st.l), 'length_rates_m_s': sh(st.ldot),
-            'currents_a': sh(I), 'current_saturated': sh(saturated)}
+            'currents_a': sh(current), 'current_saturated': sh(saturated)}
 
 
 _ACT_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, ActuatorConstants]' = (

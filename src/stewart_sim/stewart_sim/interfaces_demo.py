@@ -68,7 +68,8 @@ class Talker(Node):
 
     def __init__(self) -> None:
         super().__init__('interfaces_demo_talker')
-        self._demo_pubs = [(self.create_publisher(t, _topic(t), QOS_STREAM), t) for t in MESSAGE_TYPES]
+        self._demo_pubs = [(self.create_publisher(t, _topic(t), QOS_STREAM), t)
+                           for t in MESSAGE_TYPES]
         self._demo_services = [self.create_service(t, f'/stewart_demo/{t.__name__.lower()}',
                                               self._serve) for t in SERVICE_TYPES]
         self.create_timer(0.1, self._publish)
@@ -115,13 +116,15 @@ class Listener(Node):
         for future, t in list(self._demo_pending):
             if future.done():
                 result = future.result()
-                self.services_ok[t.__name__] = bool(result.success and result.message == 'echo True')
+                self.services_ok[t.__name__] = bool(result.success
+                                                    and result.message == 'echo True')
                 self.get_logger().info(
                     f'{t.__name__}: {"ok" if self.services_ok[t.__name__] else "MISMATCH"}')
                 self._demo_pending.remove((future, t))
 
     def complete(self) -> bool:
-        return len(self.received) == len(MESSAGE_TYPES) and len(self.services_ok) == len(SERVICE_TYPES)
+        return (len(self.received) == len(MESSAGE_TYPES)
+                and len(self.services_ok) == len(SERVICE_TYPES))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -129,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='interfaces_demo', description=__doc__.splitlines()[0])
     parser.add_argument('role', choices=('talker', 'listener'))
     parser.add_argument('--timeout', type=float, default=20.0, help='listener timeout (s)')
-    args = parser.parse_args(rclpy.utilities.remove_ros_args(sys.argv if argv is None else argv)[1:])
+    args = parser.parse_args(
+        rclpy.utilities.remove_ros_args(sys.argv if argv is None else argv)[1:])
     rclpy.init()
     node: Talker | Listener = Talker() if args.role == 'talker' else Listener()
     code = 0

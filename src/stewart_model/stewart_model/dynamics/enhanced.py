@@ -74,7 +74,7 @@ def enhanced_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar
     # One branch for all legs: a leg without friction gets zero friction terms.
     friction = dc.any_friction
     m_l, m_u, cs, cu, k, crod = lc[0], lc[1], lc[4], lc[5], lc[6], lc[7]
-    r0, r1, r2, l, il, n0, n1, n2 = pg[0], pg[1], pg[2], pg[6], pg[7], pg[8], pg[9], pg[10]
+    r0, r1, r2, length, il, n0, n1, n2 = pg[0], pg[1], pg[2], pg[6], pg[7], pg[8], pg[9], pg[10]
     nd0, nd1, nd2 = vg[7], vg[8], vg[9]
     at0, at1, at2, ndd0, ndd1, ndd2 = ag[0], ag[1], ag[2], ag[4], ag[5], ag[6]
     X0, X1, X2 = k * ndd0, k * ndd1, k * ndd2 + crod
@@ -84,10 +84,10 @@ def enhanced_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar
     bua = b0 * n0 + b1 * n1 + b2 * n2
     lax = m_l * (g * n2 - hl * (nd0 * nd0 + nd1 * nd1 + nd2 * nd2))
     if paper:
-        inv = 1.0 / (l - l_u)
+        inv = 1.0 / (length - l_u)
         d0, d1, d2 = b0, b1, b2
     else:
-        arm = l - hu
+        arm = length - hu
         X0, X1, X2 = X0 + arm * b0, X1 + arm * b1, X2 + arm * b2
         inv = il
         d0, d1, d2 = bua * n0, bua * n1, bua * n2

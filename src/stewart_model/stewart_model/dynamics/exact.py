@@ -125,11 +125,11 @@ def reactions_leg(pg: Sequence[Scalar], ld: Sequence[Scalar], F: Scalar,
     ``f_B = f_l + f_u - f_T``. ``tq``: the friction torques ``(tau_S, tau_U)``, or
     None for none.
     """
-    l, il, n0, n1, n2 = pg[6], pg[7], pg[8], pg[9], pg[10]
+    length, il, n0, n1, n2 = pg[6], pg[7], pg[8], pg[9], pg[10]
     m0, m1, m2, isg = pg[17], pg[18], pg[19], pg[20]
     fl0, fl1, fl2, fu0, fu1, fu2, t0, t1, t2 = (ld[0], ld[1], ld[2], ld[3], ld[4], ld[5],
                                                 ld[6], ld[7], ld[8])
-    lu = l - d_u
+    lu = length - d_u
     x0, x1, x2 = d_l * fl0 + lu * fu0, d_l * fl1 + lu * fu1, d_l * fl2 + lu * fu2
     h0 = n1 * x2 - n2 * x1 + t0
     h1 = n2 * x0 - n0 * x2 + t1
