@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from faults_graph import FaultRun, Observer, start_script
+from support.faults_graph import FaultRun, Observer, start_script
 from stewart_interfaces.msg import LockstepReport, PlantStatus, TrajectoryStatus
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_sim import bag_io, verdict

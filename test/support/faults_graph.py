@@ -28,7 +28,8 @@ from stewart_sim.engine_dds import param_args
 from stewart_sim.procs import NodeProcess, start_node
 from stewart_sim.scenario import NODES, RunSpec
 
-HERE = Path(__file__).resolve().parent
+#: The fault tests' helper scripts (relay, load driver) run as processes.
+SCRIPTS = Path(__file__).resolve().parents[1] / 'faults'
 
 
 @dataclass
@@ -184,7 +185,7 @@ def start_script(script: str, args: list[str], env: dict[str, str], log: Path) -
 
     out = open(log, 'wb')  # noqa: SIM115 - owned by the child
     try:
-        return subprocess.Popen([sys.executable, str(HERE / script), *args], env=env,
+        return subprocess.Popen([sys.executable, str(SCRIPTS / script), *args], env=env,
                                 stdout=out, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL)
     finally:
