@@ -135,7 +135,8 @@ def test_killed_trajectory_the_controller_holds_or_returns_and_reports(graph_env
         run.start_all()
         assert observer.wait(lambda s: profile_elapsed(s) >= 2.0, WAIT_S), run.log('trajectory')
         run.kill('trajectory')
-        word = 'holding the last demand at rest' if action == 'hold' else 'returning to the neutral'
+        word = ('holding the last demand at rest' if action == 'hold'
+                else 'returning to the neutral')
         assert observer.wait(lambda s: any(word in m.message for _, m in s.controller), 30.0), \
             run.log('controller')
         # Let it settle, then the legs stay put: at the held peak, or at neutral.

@@ -8,9 +8,9 @@ or publishes. The wall clock is used here only to *report*:
   topics has the subscribers it expects and each of its input topics has a publisher. An
   entry ``'/topic=N'`` asks for N subscribers; ``'/topic=controller+recorder'`` for those
   nodes among the subscribers (what the orchestrator uses: a tool that subscribes too — rqt,
-  PlotJuggler, a test's observer — must not open the gate before the peer it is for). A message written
-  before the reader matched would be lost; waiting for the match is what makes the start
-  deterministic. Checked on a wall timer (when, never what).
+  PlotJuggler, a test's observer — must not open the gate before the peer it is for). A
+  message written before the reader matched would be lost; waiting for the match is what
+  makes the start deterministic. Checked on a wall timer (when, never what).
 * :class:`LockstepReporter` — the node tells it, at no cost on the step path (two attribute
   writes), which step it is at and what it waits for. A wall timer notices when the step has
   not advanced for ``stall_warning_s``, logs a warning naming the topic and the peer node, and
@@ -263,7 +263,7 @@ class ConflictWatch:
 
 def conflict_grace_s(timing_mode: str) -> float:
     """How long a graph excess must last to be a conflict: at once in lockstep (a peer is not
-    restarted there), :data:`REALTIME_CONFLICT_GRACE_S` in realtime (see :class:`ConflictWatch`)."""
+    restarted there), :data:`REALTIME_CONFLICT_GRACE_S` in realtime (:class:`ConflictWatch`)."""
     return REALTIME_CONFLICT_GRACE_S if timing_mode == 'realtime' else 0.0
 
 

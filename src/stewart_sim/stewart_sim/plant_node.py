@@ -397,11 +397,13 @@ class PlantNode(Node):
             cmd, outputs = self.io.on_realtime_command(data)
             self._publish(outputs)
             if cmd is not None and not self.io.conflict:
-                if (self._thread.is_alive() and (self.io.stamp_ns - cmd.stamp_ns) * 1e-9
-                        > self.cfg.watchdog_timeout_s):
+                age_s = (self.io.stamp_ns - cmd.stamp_ns) * 1e-9
+                if cmd.stamp_ns > 0 and self._thread.is_alive() and \
+                        age_s > self.cfg.watchdog_timeout_s:
                     # It answers a LegState older than the watchdog timeout: delivered late (a
                     # starved executor, a dead controller's queue). Not fresh: it neither keeps
-                    # nor brings the plant out of the safe state.
+                    # nor brings the plant out of the safe state. (A zero stamp is unset, as in
+                    # ROS: a hand-made command is judged by its arrival alone.)
                     self.late_commands += 1
                     self.reporter.counters['late_commands'] = self.late_commands
                     return
