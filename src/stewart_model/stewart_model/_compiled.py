@@ -46,6 +46,7 @@ from . import plant_dynamics as _plant
 from .forward_kinematics import FK_NOT_CONVERGED, FK_OK, FK_SINGULAR
 
 Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 _JIT = {'cache': True, 'nogil': True}
 
@@ -186,7 +187,7 @@ def _geometry_row(L: Array, i: int):
 
 @njit(**_JIT)
 def _constants_row(L: Array, i: int):
-    """The leg constants of leg ``i`` (``dynamics.common.LC_*`` layout)."""
+    """Return the leg constants of leg ``i`` (``dynamics.common.LC_*`` layout)."""
     return (L[i, 9], L[i, 10], L[i, 11], L[i, 12], L[i, 13], L[i, 14], L[i, 15], L[i, 16])
 
 
@@ -402,7 +403,7 @@ def _lu_solve6(a: Array, piv: Array, x: Array) -> None:
 
 @njit(**_JIT)
 def _solve6(A: Array, b: Array) -> Tuple[Array, bool]:
-    """``A x = b`` for 6x6 ``A`` by LU with partial pivoting; ``ok`` False if singular."""
+    """Solve ``A x = b`` for 6x6 ``A`` by LU with partial pivoting; ``ok`` False if singular."""
     a = A.copy()
     x = b.copy()
     piv = np.empty(6)
@@ -507,8 +508,10 @@ _ROW, WORKSPACE_ROWS = _rows()
 
 
 def plant_workspace() -> Array:
-    """A fresh workspace for the compiled plant functions, (:data:`WORKSPACE_ROWS`,
-    :data:`WORKSPACE_COLUMNS`) floats."""
+    """Return a fresh workspace for the compiled plant functions.
+
+    (:data:`WORKSPACE_ROWS`, :data:`WORKSPACE_COLUMNS`) floats.
+    """
     return np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
 
 
@@ -529,10 +532,13 @@ def _unit_column(Y: Array, Ysp: Array, Jt: Array, k: int, i: int, v, d_l: float,
 
 @njit(**_JIT)
 def _kane_mass(Y: Array, L: Array, M: Array) -> None:
-    """``M = Y diag(w) Y^T`` (upper triangle mirrored), ``w`` the weights of the partial
-    velocity columns: per column ``6 q + leg`` the leg's ``m_l`` (``q < 3``), ``m_u``
-    (``q < 6``) or ``it``. Each entry sums its 54 terms ``(Y_ik w_k) Y_jk`` in column order;
-    the 21 entries accumulate side by side (independent chains, in registers)."""
+    """Compute ``M = Y diag(w) Y^T`` (upper triangle mirrored).
+
+    ``w`` are the weights of the partial velocity columns: per column ``6 q + leg`` the
+    leg's ``m_l`` (``q < 3``), ``m_u`` (``q < 6``) or ``it``. Each entry sums its 54 terms
+    ``(Y_ik w_k) Y_jk`` in column order; the 21 entries accumulate side by side (independent
+    chains, in registers).
+    """
     s00 = s01 = s02 = s03 = s04 = s05 = s11 = s12 = s13 = s14 = s15 = 0.0
     s22 = s23 = s24 = s25 = s33 = s34 = s35 = s44 = s45 = s55 = 0.0
     for q in range(9):
@@ -571,7 +577,7 @@ def _kane_mass(Y: Array, L: Array, M: Array) -> None:
 
 @njit(**_JIT)
 def _same_state(x: Array, ws: Array) -> bool:
-    """The state-dependent blocks of ``ws`` belong to ``x`` (bit for bit)."""
+    """Tell whether the state-dependent blocks of ``ws`` belong to ``x`` (bit for bit)."""
     if ws[W_VALID, 0] == 0.0:
         return False
     key = ws[W_KEY]
@@ -584,8 +590,11 @@ def _same_state(x: Array, ws: Array) -> bool:
 
 @njit(**_JIT)
 def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
-    """Kinematics, partial velocities, ``M``, ``h``, friction directions and end stops at
-    state ``x`` (12,) into ``ws``: one sample of ``dynamics.exact.exact_state``."""
+    """Compute the state terms at state ``x`` (12,) into ``ws``.
+
+    Kinematics, partial velocities, ``M``, ``h``, friction directions and end stops: one
+    sample of ``dynamics.exact.exact_state``.
+    """
     zh, d_l, d_u, g = c[C_ZH], c[C_D_L], c[C_D_U], c[C_G]
     inv_reg, v_reg = c[C_INV_REG], c[C_V_REG]
     Y = ws[W_Y:W_Y + 6]
@@ -662,9 +671,10 @@ def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
 
 @njit(**_JIT)
 def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
-    """Forward dynamics at the state of ``ws`` for limited ``currents`` (the equation of
-    ``plant_dynamics._plant_solve``): accelerations into ``W_ACCEL``, screw forces into
-    ``W_FSCREW``; False if the mass matrix is singular.
+    """Solve the forward dynamics at the state of ``ws`` for limited ``currents``.
+
+    The equation of ``plant_dynamics._plant_solve``: accelerations into ``W_ACCEL``, screw
+    forces into ``W_FSCREW``; False if the mass matrix is singular.
 
     ``(M + J_l^T diag(k_sigma m_r) J_l) u' = J_l^T (k_sigma (K_t i - m_r l''_0) + F_stop)
     - h + Q_fric``, with the screws' power-flow signs and the joint-friction torques made
@@ -791,8 +801,10 @@ def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
 @njit(**_JIT)
 def _evaluate_into(x: Array, currents: Array, L: Array, c: Array, ws: Array,
                    xdot: Array) -> bool:
-    """State derivative (12,) at ``x`` for limited ``currents`` into ``xdot``; reuses the
-    state terms of ``ws`` when they belong to ``x``."""
+    """Compute the state derivative (12,) at ``x`` for limited ``currents`` into ``xdot``.
+
+    Reuses the state terms of ``ws`` when they belong to ``x``.
+    """
     if not _same_state(x, ws):
         _state_terms(x, L, c, ws)
     ok = _forward(currents, L, c, ws)
@@ -806,8 +818,11 @@ def _evaluate_into(x: Array, currents: Array, L: Array, c: Array, ws: Array,
 @njit(**_JIT)
 def _rk4_into(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array,
               ws: Array, out: Array) -> bool:
-    """``substeps`` classical RK4 steps of ``h`` from ``x`` with the currents held, into
-    ``out`` (may be ``x``); False (``out`` unspecified) if a mass matrix is singular."""
+    """Take ``substeps`` classical RK4 steps of ``h`` from ``x`` with the currents held.
+
+    The result goes into ``out`` (may be ``x``); False (``out`` unspecified) if a mass
+    matrix is singular.
+    """
     k1 = ws[W_K1]
     k2 = ws[W_K2]
     k3 = ws[W_K3]
@@ -840,8 +855,10 @@ def _rk4_into(x: Array, currents: Array, h: float, substeps: int, L: Array, c: A
 
 @njit(**_JIT)
 def _limit(currents: Array, c: Array, out: Array) -> bool:
-    """The drive's current limit (``PlantConfig.limit_current``) into ``out``; False if a
-    current is not finite."""
+    """Apply the drive's current limit (``PlantConfig.limit_current``) into ``out``.
+
+    False if a current is not finite.
+    """
     lim = c[C_CURRENT_LIMIT]
     clip = c[C_LIMIT_CURRENT] > 0.0
     for i in range(6):
@@ -875,8 +892,10 @@ def _advance(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Ar
 
 def plant_advance(x: Array, currents: Array, h_s: float, substeps: int, legs: Array,
                   constants: Array, workspace: Array) -> int:
-    """One plant step in place: ``x`` (12,) advanced by ``substeps`` RK4 steps of ``h_s``
-    [s] with ``currents`` (6,) [A] held (limited as the constants say).
+    """Advance one plant step in place.
+
+    ``x`` (12,) advanced by ``substeps`` RK4 steps of ``h_s`` [s] with ``currents`` (6,) [A]
+    held (limited as the constants say).
 
     Returns :data:`PLANT_OK`, or a status (``x`` unchanged): :data:`PLANT_BAD_CURRENTS`
     (not finite), :data:`PLANT_SINGULAR` (singular mass matrix), :data:`PLANT_NOT_FINITE`
@@ -918,9 +937,11 @@ def _outputs(x: Array, currents: Array, L: Array, c: Array, ws: Array, out: Arra
 
 def plant_outputs(x: Array, currents: Array, legs: Array, constants: Array, workspace: Array,
                   out: Array) -> int:
-    """What the plant publishes at state ``x`` with ``currents`` applied, into ``out``
-    (10, 6), rows :data:`OUT_ROWS` (``current_saturated`` as 0/1); a status as
-    :func:`plant_advance`."""
+    """Compute what the plant publishes at state ``x`` with ``currents`` applied.
+
+    Into ``out`` (10, 6), rows :data:`OUT_ROWS` (``current_saturated`` as 0/1); a status as
+    :func:`plant_advance`.
+    """
     return _outputs(x, currents, legs, constants, workspace, out)
 
 
@@ -942,8 +963,10 @@ def plant_advance_outputs(x: Array, currents: Array, h_s: float, substeps: int, 
 @njit(**_JIT)
 def _encoder_readings(out: Array, offsets: Array, quantum: float, dt: float,
                       last_counts: Array, first: bool, meas: Array) -> None:
-    """Leg sensors from a :func:`plant_outputs` array: ``meas`` (3, 6) rows length [m],
-    velocity [m/s], force [N]; ``last_counts`` (6,) updated in place.
+    """Compute the leg sensors from a :func:`plant_outputs` array.
+
+    ``meas`` (3, 6) rows length [m], velocity [m/s], force [N]; ``last_counts`` (6,) updated
+    in place.
 
     The encoder reads the true length plus its zero offset, quantised to ``quantum``
     (counts rounded half to even, as ``np.round``; 0: ideal, the true rate); the velocity is
@@ -972,8 +995,10 @@ encoder_readings = _encoder_readings
 
 @njit(**_JIT)
 def _advance_batch(X: Array, currents: Array, h: float, substeps: int, Ls: Array, Cs: Array,
-                   ws: Array, status: Array, out: Array, with_outputs: bool) -> int:
-    """Plant ``n`` of ``X`` (N, 12) advanced in place by :func:`_advance` with its own leg
+                   ws: Array, status: IntArray, out: Array, with_outputs: bool) -> int:
+    """Advance every plant of a batch in place; return the number of failures.
+
+    Plant ``n`` of ``X`` (N, 12) advanced in place by :func:`_advance` with its own leg
     table ``Ls[n]`` (6, 18) and constants ``Cs[n]``; ``status[n]`` its code (a failed plant
     keeps its state); outputs into ``out[n]`` (N, 10, 6) if asked. Returns the failures.
 
@@ -995,18 +1020,20 @@ def _advance_batch(X: Array, currents: Array, h: float, substeps: int, Ls: Array
 
 
 def plant_advance_batch(states: Array, currents: Array, h_s: float, substeps: int,
-                        legs: Array, constants: Array, workspace: Array, status: Array,
+                        legs: Array, constants: Array, workspace: Array, status: IntArray,
                         out: Array, with_outputs: bool) -> int:
-    """N plants, one :func:`plant_advance` each (see :func:`_advance_batch`): ``states``
-    (N, 12), ``currents`` (N, 6), ``legs`` (N, 6, 18), ``constants`` (N, C), ``status``
-    (N,) int64, ``out`` (N, 10, 6); returns the number of plants that failed."""
+    """Advance N plants, one :func:`plant_advance` each (see :func:`_advance_batch`).
+
+    ``states`` (N, 12), ``currents`` (N, 6), ``legs`` (N, 6, 18), ``constants`` (N, C), ``status``
+    (N,) int64, ``out`` (N, 10, 6); returns the number of plants that failed.
+    """
     return _advance_batch(states, currents, h_s, substeps, legs, constants, workspace, status,
                           out, with_outputs)
 
 
 @njit(**_JIT)
 def _outputs_batch(X: Array, currents: Array, Ls: Array, Cs: Array, ws: Array,
-                   status: Array, out: Array) -> int:
+                   status: IntArray, out: Array) -> int:
     bad = 0
     for n in range(X.shape[0]):
         ws[W_VALID, 0] = 0.0
@@ -1017,7 +1044,7 @@ def _outputs_batch(X: Array, currents: Array, Ls: Array, Cs: Array, ws: Array,
 
 
 def plant_outputs_batch(states: Array, currents: Array, legs: Array, constants: Array,
-                        workspace: Array, status: Array, out: Array) -> int:
+                        workspace: Array, status: IntArray, out: Array) -> int:
     """:func:`plant_outputs` of N plants into ``out`` (N, 10, 6)."""
     return _outputs_batch(states, currents, legs, constants, workspace, status, out)
 
@@ -1044,15 +1071,19 @@ def _rk4(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array)
 
 def evaluate(x: Array, currents: Array, legs: Array, constants: Array
              ) -> Tuple[Array, Array, Array, Array, Array, bool]:
-    """``(xdot, screw force, end-stop force, l, l', ok)`` at state ``x`` (12,) for limited
-    ``currents`` [SI]."""
+    """Return ``(xdot, screw force, end-stop force, l, l', ok)`` at state ``x`` (12,).
+
+    For limited ``currents`` [SI].
+    """
     return _evaluate(x, currents, legs, constants)
 
 
 def rk4(x: Array, currents: Array, h_s: float, substeps: int, legs: Array, constants: Array
         ) -> Tuple[Array, bool]:
-    """New state after ``substeps`` RK4 steps of ``h_s`` [s] with limited ``currents``;
-    ``ok`` False if singular."""
+    """Return the state after ``substeps`` RK4 steps of ``h_s`` [s] and ``ok``.
+
+    With limited ``currents``; ``ok`` False if singular.
+    """
     return _rk4(x, currents, h_s, substeps, legs, constants)
 
 
@@ -1085,8 +1116,11 @@ def _jacobian_and_lengths(P: Array, legs: Array, zh: float) -> Tuple[Array, Arra
 def _fk_newton(L: Array, P: Array, legs: Array, zh: float, tol_m: float, max_iterations: int,
                max_step_m: float, max_step_rad: float
                ) -> Tuple[Array, Array, int, float, int]:
-    """Newton-Raphson of ``forward_kinematics._forward_one``: ``(pose, J, iterations,
-    residual, status)``, the same step limiting, backtracking and stall detection."""
+    """Run the Newton-Raphson of ``forward_kinematics._forward_one``.
+
+    Returns ``(pose, J, iterations, residual, status)``; the same step limiting,
+    backtracking and stall detection.
+    """
     J, lb = _jacobian_and_lengths(P, legs, zh)
     f = lb - L
     res = np.max(np.abs(f))
@@ -1147,8 +1181,8 @@ def fk_newton(lengths_m: Array, initial_pose: Array, legs: Array, neutral_height
 
 @njit(**_JIT)
 def _fk_batch(L: Array, P0: Array, legs: Array, zh: float, tol_m: float, max_iterations: int,
-              max_step_m: float, max_step_rad: float, P: Array, J: Array, it: Array,
-              residual: Array, code: Array, cond: Array) -> None:
+              max_step_m: float, max_step_rad: float, P: Array, J: Array, it: IntArray,
+              residual: Array, code: IntArray, cond: Array) -> None:
     for n in range(L.shape[0]):
         Pn, Jn, itn, rn, cn = _fk_newton(L[n], P0[n].copy(), legs, zh, tol_m, max_iterations,
                                          max_step_m, max_step_rad)
@@ -1164,11 +1198,14 @@ def _fk_batch(L: Array, P0: Array, legs: Array, zh: float, tol_m: float, max_ite
 
 def fk_batch(lengths_m: Array, initial_poses: Array, legs: Array, neutral_height_m: float,
              tol_m: float, max_iterations: int, max_step_m: float, max_step_rad: float,
-             poses: Array, jacobians: Array, iterations: Array, residuals: Array,
-             status: Array, conditions: Array) -> None:
-    """:func:`fk_newton` of N samples ((N, 6) float arrays) into the output arrays (poses
-    (N, 6), Jacobians (N, 6, 6), iterations and status (N,) int64, residuals (N,)), with the
-    condition number of each final Jacobian (NaN if not finite)."""
+             poses: Array, jacobians: Array, iterations: IntArray, residuals: Array,
+             status: IntArray, conditions: Array) -> None:
+    """Run :func:`fk_newton` on N samples ((N, 6) float arrays).
+
+    Into the output arrays (poses (N, 6), Jacobians (N, 6, 6), iterations and status (N,)
+    int64, residuals (N,)), with the condition number of each final Jacobian (NaN if not
+    finite).
+    """
     _fk_batch(lengths_m, initial_poses, legs, neutral_height_m, tol_m, int(max_iterations),
               max_step_m, max_step_rad, poses, jacobians, iterations, residuals, status,
               conditions)
@@ -1222,8 +1259,10 @@ def pack_feedforward_constants(platform: _plant.Platform) -> Array:
 def _enhanced_rows(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2: float,
                    dc, L: Array, paper: bool, s_b: Array, s_t: Array, dirs: Array,
                    out: Array, all_columns: bool) -> None:
-    """:func:`_enhanced_leg` per leg into the rows of ``out``: all 26 columns, or the first
-    12 (what depends on the normal-load signs)."""
+    """Run :func:`_enhanced_leg` per leg into the rows of ``out``.
+
+    All 26 columns, or the first 12 (what depends on the normal-load signs).
+    """
     for i in range(6):
         t = _enhanced_leg(_row21(pose, i), _row14(vel, i), _row7(acc, i), w0, w1, w2, dc,
                           _constants_row(L, i), paper, s_b[i], s_t[i], _row6(dirs, i))
@@ -1235,8 +1274,10 @@ def _enhanced_rows(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2
 
 @njit(**_JIT)
 def _legs_system(E: Array, c0: int, W: Array, c1: int, a: Array, b: Array) -> None:
-    """``a = E[:, c0:c0 + 6]^T`` and ``b = W - (sum over legs of E[:, c1:c1 + 6])`` (the sums
-    leg by leg from zero, as ``E.sum(axis=0)``)."""
+    """Form ``a = E[:, c0:c0 + 6]^T`` and ``b = W - (sum over legs of E[:, c1:c1 + 6])``.
+
+    The sums leg by leg from zero, as ``E.sum(axis=0)``.
+    """
     for j in range(6):
         s = 0.0
         for i in range(6):
@@ -1350,9 +1391,11 @@ def feedforward(pose: Array, twist: Array, accel: Array, legs: Array, constants:
 def _ff_kinematics_into(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
                         lengths: Array, rates: Array, accels: Array, spin: Array, J: Array,
                         pose: Array, vel: Array, acc: Array):
-    """IK levels of one demanded sample into ``lengths, rates, accels, spin`` (6,), the leg
-    Jacobian ``J`` (6, 6) and the kernel groups as rows of ``pose``, ``vel``, ``acc`` (6, >=
-    21 / 14 / 7); returns the rotation entries."""
+    """Compute the IK levels of one demanded sample; return the rotation entries.
+
+    Into ``lengths, rates, accels, spin`` (6,), the leg Jacobian ``J`` (6, 6) and the kernel
+    groups as rows of ``pose``, ``vel``, ``acc`` (6, >= 21 / 14 / 7).
+    """
     R = _rotation_entries(P[3], P[4], P[5])
     w0, w1, w2 = V[3], V[4], V[5]
     sqrt = math.sqrt
@@ -1373,9 +1416,12 @@ def _ff_kinematics_into(P: Array, V: Array, A: Array, legs_arr: Array, zh: float
 @njit(**_JIT)
 def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
                    lengths: Array, rates: Array, accels: Array, spin: Array, J: Array):
-    """IK levels of one demanded sample into ``lengths, rates, accels, spin`` (6,) and the leg
-    Jacobian ``J`` (6, 6); returns ``(R, pose, vel, acc)`` (the rotation entries and the
-    kernel groups as rows (6, 21), (6, 14), (6, 7)) for :func:`_ff_forces`."""
+    """Compute the IK levels of one demanded sample for :func:`_ff_forces`.
+
+    Into ``lengths, rates, accels, spin`` (6,) and the leg Jacobian ``J`` (6, 6); returns
+    ``(R, pose, vel, acc)`` (the rotation entries and the
+    kernel groups as rows (6, 21), (6, 14), (6, 7)) for :func:`_ff_forces`.
+    """
     pose = np.empty((6, 21))
     vel = np.empty((6, 14))
     acc = np.empty((6, 7))
@@ -1401,8 +1447,7 @@ def _ff_forces_into(R, pose: Array, vel: Array, acc: Array, V: Array, A: Array,
                     legs_arr: Array, c: Array, model: int, J: Array, rates: Array,
                     accels: Array, spin: Array, force: Array, current: Array,
                     S: Array) -> bool:
-    """:func:`_ff_forces` with the scratch ``S`` (>= 22, 26) of
-    :func:`_enhanced_solve_into`."""
+    """Run :func:`_ff_forces` with the scratch ``S`` (>= 22, 26) of the enhanced solve."""
     for i in range(6):
         force[i] = 0.0
         current[i] = 0.0
@@ -1446,10 +1491,12 @@ def _ff_forces_into(R, pose: Array, vel: Array, acc: Array, V: Array, A: Array,
 def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
                J: Array, rates: Array, accels: Array, spin: Array, force: Array,
                current: Array) -> bool:
-    """Axial force and motor current of one demanded sample for the groups of
-    :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if a 6x6 system is
-    singular. ``model`` indexes :data:`COMPILED_MODELS` (0: zeros). Per-leg masses,
-    friction and screw friction angles come from the leg table."""
+    """Compute the axial force and motor current of one demanded sample.
+
+    For the groups of :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if
+    a 6x6 system is singular. ``model`` indexes :data:`COMPILED_MODELS` (0: zeros). Per-leg masses,
+    friction and screw friction angles come from the leg table.
+    """
     ok = _ff_forces_into(R, pose, vel, acc, V, A, legs_arr, c, model, J, rates, accels, spin,
                          force, current, np.empty((24, 26)))
     if not ok:
@@ -1491,8 +1538,10 @@ _FRICTION_MAX_ITERATIONS = _dyx.FRICTION_MAX_ITERATIONS
 
 @njit(**_JIT)
 def _exact_into(P: Array, V: Array, A: Array, L: Array, c: Array, ws: Array, F: Array) -> int:
-    """Exact inverse dynamics of one sample (``dynamics.exact.exact_solve``): the axial forces
-    into ``F``; :data:`ID_OK`, :data:`ID_SINGULAR` or :data:`ID_NOT_CONVERGED`.
+    """Solve the exact inverse dynamics of one sample (``dynamics.exact.exact_solve``).
+
+    The axial forces into ``F``; :data:`ID_OK`, :data:`ID_SINGULAR` or
+    :data:`ID_NOT_CONVERGED`.
 
     Kane's equations ``J_l^T F + Q_fric = M accel + h`` with the state terms of the plant
     (:func:`_state_terms`, plant constants ``c``), the joint-friction magnitudes iterated to
@@ -1582,7 +1631,7 @@ _EXACT = len(COMPILED_MODELS)
 @njit(**_JIT)
 def _feedforward_batch(P: Array, V: Array, A: Array, L: Array, ffc: Array, pc: Array,
                        model: int, with_condition: bool, rows: Array, J: Array, cond: Array,
-                       status: Array) -> int:
+                       status: IntArray) -> int:
     N = P.shape[0]
     S = np.empty((24, 26))
     buf = np.empty((6, 6))
@@ -1617,12 +1666,14 @@ def _feedforward_batch(P: Array, V: Array, A: Array, L: Array, ffc: Array, pc: A
 def feedforward_batch(pose: Array, twist: Array, accel: Array, legs: Array,
                       ff_constants: Array, plant_constants: Array, model: int,
                       with_condition: bool, rows: Array, jacobian: Array, condition: Array,
-                      status: Array) -> int:
-    """The single-sample feedforward of :data:`BATCH_MODELS` ``[model]`` for N samples
-    ((N, 6) float arrays): ``rows`` (6, N, 6) lengths, rates, accelerations, spin
+                      status: IntArray) -> int:
+    """Run the single-sample feedforward of :data:`BATCH_MODELS` ``[model]`` on N samples.
+
+    Inputs (N, 6) float arrays; ``rows`` (6, N, 6) lengths, rates, accelerations, spin
     accelerations, forces, currents (NaN forces and currents where ``status`` is not
     :data:`ID_OK`); ``jacobian`` (N, 6, 6); ``condition`` (N,) (NaN unless
-    ``with_condition``); returns the number of failed samples."""
+    ``with_condition``); returns the number of failed samples.
+    """
     return _feedforward_batch(pose, twist, accel, legs, ff_constants, plant_constants, model,
                               with_condition, rows, jacobian, condition, status)
 
@@ -1633,7 +1684,7 @@ _INTERPRETED_MODULE = None
 
 
 def interpreted():
-    """This module's source run by CPython: the same functions, every ``njit`` the identity.
+    """Return this module loaded again for CPython: the same functions, ``njit`` the identity.
 
     The reference the tests hold the compiled functions to (IEEE arithmetic in the same
     order and the same libm: bit for bit), and ``PlantConfig(backend='python')``. About

@@ -1,4 +1,4 @@
-"""Ball-screw actuator of each leg: motor current <-> axial force (paper eqs 34-37).
+r"""Ball-screw actuator of each leg: motor current <-> axial force (paper eqs 34-37).
 
 Each leg is driven by a motor whose rotor turns the screw relative to the lower
 leg body; the nut sits in the upper leg, so one screw turn advances the leg by
@@ -7,10 +7,10 @@ balance of rotor + screw about the screw axis is
 
 .. math::
 
-    K_t\\,i = T_m = J\\,(\\ddot\\theta + \\dot\\omega_{spin})
-            + F\\, r^b \\tan(\\lambda + \\sigma\\varphi),
-    \\qquad \\lambda = \\arctan\\frac{p^b}{2\\pi r^b},\\;
-    \\varphi = \\arctan\\mu^b,
+    K_t\,i = T_m = J\,(\ddot\theta + \dot\omega_{spin})
+            + F\, r^b \tan(\lambda + \sigma\varphi),
+    \qquad \lambda = \arctan\frac{p^b}{2\pi r^b},\;
+    \varphi = \arctan\mu^b,
 
 with ``J`` the rotor + screw inertia, ``F`` the axial force on the nut (N,
 positive extends the leg) and ``sigma`` the direction of power flow through the
@@ -20,9 +20,9 @@ when the load back-drives the screw (``F * v < 0``). ``sigma`` is regularised,
 
 With this choice the power lost in the screw,
 
-.. math:: P_{loss} = (T_m - J\\ddot\\theta_{abs})\\,\\dot\\theta - F v
-                  = F v\\left(\\frac{\\tan(\\lambda+\\sigma\\varphi)}{\\tan\\lambda} - 1\\right)
-                  \\ge 0,
+.. math:: P_{loss} = (T_m - J\ddot\theta_{abs})\,\dot\theta - F v
+                  = F v\left(\frac{\tan(\lambda+\sigma\varphi)}{\tan\lambda} - 1\right)
+                  \ge 0,
 
 is never negative. The paper's eq 35 writes ``sgn(v)``; that makes ``P_loss < 0``
 (friction producing energy) whenever the load back-drives the screw, so we use
@@ -182,7 +182,9 @@ def rotor_inertia_torque_nm(source: ActuatorSource, accel_m_s2: ArrayLike,
     """Torque to accelerate rotor + screw, ``J (2 pi / p^b l'' + w_spin')`` [N m] (eqs 36-37)."""
     a = _actuator(source)
     j_total = a.rotor_inertia_kg_m2 + a.screw_inertia_kg_m2
-    return j_total * (2.0 * math.pi / a.screw_lead_m * accel_m_s2 + spin_accel_rad_s2)
+    accel = np.asarray(accel_m_s2, dtype=float)
+    spin_accel = np.asarray(spin_accel_rad_s2, dtype=float)
+    return j_total * (2.0 * math.pi / a.screw_lead_m * accel + spin_accel)
 
 
 def motor_torque_nm(source: ActuatorSource, force_n: ArrayLike, velocity_m_s: ArrayLike,

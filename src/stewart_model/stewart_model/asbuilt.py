@@ -34,7 +34,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -409,13 +409,13 @@ def _joint_sensitivity(platform: Platform, pose: Array) -> Array:
         G[i, 18 + 3 * i:18 + 3 * i + 3] = kin.rotation.T @ n[i]
     J = leg_jacobian(platform, pose).copy()
     J[:, 3:] = J[:, 3:] @ euler_rate_matrix(pose[3:])
-    return -np.linalg.solve(J, G)
+    return cast(Array, -np.linalg.solve(J, G))     # float64; the stubs say floating[Any]
 
 
 def worst_case_joint_errors_m(nominal: Platform, amplitude_mm: float,
                               pattern: str = 'surge_under_heave'
                               ) -> Tuple[Array, Array]:
-    """The joint errors of size ``amplitude_mm`` on every joint that maximise a coupled motion.
+    """Return joint errors of size ``amplitude_mm`` on every joint that maximise a coupled motion.
 
     Parameters
     ----------
@@ -457,7 +457,7 @@ def worst_case_joint_errors_m(nominal: Platform, amplitude_mm: float,
 
 def worst_case_as_built(nominal: PlatformParams, amplitude_mm: float = 5.3,
                         pattern: str = 'surge_under_heave') -> PlatformParams:
-    """The nominal platform with the named worst-case joint pattern (no other errors).
+    """Return the nominal platform with the named worst-case joint pattern (no other errors).
 
     ``worst_case_as_built(nominal, 5.3)`` is the case measured for issue #12 (every joint
     5.3 mm off, mostly heights, alternating between legs): about 2.5 % coupled surge under

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,8 +32,9 @@ FEEDFORWARD_MODELS = ('none',) + tuple(MODELS)
 
 @dataclass(frozen=True, eq=False)
 class Feedforward:
-    """Demanded leg motion, forces and currents (SI); ``S`` is ``()`` for one sample and
-    ``(N,)`` for a batch.
+    """Demanded leg motion, forces and currents (SI).
+
+    ``S`` is ``()`` for one sample and ``(N,)`` for a batch.
 
     Attributes
     ----------
@@ -57,7 +58,7 @@ class Feedforward:
     length_accels_m_s2: Array
     leg_spin_accels_rad_s2: Array
     jacobian: Array
-    jacobian_condition: float
+    jacobian_condition: Union[float, Array]
     axial_force_n: Array
     current_a: Array
     model: str

@@ -31,6 +31,7 @@ from .errors import (ConvergenceError, InvalidInputError, SingularConfigurationE
 from .geometry import Platform
 
 Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 __all__ = [
     'FKResult',
@@ -188,9 +189,11 @@ _FAILURE_ERRORS = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConf
 def _outcome_message(platform: Platform, n_failed: int, n: int, k: int, code: int, lengths: Array,
                      residual: float, iterations: int, cond: float, tol_m: float,
                      raise_on_failure: bool) -> str:
-    """The result message of a solve (``k``: the first failed sample, or for success the
-    largest residual and iteration count), raising the failure's error when asked: one
-    builder for the single-sample and the batch path."""
+    """Build the result message of a solve, raising the failure's error when asked.
+
+    ``k``: the first failed sample, or for success the largest residual and iteration
+    count. One builder for the single-sample and the batch path.
+    """
     if n_failed == 0:
         return (f'forward kinematics converged for all {n} samples '
                 f'(max residual {residual:.3g} m, max {iterations} iterations).')
@@ -204,12 +207,14 @@ def _outcome_message(platform: Platform, n_failed: int, n: int, k: int, code: in
     return msg
 
 
-def _solve_batch(platform: Platform, L: Array, P: Array, status: Array, tol_m: float,
+def _solve_batch(platform: Platform, L: Array, P: Array, status: IntArray, tol_m: float,
                  max_iterations: int, max_step_m: float, max_step_rad: float
-                 ) -> Tuple[Array, Array, Array]:
-    """Newton for the samples still ``FK_OK`` in ``status`` (updated in place, as ``P``):
-    the compiled iteration (also the controller's estimate) in a compiled loop over the
-    samples. Returns iterations, residuals [m] and condition numbers."""
+                 ) -> Tuple[IntArray, Array, Array]:
+    """Run Newton on the samples still ``FK_OK`` in ``status`` (updated in place, as ``P``).
+
+    The compiled iteration (also the controller's estimate) in a compiled loop over the
+    samples. Returns iterations, residuals [m] and condition numbers.
+    """
     N = L.shape[0]
     iters = np.zeros(N, dtype=np.int64)
     residual = np.full(N, np.inf)
@@ -248,9 +253,11 @@ def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J:
 def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike], tol_m: float,
                  max_iterations: int, raise_on_failure: bool, check_stroke: bool,
                  max_step_m: float, max_step_rad: float) -> FKResult:
-    """:func:`forward_kinematics` for one sample (6,): the same compiled iteration as a
-    batch sample (:func:`stewart_model._compiled.fk_newton`), the bookkeeping on scalars;
-    a test holds the two to the same bits."""
+    """Solve :func:`forward_kinematics` for one sample (6,).
+
+    The same compiled iteration as a batch sample (:func:`stewart_model._compiled.fk_newton`),
+    the bookkeeping on scalars; a test holds the two to the same bits.
+    """
     P = np.zeros(6) if initial_pose is None else np.array(initial_pose, dtype=float)
     if P.shape != (6,):
         raise InvalidInputError(f'initial_pose: expected shape (..., 6), got {P.shape}.')

@@ -19,14 +19,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Any, Optional, Tuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ParameterError
 from .inertia import top_assembly_mass_properties
-from .params import (ActuatorParams, JointFrictionParams, LowerLegParams, PlatformParams,
+from .params import (ActuatorParams, GeometryParams, JointFrictionParams, LowerLegParams,
+                     PlatformParams,
                      UpperLegParams, as_per_leg)
 
 __all__ = [
@@ -235,8 +236,17 @@ class Platform:
         return self.max_length_m - self.min_length_m
 
 
+def _stubs_m(g: GeometryParams) -> Tuple[float, float]:
+    """Return the base and top stub lengths, required unless measured joints are given."""
+    if g.base_stub_m is None or g.top_stub_m is None:
+        raise ParameterError('geometry.base_stub_m / top_stub_m: missing required field '
+                             '(needed unless measured joints are given).')
+    return float(g.base_stub_m), float(g.top_stub_m)
+
+
 def _joints(params: PlatformParams) -> dict:
     g = params.geometry
+    out: dict[str, Any]
     ts = math.radians(g.half_pair_angle_deg)
     if g.base_joints_in_world_m is not None and g.top_joints_in_platform_m is not None:
         B = np.asarray(g.base_joints_in_world_m, dtype=float)
@@ -245,8 +255,9 @@ def _joints(params: PlatformParams) -> dict:
                'base_stub_ends_world': None, 'top_stub_ends_platform': None,
                'base_angles_rad': None, 'top_angles_rad': None}
     else:
-        j = joint_positions(g.base_radius_m, g.top_radius_m, ts, float(g.base_stub_m),
-                            float(g.top_stub_m), g.neutral_height_m)
+        base_stub_m, top_stub_m = _stubs_m(g)
+        j = joint_positions(g.base_radius_m, g.top_radius_m, ts, base_stub_m, top_stub_m,
+                            g.neutral_height_m)
         out = dict(j)
         out['base_angles_rad'], out['top_angles_rad'] = joint_angles_rad(ts)
     lift = np.array([0.0, 0.0, g.neutral_height_m])
@@ -281,16 +292,17 @@ def default_ujoint_axes(base_joints_world: NDArray[np.float64],
 
 
 def _check_geometry_consistency(params: PlatformParams) -> None:
-    """Checks that need the joint construction (called from params validation)."""
+    """Run the checks that need the joint construction (called from params validation)."""
     g = params.geometry
     if g.base_joints_in_world_m is None:
+        base_stub_m, top_stub_m = _stubs_m(g)
         j = joint_positions(g.base_radius_m, g.top_radius_m, math.radians(g.half_pair_angle_deg),
-                            float(g.base_stub_m), float(g.top_stub_m), g.neutral_height_m)
+                            base_stub_m, top_stub_m, g.neutral_height_m)
         total = j['neutral_total_lengths_m']
-        if float(g.base_stub_m) + float(g.top_stub_m) >= total.min():
+        if base_stub_m + top_stub_m >= total.min():
             raise ParameterError(
                 f'geometry.base_stub_m + geometry.top_stub_m: must be < the neutral total leg '
-                f'length {total.min():.6g} m, got {float(g.base_stub_m) + float(g.top_stub_m)!r}.')
+                f'length {total.min():.6g} m, got {base_stub_m + top_stub_m!r}.')
     j = _joints(params)
     for k, nrm in enumerate(j['_ujoint_norms']):
         if not nrm > 1e-9:

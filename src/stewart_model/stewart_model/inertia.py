@@ -76,7 +76,7 @@ class MassProperties:
         return self.inertia_com_kg_m2 + self.mass_kg * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
 
     def rotated_z(self, angle_rad: float) -> 'MassProperties':
-        """The same body rotated by ``angle_rad`` about the frame's z axis."""
+        """Return the same body rotated by ``angle_rad`` about the frame's z axis."""
         c, s = math.cos(angle_rad), math.sin(angle_rad)
         Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         return MassProperties(self.mass_kg, Rz @ self.com_m, Rz @ self.inertia_com_kg_m2 @ Rz.T)
@@ -104,7 +104,7 @@ def solid_box(mass_kg: float, size_m: ArrayLike, center_m: ArrayLike = (0.0, 0.0
     -----
     ``I_xx = m (sy^2 + sz^2) / 12`` and cyclic, about the centroid.
     """
-    sx, sy, sz = (float(v) for v in size_m)
+    sx, sy, sz = (float(v) for v in np.asarray(size_m, dtype=float))
     inertia = mass_kg / 12.0 * np.diag([sy * sy + sz * sz, sx * sx + sz * sz, sx * sx + sy * sy])
     body = MassProperties(float(mass_kg), np.zeros(3), inertia).rotated_z(yaw_rad)
     return MassProperties(body.mass_kg, np.asarray(center_m, dtype=float), body.inertia_com_kg_m2)

@@ -167,7 +167,7 @@ ARRAY_OPS = Ops(np.sqrt, np.tanh, np.maximum)
 
 
 def rotation_entries(roll: float, pitch: float, yaw: float) -> Tuple[float, ...]:
-    """The nine entries of :func:`~stewart_model.rotations.rotation_matrix`, row by row.
+    """Return the nine entries of :func:`~stewart_model.rotations.rotation_matrix`, row by row.
 
     The same formula for one sample as floats (no array overhead); a test
     holds it equal to ``rotation_matrix``.
@@ -417,7 +417,10 @@ def frame_kernel(pose: Groups) -> Groups:
 # ------------------------------------------------------------ level drivers
 
 def sample_parts(X: Array) -> Tuple[Scalar, ...]:
-    """The six components of per-sample 6-vectors: floats for (6,), (N, 1) columns for (N, 6)."""
+    """Split per-sample 6-vectors into six components.
+
+    Floats for (6,), (N, 1) columns for (N, 6).
+    """
     if X.ndim == 1:
         return tuple(X.tolist())
     return tuple(X[:, k:k + 1] for k in range(6))
@@ -465,7 +468,7 @@ def _blocked(n: int, fn: Callable[[int, int], Sequence[Array]]) -> Tuple[Array, 
 
 
 def _rows(group: Sequence[Array], i: int, j: int) -> Groups:
-    """Samples ``i:j`` of an array-mode level (a one-group list)."""
+    """Return samples ``i:j`` of an array-mode level (a one-group list)."""
     return [tuple(a[i:j] for a in group)]
 
 
@@ -747,7 +750,7 @@ assert tuple(_FIELD_GETTERS) == LegKinematics.FIELDS
 
 def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[ArrayLike] = None,
                        accel: Optional[ArrayLike] = None) -> LegKinematics:
-    """Leg lengths, rates, accelerations and leg angular motion for platform motion.
+    r"""Leg lengths, rates, accelerations and leg angular motion for platform motion.
 
     Parameters
     ----------
@@ -778,10 +781,10 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
     in the body). With ``d = T - B``, ``l = |d|``, ``n = d / l``:
 
     .. math::
-        \\dot l = n \\cdot v_T, \\quad
-        \\dot n = (v_T - \\dot l n) / l, \\quad
-        \\ddot l = n \\cdot a_T + (|v_T|^2 - \\dot l^2) / l, \\quad
-        \\ddot n = (a_T - \\ddot l n - 2 \\dot l \\dot n) / l.
+        \dot l = n \cdot v_T, \quad
+        \dot n = (v_T - \dot l n) / l, \quad
+        \ddot l = n \cdot a_T + (|v_T|^2 - \dot l^2) / l, \quad
+        \ddot n = (a_T - \ddot l n - 2 \dot l \dot n) / l.
 
     Leg spin from the U-joint (``s = n x u1``, ``y = s/|s|``, ``m = u1 x y``):
     the leg turns relative to the platform only about ``u1`` and ``y``, so

@@ -36,7 +36,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Optional, Sequence, Tuple, Union, get_type_hints
+from typing import Any, Mapping, Optional, Sequence, Tuple, Union, cast, get_type_hints
 
 import numpy as np
 from numpy.typing import NDArray
@@ -98,7 +98,7 @@ def _f(doc: str, check: str = 'positive', default: Any = dataclasses.MISSING,
 
 
 def as_per_leg(value: 'PerLeg') -> NDArray[np.float64]:
-    """A per-leg parameter value as a (6,) float array (a scalar is repeated).
+    """Return a per-leg parameter value as a (6,) float array (a scalar is repeated).
 
     Parameters
     ----------
@@ -373,7 +373,9 @@ def _check_per_leg(value: Any, path: str, check: str) -> 'PerLeg':
         if len(value) != 6:
             raise ParameterError(f'{path}: expected one number or a list of 6 (one per leg, '
                                  f'0..5), got a list of {len(value)}: {value!r}.')
-        return tuple(_check_number(v, f'{path}[{k}]', check) for k, v in enumerate(value))
+        # Six entries (checked above): the 6-tuple of PerLeg.
+        return cast(PerLeg, tuple(_check_number(v, f'{path}[{k}]', check)
+                                  for k, v in enumerate(value)))
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(f'{path}: expected one number or a list of 6 (one per leg), '
                              f'got {value!r}.')
@@ -423,7 +425,7 @@ def _build(cls: Any, data: Any, path: str) -> Any:
 def _rod_inertia(mass_kg: 'PerLeg', length_m: float) -> 'PerLeg':
     """``m l^2 / 12`` of a uniform slender rod, per leg when the mass is per leg."""
     if isinstance(mass_kg, tuple):
-        return tuple(m * length_m ** 2 / 12.0 for m in mass_kg)
+        return cast(PerLeg, tuple(m * length_m ** 2 / 12.0 for m in mass_kg))  # 6 as the masses
     return mass_kg * length_m ** 2 / 12.0
 
 
@@ -545,13 +547,18 @@ def params_from_dict(data: Mapping[str, Any]) -> PlatformParams:
 
 def params_to_dict(params: PlatformParams) -> dict:
     """Return the parameters as a nested dict of plain Python values (YAML-ready)."""
+    return _dataclass_to_dict(params)
+
+
+def _dataclass_to_dict(obj: Any) -> dict:
+    """Return the fields of a (nested) parameter dataclass as a dict, tuples as lists."""
     def conv(v: Any) -> Any:
         if isinstance(v, tuple):
             return [conv(x) for x in v]
         return v
-    return {k: (params_to_dict(v) if dataclasses.is_dataclass(v) else conv(v))
-            for k, v in ((f.name, getattr(params, f.name))
-                         for f in dataclasses.fields(params))}
+    return {k: (_dataclass_to_dict(v) if dataclasses.is_dataclass(v) else conv(v))
+            for k, v in ((f.name, getattr(obj, f.name))
+                         for f in dataclasses.fields(obj))}
 
 
 def save_params(params: PlatformParams, path: 'str | os.PathLike[str]',

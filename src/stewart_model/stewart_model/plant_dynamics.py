@@ -188,7 +188,7 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
 
 def end_stop_leg(length: Any, v: Any, l_min: float, l_max: float, k: float, c: float,
                  select: Any, minimum: Any, maximum: Any) -> Any:
-    """The end-stop law of :func:`end_stop_force_n`, one leg (floats) or arrays.
+    """Evaluate the end-stop law of :func:`end_stop_force_n`, one leg (floats) or arrays.
 
     ``select(cond, a, b)``, ``minimum``, ``maximum``: ``np.where``, ``np.minimum``,
     ``np.maximum`` on arrays; compiled code passes the scalar equivalents.
@@ -246,7 +246,7 @@ def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: Plant
     """
     dc = st.dc
     Jt = st.Jt                                       # J_l^T: (..., 6 twists, 6 legs)
-    ldot, lddot0, length = st.ldot, st.lddot0, st.l
+    ldot, lddot0, length = st.ldot, st.lddot0, st.length
     f_stop = _stop_forces(platform, length, ldot, cfg)
     torque = ac.k_t * currents
     M, h = st.M, st.h
@@ -293,7 +293,8 @@ def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: Plant
     return accel, f_screw, f_stop
 
 
-def _limited(platform: Platform, currents: Array, cfg: PlantConfig) -> Tuple[Array, Array]:
+def _limited(platform: Platform, currents: Array,
+             cfg: PlantConfig) -> Tuple[Array, NDArray[np.bool_]]:
     limit = platform.actuator.current_limit_a
     saturated = np.abs(currents) > limit
     if cfg.limit_current:
@@ -344,11 +345,11 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     st = exact_state(platform, P, V)
     accel, f_screw, f_stop = _plant_solve(platform, st, current, cfg, actuator_constants(platform))
 
-    def sh(a: Array) -> Array:
+    def sh(a: NDArray[Any]) -> NDArray[Any]:
         return a.reshape(lead + a.shape[1:]) if P.ndim == 2 else a
 
     return {'accel': sh(accel), 'screw_force_n': sh(f_screw), 'end_stop_force_n': sh(f_stop),
-            'lengths_m': sh(st.l), 'length_rates_m_s': sh(st.ldot),
+            'lengths_m': sh(st.length), 'length_rates_m_s': sh(st.ldot),
             'currents_a': sh(current), 'current_saturated': sh(saturated)}
 
 
@@ -558,7 +559,7 @@ class PlantModel:
         self._rows = rows
 
     def _raise(self, status: int, currents: Array, h: float) -> None:
-        """The error of a compiled status code (``_compiled.PLANT_*``)."""
+        """Raise the error of a compiled status code (``_compiled.PLANT_*``)."""
         if status == 1:
             raise InvalidInputError(f'currents_a: must be finite, got {currents}.')
         if status == 2:
@@ -567,9 +568,11 @@ class PlantModel:
                                 f'{self._x} (dt {h:g} s too large for the end stops?).')
 
     def output_array(self) -> Array:
-        """The outputs at the current state as one (10, 6) array, rows :data:`OUTPUT_ROWS`
-        (``current_saturated`` as 0/1, the last row zeros); fresh after every step, never
-        written again (cached)."""
+        """Return the outputs at the current state as one (10, 6) array.
+
+        Rows :data:`OUTPUT_ROWS` (``current_saturated`` as 0/1, the last row zeros); fresh
+        after every step, never written again (cached).
+        """
         if self._rows is None:
             rows = np.empty((len(OUTPUT_ROWS), 6))
             status = self._jit.plant_outputs(self._x, self._currents, self._legs,
@@ -580,7 +583,7 @@ class PlantModel:
         return self._rows
 
     def outputs(self) -> PlantOutputs:
-        """Outputs at the current state with the last applied currents (cached)."""
+        """Return the outputs at the current state with the last applied currents (cached)."""
         if self._outputs is None:
             rows = self.output_array()
             # The fields are rows of one fresh array. Built as the frozen dataclass's
@@ -716,8 +719,10 @@ class PlantBatch:
         self._rows = rows if outputs else None
 
     def output_array(self) -> Array:
-        """The outputs of every plant at the current states, (N, 10, 6), rows
-        :data:`OUTPUT_ROWS` (as :meth:`PlantModel.output_array`; cached)."""
+        """Return the outputs of every plant at the current states, (N, 10, 6).
+
+        Rows :data:`OUTPUT_ROWS` (as :meth:`PlantModel.output_array`; cached).
+        """
         if self._rows is None:
             rows = np.empty((self.size, len(OUTPUT_ROWS), 6))
             bad = self._jit.plant_outputs_batch(self._x, self._currents, self._legs,

@@ -1,16 +1,16 @@
-"""Rotations: roll-pitch-yaw, Euler-rate maps and quaternions.
+r"""Rotations: roll-pitch-yaw, Euler-rate maps and quaternions.
 
 Convention (paper eqs 17, 19): the orientation of the platform is
 ``rpy = (alpha, beta, gamma)`` (roll about x, pitch about y, yaw about z) and
 
-.. math:: R = R_z(\\gamma) R_y(\\beta) R_x(\\alpha)
+.. math:: R = R_z(\gamma) R_y(\beta) R_x(\alpha)
 
 maps platform coordinates to world coordinates (``x_world = R @ x_platform``).
 The paper's ``R_{p,o}^T`` is our ``R``. Angular velocity ``omega`` and
 acceleration are world-frame vectors,
 
-.. math:: \\omega = E(rpy)\\,\\dot{rpy}, \\qquad
-          \\dot\\omega = E\\,\\ddot{rpy} + \\dot E\\,\\dot{rpy},
+.. math:: \omega = E(rpy)\,\dot{rpy}, \qquad
+          \dot\omega = E\,\ddot{rpy} + \dot E\,\dot{rpy},
 
 with ``E = [R_z R_y e_x, R_z e_y, e_z]`` (singular at ``|beta| = 90 deg``).
 Quaternions are ``(x, y, z, w)`` as in ROS ``geometry_msgs/Quaternion``.
@@ -45,7 +45,7 @@ __all__ = [
 
 
 def wrap_angle(angle_rad: Any) -> Any:
-    """An angle (float or array, rad) wrapped to ``[-pi, pi)``: ``(a + pi) mod 2 pi - pi``.
+    """Wrap an angle (float or array, rad) to ``[-pi, pi)``: ``(a + pi) mod 2 pi - pi``.
 
     Plain arithmetic on purpose: numpy arrays and floats take it as it is, and compiled
     kernels compile this same function (``numba.njit(wrap_angle)``), so there is one
@@ -186,7 +186,7 @@ def angular_accel_to_euler_accels(rpy: ArrayLike, rpy_rates: ArrayLike,
 
 
 def quaternion_from_rpy(rpy: ArrayLike) -> NDArray[np.float64]:
-    """Unit quaternion ``(x, y, z, w)`` of ``Rz(yaw) Ry(pitch) Rx(roll)``; shape (..., 4)."""
+    """Return the unit quaternion ``(x, y, z, w)`` of ``Rz(yaw) Ry(pitch) Rx(roll)``; (..., 4)."""
     rpy = np.asarray(rpy, dtype=float) * 0.5
     ca, cb, cg = np.cos(rpy[..., 0]), np.cos(rpy[..., 1]), np.cos(rpy[..., 2])
     sa, sb, sg = np.sin(rpy[..., 0]), np.sin(rpy[..., 1]), np.sin(rpy[..., 2])
@@ -222,7 +222,7 @@ def rpy_from_quaternion(quat_xyzw: ArrayLike) -> NDArray[np.float64]:
 
 
 def quaternion_from_matrix(R: ArrayLike) -> NDArray[np.float64]:
-    """Unit quaternion ``(x, y, z, w)`` with ``w >= 0`` of a rotation matrix; (..., 4).
+    """Return the unit quaternion ``(x, y, z, w)``, ``w >= 0``, of a rotation matrix; (..., 4).
 
     Shepperd's method: pick the largest of ``w, x, y, z`` to divide by, so it is
     accurate for every rotation.

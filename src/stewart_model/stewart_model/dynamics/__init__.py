@@ -134,7 +134,7 @@ def _levels(platform: Platform, P: Array, V: Array, A: Array, motion: bool,
 
 def _inputs_of(kin: LegKinematics, platform: Platform, pose: ArrayLike, twist: ArrayLike,
                accel: ArrayLike) -> Tuple[Array, Array, Array, Tuple[int, ...]]:
-    """The checked inputs of ``kin``, after verifying they are ``pose``, ``twist``, ``accel``."""
+    """Return the checked inputs of ``kin``, verified to be ``pose``, ``twist``, ``accel``."""
     if not isinstance(kin, LegKinematics) or kin.platform is not platform:
         raise InvalidInputError('kinematics: must be the LegKinematics of this platform '
                                 '(from inverse_kinematics).')
@@ -165,6 +165,7 @@ def _id_block(platform: Platform, model: str, P: Array, V: Array, A: Array,
     if rigid:
         F = rigid_forces(pose, W)
         return F, F, F, F, 0
+    assert vel is not None and acc is not None      # motion levels were asked for
     return enhanced_solve(pose, vel, acc, v[3:], W, dc, model == 'enhanced_paper')
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import weakref
 from dataclasses import dataclass
 from itertools import chain as _chain_it
-from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -106,11 +106,11 @@ class DynConstants:
                              for c in cols)]
 
     def legs(self, single: bool) -> Groups:
-        """The leg-constants groups for float mode (``single``) or array mode."""
+        """Return the leg-constants groups for float mode (``single``) or array mode."""
         return self.legs_f if single else self.legs_a
 
     def leg_table(self) -> Array:
-        """The leg constants as a (6, :data:`LC_SIZE`) array (compiled code)."""
+        """Return the leg constants as a (6, :data:`LC_SIZE`) array (compiled code)."""
         return self._table.copy()
 
 
@@ -166,16 +166,17 @@ def regularised_direction(v: ArrayLike, scale: float) -> Array:
 
 
 def solve6_checked(A: Array, b: Array, what: str) -> Array:
-    """``A x = b``: A (6, 6) with b (6,) or (6, k), or batched A (..., 6, 6), b (..., 6).
+    """Solve ``A x = b``: A (6, 6) with b (6,) or (6, k), or batched A (..., 6, 6), b (..., 6).
 
     numpy's LAPACK only: scipy's brings a second OpenBLAS thread pool, and the two
     pools' spinning threads made 6x6 solves take milliseconds on a loaded 2-core
     machine (docs/PERFORMANCE.md).
     """
+    # numpy's stubs type solve() of float64 arrays as floating[Any]: cast back to float64.
     try:
         if A.ndim == 2:
-            return np.linalg.solve(A, b)
-        return np.linalg.solve(A, b[..., None])[..., 0]
+            return cast(Array, np.linalg.solve(A, b))
+        return cast(Array, np.linalg.solve(A, b[..., None])[..., 0])
     except np.linalg.LinAlgError:
         raise SingularConfigurationError(
             f'{what}: the 6x6 system is singular at this configuration.') from None
@@ -184,7 +185,7 @@ def solve6_checked(A: Array, b: Array, what: str) -> Array:
 def solve6_columns(A: Array, B: Array, what: str) -> Array:
     """Batched ``A X = B`` with several right-hand sides, A (N, 6, 6), B (N, 6, k)."""
     try:
-        return np.linalg.solve(A, B)
+        return cast(Array, np.linalg.solve(A, B))   # floating[Any] in the stubs, see above
     except np.linalg.LinAlgError:
         raise SingularConfigurationError(
             f'{what}: the 6x6 system is singular at this configuration.') from None
@@ -330,7 +331,7 @@ def wrench_array(W: Sequence[Scalar]) -> Array:
 
 def platform_wrench(platform: Platform, pose: ArrayLike, twist: ArrayLike,
                     accel: ArrayLike) -> Array:
-    """Wrench the legs must apply to the top assembly for the given motion.
+    r"""Wrench the legs must apply to the top assembly for the given motion.
 
     Parameters
     ----------
@@ -348,10 +349,10 @@ def platform_wrench(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     Right-hand sides of eqs 28 and 30, generalised to a CoM offset ``c = R c^p``:
 
     .. math::
-        f = m (a_c + g e_z), \\quad
-        a_c = a_p + \\dot\\omega \\times c + \\omega \\times (\\omega \\times c),\\\\
-        m_p = I_c \\dot\\omega + \\omega \\times I_c \\omega + c \\times f,
-        \\quad I_c = R I_c^p R^T.
+        f = m (a_c + g e_z), \quad
+        a_c = a_p + \dot\omega \times c + \omega \times (\omega \times c),\\
+        m_p = I_c \dot\omega + \omega \times I_c \omega + c \times f,
+        \quad I_c = R I_c^p R^T.
 
     With ``c = 0`` this is the paper's ``m^p (a_p + g k)`` and
     ``I alpha + P`` (eq 31, with the full tensor instead of its diagonal).

@@ -1,5 +1,7 @@
-"""Mechanical energy of the mechanism, from body velocities (independent of the Kane terms;
-the power-balance tests use it)."""
+"""Mechanical energy of the mechanism, from body velocities.
+
+Independent of the Kane terms; the power-balance tests use it.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,7 @@
-"""The ``enhanced`` and ``enhanced_paper`` models: eqs 25-31 with the legs' inertia, weight
-and joint friction (Newton-Euler shortcut; docs/MODEL.md D-E1 ... D-E11).
+"""The ``enhanced`` and ``enhanced_paper`` models: eqs 25-31 with the legs' loads.
+
+The legs' inertia, weight and joint friction (Newton-Euler shortcut; docs/MODEL.md D-E1 ...
+D-E11).
 
 ``enhanced`` is physically consistent (moment balance of the whole leg about ``B``, the upper
 leg's share at ``T``, both joints' friction torques); ``enhanced_paper`` is eqs 26-27 as
@@ -25,8 +27,10 @@ Array = NDArray[np.float64]
 def enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
                     w2: Scalar, dc: DynConstants, legc: Groups, paper: bool,
                     signs: Optional[Sequence[Tuple[Any, Any]]], dirs: Groups) -> Groups:
-    """:func:`enhanced_leg` of every group; ``signs``: per group ``(s_b, s_t)``, or None
-    for all compressive (``+1``)."""
+    """Apply :func:`enhanced_leg` to every group.
+
+    ``signs``: per group ``(s_b, s_t)``, or None for all compressive (``+1``).
+    """
     if signs is None:
         return [enhanced_leg(pg, vg, ag, w0, w1, w2, dc, lc, paper, 1.0, 1.0, dg)
                 for pg, vg, ag, dg, lc in zip(pose, vel, acc, dirs, legc)]
@@ -126,7 +130,7 @@ def enhanced_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar
 
 
 def enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar], W: Array,
-                   dc: DynConstants, paper: bool) -> Tuple[Array, ...]:
+                   dc: DynConstants, paper: bool) -> Tuple[Array, Array, Array, Array, int]:
     """Solve eqs 28 + 30 for F; returns (F, F without friction, F rigid, N_T, passes).
 
     Friction magnitude is ``c |N|``; the paper's linear form ``c N`` holds while

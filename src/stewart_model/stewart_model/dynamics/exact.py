@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from itertools import chain as _chain_it
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Optional, Sequence, Tuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +23,7 @@ from ..geometry import Platform
 from ..kinematics import (ARRAY_OPS, FLOAT_OPS, Groups, LegKinematics, Scalar, accel_kernel,
                           angular_kernel, inverse_kinematics, kin_constants, pose_array,
                           pose_float, sample_parts, velocity_kernel)
-from .common import (dirs_kernel, dyn_constants, flat6, is_float, platform_kernel,
+from .common import (DynConstants, dirs_kernel, dyn_constants, flat6, is_float, platform_kernel,
                      platform_matrix, solve6_checked, stack_legs)
 
 __all__ = ['FRICTION_RTOL', 'FRICTION_ATOL_N', 'FRICTION_MAX_ITERATIONS', 'ExactState',
@@ -60,8 +60,11 @@ _UNIT_TWIST_GRID = tuple(np.repeat(np.eye(6)[:, k:k + 1], 6, axis=1) for k in ra
 
 def rest_accels_leg(ag: Sequence[Scalar], gg: Sequence[Scalar], d_l: float,
                     d_u: float) -> Tuple[Scalar, ...]:
-    """Body accelerations at zero platform acceleration: lower CoM ``d_l n''``, upper
-    CoM ``a_T - d_u n''``, leg ``omega_leg'`` (velocity-product terms), one group."""
+    """Return the body accelerations at zero platform acceleration, one group.
+
+    Lower CoM ``d_l n''``, upper CoM ``a_T - d_u n''``, leg ``omega_leg'`` (velocity-product
+    terms).
+    """
     at0, at1, at2, dd0, dd1, dd2 = ag[0], ag[1], ag[2], ag[4], ag[5], ag[6]
     return (d_l * dd0, d_l * dd1, d_l * dd2,
             at0 - d_u * dd0, at1 - d_u * dd1, at2 - d_u * dd2, gg[1], gg[2], gg[3])
@@ -104,8 +107,10 @@ def loads_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ac: Sequence[Scalar],
 
 def loads_kernel(pose: Groups, vel: Groups, accs: Groups, delta: Optional[Groups],
                  legc: Groups, g: float) -> Groups:
-    """:func:`loads_leg` of every group for accelerations ``accs`` (+ ``delta``, the
-    part due to ``u'``, :func:`accel_sum_leg`)."""
+    """Apply :func:`loads_leg` to every group for accelerations ``accs``.
+
+    Plus ``delta``, the part due to ``u'`` (:func:`accel_sum_leg`).
+    """
     if delta is None:
         return [loads_leg(pg, vg, ac, lc, g) for pg, vg, ac, lc in zip(pose, vel, accs, legc)]
     return [loads_leg(pg, vg, accel_sum_leg(ac, dd), lc, g)
@@ -170,8 +175,10 @@ def friction_leg(rg: Sequence[Scalar], dg: Sequence[Scalar], c_s: Scalar, c_u: S
 
 
 def friction_kernel(reactions: Groups, dirs: Groups, legc: Groups, sqrt: Any) -> Groups:
-    """:func:`friction_leg` of every group (per-leg ``c^Sl``, ``c^Ul`` from ``legc``:
-    ``LC_C_S``, ``LC_C_U``)."""
+    """Apply :func:`friction_leg` to every group.
+
+    Per-leg ``c^Sl``, ``c^Ul`` from ``legc``: ``LC_C_S``, ``LC_C_U``.
+    """
     return [friction_leg(rg, dg, lc[4], lc[5], sqrt)
             for rg, dg, lc in zip(reactions, dirs, legc)]
 
@@ -188,7 +195,8 @@ def _component_major(groups: Groups, k0: int, k1: int) -> Array:
 def _split_legs(x: Array, single: bool, k: int) -> Groups:
     """(..., 6 k) component-major -> groups of k entries per leg."""
     if single:
-        return x.reshape(k, 6).T.tolist()
+        # Rows as lists, not tuples: the kernels only index a group, so a list serves.
+        return cast(Groups, x.reshape(k, 6).T.tolist())
     return [tuple(x[..., 6 * c:6 * c + 6] for c in range(k))]
 
 
@@ -226,12 +234,32 @@ class ExactState:
     acc0, loads0, dirs : groups
         Body accelerations and loads at zero platform acceleration; friction
         directions.
-    ldot, lddot0, l : ndarray (..., 6)
+    ldot, lddot0, length : ndarray (..., 6)
         ``l'``, ``l''`` at zero platform acceleration, ``l``.
     """
 
     __slots__ = ('dc', 'single', 'pose', 'vel', 'acc', 'ang', 'Y', 'Ysp', 'Jt', 'M_p', 'h_p',
-                 'M_l', 'h_l', 'acc0', 'loads0', 'dirs', 'ldot', 'lddot0', 'l')
+                 'M_l', 'h_l', 'acc0', 'loads0', 'dirs', 'ldot', 'lddot0', 'length')
+
+    dc: DynConstants
+    single: bool
+    pose: Groups
+    vel: Groups
+    acc: Groups
+    ang: Groups
+    Y: Array
+    Ysp: Array
+    Jt: Array
+    M_p: Array
+    h_p: Array
+    M_l: Array
+    h_l: Array
+    acc0: Groups
+    loads0: Groups
+    dirs: Groups
+    ldot: Array
+    lddot0: Array
+    length: Array
 
     @property
     def M(self) -> Array:
@@ -284,8 +312,8 @@ def exact_state(platform: Platform, P: Array, V: Array,
                         vt[0] - d_u * nd[0], vt[1] - d_u * nd[1], vt[2] - d_u * nd[2],
                         wl[0], wl[1], wl[2]], axis=-1)                # (..., 6, 54)
     Ysp, Jt = vel6[10], vel6[6]
-    acc = accel_kernel(pose, vel, *w, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    ang = angular_kernel(pose, vel, acc, *w, 0.0, 0.0, 0.0)
+    acc = accel_kernel(pose, vel, w[0], w[1], w[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ang = angular_kernel(pose, vel, acc, w[0], w[1], w[2], 0.0, 0.0, 0.0)
     st.pose, st.vel, st.acc, st.ang = pose, vel, acc, ang
     st.Y, st.Ysp, st.Jt = Y, Ysp, Jt
     da = dc.da_uniform
@@ -303,8 +331,8 @@ def exact_state(platform: Platform, P: Array, V: Array,
     st.h_l = np.dot(Y, G) if single else np.matmul(Y, G[..., None])[..., 0]
     Mp, hp = platform_kernel(R, w[0], w[1], w[2], dc)
     st.M_p, st.h_p = platform_matrix(Mp, hp)
-    st.dirs = dirs_kernel(vel, *w, dc.inv_reg, FLOAT_OPS if single else ARRAY_OPS)
-    st.ldot, st.lddot0, st.l = _leg_values(vel, 6), _leg_values(acc, 3), _leg_values(pose, 6)
+    st.dirs = dirs_kernel(vel, w[0], w[1], w[2], dc.inv_reg, FLOAT_OPS if single else ARRAY_OPS)
+    st.ldot, st.lddot0, st.length = _leg_values(vel, 6), _leg_values(acc, 3), _leg_values(pose, 6)
     return st
 
 
