@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import TypedDict
 
 import numpy as np
 from numba import njit, types
@@ -36,7 +37,15 @@ from stewart_model.rotations import wrap_angle
 
 from .pid import pid_leg
 
-_JIT = {'cache': True, 'nogil': True}
+
+class _JitOptions(TypedDict):
+    """The keyword arguments of every ``njit`` here (typed, so that ``njit(**_JIT)`` checks)."""
+
+    cache: bool
+    nogil: bool
+
+
+_JIT: _JitOptions = {'cache': True, 'nogil': True}
 
 _pid_leg = njit(pid_leg, **_JIT)
 
@@ -124,8 +133,11 @@ def _episode(s, key: int, active: bool, bit: int) -> int:
 
 @njit(**_JIT)
 def _frobenius_bound(J, w1, w2) -> float:
-    """``||J||_F ||J^-1||_F >= cond_2(J)`` by Gauss-Jordan with partial pivoting in the work
-    matrices ``w1, w2``; inf if singular or not finite."""
+    """Bound the condition number: ``||J||_F ||J^-1||_F >= cond_2(J)``.
+
+    By Gauss-Jordan with partial pivoting in the work matrices ``w1, w2``; inf if singular
+    or not finite.
+    """
     norm = 0.0
     for i in range(6):
         for j in range(6):
@@ -167,8 +179,10 @@ def _frobenius_bound(J, w1, w2) -> float:
 
 @njit(**_JIT)
 def _condition_ok(J, limit: float, w1, w2):
-    """``(cond(J) <= limit, cond(J) or NaN when the bound decided)``, the decision exactly
-    as with the condition number itself (module docstring)."""
+    """Return ``(cond(J) <= limit, cond(J) or NaN when the bound decided)``.
+
+    The decision is exactly as with the condition number itself (module docstring).
+    """
     if _frobenius_bound(J, w1, w2) <= BOUND_MARGIN * limit:
         return True, math.nan
     cond = _mc._condition6(J)
@@ -177,8 +191,10 @@ def _condition_ok(J, limit: float, w1, w2):
 
 @njit(**_JIT)
 def _solve_into(A, b, w, x) -> bool:
-    """``A x = b`` (6x6, partial pivoting, the work matrix ``w``); False on an exactly zero
-    pivot (where LAPACK's ``gesv`` reports a singular matrix)."""
+    """Solve ``A x = b`` (6x6, partial pivoting, the work matrix ``w``).
+
+    False on an exactly zero pivot (where LAPACK's ``gesv`` reports a singular matrix).
+    """
     for i in range(6):
         x[i] = b[i]
         for j in range(6):
@@ -229,8 +245,11 @@ def _reset(s, r, m) -> None:
 @njit(**_JIT)
 def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, ffc, c, s, r,
                   m, compute_forces: bool) -> int:
-    """Time, the demand check and the demand used, its kinematics and (``compute_forces``)
-    its feedforward; returns event bits."""
+    """Run the demand phase of a step; return event bits.
+
+    Time, the demand check and the demand used, its kinematics and (``compute_forces``) its
+    feedforward.
+    """
     ev = 0
     if s[S_HAVE_T] != 0.0 and t_s < s[S_T_LAST]:
         previous = s[S_T_LAST]

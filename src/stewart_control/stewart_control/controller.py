@@ -1,11 +1,11 @@
-"""Feedforward-feedback controller of the six leg currents (paper section 4), without ROS.
+r"""Feedforward-feedback controller of the six leg currents (paper section 4), without ROS.
 
 One :class:`Controller` per platform; call :meth:`Controller.step` once per control step with
 the demanded motion and the measured legs, and get a :class:`Command`:
 
 .. math::
 
-    c_i = \\operatorname{clip}(c_i^{(f)} + c_i^{(b)}, \\pm c_{max}) \\qquad \\text{(eq 32)}
+    c_i = \operatorname{clip}(c_i^{(f)} + c_i^{(b)}, \pm c_{max}) \qquad \text{(eq 32)}
 
 * ``c^(f)``: inverse kinematics of the demand (eqs 15-24), inverse dynamics of the selected
   model (``none`` = zero, ``rigid``, ``enhanced`` = the paper's eqs 25-31, ``enhanced_paper`` =
@@ -161,7 +161,7 @@ class ControllerConfig:
         return validate_config(_make_config(base))
 
     def replace(self, **changes: Any) -> 'ControllerConfig':
-        """A validated copy with some fields changed (unknown names raise ParameterError)."""
+        """Return a validated copy with some fields changed (unknown names: ParameterError)."""
         return validate_config(_make_config({**dataclasses.asdict(self), **changes}))
 
 
@@ -529,7 +529,7 @@ class Controller:
         return PIDGains(c.kp_a_per_m, c.ki_a_per_m_s, c.kd_a_s_per_m, c.integral_limit_a)
 
     def _apply_config(self) -> None:
-        """The configuration vector the compiled step reads (built once per change)."""
+        """Return the configuration vector the compiled step reads (built once per change)."""
         c, p = self._config, self._platform
         v = np.zeros(_cs.N_CONFIG)
         v[_cs.C_KP], v[_cs.C_KI], v[_cs.C_KD] = c.kp_a_per_m, c.ki_a_per_m_s, c.kd_a_s_per_m
@@ -661,14 +661,14 @@ class Controller:
         rejected, a measurement ignored), as :meth:`step` does.
         """
         have_demand = pose is not None
-        if not have_demand:
+        if pose is None:
             pose = _ZEROS6
         if twist is None:
             twist = _ZEROS6
         if accel is None:
             accel = _ZEROS6
         have_legs = length_m is not None
-        if not have_legs:
+        if length_m is None:
             length_m = _ZEROS6
         if velocity_m_s is None:
             velocity_m_s = _NAN6 if have_legs else _ZEROS6
@@ -717,6 +717,11 @@ class Controller:
         Command
             A copy of :meth:`step_arrays`' output (the estimate's condition number included).
         """
+        pose: Optional[Array]
+        twist: Optional[Array]
+        accel: Optional[Array]
+        length: Optional[Array]
+        velocity: Optional[Array]
         if demand is None:
             pose = twist = accel = _ZEROS6
         else:
@@ -754,7 +759,7 @@ class Controller:
 
     # ------------------------------------------------------------------ rare paths
     def _exact_feedforward(self) -> None:
-        """The ``exact`` model's forces and currents for the demand used (interpreted)."""
+        """Compute the ``exact`` model's forces and currents for the demand used (interpreted)."""
         r, s = self._r, self._s
         pose, twist, accel = (r[_cs.R_U_POSE].copy(), r[_cs.R_U_TWIST].copy(),
                               r[_cs.R_U_ACCEL].copy())
@@ -774,7 +779,7 @@ class Controller:
 
     def _events(self, ev: int, t_s: float, pose: Array, twist: Array, accel: Array,
                 demand: Optional[Demand]) -> Tuple[str, ...]:
-        """The texts of the event bits (and the errors of the PID's input check)."""
+        """Return the texts of the event bits (and the errors of the PID's input check)."""
         s, r, c = self._s, self._r, self._config
         if ev & _cs.ERRORS:
             if ev & _cs.ERR_DT:

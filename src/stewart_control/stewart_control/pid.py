@@ -1,4 +1,4 @@
-"""Per-leg PID on the actuated length (paper eq 33), with conditional-integration anti-windup.
+r"""Per-leg PID on the actuated length (paper eq 33), with conditional-integration anti-windup.
 
 Pure numpy, no ROS: the controller core (:mod:`stewart_control.controller`) owns one instance
 for the six legs; :mod:`stewart_control.controller_node` binds its gains to ROS parameters.
@@ -7,18 +7,18 @@ Discrete law, for each leg at control step ``k`` with step ``dt_s``:
 
 .. math::
 
-    e_k = l^{a(d)}_k - l^a_k, \\qquad \\dot e_k = v^{(d)}_k - v_k,
+    e_k = l^{a(d)}_k - l^a_k, \qquad \dot e_k = v^{(d)}_k - v_k,
 
-    \\Delta_k = k_i\\, e_k\\, dt_k, \\qquad
-    \\tilde I_k = \\operatorname{clip}(I_{k-1} + \\Delta_k, \\pm I_{max}),
+    \Delta_k = k_i\, e_k\, dt_k, \qquad
+    \tilde I_k = \operatorname{clip}(I_{k-1} + \Delta_k, \pm I_{max}),
 
-    \\tilde u_k = c^{(f)}_k + k_p e_k + \\tilde I_k + k_D \\dot e_k,
+    \tilde u_k = c^{(f)}_k + k_p e_k + \tilde I_k + k_D \dot e_k,
 
-    I_k = \\begin{cases} I_{k-1} & |\\tilde u_k| > c_{max} \\text{ and }
-          \\operatorname{sgn}\\Delta_k = \\operatorname{sgn}\\tilde u_k \\\\
-          \\tilde I_k & \\text{otherwise} \\end{cases}
+    I_k = \begin{cases} I_{k-1} & |\tilde u_k| > c_{max} \text{ and }
+          \operatorname{sgn}\Delta_k = \operatorname{sgn}\tilde u_k \\
+          \tilde I_k & \text{otherwise} \end{cases}
 
-    c^{(b)}_k = k_p e_k + I_k + k_D \\dot e_k .
+    c^{(b)}_k = k_p e_k + I_k + k_D \dot e_k .
 
 The integral is accumulated as a current ``I`` [A] (the sum of ``k_i e dt``), so a change of
 ``k_i`` at run time does not make the output jump (bumpless, as ros-controls' ``Pid`` does).

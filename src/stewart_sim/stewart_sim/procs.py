@@ -1,8 +1,9 @@
 """Start the suite's node processes the way `ros2 run` does, with DDS kept on this machine.
 
-`ros2 run PKG EXE` resolves ``get_package_prefix(PKG)/lib/PKG/EXE`` (ros2run.api.get_executable_path)
-and runs it with the remaining arguments. The ros2 CLI is not installable from PyPI, so the
-orchestrator and the tests resolve executables here, exactly that way.
+`ros2 run PKG EXE` resolves ``get_package_prefix(PKG)/lib/PKG/EXE``
+(ros2run.api.get_executable_path) and runs it with the remaining arguments. The ros2 CLI is
+not installable from PyPI, so the orchestrator and the tests resolve executables here,
+exactly that way.
 
 Every process started here gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (unless the caller's
 environment already chose a range) and an explicit ``ROS_DOMAIN_ID``, so no DDS packet leaves
@@ -120,8 +121,10 @@ class NodeProcess:
 
 
 def _die_with_parent() -> None:
-    """In the child before exec: get SIGTERM when the parent dies (Linux prctl), so a killed
-    orchestrator or test never leaves node processes running."""
+    """Ask for SIGTERM when the parent dies (in the child, before exec; Linux prctl).
+
+    So a killed orchestrator or test never leaves node processes running.
+    """
     try:
         import ctypes
 

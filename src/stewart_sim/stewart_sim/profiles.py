@@ -56,7 +56,7 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Mapping, Optional, Sequence, Tuple, Union, cast
 
 import numpy as np
 import yaml
@@ -137,7 +137,7 @@ def smoothstep(u: ArrayLike, shape: str = 'quintic') -> Triple:
     s, ds_du, d2s_du2 : ndarray
         Shapes of ``u``. Outside [0, 1] the derivatives are zero.
     """
-    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    u = cast(Array, np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
     v = 1.0 - u
     if shape == 'quintic':
         s = u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u)
@@ -435,7 +435,7 @@ class Profile:
         return self.start_delay_s + self.motion_duration_s + self.final_hold_s
 
     def with_time_scale(self, time_scale: float) -> 'Profile':
-        """The same profile with another uniform time stretch."""
+        """Return the same profile with another uniform time stretch."""
         return Profile(self.name, self.motion, self.start_delay_s, self.final_hold_s, time_scale)
 
     def pose_derivatives(self, t_s: ArrayLike) -> Triple:
@@ -494,7 +494,7 @@ class Profile:
 
 
 def sample_times(duration_s: float, rate_hz: float) -> Array:
-    """Times 0, 1/rate, ... covering [0, duration_s], the end included [s]."""
+    """Return the times 0, 1/rate, ... covering [0, duration_s], the end included [s]."""
     n = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
     t = np.arange(n, dtype=float) / rate_hz
     if t[-1] < duration_s:
