@@ -37,7 +37,10 @@ Stats = Dict[str, float]
 
 
 def _load(path: Optional[str], alias: str) -> ModuleType:
-    """The stewart_model package at ``path`` (a directory) as ``alias``; default: installed."""
+    """Import the stewart_model package at ``path`` (a directory) as ``alias``.
+
+    Without ``path``, the installed package.
+    """
     if path is None:
         import stewart_model
         return stewart_model
@@ -108,8 +111,11 @@ def _stats_us(samples: List[float]) -> Stats:
 
 def _interleaved(fns: Dict[str, Callable[[], None]], calls: int, warmup: int = 20,
                  block: int = 50) -> Dict[str, Stats]:
-    """Per-call latency of each function; the functions take turns in blocks of ``block``
-    calls (shared machine load, but each block runs with its own code and data cached)."""
+    """Measure the per-call latency of each function.
+
+    The functions take turns in blocks of ``block`` calls (shared machine load, but each
+    block runs with its own code and data cached).
+    """
     for fn in fns.values():
         for _ in range(warmup):
             fn()
@@ -224,7 +230,8 @@ def main() -> int:
                 fns[f'{v}|feedforward() {model} (one call)'] = (
                     lambda m=m, model=model: m.feedforward(m.platform, p1, v1, a1, model))
             # COMPILED_MODELS: the name since the tree was compared against (--compare).
-            codes = getattr(m.jit, 'COMPILED_MODELS', None) or getattr(m.jit, 'FEEDFORWARD_MODELS', ())
+            codes = (getattr(m.jit, 'COMPILED_MODELS', None)
+                     or getattr(m.jit, 'FEEDFORWARD_MODELS', ()))
             if m.ff_into is not None and model in codes:
                 code = codes.index(model)
                 fns[f'{v}|feedforward_into() {model}'] = (

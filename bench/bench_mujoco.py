@@ -1,4 +1,4 @@
-"""Side-by-side benchmark of our plant step and MuJoCo on the same mechanism ("Speed of the cores").
+"""Side-by-side benchmark of our plant step and MuJoCo on the same mechanism ("Speed of cores").
 
 Goal (measured, never asserted): our plant step (exact model, compiled RK4, 1 ms, friction on)
 costs at most 0.5x MuJoCo's RK4 step at 1 ms on the same mechanism at equal accuracy.
@@ -72,8 +72,11 @@ def frictionless(platform: sm.Platform) -> sm.Platform:
 
 
 def current_history(platform: sm.Platform, steps: int = 1000, dt_s: float = 1e-3) -> np.ndarray:
-    """Motor currents (steps, 6) [A]: the gravity-holding currents of ``platform`` (exact
-    model, at rest at the neutral pose) plus six smooth sines ramped in over 0.1 s."""
+    """Return motor currents (steps, 6) [A] that excite every leg.
+
+    The gravity-holding currents of ``platform`` (exact model, at rest at the neutral pose)
+    plus six smooth sines ramped in over 0.1 s.
+    """
     f0 = sm.inverse_dynamics(platform, np.zeros(6), np.zeros(6), np.zeros(6), 'exact')
     i0 = sm.motor_current(platform, f0.axial_force_n, np.zeros(6), np.zeros(6)).current_a
     t = (np.arange(steps) * dt_s)[:, None]
@@ -101,8 +104,10 @@ def _ours(platform: sm.Platform, currents: np.ndarray) -> np.ndarray:
 
 
 def _dop853(platform: sm.Platform, currents: np.ndarray, dt_s: float) -> np.ndarray:
-    """The reference: DOP853 on the numpy path's derivative (separate from the compiled
-    step's glue)."""
+    """Integrate the reference: DOP853 on the numpy path's derivative.
+
+    Separate from the compiled step's glue.
+    """
     from scipy.integrate import solve_ivp
     x = np.zeros(12)
     out = [x[:6]]

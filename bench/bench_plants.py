@@ -1,5 +1,6 @@
-"""N plants stepped as one batch (``stewart_model.plant_dynamics.PlantBatch``): plant-steps
-per second as N grows.
+"""Plant-steps per second of N plants stepped as one batch, as N grows.
+
+The batch is ``stewart_model.plant_dynamics.PlantBatch``.
 
 The plants are as-built draws of the default platform (``asbuilt.draw_as_built``, seeds
 0..N-1, every per-leg parameter different), each held near the neutral pose by its own
@@ -39,8 +40,10 @@ def _holding_currents(platform: sm.Platform) -> np.ndarray:
 
 def measure(sizes: Sequence[int] = (1, 10, 100, 1000), plant_steps: int = 20_000,
             rounds: int = 5) -> Dict[str, object]:
-    """Plant-steps per second of a :class:`PlantBatch` of each size (and of a single
-    :class:`PlantModel`); ``plant_steps`` plant-steps per size and round."""
+    """Measure plant-steps per second of a :class:`PlantBatch` of each size.
+
+    Also of a single :class:`PlantModel`; ``plant_steps`` plant-steps per size and round.
+    """
     nominal = sm.default_params()
     n_max = max(sizes)
     platforms = [sm.build_platform(draw_as_built(nominal, SPEC, seed=s)) for s in range(n_max)]

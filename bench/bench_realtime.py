@@ -74,7 +74,8 @@ def main() -> int:
     jitter = [s.jitter_p99_s * 1e6 for s in statuses]
     print(f'realtime plant at {args.rate:g} Hz over {args.duration:g} s '
           f'({"plant only" if args.plant_only else "with controller + trajectory"}, '
-          f'monitoring topics {"every step" if args.monitor_rate <= 0 else f"at {args.monitor_rate:g} Hz"}'
+          'monitoring topics '
+          f'{"every step" if args.monitor_rate <= 0 else f"at {args.monitor_rate:g} Hz"}'
           f', plant priority {args.priority or "normal"}):')
     print(f'  achieved rate: median {statistics.median(rates):.0f} Hz '
           f'(min {min(rates):.0f}, max {max(rates):.0f})')

@@ -94,8 +94,10 @@ def _hop_types(n_processes: int) -> list[type]:
 
 
 def _builders(types: Sequence[type]) -> dict[type, Callable[[int], Any]]:
-    """Message from stamp (ns), built as the suite's nodes build it (plant, trajectory,
-    controller), so the object mode pays what they pay."""
+    """Build the message of stamp (ns) as the suite's nodes build it.
+
+    As the plant, trajectory and controller do, so the object mode pays what they pay.
+    """
     import numpy as np
 
     from stewart_ros import convert
@@ -131,10 +133,13 @@ def _builders(types: Sequence[type]) -> dict[type, Callable[[int], Any]]:
 
 
 def _die_with_parent() -> None:
-    """In the child before exec: a signal when the parent dies (Linux prctl PR_SET_PDEATHSIG),
-    as stewart_sim.procs.start_node does, so a killed benchmark leaves no ring running.
+    """Ask for a signal when the parent dies (in the child, before exec).
+
+    Linux prctl PR_SET_PDEATHSIG, as stewart_sim.procs.start_node does, so a killed
+    benchmark leaves no ring running.
     SIGKILL rather than its SIGTERM: a ring child keeps nothing worth a clean exit, and one
-    stuck in EventsExecutor.spin() ignores SIGTERM."""
+    stuck in EventsExecutor.spin() ignores SIGTERM.
+    """
     try:
         import ctypes
 
@@ -225,8 +230,10 @@ class _Leader:
 
 
 def _wait_matched(pubs: Sequence[Any], subs: Sequence[Any], timeout_s: float) -> bool:
-    """True once every publisher has a matched subscription and every subscription a matched
-    publisher (both sides of each edge are checked, one in each process)."""
+    """Tell whether every publisher and every subscription has a matched peer.
+
+    Both sides of each edge are checked, one in each process.
+    """
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if all(p.get_subscription_count() > 0 for p in pubs) and \
@@ -443,7 +450,7 @@ def _breakdown_main(args: argparse.Namespace) -> int:
     return 0
 
 
-# ================================================================ parent: starts and reads the ring
+# =============================================================== parent: starts and reads the ring
 
 def _spawn(role_args: list[str], env: dict[str, str], stdin: int | None) -> tuple[
         subprocess.Popen[str], IO[bytes]]:
@@ -487,9 +494,12 @@ def _run_children(role_args: list[list[str]], domain_id: int | None,
                   on_event: Callable[[int, dict[str, Any], list[subprocess.Popen[str]]],
                                      str | None],
                   timeout_s: float) -> tuple[str, list[subprocess.Popen[str]], list[int], str]:
-    """Start one child per argument list, feed their JSON lines to ``on_event`` until it
-    returns a status ('ok', or 'stalled' / 'failed' to give up early) or ``timeout_s``
-    passes; always stop them. Returns (status, popens, exit codes, message)."""
+    """Run one child per argument list until ``on_event`` returns a status or time is up.
+
+    Their JSON lines go to ``on_event`` until it returns a status ('ok', or 'stalled' /
+    'failed' to give up early) or ``timeout_s`` passes; the children are always stopped.
+    Returns (status, popens, exit codes, message).
+    """
     from stewart_sim.procs import allocate_domain_id, ros_environment
 
     hold = None
@@ -519,7 +529,8 @@ def _run_children(role_args: list[list[str]], domain_id: int | None,
                 continue
             if event is None:
                 code = popens[k].wait()
-                status, message = 'failed', f'child {k} ended early (exit {code}): {_tail(errs[k])}'
+                status = 'failed'
+                message = f'child {k} ended early (exit {code}): {_tail(errs[k])}'
                 break
             verdict = on_event(k, event, popens)
             if verdict is not None:
@@ -635,8 +646,10 @@ def measure_breakdown(calls: int = 4000, domain_id: int | None = None) -> dict[s
 # ================================================================ command line
 
 def _matrix(processes: Sequence[int]) -> list[dict[str, Any]]:
-    """The --variants set, per ring size: each differs from the baseline in one thing, plus
-    the leanest Python configuration."""
+    """Return the --variants set, per ring size.
+
+    Each differs from the baseline in one thing, plus the leanest Python configuration.
+    """
     base = dict(raw=False, executor='single', extra_publishes=0, extra_subscribed=True,
                 lean_node=False)
     changes: list[dict[str, Any]] = [
@@ -722,7 +735,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--extra', type=int, default=0, help='extra Clock publishes per hop')
     parser.add_argument('--extra-unsubscribed', action='store_true',
                         help='nobody subscribes the extra topics')
-    parser.add_argument('--lean-node', action='store_true', help='nodes without parameter services')
+    parser.add_argument('--lean-node', action='store_true',
+                        help='nodes without parameter services')
     parser.add_argument('--variants', action='store_true', help='run the whole variant matrix')
     parser.add_argument('--passes', type=int, default=1,
                         help='run all configurations this many times, alternating the order')

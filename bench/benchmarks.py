@@ -1,5 +1,6 @@
-"""All speed figures of the cores in one run: writes bench/results/benchmarks.json and
-docs/BENCHMARKS.md (generated from the JSON).
+"""All speed figures of the cores in one run.
+
+Writes bench/results/benchmarks.json and docs/BENCHMARKS.md (generated from the JSON).
 
 Sections, each in this one process (where two things are compared they take turns in short
 blocks, so a busy shared machine slows both alike):
@@ -145,7 +146,7 @@ def model_calls(calls: int) -> Dict[str, Any]:
 
 
 def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
-    """Samples per second: the compiled batch feedforward and the numpy batch path."""
+    """Measure samples per second of the compiled batch feedforward and the numpy batch path."""
     import stewart_model as sm
     p = sm.default_platform()
     pose, twist, accel = _demands(n_enhanced)
@@ -182,7 +183,7 @@ def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
 
 
 def loop(steps: int, block: int = 250) -> Dict[str, Any]:
-    """The offline closed loop of bench_loop, roll and heave taking turns in blocks."""
+    """Time the offline closed loop of bench_loop, roll and heave taking turns in blocks."""
     import bench_loop as bl
     from stewart_model import default_platform
     from stewart_sim import plant_core
@@ -222,7 +223,7 @@ def loop(steps: int, block: int = 250) -> Dict[str, Any]:
 
 
 def engines(scenario: str, repeats: int) -> Dict[str, Any]:
-    """The in-process engine on a whole scenario (bench_engines.inprocess)."""
+    """Time the in-process engine on a whole scenario (bench_engines.inprocess)."""
     import bench_engines as be
     rows: Dict[str, List[float]] = {'inprocess_realtime_factor_no_bag': [],
                                     'inprocess_realtime_factor_bag': []}
@@ -255,7 +256,7 @@ def goals(res: Dict[str, Any]) -> Dict[str, Any]:
 
 
 def _rst_to_markdown(text: str) -> str:
-    """A docstring's reST bits as markdown: underlined headings bold, ``code`` as `code`."""
+    """Turn a docstring's reST bits into markdown: underlined headings bold, ``code`` as `code`."""
     out: List[str] = []
     for line in text.replace('``', '`').splitlines():
         if out and line.strip() and set(line.strip()) == {'-'}:

@@ -1,4 +1,4 @@
-"""Are the numbers of two copies of stewart_model the same, bit for bit?
+"""Check whether the numbers of two copies of stewart_model are the same, bit for bit.
 
 Runs both versions on the same inputs: every inverse-dynamics model (one sample and a batch),
 the exact model's joint reactions and generalised forces, the plant's acceleration (batch),

@@ -175,7 +175,9 @@ def build_mjcf(platform: Optional[Platform] = None, *, variant: str = 'ujoint',
     ia_l, ia_u = float(lo.inertia_axial_kg_m2), float(up.inertia_axial_kg_m2)
     floor = SPIN_INERTIA_KG_M2 if variant == 'spherical' else MIN_AXIAL_INERTIA_KG_M2
     ia_l, ia_u = max(ia_l, floor), max(ia_u, floor)
-    I = np.asarray(plat.inertia_com_platform)
+    inertia = np.asarray(plat.inertia_com_platform)
+    full_inertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2],
+                    inertia[0, 1], inertia[0, 2], inertia[1, 2]]
     com = np.asarray(plat.com_platform)
 
     fl_slide = fl_s = fl_u = 0.0
@@ -201,7 +203,7 @@ def build_mjcf(platform: Optional[Platform] = None, *, variant: str = 'ujoint',
         f'    <body name="platform" pos="0 0 {_f(z0)}">',
         '      <freejoint name="platform"/>',
         f'      <inertial pos="{_v(com)}" mass="{_f(plat.mass_kg)}" '
-        f'fullinertia="{_v([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])}"/>']
+        f'fullinertia="{_v(full_inertia)}"/>']
     eq = []
     if variant == 'ujoint':
         out += platform_body
@@ -209,15 +211,19 @@ def build_mjcf(platform: Optional[Platform] = None, *, variant: str = 'ujoint',
             q = _quat_wxyz(frames[i])               # leg frame in the platform (R = I)
             out += [
                 f'      <body name="upper{i}" pos="{_v(Tp[i])}" quat="{_v(q)}">',
-                f'        <joint name="u1_{i}" type="hinge" axis="1 0 0" frictionloss="{_f(fl_u)}"/>',
-                f'        <joint name="uy_{i}" type="hinge" axis="0 1 0" frictionloss="{_f(fl_u)}"/>',
-                f'        <inertial pos="0 0 {_f(-up.com_from_top_joint_m)}" mass="{_f(up.mass_kg)}" '
+                f'        <joint name="u1_{i}" type="hinge" axis="1 0 0" '
+                f'frictionloss="{_f(fl_u)}"/>',
+                f'        <joint name="uy_{i}" type="hinge" axis="0 1 0" '
+                f'frictionloss="{_f(fl_u)}"/>',
+                f'        <inertial pos="0 0 {_f(-up.com_from_top_joint_m)}" '
+                f'mass="{_f(up.mass_kg)}" '
                 f'diaginertia="{_v([up.inertia_transverse_kg_m2] * 2 + [ia_u])}"/>',
                 f'        <site name="T{i}" pos="0 0 0"/>',
                 f'        <body name="lower{i}" pos="0 0 {_f(-l0[i])}">',
                 f'          <joint name="slide{i}" type="slide" axis="0 0 -1" '
                 f'armature="{_f(armature)}" frictionloss="{_f(fl_slide)}"/>',
-                f'          <inertial pos="0 0 {_f(lo.com_from_base_joint_m)}" mass="{_f(lo.mass_kg)}" '
+                f'          <inertial pos="0 0 {_f(lo.com_from_base_joint_m)}" '
+                f'mass="{_f(lo.mass_kg)}" '
                 f'diaginertia="{_v([lo.inertia_transverse_kg_m2] * 2 + [ia_l])}"/>',
                 f'          <site name="B{i}" pos="0 0 0"/>',
                 '        </body>',
@@ -232,13 +238,15 @@ def build_mjcf(platform: Optional[Platform] = None, *, variant: str = 'ujoint',
             out += [
                 f'    <body name="lower{i}" pos="{_v(B[i])}" quat="{_v(q)}">',
                 f'      <joint name="ball{i}" type="ball" frictionloss="{_f(fl_s)}"/>',
-                f'      <inertial pos="0 0 {_f(lo.com_from_base_joint_m)}" mass="{_f(lo.mass_kg)}" '
+                f'      <inertial pos="0 0 {_f(lo.com_from_base_joint_m)}" '
+                f'mass="{_f(lo.mass_kg)}" '
                 f'diaginertia="{_v([lo.inertia_transverse_kg_m2] * 2 + [ia_l])}"/>',
                 f'      <site name="B{i}" pos="0 0 0"/>',
                 f'      <body name="upper{i}" pos="0 0 {_f(l0[i])}">',
                 f'        <joint name="slide{i}" type="slide" axis="0 0 1" '
                 f'armature="{_f(armature)}" frictionloss="{_f(fl_slide)}"/>',
-                f'        <inertial pos="0 0 {_f(-up.com_from_top_joint_m)}" mass="{_f(up.mass_kg)}" '
+                f'        <inertial pos="0 0 {_f(-up.com_from_top_joint_m)}" '
+                f'mass="{_f(up.mass_kg)}" '
                 f'diaginertia="{_v([up.inertia_transverse_kg_m2] * 2 + [ia_u])}"/>',
                 f'        <site name="T{i}" pos="0 0 0"/>',
                 '      </body>',
