@@ -28,7 +28,7 @@ def _roll(t_s):
 
 @pytest.fixture(scope='module')
 def heavier_plant_platform(params):
-    """The plant carries 650 kg where the controller's model assumes 500 kg: model error."""
+    """Return a plant carrying 650 kg where the controller's model assumes 500 kg."""
     d = params_to_dict(params)
     d['top_assembly']['payload']['mass_kg'] = 650.0
     return build_platform(params_from_dict(d))

@@ -184,7 +184,8 @@ def test_stale_zero_action_and_non_finite_legs(params, platform):
 
 def test_configuration_is_validated(params, platform):
     ctrl = _ctrl(platform, params)
-    with pytest.raises(ParameterError, match="'none', 'rigid', 'enhanced', 'enhanced_paper', 'exact'"):
+    with pytest.raises(ParameterError,
+                       match="'none', 'rigid', 'enhanced', 'enhanced_paper', 'exact'"):
         ctrl.set_feedforward_model('magic')
     with pytest.raises(ParameterError, match='kp_a_per_m'):
         ctrl.reconfigure(kp_a_per_m=-1.0)
@@ -224,8 +225,11 @@ def test_deterministic(params, platform):
 
 
 def test_encoder_offsets_of_the_controllers_platform_are_removed_from_the_measurement(params):
-    """A calibrated platform file with encoder zero offsets: the controller corrects the
-    measured lengths, so it commands what a nominal controller commands from true lengths."""
+    """Check that a controller with encoder zero offsets corrects the measured lengths.
+
+    A calibrated platform file with encoder zero offsets: the controller commands what a
+    nominal controller commands from true lengths.
+    """
     from stewart_model import build_platform, params_from_dict, params_to_dict
 
     offsets = [0.002, -0.001, 0.0005, 0.0, -0.003, 0.0015]

@@ -12,14 +12,14 @@ from stewart_model import build_platform, default_params_path, load_params
 
 @pytest.fixture(scope='session')
 def params_dict():
-    """The default parameter file as a plain dict (deep-copy before mutating)."""
+    """Return the default parameter file as a plain dict (deep-copy before mutating)."""
     with open(default_params_path(), encoding='utf-8') as fh:
         return yaml.safe_load(fh)
 
 
 @pytest.fixture
 def fresh_dict(params_dict):
-    """A mutable copy of the default parameters."""
+    """Return a mutable copy of the default parameters."""
     return copy.deepcopy(params_dict)
 
 

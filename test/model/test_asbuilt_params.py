@@ -183,7 +183,7 @@ def test_lateral_payload_moves_the_centre_of_mass(fresh_dict):
 # ----------------------------------------------------------- scalar == six equal values
 
 def _six_equal_dict(overrides=None):
-    """The default parameters with every per-leg field written as six equal values."""
+    """Return the default parameters with every per-leg field written as six equal values."""
     data = params_to_dict(load_params(default_params_path()))
     data['sensors'] = {'encoder_offset_m': 0.0}
     for k, v in (overrides or {}).items():
@@ -250,8 +250,11 @@ def _power_and_energy_rate(plat, t, h=1e-3):
 
 
 def test_power_balance_with_per_leg_masses_and_offset_payload():
-    """Friction off, masses and inertias differing from leg to leg, payload off the axis:
-    sum F_i l'_i = d(KE + PE)/dt, the energy built from body velocities, not from Kane."""
+    """Check the power balance sum F_i l'_i = d(KE + PE)/dt with per-leg parameters.
+
+    Friction off, masses and inertias differing from leg to leg, payload off the axis; the
+    energy built from body velocities, not from Kane.
+    """
     plat = make_platform(**{**PER_LEG, **NO_FRICTION})
     power, rate = _power_and_energy_rate(plat, np.linspace(0.0, 3.0, 31))
     assert np.abs(power - rate).max() < 1e-6 * np.abs(power).max()
@@ -264,8 +267,11 @@ def test_power_balance_with_per_leg_masses_and_offset_payload():
 
 @pytest.mark.parametrize('model', MODELS)
 def test_static_equilibrium_with_lateral_centre_of_mass(model):
-    """Massless legs (two-force members): the six leg forces hold the weight m g and its
-    moment c x m g e_z about p, with c = R c^p off the axis."""
+    """Check that with massless legs the six leg forces hold the weight and its moment.
+
+    Massless legs are two-force members: the forces hold m g and its moment c x m g e_z
+    about p, with c = R c^p off the axis.
+    """
     plat = make_platform(**NO_FRICTION, **{
         'legs.lower.mass_kg': 0.0, 'legs.upper.mass_kg': 0.0,
         'legs.lower.inertia_transverse_kg_m2': 0.0, 'legs.upper.inertia_transverse_kg_m2': 0.0,
@@ -285,9 +291,12 @@ def test_static_equilibrium_with_lateral_centre_of_mass(model):
 
 @pytest.mark.parametrize('model', ['exact', 'enhanced'])
 def test_one_heavier_leg_changes_static_forces_by_virtual_work(model):
-    """Leg 2's lower body 5 kg heavier: at rest the forces change by J^-T grad(dm g z_l2),
-    z_l2 = B_z + d_l n_z the height of its centre of mass (virtual work; the gradient by
-    central differences of the inverse kinematics alone)."""
+    """Check the static forces when leg 2's lower body is 5 kg heavier (virtual work).
+
+    At rest the forces change by J^-T grad(dm g z_l2), z_l2 = B_z + d_l n_z the height of
+    its centre of mass (the gradient by central differences of the inverse kinematics
+    alone).
+    """
     dm = 5.0
     masses = [16.0] * 6
     masses[2] += dm
@@ -319,8 +328,11 @@ def test_one_heavier_leg_changes_static_forces_by_virtual_work(model):
 
 
 def test_friction_on_one_leg_dissipates_that_joint_only():
-    """Spherical-joint friction on leg 4 only: the actuators' excess power over dE/dt is the
-    power of that joint's friction torque, c |f_B4| omega . dir_reg(omega), and nothing else."""
+    """Check the power of spherical-joint friction on leg 4 only.
+
+    The actuators' excess power over dE/dt is the power of that joint's friction torque,
+    c |f_B4| omega . dir_reg(omega), and nothing else.
+    """
     c_s = [0.0, 0.0, 0.0, 0.0, 0.006, 0.0]
     plat = make_platform(**{'joint_friction.spherical_m': c_s, 'joint_friction.universal_m': 0.0,
                             'actuator.screw_friction_coefficient': 0.0})
@@ -368,7 +380,7 @@ def test_compiled_plant_equals_the_numpy_path_with_per_leg_parameters():
     pose, twist, _ = _states(rng, 40)
     for x in np.concatenate([pose, twist], axis=1):
         cur = rng.uniform(-30, 30, 6)
-        xdot, f_screw, f_stop, l, ldot, ok = _compiled.evaluate(x, cur, legs, consts)
+        xdot, f_screw, f_stop, _, _, ok = _compiled.evaluate(x, cur, legs, consts)
         ref = plant_acceleration(plat, x[:6], x[6:], cur, PlantConfig(limit_current=False))
         assert ok
         np.testing.assert_allclose(xdot[6:], ref['accel'], rtol=1e-12, atol=1e-12)

@@ -146,7 +146,7 @@ def test_pure_heave_gives_six_equal_forces(platform, model):
 # ----------------------------------------------------------------------------- exact
 
 def test_exact_power_balance_without_friction():
-    """sum F_i l'_i = d(KE + PE)/dt along a smooth 6-DOF trajectory."""
+    """Sum F_i l'_i = d(KE + PE)/dt along a smooth 6-DOF trajectory."""
     plat = make_platform(**NO_FRICTION)
     power, rate = _power_and_energy_rate(plat, 'exact', np.linspace(0.0, 3.0, 31))
     # FD truncation ~h^4 E^(5) ~ 1e-8 W; the residual measured is ~3e-9 W of ~1.4 kW.
@@ -280,8 +280,11 @@ def enhanced_vs_exact_report(platform, model='enhanced', dt_s=0.01):
 
 
 def test_enhanced_vs_exact_difference_is_reported_and_bounded(platform, capsys):
-    """D-E2: with the lever arm l_a (and D-E10, D-E11) enhanced is closer to exact than
-    rigid on both paper demands; the printed lever l_a - l^u (enhanced_paper) is not."""
+    """Check D-E2: with the lever arm l_a, enhanced is closer to exact than rigid.
+
+    With l_a (and D-E10, D-E11) on both paper demands; the printed lever l_a - l^u
+    (enhanced_paper) is not.
+    """
     report = enhanced_vs_exact_report(platform)
     paper = enhanced_vs_exact_report(platform, 'enhanced_paper')
     with capsys.disabled():
@@ -379,8 +382,10 @@ def test_platform_matrix_form_equals_wrench(platform):
 
 
 def test_enhanced_rod_moment_is_spin_free(platform):
-    """Slender rod with zero axial inertia: I_B alpha + w x I_B w = I_B n x n'' (the spin
-    terms cancel), the identity the enhanced kernel uses."""
+    """Check I_B alpha + w x I_B w = I_B n x n'' for a slender rod, zero axial inertia.
+
+    The spin terms cancel: the identity the enhanced kernel uses.
+    """
     pose, twist, accel = _random_demand(10, seed=3)
     k = inverse_kinematics(platform, pose, twist, accel)
     n, a, w = k.unit_vectors, k.leg_angular_accel_world, k.leg_angular_velocity_world
@@ -393,8 +398,11 @@ def test_enhanced_rod_moment_is_spin_free(platform):
 
 
 def test_enhanced_sign_resolve_under_tension(platform):
-    """Falling faster than g puts the legs in tension: the normal loads change sign and the
-    system is re-solved with |N| (D-E7), in the float and in the array path alike."""
+    """Check the re-solve with |N| (D-E7) when falling faster than g tensions the legs.
+
+    The normal loads change sign and the system is re-solved, in the float and in the array
+    path alike.
+    """
     pose = np.array([[0.0, 0.0, 0.05, 0.02, 0.0, 0.0], [0.01, 0.0, 0.0, 0.0, 0.03, 0.0]])
     twist = np.array([[0.0, 0.0, -0.2, 0.1, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.2, 0.0]])
     accel = np.array([[0.0, 0.0, -25.0, 0.0, 0.0, 0.0], [0.0, 0.0, -20.0, 0.5, 0.0, 0.0]])

@@ -1,5 +1,8 @@
-"""stewart_model.feedforward (compiled) against inverse_kinematics + inverse_dynamics +
-motor_current (interpreted), the three calls it replaces on the controller's 1 kHz path."""
+"""stewart_model.feedforward (compiled) against the three calls it replaces.
+
+inverse_kinematics + inverse_dynamics + motor_current (interpreted), on the controller's
+1 kHz path.
+"""
 
 from __future__ import annotations
 
@@ -91,8 +94,10 @@ def test_feedforward_reports_the_jacobian_condition(platform):
 
 @pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
 def test_feedforward_parts_equal_feedforward(overrides):
-    """The two-part form the controller step uses (no condition number, into the caller's
-    arrays) gives feedforward()'s numbers bit for bit, tensile legs included."""
+    """Check that the controller step's two-part form gives feedforward()'s numbers.
+
+    No condition number, into the caller's arrays; bit for bit, tensile legs included.
+    """
     from stewart_model import _compiled
     plat = make_platform(**overrides)
     legs, consts = _compiled.leg_table(plat), _compiled.pack_feedforward_constants(plat)
@@ -116,8 +121,10 @@ def test_feedforward_parts_equal_feedforward(overrides):
 @pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
 @pytest.mark.parametrize('model', FEEDFORWARD_MODELS)
 def test_batch_equals_the_numpy_batch_path(model, overrides):
-    """The compiled loop over samples against the three public calls on (N, 6) arrays (the
-    numpy batch path), on samples with tensile legs (sign re-solves) among them."""
+    """Check the compiled loop over samples against the three public calls on (N, 6).
+
+    The numpy batch path, on samples with tensile legs (sign re-solves) among them.
+    """
     plat = make_platform(**overrides)
     pose, twist, accel = _samples(22, n=200)
     ff = feedforward(plat, pose, twist, accel, model)

@@ -144,8 +144,10 @@ def test_fk_single_sample_equals_its_batch_sample(platform):
 
 
 def test_fk_compiled_iteration_equals_interpreted(platform):
-    """The compiled Newton iteration against the same source run by CPython, bit for bit,
-    from cold and warm starts, converged and capped."""
+    """Check the compiled Newton iteration against the same source run by CPython.
+
+    Bit for bit, from cold and warm starts, converged and capped.
+    """
     from stewart_model import _compiled
     ref = _compiled.interpreted()
     legs = _compiled.leg_table(platform)

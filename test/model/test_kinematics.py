@@ -316,8 +316,10 @@ def test_blocked_batch_equals_one_block(platform, monkeypatch):
 
 
 def test_spin_rate_identity_equals_direct_derivative_of_m(platform):
-    """omega_s' uses (omega_rel . m') in the orthonormal frame (u1, y, m); check it
-    against the direct m' = (w x u1) x y + u1 x (omega_leg x y)."""
+    """Check omega_s' against the direct m' = (w x u1) x y + u1 x (omega_leg x y).
+
+    omega_s' uses (omega_rel . m') in the orthonormal frame (u1, y, m).
+    """
     pose, twist, accel = _random_motion(12, seed=9)
     k = inverse_kinematics(platform, pose, twist, accel)
     n, u1, y = k.unit_vectors, k.ujoint_axes_world, k.leg_frames[..., 1]

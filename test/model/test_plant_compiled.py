@@ -1,5 +1,4 @@
-"""The compiled plant step (stewart_model._compiled) against the numpy path and itself
-interpreted.
+"""The compiled plant step (stewart_model._compiled) against the numpy path and itself interpreted.
 
 The compiled step composes the kernels with its own glue (matrix assembly, the friction fixed
 point, 6x6 LU, RK4): these tests hold it to the numpy path (``plant_acceleration``, written
@@ -43,14 +42,14 @@ def test_evaluate_equals_the_numpy_path(overrides):
     rng = np.random.default_rng(11)
     for x in _states(rng, 40):
         cur = rng.uniform(-30, 30, 6)
-        xdot, f_screw, f_stop, l, ldot, ok = _compiled.evaluate(x, cur, legs, consts)
+        xdot, f_screw, f_stop, length, ldot, ok = _compiled.evaluate(x, cur, legs, consts)
         ref = plant_acceleration(plat, x[:6], x[6:], cur, NO_LIMIT)
         assert ok
         np.testing.assert_allclose(xdot, plant_state_derivative(plat, x, cur, NO_LIMIT),
                                    rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(f_screw, ref['screw_force_n'], rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(f_stop, ref['end_stop_force_n'], rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(l, ref['lengths_m'], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(length, ref['lengths_m'], rtol=0, atol=1e-15)
         np.testing.assert_allclose(ldot, ref['length_rates_m_s'], rtol=0, atol=1e-15)
 
 
@@ -86,9 +85,12 @@ def _roll_currents(platform, n, scale=1.0):
 @pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
 @pytest.mark.parametrize('substeps', [1, 3])
 def test_compiled_trajectory_equals_interpreted(overrides, substeps):
-    """A +-13 deg roll under (inexact) feedforward currents, started 8 mm below the upper
+    """Check compiled against interpreted, bit for bit, on a roll into the end stops.
+
+    A +-13 deg roll under (inexact) feedforward currents, started 8 mm below the upper
     stroke end and rising (into the end stops), the last steps 12x stronger (beyond the
-    current limit): compiled and interpreted, bit for bit."""
+    current limit).
+    """
     plat = make_platform(**overrides)
     p0, v0, cur = _roll_currents(plat, 40)
     p0 = p0 + np.array([0.0, 0.0, 0.36, 0.0, 0.0, 0.0])

@@ -223,8 +223,10 @@ def test_friction_passes_consistency_is_reported(platform, capsys):
 
 
 def test_advance_with_outputs_equals_step_then_outputs(platform):
-    """The step and the outputs at the new state in one compiled call (what the plant core
-    runs) give the numbers of step() followed by outputs(), bit for bit."""
+    """Check that step and outputs in one compiled call equal step() then outputs().
+
+    The one call is what the plant core runs; bit for bit.
+    """
     cur = _static_currents(platform) + np.array([1.0, -0.5, 0.3, 0.0, 0.2, -0.4])
     a, b = PlantModel(platform), PlantModel(platform)
     for k in range(30):

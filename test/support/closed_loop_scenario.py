@@ -39,7 +39,7 @@ def _demand(t_s: float):
 
 def run(platform, params, controller_cls, config_cls, demand_cls, legs_cls,
         steps: int = STEPS) -> Dict[str, np.ndarray]:
-    """Records of every step: the command fields as arrays, the events as one string."""
+    """Return records of every step: the command fields as arrays, the events as one string."""
     ctrl = controller_cls(platform, config_cls.from_params(
         params, feedforward_model='enhanced', coupling_compensation=True,
         legstate_timeout_s=0.01))
@@ -112,7 +112,10 @@ def run(platform, params, controller_cls, config_cls, demand_cls, legs_cls,
 
 
 def main() -> int:
-    """``python -m support.closed_loop_scenario out.npz (from test/)``: run with the installed controller."""
+    """Run with the installed controller.
+
+    ``python -m support.closed_loop_scenario out.npz`` (from test/).
+    """
     from stewart_control.controller import Controller, ControllerConfig, Demand, LegMeasurement
     from stewart_model import default_params, build_platform
     params = default_params()

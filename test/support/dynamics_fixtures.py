@@ -88,7 +88,7 @@ def roll_demand(t_s, amplitude_deg=13.0, freq_hz=0.25):
 
 
 def smooth_demand(t_s):
-    """A smooth 6-DOF trajectory exercising all axes; pose, twist, accel (world)."""
+    """Return a smooth 6-DOF trajectory exercising all axes; pose, twist, accel (world)."""
     from stewart_model.kinematics import pose_accels_to_accel, pose_rates_to_twist
     t = np.asarray(t_s, float)[..., None]
     amp = np.array([0.05, -0.04, 0.08, 0.06, -0.05, 0.08])
