@@ -18,7 +18,7 @@ os.environ['ROS_DOMAIN_ID'] = str(_domain_ctx.__enter__())
 
 @pytest.fixture(scope='session')
 def ros_domain_id() -> int:
-    """The ROS_DOMAIN_ID this test session holds."""
+    """Return the ROS_DOMAIN_ID this test session holds."""
     return int(os.environ['ROS_DOMAIN_ID'])
 
 

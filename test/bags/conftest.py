@@ -11,7 +11,7 @@ from synth_bags import write_synthetic_bag
 
 @pytest.fixture
 def synth_bag(tmp_path: Path) -> Callable[..., Path]:
-    """Factory: ``synth_bag(name, kind='heave'|'roll', perturb=0.0)`` -> bag path."""
+    """Make synthetic bags: ``synth_bag(name, kind='heave'|'roll', perturb=0.0)`` -> bag path."""
     def make(name: str = 'run', kind: str = 'heave', perturb: float = 0.0) -> Path:
         return write_synthetic_bag(tmp_path / name, kind, perturb=perturb)
     return make

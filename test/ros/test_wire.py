@@ -18,14 +18,14 @@ from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
-from stewart_interfaces.msg import ActuatorCurrents, LegState, PlatformMotion, PoseEstimate
+from stewart_interfaces.msg import ActuatorCurrents, PlatformMotion, PoseEstimate
 from stewart_model.rotations import quaternion_from_rpy, rpy_from_quaternion
 from stewart_ros import convert, wire
 from stewart_ros.types import canonical_cdr
 
 
 def assert_same_fields(a, b) -> None:
-    """rclpy messages equal field by field (arrays compared exactly)."""
+    """Rclpy messages equal field by field (arrays compared exactly)."""
     for name in a.get_fields_and_field_types():
         x, y = getattr(a, name), getattr(b, name)
         if hasattr(x, 'get_fields_and_field_types'):

@@ -78,7 +78,7 @@ def test_dds_and_inprocess_engines_write_identical_bags(scenario: str, tmp_path:
 
 
 def _progress(lines: list[str]) -> list[float]:
-    """Simulated times of the orchestrator's progress lines ('... t = 1.23 / 8.00 s ...')."""
+    """Return the simulated times of the progress lines ('... t = 1.23 / 8.00 s ...')."""
     out = []
     for line in lines:
         if ' t = ' in line and '%)' in line:

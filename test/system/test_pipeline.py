@@ -67,8 +67,11 @@ def test_heave_is_tracked_through_three_processes(short_runs) -> None:
 @pytest.mark.slow
 @pytest.mark.timeout(1200)  # includes the two runs of the module fixture
 def test_lockstep_runs_are_bit_identical(short_runs) -> None:
-    """Two runs of one scenario: the same bag, every message of every recorded topic (statuses
-    included: in lockstep they are functions of simulated time too), same count, same bytes."""
+    """Two runs of one scenario: the same bag, every message of every recorded topic.
+
+    Statuses included (in lockstep they are functions of simulated time too), same count,
+    same bytes.
+    """
     diff = compare_bags_exact(short_runs[0] / 'bag', short_runs[1] / 'bag')
     assert diff.identical, diff
     assert len(diff.topics) == 10

@@ -54,7 +54,8 @@ def test_reference_bag_opens_with_two_independent_readers(scenario: str) -> None
         conn = next(c for c in reader.connections if c.topic == '/legs/currents')
         _, _, raw = next(reader.messages(connections=[conn]))
         first = reader.deserialize(raw, conn.msgtype)
-        assert len(first.total_a) == 6 and conn.msgtype == 'stewart_interfaces/msg/ActuatorCurrents'
+        assert len(first.total_a) == 6
+        assert conn.msgtype == 'stewart_interfaces/msg/ActuatorCurrents'
     counts_mcap: Counter[str] = Counter()
     (mcap_file,) = bag.glob('*.mcap')
     with open(mcap_file, 'rb') as stream:
@@ -126,8 +127,10 @@ def test_headline_metrics_agree_with_an_independent_computation(scenario: str) -
 @pytest.mark.timeout(1500)
 @pytest.mark.parametrize('scenario', SCENARIOS)
 def test_fresh_lockstep_run_equals_reference_bag(scenario: str, tmp_path: Path) -> None:
-    """A fresh run (in-process engine: test_engines.py holds the DDS engine to it) equals the
-    reference bag message for message."""
+    """A fresh run equals the reference bag message for message.
+
+    In-process engine: test_engines.py holds the DDS engine to it.
+    """
     exe = resolve_executable('stewart_sim', 'stewart-sim')
     out = subprocess.run([str(exe), 'run', scenario, '--engine', 'inprocess', '--out',
                           str(tmp_path / 'run'), '--record-rate-hz', str(RECORD_RATE_HZ),
@@ -180,7 +183,8 @@ def test_replay_republishes_every_message_intact(tmp_path: Path) -> None:
     executor.add_node(node)
     proc = start_node('stewart_sim', 'replay', [
         '--ros-args', '-p', f'bag:={bag}', '-p', 'rate:=2.0', '-p', 'topics:=[/legs/currents]',
-        '-p', 'wait_for_subscribers:=1', '-p', 'start_delay_s:=1.0'], env=env, log_path=tmp_path / 'replay.log')
+        '-p', 'wait_for_subscribers:=1', '-p', 'start_delay_s:=1.0'], env=env,
+        log_path=tmp_path / 'replay.log')
     try:
         deadline = time.monotonic() + 120
         while proc.poll() is None and time.monotonic() < deadline:

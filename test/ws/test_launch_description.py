@@ -1,5 +1,7 @@
-"""The launch file starts what `stewart-sim run` starts (the `launch` packages are not on PyPI,
-so `ros2 launch` itself cannot run here; what it would start is checked instead).
+"""The launch file starts what `stewart-sim run` starts.
+
+The `launch` packages are not on PyPI, so `ros2 launch` itself cannot run here; what it would
+start is checked instead.
 
 Both take their node list from `engine_dds.node_launches(RunSpec)`. This test checks the
 installed launch file uses that list (by reading it, since it cannot be imported without

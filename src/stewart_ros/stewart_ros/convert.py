@@ -140,5 +140,5 @@ def legs_to_joint_state(stamp_ns: int, length_m: Sequence[float], velocity_m_s: 
 
 
 def all_finite(*arrays: Sequence[float]) -> bool:
-    """True when every value of every array is finite."""
+    """Return whether every value of every array is finite."""
     return all(bool(np.all(np.isfinite(np.asarray(a, dtype=float)))) for a in arrays)

@@ -106,7 +106,7 @@ class Param:
         return _KINDS[self.type_name]
 
     def valid_text(self) -> str:
-        """What values are valid, for messages and docs."""
+        """Describe the valid values, for messages and docs."""
         parts = []
         if self.choices:
             parts.append('one of ' + ', '.join(repr(c) for c in self.choices))
@@ -122,8 +122,10 @@ class Param:
 
 
 def descriptor(param: Param) -> ParameterDescriptor:
-    """The ParameterDescriptor of ``param``: description with unit and valid values, type,
-    range, read-only."""
+    """Build the ParameterDescriptor of ``param``.
+
+    Description with unit and valid values, type, range, read-only.
+    """
     unit = f' [{param.unit}]' if param.unit else ''
     valid = f' Valid: {param.valid_text()}.' if (param.choices or param.low is not None
                                                  or param.high is not None
@@ -233,8 +235,9 @@ def declare_parameters(node: Node, table: Sequence[Param]) -> dict[str, Any]:
 
 def resolve_parameters(table: Sequence[Param], given: Mapping[str, Any], *,
                        node: str = 'node') -> dict[str, Any]:
-    """The values a node declaring ``table`` with the overrides ``given`` would get, without
-    rclpy: what the in-process engine uses, so both engines configure the cores alike.
+    """Return the values a node declaring ``table`` with the overrides ``given`` would get.
+
+    Without rclpy: what the in-process engine uses, so both engines configure the cores alike.
 
     Raises
     ------
@@ -266,7 +269,10 @@ def validate_changes(table: Sequence[Param], parameters: Sequence[Parameter]
 
 
 def markdown_table(table: Sequence[Param]) -> str:
-    """The parameters as a Markdown table (name, type, default, unit, valid, description)."""
+    """Render the parameters as a Markdown table.
+
+    Columns: name, type, default, unit, valid, description.
+    """
     rows = ['| parameter | type | default | unit | valid | description |',
             '|---|---|---|---|---|---|']
     for p in table:

@@ -78,8 +78,11 @@ class _Layout:
 
 
 def pad4(data: bytes) -> bytes:
-    """``data`` zero-padded to a multiple of 4 bytes: what a DDS reader receives (Fast DDS
-    transmits whole 4-byte words), so bags hold the same bytes whichever engine wrote them."""
+    """Zero-pad ``data`` to a multiple of 4 bytes.
+
+    That is what a DDS reader receives (Fast DDS transmits whole 4-byte words), so bags hold
+    the same bytes whichever engine wrote them.
+    """
     extra = (-len(data)) % 4
     return data + b'\x00' * extra if extra else data
 
@@ -92,7 +95,7 @@ def _split(stamp_ns: int) -> tuple[int, int]:
 # Orientation at the boundary (the same arithmetic as stewart_model.rotations, scalar form)
 # ---------------------------------------------------------------------------------------------
 def quaternion_xyzw(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """Unit quaternion ``(x, y, z, w)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
+    """Return the unit quaternion ``(x, y, z, w)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)``.
 
     The single-sample conversion at the ROS boundary, used by both the object conversions
     (:func:`stewart_ros.convert.pose_to_msg`) and the encoders here, so the two cannot differ;
@@ -189,8 +192,10 @@ def _leg_state_layout(frame: str) -> tuple[struct.Struct, bytes]:
 
 
 class Legs:
-    """Decoded LegState: ``stamp_ns`` and (6,) arrays ``length_m``, ``velocity_m_s``,
-    ``force_n``."""
+    """Decoded LegState.
+
+    ``stamp_ns`` and (6,) arrays ``length_m``, ``velocity_m_s``, ``force_n``.
+    """
 
     __slots__ = ('stamp_ns', 'length_m', 'velocity_m_s', 'force_n')
 
@@ -230,8 +235,10 @@ def _motion_layout(frame: str) -> tuple[struct.Struct, bytes]:
 
 
 class Motion:
-    """Decoded PlatformMotion in model conventions: ``stamp_ns``, ``pose`` (6,), ``twist``
-    (6,), ``accel`` (6,)."""
+    """Decoded PlatformMotion in model conventions.
+
+    ``stamp_ns``, ``pose`` (6,), ``twist`` (6,), ``accel`` (6,).
+    """
 
     __slots__ = ('stamp_ns', 'pose', 'twist', 'accel')
 

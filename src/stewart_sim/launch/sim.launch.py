@@ -1,5 +1,7 @@
-"""``ros2 launch stewart_sim sim.launch.py scenario:=heave_300mm`` — a scenario for users with a
-real ROS 2 Jazzy install: the same nodes with the same parameters as ``stewart-sim run``.
+"""Launch a scenario: ``ros2 launch stewart_sim sim.launch.py scenario:=heave_300mm``.
+
+For users with a real ROS 2 Jazzy install: the same nodes with the same parameters as
+``stewart-sim run``.
 
 The node list comes from :func:`stewart_sim.engine_dds.node_launches` of the scenario's
 :class:`~stewart_sim.scenario.RunSpec` — the list ``stewart-sim run --engine dds`` starts — so

@@ -1,5 +1,6 @@
-"""The in-process engine: plant, controller and trajectory stepped in one process, in lockstep,
-without DDS — for speed and for studies of many runs.
+"""The in-process engine: plant, controller and trajectory stepped in one process.
+
+In lockstep, without DDS — for speed and for studies of many runs.
 
 It builds the three cores exactly as their nodes do (the same parameter tables, the same
 ``make_*_io`` factories) and drives their message-level adapters (:mod:`stewart_sim.plant_io`,

@@ -1,5 +1,6 @@
-"""The trajectory's side of the ROS contract, without a node — shared by the trajectory node
-(DDS engine) and the in-process engine.
+"""The trajectory's side of the ROS contract, without a node.
+
+Shared by the trajectory node (DDS engine) and the in-process engine.
 
 The demand is a pure function of simulated time, so in lockstep :class:`TrajectoryIO`
 publishes it *ahead*: on the ``/clock`` tick of step k it publishes the demands of every step
@@ -127,7 +128,7 @@ class TrajectoryIO:
         return pose[i], twist[i], accel[i]
 
     def demand(self, step: int) -> Outputs:
-        """The demand of ``step`` (and a status if its state or period says so)."""
+        """Encode the demand of ``step`` (and a status if its state or period says so)."""
         stamp_ns = step * self.config.dt_ns
         pose, twist, accel = self._sample(step)
         out: Outputs = [(TOPIC_DEMAND, wire.encode_motion(stamp_ns, pose, twist, accel,
@@ -153,7 +154,7 @@ class TrajectoryIO:
 
     # -- lockstep -----------------------------------------------------------------------------
     def on_tick(self, stamp_ns: int) -> Outputs:
-        """A ``/clock`` tick: publish every demand up to the look-ahead horizon."""
+        """Handle a ``/clock`` tick: publish every demand up to the look-ahead horizon."""
         if self.profile is None:
             return []
         dt = self.config.dt_ns
@@ -178,7 +179,7 @@ class TrajectoryIO:
 
     # -- realtime -----------------------------------------------------------------------------
     def on_realtime_time(self, stamp_ns: int) -> Outputs:
-        """A realtime timer tick at ``stamp_ns``: the demand for that time, sampled there."""
+        """Handle a realtime timer tick at ``stamp_ns``: sample the demand for that time."""
         if self.profile is None:
             return []
         if self._start_step is None or (self._last_tick is not None
