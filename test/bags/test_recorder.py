@@ -122,7 +122,8 @@ def test_parameter_validation(context: Context, tmp_path: Path) -> None:
     with pytest.raises(ParameterError, match='output: .* exists already'):
         Recorder(context=context, parameter_overrides=[
             Parameter('output', value=str(tmp_path / 'exists'))])
-    with pytest.raises(ParameterError, match="parameter log_time: 'wall' is not valid; valid: one of 'receive', 'header'"):
+    with pytest.raises(ParameterError, match="parameter log_time: 'wall' is not valid; "
+                       "valid: one of 'receive', 'header'"):
         Recorder(context=context, parameter_overrides=[
             Parameter('output', value=str(tmp_path / 'a')), Parameter('log_time', value='wall')])
     with pytest.raises(ParameterError, match='not an absolute topic name'):

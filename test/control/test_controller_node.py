@@ -1,5 +1,6 @@
 """Controller node in-process: lockstep (no timeout, no fallback, stall report), parameters,
-service, bad input, realtime staleness."""
+service, bad input, realtime staleness.
+"""
 from __future__ import annotations
 
 import math
@@ -154,7 +155,8 @@ def test_nan_demand_is_held_and_reported(harness):
 
 def test_missing_demand_is_waited_for_and_reported_never_replaced(context):
     """Lockstep: no timeout and no 'latest demand' fallback; the wait is reported (wall clock)
-    on /lockstep/report naming the trajectory, and the command uses the demand of its step."""
+    on /lockstep/report naming the trajectory, and the command uses the demand of its step.
+    """
     from stewart_interfaces.msg import LockstepReport
     from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
 
@@ -187,7 +189,8 @@ def test_missing_demand_is_waited_for_and_reported_never_replaced(context):
 def test_parameters_validated_and_switched_at_run_time(harness):
     ctrl = harness.controller
     bad_model = ctrl.set_parameters([Parameter('feedforward_model', value='magic')])[0]
-    assert not bad_model.successful and "'none', 'rigid', 'enhanced', 'enhanced_paper', 'exact'" in bad_model.reason
+    assert not bad_model.successful
+    assert "'none', 'rigid', 'enhanced', 'enhanced_paper', 'exact'" in bad_model.reason
     negative = ctrl.set_parameters([Parameter('kp_a_per_m', value=-5.0)])[0]
     assert not negative.successful
     read_only = ctrl.set_parameters([Parameter('timing_mode', value='realtime')])[0]
@@ -247,7 +250,8 @@ def test_realtime_stale_legs_stop_feedback(context):
 
 def test_lockstep_status_does_not_depend_on_the_wall_clock(context):
     """A plant that is late does not change the controller's status (which is recorded): the
-    wait shows only on /lockstep/report, naming the plant."""
+    wait shows only on /lockstep/report, naming the plant.
+    """
     from stewart_interfaces.msg import LockstepReport
     from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
 

@@ -1,6 +1,7 @@
 """Bad configuration, as users give it: every node process and the command line answer with
 one line and a non-zero exit code, never a traceback; an integer for a double works (issue #13,
-defects 3 and 5, and the domain rule of defect 4)."""
+defects 3 and 5, and the domain rule of defect 4).
+"""
 from __future__ import annotations
 
 import os
@@ -63,7 +64,8 @@ def test_bad_parameter_is_one_line_and_exit_code_2(graph_env, package, exe, para
 @pytest.mark.graph
 def test_an_integer_for_a_double_parameter_is_taken(graph_env, tmp_path: Path) -> None:
     """``-p cycles:=2`` reaches rclpy as an INTEGER for a DOUBLE parameter: the node takes it
-    (it used to exit with "expecting type DOUBLE")."""
+    (it used to exit with "expecting type DOUBLE").
+    """
     log = tmp_path / 'trajectory.log'
     proc = start_node('stewart_sim', 'trajectory', [
         '--ros-args', '-p', 'profile:=roll_13deg', '-p', 'cycles:=2', '-p', 'frequency_hz:=1',
@@ -113,7 +115,8 @@ def test_documented_set_example_with_an_integer_runs_on_the_dds_engine(graph_env
                                                                        tmp_path: Path) -> None:
     """``stewart-sim run roll_13deg --set trajectory.cycles=2`` (the documented example, an
     integer for a double) through the node processes; smaller amplitude and a faster roll keep
-    it short."""
+    it short.
+    """
     out = tmp_path / 'cycles'
     proc = stewart_sim('run', 'roll_13deg', '--out', str(out), '--no-analysis',
                        '--set', 'trajectory.cycles=2', '--set', 'trajectory.frequency_hz=0.5',
@@ -130,7 +133,8 @@ def test_documented_set_example_with_an_integer_runs_on_the_dds_engine(graph_env
 
 def test_domain_rule(monkeypatch) -> None:
     """--domain-id wins; else a ROS_DOMAIN_ID the user exported; tools/env.sh's default (marked
-    by STEWART_ENV_DOMAIN_ID) is not a choice: a free domain is taken."""
+    by STEWART_ENV_DOMAIN_ID) is not a choice: a free domain is taken.
+    """
     from stewart_sim.engine_dds import choose_domain
 
     monkeypatch.setenv('ROS_DOMAIN_ID', '17')

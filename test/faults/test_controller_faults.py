@@ -1,6 +1,7 @@
 """The controller's adapter under realtime faults (no DDS): a LegState gap is not a plant reset,
 a plant reset is, the demand stream stopping holds or returns to neutral (issue #13, defect 2's
-spurious "LegState time went back ... controller reset", and the trajectory/plant faults)."""
+spurious "LegState time went back ... controller reset", and the trajectory/plant faults).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -50,7 +51,8 @@ def test_a_legstate_gap_with_commands_without_feedback_is_not_a_reset() -> None:
     """The cause of the spurious resets: while LegState was late (a starved controller), the
     supervisor commanded without feedback stamped *ahead* of the LegStates still queued, and
     each of those then looked like time going back. Now the resumed stream continues the core's
-    clock (an offset) and nothing is reset — integrators keep their value."""
+    clock (an offset) and nothing is reset — integrators keep their value.
+    """
     io, log = make(ki_a_per_m_s=2700.0)
     io.on_realtime_demand(demand(0, 0.01))
     step = 0

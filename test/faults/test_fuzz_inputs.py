@@ -115,7 +115,8 @@ def test_realtime_plant_takes_any_command(items) -> None:
 # ---------------------------------------------------------------------------------- controller
 def motion_bytes(stamp: int, pose, twist, accel, quat=None) -> bytes:
     """PlatformMotion bytes with every field as given, the quaternion too (not normalised:
-    a sender can put anything there)."""
+    a sender can put anything there).
+    """
     from rclpy.serialization import serialize_message
     from stewart_interfaces.msg import PlatformMotion
 
@@ -145,7 +146,8 @@ def legs_bytes(stamp: int, length, velocity, force) -> bytes:
     max_size=25))
 def test_controller_takes_any_demand_and_legstate(items) -> None:
     """Lockstep: every command the controller publishes is finite and within the limit,
-    whatever its inputs (bad ones are replaced by the held demand / the last good legs)."""
+    whatever its inputs (bad ones are replaced by the held demand / the last good legs).
+    """
     io = controller_io()
     dt = io.config.dt_ns
     neutral = PLATFORM.neutral_lengths_m
@@ -265,7 +267,8 @@ def test_model_api_huge_finite_pose_is_a_stewart_error() -> None:
 # ---------------------------------------------------------------------------------- services
 def test_plant_reset_service_refuses_non_finite_and_unreachable_poses() -> None:
     """ResetPlant with NaN, inf, absurd or unreachable poses: refused with a reason, the plant
-    untouched (through the service handler of a node on a private context)."""
+    untouched (through the service handler of a node on a private context).
+    """
     import rclpy
     from rclpy.context import Context
     from stewart_interfaces.srv import ResetPlant

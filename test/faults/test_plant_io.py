@@ -1,6 +1,7 @@
 """The plant's message adapter under faults (no DDS): conflicting commanders, commands in flight
 across a reset, rejected commands reported once per episode, the realtime status (issue #13,
-defects 4, 7 and 8)."""
+defects 4, 7 and 8).
+"""
 from __future__ import annotations
 
 import numpy as np

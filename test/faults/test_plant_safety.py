@@ -1,6 +1,7 @@
 """The plant's own safety (no ROS): the safe action is always applicable, the drive's soft stroke
 limits keep every leg inside its stroke whatever the command, the hand-back after the safe state
-is slew-limited — and none of it changes a normal run (issue #13, defects 1 and 7)."""
+is slew-limited — and none of it changes a normal run (issue #13, defects 1 and 7).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -38,7 +39,8 @@ def test_safe_hold_from_fast_moving_legs_is_limited_slewed_and_never_rejected() 
     """The issue's case: the watchdog trips while the legs move; the unlimited hold law asked
     for -63.5 A / 58.3 A and the plant rejected its own safe action. Now every safe current is
     within the limit, changes by at most hold_slew_a_per_s * dt per step, and the platform is
-    brought to rest near where it was."""
+    brought to rest near where it was.
+    """
     core = make_core()
     i0 = static_currents()
     for _ in range(150):                       # drive the platform up fast (mid-stroke)
@@ -92,7 +94,8 @@ def test_hand_back_after_the_safe_state_is_slew_limited() -> None:
 ])
 def test_in_range_full_current_never_drives_a_leg_past_its_end(name: str, command) -> None:
     """Defect 7: +29.9 A (accepted: within the 30 A limit) drove a leg 11.7 mm past its end.
-    With the drive's soft limits no leg reaches its end stop at all."""
+    With the drive's soft limits no leg reaches its end stop at all.
+    """
     core = make_core()
     if command is None:
         command = static_currents()
@@ -119,7 +122,8 @@ def test_without_soft_limits_the_end_stop_is_hit_hard() -> None:
 
 def test_soft_limits_pass_commands_unchanged_inside_the_envelope() -> None:
     """Bit for bit: a leg well inside its stroke, at speed, gets exactly the commanded current
-    (the array itself), so lockstep runs and the reference bags are unchanged."""
+    (the array itself), so lockstep runs and the reference bags are unchanged.
+    """
     rng = np.random.default_rng(4)
     cfg = SoftLimitConfig()
     for _ in range(2000):
@@ -135,7 +139,8 @@ def test_soft_limits_pass_commands_unchanged_inside_the_envelope() -> None:
                           st.integers(1, 400)), min_size=1, max_size=6))
 def test_any_accepted_command_sequence_keeps_every_leg_in_its_stroke(segments) -> None:
     """Property: whatever accepted currents are held, for however long, no leg leaves its
-    stroke and nothing becomes non-finite."""
+    stroke and nothing becomes non-finite.
+    """
     core = make_core()
     for currents, steps in segments:
         c = np.array(currents)
@@ -148,7 +153,8 @@ def test_any_accepted_command_sequence_keeps_every_leg_in_its_stroke(segments) -
 
 def test_zero_action_disables_the_drive_soft_limits_included() -> None:
     """``zero`` is a disabled drive: the platform sinks onto the lower end stops (documented),
-    the soft limits do not act."""
+    the soft limits do not act.
+    """
     core = make_core(safe_action='zero')
     for _ in range(3000):
         core.step_safe()

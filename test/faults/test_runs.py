@@ -66,7 +66,8 @@ def test_realtime_run_exit_code_agrees_with_its_bag(graph_env, tmp_path: Path) -
     """``--realtime`` on the node processes: exit 0 only when the bag (checked here
     independently of the run's own verdict) and the recorder's counts are within the bounds;
     otherwise exit 3 and the summary names each bound exceeded. Which one depends on the load
-    of the machine; that the answer is honest does not."""
+    of the machine; that the answer is honest does not.
+    """
     out = tmp_path / 'rt'
     proc = stewart_sim('run', 'heave_300mm', '--realtime', '--out', str(out), '--no-analysis',
                        *SHORT, env=graph_env)
@@ -92,7 +93,8 @@ def test_realtime_run_exit_code_agrees_with_its_bag(graph_env, tmp_path: Path) -
 @pytest.mark.slow
 def test_two_runs_on_one_domain_stop_with_a_clear_message(graph_env, tmp_path: Path) -> None:
     """The second run on a domain finds the first's publishers and stops; neither mixes data
-    into the other's bag or runs into its timeout."""
+    into the other's bag or runs into its timeout.
+    """
     domain = str(int(graph_env['ROS_DOMAIN_ID']))
     args = ['run', 'heave_300mm', '--no-analysis', '--domain-id', domain,
             '--set', 'trajectory.final_hold_s=30']
@@ -136,7 +138,8 @@ def test_every_node_exits_0_on_sigint_and_sigterm_while_busy(graph_env, tmp_path
                                                              package: str, exe: str) -> None:
     """A load driver publishes every per-step topic at 1 kHz, so the node is inside a callback
     (often publishing) when the signal lands; each stop must be rc 0, without a traceback, and
-    the recorder must have closed its bag. Stops land at random times, from construction on."""
+    the recorder must have closed its bag. Stops land at random times, from construction on.
+    """
     driver = subprocess.Popen([sys.executable, str(HERE / 'load_driver.py'), '1000'],
                               env=graph_env, stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
@@ -219,7 +222,8 @@ def test_no_packet_leaves_loopback(graph_env, tmp_path: Path) -> None:
 
 def test_every_spawned_process_is_on_localhost(monkeypatch) -> None:
     """What keeps DDS on loopback when no capture tool is present: every process the suite
-    starts gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an explicit domain."""
+    starts gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an explicit domain.
+    """
     from stewart_sim.procs import ros_environment
 
     monkeypatch.delenv('ROS_AUTOMATIC_DISCOVERY_RANGE', raising=False)

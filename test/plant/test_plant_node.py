@@ -1,5 +1,6 @@
 """Plant node in-process: lockstep protocol (start gate, no wall-clock fallback, end time,
-recorder window, stall report), rejection, realtime watchdog, reset, markers."""
+recorder window, stall report), rejection, realtime watchdog, reset, markers.
+"""
 from __future__ import annotations
 
 import subprocess
@@ -107,7 +108,8 @@ def test_lockstep_steps_exactly_once_per_matching_command(harness) -> None:
 
 def test_monitor_rate_decimates_only_the_monitoring_topics(harness) -> None:
     """monitor_rate_hz 250 at 1 kHz: JointState and true motion every 4th step, LegState and
-    /clock every step (the control loop never loses a sample)."""
+    /clock every step (the control loop never loses a sample).
+    """
     make_plant(harness, monitor_rate_hz=250.0)
     probe = harness.add(Probe(harness.context))
     assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
@@ -144,7 +146,8 @@ def test_invalid_commands_are_rejected_not_integrated(harness, bad) -> None:
 
 def test_lockstep_waits_for_a_late_command_and_reports_it_never_trips(harness) -> None:
     """No wall-clock fallback in lockstep: a missing command is waited for (the watchdog is a
-    realtime feature) and reported on /lockstep/report naming the topic and the peer."""
+    realtime feature) and reported on /lockstep/report naming the topic and the peer.
+    """
     from stewart_interfaces.msg import LockstepReport
     from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
 

@@ -55,7 +55,8 @@ _DEMAND_BOUNDS = (1.0e3, 1.0e4, 1.0e6)
 
 def _plausible(bounds: Tuple[float, float, float], *arrays: np.ndarray) -> bool:
     """No finite value of ``arrays[i]`` beyond ``bounds[i]`` (NaN and inf pass: the core
-    checks finiteness)."""
+    checks finiteness).
+    """
     for bound, a in zip(bounds, arrays):
         for x in a.tolist():          # floats: ~1 us for a step's 18 values
             if bound < abs(x) < math.inf:
@@ -337,7 +338,8 @@ class ControllerIO:
     def set_demand_source(self, source: str) -> Optional[bytes]:
         """Realtime: where the demand comes from — ``stream``, ``hold`` (the last demand at
         rest) or ``neutral`` (a smooth return from it to the neutral pose, starting now).
-        Returns the status that reports a change (None if none)."""
+        Returns the status that reports a change (None if none).
+        """
         if source == self.demand_source:
             return None
         self.demand_source = source

@@ -115,7 +115,8 @@ CONFIG_PARAMETERS: Tuple[str, ...] = (
 
 def config_parameters(defaults: ControllerConfig) -> Tuple[Param, ...]:
     """The run-time settable controller parameters, defaults from ``defaults`` (gains from the
-    platform file's ``control`` group)."""
+    platform file's ``control`` group).
+    """
     d = defaults
     big = 1.0e6
 

@@ -59,7 +59,8 @@ REALTIME_CONFLICT_GRACE_S = 25.0
 def parse_subscriber_counts(entries: Iterable[str], name: str = 'wait_for_subscribers'
                             ) -> dict[str, int | frozenset[str]]:
     """Parse ``['/topic=N' | '/topic=node+node', ...]`` into ``{topic: N or node names}``;
-    ParameterError names a bad entry."""
+    ParameterError names a bad entry.
+    """
     out: dict[str, int | frozenset[str]] = {}
     for entry in entries:
         if not entry:
@@ -263,7 +264,8 @@ class ConflictWatch:
 
 def conflict_grace_s(timing_mode: str) -> float:
     """How long a graph excess must last to be a conflict: at once in lockstep (a peer is not
-    restarted there), :data:`REALTIME_CONFLICT_GRACE_S` in realtime (:class:`ConflictWatch`)."""
+    restarted there), :data:`REALTIME_CONFLICT_GRACE_S` in realtime (:class:`ConflictWatch`).
+    """
     return REALTIME_CONFLICT_GRACE_S if timing_mode == 'realtime' else 0.0
 
 

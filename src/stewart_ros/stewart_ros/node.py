@@ -36,8 +36,8 @@ from rclpy.node import Node
 
 from stewart_model.errors import StewartError
 
-__all__ = ['spin', 'run_node', 'log_to', 'executor_kind', 'EXECUTORS', 'CONFIGURATION_ERRORS', 'EXIT_OK',
-           'EXIT_BAD_CONFIGURATION']
+__all__ = ['spin', 'run_node', 'log_to', 'executor_kind', 'EXECUTORS', 'CONFIGURATION_ERRORS',
+           'EXIT_OK', 'EXIT_BAD_CONFIGURATION']
 
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2

@@ -153,7 +153,8 @@ def _stamp(msg: Any) -> int:
 
 def _dedupe(stamps: list[int]) -> NDArray[np.int64]:
     """Indices keeping the last message of each stamp (the plant re-publishes while waiting),
-    sorted by stamp."""
+    sorted by stamp.
+    """
     last: dict[int, int] = {}
     for i, s in enumerate(stamps):
         last[s] = i

@@ -464,7 +464,8 @@ class RecoveryReport:
     @property
     def missing_s(self) -> float | None:
         """Log time between the last message recovered and the run's planned end (s): what
-        the killed writer had not yet put on disk; None when the end is not known."""
+        the killed writer had not yet put on disk; None when the end is not known.
+        """
         if self.planned_end_ns is None or not self.message_count:
             return None
         return max(0.0, (self.planned_end_ns - self.last_ns) * 1e-9)
@@ -811,5 +812,6 @@ def compare_bags_exact(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[s
 
 def _sorted_stable(messages: list[tuple[int, bytes]]) -> list[tuple[int, bytes]]:
     """Messages in log-time order, keeping the written order of equal times (a reader merging
-    chunks may hand equal times of one topic back in either order)."""
+    chunks may hand equal times of one topic back in either order).
+    """
     return [m for _, m in sorted(enumerate(messages), key=lambda im: (im[1][0], im[0]))]

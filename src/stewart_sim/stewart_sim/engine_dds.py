@@ -271,7 +271,8 @@ def _check_alive(procs: list[NodeProcess]) -> None:
 
 class _Checks:
     """What both watch loops check every turn: processes, FAILED reports, a refused profile,
-    and (every :data:`CONFLICT_CHECK_S`) a second publisher on the domain."""
+    and (every :data:`CONFLICT_CHECK_S`) a second publisher on the domain.
+    """
 
     def __init__(self, procs: list[NodeProcess], monitor: _Monitor) -> None:
         self.procs, self.monitor = procs, monitor

@@ -167,8 +167,8 @@ def drive_soft_limit(currents_a: Array, lengths_m: Array, rates_m_s: Array, min_
     cur = currents_a.tolist()
     # Every step: the bound per leg in floats (a few µs); numpy only when a leg is limited.
     near = False
-    for i, l, v in zip(cur, lengths_m.tolist(), rates_m_s.tolist()):
-        d_up, d_lo = s_max - l, l - s_min
+    for i, length, v in zip(cur, lengths_m.tolist(), rates_m_s.tolist()):
+        d_up, d_lo = s_max - length, length - s_min
         if d_up <= 0.0 or d_lo <= 0.0:
             near = True
             break
@@ -299,7 +299,8 @@ class PlantCore:
     @property
     def safe_limit_a(self) -> float:
         """Largest current magnitude the safe action uses (A): the drive's limit, and never
-        beyond what a command may ask (so the plant cannot reject its own safe action)."""
+        beyond what a command may ask (so the plant cannot reject its own safe action).
+        """
         return min(self._current_limit_a, self.safety.max_command_current_a)
 
     def safe_currents(self) -> Array:
@@ -335,7 +336,8 @@ class PlantCore:
 
     def clear_hold(self) -> None:
         """Forget the held lengths and hand back to commands with a bounded current slew
-        (leaving the safe state)."""
+        (leaving the safe state).
+        """
         self._hold_lengths_m = None
         self._transfer = True
 
@@ -358,7 +360,8 @@ class PlantCore:
 
     def step_safe(self) -> Measurement:
         """Integrate one step with the safe action (always applicable: within the drive's
-        limit, slew-limited; ``zero`` disables the drive, soft limits included)."""
+        limit, slew-limited; ``zero`` disables the drive, soft limits included).
+        """
         soft = self.safety.soft_limits
         if self.safety.safe_action == 'zero':
             soft = replace(soft, enabled=False)

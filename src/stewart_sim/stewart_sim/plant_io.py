@@ -271,7 +271,8 @@ class PlantIO:
     # -- commands ---------------------------------------------------------------------------
     def decode_command(self, data: bytes) -> wire.Currents | None:
         """Decode and validate a command; on failure report it (once per episode) and return
-        None. The step number is not checked here."""
+        None. The step number is not checked here.
+        """
         try:
             cmd = wire.decode_currents(data)
         except wire.WireError as err:
@@ -285,7 +286,8 @@ class PlantIO:
 
     def _reject(self, key: str, text: str) -> None:
         """Count a rejected command; log it and flag a status only at the start of an
-        episode (an episode ends with the next applied command)."""
+        episode (an episode ends with the next applied command).
+        """
         self.rejected += 1
         self.new_rejection = self.event(key, text, 'error')
 

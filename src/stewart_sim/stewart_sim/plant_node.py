@@ -14,9 +14,10 @@ in-process engine writes), this node decides *when* to step and publishes. Two t
     acknowledgements so no message can be lost under load. At ``end_time_s`` the run is
     finished (status ``finished``); further commands are ignored.
 ``realtime``
-    Once its start gate is open (the same ``wait_for_subscribers`` entries) steps on the wall clock at ``rate_hz`` with a zero-order hold of the
-    latest valid command, like a real machine; a watchdog (wall clock) puts the plant in the safe state when no fresh
-    valid command has arrived within ``watchdog_timeout_s``. Simulated time starts with the
+    Once its start gate is open (the same ``wait_for_subscribers`` entries) steps on the wall
+    clock at ``rate_hz`` with a zero-order hold of the latest valid command, like a real
+    machine; a watchdog (wall clock) puts the plant in the safe state when no fresh valid
+    command has arrived within ``watchdog_timeout_s``. Simulated time starts with the
     first valid command (before it the plant holds step 0), so a run's ``end_time_s`` counts
     from the moment every node is ready. The safe action is always
     applicable (within the current limit, slew-limited), so the plant never stops stepping; a
@@ -60,10 +61,10 @@ from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReport
                                   conflict_grace_s, parse_subscriber_counts)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters, validate_changes
-from stewart_ros.topics import (QOS_PROGRESS, message_class, QOS_STREAM_REALTIME_READER, SERVICE_RESET_PLANT,
+from stewart_ros.topics import (QOS_PROGRESS, QOS_STREAM_REALTIME_READER, SERVICE_RESET_PLANT,
                                 SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CURRENTS, TOPIC_JOINT_STATES,
                                 TOPIC_LEG_STATE, TOPIC_MARKERS, TOPIC_PLANT_STATUS,
-                                TOPIC_RECORDER_PROGRESS, TOPIC_TRUE_MOTION)
+                                TOPIC_RECORDER_PROGRESS, TOPIC_TRUE_MOTION, message_class)
 from stewart_sim.plant_core import (SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig,
                                     SoftLimitConfig)
 from stewart_sim.plant_io import PlantIO, PlantIOConfig

@@ -62,7 +62,7 @@ class ReplayConfig:
 
 
 def qos_profile_for(offered: tuple[Any, ...], min_depth: int) -> QoSProfile:
-    """rclpy QoS from the recorded offered profiles (rosbags ``Qos``); QOS_STREAM if none.
+    """Rclpy QoS from the recorded offered profiles (rosbags ``Qos``); QOS_STREAM if none.
 
     Several publishers: reliable only if all were, transient-local only if all were (what a
     subscriber of the recording could rely on).
@@ -249,8 +249,6 @@ class Replay(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Play the bag; exit 0 when done (unless loop), 2 on bad parameters, 1 on a failed replay."""
-    import stewart_ros.startup
-
     rclpy.init(args=args)
     stewart_ros.startup.started()
     node = None

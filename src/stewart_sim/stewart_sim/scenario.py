@@ -218,7 +218,8 @@ def parse_override(item: str, sections: Sequence[str] = SECTIONS) -> tuple[str, 
 
 def apply_overrides(sections: dict[str, dict[str, Any]], overrides: Sequence[str]) -> None:
     """Apply ``--set`` items to the parameter sections (and ``verdict.KEY`` to the verdict
-    section, when ``sections`` has one)."""
+    section, when ``sections`` has one).
+    """
     names = tuple(sections)
     for item in overrides:
         node, name, value = parse_override(item, names)
