@@ -9,6 +9,7 @@ one run folder and prints where they are.
 
 ``stewart-sim sweep`` runs the scenarios for every feedforward model and compensation setting
 (in-process by default) and writes the comparison table and figures.
+``stewart-sim perturb`` draws an as-built platform file (:mod:`stewart_sim.perturb_cli`).
 ``stewart-sim analyse BAG`` is the bag analysis (same as ``ros2 run stewart_sim analyse``).
 ``stewart-sim demo`` exchanges every project message and service between two processes.
 """
@@ -329,6 +330,10 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument('--update-readme', metavar='README',
                        help='with --update-docs: rewrite the Results section of README')
     sweep.set_defaults(func=_cmd_sweep)
+    # Sub-commands with a module of their own (each adds its parser and its dispatch).
+    from stewart_sim import perturb_cli
+    for command in (perturb_cli,):
+        command.add_parser(sub, _Formatter)
     sub.add_parser('analyse', help='analyse a bag (`stewart-sim analyse --help` for options; '
                    'same as `ros2 run stewart_sim analyse`)', add_help=False)
     demo = sub.add_parser('demo', formatter_class=_Formatter,
