@@ -10,7 +10,7 @@ __all__ = [
     'TOPIC_DEMAND', 'TOPIC_TRUE_MOTION', 'TOPIC_LEG_STATE', 'TOPIC_JOINT_STATES',
     'TOPIC_DEMAND_JOINT_STATES', 'TOPIC_CURRENTS', 'TOPIC_POSE_ESTIMATE', 'TOPIC_CONTROLLER_STATUS',
     'TOPIC_PLANT_STATUS', 'TOPIC_TRAJECTORY_STATUS', 'TOPIC_MARKERS', 'TOPIC_CLOCK',
-    'TOPIC_LOCKSTEP_REPORT', 'TOPIC_RECORDER_PROGRESS',
+    'TOPIC_LOCKSTEP_REPORT', 'TOPIC_RECORDER_PROGRESS', 'TOPIC_TRACKER_POSE',
     'SERVICE_RESET_PLANT', 'SERVICE_SET_FEEDFORWARD_MODEL',
     'STREAM_DEPTH', 'STATUS_DEPTH', 'LOOKAHEAD_STEPS', 'RECORDER_WINDOW_STEPS',
     'RECORDER_ACK_EVERY_STEPS', 'LEG_JOINT_NAMES', 'WORLD_FRAME',
@@ -31,6 +31,7 @@ TOPIC_PLANT_STATUS = '/plant/status'               # PlantStatus
 TOPIC_TRAJECTORY_STATUS = '/trajectory/status'     # TrajectoryStatus
 TOPIC_MARKERS = '/plant/markers'                   # visualization_msgs/MarkerArray
 TOPIC_CLOCK = '/clock'                             # rosgraph_msgs/Clock, plant
+TOPIC_TRACKER_POSE = '/tracker/pose'               # PoseWithCovarianceStamped, plant's tracker
 TOPIC_LOCKSTEP_REPORT = '/lockstep/report'         # LockstepReport, every lockstep node (wall clock)
 TOPIC_RECORDER_PROGRESS = '/recorder/progress'     # rosgraph_msgs/Clock, recorder -> plant (acks)
 

@@ -28,7 +28,7 @@ from .names import *  # noqa: F401,F403 - the names are part of this module's AP
 from .names import (STATUS_DEPTH, STREAM_DEPTH, TOPIC_CLOCK, TOPIC_CONTROLLER_STATUS,
                     TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_DEMAND_JOINT_STATES, TOPIC_JOINT_STATES,
                     TOPIC_LEG_STATE, TOPIC_MARKERS, TOPIC_PLANT_STATUS, TOPIC_POSE_ESTIMATE,
-                    TOPIC_TRAJECTORY_STATUS, TOPIC_TRUE_MOTION)
+                    TOPIC_TRACKER_POSE, TOPIC_TRAJECTORY_STATUS, TOPIC_TRUE_MOTION)
 from .names import __all__ as _names
 
 __all__ = [*_names, 'QOS_STREAM', 'QOS_STREAM_REALTIME_READER', 'QOS_STATUS', 'QOS_CLOCK',
@@ -80,7 +80,8 @@ class TopicSpec:
         What the publisher offers (the recorder stores it in the bag's metadata).
     role : str
         ``loop`` (every step, the control loop), ``monitor`` (at ``monitor_rate_hz``),
-        ``status`` (on events and at a status period), ``display`` (markers), ``clock``.
+        ``status`` (on events and at a status period), ``display`` (markers), ``clock``,
+        ``sensor`` (an optional external sensor: recorded when it is switched on).
     """
 
     msgtype: str
@@ -111,6 +112,9 @@ SUITE_TOPICS: dict[str, TopicSpec] = {
                                        QOS_STATUS, 'status'),
     TOPIC_MARKERS: TopicSpec('visualization_msgs/msg/MarkerArray', 'plant', QOS_DISPLAY,
                              'display'),
+    # The simulated pose tracker (plant parameter tracker_rate_hz > 0; stewart_sim.tracker).
+    TOPIC_TRACKER_POSE: TopicSpec('geometry_msgs/msg/PoseWithCovarianceStamped', 'plant',
+                                  QOS_STREAM, 'sensor'),
 }
 
 LOOP_TOPICS = tuple(t for t, s in SUITE_TOPICS.items() if s.role == 'loop')

@@ -8,6 +8,7 @@ publishes exactly what the in-process engine writes into its bag:
 * every step: ``/legs/state`` and ``/clock``;
 * every ``monitor_every`` steps: ``/joint_states`` and ``/platform/true_motion``;
 * every ``marker_every`` steps: ``/plant/markers``;
+* with a tracker (:mod:`stewart_sim.tracker`), every ``tracker.every`` steps: ``/tracker/pose``;
 * ``/plant/status`` at the status period of simulated time and on events (a rejected command,
   entering or leaving an end stop, the end of the run) — in lockstep a function of the
   simulation only; realtime adds its wall-clock rate and jitter.
@@ -21,7 +22,7 @@ further command.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, List, Tuple
+from typing import TYPE_CHECKING, Callable, List, Optional, Tuple
 
 import numpy as np
 from geometry_msgs.msg import Point
@@ -31,9 +32,12 @@ from stewart_interfaces.msg import PlantStatus
 from stewart_ros import convert, wire
 from stewart_ros.types import canonical_cdr
 from stewart_ros.topics import (TOPIC_CLOCK, TOPIC_JOINT_STATES, TOPIC_LEG_STATE,
-                                TOPIC_MARKERS, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION,
-                                WORLD_FRAME)
+                                TOPIC_MARKERS, TOPIC_PLANT_STATUS, TOPIC_TRACKER_POSE,
+                                TOPIC_TRUE_MOTION, WORLD_FRAME)
 from stewart_sim.plant_core import PlantCore
+
+if TYPE_CHECKING:
+    from stewart_sim.tracker import PoseTracker
 
 __all__ = ['PlantIO', 'PlantIOConfig', 'Outputs', 'MODE_NAMES']
 
@@ -70,8 +74,11 @@ class PlantIOConfig:
 class PlantIO:
     """Messages of the plant at each step (see the module docstring)."""
 
-    def __init__(self, core: PlantCore, config: PlantIOConfig, log: Log) -> None:
+    def __init__(self, core: PlantCore, config: PlantIOConfig, log: Log,
+                 tracker: Optional['PoseTracker'] = None) -> None:
         self.core = core
+        #: The simulated pose tracker (None: no /tracker/pose).
+        self.tracker = tracker
         self.config = config
         self._log = log
         self._dt_ns = int(round(core.dt_s * 1e9))
@@ -160,6 +167,9 @@ class PlantIO:
                                                                    out.accel, self._z0)))
         if k % cfg.marker_every == 0 and TOPIC_MARKERS not in skip:
             msgs.append((TOPIC_MARKERS, canonical_cdr(self.markers())))
+        tracker = self.tracker
+        if tracker is not None and k % tracker.every == 0 and TOPIC_TRACKER_POSE not in skip:
+            msgs.append((TOPIC_TRACKER_POSE, tracker.message(stamp, self.core.outputs.pose)))
         on_stop = bool(np.any(self.core.outputs.end_stop_force_n != 0.0))
         if on_stop != self._on_stop:
             self._on_stop = on_stop

@@ -50,16 +50,18 @@ from stewart_ros.params import Param, declare_parameters, validate_changes
 from stewart_ros.topics import (QOS_PROGRESS, message_class, QOS_STREAM_REALTIME_READER, SERVICE_RESET_PLANT,
                                 SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CURRENTS, TOPIC_JOINT_STATES,
                                 TOPIC_LEG_STATE, TOPIC_MARKERS, TOPIC_PLANT_STATUS,
-                                TOPIC_RECORDER_PROGRESS, TOPIC_TRUE_MOTION)
+                                TOPIC_RECORDER_PROGRESS, TOPIC_TRACKER_POSE, TOPIC_TRUE_MOTION)
 from stewart_sim.plant_core import SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig
 from stewart_sim.plant_io import PlantIO, PlantIOConfig
+from stewart_sim.tracker import PoseTracker, TrackerConfig
 
-__all__ = ['PlantNode', 'PlantNodeConfig', 'PARAMETERS', 'TIMING_MODES', 'make_plant_io',
-           'plant_config', 'main']
+__all__ = ['PlantNode', 'PlantNodeConfig', 'PARAMETERS', 'TIMING_MODES', 'INITIAL_STATES',
+           'make_plant_io', 'plant_config', 'start_pose', 'main']
 
 TIMING_MODES = ('lockstep', 'realtime')
+INITIAL_STATES = ('rest', 'equilibrium')
 PUBLISHED_TOPICS = (TOPIC_CLOCK, TOPIC_LEG_STATE, TOPIC_JOINT_STATES, TOPIC_TRUE_MOTION,
-                    TOPIC_MARKERS, TOPIC_PLANT_STATUS)
+                    TOPIC_MARKERS, TOPIC_PLANT_STATUS, TOPIC_TRACKER_POSE)
 
 #: Every parameter of the node: name, default, unit, description, valid values.
 PARAMETERS = (
@@ -105,6 +107,22 @@ PARAMETERS = (
     Param('realtime_priority', 0, '1', 'realtime: SCHED_FIFO priority (1-99) of the stepping '
           'thread, as ros2_control does for its loop; 0 = normal scheduling; refused -> a '
           'warning', 0, 99),
+    # Start in equilibrium and the simulated pose tracker (issue #12; stewart_sim.tracker).
+    Param('initial_state', 'rest', '', 'rest: start at rest at initial_pose; equilibrium: start '
+          "at rest where the controller's servo settles for the demand initial_pose (the legs at "
+          "the lengths the controller's platform, equilibrium_params_file, gives it)",
+          choices=INITIAL_STATES),
+    Param('equilibrium_params_file', '', '', 'initial_state equilibrium: platform YAML the '
+          'controller servos with (its kinematics and encoder offsets; stewart-sim run passes '
+          "the controller's); empty = the plant's own (then equilibrium = initial_pose)"),
+    Param('tracker_rate_hz', 0.0, 'Hz', 'simulated pose tracker on /tracker/pose: rate in '
+          'simulated time (every round(rate_hz / tracker_rate_hz) steps); 0 = no tracker',
+          0.0, 1.0e5),
+    Param('tracker_noise_m', 0.0, 'm', 'tracker position noise per world axis (standard '
+          'deviation)', 0.0, 0.01),
+    Param('tracker_noise_rad', 0.0, 'rad', 'tracker orientation noise: a small rotation about '
+          'each world axis (standard deviation); the tracker draws from its own stream of seed',
+          0.0, 0.1),
 )
 
 
@@ -134,6 +152,11 @@ class PlantNodeConfig:
     safe_action: str
     status_rate_hz: float
     realtime_priority: int
+    initial_state: str = 'rest'
+    equilibrium_params_file: str = ''
+    tracker_rate_hz: float = 0.0
+    tracker_noise_m: float = 0.0
+    tracker_noise_rad: float = 0.0
 
 
 def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
@@ -149,6 +172,31 @@ def _every(rate_hz: float, step_rate_hz: float) -> int:
     return 1 if rate_hz <= 0.0 else max(1, int(round(step_rate_hz / rate_hz)))
 
 
+def start_pose(cfg: PlantNodeConfig, platform: Any) -> tuple[float, ...]:
+    """The pose the plant starts at (at rest).
+
+    ``rest``: ``initial_pose``. ``equilibrium``: where the closed loop settles for the demand
+    ``initial_pose`` -- the controller's PID has integral action, so it drives its length
+    estimate (encoder reading minus *its* offsets) to *its* inverse kinematics of the demand
+    whatever the load; the true legs then have ``l = IK_ctrl(q) + o_ctrl - o_plant`` and the
+    platform sits at ``FK_plant(l)`` (:func:`stewart_model.asbuilt.static_pose_error`). With
+    the same platform on both sides that is ``initial_pose`` itself.
+    """
+    if cfg.initial_state == 'rest':
+        return cfg.initial_pose
+    from stewart_model.asbuilt import static_pose_error
+
+    controller = (build_platform(load_params(cfg.equilibrium_params_file))
+                  if cfg.equilibrium_params_file else platform)
+    demand = np.asarray(cfg.initial_pose, dtype=float)
+    try:
+        error = static_pose_error(platform, controller, demand)
+    except StewartError as err:
+        raise StewartError(f'initial_state equilibrium: no equilibrium pose for the demand '
+                           f'{demand.tolist()}: {err}') from None
+    return tuple(float(x) for x in demand + error)
+
+
 def make_plant_io(cfg: PlantNodeConfig, log: Any) -> PlantIO:
     """Build the plant core and its messages from the config (the one place both engines do)."""
     params = load_params(cfg.params_file or default_params_path())
@@ -162,14 +210,19 @@ def make_plant_io(cfg: PlantNodeConfig, log: Any) -> PlantIO:
                             safe_action=cfg.safe_action,
                             hold_kp_a_per_m=params.control.kp_a_per_m,
                             hold_kd_a_s_per_m=params.control.kd_a_s_per_m),
-        initial_pose=cfg.initial_pose)
+        initial_pose=start_pose(cfg, platform))
     io_cfg = PlantIOConfig(
         timing_mode=cfg.timing_mode, monitor_every=_every(cfg.monitor_rate_hz, cfg.rate_hz),
         marker_every=_every(cfg.marker_rate_hz, cfg.rate_hz),
         status_every=max(1, int(round(cfg.status_period_s * cfg.rate_hz))),
         end_step=int(round(cfg.end_time_s * cfg.rate_hz)) if cfg.timing_mode == 'lockstep'
         else 0)
-    return PlantIO(core, io_cfg, log)
+    tracker = None
+    if cfg.tracker_rate_hz > 0.0:
+        tracker = PoseTracker(TrackerConfig(cfg.tracker_rate_hz, cfg.tracker_noise_m,
+                                            cfg.tracker_noise_rad, cfg.seed), cfg.rate_hz,
+                              platform.neutral_height_m)
+    return PlantIO(core, io_cfg, log, tracker)
 
 
 class PlantNode(Node):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -26,7 +27,8 @@ from stewart_model.errors import ParameterError, StewartError
 from stewart_ros.params import resolve_parameters
 from stewart_ros.topics import (DEFAULT_RECORDED_TOPICS, RECORDER_ACK_EVERY_STEPS,
                                 RECORDER_WINDOW_STEPS, SUITE_TOPICS, TOPIC_CLOCK,
-                                TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_LEG_STATE)
+                                TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_LEG_STATE,
+                                TOPIC_TRACKER_POSE)
 
 __all__ = ['ENGINES', 'TIMING_MODES', 'NODES', 'RunSpec', 'RunError', 'ScenarioError',
            'DEFAULT_TIMEOUT_S', 'DEFAULT_STALL_ABORT_S', 'load_scenarios',
@@ -149,6 +151,9 @@ def load_scenarios(path: Path | None = None) -> dict[str, dict[str, Any]]:
     return data
 
 
+_EXPONENT_FLOAT = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+')
+
+
 def parse_override(item: str, sections: Sequence[str] = SECTIONS) -> tuple[str, str, Any]:
     """``NODE.PARAM=VALUE`` -> (node, param, value); the value is read as YAML.
 
@@ -167,6 +172,8 @@ def parse_override(item: str, sections: Sequence[str] = SECTIONS) -> tuple[str, 
     except yaml.YAMLError as err:
         first = str(err).splitlines()[0]
         raise ScenarioError(f'--set {item!r}: {raw!r} is not a valid value ({first})') from None
+    if isinstance(value, str) and _EXPONENT_FLOAT.fullmatch(raw.strip()):
+        value = float(raw)      # YAML 1.1 reads 5e-5 (no dot) as a string; a number is meant
     return node, name, value
 
 
@@ -201,14 +208,26 @@ def _typed(values: Mapping[str, Any], given: Mapping[str, Any]) -> dict[str, Any
     return {k: (values[k] if k in values else v) for k, v in given.items()}
 
 
-def _profile_duration_s(trajectory: Mapping[str, Any]) -> float:
+def _profile(trajectory: Mapping[str, Any]) -> Any:
+    """The checked profile the trajectory node would stream."""
     from stewart_sim.trajectory_node import PARAMETERS, make_trajectory_io, trajectory_config
 
     cfg = trajectory_config(resolve_parameters(PARAMETERS, trajectory, node='trajectory'))
     io = make_trajectory_io(cfg, lambda level, text: None)
     if io.profile is None:
         raise ScenarioError(f'trajectory refused the profile: {io.message}')
-    return float(io.profile.duration_s)
+    return io.profile
+
+
+def _profile_duration_s(trajectory: Mapping[str, Any]) -> float:
+    return float(_profile(trajectory).duration_s)
+
+
+def _number(value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return 0.0      # not a number: the parameter validation names it
 
 
 def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False,
@@ -256,6 +275,14 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     if record_topics is not None:
         rec['topics'] = list(record_topics)
     rec.setdefault('topics', list(DEFAULT_RECORDED_TOPICS))
+    plant = sections['plant']
+    if (record_topics is None and _number(plant.get('tracker_rate_hz', 0.0)) > 0.0
+            and TOPIC_TRACKER_POSE not in rec['topics']):
+        rec['topics'] = [*rec['topics'], TOPIC_TRACKER_POSE]   # a tracker on is recorded
+    if plant.get('initial_state') == 'equilibrium':
+        # Equilibrium under the controller's servo: the plant needs the controller's platform.
+        plant.setdefault('equilibrium_params_file', sections['controller'].get('params_file')
+                         or str(default_params_path()))
     if record_rate_hz > 0:
         rec['max_rate_hz'] = float(record_rate_hz)
     rec.setdefault('log_time', 'header')  # bag log times = sim stamps: reproducible bags
@@ -268,6 +295,10 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     sections['controller'].setdefault('control_rate_hz', rate)
     recorded = tuple(rec['topics'])
     end_time_s = 0.0
+    if sections['plant'].get('initial_state') == 'equilibrium':
+        # The demand the plant starts in equilibrium under: the profile's first (default).
+        sections['plant'].setdefault('initial_pose', [float(x) for x in _profile(
+            sections['trajectory']).pose_derivatives(0.0)[0]])
     if mode == 'lockstep':
         settle = float(spec.get('settle_s', DEFAULT_SETTLE_S))
         duration = _profile_duration_s(sections['trajectory'])
