@@ -11,14 +11,26 @@ Demanded and true motion are aligned by header stamp (exact matches; linear inte
 the true motion onto the demand stamps when stamps differ, as in realtime mode).
 
 * tracking error ``e_j = true_j - demand_j`` (angles wrapped to (-pi, pi]); RMS and max |e_j|.
-* excursion of a signal: its value minus its first value.
+* motion start: the first aligned sample whose demand differs from the first demand (the end
+  of the profile's ``start_delay_s`` hold); the **settled pose** is the true pose of the sample
+  before it (the last one of the hold, the demand still at its first value). With no hold
+  (the demand moves from its first sample) the first sample is the reference
+  (``settled_reference`` false).
+* static offset of DOF j: settled true pose minus the demand there (``static_offset``): what
+  a kinematic error does with the platform at rest, reported apart from the coupling.
+* excursion of a demand: its value minus its first value; of the true motion: its value minus
+  the settled pose, from the motion start on (so neither the static offset nor the start
+  transient in the hold, e.g. a plant starting at rest away from its equilibrium, counts).
 * demanded DOFs: those whose demanded peak-to-peak exceeds a threshold (1 mm, 0.1 deg).
 * amplitude ``A_j`` of a demanded DOF: peak |demanded excursion|; the main demanded DOF is the
   one with the largest ``A_j / threshold_j``.
-* coupled motion of an undemanded DOF k: ``C_k`` = peak |true excursion_k|. ``coupled %`` =
-  ``C_k / A_ref x 100`` with ``A_ref`` the largest amplitude of a demanded DOF of the same kind
-  (linear with linear, angular with angular); null when no DOF of that kind is demanded. The
-  cross-kind ratio to the main DOF is given as mm/deg (e.g. sway per degree of roll) or deg/mm.
+* coupled motion of an undemanded DOF k: ``C_k`` = peak |true excursion_k| (``peak_excursion``).
+  ``coupled %`` = ``C_k / A_ref x 100`` (``percent``) with ``A_ref`` the largest amplitude of a
+  demanded DOF of the same kind (linear with linear, angular with angular); null when no DOF of
+  that kind is demanded. The cross-kind ratio to the main DOF is given as mm/deg (e.g. sway per
+  degree of roll) or deg/mm. The measure before issue #12, peak |true - true[0]| over the whole
+  bag (static offset and start transient included), is kept as ``peak_from_first_sample`` and
+  ``percent_from_first_sample``.
 * currents: per leg RMS of the feedforward, feedback and total current; peak |total current|;
   peak |leg force| (LegState.force_n).
 * saturation events: rising edges of ``ActuatorCurrents.saturated`` per leg; saturated steps:
@@ -316,6 +328,20 @@ def _rising_edges(flags: NDArray[np.bool_]) -> NDArray[np.int64]:
     return np.sum(flags & ~prev, axis=0).astype(np.int64)
 
 
+def _settled_index(demand: Array, tol: float = 1e-12) -> tuple[int, bool]:
+    """(index of the settled pose, whether the demand moves at all).
+
+    The settled pose is the last sample before the demand leaves its first value by more than
+    ``tol`` (m or rad); 0 when the demand moves from its first sample or never moves.
+    """
+    if len(demand) < 2:
+        return 0, False
+    moved = np.nonzero(np.any(np.abs(demand - demand[0]) > tol, axis=1))[0]
+    if len(moved) == 0:
+        return 0, False
+    return int(moved[0]) - 1, True
+
+
 def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
                     threshold_rad: float = DEFAULT_THRESHOLD_RAD) -> dict[str, Any]:
     """Compute the metrics of a run (definitions in the module docstring).
@@ -357,16 +383,33 @@ def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
 
     # coupling ------------------------------------------------------------------------------
     thresholds = np.array([threshold_m] * 3 + [threshold_rad] * 3)
+    settled, moves = _settled_index(dem)
     if len(dem):
         dem_exc = dem - dem[0]
-        tru_exc = tru - tru[0]
-        tru_exc[:, 3:] = _wrap(tru_exc[:, 3:])
         dem_exc[:, 3:] = _wrap(dem_exc[:, 3:])
+        tru_exc = tru[settled:] - tru[settled]
+        tru_exc[:, 3:] = _wrap(tru_exc[:, 3:])
+        first_exc = tru - tru[0]
+        first_exc[:, 3:] = _wrap(first_exc[:, 3:])
+        offset = tru[settled] - dem[settled]
+        offset[3:] = _wrap(offset[3:])
         ptp = np.ptp(dem, axis=0)
         amp = _peak(dem_exc)
         true_peak = _peak(tru_exc)
+        first_peak = _peak(first_exc)
+        out['motion_start_s'] = _num((stamps[settled + 1] - t0) * 1e-9) if moves else None
     else:
-        ptp = amp = true_peak = np.full(6, np.nan)
+        ptp = amp = true_peak = first_peak = offset = np.full(6, np.nan)
+        out['motion_start_s'] = None
+    out['settled_reference'] = bool(settled > 0)
+    out['settled_time_s'] = _num((stamps[settled] - t0) * 1e-9) if len(dem) else None
+    static: dict[str, Any] = {}
+    for j, name in enumerate(DOF_NAMES):
+        angular = j in ANGULAR_DOFS
+        scale, unit = (math.degrees(1.0), 'deg') if angular else (1e3, 'mm')
+        static[name] = {'value': _num(offset[j]), 'unit': 'rad' if angular else 'm',
+                        f'value_{unit}': _num(offset[j] * scale)}
+    out['static_offset'] = static
     demanded = [j for j in range(6) if np.isfinite(ptp[j]) and ptp[j] > thresholds[j]]
     out['demanded_dofs'] = [DOF_NAMES[j] for j in demanded]
     main = max(demanded, key=lambda j: amp[j] / thresholds[j]) if demanded else None
@@ -385,6 +428,9 @@ def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
             'peak_excursion': _num(true_peak[k]), 'unit': 'rad' if angular else 'm',
             'reference_dof': DOF_NAMES[ref] if ref is not None else None,
             'percent': _num(true_peak[k] / amp[ref] * 100.0) if ref is not None else None,
+            'peak_from_first_sample': _num(first_peak[k]),
+            'percent_from_first_sample': _num(first_peak[k] / amp[ref] * 100.0)
+            if ref is not None else None,
         }
         main_angular = main in ANGULAR_DOFS
         if angular != main_angular:  # cross-kind ratio to the main DOF, e.g. sway per deg roll
@@ -452,9 +498,16 @@ def metrics_rows(metrics: Mapping[str, Any]) -> list[tuple[str, str, str, Any, s
         u = 'deg' if ang else 'mm'
         rows += [('tracking', dof, f'rms_error_{u}', e[f'rms_error_{u}'], u),
                  ('tracking', dof, f'max_abs_error_{u}', e[f'max_abs_error_{u}'], u)]
+    for dof, e in metrics.get('static_offset', {}).items():
+        rows.append(('static_offset', dof, 'value', e['value'], e['unit']))
     for dof, e in metrics['coupling'].items():
         rows.append(('coupling', dof, 'peak_excursion', e['peak_excursion'], e['unit']))
         rows.append(('coupling', dof, 'percent', e['percent'], '%'))
+        if 'peak_from_first_sample' in e:
+            rows.append(('coupling', dof, 'peak_from_first_sample',
+                         e['peak_from_first_sample'], e['unit']))
+            rows.append(('coupling', dof, 'percent_from_first_sample',
+                         e['percent_from_first_sample'], '%'))
         if 'per_main' in e:
             rows.append(('coupling', dof, 'per_main', e['per_main'], e['per_main_unit']))
     for leg, e in metrics['legs'].items():
@@ -485,8 +538,15 @@ def format_table(metrics: Mapping[str, Any]) -> str:
         u = 'deg' if e['unit'] == 'rad' else 'mm'
         lines.append(f"{dof:<6} {_fmt(e[f'rms_error_{u}']):>9} {u:<3}"
                      f"{_fmt(e[f'max_abs_error_{u}']):>9} {u}")
+    if metrics.get('static_offset'):
+        off = metrics['static_offset']
+        parts = [f"{d} {_fmt(e.get('value_deg', e.get('value_mm')))} "
+                 f"{'deg' if e['unit'] == 'rad' else 'mm'}" for d, e in off.items()]
+        lines += ['', f"static offset at the settled pose (t = "
+                      f"{_fmt(metrics.get('settled_time_s'))} s): " + ', '.join(parts)]
     if metrics['coupling']:
-        lines += ['', f"{'coupled':<7} {'peak':>12} {'% of demand':>12} {'per main':>16}"]
+        lines += ['', f"{'coupled':<7} {'peak':>12} {'% of demand':>12} {'per main':>16}"
+                      '   (from the settled pose)']
         for dof, e in metrics['coupling'].items():
             ang = e['unit'] == 'rad'
             peak = (math.degrees(e['peak_excursion']) if ang else e['peak_excursion'] * 1e3) \

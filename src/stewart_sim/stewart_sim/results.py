@@ -19,17 +19,29 @@ END_MARK = '<!-- results:end -->'
 _ANGULAR = ('roll', 'pitch', 'yaw')
 
 
-def _mean(values: Sequence[float]) -> float:
-    return sum(values) / len(values) if values else math.nan
+def _mean(values: Sequence[float | None]) -> float:
+    """Mean of the values present (a bag without currents gives None per leg: NaN)."""
+    present = [v for v in values if v is not None]
+    return sum(present) / len(present) if present else math.nan
+
+
+def _largest(metrics: Mapping[str, Any], dofs: Sequence[str], scale: float) -> float | None:
+    """Largest |static offset| over ``dofs`` times ``scale`` (None without the entry)."""
+    offsets = metrics.get('static_offset') or {}
+    values = [abs(offsets[d]['value']) for d in dofs
+              if d in offsets and offsets[d]['value'] is not None]
+    return max(values) * scale if values else None
 
 
 def summarise(metrics: Mapping[str, Any], label: Mapping[str, Any]) -> dict[str, Any]:
     """Reduce one run's metrics to one table row.
 
     Returns main DOF, its RMS/max tracking error (mm or deg), the largest coupled motion in an
-    undemanded DOF (as % of the demanded amplitude for the same kind of DOF, plus mm per degree
-    of the main DOF when that is angular), feedforward/feedback current RMS (mean over legs, A),
-    peak current (A) and saturation events.
+    undemanded DOF (from the settled pose at motion start, see :mod:`stewart_sim.analysis`; as
+    % of the demanded amplitude for the same kind of DOF, plus mm per degree of the main DOF
+    when that is angular), the largest static offset at the settled pose (translation mm,
+    rotation deg; reported apart from the coupling), feedforward/feedback current RMS (mean
+    over legs, A), peak current (A) and saturation events.
     """
     main = metrics['main_dof']
     scale, unit = (180.0 / math.pi, 'deg') if main in _ANGULAR else (1000.0, 'mm')
@@ -52,9 +64,12 @@ def summarise(metrics: Mapping[str, Any], label: Mapping[str, Any]) -> dict[str,
         'coupled_rotation_dof': ang[0] if ang else None,
         'coupled_rotation_deg': math.degrees(ang[1]['peak_excursion']) if ang else None,
         'coupled_rotation_percent': ang[1].get('percent') if ang else None,
+        'static_offset_translation_mm': _largest(metrics, ('x', 'y', 'z'), 1000.0),
+        'static_offset_rotation_deg': _largest(metrics, _ANGULAR, 180.0 / math.pi),
         'ff_rms_a': _mean([leg['feedforward_rms_a'] for leg in legs]),
         'fb_rms_a': _mean([leg['feedback_rms_a'] for leg in legs]),
-        'peak_current_a': max(leg['peak_total_a'] for leg in legs),
+        'peak_current_a': max((leg['peak_total_a'] for leg in legs
+                               if leg['peak_total_a'] is not None), default=math.nan),
         'saturation_events': metrics['saturation']['events'],
     }
     if main in _ANGULAR and lin:
