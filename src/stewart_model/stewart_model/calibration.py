@@ -476,7 +476,9 @@ def _name_null_space(null: Array, names: Sequence[str],
         q = np.linalg.qr(basis)[0] if basis.shape[1] else np.zeros((7, 0))
         rest = null - q @ (q.T @ null)
         u, sv, _ = np.linalg.svd(rest, full_matrices=False)
-        found.extend(_rref_directions(u[:, sv > 1e-6], names))
+        # exactly the dimensions the families leave (a null space from noisy data is not
+        # exactly spanned by them: a threshold on sv would count the leakage as directions)
+        found.extend(_rref_directions(u[:, :null.shape[1] - basis.shape[1]], names))
     return found
 
 
@@ -490,7 +492,8 @@ def _report(J: Array, r: Array, r0: Array, nfev: int, samples: int, rank_rtol: f
     cov_diag = np.zeros(42)
     for i in range(6):
         cols = _leg_columns(i)
-        _, s, Vt = np.linalg.svd(J[:, cols], full_matrices=True)
+        # thin SVD: Vt is (7, 7) all the same; a full U would be (6N, 6N) (11 GB at N = 6200)
+        _, s, Vt = np.linalg.svd(J[:, cols], full_matrices=False)
         keep = s > tol
         null = Vt[~keep].T
         names = [PARAMETER_NAMES[c] for c in cols]

@@ -18,3 +18,16 @@ roll_13deg:
     profile: roll_13deg
   controller: {}
   plant: {}
+calibration:
+  description: "kinematic-calibration excitation, all six DOFs for 60 s, pose tracker on"
+  settle_s: 0.5
+  trajectory:
+    profile: calibration
+  controller: {}
+  plant:
+    # starts where the controller's servo holds it, so the excitation starts settled
+    initial_state: equilibrium
+    # the simulated tracker (stewart_sim.tracker): 100 Hz, 0.05 mm and 0.01 deg per axis
+    tracker_rate_hz: 100.0
+    tracker_noise_m: 5.0e-5
+    tracker_noise_rad: 1.745e-4

@@ -186,8 +186,12 @@ def start_pose(cfg: PlantNodeConfig, platform: Any) -> tuple[float, ...]:
         return cfg.initial_pose
     from stewart_model.asbuilt import static_pose_error
 
+    from stewart_model import params_to_dict
+
     controller = (build_platform(load_params(cfg.equilibrium_params_file))
                   if cfg.equilibrium_params_file else platform)
+    if params_to_dict(controller.params) == params_to_dict(platform.params):
+        return cfg.initial_pose       # exactly, not FK(IK(q)) to rounding: the same run as rest
     demand = np.asarray(cfg.initial_pose, dtype=float)
     try:
         error = static_pose_error(platform, controller, demand)
