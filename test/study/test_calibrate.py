@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from study_runs import SHORT, run_short
+from study_runs import run_short
 from stewart_model import build_platform, default_params, load_params
 from stewart_model.asbuilt import ToleranceSpec, draw_as_built, worst_case_as_built, write_as_built
 from stewart_model.calibration import parameter_vector

@@ -10,7 +10,8 @@ one run folder and prints where they are.
 ``stewart-sim sweep`` runs the scenarios for every feedforward model and compensation setting
 (in-process by default) and writes the comparison table and figures.
 ``stewart-sim perturb`` draws an as-built platform file (:mod:`stewart_sim.perturb_cli`),
-``stewart-sim calibrate BAG`` identifies one from a bag (:mod:`stewart_sim.calibrate_cli`).
+``stewart-sim calibrate BAG`` identifies one from a bag (:mod:`stewart_sim.calibrate_cli`),
+``stewart-sim study SPEC`` runs a Monte Carlo robustness study (:mod:`stewart_sim.study`).
 ``stewart-sim analyse BAG`` is the bag analysis (same as ``ros2 run stewart_sim analyse``).
 ``stewart-sim demo`` exchanges every project message and service between two processes.
 """
@@ -332,8 +333,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help='with --update-docs: rewrite the Results section of README')
     sweep.set_defaults(func=_cmd_sweep)
     # Sub-commands with a module of their own (each adds its parser and its dispatch).
-    from stewart_sim import calibrate_cli, perturb_cli
-    for command in (perturb_cli, calibrate_cli):
+    from stewart_sim import calibrate_cli, perturb_cli, study
+    for command in (perturb_cli, calibrate_cli, study):
         command.add_parser(sub, _Formatter)
     sub.add_parser('analyse', help='analyse a bag (`stewart-sim analyse --help` for options; '
                    'same as `ros2 run stewart_sim analyse`)', add_help=False)

@@ -117,12 +117,14 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
     return '\n'.join(lines)
 
 
-def update_readme(readme: Path, section: str) -> bool:
-    """Replace the text between the results markers of ``readme``; False if markers missing."""
+def update_readme(readme: Path, section: str, begin: str = BEGIN_MARK,
+                  end_mark: str = END_MARK) -> bool:
+    """Replace the text between two markers of ``readme`` (default: the results markers;
+    the robustness study has its own); False if the markers are missing."""
     text = readme.read_text(encoding='utf-8')
-    start, end = text.find(BEGIN_MARK), text.find(END_MARK)
+    start, end = text.find(begin), text.find(end_mark)
     if start < 0 or end < start:
         return False
-    new = text[:start + len(BEGIN_MARK)] + '\n' + section.strip() + '\n' + text[end:]
+    new = text[:start + len(begin)] + '\n' + section.strip() + '\n' + text[end:]
     readme.write_text(new, encoding='utf-8')
     return True
