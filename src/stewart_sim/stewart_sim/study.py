@@ -1020,8 +1020,12 @@ def main(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         print(f'stewart-sim study: --workers must be >= 1, got {args.workers}', file=sys.stderr)
         return 1
-    result = run_study(spec, out, scheduler=args.scheduler, workers=args.workers,
-                       rerun=args.rerun)
+    try:
+        result = run_study(spec, out, scheduler=args.scheduler, workers=args.workers,
+                           rerun=args.rerun)
+    except (StudyError, OSError, TimeoutError) as err:
+        print(f'stewart-sim study: {err}', file=sys.stderr)
+        return 1
     print(f'[stewart-sim] study: {result.computed_runs} runs computed, {result.resumed_runs} '
           f'resumed; {result.computed_calibrations} calibrations computed, '
           f'{result.resumed_calibrations} resumed')
