@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 
-from conftest import in_workspace, pose_strategy, twist_strategy
+from support.strategies import in_workspace, pose_strategy, twist_strategy
 from stewart_model import (InvalidInputError, StewartError, StrokeLimitError, check_workspace,
                            inverse_kinematics, leg_jacobian, leg_lengths, pose_accels_to_accel,
                            pose_rates_to_twist, require_in_workspace, rotation_matrix)
@@ -283,9 +283,9 @@ def _random_motion(n, seed=5):
 
 
 def test_rotation_entries_equal_rotation_matrix():
-    from stewart_model.kinematics import _rotation_entries
+    from stewart_model.kinematics import rotation_entries
     for rpy in np.random.default_rng(2).uniform(-3, 3, (20, 3)):
-        np.testing.assert_allclose(np.reshape(_rotation_entries(*rpy.tolist()), (3, 3)),
+        np.testing.assert_allclose(np.reshape(rotation_entries(*rpy.tolist()), (3, 3)),
                                    rotation_matrix(rpy), rtol=0, atol=1e-15)
 
 

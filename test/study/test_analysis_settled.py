@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from study_synth import (AMP_M, DT_NS, HOLD, OFFSET, PEAK_TRANSIENT_M, PITCH_PER_M,
-                         SURGE_RATIO, write_settled_bag)
+from support.study_synth import (AMP_M, DT_NS, HOLD, OFFSET, PEAK_TRANSIENT_M, PITCH_PER_M,
+                                 SURGE_RATIO, write_settled_bag)
 from stewart_sim import analysis as A
 from stewart_sim import results
 

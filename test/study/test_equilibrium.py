@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from study_runs import run_short
+from support.study_runs import run_short
 from stewart_model import build_platform, default_params, default_params_path, load_params
 from stewart_model.asbuilt import static_pose_error, worst_case_as_built, write_as_built
 from stewart_sim.plant_node import PARAMETERS, plant_config, start_pose

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from study_runs import SHORT, set_args
+from support.study_runs import SHORT, set_args
+from stewart_control.controller import FEEDFORWARD_MODELS
 from stewart_sim import cli
 from stewart_sim.study import (ROBUSTNESS_BEGIN, ROBUSTNESS_END, StudyError, run_study,
                                study_spec_from_dict)
@@ -62,7 +63,8 @@ def client():  # noqa: ANN201
 
 @pytest.mark.parametrize('change, message', [
     ({'scenarios': ['nope']}, "'nope' is not one of"),
-    ({'feedforward_models': ['magic']}, "'magic' is not one of none, rigid, enhanced, exact"),
+    ({'feedforward_models': ['magic']},
+     "'magic' is not one of " + ', '.join(FEEDFORWARD_MODELS)),
     ({'compensation': ['maybe']}, "'maybe' is not one of off, on"),
     ({'controllers': ['tuned']}, "'tuned' is not one of nominal, calibrated"),
     ({'bogus': 1}, "unknown key 'bogus'"),

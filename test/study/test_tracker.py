@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from study_runs import SHORT, run_short, set_args
+from support.study_runs import SHORT, run_short, set_args
 from stewart_sim.tracker import PoseTracker, TrackerConfig
 
 NOISE_M, NOISE_RAD = 5e-5, 1e-4

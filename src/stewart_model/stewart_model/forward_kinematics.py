@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,10 +29,8 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import (ConvergenceError, InvalidInputError, SingularConfigurationError,
                      StrokeLimitError)
 from .geometry import Platform
-from .kinematics import _jacobian_flat
 
 Array = NDArray[np.float64]
-from .rotations import euler_rate_matrix
 
 __all__ = [
     'FKResult',
@@ -90,21 +88,6 @@ class FKResult:
     message: str
 
 
-def _solve(Jp: NDArray[np.float64], f: NDArray[np.float64]):
-    """Solve ``Jp dx = -f`` per sample; rows that are singular give NaN."""
-    try:
-        return np.linalg.solve(Jp, -f[..., None])[..., 0], np.zeros(len(f), bool)
-    except np.linalg.LinAlgError:
-        out = np.full_like(f, np.nan)
-        bad = np.zeros(len(f), bool)
-        for k in range(len(f)):
-            try:
-                out[k] = np.linalg.solve(Jp[k], -f[k])
-            except np.linalg.LinAlgError:
-                bad[k] = True
-        return out, bad
-
-
 def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
                        initial_pose: Optional[ArrayLike] = None, tol_m: float = 1e-12,
                        max_iterations: int = 30, raise_on_failure: bool = True,
@@ -148,7 +131,9 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
 
     Notes
     -----
-    Inverse of eq 24. Newton step ``dpose = -(J diag(I, E))^{-1} f``.
+    Inverse of eq 24. Newton step ``dpose = -(J diag(I, E))^{-1} f``. Every sample runs
+    the compiled iteration of :func:`stewart_model._compiled.fk_newton` (the one the
+    controller's estimate runs), a batch in a compiled loop over its samples.
     """
     L = np.asarray(lengths_m, dtype=float)
     if L.ndim == 0 or L.shape[-1] != 6:
@@ -174,87 +159,19 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
         with np.errstate(invalid='ignore'):
             out = ((L < platform.min_length_m) | (L > platform.max_length_m)).any(axis=-1)
         status[out & ~bad_in] = FK_OUTSIDE_STROKE
-    iters = np.zeros(N, dtype=np.int64)
-    residual = np.full(N, np.inf)
-    Lsafe = np.where(np.isfinite(L), L, 1.0)
-
-    # J_all holds the twist Jacobian at the current iterate of every sample, so each
-    # new point is evaluated once (residual, next Newton step and final condition).
-    J_all = np.full((N, 6, 6), np.nan)
-    active = np.flatnonzero(status == FK_OK)
-    if active.size:
-        J_all[active], l_now = _jacobian_flat(platform, P[active])
-    else:
-        l_now = np.zeros((0, 6))
-    f = l_now - Lsafe[active]
-    res = np.abs(f).max(axis=-1) if active.size else np.zeros(0)
-    residual[active] = res
-    done = res <= tol_m
-    active, f, res = active[~done], f[~done], res[~done]
-    for it in range(1, max_iterations + 1):
-        if active.size == 0:
-            break
-        Pa = P[active]
-        Jp = J_all[active]
-        Jp[:, :, 3:] = np.matmul(Jp[:, :, 3:], euler_rate_matrix(Pa[:, 3:]))
-        step, sing = _solve(Jp, f)
-        if sing.any():
-            status[active[sing]] = FK_SINGULAR
-            keep = ~sing
-            active, Pa, step, f, res = active[keep], Pa[keep], step[keep], f[keep], res[keep]
-        # Step limiting: scale the whole step so neither part exceeds its cap.
-        scale = np.minimum(1.0, np.minimum(
-            max_step_m / np.maximum(np.abs(step[:, :3]).max(axis=-1), 1e-300),
-            max_step_rad / np.maximum(np.abs(step[:, 3:]).max(axis=-1), 1e-300)))
-        step = step * scale[:, None]
-        # Backtracking: halve while the residual does not decrease (at most 8 times).
-        trial = Pa + step
-        J_try, l_try = _jacobian_flat(platform, trial)
-        f_try = l_try - Lsafe[active]
-        res_try = np.abs(f_try).max(axis=-1)
-        for _ in range(8):
-            worse = ~(res_try < res) & (res_try > tol_m)
-            if not worse.any():
-                break
-            step[worse] *= 0.5
-            trial[worse] = Pa[worse] + step[worse]
-            J_try[worse], l_w = _jacobian_flat(platform, trial[worse])
-            f_try[worse] = l_w - Lsafe[active[worse]]
-            res_try[worse] = np.abs(f_try[worse]).max(axis=-1)
-        P[active] = trial
-        J_all[active] = J_try
-        iters[active] = it
-        residual[active] = res_try
-        done = res_try <= tol_m
-        stalled = ~done & ~(res_try < res)
-        # A step that cannot reduce the residual at all means no nearby solution.
-        status[active[stalled]] = FK_NOT_CONVERGED
-        keep = ~done & ~stalled
-        active, f, res = active[keep], f_try[keep], res_try[keep]
-    status[active] = FK_NOT_CONVERGED
-
-    cond = np.full(N, np.nan)
-    good = np.flatnonzero(np.isfinite(J_all).all(axis=(-1, -2)))
-    if good.size:
-        cond[good] = np.linalg.cond(J_all[good])
+    iters, residual, cond = _solve_batch(platform, L, P, status, tol_m, max_iterations,
+                                                max_step_m, max_step_rad)
     status[(status == FK_OK) & ~(cond <= SINGULAR_CONDITION_THRESHOLD)] = FK_SINGULAR
 
     failed = np.flatnonzero(status != FK_OK)
     if failed.size:
         k = int(failed[0])
-        code = int(status[k])
-        msg = (f'forward kinematics failed for {failed.size} of {N} samples; first: sample {k} '
-               f'({_STATUS_TEXT[code]}): lengths {L[k].tolist()} m, residual '
-               f'{residual[k]:.3g} m after {int(iters[k])} iterations (tol {tol_m:.3g} m), '
-               f'Jacobian condition {cond[k]:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
-               f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
-        if raise_on_failure:
-            exc = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
-                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}[code]
-            raise exc(msg)
+        msg = _outcome_message(platform, failed.size, N, k, int(status[k]), L[k],
+                               float(residual[k]), int(iters[k]), float(cond[k]), tol_m,
+                               raise_on_failure)
     else:
-        msg = (f'forward kinematics converged for all {N} samples '
-               f'(max residual {residual.max():.3g} m, max {int(iters.max())} iterations).')
+        msg = _outcome_message(platform, 0, N, 0, FK_OK, L[0], float(residual.max()),
+                               int(iters.max()), math.nan, tol_m, raise_on_failure)
 
     def sh(a):
         return a.reshape(lead + a.shape[1:])
@@ -262,6 +179,53 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     return FKResult(pose=sh(P), iterations=sh(iters), residual_m=sh(residual),
                     converged=sh(status == FK_OK), jacobian_condition=sh(cond),
                     status=sh(status), message=msg)
+
+
+_FAILURE_ERRORS = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
+                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}
+
+
+def _outcome_message(platform: Platform, n_failed: int, n: int, k: int, code: int, lengths: Array,
+                     residual: float, iterations: int, cond: float, tol_m: float,
+                     raise_on_failure: bool) -> str:
+    """The result message of a solve (``k``: the first failed sample, or for success the
+    largest residual and iteration count), raising the failure's error when asked: one
+    builder for the single-sample and the batch path."""
+    if n_failed == 0:
+        return (f'forward kinematics converged for all {n} samples '
+                f'(max residual {residual:.3g} m, max {iterations} iterations).')
+    msg = (f'forward kinematics failed for {n_failed} of {n} samples; first: sample {k} '
+           f'({_STATUS_TEXT[code]}): lengths {lengths.tolist()} m, residual '
+           f'{residual:.3g} m after {iterations} iterations (tol {tol_m:.3g} m), '
+           f'Jacobian condition {cond:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
+           f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
+    if raise_on_failure:
+        raise _FAILURE_ERRORS[code](msg)
+    return msg
+
+
+def _solve_batch(platform: Platform, L: Array, P: Array, status: Array, tol_m: float,
+                 max_iterations: int, max_step_m: float, max_step_rad: float
+                 ) -> Tuple[Array, Array, Array]:
+    """Newton for the samples still ``FK_OK`` in ``status`` (updated in place, as ``P``):
+    the compiled iteration (also the controller's estimate) in a compiled loop over the
+    samples. Returns iterations, residuals [m] and condition numbers."""
+    N = L.shape[0]
+    iters = np.zeros(N, dtype=np.int64)
+    residual = np.full(N, np.inf)
+    cond = np.full(N, np.nan)
+    active = np.flatnonzero(status == FK_OK)
+    if active.size:
+        from . import _compiled               # numba: imported (and loaded) when first used
+        n = active.size
+        Pa, Ja, ita = np.empty((n, 6)), np.empty((n, 6, 6)), np.empty(n, dtype=np.int64)
+        ra, ca, conda = np.empty(n), np.empty(n, dtype=np.int64), np.empty(n)
+        _compiled.fk_batch(np.ascontiguousarray(L[active]), np.ascontiguousarray(P[active]),
+                           _compiled.leg_table(platform), platform.neutral_height_m, tol_m,
+                           max_iterations, max_step_m, max_step_rad, Pa, Ja, ita, ra, ca, conda)
+        P[active], iters[active] = Pa, ita
+        residual[active], status[active], cond[active] = ra, ca, conda
+    return iters, residual, cond
 
 
 def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J: Array,
@@ -273,19 +237,8 @@ def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J:
         cond = _compiled.condition6(J)
     if code == FK_OK and not cond <= SINGULAR_CONDITION_THRESHOLD:
         code = FK_SINGULAR
-    if code != FK_OK:
-        msg = (f'forward kinematics failed for 1 of 1 samples; first: sample 0 '
-               f'({_STATUS_TEXT[code]}): lengths {L.tolist()} m, residual '
-               f'{residual:.3g} m after {it} iterations (tol {tol_m:.3g} m), '
-               f'Jacobian condition {cond:.3g} (threshold {SINGULAR_CONDITION_THRESHOLD:.3g}), '
-               f'stroke [{platform.min_length_m:.6g}, {platform.max_length_m:.6g}] m.')
-        if raise_on_failure:
-            exc = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,
-                   FK_INVALID_INPUT: InvalidInputError, FK_OUTSIDE_STROKE: StrokeLimitError}[code]
-            raise exc(msg)
-    else:
-        msg = (f'forward kinematics converged for all 1 samples '
-               f'(max residual {residual:.3g} m, max {it} iterations).')
+    msg = _outcome_message(platform, int(code != FK_OK), 1, 0, code, L, residual, it, cond,
+                           tol_m, raise_on_failure)
     return FKResult(pose=P, iterations=np.array(it, dtype=np.int64),
                     residual_m=np.array(residual), converged=np.array(code == FK_OK),
                     jacobian_condition=np.array(cond), status=np.array(code, dtype=np.int64),
@@ -295,13 +248,9 @@ def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J:
 def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike], tol_m: float,
                  max_iterations: int, raise_on_failure: bool, check_stroke: bool,
                  max_step_m: float, max_step_rad: float) -> FKResult:
-    """:func:`forward_kinematics` for one sample (6,): the same iteration, without masks.
-
-    The iteration runs compiled (:func:`stewart_model._compiled.fk_newton`, the
-    same length and Jacobian kernels); every step of the batch path is mirrored
-    (status codes, step limiting, backtracking, stall detection), so both give the
-    same result; a test compares them.
-    """
+    """:func:`forward_kinematics` for one sample (6,): the same compiled iteration as a
+    batch sample (:func:`stewart_model._compiled.fk_newton`), the bookkeeping on scalars;
+    a test holds the two to the same bits."""
     P = np.zeros(6) if initial_pose is None else np.array(initial_pose, dtype=float)
     if P.shape != (6,):
         raise InvalidInputError(f'initial_pose: expected shape (..., 6), got {P.shape}.')

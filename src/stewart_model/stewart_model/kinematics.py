@@ -20,13 +20,16 @@ affine in ``accel`` with velocity-product terms.
 
 Implementation (docs/PERFORMANCE.md)
 ------------------------------------
-The leg equations are written once, in the per-leg *kernels*
-:func:`_pose_kernel`, :func:`_velocity_kernel`, :func:`_accel_kernel` and
-:func:`_angular_kernel`. A kernel takes and returns vector components as
+The leg equations are written once, each in a per-leg *kernel*
+(:func:`length_leg`, :func:`ujoint_leg`, :func:`velocity_leg`, :func:`accel_leg`,
+:func:`angular_leg`); :func:`pose_kernel`, :func:`velocity_kernel`, ... map one
+over a list of leg groups. A kernel takes and returns vector components as
 "scalars" and runs unchanged on
 
-* Python floats, once per leg: one sample (the 1 kHz path), where plain float
-  arithmetic is about 4x faster than numpy calls on 6-element arrays;
+* Python floats, once per leg: one sample, where plain float arithmetic is about
+  4x faster than numpy calls on 6-element arrays;
+* compiled by numba (:mod:`stewart_model._compiled`), leg by leg: the 1 kHz paths
+  and the compiled batch loops;
 * numpy arrays: legs ``(6,)``, samples x legs ``(N, 6)``, or stacks of twists
   ``(7, 6)`` / ``(N, 7, 6)`` (the exact model's partial velocities). Batches are
   processed in blocks of :data:`CHUNK_SAMPLES` samples so temporaries stay in
@@ -43,7 +46,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -92,8 +95,8 @@ def _finite_or_raise(a: Array, name: str) -> None:
                                 f'{int(k)}, component {int(j)}; all values must be finite.')
 
 
-def _as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
-                width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
+def as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
+               width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
     """Own copy of ``x`` as (width,) for one sample or (N, width), plus the lead shape.
 
     With ``like`` (the checked pose) the sample count must match and the result
@@ -123,13 +126,13 @@ def _as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
 
 def _batch(x: ArrayLike, name: str, width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
     """Flatten ``x`` (..., width) to (N, width), checking shape and finiteness."""
-    a, lead = _as_samples(x, name, None, width)
+    a, lead = as_samples(x, name, None, width)
     return a.reshape(-1, width), lead
 
 
 # ---------------------------------------------------------------- array helpers
 
-def _cross(a: Array, b: Array) -> Array:
+def cross3(a: Array, b: Array) -> Array:
     """Cross product over the last axis with broadcasting (cheaper than np.cross)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
@@ -146,11 +149,11 @@ def _cross(a: Array, b: Array) -> Array:
     return out
 
 
-def _dot(a: Array, b: Array) -> Array:
+def dot3(a: Array, b: Array) -> Array:
     return (a * b).sum(axis=-1)
 
 
-class _Ops:
+class Ops:
     """The few non-arithmetic functions a kernel needs, for floats or for arrays."""
 
     __slots__ = ('sqrt', 'tanh', 'maximum')
@@ -159,11 +162,11 @@ class _Ops:
         self.sqrt, self.tanh, self.maximum = sqrt, tanh, maximum
 
 
-_FLOAT = _Ops(math.sqrt, math.tanh, max)
-_ARRAY = _Ops(np.sqrt, np.tanh, np.maximum)
+FLOAT_OPS = Ops(math.sqrt, math.tanh, max)
+ARRAY_OPS = Ops(np.sqrt, np.tanh, np.maximum)
 
 
-def _rotation_entries(roll: float, pitch: float, yaw: float) -> Tuple[float, ...]:
+def rotation_entries(roll: float, pitch: float, yaw: float) -> Tuple[float, ...]:
     """The nine entries of :func:`~stewart_model.rotations.rotation_matrix`, row by row.
 
     The same formula for one sample as floats (no array overhead); a test
@@ -178,7 +181,7 @@ def _rotation_entries(roll: float, pitch: float, yaw: float) -> Tuple[float, ...
 
 # -------------------------------------------------------- per-platform constants
 
-class _KinConstants:
+class KinConstants:
     """Platform geometry laid out for the kernels (built once per platform).
 
     ``legs[i]`` = ``(T_i^p, B_i, u1_i^p)`` as nine floats (per-leg loop);
@@ -201,15 +204,15 @@ class _KinConstants:
 
 
 # Derived, immutable data keyed weakly by the (immutable) platform: a memo, not state.
-_KIN_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, _KinConstants]' = (
+_KIN_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, KinConstants]' = (
     weakref.WeakKeyDictionary())
 
 
-def _kin_constants(platform: Platform) -> _KinConstants:
+def kin_constants(platform: Platform) -> KinConstants:
     try:
         return _KIN_CONSTANTS[platform]
     except KeyError:
-        const = _KIN_CONSTANTS[platform] = _KinConstants(platform)
+        const = _KIN_CONSTANTS[platform] = KinConstants(platform)
         return const
 
 
@@ -234,118 +237,142 @@ GSPD, GAL = 0, 1
 Groups = List[Tuple[Scalar, ...]]
 
 
-def _pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
-                 legs: Sequence[Sequence[Scalar]], sqrt: Callable,
-                 ujoint: bool = True) -> Groups:
+def pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+                legs: Sequence[Sequence[Scalar]], sqrt: Callable,
+                ujoint: bool = True) -> Groups:
     """Eqs 17-20, 24 and the U-joint axes; ``legs`` holds ``(T^p, B, u1^p)`` per group.
 
-    :func:`_length_kernel` then :func:`_ujoint_kernel`; ``ujoint=False`` stops
+    :func:`length_kernel` then :func:`ujoint_kernel`; ``ujoint=False`` stops
     after the first (lengths, Jacobian).
     """
-    lengths = _length_kernel(R, px, py, pz, legs, sqrt)
-    return _ujoint_kernel(R, lengths, legs, sqrt) if ujoint else lengths
+    lengths = length_kernel(R, px, py, pz, legs, sqrt)
+    return ujoint_kernel(R, lengths, legs, sqrt) if ujoint else lengths
 
 
-def _length_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
-                   legs: Sequence[Sequence[Scalar]], sqrt: Callable) -> Groups:
-    """Eqs 17-20: ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``."""
+# Each leg equation is one ``*_leg`` function of one group (one leg's floats, or arrays over
+# legs and samples); the ``*_kernel`` functions map it over a list of groups. Compiled code
+# (:mod:`._compiled`) calls the ``*_leg`` functions directly, leg by leg, on floats held in
+# registers: no list is built there.
+
+def length_leg(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+               leg: Sequence[Scalar], sqrt: Callable) -> Tuple[Scalar, ...]:
+    """Eqs 17-20 for one group: ``r = R T^p``, ``d = p + r - B``, ``l = |d|``, ``n = d/l``."""
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
-    out = []
-    for t0, t1, t2, b0, b1, b2, _, _, _ in legs:
-        r0 = R00 * t0 + R01 * t1 + R02 * t2
-        r1 = R10 * t0 + R11 * t1 + R12 * t2
-        r2 = R20 * t0 + R21 * t1 + R22 * t2
-        d0 = r0 + px - b0
-        d1 = r1 + py - b1
-        d2 = r2 + pz - b2
-        l = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        il = 1.0 / l
-        out.append((r0, r1, r2, d0, d1, d2, l, il, d0 * il, d1 * il, d2 * il))
-    return out
+    t0, t1, t2, b0, b1, b2 = leg[0], leg[1], leg[2], leg[3], leg[4], leg[5]
+    r0 = R00 * t0 + R01 * t1 + R02 * t2
+    r1 = R10 * t0 + R11 * t1 + R12 * t2
+    r2 = R20 * t0 + R21 * t1 + R22 * t2
+    d0 = r0 + px - b0
+    d1 = r1 + py - b1
+    d2 = r2 + pz - b2
+    length = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    il = 1.0 / length
+    return (r0, r1, r2, d0, d1, d2, length, il, d0 * il, d1 * il, d2 * il)
 
 
-def _ujoint_kernel(R: Sequence[Scalar], lengths: Groups, legs: Sequence[Sequence[Scalar]],
-                   sqrt: Callable) -> Groups:
-    """Eq 24 and the U-joint axes, appended to the :func:`_length_kernel` groups.
+def length_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
+                  legs: Sequence[Sequence[Scalar]], sqrt: Callable) -> Groups:
+    """:func:`length_leg` of every group."""
+    return [length_leg(R, px, py, pz, leg, sqrt) for leg in legs]
+
+
+def ujoint_leg(R: Sequence[Scalar], lg: Tuple[Scalar, ...], leg: Sequence[Scalar],
+               sqrt: Callable) -> Tuple[Scalar, ...]:
+    """Eq 24 and the U-joint axes, appended to one :func:`length_leg` group.
 
     ``u1 = R u1^p``, ``s = n x u1``, ``y = s/|s|``, ``m = u1 x y`` (unit: ``u1``,
     ``y`` orthonormal) and ``n . m = |s|``.
     """
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
-    out = []
-    for lg, (_, _, _, _, _, _, u0, u1, u2) in zip(lengths, legs):
-        n0, n1, n2 = lg[8], lg[9], lg[10]
-        q0 = R00 * u0 + R01 * u1 + R02 * u2
-        q1 = R10 * u0 + R11 * u1 + R12 * u2
-        q2 = R20 * u0 + R21 * u1 + R22 * u2
-        s0 = n1 * q2 - n2 * q1
-        s1 = n2 * q0 - n0 * q2
-        s2 = n0 * q1 - n1 * q0
-        isg = 1.0 / sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-        y0 = s0 * isg
-        y1 = s1 * isg
-        y2 = s2 * isg
-        out.append(lg + (q0, q1, q2, y0, y1, y2,
-                         q1 * y2 - q2 * y1, q2 * y0 - q0 * y2, q0 * y1 - q1 * y0, isg))
-    return out
+    u0, u1, u2 = leg[6], leg[7], leg[8]
+    n0, n1, n2 = lg[8], lg[9], lg[10]
+    q0 = R00 * u0 + R01 * u1 + R02 * u2
+    q1 = R10 * u0 + R11 * u1 + R12 * u2
+    q2 = R20 * u0 + R21 * u1 + R22 * u2
+    s0 = n1 * q2 - n2 * q1
+    s1 = n2 * q0 - n0 * q2
+    s2 = n0 * q1 - n1 * q0
+    isg = 1.0 / sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    y0 = s0 * isg
+    y1 = s1 * isg
+    y2 = s2 * isg
+    return lg + (q0, q1, q2, y0, y1, y2,
+                 q1 * y2 - q2 * y1, q2 * y0 - q0 * y2, q0 * y1 - q1 * y0, isg)
 
 
-def _velocity_kernel(pose: Groups, v0: Scalar, v1: Scalar, v2: Scalar,
-                     w0: Scalar, w1: Scalar, w2: Scalar) -> Groups:
-    """Eq 22 and the U-joint spin for the twist ``(v, w)``.
+def ujoint_kernel(R: Sequence[Scalar], lengths: Groups, legs: Sequence[Sequence[Scalar]],
+                  sqrt: Callable) -> Groups:
+    """:func:`ujoint_leg` of every group."""
+    return [ujoint_leg(R, lg, leg, sqrt) for lg, leg in zip(lengths, legs)]
+
+
+def velocity_leg(pg: Sequence[Scalar], v0: Scalar, v1: Scalar, v2: Scalar,
+                 w0: Scalar, w1: Scalar, w2: Scalar) -> Tuple[Scalar, ...]:
+    """Eq 22 and the U-joint spin for the twist ``(v, w)``, one group.
 
     ``v_T = v + w x r``, ``l' = n . v_T``, ``n' = (v_T - l' n)/l``. The leg may
     rotate relative to the platform only about ``u1`` and ``y``, so
     ``(omega_leg - w) . m = 0`` with ``omega_leg = n x n' + omega_s n`` and
     ``n . m = |s|``: ``omega_s = (w - n x n') . m / |s|``.
     """
-    out = []
-    for (r0, r1, r2, _, _, _, _, il, n0, n1, n2, _, _, _, _, _, _,
-         m0, m1, m2, isg) in pose:
-        wr0 = w1 * r2 - w2 * r1
-        wr1 = w2 * r0 - w0 * r2
-        wr2 = w0 * r1 - w1 * r0
-        vt0 = v0 + wr0
-        vt1 = v1 + wr1
-        vt2 = v2 + wr2
-        ld = n0 * vt0 + n1 * vt1 + n2 * vt2
-        nd0 = (vt0 - ld * n0) * il
-        nd1 = (vt1 - ld * n1) * il
-        nd2 = (vt2 - ld * n2) * il
-        p0 = n1 * nd2 - n2 * nd1
-        p1 = n2 * nd0 - n0 * nd2
-        p2 = n0 * nd1 - n1 * nd0
-        sp = ((w0 - p0) * m0 + (w1 - p1) * m1 + (w2 - p2) * m2) * isg
-        out.append((wr0, wr1, wr2, vt0, vt1, vt2, ld, nd0, nd1, nd2, sp,
-                    p0 + sp * n0, p1 + sp * n1, p2 + sp * n2))
-    return out
+    r0, r1, r2, il, n0, n1, n2 = pg[0], pg[1], pg[2], pg[7], pg[8], pg[9], pg[10]
+    m0, m1, m2, isg = pg[17], pg[18], pg[19], pg[20]
+    wr0 = w1 * r2 - w2 * r1
+    wr1 = w2 * r0 - w0 * r2
+    wr2 = w0 * r1 - w1 * r0
+    vt0 = v0 + wr0
+    vt1 = v1 + wr1
+    vt2 = v2 + wr2
+    ld = n0 * vt0 + n1 * vt1 + n2 * vt2
+    nd0 = (vt0 - ld * n0) * il
+    nd1 = (vt1 - ld * n1) * il
+    nd2 = (vt2 - ld * n2) * il
+    p0 = n1 * nd2 - n2 * nd1
+    p1 = n2 * nd0 - n0 * nd2
+    p2 = n0 * nd1 - n1 * nd0
+    sp = ((w0 - p0) * m0 + (w1 - p1) * m1 + (w2 - p2) * m2) * isg
+    return (wr0, wr1, wr2, vt0, vt1, vt2, ld, nd0, nd1, nd2, sp,
+            p0 + sp * n0, p1 + sp * n1, p2 + sp * n2)
 
 
-def _accel_kernel(pose: Groups, vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar,
-                  a0: Scalar, a1: Scalar, a2: Scalar,
-                  wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+def velocity_kernel(pose: Groups, v0: Scalar, v1: Scalar, v2: Scalar,
+                    w0: Scalar, w1: Scalar, w2: Scalar) -> Groups:
+    """:func:`velocity_leg` of every group."""
+    return [velocity_leg(pg, v0, v1, v2, w0, w1, w2) for pg in pose]
+
+
+def accel_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], w0: Scalar, w1: Scalar,
+              w2: Scalar, a0: Scalar, a1: Scalar, a2: Scalar,
+              wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Tuple[Scalar, ...]:
     """Leg length and direction accelerations for the platform acceleration ``(a, wd)``.
 
     Corrected eq 23 ``a_T = a + wd x r + w x (w x r)``;
     ``l'' = n . a_T + (|v_T|^2 - l'^2)/l``, ``n'' = (a_T - l'' n - 2 l' n')/l``.
     """
-    out = []
-    for pg, vg in zip(pose, vel):
-        r0, r1, r2, _, _, _, _, il, n0, n1, n2 = pg[:11]
-        wr0, wr1, wr2, vt0, vt1, vt2, ld, nd0, nd1, nd2 = vg[:10]
-        at0 = a0 + (wd1 * r2 - wd2 * r1) + (w1 * wr2 - w2 * wr1)
-        at1 = a1 + (wd2 * r0 - wd0 * r2) + (w2 * wr0 - w0 * wr2)
-        at2 = a2 + (wd0 * r1 - wd1 * r0) + (w0 * wr1 - w1 * wr0)
-        ldd = (n0 * at0 + n1 * at1 + n2 * at2
-               + (vt0 * vt0 + vt1 * vt1 + vt2 * vt2 - ld * ld) * il)
-        c = 2.0 * ld
-        out.append((at0, at1, at2, ldd, (at0 - ldd * n0 - c * nd0) * il,
-                    (at1 - ldd * n1 - c * nd1) * il, (at2 - ldd * n2 - c * nd2) * il))
-    return out
+    r0, r1, r2, il, n0, n1, n2 = pg[0], pg[1], pg[2], pg[7], pg[8], pg[9], pg[10]
+    wr0, wr1, wr2, vt0, vt1, vt2 = vg[0], vg[1], vg[2], vg[3], vg[4], vg[5]
+    ld, nd0, nd1, nd2 = vg[6], vg[7], vg[8], vg[9]
+    at0 = a0 + (wd1 * r2 - wd2 * r1) + (w1 * wr2 - w2 * wr1)
+    at1 = a1 + (wd2 * r0 - wd0 * r2) + (w2 * wr0 - w0 * wr2)
+    at2 = a2 + (wd0 * r1 - wd1 * r0) + (w0 * wr1 - w1 * wr0)
+    ldd = (n0 * at0 + n1 * at1 + n2 * at2
+           + (vt0 * vt0 + vt1 * vt1 + vt2 * vt2 - ld * ld) * il)
+    c = 2.0 * ld
+    return (at0, at1, at2, ldd, (at0 - ldd * n0 - c * nd0) * il,
+            (at1 - ldd * n1 - c * nd1) * il, (at2 - ldd * n2 - c * nd2) * il)
 
 
-def _angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
-                    w2: Scalar, wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+def accel_kernel(pose: Groups, vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar,
+                 a0: Scalar, a1: Scalar, a2: Scalar,
+                 wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+    """:func:`accel_leg` of every group."""
+    return [accel_leg(pg, vg, w0, w1, w2, a0, a1, a2, wd0, wd1, wd2)
+            for pg, vg in zip(pose, vel)]
+
+
+def angular_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar],
+                w0: Scalar, w1: Scalar, w2: Scalar, wd0: Scalar, wd1: Scalar,
+                wd2: Scalar) -> Tuple[Scalar, ...]:
     """Leg angular acceleration ``n x n'' + omega_s' n + omega_s n'`` and ``omega_s'``.
 
     Differentiating ``(omega_leg - w) . m = 0``:
@@ -355,24 +382,29 @@ def _angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scal
     ``omega_rel . m' = (omega_rel . u1)(w . y) - (omega_rel . y)(omega_leg . u1)``
     (a test checks it against the direct ``m' = u1' x y + u1 x y'``).
     """
-    out = []
-    for pg, vg, ag in zip(pose, vel, acc):
-        n0, n1, n2, q0, q1, q2, y0, y1, y2, m0, m1, m2, isg = pg[8:]
-        nd0, nd1, nd2, sp, wl0, wl1, wl2 = vg[7:]
-        ndd0, ndd1, ndd2 = ag[4:]
-        ai0 = n1 * ndd2 - n2 * ndd1 + sp * nd0
-        ai1 = n2 * ndd0 - n0 * ndd2 + sp * nd1
-        ai2 = n0 * ndd1 - n1 * ndd0 + sp * nd2
-        leg_u = wl0 * q0 + wl1 * q1 + wl2 * q2
-        leg_y = wl0 * y0 + wl1 * y1 + wl2 * y2
-        plat_y = w0 * y0 + w1 * y1 + w2 * y2
-        rel = (leg_u - (w0 * q0 + w1 * q1 + w2 * q2)) * plat_y - (leg_y - plat_y) * leg_u
-        spd = ((wd0 - ai0) * m0 + (wd1 - ai1) * m1 + (wd2 - ai2) * m2 - rel) * isg
-        out.append((spd, ai0 + spd * n0, ai1 + spd * n1, ai2 + spd * n2))
-    return out
+    n0, n1, n2, q0, q1, q2 = pg[8], pg[9], pg[10], pg[11], pg[12], pg[13]
+    y0, y1, y2, m0, m1, m2, isg = pg[14], pg[15], pg[16], pg[17], pg[18], pg[19], pg[20]
+    nd0, nd1, nd2, sp, wl0, wl1, wl2 = vg[7], vg[8], vg[9], vg[10], vg[11], vg[12], vg[13]
+    ndd0, ndd1, ndd2 = ag[4], ag[5], ag[6]
+    ai0 = n1 * ndd2 - n2 * ndd1 + sp * nd0
+    ai1 = n2 * ndd0 - n0 * ndd2 + sp * nd1
+    ai2 = n0 * ndd1 - n1 * ndd0 + sp * nd2
+    leg_u = wl0 * q0 + wl1 * q1 + wl2 * q2
+    leg_y = wl0 * y0 + wl1 * y1 + wl2 * y2
+    plat_y = w0 * y0 + w1 * y1 + w2 * y2
+    rel = (leg_u - (w0 * q0 + w1 * q1 + w2 * q2)) * plat_y - (leg_y - plat_y) * leg_u
+    spd = ((wd0 - ai0) * m0 + (wd1 - ai1) * m1 + (wd2 - ai2) * m2 - rel) * isg
+    return (spd, ai0 + spd * n0, ai1 + spd * n1, ai2 + spd * n2)
 
 
-def _frame_kernel(pose: Groups) -> Groups:
+def angular_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scalar,
+                   w2: Scalar, wd0: Scalar, wd1: Scalar, wd2: Scalar) -> Groups:
+    """:func:`angular_leg` of every group."""
+    return [angular_leg(pg, vg, ag, w0, w1, w2, wd0, wd1, wd2)
+            for pg, vg, ag in zip(pose, vel, acc)]
+
+
+def frame_kernel(pose: Groups) -> Groups:
     """``x_leg = y_leg x n``, the first column of the leg frame."""
     out = []
     for pg in pose:
@@ -384,37 +416,37 @@ def _frame_kernel(pose: Groups) -> Groups:
 
 # ------------------------------------------------------------ level drivers
 
-def _sample_parts(X: Array) -> Tuple[Scalar, ...]:
+def sample_parts(X: Array) -> Tuple[Scalar, ...]:
     """The six components of per-sample 6-vectors: floats for (6,), (N, 1) columns for (N, 6)."""
     if X.ndim == 1:
         return tuple(X.tolist())
     return tuple(X[:, k:k + 1] for k in range(6))
 
 
-def _rotation_parts(P: Array) -> Tuple[Scalar, ...]:
+def rotation_parts(P: Array) -> Tuple[Scalar, ...]:
     """Rotation entries of poses (6,) (floats) or (N, 6) ((N, 1) columns)."""
     if P.ndim == 1:
         roll, pitch, yaw = P[3:].tolist()
-        return _rotation_entries(roll, pitch, yaw)
+        return rotation_entries(roll, pitch, yaw)
     R = rotation_matrix(P[:, 3:]).reshape(-1, 9)
     return tuple(R[:, k:k + 1] for k in range(9))
 
 
-def _pose_float(kc: _KinConstants, P: Array, ujoint: bool = True
+def pose_float(kc: KinConstants, P: Array, ujoint: bool = True
                 ) -> Tuple[Tuple[float, ...], Groups]:
     """One sample (6,), per leg as floats: rotation entries and the pose groups."""
     x, y, z, roll, pitch, yaw = P.tolist()
-    R = _rotation_entries(roll, pitch, yaw)
-    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, kc.legs, math.sqrt, ujoint)
+    R = rotation_entries(roll, pitch, yaw)
+    return R, pose_kernel(R, x, y, z + kc.neutral_height_m, kc.legs, math.sqrt, ujoint)
 
 
-def _pose_array(kc: _KinConstants, P: Array, ujoint: bool = True
+def pose_array(kc: KinConstants, P: Array, ujoint: bool = True
                 ) -> Tuple[Tuple[Scalar, ...], Groups]:
     """Poses (6,) or (N, 6), vectorised over legs: rotation entries and the pose group."""
-    R = _rotation_parts(P)
-    x, y, z = _sample_parts(P)[:3]
-    return R, _pose_kernel(R, x, y, z + kc.neutral_height_m, (kc.leg_arrays,), np.sqrt,
-                           ujoint)
+    R = rotation_parts(P)
+    x, y, z = sample_parts(P)[:3]
+    return R, pose_kernel(R, x, y, z + kc.neutral_height_m, (kc.leg_arrays,), np.sqrt,
+                          ujoint)
 
 
 def _blocked(n: int, fn: Callable[[int, int], Sequence[Array]]) -> Tuple[Array, ...]:
@@ -456,6 +488,29 @@ def _legs_vector(level: Groups, k: int) -> Array:
 
 #: Names of the levels a :class:`LegKinematics` computes on demand.
 LEVELS = ('rotation', 'pose', 'velocity', 'accel', 'angular', 'frame')
+
+
+class _Field:
+    """A public :class:`LegKinematics` array, computed on first access and then kept.
+
+    A typed descriptor, so IDEs and type checkers see each field as an ndarray attribute;
+    the getter of each lives in ``_FIELD_GETTERS`` (below the class: it uses the kernels).
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    @overload
+    def __get__(self, obj: None, owner: Optional[type] = None) -> '_Field': ...
+
+    @overload
+    def __get__(self, obj: 'LegKinematics', owner: Optional[type] = None) -> Array: ...
+
+    def __get__(self, obj: Optional['LegKinematics'], owner: Optional[type] = None) -> Any:
+        if obj is None:
+            return self
+        value = obj._cache.get(self.name)
+        return obj._field(self.name) if value is None else value
 
 
 class LegKinematics:
@@ -506,13 +561,40 @@ class LegKinematics:
 
     __slots__ = ('platform', '_kc', '_P', '_V', '_A', '_lead', '_levels', '_cache')
 
-    FIELDS: Tuple[str, ...] = ()
-    """Names of the public attributes (set below)."""
+
+    # The public fields (documented above; computed lazily, read-only arrays).
+    pose = _Field()
+    twist = _Field()
+    accel = _Field()
+    rotation = _Field()
+    platform_position_world = _Field()
+    top_joints_world = _Field()
+    top_joints_rel_world = _Field()
+    leg_vectors = _Field()
+    lengths_m = _Field()
+    unit_vectors = _Field()
+    top_joint_velocity_world = _Field()
+    top_joint_accel_world = _Field()
+    length_rates_m_s = _Field()
+    length_accels_m_s2 = _Field()
+    unit_rates = _Field()
+    unit_accels = _Field()
+    ujoint_axes_world = _Field()
+    leg_frames = _Field()
+    leg_spin_rates_rad_s = _Field()
+    leg_spin_accels_rad_s2 = _Field()
+    leg_angular_velocity_world = _Field()
+    leg_angular_accel_world = _Field()
+    leg_angular_velocity_leg = _Field()
+    leg_angular_accel_leg = _Field()
+
+    FIELDS: Tuple[str, ...] = tuple(n for n, v in list(locals().items()) if isinstance(v, _Field))
+    """Names of the public attributes."""
 
     def __init__(self, platform: Platform, pose: Array, twist: Array,
                  accel: Optional[Array], lead: Tuple[int, ...]) -> None:
         self.platform = platform
-        self._kc = _kin_constants(platform)
+        self._kc = kin_constants(platform)
         self._P, self._V, self._A = pose, twist, accel     # accel None: zero (not given)
         self._lead = lead
         self._levels: Dict[str, Any] = {}
@@ -538,43 +620,43 @@ class LegKinematics:
         P, V, A, kc = self._P, self._V, self._A, self._kc
         if P.ndim == 1:                                   # one sample: floats per leg
             if name in ('rotation', 'pose'):
-                R, pose = _pose_float(kc, P)
+                R, pose = pose_float(kc, P)
                 self._levels['rotation'] = R
                 return R if name == 'rotation' else pose
             pose = self.level('pose')
             w = V[3:].tolist()
             if name == 'velocity':
-                return _velocity_kernel(pose, *V.tolist())
+                return velocity_kernel(pose, *V.tolist())
             if name == 'accel':
-                return _accel_kernel(pose, self.level('velocity'), *w,
-                                     *((0.0,) * 6 if A is None else A.tolist()))
+                return accel_kernel(pose, self.level('velocity'), *w,
+                                    *((0.0,) * 6 if A is None else A.tolist()))
             if name == 'angular':
-                return _angular_kernel(pose, self.level('velocity'), self.level('accel'), *w,
-                                       *((0.0,) * 3 if A is None else A[3:].tolist()))
+                return angular_kernel(pose, self.level('velocity'), self.level('accel'), *w,
+                                      *((0.0,) * 3 if A is None else A[3:].tolist()))
         else:                                             # batch: arrays, sample blocks
             N = P.shape[0]
             if name in ('rotation', 'pose'):
                 res = _blocked(N, lambda i, j: (lambda r: r[0] + r[1][0])(
-                    _pose_array(kc, P[i:j])))
+                    pose_array(kc, P[i:j])))
                 self._levels['rotation'] = res[:9]
                 return res[:9] if name == 'rotation' else [res[9:]]
             pose = self.level('pose')[0]
             if name == 'velocity':
-                return [_blocked(N, lambda i, j: _velocity_kernel(
-                    _rows(pose, i, j), *_sample_parts(V[i:j]))[0])]
+                return [_blocked(N, lambda i, j: velocity_kernel(
+                    _rows(pose, i, j), *sample_parts(V[i:j]))[0])]
             if name == 'accel':
                 vel = self.level('velocity')[0]
-                return [_blocked(N, lambda i, j: _accel_kernel(
-                    _rows(pose, i, j), _rows(vel, i, j), *_sample_parts(V[i:j])[3:],
-                    *((0.0,) * 6 if A is None else _sample_parts(A[i:j])))[0])]
+                return [_blocked(N, lambda i, j: accel_kernel(
+                    _rows(pose, i, j), _rows(vel, i, j), *sample_parts(V[i:j])[3:],
+                    *((0.0,) * 6 if A is None else sample_parts(A[i:j])))[0])]
             if name == 'angular':
                 vel, acc = self.level('velocity')[0], self.level('accel')[0]
-                return [_blocked(N, lambda i, j: _angular_kernel(
+                return [_blocked(N, lambda i, j: angular_kernel(
                     _rows(pose, i, j), _rows(vel, i, j), _rows(acc, i, j),
-                    *_sample_parts(V[i:j])[3:],
-                    *((0.0,) * 3 if A is None else _sample_parts(A[i:j])[3:]))[0])]
+                    *sample_parts(V[i:j])[3:],
+                    *((0.0,) * 3 if A is None else sample_parts(A[i:j])[3:]))[0])]
         if name == 'frame':
-            return _frame_kernel(self.level('pose'))
+            return frame_kernel(self.level('pose'))
         raise KeyError(f'LegKinematics.level: unknown level {name!r}; valid levels are '
                        f'{", ".join(repr(x) for x in LEVELS)}.')
 
@@ -659,17 +741,8 @@ _FIELD_GETTERS: Dict[str, Callable[[LegKinematics], Array]] = {
 }
 
 
-def _make_property(name: str) -> property:
-    def get(self: LegKinematics) -> Array:
-        value = self._cache.get(name)
-        return self._field(name) if value is None else value
-    return property(get, doc=f'See :class:`LegKinematics` ({name}).')
-
-
-for _name in _FIELD_GETTERS:
-    setattr(LegKinematics, _name, _make_property(_name))
-LegKinematics.FIELDS = tuple(_FIELD_GETTERS)
-del _name
+# One getter per declared field, and no other.
+assert tuple(_FIELD_GETTERS) == LegKinematics.FIELDS
 
 
 def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[ArrayLike] = None,
@@ -716,19 +789,19 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
     ``omega_s = (omega_p - n x n') . m / |s|``; equivalently
     ``omega_s = y' . (n x y)`` from differentiating the leg frame (the tests
     check both). ``omega_s'`` follows from differentiating the constraint
-    (:func:`_angular_kernel`).
+    (:func:`angular_kernel`).
     """
-    P, lead = _as_samples(pose, 'pose')
-    V = np.zeros_like(P) if twist is None else _as_samples(twist, 'twist', P)[0]
-    A = None if accel is None else _as_samples(accel, 'accel', P)[0]
+    P, lead = as_samples(pose, 'pose')
+    V = np.zeros_like(P) if twist is None else as_samples(twist, 'twist', P)[0]
+    A = None if accel is None else as_samples(accel, 'accel', P)[0]
     return LegKinematics(platform, P, V, A, lead)
 
 
-def _lengths_flat(kc: _KinConstants, P: Array) -> Array:
+def _lengths_flat(kc: KinConstants, P: Array) -> Array:
     """Actuated lengths for poses (6,) or (N, 6) (blockwise)."""
     if P.ndim == 1:
-        return np.array([g[PL] for g in _pose_float(kc, P, False)[1]])
-    return _blocked(P.shape[0], lambda i, j: (_pose_array(kc, P[i:j], False)[1][0][PL],))[0]
+        return np.array([g[PL] for g in pose_float(kc, P, False)[1]])
+    return _blocked(P.shape[0], lambda i, j: (pose_array(kc, P[i:j], False)[1][0][PL],))[0]
 
 
 def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
@@ -736,28 +809,28 @@ def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
 
     The cheap path for callers that need no rates (e.g. a 1 kHz controller).
     """
-    P, lead = _as_samples(pose, 'pose')
-    return _lengths_flat(_kin_constants(platform), P).reshape(lead + (6,))
+    P, lead = as_samples(pose, 'pose')
+    return _lengths_flat(kin_constants(platform), P).reshape(lead + (6,))
 
 
-def _jacobian_rows(pose: Sequence[Scalar]) -> Tuple[Scalar, ...]:
+def jacobian_rows(pose: Sequence[Scalar]) -> Tuple[Scalar, ...]:
     """Row ``[n, r x n]`` of the leg Jacobian (eq 22) from a pose tuple."""
     r0, r1, r2 = pose[0], pose[1], pose[2]
     n0, n1, n2 = pose[8], pose[9], pose[10]
     return (n0, n1, n2, r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0)
 
 
-def _jacobian_flat(platform: Platform, P: Array) -> Tuple[Array, Array]:
+def jacobian_flat(platform: Platform, P: Array) -> Tuple[Array, Array]:
     """Leg Jacobian (N, 6, 6) and lengths (N, 6) for flat poses (N, 6)."""
-    kc = _kin_constants(platform)
+    kc = kin_constants(platform)
     if P.shape[0] == 1:                       # one sample: per-leg floats
-        _, legs = _pose_float(kc, P[0], False)
-        J = np.array([_jacobian_rows(leg) for leg in legs])[None]
+        _, legs = pose_float(kc, P[0], False)
+        J = np.array([jacobian_rows(leg) for leg in legs])[None]
         return J, np.array([[leg[PL] for leg in legs]])
 
     def block(i: int, j: int) -> Tuple[Array, ...]:
-        pose = _pose_array(kc, P[i:j], False)[1][0]
-        return (np.stack(_jacobian_rows(pose), axis=-1), pose[PL])
+        pose = pose_array(kc, P[i:j], False)[1][0]
+        return (np.stack(jacobian_rows(pose), axis=-1), pose[PL])
     J, lengths = _blocked(P.shape[0], block)
     return J, lengths
 
@@ -770,7 +843,7 @@ def leg_jacobian(platform: Platform, pose: ArrayLike) -> Array:
     Row ``i`` is ``[n_i, r_i x n_i]`` (from eq 22: ``l' = n . (v + omega x r)``).
     """
     P, lead = _batch(pose, 'pose')
-    J, _ = _jacobian_flat(platform, P)
+    J, _ = jacobian_flat(platform, P)
     return J.reshape(lead + (6, 6))
 
 
@@ -781,7 +854,7 @@ def jacobian_condition_number(platform: Platform, pose: ArrayLike) -> Array:
     here as a relative measure of closeness to a singularity.
     """
     P, lead = _batch(pose, 'pose')
-    J, _ = _jacobian_flat(platform, P)
+    J, _ = jacobian_flat(platform, P)
     return np.linalg.cond(J).reshape(lead)
 
 
@@ -837,19 +910,19 @@ def check_workspace(platform: Platform, pose: ArrayLike, margin_m: float = 0.0) 
     if not (np.isfinite(margin_m) and margin_m >= 0.0):
         raise InvalidInputError(f'margin_m: must be finite and >= 0, got {margin_m!r}.')
     P, lead = _batch(pose, 'pose')
-    l = _lengths_flat(_kin_constants(platform), P)
+    length = _lengths_flat(kin_constants(platform), P)
     lo = platform.min_length_m + margin_m
     hi = platform.max_length_m - margin_m
-    below, above = l < lo, l > hi
+    below, above = length < lo, length > hi
     bad = below | above
     ok = ~bad.any(axis=-1)
-    margin = np.minimum(l - platform.min_length_m, platform.max_length_m - l)
+    margin = np.minimum(length - platform.min_length_m, platform.max_length_m - length)
     first = None
     if not ok.all():
         k, j = np.argwhere(bad)[0]
         first = (int(k), int(j))
     return WorkspaceReport(
-        lengths_m=l.reshape(lead + (6,)), lower_limit_m=lo, upper_limit_m=hi,
+        lengths_m=length.reshape(lead + (6,)), lower_limit_m=lo, upper_limit_m=hi,
         below_min=below.reshape(lead + (6,)), above_max=above.reshape(lead + (6,)),
         margin_m=margin.reshape(lead + (6,)), in_workspace=ok.reshape(lead),
         all_in_workspace=bool(ok.all()), first_violation=first,
