@@ -208,3 +208,57 @@ def test_write_report(synth_bag, tmp_path) -> None:
     assert (tmp_path / 'run' / 'metrics.json').exists()
     assert (tmp_path / 'run' / 'metrics.csv').exists()
     assert len(m['figures']) == 4
+
+
+def test_table_columns_never_run_together(synth_bag) -> None:
+    """Fixed-width columns hold any value: every cell stays a separate word."""
+    metrics = A.compute_metrics(A.load_run(synth_bag()))
+    extremes = [5.131e-08, -1.2345678e+300, 1e-300, float('nan'), None, 123456789.0]
+    for k, e in enumerate(metrics['tracking'].values()):
+        u = 'deg' if e['unit'] == 'rad' else 'mm'
+        e[f'rms_error_{u}'] = extremes[k % len(extremes)]
+        e[f'max_abs_error_{u}'] = extremes[(k + 1) % len(extremes)]
+    for k, e in enumerate(metrics['legs'].values()):
+        for n, key in enumerate(('feedforward_rms_a', 'feedback_rms_a', 'total_rms_a',
+                                 'peak_total_a', 'peak_force_n')):
+            e[key] = extremes[(k + n) % len(extremes)]
+    lines = A.format_table(metrics).splitlines()
+    track = lines[lines.index(next(x for x in lines if x.startswith('DOF'))) + 1:][:6]
+    assert [x.split()[0] for x in track] == list(A.DOF_NAMES)
+    assert all(len(x.split()) == 4 for x in track), track
+    legs = [x for x in lines if x.startswith('leg_')]
+    assert len(legs) == 6 and all(len(x.split()) == 7 for x in legs), legs
+    header = next(x for x in lines if x.startswith('leg '))
+    for row in legs:          # right-aligned under their headers: the same line length
+        assert len(row) == len(header.rstrip())
+
+
+def test_plant_safe_state_mode_is_the_message_constant() -> None:
+    from stewart_interfaces.msg import PlantStatus
+    assert A.PLANT_MODE_SAFE_STATE == PlantStatus.MODE_SAFE_STATE
+
+
+def test_compare_figure_styles(synth_bag, tmp_path, monkeypatch) -> None:
+    """One colour per model, one line style per compensation setting, feedback on a log axis."""
+    assert len(set(A.MODEL_COLORS.values())) == len(A.MODEL_COLORS)
+    assert len({s[0] for s in A.COMPENSATION_STYLES.values()}) == 2
+    figures = []
+    plt = A._plt()
+
+    class Recorder:
+        def __getattr__(self, name):
+            return getattr(plt, name)
+
+        def close(self, fig):
+            figures.append(fig)
+    monkeypatch.setattr(A, '_plt', lambda: Recorder())
+    bags = [synth_bag('a'), synth_bag('b', perturb=0.3)]
+    A.compare_figure(bags, ['off', 'on'], tmp_path / 'c.png', compensated=[False, True])
+    ax_pose, ax_err, ax_coup, ax_cur = figures[0].axes
+    styles = [(ln.get_color(), ln.get_linestyle()) for ln in ax_err.get_lines()]
+    assert styles[0][1] == '-' and styles[1][1] == '--'
+    model = A._run_model(A.load_run(bags[0]))
+    assert styles[0][0] == A.MODEL_COLORS[model]
+    assert ax_cur.get_yscale() == 'log' and 'feedback' in ax_cur.get_ylabel()
+    with pytest.raises(ValueError, match='compensation flags'):
+        A.compare_figure(bags, ['a', 'b'], tmp_path / 'x.png', compensated=[True])

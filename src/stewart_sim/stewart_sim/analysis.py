@@ -52,6 +52,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from stewart_model.feedforward import FEEDFORWARD_MODELS
 from stewart_model.rotations import wrap_angle
 from stewart_sim.bag_io import BagError, bag_custom_data, read_messages
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
@@ -164,8 +165,10 @@ def _stamp(msg: Any) -> int:
 
 
 def _dedupe(stamps: list[int]) -> NDArray[np.int64]:
-    """Indices keeping the last message of each stamp (the plant re-publishes while waiting),
-    sorted by stamp."""
+    """Return the indices keeping the last message of each stamp, sorted by stamp.
+
+    The plant re-publishes while waiting, so a stamp can come more than once.
+    """
     last: dict[int, int] = {}
     for i, s in enumerate(stamps):
         last[s] = i
@@ -339,46 +342,39 @@ def _settled_index(demand: Array, tol: float = 1e-12) -> tuple[int, bool]:
     return int(moved[0]) - 1, True
 
 
-def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
-                    threshold_rad: float = DEFAULT_THRESHOLD_RAD) -> dict[str, Any]:
-    """Compute the metrics of a run (definitions in the module docstring).
+#: PlantStatus.MODE_SAFE_STATE (the analysis reads bags without the message classes; a test
+#: holds the two equal).
+PLANT_MODE_SAFE_STATE = 2
 
-    Returns
-    -------
-    dict
-        JSON-ready: ``tracking``, ``coupling``, ``legs``, ``saturation``, ``watchdog``, ...;
-        lengths in m (and mm), angles in rad (and deg), currents in A, forces in N.
-    """
-    t0 = run.t0_ns
-    out: dict[str, Any] = {
-        'bag': str(run.path), 'neutral_height_m': run.neutral_height_m,
-        'samples': {'demand': len(run.demand), 'true_motion': len(run.true),
-                    'currents': len(run.currents), 'leg_state': len(run.legs),
-                    'plant_status': len(run.plant_status),
-                    'controller_status': len(run.controller_status)},
-    }
-    ends = [s.stamp_ns[-1] for s in (run.demand, run.true, run.currents, run.legs) if len(s)]
-    out['duration_s'] = _num((max(ends) - t0) * 1e-9) if ends else 0.0
 
-    # tracking ------------------------------------------------------------------------------
-    stamps, dem, tru = align(run.demand.stamp_ns, run.demand.pose, run.true.stamp_ns,
-                             run.true.pose)
-    out['samples']['aligned_motion'] = len(stamps)
-    err = tru - dem
-    err[:, 3:] = wrap_angle(err[:, 3:])
+def _scaled(value: float, angular: bool) -> tuple[float, str]:
+    """``value`` (m or rad) in the unit the tables show: mm or deg."""
+    return (value * math.degrees(1.0), 'deg') if angular else (value * 1e3, 'mm')
+
+
+def _tracking_metrics(err: Array) -> dict[str, Any]:
+    """RMS and max |error| of each DOF (m, rad and mm, deg)."""
     tracking: dict[str, Any] = {}
     rms, peak = _rms(err), _peak(err)
     for j, name in enumerate(DOF_NAMES):
         angular = j in ANGULAR_DOFS
         entry = {'unit': 'rad' if angular else 'm', 'rms_error': _num(rms[j]),
                  'max_abs_error': _num(peak[j])}
-        scale, unit = (math.degrees(1.0), 'deg') if angular else (1e3, 'mm')
-        entry[f'rms_error_{unit}'] = _num(rms[j] * scale)
-        entry[f'max_abs_error_{unit}'] = _num(peak[j] * scale)
+        unit = _scaled(0.0, angular)[1]
+        entry[f'rms_error_{unit}'] = _num(_scaled(rms[j], angular)[0])
+        entry[f'max_abs_error_{unit}'] = _num(_scaled(peak[j], angular)[0])
         tracking[name] = entry
-    out['tracking'] = tracking
+    return tracking
 
-    # coupling ------------------------------------------------------------------------------
+
+def _coupling_metrics(out: dict[str, Any], stamps: NDArray[np.int64], dem: Array, tru: Array,
+                      t0: int, threshold_m: float, threshold_rad: float) -> None:
+    """Demanded DOFs, the main DOF, static offset and coupled motion into ``out``.
+
+    Coupled motion of an undemanded DOF is measured from the settled pose at motion start
+    (``true - true(settled)``); the static offset ``true - demand`` there is reported apart;
+    the old whole-bag measure stays as ``*_from_first_sample``.
+    """
     thresholds = np.array([threshold_m] * 3 + [threshold_rad] * 3)
     settled, moves = _settled_index(dem)
     if len(dem):
@@ -403,9 +399,9 @@ def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
     static: dict[str, Any] = {}
     for j, name in enumerate(DOF_NAMES):
         angular = j in ANGULAR_DOFS
-        scale, unit = (math.degrees(1.0), 'deg') if angular else (1e3, 'mm')
+        value, unit = _scaled(offset[j], angular)
         static[name] = {'value': _num(offset[j]), 'unit': 'rad' if angular else 'm',
-                        f'value_{unit}': _num(offset[j] * scale)}
+                        f'value_{unit}': _num(value)}
     out['static_offset'] = static
     demanded = [j for j in range(6) if np.isfinite(ptp[j]) and ptp[j] > thresholds[j]]
     out['demanded_dofs'] = [DOF_NAMES[j] for j in demanded]
@@ -440,7 +436,9 @@ def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
         coupling[DOF_NAMES[k]] = entry
     out['coupling'] = coupling
 
-    # currents and forces -------------------------------------------------------------------
+
+def _leg_metrics(out: dict[str, Any], run: RunData, t0: int) -> None:
+    """Per-leg current and force figures, saturation and the models used, into ``out``."""
     cur, legs = run.currents, run.legs
     sat_edges = _rising_edges(cur.saturated)
     ff_rms, fb_rms, tot_rms = _rms(cur.feedforward_a), _rms(cur.feedback_a), _rms(cur.total_a)
@@ -462,7 +460,9 @@ def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
     }
     out['feedforward_models'] = sorted(set(cur.feedforward_model))
 
-    # statuses ------------------------------------------------------------------------------
+
+def _status_metrics(out: dict[str, Any], run: RunData, t0: int) -> None:
+    """Watchdog trips, safe-state samples and rejections from the statuses, into ``out``."""
     ps = run.plant_status
     trips = ps.values['watchdog_trips']
     if len(ps):
@@ -472,16 +472,47 @@ def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
         count = int(np.sum(inc[inc > 0]))
     else:
         times, count = [], 0
-    out['watchdog'] = {'trips': count, 'event_times_s': times,
-                       'safe_state_samples': int(np.sum(ps.values['mode'] == 2)) if len(ps)
-                       else 0,
-                       'rejected_commands': int(ps.values['rejected_commands'].max())
-                       if len(ps) else 0}
+    out['watchdog'] = {
+        'trips': count, 'event_times_s': times,
+        'safe_state_samples': int(np.sum(ps.values['mode'] == PLANT_MODE_SAFE_STATE))
+        if len(ps) else 0,
+        'rejected_commands': int(ps.values['rejected_commands'].max()) if len(ps) else 0}
     cs = run.controller_status
     out['controller'] = {
         'saturation_events': int(cs.values['saturation_events'].max()) if len(cs) else None,
         'rejected_demands': int(cs.values['rejected_demands'].max()) if len(cs) else None,
     }
+
+
+def compute_metrics(run: RunData, *, threshold_m: float = DEFAULT_THRESHOLD_M,
+                    threshold_rad: float = DEFAULT_THRESHOLD_RAD) -> dict[str, Any]:
+    """Compute the metrics of a run (definitions in the module docstring).
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``tracking``, ``coupling``, ``legs``, ``saturation``, ``watchdog``, ...;
+        lengths in m (and mm), angles in rad (and deg), currents in A, forces in N.
+    """
+    t0 = run.t0_ns
+    out: dict[str, Any] = {
+        'bag': str(run.path), 'neutral_height_m': run.neutral_height_m,
+        'samples': {'demand': len(run.demand), 'true_motion': len(run.true),
+                    'currents': len(run.currents), 'leg_state': len(run.legs),
+                    'plant_status': len(run.plant_status),
+                    'controller_status': len(run.controller_status)},
+    }
+    ends = [s.stamp_ns[-1] for s in (run.demand, run.true, run.currents, run.legs) if len(s)]
+    out['duration_s'] = _num((max(ends) - t0) * 1e-9) if ends else 0.0
+    stamps, dem, tru = align(run.demand.stamp_ns, run.demand.pose, run.true.stamp_ns,
+                             run.true.pose)
+    out['samples']['aligned_motion'] = len(stamps)
+    err = tru - dem
+    err[:, 3:] = wrap_angle(err[:, 3:])
+    out['tracking'] = _tracking_metrics(err)
+    _coupling_metrics(out, stamps, dem, tru, t0, threshold_m, threshold_rad)
+    _leg_metrics(out, run, t0)
+    _status_metrics(out, run, t0)
     return out
 
 
@@ -525,16 +556,29 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _columns(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    """Lines of a fixed-width table: each column as wide as its widest cell, two spaces apart.
+
+    The first column is left-aligned (names), the others right-aligned (numbers).
+    """
+    widths = [max(len(str(c)) for c in col) for col in zip(header, *rows)]
+
+    def line(cells: Sequence[str]) -> str:
+        return '  '.join(str(c).ljust(w) if i == 0 else str(c).rjust(w)
+                         for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
+    return [line(header)] + [line(r) for r in rows]
+
+
 def format_table(metrics: Mapping[str, Any]) -> str:
-    """Human-readable summary table of :func:`compute_metrics`' result."""
+    """Human-readable summary of :func:`compute_metrics`' result, in fixed-width columns."""
     lines = [f"bag: {metrics['bag']}  duration: {_fmt(metrics['duration_s'])} s  "
              f"demanded: {', '.join(metrics['demanded_dofs']) or 'none'}  "
-             f"main: {metrics['main_dof'] or '-'}",
-             '', f"{'DOF':<6} {'RMS error':>12} {'max error':>12}"]
+             f"main: {metrics['main_dof'] or '-'}", '']
+    rows = []
     for dof, e in metrics['tracking'].items():
         u = 'deg' if e['unit'] == 'rad' else 'mm'
-        lines.append(f"{dof:<6} {_fmt(e[f'rms_error_{u}']):>9} {u:<3}"
-                     f"{_fmt(e[f'max_abs_error_{u}']):>9} {u}")
+        rows.append((dof, u, _fmt(e[f'rms_error_{u}']), _fmt(e[f'max_abs_error_{u}'])))
+    lines += _columns(('DOF', 'unit', 'RMS error', 'max |error|'), rows)
     if metrics.get('static_offset'):
         off = metrics['static_offset']
         parts = [f"{d} {_fmt(e.get('value_deg', e.get('value_mm')))} "
@@ -542,23 +586,22 @@ def format_table(metrics: Mapping[str, Any]) -> str:
         lines += ['', f"static offset at the settled pose (t = "
                       f"{_fmt(metrics.get('settled_time_s'))} s): " + ', '.join(parts)]
     if metrics['coupling']:
-        lines += ['', f"{'coupled':<7} {'peak':>12} {'% of demand':>12} {'per main':>16}"
-                      '   (from the settled pose)']
+        rows = []
         for dof, e in metrics['coupling'].items():
             ang = e['unit'] == 'rad'
-            peak = (math.degrees(e['peak_excursion']) if ang else e['peak_excursion'] * 1e3) \
-                if e['peak_excursion'] is not None else None
-            per = f"{_fmt(e.get('per_main'))} {e.get('per_main_unit', '')}" \
-                if 'per_main' in e else '-'
-            lines.append(f"{dof:<7} {_fmt(peak):>8} {'deg' if ang else 'mm':<3} "
-                         f"{_fmt(e['percent']):>12} {per:>16}")
-    lines += ['', f"{'leg':<6} {'I_ff rms':>9} {'I_fb rms':>9} {'I rms':>9} {'I peak':>9} "
-                  f"{'F peak':>9} {'sat ev':>7}"]
-    for leg, e in metrics['legs'].items():
-        lines.append(f"{leg:<6} {_fmt(e['feedforward_rms_a']):>9} {_fmt(e['feedback_rms_a']):>9} "
-                     f"{_fmt(e['total_rms_a']):>9} {_fmt(e['peak_total_a']):>9} "
-                     f"{_fmt(e['peak_force_n']):>9} {e['saturation_events']:>7}")
-    lines.append('(currents in A, forces in N)')
+            peak = (_scaled(e['peak_excursion'], ang)[0]
+                    if e['peak_excursion'] is not None else None)
+            per = (f"{_fmt(e.get('per_main'))} {e.get('per_main_unit', '')}"
+                   if 'per_main' in e else '-')
+            rows.append((dof, 'deg' if ang else 'mm', _fmt(peak), _fmt(e['percent']), per))
+        lines += ['', 'coupled motion, from the settled pose at motion start:']
+        lines += _columns(('DOF', 'unit', 'peak', '% of demand', 'per main DOF'), rows)
+    rows = [(leg, _fmt(e['feedforward_rms_a']), _fmt(e['feedback_rms_a']),
+             _fmt(e['total_rms_a']), _fmt(e['peak_total_a']), _fmt(e['peak_force_n']),
+             str(e['saturation_events'])) for leg, e in metrics['legs'].items()]
+    lines += ['']
+    lines += _columns(('leg', 'I_ff RMS (A)', 'I_fb RMS (A)', 'I RMS (A)', 'I peak (A)',
+                       'F peak (N)', 'saturation events'), rows)
     lines += ['', f"saturation: {metrics['saturation']['steps']} steps, "
                   f"{metrics['saturation']['events']} events; watchdog trips: "
                   f"{metrics['watchdog']['trips']}"]
@@ -689,17 +732,37 @@ def write_figures(run: RunData, out_dir: str | os.PathLike[str], *, dpi: int = 1
     return paths
 
 
+#: One colour per feedforward model in comparison figures (every model of the one list).
+MODEL_COLORS = {'none': 'tab:gray', 'rigid': 'tab:red', 'enhanced': 'tab:blue',
+                'enhanced_paper': 'tab:purple', 'exact': 'tab:green'}
+assert set(MODEL_COLORS) == set(FEEDFORWARD_MODELS)
+#: One line style (and bar hatch) per coupling-compensation setting.
+COMPENSATION_STYLES = {False: ('-', ''), True: ('--', '//')}
+
+
+def _run_model(run: RunData) -> str | None:
+    """Return the feedforward model a run used most (from its ActuatorCurrents)."""
+    models = list(run.currents.feedforward_model)
+    return max(set(models), key=models.count) if models else None
+
+
 def compare_figure(bags: Sequence[str | os.PathLike[str] | RunData], labels: Sequence[str],
                    out: str | os.PathLike[str], *, neutral_height_m: float | None = None,
-                   dpi: int = 120) -> Path:
+                   compensated: Sequence[bool] | None = None, dpi: int = 120) -> Path:
     """Compare several runs of one manoeuvre (e.g. feedforward models, compensation on/off).
 
     Panels: the main demanded DOF (of the first run) true vs time with the demand dotted;
     its tracking error; the coupled motion of the undemanded DOFs (peak, per run); the RMS
-    total current per leg.
+    feedback current per leg on a log scale (the total is nearly the same for every model;
+    the feedback is what the model leaves to the PID). Each feedforward model has its colour
+    (:data:`MODEL_COLORS`, the model read from the run), each compensation setting its line
+    style and bar hatch (``compensated``: one flag per run, default all off).
     """
     if len(bags) != len(labels):
         raise ValueError(f'{len(bags)} bags but {len(labels)} labels')
+    comp = [False] * len(bags) if compensated is None else [bool(c) for c in compensated]
+    if len(comp) != len(bags):
+        raise ValueError(f'{len(bags)} bags but {len(comp)} compensation flags')
     runs = [b if isinstance(b, RunData) else load_run(b, neutral_height_m) for b in bags]
     metrics = [compute_metrics(r) for r in runs]
     main_name = metrics[0]['main_dof'] or 'z'
@@ -708,37 +771,42 @@ def compare_figure(bags: Sequence[str | os.PathLike[str] | RunData], labels: Seq
     plt = _plt()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
     ax_pose, ax_err, ax_coup, ax_cur = axes.ravel()
+    width = 0.8 / len(runs)
     for k, (run, label) in enumerate(zip(runs, labels)):
-        c = _COLORS[k % len(_COLORS)]
+        c = MODEL_COLORS.get(_run_model(run) or '', 'black')
+        ls, hatch = COMPENSATION_STYLES[comp[k]]
         t0 = run.t0_ns
         if k == 0 and len(run.demand):
             ax_pose.plot(_time_s(run.demand.stamp_ns, t0), run.demand.pose[:, j] * scale,
                          'k:', label='demanded')
         if len(run.true):
             ax_pose.plot(_time_s(run.true.stamp_ns, t0), run.true.pose[:, j] * scale, color=c,
-                         label=label)
+                         linestyle=ls, label=label)
         stamps, dem, tru = align(run.demand.stamp_ns, run.demand.pose, run.true.stamp_ns,
                                  run.true.pose)
         e = tru[:, j] - dem[:, j]
         if j in ANGULAR_DOFS:
             e = wrap_angle(e)
-        ax_err.plot(_time_s(stamps, t0), e * scale, color=c, label=label)
-        width = 0.8 / len(runs)
+        ax_err.plot(_time_s(stamps, t0), e * scale, color=c, linestyle=ls, label=label)
         undemanded = [d for d in DOF_NAMES if d in metrics[k]['coupling']]
-        peaks = [metrics[k]['coupling'][d]['peak_excursion'] or 0.0 for d in undemanded]
-        peaks = [p * (math.degrees(1.0) if DOF_NAMES.index(d) in ANGULAR_DOFS else 1e3)
-                 for p, d in zip(peaks, undemanded)]
-        ax_coup.bar(np.arange(len(undemanded)) + k * width, peaks, width, color=c, label=label)
+        peaks = [_scaled(metrics[k]['coupling'][d]['peak_excursion'] or 0.0,
+                         DOF_NAMES.index(d) in ANGULAR_DOFS)[0] for d in undemanded]
+        ax_coup.bar(np.arange(len(undemanded)) + k * width, peaks, width, color=c,
+                    hatch=hatch, edgecolor='white' if hatch else c, label=label)
         ax_coup.set_xticks(np.arange(len(undemanded)) + 0.4 - width / 2,
                            [f'{d} ({"deg" if DOF_NAMES.index(d) in ANGULAR_DOFS else "mm"})'
                             for d in undemanded])
-        rms = [metrics[k]['legs'][f'leg_{i + 1}']['total_rms_a'] or 0.0 for i in range(N_LEGS)]
-        ax_cur.bar(np.arange(N_LEGS) + k * width, rms, width, color=c, label=label)
+        fb = [metrics[k]['legs'][f'leg_{i + 1}']['feedback_rms_a'] or 0.0
+              for i in range(N_LEGS)]
+        ax_cur.bar(np.arange(N_LEGS) + k * width, fb, width, color=c, hatch=hatch,
+                   edgecolor='white' if hatch else c, label=label)
     ax_cur.set_xticks(np.arange(N_LEGS) + 0.4 - width / 2, [f'leg {i + 1}' for i in range(N_LEGS)])
+    ax_cur.set_yscale('log')
     ax_pose.set(xlabel='time (s)', ylabel=f'{main_name} ({unit})', title=f'{main_name} motion')
     ax_err.set(xlabel='time (s)', ylabel=f'{main_name} error ({unit})', title='tracking error')
     ax_coup.set(ylabel='peak excursion (mm or deg)', title='coupled motion, undemanded DOFs')
-    ax_cur.set(ylabel='RMS total current (A)', title='motor current')
+    ax_cur.set(ylabel='RMS feedback current (A, log)',
+               title='feedback current (what the model leaves to the PID)')
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)

@@ -171,7 +171,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             return 1
     rows: list[dict[str, Any]] = []
     for scenario in args.scenarios:
-        bags, labels = [], []
+        bags, labels, compensated = [], [], []
         for model in models:
             for comp in comps:
                 folder = root / scenario / f'{model}_comp-{comp}'
@@ -195,8 +195,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                     'scenario': scenario, 'feedforward_model': model, 'compensation': comp}))
                 bags.append(folder / 'bag')
                 labels.append(f'{model}, comp {comp}')
+                compensated.append(comp == 'on')
         if not (args.table_only and (root / f'compare_{scenario}.png').is_file()):
-            analysis.compare_figure(bags, labels, root / f'compare_{scenario}.png')
+            analysis.compare_figure(bags, labels, root / f'compare_{scenario}.png',
+                                    compensated=compensated)
     table = results.markdown_table(rows)
     (root / 'results.md').write_text(table + '\n')
     (root / 'results.json').write_text(json.dumps(rows, indent=2))
@@ -268,7 +270,7 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``stewart-sim`` (every subcommand's ``--help`` shows defaults)."""
+    """Build the argument parser of ``stewart-sim`` (every subcommand's ``--help`` shows defaults)."""
     parser = argparse.ArgumentParser(prog='stewart-sim', description=__doc__,
                                      formatter_class=_Formatter)
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
