@@ -270,7 +270,7 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Build the argument parser of ``stewart-sim`` (every subcommand's ``--help`` shows defaults)."""
+    """Build the argument parser of ``stewart-sim`` (every ``--help`` shows defaults)."""
     parser = argparse.ArgumentParser(prog='stewart-sim', description=__doc__,
                                      formatter_class=_Formatter)
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
