@@ -9,6 +9,7 @@ one run folder and prints where they are.
 
 ``stewart-sim sweep`` runs the scenarios for every feedforward model and compensation setting
 (in-process by default) and writes the comparison table and figures.
+
 Every run ends with a *verdict* (:mod:`stewart_sim.verdict`): saturation, watchdog trips,
 rejected commands, legs beyond their stroke and, on the DDS engine, realtime deadline misses and
 messages the recorder lost, against the scenario's bounds. Exit codes of ``run``: 0 = the run
@@ -16,6 +17,9 @@ finished and passed its verdict; 1 = the run could not complete (the message say
 2 = bad command line; 3 = the run finished but its verdict failed (the summary says which
 bound; ``verdict.json`` in the run folder).
 
+``stewart-sim perturb`` draws an as-built platform file (:mod:`stewart_sim.perturb_cli`),
+``stewart-sim calibrate BAG`` identifies one from a bag (:mod:`stewart_sim.calibrate_cli`),
+``stewart-sim study SPEC`` runs a Monte Carlo robustness study (:mod:`stewart_sim.study`).
 ``stewart-sim analyse BAG`` is the bag analysis (same as ``ros2 run stewart_sim analyse``).
 ``stewart-sim bag recover BAG`` makes the bag of a killed recorder readable again and reports
 what was lost; ``stewart-sim bag info BAG`` lists its topics and message counts.
@@ -202,7 +206,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             return 1
     rows: list[dict[str, Any]] = []
     for scenario in args.scenarios:
-        bags, labels = [], []
+        bags, labels, compensated = [], [], []
         for model in models:
             for comp in comps:
                 folder = root / scenario / f'{model}_comp-{comp}'
@@ -230,8 +234,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                     'scenario': scenario, 'feedforward_model': model, 'compensation': comp}))
                 bags.append(folder / 'bag')
                 labels.append(f'{model}, comp {comp}')
+                compensated.append(comp == 'on')
         if not (args.table_only and (root / f'compare_{scenario}.png').is_file()):
-            analysis.compare_figure(bags, labels, root / f'compare_{scenario}.png')
+            analysis.compare_figure(bags, labels, root / f'compare_{scenario}.png',
+                                    compensated=compensated)
     table = results.markdown_table(rows)
     (root / 'results.md').write_text(table + '\n')
     (root / 'results.json').write_text(json.dumps(rows, indent=2))
@@ -328,7 +334,7 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``stewart-sim`` (every subcommand's ``--help`` shows defaults)."""
+    """Build the argument parser of ``stewart-sim`` (every ``--help`` shows defaults)."""
     parser = argparse.ArgumentParser(prog='stewart-sim', description=__doc__,
                                      formatter_class=_Formatter)
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
@@ -397,6 +403,10 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument('--update-readme', metavar='README',
                        help='with --update-docs: rewrite the Results section of README')
     sweep.set_defaults(func=_cmd_sweep)
+    # Sub-commands with a module of their own (each adds its parser and its dispatch).
+    from stewart_sim import calibrate_cli, perturb_cli, study
+    for command in (perturb_cli, calibrate_cli, study):
+        command.add_parser(sub, _Formatter)
     sub.add_parser('analyse', help='analyse a bag (`stewart-sim analyse --help` for options; '
                    'same as `ros2 run stewart_sim analyse`)', add_help=False)
     bag = sub.add_parser('bag', formatter_class=_Formatter,
