@@ -1,4 +1,6 @@
-"""Bad configuration, as users give it: every node process and the command line answer with
+"""Bad configuration as users give it: one line, a non-zero exit code, no traceback.
+
+Bad configuration, as users give it: every node process and the command line answer with
 one line and a non-zero exit code, never a traceback; an integer for a double works (issue #13,
 defects 3 and 5, and the domain rule of defect 4).
 """
@@ -63,7 +65,9 @@ def test_bad_parameter_is_one_line_and_exit_code_2(graph_env, package, exe, para
 
 @pytest.mark.graph
 def test_an_integer_for_a_double_parameter_is_taken(graph_env, tmp_path: Path) -> None:
-    """``-p cycles:=2`` reaches rclpy as an INTEGER for a DOUBLE parameter: the node takes it
+    """An integer for a double parameter is taken (``-p cycles:=2``).
+
+    ``-p cycles:=2`` reaches rclpy as an INTEGER for a DOUBLE parameter: the node takes it
     (it used to exit with "expecting type DOUBLE").
     """
     log = tmp_path / 'trajectory.log'
@@ -113,7 +117,9 @@ def test_malformed_set_is_one_line_exit_code_1(graph_env, tmp_path: Path, item: 
 @pytest.mark.slow
 def test_documented_set_example_with_an_integer_runs_on_the_dds_engine(graph_env,
                                                                        tmp_path: Path) -> None:
-    """``stewart-sim run roll_13deg --set trajectory.cycles=2`` (the documented example, an
+    """Run the documented ``--set trajectory.cycles=2`` example on the DDS engine.
+
+    ``stewart-sim run roll_13deg --set trajectory.cycles=2`` (the documented example, an
     integer for a double) through the node processes; smaller amplitude and a faster roll keep
     it short.
     """
@@ -132,7 +138,9 @@ def test_documented_set_example_with_an_integer_runs_on_the_dds_engine(graph_env
 
 
 def test_domain_rule(monkeypatch) -> None:
-    """--domain-id wins; else a ROS_DOMAIN_ID the user exported; tools/env.sh's default (marked
+    """Check the domain rule: --domain-id, a user-exported ROS_DOMAIN_ID, a free one.
+
+    --domain-id wins; else a ROS_DOMAIN_ID the user exported; tools/env.sh's default (marked
     by STEWART_ENV_DOMAIN_ID) is not a choice: a free domain is taken.
     """
     from stewart_sim.engine_dds import choose_domain

@@ -1,4 +1,6 @@
-"""Every bag tool on the bag of a killed recorder and on inputs that are no bag (issue #13,
+"""Every bag tool on a killed recorder's bag and on inputs that are no bag.
+
+Every bag tool on the bag of a killed recorder and on inputs that are no bag (issue #13,
 defect 6 and "truncated, empty, wrong-storage or non-bag inputs to every bag tool").
 
 A killed writer's bag is recovered by ``stewart-sim bag recover`` (reporting what was lost) or by
@@ -38,7 +40,7 @@ _KILLED_WRITER = textwrap.dedent('''
 
 
 def killed_bag(where: Path, n: int = N_MESSAGES) -> tuple[Path, int]:
-    """A bag whose writer got SIGKILL; (its directory, messages in the unwritten chunk)."""
+    """Write a bag and SIGKILL its writer; return its directory and the unwritten messages."""
     bag = where / 'killed'
     proc = subprocess.Popen([sys.executable, '-c', _KILLED_WRITER, str(bag), str(n)],
                             stdout=subprocess.PIPE, text=True)
@@ -89,7 +91,7 @@ def test_analyse_recovers_a_killed_bag_with_a_notice(tmp_path: Path) -> None:
 
 
 def _snippets() -> list[str]:
-    """The Python blocks of docs/BAGS.md that read a bag (both readers)."""
+    """Return the Python blocks of docs/BAGS.md that read a bag (both readers)."""
     text = (ROOT / 'docs' / 'BAGS.md').read_text()
     blocks = re.findall(r'```python\n(.*?)```', text, flags=re.S)
     return [b for b in blocks if 'make_reader' in b or 'AnyReader' in b]

@@ -1,4 +1,6 @@
-"""The controller's adapter under realtime faults (no DDS): a LegState gap is not a plant reset,
+"""The controller's adapter under realtime faults (no DDS).
+
+The controller's adapter under realtime faults (no DDS): a LegState gap is not a plant reset,
 a plant reset is, the demand stream stopping holds or returns to neutral (issue #13, defect 2's
 spurious "LegState time went back ... controller reset", and the trajectory/plant faults).
 """
@@ -48,7 +50,9 @@ def stamps_of(outputs) -> list[int]:
 
 
 def test_a_legstate_gap_with_commands_without_feedback_is_not_a_reset() -> None:
-    """The cause of the spurious resets: while LegState was late (a starved controller), the
+    """A LegState gap with commands sent without feedback is not a plant reset.
+
+    The cause of the spurious resets: while LegState was late (a starved controller), the
     supervisor commanded without feedback stamped *ahead* of the LegStates still queued, and
     each of those then looked like time going back. Now the resumed stream continues the core's
     clock (an offset) and nothing is reset — integrators keep their value.

@@ -1,4 +1,6 @@
-"""Property-based fuzzing of everything the suite reads (issue #13, "non-finite and absurd
+"""Property-based fuzzing of everything the suite reads.
+
+Property-based fuzzing of everything the suite reads (issue #13, "non-finite and absurd
 values in every field of every subscribed message and service").
 
 Each adapter (PlantIO, ControllerIO, TrajectoryIO) gets random bytes and well-formed messages
@@ -114,7 +116,9 @@ def test_realtime_plant_takes_any_command(items) -> None:
 
 # ---------------------------------------------------------------------------------- controller
 def motion_bytes(stamp: int, pose, twist, accel, quat=None) -> bytes:
-    """PlatformMotion bytes with every field as given, the quaternion too (not normalised:
+    """Build PlatformMotion bytes with every field as given.
+
+    PlatformMotion bytes with every field as given, the quaternion too (not normalised:
     a sender can put anything there).
     """
     from rclpy.serialization import serialize_message
@@ -145,7 +149,9 @@ def legs_bytes(stamp: int, length, velocity, force) -> bytes:
     st.tuples(st.just('raw'), st.sampled_from(['demand', 'legs']), st.binary(max_size=300))),
     max_size=25))
 def test_controller_takes_any_demand_and_legstate(items) -> None:
-    """Lockstep: every command the controller publishes is finite and within the limit,
+    """Any demand and LegState: the controller's commands stay finite and limited.
+
+    Lockstep: every command the controller publishes is finite and within the limit,
     whatever its inputs (bad ones are replaced by the held demand / the last good legs).
     """
     io = controller_io()
@@ -266,7 +272,9 @@ def test_model_api_huge_finite_pose_is_a_stewart_error() -> None:
 
 # ---------------------------------------------------------------------------------- services
 def test_plant_reset_service_refuses_non_finite_and_unreachable_poses() -> None:
-    """ResetPlant with NaN, inf, absurd or unreachable poses: refused with a reason, the plant
+    """ResetPlant refuses non-finite, absurd and unreachable poses.
+
+    ResetPlant with NaN, inf, absurd or unreachable poses: refused with a reason, the plant
     untouched (through the service handler of a node on a private context).
     """
     import rclpy

@@ -1,4 +1,6 @@
-"""Faults injected into running node processes (issue #13, defect 1 and "faults to cover"):
+"""Faults injected into running node processes.
+
+Faults injected into running node processes (issue #13, defect 1 and "faults to cover"):
 a controller killed and restarted, a trajectory killed, a plant restarted, and a lossy or slow
 link between controller and plant — realtime keeps the machine safe and recovers, lockstep
 stalls and reports but never changes data.
@@ -72,7 +74,9 @@ def observer():
 
 def test_killed_controller_safe_state_in_time_and_a_restart_resumes(graph_env, tmp_path,
                                                                     observer) -> None:
-    """Killed while the legs rise; restarted while the plant holds. The new controller's
+    """A killed controller: safe state in time; a restarted one resumes.
+
+    Killed while the legs rise; restarted while the plant holds. The new controller's
     endpoints share the graph with the killed one's until its DDS lease expires: a restart, not
     a second commander (the realtime grace of ConflictWatch). A long final hold leaves time for
     the restart (a process start takes seconds under load).
@@ -155,7 +159,9 @@ def test_killed_trajectory_the_controller_holds_or_returns_and_reports(graph_env
 
 def test_restarted_plant_resets_the_controller_no_wind_up(graph_env, tmp_path,
                                                           observer) -> None:
-    """Killed in the final hold (demand at neutral, where a restarted plant starts): the
+    """A restarted plant resets the controller once, without wind-up.
+
+    Killed in the final hold (demand at neutral, where a restarted plant starts): the
     controller goes without feedback while the plant is away (no integration), sees the time
     go back when it returns, resets once, and the loop runs on without saturating.
     """
@@ -211,7 +217,9 @@ def _stop_relay(relay) -> str:
 
 
 def test_realtime_moderate_loss_stays_stable(graph_env, tmp_path, observer) -> None:
-    """10 % of the commands lost between controller and plant: the plant holds the previous
+    """Realtime with 10 % of the commands lost stays stable.
+
+    10 % of the commands lost between controller and plant: the plant holds the previous
     one a step longer; no watchdog trip, no leg past its stroke, the heave error stays within
     MODERATE_LOSS_MAX_ERROR_M (the 300 mm heave in 1.2 s).
     """
@@ -276,7 +284,9 @@ def lockstep_spec():
 
 
 def test_lockstep_slow_link_changes_nothing(graph_env, tmp_path, observer) -> None:
-    """Every command delayed by 3 ms (wall): the run takes longer, the bag is the in-process
+    """Lockstep with every command delayed writes the same bag.
+
+    Every command delayed by 3 ms (wall): the run takes longer, the bag is the in-process
     engine's, message for message.
     """
     spec = lockstep_spec()

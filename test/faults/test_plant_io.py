@@ -1,4 +1,6 @@
-"""The plant's message adapter under faults (no DDS): conflicting commanders, commands in flight
+"""The plant's message adapter under faults (no DDS).
+
+The plant's message adapter under faults (no DDS): conflicting commanders, commands in flight
 across a reset, rejected commands reported once per episode, the realtime status (issue #13,
 defects 4, 7 and 8).
 """

@@ -1,4 +1,6 @@
-"""The plant's own safety (no ROS): the safe action is always applicable, the drive's soft stroke
+"""The plant's own safety (no ROS).
+
+The plant's own safety (no ROS): the safe action is always applicable, the drive's soft stroke
 limits keep every leg inside its stroke whatever the command, the hand-back after the safe state
 is slew-limited — and none of it changes a normal run (issue #13, defects 1 and 7).
 """
@@ -36,7 +38,9 @@ def static_currents() -> np.ndarray:
 
 
 def test_safe_hold_from_fast_moving_legs_is_limited_slewed_and_never_rejected() -> None:
-    """The issue's case: the watchdog trips while the legs move; the unlimited hold law asked
+    """The safe hold from fast-moving legs is limited, slewed and never rejected.
+
+    The issue's case: the watchdog trips while the legs move; the unlimited hold law asked
     for -63.5 A / 58.3 A and the plant rejected its own safe action. Now every safe current is
     within the limit, changes by at most hold_slew_a_per_s * dt per step, and the platform is
     brought to rest near where it was.
@@ -93,7 +97,9 @@ def test_hand_back_after_the_safe_state_is_slew_limited() -> None:
     ('one leg out, others hold', None),
 ])
 def test_in_range_full_current_never_drives_a_leg_past_its_end(name: str, command) -> None:
-    """Defect 7: +29.9 A (accepted: within the 30 A limit) drove a leg 11.7 mm past its end.
+    """An in-range full current never drives a leg past its end (defect 7).
+
+    Defect 7: +29.9 A (accepted: within the 30 A limit) drove a leg 11.7 mm past its end.
     With the drive's soft limits no leg reaches its end stop at all.
     """
     core = make_core()
@@ -121,7 +127,9 @@ def test_without_soft_limits_the_end_stop_is_hit_hard() -> None:
 
 
 def test_soft_limits_pass_commands_unchanged_inside_the_envelope() -> None:
-    """Bit for bit: a leg well inside its stroke, at speed, gets exactly the commanded current
+    """Inside the envelope the soft limits pass commands bit for bit.
+
+    Bit for bit: a leg well inside its stroke, at speed, gets exactly the commanded current
     (the array itself), so lockstep runs and the reference bags are unchanged.
     """
     rng = np.random.default_rng(4)
@@ -138,7 +146,9 @@ def test_soft_limits_pass_commands_unchanged_inside_the_envelope() -> None:
 @given(st.lists(st.tuples(st.lists(st.floats(-LIMIT_A, LIMIT_A), min_size=6, max_size=6),
                           st.integers(1, 400)), min_size=1, max_size=6))
 def test_any_accepted_command_sequence_keeps_every_leg_in_its_stroke(segments) -> None:
-    """Property: whatever accepted currents are held, for however long, no leg leaves its
+    """Any accepted command sequence keeps every leg in its stroke.
+
+    Property: whatever accepted currents are held, for however long, no leg leaves its
     stroke and nothing becomes non-finite.
     """
     core = make_core()
@@ -152,7 +162,9 @@ def test_any_accepted_command_sequence_keeps_every_leg_in_its_stroke(segments) -
 
 
 def test_zero_action_disables_the_drive_soft_limits_included() -> None:
-    """``zero`` is a disabled drive: the platform sinks onto the lower end stops (documented),
+    """The ``zero`` action disables the drive, soft limits included.
+
+    ``zero`` is a disabled drive: the platform sinks onto the lower end stops (documented),
     the soft limits do not act.
     """
     core = make_core(safe_action='zero')

@@ -1,4 +1,6 @@
-"""Whole runs under faults (issue #13, defects 2, 4 and 5): the run verdict and its exit code, two
+"""Whole runs under faults.
+
+Whole runs under faults (issue #13, defects 2, 4 and 5): the run verdict and its exit code, two
 runs on one ROS domain, SIGINT/SIGTERM to every node while it is busy, and no packet off the
 loopback interface.
 
@@ -63,7 +65,9 @@ def test_raised_bound_in_the_scenario_passes_the_same_run(tmp_path: Path) -> Non
 @pytest.mark.graph
 @pytest.mark.slow
 def test_realtime_run_exit_code_agrees_with_its_bag(graph_env, tmp_path: Path) -> None:
-    """``--realtime`` on the node processes: exit 0 only when the bag (checked here
+    """A realtime run's exit code agrees with its bag.
+
+    ``--realtime`` on the node processes: exit 0 only when the bag (checked here
     independently of the run's own verdict) and the recorder's counts are within the bounds;
     otherwise exit 3 and the summary names each bound exceeded. Which one depends on the load
     of the machine; that the answer is honest does not.
@@ -78,6 +82,15 @@ def test_realtime_run_exit_code_agrees_with_its_bag(graph_env, tmp_path: Path) -
     names = {c['name'] for c in v['checks']}
     assert {'deadline_miss_fraction', 'dropped_messages', 'saturated_steps',
             'stroke_excess_m', 'watchdog_trips'} <= names
+    # The start gate (defect 2: the first command came at t = 1.54 s, the demand had been
+    # rising since 0.5 s): the controller commands before the demand moves.
+    from stewart_sim import bag_io
+
+    first_cmd = next(iter(bag_io.read_messages(out / 'bag', ['/legs/currents']))).log_time_ns
+    demand = [(m.log_time_ns, m.msg.pose.position.z)
+              for m in bag_io.read_messages(out / 'bag', ['/platform/demand'])]
+    moving = next(t for t, z in demand if abs(z - demand[0][1]) > 1e-6)
+    assert first_cmd < moving, (first_cmd, moving)
     facts = verdict.bag_facts(out / 'bag', default_params_path())
     limits = {'saturated_steps': 0, 'watchdog_trips': 0, 'stroke_excess_m': 0.0}
     bag_ok = all(facts[k] <= limits[k] for k in limits)
@@ -92,7 +105,9 @@ def test_realtime_run_exit_code_agrees_with_its_bag(graph_env, tmp_path: Path) -
 @pytest.mark.graph
 @pytest.mark.slow
 def test_two_runs_on_one_domain_stop_with_a_clear_message(graph_env, tmp_path: Path) -> None:
-    """The second run on a domain finds the first's publishers and stops; neither mixes data
+    """Two runs on one domain both stop with a clear message.
+
+    The second run on a domain finds the first's publishers and stops; neither mixes data
     into the other's bag or runs into its timeout.
     """
     domain = str(int(graph_env['ROS_DOMAIN_ID']))
@@ -136,7 +151,9 @@ STOPS_PER_NODE = 4          # per signal
 @pytest.mark.parametrize('package, exe', NODES, ids=[n for _, n in NODES])
 def test_every_node_exits_0_on_sigint_and_sigterm_while_busy(graph_env, tmp_path: Path,
                                                              package: str, exe: str) -> None:
-    """A load driver publishes every per-step topic at 1 kHz, so the node is inside a callback
+    """Every node exits 0 on SIGINT and SIGTERM while busy.
+
+    A load driver publishes every per-step topic at 1 kHz, so the node is inside a callback
     (often publishing) when the signal lands; each stop must be rc 0, without a traceback, and
     the recorder must have closed its bag. Stops land at random times, from construction on.
     """
@@ -221,7 +238,9 @@ def test_no_packet_leaves_loopback(graph_env, tmp_path: Path) -> None:
 
 
 def test_every_spawned_process_is_on_localhost(monkeypatch) -> None:
-    """What keeps DDS on loopback when no capture tool is present: every process the suite
+    """Every spawned process is kept on localhost.
+
+    What keeps DDS on loopback when no capture tool is present: every process the suite
     starts gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an explicit domain.
     """
     from stewart_sim.procs import ros_environment

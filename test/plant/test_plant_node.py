@@ -259,6 +259,37 @@ def test_realtime_mode_steps_on_the_wall_clock_and_reports_rate(harness) -> None
     assert probe.markers and len(probe.markers[-1].markers) == 4
 
 
+def test_realtime_reset_keeps_the_achieved_rate_non_negative_and_is_no_rejection(
+        harness) -> None:
+    """Issue #13 papercuts: after a reset (step index back to 0) the achieved rate is never
+    negative, and the reset is not a rejected command."""
+    plant = make_plant(harness, timing_mode='realtime', rate_hz=200.0, status_rate_hz=20.0,
+                       watchdog_timeout_s=5.0)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    probe.send(0)
+    assert harness.spin_until(lambda: plant.core.step_index > 60, timeout_s=10.0)
+    assert harness.spin_until(lambda: probe.reset.service_is_ready())
+    n = len(probe.status)
+    future = probe.reset.call_async(ResetPlant.Request(pose=[0.0] * 6, neutral=True))
+    assert harness.spin_until(future.done) and future.result().success
+    probe.send(0)
+    assert harness.spin_until(lambda: len(probe.status) > n + 5, timeout_s=10.0)
+    after = probe.status[n:]
+    assert all(s.achieved_rate_hz >= 0.0 for s in after), [s.achieved_rate_hz for s in after]
+    assert all(s.rejected_commands == 0 for s in probe.status)
+
+
+def test_lockstep_status_reports_no_achieved_rate(harness) -> None:
+    plant = make_plant(harness)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    for k in range(30):
+        probe.send(k)
+        assert harness.spin_until(lambda: plant.core.step_index > k)
+    assert probe.status and all(s.achieved_rate_hz == 0.0 for s in probe.status)
+
+
 def test_realtime_priority_is_applied_to_the_stepping_thread_or_refused_cleanly(harness) -> None:
     """SCHED_FIFO where permitted (the thread's policy says so); otherwise it still steps."""
     import os

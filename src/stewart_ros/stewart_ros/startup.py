@@ -47,8 +47,10 @@ def install() -> bool:
 
 
 def started() -> None:
-    """The node's ``main`` has initialised rclpy (its handlers chain to these): from now on a
-    signal ends the run through the context's shutdown.
+    """Mark rclpy initialised by the node's ``main``.
+
+    Its handlers chain to these: from now on a signal ends the run through the context's
+    shutdown.
     """
     global _starting
     _starting = False

@@ -1,4 +1,4 @@
-"""The verdict of a run: did it do what was asked, within the bounds its scenario allows?
+"""The verdict of a run: did it do what was asked, within the bounds its scenario allows.
 
 A run that finishes is not yet a good run: a realtime run can miss its deadlines, a watchdog can
 trip, currents can saturate, a leg can leave its stroke. :func:`judge` checks a finished run
@@ -79,7 +79,7 @@ class Verdict:
         return [c for c in self.checks if not c.passed]
 
     def summary(self) -> str:
-        """A headline and one line per check."""
+        """Return a headline and one line per check."""
         head = ('verdict: PASSED' if self.passed else
                 'verdict: FAILED (' + '; '.join(f'{c.name} {_fmt(c.value)} > {_fmt(c.limit)}'
                                                 for c in self.failures) + ')')
@@ -99,7 +99,7 @@ class Verdict:
 
 def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
               ) -> dict[str, Any]:
-    """What the verdict reads from a bag (see the module docstring).
+    """Read what the verdict judges from a bag (see the module docstring).
 
     Parameters
     ----------
