@@ -284,10 +284,11 @@ def test_lockstep_status_reports_no_achieved_rate(harness) -> None:
     plant = make_plant(harness)
     probe = harness.add(Probe(harness.context))
     assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
-    for k in range(30):
+    for k in range(150):                       # 0.15 s: a periodic status (0.1 s) included
         probe.send(k)
         assert harness.spin_until(lambda: plant.core.step_index > k)
-    assert probe.status and all(s.achieved_rate_hz == 0.0 for s in probe.status)
+    assert harness.spin_until(lambda: len(probe.status) >= 2)
+    assert all(s.achieved_rate_hz == 0.0 for s in probe.status)
 
 
 def test_realtime_priority_is_applied_to_the_stepping_thread_or_refused_cleanly(harness) -> None:

@@ -50,7 +50,7 @@ from rclpy.parameter import Parameter
 from stewart_control.controller import (COMPENSATION_DOFS, FEEDFORWARD_MODELS, STALE_ACTIONS,
                                         Controller, ControllerConfig)
 from stewart_control.controller_io import ControllerIO, ControllerIOConfig
-from stewart_interfaces.msg import LegState, LockstepReport, PlatformMotion
+from stewart_interfaces.msg import LegState, LockstepReport, PlantStatus, PlatformMotion
 from stewart_interfaces.srv import SetFeedforwardModel
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import ParameterError
@@ -60,9 +60,10 @@ from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReport
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import (Param, declare_parameters, resolve_parameters, validate_changes,
                                 validate_value)
-from stewart_ros.topics import (QOS_STREAM_REALTIME_READER, SERVICE_SET_FEEDFORWARD_MODEL,
-                                SUITE_TOPICS, TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS,
-                                TOPIC_DEMAND, TOPIC_DEMAND_JOINT_STATES, TOPIC_LEG_STATE,
+from stewart_ros.topics import (QOS_STATUS, QOS_STREAM_REALTIME_READER,
+                                SERVICE_SET_FEEDFORWARD_MODEL, SUITE_TOPICS,
+                                TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
+                                TOPIC_DEMAND_JOINT_STATES, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS,
                                 TOPIC_POSE_ESTIMATE, message_class)
 
 __all__ = ['ControllerNode', 'NodeSettings', 'TIMING_MODES', 'NODE_PARAMETERS',
@@ -382,6 +383,11 @@ class ControllerNode(Node):
                                  QOS_STREAM_REALTIME_READER, raw=True)
         self.create_subscription(LegState, TOPIC_LEG_STATE, self._on_realtime_legs,
                                  QOS_STREAM_REALTIME_READER, raw=True)
+        # The plant's FINISHED status (reliable, latched) ends the run even when the LegState
+        # of the end time was lost (a best-effort realtime stream): no commands without
+        # feedback after the plant stopped.
+        self.create_subscription(PlantStatus, TOPIC_PLANT_STATUS, self._on_plant_status,
+                                 QOS_STATUS)
         self.create_timer(1.0 / self.settings.status_rate_hz, self._realtime_status,
                           clock=self._steady)
         self.create_timer(min(_SUPERVISOR_PERIOD_S, 1.0 / self.settings.control_rate_hz),
@@ -398,6 +404,15 @@ class ControllerNode(Node):
                 # The plant's step 0 came before this gate opened: command it now (the plant
                 # starts its clock with the first command).
                 self._on_realtime_legs(early)
+
+    def _on_plant_status(self, msg: PlantStatus) -> None:
+        if msg.mode != PlantStatus.MODE_FINISHED or not self._gate.is_open \
+                or self.reporter.state == LockstepReport.STATE_FINISHED:
+            return
+        self.io.realtime_finished = True
+        r = self.reporter
+        r.step, r.stamp_ns = self.io.last_step, self.io.last[0] if self.io.last else 0
+        r.finish(f'the plant finished ({msg.message})')
 
     def _realtime_status(self) -> None:
         if self._gate.is_open and not self.io.realtime_finished:
@@ -460,6 +475,7 @@ class ControllerNode(Node):
             if out:
                 self._publish(out)
                 self._step_counter += 1
+
 
 
 def main(args: Optional[List[str]] = None) -> int:
