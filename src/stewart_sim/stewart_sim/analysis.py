@@ -809,7 +809,7 @@ def compare_figure(bags: Sequence[str | os.PathLike[str] | RunData], labels: Seq
                title='feedback current (what the model leaves to the PID)')
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+    ax_pose.legend(fontsize=7)           # one legend: colours and styles mean the same in all
     fig.tight_layout()
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
