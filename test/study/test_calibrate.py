@@ -103,8 +103,10 @@ def test_bag_without_tracker_is_refused(tmp_path: Path, capsys: pytest.CaptureFi
 
 
 def _fk_error(bag: Path) -> tuple[float, float]:
-    """Largest |position| (m) and angle (rad) of the controller's FK estimate minus the true
-    pose, over the stamps both are recorded at."""
+    """Return the largest |position| (m) and angle (rad) of FK estimate minus true pose.
+
+    The controller's estimate, over the stamps both are recorded at.
+    """
     from stewart_model.rotations import matrix_from_quaternion
     from stewart_sim.bag_io import read_messages
 

@@ -111,8 +111,11 @@ def test_tracker_in_a_run_samples_the_true_pose(bags: dict[str, Path]) -> None:
 
 
 def test_switching_the_tracker_on_changes_nothing_else(bags: dict[str, Path]) -> None:
-    """Its own random stream: the leg sensors' noise (same seed) and every other message are
-    the same bytes with the tracker on."""
+    """The tracker has its own random stream.
+
+    The leg sensors' noise (same seed) and every other message are the same bytes with the
+    tracker on.
+    """
     from stewart_sim.bag_io import bag_topics, read_messages
 
     off, on = bag_topics(bags['off']), bag_topics(bags['on'])

@@ -366,7 +366,7 @@ class CalibrationReport:
         return [u for leg in self.legs for u in leg.unobservable]
 
     def summary(self) -> str:
-        """A few lines for a log or a file header."""
+        """Summarise the result in a few lines, for a log or a file header."""
         lines = [f'calibration: {self.samples} samples, residual RMS '
                  f'{self.residual_rms_m * 1e6:.3g} um (max {self.residual_max_m * 1e6:.3g} um, '
                  f'start {self.initial_residual_rms_m * 1e3:.3g} mm)',
@@ -415,7 +415,7 @@ def _combination(v: Array, names: Sequence[str], tol: float) -> str:
 
 
 def _rref_directions(null: Array, names: Sequence[str], tol: float = 1e-9) -> List[str]:
-    """A basis (7, k) in reduced row echelon form, each vector as a readable sum."""
+    """Write a basis (7, k) in reduced row echelon form, each vector as a readable sum."""
     A = null.T.copy()                                     # (k, 7)
     k, m = A.shape
     row = 0
@@ -614,7 +614,9 @@ def compare_with_truth(calibrated: Platform, truth: Platform,
 
 def excitation_sines(amplitude_scale: float = 1.0
                      ) -> List[Tuple[int, float, float, float, float]]:
-    """The excitation as sine components ``(dof, amplitude, frequency_hz, phase_rad, offset)``.
+    """Return the excitation as sine components.
+
+    Each ``(dof, amplitude, frequency_hz, phase_rad, offset)``.
 
     Amplitudes and the heave offset are multiplied by ``amplitude_scale``; frequencies are
     whole cycles per :data:`EXCITATION_PERIOD_S`. ``stewart_sim.profiles`` streams them as

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 __all__ = [
     'TOPIC_DEMAND', 'TOPIC_TRUE_MOTION', 'TOPIC_LEG_STATE', 'TOPIC_JOINT_STATES',
-    'TOPIC_DEMAND_JOINT_STATES', 'TOPIC_CURRENTS', 'TOPIC_POSE_ESTIMATE', 'TOPIC_CONTROLLER_STATUS',
+    'TOPIC_DEMAND_JOINT_STATES', 'TOPIC_CURRENTS', 'TOPIC_POSE_ESTIMATE',
+    'TOPIC_CONTROLLER_STATUS',
     'TOPIC_PLANT_STATUS', 'TOPIC_TRAJECTORY_STATUS', 'TOPIC_MARKERS', 'TOPIC_CLOCK',
     'TOPIC_LOCKSTEP_REPORT', 'TOPIC_RECORDER_PROGRESS', 'TOPIC_TRACKER_POSE',
     'SERVICE_RESET_PLANT', 'SERVICE_SET_FEEDFORWARD_MODEL',
@@ -25,17 +26,17 @@ TOPIC_LEG_STATE = '/legs/state'                    # LegState, plant sensors
 TOPIC_JOINT_STATES = '/joint_states'               # sensor_msgs/JointState of the legs, plant
 TOPIC_DEMAND_JOINT_STATES = '/legs/demand_joint_states'  # JointState of demanded legs, controller
 TOPIC_CURRENTS = '/legs/currents'                  # ActuatorCurrents, controller -> plant
-TOPIC_POSE_ESTIMATE = '/controller/pose_estimate'  # PoseEstimate, forward kinematics of measured legs
+TOPIC_POSE_ESTIMATE = '/controller/pose_estimate'  # PoseEstimate, FK of the measured legs
 TOPIC_CONTROLLER_STATUS = '/controller/status'     # ControllerStatus
 TOPIC_PLANT_STATUS = '/plant/status'               # PlantStatus
 TOPIC_TRAJECTORY_STATUS = '/trajectory/status'     # TrajectoryStatus
 TOPIC_MARKERS = '/plant/markers'                   # visualization_msgs/MarkerArray
 TOPIC_CLOCK = '/clock'                             # rosgraph_msgs/Clock, plant
 TOPIC_TRACKER_POSE = '/tracker/pose'               # PoseWithCovarianceStamped, plant's tracker
-TOPIC_LOCKSTEP_REPORT = '/lockstep/report'         # LockstepReport, every lockstep node (wall clock)
+TOPIC_LOCKSTEP_REPORT = '/lockstep/report'         # LockstepReport, every lockstep node (wall)
 TOPIC_RECORDER_PROGRESS = '/recorder/progress'     # rosgraph_msgs/Clock, recorder -> plant (acks)
 
-SERVICE_RESET_PLANT = '/plant/reset'                             # stewart_interfaces/srv/ResetPlant
+SERVICE_RESET_PLANT = '/plant/reset'                         # stewart_interfaces/srv/ResetPlant
 SERVICE_SET_FEEDFORWARD_MODEL = '/controller/set_feedforward_model'  # .../SetFeedforwardModel
 
 #: Lockstep: the trajectory publishes demands up to this many steps ahead of /clock, so the

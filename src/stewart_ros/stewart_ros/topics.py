@@ -127,6 +127,6 @@ DEFAULT_RECORDED_TOPICS = LOOP_TOPICS + MONITOR_TOPICS + STATUS_TOPICS
 
 
 def message_class(msgtype: str) -> Any:
-    """The rclpy message class of ``pkg/msg/Name``."""
+    """Return the rclpy message class of ``pkg/msg/Name``."""
     pkg, kind, name = msgtype.split('/')
     return getattr(importlib.import_module(f'{pkg}.{kind}'), name)

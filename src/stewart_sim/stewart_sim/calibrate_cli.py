@@ -142,7 +142,7 @@ def calibration_data_from_bag(bag: str | Path, neutral_height_m: float, *,
 
 
 def truth_of_bag(bag: str | Path) -> Path | None:
-    """The plant's parameter file of a bag, when it is still there with the recorded sha256."""
+    """Return the plant's parameter file of a bag: if there with its recorded sha256."""
     from stewart_sim.bag_io import bag_custom_data
 
     custom = bag_custom_data(bag)
@@ -252,7 +252,7 @@ def _finite(x: float) -> float | None:
 
 
 def format_report(report: dict[str, Any]) -> list[str]:
-    """The report's main lines for the terminal."""
+    """Return the report's main lines for the terminal."""
     cond = report['condition_number']
     lines = [f"{report['samples']} samples ({report['first_stamp_s']:.2f} .. "
              f"{report['last_stamp_s']:.2f} s); tracker noise "

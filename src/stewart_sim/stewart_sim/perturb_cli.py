@@ -82,8 +82,11 @@ def perturb(out: Path, *, nominal: str | None = None, tolerances: str | None = N
 
 
 def describe_platform(asbuilt: Any, nominal: Any) -> list[str]:
-    """Lines: the largest errors of ``asbuilt`` against ``nominal`` and their quasi-static
-    coupling (the legs servoed exactly to the nominal controller's lengths)."""
+    """Describe the largest errors of ``asbuilt`` against ``nominal``, as lines.
+
+    With their quasi-static coupling (the legs servoed exactly to the nominal controller's
+    lengths).
+    """
     from stewart_model import build_platform
     from stewart_model.asbuilt import WORST_CASE_PATTERNS, static_pose_error
 

@@ -119,8 +119,10 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
 
 def update_readme(readme: Path, section: str, begin: str = BEGIN_MARK,
                   end_mark: str = END_MARK) -> bool:
-    """Replace the text between two markers of ``readme`` (default: the results markers;
-    the robustness study has its own); False if the markers are missing."""
+    """Replace the text between two markers of ``readme``; False if the markers are missing.
+
+    The default markers are the results section's; the robustness study has its own.
+    """
     text = readme.read_text(encoding='utf-8')
     start, end = text.find(begin), text.find(end_mark)
     if start < 0 or end < start:

@@ -372,7 +372,7 @@ class RunKey:
 
 
 def plan_samples(spec: StudySpec, out: Path) -> list[Sample]:
-    """The plant platforms of the study, in order."""
+    """Return the plant platforms of the study, in order."""
     samples = []
     for g in spec.groups:
         for i in range(g.samples):
@@ -424,7 +424,7 @@ def _write_platform(spec: StudySpec, sample: Sample) -> Path:
 
 
 def _plain(data: Any) -> Any:
-    """``data`` as it reads back from JSON (tuples become lists)."""
+    """Return ``data`` as it reads back from JSON (tuples become lists)."""
     return json.loads(json.dumps(data))
 
 
@@ -666,7 +666,6 @@ def run_study(spec: StudySpec, out: str | os.PathLike[str], *, client: Any = Non
                 todo_cal.append(s)
     todo_runs, done = [], {}
     for key in runs:
-        sample = by_sample[(key.group, key.index)]
         cal = calibrations.get((key.group, key.index))
         controller = (nominal_text if key.controller == 'nominal' else
                       cal['calibrated_yaml'] if cal is not None else None)
@@ -764,7 +763,7 @@ def run_study(spec: StudySpec, out: str | os.PathLike[str], *, client: Any = Non
 
 def _run_config(spec: StudySpec, key: RunKey, plant_yaml: str,
                 controller_sha256: str) -> dict[str, Any]:
-    """What a run's result depends on (a stored result is reused only for the same)."""
+    """Return what a run's result depends on (a stored result is reused only for the same)."""
     return _plain({'key': asdict(key), 'plant_sha256': _sha(plant_yaml),
                    'controller_sha256': controller_sha256, 'set': list(spec.overrides),
                    'record_rate_hz': spec.record_rate_hz})
@@ -779,8 +778,11 @@ def _quantile(values: Sequence[float], q: float) -> float:
 
 
 def _coupling_value(row: Mapping[str, Any]) -> tuple[float | None, str]:
-    """The coupling a row is judged by: % of the demand for a linear main DOF (largest
-    coupled translation), mm per degree for an angular one."""
+    """Return the coupling a row is judged by, and its unit.
+
+    % of the demand for a linear main DOF (largest coupled translation), mm per degree for an
+    angular one.
+    """
     if row.get('tracking_unit') == 'deg':
         return row.get('translation_mm_per_deg'), 'mm/deg'
     return row.get('coupled_translation_percent'), '%'
@@ -846,8 +848,11 @@ def summary_table(stats: Sequence[Mapping[str, Any]]) -> str:
 
 
 def _figure(rows: Sequence[Mapping[str, Any]], scenario: str, path: Path) -> Path:
-    """Distributions of one scenario's runs: coupling, tracking error, feedback and
-    feedforward current, one box (with the runs as dots) per configuration."""
+    """Plot the distributions of one scenario's runs.
+
+    Coupling, tracking error, feedback and feedforward current: one box (with the runs as
+    dots) per configuration.
+    """
     import matplotlib
 
     matplotlib.use('Agg')
@@ -931,8 +936,11 @@ def write_outputs(rows: Sequence[Mapping[str, Any]], out: Path,
 
 def readme_section(rows: Sequence[Mapping[str, Any]], figures: Sequence[Path],
                    docs_rel: str, spec: StudySpec) -> str:
-    """The README's robustness section: a compact table per scenario (median coupling per
-    feedforward model, by group, controller and compensation) and the figures."""
+    """Write the README's robustness section.
+
+    A compact table per scenario (median coupling per feedforward model, by group, controller
+    and compensation) and the figures.
+    """
     stats = summarise_rows(rows)
     models = list(spec.feedforward_models)
     groups_desc = []

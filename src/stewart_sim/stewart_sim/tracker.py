@@ -78,8 +78,10 @@ class TrackerConfig:
 
 def quaternion_multiply(a: Sequence[float], b: Sequence[float]
                         ) -> tuple[float, float, float, float]:
-    """Hamilton product ``a b`` of quaternions in ``(x, y, z, w)`` order (rotation ``b`` first,
-    then ``a``)."""
+    """Return the Hamilton product ``a b`` of quaternions in ``(x, y, z, w)`` order.
+
+    Rotation ``b`` first, then ``a``.
+    """
     ax, ay, az, aw = a
     bx, by, bz, bw = b
     return (aw * bx + ax * bw + ay * bz - az * by,
@@ -89,7 +91,7 @@ def quaternion_multiply(a: Sequence[float], b: Sequence[float]
 
 
 def rotation_vector_quaternion(v: Sequence[float]) -> tuple[float, float, float, float]:
-    """Unit quaternion ``(x, y, z, w)`` of the rotation vector ``v`` [rad] (``Exp(v)``)."""
+    """Return the unit quaternion ``(x, y, z, w)`` of the rotation vector ``v`` [rad]: Exp(v)."""
     theta = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
     if theta == 0.0:
         return (0.0, 0.0, 0.0, 1.0)
