@@ -26,6 +26,7 @@ Domain: ``--domain-id``, else a ``ROS_DOMAIN_ID`` the user exported (not the def
 """
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -198,7 +199,10 @@ def _late_node(reports: dict[str, Any], seen: dict[str, float] | None = None,
     """(late node, what is waited for, seconds) of a stalled lockstep, or None.
 
     Follows the chain of waits from the longest waiter: a node waited for that itself waits
-    is followed; one that does not wait, or has stopped reporting, is the late node.
+    is followed; one that does not wait, or has stopped reporting, is the late node. When the
+    chain closes on itself (a frozen node's last report still says it waits, e.g. the
+    trajectory for the next /clock tick, until it goes stale), the member of the cycle heard
+    from least recently is the late one: the others keep reporting their growing waits.
     """
     from stewart_interfaces.msg import LockstepReport
 
@@ -213,10 +217,16 @@ def _late_node(reports: dict[str, Any], seen: dict[str, float] | None = None,
     start = max(waiting.values(), key=lambda r: r.waited_s)
     visited = {start.node}
     current = start
+    chain = [start.node]
     while current.peer in waiting and current.peer not in visited:
         visited.add(current.peer)
+        chain.append(current.peer)
         current = waiting[current.peer]
     late = current.peer or current.node
+    if current.peer in visited and seen is not None:
+        cycle = chain[chain.index(current.peer):]
+        late = min(cycle, key=lambda n: seen.get(n, -math.inf))
+        current = next(r for r in waiting.values() if r.peer == late)
     return late, f'{current.node} waits for {current.waiting_for}', start.waited_s
 
 

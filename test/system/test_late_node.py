@@ -1,0 +1,53 @@
+"""Which node the orchestrator names when lockstep stalls (engine_dds._late_node), no processes."""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+from stewart_interfaces.msg import LockstepReport
+
+from stewart_sim.engine_dds import _late_node
+
+
+def _waits(node: str, peer: str, waited_s: float, what: str) -> SimpleNamespace:
+    return SimpleNamespace(node=node, peer=peer, waited_s=waited_s, waiting_for=what,
+                           state=LockstepReport.STATE_WAITING)
+
+
+def test_a_chain_ends_at_the_node_that_does_not_wait() -> None:
+    reports = {'plant': _waits('plant', 'controller', 2.0, 'command of step 900'),
+               'controller': _waits('controller', 'trajectory', 1.9, 'demand of step 900'),
+               'trajectory': SimpleNamespace(node='trajectory', peer='', waited_s=0.0,
+                                             waiting_for='', state=LockstepReport.STATE_RUNNING)}
+    late, what, waited = _late_node(reports, {n: 10.0 for n in reports}, 10.1)
+    assert (late, waited) == ('trajectory', 2.0)
+    assert what == 'controller waits for demand of step 900'
+
+
+def test_a_cycle_of_waits_names_the_member_heard_from_least_recently() -> None:
+    """A cycle of waits names its member heard from least recently.
+
+    A frozen trajectory's last report says it waits for the plant's clock: the waits form a
+    cycle until that report goes stale; the frozen node is the one that stopped reporting.
+    """
+    reports = {'plant': _waits('plant', 'controller', 1.5, 'command of step 900'),
+               'controller': _waits('controller', 'trajectory', 1.4, 'demand of step 900'),
+               'trajectory': _waits('trajectory', 'plant', 0.01, 'clock tick 850')}
+    seen = {'plant': 20.0, 'controller': 20.0, 'trajectory': 18.6}   # frozen 1.5 s ago
+    late, what, _ = _late_node(reports, seen, 20.1)
+    assert late == 'trajectory'
+    assert what == 'controller waits for demand of step 900'
+    # Frozen controller: the same cycle, the controller is the silent one.
+    seen = {'plant': 20.0, 'controller': 18.6, 'trajectory': 20.0}
+    assert _late_node(reports, seen, 20.1)[0] == 'controller'
+
+
+def test_a_stale_report_is_the_late_node_itself() -> None:
+    reports = {'plant': _waits('plant', 'controller', 5.0, 'command of step 10'),
+               'controller': _waits('controller', 'plant', 0.0, 'legs of step 10')}
+    late, _, _ = _late_node(reports, {'plant': 100.0, 'controller': 90.0}, 100.1)
+    assert late == 'controller'
+
+
+def test_start_gate_waits_are_not_stalls() -> None:
+    reports = {'plant': _waits('plant', '', 30.0, 'start gate')}
+    assert _late_node(reports, {'plant': 1.0}, 1.1) is None
