@@ -267,8 +267,11 @@ def test_recover_nothing_raises(tmp_path) -> None:
 
 
 def test_fast_writes_give_the_same_file_as_rosbags_write(tmp_path) -> None:
-    """BagWriter.write packs the MCAP message record itself; the files must be byte-identical
-    to what rosbags' own Writer.write produces (chunks closed by size included)."""
+    """BagWriter.write packs the MCAP message record itself: the same file as rosbags' write.
+
+    The files must be byte-identical to what rosbags' own Writer.write produces (chunks closed
+    by size included).
+    """
     from stewart_ros import wire
 
     files = []
@@ -283,7 +286,8 @@ def test_fast_writes_give_the_same_file_as_rosbags_write(tmp_path) -> None:
                         wire.encode_leg_state(k * 1_000_000, [k] * 6, [0.5] * 6, [-1.0] * 6))
                 if k % 3 == 0:
                     w.write('/clock', k * 1_000_000, wire.encode_clock(k * 1_000_000))
-        files.append(((bag / f'{bag.name}.mcap').read_bytes(), (bag / 'metadata.yaml').read_text()))
+        files.append(((bag / f'{bag.name}.mcap').read_bytes(),
+                      (bag / 'metadata.yaml').read_text()))
     assert files[0][0] == files[1][0]
     assert files[0][1] == files[1][1]
     assert [m.msg.length_m[0] for m in B.read_messages(tmp_path / 'fast_True' / 'bag',

@@ -1,5 +1,7 @@
-"""Controller node in-process: lockstep (no timeout, no fallback, stall report), parameters,
-service, bad input, realtime staleness.
+"""Controller node in-process.
+
+Lockstep (no timeout, no fallback, stall report), parameters, service, bad input, realtime
+staleness.
 """
 from __future__ import annotations
 
@@ -154,8 +156,10 @@ def test_nan_demand_is_held_and_reported(harness):
 
 
 def test_missing_demand_is_waited_for_and_reported_never_replaced(context):
-    """Lockstep: no timeout and no 'latest demand' fallback; the wait is reported (wall clock)
-    on /lockstep/report naming the trajectory, and the command uses the demand of its step.
+    """Lockstep: no timeout and no 'latest demand' fallback.
+
+    The wait is reported (wall clock) on /lockstep/report naming the trajectory, and the
+    command uses the demand of its step.
     """
     from stewart_interfaces.msg import LockstepReport
     from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
@@ -249,8 +253,9 @@ def test_realtime_stale_legs_stop_feedback(context):
 
 
 def test_lockstep_status_does_not_depend_on_the_wall_clock(context):
-    """A plant that is late does not change the controller's status (which is recorded): the
-    wait shows only on /lockstep/report, naming the plant.
+    """A plant that is late does not change the controller's status (which is recorded).
+
+    The wait shows only on /lockstep/report, naming the plant.
     """
     from stewart_interfaces.msg import LockstepReport
     from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT

@@ -1,5 +1,7 @@
-"""Plant node in-process: lockstep protocol (start gate, no wall-clock fallback, end time,
-recorder window, stall report), rejection, realtime watchdog, reset, markers.
+"""Plant node in-process.
+
+Lockstep protocol (start gate, no wall-clock fallback, end time, recorder window, stall
+report), rejection, realtime watchdog, reset, markers.
 """
 from __future__ import annotations
 
@@ -107,8 +109,9 @@ def test_lockstep_steps_exactly_once_per_matching_command(harness) -> None:
 
 
 def test_monitor_rate_decimates_only_the_monitoring_topics(harness) -> None:
-    """monitor_rate_hz 250 at 1 kHz: JointState and true motion every 4th step, LegState and
-    /clock every step (the control loop never loses a sample).
+    """monitor_rate_hz 250 at 1 kHz: JointState and true motion every 4th step.
+
+    LegState and /clock every step (the control loop never loses a sample).
     """
     make_plant(harness, monitor_rate_hz=250.0)
     probe = harness.add(Probe(harness.context))
@@ -145,8 +148,10 @@ def test_invalid_commands_are_rejected_not_integrated(harness, bad) -> None:
 
 
 def test_lockstep_waits_for_a_late_command_and_reports_it_never_trips(harness) -> None:
-    """No wall-clock fallback in lockstep: a missing command is waited for (the watchdog is a
-    realtime feature) and reported on /lockstep/report naming the topic and the peer.
+    """No wall-clock fallback in lockstep: a missing command is waited for and reported.
+
+    The watchdog is a realtime feature; the wait is reported on /lockstep/report naming the
+    topic and the peer.
     """
     from stewart_interfaces.msg import LockstepReport
     from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
@@ -261,8 +266,11 @@ def test_realtime_mode_steps_on_the_wall_clock_and_reports_rate(harness) -> None
 
 def test_realtime_reset_keeps_the_achieved_rate_non_negative_and_is_no_rejection(
         harness) -> None:
-    """Issue #13 papercuts: after a reset (step index back to 0) the achieved rate is never
-    negative, and the reset is not a rejected command."""
+    """Issue #13 papercuts: the achieved rate after a reset, and the reset is no rejection.
+
+    After a reset (step index back to 0) the achieved rate is never negative, and the reset is
+    not a rejected command.
+    """
     plant = make_plant(harness, timing_mode='realtime', rate_hz=200.0, status_rate_hz=20.0,
                        watchdog_timeout_s=5.0)
     probe = harness.add(Probe(harness.context))

@@ -1,5 +1,6 @@
-"""The controller's side of the ROS contract, without a node — shared by the controller node
-(DDS engine) and the in-process engine.
+"""The controller's side of the ROS contract, without a node.
+
+Shared by the controller node (DDS engine) and the in-process engine.
 
 :class:`ControllerIO` wraps :class:`stewart_control.controller.Controller`: it takes demand and
 LegState bytes, runs one control step when the step's inputs are there, and returns the
@@ -54,8 +55,9 @@ _DEMAND_BOUNDS = (1.0e3, 1.0e4, 1.0e6)
 
 
 def _plausible(bounds: Tuple[float, float, float], *arrays: np.ndarray) -> bool:
-    """No finite value of ``arrays[i]`` beyond ``bounds[i]`` (NaN and inf pass: the core
-    checks finiteness).
+    """Return True when no finite value of ``arrays[i]`` is beyond ``bounds[i]``.
+
+    NaN and inf pass: the core checks finiteness.
     """
     for bound, a in zip(bounds, arrays):
         for x in a.tolist():          # floats: ~1 us for a step's 18 values
@@ -336,9 +338,11 @@ class ControllerIO:
             self.latest_demand_ns, self.latest_demand = demand.stamp_ns, demand
 
     def set_demand_source(self, source: str) -> Optional[bytes]:
-        """Realtime: where the demand comes from — ``stream``, ``hold`` (the last demand at
-        rest) or ``neutral`` (a smooth return from it to the neutral pose, starting now).
-        Returns the status that reports a change (None if none).
+        """Set where the demand of a realtime step comes from.
+
+        ``stream``, ``hold`` (the last demand at rest) or ``neutral`` (a smooth return from it
+        to the neutral pose, starting now). Returns the status that reports a change (None if
+        none).
         """
         if source == self.demand_source:
             return None
@@ -356,7 +360,7 @@ class ControllerIO:
                           f'in {self.config.neutral_return_s:g} s')
 
     def _realtime_demand(self, core_ns: int) -> Optional[wire.Motion]:
-        """The demand a realtime step uses (see :meth:`set_demand_source`)."""
+        """Return the demand a realtime step uses (see :meth:`set_demand_source`)."""
         if self.demand_source == 'stream':
             return self.latest_demand
         if self.demand_source == 'hold' or self._return_from is None:
@@ -372,7 +376,7 @@ class ControllerIO:
         return wire.Motion(core_ns, p0 * (1.0 - s), -p0 * ds, -p0 * dds)
 
     def on_realtime_legs(self, data: bytes, step: int) -> Tuple[Outputs, Optional[int]]:
-        """A command on this LegState with the latest demand; returns (outputs, stamp)."""
+        """Compute a command on this LegState with the latest demand; return (outputs, stamp)."""
         legs = self._decode_legs(data)
         if legs is None or self.realtime_finished:
             return [], None

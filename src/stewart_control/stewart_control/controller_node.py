@@ -115,8 +115,9 @@ CONFIG_PARAMETERS: Tuple[str, ...] = (
 
 
 def config_parameters(defaults: ControllerConfig) -> Tuple[Param, ...]:
-    """The run-time settable controller parameters, defaults from ``defaults`` (gains from the
-    platform file's ``control`` group).
+    """Return the run-time settable controller parameters, defaults from ``defaults``.
+
+    The gains' defaults come from the platform file's ``control`` group.
     """
     d = defaults
     big = 1.0e6
@@ -177,7 +178,7 @@ class NodeSettings:
 
 
 def node_settings(values: dict[str, Any], platform: Platform) -> NodeSettings:
-    """Settings from validated values; ``control_rate_hz`` 0 -> the platform file's rate."""
+    """Build the settings from validated values; ``control_rate_hz`` 0 -> the file's rate."""
     v = {k: values[k] for k in (f.name for f in dataclasses.fields(NodeSettings))}
     v['params_file'] = v['params_file'] or str(default_params_path())
     v['control_rate_hz'] = v['control_rate_hz'] or float(platform.params.control.rate_hz)
@@ -203,8 +204,10 @@ def make_controller_io(settings: NodeSettings, platform: Platform, config: Contr
 
 
 def resolve_controller(given: dict[str, Any]) -> Tuple[NodeSettings, ControllerConfig, Platform]:
-    """What a controller node started with the parameters ``given`` would run, without rclpy
-    (the in-process engine; the orchestrator's check before starting anything).
+    """Return what a controller node started with the parameters ``given`` would run.
+
+    Without rclpy: the in-process engine, and the orchestrator's check before starting
+    anything.
 
     Raises
     ------
@@ -223,7 +226,7 @@ def resolve_controller(given: dict[str, Any]) -> Tuple[NodeSettings, ControllerC
 
 
 def load_platform(values_or_path: Any) -> Platform:
-    """The controller's platform from its ``params_file`` (empty: the installed default)."""
+    """Build the controller's platform from its ``params_file`` (empty: the default)."""
     return build_platform(load_params(values_or_path or default_params_path()))
 
 

@@ -1,5 +1,6 @@
-"""What every node shares beyond its step logic: the start gate, the stall report, and the
-watch for a second publisher of a topic only this run may publish.
+"""What every node shares beyond its step logic: start gate, stall report, conflict watch.
+
+The conflict watch looks for a second publisher of a topic only this run may publish.
 
 Lockstep is a pure function of its inputs: no wall-clock timer may change what a node computes
 or publishes. The wall clock is used here only to *report*:
@@ -58,7 +59,8 @@ REALTIME_CONFLICT_GRACE_S = 25.0
 
 def parse_subscriber_counts(entries: Iterable[str], name: str = 'wait_for_subscribers'
                             ) -> dict[str, int | frozenset[str]]:
-    """Parse ``['/topic=N' | '/topic=node+node', ...]`` into ``{topic: N or node names}``;
+    """Parse ``['/topic=N' | '/topic=node+node', ...]`` into ``{topic: N or node names}``.
+
     ParameterError names a bad entry.
     """
     out: dict[str, int | frozenset[str]] = {}
@@ -95,7 +97,7 @@ class StartGate:
         self._logged = 0.0
 
     def check(self, publishers: dict[str, object]) -> bool:
-        """True once open (then it stays open); ``publishers`` maps topic -> Publisher."""
+        """Return True once open (then it stays open); ``publishers``: topic -> Publisher."""
         if self.is_open:
             return True
         missing = []
@@ -164,13 +166,13 @@ class LockstepReporter:
         self.counts[topic] = self.counts.get(topic, 0) + 1
 
     def finish(self, message: str = '') -> None:
-        """The run reached its end: publish the final counts now."""
+        """Report that the run reached its end: publish the final counts now."""
         self.state = LockstepReport.STATE_FINISHED
         self.message = message
         self.publish()
 
     def fail(self, message: str) -> None:
-        """The node cannot continue the run (e.g. an inconsistent peer): report it."""
+        """Report that the node cannot continue the run (e.g. an inconsistent peer)."""
         self.state = LockstepReport.STATE_FAILED
         self.message = message
         self._node.get_logger().error(message)
@@ -241,7 +243,7 @@ class ConflictWatch:
         self.found = ''
 
     def check(self, now_s: float | None = None) -> str:
-        """A graph query per topic; the conflict's description ('' when none)."""
+        """Query the graph per topic; return the conflict's description ('' when none)."""
         if self.found:
             return self.found
         now = time.monotonic() if now_s is None else now_s
@@ -263,8 +265,10 @@ class ConflictWatch:
 
 
 def conflict_grace_s(timing_mode: str) -> float:
-    """How long a graph excess must last to be a conflict: at once in lockstep (a peer is not
-    restarted there), :data:`REALTIME_CONFLICT_GRACE_S` in realtime (:class:`ConflictWatch`).
+    """Return how long a graph excess must last to be a conflict (s).
+
+    At once in lockstep (a peer is not restarted there), :data:`REALTIME_CONFLICT_GRACE_S` in
+    realtime (:class:`ConflictWatch`).
     """
     return REALTIME_CONFLICT_GRACE_S if timing_mode == 'realtime' else 0.0
 

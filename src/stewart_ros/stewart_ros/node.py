@@ -62,7 +62,7 @@ EXECUTORS = ('single', 'events')
 
 
 def executor_kind() -> str:
-    """The executor the nodes use (``STEWART_EXECUTOR``, default ``events``)."""
+    """Return the executor the nodes use (``STEWART_EXECUTOR``, default ``events``)."""
     kind = os.environ.get('STEWART_EXECUTOR', 'events')
     if kind not in EXECUTORS:
         raise ValueError(f'STEWART_EXECUTOR={kind!r}: valid: {", ".join(EXECUTORS)}')

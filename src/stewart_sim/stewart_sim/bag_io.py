@@ -75,7 +75,7 @@ class BagError(StewartError):
 # Types
 # --------------------------------------------------------------------------------------------
 def has_leading_stamp(typestore: Any, msgtype: str) -> bool:
-    """True when the first field of ``msgtype`` is a ``std_msgs/Header`` or a ``Time``.
+    """Return True when the first field of ``msgtype`` is a ``std_msgs/Header`` or ``Time``.
 
     Such messages (and ``rosgraph_msgs/Clock``) carry their stamp in the first 8 CDR bytes,
     which :func:`stamp_ns_from_cdr` reads without deserialising.
@@ -247,7 +247,7 @@ class BagWriter:
             offered_qos_profiles=list(offered_qos))
 
     def has_topic(self, topic: str) -> bool:
-        """True once :meth:`add_topic` registered ``topic``."""
+        """Return True once :meth:`add_topic` registered ``topic``."""
         return topic in self._connections
 
     def msgtype(self, topic: str) -> str:
@@ -344,13 +344,13 @@ class BagMessage:
 
 
 def _one_line(err: BaseException) -> str:
-    """The first line of an error's text (YAML and MCAP errors span several)."""
+    """Return the first line of an error's text (YAML and MCAP errors span several)."""
     text = str(err).strip().splitlines()
     return text[0] if text else type(err).__name__
 
 
 def mcap_is_complete(path: str | os.PathLike[str]) -> bool:
-    """True when the file ends with the MCAP magic (a writer closed it)."""
+    """Return True when the file ends with the MCAP magic (a writer closed it)."""
     p = Path(path)
     try:
         size = p.stat().st_size
@@ -463,15 +463,16 @@ class RecoveryReport:
 
     @property
     def missing_s(self) -> float | None:
-        """Log time between the last message recovered and the run's planned end (s): what
-        the killed writer had not yet put on disk; None when the end is not known.
+        """Return the log time between the last message recovered and the planned end (s).
+
+        What the killed writer had not yet put on disk; None when the end is not known.
         """
         if self.planned_end_ns is None or not self.message_count:
             return None
         return max(0.0, (self.planned_end_ns - self.last_ns) * 1e-9)
 
     def describe(self) -> str:
-        """What was recovered and what was lost, for people."""
+        """Describe what was recovered and what was lost, for people."""
         lines = [f'{self.path}: recovered {self.message_count} messages on '
                  f'{len(self.topics)} topics ({self.method})']
         if self.message_count:
@@ -768,8 +769,10 @@ class BagDiff:
 
 def compare_bags_exact(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[str], *,
                        ignore_custom: Sequence[str] = PROVENANCE_KEYS) -> BagDiff:
-    """Compare two bags message for message: same topics, types, offered QoS, custom data
-    (but ``ignore_custom``), and per topic the same sequence of (log time, CDR bytes).
+    """Compare two bags message for message.
+
+    Same topics, types, offered QoS, custom data (but ``ignore_custom``), and per topic the
+    same sequence of (log time, CDR bytes).
 
     The interleaving of *different* topics at one log time is not compared: it is the order in
     which a transport delivered them, not part of any topic's content (readers sort by time).
@@ -811,7 +814,8 @@ def compare_bags_exact(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[s
 
 
 def _sorted_stable(messages: list[tuple[int, bytes]]) -> list[tuple[int, bytes]]:
-    """Messages in log-time order, keeping the written order of equal times (a reader merging
-    chunks may hand equal times of one topic back in either order).
+    """Return the messages in log-time order, keeping the written order of equal times.
+
+    A reader merging chunks may hand equal times of one topic back in either order.
     """
     return [m for _, m in sorted(enumerate(messages), key=lambda im: (im[1][0], im[0]))]

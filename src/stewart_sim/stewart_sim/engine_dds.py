@@ -1,5 +1,7 @@
-"""The DDS engine: plant, controller, trajectory and recorder as separate node processes, as
-users run them (resolved the way ``ros2 run`` does, DDS on loopback, a domain of the run's own).
+"""The DDS engine: plant, controller, trajectory and recorder as separate node processes.
+
+The nodes run as users run them (resolved the way ``ros2 run`` does, DDS on loopback, a
+domain of the run's own).
 
 Lockstep: every node gets the run's end time, its start gate and (plant, recorder) the
 recorder window from the :class:`~stewart_sim.scenario.RunSpec`. This process only watches:
@@ -61,7 +63,7 @@ class DdsResult:
     timing_mode: str = 'lockstep'
 
     def live_facts(self) -> dict[str, Any]:
-        """What :func:`stewart_sim.verdict.judge` takes from the run's wall-clock facts."""
+        """Return what :func:`stewart_sim.verdict.judge` takes from the wall-clock facts."""
         facts: dict[str, Any] = {'steps': self.steps, 'dropped': dict(self.dropped)}
         if self.timing_mode == 'realtime':
             facts['deadline_misses'] = int(self.counters.get('plant', {}).get(
@@ -102,7 +104,7 @@ class NodeLaunch:
 
 
 def node_launches(spec: RunSpec, bag: Path | str) -> list[NodeLaunch]:
-    """The node processes of ``spec``, recorder first (the order they are started in).
+    """Return the node processes of ``spec``, recorder first (the order they start in).
 
     The one list the DDS engine starts and ``launch/sim.launch.py`` describes, so a launch by
     ``ros2 launch`` and ``stewart-sim run`` cannot drift apart.
@@ -113,7 +115,7 @@ def node_launches(spec: RunSpec, bag: Path | str) -> list[NodeLaunch]:
 
 
 def choose_domain(domain_id: int | None) -> tuple[int, object]:
-    """The run's ROS_DOMAIN_ID and a holder to keep while it runs (module docstring rule)."""
+    """Return the run's ROS_DOMAIN_ID and a holder to keep while it runs (module rule)."""
     if domain_id is not None:
         return int(domain_id), None
     user = os.environ.get('ROS_DOMAIN_ID')
@@ -159,7 +161,7 @@ class _Monitor:
         self.seen[msg.node] = time.monotonic()
 
     def conflict(self) -> str:
-        """A second publisher of a topic only this run publishes ('' when none)."""
+        """Return a second publisher of a topic only this run publishes ('' when none)."""
         for topic in EXCLUSIVE_TOPICS:
             infos = self.node.get_publishers_info_by_topic(topic)
             if len(infos) > 1:
@@ -280,8 +282,10 @@ def _check_alive(procs: list[NodeProcess]) -> None:
 
 
 class _Checks:
-    """What both watch loops check every turn: processes, FAILED reports, a refused profile,
-    and (every :data:`CONFLICT_CHECK_S`) a second publisher on the domain.
+    """What both watch loops check every turn.
+
+    Processes, FAILED reports, a refused profile, and (every :data:`CONFLICT_CHECK_S`) a
+    second publisher on the domain.
     """
 
     def __init__(self, procs: list[NodeProcess], monitor: _Monitor) -> None:
@@ -378,7 +382,7 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
 
 
 def _recorded_everything(spec: RunSpec, reports: dict[str, Any]) -> bool:
-    """True once the recorder has received every message published on the recorded topics."""
+    """Return True once the recorder received every message published on recorded topics."""
     rec = reports.get('recorder')
     if rec is None:
         return False

@@ -127,7 +127,7 @@ class SafetyConfig:
 
 def drive_soft_limit(currents_a: Array, lengths_m: Array, rates_m_s: Array, min_length_m: float,
                      max_length_m: float, config: SoftLimitConfig) -> tuple[Array, Array | None]:
-    r"""The currents a servo drive with soft stroke limits lets through.
+    r"""Return the currents a servo drive with soft stroke limits lets through.
 
     For each leg, with soft limits ``s_max = max_length_m - margin`` and ``s_min =
     min_length_m + margin``, distances ``d_up = s_max - l`` and ``d_lo = l - s_min``, and the
@@ -298,8 +298,10 @@ class PlantCore:
 
     @property
     def safe_limit_a(self) -> float:
-        """Largest current magnitude the safe action uses (A): the drive's limit, and never
-        beyond what a command may ask (so the plant cannot reject its own safe action).
+        """Largest current magnitude the safe action uses (A).
+
+        The drive's limit, and never beyond what a command may ask (so the plant cannot reject
+        its own safe action).
         """
         return min(self._current_limit_a, self.safety.max_command_current_a)
 
@@ -335,8 +337,9 @@ class PlantCore:
                           dtype=float)
 
     def clear_hold(self) -> None:
-        """Forget the held lengths and hand back to commands with a bounded current slew
-        (leaving the safe state).
+        """Forget the held lengths and hand back to commands with a bounded current slew.
+
+        This leaves the safe state.
         """
         self._hold_lengths_m = None
         self._transfer = True
@@ -359,8 +362,10 @@ class PlantCore:
         return self._integrate(currents, self.safety.soft_limits)
 
     def step_safe(self) -> Measurement:
-        """Integrate one step with the safe action (always applicable: within the drive's
-        limit, slew-limited; ``zero`` disables the drive, soft limits included).
+        """Integrate one step with the safe action.
+
+        Always applicable: within the drive's limit, slew-limited; ``zero`` disables the drive,
+        soft limits included.
         """
         soft = self.safety.soft_limits
         if self.safety.safe_action == 'zero':

@@ -1,5 +1,7 @@
-"""The plant's side of the ROS contract, without a node: what it publishes at each step and how
-it takes a command — shared by the plant node (DDS engine) and the in-process engine.
+"""The plant's side of the ROS contract, without a node.
+
+What it publishes at each step and how it takes a command, shared by the plant node (DDS
+engine) and the in-process engine.
 
 :class:`PlantIO` wraps :class:`stewart_sim.plant_core.PlantCore`. Each method returns the
 messages to publish as ``(topic, CDR bytes)`` pairs, in publication order, so the DDS node
@@ -140,7 +142,7 @@ class PlantIO:
         return True
 
     def end_episodes(self) -> None:
-        """Normal operation resumed: the next event of any kind is logged again."""
+        """Mark normal operation resumed: the next event of any kind is logged again."""
         self._episodes.clear()
 
     def reset(self, pose: np.ndarray) -> None:
@@ -178,7 +180,7 @@ class PlantIO:
         return canonical_cdr(msg)
 
     def outputs(self, status: bool = False) -> Outputs:
-        """The messages of the current step; ``status`` forces a status message."""
+        """Return the messages of the current step; ``status`` forces a status message."""
         k = self.core.step_index
         stamp = self.stamp_ns
         m = self.core.measurement
@@ -240,7 +242,7 @@ class PlantIO:
         return msgs
 
     def markers(self) -> MarkerArray:
-        """Base, platform, legs and joints for RViz/Foxglove at the current state."""
+        """Build base, platform, legs and joints for RViz/Foxglove at the current state."""
         base, top = self.core.leg_endpoints()
         out = self.core.outputs
         stamp = convert.stamp_from_ns(self.stamp_ns)
@@ -280,8 +282,10 @@ class PlantIO:
 
     # -- commands ---------------------------------------------------------------------------
     def decode_command(self, data: bytes) -> wire.Currents | None:
-        """Decode and validate a command; on failure report it (once per episode) and return
-        None. The step number is not checked here.
+        """Decode and validate a command.
+
+        On failure report it (once per episode) and return None. The step number is not
+        checked here.
         """
         try:
             cmd = wire.decode_currents(data)
@@ -295,14 +299,15 @@ class PlantIO:
         return cmd
 
     def _reject(self, key: str, text: str) -> None:
-        """Count a rejected command; log it and flag a status only at the start of an
-        episode (an episode ends with the next applied command).
+        """Count a rejected command; log it and flag a status only at an episode's start.
+
+        An episode ends with the next applied command.
         """
         self.rejected += 1
         self.new_rejection = self.event(key, text, 'error')
 
     def rejection_status(self) -> Outputs:
-        """The status that reports a rejection, when it started a new episode."""
+        """Return the status that reports a rejection, when it started a new episode."""
         return [(TOPIC_PLANT_STATUS, self.status())] if self.new_rejection else []
 
     def step(self, currents_a: np.ndarray) -> Outputs:

@@ -185,7 +185,7 @@ class PlantNodeConfig:
 
 
 def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
-    """The config from validated parameter values (node or in-process engine)."""
+    """Build the config from validated parameter values (node or in-process engine)."""
     v = dict(values)
     v['initial_pose'] = tuple(v['initial_pose'])
     v['wait_for_subscribers'] = tuple(v['wait_for_subscribers'])
@@ -198,7 +198,7 @@ def _every(rate_hz: float, step_rate_hz: float) -> int:
 
 
 def start_pose(cfg: PlantNodeConfig, platform: Any) -> tuple[float, ...]:
-    """The pose the plant starts at (at rest).
+    """Return the pose the plant starts at (at rest).
 
     ``rest``: ``initial_pose``. ``equilibrium``: where the closed loop settles for the demand
     ``initial_pose`` -- the controller's PID has integral action, so it drives its length

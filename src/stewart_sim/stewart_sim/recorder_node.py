@@ -133,7 +133,7 @@ class RecorderConfig:
 
 
 def recorder_config(values: Mapping[str, Any]) -> RecorderConfig:
-    """The config from validated parameter values; ParameterError names a bad one."""
+    """Build the config from validated parameter values; ParameterError names a bad one."""
     output = values['output'] or str(default_bag_path())
     topics = tuple(t for t in values['topics'] if t)
     if not topics:
@@ -155,7 +155,7 @@ def recorder_config(values: Mapping[str, Any]) -> RecorderConfig:
 
 
 def offered_qos_of(topic: str) -> list[Any]:
-    """The offered-QoS metadata of a suite topic: its publisher's profile from the table."""
+    """Return the offered-QoS metadata of a suite topic: its publisher's profile (table)."""
     q = SUITE_TOPICS[topic][1]
     return [qos_from_values(q.history.value, q.depth, q.reliability.value, q.durability.value,
                             liveliness=q.liveliness.value)]

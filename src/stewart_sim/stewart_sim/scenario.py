@@ -1,5 +1,7 @@
-"""A run, described once: the scenario, the parameters of every node, the end time, what is
-recorded — the one input both engines take, so they cannot be configured differently.
+"""A run, described once: the one input both engines take.
+
+The scenario, the parameters of every node, the end time, what is recorded: both engines take
+this one description, so they cannot be configured differently.
 
 ``config/scenarios.yaml`` names the scenarios (per-node parameter sections, a description and
 a ``settle_s``); :func:`build_run_spec` applies the run's options (feedforward model,
@@ -177,7 +179,7 @@ def load_scenarios(path: Path | None = None) -> dict[str, dict[str, Any]]:
 
 
 def verdict_limits(given: Mapping[str, Any] | None, where: str = 'verdict') -> dict[str, float]:
-    """The verdict bounds: :data:`DEFAULT_VERDICT` with ``given`` applied and checked.
+    """Return the verdict bounds: :data:`DEFAULT_VERDICT` with ``given`` applied, checked.
 
     Raises
     ------
@@ -224,8 +226,9 @@ def parse_override(item: str, sections: Sequence[str] = SECTIONS) -> tuple[str, 
 
 
 def apply_overrides(sections: dict[str, dict[str, Any]], overrides: Sequence[str]) -> None:
-    """Apply ``--set`` items to the parameter sections (and ``verdict.KEY`` to the verdict
-    section, when ``sections`` has one).
+    """Apply ``--set`` items to the parameter sections.
+
+    ``verdict.KEY`` items go to the verdict section, when ``sections`` has one.
     """
     names = tuple(sections)
     for item in overrides:
@@ -253,12 +256,12 @@ def _validate(sections: dict[str, dict[str, Any]]) -> None:
 
 
 def _typed(values: Mapping[str, Any], given: Mapping[str, Any]) -> dict[str, Any]:
-    """The given parameters with their coerced values (e.g. 2 -> 2.0 for a double)."""
+    """Return the given parameters with their coerced values (e.g. 2 -> 2.0 for a double)."""
     return {k: (values[k] if k in values else v) for k, v in given.items()}
 
 
 def _profile(trajectory: Mapping[str, Any]) -> Any:
-    """The checked profile the trajectory node would stream."""
+    """Return the checked profile the trajectory node would stream."""
     from stewart_sim.trajectory_node import PARAMETERS, make_trajectory_io, trajectory_config
 
     cfg = trajectory_config(resolve_parameters(PARAMETERS, trajectory, node='trajectory'))
