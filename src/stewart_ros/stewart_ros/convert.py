@@ -12,7 +12,6 @@ which share the orientation conversion with this module and are tested byte for 
 """
 from __future__ import annotations
 
-from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -21,7 +20,7 @@ from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 
 from .topics import LEG_JOINT_NAMES, WORLD_FRAME
-from .wire import quaternion_xyzw, rpy_of_quaternion
+from .wire import FloatVector, quaternion_xyzw, rpy_of_quaternion
 from stewart_interfaces.msg import LegState, PlatformMotion
 
 __all__ = [
@@ -43,7 +42,7 @@ def ns_from_stamp(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def pose_to_msg(pose: Sequence[float], neutral_height_m: float) -> Pose:
+def pose_to_msg(pose: FloatVector, neutral_height_m: float) -> Pose:
     """Model pose (x, y, heave, roll, pitch, yaw) → geometry_msgs/Pose (absolute z, quaternion)."""
     msg = Pose()
     msg.position.x, msg.position.y = float(pose[0]), float(pose[1])
@@ -65,7 +64,7 @@ def pose_from_msg(msg: Pose, neutral_height_m: float) -> Array:
     return np.array([msg.position.x, msg.position.y, msg.position.z - neutral_height_m, *rpy])
 
 
-def vec6_to_twist(v: Sequence[float]) -> Twist:
+def vec6_to_twist(v: FloatVector) -> Twist:
     """(v_x, v_y, v_z, ω_x, ω_y, ω_z) world frame → geometry_msgs/Twist."""
     msg = Twist()
     msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in v[:3])
@@ -79,7 +78,7 @@ def twist_to_vec6(msg: Twist | Accel) -> Array:
                      msg.angular.x, msg.angular.y, msg.angular.z])
 
 
-def vec6_to_accel(a: Sequence[float]) -> Accel:
+def vec6_to_accel(a: FloatVector) -> Accel:
     """(a_x, a_y, a_z, α_x, α_y, α_z) world frame → geometry_msgs/Accel."""
     msg = Accel()
     msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in a[:3])
@@ -90,8 +89,8 @@ def vec6_to_accel(a: Sequence[float]) -> Accel:
 accel_to_vec6 = twist_to_vec6
 
 
-def motion_to_msg(stamp_ns: int, pose: Sequence[float], twist: Sequence[float],
-                  accel: Sequence[float], neutral_height_m: float) -> PlatformMotion:
+def motion_to_msg(stamp_ns: int, pose: FloatVector, twist: FloatVector,
+                  accel: FloatVector, neutral_height_m: float) -> PlatformMotion:
     """Model (pose, twist, accel) → stewart_interfaces/PlatformMotion."""
     msg = PlatformMotion()
     msg.header.stamp = stamp_from_ns(stamp_ns)
@@ -108,8 +107,8 @@ def motion_from_msg(msg: PlatformMotion, neutral_height_m: float) -> tuple[Array
             accel_to_vec6(msg.accel))
 
 
-def legs_to_msg(stamp_ns: int, length_m: Sequence[float], velocity_m_s: Sequence[float],
-                force_n: Sequence[float]) -> LegState:
+def legs_to_msg(stamp_ns: int, length_m: FloatVector, velocity_m_s: FloatVector,
+                force_n: FloatVector) -> LegState:
     """Six leg lengths, rates and forces → stewart_interfaces/LegState."""
     msg = LegState()
     msg.header.stamp = stamp_from_ns(stamp_ns)
@@ -126,8 +125,8 @@ def legs_from_msg(msg: LegState) -> tuple[Array, Array, Array]:
             np.asarray(msg.force_n, dtype=float))
 
 
-def legs_to_joint_state(stamp_ns: int, length_m: Sequence[float], velocity_m_s: Sequence[float],
-                        force_n: Sequence[float]) -> JointState:
+def legs_to_joint_state(stamp_ns: int, length_m: FloatVector, velocity_m_s: FloatVector,
+                        force_n: FloatVector) -> JointState:
     """Six legs → sensor_msgs/JointState (prismatic joints leg_1..leg_6: m, m/s, N)."""
     msg = JointState()
     msg.header.stamp = stamp_from_ns(stamp_ns)
@@ -139,6 +138,6 @@ def legs_to_joint_state(stamp_ns: int, length_m: Sequence[float], velocity_m_s: 
     return msg
 
 
-def all_finite(*arrays: Sequence[float]) -> bool:
+def all_finite(*arrays: FloatVector) -> bool:
     """Return whether every value of every array is finite."""
     return all(bool(np.all(np.isfinite(np.asarray(a, dtype=float)))) for a in arrays)

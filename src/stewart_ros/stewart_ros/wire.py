@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import struct
 from functools import lru_cache
-from typing import Sequence
+from typing import Any, Sequence, Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,10 +35,14 @@ __all__ = [
     'WireError', 'CDR_HEADER', 'stamp_of', 'encode_clock', 'decode_clock', 'encode_leg_state',
     'decode_leg_state', 'encode_motion', 'decode_motion', 'encode_currents', 'decode_currents',
     'encode_joint_state', 'encode_pose_estimate', 'quaternion_xyzw', 'rpy_of_quaternion',
-    'Currents', 'Motion', 'Legs', 'pad4',
+    'Currents', 'Motion', 'Legs', 'pad4', 'FloatVector', 'BoolVector',
 ]
 
 Array = NDArray[np.float64]
+#: A vector argument of the encoders: a sequence of floats or a float array (packed as doubles).
+FloatVector = Union[Sequence[float], NDArray[np.floating[Any]]]
+#: The ``saturated`` flags of :func:`encode_currents`: a sequence of bools or a bool array.
+BoolVector = Union[Sequence[bool], NDArray[np.bool_]]
 CDR_HEADER = b'\x00\x01\x00\x00'  # plain CDR, little endian (what Fast DDS writes on x86)
 _NS = 1_000_000_000
 
@@ -204,8 +208,8 @@ class Legs:
         self.length_m, self.velocity_m_s, self.force_n = values[:6], values[6:12], values[12:]
 
 
-def encode_leg_state(stamp_ns: int, length_m: Sequence[float], velocity_m_s: Sequence[float],
-                     force_n: Sequence[float], frame_id: str = WORLD_FRAME) -> bytes:
+def encode_leg_state(stamp_ns: int, length_m: FloatVector, velocity_m_s: FloatVector,
+                     force_n: FloatVector, frame_id: str = WORLD_FRAME) -> bytes:
     """``stewart_interfaces/LegState`` bytes (as :func:`convert.legs_to_msg`)."""
     st, text = _leg_state_layout(frame_id)
     sec, nsec = _split(stamp_ns)
@@ -246,8 +250,8 @@ class Motion:
         self.stamp_ns, self.pose, self.twist, self.accel = stamp_ns, pose, twist, accel
 
 
-def encode_motion(stamp_ns: int, pose: Sequence[float], twist: Sequence[float],
-                  accel: Sequence[float], neutral_height_m: float,
+def encode_motion(stamp_ns: int, pose: FloatVector, twist: FloatVector,
+                  accel: FloatVector, neutral_height_m: float,
                   frame_id: str = WORLD_FRAME) -> bytes:
     """``stewart_interfaces/PlatformMotion`` bytes (as :func:`convert.motion_to_msg`)."""
     st, text = _motion_layout(frame_id)
@@ -297,10 +301,10 @@ class Currents:
             stamp_ns, step, total_a, model)
 
 
-def encode_currents(stamp_ns: int, step: int, total_a: Sequence[float],
-                    feedforward_a: Sequence[float], feedback_a: Sequence[float],
-                    saturated: Sequence[bool], demanded_length_m: Sequence[float],
-                    demanded_velocity_m_s: Sequence[float], demanded_force_n: Sequence[float],
+def encode_currents(stamp_ns: int, step: int, total_a: FloatVector,
+                    feedforward_a: FloatVector, feedback_a: FloatVector,
+                    saturated: BoolVector, demanded_length_m: FloatVector,
+                    demanded_velocity_m_s: FloatVector, demanded_force_n: FloatVector,
                     feedforward_model: str, frame_id: str = WORLD_FRAME) -> bytes:
     """``stewart_interfaces/ActuatorCurrents`` bytes."""
     st, text, model = _currents_layout(frame_id, feedforward_model)
@@ -345,8 +349,8 @@ def _joint_state_layout(frame: str, names: tuple[str, ...]) -> tuple[struct.Stru
     return lay.compile(), consts
 
 
-def encode_joint_state(stamp_ns: int, position: Sequence[float], velocity: Sequence[float],
-                       effort: Sequence[float], frame_id: str = WORLD_FRAME,
+def encode_joint_state(stamp_ns: int, position: FloatVector, velocity: FloatVector,
+                       effort: FloatVector, frame_id: str = WORLD_FRAME,
                        names: tuple[str, ...] = LEG_JOINT_NAMES) -> bytes:
     """``sensor_msgs/JointState`` bytes (as :func:`convert.legs_to_joint_state`)."""
     st, consts = _joint_state_layout(frame_id, names)
@@ -374,7 +378,7 @@ def _pose_estimate_layout(frame: str) -> tuple[struct.Struct, bytes]:
     return lay.compile(), text
 
 
-def encode_pose_estimate(stamp_ns: int, pose: Sequence[float], neutral_height_m: float,
+def encode_pose_estimate(stamp_ns: int, pose: FloatVector, neutral_height_m: float,
                          converged: bool, iterations: int, residual_m: float,
                          jacobian_condition: float, frame_id: str = WORLD_FRAME) -> bytes:
     """``stewart_interfaces/PoseEstimate`` bytes."""

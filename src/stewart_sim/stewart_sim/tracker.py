@@ -27,9 +27,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Sequence, Union
 
 import numpy as np
+from numpy.typing import NDArray
 
 from stewart_model.errors import ParameterError
 
@@ -38,6 +39,9 @@ __all__ = ['TRACKER_STREAM', 'TrackerConfig', 'PoseTracker', 'quaternion_multipl
 
 #: Second word of the tracker's seed: its own random stream, independent of the sensors'.
 TRACKER_STREAM = 0x7472
+
+#: A pose argument: (x, y, heave, roll, pitch, yaw) as a sequence or a float array.
+PoseVector = Union[Sequence[float], NDArray[np.float64]]
 
 
 @dataclass(frozen=True)
@@ -128,7 +132,7 @@ class PoseTracker:
             self._covariance[7 * i] = config.noise_m ** 2
             self._covariance[7 * (i + 3)] = config.noise_rad ** 2
 
-    def measure(self, pose: Sequence[float]) -> tuple[tuple[float, float, float],
+    def measure(self, pose: PoseVector) -> tuple[tuple[float, float, float],
                                                      tuple[float, float, float, float]]:
         """One measurement of the true ``pose`` (x, y, heave, roll, pitch, yaw) [m, rad].
 
@@ -151,7 +155,7 @@ class PoseTracker:
                  c.noise_rad * float(z[5]))
         return position, quaternion_multiply(rotation_vector_quaternion(delta), q_true)
 
-    def message(self, stamp_ns: int, pose: Sequence[float]) -> bytes:
+    def message(self, stamp_ns: int, pose: PoseVector) -> bytes:
         """``/tracker/pose`` at ``stamp_ns`` for the true ``pose``: CDR bytes (zero padding)."""
         from geometry_msgs.msg import PoseWithCovarianceStamped
 
