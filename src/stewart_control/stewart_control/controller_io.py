@@ -278,11 +278,13 @@ class ControllerIO:
 
     def _step(self, core_ns: int, demand: Optional[wire.Motion], legs: Optional[wire.Legs],
               monitor: bool) -> StepOutput:
+        pose = twist = accel = length_m = velocity_m_s = force_n = None
+        if demand is not None:
+            pose, twist, accel = demand.pose, demand.twist, demand.accel
+        if legs is not None:
+            length_m, velocity_m_s, force_n = legs.length_m, legs.velocity_m_s, legs.force_n
         return self.core.step_arrays(
-            core_ns * 1e-9, *((demand.pose, demand.twist, demand.accel) if demand is not None
-                              else (None, None, None)),
-            *((legs.length_m, legs.velocity_m_s, legs.force_n) if legs is not None
-              else (None, None, None)),
+            core_ns * 1e-9, pose, twist, accel, length_m, velocity_m_s, force_n,
             monitor=monitor and TOPIC_POSE_ESTIMATE not in self.skip)
 
     # -- lockstep -----------------------------------------------------------------------------

@@ -40,6 +40,7 @@ import stewart_ros.startup  # noqa: F401 - first: a stop while importing is a cl
 import dataclasses
 import math
 import sys
+from functools import partial
 from typing import Any, List, Optional, Tuple
 
 from rcl_interfaces.msg import SetParametersResult
@@ -328,10 +329,11 @@ class ControllerNode(Node):
                                inputs=(TOPIC_LEG_STATE, TOPIC_DEMAND))
         self._held: List[Tuple[str, bytes]] = []   # inputs that arrived before the gate opened
         qos = SUITE_TOPICS[TOPIC_LEG_STATE].qos
+        # partial, not a lambda: its remaining parameter is typed (raw=True hands bytes).
         self.create_subscription(PlatformMotion, TOPIC_DEMAND,
-                                 lambda d: self._on_lockstep_input('demand', d), qos, raw=True)
+                                 partial(self._on_lockstep_input, 'demand'), qos, raw=True)
         self.create_subscription(LegState, TOPIC_LEG_STATE,
-                                 lambda d: self._on_lockstep_input('legs', d), qos, raw=True)
+                                 partial(self._on_lockstep_input, 'legs'), qos, raw=True)
         self._gate_timer = self.create_timer(0.05, self._on_gate, clock=self._steady)
         self.reporter.waiting_for = 'peers (start gate)'
 

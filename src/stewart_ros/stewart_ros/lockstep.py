@@ -37,10 +37,11 @@ connected.
 from __future__ import annotations
 
 import time
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 
 from stewart_interfaces.msg import LockstepReport
 from stewart_model.errors import ParameterError
@@ -96,7 +97,7 @@ class StartGate:
         self._since = time.monotonic()
         self._logged = 0.0
 
-    def check(self, publishers: dict[str, object]) -> bool:
+    def check(self, publishers: Mapping[str, Publisher]) -> bool:
         """Return True once open (then it stays open); ``publishers``: topic -> Publisher."""
         if self.is_open:
             return True

@@ -104,7 +104,7 @@ def run_node(factory: Callable[[], Node], name: str,
     """Construct the node with ``factory``, spin it, stop cleanly; return the exit code."""
     from . import startup
 
-    rclpy.init(args=args)
+    rclpy.init(args=None if args is None else list(args))
     startup.started()
     context = rclpy.get_default_context()
     try:

@@ -260,6 +260,11 @@ def make_plant_io(cfg: PlantNodeConfig, log: Any) -> PlantIO:
 class PlantNode(Node):
     """ROS 2 node around :class:`PlantIO`; see the module docstring."""
 
+    # Set by _setup_lockstep / _setup_realtime and cleared by a reset (declared here, once).
+    _pending: list[tuple[str, bytes]] | None        # lockstep: held for the recorder window
+    _last_cmd_wall: float | None                    # realtime: arrival of the latest command
+    _latest_cmd: np.ndarray | None                  # realtime: the latest command's currents
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('plant', **kwargs)
         self.cfg = plant_config(declare_parameters(self, PARAMETERS))
@@ -361,7 +366,7 @@ class PlantNode(Node):
     def _setup_lockstep(self) -> None:
         self._gate = StartGate(self, parse_subscriber_counts(self.cfg.wait_for_subscribers),
                                inputs=(TOPIC_CURRENTS,))
-        self._pending: list[tuple[str, bytes]] | None = None   # held for the recorder window
+        self._pending = None   # held for the recorder window
         self._acked_ns = -1
         self._window_ns = self.cfg.recorder_window_steps * self.io._dt_ns
         self.create_subscription(ActuatorCurrents, TOPIC_CURRENTS, self._on_lockstep_command,
@@ -427,8 +432,8 @@ class PlantNode(Node):
         # start: until the first one the drive holds.
         self._gate = StartGate(self, parse_subscriber_counts(self.cfg.wait_for_subscribers))
         self._safe = False
-        self._last_cmd_wall: float | None = None
-        self._latest_cmd: np.ndarray | None = None
+        self._last_cmd_wall = None
+        self._latest_cmd = None
         self._periods: deque[float] = deque(maxlen=20000)
         self._steps_at_status = 0
         self._wall_at_status = time.monotonic()
@@ -450,6 +455,8 @@ class PlantNode(Node):
             self.reporter.waiting_for = f'{TOPIC_CURRENTS}: the first command (controller)'
 
     def _on_realtime_command(self, data: bytes) -> None:
+        thread = self._thread
+        assert thread is not None       # created by _setup_realtime, before any command
         with self._lock:
             if self.io.finished or not self._gate.is_open:
                 return
@@ -457,7 +464,7 @@ class PlantNode(Node):
             self._publish(outputs)
             if cmd is not None and not self.io.conflict:
                 age_s = (self.io.stamp_ns - cmd.stamp_ns) * 1e-9
-                if cmd.stamp_ns > 0 and self._thread.is_alive() and \
+                if cmd.stamp_ns > 0 and thread.is_alive() and \
                         age_s > self.cfg.watchdog_timeout_s:
                     # It answers a LegState older than the watchdog timeout: delivered late (a
                     # starved executor, a dead controller's queue). Not fresh: it neither keeps
@@ -467,10 +474,10 @@ class PlantNode(Node):
                     self.reporter.counters['late_commands'] = self.late_commands
                     return
                 self._latest_cmd, self._last_cmd_wall = cmd.total_a, time.monotonic()
-                if not self._thread.is_alive() and self._running:
+                if not thread.is_alive() and self._running:
                     # Simulated time starts with the first command: every node is ready.
                     self.reporter.waiting_for = ''
-                    self._thread.start()
+                    thread.start()
             self.reporter.counters['rejected_commands'] = self.io.rejected
 
     def _enter_safe(self, why: str) -> None:

@@ -23,6 +23,7 @@ import stewart_ros.startup  # noqa: F401 - first: a stop while importing is a cl
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -256,7 +257,7 @@ class Recorder(Node):
         self._types[topic] = msgtype
         self._stamped[topic] = has_leading_stamp(self._bag.typestore, msgtype)
         self._subs[topic] = self.create_subscription(
-            cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+            cls, topic, partial(self._on_message, topic), qos, raw=True)
         self.get_logger().debug(f'Subscribed to {topic} [{msgtype}]')
 
     def _discover(self) -> None:

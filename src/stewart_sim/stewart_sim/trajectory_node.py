@@ -239,7 +239,7 @@ PARAMETERS: Tuple[Param, ...] = (
 
 def trajectory_config(values: Dict[str, Any]) -> TrajectoryConfig:
     """Build the config from validated parameter values (node or in-process engine)."""
-    v = {k: (tuple(x) if isinstance(x, list) else x) for k, x in values.items()}
+    v: Dict[str, Any] = {k: (tuple(x) if isinstance(x, list) else x) for k, x in values.items()}
     parse_subscriber_counts(v['wait_for_subscribers'])
     cfg = TrajectoryConfig(**v)
     cfg.validate()
