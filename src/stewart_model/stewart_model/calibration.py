@@ -484,7 +484,7 @@ def _name_null_space(null: Array, names: Sequence[str],
 
 def _report(J: Array, r: Array, r0: Array, nfev: int, samples: int, rank_rtol: float,
             theta: Array, neutral_height_m: float) -> CalibrationReport:
-    s_all = np.linalg.svd(J, compute_uv=False)
+    s_all = np.linalg.svd(J, compute_uv=False).astype(np.float64, copy=False)   # (no copy)
     tol = rank_rtol * s_all[0]
     rank = int((s_all > tol).sum())
     B, T, _ = _split(theta)

@@ -574,7 +574,7 @@ def format_table(metrics: Mapping[str, Any]) -> str:
     lines = [f"bag: {metrics['bag']}  duration: {_fmt(metrics['duration_s'])} s  "
              f"demanded: {', '.join(metrics['demanded_dofs']) or 'none'}  "
              f"main: {metrics['main_dof'] or '-'}", '']
-    rows = []
+    rows: list[tuple[str, ...]] = []      # one table's rows (the tables differ in width)
     for dof, e in metrics['tracking'].items():
         u = 'deg' if e['unit'] == 'rad' else 'mm'
         rows.append((dof, u, _fmt(e[f'rms_error_{u}']), _fmt(e[f'max_abs_error_{u}'])))
@@ -644,7 +644,7 @@ _COLORS = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red', 'tab:purple', 'tab:
 
 
 def _time_s(stamps: NDArray[np.int64], t0: int) -> Array:
-    return (stamps - t0) * 1e-9
+    return ((stamps - t0) * 1e-9).astype(np.float64, copy=False)    # float64 already: no copy
 
 
 def write_figures(run: RunData, out_dir: str | os.PathLike[str], *, dpi: int = 120,

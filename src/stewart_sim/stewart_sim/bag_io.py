@@ -27,14 +27,14 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Final, Generator, Mapping, Sequence, cast
 
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import (Connection, Qos, QosDurability, QosHistory, QosLiveliness,
                                 QosReliability, QosTime)
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
-from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -51,7 +51,7 @@ __all__ = [
     'mcap_is_complete',
 ]
 
-BAG_VERSION = 9                      # rosbag2 metadata version Jazzy writes
+BAG_VERSION: Final = 9               # rosbag2 metadata version Jazzy writes
 STORAGE_PLUGIN = StoragePlugin.MCAP  # Jazzy's default storage
 DEFAULT_CHUNK_SIZE_BYTES = 1 << 20   # rosbag2_storage_mcap's default chunk size (1 MiB)
 # RMW_DURATION_INFINITE as rosbag2 writes it (sec, nsec).
@@ -265,6 +265,7 @@ class BagWriter:
             raise BagError(f'Topic {topic} not added to {self.path}') from None
         t = int(log_time_ns)
         storage = self._writer.storage
+        chunk: PendingChunk | None
         if self.fast_writes and type(storage) is McapWriter \
                 and self._writer.compression_mode != CompressionMode.MESSAGE:
             # What rosbags' Writer.write + McapWriter.write do, in one pack: the same record
@@ -309,9 +310,10 @@ class BagWriter:
         storage = self._writer.storage
         if storage is None or not hasattr(storage, 'close_chunk'):
             return
-        if storage.chunk.msgs:
-            storage.close_chunk()
-        storage.bio.flush()
+        mcap = cast(McapWriter, storage)    # only the MCAP storage has chunks (close_chunk)
+        if mcap.chunk.msgs:
+            mcap.close_chunk()
+        mcap.bio.flush()
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Set a ``custom_data`` entry of ``metadata.yaml`` (before :meth:`close`)."""
@@ -408,7 +410,7 @@ def bag_custom_data(path: str | os.PathLike[str]) -> dict[str, str]:
 
 def read_messages(path: str | os.PathLike[str], topics: Sequence[str] | None = None, *,
                   raw: bool = False, start_ns: int | None = None,
-                  stop_ns: int | None = None) -> Iterator[BagMessage]:
+                  stop_ns: int | None = None) -> Generator[BagMessage, None, None]:
     """Yield the messages of a bag in log-time order.
 
     Parameters
@@ -484,7 +486,7 @@ class RecoveryReport:
         else:
             lost = [f'{self.truncated_bytes} bytes after the last complete chunk dropped']
             missing = self.missing_s
-            if missing is not None:
+            if missing is not None and self.planned_end_ns is not None:   # (one implies both)
                 lost.append(f'{missing:.3f} s of log time before the planned end '
                             f'({self.planned_end_ns * 1e-9:.3f} s) not on disk (the writer\'s '
                             'pending chunk and what came after the kill)')

@@ -94,11 +94,11 @@ class InProcessEngine:
     spec : RunSpec
         A lockstep run (``build_run_spec(..., engine='inprocess')``).
     log : callable, optional
-        ``log(node, level, text)`` for what the nodes would log.
+        ``log(node, level, text)`` for what the nodes would log (its return value is ignored).
     """
 
     def __init__(self, spec: RunSpec,
-                 log: Callable[[str, str, str], None] | None = None) -> None:
+                 log: Callable[[str, str, str], object] | None = None) -> None:
         if spec.timing_mode != 'lockstep':
             raise StewartError('the in-process engine runs lockstep scenarios only')
         self.spec = spec
@@ -181,6 +181,6 @@ class InProcessEngine:
 
 
 def run_inprocess(spec: RunSpec, bag: Path | None,
-                  log: Callable[[str, str, str], None] | None = None) -> InProcessResult:
+                  log: Callable[[str, str, str], object] | None = None) -> InProcessResult:
     """Build the engine for ``spec`` and run it; see :class:`InProcessEngine`."""
     return InProcessEngine(spec, log).run(bag)

@@ -127,6 +127,7 @@ def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
     sat = 0
     trips = rejected = 0
     for m in read_messages(bag, [TOPIC_LEG_STATE], raw=True):
+        assert m.raw is not None                    # raw=True: the CDR bytes, always
         legs = wire.decode_leg_state(bytes(m.raw))
         n_legs += 1
         true = legs.length_m - offsets
