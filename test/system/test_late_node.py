@@ -41,6 +41,25 @@ def test_a_cycle_of_waits_names_the_member_heard_from_least_recently() -> None:
     assert _late_node(reports, seen, 20.1)[0] == 'controller'
 
 
+def test_the_chain_follows_waits_still_below_the_stall_threshold() -> None:
+    """Under load the plant's wait crosses stall_warning_s before the controller's does.
+
+    The controller's shorter wait (still RUNNING) for the frozen trajectory is followed:
+    the late node is the trajectory, not the controller.
+    """
+    controller = _waits('controller', 'trajectory', 1.8, 'demand of step 658')
+    controller.state = LockstepReport.STATE_RUNNING
+    reports = {'plant': _waits('plant', 'controller', 2.1, 'command of step 658'),
+               'controller': controller}
+    seen = {'plant': 30.0, 'controller': 30.0, 'trajectory': 27.5}
+    late, what, waited = _late_node(reports, seen, 30.1)
+    assert (late, waited) == ('trajectory', 2.1)
+    assert what == 'controller waits for demand of step 658'
+    # No wait above the threshold yet: no stall.
+    reports['plant'].state = LockstepReport.STATE_RUNNING
+    assert _late_node(reports, seen, 30.1) is None
+
+
 def test_a_stale_report_is_the_late_node_itself() -> None:
     reports = {'plant': _waits('plant', 'controller', 5.0, 'command of step 10'),
                'controller': _waits('controller', 'plant', 0.0, 'legs of step 10')}

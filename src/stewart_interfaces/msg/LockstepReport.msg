@@ -12,9 +12,9 @@ builtin_interfaces/Time stamp      # simulated time of the step concerned (the o
 string node                        # reporting node ("plant", "controller", "trajectory", "recorder")
 uint8 state                        # one of STATE_*
 uint64 step                        # step concerned (simulated time / dt)
-string waiting_for                 # while waiting: the topic and the peer node waited for, e.g. "/legs/currents step 1203 (controller)"
-string peer                        # while waiting: the node waited for ("" otherwise)
-float64 waited_s                   # while waiting: wall time waited so far (s)
+string waiting_for                 # the input waited for next (running or waiting): topic and peer node, e.g. "/legs/currents step 1203 (controller)"
+string peer                        # the node waited for ("" when none, at the start gate, finished or failed)
+float64 waited_s                   # wall time waited so far for that input (s); STATE_WAITING once above stall_warning_s
 string[] topics                    # topics published (or, recorder: recorded), same order as counts
 uint64[] counts                    # messages published (recorder: written to the bag) on each topic so far
 string message                     # what happened, empty when nothing to report

@@ -186,7 +186,10 @@ class LockstepReporter:
         msg.node = self.name
         msg.state = self.state
         msg.step = max(0, int(self.step))
-        if self.state == LockstepReport.STATE_WAITING:
+        if self.state in (LockstepReport.STATE_RUNNING, LockstepReport.STATE_WAITING):
+            # Also below stall_warning_s: the orchestrator follows the chain of waits through
+            # nodes whose wait is still short (the first to cross the threshold is not
+            # necessarily the one nearest the late node).
             msg.waiting_for, msg.peer, msg.waited_s = self.waiting_for, self.peer, waited_s
         topics = list(self.counts)
         msg.topics = topics
@@ -220,7 +223,7 @@ class LockstepReporter:
                 self._node.get_logger().warning(
                     f'lockstep stalled for {waited:.1f} s (wall): waiting for '
                     f'{self.waiting_for}; the run waits for it and does not change')
-        self.publish(waited if self.state == LockstepReport.STATE_WAITING else 0.0)
+        self.publish(waited if self.waiting_for else 0.0)
 
 
 class ConflictWatch:

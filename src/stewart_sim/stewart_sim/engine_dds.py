@@ -200,8 +200,9 @@ def _late_node(reports: dict[str, Any], seen: dict[str, float] | None = None,
                now: float | None = None) -> tuple[str, str, float] | None:
     """(late node, what is waited for, seconds) of a stalled lockstep, or None.
 
-    Follows the chain of waits from the longest waiter: a node waited for that itself waits
-    is followed; one that does not wait, or has stopped reporting, is the late node. When the
+    Follows the chain of waits from the longest stalled waiter: a node waited for that itself
+    waits (for however short a time) is followed; one that does not wait, or has stopped
+    reporting, is the late node. When the
     chain closes on itself (a frozen node's last report still says it waits, e.g. the
     trajectory for the next /clock tick, until it goes stale), the member of the cycle heard
     from least recently is the late one: the others keep reporting their growing waits.
@@ -211,12 +212,16 @@ def _late_node(reports: dict[str, Any], seen: dict[str, float] | None = None,
     def responsive(name: str) -> bool:
         return seen is None or now is None or now - seen.get(name, now) <= REPORT_STALE_S
 
-    # A wait at the start gate (peer '') is start-up, bounded by the run's timeout, not a stall.
+    # Every responsive node that waits for a peer, also for less than stall_warning_s; a stall
+    # is a wait above it (STATE_WAITING). A wait at the start gate (peer '') is start-up,
+    # bounded by the run's timeout, not a stall.
     waiting = {n: r for n, r in reports.items()
-               if r.state == LockstepReport.STATE_WAITING and responsive(n) and r.peer}
-    if not waiting:
+               if r.state in (LockstepReport.STATE_RUNNING, LockstepReport.STATE_WAITING)
+               and responsive(n) and r.peer}
+    stalled = [r for r in waiting.values() if r.state == LockstepReport.STATE_WAITING]
+    if not stalled:
         return None
-    start = max(waiting.values(), key=lambda r: r.waited_s)
+    start = max(stalled, key=lambda r: r.waited_s)
     visited = {start.node}
     current = start
     chain = [start.node]
