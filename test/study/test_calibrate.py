@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from support.study_runs import run_short
+from support.study_runs import FAST_EXCITATION, run_short
 from stewart_model import build_platform, default_params, load_params
 from stewart_model.asbuilt import ToleranceSpec, draw_as_built, worst_case_as_built, write_as_built
 from stewart_model.calibration import parameter_vector
@@ -30,17 +30,7 @@ from stewart_sim import cli
 NOISE_M, NOISE_RAD = 5e-5, math.radians(0.01)
 TRACKER = ('plant.tracker_rate_hz=100.0', f'plant.tracker_noise_m={NOISE_M!r}',
            f'plant.tracker_noise_rad={NOISE_RAD!r}', 'plant.initial_state=equilibrium')
-PERIOD_S = 20.0
-#: The model's excitation (stewart_model.calibration.EXCITATION_SINES) three times faster.
-EXCITATION = (
-    'trajectory.profile=sine', 'trajectory.components_dof=[x,y,z,roll,pitch,yaw]',
-    f'trajectory.components_amplitude=[0.3,0.08,0.06,{math.radians(6)!r},'
-    f'{math.radians(5.5)!r},{math.radians(8)!r}]',
-    f'trajectory.components_frequency_hz={[c / PERIOD_S for c in (4, 5, 3, 7, 8, 6)]!r}',
-    'trajectory.components_phase_rad=[0.0,1.13,0.6,2.41,0.29,2.56]',
-    'trajectory.components_offset=[0.0,0.0,0.05,0.0,0.0,0.0]', 'trajectory.cycles=3.0',
-    'trajectory.ramp_cycles=0.25', 'trajectory.start_delay_s=0.1',
-    'trajectory.final_hold_s=0.1')
+EXCITATION = FAST_EXCITATION
 
 
 @pytest.fixture(scope='module')

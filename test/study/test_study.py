@@ -13,27 +13,17 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from pathlib import Path
 
 import pytest
 
-from support.study_runs import SHORT, set_args
+from support.study_runs import FAST_EXCITATION, SHORT, set_args
 from stewart_control.controller import FEEDFORWARD_MODELS
 from stewart_sim import cli
 from stewart_sim.study import (ROBUSTNESS_BEGIN, ROBUSTNESS_END, StudyError, run_study,
                                study_spec_from_dict)
 
-PERIOD_S = 20.0
-CALIBRATION_SET = [
-    'trajectory.profile=sine', 'trajectory.components_dof=[x,y,z,roll,pitch,yaw]',
-    f'trajectory.components_amplitude=[0.3,0.08,0.06,{math.radians(6)!r},'
-    f'{math.radians(5.5)!r},{math.radians(8)!r}]',
-    f'trajectory.components_frequency_hz={[c / PERIOD_S for c in (4, 5, 3, 7, 8, 6)]!r}',
-    'trajectory.components_phase_rad=[0.0,1.13,0.6,2.41,0.29,2.56]',
-    'trajectory.components_offset=[0.0,0.0,0.05,0.0,0.0,0.0]', 'trajectory.cycles=3.0',
-    'trajectory.ramp_cycles=0.25', 'trajectory.start_delay_s=0.1',
-    'trajectory.final_hold_s=0.1']
+CALIBRATION_SET = list(FAST_EXCITATION)
 RUN_SET = [*SHORT, 'plant.initial_state=equilibrium']
 
 
