@@ -247,3 +247,13 @@ def test_encoder_offsets_of_the_controllers_platform_are_removed_from_the_measur
         cb = b.step(t, Demand(pose), LegMeasurement(true_lengths + offsets, np.zeros(6)))
         np.testing.assert_array_equal(ca.total_a, cb.total_a)
     assert np.any(ca.feedback_a != 0.0)
+
+
+def test_a_rejected_demand_is_reported_in_plain_numbers(params, platform):
+    """The hold reason shows the demand as plain numbers, never a numpy repr (fuzzing found it)."""
+    ctrl = _ctrl(platform, params)
+    bad = Demand(np.array([0.0, 0.0, -1.0, math.nan, math.nan, math.nan]))
+    cmd = ctrl.step(0.0, bad, _legs_at(platform, np.zeros(6)))
+    text = ' '.join(cmd.events)
+    assert 'non-finite or malformed demand' in text and 'nan' in text
+    assert 'array(' not in text, text

@@ -365,6 +365,14 @@ _MODEL_CODES = {name: (_compiled.COMPILED_MODELS.index(name) if name in _compile
 assert set(FEEDFORWARD_MODELS) - set(_compiled.COMPILED_MODELS) == {'exact'}
 
 
+def _plain_numbers(value: Any) -> str:
+    """Show a vector as plain numbers for a status text (no numpy repr), whatever it holds."""
+    try:
+        return str(np.asarray(value, dtype=float).ravel().tolist())
+    except (TypeError, ValueError):
+        return repr(value)
+
+
 class StepOutput:
     """Result of :meth:`Controller.step_arrays`: read-only views of the controller's arrays.
 
@@ -834,8 +842,9 @@ class Controller:
         if code == _cs.REJ_NON_FINITE:
             shown = ((demand.pose, demand.twist, demand.accel) if demand is not None
                      else (pose, twist, accel))
-            return (f'non-finite or malformed demand (pose {shown[0]!r}, twist {shown[1]!r}, '
-                    f'accel {shown[2]!r})')
+            pose_s, twist_s, accel_s = (_plain_numbers(v) for v in shown)
+            return (f'non-finite or malformed demand (pose {pose_s}, twist {twist_s}, '
+                    f'accel {accel_s})')
         pose_list = np.asarray(pose, dtype=float).tolist()
         if code == _cs.REJ_STROKE:
             j = int(s[_cs.S_REJ_LEG])
