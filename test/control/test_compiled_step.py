@@ -118,7 +118,7 @@ def test_rejected_demand_on_the_fast_path_names_the_arrays(platform, params):
     out = ctrl.step_arrays(0.0, np.array([0.0, 0.0, math.inf, 0, 0, 0]), None, None, lengths,
                            np.zeros(6))
     assert not out.demand_valid and out.rejected_demands == 1
-    assert 'non-finite or malformed demand (pose array([ 0.,  0., inf' in out.events[0]
+    assert 'non-finite or malformed demand (pose [0.0, 0.0, inf' in out.events[0]
     out = ctrl.step_arrays(1e-3, None, None, None, None)          # neither demand nor legs
     assert out.events == ('valid demands again',) and out.legs_fresh
 
