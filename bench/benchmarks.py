@@ -84,23 +84,10 @@ def _machine() -> Dict[str, Any]:
 
 def _interleaved(fns: Dict[str, Callable[[], Any]], calls: int, block: int = 50,
                  warmup: int = 20) -> Dict[str, Dict[str, float]]:
-    for fn in fns.values():
-        for _ in range(warmup):
-            fn()
-    samples: Dict[str, List[float]] = {k: [] for k in fns}
-    clock = time.perf_counter_ns
-    done = 0
-    while done < calls:
-        n = min(block, calls - done)
-        for key, fn in fns.items():
-            out = samples[key]
-            for _ in range(n):
-                t0 = clock()
-                fn()
-                out.append((clock() - t0) / 1e3)
-        done += n
-    return {k: {'median_us': float(np.median(v)), 'p99_us': float(np.percentile(v, 99))}
-            for k, v in samples.items()}
+    """bench_model's turn-taking measurement, reported as median and p99 [us]."""
+    from bench_model import _interleaved as interleaved
+    return {k: {'median_us': s['median_us'], 'p99_us': s['p99_us']}
+            for k, s in interleaved(fns, calls, warmup=warmup, block=block).items()}
 
 
 def _demands(n: int, seed: int = 1):

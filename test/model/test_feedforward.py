@@ -25,6 +25,16 @@ def _samples(seed, n=30):
             rng.uniform(-1, 1, (n, 6)) * 30 * scale)
 
 
+def _assert_kinematics_equal(ff, kin, plat, pose) -> None:
+    """Assert the feedforward's kinematic part equals inverse_kinematics and leg_jacobian."""
+    np.testing.assert_allclose(ff.lengths_m, kin.lengths_m, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ff.length_rates_m_s, kin.length_rates_m_s, atol=1e-14)
+    np.testing.assert_allclose(ff.length_accels_m_s2, kin.length_accels_m_s2, atol=1e-13)
+    np.testing.assert_allclose(ff.leg_spin_accels_rad_s2, kin.leg_spin_accels_rad_s2,
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ff.jacobian, leg_jacobian(plat, pose), atol=1e-15)
+
+
 @pytest.mark.parametrize('overrides', [{}, FRICTIONLESS], ids=['friction', 'frictionless'])
 @pytest.mark.parametrize('model', FEEDFORWARD_MODELS)
 def test_feedforward_equals_the_three_interpreted_calls(model, overrides):
@@ -32,12 +42,7 @@ def test_feedforward_equals_the_three_interpreted_calls(model, overrides):
     for pose, twist, accel in zip(*_samples(21)):
         ff = feedforward(plat, pose, twist, accel, model)
         kin = inverse_kinematics(plat, pose, twist, accel)
-        np.testing.assert_allclose(ff.lengths_m, kin.lengths_m, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(ff.length_rates_m_s, kin.length_rates_m_s, atol=1e-14)
-        np.testing.assert_allclose(ff.length_accels_m_s2, kin.length_accels_m_s2, atol=1e-13)
-        np.testing.assert_allclose(ff.leg_spin_accels_rad_s2, kin.leg_spin_accels_rad_s2,
-                                   rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(ff.jacobian, leg_jacobian(plat, pose), atol=1e-15)
+        _assert_kinematics_equal(ff, kin, plat, pose)
         if model == 'none':
             assert not ff.axial_force_n.any() and not ff.current_a.any()
             continue
@@ -129,12 +134,7 @@ def test_batch_equals_the_numpy_batch_path(model, overrides):
     pose, twist, accel = _samples(22, n=200)
     ff = feedforward(plat, pose, twist, accel, model)
     kin = inverse_kinematics(plat, pose, twist, accel)
-    np.testing.assert_allclose(ff.lengths_m, kin.lengths_m, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(ff.length_rates_m_s, kin.length_rates_m_s, atol=1e-14)
-    np.testing.assert_allclose(ff.length_accels_m_s2, kin.length_accels_m_s2, atol=1e-13)
-    np.testing.assert_allclose(ff.leg_spin_accels_rad_s2, kin.leg_spin_accels_rad_s2,
-                               rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(ff.jacobian, leg_jacobian(plat, pose), atol=1e-15)
+    _assert_kinematics_equal(ff, kin, plat, pose)
     np.testing.assert_allclose(ff.jacobian_condition, np.linalg.cond(ff.jacobian), rtol=1e-10)
     if model == 'none':
         assert not ff.axial_force_n.any() and not ff.current_a.any()
