@@ -6,6 +6,8 @@ is slew-limited — and none of it changes a normal run (issue #13, defects 1 an
 """
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -172,3 +174,93 @@ def test_zero_action_disables_the_drive_soft_limits_included() -> None:
         core.step_safe()
         assert core.soft_limited is None
     assert np.any(core.outputs.end_stop_force_n != 0.0)
+
+
+def test_compiled_drive_step_applies_what_the_numpy_path_lets_through() -> None:
+    """The plant's one compiled call per step applies the numpy path's currents, bit for bit.
+
+    ``PlantCore.step`` runs the soft limits and the hand-back inside
+    ``_compiled.plant_drive_step``; here every step's applied currents and soft-limited legs
+    are held to :func:`drive_soft_limit` (numpy) and ``np.clip`` (the hand-back slew) on the
+    outputs of the state before the step, through a run that drives legs into their soft
+    limits at full current, trips the safe action and hands back.
+    """
+    core = make_core()
+    cfg = core.safety.soft_limits
+    du = core.safety.hold_slew_a_per_s * core.dt_s
+    rng = np.random.default_rng(11)
+    engaged_steps = handback_steps = 0
+    applied = np.zeros(6)
+    transfer = False
+    for k in range(2400):
+        if k == 1500:
+            for _ in range(50):
+                core.step_safe()
+            applied = core.applied_currents_a
+            core.clear_hold()
+            transfer = True
+        command = rng.uniform(-LIMIT_A, LIMIT_A, 6) if k % 300 > 150 else np.full(6, LIMIT_A)
+        expected = command
+        if transfer:
+            slewed = np.clip(command, applied - du, applied + du)
+            transfer = not np.array_equal(slewed, command)
+            handback_steps += int(transfer)
+            expected = slewed
+        out = core.outputs
+        expected, engaged = drive_soft_limit(expected, out.lengths_m, out.length_rates_m_s,
+                                             LO, HI, cfg)
+        core.step(command)
+        assert core.applied_currents_a.tobytes() == np.asarray(expected).tobytes(), k
+        if engaged is None:
+            assert core.soft_limited is None, k
+        else:
+            engaged_steps += 1
+            np.testing.assert_array_equal(core.soft_limited, engaged)
+        applied = core.applied_currents_a
+    assert engaged_steps > 100 and handback_steps > 0     # both paths were exercised
+
+
+def test_drive_step_compiled_equals_interpreted() -> None:
+    """``plant_drive_step`` compiled and run by CPython give the same bits (every output)."""
+    from stewart_model import _compiled
+
+    py = _compiled.interpreted()
+    core = make_core()
+    legs, consts = core.model._legs, core.model._consts
+    rng = np.random.default_rng(5)
+    x_c = core.model.state_vector
+    x_p = x_c.copy()
+    ws_c, ws_p = _compiled.plant_workspace(), py.plant_workspace()
+    ds_c = np.zeros((_compiled.DRIVE_ROWS, 6))
+    ds_c[_compiled.DS_FLAGS, 0] = 1.0                      # start handing back
+    ds_p = ds_c.copy()
+    drive = core._drive
+    for k in range(300):
+        command = rng.uniform(-LIMIT_A, LIMIT_A, 6) if k % 100 > 50 else np.full(6, LIMIT_A)
+        out_c = np.empty((_compiled.DRIVE_OUT_ROWS, 6))
+        out_p = np.empty((_compiled.DRIVE_OUT_ROWS, 6))
+        s_c = _compiled.plant_drive_step(x_c, command, 1e-3, 1, legs, consts, ws_c, drive, ds_c,
+                                         out_c, True, True, True)
+        s_p = py.plant_drive_step(x_p, command, 1e-3, 1, legs, consts, ws_p, drive, ds_p,
+                                  out_p, True, True, True)
+        assert s_c == s_p == _compiled.PLANT_OK
+        assert x_c.tobytes() == x_p.tobytes() and out_c.tobytes() == out_p.tobytes(), k
+        assert ds_c.tobytes() == ds_p.tobytes(), k
+    bad = np.array([0.0, 0.0, np.nan, 0.0, 0.0, 0.0])
+    x_before = x_c.copy()
+    assert _compiled.plant_drive_step(x_c, bad, 1e-3, 1, legs, consts, ws_c, drive, ds_c,
+                                      out_c, True, True, True) == _compiled.DRIVE_REJECTED
+    assert x_c.tobytes() == x_before.tobytes()
+
+
+def test_rejected_command_changes_nothing_and_says_why() -> None:
+    core = make_core()
+    core.step(static_currents())
+    before = (core.model.state_vector, core.applied_currents_a, core.step_index)
+    for bad, words in (([0.0, 1.0, np.inf, 0.0, 0.0, 0.0], 'non-finite current on leg(s) [3]'),
+                       ([0.0] * 5 + [2 * LIMIT_A], 'on leg 6 beyond'), ([1.0] * 5, 'shape')):
+        with pytest.raises(ValueError, match=re.escape(words)):
+            core.step(bad)
+    after = (core.model.state_vector, core.applied_currents_a, core.step_index)
+    assert before[0].tobytes() == after[0].tobytes() and before[2] == after[2]
+    np.testing.assert_array_equal(before[1], after[1])

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import subprocess
+import sys
 import time
 from collections import Counter
 from pathlib import Path
@@ -30,11 +31,25 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ('heave_300mm', 'roll_13deg')
 RECORD_RATE_HZ = 100.0
 # Lockstep runs are bit-identical on one machine (same CPU, numpy and numba: the bag's
-# stewart/machine). On another machine libm and BLAS may round the last bits differently; a
-# closed loop keeps such differences at their own size, so these bounds apply only there.
+# stewart/machine). On another CPU, glibc's libm may round a last bit differently (its
+# functions pick code paths by CPU): roll_13deg, recorded on an Intel Xeon and run on an AMD
+# EPYC, first differs by 1e-22 m at 0.82 s. The plant keeps such a difference at its own size
+# (the true pose stays within 5e-9 over the run), but the encoders quantise: once a true
+# length lies within it of a count boundary, that reading moves by one count, and everything
+# computed from the readings (velocity from counts, feedback, currents, load cells, the
+# platform's acceleration) moves by what one count causes. So on another machine: the same
+# messages at the same stamps, the true pose within TOLERANCE, leg readings within two counts,
+# and the run's metrics within METRICS_REL (the feedback RMS excepted: it is made of count
+# flips, ~2 mA).
 TOLERANCE = 1e-7
-FIELD_TOLERANCES = {'/legs/state/force_n': 1e-4, '/joint_states/effort': 1e-4,
-                    '/legs/currents': 1e-6, '/controller/pose_estimate/jacobian_condition': 1e-6}
+ENCODER_QUANTUM_M = 0.01 / 131072             # screw lead / counts per revolution [m]
+CROSS_MACHINE_TOLERANCES = {
+    **{f'/platform/true_motion/pose.{f}': TOLERANCE
+       for f in ('position.x', 'position.y', 'position.z', 'orientation.x', 'orientation.y',
+                 'orientation.z', 'orientation.w')},
+    '/legs/state/length_m': 2.0 * ENCODER_QUANTUM_M + 1e-12,
+    '/joint_states/position': 2.0 * ENCODER_QUANTUM_M + 1e-12}
+METRICS_REL = 1e-3
 
 
 def ref_bag(scenario: str) -> Path:
@@ -145,10 +160,23 @@ def test_fresh_lockstep_run_equals_reference_bag(scenario: str, tmp_path: Path) 
     if same_machine:
         assert diff.identical, diff
         return
-    # Another machine: the same messages (count, stamps), values within the bounds above.
-    report = compare_bags(ref, fresh, tolerance=TOLERANCE, field_tolerances=FIELD_TOLERANCES,
-                          max_unmatched_fraction=0.0)
-    assert report.passed, report
+    # Another machine: the bounds above (the messages and stamps, the true pose, the
+    # readings; any other field may differ by what an encoder count causes).
+    # (The largest finite tolerance: a text field that differs or a NaN in one bag only
+    # counts as inf and still fails.)
+    report = compare_bags(ref, fresh, tolerance=sys.float_info.max,
+                          field_tolerances=CROSS_MACHINE_TOLERANCES, max_unmatched_fraction=0.0)
+    assert report.passed, [d for d in report.diffs if not d.max_abs_diff <= d.tolerance]
+    a, b = compute_metrics(load_run(ref)), compute_metrics(load_run(fresh))
+    for dof, entry in a['tracking'].items():
+        assert b['tracking'][dof]['rms_error'] == pytest.approx(entry['rms_error'],
+                                                                rel=METRICS_REL, abs=1e-12)
+    for dof, entry in a['coupling'].items():
+        assert b['coupling'][dof]['peak_excursion'] == pytest.approx(
+            entry['peak_excursion'], rel=METRICS_REL, abs=1e-12)
+    for leg, entry in a['legs'].items():
+        for key in ('feedforward_rms_a', 'total_rms_a', 'peak_total_a', 'peak_force_n'):
+            assert b['legs'][leg][key] == pytest.approx(entry[key], rel=METRICS_REL)
 
 
 @pytest.mark.graph

@@ -78,6 +78,7 @@ _dirs_leg = njit(_dyc.dirs_leg, **_JIT)
 _platform_kernel = njit(_dyc.platform_kernel, **_JIT)
 _enhanced_leg = njit(_dye.enhanced_leg, **_JIT)
 _end_stop_leg = njit(_plant.end_stop_leg, **_JIT)
+_soft_limit_leg = njit(_plant.soft_limit_leg, **_JIT)
 _euler_rates_kernel = njit(_plant.euler_rates_kernel, **_JIT)
 _torque = njit(_act.torque_kernel, **_JIT)
 
@@ -991,6 +992,100 @@ def _encoder_readings(out: Array, offsets: Array, quantum: float, dt: float,
 encoder_readings = _encoder_readings
 
 
+# ----------------------------------------------------------------- plant: drive step
+
+#: Slots of the drive's constants (``stewart_sim.plant_core.PlantCore``): the largest accepted
+#: command [A], the hand-back slew per step [A], the soft limits [m], twice the braking
+#: deceleration [m/s^2], the velocity [A s/m] and position [A/m] gains, the encoder quantum
+#: [m] and the step [s].
+(DRIVE_MAX_COMMAND, DRIVE_SLEW_STEP, DRIVE_S_MIN, DRIVE_S_MAX, DRIVE_A2, DRIVE_KV, DRIVE_KP,
+ DRIVE_QUANTUM, DRIVE_DT) = range(9)
+DRIVE_CONSTANTS = 9
+#: Rows of the drive's state (DRIVE_ROWS, 6): the currents applied over the last step [A],
+#: the encoders' zero offsets [m] and last counts, the legs the soft limits changed (0/1),
+#: the currents being worked on [A], and flags (``[0]``: handing back after the safe state,
+#: ``[1]``: the number of legs the soft limits changed).
+DS_APPLIED, DS_OFFSETS, DS_COUNTS, DS_ENGAGED, DS_WORK, DS_FLAGS = range(6)
+DRIVE_ROWS = 6
+#: Rows of the array :func:`plant_drive_step` fills: the outputs (:data:`OUT_ROWS`), then the
+#: sensor readings (length [m], velocity [m/s], force [N]).
+DRIVE_OUT_ROWS = len(OUT_ROWS) + 3
+#: Status of :func:`plant_drive_step` for a command it does not accept (the state unchanged).
+DRIVE_REJECTED = 4
+
+
+@njit(**_JIT)
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one float (its definition: ``min(max(x, lo), hi)``, no NaN here)."""
+    v = x if x > lo else lo
+    return v if v < hi else hi
+
+
+@njit(**_JIT)
+def _drive_step(x: Array, command: Array, h: float, substeps: int, L: Array, c: Array,
+                ws: Array, d: Array, ds: Array, out: Array, check: bool, transfer: bool,
+                soft: bool) -> int:
+    cur = ds[DS_WORK]
+    lim = d[DRIVE_MAX_COMMAND]
+    for i in range(6):
+        v = command[i]
+        if check and not (math.isfinite(v) and abs(v) <= lim):
+            return DRIVE_REJECTED
+        cur[i] = v
+    applied = ds[DS_APPLIED]
+    if transfer and ds[DS_FLAGS, 0] != 0.0:   # bounded hand-back after the safe state
+        du = d[DRIVE_SLEW_STEP]
+        same = True
+        for i in range(6):
+            s = _clip(cur[i], applied[i] - du, applied[i] + du)
+            same = same and s == cur[i]
+            cur[i] = s
+        if same:
+            ds[DS_FLAGS, 0] = 0.0
+    engaged = 0
+    if soft:                                  # at the lengths and rates of this state
+        if not _same_state(x, ws):
+            _state_terms(x, L, c, ws)
+        for i in range(6):
+            o = _soft_limit_leg(cur[i], ws[W_LEN, i], ws[W_LDOT, i], d[DRIVE_S_MIN],
+                                d[DRIVE_S_MAX], d[DRIVE_A2], d[DRIVE_KV], d[DRIVE_KP],
+                                math.sqrt, _minimum, _maximum)
+            ds[DS_ENGAGED, i] = 0.0
+            if o != cur[i]:
+                ds[DS_ENGAGED, i] = 1.0
+                engaged += 1
+                cur[i] = o
+    ds[DS_FLAGS, 1] = engaged
+    status = _advance_outputs(x, cur, h, substeps, L, c, ws, out)
+    if status != PLANT_OK:
+        return status
+    for i in range(6):
+        applied[i] = cur[i]
+    _encoder_readings(out, ds[DS_OFFSETS], d[DRIVE_QUANTUM], d[DRIVE_DT], ds[DS_COUNTS],
+                      False, out[len(OUT_ROWS):])
+    return PLANT_OK
+
+
+def plant_drive_step(x: Array, command: Array, h_s: float, substeps: int, legs: Array,
+                     constants: Array, workspace: Array, drive: Array, drive_state: Array,
+                     out: Array, check: bool, transfer: bool, soft: bool) -> int:
+    """Take one step of the plant through its drive, in one call.
+
+    The drive (``stewart_sim.plant_core.PlantCore.step``): ``check`` the command (6,) [A]
+    (finite, within ``drive[DRIVE_MAX_COMMAND]``; else :data:`DRIVE_REJECTED` and nothing
+    changes); with ``transfer`` and the hand-back flag set, move it from the last applied
+    currents by at most ``drive[DRIVE_SLEW_STEP]`` (the flag clears once nothing is moved);
+    with ``soft``, the soft stroke limits of :func:`plant_dynamics.soft_limit_leg` at the
+    lengths and rates of the current state (a leg inside its envelope passes unchanged). Then
+    :func:`plant_advance_outputs` with those currents into ``out[:10]`` and the encoders and
+    load cells of :func:`encoder_readings` into ``out[10:13]``. ``drive_state``
+    (:data:`DRIVE_ROWS`, 6) holds the applied currents, offsets, counts, the soft limits'
+    legs and the flags (rows ``DS_*``). Returns :data:`PLANT_OK` or a status.
+    """
+    return _drive_step(x, command, h_s, substeps, legs, constants, workspace, drive,
+                       drive_state, out, check, transfer, soft)
+
+
 # ----------------------------------------------------------------- plant: N plants
 
 @njit(**_JIT)
@@ -1731,6 +1826,8 @@ def warm_up(platform: _plant.Platform | None = None) -> float:
     out = np.zeros((len(OUT_ROWS), 6))
     plant_outputs(x, np.zeros(6), legs, consts, ws, out)
     plant_advance_outputs(x, np.zeros(6), 1e-3, 1, legs, consts, ws, out)
+    plant_drive_step(x, np.zeros(6), 1e-3, 1, legs, consts, ws, np.zeros(DRIVE_CONSTANTS),
+                     np.zeros((DRIVE_ROWS, 6)), np.zeros((DRIVE_OUT_ROWS, 6)), True, True, True)
     X = np.zeros((2, 12))
     I2 = np.zeros((2, 6))
     L2 = np.ascontiguousarray(np.stack([legs, legs]))

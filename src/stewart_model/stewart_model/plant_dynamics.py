@@ -64,6 +64,7 @@ __all__ = [
     'plant_state_derivative',
     'plant_energy',
     'end_stop_force_n',
+    'soft_limit_leg',
     'encoder_readings',
     'OUTPUT_ROWS',
 ]
@@ -198,6 +199,31 @@ def end_stop_leg(length: Any, v: Any, l_min: float, l_max: float, k: float, c: f
     f_hi = select(over > 0.0, minimum(0.0, -k * over - c * v), 0.0)
     f_lo = select(under > 0.0, maximum(0.0, k * under - c * v), 0.0)
     return f_hi + f_lo
+
+
+def soft_limit_leg(current: Any, length: Any, rate: Any, s_min: float, s_max: float,
+                   a2: float, kv: float, kp: float, sqrt: Any, minimum: Any, maximum: Any) -> Any:
+    r"""Return the current a drive with soft stroke limits lets through, one leg or arrays.
+
+    With the soft limits ``s_min``, ``s_max`` [m], distances ``d_up = s_max - l`` and
+    ``d_lo = l - s_min`` and the braking envelope ``v_env(d) = sqrt(a2 max(d, 0))`` (``a2`` =
+    twice the planned deceleration [m/s^2]), the current [A] is bounded to
+
+    .. math::
+
+        -\bigl(k_v (v_{env}(d_{lo}) + \dot l) + k_p \min(d_{lo}, 0)\bigr) \le i \le
+        k_v (v_{env}(d_{up}) - \dot l) + k_p \min(d_{up}, 0)
+
+    (``kv`` [A s/m], ``kp`` [A/m]). ``sqrt``, ``minimum``, ``maximum``: ``np.sqrt``,
+    ``np.minimum``, ``np.maximum`` on arrays (``stewart_sim.plant_core.drive_soft_limit``);
+    compiled code passes the scalar equivalents (the plant's drive step), the same IEEE
+    operations in the same order.
+    """
+    d_up = s_max - length
+    d_lo = length - s_min
+    high = kv * (sqrt(a2 * maximum(d_up, 0.0)) - rate) + kp * minimum(d_up, 0.0)
+    low = -(kv * (sqrt(a2 * maximum(d_lo, 0.0)) + rate) + kp * minimum(d_lo, 0.0))
+    return minimum(maximum(current, low), high)
 
 
 def end_stop_kernel(length: Array, v: Array, l_min: float, l_max: float, k: float, c: float
@@ -557,6 +583,40 @@ class PlantModel:
         self._currents = i
         self._outputs = None
         self._rows = rows
+
+    def advance_drive(self, command: Array, drive: Array, drive_state: Array, check: bool,
+                      transfer: bool, soft: bool) -> Optional[Array]:
+        """Take one step through a drive in one compiled call (``_compiled.plant_drive_step``).
+
+        ``command`` (6,) float64 [A]; ``drive`` and ``drive_state`` the drive's constants and
+        state (``_compiled.DRIVE_*``, ``DS_*``; ``stewart_sim.plant_core.PlantCore`` owns
+        them). The outputs at the new state are then what :meth:`output_array` returns.
+
+        Returns
+        -------
+        ndarray (3, 6) or None
+            The sensor readings at the new state (length [m], velocity [m/s], force [N]), a
+            fresh array; None if the drive rejected the command (nothing changed).
+
+        Raises
+        ------
+        InvalidInputError, SingularConfigurationError
+            As :meth:`advance`.
+        """
+        out = np.empty((self._jit.DRIVE_OUT_ROWS, 6))
+        status = self._jit.plant_drive_step(self._x, command, self._h, self.config.substeps,
+                                            self._legs, self._consts, self._ws, drive,
+                                            drive_state, out, check, transfer, soft)
+        if status != 0:
+            if status == self._jit.DRIVE_REJECTED:
+                return None
+            self._raise(status, drive_state[self._jit.DS_WORK], self._h)
+        self._t += self.config.dt_s
+        self._currents = drive_state[self._jit.DS_APPLIED].copy()
+        self._outputs = None
+        n = len(OUTPUT_ROWS)
+        self._rows = out[:n]
+        return out[n:]
 
     def _raise(self, status: int, currents: Array, h: float) -> None:
         """Raise the error of a compiled status code (``_compiled.PLANT_*``)."""

@@ -28,7 +28,7 @@ The node (:mod:`stewart_sim.plant_node`) only decides *when* to step and publish
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,7 +37,9 @@ from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.geometry import Platform
 from stewart_model.kinematics import inverse_kinematics, require_in_workspace
-from stewart_model.plant_dynamics import PlantConfig, PlantModel, PlantOutputs, encoder_readings
+from stewart_model import _compiled as _drive
+from stewart_model.plant_dynamics import (PlantConfig, PlantModel, PlantOutputs, encoder_readings,
+                                          soft_limit_leg)
 
 __all__ = ['SensorConfig', 'SafetyConfig', 'SoftLimitConfig', 'Measurement', 'PlantCore',
            'SAFE_ACTIONS', 'drive_soft_limit']
@@ -127,20 +129,14 @@ class SafetyConfig:
 
 def drive_soft_limit(currents_a: Array, lengths_m: Array, rates_m_s: Array, min_length_m: float,
                      max_length_m: float, config: SoftLimitConfig) -> tuple[Array, Array | None]:
-    r"""Return the currents a servo drive with soft stroke limits lets through.
+    """Return the currents a servo drive with soft stroke limits lets through (numpy path).
 
-    For each leg, with soft limits ``s_max = max_length_m - margin`` and ``s_min =
-    min_length_m + margin``, distances ``d_up = s_max - l`` and ``d_lo = l - s_min``, and the
-    braking envelope ``v_env(d) = sqrt(2 a max(d, 0))``, the drive bounds the current to
-
-    .. math::
-
-        -\bigl(k_v (v_{env}(d_{lo}) + \dot l) + k_p \min(d_{lo}, 0)\bigr) \le i \le
-        k_v (v_{env}(d_{up}) - \dot l) + k_p \min(d_{up}, 0),
-
-    i.e. it brakes a leg that moves towards a soft limit faster than it could stop with
-    deceleration ``a``, and pushes back in proportion to the length beyond it. A leg well
-    inside its envelope gets exactly the commanded current.
+    The law is :func:`stewart_model.plant_dynamics.soft_limit_leg` with the soft limits
+    ``margin_m`` inside each stroke end: the drive brakes a leg that moves towards a soft
+    limit faster than it could stop with deceleration ``braking_m_s2``, and pushes back in
+    proportion to the length beyond it. A leg well inside its envelope gets exactly the
+    commanded current. :class:`PlantCore` steps the same law compiled, inside its one call
+    per step (``stewart_model._compiled.plant_drive_step``; a test holds the two equal).
 
     Parameters
     ----------
@@ -160,30 +156,10 @@ def drive_soft_limit(currents_a: Array, lengths_m: Array, rates_m_s: Array, min_
     """
     if not config.enabled:
         return currents_a, None
-    a2 = 2.0 * config.braking_m_s2
-    kv = config.velocity_gain_a_s_per_m
-    s_max = max_length_m - config.margin_m
-    s_min = min_length_m + config.margin_m
-    cur = currents_a.tolist()
-    # Every step: the bound per leg in floats (a few µs); numpy only when a leg is limited.
-    near = False
-    for i, length, v in zip(cur, lengths_m.tolist(), rates_m_s.tolist()):
-        d_up, d_lo = s_max - length, length - s_min
-        if d_up <= 0.0 or d_lo <= 0.0:
-            near = True
-            break
-        if kv * (math.sqrt(a2 * d_up) - v) < i or -kv * (math.sqrt(a2 * d_lo) + v) > i:
-            near = True
-            break
-    if not near:
-        return currents_a, None
-    kp = config.position_gain_a_per_m
-    d_up = s_max - lengths_m
-    d_lo = lengths_m - s_min
-    high = kv * (np.sqrt(a2 * np.maximum(d_up, 0.0)) - rates_m_s) + kp * np.minimum(d_up, 0.0)
-    low = -(kv * (np.sqrt(a2 * np.maximum(d_lo, 0.0)) + rates_m_s)
-            + kp * np.minimum(d_lo, 0.0))
-    out = np.minimum(np.maximum(currents_a, low), high)
+    out = soft_limit_leg(currents_a, lengths_m, rates_m_s, min_length_m + config.margin_m,
+                         max_length_m - config.margin_m, 2.0 * config.braking_m_s2,
+                         config.velocity_gain_a_s_per_m, config.position_gain_a_per_m,
+                         np.sqrt, np.minimum, np.maximum)
     engaged = out != currents_a
     if not engaged.any():
         return currents_a, None
@@ -234,8 +210,27 @@ class PlantCore:
         self._current_limit_a = float(self.safety.current_limit_a or a.current_limit_a)
         #: Legs the drive's soft limits changed in the last step (None: none).
         self.soft_limited: Array | None = None
+        # The drive's constants and state for the compiled step (plant_drive_step): one call
+        # per step checks the command, hands back, applies the soft limits, integrates and
+        # reads the sensors.
+        soft = self.safety.soft_limits
+        drive = np.zeros(_drive.DRIVE_CONSTANTS)
+        drive[_drive.DRIVE_MAX_COMMAND] = self.safety.max_command_current_a
+        drive[_drive.DRIVE_SLEW_STEP] = self.safety.hold_slew_a_per_s * self.dt_s
+        drive[_drive.DRIVE_S_MIN] = platform.min_length_m + soft.margin_m
+        drive[_drive.DRIVE_S_MAX] = platform.max_length_m - soft.margin_m
+        drive[_drive.DRIVE_A2] = 2.0 * soft.braking_m_s2
+        drive[_drive.DRIVE_KV] = soft.velocity_gain_a_s_per_m
+        drive[_drive.DRIVE_KP] = soft.position_gain_a_per_m
+        drive[_drive.DRIVE_QUANTUM] = self._length_quantum_m
+        drive[_drive.DRIVE_DT] = self.dt_s
+        self._drive = drive
+        self._ds = np.zeros((_drive.DRIVE_ROWS, 6))
         # Encoder zero offsets of this (as-built) plant: measured = true + offset [m].
-        self._encoder_offsets_m = np.array(platform.encoder_offsets_m, dtype=float)
+        self._ds[_drive.DS_OFFSETS] = platform.encoder_offsets_m
+        self._encoder_offsets_m = self._ds[_drive.DS_OFFSETS]
+        self._last_counts = self._ds[_drive.DS_COUNTS]   # the encoders' counts (in place)
+        self._applied_a = self._ds[_drive.DS_APPLIED]    # currents of the last step [A]
         self.reset(initial_pose)
 
     # -- state -----------------------------------------------------------------------------
@@ -248,10 +243,10 @@ class PlantCore:
         self._rng = np.random.default_rng(self.sensor.seed)
         self._hold_lengths_m: Array | None = None
         self._hold_static_a = np.zeros(6)
-        self._applied_a = np.zeros(6)         # currents of the last step (A)
-        self._transfer = False                # handing back from the safe action
+        self._applied_a[:] = 0.0
+        self._ds[_drive.DS_FLAGS] = 0.0       # [0]: handing back from the safe action
         self.soft_limited = None
-        self._last_counts = np.zeros(6)          # the encoders' counts, set by _measure
+        self._last_counts[:] = 0.0
         self._measurement = self._measure(first=True)
 
     @property
@@ -293,8 +288,8 @@ class PlantCore:
 
     @property
     def applied_currents_a(self) -> Array:
-        """Currents the drive applied over the last step (A), after its own limits."""
-        return self._applied_a
+        """Currents the drive applied over the last step (A), after its own limits (a copy)."""
+        return self._applied_a.copy()
 
     @property
     def safe_limit_a(self) -> float:
@@ -342,24 +337,23 @@ class PlantCore:
         This leaves the safe state.
         """
         self._hold_lengths_m = None
-        self._transfer = True
+        self._ds[_drive.DS_FLAGS, 0] = 1.0
 
     def step(self, currents_a: ArrayLike) -> Measurement:
         """Integrate one step with the (validated) currents held; return the new measurement.
 
         The drive's soft limits (:func:`drive_soft_limit`) and, after the safe state, the
         bounded hand-back slew apply on top of the command.
+
+        Raises
+        ------
+        ValueError
+            The command is not acceptable (:meth:`check_command` says why); nothing changes.
         """
-        reason = self.check_command(currents_a)
-        if reason is not None:
-            raise ValueError(reason)
-        currents = np.asarray(currents_a, dtype=float)
-        if self._transfer:
-            slewed = self._slewed(currents)
-            if np.array_equal(slewed, currents):
-                self._transfer = False
-            currents = slewed
-        return self._integrate(currents, self.safety.soft_limits)
+        command = np.ascontiguousarray(currents_a, dtype=float)
+        if command.shape != (6,):
+            raise ValueError(self.check_command(command))
+        return self._integrate(command, True, True, self.safety.soft_limits.enabled)
 
     def step_safe(self) -> Measurement:
         """Integrate one step with the safe action.
@@ -367,22 +361,22 @@ class PlantCore:
         Always applicable: within the drive's limit, slew-limited; ``zero`` disables the drive,
         soft limits included.
         """
-        soft = self.safety.soft_limits
-        if self.safety.safe_action == 'zero':
-            soft = replace(soft, enabled=False)
-        return self._integrate(self.safe_currents(), soft)
+        soft = self.safety.soft_limits.enabled and self.safety.safe_action != 'zero'
+        return self._integrate(np.ascontiguousarray(self.safe_currents()), False, False, soft)
 
-    def _integrate(self, currents: Array, soft: SoftLimitConfig) -> Measurement:
-        out = self.model.outputs()
-        currents, self.soft_limited = drive_soft_limit(
-            currents, out.lengths_m, out.length_rates_m_s, self.platform.min_length_m,
-            self.platform.max_length_m, soft)
-        # One compiled call: the RK4 step and the outputs at the new state (the sensors'
-        # input; the next step's first RK4 stage reuses its state terms).
-        self.model.advance(currents, outputs=True)
-        self._applied_a = currents
+    def _integrate(self, currents: Array, check: bool, transfer: bool, soft: bool
+                   ) -> Measurement:
+        # One compiled call (plant_drive_step): the command check, the hand-back slew, the
+        # soft limits at this state, the RK4 step, the outputs at the new state (the next
+        # step's first RK4 stage reuses their state terms) and the encoders and load cells.
+        readings = self.model.advance_drive(currents, self._drive, self._ds, check, transfer,
+                                            soft)
+        if readings is None:
+            raise ValueError(self.check_command(currents))
+        ds = self._ds
+        self.soft_limited = ds[_drive.DS_ENGAGED] != 0.0 if ds[_drive.DS_FLAGS, 1] else None
         self.step_index += 1
-        self._measurement = self._measure()
+        self._measurement = self._with_noise(readings)
         return self._measurement
 
     # -- sensors ---------------------------------------------------------------------------
@@ -393,6 +387,10 @@ class PlantCore:
         readings = np.empty((3, 6))
         encoder_readings(self.model.output_array(), self._encoder_offsets_m,
                          self._length_quantum_m, self.dt_s, self._last_counts, first, readings)
+        return self._with_noise(readings)
+
+    def _with_noise(self, readings: Array) -> Measurement:
+        """Return the :class:`Measurement` of fresh ``readings`` (3, 6), with the sensors' noise."""
         length, velocity, force = readings[0], readings[1], readings[2]
         s = self.sensor
         if s.length_noise_m > 0:
