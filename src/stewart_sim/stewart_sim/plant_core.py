@@ -390,7 +390,7 @@ class PlantCore:
         return self._with_noise(readings)
 
     def _with_noise(self, readings: Array) -> Measurement:
-        """Return the :class:`Measurement` of fresh ``readings`` (3, 6), with the sensors' noise."""
+        """Return the :class:`Measurement` of fresh ``readings`` (3, 6) with the sensors' noise."""
         length, velocity, force = readings[0], readings[1], readings[2]
         s = self.sensor
         if s.length_noise_m > 0:
