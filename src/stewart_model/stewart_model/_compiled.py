@@ -1025,6 +1025,20 @@ def _clip(x: float, lo: float, hi: float) -> float:
 def _drive_step(x: Array, command: Array, h: float, substeps: int, L: Array, c: Array,
                 ws: Array, d: Array, ds: Array, out: Array, check: bool, transfer: bool,
                 soft: bool) -> int:
+    """Take one step of the plant through its drive, in one call.
+
+    The drive (``stewart_sim.plant_core.PlantCore.step``): ``check`` the command (6,) [A]
+    (finite, within ``d[DRIVE_MAX_COMMAND]``; else :data:`DRIVE_REJECTED` and nothing
+    changes); with ``transfer`` and the hand-back flag set, move it from the last applied
+    currents by at most ``d[DRIVE_SLEW_STEP]`` (the flag clears once nothing is moved);
+    with ``soft``, the soft stroke limits of :func:`plant_dynamics.soft_limit_leg` at the
+    lengths and rates of the current state (a leg inside its envelope passes unchanged). Then
+    :func:`plant_advance_outputs` with those currents (``x`` (12,) in place, ``substeps`` RK4
+    steps of ``h`` [s]), the outputs into ``out[:10]`` and the encoders and
+    load cells of :func:`encoder_readings` into ``out[10:13]``. ``ds``
+    (:data:`DRIVE_ROWS`, 6) holds the applied currents, offsets, counts, the soft limits'
+    legs and the flags (rows ``DS_*``). Returns :data:`PLANT_OK` or a status.
+    """
     cur = ds[DS_WORK]
     lim = d[DRIVE_MAX_COMMAND]
     for i in range(6):
@@ -1066,24 +1080,9 @@ def _drive_step(x: Array, command: Array, h: float, substeps: int, L: Array, c: 
     return PLANT_OK
 
 
-def plant_drive_step(x: Array, command: Array, h_s: float, substeps: int, legs: Array,
-                     constants: Array, workspace: Array, drive: Array, drive_state: Array,
-                     out: Array, check: bool, transfer: bool, soft: bool) -> int:
-    """Take one step of the plant through its drive, in one call.
-
-    The drive (``stewart_sim.plant_core.PlantCore.step``): ``check`` the command (6,) [A]
-    (finite, within ``drive[DRIVE_MAX_COMMAND]``; else :data:`DRIVE_REJECTED` and nothing
-    changes); with ``transfer`` and the hand-back flag set, move it from the last applied
-    currents by at most ``drive[DRIVE_SLEW_STEP]`` (the flag clears once nothing is moved);
-    with ``soft``, the soft stroke limits of :func:`plant_dynamics.soft_limit_leg` at the
-    lengths and rates of the current state (a leg inside its envelope passes unchanged). Then
-    :func:`plant_advance_outputs` with those currents into ``out[:10]`` and the encoders and
-    load cells of :func:`encoder_readings` into ``out[10:13]``. ``drive_state``
-    (:data:`DRIVE_ROWS`, 6) holds the applied currents, offsets, counts, the soft limits'
-    legs and the flags (rows ``DS_*``). Returns :data:`PLANT_OK` or a status.
-    """
-    return _drive_step(x, command, h_s, substeps, legs, constants, workspace, drive,
-                       drive_state, out, check, transfer, soft)
+#: One step of the plant through its drive (:func:`_drive_step`; called directly, one Python
+#: call per step).
+plant_drive_step = _drive_step
 
 
 # ----------------------------------------------------------------- plant: N plants
