@@ -11,8 +11,10 @@ blocks, so a busy shared machine slows both alike):
   against DOP853 on our model;
 * **the 1 kHz model calls** -- per-call latency (median of 2000 calls, blocks of 50 taking
   turns) of the controller's feedforward (``_compiled.feedforward_into``, IK + enhanced +
-  current, no condition number), the public ``feedforward()``, the forward kinematics warm
-  start, and the plant step with its outputs;
+  current, no condition number) called from Python, the public ``feedforward()``, the
+  forward kinematics warm start, and the plant step with its outputs; and the feedforward
+  called from compiled code, as the compiled controller step calls it (the goal's figure: the
+  1 kHz path has no Python dispatch), in a compiled loop of dependent calls;
 * **batches** -- ``feedforward(..., condition=False)`` on N = 1e5 (enhanced) and 1e4 (exact)
   samples, the compiled loop over samples, against the numpy batch path of the three public
   calls (``inverse_kinematics`` + ``inverse_dynamics`` + ``motor_current``); median of
@@ -98,6 +100,49 @@ def _demands(n: int, seed: int = 1):
     return pose, twist, accel
 
 
+def _feedforward_from_compiled_code(calls: int, repeats: int = 15) -> Dict[str, float]:
+    """Time ``_compiled._feedforward_into`` called from compiled code, as the controller does.
+
+    The compiled controller step calls the feedforward inside its own compiled code, so its
+    1 kHz path pays no Python dispatch. A compiled loop makes ``calls`` calls, each on the
+    demand after the last one's result (the pose plus ``0.0 *`` its first current: the same
+    value, and a true dependency, IEEE arithmetic cannot drop it), as successive control
+    steps wait for each other; ``repeats`` such blocks, median and p99 of us per call.
+    """
+    from numba import njit
+
+    import stewart_model as sm
+    from stewart_model import _compiled
+    ff = _compiled._feedforward_into
+
+    @njit(cache=False)
+    def chain(P, V, A, legs, c, model, out, J, n):  # noqa: ANN001, ANN202
+        pk = np.empty(6)
+        dep = 0.0
+        for k in range(n):
+            i = k % P.shape[0]
+            for j in range(6):
+                pk[j] = P[i, j] + dep
+            ff(pk, V[i], A[i], legs, c, model, out, J)
+            dep = 0.0 * out[5, 0]
+        return dep
+
+    p = sm.default_platform()
+    pose, twist, accel = _demands(64)
+    legs, ffc = _compiled.leg_table(p), _compiled.pack_feedforward_constants(p)
+    out, jac = np.empty((6, 6)), np.empty((6, 6))
+    code = _compiled.COMPILED_MODELS.index('enhanced')
+    chain(pose, twist, accel, legs, ffc, code, out, jac, 10)           # compile
+    per_call = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        chain(pose, twist, accel, legs, ffc, code, out, jac, calls)
+        per_call.append((time.perf_counter() - t0) / calls * 1e6)
+    per_call.sort()
+    return {'median_us': statistics.median(per_call),
+            'p99_us': per_call[min(len(per_call) - 1, int(0.99 * len(per_call)))]}
+
+
 # ----------------------------------------------------------------------------- sections
 
 def model_calls(calls: int) -> Dict[str, Any]:
@@ -117,7 +162,7 @@ def model_calls(calls: int) -> Dict[str, Any]:
     i0 = i0 + np.array([0.2, -0.1, 0.15, -0.2, 0.1, -0.15])
     plant = PlantModel(p)
     fns = {
-        'feedforward_into enhanced (1 kHz path)':
+        'feedforward_into enhanced (Python call)':
             lambda: _compiled.feedforward_into(pose, twist, accel, legs, ffc, code, out, jac),
         'feedforward() enhanced (public call)':
             lambda: sm.feedforward(p, pose, twist, accel, 'enhanced'),
@@ -127,8 +172,14 @@ def model_calls(calls: int) -> Dict[str, Any]:
         'plant step + outputs()': lambda: (plant.step(i0), plant.outputs()),
     }
     res = _interleaved(fns, calls)
+    res['feedforward_into enhanced, from compiled code (1 kHz path)'] = \
+        _feedforward_from_compiled_code(max(calls, 1000))
     return {'per_call': res,
-            'feedforward_us': res['feedforward_into enhanced (1 kHz path)']['median_us'],
+            # The goal's figure: what the compiled controller step pays for its feedforward.
+            'feedforward_us':
+                res['feedforward_into enhanced, from compiled code (1 kHz path)']['median_us'],
+            'feedforward_python_call_us':
+                res['feedforward_into enhanced (Python call)']['median_us'],
             'feedforward_call_us': res['feedforward() enhanced (public call)']['median_us']}
 
 
@@ -314,7 +365,11 @@ def markdown(res: Dict[str, Any]) -> str:
                   '| call | median us | p99 us |', '|---|---|---|']
         for k, s in mc['per_call'].items():
             lines.append(f'| {k} | {s["median_us"]:.1f} | {s["p99_us"]:.1f} |')
-        lines += ['', 'Median of 2000 calls per row, the rows taking turns in blocks of 50.']
+        lines += ['', 'Median of 2000 calls per row, the rows taking turns in blocks of 50; '
+                  '"from compiled code": median over 15 blocks of a compiled loop of dependent '
+                  'calls (each on the demand after the last result), what the compiled '
+                  'controller step pays: the Python call adds the dispatch of its 8 '
+                  'arguments.']
     b = res.get('batches')
     if b:
         lines += ['', '## Batches', '', '| path | samples | samples/s |', '|---|---|---|']
