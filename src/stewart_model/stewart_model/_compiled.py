@@ -995,19 +995,21 @@ encoder_readings = _encoder_readings
 
 @njit(**_JIT)
 def _advance_batch(X: Array, currents: Array, h: float, substeps: int, Ls: Array, Cs: Array,
-                   ws: Array, status: IntArray, out: Array, with_outputs: bool) -> int:
-    """Advance every plant of a batch in place; return the number of failures.
+                   ws: Array, status: IntArray, out: Array, with_outputs: bool, start: int,
+                   stop: int) -> int:
+    """Advance plants ``start:stop`` of a batch in place; return the number of failures.
 
     Plant ``n`` of ``X`` (N, 12) advanced in place by :func:`_advance` with its own leg
     table ``Ls[n]`` (6, 18) and constants ``Cs[n]``; ``status[n]`` its code (a failed plant
     keeps its state); outputs into ``out[n]`` (N, 10, 6) if asked. Returns the failures.
 
-    One workspace serves every plant in turn (its state terms are marked stale before each
-    plant: they belong to the last plant's leg table), so the arithmetic of each plant is
-    that of a single :class:`PlantModel` step, bit for bit.
+    One workspace serves every plant of the range in turn (its state terms are marked stale
+    before each plant: they belong to the last plant's leg table), so the arithmetic of each
+    plant is that of a single :class:`PlantModel` step, bit for bit; ranges with a workspace
+    each may run on several threads at once (``nogil``).
     """
     bad = 0
-    for n in range(X.shape[0]):
+    for n in range(start, stop):
         ws[W_VALID, 0] = 0.0
         x = X[n]
         st = _advance(x, currents[n], h, substeps, Ls[n], Cs[n], ws)
@@ -1021,21 +1023,22 @@ def _advance_batch(X: Array, currents: Array, h: float, substeps: int, Ls: Array
 
 def plant_advance_batch(states: Array, currents: Array, h_s: float, substeps: int,
                         legs: Array, constants: Array, workspace: Array, status: IntArray,
-                        out: Array, with_outputs: bool) -> int:
+                        out: Array, with_outputs: bool, start: int = 0, stop: int = -1) -> int:
     """Advance N plants, one :func:`plant_advance` each (see :func:`_advance_batch`).
 
     ``states`` (N, 12), ``currents`` (N, 6), ``legs`` (N, 6, 18), ``constants`` (N, C), ``status``
-    (N,) int64, ``out`` (N, 10, 6); returns the number of plants that failed.
+    (N,) int64, ``out`` (N, 10, 6); only plants ``start:stop`` (``stop`` < 0: to the end);
+    returns the number of those that failed.
     """
     return _advance_batch(states, currents, h_s, substeps, legs, constants, workspace, status,
-                          out, with_outputs)
+                          out, with_outputs, start, states.shape[0] if stop < 0 else stop)
 
 
 @njit(**_JIT)
 def _outputs_batch(X: Array, currents: Array, Ls: Array, Cs: Array, ws: Array,
-                   status: IntArray, out: Array) -> int:
+                   status: IntArray, out: Array, start: int, stop: int) -> int:
     bad = 0
-    for n in range(X.shape[0]):
+    for n in range(start, stop):
         ws[W_VALID, 0] = 0.0
         status[n] = _outputs(X[n], currents[n], Ls[n], Cs[n], ws, out[n])
         if status[n] != PLANT_OK:
@@ -1044,9 +1047,14 @@ def _outputs_batch(X: Array, currents: Array, Ls: Array, Cs: Array, ws: Array,
 
 
 def plant_outputs_batch(states: Array, currents: Array, legs: Array, constants: Array,
-                        workspace: Array, status: IntArray, out: Array) -> int:
-    """:func:`plant_outputs` of N plants into ``out`` (N, 10, 6)."""
-    return _outputs_batch(states, currents, legs, constants, workspace, status, out)
+                        workspace: Array, status: IntArray, out: Array, start: int = 0,
+                        stop: int = -1) -> int:
+    """:func:`plant_outputs` of plants ``start:stop`` (``stop`` < 0: to the end) into ``out``.
+
+    ``out`` (N, 10, 6); returns the number of those plants that failed.
+    """
+    return _outputs_batch(states, currents, legs, constants, workspace, status, out, start,
+                          states.shape[0] if stop < 0 else stop)
 
 
 # Allocating forms (tests, tools; the plant model uses the two above)
@@ -1631,14 +1639,13 @@ _EXACT = len(COMPILED_MODELS)
 @njit(**_JIT)
 def _feedforward_batch(P: Array, V: Array, A: Array, L: Array, ffc: Array, pc: Array,
                        model: int, with_condition: bool, rows: Array, J: Array, cond: Array,
-                       status: IntArray) -> int:
-    N = P.shape[0]
+                       status: IntArray, start: int, stop: int) -> int:
     S = np.empty((24, 26))
     buf = np.empty((6, 6))
     pose, vel, acc = np.empty((6, 21)), np.empty((6, 14)), np.empty((6, 7))
     ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
     bad = 0
-    for n in range(N):
+    for n in range(start, stop):
         p, v, a, Jn = P[n], V[n], A[n], J[n]
         R = _ff_kinematics_into(p, v, a, L, ffc[F_ZH], buf[0], buf[1], buf[2], buf[3], Jn,
                                 pose, vel, acc)
@@ -1666,16 +1673,19 @@ def _feedforward_batch(P: Array, V: Array, A: Array, L: Array, ffc: Array, pc: A
 def feedforward_batch(pose: Array, twist: Array, accel: Array, legs: Array,
                       ff_constants: Array, plant_constants: Array, model: int,
                       with_condition: bool, rows: Array, jacobian: Array, condition: Array,
-                      status: IntArray) -> int:
+                      status: IntArray, start: int = 0, stop: int = -1) -> int:
     """Run the single-sample feedforward of :data:`BATCH_MODELS` ``[model]`` on N samples.
 
     Inputs (N, 6) float arrays; ``rows`` (6, N, 6) lengths, rates, accelerations, spin
     accelerations, forces, currents (NaN forces and currents where ``status`` is not
     :data:`ID_OK`); ``jacobian`` (N, 6, 6); ``condition`` (N,) (NaN unless
-    ``with_condition``); returns the number of failed samples.
+    ``with_condition``). Only samples ``start:stop`` (``stop`` < 0: to the end) are computed,
+    with scratch arrays of their own (so ranges may run on several threads at once, each
+    sample bit for bit as in one call over all); returns the number of those that failed.
     """
     return _feedforward_batch(pose, twist, accel, legs, ff_constants, plant_constants, model,
-                              with_condition, rows, jacobian, condition, status)
+                              with_condition, rows, jacobian, condition, status, start,
+                              pose.shape[0] if stop < 0 else stop)
 
 
 # --------------------------------------------------------------------------- loading

@@ -4,16 +4,18 @@ What a 1 kHz controller needs per step, ``inverse_kinematics`` + ``inverse_dynam
 ``motor_current`` (eqs 15-37), computed by the same kernels compiled
 (:mod:`stewart_model._compiled`) instead of through three interpreted calls: a few
 microseconds instead of ~0.2 ms. A batch (N, 6) runs the same compiled single-sample code in
-a compiled loop over the samples (about 1 us per sample for ``enhanced``); the numpy batch
-path of the three public calls is the second path it is held to
-(``test/model/test_feedforward.py``, to rounding; ``exact``: to its fixed-point tolerance).
+a compiled loop over the samples (about 1 us per sample for ``enhanced``), split into
+contiguous chunks on several threads (``threads``; each sample bit for bit as with one
+thread, :mod:`stewart_model._threads`); the numpy batch path of the three public calls is
+the second path it is held to (``test/model/test_feedforward.py``, to rounding; ``exact``:
+to its fixed-point tolerance).
 """
 
 from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
-from typing import Tuple, Union
+from typing import Optional, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from .dynamics import FRICTION_MAX_ITERATIONS, MODELS
 from .errors import ConvergenceError, InvalidInputError, SingularConfigurationError
 from .geometry import Platform
+from . import _threads
 
 __all__ = ['Feedforward', 'FEEDFORWARD_MODELS', 'feedforward']
 
@@ -28,6 +31,10 @@ Array = NDArray[np.float64]
 
 #: ``none`` (kinematics only, zero force and current) and the inverse-dynamics models.
 FEEDFORWARD_MODELS = ('none',) + tuple(MODELS)
+
+#: Fewest samples a batch splits over threads when ``threads`` is None (below it the hand-over
+#: to the pool costs more than a second thread saves; measured in docs/PERFORMANCE.md).
+MIN_SAMPLES_PER_THREADED_BATCH = 4096
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,7 +107,8 @@ def _batch6(x: ArrayLike, name: str, n: int) -> Array:
 
 
 def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLike,
-                model: str = 'enhanced', condition: bool = True) -> Feedforward:
+                model: str = 'enhanced', condition: bool = True,
+                threads: Optional[int] = None) -> Feedforward:
     """Leg kinematics, axial forces and motor currents for demanded samples.
 
     Parameters
@@ -113,6 +121,11 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     condition : bool
         Compute the Jacobian condition number (about as much work as ``enhanced``);
         ``False``: NaN.
+    threads : int >= 1, optional
+        A batch (N, 6): the samples split into that many contiguous chunks run at once (each
+        sample's result bit for bit the same whatever the number). None: the CPUs this
+        process may use (``os.sched_getaffinity``), but one thread below
+        :data:`MIN_SAMPLES_PER_THREADED_BATCH` samples. One sample: ignored (checked).
 
     Returns
     -------
@@ -121,7 +134,7 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     Raises
     ------
     InvalidInputError
-        Unknown model, bad shape or non-finite input.
+        Unknown model, bad shape or non-finite input, ``threads`` not None or an int >= 1.
     SingularConfigurationError
         A 6x6 system of the model is singular at a pose.
     ConvergenceError
@@ -129,10 +142,11 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     """
     if model not in FEEDFORWARD_MODELS:
         raise InvalidInputError(f'model: {model!r} is not one of {FEEDFORWARD_MODELS}.')
+    threads = _threads.check_threads(threads, 'threads', InvalidInputError)
     from . import _compiled
     legs, consts, plant_consts = _constants(platform)
     if np.ndim(pose) != 1 or model == 'exact':
-        return _batch(platform, pose, twist, accel, model, condition)
+        return _batch(platform, pose, twist, accel, model, condition, threads)
     P, V, A = _vec6(pose, 'pose'), _vec6(twist, 'twist'), _vec6(accel, 'accel')
     code = _compiled.COMPILED_MODELS.index(model)
     lengths, rates, accels, spin, J, cond, force, current, ok = _compiled.feedforward(
@@ -147,8 +161,13 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
 
 
 def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLike,
-           model: str, condition: bool) -> Feedforward:
-    """:func:`feedforward` of (N, 6) samples (or one sample of ``exact``), compiled loop."""
+           model: str, condition: bool, threads: Optional[int] = None) -> Feedforward:
+    """:func:`feedforward` of (N, 6) samples (or one sample of ``exact``), compiled loop.
+
+    The samples in :func:`._threads.thread_count` contiguous chunks, each a call of the
+    compiled loop on its range (its own scratch arrays), run at once; the failures summed,
+    the first failed sample the first nonzero status of the whole batch (as with one call).
+    """
     from . import _compiled
     legs, consts, plant_consts = _constants(platform)
     single = np.ndim(pose) == 1
@@ -166,9 +185,14 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
     J = np.empty((n, 6, 6))
     cond = np.empty(n)
     status = np.zeros(n, dtype=np.int64)
-    bad = _compiled.feedforward_batch(P, V, A, legs, consts, plant_consts,
-                                      _compiled.BATCH_MODELS.index(model), condition, rows, J,
-                                      cond, status)
+    code = _compiled.BATCH_MODELS.index(model)
+
+    def chunk(j: int, start: int, stop: int) -> int:
+        return int(_compiled.feedforward_batch(P, V, A, legs, consts, plant_consts, code,
+                                               condition, rows, J, cond, status, start, stop))
+
+    k = _threads.thread_count(threads, n, MIN_SAMPLES_PER_THREADED_BATCH)
+    bad = sum(_threads.run_chunks(chunk, _threads.chunk_bounds(n, k)))
     if bad:
         k = int(np.flatnonzero(status)[0])
         if status[k] == _compiled.ID_NOT_CONVERGED:

@@ -615,21 +615,33 @@ class PlantBatch:
         Shared numerical settings (``backend`` must be ``compiled``).
     poses, twists : array_like (N, 6) or (6,), optional
         Initial states (default: neutral pose, at rest).
+    threads : int >= 1, optional
+        The plants split into that many contiguous chunks stepped at once, each chunk with
+        its own workspace (at most one chunk per plant). None: the CPUs this process may use
+        (``os.sched_getaffinity``), but one thread below :attr:`MIN_PLANTS_PER_THREADED_STEP`
+        plants.
 
     Notes
     -----
-    One compiled call steps all plants in turn, each with the arithmetic of a single
-    :class:`PlantModel` step (its leg table and constants, the same compiled functions), so
-    plant ``n`` of a batch follows ``PlantModel(platforms[n], ...)`` bit for bit (a test).
-    What a batch saves is the per-step Python of ``N`` models: the per-plant cost falls
-    towards the compiled step's. A step is atomic: if any plant fails (non-finite current,
-    singular mass matrix, non-finite state) no plant advances and the error names them.
+    One compiled call steps the plants of a chunk in turn, each with the arithmetic of a
+    single :class:`PlantModel` step (its leg table and constants, the same compiled
+    functions), so plant ``n`` of a batch follows ``PlantModel(platforms[n], ...)`` bit for
+    bit whatever the number of threads (a test). What a batch saves is the per-step Python
+    of ``N`` models: the per-plant cost falls towards the compiled step's, divided by the
+    threads. A step is atomic: if any plant fails (non-finite current, singular mass
+    matrix, non-finite state) no plant advances and the error names them.
     """
 
+    #: Fewest plants a batch splits over threads when ``threads`` is None (below it the
+    #: hand-over to the pool costs more than a second thread saves; docs/PERFORMANCE.md).
+    MIN_PLANTS_PER_THREADED_STEP = 32
+
     def __init__(self, platforms: Sequence[Platform], config: Optional[PlantConfig] = None,
-                 poses: Optional[ArrayLike] = None, twists: Optional[ArrayLike] = None
-                 ) -> None:
+                 poses: Optional[ArrayLike] = None, twists: Optional[ArrayLike] = None,
+                 threads: Optional[int] = None) -> None:
         from . import _compiled              # numba import and compile only when used
+        from . import _threads
+        given = _threads.check_threads(threads, 'PlantBatch: threads', ParameterError)
         self.platforms = tuple(platforms)
         if not self.platforms:
             raise ParameterError('PlantBatch: needs at least one platform, got none.')
@@ -642,8 +654,12 @@ class PlantBatch:
         packed = [_compiled.pack_constants(p, self.config) for p in self.platforms]
         self._legs = np.ascontiguousarray(np.stack([lt for lt, _ in packed]))
         self._consts = np.ascontiguousarray(np.stack([c for _, c in packed]))
-        self._ws = _compiled.plant_workspace()
-        self._status = np.zeros(len(self.platforms), dtype=np.int64)
+        n = len(self.platforms)
+        self._threads = _threads
+        self._bounds = _threads.chunk_bounds(
+            n, _threads.thread_count(given, n, self.MIN_PLANTS_PER_THREADED_STEP))
+        self._ws = [_compiled.plant_workspace() for _ in self._bounds]   # one per chunk
+        self._status = np.zeros(n, dtype=np.int64)
         self.reset(np.zeros(6) if poses is None else poses, twists)
 
     @property
@@ -664,6 +680,11 @@ class PlantBatch:
         self._t = float(time_s)
         self._currents = np.zeros((n, 6))
         self._rows: Optional[Array] = None
+
+    @property
+    def threads(self) -> int:
+        """Number of chunks (threads) a step runs on."""
+        return len(self._bounds)
 
     @property
     def time_s(self) -> float:
@@ -709,9 +730,14 @@ class PlantBatch:
             raise InvalidInputError(f'dt_s: must be > 0, got {dt_s!r}.')
         x = self._x.copy()
         rows = np.empty((self.size, len(OUTPUT_ROWS), 6)) if outputs else np.empty((1, 1, 1))
-        bad = self._jit.plant_advance_batch(x, i, dt / self.config.substeps,
-                                            self.config.substeps, self._legs, self._consts,
-                                            self._ws, self._status, rows, outputs)
+        h, substeps = dt / self.config.substeps, self.config.substeps
+
+        def chunk(j: int, start: int, stop: int) -> int:
+            return int(self._jit.plant_advance_batch(
+                x, i, h, substeps, self._legs, self._consts, self._ws[j], self._status, rows,
+                outputs, start, stop))
+
+        bad = sum(self._threads.run_chunks(chunk, self._bounds))
         self._check(bad, 'step')
         self._x = x
         self._t += dt
@@ -725,8 +751,13 @@ class PlantBatch:
         """
         if self._rows is None:
             rows = np.empty((self.size, len(OUTPUT_ROWS), 6))
-            bad = self._jit.plant_outputs_batch(self._x, self._currents, self._legs,
-                                                self._consts, self._ws, self._status, rows)
+
+            def chunk(j: int, start: int, stop: int) -> int:
+                return int(self._jit.plant_outputs_batch(
+                    self._x, self._currents, self._legs, self._consts, self._ws[j],
+                    self._status, rows, start, stop))
+
+            bad = sum(self._threads.run_chunks(chunk, self._bounds))
             self._check(bad, 'output_array')
             self._rows = rows
         return self._rows
