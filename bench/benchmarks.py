@@ -14,13 +14,14 @@ blocks, so a busy shared machine slows both alike):
   current, no condition number), the public ``feedforward()``, the forward kinematics warm
   start, and the plant step with its outputs;
 * **batches** -- ``feedforward(..., condition=False)`` on N = 1e5 (enhanced) and 1e4 (exact)
-  samples, the compiled loop over samples, against the numpy batch path of the three public
-  calls (``inverse_kinematics`` + ``inverse_dynamics`` + ``motor_current``); median of
-  repeats taking turns;
+  samples, the compiled loop over samples on one thread and on all the CPUs this process may
+  use (the goal figures: all; the one-thread figure kept next to it, ``*_1thread``), against
+  the numpy batch path of the three public calls (``inverse_kinematics`` +
+  ``inverse_dynamics`` + ``motor_current``); median of repeats taking turns;
 * **offline closed loop** -- ``bench_loop.Loop``: plant core + compiled controller step +
   trajectory (sampled per block), roll and heave, 1 kHz, real-time factor;
 * **N plants as one batch** -- ``bench_plants.measure``: plant-steps per second of a
-  ``PlantBatch`` of N = 1, 10, 100, 1000 as-built platforms;
+  ``PlantBatch`` of N = 1, 10, 100, 1000 as-built platforms, on one thread and on all;
 * **in-process engine** (``--engines``) -- ``bench_engines.inprocess``: a whole scenario
   through the message adapters, with and without writing the bag.
 
@@ -56,8 +57,9 @@ GOALS = {
     'ratio_plant_over_mujoco_rk4': ('<=', 0.5, 'plant step / MuJoCo RK4 step (friction on)'),
     'feedforward_us': ('<=', 5.0, 'feedforward on the 1 kHz path [us]'),
     'offline_realtime_factor': ('>=', 50.0, 'offline closed loop, real-time factor'),
-    'batch_enhanced_samples_per_s': ('>=', 1e6, 'batch enhanced, N = 1e5 [samples/s]'),
-    'batch_exact_samples_per_s': ('>=', 2e5, 'batch exact, N = 1e4 [samples/s]'),
+    'batch_enhanced_samples_per_s': ('>=', 1e6,
+                                     'batch enhanced, N = 1e5, all threads [samples/s]'),
+    'batch_exact_samples_per_s': ('>=', 2e5, 'batch exact, N = 1e4, all threads [samples/s]'),
 }
 
 
@@ -71,7 +73,9 @@ def _machine() -> Dict[str, Any]:
     except OSError:
         pass
     import numba
+    from stewart_model._threads import available_cpus
     out = {'node': _host.node(), 'cpu': cpu, 'cpus': os.cpu_count(),
+           'cpus_usable': available_cpus(),
            'python': _host.python_version(), 'numpy': np.__version__,
            'numba': numba.__version__}
     try:
@@ -133,10 +137,16 @@ def model_calls(calls: int) -> Dict[str, Any]:
 
 
 def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
-    """Measure samples per second of the compiled batch feedforward and the numpy batch path."""
+    """Measure samples per second of the compiled batch feedforward and the numpy batch path.
+
+    The compiled paths twice, on one thread and on all the CPUs this process may use
+    (``threads=`` that count, whatever the size), every case taking turns in each repeat.
+    """
     import stewart_model as sm
+    from stewart_model._threads import available_cpus
     p = sm.default_platform()
     pose, twist, accel = _demands(n_enhanced)
+    cpus = available_cpus()
 
     def numpy_chain(model: str, n: int) -> None:
         kin = sm.inverse_kinematics(p, pose[:n], twist[:n], accel[:n])
@@ -144,16 +154,19 @@ def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
         sm.motor_current(p, f.axial_force_n, kin.length_rates_m_s, kin.length_accels_m_s2,
                          kin.leg_spin_accels_rad_s2)
 
-    cases = {
-        'enhanced compiled': (n_enhanced, lambda: sm.feedforward(
-            p, pose, twist, accel, 'enhanced', condition=False)),
-        'enhanced numpy': (n_enhanced, lambda: numpy_chain('enhanced', n_enhanced)),
-        'exact compiled': (n_exact, lambda: sm.feedforward(
-            p, pose[:n_exact], twist[:n_exact], accel[:n_exact], 'exact', condition=False)),
-        'exact numpy': (n_exact, lambda: numpy_chain('exact', n_exact)),
-        'enhanced compiled, with condition number': (n_enhanced, lambda: sm.feedforward(
-            p, pose, twist, accel, 'enhanced', condition=True)),
-    }
+    def compiled(model: str, n: int, condition: bool, threads: int) -> Callable[[], Any]:
+        return lambda: sm.feedforward(p, pose[:n], twist[:n], accel[:n], model,
+                                      condition=condition, threads=threads)
+
+    compiled_cases = {'enhanced compiled': ('enhanced', n_enhanced, False),
+                      'exact compiled': ('exact', n_exact, False),
+                      'enhanced compiled, with condition number': ('enhanced', n_enhanced, True)}
+    cases: Dict[str, Any] = {}
+    for name, (model, n, cond) in compiled_cases.items():
+        cases[name] = (n, compiled(model, n, cond, cpus))
+        cases[name + ', 1 thread'] = (n, compiled(model, n, cond, 1))
+    cases['enhanced numpy'] = (n_enhanced, lambda: numpy_chain('enhanced', n_enhanced))
+    cases['exact numpy'] = (n_exact, lambda: numpy_chain('exact', n_exact))
     for _, fn in cases.values():
         fn()                                           # warm (first calls, caches)
     wall: Dict[str, List[float]] = {k: [] for k in cases}
@@ -163,10 +176,15 @@ def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
             fn()
             wall[k].append(time.perf_counter() - t0)
     rates = {k: cases[k][0] / statistics.median(v) for k, v in wall.items()}
-    return {'samples_per_s': rates, 'n': {k: v[0] for k, v in cases.items()},
+    return {'samples_per_s': {k: v for k, v in rates.items() if not k.endswith(', 1 thread')},
+            'samples_per_s_1thread': {k: rates[k + ', 1 thread'] for k in compiled_cases},
+            'threads': cpus,
+            'n': {k: v[0] for k, v in cases.items() if not k.endswith(', 1 thread')},
             'repeats': repeats,
             'batch_enhanced_samples_per_s': rates['enhanced compiled'],
-            'batch_exact_samples_per_s': rates['exact compiled']}
+            'batch_enhanced_samples_per_s_1thread': rates['enhanced compiled, 1 thread'],
+            'batch_exact_samples_per_s': rates['exact compiled'],
+            'batch_exact_samples_per_s_1thread': rates['exact compiled, 1 thread']}
 
 
 def loop(steps: int, block: int = 250) -> Dict[str, Any]:
@@ -239,6 +257,8 @@ def goals(res: Dict[str, Any]) -> Dict[str, Any]:
         value = res.get(key)
         met = None if value is None else (value <= target if op == '<=' else value >= target)
         out[key] = {'value': value, 'goal': f'{op} {target:g}', 'met': met, 'what': text}
+        if key + '_1thread' in res:                   # the one-thread figure next to it
+            out[key]['value_1thread'] = res[key + '_1thread']
     return out
 
 
@@ -278,7 +298,8 @@ def markdown(res: Dict[str, Any]) -> str:
     ]
     for g in res['goals'].values():
         met = {True: 'yes', False: '**no**', None: 'n/a'}[g['met']]
-        lines.append(f'| {g["what"]} | {_fmt(g["value"])} | {g["goal"]} | {met} |')
+        one = (f' (1 thread: {_fmt(g["value_1thread"])})' if 'value_1thread' in g else '')
+        lines.append(f'| {g["what"]} | {_fmt(g["value"])}{one} | {g["goal"]} | {met} |')
     mj = res.get('mujoco')
     if mj:
         t = mj['timing']
@@ -316,10 +337,25 @@ def markdown(res: Dict[str, Any]) -> str:
             lines.append(f'| {k} | {s["median_us"]:.1f} | {s["p99_us"]:.1f} |')
         lines += ['', 'Median of 2000 calls per row, the rows taking turns in blocks of 50.']
     b = res.get('batches')
-    if b:
+    if b and 'threads' in b:
+        one, k = b['samples_per_s_1thread'], b['threads']
+        lines += ['', '## Batches', '',
+                  f'| path | samples | samples/s, 1 thread | samples/s, {k} threads |',
+                  '|---|---|---|---|']
+        for name, v in b['samples_per_s'].items():
+            lines.append(f'| {name} | {b["n"][name]:,} | '
+                         f'{_fmt(one[name]) if name in one else "-"} | {_fmt(v)} |')
+        lines += ['', '"compiled": `feedforward(platform, pose (N, 6), ..., threads=)`, the '
+                  'compiled single-sample code in a compiled loop over the samples (IK, forces, '
+                  'motor currents), on one thread and split into contiguous chunks on '
+                  f'{k} threads (all the CPUs this process may use; every sample bit for bit '
+                  'the same); "numpy": `inverse_kinematics` + `inverse_dynamics` + '
+                  '`motor_current` on (N, 6) arrays, one call as numpy runs it. Median of '
+                  f'{b["repeats"]} whole calls each, every case taking turns.']
+    elif b:
         lines += ['', '## Batches', '', '| path | samples | samples/s |', '|---|---|---|']
-        for k, v in b['samples_per_s'].items():
-            lines.append(f'| {k} | {b["n"][k]:,} | {_fmt(v)} |')
+        for name, v in b['samples_per_s'].items():
+            lines.append(f'| {name} | {b["n"][name]:,} | {_fmt(v)} |')
         lines += ['', '"compiled": `feedforward(platform, pose (N, 6), ...)`, the compiled '
                   'single-sample code in a compiled loop over the samples (IK, forces, motor '
                   'currents); "numpy": `inverse_kinematics` + `inverse_dynamics` + '
@@ -342,7 +378,22 @@ def markdown(res: Dict[str, Any]) -> str:
                   'controller: the compiled `step_arrays` with the enhanced feedforward; '
                   'trajectory: `Profile.sample` once per block.']
     bp = res.get('batched_plants_detail')
-    if bp:
+    if bp and 'threads' in bp:
+        k = bp['threads']
+        lines += ['', '## N plants as one batch (bench/bench_plants.py)', '',
+                  f'| N | plant-steps/s, 1 thread | plant-steps/s, {k} threads | '
+                  f'us per plant-step, 1 thread | us per plant-step, {k} threads |',
+                  '|---|---|---|---|---|']
+        for n, v in bp['plant_steps_per_s'].items():
+            v1 = bp['plant_steps_per_s_1thread'][n]
+            lines.append(f'| {n} | {v1:,.0f} | {v:,.0f} | {1e6 / v1:.2f} | {1e6 / v:.2f} |')
+        s = bp['single_plant_model_steps_per_s']
+        lines += ['', f'One `PlantModel.step` per step for comparison: {s:,.0f} steps/s '
+                  f'({1e6 / s:.2f} us). As-built platforms (every per-leg parameter drawn), '
+                  f'`PlantBatch(..., threads=1)` and `threads={k}` (the plants in contiguous '
+                  f'chunks, one per thread; every plant bit for bit the same), median of '
+                  f'{bp["rounds"]} rounds, the sizes and thread counts taking turns.']
+    elif bp:
         lines += ['', '## N plants as one batch (bench/bench_plants.py)', '',
                   '| N | plant-steps/s | us per plant-step |', '|---|---|---|']
         for n, v in bp['plant_steps_per_s'].items():
@@ -395,14 +446,16 @@ def main() -> int:
     res['feedforward_us'] = res['model_calls']['feedforward_us']
     print('batches ...', flush=True)
     res['batches'] = batches(10_000 if q else 100_000, 2000 if q else 10_000, 2 if q else 5)
-    res['batch_enhanced_samples_per_s'] = res['batches']['batch_enhanced_samples_per_s']
-    res['batch_exact_samples_per_s'] = res['batches']['batch_exact_samples_per_s']
+    for key in ('batch_enhanced_samples_per_s', 'batch_exact_samples_per_s'):
+        res[key] = res['batches'][key]
+        res[key + '_1thread'] = res['batches'][key + '_1thread']
     print('offline loop ...', flush=True)
     res['loop'] = loop(1000 if q else 5000)
     res['offline_realtime_factor'] = res['loop']['offline_realtime_factor']
     print('N plants ...', flush=True)
     bp = bench_plants.measure(plant_steps=2000 if q else 20_000, rounds=2 if q else 5)
     res['batched_plants'] = bp['plant_steps_per_s']
+    res['batched_plants_1thread'] = bp['plant_steps_per_s_1thread']
     res['batched_plants_detail'] = bp
     if args.engines:
         print('in-process engine ...', flush=True)
