@@ -10,6 +10,8 @@ Nothing here times anything.
 from __future__ import annotations
 
 import importlib
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -54,8 +56,14 @@ def _assert_same(a, b, where):
 
 @pytest.mark.parametrize('model', _compiled.BATCH_MODELS)
 @pytest.mark.parametrize('threads', [2, 3])
-def test_feedforward_threads_equal_one_thread(platform, model, threads):
+@pytest.mark.parametrize('small_chunks', [False, True], ids=['chunk_per_thread', 'chunks_8x'])
+def test_feedforward_threads_equal_one_thread(platform, monkeypatch, model, threads,
+                                              small_chunks):
+    """One chunk per thread, and (a small chunk size) 8 chunks a thread taken in turn."""
     n = 301                                       # no multiple of 2 or 3
+    if small_chunks:
+        monkeypatch.setattr(ffm, 'MIN_SAMPLES_PER_THREADED_BATCH', 8)
+        assert len(_threads.plan(threads, n, 8)[1]) == 8 * threads
     pose, twist, accel = _samples(31, n)
     for condition in (True, False):
         one = feedforward(platform, pose, twist, accel, model, condition, threads=1)
@@ -63,7 +71,7 @@ def test_feedforward_threads_equal_one_thread(platform, model, threads):
         _assert_same(one, many, (model, threads, condition))
 
 
-def _kernel_run(pose, twist, accel, model, bounds, condition=True):
+def _kernel_run(pose, twist, accel, model, bounds, condition=True, workers=None):
     """Run the kernel on chunks ``bounds`` at once; return (rows, J, cond, status, bad)."""
     legs, ffc, pc = ffm._constants(build_platform(default_params()))
     n = len(pose)
@@ -75,7 +83,7 @@ def _kernel_run(pose, twist, accel, model, bounds, condition=True):
         return _compiled.feedforward_batch(pose, twist, accel, legs, ffc, pc, code, condition,
                                            rows, J, cond, status, start, stop)
 
-    bad = sum(_threads.run_chunks(chunk, bounds))
+    bad = sum(_threads.run_chunks(chunk, bounds, workers))
     return rows, J, cond, status, bad
 
 
@@ -89,9 +97,10 @@ def test_kernel_chunks_keep_nan_and_status_of_failed_samples(model):
     if model != 'none':
         assert ref[4] == 4 and set(np.flatnonzero(ref[3]).tolist()) == {5, 48, 49, 96}
         assert np.isnan(ref[0][4:, 48]).all() and not np.isnan(ref[0][4:, 47]).any()
-    for bounds in ([(0, 49), (49, n)], _threads.chunk_bounds(n, 3), _threads.chunk_bounds(n, 5),
-                   [(0, 1), (1, 2), (2, n)]):
-        got = _kernel_run(pose, twist, accel, model, bounds)
+    for bounds, workers in (([(0, 49), (49, n)], None), (_threads.chunk_bounds(n, 3), None),
+                            (_threads.chunk_bounds(n, 5), 2), ([(0, 1), (1, 2), (2, n)], 2),
+                            (_threads.chunk_bounds(n, 24), 3)):
+        got = _kernel_run(pose, twist, accel, model, bounds, workers=workers)
         for r, g, name in zip(ref, got, ('rows', 'J', 'cond', 'status', 'bad')):
             assert np.array_equal(r, g, equal_nan=True), (bounds, name)
             assert np.asarray(r).tobytes() == np.asarray(g).tobytes(), (bounds, name)
@@ -148,6 +157,7 @@ def test_bad_threads_rejected(platform, bad):
 
 
 def test_default_threads_follow_the_size_and_the_affinity(monkeypatch):
+    """None: every CPU of the affinity mask from the size where threads pay; chunks per plan."""
     monkeypatch.setattr(_threads.os, 'sched_getaffinity', lambda pid: {0, 1, 2}, raising=False)
     assert _threads.available_cpus() == 3
     small = ffm.MIN_SAMPLES_PER_THREADED_BATCH
@@ -157,6 +167,14 @@ def test_default_threads_follow_the_size_and_the_affinity(monkeypatch):
     assert _threads.thread_count(2, 0, small) == 1
     bounds = _threads.chunk_bounds(10, 3)
     assert bounds == [(0, 3), (3, 6), (6, 10)]
+    assert _threads.plan(None, small - 1, small) == (1, [(0, small - 1)])
+    k, b = _threads.plan(None, 100_000, small)
+    assert k == 3 and len(b) == _threads.CHUNKS_PER_THREAD * 3
+    assert _threads.plan(2, 301, small) == (2, [(0, 150), (150, 301)])
+    k, b = _threads.plan(None, 3 * small, small)              # chunks of >= small // 2
+    assert k == 3 and len(b) == 6
+    assert b[0][0] == 0 and b[-1][1] == 3 * small and all(
+        b[i][1] == b[i + 1][0] for i in range(len(b) - 1))
 
 
 def test_the_pool_is_created_once_and_reused():
@@ -168,18 +186,45 @@ def test_the_pool_is_created_once_and_reused():
     assert _threads._POOL is pool
 
 
-def test_a_chunks_exception_is_raised_after_all_chunks_finished():
-    done = []
+def test_workers_take_the_chunks_in_turn_one_at_a_time():
+    """More chunks than threads: each chunk once, a worker never in two chunks at once."""
+    lock = threading.Lock()
+    active, seen = set(), []
 
-    def fn(j, a, b):
-        if j == 1:
-            raise RuntimeError('chunk 1')
-        done.append(j)
-        return j
+    def fn(worker, a, b):
+        with lock:
+            assert worker not in active
+            active.add(worker)
+            seen.append((worker, a))
+        time.sleep(0.001)                      # let the others run
+        with lock:
+            active.remove(worker)
+        return a, b
 
-    with pytest.raises(RuntimeError, match='chunk 1'):
-        _threads.run_chunks(fn, _threads.chunk_bounds(8, 4))
-    assert sorted(done) == [0, 2, 3]
+    bounds = _threads.chunk_bounds(40, 13)
+    assert _threads.run_chunks(fn, bounds, 3) == bounds
+    assert sorted(a for _, a in seen) == [a for a, _ in bounds]
+    assert {w for w, _ in seen} <= {0, 1, 2}
+
+
+@pytest.mark.parametrize('workers', [None, 2])
+def test_a_chunks_exception_is_raised_after_every_started_chunk_finished(workers):
+    lock = threading.Lock()
+    started, finished = set(), set()
+
+    def fn(worker, a, b):
+        with lock:
+            started.add(a)
+        time.sleep(0.002)
+        if a == 2:
+            raise RuntimeError('chunk at 2')
+        with lock:
+            finished.add(a)
+        return a
+
+    with pytest.raises(RuntimeError, match='chunk at 2'):
+        _threads.run_chunks(fn, _threads.chunk_bounds(8, 4), workers)
+    assert 2 in started and started - {2} == finished
 
 
 # ---------------------------------------------------------------------------- N plants
@@ -200,13 +245,17 @@ def _hold(platform):
     return f.current_a
 
 
-def test_plant_batch_threads_equal_one_thread_equal_plant_models(drawn):
+def test_plant_batch_threads_equal_one_thread_equal_plant_models(drawn, monkeypatch):
     n_steps = 40
     hold = np.stack([_hold(p) for p in drawn])
     wiggle = 0.3 * np.sin(np.arange(6))[None, :] * np.linspace(-1, 1, len(drawn))[:, None]
     cfg = PlantConfig(substeps=2)
     batches = {t: PlantBatch(drawn, cfg, threads=t) for t in (1, 2, 3)}
     assert [b.threads for b in batches.values()] == [1, 2, 3]
+    with monkeypatch.context() as m:                   # 7 chunks taken in turn by 2 threads
+        m.setattr(PlantBatch, 'MIN_PLANTS_PER_THREADED_STEP', 2)
+        batches['2, 7 chunks'] = PlantBatch(drawn, cfg, threads=2)
+    assert len(batches['2, 7 chunks']._bounds) == 7
     singles = [PlantModel(p, config=cfg) for p in drawn]
     for k in range(n_steps):
         cur = hold + wiggle * np.sin(0.2 * k) * (12.0 if k > 30 else 1.0)

@@ -3,12 +3,15 @@
 The compiled batch kernels (:func:`stewart_model._compiled.feedforward_batch`,
 :func:`~stewart_model._compiled.plant_advance_batch`,
 :func:`~stewart_model._compiled.plant_outputs_batch`) are ``njit(nogil=True)`` and take a
-range ``[start, stop)`` of their samples (or plants): the samples of a batch are split into
-contiguous chunks, one per thread, each chunk with its own workspace, so every sample's
-arithmetic is that of the one-thread run, bit for bit, whatever the number of threads and
-the chunk boundaries (a test). The calling thread runs the first chunk itself; the others
-go to one module-level pool, created on first use and reused (starting threads per call
-would cost more than a small batch).
+range ``[start, stop)`` of their samples (or plants). :func:`plan` splits a batch into
+contiguous chunks, a few per thread; :func:`run_chunks` runs them on ``workers`` threads at
+once, each thread taking the next chunk not yet taken (so a thread that shares its CPU with
+another process does fewer chunks and the others are not left waiting for it) and each with
+its own workspace. Every sample's arithmetic is that of the one-thread run, bit for bit,
+whatever the number of threads, the chunk boundaries and which thread ran which chunk (a
+test). The calling thread is one of the workers; the others come from one module-level
+pool, created on first use and reused (starting threads per call would cost more than a
+small batch).
 """
 
 from __future__ import annotations
@@ -20,9 +23,15 @@ from typing import Callable, List, Optional, Sequence, Tuple, Type, TypeVar
 
 import numpy as np
 
-__all__ = ['available_cpus', 'check_threads', 'thread_count', 'chunk_bounds', 'run_chunks']
+__all__ = ['available_cpus', 'check_threads', 'thread_count', 'chunk_bounds', 'plan',
+           'run_chunks', 'CHUNKS_PER_THREAD']
 
 T = TypeVar('T')
+
+#: Chunks per thread of a large batch (:func:`plan`): enough that a thread slowed by another
+#: process on its CPU leaves its share to the others, few enough that the per-chunk call
+#: (a few us) stays small against the chunk.
+CHUNKS_PER_THREAD = 8
 
 _POOL: Optional[ThreadPoolExecutor] = None
 _POOL_WORKERS = 0
@@ -64,7 +73,7 @@ def check_threads(threads: object, name: str, error: Type[Exception]) -> Optiona
 
 
 def thread_count(threads: Optional[int], n: int, min_items: int) -> int:
-    """Return how many chunks (threads) to split ``n`` independent items into.
+    """Return how many threads to run ``n`` independent items on.
 
     ``threads`` None: :func:`available_cpus`, but 1 below ``min_items`` items (where the
     hand-over to the pool costs more than the threads save, measured). An int: that many,
@@ -78,6 +87,20 @@ def thread_count(threads: Optional[int], n: int, min_items: int) -> int:
 def chunk_bounds(n: int, k: int) -> List[Tuple[int, int]]:
     """Split ``range(n)`` into ``k`` contiguous ``(start, stop)`` chunks of near-equal size."""
     return [(i * n // k, (i + 1) * n // k) for i in range(k)]
+
+
+def plan(threads: Optional[int], n: int, min_items: int) -> Tuple[int, List[Tuple[int, int]]]:
+    """Return the threads and the chunks to run ``n`` items on.
+
+    The threads of :func:`thread_count`; one chunk per thread, and up to
+    :data:`CHUNKS_PER_THREAD` per thread as long as a chunk keeps at least ``min_items // 2``
+    items.
+    """
+    k = thread_count(threads, n, min_items)
+    if k == 1:
+        return 1, [(0, n)]
+    chunks = max(k, min(CHUNKS_PER_THREAD * k, n // max(min_items // 2, 1)))
+    return k, chunk_bounds(n, chunks)
 
 
 def _pool(workers: int) -> ThreadPoolExecutor:
@@ -103,23 +126,57 @@ if hasattr(os, 'register_at_fork'):
     os.register_at_fork(after_in_child=_forget_pool)
 
 
-def run_chunks(fn: Callable[[int, int, int], T], bounds: Sequence[Tuple[int, int]]
-               ) -> List[T]:
-    """Run ``fn(j, start, stop)`` for every chunk ``j``, at once; return the results in order.
+def run_chunks(fn: Callable[[int, int, int], T], bounds: Sequence[Tuple[int, int]],
+               workers: Optional[int] = None) -> List[T]:
+    """Run ``fn(worker, start, stop)`` for every chunk on ``workers`` threads at once.
 
-    The first chunk runs in the calling thread, the others on the pool. Every chunk has
-    finished when this returns (or raises: the first chunk's exception in chunk order).
+    Parameters
+    ----------
+    fn : callable
+        Runs one chunk; ``worker`` (``0 .. workers - 1``) names the thread running it, so
+        that ``fn`` can use that thread's workspace (a thread runs one chunk at a time).
+    bounds : sequence of (int, int)
+        The chunks ``(start, stop)``.
+    workers : int, optional
+        Threads (default: one per chunk), the calling thread among them.
+
+    Returns
+    -------
+    list
+        ``fn``'s results in the order of ``bounds``. Every chunk has finished (or was never
+        started, after a chunk raised) when this returns or raises: the exception of the
+        first chunk in ``bounds`` order that raised.
     """
-    if len(bounds) == 1:
-        return [fn(0, *bounds[0])]
-    pool = _pool(len(bounds) - 1)
-    futures: List[Future[T]] = [pool.submit(fn, j, lo, hi)
-                                  for j, (lo, hi) in enumerate(bounds[1:], 1)]
+    nb = len(bounds)
+    k = min(nb if workers is None else workers, nb)
+    if k <= 1:
+        return [fn(0, lo, hi) for lo, hi in bounds]
+    results: List[Optional[T]] = [None] * nb
+    errors: List[Optional[BaseException]] = [None] * nb
+    taken, failed = [0], [False]
+    lock = threading.Lock()
+
+    def work(worker: int) -> None:
+        while True:
+            with lock:
+                i = taken[0]
+                if i >= nb or failed[0]:
+                    return
+                taken[0] = i + 1
+            try:
+                results[i] = fn(worker, *bounds[i])
+            except BaseException as exc:        # re-raised in the calling thread
+                errors[i] = exc
+                failed[0] = True
+
+    pool = _pool(k - 1)
+    futures: List[Future[None]] = [pool.submit(work, w) for w in range(1, k)]
     try:
-        first = fn(0, *bounds[0])
+        work(0)
     finally:
-        rest = [(f.exception(), f) for f in futures]     # waits for every chunk
-    for exc, _ in rest:
+        for f in futures:
+            f.result()                          # waits; work() itself never raises
+    for exc in errors:
         if exc is not None:
             raise exc
-    return [first] + [f.result() for _, f in rest]
+    return results  # type: ignore[return-value]

@@ -164,9 +164,10 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
            model: str, condition: bool, threads: Optional[int] = None) -> Feedforward:
     """:func:`feedforward` of (N, 6) samples (or one sample of ``exact``), compiled loop.
 
-    The samples in :func:`._threads.thread_count` contiguous chunks, each a call of the
-    compiled loop on its range (its own scratch arrays), run at once; the failures summed,
-    the first failed sample the first nonzero status of the whole batch (as with one call).
+    The samples in the contiguous chunks of :func:`._threads.plan`, each a call of the
+    compiled loop on its range (its own scratch arrays), run on the threads at once; the
+    failures summed, the first failed sample the first nonzero status of the whole batch (as
+    with one call).
     """
     from . import _compiled
     legs, consts, plant_consts = _constants(platform)
@@ -191,8 +192,8 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
         return int(_compiled.feedforward_batch(P, V, A, legs, consts, plant_consts, code,
                                                condition, rows, J, cond, status, start, stop))
 
-    k = _threads.thread_count(threads, n, MIN_SAMPLES_PER_THREADED_BATCH)
-    bad = sum(_threads.run_chunks(chunk, _threads.chunk_bounds(n, k)))
+    workers, bounds = _threads.plan(threads, n, MIN_SAMPLES_PER_THREADED_BATCH)
+    bad = sum(_threads.run_chunks(chunk, bounds, workers))
     if bad:
         k = int(np.flatnonzero(status)[0])
         if status[k] == _compiled.ID_NOT_CONVERGED:

@@ -616,10 +616,10 @@ class PlantBatch:
     poses, twists : array_like (N, 6) or (6,), optional
         Initial states (default: neutral pose, at rest).
     threads : int >= 1, optional
-        The plants split into that many contiguous chunks stepped at once, each chunk with
-        its own workspace (at most one chunk per plant). None: the CPUs this process may use
-        (``os.sched_getaffinity``), but one thread below :attr:`MIN_PLANTS_PER_THREADED_STEP`
-        plants.
+        The plants stepped on that many threads at once (at most one per plant), in
+        contiguous chunks, each thread with its own workspace. None: the CPUs this process
+        may use (``os.sched_getaffinity``), but one thread below
+        :attr:`MIN_PLANTS_PER_THREADED_STEP` plants.
 
     Notes
     -----
@@ -656,9 +656,8 @@ class PlantBatch:
         self._consts = np.ascontiguousarray(np.stack([c for _, c in packed]))
         n = len(self.platforms)
         self._threads = _threads
-        self._bounds = _threads.chunk_bounds(
-            n, _threads.thread_count(given, n, self.MIN_PLANTS_PER_THREADED_STEP))
-        self._ws = [_compiled.plant_workspace() for _ in self._bounds]   # one per chunk
+        self._workers, self._bounds = _threads.plan(given, n, self.MIN_PLANTS_PER_THREADED_STEP)
+        self._ws = [_compiled.plant_workspace() for _ in range(self._workers)]  # one a thread
         self._status = np.zeros(n, dtype=np.int64)
         self.reset(np.zeros(6) if poses is None else poses, twists)
 
@@ -683,8 +682,8 @@ class PlantBatch:
 
     @property
     def threads(self) -> int:
-        """Number of chunks (threads) a step runs on."""
-        return len(self._bounds)
+        """Number of threads a step runs on."""
+        return self._workers
 
     @property
     def time_s(self) -> float:
@@ -737,7 +736,7 @@ class PlantBatch:
                 x, i, h, substeps, self._legs, self._consts, self._ws[j], self._status, rows,
                 outputs, start, stop))
 
-        bad = sum(self._threads.run_chunks(chunk, self._bounds))
+        bad = sum(self._threads.run_chunks(chunk, self._bounds, self._workers))
         self._check(bad, 'step')
         self._x = x
         self._t += dt
@@ -757,7 +756,7 @@ class PlantBatch:
                     self._x, self._currents, self._legs, self._consts, self._ws[j],
                     self._status, rows, start, stop))
 
-            bad = sum(self._threads.run_chunks(chunk, self._bounds))
+            bad = sum(self._threads.run_chunks(chunk, self._bounds, self._workers))
             self._check(bad, 'output_array')
             self._rows = rows
         return self._rows
