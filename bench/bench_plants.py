@@ -78,7 +78,7 @@ def measure(sizes: Sequence[int] = (1, 10, 100, 1000), plant_steps: int = 20_000
     med = {k: statistics.median(v) for k, v in samples.items()}
     return {'plant_steps_per_s': {str(n): med[f'{n}/{cpus}'] for n in sizes},
             'plant_steps_per_s_1thread': {str(n): med[f'{n}/1'] for n in sizes},
-            'threads': cpus,
+            'threads': cpus, 'default_min_plants': PlantBatch.MIN_PLANTS_PER_THREADED_STEP,
             'single_plant_model_steps_per_s': med['single'],
             'us_per_plant_step': {str(n): 1e6 / med[f'{n}/{cpus}'] for n in sizes},
             'us_per_plant_step_1thread': {str(n): 1e6 / med[f'{n}/1'] for n in sizes},

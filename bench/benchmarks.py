@@ -144,6 +144,7 @@ def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
     """
     import stewart_model as sm
     from stewart_model._threads import available_cpus
+    from stewart_model.feedforward import MIN_SAMPLES_PER_THREADED_BATCH
     p = sm.default_platform()
     pose, twist, accel = _demands(n_enhanced)
     cpus = available_cpus()
@@ -178,7 +179,7 @@ def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
     rates = {k: cases[k][0] / statistics.median(v) for k, v in wall.items()}
     return {'samples_per_s': {k: v for k, v in rates.items() if not k.endswith(', 1 thread')},
             'samples_per_s_1thread': {k: rates[k + ', 1 thread'] for k in compiled_cases},
-            'threads': cpus,
+            'threads': cpus, 'default_min_samples': MIN_SAMPLES_PER_THREADED_BATCH,
             'n': {k: v[0] for k, v in cases.items() if not k.endswith(', 1 thread')},
             'repeats': repeats,
             'batch_enhanced_samples_per_s': rates['enhanced compiled'],
@@ -348,9 +349,11 @@ def markdown(res: Dict[str, Any]) -> str:
         lines += ['', '"compiled": `feedforward(platform, pose (N, 6), ..., threads=)`, the '
                   'compiled single-sample code in a compiled loop over the samples (IK, forces, '
                   'motor currents), on one thread and split into contiguous chunks on '
-                  f'{k} threads (all the CPUs this process may use; every sample bit for bit '
-                  'the same); "numpy": `inverse_kinematics` + `inverse_dynamics` + '
-                  '`motor_current` on (N, 6) arrays, one call as numpy runs it. Median of '
+                  f'{k} threads (all the CPUs this process may use, asked for whatever the size: '
+                  f'the default `threads=None` uses one below {b["default_min_samples"]} samples; '
+                  'every sample bit for bit the same); "numpy": `inverse_kinematics` + '
+                  '`inverse_dynamics` + `motor_current` on (N, 6) arrays, one call as numpy runs '
+                  'it. Median of '
                   f'{b["repeats"]} whole calls each, every case taking turns.']
     elif b:
         lines += ['', '## Batches', '', '| path | samples | samples/s |', '|---|---|---|']
@@ -391,7 +394,9 @@ def markdown(res: Dict[str, Any]) -> str:
         lines += ['', f'One `PlantModel.step` per step for comparison: {s:,.0f} steps/s '
                   f'({1e6 / s:.2f} us). As-built platforms (every per-leg parameter drawn), '
                   f'`PlantBatch(..., threads=1)` and `threads={k}` (the plants in contiguous '
-                  f'chunks, one per thread; every plant bit for bit the same), median of '
+                  f'chunks taken in turn, whatever the size: the default `threads=None` uses '
+                  f'one below {bp["default_min_plants"]} plants; every plant bit for bit the '
+                  f'same), median of '
                   f'{bp["rounds"]} rounds, the sizes and thread counts taking turns.']
     elif bp:
         lines += ['', '## N plants as one batch (bench/bench_plants.py)', '',
