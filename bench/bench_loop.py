@@ -118,6 +118,45 @@ class Loop:
         return per
 
 
+class CompiledLoop:
+    """The same closed loop through ``stewart_sim.offline.run_offline``, compiled per block.
+
+    Parts: ``trajectory`` (the block's demands, one ``Profile.sample``) and ``loop`` (the
+    controller's and the plant core's compiled steps of the block, bit for bit the Python
+    loop's; test/plant/test_offline.py).
+    """
+
+    def __init__(self, label: str, platform, profile, model: str, monitor_every: int) -> None:
+        from stewart_sim.offline import run_offline
+        self.label = label
+        self._run_offline = run_offline
+        self.plant = plant_core.PlantCore(platform)
+        self.ctrl = Controller(platform, ControllerConfig.from_params(
+            platform.params, feedforward_model=model))
+        self.profile = profile
+        self.dt_s = self.plant.dt_s
+        self.monitor_every = monitor_every
+        self.k = 0
+        self.t = {'trajectory': 0.0, 'loop': 0.0}
+
+    def run(self, steps: int) -> None:
+        clock = time.perf_counter
+        t0 = clock()
+        pose, twist, accel = self.profile.sample((self.k + np.arange(steps)) * self.dt_s)
+        t1 = clock()
+        self._run_offline(self.plant, self.ctrl, pose, twist, accel, self.monitor_every)
+        t2 = clock()
+        self.t['trajectory'] += t1 - t0
+        self.t['loop'] += t2 - t1
+        self.k += steps
+
+    def report(self) -> Dict[str, float]:
+        per = {k: v / self.k * 1e6 for k, v in self.t.items()}
+        per['total'] = sum(per.values())
+        per['rtf'] = 1e6 * self.dt_s / per['total']
+        return per
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=5000, help='1 ms steps per loop')

@@ -20,8 +20,10 @@ blocks, so a busy shared machine slows both alike):
   use (the goal figures: all; the one-thread figure kept next to it, ``*_1thread``), against
   the numpy batch path of the three public calls (``inverse_kinematics`` +
   ``inverse_dynamics`` + ``motor_current``); median of repeats taking turns;
-* **offline closed loop** -- ``bench_loop.Loop``: plant core + compiled controller step +
-  trajectory (sampled per block), roll and heave, 1 kHz, real-time factor;
+* **offline closed loop** -- ``bench_loop.CompiledLoop`` (``stewart_sim.offline.run_offline``:
+  the compiled controller and plant-core steps in one call per block; the goal's figure) and
+  ``bench_loop.Loop`` (the same cores stepped from Python per step, by part): trajectory
+  sampled per block, roll and heave, 1 kHz, real-time factor;
 * **N plants as one batch** -- ``bench_plants.measure``: plant-steps per second of a
   ``PlantBatch`` of N = 1, 10, 100, 1000 as-built platforms, on one thread and on all;
 * **in-process engine** (``--engines``) -- ``bench_engines.inprocess``: a whole scenario
@@ -240,14 +242,21 @@ def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
 
 
 def loop(steps: int, block: int = 250) -> Dict[str, Any]:
-    """Time the offline closed loop of bench_loop, roll and heave taking turns in blocks."""
+    """Time the offline closed loop, roll and heave, compiled and Python, taking turns in blocks.
+
+    Compiled: ``stewart_sim.offline.run_offline`` (``bench_loop.CompiledLoop``), the goal's
+    figure; Python: ``bench_loop.Loop``, the same cores stepped from Python per step, by part.
+    """
     import bench_loop as bl
     from stewart_model import default_platform
     from stewart_sim import plant_core
     from stewart_sim.profiles import make_profile
     p = default_platform()
-    loops = {name: bl.Loop(name, p, make_profile(name), 'enhanced', plant_core, None, 0, True)
-             for name in ('roll_13deg', 'heave_300mm')}
+    names = ('roll_13deg', 'heave_300mm')
+    loops: Dict[str, Any] = {}
+    for name in names:
+        loops[name] = bl.Loop(name, p, make_profile(name), 'enhanced', plant_core, None, 0, True)
+        loops[name + ' compiled'] = bl.CompiledLoop(name, p, make_profile(name), 'enhanced', 0)
     for lp in loops.values():
         lp.run(20)
         lp.k = 0
@@ -256,27 +265,27 @@ def loop(steps: int, block: int = 250) -> Dict[str, Any]:
         lp.t = dict.fromkeys(lp.t, 0.0)
     # Per block and part the us per step; the figure is the median over blocks (a burst of
     # other work on the shared machine spoils a block, not the figure).
-    parts = ('plant', 'controller', 'trajectory')
-    blocks: Dict[str, Dict[str, List[float]]] = {name: {p: [] for p in parts}
-                                                 for name in loops}
+    blocks: Dict[str, Dict[str, List[float]]] = {name: {p: [] for p in lp.t}
+                                                 for name, lp in loops.items()}
     done = 0
     while done < steps:
         n = min(block, steps - done)
         for name, lp in loops.items():
             before = dict(lp.t)
             lp.run(n)
-            for p in parts:
-                blocks[name][p].append((lp.t[p] - before[p]) / n * 1e6)
+            for part in lp.t:
+                blocks[name][part].append((lp.t[part] - before[part]) / n * 1e6)
         done += n
-    rep = {}
+    rep, compiled = {}, {}
     for name, b in blocks.items():
-        r = {p: statistics.median(b[p]) for p in parts}
+        r = {part: statistics.median(v) for part, v in b.items()}
         r['total'] = sum(r.values())
         r['rtf'] = 1e3 / r['total']
         r['mean_total'] = loops[name].report()['total']
-        rep[name] = r
-    return {'profiles': rep, 'steps': steps, 'block_steps': block,
-            'offline_realtime_factor': min(r['rtf'] for r in rep.values())}
+        (compiled if name.endswith(' compiled') else rep)[name.split(' ')[0]] = r
+    return {'profiles': rep, 'compiled': compiled, 'steps': steps, 'block_steps': block,
+            'offline_realtime_factor': min(r['rtf'] for r in compiled.values()),
+            'offline_python_loop_realtime_factor': min(r['rtf'] for r in rep.values())}
 
 
 def engines(scenario: str, repeats: int) -> Dict[str, Any]:
@@ -421,20 +430,32 @@ def markdown(res: Dict[str, Any]) -> str:
                   f'{b["repeats"]} whole calls each, taking turns.']
     lp = res.get('loop')
     if lp:
-        lines += ['', '## Offline closed loop (bench/bench_loop.py)', '',
-                  '| profile | plant us | controller us | trajectory us | total us | '
+        lines += ['', '## Offline closed loop (bench/bench_loop.py)', '']
+        if lp.get('compiled'):
+            lines += ['Compiled (`stewart_sim.offline.run_offline`: the controller\'s and the '
+                      'plant core\'s compiled steps in one call per block):', '',
+                      '| profile | trajectory us | loop us | total us | real-time factor |',
+                      '|---|---|---|---|---|']
+            for name, r in lp['compiled'].items():
+                lines.append(f'| {name} | {r["trajectory"]:.1f} | {r["loop"]:.1f} | '
+                             f'{r["total"]:.1f} | {r["rtf"]:.1f}x |')
+            lines += ['', 'Python (the same cores stepped per step from Python, '
+                      '`bench_loop.Loop`):', '']
+        lines += ['| profile | plant us | controller us | trajectory us | total us | '
                   'real-time factor |', '|---|---|---|---|---|---|']
         for name, r in lp['profiles'].items():
             lines.append(f'| {name} | {r["plant"]:.1f} | {r["controller"]:.1f} | '
                          f'{r["trajectory"]:.1f} | {r["total"]:.1f} | {r["rtf"]:.1f}x |')
-        lines += ['', f'{lp["steps"]} steps of 1 ms per profile, the two taking turns in '
+        lines += ['', f'{lp["steps"]} steps of 1 ms per profile and way, all taking turns in '
                   f'blocks of {lp["block_steps"]}; per part the median over blocks of the us '
                   'per step (the mean over all steps, with the bursts of other work on the '
                   'machine: ' + ', '.join(f'{n} {r["mean_total"]:.1f} us'
                                           for n, r in lp['profiles'].items()) + '). Plant '
                   'core: `PlantCore.step` (command check, RK4, outputs, encoders); '
                   'controller: the compiled `step_arrays` with the enhanced feedforward; '
-                  'trajectory: `Profile.sample` once per block.']
+                  'trajectory: `Profile.sample` once per block. The compiled loop computes '
+                  'the same states, currents and readings bit for bit '
+                  '(test/plant/test_offline.py).']
     bp = res.get('batched_plants_detail')
     if bp and 'threads' in bp:
         k = bp['threads']
@@ -512,6 +533,8 @@ def main() -> int:
     print('offline loop ...', flush=True)
     res['loop'] = loop(1000 if q else 5000)
     res['offline_realtime_factor'] = res['loop']['offline_realtime_factor']
+    res['offline_python_loop_realtime_factor'] = \
+        res['loop']['offline_python_loop_realtime_factor']
     print('N plants ...', flush=True)
     bp = bench_plants.measure(plant_steps=2000 if q else 20_000, rounds=2 if q else 5)
     res['batched_plants'] = bp['plant_steps_per_s']

@@ -704,6 +704,36 @@ class Controller:
         out.events = self._events(ev, t_s, pose, twist, accel, demand) if ev else ()
         return out
 
+    # -- compiled loops ---------------------------------------------------------------------
+    def kernel_arrays(self) -> Tuple[Any, ...]:
+        """Return what the compiled step works on, for a compiled loop that calls it itself.
+
+        ``(leg table, feedforward constants, configuration, s, r, m, f, encoder offsets [m],
+        has offsets, corrected-length buffer)``: the last arguments of
+        ``_compiled_step.step`` and what :meth:`step_arrays` subtracts from the measured
+        lengths first (``stewart_sim.offline``). Not for the ``exact`` feedforward (computed
+        here between the step's two phases).
+        """
+        if self._exact:
+            raise ValueError("kernel_arrays: the 'exact' feedforward has no compiled step")
+        return (self._legs_table, self._ff_constants, self._c, self._s, self._r, self._m,
+                self._f, self._encoder_offsets_m, self._has_offsets, self._corrected_m)
+
+    def step_events(self, ev: int, t_s: float, pose: Array, twist: Array,
+                    accel: Array) -> Tuple[str, ...]:
+        """Return the texts of a compiled step's event bits ``ev`` (and set them as its output's).
+
+        For a compiled loop that stopped after a step with events; raises what
+        :meth:`step_arrays` raises for that step.
+        """
+        self._out.events = self._events(ev, t_s, pose, twist, accel, None) if ev else ()
+        return self._out.events
+
+    @property
+    def last_total_a(self) -> Array:
+        """Total currents of the last step [A] (read-only; overwritten by the next step)."""
+        return self._out.total_a
+
     def step(self, t_s: float, demand: Optional[Demand],
              legs: Optional[LegMeasurement]) -> Command:
         """Compute the command of one control step.

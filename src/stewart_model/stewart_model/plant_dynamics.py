@@ -618,6 +618,27 @@ class PlantModel:
         self._rows = out[:n]
         return out[n:]
 
+    def compiled_arrays(self) -> Tuple[Array, float, int, Array, Array, Array]:
+        """Return what the compiled step works on, for a compiled loop that calls it itself.
+
+        ``(state (12,), h [s], substeps, leg table, constants, workspace)``: the arguments of
+        ``_compiled.plant_drive_step`` before the drive's own (``stewart_sim.offline``).
+        The state is advanced in place; :meth:`adopt_compiled_steps` then brings the rest of
+        the model up to date.
+        """
+        return self._x, self._h, self.config.substeps, self._legs, self._consts, self._ws
+
+    def adopt_compiled_steps(self, time_s: float, drive_out: Array, applied_a: Array) -> None:
+        """Take over the result of compiled drive steps made on :meth:`compiled_arrays`.
+
+        ``time_s`` [s] the time those steps' ``t += dt`` reached, ``drive_out`` the drive
+        step's array of the last one (its outputs, copied), ``applied_a`` its currents [A].
+        """
+        self._t = float(time_s)
+        self._currents = np.array(applied_a, dtype=float)
+        self._outputs = None
+        self._rows = drive_out[:len(OUTPUT_ROWS)].copy()
+
     def _raise(self, status: int, currents: Array, h: float) -> None:
         """Raise the error of a compiled status code (``_compiled.PLANT_*``)."""
         if status == 1:

@@ -379,6 +379,28 @@ class PlantCore:
         self._measurement = self._with_noise(readings)
         return self._measurement
 
+    # -- compiled loops ---------------------------------------------------------------------
+    def kernel_arrays(self) -> tuple:
+        """Return the arguments of ``_compiled.plant_drive_step`` after the command.
+
+        ``(state, h [s], substeps, leg table, constants, workspace, drive constants, drive
+        state)``, for a compiled loop that steps the drive itself (``stewart_sim.offline``);
+        :meth:`after_compiled_steps` then brings the core up to date.
+        """
+        return (*self.model.compiled_arrays(), self._drive, self._ds)
+
+    def after_compiled_steps(self, steps: int, drive_out: Array, time_s: float) -> None:
+        """Leave the core as ``steps`` calls of :meth:`step` would have (after a compiled loop).
+
+        ``drive_out`` is the drive step's array of the last of them, ``time_s`` [s] the
+        model's time after it. No sensor noise (a compiled loop refuses it).
+        """
+        ds = self._ds
+        self.model.adopt_compiled_steps(time_s, drive_out, ds[_drive.DS_APPLIED])
+        self.soft_limited = ds[_drive.DS_ENGAGED] != 0.0 if ds[_drive.DS_FLAGS, 1] else None
+        self.step_index += steps
+        self._measurement = self._with_noise(drive_out[len(_drive.OUT_ROWS):].copy())
+
     # -- sensors ---------------------------------------------------------------------------
     def _measure(self, first: bool = False) -> Measurement:
         # Encoders and load cells (module docstring), compiled on the outputs' one array.

@@ -1,0 +1,204 @@
+"""The offline closed loop: plant core, controller and demands stepped in compiled blocks.
+
+A lockstep simulation without transport and without messages, for studies and optimisation
+loops that need the trajectory of a run rather than its bag: the plant core
+(:class:`stewart_sim.plant_core.PlantCore`) and the controller
+(:class:`stewart_control.controller.Controller`) are the objects the engines step, and one
+compiled call advances both through a block of demands. Per step ``k`` (time ``k dt``):
+the controller's compiled step on demand ``k`` and the plant's last readings, then the
+plant's compiled drive step with the controller's total currents — exactly what a Python
+loop of ``Controller.step_arrays`` and ``PlantCore.step`` computes, bit for bit (a test),
+without ~15 us of Python per step.
+
+The loop returns to Python where Python has work: a step whose controller reports an event
+(its texts, or the error it raises, come from :meth:`Controller.step_events` and the plant
+then steps from Python), and a plant step that fails (re-run from Python, which raises the
+plant core's own error); it then goes on compiled. What it cannot run compiled it refuses
+with a clear error: sensor noise (drawn by the plant core's numpy generator) and the
+``exact`` feedforward (computed from Python between the controller's two phases). Both
+objects are left as a Python loop would leave them, so the loop and Python stepping can be
+mixed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, List, Tuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from stewart_control import _compiled_step as _cs
+from stewart_control.controller import Controller
+from stewart_model import _compiled as _mc
+
+from .plant_core import PlantCore
+
+from numba import njit
+
+__all__ = ['OfflineRun', 'run_offline']
+
+Array = NDArray[np.float64]
+_ROWS = len(_mc.OUT_ROWS)           # the outputs' rows of the drive's array; readings follow
+_READ_L, _READ_V = _ROWS, _ROWS + 1
+
+
+@njit(cache=True, nogil=True)
+def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
+           monitor_every: int, legs_tab: Array, ffc: Array, cc: Array, s: Array, r: Array,
+           m: Array, f: NDArray[np.bool_], offsets: Array, has_offsets: bool,
+           corrected: Array, x: Array, h: float, substeps: int, L: Array, pc: Array,
+           ws: Array, d: Array, ds: Array, out: Array, soft: bool, time_s: Array,
+           rec_x: Array, rec_i: Array, rec_r: Array) -> Tuple[int, int, int]:
+    """Step demands ``i0 .. i0 + n - 1``; return ``(steps done, event bits, plant status)``.
+
+    Stops after the controller step of a step with events (that step's plant step not
+    taken) or at a failed plant step (not recorded).
+    """
+    total = r[_cs.R_TOTAL]
+    for i in range(i0, i0 + n):
+        k = k0 + i - i0
+        length = out[_READ_L]
+        if has_offsets:                   # Controller._run: the encoders' zero offsets
+            for j in range(6):
+                corrected[j] = length[j] - offsets[j]
+            length = corrected
+        monitor = monitor_every > 0 and k % monitor_every == 0
+        ev = _cs.step(k * dt, P[i], V[i], A[i], length, out[_READ_V], True, True, monitor,
+                      legs_tab, ffc, cc, s, r, m, f)
+        if ev != 0:
+            return i - i0, ev, 0
+        status = _mc.plant_drive_step(x, total, h, substeps, L, pc, ws, d, ds, out, True, True,
+                                      soft)
+        if status != 0:
+            return i - i0, 0, status
+        time_s[0] += dt                   # PlantModel.advance_drive: t += dt per step
+        for j in range(12):
+            rec_x[i, j] = x[j]
+        for j in range(6):
+            rec_i[i, j] = ds[_mc.DS_APPLIED, j]
+            rec_r[i, 0, j] = out[_ROWS, j]
+            rec_r[i, 1, j] = out[_ROWS + 1, j]
+            rec_r[i, 2, j] = out[_ROWS + 2, j]
+    return n, 0, 0
+
+
+# Called through an Any: mypy types a numba dispatcher's call without its parameters.
+_run_block: Any = _block
+
+
+@dataclass(frozen=True)
+class OfflineRun:
+    """What an offline run recorded, one row per step (``N`` steps).
+
+    Attributes
+    ----------
+    time_s : ndarray (N,)
+        Time at the end of each step [s].
+    state : ndarray (N, 12)
+        The plant's true state after each step: pose (x, y, z [m], roll, pitch, yaw [rad]),
+        twist (linear [m/s], angular [rad/s], world frame).
+    applied_a : ndarray (N, 6)
+        Currents the drive applied over each step [A] (after its soft limits).
+    readings : ndarray (N, 3, 6)
+        The sensors after each step: length [m], velocity [m/s], load cell force [N].
+    events : list of (int, tuple of str)
+        The controller's events: step index and texts.
+    """
+
+    time_s: Array
+    state: Array
+    applied_a: Array
+    readings: Array
+    events: List[Tuple[int, Tuple[str, ...]]]
+
+
+def run_offline(plant: PlantCore, controller: Controller, pose: Array, twist: Array,
+                accel: Array, monitor_every: int = 0) -> OfflineRun:
+    """Run the closed loop over the demands, compiled: one row of each per 1 step.
+
+    Parameters
+    ----------
+    plant : PlantCore
+        Stepped from its current state (step index ``k0``: the first demand is for time
+        ``k0 dt``); no sensor noise.
+    controller : Controller
+        Any feedforward model but ``exact``.
+    pose, twist, accel : ndarray (N, 6)
+        Demands per step [m, rad], [m/s, rad/s], [m/s^2, rad/s^2] (e.g. one
+        ``Profile.sample`` of the block's times).
+    monitor_every : int
+        The controller computes its estimate's condition number every this many steps
+        (``step % monitor_every == 0``; 0: never), as ``step_arrays(monitor=...)``.
+
+    Returns
+    -------
+    OfflineRun
+
+    Raises
+    ------
+    ValueError
+        Demands of the wrong shape, sensor noise, the ``exact`` feedforward, a rejected
+        command (the plant core's message).
+    """
+    P, V, A = (np.ascontiguousarray(a, dtype=float) for a in (pose, twist, accel))
+    if P.ndim != 2 or P.shape[1] != 6 or V.shape != P.shape or A.shape != P.shape:
+        raise ValueError(f'run_offline: pose, twist, accel must be (N, 6) arrays of one N, got '
+                         f'{P.shape}, {V.shape}, {A.shape}')
+    if int(monitor_every) != monitor_every or monitor_every < 0:
+        raise ValueError(f'run_offline: monitor_every must be an int >= 0, got '
+                         f'{monitor_every!r}')
+    noise = plant.sensor
+    if noise.length_noise_m or noise.velocity_noise_m_s or noise.force_noise_n:
+        raise ValueError('run_offline: sensor noise is drawn by the plant core in Python; '
+                         'step PlantCore.step (or an engine) for a noisy run')
+    if controller.config.feedforward_model == 'exact':
+        raise ValueError("run_offline: the 'exact' feedforward is computed in Python between "
+                         'the controller phases; step Controller.step_arrays for it')
+    n = P.shape[0]
+    k_arrays = controller.kernel_arrays()
+    p_arrays = plant.kernel_arrays()
+    model = plant.model
+    out = np.empty((_mc.DRIVE_OUT_ROWS, 6))
+    meas = plant.measurement
+    out[_ROWS], out[_ROWS + 1], out[_ROWS + 2] = meas.length_m, meas.velocity_m_s, meas.force_n
+    rec_x, rec_i, rec_r = np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 3, 6))
+    time_s = np.empty(n)
+    events: List[Tuple[int, Tuple[str, ...]]] = []
+    soft = plant.safety.soft_limits.enabled
+    dt = plant.dt_s
+    t_model = np.array([model.current_time_s])
+    i = 0
+    while i < n:
+        k0 = plant.step_index
+        done, ev, status = _run_block(i, n - i, k0, dt, P, V, A, int(monitor_every), *k_arrays,
+                                  *p_arrays, out, soft, t_model, rec_x, rec_i, rec_r)
+        _sync(plant, out, done, t_model, time_s, i, dt)
+        i += done
+        if i == n:
+            break
+        k = plant.step_index
+        if ev:          # the events' texts (or error) in Python, this step's plant step too
+            texts = controller.step_events(ev, k * dt, P[i], V[i], A[i])
+            events.append((i, texts))
+        m = plant.step(controller.last_total_a)   # raises the plant core's error if it fails
+        out[_ROWS], out[_ROWS + 1], out[_ROWS + 2] = m.length_m, m.velocity_m_s, m.force_n
+        rec_x[i] = model.state_vector
+        rec_i[i] = plant.applied_currents_a
+        rec_r[i] = (m.length_m, m.velocity_m_s, m.force_n)
+        time_s[i] = model.current_time_s
+        t_model[0] = model.current_time_s
+        i += 1
+    return OfflineRun(time_s=time_s, state=rec_x, applied_a=rec_i, readings=rec_r,
+                      events=events)
+
+
+def _sync(plant: PlantCore, out: Array, done: int, t_model: Array, time_s: Array, i: int,
+          dt: float) -> None:
+    """Leave the plant core as ``done`` calls of ``PlantCore.step`` would have."""
+    if done == 0:
+        return
+    t = plant.model.current_time_s
+    for j in range(done):                 # the times the model's own t += dt gives
+        t += dt
+        time_s[i + j] = t
+    plant.after_compiled_steps(done, out, float(t_model[0]))
