@@ -379,7 +379,7 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
     # ---- pose estimate: forward kinematics of the measured lengths, warm-started
     if s[S_LEGS] != 0.0 and have_legs and fresh:
         P, J, it, residual, code = _mc._fk_newton(
-            r[R_LEGS_L], r[R_EST].copy(), legs_tab, ffc[0], c[C_FK_TOL], int(c[C_FK_MAXIT]),
+            r[R_LEGS_L], r[R_EST], legs_tab, ffc[0], c[C_FK_TOL], int(c[C_FK_MAXIT]),
             c[C_FK_STEP_M], c[C_FK_STEP_RAD])
         finite = True
         for i in range(6):

@@ -1215,17 +1215,41 @@ def _jacobian_and_lengths(P: Array, legs: Array, zh: float) -> Tuple[Array, Arra
 
 
 @njit(**_JIT)
-def _fk_newton(L: Array, P: Array, legs: Array, zh: float, tol_m: float, max_iterations: int,
+def _max_abs(x: Array, lo: int, hi: int) -> float:
+    """``np.max(np.abs(x[lo:hi]))``: the largest magnitude, NaN if any entry is NaN."""
+    m = abs(x[lo])
+    if m != m:
+        return m
+    for i in range(lo + 1, hi):
+        v = abs(x[i])
+        if v != v:
+            return v
+        if v > m:
+            m = v
+    return m
+
+
+@njit(**_JIT)
+def _fk_newton(L: Array, P0: Array, legs: Array, zh: float, tol_m: float, max_iterations: int,
                max_step_m: float, max_step_rad: float
                ) -> Tuple[Array, Array, int, float, int]:
     """Run the Newton-Raphson of ``forward_kinematics._forward_one``.
 
     Returns ``(pose, J, iterations, residual, status)``; the same step limiting,
-    backtracking and stall detection.
+    backtracking and stall detection. Every intermediate lives in two scratch arrays
+    allocated once per call (the operations those of the array expressions they replace,
+    in the same order: the same numbers).
     """
-    J, lb = _jacobian_and_lengths(P, legs, zh)
-    f = lb - L
-    res = np.max(np.abs(f))
+    vec = np.empty((7, 6))
+    mat = np.empty((3, 6, 6))
+    P, f, step, trial, lt, f_try, piv = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6]
+    J, Jp, Jt = mat[0], mat[1], mat[2]
+    for i in range(6):
+        P[i] = P0[i]
+    _jacobian_lengths_into(P, legs, zh, J, lt)
+    for i in range(6):
+        f[i] = lt[i] - L[i]
+    res = _max_abs(f, 0, 6)
     residual, it_done, code = res, 0, _FK_OK
     if res > tol_m:
         converged_or_stopped = False
@@ -1233,33 +1257,42 @@ def _fk_newton(L: Array, P: Array, legs: Array, zh: float, tol_m: float, max_ite
             # J in pose-rate coordinates: J[:, 3:] E(rpy), E = [Rz Ry e_x, Rz e_y, e_z]
             cb, cg = math.cos(P[4]), math.cos(P[5])
             sb, sg = math.sin(P[4]), math.sin(P[5])
-            Jp = J.copy()
             for i in range(6):
                 a, b, c = J[i, 3], J[i, 4], J[i, 5]
+                Jp[i, 0], Jp[i, 1], Jp[i, 2] = J[i, 0], J[i, 1], J[i, 2]
                 Jp[i, 3] = a * (cg * cb) + b * (sg * cb) + c * -sb
                 Jp[i, 4] = a * -sg + b * cg
                 Jp[i, 5] = c
-            step, ok = _solve6(Jp, -f)
-            if not ok:
+                step[i] = -f[i]
+            if not _lu6(Jp, piv):
                 code = _FK_SINGULAR
                 converged_or_stopped = True
                 break
-            scale = min(1.0, min(max_step_m / max(np.max(np.abs(step[:3])), 1e-300),
-                                 max_step_rad / max(np.max(np.abs(step[3:])), 1e-300)))
-            step = step * scale
-            trial = P + step
-            Jt, lt = _jacobian_and_lengths(trial, legs, zh)
-            f_try = lt - L
-            res_try = np.max(np.abs(f_try))
+            _lu_solve6(Jp, piv, step)
+            scale = min(1.0, min(max_step_m / max(_max_abs(step, 0, 3), 1e-300),
+                                 max_step_rad / max(_max_abs(step, 3, 6), 1e-300)))
+            for i in range(6):
+                step[i] = step[i] * scale
+                trial[i] = P[i] + step[i]
+            _jacobian_lengths_into(trial, legs, zh, Jt, lt)
+            for i in range(6):
+                f_try[i] = lt[i] - L[i]
+            res_try = _max_abs(f_try, 0, 6)
             for _ in range(8):
                 if res_try < res or not res_try > tol_m:
                     break
-                step = step * 0.5
-                trial = P + step
-                Jt, lt = _jacobian_and_lengths(trial, legs, zh)
-                f_try = lt - L
-                res_try = np.max(np.abs(f_try))
-            P, J, it_done, residual = trial, Jt, it, res_try
+                for i in range(6):
+                    step[i] = step[i] * 0.5
+                    trial[i] = P[i] + step[i]
+                _jacobian_lengths_into(trial, legs, zh, Jt, lt)
+                for i in range(6):
+                    f_try[i] = lt[i] - L[i]
+                res_try = _max_abs(f_try, 0, 6)
+            for i in range(6):                      # P, J = trial, Jt
+                P[i] = trial[i]
+                for j in range(6):
+                    J[i, j] = Jt[i, j]
+            it_done, residual = it, res_try
             if res_try <= tol_m:
                 converged_or_stopped = True
                 break
@@ -1267,7 +1300,9 @@ def _fk_newton(L: Array, P: Array, legs: Array, zh: float, tol_m: float, max_ite
                 code = _FK_NOT_CONVERGED
                 converged_or_stopped = True
                 break
-            f, res = f_try, res_try
+            for i in range(6):
+                f[i] = f_try[i]
+            res = res_try
         if not converged_or_stopped:
             code = _FK_NOT_CONVERGED
     return P, J, it_done, residual, code
