@@ -18,8 +18,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from support.dynamics_fixtures import as_built_spec
 from stewart_model import _compiled, _threads, build_platform, default_params, feedforward
-from stewart_model.asbuilt import ToleranceSpec, draw_as_built
+from stewart_model.asbuilt import draw_as_built
 from stewart_model.errors import (ConvergenceError, InvalidInputError, ParameterError,
                                   SingularConfigurationError)
 from stewart_model.plant_dynamics import PlantBatch, PlantConfig, PlantModel
@@ -229,9 +230,7 @@ def test_a_chunks_exception_is_raised_after_every_started_chunk_finished(workers
 
 # ---------------------------------------------------------------------------- N plants
 
-SPEC = ToleranceSpec(base_joint_mm=3.0, top_joint_mm=(2.0, 2.0, 4.0), payload_com_mm=10.0,
-                     joint_friction_percent=20.0, screw_friction_percent=20.0,
-                     leg_mass_percent=5.0, encoder_offset_mm=2.0)
+SPEC = as_built_spec()
 
 
 @pytest.fixture(scope='module')

@@ -11,15 +11,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from support.dynamics_fixtures import make_platform, roll_demand
+from support.dynamics_fixtures import as_built_spec, make_platform, roll_demand
 from stewart_model import build_platform, default_params
-from stewart_model.asbuilt import ToleranceSpec, draw_as_built
+from stewart_model.asbuilt import draw_as_built
 from stewart_model.errors import InvalidInputError, ParameterError
 from stewart_model.plant_dynamics import PlantBatch, PlantConfig, PlantModel
 
-SPEC = ToleranceSpec(base_joint_mm=3.0, top_joint_mm=(2.0, 2.0, 4.0), payload_com_mm=10.0,
-                     joint_friction_percent=20.0, screw_friction_percent=20.0,
-                     leg_mass_percent=5.0, encoder_offset_mm=2.0)
+SPEC = as_built_spec()
 
 
 @pytest.fixture(scope='module')

@@ -39,6 +39,14 @@ PARAMS_DICT = {
 }
 
 
+def as_built_spec():
+    """Tolerances of the as-built draws the batch tests step (each plant its own platform)."""
+    from stewart_model.asbuilt import ToleranceSpec
+    return ToleranceSpec(base_joint_mm=3.0, top_joint_mm=(2.0, 2.0, 4.0), payload_com_mm=10.0,
+                         joint_friction_percent=20.0, screw_friction_percent=20.0,
+                         leg_mass_percent=5.0, encoder_offset_mm=2.0)
+
+
 def make_platform(**overrides):
     """Platform from the default file (or PARAMS_DICT), with dotted-path overrides.
 
