@@ -264,3 +264,13 @@ def test_rejected_command_changes_nothing_and_says_why() -> None:
     after = (core.model.state_vector, core.applied_currents_a, core.step_index)
     assert before[0].tobytes() == after[0].tobytes() and before[2] == after[2]
     np.testing.assert_array_equal(before[1], after[1])
+
+
+def test_a_replaced_safety_configuration_reaches_the_compiled_drive() -> None:
+    """The node replaces ``safety`` at run time (a parameter): the compiled step follows."""
+    core = make_core()
+    core.step(np.full(6, 0.5 * LIMIT_A))
+    core.safety = SafetyConfig(max_command_current_a=0.25 * LIMIT_A)
+    with pytest.raises(ValueError, match='beyond the accepted'):
+        core.step(np.full(6, 0.5 * LIMIT_A))
+    assert core.step_index == 1 and core.safe_limit_a == 0.25 * LIMIT_A

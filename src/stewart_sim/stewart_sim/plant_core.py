@@ -198,8 +198,8 @@ class PlantCore:
         self.platform = platform
         self.dt_s = float(dt_s)
         self.sensor = sensor or SensorConfig()
-        self.safety = safety or SafetyConfig()
-        if self.safety.safe_action not in SAFE_ACTIONS:
+        self._safety = safety or SafetyConfig()
+        if self._safety.safe_action not in SAFE_ACTIONS:
             raise ValueError(f"safe_action '{self.safety.safe_action}' is not one of "
                              f"{', '.join(SAFE_ACTIONS)}")
         self.model = PlantModel(platform, config=PlantConfig(dt_s=self.dt_s, substeps=substeps))
@@ -207,24 +207,13 @@ class PlantCore:
         self._length_quantum_m = (a.screw_lead_m / self.sensor.encoder_counts_per_rev
                                   if self.sensor.encoder_counts_per_rev > 0 else 0.0)
         self.step_index = 0
-        self._current_limit_a = float(self.safety.current_limit_a or a.current_limit_a)
         #: Legs the drive's soft limits changed in the last step (None: none).
         self.soft_limited: Array | None = None
-        # The drive's constants and state for the compiled step (plant_drive_step): one call
-        # per step checks the command, hands back, applies the soft limits, integrates and
-        # reads the sensors.
-        soft = self.safety.soft_limits
-        drive = np.zeros(_drive.DRIVE_CONSTANTS)
-        drive[_drive.DRIVE_MAX_COMMAND] = self.safety.max_command_current_a
-        drive[_drive.DRIVE_SLEW_STEP] = self.safety.hold_slew_a_per_s * self.dt_s
-        drive[_drive.DRIVE_S_MIN] = platform.min_length_m + soft.margin_m
-        drive[_drive.DRIVE_S_MAX] = platform.max_length_m - soft.margin_m
-        drive[_drive.DRIVE_A2] = 2.0 * soft.braking_m_s2
-        drive[_drive.DRIVE_KV] = soft.velocity_gain_a_s_per_m
-        drive[_drive.DRIVE_KP] = soft.position_gain_a_per_m
-        drive[_drive.DRIVE_QUANTUM] = self._length_quantum_m
-        drive[_drive.DRIVE_DT] = self.dt_s
-        self._drive = drive
+        # The drive's constants (from the safety configuration: see the ``safety`` setter)
+        # and state for the compiled step (plant_drive_step): one call per step checks the
+        # command, hands back, applies the soft limits, integrates and reads the sensors.
+        self._drive = np.zeros(_drive.DRIVE_CONSTANTS)
+        self.safety = self._safety
         self._ds = np.zeros((_drive.DRIVE_ROWS, 6))
         # Encoder zero offsets of this (as-built) plant: measured = true + offset [m].
         self._ds[_drive.DS_OFFSETS] = platform.encoder_offsets_m
@@ -232,6 +221,28 @@ class PlantCore:
         self._last_counts = self._ds[_drive.DS_COUNTS]   # the encoders' counts (in place)
         self._applied_a = self._ds[_drive.DS_APPLIED]    # currents of the last step [A]
         self.reset(initial_pose)
+
+    @property
+    def safety(self) -> SafetyConfig:
+        """Command validation, safe action and the drive's limits (may be replaced)."""
+        return self._safety
+
+    @safety.setter
+    def safety(self, safety: SafetyConfig) -> None:
+        # The compiled drive step reads these constants: packed again on every change.
+        self._safety = safety
+        self._current_limit_a = float(safety.current_limit_a
+                                      or self.platform.params.actuator.current_limit_a)
+        soft, d = safety.soft_limits, self._drive
+        d[_drive.DRIVE_MAX_COMMAND] = safety.max_command_current_a
+        d[_drive.DRIVE_SLEW_STEP] = safety.hold_slew_a_per_s * self.dt_s
+        d[_drive.DRIVE_S_MIN] = self.platform.min_length_m + soft.margin_m
+        d[_drive.DRIVE_S_MAX] = self.platform.max_length_m - soft.margin_m
+        d[_drive.DRIVE_A2] = 2.0 * soft.braking_m_s2
+        d[_drive.DRIVE_KV] = soft.velocity_gain_a_s_per_m
+        d[_drive.DRIVE_KP] = soft.position_gain_a_per_m
+        d[_drive.DRIVE_QUANTUM] = self._length_quantum_m
+        d[_drive.DRIVE_DT] = self.dt_s
 
     # -- state -----------------------------------------------------------------------------
     def reset(self, pose: ArrayLike = (0.0,) * 6) -> None:
