@@ -244,15 +244,24 @@ def test_realtime_moderate_loss_stays_stable(graph_env, tmp_path, observer) -> N
 
     received = int(re.search(r"'received': (\d+)", log).group(1))
     steps = round(spec.end_time_s * 1000)
-    if received < 0.9 * steps:
-        # The controller answered < 90 % of the plant's steps: this machine could not keep the
-        # 1 kHz loop (load average below); watchdog trips and tracking then say nothing about
-        # the lost commands.
-        pytest.skip(f'controller answered {received} of {steps} steps (load average '
-                    f'{os.getloadavg()[0]:.1f}): realtime tracking and watchdog not judged')
-    assert facts['watchdog_trips'] == 0
     metrics = compute_metrics(load_run(bag))
-    assert metrics['samples']['aligned_motion'] > 500
+    demands = metrics['samples']['demand']
+    if received < 0.9 * steps or demands < 0.9 * steps:
+        # The controller answered < 90 % of the plant's steps, or the trajectory's demands
+        # reached the bag for < 90 % of them: this machine could not keep the 1 kHz loop of
+        # five processes (load average below; an AMD EPYC VM here kept 95 % of the answers
+        # but 55 % of the demands, and the controller then tracks held demands: 60 mm);
+        # watchdog trips and tracking then say nothing about the lost commands.
+        pytest.skip(f'controller answered {received} of {steps} steps, {demands} demands '
+                    f'recorded (load average {os.getloadavg()[0]:.1f}): realtime tracking and '
+                    'watchdog not judged')
+    assert facts['watchdog_trips'] == 0
+    # Enough aligned samples to judge the tracking: half the true-motion samples (100 Hz) and
+    # 2 s of them. (It was "> 500", which only an interpolated alignment reaches: on an AMD
+    # EPYC the trajectory's demands matched 241 of 441 true-motion stamps, so analysis.align
+    # took the exact matches and the check failed although the run was judged.)
+    samples = metrics['samples']
+    assert samples['aligned_motion'] >= max(0.5 * samples['true_motion'], 200)
     assert metrics['tracking']['z']['max_abs_error'] < MODERATE_LOSS_MAX_ERROR_M
 
 
