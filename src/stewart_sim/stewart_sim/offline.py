@@ -48,7 +48,7 @@ def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
            m: Array, f: NDArray[np.bool_], offsets: Array, has_offsets: bool,
            corrected: Array, x: Array, h: float, substeps: int, L: Array, pc: Array,
            ws: Array, d: Array, ds: Array, out: Array, soft: bool, time_s: Array,
-           rec_x: Array, rec_i: Array, rec_r: Array) -> Tuple[int, int, int]:
+           rec_t: Array, rec_x: Array, rec_i: Array, rec_r: Array) -> Tuple[int, int, int]:
     """Step demands ``i0 .. i0 + n - 1``; return ``(steps done, event bits, plant status)``.
 
     Stops after the controller step of a step with events (that step's plant step not
@@ -72,6 +72,7 @@ def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
         if status != 0:
             return i - i0, 0, status
         time_s[0] += dt                   # PlantModel.advance_drive: t += dt per step
+        rec_t[i] = time_s[0]
         for j in range(12):
             rec_x[i, j] = x[j]
         for j in range(6):
@@ -114,7 +115,7 @@ class OfflineRun:
 
 def run_offline(plant: PlantCore, controller: Controller, pose: Array, twist: Array,
                 accel: Array, monitor_every: int = 0) -> OfflineRun:
-    """Run the closed loop over the demands, compiled: one row of each per 1 step.
+    """Run the closed loop over the demands, compiled: one recorded row per step.
 
     Parameters
     ----------
@@ -171,8 +172,9 @@ def run_offline(plant: PlantCore, controller: Controller, pose: Array, twist: Ar
     while i < n:
         k0 = plant.step_index
         done, ev, status = _run_block(i, n - i, k0, dt, P, V, A, int(monitor_every), *k_arrays,
-                                  *p_arrays, out, soft, t_model, rec_x, rec_i, rec_r)
-        _sync(plant, out, done, t_model, time_s, i, dt)
+                                  *p_arrays, out, soft, t_model, time_s, rec_x, rec_i, rec_r)
+        if done:                  # leave the core as that many PlantCore.step calls would
+            plant.after_compiled_steps(done, out, float(t_model[0]))
         i += done
         if i == n:
             break
@@ -190,15 +192,3 @@ def run_offline(plant: PlantCore, controller: Controller, pose: Array, twist: Ar
         i += 1
     return OfflineRun(time_s=time_s, state=rec_x, applied_a=rec_i, readings=rec_r,
                       events=events)
-
-
-def _sync(plant: PlantCore, out: Array, done: int, t_model: Array, time_s: Array, i: int,
-          dt: float) -> None:
-    """Leave the plant core as ``done`` calls of ``PlantCore.step`` would have."""
-    if done == 0:
-        return
-    t = plant.model.current_time_s
-    for j in range(done):                 # the times the model's own t += dt gives
-        t += dt
-        time_s[i + j] = t
-    plant.after_compiled_steps(done, out, float(t_model[0]))
