@@ -5,6 +5,8 @@ report), rejection, realtime watchdog, reset, markers.
 """
 from __future__ import annotations
 
+import re
+
 import subprocess
 
 import numpy as np
@@ -62,9 +64,11 @@ class Probe(Node):
         self.pub = self.create_publisher(ActuatorCurrents, TOPIC_CURRENTS, QOS_STREAM)
         self.reset = self.create_client(ResetPlant, SERVICE_RESET_PLANT)
 
-    def send(self, step: int, currents: list[float] | None = None) -> None:
+    def send(self, step: int, currents: list[float] | None = None,
+             stamp_ns: int = 0) -> None:
         msg = ActuatorCurrents()
         msg.step = step
+        msg.header.stamp = convert.stamp_from_ns(stamp_ns)
         msg.total_a = list(static_currents() if currents is None else currents)
         self.pub.publish(msg)
 
@@ -230,6 +234,29 @@ def test_realtime_watchdog_enters_safe_state_and_recovers(harness) -> None:
     assert np.max(np.abs(held[:3])) < 5e-3  # the hold action keeps the platform in place
     # A fresh valid command ends the safe state.
     probe.send(plant.core.step_index)
+    assert harness.spin_until(lambda: not plant._safe)
+
+
+def test_realtime_late_commands_keep_the_safe_state_and_say_why(harness) -> None:
+    """A command answering a LegState older than the watchdog is not fresh, and is named."""
+    plant = make_plant(harness, timing_mode='realtime', watchdog_timeout_s=0.2, rate_hz=200.0)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    probe.send(0)
+    assert harness.spin_until(lambda: plant._safe, timeout_s=5.0)
+    assert harness.spin_until(lambda: plant.io.stamp_ns > int(0.6e9), timeout_s=5.0)
+    for k in (1, 2, 3):                 # answers to a LegState 0.5 s old: late, each one
+        probe.send(k, stamp_ns=plant.io.stamp_ns - int(0.5e9))
+        harness.spin_for(0.05)
+    assert harness.spin_until(lambda: plant.late_commands >= 3)
+    assert plant._safe and plant.io.watchdog_trips == 1
+    assert plant.reporter.counters['late_commands'] == plant.late_commands
+    assert harness.spin_until(lambda: any('not fresh, the safe state holds' in s.message
+                                          for s in probe.status), timeout_s=5.0)
+    late = next(s.message for s in probe.status if 'not fresh' in s.message)
+    assert re.search(r'LegState 0\.[45]\d\d s old \(> watchdog_timeout_s 0\.2 s\)', late), late
+    # One answering the newest LegState is fresh: the safe state ends.
+    probe.send(4, stamp_ns=probe.last_stamp_ns())
     assert harness.spin_until(lambda: not plant._safe)
 
 

@@ -13,7 +13,18 @@
   constructor that fails because the context went down is a stop, not a fault; a half-built
   node's ``destroy_node`` still runs, so a recorder closes the bag it opened);
 * the Jazzy idiom otherwise: ``rclpy.init()``, spin, ``destroy_node()``, ``try_shutdown()``;
-* ``STEWART_PROFILE_DIR=DIR`` runs the spin under cProfile and writes ``DIR/<name>.prof``.
+* ``STEWART_PROFILE_DIR=DIR`` runs the spin under cProfile and writes ``DIR/<name>.prof``;
+* what the constructor built (imports, numba dispatchers, the models: ~146k objects) is
+  collected once and frozen out of the garbage collector before the spin
+  (:func:`freeze_startup_objects`).
+
+Why the freeze: CPython's full (generation 2) collection scans every tracked object while it
+holds the GIL. In a node process that is 50-58 ms on a quiet machine here, and the first one
+falls due within about a second of the spin (a node is constructed with generation 2 nearly
+full); on two loaded CPUs it took over 0.1 s. A realtime stepping thread then waits for the GIL
+that long: the restarted plant's LegState stream stopped for more than the controller's 0.1 s
+(a fault test saw it in 2 of 6 runs under load). After the freeze a full collection scans only
+what was allocated since (microseconds for the steady state of a 1 kHz loop).
 
 Executor: rclpy 7.1's C++ ``rclpy.experimental.EventsExecutor`` by default (``events``): it
 dispatches a callback in a fraction of the Python ``SingleThreadedExecutor``'s ~75 µs, which
@@ -25,6 +36,7 @@ future that the context's shutdown completes.
 """
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from typing import Callable, Sequence
@@ -36,8 +48,8 @@ from rclpy.node import Node
 
 from stewart_model.errors import StewartError
 
-__all__ = ['spin', 'run_node', 'log_to', 'executor_kind', 'EXECUTORS', 'CONFIGURATION_ERRORS',
-           'EXIT_OK', 'EXIT_BAD_CONFIGURATION']
+__all__ = ['spin', 'run_node', 'log_to', 'executor_kind', 'freeze_startup_objects', 'EXECUTORS',
+           'CONFIGURATION_ERRORS', 'EXIT_OK', 'EXIT_BAD_CONFIGURATION']
 
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
@@ -67,6 +79,18 @@ def executor_kind() -> str:
     if kind not in EXECUTORS:
         raise ValueError(f'STEWART_EXECUTOR={kind!r}: valid: {", ".join(EXECUTORS)}')
     return kind
+
+
+def freeze_startup_objects() -> int:
+    """Collect what start-up left, then freeze the survivors out of later collections.
+
+    Frozen objects are never scanned again (``gc.freeze``), so no later collection pauses
+    every thread of the process for the start-up heap (see the module docstring). They are
+    still freed by reference counting. Returns how many objects were frozen.
+    """
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 def spin(node: Node) -> None:
@@ -123,6 +147,7 @@ def run_node(factory: Callable[[], Node], name: str,
             rclpy.try_shutdown()
             return EXIT_BAD_CONFIGURATION
         raise
+    freeze_startup_objects()
     profile_dir = os.environ.get('STEWART_PROFILE_DIR')
     try:
         if profile_dir:

@@ -472,6 +472,12 @@ class PlantNode(Node):
                     # ROS: a hand-made command is judged by its arrival alone.)
                     self.late_commands += 1
                     self.reporter.counters['late_commands'] = self.late_commands
+                    if self._safe:
+                        # Say why the safe state holds although commands arrive (once per
+                        # safe-state episode; while running they are only counted).
+                        self.io.event('late', f'command answers a LegState {age_s:.3f} s old '
+                                      f'(> watchdog_timeout_s {self.cfg.watchdog_timeout_s:g} '
+                                      's): not fresh, the safe state holds', 'warn')
                     return
                 self._latest_cmd, self._last_cmd_wall = cmd.total_a, time.monotonic()
                 if not thread.is_alive() and self._running:
