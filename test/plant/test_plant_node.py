@@ -380,3 +380,24 @@ def test_installed_plant_exits_with_a_message_on_bad_parameters(graph_env, tmp_p
     assert "plant: invalid configuration: parameter safe_action: 'brake' is not valid; valid: " \
         "one of 'hold', 'zero'" in proc.log_tail()
     assert 'Traceback' not in proc.log_tail()
+
+
+def test_a_command_after_the_stepping_thread_ended_does_not_restart_it(harness) -> None:
+    """A command after the realtime thread ended does not start it a second time.
+
+    As while the context shuts down: it raised, and the executor logged a FATAL callback
+    exception.
+    """
+    plant = make_plant(harness, timing_mode='realtime', watchdog_timeout_s=5.0, rate_hz=200.0)
+    probe = harness.add(Probe(harness.context))
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0)
+    probe.send(0)
+    assert harness.spin_until(lambda: plant.core.step_index > 5, timeout_s=5.0)
+    plant._running = False                  # the loop's exit when the context goes down
+    plant._thread.join(timeout=5.0)
+    assert not plant._thread.is_alive()
+    plant._running = True                   # the callback still runs once more
+    n = plant.io.rejected
+    probe.send(1)
+    harness.spin_for(0.3)                    # raised out of spin_once before the fix
+    assert plant.io.rejected == n and not plant._thread.is_alive()

@@ -1,8 +1,14 @@
-"""The one node ``main()`` (stewart_ros.node.run_node), run as users run it: in a process."""
+"""The one node ``main()`` and the one publish helper of the nodes.
+
+``stewart_ros.node.run_node`` is run as users run it (in a process);
+``stewart_ros.lockstep.publish_outputs`` on a private context.
+"""
 from __future__ import annotations
 
 import subprocess
 import sys
+
+import pytest
 
 PROBE = '''
 import gc, rclpy
@@ -38,3 +44,36 @@ def test_run_node_freezes_the_start_up_heap_before_it_spins(graph_env) -> None:
     # scans in the spin is a small remainder.
     assert frozen > 20_000
     assert scanned < frozen / 10
+
+
+def test_publish_outputs_counts_while_up_and_stops_quietly_on_a_dead_context() -> None:
+    """Publishing on a context that SIGINT shut down ends quietly (no FATAL per Ctrl-C)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from stewart_ros.lockstep import publish_outputs
+    from stewart_ros.wire import encode_clock
+
+    class Counter:
+        def __init__(self) -> None:
+            self.counts: dict[str, int] = {}
+
+        def count(self, topic: str) -> None:
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    context = Context()
+    rclpy.init(context=context)
+    node = Node('publish_probe', context=context)
+    pubs = {'/clock': node.create_publisher(Clock, '/clock', 10)}
+    counter = Counter()
+    data = encode_clock(1_000_000)
+    assert publish_outputs(context, pubs, [('/clock', data), ('/clock', data)], counter)
+    assert counter.counts == {'/clock': 2}
+    with pytest.raises(KeyError):                  # a wrong topic is still an error
+        publish_outputs(context, pubs, [('/nope', data)], counter)
+    rclpy.try_shutdown(context=context)
+    assert not publish_outputs(context, pubs, [('/clock', data)], counter)
+    assert counter.counts == {'/clock': 2}
+    node.destroy_node()

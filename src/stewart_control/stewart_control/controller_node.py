@@ -57,7 +57,7 @@ from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import ParameterError
 from stewart_model.geometry import Platform
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  conflict_grace_s, parse_subscriber_counts)
+                                  conflict_grace_s, parse_subscriber_counts, publish_outputs)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import (Param, declare_parameters, resolve_parameters, validate_changes,
                                 validate_value)
@@ -281,9 +281,7 @@ class ControllerNode(Node):
         log_to(self.get_logger(), level, text)
 
     def _publish(self, outputs: List[Tuple[str, bytes]]) -> None:
-        for topic, data in outputs:
-            self._pubs[topic].publish(data)
-            self.reporter.count(topic)
+        publish_outputs(self.context, self._pubs, outputs, self.reporter)
 
     def _check_conflicts(self) -> None:
         if self.reporter.state == LockstepReport.STATE_FAILED:

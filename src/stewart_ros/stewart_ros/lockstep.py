@@ -37,9 +37,10 @@ connected.
 from __future__ import annotations
 
 import time
-from typing import Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
@@ -50,6 +51,7 @@ from . import convert
 from .topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
 
 __all__ = ['parse_subscriber_counts', 'StartGate', 'LockstepReporter', 'ConflictWatch',
+           'publish_outputs',
            'REPORT_PERIOD_S']
 
 REPORT_PERIOD_S = 0.5    # wall-clock period of the reports and of the stall check
@@ -131,6 +133,28 @@ class StartGate:
         return False
 
 
+def publish_outputs(context: Context, publishers: Mapping[str, Any],
+                    outputs: Iterable[tuple[str, bytes]],
+                    reporter: 'LockstepReporter | None' = None) -> bool:
+    """Publish ``(topic, CDR bytes)`` pairs on ``publishers[topic]``, counted by ``reporter``.
+
+    Returns False, without raising, once ``context`` is shutting down: SIGINT/SIGTERM may
+    invalidate the publishers while a timer or subscription callback publishes, and the
+    executor would log that as a FATAL callback exception on every Ctrl-C. While the context
+    is up a failure is raised as before.
+    """
+    for topic, data in outputs:
+        try:
+            publishers[topic].publish(data)
+        except Exception:  # noqa: BLE001 - RCLError / InvalidHandle on the dying context
+            if context.ok():
+                raise
+            return False
+        if reporter is not None:
+            reporter.count(topic)
+    return True
+
+
 class LockstepReporter:
     """Stall detection and message counts of one lockstep node (module docstring).
 
@@ -198,7 +222,11 @@ class LockstepReporter:
         msg.counters = names
         msg.counter_values = [int(self.counters[n]) for n in names]
         msg.message = self.message
-        self._pub.publish(msg)
+        try:
+            self._pub.publish(msg)
+        except Exception:  # noqa: BLE001 - a timer firing while SIGINT tears the context down
+            if self._node.context.ok():
+                raise
 
     def _on_timer(self) -> None:
         now = time.monotonic()
@@ -252,7 +280,12 @@ class ConflictWatch:
             return self.found
         now = time.monotonic() if now_s is None else now_s
         for topic, allowed in self.limits.items():
-            infos = self._node.get_publishers_info_by_topic(topic)
+            try:
+                infos = self._node.get_publishers_info_by_topic(topic)
+            except Exception:  # noqa: BLE001 - the graph is gone with the context (shutdown)
+                if self._node.context.ok():
+                    raise
+                return ''
             if len(infos) <= allowed:
                 self._excess_since.pop(topic, None)
                 continue

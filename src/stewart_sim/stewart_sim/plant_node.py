@@ -58,7 +58,7 @@ from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import StewartError
 from stewart_ros import wire
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  conflict_grace_s, parse_subscriber_counts)
+                                  conflict_grace_s, parse_subscriber_counts, publish_outputs)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters, validate_changes
 from stewart_ros.topics import (QOS_PROGRESS, QOS_STREAM_REALTIME_READER, SERVICE_RESET_PLANT,
@@ -305,9 +305,7 @@ class PlantNode(Node):
         log_to(self.get_logger(), level, text)
 
     def _publish(self, outputs: list[tuple[str, bytes]]) -> None:
-        for topic, data in outputs:
-            self._pubs[topic].publish(data)
-            self.reporter.count(topic)
+        publish_outputs(self.context, self._pubs, outputs, self.reporter)
 
     def _check_conflicts(self) -> None:
         """Graph and content checks for another commander or plant (module docstring)."""
@@ -444,6 +442,7 @@ class PlantNode(Node):
         self.create_timer(1.0 / self.cfg.status_rate_hz, self._publish_realtime_status,
                           clock=self._steady)
         self._thread = threading.Thread(target=self._realtime_loop, daemon=True)
+        self._stepping_started = False
         self._gate_timer = self.create_timer(0.05, self._on_realtime_gate, clock=self._steady)
         self.reporter.waiting_for, self.reporter.peer = 'peers (start gate)', ''
 
@@ -464,7 +463,7 @@ class PlantNode(Node):
             self._publish(outputs)
             if cmd is not None and not self.io.conflict:
                 age_s = (self.io.stamp_ns - cmd.stamp_ns) * 1e-9
-                if cmd.stamp_ns > 0 and thread.is_alive() and \
+                if cmd.stamp_ns > 0 and self._stepping_started and \
                         age_s > self.cfg.watchdog_timeout_s:
                     # It answers a LegState older than the watchdog timeout: delivered late (a
                     # starved executor, a dead controller's queue). Not fresh: it neither keeps
@@ -480,8 +479,11 @@ class PlantNode(Node):
                                       's): not fresh, the safe state holds', 'warn')
                     return
                 self._latest_cmd, self._last_cmd_wall = cmd.total_a, time.monotonic()
-                if not thread.is_alive() and self._running:
+                if not self._stepping_started and self._running:
                     # Simulated time starts with the first command: every node is ready.
+                    # Once: a command arriving after the thread ended (the context shutting
+                    # down) must not start it again.
+                    self._stepping_started = True
                     self.reporter.waiting_for = ''
                     thread.start()
             self.reporter.counters['rejected_commands'] = self.io.rejected

@@ -46,7 +46,7 @@ from stewart_interfaces.msg import LockstepReport, PlantStatus, PlatformMotion, 
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_ros import topics, wire
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  conflict_grace_s, parse_subscriber_counts)
+                                  conflict_grace_s, parse_subscriber_counts, publish_outputs)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import LOOKAHEAD_STEPS
@@ -329,9 +329,7 @@ class TrajectoryNode(Node):
         log_to(self.get_logger(), level, text)
 
     def _publish(self, outputs: List[Tuple[str, bytes]]) -> None:
-        for topic, data in outputs:
-            self._pubs[topic].publish(data)
-            self.reporter.count(topic)
+        publish_outputs(self.context, self._pubs, outputs, self.reporter)
 
     def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
         names = [p.name for p in params if p.name in {q.name for q in PARAMETERS}]
