@@ -23,8 +23,9 @@ holds the GIL. In a node process that is 50-58 ms on a quiet machine here, and t
 falls due within about a second of the spin (a node is constructed with generation 2 nearly
 full); on two loaded CPUs it took over 0.1 s. A realtime stepping thread then waits for the GIL
 that long: the restarted plant's LegState stream stopped for more than the controller's 0.1 s
-(a fault test saw it in 2 of 6 runs under load). After the freeze a full collection scans only
-what was allocated since (microseconds for the steady state of a 1 kHz loop).
+(a fault test saw it in 3 of 10 runs under load, 0 of 5 since). After the freeze a full
+collection scans only what was allocated since (microseconds for the steady state of a 1 kHz
+loop).
 
 Executor: rclpy 7.1's C++ ``rclpy.experimental.EventsExecutor`` by default (``events``): it
 dispatches a callback in a fraction of the Python ``SingleThreadedExecutor``'s ~75 µs, which
