@@ -16,6 +16,8 @@ anything else. Bad waypoint files are refused with a ProfileError naming the fil
 """
 from __future__ import annotations
 
+import re
+
 import math
 from pathlib import Path
 
@@ -254,20 +256,42 @@ def test_model_api_answers_or_raises_a_stewart_error(pose, twist, accel) -> None
             pass
 
 
-@pytest.mark.xfail(strict=True, raises=ZeroDivisionError,
-                   reason='stewart_model defect found by this fuzzing (owned by the model work): '
-                   'a finite but huge pose (z = 1.34e154 m) overflows the leg vectors and '
-                   'inverse_dynamics divides by zero (kinematics.py) instead of raising a '
-                   'StewartError; the controller adapter refuses such demands before the model '
-                   'sees them')
-def test_model_api_huge_finite_pose_is_a_stewart_error() -> None:
-    from stewart_model.dynamics import inverse_dynamics
+@pytest.mark.parametrize('z_m', [1.3407807929942597e+154, 1e300, -2e6])
+def test_model_api_huge_finite_pose_is_a_stewart_error(z_m: float) -> None:
+    """A finite but absurd position is refused by name (found by this fuzzing).
 
-    try:
-        inverse_dynamics(PLATFORM, [0.0, 0.0, 1.3407807929942597e+154, 0.0, 0.0, 0.0],
-                         np.zeros(6), np.zeros(6), 'enhanced')
-    except StewartError:
-        pass
+    z = 1.34e154 m overflowed the leg vectors' squares: the kinematics divided by zero
+    (ZeroDivisionError) or returned NaN. Every model entry point that takes a pose now
+    refuses positions beyond MAX_POSITION_M, one sample or a batch, naming the sample.
+    """
+    import stewart_model as sm
+    from stewart_model.kinematics import MAX_POSITION_M
+
+    pose = np.array([0.0, 0.0, z_m, 0.0, 0.0, 0.0])
+    zeros = np.zeros(6)
+    batch = np.zeros((5, 6))
+    batch[3] = pose
+    calls = [
+        lambda: sm.inverse_dynamics(PLATFORM, pose, zeros, zeros, 'enhanced'),
+        lambda: sm.inverse_dynamics(PLATFORM, batch, np.zeros((5, 6)), np.zeros((5, 6)),
+                                    'exact'),
+        lambda: sm.inverse_kinematics(PLATFORM, pose),
+        lambda: sm.inverse_kinematics(PLATFORM, batch),
+        lambda: sm.leg_lengths(PLATFORM, pose),
+        lambda: sm.check_workspace(PLATFORM, batch),
+        lambda: sm.feedforward(PLATFORM, pose, zeros, zeros),
+        lambda: sm.feedforward(PLATFORM, batch, np.zeros((5, 6)), np.zeros((5, 6))),
+        lambda: sm.feedforward(PLATFORM, pose, zeros, zeros, 'exact'),
+    ]
+    for call in calls:
+        with pytest.raises(StewartError, match=r'pose: position component 2 of sample [03] '
+                           rf'is {re.escape(f"{z_m:.6g}")} m, beyond the '
+                           rf'{re.escape(f"{MAX_POSITION_M:g}")} m'):
+            call()
+    # The bound itself and every physical pose are taken.
+    at_bound = pose.copy()
+    at_bound[2] = MAX_POSITION_M
+    assert np.all(np.isfinite(sm.inverse_kinematics(PLATFORM, at_bound).lengths_m))
 
 
 # ---------------------------------------------------------------------------------- services

@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from .dynamics import FRICTION_MAX_ITERATIONS, MODELS
 from .errors import ConvergenceError, InvalidInputError, SingularConfigurationError
 from .geometry import Platform
+from .kinematics import check_pose_range
 from . import _threads
 
 __all__ = ['Feedforward', 'FEEDFORWARD_MODELS', 'feedforward']
@@ -148,6 +149,7 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     if np.ndim(pose) != 1 or model == 'exact':
         return _batch(platform, pose, twist, accel, model, condition, threads)
     P, V, A = _vec6(pose, 'pose'), _vec6(twist, 'twist'), _vec6(accel, 'accel')
+    check_pose_range(P)
     code = _compiled.COMPILED_MODELS.index(model)
     lengths, rates, accels, spin, J, cond, force, current, ok = _compiled.feedforward(
         P, V, A, legs, consts, code)
@@ -182,6 +184,7 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
             raise InvalidInputError(f'pose: expected shape (6,) or (N, 6), got {P0.shape}.')
         n = P0.shape[0]
         P, V, A = _batch6(P0, 'pose', n), _batch6(twist, 'twist', n), _batch6(accel, 'accel', n)
+    check_pose_range(P)
     rows = np.empty((6, n, 6))
     J = np.empty((n, 6, 6))
     cond = np.empty(n)

@@ -124,6 +124,41 @@ def as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
     return a, lead
 
 
+#: Largest position component of a pose the model accepts [m]. Any bound far above a Stewart
+#: platform's workspace and far below ~1.3e154 m (where the squares of the leg vectors
+#: overflow to inf, and the kinematics would divide by zero or return NaN) would do.
+MAX_POSITION_M = 1e6
+
+
+def check_pose_range(P: Array, name: str = 'pose') -> None:
+    """Raise naming the first pose of ``P`` with a position beyond :data:`MAX_POSITION_M`.
+
+    ``P`` is one pose (6,) or a batch (N, 6) [m, rad].
+    """
+    if P.ndim == 1:
+        x, y, z = P[0], P[1], P[2]
+        if abs(x) <= MAX_POSITION_M and abs(y) <= MAX_POSITION_M and abs(z) <= MAX_POSITION_M:
+            return
+        k, flat = 0, P.reshape(1, -1)
+    else:
+        flat = P.reshape(-1, P.shape[-1])
+        bad = np.abs(flat[:, :3]) > MAX_POSITION_M
+        if not bad.any():
+            return
+        k = int(np.argwhere(bad)[0][0])
+    j = int(np.argmax(np.abs(flat[k, :3]) > MAX_POSITION_M))
+    raise InvalidInputError(f'{name}: position component {j} of sample {k} is '
+                            f'{float(flat[k, j]):.6g} m, beyond the {MAX_POSITION_M:g} m the '
+                            'model accepts.')
+
+
+def as_poses(x: ArrayLike, name: str = 'pose') -> Tuple[Array, Tuple[int, ...]]:
+    """:func:`as_samples` of poses: also refuses positions beyond :data:`MAX_POSITION_M`."""
+    P, lead = as_samples(x, name)
+    check_pose_range(P, name)
+    return P, lead
+
+
 def _batch(x: ArrayLike, name: str, width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
     """Flatten ``x`` (..., width) to (N, width), checking shape and finiteness."""
     a, lead = as_samples(x, name, None, width)
@@ -794,7 +829,7 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
     check both). ``omega_s'`` follows from differentiating the constraint
     (:func:`angular_kernel`).
     """
-    P, lead = as_samples(pose, 'pose')
+    P, lead = as_poses(pose)
     V = np.zeros_like(P) if twist is None else as_samples(twist, 'twist', P)[0]
     A = None if accel is None else as_samples(accel, 'accel', P)[0]
     return LegKinematics(platform, P, V, A, lead)
@@ -812,7 +847,7 @@ def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
 
     The cheap path for callers that need no rates (e.g. a 1 kHz controller).
     """
-    P, lead = as_samples(pose, 'pose')
+    P, lead = as_poses(pose)
     return _lengths_flat(kin_constants(platform), P).reshape(lead + (6,))
 
 
@@ -845,7 +880,8 @@ def leg_jacobian(platform: Platform, pose: ArrayLike) -> Array:
     -----
     Row ``i`` is ``[n_i, r_i x n_i]`` (from eq 22: ``l' = n . (v + omega x r)``).
     """
-    P, lead = _batch(pose, 'pose')
+    P, lead = as_poses(pose)
+    P = P.reshape(-1, 6)
     J, _ = jacobian_flat(platform, P)
     return J.reshape(lead + (6, 6))
 
@@ -856,7 +892,8 @@ def jacobian_condition_number(platform: Platform, pose: ArrayLike) -> Array:
     Mixed units (m and m/rad) make it depend on the length scale; it is used
     here as a relative measure of closeness to a singularity.
     """
-    P, lead = _batch(pose, 'pose')
+    P, lead = as_poses(pose)
+    P = P.reshape(-1, 6)
     J, _ = jacobian_flat(platform, P)
     return np.linalg.cond(J).reshape(lead)
 
@@ -912,7 +949,8 @@ def check_workspace(platform: Platform, pose: ArrayLike, margin_m: float = 0.0) 
     """
     if not (np.isfinite(margin_m) and margin_m >= 0.0):
         raise InvalidInputError(f'margin_m: must be finite and >= 0, got {margin_m!r}.')
-    P, lead = _batch(pose, 'pose')
+    P, lead = as_poses(pose)
+    P = P.reshape(-1, 6)
     length = _lengths_flat(kin_constants(platform), P)
     lo = platform.min_length_m + margin_m
     hi = platform.max_length_m - margin_m

@@ -64,8 +64,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
 from ..geometry import Platform
-from ..kinematics import (CHUNK_SAMPLES, Groups, LegKinematics, accel_kernel, as_samples,
-                          kin_constants, pose_array, pose_float, sample_parts, velocity_kernel)
+from ..kinematics import (CHUNK_SAMPLES, Groups, LegKinematics, accel_kernel, as_poses,
+                          as_samples, kin_constants, pose_array, pose_float, sample_parts,
+                          velocity_kernel)
 from .common import (ForceBreakdown, dyn_constants, platform_kernel, platform_wrench,
                      regularised_direction, regularised_sign, wrench_array)
 from .energy import mechanical_energy
@@ -218,7 +219,7 @@ def inverse_dynamics(platform: Platform, pose: ArrayLike, twist: ArrayLike, acce
     if kinematics is not None:
         P, V, A, lead = _inputs_of(kinematics, platform, pose, twist, accel)
     else:
-        P, lead = as_samples(pose, 'pose')
+        P, lead = as_poses(pose)
         V = as_samples(twist, 'twist', P)[0]
         A = as_samples(accel, 'accel', P)[0]
     single = P.ndim == 1

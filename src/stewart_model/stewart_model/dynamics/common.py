@@ -25,7 +25,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError, SingularConfigurationError
 from ..geometry import Platform
-from ..kinematics import Groups, Ops, Scalar, as_samples, dot3, rotation_parts, sample_parts
+from ..kinematics import (Groups, Ops, Scalar, as_poses, as_samples, dot3, rotation_parts,
+                          sample_parts)
 
 __all__ = ['DynConstants', 'dyn_constants', 'ForceBreakdown', 'platform_kernel',
            'platform_matrix', 'platform_wrench', 'wrench_array', 'regdir', 'regularised_sign',
@@ -357,7 +358,7 @@ def platform_wrench(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     With ``c = 0`` this is the paper's ``m^p (a_p + g k)`` and
     ``I alpha + P`` (eq 31, with the full tensor instead of its diagonal).
     """
-    P, lead = as_samples(pose, 'pose')
+    P, lead = as_poses(pose)
     V = as_samples(twist, 'twist', P)[0]
     A = as_samples(accel, 'accel', P)[0]
     dc = dyn_constants(platform)
