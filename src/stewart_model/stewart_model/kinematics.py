@@ -135,18 +135,13 @@ def check_pose_range(P: Array, name: str = 'pose') -> None:
 
     ``P`` is one pose (6,) or a batch (N, 6) [m, rad].
     """
-    if P.ndim == 1:
-        x, y, z = P[0], P[1], P[2]
-        if abs(x) <= MAX_POSITION_M and abs(y) <= MAX_POSITION_M and abs(z) <= MAX_POSITION_M:
-            return
-        k, flat = 0, P.reshape(1, -1)
-    else:
-        flat = P.reshape(-1, P.shape[-1])
-        bad = np.abs(flat[:, :3]) > MAX_POSITION_M
-        if not bad.any():
-            return
-        k = int(np.argwhere(bad)[0][0])
-    j = int(np.argmax(np.abs(flat[k, :3]) > MAX_POSITION_M))
+    if P.ndim == 1 and max(abs(P[0]), abs(P[1]), abs(P[2])) <= MAX_POSITION_M:
+        return                                  # one sample: no array temporaries
+    flat = P.reshape(-1, P.shape[-1])
+    bad = np.abs(flat[:, :3]) > MAX_POSITION_M
+    if not bad.any():
+        return
+    k, j = (int(v) for v in np.argwhere(bad)[0])
     raise InvalidInputError(f'{name}: position component {j} of sample {k} is '
                             f'{float(flat[k, j]):.6g} m, beyond the {MAX_POSITION_M:g} m the '
                             'model accepts.')
@@ -159,10 +154,10 @@ def as_poses(x: ArrayLike, name: str = 'pose') -> Tuple[Array, Tuple[int, ...]]:
     return P, lead
 
 
-def _batch(x: ArrayLike, name: str, width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
-    """Flatten ``x`` (..., width) to (N, width), checking shape and finiteness."""
-    a, lead = as_samples(x, name, None, width)
-    return a.reshape(-1, width), lead
+def _pose_batch(pose: ArrayLike) -> Tuple[Array, Tuple[int, ...]]:
+    """:func:`as_poses` flattened to (N, 6), with the lead shape."""
+    P, lead = as_poses(pose)
+    return P.reshape(-1, 6), lead
 
 
 # ---------------------------------------------------------------- array helpers
@@ -880,8 +875,7 @@ def leg_jacobian(platform: Platform, pose: ArrayLike) -> Array:
     -----
     Row ``i`` is ``[n_i, r_i x n_i]`` (from eq 22: ``l' = n . (v + omega x r)``).
     """
-    P, lead = as_poses(pose)
-    P = P.reshape(-1, 6)
+    P, lead = _pose_batch(pose)
     J, _ = jacobian_flat(platform, P)
     return J.reshape(lead + (6, 6))
 
@@ -892,8 +886,7 @@ def jacobian_condition_number(platform: Platform, pose: ArrayLike) -> Array:
     Mixed units (m and m/rad) make it depend on the length scale; it is used
     here as a relative measure of closeness to a singularity.
     """
-    P, lead = as_poses(pose)
-    P = P.reshape(-1, 6)
+    P, lead = _pose_batch(pose)
     J, _ = jacobian_flat(platform, P)
     return np.linalg.cond(J).reshape(lead)
 
@@ -949,8 +942,7 @@ def check_workspace(platform: Platform, pose: ArrayLike, margin_m: float = 0.0) 
     """
     if not (np.isfinite(margin_m) and margin_m >= 0.0):
         raise InvalidInputError(f'margin_m: must be finite and >= 0, got {margin_m!r}.')
-    P, lead = as_poses(pose)
-    P = P.reshape(-1, 6)
+    P, lead = _pose_batch(pose)
     length = _lengths_flat(kin_constants(platform), P)
     lo = platform.min_length_m + margin_m
     hi = platform.max_length_m - margin_m
