@@ -109,11 +109,12 @@ def _demands(n: int, seed: int = 1):
 def _feedforward_from_compiled_code(calls: int, repeats: int = 15) -> Dict[str, float]:
     """Time ``_compiled._feedforward_into`` called from compiled code, as the controller does.
 
-    The compiled controller step calls the feedforward inside its own compiled code, so its
-    1 kHz path pays no Python dispatch. A compiled loop makes ``calls`` calls, each on the
-    demand after the last one's result (the pose plus ``0.0 *`` its first current: the same
-    value, and a true dependency, IEEE arithmetic cannot drop it), as successive control
-    steps wait for each other; ``repeats`` such blocks, median and p99 of us per call.
+    The compiled controller step calls the feedforward inside its own compiled code, with a
+    scratch array it keeps, so its 1 kHz path pays no Python dispatch and no allocation. A
+    compiled loop makes ``calls`` calls, each on the demand after the last one's result (the
+    pose plus ``0.0 *`` its first current: the same value, and a true dependency, IEEE
+    arithmetic cannot drop it), as successive control steps wait for each other; ``repeats``
+    such blocks, median and p99 of us per call.
     """
     from numba import njit
 
@@ -122,27 +123,27 @@ def _feedforward_from_compiled_code(calls: int, repeats: int = 15) -> Dict[str, 
     ff = _compiled._feedforward_into
 
     @njit(cache=False)
-    def chain(P, V, A, legs, c, model, out, J, n):  # noqa: ANN001, ANN202
+    def chain(P, V, A, legs, c, model, out, J, X, n):  # noqa: ANN001, ANN202
         pk = np.empty(6)
         dep = 0.0
         for k in range(n):
             i = k % P.shape[0]
             for j in range(6):
                 pk[j] = P[i, j] + dep
-            ff(pk, V[i], A[i], legs, c, model, out, J)
+            ff(pk, V[i], A[i], legs, c, model, out, J, X)
             dep = 0.0 * out[5, 0]
         return dep
 
     p = sm.default_platform()
     pose, twist, accel = _demands(64)
     legs, ffc = _compiled.leg_table(p), _compiled.pack_feedforward_constants(p)
-    out, jac = np.empty((6, 6)), np.empty((6, 6))
+    out, jac, scratch = np.empty((6, 6)), np.empty((6, 6)), _compiled.ff_scratch()
     code = _compiled.COMPILED_MODELS.index('enhanced')
-    chain(pose, twist, accel, legs, ffc, code, out, jac, 10)           # compile
+    chain(pose, twist, accel, legs, ffc, code, out, jac, scratch, 10)           # compile
     per_call = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        chain(pose, twist, accel, legs, ffc, code, out, jac, calls)
+        chain(pose, twist, accel, legs, ffc, code, out, jac, scratch, calls)
         per_call.append((time.perf_counter() - t0) / calls * 1e6)
     per_call.sort()
     return {'median_us': statistics.median(per_call),
@@ -159,7 +160,7 @@ def model_calls(calls: int) -> Dict[str, Any]:
     p = sm.default_platform()
     pose, twist, accel = (x[0] for x in _demands(1))
     legs, ffc = _compiled.leg_table(p), _compiled.pack_feedforward_constants(p)
-    out, jac = np.empty((6, 6)), np.empty((6, 6))
+    out, jac, scratch = np.empty((6, 6)), np.empty((6, 6)), _compiled.ff_scratch()
     code = _compiled.COMPILED_MODELS.index('enhanced')
     lengths = sm.leg_lengths(p, pose)
     near = pose + np.array([1e-5, -1e-5, 2e-5, 1e-5, 1e-5, -2e-5])
@@ -169,7 +170,8 @@ def model_calls(calls: int) -> Dict[str, Any]:
     plant = PlantModel(p)
     fns = {
         'feedforward_into enhanced (Python call)':
-            lambda: _compiled.feedforward_into(pose, twist, accel, legs, ffc, code, out, jac),
+            lambda: _compiled.feedforward_into(pose, twist, accel, legs, ffc, code, out, jac,
+                                               scratch),
         'feedforward() enhanced (public call)':
             lambda: sm.feedforward(p, pose, twist, accel, 'enhanced'),
         'forward kinematics, warm start (public call)':

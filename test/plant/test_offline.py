@@ -97,7 +97,7 @@ def test_as_built_compensated_monitored_with_rejected_demands() -> None:
     for offline in (False, True):
         plant = PlantCore(plant_platform, sensor=SensorConfig(encoder_counts_per_rev=131072))
         ctrl = Controller(ctrl_platform, config)
-        assert ctrl.kernel_arrays()[8]      # has offsets
+        assert ctrl.kernel_arrays()[9]      # has offsets
         if offline:
             run = run_offline(plant, ctrl, P, V, A, monitor_every=7)
             runs.append((run.state, run.applied_a, run.readings, run.events, plant, ctrl))
@@ -148,3 +148,54 @@ def test_what_it_cannot_run_compiled_it_refuses(case: str) -> None:
     with pytest.raises(ValueError, match=words):
         run_offline(plant, ctrl, P, V, A, **kwargs)
     assert plant.step_index == 0
+
+
+_ALLOCATIONS_SCRIPT = r'''
+import json, sys
+import numpy as np
+from numba.core.runtime import rtsys
+from stewart_control.controller import Controller, ControllerConfig
+from stewart_model import build_platform, default_params_path, load_params
+from stewart_sim.offline import run_offline
+from stewart_sim.plant_core import PlantCore
+from stewart_sim.profiles import make_profile
+
+platform = build_platform(load_params(default_params_path()))
+profile = make_profile(sys.argv[1])
+plant, ctrl = PlantCore(platform), Controller(platform, ControllerConfig.from_params(
+    platform.params, feedforward_model=sys.argv[2]))
+counts, k = [], 0
+for n in (10, 10, 1010):        # the first block loads the code; then a short and a long one
+    P, V, A = (np.ascontiguousarray(a) for a in profile.sample((k + np.arange(n)) * 1e-3))
+    before = rtsys.get_allocation_stats().alloc
+    run = run_offline(plant, ctrl, P, V, A, monitor_every=100)
+    counts.append(rtsys.get_allocation_stats().alloc - before)
+    assert not run.events, run.events
+    k += n
+print(json.dumps(counts))
+'''
+
+
+@pytest.mark.parametrize('model', ['rigid', 'enhanced'])
+def test_compiled_loop_allocates_nothing_per_step(model, tmp_path):
+    """Check that the compiled controller and plant steps allocate no memory per step.
+
+    numba's runtime counts its allocations (``NUMBA_NRT_STATS=1``, set before numba loads,
+    hence a subprocess): a block of 1010 steps must allocate exactly what a block of 10 does
+    (the block's own scratch), monitor steps included. The scratch the 1 kHz path needs
+    (forward kinematics, feedforward groups and solves) is owned by the controller and the
+    plant core.
+    """
+    import json
+    import os
+    import subprocess
+    import sys
+    script = tmp_path / 'allocations.py'
+    script.write_text(_ALLOCATIONS_SCRIPT)
+    env = dict(os.environ, NUMBA_NRT_STATS='1')
+    done = subprocess.run([sys.executable, str(script), 'roll_13deg', model], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    first, short, long = json.loads(done.stdout.strip().splitlines()[-1])
+    assert long == short, (f'{model}: {long} allocations in 1010 steps, {short} in 10: '
+                           f'{(long - short) / 1000:g} per step')

@@ -62,11 +62,18 @@ COUNTERS = (S_SAT_EVENTS, S_REJECTED)
 (R_INTEG, R_TASK, R_HELD_POSE, R_REF_POSE, R_MASK, R_LEGS_L, R_LEGS_V, R_EST, R_H_LEN,
  R_H_RATE, R_H_FORCE, R_H_CUR,
  R_TOTAL, R_FF, R_FB, R_DEM_L, R_DEM_V, R_DEM_F, R_DL, R_DELTA, R_U_POSE, R_U_TWIST,
- R_U_ACCEL, R_RATES, R_ACC, R_SPIN, R_E, R_ED, R_DV, R_ERR, R_TWIST_EST, N_ROWS) = range(32)
+ R_U_ACCEL, R_RATES, R_ACC, R_SPIN, R_E, R_ED, R_DV, R_ERR, R_TWIST_EST,
+ R_FK_WORK) = range(32)
+# Scratch rows: the forward kinematics' work vectors, lengths at the estimate.
+R_LEN_WORK = R_FK_WORK + _mc.FK_VECTORS
+N_ROWS = R_LEN_WORK + 1
 N_STATE_ROWS = R_TOTAL
 # Matrices ``m`` (M, 6, 6): Jacobian of the demand used, of the held demand, of the last
-# forward-kinematics iterate; two work matrices.
-M_JD, M_HELD_J, M_FK_J, M_W1, M_W2, N_MATS = range(6)
+# forward-kinematics iterate; two work matrices; the forward kinematics' work matrices.
+M_JD, M_HELD_J, M_FK_J, M_W1, M_W2, M_FK_WORK = range(6)
+N_MATS = M_FK_WORK + _mc.FK_MATRICES
+# The feedforward's scratch ``w`` (_mc.FF_SCRATCH_ROWS, _mc.FF_SCRATCH_COLUMNS): kinematics
+# groups and solve work, rewritten in every step (owned here so the step allocates nothing).
 # Flags ``f`` (F, 6) bool.
 F_SAT, F_COMP, N_FLAGS = range(3)
 # Configuration vector ``c`` (float64), built by the controller from ControllerConfig.
@@ -185,7 +192,7 @@ def _condition_ok(J, limit: float, w1, w2):
     """
     if _frobenius_bound(J, w1, w2) <= BOUND_MARGIN * limit:
         return True, math.nan
-    cond = _mc._condition6(J)
+    cond = _mc._condition6_into(J, w1)
     return cond <= limit, cond
 
 
@@ -244,7 +251,7 @@ def _reset(s, r, m) -> None:
 
 @njit(**_JIT)
 def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, ffc, c, s, r,
-                  m, compute_forces: bool) -> int:
+                  m, w, compute_forces: bool) -> int:
     """Run the demand phase of a step; return event bits.
 
     Time, the demand check and the demand used, its kinematics and (``compute_forces``) its
@@ -274,8 +281,8 @@ def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, f
         if not (_finite6(pose) and _finite6(twist) and _finite6(accel)):
             rej = REJ_NON_FINITE
         else:
-            R, pg, vg, ag = _mc._ff_kinematics(pose, twist, accel, legs_tab, zh, r[R_DEM_L],
-                                               r[R_RATES], r[R_ACC], r[R_SPIN], m[M_JD])
+            R = _mc._ff_kinematics(pose, twist, accel, legs_tab, zh, r[R_DEM_L], r[R_RATES],
+                                   r[R_ACC], r[R_SPIN], m[M_JD], w)
             lengths = r[R_DEM_L]
             for j in range(6):
                 if lengths[j] < c[C_LO] or lengths[j] > c[C_HI]:
@@ -299,8 +306,7 @@ def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, f
                 s[S_HELD_MODEL] = -1.0
                 s[S_NEED_FF] = 1.0
                 if compute_forces:
-                    if not _mc._ff_forces(R, pg, vg, ag, twist, accel, legs_tab, ffc, model,
-                                          m[M_JD],
+                    if not _mc._ff_forces(R, w, twist, accel, legs_tab, ffc, model, m[M_JD],
                                           r[R_RATES], r[R_ACC], r[R_SPIN], r[R_DEM_F],
                                           r[R_FF]):
                         s[S_FF_FAIL] = 1.0
@@ -331,11 +337,10 @@ def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, f
         else:
             s[S_NEED_FF] = 1.0
             V, A = r[R_U_TWIST], r[R_U_ACCEL]
-            R, pg, vg, ag = _mc._ff_kinematics(r[R_U_POSE], V, A, legs_tab, zh, r[R_DEM_L],
-                                               r[R_RATES], r[R_ACC], r[R_SPIN], m[M_JD])
+            R = _mc._ff_kinematics(r[R_U_POSE], V, A, legs_tab, zh, r[R_DEM_L], r[R_RATES],
+                                   r[R_ACC], r[R_SPIN], m[M_JD], w)
             if compute_forces:
-                if not _mc._ff_forces(R, pg, vg, ag, V, A, legs_tab, ffc, model, m[M_JD],
-                                      r[R_RATES],
+                if not _mc._ff_forces(R, w, V, A, legs_tab, ffc, model, m[M_JD], r[R_RATES],
                                       r[R_ACC], r[R_SPIN], r[R_DEM_F], r[R_FF]):
                     s[S_FF_FAIL] = 1.0
     if s[S_REF] == 0.0:
@@ -378,9 +383,11 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
 
     # ---- pose estimate: forward kinematics of the measured lengths, warm-started
     if s[S_LEGS] != 0.0 and have_legs and fresh:
-        P, J, it, residual, code = _mc._fk_newton(
+        it, residual, code = _mc._fk_newton_into(
             r[R_LEGS_L], r[R_EST], legs_tab, ffc[0], c[C_FK_TOL], int(c[C_FK_MAXIT]),
-            c[C_FK_STEP_M], c[C_FK_STEP_RAD])
+            c[C_FK_STEP_M], c[C_FK_STEP_RAD], r[R_FK_WORK:R_FK_WORK + _mc.FK_VECTORS],
+            m[M_FK_WORK:M_FK_WORK + _mc.FK_MATRICES])
+        P, J = r[R_FK_WORK], m[M_FK_WORK]
         finite = True
         for i in range(6):
             for k in range(6):
@@ -394,7 +401,7 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
         elif conv or monitor:
             ok, cond = _condition_ok(J, c[C_FK_SINGULAR], m[M_W1], m[M_W2])
             if monitor and math.isnan(cond):
-                cond = _mc._condition6(J)
+                cond = _mc._condition6_into(J, m[M_W1])
             conv = conv and ok
         if conv:
             r[R_EST] = P
@@ -413,7 +420,7 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
                     if not math.isfinite(m[M_FK_J, i, k]):
                         finite = False
             if finite:
-                s[S_FK_COND] = _mc._condition6(m[M_FK_J])
+                s[S_FK_COND] = _mc._condition6_into(m[M_FK_J], m[M_W1])
         s[S_COND_OUT] = s[S_FK_COND]
     else:
         s[S_COND_OUT] = math.nan
@@ -475,7 +482,8 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
         if s[S_FK_CONV] != 0.0:
             j_est = m[M_FK_J]                       # the last solve converged: J at the estimate
         else:
-            j_est, _ = _mc._jacobian_and_lengths(est, legs_tab, ffc[0])
+            j_est = m[M_FK_WORK]                    # J at the last estimate, computed here
+            _mc._jacobian_lengths_into(est, legs_tab, ffc[0], j_est, r[R_LEN_WORK])
         twist_est = r[R_TWIST_EST]
         if not _solve_into(j_est, r[R_LEGS_V], m[M_W1], twist_est):
             twist_est[:] = twist_d
@@ -544,18 +552,19 @@ _F = types.boolean[:, ::1]
 _f8, _b1, _i8 = types.float64, types.boolean, types.int64
 
 
-@njit(_i8(_f8, _IN, _IN, _IN, _IN, _IN, _b1, _b1, _b1, _RO2, _RO1, _RO1, _S, _R, _M, _F),
+@njit(_i8(_f8, _IN, _IN, _IN, _IN, _IN, _b1, _b1, _b1, _RO2, _RO1, _RO1, _S, _R, _M, _F, _R),
       **_JIT)
 def _step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs, monitor,
-          legs_tab, ffc, c, s, r, m, f):
-    ev = _demand_phase(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m, True)
+          legs_tab, ffc, c, s, r, m, f, w):
+    ev = _demand_phase(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m, w,
+                       True)
     return ev | _feedback_phase(t_s, length, velocity, have_legs, monitor, legs_tab, ffc, c,
                                 s, r, m, f)
 
 
-@njit(_i8(_f8, _IN, _IN, _IN, _b1, _RO2, _RO1, _RO1, _S, _R, _M), **_JIT)
-def _demand_only(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m):
-    return _demand_phase(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m,
+@njit(_i8(_f8, _IN, _IN, _IN, _b1, _RO2, _RO1, _RO1, _S, _R, _M, _R), **_JIT)
+def _demand_only(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m, w):
+    return _demand_phase(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m, w,
                          False)
 
 
@@ -572,7 +581,7 @@ def _reset_entry(s, r, m):
 
 #: One control step for the ``none``/``rigid``/``enhanced``/``enhanced_paper`` models:
 #: ``step(t_s, pose, twist, accel, length_m, velocity_m_s, have_demand, have_legs, monitor,
-#: leg_table, ff_constants, config, s, r, m, f) -> event bits``.
+#: leg_table, ff_constants, config, s, r, m, f, w) -> event bits``.
 step = _step
 #: The same in two parts, the ``exact`` feedforward computed in between by the caller
 #: (``S_NEED_FF`` set: the forces and currents of ``R_U_POSE/R_U_TWIST/R_U_ACCEL`` into
@@ -583,13 +592,14 @@ reset = _reset_entry
 
 
 def new_state():
-    """Fresh ``(s, r, m, f)`` arrays, reset."""
+    """Fresh ``(s, r, m, f, w)`` arrays, reset (``w``: the feedforward's scratch)."""
     s = np.zeros(N_SCALARS)
     r = np.zeros((N_ROWS, 6))
     m = np.zeros((N_MATS, 6, 6))
     f = np.zeros((N_FLAGS, 6), dtype=bool)
+    w = np.zeros((_mc.FF_SCRATCH_ROWS, _mc.FF_SCRATCH_COLUMNS))
     reset(s, r, m)
-    return s, r, m, f
+    return s, r, m, f, w
 
 
 def warm_up() -> float:
@@ -604,9 +614,9 @@ def warm_up() -> float:
         1e-10, 30
     c[C_CURRENT_LIMIT], c[C_FK_STEP_M], c[C_FK_STEP_RAD], c[C_FK_SINGULAR] = 30.0, 0.1, 0.2, 1e6
     z = np.zeros(6)
-    s, r, m, f = new_state()
+    s, r, m, f, w = new_state()
     lengths = platform.neutral_lengths_m.astype(float)
-    step(0.0, z, z, z, lengths, z, True, True, True, legs, ffc, c, s, r, m, f)
-    demand_phase(1e-3, z, z, z, True, legs, ffc, c, s, r, m)
+    step(0.0, z, z, z, lengths, z, True, True, True, legs, ffc, c, s, r, m, f, w)
+    demand_phase(1e-3, z, z, z, True, legs, ffc, c, s, r, m, w)
     feedback_phase(1e-3, lengths, z, True, False, legs, ffc, c, s, r, m, f)
     return time.perf_counter() - t0

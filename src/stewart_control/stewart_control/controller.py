@@ -522,7 +522,7 @@ class Controller:
         self._has_offsets = bool(np.any(self._encoder_offsets_m != 0.0))
         self._corrected_m = np.zeros(6)
         self._ff_constants = _readonly(_compiled.pack_feedforward_constants(platform))
-        self._s, self._r, self._m, self._f = _cs.new_state()
+        self._s, self._r, self._m, self._f, self._w = _cs.new_state()
         # The PID's integral is the compiled step's integral row (set_gains clips it in place).
         self._pid = PID(self._gains(self._config))
         self._pid._integral_a = self._r[_cs.R_INTEG]
@@ -692,14 +692,15 @@ class Controller:
             length = self._corrected_m
         if self._exact:
             ev = _cs.demand_phase(t_s, pose, twist, accel, have_demand, self._legs_table,
-                                  self._ff_constants, self._c, s, r, m)
+                                  self._ff_constants, self._c, s, r, m, self._w)
             if s[_cs.S_NEED_FF]:
                 self._exact_feedforward()
             ev |= _cs.feedback_phase(t_s, length, velocity, have_legs, monitor,
                                      self._legs_table, self._ff_constants, self._c, s, r, m, f)
         else:
             ev = _cs.step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs,
-                          monitor, self._legs_table, self._ff_constants, self._c, s, r, m, f)
+                          monitor, self._legs_table, self._ff_constants, self._c, s, r, m, f,
+                          self._w)
         out = self._out
         out.events = self._events(ev, t_s, pose, twist, accel, demand) if ev else ()
         return out
@@ -708,8 +709,8 @@ class Controller:
     def kernel_arrays(self) -> Tuple[Any, ...]:
         """Return what the compiled step works on, for a compiled loop that calls it itself.
 
-        ``(leg table, feedforward constants, configuration, s, r, m, f, encoder offsets [m],
-        has offsets, corrected-length buffer)``: the last arguments of
+        ``(leg table, feedforward constants, configuration, s, r, m, f, w, encoder offsets
+        [m], has offsets, corrected-length buffer)``: the last arguments of
         ``_compiled_step.step`` and what :meth:`step_arrays` subtracts from the measured
         lengths first (``stewart_sim.offline``). Not for the ``exact`` feedforward (computed
         here between the step's two phases).
@@ -717,7 +718,8 @@ class Controller:
         if self._exact:
             raise ValueError("kernel_arrays: the 'exact' feedforward has no compiled step")
         return (self._legs_table, self._ff_constants, self._c, self._s, self._r, self._m,
-                self._f, self._encoder_offsets_m, self._has_offsets, self._corrected_m)
+                self._f, self._w, self._encoder_offsets_m, self._has_offsets,
+                self._corrected_m)
 
     def step_events(self, ev: int, t_s: float, pose: Array, twist: Array,
                     accel: Array) -> Tuple[str, ...]:

@@ -416,13 +416,21 @@ def _solve6(A: Array, b: Array) -> Tuple[Array, bool]:
 
 @njit(**_JIT)
 def _condition6(A: Array) -> float:
-    """2-norm condition number of a 6x6 matrix (``np.linalg.cond``), inf if singular.
+    """2-norm condition number of a 6x6 matrix (``np.linalg.cond``), inf if singular."""
+    return _condition6_into(A, np.empty((6, 6)))
+
+
+@njit(**_JIT)
+def _condition6_into(A: Array, U: Array) -> float:
+    """2-norm condition number of a 6x6 matrix ``A``, in the work matrix ``U`` (6, 6).
 
     One-sided Jacobi (Hestenes): plane rotations make the columns orthogonal; the singular
     values are then their norms. No ``A^T A``, so small singular values keep full accuracy.
     """
-    U = A.copy()
     n = 6
+    for i in range(n):
+        for j in range(n):
+            U[i, j] = A[i, j]
     for _ in range(60):
         worst = 0.0
         for p in range(n - 1):
@@ -1229,19 +1237,38 @@ def _max_abs(x: Array, lo: int, hi: int) -> float:
     return m
 
 
+#: Rows of the scratch arrays of :func:`_fk_newton_into`: vectors (6,) and matrices (6, 6).
+FK_VECTORS, FK_MATRICES = 7, 3
+
+
 @njit(**_JIT)
 def _fk_newton(L: Array, P0: Array, legs: Array, zh: float, tol_m: float, max_iterations: int,
                max_step_m: float, max_step_rad: float
                ) -> Tuple[Array, Array, int, float, int]:
     """Run the Newton-Raphson of ``forward_kinematics._forward_one``.
 
-    Returns ``(pose, J, iterations, residual, status)``; the same step limiting,
-    backtracking and stall detection. Every intermediate lives in two scratch arrays
-    allocated once per call (the operations those of the array expressions they replace,
-    in the same order: the same numbers).
+    Returns ``(pose, J, iterations, residual, status)``: :func:`_fk_newton_into` with
+    scratch arrays of its own.
     """
-    vec = np.empty((7, 6))
-    mat = np.empty((3, 6, 6))
+    vec = np.empty((FK_VECTORS, 6))
+    mat = np.empty((FK_MATRICES, 6, 6))
+    it_done, residual, code = _fk_newton_into(L, P0, legs, zh, tol_m, max_iterations,
+                                              max_step_m, max_step_rad, vec, mat)
+    return vec[0], mat[0], it_done, residual, code
+
+
+@njit(**_JIT)
+def _fk_newton_into(L: Array, P0: Array, legs: Array, zh: float, tol_m: float,
+                    max_iterations: int, max_step_m: float, max_step_rad: float, vec: Array,
+                    mat: Array) -> Tuple[int, float, int]:
+    """Run the Newton-Raphson of ``forward_kinematics._forward_one`` in the caller's scratch.
+
+    ``vec`` (:data:`FK_VECTORS`, 6) and ``mat`` (:data:`FK_MATRICES`, 6, 6); the pose ends in
+    ``vec[0]``, the leg Jacobian at it in ``mat[0]``. Returns ``(iterations, residual,
+    status)``; the same step limiting, backtracking and stall detection (the operations
+    those of the array expressions they replace, in the same order: the same numbers). A
+    1 kHz caller passes scratch it owns, so the step allocates nothing.
+    """
     P, f, step, trial, lt, f_try, piv = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6]
     J, Jp, Jt = mat[0], mat[1], mat[2]
     for i in range(6):
@@ -1305,7 +1332,7 @@ def _fk_newton(L: Array, P0: Array, legs: Array, zh: float, tol_m: float, max_it
             res = res_try
         if not converged_or_stopped:
             code = _FK_NOT_CONVERGED
-    return P, J, it_done, residual, code
+    return it_done, residual, code
 
 
 def fk_newton(lengths_m: Array, initial_pose: Array, legs: Array, neutral_height_m: float,
@@ -1320,9 +1347,12 @@ def fk_newton(lengths_m: Array, initial_pose: Array, legs: Array, neutral_height
 def _fk_batch(L: Array, P0: Array, legs: Array, zh: float, tol_m: float, max_iterations: int,
               max_step_m: float, max_step_rad: float, P: Array, J: Array, it: IntArray,
               residual: Array, code: IntArray, cond: Array) -> None:
+    vec = np.empty((FK_VECTORS, 6))
+    mat = np.empty((FK_MATRICES, 6, 6))
+    Pn, Jn, work = vec[0], mat[0], mat[1]
     for n in range(L.shape[0]):
-        Pn, Jn, itn, rn, cn = _fk_newton(L[n], P0[n].copy(), legs, zh, tol_m, max_iterations,
-                                         max_step_m, max_step_rad)
+        itn, rn, cn = _fk_newton_into(L[n], P0[n], legs, zh, tol_m, max_iterations,
+                                      max_step_m, max_step_rad, vec, mat)
         finite = True
         for i in range(6):
             P[n, i] = Pn[i]
@@ -1330,7 +1360,7 @@ def _fk_batch(L: Array, P0: Array, legs: Array, zh: float, tol_m: float, max_ite
                 J[n, i, k] = Jn[i, k]
                 finite = finite and math.isfinite(Jn[i, k])
         it[n], residual[n], code[n] = itn, rn, cn
-        cond[n] = _condition6(Jn) if finite else math.nan
+        cond[n] = _condition6_into(Jn, work) if finite else math.nan
 
 
 def fk_batch(lengths_m: Array, initial_poses: Array, legs: Array, neutral_height_m: float,
@@ -1499,10 +1529,9 @@ def _feedforward(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model:
     lengths, rates, accels, spin = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
     force, current = np.empty(6), np.empty(6)
     J = np.empty((6, 6))
-    R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[F_ZH], lengths, rates, accels,
-                                       spin, J)
-    ok = _ff_forces(R, pose, vel, acc, V, A, legs_arr, c, model, J, rates, accels, spin, force,
-                    current)
+    X = np.empty((FF_SCRATCH_ROWS, FF_SCRATCH_COLUMNS))
+    R = _ff_kinematics(P, V, A, legs_arr, c[F_ZH], lengths, rates, accels, spin, J, X)
+    ok = _ff_forces(R, X, V, A, legs_arr, c, model, J, rates, accels, spin, force, current)
     return lengths, rates, accels, spin, J, _condition6(J), force, current, ok
 
 
@@ -1521,8 +1550,21 @@ def feedforward(pose: Array, twist: Array, accel: Array, legs: Array, constants:
 # rejects a demand before any dynamics), the forces only for the demand it uses, the
 # condition number only where it decides or is published. ``_feedforward`` is these two, so
 # the results are the same (``test_feedforward.py::test_feedforward_parts_equal_feedforward``);
-# they write into the caller's arrays. The kinematics groups travel between them as the rows
-# of three small arrays.
+# they write into the caller's arrays. The kinematics groups travel between them as rows of
+# the caller's scratch (``ff_scratch``), which also holds the 6x6 solves' work: a caller that
+# keeps one (the controller step) allocates nothing per sample.
+
+#: Rows of the feedforward's scratch (:func:`ff_scratch`, ``FF_SCRATCH_COLUMNS`` wide): the
+#: six legs' kinematics groups (pose, velocity, acceleration: six rows each), then the work of
+#: the model's solve (:func:`_enhanced_solve_into`).
+FF_POSE, FF_VEL, FF_ACC, FF_SOLVE, FF_SCRATCH_ROWS = 0, 6, 12, 18, 42
+FF_SCRATCH_COLUMNS = 26
+
+
+def ff_scratch() -> Array:
+    """Return a scratch array for the compiled feedforward (:data:`FF_SCRATCH_ROWS`, 26)."""
+    return np.empty((FF_SCRATCH_ROWS, FF_SCRATCH_COLUMNS))
+
 
 @njit(**_JIT)
 def _ff_kinematics_into(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
@@ -1552,19 +1594,16 @@ def _ff_kinematics_into(P: Array, V: Array, A: Array, legs_arr: Array, zh: float
 
 @njit(**_JIT)
 def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
-                   lengths: Array, rates: Array, accels: Array, spin: Array, J: Array):
+                   lengths: Array, rates: Array, accels: Array, spin: Array, J: Array,
+                   X: Array):
     """Compute the IK levels of one demanded sample for :func:`_ff_forces`.
 
-    Into ``lengths, rates, accels, spin`` (6,) and the leg Jacobian ``J`` (6, 6); returns
-    ``(R, pose, vel, acc)`` (the rotation entries and the
-    kernel groups as rows (6, 21), (6, 14), (6, 7)) for :func:`_ff_forces`.
+    Into ``lengths, rates, accels, spin`` (6,), the leg Jacobian ``J`` (6, 6) and the kernel
+    groups into the scratch ``X`` (:func:`ff_scratch`); returns the rotation entries.
     """
-    pose = np.empty((6, 21))
-    vel = np.empty((6, 14))
-    acc = np.empty((6, 7))
-    R = _ff_kinematics_into(P, V, A, legs_arr, zh, lengths, rates, accels, spin, J, pose, vel,
-                            acc)
-    return R, pose, vel, acc
+    return _ff_kinematics_into(P, V, A, legs_arr, zh, lengths, rates, accels, spin, J,
+                               X[FF_POSE:FF_POSE + 6], X[FF_VEL:FF_VEL + 6],
+                               X[FF_ACC:FF_ACC + 6])
 
 
 @njit(**_JIT)
@@ -1625,17 +1664,18 @@ def _ff_forces_into(R, pose: Array, vel: Array, acc: Array, V: Array, A: Array,
 
 
 @njit(**_JIT)
-def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
+def _ff_forces(R, X: Array, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
                J: Array, rates: Array, accels: Array, spin: Array, force: Array,
                current: Array) -> bool:
     """Compute the axial force and motor current of one demanded sample.
 
-    For the groups of :func:`_ff_kinematics`, into ``force, current``; False (and zeros) if
-    a 6x6 system is singular. ``model`` indexes :data:`COMPILED_MODELS` (0: zeros). Per-leg masses,
-    friction and screw friction angles come from the leg table.
+    For the groups :func:`_ff_kinematics` left in the scratch ``X``, into ``force, current``;
+    False (and zeros) if a 6x6 system is singular. ``model`` indexes :data:`COMPILED_MODELS`
+    (0: zeros). Per-leg masses, friction and screw friction angles come from the leg table.
     """
-    ok = _ff_forces_into(R, pose, vel, acc, V, A, legs_arr, c, model, J, rates, accels, spin,
-                         force, current, np.empty((24, 26)))
+    ok = _ff_forces_into(R, X[FF_POSE:FF_POSE + 6], X[FF_VEL:FF_VEL + 6],
+                         X[FF_ACC:FF_ACC + 6], V, A, legs_arr, c, model, J, rates, accels,
+                         spin, force, current, X[FF_SOLVE:FF_SCRATCH_ROWS])
     if not ok:
         for i in range(6):
             force[i] = 0.0
@@ -1645,22 +1685,24 @@ def _ff_forces(R, pose, vel, acc, V: Array, A: Array, legs_arr: Array, c: Array,
 
 @njit(**_JIT)
 def _feedforward_into(P: Array, V: Array, A: Array, legs_arr: Array, c: Array, model: int,
-                      out: Array, J: Array) -> bool:
-    R, pose, vel, acc = _ff_kinematics(P, V, A, legs_arr, c[F_ZH], out[0], out[1], out[2],
-                                       out[3], J)
-    return _ff_forces(R, pose, vel, acc, V, A, legs_arr, c, model, J, out[1], out[2], out[3],
-                      out[4], out[5])
+                      out: Array, J: Array, X: Array) -> bool:
+    R = _ff_kinematics(P, V, A, legs_arr, c[F_ZH], out[0], out[1], out[2], out[3], J, X)
+    return _ff_forces(R, X, V, A, legs_arr, c, model, J, out[1], out[2], out[3], out[4],
+                      out[5])
 
 
 def feedforward_into(pose: Array, twist: Array, accel: Array, legs: Array, constants: Array,
-                     model: int, out: Array, jacobian: Array) -> bool:
+                     model: int, out: Array, jacobian: Array,
+                     scratch: Array | None = None) -> bool:
     """:func:`feedforward` without the condition number, into preallocated arrays.
 
     ``out`` (6, 6) float rows: lengths [m], rates [m/s], accelerations [m/s^2], leg spin
-    accelerations [rad/s^2], axial forces [N], motor currents [A]; ``jacobian`` (6, 6). Returns
-    False (forces and currents zero) if the model's 6x6 system is singular.
+    accelerations [rad/s^2], axial forces [N], motor currents [A]; ``jacobian`` (6, 6);
+    ``scratch`` from :func:`ff_scratch` (a fresh one per call if None). Returns False (forces
+    and currents zero) if the model's 6x6 system is singular.
     """
-    return _feedforward_into(pose, twist, accel, legs, constants, model, out, jacobian)
+    return _feedforward_into(pose, twist, accel, legs, constants, model, out, jacobian,
+                             ff_scratch() if scratch is None else scratch)
 
 
 # ------------------------------------------------------------ exact inverse dynamics
@@ -1769,9 +1811,10 @@ _EXACT = len(COMPILED_MODELS)
 def _feedforward_batch(P: Array, V: Array, A: Array, L: Array, ffc: Array, pc: Array,
                        model: int, with_condition: bool, rows: Array, J: Array, cond: Array,
                        status: IntArray, start: int, stop: int) -> int:
-    S = np.empty((24, 26))
-    buf = np.empty((6, 6))
-    pose, vel, acc = np.empty((6, 21)), np.empty((6, 14)), np.empty((6, 7))
+    X = np.empty((FF_SCRATCH_ROWS, FF_SCRATCH_COLUMNS))
+    S = X[FF_SOLVE:FF_SCRATCH_ROWS]
+    buf, work = np.empty((6, 6)), np.empty((6, 6))
+    pose, vel, acc = X[FF_POSE:FF_POSE + 6], X[FF_VEL:FF_VEL + 6], X[FF_ACC:FF_ACC + 6]
     ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
     bad = 0
     for n in range(start, stop):
@@ -1795,7 +1838,7 @@ def _feedforward_batch(P: Array, V: Array, A: Array, L: Array, ffc: Array, pc: A
         for k in range(6):
             for i in range(6):
                 rows[k, n, i] = buf[k, i]
-        cond[n] = _condition6(Jn) if with_condition else math.nan
+        cond[n] = _condition6_into(Jn, work) if with_condition else math.nan
     return bad
 
 

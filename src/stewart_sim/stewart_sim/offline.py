@@ -45,7 +45,7 @@ _READ_L, _READ_V = _ROWS, _ROWS + 1
 @njit(cache=True, nogil=True)
 def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
            monitor_every: int, legs_tab: Array, ffc: Array, cc: Array, s: Array, r: Array,
-           m: Array, f: NDArray[np.bool_], offsets: Array, has_offsets: bool,
+           m: Array, f: NDArray[np.bool_], w: Array, offsets: Array, has_offsets: bool,
            corrected: Array, x: Array, h: float, substeps: int, L: Array, pc: Array,
            ws: Array, d: Array, ds: Array, out: Array, soft: bool, time_s: Array,
            rec_t: Array, rec_x: Array, rec_i: Array, rec_r: Array) -> Tuple[int, int, int]:
@@ -64,7 +64,7 @@ def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
             length = corrected
         monitor = monitor_every > 0 and k % monitor_every == 0
         ev = _cs.step(k * dt, P[i], V[i], A[i], length, out[_READ_V], True, True, monitor,
-                      legs_tab, ffc, cc, s, r, m, f)
+                      legs_tab, ffc, cc, s, r, m, f, w)
         if ev != 0:
             return i - i0, ev, 0
         status = _mc.plant_drive_step(x, total, h, substeps, L, pc, ws, d, ds, out, True, True,
