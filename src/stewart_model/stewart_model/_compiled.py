@@ -80,7 +80,7 @@ _enhanced_leg = njit(_dye.enhanced_leg, **_JIT)
 _end_stop_leg = njit(_plant.end_stop_leg, **_JIT)
 _soft_limit_leg = njit(_plant.soft_limit_leg, **_JIT)
 _euler_rates_kernel = njit(_plant.euler_rates_kernel, **_JIT)
-_torque = njit(_act.torque_kernel, **_JIT)
+_torque = njit(_act.lead_torque_kernel, **_JIT)
 
 
 # Scalar forms of np.maximum / np.minimum / np.where, with their semantics (no NaN here).
@@ -1386,7 +1386,8 @@ def fk_batch(lengths_m: Array, initial_poses: Array, legs: Array, neutral_height
 COMPILED_MODELS = ('none', 'rigid', 'enhanced', 'enhanced_paper')
 
 # Duck-typed stand-ins for ``dynamics.common.DynConstants`` (what ``_enhanced_leg`` and
-# ``_platform_kernel`` read) and ``params.ActuatorParams`` (what ``actuator._torque`` reads).
+# ``_platform_kernel`` read) and ``params.ActuatorParams`` (what ``actuator.lead_torque_kernel``
+# reads).
 # Per-leg values (masses, friction, screw friction angle) come from the leg table.
 _DynamicsConstants = namedtuple('_DynamicsConstants', (
     'g', 'l_l', 'l_u', 'any_friction', 'inv_reg', 'com', 'inertia', 'mass'))
@@ -1399,12 +1400,13 @@ FEEDFORWARD_CONSTANT_NAMES = (
     'neutral_height_m', 'g', 'l_l', 'l_u', 'joint_friction', 'inv_reg', 'com_x', 'com_y',
     'com_z', 'I_xx', 'I_xy', 'I_xz', 'I_yx', 'I_yy', 'I_yz', 'I_zx', 'I_zy', 'I_zz', 'mass',
     'screw_lead_m', 'screw_radius_m', 'regularisation_velocity_m_s', 'rotor_inertia_kg_m2',
-    'screw_inertia_kg_m2', 'torque_constant_nm_per_a')
+    'screw_inertia_kg_m2', 'torque_constant_nm_per_a', 'lead_angle_rad')
 #: Indices of :data:`FEEDFORWARD_CONSTANT_NAMES` (``F_COM``, ``F_INERTIA``: the first of 3, 9).
 (F_ZH, F_G, F_L_L, F_L_U, F_JOINT_FRICTION, F_INV_REG, F_COM) = range(7)
-F_INERTIA, F_MASS, F_ACTUATOR, F_K_T = 9, 18, 19, 24
+F_INERTIA, F_MASS, F_ACTUATOR, F_K_T, F_LAM = 9, 18, 19, 24, 25
 assert FEEDFORWARD_CONSTANT_NAMES[F_MASS] == 'mass'
 assert FEEDFORWARD_CONSTANT_NAMES[F_K_T] == 'torque_constant_nm_per_a'
+assert FEEDFORWARD_CONSTANT_NAMES[F_LAM] == 'lead_angle_rad'
 
 
 def pack_feedforward_constants(platform: _plant.Platform) -> Array:
@@ -1417,7 +1419,8 @@ def pack_feedforward_constants(platform: _plant.Platform) -> Array:
     values = ((platform.neutral_height_m, dc.g, dc.l_l, dc.l_u, float(dc.any_friction),
                dc.inv_reg) + dc.com + dc.inertia
               + (dc.mass, a.screw_lead_m, a.screw_radius_m, a.regularisation_velocity_m_s,
-                 a.rotor_inertia_kg_m2, a.screw_inertia_kg_m2, a.torque_constant_nm_per_a))
+                 a.rotor_inertia_kg_m2, a.screw_inertia_kg_m2, a.torque_constant_nm_per_a,
+                 _act.lead_angle_rad(a)))
     assert len(values) == len(FEEDFORWARD_CONSTANT_NAMES)
     return np.array(values, dtype=float)
 
@@ -1609,12 +1612,16 @@ def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
 @njit(**_JIT)
 def _ff_currents(c: Array, legs_arr: Array, force: Array, rates: Array, accels: Array,
                  spin: Array, current: Array) -> None:
-    """Motor currents (``actuator._torque``, leg by leg) for the axial forces ``force``."""
+    """Motor currents (``actuator.lead_torque_kernel``, leg by leg) for the axial ``force``.
+
+    The lead angle is the packed constant (``actuator.lead_angle_rad``, one ``atan`` per
+    platform instead of one per leg and sample; the same value).
+    """
     act = _ActuatorConstants(c[F_ACTUATOR], c[F_ACTUATOR + 1], c[F_ACTUATOR + 2],
                              c[F_ACTUATOR + 3], c[F_ACTUATOR + 4])
-    k_t = c[F_K_T]
+    k_t, lam = c[F_K_T], c[F_LAM]
     for i in range(6):
-        current[i] = _torque(act, legs_arr[i, L_PHI], force[i], rates[i], accels[i],
+        current[i] = _torque(act, lam, legs_arr[i, L_PHI], force[i], rates[i], accels[i],
                              spin[i]) / k_t
 
 

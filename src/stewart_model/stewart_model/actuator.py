@@ -104,9 +104,19 @@ def torque_kernel(a: ActuatorParams, phi: Any, force: NDArray[np.float64],
                   spin: NDArray[np.float64]) -> NDArray[np.float64]:
     """Eqs 35-37 on checked arrays: ``J (2 pi/p l'' + w_spin') + F r tan(lambda + sigma phi)``.
 
-    ``phi`` = ``atan mu^b``, a float or per leg (6,) (also compiled, with a (6,) array).
+    ``phi`` = ``atan mu^b``, a float or per leg (6,).
     """
-    lam = math.atan(a.screw_lead_m / (2.0 * math.pi * a.screw_radius_m))
+    return lead_torque_kernel(a, lead_angle_rad(a), phi, force, vel, acc, spin)
+
+
+def lead_torque_kernel(a: ActuatorParams, lam: float, phi: Any, force: NDArray[np.float64],
+                       vel: NDArray[np.float64], acc: NDArray[np.float64],
+                       spin: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`torque_kernel` with the lead angle ``lam`` [rad] given (:func:`lead_angle_rad`).
+
+    The lead angle is a constant of the screw: the compiled feedforward takes it from its
+    constants instead of an ``atan`` per leg and sample (also compiled, on floats).
+    """
     sigma = np.sign(force) * np.tanh(vel / a.regularisation_velocity_m_s)
     return ((a.rotor_inertia_kg_m2 + a.screw_inertia_kg_m2)
             * (2.0 * math.pi / a.screw_lead_m * acc + spin)

@@ -47,7 +47,7 @@ from typing import Any, Optional, Sequence, Tuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .actuator import friction_angle_rad, total_inertia_kg_m2
+from .actuator import friction_angle_rad, lead_angle_rad, total_inertia_kg_m2
 from .dynamics.energy import mechanical_energy
 from .dynamics.exact import ExactState, exact_state, friction_pass, loads_at
 from .errors import InvalidInputError, ParameterError, SingularConfigurationError
@@ -253,7 +253,7 @@ class ActuatorConstants:
         self.k_t = float(act.torque_constant_nm_per_a)
         self.m_r = total_inertia_kg_m2(act) * 2.0 * math.pi / act.screw_lead_m  # torque per l''
         self.v_reg = float(act.regularisation_velocity_m_s)
-        self.lam = math.atan(act.screw_lead_m / (2.0 * math.pi * act.screw_radius_m))
+        self.lam = lead_angle_rad(act)
         self.phi = friction_angle_rad(platform)         # float, or (6,) per leg
         self.r_b = float(act.screw_radius_m)
         self.limit = float(act.current_limit_a)
