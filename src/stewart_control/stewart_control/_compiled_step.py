@@ -13,7 +13,8 @@ not zero.
 The order of operations is that of the interpreted controller it replaced (kept in the
 history, ``git show 7937ae9:src/stewart_control/stewart_control/controller.py``), so the
 commands agree with it to rounding (``test/control/test_compiled_step.py``, and bit-identical
-with ``NUMBA_DISABLE_JIT=1``, the same functions in CPython). No ``fastmath``.
+with ``NUMBA_DISABLE_JIT=1``, the same functions in CPython). No ``fastmath``; IEEE
+division (``error_model='numpy'``, as ``stewart_model._compiled``).
 
 Jacobian condition numbers (docs/CONTROLLER.md, "Condition number"): the exact 2-norm
 condition (one-sided Jacobi, ~2.5 us) is computed only where it decides or is published. A
@@ -27,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TypedDict
+from typing import Literal, TypedDict
 
 import numpy as np
 from numba import njit, types
@@ -43,9 +44,10 @@ class _JitOptions(TypedDict):
 
     cache: bool
     nogil: bool
+    error_model: Literal['python', 'numpy']
 
 
-_JIT: _JitOptions = {'cache': True, 'nogil': True}
+_JIT: _JitOptions = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 
 _pid_leg = njit(pid_leg, **_JIT)
 

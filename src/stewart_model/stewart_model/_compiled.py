@@ -48,7 +48,11 @@ from .forward_kinematics import FK_NOT_CONVERGED, FK_OK, FK_SINGULAR
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-_JIT = {'cache': True, 'nogil': True}
+# error_model='numpy': a float division by zero is IEEE (inf / nan) instead of a per-division
+# test that raises ZeroDivisionError (~5 % of the closed-loop step). Inputs are checked
+# before the kernels and every result where it leaves them (finite state, status codes), so
+# a non-finite value is reported there; the numbers are otherwise the same bit for bit.
+_JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
 
 # :func:`interpreted` loads this source a second time with ``_INTERPRETED`` set: every
 # ``njit`` is then the identity and CPython runs the same code (the reference of the tests).

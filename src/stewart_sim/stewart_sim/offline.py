@@ -42,7 +42,7 @@ _ROWS = len(_mc.OUT_ROWS)           # the outputs' rows of the drive's array; re
 _READ_L, _READ_V = _ROWS, _ROWS + 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model='numpy')
 def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
            monitor_every: int, legs_tab: Array, ffc: Array, cc: Array, s: Array, r: Array,
            m: Array, f: NDArray[np.bool_], w: Array, offsets: Array, has_offsets: bool,
