@@ -11,7 +11,8 @@ from hypothesis import assume, given, settings
 from support.strategies import in_workspace, pose_strategy, twist_strategy
 from stewart_model import (InvalidInputError, StewartError, StrokeLimitError, check_workspace,
                            inverse_kinematics, leg_jacobian, leg_lengths, pose_accels_to_accel,
-                           pose_rates_to_twist, require_in_workspace, rotation_matrix)
+                           pose_derivatives_to_twist_accel, pose_rates_to_twist,
+                           require_in_workspace, rotation_matrix)
 from stewart_model.rotations import euler_rate_matrix
 
 AMP = np.array([0.05, -0.04, 0.08, 0.12, -0.10, 0.15])
@@ -352,3 +353,18 @@ def test_caller_arrays_are_copied(platform):
     k = inverse_kinematics(platform, pose)
     pose[2] = 0.2
     np.testing.assert_allclose(k.lengths_m, leg_lengths(platform, [0.01, 0, 0.05, 0, 0.02, 0]))
+
+
+@pytest.mark.parametrize('shape', [(6,), (5, 6), (2, 3, 6)])
+def test_one_call_conversion_equals_the_two_bit_for_bit(shape):
+    """``pose_derivatives_to_twist_accel`` (E built once, for profiles) is the two calls."""
+    rng = np.random.default_rng(7)
+    pose, rate, acc = (rng.uniform(-1.2, 1.2, shape) for _ in range(3))
+    twist, accel = pose_derivatives_to_twist_accel(pose, rate, acc)
+    assert twist.shape == accel.shape == shape
+    assert np.array_equal(twist, pose_rates_to_twist(pose, rate))
+    assert np.array_equal(accel, pose_accels_to_accel(pose, rate, acc))
+    # and it is a conversion, not a copy: a roll rate alone is omega along the world x axis
+    z = np.zeros(6)
+    tw, ac = pose_derivatives_to_twist_accel(z, np.eye(6)[3] * 0.5, z)
+    assert np.array_equal(tw, [0, 0, 0, 0.5, 0, 0]) and np.array_equal(ac, z)

@@ -28,7 +28,8 @@ from .inertia import (MassProperties, frame_layout, frame_mass_properties, paper
                       top_assembly_components, top_assembly_mass_properties)
 from .kinematics import (CHUNK_SAMPLES, LegKinematics, WorkspaceReport, accel_to_pose_accels,
                          check_workspace, inverse_kinematics, jacobian_condition_number,
-                         leg_jacobian, leg_lengths, pose_accels_to_accel, pose_rates_to_twist,
+                         leg_jacobian, leg_lengths, pose_accels_to_accel,
+                         pose_derivatives_to_twist_accel, pose_rates_to_twist,
                          require_in_workspace, twist_to_pose_rates)
 from .plant_dynamics import (PlantBatch, PlantConfig, PlantModel, PlantOutputs, PlantState,
                              plant_acceleration)
@@ -60,7 +61,7 @@ __all__ = [
     'LegKinematics', 'WorkspaceReport', 'inverse_kinematics', 'leg_lengths', 'leg_jacobian',
     'jacobian_condition_number', 'check_workspace', 'require_in_workspace',
     'pose_rates_to_twist', 'twist_to_pose_rates', 'pose_accels_to_accel',
-    'accel_to_pose_accels',
+    'pose_derivatives_to_twist_accel', 'accel_to_pose_accels',
     'CHUNK_SAMPLES',
     # forward kinematics
     'FKResult', 'forward_kinematics', 'SINGULAR_CONDITION_THRESHOLD', 'FK_OK',

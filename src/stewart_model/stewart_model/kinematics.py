@@ -54,8 +54,8 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import InvalidInputError, StrokeLimitError
 from .geometry import Platform
 from .rotations import (angular_accel_to_euler_accels, angular_velocity_to_euler_rates,
-                        euler_accels_to_angular_accel, euler_rates_to_angular_velocity,
-                        rotation_matrix)
+                        euler_accels_to_angular_accel, euler_derivatives_to_angular,
+                        euler_rates_to_angular_velocity, rotation_matrix)
 
 __all__ = [
     'CHUNK_SAMPLES',
@@ -71,6 +71,7 @@ __all__ = [
     'pose_rates_to_twist',
     'twist_to_pose_rates',
     'pose_accels_to_accel',
+    'pose_derivatives_to_twist_accel',
     'accel_to_pose_accels',
 ]
 
@@ -1014,6 +1015,25 @@ def pose_accels_to_accel(pose: ArrayLike, pose_rates: ArrayLike, pose_accels: Ar
     out[..., :3] = acc[..., :3]
     out[..., 3:] = euler_accels_to_angular_accel(pose[..., 3:], rates[..., 3:], acc[..., 3:])
     return out
+
+
+def pose_derivatives_to_twist_accel(pose: ArrayLike, pose_rates: ArrayLike,
+                                    pose_accels: ArrayLike) -> Tuple[Array, Array]:
+    """World twist and acceleration from pose derivatives, in one call.
+
+    :func:`pose_rates_to_twist` and :func:`pose_accels_to_accel` with the Euler rate matrix
+    built once (the same numbers bit for bit): what a demand profile needs per sample.
+    """
+    pose = np.asarray(pose, dtype=float)
+    rates = np.asarray(pose_rates, dtype=float)
+    acc = np.asarray(pose_accels, dtype=float)
+    twist = np.empty(np.broadcast_shapes(pose.shape, rates.shape))
+    accel = np.empty(np.broadcast_shapes(pose.shape, rates.shape, acc.shape))
+    twist[..., :3] = rates[..., :3]
+    accel[..., :3] = acc[..., :3]
+    twist[..., 3:], accel[..., 3:] = euler_derivatives_to_angular(pose[..., 3:], rates[..., 3:],
+                                                                  acc[..., 3:])
+    return twist, accel
 
 
 def accel_to_pose_accels(pose: ArrayLike, pose_rates: ArrayLike, accel: ArrayLike) -> Array:

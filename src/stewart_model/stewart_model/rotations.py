@@ -21,7 +21,7 @@ leading shapes.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,6 +34,7 @@ __all__ = [
     'euler_rates_to_angular_velocity',
     'angular_velocity_to_euler_rates',
     'euler_accels_to_angular_accel',
+    'euler_derivatives_to_angular',
     'angular_accel_to_euler_accels',
     'quaternion_from_rpy',
     'rpy_from_quaternion',
@@ -168,12 +169,30 @@ def angular_velocity_to_euler_rates(rpy: ArrayLike, omega_world: ArrayLike) -> N
     return out
 
 
+def _angular_accel(E: NDArray[np.float64], rpy: ArrayLike, rates: NDArray[np.float64],
+                   rpy_accels: ArrayLike) -> NDArray[np.float64]:
+    """``E rpy'' + E' rpy'`` with ``E`` given (:func:`euler_rate_matrix` of ``rpy``)."""
+    return (np.einsum('...ij,...j->...i', E, np.asarray(rpy_accels, float))
+            + np.einsum('...ij,...j->...i', euler_rate_matrix_derivative(rpy, rates), rates))
+
+
 def euler_accels_to_angular_accel(rpy: ArrayLike, rpy_rates: ArrayLike,
                                   rpy_accels: ArrayLike) -> NDArray[np.float64]:
     """World angular acceleration ``E rpy'' + E' rpy'`` [rad/s^2]; shape (..., 3)."""
     rates = np.asarray(rpy_rates, dtype=float)
-    return (np.einsum('...ij,...j->...i', euler_rate_matrix(rpy), np.asarray(rpy_accels, float))
-            + np.einsum('...ij,...j->...i', euler_rate_matrix_derivative(rpy, rates), rates))
+    return _angular_accel(euler_rate_matrix(rpy), rpy, rates, rpy_accels)
+
+
+def euler_derivatives_to_angular(rpy: ArrayLike, rpy_rates: ArrayLike, rpy_accels: ArrayLike
+                                 ) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """World angular velocity [rad/s] and acceleration [rad/s^2]; each shape (..., 3).
+
+    :func:`euler_rates_to_angular_velocity` and :func:`euler_accels_to_angular_accel` in one
+    call that builds ``E`` once (the same numbers bit for bit).
+    """
+    rates = np.asarray(rpy_rates, dtype=float)
+    E = euler_rate_matrix(rpy)
+    return (np.einsum('...ij,...j->...i', E, rates), _angular_accel(E, rpy, rates, rpy_accels))
 
 
 def angular_accel_to_euler_accels(rpy: ArrayLike, rpy_rates: ArrayLike,

@@ -5,7 +5,7 @@ A profile maps the profile time ``t_s`` (seconds from the first ``/clock`` tick)
 = (v, omega) [m/s, rad/s] and the world ``accel`` (..., 6) = (a, omega_dot) [m/s^2, rad/s^2].
 The three are derivatives of one smooth function: every motion computes its pose derivatives
 analytically (pose rates and pose accelerations), and :meth:`Profile.sample` converts them with
-:func:`stewart_model.pose_rates_to_twist` and :func:`stewart_model.pose_accels_to_accel`.
+:func:`stewart_model.pose_derivatives_to_twist_accel`.
 Nothing is differentiated numerically.
 
 Timeline of every profile::
@@ -64,7 +64,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
 from stewart_model import (ParameterError, Platform, StewartError, check_workspace,
-                           pose_accels_to_accel, pose_rates_to_twist)
+                           pose_derivatives_to_twist_accel)
 
 __all__ = [
     'PROFILE_NAMES', 'DOF_NAMES', 'LIMIT_POLICIES', 'HEAVE_SHAPES',
@@ -460,10 +460,16 @@ class Profile:
         pose, rate, acc = self.motion.pose_derivatives(tau)
         # The initial hold is at the neutral pose (where the plant starts); smooth motions start
         # there anyway, an unsmoothed sine steps at the motion start.
-        pose = np.where((tau_raw < 0.0)[:, None], 0.0, pose)
+        before = tau_raw < 0.0
+        if before.any():
+            pose = np.where(before[:, None], 0.0, pose)
         # Holds have exactly zero rates (a motion without smooth ends steps there, as asked).
-        rate = np.where(moving[:, None], rate / k, 0.0)
-        acc = np.where(moving[:, None], acc / (k * k), 0.0)
+        # The common cases skip the identities (x / 1.0, where(True, x, 0)): same numbers.
+        if k != 1.0:
+            rate, acc = rate / k, acc / (k * k)
+        if not moving.all():
+            rate = np.where(moving[:, None], rate, 0.0)
+            acc = np.where(moving[:, None], acc, 0.0)
         shape = t.shape + (6,)
         return pose.reshape(shape), rate.reshape(shape), acc.reshape(shape)
 
@@ -485,7 +491,8 @@ class Profile:
             ``(a, omega_dot)`` world frame [m/s^2, rad/s^2], gravity not included.
         """
         pose, rate, acc = self.pose_derivatives(t_s)
-        return pose, pose_rates_to_twist(pose, rate), pose_accels_to_accel(pose, rate, acc)
+        twist, accel = pose_derivatives_to_twist_accel(pose, rate, acc)
+        return pose, twist, accel
 
     @property
     def final_pose(self) -> Array:
