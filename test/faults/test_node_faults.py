@@ -63,6 +63,15 @@ def finished(seen, names=('plant', 'controller', 'trajectory')) -> bool:
     return all(n in last and last[n].state == LockstepReport.STATE_FINISHED for n in names)
 
 
+def last_reports(seen) -> str:
+    """Each node's last lockstep report, one line each (why a run did not finish)."""
+    last = {}
+    for _, r in seen.reports:
+        last[r.node] = r
+    return '\n'.join(f'{n}: state {r.state} step {r.step} waiting for {r.waiting_for!r} '
+                     f'{r.message!r}' for n, r in sorted(last.items())) or 'no reports'
+
+
 def statuses_in_bag(bag: Path) -> list:
     return [m.msg for m in bag_io.read_messages(bag, ['/plant/status'])]
 
@@ -118,7 +127,9 @@ def test_killed_controller_safe_state_in_time_and_a_restart_resumes(graph_env, t
         first_safe = next(i for i, (_, m) in enumerate(after_kill)
                           if m.mode == PlantStatus.MODE_SAFE_STATE)
         assert not any(m.mode == PlantStatus.MODE_RUNNING for _, m in after_kill[first_safe:])
-        assert observer.wait(lambda s: finished(s, ('plant', 'trajectory')), WAIT_S)
+        assert observer.wait(lambda s: finished(s, ('plant', 'trajectory')), WAIT_S), (
+            last_reports(observer.snapshot()) + '\n' + run.log('plant') + run.log('trajectory')
+            + run.log('controller'))
     finally:
         codes = run.stop()
     assert codes['recorder'] == 0 and codes['plant'] == 0
