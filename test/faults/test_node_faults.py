@@ -68,8 +68,13 @@ def last_reports(seen) -> str:
     last = {}
     for _, r in seen.reports:
         last[r.node] = r
-    return '\n'.join(f'{n}: state {r.state} step {r.step} waiting for {r.waiting_for!r} '
-                     f'{r.message!r}' for n, r in sorted(last.items())) or 'no reports'
+    lines = [f'{n}: state {r.state} step {r.step} waiting for {r.waiting_for!r} {r.message!r}'
+             for n, r in sorted(last.items())] or ['no reports']
+    if seen.trajectory:
+        stamp, t = seen.trajectory[-1]
+        lines.append(f'trajectory status: state {t.state} elapsed {t.elapsed_s:.3f} s of '
+                     f'{t.duration_s:.3f} s (received at {stamp}), {len(seen.trajectory)} seen')
+    return '\n'.join(lines)
 
 
 def statuses_in_bag(bag: Path) -> list:

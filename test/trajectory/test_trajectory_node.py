@@ -18,7 +18,8 @@ from rosgraph_msgs.msg import Clock
 
 from stewart_ros import topics
 from stewart_ros.convert import motion_from_msg, ns_from_stamp
-from stewart_interfaces.msg import PlatformMotion, TrajectoryStatus
+from stewart_interfaces.msg import (LockstepReport, PlantStatus, PlatformMotion,
+                                   TrajectoryStatus)
 from stewart_model import default_platform
 from stewart_model.errors import ParameterError
 from stewart_sim.profiles import make_profile
@@ -208,6 +209,46 @@ def test_realtime_mode_publishes_on_a_timer(ctx):
         assert h.spin_until(lambda: len(h.demands) >= 5, 10.0)
         stamps = [ns_from_stamp(m.header.stamp) for m in h.demands]
         assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    finally:
+        h.close()
+
+
+def test_realtime_run_ends_when_the_plant_finishes_without_the_last_tick(ctx):
+    """The plant's FINISHED status ends a realtime run whose end-time tick never came.
+
+    rclpy takes /clock best effort: the plant's last tick (its end time) may be lost, and the
+    trajectory used to wait for it for ever (a fault test on the loaded machine saw it: the
+    plant finished, the trajectory's report stayed RUNNING).
+    """
+    end_s = 10.0
+    over = SHORT_HEAVE + [Parameter('timing_mode', value='realtime'),
+                          Parameter('use_sim_time', value=True),
+                          Parameter('end_time_s', value=end_s)]
+    h = Harness(ctx, over)
+    status_pub = h.test.create_publisher(PlantStatus, topics.TOPIC_PLANT_STATUS,
+                                         topics.QOS_STATUS)
+    try:
+        h.wait_matched()
+        assert h.spin_until(lambda: h.node._gate.is_open, 10.0)
+        for k in range(1, 60):                   # ticks far below the end time
+            h.tick(k * DT_NS, expect_demand=False)
+            if len(h.demands) >= 5:
+                break
+        assert len(h.demands) >= 5, 'the realtime timer published no demands on sim time'
+        h.spin_until(lambda: False, 0.2)
+        assert h.node.reporter.state != LockstepReport.STATE_FINISHED   # no end yet
+        status_pub.publish(PlantStatus(mode=PlantStatus.MODE_FINISHED))
+        assert h.spin_until(lambda: h.node.reporter.state == LockstepReport.STATE_FINISHED,
+                            10.0), 'the plant finished, the trajectory did not'
+        assert 'plant finished' in h.node.reporter.message
+        # its last demand is the end time's, the profile's final pose
+        assert h.spin_until(lambda: ns_from_stamp(h.demands[-1].header.stamp)
+                            == int(end_s * 1e9), 5.0)
+        final = make_profile('heave_300mm', **{'amplitude_m': 0.1, 'rise_s': 0.05,
+                                               'hold_s': 0.02, 'start_delay_s': 0.01,
+                                               'final_hold_s': 0.02}).final_pose
+        pose, _, _ = motion_from_msg(h.demands[-1], default_platform().neutral_height_m)
+        np.testing.assert_allclose(pose, final, atol=1e-12)
     finally:
         h.close()
 

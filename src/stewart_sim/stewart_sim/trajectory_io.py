@@ -94,6 +94,11 @@ class TrajectoryIO:
         return self._next_step - 1
 
     @property
+    def last_tick_ns(self) -> Optional[int]:
+        """Time of the newest tick handled [ns] (None before the first)."""
+        return self._last_tick
+
+    @property
     def finished(self) -> bool:
         """Lockstep: the demand of the end step has been published."""
         return bool(self.config.end_step) and self.last_step >= self.config.end_step

@@ -15,7 +15,10 @@ into messages (the same bytes the in-process engine writes):
   ``wait_for_subscribers``, a ``/clock`` publisher and, with ``wait_for_plant_running``, a
   ``/plant/status`` saying ``running``: the controller's commands reach the plant) opens before
   the first demand, so profile time 0 is when every node is ready. With ``end_time_s`` no demand
-  is published after that simulated time.
+  is published after that simulated time. The run ends at the first tick at or after
+  ``end_time_s``, or when ``/plant/status`` says the plant finished its run, whichever comes
+  first: rclpy takes ``/clock`` best effort, so the plant's last tick (its end time) may never
+  arrive, and a trajectory waiting for it would never finish.
 
 Both modes: a second publisher of ``/platform/demand`` or ``/clock`` is a conflict, logged and
 reported (``/lockstep/report`` FAILED).
@@ -315,10 +318,10 @@ class TrajectoryNode(Node):
             self._gate = StartGate(self, parse_subscriber_counts(self.config.wait_for_subscribers),
                                    inputs=(topics.TOPIC_CLOCK,))
             self._plant_running = not self.config.wait_for_plant_running
-            if self.config.wait_for_plant_running:
-                self._plant_sub = self.create_subscription(
-                    PlantStatus, topics.TOPIC_PLANT_STATUS, self._on_plant_status,
-                    topics.QOS_STATUS)
+            # Also without wait_for_plant_running: the plant's end of the run ends this one.
+            self._plant_sub = self.create_subscription(
+                PlantStatus, topics.TOPIC_PLANT_STATUS, self._on_plant_status,
+                topics.QOS_STATUS)
             self._end_ns = int(round(self.config.end_time_s * 1e9))
             self._gate_timer = self.create_timer(
                 0.05, self._on_realtime_gate, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -381,6 +384,24 @@ class TrajectoryNode(Node):
     def _on_plant_status(self, msg: PlantStatus) -> None:
         if msg.mode in (PlantStatus.MODE_RUNNING, PlantStatus.MODE_END_STOP):
             self._plant_running = True
+        elif msg.mode == PlantStatus.MODE_FINISHED and self.config.timing_mode == 'realtime':
+            self._finish_realtime('the plant finished its run: the demand of the end time '
+                                  'published')
+
+    def _finish_realtime(self, message: str) -> None:
+        """End a realtime run: the demand of the end time (when it is ahead), then FINISHED."""
+        r = self.reporter
+        if r.state in (LockstepReport.STATE_FINISHED, LockstepReport.STATE_FAILED):
+            return
+        last = self.io.last_tick_ns
+        # The end's demand continues the profile that ran (none before its first tick).
+        ahead = bool(self._end_ns) and last is not None and self._end_ns >= last
+        if ahead:
+            self._publish(self.io.on_realtime_time(self._end_ns))
+        stamp_ns = self._end_ns if ahead else (last or 0)
+        self._timer.cancel()
+        r.step, r.stamp_ns = int(round(stamp_ns / self.io.config.dt_ns)), stamp_ns
+        r.finish(message)
 
     def _on_realtime_gate(self) -> None:
         if self._gate.check(self._pubs) and self._plant_running:
@@ -396,11 +417,7 @@ class TrajectoryNode(Node):
         if now_ns <= 0:  # sim time not yet received: keep WAITING
             return
         if self._end_ns and now_ns >= self._end_ns:
-            self._publish(self.io.on_realtime_time(self._end_ns))
-            r = self.reporter
-            self._timer.cancel()
-            r.step, r.stamp_ns = int(round(self._end_ns / self.io.config.dt_ns)), self._end_ns
-            r.finish('end time reached: the demand of the end time published')
+            self._finish_realtime('end time reached: the demand of the end time published')
             return
         self._publish(self.io.on_realtime_time(now_ns))
 
