@@ -385,10 +385,9 @@ class TrajectoryNode(Node):
         if msg.mode in (PlantStatus.MODE_RUNNING, PlantStatus.MODE_END_STOP):
             self._plant_running = True
         elif msg.mode == PlantStatus.MODE_FINISHED and self.config.timing_mode == 'realtime':
-            self._finish_realtime('the plant finished its run: the demand of the end time '
-                                  'published')
+            self._finish_realtime('the plant finished its run')
 
-    def _finish_realtime(self, message: str) -> None:
+    def _finish_realtime(self, reason: str) -> None:
         """End a realtime run: the demand of the end time (when it is ahead), then FINISHED."""
         r = self.reporter
         if r.state in (LockstepReport.STATE_FINISHED, LockstepReport.STATE_FAILED):
@@ -401,7 +400,8 @@ class TrajectoryNode(Node):
         stamp_ns = self._end_ns if ahead else (last or 0)
         self._timer.cancel()
         r.step, r.stamp_ns = int(round(stamp_ns / self.io.config.dt_ns)), stamp_ns
-        r.finish(message)
+        r.finish(f'{reason}: the demand of the end time published' if ahead
+                 else f'{reason}: no demand of the end time published')
 
     def _on_realtime_gate(self) -> None:
         if self._gate.check(self._pubs) and self._plant_running:
@@ -417,7 +417,7 @@ class TrajectoryNode(Node):
         if now_ns <= 0:  # sim time not yet received: keep WAITING
             return
         if self._end_ns and now_ns >= self._end_ns:
-            self._finish_realtime('end time reached: the demand of the end time published')
+            self._finish_realtime('end time reached')
             return
         self._publish(self.io.on_realtime_time(now_ns))
 
