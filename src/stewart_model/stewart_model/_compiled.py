@@ -53,6 +53,12 @@ IntArray = NDArray[np.int64]
 # before the kernels and every result where it leaves them (finite state, status codes), so
 # a non-finite value is reported there; the numbers are otherwise the same bit for bit.
 _JIT = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+# inline='always' (numba's typed-IR inlining) for the per-leg kernels and the feedforward's
+# glue: called out of line, each array view handed over cost an atomic incref/decref pair and
+# each tuple a copy through memory (~30 % of a batch feedforward sample, ~5 % of the closed
+# loop's step). Inlining reorders no arithmetic: the results are the same bit for bit (the
+# tests against the interpreted module).
+_JIT_INLINE = dict(_JIT, inline='always')
 
 # :func:`interpreted` loads this source a second time with ``_INTERPRETED`` set: every
 # ``njit`` is then the identity and CPython runs the same code (the reference of the tests).
@@ -65,26 +71,26 @@ else:
 
 # ------------------------------------------------------------ compiled kernels (unchanged)
 
-_rotation_entries = njit(_kin.rotation_entries, **_JIT)
-_length_leg = njit(_kin.length_leg, **_JIT)
-_ujoint_leg = njit(_kin.ujoint_leg, **_JIT)
-_velocity_leg = njit(_kin.velocity_leg, **_JIT)
-_accel_leg = njit(_kin.accel_leg, **_JIT)
-_angular_leg = njit(_kin.angular_leg, **_JIT)
-_jacobian_rows = njit(_kin.jacobian_rows, **_JIT)
-_rest_accels_leg = njit(_dyx.rest_accels_leg, **_JIT)
-_accel_sum_leg = njit(_dyx.accel_sum_leg, **_JIT)
-_loads_leg = njit(_dyx.loads_leg, **_JIT)
-_reactions_leg = njit(_dyx.reactions_leg, **_JIT)
-_friction_leg = njit(_dyx.friction_leg, **_JIT)
-_regdir = njit(_dyc.regdir, **_JIT)
-_dirs_leg = njit(_dyc.dirs_leg, **_JIT)
-_platform_kernel = njit(_dyc.platform_kernel, **_JIT)
-_enhanced_leg = njit(_dye.enhanced_leg, **_JIT)
-_end_stop_leg = njit(_plant.end_stop_leg, **_JIT)
-_soft_limit_leg = njit(_plant.soft_limit_leg, **_JIT)
-_euler_rates_kernel = njit(_plant.euler_rates_kernel, **_JIT)
-_torque = njit(_act.lead_torque_kernel, **_JIT)
+_rotation_entries = njit(_kin.rotation_entries, **_JIT_INLINE)
+_length_leg = njit(_kin.length_leg, **_JIT_INLINE)
+_ujoint_leg = njit(_kin.ujoint_leg, **_JIT_INLINE)
+_velocity_leg = njit(_kin.velocity_leg, **_JIT_INLINE)
+_accel_leg = njit(_kin.accel_leg, **_JIT_INLINE)
+_angular_leg = njit(_kin.angular_leg, **_JIT_INLINE)
+_jacobian_rows = njit(_kin.jacobian_rows, **_JIT_INLINE)
+_rest_accels_leg = njit(_dyx.rest_accels_leg, **_JIT_INLINE)
+_accel_sum_leg = njit(_dyx.accel_sum_leg, **_JIT_INLINE)
+_loads_leg = njit(_dyx.loads_leg, **_JIT_INLINE)
+_reactions_leg = njit(_dyx.reactions_leg, **_JIT_INLINE)
+_friction_leg = njit(_dyx.friction_leg, **_JIT_INLINE)
+_regdir = njit(_dyc.regdir, **_JIT_INLINE)
+_dirs_leg = njit(_dyc.dirs_leg, **_JIT_INLINE)
+_platform_kernel = njit(_dyc.platform_kernel, **_JIT_INLINE)
+_enhanced_leg = njit(_dye.enhanced_leg, **_JIT_INLINE)
+_end_stop_leg = njit(_plant.end_stop_leg, **_JIT_INLINE)
+_soft_limit_leg = njit(_plant.soft_limit_leg, **_JIT_INLINE)
+_euler_rates_kernel = njit(_plant.euler_rates_kernel, **_JIT_INLINE)
+_torque = njit(_act.lead_torque_kernel, **_JIT_INLINE)
 
 
 # Scalar forms of np.maximum / np.minimum / np.where, with their semantics (no NaN here).
@@ -1429,7 +1435,7 @@ def pack_feedforward_constants(platform: _plant.Platform) -> Array:
     return np.array(values, dtype=float)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _enhanced_rows(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2: float,
                    dc, L: Array, paper: bool, s_b: Array, s_t: Array, dirs: Array,
                    out: Array, all_columns: bool) -> None:
@@ -1446,7 +1452,7 @@ def _enhanced_rows(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2
             _put12(out, i, t)
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _legs_system(E: Array, c0: int, W: Array, c1: int, a: Array, b: Array) -> None:
     """Form ``a = E[:, c0:c0 + 6]^T`` and ``b = W - (sum over legs of E[:, c1:c1 + 6])``.
 
@@ -1460,7 +1466,7 @@ def _legs_system(E: Array, c0: int, W: Array, c1: int, a: Array, b: Array) -> No
         b[j] = W[j] - s
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _enhanced_solve_into(pose: Array, vel: Array, acc: Array, w0: float, w1: float,
                          w2: float, W: Array, dc, legs_arr: Array, paper: bool,
                          S: Array, F: Array) -> bool:
@@ -1573,7 +1579,7 @@ def ff_scratch() -> Array:
     return np.empty((FF_SCRATCH_ROWS, FF_SCRATCH_COLUMNS))
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _ff_kinematics_into(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
                         lengths: Array, rates: Array, accels: Array, spin: Array, J: Array,
                         pose: Array, vel: Array, acc: Array):
@@ -1613,7 +1619,7 @@ def _ff_kinematics(P: Array, V: Array, A: Array, legs_arr: Array, zh: float,
                                X[FF_ACC:FF_ACC + 6])
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _ff_currents(c: Array, legs_arr: Array, force: Array, rates: Array, accels: Array,
                  spin: Array, current: Array) -> None:
     """Motor currents (``actuator.lead_torque_kernel``, leg by leg) for the axial ``force``.
@@ -1629,7 +1635,7 @@ def _ff_currents(c: Array, legs_arr: Array, force: Array, rates: Array, accels: 
                              spin[i]) / k_t
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def _ff_forces_into(R, pose: Array, vel: Array, acc: Array, V: Array, A: Array,
                     legs_arr: Array, c: Array, model: int, J: Array, rates: Array,
                     accels: Array, spin: Array, force: Array, current: Array,
