@@ -4,7 +4,7 @@ What a 1 kHz controller needs per step, ``inverse_kinematics`` + ``inverse_dynam
 ``motor_current`` (eqs 15-37), computed by the same kernels compiled
 (:mod:`stewart_model._compiled`) instead of through three interpreted calls: a few
 microseconds instead of ~0.2 ms. A batch (N, 6) runs the same compiled single-sample code in
-a compiled loop over the samples (about 1 us per sample for ``enhanced``), split into
+a compiled loop over the samples (about 1.2 us per sample for ``enhanced``), split into
 contiguous chunks on several threads (``threads``; each sample bit for bit as with one
 thread, :mod:`stewart_model._threads`); the numpy batch path of the three public calls is
 the second path it is held to (``test/model/test_feedforward.py``, to rounding; ``exact``:
