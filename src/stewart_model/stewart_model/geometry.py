@@ -291,7 +291,7 @@ def default_ujoint_axes(base_joints_world: NDArray[np.float64],
     return np.cross(n0, np.array([0.0, 0.0, 1.0]))
 
 
-def _check_geometry_consistency(params: PlatformParams) -> None:
+def check_geometry_consistency(params: PlatformParams) -> None:
     """Run the checks that need the joint construction (called from params validation)."""
     g = params.geometry
     if g.base_joints_in_world_m is None:

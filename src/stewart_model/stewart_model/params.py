@@ -515,8 +515,8 @@ def _validate_consistency(p: PlatformParams) -> None:
                                  f'{inertia.tolist()}.')
     # Geometry-dependent checks (neutral legs inside the stroke, stubs shorter than
     # the legs, U-joint axes not along the legs) need the joint construction.
-    from .geometry import _check_geometry_consistency  # lazy: geometry imports params
-    _check_geometry_consistency(p)
+    from .geometry import check_geometry_consistency  # lazy: geometry imports params
+    check_geometry_consistency(p)
 
 
 def params_from_dict(data: Mapping[str, Any]) -> PlatformParams:
