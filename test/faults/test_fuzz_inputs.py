@@ -294,6 +294,54 @@ def test_model_api_huge_finite_pose_is_a_stewart_error(z_m: float) -> None:
     assert np.all(np.isfinite(sm.inverse_kinematics(PLATFORM, at_bound).lengths_m))
 
 
+@pytest.mark.parametrize('which, index, value', [('twist', 0, 1.3407807929942597e+154),
+                                                  ('twist', 5, -1e300), ('accel', 2, 1e300),
+                                                  ('accel', 4, -2e9)])
+def test_model_api_huge_finite_twist_or_accel_is_a_stewart_error(which: str, index: int,
+                                                                   value: float) -> None:
+    """A finite but absurd twist or acceleration is refused by name, like a pose.
+
+    A twist of 1e154 m/s or rad/s passed every check before, and ``inverse_dynamics``
+    (enhanced) and ``feedforward`` returned NaN forces and currents without a word. Every model
+    entry point that takes them now refuses components beyond MAX_TWIST_COMPONENT /
+    MAX_ACCEL_COMPONENT, one sample or a batch, naming the sample, component and unit.
+    """
+    import stewart_model as sm
+    from stewart_model.kinematics import MAX_ACCEL_COMPONENT, MAX_TWIST_COMPONENT
+    from stewart_model.plant_dynamics import plant_acceleration
+
+    pose, twist, accel = np.zeros(6), np.zeros(6), np.zeros(6)
+    (twist if which == 'twist' else accel)[index] = value
+    batch = {k: np.zeros((5, 6)) for k in ('pose', 'twist', 'accel')}
+    batch[which][3] = twist if which == 'twist' else accel
+    calls = [
+        lambda: sm.inverse_kinematics(PLATFORM, pose, twist, accel),
+        lambda: sm.inverse_kinematics(PLATFORM, batch['pose'], batch['twist'], batch['accel']),
+        lambda: sm.inverse_dynamics(PLATFORM, pose, twist, accel, 'enhanced'),
+        lambda: sm.inverse_dynamics(PLATFORM, batch['pose'], batch['twist'], batch['accel'],
+                                    'exact'),
+        lambda: sm.feedforward(PLATFORM, pose, twist, accel),
+        lambda: sm.feedforward(PLATFORM, batch['pose'], batch['twist'], batch['accel']),
+        lambda: sm.feedforward(PLATFORM, pose, twist, accel, 'exact'),
+    ]
+    if which == 'twist':
+        calls.append(lambda: plant_acceleration(PLATFORM, pose, twist, np.zeros(6)))
+    limit = MAX_TWIST_COMPONENT if which == 'twist' else MAX_ACCEL_COMPONENT
+    unit = {'twist': ('m/s', 'rad/s'), 'accel': ('m/s^2', 'rad/s^2')}[which][index >= 3]
+    for call in calls:
+        with pytest.raises(StewartError, match=rf'{which}: component {index} of sample [03] is '
+                           rf'{re.escape(f"{value:.6g}")} {re.escape(unit)}, beyond the '
+                           rf'{re.escape(f"{limit:g}")} {re.escape(unit)}'):
+            call()
+    # At the bounds (every component) the forces and currents are finite numbers.
+    ff = sm.feedforward(PLATFORM, pose, np.full(6, MAX_TWIST_COMPONENT),
+                        np.full(6, -MAX_ACCEL_COMPONENT))
+    assert np.all(np.isfinite(ff.axial_force_n)) and np.all(np.isfinite(ff.current_a))
+    f = sm.inverse_dynamics(PLATFORM, pose, np.full(6, -MAX_TWIST_COMPONENT),
+                            np.full(6, MAX_ACCEL_COMPONENT), 'exact')
+    assert np.all(np.isfinite(f.axial_force_n))
+
+
 # ---------------------------------------------------------------------------------- services
 def test_plant_reset_service_refuses_non_finite_and_unreachable_poses() -> None:
     """ResetPlant refuses non-finite, absurd and unreachable poses.

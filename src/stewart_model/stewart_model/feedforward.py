@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from .dynamics import FRICTION_MAX_ITERATIONS, MODELS
 from .errors import ConvergenceError, InvalidInputError, SingularConfigurationError
 from .geometry import Platform
-from .kinematics import check_pose_range
+from .kinematics import check_accel_range, check_pose_range, check_twist_range
 from . import _threads
 
 __all__ = ['Feedforward', 'FEEDFORWARD_MODELS', 'feedforward']
@@ -107,6 +107,13 @@ def _batch6(x: ArrayLike, name: str, n: int) -> Array:
     return a
 
 
+def _check_ranges(P: Array, V: Array, A: Array) -> None:
+    """Refuse positions, twists and accelerations beyond what the model accepts (by name)."""
+    check_pose_range(P)
+    check_twist_range(V)
+    check_accel_range(A)
+
+
 def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLike,
                 model: str = 'enhanced', condition: bool = True,
                 threads: Optional[int] = None) -> Feedforward:
@@ -135,7 +142,8 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     Raises
     ------
     InvalidInputError
-        Unknown model, bad shape or non-finite input, ``threads`` not None or an int >= 1.
+        Unknown model, bad shape or non-finite input, a position, twist or acceleration
+        beyond the model's range (``kinematics.MAX_*``), ``threads`` not None or an int >= 1.
     SingularConfigurationError
         A 6x6 system of the model is singular at a pose.
     ConvergenceError
@@ -149,7 +157,7 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     if np.ndim(pose) != 1 or model == 'exact':
         return _batch(platform, pose, twist, accel, model, condition, threads)
     P, V, A = _vec6(pose, 'pose'), _vec6(twist, 'twist'), _vec6(accel, 'accel')
-    check_pose_range(P)
+    _check_ranges(P, V, A)
     code = _compiled.COMPILED_MODELS.index(model)
     lengths, rates, accels, spin, J, cond, force, current, ok = _compiled.feedforward(
         P, V, A, legs, consts, code)
@@ -184,7 +192,7 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
             raise InvalidInputError(f'pose: expected shape (6,) or (N, 6), got {P0.shape}.')
         n = P0.shape[0]
         P, V, A = _batch6(P0, 'pose', n), _batch6(twist, 'twist', n), _batch6(accel, 'accel', n)
-    check_pose_range(P)
+    _check_ranges(P, V, A)
     rows = np.empty((6, n, 6))
     J = np.empty((n, 6, 6))
     cond = np.empty(n)

@@ -148,6 +148,56 @@ def check_pose_range(P: Array, name: str = 'pose') -> None:
                             'model accepts.')
 
 
+#: Largest twist component the model accepts [m/s, rad/s]. Far above any Stewart platform's
+#: motion and far below where the products the model forms (``w x (w x r)``, ``|v_T|^2 / l``,
+#: the regularised friction directions) overflow: twists of ~1e154 gave NaN forces, silently.
+MAX_TWIST_COMPONENT = 1e6
+#: Largest acceleration component the model accepts [m/s^2, rad/s^2] (the same reasoning).
+MAX_ACCEL_COMPONENT = 1e9
+
+
+def check_motion_range(X: Array, name: str, limit: float, units: Tuple[str, str]) -> None:
+    """Raise naming the first sample of ``X`` with a component beyond ``limit``.
+
+    ``X`` is one twist or acceleration (6,) or a batch (N, 6); ``units`` name the linear and
+    the angular components (e.g. ``('m/s', 'rad/s')``).
+    """
+    if X.ndim == 1 and max(map(abs, X.tolist())) <= limit:
+        return                                  # one sample: no array temporaries
+    flat = X.reshape(-1, X.shape[-1])
+    bad = np.abs(flat) > limit
+    if not bad.any():
+        return
+    k, j = (int(v) for v in np.argwhere(bad)[0])
+    unit = units[0] if j < 3 else units[1]
+    raise InvalidInputError(f'{name}: component {j} of sample {k} is {float(flat[k, j]):.6g} '
+                            f'{unit}, beyond the {limit:g} {unit} the model accepts.')
+
+
+def check_twist_range(V: Array, name: str = 'twist') -> None:
+    """:func:`check_motion_range` of twists [m/s, rad/s] (:data:`MAX_TWIST_COMPONENT`)."""
+    check_motion_range(V, name, MAX_TWIST_COMPONENT, ('m/s', 'rad/s'))
+
+
+def check_accel_range(A: Array, name: str = 'accel') -> None:
+    """:func:`check_motion_range` of accelerations [m/s^2, rad/s^2] (``MAX_ACCEL_COMPONENT``)."""
+    check_motion_range(A, name, MAX_ACCEL_COMPONENT, ('m/s^2', 'rad/s^2'))
+
+
+def as_twists(x: ArrayLike, like: Array) -> Array:
+    """:func:`as_samples` of twists like the poses ``like``, in :func:`check_twist_range`."""
+    V = as_samples(x, 'twist', like)[0]
+    check_twist_range(V)
+    return V
+
+
+def as_accels(x: ArrayLike, like: Array) -> Array:
+    """:func:`as_samples` of accelerations like ``like``, in range (:func:`check_accel_range`)."""
+    A = as_samples(x, 'accel', like)[0]
+    check_accel_range(A)
+    return A
+
+
 def as_poses(x: ArrayLike, name: str = 'pose') -> Tuple[Array, Tuple[int, ...]]:
     """:func:`as_samples` of poses: also refuses positions beyond :data:`MAX_POSITION_M`."""
     P, lead = as_samples(x, name)
@@ -826,8 +876,8 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
     (:func:`angular_kernel`).
     """
     P, lead = as_poses(pose)
-    V = np.zeros_like(P) if twist is None else as_samples(twist, 'twist', P)[0]
-    A = None if accel is None else as_samples(accel, 'accel', P)[0]
+    V = np.zeros_like(P) if twist is None else as_twists(twist, P)
+    A = None if accel is None else as_accels(accel, P)
     return LegKinematics(platform, P, V, A, lead)
 
 

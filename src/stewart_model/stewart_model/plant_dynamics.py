@@ -52,7 +52,7 @@ from .dynamics.energy import mechanical_energy
 from .dynamics.exact import ExactState, exact_state, friction_pass, loads_at
 from .errors import InvalidInputError, ParameterError, SingularConfigurationError
 from .geometry import Platform
-from .kinematics import as_poses, as_samples, twist_to_pose_rates
+from .kinematics import as_poses, as_twists, twist_to_pose_rates
 
 __all__ = [
     'PlantConfig',
@@ -358,7 +358,7 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     """
     cfg = config or PlantConfig()
     P, lead = as_poses(pose)
-    V = as_samples(twist, 'twist', P)[0]
+    V = as_twists(twist, P)
     current = np.asarray(currents_a, float)
     if current.shape[-1:] != (6,) or not np.all(np.isfinite(current)):
         raise InvalidInputError(

@@ -64,9 +64,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError
 from ..geometry import Platform
-from ..kinematics import (CHUNK_SAMPLES, Groups, LegKinematics, accel_kernel, as_poses,
-                          as_samples, kin_constants, pose_array, pose_float, sample_parts,
-                          velocity_kernel)
+from ..kinematics import (CHUNK_SAMPLES, Groups, LegKinematics, accel_kernel, as_accels,
+                          as_poses, as_twists, kin_constants, pose_array, pose_float,
+                          sample_parts, velocity_kernel)
 from .common import (ForceBreakdown, dyn_constants, platform_kernel, platform_wrench,
                      regularised_direction, regularised_sign, wrench_array)
 from .energy import mechanical_energy
@@ -220,8 +220,8 @@ def inverse_dynamics(platform: Platform, pose: ArrayLike, twist: ArrayLike, acce
         P, V, A, lead = _inputs_of(kinematics, platform, pose, twist, accel)
     else:
         P, lead = as_poses(pose)
-        V = as_samples(twist, 'twist', P)[0]
-        A = as_samples(accel, 'accel', P)[0]
+        V = as_twists(twist, P)
+        A = as_accels(accel, P)
     single = P.ndim == 1
 
     def sh(a: Array) -> Array:

@@ -25,8 +25,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError, SingularConfigurationError
 from ..geometry import Platform
-from ..kinematics import (Groups, Ops, Scalar, as_poses, as_samples, dot3, rotation_parts,
-                          sample_parts)
+from ..kinematics import (Groups, Ops, Scalar, as_accels, as_poses, as_samples, as_twists,
+                          dot3, rotation_parts, sample_parts)
 
 __all__ = ['DynConstants', 'dyn_constants', 'ForceBreakdown', 'platform_kernel',
            'platform_matrix', 'platform_wrench', 'wrench_array', 'regdir', 'regularised_sign',
@@ -359,8 +359,8 @@ def platform_wrench(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     ``I alpha + P`` (eq 31, with the full tensor instead of its diagonal).
     """
     P, lead = as_poses(pose)
-    V = as_samples(twist, 'twist', P)[0]
-    A = as_samples(accel, 'accel', P)[0]
+    V = as_twists(twist, P)
+    A = as_accels(accel, P)
     dc = dyn_constants(platform)
     R = rotation_parts(P)
     v = sample_parts(V)
