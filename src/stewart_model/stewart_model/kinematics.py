@@ -138,14 +138,21 @@ def check_pose_range(P: Array, name: str = 'pose') -> None:
     """
     if P.ndim == 1 and max(abs(P[0]), abs(P[1]), abs(P[2])) <= MAX_POSITION_M:
         return                                  # one sample: no array temporaries
-    flat = P.reshape(-1, P.shape[-1])
-    bad = np.abs(flat[:, :3]) > MAX_POSITION_M
+    beyond = _first_beyond(P, 3, MAX_POSITION_M)
+    if beyond is not None:
+        k, j, v = beyond
+        raise InvalidInputError(f'{name}: position component {j} of sample {k} is {v:.6g} m, '
+                                f'beyond the {MAX_POSITION_M:g} m the model accepts.')
+
+
+def _first_beyond(X: Array, columns: int, limit: float) -> Optional[Tuple[int, int, float]]:
+    """Return (sample, component, value) of the first of ``X[..., :columns]`` beyond ``limit``."""
+    flat = X.reshape(-1, X.shape[-1])
+    bad = np.abs(flat[:, :columns]) > limit
     if not bad.any():
-        return
+        return None
     k, j = (int(v) for v in np.argwhere(bad)[0])
-    raise InvalidInputError(f'{name}: position component {j} of sample {k} is '
-                            f'{float(flat[k, j]):.6g} m, beyond the {MAX_POSITION_M:g} m the '
-                            'model accepts.')
+    return k, j, float(flat[k, j])
 
 
 #: Largest twist component the model accepts [m/s, rad/s]. Far above any Stewart platform's
@@ -164,14 +171,12 @@ def check_motion_range(X: Array, name: str, limit: float, units: Tuple[str, str]
     """
     if X.ndim == 1 and max(map(abs, X.tolist())) <= limit:
         return                                  # one sample: no array temporaries
-    flat = X.reshape(-1, X.shape[-1])
-    bad = np.abs(flat) > limit
-    if not bad.any():
-        return
-    k, j = (int(v) for v in np.argwhere(bad)[0])
-    unit = units[0] if j < 3 else units[1]
-    raise InvalidInputError(f'{name}: component {j} of sample {k} is {float(flat[k, j]):.6g} '
-                            f'{unit}, beyond the {limit:g} {unit} the model accepts.')
+    beyond = _first_beyond(X, X.shape[-1], limit)
+    if beyond is not None:
+        k, j, v = beyond
+        unit = units[0] if j < 3 else units[1]
+        raise InvalidInputError(f'{name}: component {j} of sample {k} is {v:.6g} {unit}, '
+                                f'beyond the {limit:g} {unit} the model accepts.')
 
 
 def check_twist_range(V: Array, name: str = 'twist') -> None:
