@@ -37,7 +37,7 @@ def dds_lockstep(scenario: str, executor: str, overrides: list[str]) -> dict[str
     """One DDS-engine run; steps per wall second once stepping (from its run.yaml)."""
     import yaml
 
-    from stewart_sim.procs import resolve_executable, ros_environment
+    from stewart_sim.engines.procs import resolve_executable, ros_environment
 
     out = Path(tempfile.mkdtemp(prefix='bench_engines_')) / 'run'
     env = ros_environment()
@@ -59,8 +59,8 @@ def dds_lockstep(scenario: str, executor: str, overrides: list[str]) -> dict[str
 
 def inprocess(scenario: str, overrides: list[str], with_bag: bool) -> dict[str, Any]:
     """One in-process run; real-time factor (simulated s per wall s)."""
-    from stewart_sim.engine_inprocess import InProcessEngine
-    from stewart_sim.scenario import build_run_spec
+    from stewart_sim.engines.inprocess import InProcessEngine
+    from stewart_sim.engines.scenario import build_run_spec
 
     spec = build_run_spec(scenario, engine='inprocess', overrides=overrides)
     engine = InProcessEngine(spec)

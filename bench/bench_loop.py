@@ -31,8 +31,8 @@ import numpy as np
 
 from stewart_control.controller import Controller, ControllerConfig
 from stewart_model import default_platform
-from stewart_sim import plant_core
-from stewart_sim.profiles import make_profile
+from stewart_sim.plant import core as plant_core
+from stewart_sim.trajectory.profiles import make_profile
 
 
 def _load_module(path: str, name: str) -> ModuleType:
@@ -119,7 +119,7 @@ class Loop:
 
 
 class CompiledLoop:
-    """The same closed loop through ``stewart_sim.offline.run_offline``, compiled per block.
+    """The same closed loop through ``engines.offline.run_offline``, compiled per block.
 
     Parts: ``trajectory`` (the block's demands, one ``Profile.sample``) and ``loop`` (the
     controller's and the plant core's compiled steps of the block, bit for bit the Python
@@ -127,7 +127,7 @@ class CompiledLoop:
     """
 
     def __init__(self, label: str, platform, profile, model: str, monitor_every: int) -> None:
-        from stewart_sim.offline import run_offline
+        from stewart_sim.engines.offline import run_offline
         self.label = label
         self._run_offline = run_offline
         self.plant = plant_core.PlantCore(platform)

@@ -19,7 +19,7 @@ from rclpy.node import Node
 
 from stewart_ros.topics import QOS_STATUS, TOPIC_PLANT_STATUS
 from stewart_interfaces.msg import PlantStatus
-from stewart_sim.procs import allocate_domain_id, ros_environment, start_node
+from stewart_sim.engines.procs import allocate_domain_id, ros_environment, start_node
 
 
 def main() -> int:

@@ -135,7 +135,7 @@ def _builders(types: Sequence[type]) -> dict[type, Callable[[int], Any]]:
 def _die_with_parent() -> None:
     """Ask for a signal when the parent dies (in the child, before exec).
 
-    Linux prctl PR_SET_PDEATHSIG, as stewart_sim.procs.start_node does, so a killed
+    Linux prctl PR_SET_PDEATHSIG, as stewart_sim.engines.procs.start_node does, so a killed
     benchmark leaves no ring running.
     SIGKILL rather than its SIGTERM: a ring child keeps nothing worth a clean exit, and one
     stuck in EventsExecutor.spin() ignores SIGTERM.
@@ -500,7 +500,7 @@ def _run_children(role_args: list[list[str]], domain_id: int | None,
     'failed' to give up early) or ``timeout_s`` passes; the children are always stopped.
     Returns (status, popens, exit codes, message).
     """
-    from stewart_sim.procs import allocate_domain_id, ros_environment
+    from stewart_sim.engines.procs import allocate_domain_id, ros_environment
 
     hold = None
     if domain_id is None:

@@ -20,8 +20,9 @@ blocks, so a busy shared machine slows both alike):
   use (the goal figures: all; the one-thread figure kept next to it, ``*_1thread``), against
   the numpy batch path of the three public calls (``inverse_kinematics`` +
   ``inverse_dynamics`` + ``motor_current``); median of repeats taking turns;
-* **offline closed loop** -- ``bench_loop.CompiledLoop`` (``stewart_sim.offline.run_offline``:
-  the compiled controller and plant-core steps in one call per block; the goal's figure) and
+* **offline closed loop** -- ``bench_loop.CompiledLoop``
+  (``stewart_sim.engines.offline.run_offline``: the compiled controller and plant-core steps
+  in one call per block; the goal's figure) and
   ``bench_loop.Loop`` (the same cores stepped from Python per step, by part): trajectory
   sampled per block, roll and heave, 1 kHz, real-time factor;
 * **N plants as one batch** -- ``bench_plants.measure``: plant-steps per second of a
@@ -246,13 +247,13 @@ def batches(n_enhanced: int, n_exact: int, repeats: int) -> Dict[str, Any]:
 def loop(steps: int, block: int = 250) -> Dict[str, Any]:
     """Time the offline closed loop, roll and heave, compiled and Python, taking turns in blocks.
 
-    Compiled: ``stewart_sim.offline.run_offline`` (``bench_loop.CompiledLoop``), the goal's
+    Compiled: ``stewart_sim.engines.offline.run_offline`` (``bench_loop.CompiledLoop``), the goal's
     figure; Python: ``bench_loop.Loop``, the same cores stepped from Python per step, by part.
     """
     import bench_loop as bl
     from stewart_model import default_platform
-    from stewart_sim import plant_core
-    from stewart_sim.profiles import make_profile
+    from stewart_sim.plant import core as plant_core
+    from stewart_sim.trajectory.profiles import make_profile
     p = default_platform()
     names = ('roll_13deg', 'heave_300mm')
     loops: Dict[str, Any] = {}
@@ -434,8 +435,8 @@ def markdown(res: Dict[str, Any]) -> str:
     if lp:
         lines += ['', '## Offline closed loop (bench/bench_loop.py)', '']
         if lp.get('compiled'):
-            lines += ['Compiled (`stewart_sim.offline.run_offline`: the controller\'s and the '
-                      'plant core\'s compiled steps in one call per block):', '',
+            lines += ['Compiled (`stewart_sim.engines.offline.run_offline`: the controller\'s '
+                      'and the plant core\'s compiled steps in one call per block):', '',
                       '| profile | trajectory us | loop us | total us | real-time factor |',
                       '|---|---|---|---|---|']
             for name, r in lp['compiled'].items():

@@ -1,8 +1,8 @@
 """Session-wide test set-up: DDS on loopback and a ROS domain of this test run's own.
 
 Set before anything imports rclpy, so in-process nodes and every child process (which inherits
-the environment through stewart_sim.procs.ros_environment) stay on 127.0.0.1 and never cross-talk
-with another run on this machine.
+the environment through stewart_sim.engines.procs.ros_environment) stay on 127.0.0.1 and never
+cross-talk with another run on this machine.
 """
 from __future__ import annotations
 
@@ -25,6 +25,6 @@ def ros_domain_id() -> int:
 @pytest.fixture
 def graph_env(ros_domain_id: int) -> dict[str, str]:
     """Environment for node processes started by a graph test."""
-    from stewart_sim.procs import ros_environment
+    from stewart_sim.engines.procs import ros_environment
 
     return ros_environment(domain_id=ros_domain_id)

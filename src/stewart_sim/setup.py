@@ -27,13 +27,13 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'stewart-sim = stewart_sim.cli:main',
+            'stewart-sim = stewart_sim.cli.main:main',
             'interfaces_demo = stewart_sim.interfaces_demo:main',
-            'plant = stewart_sim.plant_node:main',
-            'trajectory = stewart_sim.trajectory_node:main',
-            'recorder = stewart_sim.recorder_node:main',
-            'replay = stewart_sim.replay_node:main',
-            'analyse = stewart_sim.analysis:main',
+            'plant = stewart_sim.plant.node:main',
+            'trajectory = stewart_sim.trajectory.node:main',
+            'recorder = stewart_sim.bags.recorder_node:main',
+            'replay = stewart_sim.bags.replay_node:main',
+            'analyse = stewart_sim.analysis.metrics:main',
         ],
     },
 )

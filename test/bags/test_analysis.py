@@ -11,7 +11,7 @@ import pytest
 
 from synth_bags import (AMP_M, ERR_M, N, NEUTRAL_M, ROLL_AMP_RAD, ROLL_PER_HEAVE_RAD,
                         SAT_STEPS, SURGE_RATIO, SWAY_M_PER_DEG)
-from stewart_sim import analysis as A
+from stewart_sim.analysis import metrics as A
 
 
 def test_topic_names_match_stewart_control() -> None:
@@ -163,7 +163,7 @@ def test_regression_detects_difference_and_tolerance(synth_bag) -> None:
 
 
 def test_regression_missing_topic_fails(synth_bag, tmp_path) -> None:
-    from stewart_sim.bag_io import BagWriter, read_messages
+    from stewart_sim.bags.store import BagWriter, read_messages
 
     a = synth_bag('a')
     partial = tmp_path / 'partial'
@@ -193,7 +193,7 @@ def test_cli_main(synth_bag, tmp_path, capsys) -> None:
 
 
 def test_analyse_executable(synth_bag, tmp_path) -> None:
-    from stewart_sim.procs import resolve_executable
+    from stewart_sim.engines.procs import resolve_executable
 
     exe = resolve_executable('stewart_sim', 'analyse')
     out = subprocess.run([str(exe), str(synth_bag()), '--json', str(tmp_path / 'm.json')],

@@ -18,9 +18,9 @@ from stewart_ros.topics import QOS_STATUS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
 from stewart_interfaces.msg import LegState, PlantStatus
 from stewart_model.errors import ParameterError
 from support.spin import spin_until
-from stewart_sim import bag_io as B
-from stewart_sim.recorder_node import (DEFAULT_TOPICS, Recorder, parse_key_values,
-                                       parse_topic_rates)
+from stewart_sim.bags import store as B
+from stewart_sim.bags.recorder_node import (DEFAULT_TOPICS, Recorder, parse_key_values,
+                                            parse_topic_rates)
 
 TIMEOUT_S = 15.0
 
@@ -175,7 +175,7 @@ def _publish_and_wait_flushed(pub_node: Node, n: int, bag: Path, start: int = 0)
 
 
 def _start_recorder(bag: Path, graph_env: dict[str, str], log: Path):
-    from stewart_sim.procs import start_node
+    from stewart_sim.engines.procs import start_node
 
     return start_node('stewart_sim', 'recorder', [
         '--ros-args', '-p', f'output:={bag}', '-p', f"topics:=['{TOPIC_LEG_STATE}']",
@@ -229,7 +229,7 @@ def test_sigkilled_recorder_bag_is_recoverable(graph_env, pub_node: Node,
 
 @pytest.mark.graph
 def test_recorder_bad_parameter_exits_nonzero(graph_env, tmp_path: Path) -> None:
-    from stewart_sim.procs import start_node
+    from stewart_sim.engines.procs import start_node
 
     (tmp_path / 'exists').mkdir()
     proc = start_node('stewart_sim', 'recorder', [

@@ -15,9 +15,9 @@ from rclpy.serialization import deserialize_message
 
 from stewart_model.errors import ParameterError
 from support.spin import spin_until
-from stewart_sim import bag_io as B
-from stewart_sim.recorder_node import message_class
-from stewart_sim.replay_node import Replay, qos_profile_for
+from stewart_sim.bags import store as B
+from stewart_sim.bags.recorder_node import message_class
+from stewart_sim.bags.replay_node import Replay, qos_profile_for
 
 TIMEOUT_S = 30.0
 N_STEPS = 200
@@ -117,7 +117,7 @@ def test_qos_profile_for_recorded_profiles() -> None:
 @pytest.mark.graph
 def test_replay_process_republishes_every_message_intact(graph_env, context: Context,
                                                          tmp_path: Path) -> None:
-    from stewart_sim.procs import start_node
+    from stewart_sim.engines.procs import start_node
 
     bag = _write_bag(tmp_path / 'src')
     node = Node('replay_sink', context=context)

@@ -15,7 +15,7 @@ from rclpy.node import Node
 from stewart_ros import convert, topics
 from stewart_interfaces.msg import ActuatorCurrents, LegState, PlatformMotion
 from stewart_model import default_platform
-from stewart_sim.procs import start_node
+from stewart_sim.engines.procs import start_node
 
 pytestmark = pytest.mark.graph
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from stewart_sim.procs import resolve_executable, start_node
+from stewart_sim.engines.procs import resolve_executable, start_node
 
 TIMEOUT_S = 120.0
 
@@ -88,7 +88,7 @@ def test_an_integer_for_a_double_parameter_is_taken(graph_env, tmp_path: Path) -
 
 
 def stewart_sim(*args: str, env: dict[str, str], timeout: float = 600.0):
-    return subprocess.run([sys.executable, '-m', 'stewart_sim.cli', *args], env=env,
+    return subprocess.run([sys.executable, '-m', 'stewart_sim.cli.main', *args], env=env,
                           capture_output=True, text=True, timeout=timeout,
                           stdin=subprocess.DEVNULL)
 
@@ -143,7 +143,7 @@ def test_domain_rule(monkeypatch) -> None:
     --domain-id wins; else a ROS_DOMAIN_ID the user exported; tools/env.sh's default (marked
     by STEWART_ENV_DOMAIN_ID) is not a choice: a free domain is taken.
     """
-    from stewart_sim.engine_dds import choose_domain
+    from stewart_sim.engines.dds import choose_domain
 
     monkeypatch.setenv('ROS_DOMAIN_ID', '17')
     monkeypatch.delenv('STEWART_ENV_DOMAIN_ID', raising=False)
@@ -162,7 +162,7 @@ def test_domain_rule_is_documented_where_users_look() -> None:
     root = Path(__file__).resolve().parents[2]
     readme = (root / 'README.md').read_text()
     assert '--domain-id' in readme and 'ROS_DOMAIN_ID' in readme
-    from stewart_sim.cli import build_parser
+    from stewart_sim.cli.main import build_parser
 
     text = build_parser()._subparsers._group_actions[0].choices['run'].format_help()
     assert '--domain-id' in text and 'ROS_DOMAIN_ID' in text

@@ -20,14 +20,14 @@ from pathlib import Path
 
 import pytest
 
-from stewart_sim import bag_io as B
+from stewart_sim.bags import store as B
 
 ROOT = Path(__file__).resolve().parents[2]
 N_MESSAGES = 1000
 
 _KILLED_WRITER = textwrap.dedent('''
     import sys, time
-    from stewart_sim.bag_io import BagWriter
+    from stewart_sim.bags.store import BagWriter
     from stewart_ros.convert import legs_to_msg
     w = BagWriter(sys.argv[1], chunk_size_bytes=4096).open()
     w.add_topic('/legs/state', 'stewart_interfaces/msg/LegState')
@@ -67,9 +67,9 @@ def one_line_error(proc: subprocess.CompletedProcess, rc: int, named: str) -> No
 
 def test_bag_recover_subcommand_reports_what_was_lost(tmp_path: Path) -> None:
     bag, pending = killed_bag(tmp_path)
-    info = tool('stewart_sim.cli', 'bag', 'info', str(bag))
+    info = tool('stewart_sim.cli.main', 'bag', 'info', str(bag))
     one_line_error(info, 1, 'stewart-sim bag recover')
-    proc = tool('stewart_sim.cli', 'bag', 'recover', str(bag))
+    proc = tool('stewart_sim.cli.main', 'bag', 'recover', str(bag))
     assert proc.returncode == 0, proc.stderr
     kept = N_MESSAGES - pending
     assert f'recovered {kept} messages' in proc.stdout, proc.stdout
@@ -77,13 +77,14 @@ def test_bag_recover_subcommand_reports_what_was_lost(tmp_path: Path) -> None:
     assert [m.msg.length_m[0] for m in B.read_messages(bag)] == pytest.approx(
         [1.0 + 1e-4 * k for k in range(kept)])
     assert (bag / 'killed.mcap.damaged').exists()          # the damaged original is kept
-    info = tool('stewart_sim.cli', 'bag', 'info', str(bag))
+    info = tool('stewart_sim.cli.main', 'bag', 'info', str(bag))
     assert info.returncode == 0 and f'{kept} messages on 1 topics' in info.stdout
 
 
 def test_analyse_recovers_a_killed_bag_with_a_notice(tmp_path: Path) -> None:
     bag, pending = killed_bag(tmp_path)
-    proc = tool('stewart_sim.analysis', str(bag), '--quiet', '--json', str(tmp_path / 'm.json'))
+    proc = tool('stewart_sim.analysis.metrics', str(bag), '--quiet', '--json',
+                str(tmp_path / 'm.json'))
     assert 'recovered' in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
     assert (bag / 'metadata.yaml').exists()
     # A LegState-only bag has no demand to analyse: a clear error or metrics, never a crash.
@@ -99,7 +100,7 @@ def _snippets() -> list[str]:
 
 def test_docs_reader_snippets_work_on_a_recovered_bag(tmp_path: Path) -> None:
     bag, pending = killed_bag(tmp_path)
-    assert tool('stewart_sim.cli', 'bag', 'recover', str(bag)).returncode == 0
+    assert tool('stewart_sim.cli.main', 'bag', 'recover', str(bag)).returncode == 0
     run = tmp_path / 'heave_run'
     shutil.copytree(bag, run / 'bags' / 'heave_run')
     (run / 'bags' / 'heave_run' / 'killed.mcap').rename(run / 'bags' / 'heave_run' /
@@ -164,7 +165,7 @@ def _bad_inputs(tmp_path: Path) -> dict[str, Path]:
     (d / 'sqlite_bag_0.db3').write_bytes(b'SQLite format 3\x00' + bytes(100))
     out['sqlite_bag'] = d
     bag, _ = killed_bag(tmp_path / 'trunc_src')
-    assert tool('stewart_sim.cli', 'bag', 'recover', str(bag)).returncode == 0
+    assert tool('stewart_sim.cli.main', 'bag', 'recover', str(bag)).returncode == 0
     d = tmp_path / 'truncated'
     shutil.copytree(bag, d)
     (d / 'killed.mcap.damaged').unlink()
@@ -189,7 +190,7 @@ BAD = ['missing', 'empty_dir', 'text_file', 'empty_mcap', 'garbage_mcap', 'sqlit
 
 @pytest.mark.parametrize('kind', BAD)
 def test_bag_info_on_bad_input(bad_inputs, kind: str) -> None:
-    proc = tool('stewart_sim.cli', 'bag', 'info', str(bad_inputs[kind]))
+    proc = tool('stewart_sim.cli.main', 'bag', 'info', str(bad_inputs[kind]))
     one_line_error(proc, 1, bad_inputs[kind].name)
 
 
@@ -201,7 +202,7 @@ def test_bag_recover_on_bad_input(bad_inputs, tmp_path: Path, kind: str) -> None
         shutil.copytree(src, target)
     elif src.exists():
         shutil.copy(src, target)
-    proc = tool('stewart_sim.cli', 'bag', 'recover', str(target))
+    proc = tool('stewart_sim.cli.main', 'bag', 'recover', str(target))
     # 'truncated' (a metadata.yaml over an MCAP cut inside its one chunk) has nothing to
     # recover either: said in one line.
     one_line_error(proc, 1, src.name)
@@ -215,7 +216,7 @@ def test_analyse_on_bad_input(bad_inputs, tmp_path: Path, kind: str) -> None:
         shutil.copytree(src, target)
     elif src.exists():
         shutil.copy(src, target)
-    proc = tool('stewart_sim.analysis', str(target), '--quiet')
+    proc = tool('stewart_sim.analysis.metrics', str(target), '--quiet')
     assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert 'Traceback' not in proc.stderr + proc.stdout
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith('analyse:')]

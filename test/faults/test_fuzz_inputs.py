@@ -32,8 +32,9 @@ from stewart_model.errors import StewartError
 from stewart_ros import wire
 from stewart_ros.params import resolve_parameters
 from stewart_ros.topics import TOPIC_CURRENTS
-from stewart_sim import plant_node, trajectory_node
-from stewart_sim.profiles import ProfileError, load_waypoints, make_profile
+from stewart_sim.plant import node as plant_node
+from stewart_sim.trajectory import node as trajectory_node
+from stewart_sim.trajectory.profiles import ProfileError, load_waypoints, make_profile
 
 PARAMS = load_params(default_params_path())
 PLATFORM = build_platform(PARAMS)
@@ -352,7 +353,7 @@ def test_plant_reset_service_refuses_non_finite_and_unreachable_poses() -> None:
     import rclpy
     from rclpy.context import Context
     from stewart_interfaces.srv import ResetPlant
-    from stewart_sim.plant_node import PlantNode
+    from stewart_sim.plant.node import PlantNode
 
     ctx = Context()
     rclpy.init(context=ctx)

@@ -23,8 +23,9 @@ import pytest
 from support.faults_graph import FaultRun, Observer, start_script
 from stewart_interfaces.msg import LockstepReport, PlantStatus, TrajectoryStatus
 from stewart_model import build_platform, default_params_path, load_params
-from stewart_sim import bag_io, verdict
-from stewart_sim.scenario import build_run_spec
+from stewart_sim.bags import store as bag_io
+from stewart_sim.analysis import verdict
+from stewart_sim.engines.scenario import build_run_spec
 
 pytestmark = [pytest.mark.graph, pytest.mark.slow]
 
@@ -266,7 +267,7 @@ def test_realtime_moderate_loss_stays_stable(graph_env, tmp_path, observer) -> N
     bag = tmp_path / 'bag'
     facts = verdict.bag_facts(bag, default_params_path())
     assert facts['stroke_excess_m'] == 0.0                     # safe whatever the load
-    from stewart_sim.analysis import compute_metrics, load_run
+    from stewart_sim.analysis.metrics import compute_metrics, load_run
 
     received = int(re.search(r"'received': (\d+)", log).group(1))
     steps = round(spec.end_time_s * 1000)
@@ -334,7 +335,7 @@ def test_lockstep_slow_link_changes_nothing(graph_env, tmp_path, observer) -> No
         run.start_all()
         assert observer.wait(lambda s: finished(s), WAIT_S), run.log('plant')
         # And the recorder has everything the producers published.
-        from stewart_sim.engine_dds import _recorded_everything
+        from stewart_sim.engines.dds import _recorded_everything
 
         def complete(s) -> bool:
             last = {}
@@ -345,7 +346,7 @@ def test_lockstep_slow_link_changes_nothing(graph_env, tmp_path, observer) -> No
     finally:
         run.stop()
         _stop_relay(relay)
-    from stewart_sim.engine_inprocess import run_inprocess
+    from stewart_sim.engines.inprocess import run_inprocess
 
     run_inprocess(build_run_spec('heave_300mm', engine='inprocess', overrides=[
         'trajectory.rise_s=1.2', 'trajectory.hold_s=0.1', 'trajectory.final_hold_s=0.1',

@@ -15,7 +15,7 @@ from stewart_model.dynamics import inverse_dynamics
 from stewart_ros import wire
 from stewart_ros.params import resolve_parameters
 from stewart_ros.topics import TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
-from stewart_sim.plant_node import PARAMETERS, make_plant_io, plant_config
+from stewart_sim.plant.node import PARAMETERS, make_plant_io, plant_config
 
 
 class Log:

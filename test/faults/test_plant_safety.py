@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.actuator import motor_current
-from stewart_sim.plant_core import (PlantCore, SafetyConfig, SensorConfig, SoftLimitConfig,
+from stewart_sim.plant.core import (PlantCore, SafetyConfig, SensorConfig, SoftLimitConfig,
                                     drive_soft_limit)
 
 PARAMS = load_params(default_params_path())

@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 
 from stewart_model import default_params_path
-from stewart_sim import verdict
-from stewart_sim.procs import start_node
+from stewart_sim.analysis import verdict
+from stewart_sim.engines.procs import start_node
 
 HERE = Path(__file__).resolve().parent
 #: A 300 mm heave in 0.25 s (limits raised to allow it): beyond what the drives can do.
@@ -36,7 +36,7 @@ SHORT = ['--set', 'trajectory.rise_s=1.2', '--set', 'trajectory.hold_s=0.2',
 
 def stewart_sim(*args: str, env: dict[str, str] | None = None, timeout: float = 900.0
                 ) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'stewart_sim.cli', *args], env=env,
+    return subprocess.run([sys.executable, '-m', 'stewart_sim.cli.main', *args], env=env,
                           capture_output=True, text=True, timeout=timeout,
                           stdin=subprocess.DEVNULL)
 
@@ -84,7 +84,7 @@ def test_realtime_run_exit_code_agrees_with_its_bag(graph_env, tmp_path: Path) -
             'stroke_excess_m', 'watchdog_trips'} <= names
     # The start gate (defect 2: the first command came at t = 1.54 s, the demand had been
     # rising since 0.5 s): the controller commands before the demand moves.
-    from stewart_sim import bag_io
+    from stewart_sim.bags import store as bag_io
 
     first_cmd = next(iter(bag_io.read_messages(out / 'bag', ['/legs/currents']))).log_time_ns
     demand = [(m.log_time_ns, m.msg.pose.position.z)
@@ -113,7 +113,7 @@ def test_two_runs_on_one_domain_stop_with_a_clear_message(graph_env, tmp_path: P
     domain = str(int(graph_env['ROS_DOMAIN_ID']))
     args = ['run', 'heave_300mm', '--no-analysis', '--domain-id', domain,
             '--set', 'trajectory.final_hold_s=30']
-    first = subprocess.Popen([sys.executable, '-m', 'stewart_sim.cli', *args, '--out',
+    first = subprocess.Popen([sys.executable, '-m', 'stewart_sim.cli.main', *args, '--out',
                               str(tmp_path / 'a')], env=graph_env, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
     try:
@@ -243,7 +243,7 @@ def test_every_spawned_process_is_on_localhost(monkeypatch) -> None:
     What keeps DDS on loopback when no capture tool is present: every process the suite
     starts gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an explicit domain.
     """
-    from stewart_sim.procs import ros_environment
+    from stewart_sim.engines.procs import ros_environment
 
     monkeypatch.delenv('ROS_AUTOMATIC_DISCOVERY_RANGE', raising=False)
     env = ros_environment(dict(os.environ), 57)

@@ -16,8 +16,8 @@ import pytest
 
 from stewart_control.controller import Controller, ControllerConfig, Demand, LegMeasurement
 from stewart_model import default_platform, inverse_kinematics
-from stewart_sim.plant_core import PlantCore, SensorConfig
-from stewart_sim.profiles import make_profile
+from stewart_sim.plant.core import PlantCore, SensorConfig
+from stewart_sim.trajectory.profiles import make_profile
 
 
 def zero_crossings(x: np.ndarray, dead_band: float) -> int:

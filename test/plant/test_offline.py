@@ -1,4 +1,4 @@
-"""The offline closed loop (stewart_sim.offline) against the Python loop of the same cores.
+"""The offline closed loop (stewart_sim.engines.offline) against the Python loop of the same cores.
 
 ``run_offline`` steps the controller's and the plant core's compiled steps in one compiled
 call per block; a Python loop of ``Controller.step_arrays`` and ``PlantCore.step`` is the
@@ -15,9 +15,9 @@ import pytest
 from stewart_control.controller import Controller, ControllerConfig
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.asbuilt import with_measured_joints
-from stewart_sim.offline import run_offline
-from stewart_sim.plant_core import PlantCore, SafetyConfig, SensorConfig
-from stewart_sim.profiles import make_profile
+from stewart_sim.engines.offline import run_offline
+from stewart_sim.plant.core import PlantCore, SafetyConfig, SensorConfig
+from stewart_sim.trajectory.profiles import make_profile
 
 PARAMS = load_params(default_params_path())
 NOMINAL = build_platform(PARAMS)
@@ -156,9 +156,9 @@ import numpy as np
 from numba.core.runtime import rtsys
 from stewart_control.controller import Controller, ControllerConfig
 from stewart_model import build_platform, default_params_path, load_params
-from stewart_sim.offline import run_offline
-from stewart_sim.plant_core import PlantCore
-from stewart_sim.profiles import make_profile
+from stewart_sim.engines.offline import run_offline
+from stewart_sim.plant.core import PlantCore
+from stewart_sim.trajectory.profiles import make_profile
 
 platform = build_platform(load_params(default_params_path()))
 profile = make_profile(sys.argv[1])

@@ -8,7 +8,7 @@ from stewart_model import default_platform
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.errors import StrokeLimitError
-from stewart_sim.plant_core import PlantCore, SafetyConfig, SensorConfig
+from stewart_sim.plant.core import PlantCore, SafetyConfig, SensorConfig
 
 
 @pytest.fixture(scope='module')

@@ -26,8 +26,8 @@ from stewart_interfaces.srv import ResetPlant
 from stewart_model import default_platform
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
-from stewart_sim.plant_node import PlantNode
-from stewart_sim.procs import start_node
+from stewart_sim.plant.node import PlantNode
+from stewart_sim.engines.procs import start_node
 
 STATIC = None
 

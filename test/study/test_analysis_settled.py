@@ -13,8 +13,8 @@ import pytest
 
 from support.study_synth import (AMP_M, DT_NS, HOLD, OFFSET, PEAK_TRANSIENT_M, PITCH_PER_M,
                                  SURGE_RATIO, write_settled_bag)
-from stewart_sim import analysis as A
-from stewart_sim import results
+from stewart_sim.analysis import metrics as A
+from stewart_sim.analysis import results
 
 
 @pytest.fixture(scope='module')

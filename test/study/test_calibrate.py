@@ -25,7 +25,7 @@ from support.study_runs import FAST_EXCITATION, run_short
 from stewart_model import build_platform, default_params, load_params
 from stewart_model.asbuilt import ToleranceSpec, draw_as_built, worst_case_as_built, write_as_built
 from stewart_model.calibration import parameter_vector
-from stewart_sim import cli
+from stewart_sim.cli import main as cli
 
 NOISE_M, NOISE_RAD = 5e-5, math.radians(0.01)
 TRACKER = ('plant.tracker_rate_hz=100.0', f'plant.tracker_noise_m={NOISE_M!r}',
@@ -98,7 +98,7 @@ def _fk_error(bag: Path) -> tuple[float, float]:
     The controller's estimate, over the stamps both are recorded at.
     """
     from stewart_model.rotations import matrix_from_quaternion
-    from stewart_sim.bag_io import read_messages
+    from stewart_sim.bags.store import read_messages
 
     def by_stamp(topic: str) -> dict:
         out = {}
@@ -122,7 +122,7 @@ def _fk_error(bag: Path) -> tuple[float, float]:
 @pytest.mark.slow
 @pytest.mark.timeout(1200)
 def test_worst_case_platform_calibrated_from_its_bag(tmp_path: Path) -> None:
-    from stewart_sim.analysis import compute_metrics, load_run
+    from stewart_sim.analysis.metrics import compute_metrics, load_run
 
     wc = write_as_built(worst_case_as_built(default_params(), 5.3), tmp_path / 'wc.yaml')
     run_short(tmp_path / 'cal', (), scenario='calibration', short=(), plant_params=str(wc),

@@ -16,7 +16,7 @@ import pytest
 from support.study_runs import run_short
 from stewart_model import build_platform, default_params, default_params_path, load_params
 from stewart_model.asbuilt import static_pose_error, worst_case_as_built, write_as_built
-from stewart_sim.plant_node import PARAMETERS, plant_config, start_pose
+from stewart_sim.plant.node import PARAMETERS, plant_config, start_pose
 from stewart_ros.params import resolve_parameters
 
 
@@ -48,7 +48,7 @@ def test_as_built_plant_starts_at_the_static_pose_of_the_nominal_controller(wors
 
 
 def test_run_spec_passes_the_controller_platform_and_the_first_demand(worst: Path) -> None:
-    from stewart_sim.scenario import build_run_spec
+    from stewart_sim.engines.scenario import build_run_spec
 
     spec = build_run_spec('heave_300mm', engine='inprocess', plant_params=str(worst),
                           overrides=['plant.initial_state=equilibrium'])
@@ -66,7 +66,7 @@ def test_run_spec_passes_the_controller_platform_and_the_first_demand(worst: Pat
 def test_start_transient(worst: Path, tmp_path: Path, state: str, lo_mm: float,
                          hi_mm: float) -> None:
     """Peak surge motion in the 0.1 s hold: < 0.5 mm from equilibrium, > 10 mm from rest."""
-    from stewart_sim.analysis import load_run
+    from stewart_sim.analysis.metrics import load_run
 
     run_short(tmp_path / 'bag', [f'plant.initial_state={state}'], plant_params=str(worst))
     run = load_run(tmp_path / 'bag')

@@ -8,7 +8,7 @@ import pytest
 
 from stewart_model import build_platform, default_params, load_params
 from stewart_model.asbuilt import draw_as_built, load_tolerance_spec, worst_case_as_built
-from stewart_sim import cli
+from stewart_sim.cli import main as cli
 
 ROOT = Path(__file__).resolve().parents[2]
 TOLERANCES = ROOT / 'src' / 'stewart_model' / 'config' / 'tolerances.yaml'

@@ -19,9 +19,9 @@ import pytest
 
 from support.study_runs import FAST_EXCITATION, SHORT, set_args
 from stewart_control.controller import FEEDFORWARD_MODELS
-from stewart_sim import cli
-from stewart_sim.study import (ROBUSTNESS_BEGIN, ROBUSTNESS_END, StudyError, run_study,
-                               study_spec_from_dict)
+from stewart_sim.cli import main as cli
+from stewart_sim.study.run import (ROBUSTNESS_BEGIN, ROBUSTNESS_END, StudyError, run_study,
+                                   study_spec_from_dict)
 
 CALIBRATION_SET = list(FAST_EXCITATION)
 RUN_SET = [*SHORT, 'plant.initial_state=equilibrium']

@@ -24,9 +24,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from stewart_interfaces.msg import (ActuatorCurrents, ControllerStatus, LegState, LockstepReport,
                                     PlantStatus, TrajectoryStatus)
 from stewart_ros import topics as T
-from stewart_sim.engine_dds import param_args
-from stewart_sim.procs import NodeProcess, start_node
-from stewart_sim.scenario import NODES, RunSpec
+from stewart_sim.engines.dds import param_args
+from stewart_sim.engines.procs import NodeProcess, start_node
+from stewart_sim.engines.scenario import NODES, RunSpec
 
 #: The fault tests' helper scripts (relay, load driver) run as processes.
 SCRIPTS = Path(__file__).resolve().parents[1] / 'faults'

@@ -27,8 +27,8 @@ FAST_EXCITATION = (
 def run_short(bag: Path | None, overrides: Sequence[str] = (), scenario: str = 'heave_300mm',
               short: Sequence[str] = SHORT, **options):  # noqa: ANN003, ANN201
     """Run ``scenario`` in-process with the short profile; return the InProcessResult."""
-    from stewart_sim.engine_inprocess import run_inprocess
-    from stewart_sim.scenario import build_run_spec
+    from stewart_sim.engines.inprocess import run_inprocess
+    from stewart_sim.engines.scenario import build_run_spec
 
     spec = build_run_spec(scenario, engine='inprocess', overrides=[*short, *overrides],
                           **options)

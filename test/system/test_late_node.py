@@ -5,7 +5,7 @@ from types import SimpleNamespace
 
 from stewart_interfaces.msg import LockstepReport
 
-from stewart_sim.engine_dds import _late_node
+from stewart_sim.engines.dds import _late_node
 
 
 def _waits(node: str, peer: str, waited_s: float, what: str) -> SimpleNamespace:

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from stewart_sim.bag_io import bag_topics, compare_bags_exact
-from stewart_sim.procs import resolve_executable
+from stewart_sim.bags.store import bag_topics, compare_bags_exact
+from stewart_sim.engines.procs import resolve_executable
 
 SHORT_HEAVE = ['--set', 'trajectory.rise_s=1.2', '--set', 'trajectory.hold_s=0.2',
                '--set', 'trajectory.final_hold_s=0.2', '--set', 'trajectory.start_delay_s=0.1']
@@ -29,7 +29,7 @@ def run_cli(args: list[str], env: dict[str, str], timeout_s: float = 600) -> str
 
 @pytest.fixture(scope='module')
 def short_runs(tmp_path_factory) -> list[Path]:
-    from stewart_sim.procs import ros_environment
+    from stewart_sim.engines.procs import ros_environment
 
     env = ros_environment()  # the session's domain, loopback only (test/conftest.py)
     root = tmp_path_factory.mktemp('pipeline')

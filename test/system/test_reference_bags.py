@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stewart_sim.analysis import compare_bags, compute_metrics, load_run
-from stewart_sim.bag_io import bag_custom_data, compare_bags_exact
-from stewart_sim.procs import resolve_executable, ros_environment, start_node
-from stewart_sim.scenario import machine_fingerprint
+from stewart_sim.analysis.metrics import compare_bags, compute_metrics, load_run
+from stewart_sim.bags.store import bag_custom_data, compare_bags_exact
+from stewart_sim.engines.procs import resolve_executable, ros_environment, start_node
+from stewart_sim.engines.scenario import machine_fingerprint
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ('heave_300mm', 'roll_13deg')

@@ -1,4 +1,7 @@
-"""Pure tests of stewart_sim.profiles: smoothness, consistency, limits, waypoints, workspace."""
+"""Pure tests of stewart_sim.trajectory.profiles.
+
+Smoothness, consistency, limits, waypoints, workspace.
+"""
 from __future__ import annotations
 
 import math
@@ -8,9 +11,10 @@ import pytest
 
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.rotations import euler_rates_to_angular_velocity
-from stewart_sim import profiles as pr
-from stewart_sim.profiles import (Limits, ProfileError, ProfileRefusedError, check_limits,
-                                  load_waypoints, make_profile, prepare_profile, sample_times)
+from stewart_sim.trajectory import profiles as pr
+from stewart_sim.trajectory.profiles import (Limits, ProfileError, ProfileRefusedError,
+                                             check_limits, load_waypoints, make_profile,
+                                             prepare_profile, sample_times)
 
 BUILTINS = [
     ('heave_300mm', {}),

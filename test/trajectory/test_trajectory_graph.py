@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock
 from stewart_ros import topics
 from stewart_ros.convert import ns_from_stamp
 from stewart_interfaces.msg import PlatformMotion, TrajectoryStatus
-from stewart_sim.procs import start_node
+from stewart_sim.engines.procs import start_node
 
 pytestmark = pytest.mark.graph
 STATUS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,

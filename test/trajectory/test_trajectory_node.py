@@ -22,8 +22,8 @@ from stewart_interfaces.msg import (LockstepReport, PlantStatus, PlatformMotion,
                                    TrajectoryStatus)
 from stewart_model import default_platform
 from stewart_model.errors import ParameterError
-from stewart_sim.profiles import make_profile
-from stewart_sim.trajectory_node import TrajectoryNode
+from stewart_sim.trajectory.profiles import make_profile
+from stewart_sim.trajectory.node import TrajectoryNode
 
 DT_NS = 1_000_000  # 1 ms ticks
 # A short heave so a whole profile runs in a few hundred ticks.

@@ -5,8 +5,8 @@ import subprocess
 
 import pytest
 
-from stewart_sim.cli import build_parser, main
-from stewart_sim.procs import resolve_executable, ros_environment
+from stewart_sim.cli.main import build_parser, main
+from stewart_sim.engines.procs import resolve_executable, ros_environment
 
 
 def _subcommands() -> list[str]:

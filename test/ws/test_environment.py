@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from stewart_sim.procs import ros_environment
+from stewart_sim.engines.procs import ros_environment
 
 
 def test_defaults_to_localhost_discovery() -> None:

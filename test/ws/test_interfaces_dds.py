@@ -8,7 +8,7 @@ import pytest
 
 from stewart_interfaces import msg as smsg
 from stewart_sim.interfaces_demo import MESSAGE_TYPES, SERVICE_TYPES, fill_sample
-from stewart_sim.procs import start_node
+from stewart_sim.engines.procs import start_node
 
 
 def _leaf_values(message: object) -> list[object]:

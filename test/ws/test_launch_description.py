@@ -15,16 +15,16 @@ from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
 
-from stewart_sim.engine_dds import node_launches, param_args
-from stewart_sim.procs import resolve_executable
-from stewart_sim.scenario import NODES, build_run_spec
+from stewart_sim.engines.dds import node_launches, param_args
+from stewart_sim.engines.procs import resolve_executable
+from stewart_sim.engines.scenario import NODES, build_run_spec
 
 
 def test_installed_launch_file_builds_its_nodes_from_node_launches() -> None:
     path = Path(get_package_share_directory('stewart_sim')) / 'launch' / 'sim.launch.py'
     tree = ast.parse(path.read_text())
     imported = {a.name for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)
-                and node.module == 'stewart_sim.engine_dds' for a in node.names}
+                and node.module == 'stewart_sim.engines.dds' for a in node.names}
     assert 'node_launches' in imported
     calls = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call)
              and isinstance(n.func, ast.Name)}

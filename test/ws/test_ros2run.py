@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-from stewart_sim.procs import ExecutableNotFoundError, resolve_executable
+from stewart_sim.engines.procs import ExecutableNotFoundError, resolve_executable
 
 EXECUTABLES = {
     'stewart_sim': ['stewart-sim', 'interfaces_demo'],

@@ -712,8 +712,8 @@ class Controller:
         ``(leg table, feedforward constants, configuration, s, r, m, f, w, encoder offsets
         [m], has offsets, corrected-length buffer)``: the last arguments of
         ``_compiled_step.step`` and what :meth:`step_arrays` subtracts from the measured
-        lengths first (``stewart_sim.offline``). Not for the ``exact`` feedforward (computed
-        here between the step's two phases).
+        lengths first (``stewart_sim.engines.offline``). Not for the ``exact`` feedforward
+        (computed here between the step's two phases).
         """
         if self._exact:
             raise ValueError("kernel_arrays: the 'exact' feedforward has no compiled step")

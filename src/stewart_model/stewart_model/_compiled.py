@@ -990,7 +990,7 @@ def _encoder_readings(out: Array, offsets: Array, quantum: float, dt: float,
     The encoder reads the true length plus its zero offset, quantised to ``quantum``
     (counts rounded half to even, as ``np.round``; 0: ideal, the true rate); the velocity is
     the count difference over ``dt`` (0 on the ``first`` reading); the load cell reads the
-    screw plus end-stop force (``stewart_sim.plant_core`` documents the sensor model).
+    screw plus end-stop force (``stewart_sim.plant.core`` documents the sensor model).
     """
     for i in range(6):
         reading = out[O_LENGTHS, i] + offsets[i]
@@ -1012,7 +1012,7 @@ encoder_readings = _encoder_readings
 
 # ----------------------------------------------------------------- plant: drive step
 
-#: Slots of the drive's constants (``stewart_sim.plant_core.PlantCore``): the largest accepted
+#: Slots of the drive's constants (``stewart_sim.plant.core.PlantCore``): the largest accepted
 #: command [A], the hand-back slew per step [A], the soft limits [m], twice the braking
 #: deceleration [m/s^2], the velocity [A s/m] and position [A/m] gains, the encoder quantum
 #: [m] and the step [s].
@@ -1045,7 +1045,7 @@ def _drive_step(x: Array, command: Array, h: float, substeps: int, L: Array, c: 
                 soft: bool) -> int:
     """Take one step of the plant through its drive, in one call.
 
-    The drive (``stewart_sim.plant_core.PlantCore.step``): ``check`` the command (6,) [A]
+    The drive (``stewart_sim.plant.core.PlantCore.step``): ``check`` the command (6,) [A]
     (finite, within ``d[DRIVE_MAX_COMMAND]``; else :data:`DRIVE_REJECTED` and nothing
     changes); with ``transfer`` and the hand-back flag set, move it from the last applied
     currents by at most ``d[DRIVE_SLEW_STEP]`` (the flag clears once nothing is moved);

@@ -162,7 +162,7 @@ def simulate_measurements(true: Platform, poses: ArrayLike, *,
         world axes applied to the true orientation [rad].
     encoder_quantum_m : float
         Encoder resolution (screw lead / counts) [m]; 0 = ideal. Readings are rounded to it
-        as :class:`stewart_sim.plant_core.PlantCore` does.
+        as :class:`stewart_sim.plant.core.PlantCore` does.
     length_noise_m : float
         Standard deviation of additive reading noise [m].
     seed : int
@@ -619,8 +619,8 @@ def excitation_sines(amplitude_scale: float = 1.0
     Each ``(dof, amplitude, frequency_hz, phase_rad, offset)``.
 
     Amplitudes and the heave offset are multiplied by ``amplitude_scale``; frequencies are
-    whole cycles per :data:`EXCITATION_PERIOD_S`. ``stewart_sim.profiles`` streams them as
-    the ``calibration`` profile.
+    whole cycles per :data:`EXCITATION_PERIOD_S`. ``stewart_sim.trajectory.profiles`` streams them
+    as the ``calibration`` profile.
     """
     if not (math.isfinite(amplitude_scale) and amplitude_scale > 0.0):
         raise ParameterError(f'amplitude_scale: must be > 0, got {amplitude_scale!r}.')

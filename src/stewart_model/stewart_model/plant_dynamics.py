@@ -215,7 +215,7 @@ def soft_limit_leg(current: Any, length: Any, rate: Any, s_min: float, s_max: fl
         k_v (v_{env}(d_{up}) - \dot l) + k_p \min(d_{up}, 0)
 
     (``kv`` [A s/m], ``kp`` [A/m]). ``sqrt``, ``minimum``, ``maximum``: ``np.sqrt``,
-    ``np.minimum``, ``np.maximum`` on arrays (``stewart_sim.plant_core.drive_soft_limit``);
+    ``np.minimum``, ``np.maximum`` on arrays (``stewart_sim.plant.core.drive_soft_limit``);
     compiled code passes the scalar equivalents (the plant's drive step), the same IEEE
     operations in the same order.
     """
@@ -430,7 +430,7 @@ def encoder_readings(output_array: Array, offsets_m: Array, quantum_m: float, dt
 
     Notes
     -----
-    Counts round half to even, as ``np.round``. ``stewart_sim.plant_core`` documents the
+    Counts round half to even, as ``np.round``. ``stewart_sim.plant.core`` documents the
     sensor model and adds the optional noise.
     """
     global _ENCODER
@@ -589,7 +589,7 @@ class PlantModel:
         """Take one step through a drive in one compiled call (``_compiled.plant_drive_step``).
 
         ``command`` (6,) float64 [A]; ``drive`` and ``drive_state`` the drive's constants and
-        state (``_compiled.DRIVE_*``, ``DS_*``; ``stewart_sim.plant_core.PlantCore`` owns
+        state (``_compiled.DRIVE_*``, ``DS_*``; ``stewart_sim.plant.core.PlantCore`` owns
         them). The outputs at the new state are then what :meth:`output_array` returns.
 
         Returns
@@ -622,7 +622,7 @@ class PlantModel:
         """Return what the compiled step works on, for a compiled loop that calls it itself.
 
         ``(state (12,), h [s], substeps, leg table, constants, workspace)``: the arguments of
-        ``_compiled.plant_drive_step`` before the drive's own (``stewart_sim.offline``).
+        ``_compiled.plant_drive_step`` before the drive's own (``stewart_sim.engines.offline``).
         The state is advanced in place; :meth:`adopt_compiled_steps` then brings the rest of
         the model up to date.
         """

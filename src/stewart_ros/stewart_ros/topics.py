@@ -112,7 +112,7 @@ SUITE_TOPICS: dict[str, TopicSpec] = {
                                        QOS_STATUS, 'status'),
     TOPIC_MARKERS: TopicSpec('visualization_msgs/msg/MarkerArray', 'plant', QOS_DISPLAY,
                              'display'),
-    # The simulated pose tracker (plant parameter tracker_rate_hz > 0; stewart_sim.tracker).
+    # The simulated pose tracker (plant parameter tracker_rate_hz > 0; stewart_sim.plant.tracker).
     TOPIC_TRACKER_POSE: TopicSpec('geometry_msgs/msg/PoseWithCovarianceStamped', 'plant',
                                   QOS_STREAM, 'sensor'),
 }

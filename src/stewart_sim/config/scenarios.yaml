@@ -27,7 +27,7 @@ calibration:
   plant:
     # starts where the controller's servo holds it, so the excitation starts settled
     initial_state: equilibrium
-    # the simulated tracker (stewart_sim.tracker): 100 Hz, 0.05 mm and 0.01 deg per axis
+    # the simulated tracker (stewart_sim.plant.tracker): 100 Hz, 0.05 mm and 0.01 deg per axis
     tracker_rate_hz: 100.0
     tracker_noise_m: 5.0e-5
     tracker_noise_rad: 1.745e-4

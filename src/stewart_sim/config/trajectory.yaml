@@ -1,4 +1,4 @@
-# Parameters of the trajectory node (stewart_sim.trajectory_node); every one is documented with
+# Parameters of the trajectory node (stewart_sim.trajectory.node); every one is documented with
 # its unit in docs/TRAJECTORY.md. Use: ros2 run stewart_sim trajectory --ros-args
 #   --params-file config/trajectory.yaml   (the orchestrator also sets use_sim_time: true).
 trajectory:

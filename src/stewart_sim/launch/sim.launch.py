@@ -3,10 +3,10 @@
 For users with a real ROS 2 Jazzy install: the same nodes with the same parameters as
 ``stewart-sim run``.
 
-The node list comes from :func:`stewart_sim.engine_dds.node_launches` of the scenario's
-:class:`~stewart_sim.scenario.RunSpec` — the list ``stewart-sim run --engine dds`` starts — so
-the two cannot drift apart. Launch arguments: ``scenario`` (default heave_300mm), ``bag``
-(the bag directory to create, default ``runs/<scenario>_bag``), ``feedforward_model``,
+The node list comes from :func:`stewart_sim.engines.dds.node_launches` of the scenario's
+:class:`~stewart_sim.engines.scenario.RunSpec` — the list ``stewart-sim run --engine dds``
+starts — so the two cannot drift apart. Launch arguments: ``scenario`` (default heave_300mm),
+``bag`` (the bag directory to create, default ``runs/<scenario>_bag``), ``feedforward_model``,
 ``compensation`` (on/off), ``plant_params``, ``controller_params``, ``realtime`` (true/false).
 Unlike ``stewart-sim run`` this launch does not stop the nodes at the end of the run (Ctrl-C)
 and does not analyse the bag (``stewart-sim analyse BAG``).
@@ -28,8 +28,8 @@ from launch_ros.actions import Node
 
 
 def _nodes(context, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN201
-    from stewart_sim.engine_dds import node_launches
-    from stewart_sim.scenario import build_run_spec
+    from stewart_sim.engines.dds import node_launches
+    from stewart_sim.engines.scenario import build_run_spec
 
     def arg(name: str) -> str:
         return LaunchConfiguration(name).perform(context)

@@ -19,7 +19,7 @@ Verdict: a scenario's ``verdict`` mapping (keys of :data:`DEFAULT_VERDICT`, docu
 docs/RELIABILITY.md) bounds what a run may show — saturated control steps, watchdog trips,
 rejected commands, legs beyond their stroke, realtime deadline misses, messages the recorder
 lost; ``stewart-sim run`` exits non-zero with a summary when a bound is exceeded
-(:mod:`stewart_sim.verdict`). ``--set verdict.KEY=VALUE`` overrides one.
+(:mod:`stewart_sim.analysis.verdict`). ``--set verdict.KEY=VALUE`` overrides one.
 """
 from __future__ import annotations
 
@@ -239,9 +239,9 @@ def apply_overrides(sections: dict[str, dict[str, Any]], overrides: Sequence[str
 def _validate(sections: dict[str, dict[str, Any]]) -> None:
     """Validate every section against its node's parameter table (no node is started)."""
     from stewart_control.controller_node import resolve_controller
-    from stewart_sim.plant_node import PARAMETERS as PLANT
-    from stewart_sim.recorder_node import PARAMETERS as RECORDER
-    from stewart_sim.trajectory_node import PARAMETERS as TRAJECTORY
+    from stewart_sim.plant.node import PARAMETERS as PLANT
+    from stewart_sim.bags.recorder_node import PARAMETERS as RECORDER
+    from stewart_sim.trajectory.node import PARAMETERS as TRAJECTORY
 
     try:
         sections['plant'] = _typed(resolve_parameters(PLANT, sections['plant'], node='plant'),
@@ -262,7 +262,7 @@ def _typed(values: Mapping[str, Any], given: Mapping[str, Any]) -> dict[str, Any
 
 def _profile(trajectory: Mapping[str, Any]) -> Any:
     """Return the checked profile the trajectory node would stream."""
-    from stewart_sim.trajectory_node import PARAMETERS, make_trajectory_io, trajectory_config
+    from stewart_sim.trajectory.node import PARAMETERS, make_trajectory_io, trajectory_config
 
     cfg = trajectory_config(resolve_parameters(PARAMETERS, trajectory, node='trajectory'))
     io = make_trajectory_io(cfg, lambda level, text: None)

@@ -20,7 +20,7 @@ It publishes ``geometry_msgs/PoseWithCovarianceStamped`` on ``/tracker/pose`` (f
 ``world``): the pose of the platform frame (origin ``p``, absolute ``z`` as in
 ``/platform/true_motion``) and the stated noise as the covariance, ``diag(noise_m^2 x 3,
 noise_rad^2 x 3)`` (rotation about the fixed X, Y, Z axes, the ROS convention). The bytes are
-built here once for both engines (:class:`stewart_sim.plant_io.PlantIO` calls
+built here once for both engines (:class:`stewart_sim.plant.adapter.PlantIO` calls
 :meth:`PoseTracker.message`), so the DDS and the in-process bags hold the same messages.
 """
 from __future__ import annotations

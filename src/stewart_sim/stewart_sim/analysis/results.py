@@ -1,8 +1,8 @@
 """Results tables across runs: the paper's claims, measured (pure, no rclpy).
 
 A sweep runs each scenario for each feedforward model with coupling compensation off and on;
-:func:`summarise` reduces one run's ``metrics.json`` (see :mod:`stewart_sim.analysis`) to the
-figures the paper argues about, and :func:`markdown_table` / :func:`update_readme` put them
+:func:`summarise` reduces one run's ``metrics.json`` (see :mod:`stewart_sim.analysis.metrics`)
+to the figures the paper argues about, and :func:`markdown_table` / :func:`update_readme` put them
 into the README between the ``<!-- results:begin -->`` and ``<!-- results:end -->`` markers, so
 the README's Results section is always the tool's output, never hand-pasted.
 """
@@ -37,8 +37,9 @@ def summarise(metrics: Mapping[str, Any], label: Mapping[str, Any]) -> dict[str,
     """Reduce one run's metrics to one table row.
 
     Returns main DOF, its RMS/max tracking error (mm or deg), the largest coupled motion in an
-    undemanded DOF (from the settled pose at motion start, see :mod:`stewart_sim.analysis`; as
-    % of the demanded amplitude for the same kind of DOF, plus mm per degree of the main DOF
+    undemanded DOF (from the settled pose at motion start, see
+    :mod:`stewart_sim.analysis.metrics`; as % of the demanded amplitude for the same kind of
+    DOF, plus mm per degree of the main DOF
     when that is angular), the largest static offset at the settled pose (translation mm,
     rotation deg; reported apart from the coupling), feedforward/feedback current RMS (mean
     over legs, A), peak current (A) and saturation events.

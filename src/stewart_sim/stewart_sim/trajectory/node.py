@@ -2,8 +2,9 @@
 
 Thin adapter: parameters are read once into a frozen :class:`TrajectoryConfig`, the profile is
 built and checked (limits, leg strokes) before the first demand
-(:mod:`stewart_sim.profiles`), and :class:`stewart_sim.trajectory_io.TrajectoryIO` turns it
-into messages (the same bytes the in-process engine writes):
+(:mod:`stewart_sim.trajectory.profiles`), and
+:class:`stewart_sim.trajectory.adapter.TrajectoryIO` turns it into messages (the same bytes
+the in-process engine writes):
 
 * ``timing_mode: lockstep`` (default): on each ``/clock`` tick of step k, the demands of every
   step up to ``k + lookahead_steps`` (never beyond ``end_time_s``), each stamped with its
@@ -53,10 +54,11 @@ from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReport
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import LOOKAHEAD_STEPS
-from stewart_sim.profiles import (DEFAULT_ACCELERATION_LIMITS, DEFAULT_VELOCITY_LIMITS,
-                                  DOF_NAMES, HEAVE_SHAPES, LIMIT_POLICIES, PROFILE_NAMES, Limits,
-                                  ProfileError, ProfileRefusedError, dof_index, prepare_profile)
-from stewart_sim.trajectory_io import TrajectoryIO, TrajectoryIOConfig
+from stewart_sim.trajectory.profiles import (DEFAULT_ACCELERATION_LIMITS, DEFAULT_VELOCITY_LIMITS,
+                                             DOF_NAMES, HEAVE_SHAPES, LIMIT_POLICIES,
+                                             PROFILE_NAMES, Limits, ProfileError,
+                                             ProfileRefusedError, dof_index, prepare_profile)
+from stewart_sim.trajectory.adapter import TrajectoryIO, TrajectoryIOConfig
 
 __all__ = ['TIMING_MODES', 'PARAMETERS', 'TrajectoryConfig', 'TrajectoryNode', 'profile_arguments',
            'trajectory_config', 'make_trajectory_io', 'main']
@@ -135,7 +137,7 @@ class TrajectoryConfig:
 
 
 def profile_arguments(cfg: TrajectoryConfig) -> Tuple[str, Dict[str, Any]]:
-    """Map the node's flat parameters to :func:`stewart_sim.profiles.prepare_profile` arguments.
+    """Map the node's flat parameters to :func:`~stewart_sim.trajectory.profiles.prepare_profile`.
 
     Returns
     -------

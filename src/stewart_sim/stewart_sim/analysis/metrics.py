@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 
 from stewart_model.feedforward import FEEDFORWARD_MODELS
 from stewart_model.rotations import wrap_angle
-from stewart_sim.bag_io import BagError, bag_custom_data, read_messages
+from stewart_sim.bags.store import BagError, bag_custom_data, read_messages
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
 
@@ -1029,7 +1029,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='peak-to-peak above which an angular DOF counts as demanded (deg)')
     parser.add_argument('--quiet', action='store_true', help='no table on stdout')
     args = parser.parse_args(argv)
-    from stewart_sim.bag_io import ensure_readable
+    from stewart_sim.bags.store import ensure_readable
 
     try:
         # A killed recorder's bag (no metadata.yaml) is recovered first, with a notice.

@@ -29,7 +29,7 @@ from stewart_interfaces.msg import TrajectoryStatus
 from stewart_ros import convert, wire
 from stewart_ros.types import canonical_cdr
 from stewart_ros.topics import TOPIC_DEMAND, TOPIC_TRAJECTORY_STATUS, WORLD_FRAME
-from stewart_sim.profiles import Profile
+from stewart_sim.trajectory.profiles import Profile
 
 __all__ = ['TrajectoryIO', 'TrajectoryIOConfig', 'BLOCK_STEPS', 'Outputs']
 

@@ -4,7 +4,7 @@ The nodes run as users run them (resolved the way ``ros2 run`` does, DDS on loop
 domain of the run's own).
 
 Lockstep: every node gets the run's end time, its start gate and (plant, recorder) the
-recorder window from the :class:`~stewart_sim.scenario.RunSpec`. This process only watches:
+recorder window from the :class:`~stewart_sim.engines.scenario.RunSpec`. This process only watches:
 it reads the nodes' ``/lockstep/report`` (wall-clock facts), shows progress, names a late node
 when the lockstep stalls (after ``stall_warning_s``) and ends the run with an error when a
 stall exceeds ``stall_abort_s`` — it never lets the run continue with different data. The run
@@ -37,9 +37,9 @@ from typing import Any, Callable
 
 import yaml
 
-from stewart_sim.procs import NodeProcess, allocate_domain_id, ros_environment, start_node
-from stewart_sim.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, NODES, RunError,
-                                  RunSpec)
+from stewart_sim.engines.procs import NodeProcess, allocate_domain_id, ros_environment, start_node
+from stewart_sim.engines.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, NODES,
+                                          RunError, RunSpec)
 
 __all__ = ['DdsResult', 'NodeLaunch', 'node_launches', 'run_dds', 'param_args', 'choose_domain',
            'write_run_yaml']
@@ -63,7 +63,7 @@ class DdsResult:
     timing_mode: str = 'lockstep'
 
     def live_facts(self) -> dict[str, Any]:
-        """Return what :func:`stewart_sim.verdict.judge` takes from the wall-clock facts."""
+        """Return what :func:`~stewart_sim.analysis.verdict.judge` takes from wall-clock facts."""
         facts: dict[str, Any] = {'steps': self.steps, 'dropped': dict(self.dropped)}
         if self.timing_mode == 'realtime':
             facts['deadline_misses'] = int(self.counters.get('plant', {}).get(

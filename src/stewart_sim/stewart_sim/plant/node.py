@@ -1,7 +1,7 @@
 """Plant simulator node: the "real machine" of the suite, on DDS.
 
-Thin adapter: :class:`stewart_sim.plant_core.PlantCore` integrates the exact multibody model,
-:class:`stewart_sim.plant_io.PlantIO` turns each step into messages (the same bytes the
+Thin adapter: :class:`stewart_sim.plant.core.PlantCore` integrates the exact multibody model,
+:class:`stewart_sim.plant.adapter.PlantIO` turns each step into messages (the same bytes the
 in-process engine writes), this node decides *when* to step and publishes. Two timing modes:
 
 ``lockstep`` (default)
@@ -66,10 +66,10 @@ from stewart_ros.topics import (QOS_PROGRESS, QOS_STREAM_REALTIME_READER, SERVIC
                                 TOPIC_LEG_STATE, TOPIC_MARKERS, TOPIC_PLANT_STATUS,
                                 TOPIC_RECORDER_PROGRESS, TOPIC_TRACKER_POSE, TOPIC_TRUE_MOTION,
                                 message_class)
-from stewart_sim.plant_core import (SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig,
+from stewart_sim.plant.core import (SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig,
                                     SoftLimitConfig)
-from stewart_sim.plant_io import PlantIO, PlantIOConfig
-from stewart_sim.tracker import PoseTracker, TrackerConfig
+from stewart_sim.plant.adapter import PlantIO, PlantIOConfig
+from stewart_sim.plant.tracker import PoseTracker, TrackerConfig
 
 __all__ = ['PlantNode', 'PlantNodeConfig', 'PARAMETERS', 'TIMING_MODES', 'INITIAL_STATES',
            'make_plant_io', 'plant_config', 'start_pose', 'main']
@@ -129,7 +129,7 @@ PARAMETERS = (
           0.1),
     Param('hold_slew_a_per_s', 1000.0, 'A/s', 'realtime: largest current change per second of '
           'the safe action, and while handing back to fresh commands after it', 1.0, 1.0e6),
-    # Start in equilibrium and the simulated pose tracker (issue #12; stewart_sim.tracker).
+    # Start in equilibrium and the simulated pose tracker (issue #12; stewart_sim.plant.tracker).
     Param('initial_state', 'rest', '', 'rest: start at rest at initial_pose; equilibrium: start '
           "at rest where the controller's servo settles for the demand initial_pose (the legs at "
           "the lengths the controller's platform, equilibrium_params_file, gives it)",

@@ -3,8 +3,8 @@
 In lockstep, without DDS — for speed and for studies of many runs.
 
 It builds the three cores exactly as their nodes do (the same parameter tables, the same
-``make_*_io`` factories) and drives their message-level adapters (:mod:`stewart_sim.plant_io`,
-:mod:`stewart_control.controller_io`, :mod:`stewart_sim.trajectory_io`) in the order the
+``make_*_io`` factories) and drives their message-level adapters (:mod:`stewart_sim.plant.adapter`,
+:mod:`stewart_control.controller_io`, :mod:`stewart_sim.trajectory.adapter`) in the order the
 lockstep protocol guarantees: the trajectory's look-ahead demands for each ``/clock`` tick, the
 controller's command for each LegState, the plant's next step for each command. What the
 adapters return is what the DDS nodes publish — the same CDR bytes — and what the recorder
@@ -26,9 +26,11 @@ from stewart_ros.topics import (SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CONTROLLER_STAT
                                 TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS,
                                 TOPIC_TRAJECTORY_STATUS)
 from stewart_ros.wire import stamp_of
-from stewart_sim import plant_node, recorder_node, trajectory_node
-from stewart_sim.bag_io import BagWriter, RateLimiter, has_leading_stamp
-from stewart_sim.scenario import RunSpec
+from stewart_sim.plant import node as plant_node
+from stewart_sim.bags import recorder_node
+from stewart_sim.trajectory import node as trajectory_node
+from stewart_sim.bags.store import BagWriter, RateLimiter, has_leading_stamp
+from stewart_sim.engines.scenario import RunSpec
 
 __all__ = ['InProcessResult', 'InProcessEngine', 'run_inprocess']
 

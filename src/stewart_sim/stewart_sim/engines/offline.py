@@ -2,7 +2,7 @@
 
 A lockstep simulation without transport and without messages, for studies and optimisation
 loops that need the trajectory of a run rather than its bag: the plant core
-(:class:`stewart_sim.plant_core.PlantCore`) and the controller
+(:class:`stewart_sim.plant.core.PlantCore`) and the controller
 (:class:`stewart_control.controller.Controller`) are the objects the engines step, and one
 compiled call advances both through a block of demands. Per step ``k`` (time ``k dt``):
 the controller's compiled step on demand ``k`` and the plant's last readings, then the
@@ -31,7 +31,7 @@ from stewart_control import _compiled_step as _cs
 from stewart_control.controller import Controller
 from stewart_model import _compiled as _mc
 
-from .plant_core import PlantCore
+from stewart_sim.plant.core import PlantCore
 
 from numba import njit
 

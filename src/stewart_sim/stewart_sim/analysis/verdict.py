@@ -2,9 +2,9 @@
 
 A run that finishes is not yet a good run: a realtime run can miss its deadlines, a watchdog can
 trip, currents can saturate, a leg can leave its stroke. :func:`judge` checks a finished run
-against the scenario's bounds (:data:`stewart_sim.scenario.DEFAULT_VERDICT`, overridden by the
-scenario's ``verdict`` mapping or ``--set verdict.KEY=VALUE``) and says, for each bound, what
-was seen. ``stewart-sim run`` prints the summary, writes ``verdict.json`` and exits with
+against the scenario's bounds (:data:`stewart_sim.engines.scenario.DEFAULT_VERDICT`, overridden
+by the scenario's ``verdict`` mapping or ``--set verdict.KEY=VALUE``) and says, for each bound,
+what was seen. ``stewart-sim run`` prints the summary, writes ``verdict.json`` and exits with
 :data:`EXIT_VERDICT_FAILED` when a bound is exceeded.
 
 What is checked, and where it comes from:
@@ -117,7 +117,7 @@ def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
     from stewart_model import build_platform, load_params
     from stewart_ros import wire
     from stewart_ros.topics import TOPIC_CURRENTS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
-    from stewart_sim.bag_io import read_messages
+    from stewart_sim.bags.store import read_messages
 
     platform = build_platform(load_params(plant_params))
     offsets = np.asarray(platform.encoder_offsets_m, dtype=float)

@@ -23,7 +23,7 @@ the exact multibody model) with what a real machine adds around its mechanics:
 * a bumpless transfer: after the safe state the currents move from the safe action's to the
   commanded ones at no more than ``SafetyConfig.hold_slew_a_per_s``.
 
-The node (:mod:`stewart_sim.plant_node`) only decides *when* to step and publishes.
+The node (:mod:`stewart_sim.plant.node`) only decides *when* to step and publishes.
 """
 from __future__ import annotations
 
@@ -395,8 +395,9 @@ class PlantCore:
         """Return the arguments of ``_compiled.plant_drive_step`` after the command.
 
         ``(state, h [s], substeps, leg table, constants, workspace, drive constants, drive
-        state)``, for a compiled loop that steps the drive itself (``stewart_sim.offline``);
-        :meth:`after_compiled_steps` then brings the core up to date.
+        state)``, for a compiled loop that steps the drive itself
+        (``stewart_sim.engines.offline``); :meth:`after_compiled_steps` then brings the core up
+        to date.
         """
         return (*self.model.compiled_arrays(), self._drive, self._ds)
 

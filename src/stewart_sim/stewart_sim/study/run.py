@@ -12,10 +12,10 @@ The study is the factorial of
   bag of the ``calibration`` scenario run on that as-built platform, exactly the workflow
   ``stewart-sim run calibration`` + ``stewart-sim calibrate``).
 
-Every run is one in-process scenario run through :func:`stewart_sim.cli.run_scenario` (the
+Every run is one in-process scenario run through :func:`stewart_sim.cli.main.run_scenario` (the
 code of ``stewart-sim run --engine inprocess``, with the platform files and ``--set``
 overrides of the spec) into a temporary bag, analysed by
-:func:`stewart_sim.analysis.compute_metrics`: its metrics are those of the same run done by
+:func:`stewart_sim.analysis.metrics.compute_metrics`: its metrics are those of the same run done by
 hand (``test/study/test_study.py`` checks it). Runs and calibrations are tasks on a
 :mod:`dask.distributed` cluster -- a :class:`~distributed.LocalCluster` on this machine's
 cores by default (bound to 127.0.0.1), an existing cluster with ``--scheduler ADDRESS``. Tasks
@@ -250,7 +250,7 @@ def study_spec_from_dict(data: Mapping[str, Any], base: Path | None = None) -> S
         Unknown key, bad value, unknown scenario or model (the valid ones are listed).
     """
     from stewart_control.controller import FEEDFORWARD_MODELS
-    from stewart_sim.scenario import ScenarioError, load_scenarios, parse_override
+    from stewart_sim.engines.scenario import ScenarioError, load_scenarios, parse_override
 
     if not isinstance(data, Mapping):
         raise StudyError(f'study spec: expected a mapping, got {data!r}')
@@ -452,8 +452,8 @@ def calibrate_one(plant_yaml: str, nominal_yaml: str, calibration: Mapping[str, 
     dict
         ``calibrated_yaml`` (file contents), ``report`` (the calibration report), ``wall_s``.
     """
-    from stewart_sim.calibrate_cli import calibrate_bag
-    from stewart_sim.cli import run_scenario
+    from stewart_sim.study.calibrate import calibrate_bag
+    from stewart_sim.cli.main import run_scenario
 
     wall0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix='stewart-study-cal-') as tmp:
@@ -497,11 +497,11 @@ def run_one(key: Mapping[str, Any], plant_yaml: str, controller_yaml: str,
     Returns
     -------
     dict
-        ``key``, ``metrics`` (:func:`stewart_sim.analysis.compute_metrics` without the
+        ``key``, ``metrics`` (:func:`stewart_sim.analysis.metrics.compute_metrics` without the
         machine-specific ``bag``), ``wall_s`` (the run alone) and ``controller_sha256``.
     """
-    from stewart_sim.analysis import compute_metrics, load_run
-    from stewart_sim.cli import run_scenario
+    from stewart_sim.analysis.metrics import compute_metrics, load_run
+    from stewart_sim.cli.main import run_scenario
 
     if calibration is not None:
         controller_yaml = calibration['calibrated_yaml']
@@ -526,7 +526,7 @@ def run_one(key: Mapping[str, Any], plant_yaml: str, controller_yaml: str,
 
 def _row(key: RunKey, sample: Sample, metrics: Mapping[str, Any],
          calibration: Mapping[str, Any] | None, wall_s: float) -> dict[str, Any]:
-    from stewart_sim.results import summarise
+    from stewart_sim.analysis.results import summarise
 
     row = summarise(metrics, {'group': key.group, 'sample': key.index, 'seed': sample.seed,
                               'scenario': key.scenario,
@@ -1017,7 +1017,7 @@ def add_parser(sub: Any, formatter: Any = argparse.ArgumentDefaultsHelpFormatter
 
 def main(args: argparse.Namespace) -> int:
     """Run ``stewart-sim study``; 0 on success, 1 on a bad spec or failed tasks."""
-    from stewart_sim.results import update_readme
+    from stewart_sim.analysis.results import update_readme
 
     try:
         spec = load_study_spec(args.spec)

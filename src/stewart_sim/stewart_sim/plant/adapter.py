@@ -3,14 +3,15 @@
 What it publishes at each step and how it takes a command, shared by the plant node (DDS
 engine) and the in-process engine.
 
-:class:`PlantIO` wraps :class:`stewart_sim.plant_core.PlantCore`. Each method returns the
+:class:`PlantIO` wraps :class:`stewart_sim.plant.core.PlantCore`. Each method returns the
 messages to publish as ``(topic, CDR bytes)`` pairs, in publication order, so the DDS node
 publishes exactly what the in-process engine writes into its bag:
 
 * every step: ``/legs/state`` and ``/clock``;
 * every ``monitor_every`` steps: ``/joint_states`` and ``/platform/true_motion``;
 * every ``marker_every`` steps: ``/plant/markers``;
-* with a tracker (:mod:`stewart_sim.tracker`), every ``tracker.every`` steps: ``/tracker/pose``;
+* with a tracker (:mod:`stewart_sim.plant.tracker`), every ``tracker.every`` steps:
+  ``/tracker/pose``;
 * ``/plant/status`` at the status period of simulated time and on events (a rejected command,
   entering or leaving an end stop, the drive's soft limits acting, the end of the run) — in
   lockstep a function of the simulation only; realtime adds its wall-clock rate and jitter.
@@ -44,10 +45,10 @@ from stewart_ros.types import canonical_cdr
 from stewart_ros.topics import (TOPIC_CLOCK, TOPIC_JOINT_STATES, TOPIC_LEG_STATE,
                                 TOPIC_MARKERS, TOPIC_PLANT_STATUS, TOPIC_TRACKER_POSE,
                                 TOPIC_TRUE_MOTION, WORLD_FRAME)
-from stewart_sim.plant_core import PlantCore
+from stewart_sim.plant.core import PlantCore
 
 if TYPE_CHECKING:
-    from stewart_sim.tracker import PoseTracker
+    from stewart_sim.plant.tracker import PoseTracker
 
 __all__ = ['PlantIO', 'PlantIOConfig', 'Outputs', 'MODE_NAMES']
 

@@ -10,16 +10,16 @@ one run folder and prints where they are.
 ``stewart-sim sweep`` runs the scenarios for every feedforward model and compensation setting
 (in-process by default) and writes the comparison table and figures.
 
-Every run ends with a *verdict* (:mod:`stewart_sim.verdict`): saturation, watchdog trips,
+Every run ends with a *verdict* (:mod:`stewart_sim.analysis.verdict`): saturation, watchdog trips,
 rejected commands, legs beyond their stroke and, on the DDS engine, realtime deadline misses and
 messages the recorder lost, against the scenario's bounds. Exit codes of ``run``: 0 = the run
 finished and passed its verdict; 1 = the run could not complete (the message says why);
 2 = bad command line; 3 = the run finished but its verdict failed (the summary says which
 bound; ``verdict.json`` in the run folder).
 
-``stewart-sim perturb`` draws an as-built platform file (:mod:`stewart_sim.perturb_cli`),
-``stewart-sim calibrate BAG`` identifies one from a bag (:mod:`stewart_sim.calibrate_cli`),
-``stewart-sim study SPEC`` runs a Monte Carlo robustness study (:mod:`stewart_sim.study`).
+``stewart-sim perturb`` draws an as-built platform file (:mod:`stewart_sim.study.perturb`),
+``stewart-sim calibrate BAG`` identifies one from a bag (:mod:`stewart_sim.study.calibrate`),
+``stewart-sim study SPEC`` runs a Monte Carlo robustness study (:mod:`stewart_sim.study.run`).
 ``stewart-sim analyse BAG`` is the bag analysis (same as ``ros2 run stewart_sim analyse``).
 ``stewart-sim bag recover BAG`` makes the bag of a killed recorder readable again and reports
 what was lost; ``stewart-sim bag info BAG`` lists its topics and message counts.
@@ -37,9 +37,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from stewart_sim.procs import allocate_domain_id, ros_environment, start_node
-from stewart_sim.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, ENGINES, RunError,
-                                  build_run_spec, load_scenarios)
+from stewart_sim.engines.procs import allocate_domain_id, ros_environment, start_node
+from stewart_sim.engines.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, ENGINES,
+                                          RunError, build_run_spec, load_scenarios)
 
 __all__ = ['main', 'load_scenarios', 'RunResult', 'RunError', 'run_scenario',
            'FEEDFORWARD_MODELS']
@@ -63,7 +63,7 @@ class RunResult:
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
     steps: int = 0
-    verdict: Any = None          # stewart_sim.verdict.Verdict
+    verdict: Any = None          # stewart_sim.analysis.verdict.Verdict
 
 
 def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: bool = False,
@@ -89,12 +89,12 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
         raise RunError(f'{bag} exists already (bags are never overwritten): choose another '
                        '--out')
     out.mkdir(parents=True, exist_ok=True)
-    from stewart_sim.engine_dds import write_run_yaml
+    from stewart_sim.engines.dds import write_run_yaml
 
     write_run_yaml(spec, out, {})
     result = RunResult(out, bag, engine)
     if engine == 'dds':
-        from stewart_sim.engine_dds import run_dds
+        from stewart_sim.engines.dds import run_dds
 
         dds = run_dds(spec, out, say, timeout_s=timeout_s, stall_abort_s=stall_abort_s,
                       domain_id=domain_id)
@@ -109,7 +109,7 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
             say(f'lockstep over DDS: {dds.steps / dds.stepping_wall_s:.0f} steps per wall second '
                 f'once stepping ({dds.stepping_wall_s:.1f} s of the {dds.wall_time_s:.1f} s run)')
     else:
-        from stewart_sim.engine_inprocess import run_inprocess
+        from stewart_sim.engines.inprocess import run_inprocess
 
         say(f"scenario '{spec.scenario}' ({spec.description}), lockstep, engine inprocess, "
             f'output {out}')
@@ -134,7 +134,7 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
 
 
 def _judge(spec: Any, result: RunResult, live: dict[str, Any] | None) -> Any:
-    from stewart_sim import verdict
+    from stewart_sim.analysis import verdict
 
     try:
         facts = verdict.bag_facts(result.bag, spec.custom_data['stewart/plant_params'])
@@ -146,7 +146,7 @@ def _judge(spec: Any, result: RunResult, live: dict[str, Any] | None) -> Any:
 
 
 def _analyse(result: RunResult, say: Any) -> None:
-    from stewart_sim import analysis
+    from stewart_sim.analysis import metrics as analysis
 
     try:
         metrics = analysis.write_report(result.bag, result.folder)
@@ -176,7 +176,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 1
     print(f'run folder: {result.folder.resolve()}')
     if result.verdict is not None and not result.verdict.passed:
-        from stewart_sim.verdict import EXIT_VERDICT_FAILED
+        from stewart_sim.analysis.verdict import EXIT_VERDICT_FAILED
 
         failed = '; '.join(c.line().removeprefix('FAIL ') for c in result.verdict.failures)
         print(f'stewart-sim run: the run finished but failed its verdict: {failed}',
@@ -188,7 +188,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import shutil
 
-    from stewart_sim import analysis, results
+    from stewart_sim.analysis import metrics as analysis
+    from stewart_sim.analysis import results
 
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     root = Path(args.out) if args.out else Path('runs') / f'sweep-{stamp}'
@@ -298,7 +299,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_bag(args: argparse.Namespace) -> int:
-    from stewart_sim import bag_io
+    from stewart_sim.bags import store as bag_io
 
     try:
         if args.action == 'recover':
@@ -404,7 +405,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help='with --update-docs: rewrite the Results section of README')
     sweep.set_defaults(func=_cmd_sweep)
     # Sub-commands with a module of their own (each adds its parser and its dispatch).
-    from stewart_sim import calibrate_cli, perturb_cli, study
+    from stewart_sim.study import calibrate as calibrate_cli
+    from stewart_sim.study import perturb as perturb_cli
+    from stewart_sim.study import run as study
     for command in (perturb_cli, calibrate_cli, study):
         command.add_parser(sub, _Formatter)
     sub.add_parser('analyse', help='analyse a bag (`stewart-sim analyse --help` for options; '
@@ -430,7 +433,7 @@ def main(argv: list[str] | None = None) -> int:
     """Parse the command line and run the chosen sub-command."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == 'analyse':
-        from stewart_sim import analysis
+        from stewart_sim.analysis import metrics as analysis
 
         return int(analysis.main(argv[1:]))   # its own parser, its own --help
     args = build_parser().parse_args(argv)

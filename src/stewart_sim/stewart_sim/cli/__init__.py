@@ -1,0 +1,1 @@
+"""The ``stewart-sim`` command line and its subcommands."""

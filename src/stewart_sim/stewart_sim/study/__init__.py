@@ -1,0 +1,1 @@
+"""Studies over many runs: the robustness study, as-built perturbation and calibration."""

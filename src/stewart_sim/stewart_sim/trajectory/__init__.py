@@ -1,0 +1,1 @@
+"""The demand: motion profiles, their message adapter and the trajectory node."""
