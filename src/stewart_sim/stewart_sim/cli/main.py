@@ -33,130 +33,21 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from stewart_sim.engines.procs import allocate_domain_id, ros_environment, start_node
+from stewart_sim.engines.run import run_scenario
 from stewart_sim.engines.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, ENGINES,
-                                          RunError, build_run_spec, load_scenarios)
+                                          RunError, load_scenarios)
 
-__all__ = ['main', 'load_scenarios', 'RunResult', 'RunError', 'run_scenario',
-           'FEEDFORWARD_MODELS']
+__all__ = ['main', 'build_parser']
 
 from stewart_control.controller import FEEDFORWARD_MODELS  # noqa: E402 - the one definition
 
 #: The sweep's default ladder (the README's results table); ``enhanced_paper`` (the paper's
 #: eqs 26-27 as printed, docs/MODEL.md) on request with ``--models``.
 SWEEP_MODELS = tuple(m for m in FEEDFORWARD_MODELS if m != 'enhanced_paper')
-
-
-@dataclass
-class RunResult:
-    """Where a finished run put its products."""
-
-    folder: Path
-    bag: Path
-    engine: str = 'dds'
-    metrics_json: Path | None = None
-    figures: list[Path] = field(default_factory=list)
-    sim_time_s: float = 0.0
-    wall_time_s: float = 0.0
-    steps: int = 0
-    verdict: Any = None          # stewart_sim.analysis.verdict.Verdict
-
-
-def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: bool = False,
-                 feedforward_model: str | None = None, compensation: bool | None = None,
-                 plant_params: str | None = None, controller_params: str | None = None,
-                 overrides: Sequence[str] = (), record_rate_hz: float = 0.0,
-                 record_topics: Sequence[str] | None = None,
-                 timeout_s: float = DEFAULT_TIMEOUT_S,
-                 stall_abort_s: float = DEFAULT_STALL_ABORT_S, domain_id: int | None = None,
-                 analyse: bool = True, quiet: bool = False) -> RunResult:
-    """Run one scenario end to end (see the module docstring); raise RunError on any failure."""
-    def say(text: str) -> None:
-        if not quiet:
-            print(f'[stewart-sim] {text}', flush=True)
-
-    spec = build_run_spec(scenario, engine=engine, realtime=realtime,
-                          feedforward_model=feedforward_model, compensation=compensation,
-                          plant_params=plant_params, controller_params=controller_params,
-                          overrides=overrides, record_rate_hz=record_rate_hz,
-                          record_topics=record_topics)
-    bag = out / 'bag'
-    if bag.exists():
-        raise RunError(f'{bag} exists already (bags are never overwritten): choose another '
-                       '--out')
-    out.mkdir(parents=True, exist_ok=True)
-    from stewart_sim.engines.dds import write_run_yaml
-
-    write_run_yaml(spec, out, {})
-    result = RunResult(out, bag, engine)
-    if engine == 'dds':
-        from stewart_sim.engines.dds import run_dds
-
-        dds = run_dds(spec, out, say, timeout_s=timeout_s, stall_abort_s=stall_abort_s,
-                      domain_id=domain_id)
-        result.sim_time_s, result.wall_time_s, result.steps = (dds.sim_time_s, dds.wall_time_s,
-                                                                dds.steps)
-        live: dict[str, Any] | None = dds.live_facts()
-        write_run_yaml(spec, out, {'ros_domain_id': dds.domain_id, 'wall_time_s':
-                                   round(dds.wall_time_s, 3), 'stepping_wall_s':
-                                   round(dds.stepping_wall_s, 3), 'stalls': dds.stalls,
-                                   'counters': dds.counters, 'dropped': dds.dropped})
-        if dds.stepping_wall_s > 0:
-            say(f'lockstep over DDS: {dds.steps / dds.stepping_wall_s:.0f} steps per wall second '
-                f'once stepping ({dds.stepping_wall_s:.1f} s of the {dds.wall_time_s:.1f} s run)')
-    else:
-        from stewart_sim.engines.inprocess import run_inprocess
-
-        say(f"scenario '{spec.scenario}' ({spec.description}), lockstep, engine inprocess, "
-            f'output {out}')
-        log_path = out / 'logs' / 'inprocess.log'
-        log_path.parent.mkdir(parents=True, exist_ok=True)
-        with open(log_path, 'w', encoding='utf-8') as log:
-            ip = run_inprocess(spec, bag, lambda node, level, text: log.write(
-                f'[{level.upper()}] [{node}] {text}\n'))
-        result.sim_time_s, result.wall_time_s, result.steps = (ip.sim_time_s, ip.wall_time_s,
-                                                                ip.steps)
-        live = None
-        write_run_yaml(spec, out, {'wall_time_s': round(ip.wall_time_s, 3)})
-    rate = result.steps / result.wall_time_s if result.wall_time_s > 0 else 0.0
-    say(f'simulated {result.sim_time_s:.3f} s ({result.steps} steps) in '
-        f'{result.wall_time_s:.1f} s wall ({rate:.0f} steps/s, '
-        f'{result.sim_time_s / max(result.wall_time_s, 1e-9):.2f}x real time); bag {bag}')
-    if analyse:
-        _analyse(result, say)
-    result.verdict = _judge(spec, result, live)
-    say(result.verdict.summary())
-    return result
-
-
-def _judge(spec: Any, result: RunResult, live: dict[str, Any] | None) -> Any:
-    from stewart_sim.analysis import verdict
-
-    try:
-        facts = verdict.bag_facts(result.bag, spec.custom_data['stewart/plant_params'])
-    except Exception as err:  # noqa: BLE001 - a bag the verdict cannot read fails the run
-        raise RunError(f'verdict: cannot read {result.bag}: {err}') from err
-    v = verdict.judge(spec.verdict, facts, live)
-    v.write(result.folder / 'verdict.json')
-    return v
-
-
-def _analyse(result: RunResult, say: Any) -> None:
-    from stewart_sim.analysis import metrics as analysis
-
-    try:
-        metrics = analysis.write_report(result.bag, result.folder)
-    except Exception as err:  # noqa: BLE001 - any analysis failure ends the run with its cause
-        raise RunError(f'analysis of {result.bag} failed: {err}') from err
-    result.metrics_json = result.folder / 'metrics.json'
-    result.figures = [Path(p) for p in metrics.get('figures', [])]
-    say(f'metrics: {result.metrics_json}')
-    say(f'figures: {len(result.figures)} PNG in {result.folder}')
-    say('metrics table:\n' + analysis.format_table(metrics))
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -12,7 +12,7 @@ The study is the factorial of
   bag of the ``calibration`` scenario run on that as-built platform, exactly the workflow
   ``stewart-sim run calibration`` + ``stewart-sim calibrate``).
 
-Every run is one in-process scenario run through :func:`stewart_sim.cli.main.run_scenario` (the
+Every run is one in-process scenario run through :func:`stewart_sim.engines.run.run_scenario` (the
 code of ``stewart-sim run --engine inprocess``, with the platform files and ``--set``
 overrides of the spec) into a temporary bag, analysed by
 :func:`stewart_sim.analysis.metrics.compute_metrics`: its metrics are those of the same run done by
@@ -453,7 +453,7 @@ def calibrate_one(plant_yaml: str, nominal_yaml: str, calibration: Mapping[str, 
         ``calibrated_yaml`` (file contents), ``report`` (the calibration report), ``wall_s``.
     """
     from stewart_sim.study.calibrate import calibrate_bag
-    from stewart_sim.cli.main import run_scenario
+    from stewart_sim.engines.run import run_scenario
 
     wall0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix='stewart-study-cal-') as tmp:
@@ -501,7 +501,7 @@ def run_one(key: Mapping[str, Any], plant_yaml: str, controller_yaml: str,
         machine-specific ``bag``), ``wall_s`` (the run alone) and ``controller_sha256``.
     """
     from stewart_sim.analysis.metrics import compute_metrics, load_run
-    from stewart_sim.cli.main import run_scenario
+    from stewart_sim.engines.run import run_scenario
 
     if calibration is not None:
         controller_yaml = calibration['calibrated_yaml']
