@@ -5,10 +5,11 @@ carry absolute positions and unit quaternions (REP 103), the model uses
 ``pose = (x, y, z_heave, roll, pitch, yaw)`` with heave measured from the neutral height ``z_p0``,
 and world-frame twists/accelerations ``(linear, angular)``.
 
-These build and read message *objects* (for tools, services and tests). The per-step hot paths
-of the nodes and the in-process engine use the CDR byte codecs of :mod:`stewart_ros.wire`,
-which share the orientation conversion with this module and are tested byte for byte against
-``serialize_message`` of the objects built here.
+These build and read message *objects* (for tools, services and tests); the reading half
+lives in :mod:`stewart_ros.decode` (no rclpy, for bag readers too) and is re-exported here.
+The per-step hot paths of the nodes and the in-process engine use the CDR byte codecs of
+:mod:`stewart_ros.wire`, which share the orientation conversion with this module and are
+tested byte for byte against ``serialize_message`` of the objects built here.
 """
 from __future__ import annotations
 
@@ -19,8 +20,11 @@ from geometry_msgs.msg import Accel, Pose, Twist
 from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 
+# the decoders' one home is the rclpy-free decode module; convert re-exports them
+from .decode import (accel_to_vec6, legs_from_msg, motion_from_msg, ns_from_stamp,
+                     pose_from_msg, twist_to_vec6)
 from .topics import LEG_JOINT_NAMES, WORLD_FRAME
-from .wire import FloatVector, quaternion_xyzw, rpy_of_quaternion
+from .wire import FloatVector, quaternion_xyzw
 from stewart_interfaces.msg import LegState, PlatformMotion
 
 __all__ = [
@@ -37,11 +41,6 @@ def stamp_from_ns(stamp_ns: int) -> Time:
     return Time(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
 
 
-def ns_from_stamp(stamp: Time) -> int:
-    """builtin_interfaces/Time → integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def pose_to_msg(pose: FloatVector, neutral_height_m: float) -> Pose:
     """Model pose (x, y, heave, roll, pitch, yaw) → geometry_msgs/Pose (absolute z, quaternion)."""
     msg = Pose()
@@ -53,29 +52,12 @@ def pose_to_msg(pose: FloatVector, neutral_height_m: float) -> Pose:
     return msg
 
 
-def pose_from_msg(msg: Pose, neutral_height_m: float) -> Array:
-    """geometry_msgs/Pose → model pose (x, y, heave, roll, pitch, yaw); quaternion normalised.
-
-    An invalid orientation (zero or non-finite quaternion) gives NaN angles, so it stays
-    visibly invalid.
-    """
-    o = msg.orientation
-    rpy = rpy_of_quaternion(o.x, o.y, o.z, o.w)
-    return np.array([msg.position.x, msg.position.y, msg.position.z - neutral_height_m, *rpy])
-
-
 def vec6_to_twist(v: FloatVector) -> Twist:
     """(v_x, v_y, v_z, ω_x, ω_y, ω_z) world frame → geometry_msgs/Twist."""
     msg = Twist()
     msg.linear.x, msg.linear.y, msg.linear.z = (float(x) for x in v[:3])
     msg.angular.x, msg.angular.y, msg.angular.z = (float(x) for x in v[3:6])
     return msg
-
-
-def twist_to_vec6(msg: Twist | Accel) -> Array:
-    """geometry_msgs/Twist or Accel → (linear, angular) 6-vector."""
-    return np.array([msg.linear.x, msg.linear.y, msg.linear.z,
-                     msg.angular.x, msg.angular.y, msg.angular.z])
 
 
 def vec6_to_accel(a: FloatVector) -> Accel:
@@ -85,8 +67,6 @@ def vec6_to_accel(a: FloatVector) -> Accel:
     msg.angular.x, msg.angular.y, msg.angular.z = (float(x) for x in a[3:6])
     return msg
 
-
-accel_to_vec6 = twist_to_vec6
 
 
 def motion_to_msg(stamp_ns: int, pose: FloatVector, twist: FloatVector,
@@ -101,12 +81,6 @@ def motion_to_msg(stamp_ns: int, pose: FloatVector, twist: FloatVector,
     return msg
 
 
-def motion_from_msg(msg: PlatformMotion, neutral_height_m: float) -> tuple[Array, Array, Array]:
-    """stewart_interfaces/PlatformMotion → (pose, twist, accel) model arrays."""
-    return (pose_from_msg(msg.pose, neutral_height_m), twist_to_vec6(msg.twist),
-            accel_to_vec6(msg.accel))
-
-
 def legs_to_msg(stamp_ns: int, length_m: FloatVector, velocity_m_s: FloatVector,
                 force_n: FloatVector) -> LegState:
     """Six leg lengths, rates and forces → stewart_interfaces/LegState."""
@@ -117,12 +91,6 @@ def legs_to_msg(stamp_ns: int, length_m: FloatVector, velocity_m_s: FloatVector,
     msg.velocity_m_s = [float(x) for x in velocity_m_s]
     msg.force_n = [float(x) for x in force_n]
     return msg
-
-
-def legs_from_msg(msg: LegState) -> tuple[Array, Array, Array]:
-    """stewart_interfaces/LegState → (length_m, velocity_m_s, force_n) arrays."""
-    return (np.asarray(msg.length_m, dtype=float), np.asarray(msg.velocity_m_s, dtype=float),
-            np.asarray(msg.force_n, dtype=float))
 
 
 def legs_to_joint_state(stamp_ns: int, length_m: FloatVector, velocity_m_s: FloatVector,

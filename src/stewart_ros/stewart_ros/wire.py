@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from stewart_model.errors import StewartError
 
-from .topics import LEG_JOINT_NAMES, WORLD_FRAME
+from .names import LEG_JOINT_NAMES, WORLD_FRAME  # names, not topics: no rclpy here
 
 __all__ = [
     'WireError', 'CDR_HEADER', 'stamp_of', 'encode_clock', 'decode_clock', 'encode_leg_state',

@@ -54,6 +54,8 @@ from numpy.typing import NDArray
 
 from stewart_model.feedforward import FEEDFORWARD_MODELS
 from stewart_model.rotations import wrap_angle
+from stewart_ros.decode import (field_rows, ns_from_stamp, poses_from_msgs, stamp_ns,
+                                 twists_from_msgs)
 from stewart_sim.bags.store import BagError, bag_custom_data, read_messages
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
@@ -160,10 +162,6 @@ class RunData:
         return 0
 
 
-def _stamp(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
 def _dedupe(stamps: list[int]) -> NDArray[np.int64]:
     """Return the indices keeping the last message of each stamp, sorted by stamp.
 
@@ -175,39 +173,17 @@ def _dedupe(stamps: list[int]) -> NDArray[np.int64]:
     return np.array([last[s] for s in sorted(last)], dtype=np.int64)
 
 
-def _rpy(quat_xyzw: Array) -> Array:
-    from stewart_model.rotations import rpy_from_quaternion
-
-    if len(quat_xyzw) == 0:
-        return np.zeros((0, 3))
-    norm = np.linalg.norm(quat_xyzw, axis=-1, keepdims=True)
-    bad = ~np.isfinite(norm[:, 0]) | (norm[:, 0] < 1e-9)
-    q = np.where(bad[:, None], np.array([0.0, 0.0, 0.0, 1.0]), quat_xyzw)
-    rpy = rpy_from_quaternion(q)
-    rpy[bad] = np.nan
-    return rpy
-
-
 def _motion(msgs: list[Any], neutral_height_m: float) -> MotionSeries:
-    stamps = [_stamp(m) for m in msgs]
+    stamps = [stamp_ns(m) for m in msgs]
     keep = _dedupe(stamps)
     msgs = [msgs[i] for i in keep]
-    n = len(msgs)
-    pos = np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z] for m in msgs]
-                   ).reshape(n, 3)
-    quat = np.array([[m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
-                      m.pose.orientation.w] for m in msgs]).reshape(n, 4)
-    twist = np.array([[m.twist.linear.x, m.twist.linear.y, m.twist.linear.z,
-                       m.twist.angular.x, m.twist.angular.y, m.twist.angular.z] for m in msgs]
-                     ).reshape(n, 6)
-    pos[:, 2] -= neutral_height_m
     return MotionSeries(np.array([stamps[i] for i in keep], dtype=np.int64),
-                        np.hstack([pos, _rpy(quat)]), twist)
+                        poses_from_msgs([m.pose for m in msgs], neutral_height_m),
+                        twists_from_msgs([m.twist for m in msgs]))
 
 
 def _arr(msgs: list[Any], name: str, dtype: Any = float) -> Any:
-    return np.array([np.asarray(getattr(m, name), dtype=dtype) for m in msgs],
-                    dtype=dtype).reshape(len(msgs), N_LEGS)
+    return field_rows(msgs, name, N_LEGS, dtype)
 
 
 def _currents(msgs: list[Any]) -> CurrentSeries:
@@ -218,7 +194,7 @@ def _currents(msgs: list[Any]) -> CurrentSeries:
     keep = [last[s] for s in sorted(last)]
     msgs = [msgs[i] for i in keep]
     return CurrentSeries(
-        np.array([_stamp(m) for m in msgs], dtype=np.int64),
+        np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
         np.array([int(m.step) for m in msgs], dtype=np.int64),
         _arr(msgs, 'total_a'), _arr(msgs, 'feedforward_a'), _arr(msgs, 'feedback_a'),
         _arr(msgs, 'saturated', bool), _arr(msgs, 'demanded_force_n'),
@@ -226,14 +202,14 @@ def _currents(msgs: list[Any]) -> CurrentSeries:
 
 
 def _legs(msgs: list[Any]) -> LegSeries:
-    keep = _dedupe([_stamp(m) for m in msgs])
+    keep = _dedupe([stamp_ns(m) for m in msgs])
     msgs = [msgs[i] for i in keep]
-    return LegSeries(np.array([_stamp(m) for m in msgs], dtype=np.int64),
+    return LegSeries(np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
                      _arr(msgs, 'length_m'), _arr(msgs, 'velocity_m_s'), _arr(msgs, 'force_n'))
 
 
 def _status(msgs: list[Any], names: Sequence[str]) -> StatusSeries:
-    return StatusSeries(np.array([_stamp(m) for m in msgs], dtype=np.int64),
+    return StatusSeries(np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
                         {n: np.array([int(getattr(m, n)) for m in msgs], dtype=np.int64)
                          for n in names})
 
@@ -900,10 +876,10 @@ def _flatten(obj: Any, prefix: str, out: dict[str, Any]) -> None:
 def _message_key(msg: Any, log_time_ns: int) -> int:
     header = getattr(msg, 'header', None)
     if header is not None and hasattr(header, 'stamp'):
-        return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+        return ns_from_stamp(header.stamp)
     clock = getattr(msg, 'clock', None)
     if clock is not None and hasattr(clock, 'nanosec'):
-        return int(clock.sec) * 1_000_000_000 + int(clock.nanosec)
+        return ns_from_stamp(clock)
     return int(log_time_ns)
 
 

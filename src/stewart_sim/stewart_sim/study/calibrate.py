@@ -101,6 +101,7 @@ def calibration_data_from_bag(bag: str | Path, neutral_height_m: float, *,
     from stewart_model.calibration import CalibrationData
     from stewart_model.rotations import rpy_from_quaternion
     from stewart_ros import wire
+    from stewart_ros.decode import stamp_ns
     from stewart_sim.bags.store import BagError, read_messages
 
     if every < 1:
@@ -114,7 +115,7 @@ def calibration_data_from_bag(bag: str | Path, neutral_height_m: float, *,
             legs[int(state.stamp_ns)] = np.asarray(state.length_m, dtype=float)
         for m in read_messages(bag, [TOPIC_TRACKER_POSE]):
             msg = m.msg
-            stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            stamp = stamp_ns(msg)
             p, o = msg.pose.pose.position, msg.pose.pose.orientation
             tracked[stamp] = np.array([p.x, p.y, p.z, o.x, o.y, o.z, o.w], dtype=float)
             if cov is None:
