@@ -19,7 +19,8 @@ for scenario in "${@:-heave_300mm roll_13deg}"; do
     cp -r "$work/$s/bag" "$root/bags/$s"
     python - "$root/bags/$s" "$root/bags/$s.expected_metrics.json" <<'PY'
 import sys
-from stewart_sim.analysis.metrics import compute_metrics, load_run, write_json
+from stewart_sim.analysis.load import load_run
+from stewart_sim.analysis.metrics import compute_metrics, write_json
 metrics = compute_metrics(load_run(sys.argv[1]))
 metrics['bag'] = 'bags/' + sys.argv[1].rstrip('/').rsplit('/', 1)[-1]
 write_json(metrics, sys.argv[2])

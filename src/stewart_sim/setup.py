@@ -33,7 +33,7 @@ setup(
             'trajectory = stewart_sim.trajectory.node:main',
             'recorder = stewart_sim.bags.recorder_node:main',
             'replay = stewart_sim.bags.replay_node:main',
-            'analyse = stewart_sim.analysis.metrics:main',
+            'analyse = stewart_sim.analysis.report:main',
         ],
     },
 )

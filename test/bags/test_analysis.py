@@ -11,22 +11,25 @@ import pytest
 
 from synth_bags import (AMP_M, ERR_M, N, NEUTRAL_M, ROLL_AMP_RAD, ROLL_PER_HEAVE_RAD,
                         SAT_STEPS, SURGE_RATIO, SWAY_M_PER_DEG)
+from stewart_sim.analysis import figures as F
+from stewart_sim.analysis import load as L
 from stewart_sim.analysis import metrics as A
+from stewart_sim.analysis import report as R
 
 
 def test_topic_names_match_stewart_control() -> None:
     from stewart_ros import topics as T
 
-    assert A.TOPIC_DEMAND == T.TOPIC_DEMAND
-    assert A.TOPIC_TRUE_MOTION == T.TOPIC_TRUE_MOTION
-    assert A.TOPIC_CURRENTS == T.TOPIC_CURRENTS
-    assert A.TOPIC_LEG_STATE == T.TOPIC_LEG_STATE
-    assert A.TOPIC_PLANT_STATUS == T.TOPIC_PLANT_STATUS
-    assert A.TOPIC_CONTROLLER_STATUS == T.TOPIC_CONTROLLER_STATUS
+    assert L.TOPIC_DEMAND == T.TOPIC_DEMAND
+    assert L.TOPIC_TRUE_MOTION == T.TOPIC_TRUE_MOTION
+    assert L.TOPIC_CURRENTS == T.TOPIC_CURRENTS
+    assert L.TOPIC_LEG_STATE == T.TOPIC_LEG_STATE
+    assert L.TOPIC_PLANT_STATUS == T.TOPIC_PLANT_STATUS
+    assert L.TOPIC_CONTROLLER_STATUS == T.TOPIC_CONTROLLER_STATUS
 
 
 def test_load_run_reads_and_dedupes(synth_bag) -> None:
-    run = A.load_run(synth_bag())
+    run = L.load_run(synth_bag())
     assert run.neutral_height_m == NEUTRAL_M  # from the bag's custom_data
     # the LegState re-published at k = 10 (same header stamp) is counted once
     assert len(run.demand) == len(run.true) == len(run.currents) == len(run.legs) == N
@@ -36,7 +39,7 @@ def test_load_run_reads_and_dedupes(synth_bag) -> None:
 
 
 def test_tracking_error_closed_form(synth_bag) -> None:
-    m = A.compute_metrics(A.load_run(synth_bag()))
+    m = A.compute_metrics(L.load_run(synth_bag()))
     z = m['tracking']['z']
     assert z['unit'] == 'm'
     np.testing.assert_allclose(z['rms_error'], ERR_M / math.sqrt(2), rtol=1e-9)
@@ -51,7 +54,7 @@ def test_tracking_error_closed_form(synth_bag) -> None:
 
 
 def test_coupling_percent_heave(synth_bag) -> None:
-    m = A.compute_metrics(A.load_run(synth_bag()))
+    m = A.compute_metrics(L.load_run(synth_bag()))
     assert m['demanded_dofs'] == ['z'] and m['main_dof'] == 'z'
     np.testing.assert_allclose(m['amplitudes']['z']['value'], AMP_M, rtol=1e-12)
     x = m['coupling']['x']
@@ -65,7 +68,7 @@ def test_coupling_percent_heave(synth_bag) -> None:
 
 
 def test_coupling_roll_sway_mm_per_deg(synth_bag) -> None:
-    m = A.compute_metrics(A.load_run(synth_bag(kind='roll')))
+    m = A.compute_metrics(L.load_run(synth_bag(kind='roll')))
     assert m['demanded_dofs'] == ['roll'] and m['main_dof'] == 'roll'
     np.testing.assert_allclose(m['amplitudes']['roll']['value'], ROLL_AMP_RAD, rtol=1e-12)
     y = m['coupling']['y']
@@ -75,7 +78,7 @@ def test_coupling_roll_sway_mm_per_deg(synth_bag) -> None:
 
 
 def test_currents_forces_and_events(synth_bag) -> None:
-    m = A.compute_metrics(A.load_run(synth_bag()))
+    m = A.compute_metrics(L.load_run(synth_bag()))
     for i in range(6):
         leg = m['legs'][f'leg_{i + 1}']
         np.testing.assert_allclose(leg['feedforward_rms_a'], (i + 1) / math.sqrt(2), rtol=1e-9)
@@ -111,7 +114,7 @@ def test_align_interpolates_when_stamps_differ() -> None:
 
 def test_json_csv_table_outputs(synth_bag, tmp_path) -> None:
     bag = synth_bag()
-    metrics = A.compute_metrics(A.load_run(bag))
+    metrics = A.compute_metrics(L.load_run(bag))
     jpath = A.write_json(metrics, tmp_path / 'out' / 'm.json')
     cpath = A.write_csv(metrics, tmp_path / 'out' / 'm.csv')
     loaded = json.loads(jpath.read_text())
@@ -125,8 +128,8 @@ def test_json_csv_table_outputs(synth_bag, tmp_path) -> None:
 
 
 def test_figures_are_written(synth_bag, tmp_path) -> None:
-    run = A.load_run(synth_bag())
-    paths = A.write_figures(run, tmp_path / 'figs')
+    run = L.load_run(synth_bag())
+    paths = F.write_figures(run, tmp_path / 'figs')
     assert [p.name for p in paths] == ['fig_a_pose.png', 'fig_b_velocity.png',
                                        'fig_c_leg_forces.png', 'fig_d_currents.png']
     for p in paths:
@@ -135,10 +138,10 @@ def test_figures_are_written(synth_bag, tmp_path) -> None:
 
 def test_compare_figure(synth_bag, tmp_path) -> None:
     bags = [synth_bag('a'), synth_bag('b', perturb=0.3)]
-    out = A.compare_figure(bags, ['rigid', 'enhanced'], tmp_path / 'cmp' / 'compare.png')
+    out = F.compare_figure(bags, ['rigid', 'enhanced'], tmp_path / 'cmp' / 'compare.png')
     assert out.read_bytes()[:4] == b'\x89PNG'
     with pytest.raises(ValueError, match='labels'):
-        A.compare_figure(bags, ['one'], tmp_path / 'x.png')
+        F.compare_figure(bags, ['one'], tmp_path / 'x.png')
 
 
 def test_regression_identical_bags_pass(synth_bag) -> None:
@@ -180,16 +183,16 @@ def test_regression_missing_topic_fails(synth_bag, tmp_path) -> None:
 
 def test_cli_main(synth_bag, tmp_path, capsys) -> None:
     bag = synth_bag('a')
-    code = A.main([str(bag), '--json', str(tmp_path / 'm.json'), '--csv',
+    code = R.main([str(bag), '--json', str(tmp_path / 'm.json'), '--csv',
                    str(tmp_path / 'm.csv'), '--figures', str(tmp_path / 'f')])
     assert code == 0
     assert json.loads((tmp_path / 'm.json').read_text())['main_dof'] == 'z'
     assert (tmp_path / 'f' / 'fig_d_currents.png').exists()
     assert 'RMS error' in capsys.readouterr().out
     other = synth_bag('b', perturb=1e-3)
-    assert A.main([str(bag), '--quiet', '--compare', str(other)]) == 1
-    assert A.main([str(bag), '--quiet', '--compare', str(other), '--tolerance', '1e-2']) == 0
-    assert A.main([str(tmp_path / 'nope'), '--quiet']) == 2
+    assert R.main([str(bag), '--quiet', '--compare', str(other)]) == 1
+    assert R.main([str(bag), '--quiet', '--compare', str(other), '--tolerance', '1e-2']) == 0
+    assert R.main([str(tmp_path / 'nope'), '--quiet']) == 2
 
 
 def test_analyse_executable(synth_bag, tmp_path) -> None:
@@ -204,7 +207,7 @@ def test_analyse_executable(synth_bag, tmp_path) -> None:
 
 
 def test_write_report(synth_bag, tmp_path) -> None:
-    m = A.write_report(synth_bag(), tmp_path / 'run')
+    m = R.write_report(synth_bag(), tmp_path / 'run')
     assert (tmp_path / 'run' / 'metrics.json').exists()
     assert (tmp_path / 'run' / 'metrics.csv').exists()
     assert len(m['figures']) == 4
@@ -212,7 +215,7 @@ def test_write_report(synth_bag, tmp_path) -> None:
 
 def test_table_columns_never_run_together(synth_bag) -> None:
     """Fixed-width columns hold any value: every cell stays a separate word."""
-    metrics = A.compute_metrics(A.load_run(synth_bag()))
+    metrics = A.compute_metrics(L.load_run(synth_bag()))
     extremes = [5.131e-08, -1.2345678e+300, 1e-300, float('nan'), None, 123456789.0]
     for k, e in enumerate(metrics['tracking'].values()):
         u = 'deg' if e['unit'] == 'rad' else 'mm'
@@ -224,7 +227,7 @@ def test_table_columns_never_run_together(synth_bag) -> None:
             e[key] = extremes[(k + n) % len(extremes)]
     lines = A.format_table(metrics).splitlines()
     track = lines[lines.index(next(x for x in lines if x.startswith('DOF'))) + 1:][:6]
-    assert [x.split()[0] for x in track] == list(A.DOF_NAMES)
+    assert [x.split()[0] for x in track] == list(L.DOF_NAMES)
     assert all(len(x.split()) == 4 for x in track), track
     legs = [x for x in lines if x.startswith('leg_')]
     assert len(legs) == 6 and all(len(x.split()) == 7 for x in legs), legs
@@ -240,10 +243,10 @@ def test_plant_safe_state_mode_is_the_message_constant() -> None:
 
 def test_compare_figure_styles(synth_bag, tmp_path, monkeypatch) -> None:
     """One colour per model, one line style per compensation setting, feedback on a log axis."""
-    assert len(set(A.MODEL_COLORS.values())) == len(A.MODEL_COLORS)
-    assert len({s[0] for s in A.COMPENSATION_STYLES.values()}) == 2
+    assert len(set(F.MODEL_COLORS.values())) == len(F.MODEL_COLORS)
+    assert len({s[0] for s in F.COMPENSATION_STYLES.values()}) == 2
     figures = []
-    plt = A._plt()
+    plt = F._plt()
 
     class Recorder:
         def __getattr__(self, name):
@@ -253,12 +256,12 @@ def test_compare_figure_styles(synth_bag, tmp_path, monkeypatch) -> None:
             figures.append(fig)
     monkeypatch.setattr(A, '_plt', lambda: Recorder())
     bags = [synth_bag('a'), synth_bag('b', perturb=0.3)]
-    A.compare_figure(bags, ['off', 'on'], tmp_path / 'c.png', compensated=[False, True])
+    F.compare_figure(bags, ['off', 'on'], tmp_path / 'c.png', compensated=[False, True])
     ax_pose, ax_err, ax_coup, ax_cur = figures[0].axes
     styles = [(ln.get_color(), ln.get_linestyle()) for ln in ax_err.get_lines()]
     assert styles[0][1] == '-' and styles[1][1] == '--'
-    model = A._run_model(A.load_run(bags[0]))
-    assert styles[0][0] == A.MODEL_COLORS[model]
+    model = F._run_model(L.load_run(bags[0]))
+    assert styles[0][0] == F.MODEL_COLORS[model]
     assert ax_cur.get_yscale() == 'log' and 'feedback' in ax_cur.get_ylabel()
     with pytest.raises(ValueError, match='compensation flags'):
-        A.compare_figure(bags, ['a', 'b'], tmp_path / 'x.png', compensated=[True])
+        F.compare_figure(bags, ['a', 'b'], tmp_path / 'x.png', compensated=[True])

@@ -83,7 +83,7 @@ def test_bag_recover_subcommand_reports_what_was_lost(tmp_path: Path) -> None:
 
 def test_analyse_recovers_a_killed_bag_with_a_notice(tmp_path: Path) -> None:
     bag, pending = killed_bag(tmp_path)
-    proc = tool('stewart_sim.analysis.metrics', str(bag), '--quiet', '--json',
+    proc = tool('stewart_sim.analysis.report', str(bag), '--quiet', '--json',
                 str(tmp_path / 'm.json'))
     assert 'recovered' in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
     assert (bag / 'metadata.yaml').exists()
@@ -216,7 +216,7 @@ def test_analyse_on_bad_input(bad_inputs, tmp_path: Path, kind: str) -> None:
         shutil.copytree(src, target)
     elif src.exists():
         shutil.copy(src, target)
-    proc = tool('stewart_sim.analysis.metrics', str(target), '--quiet')
+    proc = tool('stewart_sim.analysis.report', str(target), '--quiet')
     assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert 'Traceback' not in proc.stderr + proc.stdout
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith('analyse:')]

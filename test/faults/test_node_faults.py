@@ -267,7 +267,8 @@ def test_realtime_moderate_loss_stays_stable(graph_env, tmp_path, observer) -> N
     bag = tmp_path / 'bag'
     facts = verdict.bag_facts(bag, default_params_path())
     assert facts['stroke_excess_m'] == 0.0                     # safe whatever the load
-    from stewart_sim.analysis.metrics import compute_metrics, load_run
+    from stewart_sim.analysis.load import load_run
+    from stewart_sim.analysis.metrics import compute_metrics
 
     received = int(re.search(r"'received': (\d+)", log).group(1))
     steps = round(spec.end_time_s * 1000)

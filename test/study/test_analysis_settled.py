@@ -13,6 +13,7 @@ import pytest
 
 from support.study_synth import (AMP_M, DT_NS, HOLD, OFFSET, PEAK_TRANSIENT_M, PITCH_PER_M,
                                  SURGE_RATIO, write_settled_bag)
+from stewart_sim.analysis import load as L
 from stewart_sim.analysis import metrics as A
 from stewart_sim.analysis import results
 
@@ -20,7 +21,7 @@ from stewart_sim.analysis import results
 @pytest.fixture(scope='module')
 def metrics(tmp_path_factory: pytest.TempPathFactory) -> dict:
     bag = write_settled_bag(tmp_path_factory.mktemp('settled') / 'bag')
-    return A.compute_metrics(A.load_run(bag))
+    return A.compute_metrics(L.load_run(bag))
 
 
 def test_settled_pose_is_the_end_of_the_hold(metrics: dict) -> None:
@@ -32,7 +33,7 @@ def test_settled_pose_is_the_end_of_the_hold(metrics: dict) -> None:
 
 def test_static_offset_is_reported_apart(metrics: dict) -> None:
     off = metrics['static_offset']
-    for j, dof in enumerate(A.DOF_NAMES):
+    for j, dof in enumerate(L.DOF_NAMES):
         assert off[dof]['value'] == pytest.approx(OFFSET[j], abs=1e-12), dof
     assert off['x']['value_mm'] == pytest.approx(1e3 * OFFSET[0], abs=1e-9)
     assert off['pitch']['value_deg'] == pytest.approx(math.degrees(OFFSET[4]), abs=1e-9)

@@ -122,7 +122,8 @@ def _fk_error(bag: Path) -> tuple[float, float]:
 @pytest.mark.slow
 @pytest.mark.timeout(1200)
 def test_worst_case_platform_calibrated_from_its_bag(tmp_path: Path) -> None:
-    from stewart_sim.analysis.metrics import compute_metrics, load_run
+    from stewart_sim.analysis.load import load_run
+    from stewart_sim.analysis.metrics import compute_metrics
 
     wc = write_as_built(worst_case_as_built(default_params(), 5.3), tmp_path / 'wc.yaml')
     run_short(tmp_path / 'cal', (), scenario='calibration', short=(), plant_params=str(wc),

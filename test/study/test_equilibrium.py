@@ -66,7 +66,7 @@ def test_run_spec_passes_the_controller_platform_and_the_first_demand(worst: Pat
 def test_start_transient(worst: Path, tmp_path: Path, state: str, lo_mm: float,
                          hi_mm: float) -> None:
     """Peak surge motion in the 0.1 s hold: < 0.5 mm from equilibrium, > 10 mm from rest."""
-    from stewart_sim.analysis.metrics import load_run
+    from stewart_sim.analysis.load import load_run
 
     run_short(tmp_path / 'bag', [f'plant.initial_state={state}'], plant_params=str(worst))
     run = load_run(tmp_path / 'bag')

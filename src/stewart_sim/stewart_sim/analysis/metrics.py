@@ -1,9 +1,9 @@
-"""Analysis of stewart bags: tracking, coupling, currents, events, figures and regression.
+"""Metrics of a run (tracking, coupling, currents, events), their tables, bag regression.
 
-Python API (pure, no rclpy) and the ``analyse`` command::
-
-    analyse BAG [--json OUT.json] [--csv OUT.csv] [--figures DIR]
-                [--compare OTHER_BAG [--tolerance TOL] [--field-tolerance TOPIC/FIELD=TOL ...]]
+Pure, no rclpy: :func:`compute_metrics` of a :class:`~stewart_sim.analysis.load.RunData`,
+:func:`format_table` / :func:`write_json` / :func:`write_csv` of the result, and
+:func:`compare_bags` (every numeric field of two bags, with tolerances). The ``analyse``
+command is :mod:`.report`; the figures :mod:`.figures`.
 
 Definitions (also in docs/BAGS.md). Pose DOFs are ``x, y, z`` (m; z is the heave from the
 neutral height) and ``roll, pitch, yaw`` (rad, ``R = Rz Ry Rx``), of the platform centre p.
@@ -39,12 +39,10 @@ the true motion onto the demand stamps when stamps differ, as in realtime mode).
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
 import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -52,205 +50,21 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from stewart_model.feedforward import FEEDFORWARD_MODELS
 from stewart_model.rotations import wrap_angle
-from stewart_ros.decode import (field_rows, ns_from_stamp, poses_from_msgs, stamp_ns,
-                                 twists_from_msgs)
-from stewart_sim.bags.store import BagError, bag_custom_data, read_messages
-from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
-                               TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
+from stewart_ros.decode import ns_from_stamp
+from stewart_sim.analysis.load import ANGULAR_DOFS, DOF_NAMES, N_LEGS, RunData
+from stewart_sim.bags.store import read_messages
 
 __all__ = [
-    'DOF_NAMES', 'LINEAR_DOFS', 'ANGULAR_DOFS', 'TOPIC_DEMAND', 'TOPIC_TRUE_MOTION',
-    'TOPIC_CURRENTS', 'TOPIC_LEG_STATE', 'TOPIC_PLANT_STATUS', 'TOPIC_CONTROLLER_STATUS',
-    'MotionSeries', 'CurrentSeries', 'LegSeries', 'StatusSeries', 'RunData', 'load_run',
-    'align', 'compute_metrics', 'format_table', 'metrics_rows', 'write_json', 'write_csv',
-    'write_figures', 'compare_figure', 'FieldDiff', 'CompareReport', 'compare_bags',
-    'write_report', 'main',
+    'DEFAULT_THRESHOLD_M', 'DEFAULT_THRESHOLD_RAD', 'PLANT_MODE_SAFE_STATE', 'align',
+    'compute_metrics', 'format_table', 'metrics_rows', 'write_json', 'write_csv', 'FieldDiff',
+    'CompareReport', 'compare_bags',
 ]
 
 Array = NDArray[np.float64]
 
-# The topic names' one home (stewart_ros.names imports no rclpy, so analysis runs without ROS).
-ANALYSED_TOPICS = (TOPIC_DEMAND, TOPIC_TRUE_MOTION, TOPIC_CURRENTS, TOPIC_LEG_STATE,
-                   TOPIC_PLANT_STATUS, TOPIC_CONTROLLER_STATUS)
-
-DOF_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
-LINEAR_DOFS = (0, 1, 2)
-ANGULAR_DOFS = (3, 4, 5)
 DEFAULT_THRESHOLD_M = 1e-3
 DEFAULT_THRESHOLD_RAD = math.radians(0.1)
-NEUTRAL_HEIGHT_KEY = 'stewart/neutral_height_m'
-N_LEGS = 6
-
-
-# --------------------------------------------------------------------------------------------
-# Loading
-# --------------------------------------------------------------------------------------------
-@dataclass
-class MotionSeries:
-    """PlatformMotion samples: stamps (ns), pose (N, 6) (x, y, heave, roll, pitch, yaw), twist."""
-
-    stamp_ns: NDArray[np.int64]
-    pose: Array
-    twist: Array
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-
-@dataclass
-class CurrentSeries:
-    """ActuatorCurrents samples (one per control step after de-duplication), (N, 6) arrays."""
-
-    stamp_ns: NDArray[np.int64]
-    step: NDArray[np.int64]
-    total_a: Array
-    feedforward_a: Array
-    feedback_a: Array
-    saturated: NDArray[np.bool_]
-    demanded_force_n: Array
-    feedforward_model: list[str]
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-
-@dataclass
-class LegSeries:
-    """LegState samples: stamps (ns), length (m), velocity (m/s), force (N), (N, 6) arrays."""
-
-    stamp_ns: NDArray[np.int64]
-    length_m: Array
-    velocity_m_s: Array
-    force_n: Array
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-
-@dataclass
-class StatusSeries:
-    """Counters of a status topic over time: stamps (ns) and named integer columns."""
-
-    stamp_ns: NDArray[np.int64]
-    values: dict[str, NDArray[np.int64]]
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-
-@dataclass
-class RunData:
-    """Everything the analysis reads from one bag."""
-
-    path: Path
-    neutral_height_m: float
-    demand: MotionSeries
-    true: MotionSeries
-    currents: CurrentSeries
-    legs: LegSeries
-    plant_status: StatusSeries
-    controller_status: StatusSeries
-
-    @property
-    def t0_ns(self) -> int:
-        """Time origin of the figures: the first stamp of the demand (else of anything)."""
-        for series in (self.demand, self.true, self.currents, self.legs):
-            if len(series):
-                return int(series.stamp_ns[0])
-        return 0
-
-
-def _dedupe(stamps: list[int]) -> NDArray[np.int64]:
-    """Return the indices keeping the last message of each stamp, sorted by stamp.
-
-    The plant re-publishes while waiting, so a stamp can come more than once.
-    """
-    last: dict[int, int] = {}
-    for i, s in enumerate(stamps):
-        last[s] = i
-    return np.array([last[s] for s in sorted(last)], dtype=np.int64)
-
-
-def _motion(msgs: list[Any], neutral_height_m: float) -> MotionSeries:
-    stamps = [stamp_ns(m) for m in msgs]
-    keep = _dedupe(stamps)
-    msgs = [msgs[i] for i in keep]
-    return MotionSeries(np.array([stamps[i] for i in keep], dtype=np.int64),
-                        poses_from_msgs([m.pose for m in msgs], neutral_height_m),
-                        twists_from_msgs([m.twist for m in msgs]))
-
-
-def _arr(msgs: list[Any], name: str, dtype: Any = float) -> Any:
-    return field_rows(msgs, name, N_LEGS, dtype)
-
-
-def _currents(msgs: list[Any]) -> CurrentSeries:
-    # One command per control step: keep the last message of each step (re-sends are equal).
-    last: dict[int, int] = {}
-    for i, m in enumerate(msgs):
-        last[int(m.step)] = i
-    keep = [last[s] for s in sorted(last)]
-    msgs = [msgs[i] for i in keep]
-    return CurrentSeries(
-        np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
-        np.array([int(m.step) for m in msgs], dtype=np.int64),
-        _arr(msgs, 'total_a'), _arr(msgs, 'feedforward_a'), _arr(msgs, 'feedback_a'),
-        _arr(msgs, 'saturated', bool), _arr(msgs, 'demanded_force_n'),
-        [str(m.feedforward_model) for m in msgs])
-
-
-def _legs(msgs: list[Any]) -> LegSeries:
-    keep = _dedupe([stamp_ns(m) for m in msgs])
-    msgs = [msgs[i] for i in keep]
-    return LegSeries(np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
-                     _arr(msgs, 'length_m'), _arr(msgs, 'velocity_m_s'), _arr(msgs, 'force_n'))
-
-
-def _status(msgs: list[Any], names: Sequence[str]) -> StatusSeries:
-    return StatusSeries(np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
-                        {n: np.array([int(getattr(m, n)) for m in msgs], dtype=np.int64)
-                         for n in names})
-
-
-def default_neutral_height_m(bag: str | os.PathLike[str] | None = None) -> float:
-    """Neutral height z_p0 (m): the bag's ``custom_data`` entry, else the model's default."""
-    if bag is not None:
-        try:
-            value = bag_custom_data(bag).get(NEUTRAL_HEIGHT_KEY)
-            if value is not None:
-                return float(value)
-        except (BagError, ValueError):
-            pass
-    from stewart_model.params import default_params
-
-    return float(default_params().geometry.neutral_height_m)
-
-
-def load_run(bag: str | os.PathLike[str], neutral_height_m: float | None = None) -> RunData:
-    """Read the analysed topics of a bag into arrays (missing topics give empty series).
-
-    Parameters
-    ----------
-    bag
-        Bag directory.
-    neutral_height_m
-        z_p0 (m) subtracted from the absolute z of PlatformMotion; default
-        :func:`default_neutral_height_m`.
-    """
-    if neutral_height_m is None:
-        neutral_height_m = default_neutral_height_m(bag)
-    by_topic: dict[str, list[Any]] = {t: [] for t in ANALYSED_TOPICS}
-    for m in read_messages(bag, ANALYSED_TOPICS):
-        by_topic[m.topic].append(m.msg)
-    return RunData(
-        Path(bag), float(neutral_height_m),
-        _motion(by_topic[TOPIC_DEMAND], neutral_height_m),
-        _motion(by_topic[TOPIC_TRUE_MOTION], neutral_height_m),
-        _currents(by_topic[TOPIC_CURRENTS]), _legs(by_topic[TOPIC_LEG_STATE]),
-        _status(by_topic[TOPIC_PLANT_STATUS], ('mode', 'watchdog_trips', 'rejected_commands')),
-        _status(by_topic[TOPIC_CONTROLLER_STATUS], ('saturation_events', 'rejected_demands')))
 
 
 # --------------------------------------------------------------------------------------------
@@ -605,196 +419,6 @@ def write_csv(metrics: Mapping[str, Any], path: str | os.PathLike[str]) -> Path:
 
 
 # --------------------------------------------------------------------------------------------
-# Figures (paper Figures 3a-d / 4a-d layout)
-# --------------------------------------------------------------------------------------------
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-_COLORS = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red', 'tab:purple', 'tab:brown')
-
-
-def _time_s(stamps: NDArray[np.int64], t0: int) -> Array:
-    return ((stamps - t0) * 1e-9).astype(np.float64, copy=False)    # float64 already: no copy
-
-
-def write_figures(run: RunData, out_dir: str | os.PathLike[str], *, dpi: int = 120,
-                  prefix: str = '') -> list[Path]:
-    """Write the four figures of a run as PNG, in the layout of the paper's Figures 3/4.
-
-    (a) pose of the platform centre vs time (translations mm, rotations deg; demand dotted),
-    (b) velocities (mm/s, deg/s; demand dotted), (c) leg forces (N), (d) currents: total,
-    feedforward and feedback (A).
-
-    Returns
-    -------
-    list of Path
-        ``fig_a_pose.png``, ``fig_b_velocity.png``, ``fig_c_leg_forces.png``,
-        ``fig_d_currents.png`` in ``out_dir``.
-    """
-    plt = _plt()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = run.t0_ns
-    td, tt = _time_s(run.demand.stamp_ns, t0), _time_s(run.true.stamp_ns, t0)
-    paths = []
-    title = run.path.name
-
-    def save(fig: Any, name: str) -> None:
-        fig.tight_layout()
-        path = out / f'{prefix}{name}'
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
-        paths.append(path)
-
-    for name, series_attr, units, scales, label in (
-            ('fig_a_pose.png', 'pose', ('mm', 'deg'), (1e3, math.degrees(1.0)), 'Pose'),
-            ('fig_b_velocity.png', 'twist', ('mm/s', 'deg/s'), (1e3, math.degrees(1.0)),
-             'Velocity')):
-        fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        for row, (dofs, unit, scale) in enumerate(((LINEAR_DOFS, units[0], scales[0]),
-                                                   (ANGULAR_DOFS, units[1], scales[1]))):
-            ax = axes[row]
-            for j in dofs:
-                c = _COLORS[j]
-                sym = DOF_NAMES[j] if series_attr == 'pose' else f'd{DOF_NAMES[j]}/dt'
-                if len(tt):
-                    ax.plot(tt, getattr(run.true, series_attr)[:, j] * scale, color=c,
-                            label=f'{sym} true')
-                if len(td):
-                    ax.plot(td, getattr(run.demand, series_attr)[:, j] * scale, color=c,
-                            linestyle=':', label=f'{sym} demanded')
-            kind = 'translation' if row == 0 else 'rotation'
-            if series_attr == 'twist':
-                kind = 'linear velocity' if row == 0 else 'angular velocity'
-            ax.set_ylabel(f'{kind} ({unit})')
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=7, ncol=3, loc='best')
-        axes[-1].set_xlabel('time (s)')
-        axes[0].set_title(f'{label} of the platform centre — {title}')
-        save(fig, name)
-
-    fig, ax = plt.subplots(figsize=(8, 4))
-    tl = _time_s(run.legs.stamp_ns, t0)
-    for i in range(N_LEGS):
-        if len(tl):
-            ax.plot(tl, run.legs.force_n[:, i], color=_COLORS[i], label=f'leg {i + 1}')
-    ax.set_xlabel('time (s)')
-    ax.set_ylabel('leg force (N)')
-    ax.set_title(f'Leg forces — {title}')
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=3)
-    save(fig, 'fig_c_leg_forces.png')
-
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    tc = _time_s(run.currents.stamp_ns, t0)
-    for ax, attr, what in zip(axes, ('total_a', 'feedforward_a', 'feedback_a'),
-                              ('total', 'feedforward', 'feedback')):
-        for i in range(N_LEGS):
-            if len(tc):
-                ax.plot(tc, getattr(run.currents, attr)[:, i], color=_COLORS[i],
-                        label=f'leg {i + 1}')
-        ax.set_ylabel(f'{what} current (A)')
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=7, ncol=6)
-    axes[0].set_title(f'Motor currents — {title}')
-    axes[-1].set_xlabel('time (s)')
-    save(fig, 'fig_d_currents.png')
-    return paths
-
-
-#: One colour per feedforward model in comparison figures (every model of the one list).
-MODEL_COLORS = {'none': 'tab:gray', 'rigid': 'tab:red', 'enhanced': 'tab:blue',
-                'enhanced_paper': 'tab:purple', 'exact': 'tab:green'}
-assert set(MODEL_COLORS) == set(FEEDFORWARD_MODELS)
-#: One line style (and bar hatch) per coupling-compensation setting.
-COMPENSATION_STYLES = {False: ('-', ''), True: ('--', '//')}
-
-
-def _run_model(run: RunData) -> str | None:
-    """Return the feedforward model a run used most (from its ActuatorCurrents)."""
-    models = list(run.currents.feedforward_model)
-    return max(set(models), key=models.count) if models else None
-
-
-def compare_figure(bags: Sequence[str | os.PathLike[str] | RunData], labels: Sequence[str],
-                   out: str | os.PathLike[str], *, neutral_height_m: float | None = None,
-                   compensated: Sequence[bool] | None = None, dpi: int = 120) -> Path:
-    """Compare several runs of one manoeuvre (e.g. feedforward models, compensation on/off).
-
-    Panels: the main demanded DOF (of the first run) true vs time with the demand dotted;
-    its tracking error; the coupled motion of the undemanded DOFs (peak, per run); the RMS
-    feedback current per leg on a log scale (the total is nearly the same for every model;
-    the feedback is what the model leaves to the PID). Each feedforward model has its colour
-    (:data:`MODEL_COLORS`, the model read from the run), each compensation setting its line
-    style and bar hatch (``compensated``: one flag per run, default all off).
-    """
-    if len(bags) != len(labels):
-        raise ValueError(f'{len(bags)} bags but {len(labels)} labels')
-    comp = [False] * len(bags) if compensated is None else [bool(c) for c in compensated]
-    if len(comp) != len(bags):
-        raise ValueError(f'{len(bags)} bags but {len(comp)} compensation flags')
-    runs = [b if isinstance(b, RunData) else load_run(b, neutral_height_m) for b in bags]
-    metrics = [compute_metrics(r) for r in runs]
-    main_name = metrics[0]['main_dof'] or 'z'
-    j = DOF_NAMES.index(main_name)
-    scale, unit = (math.degrees(1.0), 'deg') if j in ANGULAR_DOFS else (1e3, 'mm')
-    plt = _plt()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
-    ax_pose, ax_err, ax_coup, ax_cur = axes.ravel()
-    width = 0.8 / len(runs)
-    for k, (run, label) in enumerate(zip(runs, labels)):
-        c = MODEL_COLORS.get(_run_model(run) or '', 'black')
-        ls, hatch = COMPENSATION_STYLES[comp[k]]
-        t0 = run.t0_ns
-        if k == 0 and len(run.demand):
-            ax_pose.plot(_time_s(run.demand.stamp_ns, t0), run.demand.pose[:, j] * scale,
-                         'k:', label='demanded')
-        if len(run.true):
-            ax_pose.plot(_time_s(run.true.stamp_ns, t0), run.true.pose[:, j] * scale, color=c,
-                         linestyle=ls, label=label)
-        stamps, dem, tru = align(run.demand.stamp_ns, run.demand.pose, run.true.stamp_ns,
-                                 run.true.pose)
-        e = tru[:, j] - dem[:, j]
-        if j in ANGULAR_DOFS:
-            e = wrap_angle(e)
-        ax_err.plot(_time_s(stamps, t0), e * scale, color=c, linestyle=ls, label=label)
-        undemanded = [d for d in DOF_NAMES if d in metrics[k]['coupling']]
-        peaks = [_scaled(metrics[k]['coupling'][d]['peak_excursion'] or 0.0,
-                         DOF_NAMES.index(d) in ANGULAR_DOFS)[0] for d in undemanded]
-        ax_coup.bar(np.arange(len(undemanded)) + k * width, peaks, width, color=c,
-                    hatch=hatch, edgecolor='white' if hatch else c, label=label)
-        ax_coup.set_xticks(np.arange(len(undemanded)) + 0.4 - width / 2,
-                           [f'{d} ({"deg" if DOF_NAMES.index(d) in ANGULAR_DOFS else "mm"})'
-                            for d in undemanded])
-        fb = [metrics[k]['legs'][f'leg_{i + 1}']['feedback_rms_a'] or 0.0
-              for i in range(N_LEGS)]
-        ax_cur.bar(np.arange(N_LEGS) + k * width, fb, width, color=c, hatch=hatch,
-                   edgecolor='white' if hatch else c, label=label)
-    ax_cur.set_xticks(np.arange(N_LEGS) + 0.4 - width / 2, [f'leg {i + 1}' for i in range(N_LEGS)])
-    ax_cur.set_yscale('log')
-    ax_pose.set(xlabel='time (s)', ylabel=f'{main_name} ({unit})', title=f'{main_name} motion')
-    ax_err.set(xlabel='time (s)', ylabel=f'{main_name} error ({unit})', title='tracking error')
-    ax_coup.set(ylabel='peak excursion (mm or deg)', title='coupled motion, undemanded DOFs')
-    ax_cur.set(ylabel='RMS feedback current (A, log)',
-               title='feedback current (what the model leaves to the PID)')
-    for ax in axes.ravel():
-        ax.grid(True, alpha=0.3)
-    ax_pose.legend(fontsize=7)           # one legend: colours and styles mean the same in all
-    fig.tight_layout()
-    path = Path(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
-
-
-# --------------------------------------------------------------------------------------------
 # Regression: compare two bags
 # --------------------------------------------------------------------------------------------
 @dataclass
@@ -947,94 +571,3 @@ def compare_bags(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[str], *
             report.diffs.append(FieldDiff(topic, name, diff, len(common),
                                           _tolerance_for(topic, name, tolerance, overrides)))
     return report
-
-
-# --------------------------------------------------------------------------------------------
-# One call for the orchestrator
-# --------------------------------------------------------------------------------------------
-def write_report(bag: str | os.PathLike[str], out_dir: str | os.PathLike[str], *,
-                 neutral_height_m: float | None = None, figures: bool = True) -> dict[str, Any]:
-    """Analyse a bag into ``out_dir``: ``metrics.json``, ``metrics.csv`` and the figures.
-
-    Returns the metrics dict (with ``figures``: the PNG paths written).
-    """
-    out = Path(out_dir)
-    run = load_run(bag, neutral_height_m)
-    metrics = compute_metrics(run)
-    metrics['figures'] = [str(p) for p in write_figures(run, out)] if figures else []
-    write_json(metrics, out / 'metrics.json')
-    write_csv(metrics, out / 'metrics.csv')
-    return metrics
-
-
-def _parse_field_tolerances(entries: Sequence[str]) -> dict[str, float]:
-    out = {}
-    for entry in entries:
-        key, sep, value = entry.rpartition('=')
-        if not sep or not key:
-            raise ValueError(f"--field-tolerance: expected '/topic/field=TOL', got {entry!r}")
-        out[key] = float(value)
-    return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``analyse`` command: metrics table, JSON/CSV, figures, optional regression comparison.
-
-    Exit status: 0 on success, 1 when ``--compare`` finds a difference, 2 on an error.
-    """
-    parser = argparse.ArgumentParser(
-        prog='analyse', description='Analyse a stewart rosbag2 bag (tracking, coupling, '
-        'currents, events), write figures, compare with another bag.')
-    parser.add_argument('bag', help='bag directory (rosbag2, MCAP)')
-    parser.add_argument('--json', metavar='OUT', help='write the metrics as JSON')
-    parser.add_argument('--csv', metavar='OUT', help='write the metrics as CSV')
-    parser.add_argument('--figures', metavar='DIR', help='write figures (a)-(d) as PNG')
-    parser.add_argument('--compare', metavar='OTHER_BAG',
-                        help='regression: compare every numeric field with OTHER_BAG')
-    parser.add_argument('--tolerance', type=float, default=1e-9,
-                        help='absolute tolerance of --compare (field units; default 1e-9)')
-    parser.add_argument('--field-tolerance', action='append', default=[], metavar='T/F=TOL',
-                        help="per-field tolerance, e.g. '/legs/currents/total_a=1e-6' "
-                        '(repeatable)')
-    parser.add_argument('--compare-json', metavar='OUT', help='write the comparison as JSON')
-    parser.add_argument('--neutral-height-m', type=float, default=None,
-                        help='neutral height z_p0 (m); default from the bag or the model')
-    parser.add_argument('--threshold-m', type=float, default=DEFAULT_THRESHOLD_M,
-                        help='peak-to-peak above which a linear DOF counts as demanded (m)')
-    parser.add_argument('--threshold-deg', type=float, default=math.degrees(DEFAULT_THRESHOLD_RAD),
-                        help='peak-to-peak above which an angular DOF counts as demanded (deg)')
-    parser.add_argument('--quiet', action='store_true', help='no table on stdout')
-    args = parser.parse_args(argv)
-    from stewart_sim.bags.store import ensure_readable
-
-    try:
-        # A killed recorder's bag (no metadata.yaml) is recovered first, with a notice.
-        ensure_readable(args.bag, notice=lambda text: print(text, file=sys.stderr))
-        if args.compare:
-            ensure_readable(args.compare, notice=lambda text: print(text, file=sys.stderr))
-        run = load_run(args.bag, args.neutral_height_m)
-        metrics = compute_metrics(run, threshold_m=args.threshold_m,
-                                  threshold_rad=math.radians(args.threshold_deg))
-        if args.figures:
-            metrics['figures'] = [str(p) for p in write_figures(run, args.figures)]
-        if args.json:
-            write_json(metrics, args.json)
-        if args.csv:
-            write_csv(metrics, args.csv)
-        if not args.quiet:
-            print(format_table(metrics))
-        if args.compare:
-            report = compare_bags(args.bag, args.compare, tolerance=args.tolerance,
-                                  field_tolerances=_parse_field_tolerances(args.field_tolerance))
-            print(report.format(only_failures=True))
-            if args.compare_json:
-                Path(args.compare_json).write_text(json.dumps(report.to_dict(), indent=2) + '\n')
-            return 0 if report.passed else 1
-    except (BagError, ValueError, OSError) as err:
-        print(f'analyse: {err}', file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -79,8 +79,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import shutil
 
-    from stewart_sim.analysis import metrics as analysis
     from stewart_sim.analysis import results
+    from stewart_sim.analysis.figures import compare_figure
 
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     root = Path(args.out) if args.out else Path('runs') / f'sweep-{stamp}'
@@ -128,7 +128,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 labels.append(f'{model}, comp {comp}')
                 compensated.append(comp == 'on')
         if not (args.table_only and (root / f'compare_{scenario}.png').is_file()):
-            analysis.compare_figure(bags, labels, root / f'compare_{scenario}.png',
+            compare_figure(bags, labels, root / f'compare_{scenario}.png',
                                     compensated=compensated)
     table = results.markdown_table(rows)
     (root / 'results.md').write_text(table + '\n')
@@ -324,9 +324,9 @@ def main(argv: list[str] | None = None) -> int:
     """Parse the command line and run the chosen sub-command."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == 'analyse':
-        from stewart_sim.analysis import metrics as analysis
+        from stewart_sim.analysis import report
 
-        return int(analysis.main(argv[1:]))   # its own parser, its own --help
+        return int(report.main(argv[1:]))   # its own parser, its own --help
     args = build_parser().parse_args(argv)
     return int(args.func(args))
 

@@ -5,7 +5,7 @@ workers (:mod:`stewart_sim.study.run`) call; it lives here, below both, so that 
 the other. It builds the run description (:func:`~stewart_sim.engines.scenario.build_run_spec`),
 runs it on ``dds`` (:mod:`stewart_sim.engines.dds`: node processes) or ``inprocess``
 (:mod:`stewart_sim.engines.inprocess`), writes ``run.yaml`` before and after, then analyses the
-bag (:mod:`stewart_sim.analysis.metrics`) and judges it (:mod:`stewart_sim.analysis.verdict`).
+bag (:mod:`stewart_sim.analysis.report`) and judges it (:mod:`stewart_sim.analysis.verdict`).
 """
 from __future__ import annotations
 
@@ -132,14 +132,15 @@ def _judge(spec: Any, result: RunResult, live: dict[str, Any] | None) -> Any:
 
 
 def _analyse(result: RunResult, say: Say) -> None:
-    from stewart_sim.analysis import metrics as analysis
+    from stewart_sim.analysis.metrics import format_table
+    from stewart_sim.analysis.report import write_report
 
     try:
-        metrics = analysis.write_report(result.bag, result.folder)
+        metrics = write_report(result.bag, result.folder)
     except Exception as err:  # noqa: BLE001 - any analysis failure ends the run with its cause
         raise RunError(f'analysis of {result.bag} failed: {err}') from err
     result.metrics_json = result.folder / 'metrics.json'
     result.figures = [Path(p) for p in metrics.get('figures', [])]
     say(f'metrics: {result.metrics_json}')
     say(f'figures: {len(result.figures)} PNG in {result.folder}')
-    say('metrics table:\n' + analysis.format_table(metrics))
+    say('metrics table:\n' + format_table(metrics))

@@ -500,7 +500,8 @@ def run_one(key: Mapping[str, Any], plant_yaml: str, controller_yaml: str,
         ``key``, ``metrics`` (:func:`stewart_sim.analysis.metrics.compute_metrics` without the
         machine-specific ``bag``), ``wall_s`` (the run alone) and ``controller_sha256``.
     """
-    from stewart_sim.analysis.metrics import compute_metrics, load_run
+    from stewart_sim.analysis.load import load_run
+    from stewart_sim.analysis.metrics import compute_metrics
     from stewart_sim.engines.run import run_scenario
 
     if calibration is not None:

@@ -1,0 +1,207 @@
+"""Read a run's bag into arrays: the analysed topics as time series in model conventions.
+
+The series (:class:`RunData` and its parts) are what the metrics (:mod:`.metrics`) and the
+figures (:mod:`.figures`) work on. Messages are decoded by :mod:`stewart_ros.decode` (no rclpy);
+a stamp that comes more than once (the plant re-publishes while it waits) keeps its last message.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from stewart_ros.decode import field_rows, poses_from_msgs, stamp_ns, twists_from_msgs
+from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
+                               TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
+from stewart_sim.bags.store import BagError, bag_custom_data, read_messages
+
+__all__ = [
+    'DOF_NAMES', 'LINEAR_DOFS', 'ANGULAR_DOFS', 'ANALYSED_TOPICS', 'NEUTRAL_HEIGHT_KEY',
+    'N_LEGS', 'MotionSeries', 'CurrentSeries', 'LegSeries', 'StatusSeries', 'RunData',
+    'default_neutral_height_m', 'load_run',
+]
+
+Array = NDArray[np.float64]
+
+# The topic names' one home (stewart_ros.names imports no rclpy, so analysis runs without ROS).
+ANALYSED_TOPICS = (TOPIC_DEMAND, TOPIC_TRUE_MOTION, TOPIC_CURRENTS, TOPIC_LEG_STATE,
+                   TOPIC_PLANT_STATUS, TOPIC_CONTROLLER_STATUS)
+
+DOF_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+LINEAR_DOFS = (0, 1, 2)
+ANGULAR_DOFS = (3, 4, 5)
+NEUTRAL_HEIGHT_KEY = 'stewart/neutral_height_m'
+N_LEGS = 6
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------------------------
+@dataclass
+class MotionSeries:
+    """PlatformMotion samples: stamps (ns), pose (N, 6) (x, y, heave, roll, pitch, yaw), twist."""
+
+    stamp_ns: NDArray[np.int64]
+    pose: Array
+    twist: Array
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+
+@dataclass
+class CurrentSeries:
+    """ActuatorCurrents samples (one per control step after de-duplication), (N, 6) arrays."""
+
+    stamp_ns: NDArray[np.int64]
+    step: NDArray[np.int64]
+    total_a: Array
+    feedforward_a: Array
+    feedback_a: Array
+    saturated: NDArray[np.bool_]
+    demanded_force_n: Array
+    feedforward_model: list[str]
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+
+@dataclass
+class LegSeries:
+    """LegState samples: stamps (ns), length (m), velocity (m/s), force (N), (N, 6) arrays."""
+
+    stamp_ns: NDArray[np.int64]
+    length_m: Array
+    velocity_m_s: Array
+    force_n: Array
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+
+@dataclass
+class StatusSeries:
+    """Counters of a status topic over time: stamps (ns) and named integer columns."""
+
+    stamp_ns: NDArray[np.int64]
+    values: dict[str, NDArray[np.int64]]
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+
+@dataclass
+class RunData:
+    """Everything the analysis reads from one bag."""
+
+    path: Path
+    neutral_height_m: float
+    demand: MotionSeries
+    true: MotionSeries
+    currents: CurrentSeries
+    legs: LegSeries
+    plant_status: StatusSeries
+    controller_status: StatusSeries
+
+    @property
+    def t0_ns(self) -> int:
+        """Time origin of the figures: the first stamp of the demand (else of anything)."""
+        for series in (self.demand, self.true, self.currents, self.legs):
+            if len(series):
+                return int(series.stamp_ns[0])
+        return 0
+
+
+def _dedupe(stamps: list[int]) -> NDArray[np.int64]:
+    """Return the indices keeping the last message of each stamp, sorted by stamp.
+
+    The plant re-publishes while waiting, so a stamp can come more than once.
+    """
+    last: dict[int, int] = {}
+    for i, s in enumerate(stamps):
+        last[s] = i
+    return np.array([last[s] for s in sorted(last)], dtype=np.int64)
+
+
+def _motion(msgs: list[Any], neutral_height_m: float) -> MotionSeries:
+    stamps = [stamp_ns(m) for m in msgs]
+    keep = _dedupe(stamps)
+    msgs = [msgs[i] for i in keep]
+    return MotionSeries(np.array([stamps[i] for i in keep], dtype=np.int64),
+                        poses_from_msgs([m.pose for m in msgs], neutral_height_m),
+                        twists_from_msgs([m.twist for m in msgs]))
+
+
+def _arr(msgs: list[Any], name: str, dtype: Any = float) -> Any:
+    return field_rows(msgs, name, N_LEGS, dtype)
+
+
+def _currents(msgs: list[Any]) -> CurrentSeries:
+    # One command per control step: keep the last message of each step (re-sends are equal).
+    last: dict[int, int] = {}
+    for i, m in enumerate(msgs):
+        last[int(m.step)] = i
+    keep = [last[s] for s in sorted(last)]
+    msgs = [msgs[i] for i in keep]
+    return CurrentSeries(
+        np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
+        np.array([int(m.step) for m in msgs], dtype=np.int64),
+        _arr(msgs, 'total_a'), _arr(msgs, 'feedforward_a'), _arr(msgs, 'feedback_a'),
+        _arr(msgs, 'saturated', bool), _arr(msgs, 'demanded_force_n'),
+        [str(m.feedforward_model) for m in msgs])
+
+
+def _legs(msgs: list[Any]) -> LegSeries:
+    keep = _dedupe([stamp_ns(m) for m in msgs])
+    msgs = [msgs[i] for i in keep]
+    return LegSeries(np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
+                     _arr(msgs, 'length_m'), _arr(msgs, 'velocity_m_s'), _arr(msgs, 'force_n'))
+
+
+def _status(msgs: list[Any], names: Sequence[str]) -> StatusSeries:
+    return StatusSeries(np.array([stamp_ns(m) for m in msgs], dtype=np.int64),
+                        {n: np.array([int(getattr(m, n)) for m in msgs], dtype=np.int64)
+                         for n in names})
+
+
+def default_neutral_height_m(bag: str | os.PathLike[str] | None = None) -> float:
+    """Neutral height z_p0 (m): the bag's ``custom_data`` entry, else the model's default."""
+    if bag is not None:
+        try:
+            value = bag_custom_data(bag).get(NEUTRAL_HEIGHT_KEY)
+            if value is not None:
+                return float(value)
+        except (BagError, ValueError):
+            pass
+    from stewart_model.params import default_params
+
+    return float(default_params().geometry.neutral_height_m)
+
+
+def load_run(bag: str | os.PathLike[str], neutral_height_m: float | None = None) -> RunData:
+    """Read the analysed topics of a bag into arrays (missing topics give empty series).
+
+    Parameters
+    ----------
+    bag
+        Bag directory.
+    neutral_height_m
+        z_p0 (m) subtracted from the absolute z of PlatformMotion; default
+        :func:`default_neutral_height_m`.
+    """
+    if neutral_height_m is None:
+        neutral_height_m = default_neutral_height_m(bag)
+    by_topic: dict[str, list[Any]] = {t: [] for t in ANALYSED_TOPICS}
+    for m in read_messages(bag, ANALYSED_TOPICS):
+        by_topic[m.topic].append(m.msg)
+    return RunData(
+        Path(bag), float(neutral_height_m),
+        _motion(by_topic[TOPIC_DEMAND], neutral_height_m),
+        _motion(by_topic[TOPIC_TRUE_MOTION], neutral_height_m),
+        _currents(by_topic[TOPIC_CURRENTS]), _legs(by_topic[TOPIC_LEG_STATE]),
+        _status(by_topic[TOPIC_PLANT_STATUS], ('mode', 'watchdog_trips', 'rejected_commands')),
+        _status(by_topic[TOPIC_CONTROLLER_STATUS], ('saturation_events', 'rejected_demands')))

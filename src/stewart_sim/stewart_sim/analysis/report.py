@@ -1,0 +1,115 @@
+"""The ``analyse`` command and the orchestrator's one call: metrics, tables, figures, regression.
+
+Python API (pure, no rclpy) and the ``analyse`` command::
+
+    analyse BAG [--json OUT.json] [--csv OUT.csv] [--figures DIR]
+                [--compare OTHER_BAG [--tolerance TOL] [--field-tolerance TOPIC/FIELD=TOL ...]]
+
+The definitions of the metrics are in :mod:`.metrics` (and docs/BAGS.md).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from stewart_sim.analysis.figures import write_figures
+from stewart_sim.analysis.load import load_run
+from stewart_sim.analysis.metrics import (DEFAULT_THRESHOLD_M, DEFAULT_THRESHOLD_RAD,
+                                          compare_bags, compute_metrics, format_table,
+                                          write_csv, write_json)
+from stewart_sim.bags.store import BagError
+
+__all__ = ['write_report', 'main']
+
+
+def write_report(bag: str | os.PathLike[str], out_dir: str | os.PathLike[str], *,
+                 neutral_height_m: float | None = None, figures: bool = True) -> dict[str, Any]:
+    """Analyse a bag into ``out_dir``: ``metrics.json``, ``metrics.csv`` and the figures.
+
+    Returns the metrics dict (with ``figures``: the PNG paths written).
+    """
+    out = Path(out_dir)
+    run = load_run(bag, neutral_height_m)
+    metrics = compute_metrics(run)
+    metrics['figures'] = [str(p) for p in write_figures(run, out)] if figures else []
+    write_json(metrics, out / 'metrics.json')
+    write_csv(metrics, out / 'metrics.csv')
+    return metrics
+
+
+def _parse_field_tolerances(entries: Sequence[str]) -> dict[str, float]:
+    out = {}
+    for entry in entries:
+        key, sep, value = entry.rpartition('=')
+        if not sep or not key:
+            raise ValueError(f"--field-tolerance: expected '/topic/field=TOL', got {entry!r}")
+        out[key] = float(value)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``analyse`` command: metrics table, JSON/CSV, figures, optional regression comparison.
+
+    Exit status: 0 on success, 1 when ``--compare`` finds a difference, 2 on an error.
+    """
+    parser = argparse.ArgumentParser(
+        prog='analyse', description='Analyse a stewart rosbag2 bag (tracking, coupling, '
+        'currents, events), write figures, compare with another bag.')
+    parser.add_argument('bag', help='bag directory (rosbag2, MCAP)')
+    parser.add_argument('--json', metavar='OUT', help='write the metrics as JSON')
+    parser.add_argument('--csv', metavar='OUT', help='write the metrics as CSV')
+    parser.add_argument('--figures', metavar='DIR', help='write figures (a)-(d) as PNG')
+    parser.add_argument('--compare', metavar='OTHER_BAG',
+                        help='regression: compare every numeric field with OTHER_BAG')
+    parser.add_argument('--tolerance', type=float, default=1e-9,
+                        help='absolute tolerance of --compare (field units; default 1e-9)')
+    parser.add_argument('--field-tolerance', action='append', default=[], metavar='T/F=TOL',
+                        help="per-field tolerance, e.g. '/legs/currents/total_a=1e-6' "
+                        '(repeatable)')
+    parser.add_argument('--compare-json', metavar='OUT', help='write the comparison as JSON')
+    parser.add_argument('--neutral-height-m', type=float, default=None,
+                        help='neutral height z_p0 (m); default from the bag or the model')
+    parser.add_argument('--threshold-m', type=float, default=DEFAULT_THRESHOLD_M,
+                        help='peak-to-peak above which a linear DOF counts as demanded (m)')
+    parser.add_argument('--threshold-deg', type=float, default=math.degrees(DEFAULT_THRESHOLD_RAD),
+                        help='peak-to-peak above which an angular DOF counts as demanded (deg)')
+    parser.add_argument('--quiet', action='store_true', help='no table on stdout')
+    args = parser.parse_args(argv)
+    from stewart_sim.bags.store import ensure_readable
+
+    try:
+        # A killed recorder's bag (no metadata.yaml) is recovered first, with a notice.
+        ensure_readable(args.bag, notice=lambda text: print(text, file=sys.stderr))
+        if args.compare:
+            ensure_readable(args.compare, notice=lambda text: print(text, file=sys.stderr))
+        run = load_run(args.bag, args.neutral_height_m)
+        metrics = compute_metrics(run, threshold_m=args.threshold_m,
+                                  threshold_rad=math.radians(args.threshold_deg))
+        if args.figures:
+            metrics['figures'] = [str(p) for p in write_figures(run, args.figures)]
+        if args.json:
+            write_json(metrics, args.json)
+        if args.csv:
+            write_csv(metrics, args.csv)
+        if not args.quiet:
+            print(format_table(metrics))
+        if args.compare:
+            report = compare_bags(args.bag, args.compare, tolerance=args.tolerance,
+                                  field_tolerances=_parse_field_tolerances(args.field_tolerance))
+            print(report.format(only_failures=True))
+            if args.compare_json:
+                Path(args.compare_json).write_text(json.dumps(report.to_dict(), indent=2) + '\n')
+            return 0 if report.passed else 1
+    except (BagError, ValueError, OSError) as err:
+        print(f'analyse: {err}', file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
