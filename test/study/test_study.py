@@ -20,8 +20,9 @@ import pytest
 from support.study_runs import FAST_EXCITATION, SHORT, set_args
 from stewart_control.controller import FEEDFORWARD_MODELS
 from stewart_sim.cli import main as cli
-from stewart_sim.study.run import (ROBUSTNESS_BEGIN, ROBUSTNESS_END, StudyError, run_study,
-                                   study_spec_from_dict)
+from stewart_sim.study.report import ROBUSTNESS_BEGIN, ROBUSTNESS_END
+from stewart_sim.study.run import run_study
+from stewart_sim.study.spec import StudyError, study_spec_from_dict
 
 CALIBRATION_SET = list(FAST_EXCITATION)
 RUN_SET = [*SHORT, 'plant.initial_state=equilibrium']
