@@ -42,7 +42,7 @@ def write_synthetic_bag(path: Path, kind: str = 'heave', *, perturb: float = 0.0
     """Write a synthetic run bag; ``perturb`` (A) is added to leg 3's total current at k=400."""
     from stewart_ros.convert import legs_to_msg, motion_to_msg
     from stewart_interfaces.msg import ActuatorCurrents, ControllerStatus, PlantStatus
-    from stewart_sim.bags.store import BagWriter, qos_from_values
+    from stewart_sim.bags import BagWriter, qos_from_values
 
     stream = [qos_from_values(1, 10, 1, 2)]
     latched = [qos_from_values(1, 1, 1, 1)]

@@ -166,7 +166,7 @@ def test_regression_detects_difference_and_tolerance(synth_bag) -> None:
 
 
 def test_regression_missing_topic_fails(synth_bag, tmp_path) -> None:
-    from stewart_sim.bags.store import BagWriter, read_messages
+    from stewart_sim.bags import BagWriter, read_messages
 
     a = synth_bag('a')
     partial = tmp_path / 'partial'

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from stewart_ros.types import InterfaceError
-from stewart_sim.bags import store as B
+from stewart_sim import bags as B
 
 LEG = 'stewart_interfaces/msg/LegState'
 CUR = 'stewart_interfaces/msg/ActuatorCurrents'
@@ -188,7 +188,7 @@ def test_qos_roundtrip_values() -> None:
 
 _KILLED_WRITER = textwrap.dedent('''
     import sys, time
-    from stewart_sim.bags.store import BagWriter
+    from stewart_sim.bags import BagWriter
     from stewart_ros.convert import legs_to_msg
     w = BagWriter(sys.argv[1], chunk_size_bytes=4096).open()
     w.add_topic('/legs/state', 'stewart_interfaces/msg/LegState')

@@ -18,7 +18,7 @@ from stewart_ros.topics import QOS_STATUS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
 from stewart_interfaces.msg import LegState, PlantStatus
 from stewart_model.errors import ParameterError
 from support.spin import spin_until
-from stewart_sim.bags import store as B
+from stewart_sim import bags as B
 from stewart_sim.bags.recorder_node import (DEFAULT_TOPICS, Recorder, parse_key_values,
                                             parse_topic_rates)
 

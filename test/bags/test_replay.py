@@ -15,7 +15,7 @@ from rclpy.serialization import deserialize_message
 
 from stewart_model.errors import ParameterError
 from support.spin import spin_until
-from stewart_sim.bags import store as B
+from stewart_sim import bags as B
 from stewart_sim.bags.recorder_node import message_class
 from stewart_sim.bags.replay_node import Replay, qos_profile_for
 

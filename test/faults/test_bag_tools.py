@@ -20,14 +20,14 @@ from pathlib import Path
 
 import pytest
 
-from stewart_sim.bags import store as B
+from stewart_sim import bags as B
 
 ROOT = Path(__file__).resolve().parents[2]
 N_MESSAGES = 1000
 
 _KILLED_WRITER = textwrap.dedent('''
     import sys, time
-    from stewart_sim.bags.store import BagWriter
+    from stewart_sim.bags import BagWriter
     from stewart_ros.convert import legs_to_msg
     w = BagWriter(sys.argv[1], chunk_size_bytes=4096).open()
     w.add_topic('/legs/state', 'stewart_interfaces/msg/LegState')

@@ -23,7 +23,7 @@ import pytest
 from support.faults_graph import FaultRun, Observer, start_script
 from stewart_interfaces.msg import LockstepReport, PlantStatus, TrajectoryStatus
 from stewart_model import build_platform, default_params_path, load_params
-from stewart_sim.bags import store as bag_io
+from stewart_sim import bags as bag_io
 from stewart_sim.analysis import verdict
 from stewart_sim.engines.scenario import build_run_spec
 

@@ -84,7 +84,7 @@ def test_realtime_run_exit_code_agrees_with_its_bag(graph_env, tmp_path: Path) -
             'stroke_excess_m', 'watchdog_trips'} <= names
     # The start gate (defect 2: the first command came at t = 1.54 s, the demand had been
     # rising since 0.5 s): the controller commands before the demand moves.
-    from stewart_sim.bags import store as bag_io
+    from stewart_sim import bags as bag_io
 
     first_cmd = next(iter(bag_io.read_messages(out / 'bag', ['/legs/currents']))).log_time_ns
     demand = [(m.log_time_ns, m.msg.pose.position.z)

@@ -98,7 +98,7 @@ def _fk_error(bag: Path) -> tuple[float, float]:
     The controller's estimate, over the stamps both are recorded at.
     """
     from stewart_model.rotations import matrix_from_quaternion
-    from stewart_sim.bags.store import read_messages
+    from stewart_sim.bags import read_messages
 
     def by_stamp(topic: str) -> dict:
         out = {}

@@ -97,7 +97,7 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def test_tracker_in_a_run_samples_the_true_pose(bags: dict[str, Path]) -> None:
-    from stewart_sim.bags.store import read_messages
+    from stewart_sim.bags import read_messages
 
     stamp = lambda m: m.header.stamp.sec * 10**9 + m.header.stamp.nanosec  # noqa: E731
     tracked = {stamp(m.msg): m.msg for m in read_messages(bags['on'], ['/tracker/pose'])}
@@ -116,7 +116,7 @@ def test_switching_the_tracker_on_changes_nothing_else(bags: dict[str, Path]) ->
     The leg sensors' noise (same seed) and every other message are the same bytes with the
     tracker on.
     """
-    from stewart_sim.bags.store import bag_topics, read_messages
+    from stewart_sim.bags import bag_topics, read_messages
 
     off, on = bag_topics(bags['off']), bag_topics(bags['on'])
     assert set(on) - set(off) == {'/tracker/pose'}
@@ -138,7 +138,7 @@ def test_switching_the_tracker_on_changes_nothing_else(bags: dict[str, Path]) ->
 def test_dds_engine_records_the_same_tracker_bytes(tmp_path: Path) -> None:
     import subprocess
 
-    from stewart_sim.bags.store import compare_bags_exact
+    from stewart_sim.bags import compare_bags_exact
     from stewart_sim.engines.procs import resolve_executable, ros_environment
 
     exe = resolve_executable('stewart_sim', 'stewart-sim')

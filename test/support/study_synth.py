@@ -35,7 +35,7 @@ NEUTRAL_M = 1.0
 def write_settled_bag(path: Path) -> Path:
     """Write the bag (demand and true motion only) and return its path."""
     from stewart_ros.convert import motion_to_msg
-    from stewart_sim.bags.store import BagWriter, qos_from_values
+    from stewart_sim.bags import BagWriter, qos_from_values
 
     stream = [qos_from_values(1, 10, 1, 2)]
     with BagWriter(path, custom_data={'stewart/neutral_height_m': str(NEUTRAL_M)}) as bag:

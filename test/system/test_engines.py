@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from stewart_sim.bags.store import bag_custom_data, compare_bags_exact
+from stewart_sim.bags import bag_custom_data, compare_bags_exact
 from stewart_sim.engines.procs import resolve_executable, ros_environment
 
 def stewart_sim(args: list[str], timeout_s: float = 1500) -> subprocess.CompletedProcess:

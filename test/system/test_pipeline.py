@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from stewart_sim.bags.store import bag_topics, compare_bags_exact
+from stewart_sim.bags import bag_topics, compare_bags_exact
 from stewart_sim.engines.procs import resolve_executable
 
 SHORT_HEAVE = ['--set', 'trajectory.rise_s=1.2', '--set', 'trajectory.hold_s=0.2',

@@ -24,7 +24,7 @@ import pytest
 
 from stewart_sim.analysis.load import load_run
 from stewart_sim.analysis.metrics import compare_bags, compute_metrics
-from stewart_sim.bags.store import bag_custom_data, compare_bags_exact
+from stewart_sim.bags import bag_custom_data, compare_bags_exact
 from stewart_sim.engines.procs import resolve_executable, ros_environment, start_node
 from stewart_sim.engines.scenario import machine_fingerprint
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from stewart_ros.decode import field_rows, poses_from_msgs, stamp_ns, twists_from_msgs
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
-from stewart_sim.bags.store import BagError, bag_custom_data, read_messages
+from stewart_sim.bags import BagError, bag_custom_data, read_messages
 
 __all__ = [
     'DOF_NAMES', 'LINEAR_DOFS', 'ANGULAR_DOFS', 'ANALYSED_TOPICS', 'NEUTRAL_HEIGHT_KEY',

@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 from stewart_model.rotations import wrap_angle
 from stewart_ros.decode import ns_from_stamp
 from stewart_sim.analysis.load import ANGULAR_DOFS, DOF_NAMES, N_LEGS, RunData
-from stewart_sim.bags.store import read_messages
+from stewart_sim.bags import read_messages
 
 __all__ = [
     'DEFAULT_THRESHOLD_M', 'DEFAULT_THRESHOLD_RAD', 'PLANT_MODE_SAFE_STATE', 'align',

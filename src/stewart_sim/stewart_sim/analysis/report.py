@@ -19,10 +19,9 @@ from typing import Any, Sequence
 
 from stewart_sim.analysis.figures import write_figures
 from stewart_sim.analysis.load import load_run
-from stewart_sim.analysis.metrics import (DEFAULT_THRESHOLD_M, DEFAULT_THRESHOLD_RAD,
-                                          compare_bags, compute_metrics, format_table,
-                                          write_csv, write_json)
-from stewart_sim.bags.store import BagError
+from stewart_sim.analysis.metrics import (DEFAULT_THRESHOLD_M, DEFAULT_THRESHOLD_RAD, compare_bags,
+                                          compute_metrics, format_table, write_csv, write_json)
+from stewart_sim.bags import BagError
 
 __all__ = ['write_report', 'main']
 
@@ -80,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='peak-to-peak above which an angular DOF counts as demanded (deg)')
     parser.add_argument('--quiet', action='store_true', help='no table on stdout')
     args = parser.parse_args(argv)
-    from stewart_sim.bags.store import ensure_readable
+    from stewart_sim.bags import ensure_readable
 
     try:
         # A killed recorder's bag (no metadata.yaml) is recovered first, with a notice.

@@ -117,7 +117,7 @@ def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
     from stewart_model import build_platform, load_params
     from stewart_ros import wire
     from stewart_ros.topics import TOPIC_CURRENTS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
-    from stewart_sim.bags.store import read_messages
+    from stewart_sim.bags import read_messages
 
     platform = build_platform(load_params(plant_params))
     offsets = np.asarray(platform.encoder_offsets_m, dtype=float)

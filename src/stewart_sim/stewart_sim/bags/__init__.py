@@ -1,1 +1,39 @@
-"""Bags: the rosbag2 MCAP store (write, read, recover, compare), the recorder and replay nodes."""
+"""Bags of the stewart suite: write, read, recover, compare (pure Python, no rclpy); the nodes.
+
+Bags are real rosbag2 bags in the Jazzy layout: a directory holding ``metadata.yaml``
+(version 9) and one MCAP file whose channels carry ``cdr`` data, ``ros2msg`` schemas with all
+dependencies and the offered QoS profiles. They open with ``ros2 bag info``/``play`` on a
+Jazzy install, Foxglove, PlotJuggler, ``rosbags``' ``AnyReader`` and ``mcap`` + ``mcap_ros2``.
+
+Timestamps are integer nanoseconds everywhere (``*_ns``). The *log time* of a message is the
+time the recorder stored it under (rosbag2's ``recv_timestamp``); see ``docs/BAGS.md``.
+
+The suite's own types (``stewart_interfaces``) are registered in a rosbags typestore from the
+installed ``.msg`` files (found through the ament index), on top of rosbags' Jazzy store.
+
+The helpers are one module per concern, all re-exported here: :mod:`.layout` (version,
+QoS values, stamps, :class:`BagError`), :mod:`.write` (:class:`BagWriter`, :class:`RateLimiter`),
+:mod:`.read`, :mod:`.recover` (a killed writer's bag), :mod:`.compare` (exact equality). The
+nodes are :mod:`.recorder_node` and :mod:`.replay_node` (not imported here: they need rclpy).
+"""
+from stewart_ros.types import INTERFACE_PACKAGES, interface_msg_files, make_typestore
+from stewart_sim.bags.compare import PROVENANCE_KEYS, BagDiff, compare_bags_exact
+from stewart_sim.bags.layout import (BAG_VERSION, DEFAULT_CHUNK_SIZE_BYTES, INFINITE_DURATION,
+                                     PENDING_CUSTOM_DATA, STORAGE_PLUGIN, BagError,
+                                     has_leading_stamp, qos_from_values, qos_to_values,
+                                     stamp_ns_from_cdr)
+from stewart_sim.bags.read import (BagMessage, TopicInfo, bag_custom_data, bag_topics,
+                                   mcap_is_complete, read_messages)
+from stewart_sim.bags.recover import (RecoveryReport, ensure_readable, find_mcap_file,
+                                      recover_bag, scan_mcap)
+from stewart_sim.bags.write import BagWriter, RateLimiter
+
+__all__ = [
+    'BAG_VERSION', 'STORAGE_PLUGIN', 'DEFAULT_CHUNK_SIZE_BYTES', 'INTERFACE_PACKAGES',
+    'BagError', 'BagWriter', 'BagMessage', 'RecoveryReport', 'TopicInfo',
+    'interface_msg_files', 'make_typestore', 'qos_from_values', 'qos_to_values',
+    'stamp_ns_from_cdr', 'has_leading_stamp', 'read_messages', 'bag_topics', 'bag_custom_data',
+    'find_mcap_file', 'scan_mcap', 'recover_bag', 'RateLimiter', 'INFINITE_DURATION',
+    'BagDiff', 'compare_bags_exact', 'PROVENANCE_KEYS', 'ensure_readable', 'PENDING_CUSTOM_DATA',
+    'mcap_is_complete',
+]

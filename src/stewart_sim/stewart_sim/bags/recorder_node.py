@@ -1,7 +1,7 @@
 """`recorder`: record suite topics into a rosbag2 bag (MCAP, Jazzy layout) from rclpy.
 
 The node subscribes with ``raw=True`` (it never deserialises), and writes each message's CDR
-bytes with :class:`stewart_sim.bags.store.BagWriter`. Each topic's connection is created at its
+bytes with :class:`stewart_sim.bags.BagWriter`. Each topic's connection is created at its
 first message, with the QoS profiles its publishers offer (``get_publishers_info_by_topic``),
 so ``ros2 bag play`` and our ``replay`` can republish with matching QoS.
 
@@ -40,8 +40,8 @@ from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import message_class
 from stewart_ros.wire import encode_clock
 from stewart_model.errors import ParameterError
-from stewart_sim.bags.store import (DEFAULT_CHUNK_SIZE_BYTES, BagError, BagWriter, RateLimiter,
-                                    has_leading_stamp, qos_from_values, stamp_ns_from_cdr)
+from stewart_sim.bags import (DEFAULT_CHUNK_SIZE_BYTES, BagError, BagWriter, RateLimiter,
+                              has_leading_stamp, qos_from_values, stamp_ns_from_cdr)
 
 __all__ = ['SUITE_TOPICS', 'DEFAULT_TOPICS', 'RecorderConfig', 'Recorder', 'parse_key_values',
            'parse_topic_rates', 'default_bag_path', 'recorder_config', 'offered_qos_of',

@@ -14,7 +14,7 @@ Playback runs in a worker thread (the executor keeps serving parameter services)
 bag is finished and ``loop`` is false the node exits with code 0 (``exit_when_done``).
 
 A bag whose recorder was killed (no ``metadata.yaml``, or a truncated MCAP) is recovered
-before playing (:func:`stewart_sim.bags.store.ensure_readable`), with a warning saying what was
+before playing (:func:`stewart_sim.bags.ensure_readable`), with a warning saying what was
 lost; anything that is not a readable bag ends the node with exit code 2 and one line.
 """
 from __future__ import annotations
@@ -37,8 +37,7 @@ from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import QOS_CLOCK, QOS_STREAM, TOPIC_CLOCK, message_class
 from stewart_model.errors import ParameterError
 from stewart_ros.node import CONFIGURATION_ERRORS, EXIT_BAD_CONFIGURATION
-from stewart_sim.bags.store import (BagError, bag_topics, ensure_readable, qos_to_values,
-                                    read_messages)
+from stewart_sim.bags import (BagError, bag_topics, ensure_readable, qos_to_values, read_messages)
 
 __all__ = ['PARAMETERS', 'ReplayConfig', 'Replay', 'qos_profile_for', 'main']
 

@@ -190,7 +190,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_bag(args: argparse.Namespace) -> int:
-    from stewart_sim.bags import store as bag_io
+    from stewart_sim import bags as bag_io
 
     try:
         if args.action == 'recover':

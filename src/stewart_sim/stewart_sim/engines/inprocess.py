@@ -29,7 +29,7 @@ from stewart_ros.wire import stamp_of
 from stewart_sim.plant import node as plant_node
 from stewart_sim.bags import recorder_node
 from stewart_sim.trajectory import node as trajectory_node
-from stewart_sim.bags.store import BagWriter, RateLimiter, has_leading_stamp
+from stewart_sim.bags import BagWriter, RateLimiter, has_leading_stamp
 from stewart_sim.engines.scenario import RunSpec
 
 __all__ = ['InProcessResult', 'InProcessEngine', 'run_inprocess']

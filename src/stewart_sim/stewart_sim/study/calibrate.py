@@ -102,7 +102,7 @@ def calibration_data_from_bag(bag: str | Path, neutral_height_m: float, *,
     from stewart_model.rotations import rpy_from_quaternion
     from stewart_ros import wire
     from stewart_ros.decode import stamp_ns
-    from stewart_sim.bags.store import BagError, read_messages
+    from stewart_sim.bags import BagError, read_messages
 
     if every < 1:
         raise CalibrateError(f'--every: must be >= 1, got {every}.')
@@ -144,7 +144,7 @@ def calibration_data_from_bag(bag: str | Path, neutral_height_m: float, *,
 
 def truth_of_bag(bag: str | Path) -> Path | None:
     """Return the plant's parameter file of a bag: if there with its recorded sha256."""
-    from stewart_sim.bags.store import bag_custom_data
+    from stewart_sim.bags import bag_custom_data
 
     custom = bag_custom_data(bag)
     path = custom.get('stewart/plant_params')

@@ -1,0 +1,236 @@
+"""Write rosbag2 bags (MCAP) from CDR bytes or message objects; the recorder's rate limiter.
+
+This module relies on internals of ``rosbags`` 0.11 (pinned in requirements.lock): the MCAP
+storage writer's pending chunk (``storage.chunk``) and ``close_chunk()``, used to choose the chunk
+size and to flush a chunk on demand, so that a killed writer loses at most its pending chunk;
+and its message bookkeeping, which :meth:`BagWriter.write` does in one ``struct.pack`` instead of
+rosbags' dozen calls per message (the in-process engine writes thousands of messages per
+simulated second; ``test_bag_io.py`` holds the files to rosbags' own bytes).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Mapping, Sequence, cast
+
+from rosbags.interfaces import (Connection, Qos)
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
+
+from stewart_ros.types import INTERFACE_PACKAGES, make_typestore
+from stewart_sim.bags.layout import (BAG_VERSION, DEFAULT_CHUNK_SIZE_BYTES, MESSAGE_RECORD,
+                                     PENDING_CUSTOM_DATA, STORAGE_PLUGIN, BagError)
+
+__all__ = ['BagWriter', 'RateLimiter']
+
+
+class BagWriter:
+    """Write a rosbag2 bag (MCAP, version 9) from serialized CDR or from message objects.
+
+    Use as a context manager; on leaving (also after an exception, so recorded data survives)
+    the last chunk, the MCAP summary and ``metadata.yaml`` are written.
+
+    Parameters
+    ----------
+    path
+        Bag directory to create (must not exist).
+    chunk_size_bytes
+        Uncompressed size at which a chunk is closed and flushed to disk (rosbag2's default is
+        1 MiB). A writer killed by SIGKILL loses at most the pending chunk.
+    typestore
+        Typestore for message definitions and serialisation; default :func:`make_typestore`.
+    custom_data
+        String pairs stored in ``metadata.yaml`` ``custom_data`` (e.g. run configuration).
+
+    Examples
+    --------
+    >>> with BagWriter(tmp / 'bag') as bag:                      # doctest: +SKIP
+    ...     bag.add_topic('/legs/state', 'stewart_interfaces/msg/LegState')
+    ...     bag.write_message('/legs/state', stamp_ns, msg)
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *,
+                 chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES, typestore: Any = None,
+                 custom_data: Mapping[str, str] | None = None) -> None:
+        if chunk_size_bytes < 1:
+            raise BagError(f'chunk_size_bytes must be >= 1, got {chunk_size_bytes}')
+        self.path = Path(path)
+        self.chunk_size_bytes = int(chunk_size_bytes)
+        self.typestore = typestore if typestore is not None else make_typestore()
+        try:
+            self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=STORAGE_PLUGIN)
+        except Exception as err:  # rosbags' WriterError: the path exists
+            raise BagError(f'Cannot create bag {self.path}: {err}') from None
+        self._custom = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        for key, value in self._custom.items():
+            self._writer.set_custom_data(key, value)
+        self._connections: dict[str, Connection] = {}
+        self._open = False
+        self.fast_writes = True     # False: through rosbags' public write (for the test)
+        self.message_count = 0
+
+    # context manager -------------------------------------------------------------------------
+    def open(self) -> BagWriter:
+        """Create the bag directory and the MCAP file."""
+        try:
+            self._writer.open()
+        except Exception as err:  # rosbags raises WriterError (exists) or OSError
+            raise BagError(f'Cannot create bag {self.path}: {err}') from None
+        self._open = True
+        if self._custom:
+            import yaml
+
+            (self.path / PENDING_CUSTOM_DATA).write_text(
+                yaml.safe_dump(self._custom, sort_keys=True), encoding='utf-8')
+        return self
+
+    def __enter__(self) -> BagWriter:
+        return self.open()
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    @property
+    def is_open(self) -> bool:
+        """True between :meth:`open` and :meth:`close`."""
+        return self._open
+
+    def close(self) -> None:
+        """Write the last chunk, the MCAP summary and ``metadata.yaml`` (idempotent)."""
+        if not self._open:
+            return
+        self._open = False
+        self._writer.close()
+        (self.path / PENDING_CUSTOM_DATA).unlink(missing_ok=True)
+
+    # topics ----------------------------------------------------------------------------------
+    def add_topic(self, topic: str, msgtype: str, offered_qos: Sequence[Qos] = (), *,
+                  msgdef: str | None = None, rihs01: str | None = None) -> None:
+        """Register a topic (one connection) before writing to it.
+
+        Parameters
+        ----------
+        topic, msgtype
+            Topic name and ROS type name (``pkg/msg/Name``).
+        offered_qos
+            QoS profiles the publishers offered (stored for replay and ``ros2 bag``).
+        msgdef, rihs01
+            Explicit definition and type hash; default from the typestore.
+        """
+        if not self._open:
+            raise BagError(f'Bag {self.path} is not open')
+        if topic in self._connections:
+            raise BagError(f'Topic {topic} already added to {self.path}')
+        if msgdef is None and msgtype not in self.typestore.fielddefs:
+            raise BagError(f"Unknown message type '{msgtype}' for topic {topic}: not in the "
+                           'Jazzy typestore nor in ' + ', '.join(INTERFACE_PACKAGES))
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self.typestore, msgdef=msgdef, rihs01=rihs01,
+            offered_qos_profiles=list(offered_qos))
+
+    def has_topic(self, topic: str) -> bool:
+        """Return True once :meth:`add_topic` registered ``topic``."""
+        return topic in self._connections
+
+    def msgtype(self, topic: str) -> str:
+        """Type name of a registered topic."""
+        return self._connections[topic].msgtype
+
+    # messages --------------------------------------------------------------------------------
+    def write(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
+        """Write one serialized CDR message under its log time (ns)."""
+        if not self._open:
+            raise BagError(f'Bag {self.path} is not open')
+        try:
+            conn = self._connections[topic]
+        except KeyError:
+            raise BagError(f'Topic {topic} not added to {self.path}') from None
+        t = int(log_time_ns)
+        storage = self._writer.storage
+        chunk: PendingChunk | None
+        if self.fast_writes and type(storage) is McapWriter \
+                and self._writer.compression_mode != CompressionMode.MESSAGE:
+            # What rosbags' Writer.write + McapWriter.write do, in one pack: the same record
+            # bytes, chunk bookkeeping and counts (test_bag_io checks the files are equal).
+            chunk = storage.chunk
+            storage.message_start_time = min(t, storage.message_start_time)
+            storage.message_end_time = max(t, storage.message_end_time)
+            storage.channel_stats[conn.id] += 1
+            chunk.message_start_time = min(t, chunk.message_start_time)
+            chunk.message_end_time = max(t, chunk.message_end_time)
+            bio = chunk.bio
+            chunk.msgs[conn.id].append((t, bio.tell()))
+            bio.write(MESSAGE_RECORD.pack(0x05, 22 + len(data), conn.id, 0, t, t))
+            bio.write(data)
+            writer = self._writer
+            writer.counts[conn.id] += 1
+            writer.min_timestamp = min(t, writer.min_timestamp)
+            writer.max_timestamp = max(t, writer.max_timestamp)
+            if bio.tell() > 2**20:
+                storage.close_chunk()
+        else:
+            self._writer.write(conn, t, data)
+            chunk = getattr(storage, 'chunk', None)
+        self.message_count += 1
+        if chunk is not None and chunk.bio.tell() >= self.chunk_size_bytes:
+            self.flush()
+
+    def write_message(self, topic: str, log_time_ns: int, msg: Any) -> None:
+        """Serialize a rosbags message object (or an rclpy message) and write it."""
+        if hasattr(msg, '__msgtype__'):
+            data = self.typestore.serialize_cdr(msg, msg.__msgtype__)
+        elif hasattr(msg, 'get_fields_and_field_types'):
+            from rclpy.serialization import serialize_message  # only for rclpy messages
+
+            data = serialize_message(msg)
+        else:
+            raise BagError(f'Cannot serialize {type(msg).__name__} for topic {topic}')
+        self.write(topic, log_time_ns, data)
+
+    def flush(self) -> None:
+        """Close the pending chunk (if it holds anything) and push it to disk."""
+        storage = self._writer.storage
+        if storage is None or not hasattr(storage, 'close_chunk'):
+            return
+        mcap = cast(McapWriter, storage)    # only the MCAP storage has chunks (close_chunk)
+        if mcap.chunk.msgs:
+            mcap.close_chunk()
+        mcap.bio.flush()
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set a ``custom_data`` entry of ``metadata.yaml`` (before :meth:`close`)."""
+        self._custom[str(key)] = str(value)
+        self._writer.set_custom_data(str(key), str(value))
+
+
+class RateLimiter:
+    """Keep at most ``max_rate_hz`` messages per second of message time (0: keep all).
+
+    A message is kept when at least 0.99 / ``max_rate_hz`` has passed since the last kept one:
+    the 1 % slack makes a 1 kHz stream decimated to 100 Hz keep exactly every 10th sample
+    despite rounding of the stamps. A time going backwards (loop, reset) re-arms the limiter.
+    """
+
+    def __init__(self, max_rate_hz: float = 0.0) -> None:
+        self.set_rate(max_rate_hz)
+        self._last_ns: int | None = None
+
+    def set_rate(self, max_rate_hz: float) -> None:
+        """Change the limit (Hz, 0 = unlimited)."""
+        if not max_rate_hz >= 0.0:
+            raise ValueError(f'max_rate_hz must be >= 0, got {max_rate_hz}')
+        self.max_rate_hz = float(max_rate_hz)
+        self._min_gap_ns = 0 if max_rate_hz == 0 else int(0.99e9 / max_rate_hz)
+
+    def accept(self, time_ns: int) -> bool:
+        """Return True if the message at ``time_ns`` is to be kept (and remember it)."""
+        if self._min_gap_ns == 0:
+            return True
+        if self._last_ns is None or time_ns < self._last_ns or \
+                time_ns - self._last_ns >= self._min_gap_ns:
+            self._last_ns = time_ns
+            return True
+        return False
