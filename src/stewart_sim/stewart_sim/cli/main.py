@@ -34,7 +34,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 from stewart_sim.engines.procs import allocate_domain_id, ros_environment, start_node
 from stewart_sim.engines.run import run_scenario
@@ -76,97 +76,124 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    import shutil
+class _SweepFailed(Exception):
+    """A sweep stops: the message (printed after ``stewart-sim sweep: ``) says why."""
 
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
     from stewart_sim.analysis import results
-    from stewart_sim.analysis.figures import compare_figure
 
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     root = Path(args.out) if args.out else Path('runs') / f'sweep-{stamp}'
     models = args.models.split(',')
     comps = args.compensations.split(',')
+    try:
+        _check_sweep_choices(models, comps)
+        rows: list[dict[str, Any]] = []
+        for scenario in args.scenarios:
+            rows += _sweep_scenario(args, root, scenario, models, comps)
+        table = results.markdown_table(rows)
+        (root / 'results.md').write_text(table + '\n')
+        (root / 'results.json').write_text(json.dumps(rows, indent=2))
+        print(table)
+        print(f'sweep folder: {root.resolve()}')
+        if args.update_docs:
+            _sweep_to_docs(args, root, comps, table, rows)
+    except _SweepFailed as err:
+        print(f'stewart-sim sweep: {err}', file=sys.stderr)
+        return 1
+    return 0
+
+
+def _check_sweep_choices(models: Sequence[str], comps: Sequence[str]) -> None:
     for comp in comps:
         if comp not in ('off', 'on'):
-            print(f"stewart-sim sweep: --compensations takes off and/or on, got '{comp}'",
-                  file=sys.stderr)
-            return 1
+            raise _SweepFailed(f"--compensations takes off and/or on, got '{comp}'")
     for model in models:
         if model not in FEEDFORWARD_MODELS:
-            print(f"stewart-sim sweep: unknown model '{model}'; valid: "
-                  f"{', '.join(FEEDFORWARD_MODELS)}", file=sys.stderr)
-            return 1
-    rows: list[dict[str, Any]] = []
+            raise _SweepFailed(f"unknown model '{model}'; valid: {', '.join(FEEDFORWARD_MODELS)}")
+
+
+def _sweep_scenario(args: argparse.Namespace, root: Path, scenario: str,
+                    models: Sequence[str], comps: Sequence[str]) -> list[dict[str, Any]]:
+    """Run (unless ``--table-only``) one scenario for every model and setting; its rows."""
+    from stewart_sim.analysis import results
+    from stewart_sim.analysis.figures import compare_figure
+
+    rows, bags, labels, compensated = [], [], [], []
+    for model in models:
+        for comp in comps:
+            folder = root / scenario / f'{model}_comp-{comp}'
+            if not args.table_only:
+                _sweep_run(args, folder, scenario, model, comp)
+            if not (folder / 'metrics.json').is_file():
+                raise _SweepFailed(f'no {folder / "metrics.json"}')
+            metrics = json.loads((folder / 'metrics.json').read_text())
+            rows.append(results.summarise(metrics, {
+                'scenario': scenario, 'feedforward_model': model, 'compensation': comp}))
+            bags.append(folder / 'bag')
+            labels.append(f'{model}, comp {comp}')
+            compensated.append(comp == 'on')
+    if not (args.table_only and (root / f'compare_{scenario}.png').is_file()):
+        compare_figure(bags, labels, root / f'compare_{scenario}.png', compensated=compensated)
+    return rows
+
+
+def _sweep_run(args: argparse.Namespace, folder: Path, scenario: str, model: str,
+               comp: str) -> None:
+    print(f'[stewart-sim] sweep: {scenario}, feedforward {model}, compensation {comp}',
+          flush=True)
+    try:
+        run = run_scenario(scenario, folder, engine=args.engine, feedforward_model=model,
+                           compensation=comp == 'on', overrides=args.set,
+                           record_rate_hz=args.record_rate_hz, timeout_s=args.timeout,
+                           quiet=True)
+    except RunError as err:
+        raise _SweepFailed(f'{scenario}/{model}/{comp}: {err}') from None
+    if run.verdict is not None and not run.verdict.passed:
+        print(f'stewart-sim sweep: {scenario}/{model}/{comp}: '
+              + run.verdict.summary().splitlines()[0], file=sys.stderr)
+
+
+def _sweep_to_docs(args: argparse.Namespace, root: Path, comps: Sequence[str], table: str,
+                   rows: list[dict[str, Any]]) -> None:
+    """Copy the figures and tables to ``--update-docs`` (and the README section, if asked)."""
+    import shutil
+
+    from stewart_sim.analysis import results
+
+    docs = Path(args.update_docs)
+    docs.mkdir(parents=True, exist_ok=True)
+    for png in root.glob('compare_*.png'):
+        shutil.copy(png, docs / png.name)
     for scenario in args.scenarios:
-        bags, labels, compensated = [], [], []
-        for model in models:
-            for comp in comps:
-                folder = root / scenario / f'{model}_comp-{comp}'
-                if not args.table_only:
-                    print(f'[stewart-sim] sweep: {scenario}, feedforward {model}, '
-                          f'compensation {comp}', flush=True)
-                    try:
-                        run = run_scenario(scenario, folder, engine=args.engine,
-                                           feedforward_model=model, compensation=comp == 'on',
-                                           overrides=args.set,
-                                           record_rate_hz=args.record_rate_hz,
-                                           timeout_s=args.timeout, quiet=True)
-                        if run.verdict is not None and not run.verdict.passed:
-                            print(f'stewart-sim sweep: {scenario}/{model}/{comp}: '
-                                  + run.verdict.summary().splitlines()[0], file=sys.stderr)
-                    except RunError as err:
-                        print(f'stewart-sim sweep: {scenario}/{model}/{comp}: {err}',
-                              file=sys.stderr)
-                        return 1
-                if not (folder / 'metrics.json').is_file():
-                    print(f'stewart-sim sweep: no {folder / "metrics.json"}', file=sys.stderr)
-                    return 1
-                metrics = json.loads((folder / 'metrics.json').read_text())
-                rows.append(results.summarise(metrics, {
-                    'scenario': scenario, 'feedforward_model': model, 'compensation': comp}))
-                bags.append(folder / 'bag')
-                labels.append(f'{model}, comp {comp}')
-                compensated.append(comp == 'on')
-        if not (args.table_only and (root / f'compare_{scenario}.png').is_file()):
-            compare_figure(bags, labels, root / f'compare_{scenario}.png',
-                                    compensated=compensated)
-    table = results.markdown_table(rows)
-    (root / 'results.md').write_text(table + '\n')
-    (root / 'results.json').write_text(json.dumps(rows, indent=2))
-    print(table)
-    print(f'sweep folder: {root.resolve()}')
-    if args.update_docs:
-        docs = Path(args.update_docs)
-        docs.mkdir(parents=True, exist_ok=True)
-        for png in root.glob('compare_*.png'):
-            shutil.copy(png, docs / png.name)
-        for scenario in args.scenarios:
-            ref = root / scenario / f'enhanced_comp-{comps[0]}'
-            for png in ref.glob('fig_*.png'):
-                shutil.copy(png, docs / f'{scenario}_{png.name}')
-        (docs / 'results.md').write_text(table + '\n')
-        (docs / 'results.json').write_text(json.dumps(rows, indent=2))
-        print(f'copied figures and tables to {docs}')
-        if args.update_readme:
-            section = [table, '']
-            rel = os.path.relpath(docs, Path(args.update_readme).parent)
-            for scenario in args.scenarios:
-                section.append(f'**{scenario}** — paper Fig. {"3" if "heave" in scenario else "4"}'
-                               ' a–d (enhanced feedforward, demanded dotted) and the comparison '
-                               'across feedforward models:')
-                section.append('')
-                figs = [f'{scenario}_fig_{x}.png' for x in
-                        ('a_pose', 'b_velocity', 'c_leg_forces', 'd_currents')]
-                section.append(' '.join(f'![{f}]({rel}/{f})' for f in figs
-                                        if (docs / f).exists()))
-                section.append(f'![compare {scenario}]({rel}/compare_{scenario}.png)')
-                section.append('')
-            if not results.update_readme(Path(args.update_readme), '\n'.join(section)):
-                print(f'stewart-sim sweep: no results markers in {args.update_readme}',
-                      file=sys.stderr)
-                return 1
-            print(f'updated the Results section of {args.update_readme}')
-    return 0
+        ref = root / scenario / f'enhanced_comp-{comps[0]}'
+        for png in ref.glob('fig_*.png'):
+            shutil.copy(png, docs / f'{scenario}_{png.name}')
+    (docs / 'results.md').write_text(table + '\n')
+    (docs / 'results.json').write_text(json.dumps(rows, indent=2))
+    print(f'copied figures and tables to {docs}')
+    if args.update_readme:
+        section = _sweep_readme_section(args.scenarios, docs, Path(args.update_readme), table)
+        if not results.update_readme(Path(args.update_readme), section):
+            raise _SweepFailed(f'no results markers in {args.update_readme}')
+        print(f'updated the Results section of {args.update_readme}')
+
+
+def _sweep_readme_section(scenarios: Sequence[str], docs: Path, readme: Path, table: str) -> str:
+    section = [table, '']
+    rel = os.path.relpath(docs, readme.parent)
+    for scenario in scenarios:
+        section.append(f'**{scenario}** — paper Fig. {"3" if "heave" in scenario else "4"}'
+                       ' a–d (enhanced feedforward, demanded dotted) and the comparison '
+                       'across feedforward models:')
+        section.append('')
+        figs = [f'{scenario}_fig_{x}.png' for x in
+                ('a_pose', 'b_velocity', 'c_leg_forces', 'd_currents')]
+        section.append(' '.join(f'![{f}]({rel}/{f})' for f in figs if (docs / f).exists()))
+        section.append(f'![compare {scenario}]({rel}/compare_{scenario}.png)')
+        section.append('')
+    return '\n'.join(section)
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -231,6 +258,21 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=_Formatter)
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
     names = _scenario_names()
+    _add_run_parser(sub, names)
+    _add_sweep_parser(sub, names)
+    # Sub-commands with a module of their own (each adds its parser and its dispatch).
+    from stewart_sim.study import calibrate as calibrate_cli
+    from stewart_sim.study import perturb as perturb_cli
+    from stewart_sim.study import run as study
+    for command in (perturb_cli, calibrate_cli, study):
+        command.add_parser(sub, _Formatter)
+    sub.add_parser('analyse', help='analyse a bag (`stewart-sim analyse --help` for options; '
+                   'same as `ros2 run stewart_sim analyse`)', add_help=False)
+    _add_bag_and_demo_parsers(sub)
+    return parser
+
+
+def _add_run_parser(sub: Any, names: str) -> None:
     run = sub.add_parser('run', help='run one scenario and analyse its bag',
                          formatter_class=_Formatter,
                          description=f'Run one scenario. Scenarios: {names}.')
@@ -269,6 +311,9 @@ def build_parser() -> argparse.ArgumentParser:
                      'you exported, else a free one')
     run.add_argument('--no-analysis', action='store_true', help='skip metrics and figures')
     run.set_defaults(func=_cmd_run)
+
+
+def _add_sweep_parser(sub: Any, names: str) -> None:
     sweep = sub.add_parser('sweep', formatter_class=_Formatter,
                            help='run scenarios for each feedforward model and compensation '
                            'setting; write the comparison table and figures')
@@ -295,14 +340,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument('--update-readme', metavar='README',
                        help='with --update-docs: rewrite the Results section of README')
     sweep.set_defaults(func=_cmd_sweep)
-    # Sub-commands with a module of their own (each adds its parser and its dispatch).
-    from stewart_sim.study import calibrate as calibrate_cli
-    from stewart_sim.study import perturb as perturb_cli
-    from stewart_sim.study import run as study
-    for command in (perturb_cli, calibrate_cli, study):
-        command.add_parser(sub, _Formatter)
-    sub.add_parser('analyse', help='analyse a bag (`stewart-sim analyse --help` for options; '
-                   'same as `ros2 run stewart_sim analyse`)', add_help=False)
+
+
+def _add_bag_and_demo_parsers(sub: Any) -> None:
     bag = sub.add_parser('bag', formatter_class=_Formatter,
                          help='bag tools: recover the bag of a killed recorder, list a bag')
     bag.add_argument('action', choices=('recover', 'info'),
@@ -317,7 +357,6 @@ def build_parser() -> argparse.ArgumentParser:
                           help='exchange every project message between two processes')
     demo.add_argument('--timeout', type=float, default=20.0, help='seconds to wait (s)')
     demo.set_defaults(func=_demo)
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
