@@ -254,7 +254,7 @@ def test_compare_figure_styles(synth_bag, tmp_path, monkeypatch) -> None:
 
         def close(self, fig):
             figures.append(fig)
-    monkeypatch.setattr(A, '_plt', lambda: Recorder())
+    monkeypatch.setattr(F, '_plt', lambda: Recorder())
     bags = [synth_bag('a'), synth_bag('b', perturb=0.3)]
     F.compare_figure(bags, ['off', 'on'], tmp_path / 'c.png', compensated=[False, True])
     ax_pose, ax_err, ax_coup, ax_cur = figures[0].axes

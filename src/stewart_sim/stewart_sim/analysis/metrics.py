@@ -186,13 +186,7 @@ def _coupling_metrics(out: dict[str, Any], stamps: NDArray[np.int64], dem: Array
         out['motion_start_s'] = None
     out['settled_reference'] = bool(settled > 0)
     out['settled_time_s'] = _num((stamps[settled] - t0) * 1e-9) if len(dem) else None
-    static: dict[str, Any] = {}
-    for j, name in enumerate(DOF_NAMES):
-        angular = j in ANGULAR_DOFS
-        value, unit = _scaled(offset[j], angular)
-        static[name] = {'value': _num(offset[j]), 'unit': 'rad' if angular else 'm',
-                        f'value_{unit}': _num(value)}
-    out['static_offset'] = static
+    out['static_offset'] = _static_offsets(offset)
     demanded = [j for j in range(6) if np.isfinite(ptp[j]) and ptp[j] > thresholds[j]]
     out['demanded_dofs'] = [DOF_NAMES[j] for j in demanded]
     main = max(demanded, key=lambda j: amp[j] / thresholds[j]) if demanded else None
@@ -200,31 +194,45 @@ def _coupling_metrics(out: dict[str, Any], stamps: NDArray[np.int64], dem: Array
     out['amplitudes'] = {DOF_NAMES[j]: {'value': _num(amp[j]),
                                         'unit': 'rad' if j in ANGULAR_DOFS else 'm'}
                          for j in demanded}
-    coupling: dict[str, Any] = {}
-    for k in range(6):
-        if k in demanded or main is None:
-            continue
-        angular = k in ANGULAR_DOFS
-        same_kind = [j for j in demanded if (j in ANGULAR_DOFS) == angular]
-        ref = max(same_kind, key=lambda j: amp[j]) if same_kind else None
-        entry: dict[str, Any] = {
-            'peak_excursion': _num(true_peak[k]), 'unit': 'rad' if angular else 'm',
-            'reference_dof': DOF_NAMES[ref] if ref is not None else None,
-            'percent': _num(true_peak[k] / amp[ref] * 100.0) if ref is not None else None,
-            'peak_from_first_sample': _num(first_peak[k]),
-            'percent_from_first_sample': _num(first_peak[k] / amp[ref] * 100.0)
-            if ref is not None else None,
-        }
-        main_angular = main in ANGULAR_DOFS
-        if angular != main_angular:  # cross-kind ratio to the main DOF, e.g. sway per deg roll
-            if angular:
-                entry['per_main'] = _num(math.degrees(true_peak[k]) / (amp[main] * 1e3))
-                entry['per_main_unit'] = 'deg/mm'
-            else:
-                entry['per_main'] = _num(true_peak[k] * 1e3 / math.degrees(amp[main]))
-                entry['per_main_unit'] = 'mm/deg'
-        coupling[DOF_NAMES[k]] = entry
-    out['coupling'] = coupling
+    out['coupling'] = {} if main is None else {
+        DOF_NAMES[k]: _coupled_motion(k, main, demanded, amp, true_peak, first_peak)
+        for k in range(6) if k not in demanded}
+
+
+def _static_offsets(offset: Array) -> dict[str, Any]:
+    """Return the static offset per DOF (SI value and mm or deg)."""
+    static: dict[str, Any] = {}
+    for j, name in enumerate(DOF_NAMES):
+        angular = j in ANGULAR_DOFS
+        value, unit = _scaled(offset[j], angular)
+        static[name] = {'value': _num(offset[j]), 'unit': 'rad' if angular else 'm',
+                        f'value_{unit}': _num(value)}
+    return static
+
+
+def _coupled_motion(k: int, main: int, demanded: Sequence[int], amp: Array, true_peak: Array,
+                    first_peak: Array) -> dict[str, Any]:
+    """Return the coupled motion of the undemanded DOF ``k`` (module docstring)."""
+    angular = k in ANGULAR_DOFS
+    same_kind = [j for j in demanded if (j in ANGULAR_DOFS) == angular]
+    ref = max(same_kind, key=lambda j: amp[j]) if same_kind else None
+    entry: dict[str, Any] = {
+        'peak_excursion': _num(true_peak[k]), 'unit': 'rad' if angular else 'm',
+        'reference_dof': DOF_NAMES[ref] if ref is not None else None,
+        'percent': _num(true_peak[k] / amp[ref] * 100.0) if ref is not None else None,
+        'peak_from_first_sample': _num(first_peak[k]),
+        'percent_from_first_sample': _num(first_peak[k] / amp[ref] * 100.0)
+        if ref is not None else None,
+    }
+    main_angular = main in ANGULAR_DOFS
+    if angular != main_angular:  # cross-kind ratio to the main DOF, e.g. sway per deg roll
+        if angular:
+            entry['per_main'] = _num(math.degrees(true_peak[k]) / (amp[main] * 1e3))
+            entry['per_main_unit'] = 'deg/mm'
+        else:
+            entry['per_main'] = _num(true_peak[k] * 1e3 / math.degrees(amp[main]))
+            entry['per_main_unit'] = 'mm/deg'
+    return entry
 
 
 def _leg_metrics(out: dict[str, Any], run: RunData, t0: int) -> None:
