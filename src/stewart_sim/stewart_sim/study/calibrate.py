@@ -182,7 +182,7 @@ def calibrate_bag(bag: str | Path, out: str | Path, *, nominal: str | Path | Non
         Bad nominal file, or a calibrated platform that is not valid.
     """
     from stewart_model import build_platform, default_params_path, load_params, save_params
-    from stewart_model.calibration import PARAMETER_NAMES, calibrate, compare_with_truth
+    from stewart_model.calibration import calibrate
 
     nominal_path = Path(nominal) if nominal else default_params_path()
     nominal_params = load_params(nominal_path)
@@ -205,7 +205,21 @@ def calibrate_bag(bag: str | Path, out: str | Path, *, nominal: str | Path | Non
               f'nominal: {nominal_path}', f'report: {report_path.resolve()}',
               *rep.summary().splitlines()]
     save_params(result.params, out, header)
-    report: dict[str, Any] = {
+    report = _report(bag, nominal_path, out, samples, result, identified_std_m)
+    truth_file = truth_of_bag(bag)
+    if truth_file is not None:
+        report['truth'] = _against_truth(truth_file, result, nominal_platform)
+    report_path.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')
+    return report
+
+
+def _report(bag: str | Path, nominal_path: Path, out: Path, samples: BagCalibrationData,
+            result: Any, identified_std_m: float) -> dict[str, Any]:
+    """Return the calibration report (without ``truth``): data, rank, residuals, estimate."""
+    from stewart_model.calibration import PARAMETER_NAMES
+
+    rep = result.report
+    return {
         'bag': str(Path(bag).resolve()), 'nominal': str(nominal_path), 'output': str(out),
         'samples': rep.samples, 'first_stamp_s': float(samples.stamps_ns[0]) * 1e-9,
         'last_stamp_s': float(samples.stamps_ns[-1]) * 1e-9,
@@ -224,28 +238,29 @@ def calibrate_bag(bag: str | Path, out: str | Path, *, nominal: str | Path | Non
         'parameter_std_m': _vec(rep.parameter_std_m),
         'truth': None,
     }
-    truth_file = truth_of_bag(bag)
-    if truth_file is not None:
-        from stewart_model.calibration import parameter_vector
 
-        truth = build_platform(load_params(truth_file))
-        cmp = compare_with_truth(result.platform, truth, nominal_platform)
-        error = result.theta - parameter_vector(truth)
-        std = np.asarray(rep.parameter_std_m)
-        report['truth'] = {
-            'file': str(truth_file),
-            'error_m': _vec(error),
-            'max_joint_error_mm': 1e3 * cmp['max_joint_error_m'],
-            'max_offset_error_mm': 1e3 * cmp['max_offset_error_m'],
-            'rms_error_mm': 1e3 * float(np.sqrt(np.mean(error ** 2))),
-            'max_true_joint_deviation_mm': 1e3 * cmp['max_true_joint_deviation_m'],
-            'max_true_offset_mm': 1e3 * float(np.abs(cmp['true_offset_m']).max()),
-            'rms_true_deviation_mm': 1e3 * float(np.sqrt(np.mean(
-                (parameter_vector(truth) - parameter_vector(nominal_platform)) ** 2))),
-            'max_error_in_std': float(np.max(np.abs(error) / np.where(std > 0, std, np.inf))),
-        }
-    report_path.write_text(json.dumps(report, indent=2) + '\n', encoding='utf-8')
-    return report
+
+def _against_truth(truth_file: Path, result: Any, nominal_platform: Any) -> dict[str, Any]:
+    """Return how far the calibration is from the plant the bag was recorded on (mm)."""
+    from stewart_model import build_platform, load_params
+    from stewart_model.calibration import compare_with_truth, parameter_vector
+
+    truth = build_platform(load_params(truth_file))
+    cmp = compare_with_truth(result.platform, truth, nominal_platform)
+    error = result.theta - parameter_vector(truth)
+    std = np.asarray(result.report.parameter_std_m)
+    return {
+        'file': str(truth_file),
+        'error_m': _vec(error),
+        'max_joint_error_mm': 1e3 * cmp['max_joint_error_m'],
+        'max_offset_error_mm': 1e3 * cmp['max_offset_error_m'],
+        'rms_error_mm': 1e3 * float(np.sqrt(np.mean(error ** 2))),
+        'max_true_joint_deviation_mm': 1e3 * cmp['max_true_joint_deviation_m'],
+        'max_true_offset_mm': 1e3 * float(np.abs(cmp['true_offset_m']).max()),
+        'rms_true_deviation_mm': 1e3 * float(np.sqrt(np.mean(
+            (parameter_vector(truth) - parameter_vector(nominal_platform)) ** 2))),
+        'max_error_in_std': float(np.max(np.abs(error) / np.where(std > 0, std, np.inf))),
+    }
 
 
 def _finite(x: float) -> float | None:
