@@ -889,16 +889,21 @@ def prepare_profile(name: str, platform: Platform, limits: Optional[Limits] = No
             if rep.ok:
                 break
     if not rep.ok:
-        assert rep.first_violation is not None
-        t_bad, j, kind = rep.first_violation
-        unit = ('m/s' if j < 3 else 'rad/s') if kind == 'velocity' else \
-            ('m/s^2' if j < 3 else 'rad/s^2')
-        peak = rep.peak_velocity[j] if kind == 'velocity' else rep.peak_acceleration[j]
-        lim = (limits.velocity if kind == 'velocity' else limits.acceleration)[j]
-        hint = (' (limit_policy is refuse)' if name == 'waypoints' else
-                '; built-in profiles are not time-scaled: change the profile or the limits')
-        raise ProfileRefusedError(
-            f"profile '{name}' breaks the {kind} limit of {DOF_NAMES[j]} at t = {t_bad:.3f} s: "
-            f'peak {peak:.4g} {unit} > limit {lim:.4g} {unit}{hint}; a uniform time stretch of '
-            f'{rep.required_time_scale:.4g} would meet it.', t_bad, dof=j)
+        raise _limit_refusal(name, rep, limits)
     return profile
+
+
+def _limit_refusal(name: str, rep: LimitReport, limits: Limits) -> ProfileRefusedError:
+    """Return the refusal naming the first broken limit of ``rep`` (a failed limit check)."""
+    assert rep.first_violation is not None
+    t_bad, j, kind = rep.first_violation
+    unit = ('m/s' if j < 3 else 'rad/s') if kind == 'velocity' else \
+        ('m/s^2' if j < 3 else 'rad/s^2')
+    peak = rep.peak_velocity[j] if kind == 'velocity' else rep.peak_acceleration[j]
+    lim = (limits.velocity if kind == 'velocity' else limits.acceleration)[j]
+    hint = (' (limit_policy is refuse)' if name == 'waypoints' else
+            '; built-in profiles are not time-scaled: change the profile or the limits')
+    return ProfileRefusedError(
+        f"profile '{name}' breaks the {kind} limit of {DOF_NAMES[j]} at t = {t_bad:.3f} s: "
+        f'peak {peak:.4g} {unit} > limit {lim:.4g} {unit}{hint}; a uniform time stretch of '
+        f'{rep.required_time_scale:.4g} would meet it.', t_bad, dof=j)
