@@ -206,6 +206,16 @@ class PlantIO:
         tracker = self.tracker
         if tracker is not None and k % tracker.every == 0 and TOPIC_TRACKER_POSE not in skip:
             msgs.append((TOPIC_TRACKER_POSE, tracker.message(stamp, self.core.outputs.pose)))
+        status = self._events(k) or status
+        if (status or (cfg.timing_mode == 'lockstep' and k % cfg.status_every == 0)) \
+                and TOPIC_PLANT_STATUS not in skip:
+            msgs.append((TOPIC_PLANT_STATUS, self.status()))
+        return msgs
+
+    def _events(self, k: int) -> bool:
+        """Note soft-limit, end-stop and end-of-run events of step ``k``; True: a status is due."""
+        cfg = self.config
+        due = False
         soft = self.core.soft_limited
         if soft is not None:
             self._soft_quiet = 0
@@ -215,7 +225,7 @@ class PlantIO:
                 self.message = (f'drive soft stroke limit acting on leg(s) {legs}: the command '
                                 'would drive past the stroke')
                 self._log('warn', self.message)
-                status = True
+                due = True
         elif self._soft_reported:
             # Released only after a quiet status period: a leg held at its soft limit
             # alternates between limited and not from step to step.
@@ -223,11 +233,11 @@ class PlantIO:
             if self._soft_quiet >= cfg.status_every:
                 self._soft_reported = False
                 self.message = 'drive soft limits released'
-                status = True
+                due = True
         on_stop = bool(np.any(self.core.outputs.end_stop_force_n != 0.0))
         if on_stop != self._on_stop:
             self._on_stop = on_stop
-            status = True
+            due = True
             if self.mode in (PlantStatus.MODE_RUNNING, PlantStatus.MODE_END_STOP):
                 self.mode = PlantStatus.MODE_END_STOP if on_stop else PlantStatus.MODE_RUNNING
             self.message = ('a leg reached a stroke end stop' if on_stop
@@ -236,11 +246,8 @@ class PlantIO:
             self.mode = PlantStatus.MODE_FINISHED
             self.message = f'run finished at step {k} (t = {self.core.time_s:.6f} s)'
             self._log('info', self.message)
-            status = True
-        if (status or (cfg.timing_mode == 'lockstep' and k % cfg.status_every == 0)) \
-                and TOPIC_PLANT_STATUS not in skip:
-            msgs.append((TOPIC_PLANT_STATUS, self.status()))
-        return msgs
+            due = True
+        return due
 
     def markers(self) -> MarkerArray:
         """Build base, platform, legs and joints for RViz/Foxglove at the current state."""
