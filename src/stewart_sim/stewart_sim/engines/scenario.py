@@ -282,6 +282,91 @@ def _number(value: Any) -> float:
         return 0.0      # not a number: the parameter validation names it
 
 
+def _node_sections(spec: Mapping[str, Any], mode: str) -> dict[str, dict[str, Any]]:
+    """Return the scenario's node sections (and ``verdict``), with the timing mode set."""
+    sections = {name: dict(spec.get(name) or {}) for name in SECTIONS}
+    sections['verdict'] = dict(spec.get('verdict') or {})
+    for name in ('plant', 'controller', 'trajectory'):
+        sections[name].setdefault('timing_mode', mode)
+    if mode == 'realtime':
+        # Realtime: the trajectory's timer and the recorder's receive times run on /clock.
+        # Lockstep needs no node clock (stamps come with the messages), and every node with
+        # use_sim_time would add a /clock subscription: a callback per step.
+        for name in ('controller', 'trajectory', 'recorder'):
+            sections[name].setdefault('use_sim_time', True)
+    return sections
+
+
+def _apply_run_options(sections: dict[str, dict[str, Any]], feedforward_model: str | None,
+                       compensation: bool | None, plant_params: str | None,
+                       controller_params: str | None) -> None:
+    """Put the command line's model, compensation and platform files into the sections."""
+    if feedforward_model is not None:
+        sections['controller']['feedforward_model'] = feedforward_model
+    if compensation is not None:
+        sections['controller']['coupling_compensation'] = bool(compensation)
+    if plant_params:
+        sections['plant']['params_file'] = str(Path(plant_params).resolve())
+    if controller_params:
+        sections['controller']['params_file'] = str(Path(controller_params).resolve())
+
+
+def _recorder_section(sections: dict[str, dict[str, Any]], record_topics: Sequence[str] | None,
+                      record_rate_hz: float) -> dict[str, Any]:
+    """Complete the recorder's section (topics, rate, log time) and the plant's equilibrium."""
+    rec = sections['recorder']
+    if record_topics is not None:
+        rec['topics'] = list(record_topics)
+    rec.setdefault('topics', list(DEFAULT_RECORDED_TOPICS))
+    plant = sections['plant']
+    if (record_topics is None and _number(plant.get('tracker_rate_hz', 0.0)) > 0.0
+            and TOPIC_TRACKER_POSE not in rec['topics']):
+        rec['topics'] = [*rec['topics'], TOPIC_TRACKER_POSE]   # a tracker on is recorded
+    if plant.get('initial_state') == 'equilibrium':
+        # Equilibrium under the controller's servo: the plant needs the controller's platform.
+        plant.setdefault('equilibrium_params_file', sections['controller'].get('params_file')
+                         or str(default_params_path()))
+    if record_rate_hz > 0:
+        rec['max_rate_hz'] = float(record_rate_hz)
+    rec.setdefault('log_time', 'header')  # bag log times = sim stamps: reproducible bags
+    return rec
+
+
+def _set_start_and_end(sections: dict[str, dict[str, Any]], settle_s: float,
+                       rate_hz: float) -> float:
+    """Set the plant's equilibrium start pose and every node's end time; return the end (s).
+
+    The run ends on the first step at or after the profile's end plus ``settle_s``.
+    """
+    if sections['plant'].get('initial_state') == 'equilibrium':
+        # The demand the plant starts in equilibrium under: the profile's first (default).
+        sections['plant'].setdefault('initial_pose', [float(x) for x in _profile(
+            sections['trajectory']).pose_derivatives(0.0)[0]])
+    duration = _profile_duration_s(sections['trajectory'])
+    end_time_s = math.ceil(round((duration + settle_s) * rate_hz, 6)) / rate_hz
+    for name in ('plant', 'controller', 'trajectory'):
+        sections[name]['end_time_s'] = end_time_s
+    return end_time_s
+
+
+def _custom_data(scenario: str, mode: str, engine: str, plant_file: str, ctrl_file: str,
+                 end_time_s: float, controller: Mapping[str, Any]) -> dict[str, str]:
+    """Return the bag's ``custom_data``: what was run, on which files, until when, where."""
+    return {
+        'stewart/scenario': scenario, 'stewart/timing_mode': mode, 'stewart/engine': engine,
+        'stewart/neutral_height_m': repr(float(
+            build_platform(load_params(plant_file)).neutral_height_m)),
+        'stewart/plant_params': plant_file, 'stewart/controller_params': ctrl_file,
+        'stewart/plant_params_sha256': _sha256(plant_file),
+        'stewart/controller_params_sha256': _sha256(ctrl_file),
+        'stewart/end_time_s': repr(end_time_s),
+        'stewart/machine': machine_fingerprint(),
+        'stewart/feedforward_model': str(controller.get('feedforward_model', 'enhanced')),
+        'stewart/coupling_compensation': str(bool(controller.get(
+            'coupling_compensation', False))).lower(),
+    }
+
+
 def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False,
                    feedforward_model: str | None = None, compensation: bool | None = None,
                    plant_params: str | None = None, controller_params: str | None = None,
@@ -308,41 +393,12 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     if not isinstance(spec, dict):
         raise ScenarioError(f"scenario '{scenario}': expected a mapping of node sections, got "
                             f'{type(spec).__name__}')
-    sections = {name: dict(spec.get(name) or {}) for name in SECTIONS}
-    sections['verdict'] = dict(spec.get('verdict') or {})
-    for name in ('plant', 'controller', 'trajectory'):
-        sections[name].setdefault('timing_mode', mode)
-    if realtime:
-        # Realtime: the trajectory's timer and the recorder's receive times run on /clock.
-        # Lockstep needs no node clock (stamps come with the messages), and every node with
-        # use_sim_time would add a /clock subscription: a callback per step.
-        for name in ('controller', 'trajectory', 'recorder'):
-            sections[name].setdefault('use_sim_time', True)
-    if feedforward_model is not None:
-        sections['controller']['feedforward_model'] = feedforward_model
-    if compensation is not None:
-        sections['controller']['coupling_compensation'] = bool(compensation)
-    if plant_params:
-        sections['plant']['params_file'] = str(Path(plant_params).resolve())
-    if controller_params:
-        sections['controller']['params_file'] = str(Path(controller_params).resolve())
+    sections = _node_sections(spec, mode)
+    _apply_run_options(sections, feedforward_model, compensation, plant_params,
+                       controller_params)
     apply_overrides(sections, overrides)
     verdict = verdict_limits(sections.pop('verdict'), f"scenario '{scenario}' verdict")
-    rec = sections['recorder']
-    if record_topics is not None:
-        rec['topics'] = list(record_topics)
-    rec.setdefault('topics', list(DEFAULT_RECORDED_TOPICS))
-    plant = sections['plant']
-    if (record_topics is None and _number(plant.get('tracker_rate_hz', 0.0)) > 0.0
-            and TOPIC_TRACKER_POSE not in rec['topics']):
-        rec['topics'] = [*rec['topics'], TOPIC_TRACKER_POSE]   # a tracker on is recorded
-    if plant.get('initial_state') == 'equilibrium':
-        # Equilibrium under the controller's servo: the plant needs the controller's platform.
-        plant.setdefault('equilibrium_params_file', sections['controller'].get('params_file')
-                         or str(default_params_path()))
-    if record_rate_hz > 0:
-        rec['max_rate_hz'] = float(record_rate_hz)
-    rec.setdefault('log_time', 'header')  # bag log times = sim stamps: reproducible bags
+    rec = _recorder_section(sections, record_topics, record_rate_hz)
     _validate(sections)
 
     plant_file = sections['plant'].get('params_file') or str(default_params_path())
@@ -351,15 +407,8 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     sections['trajectory'].setdefault('step_rate_hz', rate)
     sections['controller'].setdefault('control_rate_hz', rate)
     recorded = tuple(rec['topics'])
-    if sections['plant'].get('initial_state') == 'equilibrium':
-        # The demand the plant starts in equilibrium under: the profile's first (default).
-        sections['plant'].setdefault('initial_pose', [float(x) for x in _profile(
-            sections['trajectory']).pose_derivatives(0.0)[0]])
-    settle = float(spec.get('settle_s', DEFAULT_SETTLE_S))
-    duration = _profile_duration_s(sections['trajectory'])
-    end_time_s = math.ceil(round((duration + settle) * rate, 6)) / rate
-    for name in ('plant', 'controller', 'trajectory'):
-        sections[name]['end_time_s'] = end_time_s
+    end_time_s = _set_start_and_end(sections, float(spec.get('settle_s', DEFAULT_SETTLE_S)),
+                                    rate)
     # Start gates (both modes): a topic's first message only once its readers (the peer, and
     # the recorder when it records the topic) have matched; nothing is lost at t = 0. Readers
     # are named, so a tool that subscribes as well cannot open a gate early.
@@ -384,20 +433,8 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
         sections['plant'].setdefault('realtime_priority', 50)   # as ros2_control's loop
         # The profile starts once the controller's commands reach the plant.
         sections['trajectory'].setdefault('wait_for_plant_running', True)
-    custom = {
-        'stewart/scenario': scenario, 'stewart/timing_mode': mode, 'stewart/engine': engine,
-        'stewart/neutral_height_m': repr(float(
-            build_platform(load_params(plant_file)).neutral_height_m)),
-        'stewart/plant_params': plant_file, 'stewart/controller_params': ctrl_file,
-        'stewart/plant_params_sha256': _sha256(plant_file),
-        'stewart/controller_params_sha256': _sha256(ctrl_file),
-        'stewart/end_time_s': repr(end_time_s),
-        'stewart/machine': machine_fingerprint(),
-        'stewart/feedforward_model': str(sections['controller'].get('feedforward_model',
-                                                                    'enhanced')),
-        'stewart/coupling_compensation': str(bool(sections['controller'].get(
-            'coupling_compensation', False))).lower(),
-    }
+    custom = _custom_data(scenario, mode, engine, plant_file, ctrl_file, end_time_s,
+                          sections['controller'])
     rec['custom_data'] = [f'{k}={v}' for k, v in custom.items()]
     return RunSpec(scenario, str(spec.get('description', '')), mode, engine, sections,
                    end_time_s, rate, recorded, custom, verdict)
