@@ -6,9 +6,7 @@ controller:
     params_file: ""                  # platform YAML; empty = installed default
     timing_mode: lockstep            # lockstep | realtime (read-only)
     # control_rate_hz: 1000.0        # must equal the plant rate_hz (read-only)
-    demand_wait_timeout_s: 0.2       # lockstep: wall time to wait for the step's demand
     status_rate_hz: 10.0             # ControllerStatus rate (read-only)
-    wait_for_first_demand: true      # lockstep: no timeout before the very first demand
     feedforward_model: enhanced      # none | rigid | enhanced | exact
     # kp_a_per_m: 870.0              # A/m
     # ki_a_per_m_s: 2700.0           # A/(m s)

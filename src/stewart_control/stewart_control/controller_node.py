@@ -69,7 +69,7 @@ from stewart_ros.topics import (QOS_STATUS, QOS_STREAM_REALTIME_READER,
 
 __all__ = ['ControllerNode', 'NodeSettings', 'TIMING_MODES', 'NODE_PARAMETERS',
            'CONFIG_PARAMETERS', 'config_parameters', 'make_controller_io', 'node_settings',
-           'resolve_controller', 'main']
+           'resolve_controller', 'parameter_table', 'main']
 
 TIMING_MODES: Tuple[str, ...] = ('lockstep', 'realtime')
 PUBLISHED_TOPICS = (TOPIC_CURRENTS, TOPIC_POSE_ESTIMATE, TOPIC_DEMAND_JOINT_STATES,
@@ -224,6 +224,12 @@ def resolve_controller(given: dict[str, Any]) -> Tuple[NodeSettings, ControllerC
     defaults = ControllerConfig.from_params(platform.params)
     config_values = resolve_parameters(config_parameters(defaults), rest, node='controller')
     return settings, defaults.replace(**config_values), platform
+
+
+def parameter_table() -> Tuple[Param, ...]:
+    """Return every parameter of the node, with the default platform's defaults (``--help``)."""
+    return NODE_PARAMETERS + config_parameters(
+        ControllerConfig.from_params(load_platform('').params))
 
 
 def load_platform(values_or_path: Any) -> Platform:
@@ -483,7 +489,7 @@ class ControllerNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Run the controller node (``ros2 run stewart_control controller``)."""
-    return run_node(ControllerNode, 'controller', args)
+    return run_node(ControllerNode, 'controller', args, parameters=parameter_table)
 
 
 if __name__ == '__main__':

@@ -3,6 +3,11 @@
 ``ros2 run PKG EXE`` calls the executable's ``main()``; each node module's ``main`` is just
 ``return run_node(NodeClass, 'name', args)``. What it guarantees:
 
+* ``-h`` / ``--help`` (outside ``--ros-args``) prints the node's parameters (name, type,
+  default, unit, valid values, description: its :class:`~stewart_ros.params.Param` table) and
+  exits 0 before ``rclpy.init``: no node, no topic, no file;
+* a parameter given to the node (``-p``, ``--params-file``) that it does not declare is named
+  in one warning: rclpy ignores it silently otherwise (:func:`warn_undeclared_overrides`);
 * bad configuration (:class:`~stewart_model.errors.StewartError`, rclpy's parameter
   exceptions, a missing file) gives one line ``name: invalid configuration: ...`` on stderr
   and exit code 2, no traceback;
@@ -40,7 +45,7 @@ from __future__ import annotations
 import gc
 import os
 import sys
-from typing import Callable, Sequence
+from typing import Callable, Sequence, Union
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -49,13 +54,46 @@ from rclpy.node import Node
 
 from stewart_model.errors import StewartError
 
+from .params import Param, help_text, warn_undeclared_overrides
+
 __all__ = ['spin', 'run_node', 'log_to', 'executor_kind', 'freeze_startup_objects', 'EXECUTORS',
-           'CONFIGURATION_ERRORS', 'EXIT_OK', 'EXIT_BAD_CONFIGURATION']
+           'CONFIGURATION_ERRORS', 'EXIT_OK', 'EXIT_BAD_CONFIGURATION', 'HELP_FLAGS',
+           'help_requested', 'print_help']
 
 EXIT_OK = 0
 EXIT_BAD_CONFIGURATION = 2
 #: Exceptions a node constructor raises for a bad parameter or file: reported in one line.
 CONFIGURATION_ERRORS = (StewartError, ParameterException, OSError, ValueError)
+HELP_FLAGS = ('-h', '--help')
+#: A node's parameter table, or a function that builds it (the controller's depends on the
+#: default platform file, read only when help is asked for).
+ParameterTable = Union[Sequence[Param], Callable[[], Sequence[Param]]]
+
+
+def help_requested(args: Sequence[str] | None = None) -> bool:
+    """Return whether the command line asks for help (``-h``/``--help`` outside ``--ros-args``).
+
+    ``args`` as given to ``rclpy.init`` (``None``: ``sys.argv``). A ``--help`` inside
+    ``--ros-args`` is rcl's own and is left to it.
+    """
+    argv = list(sys.argv if args is None else args)
+    try:
+        user = rclpy.utilities.remove_ros_args(argv)
+    except Exception:  # noqa: BLE001 - rcl refuses the ROS arguments: rclpy.init reports it
+        return False
+    return any(a in HELP_FLAGS for a in user)
+
+
+def print_help(name: str, parameters: ParameterTable, summary: str = '') -> None:
+    """Print the usage and parameter table of node ``name`` to stdout."""
+    table = parameters() if callable(parameters) else parameters
+    print(help_text(name, table, summary), flush=True)
+
+
+def _summary_of(factory: Callable[[], Node]) -> str:
+    """First line of the module docstring of the node class (what the executable does)."""
+    doc = getattr(sys.modules.get(getattr(factory, '__module__', '')), '__doc__', None) or ''
+    return doc.strip().splitlines()[0] if doc.strip() else ''
 
 
 def log_to(logger: object, level: str, text: str) -> None:
@@ -125,10 +163,18 @@ def spin(node: Node) -> None:
 
 
 def run_node(factory: Callable[[], Node], name: str,
-             args: Sequence[str] | None = None) -> int:
-    """Construct the node with ``factory``, spin it, stop cleanly; return the exit code."""
+             args: Sequence[str] | None = None,
+             parameters: ParameterTable | None = None) -> int:
+    """Construct the node with ``factory``, spin it, stop cleanly; return the exit code.
+
+    With ``parameters`` (the node's table) and ``-h``/``--help`` on the command line, print
+    them and return 0 without starting anything.
+    """
     from . import startup
 
+    if parameters is not None and help_requested(args):
+        print_help(name, parameters, _summary_of(factory))
+        return EXIT_OK
     rclpy.init(args=None if args is None else list(args))
     startup.started()
     context = rclpy.get_default_context()
@@ -148,6 +194,7 @@ def run_node(factory: Callable[[], Node], name: str,
             rclpy.try_shutdown()
             return EXIT_BAD_CONFIGURATION
         raise
+    warn_undeclared_overrides(node)
     freeze_startup_objects()
     profile_dir = os.environ.get('STEWART_PROFILE_DIR')
     try:

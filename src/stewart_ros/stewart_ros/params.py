@@ -9,13 +9,23 @@ writable parameters (:func:`validate_changes`) and the parameters tables of the 
 
 Coercion: ``-p cycles:=2`` or a YAML ``2`` reaches rclpy as an INTEGER; for a parameter
 declared DOUBLE (or ``[0, 1]`` for a DOUBLE_ARRAY) the value is converted before declaring,
-as users expect from a number. Anything else of the wrong type, out of range or not among the
-choices raises :class:`stewart_model.errors.ParameterError` naming the parameter, the value and
-what is valid — the node's ``main`` turns that into a one-line message and exit code 2.
+as users expect from a number, at start and at run time alike (``ros2 param set /controller
+kp_a_per_m 1000`` through ``SetParameters``: a pre-set-parameters callback converts it before
+rclpy's type check, which would refuse it). Anything else of the wrong type, out of range or
+not among the choices raises :class:`stewart_model.errors.ParameterError` naming the
+parameter, the value and what is valid — the node's ``main`` turns that into a one-line
+message and exit code 2.
+
+A parameter given to a node that it does not declare (a typo, a stale parameter file) is
+ignored by rclpy without a word; :func:`warn_undeclared_overrides` names it in one warning.
+It warns rather than refuses because rclpy cannot tell a node-specific entry from a shared
+``/**:`` section of a file that several nodes read (the ROS idiom for e.g. ``use_sim_time``),
+which every node but one legitimately does not declare.
 """
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -28,7 +38,8 @@ from rclpy.parameter import Parameter
 from stewart_model.errors import ParameterError
 
 __all__ = ['Param', 'declare_parameters', 'resolve_parameters', 'validate_value',
-           'validate_changes', 'descriptor', 'markdown_table', 'ROS_BUILTIN_PARAMETERS']
+           'validate_changes', 'descriptor', 'markdown_table', 'help_text', 'coerce_parameter',
+           'undeclared_overrides', 'warn_undeclared_overrides', 'ROS_BUILTIN_PARAMETERS']
 
 #: Parameters every rclpy node has; accepted (and ignored) by :func:`resolve_parameters`.
 ROS_BUILTIN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
@@ -204,13 +215,47 @@ def validate_value(param: Param, value: Any) -> Any:
     return value
 
 
+def coerce_parameter(param: Param | None, given: Parameter) -> Parameter:
+    """Return ``given`` as a DOUBLE (array) when ``param`` is one and ``given`` is INTEGER.
+
+    Anything else is returned unchanged, for the validation to accept or refuse by name.
+    """
+    if param is None:
+        return given
+    if param.type_name == 'float' and given.type_ == Parameter.Type.INTEGER:
+        return Parameter(given.name, Parameter.Type.DOUBLE, float(given.value))
+    if param.type_name == 'float[]' and given.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(given.name, Parameter.Type.DOUBLE_ARRAY,
+                         [float(v) for v in given.value])
+    return given
+
+
+#: Parameter rows of each node whose run-time updates are coerced (one callback per node:
+#: rclpy concatenates what its pre-set callbacks return, so two would duplicate the list).
+_COERCED: weakref.WeakKeyDictionary[Node, dict[str, Param]] = weakref.WeakKeyDictionary()
+
+
+def _coerce_updates(node: Node, table: Sequence[Param]) -> None:
+    rows = _COERCED.get(node)
+    if rows is None:
+        rows = _COERCED[node] = {}
+        known = rows            # the callback holds the rows, not the node
+
+        def coerce(parameters: list[Parameter]) -> list[Parameter]:
+            return [coerce_parameter(known.get(p.name), p) for p in parameters]
+        node.add_pre_set_parameters_callback(coerce)
+    rows.update({p.name: p for p in table})
+
+
 def declare_parameters(node: Node, table: Sequence[Param]) -> dict[str, Any]:
     """Declare every parameter of ``table`` on ``node`` and return the validated values.
 
     Overrides (``--ros-args -p``, parameter files, ``Node(parameter_overrides=...)``) are
     coerced to the declared type and validated first, so a bad one raises a clear
-    ParameterError instead of rclpy's type or range exception.
+    ParameterError instead of rclpy's type or range exception. Run-time updates of a DOUBLE
+    parameter to an INTEGER (``ros2 param set ... 1000``) are converted the same way.
     """
+    _coerce_updates(node, table)
     # rclpy keeps the overrides of the node in this mapping and applies them on declare; the
     # coercion has to happen before that (there is no public hook).
     overrides: dict[str, Parameter] = getattr(node, '_parameter_overrides', {})
@@ -266,6 +311,47 @@ def validate_changes(table: Sequence[Param], parameters: Sequence[Parameter]
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
     return SetParametersResult(successful=True)
+
+
+def undeclared_overrides(node: Node) -> list[str]:
+    """Return the names given to ``node`` (``-p``, parameter files) that it has not declared.
+
+    rclpy's built-in parameters (:data:`ROS_BUILTIN_PARAMETERS`) do not count.
+    """
+    given = getattr(node, '_parameter_overrides', {})
+    return sorted(n for n in given if not node.has_parameter(n)
+                  and n not in ROS_BUILTIN_PARAMETERS)
+
+
+def warn_undeclared_overrides(node: Node) -> list[str]:
+    """Log one warning naming the parameters ``node`` was given and ignores; return them."""
+    unknown = undeclared_overrides(node)
+    if unknown:
+        valid = ', '.join(sorted(n for n in node.list_parameters([], 0).names
+                                 if n not in ROS_BUILTIN_PARAMETERS))
+        node.get_logger().warning(
+            f'ignoring parameter{"s" if len(unknown) > 1 else ""} this node does not declare: '
+            f'{", ".join(unknown)} (a typo or a stale parameter file?); valid: {valid}')
+    return unknown
+
+
+def help_text(name: str, table: Sequence[Param], summary: str = '') -> str:
+    """Return the ``--help`` text of node ``name``: usage and one entry per parameter."""
+    lines = [f'usage: {name} [-h] [--ros-args [-p NAME:=VALUE ...] [--params-file FILE] '
+             '[-r __ns:=NS] ...]', '']
+    if summary:
+        lines += [summary, '']
+    lines.append('parameters (name: type, default, unit; valid values; description):')
+    for p in table:
+        default = '' if p.default in (None, [], ()) else repr(p.default)
+        constrained = (p.choices or p.low is not None or p.high is not None
+                       or p.length is not None)
+        valid = f'; valid: {p.valid_text()}' if constrained else ''
+        settable = 'settable at run time' if not p.read_only else 'read-only'
+        lines.append(f'  {p.name}: {p.type_name}, default {default or "(empty)"}, unit '
+                     f'{p.unit or "-"}{valid}; {settable}')
+        lines.append(f'      {p.description}')
+    return '\n'.join(lines)
 
 
 def markdown_table(table: Sequence[Param]) -> str:

@@ -607,7 +607,7 @@ class PlantNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the plant node (``ros2 run stewart_sim plant``)."""
-    return run_node(PlantNode, 'plant', args)
+    return run_node(PlantNode, 'plant', args, parameters=PARAMETERS)
 
 
 if __name__ == '__main__':

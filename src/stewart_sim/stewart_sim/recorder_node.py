@@ -364,7 +364,7 @@ class Recorder(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM, then close the bag; exit 2 on bad parameters."""
-    return run_node(Recorder, 'recorder', args)
+    return run_node(Recorder, 'recorder', args, parameters=PARAMETERS)
 
 
 if __name__ == '__main__':

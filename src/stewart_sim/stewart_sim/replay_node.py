@@ -36,7 +36,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import QOS_CLOCK, QOS_STREAM, TOPIC_CLOCK, message_class
 from stewart_model.errors import ParameterError
-from stewart_ros.node import CONFIGURATION_ERRORS, EXIT_BAD_CONFIGURATION
+from stewart_ros.node import (CONFIGURATION_ERRORS, EXIT_BAD_CONFIGURATION, help_requested,
+                              print_help)
+from stewart_ros.params import warn_undeclared_overrides
 from stewart_sim.bag_io import (BagError, bag_topics, ensure_readable, qos_to_values,
                                 read_messages)
 
@@ -249,12 +251,16 @@ class Replay(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Play the bag; exit 0 when done (unless loop), 2 on bad parameters, 1 on a failed replay."""
+    if help_requested(args):
+        print_help('replay', PARAMETERS, __doc__.strip().splitlines()[0])
+        return 0
     rclpy.init(args=args)
     stewart_ros.startup.started()
     node = None
     code = 0
     try:
         node = Replay()
+        warn_undeclared_overrides(node)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok():

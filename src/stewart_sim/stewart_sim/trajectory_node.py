@@ -429,7 +429,7 @@ class TrajectoryNode(Node):
 
 def main(args: Optional[List[str]] = None) -> int:
     """Entry point of ``ros2 run stewart_sim trajectory``."""
-    return run_node(TrajectoryNode, NODE_NAME, args)
+    return run_node(TrajectoryNode, NODE_NAME, args, parameters=PARAMETERS)
 
 
 if __name__ == '__main__':
