@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 
 from stewart_model.feedforward import FEEDFORWARD_MODELS
 from stewart_model.rotations import wrap_angle
-from stewart_sim.bag_io import BagError, bag_custom_data, read_messages
+from stewart_sim.bag_io import BagError, RateLimiter, bag_custom_data, read_messages
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
 
@@ -64,7 +64,7 @@ __all__ = [
     'MotionSeries', 'CurrentSeries', 'LegSeries', 'StatusSeries', 'RunData', 'load_run',
     'align', 'compute_metrics', 'format_table', 'metrics_rows', 'write_json', 'write_csv',
     'write_figures', 'compare_figure', 'FieldDiff', 'CompareReport', 'compare_bags',
-    'write_report', 'main',
+    'write_report', 'recording_rates', 'RATE_MATCH_RATIO', 'build_parser', 'main',
 ]
 
 Array = NDArray[np.float64]
@@ -846,6 +846,7 @@ class CompareReport:
     only_in_b: list[str] = field(default_factory=list)
     unmatched: dict[str, tuple[int, int]] = field(default_factory=dict)  # topic: (a, b)
     problems: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)     # what was done to compare (rates)
 
     @property
     def passed(self) -> bool:
@@ -856,7 +857,7 @@ class CompareReport:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {'passed': self.passed, 'only_in_a': self.only_in_a, 'only_in_b': self.only_in_b,
-                'problems': self.problems,
+                'problems': self.problems, 'notes': self.notes,
                 'unmatched': {k: list(v) for k, v in self.unmatched.items()},
                 'fields': [{'topic': d.topic, 'field': d.field,
                             'max_abs_diff': _num(d.max_abs_diff) if math.isfinite(d.max_abs_diff)
@@ -869,6 +870,7 @@ class CompareReport:
         lines += [f'  only in A: {t}' for t in self.only_in_a]
         lines += [f'  only in B: {t}' for t in self.only_in_b]
         lines += [f'  {p}' for p in self.problems]
+        lines += [f'  note: {n}' for n in self.notes]
         for d in self.diffs:
             if only_failures and d.passed:
                 continue
@@ -907,13 +909,19 @@ def _message_key(msg: Any, log_time_ns: int) -> int:
     return int(log_time_ns)
 
 
-def _topic_table(bag: str | os.PathLike[str], topics: Iterable[str] | None
-                 ) -> dict[str, dict[int, dict[str, Any]]]:
+def _topic_table(bag: str | os.PathLike[str], topics: Iterable[str] | None,
+                 max_rate_hz: float = 0.0) -> dict[str, dict[int, dict[str, Any]]]:
+    """Return topic -> stamp -> flattened message; ``max_rate_hz``: as the recorder keeps."""
     table: dict[str, dict[int, dict[str, Any]]] = {}
+    limiters: dict[str, RateLimiter] = {}
     for m in read_messages(bag, list(topics) if topics is not None else None):
+        key = _message_key(m.msg, m.log_time_ns)
+        # The recorder's decimation, on the stamp it uses (the header's, else the log time).
+        if not limiters.setdefault(m.topic, RateLimiter(max_rate_hz)).accept(key):
+            continue
         flat: dict[str, Any] = {}
         _flatten(m.msg, '', flat)
-        table.setdefault(m.topic, {})[_message_key(m.msg, m.log_time_ns)] = flat  # last wins
+        table.setdefault(m.topic, {})[key] = flat  # last wins
     return table
 
 
@@ -925,10 +933,56 @@ def _tolerance_for(topic: str, name: str, default: float,
     return default
 
 
+#: A topic whose median stamp spacing differs by more than this factor between the two bags
+#: was recorded at another rate (``--record-rate-hz``): 1 kHz against the 100 Hz reference bags.
+RATE_MATCH_RATIO = 1.5
+
+
+def _median_period_ns(stamps: Iterable[int]) -> float:
+    gaps = np.diff(np.array(sorted(stamps), dtype=np.int64))
+    gaps = gaps[gaps > 0]
+    return float(np.median(gaps)) if gaps.size else 0.0
+
+
+def recording_rates(a: Mapping[str, Mapping[int, Any]], b: Mapping[str, Mapping[int, Any]]
+                    ) -> tuple[str, float, float] | None:
+    """Return (``'A'`` or ``'B'``: the finer bag, its rate, the coarser rate) in Hz, or None.
+
+    ``a`` and ``b`` map topic -> stamp -> message. The bags count as recorded at different
+    rates when some topics' median stamp spacings differ by more than
+    :data:`RATE_MATCH_RATIO`, all of them finer in the same bag.
+    """
+    pairs = []
+    for topic in set(a) & set(b):
+        pa, pb = _median_period_ns(a[topic]), _median_period_ns(b[topic])
+        if pa and pb and max(pa, pb) >= RATE_MATCH_RATIO * min(pa, pb):
+            pairs.append((pa, pb))
+    finer_a = {pa < pb for pa, pb in pairs}
+    if len(finer_a) != 1:
+        return None                         # same rates, or no one recording rate
+    fine_ns = float(np.median([min(p) for p in pairs]))
+    coarse_ns = float(np.median([max(p) for p in pairs]))
+    return ('A' if finer_a.pop() else 'B'), 1e9 / fine_ns, 1e9 / coarse_ns
+
+
+def _decimate_finer(rates: tuple[str, float, float], bags: tuple[Any, Any],
+                    tables: tuple[Any, Any], topics: Sequence[str] | None,
+                    notes: list[str]) -> tuple[Any, Any]:
+    """Re-read the finer bag of :func:`recording_rates` at the coarser rate; note it."""
+    finer, fine_hz, coarse_hz = rates
+    i = 0 if finer == 'A' else 1
+    out = list(tables)
+    out[i] = _topic_table(bags[i], topics, max_rate_hz=coarse_hz)
+    notes.append(f'{finer} was recorded at {fine_hz:.4g} Hz, the other bag at {coarse_hz:.4g} '
+                 f'Hz (--record-rate-hz): {finer} compared as recorded at {coarse_hz:.4g} Hz')
+    return out[0], out[1]
+
+
 def compare_bags(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[str], *,
                  tolerance: float = 1e-9, field_tolerances: Mapping[str, float] | None = None,
                  topics: Sequence[str] | None = None,
-                 max_unmatched_fraction: float = 0.05) -> CompareReport:
+                 max_unmatched_fraction: float = 0.05,
+                 match_rates: bool = True) -> CompareReport:
     """Compare every numeric field of every topic of two bags, time-aligned by header stamp.
 
     Messages are keyed by ``header.stamp`` (``Clock.clock``; log time for unstamped types);
@@ -936,6 +990,10 @@ def compare_bags(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[str], *
     difference over the stamps both bags hold is checked against the tolerance (an override
     ``'/topic/field'``, ``'/topic/array_field'`` or ``'/topic'`` in ``field_tolerances``, else
     ``tolerance``). String fields count as a difference of ``inf`` when they differ anywhere.
+    With ``match_rates``, bags recorded at different rates (:func:`recording_rates`: a 1 kHz
+    run against the 100 Hz reference bags) are compared as if the finer one had been recorded
+    at the coarser rate: its messages go through the recorder's own decimation
+    (:class:`~stewart_sim.bag_io.RateLimiter` on the stamps), and the report's ``notes`` say so.
 
     The comparison fails also when a topic is in one bag only, when a topic has no common
     stamp, or when more than ``max_unmatched_fraction`` of either bag's stamps are unmatched.
@@ -943,6 +1001,9 @@ def compare_bags(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[str], *
     overrides = dict(field_tolerances or {})
     a, b = _topic_table(bag_a, topics), _topic_table(bag_b, topics)
     report = CompareReport(only_in_a=sorted(set(a) - set(b)), only_in_b=sorted(set(b) - set(a)))
+    rates = recording_rates(a, b) if match_rates else None
+    if rates is not None:
+        a, b = _decimate_finer(rates, (bag_a, bag_b), (a, b), topics, report.notes)
     for topic in sorted(set(a) & set(b)):
         ta, tb = a[topic], b[topic]
         common = sorted(set(ta) & set(tb))
@@ -970,6 +1031,10 @@ def compare_bags(bag_a: str | os.PathLike[str], bag_b: str | os.PathLike[str], *
                 diff = float(np.max(np.where(np.isnan(d), np.inf, d)))
             report.diffs.append(FieldDiff(topic, name, diff, len(common),
                                           _tolerance_for(topic, name, tolerance, overrides)))
+    if rates is not None and report.problems:
+        report.notes.append(f'the decimated stamps do not line up: record both bags at one '
+                            f'rate (stewart-sim run --record-rate-hz {rates[2]:.4g}) to '
+                            'compare them')
     return report
 
 
@@ -1001,11 +1066,8 @@ def _parse_field_tolerances(entries: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``analyse`` command: metrics table, JSON/CSV, figures, optional regression comparison.
-
-    Exit status: 0 on success, 1 when ``--compare`` finds a difference, 2 on an error.
-    """
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser of the ``analyse`` command."""
     parser = argparse.ArgumentParser(
         prog='analyse', description='Analyse a stewart rosbag2 bag (tracking, coupling, '
         'currents, events), write figures, compare with another bag.')
@@ -1021,6 +1083,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="per-field tolerance, e.g. '/legs/currents/total_a=1e-6' "
                         '(repeatable)')
     parser.add_argument('--compare-json', metavar='OUT', help='write the comparison as JSON')
+    parser.add_argument('--no-match-rates', action='store_true',
+                        help='--compare: do not decimate a topic recorded at a higher rate '
+                        'in one bag to the other bag\'s stamps (then a 1 kHz run and the '
+                        '100 Hz reference bags differ in their stamps)')
     parser.add_argument('--neutral-height-m', type=float, default=None,
                         help='neutral height z_p0 (m); default from the bag or the model')
     parser.add_argument('--threshold-m', type=float, default=DEFAULT_THRESHOLD_M,
@@ -1028,7 +1094,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--threshold-deg', type=float, default=math.degrees(DEFAULT_THRESHOLD_RAD),
                         help='peak-to-peak above which an angular DOF counts as demanded (deg)')
     parser.add_argument('--quiet', action='store_true', help='no table on stdout')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``analyse`` command: metrics table, JSON/CSV, figures, optional regression comparison.
+
+    Exit status: 0 on success, 1 when ``--compare`` finds a difference, 2 on an error.
+    """
+    args = build_parser().parse_args(argv)
     from stewart_sim.bag_io import ensure_readable
 
     try:
@@ -1049,7 +1123,8 @@ def main(argv: list[str] | None = None) -> int:
             print(format_table(metrics))
         if args.compare:
             report = compare_bags(args.bag, args.compare, tolerance=args.tolerance,
-                                  field_tolerances=_parse_field_tolerances(args.field_tolerance))
+                                  field_tolerances=_parse_field_tolerances(args.field_tolerance),
+                                  match_rates=not args.no_match_rates)
             print(report.format(only_failures=True))
             if args.compare_json:
                 Path(args.compare_json).write_text(json.dumps(report.to_dict(), indent=2) + '\n')
