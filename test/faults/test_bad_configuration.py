@@ -102,11 +102,11 @@ def stewart_sim(*args: str, env: dict[str, str], timeout: float = 600.0):
     ('verdict.max_saturated_steps=-1', 'max_saturated_steps'),
     ('verdict.colour=red', 'colour'),
 ])
-def test_malformed_set_is_one_line_exit_code_1(graph_env, tmp_path: Path, item: str,
+def test_malformed_set_is_one_line_exit_code_2(graph_env, tmp_path: Path, item: str,
                                                expected: str) -> None:
     proc = stewart_sim('run', 'heave_300mm', '--out', str(tmp_path / 'run'), '--no-analysis',
                        '--set', item, env=graph_env, timeout=120)
-    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert proc.returncode == 2, proc.stdout + proc.stderr   # a bad command line (README)
     assert 'Traceback' not in proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and expected in lines[0], lines

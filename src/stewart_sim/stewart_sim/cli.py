@@ -39,10 +39,17 @@ from typing import Any, Sequence
 
 from stewart_sim.procs import allocate_domain_id, ros_environment, start_node
 from stewart_sim.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, ENGINES, RunError,
-                                  build_run_spec, load_scenarios)
+                                  ScenarioError, build_run_spec, load_scenarios)
 
 __all__ = ['main', 'load_scenarios', 'RunResult', 'RunError', 'run_scenario',
-           'FEEDFORWARD_MODELS']
+           'FEEDFORWARD_MODELS', 'EXIT_OK', 'EXIT_RUN_FAILED', 'EXIT_BAD_COMMAND_LINE']
+
+#: Exit codes of ``run`` and ``sweep`` (README "Exit codes"; 3 is
+#: :data:`stewart_sim.verdict.EXIT_VERDICT_FAILED`). A bad command line (unknown scenario, a
+#: malformed or refused ``--set``, an existing ``--out`` bag) is 2, as argparse's own errors.
+EXIT_OK = 0
+EXIT_RUN_FAILED = 1
+EXIT_BAD_COMMAND_LINE = 2
 
 from stewart_control.controller import FEEDFORWARD_MODELS  # noqa: E402 - the one definition
 
@@ -86,7 +93,7 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
                           record_topics=record_topics)
     bag = out / 'bag'
     if bag.exists():
-        raise RunError(f'{bag} exists already (bags are never overwritten): choose another '
+        raise ScenarioError(f'{bag} exists already (bags are never overwritten): choose another '
                        '--out')
     out.mkdir(parents=True, exist_ok=True)
     from stewart_sim.engine_dds import write_run_yaml
@@ -171,9 +178,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                               record_rate_hz=args.record_rate_hz, timeout_s=args.timeout,
                               stall_abort_s=args.stall_abort, domain_id=args.domain_id,
                               analyse=not args.no_analysis)
+    except ScenarioError as err:
+        print(f'stewart-sim run: {err}', file=sys.stderr)
+        return EXIT_BAD_COMMAND_LINE
     except RunError as err:
         print(f'stewart-sim run: {err}', file=sys.stderr)
-        return 1
+        return EXIT_RUN_FAILED
     print(f'run folder: {result.folder.resolve()}')
     if result.verdict is not None and not result.verdict.passed:
         from stewart_sim.verdict import EXIT_VERDICT_FAILED
@@ -198,12 +208,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if comp not in ('off', 'on'):
             print(f"stewart-sim sweep: --compensations takes off and/or on, got '{comp}'",
                   file=sys.stderr)
-            return 1
+            return EXIT_BAD_COMMAND_LINE
     for model in models:
         if model not in FEEDFORWARD_MODELS:
             print(f"stewart-sim sweep: unknown model '{model}'; valid: "
                   f"{', '.join(FEEDFORWARD_MODELS)}", file=sys.stderr)
-            return 1
+            return EXIT_BAD_COMMAND_LINE
     rows: list[dict[str, Any]] = []
     for scenario in args.scenarios:
         bags, labels, compensated = [], [], []
@@ -225,7 +235,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                     except RunError as err:
                         print(f'stewart-sim sweep: {scenario}/{model}/{comp}: {err}',
                               file=sys.stderr)
-                        return 1
+                        return (EXIT_BAD_COMMAND_LINE if isinstance(err, ScenarioError)
+                                else EXIT_RUN_FAILED)
                 if not (folder / 'metrics.json').is_file():
                     print(f'stewart-sim sweep: no {folder / "metrics.json"}', file=sys.stderr)
                     return 1
