@@ -310,6 +310,7 @@ def main(args: argparse.Namespace) -> int:
     from stewart_model.errors import StewartError
 
     try:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)   # e.g. runs/calibrated.yaml
         report = calibrate_bag(args.bag, args.output, nominal=args.nominal,
                                report_path=args.report, every=args.every,
                                identified_std_m=1e-3 * args.identified_std_mm)

@@ -144,6 +144,7 @@ def main(args: argparse.Namespace) -> int:
 
     out = Path(args.output)
     try:
+        out.parent.mkdir(parents=True, exist_ok=True)   # e.g. -o runs/asbuilt.yaml, fresh clone
         params = perturb(out, nominal=args.nominal, tolerances=args.tolerances, seed=args.seed,
                          worst_case_mm=args.worst_case_mm, pattern=args.pattern)
         lines = describe_platform(params, load_params(args.nominal or default_params_path()))
