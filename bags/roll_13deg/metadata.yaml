@@ -2,8 +2,7 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    stewart/controller_params: 
-      /work/main/install/stewart_model/share/stewart_model/config/platform.yaml
+    stewart/controller_params: package://stewart_model/config/platform.yaml
     stewart/controller_params_sha256: 
       1da65cfc3a195398bed9992e6a268e2d1287694f38770e503b62376b62ed73a2
     stewart/coupling_compensation: 'false'
@@ -12,8 +11,7 @@ rosbag2_bagfile_information:
     stewart/feedforward_model: enhanced
     stewart/machine: Intel(R) Xeon(R) Processor; numpy 2.4.6; numba 0.68.1
     stewart/neutral_height_m: '1.0'
-    stewart/plant_params: 
-      /work/main/install/stewart_model/share/stewart_model/config/platform.yaml
+    stewart/plant_params: package://stewart_model/config/platform.yaml
     stewart/plant_params_sha256: 
       1da65cfc3a195398bed9992e6a268e2d1287694f38770e503b62376b62ed73a2
     stewart/scenario: roll_13deg

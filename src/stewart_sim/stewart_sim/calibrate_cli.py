@@ -144,11 +144,13 @@ def calibration_data_from_bag(bag: str | Path, neutral_height_m: float, *,
 def truth_of_bag(bag: str | Path) -> Path | None:
     """Return the plant's parameter file of a bag: if there with its recorded sha256."""
     from stewart_sim.bag_io import bag_custom_data
+    from stewart_sim.scenario import resolve_portable_path
 
     custom = bag_custom_data(bag)
-    path = custom.get('stewart/plant_params')
+    name = custom.get('stewart/plant_params')
     digest = custom.get('stewart/plant_params_sha256')
-    if not path or not digest or not Path(path).is_file():
+    path = resolve_portable_path(name) if name else None
+    if path is None or not digest or not path.is_file():
         return None
     if hashlib.sha256(Path(path).read_bytes()).hexdigest() != digest:
         return None

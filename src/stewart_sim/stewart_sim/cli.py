@@ -39,7 +39,8 @@ from typing import Any, Sequence
 
 from stewart_sim.procs import allocate_domain_id, ros_environment, start_node
 from stewart_sim.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, ENGINES, RunError,
-                                  ScenarioError, build_run_spec, load_scenarios)
+                                  ScenarioError, build_run_spec, load_scenarios,
+                                  resolve_portable_path)
 
 __all__ = ['main', 'load_scenarios', 'RunResult', 'RunError', 'run_scenario',
            'FEEDFORWARD_MODELS', 'EXIT_OK', 'EXIT_RUN_FAILED', 'EXIT_BAD_COMMAND_LINE']
@@ -144,7 +145,8 @@ def _judge(spec: Any, result: RunResult, live: dict[str, Any] | None) -> Any:
     from stewart_sim import verdict
 
     try:
-        facts = verdict.bag_facts(result.bag, spec.custom_data['stewart/plant_params'])
+        facts = verdict.bag_facts(result.bag, resolve_portable_path(
+            spec.custom_data['stewart/plant_params']))
     except Exception as err:  # noqa: BLE001 - a bag the verdict cannot read fails the run
         raise RunError(f'verdict: cannot read {result.bag}: {err}') from err
     v = verdict.judge(spec.verdict, facts, live)

@@ -20,6 +20,11 @@ docs/RELIABILITY.md) bounds what a run may show — saturated control steps, wat
 rejected commands, legs beyond their stroke, realtime deadline misses, messages the recorder
 lost; ``stewart-sim run`` exits non-zero with a summary when a bound is exceeded
 (:mod:`stewart_sim.verdict`). ``--set verdict.KEY=VALUE`` overrides one.
+
+Provenance (the bag's ``custom_data``) names the platform files portably
+(:func:`portable_path`): ``package://stewart_model/config/platform.yaml`` for an installed
+file, a path relative to the working directory below it; never the machine's install prefix,
+so a committed bag carries no developer's path. Their sha256 says which content it was.
 """
 from __future__ import annotations
 
@@ -43,7 +48,7 @@ from stewart_ros.topics import (DEFAULT_RECORDED_TOPICS, RECORDER_ACK_EVERY_STEP
 __all__ = ['ENGINES', 'TIMING_MODES', 'NODES', 'RunSpec', 'RunError', 'ScenarioError',
            'DEFAULT_TIMEOUT_S', 'DEFAULT_STALL_ABORT_S', 'DEFAULT_VERDICT', 'load_scenarios',
            'build_run_spec', 'apply_overrides', 'parse_override', 'machine_fingerprint',
-           'verdict_limits']
+           'verdict_limits', 'portable_path', 'resolve_portable_path', 'PACKAGE_URI']
 
 ENGINES = ('dds', 'inprocess')
 TIMING_MODES = ('lockstep', 'realtime')
@@ -163,6 +168,42 @@ def _share(package: str) -> Path:
     from ament_index_python.packages import get_package_share_directory
 
     return Path(get_package_share_directory(package))
+
+
+#: Prefix of a file of an installed package in provenance (the ROS resource URI scheme).
+PACKAGE_URI = 'package://'
+#: Packages whose installed files provenance names by :data:`PACKAGE_URI`.
+_PROVENANCE_PACKAGES = ('stewart_model', 'stewart_sim', 'stewart_control')
+
+
+def portable_path(path: str | Path) -> str:
+    """Return how provenance names the file ``path``: without the machine's prefix if it can.
+
+    A file in an installed package's share directory becomes ``package://PKG/RELATIVE`` (as
+    URDFs and resource_retriever write it), a file below the working directory its relative
+    path; any other file keeps its absolute path. :func:`resolve_portable_path` inverts it.
+    """
+    from ament_index_python.packages import PackageNotFoundError
+
+    resolved = Path(path).resolve()
+    for package in _PROVENANCE_PACKAGES:
+        try:
+            share = _share(package).resolve()
+        except PackageNotFoundError:
+            continue
+        if resolved.is_relative_to(share):
+            return f'{PACKAGE_URI}{package}/{resolved.relative_to(share).as_posix()}'
+    cwd = Path.cwd().resolve()
+    return resolved.relative_to(cwd).as_posix() if resolved.is_relative_to(cwd) \
+        else str(resolved)
+
+
+def resolve_portable_path(text: str) -> Path:
+    """Return the file a provenance entry of :func:`portable_path` names, on this machine."""
+    if text.startswith(PACKAGE_URI):
+        package, _, relative = text[len(PACKAGE_URI):].partition('/')
+        return _share(package) / relative
+    return Path(text)
 
 
 def load_scenarios(path: Path | None = None) -> dict[str, dict[str, Any]]:
@@ -388,7 +429,8 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
         'stewart/scenario': scenario, 'stewart/timing_mode': mode, 'stewart/engine': engine,
         'stewart/neutral_height_m': repr(float(
             build_platform(load_params(plant_file)).neutral_height_m)),
-        'stewart/plant_params': plant_file, 'stewart/controller_params': ctrl_file,
+        'stewart/plant_params': portable_path(plant_file),
+        'stewart/controller_params': portable_path(ctrl_file),
         'stewart/plant_params_sha256': _sha256(plant_file),
         'stewart/controller_params_sha256': _sha256(ctrl_file),
         'stewart/end_time_s': repr(end_time_s),
