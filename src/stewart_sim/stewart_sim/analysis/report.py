@@ -23,7 +23,7 @@ from stewart_sim.analysis.metrics import (DEFAULT_THRESHOLD_M, DEFAULT_THRESHOLD
                                           compute_metrics, format_table, write_csv, write_json)
 from stewart_sim.bags import BagError
 
-__all__ = ['write_report', 'main']
+__all__ = ['write_report', 'build_parser', 'main']
 
 
 def write_report(bag: str | os.PathLike[str], out_dir: str | os.PathLike[str], *,
@@ -51,11 +51,8 @@ def _parse_field_tolerances(entries: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``analyse`` command: metrics table, JSON/CSV, figures, optional regression comparison.
-
-    Exit status: 0 on success, 1 when ``--compare`` finds a difference, 2 on an error.
-    """
+def build_parser() -> argparse.ArgumentParser:
+    """Build the argument parser of the ``analyse`` command."""
     parser = argparse.ArgumentParser(
         prog='analyse', description='Analyse a stewart rosbag2 bag (tracking, coupling, '
         'currents, events), write figures, compare with another bag.')
@@ -71,6 +68,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="per-field tolerance, e.g. '/legs/currents/total_a=1e-6' "
                         '(repeatable)')
     parser.add_argument('--compare-json', metavar='OUT', help='write the comparison as JSON')
+    parser.add_argument('--no-match-rates', action='store_true',
+                        help='--compare: do not decimate a topic recorded at a higher rate '
+                        'in one bag to the other bag\'s stamps (then a 1 kHz run and the '
+                        '100 Hz reference bags differ in their stamps)')
     parser.add_argument('--neutral-height-m', type=float, default=None,
                         help='neutral height z_p0 (m); default from the bag or the model')
     parser.add_argument('--threshold-m', type=float, default=DEFAULT_THRESHOLD_M,
@@ -78,7 +79,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--threshold-deg', type=float, default=math.degrees(DEFAULT_THRESHOLD_RAD),
                         help='peak-to-peak above which an angular DOF counts as demanded (deg)')
     parser.add_argument('--quiet', action='store_true', help='no table on stdout')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``analyse`` command: metrics table, JSON/CSV, figures, optional regression comparison.
+
+    Exit status: 0 on success, 1 when ``--compare`` finds a difference, 2 on an error.
+    """
+    args = build_parser().parse_args(argv)
     from stewart_sim.bags import ensure_readable
 
     try:
@@ -99,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
             print(format_table(metrics))
         if args.compare:
             report = compare_bags(args.bag, args.compare, tolerance=args.tolerance,
-                                  field_tolerances=_parse_field_tolerances(args.field_tolerance))
+                                  field_tolerances=_parse_field_tolerances(args.field_tolerance),
+                                  match_rates=not args.no_match_rates)
             print(report.format(only_failures=True))
             if args.compare_json:
                 Path(args.compare_json).write_text(json.dumps(report.to_dict(), indent=2) + '\n')

@@ -39,9 +39,17 @@ from typing import Any, Sequence
 from stewart_sim.engines.procs import allocate_domain_id, ros_environment, start_node
 from stewart_sim.engines.run import run_scenario
 from stewart_sim.engines.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, ENGINES,
-                                          RunError, load_scenarios)
+                                          RunError, ScenarioError, load_scenarios)
 
-__all__ = ['main', 'build_parser']
+__all__ = ['main', 'build_parser', 'EXIT_OK', 'EXIT_RUN_FAILED', 'EXIT_BAD_COMMAND_LINE']
+
+#: Exit codes of ``run`` and ``sweep`` (README "Exit codes"; 3 is
+#: :data:`stewart_sim.analysis.verdict.EXIT_VERDICT_FAILED`). A bad command line (unknown
+#: scenario, a malformed or refused ``--set``, an existing ``--out`` bag) is 2, as argparse's
+#: own errors.
+EXIT_OK = 0
+EXIT_RUN_FAILED = 1
+EXIT_BAD_COMMAND_LINE = 2
 
 from stewart_control.controller import FEEDFORWARD_MODELS  # noqa: E402 - the one definition
 
@@ -62,9 +70,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                               record_rate_hz=args.record_rate_hz, timeout_s=args.timeout,
                               stall_abort_s=args.stall_abort, domain_id=args.domain_id,
                               analyse=not args.no_analysis)
+    except ScenarioError as err:
+        print(f'stewart-sim run: {err}', file=sys.stderr)
+        return EXIT_BAD_COMMAND_LINE
     except RunError as err:
         print(f'stewart-sim run: {err}', file=sys.stderr)
-        return 1
+        return EXIT_RUN_FAILED
     print(f'run folder: {result.folder.resolve()}')
     if result.verdict is not None and not result.verdict.passed:
         from stewart_sim.analysis.verdict import EXIT_VERDICT_FAILED
@@ -73,11 +84,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f'stewart-sim run: the run finished but failed its verdict: {failed}',
               file=sys.stderr)
         return EXIT_VERDICT_FAILED
-    return 0
+    return EXIT_OK
 
 
 class _SweepFailed(Exception):
     """A sweep stops: the message (printed after ``stewart-sim sweep: ``) says why."""
+
+    def __init__(self, message: str, exit_code: int = EXIT_RUN_FAILED) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -101,17 +116,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             _sweep_to_docs(args, root, comps, table, rows)
     except _SweepFailed as err:
         print(f'stewart-sim sweep: {err}', file=sys.stderr)
-        return 1
-    return 0
+        return err.exit_code
+    return EXIT_OK
 
 
 def _check_sweep_choices(models: Sequence[str], comps: Sequence[str]) -> None:
     for comp in comps:
         if comp not in ('off', 'on'):
-            raise _SweepFailed(f"--compensations takes off and/or on, got '{comp}'")
+            raise _SweepFailed(f"--compensations takes off and/or on, got '{comp}'",
+                               EXIT_BAD_COMMAND_LINE)
     for model in models:
         if model not in FEEDFORWARD_MODELS:
-            raise _SweepFailed(f"unknown model '{model}'; valid: {', '.join(FEEDFORWARD_MODELS)}")
+            raise _SweepFailed(f"unknown model '{model}'; valid: {', '.join(FEEDFORWARD_MODELS)}",
+                               EXIT_BAD_COMMAND_LINE)
 
 
 def _sweep_scenario(args: argparse.Namespace, root: Path, scenario: str,
@@ -149,7 +166,8 @@ def _sweep_run(args: argparse.Namespace, folder: Path, scenario: str, model: str
                            record_rate_hz=args.record_rate_hz, timeout_s=args.timeout,
                            quiet=True)
     except RunError as err:
-        raise _SweepFailed(f'{scenario}/{model}/{comp}: {err}') from None
+        code = EXIT_BAD_COMMAND_LINE if isinstance(err, ScenarioError) else EXIT_RUN_FAILED
+        raise _SweepFailed(f'{scenario}/{model}/{comp}: {err}', code) from None
     if run.verdict is not None and not run.verdict.passed:
         print(f'stewart-sim sweep: {scenario}/{model}/{comp}: '
               + run.verdict.summary().splitlines()[0], file=sys.stderr)

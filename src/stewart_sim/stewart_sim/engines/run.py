@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from stewart_sim.engines.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, RunError,
-                                          RunSpec, build_run_spec)
+                                          RunSpec, ScenarioError, build_run_spec,
+                                          resolve_portable_path)
 
 __all__ = ['RunResult', 'run_scenario']
 
@@ -57,8 +58,8 @@ def run_scenario(scenario: str, out: Path, *, engine: str = 'dds', realtime: boo
                           record_topics=record_topics)
     bag = out / 'bag'
     if bag.exists():
-        raise RunError(f'{bag} exists already (bags are never overwritten): choose another '
-                       '--out')
+        raise ScenarioError(f'{bag} exists already (bags are never overwritten): choose '
+                            'another --out')
     out.mkdir(parents=True, exist_ok=True)
     from stewart_sim.engines.dds import write_run_yaml
 
@@ -123,7 +124,8 @@ def _judge(spec: Any, result: RunResult, live: dict[str, Any] | None) -> Any:
     from stewart_sim.analysis import verdict
 
     try:
-        facts = verdict.bag_facts(result.bag, spec.custom_data['stewart/plant_params'])
+        facts = verdict.bag_facts(result.bag, resolve_portable_path(
+            spec.custom_data['stewart/plant_params']))
     except Exception as err:  # noqa: BLE001 - a bag the verdict cannot read fails the run
         raise RunError(f'verdict: cannot read {result.bag}: {err}') from err
     v = verdict.judge(spec.verdict, facts, live)

@@ -145,11 +145,13 @@ def calibration_data_from_bag(bag: str | Path, neutral_height_m: float, *,
 def truth_of_bag(bag: str | Path) -> Path | None:
     """Return the plant's parameter file of a bag: if there with its recorded sha256."""
     from stewart_sim.bags import bag_custom_data
+    from stewart_sim.engines.scenario import resolve_portable_path
 
     custom = bag_custom_data(bag)
-    path = custom.get('stewart/plant_params')
+    name = custom.get('stewart/plant_params')
     digest = custom.get('stewart/plant_params_sha256')
-    if not path or not digest or not Path(path).is_file():
+    path = resolve_portable_path(name) if name else None
+    if path is None or not digest or not path.is_file():
         return None
     if hashlib.sha256(Path(path).read_bytes()).hexdigest() != digest:
         return None
@@ -326,6 +328,7 @@ def main(args: argparse.Namespace) -> int:
     from stewart_model.errors import StewartError
 
     try:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)   # e.g. runs/calibrated.yaml
         report = calibrate_bag(args.bag, args.output, nominal=args.nominal,
                                report_path=args.report, every=args.every,
                                identified_std_m=1e-3 * args.identified_std_mm)
