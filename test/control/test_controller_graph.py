@@ -26,7 +26,9 @@ def _installed_config() -> Path:
 
 def test_installed_params_file_lockstep_command(graph_env, tmp_path):
     proc = start_node('stewart_control', 'controller',
-                      ['--ros-args', '--params-file', str(_installed_config())],
+                      ['--ros-args', '--params-file', str(_installed_config()),
+                       # this test node stands in for the plant (the default gate names it)
+                       '-p', "wait_for_subscribers:=['/legs/currents=1']"],
                       env=graph_env, log_path=tmp_path / 'controller.log')
     ctx = Context()
     rclpy.init(context=ctx)

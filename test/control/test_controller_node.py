@@ -35,7 +35,10 @@ class Harness:
     """A test node publishing demands and legs, recording the controller's outputs."""
 
     def __init__(self, context, overrides):
-        self.controller = ControllerNode(context=context, parameter_overrides=overrides)
+        # This test node stands in for the plant: a count gate (the default names the plant).
+        gate = Parameter('wait_for_subscribers', value=['/legs/currents=1'])
+        self.controller = ControllerNode(context=context,
+                                         parameter_overrides=[gate, *overrides])
         self.node = Node('controller_test', context=context)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.controller)

@@ -77,8 +77,9 @@ class Probe(Node):
 
 
 def make_plant(harness, **overrides) -> PlantNode:  # noqa: ANN001
+    # The probe stands in for controller and trajectory: a count gate (the default names them).
     params = {'rate_hz': 1000.0, 'watchdog_timeout_s': 5.0, 'monitor_rate_hz': 0.0,
-              **overrides}
+              'wait_for_subscribers': ['/legs/state=1'], **overrides}
     node = PlantNode(context=harness.context, parameter_overrides=[
         Parameter(k, value=v) for k, v in params.items()])
     return harness.add(node)

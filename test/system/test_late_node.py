@@ -5,12 +5,12 @@ from types import SimpleNamespace
 
 from stewart_interfaces.msg import LockstepReport
 
-from stewart_sim.engine_dds import _late_node
+from stewart_sim.engine_dds import _late_node, _startup_text
 
 
-def _waits(node: str, peer: str, waited_s: float, what: str) -> SimpleNamespace:
+def _waits(node: str, peer: str, waited_s: float, what: str, step: int = 900) -> SimpleNamespace:
     return SimpleNamespace(node=node, peer=peer, waited_s=waited_s, waiting_for=what,
-                           state=LockstepReport.STATE_WAITING)
+                           state=LockstepReport.STATE_WAITING, step=step)
 
 
 def test_a_chain_ends_at_the_node_that_does_not_wait() -> None:
@@ -70,3 +70,33 @@ def test_a_stale_report_is_the_late_node_itself() -> None:
 def test_start_gate_waits_are_not_stalls() -> None:
     reports = {'plant': _waits('plant', '', 30.0, 'start gate')}
     assert _late_node(reports, {'plant': 1.0}, 1.1) is None
+
+
+def test_a_wait_for_a_node_at_its_start_gate_is_start_up() -> None:
+    """The controller's gate opened first; the plant still waits at its gate: no stall."""
+    at_gate = SimpleNamespace(node='plant', peer='', waited_s=9.0, step=0,
+                              waiting_for='start gate: /clock not yet subscribed by trajectory',
+                              state=LockstepReport.STATE_RUNNING)
+    controller = _waits('controller', 'plant', 9.0, '/legs/state step 0 (plant)')
+    controller.step = 0
+    reports = {'plant': at_gate, 'controller': controller}
+    assert _late_node(reports, {'plant': 5.0, 'controller': 5.0}, 5.1) is None
+    # A node not up yet (no report) is start-up for the first step only.
+    assert _late_node({'controller': controller}, {'controller': 5.0}, 5.1) is None
+    controller.step = 7
+    assert _late_node({'controller': controller}, {'controller': 5.0}, 5.1)[0] == 'plant'
+    # Once the plant is past its gate (and waits for nothing), the same wait is a stall naming
+    # it.
+    controller.step = 0
+    at_gate.waiting_for, at_gate.waited_s = '', 0.0
+    assert _late_node(reports, {'plant': 5.0, 'controller': 5.0}, 5.1)[0] == 'plant'
+
+
+def test_the_start_up_line_names_who_is_missing() -> None:
+    plant = SimpleNamespace(waiting_for='start gate: /clock not yet subscribed by trajectory')
+    recorder = SimpleNamespace(waiting_for='')
+    text = _startup_text({'plant': plant, 'recorder': recorder},
+                         ('recorder', 'plant', 'controller', 'trajectory'))
+    assert text == ('plant at its start gate: /clock not yet subscribed by trajectory; '
+                    'controller not up yet (no report); trajectory not up yet (no report)')
+    assert _startup_text({'plant': recorder}, ('plant',)) == ''

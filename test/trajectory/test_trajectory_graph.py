@@ -30,7 +30,9 @@ def _installed_config() -> Path:
 
 def test_installed_params_file_lockstep_stream(graph_env, tmp_path):
     args = ['--ros-args', '--params-file', str(_installed_config()),
-            '-p', 'use_sim_time:=true', '-p', 'start_delay_s:=0.0', '-p', 'final_hold_s:=0.0']
+            '-p', 'use_sim_time:=true', '-p', 'start_delay_s:=0.0', '-p', 'final_hold_s:=0.0',
+            # this test node stands in for the controller (the default gate names it)
+            '-p', "wait_for_subscribers:=['/platform/demand=1']"]
     proc = start_node('stewart_sim', 'trajectory', args, env=graph_env,
                       log_path=tmp_path / 'trajectory.log')
     ctx = Context()

@@ -44,7 +44,9 @@ class Harness:
 
     def __init__(self, ctx: Context, overrides: List[Parameter]) -> None:
         self.ctx = ctx
-        self.node = TrajectoryNode(context=ctx, parameter_overrides=overrides)
+        # This test node stands in for the controller: a count gate (the default names it).
+        gate = Parameter('wait_for_subscribers', value=['/platform/demand=1'])
+        self.node = TrajectoryNode(context=ctx, parameter_overrides=[gate, *overrides])
         self.test = Node('trajectory_test', context=ctx)
         self.clock_pub = self.test.create_publisher(Clock, topics.TOPIC_CLOCK, topics.QOS_CLOCK)
         self.demands: List[PlatformMotion] = []

@@ -94,8 +94,10 @@ NODE_PARAMETERS = (
           0.1, 1000.0),
     Param('end_time_s', 0.0, 's', 'the run ends after the step at this simulated time (the '
           'controller then reports it has finished); 0 = no end', 0.0, 1.0e7),
-    Param('wait_for_subscribers', ['/legs/currents=1'], '1', "start gate: '/topic=N' entries; "
-          'no command is published before each topic has N subscribers', kind='str[]'),
+    Param('wait_for_subscribers', ['/legs/currents=plant'], '1', "start gate: "
+          "'/topic=node+node' (or '/topic=N' subscribers) entries; no command is published "
+          'before those nodes subscribe each topic (another subscriber never opens it)',
+          kind='str[]'),
     Param('stall_warning_s', 2.0, 's', 'lockstep: report a wait for a peer longer than this '
           '(wall clock; reporting only)', 0.01, 3600.0),
     Param('demand_timeout_s', 0.25, 's', 'realtime: the demand stream counts as stopped when '
@@ -324,7 +326,8 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ lockstep
     def _setup_lockstep(self) -> None:
         self._gate = StartGate(self, parse_subscriber_counts(self.settings.wait_for_subscribers),
-                               inputs=(TOPIC_LEG_STATE, TOPIC_DEMAND))
+                               inputs={TOPIC_LEG_STATE: 'plant', TOPIC_DEMAND: 'trajectory'},
+                               reporter=self.reporter)
         self._held: List[Tuple[str, bytes]] = []   # inputs that arrived before the gate opened
         qos = SUITE_TOPICS[TOPIC_LEG_STATE].qos
         # partial, not a lambda: its remaining parameter is typed (raw=True hands bytes).
@@ -333,7 +336,6 @@ class ControllerNode(Node):
         self.create_subscription(LegState, TOPIC_LEG_STATE,
                                  partial(self._on_lockstep_input, 'legs'), qos, raw=True)
         self._gate_timer = self.create_timer(0.05, self._on_gate, clock=self._steady)
-        self.reporter.waiting_for = 'peers (start gate)'
 
     def _on_gate(self) -> None:
         if self._gate.check(self._pubs):
@@ -375,7 +377,8 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ realtime
     def _setup_realtime(self) -> None:
         self._gate = StartGate(self, parse_subscriber_counts(self.settings.wait_for_subscribers),
-                               inputs=(TOPIC_LEG_STATE, TOPIC_DEMAND))
+                               inputs={TOPIC_LEG_STATE: 'plant', TOPIC_DEMAND: 'trajectory'},
+                               reporter=self.reporter)
         self._step_counter = 0
         self._last_legs_wall = -math.inf
         self._last_stale_pub = -math.inf
@@ -396,7 +399,6 @@ class ControllerNode(Node):
         self.create_timer(min(_SUPERVISOR_PERIOD_S, 1.0 / self.settings.control_rate_hz),
                           self._supervise, clock=self._steady)
         self._gate_timer = self.create_timer(0.05, self._on_realtime_gate, clock=self._steady)
-        self.reporter.waiting_for = 'peers (start gate)'
 
     def _on_realtime_gate(self) -> None:
         if self._gate.check(self._pubs):

@@ -9,9 +9,14 @@ or publishes. The wall clock is used here only to *report*:
   topics has the subscribers it expects and each of its input topics has a publisher. An
   entry ``'/topic=N'`` asks for N subscribers; ``'/topic=controller+recorder'`` for those
   nodes among the subscribers (what the orchestrator uses: a tool that subscribes too — rqt,
-  PlotJuggler, a test's observer — must not open the gate before the peer it is for). A
-  message written before the reader matched would be lost; waiting for the match is what
-  makes the start deterministic. Checked on a wall timer (when, never what).
+  PlotJuggler, a test's observer — must not open the gate before the peer it is for; the
+  nodes' standalone defaults are such role gates too). A message written before the reader
+  matched would be lost; waiting for the match is what makes the start deterministic, in any
+  start order: a named reader must be in the graph *and* matched by the writer (every reader
+  of the graph it can match is). Inputs each need a publisher. While closed, the gate tells
+  the reporter what it waits for (``'start gate: /clock not yet subscribed by trajectory'``),
+  so a report and the orchestrator name who is missing; such a wait is start-up, not a
+  stall. Checked on a wall timer (when, never what).
 * :class:`LockstepReporter` — the node tells it, at no cost on the step path (two attribute
   writes), which step it is at and what it waits for. A wall timer notices when the step has
   not advanced for ``stall_warning_s``, logs a warning naming the topic and the peer node, and
@@ -50,8 +55,8 @@ from stewart_model.errors import ParameterError
 from . import convert
 from .topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
 
-__all__ = ['parse_subscriber_counts', 'StartGate', 'LockstepReporter', 'ConflictWatch',
-           'publish_outputs',
+__all__ = ['parse_subscriber_counts', 'StartGate', 'START_GATE', 'LockstepReporter',
+           'ConflictWatch', 'publish_outputs',
            'REPORT_PERIOD_S']
 
 REPORT_PERIOD_S = 0.5    # wall-clock period of the reports and of the stall check
@@ -87,50 +92,104 @@ def parse_subscriber_counts(entries: Iterable[str], name: str = 'wait_for_subscr
     return out
 
 
+#: How a node's report says it waits at its start gate (``waiting_for`` starts with it): the
+#: orchestrator counts such a wait as start-up, never as a stall.
+START_GATE = 'start gate'
+
+
 class StartGate:
-    """Open once every output topic has its subscribers and every input its publisher."""
+    """Open once every output topic has its subscribers and every input its publisher.
+
+    Parameters
+    ----------
+    node : Node
+        The node whose endpoints are checked.
+    outputs : dict
+        ``{topic: N or node names}`` (:func:`parse_subscriber_counts`).
+    inputs : dict or sequence
+        Topics that need a publisher, ``{topic: the peer expected to publish it}`` (the name is
+        used in the report only: a second publisher is a :class:`ConflictWatch` matter).
+    reporter : LockstepReporter, optional
+        Told what the gate still waits for (``waiting_for`` = ``'start gate: ...'``, no peer),
+        so the node's reports and the orchestrator name who is missing.
+    """
 
     def __init__(self, node: Node, outputs: dict[str, int | frozenset[str]],
-                 inputs: Sequence[str] = ()) -> None:
+                 inputs: Mapping[str, str] | Sequence[str] = (),
+                 reporter: 'LockstepReporter | None' = None) -> None:
         self._node = node
         self._outputs = dict(outputs)
-        self._inputs = tuple(inputs)
+        self._inputs = (dict(inputs) if isinstance(inputs, Mapping)
+                        else dict.fromkeys(inputs, ''))
+        self._reporter = reporter
         self.is_open = False
+        #: What the gate waited for at the last check ('' once open).
+        self.missing = ''
         self._since = time.monotonic()
         self._logged = 0.0
+        if reporter is not None:
+            reporter.at_gate = True
+            reporter.waiting_for, reporter.peer = f'{START_GATE}: not checked yet', ''
 
     def check(self, publishers: Mapping[str, Publisher]) -> bool:
         """Return True once open (then it stays open); ``publishers``: topic -> Publisher."""
         if self.is_open:
             return True
-        missing = []
-        for topic, want in self._outputs.items():
-            pub = publishers.get(topic)
-            if isinstance(want, frozenset):
-                # The publisher's (possibly remapped) topic name.
-                name = pub.topic_name if pub is not None else topic
-                have_names = {i.node_name for i in
-                              self._node.get_subscriptions_info_by_topic(name)}
-                absent = sorted(want - have_names)
-                if pub is None or absent:
-                    missing.append(f'{topic} not yet subscribed by {", ".join(absent)}')
-                continue
-            have = pub.get_subscription_count() if pub is not None else 0
-            if have < want:
-                missing.append(f'{topic} has {have} of {want} subscribers')
-        for topic in self._inputs:
+        missing = [m for m in (self._output_missing(topic, want, publishers.get(topic))
+                               for topic, want in self._outputs.items()) if m]
+        for topic, peer in self._inputs.items():
             if self._node.count_publishers(topic) < 1:
-                missing.append(f'{topic} has no publisher')
+                missing.append(f'{topic} not yet published' + (f' by {peer}' if peer else ''))
+        self.missing = '; '.join(missing)
         if not missing:
             self.is_open = True
             self._node.get_logger().info('start gate open: every peer is connected')
+            if self._reporter is not None:
+                self._reporter.at_gate = False
+                self._reporter.waiting_for = ''
             return True
+        if self._reporter is not None:
+            self._reporter.waiting_for = f'{START_GATE}: {self.missing}'
         waited = time.monotonic() - self._since
         if waited - self._logged >= 5.0:
             self._logged = waited
-            self._node.get_logger().info(f'waiting for peers ({waited:.0f} s): '
-                                         + '; '.join(missing))
+            self._node.get_logger().info(f'waiting for peers ({waited:.0f} s): {self.missing}')
         return False
+
+    def _output_missing(self, topic: str, want: int | frozenset[str],
+                        pub: Publisher | None) -> str:
+        """Describe what ``topic`` still lacks ('' when nothing)."""
+        if not isinstance(want, frozenset):
+            have = pub.get_subscription_count() if pub is not None else 0
+            return f'{topic} has {have} of {want} subscribers' if have < want else ''
+        if pub is None:
+            return f'{topic} not yet subscribed by {", ".join(sorted(want))} (no publisher)'
+        # The graph names the readers; a reader in the graph may not yet be matched by this
+        # writer (discovery and matching are separate steps): a message written then would be
+        # lost to it. So also wait until the writer has matched every reader of the graph it
+        # can match (same type, compatible QoS) -- a foreign reader then delays the gate by a
+        # match, and never opens it.
+        infos = self._node.get_subscriptions_info_by_topic(pub.topic_name)
+        absent = sorted(want - {i.node_name for i in infos})
+        if absent:
+            return f'{topic} not yet subscribed by {", ".join(absent)}'
+        matchable = sum(1 for i in infos if _matchable(pub, i))
+        matched = pub.get_subscription_count()
+        if matched < matchable:
+            return (f'{topic}: {", ".join(sorted(want))} discovered, {matched} of {matchable} '
+                    'readers matched')
+        return ''
+
+
+def _matchable(pub: Publisher, info: Any) -> bool:
+    """Whether ``pub`` can match the graph's reader ``info`` (its type, a compatible QoS)."""
+    from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+    cls = pub.msg_type
+    if info.topic_type != f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}':
+        return False
+    compat, _ = qos_check_compatible(pub.qos_profile, info.qos_profile)
+    return compat != QoSCompatibility.ERROR
 
 
 def publish_outputs(context: Context, publishers: Mapping[str, Any],
@@ -175,6 +234,9 @@ class LockstepReporter:
         self.stamp_ns = 0
         self.waiting_for = ''
         self.peer = ''
+        #: True while the node waits at its :class:`StartGate` (set by the gate): start-up,
+        #: which the gate itself reports with the missing peers, not a stall.
+        self.at_gate = False
         self.state = LockstepReport.STATE_RUNNING
         self.message = ''
         self.stall_warning_s = float(stall_warning_s)
@@ -243,7 +305,7 @@ class LockstepReporter:
             return
         waited = now - self._since
         if (self.state in (LockstepReport.STATE_RUNNING, LockstepReport.STATE_WAITING)
-                and self.waiting_for and waited >= self.stall_warning_s):
+                and self.waiting_for and not self.at_gate and waited >= self.stall_warning_s):
             self.state = LockstepReport.STATE_WAITING
             if not self._stalled or waited >= 2.0 * self._warned_at:
                 self._stalled = True

@@ -183,6 +183,8 @@ class _Monitor:
         rclpy.try_shutdown(context=self.context)
 
 
+#: The nodes of a run, as their reports name them (the recorder first: it starts first).
+RUN_NODES = ('recorder', *(name for _, _, name in NODES))
 #: Topics each run has exactly one publisher of (a second one is another run on the domain).
 EXCLUSIVE_TOPICS = ('/clock', '/legs/state', '/legs/currents', '/platform/demand')
 #: Realtime: how long to wait for the recorder after the producers finished (wall, s) while
@@ -234,7 +236,39 @@ def _late_node(reports: dict[str, Any], seen: dict[str, float] | None = None,
         cycle = chain[chain.index(current.peer):]
         late = min(cycle, key=lambda n: seen.get(n, -math.inf))
         current = next(r for r in waiting.values() if r.peer == late)
+    if _starting(reports.get(late), start.step):
+        return None
     return late, f'{current.node} waits for {current.waiting_for}', start.waited_s
+
+
+def _starting(report: Any, step: int) -> bool:
+    """Whether a wait for the node of ``report`` is start-up rather than a stall.
+
+    It is when that node is still at its start gate, or (for the first step) has not reported
+    yet: its process is still starting; :func:`_startup_text` names it.
+    """
+    from stewart_ros.lockstep import START_GATE
+
+    if report is None:
+        return step == 0
+    return str(report.waiting_for).startswith(START_GATE)
+
+
+def _startup_text(reports: dict[str, Any], names: tuple[str, ...]) -> str:
+    """Name the nodes of ``names`` not yet past their start gate and what each waits for.
+
+    '' once every node has reported and none is at its gate.
+    """
+    from stewart_ros.lockstep import START_GATE
+
+    parts = []
+    for name in names:
+        rep = reports.get(name)
+        if rep is None:
+            parts.append(f'{name} not up yet (no report)')
+        elif str(rep.waiting_for).startswith(START_GATE):
+            parts.append(f'{name} at its {rep.waiting_for}')
+    return '; '.join(parts)
 
 
 def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TIMEOUT_S,
@@ -373,17 +407,24 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
             return
         if now - last_print > 2.0:
             plant = reports.get('plant')
-            if plant is not None:
+            starting = _startup_text(reports, RUN_NODES)
+            if starting:
+                say(f'waiting for the nodes to connect: {starting}')
+            elif plant is not None:
                 rate = (f', {(plant.step - last_step) / (now - last_print):.0f} steps/s'
                         if last_print else '')
                 say(f'{spec.scenario}: t = {plant.step * dt:.2f} / {spec.end_time_s:.2f} s '
                     f'({100.0 * plant.step / max(end_step, 1):.0f} %){rate}')
                 last_step = plant.step
-            else:
-                say('waiting for the nodes to connect ...')
             last_print = now
         if now > deadline:
-            raise RunError(f'run did not finish within {timeout_s:.0f} s (wall)')
+            raise RunError(f'run did not finish within {timeout_s:.0f} s (wall)'
+                           + _startup_suffix(reports))
+
+
+def _startup_suffix(reports: dict[str, Any]) -> str:
+    text = _startup_text(reports, RUN_NODES)
+    return f'; still starting: {text}' if text else ''
 
 
 def _recorded_everything(spec: RunSpec, reports: dict[str, Any]) -> bool:
@@ -451,9 +492,11 @@ def _watch_realtime(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
                 say(f'{traj.profile}: t = {plant.sim_time_s:.2f} / {spec.end_time_s:.2f} s '
                     f'(profile {traj.elapsed_s:.2f} / {traj.duration_s:.2f} s){rate}')
             else:
-                say('waiting for the nodes to connect ...')
+                say('waiting for the nodes to connect: '
+                    + (_startup_text(reports, RUN_NODES) or 'the profile has not started'))
         if now > deadline:
-            raise RunError(f'run did not finish within {timeout_s:.0f} s (wall)')
+            raise RunError(f'run did not finish within {timeout_s:.0f} s (wall)'
+                           + _startup_suffix(reports))
 
 
 def write_run_yaml(spec: RunSpec, out: Path, extra: dict[str, Any]) -> None:

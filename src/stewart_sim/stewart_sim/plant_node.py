@@ -5,14 +5,16 @@ Thin adapter: :class:`stewart_sim.plant_core.PlantCore` integrates the exact mul
 in-process engine writes), this node decides *when* to step and publishes. Two timing modes:
 
 ``lockstep`` (default)
-    Once its start gate is open (every output topic has the subscribers it expects, the
-    command topic a publisher), the node publishes step 0 and then, for each step k, waits for
-    the ActuatorCurrents with ``step == k``, integrates ``[t_k, t_k + dt]`` and publishes step
-    k+1. Nothing on the wall clock changes what is computed or published: a late controller is
-    waited for (and reported on ``/lockstep/report`` after ``stall_warning_s``), never
-    replaced. With ``recorder_window_steps`` > 0 the node also waits for the recorder's
-    acknowledgements so no message can be lost under load. At ``end_time_s`` the run is
-    finished (status ``finished``); further commands are ignored.
+    Once its start gate is open (the controller subscribes ``/legs/state`` and the trajectory
+    ``/clock`` -- by node name, so any start order works and a foreign subscriber opens
+    nothing --, the command topic has a publisher), the node publishes step 0 and then, for
+    each step k, waits for the ActuatorCurrents with ``step == k``, integrates
+    ``[t_k, t_k + dt]`` and publishes step k+1. Nothing on the wall clock changes what is
+    computed or published: a late controller is waited for (and reported on
+    ``/lockstep/report`` after ``stall_warning_s``), never replaced. With
+    ``recorder_window_steps`` > 0 the node also waits for the recorder's acknowledgements so
+    no message can be lost under load. At ``end_time_s`` the run is finished (status
+    ``finished``); further commands are ignored.
 ``realtime``
     Once its start gate is open (the same ``wait_for_subscribers`` entries) steps on the wall
     clock at ``rate_hz`` with a zero-order hold of the latest valid command, like a real
@@ -106,9 +108,10 @@ PARAMETERS = (
           'one on each event)', 1.0e-3, 3600.0),
     Param('end_time_s', 0.0, 's', 'the run ends after the step at this simulated time (realtime: '
           'stepping stops there); 0 = run until stopped', 0.0, 1.0e7),
-    Param('wait_for_subscribers', ['/legs/state=1'], '1', "start gate: '/topic=N' entries, "
-          'publish step 0 (realtime: start stepping) only once each topic has N subscribers '
-          '(the orchestrator counts the controller and the recorder)', kind='str[]'),
+    Param('wait_for_subscribers', ['/legs/state=controller', '/clock=trajectory'], '1',
+          "start gate: '/topic=node+node' (or '/topic=N' subscribers) entries, publish step 0 "
+          '(realtime: start stepping) only once those nodes subscribe each topic (the '
+          'orchestrator adds the recorder); another subscriber never opens it', kind='str[]'),
     Param('recorder_window_steps', 0, '1', 'lockstep: publish step k only once the recorder '
           'acknowledged step k - window on /recorder/progress, so nothing recorded is lost '
           'under load; 0 = no recorder in the loop', 0, 10**6),
@@ -363,7 +366,7 @@ class PlantNode(Node):
     # -- lockstep -----------------------------------------------------------------------------
     def _setup_lockstep(self) -> None:
         self._gate = StartGate(self, parse_subscriber_counts(self.cfg.wait_for_subscribers),
-                               inputs=(TOPIC_CURRENTS,))
+                               inputs={TOPIC_CURRENTS: 'controller'}, reporter=self.reporter)
         self._pending = None   # held for the recorder window
         self._acked_ns = -1
         self._window_ns = self.cfg.recorder_window_steps * self.io._dt_ns
@@ -373,7 +376,6 @@ class PlantNode(Node):
             self.create_subscription(ClockMsg, TOPIC_RECORDER_PROGRESS, self._on_recorder_ack,
                                      QOS_PROGRESS, raw=True)
         self._gate_timer = self.create_timer(0.05, self._on_gate, clock=self._steady)
-        self.reporter.waiting_for, self.reporter.peer = 'peers (start gate)', ''
 
     def _on_gate(self) -> None:
         if self._gate.check(self._pubs):
@@ -428,7 +430,8 @@ class PlantNode(Node):
     def _setup_realtime(self) -> None:
         # Outputs matched (the controller and the recorder get step 0); no command is needed to
         # start: until the first one the drive holds.
-        self._gate = StartGate(self, parse_subscriber_counts(self.cfg.wait_for_subscribers))
+        self._gate = StartGate(self, parse_subscriber_counts(self.cfg.wait_for_subscribers),
+                               reporter=self.reporter)
         self._safe = False
         self._last_cmd_wall = None
         self._latest_cmd = None
@@ -444,7 +447,6 @@ class PlantNode(Node):
         self._thread = threading.Thread(target=self._realtime_loop, daemon=True)
         self._stepping_started = False
         self._gate_timer = self.create_timer(0.05, self._on_realtime_gate, clock=self._steady)
-        self.reporter.waiting_for, self.reporter.peer = 'peers (start gate)', ''
 
     def _on_realtime_gate(self) -> None:
         if self._gate.check(self._pubs):

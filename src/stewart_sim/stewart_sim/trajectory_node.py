@@ -48,8 +48,9 @@ from rosgraph_msgs.msg import Clock
 from stewart_interfaces.msg import LockstepReport, PlantStatus, PlatformMotion, TrajectoryStatus
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_ros import topics, wire
-from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  conflict_grace_s, parse_subscriber_counts, publish_outputs)
+from stewart_ros.lockstep import (REPORT_PERIOD_S, START_GATE, ConflictWatch, LockstepReporter,
+                                  StartGate, conflict_grace_s, parse_subscriber_counts,
+                                  publish_outputs)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import LOOKAHEAD_STEPS
@@ -231,8 +232,9 @@ PARAMETERS: Tuple[Param, ...] = (
     Param('end_time_s', 0.0, 's', 'no demand after this simulated time (the end of the run); '
           '0 = no end', 0.0, 1e7),
     Param('status_period_s', 0.1, 's', 'status period while RUNNING, profile time', 1e-3, 1e6),
-    Param('wait_for_subscribers', ['/platform/demand=1'], '1', "start gate: '/topic=N' "
-          'entries; no demand before each topic has N subscribers', kind='str[]'),
+    Param('wait_for_subscribers', ['/platform/demand=controller'], '1', "start gate: "
+          "'/topic=node+node' (or '/topic=N' subscribers) entries; no demand before those "
+          'nodes subscribe each topic (another subscriber never opens it)', kind='str[]'),
     Param('wait_for_plant_running', False, '', 'realtime start gate: also wait until '
           '/plant/status says running (the commands reach the plant)'),
     Param('stall_warning_s', 2.0, 's', 'lockstep: report a wait for /clock longer than this '
@@ -307,16 +309,15 @@ class TrajectoryNode(Node):
             return
         if self.config.timing_mode == 'lockstep':
             self._gate = StartGate(self, parse_subscriber_counts(self.config.wait_for_subscribers),
-                                   inputs=(topics.TOPIC_CLOCK,))
+                                   inputs={topics.TOPIC_CLOCK: 'plant'}, reporter=self.reporter)
             self._held: List[bytes] = []
             self.create_subscription(Clock, topics.TOPIC_CLOCK, self._on_clock,
                                      topics.QOS_CLOCK, raw=True)
             self._gate_timer = self.create_timer(
                 0.05, self._on_gate, clock=RosClock(clock_type=ClockType.STEADY_TIME))
-            self.reporter.waiting_for = 'peers (start gate)'
         else:
             self._gate = StartGate(self, parse_subscriber_counts(self.config.wait_for_subscribers),
-                                   inputs=(topics.TOPIC_CLOCK,))
+                                   inputs={topics.TOPIC_CLOCK: 'plant'}, reporter=self.reporter)
             self._plant_running = not self.config.wait_for_plant_running
             # Also without wait_for_plant_running: the plant's end of the run ends this one.
             self._plant_sub = self.create_subscription(
@@ -325,7 +326,6 @@ class TrajectoryNode(Node):
             self._end_ns = int(round(self.config.end_time_s * 1e9))
             self._gate_timer = self.create_timer(
                 0.05, self._on_realtime_gate, clock=RosClock(clock_type=ClockType.STEADY_TIME))
-            self.reporter.waiting_for = 'peers (start gate)'
             self._timer = self.create_timer(1.0 / self.config.publish_rate_hz, self._on_timer)
 
     def _log(self, level: str, text: str) -> None:
@@ -347,6 +347,11 @@ class TrajectoryNode(Node):
     def _on_gate(self) -> None:
         if self._gate.check(self._pubs):
             self._gate_timer.cancel()
+            # Open: what is waited for now is the plant's first tick (not the gate: the
+            # report and a stall warning must not say "start gate" once it said "open").
+            r = self.reporter
+            r.step, r.stamp_ns = 0, 0
+            r.waiting_for, r.peer = f'{topics.TOPIC_CLOCK} step 0 (plant)', 'plant'
             held, self._held = self._held, []
             for data in held:
                 self._on_clock(data)
@@ -404,11 +409,18 @@ class TrajectoryNode(Node):
                  else f'{reason}: no demand of the end time published')
 
     def _on_realtime_gate(self) -> None:
-        if self._gate.check(self._pubs) and self._plant_running:
-            self._gate_timer.cancel()
-            self.reporter.waiting_for = ''
-            self.get_logger().info('realtime start gate open: the profile starts at the next '
-                                   'tick')
+        if not self._gate.check(self._pubs):
+            return
+        if not self._plant_running:
+            # Part of the start gate (wait_for_plant_running): start-up, named in the report.
+            self.reporter.at_gate = True
+            self.reporter.waiting_for = (f'{START_GATE}: {topics.TOPIC_PLANT_STATUS} not yet '
+                                         'running (plant)')
+            return
+        self.reporter.at_gate = False
+        self._gate_timer.cancel()
+        self.reporter.waiting_for = ''
+        self.get_logger().info('realtime start gate open: the profile starts at the next tick')
 
     def _on_timer(self) -> None:
         if not self._gate.is_open or not self._plant_running:
