@@ -185,7 +185,7 @@ def _matchable(pub: Publisher, info: Any) -> bool:
     """Whether ``pub`` can match the graph's reader ``info`` (its type, a compatible QoS)."""
     from rclpy.qos import QoSCompatibility, qos_check_compatible
 
-    cls = pub.msg_type
+    cls: Any = pub.msg_type
     if info.topic_type != f'{cls.__module__.split(".")[0]}/msg/{cls.__name__}':
         return False
     compat, _ = qos_check_compatible(pub.qos_profile, info.qos_profile)
