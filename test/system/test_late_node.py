@@ -5,7 +5,7 @@ from types import SimpleNamespace
 
 from stewart_interfaces.msg import LockstepReport
 
-from stewart_sim.engine_dds import _late_node, _startup_text
+from stewart_sim.engine_dds import _LockstepProgress, _late_node, _startup_text
 
 
 def _waits(node: str, peer: str, waited_s: float, what: str, step: int = 900) -> SimpleNamespace:
@@ -100,3 +100,22 @@ def test_the_start_up_line_names_who_is_missing() -> None:
     assert text == ('plant at its start gate: /clock not yet subscribed by trajectory; '
                     'controller not up yet (no report); trajectory not up yet (no report)')
     assert _startup_text({'plant': recorder}, ('plant',)) == ''
+
+
+def test_the_start_up_line_is_said_when_it_changes_and_every_10_s() -> None:
+    said: list[str] = []
+    spec = SimpleNamespace(scenario='heave_300mm', end_time_s=1.0, step_rate_hz=1000.0)
+    progress = _LockstepProgress(spec, said.append)
+    gate = SimpleNamespace(waiting_for='start gate: /clock not yet subscribed by trajectory')
+    reports = {'plant': gate}
+    for now in (3.0, 5.1, 7.2):
+        progress(reports, now)
+    assert len(said) == 1 and said[0].startswith('waiting for the nodes to connect: recorder')
+    reports['recorder'] = SimpleNamespace(waiting_for='')
+    progress(reports, 9.3)                    # who is missing changed: said at once
+    progress(reports, 19.4)                   # unchanged, more than 10 s later: said again
+    assert len(said) == 3 and 'recorder' not in said[1] and said[1] == said[2]
+    reports = {n: SimpleNamespace(waiting_for='', step=250) for n in
+               ('recorder', 'plant', 'controller', 'trajectory')}
+    progress(reports, 21.5)
+    assert said[-1] == 'heave_300mm: t = 0.25 / 1.00 s (25 %), 119 steps/s'

@@ -358,9 +358,9 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
     from stewart_interfaces.msg import LockstepReport
 
     deadline = time.monotonic() + timeout_s
-    last_print = last_stall_print = 0.0
-    last_step = 0
+    last_stall_print = 0.0
     last_late = ''
+    progress = _LockstepProgress(spec, say)
     first_step_wall: tuple[float, int] | None = None
     producers = ('plant', 'controller', 'trajectory')
     dt = 1.0 / spec.step_rate_hz
@@ -405,21 +405,40 @@ def _watch_lockstep(spec: RunSpec, procs: list[NodeProcess], monitor: _Monitor, 
             result.counts = {n: dict(zip(r.topics, r.counts)) for n, r in reports.items()}
             result.counters = _counters(reports)
             return
-        if now - last_print > 2.0:
-            plant = reports.get('plant')
-            starting = _startup_text(reports, RUN_NODES)
-            if starting:
-                say(f'waiting for the nodes to connect: {starting}')
-            elif plant is not None:
-                rate = (f', {(plant.step - last_step) / (now - last_print):.0f} steps/s'
-                        if last_print else '')
-                say(f'{spec.scenario}: t = {plant.step * dt:.2f} / {spec.end_time_s:.2f} s '
-                    f'({100.0 * plant.step / max(end_step, 1):.0f} %){rate}')
-                last_step = plant.step
-            last_print = now
+        progress(reports, now)
         if now > deadline:
             raise RunError(f'run did not finish within {timeout_s:.0f} s (wall)'
                            + _startup_suffix(reports))
+
+
+class _LockstepProgress:
+    """Every 2 s (wall): who is still starting, or how far the plant is."""
+
+    def __init__(self, spec: RunSpec, say: Say) -> None:
+        self.spec, self.say = spec, say
+        self.last_print = 0.0
+        self.last_step = 0
+        self.said_starting = ('', 0.0)     # the start-up line last printed, and when
+
+    def __call__(self, reports: dict[str, Any], now: float) -> None:
+        if now - self.last_print <= 2.0:
+            return
+        spec, plant = self.spec, reports.get('plant')
+        starting = _startup_text(reports, RUN_NODES)
+        if starting:
+            # When who is missing changes, else every 10 s: a start-up takes 10-30 s.
+            if starting != self.said_starting[0] or now - self.said_starting[1] > 10.0:
+                self.said_starting = (starting, now)
+                self.say(f'waiting for the nodes to connect: {starting}')
+        elif plant is not None:
+            end_step = int(round(spec.end_time_s * spec.step_rate_hz))
+            rate = (f', {(plant.step - self.last_step) / (now - self.last_print):.0f} steps/s'
+                    if self.last_print else '')
+            self.say(f'{spec.scenario}: t = {plant.step / spec.step_rate_hz:.2f} / '
+                     f'{spec.end_time_s:.2f} s ({100.0 * plant.step / max(end_step, 1):.0f} %)'
+                     f'{rate}')
+            self.last_step = plant.step
+        self.last_print = now
 
 
 def _startup_suffix(reports: dict[str, Any]) -> str:
