@@ -167,7 +167,9 @@ def test_every_node_exits_0_on_sigint_and_sigterm_while_busy(graph_env, tmp_path
             sig = signal.SIGINT if k % 2 == 0 else signal.SIGTERM
             params = ['--ros-args', '-p', 'timing_mode:=realtime'] if exe != 'recorder' else \
                 ['--ros-args', '-p', f'output:={tmp_path / f"bag{k}"}']
-            if exe == 'plant':
+            if exe != 'recorder':
+                # No start gate: the load driver is no node's peer (the defaults name them),
+                # and the node is to be publishing while busy.
                 params += ['-p', 'wait_for_subscribers:=[]']
             log = tmp_path / f'{exe}{k}.log'
             proc = start_node(package, exe, params, env=graph_env, log_path=log, name=exe)
