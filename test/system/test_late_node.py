@@ -5,12 +5,12 @@ from types import SimpleNamespace
 
 from stewart_interfaces.msg import LockstepReport
 
-from stewart_sim.engines.dds import _late_node
+from stewart_sim.engines.dds import _LockstepProgress, _late_node, _startup_text
 
 
-def _waits(node: str, peer: str, waited_s: float, what: str) -> SimpleNamespace:
+def _waits(node: str, peer: str, waited_s: float, what: str, step: int = 900) -> SimpleNamespace:
     return SimpleNamespace(node=node, peer=peer, waited_s=waited_s, waiting_for=what,
-                           state=LockstepReport.STATE_WAITING)
+                           state=LockstepReport.STATE_WAITING, step=step)
 
 
 def test_a_chain_ends_at_the_node_that_does_not_wait() -> None:
@@ -70,3 +70,52 @@ def test_a_stale_report_is_the_late_node_itself() -> None:
 def test_start_gate_waits_are_not_stalls() -> None:
     reports = {'plant': _waits('plant', '', 30.0, 'start gate')}
     assert _late_node(reports, {'plant': 1.0}, 1.1) is None
+
+
+def test_a_wait_for_a_node_at_its_start_gate_is_start_up() -> None:
+    """The controller's gate opened first; the plant still waits at its gate: no stall."""
+    at_gate = SimpleNamespace(node='plant', peer='', waited_s=9.0, step=0,
+                              waiting_for='start gate: /clock not yet subscribed by trajectory',
+                              state=LockstepReport.STATE_RUNNING)
+    controller = _waits('controller', 'plant', 9.0, '/legs/state step 0 (plant)')
+    controller.step = 0
+    reports = {'plant': at_gate, 'controller': controller}
+    assert _late_node(reports, {'plant': 5.0, 'controller': 5.0}, 5.1) is None
+    # A node not up yet (no report) is start-up for the first step only.
+    assert _late_node({'controller': controller}, {'controller': 5.0}, 5.1) is None
+    controller.step = 7
+    assert _late_node({'controller': controller}, {'controller': 5.0}, 5.1)[0] == 'plant'
+    # Once the plant is past its gate (and waits for nothing), the same wait is a stall naming
+    # it.
+    controller.step = 0
+    at_gate.waiting_for, at_gate.waited_s = '', 0.0
+    assert _late_node(reports, {'plant': 5.0, 'controller': 5.0}, 5.1)[0] == 'plant'
+
+
+def test_the_start_up_line_names_who_is_missing() -> None:
+    plant = SimpleNamespace(waiting_for='start gate: /clock not yet subscribed by trajectory')
+    recorder = SimpleNamespace(waiting_for='')
+    text = _startup_text({'plant': plant, 'recorder': recorder},
+                         ('recorder', 'plant', 'controller', 'trajectory'))
+    assert text == ('plant at its start gate: /clock not yet subscribed by trajectory; '
+                    'controller not up yet (no report); trajectory not up yet (no report)')
+    assert _startup_text({'plant': recorder}, ('plant',)) == ''
+
+
+def test_the_start_up_line_is_said_when_it_changes_and_every_10_s() -> None:
+    said: list[str] = []
+    spec = SimpleNamespace(scenario='heave_300mm', end_time_s=1.0, step_rate_hz=1000.0)
+    progress = _LockstepProgress(spec, said.append)
+    gate = SimpleNamespace(waiting_for='start gate: /clock not yet subscribed by trajectory')
+    reports = {'plant': gate}
+    for now in (3.0, 5.1, 7.2):
+        progress(reports, now)
+    assert len(said) == 1 and said[0].startswith('waiting for the nodes to connect: recorder')
+    reports['recorder'] = SimpleNamespace(waiting_for='')
+    progress(reports, 9.3)                    # who is missing changed: said at once
+    progress(reports, 19.4)                   # unchanged, more than 10 s later: said again
+    assert len(said) == 3 and 'recorder' not in said[1] and said[1] == said[2]
+    reports = {n: SimpleNamespace(waiting_for='', step=250) for n in
+               ('recorder', 'plant', 'controller', 'trajectory')}
+    progress(reports, 21.5)
+    assert said[-1] == 'heave_300mm: t = 0.25 / 1.00 s (25 %), 119 steps/s'
