@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit, types
 
 from stewart_model import _compiled as _mc
+from stewart_model.plant_dynamics import euler_rates_kernel
 from stewart_model.rotations import wrap_angle
 
 from .pid import pid_leg
@@ -120,6 +121,8 @@ def _finite6(x) -> bool:
 
 # The one wrap (stewart_model.rotations), compiled for the step.
 _wrap = njit(**_JIT)(wrap_angle)
+# The model's one inverse of the Euler-rate map E(rpy) (omega -> rpy rates), compiled.
+_euler_rates = njit(**_JIT)(euler_rates_kernel)
 
 
 @njit(**_JIT)
@@ -432,12 +435,16 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
 
     # ---- coupling compensation: task-space PI on the undemanded DOFs
     pose_d, twist_d = r[R_U_POSE], r[R_U_TWIST]
+    # The rate test is on the pose rates (docs/CONTROLLER.md), for the angles E(rpy)^-1 omega:
+    # a pure roll at a yaw offset has a world omega_y but no pitch rate (issue #27).
+    rpy_rates = _euler_rates(pose_d[4], pose_d[5], twist_d[3], twist_d[4], twist_d[5])
     for j in range(6):
         thr = c[C_THR_M] if j < 3 else c[C_THR_RAD]
         moved = abs(pose_d[j] - r[R_REF_POSE, j])
+        rate = twist_d[j] if j < 3 else rpy_rates[j - 3]
         if j >= 3:
             moved = abs(_wrap(moved))
-        if moved > thr or abs(twist_d[j]) > thr:
+        if moved > thr or abs(rate) > thr:
             r[R_MASK, j] = 1.0
     dl, dv, delta = r[R_DL], r[R_DV], r[R_DELTA]
     dl[:] = 0.0
@@ -522,11 +529,11 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
             fb[i] = p + integral + d
     else:
         fb[:] = 0.0
-        if c[C_STALE_ZERO] != 0.0:
-            ff[:] = 0.0
+    # stale_action zero commands 0 A; feedforward_a still reports c^(f) (issue #27)
+    zero = not fresh and c[C_STALE_ZERO] != 0.0
     any_sat = False
     for i in range(6):
-        raw = ff[i] + fb[i]
+        raw = 0.0 if zero else ff[i] + fb[i]
         r[R_TOTAL, i] = _clip(raw, limit)
         sat = abs(raw) > limit
         f[F_SAT, i] = sat
