@@ -10,9 +10,10 @@ Both sides run the same model kernels (feedforward, forward kinematics); what di
 summation order and FMA use in the compensation (``J diag(I, E) delta``, the twist solve,
 numpy's BLAS against the compiled loops): ~1e-16 relative on ``dl``, ``dv`` [m, m/s], which
 the leg gains (<= 1e5 A/m here, times ``1 + k_task_p``) turn into <= ~1e-10 A. RTOL 1e-9 with
-ATOL 1e-9 [A, m, rad] covers that with margin and is still ~8 orders below any rule change (a
-mask, a freeze or a clip that differs moves currents by mA to A). Masks, flags, counters and
-event kinds must be equal.
+ATOL 1e-9 [A, m, rad] covers that with margin (measured over 12 such runs: <= 1.4e-11 A in the
+currents, 3.5e-18 m in ``dl``, every other field bit-identical) and is still ~8 orders below
+any rule change (a mask, a freeze or a clip that differs moves currents by mA to A). Masks,
+flags, counters and event kinds must be equal.
 """
 from __future__ import annotations
 
@@ -111,6 +112,8 @@ def scenario(platform, seed, n, uneven, bad):
 def corrupt(rng, k, n, pose, length, velocity):
     """Return bad input in windows: bad or missing demands, legs NaN or missing; a reset."""
     u = rng.random()
+    if k < 0.03 * n:
+        pose = np.full(6, np.nan)             # rejected first: the neutral pose is held
     if 0.15 * n <= k < 0.25 * n:
         pose = None if u < 0.3 else (np.full(6, np.nan) if u < 0.6 else
                                      np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0]))
@@ -119,7 +122,7 @@ def corrupt(rng, k, n, pose, length, velocity):
         length[int(rng.integers(6))] = np.nan
     if k < 0.05 * n or (0.6 * n <= k < 0.75 * n and u < 0.8):
         length = velocity = None              # a gap longer than a short timeout: stale
-    action = 'reset' if k == int(0.85 * n) else None
+    action = 'reset' if k == int(0.7 * n) else None   # inside the stale window
     return pose, length, velocity, action
 
 
@@ -180,6 +183,20 @@ def test_exact_feedforward_equals_reference(platform, stale_action):
         platform.params, feedforward_model='exact', coupling_compensation=True,
         stale_action=stale_action, legstate_timeout_s=0.0025)
     run_both(platform, config, scenario(platform, 7, 40, True, True))
+
+
+def test_encoder_offsets_equal_reference(params):
+    """A calibrated platform file: both subtract its encoder offsets before any use."""
+    from stewart_model import build_platform, params_from_dict, params_to_dict
+    data = params_to_dict(params)
+    data['sensors'] = {'encoder_offset_m': [0.002, -0.001, 0.0005, 0.0, -0.003, 0.0015]}
+    calibrated = build_platform(params_from_dict(data))
+    config = ControllerConfig.from_params(params, coupling_compensation=True)
+    steps = [(t_s, pose, twist, accel, None if length is None else
+              length + calibrated.encoder_offsets_m, velocity, action)
+             for t_s, pose, twist, accel, length, velocity, action
+             in scenario(calibrated, 11, 60, True, False)]
+    run_both(calibrated, config, steps)
 
 
 def test_closed_loop_with_plant_core_equals_reference(platform):
