@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Optional, Set, Tuple
+from typing import Any, Optional, Set, Tuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -84,7 +84,9 @@ class ReferenceState:
         PID integral current ``I`` [A].
     task_integral : ndarray (6,)
         Task-space integral ``z`` [m, rad].
-    legs_length_m, legs_velocity_m_s : ndarray (6,) or None
+    have_legs : bool
+        A reading has been accepted since the reset.
+    legs_length_m, legs_velocity_m_s : ndarray (6,)
         Last accepted reading (encoder offsets removed) [m, m/s].
     legs_t_s : float
         Its time [s].
@@ -108,8 +110,9 @@ class ReferenceState:
     demanded: BoolArray = field(default_factory=lambda: np.zeros(6, dtype=bool))
     integral_a: Array = field(default_factory=_zeros)
     task_integral: Array = field(default_factory=_zeros)
-    legs_length_m: Optional[Array] = None
-    legs_velocity_m_s: Optional[Array] = None
+    have_legs: bool = False
+    legs_length_m: Array = field(default_factory=_zeros)
+    legs_velocity_m_s: Array = field(default_factory=_zeros)
     legs_t_s: float = 0.0
     estimate: Array = field(default_factory=_zeros)
     estimate_valid: bool = False
@@ -306,7 +309,7 @@ class ReferenceController:
         self.offsets_m = np.asarray(platform.encoder_offsets_m, dtype=float)
         self.state = ReferenceState()
 
-    def reconfigure(self, **changes: object) -> None:
+    def reconfigure(self, **changes: Any) -> None:
         """Change settings; switching compensation off zeroes the task integral."""
         old = self.config
         self.config = dataclasses.replace(old, **changes)
@@ -357,13 +360,16 @@ class ReferenceController:
                      velocity_m_s: Optional[Array]) -> None:
         s = self.state
         if length_m is not None:
-            ok = np.isfinite(length_m).all() and np.isfinite(velocity_m_s).all()
+            # lengths without velocities are malformed (step_arrays reads them as NaN)
+            velocity = np.full(6, np.nan) if velocity_m_s is None else velocity_m_s
+            ok = bool(np.isfinite(length_m).all() and np.isfinite(velocity).all())
             self._episode(step, 'legs', not ok)
             if ok:
                 s.legs_length_m = length_m - self.offsets_m
-                s.legs_velocity_m_s = velocity_m_s.copy()
+                s.legs_velocity_m_s = velocity.copy()
                 s.legs_t_s = step.t_s
-        step.fresh = (s.legs_length_m is not None
+                s.have_legs = True
+        step.fresh = (s.have_legs
                       and step.t_s - s.legs_t_s <= self.config.legstate_timeout_s)
         # No reading yet counts as stale from the first step (docs/CONTROLLER.md "Bad input").
         self._episode(step, 'stale', not step.fresh)
