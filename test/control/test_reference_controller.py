@@ -205,7 +205,7 @@ def test_closed_loop_with_plant_core_equals_reference(platform):
     The reference gets the same measurements and must give the same command each step (its
     own command is not applied: the loop is the compiled one, the reference is the check).
     """
-    from stewart_sim.plant_core import PlantCore
+    from stewart_sim.plant.core import PlantCore
     plant = PlantCore(platform, dt_s=1e-3)
     config = ControllerConfig.from_params(platform.params, coupling_compensation=True)
     ctrl, ref = Controller(platform, config), ReferenceController(platform, config)
