@@ -1,8 +1,8 @@
 """Lockstep in any start order, with a foreign subscriber up first (issue #23, item 1).
 
 Plant, controller and trajectory are started by hand, one after the other, as ``ros2 run``
-does (:mod:`stewart_sim.engines.procs`, the executables of the build), each once the previous one said
-it is ready and :data:`DELAY_S` later, in each of the 6 orders. A foreign ``/legs/state``
+does (:mod:`stewart_sim.engines.procs`, the executables of the build), each once the previous
+one said it is ready and :data:`DELAY_S` later, in each of the 6 orders. A foreign ``/legs/state``
 subscriber (as PlotJuggler is) is up before any of them: it must open no start gate.
 
 * With the parameters ``stewart-sim run`` gives the nodes (its role gates, a recorder started

@@ -2,8 +2,8 @@
 
 The committed reference bags' ``custom_data`` named the platform file by a developer's install
 path (``/work/main/install/...``, issue #23, measured item 8); provenance now names installed
-files ``package://PKG/...`` (stewart_sim.engines.scenario.portable_path). Files are read as bytes, so
-the MCAP files' metadata records are checked too.
+files ``package://PKG/...`` (stewart_sim.engines.scenario.portable_path). Files are read as
+bytes, so the MCAP files' metadata records are checked too.
 """
 from __future__ import annotations
 
