@@ -82,6 +82,7 @@ def test_a_parameter_the_node_does_not_declare_is_named(node) -> None:
 
 
 WARN_PROBE = '''
+import sys
 import rclpy
 from rclpy.node import Node
 from stewart_ros.node import run_node
@@ -92,12 +93,15 @@ def factory():
     node.create_timer(0.01, lambda: rclpy.try_shutdown())
     return node
 print(run_node(factory, 'undeclared_probe',
-               ['probe', '--ros-args', '-p', 'rate_hz:=5', '-p', 'demand_wait_timeout_s:=0.2']))
+               ['probe', '--ros-args', '--params-file', sys.argv[1]]))
 '''
 
 
-def test_run_node_warns_about_an_undeclared_parameter_by_name(graph_env) -> None:
-    out = subprocess.run([sys.executable, '-c', WARN_PROBE], env=graph_env,
+def test_run_node_warns_about_an_undeclared_parameter_by_name(graph_env, tmp_path) -> None:
+    params = tmp_path / 'probe.yaml'
+    params.write_text('undeclared_probe:\n  ros__parameters:\n    rate_hz: 5\n'
+                      '    demand_wait_timeout_s: 0.2\n')
+    out = subprocess.run([sys.executable, '-c', WARN_PROBE, str(params)], env=graph_env,
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.split()[-1] == '0', out.stderr
     warnings = [ln for ln in out.stderr.splitlines() if 'does not declare' in ln]
