@@ -55,8 +55,8 @@ def assert_same_objects(pa, ca, pb, cb):
         assert getattr(pa.measurement, name).tobytes() == getattr(pb.measurement, name).tobytes()
     assert pa.measurement.time_s == pb.measurement.time_s
     assert pa.applied_currents_a.tobytes() == pb.applied_currents_a.tobytes()
-    for a, b in zip(ca.kernel_arrays()[3:7], cb.kernel_arrays()[3:7]):    # s, r, m, f
-        np.testing.assert_array_equal(a, b)
+    for name in ('state', 'output', 'scratch'):        # the controllers' records, bit for bit
+        assert getattr(ca.kernel, name).tobytes() == getattr(cb.kernel, name).tobytes(), name
 
 
 def test_offline_loop_equals_the_python_loop_bit_for_bit() -> None:
@@ -97,7 +97,7 @@ def test_as_built_compensated_monitored_with_rejected_demands() -> None:
     for offline in (False, True):
         plant = PlantCore(plant_platform, sensor=SensorConfig(encoder_counts_per_rev=131072))
         ctrl = Controller(ctrl_platform, config)
-        assert ctrl.kernel_arrays()[9]      # has offsets
+        assert ctrl.kernel.config['has_encoder_offsets'][0]
         if offline:
             run = run_offline(plant, ctrl, P, V, A, monitor_every=7)
             runs.append((run.state, run.applied_a, run.readings, run.events, plant, ctrl))

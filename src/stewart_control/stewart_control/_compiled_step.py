@@ -1,14 +1,28 @@
 """The controller step compiled with numba: one call per 1 ms step, no Python objects.
 
-:class:`stewart_control.controller.Controller` keeps its state and its outputs in a few
-preallocated float arrays (layout below) and calls :func:`step` once per control step; the
-function validates the inputs, checks the demand, runs the feedforward (the model's compiled
-kernels), the pose estimate (forward kinematics), the coupling compensation, the PID of eq 33
-(:func:`stewart_control.pid.pid_leg`, the same function the interpreted :class:`~.pid.PID`
-runs) and the saturation, and returns an integer of event bits. Everything rare (event texts,
-exceptions, the interpreted ``exact`` feedforward between :func:`demand_phase` and
-:func:`feedback_phase`) is left to the caller, which looks at the bits only when they are
-not zero.
+:class:`stewart_control.controller.Controller` keeps its configuration, state, outputs and
+scratch in four records (numpy structured arrays of one element, whose fields numba compiles
+to fixed offsets; the layouts :data:`CONFIG`, :data:`STATE`, :data:`OUTPUT`, :data:`SCRATCH`
+below) and calls :func:`step` once per control step. The step is a sequence of phases a
+reader can name, each a function below:
+
+1. :func:`_check_time` -- a step back in time resets the controller; the step's ``dt``;
+2. :func:`_accept_demand` (:func:`_check_demand`) -- a finite demand within the strokes and
+   away from singularities is used, with its kinematics and feedforward;
+3. :func:`_hold_demand` -- otherwise the last valid pose at rest, its feedforward cached;
+4. :func:`_accept_legs` -- a finite measurement (encoder offsets subtracted) is taken; the
+   last one is used while fresh;
+5. :func:`_estimate_pose` (:func:`_monitor_condition`) -- forward kinematics of the
+   measured lengths, warm-started, and its Jacobian condition where asked;
+6. :func:`_update_demanded` -- which DOFs the demand has moved;
+7. :func:`_compensate` (:func:`_task_correction`, :func:`_length_correction`,
+   :func:`_twist_correction`) -- the task-space PI on the undemanded DOFs;
+8. :func:`_pid_and_saturate` -- the PID of eq 33 (:func:`stewart_control.pid.pid_leg`, the
+   same function the interpreted :class:`~.pid.PID` runs) and the saturation of eq 32.
+
+It returns an integer of event bits. Everything rare (event texts, exceptions, the
+interpreted ``exact`` feedforward between :func:`demand_phase` and :func:`feedback_phase`)
+is left to the caller, which looks at the bits only when they are not zero.
 
 The order of operations is that of the interpreted controller it replaced (kept in the
 history, ``git show 7937ae9:src/stewart_control/stewart_control/controller.py``), so the
@@ -26,16 +40,22 @@ the interpreted controller's. The estimate's condition is computed on ``monitor`
 """
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import math
 import time
-from typing import Literal, TypedDict
+from typing import Any, Literal, NamedTuple, TypedDict
 
+import numba
 import numpy as np
 from numba import njit, types
 
 from stewart_model import _compiled as _mc
+from stewart_model.forward_kinematics import SINGULAR_CONDITION_THRESHOLD, forward_kinematics
+from stewart_model.geometry import Platform
 from stewart_model.rotations import wrap_angle
 
+from .config import FEEDFORWARD_MODELS, ControllerConfig, field_kinds
 from .pid import pid_leg
 
 
@@ -48,43 +68,97 @@ class _JitOptions(TypedDict):
 
 
 _JIT: _JitOptions = {'cache': True, 'nogil': True, 'error_model': 'numpy'}
+#: NUMBA_DISABLE_JIT: the same functions run in CPython (numba.config sets it at import).
+_JIT_DISABLED = bool(getattr(numba.config, 'DISABLE_JIT'))
 
 _pid_leg = njit(pid_leg, **_JIT)
 
-# ------------------------------------------------------------------------------ layout
-# Scalars ``s`` (float64): state, then per-step outputs.
-(S_T_LAST, S_HAVE_T, S_HELD, S_HELD_MODEL, S_REF, S_LEGS, S_LEGS_T, S_EST_VALID, S_FK_RAN,
- S_FK_CONV, S_FK_IT, S_FK_RES, S_FK_COND, S_EP_DEMAND, S_EP_LEGS, S_EP_STALE, S_EP_FK,
- S_EP_FF, S_SAT_EVENTS, S_REJECTED, S_LAST_SAT,
- S_T_S, S_DT, S_PREV_T, S_DEMAND_VALID, S_FRESH, S_COND_OUT, S_REJ_CODE, S_REJ_LEG,
- S_REJ_VALUE, S_USED_HELD, S_NEED_FF, S_FF_FAIL, N_SCALARS) = range(34)
-#: Scalars that :func:`reset` leaves alone (counters since construction).
-COUNTERS = (S_SAT_EVENTS, S_REJECTED)
-# Rows ``r`` (R, 6) float64: state rows, then outputs and scratch.
-(R_INTEG, R_TASK, R_HELD_POSE, R_REF_POSE, R_MASK, R_LEGS_L, R_LEGS_V, R_EST, R_H_LEN,
- R_H_RATE, R_H_FORCE, R_H_CUR,
- R_TOTAL, R_FF, R_FB, R_DEM_L, R_DEM_V, R_DEM_F, R_DL, R_DELTA, R_U_POSE, R_U_TWIST,
- R_U_ACCEL, R_RATES, R_ACC, R_SPIN, R_E, R_ED, R_DV, R_ERR, R_TWIST_EST,
- R_FK_WORK) = range(32)
-# Scratch rows: the forward kinematics' work vectors, lengths at the estimate.
-R_LEN_WORK = R_FK_WORK + _mc.FK_VECTORS
-N_ROWS = R_LEN_WORK + 1
-N_STATE_ROWS = R_TOTAL
-# Matrices ``m`` (M, 6, 6): Jacobian of the demand used, of the held demand, of the last
-# forward-kinematics iterate; two work matrices; the forward kinematics' work matrices.
-M_JD, M_HELD_J, M_FK_J, M_W1, M_W2, M_FK_WORK = range(6)
-N_MATS = M_FK_WORK + _mc.FK_MATRICES
-# The feedforward's scratch ``w`` (_mc.FF_SCRATCH_ROWS, _mc.FF_SCRATCH_COLUMNS): kinematics
-# groups and solve work, rewritten in every step (owned here so the step allocates nothing).
-# Flags ``f`` (F, 6) bool.
-F_SAT, F_COMP, N_FLAGS = range(3)
-# Configuration vector ``c`` (float64), built by the controller from ControllerConfig.
-(C_KP, C_KI, C_KD, C_ILIM, C_COMP_ON, C_COMP_ALL, C_THR_M, C_THR_RAD, C_KTP, C_KTI, C_LIM_M,
- C_LIM_RAD, C_TIMEOUT, C_STALE_ZERO, C_NOMINAL_DT, C_LO, C_HI, C_COND_LIMIT, C_FK_TOL,
- C_FK_MAXIT, C_CURRENT_LIMIT, C_MODEL, C_FK_STEP_M, C_FK_STEP_RAD, C_FK_SINGULAR,
- N_CONFIG) = range(26)
-#: Model code of the ``exact`` feedforward (computed by the caller, between the phases).
-MODEL_EXACT = len(_mc.COMPILED_MODELS)
+# ------------------------------------------------------------------------------ records
+_F6 = ('f8', (6,))
+_M6 = ('f8', (6, 6))
+_FLAGS6 = ('u1', (6,))       # numba has no nested bool arrays: 0/1 bytes, seen as bool views
+
+
+def _record(fields: list) -> np.dtype:
+    return np.dtype([(name, *spec) if isinstance(spec, tuple) else (name, spec)
+                     for name, spec in fields], align=True)
+
+
+#: What the compiled step needs besides ControllerConfig's own fields: the stroke bounds of
+#: the demand check, the motor limit, the forward kinematics' step limits (its defaults) and
+#: singularity threshold, and the encoder zero offsets of the platform the controller
+#: believes in (:func:`derived_config`).
+DERIVED_CONFIG = [
+    ('demand_min_length_m', 'f8'), ('demand_max_length_m', 'f8'), ('current_limit_a', 'f8'),
+    ('fk_max_step_m', 'f8'), ('fk_max_step_rad', 'f8'), ('fk_singular_condition', 'f8'),
+    ('encoder_offsets_m', _F6), ('has_encoder_offsets', '?'),
+]
+_KIND_CODES = {bool: '?', int: 'i8', float: 'f8', str: 'i8'}   # a text: its choice's index
+#: The configuration record: every ControllerConfig field under its own name, then
+#: :data:`DERIVED_CONFIG`.
+CONFIG = _record([(name, _KIND_CODES[kind]) for name, kind in field_kinds().items()]
+                 + DERIVED_CONFIG)
+
+#: The state a step leaves for the next one; :func:`reset` blanks it but for the counters.
+STATE = _record([
+    ('t_last_s', 'f8'), ('have_t', '?'),
+    # the last valid demand (held at rest when a demand is rejected) and its feedforward
+    ('held', '?'), ('held_pose', _F6), ('held_ff_model', 'i8'), ('held_length_m', _F6),
+    ('held_rate_m_s', _F6), ('held_force_n', _F6), ('held_current_a', _F6),
+    ('held_jacobian', _M6),
+    # the first demand since the reset, and the DOFs the demand has moved from it (0/1)
+    ('reference_set', '?'), ('reference_pose', _F6), ('demanded', _FLAGS6),
+    ('integral_a', _F6), ('task_integral', _F6),
+    # the last valid leg measurement, offsets subtracted
+    ('legs_valid', '?'), ('legs_t_s', 'f8'), ('legs_length_m', _F6), ('legs_velocity_m_s', _F6),
+    # the pose estimate and its last solve
+    ('estimate', _F6), ('estimate_valid', '?'), ('fk_ran', '?'), ('fk_converged', '?'),
+    ('fk_iterations', 'i8'), ('fk_residual_m', 'f8'), ('fk_condition', 'f8'),
+    ('fk_jacobian', _M6),
+    # episodes in progress (each reported once, at its start and at its end)
+    ('episode_demand', '?'), ('episode_legs', '?'), ('episode_stale', '?'),
+    ('episode_fk', '?'), ('episode_ff', '?'),
+    ('last_saturated', '?'),
+    # counters since construction (kept by reset)
+    ('saturation_events', 'i8'), ('rejected_demands', 'i8'),
+])
+
+#: What one step produced (StepOutput's views), and the inputs of its event texts.
+OUTPUT = _record([
+    ('t_s', 'f8'), ('dt_s', 'f8'), ('previous_t_s', 'f8'),
+    ('demand_valid', '?'), ('legs_fresh', '?'), ('estimate_condition', 'f8'),
+    ('reject_code', 'i8'), ('reject_leg', 'i8'), ('reject_value', 'f8'),
+    # the demand used is the held one; its feedforward is still to compute; it failed
+    ('used_held', '?'), ('need_feedforward', '?'), ('feedforward_failed', '?'),
+    ('total_a', _F6), ('feedforward_a', _F6), ('feedback_a', _F6), ('saturated', _FLAGS6),
+    # the demand used, its kinematics and feedforward forces
+    ('demand_pose', _F6), ('demand_twist', _F6), ('demand_accel', _F6),
+    ('demanded_length_m', _F6), ('leg_rate_m_s', _F6), ('leg_accel_m_s2', _F6),
+    ('spin_accel_rad_s2', _F6), ('demand_jacobian', _M6), ('demanded_force_n', _F6),
+    ('demanded_velocity_m_s', _F6),
+    # coupling compensation: delta, dl, dv, and the DOFs it acted on (0/1)
+    ('pose_correction', _F6), ('length_correction_m', _F6),
+    ('velocity_correction_m_s', _F6), ('compensated', _FLAGS6),
+    # the PID's inputs
+    ('error_m', _F6), ('error_rate_m_s', _F6),
+])
+
+#: Work arrays, rewritten where used (owned here so that the step allocates nothing).
+SCRATCH = _record([
+    ('corrected_length_m', _F6), ('task_error', _F6), ('twist_estimate', _F6),
+    ('twist_correction', _F6), ('lengths_at_estimate', _F6),
+    ('fk_vectors', ('f8', (_mc.FK_VECTORS, 6))), ('fk_matrices', ('f8', (_mc.FK_MATRICES, 6, 6))),
+    ('work1', _M6), ('work2', _M6),
+    ('feedforward', ('f8', (_mc.FF_SCRATCH_ROWS, _mc.FF_SCRATCH_COLUMNS))),
+])
+
+#: Model code of the ``exact`` feedforward (computed by the caller, between the phases);
+#: the others are their index in the model's compiled list.
+MODEL_EXACT = FEEDFORWARD_MODELS.index('exact')
+assert FEEDFORWARD_MODELS[:MODEL_EXACT] == _mc.COMPILED_MODELS
+# The codes of the text settings the step tests (their index among the choices).
+_ALL_DOFS = 1
+_STALE_ZERO = 1
 
 # Event bits of the return value: episode start = bit, episode end = bit << 1.
 EV_TIME_BACK = 1
@@ -99,11 +173,41 @@ ERR_E = 4096
 ERR_ED = 8192
 ERR_OFF = 16384
 ERRORS = ERR_DT | ERR_E | ERR_ED | ERR_OFF
-# Why a demand was rejected (S_REJ_CODE).
+# Why a demand was rejected (OUTPUT.reject_code).
 REJ_NONE, REJ_NON_FINITE, REJ_STROKE, REJ_CONDITION = range(4)
 
 #: Accept by the Frobenius bound only below this fraction of the limit (rounding margin).
 BOUND_MARGIN = 1.0 - 1e-6
+
+
+def new_record(dtype: np.dtype) -> np.ndarray:
+    """Return a zero record of ``dtype``: a structured array of one element.
+
+    Under ``NUMBA_DISABLE_JIT`` (the same functions run in CPython) a ``np.recarray``, whose
+    elements read and write fields as attributes as numba's records do; compiled, a plain
+    array (an ndarray subclass takes numba's slow dispatch path, ~4x the call's cost).
+    """
+    a = np.zeros(1, dtype)
+    return a.view(np.recarray) if _JIT_DISABLED else a
+
+
+def _blank(dtype: np.dtype, nan_fields: tuple, **values: float) -> np.ndarray:
+    a = new_record(dtype)
+    for name in nan_fields:
+        a[name] = math.nan
+    for name, value in values.items():
+        a[name] = value
+    a.flags.writeable = False
+    return a
+
+
+# What a reset leaves (frozen into the compiled code): zeros, but no feedforward cached and
+# no last solve's residual, condition or Jacobian.
+_STATE_BLANK = _blank(STATE, ('fk_residual_m', 'fk_condition', 'fk_jacobian'),
+                      held_ff_model=-1)
+_OUTPUT_BLANK = _blank(OUTPUT, ('estimate_condition',))
+# Rotation entries where a demand has none (not finite: no kinematics).
+_NO_ROTATION = (0.0,) * 9
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -118,6 +222,15 @@ def _finite6(x) -> bool:
     return True
 
 
+@njit(**_JIT)
+def _finite66(a) -> bool:
+    for i in range(6):
+        for k in range(6):
+            if not math.isfinite(a[i, k]):
+                return False
+    return True
+
+
 # The one wrap (stewart_model.rotations), compiled for the step.
 _wrap = njit(**_JIT)(wrap_angle)
 
@@ -129,10 +242,11 @@ def _clip(x: float, limit: float) -> float:
 
 
 @njit(**_JIT)
-def _episode(s, key: int, active: bool, bit: int) -> int:
-    """Episode flag ``s[key]``: ``bit`` when it starts, ``bit << 1`` when it ends."""
-    was = s[key] != 0.0
-    s[key] = 1.0 if active else 0.0
+def _episode(was: bool, active: bool, bit: int) -> int:
+    """Event bits of an episode flag going from ``was`` to ``active``.
+
+    ``bit`` when it starts, ``bit << 1`` when it ends, 0 otherwise.
+    """
     if active and not was:
         return bit
     if was and not active:
@@ -141,12 +255,21 @@ def _episode(s, key: int, active: bool, bit: int) -> int:
 
 
 @njit(**_JIT)
-def _frobenius_bound(J, w1, w2) -> float:
-    """Bound the condition number: ``||J||_F ||J^-1||_F >= cond_2(J)``.
+def _copy6(src, dst) -> None:
+    for i in range(6):
+        dst[i] = src[i]
 
-    By Gauss-Jordan with partial pivoting in the work matrices ``w1, w2``; inf if singular
-    or not finite.
-    """
+
+@njit(**_JIT)
+def _copy66(src, dst) -> None:
+    for i in range(6):
+        for k in range(6):
+            dst[i, k] = src[i, k]
+
+
+@njit(**_JIT)
+def _frobenius_square(J, w1, w2) -> float:
+    """Return ``||J||_F^2`` (inf if an entry is not finite); ``w1 = J``, ``w2 = I``."""
     norm = 0.0
     for i in range(6):
         for j in range(6):
@@ -156,6 +279,19 @@ def _frobenius_bound(J, w1, w2) -> float:
             norm += v * v
             w1[i, j] = v
             w2[i, j] = 1.0 if i == j else 0.0
+    return norm
+
+
+@njit(**_JIT)
+def _frobenius_bound(J, w1, w2) -> float:
+    """Bound the condition number: ``||J||_F ||J^-1||_F >= cond_2(J)``.
+
+    By Gauss-Jordan with partial pivoting in the work matrices ``w1, w2``; inf if singular
+    or not finite.
+    """
+    norm = _frobenius_square(J, w1, w2)
+    if norm == math.inf:
+        return math.inf
     for k in range(6):
         p = k
         big = abs(w1[k, k])
@@ -236,307 +372,425 @@ def _solve_into(A, b, w, x) -> bool:
 
 
 @njit(**_JIT)
-def _reset(s, r, m) -> None:
-    """Forget all state except the counters (Controller.reset)."""
-    sat, rej = s[S_SAT_EVENTS], s[S_REJECTED]
-    s[:] = 0.0
-    s[S_SAT_EVENTS], s[S_REJECTED] = sat, rej
-    s[S_HELD_MODEL] = -1.0
-    s[S_FK_RES] = math.nan
-    s[S_FK_COND] = math.nan
-    s[S_COND_OUT] = math.nan
-    r[:N_STATE_ROWS] = 0.0
-    m[M_FK_J] = math.nan
+def _euler_rate_entries(pitch: float, yaw: float):
+    """Entries ``(E00, E10, E20, E01, E11)`` of the Euler-rate matrix ``E`` (omega = E rates).
 
+    ``E = [Rz Ry e_x, Rz e_y, e_z]`` (:func:`stewart_model.rotations.euler_rate_matrix`);
+    ``E02 = E12 = E21 = 0``, ``E22 = 1``.
+    """
+    cb, cg = math.cos(pitch), math.cos(yaw)
+    sb, sg = math.sin(pitch), math.sin(yaw)
+    return cg * cb, sg * cb, -sb, -sg, cg
 
-# ------------------------------------------------------------------------------ phases
 
 @njit(**_JIT)
-def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, ffc, c, s, r,
-                  m, w, compute_forces: bool) -> int:
-    """Run the demand phase of a step; return event bits.
+def _reset(state, output) -> None:
+    """Forget all state but the counters, and this step's outputs (Controller.reset)."""
+    st = state[0]
+    saturation_events, rejected_demands = st.saturation_events, st.rejected_demands
+    state[0] = _STATE_BLANK[0]
+    output[0] = _OUTPUT_BLANK[0]
+    st.saturation_events, st.rejected_demands = saturation_events, rejected_demands
 
-    Time, the demand check and the demand used, its kinematics and (``compute_forces``) its
-    feedforward.
-    """
+
+# ------------------------------------------------------------------------ demand phases
+
+@njit(**_JIT)
+def _check_time(t_s: float, cfg, state, output) -> int:
+    """Reset the controller on a step back in time; set the step's time and ``dt``."""
+    st, out = state[0], output[0]
     ev = 0
-    if s[S_HAVE_T] != 0.0 and t_s < s[S_T_LAST]:
-        previous = s[S_T_LAST]
-        _reset(s, r, m)
-        s[S_PREV_T] = previous
+    if st.have_t and t_s < st.t_last_s:
+        previous = st.t_last_s
+        _reset(state, output)
+        out.previous_t_s = previous
         ev |= EV_TIME_BACK
-    dt_s = c[C_NOMINAL_DT] if s[S_HAVE_T] == 0.0 else t_s - s[S_T_LAST]
-    s[S_T_LAST] = t_s
-    s[S_HAVE_T] = 1.0
-    s[S_T_S] = t_s
-    s[S_DT] = dt_s
-    model = int(c[C_MODEL])
-    zh = ffc[0]
-    s[S_NEED_FF] = 0.0
-    s[S_FF_FAIL] = 0.0
-    s[S_USED_HELD] = 0.0
-
-    # ---- demand: finite, within the strokes, away from singularities
-    valid = False
-    rej = REJ_NONE
-    if have_demand:
-        if not (_finite6(pose) and _finite6(twist) and _finite6(accel)):
-            rej = REJ_NON_FINITE
-        else:
-            R = _mc._ff_kinematics(pose, twist, accel, legs_tab, zh, r[R_DEM_L], r[R_RATES],
-                                   r[R_ACC], r[R_SPIN], m[M_JD], w)
-            lengths = r[R_DEM_L]
-            for j in range(6):
-                if lengths[j] < c[C_LO] or lengths[j] > c[C_HI]:
-                    rej = REJ_STROKE
-                    s[S_REJ_LEG] = j
-                    s[S_REJ_VALUE] = lengths[j]
-                    break
-            if rej == REJ_NONE:
-                ok, cond = _condition_ok(m[M_JD], c[C_COND_LIMIT], m[M_W1], m[M_W2])
-                if not ok:
-                    rej = REJ_CONDITION
-                    s[S_REJ_VALUE] = cond
-            if rej == REJ_NONE:
-                valid = True
-                for j in range(6):
-                    r[R_U_POSE, j] = pose[j]
-                    r[R_U_TWIST, j] = twist[j]
-                    r[R_U_ACCEL, j] = accel[j]
-                    r[R_HELD_POSE, j] = pose[j]
-                s[S_HELD] = 1.0
-                s[S_HELD_MODEL] = -1.0
-                s[S_NEED_FF] = 1.0
-                if compute_forces:
-                    if not _mc._ff_forces(R, w, twist, accel, legs_tab, ffc, model, m[M_JD],
-                                          r[R_RATES], r[R_ACC], r[R_SPIN], r[R_DEM_F],
-                                          r[R_FF]):
-                        s[S_FF_FAIL] = 1.0
-    s[S_REJ_CODE] = rej
-    s[S_DEMAND_VALID] = 1.0 if valid else 0.0
-    if have_demand and not valid:
-        s[S_REJECTED] += 1.0
-    ev |= _episode(s, S_EP_DEMAND, have_demand and not valid, EV_DEMAND)
-
-    # ---- otherwise the last valid pose at rest (neutral if none), its feedforward cached
-    if not valid:
-        s[S_USED_HELD] = 1.0
-        if s[S_HELD] == 0.0:
-            r[R_HELD_POSE] = 0.0
-            s[S_HELD] = 1.0
-        for j in range(6):
-            r[R_U_POSE, j] = r[R_HELD_POSE, j]
-            r[R_U_TWIST, j] = 0.0
-            r[R_U_ACCEL, j] = 0.0
-        if s[S_HELD_MODEL] == model:
-            for j in range(6):
-                r[R_DEM_L, j] = r[R_H_LEN, j]
-                r[R_RATES, j] = r[R_H_RATE, j]
-                r[R_DEM_F, j] = r[R_H_FORCE, j]
-                r[R_FF, j] = r[R_H_CUR, j]
-                for k in range(6):
-                    m[M_JD, j, k] = m[M_HELD_J, j, k]
-        else:
-            s[S_NEED_FF] = 1.0
-            V, A = r[R_U_TWIST], r[R_U_ACCEL]
-            R = _mc._ff_kinematics(r[R_U_POSE], V, A, legs_tab, zh, r[R_DEM_L], r[R_RATES],
-                                   r[R_ACC], r[R_SPIN], m[M_JD], w)
-            if compute_forces:
-                if not _mc._ff_forces(R, w, V, A, legs_tab, ffc, model, m[M_JD], r[R_RATES],
-                                      r[R_ACC], r[R_SPIN], r[R_DEM_F], r[R_FF]):
-                    s[S_FF_FAIL] = 1.0
-    if s[S_REF] == 0.0:
-        r[R_REF_POSE] = r[R_U_POSE]
-        s[S_REF] = 1.0
+    dt_s = cfg.nominal_dt_s if not st.have_t else t_s - st.t_last_s
+    st.t_last_s = t_s
+    st.have_t = True
+    out.t_s = t_s
+    out.dt_s = dt_s
+    out.need_feedforward = False
+    out.feedforward_failed = False
+    out.used_held = False
     return ev
 
 
 @njit(**_JIT)
-def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool, legs_tab,
-                    ffc, c, s, r, m, f) -> int:
-    """Legs, pose estimate, compensation, PID (eq 33) and saturation (eq 32); event bits."""
-    ev = 0
-    model = int(c[C_MODEL])
-    dt_s = s[S_DT]
-    limit = c[C_CURRENT_LIMIT]
-    if s[S_USED_HELD] != 0.0 and s[S_NEED_FF] != 0.0 and s[S_FF_FAIL] == 0.0:
-        for j in range(6):                        # cache the held feedforward
-            r[R_H_LEN, j] = r[R_DEM_L, j]
-            r[R_H_RATE, j] = r[R_RATES, j]
-            r[R_H_FORCE, j] = r[R_DEM_F, j]
-            r[R_H_CUR, j] = r[R_FF, j]
-            for k in range(6):
-                m[M_HELD_J, j, k] = m[M_JD, j, k]
-        s[S_HELD_MODEL] = model
+def _check_demand(pose, twist, accel, legs, ffc, cfg, out, sc):
+    """Return why the demand is rejected (``REJ_*``) and its rotation entries.
 
-    # ---- legs: a finite measurement is taken; otherwise the last one while fresh
-    if have_legs:
-        legs_ok = _finite6(length) and _finite6(velocity)
-        ev |= _episode(s, S_EP_LEGS, not legs_ok, EV_LEGS)
-        if legs_ok:
-            for j in range(6):
-                r[R_LEGS_L, j] = length[j]
-                r[R_LEGS_V, j] = velocity[j]
-            s[S_LEGS] = 1.0
-            s[S_LEGS_T] = t_s
-    fresh = s[S_LEGS] != 0.0 and t_s - s[S_LEGS_T] <= c[C_TIMEOUT]
-    s[S_FRESH] = 1.0 if fresh else 0.0
-    ev |= _episode(s, S_EP_STALE, not fresh, EV_STALE)
-
-    # ---- pose estimate: forward kinematics of the measured lengths, warm-started
-    if s[S_LEGS] != 0.0 and have_legs and fresh:
-        it, residual, code = _mc._fk_newton_into(
-            r[R_LEGS_L], r[R_EST], legs_tab, ffc[0], c[C_FK_TOL], int(c[C_FK_MAXIT]),
-            c[C_FK_STEP_M], c[C_FK_STEP_RAD], r[R_FK_WORK:R_FK_WORK + _mc.FK_VECTORS],
-            m[M_FK_WORK:M_FK_WORK + _mc.FK_MATRICES])
-        P, J = r[R_FK_WORK], m[M_FK_WORK]
-        finite = True
-        for i in range(6):
-            for k in range(6):
-                m[M_FK_J, i, k] = J[i, k]
-                if not math.isfinite(J[i, k]):
-                    finite = False
-        cond = math.nan
-        conv = code == _mc._FK_OK
-        if not finite:
-            conv = False
-        elif conv or monitor:
-            ok, cond = _condition_ok(J, c[C_FK_SINGULAR], m[M_W1], m[M_W2])
-            if monitor and math.isnan(cond):
-                cond = _mc._condition6_into(J, m[M_W1])
-            conv = conv and ok
-        if conv:
-            r[R_EST] = P
-            s[S_EST_VALID] = 1.0
-        s[S_FK_RAN] = 1.0
-        s[S_FK_CONV] = 1.0 if conv else 0.0
-        s[S_FK_IT] = it
-        s[S_FK_RES] = residual
-        s[S_FK_COND] = cond
-        ev |= _episode(s, S_EP_FK, not conv, EV_FK)
-    if monitor:
-        if math.isnan(s[S_FK_COND]) and s[S_FK_RAN] != 0.0:
-            finite = True
-            for i in range(6):
-                for k in range(6):
-                    if not math.isfinite(m[M_FK_J, i, k]):
-                        finite = False
-            if finite:
-                s[S_FK_COND] = _mc._condition6_into(m[M_FK_J], m[M_W1])
-        s[S_COND_OUT] = s[S_FK_COND]
-    else:
-        s[S_COND_OUT] = math.nan
-
-    # ---- feedforward of the demand used (computed in the demand phase)
-    ev |= _episode(s, S_EP_FF, s[S_FF_FAIL] != 0.0, EV_FF)
-
-    # ---- coupling compensation: task-space PI on the undemanded DOFs
-    pose_d, twist_d = r[R_U_POSE], r[R_U_TWIST]
+    Finite, every leg within the strokes, the Jacobian's condition within the limit; its
+    kinematics into ``out`` (rotation zeros when it is not finite).
+    """
+    if not (_finite6(pose) and _finite6(twist) and _finite6(accel)):
+        return REJ_NON_FINITE, _NO_ROTATION
+    R = _mc._ff_kinematics(pose, twist, accel, legs, ffc[_mc.F_ZH], out.demanded_length_m,
+                           out.leg_rate_m_s, out.leg_accel_m_s2, out.spin_accel_rad_s2,
+                           out.demand_jacobian, sc.feedforward)
+    lengths = out.demanded_length_m
     for j in range(6):
-        thr = c[C_THR_M] if j < 3 else c[C_THR_RAD]
-        moved = abs(pose_d[j] - r[R_REF_POSE, j])
+        if lengths[j] < cfg.demand_min_length_m or lengths[j] > cfg.demand_max_length_m:
+            out.reject_leg = j
+            out.reject_value = lengths[j]
+            return REJ_STROKE, R
+    ok, cond = _condition_ok(out.demand_jacobian, cfg.demand_condition_limit, sc.work1,
+                             sc.work2)
+    if not ok:
+        out.reject_value = cond
+        return REJ_CONDITION, R
+    return REJ_NONE, R
+
+
+@njit(**_JIT)
+def _demand_forces(R, twist, accel, legs, ffc, cfg, out, sc) -> None:
+    """Feedforward forces and currents of the demand used, from its kinematics (``R``)."""
+    if not _mc._ff_forces(R, sc.feedforward, twist, accel, legs, ffc, cfg.feedforward_model,
+                          out.demand_jacobian, out.leg_rate_m_s, out.leg_accel_m_s2,
+                          out.spin_accel_rad_s2, out.demanded_force_n, out.feedforward_a):
+        out.feedforward_failed = True
+
+
+@njit(**_JIT)
+def _accept_demand(pose, twist, accel, have_demand: bool, legs, ffc, cfg, st, out, sc,
+                   compute_forces: bool) -> int:
+    """Use the demand if it is valid (held from now on); its feedforward; event bits."""
+    rej, R = REJ_NONE, _NO_ROTATION
+    if have_demand:
+        rej, R = _check_demand(pose, twist, accel, legs, ffc, cfg, out, sc)
+    valid = have_demand and rej == REJ_NONE
+    if valid:
+        _copy6(pose, out.demand_pose)
+        _copy6(twist, out.demand_twist)
+        _copy6(accel, out.demand_accel)
+        _copy6(pose, st.held_pose)
+        st.held = True
+        st.held_ff_model = -1
+        out.need_feedforward = True
+        if compute_forces:
+            _demand_forces(R, twist, accel, legs, ffc, cfg, out, sc)
+    out.reject_code = rej
+    out.demand_valid = valid
+    if have_demand and not valid:
+        st.rejected_demands += 1
+    active = have_demand and not valid
+    ev = _episode(st.episode_demand, active, EV_DEMAND)
+    st.episode_demand = active
+    return ev
+
+
+@njit(**_JIT)
+def _hold_demand(legs, ffc, cfg, st, out, sc, compute_forces: bool) -> None:
+    """Use the last valid pose at rest (neutral if none); its feedforward, cached per model."""
+    out.used_held = True
+    if not st.held:
+        st.held_pose[:] = 0.0
+        st.held = True
+    for j in range(6):
+        out.demand_pose[j] = st.held_pose[j]
+        out.demand_twist[j] = 0.0
+        out.demand_accel[j] = 0.0
+    if st.held_ff_model == cfg.feedforward_model:
+        _copy6(st.held_length_m, out.demanded_length_m)
+        _copy6(st.held_rate_m_s, out.leg_rate_m_s)
+        _copy6(st.held_force_n, out.demanded_force_n)
+        _copy6(st.held_current_a, out.feedforward_a)
+        _copy66(st.held_jacobian, out.demand_jacobian)
+        return
+    out.need_feedforward = True
+    R = _mc._ff_kinematics(out.demand_pose, out.demand_twist, out.demand_accel, legs,
+                           ffc[_mc.F_ZH], out.demanded_length_m, out.leg_rate_m_s,
+                           out.leg_accel_m_s2, out.spin_accel_rad_s2, out.demand_jacobian,
+                           sc.feedforward)
+    if compute_forces:
+        _demand_forces(R, out.demand_twist, out.demand_accel, legs, ffc, cfg, out, sc)
+
+
+@njit(**_JIT)
+def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs, ffc, cfg, state,
+                  output, scratch, compute_forces: bool) -> int:
+    """Run the demand phases of a step; return event bits.
+
+    Time, the demand check and the demand used, its kinematics and (``compute_forces``) its
+    feedforward.
+    """
+    ev = _check_time(t_s, cfg, state, output)
+    st, out, sc = state[0], output[0], scratch[0]
+    ev |= _accept_demand(pose, twist, accel, have_demand, legs, ffc, cfg, st, out, sc,
+                         compute_forces)
+    if not out.demand_valid:
+        _hold_demand(legs, ffc, cfg, st, out, sc, compute_forces)
+    if not st.reference_set:
+        _copy6(out.demand_pose, st.reference_pose)
+        st.reference_set = True
+    return ev
+
+
+# ---------------------------------------------------------------------- feedback phases
+
+@njit(**_JIT)
+def _cache_held_feedforward(cfg, st, out) -> None:
+    """Keep the held demand's feedforward, computed this step, for the steps that follow."""
+    if out.used_held and out.need_feedforward and not out.feedforward_failed:
+        _copy6(out.demanded_length_m, st.held_length_m)
+        _copy6(out.leg_rate_m_s, st.held_rate_m_s)
+        _copy6(out.demanded_force_n, st.held_force_n)
+        _copy6(out.feedforward_a, st.held_current_a)
+        _copy66(out.demand_jacobian, st.held_jacobian)
+        st.held_ff_model = cfg.feedforward_model
+
+
+@njit(**_JIT)
+def _take_legs(t_s: float, length, velocity, st) -> bool:
+    """Keep a finite measurement as the last valid one; False if it is not finite."""
+    if not (_finite6(length) and _finite6(velocity)):
+        return False
+    _copy6(length, st.legs_length_m)
+    _copy6(velocity, st.legs_velocity_m_s)
+    st.legs_valid = True
+    st.legs_t_s = t_s
+    return True
+
+
+@njit(**_JIT)
+def _accept_legs(t_s: float, length, velocity, have_legs: bool, cfg, st, out, sc) -> int:
+    """Take a finite measurement (encoder offsets subtracted); the legs' freshness; events."""
+    ev = 0
+    if have_legs:
+        if cfg.has_encoder_offsets and length.shape[0] == 6:
+            corrected = sc.corrected_length_m
+            for j in range(6):
+                corrected[j] = length[j] - cfg.encoder_offsets_m[j]
+            ok = _take_legs(t_s, corrected, velocity, st)
+        else:
+            ok = _take_legs(t_s, length, velocity, st)
+        ev |= _episode(st.episode_legs, not ok, EV_LEGS)
+        st.episode_legs = not ok
+    fresh = st.legs_valid and t_s - st.legs_t_s <= cfg.legstate_timeout_s
+    out.legs_fresh = fresh
+    ev |= _episode(st.episode_stale, not fresh, EV_STALE)
+    st.episode_stale = not fresh
+    return ev
+
+
+@njit(**_JIT)
+def _estimate_pose(have_legs: bool, monitor: bool, legs, ffc, cfg, st, out, sc) -> int:
+    """Forward kinematics of fresh measured lengths, warm-started; event bits."""
+    if not (st.legs_valid and have_legs and out.legs_fresh):
+        return 0
+    it, residual, code = _mc._fk_newton_into(
+        st.legs_length_m, st.estimate, legs, ffc[_mc.F_ZH], cfg.fk_tolerance_m,
+        cfg.fk_max_iterations, cfg.fk_max_step_m, cfg.fk_max_step_rad, sc.fk_vectors,
+        sc.fk_matrices)
+    pose, jac = sc.fk_vectors[0], sc.fk_matrices[0]
+    _copy66(jac, st.fk_jacobian)
+    cond = math.nan
+    converged = code == _mc._FK_OK
+    if not _finite66(jac):
+        converged = False
+    elif converged or monitor:
+        ok, cond = _condition_ok(jac, cfg.fk_singular_condition, sc.work1, sc.work2)
+        if monitor and math.isnan(cond):
+            cond = _mc._condition6_into(jac, sc.work1)
+        converged = converged and ok
+    if converged:
+        _copy6(pose, st.estimate)
+        st.estimate_valid = True
+    st.fk_ran = True
+    st.fk_converged = converged
+    st.fk_iterations = it
+    st.fk_residual_m = residual
+    st.fk_condition = cond
+    ev = _episode(st.episode_fk, not converged, EV_FK)
+    st.episode_fk = not converged
+    return ev
+
+
+@njit(**_JIT)
+def _monitor_condition(monitor: bool, st, out, sc) -> None:
+    """Publish the last solve's exact Jacobian condition on monitor steps (NaN otherwise)."""
+    if not monitor:
+        out.estimate_condition = math.nan
+        return
+    if math.isnan(st.fk_condition) and st.fk_ran and _finite66(st.fk_jacobian):
+        st.fk_condition = _mc._condition6_into(st.fk_jacobian, sc.work1)
+    out.estimate_condition = st.fk_condition
+
+
+@njit(**_JIT)
+def _update_demanded(cfg, st, out) -> None:
+    """Mark the DOFs the demand has moved from its first value, or moves now, as demanded."""
+    pose_d, twist_d = out.demand_pose, out.demand_twist
+    for j in range(6):
+        thr = cfg.demanded_threshold_m if j < 3 else cfg.demanded_threshold_rad
+        moved = abs(pose_d[j] - st.reference_pose[j])
         if j >= 3:
             moved = abs(_wrap(moved))
         if moved > thr or abs(twist_d[j]) > thr:
-            r[R_MASK, j] = 1.0
-    dl, dv, delta = r[R_DL], r[R_DV], r[R_DELTA]
-    dl[:] = 0.0
-    dv[:] = 0.0
-    delta[:] = 0.0
-    f[F_COMP] = False
-    if c[C_COMP_ON] != 0.0 and fresh and s[S_EST_VALID] != 0.0:
-        err = r[R_ERR]
-        est = r[R_EST]
-        for j in range(6):
-            f[F_COMP, j] = c[C_COMP_ALL] != 0.0 or r[R_MASK, j] == 0.0
-            e = pose_d[j] - est[j]
-            if j >= 3:
-                e = _wrap(e)
-            err[j] = e if f[F_COMP, j] else 0.0
-        task = r[R_TASK]
-        # Conditional integration again: hold while any leg saturated in the last step.
-        integrate = s[S_FK_CONV] != 0.0 and s[S_LAST_SAT] == 0.0
-        for j in range(6):
-            lim = c[C_LIM_M] if j < 3 else c[C_LIM_RAD]
-            if integrate:
-                task[j] = _clip(task[j] + c[C_KTI] * err[j] * dt_s, lim)
-            if not f[F_COMP, j]:
-                task[j] = 0.0
-            delta[j] = _clip(c[C_KTP] * err[j] + task[j], lim)
-        # dl = J(pose_d) diag(I, E(rpy_d)) delta, E = [Rz Ry e_x, Rz e_y, e_z]
-        jd = m[M_JD]
-        cb, cg = math.cos(pose_d[4]), math.cos(pose_d[5])
-        sb, sg = math.sin(pose_d[4]), math.sin(pose_d[5])
-        e00, e10, e20, e01, e11 = cg * cb, sg * cb, -sb, -sg, cg
-        for i in range(6):
-            a, b, cc = jd[i, 3], jd[i, 4], jd[i, 5]
-            col3 = a * e00 + b * e10 + cc * e20
-            col4 = a * e01 + b * e11
-            acc = jd[i, 0] * delta[0]
-            acc += jd[i, 1] * delta[1]
-            acc += jd[i, 2] * delta[2]
-            acc += col3 * delta[3]
-            acc += col4 * delta[4]
-            acc += cc * delta[5]
-            dl[i] = acc
-        # Same gain on the twist error (keeps the leg loop's damping): nu = k_p,task (V_d - V)
-        # with V = J(pose_est)^-1 v the twist the encoders see.
-        if s[S_FK_CONV] != 0.0:
-            j_est = m[M_FK_J]                       # the last solve converged: J at the estimate
-        else:
-            j_est = m[M_FK_WORK]                    # J at the last estimate, computed here
-            _mc._jacobian_lengths_into(est, legs_tab, ffc[0], j_est, r[R_LEN_WORK])
-        twist_est = r[R_TWIST_EST]
-        if not _solve_into(j_est, r[R_LEGS_V], m[M_W1], twist_est):
-            twist_est[:] = twist_d
-        nu = r[R_ERR]                               # err is not needed any more
-        for j in range(6):
-            nu[j] = c[C_KTP] * (twist_d[j] - twist_est[j]) if f[F_COMP, j] else 0.0
-        for i in range(6):
-            acc = 0.0
-            for k in range(6):
-                acc += jd[i, k] * nu[k]
-            dv[i] = acc
-    elif c[C_COMP_ON] == 0.0:
-        r[R_TASK] = 0.0
+            st.demanded[j] = 1
 
-    # ---- feedback (eq 33) and saturation (eq 32)
-    ff, fb = r[R_FF], r[R_FB]
-    if fresh:
-        e, ed = r[R_E], r[R_ED]
-        for i in range(6):
-            e[i] = r[R_DEM_L, i] + dl[i] - r[R_LEGS_L, i]
-            ed[i] = r[R_RATES, i] + dv[i] - r[R_LEGS_V, i]
-        if not (math.isfinite(dt_s) and dt_s >= 0.0):
-            return ev | ERR_DT
-        if not _finite6(e):
-            return ev | ERR_E
-        if not _finite6(ed):
-            return ev | ERR_ED
-        if not _finite6(ff):
-            return ev | ERR_OFF
-        for i in range(6):
-            p, integral, d, _ = _pid_leg(e[i], ed[i], ff[i], dt_s, r[R_INTEG, i], c[C_KP],
-                                         c[C_KI], c[C_KD], c[C_ILIM], limit)
-            r[R_INTEG, i] = integral
-            fb[i] = p + integral + d
+
+@njit(**_JIT)
+def _task_correction(cfg, st, out, sc) -> None:
+    """Run the task-space PI: pose correction ``delta`` from the masked pose error."""
+    pose_d, est, err = out.demand_pose, st.estimate, sc.task_error
+    for j in range(6):
+        compensated = cfg.compensation_dofs == _ALL_DOFS or st.demanded[j] == 0
+        out.compensated[j] = 1 if compensated else 0
+        e = pose_d[j] - est[j]
+        if j >= 3:
+            e = _wrap(e)
+        err[j] = e if compensated else 0.0
+    task, dt_s = st.task_integral, out.dt_s
+    # Conditional integration again: hold while any leg saturated in the last step.
+    integrate = st.fk_converged and not st.last_saturated
+    for j in range(6):
+        lim = cfg.task_correction_limit_m if j < 3 else cfg.task_correction_limit_rad
+        if integrate:
+            task[j] = _clip(task[j] + cfg.k_task_i_per_s * err[j] * dt_s, lim)
+        if out.compensated[j] == 0:
+            task[j] = 0.0
+        out.pose_correction[j] = _clip(cfg.k_task_p * err[j] + task[j], lim)
+
+
+@njit(**_JIT)
+def _length_correction(out) -> None:
+    """``dl = J(pose_d) diag(I, E(rpy_d)) delta`` (E: the Euler-rate matrix)."""
+    jd, delta, dl = out.demand_jacobian, out.pose_correction, out.length_correction_m
+    e00, e10, e20, e01, e11 = _euler_rate_entries(out.demand_pose[4], out.demand_pose[5])
+    for i in range(6):
+        a, b, cc = jd[i, 3], jd[i, 4], jd[i, 5]
+        col3 = a * e00 + b * e10 + cc * e20
+        col4 = a * e01 + b * e11
+        acc = jd[i, 0] * delta[0]
+        acc += jd[i, 1] * delta[1]
+        acc += jd[i, 2] * delta[2]
+        acc += col3 * delta[3]
+        acc += col4 * delta[4]
+        acc += cc * delta[5]
+        dl[i] = acc
+
+
+@njit(**_JIT)
+def _twist_correction(legs, ffc, cfg, st, out, sc) -> None:
+    """``dv = J(pose_d) nu``, ``nu = k_task_p (V_d - V)``, ``V = J(pose_est)^-1 v`` masked.
+
+    The same gain as on the pose error keeps the leg loop's damping; ``V`` is the twist the
+    encoders see (the demanded one where the solve fails).
+    """
+    twist_d, twist_est = out.demand_twist, sc.twist_estimate
+    if st.fk_converged:                   # the last solve converged: J at the estimate
+        ok = _solve_into(st.fk_jacobian, st.legs_velocity_m_s, sc.work1, twist_est)
+    else:                                 # J at the last estimate, computed here
+        j_est = sc.fk_matrices[0]
+        _mc._jacobian_lengths_into(st.estimate, legs, ffc[_mc.F_ZH], j_est,
+                                   sc.lengths_at_estimate)
+        ok = _solve_into(j_est, st.legs_velocity_m_s, sc.work1, twist_est)
+    if not ok:
+        _copy6(twist_d, twist_est)
+    nu, jd, dv = sc.twist_correction, out.demand_jacobian, out.velocity_correction_m_s
+    for j in range(6):
+        nu[j] = cfg.k_task_p * (twist_d[j] - twist_est[j]) if out.compensated[j] else 0.0
+    for i in range(6):
+        acc = 0.0
+        for k in range(6):
+            acc += jd[i, k] * nu[k]
+        dv[i] = acc
+
+
+@njit(**_JIT)
+def _compensate(legs, ffc, cfg, st, out, sc) -> None:
+    """Coupling compensation: ``delta``, ``dl``, ``dv`` (zero where it does not act)."""
+    out.length_correction_m[:] = 0.0
+    out.velocity_correction_m_s[:] = 0.0
+    out.pose_correction[:] = 0.0
+    out.compensated[:] = 0
+    if cfg.coupling_compensation and out.legs_fresh and st.estimate_valid:
+        _task_correction(cfg, st, out, sc)
+        _length_correction(out)
+        _twist_correction(legs, ffc, cfg, st, out, sc)
+    elif not cfg.coupling_compensation:
+        st.task_integral[:] = 0.0
+
+
+@njit(**_JIT)
+def _pid_errors(out) -> int:
+    """``ERR_*`` bit of the PID's input check (PID.update's), 0 if the inputs are finite."""
+    if not (math.isfinite(out.dt_s) and out.dt_s >= 0.0):
+        return ERR_DT
+    if not _finite6(out.error_m):
+        return ERR_E
+    if not _finite6(out.error_rate_m_s):
+        return ERR_ED
+    if not _finite6(out.feedforward_a):
+        return ERR_OFF
+    return 0
+
+
+@njit(**_JIT)
+def _feedback(cfg, st, out) -> int:
+    """PID of eq 33 on the compensated length and velocity errors; ``ERR_*`` or 0."""
+    e, ed = out.error_m, out.error_rate_m_s
+    for i in range(6):
+        e[i] = out.demanded_length_m[i] + out.length_correction_m[i] - st.legs_length_m[i]
+        ed[i] = out.leg_rate_m_s[i] + out.velocity_correction_m_s[i] - st.legs_velocity_m_s[i]
+    err = _pid_errors(out)
+    if err:
+        return err
+    for i in range(6):
+        p, integral, d, _ = _pid_leg(e[i], ed[i], out.feedforward_a[i], out.dt_s,
+                                     st.integral_a[i], cfg.kp_a_per_m, cfg.ki_a_per_m_s,
+                                     cfg.kd_a_s_per_m, cfg.integral_limit_a,
+                                     cfg.current_limit_a)
+        st.integral_a[i] = integral
+        out.feedback_a[i] = p + integral + d
+    return 0
+
+
+@njit(**_JIT)
+def _pid_and_saturate(cfg, st, out) -> int:
+    """Feedback (eq 33) while the legs are fresh, then the saturation (eq 32); ``ERR_*``."""
+    ff, fb, limit = out.feedforward_a, out.feedback_a, cfg.current_limit_a
+    if out.legs_fresh:
+        err = _feedback(cfg, st, out)
+        if err:
+            return err
     else:
         fb[:] = 0.0
-        if c[C_STALE_ZERO] != 0.0:
+        if cfg.stale_action == _STALE_ZERO:
             ff[:] = 0.0
     any_sat = False
     for i in range(6):
         raw = ff[i] + fb[i]
-        r[R_TOTAL, i] = _clip(raw, limit)
+        out.total_a[i] = _clip(raw, limit)
         sat = abs(raw) > limit
-        f[F_SAT, i] = sat
+        out.saturated[i] = 1 if sat else 0
         any_sat = any_sat or sat
-    s[S_LAST_SAT] = 1.0 if any_sat else 0.0
+    st.last_saturated = any_sat
     if any_sat:
-        s[S_SAT_EVENTS] += 1.0
-    valid = s[S_DEMAND_VALID] != 0.0
+        st.saturation_events += 1
+    return 0
+
+
+@njit(**_JIT)
+def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool, legs, ffc,
+                    cfg, state, output, scratch) -> int:
+    """Legs, pose estimate, compensation, PID (eq 33) and saturation (eq 32); event bits."""
+    st, out, sc = state[0], output[0], scratch[0]
+    _cache_held_feedforward(cfg, st, out)
+    ev = _accept_legs(t_s, length, velocity, have_legs, cfg, st, out, sc)
+    ev |= _estimate_pose(have_legs, monitor, legs, ffc, cfg, st, out, sc)
+    _monitor_condition(monitor, st, out, sc)
+    # the feedforward of the demand used (computed in the demand phase)
+    ev |= _episode(st.episode_ff, out.feedforward_failed, EV_FF)
+    st.episode_ff = out.feedforward_failed
+    _update_demanded(cfg, st, out)
+    _compensate(legs, ffc, cfg, st, out, sc)
+    err = _pid_and_saturate(cfg, st, out)
+    if err:
+        return ev | err
     for i in range(6):
-        r[R_DEM_V, i] = r[R_RATES, i] if valid else 0.0
+        out.demanded_velocity_m_s[i] = out.leg_rate_m_s[i] if out.demand_valid else 0.0
     return ev
 
 
@@ -547,61 +801,105 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
 _IN = types.Array(types.float64, 1, 'A', readonly=True)
 _RO1 = types.Array(types.float64, 1, 'C', readonly=True)
 _RO2 = types.Array(types.float64, 2, 'C', readonly=True)
-_S = types.float64[::1]
-_R = types.float64[:, ::1]
-_M = types.float64[:, :, ::1]
-_F = types.boolean[:, ::1]
+_CFG = types.Array(numba.from_dtype(CONFIG), 1, 'C', readonly=True)
+_ST = types.Array(numba.from_dtype(STATE), 1, 'C')
+_OUT = types.Array(numba.from_dtype(OUTPUT), 1, 'C')
+_SC = types.Array(numba.from_dtype(SCRATCH), 1, 'C')
 _f8, _b1, _i8 = types.float64, types.boolean, types.int64
 
 
-@njit(_i8(_f8, _IN, _IN, _IN, _IN, _IN, _b1, _b1, _b1, _RO2, _RO1, _RO1, _S, _R, _M, _F, _R),
+@njit(_i8(_f8, _IN, _IN, _IN, _IN, _IN, _b1, _b1, _b1, _RO2, _RO1, _CFG, _ST, _OUT, _SC),
       **_JIT)
-def _step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs, monitor,
-          legs_tab, ffc, c, s, r, m, f, w):
-    ev = _demand_phase(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m, w,
-                       True)
-    return ev | _feedback_phase(t_s, length, velocity, have_legs, monitor, legs_tab, ffc, c,
-                                s, r, m, f)
+def _step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs, monitor, legs,
+          ffc, cfg, state, output, scratch):
+    c = cfg[0]
+    ev = _demand_phase(t_s, pose, twist, accel, have_demand, legs, ffc, c, state, output,
+                       scratch, True)
+    return ev | _feedback_phase(t_s, length, velocity, have_legs, monitor, legs, ffc, c,
+                                state, output, scratch)
 
 
-@njit(_i8(_f8, _IN, _IN, _IN, _b1, _RO2, _RO1, _RO1, _S, _R, _M, _R), **_JIT)
-def _demand_only(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m, w):
-    return _demand_phase(t_s, pose, twist, accel, have_demand, legs_tab, ffc, c, s, r, m, w,
-                         False)
+@njit(_i8(_f8, _IN, _IN, _IN, _b1, _RO2, _RO1, _CFG, _ST, _OUT, _SC), **_JIT)
+def _demand_only(t_s, pose, twist, accel, have_demand, legs, ffc, cfg, state, output,
+                 scratch):
+    return _demand_phase(t_s, pose, twist, accel, have_demand, legs, ffc, cfg[0], state,
+                         output, scratch, False)
 
 
-@njit(_i8(_f8, _IN, _IN, _b1, _b1, _RO2, _RO1, _RO1, _S, _R, _M, _F), **_JIT)
-def _feedback_only(t_s, length, velocity, have_legs, monitor, legs_tab, ffc, c, s, r, m, f):
-    return _feedback_phase(t_s, length, velocity, have_legs, monitor, legs_tab, ffc, c, s, r,
-                           m, f)
+@njit(_i8(_f8, _IN, _IN, _b1, _b1, _RO2, _RO1, _CFG, _ST, _OUT, _SC), **_JIT)
+def _feedback_only(t_s, length, velocity, have_legs, monitor, legs, ffc, cfg, state, output,
+                   scratch):
+    return _feedback_phase(t_s, length, velocity, have_legs, monitor, legs, ffc, cfg[0],
+                           state, output, scratch)
 
 
-@njit(types.void(_S, _R, _M), **_JIT)
-def _reset_entry(s, r, m):
-    _reset(s, r, m)
+@njit(types.void(_ST, _OUT), **_JIT)
+def _reset_entry(state, output):
+    _reset(state, output)
 
 
 #: One control step for the ``none``/``rigid``/``enhanced``/``enhanced_paper`` models:
 #: ``step(t_s, pose, twist, accel, length_m, velocity_m_s, have_demand, have_legs, monitor,
-#: leg_table, ff_constants, config, s, r, m, f, w) -> event bits``.
+#: leg_table, ff_constants, config, state, output, scratch) -> event bits``.
 step = _step
 #: The same in two parts, the ``exact`` feedforward computed in between by the caller
-#: (``S_NEED_FF`` set: the forces and currents of ``R_U_POSE/R_U_TWIST/R_U_ACCEL`` into
-#: ``R_DEM_F``, ``R_FF``, or ``S_FF_FAIL``).
+#: (``output.need_feedforward`` set: the forces and currents of ``demand_pose, demand_twist,
+#: demand_accel`` into ``demanded_force_n``, ``feedforward_a``, or ``feedforward_failed``).
 demand_phase = _demand_only
 feedback_phase = _feedback_only
 reset = _reset_entry
 
 
+class Kernel(NamedTuple):
+    """What the compiled step of one controller works on, by name (a compiled loop's input).
+
+    ``step(t_s, ..., k.legs, k.constants, k.config, k.state, k.output, k.scratch)``; numba
+    takes the tuple itself as an argument and reads its fields by name.
+    """
+
+    legs: np.ndarray            #: the model's leg table (read-only)
+    constants: np.ndarray       #: the feedforward constants (read-only)
+    config: np.ndarray          #: CONFIG record (read-only)
+    state: np.ndarray           #: STATE record
+    output: np.ndarray          #: OUTPUT record
+    scratch: np.ndarray         #: SCRATCH record
+
+
+def derived_config(config: ControllerConfig, platform: Platform) -> dict:
+    """Values of :data:`DERIVED_CONFIG` for ``config`` on ``platform``."""
+    fk = inspect.signature(forward_kinematics).parameters     # its defaults, as it has them
+    offsets = np.asarray(platform.encoder_offsets_m, dtype=float)
+    return {'demand_min_length_m': platform.min_length_m + config.demand_stroke_margin_m,
+            'demand_max_length_m': platform.max_length_m - config.demand_stroke_margin_m,
+            'current_limit_a': float(platform.actuator.current_limit_a),
+            'fk_max_step_m': fk['max_step_m'].default,
+            'fk_max_step_rad': fk['max_step_rad'].default,
+            'fk_singular_condition': SINGULAR_CONDITION_THRESHOLD,
+            'encoder_offsets_m': offsets, 'has_encoder_offsets': bool(np.any(offsets != 0.0))}
+
+
+def pack_config(config: ControllerConfig, platform: Platform) -> np.ndarray:
+    """Return the (read-only) :data:`CONFIG` record of ``config`` on ``platform``.
+
+    Every field of ``config`` under its name, a text as the index of its value among its
+    ``choices`` metadata; then :func:`derived_config`.
+    """
+    record = new_record(CONFIG)
+    for f in dataclasses.fields(config):
+        value: Any = getattr(config, f.name)
+        choices = f.metadata.get('choices')
+        record[f.name] = choices.index(value) if choices else value
+    for name, value in derived_config(config, platform).items():
+        record[name] = value
+    record.flags.writeable = False
+    return record
+
+
 def new_state():
-    """Fresh ``(s, r, m, f, w)`` arrays, reset (``w``: the feedforward's scratch)."""
-    s = np.zeros(N_SCALARS)
-    r = np.zeros((N_ROWS, 6))
-    m = np.zeros((N_MATS, 6, 6))
-    f = np.zeros((N_FLAGS, 6), dtype=bool)
-    w = np.zeros((_mc.FF_SCRATCH_ROWS, _mc.FF_SCRATCH_COLUMNS))
-    reset(s, r, m)
-    return s, r, m, f, w
+    """Fresh ``(state, output, scratch)`` records (arrays of one element), reset."""
+    state, output, scratch = new_record(STATE), new_record(OUTPUT), new_record(SCRATCH)
+    reset(state, output)
+    return state, output, scratch
 
 
 def warm_up() -> float:
@@ -611,14 +909,12 @@ def warm_up() -> float:
     platform = default_platform()
     legs = _mc.leg_table(platform)
     ffc = _mc.pack_feedforward_constants(platform)
-    c = np.zeros(N_CONFIG)
-    c[C_NOMINAL_DT], c[C_HI], c[C_COND_LIMIT], c[C_FK_TOL], c[C_FK_MAXIT] = 1e-3, 9.0, 1e2, \
-        1e-10, 30
-    c[C_CURRENT_LIMIT], c[C_FK_STEP_M], c[C_FK_STEP_RAD], c[C_FK_SINGULAR] = 30.0, 0.1, 0.2, 1e6
+    ffc.flags.writeable = False
+    cfg = pack_config(ControllerConfig(), platform)
     z = np.zeros(6)
-    s, r, m, f, w = new_state()
+    state, output, scratch = new_state()
     lengths = platform.neutral_lengths_m.astype(float)
-    step(0.0, z, z, z, lengths, z, True, True, True, legs, ffc, c, s, r, m, f, w)
-    demand_phase(1e-3, z, z, z, True, legs, ffc, c, s, r, m, w)
-    feedback_phase(1e-3, lengths, z, True, False, legs, ffc, c, s, r, m, f)
+    step(0.0, z, z, z, lengths, z, True, True, True, legs, ffc, cfg, state, output, scratch)
+    demand_phase(1e-3, z, z, z, True, legs, ffc, cfg, state, output, scratch)
+    feedback_phase(1e-3, lengths, z, True, False, legs, ffc, cfg, state, output, scratch)
     return time.perf_counter() - t0

@@ -37,7 +37,6 @@ step the controller at 1 kHz; :meth:`Controller.step` copies them into a :class:
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Optional, Tuple
@@ -48,13 +47,12 @@ from numpy.typing import NDArray
 from stewart_model import _compiled
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
-from stewart_model.feedforward import FEEDFORWARD_MODELS as _feedforward_models
-from stewart_model.errors import InvalidInputError, ParameterError, StewartError
-from stewart_model.forward_kinematics import SINGULAR_CONDITION_THRESHOLD
+from stewart_model.errors import InvalidInputError, StewartError
 from stewart_model.geometry import Platform
-from stewart_model.params import PlatformParams
 
 from . import _compiled_step as _cs
+from .config import (COMPENSATION_DOFS, FEEDFORWARD_MODELS, STALE_ACTIONS, ControllerConfig,
+                     validate_config)
 from .pid import PID, PIDGains
 
 __all__ = [
@@ -65,155 +63,7 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Valid feedforward models (the model's one list; ``none`` gives zero feedforward current).
-FEEDFORWARD_MODELS: Tuple[str, ...] = _feedforward_models
-#: Which pose-error components the coupling compensation acts on.
-COMPENSATION_DOFS: Tuple[str, ...] = ('undemanded', 'all')
-#: What the controller commands while the leg measurements are stale.
-STALE_ACTIONS: Tuple[str, ...] = ('feedforward', 'zero')
-
 _DOF_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """Everything the controller core can be told; SI units, unit in the name.
-
-    Attributes
-    ----------
-    feedforward_model : str
-        One of :data:`FEEDFORWARD_MODELS`.
-    kp_a_per_m, ki_a_per_m_s, kd_a_s_per_m : float
-        PID gains of eq 33 [A/m, A/(m s), A s/m], >= 0.
-    integral_limit_a : float
-        Bound on the PID integral current [A], > 0.
-    coupling_compensation : bool
-        Enable the task-space coupling compensation.
-    compensation_dofs : str
-        ``undemanded``: act only on the DOFs the demand has not moved beyond the thresholds
-        since the last reset; ``all``: act on all six.
-    demanded_threshold_m, demanded_threshold_rad : float
-        A DOF counts as demanded (for the rest of the run) once the demand has moved it this
-        far from its first value [m, rad], or demands a rate above this value per second
-        [m/s, rad/s]; > 0.
-    k_task_p : float
-        Task-space proportional gain [-] (pose correction per pose error), >= 0.
-    k_task_i_per_s : float
-        Task-space integral gain [1/s], >= 0.
-    task_correction_limit_m, task_correction_limit_rad : float
-        Bound on each component of the pose correction ``delta`` [m, rad], > 0.
-    legstate_timeout_s : float
-        Leg measurements older than this suspend the feedback [s], > 0.
-    stale_action : str
-        While stale: ``feedforward`` (feedforward only) or ``zero`` (zero current).
-    nominal_dt_s : float
-        Step used for the first update after a reset [s], > 0.
-    demand_stroke_margin_m : float
-        A demand whose legs come closer than this to a stroke end is rejected [m], >= 0.
-    demand_condition_limit : float
-        A demand whose leg-Jacobian condition number exceeds this is rejected [-], > 1.
-    fk_tolerance_m : float
-        Forward-kinematics tolerance on the leg lengths [m], > 0.
-    fk_max_iterations : int
-        Forward-kinematics Newton iterations per step, >= 1.
-    """
-
-    feedforward_model: str = 'enhanced'
-    kp_a_per_m: float = 870.0
-    ki_a_per_m_s: float = 2700.0
-    kd_a_s_per_m: float = 44.0
-    integral_limit_a: float = 10.0
-    coupling_compensation: bool = False
-    compensation_dofs: str = 'undemanded'
-    demanded_threshold_m: float = 1.0e-3
-    demanded_threshold_rad: float = 1.0e-3
-    k_task_p: float = 4.0
-    k_task_i_per_s: float = 20.0
-    task_correction_limit_m: float = 0.02
-    task_correction_limit_rad: float = 0.02
-    legstate_timeout_s: float = 0.1
-    stale_action: str = 'feedforward'
-    nominal_dt_s: float = 1.0e-3
-    demand_stroke_margin_m: float = 0.0
-    demand_condition_limit: float = 100.0
-    fk_tolerance_m: float = 1.0e-10
-    fk_max_iterations: int = 30
-
-    @classmethod
-    def from_params(cls, params: PlatformParams, **overrides: Any) -> 'ControllerConfig':
-        """Defaults with the gains and rate of the platform file's ``control`` group.
-
-        Parameters
-        ----------
-        params : PlatformParams
-        **overrides
-            Any field of :class:`ControllerConfig`.
-
-        Raises
-        ------
-        ParameterError
-            Unknown field or invalid value (:func:`validate_config`).
-        """
-        c = params.control
-        base = dict(kp_a_per_m=c.kp_a_per_m, ki_a_per_m_s=c.ki_a_per_m_s,
-                    kd_a_s_per_m=c.kd_a_s_per_m, nominal_dt_s=1.0 / c.rate_hz)
-        base.update(overrides)
-        return validate_config(_make_config(base))
-
-    def replace(self, **changes: Any) -> 'ControllerConfig':
-        """Return a validated copy with some fields changed (unknown names: ParameterError)."""
-        return validate_config(_make_config({**dataclasses.asdict(self), **changes}))
-
-
-def _make_config(values: dict) -> ControllerConfig:
-    names = {f.name for f in dataclasses.fields(ControllerConfig)}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ParameterError(f'{unknown[0]}: unknown controller setting; valid settings are '
-                             f'{sorted(names)}.')
-    return ControllerConfig(**values)
-
-
-def _choice(name: str, value: Any, valid: Tuple[str, ...]) -> None:
-    if value not in valid:
-        raise ParameterError(f'{name}: {value!r} is not valid; valid values are '
-                             f'{", ".join(repr(v) for v in valid)}.')
-
-
-def _number(name: str, value: Any, low: float, strict: bool) -> None:
-    ok = (not isinstance(value, bool) and isinstance(value, (int, float))
-          and math.isfinite(value) and (value > low if strict else value >= low))
-    if not ok:
-        rel = '>' if strict else '>='
-        raise ParameterError(f'{name}: must be a finite number {rel} {low:g}, got {value!r}.')
-
-
-def validate_config(config: ControllerConfig) -> ControllerConfig:
-    """Check every field; return ``config`` unchanged.
-
-    Raises
-    ------
-    ParameterError
-        Names the field, the bad value and the valid range or choices.
-    """
-    _choice('feedforward_model', config.feedforward_model, FEEDFORWARD_MODELS)
-    _choice('compensation_dofs', config.compensation_dofs, COMPENSATION_DOFS)
-    _choice('stale_action', config.stale_action, STALE_ACTIONS)
-    if not isinstance(config.coupling_compensation, bool):
-        raise ParameterError(f'coupling_compensation: must be a bool, got '
-                             f'{config.coupling_compensation!r}.')
-    for name in ('kp_a_per_m', 'ki_a_per_m_s', 'kd_a_s_per_m', 'k_task_p', 'k_task_i_per_s',
-                 'demand_stroke_margin_m'):
-        _number(name, getattr(config, name), 0.0, strict=False)
-    for name in ('integral_limit_a', 'demanded_threshold_m', 'demanded_threshold_rad',
-                 'task_correction_limit_m', 'task_correction_limit_rad', 'legstate_timeout_s',
-                 'nominal_dt_s', 'fk_tolerance_m'):
-        _number(name, getattr(config, name), 0.0, strict=True)
-    _number('demand_condition_limit', config.demand_condition_limit, 1.0, strict=True)
-    it = config.fk_max_iterations
-    if isinstance(it, bool) or not isinstance(it, int) or it < 1:
-        raise ParameterError(f'fk_max_iterations: must be an integer >= 1, got {it!r}.')
-    return config
 
 
 @dataclass(frozen=True, eq=False)
@@ -359,12 +209,6 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 
 _ZEROS6 = _readonly(np.zeros(6))
 _NAN6 = _readonly(np.full(6, math.nan))   # stands for a malformed input: rejected as non-finite
-# Compiled model code of each feedforward model (``exact`` runs on its own path).
-_MODEL_CODES = {name: (_compiled.COMPILED_MODELS.index(name) if name in _compiled.COMPILED_MODELS
-                       else _cs.MODEL_EXACT) for name in FEEDFORWARD_MODELS}
-assert set(FEEDFORWARD_MODELS) - set(_compiled.COMPILED_MODELS) == {'exact'}
-
-
 def _plain_numbers(value: Any) -> str:
     """Show a vector as plain numbers for a status text (no numpy repr), whatever it holds."""
     try:
@@ -374,7 +218,7 @@ def _plain_numbers(value: Any) -> str:
 
 
 class StepOutput:
-    """Result of :meth:`Controller.step_arrays`: read-only views of the controller's arrays.
+    """Result of :meth:`Controller.step_arrays`: read-only views of the controller's records.
 
     **Valid until the next call** of ``step_arrays``/``step`` (or ``reset``) on the same
     controller, which overwrites them in place: copy what must be kept. One instance per
@@ -411,79 +255,85 @@ class StepOutput:
     others), ``estimate_valid``, ``saturation_events``, ``rejected_demands``.
     """
 
-    __slots__ = ('_s', 'total_a', 'feedforward_a', 'feedback_a', 'saturated',
+    __slots__ = ('_state', '_output', 'total_a', 'feedforward_a', 'feedback_a', 'saturated',
                  'demanded_length_m', 'demanded_velocity_m_s', 'demanded_force_n',
                  'length_correction_m', 'pose_correction', 'compensated_dofs', 'demand_pose',
                  'demand_twist', 'demand_accel', 'estimate_pose', 'pid_integral_a', 'events')
 
-    def __init__(self, s: Array, r: Array, f: NDArray[np.bool_]) -> None:
-        self._s = s
-        self.total_a = _readonly(r[_cs.R_TOTAL])
-        self.feedforward_a = _readonly(r[_cs.R_FF])
-        self.feedback_a = _readonly(r[_cs.R_FB])
-        self.saturated = _readonly(f[_cs.F_SAT])
-        self.demanded_length_m = _readonly(r[_cs.R_DEM_L])
-        self.demanded_velocity_m_s = _readonly(r[_cs.R_DEM_V])
-        self.demanded_force_n = _readonly(r[_cs.R_DEM_F])
-        self.length_correction_m = _readonly(r[_cs.R_DL])
-        self.pose_correction = _readonly(r[_cs.R_DELTA])
-        self.compensated_dofs = _readonly(f[_cs.F_COMP])
-        self.demand_pose = _readonly(r[_cs.R_U_POSE])
-        self.demand_twist = _readonly(r[_cs.R_U_TWIST])
-        self.demand_accel = _readonly(r[_cs.R_U_ACCEL])
-        self.estimate_pose = _readonly(r[_cs.R_EST])
-        self.pid_integral_a = _readonly(r[_cs.R_INTEG])
+    def __init__(self, state: np.ndarray, output: np.ndarray) -> None:
+        # The scalars are read through one-element views of their fields (as fast as an
+        # element of a float array), the vectors are read-only views of the record's fields.
+        self._state = {name: state[name] for name in ('estimate_valid', 'fk_converged',
+                                                      'fk_iterations', 'fk_residual_m',
+                                                      'saturation_events', 'rejected_demands')}
+        self._output = {name: output[name] for name in ('t_s', 'demand_valid', 'legs_fresh',
+                                                        'estimate_condition')}
+        self.total_a = _readonly(output['total_a'][0])
+        self.feedforward_a = _readonly(output['feedforward_a'][0])
+        self.feedback_a = _readonly(output['feedback_a'][0])
+        self.saturated = _readonly(output['saturated'][0].view(np.bool_))
+        self.demanded_length_m = _readonly(output['demanded_length_m'][0])
+        self.demanded_velocity_m_s = _readonly(output['demanded_velocity_m_s'][0])
+        self.demanded_force_n = _readonly(output['demanded_force_n'][0])
+        self.length_correction_m = _readonly(output['length_correction_m'][0])
+        self.pose_correction = _readonly(output['pose_correction'][0])
+        self.compensated_dofs = _readonly(output['compensated'][0].view(np.bool_))
+        self.demand_pose = _readonly(output['demand_pose'][0])
+        self.demand_twist = _readonly(output['demand_twist'][0])
+        self.demand_accel = _readonly(output['demand_accel'][0])
+        self.estimate_pose = _readonly(state['estimate'][0])
+        self.pid_integral_a = _readonly(state['integral_a'][0])
         self.events: Tuple[str, ...] = ()
 
     @property
     def t_s(self) -> float:
         """Time of the step [s]."""
-        return float(self._s[_cs.S_T_S])
+        return float(self._output['t_s'][0])
 
     @property
     def demand_valid(self) -> bool:
         """The demand of this step was accepted."""
-        return bool(self._s[_cs.S_DEMAND_VALID])
+        return bool(self._output['demand_valid'][0])
 
     @property
     def legs_fresh(self) -> bool:
         """Feedback was computed from a current measurement."""
-        return bool(self._s[_cs.S_FRESH])
+        return bool(self._output['legs_fresh'][0])
 
     @property
     def estimate_converged(self) -> bool:
         """The last forward-kinematics solve met its tolerance (and is not singular)."""
-        return bool(self._s[_cs.S_FK_CONV])
+        return bool(self._state['fk_converged'][0])
 
     @property
     def estimate_iterations(self) -> int:
         """Newton iterations of the last solve."""
-        return int(self._s[_cs.S_FK_IT])
+        return int(self._state['fk_iterations'][0])
 
     @property
     def estimate_residual_m(self) -> float:
         """Largest leg-length residual of the last solve [m]."""
-        return float(self._s[_cs.S_FK_RES])
+        return float(self._state['fk_residual_m'][0])
 
     @property
     def estimate_jacobian_condition(self) -> float:
         """Leg-Jacobian condition number at the last solve [-]; NaN unless ``monitor``."""
-        return float(self._s[_cs.S_COND_OUT])
+        return float(self._output['estimate_condition'][0])
 
     @property
     def estimate_valid(self) -> bool:
         """A first estimate has converged since the last reset."""
-        return bool(self._s[_cs.S_EST_VALID])
+        return bool(self._state['estimate_valid'][0])
 
     @property
     def saturation_events(self) -> int:
         """Steps with a saturated leg since construction."""
-        return int(self._s[_cs.S_SAT_EVENTS])
+        return int(self._state['saturation_events'][0])
 
     @property
     def rejected_demands(self) -> int:
         """Rejected demands since construction."""
-        return int(self._s[_cs.S_REJECTED])
+        return int(self._state['rejected_demands'][0])
 
 
 class Controller:
@@ -516,17 +366,11 @@ class Controller:
                                        else ControllerConfig.from_params(platform.params))
         self._limit_a = float(platform.actuator.current_limit_a)
         self._legs_table = _compiled.leg_table(platform)
-        # Encoder zero offsets the controller believes in (a calibrated platform file): the
-        # measured lengths are corrected before any use (zeros: nothing to do).
-        self._encoder_offsets_m = np.asarray(platform.encoder_offsets_m, dtype=float)
-        self._has_offsets = bool(np.any(self._encoder_offsets_m != 0.0))
-        self._corrected_m = np.zeros(6)
         self._ff_constants = _readonly(_compiled.pack_feedforward_constants(platform))
-        self._s, self._r, self._m, self._f, self._w = _cs.new_state()
-        # The PID's integral is the compiled step's integral row (set_gains clips it in place).
-        self._pid = PID(self._gains(self._config))
-        self._pid._integral_a = self._r[_cs.R_INTEG]
-        self._out = StepOutput(self._s, self._r, self._f)
+        self._state, self._output, self._scratch = _cs.new_state()
+        # The PID keeps its integral in the compiled step's state (set_gains clips it there).
+        self._pid = PID(self._gains(self._config), integral_a=self._state['integral_a'][0])
+        self._out = StepOutput(self._state, self._output)
         self._ff_reason = ''
         self._apply_config()
         self.reset()
@@ -537,30 +381,11 @@ class Controller:
         return PIDGains(c.kp_a_per_m, c.ki_a_per_m_s, c.kd_a_s_per_m, c.integral_limit_a)
 
     def _apply_config(self) -> None:
-        """Return the configuration vector the compiled step reads (built once per change)."""
-        c, p = self._config, self._platform
-        v = np.zeros(_cs.N_CONFIG)
-        v[_cs.C_KP], v[_cs.C_KI], v[_cs.C_KD] = c.kp_a_per_m, c.ki_a_per_m_s, c.kd_a_s_per_m
-        v[_cs.C_ILIM] = c.integral_limit_a
-        v[_cs.C_COMP_ON] = float(c.coupling_compensation)
-        v[_cs.C_COMP_ALL] = float(c.compensation_dofs == 'all')
-        v[_cs.C_THR_M], v[_cs.C_THR_RAD] = c.demanded_threshold_m, c.demanded_threshold_rad
-        v[_cs.C_KTP], v[_cs.C_KTI] = c.k_task_p, c.k_task_i_per_s
-        v[_cs.C_LIM_M], v[_cs.C_LIM_RAD] = c.task_correction_limit_m, c.task_correction_limit_rad
-        v[_cs.C_TIMEOUT] = c.legstate_timeout_s
-        v[_cs.C_STALE_ZERO] = float(c.stale_action == 'zero')
-        v[_cs.C_NOMINAL_DT] = c.nominal_dt_s
-        v[_cs.C_LO] = p.min_length_m + c.demand_stroke_margin_m
-        v[_cs.C_HI] = p.max_length_m - c.demand_stroke_margin_m
-        v[_cs.C_COND_LIMIT] = c.demand_condition_limit
-        v[_cs.C_FK_TOL], v[_cs.C_FK_MAXIT] = c.fk_tolerance_m, c.fk_max_iterations
-        v[_cs.C_CURRENT_LIMIT] = self._limit_a
-        v[_cs.C_MODEL] = _MODEL_CODES[c.feedforward_model]
-        # forward_kinematics' defaults, and its singularity threshold
-        v[_cs.C_FK_STEP_M], v[_cs.C_FK_STEP_RAD] = 0.1, 0.2
-        v[_cs.C_FK_SINGULAR] = SINGULAR_CONDITION_THRESHOLD
-        self._c = _readonly(v)
-        self._exact = c.feedforward_model == 'exact'
+        """Pack the configuration record the compiled step reads (once per change)."""
+        self._kernel = _cs.Kernel(self._legs_table, self._ff_constants,
+                                  _cs.pack_config(self._config, self._platform), self._state,
+                                  self._output, self._scratch)
+        self._exact = self._config.feedforward_model == 'exact'
 
     @property
     def config(self) -> ControllerConfig:
@@ -580,12 +405,12 @@ class Controller:
     @property
     def saturation_events(self) -> int:
         """Steps with at least one saturated leg since construction."""
-        return int(self._s[_cs.S_SAT_EVENTS])
+        return self._out.saturation_events
 
     @property
     def rejected_demands(self) -> int:
         """Rejected demands since construction."""
-        return int(self._s[_cs.S_REJECTED])
+        return self._out.rejected_demands
 
     def reconfigure(self, config: Optional[ControllerConfig] = None,
                     **changes: Any) -> ControllerConfig:
@@ -615,7 +440,7 @@ class Controller:
         self._config = new
         self._pid.set_gains(self._gains(new))
         if old.coupling_compensation and not new.coupling_compensation:
-            self._r[_cs.R_TASK] = 0.0
+            self._state['task_integral'] = 0.0
         self._apply_config()
         return new
 
@@ -625,7 +450,7 @@ class Controller:
 
     def reset(self) -> None:
         """Forget all state (integrals, held demand, measurements, estimate, episodes)."""
-        _cs.reset(self._s, self._r, self._m)
+        _cs.reset(self._state, self._output)
         self._ff_reason = ''
 
     # ------------------------------------------------------------------ the step
@@ -686,40 +511,31 @@ class Controller:
     def _run(self, t_s: float, pose: Array, twist: Array, accel: Array, length: Array,
              velocity: Array, have_demand: bool, have_legs: bool, monitor: bool,
              demand: Optional[Demand]) -> StepOutput:
-        s, r, m, f = self._s, self._r, self._m, self._f
-        if self._has_offsets and have_legs and length.shape == (6,):
-            np.subtract(length, self._encoder_offsets_m, out=self._corrected_m)
-            length = self._corrected_m
+        k = self._kernel
         if self._exact:
-            ev = _cs.demand_phase(t_s, pose, twist, accel, have_demand, self._legs_table,
-                                  self._ff_constants, self._c, s, r, m, self._w)
-            if s[_cs.S_NEED_FF]:
+            ev = _cs.demand_phase(t_s, pose, twist, accel, have_demand, *k)
+            if self._output['need_feedforward'][0]:
                 self._exact_feedforward()
-            ev |= _cs.feedback_phase(t_s, length, velocity, have_legs, monitor,
-                                     self._legs_table, self._ff_constants, self._c, s, r, m, f)
+            ev |= _cs.feedback_phase(t_s, length, velocity, have_legs, monitor, *k)
         else:
             ev = _cs.step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs,
-                          monitor, self._legs_table, self._ff_constants, self._c, s, r, m, f,
-                          self._w)
+                          monitor, *k)
         out = self._out
         out.events = self._events(ev, t_s, pose, twist, accel, demand) if ev else ()
         return out
 
     # -- compiled loops ---------------------------------------------------------------------
-    def kernel_arrays(self) -> Tuple[Any, ...]:
-        """Return what the compiled step works on, for a compiled loop that calls it itself.
+    @property
+    def kernel(self) -> _cs.Kernel:
+        """What the compiled step works on, by name, for a compiled loop that calls it itself.
 
-        ``(leg table, feedforward constants, configuration, s, r, m, f, w, encoder offsets
-        [m], has offsets, corrected-length buffer)``: the last arguments of
-        ``_compiled_step.step`` and what :meth:`step_arrays` subtracts from the measured
-        lengths first (``stewart_sim.offline``). Not for the ``exact`` feedforward (computed
-        here between the step's two phases).
+        The last arguments of ``_compiled_step.step`` (``stewart_sim.offline``): the leg
+        table, the feedforward constants, the configuration record (replaced by
+        :meth:`reconfigure`: ask again after one), the state, output and scratch records
+        (the same arrays for the controller's life). The ``exact`` feedforward has no
+        compiled step (it is computed here between the step's two phases).
         """
-        if self._exact:
-            raise ValueError("kernel_arrays: the 'exact' feedforward has no compiled step")
-        return (self._legs_table, self._ff_constants, self._c, self._s, self._r, self._m,
-                self._f, self._w, self._encoder_offsets_m, self._has_offsets,
-                self._corrected_m)
+        return self._kernel
 
     def step_events(self, ev: int, t_s: float, pose: Array, twist: Array,
                     accel: Array) -> Tuple[str, ...]:
@@ -800,37 +616,33 @@ class Controller:
     # ------------------------------------------------------------------ rare paths
     def _exact_feedforward(self) -> None:
         """Compute the ``exact`` model's forces and currents for the demand used (interpreted)."""
-        r, s = self._r, self._s
-        pose, twist, accel = (r[_cs.R_U_POSE].copy(), r[_cs.R_U_TWIST].copy(),
-                              r[_cs.R_U_ACCEL].copy())
+        out = self._output[0]
+        pose, twist, accel = (out['demand_pose'].copy(), out['demand_twist'].copy(),
+                              out['demand_accel'].copy())
         try:
             force = np.asarray(inverse_dynamics(self._platform, pose, twist, accel,
                                                 'exact').axial_force_n, dtype=float)
-            current = motor_current(self._platform, force, r[_cs.R_RATES].copy(),
-                                    r[_cs.R_ACC].copy(), r[_cs.R_SPIN].copy()).current_a
+            current = motor_current(self._platform, force, out['leg_rate_m_s'].copy(),
+                                    out['leg_accel_m_s2'].copy(),
+                                    out['spin_accel_rad_s2'].copy()).current_a
         except StewartError as err:
-            r[_cs.R_DEM_F] = 0.0
-            r[_cs.R_FF] = 0.0
-            s[_cs.S_FF_FAIL] = 1.0
+            self._output['demanded_force_n'] = 0.0
+            self._output['feedforward_a'] = 0.0
+            self._output['feedforward_failed'] = True
             self._ff_reason = str(err)
             return
-        r[_cs.R_DEM_F] = force
-        r[_cs.R_FF] = current
+        self._output['demanded_force_n'] = force
+        self._output['feedforward_a'] = current
 
     def _events(self, ev: int, t_s: float, pose: Array, twist: Array, accel: Array,
                 demand: Optional[Demand]) -> Tuple[str, ...]:
         """Return the texts of the event bits (and the errors of the PID's input check)."""
-        s, r, c = self._s, self._r, self._config
         if ev & _cs.ERRORS:
-            if ev & _cs.ERR_DT:
-                raise InvalidInputError(f'dt_s: must be finite and >= 0, got {s[_cs.S_DT]!r}.')
-            name, row = ((('error_m', _cs.R_E) if ev & _cs.ERR_E else
-                          ('error_rate_m_s', _cs.R_ED)) if ev & (_cs.ERR_E | _cs.ERR_ED)
-                         else ('offset_a', _cs.R_FF))
-            raise InvalidInputError(f'{name}: must be finite, got {r[row].tolist()}.')
+            self._raise_input_error(ev)
+        st, out, c = self._state[0], self._output[0], self._config
         events = []
         if ev & _cs.EV_TIME_BACK:
-            events.append(f'time went back from {s[_cs.S_PREV_T]:.6f} s to {t_s:.6f} s: '
+            events.append(f'time went back from {out["previous_t_s"]:.6f} s to {t_s:.6f} s: '
                           'controller reset')
         if ev & _cs.EV_DEMAND:
             events.append(f'{self._demand_reason(pose, twist, accel, demand)}; holding the '
@@ -848,29 +660,38 @@ class Controller:
         if ev & (_cs.EV_STALE << 1):
             events.append('leg measurements fresh again: feedback resumed')
         if ev & _cs.EV_FK:
-            cond = float(s[_cs.S_FK_COND])
-            fk_j = self._m[_cs.M_FK_J]
-            if math.isnan(cond) and np.isfinite(fk_j).all():
-                cond = _compiled.condition6(fk_j)
+            cond = float(st['fk_condition'])
+            if math.isnan(cond) and np.isfinite(st['fk_jacobian']).all():
+                cond = _compiled.condition6(st['fk_jacobian'].copy())
             events.append(f'forward kinematics did not converge (residual '
-                          f'{s[_cs.S_FK_RES]:.3g} m, condition {cond:.3g}); holding the last '
-                          'estimate')
+                          f'{st["fk_residual_m"]:.3g} m, condition {cond:.3g}); holding the '
+                          'last estimate')
         if ev & (_cs.EV_FK << 1):
             events.append('forward kinematics converging again')
         if ev & _cs.EV_FF:
             model = c.feedforward_model
             reason = (self._ff_reason if self._exact else
                       f'feedforward ({model}): the 6x6 system is singular at pose '
-                      f'{r[_cs.R_U_POSE].tolist()}.')
+                      f'{out["demand_pose"].tolist()}.')
             events.append(f'feedforward model {model!r} failed ({reason}); feedforward zero')
         if ev & (_cs.EV_FF << 1):
             events.append('feedforward model working again')
         return tuple(events)
 
+    def _raise_input_error(self, ev: int) -> None:
+        """Raise the InvalidInputError of the PID's input check that ``ev`` reports."""
+        out = self._output[0]
+        if ev & _cs.ERR_DT:
+            raise InvalidInputError(f'dt_s: must be finite and >= 0, got {out["dt_s"]!r}.')
+        name, field_name = ((('error_m', 'error_m') if ev & _cs.ERR_E else
+                             ('error_rate_m_s', 'error_rate_m_s'))
+                            if ev & (_cs.ERR_E | _cs.ERR_ED) else ('offset_a', 'feedforward_a'))
+        raise InvalidInputError(f'{name}: must be finite, got {out[field_name].tolist()}.')
+
     def _demand_reason(self, pose: Array, twist: Array, accel: Array,
                        demand: Optional[Demand]) -> str:
-        s, c = self._s, self._config
-        code = int(s[_cs.S_REJ_CODE])
+        out, cfg, c = self._output[0], self._kernel.config[0], self._config
+        code = int(out['reject_code'])
         if code == _cs.REJ_NON_FINITE:
             shown = ((demand.pose, demand.twist, demand.accel) if demand is not None
                      else (pose, twist, accel))
@@ -879,15 +700,16 @@ class Controller:
                     f'accel {accel_s})')
         pose_list = np.asarray(pose, dtype=float).tolist()
         if code == _cs.REJ_STROKE:
-            j = int(s[_cs.S_REJ_LEG])
-            lo, hi = self._c[_cs.C_LO], self._c[_cs.C_HI]
-            return (f'unreachable demand: leg {j + 1} length {s[_cs.S_REJ_VALUE]:.4f} m outside '
-                    f'[{lo:.4f}, {hi:.4f}] m at pose {pose_list}')
+            j = int(out['reject_leg'])
+            lo, hi = cfg['demand_min_length_m'], cfg['demand_max_length_m']
+            return (f'unreachable demand: leg {j + 1} length {out["reject_value"]:.4f} m '
+                    f'outside [{lo:.4f}, {hi:.4f}] m at pose {pose_list}')
         return (f'demand too close to a singularity: Jacobian condition '
-                f'{s[_cs.S_REJ_VALUE]:.3g} > {c.demand_condition_limit:.3g} at pose {pose_list}')
+                f'{out["reject_value"]:.3g} > {c.demand_condition_limit:.3g} at pose '
+                f'{pose_list}')
 
     # ------------------------------------------------------------------ reporting
     @property
     def demanded_dofs(self) -> Tuple[str, ...]:
         """Names of the DOFs the demand has moved since the last reset."""
-        return tuple(n for n, m in zip(_DOF_NAMES, self._r[_cs.R_MASK]) if m)
+        return tuple(n for n, m in zip(_DOF_NAMES, self._state['demanded'][0]) if m)

@@ -106,14 +106,6 @@ NODE_PARAMETERS = (
           600.0),
 )
 
-#: ROS parameters that map one-to-one onto :class:`ControllerConfig` fields (run-time settable).
-CONFIG_PARAMETERS: Tuple[str, ...] = (
-    'feedforward_model', 'kp_a_per_m', 'ki_a_per_m_s', 'kd_a_s_per_m', 'integral_limit_a',
-    'coupling_compensation', 'compensation_dofs', 'demanded_threshold_m',
-    'demanded_threshold_rad', 'k_task_p', 'k_task_i_per_s', 'task_correction_limit_m',
-    'task_correction_limit_rad', 'legstate_timeout_s', 'stale_action', 'demand_stroke_margin_m',
-    'demand_condition_limit')
-
 
 def config_parameters(defaults: ControllerConfig) -> Tuple[Param, ...]:
     """Return the run-time settable controller parameters, defaults from ``defaults``.
@@ -158,6 +150,11 @@ def config_parameters(defaults: ControllerConfig) -> Tuple[Param, ...]:
         p('demand_condition_limit', '1', 'reject demands whose leg-Jacobian condition number '
           'exceeds this', 1.0 + 1e-9, 1.0e12),
     )
+
+
+#: ROS parameters that map one-to-one onto :class:`ControllerConfig` fields (run-time
+#: settable): the rows of :func:`config_parameters`.
+CONFIG_PARAMETERS: Tuple[str, ...] = tuple(p.name for p in config_parameters(ControllerConfig()))
 
 
 @dataclasses.dataclass(frozen=True)

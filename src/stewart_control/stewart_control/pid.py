@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -153,12 +153,22 @@ class PID:
     gains : PIDGains
     n : int
         Number of channels (6 legs).
+    integral_a : ndarray (n,) of float64, optional
+        Where the integral current lives, written in place (the controller passes its
+        compiled step's state, so that :meth:`set_gains` clips the integral the step uses);
+        default a new zero array.
     """
 
-    def __init__(self, gains: PIDGains, n: int = 6) -> None:
+    def __init__(self, gains: PIDGains, n: int = 6,
+                 integral_a: Optional[Array] = None) -> None:
         self._gains = gains
         self._n = int(n)
-        self._integral_a = np.zeros(self._n)
+        if integral_a is None:
+            integral_a = np.zeros(self._n)
+        elif integral_a.shape != (self._n,) or integral_a.dtype != np.float64:
+            raise ValueError(f'integral_a: must be a float64 array of shape ({self._n},), got '
+                             f'{integral_a.dtype} {integral_a.shape}')
+        self._integral_a = integral_a
 
     @property
     def gains(self) -> PIDGains:
@@ -229,6 +239,6 @@ class PID:
             p[k], i[k], d[k], integrating[k] = pid_leg(
                 float(e[k]), float(ed[k]), float(off[k]), float(dt_s), float(self._integral_a[k]),
                 g.kp_a_per_m, g.ki_a_per_m_s, g.kd_a_s_per_m, g.integral_limit_a, limit_a)
-        self._integral_a = i.copy()
+        self._integral_a[:] = i
         return PIDOutput(output_a=p + i + d, proportional_a=p, integral_a=i, derivative_a=d,
                          integrating=integrating)

@@ -22,7 +22,7 @@ mixed.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, List, Tuple
+from typing import Any, List, NamedTuple, Tuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,44 +42,65 @@ _ROWS = len(_mc.OUT_ROWS)           # the outputs' rows of the drive's array; re
 _READ_L, _READ_V = _ROWS, _ROWS + 1
 
 
+class _PlantKernel(NamedTuple):
+    """The plant core's drive-step arguments after the command (PlantCore.kernel_arrays)."""
+
+    x: Array                        # state (12,), advanced in place
+    h_s: float                      # integration step [s]
+    substeps: int
+    legs: Array                     # leg table
+    constants: Array
+    workspace: Array
+    drive: Array                    # drive constants
+    drive_state: Array
+
+
+class _Recording(NamedTuple):
+    """Where the compiled loop writes each step's row (OfflineRun's arrays)."""
+
+    time_s: Array                   # (N,) [s]
+    state: Array                    # (N, 12)
+    applied_a: Array                # (N, 6) [A]
+    readings: Array                 # (N, 3, 6)
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
-           monitor_every: int, legs_tab: Array, ffc: Array, cc: Array, s: Array, r: Array,
-           m: Array, f: NDArray[np.bool_], w: Array, offsets: Array, has_offsets: bool,
-           corrected: Array, x: Array, h: float, substeps: int, L: Array, pc: Array,
-           ws: Array, d: Array, ds: Array, out: Array, soft: bool, time_s: Array,
-           rec_t: Array, rec_x: Array, rec_i: Array, rec_r: Array) -> Tuple[int, int, int]:
+           monitor_every: int, ctrl: _cs.Kernel, plant: _PlantKernel, out: Array, soft: bool,
+           t_model: Array, rec: _Recording) -> Tuple[int, int, int]:
     """Step demands ``i0 .. i0 + n - 1``; return ``(steps done, event bits, plant status)``.
 
-    Stops after the controller step of a step with events (that step's plant step not
+    ``ctrl``: the controller's kernel (:attr:`Controller.kernel`); ``plant``: the plant
+    core's (:meth:`PlantCore.kernel_arrays`); ``out``:
+    the drive's output array, the readings in its last rows; ``t_model``: the plant model's
+    time. Stops after the controller step of a step with events (that step's plant step not
     taken) or at a failed plant step (not recorded).
     """
-    total = r[_cs.R_TOTAL]
+    total = ctrl.output[0].total_a
+    x, ds = plant.x, plant.drive_state
     for i in range(i0, i0 + n):
         k = k0 + i - i0
-        length = out[_READ_L]
-        if has_offsets:                   # Controller._run: the encoders' zero offsets
-            for j in range(6):
-                corrected[j] = length[j] - offsets[j]
-            length = corrected
         monitor = monitor_every > 0 and k % monitor_every == 0
-        ev = _cs.step(k * dt, P[i], V[i], A[i], length, out[_READ_V], True, True, monitor,
-                      legs_tab, ffc, cc, s, r, m, f, w)
+        # the encoders' zero offsets are subtracted in the step, as Controller.step_arrays has it
+        ev = _cs.step(k * dt, P[i], V[i], A[i], out[_READ_L], out[_READ_V], True, True, monitor,
+                      ctrl.legs, ctrl.constants, ctrl.config, ctrl.state, ctrl.output,
+                      ctrl.scratch)
         if ev != 0:
             return i - i0, ev, 0
-        status = _mc.plant_drive_step(x, total, h, substeps, L, pc, ws, d, ds, out, True, True,
-                                      soft)
+        status = _mc.plant_drive_step(x, total, plant.h_s, plant.substeps, plant.legs,
+                                      plant.constants, plant.workspace, plant.drive, ds, out,
+                                      True, True, soft)
         if status != 0:
             return i - i0, 0, status
-        time_s[0] += dt                   # PlantModel.advance_drive: t += dt per step
-        rec_t[i] = time_s[0]
+        t_model[0] += dt                  # PlantModel.advance_drive: t += dt per step
+        rec.time_s[i] = t_model[0]
         for j in range(12):
-            rec_x[i, j] = x[j]
+            rec.state[i, j] = x[j]
         for j in range(6):
-            rec_i[i, j] = ds[_mc.DS_APPLIED, j]
-            rec_r[i, 0, j] = out[_ROWS, j]
-            rec_r[i, 1, j] = out[_ROWS + 1, j]
-            rec_r[i, 2, j] = out[_ROWS + 2, j]
+            rec.applied_a[i, j] = ds[_mc.DS_APPLIED, j]
+            rec.readings[i, 0, j] = out[_ROWS, j]
+            rec.readings[i, 1, j] = out[_ROWS + 1, j]
+            rec.readings[i, 2, j] = out[_ROWS + 2, j]
     return n, 0, 0
 
 
@@ -113,6 +134,38 @@ class OfflineRun:
     events: List[Tuple[int, Tuple[str, ...]]]
 
 
+def _check_inputs(plant: PlantCore, controller: Controller, P: Array, V: Array, A: Array,
+                  monitor_every: int) -> None:
+    """Raise the ValueError of :func:`run_offline` for what it cannot run."""
+    if P.ndim != 2 or P.shape[1] != 6 or V.shape != P.shape or A.shape != P.shape:
+        raise ValueError(f'run_offline: pose, twist, accel must be (N, 6) arrays of one N, got '
+                         f'{P.shape}, {V.shape}, {A.shape}')
+    if int(monitor_every) != monitor_every or monitor_every < 0:
+        raise ValueError(f'run_offline: monitor_every must be an int >= 0, got '
+                         f'{monitor_every!r}')
+    noise = plant.sensor
+    if noise.length_noise_m or noise.velocity_noise_m_s or noise.force_noise_n:
+        raise ValueError('run_offline: sensor noise is drawn by the plant core in Python; '
+                         'step PlantCore.step (or an engine) for a noisy run')
+    if controller.config.feedforward_model == 'exact':
+        raise ValueError("run_offline: the 'exact' feedforward is computed in Python between "
+                         'the controller phases; step Controller.step_arrays for it')
+
+
+def _plant_step_in_python(plant: PlantCore, controller: Controller, i: int, out: Array,
+                          rec: _Recording) -> None:
+    """Step the plant core from Python with the controller's last command; record row ``i``.
+
+    Raises the plant core's error if the step fails.
+    """
+    m = plant.step(controller.last_total_a)
+    out[_ROWS], out[_ROWS + 1], out[_ROWS + 2] = m.length_m, m.velocity_m_s, m.force_n
+    rec.state[i] = plant.model.state_vector
+    rec.applied_a[i] = plant.applied_currents_a
+    rec.readings[i] = (m.length_m, m.velocity_m_s, m.force_n)
+    rec.time_s[i] = plant.model.current_time_s
+
+
 def run_offline(plant: PlantCore, controller: Controller, pose: Array, twist: Array,
                 accel: Array, monitor_every: int = 0) -> OfflineRun:
     """Run the closed loop over the demands, compiled: one recorded row per step.
@@ -142,37 +195,23 @@ def run_offline(plant: PlantCore, controller: Controller, pose: Array, twist: Ar
         command (the plant core's message).
     """
     P, V, A = (np.ascontiguousarray(a, dtype=float) for a in (pose, twist, accel))
-    if P.ndim != 2 or P.shape[1] != 6 or V.shape != P.shape or A.shape != P.shape:
-        raise ValueError(f'run_offline: pose, twist, accel must be (N, 6) arrays of one N, got '
-                         f'{P.shape}, {V.shape}, {A.shape}')
-    if int(monitor_every) != monitor_every or monitor_every < 0:
-        raise ValueError(f'run_offline: monitor_every must be an int >= 0, got '
-                         f'{monitor_every!r}')
-    noise = plant.sensor
-    if noise.length_noise_m or noise.velocity_noise_m_s or noise.force_noise_n:
-        raise ValueError('run_offline: sensor noise is drawn by the plant core in Python; '
-                         'step PlantCore.step (or an engine) for a noisy run')
-    if controller.config.feedforward_model == 'exact':
-        raise ValueError("run_offline: the 'exact' feedforward is computed in Python between "
-                         'the controller phases; step Controller.step_arrays for it')
+    _check_inputs(plant, controller, P, V, A, monitor_every)
     n = P.shape[0]
-    k_arrays = controller.kernel_arrays()
-    p_arrays = plant.kernel_arrays()
+    kernel = controller.kernel
+    plant_kernel = _PlantKernel(*plant.kernel_arrays())
     model = plant.model
     out = np.empty((_mc.DRIVE_OUT_ROWS, 6))
     meas = plant.measurement
     out[_ROWS], out[_ROWS + 1], out[_ROWS + 2] = meas.length_m, meas.velocity_m_s, meas.force_n
-    rec_x, rec_i, rec_r = np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 3, 6))
-    time_s = np.empty(n)
+    rec = _Recording(np.empty(n), np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 3, 6)))
     events: List[Tuple[int, Tuple[str, ...]]] = []
-    soft = plant.safety.soft_limits.enabled
-    dt = plant.dt_s
+    soft, dt = plant.safety.soft_limits.enabled, plant.dt_s
     t_model = np.array([model.current_time_s])
     i = 0
     while i < n:
         k0 = plant.step_index
-        done, ev, status = _run_block(i, n - i, k0, dt, P, V, A, int(monitor_every), *k_arrays,
-                                  *p_arrays, out, soft, t_model, time_s, rec_x, rec_i, rec_r)
+        done, ev, status = _run_block(i, n - i, k0, dt, P, V, A, int(monitor_every), kernel,
+                                      plant_kernel, out, soft, t_model, rec)
         if done:                  # leave the core as that many PlantCore.step calls would
             plant.after_compiled_steps(done, out, float(t_model[0]))
         i += done
@@ -182,13 +221,8 @@ def run_offline(plant: PlantCore, controller: Controller, pose: Array, twist: Ar
         if ev:          # the events' texts (or error) in Python, this step's plant step too
             texts = controller.step_events(ev, k * dt, P[i], V[i], A[i])
             events.append((i, texts))
-        m = plant.step(controller.last_total_a)   # raises the plant core's error if it fails
-        out[_ROWS], out[_ROWS + 1], out[_ROWS + 2] = m.length_m, m.velocity_m_s, m.force_n
-        rec_x[i] = model.state_vector
-        rec_i[i] = plant.applied_currents_a
-        rec_r[i] = (m.length_m, m.velocity_m_s, m.force_n)
-        time_s[i] = model.current_time_s
+        _plant_step_in_python(plant, controller, i, out, rec)
         t_model[0] = model.current_time_s
         i += 1
-    return OfflineRun(time_s=time_s, state=rec_x, applied_a=rec_i, readings=rec_r,
-                      events=events)
+    return OfflineRun(time_s=rec.time_s, state=rec.state, applied_a=rec.applied_a,
+                      readings=rec.readings, events=events)
