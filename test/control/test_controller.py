@@ -257,3 +257,18 @@ def test_a_rejected_demand_is_reported_in_plain_numbers(params, platform):
     text = ' '.join(cmd.events)
     assert 'non-finite or malformed demand' in text and 'nan' in text
     assert 'array(' not in text, text
+
+
+def test_estimate_condition_limit_decides_when_an_estimate_is_singular(params, platform):
+    """The estimate's singularity threshold is a setting (default forward_kinematics' 1e6)."""
+    legs = _legs_at(platform, np.zeros(6))
+    default = _ctrl(platform, params).step(0.0, Demand(np.zeros(6)), legs)
+    assert default.pose_estimate.converged and default.events == ()
+    cond = default.pose_estimate.jacobian_condition                # ~2.3 at neutral
+    strict = _ctrl(platform, params, estimate_condition_limit=0.5 * cond)
+    cmd = strict.step(0.0, Demand(np.zeros(6)), legs)
+    assert not cmd.pose_estimate.converged and not cmd.pose_estimate.valid
+    assert any('forward kinematics did not converge' in e for e in cmd.events)
+    with pytest.raises(ParameterError,
+                       match='estimate_condition_limit: must be a finite number > 1'):
+        ControllerConfig.from_params(params, estimate_condition_limit=1.0)

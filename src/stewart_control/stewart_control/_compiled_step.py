@@ -51,7 +51,7 @@ import numpy as np
 from numba import njit, types
 
 from stewart_model import _compiled as _mc
-from stewart_model.forward_kinematics import SINGULAR_CONDITION_THRESHOLD, forward_kinematics
+from stewart_model.forward_kinematics import forward_kinematics
 from stewart_model.geometry import Platform
 from stewart_model.rotations import wrap_angle
 
@@ -85,12 +85,12 @@ def _record(fields: list) -> np.dtype:
 
 
 #: What the compiled step needs besides ControllerConfig's own fields: the stroke bounds of
-#: the demand check, the motor limit, the forward kinematics' step limits (its defaults) and
-#: singularity threshold, and the encoder zero offsets of the platform the controller
-#: believes in (:func:`derived_config`).
+#: the demand check, the motor limit, the forward kinematics' step limits (its defaults),
+#: and the encoder zero offsets of the platform the controller believes in
+#: (:func:`derived_config`).
 DERIVED_CONFIG = [
     ('demand_min_length_m', 'f8'), ('demand_max_length_m', 'f8'), ('current_limit_a', 'f8'),
-    ('fk_max_step_m', 'f8'), ('fk_max_step_rad', 'f8'), ('fk_singular_condition', 'f8'),
+    ('fk_max_step_m', 'f8'), ('fk_max_step_rad', 'f8'),
     ('encoder_offsets_m', _F6), ('has_encoder_offsets', '?'),
 ]
 _KIND_CODES = {bool: '?', int: 'i8', float: 'f8', str: 'i8'}   # a text: its choice's index
@@ -589,7 +589,7 @@ def _estimate_pose(have_legs: bool, monitor: bool, legs, ffc, cfg, st, out, sc) 
     if not _finite66(jac):
         converged = False
     elif converged or monitor:
-        ok, cond = _condition_ok(jac, cfg.fk_singular_condition, sc.work1, sc.work2)
+        ok, cond = _condition_ok(jac, cfg.estimate_condition_limit, sc.work1, sc.work2)
         if monitor and math.isnan(cond):
             cond = _mc._condition6_into(jac, sc.work1)
         converged = converged and ok
@@ -874,7 +874,6 @@ def derived_config(config: ControllerConfig, platform: Platform) -> dict:
             'current_limit_a': float(platform.actuator.current_limit_a),
             'fk_max_step_m': fk['max_step_m'].default,
             'fk_max_step_rad': fk['max_step_rad'].default,
-            'fk_singular_condition': SINGULAR_CONDITION_THRESHOLD,
             'encoder_offsets_m': offsets, 'has_encoder_offsets': bool(np.any(offsets != 0.0))}
 
 

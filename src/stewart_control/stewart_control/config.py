@@ -19,6 +19,7 @@ from typing import Any, Dict, Tuple
 
 from stewart_model.errors import ParameterError
 from stewart_model.feedforward import FEEDFORWARD_MODELS as _feedforward_models
+from stewart_model.forward_kinematics import SINGULAR_CONDITION_THRESHOLD
 from stewart_model.params import PlatformParams
 
 __all__ = ['FEEDFORWARD_MODELS', 'COMPENSATION_DOFS', 'STALE_ACTIONS', 'ControllerConfig',
@@ -88,6 +89,10 @@ class ControllerConfig:
         Forward-kinematics tolerance on the leg lengths [m], > 0.
     fk_max_iterations : int
         Forward-kinematics Newton iterations per step, >= 1.
+    estimate_condition_limit : float
+        A pose estimate whose leg-Jacobian condition number exceeds this counts as singular:
+        not converged, the last estimate is held [-], > 1 (default
+        ``forward_kinematics``' threshold).
 
     Notes
     -----
@@ -115,6 +120,7 @@ class ControllerConfig:
     demand_condition_limit: float = _above(100.0, 1.0)
     fk_tolerance_m: float = _above(1.0e-10, 0.0)
     fk_max_iterations: int = _at_least(30, 1)
+    estimate_condition_limit: float = _above(SINGULAR_CONDITION_THRESHOLD, 1.0)
 
     @classmethod
     def from_params(cls, params: PlatformParams, **overrides: Any) -> 'ControllerConfig':

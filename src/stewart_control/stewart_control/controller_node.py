@@ -149,6 +149,8 @@ def config_parameters(defaults: ControllerConfig) -> Tuple[Param, ...]:
           'stroke end', 0.0, 1.0),
         p('demand_condition_limit', '1', 'reject demands whose leg-Jacobian condition number '
           'exceeds this', 1.0 + 1e-9, 1.0e12),
+        p('estimate_condition_limit', '1', 'a pose estimate whose leg-Jacobian condition number '
+          'exceeds this counts as singular (the last estimate is held)', 1.0 + 1e-9, 1.0e12),
     )
 
 
