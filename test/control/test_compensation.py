@@ -90,3 +90,42 @@ def test_switching_compensation_off_clears_its_state(platform, heavier_plant_pla
     assert not cmd.coupling_compensation
     np.testing.assert_array_equal(cmd.length_correction_m, 0.0)
     np.testing.assert_array_equal(cmd.compensated_dofs, False)
+
+
+@pytest.mark.parametrize('offset_dof, quiet_dof', [(5, 'pitch'), (4, 'yaw')])
+def test_a_pure_roll_at_an_angle_offset_demands_only_roll(platform, params, offset_dof,
+                                                          quiet_dof):
+    """A roll at a 2 deg yaw (pitch) offset leaves pitch (yaw) undemanded and compensated.
+
+    The rate test is on the Euler-angle rates (docs/CONTROLLER.md): at a yaw offset the
+    world angular velocity of a pure roll has a y component (sin 2 deg of the roll rate,
+    above the threshold), which marked pitch demanded before (#27).
+    """
+    offset = np.zeros(6)
+    offset[offset_dof] = math.radians(2.0)
+    ctrl = Controller(platform, ControllerConfig.from_params(params, coupling_compensation=True))
+    for k in range(1000):
+        t = k * DT_S
+        q, rates, accels = np.zeros(6), np.zeros(6), np.zeros(6)
+        q[3] = AMPLITUDE_RAD * math.sin(OMEGA_RAD_S * t)
+        rates[3] = AMPLITUDE_RAD * OMEGA_RAD_S * math.cos(OMEGA_RAD_S * t)
+        accels[3] = -AMPLITUDE_RAD * OMEGA_RAD_S ** 2 * math.sin(OMEGA_RAD_S * t)
+        q = q + offset
+        twist = pose_rates_to_twist(q, rates)
+        if k == 0:
+            # the world angular velocity has a component the threshold would see
+            assert np.abs(twist[[4, 5]]).max() > 10.0 * ctrl.config.demanded_threshold_rad
+        legs = LegMeasurement(*inverse_kinematics_legs(platform, 0.999 * q + 0.001 * offset,
+                                                       twist))
+        cmd = ctrl.step(t, Demand(q, twist, pose_accels_to_accel(q, rates, accels)), legs)
+    assert ctrl.demanded_dofs == ('roll',)
+    names = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+    assert cmd.compensated_dofs[names.index(quiet_dof)]
+    assert not cmd.compensated_dofs[3]
+
+
+def inverse_kinematics_legs(platform, pose, twist):
+    """Leg lengths, rates and zero forces of a pose and twist."""
+    from stewart_model.kinematics import inverse_kinematics
+    kin = inverse_kinematics(platform, pose, twist)
+    return kin.lengths_m, kin.length_rates_m_s, np.zeros(6)

@@ -180,6 +180,23 @@ def test_stale_zero_action_and_non_finite_legs(params, platform):
     assert not cmd.legs_fresh
     assert any('non-finite' in e for e in cmd.events)
     np.testing.assert_array_equal(cmd.total_a, np.zeros(6))
+    assert not cmd.saturated.any()
+
+
+def test_stale_zero_action_still_reports_the_feedforward(params, platform):
+    """Under ``zero`` the command is 0 A, and feedforward_a is c^(f) as documented (#27)."""
+    legs = _legs_at(platform, np.zeros(6))
+    for_ff = _ctrl(platform, params, legstate_timeout_s=0.01)
+    for_zero = _ctrl(platform, params, legstate_timeout_s=0.01, stale_action='zero')
+    for ctrl in (for_ff, for_zero):
+        ctrl.step(0.0, Demand(np.zeros(6)), legs)
+    ff, zero = (ctrl.step(0.05, Demand(np.zeros(6)), None) for ctrl in (for_ff, for_zero))
+    assert not ff.legs_fresh and not zero.legs_fresh
+    np.testing.assert_array_equal(ff.total_a, ff.feedforward_a)    # feedforward only
+    assert np.all(ff.feedforward_a > 0.0)                          # holds the platform up
+    np.testing.assert_array_equal(zero.feedforward_a, ff.feedforward_a)
+    np.testing.assert_array_equal(zero.total_a, np.zeros(6))
+    np.testing.assert_array_equal(zero.feedback_a, np.zeros(6))
 
 
 def test_configuration_is_validated(params, platform):

@@ -145,7 +145,8 @@ OUTPUT = _record([
 
 #: Work arrays, rewritten where used (owned here so that the step allocates nothing).
 SCRATCH = _record([
-    ('corrected_length_m', _F6), ('task_error', _F6), ('twist_estimate', _F6),
+    ('corrected_length_m', _F6), ('pose_rates', _F6), ('task_error', _F6),
+    ('twist_estimate', _F6),
     ('twist_correction', _F6), ('lengths_at_estimate', _F6),
     ('fk_vectors', ('f8', (_mc.FK_VECTORS, 6))), ('fk_matrices', ('f8', (_mc.FK_MATRICES, 6, 6))),
     ('work1', _M6), ('work2', _M6),
@@ -618,15 +619,37 @@ def _monitor_condition(monitor: bool, st, out, sc) -> None:
 
 
 @njit(**_JIT)
-def _update_demanded(cfg, st, out) -> None:
-    """Mark the DOFs the demand has moved from its first value, or moves now, as demanded."""
-    pose_d, twist_d = out.demand_pose, out.demand_twist
+def _pose_rates_into(pose, twist, sc, rates) -> None:
+    """Rates of the six pose coordinates: ``diag(I, E(rpy))^-1 twist`` (Euler-angle rates).
+
+    Solved with the step's 6x6 solver on ``diag(I, E)`` (E from :func:`_euler_rate_entries`);
+    where E is singular (pitch at +-90 deg) the twist itself.
+    """
+    e00, e10, e20, e01, e11 = _euler_rate_entries(pose[4], pose[5])
+    a = sc.work2
+    a[:, :] = 0.0
+    for i in range(3):
+        a[i, i] = 1.0
+    a[3, 3], a[4, 3], a[5, 3], a[3, 4], a[4, 4], a[5, 5] = e00, e10, e20, e01, e11, 1.0
+    if not _solve_into(a, twist, sc.work1, rates):
+        _copy6(twist, rates)
+
+
+@njit(**_JIT)
+def _update_demanded(cfg, st, out, sc) -> None:
+    """Mark the DOFs the demand has moved from its first value, or moves now, as demanded.
+
+    "Moves now": the rate of the pose coordinate (for roll, pitch, yaw the Euler-angle rate,
+    not the world angular velocity: a pure roll at a yaw offset does not move the pitch).
+    """
+    pose_d, rates = out.demand_pose, sc.pose_rates
+    _pose_rates_into(pose_d, out.demand_twist, sc, rates)
     for j in range(6):
         thr = cfg.demanded_threshold_m if j < 3 else cfg.demanded_threshold_rad
         moved = abs(pose_d[j] - st.reference_pose[j])
         if j >= 3:
             moved = abs(_wrap(moved))
-        if moved > thr or abs(twist_d[j]) > thr:
+        if moved > thr or abs(rates[j]) > thr:
             st.demanded[j] = 1
 
 
@@ -757,11 +780,11 @@ def _pid_and_saturate(cfg, st, out) -> int:
             return err
     else:
         fb[:] = 0.0
-        if cfg.stale_action == _STALE_ZERO:
-            ff[:] = 0.0
+    # stale legs, stale_action zero: no current; feedforward_a still reports c^(f)
+    zero = not out.legs_fresh and cfg.stale_action == _STALE_ZERO
     any_sat = False
     for i in range(6):
-        raw = ff[i] + fb[i]
+        raw = 0.0 if zero else ff[i] + fb[i]
         out.total_a[i] = _clip(raw, limit)
         sat = abs(raw) > limit
         out.saturated[i] = 1 if sat else 0
@@ -784,7 +807,7 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
     # the feedforward of the demand used (computed in the demand phase)
     ev |= _episode(st.episode_ff, out.feedforward_failed, EV_FF)
     st.episode_ff = out.feedforward_failed
-    _update_demanded(cfg, st, out)
+    _update_demanded(cfg, st, out, sc)
     _compensate(legs, ffc, cfg, st, out, sc)
     err = _pid_and_saturate(cfg, st, out)
     if err:
