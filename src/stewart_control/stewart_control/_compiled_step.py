@@ -861,6 +861,38 @@ def _reset_entry(state, output):
     _reset(state, output)
 
 
+# Python's calls pass the records as their bytes: numba's dispatcher types a structured array
+# argument ~150 ns slower than a plain one (4 records: ~0.5 us of a ~6 us step), and the
+# views below cost nothing. Compiled callers (stewart_sim.offline) call the entry points
+# above with the records themselves.
+_RO_U8 = types.Array(types.uint8, 1, 'C', readonly=True)
+_U8 = types.uint8[::1]
+
+
+@njit(_i8(_f8, _IN, _IN, _IN, _IN, _IN, _b1, _b1, _b1, _RO2, _RO1, _RO_U8, _U8, _U8, _U8),
+      **_JIT)
+def _step_bytes(t_s, pose, twist, accel, length, velocity, have_demand, have_legs, monitor,
+                legs, ffc, cfg, state, output, scratch):
+    return _step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs, monitor,
+                 legs, ffc, cfg.view(CONFIG), state.view(STATE), output.view(OUTPUT),
+                 scratch.view(SCRATCH))
+
+
+@njit(_i8(_f8, _IN, _IN, _IN, _b1, _RO2, _RO1, _RO_U8, _U8, _U8, _U8), **_JIT)
+def _demand_bytes(t_s, pose, twist, accel, have_demand, legs, ffc, cfg, state, output,
+                  scratch):
+    return _demand_only(t_s, pose, twist, accel, have_demand, legs, ffc, cfg.view(CONFIG),
+                        state.view(STATE), output.view(OUTPUT), scratch.view(SCRATCH))
+
+
+@njit(_i8(_f8, _IN, _IN, _b1, _b1, _RO2, _RO1, _RO_U8, _U8, _U8, _U8), **_JIT)
+def _feedback_bytes(t_s, length, velocity, have_legs, monitor, legs, ffc, cfg, state, output,
+                    scratch):
+    return _feedback_only(t_s, length, velocity, have_legs, monitor, legs, ffc,
+                          cfg.view(CONFIG), state.view(STATE), output.view(OUTPUT),
+                          scratch.view(SCRATCH))
+
+
 #: One control step for the ``none``/``rigid``/``enhanced``/``enhanced_paper`` models:
 #: ``step(t_s, pose, twist, accel, length_m, velocity_m_s, have_demand, have_legs, monitor,
 #: leg_table, ff_constants, config, state, output, scratch) -> event bits``.
@@ -871,6 +903,11 @@ step = _step
 demand_phase = _demand_only
 feedback_phase = _feedback_only
 reset = _reset_entry
+#: The same three for Python callers: the records' arguments as :func:`python_arguments`
+#: gives them (their bytes; the records themselves where numba is disabled).
+python_step = _step if _JIT_DISABLED else _step_bytes
+python_demand_phase = _demand_only if _JIT_DISABLED else _demand_bytes
+python_feedback_phase = _feedback_only if _JIT_DISABLED else _feedback_bytes
 
 
 class Kernel(NamedTuple):
@@ -886,6 +923,14 @@ class Kernel(NamedTuple):
     state: np.ndarray           #: STATE record
     output: np.ndarray          #: OUTPUT record
     scratch: np.ndarray         #: SCRATCH record
+
+
+def python_arguments(kernel: Kernel) -> tuple:
+    """Return the last arguments of :data:`python_step` and its two parts for ``kernel``."""
+    records = kernel[2:]
+    if not _JIT_DISABLED:
+        records = tuple(r.view(np.uint8) for r in records)
+    return (kernel.legs, kernel.constants) + records
 
 
 def derived_config(config: ControllerConfig, platform: Platform) -> dict:
@@ -937,6 +982,8 @@ def warm_up() -> float:
     state, output, scratch = new_state()
     lengths = platform.neutral_lengths_m.astype(float)
     step(0.0, z, z, z, lengths, z, True, True, True, legs, ffc, cfg, state, output, scratch)
-    demand_phase(1e-3, z, z, z, True, legs, ffc, cfg, state, output, scratch)
-    feedback_phase(1e-3, lengths, z, True, False, legs, ffc, cfg, state, output, scratch)
+    k = python_arguments(Kernel(legs, ffc, cfg, state, output, scratch))
+    python_step(1e-3, z, z, z, lengths, z, True, True, True, *k)
+    python_demand_phase(2e-3, z, z, z, True, *k)
+    python_feedback_phase(2e-3, lengths, z, True, False, *k)
     return time.perf_counter() - t0

@@ -385,6 +385,7 @@ class Controller:
         self._kernel = _cs.Kernel(self._legs_table, self._ff_constants,
                                   _cs.pack_config(self._config, self._platform), self._state,
                                   self._output, self._scratch)
+        self._arguments = _cs.python_arguments(self._kernel)
         self._exact = self._config.feedforward_model == 'exact'
 
     @property
@@ -511,15 +512,15 @@ class Controller:
     def _run(self, t_s: float, pose: Array, twist: Array, accel: Array, length: Array,
              velocity: Array, have_demand: bool, have_legs: bool, monitor: bool,
              demand: Optional[Demand]) -> StepOutput:
-        k = self._kernel
+        k = self._arguments
         if self._exact:
-            ev = _cs.demand_phase(t_s, pose, twist, accel, have_demand, *k)
+            ev = _cs.python_demand_phase(t_s, pose, twist, accel, have_demand, *k)
             if self._output['need_feedforward'][0]:
                 self._exact_feedforward()
-            ev |= _cs.feedback_phase(t_s, length, velocity, have_legs, monitor, *k)
+            ev |= _cs.python_feedback_phase(t_s, length, velocity, have_legs, monitor, *k)
         else:
-            ev = _cs.step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs,
-                          monitor, *k)
+            ev = _cs.python_step(t_s, pose, twist, accel, length, velocity, have_demand,
+                                 have_legs, monitor, *k)
         out = self._out
         out.events = self._events(ev, t_s, pose, twist, accel, demand) if ev else ()
         return out
