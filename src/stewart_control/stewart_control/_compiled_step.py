@@ -927,7 +927,7 @@ class Kernel(NamedTuple):
 
 def python_arguments(kernel: Kernel) -> tuple:
     """Return the last arguments of :data:`python_step` and its two parts for ``kernel``."""
-    records = kernel[2:]
+    records: tuple = kernel[2:]
     if not _JIT_DISABLED:
         records = tuple(r.view(np.uint8) for r in records)
     return (kernel.legs, kernel.constants) + records
