@@ -3,7 +3,7 @@
 * batch: inverse kinematics + inverse dynamics (+ actuator current) for N samples, per model;
 * single sample, the controller's 1 kHz path: IK + ID + actuator current, per model, as three
   separate calls and with the IK reused by the ID (``kinematics=``), as one ``feedforward()``
-  call, and as ``_compiled.feedforward_into()`` (no condition number, into preallocated
+  call, and as ``kernels.feedforward_into()`` (no condition number, into preallocated
   arrays: what the compiled controller step runs); latency distributions;
 * forward kinematics: warm start (the controller's estimate of the last step) and cold start;
 * the plant: one 1 ms RK4 step of the exact model (compiled, and the interpreted backend),
@@ -73,10 +73,13 @@ class Model:
         self.feedforward = getattr(pkg, 'feedforward', None)   # one compiled call (new tree)
         # The controller step's form: no condition number, into preallocated arrays.
         self.ff_into = None
-        try:
-            jit = importlib.import_module(f'{sub}._compiled')
-        except ImportError:
-            jit = None
+        jit = None
+        for name in ('kernels', '_compiled'):  # older trees: _compiled
+            try:
+                jit = importlib.import_module(f'{sub}.{name}')
+                break
+            except ImportError:
+                pass
         if jit is not None and hasattr(jit, 'feedforward_into'):
             self.jit = jit
             self.ff_into = jit.feedforward_into

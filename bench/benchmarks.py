@@ -10,7 +10,7 @@ blocks, so a busy shared machine slows both alike):
   1 ms) on the same mechanism, in alternating blocks of 20 steps; open-loop accuracy of both
   against DOP853 on our model;
 * **the 1 kHz model calls** -- per-call latency (median of 2000 calls, blocks of 50 taking
-  turns) of the controller's feedforward (``_compiled.feedforward_into``, IK + enhanced +
+  turns) of the controller's feedforward (``kernels.feedforward_into``, IK + enhanced +
   current, no condition number) called from Python, the public ``feedforward()``, the
   forward kinematics warm start, and the plant step with its outputs; and the feedforward
   called from compiled code, as the compiled controller step calls it (the goal's figure: the
@@ -107,7 +107,7 @@ def _demands(n: int, seed: int = 1):
 
 
 def _feedforward_from_compiled_code(calls: int, repeats: int = 15) -> Dict[str, float]:
-    """Time ``_compiled._feedforward_into`` called from compiled code, as the controller does.
+    """Time ``kernels.feedforward_into_kernel`` called from compiled code, as the controller does.
 
     The compiled controller step calls the feedforward inside its own compiled code, with a
     scratch array it keeps, so its 1 kHz path pays no Python dispatch and no allocation. A
@@ -119,8 +119,8 @@ def _feedforward_from_compiled_code(calls: int, repeats: int = 15) -> Dict[str, 
     from numba import njit
 
     import stewart_model as sm
-    from stewart_model import _compiled
-    ff = _compiled._feedforward_into
+    from stewart_model import kernels as _compiled
+    ff = _compiled.feedforward_into_kernel
 
     @njit(cache=False)
     def chain(P, V, A, legs, c, model, out, J, X, n):  # noqa: ANN001, ANN202
@@ -155,7 +155,7 @@ def _feedforward_from_compiled_code(calls: int, repeats: int = 15) -> Dict[str, 
 def model_calls(calls: int) -> Dict[str, Any]:
     """Per-call latency of the single-sample model calls of the 1 kHz paths."""
     import stewart_model as sm
-    from stewart_model import _compiled
+    from stewart_model import kernels as _compiled
     from stewart_model.plant_dynamics import PlantModel
     p = sm.default_platform()
     pose, twist, accel = (x[0] for x in _demands(1))

@@ -105,7 +105,7 @@ if [ "$force" = 1 ] || [ ! -f install/setup.bash ] || [ "$(cat install/.stewart-
     # that no node (or test) pays the compile time.
     find install -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) -delete
     # shellcheck disable=SC1091
-    secs=$(bash -c 'source tools/env.sh && python -c "from stewart_model import _compiled as j; print(f\"{j.warm_up():.1f}\")"') \
+    secs=$(bash -c 'source tools/env.sh && python -c "from stewart_model import kernels; print(f\"{kernels.warm_up():.1f}\")"') \
         || { echo "bootstrap: compiling the plant step (numba) failed" >&2; exit 1; }
     say "compiled the plant step (numba) in $secs s"
     # The controller step: its explicit signatures compile at import (timed here with it).

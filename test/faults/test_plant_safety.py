@@ -180,7 +180,7 @@ def test_compiled_drive_step_applies_what_the_numpy_path_lets_through() -> None:
     """The plant's one compiled call per step applies the numpy path's currents, bit for bit.
 
     ``PlantCore.step`` runs the soft limits and the hand-back inside
-    ``_compiled.plant_drive_step``; here every step's applied currents and soft-limited legs
+    ``kernels.plant_drive_step``; here every step's applied currents and soft-limited legs
     are held to :func:`drive_soft_limit` (numpy) and ``np.clip`` (the hand-back slew) on the
     outputs of the state before the step, through a run that drives legs into their soft
     limits at full current, trips the safe action and hands back.
@@ -222,7 +222,7 @@ def test_compiled_drive_step_applies_what_the_numpy_path_lets_through() -> None:
 
 def test_drive_step_compiled_equals_interpreted() -> None:
     """``plant_drive_step`` compiled and run by CPython give the same bits (every output)."""
-    from stewart_model import _compiled
+    from stewart_model import kernels as _compiled
 
     py = _compiled.interpreted()
     core = make_core()

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from support.dynamics_fixtures import make_platform, smooth_demand
-from stewart_model import _compiled
+from stewart_model import kernels as _compiled
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import MODELS, inverse_dynamics, mechanical_energy
 from stewart_model.errors import ParameterError

@@ -19,7 +19,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from support.dynamics_fixtures import as_built_spec
-from stewart_model import _compiled, _threads, build_platform, default_params, feedforward
+from stewart_model import kernels as _compiled
+from stewart_model import _threads, build_platform, default_params, feedforward
 from stewart_model.asbuilt import draw_as_built
 from stewart_model.errors import (ConvergenceError, InvalidInputError, ParameterError,
                                   SingularConfigurationError)

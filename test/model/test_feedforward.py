@@ -74,7 +74,7 @@ def test_bad_input_rejected(platform):
 
 def test_condition_number_equals_numpy():
     """The compiled one-sided Jacobi condition number vs LAPACK's SVD, well and ill posed."""
-    from stewart_model._compiled import condition6
+    from stewart_model.kernels import condition6
     rng = np.random.default_rng(22)
     for k in range(60):
         U, _ = np.linalg.qr(rng.normal(size=(6, 6)))
@@ -103,7 +103,7 @@ def test_feedforward_parts_equal_feedforward(overrides):
 
     No condition number, into the caller's arrays; bit for bit, tensile legs included.
     """
-    from stewart_model import _compiled
+    from stewart_model import kernels as _compiled
     plat = make_platform(**overrides)
     legs, consts = _compiled.leg_table(plat), _compiled.pack_feedforward_constants(plat)
     out, jac = np.empty((6, 6)), np.empty((6, 6))

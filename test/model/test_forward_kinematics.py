@@ -148,7 +148,7 @@ def test_fk_compiled_iteration_equals_interpreted(platform):
 
     Bit for bit, from cold and warm starts, converged and capped.
     """
-    from stewart_model import _compiled
+    from stewart_model import kernels as _compiled
     ref = _compiled.interpreted()
     legs = _compiled.leg_table(platform)
     rng = np.random.default_rng(5)

@@ -1,4 +1,4 @@
-"""The compiled plant step (stewart_model._compiled) against the numpy path and itself interpreted.
+"""The compiled plant step (stewart_model.kernels) against the numpy path and itself interpreted.
 
 The compiled step composes the kernels with its own glue (matrix assembly, the friction fixed
 point, 6x6 LU, RK4): these tests hold it to the numpy path (``plant_acceleration``, written
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from support.dynamics_fixtures import make_platform, roll_demand
-from stewart_model import _compiled
+from stewart_model import kernels as _compiled
 from stewart_model.errors import ParameterError
 from stewart_model.plant_dynamics import (PlantConfig, PlantModel, plant_acceleration,
                                           plant_state_derivative)
@@ -136,13 +136,13 @@ def test_lu_solve_matches_numpy_and_flags_singular():
     for _ in range(50):
         A = rng.normal(size=(6, 6))
         b = rng.normal(size=6)
-        x, ok = _compiled._solve6(A, b)
+        x, ok = _compiled.solve6(A, b)
         assert ok
         np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9, atol=1e-11)
     A = rng.normal(size=(6, 6))
     A[3] = A[1] * 2.0
     A[:, 5] = 0.0
-    assert not _compiled._solve6(A, np.ones(6))[1]
+    assert not _compiled.solve6(A, np.ones(6))[1]
 
 
 def test_constants_layout_is_complete(platform):

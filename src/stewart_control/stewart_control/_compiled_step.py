@@ -33,7 +33,7 @@ from typing import Literal, TypedDict
 import numpy as np
 from numba import njit, types
 
-from stewart_model import _compiled as _mc
+from stewart_model import kernels as _mc
 from stewart_model.rotations import wrap_angle
 
 from .pid import pid_leg
@@ -194,7 +194,7 @@ def _condition_ok(J, limit: float, w1, w2):
     """
     if _frobenius_bound(J, w1, w2) <= BOUND_MARGIN * limit:
         return True, math.nan
-    cond = _mc._condition6_into(J, w1)
+    cond = _mc.condition6_into(J, w1)
     return cond <= limit, cond
 
 
@@ -283,7 +283,7 @@ def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, f
         if not (_finite6(pose) and _finite6(twist) and _finite6(accel)):
             rej = REJ_NON_FINITE
         else:
-            R = _mc._ff_kinematics(pose, twist, accel, legs_tab, zh, r[R_DEM_L], r[R_RATES],
+            R = _mc.ff_kinematics(pose, twist, accel, legs_tab, zh, r[R_DEM_L], r[R_RATES],
                                    r[R_ACC], r[R_SPIN], m[M_JD], w)
             lengths = r[R_DEM_L]
             for j in range(6):
@@ -308,7 +308,7 @@ def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, f
                 s[S_HELD_MODEL] = -1.0
                 s[S_NEED_FF] = 1.0
                 if compute_forces:
-                    if not _mc._ff_forces(R, w, twist, accel, legs_tab, ffc, model, m[M_JD],
+                    if not _mc.ff_forces(R, w, twist, accel, legs_tab, ffc, model, m[M_JD],
                                           r[R_RATES], r[R_ACC], r[R_SPIN], r[R_DEM_F],
                                           r[R_FF]):
                         s[S_FF_FAIL] = 1.0
@@ -339,10 +339,10 @@ def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs_tab, f
         else:
             s[S_NEED_FF] = 1.0
             V, A = r[R_U_TWIST], r[R_U_ACCEL]
-            R = _mc._ff_kinematics(r[R_U_POSE], V, A, legs_tab, zh, r[R_DEM_L], r[R_RATES],
+            R = _mc.ff_kinematics(r[R_U_POSE], V, A, legs_tab, zh, r[R_DEM_L], r[R_RATES],
                                    r[R_ACC], r[R_SPIN], m[M_JD], w)
             if compute_forces:
-                if not _mc._ff_forces(R, w, V, A, legs_tab, ffc, model, m[M_JD], r[R_RATES],
+                if not _mc.ff_forces(R, w, V, A, legs_tab, ffc, model, m[M_JD], r[R_RATES],
                                       r[R_ACC], r[R_SPIN], r[R_DEM_F], r[R_FF]):
                     s[S_FF_FAIL] = 1.0
     if s[S_REF] == 0.0:
@@ -385,7 +385,7 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
 
     # ---- pose estimate: forward kinematics of the measured lengths, warm-started
     if s[S_LEGS] != 0.0 and have_legs and fresh:
-        it, residual, code = _mc._fk_newton_into(
+        it, residual, code = _mc.fk_newton_into(
             r[R_LEGS_L], r[R_EST], legs_tab, ffc[0], c[C_FK_TOL], int(c[C_FK_MAXIT]),
             c[C_FK_STEP_M], c[C_FK_STEP_RAD], r[R_FK_WORK:R_FK_WORK + _mc.FK_VECTORS],
             m[M_FK_WORK:M_FK_WORK + _mc.FK_MATRICES])
@@ -397,13 +397,13 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
                 if not math.isfinite(J[i, k]):
                     finite = False
         cond = math.nan
-        conv = code == _mc._FK_OK
+        conv = code == _mc.FK_OK
         if not finite:
             conv = False
         elif conv or monitor:
             ok, cond = _condition_ok(J, c[C_FK_SINGULAR], m[M_W1], m[M_W2])
             if monitor and math.isnan(cond):
-                cond = _mc._condition6_into(J, m[M_W1])
+                cond = _mc.condition6_into(J, m[M_W1])
             conv = conv and ok
         if conv:
             r[R_EST] = P
@@ -422,7 +422,7 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
                     if not math.isfinite(m[M_FK_J, i, k]):
                         finite = False
             if finite:
-                s[S_FK_COND] = _mc._condition6_into(m[M_FK_J], m[M_W1])
+                s[S_FK_COND] = _mc.condition6_into(m[M_FK_J], m[M_W1])
         s[S_COND_OUT] = s[S_FK_COND]
     else:
         s[S_COND_OUT] = math.nan
@@ -485,7 +485,7 @@ def _feedback_phase(t_s: float, length, velocity, have_legs: bool, monitor: bool
             j_est = m[M_FK_J]                       # the last solve converged: J at the estimate
         else:
             j_est = m[M_FK_WORK]                    # J at the last estimate, computed here
-            _mc._jacobian_lengths_into(est, legs_tab, ffc[0], j_est, r[R_LEN_WORK])
+            _mc.jacobian_lengths_into(est, legs_tab, ffc[0], j_est, r[R_LEN_WORK])
         twist_est = r[R_TWIST_EST]
         if not _solve_into(j_est, r[R_LEGS_V], m[M_W1], twist_est):
             twist_est[:] = twist_d

@@ -45,7 +45,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 from numpy.typing import NDArray
 
-from stewart_model import _compiled
+from stewart_model import kernels
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.feedforward import FEEDFORWARD_MODELS as _feedforward_models
@@ -360,9 +360,9 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 _ZEROS6 = _readonly(np.zeros(6))
 _NAN6 = _readonly(np.full(6, math.nan))   # stands for a malformed input: rejected as non-finite
 # Compiled model code of each feedforward model (``exact`` runs on its own path).
-_MODEL_CODES = {name: (_compiled.COMPILED_MODELS.index(name) if name in _compiled.COMPILED_MODELS
+_MODEL_CODES = {name: (kernels.COMPILED_MODELS.index(name) if name in kernels.COMPILED_MODELS
                        else _cs.MODEL_EXACT) for name in FEEDFORWARD_MODELS}
-assert set(FEEDFORWARD_MODELS) - set(_compiled.COMPILED_MODELS) == {'exact'}
+assert set(FEEDFORWARD_MODELS) - set(kernels.COMPILED_MODELS) == {'exact'}
 
 
 def _plain_numbers(value: Any) -> str:
@@ -510,18 +510,18 @@ class Controller:
 
     def __init__(self, platform: Platform, config: Optional[ControllerConfig] = None) -> None:
         # Load the model's compiled code now, not on the first steps of a run.
-        _compiled.ensure_loaded(platform)
+        kernels.ensure_loaded(platform)
         self._platform = platform
         self._config = validate_config(config if config is not None
                                        else ControllerConfig.from_params(platform.params))
         self._limit_a = float(platform.actuator.current_limit_a)
-        self._legs_table = _compiled.leg_table(platform)
+        self._legs_table = kernels.leg_table(platform)
         # Encoder zero offsets the controller believes in (a calibrated platform file): the
         # measured lengths are corrected before any use (zeros: nothing to do).
         self._encoder_offsets_m = np.asarray(platform.encoder_offsets_m, dtype=float)
         self._has_offsets = bool(np.any(self._encoder_offsets_m != 0.0))
         self._corrected_m = np.zeros(6)
-        self._ff_constants = _readonly(_compiled.pack_feedforward_constants(platform))
+        self._ff_constants = _readonly(kernels.pack_feedforward_constants(platform))
         self._s, self._r, self._m, self._f, self._w = _cs.new_state()
         # The PID's integral is the compiled step's integral row (set_gains clips it in place).
         self._pid = PID(self._gains(self._config))
@@ -851,7 +851,7 @@ class Controller:
             cond = float(s[_cs.S_FK_COND])
             fk_j = self._m[_cs.M_FK_J]
             if math.isnan(cond) and np.isfinite(fk_j).all():
-                cond = _compiled.condition6(fk_j)
+                cond = kernels.condition6(fk_j)
             events.append(f'forward kinematics did not converge (residual '
                           f'{s[_cs.S_FK_RES]:.3g} m, condition {cond:.3g}); holding the last '
                           'estimate')

@@ -1,8 +1,8 @@
 """Threads over independent samples: a batch kernel run on contiguous chunks at once.
 
-The compiled batch kernels (:func:`stewart_model._compiled.feedforward_batch`,
-:func:`~stewart_model._compiled.plant_advance_batch`,
-:func:`~stewart_model._compiled.plant_outputs_batch`) are ``njit(nogil=True)`` and take a
+The compiled batch kernels (:func:`stewart_model.kernels.feedforward_batch`,
+:func:`~stewart_model.kernels.plant_advance_batch`,
+:func:`~stewart_model.kernels.plant_outputs_batch`) are ``njit(nogil=True)`` and take a
 range ``[start, stop)`` of their samples (or plants). :func:`plan` splits a batch into
 contiguous chunks, a few per thread; :func:`run_chunks` runs them on ``workers`` threads at
 once, each thread taking the next chunk not yet taken (so a thread that shares its CPU with

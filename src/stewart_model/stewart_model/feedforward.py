@@ -2,7 +2,7 @@
 
 What a 1 kHz controller needs per step, ``inverse_kinematics`` + ``inverse_dynamics`` +
 ``motor_current`` (eqs 15-37), computed by the same kernels compiled
-(:mod:`stewart_model._compiled`) instead of through three interpreted calls: a few
+(:mod:`stewart_model.kernels`) instead of through three interpreted calls: a few
 microseconds instead of ~0.2 ms. A batch (N, 6) runs the same compiled single-sample code in
 a compiled loop over the samples (about 1.2 us per sample for ``enhanced``), split into
 contiguous chunks on several threads (``threads``; each sample bit for bit as with one
@@ -80,11 +80,11 @@ def _constants(platform: Platform) -> Tuple[Array, Array, Array]:
     """Leg table, feedforward constants and plant constants (the exact model's terms)."""
     c = _CONSTANTS.get(platform)
     if c is None:
-        from . import _compiled
+        from . import kernels
         from .plant_dynamics import PlantConfig
-        c = _CONSTANTS[platform] = (_compiled.leg_table(platform),
-                                    _compiled.pack_feedforward_constants(platform),
-                                    _compiled.pack_constants(platform, PlantConfig())[1])
+        c = _CONSTANTS[platform] = (kernels.leg_table(platform),
+                                    kernels.pack_feedforward_constants(platform),
+                                    kernels.pack_constants(platform, PlantConfig())[1])
     return c
 
 
@@ -152,14 +152,14 @@ def feedforward(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: Ar
     if model not in FEEDFORWARD_MODELS:
         raise InvalidInputError(f'model: {model!r} is not one of {FEEDFORWARD_MODELS}.')
     threads = _threads.check_threads(threads, 'threads', InvalidInputError)
-    from . import _compiled
+    from . import kernels
     legs, consts, plant_consts = _constants(platform)
     if np.ndim(pose) != 1 or model == 'exact':
         return _batch(platform, pose, twist, accel, model, condition, threads)
     P, V, A = _vec6(pose, 'pose'), _vec6(twist, 'twist'), _vec6(accel, 'accel')
     _check_ranges(P, V, A)
-    code = _compiled.COMPILED_MODELS.index(model)
-    lengths, rates, accels, spin, J, cond, force, current, ok = _compiled.feedforward(
+    code = kernels.COMPILED_MODELS.index(model)
+    lengths, rates, accels, spin, J, cond, force, current, ok = kernels.feedforward(
         P, V, A, legs, consts, code)
     if not ok:
         raise SingularConfigurationError(
@@ -179,7 +179,7 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
     failures summed, the first failed sample the first nonzero status of the whole batch (as
     with one call).
     """
-    from . import _compiled
+    from . import kernels
     legs, consts, plant_consts = _constants(platform)
     single = np.ndim(pose) == 1
     if single:                                     # one sample as a batch of one
@@ -197,17 +197,17 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
     J = np.empty((n, 6, 6))
     cond = np.empty(n)
     status = np.zeros(n, dtype=np.int64)
-    code = _compiled.BATCH_MODELS.index(model)
+    code = kernels.BATCH_MODELS.index(model)
 
     def chunk(j: int, start: int, stop: int) -> int:
-        return int(_compiled.feedforward_batch(P, V, A, legs, consts, plant_consts, code,
+        return int(kernels.feedforward_batch(P, V, A, legs, consts, plant_consts, code,
                                                condition, rows, J, cond, status, start, stop))
 
     workers, bounds = _threads.plan(threads, n, MIN_SAMPLES_PER_THREADED_BATCH)
     bad = sum(_threads.run_chunks(chunk, bounds, workers))
     if bad:
         k = int(np.flatnonzero(status)[0])
-        if status[k] == _compiled.ID_NOT_CONVERGED:
+        if status[k] == kernels.ID_NOT_CONVERGED:
             raise ConvergenceError(
                 f'feedforward (exact): friction fixed point did not converge in '
                 f'{FRICTION_MAX_ITERATIONS} iterations for {bad} of {n} samples; first: '

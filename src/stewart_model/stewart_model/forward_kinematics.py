@@ -26,6 +26,8 @@ from typing import Optional, Tuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+# The status codes live below this module and the kernels that return them.
+from .codes import FK_INVALID_INPUT, FK_NOT_CONVERGED, FK_OK, FK_OUTSIDE_STROKE, FK_SINGULAR
 from .errors import (ConvergenceError, InvalidInputError, SingularConfigurationError,
                      StrokeLimitError)
 from .geometry import Platform
@@ -46,12 +48,6 @@ __all__ = [
 
 #: Condition number of the leg Jacobian above which a solution is declared singular.
 SINGULAR_CONDITION_THRESHOLD = 1.0e6
-
-FK_OK = 0
-FK_NOT_CONVERGED = 1
-FK_SINGULAR = 2
-FK_INVALID_INPUT = 3
-FK_OUTSIDE_STROKE = 4
 
 _STATUS_TEXT = {FK_OK: 'converged', FK_NOT_CONVERGED: 'did not converge',
                 FK_SINGULAR: 'singular configuration', FK_INVALID_INPUT: 'non-finite input',
@@ -133,7 +129,7 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     Notes
     -----
     Inverse of eq 24. Newton step ``dpose = -(J diag(I, E))^{-1} f``. Every sample runs
-    the compiled iteration of :func:`stewart_model._compiled.fk_newton` (the one the
+    the compiled iteration of :func:`stewart_model.kernels.fk_newton` (the one the
     controller's estimate runs), a batch in a compiled loop over its samples.
     """
     L = np.asarray(lengths_m, dtype=float)
@@ -221,12 +217,12 @@ def _solve_batch(platform: Platform, L: Array, P: Array, status: IntArray, tol_m
     cond = np.full(N, np.nan)
     active = np.flatnonzero(status == FK_OK)
     if active.size:
-        from . import _compiled               # numba: imported (and loaded) when first used
+        from . import kernels               # numba: imported (and loaded) when first used
         n = active.size
         Pa, Ja, ita = np.empty((n, 6)), np.empty((n, 6, 6)), np.empty(n, dtype=np.int64)
         ra, ca, conda = np.empty(n), np.empty(n, dtype=np.int64), np.empty(n)
-        _compiled.fk_batch(np.ascontiguousarray(L[active]), np.ascontiguousarray(P[active]),
-                           _compiled.leg_table(platform), platform.neutral_height_m, tol_m,
+        kernels.fk_batch(np.ascontiguousarray(L[active]), np.ascontiguousarray(P[active]),
+                           kernels.leg_table(platform), platform.neutral_height_m, tol_m,
                            max_iterations, max_step_m, max_step_rad, Pa, Ja, ita, ra, ca, conda)
         P[active], iters[active] = Pa, ita
         residual[active], status[active], cond[active] = ra, ca, conda
@@ -238,8 +234,8 @@ def _finish(platform: Platform, L: Array, P: Array, it: int, residual: float, J:
     """Condition check, message and result of one sample (as the batch path does)."""
     cond = math.nan
     if np.isfinite(J).all():
-        from . import _compiled
-        cond = _compiled.condition6(J)
+        from . import kernels
+        cond = kernels.condition6(J)
     if code == FK_OK and not cond <= SINGULAR_CONDITION_THRESHOLD:
         code = FK_SINGULAR
     msg = _outcome_message(platform, int(code != FK_OK), 1, 0, code, L, residual, it, cond,
@@ -255,7 +251,7 @@ def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike]
                  max_step_m: float, max_step_rad: float) -> FKResult:
     """Solve :func:`forward_kinematics` for one sample (6,).
 
-    The same compiled iteration as a batch sample (:func:`stewart_model._compiled.fk_newton`),
+    The same compiled iteration as a batch sample (:func:`stewart_model.kernels.fk_newton`),
     the bookkeeping on scalars; a test holds the two to the same bits.
     """
     P = np.zeros(6) if initial_pose is None else np.array(initial_pose, dtype=float)
@@ -269,9 +265,9 @@ def _forward_one(platform: Platform, L: Array, initial_pose: Optional[ArrayLike]
     if check_stroke and ((L < platform.min_length_m) | (L > platform.max_length_m)).any():
         return _finish(platform, L, P, 0, math.inf, J, FK_OUTSIDE_STROKE, tol_m,
                        raise_on_failure)
-    from . import _compiled                   # numba: imported (and loaded) when first used
-    legs = _compiled.leg_table(platform)
-    P, J, it_done, residual, code = _compiled.fk_newton(
+    from . import kernels                   # numba: imported (and loaded) when first used
+    legs = kernels.leg_table(platform)
+    P, J, it_done, residual, code = kernels.fk_newton(
         np.array(L, dtype=float), P, legs, platform.neutral_height_m, tol_m,
         max_iterations, max_step_m, max_step_rad)
     return _finish(platform, L, P, it_done, residual, J, code, tol_m, raise_on_failure)

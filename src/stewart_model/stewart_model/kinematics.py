@@ -28,7 +28,7 @@ over a list of leg groups. A kernel takes and returns vector components as
 
 * Python floats, once per leg: one sample, where plain float arithmetic is about
   4x faster than numpy calls on 6-element arrays;
-* compiled by numba (:mod:`stewart_model._compiled`), leg by leg: the 1 kHz paths
+* compiled by numba (:mod:`stewart_model.kernels`), leg by leg: the 1 kHz paths
   and the compiled batch loops;
 * numpy arrays: legs ``(6,)``, samples x legs ``(N, 6)``, or stacks of twists
   ``(7, 6)`` / ``(N, 7, 6)`` (the exact model's partial velocities). Batches are
@@ -337,7 +337,7 @@ def pose_kernel(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,
 
 # Each leg equation is one ``*_leg`` function of one group (one leg's floats, or arrays over
 # legs and samples); the ``*_kernel`` functions map it over a list of groups. Compiled code
-# (:mod:`._compiled`) calls the ``*_leg`` functions directly, leg by leg, on floats held in
+# (:mod:`.kernels`) calls the ``*_leg`` functions directly, leg by leg, on floats held in
 # registers: no list is built there.
 
 def length_leg(R: Sequence[Scalar], px: Scalar, py: Scalar, pz: Scalar,

@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ParameterError
+from .joints import check_geometry_consistency
 
 __all__ = [
     'GeometryParams',
@@ -455,6 +456,17 @@ def _fill_leg_defaults(legs: LegParams) -> LegParams:
 
 def _validate_consistency(p: PlatformParams) -> None:
     """Cross-field checks; each names the field and the valid range."""
+    _validate_geometry_fields(p)
+    _validate_stroke_and_legs(p)
+    _validate_encoder_offsets(p)
+    _validate_top_assembly(p)
+    # Geometry-dependent checks (neutral legs inside the stroke, stubs shorter than
+    # the legs, U-joint axes not along the legs) need the joint construction.
+    check_geometry_consistency(p)
+
+
+def _validate_geometry_fields(p: PlatformParams) -> None:
+    """Check the measured joints given in pairs, stubs present without them, the pair angle."""
     g = p.geometry
     measured = (g.base_joints_in_world_m is not None, g.top_joints_in_platform_m is not None)
     if measured[0] != measured[1]:
@@ -468,6 +480,10 @@ def _validate_consistency(p: PlatformParams) -> None:
     if not 0.0 < g.half_pair_angle_deg < 30.0:
         raise ParameterError(f'geometry.half_pair_angle_deg: must be in (0, 30) deg so the '
                              f'joint pairs do not overlap, got {g.half_pair_angle_deg!r}.')
+
+
+def _validate_stroke_and_legs(p: PlatformParams) -> None:
+    """Check the stroke ordered and within the legs' tubes, their centres of mass on them."""
     s = p.stroke
     if not s.min_actuated_length_m < s.max_actuated_length_m:
         raise ParameterError(
@@ -489,6 +505,11 @@ def _validate_consistency(p: PlatformParams) -> None:
             f'stroke.max_actuated_length_m: must be <= legs.lower.length_m + '
             f'legs.upper.length_m ({lo.length_m + up.length_m!r} m, the tubes must overlap), '
             f'got {s.max_actuated_length_m!r}.')
+
+
+def _validate_encoder_offsets(p: PlatformParams) -> None:
+    """Check each encoder zero offset within half the stroke."""
+    s = p.stroke
     half_stroke = 0.5 * (s.max_actuated_length_m - s.min_actuated_length_m)
     offsets = as_per_leg(p.sensors.encoder_offset_m)
     for k, off in enumerate(offsets.tolist()):
@@ -499,6 +520,10 @@ def _validate_consistency(p: PlatformParams) -> None:
                 f'[{k}]' if isinstance(p.sensors.encoder_offset_m, tuple) else '')
             raise ParameterError(f'{where}: must lie in (-{half_stroke:.6g}, {half_stroke:.6g}) '
                                  f'm (half the stroke), got {off!r}.')
+
+
+def _validate_top_assembly(p: PlatformParams) -> None:
+    """Check the payload over the top disc and an inertia override symmetric PSD."""
     pl = p.top_assembly.payload
     lateral = math.hypot(pl.centroid_x_m, pl.centroid_y_m)
     if not lateral <= p.geometry.top_radius_m:
@@ -513,10 +538,6 @@ def _validate_consistency(p: PlatformParams) -> None:
             raise ParameterError('top_assembly.inertia_override.inertia_about_com_kg_m2: '
                                  'must be symmetric positive semi-definite, got '
                                  f'{inertia.tolist()}.')
-    # Geometry-dependent checks (neutral legs inside the stroke, stubs shorter than
-    # the legs, U-joint axes not along the legs) need the joint construction.
-    from .geometry import check_geometry_consistency  # lazy: geometry imports params
-    check_geometry_consistency(p)
 
 
 def params_from_dict(data: Mapping[str, Any]) -> PlatformParams:

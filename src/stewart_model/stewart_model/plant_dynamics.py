@@ -32,7 +32,7 @@ Equations of motion (Kane, generalised speeds ``u``)::
 Integration: fixed-step classical RK4 (default 1 ms, optional substeps); the
 pose is propagated with the Euler-rate map (singular only at pitch = +-90 deg).
 :class:`PlantModel` (and :class:`PlantBatch`, many plants at once) runs one
-sample per step through the same kernels compiled by numba (:mod:`._compiled`);
+sample per step through the same kernels compiled by numba (:mod:`.kernels`);
 :func:`plant_acceleration` is the numpy path (batches of states, ``solve_ivp``
 references), written separately and held to the compiled one by the tests.
 """
@@ -40,18 +40,19 @@ references), written separately and held to the compiled one by the tests.
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass, field
 from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .actuator import friction_angle_rad, lead_angle_rad, total_inertia_kg_m2
 from .dynamics.energy import mechanical_energy
 from .dynamics.exact import ExactState, exact_state, friction_pass, loads_at
 from .errors import InvalidInputError, ParameterError, SingularConfigurationError
 from .geometry import Platform
+# The settings and per-leg laws live below this module and the kernels (re-exported here).
+from .plant_terms import (BACKENDS, OUTPUT_ROWS, ActuatorConstants, PlantConfig,  # noqa: F401
+                          actuator_constants, end_stop_leg, euler_rates_kernel, soft_limit_leg)
 from .kinematics import as_poses, as_twists, twist_to_pose_rates
 
 __all__ = [
@@ -71,67 +72,9 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-#: Ways :class:`PlantModel` can evaluate a step (:attr:`PlantConfig.backend`).
-BACKENDS = ('compiled', 'python')
-
-#: Rows of :meth:`PlantModel.output_array` (the :class:`PlantOutputs` fields; the last row
-#: is zeros, unused).
-OUTPUT_ROWS = ('accel', 'lengths_m', 'length_rates_m_s', 'screw_force_n', 'end_stop_force_n',
-               'currents_a', 'current_saturated', 'pose', 'twist', 'spare')
 
 
-@dataclass(frozen=True)
-class PlantConfig:
-    """Numerical settings of the plant.
 
-    Attributes
-    ----------
-    dt_s : float
-        Default step [s] (1 ms).
-    substeps : int
-        RK4 substeps per step (>= 1).
-    end_stop_stiffness_n_per_m : float
-        Spring rate of each end stop [N/m]. 2e7 N/m: 1 mm penetration at 20 kN
-        (above the 30 A force); with ~525 kg per leg the contact mode is ~31 Hz,
-        ``omega dt = 0.2`` at 1 ms, well inside RK4's stability region.
-    end_stop_damping_n_s_per_m : float
-        Damping of each end stop [N s/m]; 1.4e5 is about 0.7 of critical for 525 kg.
-    friction_passes : int
-        Fixed-point passes that make joint-friction magnitudes and the screw's
-        power-flow sign consistent with the accelerations (>= 1). Friction is
-        ~c/l ~ 0.3 % of the load, so each pass gains ~3 decades; 3 is ample.
-    limit_current : bool
-        Clip the input to ``+-actuator.current_limit_a`` as the drive would.
-    backend : {'compiled', 'python'}
-        How :class:`PlantModel` runs a step: ``compiled`` with numba
-        (:mod:`._compiled`), ``python`` the same functions run by CPython (the
-        reference, ~400x slower). Results are bit-identical (a test).
-    """
-
-    dt_s: float = 1e-3
-    substeps: int = 1
-    end_stop_stiffness_n_per_m: float = 2.0e7
-    end_stop_damping_n_s_per_m: float = 1.4e5
-    friction_passes: int = 3
-    limit_current: bool = True
-    backend: str = 'compiled'
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0.0):
-            raise ParameterError(f'PlantConfig.dt_s: must be > 0, got {self.dt_s!r}.')
-        if int(self.substeps) != self.substeps or self.substeps < 1:
-            raise ParameterError(f'PlantConfig.substeps: must be an integer >= 1, '
-                                 f'got {self.substeps!r}.')
-        if int(self.friction_passes) != self.friction_passes or self.friction_passes < 1:
-            raise ParameterError(f'PlantConfig.friction_passes: must be an integer >= 1, '
-                                 f'got {self.friction_passes!r}.')
-        if self.backend not in BACKENDS:
-            raise ParameterError(f'PlantConfig.backend: must be one of {BACKENDS}, '
-                                 f'got {self.backend!r}.')
-        for name in ('end_stop_stiffness_n_per_m', 'end_stop_damping_n_s_per_m'):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ParameterError(f'PlantConfig.{name}: must be >= 0, got {v!r}.')
 
 
 @dataclass(frozen=True)
@@ -187,43 +130,8 @@ def end_stop_force_n(platform: Platform, lengths_m: ArrayLike, rates_m_s: ArrayL
                            config.end_stop_stiffness_n_per_m, config.end_stop_damping_n_s_per_m)
 
 
-def end_stop_leg(length: Any, v: Any, l_min: float, l_max: float, k: float, c: float,
-                 select: Any, minimum: Any, maximum: Any) -> Any:
-    """Evaluate the end-stop law of :func:`end_stop_force_n`, one leg (floats) or arrays.
-
-    ``select(cond, a, b)``, ``minimum``, ``maximum``: ``np.where``, ``np.minimum``,
-    ``np.maximum`` on arrays; compiled code passes the scalar equivalents.
-    """
-    over = length - l_max
-    under = l_min - length
-    f_hi = select(over > 0.0, minimum(0.0, -k * over - c * v), 0.0)
-    f_lo = select(under > 0.0, maximum(0.0, k * under - c * v), 0.0)
-    return f_hi + f_lo
 
 
-def soft_limit_leg(current: Any, length: Any, rate: Any, s_min: float, s_max: float,
-                   a2: float, kv: float, kp: float, sqrt: Any, minimum: Any, maximum: Any) -> Any:
-    r"""Return the current a drive with soft stroke limits lets through, one leg or arrays.
-
-    With the soft limits ``s_min``, ``s_max`` [m], distances ``d_up = s_max - l`` and
-    ``d_lo = l - s_min`` and the braking envelope ``v_env(d) = sqrt(a2 max(d, 0))`` (``a2`` =
-    twice the planned deceleration [m/s^2]), the current [A] is bounded to
-
-    .. math::
-
-        -\bigl(k_v (v_{env}(d_{lo}) + \dot l) + k_p \min(d_{lo}, 0)\bigr) \le i \le
-        k_v (v_{env}(d_{up}) - \dot l) + k_p \min(d_{up}, 0)
-
-    (``kv`` [A s/m], ``kp`` [A/m]). ``sqrt``, ``minimum``, ``maximum``: ``np.sqrt``,
-    ``np.minimum``, ``np.maximum`` on arrays (``stewart_sim.plant_core.drive_soft_limit``);
-    compiled code passes the scalar equivalents (the plant's drive step), the same IEEE
-    operations in the same order.
-    """
-    d_up = s_max - length
-    d_lo = length - s_min
-    high = kv * (sqrt(a2 * maximum(d_up, 0.0)) - rate) + kp * minimum(d_up, 0.0)
-    low = -(kv * (sqrt(a2 * maximum(d_lo, 0.0)) + rate) + kp * minimum(d_lo, 0.0))
-    return minimum(maximum(current, low), high)
 
 
 def end_stop_kernel(length: Array, v: Array, l_min: float, l_max: float, k: float, c: float
@@ -240,24 +148,6 @@ def _stop_forces(platform: Platform, length: Array, ldot: Array, cfg: PlantConfi
     return end_stop_force_n(platform, length, ldot, cfg)
 
 
-class ActuatorConstants:
-    """Screw/motor constants of the plant's actuator law (once per platform).
-
-    ``phi`` (friction angle ``atan mu^b``) is per leg, (6,); the rest is common.
-    """
-
-    __slots__ = ('k_t', 'm_r', 'v_reg', 'lam', 'phi', 'r_b', 'limit', 'screw_friction')
-
-    def __init__(self, platform: Platform) -> None:
-        act = platform.actuator
-        self.k_t = float(act.torque_constant_nm_per_a)
-        self.m_r = total_inertia_kg_m2(act) * 2.0 * math.pi / act.screw_lead_m  # torque per l''
-        self.v_reg = float(act.regularisation_velocity_m_s)
-        self.lam = lead_angle_rad(act)
-        self.phi = friction_angle_rad(platform)         # float, or (6,) per leg
-        self.r_b = float(act.screw_radius_m)
-        self.limit = float(act.current_limit_a)
-        self.screw_friction = bool((platform.per_leg.screw_friction_coefficient > 0.0).any())
 
 
 def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: PlantConfig,
@@ -379,23 +269,10 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
             'currents_a': sh(current), 'current_saturated': sh(saturated)}
 
 
-_ACT_CONSTANTS: 'weakref.WeakKeyDictionary[Platform, ActuatorConstants]' = (
-    weakref.WeakKeyDictionary())
 
 
-def actuator_constants(platform: Platform) -> ActuatorConstants:
-    ac = _ACT_CONSTANTS.get(platform)
-    if ac is None:
-        ac = _ACT_CONSTANTS[platform] = ActuatorConstants(platform)
-    return ac
 
 
-def euler_rates_kernel(pitch: float, yaw: float, w0: float, w1: float, w2: float
-                        ) -> Tuple[float, float, float]:
-    """Roll, pitch, yaw rates [rad/s] from the world angular velocity (floats)."""
-    cb, sb, cg, sg = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    roll_rate = (cg * w0 + sg * w1) / cb
-    return roll_rate, -sg * w0 + cg * w1, w2 + sb * roll_rate
 
 
 def plant_state_derivative(platform: Platform, state: ArrayLike, currents_a: ArrayLike,
@@ -435,8 +312,8 @@ def encoder_readings(output_array: Array, offsets_m: Array, quantum_m: float, dt
     """
     global _ENCODER
     if _ENCODER is None:
-        from . import _compiled              # numba: imported (and loaded) when first used
-        _ENCODER = _compiled.encoder_readings
+        from . import kernels              # numba: imported (and loaded) when first used
+        _ENCODER = kernels.encoder_readings
     _ENCODER(output_array, offsets_m, quantum_m, dt_s, last_counts, first, readings)
 
 
@@ -479,12 +356,12 @@ class PlantModel:
 
     def __post_init__(self) -> None:
         self._h = self.config.dt_s / self.config.substeps
-        from . import _compiled              # numba import and compile only when used
+        from . import kernels              # numba import and compile only when used
         if self.config.backend == 'compiled':
-            _compiled.ensure_loaded(self.platform)
-            self._jit = _compiled
+            kernels.ensure_loaded(self.platform)
+            self._jit = kernels
         else:                                # the same functions, run by CPython
-            self._jit = _compiled.interpreted()
+            self._jit = kernels.interpreted()
         self._legs, self._consts = self._jit.pack_constants(self.platform, self.config)
         # Every intermediate of a step lives here (nothing is allocated per step); it also
         # keeps the state terms of the last state, shared by outputs() and the next step's
@@ -586,10 +463,10 @@ class PlantModel:
 
     def advance_drive(self, command: Array, drive: Array, drive_state: Array, check: bool,
                       transfer: bool, soft: bool) -> Optional[Array]:
-        """Take one step through a drive in one compiled call (``_compiled.plant_drive_step``).
+        """Take one step through a drive in one compiled call (``kernels.plant_drive_step``).
 
         ``command`` (6,) float64 [A]; ``drive`` and ``drive_state`` the drive's constants and
-        state (``_compiled.DRIVE_*``, ``DS_*``; ``stewart_sim.plant_core.PlantCore`` owns
+        state (``kernels.DRIVE_*``, ``DS_*``; ``stewart_sim.plant_core.PlantCore`` owns
         them). The outputs at the new state are then what :meth:`output_array` returns.
 
         Returns
@@ -622,7 +499,7 @@ class PlantModel:
         """Return what the compiled step works on, for a compiled loop that calls it itself.
 
         ``(state (12,), h [s], substeps, leg table, constants, workspace)``: the arguments of
-        ``_compiled.plant_drive_step`` before the drive's own (``stewart_sim.offline``).
+        ``kernels.plant_drive_step`` before the drive's own (``stewart_sim.offline``).
         The state is advanced in place; :meth:`adopt_compiled_steps` then brings the rest of
         the model up to date.
         """
@@ -640,7 +517,7 @@ class PlantModel:
         self._rows = drive_out[:len(OUTPUT_ROWS)].copy()
 
     def _raise(self, status: int, currents: Array, h: float) -> None:
-        """Raise the error of a compiled status code (``_compiled.PLANT_*``)."""
+        """Raise the error of a compiled status code (``kernels.PLANT_*``)."""
         if status == 1:
             raise InvalidInputError(f'currents_a: must be finite, got {currents}.')
         if status == 2:
@@ -720,7 +597,7 @@ class PlantBatch:
     def __init__(self, platforms: Sequence[Platform], config: Optional[PlantConfig] = None,
                  poses: Optional[ArrayLike] = None, twists: Optional[ArrayLike] = None,
                  threads: Optional[int] = None) -> None:
-        from . import _compiled              # numba import and compile only when used
+        from . import kernels              # numba import and compile only when used
         from . import _threads
         given = _threads.check_threads(threads, 'PlantBatch: threads', ParameterError)
         self.platforms = tuple(platforms)
@@ -730,15 +607,15 @@ class PlantBatch:
         if self.config.backend != 'compiled':
             raise ParameterError(f'PlantBatch: runs compiled only; PlantConfig.backend is '
                                  f'{self.config.backend!r} (valid: \'compiled\').')
-        self._jit = _compiled
-        _compiled.ensure_loaded(self.platforms[0])
-        packed = [_compiled.pack_constants(p, self.config) for p in self.platforms]
+        self._jit = kernels
+        kernels.ensure_loaded(self.platforms[0])
+        packed = [kernels.pack_constants(p, self.config) for p in self.platforms]
         self._legs = np.ascontiguousarray(np.stack([lt for lt, _ in packed]))
         self._consts = np.ascontiguousarray(np.stack([c for _, c in packed]))
         n = len(self.platforms)
         self._threads = _threads
         self._workers, self._bounds = _threads.plan(given, n, self.MIN_PLANTS_PER_THREADED_STEP)
-        self._ws = [_compiled.plant_workspace() for _ in range(self._workers)]  # one a thread
+        self._ws = [kernels.plant_workspace() for _ in range(self._workers)]  # one a thread
         self._status = np.zeros(n, dtype=np.int64)
         self.reset(np.zeros(6) if poses is None else poses, twists)
 

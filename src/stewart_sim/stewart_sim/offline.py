@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from stewart_control import _compiled_step as _cs
 from stewart_control.controller import Controller
-from stewart_model import _compiled as _mc
+from stewart_model import kernels as _mc
 
 from .plant_core import PlantCore
 

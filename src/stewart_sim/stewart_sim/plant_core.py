@@ -37,7 +37,7 @@ from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.geometry import Platform
 from stewart_model.kinematics import inverse_kinematics, require_in_workspace
-from stewart_model import _compiled as _drive
+from stewart_model import kernels as _drive
 from stewart_model.plant_dynamics import (PlantConfig, PlantModel, PlantOutputs, encoder_readings,
                                           soft_limit_leg)
 
@@ -136,7 +136,7 @@ def drive_soft_limit(currents_a: Array, lengths_m: Array, rates_m_s: Array, min_
     limit faster than it could stop with deceleration ``braking_m_s2``, and pushes back in
     proportion to the length beyond it. A leg well inside its envelope gets exactly the
     commanded current. :class:`PlantCore` steps the same law compiled, inside its one call
-    per step (``stewart_model._compiled.plant_drive_step``; a test holds the two equal).
+    per step (``stewart_model.kernels.plant_drive_step``; a test holds the two equal).
 
     Parameters
     ----------
@@ -392,7 +392,7 @@ class PlantCore:
 
     # -- compiled loops ---------------------------------------------------------------------
     def kernel_arrays(self) -> tuple:
-        """Return the arguments of ``_compiled.plant_drive_step`` after the command.
+        """Return the arguments of ``kernels.plant_drive_step`` after the command.
 
         ``(state, h [s], substeps, leg table, constants, workspace, drive constants, drive
         state)``, for a compiled loop that steps the drive itself (``stewart_sim.offline``);

@@ -52,7 +52,7 @@ friction directions, solves, :class:`ForceBreakdown`), :mod:`.rigid`, :mod:`.enh
 :mod:`.exact` (with the state terms the plant shares) and :mod:`.energy`; this module is the
 interface. As in :mod:`stewart_model.kinematics`, each equation is written once in a per-leg
 kernel that runs on Python floats (one sample, per leg), on numpy arrays (legs, samples,
-stacks of twists) and compiled (:mod:`stewart_model._compiled`); see docs/PERFORMANCE.md.
+stacks of twists) and compiled (:mod:`stewart_model.kernels`); see docs/PERFORMANCE.md.
 """
 
 from __future__ import annotations

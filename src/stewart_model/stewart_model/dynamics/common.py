@@ -9,7 +9,7 @@
 * :class:`ForceBreakdown`, the result of :func:`stewart_model.dynamics.inverse_dynamics`.
 
 Kernels are written once, per leg (the ``*_leg`` functions), and run on floats, on numpy
-arrays (legs, samples) and compiled (:mod:`stewart_model._compiled`); see
+arrays (legs, samples) and compiled (:mod:`stewart_model.kernels`); see
 docs/PERFORMANCE.md.
 """
 

@@ -1,0 +1,118 @@
+"""The exact inverse dynamics of one sample, the joint-friction magnitudes to their fixed point."""
+
+from __future__ import annotations
+
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..dynamics import exact as _dyx
+from .algebra import _lu6, _lu_solve6
+from .layout import (C_D_L, C_D_U, C_G, C_JOINT_FRICTION, ID_NOT_CONVERGED, ID_OK, ID_SINGULAR,
+                     W_ACC0, W_BASE, W_D, W_DIRS, W_H, W_JT, W_LOADS, W_LU, W_M, W_PIV, W_POSE,
+                     W_QF, W_T, W_TQ, W_VEL, W_XS, W_Y)
+from .legs import _accel_sum_leg, _constants_row, _loads_leg, _put9, _row14, _row21, _row9
+from .friction import body_accels_into, friction_q_into, joint_friction_leg, leg_accels
+from .options import _JIT, _JIT_INLINE, njit
+from .plant import _same_state, _state_terms
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_FRICTION_RTOL = _dyx.FRICTION_RTOL
+_FRICTION_ATOL_N = _dyx.FRICTION_ATOL_N
+_FRICTION_MAX_ITERATIONS = _dyx.FRICTION_MAX_ITERATIONS
+
+
+@njit(**_JIT_INLINE)
+def _frictionless_forces(A: Array, ws: Array, F: Array) -> bool:
+    """``J_l^T F = M accel + h`` without friction: ``F`` [N], factors of ``J_l^T`` kept.
+
+    The factors in ``W_LU`` / ``W_PIV``, ``M accel + h`` solved in ``W_BASE``; False if
+    ``J_l^T`` is singular.
+    """
+    Jt = ws[W_JT:W_JT + 6]
+    M = ws[W_M:W_M + 6]
+    LU = ws[W_LU:W_LU + 6]
+    piv, q = ws[W_PIV], ws[W_BASE]
+    for i in range(6):
+        for j in range(6):
+            LU[i, j] = Jt[i, j]
+    if not _lu6(LU, piv):
+        return False
+    for i in range(6):                                # M accel + h
+        s = ws[W_H, i]
+        for j in range(6):
+            s += M[i, j] * A[j]
+        q[i] = s
+    _lu_solve6(LU, piv, q)                            # F without friction
+    for i in range(6):
+        F[i] = q[i]
+    return True
+
+
+@njit(**_JIT_INLINE)
+def _body_loads(A: Array, L: Array, ws: Array, g: float) -> None:
+    """Each leg's body loads at platform acceleration ``A`` into ``W_LOADS``; ``W_TQ`` zeroed."""
+    Y = ws[W_Y:W_Y + 6]
+    LOADS = ws[W_LOADS:W_LOADS + 6]
+    TQ = ws[W_TQ:W_TQ + 6]
+    D = ws[W_D]
+    body_accels_into(Y, A, D)                         # body loads at accel: J_b accel
+    for i in range(6):
+        _put9(LOADS, i, _loads_leg(_row21(ws[W_POSE:W_POSE + 6], i),
+                                   _row14(ws[W_VEL:W_VEL + 6], i),
+                                   _accel_sum_leg(_row9(ws[W_ACC0:W_ACC0 + 6], i),
+                                                  leg_accels(D, i)),
+                                   _constants_row(L, i), g))
+        for k in range(6):
+            TQ[i, k] = 0.0
+
+
+@njit(**_JIT)
+def _exact_into(P: Array, V: Array, A: Array, L: Array, c: Array, ws: Array, F: Array) -> int:
+    """Solve the exact inverse dynamics of one sample (``dynamics.exact.exact_solve``).
+
+    The axial forces into ``F``; :data:`ID_OK`, :data:`ID_SINGULAR` or
+    :data:`ID_NOT_CONVERGED`.
+
+    Kane's equations ``J_l^T F + Q_fric = M accel + h`` with the state terms of the plant
+    (:func:`_state_terms`, plant constants ``c``), the joint-friction magnitudes iterated to
+    the fixed point with the tolerances of ``dynamics.exact.FRICTION_*``. The numpy batch path
+    iterates each block of samples until all converged; this one each sample: the two agree
+    to the tolerance.
+    """
+    x = ws[W_XS]
+    for j in range(6):
+        x[j] = P[j]
+        x[6 + j] = V[j]
+    if not _same_state(x, ws):
+        _state_terms(x, L, c, ws)
+    if not _frictionless_forces(A, ws, F):
+        return ID_SINGULAR
+    if not c[C_JOINT_FRICTION] > 0.0:
+        return ID_OK
+    d_l, d_u, g = c[C_D_L], c[C_D_U], c[C_G]
+    _body_loads(A, L, ws, g)
+    Y = ws[W_Y:W_Y + 6]
+    TQ = ws[W_TQ:W_TQ + 6]
+    LOADS = ws[W_LOADS:W_LOADS + 6]
+    POSE = ws[W_POSE:W_POSE + 6]
+    DIRS = ws[W_DIRS:W_DIRS + 6]
+    LU = ws[W_LU:W_LU + 6]
+    piv, q, qf, T = ws[W_PIV], ws[W_BASE], ws[W_QF], ws[W_T]
+    for _ in range(_FRICTION_MAX_ITERATIONS):
+        for i in range(6):
+            joint_friction_leg(_row21(POSE, i), _row9(LOADS, i), F[i], TQ, DIRS, L, i, T, d_l,
+                               d_u)
+        friction_q_into(Y, TQ, T, qf)
+        _lu_solve6(LU, piv, qf)
+        change, big = 0.0, 0.0
+        for i in range(6):
+            f = q[i] - qf[i]
+            change = max(change, abs(f - F[i]))
+            big = max(big, abs(f))
+            F[i] = f
+        if change <= _FRICTION_RTOL * big + _FRICTION_ATOL_N:
+            return ID_OK
+    return ID_NOT_CONVERGED

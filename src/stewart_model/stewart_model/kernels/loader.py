@@ -1,0 +1,137 @@
+"""Loading the kernels: compile or load every entry point once, and the interpreted copy."""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Optional
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import plant_terms as _plant
+from ..geometry import build_platform
+from ..params import default_params
+from .algebra import condition6
+from .batch import feedforward_batch, fk_batch, plant_advance_batch, plant_outputs_batch
+from .drive import plant_drive_step
+from .feedforward import feedforward, feedforward_into
+from .fk import fk_newton
+from .layout import (BATCH_MODELS, C_ZH, COMPILED_MODELS, DRIVE_CONSTANTS, DRIVE_OUT_ROWS,
+                     DRIVE_ROWS, OUT_ROWS, WORKSPACE_COLUMNS, WORKSPACE_ROWS)
+from .options import _INTERPRETED
+from .packing import pack_constants, pack_feedforward_constants
+from .plant import (encoder_readings, evaluate, plant_advance, plant_advance_outputs,
+                    plant_outputs, rk4)
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+# --------------------------------------------------------------------------- loading
+
+_INTERPRETED_PACKAGE: Optional[ModuleType] = None
+
+
+def interpreted() -> ModuleType:
+    """Return this package loaded again for CPython: the same functions, ``njit`` the identity.
+
+    The reference the tests hold the compiled functions to (IEEE arithmetic in the same
+    order and the same libm: bit for bit), and ``PlantConfig(backend='python')``. About
+    400x slower than compiled. Loaded once, as ``stewart_model._kernels_interpreted``: the
+    package's own files under another name, its modules importing one another within it.
+    """
+    global _INTERPRETED_PACKAGE
+    if _INTERPRETED:                  # the copy's own loader: it is the interpreted package
+        return sys.modules[__package__ or '']
+    if _INTERPRETED_PACKAGE is None:
+        here = Path(__file__).resolve().parent
+        name = (__package__ or '').rpartition('.')[0] + '._kernels_interpreted'
+        spec = importlib.util.spec_from_file_location(
+            name, here / '__init__.py', submodule_search_locations=[str(here)])
+        assert spec is not None and spec.loader is not None
+        package = importlib.util.module_from_spec(spec)
+        package.__dict__['INTERPRETED_COPY'] = True   # read by .options: njit the identity
+        sys.modules[name] = package
+        spec.loader.exec_module(package)
+        _INTERPRETED_PACKAGE = package
+    return _INTERPRETED_PACKAGE
+
+
+_LOADED = _INTERPRETED            # interpreted: nothing to compile or load
+
+
+def warm_up(platform: _plant.Platform | None = None) -> float:
+    """Compile (or load from numba's cache) every compiled entry point; returns the seconds.
+
+    ``tools/bootstrap.sh`` calls it after a build (compiling), and :func:`ensure_loaded` at the
+    start of a plant or controller, so that loading the machine code (~0.5-1 s, each function
+    on its first call) never happens in the middle of a run, where a lockstep partner's
+    watchdog would see the pause.
+    """
+    import time
+
+    global _LOADED
+    if platform is None:
+        platform = build_platform(default_params())
+    t0 = time.perf_counter()
+    legs, consts = pack_constants(platform, _plant.PlantConfig())
+    _warm_plant(legs, consts)
+    _warm_fk(legs, consts[C_ZH])
+    _warm_feedforward(legs, pack_feedforward_constants(platform), consts)
+    _LOADED = True
+    return time.perf_counter() - t0
+
+
+def _warm_plant(legs: Array, consts: Array) -> None:
+    """Call every plant entry point once (the single step, the drive, the batches)."""
+    x = np.zeros(12)
+    evaluate(x, np.zeros(6), legs, consts)
+    rk4(x, np.zeros(6), 1e-3, 1, legs, consts)
+    ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
+    plant_advance(x, np.zeros(6), 1e-3, 1, legs, consts, ws)
+    out = np.zeros((len(OUT_ROWS), 6))
+    plant_outputs(x, np.zeros(6), legs, consts, ws, out)
+    plant_advance_outputs(x, np.zeros(6), 1e-3, 1, legs, consts, ws, out)
+    plant_drive_step(x, np.zeros(6), 1e-3, 1, legs, consts, ws, np.zeros(DRIVE_CONSTANTS),
+                     np.zeros((DRIVE_ROWS, 6)), np.zeros((DRIVE_OUT_ROWS, 6)), True, True, True)
+    X = np.zeros((2, 12))
+    I2 = np.zeros((2, 6))
+    L2 = np.ascontiguousarray(np.stack([legs, legs]))
+    C2 = np.stack([consts, consts])
+    status = np.zeros(2, dtype=np.int64)
+    out2 = np.zeros((2, len(OUT_ROWS), 6))
+    for with_outputs in (False, True):
+        plant_advance_batch(X, I2, 1e-3, 1, L2, C2, ws, status, out2, with_outputs)
+    plant_outputs_batch(X, I2, L2, C2, ws, status, out2)
+    for quantum in (0.0, 1e-7):
+        encoder_readings(out, np.zeros(6), quantum, 1e-3, np.zeros(6), False, np.zeros((3, 6)))
+
+
+def _warm_fk(legs: Array, neutral_height_m: float) -> None:
+    """Call the forward kinematics' entry points and the condition number once."""
+    fk_newton(np.full(6, 1.0), np.zeros(6), legs, neutral_height_m, 1e-12, 30, 0.1, 0.2)
+    fk_batch(np.full((1, 6), 1.0), np.zeros((1, 6)), legs, neutral_height_m, 1e-12, 30, 0.1,
+             0.2, np.zeros((1, 6)), np.zeros((1, 6, 6)), np.zeros(1, dtype=np.int64),
+             np.zeros(1), np.zeros(1, dtype=np.int64), np.zeros(1))
+    condition6(np.eye(6))
+
+
+def _warm_feedforward(legs: Array, ffc: Array, consts: Array) -> None:
+    """Call the feedforward's entry points once per model (single sample and batch)."""
+    z2 = np.zeros((2, 6))
+    for model in range(len(BATCH_MODELS)):
+        for cond in (False, True):
+            feedforward_batch(z2, z2, z2, legs, ffc, consts, model, cond,
+                              np.zeros((6, 2, 6)), np.zeros((2, 6, 6)), np.zeros(2),
+                              np.zeros(2, dtype=np.int64))
+    for model in range(len(COMPILED_MODELS)):
+        feedforward(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model)
+        feedforward_into(np.zeros(6), np.zeros(6), np.zeros(6), legs, ffc, model,
+                         np.zeros((6, 6)), np.zeros((6, 6)))
+
+
+def ensure_loaded(platform: _plant.Platform) -> None:
+    """:func:`warm_up` once per process."""
+    if not _LOADED:
+        warm_up(platform)

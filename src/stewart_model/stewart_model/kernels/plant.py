@@ -1,0 +1,576 @@
+"""The plant step: Kane's mass matrix, state terms, forward dynamics, RK4 and outputs.
+
+One sample of the exact model (``dynamics.exact``) and the plant's equation of motion
+(``plant_dynamics._plant_solve``), into the caller's workspace (:func:`plant_workspace`):
+the step allocates nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+from typing import Tuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .algebra import _lu6, _lu_solve6, _maximum, _minimum, _select, _sgn
+from .layout import (C_C_STOP, C_COM, C_CURRENT_LIMIT, C_D_L, C_D_U, C_G, C_INERTIA, C_INV_REG,
+                     C_JOINT_FRICTION, C_K_STOP, C_K_T, C_L_MAX, C_L_MIN, C_LAM, C_LIMIT_CURRENT,
+                     C_M_R, C_MASS, C_PASSES, C_R_B, C_SCREW_FRICTION, C_V_REG, C_ZH, L_DA, L_M_L,
+                     L_PHI, O_ACCEL, O_CURRENTS, O_LENGTHS, O_POSE, O_RATES, O_SATURATED, O_SCREW,
+                     O_STOP, O_TWIST, PLANT_BAD_CURRENTS, PLANT_NOT_FINITE, PLANT_OK,
+                     PLANT_SINGULAR, W_ACC0, W_ACCEL, W_BASE, W_CUR, W_D, W_DIRS, W_DRIVE,
+                     W_FSCREW, W_FSTOP, W_G, W_H, W_JT, W_K1, W_K2, W_K3, W_K4, W_KEY, W_KS,
+                     W_KSM, W_KSP, W_LDD0, W_LDOT, W_LEN, W_LU, W_M, W_PIV, W_POSE, W_QF, W_SGN,
+                     W_SPIN, W_T, W_TNET, W_TORQUE, W_TQ, W_VALID, W_VEL, W_WK, W_XNEW, W_XS, W_Y,
+                     W_YSP, WORKSPACE_COLUMNS, WORKSPACE_ROWS)
+from .legs import (_accel_leg, _accel_sum_leg, _angular_leg, _constants_row, _dirs_leg,
+                   _end_stop_leg, _euler_rates_kernel, _geometry_row, _length_leg, _loads_leg,
+                   _platform_kernel, _put14, _put21, _put6, _put9, _regdir, _rest_accels_leg,
+                   _rotation_entries, _row14, _row21, _row9, _ujoint_leg, _velocity_leg)
+from .friction import body_accels_into, friction_q_into, joint_friction_leg, leg_accels
+from .options import _JIT, _JIT_INLINE, njit
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+# The platform constants ``_platform_kernel`` reads (duck-typed ``dynamics.common.DynConstants``).
+_PlatformConstants = namedtuple('_PlatformConstants', ('com', 'inertia', 'mass', 'g'))
+
+
+def plant_workspace() -> Array:
+    """Return a fresh workspace for the compiled plant functions.
+
+    (:data:`WORKSPACE_ROWS`, :data:`WORKSPACE_COLUMNS`) floats.
+    """
+    return np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
+
+
+# ------------------------------------------------------------------ plant: evaluation
+
+@njit(**_JIT)
+def _unit_column(Y: Array, Ysp: Array, Jt: Array, k: int, i: int, v, d_l: float,
+                 d_u: float) -> None:
+    """Partial velocities of leg ``i`` for unit twist ``k`` (its velocity group ``v``)."""
+    Y[k, i], Y[k, 6 + i], Y[k, 12 + i] = d_l * v[7], d_l * v[8], d_l * v[9]
+    Y[k, 18 + i] = v[3] - d_u * v[7]
+    Y[k, 24 + i] = v[4] - d_u * v[8]
+    Y[k, 30 + i] = v[5] - d_u * v[9]
+    Y[k, 36 + i], Y[k, 42 + i], Y[k, 48 + i] = v[11], v[12], v[13]
+    Ysp[k, i] = v[10]
+    Jt[k, i] = v[6]
+
+
+@njit(**_JIT)
+def _kane_mass(Y: Array, L: Array, M: Array) -> None:
+    """Compute ``M = Y diag(w) Y^T`` (upper triangle mirrored).
+
+    ``w`` are the weights of the partial velocity columns: per column ``6 q + leg`` the
+    leg's ``m_l`` (``q < 3``), ``m_u`` (``q < 6``) or ``it``. Each entry sums its 54 terms
+    ``(Y_ik w_k) Y_jk`` in column order; the 21 entries accumulate side by side (independent
+    chains, in registers).
+    """
+    s00 = s01 = s02 = s03 = s04 = s05 = s11 = s12 = s13 = s14 = s15 = 0.0
+    s22 = s23 = s24 = s25 = s33 = s34 = s35 = s44 = s45 = s55 = 0.0
+    for q in range(9):
+        col = L_M_L + q // 3
+        for leg in range(6):
+            k = 6 * q + leg
+            w = L[leg, col]
+            b0, b1, b2, b3, b4, b5 = Y[0, k], Y[1, k], Y[2, k], Y[3, k], Y[4, k], Y[5, k]
+            a0, a1, a2, a3, a4, a5 = b0 * w, b1 * w, b2 * w, b3 * w, b4 * w, b5 * w
+            s00 += a0 * b0
+            s01 += a0 * b1
+            s02 += a0 * b2
+            s03 += a0 * b3
+            s04 += a0 * b4
+            s05 += a0 * b5
+            s11 += a1 * b1
+            s12 += a1 * b2
+            s13 += a1 * b3
+            s14 += a1 * b4
+            s15 += a1 * b5
+            s22 += a2 * b2
+            s23 += a2 * b3
+            s24 += a2 * b4
+            s25 += a2 * b5
+            s33 += a3 * b3
+            s34 += a3 * b4
+            s35 += a3 * b5
+            s44 += a4 * b4
+            s45 += a4 * b5
+            s55 += a5 * b5
+    M[0, 0], M[0, 1], M[0, 2], M[0, 3], M[0, 4], M[0, 5] = s00, s01, s02, s03, s04, s05
+    M[1, 1], M[1, 2], M[1, 3], M[1, 4], M[1, 5] = s11, s12, s13, s14, s15
+    M[2, 2], M[2, 3], M[2, 4], M[2, 5] = s22, s23, s24, s25
+    M[3, 3], M[3, 4], M[3, 5], M[4, 4], M[4, 5], M[5, 5] = s33, s34, s35, s44, s45, s55
+
+
+@njit(**_JIT)
+def _same_state(x: Array, ws: Array) -> bool:
+    """Tell whether the state-dependent blocks of ``ws`` belong to ``x`` (bit for bit)."""
+    if ws[W_VALID, 0] == 0.0:
+        return False
+    key = ws[W_KEY]
+    for j in range(12):
+        a, b = key[j], x[j]                   # equal, and zeros of the same sign
+        if a != b or math.copysign(1.0, a) != math.copysign(1.0, b):
+            return False
+    return True
+
+
+@njit(**_JIT_INLINE)
+def _leg_state_terms(x: Array, R, L: Array, c: Array, ws: Array, i: int, Y: Array,
+                     Ysp: Array, Jt: Array, G: Array, POSE: Array, VEL: Array, ACC0: Array,
+                     DIRS: Array) -> None:
+    """Leg ``i``'s kinematics groups, partial velocities, rest loads, friction dirs, end stop.
+
+    Into the views of ``ws`` its caller holds (``W_Y``, ``W_YSP``, ``W_JT``, ``W_G``,
+    ``W_POSE``, ``W_VEL``, ``W_ACC0``, ``W_DIRS``) and the leg rows of ``ws``.
+    """
+    zh, d_l, d_u, g = c[C_ZH], c[C_D_L], c[C_D_U], c[C_G]
+    w0, w1, w2 = x[9], x[10], x[11]
+    sqrt = math.sqrt
+    geo = _geometry_row(L, i)
+    pg = _ujoint_leg(R, _length_leg(R, x[0], x[1], x[2] + zh, geo, sqrt), geo, sqrt)
+    vg = _velocity_leg(pg, x[6], x[7], x[8], w0, w1, w2)
+    ag = _accel_leg(pg, vg, w0, w1, w2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    gg = _angular_leg(pg, vg, ag, w0, w1, w2, 0.0, 0.0, 0.0)
+    # partial velocities: the velocity kernel at the six unit twists
+    _unit_column(Y, Ysp, Jt, 0, i, _velocity_leg(pg, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), d_l, d_u)
+    _unit_column(Y, Ysp, Jt, 1, i, _velocity_leg(pg, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0), d_l, d_u)
+    _unit_column(Y, Ysp, Jt, 2, i, _velocity_leg(pg, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0), d_l, d_u)
+    _unit_column(Y, Ysp, Jt, 3, i, _velocity_leg(pg, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0), d_l, d_u)
+    _unit_column(Y, Ysp, Jt, 4, i, _velocity_leg(pg, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0), d_l, d_u)
+    _unit_column(Y, Ysp, Jt, 5, i, _velocity_leg(pg, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), d_l, d_u)
+    a0 = _rest_accels_leg(ag, gg, d_l, d_u)
+    ld0 = _loads_leg(pg, vg, a0, _constants_row(L, i), g)
+    G[i], G[6 + i], G[12 + i], G[18 + i], G[24 + i] = ld0[0], ld0[1], ld0[2], ld0[3], ld0[4]
+    G[30 + i], G[36 + i], G[42 + i], G[48 + i] = ld0[5], ld0[6], ld0[7], ld0[8]
+    _put21(POSE, i, pg)
+    _put14(VEL, i, vg)
+    _put9(ACC0, i, a0)
+    _put6(DIRS, i, _dirs_leg(vg, w0, w1, w2, c[C_INV_REG], sqrt, math.tanh, _maximum, _regdir))
+    ws[W_LEN, i], ws[W_LDOT, i], ws[W_LDD0, i] = pg[6], vg[6], ag[3]
+    ws[W_SPIN, i] = math.tanh(vg[6] / c[C_V_REG])
+    ws[W_FSTOP, i] = _end_stop_leg(pg[6], vg[6], c[C_L_MIN], c[C_L_MAX], c[C_K_STOP],
+                                   c[C_C_STOP], _select, _minimum, _maximum)
+
+
+@njit(**_JIT_INLINE)
+def _mass_and_bias(x: Array, R, L: Array, c: Array, ws: Array) -> None:
+    """``M`` and ``h`` of the legs and the top assembly from the per-leg terms of ``ws``.
+
+    ``M = Y diag(weights) Y^T + Ysp diag(da) Ysp^T + M_p``, ``h = Y G + h_p``, each sum
+    over columns in order.
+    """
+    Y = ws[W_Y:W_Y + 6]
+    Ysp = ws[W_YSP:W_YSP + 6]
+    M = ws[W_M:W_M + 6]
+    H = ws[W_H]
+    G = ws[W_G]
+    _kane_mass(Y, L, M)
+    for i in range(6):
+        for j in range(i, 6):
+            t = 0.0
+            for k in range(6):
+                t += Ysp[i, k] * L[k, L_DA] * Ysp[j, k]
+            M[i, j] += t
+            M[j, i] = M[i, j]
+    h0 = h1 = h2 = h3 = h4 = h5 = 0.0               # H = Y G, six chains side by side
+    for k in range(54):
+        gk = G[k]
+        h0 += Y[0, k] * gk
+        h1 += Y[1, k] * gk
+        h2 += Y[2, k] * gk
+        h3 += Y[3, k] * gk
+        h4 += Y[4, k] * gk
+        h5 += Y[5, k] * gk
+    H[0], H[1], H[2], H[3], H[4], H[5] = h0, h1, h2, h3, h4, h5
+    Mp, hp = _platform_kernel(R, x[9], x[10], x[11], _PlatformConstants(
+        (c[C_COM], c[C_COM + 1], c[C_COM + 2]),
+        (c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2], c[C_INERTIA + 3],
+         c[C_INERTIA + 4], c[C_INERTIA + 5], c[C_INERTIA + 6], c[C_INERTIA + 7],
+         c[C_INERTIA + 8]), c[C_MASS], c[C_G]))
+    for i in range(6):
+        H[i] += hp[i]
+        for j in range(6):
+            M[i, j] += Mp[i][j]
+
+
+@njit(**_JIT)
+def _state_terms(x: Array, L: Array, c: Array, ws: Array) -> None:
+    """Compute the state terms at state ``x`` (12,) into ``ws``.
+
+    Kinematics, partial velocities, ``M``, ``h``, friction directions and end stops: one
+    sample of ``dynamics.exact.exact_state``.
+    """
+    R = _rotation_entries(x[3], x[4], x[5])
+    Y = ws[W_Y:W_Y + 6]
+    Ysp = ws[W_YSP:W_YSP + 6]
+    Jt = ws[W_JT:W_JT + 6]
+    POSE = ws[W_POSE:W_POSE + 6]
+    VEL = ws[W_VEL:W_VEL + 6]
+    ACC0 = ws[W_ACC0:W_ACC0 + 6]
+    DIRS = ws[W_DIRS:W_DIRS + 6]
+    for i in range(6):
+        _leg_state_terms(x, R, L, c, ws, i, Y, Ysp, Jt, ws[W_G], POSE, VEL, ACC0, DIRS)
+    _mass_and_bias(x, R, L, c, ws)
+    for j in range(12):
+        ws[W_KEY, j] = x[j]
+    ws[W_VALID, 0] = 1.0
+
+
+@njit(**_JIT_INLINE)
+def _screw_signs(t_net: Array, sgn: Array, ks: Array, ksp: Array, ksm: Array, spin: Array,
+                 L: Array, lam: float, r_b: float) -> bool:
+    """Set the screws' power-flow signs of ``t_net`` and their ``k_sigma``; True if unchanged.
+
+    ``k_sigma = 1 / (r_b tan(lam + sigma spin phi))``, computed once per leg and sign (kept in
+    ``ksp`` / ``ksm``, NaN until then).
+    """
+    same = True
+    for i in range(6):
+        s = _sgn(t_net[i])
+        if s != sgn[i]:
+            same = False
+            sgn[i] = s
+            if s > 0.0:
+                if math.isnan(ksp[i]):
+                    ksp[i] = 1.0 / (r_b * math.tan(lam + s * spin[i] * L[i, L_PHI]))
+                ks[i] = ksp[i]
+            elif s < 0.0:
+                if math.isnan(ksm[i]):
+                    ksm[i] = 1.0 / (r_b * math.tan(lam + s * spin[i] * L[i, L_PHI]))
+                ks[i] = ksm[i]
+            else:
+                ks[i] = 1.0 / (r_b * math.tan(lam + s * spin[i] * L[i, L_PHI]))
+    return same
+
+
+@njit(**_JIT_INLINE)
+def _forward_system(ws: Array, m_r: float) -> bool:
+    """Form and factor ``M + J_l^T diag(k_sigma m_r) J_l`` and its right-hand side base.
+
+    The matrix into ``W_LU`` (factored, pivots ``W_PIV``), ``J_l^T (k_sigma drive + F_stop)
+    - h`` into ``W_BASE``; False if singular.
+    """
+    Jt = ws[W_JT:W_JT + 6]
+    M = ws[W_M:W_M + 6]
+    LU = ws[W_LU:W_LU + 6]
+    ks, wk, base = ws[W_KS], ws[W_WK], ws[W_BASE]
+    for k in range(6):
+        wk[k] = ks[k] * m_r
+    for i in range(6):
+        for j in range(i, 6):
+            s = 0.0
+            for k in range(6):
+                s += Jt[i, k] * wk[k] * Jt[j, k]
+            LU[i, j] = M[i, j] + s
+            LU[j, i] = M[j, i] + s
+    for k in range(6):
+        wk[k] = ks[k] * ws[W_DRIVE, k] + ws[W_FSTOP, k]
+    for i in range(6):
+        s = 0.0
+        for k in range(6):
+            s += Jt[i, k] * wk[k]
+        base[i] = s - ws[W_H, i]
+    return _lu6(LU, ws[W_PIV])
+
+
+@njit(**_JIT_INLINE)
+def _friction_update(ws: Array, L: Array, g: float, d_l: float, d_u: float) -> None:
+    """One pass of the joint friction at the accelerations of ``W_ACCEL``: ``Q_fric`` in ``W_QF``.
+
+    The body loads at those accelerations, the joint reactions with the screw and end-stop
+    forces and the last pass's torques, the new torques (:func:`.friction.friction_q_into`).
+    """
+    Y = ws[W_Y:W_Y + 6]
+    POSE = ws[W_POSE:W_POSE + 6]
+    VEL = ws[W_VEL:W_VEL + 6]
+    ACC0 = ws[W_ACC0:W_ACC0 + 6]
+    TQ = ws[W_TQ:W_TQ + 6]
+    DIRS = ws[W_DIRS:W_DIRS + 6]
+    D, T, f_screw = ws[W_D], ws[W_T], ws[W_FSCREW]
+    body_accels_into(Y, ws[W_ACCEL], D)
+    for i in range(6):
+        pg = _row21(POSE, i)
+        ld = _loads_leg(pg, _row14(VEL, i), _accel_sum_leg(_row9(ACC0, i), leg_accels(D, i)),
+                        _constants_row(L, i), g)
+        joint_friction_leg(pg, ld, f_screw[i] + ws[W_FSTOP, i], TQ, DIRS, L, i, T, d_l, d_u)
+    friction_q_into(Y, TQ, T, ws[W_QF])
+
+
+@njit(**_JIT)
+def _forward(currents: Array, L: Array, c: Array, ws: Array) -> bool:
+    """Solve the forward dynamics at the state of ``ws`` for limited ``currents``.
+
+    The equation of ``plant_dynamics._plant_solve``: accelerations into ``W_ACCEL``, screw
+    forces into ``W_FSCREW``; False if the mass matrix is singular.
+
+    ``(M + J_l^T diag(k_sigma m_r) J_l) u' = J_l^T (k_sigma (K_t i - m_r l''_0) + F_stop)
+    - h + Q_fric``, with the screws' power-flow signs and the joint-friction torques made
+    consistent by ``friction_passes`` fixed-point passes from zero friction. A pass whose
+    power-flow signs equal the last one's has the same ``k_sigma``, so the same matrix and
+    factors; ``tan`` is evaluated once per leg and sign.
+    """
+    joint_friction = c[C_JOINT_FRICTION] > 0.0
+    k_t, m_r = c[C_K_T], c[C_M_R]
+    passes = int(c[C_PASSES])
+    if not (joint_friction or c[C_SCREW_FRICTION] > 0.0):
+        passes = 1
+    Jt = ws[W_JT:W_JT + 6]
+    LU = ws[W_LU:W_LU + 6]
+    TQ = ws[W_TQ:W_TQ + 6]
+    accel, ks, sgn, ksp, ksm = ws[W_ACCEL], ws[W_KS], ws[W_SGN], ws[W_KSP], ws[W_KSM]
+    qf, torque, drive = ws[W_QF], ws[W_TORQUE], ws[W_DRIVE]
+    t_net, f_screw = ws[W_TNET], ws[W_FSCREW]
+    for i in range(6):
+        torque[i] = k_t * currents[i]
+        drive[i] = torque[i] - m_r * ws[W_LDD0, i]
+        t_net[i] = drive[i]
+        qf[i] = 0.0
+        sgn[i] = 2.0                          # no sign yet
+        ksp[i] = math.nan                     # k_sigma of sign +1 / -1, when computed
+        ksm[i] = math.nan
+        for k in range(6):
+            TQ[i, k] = 0.0
+    for p in range(passes):
+        if not _screw_signs(t_net, sgn, ks, ksp, ksm, ws[W_SPIN], L, c[C_LAM], c[C_R_B]):
+            if not _forward_system(ws, m_r):
+                return False
+        for i in range(6):
+            accel[i] = ws[W_BASE, i] + qf[i]
+        _lu_solve6(LU, ws[W_PIV], accel)
+        for i in range(6):
+            s = 0.0
+            for k in range(6):
+                s += accel[k] * Jt[k, i]
+            t_net[i] = torque[i] - m_r * (s + ws[W_LDD0, i])
+            f_screw[i] = ks[i] * t_net[i]
+        if joint_friction and p < passes - 1:
+            _friction_update(ws, L, c[C_G], c[C_D_L], c[C_D_U])
+    return True
+
+
+
+
+@njit(**_JIT)
+def _evaluate_into(x: Array, currents: Array, L: Array, c: Array, ws: Array,
+                   xdot: Array) -> bool:
+    """Compute the state derivative (12,) at ``x`` for limited ``currents`` into ``xdot``.
+
+    Reuses the state terms of ``ws`` when they belong to ``x``.
+    """
+    if not _same_state(x, ws):
+        _state_terms(x, L, c, ws)
+    ok = _forward(currents, L, c, ws)
+    xdot[0], xdot[1], xdot[2] = x[6], x[7], x[8]
+    xdot[3], xdot[4], xdot[5] = _euler_rates_kernel(x[4], x[5], x[9], x[10], x[11])
+    for j in range(6):
+        xdot[6 + j] = ws[W_ACCEL, j]
+    return ok
+
+
+@njit(**_JIT)
+def _rk4_into(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array,
+              ws: Array, out: Array) -> bool:
+    """Take ``substeps`` classical RK4 steps of ``h`` from ``x`` with the currents held.
+
+    The result goes into ``out`` (may be ``x``); False (``out`` unspecified) if a mass
+    matrix is singular.
+    """
+    k1 = ws[W_K1]
+    k2 = ws[W_K2]
+    k3 = ws[W_K3]
+    k4 = ws[W_K4]
+    xs = ws[W_XS]
+    xn = ws[W_XNEW]
+    for j in range(12):
+        xn[j] = x[j]
+    for _ in range(substeps):
+        if not _evaluate_into(xn, currents, L, c, ws, k1):
+            return False
+        for j in range(12):
+            xs[j] = xn[j] + (0.5 * h) * k1[j]
+        if not _evaluate_into(xs, currents, L, c, ws, k2):
+            return False
+        for j in range(12):
+            xs[j] = xn[j] + (0.5 * h) * k2[j]
+        if not _evaluate_into(xs, currents, L, c, ws, k3):
+            return False
+        for j in range(12):
+            xs[j] = xn[j] + h * k3[j]
+        if not _evaluate_into(xs, currents, L, c, ws, k4):
+            return False
+        for j in range(12):
+            xn[j] = xn[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    for j in range(12):
+        out[j] = xn[j]
+    return True
+
+
+@njit(**_JIT)
+def _limit(currents: Array, c: Array, out: Array) -> bool:
+    """Apply the drive's current limit (``PlantConfig.limit_current``) into ``out``.
+
+    False if a current is not finite.
+    """
+    lim = c[C_CURRENT_LIMIT]
+    clip = c[C_LIMIT_CURRENT] > 0.0
+    for i in range(6):
+        v = currents[i]
+        if not math.isfinite(v):
+            return False
+        out[i] = _minimum(_maximum(v, -lim), lim) if clip else v
+    return True
+
+
+@njit(**_JIT)
+def _advance(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array,
+             ws: Array) -> int:
+    cur = ws[W_CUR]
+    if not _limit(currents, c, cur):
+        return PLANT_BAD_CURRENTS
+    xn = ws[W_XNEW]
+    if not _rk4_into(x, cur, h, substeps, L, c, ws, xn):
+        return PLANT_SINGULAR
+    for j in range(12):
+        if not math.isfinite(xn[j]):
+            return PLANT_NOT_FINITE
+    for j in range(12):
+        x[j] = xn[j]
+    return PLANT_OK
+
+
+def plant_advance(x: Array, currents: Array, h_s: float, substeps: int, legs: Array,
+                  constants: Array, workspace: Array) -> int:
+    """Advance one plant step in place.
+
+    ``x`` (12,) advanced by ``substeps`` RK4 steps of ``h_s`` [s] with ``currents`` (6,) [A]
+    held (limited as the constants say).
+
+    Returns :data:`PLANT_OK`, or a status (``x`` unchanged): :data:`PLANT_BAD_CURRENTS`
+    (not finite), :data:`PLANT_SINGULAR` (singular mass matrix), :data:`PLANT_NOT_FINITE`
+    (the new state is not finite: step too large for the end stops).
+    """
+    return _advance(x, currents, h_s, substeps, legs, constants, workspace)
+
+
+@njit(**_JIT)
+def _outputs(x: Array, currents: Array, L: Array, c: Array, ws: Array, out: Array) -> int:
+    cur = ws[W_CUR]
+    if not _limit(currents, c, cur):
+        return PLANT_BAD_CURRENTS
+    lim = c[C_CURRENT_LIMIT]
+    if not _same_state(x, ws):
+        _state_terms(x, L, c, ws)
+    if not _forward(cur, L, c, ws):
+        return PLANT_SINGULAR
+    for i in range(6):
+        out[O_ACCEL, i] = ws[W_ACCEL, i]
+        out[O_LENGTHS, i] = ws[W_LEN, i]
+        out[O_RATES, i] = ws[W_LDOT, i]
+        out[O_SCREW, i] = ws[W_FSCREW, i]
+        out[O_STOP, i] = ws[W_FSTOP, i]
+        out[O_CURRENTS, i] = cur[i]
+        out[O_SATURATED, i] = 1.0 if abs(currents[i]) > lim else 0.0
+        out[O_POSE, i] = x[i]
+        out[O_TWIST, i] = x[6 + i]
+        out[O_TWIST + 1, i] = 0.0
+    return PLANT_OK
+
+
+def plant_outputs(x: Array, currents: Array, legs: Array, constants: Array, workspace: Array,
+                  out: Array) -> int:
+    """Compute what the plant publishes at state ``x`` with ``currents`` applied.
+
+    Into ``out`` (10, 6), rows :data:`OUT_ROWS` (``current_saturated`` as 0/1); a status as
+    :func:`plant_advance`.
+    """
+    return _outputs(x, currents, legs, constants, workspace, out)
+
+
+@njit(**_JIT)
+def _advance_outputs(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array,
+                     ws: Array, out: Array) -> int:
+    status = _advance(x, currents, h, substeps, L, c, ws)
+    if status != PLANT_OK:
+        return status
+    return _outputs(x, currents, L, c, ws, out)
+
+
+def plant_advance_outputs(x: Array, currents: Array, h_s: float, substeps: int, legs: Array,
+                          constants: Array, workspace: Array, out: Array) -> int:
+    """:func:`plant_advance` then :func:`plant_outputs` at the new state, in one call."""
+    return _advance_outputs(x, currents, h_s, substeps, legs, constants, workspace, out)
+
+
+@njit(**_JIT)
+def _encoder_readings(out: Array, offsets: Array, quantum: float, dt: float,
+                      last_counts: Array, first: bool, meas: Array) -> None:
+    """Compute the leg sensors from a :func:`plant_outputs` array.
+
+    ``meas`` (3, 6) rows length [m], velocity [m/s], force [N]; ``last_counts`` (6,) updated
+    in place.
+
+    The encoder reads the true length plus its zero offset, quantised to ``quantum``
+    (counts rounded half to even, as ``np.round``; 0: ideal, the true rate); the velocity is
+    the count difference over ``dt`` (0 on the ``first`` reading); the load cell reads the
+    screw plus end-stop force (``stewart_sim.plant_core`` documents the sensor model).
+    """
+    for i in range(6):
+        reading = out[O_LENGTHS, i] + offsets[i]
+        if quantum > 0.0:
+            counts = np.rint(reading / quantum)
+            meas[0, i] = counts * quantum
+            meas[1, i] = 0.0 if first else (counts - last_counts[i]) * quantum / dt
+        else:
+            counts = reading
+            meas[0, i] = reading
+            meas[1, i] = out[O_RATES, i]
+        last_counts[i] = counts
+        meas[2, i] = out[O_SCREW, i] + out[O_STOP, i]
+
+
+#: Leg sensors from a :func:`plant_outputs` array (``plant_dynamics.encoder_readings``).
+encoder_readings = _encoder_readings
+
+
+# Allocating forms (tests, tools; the plant model uses the two above)
+
+@njit(**_JIT)
+def _evaluate(x: Array, currents: Array, L: Array, c: Array):
+    ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
+    xdot = np.empty(12)
+    ok = _evaluate_into(x, currents, L, c, ws, xdot)
+    return (xdot, ws[W_FSCREW, :6].copy(), ws[W_FSTOP, :6].copy(),
+            ws[W_LEN, :6].copy(), ws[W_LDOT, :6].copy(), ok)
+
+
+@njit(**_JIT)
+def _rk4(x: Array, currents: Array, h: float, substeps: int, L: Array, c: Array):
+    ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
+    out = np.empty(12)
+    if not _rk4_into(x, currents, h, substeps, L, c, ws, out):
+        return x.copy(), False
+    return out, True
+
+
+def evaluate(x: Array, currents: Array, legs: Array, constants: Array
+             ) -> Tuple[Array, Array, Array, Array, Array, bool]:
+    """Return ``(xdot, screw force, end-stop force, l, l', ok)`` at state ``x`` (12,).
+
+    For limited ``currents`` [SI].
+    """
+    return _evaluate(x, currents, legs, constants)
+
+
+def rk4(x: Array, currents: Array, h_s: float, substeps: int, legs: Array, constants: Array
+        ) -> Tuple[Array, bool]:
+    """Return the state after ``substeps`` RK4 steps of ``h_s`` [s] and ``ok``.
+
+    With limited ``currents``; ``ok`` False if singular.
+    """
+    return _rk4(x, currents, h_s, substeps, legs, constants)
