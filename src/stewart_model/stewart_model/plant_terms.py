@@ -17,6 +17,7 @@ from typing import Any, Tuple
 from .actuator import friction_angle_rad, lead_angle_rad, total_inertia_kg_m2
 from .errors import ParameterError
 from .geometry import Platform
+from .rotations import euler_rates_kernel as _euler_rates
 
 __all__ = ['BACKENDS', 'OUTPUT_ROWS', 'PlantConfig', 'ActuatorConstants', 'actuator_constants',
            'end_stop_leg', 'soft_limit_leg', 'euler_rates_kernel']
@@ -157,9 +158,11 @@ def actuator_constants(platform: Platform) -> ActuatorConstants:
 
 
 def euler_rates_kernel(pitch: float, yaw: float, w0: float, w1: float, w2: float
-                        ) -> Tuple[float, float, float]:
-    """Roll, pitch, yaw rates [rad/s] from the world angular velocity (floats)."""
-    cb, sb, cg, sg = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    roll_rate = (cg * w0 + sg * w1) / cb
-    return roll_rate, -sg * w0 + cg * w1, w2 + sb * roll_rate
+                       ) -> Tuple[float, float, float]:
+    """Roll, pitch, yaw rates [rad/s] from the world angular velocity (floats).
+
+    :func:`stewart_model.rotations.euler_rates_kernel` with ``math.cos``, ``math.sin``, as
+    the compiled plant step evaluates it.
+    """
+    return _euler_rates(pitch, yaw, w0, w1, w2, math.cos, math.sin)
 

@@ -120,16 +120,35 @@ def euler_rate_matrix(rpy: ArrayLike) -> NDArray[np.float64]:
     ``E = [Rz Ry e_x, Rz e_y, e_z]``. ``det E = cos(pitch)``.
     """
     rpy = np.asarray(rpy, dtype=float)
-    cb, cg = np.cos(rpy[..., 1]), np.cos(rpy[..., 2])
-    sb, sg = np.sin(rpy[..., 1]), np.sin(rpy[..., 2])
     E = np.zeros(rpy.shape[:-1] + (3, 3))
-    E[..., 0, 0] = cg * cb
-    E[..., 1, 0] = sg * cb
-    E[..., 2, 0] = -sb
-    E[..., 0, 1] = -sg
-    E[..., 1, 1] = cg
+    E[..., 0, 0], E[..., 1, 0], E[..., 2, 0], E[..., 0, 1], E[..., 1, 1] = euler_rate_entries(
+        rpy[..., 1], rpy[..., 2], np.cos, np.sin)
     E[..., 2, 2] = 1.0
     return E
+
+
+def euler_rate_entries(pitch: Any, yaw: Any, cos: Any, sin: Any) -> Tuple[Any, Any, Any, Any, Any]:
+    """Return the entries of :func:`euler_rate_matrix` that are not 0 or 1, one pose or arrays.
+
+    ``(E[0, 0], E[1, 0], E[2, 0], E[0, 1], E[1, 1]) = (cos y cos p, sin y cos p, -sin p,
+    -sin y, cos y)`` (``E[2, 2] = 1``). ``cos``, ``sin``: ``np.cos``, ``np.sin`` on arrays; the
+    compiled forward kinematics passes ``math.cos``, ``math.sin`` (the one home of the map).
+    """
+    cb, cg = cos(pitch), cos(yaw)
+    sb, sg = sin(pitch), sin(yaw)
+    return cg * cb, sg * cb, -sb, -sg, cg
+
+
+def euler_rates_kernel(pitch: Any, yaw: Any, w0: Any, w1: Any, w2: Any, cos: Any, sin: Any
+                       ) -> Tuple[Any, Any, Any]:
+    """Return the roll, pitch, yaw rates [rad/s] of a world angular velocity, one pose or arrays.
+
+    The closed-form inverse of :func:`euler_rate_matrix` (singular at ``cos(pitch) = 0``);
+    ``cos``, ``sin`` as :func:`euler_rate_entries` (the compiled plant step passes ``math``'s).
+    """
+    cb, sb, cg, sg = cos(pitch), sin(pitch), cos(yaw), sin(yaw)
+    roll_rate = (cg * w0 + sg * w1) / cb
+    return roll_rate, -sg * w0 + cg * w1, w2 + sb * roll_rate
 
 
 def euler_rate_matrix_derivative(rpy: ArrayLike, rpy_rates: ArrayLike) -> NDArray[np.float64]:
@@ -160,12 +179,9 @@ def angular_velocity_to_euler_rates(rpy: ArrayLike, omega_world: ArrayLike) -> N
     """
     rpy = np.asarray(rpy, dtype=float)
     w = np.asarray(omega_world, dtype=float)
-    cb, cg = np.cos(rpy[..., 1]), np.cos(rpy[..., 2])
-    sb, sg = np.sin(rpy[..., 1]), np.sin(rpy[..., 2])
     out = np.empty(np.broadcast_shapes(rpy.shape, w.shape))
-    out[..., 0] = (cg * w[..., 0] + sg * w[..., 1]) / cb
-    out[..., 1] = -sg * w[..., 0] + cg * w[..., 1]
-    out[..., 2] = w[..., 2] + sb * out[..., 0]
+    out[..., 0], out[..., 1], out[..., 2] = euler_rates_kernel(
+        rpy[..., 1], rpy[..., 2], w[..., 0], w[..., 1], w[..., 2], np.cos, np.sin)
     return out
 
 

@@ -10,7 +10,8 @@ from numpy.typing import NDArray
 
 from .algebra import _lu6, _lu_solve6, _max_abs
 from .layout import FK_MATRICES, _FK_NOT_CONVERGED, _FK_OK, _FK_SINGULAR, FK_VECTORS
-from .legs import _geometry_row, _jacobian_rows, _length_leg, _put6, _rotation_entries
+from .legs import (_euler_rate_entries, _geometry_row, _jacobian_rows, _length_leg, _put6,
+                   _rotation_entries)
 from .options import _JIT, _JIT_INLINE, njit
 
 Array = NDArray[np.float64]
@@ -70,13 +71,12 @@ def _newton_step(P: Array, J: Array, f: Array, Jp: Array, piv: Array, step: Arra
     ``J[:, 3:] E(rpy)``, ``E = [Rz Ry e_x, Rz e_y, e_z]``; the step scaled so that its
     translation is at most ``max_step_m`` and its rotation at most ``max_step_rad``.
     """
-    cb, cg = math.cos(P[4]), math.cos(P[5])
-    sb, sg = math.sin(P[4]), math.sin(P[5])
+    e00, e10, e20, e01, e11 = _euler_rate_entries(P[4], P[5], math.cos, math.sin)
     for i in range(6):
         a, b, c = J[i, 3], J[i, 4], J[i, 5]
         Jp[i, 0], Jp[i, 1], Jp[i, 2] = J[i, 0], J[i, 1], J[i, 2]
-        Jp[i, 3] = a * (cg * cb) + b * (sg * cb) + c * -sb
-        Jp[i, 4] = a * -sg + b * cg
+        Jp[i, 3] = a * e00 + b * e10 + c * e20
+        Jp[i, 4] = a * e01 + b * e11
         Jp[i, 5] = c
         step[i] = -f[i]
     if not _lu6(Jp, piv):

@@ -19,6 +19,7 @@ from ..dynamics import enhanced as _dye
 from ..dynamics import exact as _dyx
 from .. import kinematics as _kin
 from .. import plant_terms as _plant
+from .. import rotations as _rot
 from .options import _JIT, _JIT_INLINE, njit
 
 Array = NDArray[np.float64]
@@ -44,7 +45,8 @@ _platform_kernel = njit(_dyc.platform_kernel, **_JIT_INLINE)
 _enhanced_leg = njit(_dye.enhanced_leg, **_JIT_INLINE)
 _end_stop_leg = njit(_plant.end_stop_leg, **_JIT_INLINE)
 _soft_limit_leg = njit(_plant.soft_limit_leg, **_JIT_INLINE)
-_euler_rates_kernel = njit(_plant.euler_rates_kernel, **_JIT_INLINE)
+_euler_rates_kernel = njit(_rot.euler_rates_kernel, **_JIT_INLINE)
+_euler_rate_entries = njit(_rot.euler_rate_entries, **_JIT_INLINE)
 _torque = njit(_act.lead_torque_kernel, **_JIT_INLINE)
 
 

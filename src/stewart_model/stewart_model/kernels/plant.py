@@ -367,7 +367,8 @@ def _evaluate_into(x: Array, currents: Array, L: Array, c: Array, ws: Array,
         _state_terms(x, L, c, ws)
     ok = _forward(currents, L, c, ws)
     xdot[0], xdot[1], xdot[2] = x[6], x[7], x[8]
-    xdot[3], xdot[4], xdot[5] = _euler_rates_kernel(x[4], x[5], x[9], x[10], x[11])
+    xdot[3], xdot[4], xdot[5] = _euler_rates_kernel(x[4], x[5], x[9], x[10], x[11], math.cos,
+                                                   math.sin)
     for j in range(6):
         xdot[6 + j] = ws[W_ACCEL, j]
     return ok
