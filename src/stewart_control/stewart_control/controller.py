@@ -52,6 +52,7 @@ from stewart_model.feedforward import FEEDFORWARD_MODELS as _feedforward_models
 from stewart_model.errors import InvalidInputError, ParameterError, StewartError
 from stewart_model.forward_kinematics import SINGULAR_CONDITION_THRESHOLD
 from stewart_model.geometry import Platform
+from stewart_model.kinematics import DOF_NAMES
 from stewart_model.params import PlatformParams
 
 from . import _compiled_step as _cs
@@ -72,7 +73,7 @@ COMPENSATION_DOFS: Tuple[str, ...] = ('undemanded', 'all')
 #: What the controller commands while the leg measurements are stale.
 STALE_ACTIONS: Tuple[str, ...] = ('feedforward', 'zero')
 
-_DOF_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+_DOF_NAMES = DOF_NAMES
 
 
 @dataclass(frozen=True)

@@ -26,15 +26,15 @@ from .forward_kinematics import (FK_INVALID_INPUT, FK_NOT_CONVERGED, FK_OK, FK_O
 from .geometry import LegProperties, Platform, build_platform, joint_angles_rad, joint_positions
 from .inertia import (MassProperties, frame_layout, frame_mass_properties, paper_frame_inertia,
                       top_assembly_components, top_assembly_mass_properties)
-from .kinematics import (CHUNK_SAMPLES, LegKinematics, WorkspaceReport, accel_to_pose_accels,
-                         check_workspace, inverse_kinematics, jacobian_condition_number,
-                         leg_jacobian, leg_lengths, pose_accels_to_accel,
-                         pose_derivatives_to_twist_accel, pose_rates_to_twist,
-                         require_in_workspace, twist_to_pose_rates)
+from .kinematics import (CHUNK_SAMPLES, DOF_NAMES, LegKinematics, WorkspaceReport,
+                         accel_to_pose_accels, check_workspace, inverse_kinematics,
+                         jacobian_condition_number, leg_jacobian, leg_lengths,
+                         pose_accels_to_accel, pose_derivatives_to_twist_accel,
+                         pose_rates_to_twist, require_in_workspace, twist_to_pose_rates)
 from .plant_dynamics import (PlantBatch, PlantConfig, PlantModel, PlantOutputs, PlantState,
                              plant_acceleration)
-from .params import (PlatformParams, as_per_leg, default_params, default_params_path,
-                     load_params, params_from_dict, params_to_dict, save_params)
+from .params import (PlatformParams, as_per_leg, default_params, default_params_path, load_params,
+                     params_from_dict, params_to_dict, save_params)
 from .rotations import (angular_velocity_to_euler_rates, euler_rate_matrix,
                         euler_rates_to_angular_velocity, matrix_from_quaternion,
                         quaternion_from_matrix, quaternion_from_rpy, rotation_matrix,
@@ -62,7 +62,7 @@ __all__ = [
     'jacobian_condition_number', 'check_workspace', 'require_in_workspace',
     'pose_rates_to_twist', 'twist_to_pose_rates', 'pose_accels_to_accel',
     'pose_derivatives_to_twist_accel', 'accel_to_pose_accels',
-    'CHUNK_SAMPLES',
+    'CHUNK_SAMPLES', 'DOF_NAMES',
     # forward kinematics
     'FKResult', 'forward_kinematics', 'SINGULAR_CONDITION_THRESHOLD', 'FK_OK',
     'FK_NOT_CONVERGED', 'FK_SINGULAR', 'FK_INVALID_INPUT', 'FK_OUTSIDE_STROKE',

@@ -59,6 +59,7 @@ from .rotations import (angular_accel_to_euler_accels, angular_velocity_to_euler
 
 __all__ = [
     'CHUNK_SAMPLES',
+    'DOF_NAMES',
     'LEVELS',
     'LegKinematics',
     'WorkspaceReport',
@@ -74,6 +75,11 @@ __all__ = [
     'pose_derivatives_to_twist_accel',
     'accel_to_pose_accels',
 ]
+
+#: The six pose components in the order of every pose, twist and acceleration vector here:
+#: position of ``p`` [m], then roll, pitch, yaw [rad] (one home: the controller's mask and the
+#: simulator's profiles name DOFs by these).
+DOF_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
 
 Array = NDArray[np.float64]
 Scalar = Any            # a Python float or a numpy array (duck-typed kernels)

@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from stewart_model.feedforward import FEEDFORWARD_MODELS
+from stewart_model.kinematics import DOF_NAMES as _MODEL_DOF_NAMES
 from stewart_model.rotations import wrap_angle
 from stewart_sim.bag_io import BagError, bag_custom_data, read_messages
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
@@ -73,7 +74,7 @@ Array = NDArray[np.float64]
 ANALYSED_TOPICS = (TOPIC_DEMAND, TOPIC_TRUE_MOTION, TOPIC_CURRENTS, TOPIC_LEG_STATE,
                    TOPIC_PLANT_STATUS, TOPIC_CONTROLLER_STATUS)
 
-DOF_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+DOF_NAMES = _MODEL_DOF_NAMES                   # the model's (one home)
 LINEAR_DOFS = (0, 1, 2)
 ANGULAR_DOFS = (3, 4, 5)
 DEFAULT_THRESHOLD_M = 1e-3

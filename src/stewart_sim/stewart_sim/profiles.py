@@ -63,6 +63,7 @@ import yaml
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
+from stewart_model import DOF_NAMES as _MODEL_DOF_NAMES
 from stewart_model import (ParameterError, Platform, StewartError, check_workspace,
                            pose_derivatives_to_twist_accel)
 
@@ -81,7 +82,7 @@ Triple = Tuple[Array, Array, Array]
 
 PROFILE_NAMES: Tuple[str, ...] = ('heave_300mm', 'roll_13deg', 'sine', 'waypoints',
                                   'calibration')
-DOF_NAMES: Tuple[str, ...] = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+DOF_NAMES: Tuple[str, ...] = _MODEL_DOF_NAMES          # the model's (one home)
 LIMIT_POLICIES: Tuple[str, ...] = ('scale', 'refuse')
 HEAVE_SHAPES: Tuple[str, ...] = ('quintic', 'septic')
 #: Per-DOF limits on the world twist (m/s x3, rad/s x3): 0.5 m/s, 30 deg/s (PARAMETERS.md).
