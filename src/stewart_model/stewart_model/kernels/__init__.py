@@ -48,6 +48,7 @@ code elsewhere (the controller step) calls the compiled functions of this list f
 
 from __future__ import annotations
 
+from .algebra import _clip as clip
 from .algebra import _condition6_into as condition6_into
 from .algebra import _solve6 as solve6
 from .algebra import PIVOT_MIN, condition6, frobenius_condition6_into, solve6_into
@@ -77,7 +78,7 @@ from .plant import (encoder_readings, evaluate, plant_advance, plant_advance_out
 
 __all__ = [
     # algebra
-    'solve6', 'solve6_into', 'frobenius_condition6_into', 'PIVOT_MIN', 'condition6',
+    'clip', 'solve6', 'solve6_into', 'frobenius_condition6_into', 'PIVOT_MIN', 'condition6',
     'condition6_into',
     # platform packing
     'leg_table', 'pack_constants', 'pack_feedforward_constants', 'LEG_COLUMN_NAMES',
