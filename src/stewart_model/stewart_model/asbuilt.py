@@ -297,8 +297,7 @@ def draw_as_built(nominal: PlatformParams, spec: ToleranceSpec, seed: int) -> Pl
     data = params_to_dict(params)
     pl = plat.per_leg
 
-    def rel(nom: Array, z: Array, pct: float) -> Array:
-        return np.maximum(nom * (1.0 + 0.01 * pct * z), 0.0)
+    rel = _relative_error
     _set(data, 'joint_friction.spherical_m',
          _per_leg(rel(pl.spherical_friction_m, z_cs, spec.joint_friction_percent)))
     _set(data, 'joint_friction.universal_m',
@@ -316,7 +315,20 @@ def draw_as_built(nominal: PlatformParams, spec: ToleranceSpec, seed: int) -> Pl
         _set(data, f'legs.{body}.mass_kg', _per_leg(m))
         _set(data, f'legs.{body}.inertia_transverse_kg_m2', _per_leg(nom_it * ratio))
         _set(data, f'legs.{body}.inertia_axial_kg_m2', _per_leg(nom_ia * ratio))
-    d_com = z_pl * np.asarray(spec.payload_com_mm) * mm
+    _shift_payload_com(data, z_pl * np.asarray(spec.payload_com_mm) * mm)
+    return params_from_dict(data)
+
+
+def _relative_error(nom: Array, z: Array, pct: float) -> Array:
+    """``nom (1 + pct/100 z)``, clipped at 0 (a relative error of ``pct`` percent per sigma)."""
+    return np.maximum(nom * (1.0 + 0.01 * pct * z), 0.0)
+
+
+def _shift_payload_com(data: Dict[str, Any], d_com: Array) -> None:
+    """Shift the top assembly's centre of mass by ``d_com`` (x, y) [m] in the parameters.
+
+    The inertia override's centre of mass if there is one, else the payload's centroid.
+    """
     ta = data['top_assembly']
     if ta.get('inertia_override') is not None:
         com = list(ta['inertia_override']['com_in_platform_m'])
@@ -325,7 +337,6 @@ def draw_as_built(nominal: PlatformParams, spec: ToleranceSpec, seed: int) -> Pl
     else:
         ta['payload']['centroid_x_m'] = float(ta['payload']['centroid_x_m'] + d_com[0])
         ta['payload']['centroid_y_m'] = float(ta['payload']['centroid_y_m'] + d_com[1])
-    return params_from_dict(data)
 
 
 def write_as_built(params: PlatformParams, path: 'str | os.PathLike[str]', *,

@@ -701,15 +701,28 @@ def excitation_poses(platform: Platform, n_poses: int = 60, margin_m: float = 0.
         raise InvalidInputError(f'design: {design!r} is not one of '
                                 f'{", ".join(EXCITATION_DESIGNS)}.')
     if design == 'trajectory':
-        t = np.arange(n) * (EXCITATION_PERIOD_S / n)
-        scale = float(amplitude_scale)
-        for _ in range(60):
-            poses = excitation_trajectory(t, scale)[0]
-            if check_workspace(platform, poses, margin_m).all_in_workspace:
-                return poses
-            scale *= 0.95
-        raise UnreachablePoseError(f'excitation_poses: no scaled excitation keeps {margin_m:g} m '
-                                   'from the stroke ends on this platform.')
+        return _trajectory_poses(platform, n, amplitude_scale, margin_m)
+    cand = _candidate_poses(platform, n, seed, candidates, margin_m)
+    return cand[_d_optimal_choice(platform, cand, n)]
+
+
+def _trajectory_poses(platform: Platform, n: int, amplitude_scale: float,
+                      margin_m: float) -> Array:
+    """``n`` poses of the excitation trajectory, scaled down by 5 % until inside the stroke."""
+    t = np.arange(n) * (EXCITATION_PERIOD_S / n)
+    scale = float(amplitude_scale)
+    for _ in range(60):
+        poses = excitation_trajectory(t, scale)[0]
+        if check_workspace(platform, poses, margin_m).all_in_workspace:
+            return poses
+        scale *= 0.95
+    raise UnreachablePoseError(f'excitation_poses: no scaled excitation keeps {margin_m:g} m '
+                               'from the stroke ends on this platform.')
+
+
+def _candidate_poses(platform: Platform, n: int, seed: int, candidates: int,
+                     margin_m: float) -> Array:
+    """Random poses about mid-stroke, those inside the stroke by ``margin_m`` (>= 2 n of them)."""
     rng = np.random.default_rng(int(seed))
     stroke = platform.stroke_m
     mid = 0.5 * (platform.min_length_m + platform.max_length_m)
@@ -725,6 +738,11 @@ def excitation_poses(platform: Platform, n_poses: int = 60, margin_m: float = 0.
         raise UnreachablePoseError(f'excitation_poses: only {cand.shape[0]} of {candidates} '
                                    f'candidate poses keep {margin_m:g} m from the stroke ends; '
                                    f'need at least {2 * n} (raise candidates or lower margin_m).')
+    return cand
+
+
+def _d_optimal_choice(platform: Platform, cand: Array, n: int) -> List[int]:
+    """Choose ``n`` candidates greedily for the largest ``sum_l log det A_l``; their indices."""
     theta = parameter_vector(platform)
     J = identification_jacobian(theta, CalibrationData(np.zeros(cand.shape), cand),
                                 platform.neutral_height_m).reshape(cand.shape[0], 6, 42)
@@ -739,4 +757,4 @@ def excitation_poses(platform: Platform, n_poses: int = 60, margin_m: float = 0.
         k = int(np.argmax(score))
         chosen.append(k)
         info = info + np.einsum('li,lj->lij', rows[k], rows[k])
-    return cand[chosen]
+    return chosen

@@ -141,23 +141,9 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     lead = L.shape[:-1]
     L = L.reshape(-1, 6)
     N = L.shape[0]
-    if initial_pose is None:
-        P = np.zeros((N, 6))
-    else:
-        P0 = np.asarray(initial_pose, dtype=float)
-        if P0.ndim == 0 or P0.shape[-1] != 6:
-            raise InvalidInputError(f'initial_pose: expected shape (..., 6), got {P0.shape}.')
-        P = np.broadcast_to(P0.reshape(-1, 6), (N, 6)).copy()
-    status = np.zeros(N, dtype=np.int64)
-    bad_in = ~np.isfinite(L).all(axis=-1) | ~np.isfinite(P).all(axis=-1)
-    status[bad_in] = FK_INVALID_INPUT
-    P[bad_in] = 0.0
-    if check_stroke:
-        with np.errstate(invalid='ignore'):
-            out = ((L < platform.min_length_m) | (L > platform.max_length_m)).any(axis=-1)
-        status[out & ~bad_in] = FK_OUTSIDE_STROKE
+    P, status = _batch_start(platform, L, initial_pose, check_stroke)
     iters, residual, cond = _solve_batch(platform, L, P, status, tol_m, max_iterations,
-                                                max_step_m, max_step_rad)
+                                         max_step_m, max_step_rad)
     status[(status == FK_OK) & ~(cond <= SINGULAR_CONDITION_THRESHOLD)] = FK_SINGULAR
 
     failed = np.flatnonzero(status != FK_OK)
@@ -176,6 +162,32 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     return FKResult(pose=sh(P), iterations=sh(iters), residual_m=sh(residual),
                     converged=sh(status == FK_OK), jacobian_condition=sh(cond),
                     status=sh(status), message=msg)
+
+
+def _batch_start(platform: Platform, L: NDArray[np.float64], initial_pose: Optional[ArrayLike],
+                 check_stroke: bool) -> Tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Start poses (N, 6) and the status of the samples refused before the iteration.
+
+    :data:`FK_INVALID_INPUT` for non-finite lengths or start poses (their pose zeroed),
+    :data:`FK_OUTSIDE_STROKE` (with ``check_stroke``) for lengths outside the stroke.
+    """
+    N = L.shape[0]
+    if initial_pose is None:
+        P = np.zeros((N, 6))
+    else:
+        P0 = np.asarray(initial_pose, dtype=float)
+        if P0.ndim == 0 or P0.shape[-1] != 6:
+            raise InvalidInputError(f'initial_pose: expected shape (..., 6), got {P0.shape}.')
+        P = np.broadcast_to(P0.reshape(-1, 6), (N, 6)).copy()
+    status = np.zeros(N, dtype=np.int64)
+    bad_in = ~np.isfinite(L).all(axis=-1) | ~np.isfinite(P).all(axis=-1)
+    status[bad_in] = FK_INVALID_INPUT
+    P[bad_in] = 0.0
+    if check_stroke:
+        with np.errstate(invalid='ignore'):
+            out = ((L < platform.min_length_m) | (L > platform.max_length_m)).any(axis=-1)
+        status[out & ~bad_in] = FK_OUTSIDE_STROKE
+    return P, status
 
 
 _FAILURE_ERRORS = {FK_NOT_CONVERGED: ConvergenceError, FK_SINGULAR: SingularConfigurationError,

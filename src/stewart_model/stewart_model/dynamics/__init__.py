@@ -237,22 +237,30 @@ def inverse_dynamics(platform: Platform, pose: ArrayLike, twist: ArrayLike, acce
             base_joint_force_on_leg_n=sh(res['f_base']),
             friction_iterations=int(res['iterations']))
 
-    if single:
-        F, F_nf, F_r, top, passes = _id_block(platform, model, P, V, A, kinematics, None)
-    else:
-        N = P.shape[0]
-        parts = [_id_block(platform, model, P, V, A, kinematics, (i, min(i + CHUNK_SAMPLES, N)))
-                 for i in range(0, N, CHUNK_SAMPLES)]
-        if parts:
-            F, F_nf, F_r, top = (np.concatenate([q[k] for q in parts]) for k in range(4))
-        else:
-            F = F_nf = F_r = top = np.zeros((0, 6))
-        passes = max((q[4] for q in parts), default=0)
+    F, F_nf, F_r, top, passes = _id_blocks(platform, model, P, V, A, kinematics)
     return ForceBreakdown(model=model, axial_force_n=sh(F), platform_n=sh(F_r),
                           legs_n=sh(F_nf - F_r), friction_n=sh(F - F_nf),
                           top_joint_axial_force_n=sh(top),
                           top_joint_force_on_platform_n=None, base_joint_force_on_leg_n=None,
                           friction_iterations=int(passes))
+
+
+def _id_blocks(platform: Platform, model: str, P: Array, V: Array, A: Array,
+               kinematics: Optional[LegKinematics]) -> Tuple[Array, Array, Array, Array, int]:
+    """:func:`_id_block` of one sample, or of a batch in blocks of ``CHUNK_SAMPLES``, joined.
+
+    Returns ``(F, F without friction, F of the platform, top-joint axial force, passes)``.
+    """
+    if P.ndim == 1:
+        return _id_block(platform, model, P, V, A, kinematics, None)
+    N = P.shape[0]
+    parts = [_id_block(platform, model, P, V, A, kinematics, (i, min(i + CHUNK_SAMPLES, N)))
+             for i in range(0, N, CHUNK_SAMPLES)]
+    if parts:
+        F, F_nf, F_r, top = (np.concatenate([q[k] for q in parts]) for k in range(4))
+    else:
+        F = F_nf = F_r = top = np.zeros((0, 6))
+    return F, F_nf, F_r, top, max((q[4] for q in parts), default=0)
 
 
 def _blocked_exact(platform: Platform, P: Array, V: Array, A: Array) -> Dict[str, Any]:

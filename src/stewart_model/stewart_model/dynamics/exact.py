@@ -270,6 +270,30 @@ class ExactState:
         return self.h_p + self.h_l
 
 
+def _velocities_and_partials(kc: Any, P: Array, V: Array, single: bool) -> Tuple[Any, ...]:
+    """Rotation, pose and velocity groups at ``(P, V)``, and the velocity groups at unit twists.
+
+    Returns ``(R, pose, vel, vel6, w)``: ``vel6`` the velocity kernel at the six unit twists
+    (the partial velocities), ``w`` the angular velocity's components.
+    """
+    if single:
+        R, pose = pose_float(kc, P)
+        vel = velocity_kernel(pose, *V.tolist())
+        # The six unit twists on (6 twists, 6 legs) arrays of equal shape (cheaper
+        # than broadcasting (6, 1) against (6,) in every operation).
+        B = np.empty((21, 6, 6))
+        B[...] = stack_legs(pose).T[:, None, :]
+        return R, pose, vel, velocity_kernel([tuple(B)], *_UNIT_TWIST_GRID)[0], V[3:].tolist()
+    R, pose = pose_array(kc, P)
+    U = np.empty(P.shape[:-1] + (7, 6))
+    U[..., 0, :] = V
+    U[..., 1:, :] = np.eye(6)
+    vel7 = velocity_kernel([tuple(a[:, None, :] for a in pose[0])],
+                           *(U[..., k:k + 1] for k in range(6)))[0]   # (N, 7, 6)
+    vel = [tuple(a[:, 0, :] for a in vel7)]
+    return R, pose, vel, tuple(a[:, 1:, :] for a in vel7), sample_parts(V)[3:]
+
+
 def exact_state(platform: Platform, P: Array, V: Array,
                 g: Optional[float] = None) -> ExactState:
     """Build :class:`ExactState` for pose/twist (6,) or (N, 6).
@@ -288,25 +312,7 @@ def exact_state(platform: Platform, P: Array, V: Array,
     st.dc = dc
     single = st.single = P.ndim == 1
     d_l, d_u = dc.d_l, dc.d_u
-    if single:
-        R, pose = pose_float(kc, P)
-        vel = velocity_kernel(pose, *V.tolist())
-        w = V[3:].tolist()
-        # The six unit twists on (6 twists, 6 legs) arrays of equal shape (cheaper
-        # than broadcasting (6, 1) against (6,) in every operation).
-        B = np.empty((21, 6, 6))
-        B[...] = stack_legs(pose).T[:, None, :]
-        vel6 = velocity_kernel([tuple(B)], *_UNIT_TWIST_GRID)[0]
-    else:
-        R, pose = pose_array(kc, P)
-        U = np.empty(P.shape[:-1] + (7, 6))
-        U[..., 0, :] = V
-        U[..., 1:, :] = np.eye(6)
-        vel7 = velocity_kernel([tuple(a[:, None, :] for a in pose[0])],
-                               *(U[..., k:k + 1] for k in range(6)))[0]   # (N, 7, 6)
-        vel = [tuple(a[:, 0, :] for a in vel7)]
-        vel6 = tuple(a[:, 1:, :] for a in vel7)
-        w = sample_parts(V)[3:]
+    R, pose, vel, vel6, w = _velocities_and_partials(kc, P, V, single)
     nd, vt, wl = vel6[7:10], vel6[3:6], vel6[11:14]
     Y = np.concatenate([d_l * nd[0], d_l * nd[1], d_l * nd[2],
                         vt[0] - d_u * nd[0], vt[1] - d_u * nd[1], vt[2] - d_u * nd[2],
