@@ -20,6 +20,7 @@ One module per concern, each importing only those below it (no import cycle):
 :mod:`.legs`              the compiled per-leg kernels, leg-table rows, tuple <-> row helpers
 :mod:`.packing`           a platform's leg table and constants vectors (built once)
 :mod:`.plant`             Kane's mass matrix, state terms, forward dynamics, RK4, outputs
+:mod:`.friction`          the joint-friction pass and ``Q_fric`` (plant and exact share it)
 :mod:`.drive`             the simulator drive's step (soft limits, hand-back slew, encoders)
 :mod:`.fk`                the forward kinematics' Newton iteration
 :mod:`.feedforward`       IK + rigid / enhanced inverse dynamics + motor currents
