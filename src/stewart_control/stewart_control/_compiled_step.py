@@ -50,10 +50,10 @@ import numba
 import numpy as np
 from numba import njit, types
 
-from stewart_model import _compiled as _mc
+from stewart_model import kernels
 from stewart_model.forward_kinematics import forward_kinematics
 from stewart_model.geometry import Platform
-from stewart_model.rotations import wrap_angle
+from stewart_model.rotations import euler_rate_entries, euler_rates_kernel, wrap_angle
 
 from .config import FEEDFORWARD_MODELS, ControllerConfig, field_kinds
 from .pid import pid_leg
@@ -148,15 +148,15 @@ SCRATCH = _record([
     ('corrected_length_m', _F6), ('pose_rates', _F6), ('task_error', _F6),
     ('twist_estimate', _F6),
     ('twist_correction', _F6), ('lengths_at_estimate', _F6),
-    ('fk_vectors', ('f8', (_mc.FK_VECTORS, 6))), ('fk_matrices', ('f8', (_mc.FK_MATRICES, 6, 6))),
-    ('work1', _M6), ('work2', _M6),
-    ('feedforward', ('f8', (_mc.FF_SCRATCH_ROWS, _mc.FF_SCRATCH_COLUMNS))),
+    ('fk_vectors', ('f8', (kernels.FK_VECTORS, 6))), ('fk_matrices', ('f8', (kernels.FK_MATRICES, 6, 6))),
+    ('work1', _M6), ('work2', _M6), ('solve_work', ('f8', (7, 6))),
+    ('feedforward', ('f8', (kernels.FF_SCRATCH_ROWS, kernels.FF_SCRATCH_COLUMNS))),
 ])
 
 #: Model code of the ``exact`` feedforward (computed by the caller, between the phases);
 #: the others are their index in the model's compiled list.
 MODEL_EXACT = FEEDFORWARD_MODELS.index('exact')
-assert FEEDFORWARD_MODELS[:MODEL_EXACT] == _mc.COMPILED_MODELS
+assert FEEDFORWARD_MODELS[:MODEL_EXACT] == kernels.COMPILED_MODELS
 # The codes of the text settings the step tests (their index among the choices).
 _ALL_DOFS = 1
 _STALE_ZERO = 1
@@ -238,8 +238,8 @@ _wrap = njit(**_JIT)(wrap_angle)
 
 @njit(**_JIT)
 def _clip(x: float, limit: float) -> float:
-    """``np.clip(x, -limit, limit)`` for finite x."""
-    return min(max(x, -limit), limit)
+    """``np.clip(x, -limit, limit)``: the model's one clip (``kernels.clip``)."""
+    return kernels.clip(x, -limit, limit)
 
 
 @njit(**_JIT)
@@ -269,119 +269,20 @@ def _copy66(src, dst) -> None:
 
 
 @njit(**_JIT)
-def _frobenius_square(J, w1, w2) -> float:
-    """Return ``||J||_F^2`` (inf if an entry is not finite); ``w1 = J``, ``w2 = I``."""
-    norm = 0.0
-    for i in range(6):
-        for j in range(6):
-            v = J[i, j]
-            if not math.isfinite(v):
-                return math.inf
-            norm += v * v
-            w1[i, j] = v
-            w2[i, j] = 1.0 if i == j else 0.0
-    return norm
-
-
-@njit(**_JIT)
-def _frobenius_bound(J, w1, w2) -> float:
-    """Bound the condition number: ``||J||_F ||J^-1||_F >= cond_2(J)``.
-
-    By Gauss-Jordan with partial pivoting in the work matrices ``w1, w2``; inf if singular
-    or not finite.
-    """
-    norm = _frobenius_square(J, w1, w2)
-    if norm == math.inf:
-        return math.inf
-    for k in range(6):
-        p = k
-        big = abs(w1[k, k])
-        for i in range(k + 1, 6):
-            if abs(w1[i, k]) > big:
-                big, p = abs(w1[i, k]), i
-        if not big > 1e-300:
-            return math.inf
-        if p != k:
-            for j in range(6):
-                w1[k, j], w1[p, j] = w1[p, j], w1[k, j]
-                w2[k, j], w2[p, j] = w2[p, j], w2[k, j]
-        inv = 1.0 / w1[k, k]
-        for j in range(6):
-            w1[k, j] *= inv
-            w2[k, j] *= inv
-        for i in range(6):
-            if i != k:
-                f = w1[i, k]
-                if f != 0.0:
-                    for j in range(6):
-                        w1[i, j] -= f * w1[k, j]
-                        w2[i, j] -= f * w2[k, j]
-    inv_norm = 0.0
-    for i in range(6):
-        for j in range(6):
-            inv_norm += w2[i, j] * w2[i, j]
-    return math.sqrt(norm) * math.sqrt(inv_norm)
-
-
-@njit(**_JIT)
 def _condition_ok(J, limit: float, w1, w2):
     """Return ``(cond(J) <= limit, cond(J) or NaN when the bound decided)``.
 
     The decision is exactly as with the condition number itself (module docstring).
     """
-    if _frobenius_bound(J, w1, w2) <= BOUND_MARGIN * limit:
+    if kernels.frobenius_condition6_into(J, w1, w2) <= BOUND_MARGIN * limit:
         return True, math.nan
-    cond = _mc._condition6_into(J, w1)
+    cond = kernels.condition6_into(J, w1)
     return cond <= limit, cond
 
 
-@njit(**_JIT)
-def _solve_into(A, b, w, x) -> bool:
-    """Solve ``A x = b`` (6x6, partial pivoting, the work matrix ``w``).
-
-    False on an exactly zero pivot (where LAPACK's ``gesv`` reports a singular matrix).
-    """
-    for i in range(6):
-        x[i] = b[i]
-        for j in range(6):
-            w[i, j] = A[i, j]
-    for k in range(6):
-        p = k
-        big = abs(w[k, k])
-        for i in range(k + 1, 6):
-            if abs(w[i, k]) > big:
-                big, p = abs(w[i, k]), i
-        if big == 0.0:
-            return False
-        if p != k:
-            for j in range(6):
-                w[k, j], w[p, j] = w[p, j], w[k, j]
-            x[k], x[p] = x[p], x[k]
-        piv = w[k, k]
-        for i in range(k + 1, 6):
-            f = w[i, k] / piv
-            if f != 0.0:
-                for j in range(k + 1, 6):
-                    w[i, j] -= f * w[k, j]
-                x[i] -= f * x[k]
-    for k in range(5, -1, -1):
-        acc = x[k]
-        for j in range(k + 1, 6):
-            acc -= w[k, j] * x[j]
-        x[k] = acc / w[k, k]
-    return True
-
-
-@njit(**_JIT)
-def _euler_rate_entries(pitch: float, yaw: float):
-    """Entries ``(E00, E10, E20, E01, E11)`` of the Euler-rate matrix ``E`` (omega = E rates).
-
-    ``E = [Rz Ry e_x, Rz e_y, e_z]`` (:func:`stewart_model.rotations.euler_rate_matrix`);
-    ``E02 = E12 = E21 = 0``, ``E22 = 1``.
-    """
-    cb, cg = math.cos(pitch), math.cos(yaw)
-    sb, sg = math.sin(pitch), math.sin(yaw)
-    return cg * cb, sg * cb, -sb, -sg, cg
+# The one Euler-rate map (stewart_model.rotations), compiled for the step.
+_euler_entries = njit(**_JIT)(euler_rate_entries)
+_euler_rates = njit(**_JIT)(euler_rates_kernel)
 
 
 @njit(**_JIT)
@@ -426,7 +327,7 @@ def _check_demand(pose, twist, accel, legs, ffc, cfg, out, sc):
     """
     if not (_finite6(pose) and _finite6(twist) and _finite6(accel)):
         return REJ_NON_FINITE, _NO_ROTATION
-    R = _mc._ff_kinematics(pose, twist, accel, legs, ffc[_mc.F_ZH], out.demanded_length_m,
+    R = kernels.ff_kinematics(pose, twist, accel, legs, ffc[kernels.FF_NEUTRAL_HEIGHT], out.demanded_length_m,
                            out.leg_rate_m_s, out.leg_accel_m_s2, out.spin_accel_rad_s2,
                            out.demand_jacobian, sc.feedforward)
     lengths = out.demanded_length_m
@@ -446,7 +347,7 @@ def _check_demand(pose, twist, accel, legs, ffc, cfg, out, sc):
 @njit(**_JIT)
 def _demand_forces(R, twist, accel, legs, ffc, cfg, out, sc) -> None:
     """Feedforward forces and currents of the demand used, from its kinematics (``R``)."""
-    if not _mc._ff_forces(R, sc.feedforward, twist, accel, legs, ffc, cfg.feedforward_model,
+    if not kernels.ff_forces(R, sc.feedforward, twist, accel, legs, ffc, cfg.feedforward_model,
                           out.demand_jacobian, out.leg_rate_m_s, out.leg_accel_m_s2,
                           out.spin_accel_rad_s2, out.demanded_force_n, out.feedforward_a):
         out.feedforward_failed = True
@@ -499,8 +400,8 @@ def _hold_demand(legs, ffc, cfg, st, out, sc, compute_forces: bool) -> None:
         _copy66(st.held_jacobian, out.demand_jacobian)
         return
     out.need_feedforward = True
-    R = _mc._ff_kinematics(out.demand_pose, out.demand_twist, out.demand_accel, legs,
-                           ffc[_mc.F_ZH], out.demanded_length_m, out.leg_rate_m_s,
+    R = kernels.ff_kinematics(out.demand_pose, out.demand_twist, out.demand_accel, legs,
+                           ffc[kernels.FF_NEUTRAL_HEIGHT], out.demanded_length_m, out.leg_rate_m_s,
                            out.leg_accel_m_s2, out.spin_accel_rad_s2, out.demand_jacobian,
                            sc.feedforward)
     if compute_forces:
@@ -579,20 +480,20 @@ def _estimate_pose(have_legs: bool, monitor: bool, legs, ffc, cfg, st, out, sc) 
     """Forward kinematics of fresh measured lengths, warm-started; event bits."""
     if not (st.legs_valid and have_legs and out.legs_fresh):
         return 0
-    it, residual, code = _mc._fk_newton_into(
-        st.legs_length_m, st.estimate, legs, ffc[_mc.F_ZH], cfg.fk_tolerance_m,
+    it, residual, code = kernels.fk_newton_into(
+        st.legs_length_m, st.estimate, legs, ffc[kernels.FF_NEUTRAL_HEIGHT], cfg.fk_tolerance_m,
         cfg.fk_max_iterations, cfg.fk_max_step_m, cfg.fk_max_step_rad, sc.fk_vectors,
         sc.fk_matrices)
     pose, jac = sc.fk_vectors[0], sc.fk_matrices[0]
     _copy66(jac, st.fk_jacobian)
     cond = math.nan
-    converged = code == _mc._FK_OK
+    converged = code == kernels.FK_OK
     if not _finite66(jac):
         converged = False
     elif converged or monitor:
         ok, cond = _condition_ok(jac, cfg.estimate_condition_limit, sc.work1, sc.work2)
         if monitor and math.isnan(cond):
-            cond = _mc._condition6_into(jac, sc.work1)
+            cond = kernels.condition6_into(jac, sc.work1)
         converged = converged and ok
     if converged:
         _copy6(pose, st.estimate)
@@ -614,25 +515,26 @@ def _monitor_condition(monitor: bool, st, out, sc) -> None:
         out.estimate_condition = math.nan
         return
     if math.isnan(st.fk_condition) and st.fk_ran and _finite66(st.fk_jacobian):
-        st.fk_condition = _mc._condition6_into(st.fk_jacobian, sc.work1)
+        st.fk_condition = kernels.condition6_into(st.fk_jacobian, sc.work1)
     out.estimate_condition = st.fk_condition
 
 
 @njit(**_JIT)
-def _pose_rates_into(pose, twist, sc, rates) -> None:
+def _pose_rates_into(pose, twist, rates) -> None:
     """Rates of the six pose coordinates: ``diag(I, E(rpy))^-1 twist`` (Euler-angle rates).
 
-    Solved with the step's 6x6 solver on ``diag(I, E)`` (E from :func:`_euler_rate_entries`);
-    where E is singular (pitch at +-90 deg) the twist itself.
+    The translational velocity, then the model's closed-form inverse of ``E``
+    (:func:`stewart_model.rotations.euler_rates_kernel`); where E is singular (pitch at +-90
+    deg, never inside the workspace) the world angular velocity itself.
     """
-    e00, e10, e20, e01, e11 = _euler_rate_entries(pose[4], pose[5])
-    a = sc.work2
-    a[:, :] = 0.0
-    for i in range(3):
-        a[i, i] = 1.0
-    a[3, 3], a[4, 3], a[5, 3], a[3, 4], a[4, 4], a[5, 5] = e00, e10, e20, e01, e11, 1.0
-    if not _solve_into(a, twist, sc.work1, rates):
-        _copy6(twist, rates)
+    for j in range(3):
+        rates[j] = twist[j]
+    if math.cos(pose[4]) == 0.0:
+        for j in range(3, 6):
+            rates[j] = twist[j]
+        return
+    rates[3], rates[4], rates[5] = _euler_rates(pose[4], pose[5], twist[3], twist[4], twist[5],
+                                                math.cos, math.sin)
 
 
 @njit(**_JIT)
@@ -643,7 +545,7 @@ def _update_demanded(cfg, st, out, sc) -> None:
     not the world angular velocity: a pure roll at a yaw offset does not move the pitch).
     """
     pose_d, rates = out.demand_pose, sc.pose_rates
-    _pose_rates_into(pose_d, out.demand_twist, sc, rates)
+    _pose_rates_into(pose_d, out.demand_twist, rates)
     for j in range(6):
         thr = cfg.demanded_threshold_m if j < 3 else cfg.demanded_threshold_rad
         moved = abs(pose_d[j] - st.reference_pose[j])
@@ -680,7 +582,8 @@ def _task_correction(cfg, st, out, sc) -> None:
 def _length_correction(out) -> None:
     """``dl = J(pose_d) diag(I, E(rpy_d)) delta`` (E: the Euler-rate matrix)."""
     jd, delta, dl = out.demand_jacobian, out.pose_correction, out.length_correction_m
-    e00, e10, e20, e01, e11 = _euler_rate_entries(out.demand_pose[4], out.demand_pose[5])
+    e00, e10, e20, e01, e11 = _euler_entries(out.demand_pose[4], out.demand_pose[5], math.cos,
+                                                  math.sin)
     for i in range(6):
         a, b, cc = jd[i, 3], jd[i, 4], jd[i, 5]
         col3 = a * e00 + b * e10 + cc * e20
@@ -703,12 +606,12 @@ def _twist_correction(legs, ffc, cfg, st, out, sc) -> None:
     """
     twist_d, twist_est = out.demand_twist, sc.twist_estimate
     if st.fk_converged:                   # the last solve converged: J at the estimate
-        ok = _solve_into(st.fk_jacobian, st.legs_velocity_m_s, sc.work1, twist_est)
+        ok = kernels.solve6_into(st.fk_jacobian, st.legs_velocity_m_s, sc.solve_work, twist_est)
     else:                                 # J at the last estimate, computed here
         j_est = sc.fk_matrices[0]
-        _mc._jacobian_lengths_into(st.estimate, legs, ffc[_mc.F_ZH], j_est,
+        kernels.jacobian_lengths_into(st.estimate, legs, ffc[kernels.FF_NEUTRAL_HEIGHT], j_est,
                                    sc.lengths_at_estimate)
-        ok = _solve_into(j_est, st.legs_velocity_m_s, sc.work1, twist_est)
+        ok = kernels.solve6_into(j_est, st.legs_velocity_m_s, sc.solve_work, twist_est)
     if not ok:
         _copy6(twist_d, twist_est)
     nu, jd, dv = sc.twist_correction, out.demand_jacobian, out.velocity_correction_m_s
@@ -974,8 +877,8 @@ def warm_up() -> float:
     from stewart_model import default_platform
     t0 = time.perf_counter()
     platform = default_platform()
-    legs = _mc.leg_table(platform)
-    ffc = _mc.pack_feedforward_constants(platform)
+    legs = kernels.leg_table(platform)
+    ffc = kernels.pack_feedforward_constants(platform)
     ffc.flags.writeable = False
     cfg = pack_config(ControllerConfig(), platform)
     z = np.zeros(6)

@@ -44,7 +44,8 @@ from typing import Any, Optional, Tuple
 import numpy as np
 from numpy.typing import NDArray
 
-from stewart_model import _compiled
+from stewart_model import kernels
+from stewart_model.kinematics import DOF_NAMES
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.errors import InvalidInputError, StewartError
@@ -63,7 +64,6 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
-_DOF_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
 
 
 @dataclass(frozen=True, eq=False)
@@ -360,13 +360,13 @@ class Controller:
 
     def __init__(self, platform: Platform, config: Optional[ControllerConfig] = None) -> None:
         # Load the model's compiled code now, not on the first steps of a run.
-        _compiled.ensure_loaded(platform)
+        kernels.ensure_loaded(platform)
         self._platform = platform
         self._config = validate_config(config if config is not None
                                        else ControllerConfig.from_params(platform.params))
         self._limit_a = float(platform.actuator.current_limit_a)
-        self._legs_table = _compiled.leg_table(platform)
-        self._ff_constants = _readonly(_compiled.pack_feedforward_constants(platform))
+        self._legs_table = kernels.leg_table(platform)
+        self._ff_constants = _readonly(kernels.pack_feedforward_constants(platform))
         self._state, self._output, self._scratch = _cs.new_state()
         # The PID keeps its integral in the compiled step's state (set_gains clips it there).
         self._pid = PID(self._gains(self._config), integral_a=self._state['integral_a'][0])
@@ -663,7 +663,7 @@ class Controller:
         if ev & _cs.EV_FK:
             cond = float(st['fk_condition'])
             if math.isnan(cond) and np.isfinite(st['fk_jacobian']).all():
-                cond = _compiled.condition6(st['fk_jacobian'].copy())
+                cond = kernels.condition6(st['fk_jacobian'].copy())
             events.append(f'forward kinematics did not converge (residual '
                           f'{st["fk_residual_m"]:.3g} m, condition {cond:.3g}); holding the '
                           'last estimate')
@@ -713,4 +713,4 @@ class Controller:
     @property
     def demanded_dofs(self) -> Tuple[str, ...]:
         """Names of the DOFs the demand has moved since the last reset."""
-        return tuple(n for n, m in zip(_DOF_NAMES, self._state['demanded'][0]) if m)
+        return tuple(n for n, m in zip(DOF_NAMES, self._state['demanded'][0]) if m)

@@ -14,6 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from stewart_model.kinematics import DOF_NAMES as _MODEL_DOF_NAMES
 from stewart_ros.decode import field_rows, poses_from_msgs, stamp_ns, twists_from_msgs
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
@@ -31,7 +32,7 @@ Array = NDArray[np.float64]
 ANALYSED_TOPICS = (TOPIC_DEMAND, TOPIC_TRUE_MOTION, TOPIC_CURRENTS, TOPIC_LEG_STATE,
                    TOPIC_PLANT_STATUS, TOPIC_CONTROLLER_STATUS)
 
-DOF_NAMES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw')
+DOF_NAMES = _MODEL_DOF_NAMES                   # the model's (one home)
 LINEAR_DOFS = (0, 1, 2)
 ANGULAR_DOFS = (3, 4, 5)
 NEUTRAL_HEIGHT_KEY = 'stewart/neutral_height_m'
