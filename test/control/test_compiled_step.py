@@ -14,7 +14,7 @@ from support import closed_loop_scenario
 from stewart_control import _compiled_step as cs
 from stewart_control import controller as controller_module
 from stewart_control.controller import Controller, ControllerConfig, Demand, LegMeasurement
-from stewart_model import _compiled
+from stewart_model import kernels
 from stewart_model.errors import InvalidInputError, SingularConfigurationError
 from stewart_model.kinematics import inverse_kinematics, leg_jacobian
 
@@ -142,17 +142,18 @@ def test_rejected_demand_on_the_fast_path_names_the_arrays(platform, params):
 
 @pytest.mark.parametrize('seed', range(5))
 def test_frobenius_bound_is_an_upper_bound_of_the_condition(seed):
+    """The bound the step's condition guard uses (the model's one), on ill-conditioned J."""
     rng = np.random.default_rng(seed)
     w1, w2 = np.empty((6, 6)), np.empty((6, 6))
     for scale in (1.0, 1e-3, 1e-6, 1e-9):
         u, _, vt = np.linalg.svd(rng.normal(size=(6, 6)))
         sigma = np.array([1.0, 0.7, 0.5, 0.3, 0.1, scale])
         a = (u * sigma) @ vt
-        bound = cs._frobenius_bound(a, w1, w2)
+        bound = kernels.frobenius_condition6_into(a, w1, w2)
         cond = np.linalg.cond(a)
         assert cond * (1.0 - 1e-6) <= bound <= 6.0 * cond * (1.0 + 1e-6)
-    assert cs._frobenius_bound(np.zeros((6, 6)), w1, w2) == math.inf
-    assert cs._frobenius_bound(np.full((6, 6), math.nan), w1, w2) == math.inf
+    assert kernels.frobenius_condition6_into(np.zeros((6, 6)), w1, w2) == math.inf
+    assert kernels.frobenius_condition6_into(np.full((6, 6), math.nan), w1, w2) == math.inf
 
 
 @pytest.mark.parametrize('limit', [2.4, 2.6, 3.0, 10.0, 15.0, 100.0])
@@ -164,7 +165,7 @@ def test_condition_guard_decides_as_the_exact_condition(platform, limit):
     by_bound = 0
     for jac in leg_jacobian(platform, poses):
         ok, cond = cs._condition_ok(jac, limit, w1, w2)
-        exact = _compiled.condition6(jac)
+        exact = kernels.condition6(jac)
         assert ok == (exact <= limit)
         if math.isnan(cond):
             by_bound += 1

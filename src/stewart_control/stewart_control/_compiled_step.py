@@ -28,7 +28,7 @@ The order of operations is that of the interpreted controller it replaced (kept 
 history, ``git show 7937ae9:src/stewart_control/stewart_control/controller.py``), so the
 commands agree with it to rounding (``test/control/test_compiled_step.py``, and bit-identical
 with ``NUMBA_DISABLE_JIT=1``, the same functions in CPython). No ``fastmath``; IEEE
-division (``error_model='numpy'``, as ``stewart_model._compiled``).
+division (``error_model='numpy'``, as ``stewart_model.kernels``).
 
 Jacobian condition numbers (docs/CONTROLLER.md, "Condition number"): the exact 2-norm
 condition (one-sided Jacobi, ~2.5 us) is computed only where it decides or is published. A
@@ -148,7 +148,8 @@ SCRATCH = _record([
     ('corrected_length_m', _F6), ('pose_rates', _F6), ('task_error', _F6),
     ('twist_estimate', _F6),
     ('twist_correction', _F6), ('lengths_at_estimate', _F6),
-    ('fk_vectors', ('f8', (kernels.FK_VECTORS, 6))), ('fk_matrices', ('f8', (kernels.FK_MATRICES, 6, 6))),
+    ('fk_vectors', ('f8', (kernels.FK_VECTORS, 6))),
+    ('fk_matrices', ('f8', (kernels.FK_MATRICES, 6, 6))),
     ('work1', _M6), ('work2', _M6), ('solve_work', ('f8', (7, 6))),
     ('feedforward', ('f8', (kernels.FF_SCRATCH_ROWS, kernels.FF_SCRATCH_COLUMNS))),
 ])
@@ -327,9 +328,9 @@ def _check_demand(pose, twist, accel, legs, ffc, cfg, out, sc):
     """
     if not (_finite6(pose) and _finite6(twist) and _finite6(accel)):
         return REJ_NON_FINITE, _NO_ROTATION
-    R = kernels.ff_kinematics(pose, twist, accel, legs, ffc[kernels.FF_NEUTRAL_HEIGHT], out.demanded_length_m,
-                           out.leg_rate_m_s, out.leg_accel_m_s2, out.spin_accel_rad_s2,
-                           out.demand_jacobian, sc.feedforward)
+    R = kernels.ff_kinematics(pose, twist, accel, legs, ffc[kernels.FF_NEUTRAL_HEIGHT],
+                              out.demanded_length_m, out.leg_rate_m_s, out.leg_accel_m_s2,
+                              out.spin_accel_rad_s2, out.demand_jacobian, sc.feedforward)
     lengths = out.demanded_length_m
     for j in range(6):
         if lengths[j] < cfg.demand_min_length_m or lengths[j] > cfg.demand_max_length_m:

@@ -2,21 +2,22 @@
 
 Below both :mod:`.params` (whose validation runs :func:`check_geometry_consistency`) and
 :mod:`.geometry` (which builds the :class:`~stewart_model.geometry.Platform` from these), so
-neither imports the other in a circle; it reads the parameters' fields only.
+neither imports the other in a circle; it reads the parameters' fields only. Its functions take
+a :class:`~stewart_model.params.PlatformParams` (``GeometryParams`` for :func:`stub_lengths_m`),
+typed ``Any`` here: importing :mod:`.params`, even for annotations only, would close the circle
+(``test/ws/test_import_cycles.py`` counts ``TYPE_CHECKING`` imports too).
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Tuple
+from typing import Any, Tuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ParameterError
 
-if TYPE_CHECKING:
-    from .params import GeometryParams, PlatformParams
 
 __all__ = ['joint_angles_rad', 'joint_positions', 'default_ujoint_axes',
            'check_geometry_consistency']
@@ -85,7 +86,7 @@ def joint_positions(base_radius_m: float, top_radius_m: float, half_pair_angle_r
     }
 
 
-def stub_lengths_m(g: GeometryParams) -> Tuple[float, float]:
+def stub_lengths_m(g: Any) -> Tuple[float, float]:
     """Return the base and top stub lengths, required unless measured joints are given."""
     if g.base_stub_m is None or g.top_stub_m is None:
         raise ParameterError('geometry.base_stub_m / top_stub_m: missing required field '
@@ -93,7 +94,7 @@ def stub_lengths_m(g: GeometryParams) -> Tuple[float, float]:
     return float(g.base_stub_m), float(g.top_stub_m)
 
 
-def joint_construction(params: PlatformParams) -> dict:
+def joint_construction(params: Any) -> dict:
     g = params.geometry
     out: dict[str, Any]
     ts = math.radians(g.half_pair_angle_deg)
@@ -140,7 +141,7 @@ def default_ujoint_axes(base_joints_world: NDArray[np.float64],
     return np.cross(n0, np.array([0.0, 0.0, 1.0]))
 
 
-def check_geometry_consistency(params: PlatformParams) -> None:
+def check_geometry_consistency(params: Any) -> None:
     """Run the checks that need the joint construction (called from params validation)."""
     g = params.geometry
     if g.base_joints_in_world_m is None:
