@@ -138,6 +138,15 @@ def forward_kinematics(platform: Platform, lengths_m: ArrayLike,
     if L.ndim == 1 and (initial_pose is None or np.ndim(initial_pose) == 1):
         return _forward_one(platform, L, initial_pose, tol_m, max_iterations, raise_on_failure,
                             check_stroke, max_step_m, max_step_rad)
+    return _forward_batch(platform, L, initial_pose, tol_m, max_iterations, raise_on_failure,
+                          check_stroke, max_step_m, max_step_rad)
+
+
+def _forward_batch(platform: Platform, L: NDArray[np.float64],
+                   initial_pose: Optional[ArrayLike], tol_m: float, max_iterations: int,
+                   raise_on_failure: bool, check_stroke: bool, max_step_m: float,
+                   max_step_rad: float) -> FKResult:
+    """:func:`forward_kinematics` of lengths (..., 6): a compiled loop over the samples."""
     lead = L.shape[:-1]
     L = L.reshape(-1, 6)
     N = L.shape[0]

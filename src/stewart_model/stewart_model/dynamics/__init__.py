@@ -57,7 +57,7 @@ stacks of twists) and compiled (:mod:`stewart_model.kernels`); see docs/PERFORMA
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -213,29 +213,14 @@ def inverse_dynamics(platform: Platform, pose: ArrayLike, twist: ArrayLike, acce
     (:func:`enhanced_kernel`). ``exact``: Kane's equations
     ``J_l^T F = Q_inertia - Q_friction``.
     """
-    if model not in MODELS:
-        raise InvalidInputError(f'model: unknown model {model!r}; valid models are '
-                                f'{", ".join(repr(m) for m in MODELS)}.')
-    if kinematics is not None:
-        P, V, A, lead = _inputs_of(kinematics, platform, pose, twist, accel)
-    else:
-        P, lead = as_poses(pose)
-        V = as_twists(twist, P)
-        A = as_accels(accel, P)
+    P, V, A, lead = _id_inputs(platform, model, pose, twist, accel, kinematics)
     single = P.ndim == 1
 
     def sh(a: Array) -> Array:
         return a if single else a.reshape(lead + a.shape[1:])
 
     if model == 'exact':
-        res = _blocked_exact(platform, P, V, A)
-        return ForceBreakdown(
-            model=model, axial_force_n=sh(res['F']), platform_n=sh(res['platform']),
-            legs_n=sh(res['legs']), friction_n=sh(res['friction']),
-            top_joint_axial_force_n=sh(res['top_axial']),
-            top_joint_force_on_platform_n=sh(-res['f_top']),
-            base_joint_force_on_leg_n=sh(res['f_base']),
-            friction_iterations=int(res['iterations']))
+        return _exact_breakdown(platform, P, V, A, sh)
 
     F, F_nf, F_r, top, passes = _id_blocks(platform, model, P, V, A, kinematics)
     return ForceBreakdown(model=model, axial_force_n=sh(F), platform_n=sh(F_r),
@@ -243,6 +228,37 @@ def inverse_dynamics(platform: Platform, pose: ArrayLike, twist: ArrayLike, acce
                           top_joint_axial_force_n=sh(top),
                           top_joint_force_on_platform_n=None, base_joint_force_on_leg_n=None,
                           friction_iterations=int(passes))
+
+
+def _id_inputs(platform: Platform, model: str, pose: ArrayLike, twist: ArrayLike,
+               accel: ArrayLike, kinematics: Optional[LegKinematics]
+               ) -> Tuple[Array, Array, Array, Tuple[int, ...]]:
+    """Return :func:`inverse_dynamics`' checked inputs ``(P, V, A, lead)``, model first.
+
+    From ``kinematics`` when given (verified to be these inputs).
+    """
+    if model not in MODELS:
+        raise InvalidInputError(f'model: unknown model {model!r}; valid models are '
+                                f'{", ".join(repr(m) for m in MODELS)}.')
+    if kinematics is not None:
+        return _inputs_of(kinematics, platform, pose, twist, accel)
+    P, lead = as_poses(pose)
+    V = as_twists(twist, P)
+    A = as_accels(accel, P)
+    return P, V, A, lead
+
+
+def _exact_breakdown(platform: Platform, P: Array, V: Array, A: Array,
+                     sh: Callable[[Array], Array]) -> ForceBreakdown:
+    """Return the ``exact`` model's :class:`ForceBreakdown` (``sh``: the leading shape back)."""
+    res = _blocked_exact(platform, P, V, A)
+    return ForceBreakdown(
+        model='exact', axial_force_n=sh(res['F']), platform_n=sh(res['platform']),
+        legs_n=sh(res['legs']), friction_n=sh(res['friction']),
+        top_joint_axial_force_n=sh(res['top_axial']),
+        top_joint_force_on_platform_n=sh(-res['f_top']),
+        base_joint_force_on_leg_n=sh(res['f_base']),
+        friction_iterations=int(res['iterations']))
 
 
 def _id_blocks(platform: Platform, model: str, P: Array, V: Array, A: Array,

@@ -409,6 +409,29 @@ def _custom_data(scenario: str, mode: str, engine: str, plant_file: str, ctrl_fi
     }
 
 
+def _wire_start_gates(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...]) -> None:
+    """Set each node's ``wait_for_subscribers``: the start gates, in both modes.
+
+    A topic's first message goes out only once its readers (the peer, and the recorder when
+    it records the topic) have matched; nothing is lost at t = 0. Readers are named, so a
+    tool that subscribes as well cannot open a gate early.
+    """
+    def gate(topic: str, *peers: str) -> str:
+        names = [*peers, *(('recorder',) if topic in recorded else ())]
+        return f'{topic}={"+".join(names)}' if names else f'{topic}=0'
+
+    def monitors(publisher: str, own: tuple[str, ...]) -> list[str]:
+        return [gate(t) for t in recorded if SUITE_TOPICS.get(t) is not None
+                and SUITE_TOPICS[t].publisher == publisher and t not in own]
+    sections['plant']['wait_for_subscribers'] = [
+        gate(TOPIC_LEG_STATE, 'controller'), gate(TOPIC_CLOCK, 'trajectory')] + monitors(
+        'plant', (TOPIC_LEG_STATE, TOPIC_CLOCK))
+    sections['controller']['wait_for_subscribers'] = [gate(TOPIC_CURRENTS, 'plant')] + monitors(
+        'controller', (TOPIC_CURRENTS,))
+    sections['trajectory']['wait_for_subscribers'] = [gate(TOPIC_DEMAND, 'controller')] + \
+        monitors('trajectory', (TOPIC_DEMAND,))
+
+
 def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False,
                    feedforward_model: str | None = None, compensation: bool | None = None,
                    plant_params: str | None = None, controller_params: str | None = None,
@@ -451,23 +474,7 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     recorded = tuple(rec['topics'])
     end_time_s = _set_start_and_end(sections, float(spec.get('settle_s', DEFAULT_SETTLE_S)),
                                     rate)
-    # Start gates (both modes): a topic's first message only once its readers (the peer, and
-    # the recorder when it records the topic) have matched; nothing is lost at t = 0. Readers
-    # are named, so a tool that subscribes as well cannot open a gate early.
-    def gate(topic: str, *peers: str) -> str:
-        names = [*peers, *(('recorder',) if topic in recorded else ())]
-        return f'{topic}={"+".join(names)}' if names else f'{topic}=0'
-
-    def monitors(publisher: str, own: tuple[str, ...]) -> list[str]:
-        return [gate(t) for t in recorded if SUITE_TOPICS.get(t) is not None
-                and SUITE_TOPICS[t].publisher == publisher and t not in own]
-    sections['plant']['wait_for_subscribers'] = [
-        gate(TOPIC_LEG_STATE, 'controller'), gate(TOPIC_CLOCK, 'trajectory')] + monitors(
-        'plant', (TOPIC_LEG_STATE, TOPIC_CLOCK))
-    sections['controller']['wait_for_subscribers'] = [gate(TOPIC_CURRENTS, 'plant')] + monitors(
-        'controller', (TOPIC_CURRENTS,))
-    sections['trajectory']['wait_for_subscribers'] = [gate(TOPIC_DEMAND, 'controller')] + \
-        monitors('trajectory', (TOPIC_DEMAND,))
+    _wire_start_gates(sections, recorded)
     if mode == 'lockstep':
         sections['plant']['recorder_window_steps'] = RECORDER_WINDOW_STEPS
         rec['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate
