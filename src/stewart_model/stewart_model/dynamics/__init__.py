@@ -67,7 +67,8 @@ from ..geometry import Platform
 from ..kinematics import (CHUNK_SAMPLES, Groups, LegKinematics, accel_kernel, as_accels,
                           as_poses, as_twists, kin_constants, pose_array, pose_float,
                           sample_parts, velocity_kernel)
-from .common import (ForceBreakdown, dyn_constants, platform_kernel, platform_wrench,
+from .common import (ForceBreakdown, dyn_constants, platform_kernel, platform_world_inertia,
+                     platform_wrench,
                      regularised_direction, regularised_sign, wrench_array)
 from .energy import mechanical_energy
 from .enhanced import enhanced_solve
@@ -162,7 +163,8 @@ def _id_block(platform: Platform, model: str, P: Array, V: Array, A: Array,
     R, pose, vel, acc = _levels(platform, P, V, A, not rigid, kin, block)
     Vb, Ab = (V, A) if block is None else (V[block[0]:block[1]], A[block[0]:block[1]])
     v = sample_parts(Vb)
-    W = wrench_array(platform_kernel(R, v[3], v[4], v[5], dc, sample_parts(Ab)))
+    W = wrench_array(platform_kernel(R, v[3], v[4], v[5], dc, platform_world_inertia,
+                                     sample_parts(Ab)))
     if rigid:
         F = rigid_forces(pose, W)
         return F, F, F, F, 0

@@ -29,6 +29,7 @@ from ..kinematics import (Groups, Ops, Scalar, as_accels, as_poses, as_samples, 
                           dot3, rotation_parts, sample_parts)
 
 __all__ = ['DynConstants', 'dyn_constants', 'ForceBreakdown', 'platform_kernel',
+           'platform_world_inertia',
            'platform_matrix', 'platform_wrench', 'wrench_array', 'regdir', 'regularised_sign',
            'regularised_direction', 'dirs_leg', 'dirs_kernel', 'solve6_checked',
            'solve6_columns', 'axisym_apply', 'is_float', 'stack_legs', 'flat6', 'LC_SIZE']
@@ -234,25 +235,14 @@ def dirs_kernel(vel: Groups, w0: Scalar, w1: Scalar, w2: Scalar, inv_reg: float,
 
 # --------------------------------------------------------------------- platform wrench
 
-def platform_kernel(R: Sequence[Scalar], w0: Scalar, w1: Scalar, w2: Scalar,
-                    dc: DynConstants, accel: Optional[Sequence[Scalar]] = None) -> Any:
-    """Top assembly: ``W = M_p accel + h_p``, the wrench ``(f, m_p)`` the legs apply.
+def platform_world_inertia(R: Sequence[Scalar], dc: DynConstants) -> Tuple[Scalar, ...]:
+    """Return the CoM offset ``c = R c^p`` and inertia ``I_c = R I_c^p R^T`` in the world.
 
-    With ``c = R c^p``, ``I_c = R I_c^p R^T``, ``[c]x`` the cross-product matrix:
-
-    ``M_p = [[m E, -m [c]x], [m [c]x, J]]``, ``J = I_c + m (|c|^2 E - c c^T)``
-    (the inertia about ``p``), ``h_p = [f_0; w x I_c w + c x f_0]``,
-    ``f_0 = m w x (w x c) + m g e_z``. This is eqs 28, 30 generalised to a CoM
-    offset: ``f = m (a_c + g e_z)``, ``a_c = a + wd x c + w x (w x c)``,
-    ``m_p = I_c wd + w x I_c w + c x f``.
-
-    Returns ``(M_p, h_p)`` as nested tuples (rows), or ``W`` (6 components) when
-    ``accel`` is given (the product uses the block structure above).
+    Returns ``c`` (3) and the upper triangle of ``I_c`` by rows (6: ``00 01 02 11 12 22``).
     """
     R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
     cp0, cp1, cp2 = dc.com
     I00, I01, I02, I10, I11, I12, I20, I21, I22 = dc.inertia
-    m = dc.mass
     c0 = R00 * cp0 + R01 * cp1 + R02 * cp2
     c1 = R10 * cp0 + R11 * cp1 + R12 * cp2
     c2 = R20 * cp0 + R21 * cp1 + R22 * cp2
@@ -271,6 +261,28 @@ def platform_kernel(R: Sequence[Scalar], w0: Scalar, w1: Scalar, w2: Scalar,
     C11 = A10 * R10 + A11 * R11 + A12 * R12
     C12 = A10 * R20 + A11 * R21 + A12 * R22
     C22 = A20 * R20 + A21 * R21 + A22 * R22
+    return c0, c1, c2, C00, C01, C02, C11, C12, C22
+
+
+def platform_kernel(R: Sequence[Scalar], w0: Scalar, w1: Scalar, w2: Scalar,
+                    dc: DynConstants, world_inertia: Callable,
+                    accel: Optional[Sequence[Scalar]] = None) -> Any:
+    """Top assembly: ``W = M_p accel + h_p``, the wrench ``(f, m_p)`` the legs apply.
+
+    With ``c = R c^p``, ``I_c = R I_c^p R^T``, ``[c]x`` the cross-product matrix:
+
+    ``M_p = [[m E, -m [c]x], [m [c]x, J]]``, ``J = I_c + m (|c|^2 E - c c^T)``
+    (the inertia about ``p``), ``h_p = [f_0; w x I_c w + c x f_0]``,
+    ``f_0 = m w x (w x c) + m g e_z``. This is eqs 28, 30 generalised to a CoM
+    offset: ``f = m (a_c + g e_z)``, ``a_c = a + wd x c + w x (w x c)``,
+    ``m_p = I_c wd + w x I_c w + c x f``.
+
+    ``world_inertia`` is :func:`platform_world_inertia` (compiled code passes its compiled
+    copy). Returns ``(M_p, h_p)`` as nested tuples (rows), or ``W`` (6 components) when
+    ``accel`` is given (the product uses the block structure above).
+    """
+    c0, c1, c2, C00, C01, C02, C11, C12, C22 = world_inertia(R, dc)
+    m = dc.mass
     # bias: f_0 = m w x (w x c) + m g e_z, moment w x I_c w + c x f_0
     e0 = w1 * c2 - w2 * c1
     e1 = w2 * c0 - w0 * c2
@@ -364,7 +376,7 @@ def platform_wrench(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     dc = dyn_constants(platform)
     R = rotation_parts(P)
     v = sample_parts(V)
-    W = platform_kernel(R, v[3], v[4], v[5], dc, sample_parts(A))
+    W = platform_kernel(R, v[3], v[4], v[5], dc, platform_world_inertia, sample_parts(A))
     return wrench_array(W).reshape(lead + (6,))
 
 

@@ -11,7 +11,7 @@ each joint's normal load is fixed by a short re-solve (:func:`enhanced_solve`).
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence, Tuple
+from typing import Any, Callable, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,7 +19,8 @@ from numpy.typing import NDArray
 from ..kinematics import ARRAY_OPS, FLOAT_OPS, Groups, Scalar
 from .common import DynConstants, dirs_kernel, is_float, solve6_checked, solve6_columns, stack_legs
 
-__all__ = ['enhanced_leg', 'enhanced_kernel', 'enhanced_solve']
+__all__ = ['enhanced_leg', 'enhanced_frictionless_leg', 'enhanced_friction_leg',
+           'enhanced_kernel', 'enhanced_solve']
 
 Array = NDArray[np.float64]
 
@@ -32,16 +33,18 @@ def enhanced_kernel(pose: Groups, vel: Groups, acc: Groups, w0: Scalar, w1: Scal
     ``signs``: per group ``(s_b, s_t)``, or None for all compressive (``+1``).
     """
     if signs is None:
-        return [enhanced_leg(pg, vg, ag, w0, w1, w2, dc, lc, paper, 1.0, 1.0, dg)
+        return [enhanced_leg(pg, vg, ag, w0, w1, w2, dc, lc, paper, 1.0, 1.0, dg,
+                             enhanced_frictionless_leg, enhanced_friction_leg)
                 for pg, vg, ag, dg, lc in zip(pose, vel, acc, dirs, legc)]
-    return [enhanced_leg(pg, vg, ag, w0, w1, w2, dc, lc, paper, sg[0], sg[1], dg)
+    return [enhanced_leg(pg, vg, ag, w0, w1, w2, dc, lc, paper, sg[0], sg[1], dg,
+                         enhanced_frictionless_leg, enhanced_friction_leg)
             for pg, vg, ag, sg, dg, lc in zip(pose, vel, acc, signs, dirs, legc)]
 
 
 def enhanced_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar],
                  w0: Scalar, w1: Scalar, w2: Scalar, dc: Any, lc: Sequence[Scalar],
-                 paper: bool, s_b: Scalar, s_t: Scalar, dg: Sequence[Scalar]
-                  ) -> Tuple[Scalar, ...]:
+                 paper: bool, s_b: Scalar, s_t: Scalar, dg: Sequence[Scalar],
+                 frictionless_leg: Callable, friction_leg: Callable) -> Tuple[Scalar, ...]:
     """Per-leg terms of eqs 25-31 (enhanced model) for normal-load signs ``s_b``, ``s_t``.
 
     Lower leg: uniform slender rod hinged at ``B`` with zero axial inertia, so its
@@ -71,13 +74,32 @@ def enhanced_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar
     (``LC_*``: ``m^l``, ``m^u``, ``c^Sl``, ``c^Ul``, ``I_B``, ``m^l (l^l/2) g``); ``dc``
     the platform-wide ones (``g``, ``l^l``, ``l^u``, ``any_friction``).
 
+    ``frictionless_leg``, ``friction_leg``: :func:`enhanced_frictionless_leg` and
+    :func:`enhanced_friction_leg` (compiled code passes their compiled copies).
+
     Returns per group ``col_f, col_m, f_0, m_0`` (3 each), then the
     friction-free ``n, r x n, f_0, m_0`` (3 each), ``N_B - s_b F`` and ``B^u . n``.
     """
-    g, hu, hl, l_u = dc.g, 0.5 * dc.l_u, 0.5 * dc.l_l, dc.l_u
+    base = frictionless_leg(pg, vg, ag, dc, lc, paper)
+    n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua, inv = base
     # One branch for all legs: a leg without friction gets zero friction terms.
-    friction = dc.any_friction
-    m_l, m_u, cs, cu, k, crod = lc[0], lc[1], lc[4], lc[5], lc[6], lc[7]
+    if not dc.any_friction:
+        return (n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2,
+                n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua)
+    return (friction_leg(pg, lc, paper, s_b, s_t, dg, base)
+            + (n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua))
+
+
+def enhanced_frictionless_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar],
+                              dc: Any, lc: Sequence[Scalar], paper: bool
+                              ) -> Tuple[Scalar, ...]:
+    """Friction-free terms of :func:`enhanced_leg`: the leg's inertia and weight.
+
+    Returns ``n, r x n, f_0, m_0`` (3 each), ``N_B - s_b F`` (``lax``), ``B^u . n``
+    (``bua``) and ``inv``, the inverse lever (``1/(l_a - l^u)`` or ``1/l_a``).
+    """
+    g, hu, hl, l_u = dc.g, 0.5 * dc.l_u, 0.5 * dc.l_l, dc.l_u
+    m_l, m_u, k, crod = lc[0], lc[1], lc[6], lc[7]
     r0, r1, r2, length, il, n0, n1, n2 = pg[0], pg[1], pg[2], pg[6], pg[7], pg[8], pg[9], pg[10]
     nd0, nd1, nd2 = vg[7], vg[8], vg[9]
     at0, at1, at2, ndd0, ndd1, ndd2 = ag[0], ag[1], ag[2], ag[4], ag[5], ag[6]
@@ -101,9 +123,20 @@ def enhanced_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar
     g2 = (Xn * n2 - X2) * inv - d2
     rn0, rn1, rn2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
     gm0, gm1, gm2 = r1 * g2 - r2 * g1, r2 * g0 - r0 * g2, r0 * g1 - r1 * g0
-    if not friction:
-        return (n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2,
-                n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua)
+    return (n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua, inv)
+
+
+def enhanced_friction_leg(pg: Sequence[Scalar], lc: Sequence[Scalar], paper: bool,
+                          s_b: Scalar, s_t: Scalar, dg: Sequence[Scalar],
+                          base: Sequence[Scalar]) -> Tuple[Scalar, ...]:
+    """``col_f, col_m, f_0, m_0`` of :func:`enhanced_leg` with the joints' friction.
+
+    ``base``: the tuple of :func:`enhanced_frictionless_leg`.
+    """
+    cs, cu = lc[4], lc[5]
+    r0, r1, r2 = pg[0], pg[1], pg[2]
+    n0, n1, n2, g0, g1, g2 = base[0], base[1], base[2], base[6], base[7], base[8]
+    lax, bua, inv = base[12], base[13], base[14]
     s0, s1, s2, u0, u1, u2 = dg[0], dg[1], dg[2], dg[3], dg[4], dg[5]
     ks = cs * s_b * inv                               # F coefficient of tau_S x n / l
     es0, es1, es2 = ks * (s1 * n2 - s2 * n1), ks * (s2 * n0 - s0 * n2), ks * (
@@ -125,8 +158,7 @@ def enhanced_leg(pg: Sequence[Scalar], vg: Sequence[Scalar], ag: Sequence[Scalar
             r0 * cf1 - r1 * cf0 + tm2,
             f0, f1, f2,
             r1 * f2 - r2 * f1 - bua * tm0, r2 * f0 - r0 * f2 - bua * tm1,
-            r0 * f1 - r1 * f0 - bua * tm2,
-            n0, n1, n2, rn0, rn1, rn2, g0, g1, g2, gm0, gm1, gm2, lax, bua)
+            r0 * f1 - r1 * f0 - bua * tm2)
 
 
 def enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar], W: Array,

@@ -24,6 +24,7 @@ from ..kinematics import (ARRAY_OPS, FLOAT_OPS, Groups, LegKinematics, Scalar, a
                           angular_kernel, inverse_kinematics, kin_constants, pose_array,
                           pose_float, sample_parts, velocity_kernel)
 from .common import (DynConstants, dirs_kernel, dyn_constants, flat6, is_float, platform_kernel,
+                     platform_world_inertia,
                      platform_matrix, solve6_checked, stack_legs)
 
 __all__ = ['FRICTION_RTOL', 'FRICTION_ATOL_N', 'FRICTION_MAX_ITERATIONS', 'ExactState',
@@ -335,7 +336,7 @@ def exact_state(platform: Platform, P: Array, V: Array,
     st.loads0 = loads_kernel(pose, vel, st.acc0, None, dc.legs(single), dc.g)
     G = _component_major(st.loads0, 0, 9)
     st.h_l = np.dot(Y, G) if single else np.matmul(Y, G[..., None])[..., 0]
-    Mp, hp = platform_kernel(R, w[0], w[1], w[2], dc)
+    Mp, hp = platform_kernel(R, w[0], w[1], w[2], dc, platform_world_inertia)
     st.M_p, st.h_p = platform_matrix(Mp, hp)
     st.dirs = dirs_kernel(vel, w[0], w[1], w[2], dc.inv_reg, FLOAT_OPS if single else ARRAY_OPS)
     st.ldot, st.lddot0, st.length = _leg_values(vel, 6), _leg_values(acc, 3), _leg_values(pose, 6)

@@ -17,8 +17,10 @@ from .algebra import _condition6, _lu6, _lu_solve6, _maximum
 from .layout import (F_ACTUATOR, F_COM, F_G, F_INERTIA, F_INV_REG, F_JOINT_FRICTION, F_K_T, F_L_L,
                      F_L_U, F_LAM, F_MASS, F_ZH, FF_ACC, FF_POSE, FF_SCRATCH_COLUMNS,
                      FF_SCRATCH_ROWS, FF_SOLVE, FF_VEL, L_PHI)
-from .legs import (_accel_leg, _angular_leg, _constants_row, _dirs_leg, _enhanced_leg,
-                   _geometry_row, _jacobian_rows, _length_leg, _platform_kernel, _put12, _put14,
+from .legs import (_accel_leg, _angular_leg, _constants_row, _dirs_leg, _enhanced_friction_leg,
+                   _enhanced_frictionless_leg, _enhanced_leg,
+                   _geometry_row, _jacobian_rows, _length_leg, _platform_kernel,
+                   _platform_world_inertia, _put12, _put14,
                    _put21, _put26, _put6, _put7, _regdir, _rotation_entries, _row14, _row21,
                    _row6, _row7, _torque, _ujoint_leg, _velocity_leg)
 from .options import _JIT, _JIT_INLINE, njit
@@ -47,7 +49,8 @@ def _enhanced_rows(pose: Array, vel: Array, acc: Array, w0: float, w1: float, w2
     """
     for i in range(6):
         t = _enhanced_leg(_row21(pose, i), _row14(vel, i), _row7(acc, i), w0, w1, w2, dc,
-                          _constants_row(L, i), paper, s_b[i], s_t[i], _row6(dirs, i))
+                          _constants_row(L, i), paper, s_b[i], s_t[i], _row6(dirs, i),
+                          _enhanced_frictionless_leg, _enhanced_friction_leg)
         if all_columns:
             _put26(out, i, t)
         else:
@@ -237,7 +240,7 @@ def _ff_forces_into(R, pose: Array, vel: Array, acc: Array, V: Array, A: Array,
          c[F_INERTIA + 8]), c[F_MASS])
     w0, w1, w2 = V[3], V[4], V[5]
     # Platform wrench W = M_p accel + h_p (eqs 28, 30; dynamics.common.platform_wrench)
-    Mp, hp = _platform_kernel(R, w0, w1, w2, dc)
+    Mp, hp = _platform_kernel(R, w0, w1, w2, dc, _platform_world_inertia)
     W = S[22]
     for i in range(6):
         s = hp[i]

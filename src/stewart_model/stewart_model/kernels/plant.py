@@ -27,7 +27,8 @@ from .layout import (C_C_STOP, C_COM, C_CURRENT_LIMIT, C_D_L, C_D_U, C_G, C_INER
                      W_YSP, WORKSPACE_COLUMNS, WORKSPACE_ROWS)
 from .legs import (_accel_leg, _accel_sum_leg, _angular_leg, _constants_row, _dirs_leg,
                    _end_stop_leg, _euler_rates_kernel, _geometry_row, _length_leg, _loads_leg,
-                   _platform_kernel, _put14, _put21, _put6, _put9, _regdir, _rest_accels_leg,
+                   _platform_kernel, _platform_world_inertia, _put14, _put21, _put6, _put9,
+                   _regdir, _rest_accels_leg,
                    _rotation_entries, _row14, _row21, _row9, _ujoint_leg, _velocity_leg)
 from .friction import body_accels_into, friction_q_into, joint_friction_leg, leg_accels
 from .options import _JIT, _JIT_INLINE, njit
@@ -192,7 +193,7 @@ def _mass_and_bias(x: Array, R, L: Array, c: Array, ws: Array) -> None:
         (c[C_COM], c[C_COM + 1], c[C_COM + 2]),
         (c[C_INERTIA], c[C_INERTIA + 1], c[C_INERTIA + 2], c[C_INERTIA + 3],
          c[C_INERTIA + 4], c[C_INERTIA + 5], c[C_INERTIA + 6], c[C_INERTIA + 7],
-         c[C_INERTIA + 8]), c[C_MASS], c[C_G]))
+         c[C_INERTIA + 8]), c[C_MASS], c[C_G]), _platform_world_inertia)
     for i in range(6):
         H[i] += hp[i]
         for j in range(6):
