@@ -59,8 +59,16 @@ from .pid import PID, PIDGains
 __all__ = [
     'FEEDFORWARD_MODELS', 'COMPENSATION_DOFS', 'STALE_ACTIONS',
     'ControllerConfig', 'validate_config', 'Demand', 'LegMeasurement', 'PoseEstimateResult',
-    'Command', 'StepOutput', 'Controller',
+    'Command', 'StepOutput', 'Controller', 'Kernel', 'compiled_step',
 ]
+
+#: The compiled step and the named records it works on (:attr:`Controller.kernel`), the public
+#: face for compiled loops elsewhere (``stewart_sim.engines.offline`` calls ``compiled_step``
+#: from its own ``njit`` loop): ``compiled_step(t_s, pose, twist, accel, length_m,
+#: velocity_m_s, have_demand, have_legs, monitor, legs, constants, config, state, output,
+#: scratch) -> event bits`` (the fields of :class:`Kernel`, in order).
+Kernel = _cs.Kernel
+compiled_step = _cs.step
 
 Array = NDArray[np.float64]
 

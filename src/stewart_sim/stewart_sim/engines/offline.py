@@ -27,9 +27,8 @@ from typing import Any, List, NamedTuple, Tuple
 import numpy as np
 from numpy.typing import NDArray
 
-from stewart_control import _compiled_step as _cs
-from stewart_control.controller import Controller
-from stewart_model import kernels as _mc
+from stewart_control.controller import Controller, Kernel, compiled_step
+from stewart_model import kernels
 
 from stewart_sim.plant.core import PlantCore
 
@@ -38,7 +37,7 @@ from numba import njit
 __all__ = ['OfflineRun', 'run_offline']
 
 Array = NDArray[np.float64]
-_ROWS = len(_mc.OUT_ROWS)           # the outputs' rows of the drive's array; readings follow
+_ROWS = len(kernels.OUT_ROWS)           # the outputs' rows of the drive's array; readings follow
 _READ_L, _READ_V = _ROWS, _ROWS + 1
 
 
@@ -66,7 +65,7 @@ class _Recording(NamedTuple):
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
-           monitor_every: int, ctrl: _cs.Kernel, plant: _PlantKernel, out: Array, soft: bool,
+           monitor_every: int, ctrl: Kernel, plant: _PlantKernel, out: Array, soft: bool,
            t_model: Array, rec: _Recording) -> Tuple[int, int, int]:
     """Step demands ``i0 .. i0 + n - 1``; return ``(steps done, event bits, plant status)``.
 
@@ -82,12 +81,12 @@ def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
         k = k0 + i - i0
         monitor = monitor_every > 0 and k % monitor_every == 0
         # the encoders' zero offsets are subtracted in the step, as Controller.step_arrays has it
-        ev = _cs.step(k * dt, P[i], V[i], A[i], out[_READ_L], out[_READ_V], True, True, monitor,
-                      ctrl.legs, ctrl.constants, ctrl.config, ctrl.state, ctrl.output,
-                      ctrl.scratch)
+        ev = compiled_step(k * dt, P[i], V[i], A[i], out[_READ_L], out[_READ_V], True, True,
+                           monitor, ctrl.legs, ctrl.constants, ctrl.config, ctrl.state,
+                           ctrl.output, ctrl.scratch)
         if ev != 0:
             return i - i0, ev, 0
-        status = _mc.plant_drive_step(x, total, plant.h_s, plant.substeps, plant.legs,
+        status = kernels.plant_drive_step(x, total, plant.h_s, plant.substeps, plant.legs,
                                       plant.constants, plant.workspace, plant.drive, ds, out,
                                       True, True, soft)
         if status != 0:
@@ -97,7 +96,7 @@ def _block(i0: int, n: int, k0: int, dt: float, P: Array, V: Array, A: Array,
         for j in range(12):
             rec.state[i, j] = x[j]
         for j in range(6):
-            rec.applied_a[i, j] = ds[_mc.DS_APPLIED, j]
+            rec.applied_a[i, j] = ds[kernels.DS_APPLIED, j]
             rec.readings[i, 0, j] = out[_ROWS, j]
             rec.readings[i, 1, j] = out[_ROWS + 1, j]
             rec.readings[i, 2, j] = out[_ROWS + 2, j]
@@ -200,7 +199,7 @@ def run_offline(plant: PlantCore, controller: Controller, pose: Array, twist: Ar
     kernel = controller.kernel
     plant_kernel = _PlantKernel(*plant.kernel_arrays())
     model = plant.model
-    out = np.empty((_mc.DRIVE_OUT_ROWS, 6))
+    out = np.empty((kernels.DRIVE_OUT_ROWS, 6))
     meas = plant.measurement
     out[_ROWS], out[_ROWS + 1], out[_ROWS + 2] = meas.length_m, meas.velocity_m_s, meas.force_n
     rec = _Recording(np.empty(n), np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 3, 6)))
