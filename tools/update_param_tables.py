@@ -45,9 +45,8 @@ def tables() -> dict[str, str]:
     from stewart_control.controller_node import NODE_PARAMETERS, config_parameters
     from stewart_model import default_params
     from stewart_ros.params import markdown_table
+    from stewart_sim.bags import recorder_node, replay_node
     from stewart_sim.plant import node as plant_node
-    from stewart_sim.bags import recorder_node
-    from stewart_sim.bags import replay_node
     from stewart_sim.trajectory import node as trajectory_node
 
     controller = NODE_PARAMETERS + config_parameters(

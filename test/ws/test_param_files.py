@@ -19,9 +19,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _tables() -> dict[str, dict]:
     from stewart_control.controller_node import parameter_table
+    from stewart_sim.bags import recorder_node, replay_node
     from stewart_sim.plant import node as plant_node
-    from stewart_sim.bags import recorder_node
-    from stewart_sim.bags import replay_node
     from stewart_sim.trajectory import node as trajectory_node
 
     tables = {'plant': plant_node.PARAMETERS, 'controller': parameter_table(),

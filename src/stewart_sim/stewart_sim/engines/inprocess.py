@@ -26,11 +26,10 @@ from stewart_ros.topics import (SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CONTROLLER_STAT
                                 TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS,
                                 TOPIC_TRAJECTORY_STATUS)
 from stewart_ros.wire import stamp_of
-from stewart_sim.plant import node as plant_node
-from stewart_sim.bags import recorder_node
-from stewart_sim.trajectory import node as trajectory_node
-from stewart_sim.bags import BagWriter, RateLimiter, has_leading_stamp
+from stewart_sim.bags import BagWriter, RateLimiter, has_leading_stamp, recorder_node
 from stewart_sim.engines.scenario import RunSpec
+from stewart_sim.plant import node as plant_node
+from stewart_sim.trajectory import node as trajectory_node
 
 __all__ = ['InProcessResult', 'InProcessEngine', 'run_inprocess']
 
