@@ -370,15 +370,16 @@ def test_reused_kinematics_give_the_same_forces(platform, shape):
 def test_platform_matrix_form_equals_wrench(platform):
     """W = M_p accel + h_p (plant, exact) and the direct product (rigid, enhanced) agree."""
     from stewart_model.dynamics.common import (dyn_constants, platform_kernel, platform_matrix,
-                                               platform_world_inertia)
-    from stewart_model.kinematics import rotation_entries
+                                               platform_world_inertia, wrench_array)
+    from stewart_model.kinematics import rotation_parts, sample_parts
     dc = dyn_constants(platform)
     for pose, twist, accel in zip(*_random_demand(5)):
-        R = rotation_entries(*pose[3:].tolist())
-        M, h = platform_matrix(*platform_kernel(R, *twist[3:].tolist(), dc,
-                                                platform_world_inertia))
-        W = np.array(platform_kernel(R, *twist[3:].tolist(), dc, platform_world_inertia,
-                                     accel.tolist()))
+        # The numpy kernels take batches: each sample as a batch of one.
+        R, w = rotation_parts(pose[None]), sample_parts(twist[None])[3:]
+        M, h = (x[0] for x in platform_matrix(*platform_kernel(R, *w, dc,
+                                                               platform_world_inertia)))
+        W = wrench_array(platform_kernel(R, *w, dc, platform_world_inertia,
+                                         sample_parts(accel[None])))[0]
         np.testing.assert_allclose(M @ accel + h, W, rtol=1e-13, atol=1e-9)
         np.testing.assert_allclose(W, platform_wrench(platform, pose, twist, accel), rtol=1e-14)
         np.testing.assert_allclose(M, M.T, atol=1e-12)

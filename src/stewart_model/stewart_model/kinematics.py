@@ -14,7 +14,9 @@ Conventions
   is the U-joint axis fixed in the leg, so the leg's spin about ``n`` is the one
   the U-joint imposes.
 
-Every input accepts shape (6,) or (..., 6); outputs keep the leading shape.
+Every public function accepts shape (6,) or (..., 6) and its outputs keep the leading
+shape; inside, everything is a batch (N, 6) (:func:`as_batch` lifts the input, :func:`unbatch`
+gives the caller's shape back: the one place where one sample and a batch differ).
 Velocity outputs are exactly linear in ``twist``; acceleration outputs are
 affine in ``accel`` with velocity-product terms.
 
@@ -26,12 +28,10 @@ The leg equations are written once, each in a per-leg *kernel*
 over a list of leg groups. A kernel takes and returns vector components as
 "scalars" and runs unchanged on
 
-* Python floats, once per leg: one sample, where plain float arithmetic is about
-  4x faster than numpy calls on 6-element arrays;
-* compiled by numba (:mod:`stewart_model.kernels`), leg by leg: the 1 kHz paths
-  and the compiled batch loops;
-* numpy arrays: legs ``(6,)``, samples x legs ``(N, 6)``, or stacks of twists
-  ``(7, 6)`` / ``(N, 7, 6)`` (the exact model's partial velocities). Batches are
+* floats, compiled by numba (:mod:`stewart_model.kernels`), leg by leg: the 1 kHz paths
+  (feedforward, forward kinematics, the plant step) and the compiled batch loops;
+* numpy arrays: samples x legs ``(N, 6)``, or stacks of twists ``(N, 7, 6)`` (the exact
+  model's partial velocities), a single sample being a batch of one. Batches are
   processed in blocks of :data:`CHUNK_SAMPLES` samples so temporaries stay in
   the CPU cache.
 
@@ -102,33 +102,43 @@ def _finite_or_raise(a: Array, name: str) -> None:
                                 f'{int(k)}, component {int(j)}; all values must be finite.')
 
 
-def as_samples(x: ArrayLike, name: str, like: Optional[Array] = None,
-               width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
-    """Own copy of ``x`` as (width,) for one sample or (N, width), plus the lead shape.
+def as_batch(x: ArrayLike, name: str, like: Optional[Array] = None,
+             width: int = 6) -> Tuple[Array, Tuple[int, ...]]:
+    """Own copy of ``x`` as a batch (N, width), plus the caller's lead shape.
 
-    With ``like`` (the checked pose) the sample count must match and the result
-    takes its shape. The copy makes lazily computed results immune to later
-    changes of the caller's array.
+    The one place where one sample and a batch differ: a sample (width,) becomes a batch
+    of one with lead shape ``()``, (..., width) is flattened to (N, width); :func:`unbatch`
+    gives results the lead shape back. With ``like`` (the checked poses) the sample count
+    must match. The copy makes lazily computed results immune to later changes of the
+    caller's array.
+
+    Raises
+    ------
+    InvalidInputError
+        Not of shape (..., width), a non-finite value (naming sample and component), or a
+        sample count other than ``like``'s.
     """
     a = np.array(x, dtype=float)
-    if a.ndim == 1 and a.shape[0] == width:            # one sample: the 1 kHz path
-        # One sum detects NaN/inf (an overflow of the sum only costs the exact check).
-        if not math.isfinite(sum(a.tolist())):
-            _finite_or_raise(a, name)
-        lead: Tuple[int, ...] = ()
-    else:
-        if a.ndim == 0 or a.shape[-1] != width:
-            raise InvalidInputError(f'{name}: expected shape (..., {width}), got {a.shape}.')
-        lead = a.shape[:-1]
-        a = a.reshape(-1, width)
-        if not math.isfinite(np.add.reduce(a, axis=None)):
-            _finite_or_raise(a, name)
-    if like is not None and a.shape != like.shape:
-        got, want = a.size // width, like.size // width
-        if got != want:
-            raise InvalidInputError(f'{name}: expected {want} samples like pose, got {got}.')
-        a = a.reshape(like.shape)
+    if a.ndim == 0 or a.shape[-1] != width:
+        raise InvalidInputError(f'{name}: expected shape (..., {width}), got {a.shape}.')
+    lead = a.shape[:-1]
+    a = a.reshape(-1, width)
+    # One sum detects NaN/inf (an overflow of the sum only costs the exact check).
+    if not math.isfinite(np.add.reduce(a, axis=None)):
+        _finite_or_raise(a, name)
+    if like is not None and a.shape[0] != like.shape[0]:
+        raise InvalidInputError(f'{name}: expected {like.shape[0]} samples like pose, '
+                                f'got {a.shape[0]}.')
     return a, lead
+
+
+def unbatch(a: Array, lead: Tuple[int, ...]) -> Array:
+    """Return a batch result (N, ...) in the caller's lead shape ``lead + a.shape[1:]``.
+
+    ``lead`` is what :func:`as_batch` returned (``()`` for one sample: the sample's own
+    shape comes back).
+    """
+    return a.reshape(lead + a.shape[1:])
 
 
 #: Largest position component of a pose the model accepts [m]. Any bound far above a Stewart
@@ -140,10 +150,8 @@ MAX_POSITION_M = 1e6
 def check_pose_range(P: Array, name: str = 'pose') -> None:
     """Raise naming the first pose of ``P`` with a position beyond :data:`MAX_POSITION_M`.
 
-    ``P`` is one pose (6,) or a batch (N, 6) [m, rad].
+    ``P`` is a batch of poses (N, 6) [m, rad] (or one pose (6,)).
     """
-    if P.ndim == 1 and max(abs(P[0]), abs(P[1]), abs(P[2])) <= MAX_POSITION_M:
-        return                                  # one sample: no array temporaries
     beyond = _first_beyond(P, 3, MAX_POSITION_M)
     if beyond is not None:
         k, j, v = beyond
@@ -172,11 +180,9 @@ MAX_ACCEL_COMPONENT = 1e9
 def check_motion_range(X: Array, name: str, limit: float, units: Tuple[str, str]) -> None:
     """Raise naming the first sample of ``X`` with a component beyond ``limit``.
 
-    ``X`` is one twist or acceleration (6,) or a batch (N, 6); ``units`` name the linear and
-    the angular components (e.g. ``('m/s', 'rad/s')``).
+    ``X`` is a batch of twists or accelerations (N, 6) (or one, (6,)); ``units`` name the
+    linear and the angular components (e.g. ``('m/s', 'rad/s')``).
     """
-    if X.ndim == 1 and max(map(abs, X.tolist())) <= limit:
-        return                                  # one sample: no array temporaries
     beyond = _first_beyond(X, X.shape[-1], limit)
     if beyond is not None:
         k, j, v = beyond
@@ -196,30 +202,24 @@ def check_accel_range(A: Array, name: str = 'accel') -> None:
 
 
 def as_twists(x: ArrayLike, like: Array) -> Array:
-    """:func:`as_samples` of twists like the poses ``like``, in :func:`check_twist_range`."""
-    V = as_samples(x, 'twist', like)[0]
+    """:func:`as_batch` of twists like the poses ``like``, in :func:`check_twist_range`."""
+    V = as_batch(x, 'twist', like)[0]
     check_twist_range(V)
     return V
 
 
 def as_accels(x: ArrayLike, like: Array) -> Array:
-    """:func:`as_samples` of accelerations like ``like``, in range (:func:`check_accel_range`)."""
-    A = as_samples(x, 'accel', like)[0]
+    """:func:`as_batch` of accelerations like ``like``, in range (:func:`check_accel_range`)."""
+    A = as_batch(x, 'accel', like)[0]
     check_accel_range(A)
     return A
 
 
 def as_poses(x: ArrayLike, name: str = 'pose') -> Tuple[Array, Tuple[int, ...]]:
-    """:func:`as_samples` of poses: also refuses positions beyond :data:`MAX_POSITION_M`."""
-    P, lead = as_samples(x, name)
+    """:func:`as_batch` of poses: also refuses positions beyond :data:`MAX_POSITION_M`."""
+    P, lead = as_batch(x, name)
     check_pose_range(P, name)
     return P, lead
-
-
-def _pose_batch(pose: ArrayLike) -> Tuple[Array, Tuple[int, ...]]:
-    """:func:`as_poses` flattened to (N, 6), with the lead shape."""
-    P, lead = as_poses(pose)
-    return P.reshape(-1, 6), lead
 
 
 # ---------------------------------------------------------------- array helpers
@@ -246,7 +246,10 @@ def dot3(a: Array, b: Array) -> Array:
 
 
 class Ops:
-    """The few non-arithmetic functions a kernel needs, for floats or for arrays."""
+    """The few non-arithmetic functions a kernel needs.
+
+    numpy's here (:data:`ARRAY_OPS`); compiled code passes its own to the ``*_leg`` functions.
+    """
 
     __slots__ = ('sqrt', 'tanh', 'maximum')
 
@@ -254,7 +257,6 @@ class Ops:
         self.sqrt, self.tanh, self.maximum = sqrt, tanh, maximum
 
 
-FLOAT_OPS = Ops(math.sqrt, math.tanh, max)
 ARRAY_OPS = Ops(np.sqrt, np.tanh, np.maximum)
 
 
@@ -310,11 +312,10 @@ def kin_constants(platform: Platform) -> KinConstants:
 
 # ------------------------------------------------------------------- kernels
 #
-# A kernel maps a list of *leg groups* to a list of output tuples. In float
-# mode (one sample) there are six groups, one per leg, of Python floats; in
-# array mode one group whose entries are arrays with the leg as the last axis
-# ((6,), (N, 6), (7, 6), ...). Per-sample inputs are floats or columns that
-# broadcast against those arrays. Tuple layouts:
+# A kernel maps a list of *leg groups* to a list of output tuples. The numpy paths pass
+# one group whose entries are arrays with samples first and the leg as the last axis
+# ((N, 6), (N, 7, 6)); per-sample inputs are (N, 1) columns that broadcast against them.
+# Compiled code calls the ``*_leg`` functions on one leg's floats. Tuple layouts:
 #   pose:     r(0-2) = R T^p, d(3-5) = T - B, l(6), 1/l(7), n(8-10), u1(11-13),
 #             y_leg(14-16), m(17-19) = u1 x y_leg, 1/|n x u1|(20)
 #   velocity: w x r(0-2), v_T(3-5), l'(6), n'(7-9), omega_s(10), omega_leg(11-13)
@@ -508,36 +509,20 @@ def frame_kernel(pose: Groups) -> Groups:
 
 # ------------------------------------------------------------ level drivers
 
-def sample_parts(X: Array) -> Tuple[Scalar, ...]:
-    """Split per-sample 6-vectors into six components.
-
-    Floats for (6,), (N, 1) columns for (N, 6).
-    """
-    if X.ndim == 1:
-        return tuple(X.tolist())
+def sample_parts(X: Array) -> Tuple[Array, ...]:
+    """Split a batch of 6-vectors (N, 6) into six (N, 1) columns."""
     return tuple(X[:, k:k + 1] for k in range(6))
 
 
-def rotation_parts(P: Array) -> Tuple[Scalar, ...]:
-    """Rotation entries of poses (6,) (floats) or (N, 6) ((N, 1) columns)."""
-    if P.ndim == 1:
-        roll, pitch, yaw = P[3:].tolist()
-        return rotation_entries(roll, pitch, yaw)
+def rotation_parts(P: Array) -> Tuple[Array, ...]:
+    """Rotation entries of a batch of poses (N, 6), as nine (N, 1) columns (row by row)."""
     R = rotation_matrix(P[:, 3:]).reshape(-1, 9)
     return tuple(R[:, k:k + 1] for k in range(9))
 
 
-def pose_float(kc: KinConstants, P: Array, ujoint: bool = True
-                ) -> Tuple[Tuple[float, ...], Groups]:
-    """One sample (6,), per leg as floats: rotation entries and the pose groups."""
-    x, y, z, roll, pitch, yaw = P.tolist()
-    R = rotation_entries(roll, pitch, yaw)
-    return R, pose_kernel(R, x, y, z + kc.neutral_height_m, kc.legs, math.sqrt, ujoint)
-
-
 def pose_array(kc: KinConstants, P: Array, ujoint: bool = True
-                ) -> Tuple[Tuple[Scalar, ...], Groups]:
-    """Poses (6,) or (N, 6), vectorised over legs: rotation entries and the pose group."""
+                ) -> Tuple[Tuple[Array, ...], Groups]:
+    """Poses (N, 6), vectorised over legs: rotation entries and the pose group."""
     R = rotation_parts(P)
     x, y, z = sample_parts(P)[:3]
     return R, pose_kernel(R, x, y, z + kc.neutral_height_m, (kc.leg_arrays,), np.sqrt,
@@ -567,18 +552,14 @@ def _rows(group: Sequence[Array], i: int, j: int) -> Groups:
 # ------------------------------------------------------------------- results
 
 def _legs_scalar(level: Groups, k: int) -> Array:
-    """Per-leg scalar ``k`` of a level: (6,) or (N, 6)."""
-    if len(level) == 1:
-        return level[0][k]
-    return np.array([g[k] for g in level])
+    """Per-leg scalar ``k`` of a level (one group): (N, 6)."""
+    return level[0][k]
 
 
 def _legs_vector(level: Groups, k: int) -> Array:
-    """Per-leg vector at ``k..k+2`` of a level: (6, 3) or (N, 6, 3)."""
-    if len(level) == 1:
-        g = level[0]
-        return np.stack((g[k], g[k + 1], g[k + 2]), axis=-1)
-    return np.array([g[k:k + 3] for g in level])
+    """Per-leg vector at ``k..k+2`` of a level (one group): (N, 6, 3)."""
+    g = level[0]
+    return np.stack((g[k], g[k + 1], g[k + 2]), axis=-1)
 
 
 #: Names of the levels a :class:`LegKinematics` computes on demand.
@@ -702,9 +683,9 @@ class LegKinematics:
     def level(self, name: str) -> Any:
         """Kernel outputs of one of :data:`LEVELS`, computed on first use.
 
-        A list of six per-leg tuples of floats for one sample, else a list of one
-        tuple of (N, 6) arrays (tuple layouts in the module source). Used by the
-        dynamics modules; not needed for the public attributes.
+        A list of one tuple of (N, 6) arrays (tuple layouts in the module source; one
+        sample is a batch of one). Used by the dynamics modules; not needed for the public
+        attributes.
         """
         lv = self._levels.get(name)
         if lv is None:
@@ -712,63 +693,47 @@ class LegKinematics:
         return lv
 
     def _compute(self, name: str) -> Any:
-        P, V, A, kc = self._P, self._V, self._A, self._kc
-        if P.ndim == 1:                                   # one sample: floats per leg
-            if name in ('rotation', 'pose'):
-                R, pose = pose_float(kc, P)
-                self._levels['rotation'] = R
-                return R if name == 'rotation' else pose
-            pose = self.level('pose')
-            w = V[3:].tolist()
-            if name == 'velocity':
-                return velocity_kernel(pose, *V.tolist())
-            if name == 'accel':
-                return accel_kernel(pose, self.level('velocity'), *w,
-                                    *((0.0,) * 6 if A is None else A.tolist()))
-            if name == 'angular':
-                return angular_kernel(pose, self.level('velocity'), self.level('accel'), *w,
-                                      *((0.0,) * 3 if A is None else A[3:].tolist()))
-        else:                                             # batch: arrays, sample blocks
-            N = P.shape[0]
-            if name in ('rotation', 'pose'):
-                res = _blocked(N, lambda i, j: (lambda r: r[0] + r[1][0])(
-                    pose_array(kc, P[i:j])))
-                self._levels['rotation'] = res[:9]
-                return res[:9] if name == 'rotation' else [res[9:]]
-            pose = self.level('pose')[0]
-            if name == 'velocity':
-                return [_blocked(N, lambda i, j: velocity_kernel(
-                    _rows(pose, i, j), *sample_parts(V[i:j]))[0])]
-            if name == 'accel':
-                vel = self.level('velocity')[0]
-                return [_blocked(N, lambda i, j: accel_kernel(
-                    _rows(pose, i, j), _rows(vel, i, j), *sample_parts(V[i:j])[3:],
-                    *((0.0,) * 6 if A is None else sample_parts(A[i:j])))[0])]
-            if name == 'angular':
-                vel, acc = self.level('velocity')[0], self.level('accel')[0]
-                return [_blocked(N, lambda i, j: angular_kernel(
-                    _rows(pose, i, j), _rows(vel, i, j), _rows(acc, i, j),
-                    *sample_parts(V[i:j])[3:],
-                    *((0.0,) * 3 if A is None else sample_parts(A[i:j])[3:]))[0])]
+        P, kc = self._P, self._kc                 # batches (N, 6), computed in blocks
+        N = P.shape[0]
+        if name in ('rotation', 'pose'):
+            res = _blocked(N, lambda i, j: (lambda r: r[0] + r[1][0])(pose_array(kc, P[i:j])))
+            self._levels['rotation'] = res[:9]
+            return res[:9] if name == 'rotation' else [res[9:]]
+        if name in ('velocity', 'accel', 'angular'):
+            return [_blocked(N, self._motion_block(name))]
         if name == 'frame':
             return frame_kernel(self.level('pose'))
         raise KeyError(f'LegKinematics.level: unknown level {name!r}; valid levels are '
                        f'{", ".join(repr(x) for x in LEVELS)}.')
 
+    def _motion_block(self, name: str) -> Callable[[int, int], Sequence[Array]]:
+        """Return the kernel of motion level ``name`` on samples ``i:j`` (:func:`_blocked`)."""
+        V, A = self._V, self._A
+        pose = self.level('pose')[0]
+
+        def accels(i: int, j: int) -> Tuple[Any, ...]:
+            return (0.0,) * 6 if A is None else sample_parts(A[i:j])
+
+        if name == 'velocity':
+            return lambda i, j: velocity_kernel(_rows(pose, i, j), *sample_parts(V[i:j]))[0]
+        vel = self.level('velocity')[0]
+        if name == 'accel':
+            return lambda i, j: accel_kernel(_rows(pose, i, j), _rows(vel, i, j),
+                                             *sample_parts(V[i:j])[3:], *accels(i, j))[0]
+        acc = self.level('accel')[0]
+        return lambda i, j: angular_kernel(_rows(pose, i, j), _rows(vel, i, j),
+                                           _rows(acc, i, j), *sample_parts(V[i:j])[3:],
+                                           *accels(i, j)[3:])[0]
+
     def _field(self, name: str) -> Array:
-        value = _FIELD_GETTERS[name](self)
-        if self._P.ndim == 2 and self._lead != (self._P.shape[0],):
-            value = value.reshape(self._lead + value.shape[1:])
+        value = unbatch(_FIELD_GETTERS[name](self), self._lead)
         value.flags.writeable = False          # internal or fresh: never written again
         self._cache[name] = value
         return value
 
 
 def _get_rotation(k: LegKinematics) -> Array:
-    R = k.level('rotation')
-    if k._P.ndim == 1:
-        return np.array(R).reshape(3, 3)
-    return np.concatenate(R, axis=1).reshape(-1, 3, 3)
+    return np.concatenate(k.level('rotation'), axis=1).reshape(-1, 3, 3)
 
 
 def _get_position(k: LegKinematics) -> Array:
@@ -893,9 +858,7 @@ def inverse_kinematics(platform: Platform, pose: ArrayLike, twist: Optional[Arra
 
 
 def _lengths_flat(kc: KinConstants, P: Array) -> Array:
-    """Actuated lengths for poses (6,) or (N, 6) (blockwise)."""
-    if P.ndim == 1:
-        return np.array([g[PL] for g in pose_float(kc, P, False)[1]])
+    """Actuated lengths (N, 6) for poses (N, 6) (blockwise)."""
     return _blocked(P.shape[0], lambda i, j: (pose_array(kc, P[i:j], False)[1][0][PL],))[0]
 
 
@@ -905,7 +868,7 @@ def leg_lengths(platform: Platform, pose: ArrayLike) -> Array:
     The cheap path for callers that need no rates (e.g. a 1 kHz controller).
     """
     P, lead = as_poses(pose)
-    return _lengths_flat(kin_constants(platform), P).reshape(lead + (6,))
+    return unbatch(_lengths_flat(kin_constants(platform), P), lead)
 
 
 def jacobian_rows(pose: Sequence[Scalar]) -> Tuple[Scalar, ...]:
@@ -918,10 +881,6 @@ def jacobian_rows(pose: Sequence[Scalar]) -> Tuple[Scalar, ...]:
 def jacobian_flat(platform: Platform, P: Array) -> Tuple[Array, Array]:
     """Leg Jacobian (N, 6, 6) and lengths (N, 6) for flat poses (N, 6)."""
     kc = kin_constants(platform)
-    if P.shape[0] == 1:                       # one sample: per-leg floats
-        _, legs = pose_float(kc, P[0], False)
-        J = np.array([jacobian_rows(leg) for leg in legs])[None]
-        return J, np.array([[leg[PL] for leg in legs]])
 
     def block(i: int, j: int) -> Tuple[Array, ...]:
         pose = pose_array(kc, P[i:j], False)[1][0]
@@ -937,9 +896,9 @@ def leg_jacobian(platform: Platform, pose: ArrayLike) -> Array:
     -----
     Row ``i`` is ``[n_i, r_i x n_i]`` (from eq 22: ``l' = n . (v + omega x r)``).
     """
-    P, lead = _pose_batch(pose)
+    P, lead = as_poses(pose)
     J, _ = jacobian_flat(platform, P)
-    return J.reshape(lead + (6, 6))
+    return unbatch(J, lead)
 
 
 def jacobian_condition_number(platform: Platform, pose: ArrayLike) -> Array:
@@ -948,9 +907,9 @@ def jacobian_condition_number(platform: Platform, pose: ArrayLike) -> Array:
     Mixed units (m and m/rad) make it depend on the length scale; it is used
     here as a relative measure of closeness to a singularity.
     """
-    P, lead = _pose_batch(pose)
+    P, lead = as_poses(pose)
     J, _ = jacobian_flat(platform, P)
-    return np.linalg.cond(J).reshape(lead)
+    return unbatch(np.linalg.cond(J), lead)
 
 
 @dataclass(frozen=True, eq=False)
@@ -1004,7 +963,7 @@ def check_workspace(platform: Platform, pose: ArrayLike, margin_m: float = 0.0) 
     """
     if not (np.isfinite(margin_m) and margin_m >= 0.0):
         raise InvalidInputError(f'margin_m: must be finite and >= 0, got {margin_m!r}.')
-    P, lead = _pose_batch(pose)
+    P, lead = as_poses(pose)
     length = _lengths_flat(kin_constants(platform), P)
     lo = platform.min_length_m + margin_m
     hi = platform.max_length_m - margin_m

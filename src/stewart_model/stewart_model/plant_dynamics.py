@@ -53,7 +53,7 @@ from .geometry import Platform
 # The settings and per-leg laws live below this module and the kernels (re-exported here).
 from .plant_terms import (BACKENDS, OUTPUT_ROWS, ActuatorConstants, PlantConfig,  # noqa: F401
                           actuator_constants, end_stop_leg, euler_rates_kernel, soft_limit_leg)
-from .kinematics import as_poses, as_twists, twist_to_pose_rates
+from .kinematics import as_poses, as_twists, twist_to_pose_rates, unbatch
 
 __all__ = [
     'PlantConfig',
@@ -141,10 +141,9 @@ def end_stop_kernel(length: Array, v: Array, l_min: float, l_max: float, k: floa
 
 
 def _stop_forces(platform: Platform, length: Array, ldot: Array, cfg: PlantConfig) -> Array:
-    """:func:`end_stop_force_n`, with a shortcut while every leg is inside the stroke."""
-    if (length.ndim == 1 and min(length.tolist()) >= platform.min_length_m
-            and max(length.tolist()) <= platform.max_length_m):
-        return np.zeros(6)
+    """:func:`end_stop_force_n` of lengths (N, 6): exactly zero while all are in the stroke."""
+    if np.all(length >= platform.min_length_m) and np.all(length <= platform.max_length_m):
+        return np.zeros_like(length)
     return end_stop_force_n(platform, length, ldot, cfg)
 
 
@@ -152,7 +151,7 @@ def _stop_forces(platform: Platform, length: Array, ldot: Array, cfg: PlantConfi
 
 def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: PlantConfig,
                  ac: ActuatorConstants) -> Tuple[Array, Array, Array]:
-    """Forward dynamics at one state (or a batch): accel, screw force, end-stop force.
+    """Forward dynamics at a batch of states (N): accel, screw force, end-stop force.
 
     ``currents`` are already limited. Solves
     ``(M + J_l^T diag(k_sigma m_r) J_l) u' = J_l^T (k_sigma (K_t i - m_r l''_0) + F_stop)
@@ -161,46 +160,27 @@ def _plant_solve(platform: Platform, st: ExactState, currents: Array, cfg: Plant
     zero friction (so the result is a pure function of state and input).
     """
     dc = st.dc
-    Jt = st.Jt                                       # J_l^T: (..., 6 twists, 6 legs)
+    Jt = st.Jt                                       # J_l^T: (N, 6 twists, 6 legs)
     ldot, lddot0, length = st.ldot, st.lddot0, st.length
     f_stop = _stop_forces(platform, length, ldot, cfg)
     torque = ac.k_t * currents
     M, h = st.M, st.h
     joint_friction = dc.any_friction
     passes = cfg.friction_passes if (joint_friction or ac.screw_friction) else 1
-    single = Jt.ndim == 2
     drive = torque - ac.m_r * lddot0
     t_net = drive                                    # first guess of the power-flow sign
     q_fric: Any = 0.0
     torques = None
     spin_sign = np.tanh(ldot / ac.v_reg)
-    sign_key = None
-    m_inv: Any = None                                # set by the first pass (sign_key None)
-    base: Any = None
     for k in range(passes):
-        sign = np.sign(t_net)
-        if single and sign.tobytes() == sign_key:
-            # Same power-flow signs as the last pass: same k_sigma, so the same
-            # matrix; only Q_fric changed.
-            accel = np.dot(m_inv, base + q_fric)
-        else:
-            sign_key = sign.tobytes()
-            k_sigma = 1.0 / (ac.r_b * np.tan(ac.lam + sign * spin_sign * ac.phi))
-            try:
-                if single:
-                    m_tot = M + np.dot(Jt * (k_sigma * ac.m_r), Jt.T)
-                    base = np.dot(Jt, k_sigma * drive + f_stop) - h
-                    m_inv = np.linalg.inv(m_tot)
-                    accel = np.dot(m_inv, base + q_fric)
-                else:
-                    m_tot = M + np.matmul(Jt * (k_sigma * ac.m_r)[..., None, :],
-                                          np.swapaxes(Jt, -1, -2))
-                    base = np.matmul(Jt, (k_sigma * drive + f_stop)[..., None])[..., 0] - h
-                    accel = np.linalg.solve(m_tot, (base + q_fric)[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                raise SingularConfigurationError('plant: singular mass matrix.') from None
-        lddot = (np.dot(accel, Jt) if single
-                 else np.matmul(accel[..., None, :], Jt)[..., 0, :]) + lddot0
+        k_sigma = 1.0 / (ac.r_b * np.tan(ac.lam + np.sign(t_net) * spin_sign * ac.phi))
+        m_tot = M + np.matmul(Jt * (k_sigma * ac.m_r)[..., None, :], np.swapaxes(Jt, -1, -2))
+        base = np.matmul(Jt, (k_sigma * drive + f_stop)[..., None])[..., 0] - h
+        try:
+            accel = np.linalg.solve(m_tot, (base + q_fric)[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            raise SingularConfigurationError('plant: singular mass matrix.') from None
+        lddot = np.matmul(accel[..., None, :], Jt)[..., 0, :] + lddot0
         t_net = torque - ac.m_r * lddot
         f_screw = k_sigma * t_net
         if joint_friction and k < passes - 1:      # the last pass's friction would be unused
@@ -253,16 +233,13 @@ def plant_acceleration(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     if current.shape[-1:] != (6,) or not np.all(np.isfinite(current)):
         raise InvalidInputError(
             f'currents_a: expected 6 finite currents per sample, got {current!r}.')
-    if P.ndim == 1:
-        current = current.reshape(6)
-    else:
-        current = np.broadcast_to(current.reshape(-1, 6), P.shape)
+    current = np.broadcast_to(current.reshape(-1, 6), P.shape)
     current, saturated = _limited(platform, current, cfg)
     st = exact_state(platform, P, V)
     accel, f_screw, f_stop = _plant_solve(platform, st, current, cfg, actuator_constants(platform))
 
     def sh(a: NDArray[Any]) -> NDArray[Any]:
-        return a.reshape(lead + a.shape[1:]) if P.ndim == 2 else a
+        return unbatch(a, lead)
 
     return {'accel': sh(accel), 'screw_force_n': sh(f_screw), 'end_stop_force_n': sh(f_stop),
             'lengths_m': sh(st.length), 'length_rates_m_s': sh(st.ldot),

@@ -65,8 +65,8 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import InvalidInputError
 from ..geometry import Platform
 from ..kinematics import (CHUNK_SAMPLES, Groups, LegKinematics, accel_kernel, as_accels,
-                          as_poses, as_twists, kin_constants, pose_array, pose_float,
-                          sample_parts, velocity_kernel)
+                          as_poses, as_twists, kin_constants, pose_array, sample_parts,
+                          unbatch, velocity_kernel)
 from .common import (ForceBreakdown, dyn_constants, platform_kernel, platform_world_inertia,
                      platform_wrench,
                      regularised_direction, regularised_sign, wrench_array)
@@ -104,29 +104,21 @@ MODELS: Tuple[str, ...] = ('rigid', 'enhanced', 'enhanced_paper', 'exact')
 # ------------------------------------------------------------------------- interface
 
 def _levels(platform: Platform, P: Array, V: Array, A: Array, motion: bool,
-            kin: Optional[LegKinematics] = None, block: Optional[Tuple[int, int]] = None
+            kin: Optional[LegKinematics], block: Tuple[int, int]
             ) -> Tuple[Any, Groups, Optional[Groups], Optional[Groups]]:
-    """Rotation entries and pose (and velocity, accel) levels for samples ``block``.
+    """Rotation entries and pose (and velocity, accel) levels of samples ``block`` of (N, 6).
 
-    From ``kin`` when given for one sample, else computed directly (floats for one
-    sample, arrays for a block of samples): for batches, recomputing a block is
-    cheaper than slicing full-batch arrays out of the CPU cache, and the kernels
-    and block boundaries are the same, so the numbers are too.
+    From ``kin`` when given and the block is its whole batch, else computed directly: for
+    batches, recomputing a block is cheaper than slicing full-batch arrays out of the CPU
+    cache, and the kernels and block boundaries are the same, so the numbers are too.
     """
-    if kin is not None and P.ndim == 1:
+    i, j = block
+    if kin is not None and (i, j) == (0, P.shape[0]):
         R, pose = kin.level('rotation'), kin.level('pose')
         if not motion:
             return R, pose, None, None
         return R, pose, kin.level('velocity'), kin.level('accel')
-    kc = kin_constants(platform)
-    if P.ndim == 1:
-        R, pose = pose_float(kc, P, motion)
-        if not motion:
-            return R, pose, None, None
-        vel = velocity_kernel(pose, *V.tolist())
-        return R, pose, vel, accel_kernel(pose, vel, *V[3:].tolist(), *A.tolist())
-    i, j = block if block is not None else (0, P.shape[0])
-    R, pose = pose_array(kc, P[i:j], motion)
+    R, pose = pose_array(kin_constants(platform), P[i:j], motion)
     if not motion:
         return R, pose, None, None
     v = sample_parts(V[i:j])
@@ -151,9 +143,9 @@ def _inputs_of(kin: LegKinematics, platform: Platform, pose: ArrayLike, twist: A
 
 
 def _id_block(platform: Platform, model: str, P: Array, V: Array, A: Array,
-              kin: Optional[LegKinematics], block: Optional[Tuple[int, int]]
+              kin: Optional[LegKinematics], block: Tuple[int, int]
               ) -> Tuple[Array, Array, Array, Array, int]:
-    """Rigid or enhanced inverse dynamics of one sample or one block of samples.
+    """Rigid or enhanced inverse dynamics of the samples ``block`` of batches (N, 6).
 
     Returns ``F``, ``F`` without friction, the rigid ``F``, the top-joint axial
     force and the number of (re-)solves.
@@ -161,7 +153,7 @@ def _id_block(platform: Platform, model: str, P: Array, V: Array, A: Array,
     dc = dyn_constants(platform)
     rigid = model == 'rigid'
     R, pose, vel, acc = _levels(platform, P, V, A, not rigid, kin, block)
-    Vb, Ab = (V, A) if block is None else (V[block[0]:block[1]], A[block[0]:block[1]])
+    Vb, Ab = V[block[0]:block[1]], A[block[0]:block[1]]
     v = sample_parts(Vb)
     W = wrench_array(platform_kernel(R, v[3], v[4], v[5], dc, platform_world_inertia,
                                      sample_parts(Ab)))
@@ -216,10 +208,9 @@ def inverse_dynamics(platform: Platform, pose: ArrayLike, twist: ArrayLike, acce
     ``J_l^T F = Q_inertia - Q_friction``.
     """
     P, V, A, lead = _id_inputs(platform, model, pose, twist, accel, kinematics)
-    single = P.ndim == 1
 
     def sh(a: Array) -> Array:
-        return a if single else a.reshape(lead + a.shape[1:])
+        return unbatch(a, lead)
 
     if model == 'exact':
         return _exact_breakdown(platform, P, V, A, sh)
@@ -265,12 +256,10 @@ def _exact_breakdown(platform: Platform, P: Array, V: Array, A: Array,
 
 def _id_blocks(platform: Platform, model: str, P: Array, V: Array, A: Array,
                kinematics: Optional[LegKinematics]) -> Tuple[Array, Array, Array, Array, int]:
-    """:func:`_id_block` of one sample, or of a batch in blocks of ``CHUNK_SAMPLES``, joined.
+    """:func:`_id_block` of a batch (N, 6) in blocks of ``CHUNK_SAMPLES``, joined.
 
     Returns ``(F, F without friction, F of the platform, top-joint axial force, passes)``.
     """
-    if P.ndim == 1:
-        return _id_block(platform, model, P, V, A, kinematics, None)
     N = P.shape[0]
     parts = [_id_block(platform, model, P, V, A, kinematics, (i, min(i + CHUNK_SAMPLES, N)))
              for i in range(0, N, CHUNK_SAMPLES)]
@@ -282,9 +271,7 @@ def _id_blocks(platform: Platform, model: str, P: Array, V: Array, A: Array,
 
 
 def _blocked_exact(platform: Platform, P: Array, V: Array, A: Array) -> Dict[str, Any]:
-    """Exact inverse dynamics for (6,) or (N, 6) inputs, in sample blocks."""
-    if P.ndim == 1:
-        return exact_solve(exact_state(platform, P, V), A)
+    """Exact inverse dynamics of batches (N, 6), in sample blocks."""
     N = P.shape[0]
     parts = [exact_solve(exact_state(platform, P[i:i + CHUNK_SAMPLES], V[i:i + CHUNK_SAMPLES]),
                          A[i:i + CHUNK_SAMPLES]) for i in range(0, N, CHUNK_SAMPLES)]

@@ -8,8 +8,8 @@
 * 6x6 solves through numpy's LAPACK (:func:`solve6_checked`);
 * :class:`ForceBreakdown`, the result of :func:`stewart_model.dynamics.inverse_dynamics`.
 
-Kernels are written once, per leg (the ``*_leg`` functions), and run on floats, on numpy
-arrays (legs, samples) and compiled (:mod:`stewart_model.kernels`); see
+Kernels are written once, per leg (the ``*_leg`` functions), and run on numpy arrays
+(samples, legs) and compiled on floats (:mod:`stewart_model.kernels`); see
 docs/PERFORMANCE.md.
 """
 
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
-from itertools import chain as _chain_it
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple, cast
 
 import numpy as np
@@ -25,26 +24,25 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InvalidInputError, SingularConfigurationError
 from ..geometry import Platform
-from ..kinematics import (Groups, Ops, Scalar, as_accels, as_poses, as_samples, as_twists,
-                          dot3, rotation_parts, sample_parts)
+from ..kinematics import (Groups, Ops, Scalar, as_accels, as_batch, as_poses, as_twists,
+                          dot3, rotation_parts, sample_parts, unbatch)
 
 __all__ = ['DynConstants', 'dyn_constants', 'ForceBreakdown', 'platform_kernel',
            'platform_world_inertia',
            'platform_matrix', 'platform_wrench', 'wrench_array', 'regdir', 'regularised_sign',
            'regularised_direction', 'dirs_leg', 'dirs_kernel', 'solve6_checked',
-           'solve6_columns', 'axisym_apply', 'is_float', 'stack_legs', 'flat6', 'LC_SIZE']
+           'solve6_columns', 'axisym_apply', 'stack_legs', 'flat6', 'LC_SIZE']
 
 Array = NDArray[np.float64]
 
-_chain = _chain_it.from_iterable
 _Z = 0.0            # the zero entries of the platform inertia (skipped in products)
 
 
 # ------------------------------------------------------------------- constants
 
-# Per-leg constants travel as *groups* like the kinematics levels (six per-leg tuples of
-# floats for one sample, one tuple of (6,) arrays otherwise), so a kernel reads leg i's
-# values where it reads leg i's kinematics. Layout of a leg-constants group:
+# Per-leg constants travel as *groups* like the kinematics levels (one tuple of (6,)
+# arrays; compiled code passes one leg's row of :meth:`DynConstants.leg_table`), so a kernel
+# reads leg i's values where it reads leg i's kinematics. Layout of a leg-constants group:
 LC_M_L, LC_M_U, LC_IT, LC_DA, LC_C_S, LC_C_U, LC_ROD_K, LC_ROD_C = range(8)
 #: Number of entries of a leg-constants group (the compiled leg table carries them too).
 LC_SIZE = 8
@@ -56,13 +54,13 @@ class DynConstants:
     Platform-wide scalars (gravity, top assembly, leg lengths and centre-of-mass
     distances, regularisation) are attributes; the per-leg values (masses,
     inertias, friction lengths) are (6,) arrays and, for the kernels, the groups
-    ``legs_f`` (six tuples of floats) and ``legs_a`` (one tuple of (6,) arrays, or
-    floats where all legs agree) with the layout ``LC_*``.
+    ``legs_a`` (one tuple of (6,) arrays, or floats where all legs agree) with the layout
+    ``LC_*``; :meth:`leg_table` the same as a (6, :data:`LC_SIZE`) array for compiled code.
     """
 
     __slots__ = ('g', 'mass', 'com', 'inertia', 'd_l', 'l_l', 'd_u', 'l_u', 'inv_reg',
                  'm_l', 'm_u', 'it_l', 'ia_l', 'it_u', 'ia_u', 'it', 'da', 'c_s', 'c_u',
-                 'rod_k', 'rod_c', 'any_friction', 'da_uniform', 'weights', 'legs_f',
+                 'rod_k', 'rod_c', 'any_friction', 'da_uniform', 'weights',
                  'legs_a', '_table', '__weakref__')
 
     def __init__(self, platform: Platform, g: Optional[float] = None) -> None:
@@ -101,15 +99,10 @@ class DynConstants:
         cols = (self.m_l, self.m_u, self.it, self.da, self.c_s, self.c_u, self.rod_k,
                 self.rod_c)
         self._table = np.stack(cols, axis=-1)                             # (6 legs, 8)
-        self.legs_f = [tuple(row) for row in self._table.tolist()]
         # Array mode: a value the six legs share stays a Python float (a scalar operand is
         # cheaper for numpy than a (6,) one; the numbers are the same either way).
         self.legs_a = [tuple(float(c[0]) if (c == c[0]).all() else np.ascontiguousarray(c)
                              for c in cols)]
-
-    def legs(self, single: bool) -> Groups:
-        """Return the leg-constants groups for float mode (``single``) or array mode."""
-        return self.legs_f if single else self.legs_a
 
     def leg_table(self) -> Array:
         """Return the leg constants as a (6, :data:`LC_SIZE`) array (compiled code)."""
@@ -140,8 +133,7 @@ def flat6(x: Optional[ArrayLike], name: str, n: Optional[int]) -> Tuple[Array, T
         if n is None:
             raise InvalidInputError(f'{name}: required.')
         return np.zeros((n, 6)), ()
-    a, lead = as_samples(x, name)
-    a = a.reshape(-1, 6)
+    a, lead = as_batch(x, name)
     if n is not None and a.shape[0] != n:
         raise InvalidInputError(f'{name}: expected {n} samples like pose, got {a.shape[0]}.')
     return a, lead
@@ -168,7 +160,7 @@ def regularised_direction(v: ArrayLike, scale: float) -> Array:
 
 
 def solve6_checked(A: Array, b: Array, what: str) -> Array:
-    """Solve ``A x = b``: A (6, 6) with b (6,) or (6, k), or batched A (..., 6, 6), b (..., 6).
+    """Solve the batched ``A x = b``: A (N, 6, 6), b (N, 6).
 
     numpy's LAPACK only: scipy's brings a second OpenBLAS thread pool, and the two
     pools' spinning threads made 6x6 solves take milliseconds on a loaded 2-core
@@ -176,8 +168,6 @@ def solve6_checked(A: Array, b: Array, what: str) -> Array:
     """
     # numpy's stubs type solve() of float64 arrays as floating[Any]: cast back to float64.
     try:
-        if A.ndim == 2:
-            return cast(Array, np.linalg.solve(A, b))
         return cast(Array, np.linalg.solve(A, b[..., None])[..., 0])
     except np.linalg.LinAlgError:
         raise SingularConfigurationError(
@@ -201,16 +191,8 @@ def axisym_apply(n: Array, transverse: Any, axial: Any, x: Array) -> Array:
     return transverse * x + (axial - transverse) * dot3(n, x)[..., None] * n
 
 
-def is_float(level: Groups) -> bool:
-    """Float mode (one group per leg) rather than array mode (one group for all legs)."""
-    return len(level) != 1
-
-
 def stack_legs(level: Groups) -> Array:
-    """Per-leg tuples -> array (..., 6 legs, K): (6, K) in float mode, (N, 6, K) in array mode."""
-    if is_float(level):
-        k = len(level[0])
-        return np.fromiter(_chain(level), float, len(level) * k).reshape(len(level), k)
+    """Stack a level's group of K arrays (N, 6 legs) into one array (N, 6 legs, K)."""
     return np.stack(level[0], axis=-1)
 
 
@@ -323,22 +305,21 @@ def platform_kernel(R: Sequence[Scalar], w0: Scalar, w1: Scalar, w2: Scalar,
 
 
 def platform_matrix(M: Sequence[Sequence[Scalar]], h: Sequence[Scalar]) -> Tuple[Array, Array]:
-    """Nested ``(M_p, h_p)`` of :func:`platform_kernel` -> arrays (6, 6), (6,) or batched."""
-    if isinstance(h[3], float):
-        return np.array(M), np.array(h)
+    """Nested ``(M_p, h_p)`` of :func:`platform_kernel` (on (N, 1) columns) -> (N, 6, 6), (N, 6).
+
+    An entry is an (N, 1) column or a constant (the mass) that broadcasts over the batch.
+    """
     n = np.shape(h[3])[0]
     Mo = np.zeros((n, 6, 6))
     for i, row in enumerate(M):
         for j, e in enumerate(row):
             if e is not _Z:
-                Mo[:, i, j] = e[:, 0] if np.ndim(e) == 2 else e
+                Mo[:, i, j] = np.reshape(e, -1)
     return Mo, np.concatenate(h, axis=-1)
 
 
-def wrench_array(W: Sequence[Scalar]) -> Array:
-    """Six components (floats or (N, 1) columns) -> (6,) or (N, 6)."""
-    if isinstance(W[0], float):
-        return np.array(W)
+def wrench_array(W: Sequence[Array]) -> Array:
+    """Six (N, 1) columns -> (N, 6)."""
     return np.concatenate(W, axis=-1)
 
 
@@ -377,7 +358,7 @@ def platform_wrench(platform: Platform, pose: ArrayLike, twist: ArrayLike,
     R = rotation_parts(P)
     v = sample_parts(V)
     W = platform_kernel(R, v[3], v[4], v[5], dc, platform_world_inertia, sample_parts(A))
-    return wrench_array(W).reshape(lead + (6,))
+    return unbatch(wrench_array(W), lead)
 
 
 # ---------------------------------------------------------------------------- results

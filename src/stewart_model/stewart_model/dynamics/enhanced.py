@@ -16,8 +16,8 @@ from typing import Any, Callable, Optional, Sequence, Tuple
 import numpy as np
 from numpy.typing import NDArray
 
-from ..kinematics import ARRAY_OPS, FLOAT_OPS, Groups, Scalar
-from .common import DynConstants, dirs_kernel, is_float, solve6_checked, solve6_columns, stack_legs
+from ..kinematics import ARRAY_OPS, Groups, Scalar
+from .common import DynConstants, dirs_kernel, solve6_checked, solve6_columns, stack_legs
 
 __all__ = ['enhanced_leg', 'enhanced_frictionless_leg', 'enhanced_friction_leg',
            'enhanced_kernel', 'enhanced_solve']
@@ -169,40 +169,25 @@ def enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar], 
     the load is compressive, so the system is re-solved with the sign pattern
     found until it is stable (D-E7).
     """
-    ops = FLOAT_OPS if is_float(pose) else ARRAY_OPS
     friction = dc.any_friction
-    legc = dc.legs(ops is FLOAT_OPS)
-    dirs = dirs_kernel(vel, w[0], w[1], w[2], dc.inv_reg, ops)
+    legc = dc.legs_a
+    dirs = dirs_kernel(vel, w[0], w[1], w[2], dc.inv_reg, ARRAY_OPS)
     legs = enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, legc, paper, None, dirs)
     what = 'enhanced inverse dynamics (eqs 28, 30)'
-    if ops is FLOAT_OPS:
-        L = stack_legs(legs)                                # (6 legs, 26)
-        S = L.sum(axis=0)                                    # sums over the legs
-        lax, bua = L[:, 24], L[:, 25]
-        B = np.empty((6, 3))
-        B[:, 0] = W
-        np.subtract(W, S[18:24], out=B[:, 1])
-        np.subtract(W, S[6:12], out=B[:, 2])
-        X = solve6_checked(L[:, 12:18].T, B[:, :2], what)
-        F_rigid, F_nf = X[:, 0], X[:, 1]
-        F = solve6_checked(L[:, 0:6].T, B[:, 2], what) if friction else F_nf
-        compressive = friction and min(F.tolist()) >= max(
-            max((-L[:, 24]).tolist()), max(L[:, 25].tolist()))
+    g = legs[0]                                              # arrays (N, 6 legs)
+    lax, bua = g[24], g[25]
+    JT = np.stack(g[12:18], axis=-2)                         # (N, 6 equations, 6 legs)
+    B = np.empty(W.shape + (2,))
+    B[..., 0] = W
+    B[..., 1] = W - np.stack([x.sum(axis=-1) for x in g[18:24]], axis=-1)
+    X = solve6_columns(JT, B, what)
+    F_rigid, F_nf = X[..., 0], X[..., 1]
+    if friction:
+        F = solve6_checked(np.stack(g[0:6], axis=-2),
+                           W - np.stack([x.sum(axis=-1) for x in g[6:12]], axis=-1), what)
     else:
-        g = legs[0]                                          # arrays (N, 6 legs)
-        lax, bua = g[24], g[25]
-        JT = np.stack(g[12:18], axis=-2)                     # (N, 6 equations, 6 legs)
-        B = np.empty(W.shape + (2,))
-        B[..., 0] = W
-        B[..., 1] = W - np.stack([x.sum(axis=-1) for x in g[18:24]], axis=-1)
-        X = solve6_columns(JT, B, what)
-        F_rigid, F_nf = X[..., 0], X[..., 1]
-        if friction:
-            F = solve6_checked(np.stack(g[0:6], axis=-2),
-                               W - np.stack([x.sum(axis=-1) for x in g[6:12]], axis=-1), what)
-        else:
-            F = F_nf
-        compressive = friction and bool((F + lax >= 0.0).all() and (F - bua >= 0.0).all())
+        F = F_nf
+    compressive = friction and bool((F + lax >= 0.0).all() and (F - bua >= 0.0).all())
     passes = 1
     if friction and not compressive:
         s_b = np.ones_like(F)
@@ -213,10 +198,8 @@ def enhanced_solve(pose: Groups, vel: Groups, acc: Groups, w: Sequence[Scalar], 
             if np.array_equal(nb, s_b) and np.array_equal(nt, s_t):
                 break
             s_b, s_t = nb, nt
-            signs = (list(zip(s_b.tolist(), s_t.tolist())) if ops is FLOAT_OPS
-                     else [(s_b, s_t)])
             L = stack_legs(enhanced_kernel(pose, vel, acc, w[0], w[1], w[2], dc, legc,
-                                           paper, signs, dirs))
+                                           paper, [(s_b, s_t)], dirs))
             F = solve6_checked(np.swapaxes(L[..., 0:6], -1, -2),
                                W - L[..., 6:12].sum(axis=-2), what)
             passes += 1

@@ -10,22 +10,19 @@ with the plant (:mod:`stewart_model.plant_dynamics`), which integrates the same 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from itertools import chain as _chain_it
-from typing import Any, Dict, Optional, Sequence, Tuple, cast
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConvergenceError
 from ..geometry import Platform
-from ..kinematics import (ARRAY_OPS, FLOAT_OPS, Groups, LegKinematics, Scalar, accel_kernel,
-                          angular_kernel, inverse_kinematics, kin_constants, pose_array,
-                          pose_float, sample_parts, velocity_kernel)
-from .common import (DynConstants, dirs_kernel, dyn_constants, flat6, is_float, platform_kernel,
-                     platform_world_inertia,
-                     platform_matrix, solve6_checked, stack_legs)
+from ..kinematics import (ARRAY_OPS, Groups, LegKinematics, Scalar, accel_kernel, angular_kernel,
+                          inverse_kinematics, kin_constants, pose_array, sample_parts,
+                          velocity_kernel)
+from .common import (DynConstants, dirs_kernel, dyn_constants, flat6, platform_kernel,
+                     platform_world_inertia, platform_matrix, solve6_checked, stack_legs)
 
 __all__ = ['FRICTION_RTOL', 'FRICTION_ATOL_N', 'FRICTION_MAX_ITERATIONS', 'ExactState',
            'exact_state', 'exact_solve', 'ExactTerms', 'exact_terms',
@@ -42,12 +39,10 @@ FRICTION_ATOL_N = 1e-9
 #: Iteration cap of the friction loop (it contracts by ~c/l ~ 1e-3 per pass).
 FRICTION_MAX_ITERATIONS = 50
 
-_chain = _chain_it.from_iterable
-
 
 #
-# Per-leg data of the exact model travels as *groups* like the kinematics levels
-# (six per-leg tuples of floats for one sample, one tuple of arrays otherwise):
+# Per-leg data of the exact model travels as *groups* like the kinematics levels (one
+# tuple of arrays (N, 6 legs); compiled code passes one leg's floats to the ``*_leg``):
 #   accelerations: a_lower(0-2), a_upper(3-5), alpha_leg(6-8)
 #   loads:         f_lower(0-2), f_upper(3-5), tau(6-8)   (f = m (a + g e_z),
 #                  tau = I alpha + w x I w)
@@ -55,8 +50,6 @@ _chain = _chain_it.from_iterable
 #   torques:       tau_S(0-2), tau_U(3-5) friction torques on the leg at B and T
 #   directions:    dir(w_leg)(0-2), dir(w_leg - w_p)(3-5)
 
-# Unit twist k as (6 twists, 6 legs) grids: component k is 1 in row k.
-_UNIT_TWIST_GRID = tuple(np.repeat(np.eye(6)[:, k:k + 1], 6, axis=1) for k in range(6))
 
 
 def rest_accels_leg(ag: Sequence[Scalar], gg: Sequence[Scalar], d_l: float,
@@ -185,41 +178,27 @@ def friction_kernel(reactions: Groups, dirs: Groups, legc: Groups, sqrt: Any) ->
 
 
 def _component_major(groups: Groups, k0: int, k1: int) -> Array:
-    """Entries ``k0:k1`` of every leg as (..., (k1 - k0) * 6), index ``6 c + leg``."""
-    if is_float(groups):
-        k = k1 - k0
-        return np.fromiter(_chain(g[k0:k1] for g in groups), float,
-                           k * len(groups)).reshape(len(groups), k).T.ravel()
+    """Entries ``k0:k1`` of every leg as (N, (k1 - k0) * 6), index ``6 c + leg``."""
     return np.concatenate(groups[0][k0:k1], axis=-1)
 
 
-def _split_legs(x: Array, single: bool, k: int) -> Groups:
-    """(..., 6 k) component-major -> groups of k entries per leg."""
-    if single:
-        # Rows as lists, not tuples: the kernels only index a group, so a list serves.
-        return cast(Groups, x.reshape(k, 6).T.tolist())
+def _split_legs(x: Array, k: int) -> Groups:
+    """(..., 6 k) component-major -> the group of k entries per leg."""
     return [tuple(x[..., 6 * c:6 * c + 6] for c in range(k))]
 
 
 def _leg_values(groups: Groups, k: int) -> Array:
-    """Entry ``k`` of every leg as an array (6,) or (..., 6)."""
-    return np.array([g[k] for g in groups]) if is_float(groups) else groups[0][k]
-
-
-def _per_leg(x: Array, single: bool) -> Sequence[Scalar]:
-    """Per-leg values (…, 6) as one entry per group."""
-    return x.tolist() if single else [x]
+    """Entry ``k`` of every leg, (N, 6)."""
+    return groups[0][k]
 
 
 class ExactState:
-    """State-dependent terms of the exact model (one sample, or a batch of ``N``).
+    """State-dependent terms of the exact model for a batch of ``N`` samples.
 
-    ``...`` below is ``()`` for one sample and ``(N,)`` for a batch.
+    ``...`` below is ``(N,)`` (``(N, K)`` for :class:`_SubState`'s broadcast).
 
     Attributes
     ----------
-    single : bool
-        One sample: the groups hold per-leg floats.
     pose, vel, acc, ang : groups
         Kinematics at (pose, twist) with zero platform acceleration.
     Y : ndarray (..., 6, 54)
@@ -239,11 +218,10 @@ class ExactState:
         ``l'``, ``l''`` at zero platform acceleration, ``l``.
     """
 
-    __slots__ = ('dc', 'single', 'pose', 'vel', 'acc', 'ang', 'Y', 'Ysp', 'Jt', 'M_p', 'h_p',
+    __slots__ = ('dc', 'pose', 'vel', 'acc', 'ang', 'Y', 'Ysp', 'Jt', 'M_p', 'h_p',
                  'M_l', 'h_l', 'acc0', 'loads0', 'dirs', 'ldot', 'lddot0', 'length')
 
     dc: DynConstants
-    single: bool
     pose: Groups
     vel: Groups
     acc: Groups
@@ -271,20 +249,13 @@ class ExactState:
         return self.h_p + self.h_l
 
 
-def _velocities_and_partials(kc: Any, P: Array, V: Array, single: bool) -> Tuple[Any, ...]:
-    """Rotation, pose and velocity groups at ``(P, V)``, and the velocity groups at unit twists.
+def _velocities_and_partials(kc: Any, P: Array, V: Array) -> Tuple[Any, ...]:
+    """Rotation, pose and velocity groups at ``(P, V)`` (N, 6), and the partial velocities.
 
     Returns ``(R, pose, vel, vel6, w)``: ``vel6`` the velocity kernel at the six unit twists
-    (the partial velocities), ``w`` the angular velocity's components.
+    (the partial velocities, (N, 6 twists, 6 legs)), ``w`` the angular velocity's (N, 1)
+    components. The actual twist and the unit twists go through the kernel at once.
     """
-    if single:
-        R, pose = pose_float(kc, P)
-        vel = velocity_kernel(pose, *V.tolist())
-        # The six unit twists on (6 twists, 6 legs) arrays of equal shape (cheaper
-        # than broadcasting (6, 1) against (6,) in every operation).
-        B = np.empty((21, 6, 6))
-        B[...] = stack_legs(pose).T[:, None, :]
-        return R, pose, vel, velocity_kernel([tuple(B)], *_UNIT_TWIST_GRID)[0], V[3:].tolist()
     R, pose = pose_array(kc, P)
     U = np.empty(P.shape[:-1] + (7, 6))
     U[..., 0, :] = V
@@ -297,7 +268,7 @@ def _velocities_and_partials(kc: Any, P: Array, V: Array, single: bool) -> Tuple
 
 def exact_state(platform: Platform, P: Array, V: Array,
                 g: Optional[float] = None) -> ExactState:
-    """Build :class:`ExactState` for pose/twist (6,) or (N, 6).
+    """Build :class:`ExactState` for batches of poses and twists (N, 6).
 
     Notes
     -----
@@ -311,9 +282,8 @@ def exact_state(platform: Platform, P: Array, V: Array,
     kc, dc = kin_constants(platform), dyn_constants(platform, g)
     st = ExactState()
     st.dc = dc
-    single = st.single = P.ndim == 1
     d_l, d_u = dc.d_l, dc.d_u
-    R, pose, vel, vel6, w = _velocities_and_partials(kc, P, V, single)
+    R, pose, vel, vel6, w = _velocities_and_partials(kc, P, V)
     nd, vt, wl = vel6[7:10], vel6[3:6], vel6[11:14]
     Y = np.concatenate([d_l * nd[0], d_l * nd[1], d_l * nd[2],
                         vt[0] - d_u * nd[0], vt[1] - d_u * nd[1], vt[2] - d_u * nd[2],
@@ -324,48 +294,34 @@ def exact_state(platform: Platform, P: Array, V: Array,
     st.pose, st.vel, st.acc, st.ang = pose, vel, acc, ang
     st.Y, st.Ysp, st.Jt = Y, Ysp, Jt
     da = dc.da_uniform
-    if single:
-        st.M_l = np.dot(Y * dc.weights, Y.T) + (
-            da * np.dot(Ysp, Ysp.T) if da is not None else np.dot(Ysp * dc.da, Ysp.T))
-    else:
-        YspT = np.swapaxes(Ysp, -1, -2)
-        st.M_l = (np.matmul(Y * dc.weights, np.swapaxes(Y, -1, -2))
-                  + (da * np.matmul(Ysp, YspT) if da is not None
-                     else np.matmul(Ysp * dc.da, YspT)))
+    YspT = np.swapaxes(Ysp, -1, -2)
+    st.M_l = (np.matmul(Y * dc.weights, np.swapaxes(Y, -1, -2))
+              + (da * np.matmul(Ysp, YspT) if da is not None
+                 else np.matmul(Ysp * dc.da, YspT)))
     st.acc0 = rest_accels_kernel(pose, acc, ang, d_l, d_u)
-    st.loads0 = loads_kernel(pose, vel, st.acc0, None, dc.legs(single), dc.g)
+    st.loads0 = loads_kernel(pose, vel, st.acc0, None, dc.legs_a, dc.g)
     G = _component_major(st.loads0, 0, 9)
-    st.h_l = np.dot(Y, G) if single else np.matmul(Y, G[..., None])[..., 0]
+    st.h_l = np.matmul(Y, G[..., None])[..., 0]
     Mp, hp = platform_kernel(R, w[0], w[1], w[2], dc, platform_world_inertia)
     st.M_p, st.h_p = platform_matrix(Mp, hp)
-    st.dirs = dirs_kernel(vel, w[0], w[1], w[2], dc.inv_reg, FLOAT_OPS if single else ARRAY_OPS)
+    st.dirs = dirs_kernel(vel, w[0], w[1], w[2], dc.inv_reg, ARRAY_OPS)
     st.ldot, st.lddot0, st.length = _leg_values(vel, 6), _leg_values(acc, 3), _leg_values(pose, 6)
     return st
 
 
 def deltas(st: Any, accel: Array) -> Groups:
     """Body accelerations due to the platform acceleration, ``J_b accel``, as groups."""
-    if accel.ndim == 1:
-        return _split_legs(np.dot(accel, st.Y), True, 9)
-    return _split_legs(np.matmul(accel[..., None, :], st.Y)[..., 0, :], False, 9)
+    return _split_legs(np.matmul(accel[..., None, :], st.Y)[..., 0, :], 9)
 
 
 def loads_at(st: Any, accel: Array) -> Groups:
     """Body loads (lower + upper inertia) at platform acceleration ``accel`` (..., 6)."""
     dc = st.dc
-    return loads_kernel(st.pose, st.vel, st.acc0, deltas(st, accel), dc.legs(st.single),
-                        dc.g)
+    return loads_kernel(st.pose, st.vel, st.acc0, deltas(st, accel), dc.legs_a, dc.g)
 
 
 def friction_q(st: Any, torques: Groups) -> Array:
     """Generalised friction force ``J_w^T (tau_S + tau_U) - [0; sum tau_U]`` (applied)."""
-    if is_float(torques):
-        T = np.array([g[c] + g[3 + c] for c in range(3) for g in torques])
-        q = np.dot(st.Y[:, 36:54], T)
-        q[3] -= sum(g[3] for g in torques)
-        q[4] -= sum(g[4] for g in torques)
-        q[5] -= sum(g[5] for g in torques)
-        return q
     t = torques[0]
     T = np.concatenate([t[0] + t[3], t[1] + t[4], t[2] + t[5]], axis=-1)
     q = np.matmul(st.Y[..., 36:54], T[..., None])[..., 0]
@@ -379,19 +335,18 @@ def friction_pass(st: Any, loads: Groups, F: Array, torques: Optional[Groups]
                    ) -> Tuple[Groups, Groups, Array]:
     """Reactions for axial forces ``F`` and friction torques, the new torques and ``Q_fric``."""
     dc = st.dc
-    single = is_float(loads)
-    reactions = reactions_kernel(st.pose, loads, _per_leg(F, single), torques, dc.d_l, dc.d_u)
-    new = friction_kernel(reactions, st.dirs, dc.legs(single),
-                          math.sqrt if single else np.sqrt)
+    reactions = reactions_kernel(st.pose, loads, [F], torques, dc.d_l, dc.d_u)
+    new = friction_kernel(reactions, st.dirs, dc.legs_a, np.sqrt)
     return reactions, new, friction_q(st, new)
 
 
 def _matvec(M: Array, x: Array) -> Array:
-    return np.dot(M, x) if M.ndim == 2 else np.matmul(M, x[..., None])[..., 0]
+    """``M x`` for stacks of matrices (..., 6, 6) and vectors (..., 6)."""
+    return np.matmul(M, x[..., None])[..., 0]
 
 
 def exact_solve(st: ExactState, accel: Array, friction: bool = True) -> Dict[str, Any]:
-    """Exact inverse dynamics at platform acceleration (..., 6) with the friction fixed point."""
+    """Exact inverse dynamics at platform accelerations (N, 6) with the friction fixed point."""
     dc = st.dc
     Jt = st.Jt
     what = 'exact inverse dynamics (J_l^T F = Q)'
@@ -399,10 +354,7 @@ def exact_solve(st: ExactState, accel: Array, friction: bool = True) -> Dict[str
     q_l = _matvec(st.M_l, accel) + st.h_l
     def solve(b: Array) -> Array:
         return solve6_checked(Jt, b, what)
-    if Jt.ndim == 2:
-        f_plat, f_legs = solve(np.stack([q_p, q_l], axis=-1)).T
-    else:
-        f_plat, f_legs = solve(q_p), solve(q_l)
+    f_plat, f_legs = solve(q_p), solve(q_l)
     F_nf = f_plat + f_legs
     F = F_nf
     loads = loads_at(st, accel)
@@ -420,8 +372,7 @@ def exact_solve(st: ExactState, accel: Array, friction: bool = True) -> Dict[str
             raise ConvergenceError(
                 f'exact inverse dynamics: friction fixed point did not converge in '
                 f'{FRICTION_MAX_ITERATIONS} iterations (last change {change:.3g} N).')
-    reactions = reactions_kernel(st.pose, loads, _per_leg(F, st.single), torques,
-                                 dc.d_l, dc.d_u)
+    reactions = reactions_kernel(st.pose, loads, [F], torques, dc.d_l, dc.d_u)
     R = stack_legs(reactions)                                      # (..., 6, 6)
     n = np.stack([_leg_values(st.pose, k) for k in (8, 9, 10)], axis=-1)
     f_top = R[..., 3:6]
@@ -519,7 +470,6 @@ class _SubState:
         def up(groups: Groups) -> Groups:
             return [tuple(a[:, None] for a in groups[0])]
         self.dc = st.dc
-        self.single = False
         self.Y = st.Y[:, None]
         self.pose, self.vel, self.acc0, self.dirs = (up(st.pose), up(st.vel), up(st.acc0),
                                                      up(st.dirs))
