@@ -150,8 +150,12 @@ MAX_POSITION_M = 1e6
 def check_pose_range(P: Array, name: str = 'pose') -> None:
     """Raise naming the first pose of ``P`` with a position beyond :data:`MAX_POSITION_M`.
 
-    ``P`` is a batch of poses (N, 6) [m, rad] (or one pose (6,)).
+    ``P`` is a batch of poses (N, 6) [m, rad], or one pose (6,): the compiled feedforward's
+    single sample, checked on floats without array temporaries (numpy's reductions on a
+    6-vector would cost a good part of that few-microsecond call).
     """
+    if P.ndim == 1 and max(abs(P[0]), abs(P[1]), abs(P[2])) <= MAX_POSITION_M:
+        return
     beyond = _first_beyond(P, 3, MAX_POSITION_M)
     if beyond is not None:
         k, j, v = beyond
@@ -180,9 +184,12 @@ MAX_ACCEL_COMPONENT = 1e9
 def check_motion_range(X: Array, name: str, limit: float, units: Tuple[str, str]) -> None:
     """Raise naming the first sample of ``X`` with a component beyond ``limit``.
 
-    ``X`` is a batch of twists or accelerations (N, 6) (or one, (6,)); ``units`` name the
-    linear and the angular components (e.g. ``('m/s', 'rad/s')``).
+    ``X`` is a batch of twists or accelerations (N, 6), or one (6,); ``units`` name the
+    linear and the angular components (e.g. ``('m/s', 'rad/s')``). One sample (6,) is
+    checked on floats, as in :func:`check_pose_range`.
     """
+    if X.ndim == 1 and max(map(abs, X.tolist())) <= limit:
+        return
     beyond = _first_beyond(X, X.shape[-1], limit)
     if beyond is not None:
         k, j, v = beyond
