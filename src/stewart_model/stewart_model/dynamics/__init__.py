@@ -51,8 +51,9 @@ One module per model: :mod:`.common` (what they share: leg constants, the top as
 friction directions, solves, :class:`ForceBreakdown`), :mod:`.rigid`, :mod:`.enhanced`,
 :mod:`.exact` (with the state terms the plant shares) and :mod:`.energy`; this module is the
 interface. As in :mod:`stewart_model.kinematics`, each equation is written once in a per-leg
-kernel that runs on Python floats (one sample, per leg), on numpy arrays (legs, samples,
-stacks of twists) and compiled (:mod:`stewart_model.kernels`); see docs/PERFORMANCE.md.
+kernel that runs on numpy arrays (samples, legs, stacks of twists; one sample is a batch of
+one) and compiled on one leg's floats (:mod:`stewart_model.kernels`); see
+docs/PERFORMANCE.md.
 """
 
 from __future__ import annotations
