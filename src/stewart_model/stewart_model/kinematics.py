@@ -123,8 +123,11 @@ def as_batch(x: ArrayLike, name: str, like: Optional[Array] = None,
         raise InvalidInputError(f'{name}: expected shape (..., {width}), got {a.shape}.')
     lead = a.shape[:-1]
     a = a.reshape(-1, width)
-    # One sum detects NaN/inf (an overflow of the sum only costs the exact check).
-    if not math.isfinite(np.add.reduce(a, axis=None)):
+    # One sum detects NaN/inf (an overflow of the sum only costs the exact check, silently:
+    # finite values whose sum overflows are valid input).
+    with np.errstate(over='ignore', invalid='ignore'):
+        total = np.add.reduce(a, axis=None)
+    if not math.isfinite(total):
         _finite_or_raise(a, name)
     if like is not None and a.shape[0] != like.shape[0]:
         raise InvalidInputError(f'{name}: expected {like.shape[0]} samples like pose, '
