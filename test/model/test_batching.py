@@ -126,3 +126,54 @@ def test_sample_counts_must_match_the_poses(platform):
         inverse_dynamics(platform, pose, twist[:2], accel)
     with pytest.raises(InvalidInputError, match='accel: expected 1 samples like pose, got 3'):
         inverse_dynamics(platform, pose[0], twist[0], accel, 'exact')
+
+
+def _wide_poses(n: int, seed: int = 5):
+    """Poses across and beyond the workspace (the kernels need no stroke): ±0.3 m, ±0.6 rad."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1, 1, (n, 6)) * [0.3, 0.3, 0.3, 0.6, 0.6, 0.6]
+
+
+def test_the_public_face_sends_one_sample_compiled_and_a_batch_through_numpy(platform,
+                                                                            monkeypatch):
+    """``stewart_model.leg_lengths`` / ``leg_jacobian``: a sample never reaches numpy."""
+    import stewart_model
+    from stewart_model import dispatch, kinematics
+    assert stewart_model.leg_lengths is dispatch.leg_lengths
+    assert stewart_model.leg_jacobian is dispatch.leg_jacobian
+    calls = []
+    for name in ('leg_lengths', 'leg_jacobian'):
+        real = getattr(kinematics, name)
+        monkeypatch.setattr(kinematics, name,
+                            lambda *a, _real=real, _name=name: calls.append(_name) or _real(*a))
+    pose = _wide_poses(3)
+    dispatch.leg_lengths(platform, pose[0])
+    dispatch.leg_jacobian(platform, pose[0])
+    assert calls == []
+    dispatch.leg_lengths(platform, pose)
+    dispatch.leg_jacobian(platform, pose[:1])
+    assert calls == ['leg_lengths', 'leg_jacobian']
+
+
+def test_compiled_sample_is_the_numpy_row_bit_for_bit(platform):
+    """The compiled kernel and the numpy batch run the same per-leg equations: same bits."""
+    from stewart_model import kinematics
+    pose = _wide_poses(2000)
+    lengths = kinematics.leg_lengths(platform, pose)
+    J = kinematics.leg_jacobian(platform, pose)
+    for k in range(pose.shape[0]):
+        assert np.array_equal(leg_lengths(platform, pose[k]), lengths[k]), k
+        assert np.array_equal(leg_jacobian(platform, pose[k]), J[k]), k
+
+
+def test_compiled_sample_refuses_what_numpy_refuses(platform):
+    """Out of range or non-finite samples get the numpy path's messages, not a compiled NaN."""
+    far = np.array([2e6, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for fn in (leg_lengths, leg_jacobian):
+        with pytest.raises(InvalidInputError, match='position component 0 of sample 0'):
+            fn(platform, far)
+        with pytest.raises(InvalidInputError, match='non-finite value inf at sample 0'):
+            fn(platform, [0.0, np.inf, 0.0, 0.0, 0.0, 0.0])
+    big = np.full(6, 1e308)                  # finite, but its sum overflows: numpy decides
+    with pytest.raises(InvalidInputError, match='beyond'):
+        leg_lengths(platform, big)

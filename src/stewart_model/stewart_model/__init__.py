@@ -28,9 +28,10 @@ from .inertia import (MassProperties, frame_layout, frame_mass_properties, paper
                       top_assembly_components, top_assembly_mass_properties)
 from .kinematics import (CHUNK_SAMPLES, DOF_NAMES, LegKinematics, WorkspaceReport,
                          accel_to_pose_accels, check_workspace, inverse_kinematics,
-                         jacobian_condition_number, leg_jacobian, leg_lengths,
+                         jacobian_condition_number,
                          pose_accels_to_accel, pose_derivatives_to_twist_accel,
                          pose_rates_to_twist, require_in_workspace, twist_to_pose_rates)
+from .dispatch import leg_jacobian, leg_lengths
 from .plant_dynamics import (PlantBatch, PlantConfig, PlantModel, PlantOutputs, PlantState,
                              plant_acceleration)
 from .params import (PlatformParams, as_per_leg, default_params, default_params_path, load_params,

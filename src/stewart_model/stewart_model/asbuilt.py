@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import ParameterError
 from .forward_kinematics import forward_kinematics
 from .geometry import Platform, build_platform, default_ujoint_axes
-from .kinematics import leg_jacobian, leg_lengths
+from .dispatch import leg_jacobian, leg_lengths
 from .params import PlatformParams, params_from_dict, params_to_dict, save_params
 
 __all__ = [
