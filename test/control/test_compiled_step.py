@@ -176,14 +176,14 @@ def test_condition_guard_decides_as_the_exact_condition(platform, limit):
 
 
 def test_failed_feedforward_model_is_reported_once(platform, params, monkeypatch):
-    """The exact model's failure (interpreted path) gives zero feedforward and one event."""
+    """The exact model's failure (compiled feedforward) gives zero feedforward and one event."""
     def singular(*args, **kwargs):
         raise SingularConfigurationError('exact: singular mass matrix (test)')
     ctrl = _ctrl(platform, params, feedforward_model='exact')
     legs = LegMeasurement(platform.neutral_lengths_m, np.zeros(6), np.zeros(6))
     good = ctrl.step(0.0, Demand(np.zeros(6)), legs)
     assert np.all(good.feedforward_a > 0) and good.events == ()
-    monkeypatch.setattr(controller_module, 'inverse_dynamics', singular)
+    monkeypatch.setattr(controller_module, 'feedforward', singular)
     bad = ctrl.step(1e-3, Demand(np.zeros(6)), legs)
     assert bad.events == ("feedforward model 'exact' failed (exact: singular mass matrix "
                           "(test)); feedforward zero",)

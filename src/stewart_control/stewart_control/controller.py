@@ -46,8 +46,7 @@ from numpy.typing import NDArray
 
 from stewart_model import kernels
 from stewart_model.kinematics import DOF_NAMES
-from stewart_model.actuator import motor_current
-from stewart_model.dynamics import inverse_dynamics
+from stewart_model.feedforward import feedforward
 from stewart_model.errors import InvalidInputError, StewartError
 from stewart_model.geometry import Platform
 
@@ -624,16 +623,16 @@ class Controller:
 
     # ------------------------------------------------------------------ rare paths
     def _exact_feedforward(self) -> None:
-        """Compute the ``exact`` model's forces and currents for the demand used (interpreted)."""
+        """Compute the ``exact`` model's forces and currents for the demand used.
+
+        Through the model's compiled feedforward (``stewart_model.feedforward``, the same
+        kernels as its batches), between the compiled step's two phases.
+        """
         out = self._output[0]
-        pose, twist, accel = (out['demand_pose'].copy(), out['demand_twist'].copy(),
-                              out['demand_accel'].copy())
         try:
-            force = np.asarray(inverse_dynamics(self._platform, pose, twist, accel,
-                                                'exact').axial_force_n, dtype=float)
-            current = motor_current(self._platform, force, out['leg_rate_m_s'].copy(),
-                                    out['leg_accel_m_s2'].copy(),
-                                    out['spin_accel_rad_s2'].copy()).current_a
+            ff = feedforward(self._platform, out['demand_pose'], out['demand_twist'],
+                             out['demand_accel'], 'exact', condition=False)
+            force, current = ff.axial_force_n, ff.current_a
         except StewartError as err:
             self._output['demanded_force_n'] = 0.0
             self._output['feedforward_a'] = 0.0

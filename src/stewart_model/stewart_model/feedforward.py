@@ -13,6 +13,7 @@ to its fixed-point tolerance).
 
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 from typing import Optional, Tuple, Union
@@ -89,7 +90,9 @@ def _vec6(x: ArrayLike, name: str) -> Array:
     # A fresh writable copy: the compiled function has one signature (a read-only or strided
     # array would make numba compile another one, seconds, in the caller's process).
     a = np.array(x, dtype=float)
-    if a.shape != (6,) or not np.all(np.isfinite(a)):
+    # One float sum finds NaN/inf (it overflows only for finite values the range checks
+    # refuse by name, so then the exact test decides).
+    if a.shape != (6,) or not (math.isfinite(sum(a.tolist())) or np.isfinite(a).all()):
         raise InvalidInputError(f'{name}: expected 6 finite values, got {x!r}.')
     return a
 
@@ -179,9 +182,10 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
     from . import kernels
     legs, consts = _constants(platform)
     single = np.ndim(pose) == 1
-    if single:                                     # one sample as a batch of one
-        P, V, A = (_vec6(x, name)[None] for x, name in ((pose, 'pose'), (twist, 'twist'),
-                                                        (accel, 'accel')))
+    if single:                    # one sample, checked on floats, as a batch of one
+        p, v, a = _vec6(pose, 'pose'), _vec6(twist, 'twist'), _vec6(accel, 'accel')
+        _check_ranges(p, v, a)
+        P, V, A = p[None], v[None], a[None]
         n = 1
     else:
         P0 = np.asarray(pose, dtype=float)
@@ -189,7 +193,7 @@ def _batch(platform: Platform, pose: ArrayLike, twist: ArrayLike, accel: ArrayLi
             raise InvalidInputError(f'pose: expected shape (6,) or (N, 6), got {P0.shape}.')
         n = P0.shape[0]
         P, V, A = _batch6(P0, 'pose', n), _batch6(twist, 'twist', n), _batch6(accel, 'accel', n)
-    _check_ranges(P, V, A)
+        _check_ranges(P, V, A)
     rows = np.empty((6, n, 6))
     J = np.empty((n, 6, 6))
     cond = np.empty(n)
