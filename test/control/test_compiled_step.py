@@ -12,10 +12,9 @@ import pytest
 
 from support import closed_loop_scenario
 from stewart_control import _compiled_step as cs
-from stewart_control import controller as controller_module
 from stewart_control.controller import Controller, ControllerConfig, Demand, LegMeasurement
 from stewart_model import kernels
-from stewart_model.errors import InvalidInputError, SingularConfigurationError
+from stewart_model.errors import InvalidInputError
 from stewart_model.kinematics import inverse_kinematics, leg_jacobian
 
 TEST_ROOT = Path(__file__).resolve().parents[1]   # where the support package is
@@ -175,25 +174,37 @@ def test_condition_guard_decides_as_the_exact_condition(platform, limit):
         assert by_bound == len(poses)                 # the common case costs no exact value
 
 
-def test_failed_feedforward_model_is_reported_once(platform, params, monkeypatch):
-    """The exact model's failure (compiled feedforward) gives zero feedforward and one event."""
-    def singular(*args, **kwargs):
-        raise SingularConfigurationError('exact: singular mass matrix (test)')
-    ctrl = _ctrl(platform, params, feedforward_model='exact')
-    legs = LegMeasurement(platform.neutral_lengths_m, np.zeros(6), np.zeros(6))
-    good = ctrl.step(0.0, Demand(np.zeros(6)), legs)
-    assert np.all(good.feedforward_a > 0) and good.events == ()
-    monkeypatch.setattr(controller_module, 'feedforward', singular)
-    bad = ctrl.step(1e-3, Demand(np.zeros(6)), legs)
-    assert bad.events == ("feedforward model 'exact' failed (exact: singular mass matrix "
-                          "(test)); feedforward zero",)
+def test_failed_feedforward_model_is_reported_once(params):
+    """The exact model's fixed point failing in the step: zero feedforward, one event each way.
+
+    Joint friction radii of 0.15 m (60x the platform's) make the exact inverse dynamics'
+    friction fixed point diverge for a fast demand and converge at rest (what
+    ``stewart_model.feedforward`` says of the same demands, checked first).
+    """
+    from stewart_model import build_platform, feedforward, params_from_dict, params_to_dict
+    from stewart_model.errors import ConvergenceError
+    data = params_to_dict(params)
+    data['joint_friction'].update(spherical_m=0.15, universal_m=0.15)
+    rough = build_platform(params_from_dict(data))
+    rest, fast = (np.zeros(6), np.zeros(6)), (np.full(6, 0.1), np.full(6, 2.0))
+    ok = feedforward(rough, np.zeros(6), *rest, 'exact')
+    with pytest.raises(ConvergenceError):
+        feedforward(rough, np.zeros(6), *fast, 'exact')
+    ctrl = _ctrl(rough, params, feedforward_model='exact')
+    legs = LegMeasurement(rough.neutral_lengths_m, np.zeros(6), np.zeros(6))
+    good = ctrl.step(0.0, Demand(np.zeros(6), *rest), legs)
+    assert good.events == ()
+    np.testing.assert_array_equal(good.feedforward_a, ok.current_a)
+    bad = ctrl.step(1e-3, Demand(np.zeros(6), *fast), legs)
+    assert bad.events == ("feedforward model 'exact' failed (feedforward (exact): friction "
+                          "fixed point did not converge in 50 iterations at pose "
+                          "[0.0, 0.0, 0.0, 0.0, 0.0, 0.0].); feedforward zero",)
     np.testing.assert_array_equal(bad.feedforward_a, np.zeros(6))
     np.testing.assert_array_equal(bad.demanded_force_n, np.zeros(6))
-    assert ctrl.step(2e-3, Demand(np.zeros(6)), legs).events == ()
-    monkeypatch.undo()
-    back = ctrl.step(3e-3, Demand(np.zeros(6)), legs)
+    assert ctrl.step(2e-3, Demand(np.zeros(6), *fast), legs).events == ()
+    back = ctrl.step(3e-3, Demand(np.zeros(6), *rest), legs)
     assert back.events == ('feedforward model working again',)
-    np.testing.assert_allclose(back.feedforward_a, good.feedforward_a, rtol=1e-12)
+    np.testing.assert_array_equal(back.feedforward_a, ok.current_a)
 
 
 def test_non_finite_step_time_raises_as_the_pid_did(platform, params):

@@ -178,7 +178,7 @@ def test_compiled_step_equals_reference(platform, d, seed, uneven, bad):
 
 @pytest.mark.parametrize('stale_action', ['feedforward', 'zero'])
 def test_exact_feedforward_equals_reference(platform, stale_action):
-    """The ``exact`` model (interpreted, between the two compiled phases), bad input included."""
+    """The ``exact`` model (compiled in the step; the reference: numpy), bad input included."""
     config = ControllerConfig.from_params(
         platform.params, feedforward_model='exact', coupling_compensation=True,
         stale_action=stale_action, legstate_timeout_s=0.0025)

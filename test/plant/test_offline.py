@@ -59,10 +59,12 @@ def assert_same_objects(pa, ca, pb, cb):
         assert getattr(ca.kernel, name).tobytes() == getattr(cb.kernel, name).tobytes(), name
 
 
-def test_offline_loop_equals_the_python_loop_bit_for_bit() -> None:
+@pytest.mark.parametrize('model', ['enhanced', 'exact'])
+def test_offline_loop_equals_the_python_loop_bit_for_bit(model: str) -> None:
     P, V, A = demands('roll_13deg', 1500)
-    pa, ca = PlantCore(NOMINAL), Controller(NOMINAL, ControllerConfig.from_params(PARAMS))
-    pb, cb = PlantCore(NOMINAL), Controller(NOMINAL, ControllerConfig.from_params(PARAMS))
+    config = ControllerConfig.from_params(PARAMS, feedforward_model=model)
+    pa, ca = PlantCore(NOMINAL), Controller(NOMINAL, config)
+    pb, cb = PlantCore(NOMINAL), Controller(NOMINAL, config)
     x, applied, readings, events = python_loop(pa, ca, P, V, A)
     run = run_offline(pb, cb, P, V, A)
     assert run.state.tobytes() == x.tobytes()
@@ -127,7 +129,7 @@ def test_a_command_the_plant_rejects_raises_its_message_after_identical_steps() 
     assert_same_objects(pa, ca, pb, cb)
 
 
-@pytest.mark.parametrize('case', ['noise', 'exact', 'shape', 'monitor'])
+@pytest.mark.parametrize('case', ['noise', 'shape', 'monitor'])
 def test_what_it_cannot_run_compiled_it_refuses(case: str) -> None:
     P, V, A = demands('heave_300mm', 10)
     plant, ctrl = PlantCore(NOMINAL), Controller(NOMINAL, ControllerConfig.from_params(PARAMS))
@@ -135,10 +137,6 @@ def test_what_it_cannot_run_compiled_it_refuses(case: str) -> None:
     if case == 'noise':
         plant = PlantCore(NOMINAL, sensor=SensorConfig(length_noise_m=1e-6))
         words = 'sensor noise'
-    elif case == 'exact':
-        ctrl = Controller(NOMINAL, ControllerConfig.from_params(PARAMS,
-                                                                feedforward_model='exact'))
-        words = "'exact' feedforward"
     elif case == 'shape':
         P = P[:, :5]
         words = r'\(N, 6\)'

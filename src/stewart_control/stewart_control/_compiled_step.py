@@ -20,9 +20,10 @@ reader can name, each a function below:
 8. :func:`_pid_and_saturate` -- the PID of eq 33 (:func:`stewart_control.pid.pid_leg`, the
    same function the interpreted :class:`~.pid.PID` runs) and the saturation of eq 32.
 
-It returns an integer of event bits. Everything rare (event texts, exceptions, the
-interpreted ``exact`` feedforward between :func:`demand_phase` and :func:`feedback_phase`)
-is left to the caller, which looks at the bits only when they are not zero.
+Every feedforward model is compiled, ``exact`` too (the model's
+``kernels.exact_into``, whose state terms at the demand are kept in the scratch). It returns
+an integer of event bits. Everything rare (event texts, exceptions) is left to the caller,
+which looks at the bits only when they are not zero.
 
 The order of operations is that of the interpreted controller it replaced (kept in the
 history, ``git show 7937ae9:src/stewart_control/stewart_control/controller.py``), so the
@@ -130,6 +131,8 @@ OUTPUT = _record([
     ('reject_code', 'i8'), ('reject_leg', 'i8'), ('reject_value', 'f8'),
     # the demand used is the held one; its feedforward is still to compute; it failed
     ('used_held', '?'), ('need_feedforward', '?'), ('feedforward_failed', '?'),
+    # kernels.ID_OK, ID_SINGULAR or ID_NOT_CONVERGED (the exact model's fixed point)
+    ('feedforward_status', 'i8'),
     ('total_a', _F6), ('feedforward_a', _F6), ('feedback_a', _F6), ('saturated', _FLAGS6),
     # the demand used, its kinematics and feedforward forces
     ('demand_pose', _F6), ('demand_twist', _F6), ('demand_accel', _F6),
@@ -152,9 +155,11 @@ SCRATCH = _record([
     ('fk_matrices', ('f8', (kernels.FK_MATRICES, 6, 6))),
     ('work1', _M6), ('work2', _M6), ('solve_work', ('f8', (7, 6))),
     ('feedforward', ('f8', (kernels.FF_SCRATCH_ROWS, kernels.FF_SCRATCH_COLUMNS))),
+    # the exact model's state terms at the demand (kept: a held demand reuses them)
+    ('exact_workspace', ('f8', (kernels.WORKSPACE_ROWS, kernels.WORKSPACE_COLUMNS))),
 ])
 
-#: Model code of the ``exact`` feedforward (computed by the caller, between the phases);
+#: Model code of the ``exact`` feedforward (the model's exact inverse dynamics, compiled);
 #: the others are their index in the model's compiled list.
 MODEL_EXACT = FEEDFORWARD_MODELS.index('exact')
 assert FEEDFORWARD_MODELS[:MODEL_EXACT] == kernels.COMPILED_MODELS
@@ -321,6 +326,7 @@ def _check_time(t_s: float, cfg, state, output) -> int:
     out.dt_s = dt_s
     out.need_feedforward = False
     out.feedforward_failed = False
+    out.feedforward_status = kernels.ID_OK
     out.used_held = False
     return ev
 
@@ -353,16 +359,34 @@ def _check_demand(pose, twist, accel, legs, ffc, cfg, out, sc):
 
 @njit(**_JIT)
 def _demand_forces(R, twist, accel, legs, ffc, cfg, out, sc) -> None:
-    """Feedforward forces and currents of the demand used, from its kinematics (``R``)."""
-    if not kernels.ff_forces(R, sc.feedforward, twist, accel, legs, ffc, cfg.feedforward_model,
-                          out.demand_jacobian, out.leg_rate_m_s, out.leg_accel_m_s2,
-                          out.spin_accel_rad_s2, out.demanded_force_n, out.feedforward_a):
+    """Feedforward forces and currents of the demand used, from its kinematics (``R``).
+
+    ``exact``: the model's exact inverse dynamics of the demand used (``kernels.exact_into``,
+    the joint-friction fixed point), its currents leg by leg from the demand's leg motion.
+    On a failure both are zero and ``feedforward_status`` says why.
+    """
+    if cfg.feedforward_model == MODEL_EXACT:
+        status = kernels.exact_into(out.demand_pose, out.demand_twist, out.demand_accel, legs,
+                                    ffc, sc.exact_workspace, out.demanded_force_n)
+        if status == kernels.ID_OK:
+            kernels.ff_currents(ffc, legs, out.demanded_force_n, out.leg_rate_m_s,
+                                out.leg_accel_m_s2, out.spin_accel_rad_s2, out.feedforward_a)
+    elif kernels.ff_forces(R, sc.feedforward, twist, accel, legs, ffc, cfg.feedforward_model,
+                           out.demand_jacobian, out.leg_rate_m_s, out.leg_accel_m_s2,
+                           out.spin_accel_rad_s2, out.demanded_force_n, out.feedforward_a):
+        status = kernels.ID_OK
+    else:
+        status = kernels.ID_SINGULAR
+    out.feedforward_status = status
+    if status != kernels.ID_OK:
+        for i in range(6):
+            out.demanded_force_n[i] = 0.0
+            out.feedforward_a[i] = 0.0
         out.feedforward_failed = True
 
 
 @njit(**_JIT)
-def _accept_demand(pose, twist, accel, have_demand: bool, legs, ffc, cfg, st, out, sc,
-                   compute_forces: bool) -> int:
+def _accept_demand(pose, twist, accel, have_demand: bool, legs, ffc, cfg, st, out, sc) -> int:
     """Use the demand if it is valid (held from now on); its feedforward; event bits."""
     rej, R = REJ_NONE, _NO_ROTATION
     if have_demand:
@@ -376,8 +400,7 @@ def _accept_demand(pose, twist, accel, have_demand: bool, legs, ffc, cfg, st, ou
         st.held = True
         st.held_ff_model = -1
         out.need_feedforward = True
-        if compute_forces:
-            _demand_forces(R, twist, accel, legs, ffc, cfg, out, sc)
+        _demand_forces(R, twist, accel, legs, ffc, cfg, out, sc)
     out.reject_code = rej
     out.demand_valid = valid
     if have_demand and not valid:
@@ -389,7 +412,7 @@ def _accept_demand(pose, twist, accel, have_demand: bool, legs, ffc, cfg, st, ou
 
 
 @njit(**_JIT)
-def _hold_demand(legs, ffc, cfg, st, out, sc, compute_forces: bool) -> None:
+def _hold_demand(legs, ffc, cfg, st, out, sc) -> None:
     """Use the last valid pose at rest (neutral if none); its feedforward, cached per model."""
     out.used_held = True
     if not st.held:
@@ -411,24 +434,21 @@ def _hold_demand(legs, ffc, cfg, st, out, sc, compute_forces: bool) -> None:
                            _neutral_height(ffc), out.demanded_length_m, out.leg_rate_m_s,
                            out.leg_accel_m_s2, out.spin_accel_rad_s2, out.demand_jacobian,
                            sc.feedforward)
-    if compute_forces:
-        _demand_forces(R, out.demand_twist, out.demand_accel, legs, ffc, cfg, out, sc)
+    _demand_forces(R, out.demand_twist, out.demand_accel, legs, ffc, cfg, out, sc)
 
 
 @njit(**_JIT)
 def _demand_phase(t_s: float, pose, twist, accel, have_demand: bool, legs, ffc, cfg, state,
-                  output, scratch, compute_forces: bool) -> int:
+                  output, scratch) -> int:
     """Run the demand phases of a step; return event bits.
 
-    Time, the demand check and the demand used, its kinematics and (``compute_forces``) its
-    feedforward.
+    Time, the demand check and the demand used, its kinematics and its feedforward.
     """
     ev = _check_time(t_s, cfg, state, output)
     st, out, sc = state[0], output[0], scratch[0]
-    ev |= _accept_demand(pose, twist, accel, have_demand, legs, ffc, cfg, st, out, sc,
-                         compute_forces)
+    ev |= _accept_demand(pose, twist, accel, have_demand, legs, ffc, cfg, st, out, sc)
     if not out.demand_valid:
-        _hold_demand(legs, ffc, cfg, st, out, sc, compute_forces)
+        _hold_demand(legs, ffc, cfg, st, out, sc)
     if not st.reference_set:
         _copy6(out.demand_pose, st.reference_pose)
         st.reference_set = True
@@ -747,23 +767,9 @@ def _step(t_s, pose, twist, accel, length, velocity, have_demand, have_legs, mon
           ffc, cfg, state, output, scratch):
     c = cfg[0]
     ev = _demand_phase(t_s, pose, twist, accel, have_demand, legs, ffc, c, state, output,
-                       scratch, True)
+                       scratch)
     return ev | _feedback_phase(t_s, length, velocity, have_legs, monitor, legs, ffc, c,
                                 state, output, scratch)
-
-
-@njit(_i8(_f8, _IN, _IN, _IN, _b1, _RO2, _RO1, _CFG, _ST, _OUT, _SC), **_JIT)
-def _demand_only(t_s, pose, twist, accel, have_demand, legs, ffc, cfg, state, output,
-                 scratch):
-    return _demand_phase(t_s, pose, twist, accel, have_demand, legs, ffc, cfg[0], state,
-                         output, scratch, False)
-
-
-@njit(_i8(_f8, _IN, _IN, _b1, _b1, _RO2, _RO1, _CFG, _ST, _OUT, _SC), **_JIT)
-def _feedback_only(t_s, length, velocity, have_legs, monitor, legs, ffc, cfg, state, output,
-                   scratch):
-    return _feedback_phase(t_s, length, velocity, have_legs, monitor, legs, ffc, cfg[0],
-                           state, output, scratch)
 
 
 @njit(types.void(_ST, _OUT), **_JIT)
@@ -788,36 +794,13 @@ def _step_bytes(t_s, pose, twist, accel, length, velocity, have_demand, have_leg
                  scratch.view(SCRATCH))
 
 
-@njit(_i8(_f8, _IN, _IN, _IN, _b1, _RO2, _RO1, _RO_U8, _U8, _U8, _U8), **_JIT)
-def _demand_bytes(t_s, pose, twist, accel, have_demand, legs, ffc, cfg, state, output,
-                  scratch):
-    return _demand_only(t_s, pose, twist, accel, have_demand, legs, ffc, cfg.view(CONFIG),
-                        state.view(STATE), output.view(OUTPUT), scratch.view(SCRATCH))
-
-
-@njit(_i8(_f8, _IN, _IN, _b1, _b1, _RO2, _RO1, _RO_U8, _U8, _U8, _U8), **_JIT)
-def _feedback_bytes(t_s, length, velocity, have_legs, monitor, legs, ffc, cfg, state, output,
-                    scratch):
-    return _feedback_only(t_s, length, velocity, have_legs, monitor, legs, ffc,
-                          cfg.view(CONFIG), state.view(STATE), output.view(OUTPUT),
-                          scratch.view(SCRATCH))
-
-
-#: One control step for the ``none``/``rigid``/``enhanced``/``enhanced_paper`` models:
-#: ``step(t_s, pose, twist, accel, length_m, velocity_m_s, have_demand, have_legs, monitor,
-#: leg_table, ff_constants, config, state, output, scratch) -> event bits``.
+#: One control step: ``step(t_s, pose, twist, accel, length_m, velocity_m_s, have_demand,
+#: have_legs, monitor, leg_table, ff_constants, config, state, output, scratch) -> event bits``.
 step = _step
-#: The same in two parts, the ``exact`` feedforward computed in between by the caller
-#: (``output.need_feedforward`` set: the forces and currents of ``demand_pose, demand_twist,
-#: demand_accel`` into ``demanded_force_n``, ``feedforward_a``, or ``feedforward_failed``).
-demand_phase = _demand_only
-feedback_phase = _feedback_only
 reset = _reset_entry
-#: The same three for Python callers: the records' arguments as :func:`python_arguments`
-#: gives them (their bytes; the records themselves where numba is disabled).
+#: The same for Python callers: the records' arguments as :func:`python_arguments` gives them
+#: (their bytes; the records themselves where numba is disabled).
 python_step = _step if _JIT_DISABLED else _step_bytes
-python_demand_phase = _demand_only if _JIT_DISABLED else _demand_bytes
-python_feedback_phase = _feedback_only if _JIT_DISABLED else _feedback_bytes
 
 
 class Kernel(NamedTuple):
@@ -836,7 +819,7 @@ class Kernel(NamedTuple):
 
 
 def python_arguments(kernel: Kernel) -> tuple:
-    """Return the last arguments of :data:`python_step` and its two parts for ``kernel``."""
+    """Return the last arguments of :data:`python_step` for ``kernel``."""
     records: tuple = kernel[2:]
     if not _JIT_DISABLED:
         records = tuple(r.view(np.uint8) for r in records)
@@ -894,6 +877,4 @@ def warm_up() -> float:
     step(0.0, z, z, z, lengths, z, True, True, True, legs, ffc, cfg, state, output, scratch)
     k = python_arguments(Kernel(legs, ffc, cfg, state, output, scratch))
     python_step(1e-3, z, z, z, lengths, z, True, True, True, *k)
-    python_demand_phase(2e-3, z, z, z, True, *k)
-    python_feedback_phase(2e-3, lengths, z, True, False, *k)
     return time.perf_counter() - t0

@@ -46,8 +46,8 @@ from numpy.typing import NDArray
 
 from stewart_model import kernels
 from stewart_model.kinematics import DOF_NAMES
-from stewart_model.feedforward import feedforward
-from stewart_model.errors import InvalidInputError, StewartError
+from stewart_model.dynamics import FRICTION_MAX_ITERATIONS
+from stewart_model.errors import InvalidInputError
 from stewart_model.geometry import Platform
 
 from . import _compiled_step as _cs
@@ -378,7 +378,6 @@ class Controller:
         # The PID keeps its integral in the compiled step's state (set_gains clips it there).
         self._pid = PID(self._gains(self._config), integral_a=self._state['integral_a'][0])
         self._out = StepOutput(self._state, self._output)
-        self._ff_reason = ''
         self._apply_config()
         self.reset()
 
@@ -393,7 +392,6 @@ class Controller:
                                   _cs.pack_config(self._config, self._platform), self._state,
                                   self._output, self._scratch)
         self._arguments = _cs.python_arguments(self._kernel)
-        self._exact = self._config.feedforward_model == 'exact'
 
     @property
     def config(self) -> ControllerConfig:
@@ -459,7 +457,6 @@ class Controller:
     def reset(self) -> None:
         """Forget all state (integrals, held demand, measurements, estimate, episodes)."""
         _cs.reset(self._state, self._output)
-        self._ff_reason = ''
 
     # ------------------------------------------------------------------ the step
     def step_arrays(self, t_s: float, pose: Optional[Array], twist: Optional[Array] = None,
@@ -519,15 +516,8 @@ class Controller:
     def _run(self, t_s: float, pose: Array, twist: Array, accel: Array, length: Array,
              velocity: Array, have_demand: bool, have_legs: bool, monitor: bool,
              demand: Optional[Demand]) -> StepOutput:
-        k = self._arguments
-        if self._exact:
-            ev = _cs.python_demand_phase(t_s, pose, twist, accel, have_demand, *k)
-            if self._output['need_feedforward'][0]:
-                self._exact_feedforward()
-            ev |= _cs.python_feedback_phase(t_s, length, velocity, have_legs, monitor, *k)
-        else:
-            ev = _cs.python_step(t_s, pose, twist, accel, length, velocity, have_demand,
-                                 have_legs, monitor, *k)
+        ev = _cs.python_step(t_s, pose, twist, accel, length, velocity, have_demand,
+                             have_legs, monitor, *self._arguments)
         out = self._out
         out.events = self._events(ev, t_s, pose, twist, accel, demand) if ev else ()
         return out
@@ -540,8 +530,7 @@ class Controller:
         The last arguments of ``_compiled_step.step`` (``stewart_sim.engines.offline``): the leg
         table, the packed platform, the configuration record (replaced by
         :meth:`reconfigure`: ask again after one), the state, output and scratch records
-        (the same arrays for the controller's life). The ``exact`` feedforward has no
-        compiled step (it is computed here between the step's two phases).
+        (the same arrays for the controller's life).
         """
         return self._kernel
 
@@ -622,26 +611,6 @@ class Controller:
             rejected_demands=out.rejected_demands, events=out.events)
 
     # ------------------------------------------------------------------ rare paths
-    def _exact_feedforward(self) -> None:
-        """Compute the ``exact`` model's forces and currents for the demand used.
-
-        Through the model's compiled feedforward (``stewart_model.feedforward``, the same
-        kernels as its batches), between the compiled step's two phases.
-        """
-        out = self._output[0]
-        try:
-            ff = feedforward(self._platform, out['demand_pose'], out['demand_twist'],
-                             out['demand_accel'], 'exact', condition=False)
-            force, current = ff.axial_force_n, ff.current_a
-        except StewartError as err:
-            self._output['demanded_force_n'] = 0.0
-            self._output['feedforward_a'] = 0.0
-            self._output['feedforward_failed'] = True
-            self._ff_reason = str(err)
-            return
-        self._output['demanded_force_n'] = force
-        self._output['feedforward_a'] = current
-
     def _events(self, ev: int, t_s: float, pose: Array, twist: Array, accel: Array,
                 demand: Optional[Demand]) -> Tuple[str, ...]:
         """Return the texts of the event bits (and the errors of the PID's input check)."""
@@ -677,11 +646,8 @@ class Controller:
         if ev & (_cs.EV_FK << 1):
             events.append('forward kinematics converging again')
         if ev & _cs.EV_FF:
-            model = c.feedforward_model
-            reason = (self._ff_reason if self._exact else
-                      f'feedforward ({model}): the 6x6 system is singular at pose '
-                      f'{out["demand_pose"].tolist()}.')
-            events.append(f'feedforward model {model!r} failed ({reason}); feedforward zero')
+            events.append(f'feedforward model {c.feedforward_model!r} failed '
+                          f'({self._feedforward_reason()}); feedforward zero')
         if ev & (_cs.EV_FF << 1):
             events.append('feedforward model working again')
         return tuple(events)
@@ -695,6 +661,15 @@ class Controller:
                              ('error_rate_m_s', 'error_rate_m_s'))
                             if ev & (_cs.ERR_E | _cs.ERR_ED) else ('offset_a', 'feedforward_a'))
         raise InvalidInputError(f'{name}: must be finite, got {out[field_name].tolist()}.')
+
+    def _feedforward_reason(self) -> str:
+        """Why this step's feedforward failed (its ``feedforward_status``), naming the pose."""
+        out, model = self._output[0], self._config.feedforward_model
+        pose = out['demand_pose'].tolist()
+        if out['feedforward_status'] == kernels.ID_NOT_CONVERGED:
+            return (f'feedforward ({model}): friction fixed point did not converge in '
+                    f'{FRICTION_MAX_ITERATIONS} iterations at pose {pose}.')
+        return f'feedforward ({model}): the 6x6 system is singular at pose {pose}.'
 
     def _demand_reason(self, pose: Array, twist: Array, accel: Array,
                        demand: Optional[Demand]) -> str:

@@ -55,6 +55,8 @@ from .algebra import _solve6 as solve6
 from .algebra import PIVOT_MIN, condition6, frobenius_condition6_into, solve6_into
 from .batch import feedforward_batch, fk_batch, plant_advance_batch, plant_outputs_batch
 from .feedforward import _feedforward_into as feedforward_into_kernel
+from .exact import _exact_into as exact_into
+from .feedforward import _ff_currents as ff_currents
 from .feedforward import _ff_forces as ff_forces
 from .feedforward import _ff_kinematics as ff_kinematics
 from .feedforward import feedforward, feedforward_into, ff_scratch
@@ -96,8 +98,11 @@ __all__ = [
     'FK_NOT_CONVERGED', 'FK_SINGULAR', 'FK_VECTORS', 'FK_MATRICES',
     # feedforward
     'feedforward', 'feedforward_into', 'feedforward_into_kernel', 'ff_kinematics',
-    'ff_forces', 'ff_scratch', 'feedforward_batch', 'COMPILED_MODELS', 'BATCH_MODELS',
-    'FF_SCRATCH_ROWS', 'FF_SCRATCH_COLUMNS', 'ID_OK', 'ID_SINGULAR', 'ID_NOT_CONVERGED',
+    'ff_forces', 'ff_currents', 'ff_scratch', 'feedforward_batch', 'COMPILED_MODELS',
+    'BATCH_MODELS', 'FF_SCRATCH_ROWS', 'FF_SCRATCH_COLUMNS', 'ID_OK', 'ID_SINGULAR',
+    'ID_NOT_CONVERGED',
+    # exact inverse dynamics (the controller step's exact feedforward)
+    'exact_into',
     # batches of plants
     'plant_advance_batch', 'plant_outputs_batch',
     # loading

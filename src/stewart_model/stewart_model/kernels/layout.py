@@ -137,8 +137,8 @@ FK_VECTORS, FK_MATRICES = 7, 3
 
 # ------------------------------------------------------------------------- feedforward
 
-#: The compiled model codes: ``model`` arguments index this tuple (``exact`` is computed on
-#: the interpreted path, or by the batch kernel with code ``len(COMPILED_MODELS)``). The
+#: The compiled model codes of the feedforward's forces: ``model`` arguments index this tuple
+#: (``exact`` has its own kernel, ``exact_into``: code ``len(COMPILED_MODELS)`` in batches). The
 #: user-facing list is :data:`stewart_model.feedforward.FEEDFORWARD_MODELS`.
 COMPILED_MODELS = ('none', 'rigid', 'enhanced', 'enhanced_paper')
 

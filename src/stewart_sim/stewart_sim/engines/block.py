@@ -28,9 +28,8 @@ message path itself (the adapters, unchanged) whenever it is not a plain step:
 * every step while the plant is not running (waiting, on an end stop, finished) or its soft
   limits' report is still open.
 
-Whole runs take the message path when the block path cannot be equal: the ``exact``
-feedforward (computed in Python between the controller's phases), sensor noise (drawn by the
-plant core's generator per step), a recorded ``/plant/markers`` or ``/tracker/pose``, steps
+Whole runs take the message path when the block path cannot be equal: sensor noise (drawn
+by the plant core's generator per step), a recorded ``/plant/markers`` or ``/tracker/pose``, steps
 of different lengths in plant, controller and trajectory, or no end step
 (:func:`block_path_refusal` says why). The trajectory publishes a block at a time
 (:meth:`TrajectoryIO.demand_block`, the same demands and statuses as its ``on_tick``), and the
@@ -275,8 +274,6 @@ def block_path_refusal(plant: PlantIO, ctrl: ControllerIO, traj: TrajectoryIO) -
     noise = core.sensor
     dt_ns = int(round(core.dt_s * 1e9))
     reasons = [
-        (ctrl.core.config.feedforward_model == 'exact',
-         "the 'exact' feedforward is computed in Python between the controller's phases"),
         (bool(noise.length_noise_m or noise.velocity_noise_m_s or noise.force_noise_n),
          "sensor noise is drawn per step by the plant core's generator"),
         (TOPIC_MARKERS not in plant.skip, '/plant/markers is recorded'),

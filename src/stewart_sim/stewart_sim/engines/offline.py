@@ -14,10 +14,8 @@ The loop returns to Python where Python has work: a step whose controller report
 (its texts, or the error it raises, come from :meth:`Controller.step_events` and the plant
 then steps from Python), and a plant step that fails (re-run from Python, which raises the
 plant core's own error); it then goes on compiled. What it cannot run compiled it refuses
-with a clear error: sensor noise (drawn by the plant core's numpy generator) and the
-``exact`` feedforward (computed from Python between the controller's two phases). Both
-objects are left as a Python loop would leave them, so the loop and Python stepping can be
-mixed.
+with a clear error: sensor noise (drawn by the plant core's numpy generator). Both objects
+are left as a Python loop would leave them, so the loop and Python stepping can be mixed.
 """
 from __future__ import annotations
 
@@ -148,9 +146,6 @@ def _check_inputs(plant: PlantCore, controller: Controller, P: Array, V: Array, 
     if noise.length_noise_m or noise.velocity_noise_m_s or noise.force_noise_n:
         raise ValueError('run_offline: sensor noise is drawn by the plant core in Python; '
                          'step PlantCore.step (or an engine) for a noisy run')
-    if controller.config.feedforward_model == 'exact':
-        raise ValueError("run_offline: the 'exact' feedforward is computed in Python between "
-                         'the controller phases; step Controller.step_arrays for it')
 
 
 def _plant_step_in_python(plant: PlantCore, controller: Controller, i: int, out: Array,
