@@ -19,6 +19,17 @@ for arg in "$@"; do
     esac
 done
 say() { printf '[bootstrap] %s\n' "$*"; }
+# Write the .pyc files of a tree now. Where PYTHONDONTWRITEBYTECODE is set (as on this machine
+# and its CI), Python never writes them itself, and uv and colcon install without them: every
+# process then compiled every module it imported from source, each time (numpy, scipy, rclpy,
+# numba: 2-3 s of a node's start-up and of the orchestrator's parameter check). Reading .pyc
+# files is not affected by that variable.
+compile_bytecode() {
+    local t=$EPOCHREALTIME
+    "$venv/bin/python" -m compileall -q -j 0 "$1" >/dev/null \
+        || { echo "bootstrap: compiling the bytecode of $1 failed" >&2; exit 1; }
+    say "bytecode of $1 written in $(awk -v a="$t" -v b="$EPOCHREALTIME" 'BEGIN{printf "%.1f", b-a}') s"
+}
 t0=$EPOCHREALTIME
 
 # --- 1. virtual environment -------------------------------------------------------------
@@ -118,6 +129,13 @@ if [ "$force" = 1 ] || [ ! -f install/setup.bash ] || [ "$(cat install/.stewart-
     secs=$(bash -c 'source tools/env.sh && python -c "import time; t = time.perf_counter(); from stewart_control import _compiled_step as s; s.warm_up(); print(f\"{time.perf_counter() - t:.1f}\")"') \
         || { echo "bootstrap: compiling the controller step (numba) failed" >&2; exit 1; }
     say "compiled the controller step (numba) in $secs s"
+    compile_bytecode install
     echo "$src_hash" > install/.stewart-src
+fi
+# --- 4. bytecode of the wheels ------------------------------------------------------------
+# Once per wheel set: see compile_bytecode (without it a node spent seconds compiling scipy).
+if [ "$(cat "$venv/.stewart-pyc" 2>/dev/null)" != "$lock_hash" ]; then
+    compile_bytecode "$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+    echo "$lock_hash" > "$venv/.stewart-pyc"
 fi
 say "ready in $(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN{printf "%.1f", b-a}') s"

@@ -154,10 +154,13 @@ def machine_fingerprint() -> str:
                 break
     except OSError:
         pass
+    # The installed version, not ``numba.__version__``: importing numba (and scipy with it)
+    # took a second of every run's parameter check, before any node process was started.
+    from importlib.metadata import PackageNotFoundError, version
+
     try:
-        import numba
-        jit = f'numba {numba.__version__}'
-    except ImportError:
+        jit = f"numba {version('numba')}"
+    except PackageNotFoundError:
         jit = 'no numba'
     return f'{cpu}; numpy {numpy.__version__}; {jit}'
 

@@ -40,7 +40,6 @@ from stewart_model.kinematics import inverse_kinematics, require_in_workspace
 from stewart_model.plant_dynamics import (OUTPUT_ROWS, PlantConfig, PlantModel, PlantOutputs,
                                           encoder_readings, soft_limit_leg)
 
-from . import drive_kernel
 
 __all__ = ['SensorConfig', 'SafetyConfig', 'SoftLimitConfig', 'Measurement', 'PlantCore',
            'SAFE_ACTIONS', 'drive_soft_limit']
@@ -214,6 +213,12 @@ class PlantCore:
         # and state for the compiled step (plant_drive_step): one call per step checks the
         # command, hands back, applies the soft limits, integrates and reads the sensors.
         # Each a named record and the float view the compiled step takes (the same memory).
+        # Imported here, not with the module: the compiled layer imports numba, which a
+        # process that only reads this module's configuration classes (the orchestrator
+        # checking a run's parameters) does not need.
+        from . import drive_kernel
+
+        self._kernel = drive_kernel
         drive_kernel.ensure_loaded()
         self._drive_record, self._drive = drive_kernel.new_drive()
         self.safety = self._safety
@@ -387,6 +392,7 @@ class PlantCore:
         # soft limits at this state, the RK4 step, the outputs at the new state (the next
         # step's first RK4 stage reuses their state terms) and the encoders and load cells.
         model = self.model
+        drive_kernel = self._kernel
         out = np.empty((drive_kernel.DRIVE_OUT_ROWS, 6))
         x, h, substeps, legs, constants, workspace = model.compiled_arrays()
         status = drive_kernel.plant_drive_step(x, currents, h, substeps, legs, constants,

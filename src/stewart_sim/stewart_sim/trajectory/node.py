@@ -61,7 +61,6 @@ from stewart_sim.trajectory.profiles import (DEFAULT_ACCELERATION_LIMITS, DEFAUL
                                              MOTION_PROFILE_NAMES, PROFILE_NAMES, Limits,
                                              ProfileError, ProfileRefusedError, dof_index,
                                              prepare_profile)
-from stewart_sim.motion.prepare import motion_builder
 from stewart_sim.trajectory.adapter import TrajectoryIO, TrajectoryIOConfig
 
 __all__ = ['TIMING_MODES', 'PARAMETERS', 'TrajectoryConfig', 'TrajectoryNode', 'profile_arguments',
@@ -181,6 +180,11 @@ def profile_arguments(cfg: TrajectoryConfig) -> Tuple[str, Dict[str, Any]]:
     elif cfg.profile == 'calibration':
         args.update(smooth_start=cfg.smooth_start)      # amplitudes and period: the model's
     elif cfg.profile in MOTION_PROFILE_NAMES:
+        # Imported here: the motion package pulls in scipy.signal and scipy.interpolate (most of
+        # a trajectory node's start-up and of the orchestrator's parameter check); only the
+        # playback and washout profiles need them.
+        from stewart_sim.motion.prepare import motion_builder
+
         args.update(motion_builder=motion_builder(cfg.profile,
                                                   _resolve_package_uri(cfg.motion_file)))
     else:
