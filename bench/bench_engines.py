@@ -202,6 +202,10 @@ def main() -> int:
         rows.setdefault(key, []).append(value)
         print(f'  {key:44s} {value:10.1f}', flush=True)
 
+    # Not counted: the first in-process run of this process loads the compiled kernels from
+    # numba's cache and imports the engine (round 1 read 0.6x real time against 39x after).
+    print('warm-up: one in-process run without the bag (not counted)', flush=True)
+    inprocess(args.scenario, sets, False)
     for r in range(args.repeats):
         print(f'round {r + 1} of {args.repeats} (load {os.getloadavg()[0]:.1f})', flush=True)
         for n in (2, 3):

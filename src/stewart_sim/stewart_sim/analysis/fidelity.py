@@ -30,13 +30,12 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 from scipy.signal import butter, coherence, csd, sosfiltfilt, welch
 
 from stewart_model import (build_platform, default_params_path, load_params,
                            pose_derivatives_to_twist_accel)
-from stewart_sim.analysis.load import RunData
+from stewart_sim.analysis.load import RunData, run_parameters
 from stewart_sim.motion.cues import angular_velocity_payload, specific_force_payload
 from stewart_sim.motion.prepare import MOTION_PROFILES, PreparedMotion, prepare_motion
 from stewart_sim.motion.vestibular import VestibularModel, perceived
@@ -50,15 +49,6 @@ Array = NDArray[np.float64]
 AXES = ('f_x', 'f_y', 'f_z', 'p', 'q', 'r')
 UNITS = ('m/s^2',) * 3 + ('rad/s',) * 3
 _ACCEL_CUTOFF_HZ = 20.0
-
-
-def _run_parameters(bag: Path) -> Optional[Mapping[str, Any]]:
-    for folder in (bag.parent, bag):
-        path = folder / 'run.yaml'
-        if path.is_file():
-            data = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
-            return dict(data.get('parameters') or {})
-    return None
 
 
 def _prepared(trajectory: Mapping[str, Any]) -> PreparedMotion:
@@ -168,7 +158,7 @@ def _utilisation(run: RunData, prepared: PreparedMotion, platform_file: str) -> 
 
 def fidelity_metrics(run: RunData) -> Optional[Dict[str, Any]]:
     """Return the fidelity of a motion run (module docstring), or None for other profiles."""
-    params = _run_parameters(Path(run.path))
+    params = run_parameters(run.path)
     trajectory = dict((params or {}).get('trajectory') or {})
     if trajectory.get('profile') not in MOTION_PROFILES or len(run.true) < 64:
         return None

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+import yaml
 from numpy.typing import NDArray
 
 from stewart_model.kinematics import DOF_NAMES as _MODEL_DOF_NAMES
@@ -23,7 +24,7 @@ from stewart_sim.bags import BagError, bag_custom_data, read_messages
 __all__ = [
     'DOF_NAMES', 'LINEAR_DOFS', 'ANGULAR_DOFS', 'ANALYSED_TOPICS', 'NEUTRAL_HEIGHT_KEY',
     'N_LEGS', 'MotionSeries', 'CurrentSeries', 'LegSeries', 'StatusSeries', 'RunData',
-    'default_neutral_height_m', 'load_run',
+    'default_neutral_height_m', 'load_run', 'run_parameters',
 ]
 
 Array = NDArray[np.float64]
@@ -206,3 +207,17 @@ def load_run(bag: str | os.PathLike[str], neutral_height_m: float | None = None)
         _currents(by_topic[TOPIC_CURRENTS]), _legs(by_topic[TOPIC_LEG_STATE]),
         _status(by_topic[TOPIC_PLANT_STATUS], ('mode', 'watchdog_trips', 'rejected_commands')),
         _status(by_topic[TOPIC_CONTROLLER_STATUS], ('saturation_events', 'rejected_demands')))
+
+
+def run_parameters(bag: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """Return the ``parameters`` of the run a bag belongs to (its ``run.yaml``), or None.
+
+    ``run.yaml`` is looked for beside the bag folder, then inside it.
+    """
+    bag = Path(bag)
+    for folder in (bag.parent, bag):
+        path = folder / 'run.yaml'
+        if path.is_file():
+            data = yaml.safe_load(path.read_text(encoding='utf-8')) or {}
+            return dict(data.get('parameters') or {})
+    return None

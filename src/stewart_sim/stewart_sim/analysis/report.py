@@ -18,12 +18,12 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from stewart_sim.analysis.fidelity import fidelity_metrics, write_fidelity_figures
 from stewart_sim.analysis.figures import write_figures
-from stewart_sim.analysis.load import load_run
+from stewart_sim.analysis.load import load_run, run_parameters
 from stewart_sim.analysis.metrics import (DEFAULT_THRESHOLD_M, DEFAULT_THRESHOLD_RAD, compare_bags,
                                           compute_metrics, format_table, write_csv, write_json)
 from stewart_sim.bags import BagError
+from stewart_sim.trajectory.profiles import MOTION_PROFILE_NAMES
 
 __all__ = ['write_report', 'build_parser', 'main']
 
@@ -43,12 +43,8 @@ def write_report(bag: str | os.PathLike[str], out_dir: str | os.PathLike[str], *
     metrics = compute_metrics(run)
     t1 = time.monotonic()
     metrics['figures'] = [str(p) for p in write_figures(run, out)] if figures else []
-    fidelity = fidelity_metrics(run)        # playback / washout runs only (docs/MOTION.md)
-    if fidelity is not None:
-        if figures:
-            metrics['figures'] += [str(p) for p in write_fidelity_figures(fidelity, out)]
-        fidelity.pop('_series')
-        metrics['fidelity'] = fidelity
+    if _motion_run(bag):                    # playback / washout runs only (docs/MOTION.md)
+        _add_fidelity(run, out, metrics, figures)
     t2 = time.monotonic()
     write_json(metrics, out / 'metrics.json')
     write_csv(metrics, out / 'metrics.csv')
@@ -56,6 +52,27 @@ def write_report(bag: str | os.PathLike[str], out_dir: str | os.PathLike[str], *
         timings_s['analysis'] = round(t1 - t0 + time.monotonic() - t2, 3)
         timings_s['figures'] = round(t2 - t1, 3)
     return metrics
+
+
+def _motion_run(bag: str | os.PathLike[str]) -> bool:
+    """Whether the bag's run played a motion (its run.yaml's trajectory profile)."""
+    trajectory = (run_parameters(bag) or {}).get('trajectory') or {}
+    return trajectory.get('profile') in MOTION_PROFILE_NAMES
+
+
+def _add_fidelity(run: Any, out: Path, metrics: dict[str, Any], figures: bool) -> None:
+    """Add the motion fidelity (and its figures) of a playback / washout run to ``metrics``."""
+    # Imported here: the fidelity metrics import scipy.signal and the motion package (most
+    # of a second, more than the rest of the analysis), which no other run needs.
+    from stewart_sim.analysis.fidelity import fidelity_metrics, write_fidelity_figures
+
+    fidelity = fidelity_metrics(run)
+    if fidelity is None:
+        return
+    if figures:
+        metrics['figures'] += [str(p) for p in write_fidelity_figures(fidelity, out)]
+    fidelity.pop('_series')
+    metrics['fidelity'] = fidelity
 
 
 def _parse_field_tolerances(entries: Sequence[str]) -> dict[str, float]:

@@ -44,7 +44,8 @@ import yaml
 
 from stewart_ros.names import (ROOT_NAMESPACE, TOPIC_CLOCK, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, endpoint_name, normalize_namespace)
-from stewart_sim.engines.procs import NodeProcess, allocate_domain_id, ros_environment, start_node
+from stewart_sim.engines.procs import (NodeProcess, allocate_domain_id, ros_environment,
+                                       start_node, stop_all)
 from stewart_sim.engines.scenario import (DEFAULT_STALL_ABORT_S, DEFAULT_TIMEOUT_S, NODES,
                                           RunError, RunSpec)
 
@@ -363,10 +364,10 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
             _watch_realtime(spec, procs, monitor, say, result, timeout_s)
     finally:
         stopping = time.monotonic()
-        # The producers first, the plant (clock owner) before the others; the recorder last,
-        # so it closes the bag with every message it was sent.
-        for proc in procs[1:]:
-            proc.stop()
+        # The producers first, the plant (clock owner) signalled before the others, all at
+        # once (their shutdowns overlap); the recorder last, so it closes the bag with every
+        # message it was sent.
+        stop_all(procs[1:])
         recorder_code = procs[0].stop(timeout_s=30.0) if procs else None
         if monitor is not None:
             result.timings_s['nodes'] = monitor.milestones()

@@ -21,7 +21,7 @@ from typing import Mapping, Sequence
 
 __all__ = [
     'ExecutableNotFoundError', 'ros_environment', 'resolve_executable', 'NodeProcess',
-    'start_node', 'allocate_domain_id',
+    'start_node', 'stop_all', 'allocate_domain_id',
 ]
 
 DEFAULT_DISCOVERY_RANGE = 'LOCALHOST'
@@ -118,6 +118,25 @@ class NodeProcess:
         if self.log_path is None or not self.log_path.exists():
             return ''
         return '\n'.join(self.log_path.read_text(errors='replace').splitlines()[-lines:])
+
+
+def stop_all(procs: Sequence[NodeProcess], timeout_s: float = 5.0) -> list[int]:
+    """Stop several processes as :meth:`NodeProcess.stop` does, all at once; return the codes.
+
+    Each gets SIGINT in the order given before any is waited for, so their shutdowns (rclpy's,
+    a few tenths of a second each) overlap instead of adding up; a process still running
+    after ``timeout_s`` then gets :meth:`NodeProcess.stop`'s SIGTERM and SIGKILL.
+    """
+    for proc in procs:
+        if proc.poll() is None:
+            proc.popen.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout_s
+    for proc in procs:
+        try:
+            proc.popen.wait(max(deadline - time.monotonic(), 0.0))
+        except subprocess.TimeoutExpired:
+            pass
+    return [proc.stop(timeout_s=0.0) for proc in procs]
 
 
 def _die_with_parent() -> None:
