@@ -23,11 +23,14 @@ say() { printf '[bootstrap] %s\n' "$*"; }
 # and its CI), Python never writes them itself, and uv and colcon install without them: every
 # process then compiled every module it imported from source, each time (numpy, scipy, rclpy,
 # numba: 2-3 s of a node's start-up and of the orchestrator's parameter check). Reading .pyc
-# files is not affected by that variable.
+# files is not affected by that variable. Only a matter of speed: a file that does not compile
+# (a wheel's template or test data) is named, not fatal.
 compile_bytecode() {
     local t=$EPOCHREALTIME
-    "$venv/bin/python" -m compileall -q -j 0 "$1" >/dev/null \
-        || { echo "bootstrap: compiling the bytecode of $1 failed" >&2; exit 1; }
+    mkdir -p "$root/log"
+    if ! "$venv/bin/python" -m compileall -q -j 0 "$1" >"$root/log/bootstrap-compileall.txt" 2>&1; then
+        say "some files of $1 did not compile to bytecode (log/bootstrap-compileall.txt); they are compiled when imported"
+    fi
     say "bytecode of $1 written in $(awk -v a="$t" -v b="$EPOCHREALTIME" 'BEGIN{printf "%.1f", b-a}') s"
 }
 t0=$EPOCHREALTIME
