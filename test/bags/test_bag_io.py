@@ -357,3 +357,41 @@ def test_packed_chunk_index_is_rosbags_own(tmp_path) -> None:
         ref.write(conn, t, row.tobytes())
     ref.close()
     assert (ours / 'bag.mcap').read_bytes() == (theirs / 'bag.mcap').read_bytes()
+
+
+def test_own_connections_and_close_give_rosbags_metadata(tmp_path) -> None:
+    """add_topic and close do rosbags' add_connection and close themselves: the same files.
+
+    Their YAML by yaml_text: the same MCAP file and metadata.yaml as rosbags' own, with the
+    suite's QoS, custom data (long values, quoted ones) and a topic without messages.
+    """
+    from stewart_ros import wire
+    from stewart_ros.topics import SUITE_TOPICS
+    from stewart_sim.bags import recorder_node
+
+    custom = {'stewart/scenario': 'heave_300mm', 'stewart/end_time_s': '8.0',
+              'stewart/machine': 'Intel(R) Xeon(R) Processor; numpy 2.4.6; numba 0.68.1',
+              'stewart/plant_params': 'package://stewart_model/config/platform.yaml',
+              'stewart/long': 'x' * 90, 'stewart/empty': '', 'stewart/flag': 'false',
+              'stewart/quoted': "it's: quoted"}
+    files = []
+    for fast in (True, False):
+        bag = tmp_path / f'fast_{fast}' / 'bag'
+        with B.BagWriter(bag, chunk_size_bytes=4096, custom_data=custom) as w:
+            w.fast_writes = fast
+            for topic in ('/plant/status', '/legs/state', '/clock', '/legs/currents'):
+                w.add_topic(topic, SUITE_TOPICS[topic].msgtype,
+                            recorder_node.offered_qos_of(topic))
+            for k in range(300):
+                w.write('/legs/state', k * 1_000_000,
+                        wire.encode_leg_state(k * 1_000_000, [k] * 6, [0.5] * 6, [-1.0] * 6))
+                w.write('/clock', k * 1_000_000, wire.encode_clock(k * 1_000_000))
+            w.set_custom_data('stewart/late', 'set before close')
+        files.append(((bag / f'{bag.name}.mcap').read_bytes(),
+                      (bag / 'metadata.yaml').read_text()))
+    assert files[0][0] == files[1][0]
+    assert files[0][1] == files[1][1]
+    info = yaml.safe_load(files[0][1])['rosbag2_bagfile_information']
+    assert info['custom_data']['stewart/quoted'] == "it's: quoted"
+    assert {t['topic_metadata']['name']: t['message_count']
+            for t in info['topics_with_message_count']}['/legs/currents'] == 0

@@ -7,7 +7,11 @@ and its message bookkeeping, which :meth:`BagWriter.write` does in one ``struct.
 rosbags' dozen calls per message, and :meth:`BagWriter.write_block` for a whole block of one
 topic's messages in a few numpy operations (the in-process engine writes thousands of messages
 per simulated second). A chunk's message index is packed in one call (:func:`_close_chunk`)
-instead of two calls per message. ``test_bag_io.py`` holds the files to rosbags' own bytes.
+instead of two calls per message. Its ``add_connection`` and ``close`` are done here too
+(:func:`_add_connection`, :func:`_close_writer`: the same calls on its storage, the same
+metadata) with their YAML written by :func:`~stewart_sim.bags.yaml_text.dump_block_yaml` (the
+text of rosbags' ruamel dumps, ≈ 65 ms of pure Python per bag otherwise). ``test_bag_io.py``
+holds the files to rosbags' own bytes.
 """
 from __future__ import annotations
 
@@ -18,9 +22,11 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Mapping, Sequence, cast
 
-from rosbags.interfaces import (Connection, Qos)
+from rosbags.interfaces import (Connection, ConnectionExtRosbag2, MessageDefinition,
+                                MessageDefinitionFormat, Qos)
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import (McapWriter, PendingChunk, write_record, write_string,
                                           write_uint16, write_uint32, write_uint64)
 
@@ -30,6 +36,7 @@ from numpy.typing import NDArray
 from stewart_ros.types import INTERFACE_PACKAGES, make_typestore
 from stewart_sim.bags.layout import (BAG_VERSION, DEFAULT_CHUNK_SIZE_BYTES, MESSAGE_RECORD,
                                      PENDING_CUSTOM_DATA, STORAGE_PLUGIN, BagError)
+from stewart_sim.bags.yaml_text import dump_block_yaml, ruamel_block_yaml
 
 __all__ = ['BagWriter', 'RateLimiter']
 
@@ -114,7 +121,10 @@ class BagWriter:
         storage = self._writer.storage
         if type(storage) is McapWriter and storage.chunk.msgs:
             _close_chunk(storage)      # what rosbags' close would do first, index packed at once
-        self._writer.close()
+        if self.fast_writes:
+            _close_writer(self._writer)
+        else:
+            self._writer.close()
         (self.path / PENDING_CUSTOM_DATA).unlink(missing_ok=True)
 
     # topics ----------------------------------------------------------------------------------
@@ -138,9 +148,14 @@ class BagWriter:
         if msgdef is None and msgtype not in self.typestore.fielddefs:
             raise BagError(f"Unknown message type '{msgtype}' for topic {topic}: not in the "
                            'Jazzy typestore nor in ' + ', '.join(INTERFACE_PACKAGES))
-        self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self.typestore, msgdef=msgdef, rihs01=rihs01,
-            offered_qos_profiles=list(offered_qos))
+        if self.fast_writes:
+            self._connections[topic] = _add_connection(self._writer, topic, msgtype,
+                                                       self.typestore, msgdef, rihs01,
+                                                       list(offered_qos))
+        else:
+            self._connections[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=self.typestore, msgdef=msgdef, rihs01=rihs01,
+                offered_qos_profiles=list(offered_qos))
 
     def has_topic(self, topic: str) -> bool:
         """Return True once :meth:`add_topic` registered ``topic``."""
@@ -354,6 +369,85 @@ def _close_chunk(storage: McapWriter) -> None:
     write_uint64(rec, chunk.bio.tell())
     storage.chunks.append(rec)
     storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
+def _yaml(document: Any) -> str:
+    """Return rosbags' ruamel dump of ``document`` (our emitter's text, else ruamel's)."""
+    text = dump_block_yaml(document)
+    return text if text is not None else ruamel_block_yaml(document)
+
+
+def _add_connection(writer: Writer, topic: str, msgtype: str, typestore: Any,
+                    msgdef: str | None, rihs01: str | None, qos: list[Qos]) -> Connection:
+    """``Writer.add_connection`` of rosbags 0.11 for a bag of version 9, its QoS YAML by _yaml.
+
+    The caller checked that the writer is open and the topic new (:meth:`BagWriter.add_topic`).
+    """
+    if writer.version < 9:
+        return writer.add_connection(topic, msgtype, typestore=typestore, msgdef=msgdef,
+                                     rihs01=rihs01, offered_qos_profiles=qos)
+    if msgdef is None or rihs01 is None:
+        msgdef, _ = typestore.generate_msgdef(msgtype, ros_version=2)
+        rihs01 = typestore.hash_rihs01(msgtype)
+    assert msgdef is not None and rihs01 and writer.storage is not None
+    fmt = MessageDefinitionFormat.IDL if msgdef.startswith('=' * 80 + '\nIDL: ') \
+        else MessageDefinitionFormat.MSG
+    connection = Connection(
+        id=len(writer.connections) + 1, topic=topic, msgtype=msgtype,
+        msgdef=MessageDefinition(fmt, msgdef), digest=rihs01, msgcount=0,
+        ext=ConnectionExtRosbag2(serialization_format='cdr', offered_qos_profiles=qos),
+        owner=writer)
+    dumped = _yaml(dump_qos_v9(qos)).strip()
+    if msgtype not in writer.added_types:
+        writer.storage.add_msgtype(connection)
+        writer.added_types.add(msgtype)
+    writer.storage.add_connection(connection, dumped)
+    writer.connections.append(connection)
+    writer.counts[connection.id] = 0
+    return connection
+
+
+def _close_writer(writer: Writer) -> None:
+    """``Writer.close`` of rosbags 0.11: the same metadata, its two YAML dumps by _yaml.
+
+    A bag compressed per file or per message is closed by rosbags itself.
+    """
+    if writer.compression_mode not in (CompressionMode.NONE, CompressionMode.STORAGE) \
+            or writer.version < 9:
+        writer.close()
+        return
+    assert writer.storage is not None
+    name = writer.storage.path.name
+    duration = max(0, writer.max_timestamp - writer.min_timestamp)
+    start = writer.min_timestamp
+    count = sum(writer.counts.values())
+    info = {
+        'version': writer.version,
+        'storage_identifier': writer.storage_plugin.name.lower(),
+        'relative_file_paths': [name],
+        'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': count,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': c.topic, 'type': c.msgtype,
+                                'serialization_format': c.ext.serialization_format,
+                                'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
+                                'type_description_hash': c.digest},
+             'message_count': writer.counts[c.id]}
+            for c in writer.connections if isinstance(c.ext, ConnectionExtRosbag2)],
+        'compression_format': '',
+        'compression_mode': '',
+        'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': count}],
+        'custom_data': writer.custom_data or None,
+        'ros_distro': 'rosbags',
+    }
+    text = _yaml({'rosbag2_bagfile_information': info})
+    writer.storage.close(writer.version, _yaml(info).strip())
+    writer.storage = None
+    tmp = writer.metapath.with_suffix('.yaml.tmp')
+    tmp.write_text(text, 'utf8')
+    tmp.replace(writer.metapath)
 
 
 class RateLimiter:
