@@ -310,19 +310,20 @@ def test_block_writes_give_the_same_file_as_per_message_writes(tmp_path, chunk_s
     """write_block: the file of write() once per message, chunks closed after the same messages.
 
     4 MiB chunks leave the closing to rosbags' own 1 MiB rule, 4 KiB to ours, 1 MiB to both.
+    ``mixed``: blocks and single messages of one topic in one chunk (its index holds both).
     """
     from stewart_ros import wire
 
     blocks = [(0, 3), (3, 1), (4, 2500), (2504, 7), (2511, 6000)]
     files = []
-    for mode in ('block', 'message'):
+    for mode in ('block', 'message', 'mixed'):
         bag = tmp_path / mode / 'bag'
         with B.BagWriter(bag, chunk_size_bytes=chunk_size) as w:
             w.add_topic('/legs/state', LEG)
             w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
-            for first, n in blocks:
+            for b, (first, n) in enumerate(blocks):
                 times, rows = _leg_rows(first, n)
-                if mode == 'block':
+                if mode == 'block' or (mode == 'mixed' and b % 2 == 0):
                     w.write_block('/legs/state', times, rows)
                     w.write_block('/clock', times[::3], wire.clock_rows(times[::3]))
                 else:
@@ -332,7 +333,7 @@ def test_block_writes_give_the_same_file_as_per_message_writes(tmp_path, chunk_s
                         w.write('/clock', t, wire.encode_clock(t))
             assert w.message_count == 8511 + sum(len(range(0, n, 3)) for _, n in blocks)
         files.append(((bag / 'bag.mcap').read_bytes(), (bag / 'metadata.yaml').read_text()))
-    assert files[0] == files[1]
+    assert files[0] == files[1] == files[2]
     got = [m.msg.length_m[0] for m in B.read_messages(tmp_path / 'block' / 'bag',
                                                       ['/legs/state'])]
     assert got == [k * 1e-3 for k in range(8511)]

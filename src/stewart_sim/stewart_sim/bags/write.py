@@ -267,8 +267,12 @@ class BagWriter:
         storage.channel_stats[conn.id] += m
         chunk.message_start_time = min(t_min, chunk.message_start_time)
         chunk.message_end_time = max(t_max, chunk.message_end_time)
-        offsets = start + size * np.arange(m, dtype=np.int64)
-        chunk.msgs[conn.id].extend(zip(times.tolist(), offsets.tolist()))
+        # The chunk's message index of these messages as one (m, 2) array of (log time,
+        # offset), where write() appends a tuple per message: _close_chunk packs both.
+        index = np.empty((m, 2), dtype='<u8')
+        index[:, 0] = times
+        index[:, 1] = start + size * np.arange(m, dtype=np.int64)
+        cast(list, chunk.msgs[conn.id]).append(index)
         chunk.bio.write(records.data)
         writer = self._writer
         writer.counts[conn.id] += m
@@ -327,11 +331,33 @@ def _message_records(channel_id: int, times: NDArray[np.int64],
     return records
 
 
+def _index_array(entries: list[Any]) -> NDArray[np.uint64]:
+    """One channel's message index, ``(n, 2)`` little-endian uint64: ``(log time, offset)``.
+
+    ``entries``: tuples and ``(m, 2)`` arrays of them, in the order written.
+    """
+    parts: list[NDArray[np.uint64]] = []
+    pairs: list[tuple[int, int]] = []
+    for entry in entries:
+        if isinstance(entry, tuple):
+            pairs.append(entry)
+            continue
+        if pairs:
+            parts.append(np.array(pairs, dtype='<u8').reshape(-1, 2))
+            pairs = []
+        parts.append(entry)
+    if pairs or not parts:
+        parts.append(np.array(pairs, dtype='<u8').reshape(-1, 2))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
 def _close_chunk(storage: McapWriter) -> None:
     """``McapWriter.close_chunk`` of rosbags 0.11, the same bytes, each index packed at once.
 
     rosbags writes a chunk's message index with two calls per message; here each channel's
     ``(log time, offset)`` pairs are one array's bytes (the same little-endian uint64 pairs).
+    A channel's entries are tuples (:meth:`BagWriter.write`) and ``(m, 2)`` arrays
+    (:meth:`BagWriter.write_block`), in the order written.
     """
     chunk = storage.chunk
     rec = BytesIO()
@@ -351,8 +377,9 @@ def _close_chunk(storage: McapWriter) -> None:
         offsets.append((cid, storage.bio.tell()))
         rec = BytesIO()
         write_uint16(rec, cid)
-        write_uint32(rec, len(msgs) * 16)
-        rec.write(np.asarray(msgs, dtype='<u8').reshape(-1).tobytes())
+        index = _index_array(msgs)
+        write_uint32(rec, len(index) * 16)
+        rec.write(index.tobytes())
         write_record(storage.bio, 0x07, rec)
     rec = BytesIO()
     write_uint64(rec, chunk.message_start_time)
