@@ -4,14 +4,15 @@ Times ``InProcessEngine.run`` (the cores and adapters built beforehand, as
 ``stewart-sim run`` builds them before stepping) on ``heave_300mm`` (exact plant, enhanced
 feedforward, the scenario's recorded topics, 1 kHz): with the bag (``inprocess_realtime_factor``,
 issue #24's goal >= 25x) and without (``inprocess_realtime_factor_no_bag``, >= 35x), on the
-block path (the default) and on the message path. With ``--old DIR`` (a built tree, e.g.
+block path (the default, the bag written in a thread of its own; ``bag_direct``: written in
+the stepping thread) and on the message path. With ``--old DIR`` (a built tree, e.g.
 /work/old = main 8982067) the same runs of that tree take turns with ours, each round in a
 fresh process of that tree (its own environment), so the machine's load slows both alike.
 The wall-time split of the run (start-up, stepping, bag closing) is reported from
 ``InProcessResult.timings_s``.
 
 Run: ``source tools/env.sh && python bench/bench_inprocess.py [--old /work/old]
-[--repeats 3] [--json out.json]``. Nothing is asserted.
+[--repeats 3] [--no-message-path] [--json out.json]``. Nothing is asserted.
 """
 from __future__ import annotations
 
@@ -45,6 +46,8 @@ startup = time.perf_counter() - t0
 tmp = Path(tempfile.mkdtemp(prefix='bench_inprocess_'))
 try:
     kw = {} if path == 'default' else {'path': path}
+    if len(sys.argv) > 4 and sys.argv[4] == 'direct':
+        kw['bag_thread'] = False
     r = engine.run(tmp / 'bag' if with_bag else None, **kw)
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
@@ -54,9 +57,12 @@ print(json.dumps({'sim_s': r.sim_time_s, 'wall_s': r.wall_time_s, 'startup_s': s
 '''
 
 
-def one_run(tree: Path | None, scenario: str, with_bag: bool, path: str = 'default'
-            ) -> Dict[str, Any]:
-    """One run in a fresh process of ``tree`` (None: this tree); its figures."""
+def one_run(tree: Path | None, scenario: str, with_bag: bool, path: str = 'default',
+            writer: str = 'thread') -> Dict[str, Any]:
+    """One run in a fresh process of ``tree`` (None: this tree); its figures.
+
+    ``writer``: ``thread`` (the engine's default) or ``direct`` (``bag_thread=False``).
+    """
     if tree is None:
         env = dict(os.environ)
         cmd = [sys.executable, '-c', _ONE_RUN]
@@ -67,7 +73,7 @@ def one_run(tree: Path | None, scenario: str, with_bag: bool, path: str = 'defau
                     'VIRTUAL_ENV'):
             env.pop(key, None)
         cmd = ['bash', '-c', f'source {setup} >/dev/null && exec python -c "$0" "$@"', _ONE_RUN]
-    done = subprocess.run([*cmd, scenario, '1' if with_bag else '0', path], env=env,
+    done = subprocess.run([*cmd, scenario, '1' if with_bag else '0', path, writer], env=env,
                           capture_output=True, text=True, timeout=1800)
     if done.returncode != 0:
         raise RuntimeError(done.stdout[-2000:] + done.stderr[-3000:])
@@ -79,17 +85,19 @@ def one_run(tree: Path | None, scenario: str, with_bag: bool, path: str = 'defau
 def measure(scenario: str = 'heave_300mm', repeats: int = 3, old: Path | None = None,
             message_path: bool = True) -> Dict[str, Any]:
     """Run rounds taking turns: ours with and without the bag (and the message path), the old."""
-    cases = {'bag': (None, True, 'default'), 'no_bag': (None, False, 'default')}
+    cases = {'bag': (None, True, 'default', 'thread'), 'no_bag': (None, False, 'default', ''),
+             'bag_direct': (None, True, 'default', 'direct')}
     if message_path:
-        cases.update({'messages_bag': (None, True, 'messages'),
-                      'messages_no_bag': (None, False, 'messages')})
+        cases.update({'messages_bag': (None, True, 'messages', 'direct'),
+                      'messages_no_bag': (None, False, 'messages', '')})
     if old is not None:
-        cases.update({'old_bag': (old, True, 'default'), 'old_no_bag': (old, False, 'default')})
+        cases.update({'old_bag': (old, True, 'default', ''),
+                      'old_no_bag': (old, False, 'default', '')})
     samples: Dict[str, List[Dict[str, Any]]] = {k: [] for k in cases}
     load0 = os.getloadavg()
     for _ in range(repeats):
-        for name, (tree, with_bag, path) in cases.items():
-            samples[name].append(one_run(tree, scenario, with_bag, path))
+        for name, (tree, with_bag, path, writer) in cases.items():
+            samples[name].append(one_run(tree, scenario, with_bag, path, writer))
     res: Dict[str, Any] = {'scenario': scenario, 'repeats': repeats,
                            'load_average': {'before': list(load0),
                                             'after': list(os.getloadavg())},
@@ -109,10 +117,12 @@ def main() -> int:
     parser.add_argument('--scenario', default='heave_300mm')
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--old', type=Path, default=None, help='a built older tree')
+    parser.add_argument('--no-message-path', action='store_true',
+                        help='only the block path (and the old tree)')
     parser.add_argument('--json', type=Path, default=None)
     args = parser.parse_args()
     t0 = time.perf_counter()
-    res = measure(args.scenario, args.repeats, args.old)
+    res = measure(args.scenario, args.repeats, args.old, not args.no_message_path)
     res['wall_s'] = time.perf_counter() - t0
     for key, value in res.items():
         if key.endswith('realtime_factor') or key.endswith('realtime_factor_no_bag'):

@@ -14,6 +14,7 @@ import yaml
 
 from stewart_ros.types import InterfaceError
 from stewart_sim import bags as B
+from stewart_sim.bags.write import BagWriterThread
 
 LEG = 'stewart_interfaces/msg/LegState'
 CUR = 'stewart_interfaces/msg/ActuatorCurrents'
@@ -396,3 +397,62 @@ def test_own_connections_and_close_give_rosbags_metadata(tmp_path) -> None:
     assert info['custom_data']['stewart/quoted'] == "it's: quoted"
     assert {t['topic_metadata']['name']: t['message_count']
             for t in info['topics_with_message_count']}['/legs/currents'] == 0
+
+
+def _write_mixed(w, n_blocks: int = 6) -> None:
+    """Blocks and single messages of two topics, and a topic added midway."""
+    from stewart_ros import wire
+
+    w.add_topic('/legs/state', LEG)
+    for b in range(n_blocks):
+        times, rows = _leg_rows(b * 700, 700)
+        w.write_block('/legs/state', times, rows)
+        if b == 2:
+            w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        if b >= 2:
+            for t in times[::7].tolist():
+                w.write('/clock', t, wire.encode_clock(t))
+
+
+def test_writer_thread_gives_the_same_file(tmp_path) -> None:
+    """BagWriterThread: the calls made in its thread, in order: the file of BagWriter itself."""
+    files = []
+    for threaded in (True, False):
+        bag = tmp_path / f'thread_{threaded}' / 'bag'
+        writer = B.BagWriter(bag, chunk_size_bytes=64 << 10, custom_data={'a': 'b'})
+        with (BagWriterThread(writer.open()) if threaded else writer) as w:
+            _write_mixed(w)
+            assert w.has_topic('/clock')
+        assert not writer.is_open
+        with pytest.raises(B.BagError, match='not open'):
+            w.write('/clock', 0, b'')
+        files.append(((bag / 'bag.mcap').read_bytes(), (bag / 'metadata.yaml').read_text()))
+    assert files[0] == files[1]
+    assert len(list(B.read_messages(tmp_path / 'thread_True' / 'bag', ['/legs/state']))) == 4200
+
+
+def test_writer_thread_keeps_what_was_written_before_an_exception(tmp_path) -> None:
+    """An exception in the caller: close (the context's exit) writes all queued, then closes."""
+    bag = tmp_path / 'bag'
+    with pytest.raises(RuntimeError, match='mid-run'):
+        with BagWriterThread(B.BagWriter(bag).open()) as w:
+            _write_mixed(w)
+            raise RuntimeError('mid-run')
+    assert (bag / 'metadata.yaml').exists()
+    got = [m.log_time_ns for m in B.read_messages(bag, ['/legs/state'])]
+    assert got == [k * 1_000_000 for k in range(4200)]
+
+
+def test_writer_thread_raises_a_queued_calls_error(tmp_path) -> None:
+    """A write the thread refuses (an unknown topic) raises in the caller; the bag is closed."""
+    bag = tmp_path / 'bag'
+    w = BagWriterThread(B.BagWriter(bag).open())
+    _write_mixed(w, 2)
+    w.write('/not/added', 0, b'\x00\x01\x00\x00')
+    with pytest.raises(B.BagError, match='/not/added'):
+        w.close()
+    assert (bag / 'metadata.yaml').exists()
+    assert len(list(B.read_messages(bag, ['/legs/state']))) == 1400
+    w.close()                                   # idempotent
+    with pytest.raises(B.BagError, match='/not/added'):     # and later calls raise it
+        w.write('/legs/state', 0, b'')

@@ -16,6 +16,8 @@ holds the files to rosbags' own bytes.
 from __future__ import annotations
 
 import os
+import queue
+import threading
 from collections import defaultdict
 from io import BytesIO
 from pathlib import Path
@@ -38,7 +40,7 @@ from stewart_sim.bags.layout import (BAG_VERSION, DEFAULT_CHUNK_SIZE_BYTES, MESS
                                      PENDING_CUSTOM_DATA, STORAGE_PLUGIN, BagError)
 from stewart_sim.bags.yaml_text import dump_block_yaml, ruamel_block_yaml
 
-__all__ = ['BagWriter', 'RateLimiter']
+__all__ = ['BagWriter', 'BagWriterThread', 'RateLimiter']
 
 
 class BagWriter:
@@ -396,6 +398,91 @@ def _close_chunk(storage: McapWriter) -> None:
     write_uint64(rec, chunk.bio.tell())
     storage.chunks.append(rec)
     storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
+class BagWriterThread:
+    """A :class:`BagWriter` whose writes run in a thread of their own, in the order called.
+
+    :meth:`add_topic`, :meth:`write` and :meth:`write_block` queue the call and return; one
+    thread makes the calls in that order, so the bag is the file the writer called directly
+    gives, byte for byte (``test_bag_io.py``). What the caller computes meanwhile — the
+    in-process engine's compiled segments release the GIL — overlaps the writing. The
+    arrays given to :meth:`write_block` are copied. :meth:`close` (also after an exception:
+    use it as a context manager) waits for every queued call, then closes the bag, then
+    raises the first error a queued call raised (a later call raises it too).
+
+    Parameters
+    ----------
+    writer
+        An open :class:`BagWriter`; only this object uses it until :meth:`close`.
+    """
+
+    def __init__(self, writer: BagWriter) -> None:
+        self.writer = writer
+        self.typestore = writer.typestore
+        self._topics: set[str] = set()
+        self._calls: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._error: BaseException | None = None
+        self._thread: threading.Thread | None = threading.Thread(
+            target=self._work, name=f'bag writer {writer.path.name}', daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        while True:
+            call = self._calls.get()
+            if call is None:
+                return
+            if self._error is None:
+                try:
+                    call[0](*call[1:])
+                except BaseException as err:     # re-raised in the caller's thread
+                    self._error = err
+
+    def _queue(self, *call: Any) -> None:
+        if self._error is not None:
+            raise self._error
+        if self._thread is None:
+            raise BagError(f'Bag {self.writer.path} is not open')
+        self._calls.put(call)
+
+    def __enter__(self) -> BagWriterThread:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def add_topic(self, topic: str, msgtype: str, offered_qos: Sequence[Qos] = ()) -> None:
+        """:meth:`BagWriter.add_topic`, queued (a topic added twice raises here)."""
+        if topic in self._topics:
+            raise BagError(f'Topic {topic} already added to {self.writer.path}')
+        self._topics.add(topic)
+        self._queue(self.writer.add_topic, topic, msgtype, list(offered_qos))
+
+    def has_topic(self, topic: str) -> bool:
+        """Return True once :meth:`add_topic` was called for ``topic``."""
+        return topic in self._topics
+
+    def write(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
+        """:meth:`BagWriter.write`, queued."""
+        self._queue(self.writer.write, topic, int(log_time_ns), bytes(data))
+
+    def write_block(self, topic: str, log_time_ns: NDArray[np.int64],
+                    rows: NDArray[np.uint8]) -> None:
+        """:meth:`BagWriter.write_block`, queued (the arrays copied)."""
+        self._queue(self.writer.write_block, topic, np.array(log_time_ns, dtype=np.int64),
+                    np.array(rows, dtype=np.uint8))
+
+    def close(self) -> None:
+        """Wait for the queued writes, close the bag, raise a queued write's error (idempotent)."""
+        thread, self._thread = self._thread, None
+        if thread is None:
+            return
+        self._calls.put(None)
+        thread.join()
+        self.writer.close()
+        if self._error is not None:
+            raise self._error
 
 
 def _yaml(document: Any) -> str:

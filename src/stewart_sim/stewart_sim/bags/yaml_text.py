@@ -16,6 +16,7 @@ byte on the suite's bags and on generated documents.
 from __future__ import annotations
 
 import re
+from functools import lru_cache
 from typing import Any, List, Optional
 
 from ruamel.yaml.nodes import ScalarNode
@@ -36,6 +37,12 @@ _PLAIN = re.compile(r'[A-Za-z0-9_/][A-Za-z0-9_/.\-;,+():]*( [A-Za-z0-9_/.\-;,+()
 _QUOTED = re.compile(r'[A-Za-z0-9_/.\-;,+():~]*\Z')
 _STR_TAG = 'tag:yaml.org,2002:str'
 _RESOLVER = VersionedResolver()
+
+
+@lru_cache(maxsize=4096)
+def _resolves_to_str(text: str) -> bool:
+    """Return True when ruamel reads ``text`` written plain back as a string."""
+    return _RESOLVER.resolve(ScalarNode, text, (True, False)) == _STR_TAG
 
 
 class _Unsupported(Exception):
@@ -72,7 +79,7 @@ class _Emitter:
             raise _Unsupported(type(value).__name__)
 
     def string(self, text: str, indent: int) -> None:
-        if _RESOLVER.resolve(ScalarNode, text, (True, False)) == _STR_TAG:
+        if _resolves_to_str(text):
             if not _PLAIN.match(text) or ': ' in text or text.endswith(':'):
                 raise _Unsupported(text)
             self.plain(text, indent)
@@ -97,8 +104,7 @@ class _Emitter:
     def mapping(self, mapping: dict, indent: int, inline: bool) -> None:
         """Write a block mapping's entries at ``indent`` (``inline``: the first after ``- ``)."""
         for i, key in enumerate(sorted(mapping)):
-            if not (type(key) is str and _KEY.match(key)) or \
-                    _RESOLVER.resolve(ScalarNode, key, (True, False)) != _STR_TAG:
+            if not (type(key) is str and _KEY.match(key) and _resolves_to_str(key)):
                 raise _Unsupported(repr(key))
             if i or not inline:
                 self.newline(indent)

@@ -38,6 +38,7 @@ from stewart_ros.topics import (SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CONTROLLER_STAT
                                 TOPIC_TRAJECTORY_STATUS)
 from stewart_ros.wire import stamp_of
 from stewart_sim.bags import BagWriter, RateLimiter, has_leading_stamp, recorder_node
+from stewart_sim.bags.write import BagWriterThread
 from stewart_sim.engines.block import BlockLoop, block_path_refusal, step_plant
 from stewart_sim.engines.scenario import RunSpec
 from stewart_sim.plant import node as plant_node
@@ -68,9 +69,13 @@ class InProcessResult:
 
 
 class _Recorder:
-    """What the recorder node keeps of a stream of messages, written into a bag."""
+    """What the recorder node keeps of a stream of messages, written into a bag.
 
-    def __init__(self, spec: RunSpec, bag: Path) -> None:
+    ``thread``: the bag written in a thread of its own (:class:`BagWriterThread`: the same
+    file), overlapping the compiled segments, which release the GIL.
+    """
+
+    def __init__(self, spec: RunSpec, bag: Path, thread: bool = True) -> None:
         values = resolve_parameters(recorder_node.PARAMETERS,
                                     {**spec.sections['recorder'], 'output': str(bag)},
                                     node='recorder')
@@ -78,9 +83,9 @@ class _Recorder:
         if self.config.log_time != 'header':
             raise StewartError("the in-process engine records with log_time 'header' (there is "
                                'no receive time without a transport)')
-        self.writer = BagWriter(self.config.output,
-                                chunk_size_bytes=self.config.chunk_size_bytes,
-                                custom_data=self.config.custom_data).open()
+        writer = BagWriter(self.config.output, chunk_size_bytes=self.config.chunk_size_bytes,
+                           custom_data=self.config.custom_data).open()
+        self.writer: BagWriter | BagWriterThread = BagWriterThread(writer) if thread else writer
         self.topics = frozenset(self.config.topics)
         self._limiters = {t: RateLimiter(self.config.topic_max_rate_hz.get(
             t, self.config.max_rate_hz)) for t in self.topics}
@@ -162,17 +167,20 @@ class InProcessEngine:
         #: Wall time [s] of building the cores and adapters (and the type store).
         self.startup_s = time.perf_counter() - t0
 
-    def run(self, bag: Path | None, path: str = 'auto') -> InProcessResult:
+    def run(self, bag: Path | None, path: str = 'auto', bag_thread: bool = True
+            ) -> InProcessResult:
         """Step to the end time; write the bag (None: record nothing, e.g. for benchmarks).
 
         Messages of topics the bag does not record are not built (the loop's own are).
         ``path``: ``auto`` (the block path unless it refuses the run), ``block`` (raise
         StewartError if it refuses) or ``messages`` (:mod:`stewart_sim.engines.block`).
+        ``bag_thread``: write the bag in a thread of its own (the same file; False: in this
+        thread, as before).
         """
         if path not in ('auto', 'block', 'messages'):
             raise StewartError(f"path must be 'auto', 'block' or 'messages', got {path!r}")
         wall0 = time.perf_counter()
-        rec = _Recorder(self.spec, bag) if bag is not None else None
+        rec = _Recorder(self.spec, bag, bag_thread) if bag is not None else None
         needed = (set(rec.topics) if rec is not None else set()) | {TOPIC_CLOCK,
                                                                     TOPIC_LEG_STATE,
                                                                     TOPIC_DEMAND,
