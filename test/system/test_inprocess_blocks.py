@@ -72,3 +72,54 @@ def test_runs_the_block_path_cannot_match_take_the_message_path(tmp_path, option
     results, diff = _both(tmp_path, 'heave_300mm', 0.3, overrides, **options)
     assert diff.identical, diff
     assert results['block'].path == 'messages' and why in results['block'].path_reason
+
+
+def _short_spec(scenario: str, end_s: float):
+    spec = build_run_spec(scenario, engine='inprocess')
+    for node in ('plant', 'controller', 'trajectory'):
+        spec.sections[node]['end_time_s'] = end_s
+    return spec
+
+
+def test_the_bag_written_in_its_thread_is_the_same_file(tmp_path):
+    """bag_thread (the default) and the bag written in the stepping thread: equal files."""
+    files = []
+    for thread in (True, False):
+        bag = tmp_path / f'thread_{thread}' / 'bag'
+        result = InProcessEngine(_short_spec('heave_300mm', 2.5)).run(bag, bag_thread=thread)
+        assert result.path == 'block'
+        files.append(((bag / 'bag.mcap').read_bytes(), (bag / 'metadata.yaml').read_text()))
+    assert files[0] == files[1]
+
+
+def test_an_error_mid_run_keeps_what_was_recorded(tmp_path, monkeypatch):
+    """An exception after some segments: the bag is closed, nothing recorded is lost.
+
+    It holds every message recorded before the exception, each topic a prefix of the whole
+    run's.
+    """
+    from stewart_sim.bags import read_messages
+    from stewart_sim.engines import block
+
+    whole = tmp_path / 'whole'
+    InProcessEngine(_short_spec('heave_300mm', 4.0)).run(whole)
+    after = block.BlockLoop._after
+    segments = []
+
+    def failing(self, k, done):
+        after(self, k, done)
+        segments.append(k + done)
+        if len(segments) == 2:
+            raise RuntimeError('mid-run')
+
+    monkeypatch.setattr(block.BlockLoop, '_after', failing)
+    cut = tmp_path / 'cut'
+    with pytest.raises(RuntimeError, match='mid-run'):
+        InProcessEngine(_short_spec('heave_300mm', 4.0)).run(cut)
+    assert (cut / 'metadata.yaml').exists()
+    for topic in ('/legs/currents', '/legs/state', '/platform/demand', '/controller/status'):
+        got = [(m.log_time_ns, bytes(m.raw)) for m in read_messages(cut, [topic], raw=True)]
+        ref = [(m.log_time_ns, bytes(m.raw)) for m in read_messages(whole, [topic], raw=True)]
+        assert got == ref[:len(got)], topic
+    currents = [m.log_time_ns for m in read_messages(cut, ['/legs/currents'], raw=True)]
+    assert len(currents) == segments[-1]      # every command up to the failing segment's end
