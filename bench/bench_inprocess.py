@@ -9,7 +9,9 @@ the stepping thread) and on the message path. With ``--old DIR`` (a built tree, 
 /work/old = main 8982067) the same runs of that tree take turns with ours, each round in a
 fresh process of that tree (its own environment), so the machine's load slows both alike.
 The wall-time split of the run (start-up, stepping, bag closing) is reported from
-``InProcessResult.timings_s``.
+``InProcessResult.timings_s``. Each process first makes one run without the bag, untimed, so
+the timed run is a warm one (what ``bench_engines.py``'s runs after its first, and a study
+worker's runs, are): what is compared is the stepping and the bag, not loading the process.
 
 Run: ``source tools/env.sh && python bench/bench_inprocess.py [--old /work/old]
 [--repeats 3] [--no-message-path] [--json out.json]``. Nothing is asserted.
@@ -44,6 +46,8 @@ t0 = time.perf_counter()
 engine = InProcessEngine(spec)
 startup = time.perf_counter() - t0
 tmp = Path(tempfile.mkdtemp(prefix='bench_inprocess_'))
+InProcessEngine(spec).run(None)         # warm: as a study worker's or bench_engines' later runs
+engine = InProcessEngine(spec)
 try:
     kw = {} if path == 'default' else {'path': path}
     if len(sys.argv) > 4 and sys.argv[4] == 'direct':

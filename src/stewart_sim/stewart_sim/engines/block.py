@@ -375,6 +375,17 @@ class BlockLoop:
         self.out = np.empty((drive_kernel.DRIVE_OUT_ROWS, 6))
         self.segments = self.segment_steps = 0
 
+    def load_kernel(self) -> None:
+        """Load the compiled segment (numba's cache) by a call of no steps: nothing changes.
+
+        The first call of a process otherwise loads it (≈ 0.2 s) inside the first segment.
+        """
+        core, kernel = self.plant.core, self.ctrl.core.kernel
+        records = (kernel.state.view(np.uint8), kernel.output.view(np.uint8), *self._saved)
+        run_segment(0, core.dt_s, kernel, PlantKernel(*core.kernel_arrays()), self.out,
+                    core.safety.soft_limits.enabled, np.zeros(1), self.ctrl.saturated_any,
+                    self.legs_bounds, records, self.rec)
+
     def _emit(self, outputs: Outputs) -> None:
         if self.sink is not None:
             self.sink.now_ns = self.plant.stamp_ns

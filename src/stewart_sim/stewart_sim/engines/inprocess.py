@@ -164,6 +164,8 @@ class InProcessEngine:
         if self.trajectory.profile is None:
             raise StewartError(f'trajectory refused the profile: {self.trajectory.message}')
         make_typestore()        # the bag's type store, built once per process (cached)
+        # The block path's compiled segment, loaded once per process (not in the first run).
+        BlockLoop(self.plant, self.controller, self.trajectory, None).load_kernel()
         #: Wall time [s] of building the cores and adapters (and the type store).
         self.startup_s = time.perf_counter() - t0
 
