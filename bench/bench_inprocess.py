@@ -4,8 +4,8 @@ Times ``InProcessEngine.run`` (the cores and adapters built beforehand, as
 ``stewart-sim run`` builds them before stepping) on ``heave_300mm`` (exact plant, enhanced
 feedforward, the scenario's recorded topics, 1 kHz): with the bag (``inprocess_realtime_factor``,
 issue #24's goal >= 25x) and without (``inprocess_realtime_factor_no_bag``, >= 35x), on the
-block path (the default, the bag written in a thread of its own; ``bag_direct``: written in
-the stepping thread) and on the message path. With ``--old DIR`` (a built tree, e.g.
+block path (the default; ``bag_thread``: the bag written in a thread of its own,
+``run(bag_thread=True)``) and on the message path. With ``--old DIR`` (a built tree, e.g.
 /work/old = main 8982067) the same runs of that tree take turns with ours, each round in a
 fresh process of that tree (its own environment), so the machine's load slows both alike.
 The wall-time split of the run (start-up, stepping, bag closing) is reported from
@@ -50,8 +50,8 @@ InProcessEngine(spec).run(None)         # warm: as a study worker's or bench_eng
 engine = InProcessEngine(spec)
 try:
     kw = {} if path == 'default' else {'path': path}
-    if len(sys.argv) > 4 and sys.argv[4] == 'direct':
-        kw['bag_thread'] = False
+    if len(sys.argv) > 4 and sys.argv[4] == 'thread':
+        kw['bag_thread'] = True
     r = engine.run(tmp / 'bag' if with_bag else None, **kw)
 finally:
     shutil.rmtree(tmp, ignore_errors=True)
@@ -62,10 +62,10 @@ print(json.dumps({'sim_s': r.sim_time_s, 'wall_s': r.wall_time_s, 'startup_s': s
 
 
 def one_run(tree: Path | None, scenario: str, with_bag: bool, path: str = 'default',
-            writer: str = 'thread') -> Dict[str, Any]:
+            writer: str = '') -> Dict[str, Any]:
     """One run in a fresh process of ``tree`` (None: this tree); its figures.
 
-    ``writer``: ``thread`` (the engine's default) or ``direct`` (``bag_thread=False``).
+    ``writer``: ``thread`` for ``run(bag_thread=True)``, else the engine's default.
     """
     if tree is None:
         env = dict(os.environ)
@@ -89,10 +89,10 @@ def one_run(tree: Path | None, scenario: str, with_bag: bool, path: str = 'defau
 def measure(scenario: str = 'heave_300mm', repeats: int = 3, old: Path | None = None,
             message_path: bool = True) -> Dict[str, Any]:
     """Run rounds taking turns: ours with and without the bag (and the message path), the old."""
-    cases = {'bag': (None, True, 'default', 'thread'), 'no_bag': (None, False, 'default', ''),
-             'bag_direct': (None, True, 'default', 'direct')}
+    cases = {'bag': (None, True, 'default', ''), 'no_bag': (None, False, 'default', ''),
+             'bag_thread': (None, True, 'default', 'thread')}
     if message_path:
-        cases.update({'messages_bag': (None, True, 'messages', 'direct'),
+        cases.update({'messages_bag': (None, True, 'messages', ''),
                       'messages_no_bag': (None, False, 'messages', '')})
     if old is not None:
         cases.update({'old_bag': (old, True, 'default', ''),

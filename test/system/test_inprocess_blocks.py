@@ -82,7 +82,7 @@ def _short_spec(scenario: str, end_s: float):
 
 
 def test_the_bag_written_in_its_thread_is_the_same_file(tmp_path):
-    """bag_thread (the default) and the bag written in the stepping thread: equal files."""
+    """The bag written in a thread of its own (bag_thread) and in the stepping thread: equal."""
     files = []
     for thread in (True, False):
         bag = tmp_path / f'thread_{thread}' / 'bag'
@@ -92,7 +92,8 @@ def test_the_bag_written_in_its_thread_is_the_same_file(tmp_path):
     assert files[0] == files[1]
 
 
-def test_an_error_mid_run_keeps_what_was_recorded(tmp_path, monkeypatch):
+@pytest.mark.parametrize('thread', [False, True])
+def test_an_error_mid_run_keeps_what_was_recorded(tmp_path, monkeypatch, thread):
     """An exception after some segments: the bag is closed, nothing recorded is lost.
 
     It holds every message recorded before the exception, each topic a prefix of the whole
@@ -115,7 +116,7 @@ def test_an_error_mid_run_keeps_what_was_recorded(tmp_path, monkeypatch):
     monkeypatch.setattr(block.BlockLoop, '_after', failing)
     cut = tmp_path / 'cut'
     with pytest.raises(RuntimeError, match='mid-run'):
-        InProcessEngine(_short_spec('heave_300mm', 4.0)).run(cut)
+        InProcessEngine(_short_spec('heave_300mm', 4.0)).run(cut, bag_thread=thread)
     assert (cut / 'metadata.yaml').exists()
     for topic in ('/legs/currents', '/legs/state', '/platform/demand', '/controller/status'):
         got = [(m.log_time_ns, bytes(m.raw)) for m in read_messages(cut, [topic], raw=True)]

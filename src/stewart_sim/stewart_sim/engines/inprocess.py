@@ -75,7 +75,7 @@ class _Recorder:
     file), overlapping the compiled segments, which release the GIL.
     """
 
-    def __init__(self, spec: RunSpec, bag: Path, thread: bool = True) -> None:
+    def __init__(self, spec: RunSpec, bag: Path, thread: bool = False) -> None:
         values = resolve_parameters(recorder_node.PARAMETERS,
                                     {**spec.sections['recorder'], 'output': str(bag)},
                                     node='recorder')
@@ -169,15 +169,16 @@ class InProcessEngine:
         #: Wall time [s] of building the cores and adapters (and the type store).
         self.startup_s = time.perf_counter() - t0
 
-    def run(self, bag: Path | None, path: str = 'auto', bag_thread: bool = True
+    def run(self, bag: Path | None, path: str = 'auto', bag_thread: bool = False
             ) -> InProcessResult:
         """Step to the end time; write the bag (None: record nothing, e.g. for benchmarks).
 
         Messages of topics the bag does not record are not built (the loop's own are).
         ``path``: ``auto`` (the block path unless it refuses the run), ``block`` (raise
         StewartError if it refuses) or ``messages`` (:mod:`stewart_sim.engines.block`).
-        ``bag_thread``: write the bag in a thread of its own (the same file; False: in this
-        thread, as before).
+        ``bag_thread``: write the bag in a thread of its own (the same file): it overlaps the
+        compiled segments only with a core to spare; on the shared 2-core machine (load 3-5)
+        it gained nothing (docs/PERFORMANCE.md), so the default writes in this thread.
         """
         if path not in ('auto', 'block', 'messages'):
             raise StewartError(f"path must be 'auto', 'block' or 'messages', got {path!r}")
