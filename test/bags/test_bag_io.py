@@ -14,6 +14,7 @@ import yaml
 
 from stewart_ros.types import InterfaceError
 from stewart_sim import bags as B
+from stewart_sim.bags.write import BagWriterThread
 
 LEG = 'stewart_interfaces/msg/LegState'
 CUR = 'stewart_interfaces/msg/ActuatorCurrents'
@@ -310,19 +311,20 @@ def test_block_writes_give_the_same_file_as_per_message_writes(tmp_path, chunk_s
     """write_block: the file of write() once per message, chunks closed after the same messages.
 
     4 MiB chunks leave the closing to rosbags' own 1 MiB rule, 4 KiB to ours, 1 MiB to both.
+    ``mixed``: blocks and single messages of one topic in one chunk (its index holds both).
     """
     from stewart_ros import wire
 
     blocks = [(0, 3), (3, 1), (4, 2500), (2504, 7), (2511, 6000)]
     files = []
-    for mode in ('block', 'message'):
+    for mode in ('block', 'message', 'mixed'):
         bag = tmp_path / mode / 'bag'
         with B.BagWriter(bag, chunk_size_bytes=chunk_size) as w:
             w.add_topic('/legs/state', LEG)
             w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
-            for first, n in blocks:
+            for b, (first, n) in enumerate(blocks):
                 times, rows = _leg_rows(first, n)
-                if mode == 'block':
+                if mode == 'block' or (mode == 'mixed' and b % 2 == 0):
                     w.write_block('/legs/state', times, rows)
                     w.write_block('/clock', times[::3], wire.clock_rows(times[::3]))
                 else:
@@ -332,7 +334,7 @@ def test_block_writes_give_the_same_file_as_per_message_writes(tmp_path, chunk_s
                         w.write('/clock', t, wire.encode_clock(t))
             assert w.message_count == 8511 + sum(len(range(0, n, 3)) for _, n in blocks)
         files.append(((bag / 'bag.mcap').read_bytes(), (bag / 'metadata.yaml').read_text()))
-    assert files[0] == files[1]
+    assert files[0] == files[1] == files[2]
     got = [m.msg.length_m[0] for m in B.read_messages(tmp_path / 'block' / 'bag',
                                                       ['/legs/state'])]
     assert got == [k * 1e-3 for k in range(8511)]
@@ -357,3 +359,100 @@ def test_packed_chunk_index_is_rosbags_own(tmp_path) -> None:
         ref.write(conn, t, row.tobytes())
     ref.close()
     assert (ours / 'bag.mcap').read_bytes() == (theirs / 'bag.mcap').read_bytes()
+
+
+def test_own_connections_and_close_give_rosbags_metadata(tmp_path) -> None:
+    """add_topic and close do rosbags' add_connection and close themselves: the same files.
+
+    Their YAML by yaml_text: the same MCAP file and metadata.yaml as rosbags' own, with the
+    suite's QoS, custom data (long values, quoted ones) and a topic without messages.
+    """
+    from stewart_ros import wire
+    from stewart_ros.topics import SUITE_TOPICS
+    from stewart_sim.bags import recorder_node
+
+    custom = {'stewart/scenario': 'heave_300mm', 'stewart/end_time_s': '8.0',
+              'stewart/machine': 'Intel(R) Xeon(R) Processor; numpy 2.4.6; numba 0.68.1',
+              'stewart/plant_params': 'package://stewart_model/config/platform.yaml',
+              'stewart/long': 'x' * 90, 'stewart/empty': '', 'stewart/flag': 'false',
+              'stewart/quoted': "it's: quoted"}
+    files = []
+    for fast in (True, False):
+        bag = tmp_path / f'fast_{fast}' / 'bag'
+        with B.BagWriter(bag, chunk_size_bytes=4096, custom_data=custom) as w:
+            w.fast_writes = fast
+            for topic in ('/plant/status', '/legs/state', '/clock', '/legs/currents'):
+                w.add_topic(topic, SUITE_TOPICS[topic].msgtype,
+                            recorder_node.offered_qos_of(topic))
+            for k in range(300):
+                w.write('/legs/state', k * 1_000_000,
+                        wire.encode_leg_state(k * 1_000_000, [k] * 6, [0.5] * 6, [-1.0] * 6))
+                w.write('/clock', k * 1_000_000, wire.encode_clock(k * 1_000_000))
+            w.set_custom_data('stewart/late', 'set before close')
+        files.append(((bag / f'{bag.name}.mcap').read_bytes(),
+                      (bag / 'metadata.yaml').read_text()))
+    assert files[0][0] == files[1][0]
+    assert files[0][1] == files[1][1]
+    info = yaml.safe_load(files[0][1])['rosbag2_bagfile_information']
+    assert info['custom_data']['stewart/quoted'] == "it's: quoted"
+    assert {t['topic_metadata']['name']: t['message_count']
+            for t in info['topics_with_message_count']}['/legs/currents'] == 0
+
+
+def _write_mixed(w, n_blocks: int = 6) -> None:
+    """Blocks and single messages of two topics, and a topic added midway."""
+    from stewart_ros import wire
+
+    w.add_topic('/legs/state', LEG)
+    for b in range(n_blocks):
+        times, rows = _leg_rows(b * 700, 700)
+        w.write_block('/legs/state', times, rows)
+        if b == 2:
+            w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
+        if b >= 2:
+            for t in times[::7].tolist():
+                w.write('/clock', t, wire.encode_clock(t))
+
+
+def test_writer_thread_gives_the_same_file(tmp_path) -> None:
+    """BagWriterThread: the calls made in its thread, in order: the file of BagWriter itself."""
+    files = []
+    for threaded in (True, False):
+        bag = tmp_path / f'thread_{threaded}' / 'bag'
+        writer = B.BagWriter(bag, chunk_size_bytes=64 << 10, custom_data={'a': 'b'})
+        with (BagWriterThread(writer.open()) if threaded else writer) as w:
+            _write_mixed(w)
+            assert w.has_topic('/clock')
+        assert not writer.is_open
+        with pytest.raises(B.BagError, match='not open'):
+            w.write('/clock', 0, b'')
+        files.append(((bag / 'bag.mcap').read_bytes(), (bag / 'metadata.yaml').read_text()))
+    assert files[0] == files[1]
+    assert len(list(B.read_messages(tmp_path / 'thread_True' / 'bag', ['/legs/state']))) == 4200
+
+
+def test_writer_thread_keeps_what_was_written_before_an_exception(tmp_path) -> None:
+    """An exception in the caller: close (the context's exit) writes all queued, then closes."""
+    bag = tmp_path / 'bag'
+    with pytest.raises(RuntimeError, match='mid-run'):
+        with BagWriterThread(B.BagWriter(bag).open()) as w:
+            _write_mixed(w)
+            raise RuntimeError('mid-run')
+    assert (bag / 'metadata.yaml').exists()
+    got = [m.log_time_ns for m in B.read_messages(bag, ['/legs/state'])]
+    assert got == [k * 1_000_000 for k in range(4200)]
+
+
+def test_writer_thread_raises_a_queued_calls_error(tmp_path) -> None:
+    """A write the thread refuses (an unknown topic) raises in the caller; the bag is closed."""
+    bag = tmp_path / 'bag'
+    w = BagWriterThread(B.BagWriter(bag).open())
+    _write_mixed(w, 2)
+    w.write('/not/added', 0, b'\x00\x01\x00\x00')
+    with pytest.raises(B.BagError, match='/not/added'):
+        w.close()
+    assert (bag / 'metadata.yaml').exists()
+    assert len(list(B.read_messages(bag, ['/legs/state']))) == 1400
+    w.close()                                   # idempotent
+    with pytest.raises(B.BagError, match='/not/added'):     # and later calls raise it
+        w.write('/legs/state', 0, b'')

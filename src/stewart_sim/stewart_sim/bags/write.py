@@ -7,20 +7,28 @@ and its message bookkeeping, which :meth:`BagWriter.write` does in one ``struct.
 rosbags' dozen calls per message, and :meth:`BagWriter.write_block` for a whole block of one
 topic's messages in a few numpy operations (the in-process engine writes thousands of messages
 per simulated second). A chunk's message index is packed in one call (:func:`_close_chunk`)
-instead of two calls per message. ``test_bag_io.py`` holds the files to rosbags' own bytes.
+instead of two calls per message. Its ``add_connection`` and ``close`` are done here too
+(:func:`_add_connection`, :func:`_close_writer`: the same calls on its storage, the same
+metadata) with their YAML written by :func:`~stewart_sim.bags.yaml_text.dump_block_yaml` (the
+text of rosbags' ruamel dumps, ≈ 65 ms of pure Python per bag otherwise). ``test_bag_io.py``
+holds the files to rosbags' own bytes.
 """
 from __future__ import annotations
 
 import os
+import queue
+import threading
 from collections import defaultdict
 from io import BytesIO
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Mapping, Sequence, cast
 
-from rosbags.interfaces import (Connection, Qos)
+from rosbags.interfaces import (Connection, ConnectionExtRosbag2, MessageDefinition,
+                                MessageDefinitionFormat, Qos)
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionMode
+from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import (McapWriter, PendingChunk, write_record, write_string,
                                           write_uint16, write_uint32, write_uint64)
 
@@ -30,8 +38,9 @@ from numpy.typing import NDArray
 from stewart_ros.types import INTERFACE_PACKAGES, make_typestore
 from stewart_sim.bags.layout import (BAG_VERSION, DEFAULT_CHUNK_SIZE_BYTES, MESSAGE_RECORD,
                                      PENDING_CUSTOM_DATA, STORAGE_PLUGIN, BagError)
+from stewart_sim.bags.yaml_text import dump_block_yaml, ruamel_block_yaml
 
-__all__ = ['BagWriter', 'RateLimiter']
+__all__ = ['BagWriter', 'BagWriterThread', 'RateLimiter']
 
 
 class BagWriter:
@@ -114,7 +123,10 @@ class BagWriter:
         storage = self._writer.storage
         if type(storage) is McapWriter and storage.chunk.msgs:
             _close_chunk(storage)      # what rosbags' close would do first, index packed at once
-        self._writer.close()
+        if self.fast_writes:
+            _close_writer(self._writer)
+        else:
+            self._writer.close()
         (self.path / PENDING_CUSTOM_DATA).unlink(missing_ok=True)
 
     # topics ----------------------------------------------------------------------------------
@@ -138,9 +150,14 @@ class BagWriter:
         if msgdef is None and msgtype not in self.typestore.fielddefs:
             raise BagError(f"Unknown message type '{msgtype}' for topic {topic}: not in the "
                            'Jazzy typestore nor in ' + ', '.join(INTERFACE_PACKAGES))
-        self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self.typestore, msgdef=msgdef, rihs01=rihs01,
-            offered_qos_profiles=list(offered_qos))
+        if self.fast_writes:
+            self._connections[topic] = _add_connection(self._writer, topic, msgtype,
+                                                       self.typestore, msgdef, rihs01,
+                                                       list(offered_qos))
+        else:
+            self._connections[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=self.typestore, msgdef=msgdef, rihs01=rihs01,
+                offered_qos_profiles=list(offered_qos))
 
     def has_topic(self, topic: str) -> bool:
         """Return True once :meth:`add_topic` registered ``topic``."""
@@ -252,8 +269,12 @@ class BagWriter:
         storage.channel_stats[conn.id] += m
         chunk.message_start_time = min(t_min, chunk.message_start_time)
         chunk.message_end_time = max(t_max, chunk.message_end_time)
-        offsets = start + size * np.arange(m, dtype=np.int64)
-        chunk.msgs[conn.id].extend(zip(times.tolist(), offsets.tolist()))
+        # The chunk's message index of these messages as one (m, 2) array of (log time,
+        # offset), where write() appends a tuple per message: _close_chunk packs both.
+        index = np.empty((m, 2), dtype='<u8')
+        index[:, 0] = times
+        index[:, 1] = start + size * np.arange(m, dtype=np.int64)
+        cast(list, chunk.msgs[conn.id]).append(index)
         chunk.bio.write(records.data)
         writer = self._writer
         writer.counts[conn.id] += m
@@ -312,11 +333,33 @@ def _message_records(channel_id: int, times: NDArray[np.int64],
     return records
 
 
+def _index_array(entries: list[Any]) -> NDArray[np.uint64]:
+    """One channel's message index, ``(n, 2)`` little-endian uint64: ``(log time, offset)``.
+
+    ``entries``: tuples and ``(m, 2)`` arrays of them, in the order written.
+    """
+    parts: list[NDArray[np.uint64]] = []
+    pairs: list[tuple[int, int]] = []
+    for entry in entries:
+        if isinstance(entry, tuple):
+            pairs.append(entry)
+            continue
+        if pairs:
+            parts.append(np.array(pairs, dtype='<u8').reshape(-1, 2))
+            pairs = []
+        parts.append(entry)
+    if pairs or not parts:
+        parts.append(np.array(pairs, dtype='<u8').reshape(-1, 2))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
 def _close_chunk(storage: McapWriter) -> None:
     """``McapWriter.close_chunk`` of rosbags 0.11, the same bytes, each index packed at once.
 
     rosbags writes a chunk's message index with two calls per message; here each channel's
     ``(log time, offset)`` pairs are one array's bytes (the same little-endian uint64 pairs).
+    A channel's entries are tuples (:meth:`BagWriter.write`) and ``(m, 2)`` arrays
+    (:meth:`BagWriter.write_block`), in the order written.
     """
     chunk = storage.chunk
     rec = BytesIO()
@@ -336,8 +379,9 @@ def _close_chunk(storage: McapWriter) -> None:
         offsets.append((cid, storage.bio.tell()))
         rec = BytesIO()
         write_uint16(rec, cid)
-        write_uint32(rec, len(msgs) * 16)
-        rec.write(np.asarray(msgs, dtype='<u8').reshape(-1).tobytes())
+        index = _index_array(msgs)
+        write_uint32(rec, len(index) * 16)
+        rec.write(index.tobytes())
         write_record(storage.bio, 0x07, rec)
     rec = BytesIO()
     write_uint64(rec, chunk.message_start_time)
@@ -354,6 +398,170 @@ def _close_chunk(storage: McapWriter) -> None:
     write_uint64(rec, chunk.bio.tell())
     storage.chunks.append(rec)
     storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
+class BagWriterThread:
+    """A :class:`BagWriter` whose writes run in a thread of their own, in the order called.
+
+    :meth:`add_topic`, :meth:`write` and :meth:`write_block` queue the call and return; one
+    thread makes the calls in that order, so the bag is the file the writer called directly
+    gives, byte for byte (``test_bag_io.py``). What the caller computes meanwhile — the
+    in-process engine's compiled segments release the GIL — overlaps the writing. The
+    arrays given to :meth:`write_block` are copied. :meth:`close` (also after an exception:
+    use it as a context manager) waits for every queued call, then closes the bag, then
+    raises the first error a queued call raised (a later call raises it too).
+
+    Parameters
+    ----------
+    writer
+        An open :class:`BagWriter`; only this object uses it until :meth:`close`.
+    """
+
+    def __init__(self, writer: BagWriter) -> None:
+        self.writer = writer
+        self.typestore = writer.typestore
+        self._topics: set[str] = set()
+        self._calls: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._error: BaseException | None = None
+        self._thread: threading.Thread | None = threading.Thread(
+            target=self._work, name=f'bag writer {writer.path.name}', daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        while True:
+            call = self._calls.get()
+            if call is None:
+                return
+            if self._error is None:
+                try:
+                    call[0](*call[1:])
+                except BaseException as err:     # re-raised in the caller's thread
+                    self._error = err
+
+    def _queue(self, *call: Any) -> None:
+        if self._error is not None:
+            raise self._error
+        if self._thread is None:
+            raise BagError(f'Bag {self.writer.path} is not open')
+        self._calls.put(call)
+
+    def __enter__(self) -> BagWriterThread:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    def add_topic(self, topic: str, msgtype: str, offered_qos: Sequence[Qos] = ()) -> None:
+        """:meth:`BagWriter.add_topic`, queued (a topic added twice raises here)."""
+        if topic in self._topics:
+            raise BagError(f'Topic {topic} already added to {self.writer.path}')
+        self._topics.add(topic)
+        self._queue(self.writer.add_topic, topic, msgtype, list(offered_qos))
+
+    def has_topic(self, topic: str) -> bool:
+        """Return True once :meth:`add_topic` was called for ``topic``."""
+        return topic in self._topics
+
+    def write(self, topic: str, log_time_ns: int, data: bytes | memoryview) -> None:
+        """:meth:`BagWriter.write`, queued."""
+        self._queue(self.writer.write, topic, int(log_time_ns), bytes(data))
+
+    def write_block(self, topic: str, log_time_ns: NDArray[np.int64],
+                    rows: NDArray[np.uint8]) -> None:
+        """:meth:`BagWriter.write_block`, queued (the arrays copied)."""
+        self._queue(self.writer.write_block, topic, np.array(log_time_ns, dtype=np.int64),
+                    np.array(rows, dtype=np.uint8))
+
+    def close(self) -> None:
+        """Wait for the queued writes, close the bag, raise a queued write's error (idempotent)."""
+        thread, self._thread = self._thread, None
+        if thread is None:
+            return
+        self._calls.put(None)
+        thread.join()
+        self.writer.close()
+        if self._error is not None:
+            raise self._error
+
+
+def _yaml(document: Any) -> str:
+    """Return rosbags' ruamel dump of ``document`` (our emitter's text, else ruamel's)."""
+    text = dump_block_yaml(document)
+    return text if text is not None else ruamel_block_yaml(document)
+
+
+def _add_connection(writer: Writer, topic: str, msgtype: str, typestore: Any,
+                    msgdef: str | None, rihs01: str | None, qos: list[Qos]) -> Connection:
+    """``Writer.add_connection`` of rosbags 0.11 for a bag of version 9, its QoS YAML by _yaml.
+
+    The caller checked that the writer is open and the topic new (:meth:`BagWriter.add_topic`).
+    """
+    if writer.version < 9:
+        return writer.add_connection(topic, msgtype, typestore=typestore, msgdef=msgdef,
+                                     rihs01=rihs01, offered_qos_profiles=qos)
+    if msgdef is None or rihs01 is None:
+        msgdef, _ = typestore.generate_msgdef(msgtype, ros_version=2)
+        rihs01 = typestore.hash_rihs01(msgtype)
+    assert msgdef is not None and rihs01 and writer.storage is not None
+    fmt = MessageDefinitionFormat.IDL if msgdef.startswith('=' * 80 + '\nIDL: ') \
+        else MessageDefinitionFormat.MSG
+    connection = Connection(
+        id=len(writer.connections) + 1, topic=topic, msgtype=msgtype,
+        msgdef=MessageDefinition(fmt, msgdef), digest=rihs01, msgcount=0,
+        ext=ConnectionExtRosbag2(serialization_format='cdr', offered_qos_profiles=qos),
+        owner=writer)
+    dumped = _yaml(dump_qos_v9(qos)).strip()
+    if msgtype not in writer.added_types:
+        writer.storage.add_msgtype(connection)
+        writer.added_types.add(msgtype)
+    writer.storage.add_connection(connection, dumped)
+    writer.connections.append(connection)
+    writer.counts[connection.id] = 0
+    return connection
+
+
+def _close_writer(writer: Writer) -> None:
+    """``Writer.close`` of rosbags 0.11: the same metadata, its two YAML dumps by _yaml.
+
+    A bag compressed per file or per message is closed by rosbags itself.
+    """
+    if writer.compression_mode not in (CompressionMode.NONE, CompressionMode.STORAGE) \
+            or writer.version < 9:
+        writer.close()
+        return
+    assert writer.storage is not None
+    name = writer.storage.path.name
+    duration = max(0, writer.max_timestamp - writer.min_timestamp)
+    start = writer.min_timestamp
+    count = sum(writer.counts.values())
+    info = {
+        'version': writer.version,
+        'storage_identifier': writer.storage_plugin.name.lower(),
+        'relative_file_paths': [name],
+        'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': count,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': c.topic, 'type': c.msgtype,
+                                'serialization_format': c.ext.serialization_format,
+                                'offered_qos_profiles': dump_qos_v9(c.ext.offered_qos_profiles),
+                                'type_description_hash': c.digest},
+             'message_count': writer.counts[c.id]}
+            for c in writer.connections if isinstance(c.ext, ConnectionExtRosbag2)],
+        'compression_format': '',
+        'compression_mode': '',
+        'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': count}],
+        'custom_data': writer.custom_data or None,
+        'ros_distro': 'rosbags',
+    }
+    text = _yaml({'rosbag2_bagfile_information': info})
+    writer.storage.close(writer.version, _yaml(info).strip())
+    writer.storage = None
+    tmp = writer.metapath.with_suffix('.yaml.tmp')
+    tmp.write_text(text, 'utf8')
+    tmp.replace(writer.metapath)
 
 
 class RateLimiter:
