@@ -6,7 +6,7 @@ paths on one scenario and compares the bags with ``compare_bags_exact``: the pap
 scenarios as run (compensation, monitor topics), and runs made to have what the block path
 must hand to the adapters: saturated legs appearing and going, demands the controller
 rejects (beyond its stroke margin), the drive's soft limits. Runs the block path refuses
-(``exact`` feedforward, sensor noise) take the message path and say why.
+(sensor noise) take the message path and say why.
 """
 from __future__ import annotations
 
@@ -35,6 +35,7 @@ def _both(tmp_path: Path, scenario: str, end_s: float, overrides: list[str] = ()
 @pytest.mark.parametrize('scenario, options', [
     ('heave_300mm', {}),
     ('roll_13deg', {'compensation': True}),
+    ('roll_13deg', {'compensation': True, 'feedforward_model': 'exact'}),
 ])
 def test_block_path_writes_the_message_paths_bag(tmp_path, scenario, options):
     results, diff = _both(tmp_path, scenario, 2.5, **options)
@@ -64,7 +65,6 @@ def test_block_path_hands_events_to_the_adapters(tmp_path):
 
 
 @pytest.mark.parametrize('options, why', [
-    ({'feedforward_model': 'exact'}, "'exact' feedforward"),
     ({'overrides': ['plant.length_noise_m=1e-6']}, 'sensor noise'),
 ])
 def test_runs_the_block_path_cannot_match_take_the_message_path(tmp_path, options, why):
