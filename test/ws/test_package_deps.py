@@ -33,7 +33,7 @@ WORKSPACE = {*PYTHON_PACKAGES, 'stewart_interfaces'}
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
                'tqdm': 'python3-tqdm', 'pytest': 'python3-pytest',
-               'hypothesis': 'python3-hypothesis'}
+               'hypothesis': 'python3-hypothesis', 'ruamel': 'python3-ruamel.yaml'}
 #: Import name -> its PyPI project in requirements-apt.txt (no apt package on Ubuntu 24.04).
 PIP_ONLY = {'rosbags': 'rosbags', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support',
             'distributed': 'dask', 'dask': 'dask', 'pytest_timeout': 'pytest-timeout'}
