@@ -62,13 +62,17 @@ def test_stop_all_signals_every_process_then_escalates(tmp_path) -> None:
 
     from stewart_sim.engines.procs import NodeProcess, stop_all
 
+    # Each child says when it is up: a SIGINT during the interpreter's start-up exits 1 (the
+    # KeyboardInterrupt of an import), not by the signal, which is not what is tested here.
+    polite = "import time\nopen(%r, 'w').close()\ntime.sleep(60)\n"
     stubborn = ('import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n'
                 "open(%r, 'w').close()\ntime.sleep(60)\n")
-    ready = [tmp_path / f'ready{i}' for i in range(2)]
-    procs = [NodeProcess('polite', subprocess.Popen([sys.executable, '-c', 'import time\n'
-                                                     'time.sleep(60)'])),
+    ready = [tmp_path / f'ready{i}' for i in range(3)]
+    procs = [NodeProcess('polite', subprocess.Popen(
+                 [sys.executable, '-c', polite % str(ready[0])])),
              *(NodeProcess(f'stubborn{i}', subprocess.Popen(
-                 [sys.executable, '-c', stubborn % str(path)])) for i, path in enumerate(ready))]
+                 [sys.executable, '-c', stubborn % str(path)]))
+               for i, path in enumerate(ready[1:]))]
     deadline = time.monotonic() + 60
     while not all(p.exists() for p in ready) and time.monotonic() < deadline:
         time.sleep(0.05)
