@@ -129,3 +129,19 @@ def test_reset_outside_the_workspace_is_refused(platform) -> None:
 def test_unknown_safe_action_is_a_clear_error(platform) -> None:
     with pytest.raises(ValueError, match="safe_action 'brake' is not one of hold, zero"):
         PlantCore(platform, safety=SafetyConfig(safe_action='brake'))
+
+
+def test_display_endpoints_are_the_inverse_kinematics_joints() -> None:
+    """The markers' joints (written out for the stepping thread) are the model's eq 20."""
+    from stewart_model.kinematics import inverse_kinematics
+
+    platform = default_platform()
+    core = PlantCore(platform, sensor=SensorConfig(encoder_counts_per_rev=0))
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        pose = np.concatenate([rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.15, 0.15, 3)])
+        core.reset(pose)
+        base, top = core.leg_endpoints()
+        kin = inverse_kinematics(platform, pose)
+        np.testing.assert_allclose(top, kin.top_joints_world, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(base, platform.base_joints_world)

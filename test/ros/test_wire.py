@@ -302,3 +302,38 @@ def test_trajectory_status_bytes_equal_canonical_cdr(stamp, profile, state, elap
     msg.message = text
     assert wire.encode_trajectory_status(stamp, profile, state, elapsed, duration, text,
                                          frame) == canonical_cdr(msg)
+
+
+unit = st.floats(min_value=0.0, max_value=1.0, allow_nan=False)
+shapes = st.builds(
+    wire.MarkerShape, texts, st.integers(0, 2**31 - 1), st.sampled_from([1, 2, 3, 5, 7, 8]),
+    st.lists(finite, min_size=3, max_size=3), st.lists(finite, min_size=4, max_size=4),
+    st.lists(finite, min_size=3, max_size=3), st.lists(unit, min_size=4, max_size=4),
+    st.integers(0, 12).flatmap(lambda n: st.lists(finite, min_size=3 * n, max_size=3 * n)
+                               .map(lambda v: np.array(v).reshape(-1, 3))))
+
+
+@settings(max_examples=80, deadline=None)
+@given(stamps, st.lists(shapes, max_size=4), frames)
+def test_marker_array_bytes_equal_canonical_cdr(stamp, drawn, frame):
+    """The plant's markers, encoded without rclpy, are the serialized MarkerArray."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    array = MarkerArray()
+    for shape in drawn:
+        mk = Marker()
+        mk.header.stamp, mk.header.frame_id = convert.stamp_from_ns(stamp), frame
+        mk.ns, mk.id, mk.type, mk.action = shape.ns, shape.id, shape.type, Marker.ADD
+        p, q = mk.pose.position, mk.pose.orientation
+        p.x, p.y, p.z = shape.position_m
+        q.x, q.y, q.z, q.w = shape.orientation_xyzw
+        mk.scale.x, mk.scale.y, mk.scale.z = shape.scale_m
+        mk.color.r, mk.color.g, mk.color.b, mk.color.a = shape.color_rgba
+        mk.points = [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in shape.points_m]
+        array.markers.append(mk)
+    data = wire.encode_marker_array(stamp, drawn, frame)
+    assert data == canonical_cdr(array)
+    # (The colours are float32: the message object holds the doubles it was given, its
+    # serialisation and ours the rounded values; so the round trip is judged on bytes.)
+    assert canonical_cdr(deserialize_message(data, MarkerArray)) == data

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import struct
 from functools import lru_cache
-from typing import Any, Sequence, Union
+from typing import Any, NamedTuple, Sequence, Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,7 +39,7 @@ __all__ = [
     'Rows', 'quaternion_xyzw_rows', 'rpy_of_quaternion_rows', 'clock_rows', 'leg_state_rows',
     'motion_rows', 'decode_motion_rows', 'currents_rows', 'joint_state_rows',
     'pose_estimate_rows', 'encode_plant_status', 'encode_controller_status',
-    'encode_trajectory_status',
+    'encode_trajectory_status', 'MarkerShape', 'encode_marker_array',
 ]
 
 Array = NDArray[np.float64]
@@ -406,11 +406,19 @@ def encode_pose_estimate(stamp_ns: int, pose: FloatVector, neutral_height_m: flo
 # The statuses (strings inside: laid out per message)
 # ---------------------------------------------------------------------------------------------
 class _Cdr:
-    """Append CDR fields, each aligned to its size relative to the end of the CDR header."""
+    """Append CDR fields, each aligned to its size relative to the end of the CDR header.
 
-    def __init__(self, stamp_ns: int, frame_id: str) -> None:
+    With a ``stamp_ns``, the message starts with a ``std_msgs/Header``; without, it starts
+    bare (a MarkerArray starts with its sequence count).
+    """
+
+    def __init__(self, stamp_ns: int | None = None, frame_id: str = '') -> None:
         self.parts: list[bytes] = [CDR_HEADER]
         self.size = 0                      # payload bytes so far
+        if stamp_ns is not None:
+            self.header(stamp_ns, frame_id)
+
+    def header(self, stamp_ns: int, frame_id: str) -> None:
         sec, nsec = _split(stamp_ns)
         self.put('<iI', 4, sec, nsec)
         self.string(frame_id)
@@ -469,6 +477,64 @@ def encode_trajectory_status(stamp_ns: int, profile: str, state: int, elapsed_s:
     w.put('<B', 1, int(state))
     w.put('<2d', 8, float(elapsed_s), float(duration_s))
     w.string(message)
+    return w.bytes()
+
+
+# ---------------------------------------------------------------------------------------------
+# visualization_msgs/MarkerArray of simple shapes (the plant's display markers)
+# ---------------------------------------------------------------------------------------------
+class MarkerShape(NamedTuple):
+    """One ``visualization_msgs/Marker`` with ``action`` ADD, no lifetime, no per-point colours.
+
+    ``position_m`` (3,), ``orientation_xyzw`` (4,), ``scale_m`` (3,), ``color_rgba`` (4,) in
+    [0, 1], and ``points_m`` (n, 3) for the list types (empty for a single shape).
+    """
+
+    ns: str
+    id: int
+    type: int                  # Marker.CYLINDER = 3, LINE_LIST = 5, SPHERE_LIST = 7, ...
+    position_m: FloatVector
+    orientation_xyzw: FloatVector
+    scale_m: FloatVector
+    color_rgba: FloatVector
+    points_m: NDArray[np.float64]
+
+
+def encode_marker_array(stamp_ns: int, shapes: Sequence[MarkerShape],
+                        frame_id: str = WORLD_FRAME) -> bytes:
+    """``visualization_msgs/MarkerArray`` bytes of ``shapes``, all stamped ``stamp_ns``.
+
+    The plant publishes its markers at 30 Hz from its stepping thread: building them as rclpy
+    messages and serializing cost 1.3 ms there (a late command every 33 steps in realtime), this
+    a few tens of microseconds. Fields in the order of Jazzy's Marker.msg (5.3.6).
+    """
+    w = _Cdr()
+    w.put('<I', 4, len(shapes))
+    for shape in shapes:
+        w.header(stamp_ns, frame_id)
+        w.string(shape.ns)
+        w.put('<3i', 4, int(shape.id), int(shape.type), 0)           # action ADD
+        w.put('<7d', 8, *(float(v) for v in shape.position_m),
+              *(float(v) for v in shape.orientation_xyzw))            # pose
+        w.put('<3d', 8, *(float(v) for v in shape.scale_m))
+        w.put('<4f', 4, *(float(v) for v in shape.color_rgba))
+        w.put('<iI?', 4, 0, 0, False)        # lifetime (sec, nanosec), frame_locked
+        points = np.ascontiguousarray(shape.points_m, dtype='<f8').reshape(-1, 3)
+        w.put('<I', 4, len(points))
+        if len(points):
+            w.put(f'<{points.size}d', 8, *points.ravel().tolist())
+        w.put('<I', 4, 0)                    # colors
+        w.string('')                         # texture_resource
+        w.put('<iI', 4, 0, 0)                # texture: header stamp
+        w.string('')                         # texture: frame_id
+        w.string('')                         # texture: format
+        w.put('<I', 4, 0)                    # texture: data
+        w.put('<I', 4, 0)                    # uv_coordinates
+        w.string('')                         # text
+        w.string('')                         # mesh_resource
+        w.string('')                         # mesh_file: filename
+        w.put('<I', 4, 0)                    # mesh_file: data
+        w.put('<?', 1, False)                # mesh_use_embedded_materials
     return w.bytes()
 
 

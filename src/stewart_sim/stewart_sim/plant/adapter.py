@@ -36,12 +36,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable, List, Optional, Tuple
 
 import numpy as np
-from geometry_msgs.msg import Point
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import Marker
 
 from stewart_interfaces.msg import PlantStatus
-from stewart_ros import convert, wire
-from stewart_ros.types import canonical_cdr
+from stewart_ros import wire
 from stewart_ros.topics import (TOPIC_CLOCK, TOPIC_JOINT_STATES, TOPIC_LEG_STATE,
                                 TOPIC_MARKERS, TOPIC_PLANT_STATUS, TOPIC_TRACKER_POSE,
                                 TOPIC_TRUE_MOTION, WORLD_FRAME)
@@ -159,7 +157,7 @@ class PlantIO:
         if key in self._episodes:
             return False
         self._episodes.add(key)
-        self._log(level, text)
+        self._log(identity, text)
         return True
 
     def end_episodes(self, rejections: bool = True) -> None:
@@ -241,7 +239,7 @@ class PlantIO:
                 msgs.append((TOPIC_TRUE_MOTION, wire.encode_motion(stamp, out.pose, out.twist,
                                                                    out.accel, self._z0)))
         if k % cfg.marker_every == 0 and TOPIC_MARKERS not in skip:
-            msgs.append((TOPIC_MARKERS, canonical_cdr(self.markers())))
+            msgs.append((TOPIC_MARKERS, wire.encode_marker_array(stamp, self.marker_shapes())))
         tracker = self.tracker
         if tracker is not None and k % tracker.every == 0 and TOPIC_TRACKER_POSE not in skip:
             msgs.append((TOPIC_TRACKER_POSE, tracker.message(stamp, self.core.outputs.pose)))
@@ -309,44 +307,29 @@ class PlantIO:
         self._log('warn', self.message)
         return True
 
-    def markers(self) -> MarkerArray:
-        """Build base, platform, legs and joints for RViz/Foxglove at the current state."""
+    def marker_shapes(self) -> list[wire.MarkerShape]:
+        """Base, platform, legs and joints for RViz/Foxglove at the current state."""
         base, top = self.core.leg_endpoints()
         out = self.core.outputs
-        stamp = convert.stamp_from_ns(self.stamp_ns)
-        array = MarkerArray()
-
-        def marker(mid: int, kind: int, ns: str) -> Marker:
-            mk = Marker()
-            mk.header.frame_id, mk.header.stamp = WORLD_FRAME, stamp
-            mk.ns, mk.id, mk.type, mk.action = ns, mid, kind, Marker.ADD
-            mk.pose.orientation.w = 1.0
-            mk.color.a = 1.0
-            return mk
-
-        b = marker(0, Marker.CYLINDER, 'base')
-        b.pose.position.z = -0.01
-        b.scale.x = b.scale.y = 2.0 * float(np.max(np.linalg.norm(base[:, :2], axis=1)))
-        b.scale.z = 0.02
-        b.color.r = b.color.g = b.color.b = 0.5
-        p = marker(1, Marker.CYLINDER, 'platform')
-        p.pose = convert.pose_to_msg(out.pose, self._z0)
-        p.scale.x = p.scale.y = 2.0 * self.core.platform.params.geometry.top_radius_m
-        p.scale.z = 0.02
-        p.color.r, p.color.g, p.color.b = 0.2, 0.4, 0.9
-        legs = marker(2, Marker.LINE_LIST, 'legs')
-        legs.scale.x = 0.03
-        legs.color.r, legs.color.g, legs.color.b = 0.9, 0.5, 0.1
-        joints = marker(3, Marker.SPHERE_LIST, 'joints')
-        joints.scale.x = joints.scale.y = joints.scale.z = 0.05
-        joints.color.r = joints.color.g = joints.color.b = 0.1
-        for i in range(6):
-            for pt in (base[i], top[i]):
-                q = Point(x=float(pt[0]), y=float(pt[1]), z=float(pt[2]))
-                legs.points.append(q)
-                joints.points.append(q)
-        array.markers = [b, p, legs, joints]
-        return array
+        identity, thickness_m = (0.0, 0.0, 0.0, 1.0), 0.02
+        base_d = 2.0 * float(np.max(np.linalg.norm(base[:, :2], axis=1)))
+        top_d = 2.0 * self.core.platform.params.geometry.top_radius_m
+        pose = out.pose
+        ends = np.stack([base, top], axis=1).reshape(-1, 3)  # base_1, top_1, base_2, ...
+        none = np.empty((0, 3))
+        return [
+            wire.MarkerShape('base', 0, Marker.CYLINDER, (0.0, 0.0, -0.01), identity,
+                             (base_d, base_d, thickness_m), (0.5, 0.5, 0.5, 1.0), none),
+            wire.MarkerShape('platform', 1, Marker.CYLINDER,
+                             (float(pose[0]), float(pose[1]), float(pose[2]) + self._z0),
+                             wire.quaternion_xyzw(float(pose[3]), float(pose[4]),
+                                                  float(pose[5])),
+                             (top_d, top_d, thickness_m), (0.2, 0.4, 0.9, 1.0), none),
+            wire.MarkerShape('legs', 2, Marker.LINE_LIST, (0.0, 0.0, 0.0), identity,
+                             (0.03, 0.0, 0.0), (0.9, 0.5, 0.1, 1.0), ends),
+            wire.MarkerShape('joints', 3, Marker.SPHERE_LIST, (0.0, 0.0, 0.0), identity,
+                             (0.05, 0.05, 0.05), (0.1, 0.1, 0.1, 1.0), ends),
+        ]
 
     # -- commands ---------------------------------------------------------------------------
     def decode_command(self, data: bytes, source: int | None = None) -> wire.Currents | None:

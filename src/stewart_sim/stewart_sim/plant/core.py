@@ -36,10 +36,10 @@ from numpy.typing import ArrayLike, NDArray
 from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.geometry import Platform
-from stewart_model.kinematics import inverse_kinematics, require_in_workspace
+from stewart_model.kinematics import require_in_workspace
 from stewart_model.plant_dynamics import (OUTPUT_ROWS, PlantConfig, PlantModel, PlantOutputs,
                                           encoder_readings, soft_limit_leg)
-
+from stewart_model.rotations import rotation_matrix
 
 __all__ = ['SensorConfig', 'SafetyConfig', 'SoftLimitConfig', 'Measurement', 'PlantCore',
            'SAFE_ACTIONS', 'drive_soft_limit']
@@ -465,6 +465,14 @@ class PlantCore:
         return m
 
     def leg_endpoints(self) -> tuple[Array, Array]:
-        """World positions of the base joints B_i and top joints T_i (6, 3) for display."""
-        kin = inverse_kinematics(self.platform, self.model.state.pose)
-        return self.platform.base_joints_world, kin.top_joints_world
+        """World positions of the base joints B_i and top joints T_i (6, 3) for display.
+
+        ``T_i = x_p + R T_i^p`` (eq 20), as ``inverse_kinematics(...).top_joints_world`` gives
+        it (``test/plant/test_plant_core.py`` holds them together); written out because the
+        markers are built on the realtime stepping thread, where the batch machinery of
+        ``inverse_kinematics`` cost 0.13 ms per call.
+        """
+        pose = self.model.state.pose
+        position = np.array([pose[0], pose[1], pose[2] + self.platform.neutral_height_m])
+        top = self.platform.top_joints_platform @ rotation_matrix(pose[3:]).T + position
+        return self.platform.base_joints_world, top
