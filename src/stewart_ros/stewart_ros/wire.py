@@ -406,19 +406,11 @@ def encode_pose_estimate(stamp_ns: int, pose: FloatVector, neutral_height_m: flo
 # The statuses (strings inside: laid out per message)
 # ---------------------------------------------------------------------------------------------
 class _Cdr:
-    """Append CDR fields, each aligned to its size relative to the end of the CDR header.
+    """Append CDR fields, each aligned to its size relative to the end of the CDR header."""
 
-    With a ``stamp_ns``, the message starts with a ``std_msgs/Header``; without, it starts
-    bare (a MarkerArray starts with its sequence count).
-    """
-
-    def __init__(self, stamp_ns: int | None = None, frame_id: str = '') -> None:
+    def __init__(self, stamp_ns: int, frame_id: str) -> None:
         self.parts: list[bytes] = [CDR_HEADER]
         self.size = 0                      # payload bytes so far
-        if stamp_ns is not None:
-            self.header(stamp_ns, frame_id)
-
-    def header(self, stamp_ns: int, frame_id: str) -> None:
         sec, nsec = _split(stamp_ns)
         self.put('<iI', 4, sec, nsec)
         self.string(frame_id)
@@ -500,42 +492,75 @@ class MarkerShape(NamedTuple):
     points_m: NDArray[np.float64]
 
 
+_EMPTY = b'\x00'        # an empty string's bytes (its NUL)
+
+
+@lru_cache(maxsize=None)
+def _marker_array_layout(frame: str, shapes: tuple[tuple[str, int], ...]
+                         ) -> tuple[struct.Struct, bytes, tuple[bytes, ...]]:
+    """The struct of a MarkerArray whose markers have these ``(ns, point count)``.
+
+    Fields in the order of Jazzy's Marker.msg (5.3.6); every string is fixed for a layout.
+    """
+    lay = _Layout()
+    lay.prim('I', 4)                         # markers: count
+    names = []
+    for ns, n_points in shapes:
+        lay.prim('i', 4)
+        lay.prim('I', 4)                     # header stamp
+        text = lay.const_string(frame)
+        names.append(lay.const_string(ns))
+        lay.prim('i', 4, 3)                  # id, type, action
+        lay.prim('d', 8, 7)                  # pose
+        lay.prim('d', 8, 3)                  # scale
+        lay.prim('f', 4, 4)                  # color
+        lay.prim('i', 4)
+        lay.prim('I', 4)                     # lifetime
+        lay.prim('?', 1)                     # frame_locked
+        lay.prim('I', 4)                     # points: count
+        if n_points:
+            lay.prim('d', 8, 3 * n_points)
+        lay.prim('I', 4)                     # colors: count 0
+        lay.const_string('')                 # texture_resource
+        lay.prim('i', 4)
+        lay.prim('I', 4)                     # texture: header stamp
+        lay.const_string('')                 # texture: header frame_id
+        lay.const_string('')                 # texture: format
+        lay.prim('I', 4)                     # texture: data, count 0
+        lay.prim('I', 4)                     # uv_coordinates: count 0
+        lay.const_string('')                 # text
+        lay.const_string('')                 # mesh_resource
+        lay.const_string('')                 # mesh_file: filename
+        lay.prim('I', 4)                     # mesh_file: data, count 0
+        lay.prim('?', 1)                     # mesh_use_embedded_materials
+    return lay.compile(), text if shapes else b'', tuple(names)
+
+
 def encode_marker_array(stamp_ns: int, shapes: Sequence[MarkerShape],
                         frame_id: str = WORLD_FRAME) -> bytes:
     """``visualization_msgs/MarkerArray`` bytes of ``shapes``, all stamped ``stamp_ns``.
 
-    The plant publishes its markers at 30 Hz from its stepping thread: building them as rclpy
-    messages and serializing cost 1.3 ms there (a late command every 33 steps in realtime), this
-    a few tens of microseconds. Fields in the order of Jazzy's Marker.msg (5.3.6).
+    The plant publishes its markers at 30 Hz from its realtime stepping thread: building them
+    as rclpy messages and serializing took 1.3 ms there (a late command every 33 steps). Here
+    one ``struct.pack`` per array, its layout cached per shape list.
     """
-    w = _Cdr()
-    w.put('<I', 4, len(shapes))
-    for shape in shapes:
-        w.header(stamp_ns, frame_id)
-        w.string(shape.ns)
-        w.put('<3i', 4, int(shape.id), int(shape.type), 0)           # action ADD
-        w.put('<7d', 8, *(float(v) for v in shape.position_m),
-              *(float(v) for v in shape.orientation_xyzw))            # pose
-        w.put('<3d', 8, *(float(v) for v in shape.scale_m))
-        w.put('<4f', 4, *(float(v) for v in shape.color_rgba))
-        w.put('<iI?', 4, 0, 0, False)        # lifetime (sec, nanosec), frame_locked
-        points = np.ascontiguousarray(shape.points_m, dtype='<f8').reshape(-1, 3)
-        w.put('<I', 4, len(points))
-        if len(points):
-            w.put(f'<{points.size}d', 8, *points.ravel().tolist())
-        w.put('<I', 4, 0)                    # colors
-        w.string('')                         # texture_resource
-        w.put('<iI', 4, 0, 0)                # texture: header stamp
-        w.string('')                         # texture: frame_id
-        w.string('')                         # texture: format
-        w.put('<I', 4, 0)                    # texture: data
-        w.put('<I', 4, 0)                    # uv_coordinates
-        w.string('')                         # text
-        w.string('')                         # mesh_resource
-        w.string('')                         # mesh_file: filename
-        w.put('<I', 4, 0)                    # mesh_file: data
-        w.put('<?', 1, False)                # mesh_use_embedded_materials
-    return w.bytes()
+    points = [np.asarray(s.points_m, dtype=float).reshape(-1, 3) for s in shapes]
+    st, text, names = _marker_array_layout(
+        frame_id, tuple((s.ns, len(p)) for s, p in zip(shapes, points)))
+    sec, nsec = _split(stamp_ns)
+    values: list[Any] = [len(shapes)]
+    for shape, pts, name in zip(shapes, points, names):
+        values += (sec, nsec, len(text), text, len(name), name, int(shape.id), int(shape.type),
+                   0)
+        values += shape.position_m
+        values += shape.orientation_xyzw
+        values += shape.scale_m
+        values += shape.color_rgba
+        values += (0, 0, False, len(pts))
+        values += pts.ravel().tolist()
+        values += (0, 1, _EMPTY, 0, 0, 1, _EMPTY, 1, _EMPTY, 0, 0, 1, _EMPTY, 1, _EMPTY, 1,
+                   _EMPTY, 0, False)
+    return pad4(CDR_HEADER + st.pack(*values))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -100,6 +100,8 @@ class PlantIO:
         self._log = log
         self._dt_ns = int(round(core.dt_s * 1e9))
         self._z0 = core.platform.neutral_height_m
+        self._base_marker: Optional[wire.MarkerShape] = None     # built by marker_shapes
+        self._platform_size_m = (0.0, 0.0, 0.0)
         #: z_p0 [m] the true motion's absolute height is taken from.
         self.neutral_height_m = self._z0
         self.mode = PlantStatus.MODE_WAITING
@@ -310,24 +312,29 @@ class PlantIO:
     def marker_shapes(self) -> list[wire.MarkerShape]:
         """Base, platform, legs and joints for RViz/Foxglove at the current state."""
         base, top = self.core.leg_endpoints()
-        out = self.core.outputs
-        identity, thickness_m = (0.0, 0.0, 0.0, 1.0), 0.02
-        base_d = 2.0 * float(np.max(np.linalg.norm(base[:, :2], axis=1)))
-        top_d = 2.0 * self.core.platform.params.geometry.top_radius_m
-        pose = out.pose
-        ends = np.stack([base, top], axis=1).reshape(-1, 3)  # base_1, top_1, base_2, ...
-        none = np.empty((0, 3))
+        pose = self.core.outputs.pose
+        if self._base_marker is None:                 # what does not move, once
+            identity, thickness_m = (0.0, 0.0, 0.0, 1.0), 0.02
+            base_d = 2.0 * float(np.max(np.linalg.norm(base[:, :2], axis=1)))
+            top_d = 2.0 * self.core.platform.params.geometry.top_radius_m
+            self._base_marker = wire.MarkerShape(
+                'base', 0, Marker.CYLINDER, (0.0, 0.0, -0.01), identity,
+                (base_d, base_d, thickness_m), (0.5, 0.5, 0.5, 1.0), np.empty((0, 3)))
+            self._platform_size_m = (top_d, top_d, thickness_m)
+        ends = np.empty((12, 3))                      # base_1, top_1, base_2, top_2, ...
+        ends[0::2], ends[1::2] = base, top
+        upright = self._base_marker.orientation_xyzw
         return [
-            wire.MarkerShape('base', 0, Marker.CYLINDER, (0.0, 0.0, -0.01), identity,
-                             (base_d, base_d, thickness_m), (0.5, 0.5, 0.5, 1.0), none),
+            self._base_marker,
             wire.MarkerShape('platform', 1, Marker.CYLINDER,
                              (float(pose[0]), float(pose[1]), float(pose[2]) + self._z0),
                              wire.quaternion_xyzw(float(pose[3]), float(pose[4]),
                                                   float(pose[5])),
-                             (top_d, top_d, thickness_m), (0.2, 0.4, 0.9, 1.0), none),
-            wire.MarkerShape('legs', 2, Marker.LINE_LIST, (0.0, 0.0, 0.0), identity,
+                             self._platform_size_m, (0.2, 0.4, 0.9, 1.0),
+                             self._base_marker.points_m),
+            wire.MarkerShape('legs', 2, Marker.LINE_LIST, (0.0, 0.0, 0.0), upright,
                              (0.03, 0.0, 0.0), (0.9, 0.5, 0.1, 1.0), ends),
-            wire.MarkerShape('joints', 3, Marker.SPHERE_LIST, (0.0, 0.0, 0.0), identity,
+            wire.MarkerShape('joints', 3, Marker.SPHERE_LIST, (0.0, 0.0, 0.0), upright,
                              (0.05, 0.05, 0.05), (0.1, 0.1, 0.1, 1.0), ends),
         ]
 
