@@ -159,3 +159,41 @@ def test_absurd_demands_are_counted_and_logged_once_per_episode() -> None:
     out, _ = io.on_realtime_legs(legs(step * MS), step)
     status = status_of([(TOPIC_CONTROLLER_STATUS, io.status())])
     assert status.rejected_demands == rejected + 1
+
+
+def sine_demand(stamp_ns: int) -> bytes:
+    """A 5 cm, 2 rad/s heave with a 0.1 rad roll at 3 rad/s: exact velocity and acceleration."""
+    t = stamp_ns * 1e-9
+    pose = np.array([0.0, 0.0, 0.05 * np.sin(2 * t), 0.1 * np.sin(3 * t), 0.0, 0.0])
+    twist = np.array([0.0, 0.0, 0.1 * np.cos(2 * t), 0.3 * np.cos(3 * t), 0.0, 0.0])
+    accel = np.array([0.0, 0.0, -0.2 * np.sin(2 * t), -0.9 * np.sin(3 * t), 0.0, 0.0])
+    return wire.encode_motion(stamp_ns, pose, twist, accel, PLATFORM.neutral_height_m)
+
+
+def commanded(io, demand_lag_steps: int, steps=range(200, 260)) -> np.ndarray:
+    """The currents of ``steps`` when each LegState finds the demand ``demand_lag_steps`` old."""
+    out = []
+    for k in steps:
+        io.on_realtime_demand(sine_demand((k - demand_lag_steps) * MS))
+        o, _ = io.on_realtime_legs(legs(k * MS), k)
+        out.append([wire.decode_currents(d).total_a for t, d in o if t == TOPIC_CURRENTS][0])
+    return np.array(out)
+
+
+def test_a_realtime_demand_a_step_old_is_carried_to_the_legstate_time() -> None:
+    """Realtime pairs a LegState with the demand of its own time, as lockstep does.
+
+    The demand the controller finds is usually a step old (published when the trajectory sees
+    the same clock tick). Carried by its velocity and acceleration, the pose is the exact
+    demand's to third order and the twist to second; the acceleration is held (the jerk is not
+    sent), a first-order error of the feedforward: measured 1.0e-3 A here against 0.090 A for the
+    held demand (demand_carry_s 0, a step's lag). A demand farther than demand_carry_s is held
+    as it is.
+    """
+    exact = commanded(make()[0], 0)
+    carried = commanded(make()[0], 1)
+    held = commanded(make(demand_carry_s=0.0)[0], 1)
+    assert np.max(np.abs(held - exact)) > 0.05                 # a step's lag matters [A]
+    assert np.max(np.abs(carried - exact)) < 0.02 * np.max(np.abs(held - exact))
+    beyond = commanded(make(demand_carry_s=0.0025)[0], 3)   # 3 ms old: held, not carried
+    np.testing.assert_array_equal(beyond, commanded(make(demand_carry_s=0.0)[0], 3))

@@ -92,3 +92,39 @@ def test_wrap_angle_range_and_compiled_twin():
     np.testing.assert_allclose(k, np.round(k), atol=1e-12)
     assert wrap_angle(np.pi) == -np.pi
     assert [_wrap(float(x)) for x in a] == w.tolist()
+
+
+def _sine_motion(t: float):
+    """A closed-form motion in all six DOF: pose, twist and accel from exact derivatives."""
+    from stewart_model.rotations import euler_derivatives_to_angular
+    amp = np.array([0.05, -0.04, 0.1, 0.2, -0.15, 0.25])
+    w = np.array([2.0, 3.0, 1.5, 2.5, 1.7, 3.3])
+    ph = np.array([0.1, 0.7, -0.3, 0.4, 1.1, -0.8])
+    q = amp * np.sin(w * t + ph)
+    dq = amp * w * np.cos(w * t + ph)
+    ddq = -amp * w ** 2 * np.sin(w * t + ph)
+    omega, omega_dot = euler_derivatives_to_angular(q[3:], dq[3:], ddq[3:])
+    return q, np.concatenate([dq[:3], omega]), np.concatenate([ddq[:3], omega_dot])
+
+
+def test_carried_motion_is_third_order_accurate():
+    """carry_motion against the closed form: error ~ jerk dt^3, and it falls 8x per halving."""
+    from stewart_model.rotations import carry_motion
+    t0 = 0.37
+    pose, twist, accel = _sine_motion(t0)
+    errors = []
+    for dt in (4e-3, 2e-3, 1e-3):
+        carried, carried_twist = carry_motion(pose, twist, accel, dt)
+        truth, truth_twist, _ = _sine_motion(t0 + dt)
+        errors.append(np.max(np.abs(carried - truth)))
+        # The twist is first-order carried: its error is second order.
+        assert np.max(np.abs(carried_twist - truth_twist)) < 2.0 * dt ** 2 * 40.0
+    assert errors[2] < 1e-8                               # a 1 kHz step: ~1e-9 of the motion
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 6.0) & (ratios < 10.0)), ratios
+    # Backwards too, and zero dt is the sample itself.
+    back, _ = carry_motion(pose, twist, accel, -1e-3)
+    np.testing.assert_allclose(back, _sine_motion(t0 - 1e-3)[0], atol=1e-8)
+    same, same_twist = carry_motion(pose, twist, accel, 0.0)
+    np.testing.assert_array_equal(same, pose)
+    np.testing.assert_array_equal(same_twist, twist)

@@ -34,6 +34,7 @@ import numpy as np
 
 
 from stewart_model.errors import StewartError
+from stewart_model.rotations import carry_motion
 from stewart_ros import wire
 from stewart_ros.topics import (MAX_STAMP_NS, TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS,
                                 TOPIC_DEMAND_JOINT_STATES, TOPIC_POSE_ESTIMATE)
@@ -83,6 +84,10 @@ class ControllerIOConfig:
     neutral_return_s : float
         Realtime: duration of the smooth return to the neutral pose when the demand stream
         stops and the node is configured to return (s).
+    demand_carry_s : float
+        Realtime: the newest demand is carried to the LegState's time by its velocity and
+        acceleration (:func:`stewart_model.rotations.carry_motion`) when it is at most this
+        far from it (s); farther, it is held as it is. 0 = always held.
     """
 
     dt_ns: int
@@ -90,6 +95,7 @@ class ControllerIOConfig:
     status_every: int
     end_step: int = 0
     neutral_return_s: float = 2.0
+    demand_carry_s: float = 0.01
 
 
 class ControllerIO:
@@ -436,10 +442,10 @@ class ControllerIO:
         return self.event(f'no demand within demand_timeout_s: returning to the neutral pose '
                           f'in {self.config.neutral_return_s:g} s')
 
-    def _realtime_demand(self, core_ns: int) -> Optional[wire.Motion]:
-        """Return the demand a realtime step uses (see :meth:`set_demand_source`)."""
+    def _realtime_demand(self, core_ns: int, stamp_ns: int) -> Optional[wire.Motion]:
+        """The demand of the realtime step at ``stamp_ns`` (see :meth:`set_demand_source`)."""
         if self.demand_source == 'stream':
-            return self.latest_demand
+            return self._carried(self.latest_demand, stamp_ns)
         if self.demand_source == 'hold' or self._return_from is None:
             return None                     # the core holds the last valid demand at rest
         # Quintic smoothstep from the held pose to zero: zero rate and acceleration at both
@@ -451,6 +457,24 @@ class ControllerIO:
         dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / duration ** 2
         p0 = self._return_from
         return wire.Motion(core_ns, p0 * (1.0 - s), -p0 * ds, -p0 * dds)
+
+    def _carried(self, demand: Optional[wire.Motion], stamp_ns: int) -> Optional[wire.Motion]:
+        """``demand`` at the step's time ``stamp_ns``, carried within ``demand_carry_s``.
+
+        In realtime the demand of a step is published when the trajectory sees the plant's
+        clock tick, the same instant the plant's LegState leaves: the newest demand a step
+        finds is usually the step before's. Lockstep pairs each LegState with the demand of its
+        own stamp; carrying the newest demand over that gap (third-order error: ~1e-9 m for
+        one step of a 300 mm heave) gives realtime the same pairing. Measured on the 2-core
+        machine (bench/bench_realtime.py): z RMS error 0.13 mm held, see docs/BENCHMARKS.md.
+        """
+        if demand is None:
+            return None
+        gap_s = (stamp_ns - demand.stamp_ns) * 1e-9
+        if gap_s == 0.0 or abs(gap_s) > self.config.demand_carry_s:
+            return demand
+        pose, twist = carry_motion(demand.pose, demand.twist, demand.accel, gap_s)
+        return wire.Motion(stamp_ns, pose, twist, demand.accel)
 
     def on_realtime_legs(self, data: bytes, step: int) -> Tuple[Outputs, Optional[int]]:
         """Compute a command on this LegState with the latest demand; return (outputs, stamp)."""
@@ -467,7 +491,7 @@ class ControllerIO:
             # clock on by one step from there instead of back (which would reset it).
             self._core_offset_ns = self._core_last_ns + self.config.dt_ns - stamp_ns
             core_ns = stamp_ns + self._core_offset_ns
-        out = self.compute(stamp_ns, step, self._realtime_demand(core_ns), legs,
+        out = self.compute(stamp_ns, step, self._realtime_demand(core_ns, stamp_ns), legs,
                            periodic=False, core_ns=core_ns)
         end = self.config.end_step * self.config.dt_ns
         if self.config.end_step and stamp_ns >= end:
@@ -487,5 +511,5 @@ class ControllerIO:
         core_ns = stamp_ns + self._core_offset_ns
         if self._core_last_ns is not None and core_ns <= self._core_last_ns:
             core_ns = self._core_last_ns + 1
-        return self.compute(stamp_ns, step, self._realtime_demand(core_ns), None,
+        return self.compute(stamp_ns, step, self._realtime_demand(core_ns, stamp_ns), None,
                             periodic=False, core_ns=core_ns)

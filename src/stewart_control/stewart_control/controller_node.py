@@ -115,6 +115,9 @@ NODE_PARAMETERS = (
           'demand at rest; neutral = a smooth return to the neutral pose', choices=STALE_DEMAND),
     Param('neutral_return_s', 2.0, 's', 'realtime: duration of the return to neutral', 0.01,
           600.0),
+    Param('demand_carry_s', 0.01, 's', 'realtime: carry the newest demand to the LegState\'s '
+          'time by its velocity and acceleration when it is at most this far from it (it is '
+          'usually a step old); 0 = hold it as it is', 0.0, 1.0),
     Param('realtime_priority', 0, '1', 'realtime: SCHED_FIFO priority (1-99) of every thread '
           'of the node (DDS receive, executor, publish) with its memory locked, as '
           'ros2_control does for its loop (stewart_ros.realtime); 0 = normal scheduling; '
@@ -190,6 +193,7 @@ class NodeSettings:
     demand_timeout_s: float
     stale_demand_action: str
     neutral_return_s: float
+    demand_carry_s: float = 0.01
     realtime_priority: int = 0
 
 
@@ -218,7 +222,7 @@ def make_controller_io(settings: NodeSettings, platform: Platform, config: Contr
         dt_ns=int(round(1e9 / rate)), monitor_every=_every(settings.monitor_rate_hz, rate),
         status_every=max(1, int(round(settings.status_period_s * rate))),
         end_step=int(round(settings.end_time_s * rate)),
-        neutral_return_s=settings.neutral_return_s)
+        neutral_return_s=settings.neutral_return_s, demand_carry_s=settings.demand_carry_s)
     return ControllerIO(Controller(platform, config), io_cfg, log)
 
 

@@ -21,6 +21,7 @@ leading shapes.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Tuple
 
 import numpy as np
@@ -36,6 +37,8 @@ __all__ = [
     'euler_accels_to_angular_accel',
     'euler_derivatives_to_angular',
     'angular_accel_to_euler_accels',
+    'carry_motion',
+    'euler_rate_derivative_entries',
     'quaternion_from_rpy',
     'rpy_from_quaternion',
     'matrix_from_quaternion',
@@ -155,16 +158,25 @@ def euler_rate_matrix_derivative(rpy: ArrayLike, rpy_rates: ArrayLike) -> NDArra
     """Time derivative ``dE/dt`` of :func:`euler_rate_matrix`; shape (..., 3, 3)."""
     rpy = np.asarray(rpy, dtype=float)
     rates = np.asarray(rpy_rates, dtype=float)
-    cb, cg = np.cos(rpy[..., 1]), np.cos(rpy[..., 2])
-    sb, sg = np.sin(rpy[..., 1]), np.sin(rpy[..., 2])
-    db, dg = rates[..., 1], rates[..., 2]
     Ed = np.zeros(np.broadcast_shapes(rpy.shape, rates.shape)[:-1] + (3, 3))
-    Ed[..., 0, 0] = -sg * dg * cb - cg * sb * db
-    Ed[..., 1, 0] = cg * dg * cb - sg * sb * db
-    Ed[..., 2, 0] = -cb * db
-    Ed[..., 0, 1] = -cg * dg
-    Ed[..., 1, 1] = -sg * dg
+    Ed[..., 0, 0], Ed[..., 1, 0], Ed[..., 2, 0], Ed[..., 0, 1], Ed[..., 1, 1] = (
+        euler_rate_derivative_entries(rpy[..., 1], rpy[..., 2], rates[..., 1], rates[..., 2],
+                                      np.cos, np.sin))
     return Ed
+
+
+def euler_rate_derivative_entries(pitch: Any, yaw: Any, pitch_rate: Any, yaw_rate: Any,
+                                  cos: Any, sin: Any) -> Tuple[Any, Any, Any, Any, Any]:
+    """The entries of :func:`euler_rate_matrix_derivative` that are not 0, one pose or arrays.
+
+    In the order of :func:`euler_rate_entries` (the time derivatives of those entries);
+    ``cos``, ``sin`` as there.
+    """
+    cb, cg = cos(pitch), cos(yaw)
+    sb, sg = sin(pitch), sin(yaw)
+    db, dg = pitch_rate, yaw_rate
+    return (-sg * dg * cb - cg * sb * db, cg * dg * cb - sg * sb * db, -cb * db, -cg * dg,
+            -sg * dg)
 
 
 def euler_rates_to_angular_velocity(rpy: ArrayLike, rpy_rates: ArrayLike) -> NDArray[np.float64]:
@@ -282,3 +294,33 @@ def quaternion_from_matrix(R: ArrayLike) -> NDArray[np.float64]:
     q[..., 0], q[..., 1], q[..., 2], q[..., 3] = qx, qy, qz, qw
     sign = np.where(q[..., 3] < 0, -1.0, 1.0)
     return q * sign[..., None]
+
+
+def carry_motion(pose: ArrayLike, twist: ArrayLike, accel: ArrayLike, dt_s: float
+                 ) -> Tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Carry one motion sample ``dt_s`` on by its velocity and acceleration; (pose, twist).
+
+    ``pose`` is ``(x, y, z, roll, pitch, yaw)`` [m, rad], ``twist`` ``(v, omega)`` and ``accel``
+    ``(a, omega_dot)`` in the world frame [m/s, rad/s, m/s^2, rad/s^2], each (6,). A
+    second-order Taylor step: the position by ``v dt + a dt^2 / 2``, the angles by their
+    rates and accelerations (``rpy' = E^-1 omega``, ``rpy'' = E^-1 (omega_dot - E' rpy')``);
+    the twist by ``accel dt``. The error is third order in ``dt_s`` (the jerk's), so a sample a
+    control step old is carried to the step's time to ~1e-9 of the motion. Scalar arithmetic
+    (one sample, on a controller's realtime path: a few microseconds).
+    """
+    x, y, z, _, pitch, yaw = (float(q) for q in np.asarray(pose, dtype=float).reshape(6))
+    v = [float(q) for q in np.asarray(twist, dtype=float).reshape(6)]
+    a = [float(q) for q in np.asarray(accel, dtype=float).reshape(6)]
+    cos, sin = math.cos, math.sin
+    rates = euler_rates_kernel(pitch, yaw, v[3], v[4], v[5], cos, sin)
+    e00, e10, e20, e01, e11 = euler_rate_derivative_entries(pitch, yaw, rates[1], rates[2],
+                                                            cos, sin)
+    angle_accels = euler_rates_kernel(pitch, yaw, a[3] - (e00 * rates[0] + e01 * rates[1]),
+                                      a[4] - (e10 * rates[0] + e11 * rates[1]),
+                                      a[5] - e20 * rates[0], cos, sin)
+    half = 0.5 * dt_s
+    out = np.array(pose, dtype=float).reshape(6)
+    out += dt_s * np.array([v[0] + half * a[0], v[1] + half * a[1], v[2] + half * a[2],
+                            rates[0] + half * angle_accels[0], rates[1] + half * angle_accels[1],
+                            rates[2] + half * angle_accels[2]])
+    return out, np.array(v) + dt_s * np.array(a)
