@@ -162,7 +162,7 @@ def test_absurd_demands_are_counted_and_logged_once_per_episode() -> None:
 
 
 def sine_demand(stamp_ns: int) -> bytes:
-    """A 5 cm, 2 rad/s heave with a 0.1 rad roll at 3 rad/s: exact velocity and acceleration."""
+    """Encode a 5 cm heave at 2 rad/s with a 0.1 rad roll at 3 rad/s (exact derivatives)."""
     t = stamp_ns * 1e-9
     pose = np.array([0.0, 0.0, 0.05 * np.sin(2 * t), 0.1 * np.sin(3 * t), 0.0, 0.0])
     twist = np.array([0.0, 0.0, 0.1 * np.cos(2 * t), 0.3 * np.cos(3 * t), 0.0, 0.0])
@@ -171,7 +171,7 @@ def sine_demand(stamp_ns: int) -> bytes:
 
 
 def commanded(io, demand_lag_steps: int, steps=range(200, 260)) -> np.ndarray:
-    """The currents of ``steps`` when each LegState finds the demand ``demand_lag_steps`` old."""
+    """Return the currents of ``steps``, each LegState finding a demand that many steps old."""
     out = []
     for k in steps:
         io.on_realtime_demand(sine_demand((k - demand_lag_steps) * MS))

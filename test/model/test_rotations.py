@@ -95,7 +95,7 @@ def test_wrap_angle_range_and_compiled_twin():
 
 
 def _sine_motion(t: float):
-    """A closed-form motion in all six DOF: pose, twist and accel from exact derivatives."""
+    """Return a closed-form motion in all six DOF: pose, twist and accel from exact derivatives."""
     from stewart_model.rotations import euler_derivatives_to_angular
     amp = np.array([0.05, -0.04, 0.1, 0.2, -0.15, 0.25])
     w = np.array([2.0, 3.0, 1.5, 2.5, 1.7, 3.3])

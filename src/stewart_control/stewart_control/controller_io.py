@@ -443,7 +443,7 @@ class ControllerIO:
                           f'in {self.config.neutral_return_s:g} s')
 
     def _realtime_demand(self, core_ns: int, stamp_ns: int) -> Optional[wire.Motion]:
-        """The demand of the realtime step at ``stamp_ns`` (see :meth:`set_demand_source`)."""
+        """Return the demand of the step at ``stamp_ns`` (see :meth:`set_demand_source`)."""
         if self.demand_source == 'stream':
             return self._carried(self.latest_demand, stamp_ns)
         if self.demand_source == 'hold' or self._return_from is None:

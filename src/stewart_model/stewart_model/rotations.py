@@ -167,7 +167,7 @@ def euler_rate_matrix_derivative(rpy: ArrayLike, rpy_rates: ArrayLike) -> NDArra
 
 def euler_rate_derivative_entries(pitch: Any, yaw: Any, pitch_rate: Any, yaw_rate: Any,
                                   cos: Any, sin: Any) -> Tuple[Any, Any, Any, Any, Any]:
-    """The entries of :func:`euler_rate_matrix_derivative` that are not 0, one pose or arrays.
+    """Return the entries of :func:`euler_rate_matrix_derivative` that are not 0 (pose or arrays).
 
     In the order of :func:`euler_rate_entries` (the time derivatives of those entries);
     ``cos``, ``sin`` as there.

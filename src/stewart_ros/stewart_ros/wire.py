@@ -498,7 +498,7 @@ _EMPTY = b'\x00'        # an empty string's bytes (its NUL)
 @lru_cache(maxsize=None)
 def _marker_array_layout(frame: str, shapes: tuple[tuple[str, int], ...]
                          ) -> tuple[struct.Struct, bytes, tuple[bytes, ...]]:
-    """The struct of a MarkerArray whose markers have these ``(ns, point count)``.
+    """Return the struct of a MarkerArray whose markers have these ``(ns, point count)``.
 
     Fields in the order of Jazzy's Marker.msg (5.3.6); every string is fixed for a layout.
     """

@@ -42,7 +42,7 @@ from stewart_interfaces.msg import PlantStatus
 from stewart_ros import wire
 from stewart_ros.topics import (TOPIC_CLOCK, TOPIC_JOINT_STATES, TOPIC_LEG_STATE,
                                 TOPIC_MARKERS, TOPIC_PLANT_STATUS, TOPIC_TRACKER_POSE,
-                                TOPIC_TRUE_MOTION, WORLD_FRAME)
+                                TOPIC_TRUE_MOTION)
 from stewart_sim.plant.core import PlantCore
 
 if TYPE_CHECKING:
@@ -159,7 +159,7 @@ class PlantIO:
         if key in self._episodes:
             return False
         self._episodes.add(key)
-        self._log(identity, text)
+        self._log(level, text)
         return True
 
     def end_episodes(self, rejections: bool = True) -> None:
@@ -310,7 +310,7 @@ class PlantIO:
         return True
 
     def marker_shapes(self) -> list[wire.MarkerShape]:
-        """Base, platform, legs and joints for RViz/Foxglove at the current state."""
+        """Return base, platform, legs and joints for RViz/Foxglove at the current state."""
         base, top = self.core.leg_endpoints()
         pose = self.core.outputs.pose
         if self._base_marker is None:                 # what does not move, once
