@@ -68,6 +68,16 @@ def newest_legs(seen) -> tuple[int, np.ndarray]:
     return stamp, lengths
 
 
+def hold_report(seen, trip_ns: int) -> str:
+    """Return the legs' spread per 100 ms of simulated time around a trip (a failed hold)."""
+    rows = {}
+    for _, stamp, lengths in seen.legs:
+        rows.setdefault((stamp - trip_ns) // 100_000_000, []).append(lengths)
+    return '\n'.join(f'{k * 0.1:+.1f} s: {len(v)} LegState, spread '
+                     f'{np.ptp(np.array(v), axis=0).max() * 1e3:.2f} mm, mean length '
+                     f'{np.mean(v):.4f} m' for k, v in sorted(rows.items()) if -5 <= k <= 15)
+
+
 def finished(seen, names=('plant', 'controller', 'trajectory')) -> bool:
     last = {}
     for _, r in seen.reports:
@@ -129,11 +139,17 @@ def test_killed_controller_safe_state_in_time_and_a_restart_resumes(graph_env, t
         assert safe.sim_time_s - stamp_at_kill * 1e-9 <= 0.3 + 0.3
         assert safe.watchdog_trips == 1 and 'no fresh valid command' in safe.message
         assert 'Traceback' not in run.log('plant')
-        # The plant keeps stepping in the safe state (it used to stop for good) and holds.
-        n = len(seen.legs)
-        assert observer.wait(lambda s: len(s.legs) > n + 300, 30.0)
-        held = np.array([lengths for _, _, lengths in observer.snapshot().legs[-200:]])
-        assert np.ptp(held, axis=0).max() < 2e-3
+        # The plant keeps stepping in the safe state (it used to stop for good) and holds:
+        # judged on the plant's stamps, 0.8-1.0 s of simulated time after the trip (the drive's
+        # PD brings the legs back to the trip lengths first; this observer may lag the stream
+        # by seconds on a loaded machine, so counting received messages is no clock).
+        trip_ns = int(round(safe.sim_time_s * 1e9))
+        assert observer.wait(lambda s: newest_legs(s)[0] >= trip_ns + 1_000_000_000, 30.0)
+        window = [(stamp, lengths) for _, stamp, lengths in observer.snapshot().legs
+                  if trip_ns + 800_000_000 <= stamp <= trip_ns + 1_000_000_000]
+        held = np.array([lengths for _, lengths in window])
+        assert len(held) >= 100, f'{len(held)} LegState in the judged 0.2 s'
+        assert np.ptp(held, axis=0).max() < 2e-3, hold_report(observer.snapshot(), trip_ns)
         before_restart = len(observer.snapshot().plant)
         run.start('controller')                     # a restarted controller resumes
         assert observer.wait(lambda s: any(
