@@ -369,7 +369,14 @@ class ConflictWatch:
         now = time.monotonic() if now_s is None else now_s
         for topic, allowed in self.limits.items():
             try:
-                infos = self._node.get_publishers_info_by_topic(endpoint_name(topic))
+                # The count first (an int from the graph cache): the endpoint infos, which
+                # rclpy builds as Python objects with their QoS (0.5 ms a check in a realtime
+                # plant's executor), only when there are too many publishers.
+                name = endpoint_name(topic)
+                if self._node.count_publishers(name) <= allowed:
+                    self._excess_since.pop(topic, None)
+                    continue
+                infos = self._node.get_publishers_info_by_topic(name)
             except Exception:  # noqa: BLE001 - the graph is gone with the context (shutdown)
                 if self._node.context.ok():
                     raise

@@ -663,18 +663,24 @@ class PlantNode(ManagedNode):
         self.get_logger().info(f'stepping thread at SCHED_FIFO priority {priority}.')
 
     def _publish_realtime_status(self) -> None:
+        # The periods are swapped out under the lock and their percentile taken outside it:
+        # the stepping thread waits for this lock at its next tick (it took 0.4 ms in there,
+        # a late step now and then in realtime).
         with self._lock:
             if not self._gate.is_open or self.io.finished:
+                return
+            periods, self._periods = self._periods, deque(maxlen=20000)
+        jitter = 0.0
+        if periods:
+            dev = np.abs(np.fromiter(periods, float, len(periods)) - 1.0 / self.cfg.rate_hz)
+            jitter = float(np.percentile(dev, 99))
+        with self._lock:
+            if self.io.finished:
                 return
             now = time.monotonic()
             steps = self.core.step_index
             elapsed = max(now - self._wall_at_status, 1e-9)
             rate = max(0, steps - self._steps_at_status) / elapsed
-            jitter = 0.0
-            if self._periods:
-                dev = np.abs(np.asarray(self._periods) - 1.0 / self.cfg.rate_hz)
-                jitter = float(np.percentile(dev, 99))
-                self._periods.clear()
             self._steps_at_status, self._wall_at_status = steps, now
             r = self.reporter
             r.step, r.stamp_ns = steps, self.io.stamp_ns
