@@ -18,7 +18,6 @@ finite values inside the model's range is handed to it, which names what is wron
 from __future__ import annotations
 
 import math
-import weakref
 from typing import Optional, Tuple
 
 import numpy as np
@@ -31,18 +30,6 @@ from .kinematics import MAX_POSITION_M
 Array = NDArray[np.float64]
 
 __all__ = ['leg_lengths', 'leg_jacobian']
-
-_LEG_TABLES: 'weakref.WeakKeyDictionary[Platform, Array]' = weakref.WeakKeyDictionary()
-
-
-def _leg_table(platform: Platform) -> Array:
-    """Return the compiled kernels' leg table of ``platform`` (built once per platform)."""
-    legs = _LEG_TABLES.get(platform)
-    if legs is None:
-        from . import kernels               # numba: imported (and loaded) when first used
-        legs = _LEG_TABLES[platform] = kernels.leg_table(platform)
-    return legs
-
 
 def _one_pose(pose: ArrayLike) -> Optional[Array]:
     """``pose`` as a fresh (6,) float array if it is one valid sample, else None.
@@ -65,7 +52,8 @@ def _compiled(platform: Platform, P: Array) -> Tuple[Array, Array]:
     from . import kernels
     J = np.empty((6, 6))
     lengths = np.empty(6)
-    kernels.jacobian_lengths_into(P, _leg_table(platform), platform.neutral_height_m, J,
+    # kernels.leg_table is built once per platform and kept (its own cache).
+    kernels.jacobian_lengths_into(P, kernels.leg_table(platform), platform.neutral_height_m, J,
                                   lengths)
     return J, lengths
 
