@@ -9,8 +9,10 @@ plant steps that applied a command new since the step before (*fresh*), the frac
 at all (a held command within the watchdog timeout), watchdog trips and the z RMS tracking
 error, next to the goals (two hogs: fresh >= 99 % and z RMS <= 0.05 mm; quiet: fresh >= 99.9 %).
 The machine's load average is printed with every case: other work on the machine counts as
-load too. Run: ``source tools/env.sh && python bench/bench_realtime.py [--hogs 0,2]
-[--compare-normal] [--out runs/bench_realtime]``.
+load too. ``--repeat N`` runs the cases N rounds, taking turns, and adds the median of each
+case's rounds (one run can be lucky or not: a few late steps are 0.1 %). Run: ``source
+tools/env.sh && python bench/bench_realtime.py [--hogs 0,2] [--compare-normal] [--repeat 3]
+[--out runs/bench_realtime]``.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 GOALS = {0: (0.999, None), 2: (0.99, 0.05e-3)}     # hogs -> (fresh fraction, z RMS m)
@@ -35,9 +38,9 @@ def _hog() -> subprocess.Popen:
     return subprocess.Popen([sys.executable, '-c', 'while True: pass'])
 
 
-def run_case(out: Path, hogs: int, normal: bool) -> dict[str, Any]:
+def run_case(out: Path, hogs: int, normal: bool, repeat: int = 0) -> dict[str, Any]:
     """Run one realtime heave under ``hogs`` busy processes; return its figures."""
-    folder = out / f'hogs{hogs}_{"normal" if normal else "fifo"}'
+    folder = out / f'hogs{hogs}_{"normal" if normal else "fifo"}{f"_{repeat}" if repeat else ""}'
     procs = [_hog() for _ in range(hogs)]
     load0 = os.getloadavg()[0]
     t0 = time.monotonic()
@@ -51,6 +54,7 @@ def run_case(out: Path, hogs: int, normal: bool) -> dict[str, Any]:
             p.kill()
             p.wait()
     figures: dict[str, Any] = {'hogs': hogs, 'scheduling': 'normal' if normal else 'SCHED_FIFO',
+                               'repeat': repeat,
                                'exit': run.returncode, 'load': (load0 + os.getloadavg()[0]) / 2,
                                'wall_s': time.monotonic() - t0}
     verdict = folder / 'verdict.json'
@@ -103,9 +107,14 @@ def main() -> int:
                         help='also run every case with normal scheduling')
     stamp = _dt.datetime.now().strftime('%Y%m%d-%H%M%S')
     parser.add_argument('--out', default=f'runs/bench_realtime-{stamp}', help='run folders')
+    parser.add_argument('--repeat', type=int, default=1,
+                        help='rounds of all cases (taking turns); the goals are judged on every '
+                        'round and on the median')
     args = parser.parse_args()
+    if args.repeat < 1:
+        parser.error(f'--repeat {args.repeat}: at least 1')
     out = Path(args.out)
-    cases = [(int(h), normal) for h in args.hogs.split(',')
+    cases = [(int(h), normal, r) for r in range(args.repeat) for h in args.hogs.split(',')
              for normal in ((False, True) if args.compare_normal else (False,))]
     print(f'realtime heave_300mm on DDS, {os.cpu_count()} CPUs, load average at start '
           f'{os.getloadavg()[0]:.1f}')
@@ -113,12 +122,30 @@ def main() -> int:
           '| watchdog trips | z RMS (mm) | verdict | goals |')
     print('|---|---|---|---|---|---|---|---|---|---|')
     results = []
-    for hogs, normal in cases:
-        figures = run_case(out, hogs, normal)
+    for hogs, normal, r in cases:
+        figures = run_case(out, hogs, normal, r if args.repeat > 1 else 0)
         results.append(figures)
         print(_row(figures), flush=True)
+    if args.repeat > 1:
+        print('\nmedian of the rounds:')
+        for f in _medians(results):
+            print(_row(f))
     (out / 'bench_realtime.json').write_text(json.dumps(results, indent=2) + '\n')
     return 0
+
+
+def _medians(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per case: the median of each figure over its rounds (failed rounds left out)."""
+    rows = []
+    for key in dict.fromkeys((f['hogs'], f['scheduling']) for f in results):
+        runs = [f for f in results if (f['hogs'], f['scheduling']) == key and 'error' not in f
+                and f.get('fresh') is not None and f.get('z_rms_m') is not None]
+        if not runs:
+            continue
+        med = {k: float(np.median([f[k] for f in runs]))
+               for k in ('load', 'deadline_misses', 'fresh', 'commanded', 'trips', 'z_rms_m')}
+        rows.append({**runs[0], **med, 'passed': all(f['passed'] for f in runs)})
+    return rows
 
 
 if __name__ == '__main__':
