@@ -352,7 +352,10 @@ def test_realtime_long_gap_trips_the_watchdog_and_recovers(graph_env, tmp_path,
     run, relay = _relayed(spec, tmp_path, graph_env, ['--gap-after-s', '1.0', '--gap-s', '1.2'])
     try:
         run.start_all()
-        assert observer.wait(lambda s: mode(s, PlantStatus.MODE_SAFE_STATE), WAIT_S)
+        # (Once, in a clean-clone run, no safe state came within WAIT_S; the logs say why.)
+        assert observer.wait(lambda s: mode(s, PlantStatus.MODE_SAFE_STATE), WAIT_S), (
+            last_reports(observer.snapshot()) + '\n' + run.log('plant') + run.log('controller')
+            + _relay_log(tmp_path))
         n = len(observer.snapshot().plant)
         assert observer.wait(lambda s: any(m.mode == PlantStatus.MODE_RUNNING
                                            for _, m in s.plant[n:]), 60.0)
@@ -369,6 +372,11 @@ def test_realtime_long_gap_trips_the_watchdog_and_recovers(graph_env, tmp_path,
     else:
         # A starved loop (this machine's load) trips the watchdog again: safe, and reported.
         assert facts['watchdog_trips'] >= 1
+
+
+def _relay_log(tmp_path: Path) -> str:
+    path = tmp_path / 'logs' / 'relay.log'
+    return path.read_text()[-3000:] if path.exists() else '(no relay log)'
 
 
 def lockstep_spec():
