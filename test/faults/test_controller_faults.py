@@ -187,13 +187,18 @@ def test_a_realtime_demand_a_step_old_is_carried_to_the_legstate_time() -> None:
     the same clock tick). Carried by its velocity and acceleration, the pose is the exact
     demand's to third order and the twist to second; the acceleration is held (the jerk is not
     sent), a first-order error of the feedforward: measured 1.0e-3 A here against 0.090 A for the
-    held demand (demand_carry_s 0, a step's lag). A demand farther than demand_carry_s is held
-    as it is.
+    held demand (demand_carry_s 0, a step's lag). A demand farther than demand_carry_s is
+    carried by demand_carry_s and no farther (the stream stopped: the demand stops there).
     """
     exact = commanded(make()[0], 0)
     carried = commanded(make()[0], 1)
     held = commanded(make(demand_carry_s=0.0)[0], 1)
     assert np.max(np.abs(held - exact)) > 0.05                 # a step's lag matters [A]
     assert np.max(np.abs(carried - exact)) < 0.02 * np.max(np.abs(held - exact))
-    beyond = commanded(make(demand_carry_s=0.0025)[0], 3)   # 3 ms old: held, not carried
-    np.testing.assert_array_equal(beyond, commanded(make(demand_carry_s=0.0)[0], 3))
+    from stewart_model.rotations import carry_motion
+    io = make(demand_carry_s=0.0025)[0]
+    commanded(io, 3, steps=[300])                              # 3 ms old: carried 2.5 ms
+    old = wire.decode_motion(sine_demand(297 * MS), PLATFORM.neutral_height_m)
+    expected, _ = carry_motion(old.pose, old.twist, old.accel, 0.0025)
+    np.testing.assert_array_equal(io.carried_pose, expected)
+    assert np.max(np.abs(expected - old.pose)) > 1e-5          # it did move [m, rad]

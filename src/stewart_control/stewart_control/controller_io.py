@@ -86,8 +86,8 @@ class ControllerIOConfig:
         stops and the node is configured to return (s).
     demand_carry_s : float
         Realtime: the newest demand is carried to the LegState's time by its velocity and
-        acceleration (:func:`stewart_model.rotations.carry_motion`) when it is at most this
-        far from it (s); farther, it is held as it is. 0 = always held.
+        acceleration (:func:`stewart_model.rotations.carry_motion`), by this much at most (s);
+        0 = used as it is.
     """
 
     dt_ns: int
@@ -95,7 +95,7 @@ class ControllerIOConfig:
     status_every: int
     end_step: int = 0
     neutral_return_s: float = 2.0
-    demand_carry_s: float = 0.01
+    demand_carry_s: float = 0.005
 
 
 class ControllerIO:
@@ -130,6 +130,8 @@ class ControllerIO:
         # rest) or 'neutral' (a smooth return to the neutral pose from the last one).
         self.demand_source = 'stream'
         self._return_from: Optional[np.ndarray] = None
+        #: Realtime: the demand pose the last stream step used (the newest demand, carried).
+        self.carried_pose = np.zeros(6)
         self._return_t0_ns = 0
         #: Topics not to build (the in-process engine skips what its bag does not record).
         self.skip: frozenset[str] = frozenset()
@@ -433,7 +435,8 @@ class ControllerIO:
         if source == 'stream':
             self._return_from = None
             return self.event('demand stream back: following it again', 'info')
-        held = self.latest_demand.pose if self.latest_demand is not None else np.zeros(6)
+        # From the pose the stream's last step used (carried to its time).
+        held = self.carried_pose if self.latest_demand is not None else np.zeros(6)
         self._return_from = np.array(held, dtype=float)
         self._return_t0_ns = self._core_last_ns or 0
         if source == 'hold':
@@ -459,21 +462,27 @@ class ControllerIO:
         return wire.Motion(core_ns, p0 * (1.0 - s), -p0 * ds, -p0 * dds)
 
     def _carried(self, demand: Optional[wire.Motion], stamp_ns: int) -> Optional[wire.Motion]:
-        """``demand`` at the step's time ``stamp_ns``, carried within ``demand_carry_s``.
+        """Return ``demand`` carried to the step's time ``stamp_ns``, ``demand_carry_s`` at most.
 
         In realtime the demand of a step is published when the trajectory sees the plant's
         clock tick, the same instant the plant's LegState leaves: the newest demand a step
         finds is usually the step before's. Lockstep pairs each LegState with the demand of its
         own stamp; carrying the newest demand over that gap (third-order error: ~1e-9 m for
-        one step of a 300 mm heave) gives realtime the same pairing. Measured on the 2-core
-        machine (bench/bench_realtime.py): z RMS error 0.13 mm held, see docs/BENCHMARKS.md.
+        one step of a 300 mm heave) gives realtime the same pairing (z RMS error 0.13 mm ->
+        0.004 mm, as lockstep; docs/BENCHMARKS.md). A longer gap (the stream stopped) is carried
+        by ``demand_carry_s`` and no farther: the demand stops there, continuous, and the
+        controller's hold (``set_demand_source``) holds that pose.
         """
         if demand is None:
             return None
         gap_s = (stamp_ns - demand.stamp_ns) * 1e-9
-        if gap_s == 0.0 or abs(gap_s) > self.config.demand_carry_s:
+        limit_s = self.config.demand_carry_s
+        gap_s = min(max(gap_s, -limit_s), limit_s)
+        if gap_s == 0.0:
+            self.carried_pose = demand.pose
             return demand
         pose, twist = carry_motion(demand.pose, demand.twist, demand.accel, gap_s)
+        self.carried_pose = pose
         return wire.Motion(stamp_ns, pose, twist, demand.accel)
 
     def on_realtime_legs(self, data: bytes, step: int) -> Tuple[Outputs, Optional[int]]:

@@ -115,9 +115,9 @@ NODE_PARAMETERS = (
           'demand at rest; neutral = a smooth return to the neutral pose', choices=STALE_DEMAND),
     Param('neutral_return_s', 2.0, 's', 'realtime: duration of the return to neutral', 0.01,
           600.0),
-    Param('demand_carry_s', 0.01, 's', 'realtime: carry the newest demand to the LegState\'s '
-          'time by its velocity and acceleration when it is at most this far from it (it is '
-          'usually a step old); 0 = hold it as it is', 0.0, 1.0),
+    Param('demand_carry_s', 0.005, 's', 'realtime: carry the newest demand (usually a step '
+          'old) to the LegState\'s time by its velocity and acceleration, by this much at '
+          'most; 0 = use it as it is', 0.0, 1.0),
     Param('realtime_priority', 0, '1', 'realtime: SCHED_FIFO priority (1-99) of every thread '
           'of the node (DDS receive, executor, publish) with its memory locked, as '
           'ros2_control does for its loop (stewart_ros.realtime); 0 = normal scheduling; '
@@ -193,7 +193,7 @@ class NodeSettings:
     demand_timeout_s: float
     stale_demand_action: str
     neutral_return_s: float
-    demand_carry_s: float = 0.01
+    demand_carry_s: float = 0.005
     realtime_priority: int = 0
 
 
