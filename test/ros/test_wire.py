@@ -249,7 +249,10 @@ def test_currents_joint_state_and_pose_estimate_rows_are_the_per_message_bytes(s
             float(s['a'][i, 0]), float(s['b'][i, 1]))
 
 
-texts = st.text(st.characters(blacklist_characters='\x00'), max_size=40)   # ROS strings: no NUL
+# ROS strings: UTF-8 without NUL (no lone surrogates either: they have no UTF-8 encoding, and
+# hypothesis drew one now and then, failing the status tests in the encoder's str.encode).
+texts = st.text(st.characters(blacklist_characters='\x00', blacklist_categories=('Cs',)),
+                max_size=40)
 
 
 @settings(max_examples=80, deadline=None)
@@ -337,3 +340,22 @@ def test_marker_array_bytes_equal_canonical_cdr(stamp, drawn, frame):
     # (The colours are float32: the message object holds the doubles it was given, its
     # serialisation and ours the rounded values; so the round trip is judged on bytes.)
     assert canonical_cdr(deserialize_message(data, MarkerArray)) == data
+
+
+@settings(max_examples=80, deadline=None)
+@given(stamps, st.lists(finite, min_size=3, max_size=3), st.lists(unit, min_size=4, max_size=4),
+       st.lists(finite, min_size=36, max_size=36), frames)
+def test_pose_with_covariance_bytes_equal_canonical_cdr(stamp, position, quat, cov, frame):
+    """The tracker's pose, encoded without rclpy, is the serialized PoseWithCovarianceStamped."""
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp, msg.header.frame_id = convert.stamp_from_ns(stamp), frame
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    p.x, p.y, p.z = position
+    o.x, o.y, o.z, o.w = quat
+    msg.pose.covariance = cov
+    data = wire.encode_pose_with_covariance(stamp, position, quat, cov, frame)
+    assert data == canonical_cdr(msg)
+    assert_same_fields(deserialize_message(data, PoseWithCovarianceStamped), msg)
+    assert wire.stamp_of(data) == stamp

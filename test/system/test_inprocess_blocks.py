@@ -5,8 +5,8 @@ messages a block at a time; every other step goes through the adapters. Each cas
 paths on one scenario and compares the bags with ``compare_bags_exact``: the paper's
 scenarios as run (compensation, monitor topics), and runs made to have what the block path
 must hand to the adapters: saturated legs appearing and going, demands the controller
-rejects (beyond its stroke margin), the drive's soft limits. Runs the block path refuses
-(sensor noise) take the message path and say why.
+rejects (beyond its stroke margin), the drive's soft limits, the calibration scenario's noisy
+pose tracker. Runs the block path refuses (sensor noise) take the message path and say why.
 """
 from __future__ import annotations
 
@@ -62,6 +62,23 @@ def test_block_path_hands_events_to_the_adapters(tmp_path):
                for t in texts), texts[:5]
     periodic = 3000 // 100 + 1
     assert diff.topics['/controller/status'] > periodic + 5     # statuses of events
+
+
+@pytest.mark.parametrize('overrides, samples', [
+    ([], 251),                                  # the scenario's 100 Hz: every 10 steps
+    (['plant.tracker_rate_hz=30', 'plant.seed=11'], 76),   # every 33: across segment ends
+])
+def test_block_path_records_the_tracker_as_the_message_path(tmp_path, overrides, samples):
+    """The calibration scenario's noisy tracker on the block path: the same bytes.
+
+    Its generator draws once per sample in step order on both paths, so every measurement
+    (noise included) is the message path's.
+    """
+    results, diff = _both(tmp_path, 'calibration', 2.5, overrides)
+    assert diff.identical, diff
+    assert results['block'].path == 'block', results['block'].path_reason
+    assert diff.topics['/tracker/pose'] == samples
+    assert results['block'].messages == results['messages'].messages
 
 
 @pytest.mark.parametrize('options, why', [

@@ -40,6 +40,7 @@ __all__ = [
     'motion_rows', 'decode_motion_rows', 'currents_rows', 'joint_state_rows',
     'pose_estimate_rows', 'encode_plant_status', 'encode_controller_status',
     'encode_trajectory_status', 'MarkerShape', 'encode_marker_array',
+    'encode_pose_with_covariance',
 ]
 
 Array = NDArray[np.float64]
@@ -400,6 +401,36 @@ def encode_pose_estimate(stamp_ns: int, pose: FloatVector, neutral_height_m: flo
     return CDR_HEADER + st.pack(sec, nsec, len(text), text, float(pose[0]), float(pose[1]),
                                 float(pose[2]) + neutral_height_m, *q, bool(converged),
                                 int(iterations), float(residual_m), float(jacobian_condition))
+
+
+# ---------------------------------------------------------------------------------------------
+# geometry_msgs/PoseWithCovarianceStamped: header, Pose (3+4), float64[36] covariance
+# ---------------------------------------------------------------------------------------------
+@lru_cache(maxsize=None)
+def _pose_with_covariance_layout(frame: str) -> tuple[struct.Struct, bytes]:
+    lay = _Layout()
+    lay.prim('i', 4)
+    lay.prim('I', 4)
+    text = lay.const_string(frame)
+    lay.prim('d', 8, 7)     # pose: position, orientation (x, y, z, w)
+    lay.prim('d', 8, 36)    # covariance, row-major 6x6 (x, y, z, rot X, rot Y, rot Z)
+    return lay.compile(), text
+
+
+def encode_pose_with_covariance(stamp_ns: int, position_m: FloatVector,
+                                quaternion_xyzw: FloatVector, covariance: FloatVector,
+                                frame_id: str = WORLD_FRAME) -> bytes:
+    """``geometry_msgs/PoseWithCovarianceStamped`` bytes (as ``canonical_cdr`` of the message).
+
+    ``position_m`` (3,) and ``quaternion_xyzw`` (4,) are written as given (no conversion:
+    the caller's pose is already in ROS form), ``covariance`` (36,) row-major. The simulated
+    tracker's ``/tracker/pose``: one ``struct.pack`` instead of an rclpy message and its
+    serialisation per sample.
+    """
+    st, text = _pose_with_covariance_layout(frame_id)
+    sec, nsec = _split(stamp_ns)
+    return pad4(CDR_HEADER + st.pack(sec, nsec, len(text), text, *position_m,
+                                     *quaternion_xyzw, *covariance))
 
 
 # ---------------------------------------------------------------------------------------------

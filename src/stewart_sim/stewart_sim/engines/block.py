@@ -29,9 +29,12 @@ message path itself (the adapters, unchanged) whenever it is not a plain step:
   limits' report is still open.
 
 Whole runs take the message path when the block path cannot be equal: sensor noise (drawn
-by the plant core's generator per step), a recorded ``/plant/markers`` or ``/tracker/pose``, steps
-of different lengths in plant, controller and trajectory, or no end step
-(:func:`block_path_refusal` says why). The trajectory publishes a block at a time
+by the plant core's generator per step), a recorded ``/plant/markers``, steps of different
+lengths in plant, controller and trajectory, or no end step (:func:`block_path_refusal` says
+why). A recorded ``/tracker/pose`` is written from the segment's true poses, one
+:meth:`~stewart_sim.plant.tracker.PoseTracker.message` per sampled step in step order: the
+tracker's generator is its own and draws only there, so it draws what the message path's
+:meth:`PlantIO.outputs` would, in the same order. The trajectory publishes a block at a time
 (:meth:`TrajectoryIO.demand_block`, the same demands and statuses as its ``on_tick``), and the
 controller takes each demand through the CDR bytes, as it would receive them
 (:func:`stewart_ros.wire.decode_motion_rows`, the scalar decoder's bits).
@@ -277,8 +280,6 @@ def block_path_refusal(plant: PlantIO, ctrl: ControllerIO, traj: TrajectoryIO) -
         (bool(noise.length_noise_m or noise.velocity_noise_m_s or noise.force_noise_n),
          "sensor noise is drawn per step by the plant core's generator"),
         (TOPIC_MARKERS not in plant.skip, '/plant/markers is recorded'),
-        (plant.tracker is not None and TOPIC_TRACKER_POSE not in plant.skip,
-         '/tracker/pose is recorded'),
         (not (ctrl.config.dt_ns == traj.config.dt_ns == dt_ns),
          'plant, controller and trajectory step at different rates'),
         (not plant.config.end_step or plant.config.timing_mode != 'lockstep',
@@ -486,9 +487,16 @@ def _write_segment(sink: Sink, plant: PlantIO, ctrl: ControllerIO, k: int, done:
     The controller's of steps ``k ..``, the plant's of the steps they led to but the last
     (whose outputs the plant adapter builds).
     """
-    topics = sink.topics
     steps = k + np.arange(done, dtype=np.int64)
-    stamps = steps * dt_ns
+    _write_controller(sink, ctrl, steps, steps * dt_ns, rec)
+    _write_plant(sink, plant, steps[1:], steps[1:] * dt_ns, rec)
+
+
+def _write_controller(sink: Sink, ctrl: ControllerIO, steps: NDArray[np.int64],
+                      stamps: NDArray[np.int64], rec: SegmentRecord) -> None:
+    """Write the controller's messages of ``steps`` (record rows ``0 .. len(steps) - 1``)."""
+    topics = sink.topics
+    done = len(steps)
     dl, dv, df = (rec.demanded_length_m[:done], rec.demanded_velocity_m_s[:done],
                   rec.demanded_force_n[:done])
     sink.write_rows(TOPIC_CURRENTS, stamps, wire.currents_rows(
@@ -509,23 +517,36 @@ def _write_segment(sink: Sink, plant: PlantIO, ctrl: ControllerIO, k: int, done:
             rec.saturated[i].astype(bool).tolist(), int(rec.saturation_events[i]),
             int(rec.rejected_demands[i])))
             for i in np.flatnonzero(steps % ctrl.config.status_every == 0).tolist()])
-    # The plant's outputs after steps k .. k + done - 2 (those of the last: the adapter's).
-    n = done - 1
-    p_stamps = stamps[1:]
+
+
+def _write_plant(sink: Sink, plant: PlantIO, steps: NDArray[np.int64],
+                 stamps: NDArray[np.int64], rec: SegmentRecord) -> None:
+    """Write the plant's outputs of ``steps``: those after record rows ``0 .. len(steps) - 1``.
+
+    In the order of :meth:`PlantIO.outputs` (its markers are never recorded here).
+    """
+    topics = sink.topics
+    n = len(steps)
     readings, motion = rec.readings[:n], rec.motion[:n]
-    sink.write_rows(TOPIC_LEG_STATE, p_stamps, wire.leg_state_rows(
-        p_stamps, readings[:, 0], readings[:, 1], readings[:, 2]))
+    sink.write_rows(TOPIC_LEG_STATE, stamps, wire.leg_state_rows(
+        stamps, readings[:, 0], readings[:, 1], readings[:, 2]))
     if TOPIC_CLOCK in topics:
-        sink.write_rows(TOPIC_CLOCK, p_stamps, wire.clock_rows(p_stamps))
-    mon = np.flatnonzero(steps[1:] % plant.config.monitor_every == 0)
+        sink.write_rows(TOPIC_CLOCK, stamps, wire.clock_rows(stamps))
+    mon = np.flatnonzero(steps % plant.config.monitor_every == 0)
     if len(mon) and TOPIC_JOINT_STATES in topics:
         r = readings[mon]
-        sink.write_rows(TOPIC_JOINT_STATES, p_stamps[mon],
-                        wire.joint_state_rows(p_stamps[mon], r[:, 0], r[:, 1], r[:, 2]))
+        sink.write_rows(TOPIC_JOINT_STATES, stamps[mon],
+                        wire.joint_state_rows(stamps[mon], r[:, 0], r[:, 1], r[:, 2]))
     if len(mon) and TOPIC_TRUE_MOTION in topics:
         mo = motion[mon]
-        sink.write_rows(TOPIC_TRUE_MOTION, p_stamps[mon], wire.motion_rows(
-            p_stamps[mon], mo[:, 0], mo[:, 1], mo[:, 2], plant.neutral_height_m))
+        sink.write_rows(TOPIC_TRUE_MOTION, stamps[mon], wire.motion_rows(
+            stamps[mon], mo[:, 0], mo[:, 1], mo[:, 2], plant.neutral_height_m))
+    tracker = plant.tracker
+    # The adapter's condition, not the sink's topics: the generator must draw exactly when
+    # and in the order the message path's outputs() would (one measurement per sample).
+    if tracker is not None and TOPIC_TRACKER_POSE not in plant.skip:
+        sink.write([(TOPIC_TRACKER_POSE, tracker.message(int(stamps[i]), motion[i, 0]))
+                    for i in np.flatnonzero(steps % tracker.every == 0).tolist()])
     if TOPIC_PLANT_STATUS in topics:             # off the end stops: no leg on one
         sink.write([(TOPIC_PLANT_STATUS, plant.status_of(int(step), [False] * 6))
-                    for step in steps[1:][steps[1:] % plant.config.status_every == 0].tolist()])
+                    for step in steps[steps % plant.config.status_every == 0].tolist()])

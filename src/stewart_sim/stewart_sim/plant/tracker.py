@@ -156,19 +156,13 @@ class PoseTracker:
         return position, quaternion_multiply(rotation_vector_quaternion(delta), q_true)
 
     def message(self, stamp_ns: int, pose: PoseVector) -> bytes:
-        """``/tracker/pose`` at ``stamp_ns`` for the true ``pose``: CDR bytes (zero padding)."""
-        from geometry_msgs.msg import PoseWithCovarianceStamped
+        """``/tracker/pose`` at ``stamp_ns`` for the true ``pose``: CDR bytes (zero padding).
 
-        from stewart_ros import convert
-        from stewart_ros.topics import WORLD_FRAME
-        from stewart_ros.types import canonical_cdr
+        One measurement (:meth:`measure`: six draws of the tracker's generator) per call, so
+        the messages of a run depend on the order of the calls, one per sampled step in
+        step order, on either path of the in-process engine.
+        """
+        from stewart_ros.wire import encode_pose_with_covariance
 
         position, quat = self.measure(pose)
-        msg = PoseWithCovarianceStamped()
-        msg.header.stamp = convert.stamp_from_ns(stamp_ns)
-        msg.header.frame_id = WORLD_FRAME
-        p, o = msg.pose.pose.position, msg.pose.pose.orientation
-        p.x, p.y, p.z = position
-        o.x, o.y, o.z, o.w = quat
-        msg.pose.covariance = self._covariance
-        return canonical_cdr(msg)
+        return encode_pose_with_covariance(stamp_ns, position, quat, self._covariance)
