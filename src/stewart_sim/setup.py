@@ -28,7 +28,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'stewart-sim = stewart_sim.cli.main:main',
+            'stewart-sim = stewart_sim.cli.main:entry',
             'interfaces_demo = stewart_sim.interfaces_demo:main',
             'plant = stewart_sim.plant.node:main',
             'trajectory = stewart_sim.trajectory.node:main',

@@ -233,3 +233,45 @@ def test_ctrl_c_of_run_stops_the_nodes_closes_the_bag_one_line_130(graph_env, tm
     assert len(lines) == 1 and 'the nodes are stopped' in lines[0], stderr
     assert (out / 'bag' / 'metadata.yaml').is_file()      # closed by the recorder
     assert not [p for p in nodes if _alive(p)]
+
+
+def test_a_hung_dds_teardown_does_not_hang_the_run(graph_env, monkeypatch) -> None:
+    """The orchestrator's node closes within its timeout even when DDS's teardown hangs.
+
+    Fast DDS 2.14 once deadlocked deleting the orchestrator's DataWriter after a realtime run
+    (eProsima/Fast-DDS#6502; the run's bag was closed, the CLI waited 14 min): the close now
+    says it did not finish, and the CLI entry then ends the process with the command's code.
+    """
+    import threading
+
+    from stewart_sim.engines import dds
+
+    monkeypatch.setenv('ROS_DOMAIN_ID', graph_env['ROS_DOMAIN_ID'])
+    monitor = dds._Monitor()
+    release = threading.Event()
+    real_destroy = monitor.node.destroy_node
+    monkeypatch.setattr(monitor.node, 'destroy_node', lambda: (release.wait(), real_destroy()))
+    try:
+        assert monitor.close(timeout_s=0.5) is False
+        assert dds.TEARDOWN_HUNG.is_set()
+    finally:
+        release.set()
+        dds.TEARDOWN_HUNG.clear()
+    # A clean close says so.
+    assert dds._Monitor().close() is True and not dds.TEARDOWN_HUNG.is_set()
+
+
+def test_the_cli_entry_exits_with_the_code_when_the_teardown_hung(tmp_path: Path) -> None:
+    """``entry`` ends the process with the command's code, a hung non-daemon thread or not."""
+    script = tmp_path / 'hung.py'
+    script.write_text(
+        'import threading, time\n'
+        'from stewart_sim.cli import main as cli\n'
+        'from stewart_sim.engines import dds\n'
+        'dds.TEARDOWN_HUNG.set()\n'
+        'threading.Thread(target=time.sleep, args=(3600,)).start()   # what exit would wait on\n'
+        'cli.main = lambda: 3\n'
+        'raise SystemExit(cli.entry())\n')
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 3, done.stderr

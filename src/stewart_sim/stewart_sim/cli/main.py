@@ -482,5 +482,21 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGINT, previous)
 
 
+def entry() -> int:
+    """Console script ``stewart-sim`` and ``python -m stewart_sim.cli.main``: :func:`main`.
+
+    If this process's DDS teardown hung (``engines.dds.TEARDOWN_HUNG``: the run itself ended,
+    its bag closed), the process ends here with the command's code rather than in DDS
+    destructors at interpreter exit, which could hang the same way.
+    """
+    code = main()
+    dds = sys.modules.get('stewart_sim.engines.dds')
+    if dds is not None and dds.TEARDOWN_HUNG.is_set():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
 if __name__ == '__main__':
-    sys.exit(main())
+    sys.exit(entry())

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -149,6 +150,13 @@ def choose_domain(domain_id: int | None) -> tuple[int, object]:
     return allocate_domain_id()
 
 
+#: Wall time the orchestrator's node may take to close [s] (a clean close takes ~10 ms).
+CLOSE_TIMEOUT_S = 10.0
+#: Set when a monitor's DDS teardown did not end (:meth:`_Monitor.close`): this process's
+#: DDS objects are then left to a hard exit (the CLI's ``os._exit``), not to destructors.
+TEARDOWN_HUNG = threading.Event()
+
+
 class _Monitor:
     """A small node in this process that reads the reports and statuses of the run."""
 
@@ -229,12 +237,31 @@ class _Monitor:
     def spin(self, timeout_s: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_s)
 
-    def close(self) -> None:
+    def close(self, timeout_s: float = CLOSE_TIMEOUT_S) -> bool:
+        """Destroy the node and the context; False if that did not end within ``timeout_s``.
+
+        Fast DDS 2.14 can deadlock deleting a DataWriter while it removes a remote participant
+        that just left (``ResourceEvent::unregister_timer``; eProsima/Fast-DDS#6502): seen
+        once here, 14 min in this call after a realtime run under two CPU hogs. The teardown
+        runs in a daemon thread, so a run that recorded everything still ends; the caller
+        then leaves the rest to the process exit (:data:`TEARDOWN_HUNG`).
+        """
+        import threading
+
         import rclpy
 
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        def teardown() -> None:
+            self.executor.shutdown()
+            self.node.destroy_node()
+            rclpy.try_shutdown(context=self.context)
+
+        thread = threading.Thread(target=teardown, name='monitor-teardown', daemon=True)
+        thread.start()
+        thread.join(timeout_s)
+        if thread.is_alive():
+            TEARDOWN_HUNG.set()
+            return False
+        return True
 
 
 #: The nodes of a run, as their reports name them (the recorder first: it starts first).
@@ -367,11 +394,15 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
         # The producers first, the plant (clock owner) signalled before the others, all at
         # once (their shutdowns overlap); the recorder last, so it closes the bag with every
         # message it was sent.
-        stop_all(procs[1:])
-        recorder_code = procs[0].stop(timeout_s=30.0) if procs else None
+        # This process's own node closes first, while the nodes' participants are still there
+        # (Fast DDS's teardown can deadlock with the removal of a participant that just left).
         if monitor is not None:
             result.timings_s['nodes'] = monitor.milestones()
-            monitor.close()
+            if not monitor.close():
+                say(f'the orchestrator node did not close within {CLOSE_TIMEOUT_S:g} s (Fast '
+                    'DDS teardown; eProsima/Fast-DDS#6502): the nodes are stopped anyway')
+        stop_all(procs[1:])
+        recorder_code = procs[0].stop(timeout_s=30.0) if procs else None
         del hold
     if not (bag / 'metadata.yaml').is_file():
         raise RunError(f'the recorder did not close {bag} (exit code {recorder_code}); see '
