@@ -29,6 +29,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+#: A realtime heave_300mm run takes ~20 s; one that has not ended by then hangs [s].
+RUN_TIMEOUT_S = 300.0
 GOALS = {0: (0.999, None), 2: (0.99, 0.05e-3)}     # hogs -> (fresh fraction, z RMS m)
 NORMAL = ['--set', 'plant.realtime_priority=0', '--set', 'controller.realtime_priority=0',
           '--set', 'trajectory.realtime_priority=0']
@@ -45,10 +47,14 @@ def run_case(out: Path, hogs: int, normal: bool, repeat: int = 0) -> dict[str, A
     load0 = os.getloadavg()[0]
     t0 = time.monotonic()
     try:
-        run = subprocess.run([sys.executable, '-m', 'stewart_sim.cli.main', 'run',
-                              'heave_300mm', '--realtime', '--out', str(folder),
-                              '--no-analysis', *(NORMAL if normal else [])],
-                             capture_output=True, text=True)
+        try:
+            run = subprocess.run([sys.executable, '-m', 'stewart_sim.cli.main', 'run',
+                                  'heave_300mm', '--realtime', '--out', str(folder),
+                                  '--no-analysis', *(NORMAL if normal else [])],
+                                 capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+        except subprocess.TimeoutExpired as err:        # reported, not waited on for ever
+            run = subprocess.CompletedProcess(err.cmd, -1, '',
+                                              f'no end within {RUN_TIMEOUT_S:g} s')
     finally:
         for p in procs:
             p.kill()
