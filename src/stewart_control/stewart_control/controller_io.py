@@ -130,8 +130,9 @@ class ControllerIO:
         # rest) or 'neutral' (a smooth return to the neutral pose from the last one).
         self.demand_source = 'stream'
         self._return_from: Optional[np.ndarray] = None
-        #: Realtime: the demand pose the last stream step used (the newest demand, carried).
-        self.carried_pose = np.zeros(6)
+        #: Realtime: the demand pose the last stream step used (the newest demand, carried);
+        #: None before the first.
+        self.carried_pose: Optional[np.ndarray] = None
         self._return_t0_ns = 0
         #: Topics not to build (the in-process engine skips what its bag does not record).
         self.skip: frozenset[str] = frozenset()
@@ -436,7 +437,8 @@ class ControllerIO:
             self._return_from = None
             return self.event('demand stream back: following it again', 'info')
         # From the pose the stream's last step used (carried to its time).
-        held = self.carried_pose if self.latest_demand is not None else np.zeros(6)
+        held = (self.carried_pose if self.carried_pose is not None
+                else self.latest_demand.pose if self.latest_demand is not None else np.zeros(6))
         self._return_from = np.array(held, dtype=float)
         self._return_t0_ns = self._core_last_ns or 0
         if source == 'hold':
