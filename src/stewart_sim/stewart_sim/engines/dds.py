@@ -246,8 +246,6 @@ class _Monitor:
         runs in a daemon thread, so a run that recorded everything still ends; the caller
         then leaves the rest to the process exit (:data:`TEARDOWN_HUNG`).
         """
-        import threading
-
         import rclpy
 
         def teardown() -> None:
@@ -391,9 +389,6 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
             _watch_realtime(spec, procs, monitor, say, result, timeout_s)
     finally:
         stopping = time.monotonic()
-        # The producers first, the plant (clock owner) signalled before the others, all at
-        # once (their shutdowns overlap); the recorder last, so it closes the bag with every
-        # message it was sent.
         # This process's own node closes first, while the nodes' participants are still there
         # (Fast DDS's teardown can deadlock with the removal of a participant that just left).
         if monitor is not None:
@@ -401,6 +396,9 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
             if not monitor.close():
                 say(f'the orchestrator node did not close within {CLOSE_TIMEOUT_S:g} s (Fast '
                     'DDS teardown; eProsima/Fast-DDS#6502): the nodes are stopped anyway')
+        # Then the producers, the plant (clock owner) signalled before the others, all at
+        # once (their shutdowns overlap); the recorder last, so it closes the bag with every
+        # message it was sent.
         stop_all(procs[1:])
         recorder_code = procs[0].stop(timeout_s=30.0) if procs else None
         del hold
