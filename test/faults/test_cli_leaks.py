@@ -246,7 +246,8 @@ def test_a_hung_dds_teardown_does_not_hang_the_run(graph_env, monkeypatch) -> No
 
     from stewart_sim.engines import dds
 
-    monkeypatch.setenv('ROS_DOMAIN_ID', graph_env['ROS_DOMAIN_ID'])
+    for name in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE'):    # loopback, own domain
+        monkeypatch.setenv(name, graph_env[name])
     monitor = dds._Monitor()
     release = threading.Event()
     real_destroy = monitor.node.destroy_node
