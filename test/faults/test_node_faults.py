@@ -288,9 +288,13 @@ def _relayed(spec, tmp_path, graph_env, relay_args: list[str]):
     run = FaultRun(spec, tmp_path, graph_env,
                    extra_args={'controller': ['-r', '/legs/currents:=/legs/currents_raw']})
     gates = run.sections['controller']['wait_for_subscribers']
+    readers = next(g.partition('=')[2] for g in gates if g.startswith('/legs/currents='))
     run.sections['controller']['wait_for_subscribers'] = [
         g if not g.startswith('/legs/currents=') else '/legs/currents=relay' for g in gates]
-    relay = start_script('relay.py', relay_args, graph_env, tmp_path / 'logs' / 'relay.log')
+    # The relay holds its output until the controller's readers (plant, recorder) match it.
+    count = readers if readers.isdigit() else str(len(readers.split('+')))
+    relay = start_script('relay.py', [*relay_args, '--subscribers', count], graph_env,
+                         tmp_path / 'logs' / 'relay.log')
     return run, relay
 
 

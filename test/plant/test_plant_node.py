@@ -221,6 +221,30 @@ def test_recorder_window_holds_the_plant_until_acknowledged(harness) -> None:
     assert harness.spin_until(lambda: probe.last_stamp_ns() == 3_000_000)
 
 
+
+def test_an_acknowledgement_sent_before_the_plant_matched_still_reaches_it(harness) -> None:
+    """The recorder's newest ack is latched: a plant whose reader matches late still gets it.
+
+    A volatile ack published before the match would be lost, and the plant would hold at its
+    window for good (a CI run's stall: "waiting for /recorder/progress >= step 0").
+    """
+    from stewart_ros.topics import QOS_PROGRESS, TOPIC_RECORDER_PROGRESS
+
+    probe = harness.add(Probe(harness.context))
+    ack = probe.create_publisher(Clock, TOPIC_RECORDER_PROGRESS, QOS_PROGRESS)
+    ack.publish(Clock(clock=convert.stamp_from_ns(1_000_000)))   # no reader yet
+    harness.spin_for(0.1)
+    plant = make_plant(harness, recorder_window_steps=2)
+    assert harness.spin_until(lambda: probe.legs and probe.pub.get_subscription_count() > 0
+                              and ack.get_subscription_count() > 0)
+    for k in range(3):                                   # steps 2 and 3 need acks of 0 and 1
+        probe.send(k)
+        assert harness.spin_until(lambda k=k: probe.last_stamp_ns() == (k + 1) * 1_000_000)
+    probe.send(3)                                        # step 4 needs the ack of step 2
+    assert harness.spin_until(lambda: plant.core.step_index == 4)
+    harness.spin_for(0.2)
+    assert probe.last_stamp_ns() == 3_000_000            # held: no ack of step 2 yet
+
 def test_realtime_watchdog_enters_safe_state_and_recovers(harness) -> None:
     plant = make_plant(harness, timing_mode='realtime', watchdog_timeout_s=0.2, rate_hz=200.0)
     probe = harness.add(Probe(harness.context))

@@ -60,10 +60,12 @@ QOS_DISPLAY = QoSProfile(
 QOS_REPORT = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Recorder acknowledgements: only the newest matters.
+# Recorder acknowledgements: only the newest matters, and it must reach a plant whose reader
+# matched the recorder's writer late (no gate checks that direction): an ack lost to a late
+# match would hold a lockstep plant at its window for good, so the newest one is latched.
 QOS_PROGRESS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10,
-    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 @dataclass(frozen=True)
