@@ -1,11 +1,11 @@
 """A lossy, slow link between the controller and the plant, as a node process.
 
 ``python relay.py [--drop P] [--delay-ms D] [--gap-after-s A --gap-s G] [--drop-step K]
-[--seed S] [--subscribers N]`` forwards ``/legs/currents_raw`` (the controller's output, remapped) to
-``/legs/currents`` as raw CDR bytes: dropping a fraction ``P`` of the messages (seeded),
-delaying each by ``D`` ms, forwarding nothing for ``G`` seconds once ``A`` seconds have passed
-since the first message, or dropping the command of step ``K``. It counts what it forwarded and
-dropped and prints the counts when stopped (SIGINT/SIGTERM).
+[--seed S] [--subscribers N]`` forwards ``/legs/currents_raw`` (the controller's output,
+remapped) to ``/legs/currents`` as raw CDR bytes: dropping a fraction ``P`` of the messages
+(seeded), delaying each by ``D`` ms, forwarding nothing for ``G`` seconds once ``A`` seconds
+have passed since the first message, or dropping the command of step ``K``. It counts what it
+forwarded and dropped and prints the counts when stopped (SIGINT/SIGTERM).
 
 Like the suite's own publishers it has a start gate: it holds what it would forward until its
 ``/legs/currents`` writer has matched ``N`` readers (the plant and the recorder). Without it a
@@ -31,7 +31,8 @@ from stewart_ros.topics import QOS_STREAM, TOPIC_CURRENTS
 RAW = TOPIC_CURRENTS + '_raw'
 
 
-def main() -> int:
+def parse_args() -> argparse.Namespace:
+    """Return the command line (module docstring)."""
     parser = argparse.ArgumentParser()
     parser.add_argument('--drop', type=float, default=0.0)
     parser.add_argument('--delay-ms', type=float, default=0.0)
@@ -40,69 +41,87 @@ def main() -> int:
     parser.add_argument('--drop-step', type=int, default=-1)
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--subscribers', type=int, default=2)
-    args = parser.parse_args()
-    rng = random.Random(args.seed)
-    rclpy.init()
-    node = rclpy.create_node('relay')
-    pub = node.create_publisher(ActuatorCurrents, TOPIC_CURRENTS, QOS_STREAM)
-    queue: collections.deque[tuple[float, bytes]] = collections.deque()
-    lock = threading.Condition()
-    counts = {'received': 0, 'forwarded': 0, 'dropped': 0}
-    first = [None]
-    opened = [False]
+    return parser.parse_args()
 
-    def gate_open() -> bool:
-        if not opened[0] and pub.get_subscription_count() >= args.subscribers:
-            opened[0] = True
-        return opened[0]
 
-    def on_raw(data: bytes) -> None:
+class Relay:
+    """Forward, drop or delay each command; a thread publishes what is held."""
+
+    def __init__(self, node, args: argparse.Namespace) -> None:  # noqa: ANN001
+        self.args = args
+        self.rng = random.Random(args.seed)
+        self.pub = node.create_publisher(ActuatorCurrents, TOPIC_CURRENTS, QOS_STREAM)
+        self.queue: collections.deque[tuple[float, bytes]] = collections.deque()
+        self.lock = threading.Condition()
+        self.counts = {'received': 0, 'forwarded': 0, 'dropped': 0}
+        self.first_s: float | None = None
+        self.opened = False
+        self.running = True
+        node.create_subscription(ActuatorCurrents, RAW, self.on_raw, QOS_STREAM, raw=True)
+        self.thread = threading.Thread(target=self.forward, daemon=True)
+        self.thread.start()
+
+    def gate_open(self) -> bool:
+        """Return True once the writer has matched its readers (then it stays open)."""
+        if not self.opened and self.pub.get_subscription_count() >= self.args.subscribers:
+            self.opened = True
+        return self.opened
+
+    def dropped(self, now: float, data: bytes) -> bool:
+        """Return True if this command is to be lost (gap, named step, random loss)."""
+        a = self.args
+        if self.first_s is None:
+            self.first_s = now
+        elapsed = now - self.first_s
+        return ((0 <= a.gap_after_s <= elapsed < a.gap_after_s + a.gap_s)
+                or (a.drop_step >= 0 and wire.decode_currents(data).step == a.drop_step)
+                or (a.drop > 0 and self.rng.random() < a.drop))
+
+    def on_raw(self, data: bytes) -> None:
         now = time.monotonic()
-        counts['received'] += 1
-        if first[0] is None:
-            first[0] = now
-        elapsed = now - first[0]
-        if args.gap_after_s >= 0 and args.gap_after_s <= elapsed < args.gap_after_s + args.gap_s:
-            counts['dropped'] += 1
+        self.counts['received'] += 1
+        if self.dropped(now, data):
+            self.counts['dropped'] += 1
             return
-        if args.drop_step >= 0 and wire.decode_currents(data).step == args.drop_step:
-            counts['dropped'] += 1
-            return
-        if args.drop > 0 and rng.random() < args.drop:
-            counts['dropped'] += 1
-            return
-        with lock:
-            if args.delay_ms <= 0 and not queue and gate_open():
-                pub.publish(data)        # no delay, nothing held: at once, as a wire would
-                counts['forwarded'] += 1
+        with self.lock:
+            if self.args.delay_ms <= 0 and not self.queue and self.gate_open():
+                self.pub.publish(data)     # no delay, nothing held: at once, as a wire would
+                self.counts['forwarded'] += 1
                 return
-            queue.append((now + args.delay_ms * 1e-3, data))
-            lock.notify()
+            self.queue.append((now + self.args.delay_ms * 1e-3, data))
+            self.lock.notify()
 
-    node.create_subscription(ActuatorCurrents, RAW, on_raw, QOS_STREAM, raw=True)
-    running = [True]
-
-    def forward() -> None:
-        while running[0]:
-            with lock:
-                while running[0] and not (queue and gate_open()):
-                    lock.wait(0.01 if queue else 0.1)
-                if not queue:
+    def forward(self) -> None:
+        while self.running:
+            with self.lock:
+                while self.running and not (self.queue and self.gate_open()):
+                    self.lock.wait(0.01 if self.queue else 0.1)
+                if not self.queue:
                     continue
-                due, data = queue[0]
+                due, data = self.queue[0]
             wait = due - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-            with lock:        # published before it leaves the queue: none overtakes it
+            with self.lock:        # published before it leaves the queue: none overtakes it
                 try:
-                    pub.publish(data)
+                    self.pub.publish(data)
                 except Exception:  # noqa: BLE001 - shutting down
                     return
-                queue.popleft()
-            counts['forwarded'] += 1
+                self.queue.popleft()
+            self.counts['forwarded'] += 1
 
-    thread = threading.Thread(target=forward, daemon=True)
-    thread.start()
+    def stop(self) -> None:
+        self.running = False
+        with self.lock:
+            self.lock.notify()
+        self.thread.join(timeout=2.0)
+
+
+def main() -> int:
+    args = parse_args()
+    rclpy.init()
+    node = rclpy.create_node('relay')
+    relay = Relay(node, args)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
@@ -111,11 +130,8 @@ def main() -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        running[0] = False
-        with lock:
-            lock.notify()
-        thread.join(timeout=2.0)
-        print(f'relay counts: {counts}', flush=True)
+        relay.stop()
+        print(f'relay counts: {relay.counts}', flush=True)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
