@@ -215,6 +215,58 @@ def test_realtime_mode_publishes_on_a_timer(ctx):
         h.close()
 
 
+
+@pytest.mark.parametrize('rate_hz, every', [(1000.0, 1), (500.0, 2)])
+def test_realtime_on_sim_time_answers_the_clock_ticks_at_its_rate(ctx, rate_hz, every):
+    """On sim time the first tick, then each first at a multiple of the period, gets a demand.
+
+    A sim-time timer fired off the ROS time a callback later and missed ticks (785 of 1000 a
+    second at 1 kHz on this machine); the trajectory now answers the ticks themselves.
+    """
+    over = SHORT_HEAVE + [Parameter('timing_mode', value='realtime'),
+                          Parameter('use_sim_time', value=True),
+                          Parameter('publish_rate_hz', value=rate_hz)]
+    h = Harness(ctx, over)
+    try:
+        h.wait_matched()
+        assert h.spin_until(lambda: h.node._gate.is_open, 10.0)
+        ticks = [k * 1_000_000 for k in range(1, 21)]
+        answered = [t for t in ticks if t == ticks[0] or t % (every * 1_000_000) == 0]
+        for stamp in ticks:
+            h.tick(stamp, expect_demand=stamp in answered)
+        h.spin_until(lambda: False, 0.2)
+        assert [ns_from_stamp(m.header.stamp) for m in h.demands] == answered
+    finally:
+        h.close()
+
+
+def test_realtime_demands_from_blocks_are_the_profiles_samples() -> None:
+    """Realtime demands on the step grid come from blocks; they are the profile's samples.
+
+    Ticks across three 100-step blocks, one off the grid (sampled alone), and a clock that
+    goes back (a new episode: its blocks start again) -- each demand decoded is the profile
+    sampled at its time, to 1e-12.
+    """
+    from stewart_ros import wire
+    from stewart_sim.trajectory.node import PARAMETERS, make_trajectory_io, trajectory_config
+
+    cfg = trajectory_config({**{p.name: p.default for p in PARAMETERS},
+                             'timing_mode': 'realtime'})
+    io = make_trajectory_io(cfg, lambda *a: None)
+    z0 = default_platform().neutral_height_m
+    t0_ns = 5 * DT_NS
+    stamps = [t0_ns + k * DT_NS for k in range(0, 330, 7)] + [t0_ns + 1234567]
+    stamps += [t0_ns + k * DT_NS for k in (0, 150, 151)]            # back: a new episode
+    for stamp in stamps:
+        data = dict(io.on_realtime_time(stamp))[topics.TOPIC_DEMAND]
+        got = wire.decode_motion(data, z0)
+        t_s = min((stamp - t0_ns) * 1e-9, io.profile.duration_s)
+        pose, twist, accel = io.profile.sample(t_s)
+        assert got.stamp_ns == stamp
+        np.testing.assert_allclose(got.pose, pose, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.twist, twist, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.accel, accel, rtol=0, atol=1e-12)
+
 def test_realtime_run_ends_when_the_plant_finishes_without_the_last_tick(ctx):
     """The plant's FINISHED status ends a realtime run whose end-time tick never came.
 

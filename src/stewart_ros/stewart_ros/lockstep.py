@@ -58,8 +58,8 @@ from stewart_interfaces.msg import LockstepReport, PlantStatus
 from stewart_model.errors import ParameterError
 
 from . import convert, wire
-from .topics import (QOS_CLOCK, QOS_REPORT, QOS_STATUS, TOPIC_CLOCK, TOPIC_LOCKSTEP_REPORT,
-                     TOPIC_PLANT_STATUS, endpoint_name)
+from .topics import (QOS_CLOCK, QOS_REPORT, QOS_STATUS, QOS_STREAM_REALTIME_READER, TOPIC_CLOCK,
+                     TOPIC_LOCKSTEP_REPORT, TOPIC_PLANT_STATUS, endpoint_name)
 
 __all__ = ['parse_subscriber_counts', 'StartGate', 'START_GATE', 'LockstepReporter',
            'ConflictWatch', 'ClockFollower', 'RealtimeFollower', 'publish_outputs',
@@ -456,9 +456,13 @@ class RealtimeFollower:
 
     Checks the :class:`StartGate` every 50 ms (wall) and, with ``wait_for_plant_running``,
     waits for a ``/plant/status`` saying running (the controller's commands reach the plant;
-    part of the start gate, named in the report). Then a timer at ``rate_hz`` on the node clock
-    (sim time, the plant's ``/clock``, when ``use_sim_time`` is true) calls ``sample(now_ns)``
-    and publishes what it returns. The run ends at the first tick at or after ``end_ns`` (0: no
+    part of the start gate, named in the report). Then, with ``use_sim_time`` true, each
+    ``/clock`` tick of the plant (raw, as it comes) that reaches the next multiple of the
+    period ``1 / rate_hz`` calls ``sample(stamp_ns)`` and publishes what it returns; without
+    sim time a wall timer at ``rate_hz`` does, on the node clock. (A sim-time timer fires off
+    the ROS time rclpy's time source sets a callback later: at 1 kHz here it fired for 785 of
+    1000 ticks a second, and the two callbacks cost more CPU than the one raw tick.) The run
+    ends at the first tick at or after ``end_ns`` (0: no
     end) or when ``/plant/status`` says the plant finished its run, whichever comes first
     (rclpy takes ``/clock`` best effort, so the plant's last tick may never arrive): then the
     demand of the end time, when it is ahead of the last one published, and FINISHED. Timers
@@ -480,7 +484,15 @@ class RealtimeFollower:
                                  self._on_plant_status, QOS_STATUS)
         self._gate_timer = node.create_timer(0.05, self._on_gate,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._timer = node.create_timer(1.0 / rate_hz, self._on_timer)
+        self._period_ns = max(1, int(round(1e9 / rate_hz)))
+        self._next_ns = 0                 # the next tick at or after this is answered
+        self._done = False
+        self._timer = None
+        if node.get_parameter('use_sim_time').value:
+            node.create_subscription(ClockMsg, endpoint_name(TOPIC_CLOCK), self._on_clock,
+                                     QOS_STREAM_REALTIME_READER, raw=True)
+        else:
+            self._timer = node.create_timer(1.0 / rate_hz, self._on_timer)
 
     def _on_plant_status(self, msg: PlantStatus) -> None:
         if msg.mode in (PlantStatus.MODE_RUNNING, PlantStatus.MODE_END_STOP):
@@ -501,11 +513,25 @@ class RealtimeFollower:
         self._node.get_logger().info('realtime start gate open: the motion starts at the next '
                                      'tick')
 
-    def _on_timer(self) -> None:
-        if not self._gate.is_open or not self.plant_running:
+    def _on_clock(self, data: bytes) -> None:
+        try:
+            stamp_ns = wire.decode_clock(data)
+        except wire.WireError as err:
+            self._node.get_logger().error(f'malformed /clock message ignored: {err}',
+                                          throttle_duration_sec=1.0)
             return
-        now_ns = self._node.get_clock().now().nanoseconds
-        if now_ns <= 0:  # sim time not yet received: keep waiting
+        if stamp_ns < self._next_ns:
+            return                        # within the period of the tick answered last
+        self._next_ns = (stamp_ns // self._period_ns + 1) * self._period_ns
+        self._tick(stamp_ns)
+
+    def _on_timer(self) -> None:
+        self._tick(self._node.get_clock().now().nanoseconds)
+
+    def _tick(self, now_ns: int) -> None:
+        if self._done or not self._gate.is_open or not self.plant_running:
+            return
+        if now_ns <= 0:  # no time yet (sim time not yet received): keep waiting
             return
         if self._end_ns and now_ns >= self._end_ns:
             self.finish('end time reached')
@@ -524,7 +550,9 @@ class RealtimeFollower:
         if ahead:
             self._publish(self._sample(self._end_ns))
         stamp_ns = self._end_ns if ahead else (last or 0)
-        self._timer.cancel()
+        self._done = True
+        if self._timer is not None:
+            self._timer.cancel()
         r.step, r.stamp_ns = int(round(stamp_ns / self._dt_ns)), stamp_ns
         r.finish(f'{reason}: the demand of the end time published' if ahead
                  else f'{reason}: no demand of the end time published')

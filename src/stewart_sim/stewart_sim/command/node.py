@@ -21,9 +21,9 @@ A command out of the workspace (a leg past its stroke less ``workspace_margin_m`
 limit is refused: ``/command/status`` (``stewart_interfaces/TrajectoryStatus``, state REFUSED)
 says why, the platform stays on its course.
 
-``timing_mode``: ``lockstep`` (default) as above; ``realtime`` as the trajectory node's: a
-timer at ``publish_rate_hz`` on the node clock (start it with ``use_sim_time:=true`` to run on
-the realtime plant's ``/clock``) publishes the demand at that time, after the start gate (and,
+``timing_mode``: ``lockstep`` (default) as above; ``realtime`` as the trajectory node's: with
+``use_sim_time:=true`` the realtime plant's ``/clock`` ticks, at ``publish_rate_hz``, each
+publish the demand at that time (without it a wall timer does), after the start gate (and,
 with ``wait_for_plant_running``, a running plant); a command takes effect from the next step,
 one sent before the first demand from the first (:class:`stewart_ros.lockstep.RealtimeFollower`).
 """
@@ -82,7 +82,8 @@ PARAMETERS = (
     Param('stall_warning_s', 2.0, 's', 'report a wait for /clock longer than this (wall clock; '
           'reporting only)', 0.01, 3600.0),
     Param('timing_mode', 'lockstep', '', 'lockstep: demands for the /clock steps, published '
-          'ahead; realtime: on a timer on the node clock', choices=('lockstep', 'realtime')),
+          'ahead; realtime: on the /clock ticks (use_sim_time) or a wall timer',
+          choices=('lockstep', 'realtime')),
     Param('publish_rate_hz', 1000.0, 'Hz', 'realtime: demand rate', 1e-3, 1e5),
     Param('wait_for_plant_running', False, '', 'realtime start gate: also wait until '
           '/plant/status says running'),

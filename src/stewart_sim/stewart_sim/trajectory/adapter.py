@@ -258,13 +258,19 @@ class TrajectoryIO:
             return []
         if self._start_step is None or (self._last_tick is not None
                                         and stamp_ns < self._last_tick):
-            self._start_step = 0
+            self._start_step, self._block = 0, -1
             self._t0_ns = stamp_ns
             self.state = TrajectoryStatus.STATE_WAITING
             self._next_status_ns = 0
         self._last_tick = stamp_ns
         elapsed_ns = stamp_ns - self._t0_ns
-        pose, twist, accel = self.profile.sample(min(elapsed_ns * 1e-9, self.profile.duration_s))
+        if elapsed_ns % self.config.dt_ns == 0:
+            # A plant tick (on the step grid): from a block sampled at once, as lockstep does.
+            # One sample at a time cost 275 us of the 1 ms step on this machine, 4 us so.
+            pose, twist, accel = self._sample(elapsed_ns // self.config.dt_ns)
+        else:
+            pose, twist, accel = self.profile.sample(min(elapsed_ns * 1e-9,
+                                                         self.profile.duration_s))
         out: Outputs = [(TOPIC_DEMAND, wire.encode_motion(stamp_ns, pose, twist, accel,
                                                           self._z0))]
         self.elapsed_ns = elapsed_ns

@@ -258,7 +258,8 @@ PARAMETERS: Tuple[Param, ...] = (
           'stewart_model default'),
     Param('publish_rate_hz', 1000.0, 'Hz', 'realtime: demand rate', 1e-3, 1e5),
     Param('timing_mode', 'lockstep', '', 'lockstep: demands for the /clock steps, published '
-          'ahead; realtime: on a timer', choices=TIMING_MODES),
+          'ahead; realtime: on the /clock ticks (use_sim_time) or a wall timer',
+          choices=TIMING_MODES),
     Param('step_rate_hz', 0.0, 'Hz', 'lockstep: the plant step rate (demands are stamped '
           'k / step_rate_hz); 0 = the platform file control.rate_hz', 0.0, 1e5),
     Param('lookahead_steps', LOOKAHEAD_STEPS, '1', 'lockstep: publish demands this many steps '
