@@ -251,6 +251,19 @@ def test_realtime_stale_legs_stop_feedback(context):
         np.testing.assert_allclose(stale.total_a, stale.feedforward_a)
         assert h.spin_until(lambda: any(not s.legs_fresh and 'feedback stopped' in s.message
                                         for s in h.status))
+
+        def stale_count() -> int:
+            return sum(all(x == 0.0 for x in c.feedback_a) for c in h.currents)
+        # While stale it commands at the control rate (100 Hz: 20 in 0.2 s; >= 10 on a busy
+        # machine), from its own timer, which stops once LegState comes again.
+        n = stale_count()
+        h.spin_until(lambda: False, 0.2)
+        assert stale_count() >= n + 10
+        h.send_legs(1, _short_legs(h))
+        assert h.spin_until(lambda: h.currents and all(x > 0 for x in h.currents[-1].feedback_a))
+        n = stale_count()
+        h.spin_until(lambda: False, 0.03)         # < legstate_timeout_s: not stale again
+        assert stale_count() == n and not h.controller._wall_stale
     finally:
         h.destroy()
 

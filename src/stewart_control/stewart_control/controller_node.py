@@ -83,6 +83,9 @@ __all__ = ['ControllerNode', 'NodeSettings', 'TIMING_MODES', 'NODE_PARAMETERS',
 TIMING_MODES: Tuple[str, ...] = ('lockstep', 'realtime')
 PUBLISHED_TOPICS = (TOPIC_CURRENTS, TOPIC_POSE_ESTIMATE, TOPIC_DEMAND_JOINT_STATES,
                     TOPIC_CONTROLLER_STATUS)
+#: Realtime: how often the wall-clock supervisor looks at the streams' ages [s]. (It ran at the
+#: control rate, a callback every 1 ms on a loop short of CPU; only the commanding without
+#: LegState needs that rate, and its own timer runs only while the stream is stale.)
 _SUPERVISOR_PERIOD_S = 0.01
 STALE_DEMAND = ('hold', 'neutral')
 
@@ -428,7 +431,6 @@ class ControllerNode(ManagedNode):
                                reporter=self.reporter)
         self._step_counter = 0
         self._last_legs_wall = -math.inf
-        self._last_stale_pub = -math.inf
         self._last_demand_wall = -math.inf
         self._wall_stale = False
         self._early_legs: Optional[bytes] = None
@@ -446,8 +448,10 @@ class ControllerNode(ManagedNode):
                                  QOS_STATUS)
         self.create_timer(1.0 / self.settings.status_rate_hz, self._realtime_status,
                           clock=self._steady)
-        self.create_timer(min(_SUPERVISOR_PERIOD_S, 1.0 / self.settings.control_rate_hz),
-                          self._supervise, clock=self._steady)
+        self.create_timer(_SUPERVISOR_PERIOD_S, self._supervise, clock=self._steady)
+        self._stale_timer = self.create_timer(1.0 / self.settings.control_rate_hz,
+                                              self._command_stale, clock=self._steady)
+        self._stale_timer.cancel()        # runs only while no LegState comes (_supervise)
         self._gate_timer = self.create_timer(0.05, self._on_realtime_gate, clock=self._steady)
         make_process_realtime(self.settings.realtime_priority, self._log, 'controller',
                               self.settings.control_rate_hz)
@@ -497,6 +501,7 @@ class ControllerNode(ManagedNode):
         self._last_legs_wall = self._now_wall()
         if self._wall_stale:
             self._wall_stale = False
+            self._stale_timer.cancel()
             self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event('LegState arriving again',
                                                                    'info'))])
         out, _ = self.io.on_realtime_legs(data, self._step_counter)
@@ -524,14 +529,19 @@ class ControllerNode(ManagedNode):
             self._wall_stale = True
             self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event(
                 f'no LegState for more than {timeout_s:g} s (wall)'))])
-        if stale and now - self._last_stale_pub >= 1.0 / self.settings.control_rate_hz:
-            # Keep commanding (feedforward or zero) on the demand; the core sees the age grow.
-            self._last_stale_pub = now
-            age_ns = int(min(now - self._last_legs_wall, 1e6) * 1e9)
-            out = self.io.on_realtime_stale(age_ns, self._step_counter)
-            if out:
-                self._publish(out)
-                self._step_counter += 1
+            self._command_stale()
+            self._stale_timer.reset()
+
+    def _command_stale(self) -> None:
+        """Keep commanding (feedforward or zero) on the demand; the core sees the age grow."""
+        if not self._wall_stale or self.io.realtime_finished:
+            self._stale_timer.cancel()
+            return
+        age_ns = int(min(self._now_wall() - self._last_legs_wall, 1e6) * 1e9)
+        out = self.io.on_realtime_stale(age_ns, self._step_counter)
+        if out:
+            self._publish(out)
+            self._step_counter += 1
 
 
 

@@ -343,10 +343,12 @@ def _node_sections(spec: Mapping[str, Any], mode: str) -> dict[str, dict[str, An
     for name in ('plant', 'controller', 'trajectory'):
         sections[name].setdefault('timing_mode', mode)
     if mode == 'realtime':
-        # Realtime: the trajectory's timer and the recorder's receive times run on /clock.
+        # Realtime: the trajectory's ticks and the recorder's receive times run on /clock.
         # Lockstep needs no node clock (stamps come with the messages), and every node with
-        # use_sim_time would add a /clock subscription: a callback per step.
-        for name in ('controller', 'trajectory', 'recorder'):
+        # use_sim_time adds a /clock subscription: a callback per step (70 us of CPU a step
+        # here). Nor does the realtime controller read its node clock (its time is the
+        # LegState's stamp, its watchdogs the steady clock), so it goes without.
+        for name in ('trajectory', 'recorder'):
             sections[name].setdefault('use_sim_time', True)
     return sections
 
