@@ -266,6 +266,47 @@ def test_realtime_watchdog_enters_safe_state_and_recovers(harness) -> None:
     _answer_until_handed_back(harness, plant, probe)
 
 
+
+def test_realtime_command_grace_waits_for_a_late_answer_and_no_longer(harness) -> None:
+    """At a tick with no new command the stepping thread gives it ``command_grace_s`` more.
+
+    The wait the stepping loop makes at each tick (its lock held): an answer 2 ms late ends
+    it at once and is this tick's; none ends it after the grace; with a new command already
+    there, or no grace, or in the safe state, it does not wait at all.
+    """
+    import threading
+    from dataclasses import replace
+
+    plant = make_plant(harness, timing_mode='realtime', rate_hz=10.0, command_grace_s=0.05)
+    counters = plant.reporter.counters
+
+    def tick(answer_after_s: float | None) -> float:
+        if answer_after_s is not None:
+            def answer() -> None:
+                time.sleep(answer_after_s)
+                with plant._lock:                    # as _on_realtime_command does
+                    plant._commands_taken += 1
+                    plant._lock.notify()
+            threading.Thread(target=answer, daemon=True).start()
+        t0 = time.monotonic()
+        with plant._lock:
+            plant._await_command()
+            plant._count_command()                   # the step applies what came
+        return time.monotonic() - t0
+
+    assert tick(0.002) < 0.045                     # ended by the answer, not the grace
+    assert (counters['grace_waits'], counters['grace_answered']) == (1, 1)
+    assert counters['fresh_command_steps'] == 1    # the late answer is this step's
+    assert tick(None) >= 0.05                      # no answer: the whole grace, no more
+    assert (counters['grace_waits'], counters['grace_answered']) == (2, 1)
+    plant._commands_taken += 1                     # a new command already there
+    assert tick(None) < 0.01 and counters['grace_waits'] == 2
+    plant._safe = True                             # no commander to wait for
+    assert tick(None) < 0.01 and counters['grace_waits'] == 2
+    plant._safe = False
+    plant.cfg = replace(plant.cfg, command_grace_s=0.0)
+    assert tick(None) < 0.01 and counters['grace_waits'] == 2
+
 def _answer_until_handed_back(harness, plant, probe) -> None:
     """Answer the newest LegState, as a live controller does, until the safe state ends."""
     from stewart_sim.plant.node import HANDBACK_COMMANDS
@@ -426,6 +467,9 @@ def test_bad_parameter_is_a_clear_error(harness) -> None:
     with pytest.raises(ParameterError, match=r'parameter rate_hz: -5.0 is out of range; valid: '
                        r'\[10, 100000\] Hz'):
         make_plant(harness, rate_hz=-5.0)
+    with pytest.raises(ParameterError, match=r'parameter command_grace_s: 0.002 s is not below '
+                       r'the period 1 / rate_hz = 0.002 s'):
+        make_plant(harness, rate_hz=500.0, command_grace_s=0.002)
 
 
 @pytest.mark.graph

@@ -18,17 +18,20 @@ in-process engine writes), this node decides *when* to step and publishes. Two t
 ``realtime``
     Once its start gate is open (the same ``wait_for_subscribers`` entries) steps on the wall
     clock at ``rate_hz`` with a zero-order hold of the latest valid command, like a real
-    machine; a watchdog (wall clock) puts the plant in the safe state when no fresh valid
-    command has arrived within ``watchdog_timeout_s``. Simulated time starts with the
-    first valid command (before it the plant holds step 0), so a run's ``end_time_s`` counts
-    from the moment every node is ready. The safe action is always
-    applicable (within the current limit, slew-limited), so the plant never stops stepping; a
-    live commander (a restarted controller) ends it with a bounded current slew: only
-    :data:`HANDBACK_COMMANDS` fresh valid commands answering LegStates published after the
-    trip hand control back, never a dead controller's queued ones. Reports
-    the achieved rate and the period jitter, and counts *deadline misses* (steps that started
-    more than one period after their slot) on ``/lockstep/report``. With ``end_time_s`` the
-    stepping ends at that simulated time (status ``finished``).
+    machine. At a tick whose command has not come yet (none new since the step before) it
+    gives the controller's answer up to ``command_grace_s`` more: a reply a little late is
+    still this step's, not the next (the step's physics is the same whenever it runs in its
+    period; only its LegState goes out that much later). A watchdog (wall clock) puts the
+    plant in the safe state when no fresh valid command has arrived within
+    ``watchdog_timeout_s``. Simulated time starts with the first valid command (before it
+    the plant holds step 0), so a run's ``end_time_s`` counts from the moment every node is
+    ready. The safe action is always applicable (within the current limit, slew-limited), so
+    the plant never stops stepping; a live commander (a restarted controller) ends it with a
+    bounded current slew: only :data:`HANDBACK_COMMANDS` fresh valid commands answering
+    LegStates published after the trip hand control back, never a dead controller's queued
+    ones. Reports the achieved rate and the period jitter, and counts *deadline misses*
+    (steps that started more than one period after their slot) on ``/lockstep/report``. With
+    ``end_time_s`` the stepping ends at that simulated time (status ``finished``).
 
 Both modes: commands that are malformed, non-finite or beyond ``max_command_current_a`` are
 rejected, counted and reported once per episode, never integrated. The drive's soft stroke
@@ -57,7 +60,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from stewart_interfaces.msg import ActuatorCurrents, PlantStatus
 from stewart_interfaces.srv import ResetPlant
 from stewart_model import build_platform, default_params_path, load_params
-from stewart_model.errors import StewartError
+from stewart_model.errors import ParameterError, StewartError
 from stewart_ros import wire
 from stewart_ros.diagnostics import DiagnosticsPublisher, plant_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
@@ -126,6 +129,9 @@ PARAMETERS = (
           '(wall clock; reporting only)', 0.01, 3600.0),
     Param('watchdog_timeout_s', 0.5, 's', 'realtime: safe state when no fresh valid command '
           'arrived for this long (wall clock)', 0.001, 60.0, read_only=False),
+    Param('command_grace_s', 0.0005, 's', "realtime: at a tick with no command new since the "
+          "step before, wait up to this long for the controller's answer before stepping (0 = "
+          'step at the tick); below the period 1 / rate_hz', 0.0, 0.1),
     Param('safe_action', 'hold', '', 'realtime safe state: hold = the drive holds the lengths, '
           'zero = no current', choices=SAFE_ACTIONS, read_only=False),
     Param('status_rate_hz', 10.0, 'Hz', 'realtime: PlantStatus rate on the wall clock', 0.1,
@@ -193,6 +199,7 @@ class PlantNodeConfig:
     tracker_rate_hz: float = 0.0
     tracker_noise_m: float = 0.0
     tracker_noise_rad: float = 0.0
+    command_grace_s: float = 0.0005
 
 
 def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
@@ -201,6 +208,10 @@ def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
     v['initial_pose'] = tuple(v['initial_pose'])
     v['wait_for_subscribers'] = tuple(v['wait_for_subscribers'])
     parse_subscriber_counts(v['wait_for_subscribers'])
+    if v.get('command_grace_s', 0.0) >= 1.0 / v['rate_hz']:
+        raise ParameterError(f"parameter command_grace_s: {v['command_grace_s']:g} s is not "
+                             f"below the period 1 / rate_hz = {1.0 / v['rate_hz']:g} s (the "
+                             'step must still start within its period)')
     return PlantNodeConfig(**v)
 
 
@@ -298,7 +309,8 @@ class PlantNode(ManagedNode):
         self.io = make_plant_io(self.cfg, self._log)
         self.core = self.io.core
         self.platform = self.core.platform
-        self._lock = threading.RLock()
+        # A condition: the realtime stepping thread waits on it for a late command.
+        self._lock = threading.Condition(threading.RLock())
         self._pubs = {t: self.create_publisher(message_class(SUITE_TOPICS[t].msgtype),
                                                endpoint_name(t), SUITE_TOPICS[t].qos)
                       for t in PUBLISHED_TOPICS}
@@ -485,7 +497,8 @@ class PlantNode(ManagedNode):
         # time), and steps commanded at all (a held command within the watchdog timeout).
         self._commands_taken = self._commands_applied = 0
         self.reporter.counters.update(deadline_misses=0, watchdog_trips=0, rejected_commands=0,
-                                      fresh_command_steps=0, commanded_steps=0)
+                                      fresh_command_steps=0, commanded_steps=0,
+                                      grace_waits=0, grace_answered=0)
         self.create_subscription(ActuatorCurrents, endpoint_name(TOPIC_CURRENTS),
                                  self._on_realtime_command,
                                  QOS_STREAM_REALTIME_READER, raw=True)
@@ -520,6 +533,7 @@ class PlantNode(ManagedNode):
                     return
                 self._latest_cmd, self._last_cmd_wall = cmd.total_a, time.monotonic()
                 self._commands_taken += 1
+                self._lock.notify()              # a stepping thread in its command grace
                 if not self._stepping_started and self._running:
                     # Simulated time starts with the first command: every node is ready.
                     # Once: a command arriving after the thread ended (the context shutting
@@ -607,6 +621,7 @@ class PlantNode(ManagedNode):
                 if late > 10 * period:
                     next_wall = now
             with self._lock:
+                self._await_command()
                 self.reporter.counters['deadline_misses'] = self.deadline_misses
                 self._periods.append(now - last_wall)
                 last_wall = now
@@ -643,6 +658,20 @@ class PlantNode(ManagedNode):
                     r.step, r.stamp_ns = self.io.step_index, self.io.stamp_ns
                     r.finish(self.io.message)
                     return
+
+    def _await_command(self) -> None:
+        """Wait up to ``command_grace_s`` for a command new since the step before (lock held).
+
+        Not in the safe state (no commander to wait for) nor before the first step's answer.
+        Counted: ``grace_waits`` (ticks that waited), ``grace_answered`` (a command came).
+        """
+        grace = self.cfg.command_grace_s
+        if grace <= 0.0 or self._safe or self._commands_taken != self._commands_applied:
+            return
+        counters = self.reporter.counters
+        counters['grace_waits'] += 1
+        if self._lock.wait_for(lambda: self._commands_taken != self._commands_applied, grace):
+            counters['grace_answered'] += 1
 
     def _count_command(self) -> None:
         """Count a commanded step, and whether its command is new since the step before."""
