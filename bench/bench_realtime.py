@@ -12,7 +12,7 @@ The machine's load average is printed with every case: other work on the machine
 load too. ``--repeat N`` runs the cases N rounds, taking turns, and adds the median of each
 case's rounds (one run can be lucky or not: a few late steps are 0.1 %). Run: ``source
 tools/env.sh && python bench/bench_realtime.py [--hogs 0,2] [--compare-normal] [--repeat 3]
-[--out runs/bench_realtime]``.
+[--set plant.command_grace_s=0.0003] [--out runs/bench_realtime]``.
 """
 from __future__ import annotations
 
@@ -40,8 +40,12 @@ def _hog() -> subprocess.Popen:
     return subprocess.Popen([sys.executable, '-c', 'while True: pass'])
 
 
-def run_case(out: Path, hogs: int, normal: bool, repeat: int = 0) -> dict[str, Any]:
-    """Run one realtime heave under ``hogs`` busy processes; return its figures."""
+def run_case(out: Path, hogs: int, normal: bool, repeat: int = 0,
+             sets: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Run one realtime heave under ``hogs`` busy processes; return its figures.
+
+    ``sets``: ``node.parameter=value`` overrides, passed to ``stewart-sim run --set``.
+    """
     folder = out / f'hogs{hogs}_{"normal" if normal else "fifo"}{f"_{repeat}" if repeat else ""}'
     procs = [_hog() for _ in range(hogs)]
     load0 = os.getloadavg()[0]
@@ -50,7 +54,8 @@ def run_case(out: Path, hogs: int, normal: bool, repeat: int = 0) -> dict[str, A
         try:
             run = subprocess.run([sys.executable, '-m', 'stewart_sim.cli.main', 'run',
                                   'heave_300mm', '--realtime', '--out', str(folder),
-                                  '--no-analysis', *(NORMAL if normal else [])],
+                                  '--no-analysis', *(NORMAL if normal else []),
+                                  *(a for kv in sets for a in ('--set', kv))],
                                  capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
         except subprocess.TimeoutExpired as err:        # reported, not waited on for ever
             run = subprocess.CompletedProcess(err.cmd, -1, '',
@@ -116,6 +121,9 @@ def main() -> int:
     parser.add_argument('--repeat', type=int, default=1,
                         help='rounds of all cases (taking turns); the goals are judged on every '
                         'round and on the median')
+    parser.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                        help='a parameter override for every run (repeatable), e.g. '
+                        'plant.command_grace_s=0.0003')
     args = parser.parse_args()
     if args.repeat < 1:
         parser.error(f'--repeat {args.repeat}: at least 1')
@@ -123,13 +131,13 @@ def main() -> int:
     cases = [(int(h), normal, r) for r in range(args.repeat) for h in args.hogs.split(',')
              for normal in ((False, True) if args.compare_normal else (False,))]
     print(f'realtime heave_300mm on DDS, {os.cpu_count()} CPUs, load average at start '
-          f'{os.getloadavg()[0]:.1f}')
+          f'{os.getloadavg()[0]:.1f}' + (f', with {" ".join(args.set)}' if args.set else ''))
     print('| hogs | scheduling | load | deadline misses | fresh commands | commanded '
           '| watchdog trips | z RMS (mm) | verdict | goals |')
     print('|---|---|---|---|---|---|---|---|---|---|')
     results = []
     for hogs, normal, r in cases:
-        figures = run_case(out, hogs, normal, r if args.repeat > 1 else 0)
+        figures = run_case(out, hogs, normal, r if args.repeat > 1 else 0, tuple(args.set))
         results.append(figures)
         print(_row(figures), flush=True)
     if args.repeat > 1:
