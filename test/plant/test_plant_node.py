@@ -271,13 +271,14 @@ def test_realtime_command_grace_waits_for_a_late_answer_and_no_longer(harness) -
     """At a tick with no new command the stepping thread gives it ``command_grace_s`` more.
 
     The wait the stepping loop makes at each tick (its lock held): an answer 2 ms late ends
-    it at once and is this tick's; none ends it after the grace; with a new command already
-    there, or no grace, or in the safe state, it does not wait at all.
+    it at once and is this tick's; none ends it after the grace, at most half the period (a
+    0.1 s grace at 10 Hz waits 0.05 s); with a new command already there, or no grace, or in
+    the safe state, it does not wait at all.
     """
     import threading
     from dataclasses import replace
 
-    plant = make_plant(harness, timing_mode='realtime', rate_hz=10.0, command_grace_s=0.05)
+    plant = make_plant(harness, timing_mode='realtime', rate_hz=10.0, command_grace_s=0.1)
     counters = plant.reporter.counters
 
     def tick(answer_after_s: float | None) -> float:
@@ -297,7 +298,7 @@ def test_realtime_command_grace_waits_for_a_late_answer_and_no_longer(harness) -
     assert tick(0.002) < 0.045                     # ended by the answer, not the grace
     assert (counters['grace_waits'], counters['grace_answered']) == (1, 1)
     assert counters['fresh_command_steps'] == 1    # the late answer is this step's
-    assert tick(None) >= 0.05                      # no answer: the whole grace, no more
+    assert 0.05 <= tick(None) < 0.15               # no answer: half the period, no more
     assert (counters['grace_waits'], counters['grace_answered']) == (2, 1)
     plant._commands_taken += 1                     # a new command already there
     assert tick(None) < 0.01 and counters['grace_waits'] == 2
@@ -467,9 +468,6 @@ def test_bad_parameter_is_a_clear_error(harness) -> None:
     with pytest.raises(ParameterError, match=r'parameter rate_hz: -5.0 is out of range; valid: '
                        r'\[10, 100000\] Hz'):
         make_plant(harness, rate_hz=-5.0)
-    with pytest.raises(ParameterError, match=r'parameter command_grace_s: 0.002 s is not below '
-                       r'the period 1 / rate_hz = 0.002 s'):
-        make_plant(harness, rate_hz=500.0, command_grace_s=0.002)
 
 
 @pytest.mark.graph

@@ -19,11 +19,11 @@ in-process engine writes), this node decides *when* to step and publishes. Two t
     Once its start gate is open (the same ``wait_for_subscribers`` entries) steps on the wall
     clock at ``rate_hz`` with a zero-order hold of the latest valid command, like a real
     machine. At a tick whose command has not come yet (none new since the step before) it
-    gives the controller's answer up to ``command_grace_s`` more: a reply a little late is
-    still this step's, not the next (the step's physics is the same whenever it runs in its
-    period; only its LegState goes out that much later). A watchdog (wall clock) puts the
-    plant in the safe state when no fresh valid command has arrived within
-    ``watchdog_timeout_s``. Simulated time starts with the first valid command (before it
+    gives the controller's answer up to ``command_grace_s`` more (at most half the period):
+    a reply a little late is still this step's, not the next (the step's physics is the same
+    whenever it runs in its period; only its LegState goes out that much later). A watchdog
+    (wall clock) puts the plant in the safe state when no fresh valid command has arrived
+    within ``watchdog_timeout_s``. Simulated time starts with the first valid command (before it
     the plant holds step 0), so a run's ``end_time_s`` counts from the moment every node is
     ready. The safe action is always applicable (within the current limit, slew-limited), so
     the plant never stops stepping; a live commander (a restarted controller) ends it with a
@@ -60,7 +60,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from stewart_interfaces.msg import ActuatorCurrents, PlantStatus
 from stewart_interfaces.srv import ResetPlant
 from stewart_model import build_platform, default_params_path, load_params
-from stewart_model.errors import ParameterError, StewartError
+from stewart_model.errors import StewartError
 from stewart_ros import wire
 from stewart_ros.diagnostics import DiagnosticsPublisher, plant_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
@@ -131,7 +131,7 @@ PARAMETERS = (
           'arrived for this long (wall clock)', 0.001, 60.0, read_only=False),
     Param('command_grace_s', 0.0005, 's', "realtime: at a tick with no command new since the "
           "step before, wait up to this long for the controller's answer before stepping (0 = "
-          'step at the tick); below the period 1 / rate_hz', 0.0, 0.1),
+          'step at the tick); at most half the period 1 / rate_hz', 0.0, 0.1),
     Param('safe_action', 'hold', '', 'realtime safe state: hold = the drive holds the lengths, '
           'zero = no current', choices=SAFE_ACTIONS, read_only=False),
     Param('status_rate_hz', 10.0, 'Hz', 'realtime: PlantStatus rate on the wall clock', 0.1,
@@ -208,10 +208,6 @@ def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
     v['initial_pose'] = tuple(v['initial_pose'])
     v['wait_for_subscribers'] = tuple(v['wait_for_subscribers'])
     parse_subscriber_counts(v['wait_for_subscribers'])
-    if v.get('command_grace_s', 0.0) >= 1.0 / v['rate_hz']:
-        raise ParameterError(f"parameter command_grace_s: {v['command_grace_s']:g} s is not "
-                             f"below the period 1 / rate_hz = {1.0 / v['rate_hz']:g} s (the "
-                             'step must still start within its period)')
     return PlantNodeConfig(**v)
 
 
@@ -662,10 +658,11 @@ class PlantNode(ManagedNode):
     def _await_command(self) -> None:
         """Wait up to ``command_grace_s`` for a command new since the step before (lock held).
 
-        Not in the safe state (no commander to wait for) nor before the first step's answer.
-        Counted: ``grace_waits`` (ticks that waited), ``grace_answered`` (a command came).
+        Never more than half the period (the step must still start in its slot, whatever the
+        rate), nor in the safe state (no commander to wait for). Counted: ``grace_waits``
+        (ticks that waited), ``grace_answered`` (a command came).
         """
-        grace = self.cfg.command_grace_s
+        grace = min(self.cfg.command_grace_s, 0.5 / self.cfg.rate_hz)
         if grace <= 0.0 or self._safe or self._commands_taken != self._commands_applied:
             return
         counters = self.reporter.counters
