@@ -58,6 +58,12 @@ _APPLIED_KEPT = 64
 #: A leg this close to its soft limit (or beyond it) is held there, not braked: the drive holds
 #: it at the limit to a few micrometres.
 _AT_SOFT_LIMIT_M = 1.0e-4
+#: Display markers: the identity orientation (x, y, z, w), no points for a single shape, and
+#: the thickness of the base and platform discs [m].
+_UPRIGHT = (0.0, 0.0, 0.0, 1.0)
+_NO_POINTS = np.empty((0, 3))
+_NO_POINTS.flags.writeable = False
+_DISC_THICKNESS_M = 0.02
 #: A rejection episode of a publisher ends when it sends a valid command, or after this long
 #: (simulated time) without a rejected command from it: it stopped.
 REJECTION_QUIET_S = 1.0
@@ -314,27 +320,24 @@ class PlantIO:
         base, top = self.core.leg_endpoints()
         pose = self.core.outputs.pose
         if self._base_marker is None:                 # what does not move, once
-            identity, thickness_m = (0.0, 0.0, 0.0, 1.0), 0.02
             base_d = 2.0 * float(np.max(np.linalg.norm(base[:, :2], axis=1)))
             top_d = 2.0 * self.core.platform.params.geometry.top_radius_m
             self._base_marker = wire.MarkerShape(
-                'base', 0, Marker.CYLINDER, (0.0, 0.0, -0.01), identity,
-                (base_d, base_d, thickness_m), (0.5, 0.5, 0.5, 1.0), np.empty((0, 3)))
-            self._platform_size_m = (top_d, top_d, thickness_m)
+                'base', 0, Marker.CYLINDER, (0.0, 0.0, -0.01), _UPRIGHT,
+                (base_d, base_d, _DISC_THICKNESS_M), (0.5, 0.5, 0.5, 1.0), _NO_POINTS)
+            self._platform_size_m = (top_d, top_d, _DISC_THICKNESS_M)
         ends = np.empty((12, 3))                      # base_1, top_1, base_2, top_2, ...
         ends[0::2], ends[1::2] = base, top
-        upright = self._base_marker.orientation_xyzw
         return [
             self._base_marker,
             wire.MarkerShape('platform', 1, Marker.CYLINDER,
                              (float(pose[0]), float(pose[1]), float(pose[2]) + self._z0),
                              wire.quaternion_xyzw(float(pose[3]), float(pose[4]),
                                                   float(pose[5])),
-                             self._platform_size_m, (0.2, 0.4, 0.9, 1.0),
-                             self._base_marker.points_m),
-            wire.MarkerShape('legs', 2, Marker.LINE_LIST, (0.0, 0.0, 0.0), upright,
+                             self._platform_size_m, (0.2, 0.4, 0.9, 1.0), _NO_POINTS),
+            wire.MarkerShape('legs', 2, Marker.LINE_LIST, (0.0, 0.0, 0.0), _UPRIGHT,
                              (0.03, 0.0, 0.0), (0.9, 0.5, 0.1, 1.0), ends),
-            wire.MarkerShape('joints', 3, Marker.SPHERE_LIST, (0.0, 0.0, 0.0), upright,
+            wire.MarkerShape('joints', 3, Marker.SPHERE_LIST, (0.0, 0.0, 0.0), _UPRIGHT,
                              (0.05, 0.05, 0.05), (0.1, 0.1, 0.1, 1.0), ends),
         ]
 
