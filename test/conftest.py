@@ -10,8 +10,10 @@ import os
 
 import domain_coordinator
 import pytest
+from stewart_ros.discovery import with_discovery_profile
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+with_discovery_profile(os.environ)   # in-process nodes discover as the suite's processes do
 _domain_ctx = domain_coordinator.domain_id()
 os.environ['ROS_DOMAIN_ID'] = str(_domain_ctx.__enter__())
 

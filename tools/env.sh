@@ -22,6 +22,11 @@ if [ -f "$_stewart_root/install/setup.bash" ]; then
     [ -n "$_stewart_nounset" ] && set -u; unset _stewart_nounset
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+# Fast DDS discovery timing for processes started together (src/stewart_ros/stewart_ros/
+# fastdds_discovery.xml says why); a profile file you chose yourself wins.
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE+x}${FASTDDS_DEFAULT_PROFILES_FILE+x}" ]; then
+    export FASTRTPS_DEFAULT_PROFILES_FILE=$_stewart_root/src/stewart_ros/stewart_ros/fastdds_discovery.xml
+fi
 # Interactive default domain for nodes started by hand. `stewart-sim run` honours a
 # ROS_DOMAIN_ID you exported yourself, but not this default (it takes a free domain instead, so
 # two runs never share one): STEWART_ENV_DOMAIN_ID marks the value set here.

@@ -27,3 +27,47 @@ def test_this_session_is_on_loopback(graph_env: dict[str, str], ros_domain_id: i
     assert graph_env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
     assert graph_env['ROS_DOMAIN_ID'] == str(ros_domain_id)
     assert 1 <= ros_domain_id <= 100  # domain_coordinator's private range
+
+
+def test_starts_with_the_suites_discovery_profile() -> None:
+    from stewart_ros.discovery import PROFILE_PATH
+
+    env = ros_environment({'PATH': '/bin'}, domain_id=17)
+    assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == str(PROFILE_PATH)
+    assert PROFILE_PATH.is_file()       # installed beside the module (package_data)
+
+
+@pytest.mark.parametrize('name', ['FASTRTPS_DEFAULT_PROFILES_FILE',
+                                  'FASTDDS_DEFAULT_PROFILES_FILE'])
+@pytest.mark.parametrize('value', ['/home/me/my_profile.xml', ''])
+def test_respects_a_profile_the_user_chose(name: str, value: str) -> None:
+    env = ros_environment({name: value}, domain_id=17)
+    assert env[name] == value
+    assert {k for k in env if k.endswith('_DEFAULT_PROFILES_FILE')} == {name}
+
+
+def _fast_dds_errors(profile: str, env: dict[str, str]) -> str:
+    """Start a node with ``profile`` as Fast DDS's default profile; what Fast DDS complained of.
+
+    (Fast DDS's log goes to stdout.)
+    """
+    import subprocess
+    import sys
+
+    probe = ('import rclpy; rclpy.init(); n = rclpy.create_node("profile_probe"); '
+             'n.destroy_node(); rclpy.shutdown(); print("node up")')
+    out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                         timeout=60, env={**env, 'FASTRTPS_DEFAULT_PROFILES_FILE': profile})
+    assert 'node up' in out.stdout, out.stderr
+    return '\n'.join(line for line in (out.stdout + out.stderr).splitlines() if 'Error' in line)
+
+
+def test_fast_dds_loads_the_discovery_profile_without_complaint(graph_env, tmp_path) -> None:  # noqa: ANN001
+    """Fast DDS parses the shipped profile; the same probe does see a broken one."""
+    from stewart_ros.discovery import PROFILE_PATH
+
+    assert _fast_dds_errors(str(PROFILE_PATH), graph_env) == ''
+    broken = tmp_path / 'broken.xml'
+    broken.write_text(PROFILE_PATH.read_text().replace('<count>30</count>',
+                                                       '<count>thirty</count>'))
+    assert 'XMLPARSER' in _fast_dds_errors(str(broken), graph_env)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
 from ament_index_python.packages import get_package_share_directory
 
 from stewart_sim.engines.dds import node_launches, param_args
@@ -172,3 +173,27 @@ def test_launch_file_run_with_stand_in_launch_modules(monkeypatch, tmp_path: Pat
     for h in handlers:
         (emit,) = h.args[0].kwargs['on_exit']
         assert type(emit.kwargs['event']).__name__ == 'Shutdown'
+
+
+@pytest.mark.parametrize('chosen', [None, '/home/me/my_profile.xml'])
+def test_launch_file_gives_the_discovery_profile_unless_one_was_chosen(
+        monkeypatch, chosen: str | None) -> None:  # noqa: ANN001
+    """Launched nodes get the suite's Fast DDS discovery profile, as the orchestrator's do."""
+    import importlib.util
+
+    from stewart_ros.discovery import PROFILE_PATH, PROFILE_VARIABLES
+
+    _stub_launch_modules(monkeypatch)
+    for name in PROFILE_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    if chosen is not None:
+        monkeypatch.setenv('FASTDDS_DEFAULT_PROFILES_FILE', chosen)
+    path = Path(get_package_share_directory('stewart_sim')) / 'launch' / 'sim.launch.py'
+    spec_ = importlib.util.spec_from_file_location('sim_launch_under_test', path)
+    launch_file = importlib.util.module_from_spec(spec_)
+    spec_.loader.exec_module(launch_file)
+    actions = launch_file.generate_launch_description().args[0]
+    env = {a.args[0]: a.args[1] for a in actions
+           if type(a).__name__ == 'SetEnvironmentVariable'}
+    assert env.get('FASTRTPS_DEFAULT_PROFILES_FILE') == (
+        str(PROFILE_PATH) if chosen is None else None)

@@ -20,8 +20,9 @@ they published (the orchestrator's test), and its exit, like the exit of any nod
 recorder closes the bag. Analyse the bag afterwards with ``stewart-sim analyse BAG``.
 
 DDS stays on this machine unless you chose otherwise: ROS_AUTOMATIC_DISCOVERY_RANGE defaults to
-LOCALHOST here, as everywhere in the suite. Two launches at once need two ROS_DOMAIN_IDs (the
-nodes refuse a second publisher of their topics).
+LOCALHOST here, as everywhere in the suite, and Fast DDS gets the suite's discovery profile
+(``stewart_ros.discovery``) unless you chose a profile file. Two launches at once need two
+ROS_DOMAIN_IDs (the nodes refuse a second publisher of their topics).
 
 (The ``launch`` packages are not on PyPI, so this file is not run by the suite's tests: they
 are imported only when it runs, and ``test/ws/test_launch_description.py`` reads its
@@ -38,6 +39,7 @@ from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from stewart_ros.discovery import PROFILE_PATH, PROFILE_VARIABLES
 
 ARGUMENTS = (
     ('scenario', 'heave_300mm', 'scenario of config/scenarios.yaml'),
@@ -98,4 +100,6 @@ def generate_launch_description() -> LaunchDescription:
             for name, default, text in ARGUMENTS]
     env = [] if 'ROS_AUTOMATIC_DISCOVERY_RANGE' in os.environ else [
         SetEnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')]
+    if not any(name in os.environ for name in PROFILE_VARIABLES):   # the user's own wins
+        env.append(SetEnvironmentVariable(PROFILE_VARIABLES[0], str(PROFILE_PATH)))
     return LaunchDescription([*args, *env, OpaqueFunction(function=_nodes)])

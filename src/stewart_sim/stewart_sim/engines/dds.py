@@ -43,6 +43,7 @@ from typing import Any, Callable
 
 import yaml
 
+from stewart_ros.discovery import with_discovery_profile
 from stewart_ros.names import (ROOT_NAMESPACE, TOPIC_CLOCK, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, endpoint_name, normalize_namespace)
 from stewart_sim.engines.procs import (NodeProcess, allocate_domain_id, ros_environment,
@@ -367,6 +368,7 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
     # This process's monitor node must be on the same (loopback) domain.
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+    with_discovery_profile(os.environ)   # the same discovery timing as its nodes
     say(f"scenario '{spec.scenario}' ({spec.description}), {spec.timing_mode}, engine dds, "
         f'ROS_DOMAIN_ID={domain}'
         + (f', namespace {namespace}' if namespace != ROOT_NAMESPACE else '') + f', output {out}')

@@ -7,7 +7,9 @@ exactly that way.
 
 Every process started here gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (unless the caller's
 environment already chose a range) and an explicit ``ROS_DOMAIN_ID``, so no DDS packet leaves
-loopback and parallel runs do not cross-talk.
+loopback and parallel runs do not cross-talk; and the suite's Fast DDS discovery profile
+(:mod:`stewart_ros.discovery`: processes started together find each other within their first
+second, not at the 3 s announcement), unless the environment chose a profile file.
 """
 from __future__ import annotations
 
@@ -18,6 +20,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
+
+from stewart_ros.discovery import with_discovery_profile
 
 __all__ = [
     'ExecutableNotFoundError', 'ros_environment', 'resolve_executable', 'NodeProcess',
@@ -45,11 +49,13 @@ def ros_environment(base: Mapping[str, str] | None = None,
     Returns
     -------
     dict
-        A copy of ``base`` with ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaulted to LOCALHOST and
-        ``ROS_DOMAIN_ID`` set.
+        A copy of ``base`` with ``ROS_AUTOMATIC_DISCOVERY_RANGE`` defaulted to LOCALHOST,
+        the Fast DDS profile defaulted to the suite's discovery profile, and ``ROS_DOMAIN_ID``
+        set.
     """
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', DEFAULT_DISCOVERY_RANGE)
+    with_discovery_profile(env)
     if domain_id is not None:
         if not 0 <= domain_id <= 232:
             raise ValueError(f'ROS_DOMAIN_ID must be in [0, 232], got {domain_id}')
