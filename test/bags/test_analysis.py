@@ -136,6 +136,53 @@ def test_figures_are_written(synth_bag, tmp_path) -> None:
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 10_000
 
 
+def test_figures_drawn_in_two_processes_are_the_same_files(synth_bag, tmp_path) -> None:
+    run = L.load_run(synth_bag())
+    one = F.write_figures(run, tmp_path / 'one')
+    two = F.write_figures(run, tmp_path / 'two', processes=2)
+    assert [p.name for p in two] == [p.name for p in one]
+    for a, b in zip(one, two):
+        assert a.read_bytes() == b.read_bytes(), a.name
+
+
+def _failing_in_child(monkeypatch, fail) -> None:  # noqa: ANN001
+    """Make figure (b)'s builder call ``fail()`` in a forked child, and draw in this process."""
+    import os
+
+    parent = os.getpid()
+    name, build = F._RUN_FIGURES[1]
+
+    def build_b(plt, run):  # noqa: ANN001, ANN202
+        if os.getpid() != parent:
+            fail()
+        return build(plt, run)
+
+    monkeypatch.setattr(F, '_RUN_FIGURES', (F._RUN_FIGURES[0], (name, build_b),
+                                            *F._RUN_FIGURES[2:]))
+
+
+@pytest.mark.parametrize('how', ['raises', 'hangs'])
+def test_figures_a_child_did_not_draw_are_drawn_here(synth_bag, tmp_path, monkeypatch,
+                                                     capfd, how) -> None:  # noqa: ANN001
+    """A figure process that fails or hangs loses no figure: this process draws its share."""
+    import time
+
+    def fail() -> None:
+        if how == 'raises':
+            raise RuntimeError('figure process failed on purpose')
+        time.sleep(60)
+
+    run = L.load_run(synth_bag())
+    reference = F.write_figures(run, tmp_path / 'reference')
+    _failing_in_child(monkeypatch, fail)
+    monkeypatch.setattr(F, 'FIGURE_CHILD_TIMEOUT_S', 2.0)
+    paths = F.write_figures(run, tmp_path / 'figs', processes=2)
+    for a, b in zip(reference, paths):
+        assert a.read_bytes() == b.read_bytes(), a.name
+    if how == 'raises':
+        assert 'figure process failed on purpose' in capfd.readouterr().err
+
+
 def test_compare_figure(synth_bag, tmp_path) -> None:
     bags = [synth_bag('a'), synth_bag('b', perturb=0.3)]
     out = F.compare_figure(bags, ['rigid', 'enhanced'], tmp_path / 'cmp' / 'compare.png')

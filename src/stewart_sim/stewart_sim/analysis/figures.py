@@ -7,8 +7,12 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+import sys
+import time
+import traceback
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -95,8 +99,21 @@ def _titled(fig: Any, run: RunData, what: str) -> None:
     fig.suptitle(f'{what} — {scenario}\n{subtitle}', fontsize=9)
 
 
+#: The four figures of a run: file name and builder (``builder(plt, run)`` -> figure).
+_RUN_FIGURES: tuple[tuple[str, Callable[[Any, RunData], Any]], ...] = (
+    ('fig_a_pose.png', lambda plt, run: _motion_figure(plt, run, 'pose', ('mm', 'deg'), 'Pose')),
+    ('fig_b_velocity.png', lambda plt, run: _motion_figure(plt, run, 'twist', ('mm/s', 'deg/s'),
+                                                           'Velocity')),
+    ('fig_c_leg_forces.png', lambda plt, run: _leg_force_figure(plt, run)),
+    ('fig_d_currents.png', lambda plt, run: _currents_figure(plt, run)),
+)
+
+#: How long a figure process may take before this one draws its figures itself (s).
+FIGURE_CHILD_TIMEOUT_S = 120.0
+
+
 def write_figures(run: RunData, out_dir: str | os.PathLike[str], *, dpi: int = 120,
-                  prefix: str = '') -> list[Path]:
+                  prefix: str = '', processes: int = 1) -> list[Path]:
     """Write the four figures of a run as PNG, in the layout of the paper's Figures 3/4.
 
     (a) pose of the platform centre vs time (translations mm, rotations deg; demand dotted),
@@ -105,26 +122,70 @@ def write_figures(run: RunData, out_dir: str | os.PathLike[str], *, dpi: int = 1
     its RMS over :data:`FEEDBACK_RMS_WINDOW_S` (A). Titled from the bag's metadata
     (:func:`run_caption`); near-zero panels on a fixed axis, labelled with their maximum.
 
+    ``processes=2`` draws (b) and (d) in a forked child process while this one draws (a) and
+    (c) (POSIX only; matplotlib's import and the drawing are single-threaded Python, so on
+    two free cores this takes about half the time). The files are the same either way: a
+    figure the child did not write (it failed, or took over :data:`FIGURE_CHILD_TIMEOUT_S`)
+    is drawn here afterwards.
+
     Returns
     -------
     list of Path
         ``fig_a_pose.png``, ``fig_b_velocity.png``, ``fig_c_leg_forces.png``,
         ``fig_d_currents.png`` in ``out_dir``.
     """
-    plt = _plt()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, series_attr, units, label in (
-            ('fig_a_pose.png', 'pose', ('mm', 'deg'), 'Pose'),
-            ('fig_b_velocity.png', 'twist', ('mm/s', 'deg/s'), 'Velocity')):
-        fig = _motion_figure(plt, run, series_attr, units, label)
-        paths.append(_save(plt, fig, out / f'{prefix}{name}', dpi))
-    paths.append(_save(plt, _leg_force_figure(plt, run),
-                       out / f'{prefix}fig_c_leg_forces.png', dpi))
-    paths.append(_save(plt, _currents_figure(plt, run),
-                       out / f'{prefix}fig_d_currents.png', dpi))
+    paths = [out / f'{prefix}{name}' for name, _ in _RUN_FIGURES]
+    jobs = list(zip(paths, (build for _, build in _RUN_FIGURES)))
+    theirs = jobs[1::2] if processes > 1 and hasattr(os, 'fork') else []
+    ours = [job for job in jobs if job not in theirs]
+    child = _draw_in_child(run, theirs, dpi) if theirs else None
+    _draw(run, ours, dpi)
+    if child is not None and not _child_succeeded(child, FIGURE_CHILD_TIMEOUT_S):
+        _draw(run, theirs, dpi)
     return paths
+
+
+def _draw(run: RunData, jobs: Sequence[tuple[Path, Callable[[Any, RunData], Any]]],
+          dpi: int) -> None:
+    """Draw and save each ``(path, builder)`` of ``jobs``."""
+    plt = _plt()
+    for path, build in jobs:
+        _save(plt, build(plt, run), path, dpi)
+
+
+def _draw_in_child(run: RunData, jobs: Sequence[tuple[Path, Callable[[Any, RunData], Any]]],
+                   dpi: int) -> int | None:
+    """Fork a process that draws ``jobs`` and exits (0: all written); its pid, or None."""
+    try:
+        pid = os.fork()
+    except OSError:
+        return None                      # no process to spare: this one draws them all
+    if pid:
+        return pid
+    code = 1
+    try:
+        _draw(run, jobs, dpi)
+        code = 0
+    except BaseException:  # noqa: BLE001 - the parent draws them instead; say why here
+        traceback.print_exc()
+        sys.stderr.flush()
+    finally:
+        os._exit(code)                   # never return into the parent's stack
+
+
+def _child_succeeded(pid: int, timeout_s: float) -> bool:
+    """Wait (at most ``timeout_s``) for the figure process ``pid``; True if it exited 0."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return os.waitstatus_to_exitcode(status) == 0
+        time.sleep(0.01)
+    os.kill(pid, signal.SIGKILL)
+    os.waitpid(pid, 0)
+    return False
 
 
 def _save(plt: Any, fig: Any, path: Path, dpi: int) -> Path:

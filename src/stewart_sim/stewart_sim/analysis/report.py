@@ -25,7 +25,12 @@ from stewart_sim.analysis.metrics import (DEFAULT_THRESHOLD_M, DEFAULT_THRESHOLD
 from stewart_sim.bags import BagError
 from stewart_sim.trajectory.profiles import MOTION_PROFILE_NAMES
 
-__all__ = ['write_report', 'build_parser', 'main']
+__all__ = ['write_report', 'build_parser', 'main', 'FIGURE_PROCESSES']
+
+#: Processes drawing a run's figures (:func:`~stewart_sim.analysis.figures.write_figures`):
+#: two when the machine has two cores, so the drawing, the largest part of an analysis,
+#: takes about half its time.
+FIGURE_PROCESSES = min(2, os.cpu_count() or 1)
 
 
 def write_report(bag: str | os.PathLike[str], out_dir: str | os.PathLike[str], *,
@@ -42,7 +47,8 @@ def write_report(bag: str | os.PathLike[str], out_dir: str | os.PathLike[str], *
     run = load_run(bag, neutral_height_m)
     metrics = compute_metrics(run)
     t1 = time.monotonic()
-    metrics['figures'] = [str(p) for p in write_figures(run, out)] if figures else []
+    metrics['figures'] = ([str(p) for p in write_figures(run, out, processes=FIGURE_PROCESSES)]
+                          if figures else [])
     if _motion_run(bag):                    # playback / washout runs only (docs/MOTION.md)
         _add_fidelity(run, out, metrics, figures)
     t2 = time.monotonic()
@@ -133,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
         metrics = compute_metrics(run, threshold_m=args.threshold_m,
                                   threshold_rad=math.radians(args.threshold_deg))
         if args.figures:
-            metrics['figures'] = [str(p) for p in write_figures(run, args.figures)]
+            metrics['figures'] = [str(p) for p in write_figures(run, args.figures,
+                                                                processes=FIGURE_PROCESSES)]
         if args.json:
             write_json(metrics, args.json)
         if args.csv:
