@@ -168,6 +168,8 @@ def _draw_in_child(run: RunData, jobs: Sequence[tuple[Path, Callable[[Any, RunDa
     try:
         _draw(run, jobs, dpi)
         code = 0
+    except KeyboardInterrupt:
+        code = 130                       # Ctrl-C reached the whole group: the parent says so
     except BaseException:  # noqa: BLE001 - the parent draws them instead; say why here
         traceback.print_exc()
         sys.stderr.flush()
