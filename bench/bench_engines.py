@@ -173,6 +173,12 @@ def _summarise(rows: dict[str, list[float]]) -> tuple[dict[str, float], dict[str
     rows['dds_lockstep_over_ring2'] = ratios
     summary['dds_lockstep_over_ring2'] = statistics.median(ratios)
     summary['dds_over_ring_2proc'] = summary['dds_lockstep_over_ring2']   # the earlier key
+    # Beside it, not the goal: over the ring of message objects on the Python executor, the
+    # "bare rclpy ring" #24 measured (2480 rounds/s against lockstep's 1640: 0.66).
+    objects = [d / r for d, r in zip(rows['dds_lockstep_events_steps_per_s'],
+                                     rows['ring_2proc_objects_single_rounds_per_s'])]
+    rows['dds_lockstep_over_objects_ring2'] = objects
+    summary['dds_lockstep_over_objects_ring2'] = statistics.median(objects)
     print('\nmedians:')
     for k, v in summary.items():
         print(f'  {k:44s} {v:10.3f}')
