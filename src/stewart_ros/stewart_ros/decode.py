@@ -31,6 +31,7 @@ from .wire import rpy_of_quaternion
 __all__ = [
     'NS_PER_S', 'ns_from_stamp', 'stamp_ns', 'pose_from_msg', 'twist_to_vec6',
     'accel_to_vec6', 'motion_from_msg', 'legs_from_msg', 'stamps_ns', 'poses_from_msgs',
+    'poses_from_arrays',
     'twists_from_msgs', 'rpy_from_quaternions', 'field_rows',
 ]
 
@@ -102,14 +103,27 @@ def rpy_from_quaternions(quat_xyzw: Array) -> Array:
     return rpy
 
 
+def poses_from_arrays(position_m: Array, orientation_xyzw: Array,
+                      neutral_height_m: float) -> Array:
+    """Message positions (N, 3) (absolute z) and quaternions (N, 4) -> (N, 6) model poses.
+
+    The conversion of :func:`poses_from_msgs`, for fields already in arrays (the analysis'
+    block decoding, :func:`stewart_ros.wire.decode_motion_fields_rows`); the inputs are not
+    modified.
+    """
+    pos = np.array(position_m, dtype=float).reshape(-1, 3)
+    pos[:, 2] -= neutral_height_m
+    quat = np.ascontiguousarray(orientation_xyzw, dtype=float).reshape(-1, 4)
+    return np.hstack([pos, rpy_from_quaternions(quat)])
+
+
 def poses_from_msgs(poses: Sequence[Any], neutral_height_m: float) -> Array:
     """geometry_msgs/Pose objects -> (N, 6) model poses (x, y, heave, roll, pitch, yaw)."""
     n = len(poses)
     pos = np.array([[p.position.x, p.position.y, p.position.z] for p in poses]).reshape(n, 3)
     quat = np.array([[p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
                      for p in poses]).reshape(n, 4)
-    pos[:, 2] -= neutral_height_m
-    return np.hstack([pos, rpy_from_quaternions(quat)])
+    return poses_from_arrays(pos, quat, neutral_height_m)
 
 
 def twists_from_msgs(twists: Sequence[Any]) -> Array:

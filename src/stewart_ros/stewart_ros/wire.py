@@ -40,7 +40,8 @@ __all__ = [
     'motion_rows', 'decode_motion_rows', 'currents_rows', 'joint_state_rows',
     'pose_estimate_rows', 'encode_plant_status', 'encode_controller_status',
     'encode_trajectory_status', 'MarkerShape', 'encode_marker_array',
-    'encode_pose_with_covariance',
+    'encode_pose_with_covariance', 'stack_rows', 'LegStateBlock', 'MotionBlock', 'CurrentsBlock',
+    'decode_leg_state_rows', 'decode_motion_fields_rows', 'decode_currents_rows',
 ]
 
 Array = NDArray[np.float64]
@@ -60,13 +61,18 @@ class _Layout:
     """Build a ``struct`` format with CDR alignment (offsets relative to the payload start).
 
     ``marks`` records where each primitive starts in the message (header included), for the
-    row encoders (:class:`Rows`).
+    row encoders (:class:`Rows`); ``widths`` its size in bytes, ``strings`` each fixed string's
+    ``(start, size)`` (length word included) and ``texts`` its encoded bytes, for the row
+    decoders (:func:`decode_leg_state_rows` ...).
     """
 
     def __init__(self) -> None:
         self.fmt = ['<']
         self.offset = 0
         self.marks: list[int] = []
+        self.widths: list[int] = []
+        self.strings: list[tuple[int, int]] = []
+        self.texts: list[bytes] = []
 
     def align(self, size: int) -> None:
         pad = (-self.offset) % size
@@ -77,6 +83,7 @@ class _Layout:
     def prim(self, code: str, size: int, count: int = 1) -> None:
         self.align(size)
         self.marks.append(len(CDR_HEADER) + self.offset)
+        self.widths.append(size * count)
         self.fmt.append(f'{count}{code}' if count > 1 else code)
         self.offset += size * count
 
@@ -84,6 +91,8 @@ class _Layout:
         """Append a string whose content is fixed; return its encoded bytes (length + NUL)."""
         data = text.encode() + b'\x00'
         self.align(4)
+        self.strings.append((len(CDR_HEADER) + self.offset, 4 + len(data)))
+        self.texts.append(data)
         self.fmt.append(f'I{len(data)}s')
         self.offset += 4 + len(data)
         return data
@@ -197,13 +206,19 @@ def decode_clock(data: bytes) -> int:
 # stewart_interfaces/LegState: header, float64[6] length_m, velocity_m_s, force_n
 # ---------------------------------------------------------------------------------------------
 @lru_cache(maxsize=None)
-def _leg_state_layout(frame: str) -> tuple[struct.Struct, bytes, tuple[int, ...]]:
+def _leg_state_plan(frame: str) -> _Layout:
     lay = _Layout()
     lay.prim('i', 4)
     lay.prim('I', 4)
-    text = lay.const_string(frame)
+    lay.const_string(frame)
     lay.prim('d', 8, 18)
-    return lay.compile(), text, tuple(lay.marks)
+    return lay
+
+
+@lru_cache(maxsize=None)
+def _leg_state_layout(frame: str) -> tuple[struct.Struct, bytes, tuple[int, ...]]:
+    lay = _leg_state_plan(frame)
+    return lay.compile(), lay.texts[0], tuple(lay.marks)
 
 
 class Legs:
@@ -240,13 +255,19 @@ def decode_leg_state(data: bytes) -> Legs:
 # stewart_interfaces/PlatformMotion: header, Pose (3+4), Twist (6), Accel (6)
 # ---------------------------------------------------------------------------------------------
 @lru_cache(maxsize=None)
-def _motion_layout(frame: str) -> tuple[struct.Struct, bytes, tuple[int, ...]]:
+def _motion_plan(frame: str) -> _Layout:
     lay = _Layout()
     lay.prim('i', 4)
     lay.prim('I', 4)
-    text = lay.const_string(frame)
+    lay.const_string(frame)
     lay.prim('d', 8, 19)
-    return lay.compile(), text, tuple(lay.marks)
+    return lay
+
+
+@lru_cache(maxsize=None)
+def _motion_layout(frame: str) -> tuple[struct.Struct, bytes, tuple[int, ...]]:
+    lay = _motion_plan(frame)
+    return lay.compile(), lay.texts[0], tuple(lay.marks)
 
 
 class Motion:
@@ -289,18 +310,24 @@ def decode_motion(data: bytes, neutral_height_m: float) -> Motion:
 # stewart_interfaces/ActuatorCurrents
 # ---------------------------------------------------------------------------------------------
 @lru_cache(maxsize=None)
-def _currents_layout(frame: str, model: str
-                     ) -> tuple[struct.Struct, bytes, bytes, tuple[int, ...]]:
+def _currents_plan(frame: str, model: str) -> _Layout:
     lay = _Layout()
     lay.prim('i', 4)
     lay.prim('I', 4)
-    text = lay.const_string(frame)
+    lay.const_string(frame)
     lay.prim('Q', 8)           # step
     lay.prim('d', 8, 18)       # total, feedforward, feedback
     lay.prim('?', 1, 6)        # saturated
     lay.prim('d', 8, 18)       # demanded length, velocity, force
-    model_text = lay.const_string(model)
-    return lay.compile(), text, model_text, tuple(lay.marks)
+    lay.const_string(model)
+    return lay
+
+
+@lru_cache(maxsize=None)
+def _currents_layout(frame: str, model: str
+                     ) -> tuple[struct.Struct, bytes, bytes, tuple[int, ...]]:
+    lay = _currents_plan(frame, model)
+    return lay.compile(), lay.texts[0], lay.texts[1], tuple(lay.marks)
 
 
 class Currents:
@@ -759,3 +786,168 @@ def pose_estimate_rows(stamp_ns: NDArray[np.int64], pose: Array, neutral_height_
     _put(rows, marks[4], iterations, '<u4')
     _put(rows, marks[5], np.column_stack((residual_m, jacobian_condition)), '<f8')
     return rows
+
+
+# ---------------------------------------------------------------------------------------------
+# Row decoders: a block of recorded messages of one layout at once (the analysis' bag reading)
+# ---------------------------------------------------------------------------------------------
+class LegStateBlock(NamedTuple):
+    """``n`` decoded LegState messages: ``stamp_ns`` (n,), (n, 6) arrays, the frame_id."""
+
+    stamp_ns: NDArray[np.int64]
+    length_m: Array
+    velocity_m_s: Array
+    force_n: Array
+    frame_id: str
+
+
+class MotionBlock(NamedTuple):
+    """``n`` PlatformMotion messages as their fields: absolute position, quaternion ``xyzw``."""
+
+    stamp_ns: NDArray[np.int64]
+    position_m: Array           # (n, 3), z absolute (not heave)
+    orientation_xyzw: Array     # (n, 4), as sent (not normalised)
+    twist: Array                # (n, 6) linear, angular
+    accel: Array                # (n, 6)
+    frame_id: str
+
+
+class CurrentsBlock(NamedTuple):
+    """``n`` decoded ActuatorCurrents messages: every field, (n, 6) vectors."""
+
+    stamp_ns: NDArray[np.int64]
+    step: NDArray[np.int64]
+    total_a: Array
+    feedforward_a: Array
+    feedback_a: Array
+    saturated: NDArray[np.bool_]
+    demanded_length_m: Array
+    demanded_velocity_m_s: Array
+    demanded_force_n: Array
+    feedforward_model: str
+    frame_id: str
+
+
+def stack_rows(messages: Sequence[Union[bytes, memoryview]], what: str) -> Rows:
+    """Join messages of one byte length into ``(n, length)`` rows (one copy, no per-message work).
+
+    Raises :class:`WireError` (naming ``what``, e.g. the topic) when there are none or their
+    lengths differ: a string field (frame_id, model name) that changed, or a malformed message;
+    the caller then decodes message by message.
+    """
+    if not messages:
+        raise WireError(f'{what}: no messages')
+    lengths = {len(m) for m in messages}
+    if len(lengths) > 1:
+        raise WireError(f'{what}: messages of {len(lengths)} different lengths '
+                        f'({min(lengths)}-{max(lengths)} bytes), not one fixed layout')
+    size = lengths.pop()
+    return np.frombuffer(b''.join(messages), dtype=np.uint8).reshape(len(messages), size)
+
+
+def _text_at(row: bytes, start: int, what: str) -> str:
+    """Return the string whose length word is at ``start`` (strict UTF-8, as rosbags reads it)."""
+    if start + 4 > len(row):
+        raise WireError(f'{what}: {len(row)} bytes, too short for a string at {start}')
+    (n,) = struct.unpack_from('<I', row, start)
+    if n < 1 or start + 4 + n > len(row):
+        raise WireError(f'{what}: string length {n} beyond the {len(row)}-byte message')
+    try:
+        return row[start + 4:start + 3 + n].decode()
+    except UnicodeDecodeError as err:
+        raise WireError(f'{what}: a string that is not UTF-8 ({err})') from None
+
+
+def _check_rows(rows: Rows, lay: _Layout, what: str) -> None:
+    """Refuse rows that are not all messages of ``lay`` (the layout of the first row's strings).
+
+    The length must be the layout's, with or without the trailing zero words of :func:`pad4`;
+    the encapsulation must be little-endian CDR and every string (length word, bytes, NUL) the
+    layout's. Alignment padding is not checked: a CDR reader skips it, as rosbags does.
+    """
+    size = rows.shape[1]
+    end = len(CDR_HEADER) + lay.offset
+    if not end <= size <= end + (-end) % 4:
+        raise WireError(f'{what}: {size}-byte messages; the layout of their strings has {end}')
+    if not (rows[:, :2] == np.frombuffer(CDR_HEADER[:2], dtype=np.uint8)).all():
+        raise WireError(f'{what}: a message that is not little-endian CDR '
+                        f'({CDR_HEADER[:2].hex()})')
+    for (start, width), text in zip(lay.strings, lay.texts):
+        want = np.frombuffer(struct.pack('<I', len(text)) + text, dtype=np.uint8)
+        if width != len(want) or not (rows[:, start:start + width] == want).all():
+            raise WireError(f'{what}: the string at byte {start} changes between messages')
+
+
+def _field(rows: Rows, lay: _Layout, index: int, dtype: str) -> NDArray[Any]:
+    """Primitive ``index`` of ``lay`` in every row, as an ``(n, count)`` array of ``dtype``."""
+    start, width = lay.marks[index], lay.widths[index]
+    return np.ascontiguousarray(rows[:, start:start + width]).view(dtype)
+
+
+def _stamps_of_rows(rows: Rows, lay: _Layout) -> NDArray[np.int64]:
+    sec = _field(rows, lay, 0, '<i4')[:, 0].astype(np.int64)
+    return sec * _NS + _field(rows, lay, 1, '<u4')[:, 0].astype(np.int64)
+
+
+def _frame_of_rows(rows: Rows, what: str) -> str:
+    if rows.ndim != 2 or not rows.shape[0]:
+        raise WireError(f'{what}: no messages')
+    first = rows[0].tobytes()
+    _check(first, 16, what)
+    return _text_at(first, 12, what)
+
+
+def _split_columns(values: Array, count: int) -> list[Array]:
+    """``values`` (n, k * count) as k C-contiguous (n, count) arrays."""
+    return [values[:, i:i + count].copy() for i in range(0, values.shape[1], count)]
+
+
+def decode_leg_state_rows(rows: Rows) -> LegStateBlock:
+    """Decode ``(n, size)`` LegState rows (:func:`stack_rows`) at once: :func:`decode_leg_state`.
+
+    The layout is the first row's (its frame_id); :class:`WireError` when a row does not fit it.
+    """
+    frame = _frame_of_rows(rows, 'LegState')
+    lay = _leg_state_plan(frame)
+    _check_rows(rows, lay, 'LegState')
+    length, velocity, force = _split_columns(_field(rows, lay, 2, '<f8'), 6)
+    return LegStateBlock(_stamps_of_rows(rows, lay), length, velocity, force, frame)
+
+
+def decode_motion_fields_rows(rows: Rows) -> MotionBlock:
+    """Decode ``(n, size)`` PlatformMotion rows into their fields, as a CDR reader gives them.
+
+    No convention is applied (z absolute, the quaternion as sent): the analysis converts them
+    as it converts message objects. :class:`WireError` when a row does not fit the first's
+    layout.
+    """
+    frame = _frame_of_rows(rows, 'PlatformMotion')
+    lay = _motion_plan(frame)
+    _check_rows(rows, lay, 'PlatformMotion')
+    v = _field(rows, lay, 2, '<f8')
+    return MotionBlock(_stamps_of_rows(rows, lay), v[:, 0:3].copy(), v[:, 3:7].copy(),
+                       v[:, 7:13].copy(), v[:, 13:19].copy(), frame)
+
+
+def decode_currents_rows(rows: Rows) -> CurrentsBlock:
+    """Decode ``(n, size)`` ActuatorCurrents rows at once (every field).
+
+    :class:`WireError` when a row does not fit the first's layout (frame_id and model), a flag
+    is neither 0 nor 1, or a step does not fit an int64.
+    """
+    what = 'ActuatorCurrents'
+    frame = _frame_of_rows(rows, what)
+    model_at = _currents_plan(frame, '').strings[1][0]   # where the model string starts
+    lay = _currents_plan(frame, _text_at(rows[0].tobytes(), model_at, what))
+    _check_rows(rows, lay, what)
+    step = _field(rows, lay, 2, '<u8')[:, 0]
+    if step.size and int(step.max()) > np.iinfo(np.int64).max:
+        raise WireError(f'{what}: a step beyond int64 ({int(step.max())})')
+    flags = _field(rows, lay, 4, 'u1')
+    if (flags > 1).any():
+        raise WireError(f'{what}: a saturated flag that is neither 0 nor 1')
+    total, feedforward, feedback = _split_columns(_field(rows, lay, 3, '<f8'), 6)
+    length, velocity, force = _split_columns(_field(rows, lay, 5, '<f8'), 6)
+    return CurrentsBlock(_stamps_of_rows(rows, lay), step.astype(np.int64), total, feedforward,
+                         feedback, flags.astype(bool), length, velocity, force,
+                         lay.texts[1][:-1].decode(), frame)
