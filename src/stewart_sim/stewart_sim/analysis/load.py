@@ -1,8 +1,16 @@
 """Read a run's bag into arrays: the analysed topics as time series in model conventions.
 
 The series (:class:`RunData` and its parts) are what the metrics (:mod:`.metrics`) and the
-figures (:mod:`.figures`) work on. Messages are decoded by :mod:`stewart_ros.decode` (no rclpy);
-a stamp that comes more than once (the plant re-publishes while it waits) keeps its last message.
+figures (:mod:`.figures`) work on. A stamp that comes more than once (the plant re-publishes
+while it waits) keeps its last message.
+
+The four per-step topics (~97 % of a bag's messages) are read as raw CDR and decoded a topic at
+a time with numpy (:func:`stewart_ros.wire.decode_leg_state_rows` and its siblings): a
+message object per message cost rosbags ~40 us each. A topic whose messages are not all one
+fixed layout (a frame_id or model name that changed, a malformed message) is read again as
+message objects and decoded by :mod:`stewart_ros.decode`, as it always was: the two paths give
+the same arrays, bit for bit (``test/bags/test_load_blocks.py``). The status topics are few and
+always go that way.
 """
 from __future__ import annotations
 
@@ -16,10 +24,13 @@ import yaml
 from numpy.typing import NDArray
 
 from stewart_model.kinematics import DOF_NAMES as _MODEL_DOF_NAMES
-from stewart_ros.decode import field_rows, poses_from_msgs, stamp_ns, twists_from_msgs
+from stewart_ros import wire
+from stewart_ros.decode import (field_rows, poses_from_arrays, poses_from_msgs, stamp_ns,
+                                twists_from_msgs)
 from stewart_ros.names import (TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
                                TOPIC_LEG_STATE, TOPIC_PLANT_STATUS, TOPIC_TRUE_MOTION)
 from stewart_sim.bags import BagError, bag_custom_data, read_messages
+from stewart_sim.bags.read import one_line
 
 __all__ = [
     'DOF_NAMES', 'LINEAR_DOFS', 'ANGULAR_DOFS', 'ANALYSED_TOPICS', 'NEUTRAL_HEIGHT_KEY',
@@ -32,6 +43,10 @@ Array = NDArray[np.float64]
 # The topic names' one home (stewart_ros.names imports no rclpy, so analysis runs without ROS).
 ANALYSED_TOPICS = (TOPIC_DEMAND, TOPIC_TRUE_MOTION, TOPIC_CURRENTS, TOPIC_LEG_STATE,
                    TOPIC_PLANT_STATUS, TOPIC_CONTROLLER_STATUS)
+
+# Decoded a block at a time from raw CDR (the rest: message objects).
+_BLOCK_TOPICS = (TOPIC_DEMAND, TOPIC_TRUE_MOTION, TOPIC_CURRENTS, TOPIC_LEG_STATE)
+_STATUS_TOPICS = (TOPIC_PLANT_STATUS, TOPIC_CONTROLLER_STATUS)
 
 DOF_NAMES = _MODEL_DOF_NAMES                   # the model's (one home)
 LINEAR_DOFS = (0, 1, 2)
@@ -184,6 +199,85 @@ def default_neutral_height_m(bag: str | os.PathLike[str] | None = None) -> float
     return float(default_params().geometry.neutral_height_m)
 
 
+# The block path: raw CDR rows of one layout -> the same series as the functions above.
+def _last_of_each(keys: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Return the indices keeping the last row of each key, sorted by key (:func:`_dedupe`)."""
+    _, first_from_end = np.unique(keys[::-1], return_index=True)
+    return (len(keys) - 1 - first_from_end).astype(np.int64)
+
+
+def _motion_block(rows: Any, neutral_height_m: float) -> MotionSeries:
+    b = wire.decode_motion_fields_rows(rows)
+    keep = _last_of_each(b.stamp_ns)
+    return MotionSeries(b.stamp_ns[keep],
+                        poses_from_arrays(b.position_m[keep], b.orientation_xyzw[keep],
+                                          neutral_height_m), b.twist[keep])
+
+
+def _currents_block(rows: Any) -> CurrentSeries:
+    b = wire.decode_currents_rows(rows)
+    keep = _last_of_each(b.step)
+    return CurrentSeries(b.stamp_ns[keep], b.step[keep], b.total_a[keep], b.feedforward_a[keep],
+                         b.feedback_a[keep], b.saturated[keep], b.demanded_force_n[keep],
+                         [b.feedforward_model] * len(keep))
+
+
+def _legs_block(rows: Any) -> LegSeries:
+    b = wire.decode_leg_state_rows(rows)
+    keep = _last_of_each(b.stamp_ns)
+    return LegSeries(b.stamp_ns[keep], b.length_m[keep], b.velocity_m_s[keep], b.force_n[keep])
+
+
+def _decoders(neutral_height_m: float) -> dict[str, tuple[Any, Any]]:
+    """``{topic: (block decoder of rows, per-message decoder of message objects)}``."""
+    return {
+        TOPIC_DEMAND: (lambda r: _motion_block(r, neutral_height_m),
+                       lambda m: _motion(m, neutral_height_m)),
+        TOPIC_TRUE_MOTION: (lambda r: _motion_block(r, neutral_height_m),
+                            lambda m: _motion(m, neutral_height_m)),
+        TOPIC_CURRENTS: (_currents_block, _currents),
+        TOPIC_LEG_STATE: (_legs_block, _legs)}
+
+
+def _read_objects(bag: str | os.PathLike[str], topics: Sequence[str]) -> dict[str, list[Any]]:
+    """``{topic: [message objects]}`` of ``topics`` in bag order (rosbags' deserialisation).
+
+    A message rosbags cannot deserialise raises :class:`BagError` naming the topics read.
+    """
+    out: dict[str, list[Any]] = {t: [] for t in topics}
+    if not topics:
+        return out
+    try:
+        for m in read_messages(bag, topics):
+            out[m.topic].append(m.msg)
+    except BagError:
+        raise
+    except Exception as err:
+        raise BagError(f'{bag}: a message of {", ".join(topics)} could not be decoded: '
+                       f'{one_line(err)}') from None
+    return out
+
+
+def _read_raw(bag: str | os.PathLike[str], topics: Sequence[str]
+             ) -> dict[str, list[bytes | memoryview]]:
+    """``{topic: [raw CDR messages]}`` of ``topics`` in bag order (no deserialisation)."""
+    out: dict[str, list[bytes | memoryview]] = {t: [] for t in topics}
+    for m in read_messages(bag, topics, raw=True):
+        assert m.raw is not None                    # raw=True: the CDR bytes, always
+        out[m.topic].append(m.raw)
+    return out
+
+
+def _block_or_none(decode: Any, raw: list[bytes | memoryview], topic: str) -> Any:
+    """Decode a topic's raw messages as one block; None when they are not one layout."""
+    if not raw:
+        return None
+    try:
+        return decode(wire.stack_rows(raw, topic))
+    except wire.WireError:
+        return None     # read again as message objects: the per-message path decides
+
+
 def load_run(bag: str | os.PathLike[str], neutral_height_m: float | None = None) -> RunData:
     """Read the analysed topics of a bag into arrays (missing topics give empty series).
 
@@ -194,19 +288,26 @@ def load_run(bag: str | os.PathLike[str], neutral_height_m: float | None = None)
     neutral_height_m
         z_p0 (m) subtracted from the absolute z of PlatformMotion; default
         :func:`default_neutral_height_m`.
+
+    Raises
+    ------
+    BagError
+        The bag cannot be read, or a message of a topic cannot be decoded (the topic named).
     """
     if neutral_height_m is None:
         neutral_height_m = default_neutral_height_m(bag)
-    by_topic: dict[str, list[Any]] = {t: [] for t in ANALYSED_TOPICS}
-    for m in read_messages(bag, ANALYSED_TOPICS):
-        by_topic[m.topic].append(m.msg)
+    decoders = _decoders(float(neutral_height_m))
+    raw = _read_raw(bag, _BLOCK_TOPICS)
+    series = {t: _block_or_none(decoders[t][0], raw[t], t) for t in _BLOCK_TOPICS}
+    objects = _read_objects(bag, _STATUS_TOPICS)
+    for t in _BLOCK_TOPICS:
+        if series[t] is None:   # one topic at a time, so that an error names its topic
+            series[t] = decoders[t][1](_read_objects(bag, [t])[t] if raw[t] else [])
     return RunData(
-        Path(bag), float(neutral_height_m),
-        _motion(by_topic[TOPIC_DEMAND], neutral_height_m),
-        _motion(by_topic[TOPIC_TRUE_MOTION], neutral_height_m),
-        _currents(by_topic[TOPIC_CURRENTS]), _legs(by_topic[TOPIC_LEG_STATE]),
-        _status(by_topic[TOPIC_PLANT_STATUS], ('mode', 'watchdog_trips', 'rejected_commands')),
-        _status(by_topic[TOPIC_CONTROLLER_STATUS], ('saturation_events', 'rejected_demands')))
+        Path(bag), float(neutral_height_m), series[TOPIC_DEMAND], series[TOPIC_TRUE_MOTION],
+        series[TOPIC_CURRENTS], series[TOPIC_LEG_STATE],
+        _status(objects[TOPIC_PLANT_STATUS], ('mode', 'watchdog_trips', 'rejected_commands')),
+        _status(objects[TOPIC_CONTROLLER_STATUS], ('saturation_events', 'rejected_demands')))
 
 
 def run_parameters(bag: str | os.PathLike[str]) -> dict[str, Any] | None:

@@ -113,6 +113,77 @@ class Verdict:
         return out
 
 
+Stroke = tuple[float, int, float]     # worst excess (m), its leg (1-6, 0 = none), time (s)
+
+
+def _stroke_excess_per_message(raw: list[Any], offsets: Any, lo: float, hi: float
+                               ) -> Stroke:
+    """Return the largest stroke excess of LegState messages, decoded one by one (any layout).
+
+    The first message with the largest excess wins; a message whose worst leg is NaN is passed
+    over (its comparison is false).
+    """
+    from stewart_ros import wire
+    from stewart_ros.topics import TOPIC_LEG_STATE
+
+    worst, worst_leg, worst_t = 0.0, 0, 0.0
+    for data in raw:
+        try:
+            legs = wire.decode_leg_state(bytes(data))
+        except wire.WireError as err:
+            raise wire.WireError(f'{TOPIC_LEG_STATE}: {err}') from None
+        true = legs.length_m - offsets
+        excess = np.maximum(true - hi, lo - true)
+        i = int(np.argmax(excess))
+        if excess[i] > worst:
+            worst, worst_leg, worst_t = float(excess[i]), i + 1, legs.stamp_ns * 1e-9
+    return worst, worst_leg, worst_t
+
+
+def _stroke_excess_block(stamp_ns: Any, length_m: Any, offsets: Any, lo: float, hi: float
+                         ) -> Stroke:
+    """:func:`_stroke_excess_per_message` of (n,) stamps and (n, 6) lengths, vectorised."""
+    true = length_m - offsets
+    excess = np.maximum(true - hi, lo - true)
+    leg = np.argmax(excess, axis=1)                 # per row, as np.argmax of one message
+    row_worst = excess[np.arange(len(leg)), leg]
+    row_worst = np.where(np.isnan(row_worst), -np.inf, row_worst)   # NaN never wins
+    if not len(row_worst):
+        return 0.0, 0, 0.0
+    j = int(np.argmax(row_worst))                   # the first row with the largest
+    if not row_worst[j] > 0.0:
+        return 0.0, 0, 0.0
+    return float(row_worst[j]), int(leg[j]) + 1, int(stamp_ns[j]) * 1e-9
+
+
+def _stroke_excess(raw: list[Any], offsets: Any, lo: float, hi: float) -> Stroke:
+    """Return the largest stroke excess of raw LegState messages (a block when one layout)."""
+    from stewart_ros import wire
+    from stewart_ros.topics import TOPIC_LEG_STATE
+
+    try:
+        block = wire.decode_leg_state_rows(wire.stack_rows(raw, TOPIC_LEG_STATE))
+    except wire.WireError:
+        return _stroke_excess_per_message(raw, offsets, lo, hi)
+    return _stroke_excess_block(block.stamp_ns, block.length_m, offsets, lo, hi)
+
+
+def _saturated_steps(bag: str | os.PathLike[str], raw: list[Any]) -> int:
+    """ActuatorCurrents messages with a saturated leg (every message, re-sends included)."""
+    from stewart_ros import wire
+    from stewart_ros.topics import TOPIC_CURRENTS
+    from stewart_sim.analysis.load import _read_objects
+
+    if not raw:
+        return 0
+    try:
+        flags = wire.decode_currents_rows(wire.stack_rows(raw, TOPIC_CURRENTS)).saturated
+        return int(np.count_nonzero(flags.any(axis=1)))
+    except wire.WireError:      # not one layout: message objects, as before
+        return sum(bool(np.any(np.asarray(m.saturated)))
+                   for m in _read_objects(bag, [TOPIC_CURRENTS])[TOPIC_CURRENTS])
+
+
 def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
               ) -> dict[str, Any]:
     """Read what the verdict judges from a bag (see the module docstring).
@@ -132,35 +203,23 @@ def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
         :func:`tracking_facts`, is read from it when a realtime verdict needs it).
     """
     from stewart_model import build_platform, load_params
-    from stewart_ros import wire
     from stewart_ros.topics import TOPIC_CURRENTS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
-    from stewart_sim.bags import read_messages
+    from stewart_sim.analysis.load import _read_objects, _read_raw
 
     platform = build_platform(load_params(plant_params))
     offsets = np.asarray(platform.encoder_offsets_m, dtype=float)
-    lo, hi = platform.min_length_m, platform.max_length_m
-    worst, worst_leg, worst_t = 0.0, 0, 0.0
-    n_legs = 0
-    sat = 0
+    raw = _read_raw(bag, [TOPIC_LEG_STATE, TOPIC_CURRENTS])
+    worst, worst_leg, worst_t = _stroke_excess(raw[TOPIC_LEG_STATE], offsets,
+                                               platform.min_length_m, platform.max_length_m)
+    sat = _saturated_steps(bag, raw[TOPIC_CURRENTS])
     trips = rejected = 0
-    for m in read_messages(bag, [TOPIC_LEG_STATE], raw=True):
-        assert m.raw is not None                    # raw=True: the CDR bytes, always
-        legs = wire.decode_leg_state(bytes(m.raw))
-        n_legs += 1
-        true = legs.length_m - offsets
-        excess = np.maximum(true - hi, lo - true)
-        i = int(np.argmax(excess))
-        if excess[i] > worst:
-            worst, worst_leg, worst_t = float(excess[i]), i + 1, legs.stamp_ns * 1e-9
-    for m in read_messages(bag, [TOPIC_CURRENTS, TOPIC_PLANT_STATUS]):
-        if m.topic == TOPIC_CURRENTS:
-            sat += bool(np.any(np.asarray(m.msg.saturated)))
-        else:
-            trips = max(trips, int(m.msg.watchdog_trips))
-            rejected = max(rejected, int(m.msg.rejected_commands))
+    for m in _read_objects(bag, [TOPIC_PLANT_STATUS])[TOPIC_PLANT_STATUS]:
+        trips = max(trips, int(m.watchdog_trips))
+        rejected = max(rejected, int(m.rejected_commands))
     return {'saturated_steps': sat, 'watchdog_trips': trips, 'rejected_commands': rejected,
             'stroke_excess_m': worst, 'stroke_excess_leg': worst_leg,
-            'stroke_excess_time_s': worst_t, 'legstate_messages': n_legs, 'bag': str(bag)}
+            'stroke_excess_time_s': worst_t, 'legstate_messages': len(raw[TOPIC_LEG_STATE]),
+            'bag': str(bag)}
 
 
 def judge(limits: Mapping[str, float], facts: Mapping[str, Any],
