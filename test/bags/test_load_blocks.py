@@ -245,6 +245,26 @@ def test_load_run_blocks_equal_the_per_message_path(edited: dict[str, Path]) -> 
     assert same_bits(original.true.pose, block['true.pose'])
 
 
+def test_status_objects_from_raw_equal_rosbags_reading(edited: dict[str, Path],
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """The status topics decoded from the one raw pass equal rosbags' reading of the bag."""
+    bag = edited['block']
+    second_reads: list[Any] = []
+    read_objects = L._read_objects
+    monkeypatch.setattr(L, '_read_objects', lambda *a: second_reads.append(a) or read_objects(*a))
+    fast, fast_facts = L.load_run(bag), V.bag_facts(bag, default_params_path())
+    assert not second_reads                                     # one pass over the bag each
+    assert len(fast.plant_status) > 10 and len(fast.controller_status) > 10
+    monkeypatch.setattr(L, '_type_hashes', lambda bag: {})     # no hash: rosbags reads them
+    slow = L.load_run(bag)
+    assert V.bag_facts(bag, default_params_path()) == fast_facts
+    assert len(second_reads) == 2
+    for name in ('plant_status', 'controller_status'):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert same_bits(a.stamp_ns, b.stamp_ns) and a.values.keys() == b.values.keys()
+        assert all(same_bits(a.values[k], b.values[k]) for k in a.values), name
+
+
 def narrow_stroke_params(tmp: Path) -> Path:
     """Write the default platform with a shorter stroke, so that the legs leave it."""
     text = Path(default_params_path()).read_text(encoding='utf-8')

@@ -9,8 +9,8 @@ a time with numpy (:func:`stewart_ros.wire.decode_leg_state_rows` and its siblin
 message object per message cost rosbags ~40 us each. A topic whose messages are not all one
 fixed layout (a frame_id or model name that changed, a malformed message) is read again as
 message objects and decoded by :mod:`stewart_ros.decode`, as it always was: the two paths give
-the same arrays, bit for bit (``test/bags/test_load_blocks.py``). The status topics are few and
-always go that way.
+the same arrays, bit for bit (``test/bags/test_load_blocks.py``). The status topics are few:
+message objects, deserialised from the same single pass over the bag (:func:`_objects_from_raw`).
 """
 from __future__ import annotations
 
@@ -259,13 +259,49 @@ def _read_objects(bag: str | os.PathLike[str], topics: Sequence[str]) -> dict[st
 
 
 def _read_raw(bag: str | os.PathLike[str], topics: Sequence[str]
-             ) -> dict[str, list[bytes | memoryview]]:
-    """``{topic: [raw CDR messages]}`` of ``topics`` in bag order (no deserialisation)."""
+              ) -> tuple[dict[str, list[bytes | memoryview]], dict[str, str]]:
+    """``{topic: [raw CDR messages]}`` of ``topics`` in bag order, and ``{topic: msgtype}``."""
     out: dict[str, list[bytes | memoryview]] = {t: [] for t in topics}
+    types: dict[str, str] = {}
     for m in read_messages(bag, topics, raw=True):
         assert m.raw is not None                    # raw=True: the CDR bytes, always
         out[m.topic].append(m.raw)
-    return out
+        types[m.topic] = m.msgtype
+    return out, types
+
+
+def _type_hashes(bag: str | os.PathLike[str]) -> dict[str, str]:
+    """``{topic: RIHS01 type hash}`` from the bag's ``metadata.yaml`` (empty when unreadable)."""
+    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+    try:
+        text = (Path(bag) / 'metadata.yaml').read_text(encoding='utf-8')
+        info = yaml.load(text, Loader=loader)['rosbag2_bagfile_information']
+        return {str(t['topic_metadata']['name']): str(t['topic_metadata']['type_description_hash'])
+                for t in info['topics_with_message_count']}
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return {}
+
+
+def _objects_from_raw(bag: str | os.PathLike[str], raw: dict[str, list[bytes | memoryview]],
+                      types: dict[str, str], topics: Sequence[str]) -> dict[str, list[Any]]:
+    """Message objects of ``topics`` (a few status messages), from raw CDR already read.
+
+    rosbags deserialises a bag by the definitions stored in it; the installed ones
+    (:func:`stewart_ros.types.make_typestore`) give the same objects when their RIHS01 hash is
+    the bag's. Otherwise, or on any trouble, the topics are read again the rosbags way
+    (:func:`_read_objects`), which also names a topic that cannot be decoded.
+    """
+    from stewart_ros.types import make_typestore
+
+    store, hashes = make_typestore(), _type_hashes(bag)
+    present = [t for t in topics if raw.get(t)]
+    try:
+        if all(hashes.get(t) == store.hash_rihs01(types[t]) for t in present):
+            return {t: [store.deserialize_cdr(bytes(d), types[t]) for d in raw.get(t, [])]
+                    for t in topics}
+    except Exception:       # noqa: BLE001 - rosbags' own reading decides (and explains)
+        pass
+    return _read_objects(bag, topics)
 
 
 def _block_or_none(decode: Any, raw: list[bytes | memoryview], topic: str) -> Any:
@@ -297,9 +333,9 @@ def load_run(bag: str | os.PathLike[str], neutral_height_m: float | None = None)
     if neutral_height_m is None:
         neutral_height_m = default_neutral_height_m(bag)
     decoders = _decoders(float(neutral_height_m))
-    raw = _read_raw(bag, _BLOCK_TOPICS)
+    raw, types = _read_raw(bag, _BLOCK_TOPICS + _STATUS_TOPICS)     # one pass over the bag
     series = {t: _block_or_none(decoders[t][0], raw[t], t) for t in _BLOCK_TOPICS}
-    objects = _read_objects(bag, _STATUS_TOPICS)
+    objects = _objects_from_raw(bag, raw, types, _STATUS_TOPICS)
     for t in _BLOCK_TOPICS:
         if series[t] is None:   # one topic at a time, so that an error names its topic
             series[t] = decoders[t][1](_read_objects(bag, [t])[t] if raw[t] else [])

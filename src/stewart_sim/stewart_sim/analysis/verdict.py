@@ -204,16 +204,16 @@ def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
     """
     from stewart_model import build_platform, load_params
     from stewart_ros.topics import TOPIC_CURRENTS, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS
-    from stewart_sim.analysis.load import _read_objects, _read_raw
+    from stewart_sim.analysis.load import _objects_from_raw, _read_raw
 
     platform = build_platform(load_params(plant_params))
     offsets = np.asarray(platform.encoder_offsets_m, dtype=float)
-    raw = _read_raw(bag, [TOPIC_LEG_STATE, TOPIC_CURRENTS])
+    raw, types = _read_raw(bag, [TOPIC_LEG_STATE, TOPIC_CURRENTS, TOPIC_PLANT_STATUS])
     worst, worst_leg, worst_t = _stroke_excess(raw[TOPIC_LEG_STATE], offsets,
                                                platform.min_length_m, platform.max_length_m)
     sat = _saturated_steps(bag, raw[TOPIC_CURRENTS])
     trips = rejected = 0
-    for m in _read_objects(bag, [TOPIC_PLANT_STATUS])[TOPIC_PLANT_STATUS]:
+    for m in _objects_from_raw(bag, raw, types, [TOPIC_PLANT_STATUS])[TOPIC_PLANT_STATUS]:
         trips = max(trips, int(m.watchdog_trips))
         rejected = max(rejected, int(m.rejected_commands))
     return {'saturated_steps': sat, 'watchdog_trips': trips, 'rejected_commands': rejected,
