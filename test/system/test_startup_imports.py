@@ -55,6 +55,32 @@ def test_the_fingerprint_names_the_installed_numba() -> None:
     assert machine_fingerprint().endswith(f"numba {version('numba')}")
 
 
+def test_stop_all_waits_for_each_process_as_long_as_its_own_timeout(tmp_path) -> None:
+    """Per-process waits: a slow shutdown (1 s) given 3 s ends itself; given 0.2 s, SIGTERM."""
+    import signal
+    import time
+
+    from stewart_sim.engines.procs import NodeProcess, stop_all
+
+    slow = ('import signal, sys, time\n'
+            'signal.signal(signal.SIGINT, lambda *_: (time.sleep(1.0), sys.exit(0)))\n'
+            "open(%r, 'w').close()\ntime.sleep(60)\n")
+    stubborn = ('import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n'
+                "open(%r, 'w').close()\ntime.sleep(60)\n")
+
+    def started(*codes: str) -> list[NodeProcess]:
+        ready = [tmp_path / f'ready{time.monotonic_ns()}_{i}' for i in range(len(codes))]
+        procs = [NodeProcess(f'p{i}', subprocess.Popen([sys.executable, '-c', c % str(r)]))
+                 for i, (c, r) in enumerate(zip(codes, ready))]
+        deadline = time.monotonic() + 60
+        while not all(r.exists() for r in ready) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return procs
+
+    assert stop_all(started(stubborn, slow), [0.2, 3.0]) == [-signal.SIGTERM, 0]
+    assert stop_all(started(stubborn, slow), 0.2) == [-signal.SIGTERM, -signal.SIGTERM]
+
+
 def test_stop_all_signals_every_process_then_escalates(tmp_path) -> None:
     """``stop_all``: SIGINT to each at once; one that ignores it is ended by SIGTERM."""
     import signal

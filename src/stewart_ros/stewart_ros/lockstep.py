@@ -232,11 +232,13 @@ class LockstepReporter:
 
     The node calls :meth:`count` for each message it publishes (or records) and sets
     :attr:`step`, :attr:`stamp_ns`, :attr:`waiting_for` and :attr:`peer` when it starts
-    waiting for a new input.
+    waiting for a new input. It reports every ``period_s`` (wall; :data:`REPORT_PERIOD_S`),
+    and at once on :meth:`finish` and :meth:`fail`.
     """
 
     def __init__(self, node: Node, name: str, topics: Sequence[str],
-                 stall_warning_s: float, realtime: bool = False) -> None:
+                 stall_warning_s: float, realtime: bool = False,
+                 period_s: float = REPORT_PERIOD_S) -> None:
         self._node = node
         self.name = name
         #: A realtime node's waits are not lockstep stalls: its log lines say "waiting".
@@ -264,7 +266,7 @@ class LockstepReporter:
         self._since = time.monotonic()
         self._warned_at = 0.0
         self._stalled = False
-        node.create_timer(REPORT_PERIOD_S, self._on_timer,
+        node.create_timer(period_s, self._on_timer,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def waited_s(self) -> float:

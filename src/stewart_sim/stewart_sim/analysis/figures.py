@@ -122,8 +122,8 @@ def write_figures(run: RunData, out_dir: str | os.PathLike[str], *, dpi: int = 1
     its RMS over :data:`FEEDBACK_RMS_WINDOW_S` (A). Titled from the bag's metadata
     (:func:`run_caption`); near-zero panels on a fixed axis, labelled with their maximum.
 
-    ``processes=2`` draws (b) and (d) in a forked child process while this one draws (a) and
-    (c) (POSIX only; matplotlib's import and the drawing are single-threaded Python, so on
+    ``processes=2`` draws (b) and (c) in a forked child process while this one draws (a) and
+    (d) (POSIX only; matplotlib's import and the drawing are single-threaded Python, so on
     two free cores this takes about half the time). The files are the same either way: a
     figure the child did not write (it failed, or took over :data:`FIGURE_CHILD_TIMEOUT_S`)
     is drawn here afterwards.
@@ -138,7 +138,8 @@ def write_figures(run: RunData, out_dir: str | os.PathLike[str], *, dpi: int = 1
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f'{prefix}{name}' for name, _ in _RUN_FIGURES]
     jobs = list(zip(paths, (build for _, build in _RUN_FIGURES)))
-    theirs = jobs[1::2] if processes > 1 and hasattr(os, 'fork') else []
+    # (b) and (c) there, (a) and (d) here: about 0.9 and 1.0 s of drawing each.
+    theirs = jobs[1:3] if processes > 1 and hasattr(os, 'fork') else []
     ours = [job for job in jobs if job not in theirs]
     child = _draw_in_child(run, theirs, dpi) if theirs else None
     _draw(run, ours, dpi)

@@ -59,6 +59,11 @@ DEFAULT_TOPICS = T.DEFAULT_RECORDED_TOPICS
 LOG_TIME_CHOICES = ('receive', 'header')
 #: custom_data key of the namespace a bag was recorded in (absent in the root namespace).
 NAMESPACE_KEY = 'stewart/namespace'
+#: Wall-clock period of the recorder's /lockstep/report (s). A lockstep run ends when the
+#: recorder's counts reach the producers' final ones; the producers report those the moment
+#: they finish, the recorder only on this timer, so it is shorter than theirs (0.5 s): the
+#: orchestrator saw the end 0.25 s late on average.
+REPORT_PERIOD_S = 0.1
 
 
 def parse_key_values(entries: Sequence[str], what: str) -> dict[str, str]:
@@ -206,7 +211,8 @@ class Recorder(Node):
         self._subs: dict[str, Any] = {}
         self._counts: dict[str, int] = {t: 0 for t in self.config.topics}
         self._warned: set[str] = set()
-        self.reporter = LockstepReporter(self, 'recorder', self.config.topics, 3600.0)
+        self.reporter = LockstepReporter(self, 'recorder', self.config.topics, 3600.0,
+                                         period_s=REPORT_PERIOD_S)
         # Lockstep acknowledgements: the newest stamp every recorded stream has reached.
         self._newest_keys = frozenset(
             t for t in self.config.topics if t in T.SUITE_TOPICS

@@ -373,6 +373,7 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
         f'ROS_DOMAIN_ID={domain}'
         + (f', namespace {namespace}' if namespace != ROOT_NAMESPACE else '') + f', output {out}')
     procs: list[NodeProcess] = []
+    recorded = False            # the recorder has every message published (lockstep's end)
     wall0 = time.monotonic()
     monitor: _Monitor | None = None
     result = DdsResult(0.0, 0.0, 0, domain, timing_mode=spec.timing_mode)
@@ -387,6 +388,7 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
         monitor = _Monitor(namespace, wall0)
         if spec.timing_mode == 'lockstep':
             _watch_lockstep(spec, procs, monitor, say, result, timeout_s, stall_abort_s)
+            recorded = True
         else:
             _watch_realtime(spec, procs, monitor, say, result, timeout_s)
     finally:
@@ -398,11 +400,7 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
             if not monitor.close():
                 say(f'the orchestrator node did not close within {CLOSE_TIMEOUT_S:g} s (Fast '
                     'DDS teardown; eProsima/Fast-DDS#6502): the nodes are stopped anyway')
-        # Then the producers, the plant (clock owner) signalled before the others, all at
-        # once (their shutdowns overlap); the recorder last, so it closes the bag with every
-        # message it was sent.
-        stop_all(procs[1:])
-        recorder_code = procs[0].stop(timeout_s=30.0) if procs else None
+        recorder_code = _stop_nodes(procs, recorded)
         del hold
     if not (bag / 'metadata.yaml').is_file():
         raise RunError(f'the recorder did not close {bag} (exit code {recorder_code}); see '
@@ -411,6 +409,23 @@ def run_dds(spec: RunSpec, out: Path, say: Say, *, timeout_s: float = DEFAULT_TI
     result.wall_time_s = end - wall0
     result.timings_s.update(_phases(result, wall0, stopping, end))
     return result
+
+
+def _stop_nodes(procs: list[NodeProcess], recorded: bool) -> int | None:
+    """Stop the run's processes (``procs[0]``: the recorder); return the recorder's exit code.
+
+    The producers get SIGINT first, the plant (clock owner) before the others, all at once
+    (their shutdowns overlap). The recorder must close its bag with every message it was sent:
+    once it has them all (``recorded``: a lockstep run's end, nothing more is published) it
+    stops with the producers; otherwise (realtime, a failed run) after they exited.
+    """
+    if not procs:
+        return None
+    recorder, producers = procs[0], procs[1:]
+    if recorded:
+        return stop_all([*producers, recorder], [5.0] * len(producers) + [30.0])[-1]
+    stop_all(producers)
+    return recorder.stop(timeout_s=30.0)
 
 
 def _phases(result: DdsResult, wall0: float, stopping: float, end: float) -> dict[str, float]:

@@ -126,20 +126,24 @@ class NodeProcess:
         return '\n'.join(self.log_path.read_text(errors='replace').splitlines()[-lines:])
 
 
-def stop_all(procs: Sequence[NodeProcess], timeout_s: float = 5.0) -> list[int]:
+def stop_all(procs: Sequence[NodeProcess], timeout_s: float | Sequence[float] = 5.0
+             ) -> list[int]:
     """Stop several processes as :meth:`NodeProcess.stop` does, all at once; return the codes.
 
     Each gets SIGINT in the order given before any is waited for, so their shutdowns (rclpy's,
-    a few tenths of a second each) overlap instead of adding up; a process still running
-    after ``timeout_s`` then gets :meth:`NodeProcess.stop`'s SIGTERM and SIGKILL.
+    a few tenths of a second each) overlap instead of adding up. Each is then waited for up to
+    ``timeout_s`` after the signals (one value, or one per process); those still running after
+    every wait get :meth:`NodeProcess.stop`'s SIGTERM and SIGKILL.
     """
+    timeouts = ([float(timeout_s)] * len(procs) if isinstance(timeout_s, (int, float))
+                else [float(t) for t in timeout_s])
     for proc in procs:
         if proc.poll() is None:
             proc.popen.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + timeout_s
-    for proc in procs:
+    signalled = time.monotonic()
+    for proc, wait_s in zip(procs, timeouts):
         try:
-            proc.popen.wait(max(deadline - time.monotonic(), 0.0))
+            proc.popen.wait(max(signalled + wait_s - time.monotonic(), 0.0))
         except subprocess.TimeoutExpired:
             pass
     return [proc.stop(timeout_s=0.0) for proc in procs]
