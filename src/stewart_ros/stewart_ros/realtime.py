@@ -12,6 +12,14 @@ inherit the policy (``pthread_create``'s default), so a thread that must run abo
 (the plant's stepping thread) raises itself with :func:`raise_thread_priority`. Linux's
 realtime throttling (``sched_rt_runtime_us``, 95 % by default) keeps the machine responsive.
 
+A realtime process also asks the kernel for a CPU wake-up latency of 0 us
+(:func:`hold_cpu_latency`: ``/dev/cpu_dma_latency``, held while the file is open, as cyclictest
+and realtime Linux setups do), so an idle CPU polls instead of halting. On this VM an idle vCPU
+halted and woke late: quiet runs lost more fresh commands than runs under two CPU hogs (whose
+CPUs never idle). Measured (#25, bench_realtime, quiet rounds): 9 of 15 rounds at 99.9 % fresh
+without, 6 of 6 with (100.00 / 100.00 / 100.00, 99.91 / 99.94 / 99.99 %). Where the file cannot
+be opened (no root) the log line says so and nothing else changes.
+
 Every policy set here carries ``SCHED_RESET_ON_FORK``: a process this one starts (a tool, a
 test's node processes when a node was built in a test's own process) begins on normal
 scheduling instead of inheriting SCHED_FIFO. Without it, one in-process realtime plant in the
@@ -24,17 +32,22 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
+import struct
 import sys
 import threading
 from typing import Callable
 
 __all__ = ['make_process_realtime', 'make_process_normal', 'raise_thread_priority',
-           'lock_memory']
+           'lock_memory', 'hold_cpu_latency', 'release_cpu_latency', 'CPU_LATENCY_DEVICE']
 
 Log = Callable[[str, str], None]      # (level 'info' | 'warn', text)
 
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
 _locked: bool | None = None           # once per process
+#: The kernel's PM QoS interface: a process writes the largest CPU wake-up latency it accepts
+#: (int32, us); the request holds while the file stays open.
+CPU_LATENCY_DEVICE = '/dev/cpu_dma_latency'
+_latency_fd: int | None = None        # this process's open request, once per process
 
 
 def _libc() -> ctypes.CDLL:
@@ -61,6 +74,39 @@ def lock_memory() -> str:
     return ''
 
 
+def hold_cpu_latency(latency_us: int = 0) -> str:
+    """Ask for CPU wake-ups within ``latency_us`` while this process lives; '' or why not.
+
+    Idle CPUs then stay in (or poll from) shallow idle states instead of halting (module
+    docstring). Held until :func:`release_cpu_latency` or the process's exit.
+    """
+    global _latency_fd
+    if _latency_fd is not None:
+        return ''
+    try:
+        fd = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY)
+    except OSError as err:
+        return f'{CPU_LATENCY_DEVICE}: {err.strerror}'
+    try:
+        os.write(fd, struct.pack('<i', int(latency_us)))
+    except OSError as err:
+        os.close(fd)
+        return f'{CPU_LATENCY_DEVICE}: {err.strerror}'
+    _latency_fd = fd
+    return ''
+
+
+def release_cpu_latency() -> None:
+    """Withdraw :func:`hold_cpu_latency`'s request (close the file), if one is held."""
+    global _latency_fd
+    if _latency_fd is not None:
+        try:
+            os.close(_latency_fd)
+        except OSError:
+            pass
+        _latency_fd = None
+
+
 def raise_thread_priority(priority: int, rate_hz: float = 1000.0) -> str:
     """Put the calling thread on ``SCHED_FIFO`` at ``priority`` (1-99); '' or why not.
 
@@ -77,6 +123,8 @@ def raise_thread_priority(priority: int, rate_hz: float = 1000.0) -> str:
 
 def make_process_realtime(priority: int, log: Log, what: str, rate_hz: float = 1000.0) -> bool:
     """Put every thread of this process on ``SCHED_FIFO`` at ``priority``, memory locked.
+
+    Also holds the CPU wake-up latency at 0 us (:func:`hold_cpu_latency`).
 
     Parameters
     ----------
@@ -110,9 +158,12 @@ def make_process_realtime(priority: int, log: Log, what: str, rate_hz: float = 1
             'with normal scheduling (a loaded machine then delays the 1 kHz path)')
         return False
     locked = lock_memory()
+    latency = hold_cpu_latency(0)
     log('info', f'{what}: {threads} threads at SCHED_FIFO priority {priority}, '
         + ('memory locked (mlockall)' if not locked else
-           f'memory not locked (mlockall: {locked})'))
+           f'memory not locked (mlockall: {locked})')
+        + (', CPU wake-up latency held at 0 us' if not latency else
+           f', CPU wake-up latency not held ({latency})'))
     return True
 
 
@@ -121,9 +172,11 @@ def make_process_normal() -> None:
 
     For a process that hosted a realtime node for a while (a test building the plant node in
     its own process): what :func:`make_process_realtime` and :func:`raise_thread_priority`
-    did is undone, so the rest of the process's life, and what it starts, run as before.
+    did is undone (the latency request withdrawn too), so the rest of the process's life, and
+    what it starts, run as before.
     """
     global _locked
+    release_cpu_latency()
     for tid in [0, *_thread_ids()]:
         try:
             os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
