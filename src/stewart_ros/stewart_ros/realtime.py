@@ -14,11 +14,11 @@ realtime throttling (``sched_rt_runtime_us``, 95 % by default) keeps the machine
 
 A realtime process also asks the kernel for a CPU wake-up latency of 0 us
 (:func:`hold_cpu_latency`: ``/dev/cpu_dma_latency``, held while the file is open, as cyclictest
-and realtime Linux setups do), so an idle CPU polls instead of halting. On this VM an idle vCPU
-halted and woke late: quiet runs lost more fresh commands than runs under two CPU hogs (whose
-CPUs never idle). Measured (#25, bench_realtime, quiet rounds): 9 of 15 rounds at 99.9 % fresh
-without, 6 of 6 with (100.00 / 100.00 / 100.00, 99.91 / 99.94 / 99.99 %). Where the file cannot
-be opened (no root) the log line says so and nothing else changes.
+and realtime Linux setups do: the kernel's PM QoS limit on how deeply an idle CPU may sleep).
+On this VM an idle vCPU woke late: quiet runs lost more fresh commands than runs under two CPU
+hogs, whose CPUs never idle. Measured (#25, bench_realtime, quiet rounds, one afternoon): 6 of
+12 rounds at 99.9 % fresh without, 8 of 9 with (the one miss the first run after a bootstrap).
+Where the file cannot be opened (no root) the log line says so and nothing else changes.
 
 Every policy set here carries ``SCHED_RESET_ON_FORK``: a process this one starts (a tool, a
 test's node processes when a node was built in a test's own process) begins on normal
