@@ -268,6 +268,40 @@ def test_realtime_stale_legs_stop_feedback(context):
         h.destroy()
 
 
+def test_realtime_open_gate_without_legstate_is_reported(context):
+    """An open gate with no LegState yet is a wait the report names (and the log, once long).
+
+    A restarted controller whose LegState never came used to sit silent: nothing said what it
+    waited for. The report says it until the first LegState arrives.
+    """
+    from stewart_interfaces.msg import LockstepReport
+    from stewart_ros.topics import QOS_REPORT, TOPIC_LOCKSTEP_REPORT
+
+    h = Harness(context, [Parameter('timing_mode', value='realtime'),
+                          Parameter('stall_warning_s', value=0.2)])
+    reports = []
+    h.node.create_subscription(LockstepReport, TOPIC_LOCKSTEP_REPORT, reports.append,
+                               QOS_REPORT)
+    try:
+        assert h.spin_until(lambda: h.controller._gate.is_open)
+
+        def waits() -> list:
+            return [r for r in reports if r.node == 'controller'
+                    and r.waiting_for == '/legs/state: the first LegState (plant)']
+        assert h.spin_until(lambda: any(r.state == LockstepReport.STATE_WAITING and r.peer ==
+                                        'plant' and r.waited_s >= 0.2 for r in waits()))
+        assert not h.currents                      # nothing to answer yet
+        h.send_demand(0)
+        h.send_legs(0, _short_legs(h))
+        assert h.spin_until(lambda: len(h.currents) >= 1)
+        n = len(reports)
+        assert h.spin_until(lambda: any(r.node == 'controller' and r.waiting_for == ''
+                                        and r.state == LockstepReport.STATE_RUNNING
+                                        for r in reports[n:]))
+    finally:
+        h.destroy()
+
+
 def test_lockstep_status_does_not_depend_on_the_wall_clock(context):
     """A plant that is late does not change the controller's status (which is recorded).
 

@@ -91,12 +91,53 @@ def last_reports(seen) -> str:
     for _, r in seen.reports:
         last[r.node] = r
     lines = [f'{n}: state {r.state} step {r.step} waiting for {r.waiting_for!r} {r.message!r}'
+             f' published {dict(zip(r.topics, r.counts))}'
+             f' counters {dict(zip(r.counters, r.counter_values))}'
              for n, r in sorted(last.items())] or ['no reports']
     if seen.trajectory:
         stamp, t = seen.trajectory[-1]
         lines.append(f'trajectory status: state {t.state} elapsed {t.elapsed_s:.3f} s of '
                      f'{t.duration_s:.3f} s (received at {stamp}), {len(seen.trajectory)} seen')
     return '\n'.join(lines)
+
+
+#: How long a restarted controller may report that no LegState came at all before the test
+#: takes it for the transport's failure, not the nodes' (restart_controller), s of wall time.
+NO_LEGSTATE_S = 10.0
+
+
+def restart_controller(run: FaultRun, observer: Observer) -> None:
+    """Start the controller again; once more if the transport delivered it no LegState at all.
+
+    Fast DDS 2.14's shared-memory transport can leave a process that restarts after a SIGKILL
+    matched but receiving nothing (eProsima/Fast-DDS#5053, #5469; docs/RELIABILITY.md). What
+    this test judges is the nodes' hand-back, so that case -- the new controller's own report
+    says it has waited NO_LEGSTATE_S for its first LegState -- is restarted once, with a
+    warning. A controller that receives LegState and still does not resume the plant fails the
+    test as before.
+    """
+    import warnings
+
+    for attempt in range(2):
+        reports_before = len(observer.snapshot().reports)
+        run.start('controller')
+
+        def starved(s) -> bool:
+            return any(r.node == 'controller' and r.waiting_for.startswith(TOPIC_LEG_STATE)
+                       and 'first LegState' in r.waiting_for and r.waited_s >= NO_LEGSTATE_S
+                       for _, r in s.reports[reports_before:])
+
+        def answering(s) -> bool:
+            return any(r.node == 'controller' and r.waiting_for == ''
+                       and dict(zip(r.topics, r.counts)).get('/legs/currents', 0) > 0
+                       for _, r in s.reports[reports_before:])
+        observer.wait(lambda s: starved(s) or answering(s), WAIT_S)
+        if not starved(observer.snapshot()) or attempt == 1:
+            return
+        warnings.warn(f'the restarted controller received no LegState in {NO_LEGSTATE_S:g} s '
+                      '(the transport after a SIGKILL, eProsima/Fast-DDS#5053): restarted '
+                      'once more', RuntimeWarning)
+        run.kill('controller')
 
 
 def statuses_in_bag(bag: Path) -> list:
@@ -119,7 +160,7 @@ def test_killed_controller_safe_state_in_time_and_a_restart_resumes(graph_env, t
     a second commander (the realtime grace of ConflictWatch). A long final hold leaves time for
     the restart (a process start takes seconds under load).
     """
-    spec = realtime_spec('trajectory.final_hold_s=20.0')
+    spec = realtime_spec('trajectory.final_hold_s=30.0')
     run = FaultRun(spec, tmp_path, graph_env)
     try:
         run.start_all()
@@ -151,10 +192,10 @@ def test_killed_controller_safe_state_in_time_and_a_restart_resumes(graph_env, t
         assert len(held) >= 100, f'{len(held)} LegState in the judged 0.2 s'
         assert np.ptp(held, axis=0).max() < 2e-3, hold_report(observer.snapshot(), trip_ns)
         before_restart = len(observer.snapshot().plant)
-        run.start('controller')                     # a restarted controller resumes
+        restart_controller(run, observer)            # a restarted controller resumes
         assert observer.wait(lambda s: any(
             m.mode == PlantStatus.MODE_RUNNING for _, m in s.plant[before_restart:]), WAIT_S), \
-            run.log('controller') + run.log('plant')
+            (last_reports(observer.snapshot()) + '\n' + run.log('controller') + run.log('plant'))
         # Nothing left the safe state before the new controller's first command.
         after_kill = observer.snapshot().plant[len(killed_at.plant):before_restart]
         first_safe = next(i for i, (_, m) in enumerate(after_kill)

@@ -301,7 +301,8 @@ class ControllerNode(ManagedNode):
                                                endpoint_name(t), SUITE_TOPICS[t].qos)
                       for t in PUBLISHED_TOPICS}
         self.reporter = LockstepReporter(self, 'controller', PUBLISHED_TOPICS,
-                                         self.settings.stall_warning_s)
+                                         self.settings.stall_warning_s,
+                                         realtime=self.settings.timing_mode == 'realtime')
         self.diagnostics = DiagnosticsPublisher(self, self.reporter, TOPIC_CONTROLLER_STATUS,
                                                 ControllerStatus, controller_statuses,
                                                 self.settings.timing_mode)
@@ -459,7 +460,10 @@ class ControllerNode(ManagedNode):
     def _on_realtime_gate(self) -> None:
         if self._gate.check(self._pubs):
             self._gate_timer.cancel()
-            self.reporter.waiting_for = ''
+            # Open on the graph, but nothing to answer until the plant's LegState comes: say so
+            # (logged after stall_warning_s) rather than wait silently.
+            self.reporter.waiting_for = f'{TOPIC_LEG_STATE}: the first LegState (plant)'
+            self.reporter.peer = 'plant'
             early, self._early_legs = self._early_legs, None
             if early is not None:
                 # The plant's step 0 came before this gate opened: command it now (the plant
@@ -498,6 +502,8 @@ class ControllerNode(ManagedNode):
             return
         if self.io.realtime_finished:
             return
+        if not math.isfinite(self._last_legs_wall):
+            self.reporter.waiting_for = self.reporter.peer = ''   # the first LegState came
         self._last_legs_wall = self._now_wall()
         if self._wall_stale:
             self._wall_stale = False
