@@ -250,8 +250,8 @@ def test_status_objects_from_raw_equal_rosbags_reading(edited: dict[str, Path],
     """The status topics decoded from the one raw pass equal rosbags' reading of the bag."""
     bag = edited['block']
     second_reads: list[Any] = []
-    read_objects = L._read_objects
-    monkeypatch.setattr(L, '_read_objects', lambda *a: second_reads.append(a) or read_objects(*a))
+    read_objects = L.read_objects
+    monkeypatch.setattr(L, 'read_objects', lambda *a: second_reads.append(a) or read_objects(*a))
     fast, fast_facts = L.load_run(bag), V.bag_facts(bag, default_params_path())
     assert not second_reads                                     # one pass over the bag each
     assert len(fast.plant_status) > 10 and len(fast.controller_status) > 10

@@ -35,7 +35,7 @@ from stewart_sim.bags.read import one_line
 __all__ = [
     'DOF_NAMES', 'LINEAR_DOFS', 'ANGULAR_DOFS', 'ANALYSED_TOPICS', 'NEUTRAL_HEIGHT_KEY',
     'N_LEGS', 'MotionSeries', 'CurrentSeries', 'LegSeries', 'StatusSeries', 'RunData',
-    'default_neutral_height_m', 'load_run', 'run_parameters',
+    'default_neutral_height_m', 'load_run', 'read_objects', 'run_parameters',
 ]
 
 Array = NDArray[np.float64]
@@ -239,7 +239,7 @@ def _decoders(neutral_height_m: float) -> dict[str, tuple[Any, Any]]:
         TOPIC_LEG_STATE: (_legs_block, _legs)}
 
 
-def _read_objects(bag: str | os.PathLike[str], topics: Sequence[str]) -> dict[str, list[Any]]:
+def read_objects(bag: str | os.PathLike[str], topics: Sequence[str]) -> dict[str, list[Any]]:
     """``{topic: [message objects]}`` of ``topics`` in bag order (rosbags' deserialisation).
 
     A message rosbags cannot deserialise raises :class:`BagError` naming the topics read.
@@ -289,7 +289,7 @@ def _objects_from_raw(bag: str | os.PathLike[str], raw: dict[str, list[bytes | m
     rosbags deserialises a bag by the definitions stored in it; the installed ones
     (:func:`stewart_ros.types.make_typestore`) give the same objects when their RIHS01 hash is
     the bag's. Otherwise, or on any trouble, the topics are read again the rosbags way
-    (:func:`_read_objects`), which also names a topic that cannot be decoded.
+    (:func:`read_objects`), which also names a topic that cannot be decoded.
     """
     from stewart_ros.types import make_typestore
 
@@ -301,7 +301,7 @@ def _objects_from_raw(bag: str | os.PathLike[str], raw: dict[str, list[bytes | m
                     for t in topics}
     except Exception:       # noqa: BLE001 - rosbags' own reading decides (and explains)
         pass
-    return _read_objects(bag, topics)
+    return read_objects(bag, topics)
 
 
 def _block_or_none(decode: Any, raw: list[bytes | memoryview], topic: str) -> Any:
@@ -338,7 +338,7 @@ def load_run(bag: str | os.PathLike[str], neutral_height_m: float | None = None)
     objects = _objects_from_raw(bag, raw, types, _STATUS_TOPICS)
     for t in _BLOCK_TOPICS:
         if series[t] is None:   # one topic at a time, so that an error names its topic
-            series[t] = decoders[t][1](_read_objects(bag, [t])[t] if raw[t] else [])
+            series[t] = decoders[t][1](read_objects(bag, [t])[t] if raw[t] else [])
     return RunData(
         Path(bag), float(neutral_height_m), series[TOPIC_DEMAND], series[TOPIC_TRUE_MOTION],
         series[TOPIC_CURRENTS], series[TOPIC_LEG_STATE],

@@ -172,7 +172,7 @@ def _saturated_steps(bag: str | os.PathLike[str], raw: list[Any]) -> int:
     """ActuatorCurrents messages with a saturated leg (every message, re-sends included)."""
     from stewart_ros import wire
     from stewart_ros.topics import TOPIC_CURRENTS
-    from stewart_sim.analysis.load import _read_objects
+    from stewart_sim.analysis.load import read_objects
 
     if not raw:
         return 0
@@ -181,7 +181,7 @@ def _saturated_steps(bag: str | os.PathLike[str], raw: list[Any]) -> int:
         return int(np.count_nonzero(flags.any(axis=1)))
     except wire.WireError:      # not one layout: message objects, as before
         return sum(bool(np.any(np.asarray(m.saturated)))
-                   for m in _read_objects(bag, [TOPIC_CURRENTS])[TOPIC_CURRENTS])
+                   for m in read_objects(bag, [TOPIC_CURRENTS])[TOPIC_CURRENTS])
 
 
 def bag_facts(bag: str | os.PathLike[str], plant_params: str | os.PathLike[str]
