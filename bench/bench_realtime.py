@@ -6,8 +6,10 @@ busy-looping processes at normal priority -- and, with ``--compare-normal``, the
 with every node's ``realtime_priority`` 0 (normal scheduling, for the difference). Reports,
 from each run's ``verdict.json`` and ``run.yaml``: the plant's deadline misses, the fraction of
 plant steps that applied a command new since the step before (*fresh*), the fraction commanded
-at all (a held command within the watchdog timeout), watchdog trips and the z RMS tracking
-error, next to the goals (two hogs: fresh >= 99 % and z RMS <= 0.05 mm; quiet: fresh >= 99.9 %).
+at all (a held command within the watchdog timeout), watchdog trips, the z RMS tracking
+error and the CPU time the VM's host took from this machine during the run (*steal*, from
+``/proc/stat``: a vCPU the host does not run wakes no thread on time), next to the goals
+(two hogs: fresh >= 99 % and z RMS <= 0.05 mm; quiet: fresh >= 99.9 %).
 The machine's load average is printed with every case: other work on the machine counts as
 load too. ``--repeat N`` runs the cases N rounds, taking turns, and adds the median of each
 case's rounds (one run can be lucky or not: a few late steps are 0.1 %). Run: ``source
@@ -36,6 +38,18 @@ NORMAL = ['--set', 'plant.realtime_priority=0', '--set', 'controller.realtime_pr
           '--set', 'trajectory.realtime_priority=0']
 
 
+def steal_s() -> float:
+    """CPU time the hypervisor took from this machine's CPUs since boot (s; 0 when unknown).
+
+    The ``steal`` column of ``/proc/stat``'s ``cpu`` line, in clock ticks.
+    """
+    try:
+        fields = Path('/proc/stat').read_text().splitlines()[0].split()
+        return int(fields[8]) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
 def _hog() -> subprocess.Popen:
     return subprocess.Popen([sys.executable, '-c', 'while True: pass'])
 
@@ -49,7 +63,7 @@ def run_case(out: Path, hogs: int, normal: bool, repeat: int = 0,
     folder = out / f'hogs{hogs}_{"normal" if normal else "fifo"}{f"_{repeat}" if repeat else ""}'
     procs = [_hog() for _ in range(hogs)]
     load0 = os.getloadavg()[0]
-    t0 = time.monotonic()
+    t0, steal0 = time.monotonic(), steal_s()
     try:
         try:
             run = subprocess.run([sys.executable, '-m', 'stewart_sim.cli.main', 'run',
@@ -67,7 +81,7 @@ def run_case(out: Path, hogs: int, normal: bool, repeat: int = 0,
     figures: dict[str, Any] = {'hogs': hogs, 'scheduling': 'normal' if normal else 'SCHED_FIFO',
                                'repeat': repeat,
                                'exit': run.returncode, 'load': (load0 + os.getloadavg()[0]) / 2,
-                               'wall_s': time.monotonic() - t0}
+                               'wall_s': time.monotonic() - t0, 'steal_s': steal_s() - steal0}
     verdict = folder / 'verdict.json'
     if not verdict.is_file():
         figures['error'] = (run.stderr or run.stdout)[-500:]
@@ -102,12 +116,12 @@ def _goal_text(f: dict[str, Any]) -> str:
 def _row(f: dict[str, Any]) -> str:
     if 'error' in f:
         return (f"| {f['hogs']} | {f['scheduling']} | {f['load']:.1f} | run failed (exit "
-                f"{f['exit']}): {f['error'].splitlines()[-1] if f['error'] else ''} | | | | | |")
+                f"{f['exit']}): {f['error'].splitlines()[-1] if f['error'] else ''} | | | | | | |")
     fresh = f'{f["fresh"]:.2%}' if f.get('fresh') is not None else 'n/a'
     rms = f'{f["z_rms_m"] * 1e3:.4f}' if f.get('z_rms_m') is not None else 'n/a'
     return (f"| {f['hogs']} | {f['scheduling']} | {f['load']:.1f} | "
             f"{f['deadline_misses']:.2%} | {fresh} | {f['commanded']:.2%} | {f['trips']} | "
-            f"{rms} | "
+            f"{rms} | {f.get('steal_s', 0.0) * 1e3:.0f} | "
             f"{'passed' if f['passed'] else 'failed'} | {_goal_text(f)} |")
 
 
@@ -133,8 +147,8 @@ def main() -> int:
     print(f'realtime heave_300mm on DDS, {os.cpu_count()} CPUs, load average at start '
           f'{os.getloadavg()[0]:.1f}' + (f', with {" ".join(args.set)}' if args.set else ''))
     print('| hogs | scheduling | load | deadline misses | fresh commands | commanded '
-          '| watchdog trips | z RMS (mm) | verdict | goals |')
-    print('|---|---|---|---|---|---|---|---|---|---|')
+          '| watchdog trips | z RMS (mm) | host steal (ms) | verdict | goals |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|')
     results = []
     for hogs, normal, r in cases:
         figures = run_case(out, hogs, normal, r if args.repeat > 1 else 0, tuple(args.set))
@@ -157,7 +171,8 @@ def _medians(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         if not runs:
             continue
         med = {k: float(np.median([f[k] for f in runs]))
-               for k in ('load', 'deadline_misses', 'fresh', 'commanded', 'trips', 'z_rms_m')}
+               for k in ('load', 'deadline_misses', 'fresh', 'commanded', 'trips', 'z_rms_m',
+                         'steal_s') if all(k in f for f in runs)}
         rows.append({**runs[0], **med, 'passed': all(f['passed'] for f in runs)})
     return rows
 
