@@ -69,6 +69,7 @@ from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReport
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, validate_changes
 from stewart_ros.realtime import make_process_realtime, raise_thread_priority
+from stewart_ros.steplock import StepLock
 from stewart_ros.topics import (QOS_PROGRESS, QOS_STREAM_REALTIME_READER, SERVICE_RESET_PLANT,
                                 SUITE_TOPICS, TOPIC_CLOCK, TOPIC_CURRENTS, TOPIC_JOINT_STATES,
                                 TOPIC_LEG_STATE, TOPIC_MARKERS, TOPIC_PLANT_STATUS,
@@ -305,8 +306,10 @@ class PlantNode(ManagedNode):
         self.io = make_plant_io(self.cfg, self._log)
         self.core = self.io.core
         self.platform = self.core.platform
-        # A condition: the realtime stepping thread waits on it for a late command.
-        self._lock = threading.Condition(threading.RLock())
+        # The stepping thread's lock, and the condition it waits on for a late command; the
+        # executor's callbacks take it with for_callback() and go first (stewart_ros.steplock:
+        # a loop behind schedule would otherwise keep it from them for seconds).
+        self._lock = StepLock()
         self._pubs = {t: self.create_publisher(message_class(SUITE_TOPICS[t].msgtype),
                                                endpoint_name(t), SUITE_TOPICS[t].qos)
                       for t in PUBLISHED_TOPICS}
@@ -361,7 +364,7 @@ class PlantNode(ManagedNode):
         if not text or self._conflict_reported:
             return
         self._conflict_reported = True
-        with self._lock:
+        with self._lock.for_callback():
             self.reporter.counters['conflicts'] = 1
             if not self.io.conflict:
                 self.io.conflict = text
@@ -387,7 +390,7 @@ class PlantNode(ManagedNode):
     def _on_reset(self, request: ResetPlant.Request,
                   response: ResetPlant.Response) -> ResetPlant.Response:
         pose = np.zeros(6) if request.neutral else np.asarray(request.pose, dtype=float)
-        with self._lock:
+        with self._lock.for_callback():
             try:
                 self.io.reset(pose)
             except (StewartError, ValueError) as err:
@@ -512,14 +515,14 @@ class PlantNode(ManagedNode):
     def _on_realtime_gate(self) -> None:
         if self._gate.check(self._pubs):
             self._gate_timer.cancel()
-            with self._lock:
+            with self._lock.for_callback():
                 self._publish(self.io.outputs())
             self.reporter.waiting_for = f'{TOPIC_CURRENTS}: the first command (controller)'
 
     def _on_realtime_command(self, data: bytes) -> None:
         thread = self._thread
         assert thread is not None       # created by _setup_realtime, before any command
-        with self._lock:
+        with self._lock.for_callback():
             if self.io.finished or not self._gate.is_open:
                 return
             cmd, outputs = self.io.on_realtime_command(data)
@@ -616,6 +619,8 @@ class PlantNode(ManagedNode):
                 self.deadline_misses += 1
                 if late > 10 * period:
                     next_wall = now
+            # A callback waiting for the lock goes first (bounded: the step keeps its slot).
+            self._lock.yield_to_waiters(now + 0.5 * period)
             with self._lock:
                 self._await_command()
                 self.reporter.counters['deadline_misses'] = self.deadline_misses
@@ -692,7 +697,7 @@ class PlantNode(ManagedNode):
         # The periods are swapped out under the lock and their percentile taken outside it:
         # the stepping thread waits for this lock at its next tick (it took 0.4 ms in there,
         # a late step now and then in realtime).
-        with self._lock:
+        with self._lock.for_callback():
             if not self._gate.is_open or self.io.finished:
                 return
             periods, self._periods = self._periods, deque(maxlen=20000)
@@ -700,7 +705,7 @@ class PlantNode(ManagedNode):
         if periods:
             dev = np.abs(np.fromiter(periods, float, len(periods)) - 1.0 / self.cfg.rate_hz)
             jitter = float(np.percentile(dev, 99))
-        with self._lock:
+        with self._lock.for_callback():
             if self.io.finished:
                 return
             now = time.monotonic()

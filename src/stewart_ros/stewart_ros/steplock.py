@@ -1,0 +1,85 @@
+"""The lock a periodic stepping thread shares with executor callbacks, fair to the callbacks.
+
+CPython's locks are not fair. A thread that takes a lock again right after releasing it keeps
+it: the waiter the release woke finds it taken again and sleeps on. A 1 kHz loop whose step,
+under the lock, takes longer than its period (behind schedule on a loaded machine) never
+sleeps between steps, so every callback that needs the lock starves. Measured here with a
+stand-in loop: a callback got the lock 8 times in 5 s against 1.2 ms steps, once against 2 ms
+steps (about 3000 times against 0.9 ms steps, which leave a sleep in every period). That is
+how a realtime plant, holding in its safe state (no command grace to wait in) on a loaded CI
+machine, took no command from a restarted controller for 36 s (2026-12-24).
+
+:class:`StepLock` counts the callbacks waiting for it; the loop calls
+:meth:`StepLock.yield_to_waiters` before it takes the lock for a step, and lets them in first
+(for a bounded time, so a callback that cannot run does not stop the clock). Callbacks take it
+with ``with lock.for_callback():``; the loop takes it with ``with lock:``. It is also the
+condition of the loop's waits (:meth:`wait_for`, :meth:`notify`), as ``threading.Condition``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator
+
+__all__ = ['StepLock', 'YIELD_POLL_S']
+
+#: How often the loop looks again whether the waiting callbacks have taken the lock (s).
+YIELD_POLL_S = 50e-6
+
+
+class StepLock:
+    """A re-entrant condition lock whose waiting callbacks go before the stepping thread."""
+
+    def __init__(self) -> None:
+        self._condition = threading.Condition(threading.RLock())
+        self._count_lock = threading.Lock()       # guards _waiting (callbacks on any thread)
+        self._waiting = 0
+        #: Times the loop let a waiting callback in first (for a report).
+        self.handoffs = 0
+
+    @property
+    def waiting(self) -> int:
+        """Callbacks waiting for the lock now."""
+        return self._waiting
+
+    def __enter__(self) -> bool:
+        return self._condition.__enter__()
+
+    def __exit__(self, *exc: Any) -> None:
+        self._condition.__exit__(*exc)
+
+    @contextmanager
+    def for_callback(self) -> Iterator[None]:
+        """Hold the lock in a callback; the stepping thread lets it in before its next step."""
+        with self._count_lock:
+            self._waiting += 1
+        try:
+            self._condition.acquire()
+        finally:
+            with self._count_lock:
+                self._waiting -= 1
+        try:
+            yield
+        finally:
+            self._condition.release()
+
+    def yield_to_waiters(self, until_s: float) -> bool:
+        """Let the waiting callbacks take the lock first, until ``until_s`` (monotonic, s) at most.
+
+        Called by the stepping thread, not holding the lock. Returns whether any waited.
+        """
+        if not self._waiting:
+            return False
+        self.handoffs += 1
+        while self._waiting and time.monotonic() < until_s:
+            time.sleep(YIELD_POLL_S)
+        return True
+
+    def wait_for(self, predicate: Callable[[], bool], timeout: float | None = None) -> bool:
+        """``threading.Condition.wait_for`` on this lock (held by the caller)."""
+        return self._condition.wait_for(predicate, timeout)
+
+    def notify(self, n: int = 1) -> None:
+        """``threading.Condition.notify`` on this lock (held by the caller)."""
+        self._condition.notify(n)
