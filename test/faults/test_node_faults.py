@@ -303,12 +303,18 @@ def test_restarted_plant_resets_the_controller_no_wind_up(graph_env, tmp_path,
         assert len(set(resets)) == 1
         after = next(i for i, (_, m) in enumerate(seen.controller)
                      if 'controller reset' in m.message)
-        if any('no LegState' in m.message for _, m in seen.controller[after + 1:]):
-            # The restarted plant's LegState stream stopped again for > 0.1 s of wall time:
-            # this machine did not keep its 1 kHz loop, and the controller then runs on
-            # feedforward alone: wind-up is not what is judged. (The cause seen in 3 of 10
-            # loaded runs, a full garbage collection of the new process's start-up heap
-            # holding the GIL, is gone: stewart_ros.node.freeze_startup_objects; 0 of 5 since.)
+        stalls = [m for _, m in seen.controller[after + 1:] if 'no LegState' in m.message]
+        # A status is stamped with the newest LegState the controller answered. Stamped 0, the
+        # gap came right after the restarted plant's step 0, before its first step: its clock
+        # starts with the first command it hears, 100-200 ms after its gate in some runs here
+        # (its command reader matching the controller), while the controller counts from step
+        # 0. Nothing stepped meanwhile, so nothing is lost to the judgement.
+        if any(m.header.stamp.sec or m.header.stamp.nanosec for m in stalls):
+            # The restarted plant's LegState stream stopped after it had stepped, for > 0.1 s
+            # of wall time: this machine did not keep its 1 kHz loop, and the controller then
+            # runs on feedforward alone: wind-up is not what is judged. (The cause seen in 3 of
+            # 10 loaded runs, a full garbage collection of the new process's start-up heap
+            # holding the GIL, is gone: stewart_ros.node.freeze_startup_objects.)
             pytest.skip('the restarted plant stopped publishing LegState (load average '
                         f'{os.getloadavg()[0]:.1f}): wind-up not judged')
         restarted = [(ns, lengths) for _, ns, lengths in seen.legs[n_legs:]
