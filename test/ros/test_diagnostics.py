@@ -49,6 +49,14 @@ def test_loop_stall_warns_only_past_the_stall_threshold() -> None:
     assert d.values['peer'] == 'controller'
 
 
+def test_a_long_realtime_wait_warns_without_lockstep_wording() -> None:
+    wait = dict(waiting_for='/legs/state: the first LegState (plant)', peer='plant',
+                timing_mode='realtime')
+    d = loop_status(facts(**wait, waited_s=3.0, state=WAITING))
+    assert d.level == WARN and d.message == 'waiting 3.0 s for ' + wait['waiting_for']
+    assert 'stalled' not in d.message
+
+
 def test_loop_failed_is_an_error_and_counted_events_warn() -> None:
     d = loop_status(facts(state=FAILED, message='2 publishers of /legs/state'))
     assert d.level == ERROR and '2 publishers' in d.message

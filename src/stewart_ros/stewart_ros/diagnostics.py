@@ -127,7 +127,10 @@ def loop_status(f: LoopFacts) -> Diagnostic:
     elif f.at_gate:
         level, text = WARN, f.waiting_for or 'start gate: waiting for peers'
     elif f.waiting_for and f.waited_s >= f.stall_warning_s:
-        level, text = WARN, f'stalled {f.waited_s:.1f} s: waiting for {f.waiting_for}'
+        # Lockstep's simulated time stands still in such a wait; a realtime node's goes on.
+        level, text = WARN, (f'stalled {f.waited_s:.1f} s: waiting for {f.waiting_for}'
+                             if f.timing_mode == 'lockstep' else
+                             f'waiting {f.waited_s:.1f} s for {f.waiting_for}')
     elif f.state == _FINISHED:
         level, text = OK, f'finished at step {f.step}'
     else:
