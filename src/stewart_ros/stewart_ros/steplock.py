@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import threading
 import time
-from contextlib import contextmanager
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 __all__ = ['StepLock', 'YIELD_POLL_S']
 
@@ -37,6 +36,7 @@ class StepLock:
         self._waiting = 0
         #: Times the loop let a waiting callback in first (for a report).
         self.handoffs = 0
+        self._callback_hold = _CallbackHold(self)
 
     @property
     def waiting(self) -> int:
@@ -49,20 +49,12 @@ class StepLock:
     def __exit__(self, *exc: Any) -> None:
         self._condition.__exit__(*exc)
 
-    @contextmanager
-    def for_callback(self) -> Iterator[None]:
-        """Hold the lock in a callback; the stepping thread lets it in before its next step."""
-        with self._count_lock:
-            self._waiting += 1
-        try:
-            self._condition.acquire()
-        finally:
-            with self._count_lock:
-                self._waiting -= 1
-        try:
-            yield
-        finally:
-            self._condition.release()
+    def for_callback(self) -> '_CallbackHold':
+        """Hold the lock in a callback; the stepping thread lets it in before its next step.
+
+        The same context object every time (a 1 kHz command callback allocates nothing for it).
+        """
+        return self._callback_hold
 
     def yield_to_waiters(self, until_s: float) -> bool:
         """Let the waiting callbacks take the lock first, until ``until_s`` (monotonic, s) at most.
@@ -83,3 +75,25 @@ class StepLock:
     def notify(self, n: int = 1) -> None:
         """``threading.Condition.notify`` on this lock (held by the caller)."""
         self._condition.notify(n)
+
+
+class _CallbackHold:
+    """``with lock.for_callback():`` -- counted as waiting until the lock is taken."""
+
+    __slots__ = ('_lock',)
+
+    def __init__(self, lock: StepLock) -> None:
+        self._lock = lock
+
+    def __enter__(self) -> None:
+        lock = self._lock
+        with lock._count_lock:
+            lock._waiting += 1
+        try:
+            lock._condition.acquire()
+        finally:
+            with lock._count_lock:
+                lock._waiting -= 1
+
+    def __exit__(self, *exc: Any) -> None:
+        self._lock._condition.release()
