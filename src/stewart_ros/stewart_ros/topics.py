@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Iterable
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -34,7 +34,7 @@ from .names import __all__ as _names
 __all__ = [*_names, 'QOS_STREAM', 'QOS_STREAM_REALTIME_READER', 'QOS_STATUS', 'QOS_CLOCK',
            'QOS_DISPLAY', 'QOS_REPORT', 'QOS_PROGRESS', 'TopicSpec', 'SUITE_TOPICS',
            'DEFAULT_RECORDED_TOPICS', 'MONITOR_TOPICS', 'LOOP_TOPICS', 'STATUS_TOPICS',
-           'message_class']
+           'acknowledged_streams', 'message_class']
 
 # Command, state and monitoring streams at the control rate: reliable, deep (module docstring).
 QOS_STREAM = QoSProfile(
@@ -126,6 +126,18 @@ STATUS_TOPICS = tuple(t for t, s in SUITE_TOPICS.items() if s.role == 'status')
 #: /clock repeats the LegState stamps (our replay regenerates it) and the markers are display
 #: only, so neither costs the recorder a callback per step by default.
 DEFAULT_RECORDED_TOPICS = LOOP_TOPICS + MONITOR_TOPICS + STATUS_TOPICS
+
+
+def acknowledged_streams(recorded: Iterable[str]) -> tuple[str, ...]:
+    """The recorded topics a lockstep recorder's ``/recorder/progress`` follows, in order.
+
+    The stamped per-step and monitor streams (and /clock): the recorder acknowledges the
+    newest stamp all of them have reached. Statuses and foreign topics do not count: they are
+    not published on the step grid. With none recorded the recorder never acknowledges, so a
+    plant holding a recorder window would wait for good (the run spec sets no window then).
+    """
+    return tuple(t for t in recorded if t in SUITE_TOPICS
+                 and SUITE_TOPICS[t].role in ('loop', 'monitor', 'clock'))
 
 
 def message_class(msgtype: str) -> Any:

@@ -214,9 +214,7 @@ class Recorder(Node):
         self.reporter = LockstepReporter(self, 'recorder', self.config.topics, 3600.0,
                                          period_s=REPORT_PERIOD_S)
         # Lockstep acknowledgements: the newest stamp every recorded stream has reached.
-        self._newest_keys = frozenset(
-            t for t in self.config.topics if t in T.SUITE_TOPICS
-            and T.SUITE_TOPICS[t].role in ('loop', 'monitor', 'clock'))
+        self._newest_keys = frozenset(T.acknowledged_streams(self.config.topics))
         self._newest: dict[str, int] = {}
         self._acked_ns = -1
         self._ack_period_ns = int(round(self.config.lockstep_ack_period_s * 1e9))

@@ -451,6 +451,26 @@ def _wire_start_gates(sections: dict[str, dict[str, Any]], recorded: tuple[str, 
         monitors('trajectory', (TOPIC_DEMAND,))
 
 
+def _set_recorder_window(plant: dict[str, Any], recorded: tuple[str, ...]) -> None:
+    """Lockstep: hold the plant within a window of the recorder's acknowledgements.
+
+    The recorder acknowledges only the streams it records (``acknowledged_streams``); when it
+    records none (statuses only, say) there is nothing to wait for, and a window would hold
+    the plant at its first step until the stall abort. A user's ``plant.recorder_window_steps``
+    stands, unless it asks for a window no acknowledgement can open.
+    """
+    from stewart_ros.topics import acknowledged_streams
+
+    streams = acknowledged_streams(recorded)
+    window = plant.setdefault('recorder_window_steps',
+                              RECORDER_WINDOW_STEPS if streams else 0)
+    if _number(window) > 0 and not streams:
+        raise ScenarioError(
+            f'plant.recorder_window_steps={window}: the recorder records no per-step or '
+            f'monitor stream ({", ".join(recorded) or "nothing"}), so it never acknowledges '
+            'and the plant would wait at its first step; record one, or set it to 0')
+
+
 def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False,
                    feedforward_model: str | None = None, compensation: bool | None = None,
                    plant_params: str | None = None, controller_params: str | None = None,
@@ -495,7 +515,7 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
                                     rate)
     _wire_start_gates(sections, recorded)
     if mode == 'lockstep':
-        sections['plant']['recorder_window_steps'] = RECORDER_WINDOW_STEPS
+        _set_recorder_window(sections['plant'], recorded)
         rec['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate
     else:
         # SCHED_FIFO as ros2_control's loop: the plant's stepping 50 (its receive path 49),
