@@ -129,7 +129,7 @@ DEFAULT_RECORDED_TOPICS = LOOP_TOPICS + MONITOR_TOPICS + STATUS_TOPICS
 
 
 def acknowledged_streams(recorded: Iterable[str]) -> tuple[str, ...]:
-    """The recorded topics a lockstep recorder's ``/recorder/progress`` follows, in order.
+    """Return the recorded topics a lockstep recorder's ``/recorder/progress`` follows, in order.
 
     The stamped per-step and monitor streams (and /clock): the recorder acknowledges the
     newest stamp all of them have reached. Statuses and foreign topics do not count: they are
