@@ -1,0 +1,234 @@
+"""Where a lockstep step's CPU goes: per node process and thread, per simulated step.
+
+Lockstep over DDS is bounded by what every process does per step on the machine's cores, not
+by the steps themselves (docs/PERFORMANCE.md, *Lockstep over DDS against the ring*). This
+bench runs ``stewart-sim run SCENARIO`` on the DDS engine and samples, every 0.1 s, each node
+process's threads from ``/proc/<pid>/task/<tid>/{schedstat,status}``:
+
+* CPU time, split into the node's main thread (its executor and callbacks: Python, the
+  publish calls, the executor's take and dispatch) and Fast DDS's own threads (``dds.*``: the
+  shared-memory receive thread, the event thread of the reliable protocol's timers);
+* run-queue wait: time a thread was ready but had no core (on two cores, the cost of more
+  runnable threads than cores);
+* voluntary context switches (wake-ups) and involuntary ones (preemptions).
+
+All per simulated step, over the stepping span (the samples where the plant's main thread woke
+more than 300 times a second: it waits for a command every step; while importing or waiting at
+its start gate it wakes at most 20 times a second), with the steps per wall second of the
+run's ``run.yaml``.
+Variants: ``full`` (the scenario as it records) and ``statuses_only`` (the recorder records
+the three statuses only, so no per-step message goes to it: what the recorder's per-step
+deliveries cost, and the most any batching of them could give). Each round also measures the
+2-process raw-CDR ring of ``bench_ring.py`` (the ceiling #24 compares lockstep with), so both
+variants are reported over it from the same minutes. Interleaved, ``--repeats`` rounds.
+Nothing here is a test; wall-clock figures depend on the machine's load.
+
+Run: ``source tools/env.sh && python bench/bench_lockstep_cpu.py [--scenario heave_300mm]
+[--repeats 2] [--json bench/results/lockstep_cpu.json]``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_ring import measure_ring  # noqa: E402
+NODES = ('plant', 'controller', 'trajectory', 'recorder')
+STATUSES = '["/plant/status","/controller/status","/trajectory/status"]'
+VARIANTS = {'full': [], 'statuses_only': ['--set', f'recorder.topics={STATUSES}']}
+SAMPLE_S = 0.1
+#: A sample counts as stepping when the plant's main thread woke at least this often (1/s).
+STEPPING_WAKEUPS_PER_S = 300.0
+
+
+def _children(root: int) -> list[int]:
+    """Every process below ``root``."""
+    kids: dict[int, list[int]] = {}
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                stat = Path(f'/proc/{entry}/stat').read_text()
+            except OSError:
+                continue
+            kids.setdefault(int(stat.rsplit(')', 1)[1].split()[1]), []).append(int(entry))
+    out, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        out.append(pid)
+        todo += kids.get(pid, [])
+    return out
+
+
+def _node_pids(root: int) -> dict[str, int]:
+    """``{node: pid}`` of the run's node processes (argv[1] is the installed executable)."""
+    found = {}
+    for pid in _children(root):
+        try:
+            argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        name = Path(argv[1].decode()).name if len(argv) > 1 else ''
+        if name in NODES:
+            found[name] = pid
+    return found
+
+
+def _threads(node: str, pid: int) -> dict[tuple[str, str], list[int]]:
+    """``{(node, group): [cpu_ns, runqueue_wait_ns, voluntary, involuntary]}`` summed per group.
+
+    Groups: ``main`` (the thread whose id is the pid), ``dds`` (Fast DDS's ``dds.*`` threads),
+    ``other``.
+    """
+    out: dict[tuple[str, str], list[int]] = {}
+    try:
+        tids = os.listdir(f'/proc/{pid}/task')
+    except OSError:
+        return out
+    for tid in tids:
+        base = f'/proc/{pid}/task/{tid}'
+        try:
+            cpu, wait, _ = (int(x) for x in Path(f'{base}/schedstat').read_text().split())
+            status = dict(line.split(':\t', 1) for line in
+                          Path(f'{base}/status').read_text().splitlines() if ':\t' in line)
+            comm = Path(f'{base}/comm').read_text().strip()
+        except (OSError, ValueError):
+            continue
+        group = 'main' if int(tid) == pid else 'dds' if comm.startswith('dds.') else 'other'
+        row = out.setdefault((node, group), [0, 0, 0, 0])
+        for i, v in enumerate((cpu, wait, int(status['voluntary_ctxt_switches']),
+                               int(status['nonvoluntary_ctxt_switches']))):
+            row[i] += v
+    return out
+
+
+def _sample(pids: dict[str, int]) -> dict[tuple[str, str], list[int]]:
+    snap: dict[tuple[str, str], list[int]] = {}
+    for node, pid in pids.items():
+        snap.update(_threads(node, pid))
+    return snap
+
+
+def measure(scenario: str, variant: str) -> dict[str, Any]:
+    """One DDS run of ``scenario``; per node and thread group, costs per simulated step."""
+    import yaml
+
+    from stewart_sim.engines.procs import resolve_executable, ros_environment
+
+    out = Path(tempfile.mkdtemp(prefix='bench_lockstep_cpu_')) / 'run'
+    env = ros_environment()
+    env.pop('ROS_DOMAIN_ID', None)               # a free domain of the run's own
+    cmd = [str(resolve_executable('stewart_sim', 'stewart-sim')), 'run', scenario, '--out',
+           str(out), '--no-analysis', *VARIANTS[variant]]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    samples: list[tuple[float, dict[tuple[str, str], list[int]]]] = []
+    pids: dict[str, int] = {}
+    while proc.poll() is None:
+        if len(pids) < len(NODES):
+            pids = _node_pids(proc.pid)
+        else:
+            samples.append((time.monotonic(), _sample(pids)))
+        time.sleep(SAMPLE_S)
+    log = proc.stdout.read().decode(errors='replace') if proc.stdout else ''
+    if proc.returncode != 0:
+        raise RuntimeError(f'{variant}: stewart-sim exited {proc.returncode}:\n{log[-2000:]}')
+    run = yaml.safe_load((out / 'run.yaml').read_text())
+    shutil.rmtree(out.parent, ignore_errors=True)
+    steps_per_s = round(run['end_time_s'] * run['step_rate_hz']) / run['stepping_wall_s']
+    return {'variant': variant, 'steps_per_s': steps_per_s,
+            **_per_step(samples, steps_per_s)}
+
+
+def _per_step(samples: list[tuple[float, dict[tuple[str, str], list[int]]]],
+              steps_per_s: float) -> dict[str, Any]:
+    """Difference the first and last stepping samples; divide by the steps between them."""
+    key = ('plant', 'main')
+    busy = [i for i in range(1, len(samples))
+            if key in samples[i][1] and key in samples[i - 1][1]
+            and (samples[i][1][key][2] - samples[i - 1][1][key][2])
+            / (samples[i][0] - samples[i - 1][0]) > STEPPING_WAKEUPS_PER_S]
+    if len(busy) < 4:
+        raise RuntimeError('the run stepped for less than 0.4 s of samples: nothing to measure')
+    first, last = busy[1] - 1, busy[-2]        # trim the ramp at either end
+    (t0, a), (t1, b) = samples[first], samples[last]
+    steps = steps_per_s * (t1 - t0)
+    rows = {}
+    for k in sorted(b):
+        if k in a:
+            d = [y - x for x, y in zip(a[k], b[k])]
+            rows[f'{k[0]}.{k[1]}'] = {'cpu_us': d[0] / steps * 1e-3,
+                                      'runqueue_wait_us': d[1] / steps * 1e-3,
+                                      'wakeups': d[2] / steps, 'preemptions': d[3] / steps}
+    total = sum(r['cpu_us'] for r in rows.values())
+    return {'span_s': t1 - t0, 'threads': rows, 'cpu_us_per_step': total,
+            'cores_in_use': total * 1e-6 * steps_per_s}
+
+
+def _print(results: list[dict[str, Any]]) -> None:
+    for r in results:
+        print(f"\n{r['variant']}: {r['steps_per_s']:.0f} steps/s, {r['cpu_us_per_step']:.0f} us "
+              f"CPU per step, {r['cores_in_use']:.2f} cores in use (span {r['span_s']:.1f} s)")
+        print(f"  {'thread group':22s} {'cpu us':>7s} {'rq-wait us':>10s} {'wakeups':>8s} "
+              f"{'preempt':>8s}   (per step)")
+        for name, row in r['threads'].items():
+            if row['cpu_us'] >= 1.0:
+                print(f"  {name:22s} {row['cpu_us']:7.1f} {row['runqueue_wait_us']:10.1f} "
+                      f"{row['wakeups']:8.2f} {row['preemptions']:8.2f}")
+
+
+def _medians(results: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for variant in VARIANTS:
+        rows = [r for r in results if r['variant'] == variant]
+        out[variant] = {k: statistics.median(r[k] for r in rows)
+                        for k in ('steps_per_s', 'cpu_us_per_step', 'cores_in_use')}
+    full, lean = out['full']['steps_per_s'], out['statuses_only']['steps_per_s']
+    out['statuses_only_over_full'] = lean / full
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--scenario', default='heave_300mm')
+    parser.add_argument('--repeats', type=int, default=2, help='interleaved rounds (>= 1)')
+    parser.add_argument('--json', type=Path, help='write the results here')
+    args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error('--repeats must be >= 1')
+    results, rings = [], []
+    for _ in range(args.repeats):
+        rings.append(measure_ring(2, 3.0, raw=True, executor='events_until',
+                                  repeats=1)['rounds_per_s'])
+        print(f'ring_2proc_raw_events: {rings[-1]:.0f} rounds/s', file=sys.stderr)
+        for variant in VARIANTS:
+            results.append(measure(args.scenario, variant))
+            print(f"{variant}: {results[-1]['steps_per_s']:.0f} steps/s", file=sys.stderr)
+    _print(results)
+    medians = _medians(results)
+    ring = medians['ring_2proc_raw_events_rounds_per_s'] = statistics.median(rings)
+    for variant in VARIANTS:
+        medians[f'{variant}_over_ring2'] = medians[variant]['steps_per_s'] / ring
+    print(f"\nmedians: full {medians['full']['steps_per_s']:.0f} steps/s, statuses only "
+          f"{medians['statuses_only']['steps_per_s']:.0f} steps/s "
+          f"(x{medians['statuses_only_over_full']:.2f}); 2-process raw ring {ring:.0f} rounds/s "
+          f"(full x{medians['full_over_ring2']:.2f}, statuses only "
+          f"x{medians['statuses_only_over_ring2']:.2f}); load {os.getloadavg()[0]:.2f}")
+    if args.json:
+        args.json.write_text(json.dumps(
+            {'scenario': args.scenario, 'when': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
+             'load_average': os.getloadavg(), 'cpus': os.cpu_count(), 'medians': medians,
+             'ring_2proc_raw_events_rounds_per_s': rings, 'runs': results}, indent=2) + '\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
