@@ -21,6 +21,12 @@ the three statuses only, so no per-step message goes to it: what the recorder's 
 deliveries cost, and the most any batching of them could give). Each round also measures the
 2-process raw-CDR ring of ``bench_ring.py`` (the ceiling #24 compares lockstep with), so both
 variants are reported over it from the same minutes. Interleaved, ``--repeats`` rounds.
+
+Beside them, the nodes' Python message path without DDS (``message_path_us``): the three
+adapters driven in this process as the in-process engine's message path drives them, every
+recorded topic built as the node processes build it, timed per adapter. The plant's and the
+controller's are on the lockstep critical path whatever the transport: a lockstep with one
+message per step each way could at best take a ring round plus both of them.
 Nothing here is a test; wall-clock figures depend on the machine's load.
 
 Run: ``source tools/env.sh && python bench/bench_lockstep_cpu.py [--scenario heave_300mm]
@@ -173,6 +179,43 @@ def _per_step(samples: list[tuple[float, dict[tuple[str, str], list[int]]]],
             'cores_in_use': total * 1e-6 * steps_per_s}
 
 
+def message_path_us(scenario: str) -> dict[str, float]:
+    """Per step, the wall time [us] of each adapter's message path, in this process."""
+    from stewart_ros.topics import DEFAULT_RECORDED_TOPICS, SUITE_TOPICS, TOPIC_CLOCK
+    from stewart_ros.topics import TOPIC_DEMAND, TOPIC_LEG_STATE
+    from stewart_ros.wire import stamp_of
+    from stewart_sim.engines.block import step_plant
+    from stewart_sim.engines.inprocess import InProcessEngine
+    from stewart_sim.engines.scenario import build_run_spec
+
+    engine = InProcessEngine(build_run_spec(scenario, engine='inprocess'))
+    plant, ctrl, traj = engine.plant, engine.controller, engine.trajectory
+    # What the node processes build: every recorded topic, and /clock.
+    plant.skip = ctrl.skip = traj.skip = (frozenset(SUITE_TOPICS) - {TOPIC_CLOCK}
+                                          - set(DEFAULT_RECORDED_TOPICS))
+    spent = {'plant': 0.0, 'controller': 0.0, 'trajectory': 0.0}
+    steps, outputs, clock = 0, plant.outputs(), time.perf_counter
+    while True:
+        found = dict(outputs)
+        t0 = clock()
+        demands = traj.on_tick(stamp_of(found[TOPIC_CLOCK]))
+        t1 = clock()
+        for topic, data in demands:
+            if topic == TOPIC_DEMAND:
+                ctrl.on_lockstep_demand(data)
+        control = ctrl.on_lockstep_legs(found[TOPIC_LEG_STATE])
+        t2 = clock()
+        if plant.finished:
+            break
+        outputs = step_plant(plant, control)
+        t3 = clock()
+        spent['trajectory'] += t1 - t0
+        spent['controller'] += t2 - t1
+        spent['plant'] += t3 - t2
+        steps += 1
+    return {node: t / steps * 1e6 for node, t in spent.items()}
+
+
 def _print(results: list[dict[str, Any]]) -> None:
     for r in results:
         print(f"\n{r['variant']}: {r['steps_per_s']:.0f} steps/s, {r['cpu_us_per_step']:.0f} us "
@@ -204,6 +247,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error('--repeats must be >= 1')
+    paths = message_path_us(args.scenario)
+    print('message path without DDS [us per step]: ' + ', '.join(
+        f'{node} {us:.1f}' for node, us in paths.items()), file=sys.stderr)
     results, rings = [], []
     for _ in range(args.repeats):
         rings.append(measure_ring(2, 3.0, raw=True, executor='events_until',
@@ -217,11 +263,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ring = medians['ring_2proc_raw_events_rounds_per_s'] = statistics.median(rings)
     for variant in VARIANTS:
         medians[f'{variant}_over_ring2'] = medians[variant]['steps_per_s'] / ring
+    medians['message_path_us'] = paths
+    # One message each way per step, nothing else on DDS: a ring round plus both steps.
+    floor_s = 1.0 / ring + (paths['plant'] + paths['controller']) * 1e-6
+    medians['one_message_each_way_bound_over_ring2'] = 1.0 / floor_s / ring
     print(f"\nmedians: full {medians['full']['steps_per_s']:.0f} steps/s, statuses only "
           f"{medians['statuses_only']['steps_per_s']:.0f} steps/s "
           f"(x{medians['statuses_only_over_full']:.2f}); 2-process raw ring {ring:.0f} rounds/s "
           f"(full x{medians['full_over_ring2']:.2f}, statuses only "
-          f"x{medians['statuses_only_over_ring2']:.2f}); load {os.getloadavg()[0]:.2f}")
+          f"x{medians['statuses_only_over_ring2']:.2f}); a ring round plus the plant's and the "
+          f"controller's message paths: x{medians['one_message_each_way_bound_over_ring2']:.2f}"
+          f"; load {os.getloadavg()[0]:.2f}")
     if args.json:
         args.json.write_text(json.dumps(
             {'scenario': args.scenario, 'when': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
