@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from stewart_interfaces.msg import TrajectoryStatus
 from stewart_model import default_platform
@@ -40,6 +40,7 @@ def _dense(profile, n: int = 100_001):  # noqa: ANN001, ANN202
 
 @settings(max_examples=60, deadline=None)
 @given(limit, limit, limit)
+@example(2.0, 8.0, 28.965292045949614)   # s rounded to 1 + 1.1e-15 just before the end (CI)
 def test_double_s_holds_its_limits_and_arrives_at_rest(v: float, a: float, j: float) -> None:
     p = double_s(v, a, j)
     t, (s, ds, dds, ddds) = _dense(p)
@@ -50,7 +51,7 @@ def test_double_s_holds_its_limits_and_arrives_at_rest(v: float, a: float, j: fl
     # Continuous: the analytic end of the last phase is 1 at rest (no jump at duration_s).
     end = p.sample(np.array([p.duration_s * (1 - 1e-12)]))
     assert abs(end[0][0] - 1.0) < 1e-9 and abs(end[1][0]) < 1e-6
-    assert np.all(np.diff(s) >= -1e-15)
+    assert np.all(np.diff(s) >= -1e-15) and np.all((s >= 0.0) & (s <= 1.0))
     # Velocity from s is the integral of s' (the phases are integrated correctly).
     integral = np.concatenate([[0.0], np.cumsum((ds[1:] + ds[:-1]) / 2 * np.diff(t))])
     assert abs(integral[-1] - 1.0) < 1e-4

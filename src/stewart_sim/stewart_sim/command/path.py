@@ -125,7 +125,9 @@ class DoubleS:
         d = tc - starts[k]
         s0, v0, a0 = state[k, 0], state[k, 1], state[k, 2]
         jk = jerks[k]
-        s = s0 + v0 * d + a0 * d * d / 2 + jk * d ** 3 / 6
+        # Clipped: near the end the cubic rounds a few ulp above 1 (v=2, a=8, j=28.97: 1+1.1e-15
+        # just before the end, then 1 exactly after it), and s never leaves [0, 1].
+        s = np.clip(s0 + v0 * d + a0 * d * d / 2 + jk * d ** 3 / 6, 0.0, 1.0)
         v = v0 + a0 * d + jk * d * d / 2
         a = a0 + jk * d
         outside = (t <= 0.0) | (t >= self.duration_s)
