@@ -102,6 +102,9 @@ def test_stop_all_signals_every_process_then_escalates(tmp_path) -> None:
     deadline = time.monotonic() + 60
     while not all(p.exists() for p in ready) and time.monotonic() < deadline:
         time.sleep(0.05)
-    codes = stop_all(procs, timeout_s=1.0)
+    # The polite child may take its time to exit on a loaded machine (a CI run saw it still
+    # finalizing after 1 s, and SIGTERM then ended it): it is waited for up to 30 s, the
+    # stubborn ones (never ending on SIGINT) for 1 s.
+    codes = stop_all(procs, timeout_s=[30.0, 1.0, 1.0])
     assert codes == [-signal.SIGINT, -signal.SIGTERM, -signal.SIGTERM]
     assert all(p.poll() is not None for p in procs)
