@@ -90,7 +90,12 @@ def test_stop_all_signals_every_process_then_escalates(tmp_path) -> None:
 
     # Each child says when it is up: a SIGINT during the interpreter's start-up exits 1 (the
     # KeyboardInterrupt of an import), not by the signal, which is not what is tested here.
-    polite = "import time\nopen(%r, 'w').close()\ntime.sleep(60)\n"
+    # The polite child handles SIGINT as Python does by default, set explicitly: Python keeps
+    # an inherited SIG_IGN (a test run started as a background job of a non-interactive shell
+    # ignores SIGINT), and the child would then never end on SIGINT. The nodes are not
+    # affected: they install their own handlers (stewart_ros.startup).
+    polite = ("import signal, time\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+              "open(%r, 'w').close()\ntime.sleep(60)\n")
     stubborn = ('import signal, time\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n'
                 "open(%r, 'w').close()\ntime.sleep(60)\n")
     ready = [tmp_path / f'ready{i}' for i in range(3)]
@@ -102,9 +107,6 @@ def test_stop_all_signals_every_process_then_escalates(tmp_path) -> None:
     deadline = time.monotonic() + 60
     while not all(p.exists() for p in ready) and time.monotonic() < deadline:
         time.sleep(0.05)
-    # The polite child may take its time to exit on a loaded machine (a CI run saw it still
-    # finalizing after 1 s, and SIGTERM then ended it): it is waited for up to 30 s, the
-    # stubborn ones (never ending on SIGINT) for 1 s.
-    codes = stop_all(procs, timeout_s=[30.0, 1.0, 1.0])
+    codes = stop_all(procs, timeout_s=1.0)
     assert codes == [-signal.SIGINT, -signal.SIGTERM, -signal.SIGTERM]
     assert all(p.poll() is not None for p in procs)
