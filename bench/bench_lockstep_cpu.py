@@ -26,7 +26,9 @@ Beside them, the nodes' Python message path without DDS (``message_path_us``): t
 adapters driven in this process as the in-process engine's message path drives them, every
 recorded topic built as the node processes build it, timed per adapter. The plant's and the
 controller's are on the lockstep critical path whatever the transport: a lockstep with one
-message per step each way could at best take a ring round plus both of them.
+message per step each way could at best take a ring round plus both of them. Each round also
+measures that ring: the same 2-process ring whose two processes spend the plant's and the
+controller's path times of CPU on each message before answering (``--work-us``).
 Nothing here is a test; wall-clock figures depend on the machine's load.
 
 Run: ``source tools/env.sh && python bench/bench_lockstep_cpu.py [--scenario heave_300mm]
@@ -228,15 +230,56 @@ def _print(results: list[dict[str, Any]]) -> None:
                       f"{row['wakeups']:8.2f} {row['preemptions']:8.2f}")
 
 
-def _medians(results: list[dict[str, Any]]) -> dict[str, Any]:
+def _medians(results: list[dict[str, Any]], rings: list[float], busy_rings: list[float],
+             paths: dict[str, float]) -> dict[str, Any]:
+    """Medians per variant, each over the ring of the same minutes, and the two bounds."""
     out: dict[str, Any] = {}
     for variant in VARIANTS:
         rows = [r for r in results if r['variant'] == variant]
         out[variant] = {k: statistics.median(r[k] for r in rows)
                         for k in ('steps_per_s', 'cpu_us_per_step', 'cores_in_use')}
-    full, lean = out['full']['steps_per_s'], out['statuses_only']['steps_per_s']
-    out['statuses_only_over_full'] = lean / full
+    out['statuses_only_over_full'] = (out['statuses_only']['steps_per_s']
+                                      / out['full']['steps_per_s'])
+    ring = out['ring_2proc_raw_events_rounds_per_s'] = statistics.median(rings)
+    for variant in VARIANTS:
+        out[f'{variant}_over_ring2'] = out[variant]['steps_per_s'] / ring
+    out['message_path_us'] = paths
+    # One message each way per step, nothing else on DDS: a ring round plus both paths.
+    floor_s = 1.0 / ring + (paths['plant'] + paths['controller']) * 1e-6
+    out['one_message_each_way_bound_over_ring2'] = 1.0 / floor_s / ring
+    busy = out['ring_2proc_with_message_paths_rounds_per_s'] = statistics.median(busy_rings)
+    out['one_message_each_way_measured_over_ring2'] = busy / ring
     return out
+
+
+def _print_medians(m: dict[str, Any]) -> None:
+    print(f"\nmedians: full {m['full']['steps_per_s']:.0f} steps/s, statuses only "
+          f"{m['statuses_only']['steps_per_s']:.0f} steps/s (x{m['statuses_only_over_full']:.2f})"
+          f"; 2-process raw ring {m['ring_2proc_raw_events_rounds_per_s']:.0f} rounds/s (full "
+          f"x{m['full_over_ring2']:.2f}, statuses only x{m['statuses_only_over_ring2']:.2f}); a "
+          "ring round plus the plant's and the controller's message paths: "
+          f"x{m['one_message_each_way_bound_over_ring2']:.2f} (computed), "
+          f"x{m['one_message_each_way_measured_over_ring2']:.2f} (that ring measured, "
+          f"{m['ring_2proc_with_message_paths_rounds_per_s']:.0f} rounds/s); "
+          f"load {os.getloadavg()[0]:.2f}")
+
+
+def _rounds(scenario: str, repeats: int, paths: dict[str, float]
+            ) -> tuple[list[dict[str, Any]], list[float], list[float]]:
+    """``repeats`` rounds, each: the bare ring, the ring with the paths, both variants."""
+    results, rings, busy_rings = [], [], []
+    for _ in range(repeats):
+        rings.append(measure_ring(2, 3.0, raw=True, executor='events_until',
+                                  repeats=1)['rounds_per_s'])
+        busy_rings.append(measure_ring(2, 3.0, raw=True, executor='events_until', repeats=1,
+                                       work_us=(paths['plant'], paths['controller']))[
+                                           'rounds_per_s'])
+        print(f'ring_2proc_raw_events: {rings[-1]:.0f} rounds/s, with the message paths: '
+              f'{busy_rings[-1]:.0f}', file=sys.stderr)
+        for variant in VARIANTS:
+            results.append(measure(scenario, variant))
+            print(f"{variant}: {results[-1]['steps_per_s']:.0f} steps/s", file=sys.stderr)
+    return results, rings, busy_rings
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -250,35 +293,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     paths = message_path_us(args.scenario)
     print('message path without DDS [us per step]: ' + ', '.join(
         f'{node} {us:.1f}' for node, us in paths.items()), file=sys.stderr)
-    results, rings = [], []
-    for _ in range(args.repeats):
-        rings.append(measure_ring(2, 3.0, raw=True, executor='events_until',
-                                  repeats=1)['rounds_per_s'])
-        print(f'ring_2proc_raw_events: {rings[-1]:.0f} rounds/s', file=sys.stderr)
-        for variant in VARIANTS:
-            results.append(measure(args.scenario, variant))
-            print(f"{variant}: {results[-1]['steps_per_s']:.0f} steps/s", file=sys.stderr)
+    results, rings, busy_rings = _rounds(args.scenario, args.repeats, paths)
     _print(results)
-    medians = _medians(results)
-    ring = medians['ring_2proc_raw_events_rounds_per_s'] = statistics.median(rings)
-    for variant in VARIANTS:
-        medians[f'{variant}_over_ring2'] = medians[variant]['steps_per_s'] / ring
-    medians['message_path_us'] = paths
-    # One message each way per step, nothing else on DDS: a ring round plus both steps.
-    floor_s = 1.0 / ring + (paths['plant'] + paths['controller']) * 1e-6
-    medians['one_message_each_way_bound_over_ring2'] = 1.0 / floor_s / ring
-    print(f"\nmedians: full {medians['full']['steps_per_s']:.0f} steps/s, statuses only "
-          f"{medians['statuses_only']['steps_per_s']:.0f} steps/s "
-          f"(x{medians['statuses_only_over_full']:.2f}); 2-process raw ring {ring:.0f} rounds/s "
-          f"(full x{medians['full_over_ring2']:.2f}, statuses only "
-          f"x{medians['statuses_only_over_ring2']:.2f}); a ring round plus the plant's and the "
-          f"controller's message paths: x{medians['one_message_each_way_bound_over_ring2']:.2f}"
-          f"; load {os.getloadavg()[0]:.2f}")
+    medians = _medians(results, rings, busy_rings, paths)
+    _print_medians(medians)
     if args.json:
         args.json.write_text(json.dumps(
             {'scenario': args.scenario, 'when': time.strftime('%Y-%m-%dT%H:%M:%S%z'),
              'load_average': os.getloadavg(), 'cpus': os.cpu_count(), 'medians': medians,
-             'ring_2proc_raw_events_rounds_per_s': rings, 'runs': results}, indent=2) + '\n')
+             'ring_2proc_raw_events_rounds_per_s': rings,
+             'ring_2proc_with_message_paths_rounds_per_s': busy_rings, 'runs': results},
+            indent=2) + '\n')
     return 0
 
 

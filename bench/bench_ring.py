@@ -27,6 +27,10 @@ where the time goes:
   LegState), each on its own topic that the next process subscribes to (``--extra-unsubscribed``:
   nobody does, so only the publish call is paid);
 * ``--lean-node``: nodes without parameter services (7 fewer services in every wait set).
+* ``--work-us A B ...``: each process spends that many microseconds of CPU (a busy loop) on
+  each message it receives before it answers, process A first: a ring doing what the plant's
+  and the controller's message paths cost (``bench_lockstep_cpu.py`` measures them), i.e. a
+  lockstep with one message per step each way and nothing else on DDS.
 
 The sequence number travels in ``header.stamp`` (byte offset 4 of the CDR in raw mode), so a
 hop forwards it without deserializing. Each process waits until all its publishers and
@@ -76,11 +80,14 @@ STAMP_OFFSET = 4
 
 
 def variant_name(n_processes: int, *, raw: bool, executor: str, extra_publishes: int,
-                 extra_subscribed: bool = True, lean_node: bool = False) -> str:
+                 extra_subscribed: bool = True, lean_node: bool = False,
+                 work_us: Sequence[float] = ()) -> str:
     """Key of one configuration in the JSON output, e.g. ``2proc_raw_single_extra1``."""
     name = f'{n_processes}proc_{"raw" if raw else "object"}_{executor}'
     if extra_publishes:
         name += f'_extra{extra_publishes}' + ('' if extra_subscribed else 'unsub')
+    if work_us:
+        name += '_work' + '-'.join(f'{w:g}' for w in work_us)
     return name + ('_lean' if lean_node else '')
 
 
@@ -302,6 +309,15 @@ def _child_main(args: argparse.Namespace) -> int:
 
     if i == 0:
         leader = _Leader(send, args.warmup_seconds, args.seconds, args.repeats)
+    work_ns = int(args.work_us[i] * 1e3) if i < len(args.work_us) else 0
+    if work_ns > 0:
+        answer = on_message
+
+        def on_message(data: Any) -> None:  # noqa: F811 - the same callback after the work
+            end = time.perf_counter_ns() + work_ns
+            while time.perf_counter_ns() < end:
+                pass
+            answer(data)
     sub = node.create_subscription(in_type, f'/bench_ring/hop{(i - 1) % n}', on_message,
                                    QOS_STREAM, raw=args.raw)
     extra_subs = []
@@ -552,7 +568,8 @@ def _run_children(role_args: list[list[str]], domain_id: int | None,
 def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
                  executor: str = 'single', extra_publishes: int = 0,
                  extra_subscribed: bool = True, lean_node: bool = False, repeats: int = 3,
-                 warmup_seconds: float = 1.0, domain_id: int | None = None) -> dict[str, Any]:
+                 warmup_seconds: float = 1.0, domain_id: int | None = None,
+                 work_us: Sequence[float] = ()) -> dict[str, Any]:
     """Run one ring of ``n_processes`` rclpy processes and return its figures.
 
     Parameters are those of the command line (see the module docstring); ``domain_id`` None
@@ -578,10 +595,13 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
               '--extra', str(extra_publishes), '--discovery-timeout', str(DISCOVERY_TIMEOUT_S)]
     common += ['--raw'] * raw + ['--extra-unsubscribed'] * (not extra_subscribed)
     common += ['--lean-node'] * lean_node
+    if work_us:
+        common += ['--work-us', *(str(float(w)) for w in work_us)]
     result: dict[str, Any] = {
         'n_processes': n_processes, 'raw': raw, 'executor': executor,
         'extra_publishes': extra_publishes, 'extra_subscribed': extra_subscribed,
-        'lean_node': lean_node, 'seconds': seconds, 'repeats': repeats,
+        'lean_node': lean_node, 'work_us': [float(w) for w in work_us],
+        'seconds': seconds, 'repeats': repeats,
         'warmup_seconds': warmup_seconds, 'load_average_before': list(os.getloadavg()),
         'rounds_per_s': None, 'progress': []}
     ready: dict[int, float] = {}
@@ -735,6 +755,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--extra', type=int, default=0, help='extra Clock publishes per hop')
     parser.add_argument('--extra-unsubscribed', action='store_true',
                         help='nobody subscribes the extra topics')
+    parser.add_argument('--work-us', type=float, nargs='+', default=[],
+                        help='CPU work per received message, per process, A first [us]')
     parser.add_argument('--lean-node', action='store_true',
                         help='nodes without parameter services')
     parser.add_argument('--variants', action='store_true', help='run the whole variant matrix')
@@ -752,7 +774,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     configs = _matrix(args.processes) if args.variants else [
         {'n_processes': n, 'raw': args.raw, 'executor': args.executor,
          'extra_publishes': args.extra, 'extra_subscribed': not args.extra_unsubscribed,
-         'lean_node': args.lean_node} for n in args.processes]
+         'lean_node': args.lean_node, 'work_us': tuple(args.work_us)} for n in args.processes]
     report: dict[str, Any] = {
         'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
         'machine': _machine(), 'load_average': list(os.getloadavg()),
