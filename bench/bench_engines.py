@@ -212,6 +212,13 @@ def main() -> int:
     # numba's cache and imports the engine (round 1 read 0.6x real time against 39x after).
     print('warm-up: one in-process run without the bag (not counted)', flush=True)
     inprocess(args.scenario, sets, False)
+    if not args.no_startup:
+        # `./run.sh` warm means its bootstrap finds everything current. After a source change
+        # its first call rebuilds install/ (a 2026-12-24 round: 16x the simulated time, the
+        # other two 1.0x and 1.5x), so bring it up to date here, not counted.
+        print('warm-up: tools/bootstrap.sh (not counted)', flush=True)
+        subprocess.run([str(ROOT / 'tools' / 'bootstrap.sh')], check=True,
+                       stdout=subprocess.DEVNULL, timeout=1800)
     for r in range(args.repeats):
         print(f'round {r + 1} of {args.repeats} (load {os.getloadavg()[0]:.1f})', flush=True)
         for n in (2, 3):
