@@ -22,9 +22,9 @@ deliveries cost, and the most any batching of them could give). Each round also 
 2-process raw-CDR ring of ``bench_ring.py`` (the ceiling #24 compares lockstep with), so both
 variants are reported over it from the same minutes. Interleaved, ``--repeats`` rounds.
 
-Beside them, the nodes' Python message path without DDS (``message_path_us``): the three
-adapters driven in this process as the in-process engine's message path drives them, every
-recorded topic built as the node processes build it, timed per adapter. The plant's and the
+Beside them, the nodes' Python message path without DDS (``message_path_us``): the in-process
+engine's message loop in this process, every recorded topic built as the node processes build
+it, timed per adapter (median of 3 runs). The plant's and the
 controller's are on the lockstep critical path whatever the transport: a lockstep with one
 message per step each way could at best take a ring round plus both of them. Each round also
 measures that ring: the same 2-process ring whose two processes spend the plant's and the
@@ -182,40 +182,39 @@ def _per_step(samples: list[tuple[float, dict[tuple[str, str], list[int]]]],
 
 
 def message_path_us(scenario: str) -> dict[str, float]:
-    """Per step, the wall time [us] of each adapter's message path, in this process."""
-    from stewart_ros.topics import DEFAULT_RECORDED_TOPICS, SUITE_TOPICS, TOPIC_CLOCK
-    from stewart_ros.topics import TOPIC_DEMAND, TOPIC_LEG_STATE
-    from stewart_ros.wire import stamp_of
-    from stewart_sim.engines.block import step_plant
+    """Per step, the wall time [us] of each adapter's message path, in this process.
+
+    The in-process engine's own message loop (``path='messages'``), writing the scenario's bag
+    to a scratch folder so that the adapters build every recorded topic as the node processes
+    do; each adapter's entry points are timed (the bag writes between them are not).
+    """
     from stewart_sim.engines.inprocess import InProcessEngine
     from stewart_sim.engines.scenario import build_run_spec
 
     engine = InProcessEngine(build_run_spec(scenario, engine='inprocess'))
-    plant, ctrl, traj = engine.plant, engine.controller, engine.trajectory
-    # What the node processes build: every recorded topic, and /clock.
-    plant.skip = ctrl.skip = traj.skip = (frozenset(SUITE_TOPICS) - {TOPIC_CLOCK}
-                                          - set(DEFAULT_RECORDED_TOPICS))
     spent = {'plant': 0.0, 'controller': 0.0, 'trajectory': 0.0}
-    steps, outputs, clock = 0, plant.outputs(), time.perf_counter
-    while True:
-        found = dict(outputs)
-        t0 = clock()
-        demands = traj.on_tick(stamp_of(found[TOPIC_CLOCK]))
-        t1 = clock()
-        for topic, data in demands:
-            if topic == TOPIC_DEMAND:
-                ctrl.on_lockstep_demand(data)
-        control = ctrl.on_lockstep_legs(found[TOPIC_LEG_STATE])
-        t2 = clock()
-        if plant.finished:
-            break
-        outputs = step_plant(plant, control)
-        t3 = clock()
-        spent['trajectory'] += t1 - t0
-        spent['controller'] += t2 - t1
-        spent['plant'] += t3 - t2
-        steps += 1
-    return {node: t / steps * 1e6 for node, t in spent.items()}
+
+    def timed(node: str, call: Any) -> Any:
+        def run(*args: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return call(*args)
+            finally:
+                spent[node] += time.perf_counter() - t0
+        return run
+
+    plant, ctrl, traj = engine.plant, engine.controller, engine.trajectory
+    # Instance attributes shadow the methods the engine's loop calls.
+    plant.on_lockstep_command = timed('plant', plant.on_lockstep_command)
+    ctrl.on_lockstep_demand = timed('controller', ctrl.on_lockstep_demand)
+    ctrl.on_lockstep_legs = timed('controller', ctrl.on_lockstep_legs)
+    traj.on_tick = timed('trajectory', traj.on_tick)
+    scratch = Path(tempfile.mkdtemp(prefix='bench_message_path_'))
+    try:
+        result = engine.run(scratch / 'bag', path='messages')
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return {node: t / result.steps * 1e6 for node, t in spent.items()}
 
 
 def _print(results: list[dict[str, Any]]) -> None:
@@ -290,7 +289,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error('--repeats must be >= 1')
-    paths = message_path_us(args.scenario)
+    # Median of 3 runs per adapter: a process's first run can read up to 1.6x the others.
+    runs = [message_path_us(args.scenario) for _ in range(3)]
+    paths = {node: statistics.median(r[node] for r in runs) for node in runs[0]}
     print('message path without DDS [us per step]: ' + ', '.join(
         f'{node} {us:.1f}' for node, us in paths.items()), file=sys.stderr)
     results, rings, busy_rings = _rounds(args.scenario, args.repeats, paths)
