@@ -58,7 +58,7 @@ from .pid import PID, PIDGains
 __all__ = [
     'FEEDFORWARD_MODELS', 'COMPENSATION_DOFS', 'STALE_ACTIONS',
     'ControllerConfig', 'validate_config', 'Demand', 'LegMeasurement', 'PoseEstimateResult',
-    'Command', 'StepOutput', 'Controller', 'Kernel', 'compiled_step',
+    'Command', 'StepOutput', 'Controller', 'Kernel', 'compiled_step', 'load_compiled',
 ]
 
 #: The compiled step and the named records it works on (:attr:`Controller.kernel`), the public
@@ -343,6 +343,20 @@ class StepOutput:
         return int(self._state['rejected_demands'][0])
 
 
+def load_compiled() -> None:
+    """Load the compiled code a :class:`Controller` runs (numba's cache), once per process.
+
+    Importing this module loads the compiled step; this loads the model's entry points too. A
+    controller loads them when it is built; a node calls this earlier, while DDS discovery
+    connects it to its peers (``run_node``'s ``preload``).
+    """
+    kernels.ensure_loaded(parts=CONTROLLER_KERNEL_PARTS)
+
+
+#: The model's kernel groups (``stewart_model.kernels.PARTS``) a controller calls from Python.
+CONTROLLER_KERNEL_PARTS = ('fk',)
+
+
 class Controller:
     """Controller core: feedforward + PID feedback + coupling compensation + saturation.
 
@@ -366,8 +380,9 @@ class Controller:
     """
 
     def __init__(self, platform: Platform, config: Optional[ControllerConfig] = None) -> None:
-        # Load the model's compiled code now, not on the first steps of a run.
-        kernels.ensure_loaded(platform)
+        # Load the model's compiled code it calls now, not on the first steps of a run: the
+        # step itself loaded with this module; the condition number of a failed FK from Python.
+        kernels.ensure_loaded(platform, CONTROLLER_KERNEL_PARTS)
         self._platform = platform
         self._config = validate_config(config if config is not None
                                        else ControllerConfig.from_params(platform.params))

@@ -554,7 +554,14 @@ class ControllerNode(ManagedNode):
 def main(args: Optional[List[str]] = None) -> int:
     """Run the controller node (``ros2 run stewart_control controller``)."""
     return run_node(ControllerNode, 'controller', args,
-                    parameters=lambda: (*parameter_table(), AUTOSTART))
+                    parameters=lambda: (*parameter_table(), AUTOSTART), preload=_load_compiled)
+
+
+def _load_compiled() -> None:
+    """``run_node``'s preload: the compiled code the controller loads when it is configured."""
+    from stewart_control.controller import load_compiled
+
+    load_compiled()
 
 
 if __name__ == '__main__':

@@ -335,7 +335,7 @@ class PlantModel:
         self._h = self.config.dt_s / self.config.substeps
         from . import kernels              # numba import and compile only when used
         if self.config.backend == 'compiled':
-            kernels.ensure_loaded(self.platform)
+            kernels.ensure_loaded(self.platform, ('plant',))
             self._jit = kernels
         else:                                # the same functions, run by CPython
             self._jit = kernels.interpreted()
@@ -560,7 +560,7 @@ class PlantBatch:
             raise ParameterError(f'PlantBatch: runs compiled only; PlantConfig.backend is '
                                  f'{self.config.backend!r} (valid: \'compiled\').')
         self._jit = kernels
-        kernels.ensure_loaded(self.platforms[0])
+        kernels.ensure_loaded(self.platforms[0], ('plant', 'plant_batch'))
         self._legs = np.ascontiguousarray(np.stack([kernels.leg_table(p) for p in self.platforms]))
         self._consts = np.ascontiguousarray(
             np.stack([kernels.pack_platform(p, self.config) for p in self.platforms]))

@@ -164,11 +164,19 @@ def spin(node: Node) -> None:
 
 def run_node(factory: Callable[[], Node], name: str,
              args: Sequence[str] | None = None,
-             parameters: ParameterTable | None = None) -> int:
+             parameters: ParameterTable | None = None,
+             preload: Callable[[], None] | None = None) -> int:
     """Construct the node with ``factory``, spin it, stop cleanly; return the exit code.
 
     With ``parameters`` (the node's table) and ``-h``/``--help`` on the command line, print
     them and return 0 without starting anything.
+
+    ``preload`` runs once the node is constructed, before it spins: what its configure
+    transition would load anyway (the plant's and the controller's compiled code). A managed
+    node waiting for that transition is idle while discovery connects it with whoever drives
+    it (a few tenths of a second, measured: docs/PERFORMANCE.md, fifteenth session); the load
+    fills that wait instead of following it. DDS discovery runs on its own threads meanwhile;
+    a service request that arrives is answered once the node spins.
     """
     from . import startup
 
@@ -198,7 +206,14 @@ def run_node(factory: Callable[[], Node], name: str,
 
     if not isinstance(node, ManagedNode):   # a managed node warns once it is configured
         warn_undeclared_overrides(node)
-    freeze_startup_objects()
+    if preload is not None:
+        try:
+            preload()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            node.destroy_node()
+            rclpy.try_shutdown()
+            return EXIT_OK
+    freeze_startup_objects()    # after the preload: what it allocated is frozen too
     profile_dir = os.environ.get('STEWART_PROFILE_DIR')
     try:
         if profile_dir:

@@ -69,7 +69,7 @@ from .layout import (BATCH_MODELS, COMPILED_MODELS, FF_SCRATCH_COLUMNS, FF_SCRAT
                      PLANT_OUTPUT, PLATFORM, PLATFORM_FIELDS,
                      PLANT_BAD_CURRENTS, PLANT_NOT_FINITE, PLANT_OK, PLANT_SINGULAR,
                      WORKSPACE, WORKSPACE_COLUMNS, WORKSPACE_ROWS)
-from .loader import ensure_loaded, interpreted, warm_up
+from .loader import PARTS, ensure_loaded, interpreted, warm_up
 from .packing import leg_table, pack_platform
 from .plant import _advance_outputs as plant_advance_outputs_kernel
 from .plant import _leg_motion as leg_motion
@@ -106,5 +106,5 @@ __all__ = [
     # batches of plants
     'plant_advance_batch', 'plant_outputs_batch',
     # loading
-    'warm_up', 'ensure_loaded', 'interpreted',
+    'warm_up', 'ensure_loaded', 'interpreted', 'PARTS',
 ]

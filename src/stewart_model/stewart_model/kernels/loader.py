@@ -5,7 +5,7 @@ import importlib.util
 import sys
 from pathlib import Path
 from types import ModuleType
-from typing import Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,33 +56,30 @@ def interpreted() -> ModuleType:
     return _INTERPRETED_PACKAGE
 
 
-_LOADED = _INTERPRETED            # interpreted: nothing to compile or load
+def warm_up(platform: _plant.Platform | None = None,
+            parts: Sequence[str] | None = None) -> float:
+    """Compile (or load from numba's cache) the compiled entry points; returns the seconds.
 
-
-def warm_up(platform: _plant.Platform | None = None) -> float:
-    """Compile (or load from numba's cache) every compiled entry point; returns the seconds.
-
-    ``tools/bootstrap.sh`` calls it after a build (compiling), and :func:`ensure_loaded` at the
-    start of a plant or controller, so that loading the machine code (~0.5-1 s, each function
-    on its first call) never happens in the middle of a run, where a lockstep partner's
-    watchdog would see the pause.
+    ``parts`` (default: all of :data:`PARTS`) names the groups to load. ``tools/bootstrap.sh``
+    calls it after a build (compiling all), and :func:`ensure_loaded` when a model, plant or
+    controller is built, for the groups it calls, so that loading the machine code (~0.5-1 s
+    for the first function of a process, ~20 ms for each other) never happens in the middle
+    of a run, where a lockstep partner's watchdog would see the pause.
     """
     import time
 
-    global _LOADED
     if platform is None:
         platform = build_platform(default_params())
     t0 = time.perf_counter()
     legs, consts = leg_table(platform), pack_platform(platform)
-    _warm_plant(legs, consts)
-    _warm_fk(legs, platform.neutral_height_m)
-    _warm_feedforward(legs, consts)
-    _LOADED = True
+    for part in _checked(parts):
+        PARTS[part](legs, consts, platform)
+        _LOADED.add(part)
     return time.perf_counter() - t0
 
 
-def _warm_plant(legs: Array, consts: Array) -> None:
-    """Call every plant entry point once (the single step, the batches).
+def _warm_plant(legs: Array, consts: Array, platform: _plant.Platform) -> None:
+    """Call every single-platform plant entry point once.
 
     (The simulator's drive step, which inlines the plant step, is warmed up by
     ``stewart_sim.plant.drive_kernel.warm_up``.)
@@ -95,21 +92,27 @@ def _warm_plant(legs: Array, consts: Array) -> None:
     out = np.zeros((len(OUT_ROWS), 6))
     plant_outputs(x, np.zeros(6), legs, consts, ws, out)
     plant_advance_outputs(x, np.zeros(6), 1e-3, 1, legs, consts, ws, out)
+    for quantum in (0.0, 1e-7):
+        encoder_readings(out, np.zeros(6), quantum, 1e-3, np.zeros(6), False, np.zeros((3, 6)))
+
+
+def _warm_plant_batch(legs: Array, consts: Array, platform: _plant.Platform) -> None:
+    """Call the plant's batch entry points once (many platforms a call)."""
     X = np.zeros((2, 12))
     I2 = np.zeros((2, 6))
     L2 = np.ascontiguousarray(np.stack([legs, legs]))
     C2 = np.stack([consts, consts])
+    ws = np.zeros((WORKSPACE_ROWS, WORKSPACE_COLUMNS))
     status = np.zeros(2, dtype=np.int64)
     out2 = np.zeros((2, len(OUT_ROWS), 6))
     for with_outputs in (False, True):
         plant_advance_batch(X, I2, 1e-3, 1, L2, C2, ws, status, out2, with_outputs)
     plant_outputs_batch(X, I2, L2, C2, ws, status, out2)
-    for quantum in (0.0, 1e-7):
-        encoder_readings(out, np.zeros(6), quantum, 1e-3, np.zeros(6), False, np.zeros((3, 6)))
 
 
-def _warm_fk(legs: Array, neutral_height_m: float) -> None:
+def _warm_fk(legs: Array, consts: Array, platform: _plant.Platform) -> None:
     """Call the forward kinematics' entry points and the condition number once."""
+    neutral_height_m = platform.neutral_height_m
     fk_newton(np.full(6, 1.0), np.zeros(6), legs, neutral_height_m, 1e-12, 30, 0.1, 0.2)
     fk_batch(np.full((1, 6), 1.0), np.zeros((1, 6)), legs, neutral_height_m, 1e-12, 30, 0.1,
              0.2, np.zeros((1, 6)), np.zeros((1, 6, 6)), np.zeros(1, dtype=np.int64),
@@ -117,7 +120,7 @@ def _warm_fk(legs: Array, neutral_height_m: float) -> None:
     condition6(np.eye(6))
 
 
-def _warm_feedforward(legs: Array, consts: Array) -> None:
+def _warm_feedforward(legs: Array, consts: Array, platform: _plant.Platform) -> None:
     """Call the feedforward's entry points once per model (single sample and batch)."""
     z2 = np.zeros((2, 6))
     for model in range(len(BATCH_MODELS)):
@@ -131,7 +134,33 @@ def _warm_feedforward(legs: Array, consts: Array) -> None:
                          np.zeros((6, 6)), np.zeros((6, 6)))
 
 
-def ensure_loaded(platform: _plant.Platform) -> None:
-    """:func:`warm_up` once per process."""
-    if not _LOADED:
-        warm_up(platform)
+#: The groups of entry points :func:`warm_up` loads, by name: ``plant`` (one platform's step,
+#: outputs and encoders: the plant model), ``plant_batch`` (many platforms a call), ``fk``
+#: (forward kinematics, single and batch, and the condition number), ``feedforward``
+#: (single sample and batch, every model).
+PARTS: dict[str, Callable[[Array, Array, _plant.Platform], None]] = {
+    'plant': _warm_plant, 'plant_batch': _warm_plant_batch, 'fk': _warm_fk,
+    'feedforward': _warm_feedforward,
+}
+#: Loaded so far in this process (interpreted: nothing is compiled, all count as loaded).
+_LOADED: set[str] = set(PARTS) if _INTERPRETED else set()
+
+
+def _checked(parts: Sequence[str] | None) -> tuple[str, ...]:
+    names = tuple(PARTS) if parts is None else tuple(parts)
+    unknown = [p for p in names if p not in PARTS]
+    if unknown:
+        raise ValueError(f"unknown kernel parts {unknown}: expected some of {', '.join(PARTS)}")
+    return names
+
+
+def ensure_loaded(platform: _plant.Platform | None = None,
+                  parts: Sequence[str] | None = None) -> None:
+    """:func:`warm_up` of the ``parts`` (default: all) not loaded yet in this process.
+
+    On ``platform``'s numbers, or the default platform's: the machine code is the same for
+    every platform.
+    """
+    missing = [p for p in _checked(parts) if p not in _LOADED]
+    if missing:
+        warm_up(platform, missing)

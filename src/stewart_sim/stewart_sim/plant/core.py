@@ -42,7 +42,7 @@ from stewart_model.plant_dynamics import (OUTPUT_ROWS, PlantConfig, PlantModel, 
 from stewart_model.rotations import rotation_matrix
 
 __all__ = ['SensorConfig', 'SafetyConfig', 'SoftLimitConfig', 'Measurement', 'PlantCore',
-           'SAFE_ACTIONS', 'drive_soft_limit']
+           'SAFE_ACTIONS', 'drive_soft_limit', 'load_compiled']
 
 Array = NDArray[np.float64]
 SAFE_ACTIONS = ('hold', 'zero')
@@ -174,6 +174,21 @@ class Measurement:
     length_m: Array
     velocity_m_s: Array
     force_n: Array
+
+
+def load_compiled() -> None:
+    """Load the compiled code a :class:`PlantCore` runs (numba's cache), once per process.
+
+    A core loads it when it is built; a node calls this earlier, while DDS discovery connects
+    it to its peers, so that its configure transition finds the code loaded (``run_node``'s
+    ``preload``). The machine code is the same for every platform.
+    """
+    from stewart_model import kernels
+
+    from . import drive_kernel
+
+    kernels.ensure_loaded(parts=('plant',))     # what PlantModel loads (plant_dynamics)
+    drive_kernel.ensure_loaded()
 
 
 class PlantCore:

@@ -76,7 +76,7 @@ from stewart_ros.topics import (QOS_PROGRESS, QOS_STREAM_REALTIME_READER, SERVIC
                                 TOPIC_RECORDER_PROGRESS, TOPIC_TRACKER_POSE, TOPIC_TRUE_MOTION,
                                 endpoint_name, message_class)
 from stewart_sim.plant.core import (SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig,
-                                    SoftLimitConfig)
+                                    SoftLimitConfig, load_compiled)
 from stewart_sim.plant.adapter import PlantIO, PlantIOConfig
 from stewart_sim.plant.tracker import PoseTracker, TrackerConfig
 
@@ -725,7 +725,8 @@ class PlantNode(ManagedNode):
 
 def main(args: list[str] | None = None) -> int:
     """Run the plant node (``ros2 run stewart_sim plant``)."""
-    return run_node(PlantNode, 'plant', args, parameters=(*PARAMETERS, AUTOSTART))
+    return run_node(PlantNode, 'plant', args, parameters=(*PARAMETERS, AUTOSTART),
+                    preload=load_compiled)
 
 
 if __name__ == '__main__':
