@@ -20,7 +20,7 @@
 * the Jazzy idiom otherwise: ``rclpy.init()``, spin, ``destroy_node()``, ``try_shutdown()``;
 * ``STEWART_PROFILE_DIR=DIR`` runs the spin under cProfile and writes ``DIR/<name>.prof``;
 * what the constructor built (imports, numba dispatchers, the models: ~146k objects) is
-  collected once and frozen out of the garbage collector before the spin
+  frozen out of the garbage collector before the spin
   (:func:`freeze_startup_objects`).
 
 Why the freeze: CPython's full (generation 2) collection scans every tracked object while it
@@ -121,13 +121,17 @@ def executor_kind() -> str:
 
 
 def freeze_startup_objects() -> int:
-    """Collect what start-up left, then freeze the survivors out of later collections.
+    """Collect the young generations, then freeze every tracked object out of later collections.
 
     Frozen objects are never scanned again (``gc.freeze``), so no later collection pauses
     every thread of the process for the start-up heap (see the module docstring). They are
     still freed by reference counting. Returns how many objects were frozen.
+
+    Only generations 0 and 1 are collected first: a full collection here found 7-17
+    unreachable objects in a plant or controller node (of ~137k) and took 0.1 s of the
+    start-up's CPU (docs/PERFORMANCE.md, fifteenth session); those few cycles stay frozen.
     """
-    gc.collect()
+    gc.collect(1)
     gc.freeze()
     return gc.get_freeze_count()
 
