@@ -189,9 +189,41 @@ def run_node(factory: Callable[[], Node], name: str,
         return EXIT_OK
     rclpy.init(args=None if args is None else list(args))
     startup.started()
+    node = _construct(factory, name)
+    if isinstance(node, int):
+        return node
+    from .lifecycle import ManagedNode
+
+    if not isinstance(node, ManagedNode):   # a managed node warns once it is configured
+        warn_undeclared_overrides(node)
+    if preload is not None:
+        try:
+            preload()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            node.destroy_node()
+            rclpy.try_shutdown()
+            return EXIT_OK
+    freeze_startup_objects()    # after the preload: what it allocated is frozen too
+    try:
+        _spin_maybe_profiled(node, name)
+    finally:
+        try:
+            node.destroy_node()
+        except Exception:  # noqa: BLE001 - destroying after the context died; nothing to keep
+            if node.context.ok():
+                raise
+        rclpy.try_shutdown()
+    return EXIT_OK
+
+
+def _construct(factory: Callable[[], Node], name: str) -> Node | int:
+    """Return the node ``factory`` builds, or the exit code of a stop or a bad configuration.
+
+    (The context is shut down when an exit code is returned.)
+    """
     context = rclpy.get_default_context()
     try:
-        node = factory()
+        return factory()
     except (KeyboardInterrupt, ExternalShutdownException):
         rclpy.try_shutdown()
         return EXIT_OK
@@ -206,37 +238,22 @@ def run_node(factory: Callable[[], Node], name: str,
             rclpy.try_shutdown()
             return EXIT_BAD_CONFIGURATION
         raise
-    from .lifecycle import ManagedNode
 
-    if not isinstance(node, ManagedNode):   # a managed node warns once it is configured
-        warn_undeclared_overrides(node)
-    if preload is not None:
-        try:
-            preload()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            node.destroy_node()
-            rclpy.try_shutdown()
-            return EXIT_OK
-    freeze_startup_objects()    # after the preload: what it allocated is frozen too
+
+def _spin_maybe_profiled(node: Node, name: str) -> None:
+    """:func:`spin`; under cProfile to ``$STEWART_PROFILE_DIR/NAME.prof`` when that is set.
+
+    (A developer aid: the node's spin profiled, written at exit.)
+    """
     profile_dir = os.environ.get('STEWART_PROFILE_DIR')
-    try:
-        if profile_dir:
-            # Developer aid: the node's spin under cProfile, written at exit to DIR/NAME.prof.
-            import cProfile
+    if not profile_dir:
+        spin(node)
+        return
+    import cProfile
 
-            profiler = cProfile.Profile()
-            try:
-                profiler.runcall(spin, node)
-            finally:
-                os.makedirs(profile_dir, exist_ok=True)
-                profiler.dump_stats(os.path.join(profile_dir, f'{name}.prof'))
-        else:
-            spin(node)
+    profiler = cProfile.Profile()
+    try:
+        profiler.runcall(spin, node)
     finally:
-        try:
-            node.destroy_node()
-        except Exception:  # noqa: BLE001 - destroying after the context died; nothing to keep
-            if node.context.ok():
-                raise
-        rclpy.try_shutdown()
-    return EXIT_OK
+        os.makedirs(profile_dir, exist_ok=True)
+        profiler.dump_stats(os.path.join(profile_dir, f'{name}.prof'))
