@@ -184,3 +184,10 @@ def test_compiled_workspace_equals_interpreted_field_by_field(platform) -> None:
     for name in kernels.WORKSPACE.names:
         assert np.asarray(rec_c[name]).tobytes() == np.asarray(rec_p[name]).tobytes(), name
     assert rec_c.valid == 1.0 and np.count_nonzero(rec_c.jt) > 0
+
+
+def test_ensure_loaded_names_an_unknown_group() -> None:
+    """A group that is not one of ``kernels.PARTS`` is refused by name, before anything loads."""
+    with pytest.raises(ValueError, match=r"unknown kernel parts \['plants'\].*plant_batch"):
+        kernels.ensure_loaded(parts=('plant', 'plants'))
+    assert set(kernels.PARTS) == {'plant', 'plant_batch', 'fk', 'feedforward'}
