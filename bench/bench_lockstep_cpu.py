@@ -51,6 +51,7 @@ from typing import Any, Sequence
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ring import measure_ring  # noqa: E402
+from procfs import descendants, program_name  # noqa: E402
 NODES = ('plant', 'controller', 'trajectory', 'recorder')
 STATUSES = '["/plant/status","/controller/status","/trajectory/status"]'
 VARIANTS = {'full': [], 'statuses_only': ['--set', f'recorder.topics={STATUSES}']}
@@ -59,33 +60,11 @@ SAMPLE_S = 0.1
 STEPPING_WAKEUPS_PER_S = 300.0
 
 
-def _children(root: int) -> list[int]:
-    """Every process below ``root``."""
-    kids: dict[int, list[int]] = {}
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                stat = Path(f'/proc/{entry}/stat').read_text()
-            except OSError:
-                continue
-            kids.setdefault(int(stat.rsplit(')', 1)[1].split()[1]), []).append(int(entry))
-    out, todo = [], [root]
-    while todo:
-        pid = todo.pop()
-        out.append(pid)
-        todo += kids.get(pid, [])
-    return out
-
-
 def _node_pids(root: int) -> dict[str, int]:
-    """``{node: pid}`` of the run's node processes (argv[1] is the installed executable)."""
+    """``{node: pid}`` of the run's node processes."""
     found = {}
-    for pid in _children(root):
-        try:
-            argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
-        except OSError:
-            continue
-        name = Path(argv[1].decode()).name if len(argv) > 1 else ''
+    for pid in descendants(root):
+        name = program_name(pid)
         if name in NODES:
             found[name] = pid
     return found

@@ -25,10 +25,15 @@ import os
 import shutil
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # procfs beside this file
+
+from procfs import descendants, program_name  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TICK_S = 1.0 / os.sysconf('SC_CLK_TCK')
@@ -46,34 +51,14 @@ def _tree_env(tree: Path) -> dict[str, str]:
     return env
 
 
-def _descendants(root: int) -> list[int]:
-    """``root`` and every process below it (``/proc/PID/task/TID/children``)."""
-    found, todo = [], [root]
-    while todo:
-        pid = todo.pop()
-        found.append(pid)
-        try:
-            for tid in os.listdir(f'/proc/{pid}/task'):
-                with open(f'/proc/{pid}/task/{tid}/children', encoding='ascii') as f:
-                    todo.extend(int(c) for c in f.read().split())
-        except OSError:
-            continue
-    return found
-
-
 def _cpu_and_name(pid: int) -> tuple[float, str] | None:
-    """CPU seconds (user + system) and the program's name (its script for Python)."""
+    """CPU seconds (user + system) and the program's name ('' while it exits)."""
     try:
         with open(f'/proc/{pid}/stat', encoding='ascii', errors='replace') as f:
             fields = f.read().rpartition(')')[2].split()
-        with open(f'/proc/{pid}/cmdline', 'rb') as f:
-            argv = [a.decode(errors='replace') for a in f.read().split(b'\0') if a]
     except OSError:
         return None
-    name = Path(argv[0]).name if argv else '?'
-    if name.startswith('python') and len(argv) > 1:
-        name = Path(argv[1]).name
-    return (int(fields[11]) + int(fields[12])) * TICK_S, name
+    return (int(fields[11]) + int(fields[12])) * TICK_S, program_name(pid)
 
 
 def _idle_and_total() -> tuple[int, int]:
@@ -102,12 +87,12 @@ def one_run(tree: Path, env: dict[str, str], scenario: str) -> dict[str, Any]:
         idle, total = _idle_and_total()
         trace.append((now, cpus * (idle - last[0]) / max(total - last[1], 1) * SAMPLE_S))
         last = (idle, total)
-        for pid in _descendants(proc.pid):
+        for pid in descendants(proc.pid):
             got = _cpu_and_name(pid)
             if got is None:
                 continue
             name, series = cpu_at.setdefault(pid, (got[1], []))
-            if got[1] != '?':          # its latest program (a child forks, then execs), not
+            if got[1]:                 # its latest program (a child forks, then execs), not
                 name = got[1]          # the empty command line of a process that is exiting
             cpu_at[pid] = (name, series)
             series.append((now, got[0]))
