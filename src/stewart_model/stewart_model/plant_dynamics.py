@@ -61,6 +61,7 @@ __all__ = [
     'PlantOutputs',
     'PlantModel',
     'PlantBatch',
+    'PLANT_KERNEL_PARTS',
     'plant_acceleration',
     'plant_state_derivative',
     'plant_energy',
@@ -69,6 +70,10 @@ __all__ = [
     'encoder_readings',
     'OUTPUT_ROWS',
 ]
+
+#: The model's kernel groups (``kernels.PARTS``) a :class:`PlantModel` calls (its step, outputs
+#: and encoder readings); :class:`PlantBatch` adds ``plant_batch``.
+PLANT_KERNEL_PARTS = ('plant',)
 
 Array = NDArray[np.float64]
 
@@ -335,7 +340,7 @@ class PlantModel:
         self._h = self.config.dt_s / self.config.substeps
         from . import kernels              # numba import and compile only when used
         if self.config.backend == 'compiled':
-            kernels.ensure_loaded(self.platform, ('plant',))
+            kernels.ensure_loaded(self.platform, PLANT_KERNEL_PARTS)
             self._jit = kernels
         else:                                # the same functions, run by CPython
             self._jit = kernels.interpreted()
@@ -560,7 +565,7 @@ class PlantBatch:
             raise ParameterError(f'PlantBatch: runs compiled only; PlantConfig.backend is '
                                  f'{self.config.backend!r} (valid: \'compiled\').')
         self._jit = kernels
-        kernels.ensure_loaded(self.platforms[0], ('plant', 'plant_batch'))
+        kernels.ensure_loaded(self.platforms[0], (*PLANT_KERNEL_PARTS, 'plant_batch'))
         self._legs = np.ascontiguousarray(np.stack([kernels.leg_table(p) for p in self.platforms]))
         self._consts = np.ascontiguousarray(
             np.stack([kernels.pack_platform(p, self.config) for p in self.platforms]))

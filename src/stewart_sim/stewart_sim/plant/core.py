@@ -37,8 +37,8 @@ from stewart_model.actuator import motor_current
 from stewart_model.dynamics import inverse_dynamics
 from stewart_model.geometry import Platform
 from stewart_model.kinematics import require_in_workspace
-from stewart_model.plant_dynamics import (OUTPUT_ROWS, PlantConfig, PlantModel, PlantOutputs,
-                                          encoder_readings, soft_limit_leg)
+from stewart_model.plant_dynamics import (OUTPUT_ROWS, PLANT_KERNEL_PARTS, PlantConfig, PlantModel,
+                                          PlantOutputs, encoder_readings, soft_limit_leg)
 from stewart_model.rotations import rotation_matrix
 
 __all__ = ['SensorConfig', 'SafetyConfig', 'SoftLimitConfig', 'Measurement', 'PlantCore',
@@ -187,7 +187,7 @@ def load_compiled() -> None:
 
     from . import drive_kernel
 
-    kernels.ensure_loaded(parts=('plant',))     # what PlantModel loads (plant_dynamics)
+    kernels.ensure_loaded(parts=PLANT_KERNEL_PARTS)    # what the core's PlantModel loads
     drive_kernel.ensure_loaded()
 
 
