@@ -276,3 +276,36 @@ def test_the_cli_entry_exits_with_the_code_when_the_teardown_hung(tmp_path: Path
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 3, done.stderr
+
+
+HALF_BUILT_FUTURE = '''
+import gc, sys
+from rclpy.task import Future
+from stewart_sim.cli import main
+sys.unraisablehook = main._unraisable_after_interrupt      # what the first Ctrl-C installs
+half = Future.__new__(Future)        # what a KeyboardInterrupt inside Future.__init__ leaves
+del half
+gc.collect()
+
+class Other:
+    def __del__(self):
+        raise ValueError('an unrelated error in a finaliser')
+
+other = Other()
+del other
+gc.collect()
+print('done')
+'''
+
+
+def test_an_interrupt_leaves_no_traceback_of_a_half_built_rclpy_future() -> None:
+    """Only the half-built ``Future``'s AttributeError is dropped; other errors still print.
+
+    A clean-clone run once printed ``Future.__del__``'s AttributeError after Ctrl-C of
+    ``stewart-sim run`` (the interrupt had landed inside rclpy's ``Task`` construction).
+    """
+    done = subprocess.run([sys.executable, '-c', HALF_BUILT_FUTURE], capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == 'done', done.stderr
+    assert '_exception' not in done.stderr, done.stderr
+    assert 'an unrelated error in a finaliser' in done.stderr, done.stderr

@@ -454,7 +454,25 @@ def _add_bag_and_demo_parsers(sub: Any) -> None:
 def _interrupt_once(signum: int, frame: Any) -> None:
     """SIGINT handler: the first Ctrl-C interrupts; the clean-up that follows is not."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.unraisablehook = _unraisable_after_interrupt
     raise KeyboardInterrupt
+
+
+def _unraisable_after_interrupt(unraisable: Any) -> None:
+    """``sys.unraisablehook`` once interrupted: one known echo of the interrupt is dropped.
+
+    A KeyboardInterrupt raised while rclpy's executor was constructing a ``Task`` leaves it
+    half built (``Future.__init__`` stopped before ``_exception`` was set); collecting it,
+    ``Future.__del__`` fails with an AttributeError that Python prints as a traceback after
+    the run's one line (a clean-clone test run saw it once). That object is garbage and the
+    error says nothing; everything else goes to Python's own hook.
+    """
+    func = unraisable.object
+    if (unraisable.exc_type is AttributeError
+            and getattr(func, '__qualname__', '') == 'Future.__del__'
+            and getattr(func, '__module__', '') == 'rclpy.task'):
+        return
+    sys.__unraisablehook__(unraisable)
 
 
 def main(argv: list[str] | None = None) -> int:
