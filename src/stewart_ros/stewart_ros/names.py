@@ -108,6 +108,11 @@ def in_namespace(name: str, namespace: str) -> str:
 #: Lockstep: the trajectory publishes demands up to this many steps ahead of /clock, so the
 #: demand is never on the plant <-> controller critical path.
 LOOKAHEAD_STEPS = 50
+#: Lockstep runs of the orchestrator: the plant publishes /clock every this many steps (100 Hz
+#: at 1 kHz, Gazebo's default clock rate); the trajectory's look-ahead covers the steps
+#: between ticks, and each tick not sent is a wake-up less of the trajectory's process on the
+#: loop's cores (docs/PERFORMANCE.md, *Lockstep over DDS: fewer deliveries per step*).
+LOCKSTEP_CLOCK_EVERY_STEPS = 10
 #: Lockstep with a recorder: the plant publishes step k only once the recorder has taken every
 #: message of step k - RECORDER_WINDOW_STEPS, so no writer history can overflow under load.
 RECORDER_WINDOW_STEPS = 100
@@ -173,5 +178,6 @@ class TickGuard:
 _SUITE_NAMES = frozenset(v for k, v in dict(globals()).items()
                          if k.startswith(('TOPIC_', 'SERVICE_')))
 
+assert LOOKAHEAD_STEPS >= LOCKSTEP_CLOCK_EVERY_STEPS - 1
 assert STREAM_DEPTH >= LOOKAHEAD_STEPS + RECORDER_WINDOW_STEPS + 2 * RECORDER_ACK_EVERY_STEPS
 

@@ -531,7 +531,9 @@ def _write_plant(sink: Sink, plant: PlantIO, steps: NDArray[np.int64],
     sink.write_rows(TOPIC_LEG_STATE, stamps, wire.leg_state_rows(
         stamps, readings[:, 0], readings[:, 1], readings[:, 2]))
     if TOPIC_CLOCK in topics:
-        sink.write_rows(TOPIC_CLOCK, stamps, wire.clock_rows(stamps))
+        ticks = np.flatnonzero(steps % plant.config.clock_every == 0)
+        if len(ticks):
+            sink.write_rows(TOPIC_CLOCK, stamps[ticks], wire.clock_rows(stamps[ticks]))
     mon = np.flatnonzero(steps % plant.config.monitor_every == 0)
     if len(mon) and TOPIC_JOINT_STATES in topics:
         r = readings[mon]

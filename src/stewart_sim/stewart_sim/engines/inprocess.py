@@ -233,8 +233,10 @@ class InProcessEngine:
                     legs = data
                 elif topic == TOPIC_CLOCK:
                     clock = data
-            assert legs is not None and clock is not None
-            demands = traj.on_tick(stamp_of(clock))
+            assert legs is not None
+            # The trajectory answers the ticks the plant publishes (its look-ahead covers
+            # the steps between them: plant clock_rate_hz).
+            demands = traj.on_tick(stamp_of(clock)) if clock is not None else []
             sink(demands)
             for topic, data in demands:
                 if topic == TOPIC_DEMAND:

@@ -42,7 +42,8 @@ from stewart_model.errors import ParameterError, StewartError
 # The names only, not stewart_ros.topics or .params: those import rclpy, and the CLI imports
 # this module for its defaults (`stewart-sim --help` answers without loading rclpy). What
 # needs rclpy is imported where it is used, when a run is built.
-from stewart_ros.names import (RECORDER_ACK_EVERY_STEPS, RECORDER_WINDOW_STEPS, TOPIC_CLOCK,
+from stewart_ros.names import (LOCKSTEP_CLOCK_EVERY_STEPS, LOOKAHEAD_STEPS,
+                               RECORDER_ACK_EVERY_STEPS, RECORDER_WINDOW_STEPS, TOPIC_CLOCK,
                                TOPIC_CURRENTS, TOPIC_DEMAND, TOPIC_LEG_STATE,
                                TOPIC_TRACKER_POSE)
 
@@ -471,6 +472,29 @@ def _set_recorder_window(plant: dict[str, Any], recorded: tuple[str, ...]) -> No
             'and the plant would wait at its first step; record one, or set it to 0')
 
 
+def _set_clock_rate(sections: dict[str, dict[str, Any]], rate_hz: float) -> None:
+    """Lockstep: the plant's ``/clock`` every few steps, as many as the trajectory looks ahead.
+
+    The trajectory publishes the demands up to ``lookahead_steps`` past each tick, so a tick
+    every ``lookahead_steps + 1`` steps keeps the controller's demand there before the
+    plant's LegState; a user's ``plant.clock_rate_hz`` stands unless it would leave steps
+    without a demand (the loop would stall).
+    """
+    lookahead = int(_number(sections['trajectory'].get('lookahead_steps', LOOKAHEAD_STEPS)))
+    plant = sections['plant']
+    if 'clock_rate_hz' not in plant:
+        plant['clock_rate_hz'] = rate_hz / max(1, min(LOCKSTEP_CLOCK_EVERY_STEPS, lookahead + 1))
+        return
+    clock_hz = _number(plant['clock_rate_hz'])
+    every = 1 if clock_hz <= 0.0 else max(1, int(round(rate_hz / clock_hz)))
+    if every > lookahead + 1:
+        raise ScenarioError(
+            f'plant.clock_rate_hz={plant["clock_rate_hz"]}: /clock every {every} steps, but the '
+            f'trajectory publishes its demands only lookahead_steps={lookahead} ahead of a '
+            f'tick, so the controller would wait for a demand not yet published; set '
+            f'trajectory.lookahead_steps >= {every - 1} or a higher clock rate')
+
+
 def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False,
                    feedforward_model: str | None = None, compensation: bool | None = None,
                    plant_params: str | None = None, controller_params: str | None = None,
@@ -516,6 +540,7 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     _wire_start_gates(sections, recorded)
     if mode == 'lockstep':
         _set_recorder_window(sections['plant'], recorded)
+        _set_clock_rate(sections, rate)
         rec['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate
     else:
         # SCHED_FIFO as ros2_control's loop: the plant's stepping 50 (its receive path 49),

@@ -7,7 +7,7 @@ engine) and the in-process engine.
 messages to publish as ``(topic, CDR bytes)`` pairs, in publication order, so the DDS node
 publishes exactly what the in-process engine writes into its bag:
 
-* every step: ``/legs/state`` and ``/clock``;
+* every step: ``/legs/state``; every ``clock_every`` steps (default every step): ``/clock``;
 * every ``monitor_every`` steps: ``/joint_states`` and ``/platform/true_motion``;
 * every ``marker_every`` steps: ``/plant/markers``;
 * with a tracker (:mod:`stewart_sim.plant.tracker`), every ``tracker.every`` steps:
@@ -83,6 +83,11 @@ class PlantIOConfig:
     monitor_every, marker_every, status_every : int
         Publish the monitoring topics, the markers, the periodic status every this many
         steps (>= 1).
+    clock_every : int
+        Publish ``/clock`` on the steps ``k % clock_every == 0`` (>= 1; 1 = every step, what a
+        demand producer answering each tick needs; a look-ahead producer needs only a tick
+        every ``lookahead + 1`` steps, and each tick it does not need is a wake-up of its
+        process on the loop's cores).
     end_step : int
         Lockstep: the run ends once this step's outputs are published; 0 = no end.
     """
@@ -92,6 +97,7 @@ class PlantIOConfig:
     marker_every: int
     status_every: int
     end_step: int = 0
+    clock_every: int = 1
 
 
 class PlantIO:
@@ -233,10 +239,10 @@ class PlantIO:
         # LegState first: the controller waits for it (the critical path of lockstep).
         msgs: Outputs = [
             (TOPIC_LEG_STATE, wire.encode_leg_state(stamp, m.length_m, m.velocity_m_s,
-                                                    m.force_n)),
-            (TOPIC_CLOCK, wire.encode_clock(stamp)),
-        ]
+                                                    m.force_n))]
         cfg = self.config
+        if k % cfg.clock_every == 0:
+            msgs.append((TOPIC_CLOCK, wire.encode_clock(stamp)))
         skip = self.skip
         if k % cfg.monitor_every == 0:
             if TOPIC_JOINT_STATES not in skip:

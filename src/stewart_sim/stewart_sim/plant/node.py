@@ -112,8 +112,11 @@ PARAMETERS = (
     Param('max_command_current_a', 0.0, 'A', 'reject commands beyond this |current|; 0 = the '
           'actuator current limit', 0.0, 1.0e4),
     Param('monitor_rate_hz', 100.0, 'Hz', 'rate of /joint_states and /platform/true_motion in '
-          'simulated time; 0 = every step (LegState and /clock are always every step)', 0.0,
-          1.0e5),
+          'simulated time; 0 = every step (LegState is always every step)', 0.0, 1.0e5),
+    Param('clock_rate_hz', 0.0, 'Hz', 'rate of /clock in simulated time (on the steps k with '
+          'k % (rate_hz / clock_rate_hz) == 0); 0 = every step. A demand producer must then '
+          'publish at least that many steps ahead (the trajectory\'s lookahead_steps): one '
+          'that answers each tick with its own step stalls the loop', 0.0, 1.0e5),
     Param('marker_rate_hz', 30.0, 'Hz', 'MarkerArray rate in simulated time', 0.1, 1000.0),
     Param('status_period_s', 0.1, 's', 'lockstep: PlantStatus period in simulated time (plus '
           'one on each event)', 1.0e-3, 3600.0),
@@ -182,6 +185,7 @@ class PlantNodeConfig:
     seed: int
     max_command_current_a: float
     monitor_rate_hz: float
+    clock_rate_hz: float
     marker_rate_hz: float
     status_period_s: float
     end_time_s: float
@@ -265,6 +269,7 @@ def make_plant_io(cfg: PlantNodeConfig, log: Any) -> PlantIO:
         initial_pose=start_pose(cfg, platform))
     io_cfg = PlantIOConfig(
         timing_mode=cfg.timing_mode, monitor_every=_every(cfg.monitor_rate_hz, cfg.rate_hz),
+        clock_every=_every(cfg.clock_rate_hz, cfg.rate_hz),
         marker_every=_every(cfg.marker_rate_hz, cfg.rate_hz),
         status_every=max(1, int(round(cfg.status_period_s * cfg.rate_hz))),
         end_step=int(round(cfg.end_time_s * cfg.rate_hz)))
