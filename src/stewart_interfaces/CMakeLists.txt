@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerStatus.msg"
   "msg/TrajectoryStatus.msg"
   "msg/LockstepReport.msg"
+  "msg/MessageBlock.msg"
   "srv/ResetPlant.srv"
   "srv/SetFeedforwardModel.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

@@ -137,12 +137,15 @@ def test_the_readme_by_hand_runs_in_any_start_order(order, graph_env, tmp_path,
                                                     foreign_observer) -> None:
     """The nodes' own start gates (no wait_for_subscribers given), as the README starts them.
 
-    Only the end time is given (so that the run ends); no recorder.
+    Only the end time is given (so that the run ends); no recorder, and none of the
+    orchestrator's lockstep wiring (its /clock rate, the recorder's feed, the demand blocks).
     """
     spec = build_run_spec('heave_300mm', engine='dds', overrides=SHORT)
     run = FaultRun(spec, tmp_path, graph_env, record=False)
     for name in PRODUCERS:
-        run.sections[name].pop('wait_for_subscribers')
+        for wiring in ('wait_for_subscribers', 'record_feed_topics', 'demand_blocks',
+                       'clock_rate_hz'):
+            run.sections[name].pop(wiring, None)
     run.sections['plant'].pop('recorder_window_steps')
     try:
         _start_in_order(run, order)
@@ -159,7 +162,11 @@ def test_the_readme_by_hand_runs_in_any_start_order(order, graph_env, tmp_path,
         # Nor does anything wait for its discovery: with the plant started last, the run (1 s)
         # can be over before the observer has matched the plant's new writer (CI: it saw no
         # LegState in the order controller-trajectory-plant). With the plant up DELAY_S or more
-        # before the run starts, it has matched.
+        # before the run starts, it has matched. It may still be taking its queue when the run
+        # ends (a Python process on the loaded cores): its newest sample is never dropped, so
+        # it is given a few seconds to get there.
+        foreign_observer.wait(lambda s: not s.legs or s.legs[-1][1] >= end_step * 1_000_000,
+                              10.0)
         stamps = [ns for _, ns, _ in foreign_observer.snapshot().legs]
         assert stamps or order[-1] == 'plant', 'the foreign observer saw no LegState'
         assert all(ns % 1_000_000 == 0 for ns in stamps)

@@ -53,23 +53,27 @@ from rclpy.parameter import Parameter
 # does not load numba and the compiled step: seconds of a run's start-up on a loaded machine.
 from stewart_control.config import (COMPENSATION_DOFS, FEEDFORWARD_MODELS, STALE_ACTIONS,
                                     ControllerConfig)
-from stewart_interfaces.msg import (ControllerStatus, LegState, LockstepReport, PlantStatus,
-                                    PlatformMotion)
+from stewart_interfaces.msg import (ControllerStatus, LegState, LockstepReport, MessageBlock,
+                                    PlantStatus, PlatformMotion)
 from stewart_interfaces.srv import SetFeedforwardModel
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import ParameterError
 from stewart_model.geometry import Platform
 from stewart_ros.diagnostics import DiagnosticsPublisher, controller_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
+from stewart_ros.blocks import DEMAND_BLOCKS_PARAM, FEED_TOPICS_PARAM, decode_block, feed_topics
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  conflict_grace_s, parse_subscriber_counts, publish_outputs)
+                                  conflict_grace_s, parse_subscriber_counts, publish_outputs,
+                                  start_feed)
 from stewart_ros.node import log_to, run_node
+from stewart_ros.wire import WireError
 from stewart_ros.params import (Param, resolve_parameters, validate_changes,
                                 validate_value)
 from stewart_ros.realtime import make_process_realtime
-from stewart_ros.topics import (QOS_STATUS, QOS_STREAM_REALTIME_READER,
+from stewart_ros.topics import (QOS_BLOCKS, QOS_STATUS, QOS_STREAM_REALTIME_READER,
                                 SERVICE_SET_FEEDFORWARD_MODEL, SUITE_TOPICS,
                                 TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
+                                TOPIC_DEMAND_BLOCKS,
                                 TOPIC_DEMAND_JOINT_STATES, TOPIC_LEG_STATE, TOPIC_PLANT_STATUS,
                                 TOPIC_POSE_ESTIMATE, endpoint_name, message_class)
 
@@ -125,6 +129,8 @@ NODE_PARAMETERS = (
           'of the node (DDS receive, executor, publish) with its memory locked, as '
           'ros2_control does for its loop (stewart_ros.realtime); 0 = normal scheduling; '
           'refused -> one warning', 0, 99),
+    FEED_TOPICS_PARAM,
+    DEMAND_BLOCKS_PARAM,
 )
 
 
@@ -198,6 +204,8 @@ class NodeSettings:
     neutral_return_s: float
     demand_carry_s: float = 0.005
     realtime_priority: int = 0
+    record_feed_topics: Tuple[str, ...] = ()
+    demand_blocks: bool = False
 
 
 def node_settings(values: dict[str, Any], platform: Platform) -> NodeSettings:
@@ -207,6 +215,7 @@ def node_settings(values: dict[str, Any], platform: Platform) -> NodeSettings:
     v['control_rate_hz'] = v['control_rate_hz'] or float(platform.params.control.rate_hz)
     v['wait_for_subscribers'] = tuple(v['wait_for_subscribers'])
     parse_subscriber_counts(v['wait_for_subscribers'])
+    v['record_feed_topics'] = feed_topics(v['record_feed_topics'], PUBLISHED_TOPICS)
     return NodeSettings(**v)
 
 
@@ -306,6 +315,9 @@ class ControllerNode(ManagedNode):
         self.diagnostics = DiagnosticsPublisher(self, self.reporter, TOPIC_CONTROLLER_STATUS,
                                                 ControllerStatus, controller_statuses,
                                                 self.settings.timing_mode)
+        self.feed = start_feed(self, self.settings.record_feed_topics if
+                               self.settings.timing_mode == 'lockstep' else (), self.reporter,
+                               self._dt_ns, self._pubs)
         self.create_service(SetFeedforwardModel, endpoint_name(SERVICE_SET_FEEDFORWARD_MODEL),
                             self._on_set_model)
         self.conflicts = ConflictWatch(self, {TOPIC_CURRENTS: 1, TOPIC_LEG_STATE: 1,
@@ -376,14 +388,22 @@ class ControllerNode(ManagedNode):
 
     # ------------------------------------------------------------------ lockstep
     def _setup_lockstep(self) -> None:
+        blocks = self.settings.demand_blocks
+        demand_topic = TOPIC_DEMAND_BLOCKS if blocks else TOPIC_DEMAND
         self._gate = StartGate(self, parse_subscriber_counts(self.settings.wait_for_subscribers),
-                               inputs={TOPIC_LEG_STATE: 'plant', TOPIC_DEMAND: 'trajectory'},
+                               inputs={TOPIC_LEG_STATE: 'plant', demand_topic: 'trajectory'},
                                reporter=self.reporter)
+        if self.feed is not None:
+            self.feed.hold_until(self._gate)
         self._held: List[Tuple[str, bytes]] = []   # inputs that arrived before the gate opened
         qos = SUITE_TOPICS[TOPIC_LEG_STATE].qos
-        # partial, not a lambda: its remaining parameter is typed (raw=True hands bytes).
-        self.create_subscription(PlatformMotion, endpoint_name(TOPIC_DEMAND),
-                                 partial(self._on_lockstep_input, 'demand'), qos, raw=True)
+        if blocks:
+            self.create_subscription(MessageBlock, endpoint_name(TOPIC_DEMAND_BLOCKS),
+                                     self._on_demand_block, QOS_BLOCKS, raw=True)
+        else:
+            # partial, not a lambda: its remaining parameter is typed (raw=True hands bytes).
+            self.create_subscription(PlatformMotion, endpoint_name(TOPIC_DEMAND),
+                                     partial(self._on_lockstep_input, 'demand'), qos, raw=True)
         self.create_subscription(LegState, endpoint_name(TOPIC_LEG_STATE),
                                  partial(self._on_lockstep_input, 'legs'), qos, raw=True)
         self._gate_timer = self.create_timer(0.05, self._on_gate, clock=self._steady)
@@ -408,6 +428,18 @@ class ControllerNode(ManagedNode):
         elif kind == 'legs':
             self._update_report()
 
+    def _on_demand_block(self, data: bytes) -> None:
+        """Take the trajectory's demands of one tick, each as a demand on its own topic."""
+        try:
+            block = decode_block(data)
+        except WireError as err:
+            self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event(
+                f'malformed {TOPIC_DEMAND_BLOCKS} block ignored: {err}', 'error'))])
+            return
+        for topic, message in block.messages:
+            if topic == TOPIC_DEMAND:
+                self._on_lockstep_input('demand', message)
+
     def _update_report(self) -> None:
         r = self.reporter
         waiting = self.io.waiting_for_demand_ns
@@ -430,6 +462,8 @@ class ControllerNode(ManagedNode):
         self._gate = StartGate(self, parse_subscriber_counts(self.settings.wait_for_subscribers),
                                inputs={TOPIC_LEG_STATE: 'plant', TOPIC_DEMAND: 'trajectory'},
                                reporter=self.reporter)
+        if self.feed is not None:
+            self.feed.hold_until(self._gate)
         self._step_counter = 0
         self._last_legs_wall = -math.inf
         self._last_demand_wall = -math.inf

@@ -54,15 +54,17 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from stewart_interfaces.msg import LockstepReport, PlantStatus
+from stewart_interfaces.msg import LockstepReport, PlantStatus, MessageBlock
 from stewart_model.errors import ParameterError
 
 from . import convert, wire
-from .topics import (QOS_CLOCK, QOS_REPORT, QOS_STATUS, QOS_STREAM_REALTIME_READER, TOPIC_CLOCK,
-                     TOPIC_LOCKSTEP_REPORT, TOPIC_PLANT_STATUS, endpoint_name)
+from .blocks import FEED_FLUSH_PERIOD_S, RecordFeed
+from .topics import (QOS_CLOCK, QOS_BLOCKS, QOS_REPORT, QOS_STATUS, QOS_STREAM_REALTIME_READER,
+                     TOPIC_CLOCK, TOPIC_LOCKSTEP_REPORT, TOPIC_PLANT_STATUS,
+                     TOPIC_RECORDER_FEED, endpoint_name)
 
 __all__ = ['parse_subscriber_counts', 'StartGate', 'START_GATE', 'LockstepReporter',
-           'ConflictWatch', 'ClockFollower', 'RealtimeFollower', 'publish_outputs',
+           'ConflictWatch', 'ClockFollower', 'RealtimeFollower', 'publish_outputs', 'start_feed',
            'REPORT_PERIOD_S']
 
 REPORT_PERIOD_S = 0.5    # wall-clock period of the reports and of the stall check
@@ -211,8 +213,10 @@ def publish_outputs(context: Context, publishers: Mapping[str, Any],
     executor would log that as a FATAL callback exception on every Ctrl-C. While the context
     is up a failure is raised as before.
     """
-    # Any object with count() may be the reporter; only a LockstepReporter keeps the status.
+    # Any object with count() may be the reporter; only a LockstepReporter keeps the status
+    # and may carry the node's recorder feed (a copy of each recorded message, in order).
     status_topic = getattr(reporter, 'status_topic', None)
+    feed = getattr(reporter, 'feed', None)
     for topic, data in outputs:
         try:
             publishers[topic].publish(data)
@@ -224,7 +228,30 @@ def publish_outputs(context: Context, publishers: Mapping[str, Any],
             reporter.count(topic)
             if topic == status_topic:
                 reporter.last_status = data      # what /diagnostics reports (1 Hz)
+            if feed is not None:
+                feed.add(topic, data)
     return True
+
+
+def start_feed(node: Node, topics: Sequence[str], reporter: 'LockstepReporter', dt_ns: int,
+               publishers: dict[str, Any]) -> 'RecordFeed | None':
+    """Lockstep: hand ``topics`` (the recorded ones the node publishes) to the recorder in blocks.
+
+    Returns None (no feed) when ``topics`` is empty. Else the feed's publisher joins
+    ``publishers`` under ``/recorder/feed`` (the node's start gate checks its reader like any
+    output's), every message published through :func:`publish_outputs` with ``reporter`` is
+    copied into the feed, a finish or failure hands the last block over, and a wall timer
+    hands over what waits (:mod:`stewart_ros.blocks`). The node calls ``hold_until(gate)``.
+    """
+    if not topics:
+        return None
+    pub = node.create_publisher(MessageBlock, endpoint_name(TOPIC_RECORDER_FEED), QOS_BLOCKS)
+    feed = RecordFeed(reporter.name, topics, pub, dt_ns, context_ok=node.context.ok)
+    publishers[TOPIC_RECORDER_FEED] = pub
+    reporter.feed = feed
+    node.create_timer(FEED_FLUSH_PERIOD_S, feed.flush,
+                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+    return feed
 
 
 class LockstepReporter:
@@ -259,6 +286,8 @@ class LockstepReporter:
         #: The node's status topic and the CDR of its latest status there (/diagnostics).
         self.status_topic = ''
         self.last_status: bytes | None = None
+        #: The node's recorder feed (:func:`start_feed`), handed over at finish and failure.
+        self.feed: RecordFeed | None = None
         self.stall_warning_s = float(stall_warning_s)
         self._pub = node.create_publisher(LockstepReport, endpoint_name(TOPIC_LOCKSTEP_REPORT),
                                           QOS_REPORT)
@@ -281,6 +310,8 @@ class LockstepReporter:
         """Report that the run reached its end: publish the final counts now."""
         self.state = LockstepReport.STATE_FINISHED
         self.message = message
+        if self.feed is not None:
+            self.feed.flush()            # the counts reported below are then in the recorder's
         self.publish()
 
     def fail(self, message: str) -> None:
@@ -288,6 +319,8 @@ class LockstepReporter:
         self.state = LockstepReport.STATE_FAILED
         self.message = message
         self._node.get_logger().error(message)
+        if self.feed is not None:
+            self.feed.flush()
         self.publish()
 
     def publish(self, waited_s: float = 0.0) -> None:

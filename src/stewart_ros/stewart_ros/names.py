@@ -22,7 +22,10 @@ __all__ = [
     'TOPIC_DEMAND_JOINT_STATES', 'TOPIC_CURRENTS', 'TOPIC_POSE_ESTIMATE',
     'TOPIC_CONTROLLER_STATUS',
     'TOPIC_PLANT_STATUS', 'TOPIC_TRAJECTORY_STATUS', 'TOPIC_MARKERS', 'TOPIC_CLOCK',
-    'TOPIC_LOCKSTEP_REPORT', 'TOPIC_RECORDER_PROGRESS', 'TOPIC_TRACKER_POSE',
+    'TOPIC_LOCKSTEP_REPORT', 'TOPIC_RECORDER_PROGRESS', 'TOPIC_RECORDER_FEED',
+    'TOPIC_DEMAND_BLOCKS',
+    'TOPIC_TRACKER_POSE', 'LOCKSTEP_CLOCK_EVERY_STEPS', 'FEED_BLOCK_STEPS',
+    'FEED_BLOCK_MESSAGES',
     'TOPIC_GOAL_POSE', 'TOPIC_TRAJECTORY_COMMAND', 'TOPIC_COMMAND_STATUS',
     'SERVICE_RESET_PLANT', 'SERVICE_SET_FEEDFORWARD_MODEL',
     'STREAM_DEPTH', 'STATUS_DEPTH', 'LOOKAHEAD_STEPS', 'RECORDER_WINDOW_STEPS',
@@ -50,6 +53,8 @@ TOPIC_CLOCK = '/clock'                             # rosgraph_msgs/Clock, plant
 TOPIC_TRACKER_POSE = '/tracker/pose'               # PoseWithCovarianceStamped, plant's tracker
 TOPIC_LOCKSTEP_REPORT = '/lockstep/report'         # LockstepReport, every lockstep node (wall)
 TOPIC_RECORDER_PROGRESS = '/recorder/progress'     # rosgraph_msgs/Clock, recorder -> plant (acks)
+TOPIC_RECORDER_FEED = '/recorder/feed'             # MessageBlock, lockstep producers -> recorder
+TOPIC_DEMAND_BLOCKS = '/platform/demand_blocks'    # MessageBlock: demands, trajectory -> ctrl
 # Standard command inputs of the command node (stewart_sim.command), in the trajectory's place
 TOPIC_GOAL_POSE = '/platform/goal_pose'            # geometry_msgs/PoseStamped set-point
 TOPIC_TRAJECTORY_COMMAND = '/platform/trajectory'  # trajectory_msgs/MultiDOFJointTrajectory
@@ -118,6 +123,11 @@ LOCKSTEP_CLOCK_EVERY_STEPS = 10
 RECORDER_WINDOW_STEPS = 100
 #: The recorder acknowledges its progress every this many steps (fewer messages on the path).
 RECORDER_ACK_EVERY_STEPS = 10
+#: Lockstep runs of the orchestrator: each producer hands the recorder its recorded messages in
+#: blocks (stewart_ros.blocks) of at most this many steps of simulated time, or this many
+#: messages; a block must fit in the plant's recorder window, with the acknowledgement period.
+FEED_BLOCK_STEPS = 25
+FEED_BLOCK_MESSAGES = 64
 #: Writer history of the streams: look-ahead + recorder window + a margin (messages).
 STREAM_DEPTH = 256
 #: History of the status topics (messages): every status of a run's start reaches a late reader.
@@ -179,5 +189,6 @@ _SUITE_NAMES = frozenset(v for k, v in dict(globals()).items()
                          if k.startswith(('TOPIC_', 'SERVICE_')))
 
 assert LOOKAHEAD_STEPS >= LOCKSTEP_CLOCK_EVERY_STEPS - 1
+assert RECORDER_WINDOW_STEPS > FEED_BLOCK_STEPS + 2 * RECORDER_ACK_EVERY_STEPS
 assert STREAM_DEPTH >= LOOKAHEAD_STEPS + RECORDER_WINDOW_STEPS + 2 * RECORDER_ACK_EVERY_STEPS
 

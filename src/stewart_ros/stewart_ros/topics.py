@@ -32,7 +32,7 @@ from .names import (STATUS_DEPTH, STREAM_DEPTH, TOPIC_CLOCK, TOPIC_CONTROLLER_ST
 from .names import __all__ as _names
 
 __all__ = [*_names, 'QOS_STREAM', 'QOS_STREAM_REALTIME_READER', 'QOS_STATUS', 'QOS_CLOCK',
-           'QOS_DISPLAY', 'QOS_REPORT', 'QOS_PROGRESS', 'TopicSpec', 'SUITE_TOPICS',
+           'QOS_DISPLAY', 'QOS_REPORT', 'QOS_PROGRESS', 'QOS_BLOCKS', 'TopicSpec', 'SUITE_TOPICS',
            'DEFAULT_RECORDED_TOPICS', 'MONITOR_TOPICS', 'LOOP_TOPICS', 'STATUS_TOPICS',
            'acknowledged_streams', 'message_class']
 
@@ -66,6 +66,12 @@ QOS_REPORT = QoSProfile(
 QOS_PROGRESS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# Blocks of messages (stewart_ros.blocks: the recorder's feed, the demand blocks): every block
+# must arrive; the plant's recorder window and the trajectory's look-ahead keep a few in flight.
+QOS_BLOCKS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=64,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
 @dataclass(frozen=True)

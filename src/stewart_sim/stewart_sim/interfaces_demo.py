@@ -25,7 +25,7 @@ __all__ = ['MESSAGE_TYPES', 'SERVICE_TYPES', 'fill_sample', 'main']
 
 MESSAGE_TYPES = (smsg.PlatformMotion, smsg.LegState, smsg.ActuatorCurrents, smsg.PoseEstimate,
                  smsg.PlantStatus, smsg.ControllerStatus, smsg.TrajectoryStatus,
-                 smsg.LockstepReport)
+                 smsg.LockstepReport, smsg.MessageBlock)
 SERVICE_TYPES = (ssrv.ResetPlant, ssrv.SetFeedforwardModel)
 _PRIMITIVE = {'double': float, 'float': float, 'boolean': bool, 'string': str}
 

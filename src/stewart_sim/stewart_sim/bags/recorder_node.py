@@ -38,12 +38,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from stewart_interfaces.msg import MessageBlock
 from stewart_ros import topics as T
+from stewart_ros.blocks import decode_block
 from stewart_ros.lockstep import LockstepReporter
 from stewart_ros.node import run_node
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import message_class
-from stewart_ros.wire import encode_clock
+from stewart_ros.wire import WireError, encode_clock
 from stewart_model.errors import ParameterError
 from stewart_sim.bags import (DEFAULT_CHUNK_SIZE_BYTES, BagError, BagWriter, RateLimiter,
                               has_leading_stamp, qos_from_values, stamp_ns_from_cdr)
@@ -126,6 +128,10 @@ PARAMETERS = (
           'every this much simulated time, the newest step of which every recorded stream has '
           'arrived (the plant waits for it, so nothing is lost under load); 0 = off', 0.0,
           3600.0),
+    Param('fed_topics', None, '', 'lockstep: recorded topics taken from the producers\' blocks on '
+          '/recorder/feed (stewart_ros.blocks) instead of subscribing them; the orchestrator sets '
+          'them with each producer\'s record_feed_topics; each must be among topics',
+          kind='str[]'),
 )
 
 
@@ -144,6 +150,7 @@ class RecorderConfig:
     discovery_period_s: float
     custom_data: Mapping[str, str]
     lockstep_ack_period_s: float
+    fed_topics: frozenset[str] = frozenset()
 
 
 def recorder_config(values: Mapping[str, Any]) -> RecorderConfig:
@@ -155,6 +162,11 @@ def recorder_config(values: Mapping[str, Any]) -> RecorderConfig:
     for topic in topics:
         if not topic.startswith('/'):
             raise ParameterError(f'parameter topics: {topic!r} is not an absolute topic name')
+    fed = frozenset(t for t in (values.get('fed_topics') or ()) if t)
+    for topic in sorted(fed):
+        if topic not in topics or topic not in SUITE_TOPICS:
+            raise ParameterError(f'parameter fed_topics: {topic!r} is not a suite topic among '
+                                 'topics (the feed carries only those)')
     if Path(output).exists():
         raise ParameterError(f'parameter output: {output} exists already; rosbag2 bags are '
                              'never overwritten')
@@ -165,7 +177,7 @@ def recorder_config(values: Mapping[str, Any]) -> RecorderConfig:
         flush_period_s=float(values['flush_period_s']), queue_depth=int(values['queue_depth']),
         log_time=values['log_time'], discovery_period_s=float(values['discovery_period_s']),
         custom_data=parse_key_values(values['custom_data'], 'custom_data'),
-        lockstep_ack_period_s=float(values['lockstep_ack_period_s']))
+        lockstep_ack_period_s=float(values['lockstep_ack_period_s']), fed_topics=fed)
 
 
 def offered_qos_of(topic: str) -> list[Any]:
@@ -223,9 +235,16 @@ class Recorder(Node):
                 ClockMsg, T.endpoint_name(T.TOPIC_RECORDER_PROGRESS), T.QOS_PROGRESS)
         self._pending = [t for t in self.config.topics if t not in SUITE_TOPICS]
         for topic in self.config.topics:
-            if topic in SUITE_TOPICS:
+            if topic in self.config.fed_topics:
+                self._types[topic] = SUITE_TOPICS[topic][0]
+                self._stamped[topic] = has_leading_stamp(self._bag.typestore, self._types[topic])
+            elif topic in SUITE_TOPICS:
                 msgtype, qos = SUITE_TOPICS[topic]
                 self._subscribe(topic, msgtype, self._deep(qos))
+        if self.config.fed_topics:
+            self._feed_sequence: dict[str, int] = {}
+            self.create_subscription(MessageBlock, T.endpoint_name(T.TOPIC_RECORDER_FEED),
+                                     self._on_block, self._deep(T.QOS_BLOCKS), raw=True)
         if self._pending:
             self._discover()
             self._discovery_timer = self.create_timer(self.config.discovery_period_s,
@@ -346,6 +365,29 @@ class Recorder(Node):
             if topic not in self._warned:  # once per topic, not per message
                 self._warned.add(topic)
                 self.get_logger().error(f'Cannot write {topic} to {self.config.output}: {err}')
+
+    def _on_block(self, data: bytes) -> None:
+        """Write a producer's block: each message as if received on its topic."""
+        try:
+            block = decode_block(data)
+        except WireError as err:
+            self.get_logger().error(f'malformed {T.TOPIC_RECORDER_FEED} block ignored: {err}')
+            return
+        expected = self._feed_sequence.get(block.publisher, 0)
+        if block.sequence != expected:
+            # Reliable and within the plant's window this does not happen; if it does, the
+            # end-of-run counts name the topics that lost messages.
+            self.get_logger().error(
+                f'{T.TOPIC_RECORDER_FEED}: block {block.sequence} of {block.publisher} after '
+                f'{expected - 1}: {block.sequence - expected} block(s) lost')
+        self._feed_sequence[block.publisher] = block.sequence + 1
+        for topic, message in block.messages:
+            if topic in self.config.fed_topics:
+                self._on_message(topic, message)
+            elif topic not in self._warned:
+                self._warned.add(topic)
+                self.get_logger().warning(f'{T.TOPIC_RECORDER_FEED}: {topic} from '
+                                          f'{block.publisher} is not a fed topic; not recorded')
 
     def _acknowledge(self, topic: str, stamp_ns: int) -> None:
         """Publish the newest stamp every recorded stream has reached, every ack period."""

@@ -427,29 +427,80 @@ def _custom_data(scenario: str, mode: str, engine: str, plant_file: str, ctrl_fi
     }
 
 
-def _wire_start_gates(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...]) -> None:
+def _wire_feed(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...]) -> frozenset[str]:
+    """Lockstep: the producers hand the recorder their recorded topics in blocks; return those.
+
+    Each suite topic the recorder records and the plant, the controller or the trajectory
+    publishes goes by the feed (:mod:`stewart_ros.blocks`): one delivery to the recorder every
+    few dozen steps instead of three or more a step. A user's ``recorder.fed_topics`` stands
+    (``[]``: every topic subscribed, as before); each must be such a topic.
+    """
+    from stewart_ros.topics import SUITE_TOPICS
+
+    producers = ('plant', 'controller', 'trajectory')
+    rec = sections['recorder']
+    feedable = [t for t in recorded if t in SUITE_TOPICS and SUITE_TOPICS[t].publisher in
+                producers]
+    fed = list(rec.get('fed_topics') or []) if 'fed_topics' in rec else feedable
+    wrong = [t for t in fed if t not in feedable]
+    if wrong:
+        raise ScenarioError(f'recorder.fed_topics: {", ".join(map(str, wrong))} not a '
+                            'recorded topic of the plant, controller or trajectory '
+                            f'({", ".join(feedable)})')
+    rec['fed_topics'] = fed
+    for node in producers:
+        sections[node]['record_feed_topics'] = [t for t in fed
+                                                if SUITE_TOPICS[t].publisher == node]
+    return frozenset(fed)
+
+
+def _wire_demand_blocks(sections: dict[str, dict[str, Any]]) -> bool:
+    """Lockstep: the trajectory's demands reach the controller a tick's block at a time.
+
+    Both sides must agree (one publishes the blocks, the other takes its demands there only):
+    a user's setting on one side is given to the other; differing settings are refused.
+    """
+    traj, ctrl = sections['trajectory'], sections['controller']
+    chosen = [s['demand_blocks'] for s in (traj, ctrl) if 'demand_blocks' in s]
+    if len(chosen) == 2 and bool(chosen[0]) != bool(chosen[1]):
+        raise ScenarioError(f'trajectory.demand_blocks={chosen[0]} but controller.demand_blocks='
+                            f'{chosen[1]}: the controller would wait for demands the trajectory '
+                            'does not send; set both, or one (the other follows)')
+    on = bool(chosen[0]) if chosen else True
+    traj['demand_blocks'] = ctrl['demand_blocks'] = on
+    return on
+
+
+def _wire_start_gates(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...],
+                      fed: frozenset[str] = frozenset(), demand_blocks: bool = False) -> None:
     """Set each node's ``wait_for_subscribers``: the start gates, in both modes.
 
     A topic's first message goes out only once its readers (the peer, and the recorder when
     it records the topic) have matched; nothing is lost at t = 0. Readers are named, so a
-    tool that subscribes as well cannot open a gate early.
+    tool that subscribes as well cannot open a gate early. A ``fed`` topic reaches the
+    recorder by a producer's ``/recorder/feed``, whose reader that producer's gate names; with
+    ``demand_blocks`` the controller reads ``/platform/demand_blocks``, not the demands.
     """
-    from stewart_ros.topics import SUITE_TOPICS
+    from stewart_ros.topics import SUITE_TOPICS, TOPIC_DEMAND_BLOCKS, TOPIC_RECORDER_FEED
 
     def gate(topic: str, *peers: str) -> str:
-        names = [*peers, *(('recorder',) if topic in recorded else ())]
+        names = [*peers, *(('recorder',) if topic in recorded and topic not in fed else ())]
         return f'{topic}={"+".join(names)}' if names else f'{topic}=0'
 
     def monitors(publisher: str, own: tuple[str, ...]) -> list[str]:
-        return [gate(t) for t in recorded if SUITE_TOPICS.get(t) is not None
-                and SUITE_TOPICS[t].publisher == publisher and t not in own]
+        mine = [t for t in recorded if SUITE_TOPICS.get(t) is not None
+                and SUITE_TOPICS[t].publisher == publisher]
+        feed = [f'{TOPIC_RECORDER_FEED}=recorder'] if set(mine) & fed else []
+        return [gate(t) for t in mine if t not in own and t not in fed] + feed
     sections['plant']['wait_for_subscribers'] = [
         gate(TOPIC_LEG_STATE, 'controller'), gate(TOPIC_CLOCK, 'trajectory')] + monitors(
         'plant', (TOPIC_LEG_STATE, TOPIC_CLOCK))
     sections['controller']['wait_for_subscribers'] = [gate(TOPIC_CURRENTS, 'plant')] + monitors(
         'controller', (TOPIC_CURRENTS,))
-    sections['trajectory']['wait_for_subscribers'] = [gate(TOPIC_DEMAND, 'controller')] + \
-        monitors('trajectory', (TOPIC_DEMAND,))
+    demand = ([gate(TOPIC_DEMAND), f'{TOPIC_DEMAND_BLOCKS}=controller'] if demand_blocks
+              else [gate(TOPIC_DEMAND, 'controller')])
+    sections['trajectory']['wait_for_subscribers'] = demand + monitors('trajectory',
+                                                                       (TOPIC_DEMAND,))
 
 
 def _set_recorder_window(plant: dict[str, Any], recorded: tuple[str, ...]) -> None:
@@ -495,6 +546,16 @@ def _set_clock_rate(sections: dict[str, dict[str, Any]], rate_hz: float) -> None
             f'trajectory.lookahead_steps >= {every - 1} or a higher clock rate')
 
 
+def _wire_lockstep(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...],
+                   rate_hz: float) -> None:
+    """Lockstep: the start gates, the recorder's feed and window, the demand blocks, /clock."""
+    _wire_start_gates(sections, recorded, _wire_feed(sections, recorded),
+                      _wire_demand_blocks(sections))
+    _set_recorder_window(sections['plant'], recorded)
+    _set_clock_rate(sections, rate_hz)
+    sections['recorder']['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate_hz
+
+
 def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False,
                    feedforward_model: str | None = None, compensation: bool | None = None,
                    plant_params: str | None = None, controller_params: str | None = None,
@@ -537,12 +598,10 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     recorded = tuple(rec['topics'])
     end_time_s = _set_start_and_end(sections, float(spec.get('settle_s', DEFAULT_SETTLE_S)),
                                     rate)
-    _wire_start_gates(sections, recorded)
     if mode == 'lockstep':
-        _set_recorder_window(sections['plant'], recorded)
-        _set_clock_rate(sections, rate)
-        rec['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate
+        _wire_lockstep(sections, recorded, rate)
     else:
+        _wire_start_gates(sections, recorded)
         # SCHED_FIFO as ros2_control's loop: the plant's stepping 50 (its receive path 49),
         # the controller's receive -> step -> publish 49, the trajectory's 48.
         sections['plant'].setdefault('realtime_priority', 50)

@@ -64,8 +64,10 @@ from stewart_model.errors import StewartError
 from stewart_ros import wire
 from stewart_ros.diagnostics import DiagnosticsPublisher, plant_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
+from stewart_ros.blocks import FEED_TOPICS_PARAM, feed_topics
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  conflict_grace_s, parse_subscriber_counts, publish_outputs)
+                                  conflict_grace_s, parse_subscriber_counts, publish_outputs,
+                                  start_feed)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, validate_changes
 from stewart_ros.realtime import make_process_realtime, raise_thread_priority
@@ -166,6 +168,7 @@ PARAMETERS = (
     Param('tracker_noise_rad', 0.0, 'rad', 'tracker orientation noise: a small rotation about '
           'each world axis (standard deviation); the tracker draws from its own stream of seed',
           0.0, 0.1),
+    FEED_TOPICS_PARAM,
 )
 
 
@@ -205,6 +208,7 @@ class PlantNodeConfig:
     tracker_noise_m: float = 0.0
     tracker_noise_rad: float = 0.0
     command_grace_s: float = 0.0005
+    record_feed_topics: tuple[str, ...] = ()
 
 
 def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
@@ -213,6 +217,7 @@ def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
     v['initial_pose'] = tuple(v['initial_pose'])
     v['wait_for_subscribers'] = tuple(v['wait_for_subscribers'])
     parse_subscriber_counts(v['wait_for_subscribers'])
+    v['record_feed_topics'] = feed_topics(v['record_feed_topics'], PUBLISHED_TOPICS)
     return PlantNodeConfig(**v)
 
 
@@ -325,6 +330,9 @@ class PlantNode(ManagedNode):
         self.diagnostics = DiagnosticsPublisher(self, self.reporter, TOPIC_PLANT_STATUS,
                                                 PlantStatus, plant_statuses,
                                                 self.cfg.timing_mode)
+        self.feed = start_feed(self, self.cfg.record_feed_topics if self.cfg.timing_mode ==
+                               'lockstep' else (), self.reporter,
+                               int(round(1e9 / self.cfg.rate_hz)), self._pubs)
         self.conflicts = ConflictWatch(self, {TOPIC_CLOCK: 1, TOPIC_LEG_STATE: 1,
                                               TOPIC_CURRENTS: 1}, grace_s=conflict_grace_s(
                                                   self.cfg.timing_mode))
@@ -420,6 +428,8 @@ class PlantNode(ManagedNode):
     def _setup_lockstep(self) -> None:
         self._gate = StartGate(self, parse_subscriber_counts(self.cfg.wait_for_subscribers),
                                inputs={TOPIC_CURRENTS: 'controller'}, reporter=self.reporter)
+        if self.feed is not None:
+            self.feed.hold_until(self._gate)
         self._pending = None   # held for the recorder window
         self._acked_ns = -1
         self._window_ns = self.cfg.recorder_window_steps * self.io._dt_ns

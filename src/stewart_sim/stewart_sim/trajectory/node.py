@@ -44,14 +44,16 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.parameter import Parameter
 
-from stewart_interfaces.msg import LockstepReport, PlatformMotion, TrajectoryStatus
+from stewart_interfaces.msg import LockstepReport, MessageBlock, PlatformMotion, TrajectoryStatus
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_ros import topics
 from stewart_ros.diagnostics import DiagnosticsPublisher, trajectory_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ClockFollower, ConflictWatch, LockstepReporter,
                                   RealtimeFollower, StartGate, conflict_grace_s,
-                                  parse_subscriber_counts, publish_outputs)
+                                  parse_subscriber_counts, publish_outputs, start_feed)
+from stewart_ros.blocks import (DEMAND_BLOCKS_PARAM, FEED_TOPICS_PARAM, encode_messages,
+                                feed_topics)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param
 from stewart_ros.realtime import make_process_realtime
@@ -113,6 +115,8 @@ class TrajectoryConfig:
     stall_warning_s: float
     wait_for_plant_running: bool
     realtime_priority: int = 0
+    record_feed_topics: Tuple[str, ...] = ()
+    demand_blocks: bool = False
 
     def validate(self) -> None:
         """Check choices and array shapes; raise :class:`ProfileError` naming the parameter."""
@@ -278,13 +282,19 @@ PARAMETERS: Tuple[Param, ...] = (
           'of the node (DDS receive, executor, publish) with its memory locked, as '
           'ros2_control does for its loop (stewart_ros.realtime); 0 = normal scheduling; '
           'refused -> one warning', 0, 99),
+    FEED_TOPICS_PARAM,
+    DEMAND_BLOCKS_PARAM,
 )
+
+#: What the node publishes (its reporter's counts, what it may feed the recorder).
+PUBLISHED_TOPICS = (topics.TOPIC_DEMAND, topics.TOPIC_TRAJECTORY_STATUS)
 
 
 def trajectory_config(values: Dict[str, Any]) -> TrajectoryConfig:
     """Build the config from validated parameter values (node or in-process engine)."""
     v: Dict[str, Any] = {k: (tuple(x) if isinstance(x, list) else x) for k, x in values.items()}
     parse_subscriber_counts(v['wait_for_subscribers'])
+    v['record_feed_topics'] = feed_topics(v['record_feed_topics'], PUBLISHED_TOPICS)
     cfg = TrajectoryConfig(**v)
     cfg.validate()
     return cfg
@@ -352,12 +362,21 @@ class TrajectoryNode(ManagedNode):
             topics.QOS_STATUS)
         self._pubs = {topics.TOPIC_DEMAND: self._demand_pub,
                       topics.TOPIC_TRAJECTORY_STATUS: self._status_pub}
-        self.reporter = LockstepReporter(self, NODE_NAME, tuple(self._pubs),
+        self._blocks_sent = 0
+        if self.config.demand_blocks and self.config.timing_mode == 'lockstep':
+            # Each tick's demands, in one block to the controller (stewart_ros.blocks).
+            self._pubs[topics.TOPIC_DEMAND_BLOCKS] = self.create_publisher(
+                MessageBlock, topics.endpoint_name(topics.TOPIC_DEMAND_BLOCKS),
+                topics.QOS_BLOCKS)
+        self.reporter = LockstepReporter(self, NODE_NAME, PUBLISHED_TOPICS,
                                          self.config.stall_warning_s,
                                          realtime=self.config.timing_mode == 'realtime')
         self.diagnostics = DiagnosticsPublisher(
             self, self.reporter, topics.TOPIC_TRAJECTORY_STATUS, TrajectoryStatus,
             trajectory_statuses, self.config.timing_mode)
+        self.feed = start_feed(self, self.config.record_feed_topics if self.config.timing_mode
+                               == 'lockstep' else (), self.reporter, self.io.config.dt_ns,
+                               self._pubs)
         self.conflicts = ConflictWatch(self, {topics.TOPIC_DEMAND: 1, topics.TOPIC_CLOCK: 1},
                                        grace_s=conflict_grace_s(self.config.timing_mode))
         self.create_timer(REPORT_PERIOD_S, self._check_conflicts,
@@ -371,6 +390,8 @@ class TrajectoryNode(ManagedNode):
         if self.config.timing_mode == 'lockstep':
             self._gate = StartGate(self, parse_subscriber_counts(self.config.wait_for_subscribers),
                                    inputs={topics.TOPIC_CLOCK: 'plant'}, reporter=self.reporter)
+            if self.feed is not None:
+                self.feed.hold_until(self._gate)
             self._ticks = ClockFollower(self, self._gate, self._pubs, self.reporter,
                                         self.io.config.dt_ns, self._answer_tick)
         else:
@@ -400,7 +421,14 @@ class TrajectoryNode(ManagedNode):
 
     # ---------------------------------------------------------------- streaming
     def _answer_tick(self, stamp_ns: int) -> Optional[int]:
-        self._publish(self.io.on_tick(stamp_ns))
+        outputs = self.io.on_tick(stamp_ns)
+        self._publish(outputs)
+        block_pub = self._pubs.get(topics.TOPIC_DEMAND_BLOCKS)
+        demands = [(t, d) for t, d in outputs if t == topics.TOPIC_DEMAND]
+        if block_pub is not None and demands:
+            block = encode_messages(NODE_NAME, self._blocks_sent, demands)
+            publish_outputs(self.context, self._pubs, [(topics.TOPIC_DEMAND_BLOCKS, block)])
+            self._blocks_sent += 1
         return self.io.last_step if self.io.finished else None
 
     def _check_conflicts(self) -> None:
