@@ -18,7 +18,9 @@ its start gate it wakes at most 20 times a second), with the steps per wall seco
 run's ``run.yaml``.
 Variants: ``full`` (the scenario as it records) and ``statuses_only`` (the recorder records
 the three statuses only, so no per-step message goes to it: what the recorder's per-step
-deliveries cost, and the most any batching of them could give). Each round also measures the
+deliveries cost, and the most any batching of them could give; since the sixteenth session the
+producers hand the recorder its messages in blocks, ``stewart_ros.blocks``, and the two are
+within a few per cent). Each round also measures the
 2-process raw-CDR ring of ``bench_ring.py`` (the ceiling #24 compares lockstep with), so both
 variants are reported over it from the same minutes. Interleaved, ``--repeats`` rounds.
 
