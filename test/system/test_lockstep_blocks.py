@@ -47,6 +47,8 @@ def test_realtime_runs_take_every_message_on_its_topic():
     assert 'fed_topics' not in s['recorder'] and 'demand_blocks' not in s['controller']
     assert '/legs/state=controller+recorder' in s['plant']['wait_for_subscribers']
     assert '/platform/demand=controller+recorder' in s['trajectory']['wait_for_subscribers']
+    with pytest.raises(ScenarioError, match='fed in blocks in lockstep runs only'):
+        _sections(realtime=True, overrides=['recorder.fed_topics=["/legs/state"]'])
 
 
 def test_a_user_turns_them_off_and_half_a_choice_follows_or_is_refused():

@@ -601,6 +601,9 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     if mode == 'lockstep':
         _wire_lockstep(sections, recorded, rate)
     else:
+        if sections['recorder'].get('fed_topics'):
+            raise ScenarioError('recorder.fed_topics: the recorder is fed in blocks in lockstep '
+                                'runs only; a realtime recorder subscribes to every topic')
         _wire_start_gates(sections, recorded)
         # SCHED_FIFO as ros2_control's loop: the plant's stepping 50 (its receive path 49),
         # the controller's receive -> step -> publish 49, the trajectory's 48.
