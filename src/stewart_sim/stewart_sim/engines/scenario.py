@@ -556,6 +556,21 @@ def _wire_lockstep(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...
     sections['recorder']['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate_hz
 
 
+def _wire_realtime(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...]) -> None:
+    """Realtime: the start gates, the loop's SCHED_FIFO priorities, the profile's start."""
+    if sections['recorder'].get('fed_topics'):
+        raise ScenarioError('recorder.fed_topics: the recorder is fed in blocks in lockstep '
+                            'runs only; a realtime recorder subscribes to every topic')
+    _wire_start_gates(sections, recorded)
+    # SCHED_FIFO as ros2_control's loop: the plant's stepping 50 (its receive path 49), the
+    # controller's receive -> step -> publish 49, the trajectory's 48.
+    sections['plant'].setdefault('realtime_priority', 50)
+    sections['controller'].setdefault('realtime_priority', 49)
+    sections['trajectory'].setdefault('realtime_priority', 48)
+    # The profile starts once the controller's commands reach the plant.
+    sections['trajectory'].setdefault('wait_for_plant_running', True)
+
+
 def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False,
                    feedforward_model: str | None = None, compensation: bool | None = None,
                    plant_params: str | None = None, controller_params: str | None = None,
@@ -601,17 +616,7 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
     if mode == 'lockstep':
         _wire_lockstep(sections, recorded, rate)
     else:
-        if sections['recorder'].get('fed_topics'):
-            raise ScenarioError('recorder.fed_topics: the recorder is fed in blocks in lockstep '
-                                'runs only; a realtime recorder subscribes to every topic')
-        _wire_start_gates(sections, recorded)
-        # SCHED_FIFO as ros2_control's loop: the plant's stepping 50 (its receive path 49),
-        # the controller's receive -> step -> publish 49, the trajectory's 48.
-        sections['plant'].setdefault('realtime_priority', 50)
-        sections['controller'].setdefault('realtime_priority', 49)
-        sections['trajectory'].setdefault('realtime_priority', 48)
-        # The profile starts once the controller's commands reach the plant.
-        sections['trajectory'].setdefault('wait_for_plant_running', True)
+        _wire_realtime(sections, recorded)
     custom = _custom_data(scenario, mode, engine, plant_file, ctrl_file, end_time_s,
                           sections['controller'])
     rec['custom_data'] = [f'{k}={v}' for k, v in custom.items()]
