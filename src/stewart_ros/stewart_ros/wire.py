@@ -156,6 +156,15 @@ def rpy_of_quaternion(qx: float, qy: float, qz: float, qw: float) -> tuple[float
 # ---------------------------------------------------------------------------------------------
 # Header-led readers
 # ---------------------------------------------------------------------------------------------
+def _floats(values: Any) -> Any:
+    """``values`` as Python numbers for ``struct.pack``: an array's ``tolist()``, else as given.
+
+    The same numbers bit for bit; unpacking an array element by element makes a numpy scalar
+    of each (an ActuatorCurrents' 42 of them took 10 us to pack, 3 us from lists).
+    """
+    return values.tolist() if isinstance(values, np.ndarray) else values
+
+
 def _check(data: bytes, minimum: int, what: str) -> None:
     if len(data) < minimum:
         raise WireError(f'{what}: {len(data)} bytes, expected at least {minimum}')
@@ -239,7 +248,8 @@ def encode_leg_state(stamp_ns: int, length_m: FloatVector, velocity_m_s: FloatVe
     """``stewart_interfaces/LegState`` bytes (as :func:`convert.legs_to_msg`)."""
     st, text, _ = _leg_state_layout(frame_id)
     sec, nsec = _split(stamp_ns)
-    return CDR_HEADER + st.pack(sec, nsec, len(text), text, *length_m, *velocity_m_s, *force_n)
+    return CDR_HEADER + st.pack(sec, nsec, len(text), text, *_floats(length_m),
+                                *_floats(velocity_m_s), *_floats(force_n))
 
 
 def decode_leg_state(data: bytes) -> Legs:
@@ -288,10 +298,10 @@ def encode_motion(stamp_ns: int, pose: FloatVector, twist: FloatVector,
     """``stewart_interfaces/PlatformMotion`` bytes (as :func:`convert.motion_to_msg`)."""
     st, text, _ = _motion_layout(frame_id)
     sec, nsec = _split(stamp_ns)
-    q = quaternion_xyzw(float(pose[3]), float(pose[4]), float(pose[5]))
+    x, y, z, roll, pitch, yaw = (float(v) for v in _floats(pose))
     return CDR_HEADER + st.pack(
-        sec, nsec, len(text), text, float(pose[0]), float(pose[1]),
-        float(pose[2]) + neutral_height_m, *q, *twist, *accel)
+        sec, nsec, len(text), text, x, y, z + neutral_height_m,
+        *quaternion_xyzw(roll, pitch, yaw), *_floats(twist), *_floats(accel))
 
 
 def decode_motion(data: bytes, neutral_height_m: float) -> Motion:
@@ -349,9 +359,10 @@ def encode_currents(stamp_ns: int, step: int, total_a: FloatVector,
     st, text, model, _ = _currents_layout(frame_id, feedforward_model)
     sec, nsec = _split(stamp_ns)
     return pad4(CDR_HEADER + st.pack(
-        sec, nsec, len(text), text, int(step), *total_a, *feedforward_a, *feedback_a,
-        *(bool(s) for s in saturated), *demanded_length_m, *demanded_velocity_m_s,
-        *demanded_force_n, len(model), model))
+        sec, nsec, len(text), text, int(step), *_floats(total_a), *_floats(feedforward_a),
+        *_floats(feedback_a), *(bool(s) for s in _floats(saturated)),
+        *_floats(demanded_length_m), *_floats(demanded_velocity_m_s),
+        *_floats(demanded_force_n), len(model), model))
 
 
 def decode_currents(data: bytes) -> Currents:
@@ -399,7 +410,8 @@ def encode_joint_state(stamp_ns: int, position: FloatVector, velocity: FloatVect
     head: list = [sec, nsec, len(consts[0]), consts[0], n]
     for c in consts[1:]:
         head += [len(c), c]
-    return CDR_HEADER + st.pack(*head, n, *position, n, *velocity, n, *effort)
+    return CDR_HEADER + st.pack(*head, n, *_floats(position), n, *_floats(velocity), n,
+                                *_floats(effort))
 
 
 # ---------------------------------------------------------------------------------------------

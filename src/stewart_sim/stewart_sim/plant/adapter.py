@@ -279,7 +279,7 @@ class PlantIO:
                 self._soft_reported = ''
                 self.message = 'drive soft limits released'
                 due = True
-        on_stop = bool(np.any(self.core.outputs.end_stop_force_n != 0.0))
+        on_stop = bool(self.core.outputs.end_stop_force_n.any())     # any leg's force != 0
         if on_stop != self._on_stop:
             self._on_stop = on_stop
             due = True
