@@ -26,8 +26,13 @@ topics_st = st.lists(st.sampled_from(['/legs/state', '/legs/currents', '/platfor
 message_st = st.binary(min_size=0, max_size=40)
 
 
+#: A ROS string is a C string: rcl stops at a NUL, so a node name never holds one (hypothesis
+#: found that rclpy serializes 'a\x00b' as 'a'; nothing in the suite names a node so).
+names_st = st.text(alphabet=st.characters(blacklist_characters='\x00'), max_size=12)
+
+
 @settings(max_examples=80, deadline=None)
-@given(st.text(max_size=12), st.integers(0, 2**32 - 1), topics_st, st.data())
+@given(names_st, st.integers(0, 2**32 - 1), topics_st, st.data())
 def test_block_bytes_equal_rclpy_and_read_back(publisher, sequence, topics, data):
     picks = data.draw(st.lists(st.tuples(st.integers(0, len(topics) - 1), message_st),
                                max_size=8))
@@ -46,6 +51,11 @@ def test_block_bytes_equal_rclpy_and_read_back(publisher, sequence, topics, data
     block = decode_block(raw)
     assert (block.publisher, block.sequence) == (publisher, sequence)
     assert block.messages == [(topics[i], m) for i, m in picks]
+
+
+def test_a_name_with_a_nul_is_refused_not_encoded_differently():
+    with pytest.raises(wire.WireError, match='holds a NUL'):
+        encode_block('pl\x00ant', 0, ['/a'], b'', [], b'')
 
 
 def _good() -> bytes:

@@ -90,6 +90,8 @@ def _align4(buf: bytearray) -> None:
 
 
 def _put_string(buf: bytearray, text: str) -> None:
+    if '\x00' in text:      # a ROS string is a C string: rcl would cut it at the NUL
+        raise WireError(f'MessageBlock: {text!r} holds a NUL character')
     raw = text.encode() + b'\x00'
     _align4(buf)
     buf += _U32.pack(len(raw))
