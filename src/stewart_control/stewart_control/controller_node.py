@@ -462,8 +462,6 @@ class ControllerNode(ManagedNode):
         self._gate = StartGate(self, parse_subscriber_counts(self.settings.wait_for_subscribers),
                                inputs={TOPIC_LEG_STATE: 'plant', TOPIC_DEMAND: 'trajectory'},
                                reporter=self.reporter)
-        if self.feed is not None:
-            self.feed.hold_until(self._gate)
         self._step_counter = 0
         self._last_legs_wall = -math.inf
         self._last_demand_wall = -math.inf
