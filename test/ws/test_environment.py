@@ -71,3 +71,30 @@ def test_fast_dds_loads_the_discovery_profile_without_complaint(graph_env, tmp_p
     broken.write_text(PROFILE_PATH.read_text().replace('<count>30</count>',
                                                        '<count>thirty</count>'))
     assert 'XMLPARSER' in _fast_dds_errors(str(broken), graph_env)
+
+
+def test_the_profile_runs_the_timed_events_thread_under_sched_batch(graph_env) -> None:  # noqa: ANN001
+    """A node started with the shipped profile: its dds.ev thread is SCHED_BATCH, the rest not.
+
+    Read from ``/proc/self/task/*/stat`` in the node's own process (field 41: the policy;
+    SCHED_OTHER 0, SCHED_BATCH 3).
+    """
+    import subprocess
+    import sys
+
+    from stewart_ros.discovery import PROFILE_PATH
+
+    probe = (
+        'import glob, rclpy; rclpy.init(); n = rclpy.create_node("sched_probe")\n'
+        'for stat in glob.glob("/proc/self/task/*/stat"):\n'
+        '    text = open(stat).read(); name = text[text.index("(") + 1:text.rindex(")")]\n'
+        '    print(name, text[text.rindex(")") + 2:].split()[38])\n'
+        'n.destroy_node(); rclpy.shutdown()')
+    out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                         timeout=60,
+                         env={**graph_env, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(PROFILE_PATH)})
+    policies = dict(line.rsplit(' ', 1) for line in out.stdout.splitlines())
+    events = [name for name in policies if name.startswith('dds.ev')]
+    assert events, f'no timed-events thread seen: {policies} {out.stderr}'
+    assert {policies[name] for name in events} == {'3'}
+    assert {p for name, p in policies.items() if name not in events} == {'0'}

@@ -5,12 +5,15 @@ node processes come up together over one to two seconds on two cores, so a proce
 another's first five announcements found it only at its next one, up to 3 s later: the start-up
 of a run was bimodal, 2.3 s or 4.5-5.1 s from the processes' start to the first lockstep step
 (docs/PERFORMANCE.md, *Start-up*). :data:`PROFILE_PATH` (``fastdds_discovery.xml`` beside this
-module, installed with it) announces 30 times 100 ms apart and then every second.
+module, installed with it) announces 30 times 100 ms apart and then every second. It also runs
+each participant's timed-events thread under ``SCHED_BATCH``, so that the thread a reliable
+publish wakes does not preempt the publishing node in the middle of its step (the profile's
+comment and docs/PERFORMANCE.md say what that measured).
 
 :func:`with_discovery_profile` points Fast DDS at it unless the environment already chose a
-profile file; a user's own profile wins. It only sets timing: where announcements go is still
-``ROS_AUTOMATIC_DISCOVERY_RANGE``'s (LOCALHOST for everything the project starts). No rclpy
-here: the CLI reads this before deciding whether ROS is needed.
+profile file; a user's own profile wins. It sets timing and scheduling: where announcements go
+is still ``ROS_AUTOMATIC_DISCOVERY_RANGE``'s (LOCALHOST for everything the project starts). No
+rclpy here: the CLI reads this before deciding whether ROS is needed.
 """
 from __future__ import annotations
 
