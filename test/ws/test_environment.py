@@ -77,7 +77,7 @@ def test_the_profile_runs_the_timed_events_thread_under_sched_batch(graph_env) -
     """A node started with the shipped profile: its dds.ev thread is SCHED_BATCH, the rest not.
 
     Read from ``/proc/self/task/*/stat`` in the node's own process (field 41: the policy;
-    SCHED_OTHER 0, SCHED_BATCH 3).
+    SCHED_BATCH is 3): every other thread keeps the policy the process started with.
     """
     import subprocess
     import sys
@@ -85,16 +85,22 @@ def test_the_profile_runs_the_timed_events_thread_under_sched_batch(graph_env) -
     from stewart_ros.discovery import PROFILE_PATH
 
     probe = (
-        'import glob, rclpy; rclpy.init(); n = rclpy.create_node("sched_probe")\n'
+        'import glob, rclpy\n'
+        'def policy(stat):\n'
+        '    text = open(stat).read(); return text[text.rindex(")") + 2:].split()[38]\n'
+        'print("started", policy("/proc/self/stat"))\n'
+        'rclpy.init(); n = rclpy.create_node("sched_probe")\n'
         'for stat in glob.glob("/proc/self/task/*/stat"):\n'
-        '    text = open(stat).read(); name = text[text.index("(") + 1:text.rindex(")")]\n'
-        '    print(name, text[text.rindex(")") + 2:].split()[38])\n'
+        '    text = open(stat).read()\n'
+        '    print(text[text.index("(") + 1:text.rindex(")")], policy(stat))\n'
         'n.destroy_node(); rclpy.shutdown()')
     out = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
                          timeout=60,
                          env={**graph_env, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(PROFILE_PATH)})
-    policies = dict(line.rsplit(' ', 1) for line in out.stdout.splitlines())
-    events = [name for name in policies if name.startswith('dds.ev')]
-    assert events, f'no timed-events thread seen: {policies} {out.stderr}'
-    assert {policies[name] for name in events} == {'3'}
-    assert {p for name, p in policies.items() if name not in events} == {'0'}
+    rows = [line.rsplit(' ', 1) for line in out.stdout.splitlines()]
+    assert rows and rows[0][0] == 'started', out.stderr
+    started = rows[0][1]
+    events = {policy for name, policy in rows[1:] if name.startswith('dds.ev')}
+    others = {policy for name, policy in rows[1:] if not name.startswith('dds.ev')}
+    assert events == {'3'}, f'timed-events thread policies {events}: {rows} {out.stderr}'
+    assert others == {started}
