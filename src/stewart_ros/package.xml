@@ -21,6 +21,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <!-- pip-only (no apt package on Ubuntu 24.04): rosbags; requirements-apt.txt -->
 
   <test_depend>python3-pytest</test_depend>
