@@ -5,6 +5,10 @@ Measures, taking turns so a busy shared machine slows every figure alike:
 * the DDS ring ceiling (``bench_ring.measure_ring``): 2 and 3 rclpy processes passing the
   suite's messages round, as raw CDR on the C++ EventsExecutor (what the suite's nodes do now)
   and as message objects on the Python executor (what they did before);
+* the ring with compiled hops (``executor='compiled'``, ``bench/ring_compiled.py``): the same
+  2-process ring with no Python per message, bare and with the lockstep's compiled work in its
+  hops (the plant's drive step in A, :data:`CONTROLLER_STEP_US` of busy CPU in B): what a
+  lockstep whose message paths were compiled could reach, over the raw ring;
 * lockstep over DDS: ``stewart-sim run`` of a scenario on the DDS engine (plant, controller,
   trajectory, recorder as processes), the plant steps per wall second once stepping;
 * the in-process engine on the same scenario: simulated seconds per wall second, with and
@@ -100,6 +104,12 @@ def run_sh(scenario: str) -> dict[str, Any]:
             'over_duration': wall / float(run['end_time_s']), 'timings_s': run.get('timings_s')}
 
 
+# The controller's compiled step as a node pays it: ~5 us in a hot loop, x2.5-3 in a node woken
+# after the other processes ran (the plant's drive step measured 36 against 13.5 us there;
+# docs/PERFORMANCE.md, seventeenth session).
+CONTROLLER_STEP_US = 13.0
+
+
 def cli_help(repeats: int = 5) -> dict[str, Any]:
     """Wall time of ``stewart-sim --help`` as a user calls it (median of fresh processes)."""
     from stewart_sim.engines.procs import resolve_executable
@@ -179,6 +189,13 @@ def _summarise(rows: dict[str, list[float]]) -> tuple[dict[str, float], dict[str
                                      rows['ring_2proc_objects_single_rounds_per_s'])]
     rows['dds_lockstep_over_objects_ring2'] = objects
     summary['dds_lockstep_over_objects_ring2'] = statistics.median(objects)
+    # Beside it, not the goal either: the compiled ring doing the lockstep's compiled work,
+    # over the raw ring of the same round (the most compiled message paths could give).
+    if 'ring_2proc_compiled_lockstep_work_rounds_per_s' in rows:
+        bound = [c / r for c, r in zip(rows['ring_2proc_compiled_lockstep_work_rounds_per_s'],
+                                       rows['ring_2proc_raw_events_rounds_per_s'])]
+        rows['compiled_lockstep_work_over_ring2'] = bound
+        summary['compiled_lockstep_work_over_ring2'] = statistics.median(bound)
     print('\nmedians:')
     for k, v in summary.items():
         print(f'  {k:44s} {v:10.3f}')
@@ -227,6 +244,11 @@ def main() -> int:
                 repeats=1)['rounds_per_s'])
             add(f'ring_{n}proc_objects_single_rounds_per_s', measure_ring(
                 n, args.ring_seconds, raw=False, executor='single', repeats=1)['rounds_per_s'])
+        add('ring_2proc_compiled_rounds_per_s', measure_ring(
+            2, args.ring_seconds, raw=True, executor='compiled', repeats=1)['rounds_per_s'])
+        add('ring_2proc_compiled_lockstep_work_rounds_per_s', measure_ring(
+            2, args.ring_seconds, raw=True, executor='compiled', plant_step=True,
+            work_us=(0.0, CONTROLLER_STEP_US), repeats=1)['rounds_per_s'])
         for ex in ('events', 'single'):
             dds = dds_lockstep(args.scenario, ex, overrides)
             add(f'dds_lockstep_{ex}_steps_per_s', dds['steps_per_s'])

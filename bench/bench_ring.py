@@ -23,6 +23,10 @@ where the time goes:
   and is reported as stalled. ``events_until`` spins the same executor inside
   ``spin_until_future_complete(never_done, timeout_sec=3600)``, which works (and stops cleanly
   on SIGINT); ``events_once`` calls its ``spin_once(timeout_sec=0.1)`` in a Python loop;
+* ``--executor compiled`` (with ``--raw``): no executor and no Python per message; each
+  process's hops run in one numba loop calling rcl itself (``ring_compiled``,
+  ``stewart_ros.rcl_direct``), what nodes with compiled message paths would pay; with
+  ``--plant-step`` process A also takes one step of the plant's compiled drive per hop;
 * ``--extra K``: K more publishes per hop (``rosgraph_msgs/Clock``, as the plant's /clock next to
   LegState), each on its own topic that the next process subscribes to (``--extra-unsubscribed``:
   nobody does, so only the publish call is paid);
@@ -42,7 +46,8 @@ time distribution of all windows (median, p99 in µs). Every wait is bounded; th
 with this process (PR_SET_PDEATHSIG) and are stopped on exit. Nothing here is a test.
 
 Run: ``source tools/env.sh && python bench/bench_ring.py [--processes 2 3] [--seconds 5]
-[--repeats 3] [--raw] [--executor single|events] [--extra K] [--variants] [--breakdown]
+[--repeats 3] [--raw] [--executor single|events|compiled] [--plant-step] [--extra K]
+[--variants] [--breakdown]
 [--json PATH]``. ``--variants`` runs the whole matrix; ``--breakdown`` adds per-call costs
 measured in one process (message build, (de)serialization, publish, executor dispatch).
 Other benchmarks import :func:`measure_ring` (and :func:`measure_breakdown`).
@@ -68,9 +73,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import IO, Any, Callable, Sequence
 
-__all__ = ['measure_ring', 'measure_breakdown', 'variant_name', 'main']
+__all__ = ['measure_ring', 'measure_breakdown', 'variant_name', 'report_windows', 'main']
 
-EXECUTORS = ('single', 'events', 'events_until', 'events_once')
+EXECUTORS = ('single', 'events', 'events_until', 'events_once', 'compiled')
 STEP_NS = 1_000_000            # stamp of round k is k ms, as a 1 kHz lockstep step
 KICK_PERIOD_S = 0.25           # resend of the first message until the ring answers
 KICK_TIMEOUT_S = 10.0
@@ -81,13 +86,15 @@ STAMP_OFFSET = 4
 
 def variant_name(n_processes: int, *, raw: bool, executor: str, extra_publishes: int,
                  extra_subscribed: bool = True, lean_node: bool = False,
-                 work_us: Sequence[float] = ()) -> str:
+                 work_us: Sequence[float] = (), plant_step: bool = False) -> str:
     """Key of one configuration in the JSON output, e.g. ``2proc_raw_single_extra1``."""
     name = f'{n_processes}proc_{"raw" if raw else "object"}_{executor}'
     if extra_publishes:
         name += f'_extra{extra_publishes}' + ('' if extra_subscribed else 'unsub')
     if work_us:
         name += '_work' + '-'.join(f'{w:g}' for w in work_us)
+    if plant_step:
+        name += '_plant'
     return name + ('_lean' if lean_node else '')
 
 
@@ -222,18 +229,27 @@ class _Leader:
         self._send(seq + 1)
 
     def _report(self) -> None:
-        windows = []
-        durations: list[int] = []
-        for stamps in self._windows:
-            rounds = len(stamps) - 1
-            elapsed_ns = stamps[-1] - stamps[0]
-            diffs = [b - a for a, b in zip(stamps, stamps[1:])]
-            durations += diffs
-            windows.append({'rounds': rounds, 'seconds': elapsed_ns * 1e-9,
-                            'rounds_per_s': rounds / (elapsed_ns * 1e-9),
-                            **_percentiles_us(diffs)})
-        _emit('result', windows=windows, round=_percentiles_us(durations),
-              warmup_rounds=self._warmup_rounds, stale=self.stale)
+        report_windows(self._windows, self._warmup_rounds, self.stale)
+
+
+def report_windows(stamps_per_window: Sequence[Sequence[int]], warmup_rounds: int,
+                   stale: int) -> None:
+    """Emit the leader's 'result': per window its rounds and per-round percentiles.
+
+    Each window is the arrival times [ns] of the messages that closed its rounds.
+    """
+    windows = []
+    durations: list[int] = []
+    for stamps in stamps_per_window:
+        rounds = len(stamps) - 1
+        elapsed_ns = stamps[-1] - stamps[0]
+        diffs = [b - a for a, b in zip(stamps, stamps[1:])]
+        durations += diffs
+        windows.append({'rounds': rounds, 'seconds': elapsed_ns * 1e-9,
+                        'rounds_per_s': rounds / (elapsed_ns * 1e-9),
+                        **_percentiles_us(diffs)})
+    _emit('result', windows=windows, round=_percentiles_us(durations),
+          warmup_rounds=warmup_rounds, stale=stale)
 
 
 def _wait_matched(pubs: Sequence[Any], subs: Sequence[Any], timeout_s: float) -> bool:
@@ -268,6 +284,8 @@ def _child_main(args: argparse.Namespace) -> int:
     pub = node.create_publisher(out_type, f'/bench_ring/hop{i}', QOS_STREAM)
     extra_pubs = [node.create_publisher(Clock, f'/bench_ring/extra{i}_{k}', QOS_STREAM)
                   for k in range(args.extra)]
+    if args.executor == 'compiled':
+        return _compiled_child(args, node, pub, in_type, build)
     leader: _Leader | None = None
     send: Callable[[int], None]
 
@@ -347,6 +365,38 @@ def _child_main(args: argparse.Namespace) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _compiled_child(args: argparse.Namespace, node: Any, pub: Any, in_type: type,
+                    build: Callable[[int], Any]) -> int:
+    """Run a ring process whose hops run in one compiled loop on rcl (``ring_compiled``)."""
+    import rclpy
+    from rclpy.serialization import serialize_message
+    from rclpy.utilities import get_rmw_implementation_identifier
+
+    import ring_compiled
+
+    from stewart_ros.topics import QOS_STREAM
+
+    i, n = args.index, args.processes
+    # Never spun: the compiled loop takes its messages (the callback never runs).
+    sub = node.create_subscription(in_type, f'/bench_ring/hop{(i - 1) % n}', lambda _m: None,
+                                   QOS_STREAM, raw=True)
+
+    def ready() -> bool:
+        t0 = time.monotonic()
+        if not _wait_matched([pub], [sub], args.discovery_timeout):
+            _emit('discovery_timeout')
+            return False
+        _emit('ready', discovery_s=time.monotonic() - t0,
+              rmw=get_rmw_implementation_identifier())
+        return True
+
+    try:
+        return ring_compiled.run(args, node, pub, sub, serialize_message(build(0)), _emit, ready)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def _spin_events(node: Any, mode: str) -> None:
@@ -569,7 +619,7 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
                  executor: str = 'single', extra_publishes: int = 0,
                  extra_subscribed: bool = True, lean_node: bool = False, repeats: int = 3,
                  warmup_seconds: float = 1.0, domain_id: int | None = None,
-                 work_us: Sequence[float] = ()) -> dict[str, Any]:
+                 work_us: Sequence[float] = (), plant_step: bool = False) -> dict[str, Any]:
     """Run one ring of ``n_processes`` rclpy processes and return its figures.
 
     Parameters are those of the command line (see the module docstring); ``domain_id`` None
@@ -590,6 +640,10 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
         raise ValueError(f'a ring needs at least 2 processes, got {n_processes}')
     if executor not in EXECUTORS:
         raise ValueError(f'executor must be one of {EXECUTORS}, got {executor!r}')
+    if executor == 'compiled' and (not raw or extra_publishes):
+        raise ValueError('the compiled ring passes raw CDR (raw=True) and no extra messages')
+    if plant_step and executor != 'compiled':
+        raise ValueError('plant_step needs the compiled ring (executor="compiled")')
     common = ['--processes', str(n_processes), '--seconds', str(seconds), '--repeats',
               str(repeats), '--warmup-seconds', str(warmup_seconds), '--executor', executor,
               '--extra', str(extra_publishes), '--discovery-timeout', str(DISCOVERY_TIMEOUT_S)]
@@ -597,10 +651,12 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
     common += ['--lean-node'] * lean_node
     if work_us:
         common += ['--work-us', *(str(float(w)) for w in work_us)]
+    common += ['--plant-step'] * plant_step
     result: dict[str, Any] = {
         'n_processes': n_processes, 'raw': raw, 'executor': executor,
         'extra_publishes': extra_publishes, 'extra_subscribed': extra_subscribed,
         'lean_node': lean_node, 'work_us': [float(w) for w in work_us],
+        'plant_step': plant_step,
         'seconds': seconds, 'repeats': repeats,
         'warmup_seconds': warmup_seconds, 'load_average_before': list(os.getloadavg()),
         'rounds_per_s': None, 'progress': []}
@@ -757,6 +813,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='nobody subscribes the extra topics')
     parser.add_argument('--work-us', type=float, nargs='+', default=[],
                         help='CPU work per received message, per process, A first [us]')
+    parser.add_argument('--plant-step', action='store_true',
+                        help='with --executor compiled: A takes a plant drive step per hop')
     parser.add_argument('--lean-node', action='store_true',
                         help='nodes without parameter services')
     parser.add_argument('--variants', action='store_true', help='run the whole variant matrix')
@@ -774,7 +832,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     configs = _matrix(args.processes) if args.variants else [
         {'n_processes': n, 'raw': args.raw, 'executor': args.executor,
          'extra_publishes': args.extra, 'extra_subscribed': not args.extra_unsubscribed,
-         'lean_node': args.lean_node, 'work_us': tuple(args.work_us)} for n in args.processes]
+         'lean_node': args.lean_node, 'work_us': tuple(args.work_us),
+         'plant_step': args.plant_step} for n in args.processes]
     report: dict[str, Any] = {
         'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
         'machine': _machine(), 'load_average': list(os.getloadavg()),

@@ -12,13 +12,18 @@ _BENCH = Path(__file__).resolve().parents[2] / 'bench' / 'bench_ring.py'
 
 
 @pytest.mark.graph
-def test_two_process_ring_runs_and_leaves_no_children(ros_domain_id: int) -> None:
+@pytest.mark.parametrize('mode', [
+    dict(raw=False, executor='single'),
+    # the compiled hop loop on rcl, the plant's drive stepped in A, a busy wait in B
+    dict(raw=True, executor='compiled', plant_step=True, work_us=(0.0, 5.0))],
+    ids=['objects_single', 'compiled_plant'])
+def test_two_process_ring_runs_and_leaves_no_children(ros_domain_id: int, mode: dict) -> None:
     spec = importlib.util.spec_from_file_location('bench_ring', _BENCH)
     assert spec is not None and spec.loader is not None
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    result = bench.measure_ring(2, 0.5, raw=False, executor='single', extra_publishes=0,
-                                repeats=1, warmup_seconds=0.2, domain_id=ros_domain_id)
+    result = bench.measure_ring(2, 0.5, extra_publishes=0, repeats=1, warmup_seconds=0.2,
+                                domain_id=ros_domain_id, **mode)
     assert result['status'] == 'ok', result['message']
     assert math.isfinite(result['rounds_per_s']) and result['rounds_per_s'] > 0
     assert all(code is not None for code in result['child_exit_codes'])
