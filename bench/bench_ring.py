@@ -26,7 +26,9 @@ where the time goes:
 * ``--executor compiled`` (with ``--raw``): no executor and no Python per message; each
   process's hops run in one numba loop calling rcl itself (``ring_compiled``,
   ``stewart_ros.rcl_direct``), what nodes with compiled message paths would pay; with
-  ``--plant-step`` process A also takes one step of the plant's compiled drive per hop;
+  ``--plant-step`` process A also takes one step of the plant's compiled drive per hop, and
+  with ``--spun-node`` each node is spun by the EventsExecutor in a thread while the step
+  subscription sits on a hidden node nothing spins (how a node would be laid out);
 * ``--extra K``: K more publishes per hop (``rosgraph_msgs/Clock``, as the plant's /clock next to
   LegState), each on its own topic that the next process subscribes to (``--extra-unsubscribed``:
   nobody does, so only the publish call is paid);
@@ -86,7 +88,8 @@ STAMP_OFFSET = 4
 
 def variant_name(n_processes: int, *, raw: bool, executor: str, extra_publishes: int,
                  extra_subscribed: bool = True, lean_node: bool = False,
-                 work_us: Sequence[float] = (), plant_step: bool = False) -> str:
+                 work_us: Sequence[float] = (), plant_step: bool = False,
+                 spun_node: bool = False) -> str:
     """Key of one configuration in the JSON output, e.g. ``2proc_raw_single_extra1``."""
     name = f'{n_processes}proc_{"raw" if raw else "object"}_{executor}'
     if extra_publishes:
@@ -95,6 +98,8 @@ def variant_name(n_processes: int, *, raw: bool, executor: str, extra_publishes:
         name += '_work' + '-'.join(f'{w:g}' for w in work_us)
     if plant_step:
         name += '_plant'
+    if spun_node:
+        name += '_spun'
     return name + ('_lean' if lean_node else '')
 
 
@@ -379,9 +384,16 @@ def _compiled_child(args: argparse.Namespace, node: Any, pub: Any, in_type: type
     from stewart_ros.topics import QOS_STREAM
 
     i, n = args.index, args.processes
-    # Never spun: the compiled loop takes its messages (the callback never runs).
-    sub = node.create_subscription(in_type, f'/bench_ring/hop{(i - 1) % n}', lambda _m: None,
-                                   QOS_STREAM, raw=True)
+    # Never spun: the compiled loop takes its messages (the callback never runs). With
+    # --spun-node, as a node would be laid out: the node (its parameter services, the step
+    # publisher) spun by the EventsExecutor in a thread of its own, the step subscription on
+    # a hidden second node that nothing spins.
+    steps_node = node
+    if args.spun_node:
+        steps_node = rclpy.create_node(f'_bench_ring_{i}_steps', start_parameter_services=False)
+        threading.Thread(target=_spin_events, args=(node, 'events_until'), daemon=True).start()
+    sub = steps_node.create_subscription(in_type, f'/bench_ring/hop{(i - 1) % n}',
+                                         lambda _m: None, QOS_STREAM, raw=True)
 
     def ready() -> bool:
         t0 = time.monotonic()
@@ -395,8 +407,10 @@ def _compiled_child(args: argparse.Namespace, node: Any, pub: Any, in_type: type
     try:
         return ring_compiled.run(args, node, pub, sub, serialize_message(build(0)), _emit, ready)
     finally:
+        if steps_node is not node:
+            steps_node.destroy_node()
+        rclpy.try_shutdown()   # ends the executor's thread (its node is destroyed with it)
         node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def _spin_events(node: Any, mode: str) -> None:
@@ -619,7 +633,8 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
                  executor: str = 'single', extra_publishes: int = 0,
                  extra_subscribed: bool = True, lean_node: bool = False, repeats: int = 3,
                  warmup_seconds: float = 1.0, domain_id: int | None = None,
-                 work_us: Sequence[float] = (), plant_step: bool = False) -> dict[str, Any]:
+                 work_us: Sequence[float] = (), plant_step: bool = False,
+                 spun_node: bool = False) -> dict[str, Any]:
     """Run one ring of ``n_processes`` rclpy processes and return its figures.
 
     Parameters are those of the command line (see the module docstring); ``domain_id`` None
@@ -642,8 +657,8 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
         raise ValueError(f'executor must be one of {EXECUTORS}, got {executor!r}')
     if executor == 'compiled' and (not raw or extra_publishes):
         raise ValueError('the compiled ring passes raw CDR (raw=True) and no extra messages')
-    if plant_step and executor != 'compiled':
-        raise ValueError('plant_step needs the compiled ring (executor="compiled")')
+    if (plant_step or spun_node) and executor != 'compiled':
+        raise ValueError('plant_step and spun_node need the compiled ring (executor="compiled")')
     common = ['--processes', str(n_processes), '--seconds', str(seconds), '--repeats',
               str(repeats), '--warmup-seconds', str(warmup_seconds), '--executor', executor,
               '--extra', str(extra_publishes), '--discovery-timeout', str(DISCOVERY_TIMEOUT_S)]
@@ -651,12 +666,12 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
     common += ['--lean-node'] * lean_node
     if work_us:
         common += ['--work-us', *(str(float(w)) for w in work_us)]
-    common += ['--plant-step'] * plant_step
+    common += ['--plant-step'] * plant_step + ['--spun-node'] * spun_node
     result: dict[str, Any] = {
         'n_processes': n_processes, 'raw': raw, 'executor': executor,
         'extra_publishes': extra_publishes, 'extra_subscribed': extra_subscribed,
         'lean_node': lean_node, 'work_us': [float(w) for w in work_us],
-        'plant_step': plant_step,
+        'plant_step': plant_step, 'spun_node': spun_node,
         'seconds': seconds, 'repeats': repeats,
         'warmup_seconds': warmup_seconds, 'load_average_before': list(os.getloadavg()),
         'rounds_per_s': None, 'progress': []}
@@ -813,6 +828,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help='nobody subscribes the extra topics')
     parser.add_argument('--work-us', type=float, nargs='+', default=[],
                         help='CPU work per received message, per process, A first [us]')
+    parser.add_argument('--spun-node', action='store_true',
+                        help='with --executor compiled: the node spun in a thread, the step '
+                        'subscription on a hidden node')
     parser.add_argument('--plant-step', action='store_true',
                         help='with --executor compiled: A takes a plant drive step per hop')
     parser.add_argument('--lean-node', action='store_true',
@@ -833,7 +851,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         {'n_processes': n, 'raw': args.raw, 'executor': args.executor,
          'extra_publishes': args.extra, 'extra_subscribed': not args.extra_unsubscribed,
          'lean_node': args.lean_node, 'work_us': tuple(args.work_us),
-         'plant_step': args.plant_step} for n in args.processes]
+         'plant_step': args.plant_step, 'spun_node': args.spun_node}
+        for n in args.processes]
     report: dict[str, Any] = {
         'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),
         'machine': _machine(), 'load_average': list(os.getloadavg()),

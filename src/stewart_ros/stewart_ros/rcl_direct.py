@@ -23,8 +23,8 @@ and copied into :attr:`SerializedPort.inbox`; one larger than the inbox is refus
 ``rcl/wait.h``, ``rcl/subscription.h`` and ``rcl/publisher.h``; pointers travel as ``intp``
 (the same register on every ABI rcl runs on; user-space addresses are below 2**63). Importing
 this module imports rclpy and numba; the functions are cached by numba like the kernels (the
-rcl symbols are given to LLVM at import, before any cached code is loaded). Measured use: ``bench/bench_ring.py --executor compiled``
-(docs/PERFORMANCE.md).
+rcl symbols are given to LLVM at import, before any cached code is loaded). Measured use:
+``bench/bench_ring.py --executor compiled`` (docs/PERFORMANCE.md).
 """
 from __future__ import annotations
 
