@@ -136,8 +136,9 @@ def _follow(port: tuple, clock: np.ndarray, work_ns: int, plant: tuple, poll_ns:
 def _plant(enabled: bool) -> tuple:
     """Return the plant's drive step arguments, from the plant node's core (default parameters).
 
-    Zero currents every step: the platform sinks from its neutral pose onto its end stops,
-    a step the drive takes as it takes any other (the bench needs its cost, not a motion).
+    Zero currents every step: the platform sinks from its neutral pose (~0.2 m in 0.5 s)
+    until the drive's soft stroke limits hold it. A held step costs what a free one does
+    (11.7-12.1 against 11.3-11.7 us in a hot loop); the bench needs the cost, not a motion.
     """
     from stewart_model.geometry import build_platform
     from stewart_model.params import default_params
