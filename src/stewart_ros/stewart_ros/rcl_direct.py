@@ -132,7 +132,8 @@ class SerializedPort:
             libs.rcutils.rcutils_uint8_array_fini(base + 8 * _IN)
             raise RuntimeError(f'rcl_wait_set_init failed (rcl return code {ret})')
         self._open = True
-        #: rcl objects for the compiled functions, indexed by WAIT_SET ... OUT_MESSAGE.
+        #: What the compiled functions need, indexed by WAIT_SET ... CAPACITY (rcl objects,
+        #: the inbox and its size [bytes]).
         self.addresses = np.array([base + 8 * _WAIT_SET, subscription.handle.pointer,
                                    publisher.handle.pointer, base + 8 * _IN,
                                    base + 8 * _OUT, self.inbox.ctypes.data, capacity_bytes],
