@@ -22,8 +22,8 @@ and copied into :attr:`SerializedPort.inbox`; one larger than the inbox is refus
 (``-RET_TOO_LARGE``), never truncated or written past it. rcl's signatures are in
 ``rcl/wait.h``, ``rcl/subscription.h`` and ``rcl/publisher.h``; pointers travel as ``intp``
 (the same register on every ABI rcl runs on; user-space addresses are below 2**63). Importing
-this module imports rclpy and numba; the functions are cached by numba like the kernels (the
-rcl symbols are given to LLVM at import, before any cached code is loaded). Measured use:
+this module imports rclpy and numba; the functions are cached by numba like the kernels (rcl's
+symbols are made global at import, before any cached code is loaded). Measured use:
 ``bench/bench_ring.py --executor compiled`` (docs/PERFORMANCE.md).
 """
 from __future__ import annotations
@@ -51,7 +51,6 @@ _WAIT_SET_WORDS = 13
 _LENGTH = 1                # buffer_length within an array
 # SerializedPort.addresses: the rcl objects a compiled hop needs, in this order.
 WAIT_SET, SUBSCRIPTION, PUBLISHER, IN_MESSAGE, OUT_MESSAGE, INBOX, CAPACITY = range(7)
-_COPY = 'stewart_rcl_direct_memcpy'   # libc's memcpy, under a name of ours for LLVM
 
 
 class _Allocator(ctypes.Structure):
@@ -64,18 +63,14 @@ class _Libraries:
     """rcl and rcutils as this process loaded them (through rclpy), their symbols for numba."""
 
     def __init__(self) -> None:
-        import llvmlite.binding as llvm
         import rclpy  # noqa: F401  (loads librcl and librcutils the way the node does)
 
-        self.rcl = ctypes.CDLL('librcl.so')
-        self.rcutils = ctypes.CDLL('librcutils.so')
-        for lib, names in ((self.rcl, ('rcl_wait_set_clear', 'rcl_wait_set_add_subscription',
-                                       'rcl_wait', 'rcl_take_serialized_message',
-                                       'rcl_publish_serialized_message')),
-                           (self.rcutils, ('rcutils_steady_time_now', 'rcutils_reset_error'))):
-            for name in names:
-                llvm.add_symbol(name, ctypes.cast(getattr(lib, name), ctypes.c_void_p).value)
-        llvm.add_symbol(_COPY, ctypes.cast(ctypes.CDLL(None).memcpy, ctypes.c_void_p).value)
+        # Opened again with RTLD_GLOBAL: the libraries rclpy loaded join the process's global
+        # symbols, where LLVM resolves the compiled functions' calls to rcl_wait and the rest
+        # by name (as numba's documentation of ExternalFunction describes), also when numba
+        # loads them from its cache in another process.
+        self.rcl = ctypes.CDLL('librcl.so', mode=ctypes.RTLD_GLOBAL)
+        self.rcutils = ctypes.CDLL('librcutils.so', mode=ctypes.RTLD_GLOBAL)
         self.rcutils.rcutils_get_default_allocator.restype = _Allocator
         self.rcl.rcl_wait_set_init.argtypes = ([ctypes.c_void_p] + [ctypes.c_size_t] * 6
                                                + [ctypes.c_void_p, _Allocator])
@@ -154,7 +149,7 @@ class SerializedPort:
         self.close()
 
 
-# The rcl and rcutils functions the compiled code calls, by the names add_symbol gave LLVM
+# The C functions the compiled code calls, by their names in the process's global symbols
 # (typed Any: numba's types are not callables to a type checker).
 _libraries()
 _PTR = types.intp
@@ -168,7 +163,7 @@ _publish: Any = types.ExternalFunction('rcl_publish_serialized_message',
                                        types.int32(_PTR, _PTR, _PTR))
 _now: Any = types.ExternalFunction('rcutils_steady_time_now', types.int32(_PTR))
 _reset_error: Any = types.ExternalFunction('rcutils_reset_error', types.void())
-_copy: Any = types.ExternalFunction(_COPY, _PTR(_PTR, _PTR, _PTR))
+_copy: Any = types.ExternalFunction('memcpy', _PTR(_PTR, _PTR, _PTR))   # libc's
 
 
 @njit(nogil=True, cache=True)
