@@ -26,7 +26,8 @@ where the time goes:
 * ``--executor compiled`` (with ``--raw``): no executor and no Python per message; each
   process's hops run in one numba loop calling rcl itself (``ring_compiled``,
   ``stewart_ros.rcl_direct``), what nodes with compiled message paths would pay; with
-  ``--plant-step`` process A also takes one step of the plant's compiled drive per hop, and
+  ``--plant-step`` process A also takes one step of the plant's compiled drive per hop (with
+  ``--controller-step`` the last process one of the controller's compiled law), and
   with ``--spun-node`` each node is spun by the EventsExecutor in a thread while the step
   subscription sits on a hidden node nothing spins (how a node would be laid out);
 * ``--extra K``: K more publishes per hop (``rosgraph_msgs/Clock``, as the plant's /clock next to
@@ -89,7 +90,7 @@ STAMP_OFFSET = 4
 def variant_name(n_processes: int, *, raw: bool, executor: str, extra_publishes: int,
                  extra_subscribed: bool = True, lean_node: bool = False,
                  work_us: Sequence[float] = (), plant_step: bool = False,
-                 spun_node: bool = False) -> str:
+                 spun_node: bool = False, controller_step: bool = False) -> str:
     """Key of one configuration in the JSON output, e.g. ``2proc_raw_single_extra1``."""
     name = f'{n_processes}proc_{"raw" if raw else "object"}_{executor}'
     if extra_publishes:
@@ -98,6 +99,8 @@ def variant_name(n_processes: int, *, raw: bool, executor: str, extra_publishes:
         name += '_work' + '-'.join(f'{w:g}' for w in work_us)
     if plant_step:
         name += '_plant'
+    if controller_step:
+        name += '_controller'
     if spun_node:
         name += '_spun'
     return name + ('_lean' if lean_node else '')
@@ -634,7 +637,7 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
                  extra_subscribed: bool = True, lean_node: bool = False, repeats: int = 3,
                  warmup_seconds: float = 1.0, domain_id: int | None = None,
                  work_us: Sequence[float] = (), plant_step: bool = False,
-                 spun_node: bool = False) -> dict[str, Any]:
+                 spun_node: bool = False, controller_step: bool = False) -> dict[str, Any]:
     """Run one ring of ``n_processes`` rclpy processes and return its figures.
 
     Parameters are those of the command line (see the module docstring); ``domain_id`` None
@@ -657,8 +660,9 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
         raise ValueError(f'executor must be one of {EXECUTORS}, got {executor!r}')
     if executor == 'compiled' and (not raw or extra_publishes):
         raise ValueError('the compiled ring passes raw CDR (raw=True) and no extra messages')
-    if (plant_step or spun_node) and executor != 'compiled':
-        raise ValueError('plant_step and spun_node need the compiled ring (executor="compiled")')
+    if (plant_step or controller_step or spun_node) and executor != 'compiled':
+        raise ValueError('plant_step, controller_step and spun_node need the compiled ring '
+                         '(executor="compiled")')
     common = ['--processes', str(n_processes), '--seconds', str(seconds), '--repeats',
               str(repeats), '--warmup-seconds', str(warmup_seconds), '--executor', executor,
               '--extra', str(extra_publishes), '--discovery-timeout', str(DISCOVERY_TIMEOUT_S)]
@@ -667,11 +671,12 @@ def measure_ring(n_processes: int, seconds: float = 5.0, *, raw: bool = False,
     if work_us:
         common += ['--work-us', *(str(float(w)) for w in work_us)]
     common += ['--plant-step'] * plant_step + ['--spun-node'] * spun_node
+    common += ['--controller-step'] * controller_step
     result: dict[str, Any] = {
         'n_processes': n_processes, 'raw': raw, 'executor': executor,
         'extra_publishes': extra_publishes, 'extra_subscribed': extra_subscribed,
         'lean_node': lean_node, 'work_us': [float(w) for w in work_us],
-        'plant_step': plant_step, 'spun_node': spun_node,
+        'plant_step': plant_step, 'controller_step': controller_step, 'spun_node': spun_node,
         'seconds': seconds, 'repeats': repeats,
         'warmup_seconds': warmup_seconds, 'load_average_before': list(os.getloadavg()),
         'rounds_per_s': None, 'progress': []}
@@ -831,6 +836,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--spun-node', action='store_true',
                         help='with --executor compiled: the node spun in a thread, the step '
                         'subscription on a hidden node')
+    parser.add_argument('--controller-step', action='store_true',
+                        help='with --executor compiled: the last process takes a controller '
+                        'step per hop')
     parser.add_argument('--plant-step', action='store_true',
                         help='with --executor compiled: A takes a plant drive step per hop')
     parser.add_argument('--lean-node', action='store_true',
@@ -851,7 +859,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         {'n_processes': n, 'raw': args.raw, 'executor': args.executor,
          'extra_publishes': args.extra, 'extra_subscribed': not args.extra_unsubscribed,
          'lean_node': args.lean_node, 'work_us': tuple(args.work_us),
-         'plant_step': args.plant_step, 'spun_node': args.spun_node}
+         'plant_step': args.plant_step, 'controller_step': args.controller_step,
+         'spun_node': args.spun_node}
         for n in args.processes]
     report: dict[str, Any] = {
         'date': datetime.now(timezone.utc).isoformat(timespec='seconds'),

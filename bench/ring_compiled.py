@@ -5,8 +5,11 @@ takes, answers and publishes through ``stewart_ros.rcl_direct`` (the rcl calls r
 on endpoints rclpy created on a node no executor spins. With ``--plant-step`` process A (the
 plant's side: it answers currents with a LegState) also takes one step of the plant's compiled
 drive (``stewart_sim.plant.core.PlantCore``, the node's own core, default parameters) per hop,
-so the ring is a lockstep with compiled message paths and the real plant physics; the
-controller's side can spend ``--work-us`` (a busy wait on the steady clock).
+so the ring is a lockstep with compiled message paths and the real plant physics. With
+``--controller-step`` the last process (the controller's side) takes one step of the
+controller's compiled law per hop (``stewart_control.controller.compiled_step``, default
+parameters, the neutral demand and readings, the pose estimate every 10 steps as the node
+monitors); either side can also spend ``--work-us`` (a busy wait on the steady clock).
 
 The sequence number travels in ``header.stamp`` as in the Python modes (k ms for round k);
 process A drops stale copies of the first message, which it resends every 0.25 s until the
@@ -20,6 +23,7 @@ from typing import Any, Callable
 import numpy as np
 from numba import njit
 
+from stewart_control.controller import compiled_step
 from stewart_ros import rcl_direct
 from stewart_sim.plant.drive_kernel import DRIVE_OUT_ROWS, plant_drive_step
 
@@ -57,9 +61,21 @@ def _stamp(buf: np.ndarray, seq: int) -> None:
     _put_u32(buf, STAMP_OFFSET + 4, ns % 1_000_000_000)
 
 
+MONITOR_EVERY = 10              # the controller node's default monitor_every [steps]
+
+
 @njit(nogil=True)
-def _work(clock: np.ndarray, work_ns: int, plant: tuple) -> int:
-    """Do the hop's work: the plant's drive step (if ``plant[0]``), then ``work_ns`` busy."""
+def _work(clock: np.ndarray, work_ns: int, plant: tuple, ctrl: tuple) -> int:
+    """Do the hop's work: the plant's and the controller's steps if on, then ``work_ns`` busy.
+
+    ``plant[0]`` and ``ctrl[0]`` say which steps this process takes.
+    """
+    on, step, pose, twist, accel, lengths, rates, k = ctrl
+    if on:
+        compiled_step(step[0] * 1e-3, pose, twist, accel, lengths, rates, True, True,
+                      step[0] % MONITOR_EVERY == 0, k.legs, k.constants, k.config, k.state,
+                      k.output, k.scratch)
+        step[0] += 1
     run, x, cmd, h, substeps, legs, constants, workspace, drive, state, out = plant
     if run:
         status = plant_drive_step(x, cmd, h, substeps, legs, constants, workspace, drive,
@@ -75,7 +91,7 @@ def _work(clock: np.ndarray, work_ns: int, plant: tuple) -> int:
 
 @njit(nogil=True)
 def _lead(port: tuple, first: int, end_ns: int, stamps: np.ndarray, clock: np.ndarray,
-          work_ns: int, plant: tuple, kick: bool) -> tuple:
+          work_ns: int, plant: tuple, ctrl: tuple, kick: bool) -> tuple:
     """Close rounds from ``first`` until ``end_ns``: (rounds closed, stale copies, status).
 
     Each round closed puts its arrival time [ns] in ``stamps`` and sends the next round.
@@ -103,7 +119,7 @@ def _lead(port: tuple, first: int, end_ns: int, stamps: np.ndarray, clock: np.nd
         stamps[closed] = now
         closed += 1
         expected += 1
-        status = _work(clock, work_ns, plant)
+        status = _work(clock, work_ns, plant, ctrl)
         if status != 0:
             return closed, stale, 1000 + status
         _stamp(outbox, expected)
@@ -114,7 +130,8 @@ def _lead(port: tuple, first: int, end_ns: int, stamps: np.ndarray, clock: np.nd
 
 
 @njit(nogil=True)
-def _follow(port: tuple, clock: np.ndarray, work_ns: int, plant: tuple, poll_ns: int) -> int:
+def _follow(port: tuple, clock: np.ndarray, work_ns: int, plant: tuple, ctrl: tuple,
+            poll_ns: int) -> int:
     """Answer every message for ``poll_ns``: the stamp forwarded, after the hop's work."""
     addresses, words, inbox, outbox, length = port
     end = rcl_direct.steady_ns(clock) + poll_ns
@@ -124,7 +141,7 @@ def _follow(port: tuple, clock: np.ndarray, work_ns: int, plant: tuple, poll_ns:
             return got
         if got == 0:
             continue
-        status = _work(clock, work_ns, plant)
+        status = _work(clock, work_ns, plant, ctrl)
         if status != 0:
             return 1000 + status
         for k in range(STAMP_OFFSET, STAMP_OFFSET + 8):
@@ -150,35 +167,55 @@ def _plant(enabled: bool) -> tuple:
             np.zeros((DRIVE_OUT_ROWS, 6)))
 
 
+def _controller(enabled: bool) -> tuple:
+    """Return the controller's compiled step arguments (default parameters, at rest).
+
+    The neutral pose demanded, the plant's readings at the neutral pose: the law's every
+    term is computed each step (the feedback is then zero); the step counter first.
+    """
+    from stewart_control.config import ControllerConfig
+    from stewart_control.controller import Controller
+    from stewart_model.geometry import build_platform
+    from stewart_model.params import default_params
+    from stewart_sim.plant.core import PlantCore
+
+    platform = build_platform(default_params())
+    kernel = Controller(platform, ControllerConfig.from_params(platform.params)).kernel
+    readings = PlantCore(platform).measurement
+    return (enabled, np.zeros(1, np.int64), np.zeros(6), np.zeros(6), np.zeros(6),
+            readings.length_m.copy(), readings.velocity_m_s.copy(), kernel)
+
+
 def run(args: Any, node: Any, pub: Any, sub: Any, template: bytes,
         emit: Callable[..., None], ready: Callable[[], bool]) -> int:
     """One ring process (``args`` of bench_ring's child); returns its exit code."""
     import sys
 
     plant = _plant(args.index == 0 and args.plant_step)
+    ctrl = _controller(args.index == args.processes - 1 and args.controller_step)
     work_ns = int(args.work_us[args.index] * 1e3) if args.index < len(args.work_us) else 0
     with rcl_direct.SerializedPort(node.context, sub, pub) as ports:
         ports.outbox[:len(template)] = np.frombuffer(template, np.uint8)
         port = (ports.addresses, ports.words, ports.inbox, ports.outbox, len(template))
         clock = np.zeros(1, np.int64)
         # Compile before reporting ready; these calls return at once, sending nothing.
-        _follow(port, clock, 0, plant, 0)
-        _lead(port, 0, 0, np.zeros(0, np.int64), clock, 0, plant, False)
+        _follow(port, clock, 0, plant, ctrl, 0)
+        _lead(port, 0, 0, np.zeros(0, np.int64), clock, 0, plant, ctrl, False)
         if not ready():
             return 3
         if args.index != 0:
             while node.context.ok():
-                status = _follow(port, clock, work_ns, plant, POLL_NS)
+                status = _follow(port, clock, work_ns, plant, ctrl, POLL_NS)
                 if status != 0:
                     emit('error', status=status)
                     return 5
             return 0
         if sys.stdin.readline().strip() != 'go':
             return 4
-        return _leader(args, port, clock, work_ns, plant, emit)
+        return _leader(args, port, clock, work_ns, (plant, ctrl), emit)
 
 
-def _leader(args: Any, port: tuple, clock: np.ndarray, work_ns: int, plant: tuple,
+def _leader(args: Any, port: tuple, clock: np.ndarray, work_ns: int, cores: tuple,
             emit: Callable[..., None]) -> int:
     from bench_ring import report_windows
 
@@ -188,7 +225,7 @@ def _leader(args: Any, port: tuple, clock: np.ndarray, work_ns: int, plant: tupl
         stamps = np.zeros(capacity, np.int64)
         seconds = args.warmup_seconds if phase < 0 else args.seconds
         end_ns = rcl_direct.steady_ns(clock) + int(seconds * 1e9)
-        closed, stale, status = _lead(port, seq, end_ns, stamps, clock, work_ns, plant,
+        closed, stale, status = _lead(port, seq, end_ns, stamps, clock, work_ns, *cores,
                                       phase < 0)
         stale_total += stale
         if status == NO_FIRST_ROUND:

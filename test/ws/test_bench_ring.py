@@ -14,9 +14,10 @@ _BENCH = Path(__file__).resolve().parents[2] / 'bench' / 'bench_ring.py'
 @pytest.mark.graph
 @pytest.mark.parametrize('mode', [
     dict(raw=False, executor='single'),
-    # the compiled hop loop on rcl, the plant's drive stepped in A, a busy wait in B, each
-    # node spun in a thread beside the loop as a node would be
-    dict(raw=True, executor='compiled', plant_step=True, work_us=(0.0, 5.0), spun_node=True)],
+    # the compiled hop loop on rcl, the plant's drive stepped in A, the controller's law and
+    # a busy wait in B, each node spun in a thread beside the loop as a node would be
+    dict(raw=True, executor='compiled', plant_step=True, controller_step=True,
+         work_us=(0.0, 5.0), spun_node=True)],
     ids=['objects_single', 'compiled_plant'])
 def test_two_process_ring_runs_and_leaves_no_children(ros_domain_id: int, mode: dict) -> None:
     spec = importlib.util.spec_from_file_location('bench_ring', _BENCH)
