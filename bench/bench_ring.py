@@ -49,8 +49,8 @@ time distribution of all windows (median, p99 in µs). Every wait is bounded; th
 with this process (PR_SET_PDEATHSIG) and are stopped on exit. Nothing here is a test.
 
 Run: ``source tools/env.sh && python bench/bench_ring.py [--processes 2 3] [--seconds 5]
-[--repeats 3] [--raw] [--executor single|events|compiled] [--plant-step] [--extra K]
-[--variants] [--breakdown]
+[--repeats 3] [--raw] [--executor single|events|compiled] [--plant-step] [--controller-step]
+[--spun-node] [--extra K] [--variants] [--breakdown]
 [--json PATH]``. ``--variants`` runs the whole matrix; ``--breakdown`` adds per-call costs
 measured in one process (message build, (de)serialization, publish, executor dispatch).
 Other benchmarks import :func:`measure_ring` (and :func:`measure_breakdown`).

@@ -150,28 +150,16 @@ def _follow(port: tuple, clock: np.ndarray, work_ns: int, plant: tuple, ctrl: tu
     return 0
 
 
-def _plant(enabled: bool) -> tuple:
-    """Return the plant's drive step arguments, from the plant node's core (default parameters).
+def _cores(plant_on: bool, ctrl_on: bool) -> tuple[tuple, tuple]:
+    """Return the plant's drive step and the controller's step arguments, default parameters.
 
-    Zero currents every step: the platform sinks from its neutral pose (~0.2 m in 0.5 s)
-    until the drive's soft stroke limits hold it. A held step costs what a free one does
-    (11.7-12.1 against 11.3-11.7 us in a hot loop); the bench needs the cost, not a motion.
-    """
-    from stewart_model.geometry import build_platform
-    from stewart_model.params import default_params
-    from stewart_sim.plant.core import PlantCore
-
-    core = PlantCore(build_platform(default_params()))
-    x, h, substeps, legs, constants, workspace, drive, state = core.kernel_arrays()
-    return (enabled, x, np.zeros(6), h, substeps, legs, constants, workspace, drive, state,
-            np.zeros((DRIVE_OUT_ROWS, 6)))
-
-
-def _controller(enabled: bool) -> tuple:
-    """Return the controller's compiled step arguments (default parameters, at rest).
-
-    The neutral pose demanded, the plant's readings at the neutral pose: the law's every
-    term is computed each step (the feedback is then zero); the step counter first.
+    Each tuple starts with whether this process takes that step. The plant's are its node's
+    core's: zero currents every step, so the platform sinks from its neutral pose (~0.2 m in
+    0.5 s) until the drive's soft stroke limits hold it; a held step costs what a free one
+    does (11.7-12.1 against 11.3-11.7 us in a hot loop), and the bench needs the cost, not a
+    motion. The controller's: the neutral pose demanded and the plant's readings there, so
+    every term of the law is computed each step (the feedback is then zero); its step
+    counter comes first.
     """
     from stewart_control.config import ControllerConfig
     from stewart_control.controller import Controller
@@ -180,10 +168,15 @@ def _controller(enabled: bool) -> tuple:
     from stewart_sim.plant.core import PlantCore
 
     platform = build_platform(default_params())
+    core = PlantCore(platform)
+    readings = core.measurement                          # at the neutral pose, before a step
+    x, h, substeps, legs, constants, workspace, drive, state = core.kernel_arrays()
+    plant = (plant_on, x, np.zeros(6), h, substeps, legs, constants, workspace, drive, state,
+             np.zeros((DRIVE_OUT_ROWS, 6)))
     kernel = Controller(platform, ControllerConfig.from_params(platform.params)).kernel
-    readings = PlantCore(platform).measurement
-    return (enabled, np.zeros(1, np.int64), np.zeros(6), np.zeros(6), np.zeros(6),
+    ctrl = (ctrl_on, np.zeros(1, np.int64), np.zeros(6), np.zeros(6), np.zeros(6),
             readings.length_m.copy(), readings.velocity_m_s.copy(), kernel)
+    return plant, ctrl
 
 
 def run(args: Any, node: Any, pub: Any, sub: Any, template: bytes,
@@ -191,8 +184,8 @@ def run(args: Any, node: Any, pub: Any, sub: Any, template: bytes,
     """One ring process (``args`` of bench_ring's child); returns its exit code."""
     import sys
 
-    plant = _plant(args.index == 0 and args.plant_step)
-    ctrl = _controller(args.index == args.processes - 1 and args.controller_step)
+    plant, ctrl = _cores(args.index == 0 and args.plant_step,
+                         args.index == args.processes - 1 and args.controller_step)
     work_ns = int(args.work_us[args.index] * 1e3) if args.index < len(args.work_us) else 0
     with rcl_direct.SerializedPort(node.context, sub, pub) as ports:
         ports.outbox[:len(template)] = np.frombuffer(template, np.uint8)
