@@ -249,6 +249,40 @@ def test_currents_joint_state_and_pose_estimate_rows_are_the_per_message_bytes(s
             float(s['a'][i, 0]), float(s['b'][i, 1]))
 
 
+def _fill(template, values):
+    """Return a template's bytes with ``values`` ((mark, dtype, array) ...) at its marks."""
+    data = template.data.copy()
+    for index, dtype, array in values:
+        raw = np.ascontiguousarray(array, dtype=dtype).view(np.uint8)
+        data[template.marks[index]:template.marks[index] + raw.size] = raw
+    return data.tobytes()
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_templates_filled_at_their_marks_are_the_encoders_bytes(seed):
+    s = _samples(seed)
+    for frame in ('world', '', 'a_longer_frame_name'):
+        legs = wire.leg_state_template(frame)
+        assert [legs.data[a:a + 4].view('<u4')[0] for a, _ in legs.strings] == [len(frame) + 1]
+        for model in ('enhanced', 'rigid'):
+            cur = wire.currents_template(model, frame)
+            assert len(cur.strings) == 2
+            for i, t in enumerate(s['stamps'][:20].tolist()):
+                sec, nsec = divmod(t, 1_000_000_000)
+                stamp = [(0, '<i4', [sec]), (1, '<u4', [nsec])]
+                assert _fill(legs, stamp + [(2, '<f8', np.hstack(
+                    (s['a'][i], s['b'][i], s['c'][i])))]) == wire.encode_leg_state(
+                        t, s['a'][i], s['b'][i], s['c'][i], frame)
+                assert _fill(cur, stamp + [
+                    (2, '<u8', [s['ints'][i]]),
+                    (3, '<f8', np.hstack((s['a'][i], s['b'][i], s['c'][i]))),
+                    (4, 'u1', s['flags'][i]),
+                    (5, '<f8', np.hstack((s['b'][i], s['c'][i], s['a'][i])))]) == \
+                    wire.encode_currents(t, int(s['ints'][i]), s['a'][i], s['b'][i], s['c'][i],
+                                         s['flags'][i], s['b'][i], s['c'][i], s['a'][i], model,
+                                         frame)
+
+
 # ROS strings: UTF-8 without NUL (no lone surrogates either: they have no UTF-8 encoding, and
 # hypothesis drew one now and then, failing the status tests in the encoder's str.encode).
 texts = st.text(st.characters(blacklist_characters='\x00', blacklist_categories=('Cs',)),

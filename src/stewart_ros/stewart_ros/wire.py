@@ -42,6 +42,7 @@ __all__ = [
     'encode_trajectory_status', 'MarkerShape', 'encode_marker_array',
     'encode_pose_with_covariance', 'stack_rows', 'LegStateBlock', 'MotionBlock', 'CurrentsBlock',
     'decode_leg_state_rows', 'decode_motion_fields_rows', 'decode_currents_rows',
+    'Template', 'leg_state_template', 'currents_template',
 ]
 
 Array = NDArray[np.float64]
@@ -682,6 +683,44 @@ def rpy_of_quaternion_rows(qx: Array, qy: Array, qz: Array, qw: Array
     for a in angles:
         a[bad] = math.nan
     return angles
+
+
+class Template(NamedTuple):
+    """One message's bytes with its variable fields zero, and where those fields are.
+
+    For compiled encoders and decoders (the nodes' compiled lockstep hops): ``data`` is the
+    whole message as published (header and padding included), ``marks`` the byte offset of
+    each primitive field group in the order of the layout (the stamp's ``sec`` and
+    ``nanosec`` first), ``strings`` each fixed string's ``(start, size)`` (its length word
+    included). Held to the scalar encoders by ``test/ros/test_wire.py``.
+    """
+
+    data: NDArray[np.uint8]
+    marks: tuple[int, ...]
+    strings: tuple[tuple[int, int], ...]
+
+
+def leg_state_template(frame_id: str = WORLD_FRAME) -> Template:
+    """``LegState``: marks sec, nanosec, then the 18 float64 (length, velocity, force)."""
+    zeros = np.zeros(6)
+    lay = _leg_state_plan(frame_id)
+    return Template(np.frombuffer(encode_leg_state(0, zeros, zeros, zeros, frame_id),
+                                  dtype=np.uint8).copy(), tuple(lay.marks), tuple(lay.strings))
+
+
+def currents_template(feedforward_model: str, frame_id: str = WORLD_FRAME) -> Template:
+    """``ActuatorCurrents`` of ``feedforward_model``.
+
+    Marks: sec, nanosec, step (uint64), the 18 float64 (total, feedforward, feedback), the 6
+    saturated bytes, the 18 float64 (demanded length, velocity, force); strings: the frame and
+    the model.
+    """
+    zeros = np.zeros(6)
+    lay = _currents_plan(frame_id, feedforward_model)
+    data = encode_currents(0, 0, zeros, zeros, zeros, [False] * 6, zeros, zeros, zeros,
+                           feedforward_model, frame_id)
+    return Template(np.frombuffer(data, dtype=np.uint8).copy(), tuple(lay.marks),
+                    tuple(lay.strings))
 
 
 def _template_rows(template: bytes, n: int) -> Rows:
