@@ -63,3 +63,12 @@ def test_rcl_resolves_the_endpoint_names_in_the_namespace() -> None:
 def test_namespace_args_of_the_dds_engine() -> None:
     assert namespace_args('/') == []
     assert namespace_args('platform_a') == ['--ros-args', '-r', '__ns:=/platform_a']
+
+
+def test_a_companion_stands_for_its_node_and_nothing_else_does() -> None:
+    assert names.companion_name('plant') == '_plant_lockstep'
+    for node in ('plant', 'controller', 'a_b'):
+        assert names.role_of(names.companion_name(node)) == node
+        assert names.role_of(node) == node
+    for other in ('_lockstep', '__lockstep', '_plant', 'plant_lockstep', '_plant_lockstepx', ''):
+        assert names.role_of(other) == other

@@ -1,11 +1,13 @@
 """stewart_ros.rcl_direct: compiled code takes and publishes serialized messages through rcl.
 
 Checked against rclpy in the same process: what the port publishes rclpy deserializes, what
-rclpy publishes the port takes byte for byte; a wait with nothing sent times out; a message
+rclpy publishes the port takes byte for byte; a wait with nothing sent times out, a trigger of
+the port's guard condition ends it; a message
 larger than the inbox is refused and the next one still arrives whole.
 """
 from __future__ import annotations
 
+import threading
 import time
 from typing import Iterator
 
@@ -13,6 +15,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.guard_condition import GuardCondition
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import String
 
@@ -34,9 +37,10 @@ def loop(ros_domain_id: int) -> Iterator[tuple]:
     deadline = time.monotonic() + 10.0
     while sub.get_publisher_count() == 0 and time.monotonic() < deadline:
         time.sleep(0.01)
-    port = rcl_direct.SerializedPort(context, sub, pub, capacity_bytes=256)
+    guard = GuardCondition(None, None, context)
+    port = rcl_direct.SerializedPort(context, sub, pub, capacity_bytes=256, guard=guard)
     try:
-        yield port, pub
+        yield port, pub, guard
     finally:
         port.close()
         node.destroy_node()
@@ -48,7 +52,7 @@ def _take(port: rcl_direct.SerializedPort) -> int:
 
 
 def test_the_port_takes_what_rclpy_publishes_byte_for_byte(loop: tuple) -> None:
-    port, pub = loop
+    port, pub, _guard = loop
     data = serialize_message(String(data='one step'))
     pub.publish(data)
     length = _take(port)
@@ -57,7 +61,7 @@ def test_the_port_takes_what_rclpy_publishes_byte_for_byte(loop: tuple) -> None:
 
 
 def test_rclpy_reads_what_the_port_publishes(loop: tuple) -> None:
-    port, _pub = loop
+    port, _pub, _guard = loop
     data = serialize_message(String(data='an answer'))
     port.outbox[:len(data)] = np.frombuffer(data, np.uint8)
     assert rcl_direct.publish(port.addresses, port.words, len(data)) == rcl_direct.RET_OK
@@ -66,14 +70,26 @@ def test_rclpy_reads_what_the_port_publishes(loop: tuple) -> None:
 
 
 def test_a_wait_with_nothing_sent_times_out(loop: tuple) -> None:
-    port, _pub = loop
+    port, _pub, _guard = loop
     t0 = time.monotonic()
     assert rcl_direct.take(port.addresses, port.words, 50_000_000) == 0
     assert time.monotonic() - t0 >= 0.04
 
 
+def test_a_trigger_of_the_guard_wakes_the_wait_and_a_message_still_arrives(loop: tuple) -> None:
+    port, pub, guard = loop
+    threading.Timer(0.05, guard.trigger).start()
+    t0 = time.monotonic()
+    assert rcl_direct.take(port.addresses, port.words, 5_000_000_000) == 0
+    assert time.monotonic() - t0 < 2.0               # woken, not the 5 s timeout
+    data = serialize_message(String(data='still here'))
+    pub.publish(data)
+    length = _take(port)
+    assert bytes(port.inbox[:length]) == data
+
+
 def test_a_message_larger_than_the_inbox_is_refused_and_the_next_arrives(loop: tuple) -> None:
-    port, pub = loop
+    port, pub, _guard = loop
     pub.publish(serialize_message(String(data='x' * 1000)))   # > 256 bytes
     assert _take(port) == -rcl_direct.RET_TOO_LARGE
     small = serialize_message(String(data='after'))

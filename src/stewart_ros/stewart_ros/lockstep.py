@@ -59,6 +59,8 @@ from stewart_model.errors import ParameterError
 
 from . import convert, wire
 from .blocks import FEED_FLUSH_PERIOD_S, RecordFeed
+from .names import role_of
+from .steplock import StepLock
 from .topics import (QOS_CLOCK, QOS_BLOCKS, QOS_REPORT, QOS_STATUS, QOS_STREAM_REALTIME_READER,
                      TOPIC_CLOCK, TOPIC_LOCKSTEP_REPORT, TOPIC_PLANT_STATUS,
                      TOPIC_RECORDER_FEED, endpoint_name)
@@ -181,7 +183,9 @@ class StartGate:
         # A role is a node of this node's namespace (node names are namespace-qualified): a
         # 'controller' of another platform reading this topic is not this platform's.
         namespace = self._node.get_namespace()
-        absent = sorted(want - {i.node_name for i in infos if i.node_namespace == namespace})
+        # A node's companion (its step input, stewart_ros.hops) stands for the node.
+        absent = sorted(want - {role_of(i.node_name) for i in infos
+                                if i.node_namespace == namespace})
         if absent:
             return f'{topic} not yet subscribed by {", ".join(absent)}'
         matchable = sum(1 for i in infos if _matchable(pub, i))
@@ -234,14 +238,16 @@ def publish_outputs(context: Context, publishers: Mapping[str, Any],
 
 
 def start_feed(node: Node, topics: Sequence[str], reporter: 'LockstepReporter', dt_ns: int,
-               publishers: dict[str, Any]) -> 'RecordFeed | None':
+               publishers: dict[str, Any], lock: 'StepLock | None' = None
+               ) -> 'RecordFeed | None':
     """Lockstep: hand ``topics`` (the recorded ones the node publishes) to the recorder in blocks.
 
     Returns None (no feed) when ``topics`` is empty. Else the feed's publisher joins
     ``publishers`` under ``/recorder/feed`` (the node's start gate checks its reader like any
     output's), every message published through :func:`publish_outputs` with ``reporter`` is
     copied into the feed, a finish or failure hands the last block over, and a wall timer
-    hands over what waits (:mod:`stewart_ros.blocks`). The node calls ``hold_until(gate)``.
+    hands over what waits (:mod:`stewart_ros.blocks`), under ``lock`` when given (a node
+    that steps in a thread of its own). The node calls ``hold_until(gate)``.
     """
     if not topics:
         return None
@@ -249,8 +255,13 @@ def start_feed(node: Node, topics: Sequence[str], reporter: 'LockstepReporter', 
     feed = RecordFeed(reporter.name, topics, pub, dt_ns, context_ok=node.context.ok)
     publishers[TOPIC_RECORDER_FEED] = pub
     reporter.feed = feed
-    node.create_timer(FEED_FLUSH_PERIOD_S, feed.flush,
-                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+    flush: Callable[[], Any] = feed.flush
+    if lock is not None:
+        # The node steps in a thread of its own (stewart_ros.hops), which adds to the feed.
+        def flush() -> None:
+            with lock.for_callback():
+                feed.flush()
+    node.create_timer(FEED_FLUSH_PERIOD_S, flush, clock=Clock(clock_type=ClockType.STEADY_TIME))
     return feed
 
 

@@ -33,6 +33,7 @@ __all__ = [
     'tick_refusal', 'TickGuard', 'LEG_JOINT_NAMES',
     'WORLD_FRAME', 'TOPIC_DIAGNOSTICS',
     'ABSOLUTE_NAMES', 'ROOT_NAMESPACE', 'endpoint_name', 'normalize_namespace', 'in_namespace',
+    'companion_name', 'role_of',
 ]
 
 WORLD_FRAME = 'world'
@@ -192,3 +193,23 @@ assert LOOKAHEAD_STEPS >= LOCKSTEP_CLOCK_EVERY_STEPS - 1
 assert RECORDER_WINDOW_STEPS > FEED_BLOCK_STEPS + 2 * RECORDER_ACK_EVERY_STEPS
 assert STREAM_DEPTH >= LOOKAHEAD_STEPS + RECORDER_WINDOW_STEPS + 2 * RECORDER_ACK_EVERY_STEPS
 
+
+# ---------------------------------------------------------------------------------------------
+# Companion nodes: a lockstep node's step subscription (stewart_ros.hops)
+# ---------------------------------------------------------------------------------------------
+_COMPANION_PREFIX, _COMPANION_SUFFIX = '_', '_lockstep'
+
+
+def companion_name(node_name: str) -> str:
+    """Name of the hidden node holding ``node_name``'s step input (``_plant_lockstep``).
+
+    A lockstep node takes its step input in compiled code, on a node no executor spins
+    (:mod:`stewart_ros.hops`); the leading underscore hides it from ``ros2 node list``.
+    """
+    return f'{_COMPANION_PREFIX}{node_name}{_COMPANION_SUFFIX}'
+
+
+def role_of(node_name: str) -> str:
+    """Return the node a graph entry stands for: a companion counts as its node."""
+    core = node_name[len(_COMPANION_PREFIX):-len(_COMPANION_SUFFIX)]
+    return core if core and companion_name(core) == node_name else node_name

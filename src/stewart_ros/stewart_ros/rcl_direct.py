@@ -17,6 +17,10 @@ rclpy as usual (the graph, the QoS and the type support are theirs). The subscri
 on a node that **no executor spins**: an executor would take the same messages. The port only
 borrows the rcl handles, so the rclpy objects must outlive it.
 
+A port may also wait on a guard condition (``guard``): triggering it from another thread
+(``GuardCondition.trigger()``) wakes a compiled loop waiting in :func:`take`, which then returns
+0 as on a timeout. That is how the executor's callbacks ask a node's loop for its lock.
+
 Incoming messages are taken into rcutils' own buffer (rmw grows it when a message is larger)
 and copied into :attr:`SerializedPort.inbox`; one larger than the inbox is refused
 (``-RET_TOO_LARGE``), never truncated or written past it. rcl's signatures are in
@@ -49,8 +53,9 @@ _ARRAY_WORDS = 8
 _IN, _OUT, _WAIT_SET = 0, _ARRAY_WORDS, 2 * _ARRAY_WORDS
 _WAIT_SET_WORDS = 13
 _LENGTH = 1                # buffer_length within an array
-# SerializedPort.addresses: the rcl objects a compiled hop needs, in this order.
-WAIT_SET, SUBSCRIPTION, PUBLISHER, IN_MESSAGE, OUT_MESSAGE, INBOX, CAPACITY = range(7)
+# SerializedPort.addresses: the rcl objects a compiled hop needs, in this order (GUARD: 0
+# when the port has no guard condition).
+WAIT_SET, SUBSCRIPTION, PUBLISHER, IN_MESSAGE, OUT_MESSAGE, INBOX, CAPACITY, GUARD = range(8)
 
 
 class _Allocator(ctypes.Structure):
@@ -100,12 +105,15 @@ class SerializedPort:
         the subscription's node must not be spun by an executor).
     capacity_bytes : int
         Size of each buffer [bytes]; a larger incoming message is refused, not truncated.
+    guard : rclpy.guard_condition.GuardCondition, optional
+        Also waited on: its trigger wakes :func:`take` (which returns 0). Created with no
+        node (``GuardCondition(None, None, context)``), so no executor waits on it too.
     """
 
     def __init__(self, context: Any, subscription: Any, publisher: Any,
-                 capacity_bytes: int = 1 << 16) -> None:
+                 capacity_bytes: int = 1 << 16, guard: Any = None) -> None:
         libs = _libraries()
-        self._keep = (context, subscription, publisher)
+        self._keep = (context, subscription, publisher, guard)
         self.inbox = np.zeros(capacity_bytes, np.uint8)    #: the last message taken (CDR)
         self.outbox = np.zeros(capacity_bytes, np.uint8)   #: what publish() sends (CDR)
         self.words = np.zeros(2 * _ARRAY_WORDS + _WAIT_SET_WORDS, np.int64)
@@ -120,7 +128,8 @@ class SerializedPort:
         self.words[_OUT] = self.outbox.ctypes.data
         self.words[_OUT + 2] = capacity_bytes
         self.words[_OUT + 3:_OUT + 8] = list((ctypes.c_int64 * 5).from_buffer_copy(allocator))
-        ret = libs.rcl.rcl_wait_set_init(base + 8 * _WAIT_SET, 1, 0, 0, 0, 0, 0,
+        ret = libs.rcl.rcl_wait_set_init(base + 8 * _WAIT_SET, 1, int(guard is not None),
+                                         0, 0, 0, 0,
                                          context.handle.pointer,
                                          libs.rcutils.rcutils_get_default_allocator())
         if ret != RET_OK:
@@ -131,7 +140,8 @@ class SerializedPort:
         #: the inbox and its size [bytes]).
         self.addresses = np.array([base + 8 * _WAIT_SET, subscription.handle.pointer,
                                    publisher.handle.pointer, base + 8 * _IN,
-                                   base + 8 * _OUT, self.inbox.ctypes.data, capacity_bytes],
+                                   base + 8 * _OUT, self.inbox.ctypes.data, capacity_bytes,
+                                   guard.handle.pointer if guard is not None else 0],
                                   np.int64)
 
     def close(self) -> None:
@@ -156,6 +166,8 @@ _PTR = types.intp
 _clear: Any = types.ExternalFunction('rcl_wait_set_clear', types.int32(_PTR))
 _add: Any = types.ExternalFunction('rcl_wait_set_add_subscription',
                                    types.int32(_PTR, _PTR, _PTR))
+_add_guard: Any = types.ExternalFunction('rcl_wait_set_add_guard_condition',
+                                         types.int32(_PTR, _PTR, _PTR))
 _wait: Any = types.ExternalFunction('rcl_wait', types.int32(_PTR, types.int64))
 _take: Any = types.ExternalFunction('rcl_take_serialized_message',
                                     types.int32(_PTR, _PTR, _PTR, _PTR))
@@ -172,17 +184,21 @@ def take(addresses: np.ndarray, words: np.ndarray, timeout_ns: int) -> int:
 
     ``addresses`` and ``words`` are the port's. Returns the message's length [bytes] (> 0),
     0 if none came in time, or ``-code`` for an rcl error (``-RET_TOO_LARGE``: it did not fit
-    the inbox, which keeps its old bytes).
+    the inbox, which keeps its old bytes). A trigger of the port's guard condition ends the
+    wait too (0, when no message came with it).
     """
     ws = addresses[WAIT_SET]
     ret = _clear(ws)
     if ret == RET_OK:
         ret = _add(ws, addresses[SUBSCRIPTION], 0)
+    if ret == RET_OK and addresses[GUARD] != 0:
+        ret = _add_guard(ws, addresses[GUARD], 0)
     if ret == RET_OK:
         ret = _wait(ws, timeout_ns)
     if ret == RET_TIMEOUT:
         return 0
     if ret == RET_OK:
+        # Woken by the guard alone, the take finds nothing (RET_TAKE_FAILED): 0 below.
         ret = _take(addresses[SUBSCRIPTION], addresses[IN_MESSAGE], 0, 0)
     if ret == RET_TAKE_FAILED:
         return 0

@@ -14,12 +14,20 @@ machine, took no command from a restarted controller for 36 s (2026-12-24).
 (for a bounded time, so a callback that cannot run does not stop the clock). Callbacks take it
 with ``with lock.for_callback():``; the loop takes it with ``with lock:``. It is also the
 condition of the loop's waits (:meth:`wait_for`, :meth:`notify`), as ``threading.Condition``.
+
+A loop that holds the lock inside compiled code (a lockstep node's compiled hops,
+:mod:`stewart_ros.hops`) cannot see a Python count: it reads :attr:`StepLock.waiting_flag`
+(the same count in an ``int64`` array) between hops, and a waiting callback also calls the
+loop's :attr:`StepLock.wake` (a guard condition's trigger) so a loop blocked in its wait
+returns at once.
 """
 from __future__ import annotations
 
 import threading
 import time
 from typing import Any, Callable
+
+import numpy as np
 
 __all__ = ['StepLock', 'YIELD_POLL_S']
 
@@ -34,6 +42,10 @@ class StepLock:
         self._condition = threading.Condition(threading.RLock())
         self._count_lock = threading.Lock()       # guards _waiting (callbacks on any thread)
         self._waiting = 0
+        #: The count of waiting callbacks for compiled code, which reads ``waiting_flag[0]``.
+        self.waiting_flag = np.zeros(1, np.int64)
+        #: Called by a callback that starts to wait (None: nothing to wake).
+        self.wake: Callable[[], Any] | None = None
         #: Times the loop let a waiting callback in first (for a report).
         self.handoffs = 0
         self._callback_hold = _CallbackHold(self)
@@ -89,11 +101,16 @@ class _CallbackHold:
         lock = self._lock
         with lock._count_lock:
             lock._waiting += 1
+            lock.waiting_flag[0] = lock._waiting
+        wake = lock.wake
+        if wake is not None:
+            wake()
         try:
             lock._condition.acquire()
         finally:
             with lock._count_lock:
                 lock._waiting -= 1
+                lock.waiting_flag[0] = lock._waiting
 
     def __exit__(self, *exc: Any) -> None:
         self._lock._condition.release()

@@ -1,0 +1,155 @@
+"""A lockstep node's compiled hops: its step input taken, stepped and answered by compiled code.
+
+A lockstep step is a hop: the plant's LegState to the controller, the controller's currents
+back. Through rclpy each hop pays the executor's wake-up, take and dispatch, a ``bytes``
+object, the node's Python message path and a pybind11 publish (~120-150 us a step in a node,
+docs/PERFORMANCE.md). The plant and the controller instead take their step input in a loop
+thread of their own: most steps (*plain* steps: no event, no periodic output beyond the loop
+message) are taken, stepped, encoded and published in one compiled call per run of steps, with
+the GIL released; every other message goes to the node's Python handler unchanged, which stays
+the reference (the bags are the same message for message, ``test/system/test_engines.py``).
+
+What this module gives both nodes:
+
+* :class:`HopPort` -- the step subscription on the node's hidden *companion* node
+  (``_<node>_lockstep``, :func:`stewart_ros.names.companion_name`) that no executor spins, and a
+  :class:`~stewart_ros.rcl_direct.SerializedPort` over it and the node's publisher of the
+  answer. The node itself (its services, parameters, timers, other subscriptions, life cycle)
+  stays on its executor. A start gate counts the companion's subscription as the node's
+  (:func:`stewart_ros.names.role_of`).
+* :class:`HopThread` -- runs the node's *round* (one compiled run of hops, or one message
+  through the Python handler) under the node's :class:`~stewart_ros.steplock.StepLock`, in a
+  thread, until stopped. A callback that needs the node's state takes the lock with
+  ``for_callback()``: that triggers the port's guard condition and sets the lock's
+  ``waiting_flag``, so the compiled run returns after its current hop (or at once from its
+  wait) and the loop lets the callback in before its next round.
+
+Lockstep only: a realtime node keeps its own loops.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Callable, Optional
+
+import rclpy
+from rclpy.guard_condition import GuardCondition
+from rclpy.node import Node
+
+from . import rcl_direct
+from .names import companion_name
+from .steplock import StepLock
+
+__all__ = ['HopPort', 'HopThread', 'WAIT_NS']
+
+#: How long one wait for the step input lasts before the loop looks at its stop flag [ns]
+#: (a callback's trigger ends it at once).
+WAIT_NS = 50_000_000
+#: How long the loop lets waiting callbacks go first, at most, before a round [s].
+YIELD_S = 0.005
+
+
+class HopPort:
+    """A node's step input on its companion node, and the port its compiled hops use.
+
+    Parameters
+    ----------
+    node : Node
+        The lockstep node (its name, namespace and context; its executor keeps spinning it).
+    msg_type, topic, qos
+        The step input: message class, the topic as the node names it (resolved in the
+        node's namespace with its remappings), QoS.
+    publisher
+        The node's publisher of the answer (the compiled hops publish on it).
+    lock : StepLock
+        The node's lock: its callbacks' ``for_callback()`` wakes the port (:attr:`guard`).
+    capacity_bytes : int
+        Largest step input taken [bytes] (a larger one is refused and reported).
+    """
+
+    def __init__(self, node: Node, msg_type: Any, topic: str, qos: Any, publisher: Any,
+                 lock: StepLock, capacity_bytes: int = 1 << 14) -> None:
+        context = node.context
+        resolved = node.resolve_topic_name(topic)
+        # No global arguments: a process-wide '-r __node:=x' must not rename the companion
+        # to its node's name; the topic is passed resolved instead.
+        self.companion = rclpy.create_node(
+            companion_name(node.get_name()), namespace=node.get_namespace(), context=context,
+            use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
+        self.subscription = self.companion.create_subscription(
+            msg_type, resolved, _never_called, qos, raw=True)
+        self.guard = GuardCondition(None, None, context)
+        self.port = rcl_direct.SerializedPort(context, self.subscription, publisher,
+                                              capacity_bytes, guard=self.guard)
+        self._lock = lock
+        lock.wake = self.guard.trigger
+
+    def take(self, timeout_ns: int = WAIT_NS) -> int:
+        """Wait for one step input (GIL released); its length, 0 if none, < 0 an rcl error."""
+        return int(rcl_direct.take(self.port.addresses, self.port.words, timeout_ns))
+
+    def message(self, length: int) -> bytes:
+        """Return the bytes of the input just taken (``length``: from :meth:`take` or a run)."""
+        return self.port.inbox[:length].tobytes()
+
+    def close(self) -> None:
+        """Release the port and the companion node (the node's publisher stays)."""
+        self._lock.wake = None
+        self.port.close()
+        self.guard.destroy()
+        self.companion.destroy_node()
+
+
+def _never_called(_data: bytes) -> None:
+    """Do nothing: no executor spins the companion (:class:`HopPort`)."""
+
+
+class HopThread:
+    """Run ``round_`` under ``lock`` in a thread until :meth:`stop`; waiting callbacks first.
+
+    ``round_()`` is the node's: one compiled run of hops or one message through its handler,
+    returning when a callback waits (the lock's ``waiting_flag``) or its wait ends. An
+    exception ends the loop: ``on_error(text)`` reports it (the node fails its run: a lockstep
+    step lost is a run lost, never a silent gap).
+    """
+
+    def __init__(self, name: str, lock: StepLock, round_: Callable[[], None],
+                 on_error: Callable[[str], None]) -> None:
+        self._lock, self._round, self._on_error = lock, round_, on_error
+        self._running = False
+        self._thread: Optional[threading.Thread] = None
+        self._name = name
+
+    @property
+    def running(self) -> bool:
+        """The loop runs (started, not stopped, no error)."""
+        return self._running
+
+    def start(self) -> None:
+        """Start the loop thread."""
+        self._running = True
+        self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 1.0) -> None:
+        """Stop the loop and wait for it, ``timeout_s`` [s] at most (a wait lasts WAIT_NS)."""
+        self._running = False
+        wake = self._lock.wake
+        if wake is not None:
+            wake()
+        thread = self._thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout_s)
+
+    def _run(self) -> None:
+        lock = self._lock
+        try:
+            while self._running:
+                lock.yield_to_waiters(time.monotonic() + YIELD_S)
+                with lock:
+                    if not self._running:
+                        break
+                    self._round()
+        except Exception as err:  # noqa: BLE001 - reported, the run fails; never a dead thread
+            self._running = False
+            self._on_error(f'{self._name}: {type(err).__name__}: {err}')
