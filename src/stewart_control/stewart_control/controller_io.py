@@ -416,6 +416,50 @@ class ControllerIO:
         for old in [s for s in self._demands if s <= stamp_ns]:
             del self._demands[old]
 
+    # -- the compiled hop (stewart_control.hop) ----------------------------------------------
+    @property
+    def hop_ready(self) -> bool:
+        """Whether the compiled hop may take the next LegState (lockstep, ``last_step + 1``).
+
+        Then a plain step of :meth:`on_lockstep_legs` does nothing but what :meth:`after_hop`
+        does: a step was computed here (the records the hop continues), no LegState waits
+        for its demand (the hop would drop it), the demand of the next step is stored here
+        (``_demands``, keyed by the stamp ``(last_step + 1) * dt_ns``: after a LegState back
+        in time the hop's ring may still hold a demand dropped here), no refused input's
+        episode is open (a valid step would end it with a status), and not finished. The
+        episodes a valid step leaves open (a repeated stamp, a stamp off the grid) change
+        nothing of a plain step's outputs: they do not stop the hop.
+        """
+        if self.last is None or self._pending is not None or self.finished:
+            return False
+        if not self._episodes.isdisjoint(_DEMAND_EPISODES + _LEGS_EPISODES):
+            return False
+        return (self.last[1] + 1) * self.config.dt_ns in self._demands
+
+    def after_hop(self, stamp_ns: int, step: int) -> Outputs:
+        """Leave the adapter as a plain step of ``step`` (stamped ``stamp_ns``) leaves it.
+
+        For the compiled hop, which stepped the core and published the step's
+        ``/legs/currents``; returns the step's other outputs (:meth:`hop_outputs`), to
+        publish after the currents. :meth:`after_block` does the rest, as for a block.
+        """
+        self.after_block(stamp_ns, step)
+        return self.hop_outputs()
+
+    def hop_outputs(self) -> Outputs:
+        """Return the outputs of the last step after its ``/legs/currents`` (a plain step).
+
+        Pose estimate and demand joint states on monitor steps, the periodic status on status
+        steps (no events and no change of the saturated legs on a plain step): what
+        :meth:`_outputs` gives after the currents. Call it before the core's next step.
+        """
+        assert self.last is not None, 'hop_outputs needs a step computed before'
+        stamp_ns, step, cmd = self.last
+        monitor = step % self.config.monitor_every == 0
+        if not monitor and step % self.config.status_every:
+            return []          # almost every step: nothing but the currents
+        return self._outputs(stamp_ns, step, cmd, monitor, periodic=True)[1:]
+
     # -- realtime -----------------------------------------------------------------------------
     def on_realtime_demand(self, data: bytes) -> None:
         """Keep the latest demand (zero-order hold)."""
