@@ -33,7 +33,7 @@ first command is applied.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, List, Optional, Tuple
+from typing import TYPE_CHECKING, Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 from visualization_msgs.msg import Marker
@@ -163,6 +163,23 @@ class PlantIO:
         """
         return (self.mode == PlantStatus.MODE_RUNNING and not self._on_stop
                 and not self._soft_reported and not self.conflict)
+
+    @property
+    def hop_ready(self) -> bool:
+        """Lockstep, and a valid command for this step would only be applied and stepped.
+
+        When this holds, :meth:`on_lockstep_command` of a valid command for the current step
+        changes nothing of the adapter but its recent commands and ``new_rejection`` (no
+        episode to end, no rejection episode to close, not after a reset, running off the
+        end stops and soft limits) and steps the core without drawing sensor noise: what the
+        plant node's compiled hop (:mod:`stewart_sim.plant.hop`) does, followed by
+        :meth:`after_hops`.
+        """
+        noise = self.core.sensor
+        return (self.config.timing_mode == 'lockstep' and self.plain_running
+                and not self._episodes and not self._rejections and not self._after_reset
+                and not (noise.length_noise_m or noise.velocity_noise_m_s
+                         or noise.force_noise_n))
 
     # -- events -----------------------------------------------------------------------------
     def event(self, key: str, text: str, level: str = 'warn') -> bool:
@@ -463,6 +480,44 @@ class PlantIO:
         if steps and self._episodes:
             self.end_episodes()
         self._after_reset = self._after_reset and not steps
+
+    def after_hops(self, steps: int, drive_out: np.ndarray, time_s: float,
+                   commands: Sequence[bytes]) -> None:
+        """Leave plant and adapter as ``steps`` applied lockstep commands would.
+
+        For the plant node's compiled hop (:mod:`stewart_sim.plant.hop`), which stepped the
+        core's drive ``steps`` times with valid commands for its own steps while
+        :attr:`hop_ready` held, from an unknown publisher (``source`` None).
+        ``drive_out``: the drive step's array of the last of them; ``time_s`` [s]: the model's
+        time after it; ``commands``: the applied commands' bytes in step order, ending with
+        the last step's, at least the last ``min(steps, _APPLIED_KEPT)`` (the older ones are
+        not kept). The step's outputs are then :meth:`outputs` (their events are noted
+        there, as after :meth:`step`).
+        """
+        kept = min(steps, _APPLIED_KEPT)
+        if len(commands) < kept:
+            raise ValueError(f'after_hops: {len(commands)} commands for {steps} steps; the '
+                             f'last {kept} are kept')
+        if steps <= 0:
+            return
+        k0 = self.core.step_index
+        self.core.after_compiled_steps(steps, drive_out, time_s)
+        self.new_rejection = False
+        if self._episodes:
+            self.end_episodes(rejections=False)
+        last = k0 + steps - 1        # _accepted(None) at each step: quiet episodes end
+        for episode, at in list(self._rejections.items()):
+            if last - at >= self._quiet_steps:
+                del self._rejections[episode]
+        self._after_reset = False
+        applied, first_kept = self._applied, k0 + steps - kept
+        recent = list(commands[len(commands) - kept:])
+        for k in range(k0, k0 + steps):
+            # As each command's applied[k] = data, then the pop of the one _APPLIED_KEPT
+            # older: a command older than the kept ones would be popped within these steps.
+            if k >= first_kept:
+                applied[k] = bytes(recent[k - first_kept])
+            applied.pop(k - _APPLIED_KEPT, None)
 
     def on_lockstep_command(self, data: bytes, source: int | None = None
                             ) -> Tuple[bool, Outputs]:
