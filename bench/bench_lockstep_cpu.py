@@ -54,11 +54,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ring import measure_ring  # noqa: E402
 from procfs import descendants, program_name  # noqa: E402
+
+from stewart_ros.hops import THREAD_NAME as HOPS_THREAD  # noqa: E402
 NODES = ('plant', 'controller', 'trajectory', 'recorder')
 STATUSES = '["/plant/status","/controller/status","/trajectory/status"]'
 VARIANTS = {'full': [], 'statuses_only': ['--set', f'recorder.topics={STATUSES}']}
 SAMPLE_S = 0.1
-#: A sample counts as stepping when the plant's main thread woke at least this often (1/s).
+#: A sample counts as stepping when the plant's main and hop threads woke at least this often
+#: (1/s).
 STEPPING_WAKEUPS_PER_S = 300.0
 
 
@@ -76,7 +79,7 @@ def _threads(node: str, pid: int) -> dict[tuple[str, str], list[int]]:
     """``{(node, group): [cpu_ns, runqueue_wait_ns, voluntary, involuntary]}`` summed per group.
 
     Groups: ``main`` (the thread whose id is the pid), ``dds`` (Fast DDS's ``dds.*`` threads),
-    ``other``.
+    ``hops`` (the lockstep hop thread, ``stewart_ros.hops``), ``other``.
     """
     out: dict[tuple[str, str], list[int]] = {}
     try:
@@ -92,7 +95,8 @@ def _threads(node: str, pid: int) -> dict[tuple[str, str], list[int]]:
             comm = Path(f'{base}/comm').read_text().strip()
         except (OSError, ValueError):
             continue
-        group = 'main' if int(tid) == pid else 'dds' if comm.startswith('dds.') else 'other'
+        group = ('main' if int(tid) == pid else 'dds' if comm.startswith('dds.')
+                 else 'hops' if comm == HOPS_THREAD else 'other')
         row = out.setdefault((node, group), [0, 0, 0, 0])
         for i, v in enumerate((cpu, wait, int(status['voluntary_ctxt_switches']),
                                int(status['nonvoluntary_ctxt_switches']))):
@@ -140,10 +144,13 @@ def measure(scenario: str, variant: str) -> dict[str, Any]:
 def _per_step(samples: list[tuple[float, dict[tuple[str, str], list[int]]]],
               steps_per_s: float) -> dict[str, Any]:
     """Difference the first and last stepping samples; divide by the steps between them."""
-    key = ('plant', 'main')
+    def wakeups(snap: dict[tuple[str, str], list[int]]) -> int:
+        # The plant's step waits: in its hop thread (compiled hops) or its main thread.
+        return sum(snap[k][2] for k in (('plant', 'main'), ('plant', 'hops')) if k in snap)
+
     busy = [i for i in range(1, len(samples))
-            if key in samples[i][1] and key in samples[i - 1][1]
-            and (samples[i][1][key][2] - samples[i - 1][1][key][2])
+            if ('plant', 'main') in samples[i][1] and ('plant', 'main') in samples[i - 1][1]
+            and (wakeups(samples[i][1]) - wakeups(samples[i - 1][1]))
             / (samples[i][0] - samples[i - 1][0]) > STEPPING_WAKEUPS_PER_S]
     if len(busy) < 4:
         raise RuntimeError('the run stepped for less than 0.4 s of samples: nothing to measure')

@@ -132,6 +132,10 @@ if [ "$force" = 1 ] || [ ! -f install/setup.bash ] || [ "$(cat install/.stewart-
     secs=$(bash -c 'source tools/env.sh && python -c "import time; t = time.perf_counter(); from stewart_control import _compiled_step as s; s.warm_up(); print(f\"{time.perf_counter() - t:.1f}\")"') \
         || { echo "bootstrap: compiling the controller step (numba) failed" >&2; exit 1; }
     say "compiled the controller step (numba) in $secs s"
+    # The lockstep nodes' compiled hops (their runs call the drive and the law compiled above).
+    secs=$(bash -c 'source tools/env.sh && python -c "import time; t = time.perf_counter(); from stewart_sim.plant import hop_loop as p; from stewart_control import hop_loop as c; p.warm_up(); c.warm_up(); print(f\"{time.perf_counter() - t:.1f}\")"') \
+        || { echo "bootstrap: compiling the lockstep hops (numba) failed" >&2; exit 1; }
+    say "compiled the lockstep hops (numba) in $secs s"
     compile_bytecode install
     echo "$src_hash" > install/.stewart-src
 fi

@@ -90,8 +90,10 @@ def test_a_trigger_of_the_guard_wakes_the_wait_and_a_message_still_arrives(loop:
 
 def test_a_message_larger_than_the_inbox_is_refused_and_the_next_arrives(loop: tuple) -> None:
     port, pub, _guard = loop
-    pub.publish(serialize_message(String(data='x' * 1000)))   # > 256 bytes
+    big = serialize_message(String(data='x' * 1000))           # > 256 bytes
+    pub.publish(big)
     assert _take(port) == -rcl_direct.RET_TOO_LARGE
+    assert port.taken() == big                                 # whole, from rcutils' buffer
     small = serialize_message(String(data='after'))
     pub.publish(small)
     length = _take(port)

@@ -353,9 +353,14 @@ class ControllerIO:
             monitor=monitor and TOPIC_POSE_ESTIMATE not in self.skip)
 
     # -- lockstep -----------------------------------------------------------------------------
-    def on_lockstep_demand(self, data: bytes) -> Outputs:
-        """Store a demand by stamp; compute the waiting step if it was this demand's."""
-        demand = self._decode_demand(data)
+    def on_lockstep_demand(self, data: bytes,
+                           decoded: Optional[wire.Motion] = None) -> Outputs:
+        """Store a demand by stamp; compute the waiting step if it was this demand's.
+
+        ``decoded``: ``wire.decode_motion(data, neutral_height_m)`` when the caller decoded
+        it already (a node's executor thread, off the step's path); None: decoded here.
+        """
+        demand = decoded if decoded is not None else self._decode_demand(data)
         if demand is None:
             return []
         stamp_ns = demand.stamp_ns
@@ -396,6 +401,22 @@ class ControllerIO:
                 f'({dt} ns): set control_rate_hz to the plant rate_hz'):
             out.append((TOPIC_CONTROLLER_STATUS, self.status()))
         return out + self.compute(stamp_ns, step, demand, legs, periodic=True)
+
+    def next_output_step(self, step: int) -> int:
+        """Return the first step from ``step`` on whose outputs are more than the currents.
+
+        The pose estimate and the demand's joint states on monitor steps, the periodic status
+        (events come on top). The node's compiled hops end a run at that step
+        (:mod:`stewart_control.hop_loop`); :meth:`hop_outputs` gives the rest.
+        """
+        periods = []
+        if not {TOPIC_POSE_ESTIMATE, TOPIC_DEMAND_JOINT_STATES} <= self.skip:
+            periods.append(self.config.monitor_every)
+        if TOPIC_CONTROLLER_STATUS not in self.skip:
+            periods.append(self.config.status_every)
+        if not periods:
+            return step + (1 << 62)
+        return min(-(-step // every) * every for every in periods)
 
     def after_block(self, stamp_ns: int, step: int) -> None:
         """Leave the adapter as its lockstep path leaves it after the command of ``step``.

@@ -40,8 +40,9 @@ import stewart_ros.startup  # noqa: F401 - first: a stop while importing is a cl
 import dataclasses
 import math
 import sys
+from collections import deque
 from functools import partial
-from typing import TYPE_CHECKING, Any, List, Optional, Tuple
+from typing import TYPE_CHECKING, Any, Deque, List, Optional, Tuple
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -57,19 +58,21 @@ from stewart_interfaces.msg import (ControllerStatus, LegState, LockstepReport, 
                                     PlantStatus, PlatformMotion)
 from stewart_interfaces.srv import SetFeedforwardModel
 from stewart_model import build_platform, default_params_path, load_params
-from stewart_model.errors import ParameterError
+from stewart_model.errors import ParameterError, StewartError
 from stewart_model.geometry import Platform
 from stewart_ros.diagnostics import DiagnosticsPublisher, controller_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
 from stewart_ros.blocks import DEMAND_BLOCKS_PARAM, FEED_TOPICS_PARAM, decode_block, feed_topics
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  conflict_grace_s, parse_subscriber_counts, publish_outputs,
-                                  start_feed)
+                                  conflict_grace_s, note_published, parse_subscriber_counts,
+                                  publish_outputs, start_feed)
 from stewart_ros.node import log_to, run_node
+from stewart_ros import wire
 from stewart_ros.wire import WireError
 from stewart_ros.params import (Param, resolve_parameters, validate_changes,
                                 validate_value)
 from stewart_ros.realtime import make_process_realtime
+from stewart_ros.steplock import StepLock
 from stewart_ros.topics import (QOS_BLOCKS, QOS_STATUS, QOS_STREAM_REALTIME_READER,
                                 SERVICE_SET_FEEDFORWARD_MODEL, SUITE_TOPICS,
                                 TOPIC_CONTROLLER_STATUS, TOPIC_CURRENTS, TOPIC_DEMAND,
@@ -79,6 +82,8 @@ from stewart_ros.topics import (QOS_BLOCKS, QOS_STATUS, QOS_STREAM_REALTIME_READ
 
 if TYPE_CHECKING:
     from stewart_control.controller_io import ControllerIO
+    from stewart_control.hop_loop import ControllerHops
+    from stewart_ros.hops import HopThread
 
 __all__ = ['ControllerNode', 'NodeSettings', 'TIMING_MODES', 'NODE_PARAMETERS',
            'CONFIG_PARAMETERS', 'config_parameters', 'make_controller_io', 'node_settings',
@@ -131,6 +136,10 @@ NODE_PARAMETERS = (
           'refused -> one warning', 0, 99),
     FEED_TOPICS_PARAM,
     DEMAND_BLOCKS_PARAM,
+    Param('compiled_hops', True, '', 'lockstep: take, step and answer the plain steps (no '
+          'event, no output but the currents) in compiled code, in a thread of the node '
+          '(stewart_ros.hops); false = every step through the Python path. The messages are '
+          'the same either way'),
 )
 
 
@@ -206,6 +215,7 @@ class NodeSettings:
     realtime_priority: int = 0
     record_feed_topics: Tuple[str, ...] = ()
     demand_blocks: bool = False
+    compiled_hops: bool = True
 
 
 def node_settings(values: dict[str, Any], platform: Platform) -> NodeSettings:
@@ -315,9 +325,19 @@ class ControllerNode(ManagedNode):
         self.diagnostics = DiagnosticsPublisher(self, self.reporter, TOPIC_CONTROLLER_STATUS,
                                                 ControllerStatus, controller_statuses,
                                                 self.settings.timing_mode)
+        # Callbacks that touch the adapter take it: in lockstep the hop thread steps it.
+        self._lock = StepLock()
+        self._hops: ControllerHops | None = None
+        self._hop_thread: HopThread | None = None
+        if self.settings.compiled_hops and self.settings.timing_mode == 'lockstep':
+            from stewart_control.hop_loop import ControllerHops    # numba, rcl: lockstep only
+
+            self._hops = ControllerHops(self.io)
+            self._hops.load()
         self.feed = start_feed(self, self.settings.record_feed_topics if
                                self.settings.timing_mode == 'lockstep' else (), self.reporter,
-                               self._dt_ns, self._pubs)
+                               self._dt_ns, self._pubs,
+                               lock=self._lock if self._hops is not None else None)
         self.create_service(SetFeedforwardModel, endpoint_name(SERVICE_SET_FEEDFORWARD_MODEL),
                             self._on_set_model)
         self.conflicts = ConflictWatch(self, {TOPIC_CURRENTS: 1, TOPIC_LEG_STATE: 1,
@@ -354,7 +374,8 @@ class ControllerNode(ManagedNode):
         text = self.conflicts.check()
         if text:
             self.reporter.counters['conflicts'] = 1
-            self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event(text, 'error'))])
+            with self._lock.for_callback():
+                self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event(text, 'error'))])
             self.reporter.fail(f'controller: {text}')
 
     def _validate_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
@@ -374,9 +395,10 @@ class ControllerNode(ManagedNode):
         changes = {p.name: validate_value(by_name[p.name], p.value) for p in parameters
                    if p.name in CONFIG_PARAMETERS}
         if changes:
-            self.core.reconfigure(**changes)
-            self._publish([(TOPIC_CONTROLLER_STATUS,
-                            self.io.event(f'parameters changed: {changes}', 'info'))])
+            with self._lock.for_callback():     # the hop run refreshes its law after this
+                self.core.reconfigure(**changes)
+                self._publish([(TOPIC_CONTROLLER_STATUS,
+                                self.io.event(f'parameters changed: {changes}', 'info'))])
 
     def _on_set_model(self, request: SetFeedforwardModel.Request,
                       response: SetFeedforwardModel.Response) -> SetFeedforwardModel.Response:
@@ -396,32 +418,95 @@ class ControllerNode(ManagedNode):
         if self.feed is not None:
             self.feed.hold_until(self._gate)
         self._held: List[Tuple[str, bytes]] = []   # inputs that arrived before the gate opened
+        #: Hops: demands from the executor thread for the hop thread, with their decoding.
+        self._queued_demands: Deque[Tuple[bytes, Optional[wire.Motion]]] = deque()
+        self._demand_wait = False                  # the hop thread waits for a demand
         qos = SUITE_TOPICS[TOPIC_LEG_STATE].qos
         if blocks:
             self.create_subscription(MessageBlock, endpoint_name(TOPIC_DEMAND_BLOCKS),
                                      self._on_demand_block, QOS_BLOCKS, raw=True)
         else:
-            # partial, not a lambda: its remaining parameter is typed (raw=True hands bytes).
             self.create_subscription(PlatformMotion, endpoint_name(TOPIC_DEMAND),
-                                     partial(self._on_lockstep_input, 'demand'), qos, raw=True)
-        self.create_subscription(LegState, endpoint_name(TOPIC_LEG_STATE),
-                                 partial(self._on_lockstep_input, 'legs'), qos, raw=True)
+                                     self._on_demand, qos, raw=True)
+        if self._hops is None:
+            # partial, not a lambda: its remaining parameter is typed (raw=True hands bytes).
+            self.create_subscription(LegState, endpoint_name(TOPIC_LEG_STATE),
+                                     partial(self._on_lockstep_input, 'legs'), qos, raw=True)
+        else:
+            from stewart_ros.hops import HopThread
+
+            self._hops.attach(self, self._pubs[TOPIC_CURRENTS], self._lock)
+            self._hop_thread = HopThread('controller hops', self._lock, self._hop_round,
+                                         self._hops_failed)
         self._gate_timer = self.create_timer(0.05, self._on_gate, clock=self._steady)
+        if self._hop_thread is not None:
+            self._hop_thread.start()
+
+    def stop_node(self) -> None:
+        """Stop the hop thread (deactivate, shutdown, destroy)."""
+        thread = getattr(self, '_hop_thread', None)
+        if thread is not None:
+            self._hop_thread = None
+            if thread.stop():                    # else left open: the thread may still use it
+                assert self._hops is not None
+                self._hops.close()
+
+    def destroy_node(self) -> None:
+        """Stop the hop thread before the node goes away."""
+        self.stop_node()
+        super().destroy_node()
 
     def _on_gate(self) -> None:
-        if self._gate.check(self._pubs):
-            self._gate_timer.cancel()
-            held, self._held = self._held, []
-            for kind, data in held:
-                self._on_lockstep_input(kind, data)
-            self._update_report()
+        with self._lock.for_callback():
+            if self._gate.check(self._pubs):
+                self._gate_timer.cancel()
+                held, self._held = self._held, []
+                for kind, data in held:
+                    self._on_lockstep_input(kind, data)
+                self._update_report()
 
-    def _on_lockstep_input(self, kind: str, data: bytes) -> None:
+    def _on_demand(self, data: bytes) -> None:
+        if self._hops is not None:
+            self._queue_demands([data])
+            return
+        self._on_lockstep_input('demand', data)
+
+    def _queue_demands(self, demands: List[bytes]) -> None:
+        """Hand demands to the hop thread, decoded here (executor thread, off the step's path).
+
+        The thread takes them before its next run, without stopping one for them: a demand
+        arrives ~50 steps before its step. Only a thread waiting for a demand is woken.
+        """
+        z0 = self.io.neutral_height_m
+        for data in demands:
+            try:
+                decoded: Optional[wire.Motion] = wire.decode_motion(data, z0)
+            except WireError:
+                decoded = None                   # the adapter decodes it again and reports it
+            self._queued_demands.append((data, decoded))
+        if self._demand_wait and self._hops is not None:
+            self._hops.wake()
+
+    def _take_demands(self) -> None:
+        """Hop thread: take the queued demands into the adapter and the hop's store, in order."""
+        queue = self._queued_demands
+        while queue:
+            data, decoded = queue.popleft()
+            self._on_lockstep_input('demand', data, decoded)
+
+    def _on_lockstep_input(self, kind: str, data: bytes,
+                           decoded: Optional[wire.Motion] = None) -> None:
+        """Take a demand or a LegState through the adapter (the Python path); publish."""
         if not self._gate.is_open:
             self._held.append((kind, data))
             return
-        out = (self.io.on_lockstep_demand(data) if kind == 'demand'
-               else self.io.on_lockstep_legs(data))
+        if kind == 'demand':
+            out = (self._hops.on_demand(data, decoded) if self._hops is not None
+                   else self.io.on_lockstep_demand(data, decoded))
+        else:
+            out = self.io.on_lockstep_legs(data)
+            if self._hops is not None:
+                self._hops.note_step()
         if out:
             self._publish(out)
             self._update_report()
@@ -433,12 +518,70 @@ class ControllerNode(ManagedNode):
         try:
             block = decode_block(data)
         except WireError as err:
-            self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event(
-                f'malformed {TOPIC_DEMAND_BLOCKS} block ignored: {err}', 'error'))])
+            with self._lock.for_callback():
+                self._publish([(TOPIC_CONTROLLER_STATUS, self.io.event(
+                    f'malformed {TOPIC_DEMAND_BLOCKS} block ignored: {err}', 'error'))])
             return
-        for topic, message in block.messages:
-            if topic == TOPIC_DEMAND:
-                self._on_lockstep_input('demand', message)
+        demands = [message for topic, message in block.messages if topic == TOPIC_DEMAND]
+        if self._hops is not None:
+            self._queue_demands(demands)
+            return
+        for message in demands:
+            self._on_lockstep_input('demand', message)
+
+    # ------------------------------------------------------------------ lockstep: hops
+    def _hop_round(self) -> None:
+        """One round of the hop thread, under the lock: a compiled run, or one LegState.
+
+        Compiled only while the adapter would do nothing but step (``ControllerIO.hop_ready``)
+        and the start gate is open; every other LegState goes to :meth:`_on_lockstep_input`
+        as the executor would hand it over (stewart_control.hop_loop).
+        """
+        from stewart_control import hop_loop
+
+        hops, io = self._hops, self.io
+        assert hops is not None and hops.port is not None
+        self._take_demands()
+        if not (self._gate.is_open and io.hop_ready):
+            # Set before the queue is looked at again: a demand queued after that wakes the
+            # wait (_queue_demands), one queued before it is taken here.
+            self._demand_wait = io.waiting_for_demand_ns is not None
+            self._take_demands()
+            length = hops.port.take()
+            self._demand_wait = False
+            if length != 0:
+                self._on_hop_message(length)
+            return
+        k = io.last_step + 1
+        run = hops.run(io.next_output_step(k) - k + 1)
+        for data in hops.published(run.done - (run.why == hop_loop.RUN_UNSENT)):
+            note_published(self.reporter, TOPIC_CURRENTS, data)
+        self.reporter.counters['compiled_steps'] = hops.steps
+        if run.done:
+            rest = hops.after(k + run.done - 1)
+            if run.why == hop_loop.RUN_UNSENT and self.context.ok():
+                raise StewartError(f'publishing {TOPIC_CURRENTS} failed (rcl return code '
+                                   f'{run.length})')
+            self._publish(rest)
+            self._update_report()
+        if run.why in (hop_loop.RUN_HANDBACK, hop_loop.RUN_ERROR):
+            self._on_hop_message(run.length)
+
+    def _on_hop_message(self, length: int) -> None:
+        """Hand a LegState the hops did not take to the Python path (or fail on rcl's error)."""
+        from stewart_ros import rcl_direct
+
+        assert self._hops is not None and self._hops.port is not None
+        if length > 0 or length == -rcl_direct.RET_TOO_LARGE:
+            self._take_demands()                 # the demands queued before this LegState
+            self._on_lockstep_input('legs', self._hops.port.message(length))
+        elif self.context.ok():
+            raise StewartError(f'taking {TOPIC_LEG_STATE} failed (rcl return code {-length})')
+
+    def _hops_failed(self, text: str) -> None:
+        """Fail the run: the hop thread ended on an error (a lost step is a lost run)."""
+        self.get_logger().error(f'lockstep stopped: {text}')
+        self.reporter.fail(f'controller: {text}')
 
     def _update_report(self) -> None:
         r = self.reporter

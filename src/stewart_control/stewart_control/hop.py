@@ -514,13 +514,14 @@ class ControllerHop:
         first = (TOPIC_CURRENTS, self.outbox[:size].tobytes())
         return [first] + self.io.after_hop(step * self.io.config.dt_ns, step)
 
-    def on_demand(self, data: bytes) -> Outputs:
+    def on_demand(self, data: bytes, decoded: Optional[wire.Motion] = None) -> Outputs:
         """Take a demand: the adapter stores it (``on_lockstep_demand``'s outputs), the ring too.
 
-        The ring gets the adapter's own decoded demand, so the two hold the same values.
+        The ring gets the adapter's own decoded demand, so the two hold the same values
+        (``decoded``: as ``on_lockstep_demand`` takes it).
         """
         before = self.io.latest_demand
-        out = self.io.on_lockstep_demand(data)
+        out = self.io.on_lockstep_demand(data, decoded)
         motion = self.io.latest_demand
         if motion is not None and motion is not before:
             self.demands.put(motion)

@@ -28,6 +28,7 @@ Lockstep only: a realtime node keeps its own loops.
 """
 from __future__ import annotations
 
+import ctypes
 import threading
 import time
 from typing import Any, Callable, Optional
@@ -40,7 +41,7 @@ from . import rcl_direct
 from .names import companion_name
 from .steplock import StepLock
 
-__all__ = ['HopPort', 'HopThread', 'WAIT_NS']
+__all__ = ['HopPort', 'HopThread', 'WAIT_NS', 'THREAD_NAME']
 
 #: How long one wait for the step input lasts before the loop looks at its stop flag [ns]
 #: (a callback's trigger ends it at once).
@@ -85,11 +86,20 @@ class HopPort:
         lock.wake = self.guard.trigger
 
     def take(self, timeout_ns: int = WAIT_NS) -> int:
-        """Wait for one step input (GIL released); its length, 0 if none, < 0 an rcl error."""
+        """Wait for one step input (GIL released); its length, 0 if none, < 0 an rcl error.
+
+        ``-RET_TOO_LARGE`` is no error: :meth:`message` has the message.
+        """
         return int(rcl_direct.take(self.port.addresses, self.port.words, timeout_ns))
 
     def message(self, length: int) -> bytes:
-        """Return the bytes of the input just taken (``length``: from :meth:`take` or a run)."""
+        """Return the input just taken (``length``: from :meth:`take` or a run).
+
+        ``-RET_TOO_LARGE`` (larger than the inbox): the whole message all the same, for the
+        node's Python handler, which judges it as any other.
+        """
+        if length == -rcl_direct.RET_TOO_LARGE:
+            return self.port.taken()
         return self.port.inbox[:length].tobytes()
 
     def close(self) -> None:
@@ -102,6 +112,19 @@ class HopPort:
 
 def _never_called(_data: bytes) -> None:
     """Do nothing: no executor spins the companion (:class:`HopPort`)."""
+
+
+#: The hop thread's name in the OS (``top -H``, ``/proc/<pid>/task/<tid>/comm``).
+THREAD_NAME = 'stewart.hops'
+
+
+def _name_os_thread(name: str) -> None:
+    """Name the calling thread for the OS (Python names it only for itself); best effort."""
+    try:
+        libc = ctypes.CDLL(None)
+        libc.prctl(15, name.encode()[:15], 0, 0, 0)       # PR_SET_NAME
+    except (OSError, AttributeError):
+        pass
 
 
 class HopThread:
@@ -131,17 +154,24 @@ class HopThread:
         self._thread = threading.Thread(target=self._run, name=self._name, daemon=True)
         self._thread.start()
 
-    def stop(self, timeout_s: float = 1.0) -> None:
-        """Stop the loop and wait for it, ``timeout_s`` [s] at most (a wait lasts WAIT_NS)."""
+    def stop(self, timeout_s: float = 1.0) -> bool:
+        """Stop the loop and wait for it, ``timeout_s`` [s] at most (a wait lasts WAIT_NS).
+
+        Returns whether it has ended: only then may its port be closed (a loop still in
+        its wait would use the freed wait set).
+        """
         self._running = False
         wake = self._lock.wake
         if wake is not None:
             wake()
         thread = self._thread
-        if thread is not None and thread is not threading.current_thread():
-            thread.join(timeout_s)
+        if thread is None or thread is threading.current_thread():
+            return thread is None
+        thread.join(timeout_s)
+        return not thread.is_alive()
 
     def _run(self) -> None:
+        _name_os_thread(THREAD_NAME)
         lock = self._lock
         try:
             while self._running:

@@ -66,7 +66,8 @@ from .topics import (QOS_CLOCK, QOS_BLOCKS, QOS_REPORT, QOS_STATUS, QOS_STREAM_R
                      TOPIC_RECORDER_FEED, endpoint_name)
 
 __all__ = ['parse_subscriber_counts', 'StartGate', 'START_GATE', 'LockstepReporter',
-           'ConflictWatch', 'ClockFollower', 'RealtimeFollower', 'publish_outputs', 'start_feed',
+           'ConflictWatch', 'ClockFollower', 'RealtimeFollower', 'publish_outputs',
+           'note_published', 'start_feed',
            'REPORT_PERIOD_S']
 
 REPORT_PERIOD_S = 0.5    # wall-clock period of the reports and of the stall check
@@ -217,10 +218,6 @@ def publish_outputs(context: Context, publishers: Mapping[str, Any],
     executor would log that as a FATAL callback exception on every Ctrl-C. While the context
     is up a failure is raised as before.
     """
-    # Any object with count() may be the reporter; only a LockstepReporter keeps the status
-    # and may carry the node's recorder feed (a copy of each recorded message, in order).
-    status_topic = getattr(reporter, 'status_topic', None)
-    feed = getattr(reporter, 'feed', None)
     for topic, data in outputs:
         try:
             publishers[topic].publish(data)
@@ -229,12 +226,24 @@ def publish_outputs(context: Context, publishers: Mapping[str, Any],
                 raise
             return False
         if reporter is not None:
-            reporter.count(topic)
-            if topic == status_topic:
-                reporter.last_status = data      # what /diagnostics reports (1 Hz)
-            if feed is not None:
-                feed.add(topic, data)
+            note_published(reporter, topic, data)
     return True
+
+
+def note_published(reporter: Any, topic: str, data: bytes) -> None:
+    """Count a message published on ``topic`` and copy it to the node's recorder feed.
+
+    What :func:`publish_outputs` does after each publish; a node whose compiled hops published
+    a message itself (:mod:`stewart_ros.hops`) calls it in the same order.
+    """
+    # Any object with count() may be the reporter; only a LockstepReporter keeps the status
+    # and may carry the node's recorder feed (a copy of each recorded message, in order).
+    reporter.count(topic)
+    if topic == getattr(reporter, 'status_topic', None):
+        reporter.last_status = data      # what /diagnostics reports (1 Hz)
+    feed = getattr(reporter, 'feed', None)
+    if feed is not None:
+        feed.add(topic, data)
 
 
 def start_feed(node: Node, topics: Sequence[str], reporter: 'LockstepReporter', dt_ns: int,

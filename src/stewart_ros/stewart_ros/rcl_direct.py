@@ -144,6 +144,14 @@ class SerializedPort:
                                    guard.handle.pointer if guard is not None else 0],
                                   np.int64)
 
+    def taken(self) -> bytes:
+        """Return the whole message last taken, also one :func:`take` refused as too large.
+
+        rcl took it into rcutils' buffer, which rmw grows to the message's size.
+        """
+        length = int(self.words[_IN + _LENGTH])
+        return ctypes.string_at(int(self.words[_IN]), length) if length else b''
+
     def close(self) -> None:
         """Release the wait set and the incoming buffer (the rclpy endpoints are the caller's)."""
         if self._open:

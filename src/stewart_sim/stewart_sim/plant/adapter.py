@@ -181,6 +181,25 @@ class PlantIO:
                 and not (noise.length_noise_m or noise.velocity_noise_m_s
                          or noise.force_noise_n))
 
+    def next_output_step(self, k: int) -> int:
+        """Return the first step after ``k`` whose outputs are more than its LegState.
+
+        A periodic output is due there (``/clock``, the monitoring topics, markers, a tracker
+        sample, the lockstep status); events come on top. The node's compiled hops end a run
+        at that step (:mod:`stewart_sim.plant.hop_loop`), and :meth:`outputs` builds the rest.
+        """
+        cfg, skip = self.config, self.skip
+        periods = [cfg.clock_every]
+        if not {TOPIC_JOINT_STATES, TOPIC_TRUE_MOTION} <= skip:
+            periods.append(cfg.monitor_every)
+        if TOPIC_MARKERS not in skip:
+            periods.append(cfg.marker_every)
+        if self.tracker is not None and TOPIC_TRACKER_POSE not in skip:
+            periods.append(self.tracker.every)
+        if cfg.timing_mode == 'lockstep' and TOPIC_PLANT_STATUS not in skip:
+            periods.append(cfg.status_every)
+        return min((k // every + 1) * every for every in periods)
+
     # -- events -----------------------------------------------------------------------------
     def event(self, key: str, text: str, level: str = 'warn') -> bool:
         """Log an event once per episode and remember it for the status; True if new."""

@@ -61,13 +61,14 @@ from stewart_interfaces.msg import ActuatorCurrents, PlantStatus
 from stewart_interfaces.srv import ResetPlant
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import StewartError
-from stewart_ros import wire
+from stewart_ros import rcl_direct, wire
 from stewart_ros.diagnostics import DiagnosticsPublisher, plant_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
 from stewart_ros.blocks import FEED_TOPICS_PARAM, feed_topics
+from stewart_ros.hops import HopThread
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
-                                  conflict_grace_s, parse_subscriber_counts, publish_outputs,
-                                  start_feed)
+                                  conflict_grace_s, note_published, parse_subscriber_counts,
+                                  publish_outputs, start_feed)
 from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, validate_changes
 from stewart_ros.realtime import make_process_realtime, raise_thread_priority
@@ -80,6 +81,7 @@ from stewart_ros.topics import (QOS_PROGRESS, QOS_STREAM_REALTIME_READER, SERVIC
 from stewart_sim.plant.core import (SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig,
                                     SoftLimitConfig, load_compiled)
 from stewart_sim.plant.adapter import PlantIO, PlantIOConfig
+from stewart_sim.plant import hop_loop
 from stewart_sim.plant.tracker import PoseTracker, TrackerConfig
 
 __all__ = ['PlantNode', 'PlantNodeConfig', 'PARAMETERS', 'TIMING_MODES', 'INITIAL_STATES',
@@ -169,6 +171,10 @@ PARAMETERS = (
           'each world axis (standard deviation); the tracker draws from its own stream of seed',
           0.0, 0.1),
     FEED_TOPICS_PARAM,
+    Param('compiled_hops', True, '', 'lockstep: take, step and answer the plain steps (no '
+          'event, no output but the LegState) in compiled code, in a thread of the node '
+          '(stewart_ros.hops); false = every step through the Python path. The messages are '
+          'the same either way'),
 )
 
 
@@ -209,6 +215,7 @@ class PlantNodeConfig:
     tracker_noise_rad: float = 0.0
     command_grace_s: float = 0.0005
     record_feed_topics: tuple[str, ...] = ()
+    compiled_hops: bool = True
 
 
 def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
@@ -330,9 +337,16 @@ class PlantNode(ManagedNode):
         self.diagnostics = DiagnosticsPublisher(self, self.reporter, TOPIC_PLANT_STATUS,
                                                 PlantStatus, plant_statuses,
                                                 self.cfg.timing_mode)
+        #: Lockstep's compiled hops (None: every step through the Python path).
+        self._hops = (hop_loop.PlantHops(self.io) if self.cfg.compiled_hops and
+                      self.cfg.timing_mode == 'lockstep' else None)
+        self._hop_thread: HopThread | None = None
+        if self._hops is not None:
+            self._hops.load()
         self.feed = start_feed(self, self.cfg.record_feed_topics if self.cfg.timing_mode ==
                                'lockstep' else (), self.reporter,
-                               int(round(1e9 / self.cfg.rate_hz)), self._pubs)
+                               int(round(1e9 / self.cfg.rate_hz)), self._pubs,
+                               lock=self._lock if self._hops is not None else None)
         self.conflicts = ConflictWatch(self, {TOPIC_CLOCK: 1, TOPIC_LEG_STATE: 1,
                                               TOPIC_CURRENTS: 1}, grace_s=conflict_grace_s(
                                                   self.cfg.timing_mode))
@@ -359,10 +373,16 @@ class PlantNode(ManagedNode):
             self._setup_realtime()
 
     def stop_node(self) -> None:
-        """Stop the realtime stepping thread (deactivate, shutdown, destroy)."""
+        """Stop the stepping thread (deactivate, shutdown, destroy)."""
         self._running = False
         if self._thread is not None and self._thread.is_alive():
             self._thread.join(timeout=1.0)
+        hop_thread = getattr(self, '_hop_thread', None)
+        if hop_thread is not None:
+            self._hop_thread = None
+            if hop_thread.stop():                # else left open: the thread may still use it
+                assert self._hops is not None
+                self._hops.close()
 
     # -- shared -------------------------------------------------------------------------------
     def _log(self, level: str, text: str) -> None:
@@ -431,24 +451,34 @@ class PlantNode(ManagedNode):
         if self.feed is not None:
             self.feed.hold_until(self._gate)
         self._pending = None   # held for the recorder window
-        self._acked_ns = -1
+        #: The recorder's newest acknowledged stamp [ns] (an array: the compiled hops read it
+        #: while the executor's callback writes it).
+        self._acked = np.full(1, -1, dtype=np.int64)
         self._window_ns = self.cfg.recorder_window_steps * self.io._dt_ns
-        self.create_subscription(ActuatorCurrents, endpoint_name(TOPIC_CURRENTS),
-                                 self._on_lockstep_command,
-                                 SUITE_TOPICS[TOPIC_CURRENTS].qos, raw=True)
+        if self._hops is None:
+            self.create_subscription(ActuatorCurrents, endpoint_name(TOPIC_CURRENTS),
+                                     self._on_lockstep_command,
+                                     SUITE_TOPICS[TOPIC_CURRENTS].qos, raw=True)
+        else:
+            self._hops.attach(self, self._pubs[TOPIC_LEG_STATE], self._lock)
+            self._hop_thread = HopThread('plant hops', self._lock, self._hop_round,
+                                         self._hops_failed)
         if self.cfg.recorder_window_steps > 0:
             self.create_subscription(ClockMsg, endpoint_name(TOPIC_RECORDER_PROGRESS),
                                      self._on_recorder_ack, QOS_PROGRESS, raw=True)
         self._gate_timer = self.create_timer(0.05, self._on_gate, clock=self._steady)
+        if self._hop_thread is not None:
+            self._hop_thread.start()
 
     def _on_gate(self) -> None:
-        if self._gate.check(self._pubs):
-            self._gate_timer.cancel()
-            self._emit(self.io.outputs())
+        with self._lock.for_callback():
+            if self._gate.check(self._pubs):
+                self._gate_timer.cancel()
+                self._emit(self.io.outputs())
 
     def _emit(self, outputs: list[tuple[str, bytes]]) -> None:
         """Publish a step's outputs, unless the recorder is more than a window behind."""
-        if self._window_ns and self.io.stamp_ns - self._window_ns > self._acked_ns:
+        if self._window_ns and self.io.stamp_ns - self._window_ns > self._acked[0]:
             self._pending = outputs
             self.reporter.step, self.reporter.stamp_ns = self.io.step_index, self.io.stamp_ns
             self.reporter.waiting_for = (f'{TOPIC_RECORDER_PROGRESS} >= step '
@@ -458,6 +488,10 @@ class PlantNode(ManagedNode):
             return
         self._pending = None
         self._publish(outputs)
+        self._note_step()
+
+    def _note_step(self) -> None:
+        """Tell the reporter the step whose outputs are out, and what the plant waits for."""
         r = self.reporter
         r.step, r.stamp_ns = self.io.step_index, self.io.stamp_ns
         if self.io.finished:
@@ -469,13 +503,77 @@ class PlantNode(ManagedNode):
 
     def _on_recorder_ack(self, data: bytes) -> None:
         try:
-            self._acked_ns = max(self._acked_ns, wire.decode_clock(data))
+            stamp_ns = wire.decode_clock(data)
         except wire.WireError as err:
-            self.io.event('ack', f'malformed recorder acknowledgement ignored: {err}')
+            with self._lock.for_callback():
+                self.io.event('ack', f'malformed recorder acknowledgement ignored: {err}')
             return
+        self._acked[0] = max(int(self._acked[0]), stamp_ns)
+        if self._hops is not None:
+            # The hop thread emits a held step itself (_hop_round); a compiled run reads the
+            # acknowledgement as it goes, so it is not stopped for it. Written before
+            # _pending is read here, and _pending set before the thread reads the
+            # acknowledgement again: one of the two sees the other.
+            if self._pending is not None:
+                self._hops.wake()
+            return
+        self._emit_if_acknowledged()
+
+    def _emit_if_acknowledged(self) -> None:
+        """Publish the held step once the recorder's window lets it out."""
         if self._pending is not None and \
-                self.io.stamp_ns - self._window_ns <= self._acked_ns:
+                self.io.stamp_ns - self._window_ns <= self._acked[0]:
             self._emit(self._pending)
+
+    # -- lockstep: compiled hops (stewart_sim.plant.hop_loop) ---------------------------------
+    def _hop_round(self) -> None:
+        """One round of the hop thread, under the lock: a compiled run, or one command.
+
+        Compiled only while the adapter would do nothing but step (``PlantIO.hop_ready``),
+        the start gate is open and no step waits for the recorder; every other command goes
+        to :meth:`_on_lockstep_command` as the executor would hand it over.
+        """
+        hops, io = self._hops, self.io
+        assert hops is not None and hops.port is not None
+        self._emit_if_acknowledged()
+        if not (self._gate.is_open and self._pending is None and io.hop_ready):
+            length = hops.port.take()
+            if length != 0:
+                self._on_hop_message(length)
+            return
+        k = io.step_index
+        run = hops.run(io.next_output_step(k) - k, self._window_ns, self._acked)
+        held = run.why in (hop_loop.RUN_WINDOW, hop_loop.RUN_UNSENT)
+        for data in hops.published(run.done - held):
+            note_published(self.reporter, TOPIC_LEG_STATE, data)
+        self.reporter.counters['compiled_steps'] = hops.steps
+        if run.why == hop_loop.RUN_WINDOW:
+            self._emit(io.outputs())               # held for the recorder, as the Python path
+        elif run.why == hop_loop.RUN_UNSENT:
+            self._hop_unsent(run.length)
+        elif run.done:
+            self._publish(io.outputs()[1:])        # [0]: the LegState, published by the run
+            self._note_step()
+        if run.why in (hop_loop.RUN_HANDBACK, hop_loop.RUN_ERROR):
+            self._on_hop_message(run.length)
+
+    def _on_hop_message(self, length: int) -> None:
+        """Hand a command the hops did not take to the Python path (or fail on rcl's error)."""
+        assert self._hops is not None and self._hops.port is not None
+        if length > 0 or length == -rcl_direct.RET_TOO_LARGE:
+            self._on_lockstep_command(self._hops.port.message(length))
+        elif self.context.ok():
+            raise StewartError(f'taking {TOPIC_CURRENTS} failed (rcl return code {-length})')
+
+    def _hop_unsent(self, code: int) -> None:
+        """Raise for a LegState not published, unless the context is going down."""
+        if self.context.ok():
+            raise StewartError(f'publishing {TOPIC_LEG_STATE} failed (rcl return code {code})')
+
+    def _hops_failed(self, text: str) -> None:
+        """Fail the run: the hop thread ended on an error (a lost step is a lost run)."""
+        self.get_logger().error(f'lockstep stopped: {text}')
+        self.reporter.fail(f'plant: {text}')
 
     def _on_lockstep_command(self, data: bytes) -> None:
         if not self._gate.is_open or self._pending is not None:
@@ -733,7 +831,7 @@ class PlantNode(ManagedNode):
             self._publish([(TOPIC_PLANT_STATUS, self.io.status(rate, jitter))])
 
     def destroy_node(self) -> None:
-        """Stop the realtime thread before the node goes away."""
+        """Stop the stepping thread before the node goes away."""
         self.stop_node()
         super().destroy_node()
 
