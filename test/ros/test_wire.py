@@ -211,6 +211,24 @@ def test_motion_rows_are_the_per_message_bytes_and_decode_alike(seed):
             assert accel[i].tobytes() == back.accel.tobytes()
 
 
+def test_a_block_of_motions_decodes_as_each_message_does():
+    s = _samples(3)
+    for frame, z0 in (('world', 1.0), ('w', 0.123456789)):
+        data = [wire.encode_motion(t, s['pose'][i], s['a'][i], s['b'][i], z0, frame)
+                for i, t in enumerate(s['stamps'].tolist())]
+        for got, message in zip(wire.decode_motions(data, z0), data):
+            want = wire.decode_motion(message, z0)
+            assert got.stamp_ns == want.stamp_ns
+            for a, b in ((got.pose, want.pose), (got.twist, want.twist),
+                         (got.accel, want.accel)):
+                assert a.tobytes() == b.tobytes()    # NaNs and signed zeros included
+    mixed = [wire.encode_motion(0, s['pose'][0], s['a'][0], s['b'][0], 1.0, 'world'),
+             wire.encode_motion(0, s['pose'][0], s['a'][0], s['b'][0], 1.0, 'wörld')]
+    for bad in (mixed, [mixed[0], mixed[0][:-8]], []):
+        with pytest.raises(wire.WireError):
+            wire.decode_motions(bad, 1.0)
+
+
 def test_angle_rows_equal_the_scalar_conversions_bit_for_bit():
     rng = np.random.default_rng(5)
     rpy = rng.uniform(-4.0, 4.0, size=(5000, 3))

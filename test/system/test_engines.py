@@ -4,7 +4,9 @@
   processes, started as ``ros2 run`` does) and the in-process engine write bags that are equal
   message for message: the same topics, types and QoS metadata, and per topic the same
   sequence of log times and CDR bytes (``bag_io.compare_bags_exact``; only the
-  ``stewart/engine`` custom datum says which engine made it).
+  ``stewart/engine`` custom datum says which engine made it). The DDS nodes step their plain
+  steps compiled (``compiled_hops``, checked to have done so); for the heave the nodes' Python
+  path (``compiled_hops=false``) writes the same bag too.
 * A DDS lockstep run with two CPU hogs on this two-core machine, with first the controller and
   then the trajectory frozen (SIGSTOP) for 3 s mid-run, writes the same bag as an undisturbed
   run, and the orchestrator names the late node while it waits.
@@ -66,15 +68,43 @@ def _node_pid(orchestrator: int, executable: str) -> int:
 @pytest.mark.timeout(1800)
 @pytest.mark.parametrize('scenario', ['heave_300mm', 'roll_13deg'])
 def test_dds_and_inprocess_engines_write_identical_bags(scenario: str, tmp_path: Path) -> None:
-    for engine in ('dds', 'inprocess'):
-        out = stewart_sim(['run', scenario, '--engine', engine, '--out', str(tmp_path / engine),
+    runs = {'dds': ['--engine', 'dds'], 'inprocess': ['--engine', 'inprocess']}
+    if scenario == 'heave_300mm':
+        # The nodes' Python path, every step through the adapters: the hops' reference.
+        runs['python_path'] = ['--engine', 'dds', '--set', 'plant.compiled_hops=false',
+                               '--set', 'controller.compiled_hops=false']
+    for name, extra in runs.items():
+        out = stewart_sim(['run', scenario, *extra, '--out', str(tmp_path / name),
                            '--no-analysis'])
         assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
-    diff = compare_bags_exact(tmp_path / 'dds' / 'bag', tmp_path / 'inprocess' / 'bag')
-    assert diff.identical, diff
-    assert diff.topics['/legs/currents'] == diff.topics['/legs/state'] > 1000
+    for name in runs:
+        if name != 'inprocess':
+            diff = compare_bags_exact(tmp_path / name / 'bag', tmp_path / 'inprocess' / 'bag')
+            assert diff.identical, (name, diff)
+            assert diff.topics['/legs/currents'] == diff.topics['/legs/state'] > 1000
     assert bag_custom_data(tmp_path / 'dds' / 'bag')['stewart/engine'] == 'dds'
     assert bag_custom_data(tmp_path / 'inprocess' / 'bag')['stewart/engine'] == 'inprocess'
+    _assert_hopped(tmp_path / 'dds' / 'run.yaml', diff.topics['/legs/state'])
+    if 'python_path' in runs:
+        assert not _counters(tmp_path / 'python_path' / 'run.yaml')['plant'].get(
+            'compiled_steps')
+
+
+def _counters(run_yaml: Path) -> dict:
+    import yaml
+
+    return yaml.safe_load(run_yaml.read_text())['counters']
+
+
+def _assert_hopped(run_yaml: Path, steps: int) -> None:
+    """Check that the nodes stepped (nearly) every step compiled: the bag is the hops'.
+
+    The plant's first command and the controller's first step go through the adapters (the
+    plant starts running, the controller has no step before), and any step with an event.
+    """
+    counters = _counters(run_yaml)
+    for node in ('plant', 'controller'):
+        assert counters[node]['compiled_steps'] >= 0.99 * steps, (node, counters)
 
 
 def _progress(lines: list[str]) -> list[float]:

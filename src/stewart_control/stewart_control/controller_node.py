@@ -478,12 +478,16 @@ class ControllerNode(ManagedNode):
         arrives ~50 steps before its step. Only a thread waiting for a demand is woken.
         """
         z0 = self.io.neutral_height_m
-        for data in demands:
-            try:
-                decoded: Optional[wire.Motion] = wire.decode_motion(data, z0)
-            except WireError:
-                decoded = None                   # the adapter decodes it again and reports it
-            self._queued_demands.append((data, decoded))
+        try:
+            decoded: List[Optional[wire.Motion]] = list(wire.decode_motions(demands, z0))
+        except WireError:
+            decoded = []
+            for data in demands:
+                try:
+                    decoded.append(wire.decode_motion(data, z0))
+                except WireError:
+                    decoded.append(None)         # the adapter decodes it again and reports it
+        self._queued_demands.extend(zip(demands, decoded))
         if self._demand_wait and self._hops is not None:
             self._hops.wake()
 

@@ -42,7 +42,7 @@ __all__ = [
     'encode_trajectory_status', 'MarkerShape', 'encode_marker_array',
     'encode_pose_with_covariance', 'stack_rows', 'LegStateBlock', 'MotionBlock', 'CurrentsBlock',
     'decode_leg_state_rows', 'decode_motion_fields_rows', 'decode_currents_rows',
-    'Template', 'leg_state_template', 'currents_template',
+    'Template', 'leg_state_template', 'currents_template', 'decode_motions',
 ]
 
 Array = NDArray[np.float64]
@@ -785,6 +785,23 @@ def decode_motion_rows(rows: Rows, neutral_height_m: float,
     rpy = rpy_of_quaternion_rows(v[:, 3], v[:, 4], v[:, 5], v[:, 6])
     pose = np.column_stack((v[:, 0], v[:, 1], v[:, 2] - neutral_height_m, *rpy))
     return pose, v[:, 7:13].copy(), v[:, 13:19].copy()
+
+
+def decode_motions(messages: Sequence[Union[bytes, memoryview]],
+                   neutral_height_m: float) -> list[Motion]:
+    """Decode PlatformMotion messages of one layout at once, as :func:`decode_motion` each.
+
+    The same values bit for bit (:func:`decode_motion_rows`), for a node that takes a block of
+    demands at a time. :class:`WireError` when they are not all of the first one's layout
+    (length, encapsulation, frame_id): decode them one by one then.
+    """
+    rows = stack_rows(messages, 'PlatformMotion')
+    frame = _frame_of_rows(rows, 'PlatformMotion')
+    lay = _motion_plan(frame)
+    _check_rows(rows, lay, 'PlatformMotion')
+    pose, twist, accel = decode_motion_rows(rows, neutral_height_m, frame)
+    stamps = _stamps_of_rows(rows, lay).tolist()
+    return [Motion(stamp, pose[i], twist[i], accel[i]) for i, stamp in enumerate(stamps)]
 
 
 def currents_rows(stamp_ns: NDArray[np.int64], step: NDArray[np.int64], total_a: Array,
