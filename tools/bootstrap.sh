@@ -133,7 +133,7 @@ if [ "$force" = 1 ] || [ ! -f install/setup.bash ] || [ "$(cat install/.stewart-
         || { echo "bootstrap: compiling the controller step (numba) failed" >&2; exit 1; }
     say "compiled the controller step (numba) in $secs s"
     # The lockstep nodes' compiled hops (their runs call the drive and the law compiled above).
-    secs=$(bash -c 'source tools/env.sh && python -c "import time; t = time.perf_counter(); from stewart_sim.plant import hop_loop as p; from stewart_control import hop_loop as c; p.warm_up(); c.warm_up(); print(f\"{time.perf_counter() - t:.1f}\")"') \
+    secs=$(bash -c 'source tools/env.sh && python -c "import time; t = time.perf_counter(); from stewart_sim.plant.node import load_hops as p; from stewart_control.controller_node import load_hops as c; p(); c(); print(f\"{time.perf_counter() - t:.1f}\")"') \
         || { echo "bootstrap: compiling the lockstep hops (numba) failed" >&2; exit 1; }
     say "compiled the lockstep hops (numba) in $secs s"
     compile_bytecode install

@@ -87,7 +87,7 @@ if TYPE_CHECKING:
 
 __all__ = ['ControllerNode', 'NodeSettings', 'TIMING_MODES', 'NODE_PARAMETERS',
            'CONFIG_PARAMETERS', 'config_parameters', 'make_controller_io', 'node_settings',
-           'resolve_controller', 'parameter_table', 'main']
+           'resolve_controller', 'parameter_table', 'load_hops', 'main']
 
 TIMING_MODES: Tuple[str, ...] = ('lockstep', 'realtime')
 PUBLISHED_TOPICS = (TOPIC_CURRENTS, TOPIC_POSE_ESTIMATE, TOPIC_DEMAND_JOINT_STATES,
@@ -728,6 +728,14 @@ class ControllerNode(ManagedNode):
             self._publish(out)
             self._step_counter += 1
 
+
+
+def load_hops() -> None:
+    """Compile (or load) the lockstep hops of the default controller: tools/bootstrap.sh."""
+    from stewart_control.hop_loop import ControllerHops
+
+    settings, config, platform = resolve_controller({})
+    ControllerHops(make_controller_io(settings, platform, config, lambda *_args: None)).load()
 
 
 def main(args: Optional[List[str]] = None) -> int:

@@ -26,7 +26,7 @@ from stewart_ros.topics import SUITE_TOPICS, TOPIC_LEG_STATE, endpoint_name
 from .controller_io import ControllerIO, Outputs
 from .hop import OUTBOX_BYTES, ControllerHop, HopArgs, controller_hop
 
-__all__ = ['run_hops', 'ControllerHops', 'warm_up', 'HopRun', 'RUN_DONE', 'RUN_HANDBACK',
+__all__ = ['run_hops', 'ControllerHops', 'HopRun', 'RUN_DONE', 'RUN_HANDBACK',
            'RUN_YIELD', 'RUN_IDLE', 'RUN_ERROR', 'RUN_UNSENT']
 
 #: Why a run returned: ``max_hops`` done; a LegState refused or larger than the inbox (the
@@ -177,10 +177,3 @@ class ControllerHops:
             self.port.close()
             self.port = None
 
-
-def warm_up() -> None:
-    """Compile (or load) the compiled run for the default controller: ``tools/bootstrap.sh``."""
-    from .controller_node import make_controller_io, resolve_controller
-
-    settings, config, platform = resolve_controller({})
-    ControllerHops(make_controller_io(settings, platform, config, lambda *_args: None)).load()

@@ -29,7 +29,7 @@ from stewart_ros.topics import SUITE_TOPICS, TOPIC_CURRENTS, endpoint_name
 from .adapter import PlantIO
 from .hop import HopArgs, PlantHop, plant_hop
 
-__all__ = ['run_hops', 'PlantHops', 'warm_up', 'HopRun', 'RUN_DONE', 'RUN_HANDBACK', 'RUN_YIELD',
+__all__ = ['run_hops', 'PlantHops', 'HopRun', 'RUN_DONE', 'RUN_HANDBACK', 'RUN_YIELD',
            'RUN_IDLE', 'RUN_ERROR', 'RUN_UNSENT', 'RUN_EVENT', 'RUN_WINDOW']
 
 #: Why a run returned: ``max_hops`` done; a command refused or larger than the inbox (the
@@ -177,12 +177,3 @@ class PlantHops:
             self.port.close()
             self.port = None
 
-
-def warm_up() -> None:
-    """Compile (or load) the compiled run for the default plant: ``tools/bootstrap.sh``."""
-    from stewart_ros.params import resolve_parameters
-
-    from .node import PARAMETERS, make_plant_io, plant_config
-
-    values = resolve_parameters(PARAMETERS, {'end_time_s': 1.0}, node='plant')
-    PlantHops(make_plant_io(plant_config(values), lambda *_args: None)).load()

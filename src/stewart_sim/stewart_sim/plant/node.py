@@ -49,7 +49,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import rclpy
@@ -61,11 +61,10 @@ from stewart_interfaces.msg import ActuatorCurrents, PlantStatus
 from stewart_interfaces.srv import ResetPlant
 from stewart_model import build_platform, default_params_path, load_params
 from stewart_model.errors import StewartError
-from stewart_ros import rcl_direct, wire
+from stewart_ros import wire
 from stewart_ros.diagnostics import DiagnosticsPublisher, plant_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
 from stewart_ros.blocks import FEED_TOPICS_PARAM, feed_topics
-from stewart_ros.hops import HopThread
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
                                   conflict_grace_s, note_published, parse_subscriber_counts,
                                   publish_outputs, start_feed)
@@ -81,11 +80,14 @@ from stewart_ros.topics import (QOS_PROGRESS, QOS_STREAM_REALTIME_READER, SERVIC
 from stewart_sim.plant.core import (SAFE_ACTIONS, PlantCore, SafetyConfig, SensorConfig,
                                     SoftLimitConfig, load_compiled)
 from stewart_sim.plant.adapter import PlantIO, PlantIOConfig
-from stewart_sim.plant import hop_loop
 from stewart_sim.plant.tracker import PoseTracker, TrackerConfig
 
+if TYPE_CHECKING:     # numba and rcl: imported by a lockstep node only (start-up, CLI help)
+    from stewart_ros.hops import HopThread
+    from stewart_sim.plant.hop_loop import PlantHops
+
 __all__ = ['PlantNode', 'PlantNodeConfig', 'PARAMETERS', 'TIMING_MODES', 'INITIAL_STATES',
-           'make_plant_io', 'plant_config', 'start_pose', 'main']
+           'make_plant_io', 'plant_config', 'start_pose', 'load_hops', 'main']
 
 TIMING_MODES = ('lockstep', 'realtime')
 #: Realtime: fresh valid commands, stamped at or after a watchdog trip, that hand control back
@@ -338,10 +340,12 @@ class PlantNode(ManagedNode):
                                                 PlantStatus, plant_statuses,
                                                 self.cfg.timing_mode)
         #: Lockstep's compiled hops (None: every step through the Python path).
-        self._hops = (hop_loop.PlantHops(self.io) if self.cfg.compiled_hops and
-                      self.cfg.timing_mode == 'lockstep' else None)
+        self._hops: PlantHops | None = None
         self._hop_thread: HopThread | None = None
-        if self._hops is not None:
+        if self.cfg.compiled_hops and self.cfg.timing_mode == 'lockstep':
+            from stewart_sim.plant.hop_loop import PlantHops
+
+            self._hops = PlantHops(self.io)
             self._hops.load()
         self.feed = start_feed(self, self.cfg.record_feed_topics if self.cfg.timing_mode ==
                                'lockstep' else (), self.reporter,
@@ -460,6 +464,8 @@ class PlantNode(ManagedNode):
                                      self._on_lockstep_command,
                                      SUITE_TOPICS[TOPIC_CURRENTS].qos, raw=True)
         else:
+            from stewart_ros.hops import HopThread
+
             self._hops.attach(self, self._pubs[TOPIC_LEG_STATE], self._lock)
             self._hop_thread = HopThread('plant hops', self._lock, self._hop_round,
                                          self._hops_failed)
@@ -533,6 +539,8 @@ class PlantNode(ManagedNode):
         the start gate is open and no step waits for the recorder; every other command goes
         to :meth:`_on_lockstep_command` as the executor would hand it over.
         """
+        from stewart_sim.plant import hop_loop
+
         hops, io = self._hops, self.io
         assert hops is not None and hops.port is not None
         self._emit_if_acknowledged()
@@ -559,6 +567,8 @@ class PlantNode(ManagedNode):
 
     def _on_hop_message(self, length: int) -> None:
         """Hand a command the hops did not take to the Python path (or fail on rcl's error)."""
+        from stewart_ros import rcl_direct
+
         assert self._hops is not None and self._hops.port is not None
         if length > 0 or length == -rcl_direct.RET_TOO_LARGE:
             self._on_lockstep_command(self._hops.port.message(length))
@@ -834,6 +844,15 @@ class PlantNode(ManagedNode):
         """Stop the stepping thread before the node goes away."""
         self.stop_node()
         super().destroy_node()
+
+
+def load_hops() -> None:
+    """Compile (or load) the lockstep hops of the default plant: ``tools/bootstrap.sh``."""
+    from stewart_ros.params import resolve_parameters
+    from stewart_sim.plant.hop_loop import PlantHops
+
+    values = resolve_parameters(PARAMETERS, {'end_time_s': 1.0}, node='plant')
+    PlantHops(make_plant_io(plant_config(values), lambda *_args: None)).load()
 
 
 def main(args: list[str] | None = None) -> int:
