@@ -334,6 +334,8 @@ class ControllerNode(ManagedNode):
 
             self._hops = ControllerHops(self.io)
             self._hops.load()
+            # The LegState reader now, not at activation: the plant's gate waits for it.
+            self._hops.attach(self, self._pubs[TOPIC_CURRENTS], self._lock)
         self.feed = start_feed(self, self.settings.record_feed_topics if
                                self.settings.timing_mode == 'lockstep' else (), self.reporter,
                                self._dt_ns, self._pubs,
@@ -435,7 +437,6 @@ class ControllerNode(ManagedNode):
         else:
             from stewart_ros.hops import HopThread
 
-            self._hops.attach(self, self._pubs[TOPIC_CURRENTS], self._lock)
             self._hop_thread = HopThread('controller hops', self._lock, self._hop_round,
                                          self._hops_failed)
         self._gate_timer = self.create_timer(0.05, self._on_gate, clock=self._steady)
@@ -445,15 +446,19 @@ class ControllerNode(ManagedNode):
     def stop_node(self) -> None:
         """Stop the hop thread (deactivate, shutdown, destroy)."""
         thread = getattr(self, '_hop_thread', None)
-        if thread is not None:
-            self._hop_thread = None
-            if thread.stop():                    # else left open: the thread may still use it
-                assert self._hops is not None
-                self._hops.close()
+        if thread is not None and thread.stop():
+            self._hop_thread = None            # else kept: its port may still be in use
+
+    def cleanup_node(self) -> None:
+        """Release the hops' port and companion node (made by configure)."""
+        hops = getattr(self, '_hops', None)
+        if hops is not None and getattr(self, '_hop_thread', None) is None:
+            hops.close()
 
     def destroy_node(self) -> None:
         """Stop the hop thread before the node goes away."""
         self.stop_node()
+        self.cleanup_node()
         super().destroy_node()
 
     def _on_gate(self) -> None:
@@ -573,14 +578,11 @@ class ControllerNode(ManagedNode):
 
     def _on_hop_message(self, length: int) -> None:
         """Hand a LegState the hops did not take to the Python path (or fail on rcl's error)."""
-        from stewart_ros import rcl_direct
-
         assert self._hops is not None and self._hops.port is not None
-        if length > 0 or length == -rcl_direct.RET_TOO_LARGE:
+        data = self._hops.port.handed_over(length, self.context.ok())
+        if data is not None:
             self._take_demands()                 # the demands queued before this LegState
-            self._on_lockstep_input('legs', self._hops.port.message(length))
-        elif self.context.ok():
-            raise StewartError(f'taking {TOPIC_LEG_STATE} failed (rcl return code {-length})')
+            self._on_lockstep_input('legs', data)
 
     def _hops_failed(self, text: str) -> None:
         """Fail the run: the hop thread ended on an error (a lost step is a lost run)."""
@@ -749,6 +751,7 @@ def _load_compiled() -> None:
     from stewart_control.controller import load_compiled
 
     load_compiled()
+    load_hops()
 
 
 if __name__ == '__main__':

@@ -11,7 +11,7 @@ node sets that so the last hop of a run is the next step with more outputs than 
 """
 from __future__ import annotations
 
-from typing import Any, NamedTuple, Optional
+from typing import Any, Optional
 
 import numpy as np
 from numba import njit
@@ -19,7 +19,9 @@ from numpy.typing import NDArray
 
 from stewart_interfaces.msg import LegState
 from stewart_ros import rcl_direct, wire
-from stewart_ros.hops import WAIT_NS, HopPort
+from stewart_ros.hops import (HOP_ON, RUN_DONE, RUN_ERROR, RUN_HANDBACK, RUN_IDLE,
+                              RUN_UNSENT, RUN_YIELD, WAIT_NS, HopPort, HopRun, NodeHops,
+                              next_input, send_answer)
 from stewart_ros.steplock import StepLock
 from stewart_ros.topics import SUITE_TOPICS, TOPIC_LEG_STATE, endpoint_name
 
@@ -28,13 +30,6 @@ from .hop import OUTBOX_BYTES, ControllerHop, HopArgs, controller_hop
 
 __all__ = ['run_hops', 'ControllerHops', 'HopRun', 'RUN_DONE', 'RUN_HANDBACK',
            'RUN_YIELD', 'RUN_IDLE', 'RUN_ERROR', 'RUN_UNSENT']
-
-#: Why a run returned: ``max_hops`` done; a LegState refused or larger than the inbox (the
-#: port's ``message(length)``); a
-#: callback waits for the lock; a wait ended with nothing taken (timeout or the port's
-#: guard); rcl failed to take (the code in ``length``); the last step's currents could not be
-#: published (rcl's code in ``length``: the context is going down, or a real failure).
-RUN_DONE, RUN_HANDBACK, RUN_YIELD, RUN_IDLE, RUN_ERROR, RUN_UNSENT = range(6)
 
 Bytes = NDArray[np.uint8]
 
@@ -51,23 +46,15 @@ def run_hops(addresses: NDArray[np.int64], words: NDArray[np.int64], inbox: Byte
     (``sent_sizes[i]`` bytes) for the node's counts and recorder feed.
     """
     for i in range(max_hops):
-        if waiting[0] != 0:
-            return i, RUN_YIELD, 0
-        length = rcl_direct.take(addresses, words, timeout_ns)
-        if length == 0:
-            return i, RUN_IDLE, 0
-        if length == -rcl_direct.RET_TOO_LARGE:       # the node's handler judges it
-            return i, RUN_HANDBACK, length
-        if length < 0:
-            return i, RUN_ERROR, length
+        length, why = next_input(addresses, words, waiting, timeout_ns)
+        if why != HOP_ON:
+            return i, why, length
         size = controller_hop(inbox, length, step0 + i, saturated_before, args, outbox)
         if size <= 0:
-            return i, RUN_HANDBACK, length
-        ret = rcl_direct.publish(addresses, words, size)
+            return i, RUN_HANDBACK, length            # refused: the adapter steps it
+        ret = send_answer(addresses, words, size, outbox, sent, sent_sizes, i)
         if ret != 0:
             return i + 1, RUN_UNSENT, ret
-        sent[i, :size] = outbox[:size]
-        sent_sizes[i] = size
     return max_hops, RUN_DONE, 0
 
 
@@ -75,19 +62,8 @@ def run_hops(addresses: NDArray[np.int64], words: NDArray[np.int64], inbox: Byte
 _run_hops: Any = run_hops
 
 
-class HopRun(NamedTuple):
-    """What one run did: steps hopped, why it returned, a length or rcl's code.
-
-    Every hopped step's currents were published, but for ``RUN_UNSENT`` the last one's.
-    """
-
-    done: int
-    why: int
-    length: int
-
-
-class ControllerHops:
-    """The node's side: the hop's arguments, its port, the currents a run published.
+class ControllerHops(NodeHops):
+    """The controller node's side: the hop's arguments, its port, the currents a run published.
 
     Built at configure (:meth:`load` loads the compiled code then); :meth:`attach` creates
     the port at activation, :meth:`close` releases it.
@@ -97,27 +73,21 @@ class ControllerHops:
     io : ControllerIO
         The lockstep adapter.
     max_run : int
-        Most steps of one run (rows of the published copies).
+        Most steps of one run.
     """
 
     def __init__(self, io: ControllerIO, max_run: int = 64) -> None:
         self.io = io
         self.hop = ControllerHop(io)
-        self.port: HopPort | None = None
-        self.max_run = int(max_run)
-        self.sent = np.zeros((self.max_run, OUTBOX_BYTES), dtype=np.uint8)
-        self.sent_sizes = np.zeros(self.max_run, dtype=np.int64)
-        self._waiting = np.zeros(1, np.int64)
         self._last_step = io.last_step
-        #: Steps hopped so far (the node reports it: ``compiled_steps``).
-        self.steps = 0
+        super().__init__(OUTBOX_BYTES, max_run)
 
     def load(self) -> None:
         """Load the compiled run and hop (numba's cache) by a run of no steps, no port."""
         self.hop.load()
         addresses = np.zeros(rcl_direct.GUARD + 1, np.int64)
         _run_hops(addresses, np.zeros(1, np.int64), np.zeros(1, np.uint8), WAIT_NS, 0,
-                  self._waiting, 0, False, self.hop.args, self.hop.outbox, self.sent,
+                  self.waiting, 0, False, self.hop.args, self.hop.outbox, self.sent,
                   self.sent_sizes)
 
     def attach(self, node: Any, currents_publisher: Any, lock: StepLock) -> HopPort:
@@ -125,32 +95,23 @@ class ControllerHops:
 
         ``lock`` is the node's: its callbacks wake the port.
         """
-        self.port = HopPort(node, LegState, endpoint_name(TOPIC_LEG_STATE),
-                            SUITE_TOPICS[TOPIC_LEG_STATE].qos, currents_publisher, lock)
-        self._waiting = lock.waiting_flag
-        return self.port
+        return self.attach_port(node, LegState, endpoint_name(TOPIC_LEG_STATE),
+                                SUITE_TOPICS[TOPIC_LEG_STATE].qos, currents_publisher, lock)
 
     def on_demand(self, data: bytes, decoded: Optional[wire.Motion] = None) -> Outputs:
         """Take a demand: into the adapter (its outputs returned) and the hop's store."""
         return self.hop.on_demand(data, decoded)
 
-    def wake(self) -> None:
-        """End the port's wait now (another thread changed what the loop waits for)."""
-        if self.port is not None:
-            self.port.guard.trigger()
-
     def run(self, max_hops: int) -> HopRun:
         """Hop from the adapter's next step, at most ``max_hops``; the adapter is told after."""
         assert self.port is not None, 'attach() first'
         io = self.io
-        if io.last_step < self._last_step:
-            # The adapter went back in time (a plant reset): the store's demands are older.
-            self.hop.demands.clear()
+        self.note_step()
         if self.hop.stale:
             self.hop.refresh()                # a parameter changed the law or its model
         p = self.port.port
         done, why, length = _run_hops(
-            p.addresses, p.words, p.inbox, WAIT_NS, min(max_hops, self.max_run), self._waiting,
+            p.addresses, p.words, p.inbox, WAIT_NS, min(max_hops, self.max_run), self.waiting,
             io.last_step + 1, io.saturated_any, self.hop.args, p.outbox, self.sent,
             self.sent_sizes)
         self.steps += int(done)
@@ -158,22 +119,11 @@ class ControllerHops:
         return HopRun(int(done), int(why), int(length))
 
     def note_step(self) -> None:
-        """Note the adapter's step after its Python path ran (a step back clears the store)."""
+        """Note the adapter's step; one back in time (a plant reset) empties the store."""
         if self.io.last_step < self._last_step:
-            self.hop.demands.clear()
+            self.hop.demands.clear()          # its demands are of the steps before the reset
         self._last_step = self.io.last_step
-
-    def published(self, count: int) -> list[bytes]:
-        """Return the first ``count`` currents messages the last run published, in order."""
-        return [self.sent[i, :self.sent_sizes[i]].tobytes() for i in range(count)]
 
     def after(self, last_step: int) -> Outputs:
         """Tell the adapter the run's last hopped step; return that step's other outputs."""
         return self.io.after_hop(last_step * self.io.config.dt_ns, last_step)
-
-    def close(self) -> None:
-        """Release the port and its companion node (if attached)."""
-        if self.port is not None:
-            self.port.close()
-            self.port = None
-

@@ -31,23 +31,36 @@ from __future__ import annotations
 import ctypes
 import threading
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, NamedTuple, Optional
 
+import numpy as np
 import rclpy
+from numba import njit
+from numpy.typing import NDArray
 from rclpy.guard_condition import GuardCondition
 from rclpy.node import Node
+
+from stewart_model.errors import StewartError
 
 from . import rcl_direct
 from .names import companion_name
 from .steplock import StepLock
 
-__all__ = ['HopPort', 'HopThread', 'WAIT_NS', 'THREAD_NAME']
+__all__ = ['HopPort', 'HopThread', 'NodeHops', 'HopRun', 'next_input', 'send_answer', 'HOP_ON',
+           'WAIT_NS', 'THREAD_NAME', 'RUN_DONE', 'RUN_HANDBACK', 'RUN_YIELD', 'RUN_IDLE',
+           'RUN_ERROR', 'RUN_UNSENT']
 
 #: How long one wait for the step input lasts before the loop looks at its stop flag [ns]
 #: (a callback's trigger ends it at once).
 WAIT_NS = 50_000_000
 #: How long the loop lets waiting callbacks go first, at most, before a round [s].
 YIELD_S = 0.005
+#: Why a node's compiled run of hops returned (its ``run_hops``; the plant's adds its own
+#: after these): ``max_hops`` done; a message refused or larger than the inbox
+#: (:meth:`HopPort.handed_over`); a callback waits for the lock; a wait ended with nothing
+#: taken (timeout or the port's guard); rcl failed to take (its code in ``length``); the
+#: last step's answer could not be published (rcl's code in ``length``).
+RUN_DONE, RUN_HANDBACK, RUN_YIELD, RUN_IDLE, RUN_ERROR, RUN_UNSENT = range(6)
 
 
 class HopPort:
@@ -101,6 +114,19 @@ class HopPort:
         if length == -rcl_direct.RET_TOO_LARGE:
             return self.port.taken()
         return self.port.inbox[:length].tobytes()
+
+    def handed_over(self, length: int, context_ok: bool) -> bytes | None:
+        """Return the message a run or :meth:`take` left for the node's Python handler.
+
+        ``length`` is what they returned for it; None when there is none. An rcl error
+        raises, unless ``context_ok`` is false (the context is going down: SIGINT).
+        """
+        if length > 0 or length == -rcl_direct.RET_TOO_LARGE:
+            return self.message(length)
+        if length < 0 and context_ok:
+            raise StewartError(f'taking {self.subscription.topic_name} failed (rcl return '
+                               f'code {-length})')
+        return None
 
     def close(self) -> None:
         """Release the port and the companion node (the node's publisher stays)."""
@@ -183,3 +209,94 @@ class HopThread:
         except Exception as err:  # noqa: BLE001 - reported, the run fails; never a dead thread
             self._running = False
             self._on_error(f'{self._name}: {type(err).__name__}: {err}')
+
+
+#: :func:`next_input`'s second value when a message was taken and the hop may go on.
+HOP_ON = -1
+
+
+@njit(cache=True, nogil=True)
+def next_input(addresses: NDArray[np.int64], words: NDArray[np.int64],
+               waiting: NDArray[np.int64], timeout_ns: int) -> tuple[int, int]:
+    """Before a compiled hop: take the next step input, or say why the run returns.
+
+    Returns ``(length, HOP_ON)`` for a message in the port's inbox, else ``(length or 0,
+    RUN_*)``: a callback waits (``RUN_YIELD``), nothing came (``RUN_IDLE``), one larger than
+    the inbox (``RUN_HANDBACK``: the node's handler judges it), an rcl error (``RUN_ERROR``).
+    """
+    if waiting[0] != 0:
+        return 0, RUN_YIELD
+    length = rcl_direct.take(addresses, words, timeout_ns)
+    if length == 0:
+        return 0, RUN_IDLE
+    if length == -rcl_direct.RET_TOO_LARGE:
+        return length, RUN_HANDBACK
+    if length < 0:
+        return length, RUN_ERROR
+    return length, HOP_ON
+
+
+@njit(cache=True, nogil=True)
+def send_answer(addresses: NDArray[np.int64], words: NDArray[np.int64], size: int,
+                outbox: NDArray[np.uint8], sent: NDArray[np.uint8],
+                sent_sizes: NDArray[np.int64], i: int) -> int:
+    """Publish the outbox's ``size`` bytes, kept as the run's answer ``i``; rcl's code."""
+    ret = rcl_direct.publish(addresses, words, size)
+    if ret == 0:
+        sent[i, :size] = outbox[:size]
+        sent_sizes[i] = size
+    return ret
+
+
+class HopRun(NamedTuple):
+    """What one run did: steps hopped, why it returned (``RUN_*``), a length or rcl's code.
+
+    Every hopped step's answer was published, but the last one's when its node says so
+    (``RUN_UNSENT``; the plant's ``RUN_WINDOW``).
+    """
+
+    done: int
+    why: int
+    length: int
+
+
+class NodeHops:
+    """A node's side of its compiled hops: its port once attached, what a run published.
+
+    Built at configure (a subclass loads the compiled code then); :meth:`attach_port`
+    creates the port at activation, :meth:`close` releases it. ``answer_bytes``: the largest
+    answer a hop writes; ``max_run``: most steps of one run (rows of :attr:`sent`).
+    """
+
+    def __init__(self, answer_bytes: int, max_run: int = 64) -> None:
+        self.port: HopPort | None = None
+        self.max_run = int(max_run)
+        #: Copies of the answers the last run published (``published``), one row a step.
+        self.sent = np.zeros((self.max_run, answer_bytes), dtype=np.uint8)
+        self.sent_sizes = np.zeros(self.max_run, dtype=np.int64)
+        #: The lock's waiting_flag once attached (before: a flag no callback sets).
+        self.waiting = np.zeros(1, np.int64)
+        #: Steps hopped so far (the node reports it: ``compiled_steps``).
+        self.steps = 0
+
+    def attach_port(self, node: Node, msg_type: Any, topic: str, qos: Any, publisher: Any,
+                    lock: StepLock) -> HopPort:
+        """Create the port (:class:`HopPort`'s arguments); the lock's callbacks wake it."""
+        self.port = HopPort(node, msg_type, topic, qos, publisher, lock)
+        self.waiting = lock.waiting_flag
+        return self.port
+
+    def wake(self) -> None:
+        """End the port's wait now (another thread changed what the loop waits for)."""
+        if self.port is not None:
+            self.port.guard.trigger()
+
+    def published(self, count: int) -> list[bytes]:
+        """Return the first ``count`` answers the last run published, in order."""
+        return [self.sent[i, :self.sent_sizes[i]].tobytes() for i in range(count)]
+
+    def close(self) -> None:
+        """Release the port and its companion node (if attached)."""
+        if self.port is not None:
+            self.port.close()
+            self.port = None

@@ -86,7 +86,8 @@ class ManagedNode(LifecycleNode):
     Subclasses implement :meth:`configure_node` (parameters read and checked, models and
     kernels, publishers), :meth:`activate_node` (gate, subscriptions, stepping) and, when
     stopping needs more than destroying the activation's timers and subscriptions (a thread),
-    :meth:`stop_node`. They call :meth:`start` at the end of their constructor.
+    :meth:`stop_node`, and :meth:`cleanup_node` for what configure made beyond its entities.
+    They call :meth:`start` at the end of their constructor.
     """
 
     #: Whether a run can continue after deactivate + activate (realtime nodes).
@@ -151,6 +152,9 @@ class ManagedNode(LifecycleNode):
     def stop_node(self) -> None:
         """Stop what destroying timers and subscriptions does not (a stepping thread)."""
 
+    def cleanup_node(self) -> None:
+        """Release what configure made beyond the node's own entities (another node)."""
+
     # -- start-up by hand ----------------------------------------------------------------------
     def start(self) -> None:
         """With ``autostart``: configure and activate now; raise what configure raised."""
@@ -206,6 +210,7 @@ class ManagedNode(LifecycleNode):
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Cleanup: destroy what configure created (and its parameter callbacks)."""
+        self.cleanup_node()
         self._destroy(self._configured)
         self._configured = []
         for remove in self._parameter_callbacks:

@@ -14,7 +14,7 @@ monitor topics, a status, markers, a tracker sample), which the adapter then bui
 """
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -22,7 +22,9 @@ from numpy.typing import NDArray
 
 from stewart_interfaces.msg import ActuatorCurrents
 from stewart_ros import rcl_direct
-from stewart_ros.hops import WAIT_NS, HopPort
+from stewart_ros.hops import (HOP_ON, RUN_DONE, RUN_ERROR, RUN_HANDBACK, RUN_IDLE,
+                              RUN_UNSENT, RUN_YIELD, WAIT_NS, HopPort, HopRun, NodeHops,
+                              next_input, send_answer)
 from stewart_ros.steplock import StepLock
 from stewart_ros.topics import SUITE_TOPICS, TOPIC_CURRENTS, endpoint_name
 
@@ -32,15 +34,12 @@ from .hop import HopArgs, PlantHop, plant_hop
 __all__ = ['run_hops', 'PlantHops', 'HopRun', 'RUN_DONE', 'RUN_HANDBACK', 'RUN_YIELD',
            'RUN_IDLE', 'RUN_ERROR', 'RUN_UNSENT', 'RUN_EVENT', 'RUN_WINDOW']
 
-#: Why a run returned: ``max_hops`` done; a command refused or larger than the inbox (the
-#: port's ``message(length)``); a
-#: callback waits for the lock; a wait ended with nothing taken (timeout or the port's
-#: guard); rcl failed to take (its code in ``length``); the last LegState could not be
-#: published (rcl's code in ``length``); the last step carries a plant event (its LegState
-#: published); the last step's LegState is beyond the recorder's window (not published: in
-#: the outbox).
-RUN_DONE, RUN_HANDBACK, RUN_YIELD, RUN_IDLE, RUN_ERROR, RUN_UNSENT, RUN_EVENT, RUN_WINDOW = \
-    range(8)
+#: Why a run returned: stewart_ros.hops' RUN_* (a command refused or larger than the inbox,
+#: a callback waiting, ...), and the plant's own: the last step carries a plant event (its
+#: LegState published); the last step's LegState is beyond the recorder's window (not
+#: published: in the outbox).
+RUN_EVENT, RUN_WINDOW = 6, 7
+
 Bytes = NDArray[np.uint8]
 
 
@@ -59,25 +58,17 @@ def run_hops(addresses: NDArray[np.int64], words: NDArray[np.int64], inbox: Byte
     """
     dt_ns = args.config.dt_ns
     for i in range(max_hops):
-        if waiting[0] != 0:
-            return i, RUN_YIELD, 0
-        length = rcl_direct.take(addresses, words, timeout_ns)
-        if length == 0:
-            return i, RUN_IDLE, 0
-        if length == -rcl_direct.RET_TOO_LARGE:       # the node's handler judges it
-            return i, RUN_HANDBACK, length
-        if length < 0:
-            return i, RUN_ERROR, length
+        length, why = next_input(addresses, words, waiting, timeout_ns)
+        if why != HOP_ON:
+            return i, why, length
         size = plant_hop(inbox, length, step0 + i, args, outbox)
         if size <= 0:
-            return i, RUN_HANDBACK, length
+            return i, RUN_HANDBACK, length            # refused: the adapter applies it
         if window_ns > 0 and (step0 + i + 1) * dt_ns - window_ns > acked_ns[0]:
             return i + 1, RUN_WINDOW, size        # as the Python path's _emit holds it
-        ret = rcl_direct.publish(addresses, words, size)
+        ret = send_answer(addresses, words, size, outbox, sent, sent_sizes, i)
         if ret != 0:
             return i + 1, RUN_UNSENT, ret
-        sent[i, :size] = outbox[:size]
-        sent_sizes[i] = size
         if args.progress.events[0] != 0:
             return i + 1, RUN_EVENT, size
     return max_hops, RUN_DONE, 0
@@ -87,20 +78,8 @@ def run_hops(addresses: NDArray[np.int64], words: NDArray[np.int64], inbox: Byte
 _run_hops: Any = run_hops
 
 
-class HopRun(NamedTuple):
-    """What one run did: steps hopped, why it returned, a length or rcl's code.
-
-    Every hopped step's LegState was published, but for ``RUN_WINDOW`` and ``RUN_UNSENT``
-    the last one's.
-    """
-
-    done: int
-    why: int
-    length: int
-
-
-class PlantHops:
-    """The node's side: the hop's arguments, its port, the LegStates a run published.
+class PlantHops(NodeHops):
+    """The plant node's side: the hop's arguments, its port, the LegStates a run published.
 
     Built at configure (:meth:`load` loads the compiled code then); :meth:`attach` creates
     the port at activation, :meth:`close` releases it.
@@ -110,26 +89,20 @@ class PlantHops:
     io : PlantIO
         The lockstep adapter.
     max_run : int
-        Most steps of one run (rows of the published copies).
+        Most steps of one run.
     """
 
     def __init__(self, io: PlantIO, max_run: int = 64) -> None:
         self.io = io
         self.hop = PlantHop(io)
-        self.port: HopPort | None = None
-        self.max_run = int(max_run)
-        self.sent = np.zeros((self.max_run, self.hop.outbox.size), dtype=np.uint8)
-        self.sent_sizes = np.zeros(self.max_run, dtype=np.int64)
-        self._waiting = np.zeros(1, np.int64)
-        #: Steps hopped so far (the node reports it: ``compiled_steps``).
-        self.steps = 0
+        super().__init__(self.hop.outbox.size, max_run)
 
     def load(self) -> None:
         """Load the compiled run and hop (numba's cache) by a run of no steps, no port."""
         addresses = np.zeros(rcl_direct.GUARD + 1, np.int64)
         words = np.zeros(1, np.int64)
         inbox = np.zeros(1, np.uint8)
-        _run_hops(addresses, words, inbox, WAIT_NS, 0, self._waiting, 0, 0, words,
+        _run_hops(addresses, words, inbox, WAIT_NS, 0, self.waiting, 0, 0, words,
                   self.hop.begin(), self.hop.outbox, self.sent, self.sent_sizes)
         self.hop.finish()
 
@@ -138,15 +111,8 @@ class PlantHops:
 
         ``lock`` is the node's: its callbacks wake the port.
         """
-        self.port = HopPort(node, ActuatorCurrents, endpoint_name(TOPIC_CURRENTS),
-                            SUITE_TOPICS[TOPIC_CURRENTS].qos, legs_publisher, lock)
-        self._waiting = lock.waiting_flag
-        return self.port
-
-    def wake(self) -> None:
-        """End the port's wait now (another thread changed what the loop waits for)."""
-        if self.port is not None:
-            self.port.guard.trigger()
+        return self.attach_port(node, ActuatorCurrents, endpoint_name(TOPIC_CURRENTS),
+                                SUITE_TOPICS[TOPIC_CURRENTS].qos, legs_publisher, lock)
 
     def run(self, max_hops: int, window_ns: int, acked_ns: NDArray[np.int64]) -> HopRun:
         """Hop from the plant's step, at most ``max_hops``; the adapter is told after.
@@ -160,20 +126,9 @@ class PlantHops:
         try:
             done, why, length = _run_hops(
                 p.addresses, p.words, p.inbox, WAIT_NS, min(max_hops, self.max_run),
-                self._waiting, self.io.step_index, window_ns, acked_ns, args, p.outbox,
+                self.waiting, self.io.step_index, window_ns, acked_ns, args, p.outbox,
                 self.sent, self.sent_sizes)
         finally:
             self.hop.finish()
         self.steps += int(done)
         return HopRun(int(done), int(why), int(length))
-
-    def published(self, count: int) -> list[bytes]:
-        """Return the first ``count`` LegStates the last run published, in order."""
-        return [self.sent[i, :self.sent_sizes[i]].tobytes() for i in range(count)]
-
-    def close(self) -> None:
-        """Release the port and its companion node (if attached)."""
-        if self.port is not None:
-            self.port.close()
-            self.port = None
-

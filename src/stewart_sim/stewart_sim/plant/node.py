@@ -347,6 +347,8 @@ class PlantNode(ManagedNode):
 
             self._hops = PlantHops(self.io)
             self._hops.load()
+            # The command reader now, not at activation: the controller's gate waits for it.
+            self._hops.attach(self, self._pubs[TOPIC_LEG_STATE], self._lock)
         self.feed = start_feed(self, self.cfg.record_feed_topics if self.cfg.timing_mode ==
                                'lockstep' else (), self.reporter,
                                int(round(1e9 / self.cfg.rate_hz)), self._pubs,
@@ -382,11 +384,14 @@ class PlantNode(ManagedNode):
         if self._thread is not None and self._thread.is_alive():
             self._thread.join(timeout=1.0)
         hop_thread = getattr(self, '_hop_thread', None)
-        if hop_thread is not None:
-            self._hop_thread = None
-            if hop_thread.stop():                # else left open: the thread may still use it
-                assert self._hops is not None
-                self._hops.close()
+        if hop_thread is not None and hop_thread.stop():
+            self._hop_thread = None            # else kept: its port may still be in use
+
+    def cleanup_node(self) -> None:
+        """Release the hops' port and companion node (made by configure)."""
+        hops = getattr(self, '_hops', None)
+        if hops is not None and getattr(self, '_hop_thread', None) is None:
+            hops.close()
 
     # -- shared -------------------------------------------------------------------------------
     def _log(self, level: str, text: str) -> None:
@@ -466,7 +471,6 @@ class PlantNode(ManagedNode):
         else:
             from stewart_ros.hops import HopThread
 
-            self._hops.attach(self, self._pubs[TOPIC_LEG_STATE], self._lock)
             self._hop_thread = HopThread('plant hops', self._lock, self._hop_round,
                                          self._hops_failed)
         if self.cfg.recorder_window_steps > 0:
@@ -567,13 +571,10 @@ class PlantNode(ManagedNode):
 
     def _on_hop_message(self, length: int) -> None:
         """Hand a command the hops did not take to the Python path (or fail on rcl's error)."""
-        from stewart_ros import rcl_direct
-
         assert self._hops is not None and self._hops.port is not None
-        if length > 0 or length == -rcl_direct.RET_TOO_LARGE:
-            self._on_lockstep_command(self._hops.port.message(length))
-        elif self.context.ok():
-            raise StewartError(f'taking {TOPIC_CURRENTS} failed (rcl return code {-length})')
+        data = self._hops.port.handed_over(length, self.context.ok())
+        if data is not None:
+            self._on_lockstep_command(data)
 
     def _hop_unsent(self, code: int) -> None:
         """Raise for a LegState not published, unless the context is going down."""
@@ -843,6 +844,7 @@ class PlantNode(ManagedNode):
     def destroy_node(self) -> None:
         """Stop the stepping thread before the node goes away."""
         self.stop_node()
+        self.cleanup_node()
         super().destroy_node()
 
 
@@ -858,7 +860,13 @@ def load_hops() -> None:
 def main(args: list[str] | None = None) -> int:
     """Run the plant node (``ros2 run stewart_sim plant``)."""
     return run_node(PlantNode, 'plant', args, parameters=(*PARAMETERS, AUTOSTART),
-                    preload=load_compiled)
+                    preload=_preload)
+
+
+def _preload() -> None:
+    """``run_node``'s preload: the compiled code the plant loads when it is configured."""
+    load_compiled()
+    load_hops()
 
 
 if __name__ == '__main__':
