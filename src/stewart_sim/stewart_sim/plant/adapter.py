@@ -48,13 +48,14 @@ from stewart_sim.plant.core import PlantCore
 if TYPE_CHECKING:
     from stewart_sim.plant.tracker import PoseTracker
 
-__all__ = ['PlantIO', 'PlantIOConfig', 'Outputs', 'MODE_NAMES', 'REJECTION_QUIET_S']
+__all__ = ['PlantIO', 'PlantIOConfig', 'Outputs', 'MODE_NAMES', 'REJECTION_QUIET_S',
+           'APPLIED_KEPT']
 
 Outputs = List[Tuple[str, bytes]]
 Log = Callable[[str, str], None]       # (level 'info' | 'warn' | 'error', text)
 
 #: Applied commands kept (by step) to tell a repeat from a second commander's command.
-_APPLIED_KEPT = 64
+APPLIED_KEPT = 64
 #: A leg this close to its soft limit (or beyond it) is held there, not braked: the drive holds
 #: it at the limit to a few micrometres.
 _AT_SOFT_LIMIT_M = 1.0e-4
@@ -469,7 +470,7 @@ class PlantIO:
         if cmd is None:
             return None, self.rejection_status()
         self._accepted(source)
-        if cmd.step + _APPLIED_KEPT < self._last_realtime_step:
+        if cmd.step + APPLIED_KEPT < self._last_realtime_step:
             self._applied.clear()          # the steps started again: a restarted controller
         self._last_realtime_step = cmd.step
         before = self._applied.get(cmd.step)
@@ -479,7 +480,7 @@ class PlantIO:
                 f'two different commands for step {cmd.step}: another controller publishes '
                 '/legs/currents (another run on this ROS_DOMAIN_ID?)')
         self._applied[cmd.step] = raw
-        self._applied.pop(cmd.step - _APPLIED_KEPT, None)
+        self._applied.pop(cmd.step - APPLIED_KEPT, None)
         return cmd, []
 
     def forget_commands(self) -> None:
@@ -509,11 +510,11 @@ class PlantIO:
         :attr:`hop_ready` held, from an unknown publisher (``source`` None).
         ``drive_out``: the drive step's array of the last of them; ``time_s`` [s]: the model's
         time after it; ``commands``: the applied commands' bytes in step order, ending with
-        the last step's, at least the last ``min(steps, _APPLIED_KEPT)`` (the older ones are
+        the last step's, at least the last ``min(steps, APPLIED_KEPT)`` (the older ones are
         not kept). The step's outputs are then :meth:`outputs` (their events are noted
         there, as after :meth:`step`).
         """
-        kept = min(steps, _APPLIED_KEPT)
+        kept = min(steps, APPLIED_KEPT)
         if len(commands) < kept:
             raise ValueError(f'after_hops: {len(commands)} commands for {steps} steps; the '
                              f'last {kept} are kept')
@@ -532,11 +533,11 @@ class PlantIO:
         applied, first_kept = self._applied, k0 + steps - kept
         recent = list(commands[len(commands) - kept:])
         for k in range(k0, k0 + steps):
-            # As each command's applied[k] = data, then the pop of the one _APPLIED_KEPT
+            # As each command's applied[k] = data, then the pop of the one APPLIED_KEPT
             # older: a command older than the kept ones would be popped within these steps.
             if k >= first_kept:
                 applied[k] = bytes(recent[k - first_kept])
-            applied.pop(k - _APPLIED_KEPT, None)
+            applied.pop(k - APPLIED_KEPT, None)
 
     def on_lockstep_command(self, data: bytes, source: int | None = None
                             ) -> Tuple[bool, Outputs]:
@@ -590,5 +591,5 @@ class PlantIO:
         self._after_reset = False
         applied = self._applied
         applied[k] = bytes(data)
-        applied.pop(k - _APPLIED_KEPT, None)
+        applied.pop(k - APPLIED_KEPT, None)
         return True, self.step(cmd.total_a)

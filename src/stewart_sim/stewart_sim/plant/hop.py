@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 from stewart_model import kernels
 from stewart_ros import wire
 from stewart_sim.plant import drive_kernel
-from stewart_sim.plant.adapter import _APPLIED_KEPT, PlantIO
+from stewart_sim.plant.adapter import APPLIED_KEPT, PlantIO
 
 __all__ = ['plant_hop', 'PlantHop', 'HopArgs', 'PlantDrive', 'HopWire', 'HopConfig',
            'HopSaved', 'HopScratch', 'HopProgress', 'hop_args',
@@ -166,8 +166,8 @@ class HopProgress(NamedTuple):
     t_model_s: Array        # (1,) the model's time after it [s]
     steps: NDArray[np.int64]        # (1,) plain steps since begin
     events: NDArray[np.int64]       # (1,) HOP_EVENT_* bits of the last plain step (0: none)
-    kept: Bytes             # (_APPLIED_KEPT, MAX_COMMAND_BYTES) the commands, row step % kept
-    kept_length: NDArray[np.int64]  # (_APPLIED_KEPT,) their lengths [byte]
+    kept: Bytes             # (APPLIED_KEPT, MAX_COMMAND_BYTES) the commands, row step % kept
+    kept_length: NDArray[np.int64]  # (APPLIED_KEPT,) their lengths [byte]
 
 
 class HopArgs(NamedTuple):
@@ -397,8 +397,8 @@ def hop_args(io: PlantIO, progress: HopProgress) -> HopArgs:
 def _progress() -> HopProgress:
     return HopProgress(np.zeros((drive_kernel.DRIVE_OUT_ROWS, 6)), np.zeros(1),
                        np.zeros(1, np.int64), np.zeros(1, np.int64),
-                       np.zeros((_APPLIED_KEPT, MAX_COMMAND_BYTES), np.uint8),
-                       np.zeros(_APPLIED_KEPT, np.int64))
+                       np.zeros((APPLIED_KEPT, MAX_COMMAND_BYTES), np.uint8),
+                       np.zeros(APPLIED_KEPT, np.int64))
 
 
 class PlantHop:
@@ -440,7 +440,7 @@ class PlantHop:
         """Return the commands of the plain hops since :meth:`begin` (at most the last 64)."""
         g, k0 = self.progress, self.io.step_index
         steps = int(g.steps[0])
-        rows = [s % _APPLIED_KEPT for s in range(k0 + max(0, steps - _APPLIED_KEPT),
+        rows = [s % APPLIED_KEPT for s in range(k0 + max(0, steps - APPLIED_KEPT),
                                                      k0 + steps)]
         return [g.kept[r, :g.kept_length[r]].tobytes() for r in rows]
 
