@@ -68,6 +68,19 @@ def newest_legs(seen) -> tuple[int, np.ndarray]:
     return stamp, lengths
 
 
+def stalled_report(seen, run) -> str:
+    """Say what the observer and the logs saw when the controller reported no stopped stream."""
+    statuses = '\n'.join(f'{t:.3f} s: stamp {m.header.stamp.sec}.{m.header.stamp.nanosec:09d}'
+                         f' legs_fresh {m.legs_fresh} {m.message!r}'
+                         for t, m in seen.controller[-15:])
+    plant = '\n'.join(f'{t:.3f} s: {m.mode} {m.message!r}' for t, m in seen.plant[-5:])
+    last_legs = f'{seen.legs[-1][0]:.3f} s, stamp {seen.legs[-1][1]}' if seen.legs else 'none'
+    return (f'observer now {time.monotonic():.3f} s; newest LegState at {last_legs}; profile '
+            f'elapsed {profile_elapsed(seen):.3f} s\ncontroller statuses:\n{statuses}\n'
+            f'plant statuses:\n{plant}\n--- controller log\n{run.log("controller")}\n'
+            f'--- plant log\n{run.log("plant")}')
+
+
 def hold_report(seen, trip_ns: int) -> str:
     """Return the legs' spread per 100 ms of simulated time around a trip (a failed hold)."""
     rows = {}
@@ -286,7 +299,8 @@ def test_restarted_plant_resets_the_controller_no_wind_up(graph_env, tmp_path,
             run.log('plant')
         run.kill('plant')
         assert observer.wait(lambda s: any('no LegState' in m.message
-                                           for _, m in s.controller), 30.0)
+                                           for _, m in s.controller), 30.0), \
+            stalled_report(observer.snapshot(), run)
         n_legs = len(observer.snapshot().legs)
         run.start('plant')
         assert observer.wait(lambda s: any('controller reset' in m.message
