@@ -566,6 +566,7 @@ class ControllerNode(ManagedNode):
         for data in hops.published(run.done - (run.why == hop_loop.RUN_UNSENT)):
             note_published(self.reporter, TOPIC_CURRENTS, data)
         self.reporter.counters['compiled_steps'] = hops.steps
+        hop_loop.count_run(self.reporter.counters, run.why)
         if run.done:
             rest = hops.after(k + run.done - 1)
             if run.why == hop_loop.RUN_UNSENT and self.context.ok():

@@ -21,7 +21,7 @@ from stewart_interfaces.msg import LegState
 from stewart_ros import rcl_direct, wire
 from stewart_ros.hops import (HOP_ON, RUN_DONE, RUN_ERROR, RUN_HANDBACK, RUN_IDLE,
                               RUN_UNSENT, RUN_YIELD, WAIT_NS, HopPort, HopRun, NodeHops,
-                              next_input, send_answer)
+                              count_run, next_input, send_answer)
 from stewart_ros.steplock import StepLock
 from stewart_ros.topics import SUITE_TOPICS, TOPIC_LEG_STATE, endpoint_name
 
@@ -29,7 +29,7 @@ from .controller_io import ControllerIO, Outputs
 from .hop import OUTBOX_BYTES, ControllerHop, HopArgs, controller_hop
 
 __all__ = ['run_hops', 'ControllerHops', 'HopRun', 'RUN_DONE', 'RUN_HANDBACK',
-           'RUN_YIELD', 'RUN_IDLE', 'RUN_ERROR', 'RUN_UNSENT']
+           'RUN_YIELD', 'RUN_IDLE', 'RUN_ERROR', 'RUN_UNSENT', 'count_run']
 
 Bytes = NDArray[np.uint8]
 

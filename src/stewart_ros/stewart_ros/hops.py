@@ -48,7 +48,7 @@ from .steplock import StepLock
 
 __all__ = ['HopPort', 'HopThread', 'NodeHops', 'HopRun', 'next_input', 'send_answer', 'HOP_ON',
            'WAIT_NS', 'THREAD_NAME', 'RUN_DONE', 'RUN_HANDBACK', 'RUN_YIELD', 'RUN_IDLE',
-           'RUN_ERROR', 'RUN_UNSENT']
+           'RUN_ERROR', 'RUN_UNSENT', 'RUN_NAMES', 'count_run']
 
 #: How long one wait for the step input lasts before the loop looks at its stop flag [ns]
 #: (a callback's trigger ends it at once).
@@ -61,6 +61,19 @@ YIELD_S = 0.005
 #: taken (timeout or the port's guard); rcl failed to take (its code in ``length``); the
 #: last step's answer could not be published (rcl's code in ``length``).
 RUN_DONE, RUN_HANDBACK, RUN_YIELD, RUN_IDLE, RUN_ERROR, RUN_UNSENT = range(6)
+#: The RUN_* names in the counters :func:`count_run` keeps.
+RUN_NAMES = ('done', 'handback', 'yield', 'idle', 'error', 'unsent')
+
+
+def count_run(counters: dict[str, int], why: int, names: tuple[str, ...] = RUN_NAMES) -> None:
+    """Count a run's end in a reporter's ``counters`` as ``hop_runs_<why>``.
+
+    ``names``: the node's RUN_* names (the plant adds its own). Where the runs end says what
+    the loop waited for (a demand refused, the recorder's window, a callback's lock), in the
+    run's ``run.yaml`` and on ``/lockstep/report``.
+    """
+    key = f'hop_runs_{names[why]}'
+    counters[key] = counters.get(key, 0) + 1
 
 
 class HopPort:

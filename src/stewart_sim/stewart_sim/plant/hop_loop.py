@@ -23,8 +23,8 @@ from numpy.typing import NDArray
 from stewart_interfaces.msg import ActuatorCurrents
 from stewart_ros import rcl_direct
 from stewart_ros.hops import (HOP_ON, RUN_DONE, RUN_ERROR, RUN_HANDBACK, RUN_IDLE,
-                              RUN_UNSENT, RUN_YIELD, WAIT_NS, HopPort, HopRun, NodeHops,
-                              next_input, send_answer)
+                              RUN_NAMES, RUN_UNSENT, RUN_YIELD, WAIT_NS, HopPort, HopRun,
+                              NodeHops, count_run, next_input, send_answer)
 from stewart_ros.steplock import StepLock
 from stewart_ros.topics import SUITE_TOPICS, TOPIC_CURRENTS, endpoint_name
 
@@ -32,13 +32,16 @@ from .adapter import PlantIO
 from .hop import HopArgs, PlantHop, plant_hop
 
 __all__ = ['run_hops', 'PlantHops', 'HopRun', 'RUN_DONE', 'RUN_HANDBACK', 'RUN_YIELD',
-           'RUN_IDLE', 'RUN_ERROR', 'RUN_UNSENT', 'RUN_EVENT', 'RUN_WINDOW']
+           'RUN_IDLE', 'RUN_ERROR', 'RUN_UNSENT', 'RUN_EVENT', 'RUN_WINDOW',
+           'PLANT_RUN_NAMES', 'count_run']
 
 #: Why a run returned: stewart_ros.hops' RUN_* (a command refused or larger than the inbox,
 #: a callback waiting, ...), and the plant's own: the last step carries a plant event (its
 #: LegState published); the last step's LegState is beyond the recorder's window (not
 #: published: in the outbox).
 RUN_EVENT, RUN_WINDOW = 6, 7
+#: Every RUN_* of the plant's runs by name (stewart_ros.hops.count_run).
+PLANT_RUN_NAMES = (*RUN_NAMES, 'event', 'window')
 
 Bytes = NDArray[np.uint8]
 

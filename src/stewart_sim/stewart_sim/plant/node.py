@@ -559,6 +559,7 @@ class PlantNode(ManagedNode):
         for data in hops.published(run.done - held):
             note_published(self.reporter, TOPIC_LEG_STATE, data)
         self.reporter.counters['compiled_steps'] = hops.steps
+        hop_loop.count_run(self.reporter.counters, run.why, hop_loop.PLANT_RUN_NAMES)
         if run.why == hop_loop.RUN_WINDOW:
             self._emit(io.outputs())               # held for the recorder, as the Python path
         elif run.why == hop_loop.RUN_UNSENT:
