@@ -456,3 +456,24 @@ def test_writer_thread_raises_a_queued_calls_error(tmp_path) -> None:
     w.close()                                   # idempotent
     with pytest.raises(B.BagError, match='/not/added'):     # and later calls raise it
         w.write('/legs/state', 0, b'')
+
+
+def test_stamps_of_rows_read_each_row_as_stamp_ns_from_cdr() -> None:
+    """The recorder's block path reads the stamps of a topic's rows as its message path does."""
+    import numpy as np
+
+    from stewart_ros import wire
+
+    stamps = np.array([0, 1, 999_999_999, 1_000_000_000, 7_123_456_789, 2**40], np.int64)
+    zeros = np.zeros((len(stamps), 6))
+    rows = wire.motion_rows(stamps, zeros, zeros, zeros, 1.0)
+    got = B.stamps_ns_of_rows(rows)
+    assert got is not None
+    assert got.tolist() == [B.stamp_ns_from_cdr(r.tobytes()) for r in rows] == stamps.tolist()
+    bad = rows.copy()
+    bad[2, 1] = 0                                     # not a little-endian CDR header
+    assert B.stamp_ns_from_cdr(bad[2].tobytes()) is None and B.stamps_ns_of_rows(bad) is None
+    bad = rows.copy()
+    bad[3, 8:12] = np.frombuffer(np.uint32(1_000_000_000).tobytes(), np.uint8)
+    assert B.stamp_ns_from_cdr(bad[3].tobytes()) is None and B.stamps_ns_of_rows(bad) is None
+    assert B.stamps_ns_of_rows(rows[:, :11]) is None  # too short for a stamp

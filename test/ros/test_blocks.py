@@ -170,3 +170,24 @@ def test_a_feed_names_a_topic_the_node_does_not_publish():
     assert feed_topics(['/a', ''], ['/a', '/b']) == ('/a',)
     with pytest.raises(ParameterError, match="record_feed_topics: '/c' is not a topic"):
         feed_topics(['/c'], ['/a', '/b'])
+
+
+@settings(max_examples=80, deadline=None)
+@given(topics_st, st.data())
+def test_block_arrays_give_each_topics_messages_in_order_and_as_rows(topics, data) -> None:
+    """What the recorder writes a topic at a time: the same messages as decode_block's."""
+    from stewart_ros.blocks import decode_block_arrays, encode_messages
+
+    messages = data.draw(st.lists(st.tuples(st.sampled_from(topics), message_st), max_size=24))
+    encoded = encode_messages('plant', 7, messages)
+    block = decode_block_arrays(encoded)
+    assert (block.publisher, block.sequence) == ('plant', 7)
+    assert decode_block(encoded).messages == messages
+    for i, topic in enumerate(block.topics):
+        mine = [m for t, m in messages if t == topic]
+        assert block.messages_of(i) == mine
+        rows = block.rows_of(i)
+        if len({len(m) for m in mine}) == 1:
+            assert rows is not None and [r.tobytes() for r in rows] == mine
+        else:
+            assert rows is None                       # sizes differ: one at a time

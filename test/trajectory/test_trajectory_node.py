@@ -358,3 +358,51 @@ def test_sum_of_sines_from_parameters(ctx):
         assert [c.dof for c in comps] == [2, 3]
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('harness', [SHORT_HEAVE[:-1] + [
+    Parameter('lookahead_steps', value=20), Parameter('demand_blocks', value=True)]],
+    indirect=True)
+def test_demand_blocks_come_every_few_ticks_and_always_cover_the_next_tick(harness):
+    """Blocks hold about half the look-ahead; the controller never lacks the next tick's step.
+
+    A tick every 10 steps, look-ahead 20: each block is sent once the controller would have
+    fewer than 10 steps beyond the tick (trajectory.adapter.demand_block_due), so every other
+    tick sends one; every demand is in exactly one block, in order.
+    """
+    from stewart_interfaces.msg import MessageBlock
+    from stewart_ros.blocks import decode_block
+    from stewart_sim.trajectory.adapter import demand_block_due
+
+    h = harness
+    blocks: list = []
+    sub = h.test.create_subscription(MessageBlock, topics.TOPIC_DEMAND_BLOCKS,
+                                     lambda data: blocks.append(decode_block(data)),
+                                     topics.QOS_BLOCKS, raw=True)
+    h.wait_matched()
+    assert h.spin_until(lambda: h.node._pubs[topics.TOPIC_DEMAND_BLOCKS]
+                        .get_subscription_count() >= 1)
+
+    def reach() -> int:
+        stamps = [ns_from_stamp(_motion(d).header.stamp) for b in blocks for _, d in b.messages]
+        return max(stamps, default=-DT_NS) // DT_NS
+
+    for k in range(0, 110, 10):
+        h.tick(k * DT_NS)
+        assert h.spin_until(lambda: reach() >= k + 10, 5.0), f'tick {k}: blocks reach {reach()}'
+    h.spin_until(lambda: False, 0.1)
+    assert len(blocks) == 6                                 # ticks 0, 20, ..., 100
+    stamps = [ns_from_stamp(_motion(d).header.stamp) for b in blocks for _, d in b.messages]
+    assert stamps == [j * DT_NS for j in range(0, 121)]
+    assert [b.sequence for b in blocks] == list(range(6))
+    # The rule itself: at once before a second tick, held while half the look-ahead remains.
+    assert demand_block_due(-1, 0, 20, 0) and demand_block_due(20, 20, 20, 10)
+    assert not demand_block_due(30, 20, 20, 10) and demand_block_due(29, 20, 20, 10)
+    assert demand_block_due(44, 20, 50, 10) and not demand_block_due(45, 20, 50, 10)
+    h.test.destroy_subscription(sub)
+
+
+def _motion(data: bytes) -> PlatformMotion:
+    from rclpy.serialization import deserialize_message
+
+    return deserialize_message(data, PlatformMotion)

@@ -36,6 +36,7 @@ import struct
 from typing import Any, Iterable, NamedTuple, Optional, Protocol, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from stewart_model.errors import ParameterError
 
@@ -43,7 +44,8 @@ from .names import FEED_BLOCK_MESSAGES, FEED_BLOCK_STEPS
 from .params import Param
 from .wire import CDR_HEADER, WireError, pad4
 
-__all__ = ['FeedBlock', 'encode_block', 'encode_messages', 'decode_block', 'RecordFeed',
+__all__ = ['FeedBlock', 'BlockArrays', 'encode_block', 'encode_messages', 'decode_block',
+           'decode_block_arrays', 'RecordFeed',
            'FEED_FLUSH_PERIOD_S', 'FEED_TOPICS_PARAM', 'DEMAND_BLOCKS_PARAM', 'feed_topics']
 
 #: Each producer's parameter (plant, controller, trajectory): what it feeds the recorder.
@@ -163,25 +165,69 @@ class _Reader:
         return raw[:-1].decode()
 
 
-def decode_block(data: bytes) -> FeedBlock:
+class BlockArrays(NamedTuple):
+    """A decoded ``MessageBlock`` as arrays.
+
+    Message ``j`` is on ``topics[index[j]]``, its CDR bytes ``payload[starts[j]:ends[j]]``.
+    """
+
+    publisher: str
+    sequence: int
+    topics: list[str]
+    index: NDArray[np.uint8]
+    starts: NDArray[np.int64]
+    ends: NDArray[np.int64]
+    payload: bytes
+
+    def rows_of(self, topic_index: int) -> NDArray[np.uint8] | None:
+        """Return the messages on ``topics[topic_index]`` as rows ``(n, size)``, if one size.
+
+        None when their sizes differ (or there are none).
+        """
+        picked = np.flatnonzero(self.index == topic_index)
+        if not len(picked):
+            return None
+        sizes = self.ends[picked] - self.starts[picked]
+        if np.any(sizes != sizes[0]):
+            return None
+        buf = np.frombuffer(self.payload, dtype=np.uint8)
+        return buf[self.starts[picked][:, None] + np.arange(int(sizes[0]))]
+
+    def messages_of(self, topic_index: int) -> list[bytes]:
+        """Return the messages on ``topics[topic_index]``, in order."""
+        return [self.payload[self.starts[j]:self.ends[j]]
+                for j in np.flatnonzero(self.index == topic_index)]
+
+
+def decode_block_arrays(data: bytes) -> BlockArrays:
     """Decode a ``MessageBlock``; WireError names what is malformed (nothing is half-taken)."""
     r = _Reader(bytes(data))
     publisher = r.string('publisher')
     sequence = r.u32('sequence')
     topics = [r.string(f'topic {i}') for i in range(r.u32('topics count'))]
-    index = r.take(r.u32('topic_index count'), 1, 'topic_index')
+    index = np.frombuffer(r.take(r.u32('topic_index count'), 1, 'topic_index'), np.uint8)
     n_ends = r.u32('end_byte count')
-    ends = np.frombuffer(r.take(4 * n_ends, 4, 'end_byte'), dtype='<u4').tolist()
+    ends = np.frombuffer(r.take(4 * n_ends, 4, 'end_byte'), dtype='<u4').astype(np.int64)
     payload = r.take(r.u32('data count'), 1, 'data')
     if len(index) != len(ends):
         raise WireError(f'MessageBlock: {len(index)} topic indices for {len(ends)} messages')
-    if any(b >= len(topics) for b in index):
+    if np.any(index >= len(topics)):
         raise WireError(f'MessageBlock: a topic index beyond the {len(topics)} topics')
-    if ends and (ends[-1] != len(payload) or any(b < a for a, b in zip([0] + ends, ends))):
+    starts = np.concatenate((np.zeros(1, np.int64), ends))[:-1]
+    if len(ends) and (ends[-1] != len(payload) or np.any(ends < starts)):
         raise WireError('MessageBlock: message ends not increasing to the end of data')
-    starts = [0] + ends[:-1]
-    return FeedBlock(publisher, sequence, [(topics[i], payload[a:b])
-                                           for i, a, b in zip(index, starts, ends)])
+    return BlockArrays(publisher, sequence, topics, index, starts, ends, payload)
+
+
+def decode_block(data: bytes) -> FeedBlock:
+    """Decode a ``MessageBlock`` into its ``(topic, CDR bytes)`` pairs, in order.
+
+    WireError names what is malformed (nothing is half-taken).
+    """
+    b = decode_block_arrays(data)
+    return FeedBlock(b.publisher, b.sequence,
+                     [(b.topics[i], b.payload[s:e])
+                      for i, s, e in zip(b.index.tolist(), b.starts.tolist(), b.ends.tolist())])
 
 
 class _Publisher(Protocol):

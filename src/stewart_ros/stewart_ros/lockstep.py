@@ -322,9 +322,9 @@ class LockstepReporter:
         """Return how long (wall, s) the step and the awaited input have been unchanged."""
         return time.monotonic() - self._since
 
-    def count(self, topic: str) -> None:
-        """One more message published (recorded) on ``topic``."""
-        self.counts[topic] = self.counts.get(topic, 0) + 1
+    def count(self, topic: str, n: int = 1) -> None:
+        """``n`` more messages published (recorded) on ``topic``."""
+        self.counts[topic] = self.counts.get(topic, 0) + n
 
     def finish(self, message: str = '') -> None:
         """Report that the run reached its end: publish the final counts now."""

@@ -25,7 +25,8 @@ if TYPE_CHECKING:   # for type checkers; at run time the names load on first use
     from stewart_sim.bags.layout import (BAG_VERSION, DEFAULT_CHUNK_SIZE_BYTES,
                                          INFINITE_DURATION, PENDING_CUSTOM_DATA,
                                          STORAGE_PLUGIN, BagError, has_leading_stamp,
-                                         qos_from_values, qos_to_values, stamp_ns_from_cdr)
+                                         qos_from_values, qos_to_values, stamp_ns_from_cdr,
+                                         stamps_ns_of_rows)
     from stewart_sim.bags.read import (BagMessage, TopicInfo, bag_custom_data, bag_topics,
                                        mcap_is_complete, read_messages)
     from stewart_sim.bags.recover import (BagComplete, RecoveryReport, ensure_readable,
@@ -36,7 +37,8 @@ __all__ = [
     'BAG_VERSION', 'STORAGE_PLUGIN', 'DEFAULT_CHUNK_SIZE_BYTES', 'INTERFACE_PACKAGES',
     'BagError', 'BagComplete', 'BagWriter', 'BagMessage', 'RecoveryReport', 'TopicInfo',
     'interface_msg_files', 'make_typestore', 'qos_from_values', 'qos_to_values',
-    'stamp_ns_from_cdr', 'has_leading_stamp', 'read_messages', 'bag_topics', 'bag_custom_data',
+    'stamp_ns_from_cdr', 'stamps_ns_of_rows', 'has_leading_stamp', 'read_messages',
+    'bag_topics', 'bag_custom_data',
     'find_mcap_file', 'scan_mcap', 'recover_bag', 'RateLimiter', 'INFINITE_DURATION',
     'BagDiff', 'compare_bags_exact', 'PROVENANCE_KEYS', 'ensure_readable', 'PENDING_CUSTOM_DATA',
     'mcap_is_complete',
@@ -52,7 +54,8 @@ _HOMES = {
     **dict.fromkeys(('PROVENANCE_KEYS', 'BagDiff', 'compare_bags_exact'), f'{__name__}.compare'),
     **dict.fromkeys(('BAG_VERSION', 'DEFAULT_CHUNK_SIZE_BYTES', 'INFINITE_DURATION',
                      'PENDING_CUSTOM_DATA', 'STORAGE_PLUGIN', 'BagError', 'has_leading_stamp',
-                     'qos_from_values', 'qos_to_values', 'stamp_ns_from_cdr'),
+                     'qos_from_values', 'qos_to_values', 'stamp_ns_from_cdr',
+                     'stamps_ns_of_rows'),
                     f'{__name__}.layout'),
     **dict.fromkeys(('BagMessage', 'TopicInfo', 'bag_custom_data', 'bag_topics',
                      'mcap_is_complete', 'read_messages'), f'{__name__}.read'),

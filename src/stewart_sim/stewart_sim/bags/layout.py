@@ -8,6 +8,9 @@ from __future__ import annotations
 import struct
 from typing import Any, Final
 
+import numpy as np
+from numpy.typing import NDArray
+
 from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness, QosReliability,
                                 QosTime)
 from rosbags.rosbag2 import StoragePlugin
@@ -17,7 +20,7 @@ from stewart_model.errors import StewartError
 __all__ = [
     'BAG_VERSION', 'STORAGE_PLUGIN', 'DEFAULT_CHUNK_SIZE_BYTES', 'INFINITE_DURATION',
     'PENDING_CUSTOM_DATA', 'MCAP_MAGIC', 'MESSAGE_RECORD', 'BagError', 'has_leading_stamp',
-    'stamp_ns_from_cdr', 'qos_from_values', 'qos_to_values',
+    'stamp_ns_from_cdr', 'stamps_ns_of_rows', 'qos_from_values', 'qos_to_values',
 ]
 
 BAG_VERSION: Final = 9               # rosbag2 metadata version Jazzy writes
@@ -56,6 +59,22 @@ def has_leading_stamp(typestore: Any, msgtype: str) -> bool:
         return False
     _, (kind, sub) = fields[0]
     return kind == 2 and sub in _STAMP_TYPES  # Nodetype.NAME: a nested message
+
+
+def stamps_ns_of_rows(rows: NDArray[np.uint8]) -> NDArray[np.int64] | None:
+    """Return the stamps [ns] of ``(n, size)`` rows of CDR messages.
+
+    Each is read as :func:`stamp_ns_from_cdr` reads one; None unless every row has one.
+    """
+    if rows.ndim != 2 or rows.shape[1] < 12 or not len(rows):
+        return None
+    if np.any(rows[:, 0] != _CDR_LE[0]) or np.any(rows[:, 1] != _CDR_LE[1]):
+        return None
+    sec = np.ascontiguousarray(rows[:, 4:8]).view('<i4')[:, 0].astype(np.int64)
+    nanosec = np.ascontiguousarray(rows[:, 8:12]).view('<u4')[:, 0].astype(np.int64)
+    if np.any(nanosec >= 1_000_000_000):
+        return None
+    return sec * 1_000_000_000 + nanosec
 
 
 def stamp_ns_from_cdr(data: bytes | memoryview) -> int | None:

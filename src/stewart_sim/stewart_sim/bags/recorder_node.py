@@ -40,7 +40,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from stewart_interfaces.msg import MessageBlock
 from stewart_ros import topics as T
-from stewart_ros.blocks import decode_block
+from stewart_ros.blocks import decode_block_arrays
 from stewart_ros.lockstep import LockstepReporter
 from stewart_ros.node import run_node
 from stewart_ros.params import Param, declare_parameters
@@ -48,7 +48,8 @@ from stewart_ros.topics import message_class
 from stewart_ros.wire import WireError, encode_clock
 from stewart_model.errors import ParameterError
 from stewart_sim.bags import (DEFAULT_CHUNK_SIZE_BYTES, BagError, BagWriter, RateLimiter,
-                              has_leading_stamp, qos_from_values, stamp_ns_from_cdr)
+                              has_leading_stamp, qos_from_values, stamp_ns_from_cdr,
+                              stamps_ns_of_rows)
 
 __all__ = ['SUITE_TOPICS', 'DEFAULT_TOPICS', 'RecorderConfig', 'Recorder', 'parse_key_values',
            'parse_topic_rates', 'default_bag_path', 'recorder_config', 'offered_qos_of',
@@ -367,9 +368,15 @@ class Recorder(Node):
                 self.get_logger().error(f'Cannot write {topic} to {self.config.output}: {err}')
 
     def _on_block(self, data: bytes) -> None:
-        """Write a producer's block: each message as if received on its topic."""
+        """Write a producer's block: each message as if received on its topic.
+
+        A topic's messages in the block are written at once (:meth:`_write_rows`) when they
+        are all one size and need nothing per message (stamped, header log time, no rate
+        limit); the others go through :meth:`_on_message`. Each topic keeps its order; the
+        order across topics within a block is not a topic's content (compare_bags_exact).
+        """
         try:
-            block = decode_block(data)
+            block = decode_block_arrays(data)
         except WireError as err:
             self.get_logger().error(f'malformed {T.TOPIC_RECORDER_FEED} block ignored: {err}')
             return
@@ -381,13 +388,48 @@ class Recorder(Node):
                 f'{T.TOPIC_RECORDER_FEED}: block {block.sequence} of {block.publisher} after '
                 f'{expected - 1}: {block.sequence - expected} block(s) lost')
         self._feed_sequence[block.publisher] = block.sequence + 1
-        for topic, message in block.messages:
-            if topic in self.config.fed_topics:
-                self._on_message(topic, message)
-            elif topic not in self._warned:
+        for i, topic in enumerate(block.topics):
+            if topic not in self.config.fed_topics:
+                if topic not in self._warned:
+                    self._warned.add(topic)
+                    self.get_logger().warning(f'{T.TOPIC_RECORDER_FEED}: {topic} from '
+                                              f'{block.publisher} is not a fed topic; not '
+                                              'recorded')
+                continue
+            rows = block.rows_of(i) if self._writes_rows(topic) else None
+            if rows is None or not self._write_rows(topic, rows):
+                for message in block.messages_of(i):
+                    self._on_message(topic, message)
+
+    def _writes_rows(self, topic: str) -> bool:
+        """Whether ``topic``'s messages may be written a block at a time (:meth:`_on_block`)."""
+        return (self._bag.is_open and bool(self._stamped.get(topic))
+                and self.config.log_time == 'header'
+                and self._limiters[topic].max_rate_hz == 0.0)
+
+    def _write_rows(self, topic: str, rows: Any) -> bool:
+        """Write one topic's messages of a block as :meth:`_on_message` would, one call.
+
+        False (nothing done) when a message's stamp is not a plain CDR stamp: the caller then
+        hands each to :meth:`_on_message`.
+        """
+        stamps = stamps_ns_of_rows(rows)
+        if stamps is None:
+            return False
+        n = len(rows)
+        self.reporter.count(topic, n)
+        if self._ack_period_ns and topic in self._newest_keys:
+            self._acknowledge(topic, int(stamps[-1]))
+        try:
+            if not self._bag.has_topic(topic):
+                self._bag.add_topic(topic, self._types[topic], self._offered_qos(topic))
+            self._bag.write_block(topic, stamps, rows)
+            self._counts[topic] += n
+        except (BagError, OSError) as err:
+            if topic not in self._warned:  # once per topic, not per message
                 self._warned.add(topic)
-                self.get_logger().warning(f'{T.TOPIC_RECORDER_FEED}: {topic} from '
-                                          f'{block.publisher} is not a fed topic; not recorded')
+                self.get_logger().error(f'Cannot write {topic} to {self.config.output}: {err}')
+        return True
 
     def _acknowledge(self, topic: str, stamp_ns: int) -> None:
         """Publish the newest stamp every recorded stream has reached, every ack period."""

@@ -21,20 +21,45 @@ newest demand published: on every state change (WAITING -> RUNNING -> DONE) and 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, List, Optional, Tuple
+from typing import Callable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from stewart_interfaces.msg import TrajectoryStatus
 from stewart_ros import wire
 from stewart_ros.topics import TOPIC_DEMAND, TOPIC_TRAJECTORY_STATUS, TickGuard
 from stewart_sim.trajectory.profiles import Profile
 
-__all__ = ['TrajectoryIO', 'TrajectoryIOConfig', 'BLOCK_STEPS', 'Outputs']
+__all__ = ['TrajectoryIO', 'TrajectoryIOConfig', 'DemandRows', 'demand_block_due', 'BLOCK_STEPS',
+           'Outputs']
 
 Outputs = List[Tuple[str, bytes]]
 Log = Callable[[str, str], None]
 BLOCK_STEPS = 100     # demands sampled per profile evaluation (0.1 s at 1 kHz)
+
+
+def demand_block_due(reach_step: int, tick_step: int, lookahead_steps: int,
+                     tick_interval: int) -> bool:
+    """Lockstep with demand blocks: whether the tick of ``tick_step`` sends the held demands.
+
+    The controller has the demands through ``reach_step``. They must cover the next tick's
+    step (``tick_interval`` after this one; 0 before a second tick: sent at once) whose
+    LegState may arrive with the tick; sent when fewer than half the look-ahead remain, so a
+    block carries about half of it (a block every few ticks, not one per tick).
+    """
+    if tick_interval <= 0:
+        return True
+    return reach_step - tick_step < max(-(-lookahead_steps // 2), tick_interval)
+
+
+class DemandRows(NamedTuple):
+    """The demands of one tick, encoded: steps ``first ..``, stamps [ns], CDR rows, statuses."""
+
+    first: int
+    stamps_ns: NDArray[np.int64]
+    rows: NDArray[np.uint8]
+    statuses: Outputs
 
 
 @dataclass(frozen=True)
@@ -219,19 +244,39 @@ class TrajectoryIO:
     # -- lockstep -----------------------------------------------------------------------------
     def on_tick(self, stamp_ns: int) -> Outputs:
         """Handle a ``/clock`` tick: publish every demand up to the look-ahead horizon."""
-        if self.profile is None:
-            return []
-        going_on = self._start_step is not None and stamp_ns >= (self._last_tick or 0)
-        if self._ticks.refuses(stamp_ns, self._next_step if going_on else None):
-            return []
-        horizon = self.take_tick(stamp_ns) + self.config.lookahead_steps
-        if self.config.end_step:
-            horizon = min(horizon, self.config.end_step)
+        horizon = self._tick_horizon(stamp_ns)
         out: Outputs = []
-        while self._next_step <= horizon:
+        while horizon is not None and self._next_step <= horizon:
             out += self.demand(self._next_step)
             self._next_step += 1
         return out
+
+    def on_tick_rows(self, stamp_ns: int) -> DemandRows:
+        """Handle a ``/clock`` tick as :meth:`on_tick`, the demands encoded at once as rows.
+
+        Row ``i`` of the result holds the bytes :meth:`on_tick` gives for step ``first + i``
+        (``wire.motion_rows``), the statuses those of its steps (the same state afterwards).
+        """
+        horizon = self._tick_horizon(stamp_ns)
+        if horizon is None or horizon < self._next_step:
+            return DemandRows(self._next_step, np.zeros(0, np.int64),
+                              np.zeros((0, 0), np.uint8), [])
+        first, pose, twist, accel, statuses = self.demand_block(horizon)
+        stamps = (first + np.arange(len(pose), dtype=np.int64)) * self.config.dt_ns
+        return DemandRows(first, stamps, wire.motion_rows(stamps, pose, twist, accel, self._z0),
+                          statuses)
+
+    def _tick_horizon(self, stamp_ns: int) -> Optional[int]:
+        """Take a tick unless refused; the last step to publish through (None: nothing)."""
+        if self.profile is None:
+            return None
+        going_on = self._start_step is not None and stamp_ns >= (self._last_tick or 0)
+        if self._ticks.refuses(stamp_ns, self._next_step if going_on else None):
+            return None
+        horizon = self.take_tick(stamp_ns) + self.config.lookahead_steps
+        if self.config.end_step:
+            horizon = min(horizon, self.config.end_step)
+        return horizon
 
     def take_tick(self, stamp_ns: int) -> int:
         """Take a ``/clock`` tick (a new episode when it goes back); return its step.

@@ -51,7 +51,8 @@ from stewart_ros.diagnostics import DiagnosticsPublisher, trajectory_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ClockFollower, ConflictWatch, LockstepReporter,
                                   RealtimeFollower, StartGate, conflict_grace_s,
-                                  parse_subscriber_counts, publish_outputs, start_feed)
+                                  note_published, parse_subscriber_counts, publish_outputs,
+                                  start_feed)
 from stewart_ros.blocks import (DEMAND_BLOCKS_PARAM, FEED_TOPICS_PARAM, encode_messages,
                                 feed_topics)
 from stewart_ros.node import log_to, run_node
@@ -63,7 +64,7 @@ from stewart_sim.trajectory.profiles import (DEFAULT_ACCELERATION_LIMITS, DEFAUL
                                              MOTION_PROFILE_NAMES, PROFILE_NAMES, Limits,
                                              ProfileError, ProfileRefusedError, dof_index,
                                              prepare_profile)
-from stewart_sim.trajectory.adapter import TrajectoryIO, TrajectoryIOConfig
+from stewart_sim.trajectory.adapter import TrajectoryIO, TrajectoryIOConfig, demand_block_due
 
 __all__ = ['TIMING_MODES', 'PARAMETERS', 'TrajectoryConfig', 'TrajectoryNode', 'profile_arguments',
            'trajectory_config', 'make_trajectory_io', 'main']
@@ -363,6 +364,9 @@ class TrajectoryNode(ManagedNode):
         self._pubs = {topics.TOPIC_DEMAND: self._demand_pub,
                       topics.TOPIC_TRAJECTORY_STATUS: self._status_pub}
         self._blocks_sent = 0
+        self._block_rows: List[Any] = []    # demand rows not yet in a block
+        self._block_through = -1            # newest step among them
+        self._blocks_reach = -1             # newest step the controller got in a block
         if self.config.demand_blocks and self.config.timing_mode == 'lockstep':
             # Each tick's demands, in one block to the controller (stewart_ros.blocks).
             self._pubs[topics.TOPIC_DEMAND_BLOCKS] = self.create_publisher(
@@ -421,15 +425,60 @@ class TrajectoryNode(ManagedNode):
 
     # ---------------------------------------------------------------- streaming
     def _answer_tick(self, stamp_ns: int) -> Optional[int]:
-        outputs = self.io.on_tick(stamp_ns)
-        self._publish(outputs)
-        block_pub = self._pubs.get(topics.TOPIC_DEMAND_BLOCKS)
-        demands = [(t, d) for t, d in outputs if t == topics.TOPIC_DEMAND]
-        if block_pub is not None and demands:
-            block = encode_messages(NODE_NAME, self._blocks_sent, demands)
-            publish_outputs(self.context, self._pubs, [(topics.TOPIC_DEMAND_BLOCKS, block)])
-            self._blocks_sent += 1
+        tick_before = self.io.last_tick_ns
+        demands = self.io.on_tick_rows(stamp_ns)
+        self._publish_demands(demands.rows)
+        self._publish(demands.statuses)
+        if topics.TOPIC_DEMAND_BLOCKS in self._pubs and self.io.last_tick_ns != tick_before:
+            self._send_blocks(demands.rows, tick_before)
         return self.io.last_step if self.io.finished else None
+
+    def _publish_demands(self, rows: Any) -> None:
+        """Publish each demand row, counted and fed to the recorder.
+
+        Not sent when nothing subscribes to ``/platform/demand`` (a volatile topic: no reader
+        could get it; the controller takes the blocks): a ROS tool that subscribes gets every
+        demand from then on, as from any volatile publisher.
+        """
+        heard = self._demand_pub.get_subscription_count() > 0
+        for row in rows:
+            data = row.tobytes()
+            if heard:
+                self._demand_pub.publish(data)
+            note_published(self.reporter, topics.TOPIC_DEMAND, data)
+
+    def _send_blocks(self, rows: Any, tick_before: Optional[int]) -> None:
+        """Hand the controller the demands of this tick in a block, once it needs them.
+
+        Held while the controller has demands for at least half the look-ahead and one tick
+        interval beyond this tick (:func:`demand_block_due`): a block every few ticks, fewer
+        deliveries on the loop's cores; every demand still reaches the controller before its
+        step's LegState (the next tick comes one interval later).
+        """
+        tick_ns = self.io.last_tick_ns
+        assert tick_ns is not None
+        dt = self.io.config.dt_ns
+        if tick_before is not None and tick_ns < tick_before:
+            self._flush_demand_block()        # a new episode: the old one's demands first
+            self._blocks_reach = -1
+        interval = (tick_ns - tick_before) // dt if tick_before is not None else 0
+        if len(rows):
+            self._block_rows.append(rows)
+            self._block_through = self.io.last_step
+        if self.io.finished or demand_block_due(self._blocks_reach, tick_ns // dt,
+                                                self.io.config.lookahead_steps, interval):
+            self._flush_demand_block()
+
+    def _flush_demand_block(self) -> None:
+        if not self._block_rows:
+            return
+        messages = [(topics.TOPIC_DEMAND, row.tobytes()) for rows in self._block_rows
+                    for row in rows]
+        block = encode_messages(NODE_NAME, self._blocks_sent, messages)
+        publish_outputs(self.context, self._pubs, [(topics.TOPIC_DEMAND_BLOCKS, block)])
+        self._blocks_sent += 1
+        self._blocks_reach = self._block_through
+        self._block_rows = []
 
     def _check_conflicts(self) -> None:
         if self.reporter.state == LockstepReport.STATE_FAILED:
