@@ -85,6 +85,39 @@ def dds_lockstep(scenario: str, executor: str, overrides: list[str]) -> dict[str
             'timings_s': phases}
 
 
+#: The four nodes on any CPU: the DDS engine's runs before the twentieth session (it now puts
+#: the plant and the controller on one CPU, stewart_sim.engines.scenario.place_on_cpus).
+UNPINNED = [f'--set={n}.cpu_affinity=[]' for n in ('plant', 'controller', 'trajectory',
+                                                   'recorder')]
+
+
+def ring_on_one_cpu(seconds: float) -> float:
+    """Measure the 2-process raw ring with both processes on one CPU, as the loop runs.
+
+    The processes inherit this process's CPU mask, set for the call and restored after.
+    """
+    before = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {max(before)})
+    try:
+        return measure_ring(2, seconds, raw=True, executor='events_until',
+                            repeats=1)['rounds_per_s']
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+class CpuHogs:
+    """``n`` busy processes for the whole bench (``--load``): a loaded machine."""
+
+    def __init__(self, n: int) -> None:
+        self.procs = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+                      for _ in range(n)]
+
+    def stop(self) -> None:
+        for p in self.procs:
+            p.kill()
+            p.wait()
+
+
 def run_sh(scenario: str) -> dict[str, Any]:
     """``./run.sh run SCENARIO`` warm (bootstrap current), end to end; wall over simulated."""
     import yaml
@@ -183,6 +216,17 @@ def _summarise(rows: dict[str, list[float]]) -> tuple[dict[str, float], dict[str
     rows['dds_lockstep_over_ring2'] = ratios
     summary['dds_lockstep_over_ring2'] = statistics.median(ratios)
     summary['dds_over_ring_2proc'] = summary['dds_lockstep_over_ring2']   # the earlier key
+    # Beside it, not the goal: the lockstep over the ring whose two processes share one CPU
+    # as the lockstep's plant and controller do (the transport without cross-CPU wake-ups),
+    # and the lockstep with its nodes on any CPU (before the twentieth session) over the ring.
+    for key, num, den in (
+            ('dds_lockstep_over_ring2_one_cpu', 'dds_lockstep_events_steps_per_s',
+             'ring_2proc_raw_events_one_cpu_rounds_per_s'),
+            ('dds_lockstep_unpinned_over_ring2', 'dds_lockstep_unpinned_steps_per_s',
+             'ring_2proc_raw_events_rounds_per_s')):
+        if num in rows and den in rows:
+            rows[key] = [a / b for a, b in zip(rows[num], rows[den])]
+            summary[key] = statistics.median(rows[key])
     # Beside it, not the goal: over the ring of message objects on the Python executor, the
     # "bare rclpy ring" #24 measured (2480 rounds/s against lockstep's 1640: 0.66).
     objects = [d / r for d, r in zip(rows['dds_lockstep_events_steps_per_s'],
@@ -216,7 +260,50 @@ def main() -> int:
     parser.add_argument('--json', help='write the figures here')
     parser.add_argument('--no-startup', action='store_true',
                         help='skip ./run.sh and stewart-sim --help (the ring, the engines only)')
+    parser.add_argument('--load', type=int, default=0, metavar='N',
+                        help='N busy processes throughout (a loaded machine; goals reported '
+                        'as measured)')
     args = parser.parse_args()
+    hogs = CpuHogs(args.load)
+    try:
+        return _bench(args)
+    finally:
+        hogs.stop()
+
+
+def _round(args: argparse.Namespace, overrides: list[str], sets: list[str],
+           add: Any) -> None:
+    """One round of every measurement, in turns (:func:`_bench`)."""
+    for n in (2, 3):
+        add(f'ring_{n}proc_raw_events_rounds_per_s', measure_ring(
+            n, args.ring_seconds, raw=True, executor='events_until',
+            repeats=1)['rounds_per_s'])
+        add(f'ring_{n}proc_objects_single_rounds_per_s', measure_ring(
+            n, args.ring_seconds, raw=False, executor='single', repeats=1)['rounds_per_s'])
+    add('ring_2proc_compiled_rounds_per_s', measure_ring(
+        2, args.ring_seconds, raw=True, executor='compiled', repeats=1)['rounds_per_s'])
+    add('ring_2proc_compiled_lockstep_work_rounds_per_s', measure_ring(
+        2, args.ring_seconds, raw=True, executor='compiled', plant_step=True,
+        work_us=(0.0, CONTROLLER_STEP_US), repeats=1)['rounds_per_s'])
+    add('ring_2proc_raw_events_one_cpu_rounds_per_s', ring_on_one_cpu(args.ring_seconds))
+    for ex in ('events', 'single'):
+        dds = dds_lockstep(args.scenario, ex, overrides)
+        add(f'dds_lockstep_{ex}_steps_per_s', dds['steps_per_s'])
+        if ex == 'events':
+            add('node_startup_s', dds['startup_s'])
+    add('dds_lockstep_unpinned_steps_per_s',
+        dds_lockstep(args.scenario, 'events', UNPINNED + overrides)['steps_per_s'])
+    if not args.no_startup:
+        add('run_sh_over_duration', run_sh(args.scenario)['over_duration'])
+        add('cli_help_s', cli_help()['median_s'])
+    add('inprocess_realtime_factor_no_bag', inprocess(args.scenario, sets,
+                                                      False)['realtime_factor'])
+    add('inprocess_realtime_factor_bag', inprocess(args.scenario, sets,
+                                                   True)['realtime_factor'])
+
+
+def _bench(args: argparse.Namespace) -> int:
+    """Run the rounds of :func:`main`; write the figures to ``args.json``."""
     overrides = [f'--set={s}' for s in args.set]
     sets = list(args.set)
     rows: dict[str, list[float]] = {}
@@ -238,31 +325,10 @@ def main() -> int:
                        stdout=subprocess.DEVNULL, timeout=1800)
     for r in range(args.repeats):
         print(f'round {r + 1} of {args.repeats} (load {os.getloadavg()[0]:.1f})', flush=True)
-        for n in (2, 3):
-            add(f'ring_{n}proc_raw_events_rounds_per_s', measure_ring(
-                n, args.ring_seconds, raw=True, executor='events_until',
-                repeats=1)['rounds_per_s'])
-            add(f'ring_{n}proc_objects_single_rounds_per_s', measure_ring(
-                n, args.ring_seconds, raw=False, executor='single', repeats=1)['rounds_per_s'])
-        add('ring_2proc_compiled_rounds_per_s', measure_ring(
-            2, args.ring_seconds, raw=True, executor='compiled', repeats=1)['rounds_per_s'])
-        add('ring_2proc_compiled_lockstep_work_rounds_per_s', measure_ring(
-            2, args.ring_seconds, raw=True, executor='compiled', plant_step=True,
-            work_us=(0.0, CONTROLLER_STEP_US), repeats=1)['rounds_per_s'])
-        for ex in ('events', 'single'):
-            dds = dds_lockstep(args.scenario, ex, overrides)
-            add(f'dds_lockstep_{ex}_steps_per_s', dds['steps_per_s'])
-            if ex == 'events':
-                add('node_startup_s', dds['startup_s'])
-        if not args.no_startup:
-            add('run_sh_over_duration', run_sh(args.scenario)['over_duration'])
-            add('cli_help_s', cli_help()['median_s'])
-        add('inprocess_realtime_factor_no_bag', inprocess(args.scenario, sets,
-                                                          False)['realtime_factor'])
-        add('inprocess_realtime_factor_bag', inprocess(args.scenario, sets,
-                                                       True)['realtime_factor'])
+        _round(args, overrides, sets, add)
     summary, goals = _summarise(rows)
-    result = {'scenario': args.scenario, 'overrides': args.set, 'medians': summary,
+    result = {'scenario': args.scenario, 'overrides': args.set, 'cpu_hogs': args.load,
+              'medians': summary,
               'goals': goals,
               'samples': rows, 'load_average': os.getloadavg(),
               'date': time.strftime('%Y-%m-%d %H:%M'), 'machine': platform.processor()

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import pytest
 
+from stewart_ros.cpus import allowed_cpus
 from stewart_sim.bags import bag_custom_data, compare_bags_exact
 from stewart_sim.engines.procs import resolve_executable, ros_environment
 
@@ -70,9 +72,12 @@ def _node_pid(orchestrator: int, executable: str) -> int:
 def test_dds_and_inprocess_engines_write_identical_bags(scenario: str, tmp_path: Path) -> None:
     runs = {'dds': ['--engine', 'dds'], 'inprocess': ['--engine', 'inprocess']}
     if scenario == 'heave_300mm':
-        # The nodes' Python path, every step through the adapters: the hops' reference.
+        # The nodes' Python path, every step through the adapters: the hops' reference; and
+        # every node on any CPU (the DDS engine pins the loop to one: stewart_ros.cpus).
         runs['python_path'] = ['--engine', 'dds', '--set', 'plant.compiled_hops=false',
-                               '--set', 'controller.compiled_hops=false']
+                               '--set', 'controller.compiled_hops=false',
+                               *[a for n in ('plant', 'controller', 'trajectory', 'recorder')
+                                 for a in ('--set', f'{n}.cpu_affinity=[]')]]
     for name, extra in runs.items():
         out = stewart_sim(['run', scenario, *extra, '--out', str(tmp_path / name),
                            '--no-analysis'])
@@ -85,6 +90,9 @@ def test_dds_and_inprocess_engines_write_identical_bags(scenario: str, tmp_path:
     assert bag_custom_data(tmp_path / 'dds' / 'bag')['stewart/engine'] == 'dds'
     assert bag_custom_data(tmp_path / 'inprocess' / 'bag')['stewart/engine'] == 'inprocess'
     _assert_hopped(tmp_path / 'dds' / 'run.yaml', diff.topics['/legs/state'])
+    _assert_placed(tmp_path / 'dds' / 'logs', pinned=len(allowed_cpus()) > 1)
+    if 'python_path' in runs:
+        _assert_placed(tmp_path / 'python_path' / 'logs', pinned=False)
     if 'python_path' in runs:
         assert not _counters(tmp_path / 'python_path' / 'run.yaml')['plant'].get(
             'compiled_steps')
@@ -105,6 +113,23 @@ def _assert_hopped(run_yaml: Path, steps: int) -> None:
     counters = _counters(run_yaml)
     for node in ('plant', 'controller'):
         assert counters[node]['compiled_steps'] >= 0.99 * steps, (node, counters)
+
+
+def _assert_placed(logs: Path, pinned: bool) -> None:
+    """Check where the nodes said their threads run: the loop on one CPU, the rest on others."""
+    said = {}
+    for node in ('plant', 'controller', 'trajectory', 'recorder'):
+        text = (logs / f'{node}.log').read_text()
+        m = re.search(r'threads on CPU ([0-9, ]+) \(cpu_affinity\)', text)
+        said[node] = m.group(1) if m else None
+    if not pinned:
+        assert set(said.values()) == {None}, said
+        return
+    assert said['plant'] == said['controller'] is not None, said
+    loop = {int(c) for c in said['plant'].split(',')}
+    for node in ('trajectory', 'recorder'):
+        assert said[node] is not None and not loop & {int(c) for c in said[node].split(',')}, \
+            said
 
 
 def _progress(lines: list[str]) -> list[float]:

@@ -63,6 +63,7 @@ from stewart_model.geometry import Platform
 from stewart_ros.diagnostics import DiagnosticsPublisher, controller_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
 from stewart_ros.blocks import DEMAND_BLOCKS_PARAM, FEED_TOPICS_PARAM, decode_block, feed_topics
+from stewart_ros.cpus import CPU_AFFINITY_PARAM, pin_process
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
                                   conflict_grace_s, note_published, parse_subscriber_counts,
                                   publish_outputs, start_feed)
@@ -136,6 +137,7 @@ NODE_PARAMETERS = (
           'refused -> one warning', 0, 99),
     FEED_TOPICS_PARAM,
     DEMAND_BLOCKS_PARAM,
+    CPU_AFFINITY_PARAM,
     Param('compiled_hops', True, '', 'lockstep: take, step and answer the plain steps (no '
           'event, no output but the currents) in compiled code, in a thread of the node '
           '(stewart_ros.hops); false = every step through the Python path. The messages are '
@@ -215,6 +217,7 @@ class NodeSettings:
     realtime_priority: int = 0
     record_feed_topics: Tuple[str, ...] = ()
     demand_blocks: bool = False
+    cpu_affinity: Tuple[int, ...] = ()
     compiled_hops: bool = True
 
 
@@ -226,6 +229,7 @@ def node_settings(values: dict[str, Any], platform: Platform) -> NodeSettings:
     v['wait_for_subscribers'] = tuple(v['wait_for_subscribers'])
     parse_subscriber_counts(v['wait_for_subscribers'])
     v['record_feed_topics'] = feed_topics(v['record_feed_topics'], PUBLISHED_TOPICS)
+    v['cpu_affinity'] = tuple(v['cpu_affinity'] or ())
     return NodeSettings(**v)
 
 
@@ -309,6 +313,7 @@ class ControllerNode(ManagedNode):
         values = declare_or_read(self, NODE_PARAMETERS)
         self.platform = load_platform(values['params_file'])
         self.settings = node_settings(values, self.platform)
+        pin_process(self.settings.cpu_affinity, self._log, 'controller')
         defaults = ControllerConfig.from_params(self.platform.params)
         self._config_table = config_parameters(defaults)
         config = defaults.replace(**declare_or_read(self, self._config_table))

@@ -168,13 +168,13 @@ class _Reader:
 class BlockArrays(NamedTuple):
     """A decoded ``MessageBlock`` as arrays.
 
-    Message ``j`` is on ``topics[index[j]]``, its CDR bytes ``payload[starts[j]:ends[j]]``.
+    Message ``j`` is on ``topics[topic_index[j]]``, its CDR bytes ``payload[starts[j]:ends[j]]``.
     """
 
     publisher: str
     sequence: int
     topics: list[str]
-    index: NDArray[np.uint8]
+    topic_index: NDArray[np.uint8]
     starts: NDArray[np.int64]
     ends: NDArray[np.int64]
     payload: bytes
@@ -184,7 +184,7 @@ class BlockArrays(NamedTuple):
 
         None when their sizes differ (or there are none).
         """
-        picked = np.flatnonzero(self.index == topic_index)
+        picked = np.flatnonzero(self.topic_index == topic_index)
         if not len(picked):
             return None
         sizes = self.ends[picked] - self.starts[picked]
@@ -196,7 +196,7 @@ class BlockArrays(NamedTuple):
     def messages_of(self, topic_index: int) -> list[bytes]:
         """Return the messages on ``topics[topic_index]``, in order."""
         return [self.payload[self.starts[j]:self.ends[j]]
-                for j in np.flatnonzero(self.index == topic_index)]
+                for j in np.flatnonzero(self.topic_index == topic_index)]
 
 
 def decode_block_arrays(data: bytes) -> BlockArrays:
@@ -227,7 +227,8 @@ def decode_block(data: bytes) -> FeedBlock:
     b = decode_block_arrays(data)
     return FeedBlock(b.publisher, b.sequence,
                      [(b.topics[i], b.payload[s:e])
-                      for i, s, e in zip(b.index.tolist(), b.starts.tolist(), b.ends.tolist())])
+                      for i, s, e in zip(b.topic_index.tolist(), b.starts.tolist(),
+                                         b.ends.tolist())])
 
 
 class _Publisher(Protocol):

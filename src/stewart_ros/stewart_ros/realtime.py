@@ -37,6 +37,8 @@ import sys
 import threading
 from typing import Callable
 
+from .cpus import process_thread_ids
+
 __all__ = ['make_process_realtime', 'make_process_normal', 'raise_thread_priority',
            'lock_memory', 'hold_cpu_latency', 'release_cpu_latency', 'CPU_LATENCY_DEVICE']
 
@@ -193,7 +195,4 @@ def make_process_normal() -> None:
 def _thread_ids() -> list[int]:
     """Return the kernel ids of this process's other threads (Linux /proc)."""
     me = threading.get_native_id()
-    try:
-        return [int(t) for t in os.listdir('/proc/self/task') if int(t) != me]
-    except OSError:
-        return []
+    return [t for t in process_thread_ids() if t != me]

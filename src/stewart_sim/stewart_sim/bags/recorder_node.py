@@ -42,7 +42,8 @@ from stewart_interfaces.msg import MessageBlock
 from stewart_ros import topics as T
 from stewart_ros.blocks import decode_block_arrays
 from stewart_ros.lockstep import LockstepReporter
-from stewart_ros.node import run_node
+from stewart_ros.cpus import CPU_AFFINITY_PARAM, pin_process
+from stewart_ros.node import log_to, run_node
 from stewart_ros.params import Param, declare_parameters
 from stewart_ros.topics import message_class
 from stewart_ros.wire import WireError, encode_clock
@@ -133,6 +134,7 @@ PARAMETERS = (
           '/recorder/feed (stewart_ros.blocks) instead of subscribing them; the orchestrator sets '
           'them with each producer\'s record_feed_topics; each must be among topics',
           kind='str[]'),
+    CPU_AFFINITY_PARAM,
 )
 
 
@@ -152,6 +154,7 @@ class RecorderConfig:
     custom_data: Mapping[str, str]
     lockstep_ack_period_s: float
     fed_topics: frozenset[str] = frozenset()
+    cpu_affinity: tuple[int, ...] = ()
 
 
 def recorder_config(values: Mapping[str, Any]) -> RecorderConfig:
@@ -178,7 +181,8 @@ def recorder_config(values: Mapping[str, Any]) -> RecorderConfig:
         flush_period_s=float(values['flush_period_s']), queue_depth=int(values['queue_depth']),
         log_time=values['log_time'], discovery_period_s=float(values['discovery_period_s']),
         custom_data=parse_key_values(values['custom_data'], 'custom_data'),
-        lockstep_ack_period_s=float(values['lockstep_ack_period_s']), fed_topics=fed)
+        lockstep_ack_period_s=float(values['lockstep_ack_period_s']), fed_topics=fed,
+        cpu_affinity=tuple(int(c) for c in values.get('cpu_affinity') or ()))
 
 
 def offered_qos_of(topic: str) -> list[Any]:
@@ -194,6 +198,7 @@ class Recorder(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
         self.config = recorder_config(declare_parameters(self, PARAMETERS))
+        pin_process(self.config.cpu_affinity, partial(log_to, self.get_logger()), 'recorder')
 
         self._bag = BagWriter(self.config.output, chunk_size_bytes=self.config.chunk_size_bytes,
                               custom_data=self._custom_data()).open()

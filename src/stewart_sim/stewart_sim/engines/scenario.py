@@ -50,7 +50,8 @@ from stewart_ros.names import (LOCKSTEP_CLOCK_EVERY_STEPS, LOOKAHEAD_STEPS,
 __all__ = ['ENGINES', 'TIMING_MODES', 'NODES', 'RunSpec', 'RunError', 'ScenarioError',
            'DEFAULT_TIMEOUT_S', 'DEFAULT_STALL_ABORT_S', 'DEFAULT_VERDICT', 'load_scenarios',
            'build_run_spec', 'apply_overrides', 'parse_override', 'machine_fingerprint',
-           'verdict_limits', 'portable_path', 'resolve_portable_path', 'PACKAGE_URI']
+           'verdict_limits', 'portable_path', 'resolve_portable_path', 'PACKAGE_URI',
+           'place_on_cpus']
 
 ENGINES = ('dds', 'inprocess')
 TIMING_MODES = ('lockstep', 'realtime')
@@ -556,6 +557,30 @@ def _wire_lockstep(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...
     sections['recorder']['lockstep_ack_period_s'] = RECORDER_ACK_EVERY_STEPS / rate_hz
 
 
+def place_on_cpus(sections: dict[str, dict[str, Any]],
+                   cpus: Sequence[int] | None = None) -> None:
+    """Lockstep over DDS: the plant and the controller on one CPU, the others on the rest.
+
+    Their steps alternate, so one CPU serves both, and a hand-over on one CPU wakes no other
+    (:mod:`stewart_ros.cpus`: measured 1.5-2x the steps per second quiet, 2.5-3.5x under two
+    CPU hogs). The loop takes the last CPU this process may use (``cpus``; the first usually
+    serves more interrupts), the trajectory and the recorder the others. A user's
+    ``cpu_affinity`` of a node stands (``[]``: that node on any CPU); on one CPU nothing is
+    pinned.
+    """
+    if cpus is None:
+        from stewart_ros.cpus import allowed_cpus
+
+        cpus = allowed_cpus()
+    if len(cpus) < 2:
+        return
+    loop, rest = [int(cpus[-1])], [int(c) for c in cpus[:-1]]
+    for node in ('plant', 'controller'):
+        sections[node].setdefault('cpu_affinity', loop)
+    for node in ('trajectory', 'recorder'):
+        sections[node].setdefault('cpu_affinity', rest)
+
+
 def _wire_realtime(sections: dict[str, dict[str, Any]], recorded: tuple[str, ...]) -> None:
     """Realtime: the start gates, the loop's SCHED_FIFO priorities, the profile's start."""
     if sections['recorder'].get('fed_topics'):
@@ -615,6 +640,8 @@ def build_run_spec(scenario: str, *, engine: str = 'dds', realtime: bool = False
                                     rate)
     if mode == 'lockstep':
         _wire_lockstep(sections, recorded, rate)
+        if engine == 'dds':
+            place_on_cpus(sections)
     else:
         _wire_realtime(sections, recorded)
     custom = _custom_data(scenario, mode, engine, plant_file, ctrl_file, end_time_s,

@@ -65,6 +65,7 @@ from stewart_ros import wire
 from stewart_ros.diagnostics import DiagnosticsPublisher, plant_statuses
 from stewart_ros.lifecycle import AUTOSTART, ManagedNode, declare_or_read
 from stewart_ros.blocks import FEED_TOPICS_PARAM, feed_topics
+from stewart_ros.cpus import CPU_AFFINITY_PARAM, pin_process
 from stewart_ros.lockstep import (REPORT_PERIOD_S, ConflictWatch, LockstepReporter, StartGate,
                                   conflict_grace_s, note_published, parse_subscriber_counts,
                                   publish_outputs, start_feed)
@@ -173,6 +174,7 @@ PARAMETERS = (
           'each world axis (standard deviation); the tracker draws from its own stream of seed',
           0.0, 0.1),
     FEED_TOPICS_PARAM,
+    CPU_AFFINITY_PARAM,
     Param('compiled_hops', True, '', 'lockstep: take, step and answer the plain steps (no '
           'event, no output but the LegState) in compiled code, in a thread of the node '
           '(stewart_ros.hops); false = every step through the Python path. The messages are '
@@ -217,6 +219,7 @@ class PlantNodeConfig:
     tracker_noise_rad: float = 0.0
     command_grace_s: float = 0.0005
     record_feed_topics: tuple[str, ...] = ()
+    cpu_affinity: tuple[int, ...] = ()
     compiled_hops: bool = True
 
 
@@ -227,6 +230,7 @@ def plant_config(values: dict[str, Any]) -> PlantNodeConfig:
     v['wait_for_subscribers'] = tuple(v['wait_for_subscribers'])
     parse_subscriber_counts(v['wait_for_subscribers'])
     v['record_feed_topics'] = feed_topics(v['record_feed_topics'], PUBLISHED_TOPICS)
+    v['cpu_affinity'] = tuple(v.get('cpu_affinity') or ())
     return PlantNodeConfig(**v)
 
 
@@ -322,6 +326,7 @@ class PlantNode(ManagedNode):
     def configure_node(self) -> None:
         """Read and check the parameters; build the plant, its publishers and services."""
         self.cfg = plant_config(declare_or_read(self, PARAMETERS))
+        pin_process(self.cfg.cpu_affinity, self._log, 'plant')
         self.io = make_plant_io(self.cfg, self._log)
         self.core = self.io.core
         self.platform = self.core.platform

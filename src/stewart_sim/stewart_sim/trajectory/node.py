@@ -53,6 +53,7 @@ from stewart_ros.lockstep import (REPORT_PERIOD_S, ClockFollower, ConflictWatch,
                                   RealtimeFollower, StartGate, conflict_grace_s,
                                   note_published, parse_subscriber_counts, publish_outputs,
                                   start_feed)
+from stewart_ros.cpus import CPU_AFFINITY_PARAM, pin_process
 from stewart_ros.blocks import (DEMAND_BLOCKS_PARAM, FEED_TOPICS_PARAM, encode_messages,
                                 feed_topics)
 from stewart_ros.node import log_to, run_node
@@ -118,6 +119,7 @@ class TrajectoryConfig:
     realtime_priority: int = 0
     record_feed_topics: Tuple[str, ...] = ()
     demand_blocks: bool = False
+    cpu_affinity: Tuple[int, ...] = ()
 
     def validate(self) -> None:
         """Check choices and array shapes; raise :class:`ProfileError` naming the parameter."""
@@ -285,6 +287,7 @@ PARAMETERS: Tuple[Param, ...] = (
           'refused -> one warning', 0, 99),
     FEED_TOPICS_PARAM,
     DEMAND_BLOCKS_PARAM,
+    CPU_AFFINITY_PARAM,
 )
 
 #: What the node publishes (its reporter's counts, what it may feed the recorder).
@@ -352,6 +355,7 @@ class TrajectoryNode(ManagedNode):
     def configure_node(self) -> None:
         """Read and check the parameters and the profile; create the publishers."""
         self.config = trajectory_config(declare_or_read(self, PARAMETERS))
+        pin_process(self.config.cpu_affinity, self._log, NODE_NAME)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.io = make_trajectory_io(self.config, self._log)
         self.profile = self.io.profile
