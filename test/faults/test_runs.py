@@ -112,8 +112,10 @@ def test_two_runs_on_one_domain_stop_with_a_clear_message(graph_env, tmp_path: P
     stops; neither mixes data into the other's bag or runs into its timeout.
     """
     domain = str(int(graph_env['ROS_DOMAIN_ID']))
+    # Long enough that the first still steps when the second looks (the loop on one CPU ran
+    # up to 6400 steps/s here: 36 s simulated in 6 s).
     args = ['run', 'heave_300mm', '--no-analysis', '--domain-id', domain,
-            '--set', 'trajectory.final_hold_s=30']
+            '--set', 'trajectory.final_hold_s=60']
     first = subprocess.Popen([sys.executable, '-m', 'stewart_sim.cli.main', *args, '--out',
                               str(tmp_path / 'a')], env=graph_env, stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)

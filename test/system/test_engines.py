@@ -195,8 +195,11 @@ def test_lockstep_bag_is_the_same_under_load_and_frozen_peers(tmp_path: Path) ->
 @pytest.mark.timeout(600)
 def test_a_stall_beyond_stall_abort_ends_the_run_naming_the_late_node(tmp_path: Path) -> None:
     exe = resolve_executable('stewart_sim', 'stewart-sim')
+    # A final hold of 120 s: the run must still be stepping when its first progress line
+    # comes (the loop on one CPU ran the plain heave's 8 s in 1.2 s, before any line).
     proc = subprocess.Popen([str(exe), 'run', 'heave_300mm', '--out', str(tmp_path / 'run'),
-                             '--no-analysis', '--stall-abort', '3'],
+                             '--no-analysis', '--stall-abort', '3',
+                             '--set', 'trajectory.final_hold_s=120'],
                             env=ros_environment(), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     lines: list[str] = []

@@ -313,7 +313,6 @@ class ControllerNode(ManagedNode):
         values = declare_or_read(self, NODE_PARAMETERS)
         self.platform = load_platform(values['params_file'])
         self.settings = node_settings(values, self.platform)
-        pin_process(self.settings.cpu_affinity, self._log, 'controller')
         defaults = ControllerConfig.from_params(self.platform.params)
         self._config_table = config_parameters(defaults)
         config = defaults.replace(**declare_or_read(self, self._config_table))
@@ -363,6 +362,9 @@ class ControllerNode(ManagedNode):
 
     def activate_node(self) -> None:
         """Open the start gate and command (lockstep or realtime)."""
+        # Here, not at configure: the compiled code loads there on any CPU, beside the
+        # plant's (stewart_ros.cpus).
+        pin_process(self.settings.cpu_affinity, self._log, 'controller')
         if self.settings.timing_mode == 'lockstep':
             self._setup_lockstep()
         else:

@@ -56,10 +56,11 @@ FEED_TOPICS_PARAM = Param(
 
 #: The trajectory's and the controller's parameter: the demands by /platform/demand_blocks.
 DEMAND_BLOCKS_PARAM = Param(
-    'demand_blocks', False, '', 'lockstep: the demands of each /clock tick go to the controller '
-    'in one block on /platform/demand_blocks (stewart_ros.blocks), and the controller takes '
-    'them there instead of from /platform/demand (still published); the orchestrator sets it '
-    "on both, and the trajectory's start gate to /platform/demand_blocks=controller")
+    'demand_blocks', False, '', 'lockstep: the demands go to the controller in blocks on '
+    '/platform/demand_blocks (stewart_ros.blocks), one every few /clock ticks, before the '
+    'controller needs them; the controller takes them there instead of from /platform/demand '
+    '(then sent only while something subscribes); the orchestrator sets it on both, and the '
+    "trajectory's start gate to /platform/demand_blocks=controller")
 
 
 def feed_topics(values: Sequence[str] | None, published: Iterable[str],

@@ -11,9 +11,11 @@ controller on one CPU and the trajectory and the recorder on the others
 (:func:`stewart_sim.engines.scenario.build_run_spec`); a user running the nodes by hand sets
 the parameter, or starts them under ``taskset``.
 
-:func:`pin_process` puts every thread of the process on the CPUs, including Fast DDS's
-threads that exist by the time a node is configured. Threads started later (the hop
-thread, the stepping thread) inherit the mask from the thread that starts them. An empty list
+:func:`pin_process` puts every thread of the process on the CPUs, Fast DDS's included.
+The managed nodes call it at activation: configure loads their compiled code, which the plant
+and the controller then do at once on two CPUs (pinned at configure, the two loads took turns
+on one: start-up 4.3 s against about 3). Threads started later (the hop thread, the stepping
+thread) inherit the mask from the thread that starts them. An empty list
 leaves the process where the OS put it. A CPU this process may not use is a logged rejection,
 not an error: a launch file written for another machine still runs, just unpinned.
 """

@@ -326,7 +326,6 @@ class PlantNode(ManagedNode):
     def configure_node(self) -> None:
         """Read and check the parameters; build the plant, its publishers and services."""
         self.cfg = plant_config(declare_or_read(self, PARAMETERS))
-        pin_process(self.cfg.cpu_affinity, self._log, 'plant')
         self.io = make_plant_io(self.cfg, self._log)
         self.core = self.io.core
         self.platform = self.core.platform
@@ -377,6 +376,9 @@ class PlantNode(ManagedNode):
 
     def activate_node(self) -> None:
         """Open the start gate and step (lockstep or on the wall clock)."""
+        # Here, not at configure: the compiled code loads there on any CPU, beside the
+        # controller's (stewart_ros.cpus).
+        pin_process(self.cfg.cpu_affinity, self._log, 'plant')
         self._running = True
         if self.cfg.timing_mode == 'lockstep':
             self._setup_lockstep()

@@ -355,7 +355,6 @@ class TrajectoryNode(ManagedNode):
     def configure_node(self) -> None:
         """Read and check the parameters and the profile; create the publishers."""
         self.config = trajectory_config(declare_or_read(self, PARAMETERS))
-        pin_process(self.config.cpu_affinity, self._log, NODE_NAME)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.io = make_trajectory_io(self.config, self._log)
         self.profile = self.io.profile
@@ -393,6 +392,7 @@ class TrajectoryNode(ManagedNode):
 
     def activate_node(self) -> None:
         """Open the start gate and stream the profile (nothing for a refused one)."""
+        pin_process(self.config.cpu_affinity, self._log, NODE_NAME)    # as the plant does
         if self.profile is None:
             return
         if self.config.timing_mode == 'lockstep':
