@@ -30,7 +30,7 @@ import time
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -362,13 +362,20 @@ class Recorder(Node):
         if not self._limiters[topic].accept(message_ns):
             return
         log_ns = message_ns if self.config.log_time == 'header' else receive_ns
+        self._to_bag(topic, 1, partial(self._bag.write, topic, log_ns, data))
+
+    def _to_bag(self, topic: str, n: int, write: Callable[[], None]) -> None:
+        """Write ``n`` messages of ``topic`` by ``write()`` (the topic added first), counted.
+
+        A write that fails is logged once per topic, not per message, and the run goes on.
+        """
         try:
             if not self._bag.has_topic(topic):
                 self._bag.add_topic(topic, self._types[topic], self._offered_qos(topic))
-            self._bag.write(topic, log_ns, data)
-            self._counts[topic] += 1
+            write()
+            self._counts[topic] += n
         except (BagError, OSError) as err:
-            if topic not in self._warned:  # once per topic, not per message
+            if topic not in self._warned:
                 self._warned.add(topic)
                 self.get_logger().error(f'Cannot write {topic} to {self.config.output}: {err}')
 
@@ -425,15 +432,7 @@ class Recorder(Node):
         self.reporter.count(topic, n)
         if self._ack_period_ns and topic in self._newest_keys:
             self._acknowledge(topic, int(stamps[-1]))
-        try:
-            if not self._bag.has_topic(topic):
-                self._bag.add_topic(topic, self._types[topic], self._offered_qos(topic))
-            self._bag.write_block(topic, stamps, rows)
-            self._counts[topic] += n
-        except (BagError, OSError) as err:
-            if topic not in self._warned:  # once per topic, not per message
-                self._warned.add(topic)
-                self.get_logger().error(f'Cannot write {topic} to {self.config.output}: {err}')
+        self._to_bag(topic, n, partial(self._bag.write_block, topic, stamps, rows))
         return True
 
     def _acknowledge(self, topic: str, stamp_ns: int) -> None:

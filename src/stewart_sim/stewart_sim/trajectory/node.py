@@ -371,7 +371,7 @@ class TrajectoryNode(ManagedNode):
         self._block_through = -1            # newest step among them
         self._blocks_reach = -1             # newest step the controller got in a block
         if self.config.demand_blocks and self.config.timing_mode == 'lockstep':
-            # Each tick's demands, in one block to the controller (stewart_ros.blocks).
+            # The demands to the controller in blocks, every few ticks (_send_blocks).
             self._pubs[topics.TOPIC_DEMAND_BLOCKS] = self.create_publisher(
                 MessageBlock, topics.endpoint_name(topics.TOPIC_DEMAND_BLOCKS),
                 topics.QOS_BLOCKS)
